@@ -1,0 +1,20 @@
+//! `pmc-kin`: the Peppermill Carrier's parameters, exact kinematics, trajectories, the Adept test
+//! cycle and the pure time-scaling of a trajectory.
+//!
+//! Layering: `pmc-kin` <- `pmc-dyn` <- `pmc-ctrl` <- (`pmc-cli`, `pmc-py`). This crate knows
+//! nothing of masses in motion; it is geometry and time.
+#![warn(missing_docs)]
+
+pub mod adept;
+pub mod error;
+pub mod io;
+pub mod kinematics;
+pub mod params;
+pub mod spline;
+pub mod trajectory;
+
+pub use adept::AdeptCycle;
+pub use error::{KinError, ParamError, Singularity, TrajectoryError};
+pub use kinematics::{Configuration, JointState, Joints, Kinematics, LimbConfig, Pose};
+pub use params::{AssemblyMode, Body, Geometry, Limb, Motor, Payload, PmcParams};
+pub use trajectory::{CartesianTrajectory, JointTrajectory};

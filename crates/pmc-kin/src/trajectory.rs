@@ -1,0 +1,302 @@
+//! Cartesian and joint trajectories: time samples with values and their first two derivatives,
+//! validated on construction (at least two samples, strictly increasing finite time, finite
+//! values), and CSV input/output.
+//!
+//! CSV format: a header line, then one sample per line, `#` comments and blank lines ignored.
+//! - `t,x,y,z,phi` (s, m, m, m, rad): positions only. Velocities and accelerations are taken
+//!   from a cubic spline through the samples: periodic if the last pose equals the first (a
+//!   closed cycle), otherwise clamped at rest at both ends (a pick-and-place move).
+//! - `t,x,y,z,phi,xd,yd,zd,phid,xdd,ydd,zdd,phidd`: with the derivatives, used as given.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use crate::error::TrajectoryError;
+use crate::kinematics::{Joints, Kinematics, Pose};
+use crate::spline::{spline_derivatives, SplineEnds};
+
+/// The CSV header of a full Cartesian trajectory.
+pub const CARTESIAN_CSV_HEADER: &str = "t,x,y,z,phi,xd,yd,zd,phid,xdd,ydd,zdd,phidd";
+/// The CSV header of a positions-only Cartesian trajectory.
+pub const POSITION_CSV_HEADER: &str = "t,x,y,z,phi";
+
+fn check_samples(t: &[f64], fields: [(&'static str, &[Pose]); 3]) -> Result<(), TrajectoryError> {
+    if t.len() < 2 {
+        return Err(TrajectoryError::TooShort(t.len()));
+    }
+    for (what, v) in fields {
+        if v.len() != t.len() {
+            return Err(TrajectoryError::LengthMismatch { what, got: v.len(), expected: t.len() });
+        }
+    }
+    for (index, &tk) in t.iter().enumerate() {
+        if !tk.is_finite() {
+            return Err(TrajectoryError::NonFinite { what: "t", index });
+        }
+        if index > 0 && !(tk > t[index - 1]) {
+            return Err(TrajectoryError::NonMonotonicTime { index, t_prev: t[index - 1], t: tk });
+        }
+        for (what, v) in fields {
+            if !v[index].iter().all(|c| c.is_finite()) {
+                return Err(TrajectoryError::NonFinite { what, index });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// A pose trajectory `x(t)` with `x_dot` and `x_ddot` at the same instants (SI units).
+#[derive(Clone, Debug, PartialEq)]
+pub struct CartesianTrajectory {
+    t: Vec<f64>,
+    x: Vec<Pose>,
+    xd: Vec<Pose>,
+    xdd: Vec<Pose>,
+}
+
+impl CartesianTrajectory {
+    /// Build and validate.
+    pub fn new(t: Vec<f64>, x: Vec<Pose>, xd: Vec<Pose>, xdd: Vec<Pose>) -> Result<Self, TrajectoryError> {
+        check_samples(&t, [("x", &x), ("xd", &xd), ("xdd", &xdd)])?;
+        Ok(CartesianTrajectory { t, x, xd, xdd })
+    }
+
+    /// Build from positions only; derivatives from a cubic spline (periodic if the path is
+    /// closed, i.e. the last pose equals the first to 1e-9, else at rest at both ends).
+    pub fn from_positions(t: Vec<f64>, x: Vec<Pose>) -> Result<Self, TrajectoryError> {
+        let zeros = vec![Pose::zeros(); x.len()];
+        check_samples(&t, [("x", &x), ("x", &zeros), ("x", &zeros)])?;
+        let closed = (x[0] - x[x.len() - 1]).amax() < 1e-9;
+        let ends = if closed { SplineEnds::Periodic } else { SplineEnds::Clamped };
+        let mut xd = vec![Pose::zeros(); x.len()];
+        let mut xdd = vec![Pose::zeros(); x.len()];
+        let mut column = vec![0.0; x.len()];
+        for c in 0..4 {
+            for (v, p) in column.iter_mut().zip(&x) {
+                *v = p[c];
+            }
+            let (d1, d2) = spline_derivatives(&t, &column, ends);
+            for k in 0..x.len() {
+                xd[k][c] = d1[k];
+                xdd[k][c] = d2[k];
+            }
+        }
+        CartesianTrajectory::new(t, x, xd, xdd)
+    }
+
+    /// Sample times (s).
+    pub fn t(&self) -> &[f64] {
+        &self.t
+    }
+    /// Poses (m, rad).
+    pub fn x(&self) -> &[Pose] {
+        &self.x
+    }
+    /// Pose rates (m/s, rad/s).
+    pub fn xd(&self) -> &[Pose] {
+        &self.xd
+    }
+    /// Pose accelerations (m/s^2, rad/s^2).
+    pub fn xdd(&self) -> &[Pose] {
+        &self.xdd
+    }
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.t.len()
+    }
+    /// Never true: a trajectory has at least two samples.
+    pub fn is_empty(&self) -> bool {
+        self.t.is_empty()
+    }
+    /// Duration `t_last - t_first` (s).
+    pub fn duration(&self) -> f64 {
+        self.t[self.t.len() - 1] - self.t[0]
+    }
+
+    /// Parse CSV text (see the module documentation); `source` names the file in errors.
+    pub fn from_csv_str(text: &str, source: &str) -> Result<Self, TrajectoryError> {
+        let csv_err = |line: usize, message: String| TrajectoryError::Csv { path: source.to_string(), line, message };
+        let mut header: Option<usize> = None;
+        let (mut t, mut x, mut xd, mut xdd) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for (n, raw) in text.lines().enumerate() {
+            let line_no = n + 1;
+            let line = raw.split('#').next().unwrap_or("").trim();
+            if line.is_empty() {
+                continue;
+            }
+            let Some(cols) = header else {
+                let names: Vec<String> = line.split(',').map(|s| s.trim().to_ascii_lowercase()).collect();
+                let joined = names.join(",");
+                header = Some(if joined == POSITION_CSV_HEADER {
+                    5
+                } else if joined == CARTESIAN_CSV_HEADER {
+                    13
+                } else {
+                    return Err(csv_err(
+                        line_no,
+                        format!("header must be `{POSITION_CSV_HEADER}` or `{CARTESIAN_CSV_HEADER}`, found `{line}`"),
+                    ));
+                });
+                continue;
+            };
+            let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+            if fields.len() != cols {
+                return Err(csv_err(line_no, format!("expected {cols} fields, found {}", fields.len())));
+            }
+            let mut v = [0.0; 13];
+            for (k, f) in fields.iter().enumerate() {
+                v[k] = f
+                    .parse::<f64>()
+                    .map_err(|_| csv_err(line_no, format!("field {} (`{f}`) is not a number", k + 1)))?;
+                if !v[k].is_finite() {
+                    return Err(csv_err(line_no, format!("field {} (`{f}`) is not finite", k + 1)));
+                }
+            }
+            if let Some(&prev) = t.last() {
+                if !(v[0] > prev) {
+                    return Err(csv_err(line_no, format!("time {} s does not increase (previous {prev} s)", v[0])));
+                }
+            }
+            t.push(v[0]);
+            x.push(Pose::new(v[1], v[2], v[3], v[4]));
+            if cols == 13 {
+                xd.push(Pose::new(v[5], v[6], v[7], v[8]));
+                xdd.push(Pose::new(v[9], v[10], v[11], v[12]));
+            }
+        }
+        match header {
+            None => Err(csv_err(1, "empty file: no header".into())),
+            Some(5) => CartesianTrajectory::from_positions(t, x),
+            Some(_) => CartesianTrajectory::new(t, x, xd, xdd),
+        }
+    }
+
+    /// Read a CSV file.
+    pub fn from_csv_file(path: impl AsRef<Path>) -> Result<Self, TrajectoryError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| TrajectoryError::Io { path: path.display().to_string(), message: e.to_string() })?;
+        Self::from_csv_str(&text, &path.display().to_string())
+    }
+
+    /// CSV text with the full header (positions and both derivatives), full precision.
+    pub fn to_csv_string(&self) -> String {
+        let mut s = String::with_capacity(self.len() * 200);
+        s.push_str(CARTESIAN_CSV_HEADER);
+        s.push('\n');
+        for k in 0..self.len() {
+            let _ = write!(s, "{:e}", self.t[k]);
+            for v in self.x[k].iter().chain(self.xd[k].iter()).chain(self.xdd[k].iter()) {
+                let _ = write!(s, ",{v:e}");
+            }
+            s.push('\n');
+        }
+        s
+    }
+
+    /// Write the CSV file whole or not at all.
+    pub fn write_csv(&self, path: impl AsRef<Path>) -> Result<(), TrajectoryError> {
+        let path = path.as_ref();
+        crate::io::write_atomic(path, self.to_csv_string().as_bytes())
+            .map_err(|e| TrajectoryError::Io { path: path.display().to_string(), message: e.to_string() })
+    }
+
+    /// The motor-space trajectory through inverse kinematics and the velocity and acceleration
+    /// maps; the first kinematic failure is reported with its sample.
+    pub fn to_joint(&self, kin: &Kinematics) -> Result<JointTrajectory, TrajectoryError> {
+        let n = self.len();
+        let (mut psi, mut psi_d, mut psi_dd) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
+        for k in 0..n {
+            let js = kin
+                .joint_state(&self.x[k], &self.xd[k], &self.xdd[k])
+                .map_err(|source| TrajectoryError::Kinematics { index: k, t: self.t[k], source })?;
+            psi.push(js.psi);
+            psi_d.push(js.psi_d);
+            psi_dd.push(js.psi_dd);
+        }
+        JointTrajectory::new(self.t.clone(), psi, psi_d, psi_dd)
+    }
+}
+
+/// A motor-space trajectory `Psi(t)` with `Psi_dot`, `Psi_ddot` (rad, rad/s, rad/s^2).
+#[derive(Clone, Debug, PartialEq)]
+pub struct JointTrajectory {
+    t: Vec<f64>,
+    psi: Vec<Joints>,
+    psi_d: Vec<Joints>,
+    psi_dd: Vec<Joints>,
+}
+
+impl JointTrajectory {
+    /// Build and validate.
+    pub fn new(t: Vec<f64>, psi: Vec<Joints>, psi_d: Vec<Joints>, psi_dd: Vec<Joints>) -> Result<Self, TrajectoryError> {
+        check_samples(&t, [("psi", &psi), ("psi_d", &psi_d), ("psi_dd", &psi_dd)])?;
+        Ok(JointTrajectory { t, psi, psi_d, psi_dd })
+    }
+    /// Sample times (s).
+    pub fn t(&self) -> &[f64] {
+        &self.t
+    }
+    /// Motor angles (rad).
+    pub fn psi(&self) -> &[Joints] {
+        &self.psi
+    }
+    /// Motor speeds (rad/s).
+    pub fn psi_d(&self) -> &[Joints] {
+        &self.psi_d
+    }
+    /// Motor accelerations (rad/s^2).
+    pub fn psi_dd(&self) -> &[Joints] {
+        &self.psi_dd
+    }
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.t.len()
+    }
+    /// Never true: a trajectory has at least two samples.
+    pub fn is_empty(&self) -> bool {
+        self.t.is_empty()
+    }
+    /// Per motor, the largest magnitude of a per-sample quantity.
+    pub fn peak(values: &[Joints]) -> Joints {
+        values.iter().fold(Joints::zeros(), |m, v| m.zip_map(v, |a, b| a.max(b.abs())))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn csv_errors_name_the_line() {
+        let text = "t,x,y,z,phi\n0,0,0,0,0\n0.1,0,0,oops,0\n";
+        let e = CartesianTrajectory::from_csv_str(text, "a.csv").unwrap_err().to_string();
+        assert!(e.contains("a.csv: line 3") && e.contains("oops"), "{e}");
+        let text = "t,x,y,z,phi\n0,0,0,0,0\n0.1,0,0,0\n";
+        let e = CartesianTrajectory::from_csv_str(text, "a.csv").unwrap_err().to_string();
+        assert!(e.contains("line 3") && e.contains("expected 5 fields"), "{e}");
+        let text = "# comment\nt,x,y,z,phi\n0,0,0,0,0\n0.1,0,0,0,0\n0.1,1,0,0,0\n";
+        let e = CartesianTrajectory::from_csv_str(text, "a.csv").unwrap_err().to_string();
+        assert!(e.contains("line 5") && e.contains("does not increase"), "{e}");
+        let text = "time,x,y,z\n";
+        let e = CartesianTrajectory::from_csv_str(text, "a.csv").unwrap_err().to_string();
+        assert!(e.contains("line 1") && e.contains("header"), "{e}");
+        let text = "t,x,y,z,phi\n0,0,0,0,0\n0.1,0,0,nan,0\n";
+        let e = CartesianTrajectory::from_csv_str(text, "a.csv").unwrap_err().to_string();
+        assert!(e.contains("line 3") && e.contains("not finite"), "{e}");
+        assert!(CartesianTrajectory::from_csv_str("", "a.csv").is_err());
+    }
+
+    #[test]
+    fn construction_validates() {
+        let p = vec![Pose::zeros(); 3];
+        let e = CartesianTrajectory::new(vec![0.0, 1.0, 1.0], p.clone(), p.clone(), p.clone()).unwrap_err();
+        assert!(matches!(e, TrajectoryError::NonMonotonicTime { index: 2, .. }));
+        let mut q = p.clone();
+        q[1][2] = f64::NAN;
+        let e = CartesianTrajectory::new(vec![0.0, 1.0, 2.0], p.clone(), q, p.clone()).unwrap_err();
+        assert!(matches!(e, TrajectoryError::NonFinite { what: "xd", index: 1 }));
+        let e = CartesianTrajectory::new(vec![0.0], vec![Pose::zeros()], vec![Pose::zeros()], vec![Pose::zeros()]).unwrap_err();
+        assert!(matches!(e, TrajectoryError::TooShort(1)));
+    }
+}
