@@ -1,1 +1,30 @@
-//! placeholder
+//! `pmc-cli`: runs a PMC scenario (robot + trajectory + outputs) and writes an MCAP trace and a
+//! summary. The `pmc` binary is a thin shell over [`pipeline::run`], the one entry point that
+//! the command line and the Python bindings share.
+//!
+//! Modules, one purpose each:
+//! - [`scenario`]: the scenario file (TOML) and its validation;
+//! - [`pipeline`]: [`pipeline::run`], from a scenario to a [`pipeline::Report`];
+//! - [`summary`]: the run's key figures, as a table or JSON;
+//! - [`channels`]: which per-sample channels go into the trace;
+//! - [`mcap_out`]: writes channels and metadata as an MCAP file (JSON messages);
+//! - [`error`]: the error type, [`CliError`].
+#![warn(missing_docs)]
+
+pub mod channels;
+pub mod error;
+pub mod mcap_out;
+pub mod pipeline;
+pub mod scenario;
+pub mod summary;
+
+pub use error::CliError;
+pub use pipeline::{run, Report, Trace};
+pub use scenario::Scenario;
+pub use summary::Summary;
+
+/// Version of pmc (the workspace version), recorded in traces and summaries.
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");
+
+/// Names of the four motors, in the order of `pmc_kin::Joints`.
+pub const MOTORS: [&str; 4] = ["psi_1L", "psi_1R", "psi_2L", "psi_2R"];

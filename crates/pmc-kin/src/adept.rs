@@ -114,6 +114,11 @@ impl AdeptCycle {
         if !(self.overlap >= 0.0 && self.overlap < 1.0) {
             return bad("overlap", self.overlap, "must be in [0, 1)");
         }
+        // The horizontal move lasts T/2 (1 - 2 vertical_fraction (1 - overlap)): zero (and the
+        // time law 0/0) for vertical_fraction = 0.5 without overlap.
+        if self.vertical_fraction * (1.0 - self.overlap) >= 0.5 {
+            return bad("overlap", self.overlap, "must be positive when vertical_fraction = 0.5: the horizontal move would take no time");
+        }
         Ok(())
     }
 

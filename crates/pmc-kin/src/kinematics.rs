@@ -115,7 +115,7 @@ pub struct JointState {
 enum Branch {
     /// The one of the robot's assembly mode (collar below the elbow if both are).
     Mode,
-    /// The one nearest these collar heights `[h_1, h_2]` (m).
+    /// The one of the robot's assembly mode nearest these collar heights `[h_1, h_2]` (m).
     Near([f64; 2]),
 }
 
@@ -242,8 +242,10 @@ impl Kinematics {
         self.forward_branch(psi, Branch::Mode)
     }
 
-    /// Forward kinematics choosing, per limb, the intersection nearest to the collar heights of
-    /// a reference pose `x_ref` (for tracking a motion by continuity).
+    /// Forward kinematics choosing, per limb, the intersection of the robot's assembly mode
+    /// nearest to the collar heights of a reference pose `x_ref` (for tracking a motion by
+    /// continuity); an intersection of the other mode is never taken, as its pose would not have
+    /// these motor angles in this robot's assembly mode.
     pub fn forward_near(&self, psi: &Joints, x_ref: &Pose) -> Result<Configuration, KinError> {
         let h = [self.collar(0, x_ref).y, self.collar(1, x_ref).y];
         self.forward_branch(psi, Branch::Near(h))
@@ -256,10 +258,12 @@ impl Kinematics {
         let d = self.drive_outputs(psi);
         let (x_c, y_c) = (d[0], d[2]);
         let mut heights = [0.0; 2];
+        let mut elbows = [(0.0, Vector2::zeros()); 2];
         for (i, height) in heights.iter_mut().enumerate() {
             let g = &self.limbs[i];
             let vartheta = (d[1 + 2 * i] - THETA_OFFSET[i]) * THETA_SIGN[i];
             let e = Vector2::new(self.r * vartheta.cos(), self.r * vartheta.sin());
+            elbows[i] = (vartheta, e);
             let a = if i == 0 { y_c } else { x_c } + g.collar_offset[0];
             let disc = self.l * self.l - (a - e.x).powi(2);
             let err = |reason| KinError::NotAssemblable { limb: i + 1, psi: (*psi).into(), reason };
@@ -275,13 +279,15 @@ impl Kinematics {
                     (false, true) => above,
                     (false, false) => return Err(err("both intersections belong to the other assembly mode")),
                 },
-                Branch::Near(h_ref) => {
-                    if (below - h_ref[i]).abs() <= (above - h_ref[i]).abs() {
-                        below
-                    } else {
-                        above
-                    }
-                }
+                // Only intersections of the assembly mode have these motor angles once
+                // `configuration` recomputes the IK in that mode; of those, the nearest.
+                Branch::Near(h_ref) => match (of_mode(below), of_mode(above)) {
+                    (true, true) if (below - h_ref[i]).abs() <= (above - h_ref[i]).abs() => below,
+                    (true, true) => above,
+                    (true, false) => below,
+                    (false, true) => above,
+                    (false, false) => return Err(err("both intersections belong to the other assembly mode")),
+                },
             };
         }
         // h_1 = z - c phi + off_1 - ax_1, h_2 = z + c phi + off_2 - ax_2.
@@ -289,7 +295,24 @@ impl Kinematics {
         let h1 = heights[0] - g[0].collar_offset[1] + g[0].axis_height;
         let h2 = heights[1] - g[1].collar_offset[1] + g[1].axis_height;
         let pose = Pose::new(x_c, y_c, 0.5 * (h1 + h2), (h2 - h1) / (2.0 * self.c()));
-        self.configuration(&pose)
+        // Assemble the configuration directly (no second, inverse pass): the motor angles are
+        // kept exactly as given, multi-turn included.
+        let mut limbs = [LimbConfig { collar: Vector2::zeros(), elbow: Vector2::zeros(), vartheta: 0.0, cross: 0.0 }; 2];
+        for (i, limb) in limbs.iter_mut().enumerate() {
+            let (vartheta, elbow) = elbows[i];
+            let collar = self.collar(i, &pose);
+            let cross = planar_cross(&elbow, &collar);
+            let singular = |kind| KinError::Singular { limb: i + 1, pose: pose.into(), kind };
+            // sin(beta) = |E x P| / (r k).
+            if cross.abs() < SINGULARITY_TOLERANCE * self.r * collar.norm() {
+                return Err(singular(Singularity::Boundary));
+            }
+            if (collar.y - elbow.y).abs() < SINGULARITY_TOLERANCE * self.l {
+                return Err(singular(Singularity::Parallel));
+            }
+            *limb = LimbConfig { collar, elbow, vartheta, cross };
+        }
+        Ok(Configuration { pose, d, psi: *psi, limbs })
     }
 
     /// Row of `d vartheta_i / d x` (rad/m, rad/rad).

@@ -1,0 +1,69 @@
+//! The one error type of `pmc-cli`. Every message is a single line that names what went wrong
+//! and where (file, key, sample).
+
+use std::path::PathBuf;
+
+use pmc_kin::{ParamError, TrajectoryError};
+use thiserror::Error;
+
+/// Anything that can make a `pmc` run fail.
+#[derive(Debug, Error)]
+pub enum CliError {
+    /// The scenario does not parse or a value in it is wrong; `origin` is the scenario file (or
+    /// `pmc cycle` for a scenario built from flags), `message` names the key.
+    #[error("{origin}: {message}")]
+    Scenario {
+        /// Where the scenario came from.
+        origin: String,
+        /// What is wrong, naming the key.
+        message: String,
+    },
+    /// The robot parameters could not be read or are invalid (the message names file and key).
+    #[error(transparent)]
+    Robot(#[from] ParamError),
+    /// The trajectory could not be read or built (the message names file, line or sample).
+    #[error(transparent)]
+    Trajectory(#[from] TrajectoryError),
+    /// Some samples of the trajectory are out of reach of the robot (or singular).
+    #[error("trajectory is not reachable: {unreachable} of {samples} samples fail; first: {first}")]
+    Unreachable {
+        /// Number of samples.
+        samples: usize,
+        /// Number of unreachable samples.
+        unreachable: usize,
+        /// The first failure, with its sample index and time.
+        first: String,
+    },
+    /// A file or directory could not be read or written.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file or directory.
+        path: PathBuf,
+        /// Operating-system error.
+        source: std::io::Error,
+    },
+    /// Serialising to TOML failed (e.g. a path that is not UTF-8).
+    #[error("TOML: {0}")]
+    Toml(#[from] toml::ser::Error),
+    /// Serialising to JSON failed.
+    #[error("JSON: {0}")]
+    Json(#[from] serde_json::Error),
+    /// A time cannot be an MCAP log time (negative or not finite).
+    #[error("MCAP: time t = {0} s cannot be a log time (must be finite and >= 0)")]
+    Time(f64),
+    /// Writing the MCAP trace failed.
+    #[error("MCAP: {0}")]
+    Mcap(#[from] mcap::McapError),
+}
+
+impl CliError {
+    /// A scenario error from its origin and message.
+    pub fn scenario(origin: impl Into<String>, message: impl Into<String>) -> Self {
+        CliError::Scenario { origin: origin.into(), message: message.into() }
+    }
+
+    /// An IO error on `path`.
+    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        CliError::Io { path: path.into(), source }
+    }
+}

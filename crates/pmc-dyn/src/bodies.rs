@@ -1,0 +1,459 @@
+//! Body kinematics of the 11-body PMC model: pose, twist and twist-shaping matrix of each body.
+//!
+//! Every body of the PMC turns about an axis of fixed direction `k` while its frame origin
+//! translates, so its twist at the centre of mass is `t = [omega k; v]` with
+//! `v = o_dot + omega k x rho`, `rho = R c` (centre of mass `c` in the body frame):
+//!
+//! | # | body | turns about | by | origin moves with |
+//! |---|------|-------------|----|-------------------|
+//! | 0-3 | screws 1L, 1R, 2L, 2R with motor rotors | drive axis `e_i` (+X, +Y) | `psi` | fixed |
+//! | 4, 5 | nut assemblies 1, 2 | `e_i` | `chi_i = (psi_iL + psi_iR)/2` | `u_i e_i` |
+//! | 6, 7 | arms 1, 2 | limb normal `n_i` (+X, -Y) | `vartheta_i` | `u_i e_i` |
+//! | 8, 9 | forearms 1, 2 | `n_i` | forearm angle `gamma_i` in the limb plane | elbow |
+//! | 10 | peppermill with payload | +Z | `phi` | pose point |
+//!
+//! Lumped parts: each motor's rotor is part of its screw (coaxial, direct drive, inertia
+//! `motor.rotor_inertia` about `e_i`); nuts, belt pulleys and the strain-wave gear's wave
+//! generator turn together at `chi_i` and, with the carriage that only translates, form the nut
+//! assembly; the strain-wave gear's output flange belongs to the arm; each collar (translates
+//! with the forearm's distal end, does not turn with the peppermill) is part of its forearm; the
+//! payload is rigidly attached to the peppermill.
+//!
+//! Each body's twist is the time derivative of a pose that depends on `Psi` alone (one angle
+//! about a fixed axis, one centre of mass), so `T_i = d t_i / d Psi_dot` is a Jacobian and the
+//! bilinear map `T_i_dot(Psi_dot_a) Psi_dot_b` is symmetric. [`BodySet::twist_rate_bias`] gives
+//! `T_i_dot Psi_dot` in closed form; [`BodySet::twist_shaping_dot`] assembles the full `T_i_dot`
+//! from it exactly by polarisation.
+
+use nalgebra::{Matrix3, Matrix3x4, Matrix4, Matrix6x4, RowVector4, Rotation3, Unit, Vector2, Vector3, Vector6};
+use std::f64::consts::PI;
+
+use pmc_kin::{Configuration, Joints, Kinematics, PmcParams};
+
+/// Number of rigid bodies in the model.
+pub const N_BODIES: usize = 11;
+
+/// Names of the bodies, in index order.
+pub const BODY_NAMES: [&str; N_BODIES] = [
+    "screw_1L", "screw_1R", "screw_2L", "screw_2R", "nut_1", "nut_2", "arm_1", "arm_2", "forearm_1", "forearm_2",
+    "peppermill",
+];
+
+/// Mass properties of one body in its own frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MassProperties {
+    /// Mass (kg).
+    pub mass: f64,
+    /// Centre of mass in the body frame (m).
+    pub com: Vector3<f64>,
+    /// Inertia tensor about the centre of mass in the body frame (kg m^2).
+    pub inertia: Matrix3<f64>,
+}
+
+/// Position and orientation of one body.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BodyPose {
+    /// Frame origin (m, world).
+    pub origin: Vector3<f64>,
+    /// Orientation of the body frame in the world.
+    pub rotation: Matrix3<f64>,
+    /// Fixed world direction of the body's rotation axis.
+    pub axis: Vector3<f64>,
+    /// Rotation angle about `axis` (rad).
+    pub angle: f64,
+    /// Centre of mass (m, world).
+    pub com: Vector3<f64>,
+}
+
+/// One body at one configuration: what the dynamics needs, in factored form.
+///
+/// The twist-shaping matrix is `T_i = [k omega_row; velocity]` (6x4): the angular velocity is
+/// `k (omega_row . Psi_dot)` about the fixed axis `k`, the centre-of-mass velocity
+/// `velocity Psi_dot`. Because `k` is fixed, the angular part of `T_i' M_i t_dot_i` reduces to
+/// `omega_row' J_k omega_dot` with the axial moment of inertia `J_k = k' I_i k` (constant), and
+/// the gyroscopic term `T_i' W_i M_i t_i` vanishes (`k . (omega x I omega) = 0`): the bearings
+/// take it, it does no work.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BodyState {
+    /// Rotation axis `k` (world, unit).
+    pub axis: Vector3<f64>,
+    /// `rho = R c`, centre of mass relative to the frame origin (m, world).
+    pub rho: Vector3<f64>,
+    /// Moment of inertia about the axis through the centre of mass, `k' I k` (kg m^2).
+    pub axial_inertia: f64,
+    /// Angular rate per motor speed: `omega = omega_row . Psi_dot` (rad/rad).
+    pub omega_row: RowVector4<f64>,
+    /// Centre-of-mass velocity per motor speed, `v = velocity Psi_dot` (m/rad).
+    pub velocity: Matrix3x4<f64>,
+}
+
+impl BodyState {
+    /// The twist-shaping matrix `T_i` (6x4): `[omega; v] = T_i Psi_dot` at the centre of mass.
+    pub fn t_shape(&self) -> Matrix6x4<f64> {
+        let mut t = Matrix6x4::zeros();
+        t.fixed_view_mut::<3, 4>(0, 0).copy_from(&(self.axis * self.omega_row));
+        t.fixed_view_mut::<3, 4>(3, 0).copy_from(&self.velocity);
+        t
+    }
+}
+
+/// All 11 bodies at one configuration, with the inverse Jacobian they were built from.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BodyStates {
+    /// The bodies, in index order ([`BODY_NAMES`]).
+    pub body: [BodyState; N_BODIES],
+    /// `J^-1` at this configuration (`x_dot = J^-1 Psi_dot`).
+    pub jacobian_inverse: Matrix4<f64>,
+}
+
+impl std::ops::Index<usize> for BodyStates {
+    type Output = BodyState;
+    fn index(&self, i: usize) -> &BodyState {
+        &self.body[i]
+    }
+}
+
+/// The 11 bodies of a PMC: mass properties and the geometry to place them.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BodySet {
+    /// Kinematic model.
+    pub kin: Kinematics,
+    /// Mass properties, in index order ([`BODY_NAMES`]); the screws include their motor rotors,
+    /// the peppermill its payload.
+    pub bodies: [MassProperties; N_BODIES],
+    /// Centre of the payload in the peppermill frame (m): where an external wrench acts.
+    pub payload_com: Vector3<f64>,
+    /// Screws and nuts whose centre of mass lies on their rotation axis: their `rho` does not
+    /// depend on the rotation angle, which saves the trigonometry in the hot path.
+    com_on_axis: [bool; N_BODIES],
+    /// Axial moments of inertia `k' I k` (kg m^2), constant for a body turning about fixed `k`.
+    axial: [f64; N_BODIES],
+}
+
+fn mass_props(b: &pmc_kin::Body) -> MassProperties {
+    MassProperties { mass: b.mass, com: Vector3::from(b.com), inertia: Matrix3::from_fn(|i, j| b.inertia[i][j]) }
+}
+
+/// Inertia of a point-mass offset `d` about the reference (parallel-axis term), kg m^2.
+fn parallel_axis(m: f64, d: &Vector3<f64>) -> Matrix3<f64> {
+    (Matrix3::identity() * d.norm_squared() - d * d.transpose()) * m
+}
+
+/// Drive axis `e_i` (+X, +Y), limb normal `n_i` (+X, -Y) and in-plane direction `a_i` (+Y, +X).
+pub fn limb_axes(i: usize) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+    if i == 0 {
+        (Vector3::x(), Vector3::x(), Vector3::y())
+    } else {
+        (Vector3::y(), -Vector3::y(), Vector3::x())
+    }
+}
+
+/// Rates of the intermediate coordinates, as rows acting on `Psi_dot` (gradients) or as values.
+struct Rates<T> {
+    /// `u_i` rates.
+    u: [T; 2],
+    /// `chi_i` rates.
+    chi: [T; 2],
+    /// `vartheta_i` rates.
+    vartheta: [T; 2],
+    /// Elbow rate in the limb plane, `(a, h)` components.
+    elbow: [[T; 2]; 2],
+    /// Forearm angle rates `gamma_i`.
+    gamma: [T; 2],
+    /// Pose rates `[x, y, z, phi]`.
+    pose: [T; 4],
+}
+
+impl BodySet {
+    /// Mass properties and geometry from (validated) parameters.
+    pub fn new(params: &PmcParams) -> Self {
+        let kin = Kinematics::new(params);
+        let mut bodies = [MassProperties { mass: 0.0, com: Vector3::zeros(), inertia: Matrix3::zeros() }; N_BODIES];
+        for i in 0..2 {
+            let limb = &params.limb[i];
+            let (e, _, _) = limb_axes(i);
+            let rotor = e * e.transpose() * params.motor.rotor_inertia;
+            for (j, s) in [&limb.screw_left, &limb.screw_right].into_iter().enumerate() {
+                let mut b = mass_props(s);
+                b.inertia += rotor;
+                bodies[2 * i + j] = b;
+            }
+            bodies[4 + i] = mass_props(&limb.nut);
+            bodies[6 + i] = mass_props(&limb.arm);
+            bodies[8 + i] = mass_props(&limb.forearm);
+        }
+        // Peppermill and payload combined about their common centre of mass.
+        let pm = mass_props(&params.peppermill);
+        let pl = &params.payload;
+        let (ml, cl) = (pl.mass, Vector3::from(pl.com));
+        let m = pm.mass + ml;
+        let c = (pm.com * pm.mass + cl * ml) / m;
+        let inertia = pm.inertia
+            + parallel_axis(pm.mass, &(pm.com - c))
+            + Matrix3::from_fn(|i, j| pl.inertia[i][j])
+            + parallel_axis(ml, &(cl - c));
+        bodies[10] = MassProperties { mass: m, com: c, inertia };
+        let mut com_on_axis = [false; N_BODIES];
+        let mut axial = [0.0; N_BODIES];
+        for b in 0..N_BODIES {
+            // Axis in the body's own frame: the drive axis for screws and nuts (world-aligned
+            // frames), the first frame axis for arms and forearms, Z for the peppermill.
+            let k = match b {
+                0..=3 => limb_axes(b / 2).0,
+                4 | 5 => limb_axes(b - 4).0,
+                6..=9 => Vector3::x(),
+                _ => Vector3::z(),
+            };
+            axial[b] = k.dot(&(bodies[b].inertia * k));
+            com_on_axis[b] = b < 6 && bodies[b].com.cross(&k).norm() == 0.0;
+        }
+        BodySet { kin, bodies, payload_com: cl, com_on_axis, axial }
+    }
+
+    /// Forearm angle `gamma_i` of limb `i` in its plane (rad): `w = l (cos gamma, sin gamma)`.
+    fn gamma(cfg: &Configuration, i: usize) -> f64 {
+        let w = cfg.limbs[i].forearm();
+        w.y.atan2(w.x)
+    }
+
+    /// World point of the limb-plane point `(a, h)` of limb `i` (relative to its drive axis).
+    fn limb_point(&self, cfg: &Configuration, i: usize, p: &Vector2<f64>) -> Vector3<f64> {
+        let ax = self.kin.limbs[i].axis_height;
+        if i == 0 {
+            Vector3::new(cfg.d[0], p.x, p.y + ax)
+        } else {
+            Vector3::new(p.x, cfg.d[2], p.y + ax)
+        }
+    }
+
+    /// Frame origin, rotation axis, angle and rotation of every body at a configuration.
+    pub fn poses(&self, cfg: &Configuration) -> [BodyPose; N_BODIES] {
+        let mut out = [BodyPose {
+            origin: Vector3::zeros(),
+            rotation: Matrix3::identity(),
+            axis: Vector3::z(),
+            angle: 0.0,
+            com: Vector3::zeros(),
+        }; N_BODIES];
+        let psi = &cfg.psi;
+        for i in 0..2 {
+            let (e, n, a) = limb_axes(i);
+            let u = cfg.d[2 * i];
+            let pivot = self.limb_point(cfg, i, &Vector2::zeros());
+            let vt = cfg.limbs[i].vartheta;
+            let gm = Self::gamma(cfg, i);
+            let link_frame = |ang: f64| {
+                let b = a * ang.cos() + Vector3::z() * ang.sin();
+                Matrix3::from_columns(&[n, b, n.cross(&b)])
+            };
+            let about = |ang: f64| *Rotation3::from_axis_angle(&Unit::new_unchecked(e), ang).matrix();
+            let chi = 0.5 * (psi[2 * i] + psi[2 * i + 1]);
+            out[2 * i] = BodyPose { origin: Vector3::zeros(), rotation: about(psi[2 * i]), axis: e, angle: psi[2 * i], com: Vector3::zeros() };
+            out[2 * i + 1] = BodyPose { origin: Vector3::zeros(), rotation: about(psi[2 * i + 1]), axis: e, angle: psi[2 * i + 1], com: Vector3::zeros() };
+            out[4 + i] = BodyPose { origin: e * u, rotation: about(chi), axis: e, angle: chi, com: Vector3::zeros() };
+            out[6 + i] = BodyPose { origin: pivot, rotation: link_frame(vt), axis: n, angle: vt, com: Vector3::zeros() };
+            let elbow = self.limb_point(cfg, i, &cfg.limbs[i].elbow);
+            out[8 + i] = BodyPose { origin: elbow, rotation: link_frame(gm), axis: n, angle: gm, com: Vector3::zeros() };
+        }
+        let x = &cfg.pose;
+        let rz = *Rotation3::from_axis_angle(&Vector3::z_axis(), x[3]).matrix();
+        out[10] = BodyPose { origin: Vector3::new(x[0], x[1], x[2]), rotation: rz, axis: Vector3::z(), angle: x[3], com: Vector3::zeros() };
+        for (pose, body) in out.iter_mut().zip(&self.bodies) {
+            pose.com = pose.origin + pose.rotation * body.com;
+        }
+        out
+    }
+
+    /// Rate gradients: every intermediate rate as a row acting on `Psi_dot`.
+    fn rate_rows(&self, cfg: &Configuration, jinv: &Matrix4<f64>) -> Rates<RowVector4<f64>> {
+        let k = &self.kin;
+        let ku = k.p / (4.0 * PI);
+        let kt = 0.5 / k.gear_ratio;
+        let pose = [jinv.row(0).into_owned(), jinv.row(1).into_owned(), jinv.row(2).into_owned(), jinv.row(3).into_owned()];
+        let c = k.c();
+        let u = [RowVector4::new(ku, -ku, 0.0, 0.0), RowVector4::new(0.0, 0.0, ku, -ku)];
+        let chi = [RowVector4::new(0.5, 0.5, 0.0, 0.0), RowVector4::new(0.0, 0.0, 0.5, 0.5)];
+        let vartheta = [RowVector4::new(kt, kt, 0.0, 0.0), -RowVector4::new(0.0, 0.0, kt, kt)];
+        let collar = [[pose[1], pose[2] - pose[3] * c], [pose[0], pose[2] + pose[3] * c]];
+        let mut elbow = [[RowVector4::zeros(); 2]; 2];
+        let mut gamma = [RowVector4::zeros(); 2];
+        let l2 = k.l * k.l;
+        for i in 0..2 {
+            let e = &cfg.limbs[i].elbow;
+            let w = cfg.limbs[i].forearm();
+            elbow[i] = [vartheta[i] * -e.y, vartheta[i] * e.x];
+            let wd = [collar[i][0] - elbow[i][0], collar[i][1] - elbow[i][1]];
+            gamma[i] = (wd[1] * w.x - wd[0] * w.y) / l2;
+        }
+        Rates { u, chi, vartheta, elbow, gamma, pose }
+    }
+
+    /// Intermediate rates (values) and their accelerations with `Psi_ddot = 0`, i.e. the
+    /// velocity-product parts of the accelerations, in closed form.
+    fn rate_bias(&self, cfg: &Configuration, jinv: &Matrix4<f64>, psi_d: &Joints) -> (Rates<f64>, Rates<f64>) {
+        let k = &self.kin;
+        let d_d = k.drive_outputs(psi_d);
+        let xd = jinv * psi_d;
+        // x_ddot with Psi_ddot = 0: -J^-1 J_dot x_dot.
+        let xdd = -(jinv * (k.jacobian_dot(cfg, &xd) * xd));
+        let mut vals = Rates { u: [d_d[0], d_d[2]], chi: [0.0; 2], vartheta: [d_d[1], -d_d[3]], elbow: [[0.0; 2]; 2], gamma: [0.0; 2], pose: xd.into() };
+        let mut bias = Rates { u: [0.0; 2], chi: [0.0; 2], vartheta: [0.0; 2], elbow: [[0.0; 2]; 2], gamma: [0.0; 2], pose: xdd.into() };
+        let l2 = k.l * k.l;
+        for i in 0..2 {
+            vals.chi[i] = 0.5 * (psi_d[2 * i] + psi_d[2 * i + 1]);
+            let lc = &cfg.limbs[i];
+            let vd = vals.vartheta[i];
+            let e = lc.elbow;
+            let ed = Vector2::new(-e.y, e.x) * vd;
+            let edd = -e * (vd * vd); // vartheta_ddot = 0 here
+            let pd = k.collar_rate(i, &xd);
+            let pdd = k.collar_rate(i, &xdd);
+            let w = lc.forearm();
+            let (wd, wdd) = (pd - ed, pdd - edd);
+            vals.elbow[i] = [ed.x, ed.y];
+            bias.elbow[i] = [edd.x, edd.y];
+            vals.gamma[i] = (w.x * wd.y - w.y * wd.x) / l2;
+            bias.gamma[i] = (w.x * wdd.y - w.y * wdd.x) / l2;
+        }
+        (vals, bias)
+    }
+
+    /// World vector of a limb-plane vector `(a, h)` of limb `i`.
+    fn plane_vector(i: usize, v: [f64; 2]) -> Vector3<f64> {
+        let (_, _, a) = limb_axes(i);
+        a * v[0] + Vector3::z() * v[1]
+    }
+
+    /// Rotation axis and frame orientation of every body (`None` where the centre of mass is on
+    /// the axis and the orientation does not matter). Arm and forearm frames come from the
+    /// limb geometry without trigonometry.
+    fn orientations(&self, cfg: &Configuration) -> [(Vector3<f64>, Option<Matrix3<f64>>); N_BODIES] {
+        let mut out = [(Vector3::z(), None); N_BODIES];
+        for i in 0..2 {
+            let (e, n, a) = limb_axes(i);
+            let about = |ang: f64| Some(*Rotation3::from_axis_angle(&Unit::new_unchecked(e), ang).matrix());
+            let chi = 0.5 * (cfg.psi[2 * i] + cfg.psi[2 * i + 1]);
+            for (b, ang) in [(2 * i, cfg.psi[2 * i]), (2 * i + 1, cfg.psi[2 * i + 1]), (4 + i, chi)] {
+                out[b] = (e, if self.com_on_axis[b] { None } else { about(ang) });
+            }
+            let frame = |dir: Vector2<f64>| {
+                let b = a * dir.x + Vector3::z() * dir.y;
+                Some(Matrix3::from_columns(&[n, b, n.cross(&b)]))
+            };
+            let lc = &cfg.limbs[i];
+            out[6 + i] = (n, frame(lc.elbow / self.kin.r));
+            out[8 + i] = (n, frame(lc.forearm() / self.kin.l));
+        }
+        out[10] = (Vector3::z(), Some(*Rotation3::from_axis_angle(&Vector3::z_axis(), cfg.pose[3]).matrix()));
+        out
+    }
+
+    /// Axis, `rho`, world inertia and twist-shaping matrix `T_i` of every body.
+    pub fn states(&self, cfg: &Configuration) -> BodyStates {
+        let jinv = self.kin.jacobian_inverse(cfg);
+        let rows = self.rate_rows(cfg, &jinv);
+        let frames = self.orientations(cfg);
+        let mut out = [BodyState { axis: Vector3::zeros(), rho: Vector3::zeros(), axial_inertia: 0.0, omega_row: RowVector4::zeros(), velocity: Matrix3x4::zeros() }; N_BODIES];
+        let rows3 = |e: &Vector3<f64>, r: &RowVector4<f64>| e * r;
+        for b in 0..N_BODIES {
+            let props = &self.bodies[b];
+            let (k, rot) = frames[b];
+            let rho = match rot {
+                Some(r) => r * props.com,
+                None => props.com,
+            };
+            let (omega, origin): (RowVector4<f64>, Matrix3x4<f64>) = match b {
+                0..=3 => {
+                    let mut r = RowVector4::zeros();
+                    r[b] = 1.0;
+                    (r, Matrix3x4::zeros())
+                }
+                4 | 5 => {
+                    let i = b - 4;
+                    (rows.chi[i], rows3(&limb_axes(i).0, &rows.u[i]))
+                }
+                6 | 7 => {
+                    let i = b - 6;
+                    (rows.vartheta[i], rows3(&limb_axes(i).0, &rows.u[i]))
+                }
+                8 | 9 => {
+                    let i = b - 8;
+                    let (e, _, a) = limb_axes(i);
+                    let o = rows3(&e, &rows.u[i]) + rows3(&a, &rows.elbow[i][0]) + rows3(&Vector3::z(), &rows.elbow[i][1]);
+                    (rows.gamma[i], o)
+                }
+                _ => {
+                    let p = &rows.pose;
+                    let o = Matrix3x4::from_rows(&[p[0], p[1], p[2]]);
+                    (p[3], o)
+                }
+            };
+            let velocity = origin + k.cross(&rho) * omega;
+            out[b] = BodyState { axis: k, rho, axial_inertia: self.axial[b], omega_row: omega, velocity };
+        }
+        BodyStates { body: out, jacobian_inverse: jinv }
+    }
+
+    /// `T_i_dot Psi_dot` of every body in factored form: the angular and centre-of-mass
+    /// accelerations with `Psi_ddot = 0`, `(omega_dot about k, a)` (rad/s^2, m/s^2), closed form.
+    pub fn acceleration_bias(&self, cfg: &Configuration, states: &BodyStates, psi_d: &Joints) -> [(f64, Vector3<f64>); N_BODIES] {
+        let (v, a) = self.rate_bias(cfg, &states.jacobian_inverse, psi_d);
+        let mut out = [(0.0, Vector3::zeros()); N_BODIES];
+        for b in 0..N_BODIES {
+            let s = &states.body[b];
+            // (omega, omega_dot, o_ddot) with Psi_ddot = 0.
+            let (w, wd, odd) = match b {
+                0..=3 => (psi_d[b], 0.0, Vector3::zeros()),
+                4 | 5 => (v.chi[b - 4], 0.0, Vector3::zeros()),
+                6 | 7 => (v.vartheta[b - 6], 0.0, Vector3::zeros()),
+                8 | 9 => {
+                    let i = b - 8;
+                    (v.gamma[i], a.gamma[i], Self::plane_vector(i, a.elbow[i]))
+                }
+                _ => (v.pose[3], a.pose[3], Vector3::new(a.pose[0], a.pose[1], a.pose[2])),
+            };
+            let k = &s.axis;
+            let kr = k.cross(&s.rho);
+            out[b] = (wd, odd + kr * wd + k.cross(&kr) * (w * w));
+        }
+        out
+    }
+
+    /// `T_i_dot Psi_dot` of every body: the twist rate `[omega_dot; a]` with `Psi_ddot = 0`.
+    pub fn twist_rate_bias(&self, cfg: &Configuration, states: &BodyStates, psi_d: &Joints) -> [Vector6<f64>; N_BODIES] {
+        let parts = self.acceleration_bias(cfg, states, psi_d);
+        let mut out = [Vector6::zeros(); N_BODIES];
+        for ((o, s), (wd, acc)) in out.iter_mut().zip(&states.body).zip(&parts) {
+            let k = s.axis * *wd;
+            *o = Vector6::new(k.x, k.y, k.z, acc.x, acc.y, acc.z);
+        }
+        out
+    }
+
+    /// The full `T_i_dot` (6x4) of every body along `Psi_dot`, by polarisation of the symmetric
+    /// bilinear map `B(a, b) = T_dot(a) b`: `T_dot(psi_d) e_k = (B(psi_d + e_k) - B(psi_d) - B(e_k)) / 2`
+    /// with `B(v) = T_dot(v) v` from [`BodySet::twist_rate_bias`]. Exact (quadratic identity).
+    pub fn twist_shaping_dot(&self, cfg: &Configuration, states: &BodyStates, psi_d: &Joints) -> [Matrix6x4<f64>; N_BODIES] {
+        let b0 = self.twist_rate_bias(cfg, states, psi_d);
+        let mut out = [Matrix6x4::zeros(); N_BODIES];
+        for c in 0..4 {
+            let mut e = Joints::zeros();
+            e[c] = 1.0;
+            let bs = self.twist_rate_bias(cfg, states, &(psi_d + e));
+            let be = self.twist_rate_bias(cfg, states, &e);
+            for b in 0..N_BODIES {
+                out[b].set_column(c, &((bs[b] - b0[b] - be[b]) * 0.5));
+            }
+        }
+        out
+    }
+
+    /// The joint-space mass matrix `I = sum_i T_i' M_i T_i` (kg m^2), eq. (4b).
+    pub fn mass_matrix(&self, states: &BodyStates) -> Matrix4<f64> {
+        let mut m = Matrix4::zeros();
+        for (s, props) in states.body.iter().zip(&self.bodies) {
+            m += s.omega_row.transpose() * s.omega_row * s.axial_inertia + s.velocity.transpose() * s.velocity * props.mass;
+        }
+        m
+    }
+}
