@@ -11,10 +11,12 @@ pub mod io;
 pub mod kinematics;
 pub mod params;
 pub mod spline;
+pub mod timescale;
 pub mod trajectory;
 
 pub use adept::AdeptCycle;
 pub use error::{KinError, ParamError, Singularity, TrajectoryError};
 pub use kinematics::{Configuration, JointState, Joints, Kinematics, LimbConfig, Pose};
 pub use params::{AssemblyMode, Body, Geometry, Limb, Motor, Payload, PmcParams};
+pub use timescale::{GaussianRegion, ScalingError, TimeScaling};
 pub use trajectory::{CartesianTrajectory, JointTrajectory};

@@ -140,6 +140,7 @@ pub struct PmcParams {
     /// Lengths, leads and gear ratio.
     pub geometry: Geometry,
     /// Limb 1 (C-drive along +X) and limb 2 (C-drive along +Y), in that order.
+    #[serde(deserialize_with = "exactly_two_limbs")]
     pub limb: [Limb; 2],
     /// The gripper-carrying rod with its two coaxial screws (collars excluded).
     pub peppermill: Body,
@@ -213,7 +214,7 @@ impl PmcParams {
         for (j, v) in pl.com.iter().enumerate() {
             finite(&format!("payload.com[{j}]"), *v)?;
         }
-        inertia_tensor("payload.inertia", &pl.inertia, pl.mass == 0.0)?;
+        inertia_tensor("payload.inertia", &pl.inertia, true)?; // a point mass is allowed
         let m = &self.motor;
         positive("motor.rated_torque", m.rated_torque)?;
         positive("motor.peak_torque", m.peak_torque)?;
@@ -233,6 +234,15 @@ impl PmcParams {
         }
         Ok(())
     }
+}
+
+/// `[[limb]]` must appear exactly twice: serde's `[T; 2]` reads two elements and the TOML reader
+/// then ignores any further ones, so a third limb would be dropped silently.
+fn exactly_two_limbs<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[Limb; 2], D::Error> {
+    let limbs = Vec::<Limb>::deserialize(d)?;
+    let n = limbs.len();
+    <[Limb; 2]>::try_from(limbs)
+        .map_err(|_| serde::de::Error::invalid_length(n, &"exactly two [[limb]] tables (limb 1 on +X, limb 2 on +Y)"))
 }
 
 fn finite(key: &str, v: f64) -> Result<(), ParamError> {

@@ -1,0 +1,112 @@
+//! Errors of `pmc-ctrl`'s linear-control layer: every failure names the matrix, the shape or the
+//! parameter at fault.
+
+use pmc_dyn::DynError;
+use pmc_kin::KinError;
+use thiserror::Error;
+
+/// A control-design or linear-algebra computation failed.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum CtrlError {
+    /// A matrix has the wrong shape.
+    #[error("{matrix} is {rows}x{cols}, expected {expected}")]
+    DimensionMismatch {
+        /// Which matrix (e.g. `"B"`, `"R"`).
+        matrix: &'static str,
+        /// Its number of rows.
+        rows: usize,
+        /// Its number of columns.
+        cols: usize,
+        /// The expected shape, e.g. `"4x2 (n x m, n = 4 from A, m = 2 from R)"`.
+        expected: String,
+    },
+    /// A matrix contains NaN or infinite entries.
+    #[error("{matrix} has a non-finite entry at ({row}, {col}): {value}")]
+    NonFinite {
+        /// Which matrix.
+        matrix: &'static str,
+        /// Row of the first offending entry.
+        row: usize,
+        /// Column of the first offending entry.
+        col: usize,
+        /// The entry.
+        value: f64,
+    },
+    /// A matrix that must be symmetric is not (to the stated relative tolerance).
+    #[error("{matrix} is not symmetric: |{matrix} - {matrix}'|_F / |{matrix}|_F = {asymmetry:.3e} > {tolerance:.1e}")]
+    NotSymmetric {
+        /// Which matrix.
+        matrix: &'static str,
+        /// Relative asymmetry.
+        asymmetry: f64,
+        /// Tolerance.
+        tolerance: f64,
+    },
+    /// The control weight `R` is not symmetric positive definite.
+    #[error("R is not symmetric positive definite: {reason}")]
+    RNotPositiveDefinite {
+        /// What failed (Cholesky factorisation, symmetry).
+        reason: String,
+    },
+    /// The Riccati equation has no stabilising solution: `(A, B)` not stabilisable or `(Q, A)`
+    /// not detectable, i.e. the Hamiltonian has eigenvalues on (or numerically at) the imaginary
+    /// axis, the sign iteration did not converge, or the computed solution does not stabilise.
+    #[error("no stabilising Riccati solution (is (A, B) stabilisable and (Q, A) detectable?): {reason}")]
+    NoStabilisingSolution {
+        /// What was observed.
+        reason: String,
+    },
+    /// The solution's relative residual exceeds the tolerance.
+    #[error("Riccati residual {residual:.3e} exceeds the tolerance {tolerance:.1e}")]
+    ResidualTooLarge {
+        /// Relative Frobenius residual (see [`crate::riccati::CareSolution::residual`]).
+        residual: f64,
+        /// Tolerance.
+        tolerance: f64,
+    },
+    /// The Riccati solution is not positive semi-definite although `Q - N R^-1 N'` is.
+    #[error("Riccati solution P is not positive semi-definite: smallest eigenvalue {min_eigenvalue:.3e} (|P|_F = {norm:.3e})")]
+    NotPositiveSemidefinite {
+        /// Smallest eigenvalue of `P`.
+        min_eigenvalue: f64,
+        /// Frobenius norm of `P`.
+        norm: f64,
+    },
+    /// A linear system that must be solved is singular.
+    #[error("{what} is singular")]
+    Singular {
+        /// Which system.
+        what: &'static str,
+    },
+    /// A numerical routine failed to converge.
+    #[error("{what} did not converge: {reason}")]
+    NoConvergence {
+        /// Which routine.
+        what: &'static str,
+        /// Details.
+        reason: String,
+    },
+    /// A design parameter is out of range.
+    #[error("{key} = {value} {reason}")]
+    Invalid {
+        /// Which parameter.
+        key: String,
+        /// Its value.
+        value: f64,
+        /// What is wrong.
+        reason: String,
+    },
+    /// Kinematics failed (e.g. the nominal pose is unreachable).
+    #[error(transparent)]
+    Kinematics(#[from] KinError),
+    /// Dynamics failed.
+    #[error(transparent)]
+    Dynamics(#[from] DynError),
+}
+
+impl CtrlError {
+    /// Shorthand for [`CtrlError::Invalid`].
+    pub fn invalid(key: impl Into<String>, value: f64, reason: impl Into<String>) -> Self {
+        CtrlError::Invalid { key: key.into(), value, reason: reason.into() }
+    }
+}

@@ -1,0 +1,469 @@
+//! Velocity scheduling at fixed cycle time: keep the path and the cycle time, move time along the
+//! path so that the motors' torque peaks drop (`../shared/NOTES.md` section 3).
+//!
+//! The pure time scaling (`C_t`, the new clock, the chain-rule retiming) is kinematics and lives
+//! in [`pmc_kin::timescale`]; this module adds what needs the dynamics: finding the critical
+//! points, tuning and optimising the Gaussian regions, and the optimal re-timing that bounds them
+//! all. Four methods:
+//! - [`Method::Table1`]: the paper's Table 1 (`t_i/T`, `A_i`, `B_i/T`);
+//! - [`Method::Auto`]: regions from the critical points, no hand tuning (rule in [`auto_regions`]);
+//! - [`Method::Optimized`]: the regions' `(t_i, A_i, B_i)` optimised by Nelder-Mead (argmin) to
+//!   minimise the largest peak-torque ratio `max_m max_t |tau_m| / tau_peak`, from `auto`;
+//! - [`Method::Optimal`]: the lowest peak-torque ratio over all monotone re-parameterisations of
+//!   the path with the same cycle time ([`optimal`]).
+
+pub mod optimal;
+pub mod peaks;
+
+use argmin::core::{CostFunction, Executor, State};
+use argmin::solver::neldermead::NelderMead;
+use serde::{Deserialize, Serialize};
+
+use pmc_dyn::{highest_frequency, torque_trajectory, DynError, Dynamics, MotorCheck};
+use pmc_kin::timescale::{table1_regions, GaussianRegion, ScalingError, TimeScaling};
+use pmc_kin::{AdeptCycle, CartesianTrajectory, JointTrajectory, Joints, Motor, TrajectoryError};
+
+use peaks::{find_peaks, time_at, width_at};
+
+/// A scheduling computation failed.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum ScheduleError {
+    /// The scaling function is invalid.
+    #[error(transparent)]
+    Scaling(#[from] ScalingError),
+    /// The dynamics failed (an unreachable pose, ...).
+    #[error(transparent)]
+    Dynamics(#[from] DynError),
+    /// The trajectory is malformed.
+    #[error(transparent)]
+    Trajectory(#[from] TrajectoryError),
+    /// A setting is invalid.
+    #[error("schedule: {key} = {value} {reason}")]
+    Invalid {
+        /// Which setting.
+        key: &'static str,
+        /// Its value.
+        value: f64,
+        /// What is wrong.
+        reason: &'static str,
+    },
+    /// No re-timing with the cycle time keeps the torques within any bound found.
+    #[error("schedule: optimal re-timing failed: {0}")]
+    Optimal(String),
+    /// The optimiser failed.
+    #[error("schedule: optimiser failed: {0}")]
+    Optimiser(String),
+}
+
+/// Which scheduling method.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// No scheduling (the trajectory as given).
+    None,
+    /// The paper's Table 1.
+    Table1,
+    /// From the critical points.
+    Auto,
+    /// Gaussian regions optimised from `auto`.
+    Optimized,
+    /// The optimal re-timing.
+    Optimal,
+}
+
+impl std::str::FromStr for Method {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "none" => Ok(Method::None),
+            "table1" => Ok(Method::Table1),
+            "auto" => Ok(Method::Auto),
+            "optimized" => Ok(Method::Optimized),
+            "optimal" => Ok(Method::Optimal),
+            _ => Err(format!("unknown schedule method `{s}` (expected none, table1, auto, optimized or optimal)")),
+        }
+    }
+}
+
+impl std::fmt::Display for Method {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let s = match self {
+            Method::None => "none",
+            Method::Table1 => "table1",
+            Method::Auto => "auto",
+            Method::Optimized => "optimized",
+            Method::Optimal => "optimal",
+        };
+        f.write_str(s)
+    }
+}
+
+/// The curve whose peaks are the critical points.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Signal {
+    /// Motor torque magnitude `|tau_m|`.
+    Torque,
+    /// Motor acceleration magnitude `|psi_dd_m|` (the paper's choice).
+    Acceleration,
+}
+
+/// Settings of the scheduler.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ScheduleSettings {
+    /// The method.
+    pub method: Method,
+    /// Wrap the Gaussians around the cycle (periodic `C_t`); `false` is eq. (1) literally.
+    pub periodic: bool,
+    /// Curve for the critical points (`auto`, and the start of `optimized`).
+    pub signal: Signal,
+    /// `auto`: `A_i = auto_gain (sqrt(peak/RMS) - 1)`.
+    pub auto_gain: f64,
+    /// `auto`: `B_i = auto_width` times the peak's width at the RMS level.
+    pub auto_width: f64,
+    /// `auto`: a peak is critical if it reaches this fraction of the curve's highest peak (over
+    /// all motors) and stands above the motor's RMS.
+    pub critical_fraction: f64,
+    /// `optimized`: maximum Nelder-Mead iterations.
+    pub max_iterations: u64,
+    /// `optimal`: bisection iterations on the torque bound.
+    pub bisection_iterations: u32,
+    /// `table1` override: `(t_i/T, A_i, B_i/T)` triples (default: the paper's Table 1).
+    pub table1: Option<Vec<[f64; 3]>>,
+}
+
+impl Default for ScheduleSettings {
+    fn default() -> Self {
+        ScheduleSettings {
+            method: Method::Auto,
+            periodic: true,
+            signal: Signal::Torque,
+            auto_gain: 1.5,
+            auto_width: 1.5,
+            critical_fraction: 0.8,
+            max_iterations: 400,
+            bisection_iterations: 40,
+            table1: None,
+        }
+    }
+}
+
+/// Effort of a trajectory: per motor (1L, 1R, 2L, 2R).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Effort {
+    /// Peak `|tau|` (N m).
+    pub peak_torque: [f64; 4],
+    /// RMS torque (N m).
+    pub rms_torque: [f64; 4],
+    /// Peak `|psi_dd|` (rad/s^2).
+    pub peak_acceleration: [f64; 4],
+    /// RMS acceleration (rad/s^2).
+    pub rms_acceleration: [f64; 4],
+    /// Peak `|psi_d|` (rad/s).
+    pub peak_speed: [f64; 4],
+    /// Largest peak torque over the motors' peak rating (-).
+    pub peak_torque_ratio: f64,
+    /// Largest peak speed over the motors' maximum speed (-).
+    pub speed_ratio: f64,
+}
+
+/// A trajectory with its motor-space motion, torques and effort.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Evaluated {
+    /// The Cartesian trajectory.
+    pub cartesian: CartesianTrajectory,
+    /// The motor trajectory.
+    pub joint: JointTrajectory,
+    /// Motor torques per sample (N m).
+    pub torque: Vec<Joints>,
+    /// The effort.
+    pub effort: Effort,
+}
+
+/// Inverse kinematics and dynamics along a trajectory, and its effort against the motors.
+pub fn evaluate(dynamics: &Dynamics, motor: &Motor, cartesian: CartesianTrajectory) -> Result<Evaluated, ScheduleError> {
+    let joint = cartesian.to_joint(&dynamics.bodies.kin)?;
+    let torque: Vec<Joints> = torque_trajectory(dynamics, &joint)?.iter().map(|b| b.total).collect();
+    let check = MotorCheck::new(motor, joint.t(), joint.psi_d(), &torque);
+    let effort = Effort {
+        peak_torque: check.peak_torque,
+        rms_torque: check.rms_torque,
+        peak_acceleration: JointTrajectory::peak(joint.psi_dd()).into(),
+        rms_acceleration: pmc_dyn::torques::rms(joint.t(), joint.psi_dd()).into(),
+        peak_speed: check.peak_speed,
+        peak_torque_ratio: check.peak_torque_ratio.iter().fold(0.0_f64, |m, &v| m.max(v)),
+        speed_ratio: check.speed_ratio.iter().fold(0.0_f64, |m, &v| m.max(v)),
+    };
+    Ok(Evaluated { cartesian, joint, torque, effort })
+}
+
+/// A critical point: a peak of one motor's curve, standing above that curve's RMS.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct CriticalPoint {
+    /// Time of the peak (s).
+    pub t: f64,
+    /// Motor (0-3); after merging, the one with the highest peak.
+    pub motor: usize,
+    /// Peak value (N m or rad/s^2).
+    pub height: f64,
+    /// The motor curve's RMS (same unit).
+    pub rms: f64,
+    /// Prominence (same unit).
+    pub prominence: f64,
+    /// Where the peak crosses the RMS level, left and right (s).
+    pub span: [f64; 2],
+}
+
+/// The critical points of per-motor curves `curves[m][k]` at times `t`: peaks (scipy
+/// `find_peaks` semantics) higher than the motor's RMS and at least `fraction` of the highest
+/// peak over all motors; widths at the RMS level (scipy `peak_widths` semantics, bounded by the
+/// peak's bases). Peaks of different motors that coincide (centres closer than half the smaller
+/// span) are merged into the highest.
+pub fn critical_points(t: &[f64], curves: &[Vec<f64>; 4], fraction: f64) -> Vec<CriticalPoint> {
+    let mut all = Vec::new();
+    let top = curves.iter().flat_map(|c| find_peaks(c)).fold(0.0_f64, |m, p| m.max(p.height));
+    for (motor, x) in curves.iter().enumerate() {
+        let xs: Vec<Joints> = x.iter().map(|&v| Joints::new(v, 0.0, 0.0, 0.0)).collect();
+        let rms = pmc_dyn::torques::rms(t, &xs)[0];
+        for p in find_peaks(x) {
+            if p.height <= rms || p.height < fraction * top {
+                continue;
+            }
+            let (l, r) = width_at(x, &p, rms);
+            all.push(CriticalPoint { t: t[p.index], motor, height: p.height, rms, prominence: p.prominence, span: [time_at(t, l), time_at(t, r)] });
+        }
+    }
+    all.sort_by(|a, b| a.t.total_cmp(&b.t));
+    let mut merged: Vec<CriticalPoint> = Vec::new();
+    for c in all {
+        if let Some(last) = merged.last_mut() {
+            let half = 0.5 * (c.span[1] - c.span[0]).min(last.span[1] - last.span[0]);
+            if (c.t - last.t).abs() < half {
+                let span = [last.span[0].min(c.span[0]), last.span[1].max(c.span[1])];
+                if c.height / c.rms > last.height / last.rms {
+                    *last = c;
+                }
+                last.span = span;
+                continue;
+            }
+        }
+        merged.push(c);
+    }
+    merged
+}
+
+/// The `auto` rule: one region per critical point, centred on it, with
+/// `A_i = gain (sqrt(peak/RMS) - 1)` (slowing by `1 + A` cuts an inertial peak by about
+/// `(1 + A)^2`, which brings it to the RMS level for gain 1, before the normalisation of eq. 2
+/// speeds the rest up) and `B_i = width_factor w_i`, `w_i` the peak's width at the RMS level
+/// (the paper's "width of the peak evaluated at the RMS value").
+///
+/// The defaults (`gain` 1.5, `width_factor` 1.5, critical points within 80 % of the highest peak)
+/// were chosen on the default robot's Adept cycle at 1 Hz by a coarse scan
+/// (gain 0.5-2.5, width 0.5-2.5, fraction 0.5/0.8); narrower regions (`width_factor` <= 1) make
+/// the peaks worse: the steep flanks of `C_t` add `-x_dot C_t_dot / C_t^3` to the accelerations.
+pub fn auto_regions(points: &[CriticalPoint], gain: f64, width_factor: f64) -> Vec<GaussianRegion> {
+    points
+        .iter()
+        .map(|c| GaussianRegion { t_i: c.t, a_i: gain * ((c.height / c.rms).sqrt() - 1.0), b_i: width_factor * (c.span[1] - c.span[0]) })
+        .collect()
+}
+
+/// Result of scheduling a trajectory.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Schedule {
+    /// The method used.
+    pub method: Method,
+    /// The Gaussian regions (empty for `none` and `optimal`).
+    pub regions: Vec<GaussianRegion>,
+    /// The critical points found on the original trajectory.
+    pub critical_points: Vec<CriticalPoint>,
+    /// `C_t` at every original sample: `dt'/dt` (for `optimal`, from the new clock by central
+    /// differences).
+    pub c_t: Vec<f64>,
+    /// The original trajectory, evaluated.
+    pub before: Evaluated,
+    /// The retimed trajectory, evaluated.
+    pub after: Evaluated,
+    /// For `optimal`: the optimal torque bound as a fraction of the motors' peak torque.
+    pub optimal_bound: Option<f64>,
+}
+
+impl Schedule {
+    /// The cycle time before (s).
+    pub fn cycle_time(&self) -> f64 {
+        self.before.cartesian.duration()
+    }
+    /// The cycle time after (s).
+    pub fn scheduled_cycle_time(&self) -> f64 {
+        self.after.cartesian.duration()
+    }
+    /// Relative cut of the worst motor's peak torque, `1 - max_m after / max_m before`.
+    pub fn peak_torque_reduction(&self) -> f64 {
+        1.0 - max4(&self.after.effort.peak_torque) / max4(&self.before.effort.peak_torque)
+    }
+    /// Relative cut of the worst motor's peak acceleration.
+    pub fn peak_acceleration_reduction(&self) -> f64 {
+        1.0 - max4(&self.after.effort.peak_acceleration) / max4(&self.before.effort.peak_acceleration)
+    }
+}
+
+fn max4(v: &[f64; 4]) -> f64 {
+    v.iter().fold(0.0_f64, |m, &x| m.max(x))
+}
+
+fn curves(ev: &Evaluated, signal: Signal) -> [Vec<f64>; 4] {
+    let src: &[Joints] = match signal {
+        Signal::Torque => &ev.torque,
+        Signal::Acceleration => ev.joint.psi_dd(),
+    };
+    std::array::from_fn(|m| src.iter().map(|v| v[m].abs()).collect())
+}
+
+/// Schedule a trajectory spanning `[0, T]` by `settings.method`.
+pub fn schedule(dynamics: &Dynamics, motor: &Motor, traj: &CartesianTrajectory, settings: &ScheduleSettings) -> Result<Schedule, ScheduleError> {
+    check_settings(settings)?;
+    let period = traj.duration();
+    if traj.t()[0] != 0.0 {
+        return Err(ScalingError::Span { start: traj.t()[0], end: traj.t()[traj.len() - 1], period }.into());
+    }
+    let before = evaluate(dynamics, motor, traj.clone())?;
+    let points = critical_points(traj.t(), &curves(&before, settings.signal), settings.critical_fraction);
+    let with_regions = |regions: Vec<GaussianRegion>| -> Result<(TimeScaling, Evaluated), ScheduleError> {
+        let scaling = TimeScaling::new(period, regions, settings.periodic)?;
+        let after = evaluate(dynamics, motor, scaling.retime(traj)?)?;
+        Ok((scaling, after))
+    };
+    let gaussian = |regions: Vec<GaussianRegion>, method: Method| -> Result<Schedule, ScheduleError> {
+        let (scaling, after) = with_regions(regions)?;
+        Ok(Schedule {
+            method,
+            c_t: traj.t().iter().map(|&t| scaling.c_t(t)).collect(),
+            regions: scaling.regions().to_vec(),
+            critical_points: points.clone(),
+            before: before.clone(),
+            after,
+            optimal_bound: None,
+        })
+    };
+    match settings.method {
+        Method::None => gaussian(Vec::new(), Method::None),
+        Method::Table1 => {
+            let regions = match &settings.table1 {
+                Some(rows) => rows.iter().map(|r| GaussianRegion { t_i: r[0] * period, a_i: r[1], b_i: r[2] * period }).collect(),
+                None => table1_regions(period),
+            };
+            gaussian(regions, Method::Table1)
+        }
+        Method::Auto => gaussian(auto_regions(&points, settings.auto_gain, settings.auto_width), Method::Auto),
+        Method::Optimized => {
+            let start = auto_regions(&points, settings.auto_gain, settings.auto_width);
+            let regions = optimize_regions(&start, period, settings, |regions| {
+                with_regions(regions.to_vec()).map(|(_, ev)| ev.effort.peak_torque_ratio).unwrap_or(f64::INFINITY)
+            })?;
+            gaussian(regions, Method::Optimized)
+        }
+        Method::Optimal => {
+            let result = optimal::optimal_retiming(dynamics, motor, &before, settings.bisection_iterations)?;
+            let after = evaluate(dynamics, motor, result.trajectory)?;
+            let (t0, t1) = (traj.t(), after.cartesian.t());
+            let n = t0.len();
+            let c_t = (0..n)
+                .map(|k| {
+                    let (a, b) = (k.saturating_sub(1), (k + 1).min(n - 1));
+                    (t1[b] - t1[a]) / (t0[b] - t0[a])
+                })
+                .collect();
+            Ok(Schedule { method: Method::Optimal, regions: Vec::new(), critical_points: points, c_t, before, after, optimal_bound: Some(result.bound) })
+        }
+    }
+}
+
+fn check_settings(s: &ScheduleSettings) -> Result<(), ScheduleError> {
+    let bad = |key, value, reason| Err(ScheduleError::Invalid { key, value, reason });
+    if !(s.auto_gain.is_finite() && s.auto_gain >= 0.0) {
+        return bad("auto_gain", s.auto_gain, "must be non-negative and finite");
+    }
+    if !(s.auto_width.is_finite() && s.auto_width > 0.0) {
+        return bad("auto_width", s.auto_width, "must be positive and finite");
+    }
+    if !(s.critical_fraction >= 0.0 && s.critical_fraction <= 1.0) {
+        return bad("critical_fraction", s.critical_fraction, "must be in [0, 1]");
+    }
+    if s.bisection_iterations == 0 || s.bisection_iterations > 200 {
+        return bad("bisection_iterations", s.bisection_iterations as f64, "must be in 1..=200");
+    }
+    Ok(())
+}
+
+/// Nelder-Mead over `(t_i/T, A_i, B_i/T)` of every region, from `start`, minimising `cost`.
+/// Invalid parameter sets (a `C_t` that is not positive, `B <= 0`) cost infinity.
+fn optimize_regions(
+    start: &[GaussianRegion],
+    period: f64,
+    settings: &ScheduleSettings,
+    cost: impl Fn(&[GaussianRegion]) -> f64,
+) -> Result<Vec<GaussianRegion>, ScheduleError> {
+    if start.is_empty() {
+        return Ok(Vec::new());
+    }
+    let to_regions = |p: &[f64]| -> Vec<GaussianRegion> {
+        p.chunks(3).map(|c| GaussianRegion { t_i: c[0].rem_euclid(1.0) * period, a_i: c[1], b_i: c[2] * period }).collect()
+    };
+    struct Problem<F: Fn(&[f64]) -> f64>(F);
+    impl<F: Fn(&[f64]) -> f64> CostFunction for Problem<F> {
+        type Param = Vec<f64>;
+        type Output = f64;
+        fn cost(&self, p: &Vec<f64>) -> Result<f64, argmin::core::Error> {
+            Ok((self.0)(p))
+        }
+    }
+    let x0: Vec<f64> = start.iter().flat_map(|r| [r.t_i / period, r.a_i, r.b_i / period]).collect();
+    let mut simplex = vec![x0.clone()];
+    for i in 0..x0.len() {
+        let mut x = x0.clone();
+        x[i] += match i % 3 {
+            0 => 0.02,
+            1 => 0.15 * x0[i].abs().max(0.2),
+            _ => 0.25 * x0[i],
+        };
+        simplex.push(x);
+    }
+    let problem = Problem(|p: &[f64]| {
+        if p.chunks(3).any(|c| !(c[2] > 0.0)) {
+            return f64::INFINITY;
+        }
+        cost(&to_regions(p))
+    });
+    let solver = NelderMead::new(simplex).with_sd_tolerance(1e-7).map_err(|e| ScheduleError::Optimiser(e.to_string()))?;
+    let res = Executor::new(problem, solver)
+        .configure(|s| s.max_iters(settings.max_iterations))
+        .run()
+        .map_err(|e| ScheduleError::Optimiser(e.to_string()))?;
+    let best = res.state().get_best_param().cloned().unwrap_or(x0);
+    Ok(to_regions(&best))
+}
+
+/// The highest Adept-cycle frequency (Hz, to `tol`) at which the scheduled cycle keeps every
+/// motor within its peak torque and maximum speed; `None` if not even `f_max/1024`.
+pub fn max_frequency(
+    dynamics: &Dynamics,
+    motor: &Motor,
+    template: &AdeptCycle,
+    samples: usize,
+    settings: &ScheduleSettings,
+    f_max: f64,
+    tol: f64,
+) -> Result<Option<f64>, ScheduleError> {
+    highest_frequency(
+        |f| -> Result<f64, ScheduleError> {
+            let cycle = AdeptCycle { frequency: f, ..template.clone() };
+            let traj = cycle.sample(samples)?;
+            let s = schedule(dynamics, motor, &traj, settings)?;
+            Ok(s.after.effort.peak_torque_ratio.max(s.after.effort.speed_ratio))
+        },
+        f_max,
+        tol,
+    )
+}

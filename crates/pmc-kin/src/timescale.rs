@@ -1,0 +1,386 @@
+//! Time-step scaling and retiming of a trajectory at fixed cycle time, eq. (1-2) of the paper
+//! (`../shared/NOTES.md` section 3). Pure kinematics: poses stay, times move.
+//!
+//! The scaling function (eq. 1), with `n` Gaussian regions `(t_i, A_i, B_i)`:
+//! `c(t) = 1 + sum_i A_i g_i(t)`, `g_i(t) = exp(-3 (t - t_i)^2 / B_i^2)`
+//! (`2 B_i` is the width at which a region has fallen to `exp(-3)`, about 5 %, of `A_i`),
+//! normalised (eq. 2) so that it integrates to the cycle time `T`:
+//! `C_t(t) = c(t) T / int_0^T c`. The integrals are in closed form through `erf`.
+//!
+//! With `periodic = true` (the default for cycles) each Gaussian is wrapped around the cycle,
+//! `g_i(t) = sum_k exp(-3 (t - t_i - kT)^2 / B_i^2)`, so that `C_t` and all its derivatives are
+//! periodic and a periodic trajectory stays periodic and smooth across the wrap; with
+//! `periodic = false` it is eq. (1) literally.
+//!
+//! Retiming: the new clock is `t'(t) = int_0^t C_t` (so `t'(T) = T`), and along it, exactly
+//! (chain rule, no re-differentiation of samples):
+//! `dx/dt' = x_dot / C_t`, `d2x/dt'2 = x_ddot / C_t^2 - x_dot C_t_dot / C_t^3`.
+
+use serde::{Deserialize, Serialize};
+use std::f64::consts::PI;
+
+use crate::kinematics::Pose;
+use crate::trajectory::CartesianTrajectory;
+
+/// One slowed (A > 0) or hastened (A < 0) region of the scaling function.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GaussianRegion {
+    /// Centre `t_i` (s), in `[0, T]`.
+    pub t_i: f64,
+    /// Proportional magnitude `A_i` (-); negative allowed while `C_t` stays positive.
+    pub a_i: f64,
+    /// Half-width `B_i` (s): the region spans about `2 B_i` at the 5 % level.
+    pub b_i: f64,
+}
+
+/// A scaling function is invalid.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum ScalingError {
+    /// The cycle time is not positive and finite.
+    #[error("time scaling: cycle time T = {0} s must be positive and finite")]
+    Period(f64),
+    /// A region's width is not positive.
+    #[error("time scaling: region {region}: B = {b_i} s must be positive and finite")]
+    Width {
+        /// Region index (0-based).
+        region: usize,
+        /// Its `B_i`.
+        b_i: f64,
+    },
+    /// A region's centre is outside the cycle.
+    #[error("time scaling: region {region}: t_i = {t_i} s is outside the cycle [0, {period}] s")]
+    Centre {
+        /// Region index (0-based).
+        region: usize,
+        /// Its `t_i`.
+        t_i: f64,
+        /// The cycle time.
+        period: f64,
+    },
+    /// A region's magnitude is not finite.
+    #[error("time scaling: region {region}: A = {a_i} is not finite")]
+    Magnitude {
+        /// Region index (0-based).
+        region: usize,
+        /// Its `A_i`.
+        a_i: f64,
+    },
+    /// `C_t` is not positive somewhere: time would run backwards (or stop).
+    #[error("time scaling: C_t = {value:.6} <= 0 at t = {t:.6} s, near region {region} (t_i = {t_i} s, A = {a_i}): time would run backwards")]
+    NotPositive {
+        /// Where (s).
+        t: f64,
+        /// The value there.
+        value: f64,
+        /// The region with the most negative contribution there.
+        region: usize,
+        /// Its centre (s).
+        t_i: f64,
+        /// Its magnitude.
+        a_i: f64,
+    },
+    /// The trajectory does not span the scaling's cycle.
+    #[error("time scaling: trajectory spans [{start}, {end}] s, but the scaling is for [0, {period}] s")]
+    Span {
+        /// Trajectory start (s).
+        start: f64,
+        /// Trajectory end (s).
+        end: f64,
+        /// Cycle time (s).
+        period: f64,
+    },
+}
+
+/// The normalised time-step scaling function `C_t` of eq. (2) over one cycle `[0, T]`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TimeScaling {
+    period: f64,
+    regions: Vec<GaussianRegion>,
+    periodic: bool,
+    /// Number of images either side per region (periodic wrap), so truncation < 1e-17.
+    images: Vec<i32>,
+    /// `T / int_0^T c`.
+    norm: f64,
+}
+
+impl TimeScaling {
+    /// Validate and normalise. `C_t > 0` is checked on a grid of 20 points per smallest
+    /// half-width (at least 4096 over the cycle) refined by golden-section search around the
+    /// lowest grid values.
+    pub fn new(period: f64, regions: Vec<GaussianRegion>, periodic: bool) -> Result<Self, ScalingError> {
+        if !(period.is_finite() && period > 0.0) {
+            return Err(ScalingError::Period(period));
+        }
+        for (region, r) in regions.iter().enumerate() {
+            if !(r.b_i.is_finite() && r.b_i > 0.0) {
+                return Err(ScalingError::Width { region, b_i: r.b_i });
+            }
+            if !(r.t_i.is_finite() && r.t_i >= 0.0 && r.t_i <= period) {
+                return Err(ScalingError::Centre { region, t_i: r.t_i, period });
+            }
+            if !r.a_i.is_finite() {
+                return Err(ScalingError::Magnitude { region, a_i: r.a_i });
+            }
+        }
+        let images = regions
+            .iter()
+            .map(|r| if periodic { (r.b_i / period * (40.0_f64 / 3.0).sqrt()).ceil() as i32 + 1 } else { 0 })
+            .collect();
+        let mut s = TimeScaling { period, regions, periodic, images, norm: 1.0 };
+        let total = s.raw_integral(period);
+        s.norm = period / total;
+        s.check_positive()?;
+        Ok(s)
+    }
+
+    /// The identity scaling (`C_t = 1`).
+    pub fn identity(period: f64) -> Result<Self, ScalingError> {
+        Self::new(period, Vec::new(), true)
+    }
+
+    /// Cycle time `T` (s).
+    pub fn period(&self) -> f64 {
+        self.period
+    }
+    /// The regions.
+    pub fn regions(&self) -> &[GaussianRegion] {
+        &self.regions
+    }
+    /// Whether the Gaussians wrap around the cycle.
+    pub fn periodic(&self) -> bool {
+        self.periodic
+    }
+    /// The normalisation factor `T / int_0^T c` of eq. (2).
+    pub fn normalisation(&self) -> f64 {
+        self.norm
+    }
+
+    /// Unnormalised `c(t)` and its derivative.
+    fn raw(&self, t: f64) -> (f64, f64) {
+        let (mut c, mut cd) = (1.0, 0.0);
+        for (r, &k) in self.regions.iter().zip(&self.images) {
+            for j in -k..=k {
+                let d = t - r.t_i - j as f64 * self.period;
+                let g = (-3.0 * d * d / (r.b_i * r.b_i)).exp();
+                c += r.a_i * g;
+                cd += r.a_i * g * (-6.0 * d / (r.b_i * r.b_i));
+            }
+        }
+        (c, cd)
+    }
+
+    /// `int_0^t c` in closed form (erf).
+    fn raw_integral(&self, t: f64) -> f64 {
+        // int exp(-3 s^2 / B^2) ds = B sqrt(pi/3)/2 erf(sqrt(3) s / B).
+        let mut total = t;
+        let s3 = 3.0_f64.sqrt();
+        let half_sqrt_pi_3 = 0.5 * (PI / 3.0).sqrt();
+        for (r, &k) in self.regions.iter().zip(&self.images) {
+            for j in -k..=k {
+                let c = r.t_i + j as f64 * self.period;
+                total += r.a_i * r.b_i * half_sqrt_pi_3 * (libm::erf(s3 * (t - c) / r.b_i) - libm::erf(s3 * (0.0 - c) / r.b_i));
+            }
+        }
+        total
+    }
+
+    /// `C_t(t)` (-), eq. (2).
+    pub fn c_t(&self, t: f64) -> f64 {
+        self.raw(t).0 * self.norm
+    }
+
+    /// `dC_t/dt` (1/s).
+    pub fn c_t_dot(&self, t: f64) -> f64 {
+        self.raw(t).1 * self.norm
+    }
+
+    /// The new clock `t'(t) = int_0^t C_t` (s), closed form; `t'(T) = T`.
+    pub fn new_time(&self, t: f64) -> f64 {
+        if t == self.period {
+            return self.period;
+        }
+        self.raw_integral(t) * self.norm
+    }
+
+    fn check_positive(&self) -> Result<(), ScalingError> {
+        if self.regions.is_empty() {
+            return Ok(());
+        }
+        let b_min = self.regions.iter().fold(f64::INFINITY, |m, r| m.min(r.b_i));
+        let n = ((20.0 * self.period / b_min).ceil() as usize).clamp(4096, 2_000_000);
+        let h = self.period / n as f64;
+        let raw = |t: f64| self.raw(t).0;
+        // Lowest grid point, then golden-section refinement in its neighbourhood.
+        let (mut k_min, mut v_min) = (0, f64::INFINITY);
+        for k in 0..=n {
+            let v = raw(k as f64 * h);
+            if v < v_min {
+                v_min = v;
+                k_min = k;
+            }
+        }
+        let (mut a, mut b) = ((k_min as f64 - 1.0) * h, (k_min as f64 + 1.0) * h);
+        if !self.periodic {
+            a = a.max(0.0);
+            b = b.min(self.period);
+        }
+        let g = 0.5 * (5.0_f64.sqrt() - 1.0);
+        for _ in 0..60 {
+            let (c, d) = (b - g * (b - a), a + g * (b - a));
+            if raw(c) < raw(d) {
+                b = d;
+            } else {
+                a = c;
+            }
+        }
+        let t = 0.5 * (a + b);
+        let value = raw(t).min(v_min);
+        if value <= 1e-9 {
+            let t = if self.periodic { t.rem_euclid(self.period) } else { t };
+            let region = (0..self.regions.len())
+                .min_by(|&i, &j| {
+                    let gi = self.regions[i].a_i * (-3.0 * (t - self.regions[i].t_i).powi(2) / self.regions[i].b_i.powi(2)).exp();
+                    let gj = self.regions[j].a_i * (-3.0 * (t - self.regions[j].t_i).powi(2) / self.regions[j].b_i.powi(2)).exp();
+                    gi.total_cmp(&gj)
+                })
+                .unwrap_or(0);
+            let r = self.regions[region];
+            return Err(ScalingError::NotPositive { t, value: value * self.norm, region, t_i: r.t_i, a_i: r.a_i });
+        }
+        Ok(())
+    }
+
+    /// Retime a trajectory spanning exactly `[0, T]`: the same poses at `t'(t_k)`, velocities
+    /// and accelerations by the exact chain rule. The cycle time is preserved (`t'(T) = T`).
+    pub fn retime(&self, traj: &CartesianTrajectory) -> Result<CartesianTrajectory, ScalingError> {
+        self.check_span(traj)?;
+        let n = traj.len();
+        let (mut t, mut xd, mut xdd) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
+        for k in 0..n {
+            let tk = traj.t()[k];
+            let (c, cd) = (self.c_t(tk), self.c_t_dot(tk));
+            let (v, a) = (traj.xd()[k], traj.xdd()[k]);
+            t.push(self.new_time(tk));
+            xd.push(v / c);
+            xdd.push(a / (c * c) - v * (cd / (c * c * c)));
+        }
+        Ok(CartesianTrajectory::new(t, traj.x().to_vec(), xd, xdd).expect("a positive C_t keeps time increasing and values finite"))
+    }
+
+    /// The paper's discrete variant: each time step multiplied by `C_t` at its midpoint, the
+    /// steps then rescaled so that they add up to exactly `T` (eq. 2 applied to the Riemann sum);
+    /// velocities and accelerations by central finite differences of the retimed samples
+    /// (one-sided at the ends), as one would do with the paper's time arrays. For comparison.
+    pub fn retime_discrete(&self, traj: &CartesianTrajectory) -> Result<CartesianTrajectory, ScalingError> {
+        self.check_span(traj)?;
+        let n = traj.len();
+        let t0 = traj.t();
+        let steps: Vec<f64> = (1..n).map(|k| (t0[k] - t0[k - 1]) * self.c_t(0.5 * (t0[k] + t0[k - 1]))).collect();
+        let total: f64 = steps.iter().sum();
+        let mut t = Vec::with_capacity(n);
+        t.push(0.0);
+        let mut acc = 0.0;
+        for (k, s) in steps.iter().enumerate() {
+            acc += s;
+            t.push(if k + 2 == n { self.period } else { acc * self.period / total });
+        }
+        let x = traj.x().to_vec();
+        let xd = finite_difference(&t, &x);
+        let xdd = finite_difference(&t, &xd);
+        Ok(CartesianTrajectory::new(t, x, xd, xdd).expect("positive steps keep time increasing"))
+    }
+
+    fn check_span(&self, traj: &CartesianTrajectory) -> Result<(), ScalingError> {
+        let (start, end) = (traj.t()[0], traj.t()[traj.len() - 1]);
+        if start != 0.0 || (end - self.period).abs() > 1e-12 * self.period {
+            return Err(ScalingError::Span { start, end, period: self.period });
+        }
+        Ok(())
+    }
+}
+
+/// Non-uniform central differences (second-order), one-sided at the ends.
+fn finite_difference(t: &[f64], y: &[Pose]) -> Vec<Pose> {
+    let n = t.len();
+    let mut d = vec![Pose::zeros(); n];
+    for k in 1..n - 1 {
+        let (h0, h1) = (t[k] - t[k - 1], t[k + 1] - t[k]);
+        d[k] = (y[k + 1] - y[k]) * (h0 / (h1 * (h0 + h1))) + (y[k] - y[k - 1]) * (h1 / (h0 * (h0 + h1)));
+    }
+    d[0] = (y[1] - y[0]) / (t[1] - t[0]);
+    d[n - 1] = (y[n - 1] - y[n - 2]) / (t[n - 1] - t[n - 2]);
+    d
+}
+
+/// Romberg integration of `f` over `[a, b]` to relative tolerance `tol` (the paper's scheme for
+/// the integrals of eq. 2; here only a cross-check of the closed form).
+pub fn romberg(f: impl Fn(f64) -> f64, a: f64, b: f64, tol: f64) -> f64 {
+    let mut r = vec![vec![0.0; 25]; 25];
+    let mut h = b - a;
+    r[0][0] = 0.5 * h * (f(a) + f(b));
+    for i in 1..25 {
+        h *= 0.5;
+        let m = 1usize << (i - 1);
+        let s: f64 = (0..m).map(|k| f(a + (2 * k + 1) as f64 * h)).sum();
+        r[i][0] = 0.5 * r[i - 1][0] + h * s;
+        let mut p = 1.0;
+        for j in 1..=i {
+            p *= 4.0;
+            r[i][j] = r[i][j - 1] + (r[i][j - 1] - r[i - 1][j - 1]) / (p - 1.0);
+        }
+        if i > 4 && (r[i][i] - r[i - 1][i - 1]).abs() <= tol * r[i][i].abs() {
+            return r[i][i];
+        }
+    }
+    r[24][24]
+}
+
+/// Table 1 of the paper: `(t_i/T, A_i, B_i/T)` of the four critical points at 1 Hz.
+pub const TABLE1: [(f64, f64, f64); 4] = [(0.15, 0.5, 0.15), (0.31, 0.3, 0.12), (0.69, 0.3, 0.12), (0.85, 0.5, 0.15)];
+
+/// The regions of Table 1 for a cycle time `T` (centres and widths as fractions of `T`).
+pub fn table1_regions(period: f64) -> Vec<GaussianRegion> {
+    TABLE1.iter().map(|&(t, a, b)| GaussianRegion { t_i: t * period, a_i: a, b_i: b * period }).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn integral_is_the_cycle_time_against_romberg() {
+        for periodic in [false, true] {
+            let s = TimeScaling::new(1.0, table1_regions(1.0), periodic).unwrap();
+            let q = romberg(|t| s.c_t(t), 0.0, 1.0, 1e-14);
+            assert!((q - 1.0).abs() < 1e-10, "periodic={periodic}: {q}");
+            for t in [0.1, 0.37, 0.8] {
+                let q = romberg(|u| s.c_t(u), 0.0, t, 1e-14);
+                assert!((q - s.new_time(t)).abs() < 1e-10);
+            }
+        }
+    }
+
+    #[test]
+    fn periodic_scaling_is_periodic() {
+        let s = TimeScaling::new(0.5, vec![GaussianRegion { t_i: 0.05, a_i: 0.8, b_i: 0.2 }], true).unwrap();
+        assert!((s.c_t(0.0) - s.c_t(0.5)).abs() < 1e-14);
+        assert!((s.c_t_dot(0.0) - s.c_t_dot(0.5)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bad_scalings_are_named() {
+        let r = |t_i, a_i, b_i| GaussianRegion { t_i, a_i, b_i };
+        let e = TimeScaling::new(1.0, vec![r(0.2, 0.5, 0.1), r(0.5, 0.5, 0.0)], true).unwrap_err();
+        assert!(matches!(e, ScalingError::Width { region: 1, .. }), "{e}");
+        let e = TimeScaling::new(1.0, vec![r(1.2, 0.5, 0.1)], true).unwrap_err();
+        assert!(matches!(e, ScalingError::Centre { region: 0, .. }), "{e}");
+        let e = TimeScaling::new(1.0, vec![r(0.2, 0.5, 0.1), r(0.6, -1.5, 0.1)], true).unwrap_err();
+        assert!(matches!(e, ScalingError::NotPositive { region: 1, .. }), "{e}");
+        assert!(e.to_string().contains("backwards"));
+        // Negative A allowed while C_t stays positive.
+        assert!(TimeScaling::new(1.0, vec![r(0.6, -0.5, 0.1)], true).is_ok());
+        assert!(TimeScaling::new(-1.0, vec![], true).is_err());
+        assert!(TimeScaling::new(1.0, vec![r(0.5, f64::NAN, 0.1)], true).is_err());
+    }
+}
