@@ -1,14 +1,24 @@
 //! The channels of the MCAP trace, data-driven: a [`Channel`] is a topic, a schema (a list of
 //! numeric fields with their units) and the values at each of its sample times. To add a channel
-//! (torques, schedule, simulation), add its data to [`Trace`] and push one more [`Channel`] in
+//! (schedule, simulation), add its data to [`Trace`] and push one more [`Channel`] in
 //! [`channels`]; [`crate::mcap_out`] needs no change.
 //!
-//! Every message is a JSON object: `t` (trajectory time, s) first, then the channel's fields.
+//! Every message is one flat JSON object (so Foxglove plots each field): `t` (trajectory time, s)
+//! first, then the channel's fields.
 
 use pmc_kin::Joints;
 
 use crate::pipeline::Trace;
-use crate::MOTORS;
+use crate::{MOTORS, MOTOR_IDS};
+
+/// The parts of `/motors/torque` after the totals `tau_*`: field prefix and what it is.
+const TORQUE_PARTS: [(&str, &str); 5] = [
+    ("inertial", "inertial torque I Psi_ddot"),
+    ("velocity_product", "Coriolis and centrifugal torque C Psi_dot"),
+    ("gravity", "torque holding against gravity"),
+    ("friction", "torque against viscous and Coulomb friction"),
+    ("external", "torque resisting the external wrench"),
+];
 
 /// One numeric field of a message.
 #[derive(Clone, Debug, PartialEq)]
@@ -88,6 +98,7 @@ pub fn channels(trace: &Trace) -> Vec<Channel<'_>> {
     let cart = &trace.cartesian;
     let joint = &trace.joint;
     let t = cart.t();
+    let peak_torque = trace.robot.motor.peak_torque;
     let pose_fields = [
         ("x", "gripper position x_c (m)"),
         ("y", "gripper position y_c (m)"),
@@ -114,6 +125,31 @@ pub fn channels(trace: &Trace) -> Vec<Channel<'_>> {
         motor_channel("/motors/angle", "pmc.MotorAngle", "angle", "rad", t, joint.psi()),
         motor_channel("/motors/speed", "pmc.MotorSpeed", "speed", "rad/s", t, joint.psi_d()),
         motor_channel("/motors/acceleration", "pmc.MotorAcceleration", "angular acceleration", "rad/s^2", t, joint.psi_dd()),
+        Channel {
+            topic: "/motors/torque",
+            schema_name: "pmc.MotorTorque",
+            description: "motor torques from the inverse dynamics: totals tau_* = inertial_* + velocity_product_* + gravity_* + friction_* + external_*",
+            fields: MOTOR_IDS
+                .iter()
+                .map(|m| Field::new(format!("tau_{m}"), format!("torque of motor {m} (N m)")))
+                .chain(TORQUE_PARTS.iter().flat_map(|(part, what)| {
+                    MOTOR_IDS.iter().map(move |m| Field::new(format!("{part}_{m}"), format!("{what}, motor {m} (N m)")))
+                }))
+                .collect(),
+            times: t,
+            values: Box::new(|k| {
+                let b = &trace.torques[k];
+                [b.total, b.inertial, b.velocity_product, b.gravity, b.friction, b.external].iter().flat_map(|j| j.iter().copied()).collect()
+            }),
+        },
+        Channel {
+            topic: "/motors/torque_ratio",
+            schema_name: "pmc.MotorTorqueRatio",
+            description: "|tau| over the motor's peak torque, per motor",
+            fields: MOTOR_IDS.iter().map(|m| Field::new(format!("ratio_{m}"), format!("|tau| of motor {m} over its peak torque (-)"))).collect(),
+            times: t,
+            values: Box::new(move |k| trace.torques[k].total.iter().map(|v| v.abs() / peak_torque).collect()),
+        },
         Channel {
             topic: "/kinematics/condition",
             schema_name: "pmc.Condition",

@@ -3,6 +3,7 @@
 
 use std::path::PathBuf;
 
+use pmc_dyn::DynError;
 use pmc_kin::{ParamError, TrajectoryError};
 use thiserror::Error;
 
@@ -24,6 +25,9 @@ pub enum CliError {
     /// The trajectory could not be read or built (the message names file, line or sample).
     #[error(transparent)]
     Trajectory(#[from] TrajectoryError),
+    /// The dynamics failed (the message names the sample).
+    #[error("dynamics: {0}")]
+    Dynamics(#[from] DynError),
     /// Some samples of the trajectory are out of reach of the robot (or singular).
     #[error("trajectory is not reachable: {unreachable} of {samples} samples fail; first: {first}")]
     Unreachable {

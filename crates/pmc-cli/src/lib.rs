@@ -28,3 +28,7 @@ pub const VERSION: &str = env!("CARGO_PKG_VERSION");
 
 /// Names of the four motors, in the order of `pmc_kin::Joints`.
 pub const MOTORS: [&str; 4] = ["psi_1L", "psi_1R", "psi_2L", "psi_2R"];
+
+/// Short names of the four motors (C-drive and screw), in the same order: field suffixes of the
+/// torque channels and names in the summary text.
+pub const MOTOR_IDS: [&str; 4] = ["1L", "1R", "2L", "2R"];

@@ -1,18 +1,20 @@
 //! The one entry point: [`run`] takes a [`Scenario`] to a [`Report`]: load the robot, build the
-//! Cartesian trajectory, check that every sample is reachable, map it to the motors, summarise
-//! and write the outputs. Everything is computed before the first file is written, and each file
-//! is written whole or not at all, so a failing run leaves no partial output.
+//! Cartesian trajectory, check that every sample is reachable, map it to the motors, compute the
+//! motor torques at every sample (and, for the Adept cycle, the frequency limit), summarise and
+//! write the outputs. Everything is computed before the first file is written, and each file is
+//! written whole or not at all, so a failing run leaves no partial output.
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
+use pmc_dyn::{adept_frequency_limit, torque_trajectory, DynOptions, Dynamics, TorqueBreakdown};
 use pmc_kin::{CartesianTrajectory, JointTrajectory, Kinematics, PmcParams, TrajectoryError};
 
 use crate::channels::channels;
 use crate::error::CliError;
 use crate::mcap_out;
-use crate::scenario::{Scenario, TrajectorySpec};
-use crate::summary::{Reachability, Summary};
+use crate::scenario::{Scenario, TrajectorySpec, DEFAULT_SAMPLES};
+use crate::summary::{FrequencyLimitSummary, Reachability, Summary};
 
 /// Everything a run computed, sample by sample (all arrays have one entry per sample).
 #[derive(Clone, Debug, PartialEq)]
@@ -25,7 +27,16 @@ pub struct Trace {
     pub joint: JointTrajectory,
     /// 2-norm condition number of the Jacobian `dPsi/dx` (-).
     pub condition: Vec<f64>,
+    /// Options of the dynamic model the torques were computed with.
+    pub dyn_options: DynOptions,
+    /// Motor torques by origin (N m), from the inverse dynamics.
+    pub torques: Vec<TorqueBreakdown>,
 }
+
+/// Samples per trial cycle of the frequency-limit search. Fixed, so that the limit depends on the
+/// robot, the cycle's shape and the model options only, not on `trajectory.samples`; 1001 samples
+/// give the same limits as 100,001 to the search's 1e-3 Hz, at a fraction of the cost.
+pub const FREQUENCY_SEARCH_SAMPLES: usize = DEFAULT_SAMPLES;
 
 /// The result of a run.
 #[derive(Clone, Debug, PartialEq)]
@@ -67,8 +78,18 @@ pub fn run(scenario: &Scenario) -> Result<Report, CliError> {
         });
     }
     let joint = cartesian.to_joint(&kin)?;
-    let trace = Trace { robot, cartesian, joint, condition };
-    let mut summary = Summary::new(source, &trace.robot, &trace, reachability);
+    let dyn_spec = &scenario.dynamics;
+    let dynamics = Dynamics::with_options(&robot, dyn_spec.options());
+    let torques = torque_trajectory(&dynamics, &joint)?;
+    let frequency_limit = match &scenario.trajectory {
+        TrajectorySpec::Adept(a) if dyn_spec.frequency_limit => {
+            let limit = adept_frequency_limit(&dynamics, &robot.motor, &a.adept, FREQUENCY_SEARCH_SAMPLES, dyn_spec.f_max)?;
+            Some(FrequencyLimitSummary::new(&limit, dyn_spec.f_max))
+        }
+        _ => None,
+    };
+    let trace = Trace { robot, cartesian, joint, condition, dyn_options: dynamics.options, torques };
+    let mut summary = Summary::new(source, &trace.robot, &trace, reachability, frequency_limit);
 
     let out = &scenario.output;
     let mcap_path = out.mcap_path();
@@ -161,7 +182,15 @@ mod tests {
 
         let summary = mcap::Summary::read(&bytes).unwrap().expect("summary section");
         let topics: Vec<&str> = summary.channels.values().map(|c| c.topic.as_str()).collect();
-        let expected = ["/reference/pose", "/motors/angle", "/motors/speed", "/motors/acceleration", "/kinematics/condition"];
+        let expected = [
+            "/reference/pose",
+            "/motors/angle",
+            "/motors/speed",
+            "/motors/acceleration",
+            "/motors/torque",
+            "/motors/torque_ratio",
+            "/kinematics/condition",
+        ];
         assert_eq!(summary.channels.len(), expected.len(), "{topics:?}");
         for c in summary.channels.values() {
             assert!(expected.contains(&c.topic.as_str()), "{}", c.topic);
@@ -194,6 +223,24 @@ mod tests {
             if m.channel.topic == "/motors/speed" && m.sequence == 10 {
                 assert_eq!(v["psi_2R"].as_f64().unwrap(), report.trace.joint.psi_d()[10][3]);
             }
+            let k = m.sequence as usize;
+            let b = &report.trace.torques[k];
+            if m.channel.topic == "/motors/torque" {
+                // One flat object: t, 4 totals and 5 parts of 4 motors, the parts summing to the total.
+                assert_eq!(v.as_object().unwrap().len(), 1 + 24, "{v}");
+                for (i, id) in crate::MOTOR_IDS.iter().enumerate() {
+                    // serde_json parses floats to within an ulp.
+                    assert!((v[format!("tau_{id}")].as_f64().unwrap() - b.total[i]).abs() < 1e-12);
+                    let parts: f64 = ["inertial", "velocity_product", "gravity", "friction", "external"]
+                        .iter()
+                        .map(|p| v[format!("{p}_{id}")].as_f64().unwrap())
+                        .sum();
+                    assert!((parts - b.total[i]).abs() < 1e-12, "{id} at sample {k}: {parts} vs {}", b.total[i]);
+                }
+            }
+            if m.channel.topic == "/motors/torque_ratio" {
+                assert!((v["ratio_2L"].as_f64().unwrap() - b.total[2].abs() / report.trace.robot.motor.peak_torque).abs() < 1e-12);
+            }
         }
         assert_eq!(counts.len(), expected.len());
         assert!(counts.values().all(|&n| n == samples), "{counts:?}");
@@ -205,6 +252,40 @@ mod tests {
         assert_eq!(PmcParams::from_toml_str(&meta["robot"]).unwrap(), PmcParams::default());
         let scenario = Scenario::from_toml_str(&meta["scenario"], "metadata", Path::new("")).unwrap();
         assert_eq!(scenario, default_cycle(&dir, samples));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn motor_checks_name_the_hardest_motor() {
+        let dir = test_dir("motor_checks");
+        let mut s = default_cycle(&dir, 501);
+        s.trajectory = TrajectorySpec::Adept(crate::scenario::AdeptSpec { frequency: 3.0, samples: 501, adept: Default::default() });
+        let d = run(&s).unwrap().summary.dynamics;
+        let argmax = (0..4).max_by(|&a, &b| d.peak_torque_ratio[a].total_cmp(&d.peak_torque_ratio[b])).unwrap();
+        assert_eq!(d.hardest_motor, crate::MOTORS[argmax]);
+        assert_eq!(d.hardest_motor_t_s, d.peak_torque_t_s[argmax]);
+        for i in 0..4 {
+            assert!((d.peak_torque_ratio[i] - d.peak_torque_nm[i] / d.motor_peak_torque_nm).abs() < 1e-12);
+            assert!((d.rms_torque_ratio[i] - d.rms_torque_nm[i] / d.motor_rated_torque_nm).abs() < 1e-12);
+            assert!(d.rms_torque_nm[i] > 0.0 && d.rms_torque_nm[i] <= d.peak_torque_nm[i]);
+        }
+        // At 3 Hz within peak torque and speed, but over the rated RMS torque; the frequency search
+        // brackets 3 Hz and names a motor.
+        let over = |r: &[f64; 4]| r.iter().any(|&r| r > 1.0);
+        assert!(!over(&d.peak_torque_ratio) && !over(&d.speed_ratio) && over(&d.rms_torque_ratio), "{d:?}");
+        assert!(!d.within_limits);
+        let l = d.frequency_limit.as_ref().expect("frequency limit");
+        let (ft, fs) = (l.peak_torque_hz.unwrap(), l.speed_hz.unwrap());
+        assert!(ft > 3.0 && ft < l.f_max_hz && fs > 3.0, "{l:?}");
+        assert!(crate::MOTORS.contains(&l.first_motor.unwrap()));
+        // The speed ratio is linear in the frequency: the speed limit is where it reaches 1.
+        let speed_ratio = d.speed_ratio.iter().fold(0.0_f64, |m, &r| m.max(r));
+        assert!((fs - 3.0 / speed_ratio).abs() < 2e-3, "{fs} vs {}", 3.0 / speed_ratio);
+        let text = run(&s).unwrap().summary.torques_text();
+        assert!(text.contains(&format!("motor {} first", &l.first_motor.unwrap()[4..])), "{text}");
+        // No search when switched off; a CSV trajectory has none either.
+        s.dynamics.frequency_limit = false;
+        assert_eq!(run(&s).unwrap().summary.dynamics.frequency_limit, None);
         let _ = std::fs::remove_dir_all(&dir);
     }
 

@@ -13,18 +13,28 @@
 //!
 //! # ... or a CSV file of poses:  kind = "csv" and  path = "poses.csv"
 //!
+//! [dynamics]                # optional, defaults shown
+//! coulomb = false           # Coulomb friction at the motors (robot's motor.coulomb_friction)
+//! coulomb_smoothing = 0.05  # speed (rad/s) over which Coulomb friction is smoothed (tanh)
+//! external_wrench = { force = [0.0, 0.0, -10.0], moment = [0.0, 0.0, 0.0] }  # optional (N, N m)
+//! frequency_limit = true    # Adept only: search the frequencies where motors run out
+//! f_max = 20.0              # upper end of that search (Hz)
+//!
 //! [output]                  # optional
-//! dir = "out"               # default "out"
+//! dir = "out"               # default "out", relative to the current directory
 //! mcap = "trace.mcap"       # default "trace.mcap", a file name inside dir
 //! summary_json = "summary.json"   # optional, a file name inside dir
 //! ```
 //!
-//! Paths in a scenario file are relative to the file's directory; [`Scenario::from_file`]
-//! resolves them, so a loaded [`Scenario`] holds paths usable from the current directory.
+//! Input paths (`robot.file`, `trajectory.path`) are relative to the scenario file's directory;
+//! [`Scenario::from_file`] resolves them, so a loaded [`Scenario`] holds paths usable from the
+//! current directory. The output directory `output.dir` is relative to the current directory
+//! (like `pmc run --out`), so `pmc run examples/cycle.toml` writes `out/trace.mcap`.
 //! Unknown keys are errors. Every error names the file and the key (and the line for TOML errors).
 
 use std::path::{Path, PathBuf};
 
+use pmc_dyn::{DynOptions, Wrench};
 use pmc_kin::{AdeptCycle, TrajectoryError};
 use serde::{Deserialize, Serialize};
 
@@ -42,6 +52,9 @@ pub struct Scenario {
     pub robot: RobotSpec,
     /// The reference trajectory (`[trajectory]`).
     pub trajectory: TrajectorySpec,
+    /// The dynamic model and the motor checks (`[dynamics]`).
+    #[serde(default)]
+    pub dynamics: DynamicsSpec,
     /// Where the outputs go (`[output]`).
     #[serde(default)]
     pub output: OutputSpec,
@@ -162,11 +175,47 @@ fn adept_without_frequency<S: serde::Serializer>(c: &Option<AdeptCycle>, s: S) -
     value.serialize(s)
 }
 
+/// `[dynamics]`: options of the dynamic model (mapped onto [`DynOptions`]) and of the
+/// frequency-limit search.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DynamicsSpec {
+    /// Include Coulomb friction (`motor.coulomb_friction`, N m) at each motor.
+    pub coulomb: bool,
+    /// Speed (rad/s, > 0) over which Coulomb friction is smoothed: `tau_c tanh(psi_d / speed)`.
+    pub coulomb_smoothing: f64,
+    /// Constant external wrench on the gripper, at the payload's centre of mass (world frame):
+    /// `force` (N) and `moment` (N m), both required.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub external_wrench: Option<Wrench>,
+    /// For an Adept trajectory, search the cycle frequencies at which the first motor exceeds
+    /// its peak torque and its maximum speed, each trial cycle sampled at
+    /// [`crate::pipeline::FREQUENCY_SEARCH_SAMPLES`] points (ignored for CSV trajectories).
+    pub frequency_limit: bool,
+    /// Upper end of that search (Hz, > 0).
+    pub f_max: f64,
+}
+
+impl Default for DynamicsSpec {
+    fn default() -> Self {
+        let o = DynOptions::default();
+        DynamicsSpec { coulomb: o.coulomb, coulomb_smoothing: o.coulomb_smoothing, external_wrench: o.external_wrench, frequency_limit: true, f_max: 20.0 }
+    }
+}
+
+impl DynamicsSpec {
+    /// The model options.
+    pub fn options(&self) -> DynOptions {
+        DynOptions { coulomb: self.coulomb, coulomb_smoothing: self.coulomb_smoothing, external_wrench: self.external_wrench }
+    }
+}
+
 /// `[output]`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct OutputSpec {
-    /// Output directory, created if missing.
+    /// Output directory, created if missing; relative to the current directory (not to the
+    /// scenario file).
     #[serde(default = "default_dir")]
     pub dir: PathBuf,
     /// File name of the MCAP trace inside `dir`.
@@ -214,11 +263,13 @@ impl Scenario {
         Scenario {
             robot: RobotSpec::default(),
             trajectory: TrajectorySpec::Adept(AdeptSpec { frequency, samples, adept: AdeptCycle::default() }),
+            dynamics: DynamicsSpec::default(),
             output: OutputSpec::default(),
         }
     }
 
-    /// Read a scenario file, resolve its relative paths against its directory and validate it.
+    /// Read a scenario file, resolve its relative input paths against its directory (not
+    /// `output.dir`, which stays relative to the current directory) and validate it.
     pub fn from_file(path: impl AsRef<Path>) -> Result<Self, CliError> {
         let path = path.as_ref();
         let text = std::fs::read_to_string(path).map_err(|e| CliError::io(path, e))?;
@@ -226,8 +277,8 @@ impl Scenario {
         Self::from_toml_str(&text, &path.display().to_string(), base)
     }
 
-    /// Parse scenario TOML; `origin` names it in errors, relative paths are resolved against
-    /// `base_dir`. The result is validated.
+    /// Parse scenario TOML; `origin` names it in errors, relative input paths (`robot.file`,
+    /// `trajectory.path`) are resolved against `base_dir`. The result is validated.
     pub fn from_toml_str(text: &str, origin: &str, base_dir: &Path) -> Result<Self, CliError> {
         let error = |e: toml::de::Error| CliError::scenario(origin, toml_message(text, &e));
         // `frequency` belongs to [trajectory]; AdeptCycle would take it silently in [trajectory.adept].
@@ -248,7 +299,6 @@ impl Scenario {
         if let TrajectorySpec::Csv(c) = &mut s.trajectory {
             resolve(&mut c.path);
         }
-        resolve(&mut s.output.dir);
         s.validate(origin)?;
         Ok(s)
     }
@@ -274,6 +324,19 @@ impl Scenario {
             TrajectorySpec::Csv(c) => {
                 if c.path.as_os_str().is_empty() {
                     return bad("trajectory.path: must not be empty".into());
+                }
+            }
+        }
+        let d = &self.dynamics;
+        for (key, value) in [("dynamics.coulomb_smoothing", d.coulomb_smoothing), ("dynamics.f_max", d.f_max)] {
+            if !(value.is_finite() && value > 0.0) {
+                return bad(format!("{key} = {value}: must be positive and finite"));
+            }
+        }
+        if let Some(w) = &d.external_wrench {
+            for (key, v) in [("force", &w.force), ("moment", &w.moment)] {
+                if !v.iter().all(|x| x.is_finite()) {
+                    return bad(format!("dynamics.external_wrench.{key} = {v:?}: must be finite"));
                 }
             }
         }
@@ -320,7 +383,9 @@ mod tests {
         assert_eq!((a.frequency, a.samples, a.adept.width), (2.0, DEFAULT_SAMPLES, 0.2));
         assert_eq!(a.cycle().frequency, 2.0);
         assert_eq!(a.cycle().height, AdeptCycle::default().height);
-        assert_eq!(s.output.mcap_path(), Path::new("base/out/trace.mcap"));
+        // Output paths are not resolved against the scenario's directory.
+        assert_eq!(s.output.mcap_path(), Path::new("out/trace.mcap"));
+        assert_eq!(s.dynamics, DynamicsSpec::default());
         assert_eq!(s.output.summary_path(), None);
         // The resolved text reads back to the same scenario (paths already resolved).
         let again = Scenario::from_toml_str(&s.to_toml_string().unwrap(), "again", Path::new("")).unwrap();
@@ -387,6 +452,47 @@ mod tests {
         assert!(e.contains("output.mcap"), "{e}");
         let e = err("[trajectory\n");
         assert!(e.contains("line 1"), "{e}");
+    }
+
+    #[test]
+    fn output_dir_stays_relative_to_the_current_directory() {
+        let s = parse("[trajectory]\nkind = \"adept\"\nfrequency = 1\n[output]\ndir = \"o/p\"\n").unwrap();
+        assert_eq!(s.output.dir, Path::new("o/p"));
+    }
+
+    #[test]
+    fn dynamics_section_maps_onto_options() {
+        let s = parse(
+            "[trajectory]\nkind = \"adept\"\nfrequency = 1\n[dynamics]\ncoulomb = true\ncoulomb_smoothing = 0.1\n\
+             external_wrench = { force = [0, 0, -10], moment = [0, 0, 0.5] }\nfrequency_limit = false\nf_max = 8\n",
+        )
+        .unwrap();
+        let o = s.dynamics.options();
+        assert!(o.coulomb && o.coulomb_smoothing == 0.1);
+        assert_eq!(o.external_wrench, Some(Wrench { force: [0.0, 0.0, -10.0], moment: [0.0, 0.0, 0.5] }));
+        assert_eq!((s.dynamics.frequency_limit, s.dynamics.f_max), (false, 8.0));
+        let again = Scenario::from_toml_str(&s.to_toml_string().unwrap(), "again", Path::new("")).unwrap();
+        assert_eq!(again, s);
+    }
+
+    #[test]
+    fn bad_dynamics_keys_and_values_are_named() {
+        let head = "[trajectory]\nkind = \"adept\"\nfrequency = 1\n[dynamics]\n";
+        let e = err(&format!("{head}coulomb = true\ncolumb_smoothing = 0.1\n"));
+        assert!(e.starts_with("s.toml: line 6 (columb_smoothing = 0.1)") && e.contains("unknown field `columb_smoothing`"), "{e}");
+        let e = err(&format!("{head}external_wrench = {{ force = [0, 0, 1], torque = [0, 0, 0] }}\n"));
+        assert!(e.contains("line 5") && e.contains("`torque`"), "{e}");
+        let e = err(&format!("{head}external_wrench = {{ force = [0, 0, 1] }}\n"));
+        assert!(e.contains("line 5") && e.contains("`moment`"), "{e}");
+        let e = err(&format!("{head}coulomb = \"yes\"\n"));
+        assert!(e.contains("line 5 (coulomb = \"yes\")"), "{e}");
+        let e = err(&format!("{head}f_max = 0\n"));
+        assert!(e.contains("dynamics.f_max = 0: must be positive"), "{e}");
+        let e = err(&format!("{head}coulomb_smoothing = -1\n"));
+        assert!(e.contains("dynamics.coulomb_smoothing = -1"), "{e}");
+        let e = err(&format!("{head}external_wrench = {{ force = [0, 0, nan], moment = [0, 0, 0] }}\n"));
+        assert!(e.contains("dynamics.external_wrench.force"), "{e}");
+        assert!(!e.contains('\n'), "{e}");
     }
 
     #[test]

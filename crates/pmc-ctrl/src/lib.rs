@@ -4,6 +4,7 @@
 #![warn(missing_docs)]
 
 pub mod schedule;
+pub mod sim;
 pub mod drive;
 pub mod error;
 pub mod linalg;

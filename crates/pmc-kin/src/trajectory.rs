@@ -113,6 +113,36 @@ impl CartesianTrajectory {
         self.t[self.t.len() - 1] - self.t[0]
     }
 
+    /// Pose, rate and acceleration at any time `t` in `[t_first, t_last]` (clamped outside) by
+    /// quintic Hermite interpolation of the samples' positions, velocities and accelerations
+    /// (exact for quintics, C2 across samples). `hint` is a sample index to start the search
+    /// from (the previous result's, for sequential access); returns the interval index used.
+    pub fn interpolate(&self, t: f64, hint: usize) -> (Pose, Pose, Pose, usize) {
+        let ts = &self.t;
+        let n = ts.len();
+        let t = t.clamp(ts[0], ts[n - 1]);
+        let mut k = hint.min(n - 2);
+        if !(ts[k] <= t && t <= ts[k + 1]) {
+            k = match ts.binary_search_by(|v| v.total_cmp(&t)) {
+                Ok(i) => i.min(n - 2),
+                Err(i) => i.saturating_sub(1).min(n - 2),
+            };
+        }
+        let h = ts[k + 1] - ts[k];
+        let u = (t - ts[k]) / h;
+        let (p0, v0, a0) = (self.x[k], self.xd[k] * h, self.xdd[k] * (h * h));
+        let (p1, v1, a1) = (self.x[k + 1], self.xd[k + 1] * h, self.xdd[k + 1] * (h * h));
+        let dp = p1 - p0;
+        let c3 = dp * 10.0 - v0 * 6.0 - v1 * 4.0 - (a0 * 3.0 - a1) * 0.5;
+        let c4 = dp * -15.0 + v0 * 8.0 + v1 * 7.0 + (a0 * 3.0 - a1 * 2.0) * 0.5;
+        let c5 = dp * 6.0 - (v0 + v1) * 3.0 - (a0 - a1) * 0.5;
+        let c2 = a0 * 0.5;
+        let x = p0 + (v0 + (c2 + (c3 + (c4 + c5 * u) * u) * u) * u) * u;
+        let xd = (v0 + (c2 * 2.0 + (c3 * 3.0 + (c4 * 4.0 + c5 * (5.0 * u)) * u) * u) * u) / h;
+        let xdd = (c2 * 2.0 + (c3 * 6.0 + (c4 * 12.0 + c5 * (20.0 * u)) * u) * u) / (h * h);
+        (x, xd, xdd, k)
+    }
+
     /// Parse CSV text (see the module documentation); `source` names the file in errors.
     pub fn from_csv_str(text: &str, source: &str) -> Result<Self, TrajectoryError> {
         let csv_err = |line: usize, message: String| TrajectoryError::Csv { path: source.to_string(), line, message };
@@ -285,6 +315,19 @@ mod tests {
         let e = CartesianTrajectory::from_csv_str(text, "a.csv").unwrap_err().to_string();
         assert!(e.contains("line 3") && e.contains("not finite"), "{e}");
         assert!(CartesianTrajectory::from_csv_str("", "a.csv").is_err());
+    }
+
+    #[test]
+    fn interpolation_is_exact_on_a_quintic_and_hits_the_samples() {
+        let f = |t: f64| (t.powi(5) - 2.0 * t.powi(3) + t, 5.0 * t.powi(4) - 6.0 * t * t + 1.0, 20.0 * t.powi(3) - 12.0 * t);
+        let t: Vec<f64> = vec![0.0, 0.3, 0.7, 1.6];
+        let p = |g: fn(&(f64, f64, f64)) -> f64| t.iter().map(|&t| Pose::new(g(&f(t)), 0.0, 0.0, 0.0)).collect::<Vec<_>>();
+        let traj = CartesianTrajectory::new(t.clone(), p(|v| v.0), p(|v| v.1), p(|v| v.2)).unwrap();
+        for &s in &[0.0, 0.1, 0.3, 0.5, 1.0, 1.6] {
+            let (x, xd, xdd, _) = traj.interpolate(s, 0);
+            let (a, b, c) = f(s);
+            assert!((x[0] - a).abs() < 1e-12 && (xd[0] - b).abs() < 1e-11 && (xdd[0] - c).abs() < 1e-9, "{s}");
+        }
     }
 
     #[test]

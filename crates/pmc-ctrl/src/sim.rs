@@ -1,0 +1,576 @@
+//! Closed-loop simulation: the full 11-body plant of `pmc-dyn` integrated by its RK4, a digital
+//! controller (LQR with the minimum-order observer, or the joint PID) sampled at `f_s` with a
+//! zero-order hold on the torque, encoder angles as the only measurement.
+//!
+//! Per control period `h = 1/f_s`, at `t_k = k h`:
+//! 1. measure the motor angles (optionally quantised to the encoder's counts per turn);
+//! 2. evaluate the reference at `t_k` (quintic Hermite interpolation of the Cartesian reference,
+//!    inverse kinematics, and the inverse dynamics for the feed-forward `tau_d`);
+//! 3. LQR: `sigma_p = J_p psi_m`, `sigma_v` from the observer, `tau = K (sigma_d - sigma) + tau_d`
+//!    (eq. 17); PID: `tau = PID(psi_ref - psi_m, psi_d_ref - psi_d_m) (+ tau_d)` with the speed
+//!    from the encoder's backward difference, as a servo drive measures it;
+//! 4. optionally saturate at the motors' peak torque; hold over `[t_k, t_k + h]`;
+//! 5. integrate the plant by `substeps` RK4 steps.
+//!
+//! A run whose motor-angle error exceeds `max_tracking_error`, that leaves the workspace, or
+//! produces a non-finite value stops with [`SimError::Diverged`] (time and state).
+
+use nalgebra::Vector4;
+use serde::{Deserialize, Serialize};
+
+use pmc_dyn::simulate::{split, state, State};
+use pmc_dyn::{rk4_step, DynError, Dynamics};
+use pmc_kin::{CartesianTrajectory, Joints, KinError, PmcParams, Pose};
+
+use crate::drive::{DriveModels, DriveOptions};
+use crate::error::CtrlError;
+use crate::lqr::{LqrController, LqrWeights};
+use crate::observer::{ObserverConfig, RobotObserver};
+use crate::pid::{JointPid, PidConfig};
+
+/// A simulation failed.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum SimError {
+    /// The run diverged.
+    #[error("simulation diverged at t = {t:.6} s (psi = {psi:?} rad, psi_d = {psi_d:?} rad/s): {reason}")]
+    Diverged {
+        /// Time (s).
+        t: f64,
+        /// Motor angles (rad).
+        psi: [f64; 4],
+        /// Motor speeds (rad/s).
+        psi_d: [f64; 4],
+        /// What happened.
+        reason: String,
+    },
+    /// The reference is not reachable.
+    #[error("reference at t = {t:.6} s: {source}")]
+    Reference {
+        /// Time (s).
+        t: f64,
+        /// The kinematic error.
+        #[source]
+        source: KinError,
+    },
+    /// Controller design failed.
+    #[error(transparent)]
+    Control(#[from] CtrlError),
+    /// Dynamics failed outside the loop.
+    #[error(transparent)]
+    Dynamics(#[from] DynError),
+    /// A setting is invalid.
+    #[error("simulation: {key} = {value} {reason}")]
+    Invalid {
+        /// Which setting.
+        key: &'static str,
+        /// Its value.
+        value: f64,
+        /// What is wrong.
+        reason: &'static str,
+    },
+}
+
+/// Which controller.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ControllerKind {
+    /// Independent joint PID (the paper's baseline).
+    Pid,
+    /// LQR on normalised C-drive states with the minimum-order observer (the paper's).
+    Lqr,
+}
+
+impl std::str::FromStr for ControllerKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "pid" => Ok(ControllerKind::Pid),
+            "lqr" => Ok(ControllerKind::Lqr),
+            _ => Err(format!("unknown controller `{s}` (expected pid or lqr)")),
+        }
+    }
+}
+
+impl std::fmt::Display for ControllerKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            ControllerKind::Pid => "pid",
+            ControllerKind::Lqr => "lqr",
+        })
+    }
+}
+
+/// Controller settings (the scenario's `[controller]` section).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerSettings {
+    /// Which controller.
+    pub kind: ControllerKind,
+    /// Controller (and observer) sample rate `f_s` (Hz).
+    pub sample_rate: f64,
+    /// Add the inverse-dynamics feed-forward `tau_d` (eq. 17; for the PID, optional).
+    pub feed_forward: bool,
+    /// Design the drive models with the limb's inertia reflected at the reference's start pose
+    /// (otherwise only the drives' own bodies).
+    pub limb_inertia: bool,
+    /// LQR weights (normalised units).
+    pub lqr: LqrWeights,
+    /// Observer design (`sample_rate` is overridden by the controller's).
+    pub observer: ObserverConfig,
+    /// PID design (`sample_rate` and `feed_forward` are overridden by the controller's).
+    pub pid: PidConfig,
+}
+
+impl Default for ControllerSettings {
+    fn default() -> Self {
+        ControllerSettings {
+            kind: ControllerKind::Lqr,
+            sample_rate: 10_000.0,
+            feed_forward: true,
+            limb_inertia: true,
+            lqr: LqrWeights::default(),
+            observer: ObserverConfig::default(),
+            pid: PidConfig::default(),
+        }
+    }
+}
+
+/// Simulation settings (the scenario's `[simulation]` section).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimulationSettings {
+    /// Number of cycles of the (periodic) reference to run; the last one is the steady state.
+    pub cycles: usize,
+    /// RK4 steps per control period.
+    pub substeps: usize,
+    /// Encoder resolution (counts per motor turn); `None` for ideal angles.
+    pub encoder_counts: Option<u32>,
+    /// Saturate the applied torque at the motors' peak torque.
+    pub saturate: bool,
+    /// Initial motor-angle error (rad), added to the reference's start.
+    pub initial_error: [f64; 4],
+    /// Motor-angle error (rad) beyond which the run is declared diverged.
+    pub max_tracking_error: f64,
+    /// Evaluate the feed-forward at every RK4 stage instead of holding it (for verifying the
+    /// plant against the reference; a real controller holds it).
+    pub continuous_feed_forward: bool,
+    /// Keep the time histories (false for sweeps: only the summary).
+    pub record: bool,
+}
+
+impl Default for SimulationSettings {
+    fn default() -> Self {
+        SimulationSettings {
+            cycles: 3,
+            substeps: 1,
+            encoder_counts: None,
+            saturate: false,
+            initial_error: [0.0; 4],
+            max_tracking_error: 0.5,
+            continuous_feed_forward: false,
+            record: true,
+        }
+    }
+}
+
+/// The reference at one instant.
+#[derive(Clone, Copy, Debug)]
+struct RefPoint {
+    x: Pose,
+    psi: Joints,
+    psi_d: Joints,
+    tau_d: Joints,
+}
+
+/// A periodic reference built from one cycle of a Cartesian trajectory.
+struct Reference<'a> {
+    traj: &'a CartesianTrajectory,
+    dynamics: &'a Dynamics,
+    period: f64,
+    /// Interval index of the last evaluation (sequential access).
+    hint: usize,
+}
+
+impl<'a> Reference<'a> {
+    fn at(&mut self, t: f64) -> Result<RefPoint, SimError> {
+        let local = t - (t / self.period).floor() * self.period;
+        let (x, xd, xdd, k) = self.traj.interpolate(local, self.hint);
+        self.hint = k;
+        let kin = &self.dynamics.bodies.kin;
+        let js = kin.joint_state(&x, &xd, &xdd).map_err(|source| SimError::Reference { t, source })?;
+        let cfg = kin.configuration(&x).map_err(|source| SimError::Reference { t, source })?;
+        let tau_d = self.dynamics.inverse_dynamics_at(&cfg, &js.psi_d, &js.psi_dd).total;
+        Ok(RefPoint { x, psi: js.psi, psi_d: js.psi_d, tau_d })
+    }
+}
+
+/// Time histories of a run (one entry per control period).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SimulationHistory {
+    /// Control instants (s).
+    pub t: Vec<f64>,
+    /// Motor angles (rad), true.
+    pub psi: Vec<Joints>,
+    /// Motor speeds (rad/s), true.
+    pub psi_d: Vec<Joints>,
+    /// Reference motor angles (rad).
+    pub psi_ref: Vec<Joints>,
+    /// Feed-forward torque (N m).
+    pub tau_ff: Vec<Joints>,
+    /// Feedback torque (N m).
+    pub tau_fb: Vec<Joints>,
+    /// Applied torque after saturation (N m).
+    pub tau: Vec<Joints>,
+    /// Observer estimate of `sigma_v` (m/s; LQR only, else zeros).
+    pub sigma_v_hat: Vec<Vector4<f64>>,
+    /// True `sigma_v` (m/s).
+    pub sigma_v: Vec<Vector4<f64>>,
+    /// Gripper position error (mm) through forward kinematics.
+    pub position_error_mm: Vec<f64>,
+    /// Gripper orientation error (deg).
+    pub orientation_error_deg: Vec<f64>,
+    /// Pose of the plant (m, rad).
+    pub pose: Vec<Pose>,
+    /// Reference pose (m, rad).
+    pub pose_ref: Vec<Pose>,
+}
+
+/// Tracking error at the gripper over the steady-state cycle.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct TrackingError {
+    /// Largest position error (mm).
+    pub position_max_mm: f64,
+    /// RMS position error (mm).
+    pub position_rms_mm: f64,
+    /// Largest orientation error (deg).
+    pub orientation_max_deg: f64,
+    /// RMS orientation error (deg).
+    pub orientation_rms_deg: f64,
+    /// Largest motor-angle error per motor (rad).
+    pub joint_max_rad: [f64; 4],
+}
+
+/// Summary of a run (steady state: the last cycle).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SimulationSummary {
+    /// Controller used.
+    pub controller: ControllerKind,
+    /// Sample rate (Hz).
+    pub sample_rate: f64,
+    /// Cycle time of the reference (s).
+    pub cycle_time: f64,
+    /// Cycles run.
+    pub cycles: usize,
+    /// Largest applied `|tau|` per motor (N m).
+    pub max_torque: [f64; 4],
+    /// RMS applied torque per motor (N m).
+    pub rms_torque: [f64; 4],
+    /// Largest `|psi_d|` per motor (rad/s).
+    pub max_speed: [f64; 4],
+    /// Tracking error at the gripper.
+    pub tracking_error: TrackingError,
+    /// Fraction of control periods with some motor beyond its peak torque (before saturation).
+    pub torque_limit_fraction: f64,
+    /// Fraction of control periods with some motor beyond its maximum speed.
+    pub speed_limit_fraction: f64,
+    /// Largest observer error `|sigma_v_hat - sigma_v|` (m/s; LQR only).
+    pub observer_error_max: f64,
+    /// Closed-loop poles of the LQR design (1/s, `[re, im]`), or the PID's placed pole.
+    pub closed_loop_poles: Vec<[f64; 2]>,
+}
+
+/// Result of a closed-loop run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SimulationResult {
+    /// Time histories (empty unless `record`).
+    pub history: SimulationHistory,
+    /// The summary.
+    pub summary: SimulationSummary,
+}
+
+enum Controller {
+    Pid(JointPid),
+    Lqr(Box<(LqrController, RobotObserver)>),
+}
+
+/// Simulate the robot tracking one cycle of `reference` (a Cartesian trajectory over
+/// `[0, T]`, repeated `cycles` times) under `controller`.
+pub fn simulate(
+    params: &PmcParams,
+    dynamics: &Dynamics,
+    reference: &CartesianTrajectory,
+    controller: &ControllerSettings,
+    settings: &SimulationSettings,
+) -> Result<SimulationResult, SimError> {
+    let fs = controller.sample_rate;
+    if !(fs.is_finite() && fs > 0.0) {
+        return Err(SimError::Invalid { key: "controller.sample_rate", value: fs, reason: "must be positive and finite" });
+    }
+    if settings.cycles == 0 || settings.substeps == 0 {
+        return Err(SimError::Invalid { key: "simulation.cycles/substeps", value: 0.0, reason: "must be at least 1" });
+    }
+    if !(settings.max_tracking_error > 0.0) {
+        return Err(SimError::Invalid { key: "simulation.max_tracking_error", value: settings.max_tracking_error, reason: "must be positive" });
+    }
+    let period = reference.duration();
+    let f = 1.0 / period;
+    let h = 1.0 / fs;
+    let mut refs = Reference { traj: reference, dynamics, period, hint: 0 };
+    let r0 = refs.at(0.0)?;
+    let options = if controller.limb_inertia { DriveOptions::with_limb_inertia_at(r0.x) } else { DriveOptions::own_bodies() };
+    let mut poles = Vec::new();
+    let mut ctrl = match controller.kind {
+        ControllerKind::Pid => {
+            let config = PidConfig { sample_rate: fs, feed_forward: controller.feed_forward, ..controller.pid };
+            poles.push([-config.omega_c(), 0.0]);
+            Controller::Pid(JointPid::design(params, &options, config)?)
+        }
+        ControllerKind::Lqr => {
+            let models = DriveModels::new(params, &options)?;
+            let lqr = LqrController::from_models(&models, f, &controller.lqr)?;
+            poles = lqr.closed_loop_poles().iter().map(|z| [z.re, z.im]).collect();
+            let config = ObserverConfig { sample_rate: fs, ..controller.observer };
+            let observer = RobotObserver::new(&models.state_space(f)?, lqr.fastest_pole(), &config)?;
+            Controller::Lqr(Box::new((lqr, observer)))
+        }
+    };
+    let motor = &params.motor;
+    let quantum = settings.encoder_counts.map(|c| 2.0 * std::f64::consts::PI / c.max(1) as f64);
+    let measure = |psi: &Joints| match quantum {
+        Some(q) => psi.map(|v| (v / q).round() * q),
+        None => *psi,
+    };
+    let psi0 = r0.psi + Joints::from(settings.initial_error);
+    let mut x: State = state(&psi0, &r0.psi_d);
+    if let Controller::Lqr(b) = &mut ctrl {
+        let (lqr, obs) = &mut **b;
+        obs.reset(&lqr.norm.sigma(&measure(&psi0), &r0.psi_d));
+    }
+    let steps = (settings.cycles as f64 * period * fs).round() as usize;
+    let steady_from = ((settings.cycles - 1) as f64 * period * fs).round() as usize;
+    let mut hist = SimulationHistory::default();
+    let mut tau_prev = r0.tau_d;
+    let mut psi_m_prev = measure(&psi0);
+    let mut stats = Stats::default();
+    let kin = &dynamics.bodies.kin;
+    let mut x_ref_prev = r0.x;
+    for k in 0..steps {
+        let t = k as f64 * h;
+        let (psi, psi_d) = split(&x);
+        let r = refs.at(t)?;
+        let diverged = |reason: String| SimError::Diverged { t, psi: psi.into(), psi_d: psi_d.into(), reason };
+        let err = (r.psi - psi).amax();
+        if !(err <= settings.max_tracking_error) {
+            return Err(diverged(format!("motor-angle error {err:.4} rad exceeds {} rad", settings.max_tracking_error)));
+        }
+        let psi_m = measure(&psi);
+        let speed_m = if k == 0 { r.psi_d } else { (psi_m - psi_m_prev) * fs };
+        psi_m_prev = psi_m;
+        let ff = if controller.feed_forward { r.tau_d } else { Joints::zeros() };
+        let (mut tau, sv_hat) = match &mut ctrl {
+            Controller::Pid(pid) => (pid.step(&psi_m, &speed_m, &r.psi, &r.psi_d, &r.tau_d), Vector4::zeros()),
+            Controller::Lqr(b) => {
+                let (lqr, obs) = &mut **b;
+                let sp = lqr.norm.sigma_p(&psi_m);
+                let sv = obs.step(&sp, &tau_prev);
+                (lqr.torque_split(&sp, &sv, &lqr.norm.sigma(&r.psi, &r.psi_d), &ff), sv)
+            }
+        };
+        let over_torque = tau.iter().any(|v| v.abs() > motor.peak_torque);
+        if settings.saturate {
+            tau = tau.map(|v| v.clamp(-motor.peak_torque, motor.peak_torque));
+        }
+        if !tau.iter().all(|v| v.is_finite()) {
+            return Err(diverged(format!("torque {:?} N m is not finite", tau.as_slice())));
+        }
+        let cfg = kin.forward_near(&psi, &x_ref_prev).map_err(|e| diverged(e.to_string()))?;
+        x_ref_prev = cfg.pose;
+        let dx = cfg.pose - r.x;
+        let pos_mm = 1e3 * dx.fixed_rows::<3>(0).norm();
+        let ori_deg = dx[3].abs().to_degrees();
+        if k >= steady_from {
+            stats.add(&tau, &psi_d, &(r.psi - psi), pos_mm, ori_deg, over_torque, psi_d.iter().any(|v| v.abs() > motor.max_speed));
+        }
+        if let Controller::Lqr(b) = &ctrl {
+            let sv_true = b.0.norm.sigma_v(&psi_d);
+            stats.observer = stats.observer.max((sv_hat - sv_true).amax());
+            if settings.record {
+                hist.sigma_v.push(sv_true);
+            }
+        } else if settings.record {
+            hist.sigma_v.push(Vector4::zeros());
+        }
+        if settings.record {
+            hist.t.push(t);
+            hist.psi.push(psi);
+            hist.psi_d.push(psi_d);
+            hist.psi_ref.push(r.psi);
+            hist.tau_ff.push(ff);
+            hist.tau_fb.push(tau - ff);
+            hist.tau.push(tau);
+            hist.sigma_v_hat.push(sv_hat);
+            hist.position_error_mm.push(pos_mm);
+            hist.orientation_error_deg.push(ori_deg);
+            hist.pose.push(cfg.pose);
+            hist.pose_ref.push(r.x);
+        }
+        // Plant over [t, t + h].
+        let dt = h / settings.substeps as f64;
+        for j in 0..settings.substeps {
+            let ts = t + j as f64 * dt;
+            x = if settings.continuous_feed_forward {
+                let fb = tau - ff;
+                let mut deriv = |tt: f64, s: &State| -> Result<State, SimError> {
+                    let tau_t = fb + refs.at(tt)?.tau_d;
+                    dynamics.state_derivative(s, &tau_t).map_err(SimError::from)
+                };
+                rk4_step(&mut deriv, ts, &x, dt)
+            } else {
+                let mut deriv = |_t: f64, s: &State| dynamics.state_derivative(s, &tau).map_err(SimError::from);
+                rk4_step(&mut deriv, ts, &x, dt)
+            }
+            .map_err(|e| diverged(e.to_string()))?;
+        }
+        if !x.iter().all(|v| v.is_finite()) {
+            return Err(diverged("state is not finite".into()));
+        }
+        tau_prev = tau;
+    }
+    let n = stats.count.max(1) as f64;
+    let summary = SimulationSummary {
+        controller: controller.kind,
+        sample_rate: fs,
+        cycle_time: period,
+        cycles: settings.cycles,
+        max_torque: stats.max_tau.into(),
+        rms_torque: (stats.sq_tau / n).map(f64::sqrt).into(),
+        max_speed: stats.max_speed.into(),
+        tracking_error: TrackingError {
+            position_max_mm: stats.pos_max,
+            position_rms_mm: (stats.pos_sq / n).sqrt(),
+            orientation_max_deg: stats.ori_max,
+            orientation_rms_deg: (stats.ori_sq / n).sqrt(),
+            joint_max_rad: stats.joint_max.into(),
+        },
+        torque_limit_fraction: stats.over_torque as f64 / n,
+        speed_limit_fraction: stats.over_speed as f64 / n,
+        observer_error_max: stats.observer,
+        closed_loop_poles: poles,
+    };
+    Ok(SimulationResult { history: hist, summary })
+}
+
+#[derive(Default)]
+struct Stats {
+    count: usize,
+    max_tau: Joints,
+    sq_tau: Joints,
+    max_speed: Joints,
+    joint_max: Joints,
+    pos_max: f64,
+    pos_sq: f64,
+    ori_max: f64,
+    ori_sq: f64,
+    over_torque: usize,
+    over_speed: usize,
+    observer: f64,
+}
+
+impl Stats {
+    #[allow(clippy::too_many_arguments)]
+    fn add(&mut self, tau: &Joints, psi_d: &Joints, err: &Joints, pos: f64, ori: f64, over_t: bool, over_s: bool) {
+        self.count += 1;
+        self.max_tau = self.max_tau.zip_map(tau, |a, b| a.max(b.abs()));
+        self.sq_tau += tau.component_mul(tau);
+        self.max_speed = self.max_speed.zip_map(psi_d, |a, b| a.max(b.abs()));
+        self.joint_max = self.joint_max.zip_map(err, |a, b| a.max(b.abs()));
+        self.pos_max = self.pos_max.max(pos);
+        self.pos_sq += pos * pos;
+        self.ori_max = self.ori_max.max(ori);
+        self.ori_sq += ori * ori;
+        self.over_torque += usize::from(over_t);
+        self.over_speed += usize::from(over_s);
+    }
+}
+
+/// One configuration of a sweep: a controller, with or without velocity scheduling.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepConfig {
+    /// Display name, e.g. "LQR + VS".
+    pub name: String,
+    /// Controller settings.
+    pub controller: ControllerSettings,
+    /// Scheduling method applied to the reference first (`none` for the plain cycle).
+    pub schedule: crate::schedule::Method,
+}
+
+impl SweepConfig {
+    /// The paper's four configurations (Fig. 8): PID (no feed-forward, as a standard servo loop),
+    /// PID + VS, LQR (eq. 17, with feed-forward), LQR + VS; VS by `method`.
+    pub fn paper(method: crate::schedule::Method) -> Vec<SweepConfig> {
+        let pid = ControllerSettings { kind: ControllerKind::Pid, feed_forward: false, ..Default::default() };
+        let lqr = ControllerSettings { kind: ControllerKind::Lqr, feed_forward: true, ..Default::default() };
+        use crate::schedule::Method::None as Plain;
+        vec![
+            SweepConfig { name: "PID".into(), controller: pid.clone(), schedule: Plain },
+            SweepConfig { name: "PID + VS".into(), controller: pid, schedule: method },
+            SweepConfig { name: "LQR".into(), controller: lqr.clone(), schedule: Plain },
+            SweepConfig { name: "LQR + VS".into(), controller: lqr, schedule: method },
+        ]
+    }
+}
+
+/// One point of a sweep.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SweepPoint {
+    /// Cycle frequency (Hz).
+    pub frequency: f64,
+    /// Configuration name.
+    pub config: String,
+    /// The run's summary, or `None` if it failed.
+    pub summary: Option<SimulationSummary>,
+    /// Why it failed (divergence, unreachable reference, ...).
+    pub error: Option<String>,
+}
+
+/// Run every configuration at every frequency of the Adept cycle `template` (sampled at
+/// `samples` points), in parallel over the cores (rayon). `progress` is called once per finished
+/// run (for a progress bar). A failing run is reported in its point, not as an error of the sweep.
+#[allow(clippy::too_many_arguments)]
+pub fn sweep(
+    params: &PmcParams,
+    dynamics: &Dynamics,
+    template: &pmc_kin::AdeptCycle,
+    samples: usize,
+    frequencies: &[f64],
+    configs: &[SweepConfig],
+    schedule_settings: &crate::schedule::ScheduleSettings,
+    settings: &SimulationSettings,
+    progress: &(dyn Fn() + Sync),
+) -> Vec<SweepPoint> {
+    use rayon::prelude::*;
+    let jobs: Vec<(f64, &SweepConfig)> = frequencies.iter().flat_map(|&f| configs.iter().map(move |c| (f, c))).collect();
+    let settings = SimulationSettings { record: false, ..settings.clone() };
+    jobs.par_iter()
+        .map(|&(f, c)| {
+            let run = || -> Result<SimulationSummary, String> {
+                let cycle = pmc_kin::AdeptCycle { frequency: f, ..template.clone() };
+                let traj = cycle.sample(samples).map_err(|e| e.to_string())?;
+                let reference = if c.schedule == crate::schedule::Method::None {
+                    traj
+                } else {
+                    let s = crate::schedule::ScheduleSettings { method: c.schedule, ..schedule_settings.clone() };
+                    crate::schedule::schedule(dynamics, &params.motor, &traj, &s).map_err(|e| e.to_string())?.after.cartesian
+                };
+                simulate(params, dynamics, &reference, &c.controller, &settings).map(|r| r.summary).map_err(|e| e.to_string())
+            };
+            let result = run();
+            progress();
+            match result {
+                Ok(s) => SweepPoint { frequency: f, config: c.name.clone(), summary: Some(s), error: None },
+                Err(e) => SweepPoint { frequency: f, config: c.name.clone(), summary: None, error: Some(e) },
+            }
+        })
+        .collect()
+}
