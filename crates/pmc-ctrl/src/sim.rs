@@ -78,6 +78,8 @@ pub enum ControllerKind {
     Pid,
     /// LQR on normalised C-drive states with the minimum-order observer (the paper's).
     Lqr,
+    /// No feedback: the inverse-dynamics feed-forward alone (open loop; for verifying the plant).
+    FeedForward,
 }
 
 impl std::str::FromStr for ControllerKind {
@@ -86,7 +88,8 @@ impl std::str::FromStr for ControllerKind {
         match s {
             "pid" => Ok(ControllerKind::Pid),
             "lqr" => Ok(ControllerKind::Lqr),
-            _ => Err(format!("unknown controller `{s}` (expected pid or lqr)")),
+            "feedforward" => Ok(ControllerKind::FeedForward),
+            _ => Err(format!("unknown controller `{s}` (expected pid, lqr or feedforward)")),
         }
     }
 }
@@ -96,6 +99,7 @@ impl std::fmt::Display for ControllerKind {
         f.write_str(match self {
             ControllerKind::Pid => "pid",
             ControllerKind::Lqr => "lqr",
+            ControllerKind::FeedForward => "feedforward",
         })
     }
 }
@@ -289,6 +293,7 @@ pub struct SimulationResult {
 }
 
 enum Controller {
+    FeedForward,
     Pid(JointPid),
     Lqr(Box<(LqrController, RobotObserver)>),
 }
@@ -320,6 +325,7 @@ pub fn simulate(
     let options = if controller.limb_inertia { DriveOptions::with_limb_inertia_at(r0.x) } else { DriveOptions::own_bodies() };
     let mut poles = Vec::new();
     let mut ctrl = match controller.kind {
+        ControllerKind::FeedForward => Controller::FeedForward,
         ControllerKind::Pid => {
             let config = PidConfig { sample_rate: fs, feed_forward: controller.feed_forward, ..controller.pid };
             poles.push([-config.omega_c(), 0.0]);
@@ -366,8 +372,9 @@ pub fn simulate(
         let psi_m = measure(&psi);
         let speed_m = if k == 0 { r.psi_d } else { (psi_m - psi_m_prev) * fs };
         psi_m_prev = psi_m;
-        let ff = if controller.feed_forward { r.tau_d } else { Joints::zeros() };
+        let ff = if controller.feed_forward || controller.kind == ControllerKind::FeedForward { r.tau_d } else { Joints::zeros() };
         let (mut tau, sv_hat) = match &mut ctrl {
+            Controller::FeedForward => (r.tau_d, Vector4::zeros()),
             Controller::Pid(pid) => (pid.step(&psi_m, &speed_m, &r.psi, &r.psi_d, &r.tau_d), Vector4::zeros()),
             Controller::Lqr(b) => {
                 let (lqr, obs) = &mut **b;

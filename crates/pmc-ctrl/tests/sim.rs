@@ -1,0 +1,80 @@
+//! The closed-loop simulator: the plant follows a perfect feed-forward to integrator accuracy,
+//! RK4's order shows when the step is halved, divergence and unreachable references are errors.
+
+use pmc_ctrl::sim::{simulate, ControllerKind, ControllerSettings, SimError, SimulationSettings};
+use pmc_dyn::Dynamics;
+use pmc_kin::{AdeptCycle, Joints, PmcParams};
+
+fn setup() -> (PmcParams, Dynamics) {
+    let p = PmcParams::default();
+    let d = Dynamics::new(&p);
+    (p, d)
+}
+
+fn final_state(params: &PmcParams, d: &Dynamics, kind: ControllerKind, fs: f64, substeps: usize, continuous: bool) -> (Joints, f64) {
+    let traj = AdeptCycle::at_frequency(2.0).sample(2001).unwrap();
+    let c = ControllerSettings { kind, sample_rate: fs, ..Default::default() };
+    let s = SimulationSettings { cycles: 1, substeps, continuous_feed_forward: continuous, ..Default::default() };
+    let r = simulate(params, d, &traj, &c, &s).unwrap();
+    let n = r.history.t.len() - 1;
+    let err = (0..=n).map(|k| (r.history.psi[k] - r.history.psi_ref[k]).amax()).fold(0.0, f64::max);
+    (r.history.psi[n], err)
+}
+
+#[test]
+fn perfect_feed_forward_is_followed_to_integrator_accuracy() {
+    let (p, d) = setup();
+    let (_, e1) = final_state(&p, &d, ControllerKind::FeedForward, 2000.0, 1, true);
+    let (_, e2) = final_state(&p, &d, ControllerKind::FeedForward, 4000.0, 1, true);
+    eprintln!("open-loop error {e1} rad at 2 kHz, {e2} rad at 4 kHz");
+    // Motor angles are tens of radians; the open-loop error stays at the integrator's level.
+    assert!(e1 < 1e-6, "open-loop tracking error {e1} rad");
+    assert!(e2 < e1 / 8.0, "halving the step cut the error only from {e1} to {e2}");
+}
+
+#[test]
+fn halving_the_integration_step_converges_at_fourth_order() {
+    let (p, d) = setup();
+    // A coarse controller period, so that the RK4 error stands well above round-off.
+    let (a, _) = final_state(&p, &d, ControllerKind::Lqr, 400.0, 1, false);
+    let (b, _) = final_state(&p, &d, ControllerKind::Lqr, 400.0, 2, false);
+    let (c, _) = final_state(&p, &d, ControllerKind::Lqr, 400.0, 4, false);
+    let ratio = (a - b).amax() / (b - c).amax();
+    eprintln!("differences {} {} ratio {ratio}", (a - b).amax(), (b - c).amax());
+    assert!((10.0..22.0).contains(&ratio), "Richardson ratio {ratio}");
+}
+
+#[test]
+fn lqr_tracks_better_than_a_plain_pid_at_high_rate() {
+    let (p, d) = setup();
+    let traj = AdeptCycle::at_frequency(4.0).sample(1001).unwrap();
+    let s = SimulationSettings { cycles: 2, ..Default::default() };
+    let lqr = simulate(&p, &d, &traj, &ControllerSettings { kind: ControllerKind::Lqr, ..Default::default() }, &s).unwrap();
+    let pid = simulate(&p, &d, &traj, &ControllerSettings { kind: ControllerKind::Pid, feed_forward: false, ..Default::default() }, &s).unwrap();
+    let (el, ep) = (lqr.summary.tracking_error.position_max_mm, pid.summary.tracking_error.position_max_mm);
+    assert!(el < ep, "LQR {el} mm vs PID {ep} mm");
+    // The observer's estimate stays close to the truth.
+    let sv = lqr.history.sigma_v.iter().fold(0.0_f64, |m, v| m.max(v.amax()));
+    assert!(lqr.summary.observer_error_max < 0.05 * sv, "observer error {} of {sv} m/s", lqr.summary.observer_error_max);
+    assert!(lqr.summary.max_torque.iter().all(|v| v.is_finite() && *v > 0.0));
+}
+
+#[test]
+fn divergence_and_unreachable_references_are_errors() {
+    let (p, d) = setup();
+    let traj = AdeptCycle::at_frequency(1.0).sample(501).unwrap();
+    // A PID tuned far beyond what its sample rate allows goes unstable.
+    let mut c = ControllerSettings { kind: ControllerKind::Pid, sample_rate: 1000.0, feed_forward: false, ..Default::default() };
+    c.pid.bandwidth_hz = 400.0;
+    let s = SimulationSettings { cycles: 1, ..Default::default() };
+    match simulate(&p, &d, &traj, &c, &s) {
+        Err(SimError::Diverged { t, psi, .. }) => assert!(t > 0.0 && psi.iter().all(|v| v.is_finite())),
+        other => panic!("expected divergence, got {other:?}"),
+    }
+    let far = AdeptCycle { start: [2.0, 2.0, -0.4, 0.0], ..AdeptCycle::at_frequency(1.0) }.sample(101).unwrap();
+    let e = simulate(&p, &d, &far, &ControllerSettings::default(), &s).unwrap_err();
+    assert!(matches!(e, SimError::Reference { .. }), "{e}");
+    assert!(e.to_string().contains("unreachable"), "{e}");
+    let bad = SimulationSettings { cycles: 0, ..Default::default() };
+    assert!(simulate(&p, &d, &traj, &ControllerSettings::default(), &bad).is_err());
+}
