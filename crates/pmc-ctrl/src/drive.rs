@@ -60,7 +60,7 @@ use nalgebra::{Matrix2, Matrix4, Matrix4x2, SMatrix, SVector, Vector2, Vector4};
 use serde::{Deserialize, Serialize};
 
 use pmc_dyn::Dynamics;
-use pmc_kin::{Joints, Kinematics, Pose, PmcParams};
+use pmc_kin::{Joints, Kinematics, PmcParams, Pose};
 
 use crate::error::CtrlError;
 

@@ -134,8 +134,7 @@ pub fn kron(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
 const PADE3: [f64; 4] = [120.0, 60.0, 12.0, 1.0];
 const PADE5: [f64; 6] = [30240.0, 15120.0, 3360.0, 420.0, 30.0, 1.0];
 const PADE7: [f64; 8] = [17297280.0, 8648640.0, 1995840.0, 277200.0, 25200.0, 1512.0, 56.0, 1.0];
-const PADE9: [f64; 10] =
-    [17643225600.0, 8821612800.0, 2075673600.0, 302702400.0, 30270240.0, 2162160.0, 110880.0, 3960.0, 90.0, 1.0];
+const PADE9: [f64; 10] = [17643225600.0, 8821612800.0, 2075673600.0, 302702400.0, 30270240.0, 2162160.0, 110880.0, 3960.0, 90.0, 1.0];
 const PADE13: [f64; 14] = [
     64764752532480000.0,
     32382376266240000.0,
@@ -153,7 +152,8 @@ const PADE13: [f64; 14] = [
     1.0,
 ];
 /// Largest 1-norm for which the Padé approximant of degree 3, 5, 7, 9, 13 meets unit roundoff
-/// in double precision (Higham 2005, table 2.3).
+/// in double precision (Higham 2005, table 2.3), as published.
+#[allow(clippy::excessive_precision)]
 const THETA: [f64; 5] = [1.495585217958292e-2, 2.539398330063230e-1, 9.504178996162932e-1, 2.097847961257068, 5.371920351148152];
 
 /// Matrix exponential `e^A` by the scaling-and-squaring algorithm with Padé approximants of
@@ -206,7 +206,7 @@ fn pade_low(a: MatRef<'_, f64>, b: &[f64], eye: &Mat<f64>) -> Mat<f64> {
     let mut u_inner = Mat::<f64>::zeros(n, n);
     let mut v = Mat::<f64>::zeros(n, n);
     for (k, p) in pow.iter().enumerate() {
-        if 2 * k + 1 <= m {
+        if 2 * k < m {
             u_inner += Scale(b[2 * k + 1]) * p;
         }
         if 2 * k <= m {

@@ -64,7 +64,11 @@ impl LqrWeights {
     pub fn validate(&self) -> Result<(), CtrlError> {
         for (k, v, allow_zero) in [("q_p", self.q_p, false), ("q_v", self.q_v, true), ("r", self.r, false)] {
             if !v.is_finite() || v < 0.0 || (!allow_zero && v == 0.0) {
-                return Err(CtrlError::invalid(format!("lqr.{k}"), v, if allow_zero { "must be finite and >= 0" } else { "must be finite and > 0" }));
+                return Err(CtrlError::invalid(
+                    format!("lqr.{k}"),
+                    v,
+                    if allow_zero { "must be finite and >= 0" } else { "must be finite and > 0" },
+                ));
             }
         }
         Ok(())

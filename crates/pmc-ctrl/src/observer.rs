@@ -25,15 +25,25 @@
 //! # Sampled-data form
 //! At sample rate `f_s` (`h = 1 / f_s`) the observer ODE is integrated exactly over each interval,
 //! `tau` being held (zero-order hold, as a digital controller applies it) and `sigma_p` either
-//! held at the previous sample ([`MeasurementHold::Zero`], the default: the exact ZOH discretisation
-//! of `[U, [V Z]]`) or interpolated linearly between the two samples
-//! ([`MeasurementHold::FirstOrder`], exact for a linearly varying `sigma_p`, error O(h^2) instead
-//! of O(h)). The discrete matrices come from one matrix exponential of an augmented matrix
+//! - held at the previous sample ([`MeasurementHold::Zero`]: the exact ZOH discretisation of
+//!   `[U, [V Z]]`), or
+//! - interpolated linearly between the previous and the current sample
+//!   ([`MeasurementHold::FirstOrder`], the default), exact for a linearly varying `sigma_p`.
+//!
+//! The discrete matrices come from one matrix exponential of an augmented matrix
 //! ([`crate::linalg::expm`], Padé 13 with scaling and squaring):
 //! ZOH `expm(h [[U, V, Z], [0, 0, 0], [0, 0, 0]]) = [[Phi, G0, Gz], [0, I, 0], [0, 0, I]]`;
-//! FOH `expm(h [[U, V, 0, Z], [0, 0, I/h, 0], [0, 0, 0, 0], [0, 0, 0, 0]])` gives `Phi, G0, G1, Gz`;
-//! the update is `kappa_k = Phi kappa_k-1 + G0 sp_k-1 + G1 (sp_k - sp_k-1) + Gz tau_k-1`.
-//! `Phi = diag(exp(lambda_j h))`, so the sampled error decays exactly like the continuous one.
+//! FOH `expm(h [[U, V, 0, Z], [0, 0, I/h, 0], [0, 0, 0, 0], [0, 0, 0, 0]])` gives `Phi, G0, G1, Gz`
+//! in its first block row; the update is
+//! `kappa_k = Phi kappa_k-1 + G0 sp_k-1 + G1 (sp_k - sp_k-1) + Gz tau_k-1`
+//! (`G1 = 0` for ZOH). `Phi = diag(exp(lambda_j h))`, so the sampled error decays exactly like the
+//! continuous one when `sigma_p` is constant.
+//!
+//! Why first-order hold by default: `sigma_p` is not piecewise constant, and holding it acts as a
+//! half-sample delay of the measurement, which the gain `|L| ~ |lambda| / (2 pi f)` amplifies into
+//! a bias of about `|lambda| h / 2` of `|sigma_v|` (measured in `tests/linear.rs`: 8% at
+//! `lambda = -600/s`, `f_s = 4 kHz`; 0.8% at 40 kHz). The first-order hold brings it to
+//! `O((lambda h)^2)` (below 1e-4 of the initial error in the same test) at no runtime cost.
 //!
 //! # Use per sample
 //! `sv = obs.step(&sigma_p_k, &tau_prev)`: `tau_prev` is the torque that was applied over the
@@ -55,9 +65,9 @@ use crate::linalg::expm;
 #[serde(rename_all = "snake_case")]
 pub enum MeasurementHold {
     /// Held at the previous sample (ZOH of `[U, [V Z]]`).
-    #[default]
     Zero,
-    /// Linear between the previous and the current sample (first-order hold).
+    /// Linear between the previous and the current sample (first-order hold; default).
+    #[default]
     FirstOrder,
 }
 
@@ -79,7 +89,7 @@ pub struct ObserverConfig {
 
 impl Default for ObserverConfig {
     fn default() -> Self {
-        ObserverConfig { sample_rate: 4000.0, poles: None, speed_factor: 5.0, max_fraction: 0.1, hold: MeasurementHold::Zero }
+        ObserverConfig { sample_rate: 4000.0, poles: None, speed_factor: 5.0, max_fraction: 0.1, hold: MeasurementHold::FirstOrder }
     }
 }
 

@@ -100,7 +100,7 @@ impl PidConfig {
         }
         for (k, v) in [("pid.integrator_limit", self.integrator_limit), ("pid.output_limit", self.output_limit)] {
             if let Some(v) = v {
-                if !(v > 0.0) {
+                if v.is_nan() || v <= 0.0 {
                     return Err(CtrlError::invalid(k, v, "must be positive"));
                 }
             }

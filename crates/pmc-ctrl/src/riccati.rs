@@ -18,16 +18,21 @@
 //!    Byers 1987; Gardiner & Laub 1986): Newton's iteration `Z <- (Z/c + c Z^-1)/2` from `Z = H`,
 //!    each inverse by faer's LU with partial pivoting, with determinant scaling
 //!    `c = |det Z|^(1/2n)` (from the LU's diagonal, in logarithms) until the relative step is
-//!    below 1e-2, then unscaled until it is below `sign_tolerance` (quadratic convergence).
+//!    below 1e-2, then unscaled until it is below `sign_tolerance` (quadratic convergence), or
+//!    below 1e-8 and no longer decreasing (rounding level of an ill-conditioned problem).
 //!    `W = sign(H)` has `[I; P]` in the kernel of `W + I` (it spans H's stable invariant subspace:
 //!    `H [I; P] = [I; P] (A_r - G P)`), so `P` is the least-squares solution of the overdetermined
 //!    `[W12; W22 + I] P = -[W11 + I; W21]` (faer's column-pivoted QR), then symmetrised.
-//! 3. **Newton–Kleinman polish** in defect-correction form: with `A_c = A_r - G P` and the
-//!    residual `Res(P)`, solve the Lyapunov equation `A_c' D + D A_c + Res(P) = 0` and set
-//!    `P <- P + D` (Newton's method on the Riccati map, whose derivative at `P` is
-//!    `D -> A_c' D + D A_c`). Because the correction is small, its own rounding errors are
-//!    relative to the correction: one or two steps bring the residual to rounding level. A step
-//!    is kept only if it lowers the residual.
+//! 3. **Newton–Kleinman polish** in defect-correction form: with `K = R^-1 (B'P + N')`,
+//!    `A_c = A - B K` (= `A_r - G P`) and the residual `Res(P)`, solve the Lyapunov equation
+//!    `A_c' D + D A_c + Res(P) = 0` and set `P <- P + D` (Newton's method on the Riccati map,
+//!    whose derivative at `P` is `D -> A_c' D + D A_c`). Because the correction is small, its own
+//!    rounding errors are relative to the correction: one to three steps bring the residual to
+//!    rounding level. A step is kept only if it lowers the residual. The residual is evaluated
+//!    in the factored form `A'P + PA - S R^-1 S' + Q`, `S = PB + N`, not as `P G P`: with a large
+//!    `P` and weakly controllable directions (`|PB| << |P| |B|`) the latter loses orders of
+//!    magnitude more to rounding (measured: a 10-state single-input case went from 9e-10 to
+//!    2e-13 relative residual).
 //! 4. **Checks**: `A - B K` Hurwitz (eigenvalues by faer's real Schur-based `eigenvalues`),
 //!    `P` symmetric positive semi-definite when `Q_r >= 0` (where theory guarantees it), and the
 //!    relative residual below `residual_tolerance`.
@@ -109,6 +114,9 @@ pub fn care(
     care_with(a, b, q, r, n, &CareOptions::default())
 }
 
+/// `(K, S, E)`: gain, Riccati solution and closed-loop eigenvalues, as python-control's `lqr`.
+pub type LqrTriple = (Mat<f64>, Mat<f64>, Vec<c64>);
+
 /// Linear-quadratic regulator, python-control's `K, S, E = lqr(A, B, Q, R, N)`: the gain `K`,
 /// the Riccati solution `S = P` and the closed-loop eigenvalues `E` of `A - B K`.
 pub fn lqr(
@@ -117,7 +125,7 @@ pub fn lqr(
     q: MatRef<'_, f64>,
     r: MatRef<'_, f64>,
     n: Option<MatRef<'_, f64>>,
-) -> Result<(Mat<f64>, Mat<f64>, Vec<c64>), CtrlError> {
+) -> Result<LqrTriple, CtrlError> {
     let s = care(a, b, q, r, n)?;
     Ok((s.k, s.p, s.closed_loop_poles))
 }
@@ -137,10 +145,13 @@ struct Reduced {
     g: Mat<f64>,
     /// `Q_r = Q - N R^-1 N'`.
     qr: Mat<f64>,
-    /// `R^-1 B'` (m x n).
-    rinv_bt: Mat<f64>,
-    /// `R^-1 N'` (m x n).
-    rinv_nt: Mat<f64>,
+    /// The original `A`, `B`, `Q` (symmetrised) and `N` (zero if not given).
+    a: Mat<f64>,
+    b: Mat<f64>,
+    q: Mat<f64>,
+    n: Mat<f64>,
+    /// Cholesky factor of `R`.
+    llt: faer::linalg::solvers::Llt<f64>,
 }
 
 fn validate_and_reduce(
@@ -153,11 +164,21 @@ fn validate_and_reduce(
 ) -> Result<Reduced, CtrlError> {
     let nx = a.nrows();
     if nx == 0 || a.ncols() != nx {
-        return Err(CtrlError::DimensionMismatch { matrix: "A", rows: a.nrows(), cols: a.ncols(), expected: "square, at least 1x1".into() });
+        return Err(CtrlError::DimensionMismatch {
+            matrix: "A",
+            rows: a.nrows(),
+            cols: a.ncols(),
+            expected: "square, at least 1x1".into(),
+        });
     }
     let m = b.ncols();
     if b.nrows() != nx || m == 0 {
-        return Err(CtrlError::DimensionMismatch { matrix: "B", rows: b.nrows(), cols: b.ncols(), expected: format!("{nx}xm with m >= 1 (n = {nx} from A)") });
+        return Err(CtrlError::DimensionMismatch {
+            matrix: "B",
+            rows: b.nrows(),
+            cols: b.ncols(),
+            expected: format!("{nx}xm with m >= 1 (n = {nx} from A)"),
+        });
     }
     shape("Q", q, nx, nx, "n x n, n from A")?;
     shape("R", r, m, m, "m x m, m from the columns of B")?;
@@ -193,30 +214,36 @@ fn validate_and_reduce(
         .as_ref()
         .llt(Side::Lower)
         .map_err(|e| CtrlError::RNotPositiveDefinite { reason: format!("Cholesky factorisation failed: {e:?}") })?;
-    let rinv_bt = llt.solve(b.transpose().to_owned());
     let nt = match n {
         Some(nm) => nm.transpose().to_owned(),
         None => Mat::zeros(m, nx),
     };
     let rinv_nt = llt.solve(&nt);
     let ar = a - b * &rinv_nt;
-    let g = symmetrize((b * &rinv_bt).as_ref());
+    let g = symmetrize((b * llt.solve(b.transpose().to_owned())).as_ref());
     let qr = match n {
         Some(nm) => symmetrize((&q - nm * &rinv_nt).as_ref()),
-        None => q,
+        None => q.clone(),
     };
-    Ok(Reduced { ar, g, qr, rinv_bt, rinv_nt })
+    Ok(Reduced { ar, g, qr, a: a.to_owned(), b: b.to_owned(), q, n: nt.transpose().to_owned(), llt })
 }
 
-/// `Res(P) = A_r' P + P A_r - P G P + Q_r` (symmetrised) and the scale of its terms.
-fn reduced_residual(red: &Reduced, p: &Mat<f64>) -> Mat<f64> {
-    let arp = red.ar.transpose() * p;
-    let pgp = p * &red.g * p;
-    symmetrize((&arp + arp.transpose() - &pgp + &red.qr).as_ref())
+/// The residual `Res(P) = A'P + PA - S R^-1 S' + Q`, `S = P B + N` (symmetrised), and the gain
+/// `K = R^-1 S'`. Evaluated in this factored form rather than as `A_r'P + P A_r - P G P + Q_r`:
+/// when `P` is large and `P B` much smaller than `|P| |B|` (weakly controllable directions), the
+/// product `P G P` loses far more to rounding than `S K`, and the Newton correction can be no more
+/// accurate than the residual it is computed from.
+fn residual_and_gain(red: &Reduced, p: &Mat<f64>) -> (Mat<f64>, Mat<f64>) {
+    let s = p * &red.b + &red.n;
+    let k = red.llt.solve(s.transpose().to_owned());
+    let atp = red.a.transpose() * p;
+    let res = &atp + atp.transpose() - &s * &k + &red.q;
+    (symmetrize(res.as_ref()), k)
 }
 
-/// The residual matrix `A'P + PA - (PB+N) R^-1 (B'P+N') + Q` in the original (unreduced) form and
-/// the relative Frobenius residual defined in [`CareSolution::residual`].
+/// The residual matrix `A'P + PA - (PB+N) R^-1 (B'P+N') + Q` (evaluated as in the solver, with
+/// `S = PB + N` and `R^-1 S'` by Cholesky) and the relative Frobenius residual defined in
+/// [`CareSolution::residual`]. The inputs are validated as by [`care`]; `P` must be n x n.
 pub fn care_residual(
     a: MatRef<'_, f64>,
     b: MatRef<'_, f64>,
@@ -225,23 +252,16 @@ pub fn care_residual(
     n: Option<MatRef<'_, f64>>,
     p: MatRef<'_, f64>,
 ) -> Result<(Mat<f64>, f64), CtrlError> {
-    let nx = a.nrows();
-    let m = b.ncols();
-    let llt = symmetrize(r)
-        .as_ref()
-        .llt(Side::Lower)
-        .map_err(|e| CtrlError::RNotPositiveDefinite { reason: format!("Cholesky factorisation failed: {e:?}") })?;
-    let mut pbn = p * b; // n x m
-    if let Some(nm) = n {
-        pbn += nm;
-    }
-    let _ = (nx, m);
-    let k = llt.solve(pbn.transpose().to_owned()); // R^-1 (B'P + N')
+    let red = validate_and_reduce(a, b, q, r, n, &CareOptions::default())?;
+    shape("P", p, a.nrows(), a.nrows(), "n x n, n from A")?;
+    check_finite("P", p)?;
+    let s = p * &red.b + &red.n;
+    let k = red.llt.solve(s.transpose().to_owned());
     let atp = a.transpose() * p;
     let pa = p * a;
-    let quad = &pbn * &k;
-    let res = &atp + &pa - &quad + q;
-    let scale = frobenius(atp.as_ref()) + frobenius(pa.as_ref()) + frobenius(quad.as_ref()) + frobenius(q);
+    let quad = &s * &k;
+    let res = &atp + &pa - &quad + &red.q;
+    let scale = frobenius(atp.as_ref()) + frobenius(pa.as_ref()) + frobenius(quad.as_ref()) + frobenius(red.q.as_ref());
     let rel = if scale > 0.0 { frobenius(res.as_ref()) / scale } else { frobenius(res.as_ref()) };
     Ok((res, rel))
 }
@@ -252,6 +272,7 @@ fn sign_function(h: &Mat<f64>, opts: &CareOptions) -> Result<(Mat<f64>, usize), 
     let dim = h.nrows();
     let mut z = h.clone();
     let mut scaling = true;
+    let mut prev_diff = f64::INFINITY;
     for it in 1..=opts.max_sign_iterations {
         let lu = z.partial_piv_lu();
         let u = lu.U();
@@ -268,14 +289,23 @@ fn sign_function(h: &Mat<f64>, opts: &CareOptions) -> Result<(Mat<f64>, usize), 
         let diff = frobenius((&z_new - &z).as_ref());
         let size = frobenius(z_new.as_ref());
         z = z_new;
-        if diff <= 1e-2 * size {
-            scaling = false;
-        }
         if diff <= opts.sign_tolerance * size {
             return Ok((z, it));
         }
+        // Stagnation at the rounding level of an ill-conditioned problem: the quadratic decrease
+        // has stopped while the step is already small; the Newton polish takes over from here.
+        if !scaling && diff <= 1e-8 * size && diff >= 0.5 * prev_diff {
+            return Ok((z, it));
+        }
+        if diff <= 1e-2 * size {
+            scaling = false;
+        }
+        prev_diff = diff;
     }
-    Err(format!("sign iteration did not converge in {} iterations (Hamiltonian eigenvalues on or near the imaginary axis)", opts.max_sign_iterations))
+    Err(format!(
+        "sign iteration did not converge in {} iterations (Hamiltonian eigenvalues on or near the imaginary axis)",
+        opts.max_sign_iterations
+    ))
 }
 
 fn smallest_real_part(poles: &[c64]) -> f64 {
@@ -343,7 +373,7 @@ pub fn care_with(
         return Err(CtrlError::NoStabilisingSolution { reason: reason + &hamiltonian_diagnostic(&h) });
     }
     // Newton–Kleinman polish in defect-correction form.
-    let mut res = reduced_residual(&red, &p);
+    let (mut res, mut k) = residual_and_gain(&red, &p);
     let mut res_norm = frobenius(res.as_ref());
     let mut newton_steps = 0;
     for _ in 0..opts.max_newton_steps {
@@ -351,42 +381,37 @@ pub fn care_with(
         if res_norm == 0.0 {
             break;
         }
-        let ac = &red.ar - &red.g * &p;
+        let ac = &red.a - &red.b * &k;
         let delta = match lyapunov(ac.as_ref(), res.as_ref()) {
             Ok(d) => d,
             Err(_) => break,
         };
         let p_new = symmetrize((&p + &delta).as_ref());
-        let res_new = reduced_residual(&red, &p_new);
+        let (res_new, k_new) = residual_and_gain(&red, &p_new);
         let res_new_norm = frobenius(res_new.as_ref());
-        if !(res_new_norm < res_norm) {
+        if res_new_norm.is_nan() || res_new_norm >= res_norm {
             break;
         }
         let step = frobenius(delta.as_ref());
         p = p_new;
         res = res_new;
+        k = k_new;
         res_norm = res_new_norm;
         newton_steps += 1;
         if step <= 4.0 * f64::EPSILON * pn {
             break;
         }
     }
-    let _ = res;
-    if let Some(reason) = not_stabilising(&p) {
-        return Err(CtrlError::NoStabilisingSolution { reason });
-    }
     // Gain, closed loop, checks.
-    let k = &red.rinv_bt * &p + &red.rinv_nt;
     let acl = a - b * &k;
-    let closed_loop_poles = acl
-        .eigenvalues()
-        .map_err(|e| CtrlError::NoConvergence { what: "closed-loop eigenvalues", reason: format!("{e:?}") })?;
+    let closed_loop_poles =
+        acl.eigenvalues().map_err(|e| CtrlError::NoConvergence { what: "closed-loop eigenvalues", reason: format!("{e:?}") })?;
     let worst = smallest_real_part(&closed_loop_poles);
     if worst >= 0.0 {
         return Err(CtrlError::NoStabilisingSolution { reason: format!("A - B K has an eigenvalue with real part {worst:.3e} >= 0") });
     }
     let (_, residual) = care_residual(a, b, q, r, n, p.as_ref())?;
-    if !(residual <= opts.residual_tolerance) {
+    if residual.is_nan() || residual > opts.residual_tolerance {
         return Err(CtrlError::ResidualTooLarge { residual, tolerance: opts.residual_tolerance });
     }
     let p_eig = p
