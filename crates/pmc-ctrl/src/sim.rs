@@ -201,8 +201,8 @@ impl<'a> Reference<'a> {
         let (x, xd, xdd, k) = self.traj.interpolate(local, self.hint);
         self.hint = k;
         let kin = &self.dynamics.bodies.kin;
-        let js = kin.joint_state(&x, &xd, &xdd).map_err(|source| SimError::Reference { t, source })?;
         let cfg = kin.configuration(&x).map_err(|source| SimError::Reference { t, source })?;
+        let js = kin.joint_state_at(&cfg, &xd, &xdd);
         let tau_d = self.dynamics.inverse_dynamics_at(&cfg, &js.psi_d, &js.psi_dd).total;
         Ok(RefPoint { x, psi: js.psi, psi_d: js.psi_d, tau_d })
     }

@@ -405,12 +405,17 @@ impl Kinematics {
             }
         }
         let cfg = self.configuration(x)?;
-        let (v1, a1) = self.arm_rates(0, &cfg, xd, xdd);
-        let (v2, a2) = self.arm_rates(1, &cfg, xd, xdd);
+        Ok(self.joint_state_at(&cfg, xd, xdd))
+    }
+
+    /// The velocity and acceleration maps at a known configuration (no inverse kinematics).
+    pub fn joint_state_at(&self, cfg: &Configuration, xd: &Pose, xdd: &Pose) -> JointState {
+        let (v1, a1) = self.arm_rates(0, cfg, xd, xdd);
+        let (v2, a2) = self.arm_rates(1, cfg, xd, xdd);
         let d_d = Vector4::new(xd[0], THETA_SIGN[0] * v1, xd[1], THETA_SIGN[1] * v2);
         let d_dd = Vector4::new(xdd[0], THETA_SIGN[0] * a1, xdd[1], THETA_SIGN[1] * a2);
         let jc = self.j_c();
-        Ok(JointState { psi: cfg.psi, psi_d: jc * d_d, psi_dd: jc * d_dd })
+        JointState { psi: cfg.psi, psi_d: jc * d_d, psi_dd: jc * d_dd }
     }
 
     /// Pose rate from motor speeds, `x_dot = J^-1 Psi_dot`.

@@ -238,13 +238,12 @@ impl TimeScaling {
         let value = raw(t).min(v_min);
         if value <= 1e-9 {
             let t = if self.periodic { t.rem_euclid(self.period) } else { t };
-            let region = (0..self.regions.len())
-                .min_by(|&i, &j| {
-                    let gi = self.regions[i].a_i * (-3.0 * (t - self.regions[i].t_i).powi(2) / self.regions[i].b_i.powi(2)).exp();
-                    let gj = self.regions[j].a_i * (-3.0 * (t - self.regions[j].t_i).powi(2) / self.regions[j].b_i.powi(2)).exp();
-                    gi.total_cmp(&gj)
-                })
-                .unwrap_or(0);
+            // Each region's contribution at t, wrapped images included (periodic).
+            let part = |i: usize| -> f64 {
+                let (r, k) = (&self.regions[i], self.images[i]);
+                (-k..=k).map(|j| r.a_i * (-3.0 * (t - r.t_i - j as f64 * self.period).powi(2) / r.b_i.powi(2)).exp()).sum()
+            };
+            let region = (0..self.regions.len()).min_by(|&i, &j| part(i).total_cmp(&part(j))).unwrap_or(0);
             let r = self.regions[region];
             return Err(ScalingError::NotPositive { t, value: value * self.norm, region, t_i: r.t_i, a_i: r.a_i });
         }

@@ -338,8 +338,8 @@ fn inertia_that_is_not_spd_is_named_with_its_value() {
         (Some(2), "screw_right", off, "limb[2].screw_right.inertia", "positive definite", "0.002"),
         (None, "peppermill", singular, "peppermill.inertia", "positive definite", "[[0.001, 0.0, 0.0]"),
         (None, "peppermill", [[0.0; 3]; 3], "peppermill.inertia", "positive definite", "[[0.0"),
-        // With a positive payload mass its inertia must be positive definite too.
-        (None, "payload", indefinite, "payload.inertia", "positive definite", "-0.001"),
+        // The payload may be a point mass (zero inertia), but never indefinite.
+        (None, "payload", indefinite, "payload.inertia", "positive semi-definite", "-0.001"),
     ];
     for (limb, body, m, key, why, shown) in cases {
         let (k, val, reason) = invalid(&edited(|t| set_inertia(t, *limb, body, *m)));
@@ -347,6 +347,8 @@ fn inertia_that_is_not_spd_is_named_with_its_value() {
         assert!(reason.contains(why), "{key}: {reason}");
         assert!(val.contains(shown), "{key}: value {val} should show {shown}");
     }
+    // A point-mass payload (positive mass, zero inertia) is accepted.
+    PmcParams::from_toml_str(&edited(|t| set_inertia(t, None, "payload", [[0.0; 3]; 3]))).unwrap();
     // A positive definite tensor with products of inertia is accepted.
     let spd = [[3e-3, 1e-3, -5e-4], [1e-3, 2e-3, 2e-4], [-5e-4, 2e-4, 4e-3]];
     PmcParams::from_toml_str(&edited(|t| set_inertia(t, Some(1), "arm", spd))).unwrap();

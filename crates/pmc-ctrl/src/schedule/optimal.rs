@@ -15,7 +15,10 @@
 //!
 //! For a torque bound `lambda` (a fraction of the motors' peak torque), the minimum time to run
 //! the path within it is found by TOPP-RA's two passes on the grid of the trajectory's samples,
-//! with `b_{k+1} = b_k + 2 (s_{k+1} - s_k) u_k`: a backward pass computes the controllable sets
+//! with `b_{k+1} = b_k + 2 (s_{k+1} - s_k) u_k` and TOPP-RA's first-order interpolation (each
+//! step's `u_k` keeps the torques within the bound at both `s_k` and `s_{k+1}`; with the
+//! torques at `s_k` alone, the profile jumps between grid points where the samples never see it,
+//! next to the rest points by orders of magnitude): a backward pass computes the controllable sets
 //! `K_k` of `b_k` (2-variable linear programs, here solved exactly by Fourier-Motzkin elimination
 //! of `u`), a forward pass takes the largest admissible `u_k` at every step. The minimum time
 //! decreases with `lambda`; bisection finds the `lambda*` at which it equals the cycle time
@@ -141,6 +144,14 @@ impl PathDynamics {
         }
         if k + 1 < self.s.len() {
             let d2 = 2.0 * (self.s[k + 1] - self.s[k]);
+            // TOPP-RA's first-order interpolation: the step's u_k must also keep the torques
+            // within the bound at s_{k+1}, where b_{k+1} = b + d2 u. Without it the profile can
+            // jump between grid points (huge u next to rest points) that the samples never see.
+            for m in 0..4 {
+                let (a, b, c) = (self.a[k + 1][m] + d2 * self.b[k + 1][m], self.b[k + 1][m], self.c[k + 1][m] + friction[k + 1][m]);
+                out.push(Half { alpha: a, beta: b, gamma: lim - c });
+                out.push(Half { alpha: -a, beta: -b, gamma: lim + c });
+            }
             out.push(Half { alpha: d2, beta: 1.0, gamma: next.1 });
             out.push(Half { alpha: -d2, beta: -1.0, gamma: -next.0 });
             let u_cap = 2.0 * self.b_max[k].max(self.b_max[k + 1]) / d2;

@@ -1,0 +1,56 @@
+//! Benchmarks of velocity scheduling on the default robot's 1 Hz Adept cycle:
+//! - `auto` on a 2,000-sample cycle: evaluation of the original trajectory, critical points,
+//!   regions, retiming and evaluation of the result (the whole `schedule` call);
+//! - `optimal` on a 1,000-point grid (1,000-sample cycle): the whole `schedule` call, and the
+//!   optimal re-timing alone (`optimal::optimal_retiming`, 3 friction passes x 40 bisection
+//!   steps of TOPP-RA's two passes) on a pre-evaluated trajectory.
+//!
+//! `cargo bench -p pmc-ctrl --bench schedule` (about 15 s). Targets: auto < 5 ms,
+//! optimal < 100 ms. Before criterion's statistics, one timed call of each is printed.
+
+use std::hint::black_box;
+use std::time::{Duration, Instant};
+
+use criterion::{criterion_group, criterion_main, Criterion, SamplingMode};
+use pmc_ctrl::schedule::{evaluate, optimal::optimal_retiming, schedule, Method, ScheduleSettings};
+use pmc_dyn::Dynamics;
+use pmc_kin::{AdeptCycle, CartesianTrajectory, Motor, PmcParams};
+
+fn setup(samples: usize) -> (Dynamics, Motor, CartesianTrajectory) {
+    let p = PmcParams::default();
+    let traj = AdeptCycle::at_frequency(1.0).sample(samples).expect("Adept cycle");
+    (Dynamics::new(&p), p.motor.clone(), traj)
+}
+
+fn once<T>(what: &str, f: impl FnOnce() -> T) -> T {
+    let start = Instant::now();
+    let out = f();
+    eprintln!("{what}: one call {:.3} ms", start.elapsed().as_secs_f64() * 1e3);
+    out
+}
+
+fn bench_schedule(c: &mut Criterion) {
+    let mut g = c.benchmark_group("schedule");
+    g.sample_size(10).measurement_time(Duration::from_secs(2)).warm_up_time(Duration::from_millis(500));
+
+    let (dynamics, motor, traj) = setup(2000);
+    let auto = ScheduleSettings { method: Method::Auto, ..ScheduleSettings::default() };
+    let s = once("auto, 2000 samples", || schedule(&dynamics, &motor, &traj, &auto).expect("auto"));
+    eprintln!("  auto: {} regions, peak torque ratio {:.4} -> {:.4}", s.regions.len(), s.before.effort.peak_torque_ratio, s.after.effort.peak_torque_ratio);
+    g.bench_function("auto_2000_samples", |b| b.iter(|| schedule(black_box(&dynamics), &motor, black_box(&traj), &auto).expect("auto")));
+
+    let (dynamics, motor, traj) = setup(1000);
+    let optimal = ScheduleSettings { method: Method::Optimal, ..ScheduleSettings::default() };
+    let s = once("optimal, 1000 samples", || schedule(&dynamics, &motor, &traj, &optimal).expect("optimal"));
+    eprintln!("  optimal: bound {:.4} (none {:.4})", s.optimal_bound.unwrap_or(f64::NAN), s.before.effort.peak_torque_ratio);
+    g.sampling_mode(SamplingMode::Flat);
+    g.bench_function("optimal_1000_samples", |b| b.iter(|| schedule(black_box(&dynamics), &motor, black_box(&traj), &optimal).expect("optimal")));
+    let before = evaluate(&dynamics, &motor, traj.clone()).expect("evaluate");
+    let iterations = optimal.bisection_iterations;
+    once("optimal_retiming alone, 1000 points", || optimal_retiming(&dynamics, &motor, &before, iterations).expect("optimal"));
+    g.bench_function("optimal_retiming_1000_points", |b| b.iter(|| optimal_retiming(black_box(&dynamics), &motor, black_box(&before), iterations).expect("optimal")));
+    g.finish();
+}
+
+criterion_group!(benches, bench_schedule);
+criterion_main!(benches);
