@@ -1,15 +1,30 @@
 //! The channels of the MCAP trace, data-driven: a [`Channel`] is a topic, a schema (a list of
-//! numeric fields with their units) and the values at each of its sample times. To add a channel
-//! (schedule, simulation), add its data to [`Trace`] and push one more [`Channel`] in
-//! [`channels`]; [`crate::mcap_out`] needs no change.
+//! numeric fields with their units) and the values at each of its sample times. To add a channel,
+//! add its data to [`Trace`] and push one more [`Channel`] in [`channels`]; [`crate::mcap_out`]
+//! needs no change.
 //!
-//! Every message is one flat JSON object (so Foxglove plots each field): `t` (trajectory time, s)
-//! first, then the channel's fields.
+//! Every message is one flat JSON object (so Foxglove plots each field): `t` (s) first, then the
+//! channel's fields. The trajectory channels have one message per sample of the (scheduled, if
+//! any) trajectory; with `[schedule]`, `/reference/pose_original`, `/schedule/torque_original`
+//! and `/schedule/c_t` add the unscheduled trajectory and the time scaling. With `[controller]`,
+//! the `/sim/*` channels carry the closed loop, one message every `stride` control periods
+//! (`output.decimate`, or automatic: at most [`MAX_SIM_MESSAGES`] per channel); their schema
+//! descriptions state the stride.
 
+use pmc_ctrl::sim::ControllerKind;
 use pmc_kin::Joints;
 
-use crate::pipeline::Trace;
+use crate::pipeline::{SimulationTrace, Trace};
 use crate::{MOTORS, MOTOR_IDS};
+
+/// Most messages per `/sim/*` channel with automatic decimation.
+pub const MAX_SIM_MESSAGES: usize = 5000;
+
+/// Stride of the `/sim/*` channels for `n` control periods: `decimate` if given, else the
+/// smallest stride that keeps at most [`MAX_SIM_MESSAGES`] messages.
+pub fn sim_stride(n: usize, decimate: Option<usize>) -> usize {
+    decimate.unwrap_or_else(|| n.div_ceil(MAX_SIM_MESSAGES)).max(1)
+}
 
 /// The parts of `/motors/torque` after the totals `tau_*`: field prefix and what it is.
 const TORQUE_PARTS: [(&str, &str); 5] = [
@@ -43,19 +58,28 @@ pub struct Channel<'a> {
     /// Schema name, e.g. `pmc.MotorAngle`.
     pub schema_name: &'static str,
     /// What one message is.
-    pub description: &'static str,
+    pub description: String,
     /// The fields after `t`, in order.
     pub fields: Vec<Field>,
-    /// Sample times (s, >= 0), one message each.
+    /// Sample times (s, >= 0); samples `0, stride, 2 stride, ..` each make one message.
     pub times: &'a [f64],
+    /// Every `stride`-th sample is written (1: all).
+    pub stride: usize,
     /// The field values at sample `k`, in the order of `fields`.
     pub values: Box<dyn Fn(usize) -> Vec<f64> + 'a>,
+}
+
+impl Channel<'_> {
+    /// The samples written, in order.
+    pub fn samples(&self) -> impl Iterator<Item = usize> {
+        (0..self.times.len()).step_by(self.stride.max(1))
+    }
 }
 
 /// The JSON Schema (draft 2020-12) of one message of `channel`.
 pub fn json_schema(channel: &Channel) -> serde_json::Value {
     let mut properties = serde_json::Map::new();
-    properties.insert("t".into(), number("trajectory time (s)"));
+    properties.insert("t".into(), number("time (s)"));
     for f in &channel.fields {
         properties.insert(f.name.clone(), number(&f.description));
     }
@@ -86,11 +110,124 @@ fn motor_channel<'a>(
     Channel {
         topic,
         schema_name,
-        description: quantity,
+        description: quantity.into(),
         fields: MOTORS.iter().map(|m| Field::new(*m, format!("{quantity} of motor {} ({unit})", &m[4..]))).collect(),
         times,
+        stride: 1,
         values: Box::new(move |k| data[k].iter().copied().collect()),
     }
+}
+
+/// One field per motor: `{prefix}_{1L..2R}`, described as `{what} of motor {id} ({unit})`.
+fn motor_fields(prefix: &str, what: &str, unit: &str) -> impl Iterator<Item = Field> {
+    let (prefix, what, unit) = (prefix.to_string(), what.to_string(), unit.to_string());
+    MOTOR_IDS.into_iter().map(move |m| Field::new(format!("{prefix}_{m}"), format!("{what} of motor {m} ({unit})")))
+}
+
+/// Fields of a pose with its derivatives, in the order of `CartesianTrajectory`'s x, xd, xdd.
+const POSE_FIELDS: [(&str, &str); 12] = [
+    ("x", "gripper position x_c (m)"),
+    ("y", "gripper position y_c (m)"),
+    ("z", "gripper position z_c (m)"),
+    ("phi", "gripper turn phi about +Z (rad)"),
+    ("xd", "velocity of x_c (m/s)"),
+    ("yd", "velocity of y_c (m/s)"),
+    ("zd", "velocity of z_c (m/s)"),
+    ("phid", "rate of phi (rad/s)"),
+    ("xdd", "acceleration of x_c (m/s^2)"),
+    ("ydd", "acceleration of y_c (m/s^2)"),
+    ("zdd", "acceleration of z_c (m/s^2)"),
+    ("phidd", "angular acceleration of phi (rad/s^2)"),
+];
+
+fn pose_channel<'a>(topic: &'static str, schema_name: &'static str, description: String, cart: &'a pmc_kin::CartesianTrajectory) -> Channel<'a> {
+    Channel {
+        topic,
+        schema_name,
+        description,
+        fields: POSE_FIELDS.iter().map(|(n, d)| Field::new(*n, *d)).collect(),
+        times: cart.t(),
+        stride: 1,
+        values: Box::new(|k| cart.x()[k].iter().chain(cart.xd()[k].iter()).chain(cart.xdd()[k].iter()).copied().collect()),
+    }
+}
+
+/// Names of the components of `sigma_v` (per drive: translation `u`, rotation `th`).
+const SIGMA_IDS: [&str; 4] = ["1u", "1th", "2u", "2th"];
+
+/// The `/sim/*` channels.
+fn sim_channels(sim: &SimulationTrace) -> Vec<Channel<'_>> {
+    let h = &sim.history;
+    let n = h.t.len();
+    let messages = n.div_ceil(sim.stride.max(1));
+    let rate = sim.sample_rate / sim.stride.max(1) as f64;
+    let note = format!(
+        "; decimated: every {} control period(s) of {} Hz, i.e. {messages} of {n} periods ({rate} messages/s; stride from output.decimate, \
+         or automatic for at most {MAX_SIM_MESSAGES} messages)",
+        sim.stride, sim.sample_rate
+    );
+    let t = h.t.as_slice();
+    let stride = sim.stride;
+    let mut out = vec![
+        Channel {
+            topic: "/sim/state",
+            schema_name: "pmc.SimState",
+            description: format!("closed loop ({}): true motor angles and speeds of the plant, and the reference angles{note}", sim.controller),
+            fields: motor_fields("psi", "angle", "rad")
+                .chain(motor_fields("psi_d", "speed", "rad/s"))
+                .chain(motor_fields("psi_ref", "reference angle", "rad"))
+                .collect(),
+            times: t,
+            stride,
+            values: Box::new(|k| h.psi[k].iter().chain(h.psi_d[k].iter()).chain(h.psi_ref[k].iter()).copied().collect()),
+        },
+        Channel {
+            topic: "/sim/torque",
+            schema_name: "pmc.SimTorque",
+            description: format!("closed loop ({}): feed-forward (inverse dynamics), feedback and applied (held, after saturation) motor torques{note}", sim.controller),
+            fields: motor_fields("ff", "feed-forward torque", "N m")
+                .chain(motor_fields("fb", "feedback torque", "N m"))
+                .chain(motor_fields("tau", "applied torque", "N m"))
+                .collect(),
+            times: t,
+            stride,
+            values: Box::new(|k| h.tau_ff[k].iter().chain(h.tau_fb[k].iter()).chain(h.tau[k].iter()).copied().collect()),
+        },
+        Channel {
+            topic: "/sim/tracking",
+            schema_name: "pmc.SimTracking",
+            description: format!("closed loop ({}): gripper position and orientation errors (forward kinematics) and motor-angle errors psi_ref - psi{note}", sim.controller),
+            fields: [
+                Field::new("position_error_mm", "gripper position error |p - p_ref| (mm)"),
+                Field::new("orientation_error_deg", "gripper orientation error |phi - phi_ref| (deg)"),
+            ]
+            .into_iter()
+            .chain(motor_fields("joint_error", "angle error psi_ref - psi", "rad"))
+            .collect(),
+            times: t,
+            stride,
+            values: Box::new(|k| {
+                let e: Joints = h.psi_ref[k] - h.psi[k];
+                [h.position_error_mm[k], h.orientation_error_deg[k]].into_iter().chain(e.iter().copied()).collect()
+            }),
+        },
+    ];
+    if sim.controller == ControllerKind::Lqr {
+        out.push(Channel {
+            topic: "/sim/observer",
+            schema_name: "pmc.SimObserver",
+            description: format!("minimum-order observer: estimated and true normalised speeds sigma_v = J_v psi_d per C-drive (u: translation, th: rotation){note}"),
+            fields: SIGMA_IDS
+                .iter()
+                .map(|c| Field::new(format!("sigma_v_hat_{c}"), format!("observer estimate of sigma_v, drive {} {} (m/s)", &c[..1], &c[1..])))
+                .chain(SIGMA_IDS.iter().map(|c| Field::new(format!("sigma_v_{c}"), format!("true sigma_v, drive {} {} (m/s)", &c[..1], &c[1..]))))
+                .collect(),
+            times: t,
+            stride,
+            values: Box::new(|k| h.sigma_v_hat[k].iter().chain(h.sigma_v[k].iter()).copied().collect()),
+        });
+    }
+    out
 }
 
 /// The channels of a trace, in topic order of the file.
@@ -99,36 +236,20 @@ pub fn channels(trace: &Trace) -> Vec<Channel<'_>> {
     let joint = &trace.joint;
     let t = cart.t();
     let peak_torque = trace.robot.motor.peak_torque;
-    let pose_fields = [
-        ("x", "gripper position x_c (m)"),
-        ("y", "gripper position y_c (m)"),
-        ("z", "gripper position z_c (m)"),
-        ("phi", "gripper turn phi about +Z (rad)"),
-        ("xd", "velocity of x_c (m/s)"),
-        ("yd", "velocity of y_c (m/s)"),
-        ("zd", "velocity of z_c (m/s)"),
-        ("phid", "rate of phi (rad/s)"),
-        ("xdd", "acceleration of x_c (m/s^2)"),
-        ("ydd", "acceleration of y_c (m/s^2)"),
-        ("zdd", "acceleration of z_c (m/s^2)"),
-        ("phidd", "angular acceleration of phi (rad/s^2)"),
-    ];
-    vec![
-        Channel {
-            topic: "/reference/pose",
-            schema_name: "pmc.ReferencePose",
-            description: "reference pose of the gripper with its first two time derivatives",
-            fields: pose_fields.iter().map(|(n, d)| Field::new(*n, *d)).collect(),
-            times: t,
-            values: Box::new(|k| cart.x()[k].iter().chain(cart.xd()[k].iter()).chain(cart.xdd()[k].iter()).copied().collect()),
-        },
+    let scheduled = trace.schedule.as_ref().map(|s| s.method);
+    let pose_description = match scheduled {
+        Some(m) => format!("reference pose of the gripper with its first two time derivatives, scheduled ({m}): the retimed trajectory"),
+        None => "reference pose of the gripper with its first two time derivatives".into(),
+    };
+    let mut out = vec![
+        pose_channel("/reference/pose", "pmc.ReferencePose", pose_description, cart),
         motor_channel("/motors/angle", "pmc.MotorAngle", "angle", "rad", t, joint.psi()),
         motor_channel("/motors/speed", "pmc.MotorSpeed", "speed", "rad/s", t, joint.psi_d()),
         motor_channel("/motors/acceleration", "pmc.MotorAcceleration", "angular acceleration", "rad/s^2", t, joint.psi_dd()),
         Channel {
             topic: "/motors/torque",
             schema_name: "pmc.MotorTorque",
-            description: "motor torques from the inverse dynamics: totals tau_* = inertial_* + velocity_product_* + gravity_* + friction_* + external_*",
+            description: "motor torques from the inverse dynamics: totals tau_* = inertial_* + velocity_product_* + gravity_* + friction_* + external_*".into(),
             fields: MOTOR_IDS
                 .iter()
                 .map(|m| Field::new(format!("tau_{m}"), format!("torque of motor {m} (N m)")))
@@ -137,6 +258,7 @@ pub fn channels(trace: &Trace) -> Vec<Channel<'_>> {
                 }))
                 .collect(),
             times: t,
+            stride: 1,
             values: Box::new(|k| {
                 let b = &trace.torques[k];
                 [b.total, b.inertial, b.velocity_product, b.gravity, b.friction, b.external].iter().flat_map(|j| j.iter().copied()).collect()
@@ -145,18 +267,59 @@ pub fn channels(trace: &Trace) -> Vec<Channel<'_>> {
         Channel {
             topic: "/motors/torque_ratio",
             schema_name: "pmc.MotorTorqueRatio",
-            description: "|tau| over the motor's peak torque, per motor",
+            description: "|tau| over the motor's peak torque, per motor".into(),
             fields: MOTOR_IDS.iter().map(|m| Field::new(format!("ratio_{m}"), format!("|tau| of motor {m} over its peak torque (-)"))).collect(),
             times: t,
+            stride: 1,
             values: Box::new(move |k| trace.torques[k].total.iter().map(|v| v.abs() / peak_torque).collect()),
         },
         Channel {
             topic: "/kinematics/condition",
             schema_name: "pmc.Condition",
-            description: "2-norm condition number of the Jacobian dPsi/dx, pose in m and rad",
+            description: "2-norm condition number of the Jacobian dPsi/dx, pose in m and rad".into(),
             fields: vec![Field::new("condition", "condition number of the Jacobian (-)")],
             times: t,
+            stride: 1,
             values: Box::new(|k| vec![trace.condition[k]]),
         },
-    ]
+    ];
+    if let Some(s) = &trace.schedule {
+        let before = &s.before;
+        let (t0, t1) = (before.cartesian.t(), s.after.cartesian.t());
+        out.push(pose_channel(
+            "/reference/pose_original",
+            "pmc.ReferencePose",
+            "reference pose of the gripper with its first two time derivatives, as given (before scheduling), at its original times".into(),
+            &before.cartesian,
+        ));
+        out.push(Channel {
+            topic: "/schedule/torque_original",
+            schema_name: "pmc.ScheduleTorqueOriginal",
+            description: "motor torques of the trajectory as given (before scheduling), at its original times".into(),
+            fields: motor_fields("tau", "torque before scheduling", "N m").collect(),
+            times: t0,
+            stride: 1,
+            values: Box::new(|k| before.torque[k].iter().copied().collect()),
+        });
+        out.push(Channel {
+            topic: "/schedule/c_t",
+            schema_name: "pmc.ScheduleTimeScaling",
+            description: format!(
+                "time scaling ({}): one message per sample, at its new time t = t_new; C_t = dt_new/dt_original at that sample",
+                s.method
+            ),
+            fields: vec![
+                Field::new("t_original", "time of the sample before scheduling (s)"),
+                Field::new("t_new", "time of the sample after scheduling (s)"),
+                Field::new("c_t", "time-step scaling C_t = dt_new/dt_original (-)"),
+            ],
+            times: t1,
+            stride: 1,
+            values: Box::new(move |k| vec![t0[k], t1[k], s.c_t[k]]),
+        });
+    }
+    if let Some(sim) = &trace.simulation {
+        out.extend(sim_channels(sim));
+    }
+    out
 }

@@ -3,6 +3,8 @@
 
 use std::path::PathBuf;
 
+use pmc_ctrl::schedule::ScheduleError;
+use pmc_ctrl::sim::SimError;
 use pmc_dyn::DynError;
 use pmc_kin::{ParamError, TrajectoryError};
 use thiserror::Error;
@@ -38,6 +40,13 @@ pub enum CliError {
         /// The first failure, with its sample index and time.
         first: String,
     },
+    /// Scheduling failed (the message names the setting or the sample).
+    #[error("{}", prefixed("schedule", .0.to_string()))]
+    Schedule(#[from] ScheduleError),
+    /// The closed-loop simulation failed: diverged (time and state), an unreachable reference,
+    /// a controller that cannot be designed, an invalid setting.
+    #[error("{}", sim_message(.0))]
+    Simulation(#[from] SimError),
     /// A file or directory could not be read or written.
     #[error("{}: {source}", path.display())]
     Io {
@@ -69,5 +78,21 @@ impl CliError {
     /// An IO error on `path`.
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         CliError::Io { path: path.into(), source }
+    }
+}
+
+/// `message`, prefixed by `prefix: ` unless it already starts with the prefix.
+fn prefixed(prefix: &str, message: String) -> String {
+    if message.starts_with(prefix) {
+        message
+    } else {
+        format!("{prefix}: {message}")
+    }
+}
+
+fn sim_message(e: &SimError) -> String {
+    match e {
+        SimError::Control(c) => format!("controller design: {c}"),
+        other => prefixed("simulation", other.to_string()),
     }
 }

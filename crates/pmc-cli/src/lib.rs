@@ -1,11 +1,13 @@
-//! `pmc-cli`: runs a PMC scenario (robot + trajectory + outputs) and writes an MCAP trace and a
+//! `pmc-cli`: runs a PMC scenario (robot + trajectory, optionally velocity scheduling, a
+//! closed-loop simulation and a controller sweep, + outputs) and writes an MCAP trace and a
 //! summary. The `pmc` binary is a thin shell over [`pipeline::run`], the one entry point that
-//! the command line and the Python bindings share.
+//! the command line and the Python bindings share (`pmc schedule`, `simulate`, `sweep` build
+//! scenarios too; `pmc schedule --all` is [`pipeline::compare_schedules`]).
 //!
 //! Modules, one purpose each:
 //! - [`scenario`]: the scenario file (TOML) and its validation;
 //! - [`pipeline`]: [`pipeline::run`], from a scenario to a [`pipeline::Report`];
-//! - [`summary`]: the run's key figures, as a table or JSON;
+//! - [`summary`]: the run's key figures, as a table or JSON (schedule, simulation, sweep too);
 //! - [`channels`]: which per-sample channels go into the trace;
 //! - [`mcap_out`]: writes channels and metadata as an MCAP file (JSON messages);
 //! - [`error`]: the error type, [`CliError`].
@@ -19,7 +21,7 @@ pub mod scenario;
 pub mod summary;
 
 pub use error::CliError;
-pub use pipeline::{run, Report, Trace};
+pub use pipeline::{compare_schedules, run, run_with_progress, Progress, Report, Trace};
 pub use scenario::Scenario;
 pub use summary::Summary;
 

@@ -1,6 +1,7 @@
 //! The MCAP trace: channels of JSON messages (`message_encoding = "json"`), each with a JSON
 //! Schema (`schema encoding = "jsonschema"`), and metadata records. Log and publish times are
-//! the trajectory time in nanoseconds. Built in memory, uncompressed; the caller writes the
+//! the message's `t` in nanoseconds; a message's `sequence` is its sample index (with gaps in a
+//! decimated channel). Built in memory, uncompressed; the caller writes the
 //! bytes with `pmc_kin::io::write_atomic` so the file is whole or absent.
 
 use std::collections::BTreeMap;
@@ -57,8 +58,8 @@ pub fn to_bytes(channels: &[Channel], metadata: &[MetadataRecord]) -> Result<Vec
     // (time, channel, sample), stably sorted by time: at equal times, channels in their order.
     let mut order = Vec::new();
     for (i, c) in channels.iter().enumerate() {
-        for (k, &t) in c.times.iter().enumerate() {
-            order.push((nanoseconds(t)?, i, k));
+        for k in c.samples() {
+            order.push((nanoseconds(c.times[k])?, i, k));
         }
     }
     order.sort_by_key(|&(ns, _, _)| ns);

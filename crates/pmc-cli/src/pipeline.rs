@@ -1,42 +1,72 @@
 //! The one entry point: [`run`] takes a [`Scenario`] to a [`Report`]: load the robot, build the
-//! Cartesian trajectory, check that every sample is reachable, map it to the motors, compute the
-//! motor torques at every sample (and, for the Adept cycle, the frequency limit), summarise and
-//! write the outputs. Everything is computed before the first file is written, and each file is
-//! written whole or not at all, so a failing run leaves no partial output.
+//! Cartesian trajectory, check that every sample is reachable, schedule it (`[schedule]`), map the
+//! (scheduled) trajectory to the motors, compute the motor torques at every sample, search the
+//! frequency limits (Adept cycle), simulate the closed loop (`[controller]`), run the sweep
+//! (`[sweep]`), summarise and write the outputs. Everything is computed before the first file is
+//! written, and each file is written whole or not at all, so a failing run leaves no partial
+//! output. [`compare_schedules`] (`pmc schedule --all`) shares the loading and scheduling stages.
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
+use std::time::Instant;
 
+use pmc_ctrl::schedule::{self, max_frequency, Method, Schedule, ScheduleSettings};
+use pmc_ctrl::sim::{simulate, sweep, ControllerKind, SimulationHistory, SweepPoint};
 use pmc_dyn::{adept_frequency_limit, torque_trajectory, DynOptions, Dynamics, TorqueBreakdown};
-use pmc_kin::{CartesianTrajectory, JointTrajectory, Kinematics, PmcParams, TrajectoryError};
+use pmc_kin::{AdeptCycle, CartesianTrajectory, JointTrajectory, Kinematics, PmcParams, TrajectoryError};
+use rayon::prelude::*;
 
-use crate::channels::channels;
+use crate::channels::{channels, sim_stride};
 use crate::error::CliError;
 use crate::mcap_out;
-use crate::scenario::{Scenario, TrajectorySpec, DEFAULT_SAMPLES};
-use crate::summary::{FrequencyLimitSummary, Reachability, Summary};
+use crate::scenario::{Scenario, ScheduleSpec, TrajectorySpec, DEFAULT_SAMPLES};
+use crate::summary::{
+    FrequencyLimitSummary, MaxFrequency, Reachability, ScheduleComparison, ScheduleSummary, SimulationReport, Summary, SweepSummary,
+};
 
-/// Everything a run computed, sample by sample (all arrays have one entry per sample).
+/// Everything a run computed, sample by sample (the trajectory arrays have one entry per sample).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Trace {
     /// The robot.
     pub robot: PmcParams,
-    /// Reference poses with their first two derivatives (SI units).
+    /// Reference poses with their first two derivatives (SI units); the scheduled trajectory
+    /// if the scenario has `[schedule]`.
     pub cartesian: CartesianTrajectory,
-    /// Motor angles, speeds, accelerations (rad, rad/s, rad/s^2).
+    /// Motor angles, speeds, accelerations (rad, rad/s, rad/s^2) along `cartesian`.
     pub joint: JointTrajectory,
-    /// 2-norm condition number of the Jacobian `dPsi/dx` (-).
+    /// 2-norm condition number of the Jacobian `dPsi/dx` (-) at each sample (scheduling keeps
+    /// the poses, so before and after share it).
     pub condition: Vec<f64>,
     /// Options of the dynamic model the torques were computed with.
     pub dyn_options: DynOptions,
-    /// Motor torques by origin (N m), from the inverse dynamics.
+    /// Motor torques by origin (N m), from the inverse dynamics along `cartesian`.
     pub torques: Vec<TorqueBreakdown>,
+    /// The schedule (`before`: the trajectory as given, `after` = `cartesian`), if any.
+    pub schedule: Option<Schedule>,
+    /// The closed-loop simulation, if any.
+    pub simulation: Option<SimulationTrace>,
 }
 
-/// Samples per trial cycle of the frequency-limit search. Fixed, so that the limit depends on the
-/// robot, the cycle's shape and the model options only, not on `trajectory.samples`; 1001 samples
-/// give the same limits as 100,001 to the search's 1e-3 Hz, at a fraction of the cost.
+/// Time histories of the closed-loop simulation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SimulationTrace {
+    /// The controller.
+    pub controller: ControllerKind,
+    /// Its sample rate (Hz): the histories have one entry per control period.
+    pub sample_rate: f64,
+    /// The histories (empty with `simulation.record = false`).
+    pub history: SimulationHistory,
+    /// Stride of the `/sim/*` channels: every `stride`-th control period is written.
+    pub stride: usize,
+}
+
+/// Samples per trial cycle of the frequency-limit searches. Fixed, so that the limit depends on
+/// the robot, the cycle's shape and the model options only, not on `trajectory.samples`; 1001
+/// samples give the same limits as 100,001 to the search's 1e-3 Hz, at a fraction of the cost.
 pub const FREQUENCY_SEARCH_SAMPLES: usize = DEFAULT_SAMPLES;
+
+/// Tolerance (Hz) of the scheduled max-frequency search ([`pmc_ctrl::schedule::max_frequency`]).
+pub const MAX_FREQUENCY_TOL: f64 = 0.01;
 
 /// The result of a run.
 #[derive(Clone, Debug, PartialEq)]
@@ -47,11 +77,38 @@ pub struct Report {
     pub trace: Trace,
 }
 
-/// Run a scenario: compute, summarise, write the MCAP trace (and the JSON summary if asked).
-///
-/// Fails with [`CliError::Unreachable`] (writing nothing) if any sample is out of reach or
-/// singular.
+/// Progress of the long steps (the sweep, the max-frequency searches), e.g. for a progress bar.
+/// Every method has an empty default; `tick` may be called from several threads at once.
+pub trait Progress: Sync {
+    /// A long step starts: what it is, and how many ticks will follow (`None`: unknown).
+    fn start(&self, _label: &str, _total: Option<u64>) {}
+    /// One part of the step is done.
+    fn tick(&self) {}
+    /// The step is done.
+    fn finish(&self) {}
+}
+
+/// No progress reporting.
+pub struct NoProgress;
+impl Progress for NoProgress {}
+
+/// Run a scenario: compute, summarise, write the outputs (see [`run_with_progress`]).
 pub fn run(scenario: &Scenario) -> Result<Report, CliError> {
+    run_with_progress(scenario, &NoProgress)
+}
+
+/// The robot, model and trajectory of a scenario, checked reachable.
+struct Loaded {
+    robot: PmcParams,
+    dynamics: Dynamics,
+    kin: Kinematics,
+    cartesian: CartesianTrajectory,
+    source: String,
+    condition: Vec<f64>,
+    reachability: Reachability,
+}
+
+fn load(scenario: &Scenario) -> Result<Loaded, CliError> {
     scenario.validate("scenario")?;
     let robot = match &scenario.robot.file {
         Some(path) => PmcParams::from_toml_file(path)?,
@@ -77,38 +134,201 @@ pub fn run(scenario: &Scenario) -> Result<Report, CliError> {
             first: first.clone(),
         });
     }
-    let joint = cartesian.to_joint(&kin)?;
-    let dyn_spec = &scenario.dynamics;
-    let dynamics = Dynamics::with_options(&robot, dyn_spec.options());
-    let torques = torque_trajectory(&dynamics, &joint)?;
-    let frequency_limit = match &scenario.trajectory {
-        TrajectorySpec::Adept(a) if dyn_spec.frequency_limit => {
-            let limit = adept_frequency_limit(&dynamics, &robot.motor, &a.adept, FREQUENCY_SEARCH_SAMPLES, dyn_spec.f_max)?;
-            Some(FrequencyLimitSummary::new(&limit, dyn_spec.f_max))
+    let dynamics = Dynamics::with_options(&robot, scenario.dynamics.options());
+    Ok(Loaded { robot, dynamics, kin, cartesian, source, condition, reachability })
+}
+
+/// The Adept cycle's shape, if the trajectory is one.
+fn adept_template(scenario: &Scenario) -> Option<AdeptCycle> {
+    match &scenario.trajectory {
+        TrajectorySpec::Adept(a) => Some(a.cycle()),
+        TrajectorySpec::Csv(_) => None,
+    }
+}
+
+/// The highest Adept frequency within peak torque and speed under `settings`, and which limit
+/// is hit just above it.
+fn max_frequency_of(dynamics: &Dynamics, robot: &PmcParams, template: &AdeptCycle, settings: &ScheduleSettings, f_max: f64) -> Result<MaxFrequency, CliError> {
+    let samples = FREQUENCY_SEARCH_SAMPLES;
+    let hz = max_frequency(dynamics, &robot.motor, template, samples, settings, f_max, MAX_FREQUENCY_TOL)?;
+    let limited_by = match hz {
+        Some(f) if f < f_max => {
+            let above = AdeptCycle { frequency: (f + MAX_FREQUENCY_TOL).min(f_max), ..template.clone() };
+            let e = schedule::schedule(dynamics, &robot.motor, &above.sample(samples)?, settings)?.after.effort;
+            Some(if e.peak_torque_ratio >= e.speed_ratio { "peak torque" } else { "speed" })
         }
         _ => None,
     };
-    let trace = Trace { robot, cartesian, joint, condition, dyn_options: dynamics.options, torques };
-    let mut summary = Summary::new(source, &trace.robot, &trace, reachability, frequency_limit);
+    Ok(MaxFrequency { hz, limited_by })
+}
+
+/// Schedule the loaded trajectory and, for an Adept cycle with `max_frequency`, search the
+/// highest frequency unscheduled and scheduled (the two searches in parallel).
+fn schedule_stage(
+    scenario: &Scenario,
+    loaded: &Loaded,
+    spec: &ScheduleSpec,
+    progress: &dyn Progress,
+) -> Result<(Schedule, ScheduleSummary), CliError> {
+    let s = schedule::schedule(&loaded.dynamics, &loaded.robot.motor, &loaded.cartesian, &spec.settings)?;
+    let (before, after) = match adept_template(scenario) {
+        Some(template) if spec.max_frequency => {
+            let f_max = scenario.dynamics.f_max;
+            let plain = ScheduleSettings { method: Method::None, ..spec.settings.clone() };
+            progress.start(&format!("max frequency, {} and {}", Method::None, spec.settings.method), None);
+            let (b, a) = rayon::join(
+                || max_frequency_of(&loaded.dynamics, &loaded.robot, &template, &plain, f_max),
+                || max_frequency_of(&loaded.dynamics, &loaded.robot, &template, &spec.settings, f_max),
+            );
+            progress.finish();
+            (Some(b?), Some(a?))
+        }
+        _ => (None, None),
+    };
+    let frequency = adept_template(scenario).map(|a| a.frequency);
+    let summary = ScheduleSummary::new(&s, &spec.settings, frequency, &loaded.robot, before, after, scenario.dynamics.f_max);
+    Ok((s, summary))
+}
+
+/// Run a scenario: compute, summarise, write the MCAP trace and the files asked for in
+/// `[output]`; `progress` hears of the long steps.
+///
+/// Fails with [`CliError::Unreachable`] (writing nothing) if any sample is out of reach or
+/// singular, and with [`CliError::Simulation`] (writing nothing) if the closed loop diverges.
+pub fn run_with_progress(scenario: &Scenario, progress: &dyn Progress) -> Result<Report, CliError> {
+    let loaded = load(scenario)?;
+    let (schedule, schedule_summary) = match &scenario.schedule {
+        Some(spec) => {
+            let (s, summary) = schedule_stage(scenario, &loaded, spec, progress)?;
+            (Some(s), Some(summary))
+        }
+        None => (None, None),
+    };
+    let cartesian = schedule.as_ref().map_or_else(|| loaded.cartesian.clone(), |s| s.after.cartesian.clone());
+    let joint = cartesian.to_joint(&loaded.kin)?;
+    let dynamics = &loaded.dynamics;
+    let torques = torque_trajectory(dynamics, &joint)?;
+    // The frequency limit of the cycle as given; with a schedule its max-frequency search (before
+    // and after) takes its place.
+    let frequency_limit = match &scenario.trajectory {
+        TrajectorySpec::Adept(a) if scenario.dynamics.frequency_limit && scenario.schedule.is_none() => {
+            let f_max = scenario.dynamics.f_max;
+            let limit = adept_frequency_limit(dynamics, &loaded.robot.motor, &a.adept, FREQUENCY_SEARCH_SAMPLES, f_max)?;
+            Some(FrequencyLimitSummary::new(&limit, f_max))
+        }
+        _ => None,
+    };
+    let sim_settings = scenario.simulation.clone().unwrap_or_default();
+    let simulation = match &scenario.controller {
+        Some(controller) => {
+            let result = simulate(&loaded.robot, dynamics, &cartesian, controller, &sim_settings)?;
+            let stride = sim_stride(result.history.t.len(), scenario.output.decimate);
+            let report = SimulationReport::new(result.summary, controller, scenario.schedule.as_ref().map(|s| s.settings.method), stride);
+            let trace = SimulationTrace { controller: controller.kind, sample_rate: controller.sample_rate, history: result.history, stride };
+            Some((trace, report))
+        }
+        None => None,
+    };
+    let sweep_summary = match (&scenario.sweep, adept_template(scenario), &scenario.trajectory) {
+        (Some(spec), Some(template), TrajectorySpec::Adept(a)) => {
+            let configs = spec.configs();
+            let frequencies = &spec.frequencies.0;
+            let settings = scenario.schedule.as_ref().map(|s| s.settings.clone()).unwrap_or_default();
+            progress.start("sweep", Some((frequencies.len() * configs.len()) as u64));
+            let started = Instant::now();
+            let tick = || progress.tick();
+            let points: Vec<SweepPoint> =
+                sweep(&loaded.robot, dynamics, &template, a.samples, frequencies, &configs, &settings, &sim_settings, &tick);
+            progress.finish();
+            Some(SweepSummary::new(frequencies, &configs, points, &sim_settings, started.elapsed().as_secs_f64()))
+        }
+        _ => None,
+    };
+
+    let (sim_trace, sim_report) = simulation.map_or((None, None), |(t, r)| (Some(t), Some(r)));
+    let trace = Trace {
+        robot: loaded.robot,
+        cartesian,
+        joint,
+        condition: loaded.condition,
+        dyn_options: dynamics.options,
+        torques,
+        schedule,
+        simulation: sim_trace,
+    };
+    let mut source = loaded.source;
+    if let Some(s) = &schedule_summary {
+        source.push_str(&format!(", scheduled ({})", s.method));
+    }
+    let mut summary = Summary::new(source, &trace.robot, &trace, loaded.reachability, frequency_limit);
+    summary.schedule = schedule_summary;
+    summary.simulation = sim_report;
+    summary.sweep = sweep_summary;
 
     let out = &scenario.output;
-    let mcap_path = out.mcap_path();
-    summary.outputs.push(mcap_path.clone());
-    summary.outputs.extend(out.summary_path());
-    let metadata = BTreeMap::from([
-        ("scenario".to_string(), scenario.to_toml_string()?),
-        ("robot".to_string(), trace.robot.to_toml_string()),
-        ("version".to_string(), crate::VERSION.to_string()),
-    ]);
-    let mut files: Vec<(PathBuf, Vec<u8>)> = vec![(mcap_path, mcap_out::to_bytes(&channels(&trace), &[("pmc".into(), metadata)])?)];
-    if let Some(path) = out.summary_path() {
+    let mut files: Vec<(PathBuf, Vec<u8>)> = Vec::new();
+    if out.trace {
+        let metadata = BTreeMap::from([
+            ("scenario".to_string(), scenario.to_toml_string()?),
+            ("robot".to_string(), trace.robot.to_toml_string()),
+            ("version".to_string(), crate::VERSION.to_string()),
+        ]);
+        files.push((out.mcap_path(), mcap_out::to_bytes(&channels(&trace), &[("pmc".into(), metadata)])?));
+    }
+    if let Some(path) = out.trajectory_csv_path() {
+        files.push((path, trace.cartesian.to_csv_string().into_bytes()));
+    }
+    if let Some(sw) = &summary.sweep {
+        files.push((out.dir.join(&out.sweep_json), (serde_json::to_string_pretty(sw)? + "\n").into_bytes()));
+        if let Some(name) = &out.sweep_csv {
+            files.push((out.dir.join(name), sw.to_csv().into_bytes()));
+        }
+    }
+    let summary_path = out.summary_path();
+    summary.outputs = files.iter().map(|(p, _)| p.clone()).chain(summary_path.clone()).collect();
+    if let Some(path) = summary_path {
         files.push((path, (summary.to_json()? + "\n").into_bytes()));
     }
-    std::fs::create_dir_all(&out.dir).map_err(|e| CliError::io(&out.dir, e))?;
+    if !files.is_empty() {
+        std::fs::create_dir_all(&out.dir).map_err(|e| CliError::io(&out.dir, e))?;
+    }
     for (path, bytes) in &files {
         pmc_kin::io::write_atomic(path, bytes).map_err(|e| CliError::io(path, e))?;
     }
     Ok(Report { summary, trace })
+}
+
+/// The four scheduling methods of `pmc schedule --all`.
+pub const ALL_METHODS: [Method; 4] = [Method::Table1, Method::Auto, Method::Optimized, Method::Optimal];
+
+/// Schedule the scenario's trajectory by the unscheduled baseline (`none`) and each of `methods`
+/// (with the scenario's `[schedule]` settings, defaults if absent), in parallel, and compare
+/// them with the optimal bound (computed if `optimal` is not among `methods`). Writes nothing.
+pub fn compare_schedules(scenario: &Scenario, methods: &[Method], progress: &dyn Progress) -> Result<ScheduleComparison, CliError> {
+    let loaded = load(scenario)?;
+    let base = scenario.schedule.clone().unwrap_or_default();
+    let mut all = vec![Method::None];
+    all.extend(methods.iter().copied().filter(|m| *m != Method::None));
+    if !all.contains(&Method::Optimal) {
+        all.push(Method::Optimal);
+    }
+    progress.start("schedules", Some(all.len() as u64));
+    let results: Vec<Result<ScheduleSummary, CliError>> = all
+        .par_iter()
+        .map(|&method| {
+            let spec = ScheduleSpec { settings: ScheduleSettings { method, ..base.settings.clone() }, ..base.clone() };
+            let r = schedule_stage(scenario, &loaded, &spec, &NoProgress).map(|(_, s)| s);
+            progress.tick();
+            r
+        })
+        .collect();
+    progress.finish();
+    let rows = results.into_iter().collect::<Result<Vec<_>, _>>()?;
+    let keep = |m: Method| m == Method::None || methods.contains(&m);
+    let bound = rows.iter().find_map(|r| r.optimal_bound).unwrap_or(f64::NAN);
+    let rows: Vec<ScheduleSummary> = rows.into_iter().filter(|r| keep(r.method)).collect();
+    let samples = loaded.cartesian.len();
+    Ok(ScheduleComparison::new(loaded.source, samples, adept_template(scenario).map(|a| a.frequency), bound, rows))
 }
 
 /// Condition number at each sample (NaN where unreachable) and the reachability of all samples.
@@ -133,6 +353,7 @@ fn condition_numbers(cartesian: &CartesianTrajectory, kin: &Kinematics) -> (Vec<
 mod tests {
     use super::*;
     use crate::scenario::{CsvSpec, OutputSpec};
+    use pmc_ctrl::sim::ControllerKind;
     use std::path::Path;
 
     /// A fresh, absent directory for one test.
@@ -315,6 +536,232 @@ mod tests {
         assert_eq!(std::fs::read(out.join("trace.mcap")).unwrap(), before);
         let names: Vec<_> = std::fs::read_dir(&out).unwrap().map(|e| e.unwrap().file_name()).collect();
         assert_eq!(names.len(), good.summary.outputs.len(), "{names:?}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// A short scheduled, closed-loop scenario: 1 Hz, 201 samples, 1 cycle at 2 kHz.
+    fn scheduled_sim(dir: &Path, kind: ControllerKind) -> Scenario {
+        let mut s = default_cycle(dir, 201);
+        s.dynamics.frequency_limit = false;
+        s.schedule = Some(ScheduleSpec { max_frequency: false, ..ScheduleSpec::with_method(Method::Auto) });
+        s.controller = Some(pmc_ctrl::sim::ControllerSettings { kind, sample_rate: 2000.0, ..Default::default() });
+        s.simulation = Some(pmc_ctrl::sim::SimulationSettings { cycles: 1, ..Default::default() });
+        s
+    }
+
+    fn topics_and_counts(bytes: &[u8]) -> BTreeMap<String, usize> {
+        let summary = mcap::Summary::read(bytes).unwrap().expect("summary section");
+        let stats = summary.stats.as_ref().expect("statistics");
+        summary.channels.iter().map(|(id, c)| (c.topic.clone(), stats.channel_message_counts[id] as usize)).collect()
+    }
+
+    #[test]
+    fn schedule_and_simulation_reach_every_output() {
+        let dir = test_dir("schedule_and_sim");
+        let report = run(&scheduled_sim(&dir, ControllerKind::Lqr)).unwrap();
+        let (trace, summary) = (&report.trace, &report.summary);
+        let sch = trace.schedule.as_ref().expect("schedule");
+        // Downstream outputs are for the scheduled trajectory.
+        assert_eq!(trace.cartesian, sch.after.cartesian);
+        assert_ne!(trace.cartesian.t(), sch.before.cartesian.t());
+        assert_eq!(trace.joint, sch.after.joint);
+        for k in [0, 50, 200] {
+            assert!((trace.torques[k].total - sch.after.torque[k]).amax() < 1e-12);
+        }
+        let s = summary.schedule.as_ref().unwrap();
+        assert_eq!(s.method, Method::Auto);
+        assert!((s.cycle_time - s.scheduled_cycle_time).abs() < 1e-12 && (s.cycle_time - 1.0).abs() < 1e-12);
+        assert_eq!(s.peak_torque_after, summary.dynamics.peak_torque_nm);
+        assert!(s.peak_torque_reduction > 0.05 && !s.regions.is_empty(), "{s:?}");
+        assert!(!s.max_frequency_searched && s.max_frequency_before.is_none());
+        assert!(summary.trajectory.source.ends_with("scheduled (auto)"), "{}", summary.trajectory.source);
+        assert_eq!(summary.dynamics.frequency_limit, None);
+        let sim = summary.simulation.as_ref().unwrap();
+        assert_eq!((sim.summary.cycles, sim.summary.sample_rate, sim.schedule), (1, 2000.0, Some(Method::Auto)));
+        assert!(sim.summary.tracking_error.position_max_mm > 0.0 && sim.summary.tracking_error.position_max_mm < 1.0, "{sim:?}");
+        let table = summary.to_string();
+        for needle in ["schedule    method auto", "simulation  LQR with feed-forward at 2000 Hz", "tracking    position max", "observer"] {
+            assert!(table.contains(needle), "no {needle:?} in\n{table}");
+        }
+
+        let bytes = std::fs::read(dir.join("trace.mcap")).unwrap();
+        let counts = topics_and_counts(&bytes);
+        let n = 201;
+        let periods = 2000; // 1 cycle of 1 s at 2 kHz: below 5000, so every period
+        let expected = [
+            ("/reference/pose", n),
+            ("/reference/pose_original", n),
+            ("/schedule/c_t", n),
+            ("/schedule/torque_original", n),
+            ("/motors/angle", n),
+            ("/motors/torque", n),
+            ("/sim/state", periods),
+            ("/sim/torque", periods),
+            ("/sim/tracking", periods),
+            ("/sim/observer", periods),
+        ];
+        for (topic, count) in expected {
+            assert_eq!(counts.get(topic), Some(&count), "{topic}: {counts:?}");
+        }
+        assert_eq!(counts.len(), 14, "{counts:?}");
+        for m in mcap::MessageStream::new(&bytes).unwrap() {
+            let m = m.unwrap();
+            let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+            let k = m.sequence as usize;
+            match m.channel.topic.as_str() {
+                "/schedule/c_t" => {
+                    // serde_json parses floats to within an ulp.
+                    let close = |key: &str, want: f64| assert!((v[key].as_f64().unwrap() - want).abs() < 1e-12, "{key}: {v}");
+                    close("t_original", sch.before.cartesian.t()[k]);
+                    close("t_new", sch.after.cartesian.t()[k]);
+                    close("c_t", sch.c_t[k]);
+                }
+                "/reference/pose_original" => assert!((v["x"].as_f64().unwrap() - sch.before.cartesian.x()[k][0]).abs() < 1e-12),
+                "/sim/torque" => {
+                    let h = &trace.simulation.as_ref().unwrap().history;
+                    for (i, id) in crate::MOTOR_IDS.iter().enumerate() {
+                        let (ff, fb, tau) = (v[format!("ff_{id}")].as_f64().unwrap(), v[format!("fb_{id}")].as_f64().unwrap(), v[format!("tau_{id}")].as_f64().unwrap());
+                        assert!((ff + fb - tau).abs() < 1e-9 && (tau - h.tau[k][i]).abs() < 1e-12, "{v}");
+                    }
+                }
+                "/sim/tracking" => assert!(v["position_error_mm"].as_f64().unwrap() >= 0.0 && v["joint_error_2R"].is_number()),
+                "/sim/observer" => assert!(v["sigma_v_hat_2th"].is_number() && v["sigma_v_1u"].is_number()),
+                _ => {}
+            }
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn sim_channels_are_decimated() {
+        assert_eq!(sim_stride(30_000, None), 6);
+        assert_eq!(sim_stride(5_000, None), 1);
+        assert_eq!(sim_stride(5_001, None), 2);
+        assert_eq!(sim_stride(0, None), 1);
+        assert_eq!(sim_stride(30_000, Some(3)), 3);
+        let dir = test_dir("decimate");
+        let mut s = scheduled_sim(&dir, ControllerKind::Pid);
+        s.output.decimate = Some(3);
+        let report = run(&s).unwrap();
+        assert_eq!(report.summary.simulation.as_ref().unwrap().mcap_stride, 3);
+        let bytes = std::fs::read(dir.join("trace.mcap")).unwrap();
+        let counts = topics_and_counts(&bytes);
+        assert_eq!(counts["/sim/state"], 2000_usize.div_ceil(3));
+        assert!(!counts.contains_key("/sim/observer"), "PID has no observer: {counts:?}");
+        let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+        let state = summary.channels.values().find(|c| c.topic == "/sim/state").unwrap();
+        let schema: serde_json::Value = serde_json::from_slice(&state.schema.as_ref().unwrap().data).unwrap();
+        assert!(schema["description"].as_str().unwrap().contains("every 3 control period(s) of 2000 Hz"), "{schema}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn diverging_simulation_fails_and_writes_nothing() {
+        let dir = test_dir("diverge");
+        let mut s = scheduled_sim(&dir, ControllerKind::Lqr);
+        s.simulation = Some(pmc_ctrl::sim::SimulationSettings { cycles: 1, initial_error: [0.6, 0.0, 0.0, 0.0], ..Default::default() });
+        let e = run(&s).unwrap_err();
+        assert!(matches!(e, CliError::Simulation(_)), "{e}");
+        let msg = e.to_string();
+        assert!(msg.starts_with("simulation diverged at t = 0.000000 s (psi = [") && msg.contains("psi_d = ") && !msg.contains('\n'), "{msg}");
+        assert!(!dir.exists());
+    }
+
+    #[test]
+    fn max_frequency_before_and_after() {
+        let dir = test_dir("max_frequency");
+        let mut s = default_cycle(&dir, 201);
+        s.output.trace = false;
+        s.output.summary_json = None;
+        s.schedule = Some(ScheduleSpec::with_method(Method::Auto));
+        let report = run(&s).unwrap();
+        let sch = report.summary.schedule.unwrap();
+        let (before, after) = (sch.max_frequency_before.unwrap(), sch.max_frequency_after.unwrap());
+        // The unscheduled search agrees with the dynamics' own (to 1e-3 Hz) within the tolerance.
+        let d = Dynamics::new(&PmcParams::default());
+        let limit = adept_frequency_limit(&d, &PmcParams::default().motor, &AdeptCycle::default(), FREQUENCY_SEARCH_SAMPLES, 20.0).unwrap();
+        let own = limit.peak_torque_frequency.unwrap().min(limit.speed_frequency.unwrap());
+        assert!((before - own).abs() < 2.0 * MAX_FREQUENCY_TOL, "{before} vs {own}");
+        assert!(after > before, "{after} <= {before}");
+        assert_eq!(sch.max_frequency_limited_by_before, Some("peak torque"));
+        assert!(report.summary.outputs.is_empty() && !dir.exists(), "{:?}", report.summary.outputs);
+    }
+
+    #[test]
+    fn compare_schedules_against_the_optimum() {
+        let mut s = Scenario::adept_cycle(1.0, 201);
+        s.schedule = Some(ScheduleSpec { max_frequency: false, ..ScheduleSpec::default() });
+        let c = compare_schedules(&s, &[Method::Table1, Method::Auto, Method::Optimal], &NoProgress).unwrap();
+        let methods: Vec<Method> = c.methods.iter().map(|m| m.schedule.method).collect();
+        assert_eq!(methods, [Method::None, Method::Table1, Method::Auto, Method::Optimal]);
+        assert!(c.optimal_bound > 0.0 && c.optimal_bound < c.methods[0].schedule.peak_torque_ratio_before);
+        for m in &c.methods {
+            // No re-timing beats the optimal bound (to the grid and the friction iteration).
+            assert!(m.of_optimal > 0.99, "{}: {}", m.schedule.method, m.of_optimal);
+            assert!((m.schedule.cycle_time - m.schedule.scheduled_cycle_time).abs() < 1e-12);
+        }
+        assert!((c.methods[3].of_optimal - 1.0).abs() < 0.02, "{}", c.methods[3].of_optimal);
+        assert_eq!(c.methods[0].schedule.peak_torque_reduction, 0.0);
+        let table = c.to_string();
+        assert!(table.contains("paper") && table.contains("30.0") && table.contains("35.0") && table.contains("table1"), "{table}");
+        // Without the optimal method among them, the bound is still computed.
+        let c = compare_schedules(&s, &[Method::Auto], &NoProgress).unwrap();
+        assert_eq!(c.methods.len(), 2);
+        assert!(c.optimal_bound.is_finite());
+    }
+
+    #[test]
+    fn sweep_writes_json_and_csv() {
+        let dir = test_dir("sweep");
+        let mut s = default_cycle(&dir, 201);
+        s.dynamics.frequency_limit = false;
+        s.output.trace = false;
+        s.output.sweep_csv = Some("sweep.csv".into());
+        let mut configs = pmc_ctrl::sim::SweepConfig::paper(Method::Table1);
+        configs.iter_mut().for_each(|c| c.controller.sample_rate = 2000.0);
+        s.sweep = Some(crate::scenario::SweepSpec { frequencies: crate::scenario::Frequencies(vec![1.0, 2.0]), schedule: Method::Table1, configs: Some(configs) });
+        s.simulation = Some(pmc_ctrl::sim::SimulationSettings { cycles: 1, ..Default::default() });
+        struct Count(std::sync::atomic::AtomicU64, std::sync::Mutex<Vec<(String, Option<u64>)>>);
+        impl Progress for Count {
+            fn start(&self, label: &str, total: Option<u64>) {
+                self.1.lock().unwrap().push((label.into(), total));
+            }
+            fn tick(&self) {
+                self.0.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            }
+        }
+        let progress = Count(0.into(), Default::default());
+        let report = run_with_progress(&s, &progress).unwrap();
+        assert_eq!(progress.0.into_inner(), 8);
+        assert_eq!(progress.1.into_inner().unwrap(), [("sweep".to_string(), Some(8))]);
+        let sw = report.summary.sweep.as_ref().unwrap();
+        assert_eq!((sw.points.len(), sw.failed), (8, 0));
+        assert_eq!(report.summary.outputs, vec![dir.join("sweep.json"), dir.join("sweep.csv"), dir.join("summary.json")]);
+        let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("sweep.json")).unwrap()).unwrap();
+        assert_eq!(json["points"].as_array().unwrap().len(), 8);
+        assert_eq!(json["configs"], serde_json::json!(["PID", "PID + VS", "LQR", "LQR + VS"]));
+        let csv = std::fs::read_to_string(dir.join("sweep.csv")).unwrap();
+        let lines: Vec<&str> = csv.lines().collect();
+        assert_eq!(lines.len(), 9);
+        let header: Vec<&str> = lines[0].split(',').collect();
+        assert_eq!(header.len(), 20, "{header:?}");
+        assert!(lines[1..].iter().all(|l| l.split(',').count() == header.len() && l.contains(",true,")), "{csv}");
+        assert!(lines[5].starts_with("2,PID,true,"), "{csv}");
+        let table = sw.to_string();
+        assert!(table.contains("max torque, worst motor (N m)") && table.contains("LQR + VS") && table.contains("position tracking error"), "{table}");
+        assert!(!dir.join("trace.mcap").exists());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn trajectory_csv_is_the_scheduled_trajectory() {
+        let dir = test_dir("trajectory_csv");
+        let mut s = default_cycle(&dir, 101);
+        s.schedule = Some(ScheduleSpec { max_frequency: false, ..ScheduleSpec::with_method(Method::Table1) });
+        s.output.trajectory_csv = Some("scheduled.csv".into());
+        let report = run(&s).unwrap();
+        let back = CartesianTrajectory::from_csv_file(dir.join("scheduled.csv")).unwrap();
+        assert_eq!(back, report.trace.cartesian);
         let _ = std::fs::remove_dir_all(&dir);
     }
 

@@ -20,11 +20,37 @@
 //! frequency_limit = true    # Adept only: search the frequencies where motors run out
 //! f_max = 20.0              # upper end of that search (Hz)
 //!
+//! [schedule]                # optional: velocity scheduling at fixed cycle time
+//! method = "auto"           # none, table1, auto, optimized, optimal (pmc_ctrl::schedule)
+//! max_frequency = true      # Adept only: highest frequency before/after (slow for optimized)
+//! # ... and any key of pmc_ctrl::schedule::ScheduleSettings (periodic, signal, auto_gain, ...)
+//!
+//! [controller]              # optional: simulate the closed loop (pmc_ctrl::sim::ControllerSettings)
+//! kind = "lqr"              # lqr or pid
+//! sample_rate = 10000.0     # Hz
+//!
+//! [simulation]              # optional (pmc_ctrl::sim::SimulationSettings)
+//! cycles = 3
+//!
+//! [sweep]                   # optional, Adept only: controllers x frequencies
+//! frequencies = "1:4:0.25"  # or [1.0, 2.0] or { start = 1.0, stop = 4.0, step = 0.25 }
+//! schedule = "auto"         # the "+ VS" method of the paper's four configurations
+//!
 //! [output]                  # optional
 //! dir = "out"               # default "out", relative to the current directory
 //! mcap = "trace.mcap"       # default "trace.mcap", a file name inside dir
+//! trace = true              # write the MCAP trace (default true)
 //! summary_json = "summary.json"   # optional, a file name inside dir
+//! trajectory_csv = "trajectory.csv"  # optional: the (scheduled) Cartesian trajectory as CSV
+//! decimate = 10             # optional: every 10th control period in the /sim channels
+//! sweep_json = "sweep.json" # default; written when [sweep] is present
+//! sweep_csv = "sweep.csv"   # optional: the sweep as CSV, one row per point
 //! ```
+//!
+//! With `[schedule]`, every downstream output (motor trajectory, torques, simulation) is for the
+//! *scheduled* trajectory; the unscheduled one is kept for the comparison (summary `schedule`,
+//! MCAP `/reference/pose_original`). With `[controller]`, the closed loop is simulated on that
+//! reference. `[simulation]` without `[controller]` or `[sweep]` is an error (it would do nothing).
 //!
 //! Input paths (`robot.file`, `trajectory.path`) are relative to the scenario file's directory;
 //! [`Scenario::from_file`] resolves them, so a loaded [`Scenario`] holds paths usable from the
@@ -34,6 +60,8 @@
 
 use std::path::{Path, PathBuf};
 
+use pmc_ctrl::schedule::{Method, ScheduleSettings, Signal};
+use pmc_ctrl::sim::{ControllerSettings, SimulationSettings, SweepConfig};
 use pmc_dyn::{DynOptions, Wrench};
 use pmc_kin::{AdeptCycle, TrajectoryError};
 use serde::{Deserialize, Serialize};
@@ -55,6 +83,18 @@ pub struct Scenario {
     /// The dynamic model and the motor checks (`[dynamics]`).
     #[serde(default)]
     pub dynamics: DynamicsSpec,
+    /// Velocity scheduling of the trajectory (`[schedule]`; `None`: the trajectory as given).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub schedule: Option<ScheduleSpec>,
+    /// The controller of a closed-loop simulation (`[controller]`; `None`: no simulation).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub controller: Option<ControllerSettings>,
+    /// Settings of the closed-loop simulation and of the sweep (`[simulation]`; `None`: defaults).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub simulation: Option<SimulationSettings>,
+    /// A sweep of controllers over cycle frequencies (`[sweep]`, Adept only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sweep: Option<SweepSpec>,
     /// Where the outputs go (`[output]`).
     #[serde(default)]
     pub output: OutputSpec,
@@ -210,6 +250,221 @@ impl DynamicsSpec {
     }
 }
 
+/// `[schedule]`: the scheduler's settings ([`ScheduleSettings`], method included) and whether to
+/// search the highest Adept frequency before and after scheduling.
+///
+/// In the file it is one flat table (`ScheduleTable`, the keys of [`ScheduleSettings`] plus
+/// `max_frequency`), deserialised directly so that every TOML error keeps its line and key (serde's
+/// `flatten` would lose both). The conversions destructure [`ScheduleSettings`] exhaustively, so a
+/// new setting in `pmc-ctrl` fails to compile here until it is mirrored.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(from = "ScheduleTable", into = "ScheduleTable")]
+pub struct ScheduleSpec {
+    /// The method and its settings.
+    pub settings: ScheduleSettings,
+    /// For an Adept trajectory, search the highest cycle frequency at which every motor stays
+    /// within its peak torque and maximum speed, unscheduled and scheduled
+    /// ([`pmc_ctrl::schedule::max_frequency`], to [`crate::pipeline::MAX_FREQUENCY_TOL`] Hz,
+    /// each trial cycle sampled at [`crate::pipeline::FREQUENCY_SEARCH_SAMPLES`] points, up to
+    /// `dynamics.f_max`). Default true; with `method = "optimized"` each trial schedule is an
+    /// optimisation, and the search takes about a minute.
+    pub max_frequency: bool,
+}
+
+impl Default for ScheduleSpec {
+    fn default() -> Self {
+        ScheduleSpec { settings: ScheduleSettings::default(), max_frequency: true }
+    }
+}
+
+impl ScheduleSpec {
+    /// The default settings with `method`.
+    pub fn with_method(method: Method) -> Self {
+        ScheduleSpec { settings: ScheduleSettings { method, ..ScheduleSettings::default() }, max_frequency: true }
+    }
+}
+
+/// `[schedule]` as written in the file.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct ScheduleTable {
+    method: Method,
+    periodic: bool,
+    signal: Signal,
+    auto_gain: f64,
+    auto_width: f64,
+    critical_fraction: f64,
+    max_iterations: u64,
+    bisection_iterations: u32,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    table1: Option<Vec<[f64; 3]>>,
+    max_frequency: bool,
+}
+
+impl Default for ScheduleTable {
+    fn default() -> Self {
+        ScheduleSpec::default().into()
+    }
+}
+
+impl From<ScheduleSpec> for ScheduleTable {
+    fn from(spec: ScheduleSpec) -> Self {
+        let ScheduleSettings { method, periodic, signal, auto_gain, auto_width, critical_fraction, max_iterations, bisection_iterations, table1 } =
+            spec.settings;
+        ScheduleTable {
+            method,
+            periodic,
+            signal,
+            auto_gain,
+            auto_width,
+            critical_fraction,
+            max_iterations,
+            bisection_iterations,
+            table1,
+            max_frequency: spec.max_frequency,
+        }
+    }
+}
+
+impl From<ScheduleTable> for ScheduleSpec {
+    fn from(t: ScheduleTable) -> Self {
+        let ScheduleTable { method, periodic, signal, auto_gain, auto_width, critical_fraction, max_iterations, bisection_iterations, table1, max_frequency } = t;
+        ScheduleSpec {
+            settings: ScheduleSettings { method, periodic, signal, auto_gain, auto_width, critical_fraction, max_iterations, bisection_iterations, table1 },
+            max_frequency,
+        }
+    }
+}
+
+/// `[sweep]`: every configuration at every frequency of the Adept cycle
+/// ([`pmc_ctrl::sim::sweep`], in parallel). The reference of each run is the scenario's cycle
+/// shape (`[trajectory.adept]`, `trajectory.samples`) at the point's frequency; the `+ VS`
+/// configurations schedule it with the `[schedule]` section's settings (defaults if absent) and
+/// their own method; every run uses the `[simulation]` settings (without histories).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepSpec {
+    /// Cycle frequencies (Hz): a list, `"start:stop:step"` or `{ start, stop, step }` (inclusive).
+    pub frequencies: Frequencies,
+    /// The scheduling method of the `+ VS` configurations of [`SweepConfig::paper`] (default
+    /// `auto`; ignored when `configs` is given).
+    #[serde(default = "default_sweep_method")]
+    pub schedule: Method,
+    /// The configurations (`[[sweep.configs]]` with `name`, `controller`, `schedule`); default the
+    /// paper's four: PID, PID + VS, LQR, LQR + VS.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub configs: Option<Vec<SweepConfig>>,
+}
+
+fn default_sweep_method() -> Method {
+    Method::Auto
+}
+
+impl SweepSpec {
+    /// The configurations to run.
+    pub fn configs(&self) -> Vec<SweepConfig> {
+        self.configs.clone().unwrap_or_else(|| SweepConfig::paper(self.schedule))
+    }
+}
+
+/// Largest number of frequencies of a sweep.
+pub const MAX_SWEEP_FREQUENCIES: usize = 10_000;
+
+/// Cycle frequencies of a sweep (Hz), written in the file as a list of numbers, a
+/// `"start:stop:step"` string or a `{ start, stop, step }` table (both ends included).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(transparent)]
+pub struct Frequencies(pub Vec<f64>);
+
+impl<'de> Deserialize<'de> for Frequencies {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = Frequencies;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a list of frequencies, \"start:stop:step\" or { start, stop, step }")
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Frequencies, E> {
+                parse_frequencies(v).map(Frequencies).map_err(E::custom)
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<Frequencies, A::Error> {
+                let mut v = Vec::new();
+                while let Some(f) = seq.next_element::<f64>()? {
+                    v.push(f);
+                }
+                Ok(Frequencies(v))
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<Frequencies, A::Error> {
+                use serde::de::Error;
+                const KEYS: &[&str] = &["start", "stop", "step"];
+                let mut values = [None; 3];
+                while let Some(key) = map.next_key::<String>()? {
+                    let i = KEYS.iter().position(|k| *k == key).ok_or_else(|| A::Error::unknown_field(&key, KEYS))?;
+                    values[i] = Some(map.next_value::<f64>()?);
+                }
+                let get = |i: usize| values[i].ok_or_else(|| A::Error::missing_field(KEYS[i]));
+                frequency_range(get(0)?, get(1)?, get(2)?).map(Frequencies).map_err(A::Error::custom)
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// Parse a frequency specification: `start:stop:step` (inclusive, e.g. `1:4:0.25` gives 13
+/// frequencies) or a comma-separated list (`1,2.5,4`). The error says what is wrong.
+pub fn parse_frequencies(spec: &str) -> Result<Vec<f64>, String> {
+    let number = |s: &str, what: &str| -> Result<f64, String> {
+        s.trim().parse::<f64>().map_err(|_| format!("{what} `{}` is not a number", s.trim()))
+    };
+    let spec = spec.trim();
+    if spec.is_empty() {
+        return Err("empty frequency specification (expected start:stop:step or a list a,b,c)".into());
+    }
+    if spec.contains(':') {
+        let parts: Vec<&str> = spec.split(':').collect();
+        let [start, stop, step] = parts[..] else {
+            return Err(format!("`{spec}`: expected start:stop:step (3 numbers), found {} parts", parts.len()));
+        };
+        frequency_range(number(start, "start")?, number(stop, "stop")?, number(step, "step")?)
+    } else {
+        let v = spec.split(',').map(|s| number(s, "frequency")).collect::<Result<Vec<f64>, String>>()?;
+        check_frequencies(&v)?;
+        Ok(v)
+    }
+}
+
+/// `start, start + step, ..., stop` (stop included when it is on the grid, to 1e-9 steps).
+pub fn frequency_range(start: f64, stop: f64, step: f64) -> Result<Vec<f64>, String> {
+    if !(start.is_finite() && start > 0.0) {
+        return Err(format!("start = {start}: must be positive and finite (Hz)"));
+    }
+    if !(stop.is_finite() && stop >= start) {
+        return Err(format!("stop = {stop}: must be finite and at least start = {start}"));
+    }
+    if !(step.is_finite() && step > 0.0) {
+        return Err(format!("step = {step}: must be positive and finite"));
+    }
+    let n = ((stop - start) / step + 1e-9).floor() + 1.0;
+    if n > MAX_SWEEP_FREQUENCIES as f64 {
+        return Err(format!("{start}:{stop}:{step} gives {n} frequencies, more than {MAX_SWEEP_FREQUENCIES}"));
+    }
+    // Each point from the start (no accumulated error), rounded to 1e-12 Hz so that 1:4:0.1 gives 1.3, not 1.3000000000000003.
+    Ok((0..n as usize).map(|i| ((start + i as f64 * step) * 1e12).round() / 1e12).collect())
+}
+
+fn check_frequencies(v: &[f64]) -> Result<(), String> {
+    if v.is_empty() {
+        return Err("no frequencies".into());
+    }
+    if v.len() > MAX_SWEEP_FREQUENCIES {
+        return Err(format!("{} frequencies, more than {MAX_SWEEP_FREQUENCIES}", v.len()));
+    }
+    match v.iter().find(|f| !(f.is_finite() && **f > 0.0)) {
+        Some(f) => Err(format!("frequency {f}: must be positive and finite (Hz)")),
+        None => Ok(()),
+    }
+}
+
 /// `[output]`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -221,9 +476,33 @@ pub struct OutputSpec {
     /// File name of the MCAP trace inside `dir`.
     #[serde(default = "default_mcap")]
     pub mcap: String,
+    /// Write the MCAP trace (default true).
+    #[serde(default = "yes")]
+    pub trace: bool,
     /// File name of the JSON summary inside `dir`, if wanted.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub summary_json: Option<String>,
+    /// File name inside `dir` for the (scheduled, if any) Cartesian trajectory as CSV
+    /// (`CartesianTrajectory::write_csv`: positions and both derivatives), if wanted.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trajectory_csv: Option<String>,
+    /// Stride of the `/sim/*` channels: one message every `decimate` control periods (>= 1).
+    /// Default: the smallest stride that keeps each at most [`crate::channels::MAX_SIM_MESSAGES`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub decimate: Option<usize>,
+    /// File name of the sweep's JSON inside `dir` (written when `[sweep]` is present).
+    #[serde(default = "default_sweep_json")]
+    pub sweep_json: String,
+    /// File name inside `dir` for the sweep as CSV (one row per point), if wanted.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sweep_csv: Option<String>,
+}
+
+fn yes() -> bool {
+    true
+}
+fn default_sweep_json() -> String {
+    "sweep.json".into()
 }
 
 fn default_dir() -> PathBuf {
@@ -235,7 +514,16 @@ fn default_mcap() -> String {
 
 impl Default for OutputSpec {
     fn default() -> Self {
-        OutputSpec { dir: default_dir(), mcap: default_mcap(), summary_json: None }
+        OutputSpec {
+            dir: default_dir(),
+            mcap: default_mcap(),
+            trace: true,
+            summary_json: None,
+            trajectory_csv: None,
+            decimate: None,
+            sweep_json: default_sweep_json(),
+            sweep_csv: None,
+        }
     }
 }
 
@@ -255,6 +543,10 @@ impl OutputSpec {
     pub fn summary_path(&self) -> Option<PathBuf> {
         self.summary_json.as_ref().map(|n| self.dir.join(n))
     }
+    /// Path of the trajectory CSV, if wanted.
+    pub fn trajectory_csv_path(&self) -> Option<PathBuf> {
+        self.trajectory_csv.as_ref().map(|n| self.dir.join(n))
+    }
 }
 
 impl Scenario {
@@ -264,6 +556,10 @@ impl Scenario {
             robot: RobotSpec::default(),
             trajectory: TrajectorySpec::Adept(AdeptSpec { frequency, samples, adept: AdeptCycle::default() }),
             dynamics: DynamicsSpec::default(),
+            schedule: None,
+            controller: None,
+            simulation: None,
+            sweep: None,
             output: OutputSpec::default(),
         }
     }
@@ -340,16 +636,60 @@ impl Scenario {
                 }
             }
         }
-        let o = &self.output;
-        for (key, name) in [("output.mcap", Some(&o.mcap)), ("output.summary_json", o.summary_json.as_ref())] {
-            if let Some(name) = name {
-                if name.is_empty() || Path::new(name).file_name() != Some(name.as_ref()) {
-                    return bad(format!("{key} = {name:?}: must be a plain file name (it goes into output.dir)"));
+        let adept = matches!(self.trajectory, TrajectorySpec::Adept(_));
+        if self.simulation.is_some() && self.controller.is_none() && self.sweep.is_none() {
+            return bad("simulation: the [simulation] section needs a [controller] (or [sweep]) section to simulate".into());
+        }
+        if let Some(c) = &self.controller {
+            if !(c.sample_rate.is_finite() && c.sample_rate > 0.0) {
+                return bad(format!("controller.sample_rate = {}: must be positive and finite (Hz)", c.sample_rate));
+            }
+        }
+        if let Some(sim) = &self.simulation {
+            for (key, value) in [("simulation.cycles", sim.cycles), ("simulation.substeps", sim.substeps)] {
+                if value == 0 {
+                    return bad(format!("{key} = 0: must be at least 1"));
+                }
+            }
+            if !(sim.max_tracking_error.is_finite() && sim.max_tracking_error > 0.0) {
+                return bad(format!("simulation.max_tracking_error = {}: must be positive and finite (rad)", sim.max_tracking_error));
+            }
+        }
+        if let Some(sw) = &self.sweep {
+            if !adept {
+                return bad("sweep: needs trajectory kind = \"adept\" (it runs the Adept cycle at each frequency)".into());
+            }
+            check_frequencies(&sw.frequencies.0).or_else(|e| bad(format!("sweep.frequencies: {e}")))?;
+            if let Some(configs) = &sw.configs {
+                if configs.is_empty() {
+                    return bad("sweep.configs: empty (leave it out for the paper's four)".into());
+                }
+                for (i, c) in configs.iter().enumerate() {
+                    if !(c.controller.sample_rate.is_finite() && c.controller.sample_rate > 0.0) {
+                        return bad(format!("sweep.configs[{i}].controller.sample_rate = {}: must be positive and finite", c.controller.sample_rate));
+                    }
                 }
             }
         }
-        if o.summary_json.as_ref() == Some(&o.mcap) {
-            return bad(format!("output.summary_json = {:?}: same file as output.mcap", o.mcap));
+        let o = &self.output;
+        if o.decimate == Some(0) {
+            return bad("output.decimate = 0: must be at least 1".into());
+        }
+        let names = [
+            ("output.mcap", Some(&o.mcap)),
+            ("output.summary_json", o.summary_json.as_ref()),
+            ("output.trajectory_csv", o.trajectory_csv.as_ref()),
+            ("output.sweep_json", Some(&o.sweep_json)),
+            ("output.sweep_csv", o.sweep_csv.as_ref()),
+        ];
+        for (i, (key, name)) in names.iter().enumerate() {
+            let Some(name) = name else { continue };
+            if name.is_empty() || Path::new(name).file_name() != Some(name.as_ref()) {
+                return bad(format!("{key} = {name:?}: must be a plain file name (it goes into output.dir)"));
+            }
+            if let Some((other, _)) = names[..i].iter().find(|(_, n)| *n == Some(*name)) {
+                return bad(format!("{key} = {name:?}: same file as {other}"));
+            }
         }
         Ok(())
     }
@@ -370,6 +710,7 @@ fn toml_message(text: &str, e: &toml::de::Error) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use pmc_ctrl::sim::ControllerKind;
 
     fn parse(text: &str) -> Result<Scenario, CliError> {
         Scenario::from_toml_str(text, "s.toml", Path::new("base"))
@@ -493,6 +834,178 @@ mod tests {
         let e = err(&format!("{head}external_wrench = {{ force = [0, 0, nan], moment = [0, 0, 0] }}\n"));
         assert!(e.contains("dynamics.external_wrench.force"), "{e}");
         assert!(!e.contains('\n'), "{e}");
+    }
+
+    const ADEPT: &str = "[trajectory]\nkind = \"adept\"\nfrequency = 1\n";
+
+    #[test]
+    fn schedule_section_maps_onto_settings() {
+        let s = parse(&format!("{ADEPT}[schedule]\nmethod = \"optimal\"\nmax_frequency = false\nbisection_iterations = 20\n")).unwrap();
+        let spec = s.schedule.as_ref().unwrap();
+        assert_eq!(spec.settings, ScheduleSettings { method: Method::Optimal, bisection_iterations: 20, ..ScheduleSettings::default() });
+        assert!(!spec.max_frequency);
+        // An empty section: the defaults (auto, with the max-frequency search); absent: none.
+        let s = parse(&format!("{ADEPT}[schedule]\n")).unwrap();
+        assert_eq!(s.schedule, Some(ScheduleSpec::default()));
+        assert_eq!(s.schedule.as_ref().unwrap().settings.method, Method::Auto);
+        assert!(s.schedule.unwrap().max_frequency);
+        assert_eq!(parse(ADEPT).unwrap().schedule, None);
+        let s = parse(&format!("{ADEPT}[schedule]\nmethod = \"table1\"\ntable1 = [[0.2, 0.4, 0.1]]\nsignal = \"acceleration\"\n")).unwrap();
+        let again = Scenario::from_toml_str(&s.to_toml_string().unwrap(), "again", Path::new("")).unwrap();
+        assert_eq!(again, s);
+    }
+
+    #[test]
+    fn schedule_table_mirrors_every_setting() {
+        // The conversions destructure ScheduleSettings exhaustively (a new field fails to
+        // compile); here: every key the library serialises is a key of [schedule].
+        let lib = toml::Value::try_from(ScheduleSettings { table1: Some(vec![[0.1, 0.2, 0.3]]), ..ScheduleSettings::default() }).unwrap();
+        let ours = toml::Value::try_from(ScheduleTable::from(ScheduleSpec {
+            settings: ScheduleSettings { table1: Some(vec![[0.1, 0.2, 0.3]]), ..ScheduleSettings::default() },
+            max_frequency: true,
+        }))
+        .unwrap();
+        let mut ours = ours.as_table().unwrap().clone();
+        assert_eq!(ours.remove("max_frequency"), Some(toml::Value::Boolean(true)));
+        assert_eq!(&ours, lib.as_table().unwrap());
+    }
+
+    #[test]
+    fn bad_schedule_keys_and_values_are_named() {
+        let e = err(&format!("{ADEPT}[schedule]\nmethod = \"auto\"\nauto_gian = 2\n"));
+        assert!(e.starts_with("s.toml: line 6 (auto_gian = 2): unknown field `auto_gian`"), "{e}");
+        assert!(e.contains("`max_frequency`") && e.contains("`auto_gain`"), "{e}");
+        let e = err(&format!("{ADEPT}[schedule]\nmethod = \"fastest\"\n"));
+        assert!(e.contains("line 5") && e.contains("fastest") && e.contains("`optimal`"), "{e}");
+        let e = err(&format!("{ADEPT}[schedule]\nmax_frequency = 1\n"));
+        assert!(e.contains("line 5 (max_frequency = 1)"), "{e}");
+        assert!(!e.contains('\n'), "{e}");
+    }
+
+    #[test]
+    fn controller_and_simulation_sections() {
+        let s = parse(&format!(
+            "{ADEPT}[controller]\nkind = \"pid\"\nsample_rate = 2000\n[controller.pid]\nbandwidth_hz = 20\n\
+             derivative = {{ filtered_error = {{ filter_ratio = 10 }} }}\n[simulation]\ncycles = 1\nencoder_counts = 4096\n"
+        ))
+        .unwrap();
+        let c = s.controller.as_ref().unwrap();
+        assert_eq!((c.kind, c.sample_rate, c.pid.bandwidth_hz), (ControllerKind::Pid, 2000.0, 20.0));
+        assert_eq!(c.lqr, ControllerSettings::default().lqr);
+        let sim = s.simulation.as_ref().unwrap();
+        assert_eq!((sim.cycles, sim.encoder_counts, sim.substeps), (1, Some(4096), SimulationSettings::default().substeps));
+        let again = Scenario::from_toml_str(&s.to_toml_string().unwrap(), "again", Path::new("")).unwrap();
+        assert_eq!(again, s);
+        // Defaults for an empty [controller]: the LQR.
+        let s = parse(&format!("{ADEPT}[controller]\n")).unwrap();
+        assert_eq!(s.controller, Some(ControllerSettings::default()));
+        assert_eq!(s.simulation, None);
+    }
+
+    #[test]
+    fn bad_controller_and_simulation_keys_are_named() {
+        let e = err(&format!("{ADEPT}[controller]\nkind = \"mpc\"\n"));
+        assert!(e.contains("line 5 (kind = \"mpc\")") && e.contains("`lqr`"), "{e}");
+        let e = err(&format!("{ADEPT}[controller]\n[controller.lqr]\nq = 1\n"));
+        assert!(e.contains("line 6 (q = 1)") && e.contains("unknown field `q`"), "{e}");
+        let e = err(&format!("{ADEPT}[controller]\nsample_rate = 0\n"));
+        assert!(e.contains("controller.sample_rate = 0"), "{e}");
+        let e = err(&format!("{ADEPT}[controller]\n[simulation]\ncycles = 0\n"));
+        assert!(e.contains("simulation.cycles = 0"), "{e}");
+        let e = err(&format!("{ADEPT}[controller]\n[simulation]\ncylces = 2\n"));
+        assert!(e.contains("line 6 (cylces = 2)") && e.contains("`cycles`"), "{e}");
+        let e = err(&format!("{ADEPT}[simulation]\ncycles = 2\n"));
+        assert!(e.contains("simulation: the [simulation] section needs a [controller]"), "{e}");
+        let e = err(&format!("{ADEPT}[output]\ndecimate = 0\n"));
+        assert!(e.contains("output.decimate = 0"), "{e}");
+        let e = err(&format!("{ADEPT}[output]\ntrajectory_csv = \"trace.mcap\"\n"));
+        assert!(e.contains("output.trajectory_csv = \"trace.mcap\": same file as output.mcap"), "{e}");
+        let e = err(&format!("{ADEPT}[output]\nsweep_csv = \"d/s.csv\"\n"));
+        assert!(e.contains("output.sweep_csv"), "{e}");
+    }
+
+    #[test]
+    fn frequency_specs_parse() {
+        let f = parse_frequencies("1:4:0.25").unwrap();
+        assert_eq!(f.len(), 13);
+        assert_eq!((f[0], f[1], f[12]), (1.0, 1.25, 4.0));
+        let f = parse_frequencies("1:4:0.1").unwrap();
+        assert_eq!((f.len(), f[3], f[30]), (31, 1.3, 4.0));
+        assert_eq!(parse_frequencies(" 2 : 3 : 2 ").unwrap(), vec![2.0]);
+        assert_eq!(parse_frequencies("1,2.5, 4").unwrap(), vec![1.0, 2.5, 4.0]);
+        assert_eq!(parse_frequencies("3").unwrap(), vec![3.0]);
+        for (spec, needle) in [
+            ("1:4", "expected start:stop:step (3 numbers), found 2 parts"),
+            ("1:4:0.5:1", "found 4 parts"),
+            ("a:4:1", "start `a` is not a number"),
+            ("1:4:x", "step `x` is not a number"),
+            ("1:4:0", "step = 0: must be positive"),
+            ("1:4:-1", "step = -1"),
+            ("4:1:0.5", "stop = 1: must be finite and at least start = 4"),
+            ("0:1:0.5", "start = 0: must be positive"),
+            ("1:inf:1", "stop = inf"),
+            ("1:1000:0.01", "more than 10000"),
+            ("", "empty frequency specification"),
+            ("1,x", "frequency `x` is not a number"),
+            ("1,-2", "frequency -2: must be positive"),
+        ] {
+            let e = parse_frequencies(spec).unwrap_err();
+            assert!(e.contains(needle), "{spec:?}: {e}");
+        }
+    }
+
+    #[test]
+    fn sweep_section() {
+        for (value, n) in [("\"1:4:0.25\"", 13), ("[1, 2.5, 4]", 3), ("{ start = 1, stop = 2, step = 0.5 }", 3)] {
+            let s = parse(&format!("{ADEPT}[sweep]\nfrequencies = {value}\n")).unwrap();
+            let sw = s.sweep.as_ref().unwrap();
+            assert_eq!(sw.frequencies.0.len(), n, "{value}");
+            assert_eq!(sw.schedule, Method::Auto);
+            assert_eq!(sw.configs().iter().map(|c| c.name.as_str()).collect::<Vec<_>>(), ["PID", "PID + VS", "LQR", "LQR + VS"]);
+            let again = Scenario::from_toml_str(&s.to_toml_string().unwrap(), "again", Path::new("")).unwrap();
+            assert_eq!(again, s);
+        }
+        let s = parse(&format!(
+            "{ADEPT}[sweep]\nfrequencies = [1]\n[[sweep.configs]]\nname = \"slow LQR\"\nschedule = \"none\"\ncontroller = {{ sample_rate = 2000 }}\n"
+        ))
+        .unwrap();
+        let c = s.sweep.unwrap().configs();
+        assert_eq!((c.len(), c[0].name.as_str(), c[0].controller.sample_rate, c[0].schedule), (1, "slow LQR", 2000.0, Method::None));
+    }
+
+    #[test]
+    fn bad_sweep_sections_are_named() {
+        let e = err(&format!("{ADEPT}[sweep]\nfrequencies = \"1:4\"\n"));
+        assert!(e.contains("line 5") && e.contains("start:stop:step"), "{e}");
+        let e = err(&format!("{ADEPT}[sweep]\nfrequencies = {{ start = 1, stop = 2 }}\n"));
+        assert!(e.contains("line 5") && e.contains("missing field `step`"), "{e}");
+        let e = err(&format!("{ADEPT}[sweep]\nfrequencies = {{ start = 1, stop = 2, stpe = 1 }}\n"));
+        assert!(e.contains("unknown field `stpe`"), "{e}");
+        let e = err(&format!("{ADEPT}[sweep]\nfrequencies = []\n"));
+        assert!(e.contains("sweep.frequencies: no frequencies"), "{e}");
+        let e = err(&format!("{ADEPT}[sweep]\nfrequencies = [1, -2]\n"));
+        assert!(e.contains("sweep.frequencies: frequency -2"), "{e}");
+        let e = err(&format!("{ADEPT}[sweep]\nfrequencies = [1]\nconfig = 3\n"));
+        assert!(e.contains("line 6") && e.contains("unknown field `config`"), "{e}");
+        let e = err("[trajectory]\nkind = \"csv\"\npath = \"p.csv\"\n[sweep]\nfrequencies = [1]\n");
+        assert!(e.contains("sweep: needs trajectory kind = \"adept\""), "{e}");
+        assert!(!e.contains('\n'), "{e}");
+    }
+
+    #[test]
+    fn shipped_examples_parse() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples");
+        let cycle = Scenario::from_file(dir.join("cycle.toml")).unwrap();
+        // The quick main job: no scheduling, no simulation.
+        assert!(cycle.schedule.is_none() && cycle.controller.is_none() && cycle.sweep.is_none());
+        let s = Scenario::from_file(dir.join("schedule.toml")).unwrap();
+        assert_eq!(s.schedule.as_ref().unwrap().settings, ScheduleSettings::default());
+        assert!(s.controller.is_none());
+        let s = Scenario::from_file(dir.join("simulate.toml")).unwrap();
+        assert!(s.schedule.is_some());
+        // The example documents the defaults it shows.
+        assert_eq!(s.controller, Some(ControllerSettings::default()));
+        assert_eq!(s.simulation, Some(SimulationSettings::default()));
     }
 
     #[test]

@@ -1,13 +1,19 @@
 //! The key figures of a run, as JSON (`serde`) or as a small aligned table ([`std::fmt::Display`]).
 //! Each section is a struct of its own and one block of the table; the motor checks (torques)
 //! are [`DynamicsSummary`], also printed on their own by `pmc torques` ([`Summary::torques_text`]).
+//! The optional sections: [`ScheduleSummary`] (`[schedule]`, `pmc schedule`),
+//! [`SimulationReport`] (`[controller]`, `pmc simulate`), [`SweepSummary`] (`[sweep]`,
+//! `pmc sweep`); [`ScheduleComparison`] is `pmc schedule --all`.
 
 use std::f64::consts::PI;
 use std::fmt::{self, Write as _};
 use std::path::PathBuf;
 
+use pmc_ctrl::schedule::{Method, Schedule, ScheduleSettings, Signal};
+use pmc_ctrl::sim::{ControllerKind, ControllerSettings, SimulationSettings, SimulationSummary, SweepConfig, SweepPoint};
 use pmc_dyn::torques::FrequencyLimit;
 use pmc_dyn::{DynOptions, MotorCheck};
+use pmc_kin::timescale::GaussianRegion;
 use pmc_kin::{JointTrajectory, Joints, PmcParams};
 use serde::Serialize;
 
@@ -39,6 +45,15 @@ pub struct Summary {
     pub condition: ConditionSummary,
     /// Motor torques against the motor ratings, and the frequency limit.
     pub dynamics: DynamicsSummary,
+    /// Velocity scheduling, before against after (`[schedule]`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub schedule: Option<ScheduleSummary>,
+    /// The closed-loop simulation (`[controller]`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub simulation: Option<SimulationReport>,
+    /// The sweep (`[sweep]`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sweep: Option<SweepSummary>,
     /// Files written by the run.
     pub outputs: Vec<PathBuf>,
 }
@@ -233,6 +248,9 @@ impl Summary {
             },
             condition: ConditionSummary { worst, t_s: trace.cartesian.t()[worst_k] },
             dynamics: DynamicsSummary::new(trace, frequency_limit),
+            schedule: None,
+            simulation: None,
+            sweep: None,
             outputs: Vec::new(),
         }
     }
@@ -295,7 +313,66 @@ impl fmt::Display for Summary {
             if m.speed_within_limit { "ok" } else { "EXCEEDED" }
         )?;
         write!(f, "\n{}", self.dynamics)?;
+        self.write_sections(f)?;
         self.write_outputs(f)
+    }
+}
+
+impl Summary {
+    fn write_sections(&self, f: &mut dyn fmt::Write) -> fmt::Result {
+        if let Some(s) = &self.schedule {
+            write!(f, "\n{s}")?;
+        }
+        if let Some(s) = &self.simulation {
+            write!(f, "\n{s}")?;
+        }
+        if let Some(s) = &self.sweep {
+            write!(f, "\n{s}")?;
+        }
+        Ok(())
+    }
+
+    /// What `pmc schedule` prints: the trajectory and the schedule (before against after).
+    pub fn schedule_text(&self) -> String {
+        let mut text = String::new();
+        let _ = self.write_header(&mut text);
+        if let Some(s) = &self.schedule {
+            let _ = write!(text, "\n{s}");
+        }
+        let _ = self.write_outputs(&mut text);
+        text
+    }
+
+    /// What `pmc simulate` prints: the trajectory, the schedule's key figures and the simulation.
+    pub fn simulate_text(&self) -> String {
+        let mut text = String::new();
+        let _ = self.write_header(&mut text);
+        if let Some(s) = &self.schedule {
+            let _ = writeln!(
+                text,
+                "{:<12}{}: peak torque cut {:.1} %, peak acceleration cut {:.1} % (worst motor)",
+                "schedule",
+                s.method,
+                100.0 * s.peak_torque_reduction,
+                100.0 * s.peak_acceleration_reduction
+            );
+        }
+        if let Some(s) = &self.simulation {
+            let _ = write!(text, "\n{s}");
+        }
+        let _ = self.write_outputs(&mut text);
+        text
+    }
+
+    /// What `pmc sweep` prints: the sweep's tables.
+    pub fn sweep_text(&self) -> String {
+        let mut text = String::new();
+        let _ = writeln!(text, "{:<12}{}", "robot", self.robot);
+        if let Some(s) = &self.sweep {
+            let _ = write!(text, "{s}");
+        }
+        let _ = self.write_outputs(&mut text);
+        text
     }
 }
 
@@ -385,5 +462,574 @@ impl fmt::Display for FrequencyLimitSummary {
             Some(hz) => write!(f, "; no speed limit up to {hz:.3} Hz"),
             None => write!(f, "; speed limit exceeded even at {lowest:.4} Hz"),
         }
+    }
+}
+
+/// Largest entry.
+fn max4(v: &[f64; 4]) -> f64 {
+    v.iter().fold(0.0_f64, |m, &x| m.max(x))
+}
+
+/// Result of a max-frequency search.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct MaxFrequency {
+    /// Highest Adept frequency with every motor within peak torque and maximum speed (Hz);
+    /// `f_max` if never exceeded, `None` if exceeded even at `f_max/1024`.
+    pub hz: Option<f64>,
+    /// Which limit is exceeded just above it: `peak torque` or `speed` (`None` if not in range).
+    pub limited_by: Option<&'static str>,
+}
+
+/// A critical point of the unscheduled trajectory (a peak of one motor's curve above its RMS).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct CriticalPointSummary {
+    /// Time of the peak (s).
+    pub t: f64,
+    /// The motor with the highest peak there.
+    pub motor: &'static str,
+    /// Peak value (N m for the torque signal, rad/s^2 for the acceleration signal).
+    pub height: f64,
+    /// RMS of that motor's curve (same unit).
+    pub rms: f64,
+    /// Where the peak crosses the RMS level, left and right (s).
+    pub span: [f64; 2],
+}
+
+/// Velocity scheduling: the trajectory before and after, per motor (order of `motors`).
+/// Times in s, torques in N m, accelerations in rad/s^2, speeds in rad/s, frequencies in Hz,
+/// reductions and ratios as fractions (0.3 = 30 %).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ScheduleSummary {
+    /// The method.
+    pub method: Method,
+    /// Adept cycle frequency (Hz), `None` for a CSV trajectory.
+    pub frequency: Option<f64>,
+    /// The curve whose peaks are the critical points.
+    pub signal: Signal,
+    /// Whether `C_t` wraps around the cycle.
+    pub periodic: bool,
+    /// The Gaussian regions of `C_t` (`t_i`, `B_i` in s; empty for `none` and `optimal`).
+    pub regions: Vec<GaussianRegion>,
+    /// The critical points of the unscheduled trajectory.
+    pub critical_points: Vec<CriticalPointSummary>,
+    /// Cycle time before (s).
+    pub cycle_time: f64,
+    /// Cycle time after (s): equal to `cycle_time` by construction.
+    pub scheduled_cycle_time: f64,
+    /// Smallest and largest `C_t` over the samples (-).
+    pub c_t_range: [f64; 2],
+    /// Motor names: the order of the per-motor arrays.
+    pub motors: [&'static str; 4],
+    /// Peak |tau| per motor before (N m).
+    pub peak_torque_before: [f64; 4],
+    /// Peak |tau| per motor after (N m).
+    pub peak_torque_after: [f64; 4],
+    /// RMS torque per motor before (N m).
+    pub rms_torque_before: [f64; 4],
+    /// RMS torque per motor after (N m).
+    pub rms_torque_after: [f64; 4],
+    /// Peak |psi_dd| per motor before (rad/s^2).
+    pub peak_acceleration_before: [f64; 4],
+    /// Peak |psi_dd| per motor after (rad/s^2).
+    pub peak_acceleration_after: [f64; 4],
+    /// Peak |psi_d| per motor before (rad/s).
+    pub peak_speed_before: [f64; 4],
+    /// Peak |psi_d| per motor after (rad/s).
+    pub peak_speed_after: [f64; 4],
+    /// Highest peak torque over the motors' peak torque, before (-).
+    pub peak_torque_ratio_before: f64,
+    /// The same after (-).
+    pub peak_torque_ratio_after: f64,
+    /// `1 - max_m after / max_m before` of the peak torques: the worst motor's cut (-).
+    pub peak_torque_reduction: f64,
+    /// The same for the peak accelerations (-).
+    pub peak_acceleration_reduction: f64,
+    /// For `optimal`: the lowest peak torque of any re-timing with this cycle time, as a
+    /// fraction of the motors' peak torque (-).
+    pub optimal_bound: Option<f64>,
+    /// Highest Adept frequency within peak torque and speed, unscheduled (Hz); `None` for a CSV
+    /// trajectory, with `max_frequency = false`, or if exceeded even at `f_max/1024`.
+    pub max_frequency_before: Option<f64>,
+    /// The same, scheduled by `method` at every trial frequency (Hz).
+    pub max_frequency_after: Option<f64>,
+    /// Limit hit just above `max_frequency_before`: `peak torque` or `speed`.
+    pub max_frequency_limited_by_before: Option<&'static str>,
+    /// Limit hit just above `max_frequency_after`.
+    pub max_frequency_limited_by_after: Option<&'static str>,
+    /// Whether the max-frequency searches ran.
+    pub max_frequency_searched: bool,
+    /// Tolerance of the searches (Hz).
+    pub max_frequency_tol: f64,
+    /// Upper end of the searches (Hz).
+    pub max_frequency_f_max: f64,
+}
+
+impl ScheduleSummary {
+    /// From a schedule and the max-frequency searches (if they ran).
+    pub fn new(
+        s: &Schedule,
+        settings: &ScheduleSettings,
+        frequency: Option<f64>,
+        robot: &PmcParams,
+        before: Option<MaxFrequency>,
+        after: Option<MaxFrequency>,
+        f_max: f64,
+    ) -> Self {
+        let (b, a) = (&s.before.effort, &s.after.effort);
+        let c_min = s.c_t.iter().copied().fold(f64::INFINITY, f64::min);
+        let c_max = s.c_t.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let peak = robot.motor.peak_torque;
+        ScheduleSummary {
+            method: s.method,
+            frequency,
+            signal: settings.signal,
+            periodic: settings.periodic,
+            regions: s.regions.clone(),
+            critical_points: s
+                .critical_points
+                .iter()
+                .map(|c| CriticalPointSummary { t: c.t, motor: MOTORS[c.motor.min(3)], height: c.height, rms: c.rms, span: c.span })
+                .collect(),
+            cycle_time: s.cycle_time(),
+            scheduled_cycle_time: s.scheduled_cycle_time(),
+            c_t_range: [c_min, c_max],
+            motors: MOTORS,
+            peak_torque_before: b.peak_torque,
+            peak_torque_after: a.peak_torque,
+            rms_torque_before: b.rms_torque,
+            rms_torque_after: a.rms_torque,
+            peak_acceleration_before: b.peak_acceleration,
+            peak_acceleration_after: a.peak_acceleration,
+            peak_speed_before: b.peak_speed,
+            peak_speed_after: a.peak_speed,
+            peak_torque_ratio_before: max4(&b.peak_torque) / peak,
+            peak_torque_ratio_after: max4(&a.peak_torque) / peak,
+            peak_torque_reduction: s.peak_torque_reduction(),
+            peak_acceleration_reduction: s.peak_acceleration_reduction(),
+            optimal_bound: s.optimal_bound,
+            max_frequency_searched: before.is_some(),
+            max_frequency_before: before.as_ref().and_then(|m| m.hz),
+            max_frequency_after: after.as_ref().and_then(|m| m.hz),
+            max_frequency_limited_by_before: before.and_then(|m| m.limited_by),
+            max_frequency_limited_by_after: after.and_then(|m| m.limited_by),
+            max_frequency_tol: crate::pipeline::MAX_FREQUENCY_TOL,
+            max_frequency_f_max: f_max,
+        }
+    }
+
+    /// `3.52 Hz (peak torque)` for the search before (`false`) or after (`true`).
+    fn max_frequency_text(&self, after: bool) -> String {
+        let (v, by) = if after {
+            (self.max_frequency_after, self.max_frequency_limited_by_after)
+        } else {
+            (self.max_frequency_before, self.max_frequency_limited_by_before)
+        };
+        match (v, by) {
+            (Some(v), Some(by)) => format!("{v:.2} Hz ({by})"),
+            (Some(v), None) => format!(">= {v:.2} Hz (f_max)"),
+            (None, _) if self.max_frequency_searched => format!("< {:.3} Hz", self.max_frequency_f_max / 1024.0),
+            (None, _) => "-".into(),
+        }
+    }
+}
+
+impl fmt::Display for ScheduleSummary {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(
+            f,
+            "{:<12}method {}, cycle time {:.4} s before, {:.4} s after; C_t from {:.3} to {:.3}",
+            "schedule", self.method, self.cycle_time, self.scheduled_cycle_time, self.c_t_range[0], self.c_t_range[1]
+        )?;
+        if !self.regions.is_empty() {
+            writeln!(f, "{:<12}{:>10}{:>10}{:>10}{:>10}", "regions", "t_i (s)", "t_i/T", "A_i", "B_i (s)")?;
+            for r in &self.regions {
+                writeln!(f, "{:<12}{:>10.4}{:>10.3}{:>10.3}{:>10.4}", "", r.t_i, r.t_i / self.cycle_time, r.a_i, r.b_i)?;
+            }
+        }
+        writeln!(f)?;
+        let head = ["peak torque", "after", "change", "peak accel", "after", "change"];
+        let units = ["(N m)", "(N m)", "(%)", "(rad/s^2)", "(rad/s^2)", "(%)"];
+        for row in [head, units] {
+            write!(f, "{:<8}", if row == head { "motor" } else { "" })?;
+            for h in row {
+                write!(f, "{h:>12}")?;
+            }
+            writeln!(f)?;
+        }
+        let change = |a: f64, b: f64| 100.0 * (a / b - 1.0);
+        for (i, name) in self.motors.iter().enumerate() {
+            let (tb, ta) = (self.peak_torque_before[i], self.peak_torque_after[i]);
+            let (ab, aa) = (self.peak_acceleration_before[i], self.peak_acceleration_after[i]);
+            writeln!(f, "{name:<8}{tb:>12.3}{ta:>12.3}{:>+12.1}{ab:>12.1}{aa:>12.1}{:>+12.1}", change(ta, tb), change(aa, ab))?;
+        }
+        writeln!(
+            f,
+            "{:<12}peak torque {:.1} % (worst motor: {:.2} % -> {:.2} % of the motors' peak torque); peak acceleration {:.1} %",
+            "cut",
+            100.0 * self.peak_torque_reduction,
+            100.0 * self.peak_torque_ratio_before,
+            100.0 * self.peak_torque_ratio_after,
+            100.0 * self.peak_acceleration_reduction
+        )?;
+        if let Some(b) = self.optimal_bound {
+            writeln!(f, "{:<12}lowest peak torque of any re-timing at this cycle time: {:.2} % of the motors' peak torque", "optimal", 100.0 * b)?;
+        }
+        if self.max_frequency_searched {
+            writeln!(
+                f,
+                "{:<12}{} unscheduled, {} scheduled (within peak torque and speed, to {} Hz)",
+                "max freq",
+                self.max_frequency_text(false),
+                self.max_frequency_text(true),
+                self.max_frequency_tol
+            )?;
+        }
+        Ok(())
+    }
+}
+
+/// The paper's reported cuts (its Table 1 at 1 Hz, on its own, unpublished robot parameters).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct PaperCuts {
+    /// Cut of the joint-acceleration peaks (-).
+    pub peak_acceleration_reduction: f64,
+    /// Cut of the torque peaks (-).
+    pub peak_torque_reduction: f64,
+}
+
+/// One method of a comparison.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct MethodComparison {
+    /// Peak-torque ratio after over the optimal bound: 1 is optimal (-).
+    pub of_optimal: f64,
+    /// The schedule's figures.
+    #[serde(flatten)]
+    pub schedule: ScheduleSummary,
+}
+
+/// `pmc schedule --all`: the methods side by side on one trajectory.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ScheduleComparison {
+    /// The trajectory.
+    pub trajectory: String,
+    /// Its number of samples.
+    pub samples: usize,
+    /// Adept cycle frequency (Hz), `None` for a CSV trajectory.
+    pub frequency: Option<f64>,
+    /// Lowest peak torque of any re-timing at this cycle time, over the motors' peak torque (-).
+    pub optimal_bound: f64,
+    /// What the paper reports for its Table 1.
+    pub paper: PaperCuts,
+    /// `none` (the baseline) first, then each method.
+    pub methods: Vec<MethodComparison>,
+}
+
+impl ScheduleComparison {
+    /// From the per-method summaries and the optimal bound.
+    pub fn new(trajectory: String, samples: usize, frequency: Option<f64>, optimal_bound: f64, rows: Vec<ScheduleSummary>) -> Self {
+        let methods = rows.into_iter().map(|s| MethodComparison { of_optimal: s.peak_torque_ratio_after / optimal_bound, schedule: s }).collect();
+        ScheduleComparison {
+            trajectory,
+            samples,
+            frequency,
+            optimal_bound,
+            paper: PaperCuts { peak_acceleration_reduction: 0.35, peak_torque_reduction: 0.30 },
+            methods,
+        }
+    }
+
+    /// The comparison as one JSON object (pretty-printed, no trailing newline).
+    pub fn to_json(&self) -> Result<String, serde_json::Error> {
+        serde_json::to_string_pretty(self)
+    }
+}
+
+impl fmt::Display for ScheduleComparison {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let cycle = self.methods.first().map_or(f64::NAN, |m| m.schedule.cycle_time);
+        writeln!(f, "{:<12}{}, {} samples, cycle time {:.4} s", "trajectory", self.trajectory, self.samples, cycle)?;
+        writeln!(
+            f,
+            "{:<12}lowest peak torque of any re-timing at this cycle time: {:.2} % of the motors' peak torque",
+            "optimal",
+            100.0 * self.optimal_bound
+        )?;
+        writeln!(f)?;
+        let head = ["cycle time", "peak torque", "torque cut", "accel cut", "of optimal", "max frequency"];
+        let units = ["(s)", "(% of peak)", "(%)", "(%)", "(x)", "(Hz, limit)"];
+        for row in [head, units] {
+            write!(f, "{:<11}", if row == head { "method" } else { "" })?;
+            for (i, h) in row.iter().enumerate() {
+                if i == 5 {
+                    write!(f, "   {h}")?;
+                } else {
+                    write!(f, "{h:>12}")?;
+                }
+            }
+            writeln!(f)?;
+        }
+        for m in &self.methods {
+            let s = &m.schedule;
+            writeln!(
+                f,
+                "{:<11}{:>12.4}{:>12.2}{:>12.1}{:>12.1}{:>12.2}   {}",
+                s.method.to_string(),
+                s.scheduled_cycle_time,
+                100.0 * s.peak_torque_ratio_after,
+                100.0 * s.peak_torque_reduction,
+                100.0 * s.peak_acceleration_reduction,
+                m.of_optimal,
+                s.max_frequency_text(true),
+            )?;
+        }
+        writeln!(
+            f,
+            "{:<11}{:>12}{:>12}{:>12.1}{:>12.1}{:>12}   (Table 1 at 1 Hz, on the paper's own robot)",
+            "paper",
+            "",
+            "",
+            100.0 * self.paper.peak_torque_reduction,
+            100.0 * self.paper.peak_acceleration_reduction,
+            "",
+        )?;
+        writeln!(f, "\n{:<12}cuts are of the worst motor's peak; \"of optimal\" = peak torque / optimal bound (1 = optimal)", "note")
+    }
+}
+
+/// The closed-loop simulation: the library's summary (steady state: the last cycle) and how it
+/// was run.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SimulationReport {
+    /// The reference's scheduling method (`None`: the trajectory as given).
+    pub schedule: Option<Method>,
+    /// Whether the inverse-dynamics feed-forward was added.
+    pub feed_forward: bool,
+    /// Stride of the `/sim/*` MCAP channels (control periods per message).
+    pub mcap_stride: usize,
+    /// The run's figures: `max_torque` (N m per motor), `tracking_error`, limits, poles, ...
+    #[serde(flatten)]
+    pub summary: SimulationSummary,
+}
+
+impl SimulationReport {
+    /// From the simulation's summary and its settings.
+    pub fn new(summary: SimulationSummary, controller: &ControllerSettings, schedule: Option<Method>, stride: usize) -> Self {
+        SimulationReport { schedule, feed_forward: controller.uses_feed_forward(), mcap_stride: stride, summary }
+    }
+
+    /// The report as one JSON object (pretty-printed, no trailing newline).
+    pub fn to_json(&self) -> Result<String, serde_json::Error> {
+        serde_json::to_string_pretty(self)
+    }
+}
+
+/// Poles as `-12.3 +- 4.5i, -67.8` (conjugates once, duplicates once, slowest first).
+fn poles_text(poles: &[[f64; 2]]) -> String {
+    let mut p: Vec<[f64; 2]> = poles.iter().filter(|z| z[1] >= 0.0).copied().collect();
+    p.sort_by(|a, b| b[0].total_cmp(&a[0]).then(a[1].total_cmp(&b[1])));
+    p.dedup_by(|a, b| (a[0] - b[0]).abs() <= 1e-6 * b[0].abs().max(1.0) && (a[1] - b[1]).abs() <= 1e-6 * b[1].abs().max(1.0));
+    let parts: Vec<String> = p.iter().map(|z| if z[1] > 0.0 { format!("{:.1} +- {:.1}i", z[0], z[1]) } else { format!("{:.1}", z[0]) }).collect();
+    parts.join(", ")
+}
+
+fn controller_name(kind: ControllerKind) -> &'static str {
+    match kind {
+        ControllerKind::Pid => "PID",
+        ControllerKind::Lqr => "LQR",
+        ControllerKind::FeedForward => "feed-forward only",
+    }
+}
+
+impl fmt::Display for SimulationReport {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let s = &self.summary;
+        let reference = match self.schedule {
+            Some(m) => format!("scheduled ({m})"),
+            None => "as given".into(),
+        };
+        let ff = if s.controller == ControllerKind::FeedForward { "" } else if self.feed_forward { " with feed-forward" } else { " without feed-forward" };
+        writeln!(
+            f,
+            "{:<12}{}{ff} at {} Hz; {} cycle(s) of {:.4} s, reference {reference}; figures of the last cycle",
+            "simulation",
+            controller_name(s.controller),
+            s.sample_rate,
+            s.cycles,
+            s.cycle_time
+        )?;
+        if !s.closed_loop_poles.is_empty() {
+            writeln!(f, "{:<12}{} (1/s)", "poles", poles_text(&s.closed_loop_poles))?;
+        }
+        writeln!(f)?;
+        writeln!(f, "{:<8}{:>12}{:>12}{:>12}{:>12}", "motor", "max torque", "RMS torque", "max speed", "max error")?;
+        writeln!(f, "{:<8}{:>12}{:>12}{:>12}{:>12}", "", "(N m)", "(N m)", "(rad/s)", "(mrad)")?;
+        for (i, name) in MOTORS.iter().enumerate() {
+            writeln!(
+                f,
+                "{name:<8}{:>12.3}{:>12.3}{:>12.2}{:>12.3}",
+                s.max_torque[i],
+                s.rms_torque[i],
+                s.max_speed[i],
+                1e3 * s.tracking_error.joint_max_rad[i]
+            )?;
+        }
+        let e = &s.tracking_error;
+        writeln!(
+            f,
+            "{:<12}position max {:.4} mm, RMS {:.4} mm; orientation max {:.4} deg, RMS {:.4} deg",
+            "tracking", e.position_max_mm, e.position_rms_mm, e.orientation_max_deg, e.orientation_rms_deg
+        )?;
+        writeln!(
+            f,
+            "{:<12}{:.1} % of control periods over peak torque, {:.1} % over max speed",
+            "limits",
+            100.0 * s.torque_limit_fraction,
+            100.0 * s.speed_limit_fraction
+        )?;
+        if s.controller == ControllerKind::Lqr {
+            writeln!(f, "{:<12}max |sigma_v_hat - sigma_v| = {:.3e} m/s", "observer", s.observer_error_max)?;
+        }
+        Ok(())
+    }
+}
+
+/// The sweep: every configuration at every frequency.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SweepSummary {
+    /// Frequencies (Hz).
+    pub frequencies: Vec<f64>,
+    /// Configuration names, in order.
+    pub configs: Vec<String>,
+    /// Each configuration's controller and scheduling method.
+    pub config_settings: Vec<SweepConfig>,
+    /// Cycles per run (the figures are of the last).
+    pub cycles: usize,
+    /// Wall time of the sweep (s).
+    pub wall_time_s: f64,
+    /// Number of failed runs (diverged, unreachable, ...).
+    pub failed: usize,
+    /// One point per frequency and configuration, frequency-major.
+    pub points: Vec<SweepPoint>,
+}
+
+impl SweepSummary {
+    /// From the sweep's points.
+    pub fn new(frequencies: &[f64], configs: &[SweepConfig], points: Vec<SweepPoint>, settings: &SimulationSettings, wall_time_s: f64) -> Self {
+        SweepSummary {
+            frequencies: frequencies.to_vec(),
+            configs: configs.iter().map(|c| c.name.clone()).collect(),
+            config_settings: configs.to_vec(),
+            cycles: settings.cycles,
+            wall_time_s,
+            failed: points.iter().filter(|p| p.summary.is_none()).count(),
+            points,
+        }
+    }
+
+    /// The sweep as one JSON object (pretty-printed, no trailing newline).
+    pub fn to_json(&self) -> Result<String, serde_json::Error> {
+        serde_json::to_string_pretty(self)
+    }
+
+    fn point(&self, f: f64, config: &str) -> Option<&SweepPoint> {
+        self.points.iter().find(|p| p.frequency == f && p.config == config)
+    }
+
+    /// The sweep as CSV, one row per point (frequency-major); failed points have empty figures
+    /// and their error.
+    pub fn to_csv(&self) -> String {
+        let mut s = String::from("frequency_hz,config,ok,max_torque_nm");
+        for prefix in ["max_torque", "rms_torque"] {
+            for m in crate::MOTOR_IDS {
+                let _ = write!(s, ",{prefix}_{m}_nm");
+            }
+        }
+        s.push_str(",position_max_mm,position_rms_mm,orientation_max_deg,orientation_rms_deg,torque_limit_fraction,speed_limit_fraction,observer_error_max,error\n");
+        for p in &self.points {
+            let _ = write!(s, "{},{},", p.frequency, csv_field(&p.config));
+            match &p.summary {
+                Some(r) => {
+                    let e = &r.tracking_error;
+                    let _ = write!(s, "true,{}", max4(&r.max_torque));
+                    for v in r.max_torque.iter().chain(&r.rms_torque) {
+                        let _ = write!(s, ",{v}");
+                    }
+                    let _ = write!(
+                        s,
+                        ",{},{},{},{},{},{},{},",
+                        e.position_max_mm,
+                        e.position_rms_mm,
+                        e.orientation_max_deg,
+                        e.orientation_rms_deg,
+                        r.torque_limit_fraction,
+                        r.speed_limit_fraction,
+                        r.observer_error_max
+                    );
+                }
+                None => {
+                    s.push_str("false");
+                    s.push_str(&",".repeat(16));
+                }
+            }
+            s.push_str(&csv_field(p.error.as_deref().unwrap_or("")));
+            s.push('\n');
+        }
+        s
+    }
+}
+
+/// A CSV field, quoted if it holds a comma, a quote or a line break.
+fn csv_field(v: &str) -> String {
+    if v.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", v.replace('"', "\"\""))
+    } else {
+        v.to_string()
+    }
+}
+
+impl fmt::Display for SweepSummary {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let n = self.points.len();
+        writeln!(
+            f,
+            "{:<12}{} frequencies x {} configurations = {n} runs of {} cycle(s), {:.1} s wall time{}",
+            "sweep",
+            self.frequencies.len(),
+            self.configs.len(),
+            self.cycles,
+            self.wall_time_s,
+            if self.failed > 0 { format!(", {} FAILED", self.failed) } else { String::new() }
+        )?;
+        let w = self.configs.iter().map(|c| c.len()).max().unwrap_or(0).max(9) + 2;
+        for (title, value) in [
+            ("max torque, worst motor (N m)", (|s: &SimulationSummary| max4(&s.max_torque)) as fn(&SimulationSummary) -> f64),
+            ("position tracking error, max (mm)", |s: &SimulationSummary| s.tracking_error.position_max_mm),
+        ] {
+            writeln!(f, "\n{title}")?;
+            write!(f, "{:<10}", "f (Hz)")?;
+            for c in &self.configs {
+                write!(f, "{c:>w$}")?;
+            }
+            writeln!(f)?;
+            for &fr in &self.frequencies {
+                write!(f, "{fr:<10.3}")?;
+                for c in &self.configs {
+                    let cell = match self.point(fr, c).and_then(|p| p.summary.as_ref()) {
+                        Some(s) => format!("{:.4}", value(s)),
+                        None => "failed".into(),
+                    };
+                    write!(f, "{cell:>w$}")?;
+                }
+                writeln!(f)?;
+            }
+        }
+        let failed: Vec<&SweepPoint> = self.points.iter().filter(|p| p.summary.is_none()).collect();
+        if !failed.is_empty() {
+            writeln!(f)?;
+            for p in failed {
+                writeln!(f, "{:<12}{} at {} Hz: {}", "failed", p.config, p.frequency, p.error.as_deref().unwrap_or("?"))?;
+            }
+        }
+        Ok(())
     }
 }

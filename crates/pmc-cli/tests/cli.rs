@@ -1,5 +1,6 @@
-//! The `pmc` binary end to end: `pmc torques` (JSON and table), where `pmc run` writes its
-//! outputs, and one-line errors.
+//! The `pmc` binary end to end: `pmc torques` (JSON and table), `pmc schedule` (JSON, CSV in and
+//! out), `pmc simulate`, `pmc sweep`, where `pmc run` writes its outputs, and one-line errors.
+//! Every run is short: few samples, 1 cycle, 2 kHz.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -94,6 +95,178 @@ fn errors_are_one_line() {
         assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
         assert!(err.contains(needle) && err.trim().lines().count() == 1 && !err.contains("panicked"), "{args:?}: {err}");
     }
+    assert!(!dir.join("out").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn json(o: &Output) -> serde_json::Value {
+    serde_json::from_str(&stdout(o)).unwrap_or_else(|e| panic!("not JSON ({e}): {}", String::from_utf8_lossy(&o.stdout)))
+}
+
+fn four_numbers(v: &serde_json::Value, key: &str) -> Vec<f64> {
+    let a = v[key].as_array().unwrap_or_else(|| panic!("{key} is not an array: {v}"));
+    let a: Vec<f64> = a.iter().map(|x| x.as_f64().unwrap_or_else(|| panic!("{key}: {x} is not a number"))).collect();
+    assert!(a.len() == 4 && a.iter().all(|x| x.is_finite()), "{key} = {a:?}");
+    a
+}
+
+#[test]
+fn schedule_json_has_the_comparison() {
+    let dir = test_dir("schedule_json");
+    let j = json(&pmc(&dir, &["schedule", "--frequency", "1", "--method", "auto", "--samples", "201", "--json"]));
+    let (t0, t1) = (j["cycle_time"].as_f64().unwrap(), j["scheduled_cycle_time"].as_f64().unwrap());
+    assert!((t0 - 1.0).abs() < 1e-12 && (t0 - t1).abs() < 1e-12, "{t0} vs {t1}");
+    let (before, after) = (four_numbers(&j, "peak_torque_before"), four_numbers(&j, "peak_torque_after"));
+    let max = |v: &[f64]| v.iter().fold(0.0_f64, |m, &x| m.max(x));
+    let cut = j["peak_torque_reduction"].as_f64().unwrap();
+    assert!((cut - (1.0 - max(&after) / max(&before))).abs() < 1e-12 && cut > 0.05, "{cut}");
+    assert!(j["peak_acceleration_reduction"].as_f64().unwrap() > 0.0);
+    let regions = j["regions"].as_array().unwrap();
+    assert!(!regions.is_empty());
+    for r in regions {
+        assert_eq!(r.as_object().unwrap().keys().collect::<Vec<_>>(), ["a_i", "b_i", "t_i"], "{r}");
+    }
+    let (fb, fa) = (j["max_frequency_before"].as_f64().unwrap(), j["max_frequency_after"].as_f64().unwrap());
+    assert!(fb > 1.0 && fa > fb && fa < 20.0, "{fb} {fa}");
+    assert_eq!(j["method"], "auto");
+    assert_eq!(j["optimal_bound"], serde_json::Value::Null);
+    // Nothing written unless asked.
+    assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 0);
+
+    let j = json(&pmc(&dir, &["schedule", "--frequency", "1", "--method", "optimal", "--samples", "201", "--json", "--no-max-frequency"]));
+    let bound = j["optimal_bound"].as_f64().unwrap();
+    let ratio = j["peak_torque_ratio_after"].as_f64().unwrap();
+    assert!((ratio / bound - 1.0).abs() < 0.02 && j["regions"].as_array().unwrap().is_empty(), "{ratio} vs {bound}");
+    assert_eq!(j["max_frequency_after"], serde_json::Value::Null);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn schedule_csv_round_trip() {
+    let dir = test_dir("schedule_csv");
+    // An Adept cycle as positions only.
+    let traj = pmc_kin::AdeptCycle::at_frequency(2.0).sample(101).unwrap();
+    let mut text = String::from("t,x,y,z,phi\n");
+    for (t, x) in traj.t().iter().zip(traj.x()) {
+        text.push_str(&format!("{t:e},{:e},{:e},{:e},{:e}\n", x[0], x[1], x[2], x[3]));
+    }
+    std::fs::write(dir.join("adept.csv"), text).unwrap();
+    let o = pmc(&dir, &["schedule", "--trajectory", "adept.csv", "--method", "table1", "--out", "scheduled.csv", "--json"]);
+    let j = json(&o);
+    assert_eq!(j["frequency"], serde_json::Value::Null);
+    assert_eq!(j["max_frequency_before"], serde_json::Value::Null);
+    assert_eq!(j["max_frequency_after"], serde_json::Value::Null);
+    assert_eq!(j["regions"].as_array().unwrap().len(), 4);
+    assert!((j["cycle_time"].as_f64().unwrap() - 0.5).abs() < 1e-12);
+    let back = pmc_kin::CartesianTrajectory::from_csv_file(dir.join("scheduled.csv")).unwrap();
+    let input = pmc_kin::CartesianTrajectory::from_csv_file(dir.join("adept.csv")).unwrap();
+    assert_eq!(back.len(), input.len());
+    // Poses stay, times move, the cycle time is kept.
+    assert_eq!(back.x(), input.x());
+    assert_eq!((back.t()[0], back.duration()), (0.0, input.duration()));
+    assert_ne!(back.t(), input.t());
+    assert!(back.t().windows(2).all(|w| w[1] > w[0]));
+    // The table names the written file.
+    let text = stdout(&pmc(&dir, &["schedule", "--trajectory", "adept.csv", "--method", "auto", "--out", "s2.csv"]));
+    assert!(text.contains("schedule    method auto") && text.contains("wrote       s2.csv") && !text.contains("max freq"), "{text}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn simulate_json_has_torques_and_tracking() {
+    let dir = test_dir("simulate_json");
+    let args = ["simulate", "--frequency", "1", "--controller", "lqr", "--cycles", "1", "--sample-rate", "2000", "--samples", "201", "--json", "--out", "o"];
+    let j = json(&pmc(&dir, &args));
+    let tau = four_numbers(&j, "max_torque");
+    assert!(tau.iter().all(|&t| t > 0.0 && t < 1.0), "{tau:?}");
+    let e = &j["tracking_error"];
+    for key in ["position_max_mm", "position_rms_mm", "orientation_max_deg", "orientation_rms_deg"] {
+        let v = e[key].as_f64().unwrap_or_else(|| panic!("tracking_error.{key}: {e}"));
+        assert!((0.0..1.0).contains(&v), "{key} = {v}");
+    }
+    assert_eq!((j["controller"].as_str(), j["cycles"].as_u64(), j["sample_rate"].as_f64()), (Some("lqr"), Some(1), Some(2000.0)));
+    assert_eq!(j["feed_forward"], true);
+    assert!(dir.join("o/trace.mcap").is_file());
+
+    let args = ["simulate", "--frequency", "1", "--controller", "pid", "--schedule", "table1", "--no-feed-forward", "--cycles", "1", "--sample-rate", "2000", "--samples", "201"];
+    let text = stdout(&pmc(&dir, &args));
+    for needle in ["simulation  PID without feed-forward at 2000 Hz", "reference scheduled (table1)", "schedule    table1: peak torque cut", "tracking    position max", "wrote       out/trace.mcap"] {
+        assert!(text.contains(needle), "no {needle:?} in\n{text}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn sweep_writes_its_files() {
+    let dir = test_dir("sweep");
+    let args = ["sweep", "--frequencies", "1:2:1", "--schedule", "table1", "--cycles", "1", "--sample-rate", "2000", "--samples", "201", "--json", "--out", "o"];
+    let j = json(&pmc(&dir, &args));
+    assert_eq!(j["frequencies"], serde_json::json!([1.0, 2.0]));
+    let points = j["points"].as_array().unwrap();
+    assert_eq!(points.len(), 8);
+    assert!(points.iter().all(|p| p["error"].is_null() && p["summary"]["max_torque"].as_array().unwrap().len() == 4));
+    assert_eq!(points[1]["config"], "PID + VS");
+    let csv = std::fs::read_to_string(dir.join("o/sweep.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 9);
+    let saved: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("o/sweep.json")).unwrap()).unwrap();
+    assert_eq!(saved["points"], j["points"]);
+    assert!(!dir.join("o/trace.mcap").exists());
+
+    // Without --out: the table, sweep.json into out/, no CSV; no progress bar when stderr is not a terminal.
+    let o = pmc(&dir, &["sweep", "--frequencies", "1", "--cycles", "1", "--sample-rate", "2000", "--samples", "201"]);
+    let text = stdout(&o);
+    assert!(text.contains("max torque, worst motor (N m)") && text.contains("wrote       out/sweep.json"), "{text}");
+    assert!(o.stderr.is_empty(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(dir.join("out/sweep.json").is_file() && !dir.join("out/sweep.csv").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bad_flags_are_named() {
+    let dir = test_dir("bad_flags");
+    for (args, needle) in [
+        (&["sweep", "--frequencies", "1:4"][..], "start:stop:step"),
+        (&["sweep", "--frequencies", "1:4:0"][..], "step = 0"),
+        (&["sweep", "--frequencies", "4:1:1"][..], "stop = 1"),
+        (&["schedule", "--frequency", "1", "--method", "fast"][..], "unknown schedule method `fast`"),
+        (&["schedule", "--method", "auto"][..], "--frequency"),
+        (&["simulate", "--frequency", "1", "--controller", "mpc"][..], "unknown controller `mpc`"),
+    ] {
+        let o = pmc(&dir, args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+    }
+    assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 0);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bad_sections_and_diverging_runs_fail_in_one_line() {
+    let dir = test_dir("bad_sections");
+    let head = "[trajectory]\nkind = \"adept\"\nfrequency = 1\nsamples = 101\n[dynamics]\nfrequency_limit = false\n";
+    let cases = [
+        ("schedule_key.toml", format!("{head}[schedule]\nmethod = \"auto\"\ngain = 2\n"), "schedule_key.toml: line 9 (gain = 2): unknown field `gain`"),
+        ("method.toml", format!("{head}[schedule]\nmethod = \"best\"\n"), "method.toml: line 8 (method = \"best\")"),
+        ("controller.toml", format!("{head}[controller]\nkind = \"lqr\"\nsample_hz = 2000\n"), "line 9 (sample_hz = 2000): unknown field `sample_hz`"),
+        ("sim_alone.toml", format!("{head}[simulation]\ncycles = 1\n"), "sim_alone.toml: simulation: the [simulation] section needs a [controller]"),
+        ("sweep.toml", format!("{head}[sweep]\nfrequencies = \"1:4:-1\"\n"), "sweep.toml: line 8 (frequencies = \"1:4:-1\"): step = -1"),
+        (
+            "diverge.toml",
+            format!("{head}[controller]\nsample_rate = 2000\n[simulation]\ncycles = 1\nmax_tracking_error = 1e-9\n"),
+            "error: simulation diverged at t = ",
+        ),
+    ];
+    for (name, text, needle) in &cases {
+        std::fs::write(dir.join(name), text).unwrap();
+        let o = pmc(&dir, &["run", name]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{name}: {err}");
+        assert!(err.contains(needle) && err.trim().lines().count() == 1 && !err.contains("panicked"), "{name}: {err}");
+    }
+    let o = pmc(&dir, &["run", "diverge.toml"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("(psi = [") && err.contains("psi_d = ") && err.contains("motor-angle error"), "{err}");
     assert!(!dir.join("out").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }

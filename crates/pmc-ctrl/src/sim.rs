@@ -112,8 +112,9 @@ pub struct ControllerSettings {
     pub kind: ControllerKind,
     /// Controller (and observer) sample rate `f_s` (Hz).
     pub sample_rate: f64,
-    /// Add the inverse-dynamics feed-forward `tau_d` (eq. 17; for the PID, optional).
-    pub feed_forward: bool,
+    /// Add the inverse-dynamics feed-forward `tau_d`. `None`: on for the LQR (eq. 17), off for
+    /// the PID (a standard decentralised servo loop, the paper's baseline).
+    pub feed_forward: Option<bool>,
     /// Design the drive models with the limb's inertia reflected at the reference's start pose
     /// (otherwise only the drives' own bodies).
     pub limb_inertia: bool,
@@ -125,12 +126,23 @@ pub struct ControllerSettings {
     pub pid: PidConfig,
 }
 
+impl ControllerSettings {
+    /// Whether the feed-forward is applied (see [`ControllerSettings::feed_forward`]).
+    pub fn uses_feed_forward(&self) -> bool {
+        match self.kind {
+            ControllerKind::FeedForward => true,
+            ControllerKind::Lqr => self.feed_forward.unwrap_or(true),
+            ControllerKind::Pid => self.feed_forward.unwrap_or(false),
+        }
+    }
+}
+
 impl Default for ControllerSettings {
     fn default() -> Self {
         ControllerSettings {
             kind: ControllerKind::Lqr,
             sample_rate: 10_000.0,
-            feed_forward: true,
+            feed_forward: None,
             limb_inertia: true,
             lqr: LqrWeights::default(),
             observer: ObserverConfig::default(),
@@ -327,7 +339,7 @@ pub fn simulate(
     let mut ctrl = match controller.kind {
         ControllerKind::FeedForward => Controller::FeedForward,
         ControllerKind::Pid => {
-            let config = PidConfig { sample_rate: fs, feed_forward: controller.feed_forward, ..controller.pid };
+            let config = PidConfig { sample_rate: fs, feed_forward: controller.uses_feed_forward(), ..controller.pid };
             poles.push([-config.omega_c(), 0.0]);
             Controller::Pid(JointPid::design(params, &options, config)?)
         }
@@ -372,7 +384,7 @@ pub fn simulate(
         let psi_m = measure(&psi);
         let speed_m = if k == 0 { r.psi_d } else { (psi_m - psi_m_prev) * fs };
         psi_m_prev = psi_m;
-        let ff = if controller.feed_forward || controller.kind == ControllerKind::FeedForward { r.tau_d } else { Joints::zeros() };
+        let ff = if controller.uses_feed_forward() { r.tau_d } else { Joints::zeros() };
         let (mut tau, sv_hat) = match &mut ctrl {
             Controller::FeedForward => (r.tau_d, Vector4::zeros()),
             Controller::Pid(pid) => (pid.step(&psi_m, &speed_m, &r.psi, &r.psi_d, &r.tau_d), Vector4::zeros()),
@@ -516,8 +528,8 @@ impl SweepConfig {
     /// The paper's four configurations (Fig. 8): PID (no feed-forward, as a standard servo loop),
     /// PID + VS, LQR (eq. 17, with feed-forward), LQR + VS; VS by `method`.
     pub fn paper(method: crate::schedule::Method) -> Vec<SweepConfig> {
-        let pid = ControllerSettings { kind: ControllerKind::Pid, feed_forward: false, ..Default::default() };
-        let lqr = ControllerSettings { kind: ControllerKind::Lqr, feed_forward: true, ..Default::default() };
+        let pid = ControllerSettings { kind: ControllerKind::Pid, feed_forward: Some(false), ..Default::default() };
+        let lqr = ControllerSettings { kind: ControllerKind::Lqr, feed_forward: Some(true), ..Default::default() };
         use crate::schedule::Method::None as Plain;
         vec![
             SweepConfig { name: "PID".into(), controller: pid.clone(), schedule: Plain },

@@ -50,7 +50,7 @@ fn lqr_tracks_better_than_a_plain_pid_at_high_rate() {
     let traj = AdeptCycle::at_frequency(4.0).sample(1001).unwrap();
     let s = SimulationSettings { cycles: 2, ..Default::default() };
     let lqr = simulate(&p, &d, &traj, &ControllerSettings { kind: ControllerKind::Lqr, ..Default::default() }, &s).unwrap();
-    let pid = simulate(&p, &d, &traj, &ControllerSettings { kind: ControllerKind::Pid, feed_forward: false, ..Default::default() }, &s).unwrap();
+    let pid = simulate(&p, &d, &traj, &ControllerSettings { kind: ControllerKind::Pid, feed_forward: Some(false), ..Default::default() }, &s).unwrap();
     let (el, ep) = (lqr.summary.tracking_error.position_max_mm, pid.summary.tracking_error.position_max_mm);
     assert!(el < ep, "LQR {el} mm vs PID {ep} mm");
     // The observer's estimate stays close to the truth.
@@ -64,7 +64,7 @@ fn divergence_and_unreachable_references_are_errors() {
     let (p, d) = setup();
     let traj = AdeptCycle::at_frequency(1.0).sample(501).unwrap();
     // A PID tuned far beyond what its sample rate allows goes unstable.
-    let mut c = ControllerSettings { kind: ControllerKind::Pid, sample_rate: 1000.0, feed_forward: false, ..Default::default() };
+    let mut c = ControllerSettings { kind: ControllerKind::Pid, sample_rate: 1000.0, feed_forward: Some(false), ..Default::default() };
     c.pid.bandwidth_hz = 400.0;
     let s = SimulationSettings { cycles: 1, ..Default::default() };
     match simulate(&p, &d, &traj, &c, &s) {

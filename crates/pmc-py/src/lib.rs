@@ -1,1 +1,48 @@
+//! Python bindings of `pmc` (`import pmc`): a thin layer of conversions and calls into the Rust
+//! crates; no robot mathematics lives here.
+//!
+//! - [`convert`]: numpy <-> `nalgebra` conversions and the error mapping, shared by all modules;
+//! - [`robot`]: `pmc.Robot` (parameters, kinematics);
+//! - [`trajectory`]: `pmc.CartesianTrajectory`, `pmc.JointTrajectory`, `pmc.adept_cycle`;
+//! - [`dynamics`]: `Robot.inverse_dynamics`, `mass_matrix`, `forward_dynamics`, `motor_check`,
+//!   `frequency_limit` (calls into `pmc-dyn`);
+//! - [`schedule`]: `pmc.TimeScaling`, `pmc.table1_regions`, `pmc.find_peaks`,
+//!   `pmc.peak_width_at`, `pmc.critical_points`, `pmc.Schedule`, `Robot.schedule`,
+//!   `Robot.max_frequency` (calls into `pmc-kin::timescale` and `pmc-ctrl::schedule`);
+//! - [`control`]: `pmc.care`, `pmc.lqr`, `pmc.j_p`, `pmc.j_v`, `pmc.SimulationResult`,
+//!   `Robot.drive_model`, `state_space`, `drive_state_space`, `simulate`, `sweep` (calls into
+//!   `pmc-ctrl`).
+//!
+//! The Python package (`python/pmc/`) re-exports these from the extension module `pmc._pmc`.
 
+use pyo3::prelude::*;
+
+pub mod control;
+pub mod convert;
+pub mod dynamics;
+pub mod robot;
+pub mod schedule;
+pub mod trajectory;
+
+/// Planning and tracking trajectories on the Peppermill Carrier (PMC), a two-limb parallel
+/// Schönflies robot: the compiled core of the ``pmc`` package.
+#[pymodule]
+fn _pmc(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add_class::<robot::Robot>()?;
+    m.add_class::<trajectory::CartesianTrajectory>()?;
+    m.add_class::<trajectory::JointTrajectory>()?;
+    m.add_function(wrap_pyfunction!(trajectory::adept_cycle, m)?)?;
+    m.add_class::<schedule::TimeScaling>()?;
+    m.add_class::<schedule::Schedule>()?;
+    m.add_function(wrap_pyfunction!(schedule::table1_regions, m)?)?;
+    m.add_function(wrap_pyfunction!(schedule::find_peaks, m)?)?;
+    m.add_function(wrap_pyfunction!(schedule::peak_width_at, m)?)?;
+    m.add_function(wrap_pyfunction!(schedule::critical_points, m)?)?;
+    m.add_class::<control::SimulationResult>()?;
+    m.add_function(wrap_pyfunction!(control::py_care, m)?)?;
+    m.add_function(wrap_pyfunction!(control::py_lqr, m)?)?;
+    m.add_function(wrap_pyfunction!(control::j_p, m)?)?;
+    m.add_function(wrap_pyfunction!(control::j_v, m)?)?;
+    Ok(())
+}

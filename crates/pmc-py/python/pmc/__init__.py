@@ -1,0 +1,60 @@
+"""Planning and tracking trajectories on the Peppermill Carrier (PMC).
+
+The PMC is a two-limb parallel Schönflies-motion robot: the gripper translates in x, y, z and
+turns about the vertical by phi. This package binds the Rust crates of the ``pmc`` project.
+
+SI units throughout, angles in radians:
+
+- pose ``x = [x_c, y_c, z_c, phi]`` (m, m, m, rad);
+- motor angles ``psi = [psi_1L, psi_1R, psi_2L, psi_2R]`` (rad).
+
+Contents
+--------
+Robot
+    Robot parameters (TOML) and exact kinematics.
+CartesianTrajectory
+    Sample times with poses, pose rates and accelerations; CSV input and output.
+JointTrajectory
+    Sample times with motor angles, speeds and accelerations.
+adept_cycle
+    The Adept pick-and-place test cycle at a given frequency.
+TimeScaling, table1_regions
+    The time-step scaling function of eq. (1-2) and the paper's Table 1.
+find_peaks, peak_width_at, critical_points
+    Peaks of sampled curves (scipy semantics) and the critical points of the motor curves.
+Schedule
+    The result of ``Robot.schedule``: velocity scheduling at fixed cycle time.
+care, lqr, j_p, j_v
+    The Riccati solver, the LQR (python-control's convention) and the normalisation of eq. (7-8).
+SimulationResult
+    The result of ``Robot.simulate``: closed-loop time histories and their summary.
+
+``Robot`` also carries the dynamics (``inverse_dynamics``, ``mass_matrix``, ``forward_dynamics``,
+``motor_check``, ``frequency_limit``), the scheduling (``schedule``, ``max_frequency``) and the
+control (``drive_model``, ``state_space``, ``drive_state_space``, ``simulate``, ``sweep``).
+
+Every error raised by the Rust core is a ``ValueError`` carrying its message.
+"""
+
+from ._pmc import CartesianTrajectory, JointTrajectory, Robot, __version__, adept_cycle
+from ._pmc import Schedule, TimeScaling, critical_points, find_peaks, peak_width_at, table1_regions
+from ._pmc import SimulationResult, care, j_p, j_v, lqr
+
+__all__ = [
+    "CartesianTrajectory",
+    "JointTrajectory",
+    "Robot",
+    "Schedule",
+    "SimulationResult",
+    "TimeScaling",
+    "__version__",
+    "adept_cycle",
+    "care",
+    "critical_points",
+    "find_peaks",
+    "j_p",
+    "j_v",
+    "lqr",
+    "peak_width_at",
+    "table1_regions",
+]

@@ -1,0 +1,346 @@
+"""Type stubs of the compiled core ``pmc._pmc`` (SI units, angles in radians)."""
+
+import os
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__version__: str
+
+_F64 = NDArray[np.float64]
+_C128 = NDArray[np.complex128]
+_Region = tuple[float, float, float]
+_Method = Literal["none", "table1", "auto", "optimized", "optimal"]
+_Path = str | os.PathLike[str]
+
+class Robot:
+    """A Peppermill Carrier: parameters and exact kinematics (eq. 3 of the paper)."""
+
+    def __init__(self) -> None:
+        """The default robot (``robots/pmc.toml``)."""
+    @staticmethod
+    def from_toml(path: _Path) -> Robot:
+        """Read a robot from a TOML file; ``ValueError`` names the key and value on error."""
+    @staticmethod
+    def from_toml_str(text: str) -> Robot:
+        """Read a robot from TOML text."""
+    def to_toml(self, path: _Path) -> None:
+        """Write the parameters to a TOML file, atomically."""
+    def to_toml_str(self) -> str:
+        """The parameters as TOML text (lossless)."""
+    @property
+    def name(self) -> str:
+        """Free-form name of the robot."""
+    @property
+    def r(self) -> float:
+        """Arm length ``r`` (m)."""
+    @property
+    def l(self) -> float:
+        """Forearm length ``l`` (m)."""
+    @property
+    def p(self) -> float:
+        """C-drive screw lead ``p`` (m/rev)."""
+    @property
+    def q(self) -> float:
+        """Peppermill screw lead ``q`` (m/rev)."""
+    @property
+    def gear_ratio(self) -> float:
+        """Gear reduction ``G`` from the nuts to the arm (-)."""
+    @property
+    def motor_peak_torque(self) -> float:
+        """Peak motor torque (N m)."""
+    @property
+    def motor_rated_torque(self) -> float:
+        """Rated (continuous) motor torque (N m)."""
+    @property
+    def motor_max_speed(self) -> float:
+        """Maximum motor speed (rad/s)."""
+    def inverse_kinematics(self, x: ArrayLike) -> _F64:
+        """Motor angles (rad), shape (4,) or (N, 4), at poses ``x`` of shape (4,) or (N, 4)."""
+    def forward_kinematics(self, psi: ArrayLike) -> _F64:
+        """Poses (m, rad), shape (4,) or (N, 4), with motor angles ``psi`` of shape (4,) or (N, 4)."""
+    def jacobian(self, x: ArrayLike) -> _F64:
+        """``J = d psi / d x``, shape (4, 4) or (N, 4, 4), at poses of shape (4,) or (N, 4)."""
+    def condition_number(self, x: ArrayLike) -> float | _F64:
+        """2-norm condition number of ``J``: a float for one pose, shape (N,) for a batch."""
+    def joint_trajectory(self, trajectory: CartesianTrajectory) -> JointTrajectory:
+        """The motor-space trajectory of a Cartesian trajectory."""
+    # Dynamics (pmc-dyn).
+    def inverse_dynamics(
+        self, psi: ArrayLike, psi_d: ArrayLike, psi_dd: ArrayLike, parts: bool = False, coulomb: bool = False
+    ) -> _F64 | dict[str, _F64]:
+        """Motor torques (N m), (4,) or (N, 4); with ``parts=True`` a dict ``total, inertial,
+        velocity_product, gravity, friction, external``."""
+    def mass_matrix(self, psi: ArrayLike) -> _F64:
+        """Mass matrix (kg m^2), (4, 4) or (N, 4, 4), symmetric positive definite."""
+    def forward_dynamics(self, psi: ArrayLike, psi_d: ArrayLike, tau: ArrayLike, coulomb: bool = False) -> _F64:
+        """Motor accelerations (rad/s^2), (4,) or (N, 4), under torques ``tau`` (N m)."""
+    def motor_check(
+        self, joint_trajectory: JointTrajectory, torque: ArrayLike | None = None, coulomb: bool = False
+    ) -> dict[str, Any]:
+        """Peak/RMS torque and peak speed against the motor data: ``peak_torque``,
+        ``peak_torque_time``, ``rms_torque``, ``peak_speed``, ``ratios`` (dict), ``hardest_motor``,
+        ``within_limits``."""
+    def frequency_limit(self, samples: int = 1001, f_max: float = 20.0, coulomb: bool = False) -> dict[str, Any]:
+        """Adept-cycle frequencies (Hz) at which the motors run out: ``peak_torque_frequency``,
+        ``speed_frequency``, ``first_motor``."""
+    # Velocity scheduling (pmc-ctrl::schedule).
+    def schedule(self, cycle: CartesianTrajectory, method: _Method = "auto", coulomb: bool = False, **settings: Any) -> Schedule:
+        """Velocity scheduling at fixed cycle time; ``settings``: fields of ``ScheduleSettings``."""
+    def max_frequency(
+        self,
+        method: _Method = "none",
+        samples: int = 1001,
+        f_max: float = 20.0,
+        tol: float = 0.01,
+        coulomb: bool = False,
+        **settings: Any,
+    ) -> float | None:
+        """Highest Adept-cycle frequency (Hz) within peak torque and speed, scheduled by ``method``."""
+    # Control (pmc-ctrl).
+    def drive_model(self, drive: int, limb_inertia_at: ArrayLike | None = None) -> dict[str, _F64]:
+        """C-drive model (eq. 10) of drive 0 or 1: ``M``, ``D``, ``M_own``, ``M_limb``, each (2, 2)."""
+    def state_space(self, frequency: float, limb_inertia_at: ArrayLike | None = None) -> tuple[_F64, _F64]:
+        """``(A (8, 8), B (8, 4))`` of both drives in paper order, eq. (12b)."""
+    def drive_state_space(
+        self, drive: int, frequency: float, limb_inertia_at: ArrayLike | None = None
+    ) -> tuple[_F64, _F64]:
+        """``(A (4, 4), B (4, 2))`` of one drive, eq. (12b)/(19)."""
+    def simulate(
+        self,
+        reference: CartesianTrajectory,
+        controller: Literal["lqr", "pid", "feedforward"] = "lqr",
+        feed_forward: bool | None = None,
+        sample_rate: float = 10000.0,
+        cycles: int = 3,
+        substeps: int = 1,
+        saturate: bool = False,
+        encoder_counts: int | None = None,
+        record: bool = True,
+        coulomb: bool = False,
+    ) -> SimulationResult:
+        """Closed-loop simulation of the full plant under a digital controller."""
+    def sweep(
+        self,
+        frequencies: ArrayLike,
+        schedule: _Method = "auto",
+        samples: int = 1001,
+        cycles: int = 3,
+        sample_rate: float = 10000.0,
+        coulomb: bool = False,
+    ) -> list[dict[str, Any]]:
+        """PID, PID + VS, LQR, LQR + VS at every frequency: ``frequency, config, summary, error``."""
+
+class CartesianTrajectory:
+    """Sample times (s) with poses, pose rates and pose accelerations (N, 4)."""
+
+    def __init__(
+        self,
+        t: ArrayLike,
+        x: ArrayLike,
+        xd: ArrayLike | None = None,
+        xdd: ArrayLike | None = None,
+    ) -> None:
+        """``t`` (N,), ``x`` (N, 4); ``xd``, ``xdd`` (N, 4) both or neither (then a spline)."""
+    @staticmethod
+    def from_csv(path: _Path) -> CartesianTrajectory:
+        """Read a CSV file (``t,x,y,z,phi`` or the full 13-column header)."""
+    def to_csv(self, path: _Path) -> None:
+        """Write a CSV file with the full header, atomically."""
+    @property
+    def t(self) -> _F64:
+        """Sample times (s), shape (N,)."""
+    @property
+    def x(self) -> _F64:
+        """Poses (m, rad), shape (N, 4)."""
+    @property
+    def xd(self) -> _F64:
+        """Pose rates (m/s, rad/s), shape (N, 4)."""
+    @property
+    def xdd(self) -> _F64:
+        """Pose accelerations (m/s^2, rad/s^2), shape (N, 4)."""
+    @property
+    def duration(self) -> float:
+        """``t[-1] - t[0]`` (s)."""
+    def __len__(self) -> int: ...
+
+class JointTrajectory:
+    """Sample times (s) with motor angles, speeds and accelerations (N, 4)."""
+
+    def __init__(self, t: ArrayLike, psi: ArrayLike, psi_d: ArrayLike, psi_dd: ArrayLike) -> None:
+        """``t`` (N,); ``psi`` (rad), ``psi_d`` (rad/s), ``psi_dd`` (rad/s^2), each (N, 4)."""
+    @property
+    def t(self) -> _F64:
+        """Sample times (s), shape (N,)."""
+    @property
+    def psi(self) -> _F64:
+        """Motor angles (rad), shape (N, 4)."""
+    @property
+    def psi_d(self) -> _F64:
+        """Motor speeds (rad/s), shape (N, 4)."""
+    @property
+    def psi_dd(self) -> _F64:
+        """Motor accelerations (rad/s^2), shape (N, 4)."""
+    def __len__(self) -> int: ...
+
+def adept_cycle(frequency: float, samples: int = 1001) -> CartesianTrajectory:
+    """The Adept test cycle at ``frequency`` (Hz), sampled from t = 0 to T = 1/f inclusive."""
+
+class TimeScaling:
+    """The normalised time-step scaling function ``C_t`` of eq. (1-2) over one cycle."""
+
+    def __init__(self, period: float, regions: ArrayLike, periodic: bool = True) -> None:
+        """``regions``: ``(t_i, A_i, B_i)`` (s, -, s)."""
+    def c_t(self, t: ArrayLike) -> float | _F64:
+        """``C_t`` at ``t`` (s), shaped like ``t``."""
+    def c_t_dot(self, t: ArrayLike) -> float | _F64:
+        """``dC_t/dt`` (1/s), shaped like ``t``."""
+    def new_time(self, t: ArrayLike) -> float | _F64:
+        """New clock ``t'(t)`` (s), shaped like ``t``."""
+    @property
+    def normalisation(self) -> float:
+        """``T / int_0^T c`` of eq. (2)."""
+    @property
+    def period(self) -> float:
+        """Cycle time ``T`` (s)."""
+    @property
+    def periodic(self) -> bool:
+        """Whether the Gaussians wrap around the cycle."""
+    @property
+    def regions(self) -> list[_Region]:
+        """``(t_i, A_i, B_i)`` (s, -, s)."""
+    def retime(self, trajectory: CartesianTrajectory) -> CartesianTrajectory:
+        """Same poses at the new times; rates by the exact chain rule."""
+    def retime_discrete(self, trajectory: CartesianTrajectory) -> CartesianTrajectory:
+        """The paper's discrete variant (finite differences)."""
+
+def table1_regions(period: float) -> list[_Region]:
+    """The paper's Table 1 as ``(t_i, A_i, B_i)`` for cycle time ``period`` (s)."""
+
+def find_peaks(x: ArrayLike) -> dict[str, NDArray[Any]]:
+    """scipy-compatible peaks of ``x`` (N,): ``peaks, prominences, left_bases, right_bases``."""
+
+def peak_width_at(x: ArrayLike, peak: int, level: float) -> tuple[float, float]:
+    """``(left_ip, right_ip)`` where ``x`` crosses ``level`` around ``peak``, within its bases."""
+
+def critical_points(t: ArrayLike, curves: ArrayLike, fraction: float = 0.8) -> list[dict[str, Any]]:
+    """Critical points of per-motor curves (4, N): ``t, motor, height, rms, prominence, span``."""
+
+class Schedule:
+    """Result of ``Robot.schedule``: the trajectory before and after, at the same cycle time."""
+
+    @property
+    def method(self) -> str: ...
+    @property
+    def regions(self) -> list[_Region]:
+        """``(t_i, A_i, B_i)`` (s, -, s); empty for ``none`` and ``optimal``."""
+    @property
+    def c_t(self) -> _F64:
+        """``dt'/dt`` at the original samples, (N,)."""
+    @property
+    def t_before(self) -> _F64:
+        """Original times (s), (N,)."""
+    @property
+    def t_after(self) -> _F64:
+        """New times (s), (N,)."""
+    @property
+    def torque_before(self) -> _F64:
+        """Motor torques (N m), (N, 4)."""
+    @property
+    def torque_after(self) -> _F64:
+        """Motor torques after (N m), (N, 4)."""
+    @property
+    def psi_dd_before(self) -> _F64:
+        """Motor accelerations (rad/s^2), (N, 4)."""
+    @property
+    def psi_dd_after(self) -> _F64:
+        """Motor accelerations after (rad/s^2), (N, 4)."""
+    @property
+    def trajectory(self) -> CartesianTrajectory:
+        """The retimed trajectory."""
+    @property
+    def joint_trajectory(self) -> JointTrajectory:
+        """The retimed motor trajectory."""
+    @property
+    def effort_before(self) -> dict[str, Any]:
+        """``peak_torque, rms_torque, peak_acceleration, rms_acceleration, peak_speed`` (4,),
+        ``peak_torque_ratio, speed_ratio``."""
+    @property
+    def effort_after(self) -> dict[str, Any]: ...
+    @property
+    def cycle_time(self) -> float: ...
+    @property
+    def scheduled_cycle_time(self) -> float: ...
+    @property
+    def peak_torque_reduction(self) -> float: ...
+    @property
+    def peak_acceleration_reduction(self) -> float: ...
+    @property
+    def optimal_bound(self) -> float | None:
+        """``lambda*`` (fraction of the motor peak torque) for ``optimal``."""
+    @property
+    def critical_points(self) -> list[dict[str, Any]]: ...
+
+def care(
+    A: ArrayLike, B: ArrayLike, Q: ArrayLike, R: ArrayLike, N: ArrayLike | None = None
+) -> tuple[_F64, _F64, _C128]:
+    """``(P, K, poles)`` of the CARE ``A'P + PA - (PB + N) R^-1 (B'P + N') + Q = 0``."""
+
+def lqr(
+    A: ArrayLike, B: ArrayLike, Q: ArrayLike, R: ArrayLike, N: ArrayLike | None = None
+) -> tuple[_F64, _F64, _C128]:
+    """``(K, S, E)`` as python-control's ``lqr``."""
+
+def j_p(p: float, f: float) -> _F64:
+    """``J_p = (p f / 2) [[1, -1], [1, 1]]`` (2, 2), eq. (7)."""
+
+def j_v(p: float) -> _F64:
+    """``J_v = (p / 4 pi) [[1, -1], [1, 1]]`` (2, 2), eq. (8b)."""
+
+class SimulationResult:
+    """Result of ``Robot.simulate``: histories (one entry per control period) and summary."""
+
+    @property
+    def t(self) -> _F64:
+        """Control instants (s), (N,)."""
+    @property
+    def psi(self) -> _F64:
+        """Motor angles (rad), (N, 4)."""
+    @property
+    def psi_d(self) -> _F64:
+        """Motor speeds (rad/s), (N, 4)."""
+    @property
+    def psi_ref(self) -> _F64:
+        """Reference motor angles (rad), (N, 4)."""
+    @property
+    def tau(self) -> _F64:
+        """Applied torque (N m), (N, 4)."""
+    @property
+    def tau_ff(self) -> _F64:
+        """Feed-forward torque (N m), (N, 4)."""
+    @property
+    def tau_fb(self) -> _F64:
+        """Feedback torque (N m), (N, 4)."""
+    @property
+    def sigma_v(self) -> _F64:
+        """True ``sigma_v`` (m/s), (N, 4)."""
+    @property
+    def sigma_v_hat(self) -> _F64:
+        """Observer estimate of ``sigma_v`` (m/s), (N, 4)."""
+    @property
+    def position_error_mm(self) -> _F64:
+        """Gripper position error (mm), (N,)."""
+    @property
+    def orientation_error_deg(self) -> _F64:
+        """Gripper orientation error (deg), (N,)."""
+    @property
+    def pose(self) -> _F64:
+        """Plant pose (m, rad), (N, 4)."""
+    @property
+    def pose_ref(self) -> _F64:
+        """Reference pose (m, rad), (N, 4)."""
+    @property
+    def summary(self) -> dict[str, Any]:
+        """Summary of the last cycle (see the docstring of the compiled class)."""
+    def __len__(self) -> int: ...

@@ -1,0 +1,315 @@
+"""Reproduce the paper's figures and numbers on the default PMC.
+
+Karimi Eskandary, Belzile, Angeles: *Trajectory-Planning and Normalized-Variable Control for
+Parallel Pick-and-Place Robots*. The paper's robot parameters are unpublished, so the numbers
+here are pmc's default robot's (``robots/pmc.toml``); the report states, figure by figure, where
+they agree with the paper and where they differ.
+
+Usage::
+
+    python -m pmc.paper --out DIR [--robot FILE] [--quick]
+
+writes ``fig1.png``, ``fig3.png``, ``fig4.png``, ``fig5.png``, ``fig8.png``, ``fig9.png``,
+``table1.png`` and ``report.md`` (every number beside the paper's) into ``DIR``. Needs
+matplotlib (``pip install pmc[paper]``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+import numpy as np
+
+import pmc
+
+#: The paper's Table 1: (t_i/T, A_i, B_i/T) at 1 Hz.
+TABLE1 = [(0.15, 0.5, 0.15), (0.31, 0.3, 0.12), (0.69, 0.3, 0.12), (0.85, 0.5, 0.15)]
+#: The paper's reported cuts at 1 Hz, same cycle time.
+PAPER_ACCELERATION_CUT = 0.35
+PAPER_TORQUE_CUT = 0.30
+MOTORS = ["1L", "1R", "2L", "2R"]
+
+
+def _plt():
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError as e:  # pragma: no cover - depends on the environment
+        raise SystemExit("pmc.paper needs matplotlib: pip install 'pmc[paper]'") from e
+    return plt
+
+
+def _save(fig, out, name):
+    path = os.path.join(out, name)
+    tmp = path + ".tmp.png"
+    fig.savefig(tmp, dpi=120, bbox_inches="tight")
+    os.replace(tmp, path)
+    return path
+
+
+def figure1(robot, out, plt):
+    """Time-step scaling function of Table 1: (a) eq. (1), (b) normalised, eq. (2)."""
+    period = 1.0
+    regions = [(t * period, a, b * period) for t, a, b in TABLE1]
+    scaling = pmc.TimeScaling(period, regions, periodic=False)
+    t = np.linspace(0.0, period, 1001)
+    c = scaling.c_t(t)
+    raw = c / scaling.normalisation
+    fig, ax = plt.subplots(1, 2, figsize=(10, 3.5), sharey=True)
+    for a, y, title in [(ax[0], raw, "(a) original, eq. (1)"), (ax[1], c, "(b) modified, eq. (2)")]:
+        a.plot(t, y, "k")
+        a.axhline(1.0, color="0.5", lw=0.8)
+        a.fill_between(t, 1.0, y, where=y > 1.0, color="0.3", alpha=0.4)
+        a.fill_between(t, 1.0, y, where=y < 1.0, color="0.7", alpha=0.5)
+        a.set_title(title)
+        a.set_xlabel("t / T")
+    ax[0].set_ylabel("C_t")
+    _save(fig, out, "fig1.png")
+    plt.close(fig)
+    return {"integral_raw": float(np.trapezoid(raw, t)), "integral_normalised": float(np.trapezoid(c, t)), "normalisation": scaling.normalisation}
+
+
+def figure3(robot, out, plt):
+    """Angular acceleration of the C-drive motors at 1 Hz."""
+    joint = robot.joint_trajectory(pmc.adept_cycle(1.0, samples=2001))
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    for m, style in [(0, "k-"), (1, "k--"), (2, "b-"), (3, "b--")]:
+        ax.plot(joint.t, joint.psi_dd[:, m], style, lw=1, label=f"psi_{MOTORS[m]}")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("motor acceleration (rad/s^2)")
+    ax.legend(ncol=4, fontsize=8)
+    _save(fig, out, "fig3.png")
+    plt.close(fig)
+    return {"peak_acceleration": np.abs(joint.psi_dd).max(axis=0).tolist()}
+
+
+def figure4_5(robot, out, plt, schedules):
+    """Fig. 4: C_t for the PMC at 1 Hz; Fig. 5: its effect on (a) acceleration, (b) torque."""
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    for name, s in schedules.items():
+        ax.plot(s.t_before, s.c_t, label=name)
+    ax.axhline(1.0, color="0.5", lw=0.8)
+    ax.set_xlabel("t (s), original clock")
+    ax.set_ylabel("C_t = dt'/dt")
+    ax.set_ylim(0.0, 3.0)
+    ax.legend(fontsize=8)
+    _save(fig, out, "fig4.png")
+    plt.close(fig)
+
+    s = schedules["auto"]
+    fig, ax = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    for m, color in [(2, "k"), (0, "b")]:
+        ax[0].plot(s.t_before, s.psi_dd_before[:, m], color=color, lw=1, label=f"psi_{MOTORS[m]} original")
+        ax[0].plot(s.t_after, s.psi_dd_after[:, m], color=color, lw=1, ls="--", label=f"psi_{MOTORS[m]} scheduled (auto)")
+        ax[1].plot(s.t_before, s.torque_before[:, m], color=color, lw=1, label=f"tau_{MOTORS[m]} original")
+        ax[1].plot(s.t_after, s.torque_after[:, m], color=color, lw=1, ls="--", label=f"tau_{MOTORS[m]} scheduled (auto)")
+    ax[0].set_ylabel("(a) acceleration (rad/s^2)")
+    ax[1].set_ylabel("(b) torque (N m)")
+    ax[1].set_xlabel("t (s)")
+    ax[0].legend(fontsize=7, ncol=2)
+    ax[1].legend(fontsize=7, ncol=2)
+    _save(fig, out, "fig5.png")
+    plt.close(fig)
+
+
+def table1(out, plt, schedules):
+    """Table 1 beside the regions pmc finds."""
+    rows = [["paper Table 1", f"{t:.2f}", f"{a:.2f}", f"{b:.2f}"] for t, a, b in TABLE1]
+    for name in ["auto", "optimized"]:
+        for t, a, b in schedules[name].regions:
+            rows.append([f"pmc {name}", f"{t:.3f}", f"{a:.3f}", f"{b:.3f}"])
+    fig, ax = plt.subplots(figsize=(6, 0.3 * len(rows) + 0.8))
+    ax.axis("off")
+    tab = ax.table(cellText=rows, colLabels=["source", "t_i / T", "A_i", "B_i / T"], loc="center")
+    tab.scale(1, 1.2)
+    _save(fig, out, "table1.png")
+    plt.close(fig)
+    return rows
+
+
+def figure8(robot, out, plt, frequencies, cycles):
+    """Maximum actuator torque vs cycle frequency for PID, PID + VS, LQR, LQR + VS."""
+    t0 = time.perf_counter()
+    points = robot.sweep(frequencies, schedule="auto", cycles=cycles)
+    elapsed = time.perf_counter() - t0
+    curves = {}
+    for p in points:
+        s = p["summary"]
+        curves.setdefault(p["config"], []).append((p["frequency"], max(s["max_torque"]) if s else np.nan, s["tracking_error"]["position_max_mm"] if s else np.nan))
+    fig, ax = plt.subplots(figsize=(7, 4))
+    styles = {"PID": "k--", "PID + VS": "k:", "LQR": "b-", "LQR + VS": "b-."}
+    for name, pts in curves.items():
+        pts.sort()
+        f, tau, _ = zip(*pts)
+        ax.plot(f, tau, styles.get(name, "-"), marker="o", ms=3, label=name)
+    ax.axhline(robot.motor_peak_torque, color="r", lw=0.8, label="motor peak torque")
+    ax.set_xlabel("cycle frequency (Hz)")
+    ax.set_ylabel("max actuator torque (N m)")
+    ax.legend(fontsize=8)
+    _save(fig, out, "fig8.png")
+    plt.close(fig)
+    return curves, elapsed
+
+
+def figure9(robot, out, plt, cycles):
+    """Trajectory-tracking error at 4 Hz: PID, LQR, LQR with velocity scheduling."""
+    cycle = pmc.adept_cycle(4.0, samples=1001)
+    auto = robot.schedule(cycle, method="auto").trajectory
+    runs = {
+        "PID": robot.simulate(cycle, controller="pid", feed_forward=False, cycles=cycles),
+        "LQR": robot.simulate(cycle, controller="lqr", cycles=cycles),
+        "LQR + VS": robot.simulate(auto, controller="lqr", cycles=cycles),
+    }
+    fig, ax = plt.subplots(figsize=(7, 4))
+    styles = {"PID": "k--", "LQR": "b-", "LQR + VS": "b-."}
+    period = 0.25
+    for name, r in runs.items():
+        last = r.t >= (cycles - 1) * period - 1e-12
+        ax.plot(r.t[last] - (cycles - 1) * period, r.position_error_mm[last], styles[name], lw=1, label=name)
+    ax.set_xlabel("t (s), last cycle")
+    ax.set_ylabel("gripper position error (mm)")
+    ax.set_yscale("log")
+    ax.legend(fontsize=8)
+    _save(fig, out, "fig9.png")
+    plt.close(fig)
+    return {name: r.summary["tracking_error"] for name, r in runs.items()}
+
+
+def _agree(ok):
+    return "agrees" if ok else "differs"
+
+
+def report(out, robot, fig1, fig3, schedules, rows, curves, sweep_time, fig9):
+    lines = ["# The paper, reproduced by pmc", ""]
+    lines += [
+        f"Robot: `{robot.name}` (pmc's default parameters; the paper's are unpublished). "
+        f"Motors: peak torque {robot.motor_peak_torque} N m, rated {robot.motor_rated_torque} N m, "
+        f"max speed {robot.motor_max_speed} rad/s.",
+        "",
+        "## Fig. 1: time-step scaling function",
+        f"Integral of C_t over the cycle: eq. (1) {fig1['integral_raw']:.4f} T, eq. (2) {fig1['integral_normalised']:.6f} T "
+        f"(normalisation factor {fig1['normalisation']:.4f}). The paper: eq. (2) makes the integral equal to T. Agrees.",
+        "",
+        "## Fig. 3: motor accelerations at 1 Hz",
+        "Peak |psi_dd| per motor (rad/s^2): " + ", ".join(f"{MOTORS[m]} {v:.0f}" for m, v in enumerate(fig3["peak_acceleration"])) + ".",
+        "The paper shows four acceleration peaks per half cycle pair at t/T = 0.15, 0.31, 0.69, 0.85 on its own time law; "
+        "pmc's blended quintic time law puts its peaks where its segments start and end, so the times differ.",
+        "",
+        "## Table 1 and Fig. 4-5: velocity scheduling at 1 Hz, same cycle time",
+        "",
+        "| method | cycle time before (s) | after (s) | peak acceleration cut | peak torque cut | peak torque / optimum |",
+        "|---|---|---|---|---|---|",
+    ]
+    opt = schedules["optimal"]
+    best = max(opt.effort_after["peak_torque"])
+    for name, s in schedules.items():
+        ratio = max(s.effort_after["peak_torque"]) / best
+        lines.append(
+            f"| {name} | {s.cycle_time:.12f} | {s.scheduled_cycle_time:.12f} | {100 * s.peak_acceleration_reduction:.1f} % | "
+            f"{100 * s.peak_torque_reduction:.1f} % | {ratio:.3f} |"
+        )
+    lines += [
+        f"| paper (its robot) | 1 | 1 | {100 * PAPER_ACCELERATION_CUT:.0f} % | {100 * PAPER_TORQUE_CUT:.0f} % | - |",
+        "",
+        "Regions (t_i/T, A_i, B_i/T): " + "; ".join(f"{r[0]} ({r[1]}, {r[2]}, {r[3]})" for r in rows) + ".",
+        "",
+    ]
+    t1, au = schedules["table1"], schedules["auto"]
+    lines += [
+        f"Table 1 applied to pmc's cycle cuts the torque peak by {100 * t1.peak_torque_reduction:.1f} % "
+        f"(paper: 30 % on its cycle) and the acceleration peak by {100 * t1.peak_acceleration_reduction:.1f} % (paper: 35 %): "
+        f"{_agree(abs(t1.peak_torque_reduction - PAPER_TORQUE_CUT) < 0.1)} on torque, "
+        f"{_agree(abs(t1.peak_acceleration_reduction - PAPER_ACCELERATION_CUT) < 0.1)} on acceleration. "
+        "Table 1 was tuned to the paper's own time law; its regions do not sit on pmc's peaks. "
+        f"pmc's `auto` rule (from the critical points) cuts {100 * au.peak_torque_reduction:.1f} % of the torque peak, "
+        f"`optimized` {100 * schedules['optimized'].peak_torque_reduction:.1f} %, and the optimal re-timing, the bound no schedule "
+        f"can beat on this path and cycle time, {100 * opt.peak_torque_reduction:.1f} %.",
+        "",
+        "## Fig. 8: maximum actuator torque vs cycle frequency",
+        f"Sweep of {sum(len(v) for v in curves.values())} closed-loop runs (full 11-body plant, RK4, 10 kHz controller) in {sweep_time:.1f} s.",
+        "",
+        "| f (Hz) | " + " | ".join(curves) + " |",
+        "|---|" + "---|" * len(curves),
+    ]
+    freqs = sorted({f for pts in curves.values() for f, _, _ in pts})
+    table = {name: {f: tau for f, tau, _ in pts} for name, pts in curves.items()}
+    for f in freqs:
+        lines.append(f"| {f:.2f} | " + " | ".join(f"{table[n].get(f, float('nan')):.3f}" for n in curves) + " |")
+    top = freqs[-1]
+    lqr_lt_pid = table["LQR"][top] < table["PID"][top]
+    vs_helps = table["LQR + VS"][top] < table["LQR"][top] and table["PID + VS"][top] < table["PID"][top]
+    lines += [
+        "",
+        f"At {top:.2f} Hz: PID {table['PID'][top]:.3f}, PID + VS {table['PID + VS'][top]:.3f}, LQR {table['LQR'][top]:.3f}, "
+        f"LQR + VS {table['LQR + VS'][top]:.3f} N m.",
+        f"- The paper: LQR needs less torque than PID at high frequency. pmc: {_agree(lqr_lt_pid)}.",
+        f"- The paper: velocity scheduling lowers it further. pmc: {_agree(vs_helps)}.",
+        "",
+        "## Fig. 9: tracking error at 4 Hz (last of the simulated cycles)",
+        "",
+        "| controller | position max (mm) | position RMS (mm) | orientation max (deg) |",
+        "|---|---|---|---|",
+    ]
+    for name, e in fig9.items():
+        lines.append(f"| {name} | {e['position_max_mm']:.4f} | {e['position_rms_mm']:.4f} | {e['orientation_max_deg']:.4f} |")
+    pid, lqr, lvs = (fig9[k]["position_max_mm"] for k in ["PID", "LQR", "LQR + VS"])
+    lines += [
+        "",
+        f"- The paper: PID's error grows fast with the rate, LQR's stays small. pmc at 4 Hz: PID {pid:.3f} mm vs LQR {lqr:.3f} mm: {_agree(lqr < pid)}.",
+        f"- The paper: LQR with velocity scheduling is smallest. pmc: LQR + VS {lvs:.3f} mm vs LQR {lqr:.3f} mm: {_agree(lvs < lqr)}."
+        + ("" if lvs < lqr else " With the inverse-dynamics feed-forward of eq. (17) the LQR's error is set by the feed-forward's "
+           "zero-order hold and the observer, not by the torque level, so scheduling does not shrink it here."),
+        "",
+        "The PID is the standard decentralised servo loop (no feed-forward, triple pole at 30 Hz); the LQR uses eq. (17) with the "
+        "feed-forward and the minimum-order observer. Both are pmc's choices where the paper gives no gains.",
+    ]
+    path = os.path.join(out, "report.md")
+    with open(path + ".tmp", "w") as f:
+        f.write("\n".join(lines) + "\n")
+    os.replace(path + ".tmp", path)
+    return path
+
+
+def run(out, robot=None, quick=False):
+    """Write every figure and the report into ``out``; return the numbers as a dict."""
+    plt = _plt()
+    os.makedirs(out, exist_ok=True)
+    robot = robot or pmc.Robot()
+    cycle = pmc.adept_cycle(1.0, samples=1001)
+    schedules = {m: robot.schedule(cycle, method=m) for m in ["table1", "auto", "optimized", "optimal"]}
+    fig1 = figure1(robot, out, plt)
+    fig3 = figure3(robot, out, plt)
+    figure4_5(robot, out, plt, schedules)
+    rows = table1(out, plt, schedules)
+    frequencies = [1.0, 2.0, 3.0, 4.0] if quick else [1.0 + 0.25 * k for k in range(13)]
+    cycles = 2 if quick else 3
+    curves, sweep_time = figure8(robot, out, plt, frequencies, cycles)
+    fig9 = figure9(robot, out, plt, cycles)
+    path = report(out, robot, fig1, fig3, schedules, rows, curves, sweep_time, fig9)
+    return {"report": path, "sweep_seconds": sweep_time, "fig9": fig9, "cuts": {m: s.peak_torque_reduction for m, s in schedules.items()}}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="python -m pmc.paper", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", required=True, help="output directory")
+    ap.add_argument("--robot", help="robot parameter TOML (default: the built-in robot)")
+    ap.add_argument("--quick", action="store_true", help="4 frequencies and 2 cycles instead of 13 and 3")
+    args = ap.parse_args(argv)
+    try:
+        robot = pmc.Robot.from_toml(args.robot) if args.robot else pmc.Robot()
+        result = run(args.out, robot, quick=args.quick)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+    print(json.dumps({k: v for k, v in result.items() if k != "fig9"}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,608 @@
+//! Control (calls into `pmc-ctrl`): the Riccati solver `pmc.care` / `pmc.lqr`, the normalised
+//! variables `pmc.j_p` / `pmc.j_v`, the C-drive models and state spaces, the closed-loop
+//! simulation `Robot.simulate` (`pmc.SimulationResult`) and the frequency sweep `Robot.sweep`.
+
+use faer::{c64, Mat};
+use nalgebra::{Matrix2, SMatrix};
+use numpy::prelude::*;
+use numpy::{Complex64, PyArray1, PyArray2, PyArrayDyn};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+use pmc_ctrl::drive::{j_p as drive_j_p, j_v as drive_j_v};
+use pmc_ctrl::schedule::{Method, ScheduleSettings};
+use pmc_ctrl::sim::{self, ControllerKind, ControllerSettings, SimulationSettings, SimulationSummary, SweepConfig};
+use pmc_ctrl::{DriveModel, DriveModels, DriveOptions, Normalisation};
+use pmc_kin::AdeptCycle;
+
+use crate::convert::{float_array, rows_property, shape_str, value_error, vector_property, OrValueError};
+use crate::dynamics::{dynamics, motors, positive, sample_count};
+use crate::robot::Robot;
+use crate::trajectory::CartesianTrajectory;
+
+/// A 2-D float array as a faer matrix; `what` names it, `expected` its shape.
+fn matrix(obj: &Bound<'_, PyAny>, what: &str, expected: &str) -> PyResult<Mat<f64>> {
+    let arr = float_array(obj, what, expected)?;
+    let ro = arr.try_readonly().or_value_error()?;
+    let view = ro.as_array();
+    match view.shape() {
+        &[r, c] => Ok(Mat::from_fn(r, c, |i, j| view[[i, j]])),
+        s => Err(value_error(format!("{what}: expected a 2-D array of shape {expected}, got shape {}", shape_str(s)))),
+    }
+}
+
+/// A faer matrix as a numpy `(rows, cols)` array.
+fn faer_to_py<'py>(py: Python<'py>, m: &Mat<f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let rows: Vec<Vec<f64>> = (0..m.nrows()).map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect()).collect();
+    if m.nrows() == 0 {
+        return Ok(PyArray2::zeros(py, [0, m.ncols()], false));
+    }
+    PyArray2::from_vec2(py, &rows).or_value_error()
+}
+
+/// A fixed-size nalgebra matrix as a numpy `(R, C)` array.
+fn smatrix_to_py<'py, const R: usize, const C: usize>(py: Python<'py>, m: &SMatrix<f64, R, C>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let rows: Vec<Vec<f64>> = (0..R).map(|i| (0..C).map(|j| m[(i, j)]).collect()).collect();
+    PyArray2::from_vec2(py, &rows).or_value_error()
+}
+
+/// Complex eigenvalues as a numpy `complex128` array.
+fn complex_to_py<'py>(py: Python<'py>, z: impl IntoIterator<Item = (f64, f64)>) -> Bound<'py, PyArray1<Complex64>> {
+    PyArray1::from_vec(py, z.into_iter().map(|(re, im)| Complex64::new(re, im)).collect())
+}
+
+fn poles_to_py<'py>(py: Python<'py>, z: &[c64]) -> Bound<'py, PyArray1<Complex64>> {
+    complex_to_py(py, z.iter().map(|z| (z.re, z.im)))
+}
+
+/// The arguments of `care` / `lqr` as faer matrices.
+type CareArgs = (Mat<f64>, Mat<f64>, Mat<f64>, Mat<f64>, Option<Mat<f64>>);
+
+fn care_args(a: &Bound<'_, PyAny>, b: &Bound<'_, PyAny>, q: &Bound<'_, PyAny>, r: &Bound<'_, PyAny>, n: Option<&Bound<'_, PyAny>>) -> PyResult<CareArgs> {
+    let a = matrix(a, "A", "(n, n)")?;
+    let b = matrix(b, "B", "(n, m)")?;
+    let q = matrix(q, "Q", "(n, n)")?;
+    let r = matrix(r, "R", "(m, m)")?;
+    let n = match n {
+        Some(obj) if !obj.is_none() => Some(matrix(obj, "N", "(n, m)")?),
+        _ => None,
+    };
+    Ok((a, b, q, r, n))
+}
+
+/// The stabilising solution of the continuous algebraic Riccati equation
+/// ``A' P + P A - (P B + N) R^-1 (B' P + N') + Q = 0`` (pmc's own solver: matrix sign function of
+/// the Hamiltonian, Newton-Kleinman polish), as ``scipy.linalg.solve_continuous_are(A, B, Q, R,
+/// s=N)``.
+///
+/// Parameters
+/// ----------
+/// A : array_like, shape (n, n)
+/// B : array_like, shape (n, m)
+/// Q : array_like, shape (n, n)
+///     Symmetric state weight.
+/// R : array_like, shape (m, m)
+///     Symmetric positive definite input weight.
+/// N : array_like, shape (n, m), optional
+///     Cross weight (default zero).
+///
+/// Returns
+/// -------
+/// P : numpy.ndarray, shape (n, n)
+///     The stabilising solution (symmetric).
+/// K : numpy.ndarray, shape (m, n)
+///     ``K = R^-1 (B' P + N')``; ``u = -K x`` is the optimal feedback.
+/// poles : numpy.ndarray of complex, shape (n,)
+///     Eigenvalues of ``A - B K`` (all with negative real part).
+///
+/// Raises
+/// ------
+/// ValueError
+///     Wrong shapes (the message names the matrix and the shape expected), non-finite entries,
+///     ``Q`` or ``R`` not symmetric, ``R`` not positive definite, or no stabilising solution
+///     (``(A, B)`` not stabilisable or ``(Q, A)`` not detectable).
+#[pyfunction]
+#[pyo3(name = "care", signature = (A, B, Q, R, N = None))]
+#[allow(non_snake_case)]
+pub fn py_care<'py>(
+    py: Python<'py>,
+    A: &Bound<'py, PyAny>,
+    B: &Bound<'py, PyAny>,
+    Q: &Bound<'py, PyAny>,
+    R: &Bound<'py, PyAny>,
+    N: Option<&Bound<'py, PyAny>>,
+) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<Complex64>>)> {
+    let (a, b, q, r, n) = care_args(A, B, Q, R, N)?;
+    let s = pmc_ctrl::care(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), n.as_ref().map(|n| n.as_ref())).or_value_error()?;
+    Ok((faer_to_py(py, &s.p)?, faer_to_py(py, &s.k)?, poles_to_py(py, &s.closed_loop_poles)))
+}
+
+/// Linear-quadratic regulator, as python-control's ``K, S, E = control.lqr(A, B, Q, R, N)``:
+/// minimises ``int (x' Q x + u' R u + 2 x' N u) dt`` under ``x_dot = A x + B u`` with ``u = -K x``.
+///
+/// Parameters
+/// ----------
+/// A, B, Q, R, N
+///     As for :func:`care`.
+///
+/// Returns
+/// -------
+/// K : numpy.ndarray, shape (m, n)
+///     The gain.
+/// S : numpy.ndarray, shape (n, n)
+///     The Riccati solution.
+/// E : numpy.ndarray of complex, shape (n,)
+///     Closed-loop eigenvalues.
+///
+/// Raises
+/// ------
+/// ValueError
+///     As for :func:`care`.
+#[pyfunction]
+#[pyo3(name = "lqr", signature = (A, B, Q, R, N = None))]
+#[allow(non_snake_case)]
+pub fn py_lqr<'py>(
+    py: Python<'py>,
+    A: &Bound<'py, PyAny>,
+    B: &Bound<'py, PyAny>,
+    Q: &Bound<'py, PyAny>,
+    R: &Bound<'py, PyAny>,
+    N: Option<&Bound<'py, PyAny>>,
+) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<Complex64>>)> {
+    let (a, b, q, r, n) = care_args(A, B, Q, R, N)?;
+    let (k, s, e) = pmc_ctrl::lqr(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), n.as_ref().map(|n| n.as_ref())).or_value_error()?;
+    Ok((faer_to_py(py, &k)?, faer_to_py(py, &s)?, poles_to_py(py, &e)))
+}
+
+/// ``J_p = (p f / 2) [[1, -1], [1, 1]]`` of eq. (7) for one C-drive: ``sigma_p = J_p psi``.
+///
+/// Parameters
+/// ----------
+/// p : float
+///     Screw lead (m/rev).
+/// f : float
+///     Cycle frequency (Hz).
+///
+/// Returns
+/// -------
+/// numpy.ndarray, shape (2, 2)
+///     m/s per rad.
+///
+/// Raises
+/// ------
+/// ValueError
+///     ``p`` or ``f`` not positive and finite.
+#[pyfunction]
+pub fn j_p(py: Python<'_>, p: f64, f: f64) -> PyResult<Bound<'_, PyArray2<f64>>> {
+    Normalisation::new(p, f).or_value_error()?;
+    smatrix_to_py(py, &drive_j_p(p, f))
+}
+
+/// ``J_v = (p / 4 pi) [[1, -1], [1, 1]]`` of eq. (8b) for one C-drive: ``sigma_v = J_v psi_d``.
+///
+/// Parameters
+/// ----------
+/// p : float
+///     Screw lead (m/rev).
+///
+/// Returns
+/// -------
+/// numpy.ndarray, shape (2, 2)
+///     m per rad.
+///
+/// Raises
+/// ------
+/// ValueError
+///     ``p`` not positive and finite.
+#[pyfunction]
+pub fn j_v(py: Python<'_>, p: f64) -> PyResult<Bound<'_, PyArray2<f64>>> {
+    Normalisation::new(p, 1.0).or_value_error()?;
+    smatrix_to_py(py, &drive_j_v(p))
+}
+
+/// Drive options from an optional nominal pose.
+fn drive_options(limb_inertia_at: Option<&Bound<'_, PyAny>>) -> PyResult<DriveOptions> {
+    match limb_inertia_at {
+        Some(obj) if !obj.is_none() => {
+            let x = crate::convert::Rows::<4>::extract(obj, "limb_inertia_at")?;
+            if !x.single {
+                return Err(value_error("limb_inertia_at: expected one pose of shape (4,)"));
+            }
+            Ok(DriveOptions::with_limb_inertia_at(x.rows[0]))
+        }
+        _ => Ok(DriveOptions::own_bodies()),
+    }
+}
+
+fn drive_index(drive: i64) -> PyResult<usize> {
+    match drive {
+        0 | 1 => Ok(drive as usize),
+        _ => Err(value_error(format!("drive = {drive} must be 0 (C-drive 1, along +X) or 1 (C-drive 2, along +Y)"))),
+    }
+}
+
+fn m2<'py>(py: Python<'py>, m: &Matrix2<f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    smatrix_to_py(py, m)
+}
+
+/// A simulation summary as a dict.
+fn summary_dict<'py>(py: Python<'py>, s: &SimulationSummary) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("controller", s.controller.to_string())?;
+    d.set_item("sample_rate", s.sample_rate)?;
+    d.set_item("cycle_time", s.cycle_time)?;
+    d.set_item("cycles", s.cycles)?;
+    d.set_item("max_torque", motors(py, s.max_torque))?;
+    d.set_item("rms_torque", motors(py, s.rms_torque))?;
+    d.set_item("max_speed", motors(py, s.max_speed))?;
+    let e = &s.tracking_error;
+    let te = PyDict::new(py);
+    te.set_item("position_max_mm", e.position_max_mm)?;
+    te.set_item("position_rms_mm", e.position_rms_mm)?;
+    te.set_item("orientation_max_deg", e.orientation_max_deg)?;
+    te.set_item("orientation_rms_deg", e.orientation_rms_deg)?;
+    te.set_item("joint_max_rad", motors(py, e.joint_max_rad))?;
+    d.set_item("tracking_error", te)?;
+    d.set_item("torque_limit_fraction", s.torque_limit_fraction)?;
+    d.set_item("speed_limit_fraction", s.speed_limit_fraction)?;
+    d.set_item("observer_error_max", s.observer_error_max)?;
+    d.set_item("closed_loop_poles", complex_to_py(py, s.closed_loop_poles.iter().map(|z| (z[0], z[1]))))?;
+    Ok(d)
+}
+
+/// The result of :meth:`Robot.simulate`: time histories, one entry per control period (empty
+/// with ``record=False``), and the summary of the last (steady-state) cycle.
+///
+/// Per-motor arrays have shape (N, 4), order 1L, 1R, 2L, 2R; ``sigma_v`` and ``sigma_v_hat`` are
+/// in paper order ``[sv_1u, sv_1th, sv_2u, sv_2th]``.
+#[pyclass(module = "pmc._pmc", name = "SimulationResult", frozen)]
+#[derive(Clone, Debug)]
+pub struct SimulationResult {
+    inner: sim::SimulationResult,
+}
+
+#[pymethods]
+impl SimulationResult {
+    /// numpy.ndarray, shape (N,): Control instants ``k / sample_rate`` (s).
+    #[getter]
+    fn t<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        vector_property(py, &self.inner.history.t)
+    }
+    /// numpy.ndarray, shape (N, 4): Motor angles of the plant (rad).
+    #[getter]
+    fn psi<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        rows_property(py, &self.inner.history.psi)
+    }
+    /// numpy.ndarray, shape (N, 4): Motor speeds of the plant (rad/s).
+    #[getter]
+    fn psi_d<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        rows_property(py, &self.inner.history.psi_d)
+    }
+    /// numpy.ndarray, shape (N, 4): Reference motor angles (rad).
+    #[getter]
+    fn psi_ref<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        rows_property(py, &self.inner.history.psi_ref)
+    }
+    /// numpy.ndarray, shape (N, 4): Applied torque, held over each period (N m).
+    #[getter]
+    fn tau<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        rows_property(py, &self.inner.history.tau)
+    }
+    /// numpy.ndarray, shape (N, 4): Feed-forward torque (N m; zeros without feed-forward).
+    #[getter]
+    fn tau_ff<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        rows_property(py, &self.inner.history.tau_ff)
+    }
+    /// numpy.ndarray, shape (N, 4): Feedback torque ``tau - tau_ff`` (N m).
+    #[getter]
+    fn tau_fb<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        rows_property(py, &self.inner.history.tau_fb)
+    }
+    /// numpy.ndarray, shape (N, 4): True ``sigma_v = J_v psi_d`` (m/s; LQR only, else zeros).
+    #[getter]
+    fn sigma_v<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        rows_property(py, &self.inner.history.sigma_v)
+    }
+    /// numpy.ndarray, shape (N, 4): Observer estimate of ``sigma_v`` (m/s; LQR only, else zeros).
+    #[getter]
+    fn sigma_v_hat<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        rows_property(py, &self.inner.history.sigma_v_hat)
+    }
+    /// numpy.ndarray, shape (N,): Gripper position error (mm).
+    #[getter]
+    fn position_error_mm<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        vector_property(py, &self.inner.history.position_error_mm)
+    }
+    /// numpy.ndarray, shape (N,): Gripper orientation error (deg).
+    #[getter]
+    fn orientation_error_deg<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        vector_property(py, &self.inner.history.orientation_error_deg)
+    }
+    /// numpy.ndarray, shape (N, 4): Pose of the plant (m, rad), by forward kinematics.
+    #[getter]
+    fn pose<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        rows_property(py, &self.inner.history.pose)
+    }
+    /// numpy.ndarray, shape (N, 4): Reference pose (m, rad).
+    #[getter]
+    fn pose_ref<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        rows_property(py, &self.inner.history.pose_ref)
+    }
+    /// dict: Summary of the last cycle: ``controller`` (str), ``sample_rate`` (Hz),
+    /// ``cycle_time`` (s), ``cycles``; ``max_torque``, ``rms_torque`` (N m), ``max_speed``
+    /// (rad/s), (4,) arrays; ``tracking_error`` (dict: ``position_max_mm``, ``position_rms_mm``,
+    /// ``orientation_max_deg``, ``orientation_rms_deg``, ``joint_max_rad`` (4,)); 
+    /// ``torque_limit_fraction``, ``speed_limit_fraction`` (fractions of control periods beyond
+    /// the motor's peak torque or maximum speed); ``observer_error_max`` (m/s);
+    /// ``closed_loop_poles`` (complex array, 1/s).
+    #[getter]
+    fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        summary_dict(py, &self.inner.summary)
+    }
+
+    fn __len__(&self) -> usize {
+        self.inner.history.t.len()
+    }
+
+    fn __repr__(&self) -> String {
+        let s = &self.inner.summary;
+        format!(
+            "SimulationResult({} at {} Hz, {} cycles of {} s, position error max {:.4} mm)",
+            s.controller, s.sample_rate, s.cycles, s.cycle_time, s.tracking_error.position_max_mm
+        )
+    }
+}
+
+fn controller_kind(controller: &str) -> PyResult<ControllerKind> {
+    controller.parse::<ControllerKind>().map_err(value_error)
+}
+
+#[pymethods]
+impl Robot {
+    /// The C-drive model ``M psi_dd + D psi_d = tau`` of eq. (10) for one drive.
+    ///
+    /// Parameters
+    /// ----------
+    /// drive : int
+    ///     0 (C-drive 1, along +X; motors 1L, 1R) or 1 (C-drive 2, along +Y; motors 2L, 2R).
+    /// limb_inertia_at : array_like, shape (4,), optional
+    ///     Nominal pose (m, rad) at which the rest of the robot's inertia is reflected into the
+    ///     drive (its diagonal block of the full mass matrix); default the drive's own bodies.
+    ///
+    /// Returns
+    /// -------
+    /// dict
+    ///     ``M`` (2, 2) (kg m^2), ``D`` (2, 2) (N m s/rad), and ``M_own``, ``M_limb`` (2, 2): the
+    ///     drive's own bodies and the reflected rest (``M = M_own + M_limb``).
+    ///
+    /// Raises
+    /// ------
+    /// ValueError
+    ///     ``drive`` not 0 or 1; ``limb_inertia_at`` of the wrong shape or out of reach.
+    #[pyo3(signature = (drive, limb_inertia_at = None))]
+    fn drive_model<'py>(&self, py: Python<'py>, drive: i64, limb_inertia_at: Option<&Bound<'py, PyAny>>) -> PyResult<Bound<'py, PyDict>> {
+        let m = DriveModel::new(self.params(), drive_index(drive)?, &drive_options(limb_inertia_at)?).or_value_error()?;
+        let d = PyDict::new(py);
+        d.set_item("M", m2(py, &m.m)?)?;
+        d.set_item("D", m2(py, &m.d)?)?;
+        d.set_item("M_own", m2(py, &m.m_own)?)?;
+        d.set_item("M_limb", m2(py, &m.m_limb)?)?;
+        Ok(d)
+    }
+
+    /// State-space form of both C-drives, eq. (12b), in paper order:
+    /// ``sigma_dot = A sigma + B tau`` with ``sigma = [sigma_p (4); sigma_v (4)]`` (m/s).
+    ///
+    /// Parameters
+    /// ----------
+    /// frequency : float
+    ///     Cycle frequency ``f`` (Hz) of the normalisation.
+    /// limb_inertia_at : array_like, shape (4,), optional
+    ///     As for :meth:`drive_model`.
+    ///
+    /// Returns
+    /// -------
+    /// A : numpy.ndarray, shape (8, 8)
+    ///     1/s: ``[[0, 2 pi f I], [0, blockdiag(A22_1, A22_2)]]``.
+    /// B : numpy.ndarray, shape (8, 4)
+    ///     m/s^2 per N m: ``[[0], [blockdiag(B2_1, B2_2)]]``.
+    ///
+    /// Raises
+    /// ------
+    /// ValueError
+    ///     ``frequency`` not positive; ``limb_inertia_at`` invalid.
+    #[pyo3(signature = (frequency, limb_inertia_at = None))]
+    fn state_space<'py>(
+        &self,
+        py: Python<'py>,
+        frequency: f64,
+        limb_inertia_at: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>)> {
+        let ss = DriveModels::new(self.params(), &drive_options(limb_inertia_at)?).and_then(|m| m.state_space(frequency)).or_value_error()?;
+        Ok((smatrix_to_py(py, &ss.a)?, smatrix_to_py(py, &ss.b)?))
+    }
+
+    /// State-space form of one C-drive, eq. (12b)/(19): ``x_dot = A x + B tau``,
+    /// ``x = [sigma_p (2); sigma_v (2)]`` (m/s), ``tau = [tau_L, tau_R]`` (N m).
+    ///
+    /// Parameters
+    /// ----------
+    /// drive : int
+    ///     0 or 1, as for :meth:`drive_model`.
+    /// frequency : float
+    ///     Cycle frequency ``f`` (Hz).
+    /// limb_inertia_at : array_like, shape (4,), optional
+    ///     As for :meth:`drive_model`.
+    ///
+    /// Returns
+    /// -------
+    /// A : numpy.ndarray, shape (4, 4)
+    ///     ``[[0, 2 pi f I], [0, -J_v M^-1 D J_v^-1]]`` (1/s).
+    /// B : numpy.ndarray, shape (4, 2)
+    ///     ``[[0], [J_v M^-1]]`` (m/s^2 per N m).
+    ///
+    /// Raises
+    /// ------
+    /// ValueError
+    ///     As for :meth:`drive_model` and :meth:`state_space`.
+    #[pyo3(signature = (drive, frequency, limb_inertia_at = None))]
+    fn drive_state_space<'py>(
+        &self,
+        py: Python<'py>,
+        drive: i64,
+        frequency: f64,
+        limb_inertia_at: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>)> {
+        let ss = DriveModel::new(self.params(), drive_index(drive)?, &drive_options(limb_inertia_at)?)
+            .and_then(|m| m.state_space(frequency))
+            .or_value_error()?;
+        Ok((smatrix_to_py(py, &ss.a)?, smatrix_to_py(py, &ss.b)?))
+    }
+
+    /// Closed-loop simulation (the command line's ``[controller]`` and ``[simulation]``): the full
+    /// 11-body plant integrated by RK4, a digital controller sampled at ``sample_rate`` with a
+    /// zero-order hold on the torque, the motor angles as the only measurement.
+    ///
+    /// Parameters
+    /// ----------
+    /// reference : CartesianTrajectory
+    ///     One cycle over ``[0, T]``, repeated ``cycles`` times.
+    /// controller : str, default "lqr"
+    ///     ``lqr`` (the paper's normalised-variable LQR with the minimum-order observer),
+    ///     ``pid`` (independent joint PID, the baseline) or ``feedforward`` (open loop).
+    /// feed_forward : bool, optional
+    ///     Add the inverse-dynamics feed-forward of eq. (17); default True for ``lqr``, False for
+    ///     ``pid``.
+    /// sample_rate : float, default 10000.0
+    ///     Controller rate (Hz).
+    /// cycles : int, default 3
+    ///     Cycles to run; the summary is of the last.
+    /// substeps : int, default 1
+    ///     RK4 steps per control period.
+    /// saturate : bool, default False
+    ///     Clip the torque at the motors' peak torque.
+    /// encoder_counts : int, optional
+    ///     Quantise the measured angles to this many counts per turn (default ideal).
+    /// record : bool, default True
+    ///     Keep the time histories.
+    /// coulomb : bool, default False
+    ///     Coulomb friction at the motors of the plant (and the feed-forward).
+    ///
+    /// Returns
+    /// -------
+    /// SimulationResult
+    ///
+    /// Raises
+    /// ------
+    /// ValueError
+    ///     Invalid settings, a reference out of reach, or a diverging run (time and state).
+    #[pyo3(signature = (reference, controller = "lqr", feed_forward = None, sample_rate = 10000.0, cycles = 3, substeps = 1, saturate = false, encoder_counts = None, record = true, coulomb = false))]
+    #[allow(clippy::too_many_arguments)]
+    fn simulate(
+        &self,
+        py: Python<'_>,
+        reference: PyRef<'_, CartesianTrajectory>,
+        controller: &str,
+        feed_forward: Option<bool>,
+        sample_rate: f64,
+        cycles: usize,
+        substeps: usize,
+        saturate: bool,
+        encoder_counts: Option<u32>,
+        record: bool,
+        coulomb: bool,
+    ) -> PyResult<SimulationResult> {
+        let kind = controller_kind(controller)?;
+        let ctrl = ControllerSettings {
+            kind,
+            sample_rate,
+            feed_forward,
+            ..ControllerSettings::default()
+        };
+        let settings = SimulationSettings { cycles, substeps, saturate, encoder_counts, record, ..SimulationSettings::default() };
+        let model = dynamics(self, coulomb);
+        let params = self.params();
+        let traj = reference.inner();
+        let inner = py.detach(|| sim::simulate(params, &model, traj, &ctrl, &settings)).or_value_error()?;
+        Ok(SimulationResult { inner })
+    }
+
+    /// The paper's four configurations (PID, PID + VS, LQR, LQR + VS; Fig. 8) on the Adept cycle
+    /// at every frequency, in parallel over the cores (the command line's ``[sweep]``).
+    ///
+    /// Parameters
+    /// ----------
+    /// frequencies : array_like, shape (K,)
+    ///     Cycle frequencies (Hz).
+    /// schedule : str, default "auto"
+    ///     Scheduling method of the ``+ VS`` configurations (see :meth:`schedule`).
+    /// samples : int, default 1001
+    ///     Samples per cycle of the reference.
+    /// cycles : int, default 3
+    ///     Cycles per run; the summary is of the last.
+    /// sample_rate : float, default 10000.0
+    ///     Controller rate (Hz) of every configuration.
+    /// coulomb : bool, default False
+    ///     Coulomb friction at the motors.
+    ///
+    /// Returns
+    /// -------
+    /// list of dict
+    ///     One per run, frequency-major: ``frequency`` (Hz), ``config`` (str), ``summary`` (dict
+    ///     as :attr:`SimulationResult.summary`, or None if the run failed), ``error`` (str or None).
+    ///
+    /// Raises
+    /// ------
+    /// ValueError
+    ///     Unknown method, non-positive frequencies, invalid settings. A failing run is reported
+    ///     in its entry, not raised.
+    #[pyo3(signature = (frequencies, schedule = "auto", samples = 1001, cycles = 3, sample_rate = 10000.0, coulomb = false))]
+    #[allow(clippy::too_many_arguments)]
+    fn sweep<'py>(
+        &self,
+        py: Python<'py>,
+        frequencies: &Bound<'py, PyAny>,
+        schedule: &str,
+        samples: i64,
+        cycles: usize,
+        sample_rate: f64,
+        coulomb: bool,
+    ) -> PyResult<Bound<'py, PyList>> {
+        let freqs = crate::convert::extract_vector(frequencies, "frequencies")?;
+        for (k, &f) in freqs.iter().enumerate() {
+            positive(&format!("frequencies[{k}]"), f)?;
+        }
+        let n = sample_count(samples)?;
+        positive("sample_rate", sample_rate)?;
+        if cycles == 0 {
+            return Err(value_error("cycles = 0 must be at least 1"));
+        }
+        let method = schedule.parse::<Method>().map_err(value_error)?;
+        let configs: Vec<SweepConfig> = SweepConfig::paper(method)
+            .into_iter()
+            .map(|mut c| {
+                c.controller.sample_rate = sample_rate;
+                c
+            })
+            .collect();
+        let settings = SimulationSettings { cycles, ..SimulationSettings::default() };
+        let model = dynamics(self, coulomb);
+        let params = self.params();
+        let points = py.detach(|| {
+            sim::sweep(params, &model, &AdeptCycle::default(), n, &freqs, &configs, &ScheduleSettings::default(), &settings, &|| {})
+        });
+        let out = PyList::empty(py);
+        for p in &points {
+            let d = PyDict::new(py);
+            d.set_item("frequency", p.frequency)?;
+            d.set_item("config", &p.config)?;
+            match &p.summary {
+                Some(s) => d.set_item("summary", summary_dict(py, s)?)?,
+                None => d.set_item("summary", py.None())?,
+            }
+            d.set_item("error", p.error.as_deref())?;
+            out.append(d)?;
+        }
+        Ok(out)
+    }
+}

@@ -1,0 +1,193 @@
+//! Conversions between Python objects (numpy arrays and array-likes) and the fixed-size
+//! `nalgebra` vectors and matrices of the Rust crates, plus the error mapping.
+//!
+//! Every binding module (kinematics now, dynamics and control later) goes through these helpers,
+//! so that all of `pmc` accepts the same inputs and reports the same errors:
+//! - any array-like of a real numeric dtype (float, signed or unsigned integer) is accepted and
+//!   converted to `float64`; booleans, complex numbers, strings and objects are refused;
+//! - a wrong shape is a `ValueError` naming the argument, the expected shape and the shape given;
+//! - every Rust error is a `ValueError` carrying the Rust message (prefixed by the row index for
+//!   batch inputs).
+//!
+//! Nothing here computes anything about the robot.
+
+use std::fmt::Display;
+
+use nalgebra::{SMatrix, SVector};
+use numpy::ndarray::{ArrayD, IxDyn};
+use numpy::prelude::*;
+use numpy::{PyArray1, PyArrayDyn, PyUntypedArray};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+/// Largest number of samples a generated trajectory may ask for (keeps a typo from exhausting
+/// memory, which would abort the interpreter instead of raising).
+pub const MAX_SAMPLES: usize = 100_000_000;
+
+/// A `ValueError` with this message.
+pub fn value_error(message: impl Display) -> PyErr {
+    PyValueError::new_err(message.to_string())
+}
+
+/// Map any Rust error to a `ValueError` carrying its message.
+pub trait OrValueError<T> {
+    /// `Err(e)` becomes `ValueError(str(e))`.
+    fn or_value_error(self) -> PyResult<T>;
+}
+
+impl<T, E: Display> OrValueError<T> for Result<T, E> {
+    fn or_value_error(self) -> PyResult<T> {
+        self.map_err(value_error)
+    }
+}
+
+/// A shape as Python prints it: `(3,)`, `(5, 4)`.
+pub fn shape_str(shape: &[usize]) -> String {
+    match shape {
+        [n] => format!("({n},)"),
+        s => format!("({})", s.iter().map(|n| n.to_string()).collect::<Vec<_>>().join(", ")),
+    }
+}
+
+/// Convert an array-like to a `float64` numpy array. `what` names the argument and `expected`
+/// the shape wanted, both for the error message.
+pub fn float_array<'py>(obj: &Bound<'py, PyAny>, what: &str, expected: &str) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+    if let Ok(a) = obj.cast::<PyArrayDyn<f64>>() {
+        return Ok(a.clone());
+    }
+    let py = obj.py();
+    let refuse = |detail: String| value_error(format!("{what}: expected a float array of shape {expected}, {detail}"));
+    let np = numpy::get_array_module(py)?;
+    let arr = np
+        .call_method1("asarray", (obj,))
+        .map_err(|e| refuse(format!("got an object numpy cannot convert to an array ({e})")))?;
+    let arr = arr.cast_into::<PyUntypedArray>().map_err(|_| refuse("numpy.asarray did not return an array".into()))?;
+    let dtype = arr.dtype();
+    if !matches!(dtype.kind(), b'f' | b'i' | b'u') {
+        return Err(refuse(format!("got dtype {dtype} (shape {})", shape_str(arr.shape()))));
+    }
+    let kwargs = PyDict::new(py);
+    kwargs.set_item("copy", false)?;
+    let converted = arr.call_method("astype", (numpy::dtype::<f64>(py),), Some(&kwargs))?;
+    converted.cast_into::<PyArrayDyn<f64>>().map_err(|_| refuse(format!("got dtype {dtype} that does not convert to float64")))
+}
+
+/// Values and shape (row-major) of an array-like converted to `float64`.
+fn values<'py>(obj: &Bound<'py, PyAny>, what: &str, expected: &str) -> PyResult<(Vec<usize>, Vec<f64>)> {
+    let arr = float_array(obj, what, expected)?;
+    let ro = arr.try_readonly().or_value_error()?;
+    let view = ro.as_array();
+    Ok((view.shape().to_vec(), view.iter().copied().collect()))
+}
+
+/// Rows of width `C` from an input of shape `(C,)` (one row) or `(N, C)` (a batch).
+#[derive(Clone, Debug)]
+pub struct Rows<const C: usize> {
+    /// The rows.
+    pub rows: Vec<SVector<f64, C>>,
+    /// The input was a single `(C,)` row; outputs are then unbatched too.
+    pub single: bool,
+}
+
+impl<const C: usize> Rows<C> {
+    /// Read `(C,)` or `(N, C)`; anything else is a `ValueError` naming both shapes.
+    pub fn extract(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Self> {
+        let expected = format!("(N, {C}) or ({C},)");
+        let (shape, v) = values(obj, what, &expected)?;
+        let single = match shape.as_slice() {
+            [c] if *c == C => true,
+            [_, c] if *c == C => false,
+            s => return Err(value_error(format!("{what}: expected shape {expected}, got {}", shape_str(s)))),
+        };
+        Ok(Rows { rows: v.chunks_exact(C).map(SVector::<f64, C>::from_row_slice).collect(), single })
+    }
+
+    /// Read exactly `(N, C)` (a trajectory's samples).
+    pub fn extract_batch(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<SVector<f64, C>>> {
+        let expected = format!("(N, {C})");
+        let (shape, v) = values(obj, what, &expected)?;
+        match shape.as_slice() {
+            [_, c] if *c == C => Ok(v.chunks_exact(C).map(SVector::<f64, C>::from_row_slice).collect()),
+            s => Err(value_error(format!("{what}: expected shape {expected}, got {}", shape_str(s)))),
+        }
+    }
+
+    /// Apply a fallible Rust function to each row. An error is a `ValueError` with the Rust
+    /// message, prefixed by `what[k]: ` for a batch so that the failing row is known.
+    pub fn try_map<T, E: Display>(&self, what: &str, f: impl Fn(&SVector<f64, C>) -> Result<T, E>) -> PyResult<Vec<T>> {
+        self.rows
+            .iter()
+            .enumerate()
+            .map(|(k, row)| {
+                f(row).map_err(|e| if self.single { value_error(e) } else { value_error(format!("{what}[{k}]: {e}")) })
+            })
+            .collect()
+    }
+}
+
+/// A 1-D array `(N,)` (e.g. sample times).
+pub fn extract_vector(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<f64>> {
+    let (shape, v) = values(obj, what, "(N,)")?;
+    match shape.as_slice() {
+        [_] => Ok(v),
+        s => Err(value_error(format!("{what}: expected shape (N,), got {}", shape_str(s)))),
+    }
+}
+
+/// A numpy array of the given shape from row-major values.
+pub fn array_from_shape<'py>(py: Python<'py>, shape: &[usize], data: Vec<f64>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+    let a = ArrayD::from_shape_vec(IxDyn(shape), data).or_value_error()?;
+    Ok(a.into_pyarray(py))
+}
+
+/// Rows as `(N, C)`, or `(C,)` when `single`.
+pub fn rows_to_py<'py, const C: usize>(py: Python<'py>, rows: &[SVector<f64, C>], single: bool) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+    let data: Vec<f64> = rows.iter().flat_map(|r| r.iter().copied()).collect();
+    if single && rows.len() == 1 {
+        array_from_shape(py, &[C], data)
+    } else {
+        array_from_shape(py, &[rows.len(), C], data)
+    }
+}
+
+/// Matrices as `(N, R, C)`, or `(R, C)` when `single`; row-major as numpy expects (nalgebra
+/// stores columns first).
+pub fn matrices_to_py<'py, const R: usize, const C: usize>(
+    py: Python<'py>,
+    mats: &[SMatrix<f64, R, C>],
+    single: bool,
+) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+    let data: Vec<f64> = mats.iter().flat_map(|m| m.transpose().iter().copied().collect::<Vec<_>>()).collect();
+    if single && mats.len() == 1 {
+        array_from_shape(py, &[R, C], data)
+    } else {
+        array_from_shape(py, &[mats.len(), R, C], data)
+    }
+}
+
+/// Scalars as a float, or as `(N,)` for a batch.
+pub fn scalars_to_py<'py>(py: Python<'py>, values: Vec<f64>, single: bool) -> PyResult<Bound<'py, PyAny>> {
+    if single && values.len() == 1 {
+        Ok(values[0].into_pyobject(py)?.into_any())
+    } else {
+        Ok(values.into_pyarray(py).into_any())
+    }
+}
+
+/// Mark an array read-only (for arrays exposed as properties: writing into a copy would be a
+/// silent no-op, so it is refused instead).
+pub fn read_only<'py, A>(arr: Bound<'py, A>) -> PyResult<Bound<'py, A>> {
+    arr.as_any().getattr("flags")?.setattr("writeable", false)?;
+    Ok(arr)
+}
+
+/// A read-only `(N,)` array.
+pub fn vector_property<'py>(py: Python<'py>, v: &[f64]) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    read_only(PyArray1::from_slice(py, v))
+}
+
+/// A read-only `(N, C)` array.
+pub fn rows_property<'py, const C: usize>(py: Python<'py>, rows: &[SVector<f64, C>]) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+    read_only(rows_to_py(py, rows, false)?)
+}

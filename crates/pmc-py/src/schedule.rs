@@ -1,0 +1,685 @@
+//! Velocity scheduling (calls into `pmc-kin::timescale` and `pmc-ctrl::schedule`):
+//! `pmc.TimeScaling`, `pmc.table1_regions`, the peak finders `pmc.find_peaks`,
+//! `pmc.peak_width_at`, `pmc.critical_points`, `pmc.Schedule` and the methods
+//! `Robot.schedule` and `Robot.max_frequency`.
+
+use numpy::ndarray::ArrayD;
+use numpy::prelude::*;
+use numpy::{PyArray1, PyArrayDyn, PyUntypedArray};
+use pyo3::exceptions::PyTypeError;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList, PyTuple};
+
+use pmc_ctrl::schedule::peaks;
+use pmc_ctrl::schedule::{self as sched, CriticalPoint, Effort, Method, ScheduleSettings, Signal};
+use pmc_kin::timescale::{self, GaussianRegion};
+use pmc_kin::AdeptCycle;
+
+use crate::convert::{extract_vector, float_array, rows_property, shape_str, value_error, vector_property, OrValueError};
+use crate::dynamics::{dynamics, motors, positive, sample_count};
+use crate::robot::Robot;
+use crate::trajectory::{CartesianTrajectory, JointTrajectory};
+
+/// Regions as a list of `(t_i, a_i, b_i)` tuples.
+fn regions_to_py<'py>(py: Python<'py>, regions: &[GaussianRegion]) -> PyResult<Bound<'py, PyList>> {
+    PyList::new(py, regions.iter().map(|r| (r.t_i, r.a_i, r.b_i)))
+}
+
+/// Regions from a sequence of `(t_i, a_i, b_i)` (or an array of shape (K, 3)).
+fn regions_from_py(obj: &Bound<'_, PyAny>) -> PyResult<Vec<GaussianRegion>> {
+    let arr = float_array(obj, "regions", "(K, 3) of (t_i, A_i, B_i)")?;
+    let ro = arr.try_readonly().or_value_error()?;
+    let view = ro.as_array();
+    match view.shape() {
+        [0] => Ok(Vec::new()),
+        [_, 3] => {
+            let v: Vec<f64> = view.iter().copied().collect();
+            Ok(v.chunks_exact(3).map(|c| GaussianRegion { t_i: c[0], a_i: c[1], b_i: c[2] }).collect())
+        }
+        s => Err(value_error(format!("regions: expected shape (K, 3) of (t_i, A_i, B_i), got {}", shape_str(s)))),
+    }
+}
+
+/// Apply `f` elementwise to a float (returns a float) or an array-like of any shape (returns an
+/// array of that shape). Non-finite inputs are refused.
+fn elementwise<'py>(obj: &Bound<'py, PyAny>, what: &str, f: impl Fn(f64) -> f64) -> PyResult<Bound<'py, PyAny>> {
+    let py = obj.py();
+    let finite = |v: f64, at: String| {
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(value_error(format!("{what}{at} = {v} is not finite")))
+        }
+    };
+    if obj.cast::<PyUntypedArray>().is_err() {
+        if let Ok(v) = obj.extract::<f64>() {
+            return Ok(f(finite(v, String::new())?).into_pyobject(py)?.into_any());
+        }
+    }
+    let arr = float_array(obj, what, "() or any shape")?;
+    let ro = arr.try_readonly().or_value_error()?;
+    let view = ro.as_array();
+    if let Some((k, v)) = view.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        return Err(value_error(format!("{what} is not finite at flat index {k}: {v}")));
+    }
+    let out: ArrayD<f64> = view.mapv(f);
+    if out.ndim() == 0 {
+        return Ok(out.into_iter().next().unwrap_or(f64::NAN).into_pyobject(py)?.into_any());
+    }
+    Ok(PyArrayDyn::from_owned_array(py, out).into_any())
+}
+
+/// The normalised time-step scaling function ``C_t`` of eq. (1-2) over one cycle ``[0, T]``.
+///
+/// ``c(t) = 1 + sum_i A_i exp(-3 (t - t_i)^2 / B_i^2)``, normalised so that its integral over the
+/// cycle is ``T``: ``C_t = c T / int_0^T c`` (closed form through erf). With ``periodic=True``
+/// each Gaussian is wrapped around the cycle, so ``C_t`` is periodic and smooth across the wrap;
+/// ``periodic=False`` is eq. (1) literally.
+///
+/// Parameters
+/// ----------
+/// period : float
+///     Cycle time ``T`` (s).
+/// regions : sequence of (t_i, a_i, b_i)
+///     Centre ``t_i`` (s, in ``[0, T]``), magnitude ``A_i`` (-, negative to hasten) and half-width
+///     ``B_i`` (s; the region spans about ``2 B_i`` at the 5 % level) of each region.
+/// periodic : bool, default True
+///     Wrap the Gaussians around the cycle.
+///
+/// Raises
+/// ------
+/// ValueError
+///     A non-positive period or width, a centre outside the cycle, a non-finite magnitude, or a
+///     ``C_t`` that is not positive somewhere (time would run backwards; the message names the
+///     time and the region).
+///
+/// Examples
+/// --------
+/// >>> import pmc
+/// >>> s = pmc.TimeScaling(1.0, pmc.table1_regions(1.0))
+/// >>> round(s.new_time(1.0), 12)
+/// 1.0
+#[pyclass(module = "pmc._pmc", name = "TimeScaling", frozen)]
+#[derive(Clone, Debug)]
+pub struct TimeScaling {
+    inner: timescale::TimeScaling,
+}
+
+#[pymethods]
+impl TimeScaling {
+    #[new]
+    #[pyo3(signature = (period, regions, periodic = true))]
+    fn py_new(period: f64, regions: &Bound<'_, PyAny>, periodic: bool) -> PyResult<Self> {
+        let regions = regions_from_py(regions)?;
+        Ok(TimeScaling { inner: timescale::TimeScaling::new(period, regions, periodic).or_value_error()? })
+    }
+
+    /// ``C_t(t) = dt'/dt`` (-), eq. (2).
+    ///
+    /// Parameters
+    /// ----------
+    /// t : float or array_like
+    ///     Original times (s), any shape.
+    ///
+    /// Returns
+    /// -------
+    /// float or numpy.ndarray
+    ///     ``C_t`` at ``t``, shaped like ``t``.
+    fn c_t<'py>(&self, t: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+        elementwise(t, "t", |t| self.inner.c_t(t))
+    }
+
+    /// ``dC_t/dt`` (1/s).
+    ///
+    /// Parameters
+    /// ----------
+    /// t : float or array_like
+    ///     Original times (s), any shape.
+    ///
+    /// Returns
+    /// -------
+    /// float or numpy.ndarray
+    ///     Shaped like ``t``.
+    fn c_t_dot<'py>(&self, t: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+        elementwise(t, "t", |t| self.inner.c_t_dot(t))
+    }
+
+    /// The new clock ``t'(t) = int_0^t C_t`` (s), in closed form; ``t'(T) = T``.
+    ///
+    /// Parameters
+    /// ----------
+    /// t : float or array_like
+    ///     Original times (s), any shape.
+    ///
+    /// Returns
+    /// -------
+    /// float or numpy.ndarray
+    ///     New times (s), shaped like ``t``.
+    fn new_time<'py>(&self, t: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+        elementwise(t, "t", |t| self.inner.new_time(t))
+    }
+
+    /// float: The normalisation factor ``T / int_0^T c`` of eq. (2) (-).
+    #[getter]
+    fn normalisation(&self) -> f64 {
+        self.inner.normalisation()
+    }
+
+    /// float: Cycle time ``T`` (s).
+    #[getter]
+    fn period(&self) -> f64 {
+        self.inner.period()
+    }
+
+    /// bool: Whether the Gaussians wrap around the cycle.
+    #[getter]
+    fn periodic(&self) -> bool {
+        self.inner.periodic()
+    }
+
+    /// list of (float, float, float): The regions ``(t_i, A_i, B_i)`` (s, -, s).
+    #[getter]
+    fn regions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        regions_to_py(py, self.inner.regions())
+    }
+
+    /// Retime a trajectory spanning exactly ``[0, T]``: the same poses at the new times
+    /// ``t'(t_k)``, rates and accelerations by the exact chain rule
+    /// (``x_dot / C_t``, ``x_ddot / C_t^2 - x_dot C_t_dot / C_t^3``).
+    ///
+    /// Parameters
+    /// ----------
+    /// trajectory : CartesianTrajectory
+    ///     Starts at 0 and ends at ``T``.
+    ///
+    /// Returns
+    /// -------
+    /// CartesianTrajectory
+    ///
+    /// Raises
+    /// ------
+    /// ValueError
+    ///     The trajectory does not span ``[0, T]``.
+    fn retime(&self, trajectory: PyRef<'_, CartesianTrajectory>) -> PyResult<CartesianTrajectory> {
+        Ok(self.inner.retime(trajectory.inner()).or_value_error()?.into())
+    }
+
+    /// The paper's discrete variant: each time step multiplied by ``C_t`` at its midpoint and the
+    /// steps rescaled to add up to ``T``; rates and accelerations by finite differences.
+    ///
+    /// Parameters
+    /// ----------
+    /// trajectory : CartesianTrajectory
+    ///     Starts at 0 and ends at ``T``.
+    ///
+    /// Returns
+    /// -------
+    /// CartesianTrajectory
+    ///
+    /// Raises
+    /// ------
+    /// ValueError
+    ///     The trajectory does not span ``[0, T]``.
+    fn retime_discrete(&self, trajectory: PyRef<'_, CartesianTrajectory>) -> PyResult<CartesianTrajectory> {
+        Ok(self.inner.retime_discrete(trajectory.inner()).or_value_error()?.into())
+    }
+
+    fn __repr__(&self) -> String {
+        format!("TimeScaling(period={} s, {} regions, periodic={})", self.inner.period(), self.inner.regions().len(), self.inner.periodic())
+    }
+}
+
+/// The regions of the paper's Table 1 for a cycle time ``T``.
+///
+/// Parameters
+/// ----------
+/// period : float
+///     Cycle time ``T`` (s); centres and widths are Table 1's fractions of it.
+///
+/// Returns
+/// -------
+/// list of (float, float, float)
+///     ``(t_i, A_i, B_i)`` (s, -, s): ``(0.15 T, 0.5, 0.15 T)``, ``(0.31 T, 0.3, 0.12 T)``,
+///     ``(0.69 T, 0.3, 0.12 T)``, ``(0.85 T, 0.5, 0.15 T)``.
+#[pyfunction]
+pub fn table1_regions(py: Python<'_>, period: f64) -> PyResult<Bound<'_, PyList>> {
+    regions_to_py(py, &timescale::table1_regions(positive("period", period)?))
+}
+
+/// A finite 1-D curve.
+fn curve(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<f64>> {
+    let x = extract_vector(obj, what)?;
+    if let Some(k) = x.iter().position(|v| !v.is_finite()) {
+        return Err(value_error(format!("{what}[{k}] = {} is not finite", x[k])));
+    }
+    Ok(x)
+}
+
+/// Peaks of a sampled curve, with the semantics of ``scipy.signal.find_peaks`` (no conditions)
+/// and ``scipy.signal.peak_prominences`` (no window).
+///
+/// Parameters
+/// ----------
+/// x : array_like, shape (N,)
+///     The curve (finite).
+///
+/// Returns
+/// -------
+/// dict
+///     ``peaks`` (int array, sample indices; the middle of a flat top, rounded down),
+///     ``prominences`` (float array), ``left_bases`` and ``right_bases`` (int arrays).
+///
+/// Raises
+/// ------
+/// ValueError
+///     ``x`` is not 1-D or has a non-finite value.
+#[pyfunction]
+pub fn find_peaks<'py>(py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
+    let x = curve(x, "x")?;
+    let p = peaks::find_peaks(&x);
+    let ints = |f: fn(&peaks::Peak) -> usize| PyArray1::from_vec(py, p.iter().map(|p| f(p) as i64).collect());
+    let d = PyDict::new(py);
+    d.set_item("peaks", ints(|p| p.index))?;
+    d.set_item("prominences", PyArray1::from_vec(py, p.iter().map(|p| p.prominence).collect()))?;
+    d.set_item("left_bases", ints(|p| p.left_base))?;
+    d.set_item("right_bases", ints(|p| p.right_base))?;
+    Ok(d)
+}
+
+/// Width of a peak at an absolute level, searching no further than the peak's bases from
+/// :func:`find_peaks` (``scipy.signal.peak_widths`` with ``rel_height = (x[peak] - level) /
+/// prominence``).
+///
+/// Parameters
+/// ----------
+/// x : array_like, shape (N,)
+///     The curve (finite).
+/// peak : int
+///     Index of a peak of ``x`` (one of ``find_peaks(x)["peaks"]``).
+/// level : float
+///     Absolute level, at most ``x[peak]``.
+///
+/// Returns
+/// -------
+/// tuple of float
+///     ``(left_ip, right_ip)``: fractional sample indices where ``x`` crosses ``level``, linearly
+///     interpolated (or the bases, if it stays above ``level`` down to them).
+///
+/// Raises
+/// ------
+/// ValueError
+///     ``peak`` is not a peak of ``x``, ``level`` is above it or not finite.
+#[pyfunction]
+pub fn peak_width_at(x: &Bound<'_, PyAny>, peak: i64, level: f64) -> PyResult<(f64, f64)> {
+    let x = curve(x, "x")?;
+    let found = peaks::find_peaks(&x);
+    let Some(p) = found.iter().find(|p| p.index as i64 == peak) else {
+        let list: Vec<usize> = found.iter().map(|p| p.index).collect();
+        return Err(value_error(format!("peak = {peak} is not a peak of x (find_peaks gives {list:?})")));
+    };
+    if !(level.is_finite() && level <= p.height) {
+        return Err(value_error(format!("level = {level} must be finite and at most x[peak] = {}", p.height)));
+    }
+    Ok(peaks::width_at(&x, p, level))
+}
+
+/// A critical point as a dict.
+fn critical_dict<'py>(py: Python<'py>, c: &CriticalPoint) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("t", c.t)?;
+    d.set_item("motor", c.motor)?;
+    d.set_item("height", c.height)?;
+    d.set_item("rms", c.rms)?;
+    d.set_item("prominence", c.prominence)?;
+    d.set_item("span", PyTuple::new(py, c.span)?)?;
+    Ok(d)
+}
+
+fn critical_list<'py>(py: Python<'py>, points: &[CriticalPoint]) -> PyResult<Bound<'py, PyList>> {
+    PyList::new(py, points.iter().map(|c| critical_dict(py, c)).collect::<PyResult<Vec<_>>>()?)
+}
+
+/// The critical points of four per-motor curves: peaks higher than the motor's RMS and at least
+/// ``fraction`` of the highest peak over all motors, with their widths at the RMS level; peaks
+/// of different motors that coincide are merged into the highest (the rule of ``auto``).
+///
+/// Parameters
+/// ----------
+/// t : array_like, shape (N,)
+///     Sample times (s), strictly increasing.
+/// curves : array_like, shape (4, N)
+///     Per-motor curves (e.g. ``abs(torque).T``), finite.
+/// fraction : float, default 0.8
+///     Keep peaks of at least this fraction of the highest peak, in [0, 1].
+///
+/// Returns
+/// -------
+/// list of dict
+///     In time order: ``t`` (s), ``motor`` (0-3), ``height``, ``rms``, ``prominence`` (the curve's
+///     unit), ``span`` (``(left, right)``, s: where the peak crosses the RMS level).
+///
+/// Raises
+/// ------
+/// ValueError
+///     Wrong shapes, non-finite values, times not strictly increasing, ``fraction`` outside
+///     [0, 1].
+#[pyfunction]
+#[pyo3(signature = (t, curves, fraction = 0.8))]
+pub fn critical_points<'py>(py: Python<'py>, t: &Bound<'py, PyAny>, curves: &Bound<'py, PyAny>, fraction: f64) -> PyResult<Bound<'py, PyList>> {
+    let t = curve(t, "t")?;
+    if t.len() < 2 || t.windows(2).any(|w| !(w[1] > w[0])) {
+        return Err(value_error(format!("t: expected at least 2 strictly increasing times, got {} samples", t.len())));
+    }
+    let arr = float_array(curves, "curves", "(4, N)")?;
+    let ro = arr.try_readonly().or_value_error()?;
+    let view = ro.as_array();
+    let n = t.len();
+    if view.shape() != [4, n] {
+        return Err(value_error(format!("curves: expected shape (4, {n}) (N from t), got {}", shape_str(view.shape()))));
+    }
+    let values: Vec<f64> = view.iter().copied().collect();
+    if let Some(k) = values.iter().position(|v| !v.is_finite()) {
+        return Err(value_error(format!("curves[{}, {}] = {} is not finite", k / n, k % n, values[k])));
+    }
+    if !(0.0..=1.0).contains(&fraction) {
+        return Err(value_error(format!("fraction = {fraction} must be in [0, 1]")));
+    }
+    let c: [Vec<f64>; 4] = std::array::from_fn(|m| values[m * n..(m + 1) * n].to_vec());
+    critical_list(py, &sched::critical_points(&t, &c, fraction))
+}
+
+/// Settings of the scheduler from a method name and keyword arguments (the fields of
+/// `pmc_ctrl::schedule::ScheduleSettings`).
+fn settings_from(method: &str, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<ScheduleSettings> {
+    let mut s = ScheduleSettings { method: method.parse::<Method>().map_err(value_error)?, ..ScheduleSettings::default() };
+    let Some(kwargs) = kwargs else { return Ok(s) };
+    for (key, value) in kwargs.iter() {
+        let key: String = key.extract()?;
+        let wrong = |kind: &str| PyTypeError::new_err(format!("{key}: expected {kind}, got {}", value.get_type().name().map(|n| n.to_string()).unwrap_or_default()));
+        match key.as_str() {
+            "periodic" => s.periodic = value.extract().map_err(|_| wrong("a bool"))?,
+            "signal" => {
+                let v: String = value.extract().map_err(|_| wrong("a str"))?;
+                s.signal = match v.as_str() {
+                    "torque" => Signal::Torque,
+                    "acceleration" => Signal::Acceleration,
+                    _ => return Err(value_error(format!("signal = {v:?} (expected \"torque\" or \"acceleration\")"))),
+                }
+            }
+            "auto_gain" => s.auto_gain = value.extract().map_err(|_| wrong("a float"))?,
+            "auto_width" => s.auto_width = value.extract().map_err(|_| wrong("a float"))?,
+            "critical_fraction" => s.critical_fraction = value.extract().map_err(|_| wrong("a float"))?,
+            "max_iterations" => s.max_iterations = value.extract().map_err(|_| wrong("a non-negative int"))?,
+            "bisection_iterations" => s.bisection_iterations = value.extract().map_err(|_| wrong("a non-negative int"))?,
+            "table1" => {
+                if value.is_none() {
+                    s.table1 = None;
+                } else {
+                    let r = regions_from_py(&value)?;
+                    s.table1 = Some(r.iter().map(|r| [r.t_i, r.a_i, r.b_i]).collect());
+                }
+            }
+            _ => {
+                return Err(PyTypeError::new_err(format!(
+                    "unknown schedule setting `{key}` (expected periodic, signal, auto_gain, auto_width, critical_fraction, max_iterations, bisection_iterations or table1)"
+                )))
+            }
+        }
+    }
+    Ok(s)
+}
+
+/// An `Effort` as a dict.
+fn effort_dict<'py>(py: Python<'py>, e: &Effort) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("peak_torque", motors(py, e.peak_torque))?;
+    d.set_item("rms_torque", motors(py, e.rms_torque))?;
+    d.set_item("peak_acceleration", motors(py, e.peak_acceleration))?;
+    d.set_item("rms_acceleration", motors(py, e.rms_acceleration))?;
+    d.set_item("peak_speed", motors(py, e.peak_speed))?;
+    d.set_item("peak_torque_ratio", e.peak_torque_ratio)?;
+    d.set_item("speed_ratio", e.speed_ratio)?;
+    Ok(d)
+}
+
+/// The result of :meth:`Robot.schedule`: the trajectory before and after velocity scheduling at
+/// the same cycle time, with its motor accelerations, torques and effort.
+///
+/// Arrays are indexed by the original samples (``t_before``) and their new times
+/// (``t_after``); per-motor arrays have shape (N, 4) in the order 1L, 1R, 2L, 2R.
+#[pyclass(module = "pmc._pmc", name = "Schedule", frozen)]
+#[derive(Clone, Debug)]
+pub struct Schedule {
+    inner: sched::Schedule,
+}
+
+#[pymethods]
+impl Schedule {
+    /// str: The method (``none``, ``table1``, ``auto``, ``optimized`` or ``optimal``).
+    #[getter]
+    fn method(&self) -> String {
+        self.inner.method.to_string()
+    }
+
+    /// list of (float, float, float): The Gaussian regions ``(t_i, A_i, B_i)`` (s, -, s); empty
+    /// for ``none`` and ``optimal``.
+    #[getter]
+    fn regions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        regions_to_py(py, &self.inner.regions)
+    }
+
+    /// numpy.ndarray, shape (N,): ``C_t = dt'/dt`` at every original sample (-; for ``optimal``
+    /// from the new clock by central differences).
+    #[getter]
+    fn c_t<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        vector_property(py, &self.inner.c_t)
+    }
+
+    /// numpy.ndarray, shape (N,): Original sample times (s).
+    #[getter]
+    fn t_before<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        vector_property(py, self.inner.before.cartesian.t())
+    }
+
+    /// numpy.ndarray, shape (N,): New sample times (s), same first and last.
+    #[getter]
+    fn t_after<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        vector_property(py, self.inner.after.cartesian.t())
+    }
+
+    /// numpy.ndarray, shape (N, 4): Motor torques before scheduling (N m).
+    #[getter]
+    fn torque_before<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        rows_property(py, &self.inner.before.torque)
+    }
+
+    /// numpy.ndarray, shape (N, 4): Motor torques after scheduling (N m), at ``t_after``.
+    #[getter]
+    fn torque_after<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        rows_property(py, &self.inner.after.torque)
+    }
+
+    /// numpy.ndarray, shape (N, 4): Motor accelerations before scheduling (rad/s^2).
+    #[getter]
+    fn psi_dd_before<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        rows_property(py, self.inner.before.joint.psi_dd())
+    }
+
+    /// numpy.ndarray, shape (N, 4): Motor accelerations after scheduling (rad/s^2), at ``t_after``.
+    #[getter]
+    fn psi_dd_after<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        rows_property(py, self.inner.after.joint.psi_dd())
+    }
+
+    /// CartesianTrajectory: The retimed trajectory (same poses, new times).
+    #[getter]
+    fn trajectory(&self) -> CartesianTrajectory {
+        self.inner.after.cartesian.clone().into()
+    }
+
+    /// JointTrajectory: The retimed motor trajectory.
+    #[getter]
+    fn joint_trajectory(&self) -> JointTrajectory {
+        self.inner.after.joint.clone().into()
+    }
+
+    /// dict: Effort before scheduling: ``peak_torque``, ``rms_torque`` (N m), ``peak_acceleration``,
+    /// ``rms_acceleration`` (rad/s^2), ``peak_speed`` (rad/s), (4,) arrays; ``peak_torque_ratio``,
+    /// ``speed_ratio`` (floats, worst motor over its rating).
+    #[getter]
+    fn effort_before<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        effort_dict(py, &self.inner.before.effort)
+    }
+
+    /// dict: Effort after scheduling, as :attr:`effort_before`.
+    #[getter]
+    fn effort_after<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        effort_dict(py, &self.inner.after.effort)
+    }
+
+    /// float: Cycle time before (s).
+    #[getter]
+    fn cycle_time(&self) -> f64 {
+        self.inner.cycle_time()
+    }
+
+    /// float: Cycle time after (s); equal to :attr:`cycle_time`.
+    #[getter]
+    fn scheduled_cycle_time(&self) -> f64 {
+        self.inner.scheduled_cycle_time()
+    }
+
+    /// float: Relative cut of the worst motor's peak torque, ``1 - after / before``.
+    #[getter]
+    fn peak_torque_reduction(&self) -> f64 {
+        self.inner.peak_torque_reduction()
+    }
+
+    /// float: Relative cut of the worst motor's peak acceleration.
+    #[getter]
+    fn peak_acceleration_reduction(&self) -> f64 {
+        self.inner.peak_acceleration_reduction()
+    }
+
+    /// float or None: For ``optimal``, the optimal torque bound ``lambda*`` as a fraction of the
+    /// motors' peak torque: no re-timing on this grid with this cycle time keeps every motor
+    /// below ``lambda* * motor_peak_torque``.
+    #[getter]
+    fn optimal_bound(&self) -> Option<f64> {
+        self.inner.optimal_bound
+    }
+
+    /// list of dict: The critical points of the original trajectory (see :func:`critical_points`).
+    #[getter]
+    fn critical_points<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        critical_list(py, &self.inner.critical_points)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Schedule(method={}, {} regions, peak torque cut {:.1} %, cycle time {} s)",
+            self.inner.method,
+            self.inner.regions.len(),
+            100.0 * self.inner.peak_torque_reduction(),
+            self.inner.scheduled_cycle_time()
+        )
+    }
+}
+
+#[pymethods]
+impl Robot {
+    /// Velocity scheduling at fixed cycle time: keep the path and the cycle time, move time along
+    /// the path so that the motors' torque peaks drop (the command line's ``[schedule]``).
+    ///
+    /// Parameters
+    /// ----------
+    /// cycle : CartesianTrajectory
+    ///     The trajectory, spanning ``[0, T]``.
+    /// method : str, default "auto"
+    ///     ``none``; ``table1`` (the paper's Table 1); ``auto`` (regions from the critical
+    ///     points); ``optimized`` (the regions optimised by Nelder-Mead from ``auto``);
+    ///     ``optimal`` (the lowest peak torque of any monotone re-timing, TOPP-RA on the samples).
+    /// coulomb : bool, default False
+    ///     Include Coulomb friction at the motors.
+    /// **settings
+    ///     Fields of ``pmc_ctrl::schedule::ScheduleSettings``: ``periodic`` (bool, True),
+    ///     ``signal`` (``"torque"`` or ``"acceleration"``), ``auto_gain`` (1.5), ``auto_width``
+    ///     (1.5), ``critical_fraction`` (0.8), ``max_iterations`` (400), ``bisection_iterations``
+    ///     (40), ``table1`` (list of ``(t_i/T, A_i, B_i/T)``, default the paper's).
+    ///
+    /// Returns
+    /// -------
+    /// Schedule
+    ///
+    /// Raises
+    /// ------
+    /// ValueError
+    ///     Unknown method, invalid setting, a trajectory not starting at 0, a sample out of
+    ///     reach, or no feasible re-timing.
+    /// TypeError
+    ///     Unknown setting, or a setting of the wrong type.
+    #[pyo3(signature = (cycle, method = "auto", coulomb = false, **settings))]
+    fn schedule(
+        &self,
+        py: Python<'_>,
+        cycle: PyRef<'_, CartesianTrajectory>,
+        method: &str,
+        coulomb: bool,
+        settings: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<Schedule> {
+        let s = settings_from(method, settings)?;
+        let model = dynamics(self, coulomb);
+        let motor = &self.params().motor;
+        let traj = cycle.inner();
+        let inner = py.detach(|| sched::schedule(&model, motor, traj, &s)).or_value_error()?;
+        Ok(Schedule { inner })
+    }
+
+    /// The highest Adept-cycle frequency at which the scheduled cycle keeps every motor within
+    /// its peak torque and maximum speed (geometric scan up to ``f_max``, then bisection to
+    /// ``tol``), as the command line's ``max_frequency``.
+    ///
+    /// Parameters
+    /// ----------
+    /// method : str, default "none"
+    ///     Scheduling method, as in :meth:`schedule`.
+    /// samples : int, default 1001
+    ///     Samples per trial cycle.
+    /// f_max : float, default 20.0
+    ///     Upper end of the search (Hz).
+    /// tol : float, default 0.01
+    ///     Tolerance of the bisection (Hz).
+    /// coulomb : bool, default False
+    ///     Include Coulomb friction at the motors.
+    /// **settings
+    ///     Scheduler settings, as in :meth:`schedule`.
+    ///
+    /// Returns
+    /// -------
+    /// float or None
+    ///     Frequency (Hz); ``f_max`` if never limited, None if limited even at ``f_max / 1024``.
+    ///
+    /// Raises
+    /// ------
+    /// ValueError
+    ///     As for :meth:`schedule`; a non-positive ``f_max`` or ``tol``.
+    #[pyo3(signature = (method = "none", samples = 1001, f_max = 20.0, tol = 0.01, coulomb = false, **settings))]
+    #[allow(clippy::too_many_arguments)]
+    fn max_frequency(
+        &self,
+        py: Python<'_>,
+        method: &str,
+        samples: i64,
+        f_max: f64,
+        tol: f64,
+        coulomb: bool,
+        settings: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<Option<f64>> {
+        let s = settings_from(method, settings)?;
+        let n = sample_count(samples)?;
+        let (f_max, tol) = (positive("f_max", f_max)?, positive("tol", tol)?);
+        let model = dynamics(self, coulomb);
+        let motor = &self.params().motor;
+        py.detach(|| sched::max_frequency(&model, motor, &AdeptCycle::default(), n, &s, f_max, tol)).or_value_error()
+    }
+}
