@@ -28,7 +28,7 @@
 use nalgebra::{Matrix3, Matrix3x4, Matrix4, Matrix6x4, RowVector4, Rotation3, Unit, Vector2, Vector3, Vector6};
 use std::f64::consts::PI;
 
-use pmc_kin::{Configuration, Joints, Kinematics, PmcParams};
+use pmc_kin::{Configuration, Joints, Kinematics, PmcParams, Pose};
 
 /// Number of rigid bodies in the model.
 pub const N_BODIES: usize = 11;
@@ -123,8 +123,9 @@ pub struct BodySet {
     pub bodies: [MassProperties; N_BODIES],
     /// Centre of the payload in the peppermill frame (m): where an external wrench acts.
     pub payload_com: Vector3<f64>,
-    /// Screws and nuts whose centre of mass lies on their rotation axis: their `rho` does not
-    /// depend on the rotation angle, which saves the trigonometry in the hot path.
+    /// Screws, nuts and the peppermill when their centre of mass lies on their rotation axis:
+    /// their `rho` does not depend on the rotation angle, which saves the trigonometry in the hot
+    /// path.
     com_on_axis: [bool; N_BODIES],
     /// Axial moments of inertia `k' I k` (kg m^2), constant for a body turning about fixed `k`.
     axial: [f64; N_BODIES],
@@ -205,7 +206,7 @@ impl BodySet {
                 _ => Vector3::z(),
             };
             axial[b] = k.dot(&(bodies[b].inertia * k));
-            com_on_axis[b] = b < 6 && bodies[b].com.cross(&k).norm() == 0.0;
+            com_on_axis[b] = (b < 6 || b == 10) && bodies[b].com.cross(&k).norm() == 0.0;
         }
         BodySet { kin, bodies, payload_com: cl, com_on_axis, axial }
     }
@@ -295,7 +296,7 @@ impl BodySet {
         let d_d = k.drive_outputs(psi_d);
         let xd = jinv * psi_d;
         // x_ddot with Psi_ddot = 0: -J^-1 J_dot x_dot.
-        let xdd = -(jinv * (k.jacobian_dot(cfg, &xd) * xd));
+        let xdd = self.pose_acceleration_bias(cfg, &xd);
         let mut vals = Rates { u: [d_d[0], d_d[2]], chi: [0.0; 2], vartheta: [d_d[1], -d_d[3]], elbow: [[0.0; 2]; 2], gamma: [0.0; 2], pose: xd.into() };
         let mut bias = Rates { u: [0.0; 2], chi: [0.0; 2], vartheta: [0.0; 2], elbow: [[0.0; 2]; 2], gamma: [0.0; 2], pose: xdd.into() };
         let l2 = k.l * k.l;
@@ -316,6 +317,23 @@ impl BodySet {
             bias.gamma[i] = (w.x * wdd.y - w.y * wdd.x) / l2;
         }
         (vals, bias)
+    }
+
+    /// The pose acceleration with `Psi_ddot = 0`, `-J^-1 J_dot x_dot`, in closed form: with
+    /// `u_ddot = 0` and `vartheta_ddot = 0`, `x_ddot = y_ddot = 0` and the loop closure gives
+    /// each collar's vertical acceleration, `w_h h_ddot = -(vartheta_dot^2 w . E + |w_dot|^2)`.
+    fn pose_acceleration_bias(&self, cfg: &Configuration, xd: &Pose) -> Pose {
+        let k = &self.kin;
+        let mut hdd = [0.0; 2];
+        for (i, h) in hdd.iter_mut().enumerate() {
+            let lc = &cfg.limbs[i];
+            let w = lc.forearm();
+            let pd = k.collar_rate(i, xd);
+            let vd = w.dot(&pd) / lc.cross;
+            let wd = pd - Vector2::new(-lc.elbow.y, lc.elbow.x) * vd;
+            *h = -(vd * vd * w.dot(&lc.elbow) + wd.norm_squared()) / w.y;
+        }
+        Pose::new(0.0, 0.0, 0.5 * (hdd[0] + hdd[1]), (hdd[1] - hdd[0]) / (2.0 * k.c()))
     }
 
     /// World vector of a limb-plane vector `(a, h)` of limb `i`.
@@ -344,7 +362,8 @@ impl BodySet {
             out[6 + i] = (n, frame(lc.elbow / self.kin.r));
             out[8 + i] = (n, frame(lc.forearm() / self.kin.l));
         }
-        out[10] = (Vector3::z(), Some(*Rotation3::from_axis_angle(&Vector3::z_axis(), cfg.pose[3]).matrix()));
+        let pm = if self.com_on_axis[10] { None } else { Some(*Rotation3::from_axis_angle(&Vector3::z_axis(), cfg.pose[3]).matrix()) };
+        out[10] = (Vector3::z(), pm);
         out
     }
 
