@@ -216,8 +216,16 @@ pub fn optimal_retiming(dynamics: &Dynamics, motor: &Motor, before: &Evaluated, 
     for _pass in 0..3 {
         let friction: Vec<Joints> = (0..n).map(|k| dynamics.friction_torque(&(path.qp[k] * sdot[k]))).collect();
         // Lower bound: gravity and friction alone.
-        let mut lo = (0..n).map(|k| (path.c[k] + friction[k]).amax() / limit).fold(0.0_f64, f64::max);
+        let floor = (0..n).map(|k| (path.c[k] + friction[k]).amax() / limit).fold(0.0_f64, f64::max);
+        let mut lo = floor;
         let mut hi = before.effort.peak_torque_ratio.max(lo) * (1.0 + 1e-9) + 1e-12;
+        // Later passes only move the bound slightly: bracket the previous one (checked below).
+        if let Some((prev, _)) = &best {
+            if path.min_time(prev * 0.99, limit, &friction, &mut scratch).is_none_or(|p| p.time > 1.0) {
+                lo = (prev * 0.99).max(floor);
+                hi = hi.min(prev * 1.01).max(lo);
+            }
+        }
         // Make sure hi is feasible within T (the original speeds may exceed the limit).
         let mut found = path.min_time(hi, limit, &friction, &mut scratch).filter(|p| p.time <= 1.0);
         let mut grow = 0;
@@ -231,6 +239,9 @@ pub fn optimal_retiming(dynamics: &Dynamics, motor: &Motor, before: &Evaluated, 
         }
         let mut profile = found.expect("checked above");
         for _ in 0..iterations {
+            if hi - lo <= 1e-10 * hi {
+                break;
+            }
             let mid = 0.5 * (lo + hi);
             match path.min_time(mid, limit, &friction, &mut scratch) {
                 Some(p) if p.time <= 1.0 => {
