@@ -1,0 +1,78 @@
+"""The MCAP trace of a closed-loop simulation (``pmc run examples/simulate.toml``) reads back with
+the ``mcap`` package: every channel has a JSON Schema, messages decode, the simulation channels
+are there with consistent counts and times, and the torques add up (applied = feed-forward +
+feedback without saturation)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+SIM_TOPICS = ["/sim/state", "/sim/torque", "/sim/tracking", "/sim/observer"]
+
+
+@pytest.fixture(scope="module")
+def sim_trace(pmc_bin, repo_root, tmp_path_factory) -> dict:
+    out = tmp_path_factory.mktemp("sim_out")
+    proc = subprocess.run(
+        [str(pmc_bin), "run", "examples/simulate.toml", "--out", str(out), "--json"],
+        cwd=repo_root, capture_output=True, text=True, timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads(proc.stdout)
+    messages: dict[str, list] = defaultdict(list)
+    encodings = {}
+    with open(out / "trace.mcap", "rb") as f:
+        for schema, channel, message in make_reader(f).iter_messages(log_time_order=False):
+            encodings[channel.topic] = (channel.message_encoding, schema.encoding, json.loads(schema.data))
+            messages[channel.topic].append((message.log_time, json.loads(message.data)))
+    return {"messages": messages, "encodings": encodings, "summary": summary}
+
+
+def test_every_channel_is_json_with_a_json_schema(sim_trace):
+    for topic, (msg_enc, schema_enc, schema) in sim_trace["encodings"].items():
+        assert msg_enc == "json" and schema_enc == "jsonschema", topic
+        assert schema.get("type") == "object" and schema.get("properties"), topic
+
+
+def test_simulation_channels_are_present_and_consistent(sim_trace):
+    msgs = sim_trace["messages"]
+    for topic in SIM_TOPICS:
+        assert topic in msgs, f"missing {topic}; have {sorted(msgs)}"
+    counts = {t: len(msgs[t]) for t in SIM_TOPICS}
+    assert len(set(counts.values())) == 1, counts
+    n = counts["/sim/state"]
+    assert 100 < n <= 5000, n
+    times = np.array([lt for lt, _ in msgs["/sim/state"]], dtype=np.int64)
+    times.sort()
+    assert np.all(np.diff(times) > 0)
+    # Three cycles at 4 Hz: the trace spans 0.75 s, less one (decimated) control period.
+    assert 0.70e9 < times[-1] - times[0] <= 0.75e9
+    for topic in SIM_TOPICS:
+        for _, m in msgs[topic]:
+            assert all(np.isfinite(v) for v in m.values() if isinstance(v, float)), topic
+
+
+def test_torques_add_up_and_errors_match_the_summary(sim_trace):
+    msgs = sim_trace["messages"]
+    torque = [m for _, m in msgs["/sim/torque"]]
+    keys = torque[0].keys()
+    for motor in ["1L", "1R", "2L", "2R"]:
+        assert {f"tau_{motor}", f"ff_{motor}", f"fb_{motor}"} <= set(keys), sorted(keys)
+    for m in torque[:: max(1, len(torque) // 50)]:
+        for motor in ["1L", "1R", "2L", "2R"]:
+            applied, ff, fb = m[f"tau_{motor}"], m[f"ff_{motor}"], m[f"fb_{motor}"]
+            assert abs(applied - ff - fb) <= 1e-9 * max(1.0, abs(applied))
+    track = [m for _, m in msgs["/sim/tracking"]]
+    pos = np.array([m["position_error_mm"] for m in track])
+    reported = sim_trace["summary"]["simulation"]["tracking_error"]["position_max_mm"]
+    # The summary is over the last cycle at the full rate; the trace is decimated, all cycles.
+    last = [m["position_error_mm"] for lt, m in msgs["/sim/tracking"] if lt >= 0.5e9]
+    assert max(last) <= reported * (1 + 1e-9) and max(last) >= 0.5 * reported
+    assert np.all(pos >= 0.0) and pos.max() < 1.0
