@@ -7,7 +7,9 @@
 //! 2. evaluate the reference at `t_k` (quintic Hermite interpolation of the Cartesian reference,
 //!    inverse kinematics, and the inverse dynamics for the feed-forward `tau_d`);
 //! 3. LQR: `sigma_p = J_p psi_m`, `sigma_v` from the observer, `tau = K (sigma_d - sigma) + tau_d`
-//!    (eq. 17); PID: `tau = PID(psi_ref - psi_m, psi_d_ref - psi_d_m) (+ tau_d)` with the speed
+//!    (eq. 17); the observer runs on the error model of eq. (13) (`e = sigma - sigma_d`, input
+//!    `v = tau - tau_d`), which the feed-forward makes accurate, rather than on the drive model
+//!    alone, whose mismatch with the coupled robot would bias the speed estimate; PID: `tau = PID(psi_ref - psi_m, psi_d_ref - psi_d_m) (+ tau_d)` with the speed
 //!    from the encoder's backward difference, as a servo drive measures it;
 //! 4. optionally saturate at the motors' peak torque; hold over `[t_k, t_k + h]`;
 //! 5. integrate the plant by `substeps` RK4 steps.
@@ -362,12 +364,15 @@ pub fn simulate(
     let mut x: State = state(&psi0, &r0.psi_d);
     if let Controller::Lqr(b) = &mut ctrl {
         let (lqr, obs) = &mut **b;
-        obs.reset(&lqr.norm.sigma(&measure(&psi0), &r0.psi_d));
+        // The observer runs on the error dynamics of eq. (13), e = sigma - sigma_d with input
+        // v = tau - tau_d: start from the measured position error and zero speed error.
+        obs.reset(&(lqr.norm.sigma(&measure(&psi0), &r0.psi_d) - lqr.norm.sigma(&r0.psi, &r0.psi_d)));
     }
     let steps = (settings.cycles as f64 * period * fs).round() as usize;
     let steady_from = ((settings.cycles - 1) as f64 * period * fs).round() as usize;
     let mut hist = SimulationHistory::default();
     let mut tau_prev = r0.tau_d;
+    let mut tau_d_prev = r0.tau_d;
     let mut psi_m_prev = measure(&psi0);
     let mut stats = Stats::default();
     let kin = &dynamics.bodies.kin;
@@ -391,8 +396,14 @@ pub fn simulate(
             Controller::Lqr(b) => {
                 let (lqr, obs) = &mut **b;
                 let sp = lqr.norm.sigma_p(&psi_m);
-                let sv = obs.step(&sp, &tau_prev);
-                (lqr.torque_split(&sp, &sv, &lqr.norm.sigma(&r.psi, &r.psi_d), &ff), sv)
+                let sigma_d = lqr.norm.sigma(&r.psi, &r.psi_d);
+                let e_p = sp - sigma_d.fixed_rows::<4>(0);
+                // Observer of the speed error from the position error and v = tau - tau_d over
+                // the last period (the linear model is the error model of eq. 13, which the
+                // inverse-dynamics feed-forward makes accurate); sigma_v = sigma_v_d + e_v.
+                let e_v = obs.step(&e_p, &(tau_prev - tau_d_prev));
+                let sv = sigma_d.fixed_rows::<4>(4) + e_v;
+                (lqr.torque_split(&sp, &sv, &sigma_d, &ff), sv)
             }
         };
         let over_torque = tau.iter().any(|v| v.abs() > motor.peak_torque);
@@ -454,6 +465,7 @@ pub fn simulate(
             return Err(diverged("state is not finite".into()));
         }
         tau_prev = tau;
+        tau_d_prev = r.tau_d;
     }
     let n = stats.count.max(1) as f64;
     let summary = SimulationSummary {

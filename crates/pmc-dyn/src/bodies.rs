@@ -211,6 +211,12 @@ impl BodySet {
         BodySet { kin, bodies, payload_com: cl, com_on_axis, axial }
     }
 
+    /// Whether screw `b` (0-3) turns about an axis through its centre of mass, so that its twist
+    /// is `[e psi_dot_b; 0]`: it adds only its axial inertia to `I[b][b]`.
+    pub fn screw_is_pure_rotor(&self, b: usize) -> bool {
+        b < 4 && self.com_on_axis[b]
+    }
+
     /// Forearm angle `gamma_i` of limb `i` in its plane (rad): `w = l (cos gamma, sin gamma)`.
     fn gamma(cfg: &Configuration, i: usize) -> f64 {
         let w = cfg.limbs[i].forearm();
@@ -372,9 +378,8 @@ impl BodySet {
         let jinv = self.kin.jacobian_inverse(cfg);
         let rows = self.rate_rows(cfg, &jinv);
         let frames = self.orientations(cfg);
-        let mut out = [BodyState { axis: Vector3::zeros(), rho: Vector3::zeros(), axial_inertia: 0.0, omega_row: RowVector4::zeros(), velocity: Matrix3x4::zeros() }; N_BODIES];
         let rows3 = |e: &Vector3<f64>, r: &RowVector4<f64>| e * r;
-        for b in 0..N_BODIES {
+        let out: [BodyState; N_BODIES] = std::array::from_fn(|b| {
             let props = &self.bodies[b];
             let (k, rot) = frames[b];
             let rho = match rot {
@@ -408,8 +413,8 @@ impl BodySet {
                 }
             };
             let velocity = origin + k.cross(&rho) * omega;
-            out[b] = BodyState { axis: k, rho, axial_inertia: self.axial[b], omega_row: omega, velocity };
-        }
+            BodyState { axis: k, rho, axial_inertia: self.axial[b], omega_row: omega, velocity }
+        });
         BodyStates { body: out, jacobian_inverse: jinv }
     }
 

@@ -203,11 +203,15 @@ impl Dynamics {
         let bias = self.bodies.acceleration_bias(cfg, &states, psi_d);
         let mut m = Matrix4::zeros();
         let mut h = Joints::zeros();
-        for ((s, props), (wd_b, a_b)) in states.body.iter().zip(&self.bodies.bodies).zip(&bias) {
-            let vt = s.velocity.transpose();
+        for (b, ((s, props), (wd_b, a_b))) in states.body.iter().zip(&self.bodies.bodies).zip(&bias).enumerate() {
+            if b < 4 && self.bodies.screw_is_pure_rotor(b) {
+                // A screw whose centre of mass is on its axis: T = [e_b; 0], no bias, no weight.
+                m[(b, b)] += s.axial_inertia;
+                continue;
+            }
             let wt = s.omega_row.transpose();
-            m += wt * s.omega_row * s.axial_inertia + vt * s.velocity * props.mass;
-            h += wt * (s.axial_inertia * wd_b) + vt * ((a_b - self.gravity) * props.mass);
+            m += wt * s.omega_row * s.axial_inertia + s.velocity.tr_mul(&s.velocity) * props.mass;
+            h += wt * (s.axial_inertia * wd_b) + s.velocity.tr_mul(&((a_b - self.gravity) * props.mass));
         }
         if self.options.external_wrench.is_some() {
             h -= self.applied(cfg, &states).1;

@@ -55,6 +55,12 @@ fn poles_to_py<'py>(py: Python<'py>, z: &[c64]) -> Bound<'py, PyArray1<Complex64
     complex_to_py(py, z.iter().map(|z| (z.re, z.im)))
 }
 
+/// A pair of float matrices (e.g. `(A, B)`).
+type MatrixPair<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>);
+
+/// Two float matrices and a complex vector (`(P, K, poles)` / `(K, S, E)`).
+type CareOutput<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<Complex64>>);
+
 /// The arguments of `care` / `lqr` as faer matrices.
 type CareArgs = (Mat<f64>, Mat<f64>, Mat<f64>, Mat<f64>, Option<Mat<f64>>);
 
@@ -111,7 +117,7 @@ pub fn py_care<'py>(
     Q: &Bound<'py, PyAny>,
     R: &Bound<'py, PyAny>,
     N: Option<&Bound<'py, PyAny>>,
-) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<Complex64>>)> {
+) -> PyResult<CareOutput<'py>> {
     let (a, b, q, r, n) = care_args(A, B, Q, R, N)?;
     let s = pmc_ctrl::care(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), n.as_ref().map(|n| n.as_ref())).or_value_error()?;
     Ok((faer_to_py(py, &s.p)?, faer_to_py(py, &s.k)?, poles_to_py(py, &s.closed_loop_poles)))
@@ -148,7 +154,7 @@ pub fn py_lqr<'py>(
     Q: &Bound<'py, PyAny>,
     R: &Bound<'py, PyAny>,
     N: Option<&Bound<'py, PyAny>>,
-) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<Complex64>>)> {
+) -> PyResult<CareOutput<'py>> {
     let (a, b, q, r, n) = care_args(A, B, Q, R, N)?;
     let (k, s, e) = pmc_ctrl::lqr(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), n.as_ref().map(|n| n.as_ref())).or_value_error()?;
     Ok((faer_to_py(py, &k)?, faer_to_py(py, &s)?, poles_to_py(py, &e)))
@@ -331,7 +337,7 @@ impl SimulationResult {
     /// dict: Summary of the last cycle: ``controller`` (str), ``sample_rate`` (Hz),
     /// ``cycle_time`` (s), ``cycles``; ``max_torque``, ``rms_torque`` (N m), ``max_speed``
     /// (rad/s), (4,) arrays; ``tracking_error`` (dict: ``position_max_mm``, ``position_rms_mm``,
-    /// ``orientation_max_deg``, ``orientation_rms_deg``, ``joint_max_rad`` (4,)); 
+    /// ``orientation_max_deg``, ``orientation_rms_deg``, ``joint_max_rad`` (4,));
     /// ``torque_limit_fraction``, ``speed_limit_fraction`` (fractions of control periods beyond
     /// the motor's peak torque or maximum speed); ``observer_error_max`` (m/s);
     /// ``closed_loop_poles`` (complex array, 1/s).
@@ -352,6 +358,10 @@ impl SimulationResult {
         )
     }
 }
+
+/// Most control periods a simulation may record (its histories take about 420 bytes per period,
+/// so this caps them near 2 GB; an allocation failure would abort the interpreter, not raise).
+const MAX_RECORDED_PERIODS: f64 = 5.0e6;
 
 fn controller_kind(controller: &str) -> PyResult<ControllerKind> {
     controller.parse::<ControllerKind>().map_err(value_error)
@@ -417,7 +427,7 @@ impl Robot {
         py: Python<'py>,
         frequency: f64,
         limb_inertia_at: Option<&Bound<'py, PyAny>>,
-    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>)> {
+    ) -> PyResult<MatrixPair<'py>> {
         let ss = DriveModels::new(self.params(), &drive_options(limb_inertia_at)?).and_then(|m| m.state_space(frequency)).or_value_error()?;
         Ok((smatrix_to_py(py, &ss.a)?, smatrix_to_py(py, &ss.b)?))
     }
@@ -452,7 +462,7 @@ impl Robot {
         drive: i64,
         frequency: f64,
         limb_inertia_at: Option<&Bound<'py, PyAny>>,
-    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>)> {
+    ) -> PyResult<MatrixPair<'py>> {
         let ss = DriveModel::new(self.params(), drive_index(drive)?, &drive_options(limb_inertia_at)?)
             .and_then(|m| m.state_space(frequency))
             .or_value_error()?;
@@ -513,6 +523,12 @@ impl Robot {
         coulomb: bool,
     ) -> PyResult<SimulationResult> {
         let kind = controller_kind(controller)?;
+        let periods = cycles as f64 * reference.inner().duration() * sample_rate;
+        if record && periods > MAX_RECORDED_PERIODS {
+            return Err(value_error(format!(
+                "{periods:.0} control periods ({cycles} cycles at {sample_rate} Hz) exceed the {MAX_RECORDED_PERIODS:.0} that may be recorded; pass record=False for the summary alone"
+            )));
+        }
         let ctrl = ControllerSettings {
             kind,
             sample_rate,

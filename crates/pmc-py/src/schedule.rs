@@ -367,7 +367,7 @@ fn critical_list<'py>(py: Python<'py>, points: &[CriticalPoint]) -> PyResult<Bou
 #[pyo3(signature = (t, curves, fraction = 0.8))]
 pub fn critical_points<'py>(py: Python<'py>, t: &Bound<'py, PyAny>, curves: &Bound<'py, PyAny>, fraction: f64) -> PyResult<Bound<'py, PyList>> {
     let t = curve(t, "t")?;
-    if t.len() < 2 || t.windows(2).any(|w| !(w[1] > w[0])) {
+    if t.len() < 2 || t.windows(2).any(|w| w[1] <= w[0]) {
         return Err(value_error(format!("t: expected at least 2 strictly increasing times, got {} samples", t.len())));
     }
     let arr = float_array(curves, "curves", "(4, N)")?;

@@ -213,8 +213,12 @@ pub fn optimal_retiming(dynamics: &Dynamics, motor: &Motor, before: &Evaluated, 
     // Friction on the original timing first (s_dot = 1 in normalised time).
     let mut sdot: Vec<f64> = vec![1.0; n];
     let mut best: Option<(f64, Profile)> = None;
-    for _pass in 0..3 {
+    for pass in 0..3 {
         let friction: Vec<Joints> = (0..n).map(|k| dynamics.friction_torque(&(path.qp[k] * sdot[k]))).collect();
+        // Without friction the first pass is already exact.
+        if pass > 0 && friction.iter().all(|f| f.amax() == 0.0) {
+            break;
+        }
         // Lower bound: gravity and friction alone.
         let floor = (0..n).map(|k| (path.c[k] + friction[k]).amax() / limit).fold(0.0_f64, f64::max);
         let mut lo = floor;

@@ -198,8 +198,9 @@ def report(out, robot, fig1, fig3, schedules, rows, curves, sweep_time, fig9):
         "",
         "## Fig. 3: motor accelerations at 1 Hz",
         "Peak |psi_dd| per motor (rad/s^2): " + ", ".join(f"{MOTORS[m]} {v:.0f}" for m, v in enumerate(fig3["peak_acceleration"])) + ".",
-        "The paper shows four acceleration peaks per half cycle pair at t/T = 0.15, 0.31, 0.69, 0.85 on its own time law; "
-        "pmc's blended quintic time law puts its peaks where its segments start and end, so the times differ.",
+        "The paper shows its acceleration peaks at t/T = 0.15, 0.31, 0.69, 0.85 on its own (unpublished) time law; "
+        "pmc's blended quintic time law puts its peaks where its segments start and end: the shape (rest-to-rest peaks, "
+        "both motors of a drive alike) agrees, the peak times differ.",
         "",
         "## Table 1 and Fig. 4-5: velocity scheduling at 1 Hz, same cycle time",
         "",

@@ -1,0 +1,387 @@
+"""Velocity scheduling through the Python bindings, cross-checked against established packages:
+
+- the peak finders against ``scipy.signal.find_peaks``, ``peak_prominences`` and ``peak_widths``;
+- the time-scaling integrals against ``scipy.integrate.quad``;
+- the optimal re-timing's torque bound against ``toppra`` (TOPP-RA, Pham & Pham 2018): at the
+  bound pmc reports, toppra's minimum time along the same path equals the cycle time.
+"""
+
+from __future__ import annotations
+
+import logging
+import re
+import warnings
+
+import numpy as np
+import pytest
+import scipy.integrate
+import scipy.signal
+
+import pmc
+
+METHODS = ["none", "table1", "auto", "optimized", "optimal"]
+
+
+def robot_with(robot: pmc.Robot, **values) -> pmc.Robot:
+    """The robot with some TOML values replaced (``key = value`` lines, first occurrence)."""
+    text = robot.to_toml_str()
+    for key, value in values.items():
+        text, n = re.subn(rf"(?m)^{key} = .*$", f"{key} = {value!r}", text, count=1)
+        assert n == 1, key
+    return pmc.Robot.from_toml_str(text)
+
+
+@pytest.fixture(scope="module")
+def cycle() -> pmc.CartesianTrajectory:
+    return pmc.adept_cycle(1.0, samples=1001)
+
+
+@pytest.fixture(scope="module")
+def schedules(robot, cycle) -> dict[str, pmc.Schedule]:
+    return {m: robot.schedule(cycle, method=m) for m in METHODS}
+
+
+def torque_curves(robot: pmc.Robot, cycle: pmc.CartesianTrajectory) -> np.ndarray:
+    j = robot.joint_trajectory(cycle)
+    return robot.inverse_dynamics(j.psi, j.psi_d, j.psi_dd)
+
+
+def smooth_random_curves(rng: np.random.Generator, count: int = 40, n: int = 2001) -> list[np.ndarray]:
+    """Sums of random sinusoids, some with flat tops (clipped) and repeated values (rounded)."""
+    t = np.linspace(0.0, 1.0, n)
+    curves = []
+    for k in range(count):
+        x = sum(rng.normal() * np.sin(2 * np.pi * (rng.integers(1, 12) * t + rng.uniform())) for _ in range(6))
+        if k % 4 == 1:
+            x = np.minimum(x, np.quantile(x, 0.9))
+        if k % 4 == 2:
+            x = np.round(x, 1)
+        curves.append(x)
+    return curves
+
+
+# --------------------------------------------------------------------------- peaks vs scipy
+
+
+def assert_peaks_agree(x: np.ndarray) -> dict:
+    ours = pmc.find_peaks(x)
+    p, _ = scipy.signal.find_peaks(x)
+    prom, lb, rb = scipy.signal.peak_prominences(x, p)
+    np.testing.assert_array_equal(ours["peaks"], p)
+    np.testing.assert_allclose(ours["prominences"], prom, rtol=1e-15, atol=0)
+    np.testing.assert_array_equal(ours["left_bases"], lb)
+    np.testing.assert_array_equal(ours["right_bases"], rb)
+    return ours
+
+
+def assert_widths_agree(x: np.ndarray, peaks: dict, rng: np.random.Generator) -> int:
+    """Our width at an absolute level vs scipy's ``peak_widths`` at the equivalent ``rel_height``
+    (with our prominence data), for levels from the top to below the bases."""
+    checked = 0
+    rms = np.sqrt(np.mean(x**2))
+    for i, (p, prom) in enumerate(zip(peaks["peaks"], peaks["prominences"])):
+        if prom <= 0:
+            continue
+        data = (np.array([prom]), peaks["left_bases"][i : i + 1], peaks["right_bases"][i : i + 1])
+        levels = [x[p] - prom * f for f in (0.0, 0.25, 0.5, 1.0, 1.3)] + [x[p] - prom * rng.uniform(0, 1.5)]
+        if rms <= x[p]:
+            levels.append(rms)
+        for level in levels:
+            rel = (x[p] - level) / prom
+            with warnings.catch_warnings():  # rel_height = 0: "some peaks have a width of 0"
+                warnings.filterwarnings("ignore", message="some peaks have a width of 0")
+                _, _, left, right = scipy.signal.peak_widths(x, [p], rel_height=rel, prominence_data=data)
+            ours = pmc.peak_width_at(x, int(p), float(level))
+            np.testing.assert_allclose(ours, (left[0], right[0]), rtol=0, atol=1e-9 * len(x))
+            checked += 1
+    return checked
+
+
+def test_peaks_agree_with_scipy_on_the_adept_torques(robot, cycle, rng):
+    tau = torque_curves(robot, cycle)
+    checked = 0
+    for m in range(4):
+        for x in (np.abs(tau[:, m]), tau[:, m], -tau[:, m]):
+            peaks = assert_peaks_agree(x)
+            assert len(peaks["peaks"]) >= 5
+            checked += assert_widths_agree(x, peaks, rng)
+    assert checked > 100
+
+
+def test_peaks_agree_with_scipy_on_random_smooth_curves(rng):
+    checked = 0
+    for x in smooth_random_curves(rng):
+        checked += assert_widths_agree(x, assert_peaks_agree(x), rng)
+    assert checked > 500
+
+
+def test_peaks_edge_cases_and_errors():
+    for x in ([], [1.0], [1.0, 2.0], [0.0, 1.0, 1.0, 0.0], [3.0, 2.0, 1.0], [0.0, 2.0, 2.0, 2.0, 0.0, 1.0, 0.0]):
+        assert_peaks_agree(np.array(x, dtype=float))
+    peaks = pmc.find_peaks([0, 1, 0])
+    assert peaks["peaks"].dtype == np.int64 and peaks["prominences"].dtype == np.float64
+    with pytest.raises(ValueError, match=r"x\[1\] = NaN is not finite"):
+        pmc.find_peaks([0.0, np.nan, 0.0])
+    with pytest.raises(ValueError, match=r"x: expected shape \(N,\), got \(2, 2\)"):
+        pmc.find_peaks(np.zeros((2, 2)))
+    with pytest.raises(ValueError, match=r"peak = 2 is not a peak of x \(find_peaks gives \[1, 3\]\)"):
+        pmc.peak_width_at([0, 1, 0, 2, 0], 2, 0.5)
+    with pytest.raises(ValueError, match="level = 1.5 must be finite and at most x\\[peak\\] = 1"):
+        pmc.peak_width_at([0, 1, 0, 2, 0], 1, 1.5)
+
+
+def test_critical_points(robot, cycle, schedules):
+    tau = torque_curves(robot, cycle)
+    points = pmc.critical_points(cycle.t, np.abs(tau).T, fraction=0.8)
+    assert points == schedules["auto"].critical_points
+    assert len(points) >= 2
+    top = np.abs(tau).max()
+    for c in points:
+        x = np.abs(tau[:, c["motor"]])
+        k = int(np.searchsorted(cycle.t, c["t"]))
+        assert cycle.t[k] == c["t"] and x[k] == c["height"]
+        rms = np.sqrt(np.trapezoid(x**2, cycle.t) / cycle.duration)
+        assert c["rms"] == pytest.approx(rms, rel=1e-12)
+        assert c["height"] > c["rms"] and c["height"] >= 0.8 * top - 1e-15
+        assert c["span"][0] < c["t"] < c["span"][1]
+    # One motor alone (nothing to merge across motors): each span ends where the curve crosses
+    # its RMS level or, if it stays above it down to the peak's base, at the base (scipy's rule).
+    alone = np.zeros((4, len(cycle.t)))
+    alone[2] = np.abs(tau[:, 2])
+    single = pmc.critical_points(cycle.t, alone, fraction=0.5)
+    assert single and all(c["motor"] == 2 for c in single)
+    peaks = pmc.find_peaks(alone[2])
+    bases = cycle.t[np.concatenate([peaks["left_bases"], peaks["right_bases"]])]
+    crossings = 0
+    for c in single:
+        for edge in c["span"]:
+            value = np.interp(edge, cycle.t, alone[2])
+            if value == pytest.approx(c["rms"], rel=1e-9):
+                crossings += 1
+            else:
+                assert value > c["rms"] and np.isclose(bases, edge, rtol=0, atol=1e-15).any()
+    assert crossings >= len(single)
+    # Lower fractions find at least as many points; the times are sorted.
+    more = pmc.critical_points(cycle.t, np.abs(tau).T, fraction=0.3)
+    assert len(more) >= len(points)
+    assert [c["t"] for c in more] == sorted(c["t"] for c in more)
+    with pytest.raises(ValueError, match=r"curves: expected shape \(4, 1001\)"):
+        pmc.critical_points(cycle.t, np.abs(tau))
+    with pytest.raises(ValueError, match="fraction = 1.5 must be in"):
+        pmc.critical_points(cycle.t, np.abs(tau).T, fraction=1.5)
+    with pytest.raises(ValueError, match="strictly increasing"):
+        pmc.critical_points(cycle.t[::-1], np.abs(tau).T)
+
+
+# --------------------------------------------------------------------------- time scaling
+
+
+@pytest.mark.parametrize("periodic", [True, False])
+def test_time_scaling_integrates_to_the_cycle_time(periodic, rng):
+    cases = [(1.0, pmc.table1_regions(1.0)), (0.25, pmc.table1_regions(0.25))]
+    for _ in range(6):
+        period = rng.uniform(0.2, 2.0)
+        regions = [(rng.uniform(0, period), rng.uniform(-0.4, 1.5), rng.uniform(0.03, 0.4) * period) for _ in range(3)]
+        cases.append((period, regions))
+    for period, regions in cases:
+        s = pmc.TimeScaling(period, regions, periodic=periodic)
+        assert s.period == period and s.periodic == periodic
+        assert s.regions == [tuple(map(float, r)) for r in regions]
+        points = sorted(r[0] for r in regions)
+        total, _ = scipy.integrate.quad(s.c_t, 0.0, period, points=points, epsabs=1e-14, epsrel=1e-13, limit=200)
+        assert total == pytest.approx(period, rel=1e-11)
+        for t in rng.uniform(0, period, 5):
+            part, _ = scipy.integrate.quad(s.c_t, 0.0, t, epsabs=1e-14, epsrel=1e-13, limit=200)
+            assert s.new_time(t) == pytest.approx(part, rel=1e-10, abs=1e-13)
+        # The normalisation is T over the integral of the raw function c = C_t / normalisation.
+        raw, _ = scipy.integrate.quad(lambda t: s.c_t(t) / s.normalisation, 0.0, period, points=points, limit=200)
+        assert s.normalisation == pytest.approx(period / raw, rel=1e-10)
+        # The derivative against central differences.
+        t = rng.uniform(0.05 * period, 0.95 * period, 20)
+        h = 1e-6 * period
+        np.testing.assert_allclose(s.c_t_dot(t), (s.c_t(t + h) - s.c_t(t - h)) / (2 * h), rtol=1e-6, atol=1e-6 / period)
+
+
+def test_time_scaling_is_vectorised():
+    s = pmc.TimeScaling(1.0, pmc.table1_regions(1.0))
+    assert isinstance(s.c_t(0.3), float) and isinstance(s.new_time(1), float)
+    t = np.linspace(0, 1, 12).reshape(3, 4)
+    for f in (s.c_t, s.c_t_dot, s.new_time):
+        out = f(t)
+        assert out.shape == (3, 4)
+        np.testing.assert_array_equal(out.ravel(), [f(float(v)) for v in t.ravel()])
+    assert s.c_t([0.1, 0.2]).shape == (2,)
+    assert s.new_time(1.0) == 1.0 and s.new_time(0.0) == 0.0
+    # Periodic: C_t wraps.
+    assert s.c_t(0.0) == pytest.approx(s.c_t(1.0), rel=1e-14)
+    assert "TimeScaling(period=1" in repr(s)
+
+
+def test_time_scaling_errors():
+    with pytest.raises(ValueError, match="cycle time T = -1 s must be positive"):
+        pmc.TimeScaling(-1.0, [])
+    with pytest.raises(ValueError, match=r"region 1: B = 0 s must be positive"):
+        pmc.TimeScaling(1.0, [(0.2, 0.5, 0.1), (0.5, 0.5, 0.0)])
+    with pytest.raises(ValueError, match=r"region 0: t_i = 1.2 s is outside the cycle"):
+        pmc.TimeScaling(1.0, [(1.2, 0.5, 0.1)])
+    with pytest.raises(ValueError, match="time would run backwards"):
+        pmc.TimeScaling(1.0, [(0.2, 0.5, 0.1), (0.6, -1.5, 0.1)])
+    with pytest.raises(ValueError, match=r"regions: expected shape \(K, 3\)"):
+        pmc.TimeScaling(1.0, [(0.2, 0.5)])
+    s = pmc.TimeScaling(1.0, [])
+    assert s.c_t(0.4) == 1.0 and s.normalisation == 1.0
+    with pytest.raises(ValueError, match="t = NaN is not finite"):
+        s.c_t(float("nan"))
+    with pytest.raises(ValueError, match="t is not finite at flat index 1"):
+        s.new_time([0.0, np.inf])
+    with pytest.raises(ValueError, match="period = 0 must be positive"):
+        pmc.table1_regions(0.0)
+
+
+def test_retime_is_the_chain_rule(cycle):
+    s = pmc.TimeScaling(1.0, pmc.table1_regions(1.0))
+    new = s.retime(cycle)
+    np.testing.assert_allclose(new.t, s.new_time(cycle.t), rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(new.x, cycle.x)
+    c = s.c_t(cycle.t)[:, None]
+    np.testing.assert_allclose(new.xd, cycle.xd / c, rtol=1e-14, atol=1e-16)
+    expected = cycle.xdd / c**2 - cycle.xd * s.c_t_dot(cycle.t)[:, None] / c**3
+    np.testing.assert_allclose(new.xdd, expected, rtol=1e-13, atol=1e-13)
+    assert new.duration == cycle.duration
+    # Independent: the retimed rates are the derivatives of the retimed poses (finite differences).
+    fine = s.retime(pmc.adept_cycle(1.0, samples=20001))
+    fd = np.gradient(fine.x, fine.t, axis=0)
+    assert np.abs(fd - fine.xd)[5:-5].max() < 1e-4 * np.abs(fine.xd).max()
+    # The discrete variant agrees to discretisation error.
+    disc = s.retime_discrete(pmc.adept_cycle(1.0, samples=20001))
+    np.testing.assert_allclose(disc.t, fine.t, atol=1e-6)
+    with pytest.raises(ValueError, match=r"trajectory spans \[0, 0.5\] s, but the scaling is for \[0, 1\] s"):
+        s.retime(pmc.adept_cycle(2.0))
+
+
+# --------------------------------------------------------------------------- scheduling
+
+
+def test_every_method_keeps_the_cycle_time(robot, schedules, cycle):
+    for m, s in schedules.items():
+        assert s.method == m
+        assert s.cycle_time == cycle.duration
+        assert s.scheduled_cycle_time == pytest.approx(cycle.duration, abs=1e-12)
+        assert s.t_after[0] == 0.0 and s.t_after[-1] == pytest.approx(cycle.duration, abs=1e-12)
+        assert (np.diff(s.t_after) > 0).all()
+        np.testing.assert_array_equal(s.t_before, cycle.t)
+        assert (s.c_t > 0).all()
+        # Poses stay, times move; C_t = dt'/dt.
+        np.testing.assert_array_equal(s.trajectory.x, cycle.x)
+        np.testing.assert_allclose(np.gradient(s.t_after, s.t_before), s.c_t, rtol=2e-2)
+        # The reported torques are the inverse dynamics of the retimed motion.
+        j = s.joint_trajectory
+        np.testing.assert_allclose(s.torque_after, robot.inverse_dynamics(j.psi, j.psi_d, j.psi_dd), rtol=1e-12, atol=1e-14)
+        np.testing.assert_array_equal(s.psi_dd_after, j.psi_dd)
+        np.testing.assert_allclose(s.effort_after["peak_torque"], np.abs(s.torque_after).max(axis=0), rtol=1e-15)
+        np.testing.assert_allclose(s.peak_torque_reduction, 1 - np.abs(s.torque_after).max() / np.abs(s.torque_before).max(), rtol=1e-12)
+        assert (s.regions == []) == (m in ("none", "optimal"))
+        assert (s.optimal_bound is None) == (m != "optimal")
+    np.testing.assert_allclose(schedules["none"].c_t, 1.0)
+    np.testing.assert_allclose(schedules["table1"].regions, pmc.table1_regions(1.0), rtol=1e-15)
+
+
+@pytest.mark.parametrize("frequency", [1.0, 3.0])
+def test_optimal_is_never_worse(robot, frequency, schedules):
+    if frequency == 1.0:
+        runs = schedules
+    else:
+        cycle = pmc.adept_cycle(frequency, samples=1001)
+        runs = {m: robot.schedule(cycle, method=m) for m in METHODS}
+    best = np.abs(runs["optimal"].torque_after).max()
+    for m, s in runs.items():
+        assert best <= np.abs(s.torque_after).max() * (1 + 2e-3), m
+    assert runs["optimal"].peak_torque_reduction > 0.3
+    # The bound is the optimal peak torque ratio (friction evaluated afterwards: a grid tolerance).
+    opt = runs["optimal"]
+    assert opt.optimal_bound * robot.motor_peak_torque == pytest.approx(best, rel=2e-3)
+
+
+def test_schedule_settings(robot, cycle, schedules):
+    s = robot.schedule(cycle, method="auto", auto_gain=0.5, auto_width=2.0, signal="acceleration", periodic=False)
+    assert s.regions != schedules["auto"].regions
+    mine = robot.schedule(cycle, method="table1", table1=[(0.5, 0.2, 0.1)])
+    np.testing.assert_allclose(mine.regions, [(0.5, 0.2, 0.1)], rtol=1e-15)
+    coarse = robot.schedule(cycle, method="optimal", bisection_iterations=5)
+    assert coarse.optimal_bound >= schedules["optimal"].optimal_bound
+    with pytest.raises(ValueError, match="unknown schedule method `fast`"):
+        robot.schedule(cycle, method="fast")
+    with pytest.raises(TypeError, match="unknown schedule setting `gain`"):
+        robot.schedule(cycle, gain=1.0)
+    with pytest.raises(TypeError, match="periodic: expected a bool"):
+        robot.schedule(cycle, periodic="yes")
+    with pytest.raises(ValueError, match="auto_gain = -1 must be non-negative"):
+        robot.schedule(cycle, auto_gain=-1.0)
+    with pytest.raises(ValueError, match="signal = \"jerk\""):
+        robot.schedule(cycle, signal="jerk")
+    with pytest.raises(ValueError, match="bisection_iterations = 0 must be in 1..=200"):
+        robot.schedule(cycle, method="optimal", bisection_iterations=0)
+    with pytest.raises(ValueError, match="unreachable"):
+        moved = pmc.CartesianTrajectory(cycle.t, cycle.x + [0.0, 2.0, 0.0, 0.0], cycle.xd, cycle.xdd)
+        robot.schedule(moved)
+    assert "Schedule(method=optimal" in repr(schedules["optimal"])
+
+
+def test_max_frequency(robot):
+    limit = robot.frequency_limit()
+    plain = robot.max_frequency(method="none")
+    assert plain == pytest.approx(min(limit["peak_torque_frequency"], limit["speed_frequency"]), abs=0.011)
+    assert robot.max_frequency(method="optimal") > plain + 0.1
+    assert robot.max_frequency(method="none", f_max=1.0) == 1.0
+    with pytest.raises(ValueError, match="tol = 0 must be positive"):
+        robot.max_frequency(tol=0.0)
+
+
+# --------------------------------------------------------------------------- toppra cross-check
+
+
+def toppra_min_time(robot: pmc.Robot, joint: pmc.JointTrajectory, torque_limit: float, gridpoints: np.ndarray) -> float:
+    """toppra's minimum time (s) to run ``joint``'s path, rest to rest, within ``|tau| <= torque_limit``.
+
+    The path is a cubic spline through the motor angles with ``s = t / T``. toppra's seidel
+    solver uses absolute thresholds (1e-10) on the constraint coefficients, which the PMC's small
+    torques along a unit-length path fall below (it then reports the path uncontrollable at the
+    rest points), so torques are passed in units of 1e-4 N m.
+    """
+    toppra = pytest.importorskip("toppra")
+    import toppra.algorithm
+    import toppra.constraint
+
+    logging.getLogger("toppra").setLevel(logging.ERROR)
+    unit = 1e-4
+    period = joint.t[-1]
+    path = toppra.SplineInterpolator(joint.t / period, joint.psi)
+
+    def inv_dyn(q, qd, qdd):  # toppra calls it with one (dof,) row at a time
+        return robot.inverse_dynamics(q, qd, qdd) / unit
+
+    tau_lim = np.tile([-1.0, 1.0], (4, 1)) * torque_limit / unit
+    pc = toppra.constraint.JointTorqueConstraint(
+        inv_dyn, tau_lim, np.zeros(4), discretization_scheme=toppra.constraint.DiscretizationType.Interpolation
+    )
+    algo = toppra.algorithm.TOPPRA([pc], path, gridpoints=gridpoints, solver_wrapper="seidel")
+    traj = algo.compute_trajectory(0, 0)
+    assert traj is not None, "toppra found no parameterisation"
+    return traj.duration
+
+
+@pytest.mark.parametrize("frequency", [1.0, 3.0])
+def test_optimal_bound_agrees_with_toppra(robot, frequency):
+    frictionless = robot_with(robot, viscous_damping=0.0)
+    cycle = pmc.adept_cycle(frequency, samples=1001)
+    s = frictionless.schedule(cycle, method="optimal")
+    lam = s.optimal_bound
+    limit = lam * frictionless.motor_peak_torque
+    joint = frictionless.joint_trajectory(cycle)
+    period = cycle.duration
+    grid = joint.t / period
+    duration = toppra_min_time(frictionless, joint, limit, grid)
+    assert duration == pytest.approx(period, rel=1e-2)
+    # A finer toppra grid agrees too; a 5 % lower bound cannot make the cycle time.
+    assert toppra_min_time(frictionless, joint, limit, np.linspace(0, 1, 2001)) == pytest.approx(period, rel=1e-2)
+    assert toppra_min_time(frictionless, joint, 0.95 * limit, grid) > 1.01 * period
