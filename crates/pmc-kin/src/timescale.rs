@@ -106,8 +106,8 @@ pub struct TimeScaling {
 
 impl TimeScaling {
     /// Validate and normalise. `C_t > 0` is checked on a grid of 20 points per smallest
-    /// half-width (at least 4096 over the cycle) refined by golden-section search around the
-    /// lowest grid values.
+    /// half-width (at least 512 over the cycle) refined by golden-section search around the
+    /// lowest grid value.
     pub fn new(period: f64, regions: Vec<GaussianRegion>, periodic: bool) -> Result<Self, ScalingError> {
         if !(period.is_finite() && period > 0.0) {
             return Err(ScalingError::Period(period));
@@ -208,7 +208,7 @@ impl TimeScaling {
             return Ok(());
         }
         let b_min = self.regions.iter().fold(f64::INFINITY, |m, r| m.min(r.b_i));
-        let n = ((20.0 * self.period / b_min).ceil() as usize).clamp(4096, 2_000_000);
+        let n = ((20.0 * self.period / b_min).ceil() as usize).clamp(512, 2_000_000);
         let h = self.period / n as f64;
         let raw = |t: f64| self.raw(t).0;
         // Lowest grid point, then golden-section refinement in its neighbourhood.
@@ -258,7 +258,8 @@ impl TimeScaling {
         let (mut t, mut xd, mut xdd) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
         for k in 0..n {
             let tk = traj.t()[k];
-            let (c, cd) = (self.c_t(tk), self.c_t_dot(tk));
+            let (c, cd) = self.raw(tk);
+            let (c, cd) = (c * self.norm, cd * self.norm);
             let (v, a) = (traj.xd()[k], traj.xdd()[k]);
             t.push(self.new_time(tk));
             xd.push(v / c);

@@ -19,7 +19,7 @@ use argmin::core::{CostFunction, Executor, State};
 use argmin::solver::neldermead::NelderMead;
 use serde::{Deserialize, Serialize};
 
-use pmc_dyn::{highest_frequency, torque_trajectory, DynError, Dynamics, MotorCheck};
+use pmc_dyn::{highest_frequency, DynError, Dynamics, MotorCheck};
 use pmc_kin::timescale::{table1_regions, GaussianRegion, ScalingError, TimeScaling};
 use pmc_kin::{AdeptCycle, CartesianTrajectory, JointTrajectory, Joints, Motor, TrajectoryError};
 
@@ -183,8 +183,23 @@ pub struct Evaluated {
 
 /// Inverse kinematics and dynamics along a trajectory, and its effort against the motors.
 pub fn evaluate(dynamics: &Dynamics, motor: &Motor, cartesian: CartesianTrajectory) -> Result<Evaluated, ScheduleError> {
-    let joint = cartesian.to_joint(&dynamics.bodies.kin)?;
-    let torque: Vec<Joints> = torque_trajectory(dynamics, &joint)?.iter().map(|b| b.total).collect();
+    // One inverse-kinematics pass gives both the motor motion and the configuration for the
+    // inverse dynamics (no forward kinematics needed).
+    let kin = &dynamics.bodies.kin;
+    let n = cartesian.len();
+    let (mut psi, mut psi_d, mut psi_dd, mut torque) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
+    for k in 0..n {
+        let (x, xd, xdd) = (&cartesian.x()[k], &cartesian.xd()[k], &cartesian.xdd()[k]);
+        let cfg = kin
+            .configuration(x)
+            .map_err(|source| TrajectoryError::Kinematics { index: k, t: cartesian.t()[k], source })?;
+        let js = kin.joint_state_at(&cfg, xd, xdd);
+        torque.push(dynamics.inverse_dynamics_at(&cfg, &js.psi_d, &js.psi_dd).total);
+        psi.push(js.psi);
+        psi_d.push(js.psi_d);
+        psi_dd.push(js.psi_dd);
+    }
+    let joint = JointTrajectory::new(cartesian.t().to_vec(), psi, psi_d, psi_dd)?;
     let check = MotorCheck::new(motor, joint.t(), joint.psi_d(), &torque);
     let effort = Effort {
         peak_torque: check.peak_torque,
