@@ -100,6 +100,9 @@ pub struct TimeScaling {
     periodic: bool,
     /// Number of images either side per region (periodic wrap), so truncation < 1e-17.
     images: Vec<i32>,
+    /// `int_0^0`-offsets: per region, the sum over its images of `erf(-sqrt(3) c / B)` terms
+    /// times `A B sqrt(pi/3)/2`, so that `int_0^t c` needs one erf per image.
+    offsets: Vec<f64>,
     /// `T / int_0^T c`.
     norm: f64,
 }
@@ -123,11 +126,18 @@ impl TimeScaling {
                 return Err(ScalingError::Magnitude { region, a_i: r.a_i });
             }
         }
-        let images = regions
+        let images: Vec<i32> = regions
             .iter()
             .map(|r| if periodic { (r.b_i / period * (40.0_f64 / 3.0).sqrt()).ceil() as i32 + 1 } else { 0 })
             .collect();
-        let mut s = TimeScaling { period, regions, periodic, images, norm: 1.0 };
+        let s3 = 3.0_f64.sqrt();
+        let half_sqrt_pi_3 = 0.5 * (PI / 3.0).sqrt();
+        let offsets = regions
+            .iter()
+            .zip(&images)
+            .map(|(r, &k): (&GaussianRegion, &i32)| (-k..=k).map(|j| r.a_i * r.b_i * half_sqrt_pi_3 * libm::erf(-s3 * (r.t_i + j as f64 * period) / r.b_i)).sum::<f64>())
+            .collect();
+        let mut s = TimeScaling { period, regions, periodic, images, offsets, norm: 1.0 };
         let total = s.raw_integral(period);
         s.norm = period / total;
         s.check_positive()?;
@@ -176,11 +186,13 @@ impl TimeScaling {
         let mut total = t;
         let s3 = 3.0_f64.sqrt();
         let half_sqrt_pi_3 = 0.5 * (PI / 3.0).sqrt();
-        for (r, &k) in self.regions.iter().zip(&self.images) {
+        for ((r, &k), off) in self.regions.iter().zip(&self.images).zip(&self.offsets) {
+            let scale = r.a_i * r.b_i * half_sqrt_pi_3;
             for j in -k..=k {
                 let c = r.t_i + j as f64 * self.period;
-                total += r.a_i * r.b_i * half_sqrt_pi_3 * (libm::erf(s3 * (t - c) / r.b_i) - libm::erf(s3 * (0.0 - c) / r.b_i));
+                total += scale * libm::erf(s3 * (t - c) / r.b_i);
             }
+            total -= off;
         }
         total
     }
