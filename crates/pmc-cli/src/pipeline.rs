@@ -571,7 +571,11 @@ mod tests {
         let s = summary.schedule.as_ref().unwrap();
         assert_eq!(s.method, Method::Auto);
         assert!((s.cycle_time - s.scheduled_cycle_time).abs() < 1e-12 && (s.cycle_time - 1.0).abs() < 1e-12);
-        assert_eq!(s.peak_torque_after, summary.dynamics.peak_torque_nm);
+        // The same torques, from the inverse-kinematics configuration (schedule) and from the
+        // forward-kinematics one (dynamics summary): equal to rounding.
+        for m in 0..4 {
+            assert!((s.peak_torque_after[m] - summary.dynamics.peak_torque_nm[m]).abs() <= 1e-12 * s.peak_torque_after[m]);
+        }
         assert!(s.peak_torque_reduction > 0.05 && !s.regions.is_empty(), "{s:?}");
         assert!(!s.max_frequency_searched && s.max_frequency_before.is_none());
         assert!(summary.trajectory.source.ends_with("scheduled (auto)"), "{}", summary.trajectory.source);
