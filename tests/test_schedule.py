@@ -133,7 +133,14 @@ def test_peaks_edge_cases_and_errors():
 def test_critical_points(robot, cycle, schedules):
     tau = torque_curves(robot, cycle)
     points = pmc.critical_points(cycle.t, np.abs(tau).T, fraction=0.8)
-    assert points == schedules["auto"].critical_points
+    # The scheduler's torques come from the inverse-kinematics configuration, these from the
+    # forward-kinematics one: the same to rounding.
+    reference = schedules["auto"].critical_points
+    assert len(points) == len(reference)
+    for a, b in zip(points, reference):
+        assert a.keys() == b.keys() and a["motor"] == b["motor"]
+        for k in a:
+            np.testing.assert_allclose(a[k], b[k], rtol=1e-12, atol=1e-15, err_msg=k)
     assert len(points) >= 2
     top = np.abs(tau).max()
     for c in points:
