@@ -15,7 +15,8 @@
 //! 5. integrate the plant by `substeps` RK4 steps.
 //!
 //! A run whose motor-angle error exceeds `max_tracking_error`, that leaves the workspace, or
-//! produces a non-finite value stops with [`SimError::Diverged`] (time and state).
+//! produces a non-finite value stops with [`DynError::Diverged`] (time and state), wrapped in
+//! [`SimError::Dynamics`].
 
 use nalgebra::Vector4;
 use serde::{Deserialize, Serialize};
@@ -33,18 +34,6 @@ use crate::pid::{JointPid, PidConfig};
 /// A simulation failed.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
 pub enum SimError {
-    /// The run diverged.
-    #[error("simulation diverged at t = {t:.6} s (psi = {psi:?} rad, psi_d = {psi_d:?} rad/s): {reason}")]
-    Diverged {
-        /// Time (s).
-        t: f64,
-        /// Motor angles (rad).
-        psi: [f64; 4],
-        /// Motor speeds (rad/s).
-        psi_d: [f64; 4],
-        /// What happened.
-        reason: String,
-    },
     /// The reference is not reachable.
     #[error("reference at t = {t:.6} s: {source}")]
     Reference {
@@ -57,7 +46,7 @@ pub enum SimError {
     /// Controller design failed.
     #[error(transparent)]
     Control(#[from] CtrlError),
-    /// Dynamics failed outside the loop.
+    /// Dynamics failed, or the run diverged ([`DynError::Diverged`]: time and state).
     #[error(transparent)]
     Dynamics(#[from] DynError),
     /// A setting is invalid.
@@ -381,7 +370,7 @@ pub fn simulate(
         let t = k as f64 * h;
         let (psi, psi_d) = split(&x);
         let r = refs.at(t)?;
-        let diverged = |reason: String| SimError::Diverged { t, psi: psi.into(), psi_d: psi_d.into(), reason };
+        let diverged = |reason: String| SimError::Dynamics(DynError::Diverged { t, psi: psi.into(), psi_d: psi_d.into(), reason });
         let err = (r.psi - psi).amax();
         if !(err <= settings.max_tracking_error) {
             return Err(diverged(format!("motor-angle error {err:.4} rad exceeds {} rad", settings.max_tracking_error)));

@@ -2,7 +2,7 @@
 //! RK4's order shows when the step is halved, divergence and unreachable references are errors.
 
 use pmc_ctrl::sim::{simulate, ControllerKind, ControllerSettings, SimError, SimulationSettings};
-use pmc_dyn::Dynamics;
+use pmc_dyn::{DynError, Dynamics};
 use pmc_kin::{AdeptCycle, Joints, PmcParams};
 
 fn setup() -> (PmcParams, Dynamics) {
@@ -68,7 +68,7 @@ fn divergence_and_unreachable_references_are_errors() {
     c.pid.bandwidth_hz = 400.0;
     let s = SimulationSettings { cycles: 1, ..Default::default() };
     match simulate(&p, &d, &traj, &c, &s) {
-        Err(SimError::Diverged { t, psi, .. }) => assert!(t > 0.0 && psi.iter().all(|v| v.is_finite())),
+        Err(SimError::Dynamics(DynError::Diverged { t, psi, .. })) => assert!(t > 0.0 && psi.iter().all(|v| v.is_finite())),
         other => panic!("expected divergence, got {other:?}"),
     }
     let far = AdeptCycle { start: [2.0, 2.0, -0.4, 0.0], ..AdeptCycle::at_frequency(1.0) }.sample(101).unwrap();
