@@ -23,13 +23,18 @@ pub const MAX_SIM_MESSAGES: usize = 5000;
 /// Stride of the `/sim/*` channels for `n` control periods: `decimate` if given, else the
 /// smallest stride that keeps at most [`MAX_SIM_MESSAGES`] messages.
 pub fn sim_stride(n: usize, decimate: Option<usize>) -> usize {
-    decimate.unwrap_or_else(|| n.div_ceil(MAX_SIM_MESSAGES)).max(1)
+    decimate
+        .unwrap_or_else(|| n.div_ceil(MAX_SIM_MESSAGES))
+        .max(1)
 }
 
 /// The parts of `/motors/torque` after the totals `tau_*`: field prefix and what it is.
 const TORQUE_PARTS: [(&str, &str); 5] = [
     ("inertial", "inertial torque I Psi_ddot"),
-    ("velocity_product", "Coriolis and centrifugal torque C Psi_dot"),
+    (
+        "velocity_product",
+        "Coriolis and centrifugal torque C Psi_dot",
+    ),
     ("gravity", "torque holding against gravity"),
     ("friction", "torque against viscous and Coulomb friction"),
     ("external", "torque resisting the external wrench"),
@@ -47,7 +52,10 @@ pub struct Field {
 impl Field {
     /// A field from its name and description (with unit).
     pub fn new(name: impl Into<String>, description: impl Into<String>) -> Self {
-        Field { name: name.into(), description: description.into() }
+        Field {
+            name: name.into(),
+            description: description.into(),
+        }
     }
 }
 
@@ -83,7 +91,9 @@ pub fn json_schema(channel: &Channel) -> serde_json::Value {
     for f in &channel.fields {
         properties.insert(f.name.clone(), number(&f.description));
     }
-    let required: Vec<&str> = std::iter::once("t").chain(channel.fields.iter().map(|f| f.name.as_str())).collect();
+    let required: Vec<&str> = std::iter::once("t")
+        .chain(channel.fields.iter().map(|f| f.name.as_str()))
+        .collect();
     serde_json::json!({
         "$schema": "https://json-schema.org/draft/2020-12/schema",
         "title": channel.schema_name,
@@ -111,7 +121,10 @@ fn motor_channel<'a>(
         topic,
         schema_name,
         description: quantity.into(),
-        fields: MOTORS.iter().map(|m| Field::new(*m, format!("{quantity} of motor {} ({unit})", &m[4..]))).collect(),
+        fields: MOTORS
+            .iter()
+            .map(|m| Field::new(*m, format!("{quantity} of motor {} ({unit})", &m[4..])))
+            .collect(),
         times,
         stride: 1,
         values: Box::new(move |k| data[k].iter().copied().collect()),
@@ -121,7 +134,12 @@ fn motor_channel<'a>(
 /// One field per motor: `{prefix}_{1L..2R}`, described as `{what} of motor {id} ({unit})`.
 fn motor_fields(prefix: &str, what: &str, unit: &str) -> impl Iterator<Item = Field> {
     let (prefix, what, unit) = (prefix.to_string(), what.to_string(), unit.to_string());
-    MOTOR_IDS.into_iter().map(move |m| Field::new(format!("{prefix}_{m}"), format!("{what} of motor {m} ({unit})")))
+    MOTOR_IDS.into_iter().map(move |m| {
+        Field::new(
+            format!("{prefix}_{m}"),
+            format!("{what} of motor {m} ({unit})"),
+        )
+    })
 }
 
 /// Fields of a pose with its derivatives, in the order of `CartesianTrajectory`'s x, xd, xdd.
@@ -140,15 +158,30 @@ const POSE_FIELDS: [(&str, &str); 12] = [
     ("phidd", "angular acceleration of phi (rad/s^2)"),
 ];
 
-fn pose_channel<'a>(topic: &'static str, schema_name: &'static str, description: String, cart: &'a pmc_kin::CartesianTrajectory) -> Channel<'a> {
+fn pose_channel<'a>(
+    topic: &'static str,
+    schema_name: &'static str,
+    description: String,
+    cart: &'a pmc_kin::CartesianTrajectory,
+) -> Channel<'a> {
     Channel {
         topic,
         schema_name,
         description,
-        fields: POSE_FIELDS.iter().map(|(n, d)| Field::new(*n, *d)).collect(),
+        fields: POSE_FIELDS
+            .iter()
+            .map(|(n, d)| Field::new(*n, *d))
+            .collect(),
         times: cart.t(),
         stride: 1,
-        values: Box::new(|k| cart.x()[k].iter().chain(cart.xd()[k].iter()).chain(cart.xdd()[k].iter()).copied().collect()),
+        values: Box::new(|k| {
+            cart.x()[k]
+                .iter()
+                .chain(cart.xd()[k].iter())
+                .chain(cart.xdd()[k].iter())
+                .copied()
+                .collect()
+        }),
     }
 }
 

@@ -31,7 +31,9 @@ pub enum CliError {
     #[error("dynamics: {0}")]
     Dynamics(#[from] DynError),
     /// Some samples of the trajectory are out of reach of the robot (or singular).
-    #[error("trajectory is not reachable: {unreachable} of {samples} samples fail; first: {first}")]
+    #[error(
+        "trajectory is not reachable: {unreachable} of {samples} samples fail; first: {first}"
+    )]
     Unreachable {
         /// Number of samples.
         samples: usize,
@@ -72,12 +74,18 @@ pub enum CliError {
 impl CliError {
     /// A scenario error from its origin and message.
     pub fn scenario(origin: impl Into<String>, message: impl Into<String>) -> Self {
-        CliError::Scenario { origin: origin.into(), message: message.into() }
+        CliError::Scenario {
+            origin: origin.into(),
+            message: message.into(),
+        }
     }
 
     /// An IO error on `path`.
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        CliError::Io { path: path.into(), source }
+        CliError::Io {
+            path: path.into(),
+            source,
+        }
     }
 }
 

@@ -10,13 +10,20 @@ use std::time::Duration;
 use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use pmc_cli::pipeline::{compare_schedules, run_with_progress, Progress, ALL_METHODS};
-use pmc_cli::scenario::{parse_frequencies, CsvSpec, Frequencies, ScheduleSpec, SweepSpec, TrajectorySpec, DEFAULT_SAMPLES};
+use pmc_cli::scenario::{
+    parse_frequencies, CsvSpec, Frequencies, ScheduleSpec, SweepSpec, TrajectorySpec,
+    DEFAULT_SAMPLES,
+};
 use pmc_cli::{CliError, Scenario};
 use pmc_ctrl::schedule::Method;
 use pmc_ctrl::sim::{ControllerKind, ControllerSettings, SimulationSettings};
 
 #[derive(Parser)]
-#[command(name = "pmc", version, about = "Plan and check trajectories of the Peppermill Carrier (PMC) robot")]
+#[command(
+    name = "pmc",
+    version,
+    about = "Plan and check trajectories of the Peppermill Carrier (PMC) robot"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -95,7 +102,12 @@ struct OutputArgs {
 #[derive(Args)]
 struct ScheduleArgs {
     /// Adept cycle frequency (Hz); not needed with --trajectory.
-    #[arg(long, allow_negative_numbers = true, required_unless_present = "trajectory", conflicts_with = "trajectory")]
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        required_unless_present = "trajectory",
+        conflicts_with = "trajectory"
+    )]
     frequency: Option<f64>,
     /// Scheduling method: none, table1, auto, optimized (Nelder-Mead; slow) or optimal.
     #[arg(long, default_value = "auto", conflicts_with = "all")]
@@ -201,7 +213,10 @@ struct Bar {
 
 impl Bar {
     fn new() -> Self {
-        Bar { bar: ProgressBar::hidden(), terminal: std::io::stderr().is_terminal() }
+        Bar {
+            bar: ProgressBar::hidden(),
+            terminal: std::io::stderr().is_terminal(),
+        }
     }
 }
 
@@ -210,10 +225,13 @@ impl Progress for Bar {
         let bar = &self.bar;
         bar.set_draw_target(ProgressDrawTarget::hidden());
         let style = match total {
-            Some(_) => ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} ({elapsed}, ETA {eta})")
-                .map(|s| s.progress_chars("=> "))
-                .unwrap_or_else(|_| ProgressStyle::default_bar()),
-            None => ProgressStyle::with_template("{spinner} {msg} ({elapsed})").unwrap_or_else(|_| ProgressStyle::default_spinner()),
+            Some(_) => {
+                ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} ({elapsed}, ETA {eta})")
+                    .map(|s| s.progress_chars("=> "))
+                    .unwrap_or_else(|_| ProgressStyle::default_bar())
+            }
+            None => ProgressStyle::with_template("{spinner} {msg} ({elapsed})")
+                .unwrap_or_else(|_| ProgressStyle::default_spinner()),
         };
         bar.set_style(style);
         match total {
@@ -245,7 +263,11 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             let message = e.to_string();
-            let one_line: Vec<&str> = message.lines().map(str::trim).filter(|l| !l.is_empty()).collect();
+            let one_line: Vec<&str> = message
+                .lines()
+                .map(str::trim)
+                .filter(|l| !l.is_empty())
+                .collect();
             eprintln!("error: {}", one_line.join(" "));
             ExitCode::from(1)
         }
@@ -264,41 +286,94 @@ fn execute(command: Command) -> Result<(), CliError> {
     let (mut scenario, out, json, origin, style) = match command {
         Command::Run { scenario, output } => {
             let origin = scenario.display().to_string();
-            (Scenario::from_file(&scenario)?, output.out, output.json, origin, Print::Full)
+            (
+                Scenario::from_file(&scenario)?,
+                output.out,
+                output.json,
+                origin,
+                Print::Full,
+            )
         }
-        Command::Cycle { cycle, output } => (cycle.scenario(), output.out, output.json, "pmc cycle".to_string(), Print::Full),
-        Command::Torques { cycle, coulomb, output } => {
+        Command::Cycle { cycle, output } => (
+            cycle.scenario(),
+            output.out,
+            output.json,
+            "pmc cycle".to_string(),
+            Print::Full,
+        ),
+        Command::Torques {
+            cycle,
+            coulomb,
+            output,
+        } => {
             let mut s = cycle.scenario();
             s.dynamics.coulomb = coulomb;
-            (s, output.out, output.json, "pmc torques".to_string(), Print::Torques)
+            (
+                s,
+                output.out,
+                output.json,
+                "pmc torques".to_string(),
+                Print::Torques,
+            )
         }
         Command::Schedule(a) => return schedule(a),
         Command::Simulate(a) => {
             let mut s = Scenario::adept_cycle(a.frequency, a.samples);
             s.robot.file = a.robot;
             s.dynamics.frequency_limit = false;
-            s.schedule = a.schedule.map(|m| ScheduleSpec { max_frequency: false, ..ScheduleSpec::with_method(m) });
-            let mut c = ControllerSettings { kind: a.controller, feed_forward: if a.no_feed_forward { Some(false) } else if a.feed_forward { Some(true) } else { None }, ..ControllerSettings::default() };
+            s.schedule = a.schedule.map(|m| ScheduleSpec {
+                max_frequency: false,
+                ..ScheduleSpec::with_method(m)
+            });
+            let mut c = ControllerSettings {
+                kind: a.controller,
+                feed_forward: if a.no_feed_forward {
+                    Some(false)
+                } else if a.feed_forward {
+                    Some(true)
+                } else {
+                    None
+                },
+                ..ControllerSettings::default()
+            };
             if let Some(rate) = a.sample_rate {
                 c.sample_rate = rate;
             }
             s.controller = Some(c);
-            s.simulation = Some(SimulationSettings { cycles: a.cycles.unwrap_or(SimulationSettings::default().cycles), ..SimulationSettings::default() });
-            (s, a.output.out, a.output.json, "pmc simulate".to_string(), Print::Simulate)
+            s.simulation = Some(SimulationSettings {
+                cycles: a.cycles.unwrap_or(SimulationSettings::default().cycles),
+                ..SimulationSettings::default()
+            });
+            (
+                s,
+                a.output.out,
+                a.output.json,
+                "pmc simulate".to_string(),
+                Print::Simulate,
+            )
         }
         Command::Sweep(a) => {
             let first = a.frequencies.0.first().copied().unwrap_or(1.0);
             let mut s = Scenario::adept_cycle(first, a.samples);
             s.robot.file = a.robot;
             s.dynamics.frequency_limit = false;
-            let mut spec = SweepSpec { frequencies: a.frequencies, schedule: a.schedule, configs: None };
+            let mut spec = SweepSpec {
+                frequencies: a.frequencies,
+                schedule: a.schedule,
+                configs: None,
+            };
             if let Some(rate) = a.sample_rate {
                 let mut configs = spec.configs();
-                configs.iter_mut().for_each(|c| c.controller.sample_rate = rate);
+                configs
+                    .iter_mut()
+                    .for_each(|c| c.controller.sample_rate = rate);
                 spec.configs = Some(configs);
             }
             s.sweep = Some(spec);
-            s.simulation = Some(SimulationSettings { cycles: a.cycles.unwrap_or(SimulationSettings::default().cycles), ..SimulationSettings::default() });
+            s.simulation = Some(SimulationSettings {
+                cycles: a.cycles.unwrap_or(SimulationSettings::default().cycles),
+                ..SimulationSettings::default()
+            });
             s.output.trace = false;
             if a.out.is_some() {
                 s.output.sweep_csv = Some("sweep.csv".into());
@@ -313,8 +388,22 @@ fn execute(command: Command) -> Result<(), CliError> {
     let report = run_with_progress(&scenario, &Bar::new())?;
     let s = &report.summary;
     let text = match (json, style) {
-        (true, Print::Simulate) => s.simulation.as_ref().map(|r| r.to_json()).transpose()?.unwrap_or_default() + "\n",
-        (true, Print::Sweep) => s.sweep.as_ref().map(|r| r.to_json()).transpose()?.unwrap_or_default() + "\n",
+        (true, Print::Simulate) => {
+            s.simulation
+                .as_ref()
+                .map(|r| r.to_json())
+                .transpose()?
+                .unwrap_or_default()
+                + "\n"
+        }
+        (true, Print::Sweep) => {
+            s.sweep
+                .as_ref()
+                .map(|r| r.to_json())
+                .transpose()?
+                .unwrap_or_default()
+                + "\n"
+        }
         (true, _) => s.to_json()? + "\n",
         (false, Print::Full) => s.to_string(),
         (false, Print::Torques) => s.torques_text(),
@@ -335,7 +424,10 @@ fn schedule(a: ScheduleArgs) -> Result<(), CliError> {
     }
     s.robot.file = a.robot;
     s.dynamics.frequency_limit = false;
-    s.schedule = Some(ScheduleSpec { max_frequency: !a.no_max_frequency, ..ScheduleSpec::with_method(a.method) });
+    s.schedule = Some(ScheduleSpec {
+        max_frequency: !a.no_max_frequency,
+        ..ScheduleSpec::with_method(a.method)
+    });
     s.output.trace = a.trace.is_some();
     if let Some(dir) = a.trace {
         s.output.dir = dir;
@@ -343,7 +435,11 @@ fn schedule(a: ScheduleArgs) -> Result<(), CliError> {
     s.validate(origin)?;
     if a.all {
         let comparison = compare_schedules(&s, &ALL_METHODS, &Bar::new())?;
-        print(&if a.json { comparison.to_json()? + "\n" } else { comparison.to_string() });
+        print(&if a.json {
+            comparison.to_json()? + "\n"
+        } else {
+            comparison.to_string()
+        });
         return Ok(());
     }
     let mut report = run_with_progress(&s, &Bar::new())?;

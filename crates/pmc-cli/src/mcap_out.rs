@@ -47,7 +47,9 @@ impl Serialize for MessageJson<'_> {
 
 /// The MCAP file of `channels` and `metadata`, messages in time order across channels.
 pub fn to_bytes(channels: &[Channel], metadata: &[MetadataRecord]) -> Result<Vec<u8>, CliError> {
-    let options = WriteOptions::new().compression(None).library(format!("pmc {}", crate::VERSION));
+    let options = WriteOptions::new()
+        .compression(None)
+        .library(format!("pmc {}", crate::VERSION));
     let mut writer = Writer::with_options(Cursor::new(Vec::new()), options)?;
     let mut ids = Vec::with_capacity(channels.len());
     for c in channels {
@@ -63,11 +65,18 @@ pub fn to_bytes(channels: &[Channel], metadata: &[MetadataRecord]) -> Result<Vec
         }
     }
     order.sort_by_key(|&(ns, _, _)| ns);
-    let names: Vec<Vec<&str>> = channels.iter().map(|c| c.fields.iter().map(|f| f.name.as_str()).collect()).collect();
+    let names: Vec<Vec<&str>> = channels
+        .iter()
+        .map(|c| c.fields.iter().map(|f| f.name.as_str()).collect())
+        .collect();
     for (ns, i, k) in order {
         let c = &channels[i];
         let values = (c.values)(k);
-        let data = serde_json::to_vec(&MessageJson { t: c.times[k], names: &names[i], values: &values })?;
+        let data = serde_json::to_vec(&MessageJson {
+            t: c.times[k],
+            names: &names[i],
+            values: &values,
+        })?;
         let header = MessageHeader {
             channel_id: ids[i],
             sequence: u32::try_from(k).unwrap_or(u32::MAX),
@@ -77,7 +86,10 @@ pub fn to_bytes(channels: &[Channel], metadata: &[MetadataRecord]) -> Result<Vec
         writer.write_to_known_channel(&header, &data)?;
     }
     for (name, map) in metadata {
-        writer.write_metadata(&Metadata { name: name.clone(), metadata: map.clone() })?;
+        writer.write_metadata(&Metadata {
+            name: name.clone(),
+            metadata: map.clone(),
+        })?;
     }
     writer.finish()?;
     Ok(writer.into_inner().into_inner())

@@ -13,7 +13,9 @@ use std::time::Instant;
 use pmc_ctrl::schedule::{self, max_frequency, Method, Schedule, ScheduleSettings};
 use pmc_ctrl::sim::{simulate, sweep, ControllerKind, SimulationHistory, SweepPoint};
 use pmc_dyn::{adept_frequency_limit, torque_trajectory, DynOptions, Dynamics, TorqueBreakdown};
-use pmc_kin::{AdeptCycle, CartesianTrajectory, JointTrajectory, Kinematics, PmcParams, TrajectoryError};
+use pmc_kin::{
+    AdeptCycle, CartesianTrajectory, JointTrajectory, Kinematics, PmcParams, TrajectoryError,
+};
 use rayon::prelude::*;
 
 use crate::channels::{channels, sim_stride};
@@ -21,7 +23,8 @@ use crate::error::CliError;
 use crate::mcap_out;
 use crate::scenario::{Scenario, ScheduleSpec, TrajectorySpec, DEFAULT_SAMPLES};
 use crate::summary::{
-    FrequencyLimitSummary, MaxFrequency, Reachability, ScheduleComparison, ScheduleSummary, SimulationReport, Summary, SweepSummary,
+    FrequencyLimitSummary, MaxFrequency, Reachability, ScheduleComparison, ScheduleSummary,
+    SimulationReport, Summary, SweepSummary,
 };
 
 /// Everything a run computed, sample by sample (the trajectory arrays have one entry per sample).
@@ -116,7 +119,10 @@ fn load(scenario: &Scenario) -> Result<Loaded, CliError> {
     };
     let kin = Kinematics::new(&robot);
     let (cartesian, source) = match &scenario.trajectory {
-        TrajectorySpec::Adept(a) => (a.cycle().sample(a.samples)?, format!("Adept cycle at {} Hz", a.frequency)),
+        TrajectorySpec::Adept(a) => (
+            a.cycle().sample(a.samples)?,
+            format!("Adept cycle at {} Hz", a.frequency),
+        ),
         TrajectorySpec::Csv(c) => {
             let traj = CartesianTrajectory::from_csv_file(&c.path)?;
             if traj.t()[0] < 0.0 {
@@ -135,7 +141,15 @@ fn load(scenario: &Scenario) -> Result<Loaded, CliError> {
         });
     }
     let dynamics = Dynamics::with_options(&robot, scenario.dynamics.options());
-    Ok(Loaded { robot, dynamics, kin, cartesian, source, condition, reachability })
+    Ok(Loaded {
+        robot,
+        dynamics,
+        kin,
+        cartesian,
+        source,
+        condition,
+        reachability,
+    })
 }
 
 /// The Adept cycle's shape, if the trajectory is one.
@@ -148,14 +162,37 @@ fn adept_template(scenario: &Scenario) -> Option<AdeptCycle> {
 
 /// The highest Adept frequency within peak torque and speed under `settings`, and which limit
 /// is hit just above it.
-fn max_frequency_of(dynamics: &Dynamics, robot: &PmcParams, template: &AdeptCycle, settings: &ScheduleSettings, f_max: f64) -> Result<MaxFrequency, CliError> {
+fn max_frequency_of(
+    dynamics: &Dynamics,
+    robot: &PmcParams,
+    template: &AdeptCycle,
+    settings: &ScheduleSettings,
+    f_max: f64,
+) -> Result<MaxFrequency, CliError> {
     let samples = FREQUENCY_SEARCH_SAMPLES;
-    let hz = max_frequency(dynamics, &robot.motor, template, samples, settings, f_max, MAX_FREQUENCY_TOL)?;
+    let hz = max_frequency(
+        dynamics,
+        &robot.motor,
+        template,
+        samples,
+        settings,
+        f_max,
+        MAX_FREQUENCY_TOL,
+    )?;
     let limited_by = match hz {
         Some(f) if f < f_max => {
-            let above = AdeptCycle { frequency: (f + MAX_FREQUENCY_TOL).min(f_max), ..template.clone() };
-            let e = schedule::schedule(dynamics, &robot.motor, &above.sample(samples)?, settings)?.after.effort;
-            Some(if e.peak_torque_ratio >= e.speed_ratio { "peak torque" } else { "speed" })
+            let above = AdeptCycle {
+                frequency: (f + MAX_FREQUENCY_TOL).min(f_max),
+                ..template.clone()
+            };
+            let e = schedule::schedule(dynamics, &robot.motor, &above.sample(samples)?, settings)?
+                .after
+                .effort;
+            Some(if e.peak_torque_ratio >= e.speed_ratio {
+                "peak torque"
+            } else {
+                "speed"
+            })
         }
         _ => None,
     };
@@ -170,15 +207,38 @@ fn schedule_stage(
     spec: &ScheduleSpec,
     progress: &dyn Progress,
 ) -> Result<(Schedule, ScheduleSummary), CliError> {
-    let s = schedule::schedule(&loaded.dynamics, &loaded.robot.motor, &loaded.cartesian, &spec.settings)?;
+    let s = schedule::schedule(
+        &loaded.dynamics,
+        &loaded.robot.motor,
+        &loaded.cartesian,
+        &spec.settings,
+    )?;
     let (before, after) = match adept_template(scenario) {
         Some(template) if spec.max_frequency => {
             let f_max = scenario.dynamics.f_max;
-            let plain = ScheduleSettings { method: Method::None, ..spec.settings.clone() };
-            progress.start(&format!("max frequency, {} and {}", Method::None, spec.settings.method), None);
+            let plain = ScheduleSettings {
+                method: Method::None,
+                ..spec.settings.clone()
+            };
+            progress.start(
+                &format!(
+                    "max frequency, {} and {}",
+                    Method::None,
+                    spec.settings.method
+                ),
+                None,
+            );
             let (b, a) = rayon::join(
                 || max_frequency_of(&loaded.dynamics, &loaded.robot, &template, &plain, f_max),
-                || max_frequency_of(&loaded.dynamics, &loaded.robot, &template, &spec.settings, f_max),
+                || {
+                    max_frequency_of(
+                        &loaded.dynamics,
+                        &loaded.robot,
+                        &template,
+                        &spec.settings,
+                        f_max,
+                    )
+                },
             );
             progress.finish();
             (Some(b?), Some(a?))
@@ -186,7 +246,15 @@ fn schedule_stage(
         _ => (None, None),
     };
     let frequency = adept_template(scenario).map(|a| a.frequency);
-    let summary = ScheduleSummary::new(&s, &spec.settings, frequency, &loaded.robot, before, after, scenario.dynamics.f_max);
+    let summary = ScheduleSummary::new(
+        &s,
+        &spec.settings,
+        frequency,
+        &loaded.robot,
+        before,
+        after,
+        scenario.dynamics.f_max,
+    );
     Ok((s, summary))
 }
 
@@ -204,16 +272,26 @@ pub fn run_with_progress(scenario: &Scenario, progress: &dyn Progress) -> Result
         }
         None => (None, None),
     };
-    let cartesian = schedule.as_ref().map_or_else(|| loaded.cartesian.clone(), |s| s.after.cartesian.clone());
+    let cartesian = schedule
+        .as_ref()
+        .map_or_else(|| loaded.cartesian.clone(), |s| s.after.cartesian.clone());
     let joint = cartesian.to_joint(&loaded.kin)?;
     let dynamics = &loaded.dynamics;
     let torques = torque_trajectory(dynamics, &joint)?;
     // The frequency limit of the cycle as given; with a schedule its max-frequency search (before
     // and after) takes its place.
     let frequency_limit = match &scenario.trajectory {
-        TrajectorySpec::Adept(a) if scenario.dynamics.frequency_limit && scenario.schedule.is_none() => {
+        TrajectorySpec::Adept(a)
+            if scenario.dynamics.frequency_limit && scenario.schedule.is_none() =>
+        {
             let f_max = scenario.dynamics.f_max;
-            let limit = adept_frequency_limit(dynamics, &loaded.robot.motor, &a.adept, FREQUENCY_SEARCH_SAMPLES, f_max)?;
+            let limit = adept_frequency_limit(
+                dynamics,
+                &loaded.robot.motor,
+                &a.adept,
+                FREQUENCY_SEARCH_SAMPLES,
+                f_max,
+            )?;
             Some(FrequencyLimitSummary::new(&limit, f_max))
         }
         _ => None,
@@ -221,26 +299,65 @@ pub fn run_with_progress(scenario: &Scenario, progress: &dyn Progress) -> Result
     let sim_settings = scenario.simulation.clone().unwrap_or_default();
     let simulation = match &scenario.controller {
         Some(controller) => {
-            let result = simulate(&loaded.robot, dynamics, &cartesian, controller, &sim_settings)?;
+            let result = simulate(
+                &loaded.robot,
+                dynamics,
+                &cartesian,
+                controller,
+                &sim_settings,
+            )?;
             let stride = sim_stride(result.history.t.len(), scenario.output.decimate);
-            let report = SimulationReport::new(result.summary, controller, scenario.schedule.as_ref().map(|s| s.settings.method), stride);
-            let trace = SimulationTrace { controller: controller.kind, sample_rate: controller.sample_rate, history: result.history, stride };
+            let report = SimulationReport::new(
+                result.summary,
+                controller,
+                scenario.schedule.as_ref().map(|s| s.settings.method),
+                stride,
+            );
+            let trace = SimulationTrace {
+                controller: controller.kind,
+                sample_rate: controller.sample_rate,
+                history: result.history,
+                stride,
+            };
             Some((trace, report))
         }
         None => None,
     };
-    let sweep_summary = match (&scenario.sweep, adept_template(scenario), &scenario.trajectory) {
+    let sweep_summary = match (
+        &scenario.sweep,
+        adept_template(scenario),
+        &scenario.trajectory,
+    ) {
         (Some(spec), Some(template), TrajectorySpec::Adept(a)) => {
             let configs = spec.configs();
             let frequencies = &spec.frequencies.0;
-            let settings = scenario.schedule.as_ref().map(|s| s.settings.clone()).unwrap_or_default();
+            let settings = scenario
+                .schedule
+                .as_ref()
+                .map(|s| s.settings.clone())
+                .unwrap_or_default();
             progress.start("sweep", Some((frequencies.len() * configs.len()) as u64));
             let started = Instant::now();
             let tick = || progress.tick();
-            let points: Vec<SweepPoint> =
-                sweep(&loaded.robot, dynamics, &template, a.samples, frequencies, &configs, &settings, &sim_settings, &tick);
+            let points: Vec<SweepPoint> = sweep(
+                &loaded.robot,
+                dynamics,
+                &template,
+                a.samples,
+                frequencies,
+                &configs,
+                &settings,
+                &sim_settings,
+                &tick,
+            );
             progress.finish();
-            Some(SweepSummary::new(frequencies, &configs, points, &sim_settings, started.elapsed().as_secs_f64()))
+            Some(SweepSummary::new(
+                frequencies,
+                &configs,
+                points,
+                &sim_settings,
+                started.elapsed().as_secs_f64(),
+            ))
         }
         _ => None,
     };
@@ -260,7 +377,13 @@ pub fn run_with_progress(scenario: &Scenario, progress: &dyn Progress) -> Result
     if let Some(s) = &schedule_summary {
         source.push_str(&format!(", scheduled ({})", s.method));
     }
-    let mut summary = Summary::new(source, &trace.robot, &trace, loaded.reachability, frequency_limit);
+    let mut summary = Summary::new(
+        source,
+        &trace.robot,
+        &trace,
+        loaded.reachability,
+        frequency_limit,
+    );
     summary.schedule = schedule_summary;
     summary.simulation = sim_report;
     summary.sweep = sweep_summary;
@@ -273,19 +396,29 @@ pub fn run_with_progress(scenario: &Scenario, progress: &dyn Progress) -> Result
             ("robot".to_string(), trace.robot.to_toml_string()),
             ("version".to_string(), crate::VERSION.to_string()),
         ]);
-        files.push((out.mcap_path(), mcap_out::to_bytes(&channels(&trace), &[("pmc".into(), metadata)])?));
+        files.push((
+            out.mcap_path(),
+            mcap_out::to_bytes(&channels(&trace), &[("pmc".into(), metadata)])?,
+        ));
     }
     if let Some(path) = out.trajectory_csv_path() {
         files.push((path, trace.cartesian.to_csv_string().into_bytes()));
     }
     if let Some(sw) = &summary.sweep {
-        files.push((out.dir.join(&out.sweep_json), (serde_json::to_string_pretty(sw)? + "\n").into_bytes()));
+        files.push((
+            out.dir.join(&out.sweep_json),
+            (serde_json::to_string_pretty(sw)? + "\n").into_bytes(),
+        ));
         if let Some(name) = &out.sweep_csv {
             files.push((out.dir.join(name), sw.to_csv().into_bytes()));
         }
     }
     let summary_path = out.summary_path();
-    summary.outputs = files.iter().map(|(p, _)| p.clone()).chain(summary_path.clone()).collect();
+    summary.outputs = files
+        .iter()
+        .map(|(p, _)| p.clone())
+        .chain(summary_path.clone())
+        .collect();
     if let Some(path) = summary_path {
         files.push((path, (summary.to_json()? + "\n").into_bytes()));
     }
@@ -299,12 +432,21 @@ pub fn run_with_progress(scenario: &Scenario, progress: &dyn Progress) -> Result
 }
 
 /// The four scheduling methods of `pmc schedule --all`.
-pub const ALL_METHODS: [Method; 4] = [Method::Table1, Method::Auto, Method::Optimized, Method::Optimal];
+pub const ALL_METHODS: [Method; 4] = [
+    Method::Table1,
+    Method::Auto,
+    Method::Optimized,
+    Method::Optimal,
+];
 
 /// Schedule the scenario's trajectory by the unscheduled baseline (`none`) and each of `methods`
 /// (with the scenario's `[schedule]` settings, defaults if absent), in parallel, and compare
 /// them with the optimal bound (computed if `optimal` is not among `methods`). Writes nothing.
-pub fn compare_schedules(scenario: &Scenario, methods: &[Method], progress: &dyn Progress) -> Result<ScheduleComparison, CliError> {
+pub fn compare_schedules(
+    scenario: &Scenario,
+    methods: &[Method],
+    progress: &dyn Progress,
+) -> Result<ScheduleComparison, CliError> {
     let loaded = load(scenario)?;
     let base = scenario.schedule.clone().unwrap_or_default();
     let mut all = vec![Method::None];
@@ -316,7 +458,13 @@ pub fn compare_schedules(scenario: &Scenario, methods: &[Method], progress: &dyn
     let results: Vec<Result<ScheduleSummary, CliError>> = all
         .par_iter()
         .map(|&method| {
-            let spec = ScheduleSpec { settings: ScheduleSettings { method, ..base.settings.clone() }, ..base.clone() };
+            let spec = ScheduleSpec {
+                settings: ScheduleSettings {
+                    method,
+                    ..base.settings.clone()
+                },
+                ..base.clone()
+            };
             let r = schedule_stage(scenario, &loaded, &spec, &NoProgress).map(|(_, s)| s);
             progress.tick();
             r
@@ -325,16 +473,32 @@ pub fn compare_schedules(scenario: &Scenario, methods: &[Method], progress: &dyn
     progress.finish();
     let rows = results.into_iter().collect::<Result<Vec<_>, _>>()?;
     let keep = |m: Method| m == Method::None || methods.contains(&m);
-    let bound = rows.iter().find_map(|r| r.optimal_bound).unwrap_or(f64::NAN);
+    let bound = rows
+        .iter()
+        .find_map(|r| r.optimal_bound)
+        .unwrap_or(f64::NAN);
     let rows: Vec<ScheduleSummary> = rows.into_iter().filter(|r| keep(r.method)).collect();
     let samples = loaded.cartesian.len();
-    Ok(ScheduleComparison::new(loaded.source, samples, adept_template(scenario).map(|a| a.frequency), bound, rows))
+    Ok(ScheduleComparison::new(
+        loaded.source,
+        samples,
+        adept_template(scenario).map(|a| a.frequency),
+        bound,
+        rows,
+    ))
 }
 
 /// Condition number at each sample (NaN where unreachable) and the reachability of all samples.
-fn condition_numbers(cartesian: &CartesianTrajectory, kin: &Kinematics) -> (Vec<f64>, Reachability) {
+fn condition_numbers(
+    cartesian: &CartesianTrajectory,
+    kin: &Kinematics,
+) -> (Vec<f64>, Reachability) {
     let mut condition = Vec::with_capacity(cartesian.len());
-    let mut reach = Reachability { all_reachable: true, unreachable_samples: 0, first_error: None };
+    let mut reach = Reachability {
+        all_reachable: true,
+        unreachable_samples: 0,
+        first_error: None,
+    };
     for (index, (x, &t)) in cartesian.x().iter().zip(cartesian.t()).enumerate() {
         match kin.configuration(x) {
             Ok(cfg) => condition.push(kin.condition_number(&cfg)),
@@ -342,7 +506,9 @@ fn condition_numbers(cartesian: &CartesianTrajectory, kin: &Kinematics) -> (Vec<
                 condition.push(f64::NAN);
                 reach.all_reachable = false;
                 reach.unreachable_samples += 1;
-                reach.first_error.get_or_insert_with(|| TrajectoryError::Kinematics { index, t, source }.to_string());
+                reach.first_error.get_or_insert_with(|| {
+                    TrajectoryError::Kinematics { index, t, source }.to_string()
+                });
             }
         }
     }
@@ -365,7 +531,11 @@ mod tests {
 
     fn default_cycle(dir: &Path, samples: usize) -> Scenario {
         let mut s = Scenario::adept_cycle(1.0, samples);
-        s.output = OutputSpec { dir: dir.to_path_buf(), summary_json: Some("summary.json".into()), ..OutputSpec::default() };
+        s.output = OutputSpec {
+            dir: dir.to_path_buf(),
+            summary_json: Some("summary.json".into()),
+            ..OutputSpec::default()
+        };
         s
     }
 
@@ -380,12 +550,23 @@ mod tests {
         assert!(s.motors.speed_within_limit);
         assert!(s.condition.worst.is_finite() && s.condition.worst >= 1.0);
         for p in &s.motors.peaks {
-            assert!(p.peak_speed_rad_s > 0.0 && p.peak_acceleration_rad_s2 > 0.0, "{p:?}");
-            assert!((p.peak_speed_rpm - p.peak_speed_rad_s * 60.0 / (2.0 * std::f64::consts::PI)).abs() < 1e-9);
+            assert!(
+                p.peak_speed_rad_s > 0.0 && p.peak_acceleration_rad_s2 > 0.0,
+                "{p:?}"
+            );
+            assert!(
+                (p.peak_speed_rpm - p.peak_speed_rad_s * 60.0 / (2.0 * std::f64::consts::PI)).abs()
+                    < 1e-9
+            );
         }
-        assert_eq!(s.outputs, vec![dir.join("trace.mcap"), dir.join("summary.json")]);
+        assert_eq!(
+            s.outputs,
+            vec![dir.join("trace.mcap"), dir.join("summary.json")]
+        );
         assert!(dir.join("trace.mcap").is_file());
-        let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap())
+                .unwrap();
         assert_eq!(json["trajectory"]["samples"], 201);
         assert_eq!(json["motors"]["peaks"].as_array().unwrap().len(), 4);
         // The table names every motor.
@@ -401,8 +582,14 @@ mod tests {
         let report = run(&default_cycle(&dir, samples)).unwrap();
         let bytes = std::fs::read(dir.join("trace.mcap")).unwrap();
 
-        let summary = mcap::Summary::read(&bytes).unwrap().expect("summary section");
-        let topics: Vec<&str> = summary.channels.values().map(|c| c.topic.as_str()).collect();
+        let summary = mcap::Summary::read(&bytes)
+            .unwrap()
+            .expect("summary section");
+        let topics: Vec<&str> = summary
+            .channels
+            .values()
+            .map(|c| c.topic.as_str())
+            .collect();
         let expected = [
             "/reference/pose",
             "/motors/angle",
@@ -420,7 +607,10 @@ mod tests {
             assert_eq!(schema.encoding, "jsonschema");
             let schema: serde_json::Value = serde_json::from_slice(&schema.data).unwrap();
             assert_eq!(schema["type"], "object");
-            assert!(schema["properties"]["t"]["description"].as_str().unwrap().contains("(s)"));
+            assert!(schema["properties"]["t"]["description"]
+                .as_str()
+                .unwrap()
+                .contains("(s)"));
         }
         let stats = summary.stats.as_ref().expect("statistics");
         assert_eq!(stats.channel_count as usize, expected.len());
@@ -437,12 +627,20 @@ mod tests {
             assert_eq!(m.publish_time, m.log_time);
             assert!(m.log_time >= last_time, "messages out of time order");
             last_time = m.log_time;
-            let schema: serde_json::Value = serde_json::from_slice(&m.channel.schema.as_ref().unwrap().data).unwrap();
+            let schema: serde_json::Value =
+                serde_json::from_slice(&m.channel.schema.as_ref().unwrap().data).unwrap();
             for key in schema["required"].as_array().unwrap() {
-                assert!(v[key.as_str().unwrap()].is_number(), "{}: {key} missing in {v}", m.channel.topic);
+                assert!(
+                    v[key.as_str().unwrap()].is_number(),
+                    "{}: {key} missing in {v}",
+                    m.channel.topic
+                );
             }
             if m.channel.topic == "/motors/speed" && m.sequence == 10 {
-                assert_eq!(v["psi_2R"].as_f64().unwrap(), report.trace.joint.psi_d()[10][3]);
+                assert_eq!(
+                    v["psi_2R"].as_f64().unwrap(),
+                    report.trace.joint.psi_d()[10][3]
+                );
             }
             let k = m.sequence as usize;
             let b = &report.trace.torques[k];
@@ -452,26 +650,49 @@ mod tests {
                 for (i, id) in crate::MOTOR_IDS.iter().enumerate() {
                     // serde_json parses floats to within an ulp.
                     assert!((v[format!("tau_{id}")].as_f64().unwrap() - b.total[i]).abs() < 1e-12);
-                    let parts: f64 = ["inertial", "velocity_product", "gravity", "friction", "external"]
-                        .iter()
-                        .map(|p| v[format!("{p}_{id}")].as_f64().unwrap())
-                        .sum();
-                    assert!((parts - b.total[i]).abs() < 1e-12, "{id} at sample {k}: {parts} vs {}", b.total[i]);
+                    let parts: f64 = [
+                        "inertial",
+                        "velocity_product",
+                        "gravity",
+                        "friction",
+                        "external",
+                    ]
+                    .iter()
+                    .map(|p| v[format!("{p}_{id}")].as_f64().unwrap())
+                    .sum();
+                    assert!(
+                        (parts - b.total[i]).abs() < 1e-12,
+                        "{id} at sample {k}: {parts} vs {}",
+                        b.total[i]
+                    );
                 }
             }
             if m.channel.topic == "/motors/torque_ratio" {
-                assert!((v["ratio_2L"].as_f64().unwrap() - b.total[2].abs() / report.trace.robot.motor.peak_torque).abs() < 1e-12);
+                assert!(
+                    (v["ratio_2L"].as_f64().unwrap()
+                        - b.total[2].abs() / report.trace.robot.motor.peak_torque)
+                        .abs()
+                        < 1e-12
+                );
             }
         }
         assert_eq!(counts.len(), expected.len());
         assert!(counts.values().all(|&n| n == samples), "{counts:?}");
         assert_eq!(last_time, 1_000_000_000);
 
-        let index = summary.metadata_indexes.iter().find(|i| i.name == "pmc").expect("pmc metadata");
+        let index = summary
+            .metadata_indexes
+            .iter()
+            .find(|i| i.name == "pmc")
+            .expect("pmc metadata");
         let meta = mcap::read::metadata(&bytes, index).unwrap().metadata;
         assert_eq!(meta["version"], crate::VERSION);
-        assert_eq!(PmcParams::from_toml_str(&meta["robot"]).unwrap(), PmcParams::default());
-        let scenario = Scenario::from_toml_str(&meta["scenario"], "metadata", Path::new("")).unwrap();
+        assert_eq!(
+            PmcParams::from_toml_str(&meta["robot"]).unwrap(),
+            PmcParams::default()
+        );
+        let scenario =
+            Scenario::from_toml_str(&meta["scenario"], "metadata", Path::new("")).unwrap();
         assert_eq!(scenario, default_cycle(&dir, samples));
         let _ = std::fs::remove_dir_all(&dir);
     }
@@ -480,20 +701,35 @@ mod tests {
     fn motor_checks_name_the_hardest_motor() {
         let dir = test_dir("motor_checks");
         let mut s = default_cycle(&dir, 501);
-        s.trajectory = TrajectorySpec::Adept(crate::scenario::AdeptSpec { frequency: 3.0, samples: 501, adept: Default::default() });
+        s.trajectory = TrajectorySpec::Adept(crate::scenario::AdeptSpec {
+            frequency: 3.0,
+            samples: 501,
+            adept: Default::default(),
+        });
         let d = run(&s).unwrap().summary.dynamics;
-        let argmax = (0..4).max_by(|&a, &b| d.peak_torque_ratio[a].total_cmp(&d.peak_torque_ratio[b])).unwrap();
+        let argmax = (0..4)
+            .max_by(|&a, &b| d.peak_torque_ratio[a].total_cmp(&d.peak_torque_ratio[b]))
+            .unwrap();
         assert_eq!(d.hardest_motor, crate::MOTORS[argmax]);
         assert_eq!(d.hardest_motor_t_s, d.peak_torque_t_s[argmax]);
         for i in 0..4 {
-            assert!((d.peak_torque_ratio[i] - d.peak_torque_nm[i] / d.motor_peak_torque_nm).abs() < 1e-12);
-            assert!((d.rms_torque_ratio[i] - d.rms_torque_nm[i] / d.motor_rated_torque_nm).abs() < 1e-12);
+            assert!(
+                (d.peak_torque_ratio[i] - d.peak_torque_nm[i] / d.motor_peak_torque_nm).abs()
+                    < 1e-12
+            );
+            assert!(
+                (d.rms_torque_ratio[i] - d.rms_torque_nm[i] / d.motor_rated_torque_nm).abs()
+                    < 1e-12
+            );
             assert!(d.rms_torque_nm[i] > 0.0 && d.rms_torque_nm[i] <= d.peak_torque_nm[i]);
         }
         // At 3 Hz within peak torque and speed, but over the rated RMS torque; the frequency search
         // brackets 3 Hz and names a motor.
         let over = |r: &[f64; 4]| r.iter().any(|&r| r > 1.0);
-        assert!(!over(&d.peak_torque_ratio) && !over(&d.speed_ratio) && over(&d.rms_torque_ratio), "{d:?}");
+        assert!(
+            !over(&d.peak_torque_ratio) && !over(&d.speed_ratio) && over(&d.rms_torque_ratio),
+            "{d:?}"
+        );
         assert!(!d.within_limits);
         let l = d.frequency_limit.as_ref().expect("frequency limit");
         let (ft, fs) = (l.peak_torque_hz.unwrap(), l.speed_hz.unwrap());
@@ -501,9 +737,16 @@ mod tests {
         assert!(crate::MOTORS.contains(&l.first_motor.unwrap()));
         // The speed ratio is linear in the frequency: the speed limit is where it reaches 1.
         let speed_ratio = d.speed_ratio.iter().fold(0.0_f64, |m, &r| m.max(r));
-        assert!((fs - 3.0 / speed_ratio).abs() < 2e-3, "{fs} vs {}", 3.0 / speed_ratio);
+        assert!(
+            (fs - 3.0 / speed_ratio).abs() < 2e-3,
+            "{fs} vs {}",
+            3.0 / speed_ratio
+        );
         let text = run(&s).unwrap().summary.torques_text();
-        assert!(text.contains(&format!("motor {} first", &l.first_motor.unwrap()[4..])), "{text}");
+        assert!(
+            text.contains(&format!("motor {} first", &l.first_motor.unwrap()[4..])),
+            "{text}"
+        );
         // No search when switched off; a CSV trajectory has none either.
         s.dynamics.frequency_limit = false;
         assert_eq!(run(&s).unwrap().summary.dynamics.frequency_limit, None);
@@ -516,25 +759,53 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let csv = dir.join("far.csv");
         // The second pose is metres beyond the arm's reach.
-        std::fs::write(&csv, "t,x,y,z,phi\n0,0.3,0.3,-0.42,0\n0.5,3.0,3.0,-0.42,0\n1,0.3,0.3,-0.42,0\n").unwrap();
+        std::fs::write(
+            &csv,
+            "t,x,y,z,phi\n0,0.3,0.3,-0.42,0\n0.5,3.0,3.0,-0.42,0\n1,0.3,0.3,-0.42,0\n",
+        )
+        .unwrap();
         let out = dir.join("out");
         let s = Scenario {
             trajectory: TrajectorySpec::Csv(CsvSpec { path: csv }),
-            output: OutputSpec { dir: out.clone(), summary_json: Some("summary.json".into()), ..OutputSpec::default() },
+            output: OutputSpec {
+                dir: out.clone(),
+                summary_json: Some("summary.json".into()),
+                ..OutputSpec::default()
+            },
             ..Scenario::adept_cycle(1.0, 2)
         };
         let e = run(&s).unwrap_err();
-        assert!(matches!(e, CliError::Unreachable { samples: 3, unreachable: 1, .. }), "{e}");
+        assert!(
+            matches!(
+                e,
+                CliError::Unreachable {
+                    samples: 3,
+                    unreachable: 1,
+                    ..
+                }
+            ),
+            "{e}"
+        );
         let msg = e.to_string();
-        assert!(msg.contains("sample 1") && msg.contains("unreachable") && !msg.contains('\n'), "{msg}");
+        assert!(
+            msg.contains("sample 1") && msg.contains("unreachable") && !msg.contains('\n'),
+            "{msg}"
+        );
         assert!(!out.exists(), "a failing run created {}", out.display());
 
         // An existing trace survives a failing run untouched, and no temporary file is left.
-        let good = run(&Scenario { output: s.output.clone(), ..Scenario::adept_cycle(1.0, 11) }).unwrap();
+        let good = run(&Scenario {
+            output: s.output.clone(),
+            ..Scenario::adept_cycle(1.0, 11)
+        })
+        .unwrap();
         let before = std::fs::read(out.join("trace.mcap")).unwrap();
         assert!(run(&s).is_err());
         assert_eq!(std::fs::read(out.join("trace.mcap")).unwrap(), before);
-        let names: Vec<_> = std::fs::read_dir(&out).unwrap().map(|e| e.unwrap().file_name()).collect();
+        let names: Vec<_> = std::fs::read_dir(&out)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
         assert_eq!(names.len(), good.summary.outputs.len(), "{names:?}");
         let _ = std::fs::remove_dir_all(&dir);
     }
@@ -543,16 +814,32 @@ mod tests {
     fn scheduled_sim(dir: &Path, kind: ControllerKind) -> Scenario {
         let mut s = default_cycle(dir, 201);
         s.dynamics.frequency_limit = false;
-        s.schedule = Some(ScheduleSpec { max_frequency: false, ..ScheduleSpec::with_method(Method::Auto) });
-        s.controller = Some(pmc_ctrl::sim::ControllerSettings { kind, sample_rate: 2000.0, ..Default::default() });
-        s.simulation = Some(pmc_ctrl::sim::SimulationSettings { cycles: 1, ..Default::default() });
+        s.schedule = Some(ScheduleSpec {
+            max_frequency: false,
+            ..ScheduleSpec::with_method(Method::Auto)
+        });
+        s.controller = Some(pmc_ctrl::sim::ControllerSettings {
+            kind,
+            sample_rate: 2000.0,
+            ..Default::default()
+        });
+        s.simulation = Some(pmc_ctrl::sim::SimulationSettings {
+            cycles: 1,
+            ..Default::default()
+        });
         s
     }
 
     fn topics_and_counts(bytes: &[u8]) -> BTreeMap<String, usize> {
-        let summary = mcap::Summary::read(bytes).unwrap().expect("summary section");
+        let summary = mcap::Summary::read(bytes)
+            .unwrap()
+            .expect("summary section");
         let stats = summary.stats.as_ref().expect("statistics");
-        summary.channels.iter().map(|(id, c)| (c.topic.clone(), stats.channel_message_counts[id] as usize)).collect()
+        summary
+            .channels
+            .iter()
+            .map(|(id, c)| (c.topic.clone(), stats.channel_message_counts[id] as usize))
+            .collect()
     }
 
     #[test]
@@ -570,21 +857,46 @@ mod tests {
         }
         let s = summary.schedule.as_ref().unwrap();
         assert_eq!(s.method, Method::Auto);
-        assert!((s.cycle_time - s.scheduled_cycle_time).abs() < 1e-12 && (s.cycle_time - 1.0).abs() < 1e-12);
+        assert!(
+            (s.cycle_time - s.scheduled_cycle_time).abs() < 1e-12
+                && (s.cycle_time - 1.0).abs() < 1e-12
+        );
         // The same torques, from the inverse-kinematics configuration (schedule) and from the
         // forward-kinematics one (dynamics summary): equal to rounding.
         for m in 0..4 {
-            assert!((s.peak_torque_after[m] - summary.dynamics.peak_torque_nm[m]).abs() <= 1e-12 * s.peak_torque_after[m]);
+            assert!(
+                (s.peak_torque_after[m] - summary.dynamics.peak_torque_nm[m]).abs()
+                    <= 1e-12 * s.peak_torque_after[m]
+            );
         }
-        assert!(s.peak_torque_reduction > 0.05 && !s.regions.is_empty(), "{s:?}");
+        assert!(
+            s.peak_torque_reduction > 0.05 && !s.regions.is_empty(),
+            "{s:?}"
+        );
         assert!(!s.max_frequency_searched && s.max_frequency_before.is_none());
-        assert!(summary.trajectory.source.ends_with("scheduled (auto)"), "{}", summary.trajectory.source);
+        assert!(
+            summary.trajectory.source.ends_with("scheduled (auto)"),
+            "{}",
+            summary.trajectory.source
+        );
         assert_eq!(summary.dynamics.frequency_limit, None);
         let sim = summary.simulation.as_ref().unwrap();
-        assert_eq!((sim.summary.cycles, sim.summary.sample_rate, sim.schedule), (1, 2000.0, Some(Method::Auto)));
-        assert!(sim.summary.tracking_error.position_max_mm > 0.0 && sim.summary.tracking_error.position_max_mm < 1.0, "{sim:?}");
+        assert_eq!(
+            (sim.summary.cycles, sim.summary.sample_rate, sim.schedule),
+            (1, 2000.0, Some(Method::Auto))
+        );
+        assert!(
+            sim.summary.tracking_error.position_max_mm > 0.0
+                && sim.summary.tracking_error.position_max_mm < 1.0,
+            "{sim:?}"
+        );
         let table = summary.to_string();
-        for needle in ["schedule    method auto", "simulation  LQR with feed-forward at 2000 Hz", "tracking    position max", "observer"] {
+        for needle in [
+            "schedule    method auto",
+            "simulation  LQR with feed-forward at 2000 Hz",
+            "tracking    position max",
+            "observer",
+        ] {
             assert!(table.contains(needle), "no {needle:?} in\n{table}");
         }
 
@@ -615,21 +927,40 @@ mod tests {
             match m.channel.topic.as_str() {
                 "/schedule/c_t" => {
                     // serde_json parses floats to within an ulp.
-                    let close = |key: &str, want: f64| assert!((v[key].as_f64().unwrap() - want).abs() < 1e-12, "{key}: {v}");
+                    let close = |key: &str, want: f64| {
+                        assert!(
+                            (v[key].as_f64().unwrap() - want).abs() < 1e-12,
+                            "{key}: {v}"
+                        )
+                    };
                     close("t_original", sch.before.cartesian.t()[k]);
                     close("t_new", sch.after.cartesian.t()[k]);
                     close("c_t", sch.c_t[k]);
                 }
-                "/reference/pose_original" => assert!((v["x"].as_f64().unwrap() - sch.before.cartesian.x()[k][0]).abs() < 1e-12),
+                "/reference/pose_original" => assert!(
+                    (v["x"].as_f64().unwrap() - sch.before.cartesian.x()[k][0]).abs() < 1e-12
+                ),
                 "/sim/torque" => {
                     let h = &trace.simulation.as_ref().unwrap().history;
                     for (i, id) in crate::MOTOR_IDS.iter().enumerate() {
-                        let (ff, fb, tau) = (v[format!("ff_{id}")].as_f64().unwrap(), v[format!("fb_{id}")].as_f64().unwrap(), v[format!("tau_{id}")].as_f64().unwrap());
-                        assert!((ff + fb - tau).abs() < 1e-9 && (tau - h.tau[k][i]).abs() < 1e-12, "{v}");
+                        let (ff, fb, tau) = (
+                            v[format!("ff_{id}")].as_f64().unwrap(),
+                            v[format!("fb_{id}")].as_f64().unwrap(),
+                            v[format!("tau_{id}")].as_f64().unwrap(),
+                        );
+                        assert!(
+                            (ff + fb - tau).abs() < 1e-9 && (tau - h.tau[k][i]).abs() < 1e-12,
+                            "{v}"
+                        );
                     }
                 }
-                "/sim/tracking" => assert!(v["position_error_mm"].as_f64().unwrap() >= 0.0 && v["joint_error_2R"].is_number()),
-                "/sim/observer" => assert!(v["sigma_v_hat_2th"].is_number() && v["sigma_v_1u"].is_number()),
+                "/sim/tracking" => assert!(
+                    v["position_error_mm"].as_f64().unwrap() >= 0.0
+                        && v["joint_error_2R"].is_number()
+                ),
+                "/sim/observer" => {
+                    assert!(v["sigma_v_hat_2th"].is_number() && v["sigma_v_1u"].is_number())
+                }
                 _ => {}
             }
         }
@@ -651,11 +982,25 @@ mod tests {
         let bytes = std::fs::read(dir.join("trace.mcap")).unwrap();
         let counts = topics_and_counts(&bytes);
         assert_eq!(counts["/sim/state"], 2000_usize.div_ceil(3));
-        assert!(!counts.contains_key("/sim/observer"), "PID has no observer: {counts:?}");
+        assert!(
+            !counts.contains_key("/sim/observer"),
+            "PID has no observer: {counts:?}"
+        );
         let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
-        let state = summary.channels.values().find(|c| c.topic == "/sim/state").unwrap();
-        let schema: serde_json::Value = serde_json::from_slice(&state.schema.as_ref().unwrap().data).unwrap();
-        assert!(schema["description"].as_str().unwrap().contains("every 3 control period(s) of 2000 Hz"), "{schema}");
+        let state = summary
+            .channels
+            .values()
+            .find(|c| c.topic == "/sim/state")
+            .unwrap();
+        let schema: serde_json::Value =
+            serde_json::from_slice(&state.schema.as_ref().unwrap().data).unwrap();
+        assert!(
+            schema["description"]
+                .as_str()
+                .unwrap()
+                .contains("every 3 control period(s) of 2000 Hz"),
+            "{schema}"
+        );
         let _ = std::fs::remove_dir_all(&dir);
     }
 
@@ -663,11 +1008,20 @@ mod tests {
     fn diverging_simulation_fails_and_writes_nothing() {
         let dir = test_dir("diverge");
         let mut s = scheduled_sim(&dir, ControllerKind::Lqr);
-        s.simulation = Some(pmc_ctrl::sim::SimulationSettings { cycles: 1, initial_error: [0.6, 0.0, 0.0, 0.0], ..Default::default() });
+        s.simulation = Some(pmc_ctrl::sim::SimulationSettings {
+            cycles: 1,
+            initial_error: [0.6, 0.0, 0.0, 0.0],
+            ..Default::default()
+        });
         let e = run(&s).unwrap_err();
         assert!(matches!(e, CliError::Simulation(_)), "{e}");
         let msg = e.to_string();
-        assert!(msg.starts_with("simulation diverged at t = 0.000000 s (psi = [") && msg.contains("psi_d = ") && !msg.contains('\n'), "{msg}");
+        assert!(
+            msg.starts_with("simulation diverged at t = 0.000000 s (psi = [")
+                && msg.contains("psi_d = ")
+                && !msg.contains('\n'),
+            "{msg}"
+        );
         assert!(!dir.exists());
     }
 
@@ -680,34 +1034,83 @@ mod tests {
         s.schedule = Some(ScheduleSpec::with_method(Method::Auto));
         let report = run(&s).unwrap();
         let sch = report.summary.schedule.unwrap();
-        let (before, after) = (sch.max_frequency_before.unwrap(), sch.max_frequency_after.unwrap());
+        let (before, after) = (
+            sch.max_frequency_before.unwrap(),
+            sch.max_frequency_after.unwrap(),
+        );
         // The unscheduled search agrees with the dynamics' own (to 1e-3 Hz) within the tolerance.
         let d = Dynamics::new(&PmcParams::default());
-        let limit = adept_frequency_limit(&d, &PmcParams::default().motor, &AdeptCycle::default(), FREQUENCY_SEARCH_SAMPLES, 20.0).unwrap();
-        let own = limit.peak_torque_frequency.unwrap().min(limit.speed_frequency.unwrap());
-        assert!((before - own).abs() < 2.0 * MAX_FREQUENCY_TOL, "{before} vs {own}");
+        let limit = adept_frequency_limit(
+            &d,
+            &PmcParams::default().motor,
+            &AdeptCycle::default(),
+            FREQUENCY_SEARCH_SAMPLES,
+            20.0,
+        )
+        .unwrap();
+        let own = limit
+            .peak_torque_frequency
+            .unwrap()
+            .min(limit.speed_frequency.unwrap());
+        assert!(
+            (before - own).abs() < 2.0 * MAX_FREQUENCY_TOL,
+            "{before} vs {own}"
+        );
         assert!(after > before, "{after} <= {before}");
         assert_eq!(sch.max_frequency_limited_by_before, Some("peak torque"));
-        assert!(report.summary.outputs.is_empty() && !dir.exists(), "{:?}", report.summary.outputs);
+        assert!(
+            report.summary.outputs.is_empty() && !dir.exists(),
+            "{:?}",
+            report.summary.outputs
+        );
     }
 
     #[test]
     fn compare_schedules_against_the_optimum() {
         let mut s = Scenario::adept_cycle(1.0, 201);
-        s.schedule = Some(ScheduleSpec { max_frequency: false, ..ScheduleSpec::default() });
-        let c = compare_schedules(&s, &[Method::Table1, Method::Auto, Method::Optimal], &NoProgress).unwrap();
+        s.schedule = Some(ScheduleSpec {
+            max_frequency: false,
+            ..ScheduleSpec::default()
+        });
+        let c = compare_schedules(
+            &s,
+            &[Method::Table1, Method::Auto, Method::Optimal],
+            &NoProgress,
+        )
+        .unwrap();
         let methods: Vec<Method> = c.methods.iter().map(|m| m.schedule.method).collect();
-        assert_eq!(methods, [Method::None, Method::Table1, Method::Auto, Method::Optimal]);
-        assert!(c.optimal_bound > 0.0 && c.optimal_bound < c.methods[0].schedule.peak_torque_ratio_before);
+        assert_eq!(
+            methods,
+            [Method::None, Method::Table1, Method::Auto, Method::Optimal]
+        );
+        assert!(
+            c.optimal_bound > 0.0
+                && c.optimal_bound < c.methods[0].schedule.peak_torque_ratio_before
+        );
         for m in &c.methods {
             // No re-timing beats the optimal bound (to the grid and the friction iteration).
-            assert!(m.of_optimal > 0.99, "{}: {}", m.schedule.method, m.of_optimal);
+            assert!(
+                m.of_optimal > 0.99,
+                "{}: {}",
+                m.schedule.method,
+                m.of_optimal
+            );
             assert!((m.schedule.cycle_time - m.schedule.scheduled_cycle_time).abs() < 1e-12);
         }
-        assert!((c.methods[3].of_optimal - 1.0).abs() < 0.02, "{}", c.methods[3].of_optimal);
+        assert!(
+            (c.methods[3].of_optimal - 1.0).abs() < 0.02,
+            "{}",
+            c.methods[3].of_optimal
+        );
         assert_eq!(c.methods[0].schedule.peak_torque_reduction, 0.0);
         let table = c.to_string();
-        assert!(table.contains("paper") && table.contains("30.0") && table.contains("35.0") && table.contains("table1"), "{table}");
+        assert!(
+            table.contains("paper")
+                && table.contains("30.0")
+                && table.contains("35.0")
+                && table.contains("table1"),
+            "{table}"
+        );
         // Without the optimal method among them, the bound is still computed.
         let c = compare_schedules(&s, &[Method::Auto], &NoProgress).unwrap();
         assert_eq!(c.methods.len(), 2);
@@ -722,10 +1125,22 @@ mod tests {
         s.output.trace = false;
         s.output.sweep_csv = Some("sweep.csv".into());
         let mut configs = pmc_ctrl::sim::SweepConfig::paper(Method::Table1);
-        configs.iter_mut().for_each(|c| c.controller.sample_rate = 2000.0);
-        s.sweep = Some(crate::scenario::SweepSpec { frequencies: crate::scenario::Frequencies(vec![1.0, 2.0]), schedule: Method::Table1, configs: Some(configs) });
-        s.simulation = Some(pmc_ctrl::sim::SimulationSettings { cycles: 1, ..Default::default() });
-        struct Count(std::sync::atomic::AtomicU64, std::sync::Mutex<Vec<(String, Option<u64>)>>);
+        configs
+            .iter_mut()
+            .for_each(|c| c.controller.sample_rate = 2000.0);
+        s.sweep = Some(crate::scenario::SweepSpec {
+            frequencies: crate::scenario::Frequencies(vec![1.0, 2.0]),
+            schedule: Method::Table1,
+            configs: Some(configs),
+        });
+        s.simulation = Some(pmc_ctrl::sim::SimulationSettings {
+            cycles: 1,
+            ..Default::default()
+        });
+        struct Count(
+            std::sync::atomic::AtomicU64,
+            std::sync::Mutex<Vec<(String, Option<u64>)>>,
+        );
         impl Progress for Count {
             fn start(&self, label: &str, total: Option<u64>) {
                 self.1.lock().unwrap().push((label.into(), total));
@@ -737,22 +1152,47 @@ mod tests {
         let progress = Count(0.into(), Default::default());
         let report = run_with_progress(&s, &progress).unwrap();
         assert_eq!(progress.0.into_inner(), 8);
-        assert_eq!(progress.1.into_inner().unwrap(), [("sweep".to_string(), Some(8))]);
+        assert_eq!(
+            progress.1.into_inner().unwrap(),
+            [("sweep".to_string(), Some(8))]
+        );
         let sw = report.summary.sweep.as_ref().unwrap();
         assert_eq!((sw.points.len(), sw.failed), (8, 0));
-        assert_eq!(report.summary.outputs, vec![dir.join("sweep.json"), dir.join("sweep.csv"), dir.join("summary.json")]);
-        let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("sweep.json")).unwrap()).unwrap();
+        assert_eq!(
+            report.summary.outputs,
+            vec![
+                dir.join("sweep.json"),
+                dir.join("sweep.csv"),
+                dir.join("summary.json")
+            ]
+        );
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("sweep.json")).unwrap())
+                .unwrap();
         assert_eq!(json["points"].as_array().unwrap().len(), 8);
-        assert_eq!(json["configs"], serde_json::json!(["PID", "PID + VS", "LQR", "LQR + VS"]));
+        assert_eq!(
+            json["configs"],
+            serde_json::json!(["PID", "PID + VS", "LQR", "LQR + VS"])
+        );
         let csv = std::fs::read_to_string(dir.join("sweep.csv")).unwrap();
         let lines: Vec<&str> = csv.lines().collect();
         assert_eq!(lines.len(), 9);
         let header: Vec<&str> = lines[0].split(',').collect();
         assert_eq!(header.len(), 20, "{header:?}");
-        assert!(lines[1..].iter().all(|l| l.split(',').count() == header.len() && l.contains(",true,")), "{csv}");
+        assert!(
+            lines[1..]
+                .iter()
+                .all(|l| l.split(',').count() == header.len() && l.contains(",true,")),
+            "{csv}"
+        );
         assert!(lines[5].starts_with("2,PID,true,"), "{csv}");
         let table = sw.to_string();
-        assert!(table.contains("max torque, worst motor (N m)") && table.contains("LQR + VS") && table.contains("position tracking error"), "{table}");
+        assert!(
+            table.contains("max torque, worst motor (N m)")
+                && table.contains("LQR + VS")
+                && table.contains("position tracking error"),
+            "{table}"
+        );
         assert!(!dir.join("trace.mcap").exists());
         let _ = std::fs::remove_dir_all(&dir);
     }
@@ -761,7 +1201,10 @@ mod tests {
     fn trajectory_csv_is_the_scheduled_trajectory() {
         let dir = test_dir("trajectory_csv");
         let mut s = default_cycle(&dir, 101);
-        s.schedule = Some(ScheduleSpec { max_frequency: false, ..ScheduleSpec::with_method(Method::Table1) });
+        s.schedule = Some(ScheduleSpec {
+            max_frequency: false,
+            ..ScheduleSpec::with_method(Method::Table1)
+        });
         s.output.trajectory_csv = Some("scheduled.csv".into());
         let report = run(&s).unwrap();
         let back = CartesianTrajectory::from_csv_file(dir.join("scheduled.csv")).unwrap();
@@ -771,7 +1214,12 @@ mod tests {
 
     #[test]
     fn bad_robot_file_is_named() {
-        let s = Scenario { robot: crate::scenario::RobotSpec { file: Some("no/such/robot.toml".into()) }, ..Scenario::adept_cycle(1.0, 11) };
+        let s = Scenario {
+            robot: crate::scenario::RobotSpec {
+                file: Some("no/such/robot.toml".into()),
+            },
+            ..Scenario::adept_cycle(1.0, 11)
+        };
         let e = run(&s).unwrap_err().to_string();
         assert!(e.contains("no/such/robot.toml"), "{e}");
     }

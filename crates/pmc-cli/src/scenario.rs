@@ -157,7 +157,11 @@ struct TrajectoryTable {
     frequency: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     samples: Option<usize>,
-    #[serde(default, skip_serializing_if = "Option::is_none", serialize_with = "adept_without_frequency")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        serialize_with = "adept_without_frequency"
+    )]
     adept: Option<AdeptCycle>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     path: Option<PathBuf>,
@@ -176,24 +180,39 @@ impl TryFrom<TrajectoryTable> for TrajectorySpec {
             ("adept", t.adept.is_some()),
             ("path", t.path.is_some()),
         ];
-        if let Some((key, _)) = given.iter().find(|(key, set)| *set && !allowed.contains(key)) {
-            return Err(format!("trajectory.{key}: not a key of kind = \"{name}\" (its keys: {})", allowed.join(", ")));
+        if let Some((key, _)) = given
+            .iter()
+            .find(|(key, set)| *set && !allowed.contains(key))
+        {
+            return Err(format!(
+                "trajectory.{key}: not a key of kind = \"{name}\" (its keys: {})",
+                allowed.join(", ")
+            ));
         }
-        let missing = |key: &str| format!("trajectory.{key}: missing, required by kind = \"{name}\"");
+        let missing =
+            |key: &str| format!("trajectory.{key}: missing, required by kind = \"{name}\"");
         Ok(match t.kind {
             Kind::Adept => TrajectorySpec::Adept(AdeptSpec {
                 frequency: t.frequency.ok_or_else(|| missing("frequency"))?,
                 samples: t.samples.unwrap_or(DEFAULT_SAMPLES),
                 adept: t.adept.unwrap_or_default(),
             }),
-            Kind::Csv => TrajectorySpec::Csv(CsvSpec { path: t.path.ok_or_else(|| missing("path"))? }),
+            Kind::Csv => TrajectorySpec::Csv(CsvSpec {
+                path: t.path.ok_or_else(|| missing("path"))?,
+            }),
         })
     }
 }
 
 impl From<TrajectorySpec> for TrajectoryTable {
     fn from(spec: TrajectorySpec) -> Self {
-        let table = TrajectoryTable { kind: Kind::Adept, frequency: None, samples: None, adept: None, path: None };
+        let table = TrajectoryTable {
+            kind: Kind::Adept,
+            frequency: None,
+            samples: None,
+            adept: None,
+            path: None,
+        };
         match spec {
             TrajectorySpec::Adept(a) => TrajectoryTable {
                 frequency: Some(a.frequency),
@@ -201,13 +220,20 @@ impl From<TrajectorySpec> for TrajectoryTable {
                 adept: Some(a.adept),
                 ..table
             },
-            TrajectorySpec::Csv(c) => TrajectoryTable { kind: Kind::Csv, path: Some(c.path), ..table },
+            TrajectorySpec::Csv(c) => TrajectoryTable {
+                kind: Kind::Csv,
+                path: Some(c.path),
+                ..table
+            },
         }
     }
 }
 
 /// `[trajectory.adept]` is written without its unused `frequency`.
-fn adept_without_frequency<S: serde::Serializer>(c: &Option<AdeptCycle>, s: S) -> Result<S::Ok, S::Error> {
+fn adept_without_frequency<S: serde::Serializer>(
+    c: &Option<AdeptCycle>,
+    s: S,
+) -> Result<S::Ok, S::Error> {
     let mut value = toml::Value::try_from(c).map_err(serde::ser::Error::custom)?;
     if let Some(t) = value.as_table_mut() {
         t.remove("frequency");
@@ -239,14 +265,24 @@ pub struct DynamicsSpec {
 impl Default for DynamicsSpec {
     fn default() -> Self {
         let o = DynOptions::default();
-        DynamicsSpec { coulomb: o.coulomb, coulomb_smoothing: o.coulomb_smoothing, external_wrench: o.external_wrench, frequency_limit: true, f_max: 20.0 }
+        DynamicsSpec {
+            coulomb: o.coulomb,
+            coulomb_smoothing: o.coulomb_smoothing,
+            external_wrench: o.external_wrench,
+            frequency_limit: true,
+            f_max: 20.0,
+        }
     }
 }
 
 impl DynamicsSpec {
     /// The model options.
     pub fn options(&self) -> DynOptions {
-        DynOptions { coulomb: self.coulomb, coulomb_smoothing: self.coulomb_smoothing, external_wrench: self.external_wrench }
+        DynOptions {
+            coulomb: self.coulomb,
+            coulomb_smoothing: self.coulomb_smoothing,
+            external_wrench: self.external_wrench,
+        }
     }
 }
 
@@ -273,14 +309,23 @@ pub struct ScheduleSpec {
 
 impl Default for ScheduleSpec {
     fn default() -> Self {
-        ScheduleSpec { settings: ScheduleSettings::default(), max_frequency: true }
+        ScheduleSpec {
+            settings: ScheduleSettings::default(),
+            max_frequency: true,
+        }
     }
 }
 
 impl ScheduleSpec {
     /// The default settings with `method`.
     pub fn with_method(method: Method) -> Self {
-        ScheduleSpec { settings: ScheduleSettings { method, ..ScheduleSettings::default() }, max_frequency: true }
+        ScheduleSpec {
+            settings: ScheduleSettings {
+                method,
+                ..ScheduleSettings::default()
+            },
+            max_frequency: true,
+        }
     }
 }
 
@@ -309,8 +354,17 @@ impl Default for ScheduleTable {
 
 impl From<ScheduleSpec> for ScheduleTable {
     fn from(spec: ScheduleSpec) -> Self {
-        let ScheduleSettings { method, periodic, signal, auto_gain, auto_width, critical_fraction, max_iterations, bisection_iterations, table1 } =
-            spec.settings;
+        let ScheduleSettings {
+            method,
+            periodic,
+            signal,
+            auto_gain,
+            auto_width,
+            critical_fraction,
+            max_iterations,
+            bisection_iterations,
+            table1,
+        } = spec.settings;
         ScheduleTable {
             method,
             periodic,
@@ -328,9 +382,30 @@ impl From<ScheduleSpec> for ScheduleTable {
 
 impl From<ScheduleTable> for ScheduleSpec {
     fn from(t: ScheduleTable) -> Self {
-        let ScheduleTable { method, periodic, signal, auto_gain, auto_width, critical_fraction, max_iterations, bisection_iterations, table1, max_frequency } = t;
+        let ScheduleTable {
+            method,
+            periodic,
+            signal,
+            auto_gain,
+            auto_width,
+            critical_fraction,
+            max_iterations,
+            bisection_iterations,
+            table1,
+            max_frequency,
+        } = t;
         ScheduleSpec {
-            settings: ScheduleSettings { method, periodic, signal, auto_gain, auto_width, critical_fraction, max_iterations, bisection_iterations, table1 },
+            settings: ScheduleSettings {
+                method,
+                periodic,
+                signal,
+                auto_gain,
+                auto_width,
+                critical_fraction,
+                max_iterations,
+                bisection_iterations,
+                table1,
+            },
             max_frequency,
         }
     }
@@ -363,7 +438,9 @@ fn default_sweep_method() -> Method {
 impl SweepSpec {
     /// The configurations to run.
     pub fn configs(&self) -> Vec<SweepConfig> {
-        self.configs.clone().unwrap_or_else(|| SweepConfig::paper(self.schedule))
+        self.configs
+            .clone()
+            .unwrap_or_else(|| SweepConfig::paper(self.schedule))
     }
 }
 
@@ -387,23 +464,34 @@ impl<'de> Deserialize<'de> for Frequencies {
             fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Frequencies, E> {
                 parse_frequencies(v).map(Frequencies).map_err(E::custom)
             }
-            fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<Frequencies, A::Error> {
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(
+                self,
+                mut seq: A,
+            ) -> Result<Frequencies, A::Error> {
                 let mut v = Vec::new();
                 while let Some(f) = seq.next_element::<f64>()? {
                     v.push(f);
                 }
                 Ok(Frequencies(v))
             }
-            fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<Frequencies, A::Error> {
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                mut map: A,
+            ) -> Result<Frequencies, A::Error> {
                 use serde::de::Error;
                 const KEYS: &[&str] = &["start", "stop", "step"];
                 let mut values = [None; 3];
                 while let Some(key) = map.next_key::<String>()? {
-                    let i = KEYS.iter().position(|k| *k == key).ok_or_else(|| A::Error::unknown_field(&key, KEYS))?;
+                    let i = KEYS
+                        .iter()
+                        .position(|k| *k == key)
+                        .ok_or_else(|| A::Error::unknown_field(&key, KEYS))?;
                     values[i] = Some(map.next_value::<f64>()?);
                 }
                 let get = |i: usize| values[i].ok_or_else(|| A::Error::missing_field(KEYS[i]));
-                frequency_range(get(0)?, get(1)?, get(2)?).map(Frequencies).map_err(A::Error::custom)
+                frequency_range(get(0)?, get(1)?, get(2)?)
+                    .map(Frequencies)
+                    .map_err(A::Error::custom)
             }
         }
         d.deserialize_any(V)
@@ -414,20 +502,34 @@ impl<'de> Deserialize<'de> for Frequencies {
 /// frequencies) or a comma-separated list (`1,2.5,4`). The error says what is wrong.
 pub fn parse_frequencies(spec: &str) -> Result<Vec<f64>, String> {
     let number = |s: &str, what: &str| -> Result<f64, String> {
-        s.trim().parse::<f64>().map_err(|_| format!("{what} `{}` is not a number", s.trim()))
+        s.trim()
+            .parse::<f64>()
+            .map_err(|_| format!("{what} `{}` is not a number", s.trim()))
     };
     let spec = spec.trim();
     if spec.is_empty() {
-        return Err("empty frequency specification (expected start:stop:step or a list a,b,c)".into());
+        return Err(
+            "empty frequency specification (expected start:stop:step or a list a,b,c)".into(),
+        );
     }
     if spec.contains(':') {
         let parts: Vec<&str> = spec.split(':').collect();
         let [start, stop, step] = parts[..] else {
-            return Err(format!("`{spec}`: expected start:stop:step (3 numbers), found {} parts", parts.len()));
+            return Err(format!(
+                "`{spec}`: expected start:stop:step (3 numbers), found {} parts",
+                parts.len()
+            ));
         };
-        frequency_range(number(start, "start")?, number(stop, "stop")?, number(step, "step")?)
+        frequency_range(
+            number(start, "start")?,
+            number(stop, "stop")?,
+            number(step, "step")?,
+        )
     } else {
-        let v = spec.split(',').map(|s| number(s, "frequency")).collect::<Result<Vec<f64>, String>>()?;
+        let v = spec
+            .split(',')
+            .map(|s| number(s, "frequency"))
+            .collect::<Result<Vec<f64>, String>>()?;
         check_frequencies(&v)?;
         Ok(v)
     }
@@ -439,17 +541,23 @@ pub fn frequency_range(start: f64, stop: f64, step: f64) -> Result<Vec<f64>, Str
         return Err(format!("start = {start}: must be positive and finite (Hz)"));
     }
     if !(stop.is_finite() && stop >= start) {
-        return Err(format!("stop = {stop}: must be finite and at least start = {start}"));
+        return Err(format!(
+            "stop = {stop}: must be finite and at least start = {start}"
+        ));
     }
     if !(step.is_finite() && step > 0.0) {
         return Err(format!("step = {step}: must be positive and finite"));
     }
     let n = ((stop - start) / step + 1e-9).floor() + 1.0;
     if n > MAX_SWEEP_FREQUENCIES as f64 {
-        return Err(format!("{start}:{stop}:{step} gives {n} frequencies, more than {MAX_SWEEP_FREQUENCIES}"));
+        return Err(format!(
+            "{start}:{stop}:{step} gives {n} frequencies, more than {MAX_SWEEP_FREQUENCIES}"
+        ));
     }
     // Each point from the start (no accumulated error), rounded to 1e-12 Hz so that 1:4:0.1 gives 1.3, not 1.3000000000000003.
-    Ok((0..n as usize).map(|i| ((start + i as f64 * step) * 1e12).round() / 1e12).collect())
+    Ok((0..n as usize)
+        .map(|i| ((start + i as f64 * step) * 1e12).round() / 1e12)
+        .collect())
 }
 
 fn check_frequencies(v: &[f64]) -> Result<(), String> {
@@ -457,7 +565,10 @@ fn check_frequencies(v: &[f64]) -> Result<(), String> {
         return Err("no frequencies".into());
     }
     if v.len() > MAX_SWEEP_FREQUENCIES {
-        return Err(format!("{} frequencies, more than {MAX_SWEEP_FREQUENCIES}", v.len()));
+        return Err(format!(
+            "{} frequencies, more than {MAX_SWEEP_FREQUENCIES}",
+            v.len()
+        ));
     }
     match v.iter().find(|f| !(f.is_finite() && **f > 0.0)) {
         Some(f) => Err(format!("frequency {f}: must be positive and finite (Hz)")),
@@ -530,7 +641,10 @@ impl Default for OutputSpec {
 impl AdeptSpec {
     /// The cycle to sample: the overrides at [`AdeptSpec::frequency`].
     pub fn cycle(&self) -> AdeptCycle {
-        AdeptCycle { frequency: self.frequency, ..self.adept.clone() }
+        AdeptCycle {
+            frequency: self.frequency,
+            ..self.adept.clone()
+        }
     }
 }
 
@@ -554,7 +668,11 @@ impl Scenario {
     pub fn adept_cycle(frequency: f64, samples: usize) -> Self {
         Scenario {
             robot: RobotSpec::default(),
-            trajectory: TrajectorySpec::Adept(AdeptSpec { frequency, samples, adept: AdeptCycle::default() }),
+            trajectory: TrajectorySpec::Adept(AdeptSpec {
+                frequency,
+                samples,
+                adept: AdeptCycle::default(),
+            }),
             dynamics: DynamicsSpec::default(),
             schedule: None,
             controller: None,
@@ -579,9 +697,15 @@ impl Scenario {
         let error = |e: toml::de::Error| CliError::scenario(origin, toml_message(text, &e));
         // `frequency` belongs to [trajectory]; AdeptCycle would take it silently in [trajectory.adept].
         let raw: toml::Table = toml::from_str(text).map_err(error)?;
-        let adept = raw.get("trajectory").and_then(|t| t.get("adept")).and_then(|a| a.as_table());
+        let adept = raw
+            .get("trajectory")
+            .and_then(|t| t.get("adept"))
+            .and_then(|a| a.as_table());
         if adept.is_some_and(|a| a.contains_key("frequency")) {
-            return Err(CliError::scenario(origin, "trajectory.adept.frequency: not allowed, set trajectory.frequency"));
+            return Err(CliError::scenario(
+                origin,
+                "trajectory.adept.frequency: not allowed, set trajectory.frequency",
+            ));
         }
         let mut s: Scenario = toml::from_str(text).map_err(error)?;
         let resolve = |p: &mut PathBuf| {
@@ -610,10 +734,17 @@ impl Scenario {
         match &self.trajectory {
             TrajectorySpec::Adept(a) => {
                 if a.samples < 2 {
-                    return bad(format!("trajectory.samples = {}: must be at least 2", a.samples));
+                    return bad(format!(
+                        "trajectory.samples = {}: must be at least 2",
+                        a.samples
+                    ));
                 }
                 if let Err(TrajectoryError::Invalid { key, value, reason }) = a.cycle().validate() {
-                    let key = if key == "frequency" { "trajectory.frequency".into() } else { format!("trajectory.adept.{key}") };
+                    let key = if key == "frequency" {
+                        "trajectory.frequency".into()
+                    } else {
+                        format!("trajectory.adept.{key}")
+                    };
                     return bad(format!("{key} = {value}: {reason}"));
                 }
             }
@@ -624,7 +755,10 @@ impl Scenario {
             }
         }
         let d = &self.dynamics;
-        for (key, value) in [("dynamics.coulomb_smoothing", d.coulomb_smoothing), ("dynamics.f_max", d.f_max)] {
+        for (key, value) in [
+            ("dynamics.coulomb_smoothing", d.coulomb_smoothing),
+            ("dynamics.f_max", d.f_max),
+        ] {
             if !(value.is_finite() && value > 0.0) {
                 return bad(format!("{key} = {value}: must be positive and finite"));
             }
@@ -632,7 +766,9 @@ impl Scenario {
         if let Some(w) = &d.external_wrench {
             for (key, v) in [("force", &w.force), ("moment", &w.moment)] {
                 if !v.iter().all(|x| x.is_finite()) {
-                    return bad(format!("dynamics.external_wrench.{key} = {v:?}: must be finite"));
+                    return bad(format!(
+                        "dynamics.external_wrench.{key} = {v:?}: must be finite"
+                    ));
                 }
             }
         }
@@ -642,24 +778,34 @@ impl Scenario {
         }
         if let Some(c) = &self.controller {
             if !(c.sample_rate.is_finite() && c.sample_rate > 0.0) {
-                return bad(format!("controller.sample_rate = {}: must be positive and finite (Hz)", c.sample_rate));
+                return bad(format!(
+                    "controller.sample_rate = {}: must be positive and finite (Hz)",
+                    c.sample_rate
+                ));
             }
         }
         if let Some(sim) = &self.simulation {
-            for (key, value) in [("simulation.cycles", sim.cycles), ("simulation.substeps", sim.substeps)] {
+            for (key, value) in [
+                ("simulation.cycles", sim.cycles),
+                ("simulation.substeps", sim.substeps),
+            ] {
                 if value == 0 {
                     return bad(format!("{key} = 0: must be at least 1"));
                 }
             }
             if !(sim.max_tracking_error.is_finite() && sim.max_tracking_error > 0.0) {
-                return bad(format!("simulation.max_tracking_error = {}: must be positive and finite (rad)", sim.max_tracking_error));
+                return bad(format!(
+                    "simulation.max_tracking_error = {}: must be positive and finite (rad)",
+                    sim.max_tracking_error
+                ));
             }
         }
         if let Some(sw) = &self.sweep {
             if !adept {
                 return bad("sweep: needs trajectory kind = \"adept\" (it runs the Adept cycle at each frequency)".into());
             }
-            check_frequencies(&sw.frequencies.0).or_else(|e| bad(format!("sweep.frequencies: {e}")))?;
+            check_frequencies(&sw.frequencies.0)
+                .or_else(|e| bad(format!("sweep.frequencies: {e}")))?;
             if let Some(configs) = &sw.configs {
                 if configs.is_empty() {
                     return bad("sweep.configs: empty (leave it out for the paper's four)".into());
@@ -685,7 +831,9 @@ impl Scenario {
         for (i, (key, name)) in names.iter().enumerate() {
             let Some(name) = name else { continue };
             if name.is_empty() || Path::new(name).file_name() != Some(name.as_ref()) {
-                return bad(format!("{key} = {name:?}: must be a plain file name (it goes into output.dir)"));
+                return bad(format!(
+                    "{key} = {name:?}: must be a plain file name (it goes into output.dir)"
+                ));
             }
             if let Some((other, _)) = names[..i].iter().find(|(_, n)| *n == Some(*name)) {
                 return bad(format!("{key} = {name:?}: same file as {other}"));
@@ -700,10 +848,20 @@ impl Scenario {
 fn toml_message(text: &str, e: &toml::de::Error) -> String {
     let message = e.message().trim().replace('\n', " ");
     let Some(span) = e.span() else { return message };
-    let start = (0..=span.start.min(text.len())).rev().find(|&i| text.is_char_boundary(i)).unwrap_or(0);
+    let start = (0..=span.start.min(text.len()))
+        .rev()
+        .find(|&i| text.is_char_boundary(i))
+        .unwrap_or(0);
     let line_start = text[..start].rfind('\n').map_or(0, |i| i + 1);
     let line_no = text[..start].matches('\n').count() + 1;
-    let line: String = text[line_start..].lines().next().unwrap_or("").trim().chars().take(60).collect();
+    let line: String = text[line_start..]
+        .lines()
+        .next()
+        .unwrap_or("")
+        .trim()
+        .chars()
+        .take(60)
+        .collect();
     format!("line {line_no} ({line}): {message}")
 }
 
@@ -720,8 +878,13 @@ mod tests {
     fn good_adept_scenario_with_defaults_and_overrides() {
         let s = parse("[robot]\nfile = \"r.toml\"\n[trajectory]\nkind = \"adept\"\nfrequency = 2\n[trajectory.adept]\nwidth = 0.2\n").unwrap();
         assert_eq!(s.robot.file.as_deref(), Some(Path::new("base/r.toml")));
-        let TrajectorySpec::Adept(a) = &s.trajectory else { panic!("not adept") };
-        assert_eq!((a.frequency, a.samples, a.adept.width), (2.0, DEFAULT_SAMPLES, 0.2));
+        let TrajectorySpec::Adept(a) = &s.trajectory else {
+            panic!("not adept")
+        };
+        assert_eq!(
+            (a.frequency, a.samples, a.adept.width),
+            (2.0, DEFAULT_SAMPLES, 0.2)
+        );
         assert_eq!(a.cycle().frequency, 2.0);
         assert_eq!(a.cycle().height, AdeptCycle::default().height);
         // Output paths are not resolved against the scenario's directory.
@@ -729,14 +892,20 @@ mod tests {
         assert_eq!(s.dynamics, DynamicsSpec::default());
         assert_eq!(s.output.summary_path(), None);
         // The resolved text reads back to the same scenario (paths already resolved).
-        let again = Scenario::from_toml_str(&s.to_toml_string().unwrap(), "again", Path::new("")).unwrap();
+        let again =
+            Scenario::from_toml_str(&s.to_toml_string().unwrap(), "again", Path::new("")).unwrap();
         assert_eq!(again, s);
     }
 
     #[test]
     fn good_csv_scenario() {
         let s = parse("[trajectory]\nkind = \"csv\"\npath = \"p.csv\"\n[output]\ndir = \"/tmp/o\"\nsummary_json = \"s.json\"\n").unwrap();
-        assert_eq!(s.trajectory, TrajectorySpec::Csv(CsvSpec { path: "base/p.csv".into() }));
+        assert_eq!(
+            s.trajectory,
+            TrajectorySpec::Csv(CsvSpec {
+                path: "base/p.csv".into()
+            })
+        );
         assert_eq!(s.robot.file, None);
         assert_eq!(s.output.summary_path().unwrap(), Path::new("/tmp/o/s.json"));
     }
@@ -748,10 +917,19 @@ mod tests {
     #[test]
     fn unknown_keys_are_named() {
         let e = err("[trajectory]\nkind = \"adept\"\nfrequency = 1\nbogus = 3\n");
-        assert!(e.starts_with("s.toml: line 4 (bogus = 3): unknown field `bogus`"), "{e}");
-        let e = err("[trajectory]\nkind = \"adept\"\nfrequency = 1\n[trajectory.adept]\nwidht = 0.2\n");
-        assert!(e.contains("s.toml: line 5 (widht = 0.2)") && e.contains("`widht`"), "{e}");
-        let e = err("[trajectory]\nkind = \"adept\"\nfrequency = 1\n[trajectory.adept]\nfrequency = 2\n");
+        assert!(
+            e.starts_with("s.toml: line 4 (bogus = 3): unknown field `bogus`"),
+            "{e}"
+        );
+        let e =
+            err("[trajectory]\nkind = \"adept\"\nfrequency = 1\n[trajectory.adept]\nwidht = 0.2\n");
+        assert!(
+            e.contains("s.toml: line 5 (widht = 0.2)") && e.contains("`widht`"),
+            "{e}"
+        );
+        let e = err(
+            "[trajectory]\nkind = \"adept\"\nfrequency = 1\n[trajectory.adept]\nfrequency = 2\n",
+        );
         assert!(e.contains("trajectory.adept.frequency"), "{e}");
         let e = err("[trajectory]\nkind = \"adept\"\nfrequency = 1\n[outptu]\ndir = \"x\"\n");
         assert!(e.contains("line 4") && e.contains("outptu"), "{e}");
@@ -759,16 +937,25 @@ mod tests {
         assert!(e.contains("line 2") && e.contains("`path`"), "{e}");
         // A key of the other kind.
         let e = err("[trajectory]\nkind = \"adept\"\nfrequency = 1\npath = \"p.csv\"\n");
-        assert!(e.contains("trajectory.path") && e.contains("kind = \"adept\""), "{e}");
+        assert!(
+            e.contains("trajectory.path") && e.contains("kind = \"adept\""),
+            "{e}"
+        );
         let e = err("[trajectory]\nkind = \"csv\"\npath = \"p.csv\"\nsamples = 3\n");
-        assert!(e.contains("trajectory.samples") && e.contains("kind = \"csv\""), "{e}");
+        assert!(
+            e.contains("trajectory.samples") && e.contains("kind = \"csv\""),
+            "{e}"
+        );
         assert!(!e.contains('\n'), "{e}");
     }
 
     #[test]
     fn missing_keys_are_named() {
         let e = err("[trajectory]\nkind = \"csv\"\n");
-        assert!(e.starts_with("s.toml: ") && e.contains("trajectory.path: missing"), "{e}");
+        assert!(
+            e.starts_with("s.toml: ") && e.contains("trajectory.path: missing"),
+            "{e}"
+        );
         let e = err("[trajectory]\nkind = \"adept\"\n");
         assert!(e.contains("trajectory.frequency: missing"), "{e}");
         let e = err("[output]\ndir = \"x\"\n");
@@ -780,16 +967,25 @@ mod tests {
     #[test]
     fn bad_kind_and_values_are_named() {
         let e = err("[trajectory]\nkind = \"spline\"\n");
-        assert!(e.contains("line 2") && e.contains("spline") && e.contains("`adept`") && e.contains("`csv`"), "{e}");
+        assert!(
+            e.contains("line 2")
+                && e.contains("spline")
+                && e.contains("`adept`")
+                && e.contains("`csv`"),
+            "{e}"
+        );
         let e = err("[trajectory]\nkind = \"adept\"\nfrequency = -1\n");
         assert!(e.contains("trajectory.frequency = -1"), "{e}");
         let e = err("[trajectory]\nkind = \"adept\"\nfrequency = 1\nsamples = 1\n");
         assert!(e.contains("trajectory.samples = 1"), "{e}");
-        let e = err("[trajectory]\nkind = \"adept\"\nfrequency = 1\n[trajectory.adept]\noverlap = 1.5\n");
+        let e = err(
+            "[trajectory]\nkind = \"adept\"\nfrequency = 1\n[trajectory.adept]\noverlap = 1.5\n",
+        );
         assert!(e.contains("trajectory.adept.overlap = 1.5"), "{e}");
         let e = err("[trajectory]\nkind = \"adept\"\nfrequency = \"fast\"\n");
         assert!(e.contains("s.toml: line 3 (frequency = \"fast\")"), "{e}");
-        let e = err("[trajectory]\nkind = \"adept\"\nfrequency = 1\n[output]\nmcap = \"a/b.mcap\"\n");
+        let e =
+            err("[trajectory]\nkind = \"adept\"\nfrequency = 1\n[output]\nmcap = \"a/b.mcap\"\n");
         assert!(e.contains("output.mcap"), "{e}");
         let e = err("[trajectory\n");
         assert!(e.contains("line 1"), "{e}");
@@ -797,7 +993,8 @@ mod tests {
 
     #[test]
     fn output_dir_stays_relative_to_the_current_directory() {
-        let s = parse("[trajectory]\nkind = \"adept\"\nfrequency = 1\n[output]\ndir = \"o/p\"\n").unwrap();
+        let s = parse("[trajectory]\nkind = \"adept\"\nfrequency = 1\n[output]\ndir = \"o/p\"\n")
+            .unwrap();
         assert_eq!(s.output.dir, Path::new("o/p"));
     }
 
@@ -810,9 +1007,16 @@ mod tests {
         .unwrap();
         let o = s.dynamics.options();
         assert!(o.coulomb && o.coulomb_smoothing == 0.1);
-        assert_eq!(o.external_wrench, Some(Wrench { force: [0.0, 0.0, -10.0], moment: [0.0, 0.0, 0.5] }));
+        assert_eq!(
+            o.external_wrench,
+            Some(Wrench {
+                force: [0.0, 0.0, -10.0],
+                moment: [0.0, 0.0, 0.5]
+            })
+        );
         assert_eq!((s.dynamics.frequency_limit, s.dynamics.f_max), (false, 8.0));
-        let again = Scenario::from_toml_str(&s.to_toml_string().unwrap(), "again", Path::new("")).unwrap();
+        let again =
+            Scenario::from_toml_str(&s.to_toml_string().unwrap(), "again", Path::new("")).unwrap();
         assert_eq!(again, s);
     }
 
@@ -820,10 +1024,18 @@ mod tests {
     fn bad_dynamics_keys_and_values_are_named() {
         let head = "[trajectory]\nkind = \"adept\"\nfrequency = 1\n[dynamics]\n";
         let e = err(&format!("{head}coulomb = true\ncolumb_smoothing = 0.1\n"));
-        assert!(e.starts_with("s.toml: line 6 (columb_smoothing = 0.1)") && e.contains("unknown field `columb_smoothing`"), "{e}");
-        let e = err(&format!("{head}external_wrench = {{ force = [0, 0, 1], torque = [0, 0, 0] }}\n"));
+        assert!(
+            e.starts_with("s.toml: line 6 (columb_smoothing = 0.1)")
+                && e.contains("unknown field `columb_smoothing`"),
+            "{e}"
+        );
+        let e = err(&format!(
+            "{head}external_wrench = {{ force = [0, 0, 1], torque = [0, 0, 0] }}\n"
+        ));
         assert!(e.contains("line 5") && e.contains("`torque`"), "{e}");
-        let e = err(&format!("{head}external_wrench = {{ force = [0, 0, 1] }}\n"));
+        let e = err(&format!(
+            "{head}external_wrench = {{ force = [0, 0, 1] }}\n"
+        ));
         assert!(e.contains("line 5") && e.contains("`moment`"), "{e}");
         let e = err(&format!("{head}coulomb = \"yes\"\n"));
         assert!(e.contains("line 5 (coulomb = \"yes\")"), "{e}");
@@ -831,7 +1043,9 @@ mod tests {
         assert!(e.contains("dynamics.f_max = 0: must be positive"), "{e}");
         let e = err(&format!("{head}coulomb_smoothing = -1\n"));
         assert!(e.contains("dynamics.coulomb_smoothing = -1"), "{e}");
-        let e = err(&format!("{head}external_wrench = {{ force = [0, 0, nan], moment = [0, 0, 0] }}\n"));
+        let e = err(&format!(
+            "{head}external_wrench = {{ force = [0, 0, nan], moment = [0, 0, 0] }}\n"
+        ));
         assert!(e.contains("dynamics.external_wrench.force"), "{e}");
         assert!(!e.contains('\n'), "{e}");
     }
@@ -842,7 +1056,14 @@ mod tests {
     fn schedule_section_maps_onto_settings() {
         let s = parse(&format!("{ADEPT}[schedule]\nmethod = \"optimal\"\nmax_frequency = false\nbisection_iterations = 20\n")).unwrap();
         let spec = s.schedule.as_ref().unwrap();
-        assert_eq!(spec.settings, ScheduleSettings { method: Method::Optimal, bisection_iterations: 20, ..ScheduleSettings::default() });
+        assert_eq!(
+            spec.settings,
+            ScheduleSettings {
+                method: Method::Optimal,
+                bisection_iterations: 20,
+                ..ScheduleSettings::default()
+            }
+        );
         assert!(!spec.max_frequency);
         // An empty section: the defaults (auto, with the max-frequency search); absent: none.
         let s = parse(&format!("{ADEPT}[schedule]\n")).unwrap();
@@ -851,7 +1072,8 @@ mod tests {
         assert!(s.schedule.unwrap().max_frequency);
         assert_eq!(parse(ADEPT).unwrap().schedule, None);
         let s = parse(&format!("{ADEPT}[schedule]\nmethod = \"table1\"\ntable1 = [[0.2, 0.4, 0.1]]\nsignal = \"acceleration\"\n")).unwrap();
-        let again = Scenario::from_toml_str(&s.to_toml_string().unwrap(), "again", Path::new("")).unwrap();
+        let again =
+            Scenario::from_toml_str(&s.to_toml_string().unwrap(), "again", Path::new("")).unwrap();
         assert_eq!(again, s);
     }
 
@@ -859,24 +1081,45 @@ mod tests {
     fn schedule_table_mirrors_every_setting() {
         // The conversions destructure ScheduleSettings exhaustively (a new field fails to
         // compile); here: every key the library serialises is a key of [schedule].
-        let lib = toml::Value::try_from(ScheduleSettings { table1: Some(vec![[0.1, 0.2, 0.3]]), ..ScheduleSettings::default() }).unwrap();
+        let lib = toml::Value::try_from(ScheduleSettings {
+            table1: Some(vec![[0.1, 0.2, 0.3]]),
+            ..ScheduleSettings::default()
+        })
+        .unwrap();
         let ours = toml::Value::try_from(ScheduleTable::from(ScheduleSpec {
-            settings: ScheduleSettings { table1: Some(vec![[0.1, 0.2, 0.3]]), ..ScheduleSettings::default() },
+            settings: ScheduleSettings {
+                table1: Some(vec![[0.1, 0.2, 0.3]]),
+                ..ScheduleSettings::default()
+            },
             max_frequency: true,
         }))
         .unwrap();
         let mut ours = ours.as_table().unwrap().clone();
-        assert_eq!(ours.remove("max_frequency"), Some(toml::Value::Boolean(true)));
+        assert_eq!(
+            ours.remove("max_frequency"),
+            Some(toml::Value::Boolean(true))
+        );
         assert_eq!(&ours, lib.as_table().unwrap());
     }
 
     #[test]
     fn bad_schedule_keys_and_values_are_named() {
-        let e = err(&format!("{ADEPT}[schedule]\nmethod = \"auto\"\nauto_gian = 2\n"));
-        assert!(e.starts_with("s.toml: line 6 (auto_gian = 2): unknown field `auto_gian`"), "{e}");
-        assert!(e.contains("`max_frequency`") && e.contains("`auto_gain`"), "{e}");
+        let e = err(&format!(
+            "{ADEPT}[schedule]\nmethod = \"auto\"\nauto_gian = 2\n"
+        ));
+        assert!(
+            e.starts_with("s.toml: line 6 (auto_gian = 2): unknown field `auto_gian`"),
+            "{e}"
+        );
+        assert!(
+            e.contains("`max_frequency`") && e.contains("`auto_gain`"),
+            "{e}"
+        );
         let e = err(&format!("{ADEPT}[schedule]\nmethod = \"fastest\"\n"));
-        assert!(e.contains("line 5") && e.contains("fastest") && e.contains("`optimal`"), "{e}");
+        assert!(
+            e.contains("line 5") && e.contains("fastest") && e.contains("`optimal`"),
+            "{e}"
+        );
         let e = err(&format!("{ADEPT}[schedule]\nmax_frequency = 1\n"));
         assert!(e.contains("line 5 (max_frequency = 1)"), "{e}");
         assert!(!e.contains('\n'), "{e}");
@@ -890,11 +1133,18 @@ mod tests {
         ))
         .unwrap();
         let c = s.controller.as_ref().unwrap();
-        assert_eq!((c.kind, c.sample_rate, c.pid.bandwidth_hz), (ControllerKind::Pid, 2000.0, 20.0));
+        assert_eq!(
+            (c.kind, c.sample_rate, c.pid.bandwidth_hz),
+            (ControllerKind::Pid, 2000.0, 20.0)
+        );
         assert_eq!(c.lqr, ControllerSettings::default().lqr);
         let sim = s.simulation.as_ref().unwrap();
-        assert_eq!((sim.cycles, sim.encoder_counts, sim.substeps), (1, Some(4096), SimulationSettings::default().substeps));
-        let again = Scenario::from_toml_str(&s.to_toml_string().unwrap(), "again", Path::new("")).unwrap();
+        assert_eq!(
+            (sim.cycles, sim.encoder_counts, sim.substeps),
+            (1, Some(4096), SimulationSettings::default().substeps)
+        );
+        let again =
+            Scenario::from_toml_str(&s.to_toml_string().unwrap(), "again", Path::new("")).unwrap();
         assert_eq!(again, s);
         // Defaults for an empty [controller]: the LQR.
         let s = parse(&format!("{ADEPT}[controller]\n")).unwrap();
@@ -905,21 +1155,38 @@ mod tests {
     #[test]
     fn bad_controller_and_simulation_keys_are_named() {
         let e = err(&format!("{ADEPT}[controller]\nkind = \"mpc\"\n"));
-        assert!(e.contains("line 5 (kind = \"mpc\")") && e.contains("`lqr`"), "{e}");
+        assert!(
+            e.contains("line 5 (kind = \"mpc\")") && e.contains("`lqr`"),
+            "{e}"
+        );
         let e = err(&format!("{ADEPT}[controller]\n[controller.lqr]\nq = 1\n"));
-        assert!(e.contains("line 6 (q = 1)") && e.contains("unknown field `q`"), "{e}");
+        assert!(
+            e.contains("line 6 (q = 1)") && e.contains("unknown field `q`"),
+            "{e}"
+        );
         let e = err(&format!("{ADEPT}[controller]\nsample_rate = 0\n"));
         assert!(e.contains("controller.sample_rate = 0"), "{e}");
         let e = err(&format!("{ADEPT}[controller]\n[simulation]\ncycles = 0\n"));
         assert!(e.contains("simulation.cycles = 0"), "{e}");
         let e = err(&format!("{ADEPT}[controller]\n[simulation]\ncylces = 2\n"));
-        assert!(e.contains("line 6 (cylces = 2)") && e.contains("`cycles`"), "{e}");
+        assert!(
+            e.contains("line 6 (cylces = 2)") && e.contains("`cycles`"),
+            "{e}"
+        );
         let e = err(&format!("{ADEPT}[simulation]\ncycles = 2\n"));
-        assert!(e.contains("simulation: the [simulation] section needs a [controller]"), "{e}");
+        assert!(
+            e.contains("simulation: the [simulation] section needs a [controller]"),
+            "{e}"
+        );
         let e = err(&format!("{ADEPT}[output]\ndecimate = 0\n"));
         assert!(e.contains("output.decimate = 0"), "{e}");
-        let e = err(&format!("{ADEPT}[output]\ntrajectory_csv = \"trace.mcap\"\n"));
-        assert!(e.contains("output.trajectory_csv = \"trace.mcap\": same file as output.mcap"), "{e}");
+        let e = err(&format!(
+            "{ADEPT}[output]\ntrajectory_csv = \"trace.mcap\"\n"
+        ));
+        assert!(
+            e.contains("output.trajectory_csv = \"trace.mcap\": same file as output.mcap"),
+            "{e}"
+        );
         let e = err(&format!("{ADEPT}[output]\nsweep_csv = \"d/s.csv\"\n"));
         assert!(e.contains("output.sweep_csv"), "{e}");
     }
@@ -956,13 +1223,25 @@ mod tests {
 
     #[test]
     fn sweep_section() {
-        for (value, n) in [("\"1:4:0.25\"", 13), ("[1, 2.5, 4]", 3), ("{ start = 1, stop = 2, step = 0.5 }", 3)] {
+        for (value, n) in [
+            ("\"1:4:0.25\"", 13),
+            ("[1, 2.5, 4]", 3),
+            ("{ start = 1, stop = 2, step = 0.5 }", 3),
+        ] {
             let s = parse(&format!("{ADEPT}[sweep]\nfrequencies = {value}\n")).unwrap();
             let sw = s.sweep.as_ref().unwrap();
             assert_eq!(sw.frequencies.0.len(), n, "{value}");
             assert_eq!(sw.schedule, Method::Auto);
-            assert_eq!(sw.configs().iter().map(|c| c.name.as_str()).collect::<Vec<_>>(), ["PID", "PID + VS", "LQR", "LQR + VS"]);
-            let again = Scenario::from_toml_str(&s.to_toml_string().unwrap(), "again", Path::new("")).unwrap();
+            assert_eq!(
+                sw.configs()
+                    .iter()
+                    .map(|c| c.name.as_str())
+                    .collect::<Vec<_>>(),
+                ["PID", "PID + VS", "LQR", "LQR + VS"]
+            );
+            let again =
+                Scenario::from_toml_str(&s.to_toml_string().unwrap(), "again", Path::new(""))
+                    .unwrap();
             assert_eq!(again, s);
         }
         let s = parse(&format!(
@@ -970,25 +1249,46 @@ mod tests {
         ))
         .unwrap();
         let c = s.sweep.unwrap().configs();
-        assert_eq!((c.len(), c[0].name.as_str(), c[0].controller.sample_rate, c[0].schedule), (1, "slow LQR", 2000.0, Method::None));
+        assert_eq!(
+            (
+                c.len(),
+                c[0].name.as_str(),
+                c[0].controller.sample_rate,
+                c[0].schedule
+            ),
+            (1, "slow LQR", 2000.0, Method::None)
+        );
     }
 
     #[test]
     fn bad_sweep_sections_are_named() {
         let e = err(&format!("{ADEPT}[sweep]\nfrequencies = \"1:4\"\n"));
         assert!(e.contains("line 5") && e.contains("start:stop:step"), "{e}");
-        let e = err(&format!("{ADEPT}[sweep]\nfrequencies = {{ start = 1, stop = 2 }}\n"));
-        assert!(e.contains("line 5") && e.contains("missing field `step`"), "{e}");
-        let e = err(&format!("{ADEPT}[sweep]\nfrequencies = {{ start = 1, stop = 2, stpe = 1 }}\n"));
+        let e = err(&format!(
+            "{ADEPT}[sweep]\nfrequencies = {{ start = 1, stop = 2 }}\n"
+        ));
+        assert!(
+            e.contains("line 5") && e.contains("missing field `step`"),
+            "{e}"
+        );
+        let e = err(&format!(
+            "{ADEPT}[sweep]\nfrequencies = {{ start = 1, stop = 2, stpe = 1 }}\n"
+        ));
         assert!(e.contains("unknown field `stpe`"), "{e}");
         let e = err(&format!("{ADEPT}[sweep]\nfrequencies = []\n"));
         assert!(e.contains("sweep.frequencies: no frequencies"), "{e}");
         let e = err(&format!("{ADEPT}[sweep]\nfrequencies = [1, -2]\n"));
         assert!(e.contains("sweep.frequencies: frequency -2"), "{e}");
         let e = err(&format!("{ADEPT}[sweep]\nfrequencies = [1]\nconfig = 3\n"));
-        assert!(e.contains("line 6") && e.contains("unknown field `config`"), "{e}");
+        assert!(
+            e.contains("line 6") && e.contains("unknown field `config`"),
+            "{e}"
+        );
         let e = err("[trajectory]\nkind = \"csv\"\npath = \"p.csv\"\n[sweep]\nfrequencies = [1]\n");
-        assert!(e.contains("sweep: needs trajectory kind = \"adept\""), "{e}");
+        assert!(
+            e.contains("sweep: needs trajectory kind = \"adept\""),
+            "{e}"
+        );
         assert!(!e.contains('\n'), "{e}");
     }
 
@@ -999,7 +1299,10 @@ mod tests {
         // The quick main job: no scheduling, no simulation.
         assert!(cycle.schedule.is_none() && cycle.controller.is_none() && cycle.sweep.is_none());
         let s = Scenario::from_file(dir.join("schedule.toml")).unwrap();
-        assert_eq!(s.schedule.as_ref().unwrap().settings, ScheduleSettings::default());
+        assert_eq!(
+            s.schedule.as_ref().unwrap().settings,
+            ScheduleSettings::default()
+        );
         assert!(s.controller.is_none());
         let s = Scenario::from_file(dir.join("simulate.toml")).unwrap();
         assert!(s.schedule.is_some());
@@ -1010,7 +1313,9 @@ mod tests {
 
     #[test]
     fn missing_file_is_named() {
-        let e = Scenario::from_file("no/such/scenario.toml").unwrap_err().to_string();
+        let e = Scenario::from_file("no/such/scenario.toml")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("no/such/scenario.toml"), "{e}");
     }
 }

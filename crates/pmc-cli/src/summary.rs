@@ -10,7 +10,10 @@ use std::fmt::{self, Write as _};
 use std::path::PathBuf;
 
 use pmc_ctrl::schedule::{Method, Schedule, ScheduleSettings, Signal};
-use pmc_ctrl::sim::{ControllerKind, ControllerSettings, SimulationSettings, SimulationSummary, SweepConfig, SweepPoint};
+use pmc_ctrl::sim::{
+    ControllerKind, ControllerSettings, SimulationSettings, SimulationSummary, SweepConfig,
+    SweepPoint,
+};
 use pmc_dyn::torques::FrequencyLimit;
 use pmc_dyn::{DynOptions, MotorCheck};
 use pmc_kin::timescale::GaussianRegion;
@@ -215,7 +218,13 @@ impl DynamicsSummary {
 impl Summary {
     /// The summary of a computed trace; `source` describes the trajectory, `frequency_limit` is
     /// the result of the frequency search if it ran. `outputs` is empty.
-    pub fn new(source: String, robot: &PmcParams, trace: &Trace, reachability: Reachability, frequency_limit: Option<FrequencyLimitSummary>) -> Self {
+    pub fn new(
+        source: String,
+        robot: &PmcParams,
+        trace: &Trace,
+        reachability: Reachability,
+        frequency_limit: Option<FrequencyLimitSummary>,
+    ) -> Self {
         let joint = &trace.joint;
         let speed = JointTrajectory::peak(joint.psi_d());
         let accel = JointTrajectory::peak(joint.psi_dd());
@@ -228,8 +237,10 @@ impl Summary {
             })
             .collect();
         let max_speed = robot.motor.max_speed;
-        let (worst_k, worst) =
-            trace.condition.iter().copied().enumerate().fold((0, f64::NEG_INFINITY), |m, (k, c)| if c > m.1 { (k, c) } else { m });
+        let (worst_k, worst) = trace.condition.iter().copied().enumerate().fold(
+            (0, f64::NEG_INFINITY),
+            |m, (k, c)| if c > m.1 { (k, c) } else { m },
+        );
         Summary {
             pmc_version: crate::VERSION.into(),
             robot: robot.name.clone(),
@@ -246,7 +257,10 @@ impl Summary {
                 speed_ratio: speed.max() / max_speed,
                 speed_within_limit: speed.max() <= max_speed,
             },
-            condition: ConditionSummary { worst, t_s: trace.cartesian.t()[worst_k] },
+            condition: ConditionSummary {
+                worst,
+                t_s: trace.cartesian.t()[worst_k],
+            },
             dynamics: DynamicsSummary::new(trace, frequency_limit),
             schedule: None,
             simulation: None,
@@ -266,7 +280,10 @@ impl Summary {
     pub fn torques_text(&self) -> String {
         let mut text = String::new();
         // Writing into a String cannot fail.
-        let _ = self.write_header(&mut text).and_then(|()| write!(text, "\n{}", self.dynamics)).and_then(|()| self.write_outputs(&mut text));
+        let _ = self
+            .write_header(&mut text)
+            .and_then(|()| write!(text, "\n{}", self.dynamics))
+            .and_then(|()| self.write_outputs(&mut text));
         text
     }
 
@@ -274,10 +291,18 @@ impl Summary {
         let tr = &self.trajectory;
         let re = &self.reachability;
         writeln!(f, "{:<12}{}", "robot", self.robot)?;
-        writeln!(f, "{:<12}{}, {} samples, cycle time {:.4} s", "trajectory", tr.source, tr.samples, tr.cycle_time_s)?;
+        writeln!(
+            f,
+            "{:<12}{}, {} samples, cycle time {:.4} s",
+            "trajectory", tr.source, tr.samples, tr.cycle_time_s
+        )?;
         match &re.first_error {
             None => writeln!(f, "{:<12}yes, all {} samples", "reachable", tr.samples),
-            Some(e) => writeln!(f, "{:<12}no, {} of {} samples; first: {e}", "reachable", re.unreachable_samples, tr.samples),
+            Some(e) => writeln!(
+                f,
+                "{:<12}no, {} of {} samples; first: {e}",
+                "reachable", re.unreachable_samples, tr.samples
+            ),
         }
     }
 
@@ -285,7 +310,12 @@ impl Summary {
         if !self.outputs.is_empty() {
             writeln!(f)?;
             for (i, o) in self.outputs.iter().enumerate() {
-                writeln!(f, "{:<12}{}", if i == 0 { "wrote" } else { "" }, o.display())?;
+                writeln!(
+                    f,
+                    "{:<12}{}",
+                    if i == 0 { "wrote" } else { "" },
+                    o.display()
+                )?;
             }
         }
         Ok(())
@@ -296,12 +326,28 @@ impl fmt::Display for Summary {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let m = &self.motors;
         self.write_header(f)?;
-        writeln!(f, "{:<12}worst {:.3} at t = {:.4} s", "condition", self.condition.worst, self.condition.t_s)?;
+        writeln!(
+            f,
+            "{:<12}worst {:.3} at t = {:.4} s",
+            "condition", self.condition.worst, self.condition.t_s
+        )?;
         writeln!(f)?;
-        writeln!(f, "{:<8}{:>14}{:>14}{:>16}", "motor", "peak speed", "peak speed", "peak accel")?;
-        writeln!(f, "{:<8}{:>14}{:>14}{:>16}", "", "(rad/s)", "(rpm)", "(rad/s^2)")?;
+        writeln!(
+            f,
+            "{:<8}{:>14}{:>14}{:>16}",
+            "motor", "peak speed", "peak speed", "peak accel"
+        )?;
+        writeln!(
+            f,
+            "{:<8}{:>14}{:>14}{:>16}",
+            "", "(rad/s)", "(rpm)", "(rad/s^2)"
+        )?;
         for p in &m.peaks {
-            writeln!(f, "{:<8}{:>14.2}{:>14.1}{:>16.1}", p.name, p.peak_speed_rad_s, p.peak_speed_rpm, p.peak_acceleration_rad_s2)?;
+            writeln!(
+                f,
+                "{:<8}{:>14.2}{:>14.1}{:>16.1}",
+                p.name, p.peak_speed_rad_s, p.peak_speed_rpm, p.peak_acceleration_rad_s2
+            )?;
         }
         writeln!(
             f,
@@ -310,7 +356,11 @@ impl fmt::Display for Summary {
             m.max_speed_rad_s,
             m.max_speed_rpm,
             100.0 * m.speed_ratio,
-            if m.speed_within_limit { "ok" } else { "EXCEEDED" }
+            if m.speed_within_limit {
+                "ok"
+            } else {
+                "EXCEEDED"
+            }
         )?;
         write!(f, "\n{}", self.dynamics)?;
         self.write_sections(f)?;
@@ -380,8 +430,15 @@ impl DynamicsSummary {
     /// `all motors within limits`, or which motors exceed which limit.
     fn limits_text(&self) -> String {
         let mut over = Vec::new();
-        for (limit, ratio) in [("peak torque", &self.peak_torque_ratio), ("rated RMS torque", &self.rms_torque_ratio), ("max speed", &self.speed_ratio)] {
-            let motors: Vec<&str> = (0..4).filter(|&i| ratio[i] > 1.0).map(|i| motor_id(self.motors[i])).collect();
+        for (limit, ratio) in [
+            ("peak torque", &self.peak_torque_ratio),
+            ("rated RMS torque", &self.rms_torque_ratio),
+            ("max speed", &self.speed_ratio),
+        ] {
+            let motors: Vec<&str> = (0..4)
+                .filter(|&i| ratio[i] > 1.0)
+                .map(|i| motor_id(self.motors[i]))
+                .collect();
             if !motors.is_empty() {
                 over.push(format!("{} over {limit}", motors.join(", ")));
             }
@@ -397,14 +454,30 @@ impl DynamicsSummary {
 impl fmt::Display for DynamicsSummary {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let o = &self.options;
-        let coulomb = if o.coulomb { format!("on (smoothed over {} rad/s)", o.coulomb_smoothing) } else { "off".into() };
+        let coulomb = if o.coulomb {
+            format!("on (smoothed over {} rad/s)", o.coulomb_smoothing)
+        } else {
+            "off".into()
+        };
         let wrench = match &o.external_wrench {
             Some(w) => format!("force {:?} N, moment {:?} N m", w.force, w.moment),
             None => "none".into(),
         };
-        writeln!(f, "{:<12}Coulomb friction {coulomb}; external wrench {wrench}", "dynamics")?;
+        writeln!(
+            f,
+            "{:<12}Coulomb friction {coulomb}; external wrench {wrench}",
+            "dynamics"
+        )?;
         writeln!(f)?;
-        let head = ["peak torque", "at t", "RMS torque", "of peak", "of rated", "peak speed", "of max"];
+        let head = [
+            "peak torque",
+            "at t",
+            "RMS torque",
+            "of peak",
+            "of rated",
+            "peak speed",
+            "of max",
+        ];
         let units = ["(N m)", "(s)", "(N m)", "(%)", "(%)", "(rad/s)", "(%)"];
         for row in [head, units] {
             write!(f, "{:<8}", if row == head { "motor" } else { "" })?;
@@ -429,9 +502,16 @@ impl fmt::Display for DynamicsSummary {
         writeln!(
             f,
             "{:<12}peak torque {} N m, rated torque {} N m, max speed {:.1} rad/s",
-            "motor data", self.motor_peak_torque_nm, self.motor_rated_torque_nm, self.motor_max_speed_rad_s
+            "motor data",
+            self.motor_peak_torque_nm,
+            self.motor_rated_torque_nm,
+            self.motor_max_speed_rad_s
         )?;
-        let k = self.motors.iter().position(|m| *m == self.hardest_motor).unwrap_or(0);
+        let k = self
+            .motors
+            .iter()
+            .position(|m| *m == self.hardest_motor)
+            .unwrap_or(0);
         writeln!(
             f,
             "{:<12}motor {}, {:.1} % of its peak torque at t = {:.4} s",
@@ -453,8 +533,15 @@ impl fmt::Display for FrequencyLimitSummary {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let lowest = self.f_max_hz / 1024.0;
         match (self.peak_torque_hz, self.first_motor) {
-            (Some(hz), Some(m)) => write!(f, "motors run out of peak torque at {hz:.3} Hz (motor {} first)", motor_id(m))?,
-            (Some(hz), None) => write!(f, "motors stay within peak torque up to {hz:.3} Hz (the search's f_max)")?,
+            (Some(hz), Some(m)) => write!(
+                f,
+                "motors run out of peak torque at {hz:.3} Hz (motor {} first)",
+                motor_id(m)
+            )?,
+            (Some(hz), None) => write!(
+                f,
+                "motors stay within peak torque up to {hz:.3} Hz (the search's f_max)"
+            )?,
             (None, _) => write!(f, "motors exceed peak torque even at {lowest:.4} Hz")?,
         }
         match self.speed_hz {
@@ -588,7 +675,13 @@ impl ScheduleSummary {
             critical_points: s
                 .critical_points
                 .iter()
-                .map(|c| CriticalPointSummary { t: c.t, motor: MOTORS[c.motor.min(3)], height: c.height, rms: c.rms, span: c.span })
+                .map(|c| CriticalPointSummary {
+                    t: c.t,
+                    motor: MOTORS[c.motor.min(3)],
+                    height: c.height,
+                    rms: c.rms,
+                    span: c.span,
+                })
                 .collect(),
             cycle_time: s.cycle_time(),
             scheduled_cycle_time: s.scheduled_cycle_time(),
@@ -620,14 +713,22 @@ impl ScheduleSummary {
     /// `3.52 Hz (peak torque)` for the search before (`false`) or after (`true`).
     fn max_frequency_text(&self, after: bool) -> String {
         let (v, by) = if after {
-            (self.max_frequency_after, self.max_frequency_limited_by_after)
+            (
+                self.max_frequency_after,
+                self.max_frequency_limited_by_after,
+            )
         } else {
-            (self.max_frequency_before, self.max_frequency_limited_by_before)
+            (
+                self.max_frequency_before,
+                self.max_frequency_limited_by_before,
+            )
         };
         match (v, by) {
             (Some(v), Some(by)) => format!("{v:.2} Hz ({by})"),
             (Some(v), None) => format!(">= {v:.2} Hz (f_max)"),
-            (None, _) if self.max_frequency_searched => format!("< {:.3} Hz", self.max_frequency_f_max / 1024.0),
+            (None, _) if self.max_frequency_searched => {
+                format!("< {:.3} Hz", self.max_frequency_f_max / 1024.0)
+            }
             (None, _) => "-".into(),
         }
     }
@@ -638,16 +739,40 @@ impl fmt::Display for ScheduleSummary {
         writeln!(
             f,
             "{:<12}method {}, cycle time {:.4} s before, {:.4} s after; C_t from {:.3} to {:.3}",
-            "schedule", self.method, self.cycle_time, self.scheduled_cycle_time, self.c_t_range[0], self.c_t_range[1]
+            "schedule",
+            self.method,
+            self.cycle_time,
+            self.scheduled_cycle_time,
+            self.c_t_range[0],
+            self.c_t_range[1]
         )?;
         if !self.regions.is_empty() {
-            writeln!(f, "{:<12}{:>10}{:>10}{:>10}{:>10}", "regions", "t_i (s)", "t_i/T", "A_i", "B_i (s)")?;
+            writeln!(
+                f,
+                "{:<12}{:>10}{:>10}{:>10}{:>10}",
+                "regions", "t_i (s)", "t_i/T", "A_i", "B_i (s)"
+            )?;
             for r in &self.regions {
-                writeln!(f, "{:<12}{:>10.4}{:>10.3}{:>10.3}{:>10.4}", "", r.t_i, r.t_i / self.cycle_time, r.a_i, r.b_i)?;
+                writeln!(
+                    f,
+                    "{:<12}{:>10.4}{:>10.3}{:>10.3}{:>10.4}",
+                    "",
+                    r.t_i,
+                    r.t_i / self.cycle_time,
+                    r.a_i,
+                    r.b_i
+                )?;
             }
         }
         writeln!(f)?;
-        let head = ["peak torque", "after", "change", "peak accel", "after", "change"];
+        let head = [
+            "peak torque",
+            "after",
+            "change",
+            "peak accel",
+            "after",
+            "change",
+        ];
         let units = ["(N m)", "(N m)", "(%)", "(rad/s^2)", "(rad/s^2)", "(%)"];
         for row in [head, units] {
             write!(f, "{:<8}", if row == head { "motor" } else { "" })?;
@@ -659,8 +784,16 @@ impl fmt::Display for ScheduleSummary {
         let change = |a: f64, b: f64| 100.0 * (a / b - 1.0);
         for (i, name) in self.motors.iter().enumerate() {
             let (tb, ta) = (self.peak_torque_before[i], self.peak_torque_after[i]);
-            let (ab, aa) = (self.peak_acceleration_before[i], self.peak_acceleration_after[i]);
-            writeln!(f, "{name:<8}{tb:>12.3}{ta:>12.3}{:>+12.1}{ab:>12.1}{aa:>12.1}{:>+12.1}", change(ta, tb), change(aa, ab))?;
+            let (ab, aa) = (
+                self.peak_acceleration_before[i],
+                self.peak_acceleration_after[i],
+            );
+            writeln!(
+                f,
+                "{name:<8}{tb:>12.3}{ta:>12.3}{:>+12.1}{ab:>12.1}{aa:>12.1}{:>+12.1}",
+                change(ta, tb),
+                change(aa, ab)
+            )?;
         }
         writeln!(
             f,
@@ -726,14 +859,29 @@ pub struct ScheduleComparison {
 
 impl ScheduleComparison {
     /// From the per-method summaries and the optimal bound.
-    pub fn new(trajectory: String, samples: usize, frequency: Option<f64>, optimal_bound: f64, rows: Vec<ScheduleSummary>) -> Self {
-        let methods = rows.into_iter().map(|s| MethodComparison { of_optimal: s.peak_torque_ratio_after / optimal_bound, schedule: s }).collect();
+    pub fn new(
+        trajectory: String,
+        samples: usize,
+        frequency: Option<f64>,
+        optimal_bound: f64,
+        rows: Vec<ScheduleSummary>,
+    ) -> Self {
+        let methods = rows
+            .into_iter()
+            .map(|s| MethodComparison {
+                of_optimal: s.peak_torque_ratio_after / optimal_bound,
+                schedule: s,
+            })
+            .collect();
         ScheduleComparison {
             trajectory,
             samples,
             frequency,
             optimal_bound,
-            paper: PaperCuts { peak_acceleration_reduction: 0.35, peak_torque_reduction: 0.30 },
+            paper: PaperCuts {
+                peak_acceleration_reduction: 0.35,
+                peak_torque_reduction: 0.30,
+            },
             methods,
         }
     }
@@ -746,8 +894,15 @@ impl ScheduleComparison {
 
 impl fmt::Display for ScheduleComparison {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let cycle = self.methods.first().map_or(f64::NAN, |m| m.schedule.cycle_time);
-        writeln!(f, "{:<12}{}, {} samples, cycle time {:.4} s", "trajectory", self.trajectory, self.samples, cycle)?;
+        let cycle = self
+            .methods
+            .first()
+            .map_or(f64::NAN, |m| m.schedule.cycle_time);
+        writeln!(
+            f,
+            "{:<12}{}, {} samples, cycle time {:.4} s",
+            "trajectory", self.trajectory, self.samples, cycle
+        )?;
         writeln!(
             f,
             "{:<12}lowest peak torque of any re-timing at this cycle time: {:.2} % of the motors' peak torque",
@@ -755,7 +910,14 @@ impl fmt::Display for ScheduleComparison {
             100.0 * self.optimal_bound
         )?;
         writeln!(f)?;
-        let head = ["cycle time", "peak torque", "torque cut", "accel cut", "of optimal", "max frequency"];
+        let head = [
+            "cycle time",
+            "peak torque",
+            "torque cut",
+            "accel cut",
+            "of optimal",
+            "max frequency",
+        ];
         let units = ["(s)", "(% of peak)", "(%)", "(%)", "(x)", "(Hz, limit)"];
         for row in [head, units] {
             write!(f, "{:<11}", if row == head { "method" } else { "" })?;
@@ -813,8 +975,18 @@ pub struct SimulationReport {
 
 impl SimulationReport {
     /// From the simulation's summary and its settings.
-    pub fn new(summary: SimulationSummary, controller: &ControllerSettings, schedule: Option<Method>, stride: usize) -> Self {
-        SimulationReport { schedule, feed_forward: controller.uses_feed_forward(), mcap_stride: stride, summary }
+    pub fn new(
+        summary: SimulationSummary,
+        controller: &ControllerSettings,
+        schedule: Option<Method>,
+        stride: usize,
+    ) -> Self {
+        SimulationReport {
+            schedule,
+            feed_forward: controller.uses_feed_forward(),
+            mcap_stride: stride,
+            summary,
+        }
     }
 
     /// The report as one JSON object (pretty-printed, no trailing newline).
@@ -827,8 +999,20 @@ impl SimulationReport {
 fn poles_text(poles: &[[f64; 2]]) -> String {
     let mut p: Vec<[f64; 2]> = poles.iter().filter(|z| z[1] >= 0.0).copied().collect();
     p.sort_by(|a, b| b[0].total_cmp(&a[0]).then(a[1].total_cmp(&b[1])));
-    p.dedup_by(|a, b| (a[0] - b[0]).abs() <= 1e-6 * b[0].abs().max(1.0) && (a[1] - b[1]).abs() <= 1e-6 * b[1].abs().max(1.0));
-    let parts: Vec<String> = p.iter().map(|z| if z[1] > 0.0 { format!("{:.1} +- {:.1}i", z[0], z[1]) } else { format!("{:.1}", z[0]) }).collect();
+    p.dedup_by(|a, b| {
+        (a[0] - b[0]).abs() <= 1e-6 * b[0].abs().max(1.0)
+            && (a[1] - b[1]).abs() <= 1e-6 * b[1].abs().max(1.0)
+    });
+    let parts: Vec<String> = p
+        .iter()
+        .map(|z| {
+            if z[1] > 0.0 {
+                format!("{:.1} +- {:.1}i", z[0], z[1])
+            } else {
+                format!("{:.1}", z[0])
+            }
+        })
+        .collect();
     parts.join(", ")
 }
 
@@ -847,7 +1031,13 @@ impl fmt::Display for SimulationReport {
             Some(m) => format!("scheduled ({m})"),
             None => "as given".into(),
         };
-        let ff = if s.controller == ControllerKind::FeedForward { "" } else if self.feed_forward { " with feed-forward" } else { " without feed-forward" };
+        let ff = if s.controller == ControllerKind::FeedForward {
+            ""
+        } else if self.feed_forward {
+            " with feed-forward"
+        } else {
+            " without feed-forward"
+        };
         writeln!(
             f,
             "{:<12}{}{ff} at {} Hz; {} cycle(s) of {:.4} s, reference {reference}; figures of the last cycle",
@@ -858,11 +1048,24 @@ impl fmt::Display for SimulationReport {
             s.cycle_time
         )?;
         if !s.closed_loop_poles.is_empty() {
-            writeln!(f, "{:<12}{} (1/s)", "poles", poles_text(&s.closed_loop_poles))?;
+            writeln!(
+                f,
+                "{:<12}{} (1/s)",
+                "poles",
+                poles_text(&s.closed_loop_poles)
+            )?;
         }
         writeln!(f)?;
-        writeln!(f, "{:<8}{:>12}{:>12}{:>12}{:>12}", "motor", "max torque", "RMS torque", "max speed", "max error")?;
-        writeln!(f, "{:<8}{:>12}{:>12}{:>12}{:>12}", "", "(N m)", "(N m)", "(rad/s)", "(mrad)")?;
+        writeln!(
+            f,
+            "{:<8}{:>12}{:>12}{:>12}{:>12}",
+            "motor", "max torque", "RMS torque", "max speed", "max error"
+        )?;
+        writeln!(
+            f,
+            "{:<8}{:>12}{:>12}{:>12}{:>12}",
+            "", "(N m)", "(N m)", "(rad/s)", "(mrad)"
+        )?;
         for (i, name) in MOTORS.iter().enumerate() {
             writeln!(
                 f,
@@ -877,7 +1080,11 @@ impl fmt::Display for SimulationReport {
         writeln!(
             f,
             "{:<12}position max {:.4} mm, RMS {:.4} mm; orientation max {:.4} deg, RMS {:.4} deg",
-            "tracking", e.position_max_mm, e.position_rms_mm, e.orientation_max_deg, e.orientation_rms_deg
+            "tracking",
+            e.position_max_mm,
+            e.position_rms_mm,
+            e.orientation_max_deg,
+            e.orientation_rms_deg
         )?;
         writeln!(
             f,
@@ -887,7 +1094,11 @@ impl fmt::Display for SimulationReport {
             100.0 * s.speed_limit_fraction
         )?;
         if s.controller == ControllerKind::Lqr {
-            writeln!(f, "{:<12}max |sigma_v_hat - sigma_v| = {:.3e} m/s", "observer", s.observer_error_max)?;
+            writeln!(
+                f,
+                "{:<12}max |sigma_v_hat - sigma_v| = {:.3e} m/s",
+                "observer", s.observer_error_max
+            )?;
         }
         Ok(())
     }
@@ -914,7 +1125,13 @@ pub struct SweepSummary {
 
 impl SweepSummary {
     /// From the sweep's points.
-    pub fn new(frequencies: &[f64], configs: &[SweepConfig], points: Vec<SweepPoint>, settings: &SimulationSettings, wall_time_s: f64) -> Self {
+    pub fn new(
+        frequencies: &[f64],
+        configs: &[SweepConfig],
+        points: Vec<SweepPoint>,
+        settings: &SimulationSettings,
+        wall_time_s: f64,
+    ) -> Self {
         SweepSummary {
             frequencies: frequencies.to_vec(),
             configs: configs.iter().map(|c| c.name.clone()).collect(),
@@ -932,7 +1149,9 @@ impl SweepSummary {
     }
 
     fn point(&self, f: f64, config: &str) -> Option<&SweepPoint> {
-        self.points.iter().find(|p| p.frequency == f && p.config == config)
+        self.points
+            .iter()
+            .find(|p| p.frequency == f && p.config == config)
     }
 
     /// The sweep as CSV, one row per point (frequency-major); failed points have empty figures
@@ -1000,10 +1219,23 @@ impl fmt::Display for SweepSummary {
             self.wall_time_s,
             if self.failed > 0 { format!(", {} FAILED", self.failed) } else { String::new() }
         )?;
-        let w = self.configs.iter().map(|c| c.len()).max().unwrap_or(0).max(9) + 2;
+        let w = self
+            .configs
+            .iter()
+            .map(|c| c.len())
+            .max()
+            .unwrap_or(0)
+            .max(9)
+            + 2;
         for (title, value) in [
-            ("max torque, worst motor (N m)", (|s: &SimulationSummary| max4(&s.max_torque)) as fn(&SimulationSummary) -> f64),
-            ("position tracking error, max (mm)", |s: &SimulationSummary| s.tracking_error.position_max_mm),
+            (
+                "max torque, worst motor (N m)",
+                (|s: &SimulationSummary| max4(&s.max_torque)) as fn(&SimulationSummary) -> f64,
+            ),
+            (
+                "position tracking error, max (mm)",
+                |s: &SimulationSummary| s.tracking_error.position_max_mm,
+            ),
         ] {
             writeln!(f, "\n{title}")?;
             write!(f, "{:<10}", "f (Hz)")?;
@@ -1027,7 +1259,14 @@ impl fmt::Display for SweepSummary {
         if !failed.is_empty() {
             writeln!(f)?;
             for p in failed {
-                writeln!(f, "{:<12}{} at {} Hz: {}", "failed", p.config, p.frequency, p.error.as_deref().unwrap_or("?"))?;
+                writeln!(
+                    f,
+                    "{:<12}{} at {} Hz: {}",
+                    "failed",
+                    p.config,
+                    p.frequency,
+                    p.error.as_deref().unwrap_or("?")
+                )?;
             }
         }
         Ok(())

@@ -14,16 +14,37 @@ fn test_dir(name: &str) -> PathBuf {
 }
 
 fn pmc(cwd: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_pmc")).args(args).current_dir(cwd).output().expect("run pmc")
+    Command::new(env!("CARGO_BIN_EXE_pmc"))
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .expect("run pmc")
 }
 
 fn stdout(o: &Output) -> String {
-    assert!(o.status.success(), "pmc failed: {}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.status.success(),
+        "pmc failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     String::from_utf8(o.stdout.clone()).unwrap()
 }
 
 fn torques_json(cwd: &Path, extra: &[&str]) -> serde_json::Value {
-    let args = [&["torques", "--frequency", "3", "--samples", "401", "--out", "o", "--json"], extra].concat();
+    let args = [
+        &[
+            "torques",
+            "--frequency",
+            "3",
+            "--samples",
+            "401",
+            "--out",
+            "o",
+            "--json",
+        ],
+        extra,
+    ]
+    .concat();
     serde_json::from_str(&stdout(&pmc(cwd, &args))).unwrap()
 }
 
@@ -32,18 +53,44 @@ fn torques_json_has_per_motor_arrays_and_the_frequency_limit() {
     let dir = test_dir("torques_json");
     let json = torques_json(&dir, &[]);
     let d = &json["dynamics"];
-    assert_eq!(d["motors"], serde_json::json!(["psi_1L", "psi_1R", "psi_2L", "psi_2R"]));
-    for key in ["peak_torque_nm", "peak_torque_t_s", "rms_torque_nm", "peak_torque_ratio", "rms_torque_ratio", "peak_speed_rad_s", "speed_ratio"] {
-        let a = d[key].as_array().unwrap_or_else(|| panic!("dynamics.{key} is not an array: {d}"));
-        assert!(a.len() == 4 && a.iter().all(|v| v.as_f64().is_some_and(f64::is_finite)), "dynamics.{key} = {a:?}");
+    assert_eq!(
+        d["motors"],
+        serde_json::json!(["psi_1L", "psi_1R", "psi_2L", "psi_2R"])
+    );
+    for key in [
+        "peak_torque_nm",
+        "peak_torque_t_s",
+        "rms_torque_nm",
+        "peak_torque_ratio",
+        "rms_torque_ratio",
+        "peak_speed_rad_s",
+        "speed_ratio",
+    ] {
+        let a = d[key]
+            .as_array()
+            .unwrap_or_else(|| panic!("dynamics.{key} is not an array: {d}"));
+        assert!(
+            a.len() == 4 && a.iter().all(|v| v.as_f64().is_some_and(f64::is_finite)),
+            "dynamics.{key} = {a:?}"
+        );
     }
-    assert!(d["peak_torque_nm"].as_array().unwrap().iter().all(|v| v.as_f64().unwrap() > 0.0));
+    assert!(d["peak_torque_nm"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|v| v.as_f64().unwrap() > 0.0));
     assert_eq!(d["options"]["coulomb"], false);
     let l = &d["frequency_limit"];
-    let (ft, fs) = (l["peak_torque_hz"].as_f64().unwrap(), l["speed_hz"].as_f64().unwrap());
+    let (ft, fs) = (
+        l["peak_torque_hz"].as_f64().unwrap(),
+        l["speed_hz"].as_f64().unwrap(),
+    );
     assert!(ft > 3.0 && ft < 20.0 && fs > 3.0 && fs < 20.0, "{l}");
     assert_eq!(l["f_max_hz"], 20.0);
-    assert!(d["motors"].as_array().unwrap().contains(&l["first_motor"]), "{l}");
+    assert!(
+        d["motors"].as_array().unwrap().contains(&l["first_motor"]),
+        "{l}"
+    );
     assert!(dir.join("o/trace.mcap").is_file());
 
     // Coulomb friction only adds torque against the motion: the RMS torque grows.
@@ -57,8 +104,19 @@ fn torques_json_has_per_motor_arrays_and_the_frequency_limit() {
 #[test]
 fn torques_table_shows_torques_and_frequency_limit() {
     let dir = test_dir("torques_table");
-    let text = stdout(&pmc(&dir, &["torques", "--frequency", "2", "--samples", "201"]));
-    for needle in ["peak torque", "of rated", "psi_2R", "hardest     motor ", "motors run out of peak torque at ", "speed limit at ", "wrote       out/trace.mcap"] {
+    let text = stdout(&pmc(
+        &dir,
+        &["torques", "--frequency", "2", "--samples", "201"],
+    ));
+    for needle in [
+        "peak torque",
+        "of rated",
+        "psi_2R",
+        "hardest     motor ",
+        "motors run out of peak torque at ",
+        "speed limit at ",
+        "wrote       out/trace.mcap",
+    ] {
         assert!(text.contains(needle), "no {needle:?} in\n{text}");
     }
     assert!(!text.contains("peak accel"), "{text}");
@@ -71,12 +129,19 @@ fn run_writes_relative_to_the_current_directory() {
     let dir = test_dir("run_cwd");
     let scenarios = dir.join("scenarios");
     std::fs::create_dir_all(&scenarios).unwrap();
-    std::fs::write(dir.join("robot.toml"), pmc_kin::PmcParams::default().to_toml_string()).unwrap();
+    std::fs::write(
+        dir.join("robot.toml"),
+        pmc_kin::PmcParams::default().to_toml_string(),
+    )
+    .unwrap();
     let text = "[robot]\nfile = \"../robot.toml\"\n[trajectory]\nkind = \"adept\"\nfrequency = 1\nsamples = 51\n\
                 [dynamics]\nfrequency_limit = false\n[output]\ndir = \"results\"\n";
     std::fs::write(scenarios.join("s.toml"), text).unwrap();
     let out = stdout(&pmc(&dir, &["run", "scenarios/s.toml"]));
-    assert!(out.contains("results/trace.mcap") && !out.contains("\nfrequency "), "{out}");
+    assert!(
+        out.contains("results/trace.mcap") && !out.contains("\nfrequency "),
+        "{out}"
+    );
     assert!(dir.join("results/trace.mcap").is_file());
     assert!(!scenarios.join("results").exists());
     let _ = std::fs::remove_dir_all(&dir);
@@ -85,58 +150,130 @@ fn run_writes_relative_to_the_current_directory() {
 #[test]
 fn errors_are_one_line() {
     let dir = test_dir("errors");
-    std::fs::write(dir.join("bad.toml"), "[trajectory]\nkind = \"adept\"\nfrequency = 1\n[dynamics]\nf_maks = 5\n").unwrap();
+    std::fs::write(
+        dir.join("bad.toml"),
+        "[trajectory]\nkind = \"adept\"\nfrequency = 1\n[dynamics]\nf_maks = 5\n",
+    )
+    .unwrap();
     for (args, needle) in [
-        (&["run", "bad.toml"][..], "bad.toml: line 5 (f_maks = 5): unknown field `f_maks`"),
-        (&["torques", "--frequency", "-1"][..], "pmc torques: trajectory.frequency = -1"),
+        (
+            &["run", "bad.toml"][..],
+            "bad.toml: line 5 (f_maks = 5): unknown field `f_maks`",
+        ),
+        (
+            &["torques", "--frequency", "-1"][..],
+            "pmc torques: trajectory.frequency = -1",
+        ),
     ] {
         let o = pmc(&dir, args);
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
-        assert!(err.contains(needle) && err.trim().lines().count() == 1 && !err.contains("panicked"), "{args:?}: {err}");
+        assert!(
+            err.contains(needle) && err.trim().lines().count() == 1 && !err.contains("panicked"),
+            "{args:?}: {err}"
+        );
     }
     assert!(!dir.join("out").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
 
 fn json(o: &Output) -> serde_json::Value {
-    serde_json::from_str(&stdout(o)).unwrap_or_else(|e| panic!("not JSON ({e}): {}", String::from_utf8_lossy(&o.stdout)))
+    serde_json::from_str(&stdout(o))
+        .unwrap_or_else(|e| panic!("not JSON ({e}): {}", String::from_utf8_lossy(&o.stdout)))
 }
 
 fn four_numbers(v: &serde_json::Value, key: &str) -> Vec<f64> {
-    let a = v[key].as_array().unwrap_or_else(|| panic!("{key} is not an array: {v}"));
-    let a: Vec<f64> = a.iter().map(|x| x.as_f64().unwrap_or_else(|| panic!("{key}: {x} is not a number"))).collect();
-    assert!(a.len() == 4 && a.iter().all(|x| x.is_finite()), "{key} = {a:?}");
+    let a = v[key]
+        .as_array()
+        .unwrap_or_else(|| panic!("{key} is not an array: {v}"));
+    let a: Vec<f64> = a
+        .iter()
+        .map(|x| {
+            x.as_f64()
+                .unwrap_or_else(|| panic!("{key}: {x} is not a number"))
+        })
+        .collect();
+    assert!(
+        a.len() == 4 && a.iter().all(|x| x.is_finite()),
+        "{key} = {a:?}"
+    );
     a
 }
 
 #[test]
 fn schedule_json_has_the_comparison() {
     let dir = test_dir("schedule_json");
-    let j = json(&pmc(&dir, &["schedule", "--frequency", "1", "--method", "auto", "--samples", "201", "--json"]));
-    let (t0, t1) = (j["cycle_time"].as_f64().unwrap(), j["scheduled_cycle_time"].as_f64().unwrap());
-    assert!((t0 - 1.0).abs() < 1e-12 && (t0 - t1).abs() < 1e-12, "{t0} vs {t1}");
-    let (before, after) = (four_numbers(&j, "peak_torque_before"), four_numbers(&j, "peak_torque_after"));
+    let j = json(&pmc(
+        &dir,
+        &[
+            "schedule",
+            "--frequency",
+            "1",
+            "--method",
+            "auto",
+            "--samples",
+            "201",
+            "--json",
+        ],
+    ));
+    let (t0, t1) = (
+        j["cycle_time"].as_f64().unwrap(),
+        j["scheduled_cycle_time"].as_f64().unwrap(),
+    );
+    assert!(
+        (t0 - 1.0).abs() < 1e-12 && (t0 - t1).abs() < 1e-12,
+        "{t0} vs {t1}"
+    );
+    let (before, after) = (
+        four_numbers(&j, "peak_torque_before"),
+        four_numbers(&j, "peak_torque_after"),
+    );
     let max = |v: &[f64]| v.iter().fold(0.0_f64, |m, &x| m.max(x));
     let cut = j["peak_torque_reduction"].as_f64().unwrap();
-    assert!((cut - (1.0 - max(&after) / max(&before))).abs() < 1e-12 && cut > 0.05, "{cut}");
+    assert!(
+        (cut - (1.0 - max(&after) / max(&before))).abs() < 1e-12 && cut > 0.05,
+        "{cut}"
+    );
     assert!(j["peak_acceleration_reduction"].as_f64().unwrap() > 0.0);
     let regions = j["regions"].as_array().unwrap();
     assert!(!regions.is_empty());
     for r in regions {
-        assert_eq!(r.as_object().unwrap().keys().collect::<Vec<_>>(), ["a_i", "b_i", "t_i"], "{r}");
+        assert_eq!(
+            r.as_object().unwrap().keys().collect::<Vec<_>>(),
+            ["a_i", "b_i", "t_i"],
+            "{r}"
+        );
     }
-    let (fb, fa) = (j["max_frequency_before"].as_f64().unwrap(), j["max_frequency_after"].as_f64().unwrap());
+    let (fb, fa) = (
+        j["max_frequency_before"].as_f64().unwrap(),
+        j["max_frequency_after"].as_f64().unwrap(),
+    );
     assert!(fb > 1.0 && fa > fb && fa < 20.0, "{fb} {fa}");
     assert_eq!(j["method"], "auto");
     assert_eq!(j["optimal_bound"], serde_json::Value::Null);
     // Nothing written unless asked.
     assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 0);
 
-    let j = json(&pmc(&dir, &["schedule", "--frequency", "1", "--method", "optimal", "--samples", "201", "--json", "--no-max-frequency"]));
+    let j = json(&pmc(
+        &dir,
+        &[
+            "schedule",
+            "--frequency",
+            "1",
+            "--method",
+            "optimal",
+            "--samples",
+            "201",
+            "--json",
+            "--no-max-frequency",
+        ],
+    ));
     let bound = j["optimal_bound"].as_f64().unwrap();
     let ratio = j["peak_torque_ratio_after"].as_f64().unwrap();
-    assert!((ratio / bound - 1.0).abs() < 0.02 && j["regions"].as_array().unwrap().is_empty(), "{ratio} vs {bound}");
+    assert!(
+        (ratio / bound - 1.0).abs() < 0.02 && j["regions"].as_array().unwrap().is_empty(),
+        "{ratio} vs {bound}"
+    );
     assert_eq!(j["max_frequency_after"], serde_json::Value::Null);
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -148,10 +285,25 @@ fn schedule_csv_round_trip() {
     let traj = pmc_kin::AdeptCycle::at_frequency(2.0).sample(101).unwrap();
     let mut text = String::from("t,x,y,z,phi\n");
     for (t, x) in traj.t().iter().zip(traj.x()) {
-        text.push_str(&format!("{t:e},{:e},{:e},{:e},{:e}\n", x[0], x[1], x[2], x[3]));
+        text.push_str(&format!(
+            "{t:e},{:e},{:e},{:e},{:e}\n",
+            x[0], x[1], x[2], x[3]
+        ));
     }
     std::fs::write(dir.join("adept.csv"), text).unwrap();
-    let o = pmc(&dir, &["schedule", "--trajectory", "adept.csv", "--method", "table1", "--out", "scheduled.csv", "--json"]);
+    let o = pmc(
+        &dir,
+        &[
+            "schedule",
+            "--trajectory",
+            "adept.csv",
+            "--method",
+            "table1",
+            "--out",
+            "scheduled.csv",
+            "--json",
+        ],
+    );
     let j = json(&o);
     assert_eq!(j["frequency"], serde_json::Value::Null);
     assert_eq!(j["max_frequency_before"], serde_json::Value::Null);
@@ -167,30 +319,96 @@ fn schedule_csv_round_trip() {
     assert_ne!(back.t(), input.t());
     assert!(back.t().windows(2).all(|w| w[1] > w[0]));
     // The table names the written file.
-    let text = stdout(&pmc(&dir, &["schedule", "--trajectory", "adept.csv", "--method", "auto", "--out", "s2.csv"]));
-    assert!(text.contains("schedule    method auto") && text.contains("wrote       s2.csv") && !text.contains("max freq"), "{text}");
+    let text = stdout(&pmc(
+        &dir,
+        &[
+            "schedule",
+            "--trajectory",
+            "adept.csv",
+            "--method",
+            "auto",
+            "--out",
+            "s2.csv",
+        ],
+    ));
+    assert!(
+        text.contains("schedule    method auto")
+            && text.contains("wrote       s2.csv")
+            && !text.contains("max freq"),
+        "{text}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
 fn simulate_json_has_torques_and_tracking() {
     let dir = test_dir("simulate_json");
-    let args = ["simulate", "--frequency", "1", "--controller", "lqr", "--cycles", "1", "--sample-rate", "2000", "--samples", "201", "--json", "--out", "o"];
+    let args = [
+        "simulate",
+        "--frequency",
+        "1",
+        "--controller",
+        "lqr",
+        "--cycles",
+        "1",
+        "--sample-rate",
+        "2000",
+        "--samples",
+        "201",
+        "--json",
+        "--out",
+        "o",
+    ];
     let j = json(&pmc(&dir, &args));
     let tau = four_numbers(&j, "max_torque");
     assert!(tau.iter().all(|&t| t > 0.0 && t < 1.0), "{tau:?}");
     let e = &j["tracking_error"];
-    for key in ["position_max_mm", "position_rms_mm", "orientation_max_deg", "orientation_rms_deg"] {
-        let v = e[key].as_f64().unwrap_or_else(|| panic!("tracking_error.{key}: {e}"));
+    for key in [
+        "position_max_mm",
+        "position_rms_mm",
+        "orientation_max_deg",
+        "orientation_rms_deg",
+    ] {
+        let v = e[key]
+            .as_f64()
+            .unwrap_or_else(|| panic!("tracking_error.{key}: {e}"));
         assert!((0.0..1.0).contains(&v), "{key} = {v}");
     }
-    assert_eq!((j["controller"].as_str(), j["cycles"].as_u64(), j["sample_rate"].as_f64()), (Some("lqr"), Some(1), Some(2000.0)));
+    assert_eq!(
+        (
+            j["controller"].as_str(),
+            j["cycles"].as_u64(),
+            j["sample_rate"].as_f64()
+        ),
+        (Some("lqr"), Some(1), Some(2000.0))
+    );
     assert_eq!(j["feed_forward"], true);
     assert!(dir.join("o/trace.mcap").is_file());
 
-    let args = ["simulate", "--frequency", "1", "--controller", "pid", "--schedule", "table1", "--no-feed-forward", "--cycles", "1", "--sample-rate", "2000", "--samples", "201"];
+    let args = [
+        "simulate",
+        "--frequency",
+        "1",
+        "--controller",
+        "pid",
+        "--schedule",
+        "table1",
+        "--no-feed-forward",
+        "--cycles",
+        "1",
+        "--sample-rate",
+        "2000",
+        "--samples",
+        "201",
+    ];
     let text = stdout(&pmc(&dir, &args));
-    for needle in ["simulation  PID without feed-forward at 2000 Hz", "reference scheduled (table1)", "schedule    table1: peak torque cut", "tracking    position max", "wrote       out/trace.mcap"] {
+    for needle in [
+        "simulation  PID without feed-forward at 2000 Hz",
+        "reference scheduled (table1)",
+        "schedule    table1: peak torque cut",
+        "tracking    position max",
+        "wrote       out/trace.mcap",
+    ] {
         assert!(text.contains(needle), "no {needle:?} in\n{text}");
     }
     let _ = std::fs::remove_dir_all(&dir);
@@ -199,24 +417,66 @@ fn simulate_json_has_torques_and_tracking() {
 #[test]
 fn sweep_writes_its_files() {
     let dir = test_dir("sweep");
-    let args = ["sweep", "--frequencies", "1:2:1", "--schedule", "table1", "--cycles", "1", "--sample-rate", "2000", "--samples", "201", "--json", "--out", "o"];
+    let args = [
+        "sweep",
+        "--frequencies",
+        "1:2:1",
+        "--schedule",
+        "table1",
+        "--cycles",
+        "1",
+        "--sample-rate",
+        "2000",
+        "--samples",
+        "201",
+        "--json",
+        "--out",
+        "o",
+    ];
     let j = json(&pmc(&dir, &args));
     assert_eq!(j["frequencies"], serde_json::json!([1.0, 2.0]));
     let points = j["points"].as_array().unwrap();
     assert_eq!(points.len(), 8);
-    assert!(points.iter().all(|p| p["error"].is_null() && p["summary"]["max_torque"].as_array().unwrap().len() == 4));
+    assert!(
+        points
+            .iter()
+            .all(|p| p["error"].is_null()
+                && p["summary"]["max_torque"].as_array().unwrap().len() == 4)
+    );
     assert_eq!(points[1]["config"], "PID + VS");
     let csv = std::fs::read_to_string(dir.join("o/sweep.csv")).unwrap();
     assert_eq!(csv.lines().count(), 9);
-    let saved: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("o/sweep.json")).unwrap()).unwrap();
+    let saved: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("o/sweep.json")).unwrap()).unwrap();
     assert_eq!(saved["points"], j["points"]);
     assert!(!dir.join("o/trace.mcap").exists());
 
     // Without --out: the table, sweep.json into out/, no CSV; no progress bar when stderr is not a terminal.
-    let o = pmc(&dir, &["sweep", "--frequencies", "1", "--cycles", "1", "--sample-rate", "2000", "--samples", "201"]);
+    let o = pmc(
+        &dir,
+        &[
+            "sweep",
+            "--frequencies",
+            "1",
+            "--cycles",
+            "1",
+            "--sample-rate",
+            "2000",
+            "--samples",
+            "201",
+        ],
+    );
     let text = stdout(&o);
-    assert!(text.contains("max torque, worst motor (N m)") && text.contains("wrote       out/sweep.json"), "{text}");
-    assert!(o.stderr.is_empty(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        text.contains("max torque, worst motor (N m)")
+            && text.contains("wrote       out/sweep.json"),
+        "{text}"
+    );
+    assert!(
+        o.stderr.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     assert!(dir.join("out/sweep.json").is_file() && !dir.join("out/sweep.csv").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -228,9 +488,15 @@ fn bad_flags_are_named() {
         (&["sweep", "--frequencies", "1:4"][..], "start:stop:step"),
         (&["sweep", "--frequencies", "1:4:0"][..], "step = 0"),
         (&["sweep", "--frequencies", "4:1:1"][..], "stop = 1"),
-        (&["schedule", "--frequency", "1", "--method", "fast"][..], "unknown schedule method `fast`"),
+        (
+            &["schedule", "--frequency", "1", "--method", "fast"][..],
+            "unknown schedule method `fast`",
+        ),
         (&["schedule", "--method", "auto"][..], "--frequency"),
-        (&["simulate", "--frequency", "1", "--controller", "mpc"][..], "unknown controller `mpc`"),
+        (
+            &["simulate", "--frequency", "1", "--controller", "mpc"][..],
+            "unknown controller `mpc`",
+        ),
     ] {
         let o = pmc(&dir, args);
         let err = String::from_utf8_lossy(&o.stderr);
@@ -262,11 +528,17 @@ fn bad_sections_and_diverging_runs_fail_in_one_line() {
         let o = pmc(&dir, &["run", name]);
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(1), "{name}: {err}");
-        assert!(err.contains(needle) && err.trim().lines().count() == 1 && !err.contains("panicked"), "{name}: {err}");
+        assert!(
+            err.contains(needle) && err.trim().lines().count() == 1 && !err.contains("panicked"),
+            "{name}: {err}"
+        );
     }
     let o = pmc(&dir, &["run", "diverge.toml"]);
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("(psi = [") && err.contains("psi_d = ") && err.contains("motor-angle error"), "{err}");
+    assert!(
+        err.contains("(psi = [") && err.contains("psi_d = ") && err.contains("motor-angle error"),
+        "{err}"
+    );
     assert!(!dir.join("out").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }

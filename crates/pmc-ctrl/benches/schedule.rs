@@ -18,37 +18,76 @@ use pmc_kin::{AdeptCycle, CartesianTrajectory, Motor, PmcParams};
 
 fn setup(samples: usize) -> (Dynamics, Motor, CartesianTrajectory) {
     let p = PmcParams::default();
-    let traj = AdeptCycle::at_frequency(1.0).sample(samples).expect("Adept cycle");
+    let traj = AdeptCycle::at_frequency(1.0)
+        .sample(samples)
+        .expect("Adept cycle");
     (Dynamics::new(&p), p.motor.clone(), traj)
 }
 
 fn once<T>(what: &str, f: impl FnOnce() -> T) -> T {
     let start = Instant::now();
     let out = f();
-    eprintln!("{what}: one call {:.3} ms", start.elapsed().as_secs_f64() * 1e3);
+    eprintln!(
+        "{what}: one call {:.3} ms",
+        start.elapsed().as_secs_f64() * 1e3
+    );
     out
 }
 
 fn bench_schedule(c: &mut Criterion) {
     let mut g = c.benchmark_group("schedule");
-    g.sample_size(10).measurement_time(Duration::from_secs(2)).warm_up_time(Duration::from_millis(500));
+    g.sample_size(10)
+        .measurement_time(Duration::from_secs(2))
+        .warm_up_time(Duration::from_millis(500));
 
     let (dynamics, motor, traj) = setup(2000);
-    let auto = ScheduleSettings { method: Method::Auto, ..ScheduleSettings::default() };
-    let s = once("auto, 2000 samples", || schedule(&dynamics, &motor, &traj, &auto).expect("auto"));
-    eprintln!("  auto: {} regions, peak torque ratio {:.4} -> {:.4}", s.regions.len(), s.before.effort.peak_torque_ratio, s.after.effort.peak_torque_ratio);
-    g.bench_function("auto_2000_samples", |b| b.iter(|| schedule(black_box(&dynamics), &motor, black_box(&traj), &auto).expect("auto")));
+    let auto = ScheduleSettings {
+        method: Method::Auto,
+        ..ScheduleSettings::default()
+    };
+    let s = once("auto, 2000 samples", || {
+        schedule(&dynamics, &motor, &traj, &auto).expect("auto")
+    });
+    eprintln!(
+        "  auto: {} regions, peak torque ratio {:.4} -> {:.4}",
+        s.regions.len(),
+        s.before.effort.peak_torque_ratio,
+        s.after.effort.peak_torque_ratio
+    );
+    g.bench_function("auto_2000_samples", |b| {
+        b.iter(|| schedule(black_box(&dynamics), &motor, black_box(&traj), &auto).expect("auto"))
+    });
 
     let (dynamics, motor, traj) = setup(1000);
-    let optimal = ScheduleSettings { method: Method::Optimal, ..ScheduleSettings::default() };
-    let s = once("optimal, 1000 samples", || schedule(&dynamics, &motor, &traj, &optimal).expect("optimal"));
-    eprintln!("  optimal: bound {:.4} (none {:.4})", s.optimal_bound.unwrap_or(f64::NAN), s.before.effort.peak_torque_ratio);
+    let optimal = ScheduleSettings {
+        method: Method::Optimal,
+        ..ScheduleSettings::default()
+    };
+    let s = once("optimal, 1000 samples", || {
+        schedule(&dynamics, &motor, &traj, &optimal).expect("optimal")
+    });
+    eprintln!(
+        "  optimal: bound {:.4} (none {:.4})",
+        s.optimal_bound.unwrap_or(f64::NAN),
+        s.before.effort.peak_torque_ratio
+    );
     g.sampling_mode(SamplingMode::Flat);
-    g.bench_function("optimal_1000_samples", |b| b.iter(|| schedule(black_box(&dynamics), &motor, black_box(&traj), &optimal).expect("optimal")));
+    g.bench_function("optimal_1000_samples", |b| {
+        b.iter(|| {
+            schedule(black_box(&dynamics), &motor, black_box(&traj), &optimal).expect("optimal")
+        })
+    });
     let before = evaluate(&dynamics, &motor, traj.clone()).expect("evaluate");
     let iterations = optimal.bisection_iterations;
-    once("optimal_retiming alone, 1000 points", || optimal_retiming(&dynamics, &motor, &before, iterations).expect("optimal"));
-    g.bench_function("optimal_retiming_1000_points", |b| b.iter(|| optimal_retiming(black_box(&dynamics), &motor, black_box(&before), iterations).expect("optimal")));
+    once("optimal_retiming alone, 1000 points", || {
+        optimal_retiming(&dynamics, &motor, &before, iterations).expect("optimal")
+    });
+    g.bench_function("optimal_retiming_1000_points", |b| {
+        b.iter(|| {
+            optimal_retiming(black_box(&dynamics), &motor, black_box(&before), iterations)
+                .expect("optimal")
+        })
+    });
     g.finish();
 }
 

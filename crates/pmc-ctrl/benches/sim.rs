@@ -13,7 +13,9 @@ use std::time::{Duration, Instant};
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use pmc_ctrl::schedule::{Method, ScheduleSettings};
-use pmc_ctrl::sim::{simulate, sweep, ControllerKind, ControllerSettings, SimulationSettings, SweepConfig};
+use pmc_ctrl::sim::{
+    simulate, sweep, ControllerKind, ControllerSettings, SimulationSettings, SweepConfig,
+};
 use pmc_dyn::simulate::state;
 use pmc_dyn::{rk4_step, Dynamics};
 use pmc_kin::{AdeptCycle, Joints, PmcParams};
@@ -22,14 +24,27 @@ fn bench_sim(c: &mut Criterion) {
     let params = PmcParams::default();
     let dynamics = Dynamics::new(&params);
     let traj = AdeptCycle::at_frequency(4.0).sample(1001).expect("cycle");
-    let settings = SimulationSettings { cycles: 1, record: false, ..Default::default() };
+    let settings = SimulationSettings {
+        cycles: 1,
+        record: false,
+        ..Default::default()
+    };
     let mut g = c.benchmark_group("closed_loop_4hz_10khz");
-    g.sample_size(20).measurement_time(Duration::from_secs(3)).warm_up_time(Duration::from_millis(500));
+    g.sample_size(20)
+        .measurement_time(Duration::from_secs(3))
+        .warm_up_time(Duration::from_millis(500));
 
     // Reference: the plant alone over the same 2,500 RK4 steps.
-    let psi0 = dynamics.bodies.kin.inverse(&AdeptCycle::at_frequency(4.0).pick()).expect("pick");
+    let psi0 = dynamics
+        .bodies
+        .kin
+        .inverse(&AdeptCycle::at_frequency(4.0).pick())
+        .expect("pick");
     let x0 = state(&psi0, &Joints::zeros());
-    let tau = dynamics.inverse_dynamics(&psi0, &Joints::zeros(), &Joints::zeros()).expect("static").total;
+    let tau = dynamics
+        .inverse_dynamics(&psi0, &Joints::zeros(), &Joints::zeros())
+        .expect("static")
+        .total;
     let plant = || {
         let mut x = x0;
         let mut f = |_t: f64, s: &pmc_dyn::State| dynamics.state_derivative(s, &tau);
@@ -46,20 +61,37 @@ fn bench_sim(c: &mut Criterion) {
     let plant_ms = t0.elapsed().as_secs_f64() * 1e3 / reps as f64;
     g.bench_function("plant_only_2500_rk4_steps", |b| b.iter(plant));
     for kind in [ControllerKind::Lqr, ControllerKind::Pid] {
-        let ctrl = ControllerSettings { kind, ..Default::default() };
+        let ctrl = ControllerSettings {
+            kind,
+            ..Default::default()
+        };
         let t0 = Instant::now();
         for _ in 0..reps {
             black_box(simulate(&params, &dynamics, &traj, &ctrl, &settings).expect("simulate"));
         }
         let ms = t0.elapsed().as_secs_f64() * 1e3 / reps as f64;
         eprintln!("{kind}: one 4 Hz cycle at 10 kHz: {ms:.2} ms (target 10 ms: {:.2}x of it); plant alone {plant_ms:.2} ms, ratio {:.2}", ms / 10.0, ms / plant_ms);
-        g.bench_function(format!("{kind}_one_cycle"), |b| b.iter(|| simulate(&params, &dynamics, black_box(&traj), &ctrl, &settings).expect("simulate")));
+        g.bench_function(format!("{kind}_one_cycle"), |b| {
+            b.iter(|| {
+                simulate(&params, &dynamics, black_box(&traj), &ctrl, &settings).expect("simulate")
+            })
+        });
     }
     g.finish();
 
     let freqs: Vec<f64> = (0..13).map(|k| 1.0 + 0.25 * k as f64).collect();
     let t0 = Instant::now();
-    let points = sweep(&params, &dynamics, &AdeptCycle::default(), 1001, &freqs, &SweepConfig::paper(Method::Auto), &ScheduleSettings::default(), &SimulationSettings::default(), &|| {});
+    let points = sweep(
+        &params,
+        &dynamics,
+        &AdeptCycle::default(),
+        1001,
+        &freqs,
+        &SweepConfig::paper(Method::Auto),
+        &ScheduleSettings::default(),
+        &SimulationSettings::default(),
+        &|| {},
+    );
     let s = t0.elapsed().as_secs_f64();
     let failed = points.iter().filter(|p| p.summary.is_none()).count();
     eprintln!("Fig. 8 sweep: {} runs (4 configurations x 13 frequencies x 3 cycles) in {s:.2} s on {} threads (target 5 s: {:.2}x of it), {failed} failed", points.len(), rayon::current_num_threads(), s / 5.0);

@@ -80,11 +80,15 @@ pub struct DriveOptions {
 impl DriveOptions {
     /// The drive's own bodies only.
     pub fn own_bodies() -> Self {
-        DriveOptions { limb_inertia_at: None }
+        DriveOptions {
+            limb_inertia_at: None,
+        }
     }
     /// Add the rest of the robot reflected at pose `x`.
     pub fn with_limb_inertia_at(x: Pose) -> Self {
-        DriveOptions { limb_inertia_at: Some(x.into()) }
+        DriveOptions {
+            limb_inertia_at: Some(x.into()),
+        }
     }
 }
 
@@ -136,14 +140,26 @@ fn axial(b: &pmc_kin::Body, k: [f64; 3]) -> f64 {
 
 impl DriveModel {
     /// The model of drive `drive` (0 or 1) of a (validated) robot.
-    pub fn new(params: &PmcParams, drive: usize, options: &DriveOptions) -> Result<Self, CtrlError> {
+    pub fn new(
+        params: &PmcParams,
+        drive: usize,
+        options: &DriveOptions,
+    ) -> Result<Self, CtrlError> {
         if drive > 1 {
-            return Err(CtrlError::invalid("drive", drive as f64, "must be 0 (C-drive 1) or 1 (C-drive 2)"));
+            return Err(CtrlError::invalid(
+                "drive",
+                drive as f64,
+                "must be 0 (C-drive 1) or 1 (C-drive 2)",
+            ));
         }
         let g = &params.geometry;
         let limb = &params.limb[drive];
         // Drive axis in the screw and nut frames (world-aligned): +X or +Y; arm axis: first frame axis.
-        let e = if drive == 0 { [1.0, 0.0, 0.0] } else { [0.0, 1.0, 0.0] };
+        let e = if drive == 0 {
+            [1.0, 0.0, 0.0]
+        } else {
+            [0.0, 1.0, 0.0]
+        };
         let rotor = params.motor.rotor_inertia;
         let inertia = DriveInertia {
             screw_left: axial(&limb.screw_left, e) + rotor,
@@ -165,7 +181,16 @@ impl DriveModel {
         }
         let m = m_own + m_limb;
         let c = params.motor.viscous_damping;
-        Ok(DriveModel { drive, p: g.p, gear_ratio: g.gear_ratio, inertia, m_own, m_limb, m, d: Matrix2::new(c, 0.0, 0.0, c) })
+        Ok(DriveModel {
+            drive,
+            p: g.p,
+            gear_ratio: g.gear_ratio,
+            inertia,
+            m_own,
+            m_limb,
+            m,
+            d: Matrix2::new(c, 0.0, 0.0, c),
+        })
     }
 
     /// `J_C` of this drive (eq. 3b), `psi = J_C [u, theta]`: `(1/p) [[2 pi, p G], [-2 pi, p G]]`.
@@ -212,7 +237,12 @@ pub struct DriveModels {
 impl DriveModels {
     /// Both drive models of a (validated) robot.
     pub fn new(params: &PmcParams, options: &DriveOptions) -> Result<Self, CtrlError> {
-        Ok(DriveModels { drives: [DriveModel::new(params, 0, options)?, DriveModel::new(params, 1, options)?] })
+        Ok(DriveModels {
+            drives: [
+                DriveModel::new(params, 0, options)?,
+                DriveModel::new(params, 1, options)?,
+            ],
+        })
     }
 
     /// `blockdiag(M_1, M_2)` (kg m^2), acting on `Psi = [psi_1L, psi_1R, psi_2L, psi_2R]`.
@@ -232,7 +262,10 @@ impl DriveModels {
 
     /// State-space form of both drives in paper order at cycle frequency `f` (Hz).
     pub fn state_space(&self, f: f64) -> Result<RobotStateSpace, CtrlError> {
-        Ok(RobotStateSpace::from_drives(&[self.drives[0].state_space(f)?, self.drives[1].state_space(f)?]))
+        Ok(RobotStateSpace::from_drives(&[
+            self.drives[0].state_space(f)?,
+            self.drives[1].state_space(f)?,
+        ]))
     }
 }
 
@@ -308,10 +341,21 @@ impl Normalisation {
             return Err(CtrlError::invalid("p", p, "must be positive"));
         }
         if !(f.is_finite() && f > 0.0) {
-            return Err(CtrlError::invalid("f", f, "(cycle frequency, Hz) must be positive"));
+            return Err(CtrlError::invalid(
+                "f",
+                f,
+                "(cycle frequency, Hz) must be positive",
+            ));
         }
         let (jp, jv) = (j_p(p, f), j_v(p));
-        Ok(Normalisation { p, f, jp, jv, jp_inv: jp.try_inverse().unwrap(), jv_inv: jv.try_inverse().unwrap() })
+        Ok(Normalisation {
+            p,
+            f,
+            jp,
+            jv,
+            jp_inv: jp.try_inverse().unwrap(),
+            jv_inv: jv.try_inverse().unwrap(),
+        })
     }
 
     /// `J_p` per drive.
@@ -412,11 +456,16 @@ impl DriveStateSpace {
     /// `A = T [[0, I], [0, -M^-1 D]] T^-1`, `B = T [[0], [M^-1]]`, `T = blockdiag(J_p, J_v)`.
     pub fn new(m: &Matrix2<f64>, d: &Matrix2<f64>, p: f64, f: f64) -> Result<Self, CtrlError> {
         let norm = Normalisation::new(p, f)?;
-        let minv = m.try_inverse().ok_or(CtrlError::Singular { what: "drive inertia M" })?;
+        let minv = m.try_inverse().ok_or(CtrlError::Singular {
+            what: "drive inertia M",
+        })?;
         let t = j_star(p, f);
-        let t_inv = t.try_inverse().ok_or(CtrlError::Singular { what: "blockdiag(J_p, J_v)" })?;
+        let t_inv = t.try_inverse().ok_or(CtrlError::Singular {
+            what: "blockdiag(J_p, J_v)",
+        })?;
         let mut a0 = Matrix4::zeros();
-        a0.fixed_view_mut::<2, 2>(0, 2).copy_from(&Matrix2::identity());
+        a0.fixed_view_mut::<2, 2>(0, 2)
+            .copy_from(&Matrix2::identity());
         a0.fixed_view_mut::<2, 2>(2, 2).copy_from(&(-minv * d));
         let mut b0 = Matrix4x2::zeros();
         b0.fixed_view_mut::<2, 2>(2, 0).copy_from(&minv);
@@ -454,11 +503,17 @@ impl RobotStateSpace {
         let mut a = SMatrix::<f64, 8, 8>::zeros();
         let mut b = SMatrix::<f64, 8, 4>::zeros();
         for (i, ds) in drives.iter().enumerate() {
-            a.fixed_view_mut::<2, 2>(2 * i, 4 + 2 * i).copy_from(&ds.a12);
-            a.fixed_view_mut::<2, 2>(4 + 2 * i, 4 + 2 * i).copy_from(&ds.a22);
+            a.fixed_view_mut::<2, 2>(2 * i, 4 + 2 * i)
+                .copy_from(&ds.a12);
+            a.fixed_view_mut::<2, 2>(4 + 2 * i, 4 + 2 * i)
+                .copy_from(&ds.a22);
             b.fixed_view_mut::<2, 2>(4 + 2 * i, 2 * i).copy_from(&ds.b2);
         }
-        RobotStateSpace { a, b, drives: *drives }
+        RobotStateSpace {
+            a,
+            b,
+            drives: *drives,
+        }
     }
 
     /// `A` in drive order, `blockdiag(A_1, A_2)`.
@@ -487,7 +542,9 @@ mod tests {
         let params = PmcParams::default();
         let dynm = Dynamics::new(&params);
         let kin = Kinematics::new(&params);
-        let cfg = kin.configuration(&Pose::new(0.30, 0.30, -0.42, 1.0)).unwrap();
+        let cfg = kin
+            .configuration(&Pose::new(0.30, 0.30, -0.42, 1.0))
+            .unwrap();
         let states = dynm.bodies.states(&cfg);
         for i in 0..2 {
             let dm = DriveModel::new(&params, i, &DriveOptions::own_bodies()).unwrap();
@@ -498,7 +555,11 @@ mod tests {
                     + s.velocity.transpose() * s.velocity * dynm.bodies.bodies[b].mass;
             }
             let block: Matrix2<f64> = m.fixed_view::<2, 2>(2 * i, 2 * i).into_owned();
-            assert!((block - dm.m_own).norm() <= 1e-13 * dm.m_own.norm(), "{block} vs {}", dm.m_own);
+            assert!(
+                (block - dm.m_own).norm() <= 1e-13 * dm.m_own.norm(),
+                "{block} vs {}",
+                dm.m_own
+            );
             // The drive's own bodies do not reach the other drive's block.
             assert!(m.fixed_view::<2, 2>(2 - 2 * i, 2 - 2 * i).norm() < 1e-15);
         }

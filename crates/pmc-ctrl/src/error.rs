@@ -51,7 +51,9 @@ pub enum CtrlError {
     /// The Riccati equation has no stabilising solution: `(A, B)` not stabilisable or `(Q, A)`
     /// not detectable, i.e. the Hamiltonian has eigenvalues on (or numerically at) the imaginary
     /// axis, the sign iteration did not converge, or the computed solution does not stabilise.
-    #[error("no stabilising Riccati solution (is (A, B) stabilisable and (Q, A) detectable?): {reason}")]
+    #[error(
+        "no stabilising Riccati solution (is (A, B) stabilisable and (Q, A) detectable?): {reason}"
+    )]
     NoStabilisingSolution {
         /// What was observed.
         reason: String,
@@ -107,6 +109,10 @@ pub enum CtrlError {
 impl CtrlError {
     /// Shorthand for [`CtrlError::Invalid`].
     pub fn invalid(key: impl Into<String>, value: f64, reason: impl Into<String>) -> Self {
-        CtrlError::Invalid { key: key.into(), value, reason: reason.into() }
+        CtrlError::Invalid {
+            key: key.into(),
+            value,
+            reason: reason.into(),
+        }
     }
 }

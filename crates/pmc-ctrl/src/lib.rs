@@ -3,8 +3,6 @@
 //! baseline and the closed-loop simulation.
 #![warn(missing_docs)]
 
-pub mod schedule;
-pub mod sim;
 pub mod drive;
 pub mod error;
 pub mod linalg;
@@ -12,8 +10,12 @@ pub mod lqr;
 pub mod observer;
 pub mod pid;
 pub mod riccati;
+pub mod schedule;
+pub mod sim;
 
-pub use drive::{DriveModel, DriveModels, DriveOptions, DriveStateSpace, Normalisation, RobotStateSpace, Sigma};
+pub use drive::{
+    DriveModel, DriveModels, DriveOptions, DriveStateSpace, Normalisation, RobotStateSpace, Sigma,
+};
 pub use error::CtrlError;
 pub use lqr::{DriveLqr, LqrController, LqrWeights};
 pub use observer::{DriveObserver, MeasurementHold, ObserverConfig, RobotObserver};

@@ -27,7 +27,9 @@ pub fn to_dmatrix(m: MatRef<'_, f64>) -> nalgebra::DMatrix<f64> {
 }
 
 /// Convert a faer matrix to a fixed-size nalgebra matrix; `None` if the shape differs.
-pub fn to_smatrix<const R: usize, const C: usize>(m: MatRef<'_, f64>) -> Option<nalgebra::SMatrix<f64, R, C>> {
+pub fn to_smatrix<const R: usize, const C: usize>(
+    m: MatRef<'_, f64>,
+) -> Option<nalgebra::SMatrix<f64, R, C>> {
     if m.nrows() != R || m.ncols() != C {
         return None;
     }
@@ -41,7 +43,9 @@ pub fn frobenius(a: MatRef<'_, f64>) -> f64 {
 
 /// Induced 1-norm (largest column sum of absolute values).
 pub fn norm1(a: MatRef<'_, f64>) -> f64 {
-    (0..a.ncols()).map(|j| (0..a.nrows()).map(|i| a[(i, j)].abs()).sum::<f64>()).fold(0.0, f64::max)
+    (0..a.ncols())
+        .map(|j| (0..a.nrows()).map(|i| a[(i, j)].abs()).sum::<f64>())
+        .fold(0.0, f64::max)
 }
 
 /// `(A + A') / 2`.
@@ -65,7 +69,12 @@ pub fn check_finite(name: &'static str, a: MatRef<'_, f64>) -> Result<(), CtrlEr
         for i in 0..a.nrows() {
             let v = a[(i, j)];
             if !v.is_finite() {
-                return Err(CtrlError::NonFinite { matrix: name, row: i, col: j, value: v });
+                return Err(CtrlError::NonFinite {
+                    matrix: name,
+                    row: i,
+                    col: j,
+                    value: v,
+                });
             }
         }
     }
@@ -97,7 +106,11 @@ pub fn inverse(a: MatRef<'_, f64>, what: &'static str) -> Result<Mat<f64>, CtrlE
 /// It is 1 exactly for an isotropic matrix (a multiple of an orthogonal one) and larger otherwise;
 /// `+inf` for a singular matrix.
 pub fn kappa_frobenius(a: MatRef<'_, f64>) -> f64 {
-    assert_eq!(a.nrows(), a.ncols(), "kappa_frobenius needs a square matrix");
+    assert_eq!(
+        a.nrows(),
+        a.ncols(),
+        "kappa_frobenius needs a square matrix"
+    );
     let n = a.nrows() as f64;
     match inverse(a, "matrix") {
         Ok(inv) => frobenius(a) * frobenius(inv.as_ref()) / n,
@@ -112,7 +125,9 @@ pub fn blockdiag(blocks: &[MatRef<'_, f64>]) -> Mat<f64> {
     let mut out = Mat::<f64>::zeros(rows, cols);
     let (mut r, mut c) = (0, 0);
     for b in blocks {
-        out.as_mut().submatrix_mut(r, c, b.nrows(), b.ncols()).copy_from(b);
+        out.as_mut()
+            .submatrix_mut(r, c, b.nrows(), b.ncols())
+            .copy_from(b);
         r += b.nrows();
         c += b.ncols();
     }
@@ -122,7 +137,9 @@ pub fn blockdiag(blocks: &[MatRef<'_, f64>]) -> Mat<f64> {
 /// Kronecker product `A (x) B`.
 pub fn kron(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
     let (p, q) = (b.nrows(), b.ncols());
-    Mat::from_fn(a.nrows() * p, a.ncols() * q, |i, j| a[(i / p, j / q)] * b[(i % p, j % q)])
+    Mat::from_fn(a.nrows() * p, a.ncols() * q, |i, j| {
+        a[(i / p, j / q)] * b[(i % p, j % q)]
+    })
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -133,8 +150,21 @@ pub fn kron(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
 /// "Functions of Matrices").
 const PADE3: [f64; 4] = [120.0, 60.0, 12.0, 1.0];
 const PADE5: [f64; 6] = [30240.0, 15120.0, 3360.0, 420.0, 30.0, 1.0];
-const PADE7: [f64; 8] = [17297280.0, 8648640.0, 1995840.0, 277200.0, 25200.0, 1512.0, 56.0, 1.0];
-const PADE9: [f64; 10] = [17643225600.0, 8821612800.0, 2075673600.0, 302702400.0, 30270240.0, 2162160.0, 110880.0, 3960.0, 90.0, 1.0];
+const PADE7: [f64; 8] = [
+    17297280.0, 8648640.0, 1995840.0, 277200.0, 25200.0, 1512.0, 56.0, 1.0,
+];
+const PADE9: [f64; 10] = [
+    17643225600.0,
+    8821612800.0,
+    2075673600.0,
+    302702400.0,
+    30270240.0,
+    2162160.0,
+    110880.0,
+    3960.0,
+    90.0,
+    1.0,
+];
 const PADE13: [f64; 14] = [
     64764752532480000.0,
     32382376266240000.0,
@@ -154,7 +184,13 @@ const PADE13: [f64; 14] = [
 /// Largest 1-norm for which the Padé approximant of degree 3, 5, 7, 9, 13 meets unit roundoff
 /// in double precision (Higham 2005, table 2.3), as published.
 #[allow(clippy::excessive_precision)]
-const THETA: [f64; 5] = [1.495585217958292e-2, 2.539398330063230e-1, 9.504178996162932e-1, 2.097847961257068, 5.371920351148152];
+const THETA: [f64; 5] = [
+    1.495585217958292e-2,
+    2.539398330063230e-1,
+    9.504178996162932e-1,
+    2.097847961257068,
+    5.371920351148152,
+];
 
 /// Matrix exponential `e^A` by the scaling-and-squaring algorithm with Padé approximants of
 /// degree 3, 5, 7, 9 or 13 (N. J. Higham, "The scaling and squaring method for the matrix
@@ -171,12 +207,19 @@ pub fn expm(a: MatRef<'_, f64>) -> Mat<f64> {
     }
     let norm = norm1(a);
     let eye = Mat::<f64>::identity(n, n);
-    for (k, coeffs) in [&PADE3[..], &PADE5[..], &PADE7[..], &PADE9[..]].iter().enumerate() {
+    for (k, coeffs) in [&PADE3[..], &PADE5[..], &PADE7[..], &PADE9[..]]
+        .iter()
+        .enumerate()
+    {
         if norm <= THETA[k] {
             return pade_low(a, coeffs, &eye);
         }
     }
-    let s = if norm > THETA[4] { (norm / THETA[4]).log2().ceil().max(0.0) as i32 } else { 0 };
+    let s = if norm > THETA[4] {
+        (norm / THETA[4]).log2().ceil().max(0.0) as i32
+    } else {
+        0
+    };
     let scale = 2f64.powi(-s);
     let a_s = Mat::from_fn(n, n, |i, j| a[(i, j)] * scale);
     let mut r = pade13(a_s.as_ref(), &eye);
@@ -223,10 +266,12 @@ fn pade13(a: MatRef<'_, f64>, eye: &Mat<f64>) -> Mat<f64> {
     let a4 = &a2 * &a2;
     let a6 = &a4 * &a2;
     let u_hi = Scale(b[13]) * &a6 + Scale(b[11]) * &a4 + Scale(b[9]) * &a2;
-    let u_inner = &a6 * &u_hi + Scale(b[7]) * &a6 + Scale(b[5]) * &a4 + Scale(b[3]) * &a2 + Scale(b[1]) * eye;
+    let u_inner =
+        &a6 * &u_hi + Scale(b[7]) * &a6 + Scale(b[5]) * &a4 + Scale(b[3]) * &a2 + Scale(b[1]) * eye;
     let u = a * &u_inner;
     let v_hi = Scale(b[12]) * &a6 + Scale(b[10]) * &a4 + Scale(b[8]) * &a2;
-    let v = &a6 * &v_hi + Scale(b[6]) * &a6 + Scale(b[4]) * &a4 + Scale(b[2]) * &a2 + Scale(b[0]) * eye;
+    let v =
+        &a6 * &v_hi + Scale(b[6]) * &a6 + Scale(b[4]) * &a4 + Scale(b[2]) * &a2 + Scale(b[0]) * eye;
     pade_solve(&u, &v)
 }
 
@@ -273,12 +318,16 @@ pub fn lyapunov_kronecker(a: MatRef<'_, f64>, c: MatRef<'_, f64>) -> Result<Mat<
     let lu = kmat.partial_piv_lu();
     let u = lu.U();
     if (0..nn).any(|i| u[(i, i)] == 0.0) {
-        return Err(CtrlError::Singular { what: "Lyapunov operator A' X + X A" });
+        return Err(CtrlError::Singular {
+            what: "Lyapunov operator A' X + X A",
+        });
     }
     let x = lu.solve(&rhs);
     let xm = Mat::from_fn(n, n, |i, j| x[(i + n * j, 0)]);
     if !all_finite(xm.as_ref()) {
-        return Err(CtrlError::Singular { what: "Lyapunov operator A' X + X A" });
+        return Err(CtrlError::Singular {
+            what: "Lyapunov operator A' X + X A",
+        });
     }
     Ok(symmetrize(xm.as_ref()))
 }
@@ -297,10 +346,16 @@ pub fn lyapunov_sign(a: MatRef<'_, f64>, c: MatRef<'_, f64>) -> Result<Mat<f64>,
         let u = lu.U();
         let logdet: f64 = (0..n).map(|i| u[(i, i)].abs().ln()).sum();
         if !logdet.is_finite() {
-            return Err(CtrlError::Singular { what: "Lyapunov sign iteration (A has an eigenvalue at 0)" });
+            return Err(CtrlError::Singular {
+                what: "Lyapunov sign iteration (A has an eigenvalue at 0)",
+            });
         }
         let finv = lu.inverse();
-        let cs = if scaling { (logdet / n as f64).exp() } else { 1.0 };
+        let cs = if scaling {
+            (logdet / n as f64).exp()
+        } else {
+            1.0
+        };
         let f_new = Scale(0.5 / cs) * &f + Scale(0.5 * cs) * &finv;
         let g_new = Scale(0.5 / cs) * &g + Scale(0.5 * cs) * (&finv * &g * finv.transpose());
         let diff = frobenius((&f_new - &f).as_ref());
@@ -308,7 +363,10 @@ pub fn lyapunov_sign(a: MatRef<'_, f64>, c: MatRef<'_, f64>) -> Result<Mat<f64>,
         f = f_new;
         g = g_new;
         if !all_finite(f.as_ref()) || !all_finite(g.as_ref()) {
-            return Err(CtrlError::NoConvergence { what: "Lyapunov sign iteration", reason: "non-finite iterate".into() });
+            return Err(CtrlError::NoConvergence {
+                what: "Lyapunov sign iteration",
+                reason: "non-finite iterate".into(),
+            });
         }
         if diff <= 1e-2 * size {
             scaling = false;
@@ -325,7 +383,10 @@ pub fn lyapunov_sign(a: MatRef<'_, f64>, c: MatRef<'_, f64>) -> Result<Mat<f64>,
             return Ok(symmetrize((Scale(0.5) * &g).as_ref()));
         }
     }
-    Err(CtrlError::NoConvergence { what: "Lyapunov sign iteration", reason: "100 iterations".into() })
+    Err(CtrlError::NoConvergence {
+        what: "Lyapunov sign iteration",
+        reason: "100 iterations".into(),
+    })
 }
 
 #[cfg(test)]
@@ -338,18 +399,32 @@ mod tests {
         let e = expm(a.as_ref());
         for i in 0..3 {
             let want = a[(i, i)].exp();
-            assert!((e[(i, i)] - want).abs() <= 1e-14 * want, "{} vs {want}", e[(i, i)]);
+            assert!(
+                (e[(i, i)] - want).abs() <= 1e-14 * want,
+                "{} vs {want}",
+                e[(i, i)]
+            );
         }
         // Nilpotent: e^N = I + N + N^2/2 exactly.
         let nmat = Mat::from_fn(3, 3, |i, j| if j == i + 1 { 3.0 } else { 0.0 });
         let e = expm(nmat.as_ref());
-        assert!((e[(0, 2)] - 4.5).abs() < 1e-14 && (e[(0, 1)] - 3.0).abs() < 1e-14 && (e[(0, 0)] - 1.0).abs() < 1e-15);
+        assert!(
+            (e[(0, 2)] - 4.5).abs() < 1e-14
+                && (e[(0, 1)] - 3.0).abs() < 1e-14
+                && (e[(0, 0)] - 1.0).abs() < 1e-15
+        );
     }
 
     #[test]
     fn lyapunov_paths_agree() {
         let n = 5;
-        let a = Mat::from_fn(n, n, |i, j| if i == j { -2.0 - i as f64 } else { 0.3 * ((i * 7 + j * 3) % 5) as f64 - 0.6 });
+        let a = Mat::from_fn(n, n, |i, j| {
+            if i == j {
+                -2.0 - i as f64
+            } else {
+                0.3 * ((i * 7 + j * 3) % 5) as f64 - 0.6
+            }
+        });
         let c = Mat::from_fn(n, n, |i, j| 1.0 / (1.0 + i as f64 + j as f64));
         let x1 = lyapunov_kronecker(a.as_ref(), c.as_ref()).unwrap();
         let x2 = lyapunov_sign(a.as_ref(), c.as_ref()).unwrap();

@@ -55,19 +55,32 @@ pub struct LqrWeights {
 
 impl Default for LqrWeights {
     fn default() -> Self {
-        LqrWeights { q_p: 1.0 / (1.0e-2f64).powi(2), q_v: 1.0 / (0.3f64).powi(2), r: 1.0 / (1.27f64).powi(2), n: None }
+        LqrWeights {
+            q_p: 1.0 / (1.0e-2f64).powi(2),
+            q_v: 1.0 / (0.3f64).powi(2),
+            r: 1.0 / (1.27f64).powi(2),
+            n: None,
+        }
     }
 }
 
 impl LqrWeights {
     /// Check that the weights are finite and positive (`q_v` may be zero).
     pub fn validate(&self) -> Result<(), CtrlError> {
-        for (k, v, allow_zero) in [("q_p", self.q_p, false), ("q_v", self.q_v, true), ("r", self.r, false)] {
+        for (k, v, allow_zero) in [
+            ("q_p", self.q_p, false),
+            ("q_v", self.q_v, true),
+            ("r", self.r, false),
+        ] {
             if !v.is_finite() || v < 0.0 || (!allow_zero && v == 0.0) {
                 return Err(CtrlError::invalid(
                     format!("lqr.{k}"),
                     v,
-                    if allow_zero { "must be finite and >= 0" } else { "must be finite and > 0" },
+                    if allow_zero {
+                        "must be finite and >= 0"
+                    } else {
+                        "must be finite and > 0"
+                    },
                 ));
             }
         }
@@ -129,11 +142,25 @@ impl DriveLqr {
         )?;
         let k = to_smatrix::<2, 4>(sol.k.as_ref()).expect("K is 2x4");
         let p = to_smatrix::<4, 4>(sol.p.as_ref()).expect("P is 4x4");
-        Ok(DriveLqr { system: *system, q, r, n, k, p, poles: sol.closed_loop_poles, residual: sol.residual })
+        Ok(DriveLqr {
+            system: *system,
+            q,
+            r,
+            n,
+            k,
+            p,
+            poles: sol.closed_loop_poles,
+            residual: sol.residual,
+        })
     }
 
     /// Eq. (17) for this drive: `tau = K (x_d - x) + tau_d` (N m), with `x = [sigma_p; sigma_v]`.
-    pub fn torque(&self, x: &Vector4<f64>, x_d: &Vector4<f64>, tau_d: &Vector2<f64>) -> Vector2<f64> {
+    pub fn torque(
+        &self,
+        x: &Vector4<f64>,
+        x_d: &Vector4<f64>,
+        tau_d: &Vector2<f64>,
+    ) -> Vector2<f64> {
         self.k * (x_d - x) + tau_d
     }
 }
@@ -152,22 +179,37 @@ pub struct LqrController {
 
 impl LqrController {
     /// Design for a robot at cycle frequency `f` (Hz).
-    pub fn design(params: &PmcParams, f: f64, weights: &LqrWeights, options: &DriveOptions) -> Result<Self, CtrlError> {
+    pub fn design(
+        params: &PmcParams,
+        f: f64,
+        weights: &LqrWeights,
+        options: &DriveOptions,
+    ) -> Result<Self, CtrlError> {
         let models = DriveModels::new(params, options)?;
         Self::from_models(&models, f, weights)
     }
 
     /// Design from given drive models at cycle frequency `f` (Hz).
-    pub fn from_models(models: &DriveModels, f: f64, weights: &LqrWeights) -> Result<Self, CtrlError> {
+    pub fn from_models(
+        models: &DriveModels,
+        f: f64,
+        weights: &LqrWeights,
+    ) -> Result<Self, CtrlError> {
         let norm = Normalisation::new(models.drives[0].p, f)?;
         let d0 = DriveLqr::design(&models.drives[0].state_space(f)?, weights)?;
         let d1 = DriveLqr::design(&models.drives[1].state_space(f)?, weights)?;
         let mut k = SMatrix::<f64, 4, 8>::zeros();
         for (i, d) in [&d0, &d1].into_iter().enumerate() {
-            k.fixed_view_mut::<2, 2>(2 * i, 2 * i).copy_from(&d.k.fixed_view::<2, 2>(0, 0));
-            k.fixed_view_mut::<2, 2>(2 * i, 4 + 2 * i).copy_from(&d.k.fixed_view::<2, 2>(0, 2));
+            k.fixed_view_mut::<2, 2>(2 * i, 2 * i)
+                .copy_from(&d.k.fixed_view::<2, 2>(0, 0));
+            k.fixed_view_mut::<2, 2>(2 * i, 4 + 2 * i)
+                .copy_from(&d.k.fixed_view::<2, 2>(0, 2));
         }
-        Ok(LqrController { norm, drives: [d0, d1], k })
+        Ok(LqrController {
+            norm,
+            drives: [d0, d1],
+            k,
+        })
     }
 
     /// Eq. (17): `tau = K (sigma_d - sigma) + tau_d` (N m), `sigma` and `sigma_d` in paper order.
@@ -177,23 +219,46 @@ impl LqrController {
 
     /// Eq. (17) from motor angles and speeds: measured `psi`, `psi_d` (rad, rad/s), reference
     /// `psi_ref`, `psi_d_ref` and feed-forward `tau_d` (N m).
-    pub fn torque_from_joints(&self, psi: &Joints, psi_d: &Joints, psi_ref: &Joints, psi_d_ref: &Joints, tau_d: &Joints) -> Joints {
-        self.torque(&self.norm.sigma(psi, psi_d), &self.norm.sigma(psi_ref, psi_d_ref), tau_d)
+    pub fn torque_from_joints(
+        &self,
+        psi: &Joints,
+        psi_d: &Joints,
+        psi_ref: &Joints,
+        psi_d_ref: &Joints,
+        tau_d: &Joints,
+    ) -> Joints {
+        self.torque(
+            &self.norm.sigma(psi, psi_d),
+            &self.norm.sigma(psi_ref, psi_d_ref),
+            tau_d,
+        )
     }
 
     /// Eq. (17) with measured `sigma_p` and an estimated `sigma_v` (e.g. from the observer).
-    pub fn torque_split(&self, sigma_p: &Vector4<f64>, sigma_v: &Vector4<f64>, sigma_d: &Sigma, tau_d: &Vector4<f64>) -> Vector4<f64> {
+    pub fn torque_split(
+        &self,
+        sigma_p: &Vector4<f64>,
+        sigma_v: &Vector4<f64>,
+        sigma_d: &Sigma,
+        tau_d: &Vector4<f64>,
+    ) -> Vector4<f64> {
         let sigma = Sigma::from_iterator(sigma_p.iter().chain(sigma_v.iter()).copied());
         self.torque(&sigma, sigma_d, tau_d)
     }
 
     /// Closed-loop poles of both drives (1/s), drive 1 first.
     pub fn closed_loop_poles(&self) -> Vec<c64> {
-        self.drives.iter().flat_map(|d| d.poles.iter().copied()).collect()
+        self.drives
+            .iter()
+            .flat_map(|d| d.poles.iter().copied())
+            .collect()
     }
 
     /// Largest `|pole|` (rad/s) of both drives.
     pub fn fastest_pole(&self) -> f64 {
-        self.closed_loop_poles().iter().map(|z| z.norm()).fold(0.0, f64::max)
+        self.closed_loop_poles()
+            .iter()
+            .map(|z| z.norm())
+            .fold(0.0, f64::max)
     }
 }

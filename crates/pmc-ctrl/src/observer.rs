@@ -89,7 +89,13 @@ pub struct ObserverConfig {
 
 impl Default for ObserverConfig {
     fn default() -> Self {
-        ObserverConfig { sample_rate: 4000.0, poles: None, speed_factor: 5.0, max_fraction: 0.1, hold: MeasurementHold::FirstOrder }
+        ObserverConfig {
+            sample_rate: 4000.0,
+            poles: None,
+            speed_factor: 5.0,
+            max_fraction: 0.1,
+            hold: MeasurementHold::FirstOrder,
+        }
     }
 }
 
@@ -97,25 +103,46 @@ impl ObserverConfig {
     /// The poles to place (1/s) given the magnitude of the fastest controller pole (rad/s).
     pub fn poles_for(&self, fastest_controller_pole: f64) -> Result<[f64; 2], CtrlError> {
         if !(self.sample_rate.is_finite() && self.sample_rate > 0.0) {
-            return Err(CtrlError::invalid("observer.sample_rate", self.sample_rate, "must be positive"));
+            return Err(CtrlError::invalid(
+                "observer.sample_rate",
+                self.sample_rate,
+                "must be positive",
+            ));
         }
         if let Some(p) = self.poles {
             for (j, v) in p.iter().enumerate() {
                 if !(v.is_finite() && *v < 0.0) {
-                    return Err(CtrlError::invalid(format!("observer.poles[{j}]"), *v, "must be negative (1/s)"));
+                    return Err(CtrlError::invalid(
+                        format!("observer.poles[{j}]"),
+                        *v,
+                        "must be negative (1/s)",
+                    ));
                 }
             }
             return Ok(p);
         }
         if !(self.speed_factor.is_finite() && self.speed_factor > 0.0) {
-            return Err(CtrlError::invalid("observer.speed_factor", self.speed_factor, "must be positive"));
+            return Err(CtrlError::invalid(
+                "observer.speed_factor",
+                self.speed_factor,
+                "must be positive",
+            ));
         }
         if !(self.max_fraction.is_finite() && self.max_fraction > 0.0 && self.max_fraction < 0.5) {
-            return Err(CtrlError::invalid("observer.max_fraction", self.max_fraction, "must be in (0, 0.5): below Nyquist"));
+            return Err(CtrlError::invalid(
+                "observer.max_fraction",
+                self.max_fraction,
+                "must be in (0, 0.5): below Nyquist",
+            ));
         }
-        let w = (self.speed_factor * fastest_controller_pole).min(2.0 * std::f64::consts::PI * self.sample_rate * self.max_fraction);
+        let w = (self.speed_factor * fastest_controller_pole)
+            .min(2.0 * std::f64::consts::PI * self.sample_rate * self.max_fraction);
         if !(w.is_finite() && w > 0.0) {
-            return Err(CtrlError::invalid("fastest controller pole", fastest_controller_pole, "must be positive (rad/s)"));
+            return Err(CtrlError::invalid(
+                "fastest controller pole",
+                fastest_controller_pole,
+                "must be positive (rad/s)",
+            ));
         }
         Ok([-w, -w])
     }
@@ -159,16 +186,32 @@ fn block(m: &Mat<f64>, r: usize, c: usize) -> Matrix2<f64> {
 impl DriveObserver {
     /// Place the poles `poles` (1/s, negative) for a drive's system and discretise at
     /// `sample_rate` (Hz).
-    pub fn new(system: &DriveStateSpace, poles: [f64; 2], sample_rate: f64, hold: MeasurementHold) -> Result<Self, CtrlError> {
+    pub fn new(
+        system: &DriveStateSpace,
+        poles: [f64; 2],
+        sample_rate: f64,
+        hold: MeasurementHold,
+    ) -> Result<Self, CtrlError> {
         if !(sample_rate.is_finite() && sample_rate > 0.0) {
-            return Err(CtrlError::invalid("sample_rate", sample_rate, "must be positive (Hz)"));
+            return Err(CtrlError::invalid(
+                "sample_rate",
+                sample_rate,
+                "must be positive (Hz)",
+            ));
         }
         for (j, v) in poles.iter().enumerate() {
             if !(v.is_finite() && *v < 0.0) {
-                return Err(CtrlError::invalid(format!("poles[{j}]"), *v, "must be negative (1/s)"));
+                return Err(CtrlError::invalid(
+                    format!("poles[{j}]"),
+                    *v,
+                    "must be negative (1/s)",
+                ));
             }
         }
-        let a12_inv = system.a12.try_inverse().ok_or(CtrlError::Singular { what: "A12" })?;
+        let a12_inv = system
+            .a12
+            .try_inverse()
+            .ok_or(CtrlError::Singular { what: "A12" })?;
         let u_des = Matrix2::new(poles[0], 0.0, 0.0, poles[1]);
         let l = (system.a22 - u_des) * a12_inv;
         let u = system.a22 - l * system.a12;
@@ -186,7 +229,12 @@ impl DriveObserver {
                     }
                 }
                 let e = expm(f.as_ref());
-                (block(&e, 0, 0), block(&e, 0, 2), Matrix2::zeros(), block(&e, 0, 4))
+                (
+                    block(&e, 0, 0),
+                    block(&e, 0, 2),
+                    Matrix2::zeros(),
+                    block(&e, 0, 4),
+                )
             }
             MeasurementHold::FirstOrder => {
                 let mut f = Mat::<f64>::zeros(8, 8);
@@ -199,7 +247,12 @@ impl DriveObserver {
                     f[(2 + i, 4 + i)] = 1.0;
                 }
                 let e = expm(f.as_ref());
-                (block(&e, 0, 0), block(&e, 0, 2), block(&e, 0, 4), block(&e, 0, 6))
+                (
+                    block(&e, 0, 0),
+                    block(&e, 0, 2),
+                    block(&e, 0, 4),
+                    block(&e, 0, 6),
+                )
             }
         };
         Ok(DriveObserver {
@@ -237,7 +290,10 @@ impl DriveObserver {
             self.reset(sigma_p, &Vector2::zeros());
             return self.sv_hat;
         }
-        self.kappa = self.phi * self.kappa + self.gamma0 * self.sp_prev + self.gamma1 * (sigma_p - self.sp_prev) + self.gamma_z * tau_prev;
+        self.kappa = self.phi * self.kappa
+            + self.gamma0 * self.sp_prev
+            + self.gamma1 * (sigma_p - self.sp_prev)
+            + self.gamma_z * tau_prev;
         self.sp_prev = *sigma_p;
         self.sv_hat = self.kappa + self.l * sigma_p;
         self.sv_hat
@@ -250,7 +306,12 @@ impl DriveObserver {
 
     /// The latest full estimate `[sigma_p; sigma_v_hat]` (eq. 22).
     pub fn estimate(&self) -> Vector4<f64> {
-        Vector4::new(self.sp_prev[0], self.sp_prev[1], self.sv_hat[0], self.sv_hat[1])
+        Vector4::new(
+            self.sp_prev[0],
+            self.sp_prev[1],
+            self.sv_hat[0],
+            self.sv_hat[1],
+        )
     }
 
     /// The observer state `kappa_hat` (m/s).
@@ -259,7 +320,12 @@ impl DriveObserver {
     }
 
     /// Continuous-time `kappa_dot = U kappa + V sigma_p + Z tau` (eq. 20b).
-    pub fn kappa_dot(&self, kappa: &Vector2<f64>, sigma_p: &Vector2<f64>, tau: &Vector2<f64>) -> Vector2<f64> {
+    pub fn kappa_dot(
+        &self,
+        kappa: &Vector2<f64>,
+        sigma_p: &Vector2<f64>,
+        tau: &Vector2<f64>,
+    ) -> Vector2<f64> {
         self.u * kappa + self.v * sigma_p + self.z * tau
     }
 }
@@ -274,7 +340,11 @@ pub struct RobotObserver {
 impl RobotObserver {
     /// Design both from the robot's system, the fastest controller pole (rad/s, for the default
     /// poles) and the configuration.
-    pub fn new(system: &RobotStateSpace, fastest_controller_pole: f64, config: &ObserverConfig) -> Result<Self, CtrlError> {
+    pub fn new(
+        system: &RobotStateSpace,
+        fastest_controller_pole: f64,
+        config: &ObserverConfig,
+    ) -> Result<Self, CtrlError> {
         let poles = config.poles_for(fastest_controller_pole)?;
         Ok(RobotObserver {
             drives: [

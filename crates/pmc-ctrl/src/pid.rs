@@ -88,17 +88,32 @@ impl PidConfig {
     /// Check ranges.
     pub fn validate(&self) -> Result<(), CtrlError> {
         if !(self.bandwidth_hz.is_finite() && self.bandwidth_hz > 0.0) {
-            return Err(CtrlError::invalid("pid.bandwidth_hz", self.bandwidth_hz, "must be positive"));
+            return Err(CtrlError::invalid(
+                "pid.bandwidth_hz",
+                self.bandwidth_hz,
+                "must be positive",
+            ));
         }
         if !(self.sample_rate.is_finite() && self.sample_rate > 0.0) {
-            return Err(CtrlError::invalid("pid.sample_rate", self.sample_rate, "must be positive"));
+            return Err(CtrlError::invalid(
+                "pid.sample_rate",
+                self.sample_rate,
+                "must be positive",
+            ));
         }
         if let DerivativeMode::FilteredError { filter_ratio } = self.derivative {
             if !(filter_ratio.is_finite() && filter_ratio > 0.0) {
-                return Err(CtrlError::invalid("pid.derivative.filter_ratio", filter_ratio, "must be positive"));
+                return Err(CtrlError::invalid(
+                    "pid.derivative.filter_ratio",
+                    filter_ratio,
+                    "must be positive",
+                ));
             }
         }
-        for (k, v) in [("pid.integrator_limit", self.integrator_limit), ("pid.output_limit", self.output_limit)] {
+        for (k, v) in [
+            ("pid.integrator_limit", self.integrator_limit),
+            ("pid.output_limit", self.output_limit),
+        ] {
             if let Some(v) = v {
                 if v.is_nan() || v <= 0.0 {
                     return Err(CtrlError::invalid(k, v, "must be positive"));
@@ -129,7 +144,11 @@ impl PidGains {
     /// Triple pole at `-omega_c` (rad/s) for inertia `j` (kg m^2) and viscous damping `c`
     /// (N m s/rad): `K_p = 3 J w^2`, `K_i = J w^3`, `K_d = max(3 J w - c, 0)`.
     pub fn triple_pole(j: f64, c: f64, omega_c: f64) -> Self {
-        PidGains { kp: 3.0 * j * omega_c * omega_c, ki: j * omega_c.powi(3), kd: (3.0 * j * omega_c - c).max(0.0) }
+        PidGains {
+            kp: 3.0 * j * omega_c * omega_c,
+            ki: j * omega_c.powi(3),
+            kd: (3.0 * j * omega_c - c).max(0.0),
+        }
     }
 }
 
@@ -150,12 +169,23 @@ impl JointPid {
     /// With given gains.
     pub fn new(gains: [PidGains; 4], config: PidConfig) -> Result<Self, CtrlError> {
         config.validate()?;
-        Ok(JointPid { gains, config, integral: [0.0; 4], prev_error: [0.0; 4], deriv: [0.0; 4], started: false })
+        Ok(JointPid {
+            gains,
+            config,
+            integral: [0.0; 4],
+            prev_error: [0.0; 4],
+            deriv: [0.0; 4],
+            started: false,
+        })
     }
 
     /// Gains by the triple-pole rule on the reflected inertia of each motor (diagonal of the drive
     /// model `M` built with `options`) and the motor's viscous damping.
-    pub fn design(params: &PmcParams, options: &DriveOptions, config: PidConfig) -> Result<Self, CtrlError> {
+    pub fn design(
+        params: &PmcParams,
+        options: &DriveOptions,
+        config: PidConfig,
+    ) -> Result<Self, CtrlError> {
         config.validate()?;
         let models = DriveModels::new(params, options)?;
         let j = models.motor_inertia();
@@ -180,10 +210,19 @@ impl JointPid {
 
     /// One sample: measured `psi` (rad) and `psi_d` (rad/s), reference `psi_ref`, `psi_d_ref`,
     /// feed-forward `tau_d` (used if `config.feed_forward`). Returns the motor torques (N m).
-    pub fn step(&mut self, psi: &Joints, psi_d: &Joints, psi_ref: &Joints, psi_d_ref: &Joints, tau_d: &Joints) -> Joints {
+    pub fn step(
+        &mut self,
+        psi: &Joints,
+        psi_d: &Joints,
+        psi_ref: &Joints,
+        psi_d_ref: &Joints,
+        tau_d: &Joints,
+    ) -> Joints {
         let h = 1.0 / self.config.sample_rate;
         let tf = match self.config.derivative {
-            DerivativeMode::FilteredError { filter_ratio } => 1.0 / (filter_ratio * self.config.omega_c()),
+            DerivativeMode::FilteredError { filter_ratio } => {
+                1.0 / (filter_ratio * self.config.omega_c())
+            }
             DerivativeMode::MeasuredSpeed => 0.0,
         };
         let mut tau = Vector4::zeros();
@@ -193,13 +232,21 @@ impl JointPid {
             let d = match self.config.derivative {
                 DerivativeMode::MeasuredSpeed => g.kd * (psi_d_ref[i] - psi_d[i]),
                 DerivativeMode::FilteredError { .. } => {
-                    let de = if self.started { e - self.prev_error[i] } else { 0.0 };
+                    let de = if self.started {
+                        e - self.prev_error[i]
+                    } else {
+                        0.0
+                    };
                     self.deriv[i] = (tf * self.deriv[i] + g.kd * de) / (tf + h);
                     self.deriv[i]
                 }
             };
             self.prev_error[i] = e;
-            let ff = if self.config.feed_forward { tau_d[i] } else { 0.0 };
+            let ff = if self.config.feed_forward {
+                tau_d[i]
+            } else {
+                0.0
+            };
             // Tentative integration, then anti-windup.
             let mut integ = self.integral[i] + h * e;
             if let Some(lim) = self.config.integrator_limit {

@@ -130,9 +130,20 @@ pub fn lqr(
     Ok((s.k, s.p, s.closed_loop_poles))
 }
 
-fn shape(matrix: &'static str, m: MatRef<'_, f64>, rows: usize, cols: usize, what: &str) -> Result<(), CtrlError> {
+fn shape(
+    matrix: &'static str,
+    m: MatRef<'_, f64>,
+    rows: usize,
+    cols: usize,
+    what: &str,
+) -> Result<(), CtrlError> {
     if m.nrows() != rows || m.ncols() != cols {
-        return Err(CtrlError::DimensionMismatch { matrix, rows: m.nrows(), cols: m.ncols(), expected: format!("{rows}x{cols} ({what})") });
+        return Err(CtrlError::DimensionMismatch {
+            matrix,
+            rows: m.nrows(),
+            cols: m.ncols(),
+            expected: format!("{rows}x{cols} ({what})"),
+        });
     }
     Ok(())
 }
@@ -194,26 +205,38 @@ fn validate_and_reduce(
     }
     let qa = asymmetry(q);
     if qa > opts.symmetry_tolerance {
-        return Err(CtrlError::NotSymmetric { matrix: "Q", asymmetry: qa, tolerance: opts.symmetry_tolerance });
+        return Err(CtrlError::NotSymmetric {
+            matrix: "Q",
+            asymmetry: qa,
+            tolerance: opts.symmetry_tolerance,
+        });
     }
     let ra = asymmetry(r);
     if ra > opts.symmetry_tolerance {
-        return Err(CtrlError::RNotPositiveDefinite { reason: format!("relative asymmetry {ra:.3e}") });
+        return Err(CtrlError::RNotPositiveDefinite {
+            reason: format!("relative asymmetry {ra:.3e}"),
+        });
     }
     let r = symmetrize(r);
     let q = symmetrize(q);
     let eig = r
         .as_ref()
         .self_adjoint_eigenvalues(Side::Lower)
-        .map_err(|e| CtrlError::RNotPositiveDefinite { reason: format!("eigenvalue computation failed: {e:?}") })?;
+        .map_err(|e| CtrlError::RNotPositiveDefinite {
+            reason: format!("eigenvalue computation failed: {e:?}"),
+        })?;
     let (lo, hi) = (eig[0], eig[eig.len() - 1]);
     if !(lo > hi.abs() * 1e-14 && lo > 0.0) {
-        return Err(CtrlError::RNotPositiveDefinite { reason: format!("eigenvalues range from {lo:.3e} to {hi:.3e}") });
+        return Err(CtrlError::RNotPositiveDefinite {
+            reason: format!("eigenvalues range from {lo:.3e} to {hi:.3e}"),
+        });
     }
     let llt = r
         .as_ref()
         .llt(Side::Lower)
-        .map_err(|e| CtrlError::RNotPositiveDefinite { reason: format!("Cholesky factorisation failed: {e:?}") })?;
+        .map_err(|e| CtrlError::RNotPositiveDefinite {
+            reason: format!("Cholesky factorisation failed: {e:?}"),
+        })?;
     let nt = match n {
         Some(nm) => nm.transpose().to_owned(),
         None => Mat::zeros(m, nx),
@@ -225,7 +248,16 @@ fn validate_and_reduce(
         Some(nm) => symmetrize((&q - nm * &rinv_nt).as_ref()),
         None => q.clone(),
     };
-    Ok(Reduced { ar, g, qr, a: a.to_owned(), b: b.to_owned(), q, n: nt.transpose().to_owned(), llt })
+    Ok(Reduced {
+        ar,
+        g,
+        qr,
+        a: a.to_owned(),
+        b: b.to_owned(),
+        q,
+        n: nt.transpose().to_owned(),
+        llt,
+    })
 }
 
 /// The residual `Res(P) = A'P + PA - S R^-1 S' + Q`, `S = P B + N` (symmetrised), and the gain
@@ -261,8 +293,15 @@ pub fn care_residual(
     let pa = p * a;
     let quad = &s * &k;
     let res = &atp + &pa - &quad + &red.q;
-    let scale = frobenius(atp.as_ref()) + frobenius(pa.as_ref()) + frobenius(quad.as_ref()) + frobenius(red.q.as_ref());
-    let rel = if scale > 0.0 { frobenius(res.as_ref()) / scale } else { frobenius(res.as_ref()) };
+    let scale = frobenius(atp.as_ref())
+        + frobenius(pa.as_ref())
+        + frobenius(quad.as_ref())
+        + frobenius(red.q.as_ref());
+    let rel = if scale > 0.0 {
+        frobenius(res.as_ref()) / scale
+    } else {
+        frobenius(res.as_ref())
+    };
     Ok((res, rel))
 }
 
@@ -278,10 +317,16 @@ fn sign_function(h: &Mat<f64>, opts: &CareOptions) -> Result<(Mat<f64>, usize), 
         let u = lu.U();
         let logdet: f64 = (0..dim).map(|i| u[(i, i)].abs().ln()).sum();
         if !logdet.is_finite() {
-            return Err(format!("sign iteration {it}: the iterate is singular (Hamiltonian eigenvalue at 0)"));
+            return Err(format!(
+                "sign iteration {it}: the iterate is singular (Hamiltonian eigenvalue at 0)"
+            ));
         }
         let zinv = faer::linalg::solvers::DenseSolveCore::inverse(&lu);
-        let c = if scaling { (logdet / dim as f64).exp() } else { 1.0 };
+        let c = if scaling {
+            (logdet / dim as f64).exp()
+        } else {
+            1.0
+        };
         let z_new = Scale(0.5 / c) * &z + Scale(0.5 * c) * &zinv;
         if !all_finite(z_new.as_ref()) {
             return Err(format!("sign iteration {it}: non-finite iterate"));
@@ -316,7 +361,10 @@ fn hamiltonian_diagnostic(h: &Mat<f64>) -> String {
     match h.eigenvalues() {
         Ok(ev) => {
             let m = ev.iter().map(|z| z.re.abs()).fold(f64::INFINITY, f64::min);
-            format!("; smallest |Re| of the Hamiltonian's eigenvalues = {m:.3e} (|H|_F = {:.3e})", frobenius(h.as_ref()))
+            format!(
+                "; smallest |Re| of the Hamiltonian's eigenvalues = {m:.3e} (|H|_F = {:.3e})",
+                frobenius(h.as_ref())
+            )
         }
         Err(_) => String::new(),
     }
@@ -338,21 +386,34 @@ pub fn care_with(
     h.as_mut().submatrix_mut(0, 0, nx, nx).copy_from(&red.ar);
     h.as_mut().submatrix_mut(0, nx, nx, nx).copy_from(-&red.g);
     h.as_mut().submatrix_mut(nx, 0, nx, nx).copy_from(-&red.qr);
-    h.as_mut().submatrix_mut(nx, nx, nx, nx).copy_from(-red.ar.transpose());
+    h.as_mut()
+        .submatrix_mut(nx, nx, nx, nx)
+        .copy_from(-red.ar.transpose());
     let (w, sign_iterations) =
-        sign_function(&h, opts).map_err(|reason| CtrlError::NoStabilisingSolution { reason: reason + &hamiltonian_diagnostic(&h) })?;
+        sign_function(&h, opts).map_err(|reason| CtrlError::NoStabilisingSolution {
+            reason: reason + &hamiltonian_diagnostic(&h),
+        })?;
     // [W12; W22 + I] P = -[W11 + I; W21].
     let eye = Mat::<f64>::identity(nx, nx);
     let mut lhs = Mat::<f64>::zeros(2 * nx, nx);
-    lhs.as_mut().submatrix_mut(0, 0, nx, nx).copy_from(w.as_ref().submatrix(0, nx, nx, nx));
-    lhs.as_mut().submatrix_mut(nx, 0, nx, nx).copy_from(w.as_ref().submatrix(nx, nx, nx, nx) + &eye);
+    lhs.as_mut()
+        .submatrix_mut(0, 0, nx, nx)
+        .copy_from(w.as_ref().submatrix(0, nx, nx, nx));
+    lhs.as_mut()
+        .submatrix_mut(nx, 0, nx, nx)
+        .copy_from(w.as_ref().submatrix(nx, nx, nx, nx) + &eye);
     let mut rhs = Mat::<f64>::zeros(2 * nx, nx);
-    rhs.as_mut().submatrix_mut(0, 0, nx, nx).copy_from(-(w.as_ref().submatrix(0, 0, nx, nx) + &eye));
-    rhs.as_mut().submatrix_mut(nx, 0, nx, nx).copy_from(-w.as_ref().submatrix(nx, 0, nx, nx));
+    rhs.as_mut()
+        .submatrix_mut(0, 0, nx, nx)
+        .copy_from(-(w.as_ref().submatrix(0, 0, nx, nx) + &eye));
+    rhs.as_mut()
+        .submatrix_mut(nx, 0, nx, nx)
+        .copy_from(-w.as_ref().submatrix(nx, 0, nx, nx));
     let mut p = symmetrize(lhs.col_piv_qr().solve_lstsq(&rhs).as_ref());
     if !all_finite(p.as_ref()) {
         return Err(CtrlError::NoStabilisingSolution {
-            reason: "the stable invariant subspace of the Hamiltonian is not the graph of a matrix".into(),
+            reason: "the stable invariant subspace of the Hamiltonian is not the graph of a matrix"
+                .into(),
         });
     }
     let not_stabilising = |p: &Mat<f64>| -> Option<String> {
@@ -361,7 +422,9 @@ pub fn care_with(
             Ok(ev) => {
                 let worst = smallest_real_part(&ev);
                 if worst >= 0.0 {
-                    Some(format!("A - B K has an eigenvalue with real part {worst:.3e} >= 0"))
+                    Some(format!(
+                        "A - B K has an eigenvalue with real part {worst:.3e} >= 0"
+                    ))
                 } else {
                     None
                 }
@@ -370,7 +433,9 @@ pub fn care_with(
         }
     };
     if let Some(reason) = not_stabilising(&p) {
-        return Err(CtrlError::NoStabilisingSolution { reason: reason + &hamiltonian_diagnostic(&h) });
+        return Err(CtrlError::NoStabilisingSolution {
+            reason: reason + &hamiltonian_diagnostic(&h),
+        });
     }
     // Newton–Kleinman polish in defect-correction form.
     let (mut res, mut k) = residual_and_gain(&red, &p);
@@ -404,31 +469,55 @@ pub fn care_with(
     }
     // Gain, closed loop, checks.
     let acl = a - b * &k;
-    let closed_loop_poles =
-        acl.eigenvalues().map_err(|e| CtrlError::NoConvergence { what: "closed-loop eigenvalues", reason: format!("{e:?}") })?;
+    let closed_loop_poles = acl.eigenvalues().map_err(|e| CtrlError::NoConvergence {
+        what: "closed-loop eigenvalues",
+        reason: format!("{e:?}"),
+    })?;
     let worst = smallest_real_part(&closed_loop_poles);
     if worst >= 0.0 {
-        return Err(CtrlError::NoStabilisingSolution { reason: format!("A - B K has an eigenvalue with real part {worst:.3e} >= 0") });
+        return Err(CtrlError::NoStabilisingSolution {
+            reason: format!("A - B K has an eigenvalue with real part {worst:.3e} >= 0"),
+        });
     }
     let (_, residual) = care_residual(a, b, q, r, n, p.as_ref())?;
     if residual.is_nan() || residual > opts.residual_tolerance {
-        return Err(CtrlError::ResidualTooLarge { residual, tolerance: opts.residual_tolerance });
+        return Err(CtrlError::ResidualTooLarge {
+            residual,
+            tolerance: opts.residual_tolerance,
+        });
     }
     let p_eig = p
         .as_ref()
         .self_adjoint_eigenvalues(Side::Lower)
-        .map_err(|e| CtrlError::NoConvergence { what: "eigenvalues of P", reason: format!("{e:?}") })?;
+        .map_err(|e| CtrlError::NoConvergence {
+            what: "eigenvalues of P",
+            reason: format!("{e:?}"),
+        })?;
     let p_min_eigenvalue = p_eig[0];
     let p_norm = frobenius(p.as_ref());
     let qr_eig = red
         .qr
         .as_ref()
         .self_adjoint_eigenvalues(Side::Lower)
-        .map_err(|e| CtrlError::NoConvergence { what: "eigenvalues of Q - N R^-1 N'", reason: format!("{e:?}") })?;
+        .map_err(|e| CtrlError::NoConvergence {
+            what: "eigenvalues of Q - N R^-1 N'",
+            reason: format!("{e:?}"),
+        })?;
     let qr_psd = qr_eig[0] >= -1e-12 * frobenius(red.qr.as_ref());
     let tol = 1e-10 * p_norm.max(f64::MIN_POSITIVE);
     if qr_psd && p_min_eigenvalue < -tol {
-        return Err(CtrlError::NotPositiveSemidefinite { min_eigenvalue: p_min_eigenvalue, norm: p_norm });
+        return Err(CtrlError::NotPositiveSemidefinite {
+            min_eigenvalue: p_min_eigenvalue,
+            norm: p_norm,
+        });
     }
-    Ok(CareSolution { p, k, closed_loop_poles, residual, p_min_eigenvalue, sign_iterations, newton_steps })
+    Ok(CareSolution {
+        p,
+        k,
+        closed_loop_poles,
+        residual,
+        p_min_eigenvalue,
+        sign_iterations,
+        newton_steps,
+    })
 }

@@ -80,7 +80,9 @@ impl std::str::FromStr for ControllerKind {
             "pid" => Ok(ControllerKind::Pid),
             "lqr" => Ok(ControllerKind::Lqr),
             "feedforward" => Ok(ControllerKind::FeedForward),
-            _ => Err(format!("unknown controller `{s}` (expected pid, lqr or feedforward)")),
+            _ => Err(format!(
+                "unknown controller `{s}` (expected pid, lqr or feedforward)"
+            )),
         }
     }
 }
@@ -204,10 +206,20 @@ impl<'a> Reference<'a> {
         let (x, xd, xdd, k) = self.traj.interpolate(local, self.hint);
         self.hint = k;
         let kin = &self.dynamics.bodies.kin;
-        let cfg = kin.configuration(&x).map_err(|source| SimError::Reference { t, source })?;
+        let cfg = kin
+            .configuration(&x)
+            .map_err(|source| SimError::Reference { t, source })?;
         let js = kin.joint_state_at(&cfg, &xd, &xdd);
-        let tau_d = self.dynamics.inverse_dynamics_at(&cfg, &js.psi_d, &js.psi_dd).total;
-        Ok(RefPoint { x, psi: js.psi, psi_d: js.psi_d, tau_d })
+        let tau_d = self
+            .dynamics
+            .inverse_dynamics_at(&cfg, &js.psi_d, &js.psi_dd)
+            .total;
+        Ok(RefPoint {
+            x,
+            psi: js.psi,
+            psi_d: js.psi_d,
+            tau_d,
+        })
     }
 }
 
@@ -312,39 +324,74 @@ pub fn simulate(
 ) -> Result<SimulationResult, SimError> {
     let fs = controller.sample_rate;
     if !(fs.is_finite() && fs > 0.0) {
-        return Err(SimError::Invalid { key: "controller.sample_rate", value: fs, reason: "must be positive and finite" });
+        return Err(SimError::Invalid {
+            key: "controller.sample_rate",
+            value: fs,
+            reason: "must be positive and finite",
+        });
     }
     if settings.cycles == 0 || settings.substeps == 0 {
-        return Err(SimError::Invalid { key: "simulation.cycles/substeps", value: 0.0, reason: "must be at least 1" });
+        return Err(SimError::Invalid {
+            key: "simulation.cycles/substeps",
+            value: 0.0,
+            reason: "must be at least 1",
+        });
     }
     if !(settings.max_tracking_error > 0.0) {
-        return Err(SimError::Invalid { key: "simulation.max_tracking_error", value: settings.max_tracking_error, reason: "must be positive" });
+        return Err(SimError::Invalid {
+            key: "simulation.max_tracking_error",
+            value: settings.max_tracking_error,
+            reason: "must be positive",
+        });
     }
     let period = reference.duration();
     let f = 1.0 / period;
     let h = 1.0 / fs;
-    let mut refs = Reference { traj: reference, dynamics, period, hint: 0 };
+    let mut refs = Reference {
+        traj: reference,
+        dynamics,
+        period,
+        hint: 0,
+    };
     let r0 = refs.at(0.0)?;
-    let options = if controller.limb_inertia { DriveOptions::with_limb_inertia_at(r0.x) } else { DriveOptions::own_bodies() };
+    let options = if controller.limb_inertia {
+        DriveOptions::with_limb_inertia_at(r0.x)
+    } else {
+        DriveOptions::own_bodies()
+    };
     let mut poles = Vec::new();
     let mut ctrl = match controller.kind {
         ControllerKind::FeedForward => Controller::FeedForward,
         ControllerKind::Pid => {
-            let config = PidConfig { sample_rate: fs, feed_forward: controller.uses_feed_forward(), ..controller.pid };
+            let config = PidConfig {
+                sample_rate: fs,
+                feed_forward: controller.uses_feed_forward(),
+                ..controller.pid
+            };
             poles.push([-config.omega_c(), 0.0]);
             Controller::Pid(JointPid::design(params, &options, config)?)
         }
         ControllerKind::Lqr => {
             let models = DriveModels::new(params, &options)?;
             let lqr = LqrController::from_models(&models, f, &controller.lqr)?;
-            poles = lqr.closed_loop_poles().iter().map(|z| [z.re, z.im]).collect();
-            let config = ObserverConfig { sample_rate: fs, ..controller.observer };
-            let observer = RobotObserver::new(&models.state_space(f)?, lqr.fastest_pole(), &config)?;
+            poles = lqr
+                .closed_loop_poles()
+                .iter()
+                .map(|z| [z.re, z.im])
+                .collect();
+            let config = ObserverConfig {
+                sample_rate: fs,
+                ..controller.observer
+            };
+            let observer =
+                RobotObserver::new(&models.state_space(f)?, lqr.fastest_pole(), &config)?;
             Controller::Lqr(Box::new((lqr, observer)))
         }
     };
     let motor = &params.motor;
-    let quantum = settings.encoder_counts.map(|c| 2.0 * std::f64::consts::PI / c.max(1) as f64);
+    let quantum = settings
+        .encoder_counts
+        .map(|c| 2.0 * std::f64::consts::PI / c.max(1) as f64);
     let measure = |psi: &Joints| match quantum {
         Some(q) => psi.map(|v| (v / q).round() * q),
         None => *psi,
@@ -355,7 +402,9 @@ pub fn simulate(
         let (lqr, obs) = &mut **b;
         // The observer runs on the error dynamics of eq. (13), e = sigma - sigma_d with input
         // v = tau - tau_d: start from the measured position error and zero speed error.
-        obs.reset(&(lqr.norm.sigma(&measure(&psi0), &r0.psi_d) - lqr.norm.sigma(&r0.psi, &r0.psi_d)));
+        obs.reset(
+            &(lqr.norm.sigma(&measure(&psi0), &r0.psi_d) - lqr.norm.sigma(&r0.psi, &r0.psi_d)),
+        );
     }
     let steps = (settings.cycles as f64 * period * fs).round() as usize;
     let steady_from = ((settings.cycles - 1) as f64 * period * fs).round() as usize;
@@ -370,18 +419,39 @@ pub fn simulate(
         let t = k as f64 * h;
         let (psi, psi_d) = split(&x);
         let r = refs.at(t)?;
-        let diverged = |reason: String| SimError::Dynamics(DynError::Diverged { t, psi: psi.into(), psi_d: psi_d.into(), reason });
+        let diverged = |reason: String| {
+            SimError::Dynamics(DynError::Diverged {
+                t,
+                psi: psi.into(),
+                psi_d: psi_d.into(),
+                reason,
+            })
+        };
         let err = (r.psi - psi).amax();
         if !(err <= settings.max_tracking_error) {
-            return Err(diverged(format!("motor-angle error {err:.4} rad exceeds {} rad", settings.max_tracking_error)));
+            return Err(diverged(format!(
+                "motor-angle error {err:.4} rad exceeds {} rad",
+                settings.max_tracking_error
+            )));
         }
         let psi_m = measure(&psi);
-        let speed_m = if k == 0 { r.psi_d } else { (psi_m - psi_m_prev) * fs };
+        let speed_m = if k == 0 {
+            r.psi_d
+        } else {
+            (psi_m - psi_m_prev) * fs
+        };
         psi_m_prev = psi_m;
-        let ff = if controller.uses_feed_forward() { r.tau_d } else { Joints::zeros() };
+        let ff = if controller.uses_feed_forward() {
+            r.tau_d
+        } else {
+            Joints::zeros()
+        };
         let (mut tau, sv_hat) = match &mut ctrl {
             Controller::FeedForward => (r.tau_d, Vector4::zeros()),
-            Controller::Pid(pid) => (pid.step(&psi_m, &speed_m, &r.psi, &r.psi_d, &r.tau_d), Vector4::zeros()),
+            Controller::Pid(pid) => (
+                pid.step(&psi_m, &speed_m, &r.psi, &r.psi_d, &r.tau_d),
+                Vector4::zeros(),
+            ),
             Controller::Lqr(b) => {
                 let (lqr, obs) = &mut **b;
                 let sp = lqr.norm.sigma_p(&psi_m);
@@ -400,15 +470,28 @@ pub fn simulate(
             tau = tau.map(|v| v.clamp(-motor.peak_torque, motor.peak_torque));
         }
         if !tau.iter().all(|v| v.is_finite()) {
-            return Err(diverged(format!("torque {:?} N m is not finite", tau.as_slice())));
+            return Err(diverged(format!(
+                "torque {:?} N m is not finite",
+                tau.as_slice()
+            )));
         }
-        let cfg = kin.forward_near(&psi, &x_ref_prev).map_err(|e| diverged(e.to_string()))?;
+        let cfg = kin
+            .forward_near(&psi, &x_ref_prev)
+            .map_err(|e| diverged(e.to_string()))?;
         x_ref_prev = cfg.pose;
         let dx = cfg.pose - r.x;
         let pos_mm = 1e3 * dx.fixed_rows::<3>(0).norm();
         let ori_deg = dx[3].abs().to_degrees();
         if k >= steady_from {
-            stats.add(&tau, &psi_d, &(r.psi - psi), pos_mm, ori_deg, over_torque, psi_d.iter().any(|v| v.abs() > motor.max_speed));
+            stats.add(
+                &tau,
+                &psi_d,
+                &(r.psi - psi),
+                pos_mm,
+                ori_deg,
+                over_torque,
+                psi_d.iter().any(|v| v.abs() > motor.max_speed),
+            );
         }
         if let Controller::Lqr(b) = &ctrl {
             let sv_true = b.0.norm.sigma_v(&psi_d);
@@ -445,7 +528,8 @@ pub fn simulate(
                 };
                 rk4_step(&mut deriv, ts, &x, dt)
             } else {
-                let mut deriv = |_t: f64, s: &State| dynamics.state_derivative(s, &tau).map_err(SimError::from);
+                let mut deriv =
+                    |_t: f64, s: &State| dynamics.state_derivative(s, &tau).map_err(SimError::from);
                 rk4_step(&mut deriv, ts, &x, dt)
             }
             .map_err(|e| diverged(e.to_string()))?;
@@ -477,7 +561,10 @@ pub fn simulate(
         observer_error_max: stats.observer,
         closed_loop_poles: poles,
     };
-    Ok(SimulationResult { history: hist, summary })
+    Ok(SimulationResult {
+        history: hist,
+        summary,
+    })
 }
 
 #[derive(Default)]
@@ -498,7 +585,16 @@ struct Stats {
 
 impl Stats {
     #[allow(clippy::too_many_arguments)]
-    fn add(&mut self, tau: &Joints, psi_d: &Joints, err: &Joints, pos: f64, ori: f64, over_t: bool, over_s: bool) {
+    fn add(
+        &mut self,
+        tau: &Joints,
+        psi_d: &Joints,
+        err: &Joints,
+        pos: f64,
+        ori: f64,
+        over_t: bool,
+        over_s: bool,
+    ) {
         self.count += 1;
         self.max_tau = self.max_tau.zip_map(tau, |a, b| a.max(b.abs()));
         self.sq_tau += tau.component_mul(tau);
@@ -529,14 +625,38 @@ impl SweepConfig {
     /// The paper's four configurations (Fig. 8): PID (no feed-forward, as a standard servo loop),
     /// PID + VS, LQR (eq. 17, with feed-forward), LQR + VS; VS by `method`.
     pub fn paper(method: crate::schedule::Method) -> Vec<SweepConfig> {
-        let pid = ControllerSettings { kind: ControllerKind::Pid, feed_forward: Some(false), ..Default::default() };
-        let lqr = ControllerSettings { kind: ControllerKind::Lqr, feed_forward: Some(true), ..Default::default() };
+        let pid = ControllerSettings {
+            kind: ControllerKind::Pid,
+            feed_forward: Some(false),
+            ..Default::default()
+        };
+        let lqr = ControllerSettings {
+            kind: ControllerKind::Lqr,
+            feed_forward: Some(true),
+            ..Default::default()
+        };
         use crate::schedule::Method::None as Plain;
         vec![
-            SweepConfig { name: "PID".into(), controller: pid.clone(), schedule: Plain },
-            SweepConfig { name: "PID + VS".into(), controller: pid, schedule: method },
-            SweepConfig { name: "LQR".into(), controller: lqr.clone(), schedule: Plain },
-            SweepConfig { name: "LQR + VS".into(), controller: lqr, schedule: method },
+            SweepConfig {
+                name: "PID".into(),
+                controller: pid.clone(),
+                schedule: Plain,
+            },
+            SweepConfig {
+                name: "PID + VS".into(),
+                controller: pid,
+                schedule: method,
+            },
+            SweepConfig {
+                name: "LQR".into(),
+                controller: lqr.clone(),
+                schedule: Plain,
+            },
+            SweepConfig {
+                name: "LQR + VS".into(),
+                controller: lqr,
+                schedule: method,
+            },
         ]
     }
 }
@@ -570,26 +690,53 @@ pub fn sweep(
     progress: &(dyn Fn() + Sync),
 ) -> Vec<SweepPoint> {
     use rayon::prelude::*;
-    let jobs: Vec<(f64, &SweepConfig)> = frequencies.iter().flat_map(|&f| configs.iter().map(move |c| (f, c))).collect();
-    let settings = SimulationSettings { record: false, ..settings.clone() };
+    let jobs: Vec<(f64, &SweepConfig)> = frequencies
+        .iter()
+        .flat_map(|&f| configs.iter().map(move |c| (f, c)))
+        .collect();
+    let settings = SimulationSettings {
+        record: false,
+        ..settings.clone()
+    };
     jobs.par_iter()
         .map(|&(f, c)| {
             let run = || -> Result<SimulationSummary, String> {
-                let cycle = pmc_kin::AdeptCycle { frequency: f, ..template.clone() };
+                let cycle = pmc_kin::AdeptCycle {
+                    frequency: f,
+                    ..template.clone()
+                };
                 let traj = cycle.sample(samples).map_err(|e| e.to_string())?;
                 let reference = if c.schedule == crate::schedule::Method::None {
                     traj
                 } else {
-                    let s = crate::schedule::ScheduleSettings { method: c.schedule, ..schedule_settings.clone() };
-                    crate::schedule::schedule(dynamics, &params.motor, &traj, &s).map_err(|e| e.to_string())?.after.cartesian
+                    let s = crate::schedule::ScheduleSettings {
+                        method: c.schedule,
+                        ..schedule_settings.clone()
+                    };
+                    crate::schedule::schedule(dynamics, &params.motor, &traj, &s)
+                        .map_err(|e| e.to_string())?
+                        .after
+                        .cartesian
                 };
-                simulate(params, dynamics, &reference, &c.controller, &settings).map(|r| r.summary).map_err(|e| e.to_string())
+                simulate(params, dynamics, &reference, &c.controller, &settings)
+                    .map(|r| r.summary)
+                    .map_err(|e| e.to_string())
             };
             let result = run();
             progress();
             match result {
-                Ok(s) => SweepPoint { frequency: f, config: c.name.clone(), summary: Some(s), error: None },
-                Err(e) => SweepPoint { frequency: f, config: c.name.clone(), summary: None, error: Some(e) },
+                Ok(s) => SweepPoint {
+                    frequency: f,
+                    config: c.name.clone(),
+                    summary: Some(s),
+                    error: None,
+                },
+                Err(e) => SweepPoint {
+                    frequency: f,
+                    config: c.name.clone(),
+                    summary: None,
+                    error: Some(e),
+                },
             }
         })
         .collect()

@@ -7,7 +7,9 @@ use faer::{c64, Mat};
 use nalgebra::{DMatrix, Matrix2, Matrix4, SMatrix, Vector2, Vector4};
 
 use pmc_ctrl::drive::*;
-use pmc_ctrl::linalg::{expm, kappa_frobenius, lyapunov, lyapunov_kronecker, lyapunov_sign, to_dmatrix, to_faer};
+use pmc_ctrl::linalg::{
+    expm, kappa_frobenius, lyapunov, lyapunov_kronecker, lyapunov_sign, to_dmatrix, to_faer,
+};
 use pmc_ctrl::lqr::*;
 use pmc_ctrl::observer::*;
 use pmc_ctrl::pid::*;
@@ -46,7 +48,14 @@ fn nominal_pose() -> Pose {
 }
 
 /// Independent (nalgebra) residual of the CARE, relative as in `CareSolution::residual`.
-fn residual_na(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &DMatrix<f64>, n: &DMatrix<f64>, p: &DMatrix<f64>) -> f64 {
+fn residual_na(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    n: &DMatrix<f64>,
+    p: &DMatrix<f64>,
+) -> f64 {
     let pbn = p * b + n;
     let rinv = r.clone().try_inverse().unwrap();
     let quad = &pbn * &rinv * pbn.transpose();
@@ -56,12 +65,22 @@ fn residual_na(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &DMatrix
 
 /// What rounding alone makes of the residual's evaluation, relative as `residual_na`:
 /// `n eps (2 |A|'|P| + |PB+N| |R^-1| |B'P+N'| + |Q|)` (entrywise absolute values).
-fn residual_floor(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &DMatrix<f64>, n: &DMatrix<f64>, p: &DMatrix<f64>) -> f64 {
+fn residual_floor(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    n: &DMatrix<f64>,
+    p: &DMatrix<f64>,
+) -> f64 {
     let abs = |m: &DMatrix<f64>| m.abs();
     let pbn = p * b + n;
     let rinv = r.clone().try_inverse().unwrap();
     let quad = &pbn * &rinv * pbn.transpose();
-    let floor = (abs(&a.transpose()) * abs(p) * 2.0 + abs(&pbn) * abs(&rinv) * abs(&pbn.transpose()) + abs(q)).norm();
+    let floor = (abs(&a.transpose()) * abs(p) * 2.0
+        + abs(&pbn) * abs(&rinv) * abs(&pbn.transpose())
+        + abs(q))
+    .norm();
     let scale = (a.transpose() * p).norm() + (p * a).norm() + quad.norm() + q.norm();
     a.nrows() as f64 * f64::EPSILON * floor / scale
 }
@@ -92,8 +111,14 @@ fn care_random_stabilisable_systems() {
                 let nmat = big.view((0, nx), (nx, m)).into_owned();
                 let r = big.view((nx, nx), (m, m)).into_owned();
                 let nf = f(&nmat);
-                let sol = care(f(&a).as_ref(), f(&b).as_ref(), f(&q).as_ref(), f(&r).as_ref(), Some(nf.as_ref()))
-                    .unwrap_or_else(|e| panic!("n = {nx}, m = {m}, trial {trial}: {e}"));
+                let sol = care(
+                    f(&a).as_ref(),
+                    f(&b).as_ref(),
+                    f(&q).as_ref(),
+                    f(&r).as_ref(),
+                    Some(nf.as_ref()),
+                )
+                .unwrap_or_else(|e| panic!("n = {nx}, m = {m}, trial {trial}: {e}"));
                 let p = to_dmatrix(sol.p.as_ref());
                 let k = to_dmatrix(sol.k.as_ref());
                 // Symmetric, positive semi-definite.
@@ -117,12 +142,16 @@ fn care_random_stabilisable_systems() {
                 worst = worst.max(res);
                 below_1e12 += (res < 1e-12) as usize;
                 // K = R^-1 (B'P + N').
-                let k_ref = r.clone().try_inverse().unwrap() * (b.transpose() * &p + nmat.transpose());
+                let k_ref =
+                    r.clone().try_inverse().unwrap() * (b.transpose() * &p + nmat.transpose());
                 assert!((&k - &k_ref).norm() <= 1e-10 * k_ref.norm().max(1.0));
                 // A - B K Hurwitz.
                 let acl = &a - &b * &k;
                 let ev = acl.complex_eigenvalues();
-                assert!(ev.iter().all(|z| z.re < 0.0), "closed loop not Hurwitz: {ev}");
+                assert!(
+                    ev.iter().all(|z| z.re < 0.0),
+                    "closed loop not Hurwitz: {ev}"
+                );
                 assert_eq!(sol.closed_loop_poles.len(), nx);
                 count += 1;
             }
@@ -134,26 +163,56 @@ fn care_random_stabilisable_systems() {
 
 #[test]
 fn care_scalar_closed_form() {
-    for &(a, b, q, r) in
-        &[(1.0f64, 2.0f64, 3.0f64, 0.5f64), (-1.0, 2.0, 3.0, 0.5), (0.0, 1.0, 1.0, 1.0), (3.0, 0.1, 10.0, 2.0), (-50.0, 7.0, 1e-3, 1e3)]
-    {
+    for &(a, b, q, r) in &[
+        (1.0f64, 2.0f64, 3.0f64, 0.5f64),
+        (-1.0, 2.0, 3.0, 0.5),
+        (0.0, 1.0, 1.0, 1.0),
+        (3.0, 0.1, 10.0, 2.0),
+        (-50.0, 7.0, 1e-3, 1e3),
+    ] {
         // Stable form of (a + sqrt(a^2 + b^2 q / r)) r / b^2 (no cancellation for a << 0).
         let p_exact = q / ((a * a + b * b * q / r).sqrt() - a);
-        assert!((p_exact - (a + (a * a + b * b * q / r).sqrt()) * r / (b * b)).abs() < 1e-6 * p_exact);
+        assert!(
+            (p_exact - (a + (a * a + b * b * q / r).sqrt()) * r / (b * b)).abs() < 1e-6 * p_exact
+        );
         let m = |v: f64| Mat::from_fn(1, 1, |_, _| v);
-        let sol = care(m(a).as_ref(), m(b).as_ref(), m(q).as_ref(), m(r).as_ref(), None).unwrap();
+        let sol = care(
+            m(a).as_ref(),
+            m(b).as_ref(),
+            m(q).as_ref(),
+            m(r).as_ref(),
+            None,
+        )
+        .unwrap();
         let p = sol.p[(0, 0)];
-        assert!((p - p_exact).abs() <= 1e-14 * p_exact.abs().max(1e-300) * 4.0, "a = {a}: {p} vs {p_exact}");
+        assert!(
+            (p - p_exact).abs() <= 1e-14 * p_exact.abs().max(1e-300) * 4.0,
+            "a = {a}: {p} vs {p_exact}"
+        );
         let k_exact = b * p_exact / r;
         assert!((sol.k[(0, 0)] - k_exact).abs() <= 1e-13 * k_exact.abs());
         let pole = a - b * k_exact;
-        assert!((sol.closed_loop_poles[0].re - pole).abs() <= 1e-12 * pole.abs() && sol.closed_loop_poles[0].im == 0.0);
+        assert!(
+            (sol.closed_loop_poles[0].re - pole).abs() <= 1e-12 * pole.abs()
+                && sol.closed_loop_poles[0].im == 0.0
+        );
         // With a cross term: reduced a_r = a - b n / r, q_r = q - n^2 / r.
         let n = 0.3 * (q * r).sqrt();
         let (ar, qr) = (a - b * n / r, q - n * n / r);
         let p_exact = qr / ((ar * ar + b * b * qr / r).sqrt() - ar);
-        let sol = care(m(a).as_ref(), m(b).as_ref(), m(q).as_ref(), m(r).as_ref(), Some(m(n).as_ref())).unwrap();
-        assert!((sol.p[(0, 0)] - p_exact).abs() <= 1e-13 * p_exact.abs(), "a = {a} with N: {} vs {p_exact}", sol.p[(0, 0)]);
+        let sol = care(
+            m(a).as_ref(),
+            m(b).as_ref(),
+            m(q).as_ref(),
+            m(r).as_ref(),
+            Some(m(n).as_ref()),
+        )
+        .unwrap();
+        assert!(
+            (sol.p[(0, 0)] - p_exact).abs() <= 1e-13 * p_exact.abs(),
+            "a = {a} with N: {} vs {p_exact}",
+            sol.p[(0, 0)]
+        );
         assert!((sol.k[(0, 0)] - (b * p_exact + n) / r).abs() <= 1e-12 * sol.k[(0, 0)].abs());
     }
 }
@@ -176,7 +235,10 @@ fn care_double_integrator_closed_form() {
     assert!((k[(0, 0)] - 1.0).abs() < 1e-14 && (k[(0, 1)] - s3).abs() < 1e-14);
     // Poles: s^2 + sqrt 3 s + 1 = 0.
     for z in &e {
-        assert!((z.re + s3 / 2.0).abs() < 1e-14 && (z.im.abs() - 0.5).abs() < 1e-14, "{z}");
+        assert!(
+            (z.re + s3 / 2.0).abs() < 1e-14 && (z.im.abs() - 0.5).abs() < 1e-14,
+            "{z}"
+        );
     }
 }
 
@@ -187,28 +249,93 @@ fn care_errors() {
     let b = Mat::from_fn(2, 1, |i, _| if i == 1 { 1.0 } else { 0.0 });
     // Dimension mismatches, named.
     let b3 = Mat::<f64>::zeros(3, 1);
-    match care(a.as_ref(), b3.as_ref(), eye(2).as_ref(), eye(1).as_ref(), None) {
-        Err(CtrlError::DimensionMismatch { matrix: "B", rows: 3, cols: 1, .. }) => {}
+    match care(
+        a.as_ref(),
+        b3.as_ref(),
+        eye(2).as_ref(),
+        eye(1).as_ref(),
+        None,
+    ) {
+        Err(CtrlError::DimensionMismatch {
+            matrix: "B",
+            rows: 3,
+            cols: 1,
+            ..
+        }) => {}
         other => panic!("{other:?}"),
     }
-    let e = care(a.as_ref(), b.as_ref(), eye(3).as_ref(), eye(1).as_ref(), None).unwrap_err();
-    assert!(matches!(e, CtrlError::DimensionMismatch { matrix: "Q", .. }), "{e}");
+    let e = care(
+        a.as_ref(),
+        b.as_ref(),
+        eye(3).as_ref(),
+        eye(1).as_ref(),
+        None,
+    )
+    .unwrap_err();
+    assert!(
+        matches!(e, CtrlError::DimensionMismatch { matrix: "Q", .. }),
+        "{e}"
+    );
     assert!(e.to_string().contains("Q is 3x3, expected 2x2"), "{e}");
-    let e = care(a.as_ref(), b.as_ref(), eye(2).as_ref(), eye(2).as_ref(), None).unwrap_err();
-    assert!(matches!(e, CtrlError::DimensionMismatch { matrix: "R", .. }), "{e}");
+    let e = care(
+        a.as_ref(),
+        b.as_ref(),
+        eye(2).as_ref(),
+        eye(2).as_ref(),
+        None,
+    )
+    .unwrap_err();
+    assert!(
+        matches!(e, CtrlError::DimensionMismatch { matrix: "R", .. }),
+        "{e}"
+    );
     let n_bad = Mat::<f64>::zeros(2, 2);
-    let e = care(a.as_ref(), b.as_ref(), eye(2).as_ref(), eye(1).as_ref(), Some(n_bad.as_ref())).unwrap_err();
-    assert!(matches!(e, CtrlError::DimensionMismatch { matrix: "N", .. }), "{e}");
+    let e = care(
+        a.as_ref(),
+        b.as_ref(),
+        eye(2).as_ref(),
+        eye(1).as_ref(),
+        Some(n_bad.as_ref()),
+    )
+    .unwrap_err();
+    assert!(
+        matches!(e, CtrlError::DimensionMismatch { matrix: "N", .. }),
+        "{e}"
+    );
     let a_rect = Mat::<f64>::zeros(2, 3);
-    let e = care(a_rect.as_ref(), b.as_ref(), eye(2).as_ref(), eye(1).as_ref(), None).unwrap_err();
-    assert!(matches!(e, CtrlError::DimensionMismatch { matrix: "A", .. }), "{e}");
+    let e = care(
+        a_rect.as_ref(),
+        b.as_ref(),
+        eye(2).as_ref(),
+        eye(1).as_ref(),
+        None,
+    )
+    .unwrap_err();
+    assert!(
+        matches!(e, CtrlError::DimensionMismatch { matrix: "A", .. }),
+        "{e}"
+    );
     // R not positive definite.
     let r_neg = Mat::from_fn(1, 1, |_, _| -1.0);
-    let e = care(a.as_ref(), b.as_ref(), eye(2).as_ref(), r_neg.as_ref(), None).unwrap_err();
+    let e = care(
+        a.as_ref(),
+        b.as_ref(),
+        eye(2).as_ref(),
+        r_neg.as_ref(),
+        None,
+    )
+    .unwrap_err();
     assert!(matches!(e, CtrlError::RNotPositiveDefinite { .. }), "{e}");
     let b2 = Mat::<f64>::identity(2, 2);
     let r_indef = Mat::from_fn(2, 2, |i, j| if i == j { 1.0 } else { 2.0 });
-    let e = care(a.as_ref(), b2.as_ref(), eye(2).as_ref(), r_indef.as_ref(), None).unwrap_err();
+    let e = care(
+        a.as_ref(),
+        b2.as_ref(),
+        eye(2).as_ref(),
+        r_indef.as_ref(),
+        None,
+    )
+    .unwrap_err();
     assert!(matches!(e, CtrlError::RNotPositiveDefinite { .. }), "{e}");
     let r_asym = Mat::from_fn(2, 2, |i, j| {
         if i == j {
@@ -219,7 +346,14 @@ fn care_errors() {
             0.0
         }
     });
-    let e = care(a.as_ref(), b2.as_ref(), eye(2).as_ref(), r_asym.as_ref(), None).unwrap_err();
+    let e = care(
+        a.as_ref(),
+        b2.as_ref(),
+        eye(2).as_ref(),
+        r_asym.as_ref(),
+        None,
+    )
+    .unwrap_err();
     assert!(matches!(e, CtrlError::RNotPositiveDefinite { .. }), "{e}");
     let q_asym = Mat::from_fn(2, 2, |i, j| {
         if i == j {
@@ -230,26 +364,68 @@ fn care_errors() {
             0.0
         }
     });
-    let e = care(a.as_ref(), b.as_ref(), q_asym.as_ref(), eye(1).as_ref(), None).unwrap_err();
-    assert!(matches!(e, CtrlError::NotSymmetric { matrix: "Q", .. }), "{e}");
+    let e = care(
+        a.as_ref(),
+        b.as_ref(),
+        q_asym.as_ref(),
+        eye(1).as_ref(),
+        None,
+    )
+    .unwrap_err();
+    assert!(
+        matches!(e, CtrlError::NotSymmetric { matrix: "Q", .. }),
+        "{e}"
+    );
     // Non-finite input.
     let mut a_nan = a.clone();
     a_nan[(1, 0)] = f64::NAN;
-    match care(a_nan.as_ref(), b.as_ref(), eye(2).as_ref(), eye(1).as_ref(), None) {
-        Err(CtrlError::NonFinite { matrix: "A", row: 1, col: 0, .. }) => {}
+    match care(
+        a_nan.as_ref(),
+        b.as_ref(),
+        eye(2).as_ref(),
+        eye(1).as_ref(),
+        None,
+    ) {
+        Err(CtrlError::NonFinite {
+            matrix: "A",
+            row: 1,
+            col: 0,
+            ..
+        }) => {}
         other => panic!("{other:?}"),
     }
     // Unstabilisable: the unstable mode 1 is not reached by B = [0; 1].
-    let e = care(a.as_ref(), b.as_ref(), eye(2).as_ref(), eye(1).as_ref(), None).unwrap_err();
+    let e = care(
+        a.as_ref(),
+        b.as_ref(),
+        eye(2).as_ref(),
+        eye(1).as_ref(),
+        None,
+    )
+    .unwrap_err();
     assert!(matches!(e, CtrlError::NoStabilisingSolution { .. }), "{e}");
     eprintln!("unstabilisable: {e}");
     // Undetectable on the imaginary axis: A = 0, B = 1, Q = 0 (Hamiltonian eigenvalues at 0).
     let z = Mat::<f64>::zeros(1, 1);
-    let e = care(z.as_ref(), eye(1).as_ref(), z.as_ref(), eye(1).as_ref(), None).unwrap_err();
+    let e = care(
+        z.as_ref(),
+        eye(1).as_ref(),
+        z.as_ref(),
+        eye(1).as_ref(),
+        None,
+    )
+    .unwrap_err();
     assert!(matches!(e, CtrlError::NoStabilisingSolution { .. }), "{e}");
     // Undetectable oscillator: A = [[0, 1], [-1, 0]], B = [0; 1], Q = 0: eigenvalues +-i.
     let osc = Mat::from_fn(2, 2, |i, j| [[0.0, 1.0], [-1.0, 0.0]][i][j]);
-    let e = care(osc.as_ref(), b.as_ref(), Mat::<f64>::zeros(2, 2).as_ref(), eye(1).as_ref(), None).unwrap_err();
+    let e = care(
+        osc.as_ref(),
+        b.as_ref(),
+        Mat::<f64>::zeros(2, 2).as_ref(),
+        eye(1).as_ref(),
+        None,
+    )
+    .unwrap_err();
     assert!(matches!(e, CtrlError::NoStabilisingSolution { .. }), "{e}");
     eprintln!("oscillator: {e}");
 }
@@ -265,10 +441,18 @@ fn lyapunov_solvers() {
         let res = (a.transpose() * &x + &x * &a + &c).norm() / c.norm();
         assert!(res < 1e-12, "n = {n}: {res:.3e}");
         if n <= 16 {
-            let xs = to_dmatrix(lyapunov_sign(f(&a).as_ref(), f(&c).as_ref()).unwrap().as_ref());
+            let xs = to_dmatrix(
+                lyapunov_sign(f(&a).as_ref(), f(&c).as_ref())
+                    .unwrap()
+                    .as_ref(),
+            );
             assert!((xs - &x).norm() < 1e-11 * x.norm());
         } else {
-            let xk = to_dmatrix(lyapunov_kronecker(f(&a).as_ref(), f(&c).as_ref()).unwrap().as_ref());
+            let xk = to_dmatrix(
+                lyapunov_kronecker(f(&a).as_ref(), f(&c).as_ref())
+                    .unwrap()
+                    .as_ref(),
+            );
             assert!((xk - &x).norm() < 1e-11 * x.norm());
         }
     }
@@ -285,22 +469,38 @@ fn expm_known_cases() {
         let want = [[wt.cos(), wt.sin()], [-wt.sin(), wt.cos()]];
         for i in 0..2 {
             for j in 0..2 {
-                assert!((e[(i, j)] - want[i][j]).abs() < 1e-13 * wt.max(1.0), "wt = {wt}: {:?}", e);
+                assert!(
+                    (e[(i, j)] - want[i][j]).abs() < 1e-13 * wt.max(1.0),
+                    "wt = {wt}: {:?}",
+                    e
+                );
             }
         }
     }
     // Jordan block: e^{[[a, b], [0, a]]} = e^a [[1, b], [0, 1]].
     let (av, bv) = (-3.0, 40.0);
     let e = expm(Mat::from_fn(2, 2, |i, j| [[av, bv], [0.0, av]][i][j]).as_ref());
-    assert!((e[(0, 0)] - av.exp()).abs() < 1e-15 && (e[(0, 1)] - bv * av.exp()).abs() < 1e-13 && e[(1, 0)] == 0.0);
+    assert!(
+        (e[(0, 0)] - av.exp()).abs() < 1e-15
+            && (e[(0, 1)] - bv * av.exp()).abs() < 1e-13
+            && e[(1, 0)] == 0.0
+    );
     // Similarity to a diagonal matrix: S diag(l) S^-1.
     let s = DMatrix::from_row_slice(3, 3, &[1.0, 2.0, 0.5, 0.0, 1.0, -1.0, 0.3, 0.0, 2.0]);
     let sinv = s.clone().try_inverse().unwrap();
     let l = [-4.0f64, 0.5, 2.5];
     let a = &s * DMatrix::from_diagonal(&nalgebra::DVector::from_row_slice(&l)) * &sinv;
-    let want = &s * DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(3, l.iter().map(|v| v.exp()))) * &sinv;
+    let want =
+        &s * DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(
+            3,
+            l.iter().map(|v| v.exp()),
+        )) * &sinv;
     let got = to_dmatrix(expm(f(&a).as_ref()).as_ref());
-    assert!((&got - &want).norm() < 1e-13 * want.norm(), "{}", (&got - &want).norm() / want.norm());
+    assert!(
+        (&got - &want).norm() < 1e-13 * want.norm(),
+        "{}",
+        (&got - &want).norm() / want.norm()
+    );
     // Taylor series for random matrices of each Padé degree's range, and e^A e^-A = I.
     let mut rng = Rng(7);
     for &scale in &[1e-3, 0.1, 0.5, 1.5, 4.0, 20.0] {
@@ -318,7 +518,11 @@ fn expm_known_cases() {
         for _ in 0..s {
             sum = &sum * &sum;
         }
-        assert!((&e - &sum).norm() < 1e-12 * sum.norm(), "scale {scale}: {:.3e}", (&e - &sum).norm() / sum.norm());
+        assert!(
+            (&e - &sum).norm() < 1e-12 * sum.norm(),
+            "scale {scale}: {:.3e}",
+            (&e - &sum).norm() / sum.norm()
+        );
         let einv = to_dmatrix(expm(f(&(-&a)).as_ref()).as_ref());
         let id = &e * &einv;
         assert!((id - DMatrix::identity(5, 5)).norm() < 1e-11 * e.norm() * einv.norm() / 5.0);
@@ -332,12 +536,20 @@ fn drive_model_with_limb_inertia_equals_full_block() {
     let params = PmcParams::default();
     let kin = Kinematics::new(&params);
     let dynm = Dynamics::new(&params);
-    for x in [nominal_pose(), Pose::new(0.18, 0.42, -0.40, 1.0), Pose::new(0.40, 0.25, -0.45, 2.2)] {
+    for x in [
+        nominal_pose(),
+        Pose::new(0.18, 0.42, -0.40, 1.0),
+        Pose::new(0.40, 0.25, -0.45, 2.2),
+    ] {
         let full = dynm.mass_matrix(&kin.inverse(&x).unwrap()).unwrap();
         let models = DriveModels::new(&params, &DriveOptions::with_limb_inertia_at(x)).unwrap();
         for (i, dm) in models.drives.iter().enumerate() {
             let block: Matrix2<f64> = full.fixed_view::<2, 2>(2 * i, 2 * i).into_owned();
-            assert!((dm.m - block).norm() <= 1e-14 * block.norm(), "drive {i}: {} vs {block}", dm.m);
+            assert!(
+                (dm.m - block).norm() <= 1e-14 * block.norm(),
+                "drive {i}: {} vs {block}",
+                dm.m
+            );
             // The rest of the robot adds inertia: M_limb positive semi-definite.
             let ev = dm.m_limb.symmetric_eigen().eigenvalues;
             assert!(ev.min() >= -1e-15 * block.norm(), "M_limb not PSD: {ev}");
@@ -360,7 +572,11 @@ fn drive_model_with_limb_inertia_equals_full_block() {
     let want = screws + Matrix2::new(i.translating_mass, 0.0, 0.0, i.arm + g * g * i.nut);
     assert!((md - want).norm() <= 1e-12 * want.norm(), "{md} vs {want}");
     // Unreachable nominal pose is reported.
-    let e = DriveModels::new(&params, &DriveOptions::with_limb_inertia_at(Pose::new(0.0, 0.0, -3.0, 0.0))).unwrap_err();
+    let e = DriveModels::new(
+        &params,
+        &DriveOptions::with_limb_inertia_at(Pose::new(0.0, 0.0, -3.0, 0.0)),
+    )
+    .unwrap_err();
     assert!(matches!(e, CtrlError::Kinematics(_)), "{e}");
 }
 
@@ -370,7 +586,12 @@ fn normalised_jacobians_are_isotropic_and_j_c_is_not() {
     let (p0, g) = (params.geometry.p, params.geometry.gear_ratio);
     for &p in &[0.005, 0.02, p0, 0.2] {
         for &fr in &[0.5, 1.0, 2.0, 4.0, 10.0] {
-            for k in [kappa_f(&j_p(p, fr)), kappa_f(&j_v(p)), kappa_f(&j_p4(p, fr)), kappa_f(&j_v4(p))] {
+            for k in [
+                kappa_f(&j_p(p, fr)),
+                kappa_f(&j_v(p)),
+                kappa_f(&j_p4(p, fr)),
+                kappa_f(&j_v4(p)),
+            ] {
                 assert!((k - 1.0).abs() < 1e-14, "p = {p}, f = {fr}: kappa = {k}");
             }
             assert!((kappa_frobenius(to_faer(&j_p4(p, fr)).as_ref()) - 1.0).abs() < 1e-14);
@@ -392,7 +613,12 @@ fn normalised_jacobians_are_isotropic_and_j_c_is_not() {
     let psi = kin.inverse(&nominal_pose()).unwrap();
     let d = kin.drive_outputs(&psi);
     let sp = norm.sigma_p(&psi);
-    let want = Vector4::new(2.0 * PI * fr * d[0], g * p0 * fr * d[1], 2.0 * PI * fr * d[2], g * p0 * fr * d[3]);
+    let want = Vector4::new(
+        2.0 * PI * fr * d[0],
+        g * p0 * fr * d[1],
+        2.0 * PI * fr * d[2],
+        g * p0 * fr * d[3],
+    );
     assert!((sp - want).norm() < 1e-13 * want.norm());
     let psi_d = Vector4::new(3.0, -1.0, 0.5, 2.0);
     let sv = norm.sigma_v(&psi_d);
@@ -412,7 +638,10 @@ fn normalised_jacobians_are_isotropic_and_j_c_is_not() {
 #[test]
 fn drive_state_space_matches_closed_forms() {
     let params = PmcParams::default();
-    for opt in [DriveOptions::own_bodies(), DriveOptions::with_limb_inertia_at(nominal_pose())] {
+    for opt in [
+        DriveOptions::own_bodies(),
+        DriveOptions::with_limb_inertia_at(nominal_pose()),
+    ] {
         let models = DriveModels::new(&params, &opt).unwrap();
         for &fr in &[1.0, 2.0, 4.0] {
             let robot = models.state_space(fr).unwrap();
@@ -436,8 +665,10 @@ fn drive_state_space_matches_closed_forms() {
             t8.fixed_view_mut::<4, 4>(4, 4).copy_from(&j_v4(p));
             let minv = models.m().try_inverse().unwrap();
             let mut a0 = SMatrix::<f64, 8, 8>::zeros();
-            a0.fixed_view_mut::<4, 4>(0, 4).copy_from(&Matrix4::identity());
-            a0.fixed_view_mut::<4, 4>(4, 4).copy_from(&(-minv * models.d()));
+            a0.fixed_view_mut::<4, 4>(0, 4)
+                .copy_from(&Matrix4::identity());
+            a0.fixed_view_mut::<4, 4>(4, 4)
+                .copy_from(&(-minv * models.d()));
             let mut b0 = SMatrix::<f64, 8, 4>::zeros();
             b0.fixed_view_mut::<4, 4>(4, 0).copy_from(&minv);
             let a = t8 * a0 * t8.try_inverse().unwrap();
@@ -449,7 +680,10 @@ fn drive_state_space_matches_closed_forms() {
             for (k, &pi) in PAPER_FROM_DRIVE.iter().enumerate() {
                 perm[(k, pi)] = 1.0;
             }
-            assert!((perm * robot.a * perm.transpose() - robot.a_drive_order()).norm() < 1e-12 * a.norm());
+            assert!(
+                (perm * robot.a * perm.transpose() - robot.a_drive_order()).norm()
+                    < 1e-12 * a.norm()
+            );
             assert!((perm * robot.b - robot.b_drive_order()).norm() < 1e-12 * b.norm());
         }
     }
@@ -460,7 +694,10 @@ fn drive_state_space_matches_closed_forms() {
 #[test]
 fn lqr_design_on_the_pmc() {
     let params = PmcParams::default();
-    for opt in [DriveOptions::own_bodies(), DriveOptions::with_limb_inertia_at(nominal_pose())] {
+    for opt in [
+        DriveOptions::own_bodies(),
+        DriveOptions::with_limb_inertia_at(nominal_pose()),
+    ] {
         let models = DriveModels::new(&params, &opt).unwrap();
         for &fr in &[1.0, 2.0, 3.0, 4.0] {
             let w = LqrWeights::default();
@@ -475,7 +712,10 @@ fn lqr_design_on_the_pmc() {
                 for z in &d.poles {
                     let hz = z.norm() / (2.0 * PI);
                     let zeta = -z.re / z.norm();
-                    assert!((20.0..80.0).contains(&hz) && (0.7..0.95).contains(&zeta), "f = {fr}: pole {z} ({hz:.1} Hz, zeta {zeta:.2})");
+                    assert!(
+                        (20.0..80.0).contains(&hz) && (0.7..0.95).contains(&zeta),
+                        "f = {fr}: pole {z} ({hz:.1} Hz, zeta {zeta:.2})"
+                    );
                 }
             }
             // The full 8x8 design in paper order equals the two independent designs.
@@ -486,15 +726,31 @@ fn lqr_design_on_the_pmc() {
                 q8[(4 + k, 4 + k)] = w.q_v;
             }
             let r4 = Matrix4::identity() * w.r;
-            let (k8, _, e8) =
-                lqr(to_faer(&robot.a).as_ref(), to_faer(&robot.b).as_ref(), to_faer(&q8).as_ref(), to_faer(&r4).as_ref(), None).unwrap();
+            let (k8, _, e8) = lqr(
+                to_faer(&robot.a).as_ref(),
+                to_faer(&robot.b).as_ref(),
+                to_faer(&q8).as_ref(),
+                to_faer(&r4).as_ref(),
+                None,
+            )
+            .unwrap();
             let k8 = to_dmatrix(k8.as_ref());
             let kb = DMatrix::from_fn(4, 8, |i, j| ctrl.k[(i, j)]);
-            assert!((&k8 - &kb).norm() < 1e-10 * kb.norm(), "{:.3e}", (&k8 - &kb).norm() / kb.norm());
+            assert!(
+                (&k8 - &kb).norm() < 1e-10 * kb.norm(),
+                "{:.3e}",
+                (&k8 - &kb).norm() / kb.norm()
+            );
             assert_eq!(e8.len(), 8);
             // Zero blocks of K in paper order.
-            assert_eq!(ctrl.k.fixed_view::<2, 2>(0, 2).norm() + ctrl.k.fixed_view::<2, 2>(2, 0).norm(), 0.0);
-            assert_eq!(ctrl.k.fixed_view::<2, 2>(0, 6).norm() + ctrl.k.fixed_view::<2, 2>(2, 4).norm(), 0.0);
+            assert_eq!(
+                ctrl.k.fixed_view::<2, 2>(0, 2).norm() + ctrl.k.fixed_view::<2, 2>(2, 0).norm(),
+                0.0
+            );
+            assert_eq!(
+                ctrl.k.fixed_view::<2, 2>(0, 6).norm() + ctrl.k.fixed_view::<2, 2>(2, 4).norm(),
+                0.0
+            );
         }
     }
 }
@@ -502,7 +758,13 @@ fn lqr_design_on_the_pmc() {
 #[test]
 fn lqr_control_law() {
     let params = PmcParams::default();
-    let ctrl = LqrController::design(&params, 2.0, &LqrWeights::default(), &DriveOptions::default()).unwrap();
+    let ctrl = LqrController::design(
+        &params,
+        2.0,
+        &LqrWeights::default(),
+        &DriveOptions::default(),
+    )
+    .unwrap();
     let psi = Vector4::new(1.0, -2.0, 0.5, 3.0);
     let psi_d = Vector4::new(10.0, -5.0, 2.0, 0.0);
     let psi_r = psi + Vector4::new(0.01, -0.02, 0.0, 0.005);
@@ -525,10 +787,21 @@ fn lqr_control_law() {
     // Zero error: feed-forward only.
     assert_eq!(ctrl.torque(&s, &s, &tau_d), tau_d);
     // Bad weights.
-    let bad = LqrWeights { r: 0.0, ..LqrWeights::default() };
-    assert!(matches!(LqrController::design(&params, 2.0, &bad, &DriveOptions::default()), Err(CtrlError::Invalid { .. })));
+    let bad = LqrWeights {
+        r: 0.0,
+        ..LqrWeights::default()
+    };
     assert!(matches!(
-        LqrController::design(&params, -1.0, &LqrWeights::default(), &DriveOptions::default()),
+        LqrController::design(&params, 2.0, &bad, &DriveOptions::default()),
+        Err(CtrlError::Invalid { .. })
+    ));
+    assert!(matches!(
+        LqrController::design(
+            &params,
+            -1.0,
+            &LqrWeights::default(),
+            &DriveOptions::default()
+        ),
         Err(CtrlError::Invalid { .. })
     ));
 }
@@ -547,13 +820,17 @@ fn discretise(ss: &DriveStateSpace, h: f64) -> (Matrix4<f64>, SMatrix<f64, 4, 2>
         }
     }
     let e = expm(aug.as_ref());
-    (Matrix4::from_fn(|i, j| e[(i, j)]), SMatrix::<f64, 4, 2>::from_fn(|i, j| e[(i, 4 + j)]))
+    (
+        Matrix4::from_fn(|i, j| e[(i, j)]),
+        SMatrix::<f64, 4, 2>::from_fn(|i, j| e[(i, 4 + j)]),
+    )
 }
 
 #[test]
 fn observer_matrices_match_the_derivation() {
     let params = PmcParams::default();
-    let models = DriveModels::new(&params, &DriveOptions::with_limb_inertia_at(nominal_pose())).unwrap();
+    let models =
+        DriveModels::new(&params, &DriveOptions::with_limb_inertia_at(nominal_pose())).unwrap();
     let ss = models.drives[0].state_space(3.0).unwrap();
     let poles = [-900.0, -1300.0];
     for hold in [MeasurementHold::Zero, MeasurementHold::FirstOrder] {
@@ -576,7 +853,12 @@ fn observer_matrices_match_the_derivation() {
         let h = obs.sample_time;
         let phi = Matrix2::new((poles[0] * h).exp(), 0.0, 0.0, (poles[1] * h).exp());
         assert!((obs.phi - phi).norm() < 1e-14);
-        let w = Matrix2::new(((poles[0] * h).exp() - 1.0) / poles[0], 0.0, 0.0, ((poles[1] * h).exp() - 1.0) / poles[1]);
+        let w = Matrix2::new(
+            ((poles[0] * h).exp() - 1.0) / poles[0],
+            0.0,
+            0.0,
+            ((poles[1] * h).exp() - 1.0) / poles[1],
+        );
         assert!((obs.gamma0 - w * obs.v).norm() < 1e-12 * (w * obs.v).norm());
         assert!((obs.gamma_z - w * obs.z).norm() < 1e-12 * (w * obs.z).norm());
         if hold == MeasurementHold::FirstOrder {
@@ -600,7 +882,8 @@ fn observer_matrices_match_the_derivation() {
 /// `sigma_v`; returns (t, |error|) per sample and the initial error.
 fn run_observer(hold: MeasurementHold, f_s: f64, pole: f64) -> (Vec<(f64, f64)>, f64) {
     let params = PmcParams::default();
-    let models = DriveModels::new(&params, &DriveOptions::with_limb_inertia_at(nominal_pose())).unwrap();
+    let models =
+        DriveModels::new(&params, &DriveOptions::with_limb_inertia_at(nominal_pose())).unwrap();
     let ss = models.drives[1].state_space(2.0).unwrap();
     let h = 1.0 / f_s;
     let (ad, bd) = discretise(&ss, h);
@@ -616,7 +899,10 @@ fn run_observer(hold: MeasurementHold, f_s: f64, pole: f64) -> (Vec<(f64, f64)>,
         let sv_hat = obs.step(&sp, &tau_prev);
         out.push((k as f64 * h, (sv_hat - Vector2::new(x[2], x[3])).norm()));
         let t = k as f64 * h;
-        tau_prev = Vector2::new(0.05 * (2.0 * PI * 40.0 * t).sin(), -0.03 * (2.0 * PI * 25.0 * t).cos());
+        tau_prev = Vector2::new(
+            0.05 * (2.0 * PI * 40.0 * t).sin(),
+            -0.03 * (2.0 * PI * 25.0 * t).cos(),
+        );
     }
     (out, e0)
 }
@@ -656,7 +942,10 @@ fn observer_converges_at_the_placed_rate() {
         results.push((hold, f_s, bias_bound, worst_dev, worst_ratio_dev));
     }
     for (hold, f_s, bias_bound, dev, ratio) in results {
-        assert!(dev < bias_bound, "{hold:?} at {f_s} Hz: {dev} > {bias_bound}");
+        assert!(
+            dev < bias_bound,
+            "{hold:?} at {f_s} Hz: {dev} > {bias_bound}"
+        );
         assert!(ratio < 0.1, "{hold:?} at {f_s} Hz: ratio {ratio}");
     }
 }
@@ -676,7 +965,11 @@ fn observer_exact_decay_at_rest() {
             let t = k as f64 / 2000.0;
             let want = Vector2::new(0.2 * (-300.0 * t).exp(), 0.4 * (-700.0 * t).exp());
             let scale = (obs.l * sp).norm();
-            assert!((sv - want).norm() < 1e-13 * scale, "k = {k}: {sv} vs {want}, {:.3e}", (sv - want).norm() / scale);
+            assert!(
+                (sv - want).norm() < 1e-13 * scale,
+                "k = {k}: {sv} vs {want}, {:.3e}",
+                (sv - want).norm() / scale
+            );
         }
     }
 }
@@ -688,7 +981,10 @@ fn observer_config_defaults_and_errors() {
     assert_eq!(cfg.poles_for(100.0).unwrap(), [-500.0, -500.0]);
     let cap = 2.0 * PI * cfg.sample_rate * 0.1;
     assert_eq!(cfg.poles_for(1e4).unwrap(), [-cap, -cap]);
-    let bad = ObserverConfig { poles: Some([-1.0, 2.0]), ..cfg };
+    let bad = ObserverConfig {
+        poles: Some([-1.0, 2.0]),
+        ..cfg
+    };
     assert!(bad.poles_for(1.0).is_err());
     let params = PmcParams::default();
     let models = DriveModels::new(&params, &DriveOptions::default()).unwrap();
@@ -706,19 +1002,31 @@ fn observer_config_defaults_and_errors() {
 fn lqr_with_observer_regulates_the_linear_model() {
     // Separation principle: LQR on (sigma_p, observed sigma_v) stabilises the linear drives.
     let params = PmcParams::default();
-    let models = DriveModels::new(&params, &DriveOptions::with_limb_inertia_at(nominal_pose())).unwrap();
+    let models =
+        DriveModels::new(&params, &DriveOptions::with_limb_inertia_at(nominal_pose())).unwrap();
     let fr = 4.0;
     let ctrl = LqrController::from_models(&models, fr, &LqrWeights::default()).unwrap();
     let robot = models.state_space(fr).unwrap();
-    let cfg = ObserverConfig { hold: MeasurementHold::FirstOrder, ..ObserverConfig::default() };
+    let cfg = ObserverConfig {
+        hold: MeasurementHold::FirstOrder,
+        ..ObserverConfig::default()
+    };
     let mut obs = RobotObserver::new(&robot, ctrl.fastest_pole(), &cfg).unwrap();
     let h = 1.0 / cfg.sample_rate;
-    let disc = [discretise(&robot.drives[0], h), discretise(&robot.drives[1], h)];
-    let mut x = [Vector4::new(0.01, -0.02, 0.05, 0.0), Vector4::new(-0.01, 0.0, 0.0, 0.1)];
+    let disc = [
+        discretise(&robot.drives[0], h),
+        discretise(&robot.drives[1], h),
+    ];
+    let mut x = [
+        Vector4::new(0.01, -0.02, 0.05, 0.0),
+        Vector4::new(-0.01, 0.0, 0.0, 0.1),
+    ];
     let mut tau = Vector4::zeros();
     let target = Sigma::zeros();
     let sp_of = |x: &[Vector4<f64>; 2]| Vector4::new(x[0][0], x[0][1], x[1][0], x[1][1]);
-    obs.reset(&Sigma::from_iterator(sp_of(&x).iter().copied().chain([0.0; 4])));
+    obs.reset(&Sigma::from_iterator(
+        sp_of(&x).iter().copied().chain([0.0; 4]),
+    ));
     let e0 = x[0].norm() + x[1].norm();
     for _ in 0..((0.2 / h) as usize) {
         let sp = sp_of(&x);
@@ -760,8 +1068,14 @@ fn pid_gains_and_closed_loop() {
 
     // Sampled closed loop on one decoupled motor J psi_dd + c psi_d = tau (exact ZOH), both
     // derivative modes: a step of 0.1 rad settles, overshoot small.
-    for mode in [DerivativeMode::MeasuredSpeed, DerivativeMode::FilteredError { filter_ratio: 10.0 }] {
-        let cfg = PidConfig { derivative: mode, ..PidConfig::default() };
+    for mode in [
+        DerivativeMode::MeasuredSpeed,
+        DerivativeMode::FilteredError { filter_ratio: 10.0 },
+    ] {
+        let cfg = PidConfig {
+            derivative: mode,
+            ..PidConfig::default()
+        };
         let mut pid = JointPid::new([g; 4], cfg).unwrap();
         let h = 1.0 / cfg.sample_rate;
         let mut aug = Mat::<f64>::zeros(3, 3);
@@ -772,9 +1086,17 @@ fn pid_gains_and_closed_loop() {
         let (mut psi, mut vel) = (0.0, 0.0);
         let mut peak: f64 = 0.0;
         for _ in 0..((0.15 / h) as usize) {
-            let tau =
-                pid.step(&Vector4::repeat(psi), &Vector4::repeat(vel), &Vector4::repeat(0.1), &Vector4::zeros(), &Vector4::zeros())[0];
-            let (p2, v2) = (e[(0, 0)] * psi + e[(0, 1)] * vel + e[(0, 2)] * tau, e[(1, 0)] * psi + e[(1, 1)] * vel + e[(1, 2)] * tau);
+            let tau = pid.step(
+                &Vector4::repeat(psi),
+                &Vector4::repeat(vel),
+                &Vector4::repeat(0.1),
+                &Vector4::zeros(),
+                &Vector4::zeros(),
+            )[0];
+            let (p2, v2) = (
+                e[(0, 0)] * psi + e[(0, 1)] * vel + e[(0, 2)] * tau,
+                e[(1, 0)] * psi + e[(1, 1)] * vel + e[(1, 2)] * tau,
+            );
             psi = p2;
             vel = v2;
             peak = peak.max(psi);
@@ -786,13 +1108,27 @@ fn pid_gains_and_closed_loop() {
 
 #[test]
 fn pid_anti_windup_and_saturation() {
-    let g = PidGains { kp: 1.0, ki: 100.0, kd: 0.0 };
-    let cfg = PidConfig { integrator_limit: Some(0.5), output_limit: Some(2.0), ..PidConfig::default() };
+    let g = PidGains {
+        kp: 1.0,
+        ki: 100.0,
+        kd: 0.0,
+    };
+    let cfg = PidConfig {
+        integrator_limit: Some(0.5),
+        output_limit: Some(2.0),
+        ..PidConfig::default()
+    };
     let mut pid = JointPid::new([g; 4], cfg).unwrap();
     let zero = Vector4::zeros();
     let mut tau = zero;
     for _ in 0..100000 {
-        tau = pid.step(&zero, &zero, &Vector4::new(1.0, -1.0, 10.0, 0.0), &zero, &zero);
+        tau = pid.step(
+            &zero,
+            &zero,
+            &Vector4::new(1.0, -1.0, 10.0, 0.0),
+            &zero,
+            &zero,
+        );
     }
     // Integral action clamped to 0.5 N m, output to 2 N m.
     assert!((tau[0] - 1.5).abs() < 1e-12, "{tau}");
@@ -802,18 +1138,39 @@ fn pid_anti_windup_and_saturation() {
     let i = pid.integral();
     assert!((g.ki * i[0] - 0.5).abs() < 1e-12 && g.ki * i[2] <= 0.5 + 1e-12);
     // Conditional integration without a clamp: while saturated the integrator stops.
-    let cfg = PidConfig { output_limit: Some(2.0), ..PidConfig::default() };
+    let cfg = PidConfig {
+        output_limit: Some(2.0),
+        ..PidConfig::default()
+    };
     let mut pid = JointPid::new([g; 4], cfg).unwrap();
     for _ in 0..1000 {
         pid.step(&zero, &zero, &Vector4::repeat(10.0), &zero, &zero);
     }
     assert_eq!(pid.integral()[0], 0.0);
     // Feed-forward is added when enabled.
-    let cfg = PidConfig { feed_forward: true, ..PidConfig::default() };
-    let mut pid = JointPid::new([PidGains { kp: 0.0, ki: 0.0, kd: 0.0 }; 4], cfg).unwrap();
+    let cfg = PidConfig {
+        feed_forward: true,
+        ..PidConfig::default()
+    };
+    let mut pid = JointPid::new(
+        [PidGains {
+            kp: 0.0,
+            ki: 0.0,
+            kd: 0.0,
+        }; 4],
+        cfg,
+    )
+    .unwrap();
     let ff = Vector4::new(0.1, 0.2, 0.3, 0.4);
     assert_eq!(pid.step(&zero, &zero, &zero, &zero, &ff), ff);
-    assert!(JointPid::new([g; 4], PidConfig { bandwidth_hz: -1.0, ..PidConfig::default() }).is_err());
+    assert!(JointPid::new(
+        [g; 4],
+        PidConfig {
+            bandwidth_hz: -1.0,
+            ..PidConfig::default()
+        }
+    )
+    .is_err());
 }
 
 #[test]
@@ -821,13 +1178,17 @@ fn python_control_naming_and_conversions() {
     // lqr returns (K, S, E) like python-control; c64 poles.
     let a = Mat::from_fn(1, 1, |_, _| 2.0);
     let b = Mat::from_fn(1, 1, |_, _| 1.0);
-    let (k, s, e): (Mat<f64>, Mat<f64>, Vec<c64>) = lqr(a.as_ref(), b.as_ref(), b.as_ref(), b.as_ref(), None).unwrap();
+    let (k, s, e): (Mat<f64>, Mat<f64>, Vec<c64>) =
+        lqr(a.as_ref(), b.as_ref(), b.as_ref(), b.as_ref(), None).unwrap();
     assert!((s[(0, 0)] - (2.0 + 5f64.sqrt())).abs() < 1e-14);
     assert!((k[(0, 0)] - s[(0, 0)]).abs() < 1e-14);
     assert!((e[0].re + 5f64.sqrt()).abs() < 1e-14);
     let m = Matrix2::new(1.0, 2.0, 3.0, 4.0);
     let fm = to_faer(&m);
-    assert_eq!(pmc_ctrl::linalg::to_smatrix::<2, 2>(fm.as_ref()).unwrap(), m);
+    assert_eq!(
+        pmc_ctrl::linalg::to_smatrix::<2, 2>(fm.as_ref()).unwrap(),
+        m
+    );
 }
 
 #[test]
@@ -847,7 +1208,14 @@ fn care_matches_the_eigenvector_method() {
                 let v = rng.mat(m, m);
                 v.transpose() * v * 0.1
             };
-            let sol = care(f(&a).as_ref(), f(&b).as_ref(), f(&q).as_ref(), f(&r).as_ref(), None).unwrap();
+            let sol = care(
+                f(&a).as_ref(),
+                f(&b).as_ref(),
+                f(&q).as_ref(),
+                f(&r).as_ref(),
+                None,
+            )
+            .unwrap();
             let g = &b * r.clone().try_inverse().unwrap() * b.transpose();
             let mut h = DMatrix::zeros(2 * nx, 2 * nx);
             h.view_mut((0, 0), (nx, nx)).copy_from(&a);
@@ -856,22 +1224,34 @@ fn care_matches_the_eigenvector_method() {
             h.view_mut((nx, nx), (nx, nx)).copy_from(&(-a.transpose()));
             let eig = f(&h).eigen().unwrap();
             let (u, s) = (eig.U(), eig.S());
-            let stable: Vec<usize> = (0..2 * nx).filter(|&i| s.column_vector()[i].re < 0.0).collect();
+            let stable: Vec<usize> = (0..2 * nx)
+                .filter(|&i| s.column_vector()[i].re < 0.0)
+                .collect();
             assert_eq!(stable.len(), nx);
             let u1 = Mat::<c64>::from_fn(nx, nx, |i, j| u[(i, stable[j])]);
             let u2 = Mat::<c64>::from_fn(nx, nx, |i, j| u[(nx + i, stable[j])]);
             let p_eig = &u2 * u1.partial_piv_lu().inverse();
             let p = to_dmatrix(sol.p.as_ref());
-            let diff = DMatrix::from_fn(nx, nx, |i, j| p_eig[(i, j)].re - p[(i, j)]).norm() / p.norm();
+            let diff =
+                DMatrix::from_fn(nx, nx, |i, j| p_eig[(i, j)].re - p[(i, j)]).norm() / p.norm();
             let imag = DMatrix::from_fn(nx, nx, |i, j| p_eig[(i, j)].im).norm() / p.norm();
             let pe_re = DMatrix::from_fn(nx, nx, |i, j| p_eig[(i, j)].re);
             let pe_re = (&pe_re + pe_re.transpose()) * 0.5;
             let zero = DMatrix::zeros(nx, m);
-            let (res_ours, res_eig) = (residual_na(&a, &b, &q, &r, &zero, &p), residual_na(&a, &b, &q, &r, &zero, &pe_re));
+            let (res_ours, res_eig) = (
+                residual_na(&a, &b, &q, &r, &zero, &p),
+                residual_na(&a, &b, &q, &r, &zero, &pe_re),
+            );
             eprintln!("n = {nx}, m = {m}: |P - P_eig| / |P| = {diff:.2e}; residual ours {res_ours:.2e}, eigenvector method {res_eig:.2e}");
             // Agreement to the accuracy of the less accurate method, and never worse than it.
-            assert!(diff < 1e-9 && imag < 1e-11, "n = {nx}, m = {m}: |P_sign - P_eig| / |P| = {diff:.3e}, imag {imag:.3e}");
-            assert!(res_ours <= 10.0 * res_eig.max(1e-15), "ours {res_ours:.3e} vs eigenvector method {res_eig:.3e}");
+            assert!(
+                diff < 1e-9 && imag < 1e-11,
+                "n = {nx}, m = {m}: |P_sign - P_eig| / |P| = {diff:.3e}, imag {imag:.3e}"
+            );
+            assert!(
+                res_ours <= 10.0 * res_eig.max(1e-15),
+                "ours {res_ours:.3e} vs eigenvector method {res_eig:.3e}"
+            );
             worst = worst.max(diff);
         }
     }

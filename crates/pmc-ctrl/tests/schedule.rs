@@ -15,7 +15,10 @@
 
 use std::sync::OnceLock;
 
-use pmc_ctrl::schedule::{auto_regions, critical_points, evaluate, max_frequency, schedule, CriticalPoint, Method, Schedule, ScheduleError, ScheduleSettings, Signal};
+use pmc_ctrl::schedule::{
+    auto_regions, critical_points, evaluate, max_frequency, schedule, CriticalPoint, Method,
+    Schedule, ScheduleError, ScheduleSettings, Signal,
+};
 use pmc_dyn::{adept_frequency_limit, torque_trajectory, Dynamics};
 use pmc_kin::timescale::ScalingError;
 use pmc_kin::{AdeptCycle, CartesianTrajectory, Joints, Motor, PmcParams, Pose};
@@ -47,26 +50,47 @@ fn robot() -> &'static Robot {
     static R: OnceLock<Robot> = OnceLock::new();
     R.get_or_init(|| {
         let p = PmcParams::default();
-        Robot { dynamics: Dynamics::new(&p), motor: p.motor.clone() }
+        Robot {
+            dynamics: Dynamics::new(&p),
+            motor: p.motor.clone(),
+        }
     })
 }
 
-const METHODS: [Method; 5] = [Method::None, Method::Table1, Method::Auto, Method::Optimized, Method::Optimal];
+const METHODS: [Method; 5] = [
+    Method::None,
+    Method::Table1,
+    Method::Auto,
+    Method::Optimized,
+    Method::Optimal,
+];
 const SAMPLES: usize = 1001;
 
 fn settings(method: Method) -> ScheduleSettings {
-    ScheduleSettings { method, ..ScheduleSettings::default() }
+    ScheduleSettings {
+        method,
+        ..ScheduleSettings::default()
+    }
 }
 
 /// All five schedules of the Adept cycle at `f` (1 or 3 Hz), computed once.
 fn schedules(f: f64) -> &'static [Schedule; 5] {
     static ONE: OnceLock<[Schedule; 5]> = OnceLock::new();
     static THREE: OnceLock<[Schedule; 5]> = OnceLock::new();
-    let cell = if f == 1.0 { &ONE } else if f == 3.0 { &THREE } else { panic!("f = {f}") };
+    let cell = if f == 1.0 {
+        &ONE
+    } else if f == 3.0 {
+        &THREE
+    } else {
+        panic!("f = {f}")
+    };
     cell.get_or_init(|| {
         let r = robot();
         let traj = AdeptCycle::at_frequency(f).sample(SAMPLES).unwrap();
-        METHODS.map(|m| schedule(&r.dynamics, &r.motor, &traj, &settings(m)).unwrap_or_else(|e| panic!("{m} at {f} Hz: {e}")))
+        METHODS.map(|m| {
+            schedule(&r.dynamics, &r.motor, &traj, &settings(m))
+                .unwrap_or_else(|e| panic!("{m} at {f} Hz: {e}"))
+        })
     })
 }
 
@@ -76,7 +100,12 @@ fn peak_ratio(torque: &[Joints], motor: &Motor) -> f64 {
 }
 
 fn bitwise_equal(a: &[Pose], b: &[Pose]) -> bool {
-    a.len() == b.len() && a.iter().zip(b).all(|(u, v)| u.iter().zip(v.iter()).all(|(x, y)| x.to_bits() == y.to_bits()))
+    a.len() == b.len()
+        && a.iter().zip(b).all(|(u, v)| {
+            u.iter()
+                .zip(v.iter())
+                .all(|(x, y)| x.to_bits() == y.to_bits())
+        })
 }
 
 /// Grid tolerance (relative) on the peak-torque ratio of the optimal re-timing, whose `s_ddot`
@@ -99,24 +128,42 @@ fn every_method_keeps_cycle_time_and_poses() {
             let after = &s.after.cartesian;
             assert_eq!(s.cycle_time(), traj.duration());
             assert_eq!(after.t()[0], 0.0, "{}", s.method);
-            assert!((s.scheduled_cycle_time() - period).abs() <= 1e-12 * period, "{} at {f} Hz: {}", s.method, s.scheduled_cycle_time());
+            assert!(
+                (s.scheduled_cycle_time() - period).abs() <= 1e-12 * period,
+                "{} at {f} Hz: {}",
+                s.method,
+                s.scheduled_cycle_time()
+            );
             assert!(after.t().windows(2).all(|w| w[1] > w[0]));
-            assert!(bitwise_equal(after.x(), traj.x()), "{} at {f} Hz: poses changed", s.method);
+            assert!(
+                bitwise_equal(after.x(), traj.x()),
+                "{} at {f} Hz: poses changed",
+                s.method
+            );
             assert_eq!(s.before.cartesian, traj);
             assert_eq!(s.c_t.len(), SAMPLES);
             assert!(s.c_t.iter().all(|&c| c > 0.0 && c.is_finite()));
             // The effort is what the torques say.
-            assert_eq!(s.after.effort.peak_torque_ratio, peak_ratio(&s.after.torque, &robot().motor));
+            assert_eq!(
+                s.after.effort.peak_torque_ratio,
+                peak_ratio(&s.after.torque, &robot().motor)
+            );
             // C_t is dt'/dt (central differences of the new clock, O(h^2) for the Gaussians).
             if s.method != Method::Optimal {
                 let (t0, t1) = (traj.t(), after.t());
-                let e = (1..SAMPLES - 1).map(|k| ((t1[k + 1] - t1[k - 1]) / (t0[k + 1] - t0[k - 1]) - s.c_t[k]).abs()).fold(0.0, f64::max);
+                let e = (1..SAMPLES - 1)
+                    .map(|k| ((t1[k + 1] - t1[k - 1]) / (t0[k + 1] - t0[k - 1]) - s.c_t[k]).abs())
+                    .fold(0.0, f64::max);
                 assert!(e < 1e-3, "{}: C_t vs the clock {e:.2e}", s.method);
             }
             match s.method {
                 Method::None => {
                     assert_eq!(after, &traj);
-                    assert!(s.c_t.iter().all(|&c| c == 1.0) && s.regions.is_empty() && s.optimal_bound.is_none());
+                    assert!(
+                        s.c_t.iter().all(|&c| c == 1.0)
+                            && s.regions.is_empty()
+                            && s.optimal_bound.is_none()
+                    );
                 }
                 Method::Table1 => assert_eq!(s.regions, pmc_kin::timescale::table1_regions(period)),
                 Method::Optimal => assert!(s.regions.is_empty() && s.optimal_bound.is_some()),
@@ -131,20 +178,47 @@ fn optimal_is_never_worse() {
     let motor = &robot().motor;
     for f in [1.0, 3.0] {
         let s = schedules(f);
-        let ratios: Vec<f64> = s.iter().map(|s| peak_ratio(&s.after.torque, motor)).collect();
+        let ratios: Vec<f64> = s
+            .iter()
+            .map(|s| peak_ratio(&s.after.torque, motor))
+            .collect();
         let opt = ratios[4];
-        let margin = ratios[..4].iter().map(|r| r - opt).fold(f64::INFINITY, f64::min);
+        let margin = ratios[..4]
+            .iter()
+            .map(|r| r - opt)
+            .fold(f64::INFINITY, f64::min);
         eprintln!("{f} Hz peak ratios none {:.5} table1 {:.5} auto {:.5} optimized {:.5} optimal {:.5}; smallest lead {margin:.2e}", ratios[0], ratios[1], ratios[2], ratios[3], ratios[4]);
-        eprintln!("{f} Hz speed ratios {:?}", s.iter().map(|s| s.after.effort.speed_ratio).collect::<Vec<_>>());
+        eprintln!(
+            "{f} Hz speed ratios {:?}",
+            s.iter()
+                .map(|s| s.after.effort.speed_ratio)
+                .collect::<Vec<_>>()
+        );
         for (m, r) in METHODS.iter().zip(&ratios).take(4) {
-            assert!(opt <= r * (1.0 + GRID_TOL), "{f} Hz: optimal {opt} worse than {m} {r}");
+            assert!(
+                opt <= r * (1.0 + GRID_TOL),
+                "{f} Hz: optimal {opt} worse than {m} {r}"
+            );
         }
         // It does cut the peaks, and more than the Gaussian schedules.
-        assert!(opt < 0.9 * ratios[0], "{f} Hz: optimal {opt} vs none {}", ratios[0]);
+        assert!(
+            opt < 0.9 * ratios[0],
+            "{f} Hz: optimal {opt} vs none {}",
+            ratios[0]
+        );
         // Optimized starts from auto: never worse.
-        assert!(ratios[3] <= ratios[2] * (1.0 + 1e-12), "{f} Hz: optimized {} vs auto {}", ratios[3], ratios[2]);
+        assert!(
+            ratios[3] <= ratios[2] * (1.0 + 1e-12),
+            "{f} Hz: optimized {} vs auto {}",
+            ratios[3],
+            ratios[2]
+        );
         // And within the motors' speed.
-        assert!(s[4].after.effort.speed_ratio <= 1.0 + 1e-9, "{}", s[4].after.effort.speed_ratio);
+        assert!(
+            s[4].after.effort.speed_ratio <= 1.0 + 1e-9,
+            "{}",
+            s[4].after.effort.speed_ratio
+        );
     }
 }
 
@@ -156,26 +230,37 @@ fn optimal_effort_equals_its_bound() {
         let bound = s.optimal_bound.unwrap();
         let effort = s.after.effort.peak_torque_ratio;
         // Independently: full inverse dynamics on the after-joint trajectory.
-        let tau: Vec<Joints> = torque_trajectory(&r.dynamics, &s.after.joint).unwrap().iter().map(|b| b.total).collect();
+        let tau: Vec<Joints> = torque_trajectory(&r.dynamics, &s.after.joint)
+            .unwrap()
+            .iter()
+            .map(|b| b.total)
+            .collect();
         let full = peak_ratio(&tau, &r.motor);
         eprintln!("{f} Hz: bound {bound:.8}, effort {effort:.8}, full inverse dynamics {full:.8}, rel {:.2e}", (full - bound).abs() / bound);
         assert!((full - effort).abs() <= 1e-12 * bound);
         // The bound is solved with the friction of the previous fixed-point pass; the effort is
         // evaluated with the final clock's: measured 1.8e-5 relative at 1 Hz (below 1e-6 in
         // ratio units, as documented). Tolerance 1e-4 relative.
-        assert!((full - bound).abs() <= 1e-4 * bound, "{f} Hz: {full} vs bound {bound}");
+        assert!(
+            (full - bound).abs() <= 1e-4 * bound,
+            "{f} Hz: {full} vs bound {bound}"
+        );
     }
 }
 
 /// Second-order non-uniform central differences at the interior samples.
 fn central<V>(t: &[f64], y: &[V]) -> Vec<V>
 where
-    V: Copy + std::ops::Sub<Output = V> + std::ops::Mul<f64, Output = V> + std::ops::Add<Output = V>,
+    V: Copy
+        + std::ops::Sub<Output = V>
+        + std::ops::Mul<f64, Output = V>
+        + std::ops::Add<Output = V>,
 {
     (1..t.len() - 1)
         .map(|k| {
             let (h0, h1) = (t[k] - t[k - 1], t[k + 1] - t[k]);
-            (y[k + 1] - y[k]) * (h0 / (h1 * (h0 + h1))) + (y[k] - y[k - 1]) * (h1 / (h0 * (h0 + h1)))
+            (y[k + 1] - y[k]) * (h0 / (h1 * (h0 + h1)))
+                + (y[k] - y[k - 1]) * (h1 / (h0 * (h0 + h1)))
         })
         .collect()
 }
@@ -213,9 +298,14 @@ fn optimal_is_a_retiming_of_the_path_checked_from_its_samples() {
         // Velocities: central differences of the poses over the new clock.
         let scale = |v: &[Pose]| v.iter().fold(0.0_f64, |m, p| m.max(p.amax()));
         let dv = central(c.t(), c.x());
-        let ev = (1..n - 1).map(|k| (dv[k - 1] - c.xd()[k]).amax()).fold(0.0, f64::max) / scale(c.xd());
+        let ev = (1..n - 1)
+            .map(|k| (dv[k - 1] - c.xd()[k]).amax())
+            .fold(0.0, f64::max)
+            / scale(c.xd());
         // Accelerations: the optimal's u_k is the forward step's, so forward differences.
-        let fa = |k: usize| ((c.xd()[k + 1] - c.xd()[k]) / (c.t()[k + 1] - c.t()[k]) - c.xdd()[k]).amax();
+        let fa = |k: usize| {
+            ((c.xd()[k + 1] - c.xd()[k]) / (c.t()[k + 1] - c.t()[k]) - c.xdd()[k]).amax()
+        };
         let ea = (0..n - 1).filter(|&k| away(k)).map(fa).fold(0.0, f64::max) / scale(c.xdd());
         let ea_all = (0..n - 1).map(fa).fold(0.0, f64::max) / scale(c.xdd());
         // Independent torque: motor angles by inverse kinematics of the poses only, speeds and
@@ -223,13 +313,35 @@ fn optimal_is_a_retiming_of_the_path_checked_from_its_samples() {
         let psi: Vec<Joints> = c.x().iter().map(|x| kin.inverse(x).unwrap()).collect();
         let psi_d = central(c.t(), &psi);
         let psi_dd = central(&c.t()[1..n - 1], &psi_d);
-        let tau_fd: Vec<(usize, Joints)> = (0..psi_dd.len()).map(|k| (k + 2, r.dynamics.inverse_dynamics(&psi[k + 2], &psi_d[k + 1], &psi_dd[k]).unwrap().total)).collect();
-        let fd = |keep: &dyn Fn(usize) -> bool| tau_fd.iter().filter(|(k, _)| keep(*k)).fold(0.0_f64, |m, (_, v)| m.max(v.amax())) / r.motor.peak_torque;
+        let tau_fd: Vec<(usize, Joints)> = (0..psi_dd.len())
+            .map(|k| {
+                (
+                    k + 2,
+                    r.dynamics
+                        .inverse_dynamics(&psi[k + 2], &psi_d[k + 1], &psi_dd[k])
+                        .unwrap()
+                        .total,
+                )
+            })
+            .collect();
+        let fd = |keep: &dyn Fn(usize) -> bool| {
+            tau_fd
+                .iter()
+                .filter(|(k, _)| keep(*k))
+                .fold(0.0_f64, |m, (_, v)| m.max(v.amax()))
+                / r.motor.peak_torque
+        };
         let (fd_away, fd_all) = (fd(&away), fd(&|_| true));
         // Between the samples: the re-timing is b = s_dot^2 linear in s over each step (constant
         // u_k). At each step's midpoint take the original cycle's pose and path derivatives,
         // b_m = (b_k + b_k+1) / 2, and the exact joint state and inverse dynamics.
-        let res = pmc_ctrl::schedule::optimal::optimal_retiming(&r.dynamics, &r.motor, &s.before, ScheduleSettings::default().bisection_iterations).unwrap();
+        let res = pmc_ctrl::schedule::optimal::optimal_retiming(
+            &r.dynamics,
+            &r.motor,
+            &s.before,
+            ScheduleSettings::default().bisection_iterations,
+        )
+        .unwrap();
         assert_eq!(&res.trajectory, c);
         assert_eq!(Some(res.bound), s.optimal_bound);
         let cycle = AdeptCycle::at_frequency(f);
@@ -237,13 +349,26 @@ fn optimal_is_a_retiming_of_the_path_checked_from_its_samples() {
         let mid = (0..n - 1)
             .map(|k| {
                 let ds = (t0[k + 1] - t0[k]) / period;
-                let (bm, u) = (0.5 * (res.b[k] + res.b[k + 1]), (res.b[k + 1] - res.b[k]) / (2.0 * ds));
+                let (bm, u) = (
+                    0.5 * (res.b[k] + res.b[k + 1]),
+                    (res.b[k + 1] - res.b[k]) / (2.0 * ds),
+                );
                 let (x, xd0, xdd0) = cycle.pose(0.5 * (t0[k] + t0[k + 1]));
-                let js = kin.joint_state(&x, &(xd0 * bm.sqrt()), &(xdd0 * bm + xd0 * (u / period))).unwrap();
-                r.dynamics.inverse_dynamics(&js.psi, &js.psi_d, &js.psi_dd).unwrap().total.amax() / r.motor.peak_torque
+                let js = kin
+                    .joint_state(&x, &(xd0 * bm.sqrt()), &(xdd0 * bm + xd0 * (u / period)))
+                    .unwrap();
+                r.dynamics
+                    .inverse_dynamics(&js.psi, &js.psi_d, &js.psi_dd)
+                    .unwrap()
+                    .total
+                    .amax()
+                    / r.motor.peak_torque
             })
             .collect::<Vec<f64>>();
-        let mid_away = (0..n - 1).filter(|&k| away(k) && away(k + 1)).map(|k| mid[k]).fold(0.0, f64::max);
+        let mid_away = (0..n - 1)
+            .filter(|&k| away(k) && away(k + 1))
+            .map(|k| mid[k])
+            .fold(0.0, f64::max);
         let mid_all = mid.iter().copied().fold(0.0, f64::max);
         eprintln!(
             "{f} Hz: optimal vs differences of its samples: velocity {ev:.2e}, acceleration {ea:.2e} away from rest ({ea_all:.2e} all); \
@@ -255,11 +380,20 @@ fn optimal_is_a_retiming_of_the_path_checked_from_its_samples() {
         );
         assert!(ev < 1e-2, "{f} Hz: velocity {ev:.2e}");
         assert!(ea < 0.1, "{f} Hz: acceleration {ea:.2e}");
-        assert!(fd_away / bound - 1.0 < GRID_TOL, "{f} Hz: differenced torque {fd_away} vs {bound}");
-        assert!(mid_away / bound - 1.0 < GRID_TOL, "{f} Hz: midpoint torque {mid_away} vs {bound}");
+        assert!(
+            fd_away / bound - 1.0 < GRID_TOL,
+            "{f} Hz: differenced torque {fd_away} vs {bound}"
+        );
+        assert!(
+            mid_away / bound - 1.0 < GRID_TOL,
+            "{f} Hz: midpoint torque {mid_away} vs {bound}"
+        );
         // Next to the rest points the grid does not resolve the optimal clock (see the test's
         // comment): bounded, but not by the bound.
-        assert!(mid_all / bound < 4.0 && fd_all / bound < 4.0, "{f} Hz: near the rest points {mid_all} {fd_all} vs {bound}");
+        assert!(
+            mid_all / bound < 4.0 && fd_all / bound < 4.0,
+            "{f} Hz: near the rest points {mid_all} {fd_all} vs {bound}"
+        );
     }
 }
 
@@ -269,12 +403,31 @@ fn perturbed(c: &CartesianTrajectory, rng: &mut Rng, delta: f64) -> CartesianTra
     let period = c.duration();
     let a: Vec<f64> = (1..=6).map(|_| rng.uniform()).collect();
     let w = |j: usize| 2.0 * std::f64::consts::PI * j as f64 / period;
-    let slope = |t: f64| a.iter().enumerate().map(|(i, a)| a * w(i + 1) * (w(i + 1) * t).cos()).sum::<f64>();
-    let peak = (0..=4000).map(|k| slope(period * k as f64 / 4000.0).abs()).fold(0.0, f64::max);
+    let slope = |t: f64| {
+        a.iter()
+            .enumerate()
+            .map(|(i, a)| a * w(i + 1) * (w(i + 1) * t).cos())
+            .sum::<f64>()
+    };
+    let peak = (0..=4000)
+        .map(|k| slope(period * k as f64 / 4000.0).abs())
+        .fold(0.0, f64::max);
     let eps = delta / peak;
-    let g = |t: f64| t + eps * a.iter().enumerate().map(|(i, a)| a * (w(i + 1) * t).sin()).sum::<f64>();
+    let g = |t: f64| {
+        t + eps
+            * a.iter()
+                .enumerate()
+                .map(|(i, a)| a * (w(i + 1) * t).sin())
+                .sum::<f64>()
+    };
     let gd = |t: f64| 1.0 + eps * slope(t);
-    let gdd = |t: f64| -eps * a.iter().enumerate().map(|(i, a)| a * w(i + 1) * w(i + 1) * (w(i + 1) * t).sin()).sum::<f64>();
+    let gdd = |t: f64| {
+        -eps * a
+            .iter()
+            .enumerate()
+            .map(|(i, a)| a * w(i + 1) * w(i + 1) * (w(i + 1) * t).sin())
+            .sum::<f64>()
+    };
     let n = c.len();
     let mut t: Vec<f64> = c.t().iter().map(|&t| g(t)).collect();
     t[0] = 0.0;
@@ -320,8 +473,14 @@ fn no_nearby_clock_beats_the_optimal() {
         let (none, _) = best_perturbation(&schedules(f)[0], &mut rng);
         eprintln!("{f} Hz: {tried} perturbed clocks, best relative change of the peak ratio {best:+.2e} (of none: {none:+.2e})");
         assert!(tried >= 50);
-        assert!(best > -GRID_TOL, "{f} Hz: a perturbed clock lowers the peak ratio by {best:.2e}");
-        assert!(none < -GRID_TOL, "{f} Hz: no perturbation improves none: {none:.2e}");
+        assert!(
+            best > -GRID_TOL,
+            "{f} Hz: a perturbed clock lowers the peak ratio by {best:.2e}"
+        );
+        assert!(
+            none < -GRID_TOL,
+            "{f} Hz: no perturbation improves none: {none:.2e}"
+        );
     }
 }
 
@@ -330,13 +489,24 @@ fn no_nearby_clock_beats_the_optimal() {
 /// `t` on [0, 1] (2001 samples) and four curves: `baseline + sum h exp(-(t - c)^2 / (2 s^2))`.
 fn synthetic(bumps: [&[(f64, f64, f64)]; 4], baseline: f64) -> (Vec<f64>, [Vec<f64>; 4]) {
     let t: Vec<f64> = (0..=2000).map(|k| k as f64 / 2000.0).collect();
-    let curves = bumps.map(|b| t.iter().map(|&t| baseline + b.iter().map(|&(c, h, s)| h * (-(t - c) * (t - c) / (2.0 * s * s)).exp()).sum::<f64>()).collect());
+    let curves = bumps.map(|b| {
+        t.iter()
+            .map(|&t| {
+                baseline
+                    + b.iter()
+                        .map(|&(c, h, s)| h * (-(t - c) * (t - c) / (2.0 * s * s)).exp())
+                        .sum::<f64>()
+            })
+            .collect()
+    });
     (t, curves)
 }
 
 /// Trapezoidal RMS over the samples.
 fn rms(t: &[f64], x: &[f64]) -> f64 {
-    let acc: f64 = (1..t.len()).map(|k| 0.5 * (x[k] * x[k] + x[k - 1] * x[k - 1]) * (t[k] - t[k - 1])).sum();
+    let acc: f64 = (1..t.len())
+        .map(|k| 0.5 * (x[k] * x[k] + x[k - 1] * x[k - 1]) * (t[k] - t[k - 1]))
+        .sum();
     (acc / (t[t.len() - 1] - t[0])).sqrt()
 }
 
@@ -366,7 +536,10 @@ fn critical_points_on_synthetic_curves() {
     let check = |p: &CriticalPoint, h: f64, rms: f64, span: [f64; 2]| {
         assert!((p.height - h).abs() < 1e-12, "{p:?}");
         assert!((p.rms - rms).abs() < 1e-12, "{p:?} vs {rms}");
-        assert!((p.span[0] - span[0]).abs() < 1e-5 && (p.span[1] - span[1]).abs() < 1e-5, "{p:?} vs {span:?}");
+        assert!(
+            (p.span[0] - span[0]).abs() < 1e-5 && (p.span[1] - span[1]).abs() < 1e-5,
+            "{p:?} vs {span:?}"
+        );
         assert!(p.prominence > 0.0 && p.prominence <= p.height);
     };
     let s0 = span(0.2, 4.0, 0.02, b, r[0]);
@@ -398,7 +571,10 @@ fn coincident_means_closer_than_half_the_smaller_span() {
         let d = (factor * half * 2000.0).round() / 2000.0; // on the grid
         let (t, curves) = synthetic([&[(0.5, h, s)], &[(0.5 + d, 0.9 * h, s)], zero, zero], b);
         let p = critical_points(&t, &curves, 0.5);
-        let half_min = p.iter().map(|p| 0.5 * (p.span[1] - p.span[0])).fold(f64::INFINITY, f64::min);
+        let half_min = p
+            .iter()
+            .map(|p| 0.5 * (p.span[1] - p.span[0]))
+            .fold(f64::INFINITY, f64::min);
         if merged {
             assert_eq!(p.len(), 1, "d = {d}, half = {half}: {p:#?}");
             assert_eq!((p[0].t, p[0].motor), (0.5, 0));
@@ -412,7 +588,15 @@ fn coincident_means_closer_than_half_the_smaller_span() {
 #[test]
 fn auto_regions_follow_the_rule() {
     let b = 0.5;
-    let (t, curves) = synthetic([&[(0.2, 4.0, 0.02)], &[(0.4, 3.9, 0.03)], &[(0.7, 3.0, 0.05)], &[]], b);
+    let (t, curves) = synthetic(
+        [
+            &[(0.2, 4.0, 0.02)],
+            &[(0.4, 3.9, 0.03)],
+            &[(0.7, 3.0, 0.05)],
+            &[],
+        ],
+        b,
+    );
     let p = critical_points(&t, &curves, 0.5);
     assert_eq!(p.len(), 3);
     for (gain, width) in [(1.5, 1.5), (1.0, 0.7), (0.0, 2.0)] {
@@ -429,11 +613,22 @@ fn auto_regions_follow_the_rule() {
     for f in [1.0, 3.0] {
         let s = &schedules(f)[2];
         let d = ScheduleSettings::default();
-        let curves: [Vec<f64>; 4] = std::array::from_fn(|m| s.before.torque.iter().map(|v| v[m].abs()).collect());
-        assert_eq!(s.critical_points, critical_points(s.before.cartesian.t(), &curves, d.critical_fraction));
-        assert_eq!(s.regions, auto_regions(&s.critical_points, d.auto_gain, d.auto_width));
+        let curves: [Vec<f64>; 4] =
+            std::array::from_fn(|m| s.before.torque.iter().map(|v| v[m].abs()).collect());
+        assert_eq!(
+            s.critical_points,
+            critical_points(s.before.cartesian.t(), &curves, d.critical_fraction)
+        );
+        assert_eq!(
+            s.regions,
+            auto_regions(&s.critical_points, d.auto_gain, d.auto_width)
+        );
         assert!(!s.critical_points.is_empty());
-        eprintln!("{f} Hz: {} critical points at {:?}", s.critical_points.len(), s.critical_points.iter().map(|c| c.t).collect::<Vec<_>>());
+        eprintln!(
+            "{f} Hz: {} critical points at {:?}",
+            s.critical_points.len(),
+            s.critical_points.iter().map(|c| c.t).collect::<Vec<_>>()
+        );
     }
 }
 
@@ -441,8 +636,18 @@ fn auto_regions_follow_the_rule() {
 fn acceleration_signal_uses_motor_accelerations() {
     let r = robot();
     let traj = AdeptCycle::at_frequency(1.0).sample(SAMPLES).unwrap();
-    let s = schedule(&r.dynamics, &r.motor, &traj, &ScheduleSettings { signal: Signal::Acceleration, ..settings(Method::Auto) }).unwrap();
-    let curves: [Vec<f64>; 4] = std::array::from_fn(|m| s.before.joint.psi_dd().iter().map(|v| v[m].abs()).collect());
+    let s = schedule(
+        &r.dynamics,
+        &r.motor,
+        &traj,
+        &ScheduleSettings {
+            signal: Signal::Acceleration,
+            ..settings(Method::Auto)
+        },
+    )
+    .unwrap();
+    let curves: [Vec<f64>; 4] =
+        std::array::from_fn(|m| s.before.joint.psi_dd().iter().map(|v| v[m].abs()).collect());
     assert_eq!(s.critical_points, critical_points(traj.t(), &curves, 0.8));
 }
 
@@ -453,10 +658,26 @@ fn max_frequency_of_none_is_the_dynamics_limit() {
     let r = robot();
     let template = AdeptCycle::default();
     let tol = 1e-3;
-    let f = max_frequency(&r.dynamics, &r.motor, &template, SAMPLES, &settings(Method::None), 20.0, tol).unwrap().unwrap();
+    let f = max_frequency(
+        &r.dynamics,
+        &r.motor,
+        &template,
+        SAMPLES,
+        &settings(Method::None),
+        20.0,
+        tol,
+    )
+    .unwrap()
+    .unwrap();
     let lim = adept_frequency_limit(&r.dynamics, &r.motor, &template, SAMPLES, 20.0).unwrap();
-    let want = lim.peak_torque_frequency.unwrap().min(lim.speed_frequency.unwrap());
-    eprintln!("max_frequency(none) {f:.4} Hz; adept_frequency_limit torque {:?} speed {:?}", lim.peak_torque_frequency, lim.speed_frequency);
+    let want = lim
+        .peak_torque_frequency
+        .unwrap()
+        .min(lim.speed_frequency.unwrap());
+    eprintln!(
+        "max_frequency(none) {f:.4} Hz; adept_frequency_limit torque {:?} speed {:?}",
+        lim.peak_torque_frequency, lim.speed_frequency
+    );
     assert!((f - want).abs() <= tol + 1e-12, "{f} vs {want}");
 }
 
@@ -467,29 +688,107 @@ fn bad_settings_are_named() {
     let bad = |s: ScheduleSettings| schedule(&r.dynamics, &r.motor, &traj, &s).unwrap_err();
     let base = settings(Method::Auto);
     for (s, key) in [
-        (ScheduleSettings { auto_gain: -0.1, ..base.clone() }, "auto_gain"),
-        (ScheduleSettings { auto_gain: f64::NAN, ..base.clone() }, "auto_gain"),
-        (ScheduleSettings { auto_width: 0.0, ..base.clone() }, "auto_width"),
-        (ScheduleSettings { auto_width: f64::INFINITY, ..base.clone() }, "auto_width"),
-        (ScheduleSettings { critical_fraction: 1.5, ..base.clone() }, "critical_fraction"),
-        (ScheduleSettings { critical_fraction: f64::NAN, ..base.clone() }, "critical_fraction"),
-        (ScheduleSettings { bisection_iterations: 0, ..base.clone() }, "bisection_iterations"),
-        (ScheduleSettings { bisection_iterations: 201, ..base.clone() }, "bisection_iterations"),
+        (
+            ScheduleSettings {
+                auto_gain: -0.1,
+                ..base.clone()
+            },
+            "auto_gain",
+        ),
+        (
+            ScheduleSettings {
+                auto_gain: f64::NAN,
+                ..base.clone()
+            },
+            "auto_gain",
+        ),
+        (
+            ScheduleSettings {
+                auto_width: 0.0,
+                ..base.clone()
+            },
+            "auto_width",
+        ),
+        (
+            ScheduleSettings {
+                auto_width: f64::INFINITY,
+                ..base.clone()
+            },
+            "auto_width",
+        ),
+        (
+            ScheduleSettings {
+                critical_fraction: 1.5,
+                ..base.clone()
+            },
+            "critical_fraction",
+        ),
+        (
+            ScheduleSettings {
+                critical_fraction: f64::NAN,
+                ..base.clone()
+            },
+            "critical_fraction",
+        ),
+        (
+            ScheduleSettings {
+                bisection_iterations: 0,
+                ..base.clone()
+            },
+            "bisection_iterations",
+        ),
+        (
+            ScheduleSettings {
+                bisection_iterations: 201,
+                ..base.clone()
+            },
+            "bisection_iterations",
+        ),
     ] {
         let e = bad(s);
-        assert!(matches!(&e, ScheduleError::Invalid { key: k, .. } if *k == key), "{key}: {e}");
+        assert!(
+            matches!(&e, ScheduleError::Invalid { key: k, .. } if *k == key),
+            "{key}: {e}"
+        );
         assert!(e.to_string().contains(key), "{e}");
     }
     // A bad Table 1 override: the region is named.
-    let e = bad(ScheduleSettings { table1: Some(vec![[0.2, 0.5, 0.1], [0.5, 0.5, -0.1]]), ..settings(Method::Table1) });
-    assert!(matches!(e, ScheduleError::Scaling(ScalingError::Width { region: 1, .. })), "{e}");
-    let e = bad(ScheduleSettings { table1: Some(vec![[0.5, -2.0, 0.1]]), ..settings(Method::Table1) });
-    assert!(matches!(e, ScheduleError::Scaling(ScalingError::NotPositive { region: 0, .. })), "{e}");
+    let e = bad(ScheduleSettings {
+        table1: Some(vec![[0.2, 0.5, 0.1], [0.5, 0.5, -0.1]]),
+        ..settings(Method::Table1)
+    });
+    assert!(
+        matches!(
+            e,
+            ScheduleError::Scaling(ScalingError::Width { region: 1, .. })
+        ),
+        "{e}"
+    );
+    let e = bad(ScheduleSettings {
+        table1: Some(vec![[0.5, -2.0, 0.1]]),
+        ..settings(Method::Table1)
+    });
+    assert!(
+        matches!(
+            e,
+            ScheduleError::Scaling(ScalingError::NotPositive { region: 0, .. })
+        ),
+        "{e}"
+    );
     // A trajectory not starting at 0.
-    let late = CartesianTrajectory::new(traj.t().iter().map(|t| t + 0.1).collect(), traj.x().to_vec(), traj.xd().to_vec(), traj.xdd().to_vec()).unwrap();
+    let late = CartesianTrajectory::new(
+        traj.t().iter().map(|t| t + 0.1).collect(),
+        traj.x().to_vec(),
+        traj.xd().to_vec(),
+        traj.xdd().to_vec(),
+    )
+    .unwrap();
     for m in METHODS {
         let e = schedule(&r.dynamics, &r.motor, &late, &settings(m)).unwrap_err();
-        assert!(matches!(e, ScheduleError::Scaling(ScalingError::Span { .. })), "{m}: {e}");
+        assert!(
+            matches!(e, ScheduleError::Scaling(ScalingError::Span { .. })),
+            "{m}: {e}"
+        );
     }
     // Method names.
     for m in METHODS {
@@ -497,4 +796,3 @@ fn bad_settings_are_named() {
     }
     assert!("fastest".parse::<Method>().unwrap_err().contains("fastest"));
 }
-

@@ -11,13 +11,31 @@ fn setup() -> (PmcParams, Dynamics) {
     (p, d)
 }
 
-fn final_state(params: &PmcParams, d: &Dynamics, kind: ControllerKind, fs: f64, substeps: usize, continuous: bool) -> (Joints, f64) {
+fn final_state(
+    params: &PmcParams,
+    d: &Dynamics,
+    kind: ControllerKind,
+    fs: f64,
+    substeps: usize,
+    continuous: bool,
+) -> (Joints, f64) {
     let traj = AdeptCycle::at_frequency(2.0).sample(2001).unwrap();
-    let c = ControllerSettings { kind, sample_rate: fs, ..Default::default() };
-    let s = SimulationSettings { cycles: 1, substeps, continuous_feed_forward: continuous, ..Default::default() };
+    let c = ControllerSettings {
+        kind,
+        sample_rate: fs,
+        ..Default::default()
+    };
+    let s = SimulationSettings {
+        cycles: 1,
+        substeps,
+        continuous_feed_forward: continuous,
+        ..Default::default()
+    };
     let r = simulate(params, d, &traj, &c, &s).unwrap();
     let n = r.history.t.len() - 1;
-    let err = (0..=n).map(|k| (r.history.psi[k] - r.history.psi_ref[k]).amax()).fold(0.0, f64::max);
+    let err = (0..=n)
+        .map(|k| (r.history.psi[k] - r.history.psi_ref[k]).amax())
+        .fold(0.0, f64::max);
     (r.history.psi[n], err)
 }
 
@@ -29,7 +47,10 @@ fn perfect_feed_forward_is_followed_to_integrator_accuracy() {
     eprintln!("open-loop error {e1} rad at 2 kHz, {e2} rad at 4 kHz");
     // Motor angles are tens of radians; the open-loop error stays at the integrator's level.
     assert!(e1 < 1e-6, "open-loop tracking error {e1} rad");
-    assert!(e2 < e1 / 8.0, "halving the step cut the error only from {e1} to {e2}");
+    assert!(
+        e2 < e1 / 8.0,
+        "halving the step cut the error only from {e1} to {e2}"
+    );
 }
 
 #[test]
@@ -40,7 +61,11 @@ fn halving_the_integration_step_converges_at_fourth_order() {
     let (b, _) = final_state(&p, &d, ControllerKind::Lqr, 400.0, 2, false);
     let (c, _) = final_state(&p, &d, ControllerKind::Lqr, 400.0, 4, false);
     let ratio = (a - b).amax() / (b - c).amax();
-    eprintln!("differences {} {} ratio {ratio}", (a - b).amax(), (b - c).amax());
+    eprintln!(
+        "differences {} {} ratio {ratio}",
+        (a - b).amax(),
+        (b - c).amax()
+    );
     assert!((10.0..22.0).contains(&ratio), "Richardson ratio {ratio}");
 }
 
@@ -48,15 +73,54 @@ fn halving_the_integration_step_converges_at_fourth_order() {
 fn lqr_tracks_better_than_a_plain_pid_at_high_rate() {
     let (p, d) = setup();
     let traj = AdeptCycle::at_frequency(4.0).sample(1001).unwrap();
-    let s = SimulationSettings { cycles: 2, ..Default::default() };
-    let lqr = simulate(&p, &d, &traj, &ControllerSettings { kind: ControllerKind::Lqr, ..Default::default() }, &s).unwrap();
-    let pid = simulate(&p, &d, &traj, &ControllerSettings { kind: ControllerKind::Pid, feed_forward: Some(false), ..Default::default() }, &s).unwrap();
-    let (el, ep) = (lqr.summary.tracking_error.position_max_mm, pid.summary.tracking_error.position_max_mm);
+    let s = SimulationSettings {
+        cycles: 2,
+        ..Default::default()
+    };
+    let lqr = simulate(
+        &p,
+        &d,
+        &traj,
+        &ControllerSettings {
+            kind: ControllerKind::Lqr,
+            ..Default::default()
+        },
+        &s,
+    )
+    .unwrap();
+    let pid = simulate(
+        &p,
+        &d,
+        &traj,
+        &ControllerSettings {
+            kind: ControllerKind::Pid,
+            feed_forward: Some(false),
+            ..Default::default()
+        },
+        &s,
+    )
+    .unwrap();
+    let (el, ep) = (
+        lqr.summary.tracking_error.position_max_mm,
+        pid.summary.tracking_error.position_max_mm,
+    );
     assert!(el < ep, "LQR {el} mm vs PID {ep} mm");
     // The observer's estimate stays close to the truth.
-    let sv = lqr.history.sigma_v.iter().fold(0.0_f64, |m, v| m.max(v.amax()));
-    assert!(lqr.summary.observer_error_max < 0.05 * sv, "observer error {} of {sv} m/s", lqr.summary.observer_error_max);
-    assert!(lqr.summary.max_torque.iter().all(|v| v.is_finite() && *v > 0.0));
+    let sv = lqr
+        .history
+        .sigma_v
+        .iter()
+        .fold(0.0_f64, |m, v| m.max(v.amax()));
+    assert!(
+        lqr.summary.observer_error_max < 0.05 * sv,
+        "observer error {} of {sv} m/s",
+        lqr.summary.observer_error_max
+    );
+    assert!(lqr
+        .summary
+        .max_torque
+        .iter()
+        .all(|v| v.is_finite() && *v > 0.0));
 }
 
 #[test]
@@ -64,17 +128,35 @@ fn divergence_and_unreachable_references_are_errors() {
     let (p, d) = setup();
     let traj = AdeptCycle::at_frequency(1.0).sample(501).unwrap();
     // A PID tuned far beyond what its sample rate allows goes unstable.
-    let mut c = ControllerSettings { kind: ControllerKind::Pid, sample_rate: 1000.0, feed_forward: Some(false), ..Default::default() };
+    let mut c = ControllerSettings {
+        kind: ControllerKind::Pid,
+        sample_rate: 1000.0,
+        feed_forward: Some(false),
+        ..Default::default()
+    };
     c.pid.bandwidth_hz = 400.0;
-    let s = SimulationSettings { cycles: 1, ..Default::default() };
+    let s = SimulationSettings {
+        cycles: 1,
+        ..Default::default()
+    };
     match simulate(&p, &d, &traj, &c, &s) {
-        Err(SimError::Dynamics(DynError::Diverged { t, psi, .. })) => assert!(t > 0.0 && psi.iter().all(|v| v.is_finite())),
+        Err(SimError::Dynamics(DynError::Diverged { t, psi, .. })) => {
+            assert!(t > 0.0 && psi.iter().all(|v| v.is_finite()))
+        }
         other => panic!("expected divergence, got {other:?}"),
     }
-    let far = AdeptCycle { start: [2.0, 2.0, -0.4, 0.0], ..AdeptCycle::at_frequency(1.0) }.sample(101).unwrap();
+    let far = AdeptCycle {
+        start: [2.0, 2.0, -0.4, 0.0],
+        ..AdeptCycle::at_frequency(1.0)
+    }
+    .sample(101)
+    .unwrap();
     let e = simulate(&p, &d, &far, &ControllerSettings::default(), &s).unwrap_err();
     assert!(matches!(e, SimError::Reference { .. }), "{e}");
     assert!(e.to_string().contains("unreachable"), "{e}");
-    let bad = SimulationSettings { cycles: 0, ..Default::default() };
+    let bad = SimulationSettings {
+        cycles: 0,
+        ..Default::default()
+    };
     assert!(simulate(&p, &d, &traj, &ControllerSettings::default(), &bad).is_err());
 }

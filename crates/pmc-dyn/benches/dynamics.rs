@@ -17,7 +17,10 @@ use pmc_kin::{AdeptCycle, JointTrajectory, PmcParams};
 /// The default robot's model and its joint trajectory of the 1 Hz Adept cycle at `samples` points.
 fn setup(samples: usize) -> (Dynamics, JointTrajectory) {
     let dynamics = Dynamics::new(&PmcParams::default());
-    let traj = AdeptCycle::at_frequency(1.0).sample(samples).and_then(|c| c.to_joint(&dynamics.bodies.kin)).expect("Adept cycle");
+    let traj = AdeptCycle::at_frequency(1.0)
+        .sample(samples)
+        .and_then(|c| c.to_joint(&dynamics.bodies.kin))
+        .expect("Adept cycle");
     (dynamics, traj)
 }
 
@@ -30,7 +33,11 @@ fn inverse_dynamics(c: &mut Criterion) {
     g.bench_function("per_sample", |b| {
         b.iter(|| {
             k = (k + 1) % n;
-            dynamics.inverse_dynamics(black_box(&traj.psi()[k]), black_box(&traj.psi_d()[k]), black_box(&traj.psi_dd()[k]))
+            dynamics.inverse_dynamics(
+                black_box(&traj.psi()[k]),
+                black_box(&traj.psi_d()[k]),
+                black_box(&traj.psi_dd()[k]),
+            )
         })
     });
     g.finish();
@@ -38,22 +45,33 @@ fn inverse_dynamics(c: &mut Criterion) {
     let (dynamics, traj) = setup(100_000);
     let mut g = c.benchmark_group("torque_trajectory");
     // ~0.1 s per iteration: flat sampling keeps the run to sample_size iterations.
-    g.sampling_mode(SamplingMode::Flat).throughput(Throughput::Elements(traj.len() as u64));
-    g.bench_function("adept_100k", |b| b.iter(|| torque_trajectory(&dynamics, black_box(&traj)).expect("torques")));
+    g.sampling_mode(SamplingMode::Flat)
+        .throughput(Throughput::Elements(traj.len() as u64));
+    g.bench_function("adept_100k", |b| {
+        b.iter(|| torque_trajectory(&dynamics, black_box(&traj)).expect("torques"))
+    });
     g.finish();
 }
 
 fn forward_dynamics(c: &mut Criterion) {
     let (dynamics, traj) = setup(1001);
     let n = traj.len();
-    let tau: Vec<_> = torque_trajectory(&dynamics, &traj).expect("torques").iter().map(|b| b.total).collect();
+    let tau: Vec<_> = torque_trajectory(&dynamics, &traj)
+        .expect("torques")
+        .iter()
+        .map(|b| b.total)
+        .collect();
     let mut g = c.benchmark_group("forward_dynamics");
     g.throughput(Throughput::Elements(1));
     let mut k = 0;
     g.bench_function("per_call", |b| {
         b.iter(|| {
             k = (k + 1) % n;
-            dynamics.forward_dynamics(black_box(&traj.psi()[k]), black_box(&traj.psi_d()[k]), black_box(&tau[k]))
+            dynamics.forward_dynamics(
+                black_box(&traj.psi()[k]),
+                black_box(&traj.psi_d()[k]),
+                black_box(&tau[k]),
+            )
         })
     });
     g.finish();

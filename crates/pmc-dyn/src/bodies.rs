@@ -25,7 +25,9 @@
 //! `T_i_dot Psi_dot` in closed form; [`BodySet::twist_shaping_dot`] assembles the full `T_i_dot`
 //! from it exactly by polarisation.
 
-use nalgebra::{Matrix3, Matrix3x4, Matrix4, Matrix6x4, RowVector4, Rotation3, Unit, Vector2, Vector3, Vector6};
+use nalgebra::{
+    Matrix3, Matrix3x4, Matrix4, Matrix6x4, Rotation3, RowVector4, Unit, Vector2, Vector3, Vector6,
+};
 use std::f64::consts::PI;
 
 use pmc_kin::{Configuration, Joints, Kinematics, PmcParams, Pose};
@@ -35,7 +37,16 @@ pub const N_BODIES: usize = 11;
 
 /// Names of the bodies, in index order.
 pub const BODY_NAMES: [&str; N_BODIES] = [
-    "screw_1L", "screw_1R", "screw_2L", "screw_2R", "nut_1", "nut_2", "arm_1", "arm_2", "forearm_1", "forearm_2",
+    "screw_1L",
+    "screw_1R",
+    "screw_2L",
+    "screw_2R",
+    "nut_1",
+    "nut_2",
+    "arm_1",
+    "arm_2",
+    "forearm_1",
+    "forearm_2",
     "peppermill",
 ];
 
@@ -91,7 +102,8 @@ impl BodyState {
     /// The twist-shaping matrix `T_i` (6x4): `[omega; v] = T_i Psi_dot` at the centre of mass.
     pub fn t_shape(&self) -> Matrix6x4<f64> {
         let mut t = Matrix6x4::zeros();
-        t.fixed_view_mut::<3, 4>(0, 0).copy_from(&(self.axis * self.omega_row));
+        t.fixed_view_mut::<3, 4>(0, 0)
+            .copy_from(&(self.axis * self.omega_row));
         t.fixed_view_mut::<3, 4>(3, 0).copy_from(&self.velocity);
         t
     }
@@ -132,7 +144,11 @@ pub struct BodySet {
 }
 
 fn mass_props(b: &pmc_kin::Body) -> MassProperties {
-    MassProperties { mass: b.mass, com: Vector3::from(b.com), inertia: Matrix3::from_fn(|i, j| b.inertia[i][j]) }
+    MassProperties {
+        mass: b.mass,
+        com: Vector3::from(b.com),
+        inertia: Matrix3::from_fn(|i, j| b.inertia[i][j]),
+    }
 }
 
 /// Inertia of a point-mass offset `d` about the reference (parallel-axis term), kg m^2.
@@ -169,12 +185,19 @@ impl BodySet {
     /// Mass properties and geometry from (validated) parameters.
     pub fn new(params: &PmcParams) -> Self {
         let kin = Kinematics::new(params);
-        let mut bodies = [MassProperties { mass: 0.0, com: Vector3::zeros(), inertia: Matrix3::zeros() }; N_BODIES];
+        let mut bodies = [MassProperties {
+            mass: 0.0,
+            com: Vector3::zeros(),
+            inertia: Matrix3::zeros(),
+        }; N_BODIES];
         for i in 0..2 {
             let limb = &params.limb[i];
             let (e, _, _) = limb_axes(i);
             let rotor = e * e.transpose() * params.motor.rotor_inertia;
-            for (j, s) in [&limb.screw_left, &limb.screw_right].into_iter().enumerate() {
+            for (j, s) in [&limb.screw_left, &limb.screw_right]
+                .into_iter()
+                .enumerate()
+            {
                 let mut b = mass_props(s);
                 b.inertia += rotor;
                 bodies[2 * i + j] = b;
@@ -193,7 +216,11 @@ impl BodySet {
             + parallel_axis(pm.mass, &(pm.com - c))
             + Matrix3::from_fn(|i, j| pl.inertia[i][j])
             + parallel_axis(ml, &(cl - c));
-        bodies[10] = MassProperties { mass: m, com: c, inertia };
+        bodies[10] = MassProperties {
+            mass: m,
+            com: c,
+            inertia,
+        };
         let mut com_on_axis = [false; N_BODIES];
         let mut axial = [0.0; N_BODIES];
         for b in 0..N_BODIES {
@@ -208,7 +235,13 @@ impl BodySet {
             axial[b] = k.dot(&(bodies[b].inertia * k));
             com_on_axis[b] = (b < 6 || b == 10) && bodies[b].com.cross(&k).norm() == 0.0;
         }
-        BodySet { kin, bodies, payload_com: cl, com_on_axis, axial }
+        BodySet {
+            kin,
+            bodies,
+            payload_com: cl,
+            com_on_axis,
+            axial,
+        }
     }
 
     /// Whether screw `b` (0-3) turns about an axis through its centre of mass, so that its twist
@@ -253,18 +286,55 @@ impl BodySet {
                 let b = a * ang.cos() + Vector3::z() * ang.sin();
                 Matrix3::from_columns(&[n, b, n.cross(&b)])
             };
-            let about = |ang: f64| *Rotation3::from_axis_angle(&Unit::new_unchecked(e), ang).matrix();
+            let about =
+                |ang: f64| *Rotation3::from_axis_angle(&Unit::new_unchecked(e), ang).matrix();
             let chi = 0.5 * (psi[2 * i] + psi[2 * i + 1]);
-            out[2 * i] = BodyPose { origin: Vector3::zeros(), rotation: about(psi[2 * i]), axis: e, angle: psi[2 * i], com: Vector3::zeros() };
-            out[2 * i + 1] = BodyPose { origin: Vector3::zeros(), rotation: about(psi[2 * i + 1]), axis: e, angle: psi[2 * i + 1], com: Vector3::zeros() };
-            out[4 + i] = BodyPose { origin: e * u, rotation: about(chi), axis: e, angle: chi, com: Vector3::zeros() };
-            out[6 + i] = BodyPose { origin: pivot, rotation: link_frame(vt), axis: n, angle: vt, com: Vector3::zeros() };
+            out[2 * i] = BodyPose {
+                origin: Vector3::zeros(),
+                rotation: about(psi[2 * i]),
+                axis: e,
+                angle: psi[2 * i],
+                com: Vector3::zeros(),
+            };
+            out[2 * i + 1] = BodyPose {
+                origin: Vector3::zeros(),
+                rotation: about(psi[2 * i + 1]),
+                axis: e,
+                angle: psi[2 * i + 1],
+                com: Vector3::zeros(),
+            };
+            out[4 + i] = BodyPose {
+                origin: e * u,
+                rotation: about(chi),
+                axis: e,
+                angle: chi,
+                com: Vector3::zeros(),
+            };
+            out[6 + i] = BodyPose {
+                origin: pivot,
+                rotation: link_frame(vt),
+                axis: n,
+                angle: vt,
+                com: Vector3::zeros(),
+            };
             let elbow = self.limb_point(cfg, i, &cfg.limbs[i].elbow);
-            out[8 + i] = BodyPose { origin: elbow, rotation: link_frame(gm), axis: n, angle: gm, com: Vector3::zeros() };
+            out[8 + i] = BodyPose {
+                origin: elbow,
+                rotation: link_frame(gm),
+                axis: n,
+                angle: gm,
+                com: Vector3::zeros(),
+            };
         }
         let x = &cfg.pose;
         let rz = *Rotation3::from_axis_angle(&Vector3::z_axis(), x[3]).matrix();
-        out[10] = BodyPose { origin: Vector3::new(x[0], x[1], x[2]), rotation: rz, axis: Vector3::z(), angle: x[3], com: Vector3::zeros() };
+        out[10] = BodyPose {
+            origin: Vector3::new(x[0], x[1], x[2]),
+            rotation: rz,
+            axis: Vector3::z(),
+            angle: x[3],
+            com: Vector3::zeros(),
+        };
         for (pose, body) in out.iter_mut().zip(&self.bodies) {
             pose.com = pose.origin + pose.rotation * body.com;
         }
@@ -276,12 +346,29 @@ impl BodySet {
         let k = &self.kin;
         let ku = k.p / (4.0 * PI);
         let kt = 0.5 / k.gear_ratio;
-        let pose = [jinv.row(0).into_owned(), jinv.row(1).into_owned(), jinv.row(2).into_owned(), jinv.row(3).into_owned()];
+        let pose = [
+            jinv.row(0).into_owned(),
+            jinv.row(1).into_owned(),
+            jinv.row(2).into_owned(),
+            jinv.row(3).into_owned(),
+        ];
         let c = k.c();
-        let u = [RowVector4::new(ku, -ku, 0.0, 0.0), RowVector4::new(0.0, 0.0, ku, -ku)];
-        let chi = [RowVector4::new(0.5, 0.5, 0.0, 0.0), RowVector4::new(0.0, 0.0, 0.5, 0.5)];
-        let vartheta = [RowVector4::new(kt, kt, 0.0, 0.0), -RowVector4::new(0.0, 0.0, kt, kt)];
-        let collar = [[pose[1], pose[2] - pose[3] * c], [pose[0], pose[2] + pose[3] * c]];
+        let u = [
+            RowVector4::new(ku, -ku, 0.0, 0.0),
+            RowVector4::new(0.0, 0.0, ku, -ku),
+        ];
+        let chi = [
+            RowVector4::new(0.5, 0.5, 0.0, 0.0),
+            RowVector4::new(0.0, 0.0, 0.5, 0.5),
+        ];
+        let vartheta = [
+            RowVector4::new(kt, kt, 0.0, 0.0),
+            -RowVector4::new(0.0, 0.0, kt, kt),
+        ];
+        let collar = [
+            [pose[1], pose[2] - pose[3] * c],
+            [pose[0], pose[2] + pose[3] * c],
+        ];
         let mut elbow = [[RowVector4::zeros(); 2]; 2];
         let mut gamma = [RowVector4::zeros(); 2];
         let l2 = k.l * k.l;
@@ -292,19 +379,45 @@ impl BodySet {
             let wd = [collar[i][0] - elbow[i][0], collar[i][1] - elbow[i][1]];
             gamma[i] = (wd[1] * w.x - wd[0] * w.y) / l2;
         }
-        Rates { u, chi, vartheta, elbow, gamma, pose }
+        Rates {
+            u,
+            chi,
+            vartheta,
+            elbow,
+            gamma,
+            pose,
+        }
     }
 
     /// Intermediate rates (values) and their accelerations with `Psi_ddot = 0`, i.e. the
     /// velocity-product parts of the accelerations, in closed form.
-    fn rate_bias(&self, cfg: &Configuration, jinv: &Matrix4<f64>, psi_d: &Joints) -> (Rates<f64>, Rates<f64>) {
+    fn rate_bias(
+        &self,
+        cfg: &Configuration,
+        jinv: &Matrix4<f64>,
+        psi_d: &Joints,
+    ) -> (Rates<f64>, Rates<f64>) {
         let k = &self.kin;
         let d_d = k.drive_outputs(psi_d);
         let xd = jinv * psi_d;
         // x_ddot with Psi_ddot = 0: -J^-1 J_dot x_dot.
         let xdd = self.pose_acceleration_bias(cfg, &xd);
-        let mut vals = Rates { u: [d_d[0], d_d[2]], chi: [0.0; 2], vartheta: [d_d[1], -d_d[3]], elbow: [[0.0; 2]; 2], gamma: [0.0; 2], pose: xd.into() };
-        let mut bias = Rates { u: [0.0; 2], chi: [0.0; 2], vartheta: [0.0; 2], elbow: [[0.0; 2]; 2], gamma: [0.0; 2], pose: xdd.into() };
+        let mut vals = Rates {
+            u: [d_d[0], d_d[2]],
+            chi: [0.0; 2],
+            vartheta: [d_d[1], -d_d[3]],
+            elbow: [[0.0; 2]; 2],
+            gamma: [0.0; 2],
+            pose: xd.into(),
+        };
+        let mut bias = Rates {
+            u: [0.0; 2],
+            chi: [0.0; 2],
+            vartheta: [0.0; 2],
+            elbow: [[0.0; 2]; 2],
+            gamma: [0.0; 2],
+            pose: xdd.into(),
+        };
         let l2 = k.l * k.l;
         for i in 0..2 {
             vals.chi[i] = 0.5 * (psi_d[2 * i] + psi_d[2 * i + 1]);
@@ -339,7 +452,12 @@ impl BodySet {
             let wd = pd - Vector2::new(-lc.elbow.y, lc.elbow.x) * vd;
             *h = -(vd * vd * w.dot(&lc.elbow) + wd.norm_squared()) / w.y;
         }
-        Pose::new(0.0, 0.0, 0.5 * (hdd[0] + hdd[1]), (hdd[1] - hdd[0]) / (2.0 * k.c()))
+        Pose::new(
+            0.0,
+            0.0,
+            0.5 * (hdd[0] + hdd[1]),
+            (hdd[1] - hdd[0]) / (2.0 * k.c()),
+        )
     }
 
     /// World vector of a limb-plane vector `(a, h)` of limb `i`.
@@ -351,14 +469,29 @@ impl BodySet {
     /// Rotation axis and frame orientation of every body (`None` where the centre of mass is on
     /// the axis and the orientation does not matter). Arm and forearm frames come from the
     /// limb geometry without trigonometry.
-    fn orientations(&self, cfg: &Configuration) -> [(Vector3<f64>, Option<Matrix3<f64>>); N_BODIES] {
+    fn orientations(
+        &self,
+        cfg: &Configuration,
+    ) -> [(Vector3<f64>, Option<Matrix3<f64>>); N_BODIES] {
         let mut out = [(Vector3::z(), None); N_BODIES];
         for i in 0..2 {
             let (e, n, a) = limb_axes(i);
-            let about = |ang: f64| Some(*Rotation3::from_axis_angle(&Unit::new_unchecked(e), ang).matrix());
+            let about =
+                |ang: f64| Some(*Rotation3::from_axis_angle(&Unit::new_unchecked(e), ang).matrix());
             let chi = 0.5 * (cfg.psi[2 * i] + cfg.psi[2 * i + 1]);
-            for (b, ang) in [(2 * i, cfg.psi[2 * i]), (2 * i + 1, cfg.psi[2 * i + 1]), (4 + i, chi)] {
-                out[b] = (e, if self.com_on_axis[b] { None } else { about(ang) });
+            for (b, ang) in [
+                (2 * i, cfg.psi[2 * i]),
+                (2 * i + 1, cfg.psi[2 * i + 1]),
+                (4 + i, chi),
+            ] {
+                out[b] = (
+                    e,
+                    if self.com_on_axis[b] {
+                        None
+                    } else {
+                        about(ang)
+                    },
+                );
             }
             let frame = |dir: Vector2<f64>| {
                 let b = a * dir.x + Vector3::z() * dir.y;
@@ -368,7 +501,11 @@ impl BodySet {
             out[6 + i] = (n, frame(lc.elbow / self.kin.r));
             out[8 + i] = (n, frame(lc.forearm() / self.kin.l));
         }
-        let pm = if self.com_on_axis[10] { None } else { Some(*Rotation3::from_axis_angle(&Vector3::z_axis(), cfg.pose[3]).matrix()) };
+        let pm = if self.com_on_axis[10] {
+            None
+        } else {
+            Some(*Rotation3::from_axis_angle(&Vector3::z_axis(), cfg.pose[3]).matrix())
+        };
         out[10] = (Vector3::z(), pm);
         out
     }
@@ -403,7 +540,9 @@ impl BodySet {
                 8 | 9 => {
                     let i = b - 8;
                     let (e, _, a) = limb_axes(i);
-                    let o = rows3(&e, &rows.u[i]) + rows3(&a, &rows.elbow[i][0]) + rows3(&Vector3::z(), &rows.elbow[i][1]);
+                    let o = rows3(&e, &rows.u[i])
+                        + rows3(&a, &rows.elbow[i][0])
+                        + rows3(&Vector3::z(), &rows.elbow[i][1]);
                     (rows.gamma[i], o)
                 }
                 _ => {
@@ -413,14 +552,28 @@ impl BodySet {
                 }
             };
             let velocity = origin + k.cross(&rho) * omega;
-            BodyState { axis: k, rho, axial_inertia: self.axial[b], omega_row: omega, velocity }
+            BodyState {
+                axis: k,
+                rho,
+                axial_inertia: self.axial[b],
+                omega_row: omega,
+                velocity,
+            }
         });
-        BodyStates { body: out, jacobian_inverse: jinv }
+        BodyStates {
+            body: out,
+            jacobian_inverse: jinv,
+        }
     }
 
     /// `T_i_dot Psi_dot` of every body in factored form: the angular and centre-of-mass
     /// accelerations with `Psi_ddot = 0`, `(omega_dot about k, a)` (rad/s^2, m/s^2), closed form.
-    pub fn acceleration_bias(&self, cfg: &Configuration, states: &BodyStates, psi_d: &Joints) -> [(f64, Vector3<f64>); N_BODIES] {
+    pub fn acceleration_bias(
+        &self,
+        cfg: &Configuration,
+        states: &BodyStates,
+        psi_d: &Joints,
+    ) -> [(f64, Vector3<f64>); N_BODIES] {
         let (v, a) = self.rate_bias(cfg, &states.jacobian_inverse, psi_d);
         let mut out = [(0.0, Vector3::zeros()); N_BODIES];
         for b in 0..N_BODIES {
@@ -434,7 +587,11 @@ impl BodySet {
                     let i = b - 8;
                     (v.gamma[i], a.gamma[i], Self::plane_vector(i, a.elbow[i]))
                 }
-                _ => (v.pose[3], a.pose[3], Vector3::new(a.pose[0], a.pose[1], a.pose[2])),
+                _ => (
+                    v.pose[3],
+                    a.pose[3],
+                    Vector3::new(a.pose[0], a.pose[1], a.pose[2]),
+                ),
             };
             let k = &s.axis;
             let kr = k.cross(&s.rho);
@@ -444,7 +601,12 @@ impl BodySet {
     }
 
     /// `T_i_dot Psi_dot` of every body: the twist rate `[omega_dot; a]` with `Psi_ddot = 0`.
-    pub fn twist_rate_bias(&self, cfg: &Configuration, states: &BodyStates, psi_d: &Joints) -> [Vector6<f64>; N_BODIES] {
+    pub fn twist_rate_bias(
+        &self,
+        cfg: &Configuration,
+        states: &BodyStates,
+        psi_d: &Joints,
+    ) -> [Vector6<f64>; N_BODIES] {
         let parts = self.acceleration_bias(cfg, states, psi_d);
         let mut out = [Vector6::zeros(); N_BODIES];
         for ((o, s), (wd, acc)) in out.iter_mut().zip(&states.body).zip(&parts) {
@@ -457,7 +619,12 @@ impl BodySet {
     /// The full `T_i_dot` (6x4) of every body along `Psi_dot`, by polarisation of the symmetric
     /// bilinear map `B(a, b) = T_dot(a) b`: `T_dot(psi_d) e_k = (B(psi_d + e_k) - B(psi_d) - B(e_k)) / 2`
     /// with `B(v) = T_dot(v) v` from [`BodySet::twist_rate_bias`]. Exact (quadratic identity).
-    pub fn twist_shaping_dot(&self, cfg: &Configuration, states: &BodyStates, psi_d: &Joints) -> [Matrix6x4<f64>; N_BODIES] {
+    pub fn twist_shaping_dot(
+        &self,
+        cfg: &Configuration,
+        states: &BodyStates,
+        psi_d: &Joints,
+    ) -> [Matrix6x4<f64>; N_BODIES] {
         let b0 = self.twist_rate_bias(cfg, states, psi_d);
         let mut out = [Matrix6x4::zeros(); N_BODIES];
         for c in 0..4 {
@@ -476,7 +643,8 @@ impl BodySet {
     pub fn mass_matrix(&self, states: &BodyStates) -> Matrix4<f64> {
         let mut m = Matrix4::zeros();
         for (s, props) in states.body.iter().zip(&self.bodies) {
-            m += s.omega_row.transpose() * s.omega_row * s.axial_inertia + s.velocity.transpose() * s.velocity * props.mass;
+            m += s.omega_row.transpose() * s.omega_row * s.axial_inertia
+                + s.velocity.transpose() * s.velocity * props.mass;
         }
         m
     }

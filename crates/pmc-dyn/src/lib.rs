@@ -22,4 +22,6 @@ pub use error::DynError;
 pub use model::{DynOptions, Dynamics, TorqueBreakdown, Wrench};
 pub use rk4::rk4_step;
 pub use simulate::{simulate_open_loop, OpenLoopRun, State};
-pub use torques::{adept_check, adept_frequency_limit, highest_frequency, torque_trajectory, MotorCheck};
+pub use torques::{
+    adept_check, adept_frequency_limit, highest_frequency, torque_trajectory, MotorCheck,
+};

@@ -42,7 +42,11 @@ pub struct DynOptions {
 
 impl Default for DynOptions {
     fn default() -> Self {
-        DynOptions { coulomb: false, coulomb_smoothing: 0.05, external_wrench: None }
+        DynOptions {
+            coulomb: false,
+            coulomb_smoothing: 0.05,
+            external_wrench: None,
+        }
     }
 }
 
@@ -135,7 +139,12 @@ impl Dynamics {
     /// Per body, with `T_i = [k omega_row; V]`: the inertial part is
     /// `omega_row' J_k (omega_row . Psi_ddot) + m V' V Psi_ddot` and the velocity-product part
     /// `omega_row' J_k omega_dot_b + m V' a_b`, `(omega_dot_b, a_b) = T_i_dot Psi_dot`.
-    pub fn inverse_dynamics_at(&self, cfg: &Configuration, psi_d: &Joints, psi_dd: &Joints) -> TorqueBreakdown {
+    pub fn inverse_dynamics_at(
+        &self,
+        cfg: &Configuration,
+        psi_d: &Joints,
+        psi_dd: &Joints,
+    ) -> TorqueBreakdown {
         let states = self.bodies.states(cfg);
         let bias = self.bodies.acceleration_bias(cfg, &states, psi_d);
         let mut inertial = Joints::zeros();
@@ -144,20 +153,37 @@ impl Dynamics {
         for ((s, props), (wd_b, a_b)) in states.body.iter().zip(&self.bodies.bodies).zip(&bias) {
             let vt = s.velocity.transpose();
             let wt = s.omega_row.transpose();
-            inertial += wt * (s.axial_inertia * s.omega_row.dot(&psi_dd.transpose())) + vt * (s.velocity * psi_dd * props.mass);
+            inertial += wt * (s.axial_inertia * s.omega_row.dot(&psi_dd.transpose()))
+                + vt * (s.velocity * psi_dd * props.mass);
             velocity_product += wt * (s.axial_inertia * wd_b) + vt * (a_b * props.mass);
             gamma += vt * (self.gravity * props.mass);
         }
-        let eta = if self.options.external_wrench.is_some() { self.applied(cfg, &states).1 } else { Joints::zeros() };
+        let eta = if self.options.external_wrench.is_some() {
+            self.applied(cfg, &states).1
+        } else {
+            Joints::zeros()
+        };
         let friction = self.friction_torque(psi_d);
         let gravity = -gamma;
         let external = -eta;
         let total = inertial + velocity_product + gravity + friction + external;
-        TorqueBreakdown { inertial, velocity_product, gravity, friction, external, total }
+        TorqueBreakdown {
+            inertial,
+            velocity_product,
+            gravity,
+            friction,
+            external,
+            total,
+        }
     }
 
     /// Inverse dynamics from motor angles, speeds and accelerations: motor torques (N m).
-    pub fn inverse_dynamics(&self, psi: &Joints, psi_d: &Joints, psi_dd: &Joints) -> Result<TorqueBreakdown, DynError> {
+    pub fn inverse_dynamics(
+        &self,
+        psi: &Joints,
+        psi_d: &Joints,
+        psi_dd: &Joints,
+    ) -> Result<TorqueBreakdown, DynError> {
         check_finite("psi_d", psi_d)?;
         check_finite("psi_dd", psi_dd)?;
         let cfg = self.configuration(psi)?;
@@ -182,7 +208,13 @@ impl Dynamics {
         let tdot = self.bodies.twist_shaping_dot(cfg, &states, psi_d);
         let poses = self.bodies.poses(cfg);
         let mut c = Matrix4::zeros();
-        for (((s, props), td), pose) in states.body.iter().zip(&self.bodies.bodies).zip(&tdot).zip(&poses) {
+        for (((s, props), td), pose) in states
+            .body
+            .iter()
+            .zip(&self.bodies.bodies)
+            .zip(&tdot)
+            .zip(&poses)
+        {
             let t_shape = s.t_shape();
             let inertia = pose.rotation * props.inertia * pose.rotation.transpose();
             let t = t_shape * psi_d;
@@ -191,19 +223,31 @@ impl Dynamics {
             let tv = t_shape.fixed_view::<3, 4>(3, 0);
             let tdw = td.fixed_view::<3, 4>(0, 0);
             let tdv = td.fixed_view::<3, 4>(3, 0);
-            c += tw.transpose() * (inertia * tdw + omega * inertia * tw) + tv.transpose() * tdv * props.mass;
+            c += tw.transpose() * (inertia * tdw + omega * inertia * tw)
+                + tv.transpose() * tdv * props.mass;
         }
         c
     }
 
     /// Forward dynamics at a configuration: `Psi_ddot = I^-1 (tau - bias)`, bias being the
     /// inverse dynamics at `Psi_ddot = 0`. Allocation-free (fixed-size Cholesky).
-    pub fn forward_dynamics_at(&self, cfg: &Configuration, psi_d: &Joints, tau: &Joints) -> Result<Joints, DynError> {
+    pub fn forward_dynamics_at(
+        &self,
+        cfg: &Configuration,
+        psi_d: &Joints,
+        tau: &Joints,
+    ) -> Result<Joints, DynError> {
         let states = self.bodies.states(cfg);
         let bias = self.bodies.acceleration_bias(cfg, &states, psi_d);
         let mut m = Matrix4::zeros();
         let mut h = Joints::zeros();
-        for (b, ((s, props), (wd_b, a_b))) in states.body.iter().zip(&self.bodies.bodies).zip(&bias).enumerate() {
+        for (b, ((s, props), (wd_b, a_b))) in states
+            .body
+            .iter()
+            .zip(&self.bodies.bodies)
+            .zip(&bias)
+            .enumerate()
+        {
             if b < 4 && self.bodies.screw_is_pure_rotor(b) {
                 // A screw whose centre of mass is on its axis: T = [e_b; 0], no bias, no weight.
                 m[(b, b)] += s.axial_inertia;
@@ -211,18 +255,26 @@ impl Dynamics {
             }
             let wt = s.omega_row.transpose();
             m += wt * s.omega_row * s.axial_inertia + s.velocity.tr_mul(&s.velocity) * props.mass;
-            h += wt * (s.axial_inertia * wd_b) + s.velocity.tr_mul(&((a_b - self.gravity) * props.mass));
+            h += wt * (s.axial_inertia * wd_b)
+                + s.velocity.tr_mul(&((a_b - self.gravity) * props.mass));
         }
         if self.options.external_wrench.is_some() {
             h -= self.applied(cfg, &states).1;
         }
         h += self.friction_torque(psi_d);
-        let chol = m.cholesky().ok_or(DynError::MassMatrixNotPositive { psi: cfg.psi.into() })?;
+        let chol = m.cholesky().ok_or(DynError::MassMatrixNotPositive {
+            psi: cfg.psi.into(),
+        })?;
         Ok(chol.solve(&(tau - h)))
     }
 
     /// Forward dynamics from motor angles, speeds and torques: motor accelerations (rad/s^2).
-    pub fn forward_dynamics(&self, psi: &Joints, psi_d: &Joints, tau: &Joints) -> Result<Joints, DynError> {
+    pub fn forward_dynamics(
+        &self,
+        psi: &Joints,
+        psi_d: &Joints,
+        tau: &Joints,
+    ) -> Result<Joints, DynError> {
         check_finite("psi_d", psi_d)?;
         check_finite("tau", tau)?;
         let cfg = self.configuration(psi)?;
@@ -238,7 +290,11 @@ impl Dynamics {
     /// world origin).
     pub fn potential_energy_at(&self, cfg: &Configuration) -> f64 {
         let poses = self.bodies.poses(cfg);
-        poses.iter().zip(&self.bodies.bodies).map(|(p, b)| -b.mass * self.gravity.dot(&p.com)).sum()
+        poses
+            .iter()
+            .zip(&self.bodies.bodies)
+            .map(|(p, b)| -b.mass * self.gravity.dot(&p.com))
+            .sum()
     }
 }
 
@@ -246,6 +302,9 @@ pub(crate) fn check_finite(what: &'static str, v: &Joints) -> Result<(), DynErro
     if v.iter().all(|x| x.is_finite()) {
         Ok(())
     } else {
-        Err(DynError::NonFinite { what, values: (*v).into() })
+        Err(DynError::NonFinite {
+            what,
+            values: (*v).into(),
+        })
     }
 }

@@ -32,7 +32,9 @@ mod tests {
         let run = |steps: usize| {
             let h = 2.0 / steps as f64;
             let mut x = Vector2::new(1.0, 0.0);
-            let mut f = |_t: f64, s: &Vector2<f64>| -> Result<Vector2<f64>, ()> { Ok(Vector2::new(s[1], -s[0])) };
+            let mut f = |_t: f64, s: &Vector2<f64>| -> Result<Vector2<f64>, ()> {
+                Ok(Vector2::new(s[1], -s[0]))
+            };
             for k in 0..steps {
                 x = rk4_step(&mut f, k as f64 * h, &x, h).unwrap();
             }

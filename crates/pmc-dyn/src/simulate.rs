@@ -19,7 +19,10 @@ pub fn state(psi: &Joints, psi_d: &Joints) -> State {
 
 /// Motor angles and speeds of a state.
 pub fn split(x: &State) -> (Joints, Joints) {
-    (x.fixed_rows::<4>(0).into_owned(), x.fixed_rows::<4>(4).into_owned())
+    (
+        x.fixed_rows::<4>(0).into_owned(),
+        x.fixed_rows::<4>(4).into_owned(),
+    )
 }
 
 impl Dynamics {
@@ -56,10 +59,18 @@ pub fn simulate_open_loop(
     steps: usize,
 ) -> Result<OpenLoopRun, DynError> {
     if !(dt.is_finite() && dt > 0.0) {
-        return Err(DynError::Invalid { key: "dt", value: dt, reason: "must be positive and finite" });
+        return Err(DynError::Invalid {
+            key: "dt",
+            value: dt,
+            reason: "must be positive and finite",
+        });
     }
     let mut x = state(psi0, psi_d0);
-    let mut run = OpenLoopRun { t: Vec::with_capacity(steps + 1), psi: Vec::with_capacity(steps + 1), psi_d: Vec::with_capacity(steps + 1) };
+    let mut run = OpenLoopRun {
+        t: Vec::with_capacity(steps + 1),
+        psi: Vec::with_capacity(steps + 1),
+        psi_d: Vec::with_capacity(steps + 1),
+    };
     run.t.push(0.0);
     run.psi.push(*psi0);
     run.psi_d.push(*psi_d0);
@@ -67,9 +78,17 @@ pub fn simulate_open_loop(
         let t = k as f64 * dt;
         let (psi, psi_d) = split(&x);
         let tau = torque(t, &psi, &psi_d);
-        let diverged = |reason: String| DynError::Diverged { t, psi: psi.into(), psi_d: psi_d.into(), reason };
+        let diverged = |reason: String| DynError::Diverged {
+            t,
+            psi: psi.into(),
+            psi_d: psi_d.into(),
+            reason,
+        };
         if !tau.iter().all(|v| v.is_finite()) {
-            return Err(diverged(format!("torque {:?} N m is not finite", tau.as_slice())));
+            return Err(diverged(format!(
+                "torque {:?} N m is not finite",
+                tau.as_slice()
+            )));
         }
         let mut f = |_t: f64, s: &State| dynamics.state_derivative(s, &tau);
         x = rk4_step(&mut f, t, &x, dt).map_err(|e| diverged(e.to_string()))?;

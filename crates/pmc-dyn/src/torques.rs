@@ -10,12 +10,19 @@ use crate::error::DynError;
 use crate::model::{Dynamics, TorqueBreakdown};
 
 /// Inverse dynamics at every sample of a joint trajectory (configuration by forward kinematics).
-pub fn torque_trajectory(dynamics: &Dynamics, traj: &JointTrajectory) -> Result<Vec<TorqueBreakdown>, DynError> {
+pub fn torque_trajectory(
+    dynamics: &Dynamics,
+    traj: &JointTrajectory,
+) -> Result<Vec<TorqueBreakdown>, DynError> {
     let mut out = Vec::with_capacity(traj.len());
     for k in 0..traj.len() {
         let cfg = dynamics
             .configuration(&traj.psi()[k])
-            .map_err(|source| DynError::AtSample { index: k, t: traj.t()[k], source })?;
+            .map_err(|source| DynError::AtSample {
+                index: k,
+                t: traj.t()[k],
+                source,
+            })?;
         out.push(dynamics.inverse_dynamics_at(&cfg, &traj.psi_d()[k], &traj.psi_dd()[k]));
     }
     Ok(out)
@@ -26,7 +33,8 @@ pub fn rms(t: &[f64], values: &[Joints]) -> Joints {
     let mut acc = Joints::zeros();
     for k in 1..t.len() {
         let dt = t[k] - t[k - 1];
-        acc += (values[k].component_mul(&values[k]) + values[k - 1].component_mul(&values[k - 1])) * (0.5 * dt);
+        acc += (values[k].component_mul(&values[k]) + values[k - 1].component_mul(&values[k - 1]))
+            * (0.5 * dt);
     }
     (acc / (t[t.len() - 1] - t[0])).map(f64::sqrt)
 }
@@ -73,7 +81,9 @@ impl MotorCheck {
         let ptr = ratio(peak, motor.peak_torque);
         let rtr = ratio(rms_t, motor.rated_torque);
         let sr = ratio(speed, motor.max_speed);
-        let hardest = (0..4).max_by(|&a, &b| ptr[a].total_cmp(&ptr[b])).unwrap_or(0);
+        let hardest = (0..4)
+            .max_by(|&a, &b| ptr[a].total_cmp(&ptr[b]))
+            .unwrap_or(0);
         let within = (0..4).all(|m| ptr[m] <= 1.0 && rtr[m] <= 1.0 && sr[m] <= 1.0);
         MotorCheck {
             peak_torque: peak,
@@ -91,7 +101,10 @@ impl MotorCheck {
     /// The largest of the peak-torque and speed ratios: above 1, some motor is out of its
     /// instantaneous limits.
     pub fn peak_ratio(&self) -> f64 {
-        self.peak_torque_ratio.iter().chain(&self.speed_ratio).fold(0.0_f64, |m, &v| m.max(v))
+        self.peak_torque_ratio
+            .iter()
+            .chain(&self.speed_ratio)
+            .fold(0.0_f64, |m, &v| m.max(v))
     }
 }
 
@@ -99,7 +112,11 @@ impl MotorCheck {
 /// `f` (peak torque or speed over its limit): a geometric scan brackets the crossing, bisection
 /// refines it to `tol` (Hz). `None` if even the lowest frequency tried (`f_max / 1024`) is over
 /// the limit; `f_max` if the limit is never reached.
-pub fn highest_frequency<E>(mut ratio: impl FnMut(f64) -> Result<f64, E>, f_max: f64, tol: f64) -> Result<Option<f64>, E> {
+pub fn highest_frequency<E>(
+    mut ratio: impl FnMut(f64) -> Result<f64, E>,
+    f_max: f64,
+    tol: f64,
+) -> Result<Option<f64>, E> {
     let mut lo = f_max / 1024.0;
     if ratio(lo)? > 1.0 {
         return Ok(None);
@@ -127,11 +144,23 @@ pub fn highest_frequency<E>(mut ratio: impl FnMut(f64) -> Result<f64, E>, f_max:
 }
 
 /// Motor checks of the Adept cycle `template` run at frequency `f`, sampled at `samples` points.
-pub fn adept_check(dynamics: &Dynamics, motor: &Motor, template: &AdeptCycle, f: f64, samples: usize) -> Result<MotorCheck, DynError> {
+pub fn adept_check(
+    dynamics: &Dynamics,
+    motor: &Motor,
+    template: &AdeptCycle,
+    f: f64,
+    samples: usize,
+) -> Result<MotorCheck, DynError> {
     let kin: &Kinematics = &dynamics.bodies.kin;
-    let cycle = AdeptCycle { frequency: f, ..template.clone() };
+    let cycle = AdeptCycle {
+        frequency: f,
+        ..template.clone()
+    };
     let traj = cycle.sample(samples)?.to_joint(kin)?;
-    let tau: Vec<Joints> = torque_trajectory(dynamics, &traj)?.iter().map(|b| b.total).collect();
+    let tau: Vec<Joints> = torque_trajectory(dynamics, &traj)?
+        .iter()
+        .map(|b| b.total)
+        .collect();
     Ok(MotorCheck::new(motor, traj.t(), traj.psi_d(), &tau))
 }
 
@@ -148,14 +177,32 @@ pub struct FrequencyLimit {
 
 /// Search the Adept-cycle frequency at which the first motor exceeds its peak torque, and the
 /// one at which the first exceeds its maximum speed (up to `f_max`, to 1e-3 Hz).
-pub fn adept_frequency_limit(dynamics: &Dynamics, motor: &Motor, template: &AdeptCycle, samples: usize, f_max: f64) -> Result<FrequencyLimit, DynError> {
-    let torque = |f: f64| adept_check(dynamics, motor, template, f, samples).map(|c| c.peak_torque_ratio.iter().fold(0.0_f64, |m, &v| m.max(v)));
-    let speed = |f: f64| adept_check(dynamics, motor, template, f, samples).map(|c| c.speed_ratio.iter().fold(0.0_f64, |m, &v| m.max(v)));
+pub fn adept_frequency_limit(
+    dynamics: &Dynamics,
+    motor: &Motor,
+    template: &AdeptCycle,
+    samples: usize,
+    f_max: f64,
+) -> Result<FrequencyLimit, DynError> {
+    let torque = |f: f64| {
+        adept_check(dynamics, motor, template, f, samples)
+            .map(|c| c.peak_torque_ratio.iter().fold(0.0_f64, |m, &v| m.max(v)))
+    };
+    let speed = |f: f64| {
+        adept_check(dynamics, motor, template, f, samples)
+            .map(|c| c.speed_ratio.iter().fold(0.0_f64, |m, &v| m.max(v)))
+    };
     let ft = highest_frequency(torque, f_max, 1e-3)?;
     let fs = highest_frequency(speed, f_max, 1e-3)?;
     let first_motor = match ft {
-        Some(f) if f < f_max => Some(adept_check(dynamics, motor, template, f + 2e-3, samples)?.hardest_motor),
+        Some(f) if f < f_max => {
+            Some(adept_check(dynamics, motor, template, f + 2e-3, samples)?.hardest_motor)
+        }
         _ => None,
     };
-    Ok(FrequencyLimit { peak_torque_frequency: ft, speed_frequency: fs, first_motor })
+    Ok(FrequencyLimit {
+        peak_torque_frequency: ft,
+        speed_frequency: fs,
+        first_motor,
+    })
 }

@@ -56,7 +56,10 @@ fn potential_energy(dynamics: &Dynamics, x: &Pose) -> f64 {
 fn torque_at(dynamics: &Dynamics, cycle: &AdeptCycle, t: f64) -> (Joints, Joints) {
     let (x, xd, xdd) = cycle.pose(t);
     let js = dynamics.bodies.kin.joint_state(&x, &xd, &xdd).unwrap();
-    let tau = dynamics.inverse_dynamics(&js.psi, &js.psi_d, &js.psi_dd).unwrap().total;
+    let tau = dynamics
+        .inverse_dynamics(&js.psi, &js.psi_d, &js.psi_dd)
+        .unwrap()
+        .total;
     (tau, js.psi_d)
 }
 
@@ -68,7 +71,10 @@ fn power_balance_along_the_adept_cycle() {
         let cycle = AdeptCycle::at_frequency(f);
         let period = cycle.period();
         let (h_v, h_e) = (1e-6 * period, 1e-4 * period);
-        let energy = |t: f64| kinetic_energy_fd(&dynamics, &cycle, t, h_v) + potential_energy(&dynamics, &cycle.pose(t).0);
+        let energy = |t: f64| {
+            kinetic_energy_fd(&dynamics, &cycle, t, h_v)
+                + potential_energy(&dynamics, &cycle.pose(t).0)
+        };
         let mut worst = 0.0_f64;
         let mut scale = 0.0_f64;
         for k in 0..200 {
@@ -78,12 +84,17 @@ fn power_balance_along_the_adept_cycle() {
             let (tau, psi_d) = torque_at(&dynamics, &cycle, t);
             let power = tau.dot(&psi_d);
             // Fourth-order central difference.
-            let de_dt = (8.0 * (energy(t + h_e) - energy(t - h_e)) - (energy(t + 2.0 * h_e) - energy(t - 2.0 * h_e))) / (12.0 * h_e);
+            let de_dt = (8.0 * (energy(t + h_e) - energy(t - h_e))
+                - (energy(t + 2.0 * h_e) - energy(t - 2.0 * h_e)))
+                / (12.0 * h_e);
             let dissipated = params.motor.viscous_damping * psi_d.norm_squared();
             worst = worst.max((power - de_dt - dissipated).abs());
             scale = scale.max(power.abs());
         }
-        assert!(worst < 1e-5 * scale, "f = {f}: power balance off by {worst} W (peak power {scale} W)");
+        assert!(
+            worst < 1e-5 * scale,
+            "f = {f}: power balance off by {worst} W (peak power {scale} W)"
+        );
     }
 }
 
@@ -102,7 +113,10 @@ fn zero_net_work_over_a_closed_frictionless_cycle() {
             work += tau.dot(&psi_d) * period / n as f64;
             gross += tau.dot(&psi_d).abs() * period / n as f64;
         }
-        assert!(work.abs() < 1e-9 * gross, "f = {f}: net work {work} J of gross {gross} J");
+        assert!(
+            work.abs() < 1e-9 * gross,
+            "f = {f}: net work {work} J of gross {gross} J"
+        );
     }
 }
 
@@ -118,7 +132,10 @@ fn mass_matrix_is_spd_and_forward_inverts_inverse() {
         assert!((m - m.transpose()).amax() < 1e-15 * m.amax(), "asymmetric");
         let eig = m.symmetric_eigen().eigenvalues;
         assert!(eig.min() > 0.0, "not positive definite: {eig}");
-        let tau = dynamics.inverse_dynamics(&js.psi, &js.psi_d, &js.psi_dd).unwrap().total;
+        let tau = dynamics
+            .inverse_dynamics(&js.psi, &js.psi_d, &js.psi_dd)
+            .unwrap()
+            .total;
         let back = dynamics.forward_dynamics(&js.psi, &js.psi_d, &tau).unwrap();
         let err = (back - js.psi_dd).amax() / js.psi_dd.amax().max(1.0);
         assert!(err < 1e-9, "forward(inverse) off by {err} (relative)");
@@ -133,7 +150,10 @@ fn torques_scale_with_the_square_of_the_frequency() {
         let s = k as f64 / 50.0;
         let (t1, _) = torque_at(&dynamics, &c1, s * c1.period());
         let (t3, _) = torque_at(&dynamics, &c3, s * c3.period());
-        assert!((t3 - t1 * 9.0).amax() < 1e-9 * t3.amax().max(1e-3), "phase {s}: {t1} vs {t3}");
+        assert!(
+            (t3 - t1 * 9.0).amax() < 1e-9 * t3.amax().max(1e-3),
+            "phase {s}: {t1} vs {t3}"
+        );
     }
 }
 
@@ -150,13 +170,20 @@ fn static_gravity_torque_matches_virtual_work() {
         for c in 0..4 {
             let mut e = Pose::zeros();
             e[c] = 1e-6;
-            dv[c] = (potential_energy(&dynamics, &(x + e)) - potential_energy(&dynamics, &(x - e))) / 2e-6;
+            dv[c] = (potential_energy(&dynamics, &(x + e)) - potential_energy(&dynamics, &(x - e)))
+                / 2e-6;
         }
         // Virtual work: tau . dPsi = dV with dPsi = J dx, so tau = J^-T dV/dx.
         let expected = kin.jacobian(&cfg).transpose().try_inverse().unwrap() * dv;
-        let tau = dynamics.inverse_dynamics(&cfg.psi, &Joints::zeros(), &Joints::zeros()).unwrap();
+        let tau = dynamics
+            .inverse_dynamics(&cfg.psi, &Joints::zeros(), &Joints::zeros())
+            .unwrap();
         assert!(tau.velocity_product.amax() == 0.0 && tau.inertial.amax() == 0.0);
-        assert!((tau.total - expected).amax() < 1e-7 * expected.amax(), "{} vs {expected}", tau.total);
+        assert!(
+            (tau.total - expected).amax() < 1e-7 * expected.amax(),
+            "{} vs {expected}",
+            tau.total
+        );
     }
 }
 
@@ -187,19 +214,36 @@ fn twist_shaping_matches_body_motion_and_its_derivative() {
         let js = kin.joint_state(&x, &xd, &xdd).unwrap();
         let cfg = kin.configuration(&x).unwrap();
         let states = dynamics.bodies.states(&cfg);
-        let (a, b) = (body_positions(&dynamics, &cycle.pose(t - h).0), body_positions(&dynamics, &cycle.pose(t + h).0));
+        let (a, b) = (
+            body_positions(&dynamics, &cycle.pose(t - h).0),
+            body_positions(&dynamics, &cycle.pose(t + h).0),
+        );
         let tdot = dynamics.bodies.twist_shaping_dot(&cfg, &states, &js.psi_d);
-        let sa = dynamics.bodies.states(&kin.configuration(&cycle.pose(t - h).0).unwrap());
-        let sb = dynamics.bodies.states(&kin.configuration(&cycle.pose(t + h).0).unwrap());
+        let sa = dynamics
+            .bodies
+            .states(&kin.configuration(&cycle.pose(t - h).0).unwrap());
+        let sb = dynamics
+            .bodies
+            .states(&kin.configuration(&cycle.pose(t + h).0).unwrap());
         for i in 0..N_BODIES {
             let twist = states[i].t_shape() * js.psi_d;
             let v = (b[i].0 - a[i].0) / (2.0 * h);
             let w = (b[i].1 - a[i].1) / (2.0 * h);
             let scale = twist.amax().max(1e-3);
-            assert!((twist.fixed_rows::<3>(3) - v).amax() < 1e-6 * scale, "body {i} velocity");
-            assert!((twist.fixed_rows::<3>(0) - states[i].axis * w).amax() < 1e-6 * scale, "body {i} angular velocity");
+            assert!(
+                (twist.fixed_rows::<3>(3) - v).amax() < 1e-6 * scale,
+                "body {i} velocity"
+            );
+            assert!(
+                (twist.fixed_rows::<3>(0) - states[i].axis * w).amax() < 1e-6 * scale,
+                "body {i} angular velocity"
+            );
             let fd = (sb[i].t_shape() - sa[i].t_shape()) / (2.0 * h);
-            assert!((tdot[i] - fd).amax() < 1e-5 * fd.amax().max(1.0), "body {i} T_dot\n{}\n{fd}", tdot[i]);
+            assert!(
+                (tdot[i] - fd).amax() < 1e-5 * fd.amax().max(1.0),
+                "body {i} T_dot\n{}\n{fd}",
+                tdot[i]
+            );
         }
     }
 }
@@ -215,7 +259,15 @@ fn rk4_conserves_energy_to_fourth_order() {
     let e0 = dynamics.kinetic_energy_at(&cfg, &psi_d0);
     let drift = |dt: f64| {
         let steps = (0.2 / dt).round() as usize;
-        let run = simulate_open_loop(&dynamics, &cfg.psi, &psi_d0, |_, _, _| Joints::zeros(), dt, steps).unwrap();
+        let run = simulate_open_loop(
+            &dynamics,
+            &cfg.psi,
+            &psi_d0,
+            |_, _, _| Joints::zeros(),
+            dt,
+            steps,
+        )
+        .unwrap();
         let (psi, psi_d) = (run.psi[steps], run.psi_d[steps]);
         let c = dynamics.configuration(&psi).unwrap();
         (dynamics.kinetic_energy_at(&c, &psi_d) - e0).abs() / e0
@@ -223,22 +275,47 @@ fn rk4_conserves_energy_to_fourth_order() {
     let (e1, e2) = (drift(4e-3), drift(2e-3));
     assert!(e2 < 1e-6, "energy drift {e2}");
     let ratio = e1 / e2;
-    assert!((10.0..24.0).contains(&ratio), "halving the step cut the energy error by {ratio} ({e1} -> {e2})");
+    assert!(
+        (10.0..24.0).contains(&ratio),
+        "halving the step cut the energy error by {ratio} ({e1} -> {e2})"
+    );
 }
 
 #[test]
 fn bad_input_gets_an_error() {
     let dynamics = Dynamics::new(&robot(true, true));
-    let psi = dynamics.bodies.kin.inverse(&AdeptCycle::default().pick()).unwrap();
+    let psi = dynamics
+        .bodies
+        .kin
+        .inverse(&AdeptCycle::default().pick())
+        .unwrap();
     let nan = Joints::new(0.0, f64::NAN, 0.0, 0.0);
-    assert!(dynamics.inverse_dynamics(&psi, &nan, &Joints::zeros()).unwrap_err().to_string().contains("psi_d"));
-    assert!(dynamics.inverse_dynamics(&nan, &Joints::zeros(), &Joints::zeros()).is_err());
-    assert!(dynamics.forward_dynamics(&psi, &Joints::zeros(), &nan).unwrap_err().to_string().contains("tau"));
+    assert!(dynamics
+        .inverse_dynamics(&psi, &nan, &Joints::zeros())
+        .unwrap_err()
+        .to_string()
+        .contains("psi_d"));
+    assert!(dynamics
+        .inverse_dynamics(&nan, &Joints::zeros(), &Joints::zeros())
+        .is_err());
+    assert!(dynamics
+        .forward_dynamics(&psi, &Joints::zeros(), &nan)
+        .unwrap_err()
+        .to_string()
+        .contains("tau"));
     // Motor angles that no pose of this robot has.
     let far = psi + Joints::new(0.0, 0.0, 1000.0, -1000.0); // drive 2 moved 9.5 m
     let e = dynamics.mass_matrix(&far).unwrap_err().to_string();
     assert!(e.contains("limb"), "{e}");
     // A free fall leaves the workspace: the simulation stops with time and state.
-    let e = simulate_open_loop(&dynamics, &psi, &Joints::zeros(), |_, _, _| Joints::zeros(), 1e-3, 5000).unwrap_err();
+    let e = simulate_open_loop(
+        &dynamics,
+        &psi,
+        &Joints::zeros(),
+        |_, _, _| Joints::zeros(),
+        1e-3,
+        5000,
+    )
+    .unwrap_err();
     assert!(e.to_string().contains("diverged at t ="), "{e}");
 }

@@ -14,15 +14,20 @@ fn joint_state(c: &mut Criterion) {
     // 1000 distinct states spread over the 1 Hz cycle, so that the branch pattern of the time
     // law (rest, vertical only, blend, horizontal) is sampled as it occurs.
     let cycle = AdeptCycle::at_frequency(1.0);
-    let states: Vec<(Pose, Pose, Pose)> = (0..1000).map(|k| cycle.pose(k as f64 / 1000.0)).collect();
+    let states: Vec<(Pose, Pose, Pose)> =
+        (0..1000).map(|k| cycle.pose(k as f64 / 1000.0)).collect();
     let mut g = c.benchmark_group("joint_state");
-    g.measurement_time(Duration::from_secs(3)).warm_up_time(Duration::from_secs(1)).sample_size(20);
+    g.measurement_time(Duration::from_secs(3))
+        .warm_up_time(Duration::from_secs(1))
+        .sample_size(20);
     g.throughput(Throughput::Elements(states.len() as u64));
     g.bench_function("adept_1000_samples", |b| {
         b.iter(|| {
             let mut acc = 0.0;
             for (x, xd, xdd) in &states {
-                let js = kin.joint_state(black_box(x), black_box(xd), black_box(xdd)).unwrap();
+                let js = kin
+                    .joint_state(black_box(x), black_box(xd), black_box(xdd))
+                    .unwrap();
                 acc += js.psi_dd[0];
             }
             black_box(acc)
@@ -37,9 +42,14 @@ fn to_joint(c: &mut Criterion) {
     let traj = AdeptCycle::at_frequency(3.0).sample(n).unwrap();
     let mut g = c.benchmark_group("to_joint");
     // ~20 ms per iteration: flat sampling keeps 20 samples within the 3 s budget.
-    g.measurement_time(Duration::from_secs(3)).warm_up_time(Duration::from_secs(1)).sample_size(20).sampling_mode(SamplingMode::Flat);
+    g.measurement_time(Duration::from_secs(3))
+        .warm_up_time(Duration::from_secs(1))
+        .sample_size(20)
+        .sampling_mode(SamplingMode::Flat);
     g.throughput(Throughput::Elements(n as u64));
-    g.bench_function("adept_100k_samples", |b| b.iter(|| black_box(traj.to_joint(black_box(&kin)).unwrap())));
+    g.bench_function("adept_100k_samples", |b| {
+        b.iter(|| black_box(traj.to_joint(black_box(&kin)).unwrap()))
+    });
     g.finish();
 }
 

@@ -52,7 +52,12 @@ impl Default for AdeptCycle {
         let half = 0.150;
         AdeptCycle {
             frequency: 1.0,
-            start: [0.30 - half * dir.cos(), 0.30 - half * dir.sin(), -0.42, PI / 2.0],
+            start: [
+                0.30 - half * dir.cos(),
+                0.30 - half * dir.sin(),
+                -0.42,
+                PI / 2.0,
+            ],
             direction: dir,
             width: 0.300,
             height: 0.025,
@@ -89,7 +94,10 @@ fn segment(t: f64, t0: f64, dur: f64) -> (f64, f64, f64) {
 impl AdeptCycle {
     /// The cycle at frequency `f` with the default geometry.
     pub fn at_frequency(frequency: f64) -> Self {
-        AdeptCycle { frequency, ..Default::default() }
+        AdeptCycle {
+            frequency,
+            ..Default::default()
+        }
     }
 
     /// Check every parameter; the error names it.
@@ -98,18 +106,31 @@ impl AdeptCycle {
         if !(self.frequency.is_finite() && self.frequency > 0.0) {
             return bad("frequency", self.frequency, "must be positive and finite");
         }
-        for (v, k) in self.start.iter().zip(["start[0]", "start[1]", "start[2]", "start[3]"]) {
+        for (v, k) in self
+            .start
+            .iter()
+            .zip(["start[0]", "start[1]", "start[2]", "start[3]"])
+        {
             if !v.is_finite() {
                 return bad(k, *v, "is not finite");
             }
         }
-        for (key, v) in [("direction", self.direction), ("width", self.width), ("height", self.height), ("turn", self.turn)] {
+        for (key, v) in [
+            ("direction", self.direction),
+            ("width", self.width),
+            ("height", self.height),
+            ("turn", self.turn),
+        ] {
             if !v.is_finite() {
                 return bad(key, v, "is not finite");
             }
         }
         if !(self.vertical_fraction > 0.0 && self.vertical_fraction <= 0.5) {
-            return bad("vertical_fraction", self.vertical_fraction, "must be in (0, 0.5]");
+            return bad(
+                "vertical_fraction",
+                self.vertical_fraction,
+                "must be in (0, 0.5]",
+            );
         }
         if !(self.overlap >= 0.0 && self.overlap < 1.0) {
             return bad("overlap", self.overlap, "must be in [0, 1)");
@@ -152,7 +173,11 @@ impl AdeptCycle {
             t += period;
         }
         // The way back is the way out reversed in time.
-        let (tau, dir) = if t <= half { (t, 1.0) } else { (period - t, -1.0) };
+        let (tau, dir) = if t <= half {
+            (t, 1.0)
+        } else {
+            (period - t, -1.0)
+        };
         let dv = self.vertical_fraction * half;
         let lag = dv * (1.0 - self.overlap);
         let dh = half - 2.0 * lag;
@@ -177,7 +202,11 @@ impl AdeptCycle {
         let (vy, ay) = rate(2);
         let (vz, az) = rate(3);
         let (vp, ap) = rate(4);
-        (x, Pose::new(vx, vy, vz, vp) * dir, Pose::new(ax, ay, az, ap))
+        (
+            x,
+            Pose::new(vx, vy, vz, vp) * dir,
+            Pose::new(ax, ay, az, ap),
+        )
     }
 
     /// The cycle sampled at `samples` instants from `t = 0` to `t = T` inclusive.
@@ -188,8 +217,20 @@ impl AdeptCycle {
         }
         let period = self.period();
         let n = samples - 1;
-        let t: Vec<f64> = (0..=n).map(|k| if k == n { period } else { period * k as f64 / n as f64 }).collect();
-        let (mut x, mut xd, mut xdd) = (Vec::with_capacity(samples), Vec::with_capacity(samples), Vec::with_capacity(samples));
+        let t: Vec<f64> = (0..=n)
+            .map(|k| {
+                if k == n {
+                    period
+                } else {
+                    period * k as f64 / n as f64
+                }
+            })
+            .collect();
+        let (mut x, mut xd, mut xdd) = (
+            Vec::with_capacity(samples),
+            Vec::with_capacity(samples),
+            Vec::with_capacity(samples),
+        );
         for &tk in &t {
             let (p, v, a) = self.pose(tk);
             x.push(p);

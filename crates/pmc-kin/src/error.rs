@@ -113,7 +113,9 @@ pub enum TrajectoryError {
         expected: usize,
     },
     /// Time does not increase strictly.
-    #[error("trajectory: time is not strictly increasing at sample {index}: t = {t} s after {t_prev} s")]
+    #[error(
+        "trajectory: time is not strictly increasing at sample {index}: t = {t} s after {t_prev} s"
+    )]
     NonMonotonicTime {
         /// Sample index (0-based).
         index: usize,

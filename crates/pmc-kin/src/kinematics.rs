@@ -140,7 +140,14 @@ impl Kinematics {
             axis_height: params.limb[i].axis_height,
             collar_offset: params.limb[i].collar_offset,
         };
-        Kinematics { r: g.r, l: g.l, p: g.p, q: g.q, gear_ratio: g.gear_ratio, limbs: [limb(0), limb(1)] }
+        Kinematics {
+            r: g.r,
+            l: g.l,
+            p: g.p,
+            q: g.q,
+            gear_ratio: g.gear_ratio,
+            limbs: [limb(0), limb(1)],
+        }
     }
 
     /// `q / (2 pi)`: collar height change per radian of `phi` (m/rad).
@@ -152,7 +159,10 @@ impl Kinematics {
     pub fn collar(&self, i: usize, x: &Pose) -> Vector2<f64> {
         let g = &self.limbs[i];
         let (a, sign) = if i == 0 { (x[1], -1.0) } else { (x[0], 1.0) };
-        Vector2::new(a + g.collar_offset[0], x[2] + g.collar_offset[1] + sign * self.c() * x[3] - g.axis_height)
+        Vector2::new(
+            a + g.collar_offset[0],
+            x[2] + g.collar_offset[1] + sign * self.c() * x[3] - g.axis_height,
+        )
     }
 
     /// Rate of the collar position of limb `i` for a pose rate `xd` (eq. 3d differentiated).
@@ -168,14 +178,21 @@ impl Kinematics {
     pub fn j_c(&self) -> Matrix4<f64> {
         let a = 2.0 * PI / self.p;
         let g = self.gear_ratio;
-        Matrix4::new(a, g, 0.0, 0.0, -a, g, 0.0, 0.0, 0.0, 0.0, a, g, 0.0, 0.0, -a, g)
+        Matrix4::new(
+            a, g, 0.0, 0.0, -a, g, 0.0, 0.0, 0.0, 0.0, a, g, 0.0, 0.0, -a, g,
+        )
     }
 
     /// `d = J_C^-1 Psi`: `u_i = p (psi_iL - psi_iR) / (4 pi)`, `theta_i = (psi_iL + psi_iR) / (2 G)`.
     pub fn drive_outputs(&self, psi: &Joints) -> Vector4<f64> {
         let k = self.p / (4.0 * PI);
         let g = 2.0 * self.gear_ratio;
-        Vector4::new(k * (psi[0] - psi[1]), (psi[0] + psi[1]) / g, k * (psi[2] - psi[3]), (psi[2] + psi[3]) / g)
+        Vector4::new(
+            k * (psi[0] - psi[1]),
+            (psi[0] + psi[1]) / g,
+            k * (psi[2] - psi[3]),
+            (psi[2] + psi[3]) / g,
+        )
     }
 
     /// Motor angles from the drive outputs, `Psi = J_C d`.
@@ -189,9 +206,17 @@ impl Kinematics {
     /// [`SINGULARITY_TOLERANCE`] of a singularity ([`KinError::Singular`]).
     pub fn configuration(&self, x: &Pose) -> Result<Configuration, KinError> {
         if !x.iter().all(|v| v.is_finite()) {
-            return Err(KinError::NonFinite { what: "pose", values: (*x).into() });
+            return Err(KinError::NonFinite {
+                what: "pose",
+                values: (*x).into(),
+            });
         }
-        let mut limbs = [LimbConfig { collar: Vector2::zeros(), elbow: Vector2::zeros(), vartheta: 0.0, cross: 0.0 }; 2];
+        let mut limbs = [LimbConfig {
+            collar: Vector2::zeros(),
+            elbow: Vector2::zeros(),
+            vartheta: 0.0,
+            cross: 0.0,
+        }; 2];
         for (i, limb) in limbs.iter_mut().enumerate() {
             *limb = self.limb_ik(i, x)?;
         }
@@ -201,7 +226,12 @@ impl Kinematics {
             x[1],
             THETA_OFFSET[1] + THETA_SIGN[1] * limbs[1].vartheta,
         );
-        Ok(Configuration { pose: *x, d, psi: self.motor_angles(&d), limbs })
+        Ok(Configuration {
+            pose: *x,
+            d,
+            psi: self.motor_angles(&d),
+            limbs,
+        })
     }
 
     fn limb_ik(&self, i: usize, x: &Pose) -> Result<LimbConfig, KinError> {
@@ -210,11 +240,21 @@ impl Kinematics {
         let k = p.norm();
         let (k_min, k_max) = ((r - l).abs(), r + l);
         if !(k > k_min && k < k_max) {
-            return Err(KinError::Unreachable { limb: i + 1, pose: (*x).into(), k, k_min, k_max });
+            return Err(KinError::Unreachable {
+                limb: i + 1,
+                pose: (*x).into(),
+                k,
+                k_min,
+                k_max,
+            });
         }
         let cos_beta = ((r * r - l * l + k * k) / (2.0 * r * k)).clamp(-1.0, 1.0);
         let beta = cos_beta.acos();
-        let singular = |kind| KinError::Singular { limb: i + 1, pose: (*x).into(), kind };
+        let singular = |kind| KinError::Singular {
+            limb: i + 1,
+            pose: (*x).into(),
+            kind,
+        };
         if beta.sin() < SINGULARITY_TOLERANCE {
             return Err(singular(Singularity::Boundary));
         }
@@ -224,7 +264,12 @@ impl Kinematics {
         if w.y.abs() < SINGULARITY_TOLERANCE * l {
             return Err(singular(Singularity::Parallel));
         }
-        Ok(LimbConfig { collar: p, elbow, vartheta, cross: planar_cross(&elbow, &p) })
+        Ok(LimbConfig {
+            collar: p,
+            elbow,
+            vartheta,
+            cross: planar_cross(&elbow, &p),
+        })
     }
 
     /// Inverse kinematics: motor angles at pose `x` (rad).
@@ -253,7 +298,10 @@ impl Kinematics {
 
     fn forward_branch(&self, psi: &Joints, branch: Branch) -> Result<Configuration, KinError> {
         if !psi.iter().all(|v| v.is_finite()) {
-            return Err(KinError::NonFinite { what: "motor angles", values: (*psi).into() });
+            return Err(KinError::NonFinite {
+                what: "motor angles",
+                values: (*psi).into(),
+            });
         }
         let d = self.drive_outputs(psi);
         let (x_c, y_c) = (d[0], d[2]);
@@ -266,7 +314,11 @@ impl Kinematics {
             elbows[i] = (vartheta, e);
             let a = if i == 0 { y_c } else { x_c } + g.collar_offset[0];
             let disc = self.l * self.l - (a - e.x).powi(2);
-            let err = |reason| KinError::NotAssemblable { limb: i + 1, psi: (*psi).into(), reason };
+            let err = |reason| KinError::NotAssemblable {
+                limb: i + 1,
+                psi: (*psi).into(),
+                reason,
+            };
             if !(disc > 0.0) {
                 return Err(err("the forearm cannot reach the collar's vertical line"));
             }
@@ -277,7 +329,9 @@ impl Kinematics {
                 Branch::Mode => match (of_mode(below), of_mode(above)) {
                     (true, _) => below,
                     (false, true) => above,
-                    (false, false) => return Err(err("both intersections belong to the other assembly mode")),
+                    (false, false) => {
+                        return Err(err("both intersections belong to the other assembly mode"))
+                    }
                 },
                 // Only intersections of the assembly mode have these motor angles once
                 // `configuration` recomputes the IK in that mode; of those, the nearest.
@@ -286,7 +340,9 @@ impl Kinematics {
                     (true, true) => above,
                     (true, false) => below,
                     (false, true) => above,
-                    (false, false) => return Err(err("both intersections belong to the other assembly mode")),
+                    (false, false) => {
+                        return Err(err("both intersections belong to the other assembly mode"))
+                    }
                 },
             };
         }
@@ -297,12 +353,21 @@ impl Kinematics {
         let pose = Pose::new(x_c, y_c, 0.5 * (h1 + h2), (h2 - h1) / (2.0 * self.c()));
         // Assemble the configuration directly (no second, inverse pass): the motor angles are
         // kept exactly as given, multi-turn included.
-        let mut limbs = [LimbConfig { collar: Vector2::zeros(), elbow: Vector2::zeros(), vartheta: 0.0, cross: 0.0 }; 2];
+        let mut limbs = [LimbConfig {
+            collar: Vector2::zeros(),
+            elbow: Vector2::zeros(),
+            vartheta: 0.0,
+            cross: 0.0,
+        }; 2];
         for (i, limb) in limbs.iter_mut().enumerate() {
             let (vartheta, elbow) = elbows[i];
             let collar = self.collar(i, &pose);
             let cross = planar_cross(&elbow, &collar);
-            let singular = |kind| KinError::Singular { limb: i + 1, pose: pose.into(), kind };
+            let singular = |kind| KinError::Singular {
+                limb: i + 1,
+                pose: pose.into(),
+                kind,
+            };
             // sin(beta) = |E x P| / (r k).
             if cross.abs() < SINGULARITY_TOLERANCE * self.r * collar.norm() {
                 return Err(singular(Singularity::Boundary));
@@ -310,9 +375,19 @@ impl Kinematics {
             if (collar.y - elbow.y).abs() < SINGULARITY_TOLERANCE * self.l {
                 return Err(singular(Singularity::Parallel));
             }
-            *limb = LimbConfig { collar, elbow, vartheta, cross };
+            *limb = LimbConfig {
+                collar,
+                elbow,
+                vartheta,
+                cross,
+            };
         }
-        Ok(Configuration { pose, d, psi: *psi, limbs })
+        Ok(Configuration {
+            pose,
+            d,
+            psi: *psi,
+            limbs,
+        })
     }
 
     /// Row of `d vartheta_i / d x` (rad/m, rad/rad).
@@ -356,7 +431,9 @@ impl Kinematics {
         jd_inv.set_row(3, &((dh2 - dh1) / (2.0 * self.c())));
         let k = self.p / (4.0 * PI);
         let g = 0.5 / self.gear_ratio;
-        let jc_inv = Matrix4::new(k, -k, 0.0, 0.0, g, g, 0.0, 0.0, 0.0, 0.0, k, -k, 0.0, 0.0, g, g);
+        let jc_inv = Matrix4::new(
+            k, -k, 0.0, 0.0, g, g, 0.0, 0.0, 0.0, 0.0, k, -k, 0.0, 0.0, g, g,
+        );
         jd_inv * jc_inv
     }
 
@@ -401,7 +478,10 @@ impl Kinematics {
     pub fn joint_state(&self, x: &Pose, xd: &Pose, xdd: &Pose) -> Result<JointState, KinError> {
         for (what, v) in [("pose rate", xd), ("pose acceleration", xdd)] {
             if !v.iter().all(|v| v.is_finite()) {
-                return Err(KinError::NonFinite { what, values: (*v).into() });
+                return Err(KinError::NonFinite {
+                    what,
+                    values: (*v).into(),
+                });
             }
         }
         let cfg = self.configuration(x)?;
@@ -415,7 +495,11 @@ impl Kinematics {
         let d_d = Vector4::new(xd[0], THETA_SIGN[0] * v1, xd[1], THETA_SIGN[1] * v2);
         let d_dd = Vector4::new(xdd[0], THETA_SIGN[0] * a1, xdd[1], THETA_SIGN[1] * a2);
         let jc = self.j_c();
-        JointState { psi: cfg.psi, psi_d: jc * d_d, psi_dd: jc * d_dd }
+        JointState {
+            psi: cfg.psi,
+            psi_d: jc * d_d,
+            psi_dd: jc * d_dd,
+        }
     }
 
     /// Pose rate from motor speeds, `x_dot = J^-1 Psi_dot`.
@@ -431,7 +515,10 @@ impl Kinematics {
     /// 2-norm condition number of `J` (pose in SI units: m and rad). Grows without bound
     /// towards either singularity.
     pub fn condition_number(&self, cfg: &Configuration) -> f64 {
-        let s = self.jacobian(cfg).svd_unordered(false, false).singular_values;
+        let s = self
+            .jacobian(cfg)
+            .svd_unordered(false, false)
+            .singular_values;
         s.max() / s.min()
     }
 }

@@ -241,15 +241,23 @@ impl PmcParams {
 fn exactly_two_limbs<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[Limb; 2], D::Error> {
     let limbs = Vec::<Limb>::deserialize(d)?;
     let n = limbs.len();
-    <[Limb; 2]>::try_from(limbs)
-        .map_err(|_| serde::de::Error::invalid_length(n, &"exactly two [[limb]] tables (limb 1 on +X, limb 2 on +Y)"))
+    <[Limb; 2]>::try_from(limbs).map_err(|_| {
+        serde::de::Error::invalid_length(
+            n,
+            &"exactly two [[limb]] tables (limb 1 on +X, limb 2 on +Y)",
+        )
+    })
 }
 
 fn finite(key: &str, v: f64) -> Result<(), ParamError> {
     if v.is_finite() {
         Ok(())
     } else {
-        Err(ParamError::Invalid { key: key.into(), value: v.to_string(), reason: "is not finite".into() })
+        Err(ParamError::Invalid {
+            key: key.into(),
+            value: v.to_string(),
+            reason: "is not finite".into(),
+        })
     }
 }
 
@@ -258,7 +266,11 @@ fn positive(key: &str, v: f64) -> Result<(), ParamError> {
     if v > 0.0 {
         Ok(())
     } else {
-        Err(ParamError::Invalid { key: key.into(), value: v.to_string(), reason: "must be positive".into() })
+        Err(ParamError::Invalid {
+            key: key.into(),
+            value: v.to_string(),
+            reason: "must be positive".into(),
+        })
     }
 }
 
@@ -267,7 +279,11 @@ fn non_negative(key: &str, v: f64) -> Result<(), ParamError> {
     if v >= 0.0 {
         Ok(())
     } else {
-        Err(ParamError::Invalid { key: key.into(), value: v.to_string(), reason: "must not be negative".into() })
+        Err(ParamError::Invalid {
+            key: key.into(),
+            value: v.to_string(),
+            reason: "must not be negative".into(),
+        })
     }
 }
 
@@ -297,7 +313,10 @@ fn inertia_tensor(key: &str, t: &[[f64; 3]; 3], allow_zero: bool) -> Result<(), 
             return Err(ParamError::Invalid {
                 key: key.into(),
                 value,
-                reason: format!("is not symmetric: [{i}][{j}] = {} but [{j}][{i}] = {}", t[i][j], t[j][i]),
+                reason: format!(
+                    "is not symmetric: [{i}][{j}] = {} but [{j}][{i}] = {}",
+                    t[i][j], t[j][i]
+                ),
             });
         }
     }
@@ -312,7 +331,11 @@ fn inertia_tensor(key: &str, t: &[[f64; 3]; 3], allow_zero: bool) -> Result<(), 
         Err(ParamError::Invalid {
             key: key.into(),
             value,
-            reason: if allow_zero { "is not positive semi-definite".into() } else { "is not positive definite".into() },
+            reason: if allow_zero {
+                "is not positive semi-definite".into()
+            } else {
+                "is not positive definite".into()
+            },
         })
     }
 }
@@ -339,8 +362,14 @@ mod tests {
     #[test]
     fn missing_key_is_named() {
         let mut p: toml::Table = toml::from_str(DEFAULT_ROBOT_TOML).unwrap();
-        p.get_mut("geometry").unwrap().as_table_mut().unwrap().remove("q");
-        let e = PmcParams::from_toml_str(&toml::to_string(&p).unwrap()).unwrap_err().to_string();
+        p.get_mut("geometry")
+            .unwrap()
+            .as_table_mut()
+            .unwrap()
+            .remove("q");
+        let e = PmcParams::from_toml_str(&toml::to_string(&p).unwrap())
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("missing field `q`"), "{e}");
     }
 
@@ -359,12 +388,18 @@ mod tests {
         let mut p = PmcParams::default();
         p.limb[0].forearm.inertia[0][1] = 0.5;
         let e = p.validate().unwrap_err().to_string();
-        assert!(e.contains("limb[1].forearm.inertia") && e.contains("not symmetric"), "{e}");
+        assert!(
+            e.contains("limb[1].forearm.inertia") && e.contains("not symmetric"),
+            "{e}"
+        );
 
         let mut p = PmcParams::default();
         p.peppermill.inertia = [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0]];
         let e = p.validate().unwrap_err().to_string();
-        assert!(e.contains("peppermill.inertia") && e.contains("positive definite"), "{e}");
+        assert!(
+            e.contains("peppermill.inertia") && e.contains("positive definite"),
+            "{e}"
+        );
 
         let mut p = PmcParams::default();
         p.gravity[2] = f64::NAN;

@@ -81,7 +81,9 @@ pub enum ScalingError {
         a_i: f64,
     },
     /// The trajectory does not span the scaling's cycle.
-    #[error("time scaling: trajectory spans [{start}, {end}] s, but the scaling is for [0, {period}] s")]
+    #[error(
+        "time scaling: trajectory spans [{start}, {end}] s, but the scaling is for [0, {period}] s"
+    )]
     Span {
         /// Trajectory start (s).
         start: f64,
@@ -111,7 +113,11 @@ impl TimeScaling {
     /// Validate and normalise. `C_t > 0` is checked on a grid of 20 points per smallest
     /// half-width (at least 512 over the cycle) refined by golden-section search around the
     /// lowest grid value.
-    pub fn new(period: f64, regions: Vec<GaussianRegion>, periodic: bool) -> Result<Self, ScalingError> {
+    pub fn new(
+        period: f64,
+        regions: Vec<GaussianRegion>,
+        periodic: bool,
+    ) -> Result<Self, ScalingError> {
         if !(period.is_finite() && period > 0.0) {
             return Err(ScalingError::Period(period));
         }
@@ -120,7 +126,11 @@ impl TimeScaling {
                 return Err(ScalingError::Width { region, b_i: r.b_i });
             }
             if !(r.t_i.is_finite() && r.t_i >= 0.0 && r.t_i <= period) {
-                return Err(ScalingError::Centre { region, t_i: r.t_i, period });
+                return Err(ScalingError::Centre {
+                    region,
+                    t_i: r.t_i,
+                    period,
+                });
             }
             if !r.a_i.is_finite() {
                 return Err(ScalingError::Magnitude { region, a_i: r.a_i });
@@ -128,16 +138,38 @@ impl TimeScaling {
         }
         let images: Vec<i32> = regions
             .iter()
-            .map(|r| if periodic { (r.b_i / period * (40.0_f64 / 3.0).sqrt()).ceil() as i32 + 1 } else { 0 })
+            .map(|r| {
+                if periodic {
+                    (r.b_i / period * (40.0_f64 / 3.0).sqrt()).ceil() as i32 + 1
+                } else {
+                    0
+                }
+            })
             .collect();
         let s3 = 3.0_f64.sqrt();
         let half_sqrt_pi_3 = 0.5 * (PI / 3.0).sqrt();
         let offsets = regions
             .iter()
             .zip(&images)
-            .map(|(r, &k): (&GaussianRegion, &i32)| (-k..=k).map(|j| r.a_i * r.b_i * half_sqrt_pi_3 * libm::erf(-s3 * (r.t_i + j as f64 * period) / r.b_i)).sum::<f64>())
+            .map(|(r, &k): (&GaussianRegion, &i32)| {
+                (-k..=k)
+                    .map(|j| {
+                        r.a_i
+                            * r.b_i
+                            * half_sqrt_pi_3
+                            * libm::erf(-s3 * (r.t_i + j as f64 * period) / r.b_i)
+                    })
+                    .sum::<f64>()
+            })
             .collect();
-        let mut s = TimeScaling { period, regions, periodic, images, offsets, norm: 1.0 };
+        let mut s = TimeScaling {
+            period,
+            regions,
+            periodic,
+            images,
+            offsets,
+            norm: 1.0,
+        };
         let total = s.raw_integral(period);
         s.norm = period / total;
         s.check_positive()?;
@@ -249,15 +281,33 @@ impl TimeScaling {
         let t = 0.5 * (a + b);
         let value = raw(t).min(v_min);
         if value <= 1e-9 {
-            let t = if self.periodic { t.rem_euclid(self.period) } else { t };
+            let t = if self.periodic {
+                t.rem_euclid(self.period)
+            } else {
+                t
+            };
             // Each region's contribution at t, wrapped images included (periodic).
             let part = |i: usize| -> f64 {
                 let (r, k) = (&self.regions[i], self.images[i]);
-                (-k..=k).map(|j| r.a_i * (-3.0 * (t - r.t_i - j as f64 * self.period).powi(2) / r.b_i.powi(2)).exp()).sum()
+                (-k..=k)
+                    .map(|j| {
+                        r.a_i
+                            * (-3.0 * (t - r.t_i - j as f64 * self.period).powi(2) / r.b_i.powi(2))
+                                .exp()
+                    })
+                    .sum()
             };
-            let region = (0..self.regions.len()).min_by(|&i, &j| part(i).total_cmp(&part(j))).unwrap_or(0);
+            let region = (0..self.regions.len())
+                .min_by(|&i, &j| part(i).total_cmp(&part(j)))
+                .unwrap_or(0);
             let r = self.regions[region];
-            return Err(ScalingError::NotPositive { t, value: value * self.norm, region, t_i: r.t_i, a_i: r.a_i });
+            return Err(ScalingError::NotPositive {
+                t,
+                value: value * self.norm,
+                region,
+                t_i: r.t_i,
+                a_i: r.a_i,
+            });
         }
         Ok(())
     }
@@ -267,7 +317,11 @@ impl TimeScaling {
     pub fn retime(&self, traj: &CartesianTrajectory) -> Result<CartesianTrajectory, ScalingError> {
         self.check_span(traj)?;
         let n = traj.len();
-        let (mut t, mut xd, mut xdd) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
+        let (mut t, mut xd, mut xdd) = (
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+        );
         for k in 0..n {
             let tk = traj.t()[k];
             let (c, cd) = self.raw(tk);
@@ -277,25 +331,35 @@ impl TimeScaling {
             xd.push(v / c);
             xdd.push(a / (c * c) - v * (cd / (c * c * c)));
         }
-        Ok(CartesianTrajectory::new(t, traj.x().to_vec(), xd, xdd).expect("a positive C_t keeps time increasing and values finite"))
+        Ok(CartesianTrajectory::new(t, traj.x().to_vec(), xd, xdd)
+            .expect("a positive C_t keeps time increasing and values finite"))
     }
 
     /// The paper's discrete variant: each time step multiplied by `C_t` at its midpoint, the
     /// steps then rescaled so that they add up to exactly `T` (eq. 2 applied to the Riemann sum);
     /// velocities and accelerations by central finite differences of the retimed samples
     /// (one-sided at the ends), as one would do with the paper's time arrays. For comparison.
-    pub fn retime_discrete(&self, traj: &CartesianTrajectory) -> Result<CartesianTrajectory, ScalingError> {
+    pub fn retime_discrete(
+        &self,
+        traj: &CartesianTrajectory,
+    ) -> Result<CartesianTrajectory, ScalingError> {
         self.check_span(traj)?;
         let n = traj.len();
         let t0 = traj.t();
-        let steps: Vec<f64> = (1..n).map(|k| (t0[k] - t0[k - 1]) * self.c_t(0.5 * (t0[k] + t0[k - 1]))).collect();
+        let steps: Vec<f64> = (1..n)
+            .map(|k| (t0[k] - t0[k - 1]) * self.c_t(0.5 * (t0[k] + t0[k - 1])))
+            .collect();
         let total: f64 = steps.iter().sum();
         let mut t = Vec::with_capacity(n);
         t.push(0.0);
         let mut acc = 0.0;
         for (k, s) in steps.iter().enumerate() {
             acc += s;
-            t.push(if k + 2 == n { self.period } else { acc * self.period / total });
+            t.push(if k + 2 == n {
+                self.period
+            } else {
+                acc * self.period / total
+            });
         }
         let x = traj.x().to_vec();
         let xd = finite_difference(&t, &x);
@@ -306,7 +370,11 @@ impl TimeScaling {
     fn check_span(&self, traj: &CartesianTrajectory) -> Result<(), ScalingError> {
         let (start, end) = (traj.t()[0], traj.t()[traj.len() - 1]);
         if start != 0.0 || (end - self.period).abs() > 1e-12 * self.period {
-            return Err(ScalingError::Span { start, end, period: self.period });
+            return Err(ScalingError::Span {
+                start,
+                end,
+                period: self.period,
+            });
         }
         Ok(())
     }
@@ -318,7 +386,8 @@ fn finite_difference(t: &[f64], y: &[Pose]) -> Vec<Pose> {
     let mut d = vec![Pose::zeros(); n];
     for k in 1..n - 1 {
         let (h0, h1) = (t[k] - t[k - 1], t[k + 1] - t[k]);
-        d[k] = (y[k + 1] - y[k]) * (h0 / (h1 * (h0 + h1))) + (y[k] - y[k - 1]) * (h1 / (h0 * (h0 + h1)));
+        d[k] = (y[k + 1] - y[k]) * (h0 / (h1 * (h0 + h1)))
+            + (y[k] - y[k - 1]) * (h1 / (h0 * (h0 + h1)));
     }
     d[0] = (y[1] - y[0]) / (t[1] - t[0]);
     d[n - 1] = (y[n - 1] - y[n - 2]) / (t[n - 1] - t[n - 2]);
@@ -349,11 +418,23 @@ pub fn romberg(f: impl Fn(f64) -> f64, a: f64, b: f64, tol: f64) -> f64 {
 }
 
 /// Table 1 of the paper: `(t_i/T, A_i, B_i/T)` of the four critical points at 1 Hz.
-pub const TABLE1: [(f64, f64, f64); 4] = [(0.15, 0.5, 0.15), (0.31, 0.3, 0.12), (0.69, 0.3, 0.12), (0.85, 0.5, 0.15)];
+pub const TABLE1: [(f64, f64, f64); 4] = [
+    (0.15, 0.5, 0.15),
+    (0.31, 0.3, 0.12),
+    (0.69, 0.3, 0.12),
+    (0.85, 0.5, 0.15),
+];
 
 /// The regions of Table 1 for a cycle time `T` (centres and widths as fractions of `T`).
 pub fn table1_regions(period: f64) -> Vec<GaussianRegion> {
-    TABLE1.iter().map(|&(t, a, b)| GaussianRegion { t_i: t * period, a_i: a, b_i: b * period }).collect()
+    TABLE1
+        .iter()
+        .map(|&(t, a, b)| GaussianRegion {
+            t_i: t * period,
+            a_i: a,
+            b_i: b * period,
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -375,7 +456,16 @@ mod tests {
 
     #[test]
     fn periodic_scaling_is_periodic() {
-        let s = TimeScaling::new(0.5, vec![GaussianRegion { t_i: 0.05, a_i: 0.8, b_i: 0.2 }], true).unwrap();
+        let s = TimeScaling::new(
+            0.5,
+            vec![GaussianRegion {
+                t_i: 0.05,
+                a_i: 0.8,
+                b_i: 0.2,
+            }],
+            true,
+        )
+        .unwrap();
         assert!((s.c_t(0.0) - s.c_t(0.5)).abs() < 1e-14);
         assert!((s.c_t_dot(0.0) - s.c_t_dot(0.5)).abs() < 1e-12);
     }
@@ -388,7 +478,10 @@ mod tests {
         let e = TimeScaling::new(1.0, vec![r(1.2, 0.5, 0.1)], true).unwrap_err();
         assert!(matches!(e, ScalingError::Centre { region: 0, .. }), "{e}");
         let e = TimeScaling::new(1.0, vec![r(0.2, 0.5, 0.1), r(0.6, -1.5, 0.1)], true).unwrap_err();
-        assert!(matches!(e, ScalingError::NotPositive { region: 1, .. }), "{e}");
+        assert!(
+            matches!(e, ScalingError::NotPositive { region: 1, .. }),
+            "{e}"
+        );
         assert!(e.to_string().contains("backwards"));
         // Negative A allowed while C_t stays positive.
         assert!(TimeScaling::new(1.0, vec![r(0.6, -0.5, 0.1)], true).is_ok());

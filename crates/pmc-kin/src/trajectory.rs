@@ -26,7 +26,11 @@ fn check_samples(t: &[f64], fields: [(&'static str, &[Pose]); 3]) -> Result<(), 
     }
     for (what, v) in fields {
         if v.len() != t.len() {
-            return Err(TrajectoryError::LengthMismatch { what, got: v.len(), expected: t.len() });
+            return Err(TrajectoryError::LengthMismatch {
+                what,
+                got: v.len(),
+                expected: t.len(),
+            });
         }
     }
     for (index, &tk) in t.iter().enumerate() {
@@ -34,7 +38,11 @@ fn check_samples(t: &[f64], fields: [(&'static str, &[Pose]); 3]) -> Result<(), 
             return Err(TrajectoryError::NonFinite { what: "t", index });
         }
         if index > 0 && !(tk > t[index - 1]) {
-            return Err(TrajectoryError::NonMonotonicTime { index, t_prev: t[index - 1], t: tk });
+            return Err(TrajectoryError::NonMonotonicTime {
+                index,
+                t_prev: t[index - 1],
+                t: tk,
+            });
         }
         for (what, v) in fields {
             if !v[index].iter().all(|c| c.is_finite()) {
@@ -56,7 +64,12 @@ pub struct CartesianTrajectory {
 
 impl CartesianTrajectory {
     /// Build and validate.
-    pub fn new(t: Vec<f64>, x: Vec<Pose>, xd: Vec<Pose>, xdd: Vec<Pose>) -> Result<Self, TrajectoryError> {
+    pub fn new(
+        t: Vec<f64>,
+        x: Vec<Pose>,
+        xd: Vec<Pose>,
+        xdd: Vec<Pose>,
+    ) -> Result<Self, TrajectoryError> {
         check_samples(&t, [("x", &x), ("xd", &xd), ("xdd", &xdd)])?;
         Ok(CartesianTrajectory { t, x, xd, xdd })
     }
@@ -67,7 +80,11 @@ impl CartesianTrajectory {
         let zeros = vec![Pose::zeros(); x.len()];
         check_samples(&t, [("x", &x), ("x", &zeros), ("x", &zeros)])?;
         let closed = (x[0] - x[x.len() - 1]).amax() < 1e-9;
-        let ends = if closed { SplineEnds::Periodic } else { SplineEnds::Clamped };
+        let ends = if closed {
+            SplineEnds::Periodic
+        } else {
+            SplineEnds::Clamped
+        };
         let mut xd = vec![Pose::zeros(); x.len()];
         let mut xdd = vec![Pose::zeros(); x.len()];
         let mut column = vec![0.0; x.len()];
@@ -145,7 +162,11 @@ impl CartesianTrajectory {
 
     /// Parse CSV text (see the module documentation); `source` names the file in errors.
     pub fn from_csv_str(text: &str, source: &str) -> Result<Self, TrajectoryError> {
-        let csv_err = |line: usize, message: String| TrajectoryError::Csv { path: source.to_string(), line, message };
+        let csv_err = |line: usize, message: String| TrajectoryError::Csv {
+            path: source.to_string(),
+            line,
+            message,
+        };
         let mut header: Option<usize> = None;
         let (mut t, mut x, mut xd, mut xdd) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         for (n, raw) in text.lines().enumerate() {
@@ -155,7 +176,10 @@ impl CartesianTrajectory {
                 continue;
             }
             let Some(cols) = header else {
-                let names: Vec<String> = line.split(',').map(|s| s.trim().to_ascii_lowercase()).collect();
+                let names: Vec<String> = line
+                    .split(',')
+                    .map(|s| s.trim().to_ascii_lowercase())
+                    .collect();
                 let joined = names.join(",");
                 header = Some(if joined == POSITION_CSV_HEADER {
                     5
@@ -171,20 +195,29 @@ impl CartesianTrajectory {
             };
             let fields: Vec<&str> = line.split(',').map(str::trim).collect();
             if fields.len() != cols {
-                return Err(csv_err(line_no, format!("expected {cols} fields, found {}", fields.len())));
+                return Err(csv_err(
+                    line_no,
+                    format!("expected {cols} fields, found {}", fields.len()),
+                ));
             }
             let mut v = [0.0; 13];
             for (k, f) in fields.iter().enumerate() {
-                v[k] = f
-                    .parse::<f64>()
-                    .map_err(|_| csv_err(line_no, format!("field {} (`{f}`) is not a number", k + 1)))?;
+                v[k] = f.parse::<f64>().map_err(|_| {
+                    csv_err(line_no, format!("field {} (`{f}`) is not a number", k + 1))
+                })?;
                 if !v[k].is_finite() {
-                    return Err(csv_err(line_no, format!("field {} (`{f}`) is not finite", k + 1)));
+                    return Err(csv_err(
+                        line_no,
+                        format!("field {} (`{f}`) is not finite", k + 1),
+                    ));
                 }
             }
             if let Some(&prev) = t.last() {
                 if !(v[0] > prev) {
-                    return Err(csv_err(line_no, format!("time {} s does not increase (previous {prev} s)", v[0])));
+                    return Err(csv_err(
+                        line_no,
+                        format!("time {} s does not increase (previous {prev} s)", v[0]),
+                    ));
                 }
             }
             t.push(v[0]);
@@ -204,8 +237,10 @@ impl CartesianTrajectory {
     /// Read a CSV file.
     pub fn from_csv_file(path: impl AsRef<Path>) -> Result<Self, TrajectoryError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| TrajectoryError::Io { path: path.display().to_string(), message: e.to_string() })?;
+        let text = std::fs::read_to_string(path).map_err(|e| TrajectoryError::Io {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })?;
         Self::from_csv_str(&text, &path.display().to_string())
     }
 
@@ -216,7 +251,11 @@ impl CartesianTrajectory {
         s.push('\n');
         for k in 0..self.len() {
             let _ = write!(s, "{:e}", self.t[k]);
-            for v in self.x[k].iter().chain(self.xd[k].iter()).chain(self.xdd[k].iter()) {
+            for v in self.x[k]
+                .iter()
+                .chain(self.xd[k].iter())
+                .chain(self.xdd[k].iter())
+            {
                 let _ = write!(s, ",{v:e}");
             }
             s.push('\n');
@@ -227,19 +266,31 @@ impl CartesianTrajectory {
     /// Write the CSV file whole or not at all.
     pub fn write_csv(&self, path: impl AsRef<Path>) -> Result<(), TrajectoryError> {
         let path = path.as_ref();
-        crate::io::write_atomic(path, self.to_csv_string().as_bytes())
-            .map_err(|e| TrajectoryError::Io { path: path.display().to_string(), message: e.to_string() })
+        crate::io::write_atomic(path, self.to_csv_string().as_bytes()).map_err(|e| {
+            TrajectoryError::Io {
+                path: path.display().to_string(),
+                message: e.to_string(),
+            }
+        })
     }
 
     /// The motor-space trajectory through inverse kinematics and the velocity and acceleration
     /// maps; the first kinematic failure is reported with its sample.
     pub fn to_joint(&self, kin: &Kinematics) -> Result<JointTrajectory, TrajectoryError> {
         let n = self.len();
-        let (mut psi, mut psi_d, mut psi_dd) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
+        let (mut psi, mut psi_d, mut psi_dd) = (
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+        );
         for k in 0..n {
             let js = kin
                 .joint_state(&self.x[k], &self.xd[k], &self.xdd[k])
-                .map_err(|source| TrajectoryError::Kinematics { index: k, t: self.t[k], source })?;
+                .map_err(|source| TrajectoryError::Kinematics {
+                    index: k,
+                    t: self.t[k],
+                    source,
+                })?;
             psi.push(js.psi);
             psi_d.push(js.psi_d);
             psi_dd.push(js.psi_dd);
@@ -259,9 +310,19 @@ pub struct JointTrajectory {
 
 impl JointTrajectory {
     /// Build and validate.
-    pub fn new(t: Vec<f64>, psi: Vec<Joints>, psi_d: Vec<Joints>, psi_dd: Vec<Joints>) -> Result<Self, TrajectoryError> {
+    pub fn new(
+        t: Vec<f64>,
+        psi: Vec<Joints>,
+        psi_d: Vec<Joints>,
+        psi_dd: Vec<Joints>,
+    ) -> Result<Self, TrajectoryError> {
         check_samples(&t, [("psi", &psi), ("psi_d", &psi_d), ("psi_dd", &psi_dd)])?;
-        Ok(JointTrajectory { t, psi, psi_d, psi_dd })
+        Ok(JointTrajectory {
+            t,
+            psi,
+            psi_d,
+            psi_dd,
+        })
     }
     /// Sample times (s).
     pub fn t(&self) -> &[f64] {
@@ -289,7 +350,9 @@ impl JointTrajectory {
     }
     /// Per motor, the largest magnitude of a per-sample quantity.
     pub fn peak(values: &[Joints]) -> Joints {
-        values.iter().fold(Joints::zeros(), |m, v| m.zip_map(v, |a, b| a.max(b.abs())))
+        values
+            .iter()
+            .fold(Joints::zeros(), |m, v| m.zip_map(v, |a, b| a.max(b.abs())))
     }
 }
 
@@ -300,46 +363,91 @@ mod tests {
     #[test]
     fn csv_errors_name_the_line() {
         let text = "t,x,y,z,phi\n0,0,0,0,0\n0.1,0,0,oops,0\n";
-        let e = CartesianTrajectory::from_csv_str(text, "a.csv").unwrap_err().to_string();
+        let e = CartesianTrajectory::from_csv_str(text, "a.csv")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("a.csv: line 3") && e.contains("oops"), "{e}");
         let text = "t,x,y,z,phi\n0,0,0,0,0\n0.1,0,0,0\n";
-        let e = CartesianTrajectory::from_csv_str(text, "a.csv").unwrap_err().to_string();
-        assert!(e.contains("line 3") && e.contains("expected 5 fields"), "{e}");
+        let e = CartesianTrajectory::from_csv_str(text, "a.csv")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("line 3") && e.contains("expected 5 fields"),
+            "{e}"
+        );
         let text = "# comment\nt,x,y,z,phi\n0,0,0,0,0\n0.1,0,0,0,0\n0.1,1,0,0,0\n";
-        let e = CartesianTrajectory::from_csv_str(text, "a.csv").unwrap_err().to_string();
-        assert!(e.contains("line 5") && e.contains("does not increase"), "{e}");
+        let e = CartesianTrajectory::from_csv_str(text, "a.csv")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("line 5") && e.contains("does not increase"),
+            "{e}"
+        );
         let text = "time,x,y,z\n";
-        let e = CartesianTrajectory::from_csv_str(text, "a.csv").unwrap_err().to_string();
+        let e = CartesianTrajectory::from_csv_str(text, "a.csv")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("line 1") && e.contains("header"), "{e}");
         let text = "t,x,y,z,phi\n0,0,0,0,0\n0.1,0,0,nan,0\n";
-        let e = CartesianTrajectory::from_csv_str(text, "a.csv").unwrap_err().to_string();
+        let e = CartesianTrajectory::from_csv_str(text, "a.csv")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("line 3") && e.contains("not finite"), "{e}");
         assert!(CartesianTrajectory::from_csv_str("", "a.csv").is_err());
     }
 
     #[test]
     fn interpolation_is_exact_on_a_quintic_and_hits_the_samples() {
-        let f = |t: f64| (t.powi(5) - 2.0 * t.powi(3) + t, 5.0 * t.powi(4) - 6.0 * t * t + 1.0, 20.0 * t.powi(3) - 12.0 * t);
+        let f = |t: f64| {
+            (
+                t.powi(5) - 2.0 * t.powi(3) + t,
+                5.0 * t.powi(4) - 6.0 * t * t + 1.0,
+                20.0 * t.powi(3) - 12.0 * t,
+            )
+        };
         let t: Vec<f64> = vec![0.0, 0.3, 0.7, 1.6];
-        let p = |g: fn(&(f64, f64, f64)) -> f64| t.iter().map(|&t| Pose::new(g(&f(t)), 0.0, 0.0, 0.0)).collect::<Vec<_>>();
+        let p = |g: fn(&(f64, f64, f64)) -> f64| {
+            t.iter()
+                .map(|&t| Pose::new(g(&f(t)), 0.0, 0.0, 0.0))
+                .collect::<Vec<_>>()
+        };
         let traj = CartesianTrajectory::new(t.clone(), p(|v| v.0), p(|v| v.1), p(|v| v.2)).unwrap();
         for &s in &[0.0, 0.1, 0.3, 0.5, 1.0, 1.6] {
             let (x, xd, xdd, _) = traj.interpolate(s, 0);
             let (a, b, c) = f(s);
-            assert!((x[0] - a).abs() < 1e-12 && (xd[0] - b).abs() < 1e-11 && (xdd[0] - c).abs() < 1e-9, "{s}");
+            assert!(
+                (x[0] - a).abs() < 1e-12 && (xd[0] - b).abs() < 1e-11 && (xdd[0] - c).abs() < 1e-9,
+                "{s}"
+            );
         }
     }
 
     #[test]
     fn construction_validates() {
         let p = vec![Pose::zeros(); 3];
-        let e = CartesianTrajectory::new(vec![0.0, 1.0, 1.0], p.clone(), p.clone(), p.clone()).unwrap_err();
-        assert!(matches!(e, TrajectoryError::NonMonotonicTime { index: 2, .. }));
+        let e = CartesianTrajectory::new(vec![0.0, 1.0, 1.0], p.clone(), p.clone(), p.clone())
+            .unwrap_err();
+        assert!(matches!(
+            e,
+            TrajectoryError::NonMonotonicTime { index: 2, .. }
+        ));
         let mut q = p.clone();
         q[1][2] = f64::NAN;
         let e = CartesianTrajectory::new(vec![0.0, 1.0, 2.0], p.clone(), q, p.clone()).unwrap_err();
-        assert!(matches!(e, TrajectoryError::NonFinite { what: "xd", index: 1 }));
-        let e = CartesianTrajectory::new(vec![0.0], vec![Pose::zeros()], vec![Pose::zeros()], vec![Pose::zeros()]).unwrap_err();
+        assert!(matches!(
+            e,
+            TrajectoryError::NonFinite {
+                what: "xd",
+                index: 1
+            }
+        ));
+        let e = CartesianTrajectory::new(
+            vec![0.0],
+            vec![Pose::zeros()],
+            vec![Pose::zeros()],
+            vec![Pose::zeros()],
+        )
+        .unwrap_err();
         assert!(matches!(e, TrajectoryError::TooShort(1)));
     }
 }

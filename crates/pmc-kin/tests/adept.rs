@@ -13,7 +13,11 @@ fn breakpoints(c: &AdeptCycle) -> Vec<f64> {
     let dv = c.vertical_fraction * half;
     let lag = dv * (1.0 - c.overlap);
     let first = [0.0, lag, dv, half - dv, half - lag, half];
-    first.iter().chain(first.iter().map(|t| period - t).collect::<Vec<_>>().iter()).copied().collect()
+    first
+        .iter()
+        .chain(first.iter().map(|t| period - t).collect::<Vec<_>>().iter())
+        .copied()
+        .collect()
 }
 
 /// A dense grid over `[0, T]` plus the breakpoints and points just around them.
@@ -33,7 +37,12 @@ fn variants() -> Vec<AdeptCycle> {
     for f in [0.5, 1.0, 2.0, 3.0, 4.0] {
         for overlap in [0.0, 0.25, 0.5, 0.9] {
             for vertical_fraction in [0.1, 0.3, 0.5] {
-                let c = AdeptCycle { frequency: f, overlap, vertical_fraction, ..AdeptCycle::default() };
+                let c = AdeptCycle {
+                    frequency: f,
+                    overlap,
+                    vertical_fraction,
+                    ..AdeptCycle::default()
+                };
                 // vertical_fraction 0.5 without overlap leaves no time for the horizontal move.
                 if c.validate().is_ok() {
                     out.push(c);
@@ -48,13 +57,35 @@ fn variants() -> Vec<AdeptCycle> {
 /// A horizontal move of zero duration is rejected, not evaluated to NaN.
 #[test]
 fn degenerate_time_law_is_rejected() {
-    let c = AdeptCycle { vertical_fraction: 0.5, overlap: 0.0, ..AdeptCycle::default() };
-    assert!(matches!(c.validate(), Err(TrajectoryError::Invalid { key: "overlap", .. })), "{:?}", c.validate());
-    assert!(matches!(c.sample(11), Err(TrajectoryError::Invalid { key: "overlap", .. })));
+    let c = AdeptCycle {
+        vertical_fraction: 0.5,
+        overlap: 0.0,
+        ..AdeptCycle::default()
+    };
+    assert!(
+        matches!(
+            c.validate(),
+            Err(TrajectoryError::Invalid { key: "overlap", .. })
+        ),
+        "{:?}",
+        c.validate()
+    );
+    assert!(matches!(
+        c.sample(11),
+        Err(TrajectoryError::Invalid { key: "overlap", .. })
+    ));
     // Just inside: a short but finite horizontal move, finite everywhere.
-    let c = AdeptCycle { vertical_fraction: 0.5, overlap: 1e-3, ..AdeptCycle::default() };
+    let c = AdeptCycle {
+        vertical_fraction: 0.5,
+        overlap: 1e-3,
+        ..AdeptCycle::default()
+    };
     let tr = c.sample(1001).unwrap();
-    assert!(tr.xd().iter().chain(tr.xdd()).all(|v| v.iter().all(|x| x.is_finite())));
+    assert!(tr
+        .xd()
+        .iter()
+        .chain(tr.xdd())
+        .all(|v| v.iter().all(|x| x.is_finite())));
 }
 
 #[test]
@@ -80,7 +111,10 @@ fn geometry_up_across_turn_down() {
         assert!((d[0].hypot(d[1]) - 0.300).abs() < 1e-15, "{c:?}");
         assert!(d[2] == 0.0 && (d[3] + PI).abs() < 1e-15);
         let (x_half, v_half, a_half) = c.pose(half);
-        assert!((x_half - place).amax() < 1e-15, "pose(T/2) = {x_half:?}, place {place:?}");
+        assert!(
+            (x_half - place).amax() < 1e-15,
+            "pose(T/2) = {x_half:?}, place {place:?}"
+        );
         assert!(v_half.amax() < 1e-12 && a_half.amax() < 1e-9);
         let (x0, _, _) = c.pose(0.0);
         assert_eq!(x0, pick);
@@ -97,21 +131,36 @@ fn geometry_up_across_turn_down() {
             let (x, v, _) = c.pose(t);
             let (back, v_back, _) = c.pose(period - t);
             // The way back is the way out reversed in time.
-            assert!((back - x).amax() < 1e-14 && (v_back + v).amax() < 1e-12, "t = {t}");
+            assert!(
+                (back - x).amax() < 1e-14 && (v_back + v).amax() < 1e-12,
+                "t = {t}"
+            );
             // Straight line along `direction`, progressing monotonically from 0 to 300 mm.
             let (ex, ey) = (x[0] - pick[0], x[1] - pick[1]);
-            assert!((ex * dir_s - ey * dir_c).abs() < 1e-15, "off the line at t = {t}");
+            assert!(
+                (ex * dir_s - ey * dir_c).abs() < 1e-15,
+                "off the line at t = {t}"
+            );
             let s = ex * dir_c + ey * dir_s;
-            assert!(s >= prev_s - 1e-15 && s <= 0.300 + 1e-15, "t = {t}: s = {s}");
+            assert!(
+                s >= prev_s - 1e-15 && s <= 0.300 + 1e-15,
+                "t = {t}: s = {s}"
+            );
             prev_s = s;
             // The turn: phi never increases on the way out (clockwise), and goes from phi_0 to
             // phi_0 - pi in proportion to the horizontal progress (a simultaneous turn).
-            assert!(x[3] <= prev_phi + 1e-15 && v[3] <= 0.0, "phi increases at t = {t}");
+            assert!(
+                x[3] <= prev_phi + 1e-15 && v[3] <= 0.0,
+                "phi increases at t = {t}"
+            );
             prev_phi = x[3];
             assert!((x[3] - pick[3] - c.turn * s / 0.300).abs() < 1e-14);
             // Pure vertical motion before the horizontal one starts and after it ends.
             if t <= lag {
-                assert!(s == 0.0 && x[3] == pick[3], "horizontal motion before t = {lag}: s = {s} at {t}");
+                assert!(
+                    s == 0.0 && x[3] == pick[3],
+                    "horizontal motion before t = {lag}: s = {s} at {t}"
+                );
             }
             if t >= half - lag {
                 assert!((s - 0.300).abs() < 1e-15 && (x[3] - place[3]).abs() < 1e-15);
@@ -122,23 +171,36 @@ fn geometry_up_across_turn_down() {
             } else if t >= half - dv {
                 assert!(v[2] <= 0.0);
             } else {
-                assert!((x[2] - pick[2] - 0.025).abs() < 1e-15 && v[2] == 0.0, "not at the top at t = {t}");
+                assert!(
+                    (x[2] - pick[2] - 0.025).abs() < 1e-15 && v[2] == 0.0,
+                    "not at the top at t = {t}"
+                );
             }
             z_max = z_max.max(x[2]);
             z_min = z_min.min(x[2]);
         }
-        assert!((z_max - pick[2] - 0.025).abs() < 1e-15 && (z_min - pick[2]).abs() < 1e-15, "{c:?}: z in [{z_min}, {z_max}]");
+        assert!(
+            (z_max - pick[2] - 0.025).abs() < 1e-15 && (z_min - pick[2]).abs() < 1e-15,
+            "{c:?}: z in [{z_min}, {z_max}]"
+        );
         assert!((c.pose(0.25 * period).0[2] - pick[2] - 0.025).abs() < 1e-15);
         // Sharp corners without overlap: the motion stops completely at each corner.
         if c.overlap == 0.0 {
             for t in [dv, half - dv] {
                 let (_, v, a) = c.pose(t);
-                assert!(v.amax() < 1e-12 && a.amax() < 1e-8, "overlap 0: not at rest at the corner t = {t}: {v:?} {a:?}");
+                assert!(
+                    v.amax() < 1e-12 && a.amax() < 1e-8,
+                    "overlap 0: not at rest at the corner t = {t}: {v:?} {a:?}"
+                );
             }
         } else {
             // With a blend the gripper is still moving at the corner.
             let (_, v, _) = c.pose(dv);
-            assert!(v[0].abs() > 1e-3, "overlap {}: no blend at the corner", c.overlap);
+            assert!(
+                v[0].abs() > 1e-3,
+                "overlap {}: no blend at the corner",
+                c.overlap
+            );
         }
     }
 }
@@ -152,23 +214,40 @@ fn periodic_to_machine_precision() {
         let (x0, v0, a0) = c.pose(0.0);
         // Rest at the wrap, so the limits from either side must be (x0, 0, 0).
         assert!(v0.amax() == 0.0 && a0.amax() == 0.0);
-        let (vmax, amax) = grid(&c, 2000).iter().fold((0.0_f64, 0.0_f64), |(v, a), &t| {
-            let (_, vv, aa) = c.pose(t);
-            (v.max(vv.amax()), a.max(aa.amax()))
-        });
+        let (vmax, amax) = grid(&c, 2000)
+            .iter()
+            .fold((0.0_f64, 0.0_f64), |(v, a), &t| {
+                let (_, vv, aa) = c.pose(t);
+                (v.max(vv.amax()), a.max(aa.amax()))
+            });
         for e in [1e-3, 1e-5, 1e-7, 1e-9] {
             let e = e * period;
             let (xl, vl, al) = c.pose(period - e); // t -> T from below
             let (xr, vr, ar) = c.pose(e); // t -> 0 from above
             let (xm, vm, am) = c.pose(-e);
-            assert!((xm - xl).amax() < 1e-15 && (vm - vl).amax() < 1e-12 && (am - al).amax() < 1e-9, "pose(-e) vs pose(T - e)");
+            assert!(
+                (xm - xl).amax() < 1e-15 && (vm - vl).amax() < 1e-12 && (am - al).amax() < 1e-9,
+                "pose(-e) vs pose(T - e)"
+            );
             // Position ~ jerk e^3 / 6, velocity ~ jerk e^2 / 2, acceleration ~ jerk e, with the
             // quintic's end jerk 60 / duration^3 bounded here through the peaks.
             let jerk = 20.0 * amax * amax / vmax; // generous bound on |x'''| for quintic segments
             for (xs, vs, as_) in [(xl, vl, al), (xr, vr, ar)] {
-                assert!((xs - x0).amax() <= jerk * e.powi(3) + 1e-15, "e = {e}: |dx| = {:e}", (xs - x0).amax());
-                assert!(vs.amax() <= jerk * e * e + 1e-15, "e = {e}: |v| = {:e}", vs.amax());
-                assert!(as_.amax() <= 2.0 * jerk * e + 1e-12, "e = {e}: |a| = {:e}", as_.amax());
+                assert!(
+                    (xs - x0).amax() <= jerk * e.powi(3) + 1e-15,
+                    "e = {e}: |dx| = {:e}",
+                    (xs - x0).amax()
+                );
+                assert!(
+                    vs.amax() <= jerk * e * e + 1e-15,
+                    "e = {e}: |v| = {:e}",
+                    vs.amax()
+                );
+                assert!(
+                    as_.amax() <= 2.0 * jerk * e + 1e-12,
+                    "e = {e}: |a| = {:e}",
+                    as_.amax()
+                );
             }
         }
         // Machine precision at the smallest step.
@@ -193,11 +272,16 @@ fn periodic_to_machine_precision() {
 fn both_halves_start_and_end_at_rest() {
     for c in variants() {
         let period = c.period();
-        let amax = grid(&c, 1000).iter().fold(0.0_f64, |m, &t| m.max(c.pose(t).2.amax()));
+        let amax = grid(&c, 1000)
+            .iter()
+            .fold(0.0_f64, |m, &t| m.max(c.pose(t).2.amax()));
         for t in [0.0, 0.5 * period, period] {
             let (_, v, a) = c.pose(t);
             assert!(v.amax() < 1e-12, "{c:?}: velocity {v:?} at t = {t}");
-            assert!(a.amax() < 1e-12 * amax.max(1.0), "{c:?}: acceleration {a:?} at t = {t}");
+            assert!(
+                a.amax() < 1e-12 * amax.max(1.0),
+                "{c:?}: acceleration {a:?} at t = {t}"
+            );
         }
         // And it does move in between.
         assert!(c.pose(0.25 * period).1.amax() > 0.1);
@@ -219,7 +303,10 @@ fn derivatives_are_continuous_and_consistent() {
             vpk = vpk.zip_map(&v, |m, x| m.max(x.abs()));
             apk = apk.zip_map(&a, |m, x| m.max(x.abs()));
         }
-        assert!(vpk.iter().chain(apk.iter()).all(|&p| p > 0.0), "every coordinate moves: {vpk:?} {apk:?}");
+        assert!(
+            vpk.iter().chain(apk.iter()).all(|&p| p > 0.0),
+            "every coordinate moves: {vpk:?} {apk:?}"
+        );
         for &t in &ts {
             let (_, v, a) = c.pose(t);
             let h = 1e-6 * period;
@@ -233,8 +320,22 @@ fn derivatives_are_continuous_and_consistent() {
                 let ea = (fd_a[i] - a[i]).abs() / apk[i];
                 worst_v = worst_v.max(ev);
                 worst_a = worst_a.max(ea);
-                assert!(ev < 1e-8, "f = {}, overlap {}: v[{i}] at t = {t}: {} vs central {}", c.frequency, c.overlap, v[i], fd_v[i]);
-                assert!(ea < 1e-6, "f = {}, overlap {}: a[{i}] at t = {t}: {} vs central {}", c.frequency, c.overlap, a[i], fd_a[i]);
+                assert!(
+                    ev < 1e-8,
+                    "f = {}, overlap {}: v[{i}] at t = {t}: {} vs central {}",
+                    c.frequency,
+                    c.overlap,
+                    v[i],
+                    fd_v[i]
+                );
+                assert!(
+                    ea < 1e-6,
+                    "f = {}, overlap {}: a[{i}] at t = {t}: {} vs central {}",
+                    c.frequency,
+                    c.overlap,
+                    a[i],
+                    fd_a[i]
+                );
             }
         }
         // No jumps: one-sided values 2 ns apart (relative to T) agree at every breakpoint.
@@ -242,8 +343,14 @@ fn derivatives_are_continuous_and_consistent() {
             let d = 1e-9 * period;
             let ((_, v1, a1), (_, v2, a2)) = (c.pose(b - d), c.pose(b + d));
             for i in 0..4 {
-                assert!((v1[i] - v2[i]).abs() <= 4.0 * apk[i] * d + 1e-15, "velocity jumps at t = {b}");
-                assert!((a1[i] - a2[i]).abs() <= 1e-6 * apk[i], "acceleration jumps at t = {b}");
+                assert!(
+                    (v1[i] - v2[i]).abs() <= 4.0 * apk[i] * d + 1e-15,
+                    "velocity jumps at t = {b}"
+                );
+                assert!(
+                    (a1[i] - a2[i]).abs() <= 1e-6 * apk[i],
+                    "acceleration jumps at t = {b}"
+                );
             }
         }
     }
@@ -282,7 +389,10 @@ fn sampling_hits_both_ends_exactly() {
                 if k > 0 {
                     assert!(tr.t()[k] > tr.t()[k - 1]);
                 }
-                assert!((tr.t()[k] - period * k as f64 / (n - 1) as f64).abs() <= 2.0 * f64::EPSILON * period);
+                assert!(
+                    (tr.t()[k] - period * k as f64 / (n - 1) as f64).abs()
+                        <= 2.0 * f64::EPSILON * period
+                );
                 let (x, v, a) = c.pose(tr.t()[k]);
                 assert_eq!((tr.x()[k], tr.xd()[k], tr.xdd()[k]), (x, v, a));
             }
@@ -292,8 +402,17 @@ fn sampling_hits_both_ends_exactly() {
         assert!(matches!(c.sample(1), Err(TrajectoryError::TooShort(1))));
         assert!(matches!(c.sample(0), Err(TrajectoryError::TooShort(0))));
     }
-    let bad = AdeptCycle { vertical_fraction: 0.7, ..AdeptCycle::default() };
-    assert!(matches!(bad.sample(10), Err(TrajectoryError::Invalid { key: "vertical_fraction", .. })));
+    let bad = AdeptCycle {
+        vertical_fraction: 0.7,
+        ..AdeptCycle::default()
+    };
+    assert!(matches!(
+        bad.sample(10),
+        Err(TrajectoryError::Invalid {
+            key: "vertical_fraction",
+            ..
+        })
+    ));
 }
 
 /// The default cycle on the default robot at 1-4 Hz: every sample reachable; peak motor speeds
@@ -304,25 +423,53 @@ fn default_cycle_is_feasible_at_1_to_4_hz() {
     let p = PmcParams::default();
     let kin = Kinematics::new(&p);
     let n = 2001;
-    let base = AdeptCycle::at_frequency(1.0).sample(n).unwrap().to_joint(&kin).unwrap();
+    let base = AdeptCycle::at_frequency(1.0)
+        .sample(n)
+        .unwrap()
+        .to_joint(&kin)
+        .unwrap();
     for f in [1.0, 2.0, 3.0, 4.0] {
         let tr = AdeptCycle::at_frequency(f).sample(n).unwrap();
         let j = tr.to_joint(&kin).unwrap_or_else(|e| panic!("{f} Hz: {e}"));
         let peak_v = JointTrajectory::peak(j.psi_d());
         let peak_a = JointTrajectory::peak(j.psi_dd());
-        println!("{f} Hz: peak motor speeds {:.1?} rad/s (max {}), peak accelerations {:.0?} rad/s^2", peak_v.as_slice(), p.motor.max_speed, peak_a.as_slice());
+        println!(
+            "{f} Hz: peak motor speeds {:.1?} rad/s (max {}), peak accelerations {:.0?} rad/s^2",
+            peak_v.as_slice(),
+            p.motor.max_speed,
+            peak_a.as_slice()
+        );
         if f <= 3.0 {
-            assert!(peak_v.amax() < p.motor.max_speed, "{f} Hz: peak motor speed {} >= {}", peak_v.amax(), p.motor.max_speed);
+            assert!(
+                peak_v.amax() < p.motor.max_speed,
+                "{f} Hz: peak motor speed {} >= {}",
+                peak_v.amax(),
+                p.motor.max_speed
+            );
         }
         if f == 4.0 {
-            assert!(peak_v.amax() < p.motor.max_speed, "4 Hz with G = {}: {}", p.geometry.gear_ratio, peak_v.amax());
+            assert!(
+                peak_v.amax() < p.motor.max_speed,
+                "4 Hz with G = {}: {}",
+                p.geometry.gear_ratio,
+                peak_v.amax()
+            );
         }
         let vb = JointTrajectory::peak(base.psi_d());
         let ab = JointTrajectory::peak(base.psi_dd());
-        assert!((peak_v - vb * f).amax() < 1e-9 * peak_v.amax(), "speed must scale with f");
-        assert!((peak_a - ab * f * f).amax() < 1e-9 * peak_a.amax(), "acceleration must scale with f^2");
+        assert!(
+            (peak_v - vb * f).amax() < 1e-9 * peak_v.amax(),
+            "speed must scale with f"
+        );
+        assert!(
+            (peak_a - ab * f * f).amax() < 1e-9 * peak_a.amax(),
+            "acceleration must scale with f^2"
+        );
         for k in 0..n {
-            assert!((j.psi()[k] - base.psi()[k]).amax() < 1e-9, "same path at every frequency");
+            assert!(
+                (j.psi()[k] - base.psi()[k]).amax() < 1e-9,
+                "same path at every frequency"
+            );
         }
     }
 }
@@ -337,7 +484,9 @@ fn default_cycle_is_well_inside_the_workspace() {
     let tr = AdeptCycle::default().sample(2001).unwrap();
     let (mut cond, mut sin_beta, mut tilt, mut k_margin) = (0.0_f64, 1.0_f64, 1.0_f64, f64::MAX);
     for x in tr.x() {
-        let cfg = kin.configuration(x).unwrap_or_else(|e| panic!("{x:?}: {e}"));
+        let cfg = kin
+            .configuration(x)
+            .unwrap_or_else(|e| panic!("{x:?}: {e}"));
         cond = cond.max(kin.condition_number(&cfg));
         for lc in &cfg.limbs {
             let k = lc.collar.norm();
@@ -348,5 +497,8 @@ fn default_cycle_is_well_inside_the_workspace() {
     }
     println!("default cycle: max cond {cond:.2}, min sin(beta) {sin_beta:.3}, min |w_y|/l {tilt:.3}, min k margin {k_margin:.3} m");
     assert!((1.0..150.0).contains(&cond), "condition number {cond}");
-    assert!(sin_beta > 0.6 && tilt > 0.9 && k_margin > 0.1, "sin beta {sin_beta}, |w_y|/l {tilt}, k margin {k_margin}");
+    assert!(
+        sin_beta > 0.6 && tilt > 0.9 && k_margin > 0.1,
+        "sin beta {sin_beta}, |w_y|/l {tilt}, k margin {k_margin}"
+    );
 }

@@ -91,7 +91,9 @@ fn sin_beta(kin: &Kinematics, limb: &LimbConfig) -> f64 {
 fn well_conditioned(kin: &Kinematics, cfg: &Configuration, margin: f64) -> bool {
     cfg.limbs.iter().all(|lc| {
         let alpha = lc.collar.y.atan2(lc.collar.x);
-        sin_beta(kin, lc) >= margin && lc.forearm().y.abs() >= margin * kin.l && PI - alpha.abs() >= margin
+        sin_beta(kin, lc) >= margin
+            && lc.forearm().y.abs() >= margin * kin.l
+            && PI - alpha.abs() >= margin
     })
 }
 
@@ -106,7 +108,11 @@ fn sample_poses_with(kin: &Kinematics, rng: &mut Rng, n: usize, margin: f64) -> 
     let mut tries = 0usize;
     while out.len() < n {
         tries += 1;
-        assert!(tries < 200 * n, "rejection sampling found only {} of {n} poses", out.len());
+        assert!(
+            tries < 200 * n,
+            "rejection sampling found only {} of {n} poses",
+            out.len()
+        );
         let x = rng.pose(LO, HI);
         if let Ok(cfg) = kin.configuration(&x) {
             if well_conditioned(kin, &cfg, margin) {
@@ -132,7 +138,11 @@ fn drive_distance(kin: &Kinematics, a: &Joints, b: &Joints) -> f64 {
     let (da, db) = (kin.drive_outputs(a), kin.drive_outputs(b));
     let mut e = 0.0_f64;
     for i in 0..4 {
-        let d = if i % 2 == 0 { da[i] - db[i] } else { wrap_pi(da[i] - db[i]) };
+        let d = if i % 2 == 0 {
+            da[i] - db[i]
+        } else {
+            wrap_pi(da[i] - db[i])
+        };
         e = e.max(d.abs());
     }
     e
@@ -179,7 +189,12 @@ fn inverse_kinematics_matches_eq3_and_closes_the_loops() {
             let theta2 = 2.0 * PI - h2.atan2(x[0]) - s2 * beta(x[0].hypot(h2));
             let d = [x[0], theta1, x[1], theta2];
             for i in 0..4 {
-                assert!((cfg.d[i] - d[i]).abs() < 1e-12, "d[{i}] = {} vs eq. (3) {} at {x:?}", cfg.d[i], d[i]);
+                assert!(
+                    (cfg.d[i] - d[i]).abs() < 1e-12,
+                    "d[{i}] = {} vs eq. (3) {} at {x:?}",
+                    cfg.d[i],
+                    d[i]
+                );
             }
             // Eq. (3b) repaired: Psi = (1/p) [[2pi, pG, 0, 0], [-2pi, pG, 0, 0], ...] d.
             let psi = [
@@ -192,12 +207,25 @@ fn inverse_kinematics_matches_eq3_and_closes_the_loops() {
                 assert!((cfg.psi[i] - psi[i]).abs() < 1e-9, "psi[{i}] at {x:?}");
             }
             for (i, lc) in cfg.limbs.iter().enumerate() {
-                assert!((lc.elbow.norm() - r).abs() < 1e-13, "|E| != r, limb {}", i + 1);
-                assert!((lc.forearm().norm() - l).abs() < 1e-13, "|P - E| != l, limb {}", i + 1);
+                assert!(
+                    (lc.elbow.norm() - r).abs() < 1e-13,
+                    "|E| != r, limb {}",
+                    i + 1
+                );
+                assert!(
+                    (lc.forearm().norm() - l).abs() < 1e-13,
+                    "|P - E| != l, limb {}",
+                    i + 1
+                );
                 assert!((lc.collar.y - [h1, h2][i]).abs() < 1e-15);
                 assert!((lc.collar.x - [x[1], x[0]][i]).abs() < 1e-15);
                 // Assembly mode: D = E x P = -s r k sin(beta).
-                assert!(lc.cross * modes[i].sign() < 0.0, "limb {} is not in mode {:?}", i + 1, modes[i]);
+                assert!(
+                    lc.cross * modes[i].sign() < 0.0,
+                    "limb {} is not in mode {:?}",
+                    i + 1,
+                    modes[i]
+                );
                 assert!((lc.cross - cross2(&lc.elbow, &lc.collar)).abs() < 1e-15);
             }
         }
@@ -223,27 +251,45 @@ fn ik_then_fk_round_trips_in_both_assembly_modes() {
     let mut counts = [0usize; 3]; // forward returns x below / x above / the mirror
     for offsets in [false, true] {
         for modes in MODES {
-            let kin = if offsets { kin_with_offsets(modes) } else { kin_with(modes) };
+            let kin = if offsets {
+                kin_with_offsets(modes)
+            } else {
+                kin_with(modes)
+            };
             for cfg in sample_poses(&kin, &mut rng, 1000) {
                 let x = cfg.pose;
                 let psi = kin.inverse(&x).unwrap();
                 assert_eq!(psi, cfg.psi);
 
-                let back = kin.forward_near(&psi, &x).unwrap_or_else(|e| panic!("forward_near at {x:?}: {e}"));
+                let back = kin
+                    .forward_near(&psi, &x)
+                    .unwrap_or_else(|e| panic!("forward_near at {x:?}: {e}"));
                 let e = (back.pose - x).amax();
                 worst[0] = worst[0].max(e);
-                assert!(e < 1e-10, "forward_near(inverse(x)) = {:?} != x = {x:?} ({e:e})", back.pose);
+                assert!(
+                    e < 1e-10,
+                    "forward_near(inverse(x)) = {:?} != x = {x:?} ({e:e})",
+                    back.pose
+                );
                 assert!((back.psi - psi).amax() < 1e-8 * psi.amax().max(1.0));
 
                 // A reference pose off by up to 0.9 of the half-gap in both collar heights.
-                let gap = cfg.limbs.iter().map(|lc| lc.forearm().y.abs()).fold(f64::INFINITY, f64::min);
+                let gap = cfg
+                    .limbs
+                    .iter()
+                    .map(|lc| lc.forearm().y.abs())
+                    .fold(f64::INFINITY, f64::min);
                 let dz = rng.uniform(-0.45, 0.45) * gap;
                 let dphi = rng.uniform(-0.45, 0.45) * gap / kin.c();
                 let x_ref = x + Pose::new(rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1), dz, dphi);
                 let back = kin.forward_near(&psi, &x_ref).unwrap();
                 let e = (back.pose - x).amax();
                 worst[1] = worst[1].max(e);
-                assert!(e < 1e-10, "forward_near(psi, x_ref = {x_ref:?}) = {:?} != x = {x:?}", back.pose);
+                assert!(
+                    e < 1e-10,
+                    "forward_near(psi, x_ref = {x_ref:?}) = {:?} != x = {x:?}",
+                    back.pose
+                );
 
                 // The documented rule of `forward`.
                 let h = collar_heights(&kin, &x);
@@ -277,22 +323,39 @@ fn ik_then_fk_round_trips_in_both_assembly_modes() {
                 match kin.forward_near(&psi, &x_mirror) {
                     Ok(fk) => {
                         let want = pose_from_heights(&kin, &x, expected_near);
-                        assert!((fk.pose - want).amax() < 1e-10, "forward_near(psi, mirror) = {:?}, expected {want:?}", fk.pose);
-                        assert!(drive_distance(&kin, &fk.psi, &psi) < 1e-10, "forward_near returned other motor angles");
+                        assert!(
+                            (fk.pose - want).amax() < 1e-10,
+                            "forward_near(psi, mirror) = {:?}, expected {want:?}",
+                            fk.pose
+                        );
+                        assert!(
+                            drive_distance(&kin, &fk.psi, &psi) < 1e-10,
+                            "forward_near returned other motor angles"
+                        );
                     }
                     Err(KinError::Singular { .. }) if expected_near != h => {}
                     Err(e) => panic!("forward_near(psi, mirror of {x:?}): {e}"),
                 }
                 let x_expected = pose_from_heights(&kin, &x, expected);
                 let is_x = expected == h;
-                counts[if is_x && !above { 0 } else if is_x { 1 } else { 2 }] += 1;
+                counts[if is_x && !above {
+                    0
+                } else if is_x {
+                    1
+                } else {
+                    2
+                }] += 1;
                 match kin.forward(&psi) {
                     Ok(fk) => {
                         let e = (fk.pose - x_expected).amax();
                         if is_x {
                             worst[2] = worst[2].max(e);
                         }
-                        assert!(e < 1e-10, "forward({psi:?}) = {:?}, expected {x_expected:?} (x = {x:?})", fk.pose);
+                        assert!(
+                            e < 1e-10,
+                            "forward({psi:?}) = {:?}, expected {x_expected:?} (x = {x:?})",
+                            fk.pose
+                        );
                         // Whatever it returns has these motor angles.
                         assert!(drive_distance(&kin, &fk.psi, &psi) < 1e-10);
                     }
@@ -303,9 +366,18 @@ fn ik_then_fk_round_trips_in_both_assembly_modes() {
             }
         }
     }
-    println!("round trip worst |dx|: forward_near {:e}, perturbed ref {:e}, forward {:e}", worst[0], worst[1], worst[2]);
-    println!("forward cases: collar below elbow {}, above with mirror of other mode {}, mirror taken {}", counts[0], counts[1], counts[2]);
-    assert!(counts.iter().all(|&c| c > 50), "every branch of the rule must be exercised: {counts:?}");
+    println!(
+        "round trip worst |dx|: forward_near {:e}, perturbed ref {:e}, forward {:e}",
+        worst[0], worst[1], worst[2]
+    );
+    println!(
+        "forward cases: collar below elbow {}, above with mirror of other mode {}, mirror taken {}",
+        counts[0], counts[1], counts[2]
+    );
+    assert!(
+        counts.iter().all(|&c| c > 50),
+        "every branch of the rule must be exercised: {counts:?}"
+    );
 }
 
 /// A motion crossed by small steps: `forward_near` seeded with the previous pose tracks it (the
@@ -319,7 +391,11 @@ fn forward_near_tracks_the_adept_cycle_by_continuity() {
         for x in traj.x() {
             let psi = kin.inverse(x).unwrap();
             let fk = kin.forward_near(&psi, &prev).unwrap();
-            assert!((fk.pose - x).amax() < 1e-10, "{modes:?}: {:?} vs {x:?}", fk.pose);
+            assert!(
+                (fk.pose - x).amax() < 1e-10,
+                "{modes:?}: {:?} vs {x:?}",
+                fk.pose
+            );
             prev = fk.pose;
         }
     }
@@ -334,7 +410,11 @@ fn jacobian_matches_central_differences_and_its_inverse() {
     let mut rng = Rng::new(3);
     let (mut worst_fd, mut worst_inv) = (0.0_f64, 0.0_f64);
     for (m, modes) in MODES.into_iter().enumerate() {
-        let kin = if m % 2 == 0 { kin_with(modes) } else { kin_with_offsets(modes) };
+        let kin = if m % 2 == 0 {
+            kin_with(modes)
+        } else {
+            kin_with_offsets(modes)
+        };
         for cfg in sample_poses_with(&kin, &mut rng, 500, FD_MARGIN) {
             let x = cfg.pose;
             let j = kin.jacobian(&cfg);
@@ -350,13 +430,21 @@ fn jacobian_matches_central_differences_and_its_inverse() {
                 let col = j.column(c);
                 let e = rel((fd - col).norm(), col.norm());
                 worst_fd = worst_fd.max(e);
-                assert!(e < 1e-6, "column {c} of J at {x:?}: analytic {col:?} vs central {fd:?} (rel {e:e})");
+                assert!(
+                    e < 1e-6,
+                    "column {c} of J at {x:?}: analytic {col:?} vs central {fd:?} (rel {e:e})"
+                );
             }
             let ji = kin.jacobian_inverse(&cfg);
             let cond = kin.condition_number(&cfg);
-            let e = (j * ji - Matrix4::identity()).amax().max((ji * j - Matrix4::identity()).amax());
+            let e = (j * ji - Matrix4::identity())
+                .amax()
+                .max((ji * j - Matrix4::identity()).amax());
             worst_inv = worst_inv.max(e / cond);
-            assert!(e < 1e-13 * cond, "J J^-1 - I = {e:e} at {x:?}, cond {cond:e}");
+            assert!(
+                e < 1e-13 * cond,
+                "J J^-1 - I = {e:e} at {x:?}, cond {cond:e}"
+            );
             // And against a general-purpose inverse.
             let lu = j.try_inverse().unwrap();
             assert!((lu - ji).amax() < 1e-12 * cond * ji.amax());
@@ -371,12 +459,24 @@ fn jacobian_dot_matches_central_difference_along_a_motion() {
     let mut rng = Rng::new(4);
     let mut worst = 0.0_f64;
     for (m, modes) in MODES.into_iter().enumerate() {
-        let kin = if m % 2 == 1 { kin_with(modes) } else { kin_with_offsets(modes) };
+        let kin = if m % 2 == 1 {
+            kin_with(modes)
+        } else {
+            kin_with_offsets(modes)
+        };
         for cfg in sample_poses_with(&kin, &mut rng, 500, FD_MARGIN) {
             let x = cfg.pose;
-            let xd = Pose::new(rng.uniform(-2.0, 2.0), rng.uniform(-2.0, 2.0), rng.uniform(-2.0, 2.0), rng.uniform(-20.0, 20.0));
+            let xd = Pose::new(
+                rng.uniform(-2.0, 2.0),
+                rng.uniform(-2.0, 2.0),
+                rng.uniform(-2.0, 2.0),
+                rng.uniform(-20.0, 20.0),
+            );
             let h = 1e-7;
-            let (Ok(cp), Ok(cn)) = (kin.configuration(&(x + xd * h)), kin.configuration(&(x - xd * h))) else {
+            let (Ok(cp), Ok(cn)) = (
+                kin.configuration(&(x + xd * h)),
+                kin.configuration(&(x - xd * h)),
+            ) else {
                 continue;
             };
             let fd = (kin.jacobian(&cp) - kin.jacobian(&cn)) / (2.0 * h);
@@ -420,24 +520,37 @@ fn acceleration_map_along_the_adept_cycle() {
             for (t, js, xd, xdd) in &states {
                 // Speeds: central difference of positions, step 1e-6 T.
                 let h = 1e-6 * period;
-                let fd_v = (kin.inverse(&cycle.pose(t + h).0).unwrap() - kin.inverse(&cycle.pose(t - h).0).unwrap()) / (2.0 * h);
+                let fd_v = (kin.inverse(&cycle.pose(t + h).0).unwrap()
+                    - kin.inverse(&cycle.pose(t - h).0).unwrap())
+                    / (2.0 * h);
                 let e = (fd_v - js.psi_d).amax() / peak_v;
                 w_v = w_v.max(e);
-                assert!(e < 1e-8, "{modes:?} f = {f}, t = {t}: speed {:?} vs central {fd_v:?}", js.psi_d);
+                assert!(
+                    e < 1e-8,
+                    "{modes:?} f = {f}, t = {t}: speed {:?} vs central {fd_v:?}",
+                    js.psi_d
+                );
                 // Accelerations: central difference of speeds, step 1e-8 T (the quintic's jerk
                 // jumps at segment ends; the error there is |jump| h / 4).
                 let h = 1e-8 * period;
                 let fd_a = (state_at(t + h).psi_d - state_at(t - h).psi_d) / (2.0 * h);
                 let e = (fd_a - js.psi_dd).amax() / peak_a;
                 w_a = w_a.max(e);
-                assert!(e < 1e-6, "{modes:?} f = {f}, t = {t}: acc {:?} vs central {fd_a:?}", js.psi_dd);
+                assert!(
+                    e < 1e-6,
+                    "{modes:?} f = {f}, t = {t}: acc {:?} vs central {fd_a:?}",
+                    js.psi_dd
+                );
                 // The maps in matrix form.
                 let cfg = kin.configuration(&cycle.pose(*t).0).unwrap();
                 let j = kin.jacobian(&cfg);
                 let e_v = (j * xd - js.psi_d).amax() / peak_v;
                 let e_a = (j * xdd + kin.jacobian_dot(&cfg, xd) * xd - js.psi_dd).amax() / peak_a;
                 w_map = w_map.max(e_v).max(e_a);
-                assert!(e_v < 1e-12 && e_a < 1e-12, "matrix form vs loop closure at t = {t}: {e_v:e}, {e_a:e}");
+                assert!(
+                    e_v < 1e-12 && e_a < 1e-12,
+                    "matrix form vs loop closure at t = {t}: {e_v:e}, {e_a:e}"
+                );
             }
         }
     }
@@ -453,8 +566,18 @@ fn pose_rate_and_pose_acceleration_invert_the_maps() {
         let kin = kin_with_offsets(modes);
         for cfg in sample_poses_with(&kin, &mut rng, 500, FD_MARGIN) {
             let x = cfg.pose;
-            let xd = Pose::new(rng.uniform(-3.0, 3.0), rng.uniform(-3.0, 3.0), rng.uniform(-3.0, 3.0), rng.uniform(-30.0, 30.0));
-            let xdd = Pose::new(rng.uniform(-50.0, 50.0), rng.uniform(-50.0, 50.0), rng.uniform(-50.0, 50.0), rng.uniform(-500.0, 500.0));
+            let xd = Pose::new(
+                rng.uniform(-3.0, 3.0),
+                rng.uniform(-3.0, 3.0),
+                rng.uniform(-3.0, 3.0),
+                rng.uniform(-30.0, 30.0),
+            );
+            let xdd = Pose::new(
+                rng.uniform(-50.0, 50.0),
+                rng.uniform(-50.0, 50.0),
+                rng.uniform(-50.0, 50.0),
+                rng.uniform(-500.0, 500.0),
+            );
             let js = kin.joint_state(&x, &xd, &xdd).unwrap();
             let cond = kin.condition_number(&cfg);
             let v = kin.pose_rate(&cfg, &js.psi_d);
@@ -462,7 +585,10 @@ fn pose_rate_and_pose_acceleration_invert_the_maps() {
             let (ev, ea) = ((v - xd).amax() / xd.amax(), (a - xdd).amax() / xdd.amax());
             worst = worst.max(ev / cond).max(ea / cond);
             assert!(ev < 1e-13 * cond, "pose_rate at {x:?}: {v:?} vs {xd:?}");
-            assert!(ea < 1e-13 * cond, "pose_acceleration at {x:?}: {a:?} vs {xdd:?}");
+            assert!(
+                ea < 1e-13 * cond,
+                "pose_acceleration at {x:?}: {a:?} vs {xdd:?}"
+            );
             // pose_acceleration with the pose rate recovered from the motors gives the same.
             let a2 = kin.pose_acceleration(&cfg, &v, &js.psi_dd);
             assert!((a2 - xdd).amax() / xdd.amax() < 1e-12 * cond);
@@ -481,15 +607,45 @@ fn non_finite_inputs_are_rejected() {
         for c in 0..4 {
             let mut y = x;
             y[c] = bad;
-            assert!(matches!(kin.configuration(&y), Err(KinError::NonFinite { what: "pose", .. })), "{y:?}");
+            assert!(
+                matches!(
+                    kin.configuration(&y),
+                    Err(KinError::NonFinite { what: "pose", .. })
+                ),
+                "{y:?}"
+            );
             assert!(matches!(kin.inverse(&y), Err(KinError::NonFinite { .. })));
-            assert!(matches!(kin.joint_state(&y, &Pose::zeros(), &Pose::zeros()), Err(KinError::NonFinite { .. })));
-            assert!(matches!(kin.joint_state(&x, &y, &Pose::zeros()), Err(KinError::NonFinite { what: "pose rate", .. })));
-            assert!(matches!(kin.joint_state(&x, &Pose::zeros(), &y), Err(KinError::NonFinite { what: "pose acceleration", .. })));
+            assert!(matches!(
+                kin.joint_state(&y, &Pose::zeros(), &Pose::zeros()),
+                Err(KinError::NonFinite { .. })
+            ));
+            assert!(matches!(
+                kin.joint_state(&x, &y, &Pose::zeros()),
+                Err(KinError::NonFinite {
+                    what: "pose rate",
+                    ..
+                })
+            ));
+            assert!(matches!(
+                kin.joint_state(&x, &Pose::zeros(), &y),
+                Err(KinError::NonFinite {
+                    what: "pose acceleration",
+                    ..
+                })
+            ));
             let mut psi = kin.inverse(&x).unwrap();
             psi[c] = bad;
-            assert!(matches!(kin.forward(&psi), Err(KinError::NonFinite { what: "motor angles", .. })));
-            assert!(matches!(kin.forward_near(&psi, &x), Err(KinError::NonFinite { .. })));
+            assert!(matches!(
+                kin.forward(&psi),
+                Err(KinError::NonFinite {
+                    what: "motor angles",
+                    ..
+                })
+            ));
+            assert!(matches!(
+                kin.forward_near(&psi, &x),
+                Err(KinError::NonFinite { .. })
+            ));
         }
     }
 }
@@ -505,19 +661,35 @@ fn unreachable_poses_name_their_limb() {
         (Pose::new(0.30, 0.10, -0.10, 0.0), 1, (0.10_f64).hypot(0.10)), // limb 1 too close
         (Pose::new(0.05, 0.30, -0.10, 0.0), 2, (0.05_f64).hypot(0.10)), // limb 2 too close
         // Only the turn differs from a good pose: phi = 30 turns lifts collar 2 by 1.5 m.
-        (Pose::new(0.30, 0.30, -0.40, 60.0 * PI), 1, (0.30_f64).hypot(-0.40 - 1.5)),
+        (
+            Pose::new(0.30, 0.30, -0.40, 60.0 * PI),
+            1,
+            (0.30_f64).hypot(-0.40 - 1.5),
+        ),
         (Pose::new(0.30, 0.30, 1e300, 0.0), 1, 1e300),
     ];
     for (x, limb, k) in cases {
         match kin.configuration(&x) {
-            Err(KinError::Unreachable { limb: l, pose, k: kk, k_min: lo, k_max: hi }) => {
+            Err(KinError::Unreachable {
+                limb: l,
+                pose,
+                k: kk,
+                k_min: lo,
+                k_max: hi,
+            }) => {
                 assert_eq!(l, limb, "{x:?}");
                 assert_eq!(pose, <[f64; 4]>::from(x));
                 // (hypot-free norms overflow to inf for a 1e300 m pose: still beyond k_max.)
-                assert!((kk - k).abs() <= 1e-12 * k.max(1.0) || (k > 1e150 && kk > k_max), "k = {kk} vs {k}");
+                assert!(
+                    (kk - k).abs() <= 1e-12 * k.max(1.0) || (k > 1e150 && kk > k_max),
+                    "k = {kk} vs {k}"
+                );
                 assert!((lo - k_min).abs() < 1e-15 && (hi - k_max).abs() < 1e-15);
                 let msg = kin.configuration(&x).unwrap_err().to_string();
-                assert!(msg.contains(&format!("limb {limb}")) && msg.contains("unreachable"), "{msg}");
+                assert!(
+                    msg.contains(&format!("limb {limb}")) && msg.contains("unreachable"),
+                    "{msg}"
+                );
             }
             other => panic!("{x:?}: expected Unreachable limb {limb}, got {other:?}"),
         }
@@ -542,23 +714,60 @@ fn horizontal_forearm_is_a_parallel_singularity() {
     // Limb 1 in the positive mode: elbow above the collar line (D = -l E_y < 0 needs E_y > 0).
     let kin = Kinematics::new(&PmcParams::default());
     let x = forearm_pose(&kin, 1, 0.5, 0.0, 0.35);
-    assert!(matches!(kin.configuration(&x), Err(KinError::Singular { limb: 1, kind: Singularity::Parallel, .. })), "{:?}", kin.configuration(&x));
+    assert!(
+        matches!(
+            kin.configuration(&x),
+            Err(KinError::Singular {
+                limb: 1,
+                kind: Singularity::Parallel,
+                ..
+            })
+        ),
+        "{:?}",
+        kin.configuration(&x)
+    );
     // Limb 2 in the negative mode: elbow below (E_y < 0), forearm pointing +a.
     let kin = kin_with([AssemblyMode::Positive, AssemblyMode::Negative]);
     let x = forearm_pose(&kin, 2, -0.5, 0.0, 0.35);
     let e = kin.configuration(&x).unwrap_err();
-    assert!(matches!(e, KinError::Singular { limb: 2, kind: Singularity::Parallel, .. }), "{e:?}");
-    assert!(e.to_string().contains("limb 2") && e.to_string().contains("parallel"), "{e}");
+    assert!(
+        matches!(
+            e,
+            KinError::Singular {
+                limb: 2,
+                kind: Singularity::Parallel,
+                ..
+            }
+        ),
+        "{e:?}"
+    );
+    assert!(
+        e.to_string().contains("limb 2") && e.to_string().contains("parallel"),
+        "{e}"
+    );
     // Phi enters limb 1's collar height with -q/2pi: tilt by a turn of the peppermill instead.
     let kin = Kinematics::new(&PmcParams::default());
     let mut x = forearm_pose(&kin, 1, 0.6, 0.0, 0.35);
     x[3] = 0.4;
     x[2] += kin.c() * 0.4;
-    assert!(matches!(kin.configuration(&x), Err(KinError::Singular { limb: 1, kind: Singularity::Parallel, .. })));
+    assert!(matches!(
+        kin.configuration(&x),
+        Err(KinError::Singular {
+            limb: 1,
+            kind: Singularity::Parallel,
+            ..
+        })
+    ));
     // The tolerance: |w_y| = l sin(eps) below SINGULARITY_TOLERANCE l is singular, above is not.
     let kin = Kinematics::new(&PmcParams::default());
     let inside = forearm_pose(&kin, 1, 0.5, 0.5 * SINGULARITY_TOLERANCE, 0.35);
-    assert!(matches!(kin.configuration(&inside), Err(KinError::Singular { kind: Singularity::Parallel, .. })));
+    assert!(matches!(
+        kin.configuration(&inside),
+        Err(KinError::Singular {
+            kind: Singularity::Parallel,
+            ..
+        })
+    ));
     let outside = forearm_pose(&kin, 1, 0.5, 2.0 * SINGULARITY_TOLERANCE, 0.35);
     let cfg = kin.configuration(&outside).unwrap();
     assert!((cfg.limbs[0].vartheta - 0.5).abs() < 1e-9);
@@ -572,20 +781,36 @@ fn workspace_boundary_is_unreachable_or_singular() {
         let p = Vector2::new(k * f64::cos(dir), k * f64::sin(dir));
         let x = Pose::new(0.30, p.x, p.y, 0.0);
         match kin.configuration(&x) {
-            Err(KinError::Unreachable { limb: 1, .. }) | Err(KinError::Singular { limb: 1, kind: Singularity::Boundary, .. }) => {}
-            other => panic!("k = {k}: expected Unreachable or Singular Boundary on limb 1, got {other:?}"),
+            Err(KinError::Unreachable { limb: 1, .. })
+            | Err(KinError::Singular {
+                limb: 1,
+                kind: Singularity::Boundary,
+                ..
+            }) => {}
+            other => panic!(
+                "k = {k}: expected Unreachable or Singular Boundary on limb 1, got {other:?}"
+            ),
         }
         // Within 1e-14 m of the boundary, inside the workspace: beta ~ 1e-7, a boundary singularity.
         let kk = if k == k_out { k - 1e-14 } else { k + 1e-14 };
         let x = Pose::new(0.30, kk * f64::cos(dir), kk * f64::sin(dir), 0.0);
         match kin.configuration(&x) {
-            Err(KinError::Singular { limb: 1, kind: Singularity::Boundary, .. }) | Err(KinError::Unreachable { limb: 1, .. }) => {}
+            Err(KinError::Singular {
+                limb: 1,
+                kind: Singularity::Boundary,
+                ..
+            })
+            | Err(KinError::Unreachable { limb: 1, .. }) => {}
             other => panic!("k = {kk}: expected a boundary singularity, got {other:?}"),
         }
         // 1e-6 m inside: beta ~ 2e-3, fine.
         let kk = if k == k_out { k - 1e-6 } else { k + 1e-6 };
         let x = Pose::new(0.30, kk * f64::cos(dir), kk * f64::sin(dir), 0.0);
-        assert!(kin.configuration(&x).is_ok(), "k = {kk}: {:?}", kin.configuration(&x));
+        assert!(
+            kin.configuration(&x).is_ok(),
+            "k = {kk}: {:?}",
+            kin.configuration(&x)
+        );
     }
 }
 
@@ -594,7 +819,24 @@ fn workspace_boundary_is_unreachable_or_singular() {
 #[test]
 fn forward_kinematics_of_garbage_motor_angles() {
     let mut rng = Rng::new(6);
-    let specials = [0.0, -0.0, 1e-300, -1e-300, 5e-324, 1.0, -1.0, 1e6, -1e6, 1e15, 1e300, -1e300, f64::MAX, f64::MIN, PI, 1e-8];
+    let specials = [
+        0.0,
+        -0.0,
+        1e-300,
+        -1e-300,
+        5e-324,
+        1.0,
+        -1.0,
+        1e6,
+        -1e6,
+        1e15,
+        1e300,
+        -1e300,
+        f64::MAX,
+        f64::MIN,
+        PI,
+        1e-8,
+    ];
     let (mut ok, mut not_assemblable, mut other) = (0usize, 0usize, 0usize);
     let mut worst = 0.0_f64;
     for modes in MODES {
@@ -615,28 +857,56 @@ fn forward_kinematics_of_garbage_motor_angles() {
                 // Uniform motor angles.
                 1 => (Joints::from_fn(|_, _| rng.uniform(-400.0, 400.0)), true),
                 // Extreme values.
-                _ => (Joints::from_fn(|_, _| specials[(rng.next_u64() % specials.len() as u64) as usize]), false),
+                _ => (
+                    Joints::from_fn(|_, _| {
+                        specials[(rng.next_u64() % specials.len() as u64) as usize]
+                    }),
+                    false,
+                ),
             };
             let x_ref = rng.pose(LO, HI);
-            for (which, result) in [("forward", kin.forward(&psi)), ("forward_near", kin.forward_near(&psi, &x_ref))] {
+            for (which, result) in [
+                ("forward", kin.forward(&psi)),
+                ("forward_near", kin.forward_near(&psi, &x_ref)),
+            ] {
                 match result {
                     Ok(cfg) => {
                         ok += 1;
-                        assert!(cfg.pose.iter().chain(cfg.psi.iter()).chain(cfg.d.iter()).all(|v| v.is_finite()), "{psi:?} -> {cfg:?}");
+                        assert!(
+                            cfg.pose
+                                .iter()
+                                .chain(cfg.psi.iter())
+                                .chain(cfg.d.iter())
+                                .all(|v| v.is_finite()),
+                            "{psi:?} -> {cfg:?}"
+                        );
                         // The configuration closes its loops: |E| = r, |P - E| = l, P at the pose,
                         // in the robot's assembly mode (D = E x P of sign -s).
                         for (i, lc) in cfg.limbs.iter().enumerate() {
-                            assert!(lc.cross * kin.limbs[i].sign < 0.0, "{which}({psi:?}): limb {} in the other mode", i + 1);
+                            assert!(
+                                lc.cross * kin.limbs[i].sign < 0.0,
+                                "{which}({psi:?}): limb {} in the other mode",
+                                i + 1
+                            );
                             let scale = lc.collar.norm().max(1.0);
-                            assert!((lc.elbow.norm() - kin.r).abs() < 1e-12 * scale, "{which}({psi:?}): |E| != r");
-                            assert!((lc.forearm().norm() - kin.l).abs() < 1e-9 * scale, "{which}({psi:?}): |P - E| != l");
+                            assert!(
+                                (lc.elbow.norm() - kin.r).abs() < 1e-12 * scale,
+                                "{which}({psi:?}): |E| != r"
+                            );
+                            assert!(
+                                (lc.forearm().norm() - kin.l).abs() < 1e-9 * scale,
+                                "{which}({psi:?}): |P - E| != l"
+                            );
                             assert!((lc.collar - kin.collar(i, &cfg.pose)).amax() < 1e-12 * scale);
                         }
                         if moderate {
                             // Its motor angles are the given ones (arm angles modulo a turn), and
                             // so are those of the IK of its pose.
-                            let again = kin.inverse(&cfg.pose).unwrap_or_else(|e| panic!("{which}({psi:?}) = {:?}: IK fails: {e}", cfg.pose));
-                            let e = drive_distance(&kin, &cfg.psi, &psi).max(drive_distance(&kin, &again, &psi));
+                            let again = kin.inverse(&cfg.pose).unwrap_or_else(|e| {
+                                panic!("{which}({psi:?}) = {:?}: IK fails: {e}", cfg.pose)
+                            });
+                            let e = drive_distance(&kin, &cfg.psi, &psi)
+                                .max(drive_distance(&kin, &again, &psi));
                             worst = worst.max(e);
                             assert!(e < 1e-9, "{modes:?}: {which}({psi:?}) = {:?} has drive outputs {:?}, not {:?}", cfg.pose, kin.drive_outputs(&again), kin.drive_outputs(&psi));
                         }
@@ -646,14 +916,19 @@ fn forward_kinematics_of_garbage_motor_angles() {
                         assert!(limb == 1 || limb == 2);
                         assert_eq!(Joints::from(p), psi);
                     }
-                    Err(KinError::Singular { .. }) | Err(KinError::Unreachable { .. }) => other += 1,
+                    Err(KinError::Singular { .. }) | Err(KinError::Unreachable { .. }) => {
+                        other += 1
+                    }
                     Err(e) => panic!("FK({psi:?}): unexpected {e:?}"),
                 }
             }
         }
     }
     println!("garbage FK: {ok} Ok (worst drive-output round trip {worst:e}), {not_assemblable} NotAssemblable, {other} singular/unreachable");
-    assert!(ok > 1000 && not_assemblable > 1000, "the fuzz must exercise both outcomes");
+    assert!(
+        ok > 1000 && not_assemblable > 1000,
+        "the fuzz must exercise both outcomes"
+    );
 }
 
 #[test]
@@ -662,15 +937,24 @@ fn not_assemblable_cases_are_named() {
     // x_c = u_1 = 2 m: limb 2's collar line is beyond the forearm's reach of any elbow.
     let psi = kin.motor_angles(&nalgebra::Vector4::new(2.0, 0.0, 0.3, 2.0 * PI - 0.2));
     let e = kin.forward(&psi).unwrap_err();
-    assert!(matches!(e, KinError::NotAssemblable { limb: 2, .. }), "{e:?}");
+    assert!(
+        matches!(e, KinError::NotAssemblable { limb: 2, .. }),
+        "{e:?}"
+    );
     assert!(e.to_string().contains("limb 2"), "{e}");
     // Limb 1 in the positive mode with its arm pointing straight down (vartheta = -pi/2) and the
     // collar line at a = 0.3 m: both intersections have D = E x P = 0.25 * 0.3 > 0, the other
     // mode.
     let psi = kin.motor_angles(&nalgebra::Vector4::new(0.3, -PI / 2.0, 0.3, 2.0 * PI + 0.5));
     let e = kin.forward(&psi).unwrap_err();
-    assert!(matches!(e, KinError::NotAssemblable { limb: 1, .. }), "{e:?}");
-    assert!(matches!(kin.forward_near(&psi, &Pose::new(0.3, 0.3, -0.4, 0.0)), Err(KinError::NotAssemblable { limb: 1, .. })));
+    assert!(
+        matches!(e, KinError::NotAssemblable { limb: 1, .. }),
+        "{e:?}"
+    );
+    assert!(matches!(
+        kin.forward_near(&psi, &Pose::new(0.3, 0.3, -0.4, 0.0)),
+        Err(KinError::NotAssemblable { limb: 1, .. })
+    ));
     // The same angles are fine in the negative mode.
     let neg = kin_with([AssemblyMode::Negative, AssemblyMode::Positive]);
     let cfg = neg.forward(&psi).unwrap();
@@ -697,15 +981,29 @@ fn condition_number_on_the_cycle_and_towards_singularities() {
     let mut line = String::new();
     // Elbow at vartheta = 1.6 rad keeps the collar mid-workspace (k from 0.51 to 0.57 m).
     for eps in [0.3, 0.1, 0.03, 0.01, 3e-3, 1e-3, 1e-4, 1e-5] {
-        let cfg = kin.configuration(&forearm_pose(&kin, 1, 1.6, eps, 0.35)).unwrap();
+        let cfg = kin
+            .configuration(&forearm_pose(&kin, 1, 1.6, eps, 0.35))
+            .unwrap();
         let c = kin.condition_number(&cfg);
         line += &format!(" {eps:e}: {c:.3e};");
-        assert!(c > prev, "cond must grow towards the parallel singularity:{line}");
+        assert!(
+            c > prev,
+            "cond must grow towards the parallel singularity:{line}"
+        );
         prev = c;
     }
-    let c1 = kin.condition_number(&kin.configuration(&forearm_pose(&kin, 1, 1.6, 1e-4, 0.35)).unwrap());
-    let c2 = kin.condition_number(&kin.configuration(&forearm_pose(&kin, 1, 1.6, 1e-5, 0.35)).unwrap());
-    assert!((c2 / c1 - 10.0).abs() < 0.1, "cond ~ 1/eps near a parallel singularity: {c1:e} -> {c2:e}");
+    let c1 = kin.condition_number(
+        &kin.configuration(&forearm_pose(&kin, 1, 1.6, 1e-4, 0.35))
+            .unwrap(),
+    );
+    let c2 = kin.condition_number(
+        &kin.configuration(&forearm_pose(&kin, 1, 1.6, 1e-5, 0.35))
+            .unwrap(),
+    );
+    assert!(
+        (c2 / c1 - 10.0).abs() < 0.1,
+        "cond ~ 1/eps near a parallel singularity: {c1:e} -> {c2:e}"
+    );
     println!("parallel singularity:{line}");
 
     // Towards the outer boundary (arm and forearm aligned): grows ~ 1/sqrt(delta).
@@ -714,7 +1012,9 @@ fn condition_number_on_the_cycle_and_towards_singularities() {
     let dir = -0.6_f64;
     for delta in [0.1, 1e-2, 1e-3, 1e-4, 1e-6, 1e-8, 1e-10] {
         let k = kin.r + kin.l - delta;
-        let cfg = kin.configuration(&Pose::new(0.30, k * dir.cos(), k * dir.sin(), 0.0)).unwrap();
+        let cfg = kin
+            .configuration(&Pose::new(0.30, k * dir.cos(), k * dir.sin(), 0.0))
+            .unwrap();
         let c = kin.condition_number(&cfg);
         line += &format!(" {delta:e}: {c:.3e};");
         assert!(c > prev, "cond must grow towards the boundary:{line}");

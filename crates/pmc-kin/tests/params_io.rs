@@ -39,14 +39,18 @@ fn assert_bitwise_eq<T: std::fmt::Debug + PartialEq>(a: &T, b: &T) {
 }
 
 fn tmp_dir(test: &str) -> PathBuf {
-    let d = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("pmc-kin-params-io-{test}-{}", std::process::id()));
+    let d = PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("pmc-kin-params-io-{test}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
 }
 
 fn listing(dir: &PathBuf) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
     v.sort();
     v
 }
@@ -79,7 +83,11 @@ fn toml_round_trip_of_awkward_values_is_lossless() {
     p.limb[1].collar_offset = [123456789.12345679, -1e-17];
     p.limb[1].arm.mass = 0.1 + 0.7;
     p.limb[1].arm.com = [1e-17, -0.0, std::f64::consts::PI];
-    p.limb[1].arm.inertia = [[1.0 / 3.0, 1e-17, 0.0], [1e-17, 0.1 + 0.2, -0.0], [0.0, -0.0, 2.0 / 3.0]];
+    p.limb[1].arm.inertia = [
+        [1.0 / 3.0, 1e-17, 0.0],
+        [1e-17, 0.1 + 0.2, -0.0],
+        [0.0, -0.0, 2.0 / 3.0],
+    ];
     p.peppermill.mass = f64::MAX;
     p.payload.mass = 0.0;
     p.payload.inertia = [[0.0; 3]; 3];
@@ -115,7 +123,13 @@ fn toml_round_trip_of_random_bit_patterns_is_lossless() {
         for limb in p.limb.iter_mut() {
             limb.axis_height = rng.any_finite();
             limb.collar_offset = [rng.any_finite(), rng.any_finite()];
-            for b in [&mut limb.screw_left, &mut limb.screw_right, &mut limb.nut, &mut limb.arm, &mut limb.forearm] {
+            for b in [
+                &mut limb.screw_left,
+                &mut limb.screw_right,
+                &mut limb.nut,
+                &mut limb.arm,
+                &mut limb.forearm,
+            ] {
                 b.mass = pos(&mut rng);
                 b.com = [rng.any_finite(), rng.any_finite(), rng.any_finite()];
                 // Random SPD: diagonally dominant with a random scale.
@@ -128,7 +142,8 @@ fn toml_round_trip_of_random_bit_patterns_is_lossless() {
         p.gravity = [rng.any_finite(), rng.any_finite(), rng.any_finite()];
         p.motor.rated_torque = pos(&mut rng);
         p.motor.peak_torque = p.motor.rated_torque * (1.0 + rng.unit());
-        p.validate().unwrap_or_else(|e| panic!("generated an invalid set: {e}"));
+        p.validate()
+            .unwrap_or_else(|e| panic!("generated an invalid set: {e}"));
         let text = p.to_toml_string();
         let q = PmcParams::from_toml_str(&text).unwrap_or_else(|e| panic!("{e}\n{text}"));
         assert_bitwise_eq(&p, &q);
@@ -161,7 +176,9 @@ fn table<'a>(t: &'a mut toml::Table, path: &[&str]) -> &'a mut toml::Table {
 }
 
 fn limb_table(t: &mut toml::Table, i: usize) -> &mut toml::Table {
-    t.get_mut("limb").unwrap().as_array_mut().unwrap()[i].as_table_mut().unwrap()
+    t.get_mut("limb").unwrap().as_array_mut().unwrap()[i]
+        .as_table_mut()
+        .unwrap()
 }
 
 fn toml_error(text: &str) -> String {
@@ -174,31 +191,55 @@ fn toml_error(text: &str) -> String {
 #[test]
 fn unknown_keys_are_named() {
     let cases: Vec<(&str, String)> = vec![
-        ("colour", edited(|t| {
-            t.insert("colour".into(), toml::Value::String("red".into()));
-        })),
-        ("bogus_length", edited(|t| {
-            table(t, &["geometry"]).insert("bogus_length".into(), toml::Value::Float(1.0));
-        })),
-        ("elbow", edited(|t| {
-            limb_table(t, 1).insert("elbow".into(), toml::Value::Integer(1));
-        })),
-        ("density", edited(|t| {
-            limb_table(t, 0).get_mut("arm").unwrap().as_table_mut().unwrap().insert("density".into(), toml::Value::Float(2700.0));
-        })),
-        ("max_rpm", edited(|t| {
-            table(t, &["motor"]).insert("max_rpm".into(), toml::Value::Float(6000.0));
-        })),
-        ("spin", edited(|t| {
-            table(t, &["payload"]).insert("spin".into(), toml::Value::Float(0.0));
-        })),
+        (
+            "colour",
+            edited(|t| {
+                t.insert("colour".into(), toml::Value::String("red".into()));
+            }),
+        ),
+        (
+            "bogus_length",
+            edited(|t| {
+                table(t, &["geometry"]).insert("bogus_length".into(), toml::Value::Float(1.0));
+            }),
+        ),
+        (
+            "elbow",
+            edited(|t| {
+                limb_table(t, 1).insert("elbow".into(), toml::Value::Integer(1));
+            }),
+        ),
+        (
+            "density",
+            edited(|t| {
+                limb_table(t, 0)
+                    .get_mut("arm")
+                    .unwrap()
+                    .as_table_mut()
+                    .unwrap()
+                    .insert("density".into(), toml::Value::Float(2700.0));
+            }),
+        ),
+        (
+            "max_rpm",
+            edited(|t| {
+                table(t, &["motor"]).insert("max_rpm".into(), toml::Value::Float(6000.0));
+            }),
+        ),
+        (
+            "spin",
+            edited(|t| {
+                table(t, &["payload"]).insert("spin".into(), toml::Value::Float(0.0));
+            }),
+        ),
     ];
     for (key, text) in cases {
         let e = toml_error(&text);
         assert!(e.contains(&format!("unknown field `{key}`")), "{key}: {e}");
     }
     // And the TOML reader's line number comes through for hand-written text.
-    let text = DEFAULT_ROBOT_TOML.replace("gear_ratio = 24.0", "gear_ratio = 24.0\nlead_angle = 3.0");
+    let text =
+        DEFAULT_ROBOT_TOML.replace("gear_ratio = 24.0", "gear_ratio = 24.0\nlead_angle = 3.0");
     let e = toml_error(&text);
     assert!(e.contains("lead_angle") && e.contains("line"), "{e}");
 }
@@ -206,30 +247,59 @@ fn unknown_keys_are_named() {
 #[test]
 fn missing_keys_are_named() {
     let cases: Vec<(&str, String)> = vec![
-        ("q", edited(|t| {
-            table(t, &["geometry"]).remove("q");
-        })),
-        ("gravity", edited(|t| {
-            t.remove("gravity");
-        })),
-        ("name", edited(|t| {
-            t.remove("name");
-        })),
-        ("inertia", edited(|t| {
-            limb_table(t, 1).get_mut("forearm").unwrap().as_table_mut().unwrap().remove("inertia");
-        })),
-        ("assembly_mode", edited(|t| {
-            limb_table(t, 0).remove("assembly_mode");
-        })),
-        ("max_speed", edited(|t| {
-            table(t, &["motor"]).remove("max_speed");
-        })),
-        ("peppermill", edited(|t| {
-            t.remove("peppermill");
-        })),
+        (
+            "q",
+            edited(|t| {
+                table(t, &["geometry"]).remove("q");
+            }),
+        ),
+        (
+            "gravity",
+            edited(|t| {
+                t.remove("gravity");
+            }),
+        ),
+        (
+            "name",
+            edited(|t| {
+                t.remove("name");
+            }),
+        ),
+        (
+            "inertia",
+            edited(|t| {
+                limb_table(t, 1)
+                    .get_mut("forearm")
+                    .unwrap()
+                    .as_table_mut()
+                    .unwrap()
+                    .remove("inertia");
+            }),
+        ),
+        (
+            "assembly_mode",
+            edited(|t| {
+                limb_table(t, 0).remove("assembly_mode");
+            }),
+        ),
+        (
+            "max_speed",
+            edited(|t| {
+                table(t, &["motor"]).remove("max_speed");
+            }),
+        ),
+        (
+            "peppermill",
+            edited(|t| {
+                t.remove("peppermill");
+            }),
+        ),
     ];
     for (key, text) in cases {
-        assert!(PmcParams::from_toml_str(&text).is_err(), "removing {key} must fail");
+        assert!(
+            PmcParams::from_toml_str(&text).is_err(),
+            "removing {key} must fail"
+        );
         let e = toml_error(&text);
         assert!(e.contains(&format!("missing field `{key}`")), "{key}: {e}");
     }
@@ -239,7 +309,10 @@ fn missing_keys_are_named() {
         let extra = l[0].clone();
         l.push(extra);
     });
-    assert!(PmcParams::from_toml_str(&three).is_err(), "a third [[limb]] must not be ignored");
+    assert!(
+        PmcParams::from_toml_str(&three).is_err(),
+        "a third [[limb]] must not be ignored"
+    );
     let e = toml_error(&three);
     assert!(e.contains("limb") && e.contains("invalid length 3"), "{e}");
     let one = edited(|t| {
@@ -249,15 +322,25 @@ fn missing_keys_are_named() {
     assert!(e.contains("limb") && e.contains("invalid length 1"), "{e}");
     let e = toml_error(&DEFAULT_ROBOT_TOML.replace("r = 0.25 ", "r = \"0.25\" "));
     assert!(e.contains("invalid type") && e.contains("line"), "{e}");
-    let e = toml_error(&DEFAULT_ROBOT_TOML.replacen("assembly_mode = \"positive\"", "assembly_mode = \"upwards\"", 1));
-    assert!(e.contains("upwards") && e.contains("positive") && e.contains("negative"), "{e}");
+    let e = toml_error(&DEFAULT_ROBOT_TOML.replacen(
+        "assembly_mode = \"positive\"",
+        "assembly_mode = \"upwards\"",
+        1,
+    ));
+    assert!(
+        e.contains("upwards") && e.contains("positive") && e.contains("negative"),
+        "{e}"
+    );
 }
 
 fn invalid(text: &str) -> (String, String, String) {
     match PmcParams::from_toml_str(text) {
         Err(ParamError::Invalid { key, value, reason }) => {
             let msg = PmcParams::from_toml_str(text).unwrap_err().to_string();
-            assert!(msg.contains(&key) && msg.contains(&value), "message must name key and value: {msg}");
+            assert!(
+                msg.contains(&key) && msg.contains(&value),
+                "message must name key and value: {msg}"
+            );
             (key, value, reason)
         }
         other => panic!("expected an Invalid error, got {other:?}"),
@@ -272,7 +355,9 @@ fn set_float(t: &mut toml::Table, path: &[&str], v: f64) {
     while let Some(k) = it.next() {
         if *k == "limb" {
             let i: usize = it.next().unwrap().parse().unwrap();
-            cur = cur.get_mut("limb").unwrap().as_array_mut().unwrap()[i - 1].as_table_mut().unwrap();
+            cur = cur.get_mut("limb").unwrap().as_array_mut().unwrap()[i - 1]
+                .as_table_mut()
+                .unwrap();
         } else {
             cur = cur.get_mut(*k).unwrap().as_table_mut().unwrap();
         }
@@ -287,37 +372,81 @@ fn non_positive_lengths_and_masses_are_named_with_their_value() {
         (&["geometry", "l"], -0.45, "geometry.l", "-0.45"),
         (&["geometry", "p"], -0.0, "geometry.p", "-0"),
         (&["geometry", "q"], f64::NAN, "geometry.q", "NaN"),
-        (&["geometry", "gear_ratio"], f64::INFINITY, "geometry.gear_ratio", "inf"),
-        (&["limb", "1", "screw_left", "mass"], 0.0, "limb[1].screw_left.mass", "0"),
-        (&["limb", "2", "nut", "mass"], -1.8, "limb[2].nut.mass", "-1.8"),
-        (&["limb", "2", "forearm", "mass"], -1e-300, "limb[2].forearm.mass", "-0.000"),
+        (
+            &["geometry", "gear_ratio"],
+            f64::INFINITY,
+            "geometry.gear_ratio",
+            "inf",
+        ),
+        (
+            &["limb", "1", "screw_left", "mass"],
+            0.0,
+            "limb[1].screw_left.mass",
+            "0",
+        ),
+        (
+            &["limb", "2", "nut", "mass"],
+            -1.8,
+            "limb[2].nut.mass",
+            "-1.8",
+        ),
+        (
+            &["limb", "2", "forearm", "mass"],
+            -1e-300,
+            "limb[2].forearm.mass",
+            "-0.000",
+        ),
         (&["peppermill", "mass"], -0.6, "peppermill.mass", "-0.6"),
         (&["payload", "mass"], -0.1, "payload.mass", "-0.1"),
         (&["motor", "max_speed"], 0.0, "motor.max_speed", "0"),
-        (&["motor", "rotor_inertia"], -3.4e-5, "motor.rotor_inertia", "-0.000034"),
-        (&["motor", "viscous_damping"], -2e-4, "motor.viscous_damping", "-0.0002"),
+        (
+            &["motor", "rotor_inertia"],
+            -3.4e-5,
+            "motor.rotor_inertia",
+            "-0.000034",
+        ),
+        (
+            &["motor", "viscous_damping"],
+            -2e-4,
+            "motor.viscous_damping",
+            "-0.0002",
+        ),
         (&["motor", "peak_torque"], 1.0, "motor.peak_torque", "1"), // below the rated 1.27 N m
     ];
     for (path, v, key, value) in cases {
         let (k, val, reason) = invalid(&edited(|t| set_float(t, path, *v)));
         assert_eq!(&k, key);
-        assert!(val.starts_with(value), "{key}: value `{val}` should start with `{value}`");
+        assert!(
+            val.starts_with(value),
+            "{key}: value `{val}` should start with `{value}`"
+        );
         assert!(!reason.is_empty());
     }
     // Zero is fine where the notes allow it: payload mass (with zero inertia), damping.
     let ok = edited(|t| {
         set_float(t, &["payload", "mass"], 0.0);
         set_float(t, &["motor", "viscous_damping"], 0.0);
-        let z = toml::Value::Array(vec![toml::Value::Array(vec![toml::Value::Float(0.0); 3]); 3]);
+        let z = toml::Value::Array(vec![
+            toml::Value::Array(vec![toml::Value::Float(0.0); 3]);
+            3
+        ]);
         table(t, &["payload"]).insert("inertia".into(), z);
     });
     PmcParams::from_toml_str(&ok).unwrap();
 }
 
 fn set_inertia(t: &mut toml::Table, limb: Option<usize>, body: &str, m: [[f64; 3]; 3]) {
-    let v = toml::Value::Array(m.iter().map(|r| toml::Value::Array(r.iter().map(|x| toml::Value::Float(*x)).collect())).collect());
+    let v = toml::Value::Array(
+        m.iter()
+            .map(|r| toml::Value::Array(r.iter().map(|x| toml::Value::Float(*x)).collect()))
+            .collect(),
+    );
     let tab = match limb {
-        Some(i) => limb_table(t, i - 1).get_mut(body).unwrap().as_table_mut().unwrap(),
+        Some(i) => limb_table(t, i - 1)
+            .get_mut(body)
+            .unwrap()
+            .as_table_mut()
+            .unwrap(),
         None => table(t, &[body]),
     };
     tab.insert("inertia".into(), v);
@@ -333,19 +462,64 @@ fn inertia_that_is_not_spd_is_named_with_its_value() {
     let off = [[1e-3, 2e-3, 2e-3], [2e-3, 1e-3, 2e-3], [2e-3, 2e-3, 1e-3]];
     let singular = [[1e-3, 0.0, 0.0], [0.0, 1e-3, 0.0], [0.0, 0.0, 0.0]];
     let cases: &[(Option<usize>, &str, [[f64; 3]; 3], &str, &str, &str)] = &[
-        (Some(1), "arm", unsym, "limb[1].arm.inertia", "not symmetric", "0.0001"),
-        (Some(2), "forearm", indefinite, "limb[2].forearm.inertia", "positive definite", "-0.001"),
-        (Some(2), "screw_right", off, "limb[2].screw_right.inertia", "positive definite", "0.002"),
-        (None, "peppermill", singular, "peppermill.inertia", "positive definite", "[[0.001, 0.0, 0.0]"),
-        (None, "peppermill", [[0.0; 3]; 3], "peppermill.inertia", "positive definite", "[[0.0"),
+        (
+            Some(1),
+            "arm",
+            unsym,
+            "limb[1].arm.inertia",
+            "not symmetric",
+            "0.0001",
+        ),
+        (
+            Some(2),
+            "forearm",
+            indefinite,
+            "limb[2].forearm.inertia",
+            "positive definite",
+            "-0.001",
+        ),
+        (
+            Some(2),
+            "screw_right",
+            off,
+            "limb[2].screw_right.inertia",
+            "positive definite",
+            "0.002",
+        ),
+        (
+            None,
+            "peppermill",
+            singular,
+            "peppermill.inertia",
+            "positive definite",
+            "[[0.001, 0.0, 0.0]",
+        ),
+        (
+            None,
+            "peppermill",
+            [[0.0; 3]; 3],
+            "peppermill.inertia",
+            "positive definite",
+            "[[0.0",
+        ),
         // The payload may be a point mass (zero inertia), but never indefinite.
-        (None, "payload", indefinite, "payload.inertia", "positive semi-definite", "-0.001"),
+        (
+            None,
+            "payload",
+            indefinite,
+            "payload.inertia",
+            "positive semi-definite",
+            "-0.001",
+        ),
     ];
     for (limb, body, m, key, why, shown) in cases {
         let (k, val, reason) = invalid(&edited(|t| set_inertia(t, *limb, body, *m)));
         assert_eq!(&k, key);
         assert!(reason.contains(why), "{key}: {reason}");
-        assert!(val.contains(shown), "{key}: value {val} should show {shown}");
+        assert!(
+            val.contains(shown),
+            "{key}: value {val} should show {shown}"
+        );
     }
     // A point-mass payload (positive mass, zero inertia) is accepted.
     PmcParams::from_toml_str(&edited(|t| set_inertia(t, None, "payload", [[0.0; 3]; 3]))).unwrap();
@@ -369,7 +543,10 @@ fn file_errors_name_the_file() {
     let neg = dir.join("neg.toml");
     std::fs::write(&neg, DEFAULT_ROBOT_TOML.replace("l = 0.45 ", "l = -0.45 ")).unwrap();
     let e = PmcParams::from_toml_file(&neg).unwrap_err();
-    assert!(matches!(&e, ParamError::Invalid { key, value, .. } if key == "geometry.l" && value == "-0.45"), "{e:?}");
+    assert!(
+        matches!(&e, ParamError::Invalid { key, value, .. } if key == "geometry.l" && value == "-0.45"),
+        "{e:?}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -378,7 +555,11 @@ fn file_errors_name_the_file() {
 #[test]
 fn csv_round_trip_of_a_sampled_adept_cycle_is_exact() {
     for (f, n, overlap) in [(1.0, 2001, 0.5), (3.0, 1777, 0.37), (4.0, 2, 0.0)] {
-        let c = AdeptCycle { frequency: f, overlap, ..AdeptCycle::default() };
+        let c = AdeptCycle {
+            frequency: f,
+            overlap,
+            ..AdeptCycle::default()
+        };
         let tr = c.sample(n).unwrap();
         let text = tr.to_csv_string();
         assert_eq!(text.lines().count(), n + 1);
@@ -398,15 +579,17 @@ fn csv_round_trip_of_random_bit_patterns_is_exact() {
         t.push(acc);
     }
     let pose = |rng: &mut Rng| Pose::from_fn(|_, _| rng.any_finite());
-    let (x, xd, xdd): (Vec<Pose>, Vec<Pose>, Vec<Pose>) = (0..n).map(|_| (pose(&mut rng), pose(&mut rng), pose(&mut rng))).fold(
-        (vec![], vec![], vec![]),
-        |(mut a, mut b, mut c), (p, q, r)| {
-            a.push(p);
-            b.push(q);
-            c.push(r);
-            (a, b, c)
-        },
-    );
+    let (x, xd, xdd): (Vec<Pose>, Vec<Pose>, Vec<Pose>) = (0..n)
+        .map(|_| (pose(&mut rng), pose(&mut rng), pose(&mut rng)))
+        .fold(
+            (vec![], vec![], vec![]),
+            |(mut a, mut b, mut c), (p, q, r)| {
+                a.push(p);
+                b.push(q);
+                c.push(r);
+                (a, b, c)
+            },
+        );
     let tr = CartesianTrajectory::new(t, x, xd, xdd).unwrap();
     let back = CartesianTrajectory::from_csv_str(&tr.to_csv_string(), "<random>").unwrap();
     assert_bitwise_eq(&back, &tr);
@@ -416,7 +599,14 @@ fn positions_csv(tr: &CartesianTrajectory) -> String {
     let mut s = format!("# positions only\n{POSITION_CSV_HEADER}\n");
     for k in 0..tr.len() {
         let x = tr.x()[k];
-        s += &format!("{:e},{:e},{:e},{:e},{:e}\n", tr.t()[k], x[0], x[1], x[2], x[3]);
+        s += &format!(
+            "{:e},{:e},{:e},{:e},{:e}\n",
+            tr.t()[k],
+            x[0],
+            x[1],
+            x[2],
+            x[3]
+        );
     }
     s
 }
@@ -452,9 +642,13 @@ fn positions_only_csv_gives_close_derivatives() {
         let c = AdeptCycle::at_frequency(f);
         for n in [2001, 4001] {
             let exact = c.sample(n).unwrap();
-            let spline = CartesianTrajectory::from_csv_str(&positions_csv(&exact), "<positions>").unwrap();
+            let spline =
+                CartesianTrajectory::from_csv_str(&positions_csv(&exact), "<positions>").unwrap();
             // Closed path: periodic spline, equal derivatives at both ends.
-            let (vpk, apk) = (JointTrajectory::peak(exact.xd()).amax(), JointTrajectory::peak(exact.xdd()).amax());
+            let (vpk, apk) = (
+                JointTrajectory::peak(exact.xd()).amax(),
+                JointTrajectory::peak(exact.xdd()).amax(),
+            );
             assert!((spline.xd()[0] - spline.xd()[n - 1]).amax() < 1e-12 * vpk);
             assert!((spline.xdd()[0] - spline.xdd()[n - 1]).amax() < 1e-12 * apk);
             let (ev, ea) = spline_error(&spline, &exact);
@@ -466,13 +660,22 @@ fn positions_only_csv_gives_close_derivatives() {
         }
     }
     for pair in errs.chunks(2) {
-        assert!(pair[1].0 < 0.2 * pair[0].0 && pair[1].1 < 0.35 * pair[0].1, "no convergence at h^3, h^2: {pair:?}");
+        assert!(
+            pair[1].0 < 0.2 * pair[0].0 && pair[1].1 < 0.35 * pair[0].1,
+            "no convergence at h^3, h^2: {pair:?}"
+        );
     }
     // An open move (the first half, rest to rest): clamped spline, zero velocity at the ends.
     let c = AdeptCycle::default();
     let half = c.sample(2001).unwrap();
     let n = 1001;
-    let open = CartesianTrajectory::new(half.t()[..n].to_vec(), half.x()[..n].to_vec(), half.xd()[..n].to_vec(), half.xdd()[..n].to_vec()).unwrap();
+    let open = CartesianTrajectory::new(
+        half.t()[..n].to_vec(),
+        half.x()[..n].to_vec(),
+        half.xd()[..n].to_vec(),
+        half.xdd()[..n].to_vec(),
+    )
+    .unwrap();
     let spline = CartesianTrajectory::from_csv_str(&positions_csv(&open), "<half>").unwrap();
     assert_eq!(spline.xd()[0], Pose::zeros());
     assert!(spline.xd()[n - 1].amax() < 1e-12);
@@ -495,7 +698,10 @@ fn write_csv_is_whole_and_leaves_no_temporary_file() {
     // Shorter content over it.
     let short = AdeptCycle::default().sample(3).unwrap();
     short.write_csv(&path).unwrap();
-    assert_eq!(std::fs::read_to_string(&path).unwrap(), short.to_csv_string());
+    assert_eq!(
+        std::fs::read_to_string(&path).unwrap(),
+        short.to_csv_string()
+    );
     assert_eq!(listing(&dir), vec!["adept.csv".to_string()]);
     // A relative-looking bare file name in a subdirectory works too.
     let sub = dir.join("sub");
@@ -512,11 +718,21 @@ fn write_csv_is_whole_and_leaves_no_temporary_file() {
         Err(TrajectoryError::Io { path, .. }) => assert!(path.contains("is-a-dir.csv")),
         other => panic!("{other:?}"),
     }
-    assert_eq!(listing(&dir), vec!["adept.csv".to_string(), "is-a-dir.csv".to_string(), "sub".to_string()]);
+    assert_eq!(
+        listing(&dir),
+        vec![
+            "adept.csv".to_string(),
+            "is-a-dir.csv".to_string(),
+            "sub".to_string()
+        ]
+    );
     assert_eq!(listing(&target), vec!["keep".to_string()]);
     // Failure: the directory does not exist; nothing is created.
     let nowhere = dir.join("missing").join("x.csv");
-    assert!(matches!(tr.write_csv(&nowhere), Err(TrajectoryError::Io { .. })));
+    assert!(matches!(
+        tr.write_csv(&nowhere),
+        Err(TrajectoryError::Io { .. })
+    ));
     assert!(!dir.join("missing").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }

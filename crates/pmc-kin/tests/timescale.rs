@@ -11,7 +11,9 @@
 //! - `retime_discrete` (the paper's discrete variant): `T` exact, converging to `retime`;
 //! - every invalid scaling gets its named error.
 
-use pmc_kin::timescale::{romberg, table1_regions, GaussianRegion, ScalingError, TimeScaling, TABLE1};
+use pmc_kin::timescale::{
+    romberg, table1_regions, GaussianRegion, ScalingError, TimeScaling, TABLE1,
+};
 use pmc_kin::{AdeptCycle, CartesianTrajectory, Pose};
 
 // ------------------------------------------------------------------------------------ helpers
@@ -42,7 +44,11 @@ fn random_regions(rng: &mut Rng, period: f64, b_min: f64, periodic: bool) -> Vec
     loop {
         let n = 1 + (rng.next_u64() % 6) as usize;
         let regions: Vec<GaussianRegion> = (0..n)
-            .map(|_| GaussianRegion { t_i: rng.range(0.0, 1.0) * period, a_i: rng.range(-0.5, 1.2), b_i: rng.range(b_min, 0.4) * period })
+            .map(|_| GaussianRegion {
+                t_i: rng.range(0.0, 1.0) * period,
+                a_i: rng.range(-0.5, 1.2),
+                b_i: rng.range(b_min, 0.4) * period,
+            })
             .collect();
         if TimeScaling::new(period, regions.clone(), periodic).is_ok() {
             return regions;
@@ -72,7 +78,14 @@ fn scalings(b_min: f64) -> Vec<TimeScaling> {
         for periodic in [false, true] {
             out.push(TimeScaling::new(period, table1_regions(period), periodic).unwrap());
             for _ in 0..12 {
-                out.push(TimeScaling::new(period, random_regions(&mut rng, period, b_min, periodic), periodic).unwrap());
+                out.push(
+                    TimeScaling::new(
+                        period,
+                        random_regions(&mut rng, period, b_min, periodic),
+                        periodic,
+                    )
+                    .unwrap(),
+                );
             }
         }
     }
@@ -88,7 +101,15 @@ fn adept(f: f64, n: usize, shift: f64) -> CartesianTrajectory {
         return c.sample(n).unwrap();
     }
     let period = c.period();
-    let t: Vec<f64> = (0..n).map(|k| if k == n - 1 { period } else { period * k as f64 / (n - 1) as f64 }).collect();
+    let t: Vec<f64> = (0..n)
+        .map(|k| {
+            if k == n - 1 {
+                period
+            } else {
+                period * k as f64 / (n - 1) as f64
+            }
+        })
+        .collect();
     let (mut x, mut xd, mut xdd) = (Vec::new(), Vec::new(), Vec::new());
     for &tk in &t {
         let (p, v, a) = c.pose(tk + shift * period);
@@ -105,7 +126,8 @@ fn central(t: &[f64], y: &[Pose]) -> Vec<Pose> {
     (1..t.len() - 1)
         .map(|k| {
             let (h0, h1) = (t[k] - t[k - 1], t[k + 1] - t[k]);
-            (y[k + 1] - y[k]) * (h0 / (h1 * (h0 + h1))) + (y[k] - y[k - 1]) * (h1 / (h0 * (h0 + h1)))
+            (y[k + 1] - y[k]) * (h0 / (h1 * (h0 + h1)))
+                + (y[k] - y[k - 1]) * (h1 / (h0 * (h0 + h1)))
         })
         .collect()
 }
@@ -118,7 +140,12 @@ fn rel_error_where(approx: &[Pose], reference: &[Pose], keep: impl Fn(usize) -> 
     (0..4)
         .map(|c| {
             let scale = inner.iter().fold(0.0_f64, |m, v| m.max(v[c].abs()));
-            let err = approx.iter().zip(inner).enumerate().filter(|(k, _)| keep(k + 1)).fold(0.0_f64, |m, (_, (a, r))| m.max((a[c] - r[c]).abs()));
+            let err = approx
+                .iter()
+                .zip(inner)
+                .enumerate()
+                .filter(|(k, _)| keep(k + 1))
+                .fold(0.0_f64, |m, (_, (a, r))| m.max((a[c] - r[c]).abs()));
             err / scale
         })
         .fold(0.0, f64::max)
@@ -137,7 +164,11 @@ fn breakpoints(shift: f64) -> Vec<f64> {
     let dv = c.vertical_fraction * half;
     let lag = dv * (1.0 - c.overlap);
     let first = [0.0, lag, dv, half - dv, half - lag, half];
-    first.iter().chain(first.iter().map(|t| 1.0 - t).collect::<Vec<_>>().iter()).map(|b| (b - shift).rem_euclid(1.0)).collect()
+    first
+        .iter()
+        .chain(first.iter().map(|t| 1.0 - t).collect::<Vec<_>>().iter())
+        .map(|b| (b - shift).rem_euclid(1.0))
+        .collect()
 }
 
 /// Whether the original sample `k` of an `n`-sample cycle is within 3 sample steps of a
@@ -159,39 +190,90 @@ fn integral_of_c_t_is_the_cycle_time() {
     for s in scalings(0.03) {
         let period = s.period();
         let q = romberg(|t| s.c_t(t), 0.0, period, 1e-14);
-        assert!((q - period).abs() <= 1e-10 * period, "T = {period}, periodic {}: int C_t = {q}", s.periodic());
+        assert!(
+            (q - period).abs() <= 1e-10 * period,
+            "T = {period}, periodic {}: int C_t = {q}",
+            s.periodic()
+        );
         // The closed form just short of T (new_time(T) itself is T by construction).
         let closed = s.new_time(period * (1.0 - 1e-12)) + s.c_t(period) * period * 1e-12;
-        assert!((closed - period).abs() <= 1e-12 * period, "closed form {closed}");
+        assert!(
+            (closed - period).abs() <= 1e-12 * period,
+            "closed form {closed}"
+        );
         // Eq. (2) written out: C_t = c(t) T / int_0^T c, with the integral by Romberg.
-        let raw = romberg(|t| eq1(s.regions(), period, s.periodic(), t), 0.0, period, 1e-14);
-        assert!((s.normalisation() - period / raw).abs() <= 1e-10, "normalisation {} vs {}", s.normalisation(), period / raw);
+        let raw = romberg(
+            |t| eq1(s.regions(), period, s.periodic(), t),
+            0.0,
+            period,
+            1e-14,
+        );
+        assert!(
+            (s.normalisation() - period / raw).abs() <= 1e-10,
+            "normalisation {} vs {}",
+            s.normalisation(),
+            period / raw
+        );
         for k in 0..=50 {
             let t = period * k as f64 / 50.0;
             let want = eq1(s.regions(), period, s.periodic(), t) * period / raw;
             let e = (s.c_t(t) - want).abs();
             worst.0 = worst.0.max(e);
-            assert!(e <= 1e-10 * want, "C_t({t}) = {} vs eq. (2) {want}", s.c_t(t));
+            assert!(
+                e <= 1e-10 * want,
+                "C_t({t}) = {} vs eq. (2) {want}",
+                s.c_t(t)
+            );
         }
         worst.1 = worst.1.max((q - period).abs() / period);
     }
     // The normalisation does something: Table 1 takes ~0.2 T off the raw integral's excess.
     let s = TimeScaling::new(1.0, table1_regions(1.0), false).unwrap();
     assert!(s.normalisation() < 0.85, "{}", s.normalisation());
-    eprintln!("C_t vs eq. (2): {:.2e}; |int C_t - T| / T: {:.2e}", worst.0, worst.1);
+    eprintln!(
+        "C_t vs eq. (2): {:.2e}; |int C_t - T| / T: {:.2e}",
+        worst.0, worst.1
+    );
 }
 
 #[test]
 fn table1_is_the_papers() {
-    assert_eq!(TABLE1, [(0.15, 0.5, 0.15), (0.31, 0.3, 0.12), (0.69, 0.3, 0.12), (0.85, 0.5, 0.15)]);
+    assert_eq!(
+        TABLE1,
+        [
+            (0.15, 0.5, 0.15),
+            (0.31, 0.3, 0.12),
+            (0.69, 0.3, 0.12),
+            (0.85, 0.5, 0.15)
+        ]
+    );
     let r = table1_regions(0.5);
     assert_eq!(r.len(), 4);
-    assert_eq!(r[1], GaussianRegion { t_i: 0.31 * 0.5, a_i: 0.3, b_i: 0.12 * 0.5 });
+    assert_eq!(
+        r[1],
+        GaussianRegion {
+            t_i: 0.31 * 0.5,
+            a_i: 0.3,
+            b_i: 0.12 * 0.5
+        }
+    );
     // The region has fallen to exp(-3) (~5 %) of A at t_i +- B: "2 B_i is the width".
-    let s = TimeScaling::new(1.0, vec![GaussianRegion { t_i: 0.5, a_i: 1.0, b_i: 0.1 }], false).unwrap();
+    let s = TimeScaling::new(
+        1.0,
+        vec![GaussianRegion {
+            t_i: 0.5,
+            a_i: 1.0,
+            b_i: 0.1,
+        }],
+        false,
+    )
+    .unwrap();
     let excess = |t: f64| s.c_t(t) / s.normalisation() - 1.0;
     assert!((excess(0.5) - 1.0).abs() < 1e-14);
-    assert!((excess(0.4) - (-3.0_f64).exp()).abs() < 1e-14 && (excess(0.6) - (-3.0_f64).exp()).abs() < 1e-14);
+    assert!(
+        (excess(0.4) - (-3.0_f64).exp()).abs() < 1e-14
+            && (excess(0.6) - (-3.0_f64).exp()).abs() < 1e-14
+    );
 }
 
 #[test]
@@ -218,7 +300,11 @@ fn new_clock_is_monotone_and_integrates_c_t() {
             let q = romberg(|t| s.c_t(t), a, b, 1e-14);
             let e = (s.new_time(b) - s.new_time(a) - q).abs();
             worst = worst.max(e / period);
-            assert!(e <= 1e-10 * period, "[{a}, {b}]: {} vs Romberg {q}", s.new_time(b) - s.new_time(a));
+            assert!(
+                e <= 1e-10 * period,
+                "[{a}, {b}]: {} vs Romberg {q}",
+                s.new_time(b) - s.new_time(a)
+            );
         }
     }
     eprintln!("t'(b) - t'(a) vs Romberg: {worst:.2e} T");
@@ -233,13 +319,21 @@ fn c_t_dot_is_the_derivative_of_c_t() {
         let period = s.period();
         let b_min = s.regions().iter().fold(f64::INFINITY, |m, r| m.min(r.b_i));
         let h = 1e-3 * b_min;
-        let slope = (0..=2000).map(|k| s.c_t_dot(period * k as f64 / 2000.0).abs()).fold(0.0, f64::max);
+        let slope = (0..=2000)
+            .map(|k| s.c_t_dot(period * k as f64 / 2000.0).abs())
+            .fold(0.0, f64::max);
         for k in 0..=400 {
             let t = period * k as f64 / 400.0;
-            let fd = (8.0 * (s.c_t(t + h) - s.c_t(t - h)) - (s.c_t(t + 2.0 * h) - s.c_t(t - 2.0 * h))) / (12.0 * h);
+            let fd = (8.0 * (s.c_t(t + h) - s.c_t(t - h))
+                - (s.c_t(t + 2.0 * h) - s.c_t(t - 2.0 * h)))
+                / (12.0 * h);
             let e = (s.c_t_dot(t) - fd).abs() / slope;
             worst = worst.max(e);
-            assert!(e < 1e-7, "T = {period}, t = {t}: C_t_dot {} vs {fd}", s.c_t_dot(t));
+            assert!(
+                e < 1e-7,
+                "T = {period}, t = {t}: C_t_dot {} vs {fd}",
+                s.c_t_dot(t)
+            );
         }
     }
     eprintln!("C_t_dot vs differences: {worst:.2e} of the largest slope");
@@ -248,7 +342,18 @@ fn c_t_dot_is_the_derivative_of_c_t() {
 #[test]
 fn periodic_scaling_wraps_smoothly_and_literal_one_does_not() {
     // A region near the start: its tail crosses t = 0.
-    let r = vec![GaussianRegion { t_i: 0.05, a_i: 0.8, b_i: 0.2 }, GaussianRegion { t_i: 0.47, a_i: -0.3, b_i: 0.08 }];
+    let r = vec![
+        GaussianRegion {
+            t_i: 0.05,
+            a_i: 0.8,
+            b_i: 0.2,
+        },
+        GaussianRegion {
+            t_i: 0.47,
+            a_i: -0.3,
+            b_i: 0.08,
+        },
+    ];
     let p = TimeScaling::new(0.5, r.clone(), true).unwrap();
     assert!((p.c_t(0.0) - p.c_t(0.5)).abs() < 1e-14);
     assert!((p.c_t_dot(0.0) - p.c_t_dot(0.5)).abs() < 1e-12);
@@ -274,12 +379,19 @@ fn retiming_keeps_poses_order_and_cycle_time() {
                 let out = s.retime(&traj).unwrap();
                 assert_eq!(out.len(), traj.len());
                 // Bitwise the same poses, in the same order.
-                assert!(out.x().iter().zip(traj.x()).all(|(a, b)| a.iter().zip(b.iter()).all(|(u, v)| u.to_bits() == v.to_bits())));
+                assert!(out.x().iter().zip(traj.x()).all(|(a, b)| a
+                    .iter()
+                    .zip(b.iter())
+                    .all(|(u, v)| u.to_bits() == v.to_bits())));
                 assert_eq!(out.t()[0], 0.0);
                 assert!((out.t()[out.len() - 1] - period).abs() <= 1e-12 * period);
                 assert!(out.t().windows(2).all(|w| w[1] > w[0]));
                 // The clock moved: the scaling is not a no-op.
-                let moved = out.t().iter().zip(traj.t()).fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
+                let moved = out
+                    .t()
+                    .iter()
+                    .zip(traj.t())
+                    .fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
                 assert!(moved > 1e-3 * period, "{moved}");
                 // And each new time is t'(t_k).
                 for (tn, &to) in out.t().iter().zip(traj.t()) {
@@ -311,7 +423,10 @@ fn chain_rule_matches_differences_of_the_retimed_samples() {
             let period = traj.duration();
             let smooth = |k: usize| !near_breakpoint(k, n, shift);
             for periodic in [false, true] {
-                for regions in [table1_regions(period), random_regions(&mut rng, period, 0.05, periodic)] {
+                for regions in [
+                    table1_regions(period),
+                    random_regions(&mut rng, period, 0.05, periodic),
+                ] {
                     let s = TimeScaling::new(period, regions, periodic).unwrap();
                     let out = s.retime(&traj).unwrap();
                     let dv = central(out.t(), out.x());
@@ -322,12 +437,26 @@ fn chain_rule_matches_differences_of_the_retimed_samples() {
                     let what = format!("f = {f}, shift {shift}, periodic {periodic}");
                     assert!(ev < TOL, "{what}: velocity error {ev:.2e}");
                     assert!(ea < TOL, "{what}: acceleration error {ea:.2e}");
-                    assert!(evb < TOL_BREAK && eab < TOL_BREAK, "{what}: at the breakpoints {evb:.2e} {eab:.2e}");
+                    assert!(
+                        evb < TOL_BREAK && eab < TOL_BREAK,
+                        "{what}: at the breakpoints {evb:.2e} {eab:.2e}"
+                    );
                     // The check can fail: drop the -x_dot C_dot / C^3 term.
-                    let naive: Vec<Pose> = traj.t().iter().zip(traj.xdd()).map(|(&t, a)| a / s.c_t(t).powi(2)).collect();
+                    let naive: Vec<Pose> = traj
+                        .t()
+                        .iter()
+                        .zip(traj.xdd())
+                        .map(|(&t, a)| a / s.c_t(t).powi(2))
+                        .collect();
                     let en = rel_error_where(&da, &naive, smooth);
                     assert!(en > 1e-2, "naive acceleration passes: {en:.2e}");
-                    worst = [worst[0].max(ev), worst[1].max(ea), worst[2].max(evb), worst[3].max(eab), worst[4].min(en)];
+                    worst = [
+                        worst[0].max(ev),
+                        worst[1].max(ea),
+                        worst[2].max(evb),
+                        worst[3].max(eab),
+                        worst[4].min(en),
+                    ];
                 }
             }
         }
@@ -360,26 +489,57 @@ fn wrap_jumps(out: &CartesianTrajectory) -> (f64, f64, f64) {
 fn periodic_scaling_keeps_the_cycle_periodic() {
     // One region straddling the wrap and one inside, asymmetric so that the literal eq. (1) has
     // C_t(0) != C_t(T).
-    let regions = |p: f64| vec![GaussianRegion { t_i: 0.04 * p, a_i: 0.8, b_i: 0.12 * p }, GaussianRegion { t_i: 0.55 * p, a_i: 0.4, b_i: 0.1 * p }];
+    let regions = |p: f64| {
+        vec![
+            GaussianRegion {
+                t_i: 0.04 * p,
+                a_i: 0.8,
+                b_i: 0.12 * p,
+            },
+            GaussianRegion {
+                t_i: 0.55 * p,
+                a_i: 0.4,
+                b_i: 0.1 * p,
+            },
+        ]
+    };
     for f in [1.0, 3.0] {
         // Plain cycle: at rest at the wrap, periodic either way (velocity and acceleration 0).
         let traj = adept(f, 4001, 0.0);
         let period = traj.duration();
         for periodic in [false, true] {
-            let out = TimeScaling::new(period, regions(period), periodic).unwrap().retime(&traj).unwrap();
+            let out = TimeScaling::new(period, regions(period), periodic)
+                .unwrap()
+                .retime(&traj)
+                .unwrap();
             let (dv, da, _) = wrap_jumps(&out);
-            assert!(dv < 1e-12 && da < 1e-12, "plain, periodic {periodic}: {dv:.2e} {da:.2e}");
+            assert!(
+                dv < 1e-12 && da < 1e-12,
+                "plain, periodic {periodic}: {dv:.2e} {da:.2e}"
+            );
         }
         // Shifted cycle: in motion at the wrap.
         let traj = adept(f, 4001, 0.3);
         let n = traj.len();
         assert!(traj.xd()[0].amax() > 0.1 * traj.xd().iter().fold(0.0_f64, |m, v| m.max(v.amax())));
-        assert!((traj.x()[0] - traj.x()[n - 1]).amax() < 1e-12 && (traj.xd()[0] - traj.xd()[n - 1]).amax() < 1e-9);
-        let p = TimeScaling::new(period, regions(period), true).unwrap().retime(&traj).unwrap();
+        assert!(
+            (traj.x()[0] - traj.x()[n - 1]).amax() < 1e-12
+                && (traj.xd()[0] - traj.xd()[n - 1]).amax() < 1e-9
+        );
+        let p = TimeScaling::new(period, regions(period), true)
+            .unwrap()
+            .retime(&traj)
+            .unwrap();
         let (dv, da, dfd) = wrap_jumps(&p);
-        assert!(dv < 1e-12 && da < 1e-10, "periodic: jumps {dv:.2e} {da:.2e}");
+        assert!(
+            dv < 1e-12 && da < 1e-10,
+            "periodic: jumps {dv:.2e} {da:.2e}"
+        );
         assert!(dfd < 1e-4, "periodic: difference across the wrap {dfd:.2e}");
-        let l = TimeScaling::new(period, regions(period), false).unwrap().retime(&traj).unwrap();
+        let l = TimeScaling::new(period, regions(period), false)
+            .unwrap()
+            .retime(&traj)
+            .unwrap();
         let (dv, da, dfd) = wrap_jumps(&l);
         assert!(dv > 1e-2 && da > 1e-2, "literal: jumps {dv:.2e} {da:.2e}");
         assert!(dfd > 1e-3, "literal: difference across the wrap {dfd:.2e}");
@@ -392,7 +552,12 @@ fn rel_diff_where(a: &[Pose], b: &[Pose], keep: impl Fn(usize) -> bool) -> f64 {
     (0..4)
         .map(|c| {
             let scale = b.iter().fold(0.0_f64, |m, v| m.max(v[c].abs()));
-            a.iter().zip(b).enumerate().filter(|(k, _)| keep(*k)).fold(0.0_f64, |m, (_, (x, y))| m.max((x[c] - y[c]).abs())) / scale
+            a.iter()
+                .zip(b)
+                .enumerate()
+                .filter(|(k, _)| keep(*k))
+                .fold(0.0_f64, |m, (_, (x, y))| m.max((x[c] - y[c]).abs()))
+                / scale
         })
         .fold(0.0, f64::max)
 }
@@ -438,10 +603,19 @@ fn discrete_variant_keeps_t_and_converges_to_retime() {
             for w in e.windows(2) {
                 let (p, q) = (w[0], w[1]);
                 // A 4x finer grid: second order cuts by ~16 (ask 8), first order by ~4 (ask 3).
-                assert!(q[0] < p[0] / 8.0 && q[1] < p[1] / 8.0 && q[2] < p[2] / 8.0 && q[3] < p[3] / 3.0, "{q:.2?} after {p:.2?}");
+                assert!(
+                    q[0] < p[0] / 8.0
+                        && q[1] < p[1] / 8.0
+                        && q[2] < p[2] / 8.0
+                        && q[3] < p[3] / 3.0,
+                    "{q:.2?} after {p:.2?}"
+                );
             }
             let q = e[2];
-            assert!(q[0] < 1e-7 && q[1] < 1e-4 && q[2] < 1e-4 && q[3] < 2e-2, "{q:.2?}");
+            assert!(
+                q[0] < 1e-7 && q[1] < 1e-4 && q[2] < 1e-4 && q[3] < 2e-2,
+                "{q:.2?}"
+            );
         }
     }
 }
@@ -455,9 +629,16 @@ fn discrete_variant_in_motion_at_the_ends() {
     let e = discrete_errors(&s, 1.0, 0.3);
     for w in e.windows(2) {
         let (p, q) = (w[0], w[1]);
-        assert!(q[0] < p[0] / 8.0 && q[2] < p[2] / 8.0 && q[1] < p[1] / 3.0, "{q:.2?} after {p:.2?}");
+        assert!(
+            q[0] < p[0] / 8.0 && q[2] < p[2] / 8.0 && q[1] < p[1] / 3.0,
+            "{q:.2?} after {p:.2?}"
+        );
     }
-    assert!(e[2][3] > 0.1, "the end accelerations are expected off: {:.2e}", e[2][3]);
+    assert!(
+        e[2][3] > 0.1,
+        "the end accelerations are expected off: {:.2e}",
+        e[2][3]
+    );
 }
 
 // -------------------------------------------------------------------------------------- errors
@@ -468,23 +649,38 @@ fn bad_scalings_get_their_errors() {
     let ok = r(0.3, 0.5, 0.1);
     for periodic in [false, true] {
         for t in [0.0, -1.0, f64::NAN, f64::INFINITY] {
-            assert!(matches!(TimeScaling::new(t, vec![ok], periodic), Err(ScalingError::Period(_))), "T = {t}");
+            assert!(
+                matches!(
+                    TimeScaling::new(t, vec![ok], periodic),
+                    Err(ScalingError::Period(_))
+                ),
+                "T = {t}"
+            );
         }
         for b in [0.0, -0.1, f64::NAN, f64::INFINITY] {
             let e = TimeScaling::new(1.0, vec![ok, ok, r(0.5, 0.5, b)], periodic).unwrap_err();
-            assert!(matches!(e, ScalingError::Width { region: 2, .. }), "B = {b}: {e}");
+            assert!(
+                matches!(e, ScalingError::Width { region: 2, .. }),
+                "B = {b}: {e}"
+            );
             assert!(e.to_string().contains("region 2"), "{e}");
         }
         for t in [-1e-9, 1.0 + 1e-9, f64::NAN, f64::INFINITY, -3.0] {
             let e = TimeScaling::new(1.0, vec![ok, r(t, 0.5, 0.1)], periodic).unwrap_err();
-            assert!(matches!(e, ScalingError::Centre { region: 1, .. }), "t_i = {t}: {e}");
+            assert!(
+                matches!(e, ScalingError::Centre { region: 1, .. }),
+                "t_i = {t}: {e}"
+            );
             assert!(e.to_string().contains("outside"), "{e}");
         }
         // The ends themselves are inside.
         assert!(TimeScaling::new(1.0, vec![r(0.0, 0.5, 0.1), r(1.0, 0.5, 0.1)], periodic).is_ok());
         for a in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
             let e = TimeScaling::new(1.0, vec![r(0.5, a, 0.1)], periodic).unwrap_err();
-            assert!(matches!(e, ScalingError::Magnitude { region: 0, .. }), "A = {a}: {e}");
+            assert!(
+                matches!(e, ScalingError::Magnitude { region: 0, .. }),
+                "A = {a}: {e}"
+            );
         }
         // C_t <= 0: the region with the negative magnitude is named, wherever it is.
         for (i, t_i) in [(0usize, 0.5), (1, 0.2), (2, 0.8)] {
@@ -492,7 +688,14 @@ fn bad_scalings_get_their_errors() {
             regions.insert(i, r(t_i, -1.6, 0.07));
             let e = TimeScaling::new(1.0, regions, periodic).unwrap_err();
             match &e {
-                ScalingError::NotPositive { region, t, value, t_i: ti, a_i, .. } => {
+                ScalingError::NotPositive {
+                    region,
+                    t,
+                    value,
+                    t_i: ti,
+                    a_i,
+                    ..
+                } => {
                     assert_eq!(*region, i, "{e}");
                     assert_eq!((*ti, *a_i), (t_i, -1.6));
                     assert!((t - t_i).abs() < 0.02 && *value <= 0.0, "{e}");
@@ -502,9 +705,15 @@ fn bad_scalings_get_their_errors() {
             assert!(e.to_string().contains("backwards"), "{e}");
         }
         // Exactly zero at one point is not positive either.
-        assert!(matches!(TimeScaling::new(1.0, vec![r(0.5, -1.0, 0.1)], periodic), Err(ScalingError::NotPositive { region: 0, .. })));
+        assert!(matches!(
+            TimeScaling::new(1.0, vec![r(0.5, -1.0, 0.1)], periodic),
+            Err(ScalingError::NotPositive { region: 0, .. })
+        ));
         // A narrow dip between grid points is found.
-        assert!(matches!(TimeScaling::new(1.0, vec![r(0.123_456_7, -1.2, 1e-4)], periodic), Err(ScalingError::NotPositive { region: 0, .. })));
+        assert!(matches!(
+            TimeScaling::new(1.0, vec![r(0.123_456_7, -1.2, 1e-4)], periodic),
+            Err(ScalingError::NotPositive { region: 0, .. })
+        ));
         // Negative magnitudes are allowed while C_t stays positive.
         assert!(TimeScaling::new(1.0, vec![r(0.5, -0.9, 0.1), r(0.2, 0.5, 0.1)], periodic).is_ok());
     }
@@ -512,10 +721,16 @@ fn bad_scalings_get_their_errors() {
     // periodic; the dip there belongs to that region, not to the milder one elsewhere.
     let regions = vec![r(0.5, -0.2, 0.1), r(1.0, -0.7, 0.2), r(0.0, -0.7, 0.2)];
     let e = TimeScaling::new(1.0, regions.clone(), true).unwrap_err();
-    assert!(matches!(e, ScalingError::NotPositive { region: 1 | 2, .. }), "{e}");
+    assert!(
+        matches!(e, ScalingError::NotPositive { region: 1 | 2, .. }),
+        "{e}"
+    );
     assert!(TimeScaling::new(1.0, regions, false).is_ok());
     let e = TimeScaling::new(1.0, vec![r(0.5, -0.2, 0.1), r(1.0, -1.3, 0.1)], true).unwrap_err();
-    assert!(matches!(e, ScalingError::NotPositive { region: 1, .. }), "{e}");
+    assert!(
+        matches!(e, ScalingError::NotPositive { region: 1, .. }),
+        "{e}"
+    );
 }
 
 #[test]
@@ -524,13 +739,37 @@ fn trajectory_must_span_the_cycle() {
     let half = AdeptCycle::at_frequency(2.0).sample(101).unwrap();
     let slow = AdeptCycle::at_frequency(0.5).sample(101).unwrap();
     let one = AdeptCycle::at_frequency(1.0).sample(101).unwrap();
-    let late = CartesianTrajectory::new(one.t().iter().map(|t| t + 0.01).collect(), one.x().to_vec(), one.xd().to_vec(), one.xdd().to_vec()).unwrap();
-    let short = CartesianTrajectory::new(one.t()[..100].to_vec(), one.x()[..100].to_vec(), one.xd()[..100].to_vec(), one.xdd()[..100].to_vec()).unwrap();
-    for (name, tr) in [("T/2", &half), ("2T", &slow), ("late start", &late), ("short", &short)] {
-        for e in [s.retime(tr).unwrap_err(), s.retime_discrete(tr).unwrap_err()] {
+    let late = CartesianTrajectory::new(
+        one.t().iter().map(|t| t + 0.01).collect(),
+        one.x().to_vec(),
+        one.xd().to_vec(),
+        one.xdd().to_vec(),
+    )
+    .unwrap();
+    let short = CartesianTrajectory::new(
+        one.t()[..100].to_vec(),
+        one.x()[..100].to_vec(),
+        one.xd()[..100].to_vec(),
+        one.xdd()[..100].to_vec(),
+    )
+    .unwrap();
+    for (name, tr) in [
+        ("T/2", &half),
+        ("2T", &slow),
+        ("late start", &late),
+        ("short", &short),
+    ] {
+        for e in [
+            s.retime(tr).unwrap_err(),
+            s.retime_discrete(tr).unwrap_err(),
+        ] {
             match e {
                 ScalingError::Span { start, end, period } => {
-                    assert_eq!((start, end, period), (tr.t()[0], tr.t()[tr.len() - 1], 1.0), "{name}");
+                    assert_eq!(
+                        (start, end, period),
+                        (tr.t()[0], tr.t()[tr.len() - 1], 1.0),
+                        "{name}"
+                    );
                 }
                 other => panic!("{name}: expected Span, got {other}"),
             }

@@ -11,11 +11,15 @@ use pyo3::types::{PyDict, PyList};
 
 use pmc_ctrl::drive::{j_p as drive_j_p, j_v as drive_j_v};
 use pmc_ctrl::schedule::{Method, ScheduleSettings};
-use pmc_ctrl::sim::{self, ControllerKind, ControllerSettings, SimulationSettings, SimulationSummary, SweepConfig};
+use pmc_ctrl::sim::{
+    self, ControllerKind, ControllerSettings, SimulationSettings, SimulationSummary, SweepConfig,
+};
 use pmc_ctrl::{DriveModel, DriveModels, DriveOptions, Normalisation};
 use pmc_kin::AdeptCycle;
 
-use crate::convert::{float_array, rows_property, shape_str, value_error, vector_property, OrValueError};
+use crate::convert::{
+    float_array, rows_property, shape_str, value_error, vector_property, OrValueError,
+};
 use crate::dynamics::{dynamics, motors, positive, sample_count};
 use crate::robot::Robot;
 use crate::trajectory::CartesianTrajectory;
@@ -27,13 +31,18 @@ fn matrix(obj: &Bound<'_, PyAny>, what: &str, expected: &str) -> PyResult<Mat<f6
     let view = ro.as_array();
     match view.shape() {
         &[r, c] => Ok(Mat::from_fn(r, c, |i, j| view[[i, j]])),
-        s => Err(value_error(format!("{what}: expected a 2-D array of shape {expected}, got shape {}", shape_str(s)))),
+        s => Err(value_error(format!(
+            "{what}: expected a 2-D array of shape {expected}, got shape {}",
+            shape_str(s)
+        ))),
     }
 }
 
 /// A faer matrix as a numpy `(rows, cols)` array.
 fn faer_to_py<'py>(py: Python<'py>, m: &Mat<f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let rows: Vec<Vec<f64>> = (0..m.nrows()).map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect()).collect();
+    let rows: Vec<Vec<f64>> = (0..m.nrows())
+        .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
+        .collect();
     if m.nrows() == 0 {
         return Ok(PyArray2::zeros(py, [0, m.ncols()], false));
     }
@@ -41,14 +50,27 @@ fn faer_to_py<'py>(py: Python<'py>, m: &Mat<f64>) -> PyResult<Bound<'py, PyArray
 }
 
 /// A fixed-size nalgebra matrix as a numpy `(R, C)` array.
-fn smatrix_to_py<'py, const R: usize, const C: usize>(py: Python<'py>, m: &SMatrix<f64, R, C>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let rows: Vec<Vec<f64>> = (0..R).map(|i| (0..C).map(|j| m[(i, j)]).collect()).collect();
+fn smatrix_to_py<'py, const R: usize, const C: usize>(
+    py: Python<'py>,
+    m: &SMatrix<f64, R, C>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let rows: Vec<Vec<f64>> = (0..R)
+        .map(|i| (0..C).map(|j| m[(i, j)]).collect())
+        .collect();
     PyArray2::from_vec2(py, &rows).or_value_error()
 }
 
 /// Complex eigenvalues as a numpy `complex128` array.
-fn complex_to_py<'py>(py: Python<'py>, z: impl IntoIterator<Item = (f64, f64)>) -> Bound<'py, PyArray1<Complex64>> {
-    PyArray1::from_vec(py, z.into_iter().map(|(re, im)| Complex64::new(re, im)).collect())
+fn complex_to_py<'py>(
+    py: Python<'py>,
+    z: impl IntoIterator<Item = (f64, f64)>,
+) -> Bound<'py, PyArray1<Complex64>> {
+    PyArray1::from_vec(
+        py,
+        z.into_iter()
+            .map(|(re, im)| Complex64::new(re, im))
+            .collect(),
+    )
 }
 
 fn poles_to_py<'py>(py: Python<'py>, z: &[c64]) -> Bound<'py, PyArray1<Complex64>> {
@@ -59,12 +81,22 @@ fn poles_to_py<'py>(py: Python<'py>, z: &[c64]) -> Bound<'py, PyArray1<Complex64
 type MatrixPair<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>);
 
 /// Two float matrices and a complex vector (`(P, K, poles)` / `(K, S, E)`).
-type CareOutput<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<Complex64>>);
+type CareOutput<'py> = (
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray1<Complex64>>,
+);
 
 /// The arguments of `care` / `lqr` as faer matrices.
 type CareArgs = (Mat<f64>, Mat<f64>, Mat<f64>, Mat<f64>, Option<Mat<f64>>);
 
-fn care_args(a: &Bound<'_, PyAny>, b: &Bound<'_, PyAny>, q: &Bound<'_, PyAny>, r: &Bound<'_, PyAny>, n: Option<&Bound<'_, PyAny>>) -> PyResult<CareArgs> {
+fn care_args(
+    a: &Bound<'_, PyAny>,
+    b: &Bound<'_, PyAny>,
+    q: &Bound<'_, PyAny>,
+    r: &Bound<'_, PyAny>,
+    n: Option<&Bound<'_, PyAny>>,
+) -> PyResult<CareArgs> {
     let a = matrix(a, "A", "(n, n)")?;
     let b = matrix(b, "B", "(n, m)")?;
     let q = matrix(q, "Q", "(n, n)")?;
@@ -119,8 +151,19 @@ pub fn py_care<'py>(
     N: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<CareOutput<'py>> {
     let (a, b, q, r, n) = care_args(A, B, Q, R, N)?;
-    let s = pmc_ctrl::care(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), n.as_ref().map(|n| n.as_ref())).or_value_error()?;
-    Ok((faer_to_py(py, &s.p)?, faer_to_py(py, &s.k)?, poles_to_py(py, &s.closed_loop_poles)))
+    let s = pmc_ctrl::care(
+        a.as_ref(),
+        b.as_ref(),
+        q.as_ref(),
+        r.as_ref(),
+        n.as_ref().map(|n| n.as_ref()),
+    )
+    .or_value_error()?;
+    Ok((
+        faer_to_py(py, &s.p)?,
+        faer_to_py(py, &s.k)?,
+        poles_to_py(py, &s.closed_loop_poles),
+    ))
 }
 
 /// Linear-quadratic regulator, as python-control's ``K, S, E = control.lqr(A, B, Q, R, N)``:
@@ -156,8 +199,19 @@ pub fn py_lqr<'py>(
     N: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<CareOutput<'py>> {
     let (a, b, q, r, n) = care_args(A, B, Q, R, N)?;
-    let (k, s, e) = pmc_ctrl::lqr(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), n.as_ref().map(|n| n.as_ref())).or_value_error()?;
-    Ok((faer_to_py(py, &k)?, faer_to_py(py, &s)?, poles_to_py(py, &e)))
+    let (k, s, e) = pmc_ctrl::lqr(
+        a.as_ref(),
+        b.as_ref(),
+        q.as_ref(),
+        r.as_ref(),
+        n.as_ref().map(|n| n.as_ref()),
+    )
+    .or_value_error()?;
+    Ok((
+        faer_to_py(py, &k)?,
+        faer_to_py(py, &s)?,
+        poles_to_py(py, &e),
+    ))
 }
 
 /// ``J_p = (p f / 2) [[1, -1], [1, 1]]`` of eq. (7) for one C-drive: ``sigma_p = J_p psi``.
@@ -212,7 +266,9 @@ fn drive_options(limb_inertia_at: Option<&Bound<'_, PyAny>>) -> PyResult<DriveOp
         Some(obj) if !obj.is_none() => {
             let x = crate::convert::Rows::<4>::extract(obj, "limb_inertia_at")?;
             if !x.single {
-                return Err(value_error("limb_inertia_at: expected one pose of shape (4,)"));
+                return Err(value_error(
+                    "limb_inertia_at: expected one pose of shape (4,)",
+                ));
             }
             Ok(DriveOptions::with_limb_inertia_at(x.rows[0]))
         }
@@ -223,7 +279,9 @@ fn drive_options(limb_inertia_at: Option<&Bound<'_, PyAny>>) -> PyResult<DriveOp
 fn drive_index(drive: i64) -> PyResult<usize> {
     match drive {
         0 | 1 => Ok(drive as usize),
-        _ => Err(value_error(format!("drive = {drive} must be 0 (C-drive 1, along +X) or 1 (C-drive 2, along +Y)"))),
+        _ => Err(value_error(format!(
+            "drive = {drive} must be 0 (C-drive 1, along +X) or 1 (C-drive 2, along +Y)"
+        ))),
     }
 }
 
@@ -252,7 +310,10 @@ fn summary_dict<'py>(py: Python<'py>, s: &SimulationSummary) -> PyResult<Bound<'
     d.set_item("torque_limit_fraction", s.torque_limit_fraction)?;
     d.set_item("speed_limit_fraction", s.speed_limit_fraction)?;
     d.set_item("observer_error_max", s.observer_error_max)?;
-    d.set_item("closed_loop_poles", complex_to_py(py, s.closed_loop_poles.iter().map(|z| (z[0], z[1]))))?;
+    d.set_item(
+        "closed_loop_poles",
+        complex_to_py(py, s.closed_loop_poles.iter().map(|z| (z[0], z[1]))),
+    )?;
     Ok(d)
 }
 
@@ -390,8 +451,18 @@ impl Robot {
     /// ValueError
     ///     ``drive`` not 0 or 1; ``limb_inertia_at`` of the wrong shape or out of reach.
     #[pyo3(signature = (drive, limb_inertia_at = None))]
-    fn drive_model<'py>(&self, py: Python<'py>, drive: i64, limb_inertia_at: Option<&Bound<'py, PyAny>>) -> PyResult<Bound<'py, PyDict>> {
-        let m = DriveModel::new(self.params(), drive_index(drive)?, &drive_options(limb_inertia_at)?).or_value_error()?;
+    fn drive_model<'py>(
+        &self,
+        py: Python<'py>,
+        drive: i64,
+        limb_inertia_at: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let m = DriveModel::new(
+            self.params(),
+            drive_index(drive)?,
+            &drive_options(limb_inertia_at)?,
+        )
+        .or_value_error()?;
         let d = PyDict::new(py);
         d.set_item("M", m2(py, &m.m)?)?;
         d.set_item("D", m2(py, &m.d)?)?;
@@ -428,7 +499,9 @@ impl Robot {
         frequency: f64,
         limb_inertia_at: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<MatrixPair<'py>> {
-        let ss = DriveModels::new(self.params(), &drive_options(limb_inertia_at)?).and_then(|m| m.state_space(frequency)).or_value_error()?;
+        let ss = DriveModels::new(self.params(), &drive_options(limb_inertia_at)?)
+            .and_then(|m| m.state_space(frequency))
+            .or_value_error()?;
         Ok((smatrix_to_py(py, &ss.a)?, smatrix_to_py(py, &ss.b)?))
     }
 
@@ -463,9 +536,13 @@ impl Robot {
         frequency: f64,
         limb_inertia_at: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<MatrixPair<'py>> {
-        let ss = DriveModel::new(self.params(), drive_index(drive)?, &drive_options(limb_inertia_at)?)
-            .and_then(|m| m.state_space(frequency))
-            .or_value_error()?;
+        let ss = DriveModel::new(
+            self.params(),
+            drive_index(drive)?,
+            &drive_options(limb_inertia_at)?,
+        )
+        .and_then(|m| m.state_space(frequency))
+        .or_value_error()?;
         Ok((smatrix_to_py(py, &ss.a)?, smatrix_to_py(py, &ss.b)?))
     }
 
@@ -535,11 +612,20 @@ impl Robot {
             feed_forward,
             ..ControllerSettings::default()
         };
-        let settings = SimulationSettings { cycles, substeps, saturate, encoder_counts, record, ..SimulationSettings::default() };
+        let settings = SimulationSettings {
+            cycles,
+            substeps,
+            saturate,
+            encoder_counts,
+            record,
+            ..SimulationSettings::default()
+        };
         let model = dynamics(self, coulomb);
         let params = self.params();
         let traj = reference.inner();
-        let inner = py.detach(|| sim::simulate(params, &model, traj, &ctrl, &settings)).or_value_error()?;
+        let inner = py
+            .detach(|| sim::simulate(params, &model, traj, &ctrl, &settings))
+            .or_value_error()?;
         Ok(SimulationResult { inner })
     }
 
@@ -601,11 +687,24 @@ impl Robot {
                 c
             })
             .collect();
-        let settings = SimulationSettings { cycles, ..SimulationSettings::default() };
+        let settings = SimulationSettings {
+            cycles,
+            ..SimulationSettings::default()
+        };
         let model = dynamics(self, coulomb);
         let params = self.params();
         let points = py.detach(|| {
-            sim::sweep(params, &model, &AdeptCycle::default(), n, &freqs, &configs, &ScheduleSettings::default(), &settings, &|| {})
+            sim::sweep(
+                params,
+                &model,
+                &AdeptCycle::default(),
+                n,
+                &freqs,
+                &configs,
+                &ScheduleSettings::default(),
+                &settings,
+                &|| {},
+            )
         });
         let out = PyList::empty(py);
         for p in &points {

@@ -46,35 +46,64 @@ impl<T, E: Display> OrValueError<T> for Result<T, E> {
 pub fn shape_str(shape: &[usize]) -> String {
     match shape {
         [n] => format!("({n},)"),
-        s => format!("({})", s.iter().map(|n| n.to_string()).collect::<Vec<_>>().join(", ")),
+        s => format!(
+            "({})",
+            s.iter()
+                .map(|n| n.to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
     }
 }
 
 /// Convert an array-like to a `float64` numpy array. `what` names the argument and `expected`
 /// the shape wanted, both for the error message.
-pub fn float_array<'py>(obj: &Bound<'py, PyAny>, what: &str, expected: &str) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+pub fn float_array<'py>(
+    obj: &Bound<'py, PyAny>,
+    what: &str,
+    expected: &str,
+) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
     if let Ok(a) = obj.cast::<PyArrayDyn<f64>>() {
         return Ok(a.clone());
     }
     let py = obj.py();
-    let refuse = |detail: String| value_error(format!("{what}: expected a float array of shape {expected}, {detail}"));
+    let refuse = |detail: String| {
+        value_error(format!(
+            "{what}: expected a float array of shape {expected}, {detail}"
+        ))
+    };
     let np = numpy::get_array_module(py)?;
-    let arr = np
-        .call_method1("asarray", (obj,))
-        .map_err(|e| refuse(format!("got an object numpy cannot convert to an array ({e})")))?;
-    let arr = arr.cast_into::<PyUntypedArray>().map_err(|_| refuse("numpy.asarray did not return an array".into()))?;
+    let arr = np.call_method1("asarray", (obj,)).map_err(|e| {
+        refuse(format!(
+            "got an object numpy cannot convert to an array ({e})"
+        ))
+    })?;
+    let arr = arr
+        .cast_into::<PyUntypedArray>()
+        .map_err(|_| refuse("numpy.asarray did not return an array".into()))?;
     let dtype = arr.dtype();
     if !matches!(dtype.kind(), b'f' | b'i' | b'u') {
-        return Err(refuse(format!("got dtype {dtype} (shape {})", shape_str(arr.shape()))));
+        return Err(refuse(format!(
+            "got dtype {dtype} (shape {})",
+            shape_str(arr.shape())
+        )));
     }
     let kwargs = PyDict::new(py);
     kwargs.set_item("copy", false)?;
     let converted = arr.call_method("astype", (numpy::dtype::<f64>(py),), Some(&kwargs))?;
-    converted.cast_into::<PyArrayDyn<f64>>().map_err(|_| refuse(format!("got dtype {dtype} that does not convert to float64")))
+    converted.cast_into::<PyArrayDyn<f64>>().map_err(|_| {
+        refuse(format!(
+            "got dtype {dtype} that does not convert to float64"
+        ))
+    })
 }
 
 /// Values and shape (row-major) of an array-like converted to `float64`.
-fn values<'py>(obj: &Bound<'py, PyAny>, what: &str, expected: &str) -> PyResult<(Vec<usize>, Vec<f64>)> {
+fn values<'py>(
+    obj: &Bound<'py, PyAny>,
+    what: &str,
+    expected: &str,
+) -> PyResult<(Vec<usize>, Vec<f64>)> {
     let arr = float_array(obj, what, expected)?;
     let ro = arr.try_readonly().or_value_error()?;
     let view = ro.as_array();
@@ -98,9 +127,20 @@ impl<const C: usize> Rows<C> {
         let single = match shape.as_slice() {
             [c] if *c == C => true,
             [_, c] if *c == C => false,
-            s => return Err(value_error(format!("{what}: expected shape {expected}, got {}", shape_str(s)))),
+            s => {
+                return Err(value_error(format!(
+                    "{what}: expected shape {expected}, got {}",
+                    shape_str(s)
+                )))
+            }
         };
-        Ok(Rows { rows: v.chunks_exact(C).map(SVector::<f64, C>::from_row_slice).collect(), single })
+        Ok(Rows {
+            rows: v
+                .chunks_exact(C)
+                .map(SVector::<f64, C>::from_row_slice)
+                .collect(),
+            single,
+        })
     }
 
     /// Read exactly `(N, C)` (a trajectory's samples).
@@ -108,19 +148,35 @@ impl<const C: usize> Rows<C> {
         let expected = format!("(N, {C})");
         let (shape, v) = values(obj, what, &expected)?;
         match shape.as_slice() {
-            [_, c] if *c == C => Ok(v.chunks_exact(C).map(SVector::<f64, C>::from_row_slice).collect()),
-            s => Err(value_error(format!("{what}: expected shape {expected}, got {}", shape_str(s)))),
+            [_, c] if *c == C => Ok(v
+                .chunks_exact(C)
+                .map(SVector::<f64, C>::from_row_slice)
+                .collect()),
+            s => Err(value_error(format!(
+                "{what}: expected shape {expected}, got {}",
+                shape_str(s)
+            ))),
         }
     }
 
     /// Apply a fallible Rust function to each row. An error is a `ValueError` with the Rust
     /// message, prefixed by `what[k]: ` for a batch so that the failing row is known.
-    pub fn try_map<T, E: Display>(&self, what: &str, f: impl Fn(&SVector<f64, C>) -> Result<T, E>) -> PyResult<Vec<T>> {
+    pub fn try_map<T, E: Display>(
+        &self,
+        what: &str,
+        f: impl Fn(&SVector<f64, C>) -> Result<T, E>,
+    ) -> PyResult<Vec<T>> {
         self.rows
             .iter()
             .enumerate()
             .map(|(k, row)| {
-                f(row).map_err(|e| if self.single { value_error(e) } else { value_error(format!("{what}[{k}]: {e}")) })
+                f(row).map_err(|e| {
+                    if self.single {
+                        value_error(e)
+                    } else {
+                        value_error(format!("{what}[{k}]: {e}"))
+                    }
+                })
             })
             .collect()
     }
@@ -131,18 +187,29 @@ pub fn extract_vector(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<f64>> 
     let (shape, v) = values(obj, what, "(N,)")?;
     match shape.as_slice() {
         [_] => Ok(v),
-        s => Err(value_error(format!("{what}: expected shape (N,), got {}", shape_str(s)))),
+        s => Err(value_error(format!(
+            "{what}: expected shape (N,), got {}",
+            shape_str(s)
+        ))),
     }
 }
 
 /// A numpy array of the given shape from row-major values.
-pub fn array_from_shape<'py>(py: Python<'py>, shape: &[usize], data: Vec<f64>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+pub fn array_from_shape<'py>(
+    py: Python<'py>,
+    shape: &[usize],
+    data: Vec<f64>,
+) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
     let a = ArrayD::from_shape_vec(IxDyn(shape), data).or_value_error()?;
     Ok(a.into_pyarray(py))
 }
 
 /// Rows as `(N, C)`, or `(C,)` when `single`.
-pub fn rows_to_py<'py, const C: usize>(py: Python<'py>, rows: &[SVector<f64, C>], single: bool) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+pub fn rows_to_py<'py, const C: usize>(
+    py: Python<'py>,
+    rows: &[SVector<f64, C>],
+    single: bool,
+) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
     let data: Vec<f64> = rows.iter().flat_map(|r| r.iter().copied()).collect();
     if single && rows.len() == 1 {
         array_from_shape(py, &[C], data)
@@ -158,7 +225,10 @@ pub fn matrices_to_py<'py, const R: usize, const C: usize>(
     mats: &[SMatrix<f64, R, C>],
     single: bool,
 ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
-    let data: Vec<f64> = mats.iter().flat_map(|m| m.transpose().iter().copied().collect::<Vec<_>>()).collect();
+    let data: Vec<f64> = mats
+        .iter()
+        .flat_map(|m| m.transpose().iter().copied().collect::<Vec<_>>())
+        .collect();
     if single && mats.len() == 1 {
         array_from_shape(py, &[R, C], data)
     } else {
@@ -167,7 +237,11 @@ pub fn matrices_to_py<'py, const R: usize, const C: usize>(
 }
 
 /// Scalars as a float, or as `(N,)` for a batch.
-pub fn scalars_to_py<'py>(py: Python<'py>, values: Vec<f64>, single: bool) -> PyResult<Bound<'py, PyAny>> {
+pub fn scalars_to_py<'py>(
+    py: Python<'py>,
+    values: Vec<f64>,
+    single: bool,
+) -> PyResult<Bound<'py, PyAny>> {
     if single && values.len() == 1 {
         Ok(values[0].into_pyobject(py)?.into_any())
     } else {
@@ -188,6 +262,9 @@ pub fn vector_property<'py>(py: Python<'py>, v: &[f64]) -> PyResult<Bound<'py, P
 }
 
 /// A read-only `(N, C)` array.
-pub fn rows_property<'py, const C: usize>(py: Python<'py>, rows: &[SVector<f64, C>]) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+pub fn rows_property<'py, const C: usize>(
+    py: Python<'py>,
+    rows: &[SVector<f64, C>],
+) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
     read_only(rows_to_py(py, rows, false)?)
 }

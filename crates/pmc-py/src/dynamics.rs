@@ -8,7 +8,9 @@ use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use pmc_dyn::{adept_frequency_limit, torque_trajectory, DynOptions, Dynamics, MotorCheck, TorqueBreakdown};
+use pmc_dyn::{
+    adept_frequency_limit, torque_trajectory, DynOptions, Dynamics, MotorCheck, TorqueBreakdown,
+};
 use pmc_kin::{AdeptCycle, Joints};
 
 use crate::convert::{matrices_to_py, rows_to_py, value_error, OrValueError, Rows, MAX_SAMPLES};
@@ -17,7 +19,13 @@ use crate::trajectory::JointTrajectory;
 
 /// The dynamic model of a robot, with or without Coulomb friction at the motors.
 pub(crate) fn dynamics(robot: &Robot, coulomb: bool) -> Dynamics {
-    Dynamics::with_options(robot.params(), DynOptions { coulomb, ..DynOptions::default() })
+    Dynamics::with_options(
+        robot.params(),
+        DynOptions {
+            coulomb,
+            ..DynOptions::default()
+        },
+    )
 }
 
 /// Read several `(4,)` / `(N, 4)` arguments that must be batched alike (all single rows or all
@@ -31,9 +39,19 @@ pub(crate) fn rows_alike(args: &[(&Bound<'_, PyAny>, &str)]) -> PyResult<(Vec<Ve
     for &(obj, what) in &args[1..] {
         let r = Rows::<4>::extract(obj, what)?;
         if r.single != single || r.rows.len() != n {
-            let want = if single { "(4,)".to_string() } else { format!("({n}, 4)") };
-            let got = if r.single { "(4,)".to_string() } else { format!("({}, 4)", r.rows.len()) };
-            return Err(value_error(format!("{what}: expected shape {want} like {first}, got {got}")));
+            let want = if single {
+                "(4,)".to_string()
+            } else {
+                format!("({n}, 4)")
+            };
+            let got = if r.single {
+                "(4,)".to_string()
+            } else {
+                format!("({}, 4)", r.rows.len())
+            };
+            return Err(value_error(format!(
+                "{what}: expected shape {want} like {first}, got {got}"
+            )));
         }
         out.push(r.rows);
     }
@@ -42,8 +60,22 @@ pub(crate) fn rows_alike(args: &[(&Bound<'_, PyAny>, &str)]) -> PyResult<(Vec<Ve
 
 /// Apply `f` to every sample `k`; a Rust error becomes a `ValueError`, prefixed by `sample k: `
 /// for a batch.
-pub(crate) fn per_sample<T, E: std::fmt::Display>(n: usize, single: bool, f: impl Fn(usize) -> Result<T, E>) -> PyResult<Vec<T>> {
-    (0..n).map(|k| f(k).map_err(|e| if single { value_error(e) } else { value_error(format!("sample {k}: {e}")) })).collect()
+pub(crate) fn per_sample<T, E: std::fmt::Display>(
+    n: usize,
+    single: bool,
+    f: impl Fn(usize) -> Result<T, E>,
+) -> PyResult<Vec<T>> {
+    (0..n)
+        .map(|k| {
+            f(k).map_err(|e| {
+                if single {
+                    value_error(e)
+                } else {
+                    value_error(format!("sample {k}: {e}"))
+                }
+            })
+        })
+        .collect()
 }
 
 /// A `(4,)` array of per-motor values.
@@ -54,7 +86,10 @@ pub(crate) fn motors<'py>(py: Python<'py>, v: [f64; 4]) -> Bound<'py, PyArray1<f
 /// Refuse a non-finite entry of `(N, 4)` rows: `what[k]` and its values.
 pub(crate) fn check_rows_finite(what: &str, rows: &[Joints]) -> PyResult<()> {
     match rows.iter().position(|r| !r.iter().all(|v| v.is_finite())) {
-        Some(k) => Err(value_error(format!("{what}[{k}] is not finite: {:?}", rows[k].as_slice()))),
+        Some(k) => Err(value_error(format!(
+            "{what}[{k}] is not finite: {:?}",
+            rows[k].as_slice()
+        ))),
         None => Ok(()),
     }
 }
@@ -63,7 +98,9 @@ pub(crate) fn check_rows_finite(what: &str, rows: &[Joints]) -> PyResult<()> {
 pub(crate) fn sample_count(samples: i64) -> PyResult<usize> {
     match usize::try_from(samples) {
         Ok(n) if (2..=MAX_SAMPLES).contains(&n) => Ok(n),
-        _ => Err(value_error(format!("samples = {samples} must be in 2..={MAX_SAMPLES}"))),
+        _ => Err(value_error(format!(
+            "samples = {samples} must be in 2..={MAX_SAMPLES}"
+        ))),
     }
 }
 
@@ -72,7 +109,9 @@ pub(crate) fn positive(key: &str, value: f64) -> PyResult<f64> {
     if value.is_finite() && value > 0.0 {
         Ok(value)
     } else {
-        Err(value_error(format!("{key} = {value} must be positive and finite")))
+        Err(value_error(format!(
+            "{key} = {value} must be positive and finite"
+        )))
     }
 }
 
@@ -137,15 +176,21 @@ impl Robot {
     ) -> PyResult<Bound<'py, PyAny>> {
         let (v, single) = rows_alike(&[(psi, "psi"), (psi_d, "psi_d"), (psi_dd, "psi_dd")])?;
         let model = dynamics(self, coulomb);
-        let out: Vec<TorqueBreakdown> = per_sample(v[0].len(), single, |k| model.inverse_dynamics(&v[0][k], &v[1][k], &v[2][k]))?;
-        let pick = |f: fn(&TorqueBreakdown) -> Joints| -> Vec<Joints> { out.iter().map(f).collect() };
+        let out: Vec<TorqueBreakdown> = per_sample(v[0].len(), single, |k| {
+            model.inverse_dynamics(&v[0][k], &v[1][k], &v[2][k])
+        })?;
+        let pick =
+            |f: fn(&TorqueBreakdown) -> Joints| -> Vec<Joints> { out.iter().map(f).collect() };
         if !parts {
             return Ok(rows_to_py(py, &pick(|b| b.total), single)?.into_any());
         }
         let d = PyDict::new(py);
         d.set_item("total", rows_to_py(py, &pick(|b| b.total), single)?)?;
         d.set_item("inertial", rows_to_py(py, &pick(|b| b.inertial), single)?)?;
-        d.set_item("velocity_product", rows_to_py(py, &pick(|b| b.velocity_product), single)?)?;
+        d.set_item(
+            "velocity_product",
+            rows_to_py(py, &pick(|b| b.velocity_product), single)?,
+        )?;
         d.set_item("gravity", rows_to_py(py, &pick(|b| b.gravity), single)?)?;
         d.set_item("friction", rows_to_py(py, &pick(|b| b.friction), single)?)?;
         d.set_item("external", rows_to_py(py, &pick(|b| b.external), single)?)?;
@@ -168,7 +213,11 @@ impl Robot {
     /// ------
     /// ValueError
     ///     Wrong shape, non-finite angles, or angles no pose of the assembly mode has.
-    fn mass_matrix<'py>(&self, py: Python<'py>, psi: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+    fn mass_matrix<'py>(
+        &self,
+        py: Python<'py>,
+        psi: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyAny>> {
         let rows = Rows::<4>::extract(psi, "psi")?;
         let model = dynamics(self, false);
         let m = rows.try_map("psi", |p| model.mass_matrix(p))?;
@@ -209,7 +258,9 @@ impl Robot {
     ) -> PyResult<Bound<'py, PyAny>> {
         let (v, single) = rows_alike(&[(psi, "psi"), (psi_d, "psi_d"), (tau, "tau")])?;
         let model = dynamics(self, coulomb);
-        let out = per_sample(v[0].len(), single, |k| model.forward_dynamics(&v[0][k], &v[1][k], &v[2][k]))?;
+        let out = per_sample(v[0].len(), single, |k| {
+            model.forward_dynamics(&v[0][k], &v[1][k], &v[2][k])
+        })?;
         Ok(rows_to_py(py, &out, single)?.into_any())
     }
 
@@ -251,14 +302,25 @@ impl Robot {
             Some(obj) => {
                 let tau = Rows::<4>::extract_batch(obj, "torque")?;
                 if tau.len() != traj.len() {
-                    return Err(value_error(format!("torque: expected shape ({}, 4) like the trajectory, got ({}, 4)", traj.len(), tau.len())));
+                    return Err(value_error(format!(
+                        "torque: expected shape ({}, 4) like the trajectory, got ({}, 4)",
+                        traj.len(),
+                        tau.len()
+                    )));
                 }
                 check_rows_finite("torque", &tau)?;
                 tau
             }
-            None => torque_trajectory(&dynamics(self, coulomb), traj).or_value_error()?.iter().map(|b| b.total).collect(),
+            None => torque_trajectory(&dynamics(self, coulomb), traj)
+                .or_value_error()?
+                .iter()
+                .map(|b| b.total)
+                .collect(),
         };
-        motor_check_dict(py, &MotorCheck::new(&self.params().motor, traj.t(), traj.psi_d(), &tau))
+        motor_check_dict(
+            py,
+            &MotorCheck::new(&self.params().motor, traj.t(), traj.psi_d(), &tau),
+        )
     }
 
     /// The Adept-cycle frequencies at which the motors run out: the highest frequency with every
@@ -286,12 +348,20 @@ impl Robot {
     /// ValueError
     ///     ``samples < 2`` or a non-positive ``f_max``; the cycle out of reach.
     #[pyo3(signature = (samples = 1001, f_max = 20.0, coulomb = false))]
-    fn frequency_limit<'py>(&self, py: Python<'py>, samples: i64, f_max: f64, coulomb: bool) -> PyResult<Bound<'py, PyDict>> {
+    fn frequency_limit<'py>(
+        &self,
+        py: Python<'py>,
+        samples: i64,
+        f_max: f64,
+        coulomb: bool,
+    ) -> PyResult<Bound<'py, PyDict>> {
         let n = sample_count(samples)?;
         let f_max = positive("f_max", f_max)?;
         let model = dynamics(self, coulomb);
         let motor = &self.params().motor;
-        let limit = py.detach(|| adept_frequency_limit(&model, motor, &AdeptCycle::default(), n, f_max)).or_value_error()?;
+        let limit = py
+            .detach(|| adept_frequency_limit(&model, motor, &AdeptCycle::default(), n, f_max))
+            .or_value_error()?;
         let d = PyDict::new(py);
         d.set_item("peak_torque_frequency", limit.peak_torque_frequency)?;
         d.set_item("speed_frequency", limit.speed_frequency)?;

@@ -86,7 +86,9 @@ impl Robot {
     ///     of range; the message names the file, the key and the value.
     #[staticmethod]
     fn from_toml(path: PathBuf) -> PyResult<Self> {
-        Ok(Robot::from_params(PmcParams::from_toml_file(&path).or_value_error()?))
+        Ok(Robot::from_params(
+            PmcParams::from_toml_file(&path).or_value_error()?,
+        ))
     }
 
     /// Read a robot from TOML text.
@@ -106,7 +108,9 @@ impl Robot {
     ///     The text does not parse, has an unknown or missing key, or a value out of range.
     #[staticmethod]
     fn from_toml_str(text: &str) -> PyResult<Self> {
-        Ok(Robot::from_params(PmcParams::from_toml_str(text).or_value_error()?))
+        Ok(Robot::from_params(
+            PmcParams::from_toml_str(text).or_value_error()?,
+        ))
     }
 
     /// Write the robot's parameters to a TOML file, whole or not at all (a temporary file
@@ -208,7 +212,11 @@ impl Robot {
     /// ValueError
     ///     Wrong shape or dtype; a non-finite pose; a pose out of reach or at a singularity (the
     ///     message names the limb and, for a batch, the row ``x[k]``).
-    fn inverse_kinematics<'py>(&self, py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+    fn inverse_kinematics<'py>(
+        &self,
+        py: Python<'py>,
+        x: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyAny>> {
         let rows = Rows::<4>::extract(x, "x")?;
         let psi = rows.try_map("x", |x| self.kin.inverse(x))?;
         Ok(rows_to_py(py, &psi, rows.single)?.into_any())
@@ -231,7 +239,11 @@ impl Robot {
     /// ------
     /// ValueError
     ///     Wrong shape or dtype; non-finite angles; angles no pose of the assembly mode has.
-    fn forward_kinematics<'py>(&self, py: Python<'py>, psi: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+    fn forward_kinematics<'py>(
+        &self,
+        py: Python<'py>,
+        psi: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyAny>> {
         let rows = Rows::<4>::extract(psi, "psi")?;
         let x = rows.try_map("psi", |psi| self.kin.forward(psi).map(|c| c.pose))?;
         Ok(rows_to_py(py, &x, rows.single)?.into_any())
@@ -255,7 +267,9 @@ impl Robot {
     ///     As for :meth:`inverse_kinematics`.
     fn jacobian<'py>(&self, py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
         let rows = Rows::<4>::extract(x, "x")?;
-        let j = rows.try_map("x", |x| self.kin.configuration(x).map(|c| self.kin.jacobian(&c)))?;
+        let j = rows.try_map("x", |x| {
+            self.kin.configuration(x).map(|c| self.kin.jacobian(&c))
+        })?;
         Ok(matrices_to_py(py, &j, rows.single)?.into_any())
     }
 
@@ -276,9 +290,17 @@ impl Robot {
     /// ------
     /// ValueError
     ///     As for :meth:`inverse_kinematics`.
-    fn condition_number<'py>(&self, py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+    fn condition_number<'py>(
+        &self,
+        py: Python<'py>,
+        x: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyAny>> {
         let rows = Rows::<4>::extract(x, "x")?;
-        let c = rows.try_map("x", |x| self.kin.configuration(x).map(|c| self.kin.condition_number(&c)))?;
+        let c = rows.try_map("x", |x| {
+            self.kin
+                .configuration(x)
+                .map(|c| self.kin.condition_number(&c))
+        })?;
         scalars_to_py(py, c, rows.single)
     }
 
@@ -299,8 +321,13 @@ impl Robot {
     /// ------
     /// ValueError
     ///     A sample is out of reach or singular (the message names the sample and its time).
-    fn joint_trajectory(&self, trajectory: PyRef<'_, CartesianTrajectory>) -> PyResult<JointTrajectory> {
-        Ok(JointTrajectory::from(trajectory.inner.to_joint(&self.kin).or_value_error()?))
+    fn joint_trajectory(
+        &self,
+        trajectory: PyRef<'_, CartesianTrajectory>,
+    ) -> PyResult<JointTrajectory> {
+        Ok(JointTrajectory::from(
+            trajectory.inner.to_joint(&self.kin).or_value_error()?,
+        ))
     }
 
     fn __repr__(&self) -> String {

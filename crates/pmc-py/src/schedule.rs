@@ -15,7 +15,10 @@ use pmc_ctrl::schedule::{self as sched, CriticalPoint, Effort, Method, ScheduleS
 use pmc_kin::timescale::{self, GaussianRegion};
 use pmc_kin::AdeptCycle;
 
-use crate::convert::{extract_vector, float_array, rows_property, shape_str, value_error, vector_property, OrValueError};
+use crate::convert::{
+    extract_vector, float_array, rows_property, shape_str, value_error, vector_property,
+    OrValueError,
+};
 use crate::dynamics::{dynamics, motors, positive, sample_count};
 use crate::robot::Robot;
 use crate::trajectory::{CartesianTrajectory, JointTrajectory};
@@ -34,15 +37,28 @@ fn regions_from_py(obj: &Bound<'_, PyAny>) -> PyResult<Vec<GaussianRegion>> {
         [0] => Ok(Vec::new()),
         [_, 3] => {
             let v: Vec<f64> = view.iter().copied().collect();
-            Ok(v.chunks_exact(3).map(|c| GaussianRegion { t_i: c[0], a_i: c[1], b_i: c[2] }).collect())
+            Ok(v.chunks_exact(3)
+                .map(|c| GaussianRegion {
+                    t_i: c[0],
+                    a_i: c[1],
+                    b_i: c[2],
+                })
+                .collect())
         }
-        s => Err(value_error(format!("regions: expected shape (K, 3) of (t_i, A_i, B_i), got {}", shape_str(s)))),
+        s => Err(value_error(format!(
+            "regions: expected shape (K, 3) of (t_i, A_i, B_i), got {}",
+            shape_str(s)
+        ))),
     }
 }
 
 /// Apply `f` elementwise to a float (returns a float) or an array-like of any shape (returns an
 /// array of that shape). Non-finite inputs are refused.
-fn elementwise<'py>(obj: &Bound<'py, PyAny>, what: &str, f: impl Fn(f64) -> f64) -> PyResult<Bound<'py, PyAny>> {
+fn elementwise<'py>(
+    obj: &Bound<'py, PyAny>,
+    what: &str,
+    f: impl Fn(f64) -> f64,
+) -> PyResult<Bound<'py, PyAny>> {
     let py = obj.py();
     let finite = |v: f64, at: String| {
         if v.is_finite() {
@@ -60,11 +76,18 @@ fn elementwise<'py>(obj: &Bound<'py, PyAny>, what: &str, f: impl Fn(f64) -> f64)
     let ro = arr.try_readonly().or_value_error()?;
     let view = ro.as_array();
     if let Some((k, v)) = view.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-        return Err(value_error(format!("{what} is not finite at flat index {k}: {v}")));
+        return Err(value_error(format!(
+            "{what} is not finite at flat index {k}: {v}"
+        )));
     }
     let out: ArrayD<f64> = view.mapv(f);
     if out.ndim() == 0 {
-        return Ok(out.into_iter().next().unwrap_or(f64::NAN).into_pyobject(py)?.into_any());
+        return Ok(out
+            .into_iter()
+            .next()
+            .unwrap_or(f64::NAN)
+            .into_pyobject(py)?
+            .into_any());
     }
     Ok(PyArrayDyn::from_owned_array(py, out).into_any())
 }
@@ -111,7 +134,9 @@ impl TimeScaling {
     #[pyo3(signature = (period, regions, periodic = true))]
     fn py_new(period: f64, regions: &Bound<'_, PyAny>, periodic: bool) -> PyResult<Self> {
         let regions = regions_from_py(regions)?;
-        Ok(TimeScaling { inner: timescale::TimeScaling::new(period, regions, periodic).or_value_error()? })
+        Ok(TimeScaling {
+            inner: timescale::TimeScaling::new(period, regions, periodic).or_value_error()?,
+        })
     }
 
     /// ``C_t(t) = dt'/dt`` (-), eq. (2).
@@ -201,7 +226,11 @@ impl TimeScaling {
     /// ValueError
     ///     The trajectory does not span ``[0, T]``.
     fn retime(&self, trajectory: PyRef<'_, CartesianTrajectory>) -> PyResult<CartesianTrajectory> {
-        Ok(self.inner.retime(trajectory.inner()).or_value_error()?.into())
+        Ok(self
+            .inner
+            .retime(trajectory.inner())
+            .or_value_error()?
+            .into())
     }
 
     /// The paper's discrete variant: each time step multiplied by ``C_t`` at its midpoint and the
@@ -220,12 +249,24 @@ impl TimeScaling {
     /// ------
     /// ValueError
     ///     The trajectory does not span ``[0, T]``.
-    fn retime_discrete(&self, trajectory: PyRef<'_, CartesianTrajectory>) -> PyResult<CartesianTrajectory> {
-        Ok(self.inner.retime_discrete(trajectory.inner()).or_value_error()?.into())
+    fn retime_discrete(
+        &self,
+        trajectory: PyRef<'_, CartesianTrajectory>,
+    ) -> PyResult<CartesianTrajectory> {
+        Ok(self
+            .inner
+            .retime_discrete(trajectory.inner())
+            .or_value_error()?
+            .into())
     }
 
     fn __repr__(&self) -> String {
-        format!("TimeScaling(period={} s, {} regions, periodic={})", self.inner.period(), self.inner.regions().len(), self.inner.periodic())
+        format!(
+            "TimeScaling(period={} s, {} regions, periodic={})",
+            self.inner.period(),
+            self.inner.regions().len(),
+            self.inner.periodic()
+        )
     }
 }
 
@@ -277,10 +318,15 @@ fn curve(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<f64>> {
 pub fn find_peaks<'py>(py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
     let x = curve(x, "x")?;
     let p = peaks::find_peaks(&x);
-    let ints = |f: fn(&peaks::Peak) -> usize| PyArray1::from_vec(py, p.iter().map(|p| f(p) as i64).collect());
+    let ints = |f: fn(&peaks::Peak) -> usize| {
+        PyArray1::from_vec(py, p.iter().map(|p| f(p) as i64).collect())
+    };
     let d = PyDict::new(py);
     d.set_item("peaks", ints(|p| p.index))?;
-    d.set_item("prominences", PyArray1::from_vec(py, p.iter().map(|p| p.prominence).collect()))?;
+    d.set_item(
+        "prominences",
+        PyArray1::from_vec(py, p.iter().map(|p| p.prominence).collect()),
+    )?;
     d.set_item("left_bases", ints(|p| p.left_base))?;
     d.set_item("right_bases", ints(|p| p.right_base))?;
     Ok(d)
@@ -315,10 +361,15 @@ pub fn peak_width_at(x: &Bound<'_, PyAny>, peak: i64, level: f64) -> PyResult<(f
     let found = peaks::find_peaks(&x);
     let Some(p) = found.iter().find(|p| p.index as i64 == peak) else {
         let list: Vec<usize> = found.iter().map(|p| p.index).collect();
-        return Err(value_error(format!("peak = {peak} is not a peak of x (find_peaks gives {list:?})")));
+        return Err(value_error(format!(
+            "peak = {peak} is not a peak of x (find_peaks gives {list:?})"
+        )));
     };
     if !(level.is_finite() && level <= p.height) {
-        return Err(value_error(format!("level = {level} must be finite and at most x[peak] = {}", p.height)));
+        return Err(value_error(format!(
+            "level = {level} must be finite and at most x[peak] = {}",
+            p.height
+        )));
     }
     Ok(peaks::width_at(&x, p, level))
 }
@@ -336,7 +387,13 @@ fn critical_dict<'py>(py: Python<'py>, c: &CriticalPoint) -> PyResult<Bound<'py,
 }
 
 fn critical_list<'py>(py: Python<'py>, points: &[CriticalPoint]) -> PyResult<Bound<'py, PyList>> {
-    PyList::new(py, points.iter().map(|c| critical_dict(py, c)).collect::<PyResult<Vec<_>>>()?)
+    PyList::new(
+        py,
+        points
+            .iter()
+            .map(|c| critical_dict(py, c))
+            .collect::<PyResult<Vec<_>>>()?,
+    )
 }
 
 /// The critical points of four per-motor curves: peaks higher than the motor's RMS and at least
@@ -365,24 +422,42 @@ fn critical_list<'py>(py: Python<'py>, points: &[CriticalPoint]) -> PyResult<Bou
 ///     [0, 1].
 #[pyfunction]
 #[pyo3(signature = (t, curves, fraction = 0.8))]
-pub fn critical_points<'py>(py: Python<'py>, t: &Bound<'py, PyAny>, curves: &Bound<'py, PyAny>, fraction: f64) -> PyResult<Bound<'py, PyList>> {
+pub fn critical_points<'py>(
+    py: Python<'py>,
+    t: &Bound<'py, PyAny>,
+    curves: &Bound<'py, PyAny>,
+    fraction: f64,
+) -> PyResult<Bound<'py, PyList>> {
     let t = curve(t, "t")?;
     if t.len() < 2 || t.windows(2).any(|w| w[1] <= w[0]) {
-        return Err(value_error(format!("t: expected at least 2 strictly increasing times, got {} samples", t.len())));
+        return Err(value_error(format!(
+            "t: expected at least 2 strictly increasing times, got {} samples",
+            t.len()
+        )));
     }
     let arr = float_array(curves, "curves", "(4, N)")?;
     let ro = arr.try_readonly().or_value_error()?;
     let view = ro.as_array();
     let n = t.len();
     if view.shape() != [4, n] {
-        return Err(value_error(format!("curves: expected shape (4, {n}) (N from t), got {}", shape_str(view.shape()))));
+        return Err(value_error(format!(
+            "curves: expected shape (4, {n}) (N from t), got {}",
+            shape_str(view.shape())
+        )));
     }
     let values: Vec<f64> = view.iter().copied().collect();
     if let Some(k) = values.iter().position(|v| !v.is_finite()) {
-        return Err(value_error(format!("curves[{}, {}] = {} is not finite", k / n, k % n, values[k])));
+        return Err(value_error(format!(
+            "curves[{}, {}] = {} is not finite",
+            k / n,
+            k % n,
+            values[k]
+        )));
     }
     if !(0.0..=1.0).contains(&fraction) {
-        return Err(value_error(format!("fraction = {fraction} must be in [0, 1]")));
+        return Err(value_error(format!(
+            "fraction = {fraction} must be in [0, 1]"
+        )));
     }
     let c: [Vec<f64>; 4] = std::array::from_fn(|m| values[m * n..(m + 1) * n].to_vec());
     critical_list(py, &sched::critical_points(&t, &c, fraction))
@@ -391,11 +466,23 @@ pub fn critical_points<'py>(py: Python<'py>, t: &Bound<'py, PyAny>, curves: &Bou
 /// Settings of the scheduler from a method name and keyword arguments (the fields of
 /// `pmc_ctrl::schedule::ScheduleSettings`).
 fn settings_from(method: &str, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<ScheduleSettings> {
-    let mut s = ScheduleSettings { method: method.parse::<Method>().map_err(value_error)?, ..ScheduleSettings::default() };
+    let mut s = ScheduleSettings {
+        method: method.parse::<Method>().map_err(value_error)?,
+        ..ScheduleSettings::default()
+    };
     let Some(kwargs) = kwargs else { return Ok(s) };
     for (key, value) in kwargs.iter() {
         let key: String = key.extract()?;
-        let wrong = |kind: &str| PyTypeError::new_err(format!("{key}: expected {kind}, got {}", value.get_type().name().map(|n| n.to_string()).unwrap_or_default()));
+        let wrong = |kind: &str| {
+            PyTypeError::new_err(format!(
+                "{key}: expected {kind}, got {}",
+                value
+                    .get_type()
+                    .name()
+                    .map(|n| n.to_string())
+                    .unwrap_or_default()
+            ))
+        };
         match key.as_str() {
             "periodic" => s.periodic = value.extract().map_err(|_| wrong("a bool"))?,
             "signal" => {
@@ -631,7 +718,9 @@ impl Robot {
         let model = dynamics(self, coulomb);
         let motor = &self.params().motor;
         let traj = cycle.inner();
-        let inner = py.detach(|| sched::schedule(&model, motor, traj, &s)).or_value_error()?;
+        let inner = py
+            .detach(|| sched::schedule(&model, motor, traj, &s))
+            .or_value_error()?;
         Ok(Schedule { inner })
     }
 
@@ -680,6 +769,7 @@ impl Robot {
         let (f_max, tol) = (positive("f_max", f_max)?, positive("tol", tol)?);
         let model = dynamics(self, coulomb);
         let motor = &self.params().motor;
-        py.detach(|| sched::max_frequency(&model, motor, &AdeptCycle::default(), n, &s, f_max, tol)).or_value_error()
+        py.detach(|| sched::max_frequency(&model, motor, &AdeptCycle::default(), n, &s, f_max, tol))
+            .or_value_error()
     }
 }

@@ -6,7 +6,9 @@ use numpy::{PyArray1, PyArrayDyn};
 use pmc_kin::AdeptCycle;
 use pyo3::prelude::*;
 
-use crate::convert::{extract_vector, rows_property, value_error, vector_property, OrValueError, Rows, MAX_SAMPLES};
+use crate::convert::{
+    extract_vector, rows_property, value_error, vector_property, OrValueError, Rows, MAX_SAMPLES,
+};
 
 /// A pose trajectory: sample times with poses, pose rates and pose accelerations.
 ///
@@ -70,7 +72,9 @@ impl CartesianTrajectory {
                 let xdd = Rows::<4>::extract_batch(xdd, "xdd")?;
                 pmc_kin::CartesianTrajectory::new(t, x, xd, xdd)
             }
-            _ => return Err(value_error("CartesianTrajectory: give both xd and xdd, or neither (then a spline gives them)")),
+            _ => return Err(value_error(
+                "CartesianTrajectory: give both xd and xdd, or neither (then a spline gives them)",
+            )),
         };
         Ok(inner.or_value_error()?.into())
     }
@@ -93,7 +97,9 @@ impl CartesianTrajectory {
     ///     The file cannot be read or is malformed (the message names the file and the line).
     #[staticmethod]
     fn from_csv(path: PathBuf) -> PyResult<Self> {
-        Ok(pmc_kin::CartesianTrajectory::from_csv_file(&path).or_value_error()?.into())
+        Ok(pmc_kin::CartesianTrajectory::from_csv_file(&path)
+            .or_value_error()?
+            .into())
     }
 
     /// Write the trajectory to a CSV file (full header, full precision), whole or not at all.
@@ -146,7 +152,11 @@ impl CartesianTrajectory {
     }
 
     fn __repr__(&self) -> String {
-        format!("CartesianTrajectory({} samples over {} s)", self.inner.len(), self.inner.duration())
+        format!(
+            "CartesianTrajectory({} samples over {} s)",
+            self.inner.len(),
+            self.inner.duration()
+        )
     }
 }
 
@@ -192,12 +202,19 @@ impl JointTrajectory {
 #[pymethods]
 impl JointTrajectory {
     #[new]
-    fn py_new(t: &Bound<'_, PyAny>, psi: &Bound<'_, PyAny>, psi_d: &Bound<'_, PyAny>, psi_dd: &Bound<'_, PyAny>) -> PyResult<Self> {
+    fn py_new(
+        t: &Bound<'_, PyAny>,
+        psi: &Bound<'_, PyAny>,
+        psi_d: &Bound<'_, PyAny>,
+        psi_dd: &Bound<'_, PyAny>,
+    ) -> PyResult<Self> {
         let t = extract_vector(t, "t")?;
         let psi = Rows::<4>::extract_batch(psi, "psi")?;
         let psi_d = Rows::<4>::extract_batch(psi_d, "psi_d")?;
         let psi_dd = Rows::<4>::extract_batch(psi_dd, "psi_dd")?;
-        Ok(pmc_kin::JointTrajectory::new(t, psi, psi_d, psi_dd).or_value_error()?.into())
+        Ok(pmc_kin::JointTrajectory::new(t, psi, psi_d, psi_dd)
+            .or_value_error()?
+            .into())
     }
 
     /// numpy.ndarray, shape (N,): Sample times (s); read-only.
@@ -230,7 +247,11 @@ impl JointTrajectory {
 
     fn __repr__(&self) -> String {
         let t = self.inner.t();
-        format!("JointTrajectory({} samples over {} s)", t.len(), t[t.len() - 1] - t[0])
+        format!(
+            "JointTrajectory({} samples over {} s)",
+            t.len(),
+            t[t.len() - 1] - t[0]
+        )
     }
 }
 
@@ -257,9 +278,15 @@ impl JointTrajectory {
 #[pyfunction]
 #[pyo3(signature = (frequency, samples = 1001))]
 pub fn adept_cycle(frequency: f64, samples: i64) -> PyResult<CartesianTrajectory> {
-    let n = usize::try_from(samples).map_err(|_| value_error(format!("samples = {samples} must be at least 2")))?;
+    let n = usize::try_from(samples)
+        .map_err(|_| value_error(format!("samples = {samples} must be at least 2")))?;
     if n > MAX_SAMPLES {
-        return Err(value_error(format!("samples = {samples} exceeds the limit of {MAX_SAMPLES}")));
+        return Err(value_error(format!(
+            "samples = {samples} exceeds the limit of {MAX_SAMPLES}"
+        )));
     }
-    Ok(AdeptCycle::at_frequency(frequency).sample(n).or_value_error()?.into())
+    Ok(AdeptCycle::at_frequency(frequency)
+        .sample(n)
+        .or_value_error()?
+        .into())
 }

@@ -80,7 +80,9 @@ impl std::str::FromStr for Method {
             "auto" => Ok(Method::Auto),
             "optimized" => Ok(Method::Optimized),
             "optimal" => Ok(Method::Optimal),
-            _ => Err(format!("unknown schedule method `{s}` (expected none, table1, auto, optimized or optimal)")),
+            _ => Err(format!(
+                "unknown schedule method `{s}` (expected none, table1, auto, optimized or optimal)"
+            )),
         }
     }
 }
@@ -182,19 +184,36 @@ pub struct Evaluated {
 }
 
 /// Inverse kinematics and dynamics along a trajectory, and its effort against the motors.
-pub fn evaluate(dynamics: &Dynamics, motor: &Motor, cartesian: CartesianTrajectory) -> Result<Evaluated, ScheduleError> {
+pub fn evaluate(
+    dynamics: &Dynamics,
+    motor: &Motor,
+    cartesian: CartesianTrajectory,
+) -> Result<Evaluated, ScheduleError> {
     // One inverse-kinematics pass gives both the motor motion and the configuration for the
     // inverse dynamics (no forward kinematics needed).
     let kin = &dynamics.bodies.kin;
     let n = cartesian.len();
-    let (mut psi, mut psi_d, mut psi_dd, mut torque) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
+    let (mut psi, mut psi_d, mut psi_dd, mut torque) = (
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+    );
     for k in 0..n {
         let (x, xd, xdd) = (&cartesian.x()[k], &cartesian.xd()[k], &cartesian.xdd()[k]);
         let cfg = kin
             .configuration(x)
-            .map_err(|source| TrajectoryError::Kinematics { index: k, t: cartesian.t()[k], source })?;
+            .map_err(|source| TrajectoryError::Kinematics {
+                index: k,
+                t: cartesian.t()[k],
+                source,
+            })?;
         let js = kin.joint_state_at(&cfg, xd, xdd);
-        torque.push(dynamics.inverse_dynamics_at(&cfg, &js.psi_d, &js.psi_dd).total);
+        torque.push(
+            dynamics
+                .inverse_dynamics_at(&cfg, &js.psi_d, &js.psi_dd)
+                .total,
+        );
         psi.push(js.psi);
         psi_d.push(js.psi_d);
         psi_dd.push(js.psi_dd);
@@ -207,10 +226,18 @@ pub fn evaluate(dynamics: &Dynamics, motor: &Motor, cartesian: CartesianTrajecto
         peak_acceleration: JointTrajectory::peak(joint.psi_dd()).into(),
         rms_acceleration: pmc_dyn::torques::rms(joint.t(), joint.psi_dd()).into(),
         peak_speed: check.peak_speed,
-        peak_torque_ratio: check.peak_torque_ratio.iter().fold(0.0_f64, |m, &v| m.max(v)),
+        peak_torque_ratio: check
+            .peak_torque_ratio
+            .iter()
+            .fold(0.0_f64, |m, &v| m.max(v)),
         speed_ratio: check.speed_ratio.iter().fold(0.0_f64, |m, &v| m.max(v)),
     };
-    Ok(Evaluated { cartesian, joint, torque, effort })
+    Ok(Evaluated {
+        cartesian,
+        joint,
+        torque,
+        effort,
+    })
 }
 
 /// A critical point: a peak of one motor's curve, standing above that curve's RMS.
@@ -237,7 +264,10 @@ pub struct CriticalPoint {
 /// span) are merged into the highest.
 pub fn critical_points(t: &[f64], curves: &[Vec<f64>; 4], fraction: f64) -> Vec<CriticalPoint> {
     let mut all = Vec::new();
-    let top = curves.iter().flat_map(|c| find_peaks(c)).fold(0.0_f64, |m, p| m.max(p.height));
+    let top = curves
+        .iter()
+        .flat_map(|c| find_peaks(c))
+        .fold(0.0_f64, |m, p| m.max(p.height));
     for (motor, x) in curves.iter().enumerate() {
         let xs: Vec<Joints> = x.iter().map(|&v| Joints::new(v, 0.0, 0.0, 0.0)).collect();
         let rms = pmc_dyn::torques::rms(t, &xs)[0];
@@ -246,7 +276,14 @@ pub fn critical_points(t: &[f64], curves: &[Vec<f64>; 4], fraction: f64) -> Vec<
                 continue;
             }
             let (l, r) = width_at(x, &p, rms);
-            all.push(CriticalPoint { t: t[p.index], motor, height: p.height, rms, prominence: p.prominence, span: [time_at(t, l), time_at(t, r)] });
+            all.push(CriticalPoint {
+                t: t[p.index],
+                motor,
+                height: p.height,
+                rms,
+                prominence: p.prominence,
+                span: [time_at(t, l), time_at(t, r)],
+            });
         }
     }
     all.sort_by(|a, b| a.t.total_cmp(&b.t));
@@ -281,7 +318,11 @@ pub fn critical_points(t: &[f64], curves: &[Vec<f64>; 4], fraction: f64) -> Vec<
 pub fn auto_regions(points: &[CriticalPoint], gain: f64, width_factor: f64) -> Vec<GaussianRegion> {
     points
         .iter()
-        .map(|c| GaussianRegion { t_i: c.t, a_i: gain * ((c.height / c.rms).sqrt() - 1.0), b_i: width_factor * (c.span[1] - c.span[0]) })
+        .map(|c| GaussianRegion {
+            t_i: c.t,
+            a_i: gain * ((c.height / c.rms).sqrt() - 1.0),
+            b_i: width_factor * (c.span[1] - c.span[0]),
+        })
         .collect()
 }
 
@@ -320,7 +361,8 @@ impl Schedule {
     }
     /// Relative cut of the worst motor's peak acceleration.
     pub fn peak_acceleration_reduction(&self) -> f64 {
-        1.0 - max4(&self.after.effort.peak_acceleration) / max4(&self.before.effort.peak_acceleration)
+        1.0 - max4(&self.after.effort.peak_acceleration)
+            / max4(&self.before.effort.peak_acceleration)
     }
 }
 
@@ -337,50 +379,79 @@ fn curves(ev: &Evaluated, signal: Signal) -> [Vec<f64>; 4] {
 }
 
 /// Schedule a trajectory spanning `[0, T]` by `settings.method`.
-pub fn schedule(dynamics: &Dynamics, motor: &Motor, traj: &CartesianTrajectory, settings: &ScheduleSettings) -> Result<Schedule, ScheduleError> {
+pub fn schedule(
+    dynamics: &Dynamics,
+    motor: &Motor,
+    traj: &CartesianTrajectory,
+    settings: &ScheduleSettings,
+) -> Result<Schedule, ScheduleError> {
     check_settings(settings)?;
     let period = traj.duration();
     if traj.t()[0] != 0.0 {
-        return Err(ScalingError::Span { start: traj.t()[0], end: traj.t()[traj.len() - 1], period }.into());
+        return Err(ScalingError::Span {
+            start: traj.t()[0],
+            end: traj.t()[traj.len() - 1],
+            period,
+        }
+        .into());
     }
     let before = evaluate(dynamics, motor, traj.clone())?;
-    let points = critical_points(traj.t(), &curves(&before, settings.signal), settings.critical_fraction);
-    let with_regions = |regions: Vec<GaussianRegion>| -> Result<(TimeScaling, Evaluated), ScheduleError> {
-        let scaling = TimeScaling::new(period, regions, settings.periodic)?;
-        let after = evaluate(dynamics, motor, scaling.retime(traj)?)?;
-        Ok((scaling, after))
-    };
-    let gaussian = |regions: Vec<GaussianRegion>, method: Method| -> Result<Schedule, ScheduleError> {
-        let (scaling, after) = with_regions(regions)?;
-        Ok(Schedule {
-            method,
-            c_t: traj.t().iter().map(|&t| scaling.c_t(t)).collect(),
-            regions: scaling.regions().to_vec(),
-            critical_points: points.clone(),
-            before: before.clone(),
-            after,
-            optimal_bound: None,
-        })
-    };
+    let points = critical_points(
+        traj.t(),
+        &curves(&before, settings.signal),
+        settings.critical_fraction,
+    );
+    let with_regions =
+        |regions: Vec<GaussianRegion>| -> Result<(TimeScaling, Evaluated), ScheduleError> {
+            let scaling = TimeScaling::new(period, regions, settings.periodic)?;
+            let after = evaluate(dynamics, motor, scaling.retime(traj)?)?;
+            Ok((scaling, after))
+        };
+    let gaussian =
+        |regions: Vec<GaussianRegion>, method: Method| -> Result<Schedule, ScheduleError> {
+            let (scaling, after) = with_regions(regions)?;
+            Ok(Schedule {
+                method,
+                c_t: traj.t().iter().map(|&t| scaling.c_t(t)).collect(),
+                regions: scaling.regions().to_vec(),
+                critical_points: points.clone(),
+                before: before.clone(),
+                after,
+                optimal_bound: None,
+            })
+        };
     match settings.method {
         Method::None => gaussian(Vec::new(), Method::None),
         Method::Table1 => {
             let regions = match &settings.table1 {
-                Some(rows) => rows.iter().map(|r| GaussianRegion { t_i: r[0] * period, a_i: r[1], b_i: r[2] * period }).collect(),
+                Some(rows) => rows
+                    .iter()
+                    .map(|r| GaussianRegion {
+                        t_i: r[0] * period,
+                        a_i: r[1],
+                        b_i: r[2] * period,
+                    })
+                    .collect(),
                 None => table1_regions(period),
             };
             gaussian(regions, Method::Table1)
         }
-        Method::Auto => gaussian(auto_regions(&points, settings.auto_gain, settings.auto_width), Method::Auto),
+        Method::Auto => gaussian(
+            auto_regions(&points, settings.auto_gain, settings.auto_width),
+            Method::Auto,
+        ),
         Method::Optimized => {
             let start = auto_regions(&points, settings.auto_gain, settings.auto_width);
             let regions = optimize_regions(&start, period, settings, |regions| {
-                with_regions(regions.to_vec()).map(|(_, ev)| ev.effort.peak_torque_ratio).unwrap_or(f64::INFINITY)
+                with_regions(regions.to_vec())
+                    .map(|(_, ev)| ev.effort.peak_torque_ratio)
+                    .unwrap_or(f64::INFINITY)
             })?;
             gaussian(regions, Method::Optimized)
         }
         Method::Optimal => {
-            let result = optimal::optimal_retiming(dynamics, motor, &before, settings.bisection_iterations)?;
+            let result =
+                optimal::optimal_retiming(dynamics, motor, &before, settings.bisection_iterations)?;
             let after = evaluate(dynamics, motor, result.trajectory)?;
             let (t0, t1) = (traj.t(), after.cartesian.t());
             let n = t0.len();
@@ -390,7 +461,15 @@ pub fn schedule(dynamics: &Dynamics, motor: &Motor, traj: &CartesianTrajectory, 
                     (t1[b] - t1[a]) / (t0[b] - t0[a])
                 })
                 .collect();
-            Ok(Schedule { method: Method::Optimal, regions: Vec::new(), critical_points: points, c_t, before, after, optimal_bound: Some(result.bound) })
+            Ok(Schedule {
+                method: Method::Optimal,
+                regions: Vec::new(),
+                critical_points: points,
+                c_t,
+                before,
+                after,
+                optimal_bound: Some(result.bound),
+            })
         }
     }
 }
@@ -404,10 +483,18 @@ fn check_settings(s: &ScheduleSettings) -> Result<(), ScheduleError> {
         return bad("auto_width", s.auto_width, "must be positive and finite");
     }
     if !(s.critical_fraction >= 0.0 && s.critical_fraction <= 1.0) {
-        return bad("critical_fraction", s.critical_fraction, "must be in [0, 1]");
+        return bad(
+            "critical_fraction",
+            s.critical_fraction,
+            "must be in [0, 1]",
+        );
     }
     if s.bisection_iterations == 0 || s.bisection_iterations > 200 {
-        return bad("bisection_iterations", s.bisection_iterations as f64, "must be in 1..=200");
+        return bad(
+            "bisection_iterations",
+            s.bisection_iterations as f64,
+            "must be in 1..=200",
+        );
     }
     Ok(())
 }
@@ -424,7 +511,13 @@ fn optimize_regions(
         return Ok(Vec::new());
     }
     let to_regions = |p: &[f64]| -> Vec<GaussianRegion> {
-        p.chunks(3).map(|c| GaussianRegion { t_i: c[0].rem_euclid(1.0) * period, a_i: c[1], b_i: c[2] * period }).collect()
+        p.chunks(3)
+            .map(|c| GaussianRegion {
+                t_i: c[0].rem_euclid(1.0) * period,
+                a_i: c[1],
+                b_i: c[2] * period,
+            })
+            .collect()
     };
     struct Problem<F: Fn(&[f64]) -> f64>(F);
     impl<F: Fn(&[f64]) -> f64> CostFunction for Problem<F> {
@@ -434,7 +527,10 @@ fn optimize_regions(
             Ok((self.0)(p))
         }
     }
-    let x0: Vec<f64> = start.iter().flat_map(|r| [r.t_i / period, r.a_i, r.b_i / period]).collect();
+    let x0: Vec<f64> = start
+        .iter()
+        .flat_map(|r| [r.t_i / period, r.a_i, r.b_i / period])
+        .collect();
     let mut simplex = vec![x0.clone()];
     for i in 0..x0.len() {
         let mut x = x0.clone();
@@ -451,7 +547,9 @@ fn optimize_regions(
         }
         cost(&to_regions(p))
     });
-    let solver = NelderMead::new(simplex).with_sd_tolerance(1e-7).map_err(|e| ScheduleError::Optimiser(e.to_string()))?;
+    let solver = NelderMead::new(simplex)
+        .with_sd_tolerance(1e-7)
+        .map_err(|e| ScheduleError::Optimiser(e.to_string()))?;
     let res = Executor::new(problem, solver)
         .configure(|s| s.max_iters(settings.max_iterations))
         .run()
@@ -473,10 +571,16 @@ pub fn max_frequency(
 ) -> Result<Option<f64>, ScheduleError> {
     highest_frequency(
         |f| -> Result<f64, ScheduleError> {
-            let cycle = AdeptCycle { frequency: f, ..template.clone() };
+            let cycle = AdeptCycle {
+                frequency: f,
+                ..template.clone()
+            };
             let traj = cycle.sample(samples)?;
             let s = schedule(dynamics, motor, &traj, settings)?;
-            Ok(s.after.effort.peak_torque_ratio.max(s.after.effort.speed_ratio))
+            Ok(s.after
+                .effort
+                .peak_torque_ratio
+                .max(s.after.effort.speed_ratio))
         },
         f_max,
         tol,

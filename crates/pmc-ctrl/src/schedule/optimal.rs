@@ -113,10 +113,19 @@ impl PathDynamics {
         let j = &before.joint;
         let period = before.cartesian.duration();
         let n = j.len();
-        let mut p = PathDynamics { s: Vec::with_capacity(n), a: Vec::with_capacity(n), b: Vec::with_capacity(n), c: Vec::with_capacity(n), qp: Vec::with_capacity(n), b_max: Vec::with_capacity(n) };
+        let mut p = PathDynamics {
+            s: Vec::with_capacity(n),
+            a: Vec::with_capacity(n),
+            b: Vec::with_capacity(n),
+            c: Vec::with_capacity(n),
+            qp: Vec::with_capacity(n),
+            b_max: Vec::with_capacity(n),
+        };
         let b_cap = 1e6; // s_dot at most 1000 times the original speed
         for k in 0..n {
-            let cfg = dynamics.configuration(&j.psi()[k]).map_err(pmc_dyn::DynError::from)?;
+            let cfg = dynamics
+                .configuration(&j.psi()[k])
+                .map_err(pmc_dyn::DynError::from)?;
             // In normalised time (cycle = 1): Psi_dot = psi_d_0 sqrt(b),
             // Psi_ddot = psi_dd_0 b + psi_d_0 u / T, so tau = (I psi_dd_0 + C psi_d_0) b
             // + (I psi_d_0 / T) u + gravity.
@@ -128,19 +137,39 @@ impl PathDynamics {
             p.b.push(tb.inertial + tb.velocity_product);
             p.c.push(tb.gravity + tb.external);
             let w = qp.amax();
-            p.b_max.push(if w > 0.0 { (motor.max_speed / w).powi(2).min(b_cap) } else { b_cap });
+            p.b_max.push(if w > 0.0 {
+                (motor.max_speed / w).powi(2).min(b_cap)
+            } else {
+                b_cap
+            });
             p.qp.push(qp);
         }
         Ok(p)
     }
 
-    fn constraints(&self, k: usize, lambda: f64, limit: f64, friction: &[Joints], next: (f64, f64), out: &mut Vec<Half>) {
+    fn constraints(
+        &self,
+        k: usize,
+        lambda: f64,
+        limit: f64,
+        friction: &[Joints],
+        next: (f64, f64),
+        out: &mut Vec<Half>,
+    ) {
         out.clear();
         let lim = lambda * limit;
         for m in 0..4 {
             let (a, b, c) = (self.a[k][m], self.b[k][m], self.c[k][m] + friction[k][m]);
-            out.push(Half { alpha: a, beta: b, gamma: lim - c });
-            out.push(Half { alpha: -a, beta: -b, gamma: lim + c });
+            out.push(Half {
+                alpha: a,
+                beta: b,
+                gamma: lim - c,
+            });
+            out.push(Half {
+                alpha: -a,
+                beta: -b,
+                gamma: lim + c,
+            });
         }
         if k + 1 < self.s.len() {
             let d2 = 2.0 * (self.s[k + 1] - self.s[k]);
@@ -148,20 +177,54 @@ impl PathDynamics {
             // within the bound at s_{k+1}, where b_{k+1} = b + d2 u. Without it the profile can
             // jump between grid points (huge u next to rest points) that the samples never see.
             for m in 0..4 {
-                let (a, b, c) = (self.a[k + 1][m] + d2 * self.b[k + 1][m], self.b[k + 1][m], self.c[k + 1][m] + friction[k + 1][m]);
-                out.push(Half { alpha: a, beta: b, gamma: lim - c });
-                out.push(Half { alpha: -a, beta: -b, gamma: lim + c });
+                let (a, b, c) = (
+                    self.a[k + 1][m] + d2 * self.b[k + 1][m],
+                    self.b[k + 1][m],
+                    self.c[k + 1][m] + friction[k + 1][m],
+                );
+                out.push(Half {
+                    alpha: a,
+                    beta: b,
+                    gamma: lim - c,
+                });
+                out.push(Half {
+                    alpha: -a,
+                    beta: -b,
+                    gamma: lim + c,
+                });
             }
-            out.push(Half { alpha: d2, beta: 1.0, gamma: next.1 });
-            out.push(Half { alpha: -d2, beta: -1.0, gamma: -next.0 });
+            out.push(Half {
+                alpha: d2,
+                beta: 1.0,
+                gamma: next.1,
+            });
+            out.push(Half {
+                alpha: -d2,
+                beta: -1.0,
+                gamma: -next.0,
+            });
             let u_cap = 2.0 * self.b_max[k].max(self.b_max[k + 1]) / d2;
-            out.push(Half { alpha: 1.0, beta: 0.0, gamma: u_cap });
-            out.push(Half { alpha: -1.0, beta: 0.0, gamma: u_cap });
+            out.push(Half {
+                alpha: 1.0,
+                beta: 0.0,
+                gamma: u_cap,
+            });
+            out.push(Half {
+                alpha: -1.0,
+                beta: 0.0,
+                gamma: u_cap,
+            });
         }
     }
 
     /// TOPP-RA at bound `lambda`: the minimum-time profile, or `None` if infeasible.
-    fn min_time(&self, lambda: f64, limit: f64, friction: &[Joints], scratch: &mut Vec<Half>) -> Option<Profile> {
+    fn min_time(
+        &self,
+        lambda: f64,
+        limit: f64,
+        friction: &[Joints],
+        scratch: &mut Vec<Half>,
+    ) -> Option<Profile> {
         let n = self.s.len();
         let mut sets = vec![(0.0, 0.0); n];
         // Backward pass: controllable sets, K_N = {0}.
@@ -181,7 +244,9 @@ impl PathDynamics {
             self.constraints(k, lambda, limit, friction, sets[k + 1], scratch);
             let (_, u_hi) = u_interval(scratch, b[k]);
             let d2 = 2.0 * (self.s[k + 1] - self.s[k]);
-            b[k + 1] = (b[k] + d2 * u_hi).clamp(sets[k + 1].0, sets[k + 1].1).max(0.0);
+            b[k + 1] = (b[k] + d2 * u_hi)
+                .clamp(sets[k + 1].0, sets[k + 1].1)
+                .max(0.0);
             let v = b[k].sqrt() + b[k + 1].sqrt();
             if v <= 0.0 {
                 return None;
@@ -204,7 +269,12 @@ pub struct OptimalRetiming {
 }
 
 /// The optimal re-timing of an evaluated trajectory (see the module documentation).
-pub fn optimal_retiming(dynamics: &Dynamics, motor: &Motor, before: &Evaluated, iterations: u32) -> Result<OptimalRetiming, ScheduleError> {
+pub fn optimal_retiming(
+    dynamics: &Dynamics,
+    motor: &Motor,
+    before: &Evaluated,
+    iterations: u32,
+) -> Result<OptimalRetiming, ScheduleError> {
     let path = PathDynamics::new(dynamics, motor, before)?;
     let n = path.s.len();
     let period = before.cartesian.duration();
@@ -214,32 +284,46 @@ pub fn optimal_retiming(dynamics: &Dynamics, motor: &Motor, before: &Evaluated, 
     let mut sdot: Vec<f64> = vec![1.0; n];
     let mut best: Option<(f64, Profile)> = None;
     for pass in 0..3 {
-        let friction: Vec<Joints> = (0..n).map(|k| dynamics.friction_torque(&(path.qp[k] * sdot[k]))).collect();
+        let friction: Vec<Joints> = (0..n)
+            .map(|k| dynamics.friction_torque(&(path.qp[k] * sdot[k])))
+            .collect();
         // Without friction the first pass is already exact.
         if pass > 0 && friction.iter().all(|f| f.amax() == 0.0) {
             break;
         }
         // Lower bound: gravity and friction alone.
-        let floor = (0..n).map(|k| (path.c[k] + friction[k]).amax() / limit).fold(0.0_f64, f64::max);
+        let floor = (0..n)
+            .map(|k| (path.c[k] + friction[k]).amax() / limit)
+            .fold(0.0_f64, f64::max);
         let mut lo = floor;
         let mut hi = before.effort.peak_torque_ratio.max(lo) * (1.0 + 1e-9) + 1e-12;
         // Later passes only move the bound slightly: bracket the previous one (checked below).
         if let Some((prev, _)) = &best {
-            if path.min_time(prev * 0.99, limit, &friction, &mut scratch).is_none_or(|p| p.time > 1.0) {
+            if path
+                .min_time(prev * 0.99, limit, &friction, &mut scratch)
+                .is_none_or(|p| p.time > 1.0)
+            {
                 lo = (prev * 0.99).max(floor);
                 hi = hi.min(prev * 1.01).max(lo);
             }
         }
         // Make sure hi is feasible within T (the original speeds may exceed the limit).
-        let mut found = path.min_time(hi, limit, &friction, &mut scratch).filter(|p| p.time <= 1.0);
+        let mut found = path
+            .min_time(hi, limit, &friction, &mut scratch)
+            .filter(|p| p.time <= 1.0);
         let mut grow = 0;
         while found.is_none() {
             hi *= 2.0;
             grow += 1;
             if grow > 30 {
-                return Err(ScheduleError::Optimal("no torque bound lets the path run within the cycle time (motor speeds?)".into()));
+                return Err(ScheduleError::Optimal(
+                    "no torque bound lets the path run within the cycle time (motor speeds?)"
+                        .into(),
+                ));
             }
-            found = path.min_time(hi, limit, &friction, &mut scratch).filter(|p| p.time <= 1.0);
+            found = path
+                .min_time(hi, limit, &friction, &mut scratch)
+                .filter(|p| p.time <= 1.0);
         }
         let mut profile = found.expect("checked above");
         for _ in 0..iterations {
@@ -282,7 +366,11 @@ pub fn optimal_retiming(dynamics: &Dynamics, motor: &Motor, before: &Evaluated, 
     t[n - 1] = period;
     let (mut xd, mut xdd) = (Vec::with_capacity(n), Vec::with_capacity(n));
     for k in 0..n {
-        let u = if k + 1 < n { (b[k + 1] - b[k]) / (2.0 * (path.s[k + 1] - path.s[k])) } else { (b[k] - b[k - 1]) / (2.0 * (path.s[k] - path.s[k - 1])) };
+        let u = if k + 1 < n {
+            (b[k + 1] - b[k]) / (2.0 * (path.s[k + 1] - path.s[k]))
+        } else {
+            (b[k] - b[k - 1]) / (2.0 * (path.s[k] - path.s[k - 1]))
+        };
         // b, u are in normalised time (cycle = 1); in seconds divide by T^2.
         let (bs, us) = (b[k] / (period * period), u / (period * period));
         let xp: Pose = traj.xd()[k] * period;
@@ -291,5 +379,9 @@ pub fn optimal_retiming(dynamics: &Dynamics, motor: &Motor, before: &Evaluated, 
         xdd.push(xpp * bs + xp * us);
     }
     let trajectory = CartesianTrajectory::new(t, traj.x().to_vec(), xd, xdd)?;
-    Ok(OptimalRetiming { bound, b, trajectory })
+    Ok(OptimalRetiming {
+        bound,
+        b,
+        trajectory,
+    })
 }

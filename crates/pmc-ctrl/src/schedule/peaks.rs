@@ -63,12 +63,21 @@ pub fn prominence(x: &[f64], peak: usize) -> Peak {
         }
         i += 1;
     }
-    Peak { index: peak, height: h, prominence: h - left_min.max(right_min), left_base, right_base }
+    Peak {
+        index: peak,
+        height: h,
+        prominence: h - left_min.max(right_min),
+        left_base,
+        right_base,
+    }
 }
 
 /// All peaks with their prominences.
 pub fn find_peaks(x: &[f64]) -> Vec<Peak> {
-    local_maxima(x).into_iter().map(|p| prominence(x, p)).collect()
+    local_maxima(x)
+        .into_iter()
+        .map(|p| prominence(x, p))
+        .collect()
 }
 
 /// Width of a peak at the absolute `level`, in fractional sample indices `(left, right)`, with
@@ -114,7 +123,10 @@ mod tests {
         assert_eq!(p[2].prominence, 1.0);
         assert_eq!((p[2].left_base, p[2].right_base), (4, 7));
         let (l, r) = width_at(&x, &p[1], 1.5);
-        assert!((l - 2.5).abs() < 1e-15 && (r - 3.75).abs() < 1e-15, "{l} {r}");
+        assert!(
+            (l - 2.5).abs() < 1e-15 && (r - 3.75).abs() < 1e-15,
+            "{l} {r}"
+        );
     }
 
     #[test]
