@@ -22,7 +22,7 @@ use nalgebra::Vector4;
 use serde::{Deserialize, Serialize};
 
 use pmc_dyn::simulate::{split, state, State};
-use pmc_dyn::{rk4_step, DynError, Dynamics};
+use pmc_dyn::{rk4_step, rk4_step_from, DynError, Dynamics};
 use pmc_kin::{CartesianTrajectory, Joints, KinError, PmcParams, Pose};
 
 use crate::drive::{DriveModels, DriveOptions};
@@ -196,15 +196,16 @@ struct Reference<'a> {
     traj: &'a CartesianTrajectory,
     dynamics: &'a Dynamics,
     period: f64,
-    /// Interval index of the last evaluation (sequential access).
-    hint: usize,
 }
 
 impl<'a> Reference<'a> {
-    fn at(&mut self, t: f64) -> Result<RefPoint, SimError> {
+    /// The reference at time `t` (s): pose, motor angles and speeds by inverse kinematics, and
+    /// the inverse-dynamics feed-forward. `hint` is the interpolation interval of the previous
+    /// call (sequential access).
+    fn at(&self, t: f64, hint: &mut usize) -> Result<RefPoint, SimError> {
         let local = t - (t / self.period).floor() * self.period;
-        let (x, xd, xdd, k) = self.traj.interpolate(local, self.hint);
-        self.hint = k;
+        let (x, xd, xdd, k) = self.traj.interpolate(local, *hint);
+        *hint = k;
         let kin = &self.dynamics.bodies.kin;
         let cfg = kin
             .configuration(&x)
@@ -220,6 +221,47 @@ impl<'a> Reference<'a> {
             psi_d: js.psi_d,
             tau_d,
         })
+    }
+
+    /// The reference at the control instants `k h`, `k = 0..n`, evaluated in parallel (rayon;
+    /// it does not depend on the plant). An unreachable point gives the error of the earliest.
+    fn table(&self, h: f64, n: usize) -> Result<Vec<RefPoint>, SimError> {
+        use rayon::prelude::*;
+        let points: Vec<Result<RefPoint, SimError>> = (0..n)
+            .into_par_iter()
+            .with_min_len(256)
+            .map_init(|| 0, |hint, k| self.at(k as f64 * h, hint))
+            .collect();
+        points.into_iter().collect()
+    }
+}
+
+/// The reference at the control instants of a run.
+enum ReferenceSamples {
+    /// One period's worth, evaluated before the run and reused every cycle: the period holds
+    /// a whole number of control periods, so every cycle samples the same instants.
+    Periodic(Vec<RefPoint>),
+    /// Evaluated as the run reaches each instant (the sampling drifts from cycle to cycle).
+    OnTheFly { hint: usize },
+}
+
+impl ReferenceSamples {
+    fn new(refs: &Reference, h: f64) -> Result<Self, SimError> {
+        let per_period = refs.period / h;
+        let n = per_period.round();
+        if n >= 1.0 && (per_period - n).abs() <= 1e-9 * n {
+            Ok(ReferenceSamples::Periodic(refs.table(h, n as usize)?))
+        } else {
+            Ok(ReferenceSamples::OnTheFly { hint: 0 })
+        }
+    }
+
+    /// The reference at control period `k` (time `k h`).
+    fn get(&mut self, refs: &Reference, k: usize, h: f64) -> Result<RefPoint, SimError> {
+        match self {
+            ReferenceSamples::Periodic(table) => Ok(table[k % table.len()]),
+            ReferenceSamples::OnTheFly { hint } => refs.at(k as f64 * h, hint),
+        }
     }
 }
 
@@ -252,6 +294,27 @@ pub struct SimulationHistory {
     pub pose: Vec<Pose>,
     /// Reference pose (m, rad).
     pub pose_ref: Vec<Pose>,
+}
+
+impl SimulationHistory {
+    /// Empty histories with room for `n` control periods.
+    fn with_capacity(n: usize) -> Self {
+        SimulationHistory {
+            t: Vec::with_capacity(n),
+            psi: Vec::with_capacity(n),
+            psi_d: Vec::with_capacity(n),
+            psi_ref: Vec::with_capacity(n),
+            tau_ff: Vec::with_capacity(n),
+            tau_fb: Vec::with_capacity(n),
+            tau: Vec::with_capacity(n),
+            sigma_v_hat: Vec::with_capacity(n),
+            sigma_v: Vec::with_capacity(n),
+            position_error_mm: Vec::with_capacity(n),
+            orientation_error_deg: Vec::with_capacity(n),
+            pose: Vec::with_capacity(n),
+            pose_ref: Vec::with_capacity(n),
+        }
+    }
 }
 
 /// Tracking error at the gripper over the steady-state cycle.
@@ -347,13 +410,13 @@ pub fn simulate(
     let period = reference.duration();
     let f = 1.0 / period;
     let h = 1.0 / fs;
-    let mut refs = Reference {
+    let refs = Reference {
         traj: reference,
         dynamics,
         period,
-        hint: 0,
     };
-    let r0 = refs.at(0.0)?;
+    let mut samples = ReferenceSamples::new(&refs, h)?;
+    let r0 = samples.get(&refs, 0, h)?;
     let options = if controller.limb_inertia {
         DriveOptions::with_limb_inertia_at(r0.x)
     } else {
@@ -408,17 +471,19 @@ pub fn simulate(
     }
     let steps = (settings.cycles as f64 * period * fs).round() as usize;
     let steady_from = ((settings.cycles - 1) as f64 * period * fs).round() as usize;
-    let mut hist = SimulationHistory::default();
+    let mut hist = if settings.record {
+        SimulationHistory::with_capacity(steps)
+    } else {
+        SimulationHistory::default()
+    };
     let mut tau_prev = r0.tau_d;
     let mut tau_d_prev = r0.tau_d;
     let mut psi_m_prev = measure(&psi0);
     let mut stats = Stats::default();
-    let kin = &dynamics.bodies.kin;
-    let mut x_ref_prev = r0.x;
     for k in 0..steps {
         let t = k as f64 * h;
         let (psi, psi_d) = split(&x);
-        let r = refs.at(t)?;
+        let r = samples.get(&refs, k, h)?;
         let diverged = |reason: String| {
             SimError::Dynamics(DynError::Diverged {
                 t,
@@ -475,10 +540,10 @@ pub fn simulate(
                 tau.as_slice()
             )));
         }
-        let cfg = kin
-            .forward_near(&psi, &x_ref_prev)
+        // The plant's configuration, as its dynamics sees it (also the first RK4 stage's).
+        let cfg = dynamics
+            .configuration(&psi)
             .map_err(|e| diverged(e.to_string()))?;
-        x_ref_prev = cfg.pose;
         let dx = cfg.pose - r.x;
         let pos_mm = 1e3 * dx.fixed_rows::<3>(0).norm();
         let ori_deg = dx[3].abs().to_degrees();
@@ -523,14 +588,21 @@ pub fn simulate(
             x = if settings.continuous_feed_forward {
                 let fb = tau - ff;
                 let mut deriv = |tt: f64, s: &State| -> Result<State, SimError> {
-                    let tau_t = fb + refs.at(tt)?.tau_d;
+                    let tau_t = fb + refs.at(tt, &mut 0)?.tau_d;
                     dynamics.state_derivative(s, &tau_t).map_err(SimError::from)
                 };
                 rk4_step(&mut deriv, ts, &x, dt)
             } else {
                 let mut deriv =
                     |_t: f64, s: &State| dynamics.state_derivative(s, &tau).map_err(SimError::from);
-                rk4_step(&mut deriv, ts, &x, dt)
+                let k1 = if j == 0 {
+                    dynamics
+                        .state_derivative_at(&cfg, &x, &tau)
+                        .map_err(SimError::from)
+                } else {
+                    deriv(ts, &x)
+                };
+                k1.and_then(|k1| rk4_step_from(&mut deriv, ts, &x, &k1, dt))
             }
             .map_err(|e| diverged(e.to_string()))?;
         }

@@ -26,7 +26,8 @@
 //! from it exactly by polarisation.
 
 use nalgebra::{
-    Matrix3, Matrix3x4, Matrix4, Matrix6x4, Rotation3, RowVector4, Unit, Vector2, Vector3, Vector6,
+    Matrix3, Matrix3x4, Matrix4, Matrix4x3, Matrix6x4, Rotation3, RowVector4, Unit, Vector2,
+    Vector3, Vector6,
 };
 use std::f64::consts::PI;
 
@@ -109,6 +110,17 @@ impl BodyState {
     }
 }
 
+/// The terms of eq. (4) at one state ([`BodySet::dynamic_terms`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DynamicTerms {
+    /// Mass matrix `I(Psi)` (kg m^2).
+    pub mass: Matrix4<f64>,
+    /// Velocity-product (Coriolis and centrifugal) force `C(Psi, Psi_dot) Psi_dot` (N m).
+    pub velocity_product: Joints,
+    /// Generalised weight `gamma` (N m): the motors hold the robot with `-gamma`.
+    pub gamma: Joints,
+}
+
 /// All 11 bodies at one configuration, with the inverse Jacobian they were built from.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BodyStates {
@@ -141,6 +153,18 @@ pub struct BodySet {
     com_on_axis: [bool; N_BODIES],
     /// Axial moments of inertia `k' I k` (kg m^2), constant for a body turning about fixed `k`.
     axial: [f64; N_BODIES],
+    /// Bodies whose twist-shaping matrix does not depend on the configuration: screws and nut
+    /// assemblies with their centre of mass on their axis (`T_i = [k chi_row; k u_row]`). Their
+    /// accelerations with `Psi_ddot = 0` vanish, so they add only a constant `fixed_mass` to `I`
+    /// and `fixed_weight g` to `gamma`.
+    fixed: [bool; N_BODIES],
+    /// The `fixed` bodies' states (other entries unused).
+    fixed_states: [BodyState; N_BODIES],
+    /// `sum T_i' M_i T_i` over the `fixed` bodies (kg m^2).
+    fixed_mass: Matrix4<f64>,
+    /// `sum m_i V_i'` over the `fixed` bodies (kg m/rad): their `gamma` is this times the
+    /// gravity vector.
+    fixed_weight: Matrix4x3<f64>,
 }
 
 fn mass_props(b: &pmc_kin::Body) -> MassProperties {
@@ -157,12 +181,29 @@ fn parallel_axis(m: f64, d: &Vector3<f64>) -> Matrix3<f64> {
 }
 
 /// Drive axis `e_i` (+X, +Y), limb normal `n_i` (+X, -Y) and in-plane direction `a_i` (+Y, +X).
+#[inline]
 pub fn limb_axes(i: usize) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
     if i == 0 {
         (Vector3::x(), Vector3::x(), Vector3::y())
     } else {
         (Vector3::y(), -Vector3::y(), Vector3::x())
     }
+}
+
+/// What [`BodySet::body_bias`] and [`BodySet::add_body`] need besides the body.
+struct BiasContext<'a> {
+    cfg: &'a Configuration,
+    v: &'a Rates<f64>,
+    a: &'a Rates<f64>,
+    psi_d: &'a Joints,
+    gravity: &'a Vector3<f64>,
+}
+
+/// Rate rows of the drives that do not depend on the configuration.
+struct DriveRows {
+    u: [RowVector4<f64>; 2],
+    chi: [RowVector4<f64>; 2],
+    vartheta: [RowVector4<f64>; 2],
 }
 
 /// Rates of the intermediate coordinates, as rows acting on `Psi_dot` (gradients) or as values.
@@ -235,19 +276,74 @@ impl BodySet {
             axial[b] = k.dot(&(bodies[b].inertia * k));
             com_on_axis[b] = (b < 6 || b == 10) && bodies[b].com.cross(&k).norm() == 0.0;
         }
-        BodySet {
+        let zero = BodyState {
+            axis: Vector3::zeros(),
+            rho: Vector3::zeros(),
+            axial_inertia: 0.0,
+            omega_row: RowVector4::zeros(),
+            velocity: Matrix3x4::zeros(),
+        };
+        let mut set = BodySet {
             kin,
             bodies,
             payload_com: cl,
             com_on_axis,
             axial,
+            fixed: [false; N_BODIES],
+            fixed_states: [zero; N_BODIES],
+            fixed_mass: Matrix4::zeros(),
+            fixed_weight: Matrix4x3::zeros(),
+        };
+        let drive = set.drive_rows();
+        for b in 0..6 {
+            if !com_on_axis[b] {
+                continue;
+            }
+            // Screw: [e_b; 0]; nut assembly: [e chi_row; e u_row] (k x rho = 0).
+            let (axis, omega_row, velocity) = if b < 4 {
+                let mut w = RowVector4::zeros();
+                w[b] = 1.0;
+                (limb_axes(b / 2).0, w, Matrix3x4::zeros())
+            } else {
+                let e = limb_axes(b - 4).0;
+                (e, drive.chi[b - 4], e * drive.u[b - 4])
+            };
+            let st = BodyState {
+                axis,
+                rho: set.bodies[b].com,
+                axial_inertia: axial[b],
+                omega_row,
+                velocity,
+            };
+            let m = set.bodies[b].mass;
+            set.fixed[b] = true;
+            set.fixed_states[b] = st;
+            set.fixed_mass +=
+                omega_row.transpose() * omega_row * axial[b] + velocity.tr_mul(&velocity) * m;
+            set.fixed_weight += velocity.transpose() * m;
         }
+        set
     }
 
-    /// Whether screw `b` (0-3) turns about an axis through its centre of mass, so that its twist
-    /// is `[e psi_dot_b; 0]`: it adds only its axial inertia to `I[b][b]`.
-    pub fn screw_is_pure_rotor(&self, b: usize) -> bool {
-        b < 4 && self.com_on_axis[b]
+    /// The configuration-independent rate rows of each limb's drive: `u_i` (m/rad), `chi_i`
+    /// and `vartheta_i` (rad/rad) as rows acting on `Psi_dot`.
+    fn drive_rows(&self) -> DriveRows {
+        let ku = self.kin.p / (4.0 * PI);
+        let kt = 0.5 / self.kin.gear_ratio;
+        DriveRows {
+            u: [
+                RowVector4::new(ku, -ku, 0.0, 0.0),
+                RowVector4::new(0.0, 0.0, ku, -ku),
+            ],
+            chi: [
+                RowVector4::new(0.5, 0.5, 0.0, 0.0),
+                RowVector4::new(0.0, 0.0, 0.5, 0.5),
+            ],
+            vartheta: [
+                RowVector4::new(kt, kt, 0.0, 0.0),
+                -RowVector4::new(0.0, 0.0, kt, kt),
+            ],
+        }
     }
 
     /// Forearm angle `gamma_i` of limb `i` in its plane (rad): `w = l (cos gamma, sin gamma)`.
@@ -344,27 +440,11 @@ impl BodySet {
     /// Rate gradients: every intermediate rate as a row acting on `Psi_dot`.
     fn rate_rows(&self, cfg: &Configuration, jinv: &Matrix4<f64>) -> Rates<RowVector4<f64>> {
         let k = &self.kin;
-        let ku = k.p / (4.0 * PI);
-        let kt = 0.5 / k.gear_ratio;
-        let pose = [
-            jinv.row(0).into_owned(),
-            jinv.row(1).into_owned(),
-            jinv.row(2).into_owned(),
-            jinv.row(3).into_owned(),
-        ];
+        let row =
+            |r: usize| RowVector4::new(jinv[(r, 0)], jinv[(r, 1)], jinv[(r, 2)], jinv[(r, 3)]);
+        let pose = [row(0), row(1), row(2), row(3)];
         let c = k.c();
-        let u = [
-            RowVector4::new(ku, -ku, 0.0, 0.0),
-            RowVector4::new(0.0, 0.0, ku, -ku),
-        ];
-        let chi = [
-            RowVector4::new(0.5, 0.5, 0.0, 0.0),
-            RowVector4::new(0.0, 0.0, 0.5, 0.5),
-        ];
-        let vartheta = [
-            RowVector4::new(kt, kt, 0.0, 0.0),
-            -RowVector4::new(0.0, 0.0, kt, kt),
-        ];
+        let DriveRows { u, chi, vartheta } = self.drive_rows();
         let collar = [
             [pose[1], pose[2] - pose[3] * c],
             [pose[0], pose[2] + pose[3] * c],
@@ -466,104 +546,102 @@ impl BodySet {
         a * v[0] + Vector3::z() * v[1]
     }
 
-    /// Rotation axis and frame orientation of every body (`None` where the centre of mass is on
-    /// the axis and the orientation does not matter). Arm and forearm frames come from the
-    /// limb geometry without trigonometry.
-    fn orientations(
+    /// Rotation axis `k` of body `b` (world, unit) and `rho = R c`, its centre of mass relative
+    /// to its frame origin (m, world). Arm and forearm frames come from the limb geometry without
+    /// trigonometry; bodies whose centre of mass is on their axis need no rotation at all.
+    #[inline(always)]
+    fn axis_and_rho(&self, cfg: &Configuration, b: usize) -> (Vector3<f64>, Vector3<f64>) {
+        let c = &self.bodies[b].com;
+        let about = |e: Vector3<f64>, ang: f64| {
+            if self.com_on_axis[b] {
+                *c
+            } else {
+                Rotation3::from_axis_angle(&Unit::new_unchecked(e), ang) * c
+            }
+        };
+        match b {
+            0..=5 => {
+                let i = if b < 4 { b / 2 } else { b - 4 };
+                let e = limb_axes(i).0;
+                let ang = if b < 4 {
+                    cfg.psi[b]
+                } else {
+                    0.5 * (cfg.psi[2 * i] + cfg.psi[2 * i + 1])
+                };
+                (e, about(e, ang))
+            }
+            6..=9 => {
+                let i = (b - 6) % 2;
+                let (_, n, a) = limb_axes(i);
+                let lc = &cfg.limbs[i];
+                let dir = if b < 8 {
+                    lc.elbow / self.kin.r
+                } else {
+                    lc.forearm() / self.kin.l
+                };
+                // Frame columns [n, d, n x d], d the link direction in the limb plane.
+                let d = a * dir.x + Vector3::z() * dir.y;
+                (n, n * c.x + d * c.y + n.cross(&d) * c.z)
+            }
+            _ => (Vector3::z(), about(Vector3::z(), cfg.pose[3])),
+        }
+    }
+
+    /// Body `b` from its rate rows: axis, `rho`, axial inertia, `omega_row` and the
+    /// centre-of-mass velocity rows `origin + (k x rho) omega_row`.
+    #[inline(always)]
+    fn body_state(
         &self,
         cfg: &Configuration,
-    ) -> [(Vector3<f64>, Option<Matrix3<f64>>); N_BODIES] {
-        let mut out = [(Vector3::z(), None); N_BODIES];
-        for i in 0..2 {
-            let (e, n, a) = limb_axes(i);
-            let about =
-                |ang: f64| Some(*Rotation3::from_axis_angle(&Unit::new_unchecked(e), ang).matrix());
-            let chi = 0.5 * (cfg.psi[2 * i] + cfg.psi[2 * i + 1]);
-            for (b, ang) in [
-                (2 * i, cfg.psi[2 * i]),
-                (2 * i + 1, cfg.psi[2 * i + 1]),
-                (4 + i, chi),
-            ] {
-                out[b] = (
-                    e,
-                    if self.com_on_axis[b] {
-                        None
-                    } else {
-                        about(ang)
-                    },
-                );
-            }
-            let frame = |dir: Vector2<f64>| {
-                let b = a * dir.x + Vector3::z() * dir.y;
-                Some(Matrix3::from_columns(&[n, b, n.cross(&b)]))
-            };
-            let lc = &cfg.limbs[i];
-            out[6 + i] = (n, frame(lc.elbow / self.kin.r));
-            out[8 + i] = (n, frame(lc.forearm() / self.kin.l));
+        b: usize,
+        omega: RowVector4<f64>,
+        origin: Matrix3x4<f64>,
+    ) -> BodyState {
+        let (k, rho) = self.axis_and_rho(cfg, b);
+        BodyState {
+            axis: k,
+            rho,
+            axial_inertia: self.axial[b],
+            omega_row: omega,
+            velocity: origin + k.cross(&rho) * omega,
         }
-        let pm = if self.com_on_axis[10] {
-            None
-        } else {
-            Some(*Rotation3::from_axis_angle(&Vector3::z_axis(), cfg.pose[3]).matrix())
-        };
-        out[10] = (Vector3::z(), pm);
-        out
     }
 
     /// Axis, `rho`, world inertia and twist-shaping matrix `T_i` of every body.
+    ///
+    /// Written out body by body (this is the hot path of every inverse- and forward-dynamics
+    /// call).
     pub fn states(&self, cfg: &Configuration) -> BodyStates {
         let jinv = self.kin.jacobian_inverse(cfg);
-        let rows = self.rate_rows(cfg, &jinv);
-        let frames = self.orientations(cfg);
-        let rows3 = |e: &Vector3<f64>, r: &RowVector4<f64>| e * r;
-        let out: [BodyState; N_BODIES] = std::array::from_fn(|b| {
-            let props = &self.bodies[b];
-            let (k, rot) = frames[b];
-            let rho = match rot {
-                Some(r) => r * props.com,
-                None => props.com,
-            };
-            let (omega, origin): (RowVector4<f64>, Matrix3x4<f64>) = match b {
-                0..=3 => {
-                    let mut r = RowVector4::zeros();
-                    r[b] = 1.0;
-                    (r, Matrix3x4::zeros())
-                }
-                4 | 5 => {
-                    let i = b - 4;
-                    (rows.chi[i], rows3(&limb_axes(i).0, &rows.u[i]))
-                }
-                6 | 7 => {
-                    let i = b - 6;
-                    (rows.vartheta[i], rows3(&limb_axes(i).0, &rows.u[i]))
-                }
-                8 | 9 => {
-                    let i = b - 8;
-                    let (e, _, a) = limb_axes(i);
-                    let o = rows3(&e, &rows.u[i])
-                        + rows3(&a, &rows.elbow[i][0])
-                        + rows3(&Vector3::z(), &rows.elbow[i][1]);
-                    (rows.gamma[i], o)
-                }
-                _ => {
-                    let p = &rows.pose;
-                    let o = Matrix3x4::from_rows(&[p[0], p[1], p[2]]);
-                    (p[3], o)
-                }
-            };
-            let velocity = origin + k.cross(&rho) * omega;
-            BodyState {
-                axis: k,
-                rho,
-                axial_inertia: self.axial[b],
-                omega_row: omega,
-                velocity,
-            }
-        });
-        BodyStates {
-            body: out,
+        let r = self.rate_rows(cfg, &jinv);
+        let mut out = BodyStates {
+            body: self.fixed_states,
             jacobian_inverse: jinv,
+        };
+        for b in 0..4 {
+            if !self.fixed[b] {
+                let mut w = RowVector4::zeros();
+                w[b] = 1.0;
+                out.body[b] = self.body_state(cfg, b, w, Matrix3x4::zeros());
+            }
         }
+        for i in 0..2 {
+            let (e, _, a) = limb_axes(i);
+            let slide = e * r.u[i];
+            if !self.fixed[4 + i] {
+                out.body[4 + i] = self.body_state(cfg, 4 + i, r.chi[i], slide);
+            }
+            out.body[6 + i] = self.body_state(cfg, 6 + i, r.vartheta[i], slide);
+            out.body[8 + i] = self.body_state(
+                cfg,
+                8 + i,
+                r.gamma[i],
+                slide + a * r.elbow[i][0] + Vector3::z() * r.elbow[i][1],
+            );
+        }
+        let p = &r.pose;
+        out.body[10] = self.body_state(cfg, 10, p[3], Matrix3x4::from_rows(&[p[0], p[1], p[2]]));
+        out
     }
 
     /// `T_i_dot Psi_dot` of every body in factored form: the angular and centre-of-mass
@@ -577,27 +655,42 @@ impl BodySet {
         let (v, a) = self.rate_bias(cfg, &states.jacobian_inverse, psi_d);
         let mut out = [(0.0, Vector3::zeros()); N_BODIES];
         for b in 0..N_BODIES {
-            let s = &states.body[b];
-            // (omega, omega_dot, o_ddot) with Psi_ddot = 0.
-            let (w, wd, odd) = match b {
-                0..=3 => (psi_d[b], 0.0, Vector3::zeros()),
-                4 | 5 => (v.chi[b - 4], 0.0, Vector3::zeros()),
-                6 | 7 => (v.vartheta[b - 6], 0.0, Vector3::zeros()),
-                8 | 9 => {
-                    let i = b - 8;
-                    (v.gamma[i], a.gamma[i], Self::plane_vector(i, a.elbow[i]))
-                }
-                _ => (
-                    v.pose[3],
-                    a.pose[3],
-                    Vector3::new(a.pose[0], a.pose[1], a.pose[2]),
-                ),
-            };
-            let k = &s.axis;
-            let kr = k.cross(&s.rho);
-            out[b] = (wd, odd + kr * wd + k.cross(&kr) * (w * w));
+            if !self.fixed[b] {
+                out[b] = Self::body_bias(b, &states.body[b], &v, &a, psi_d);
+            }
         }
         out
+    }
+
+    /// `(omega_dot, a)` of body `b` with `Psi_ddot = 0` from the intermediate rates `v` and
+    /// their accelerations `a` ([`BodySet::rate_bias`]): `a = o_ddot + (k x rho) omega_dot +
+    /// k x (k x rho) omega^2`. Zero for the `fixed` bodies.
+    #[inline(always)]
+    fn body_bias(
+        b: usize,
+        s: &BodyState,
+        v: &Rates<f64>,
+        a: &Rates<f64>,
+        psi_d: &Joints,
+    ) -> (f64, Vector3<f64>) {
+        // (omega, omega_dot, o_ddot) with Psi_ddot = 0.
+        let (w, wd, odd) = match b {
+            0..=3 => (psi_d[b], 0.0, Vector3::zeros()),
+            4 | 5 => (v.chi[b - 4], 0.0, Vector3::zeros()),
+            6 | 7 => (v.vartheta[b - 6], 0.0, Vector3::zeros()),
+            8 | 9 => {
+                let i = b - 8;
+                (v.gamma[i], a.gamma[i], Self::plane_vector(i, a.elbow[i]))
+            }
+            _ => (
+                v.pose[3],
+                a.pose[3],
+                Vector3::new(a.pose[0], a.pose[1], a.pose[2]),
+            ),
+        };
+        let k = &s.axis;
+        let kr = k.cross(&s.rho);
+        (wd, odd + kr * wd + k.cross(&kr) * (w * w))
     }
 
     /// `T_i_dot Psi_dot` of every body: the twist rate `[omega_dot; a]` with `Psi_ddot = 0`.
@@ -639,13 +732,102 @@ impl BodySet {
         out
     }
 
-    /// The joint-space mass matrix `I = sum_i T_i' M_i T_i` (kg m^2), eq. (4b).
-    pub fn mass_matrix(&self, states: &BodyStates) -> Matrix4<f64> {
-        let mut m = Matrix4::zeros();
-        for (s, props) in states.body.iter().zip(&self.bodies) {
-            m += s.omega_row.transpose() * s.omega_row * s.axial_inertia
-                + s.velocity.transpose() * s.velocity * props.mass;
+    /// The configuration- and speed-dependent terms of eq. (4) in one pass over the bodies:
+    /// the mass matrix `I = sum T_i' M_i T_i` (kg m^2), the velocity-product force
+    /// `C Psi_dot = sum omega_row' J_k omega_dot_b + m V' a_b` and the generalised weight
+    /// `gamma = sum m V' g` (N m), with `T_i = [k omega_row; V]` and `(omega_dot_b, a_b) =
+    /// T_i_dot Psi_dot` ([`BodySet::acceleration_bias`]).
+    ///
+    /// Nothing is stored per body: this is the hot path of inverse and forward dynamics. The
+    /// `fixed` bodies add the constant `fixed_mass` and `fixed_weight g`; the screws, nuts and
+    /// arms of limb `i` move with its two motors only (their rows vanish outside columns
+    /// `2i, 2i+1`) and add to that 2x2 diagonal block; forearms and peppermill couple all four.
+    pub fn dynamic_terms(
+        &self,
+        cfg: &Configuration,
+        psi_d: &Joints,
+        gravity: &Vector3<f64>,
+    ) -> DynamicTerms {
+        let jinv = self.kin.jacobian_inverse(cfg);
+        let r = self.rate_rows(cfg, &jinv);
+        let (v, a) = self.rate_bias(cfg, &jinv, psi_d);
+        let mut t = DynamicTerms {
+            mass: self.fixed_mass,
+            velocity_product: Joints::zeros(),
+            gamma: self.fixed_weight * gravity,
+        };
+        let at = BiasContext {
+            cfg,
+            v: &v,
+            a: &a,
+            psi_d,
+            gravity,
+        };
+        for b in 0..4 {
+            if !self.fixed[b] {
+                let mut w = RowVector4::zeros();
+                w[b] = 1.0;
+                self.add_body::<2>(&mut t, &at, b, w, Matrix3x4::zeros());
+            }
         }
-        m
+        for i in 0..2 {
+            let (e, _, ax) = limb_axes(i);
+            let slide = e * r.u[i];
+            if !self.fixed[4 + i] {
+                self.add_body::<2>(&mut t, &at, 4 + i, r.chi[i], slide);
+            }
+            self.add_body::<2>(&mut t, &at, 6 + i, r.vartheta[i], slide);
+            self.add_body::<4>(
+                &mut t,
+                &at,
+                8 + i,
+                r.gamma[i],
+                slide + ax * r.elbow[i][0] + Vector3::z() * r.elbow[i][1],
+            );
+        }
+        let p = &r.pose;
+        self.add_body::<4>(
+            &mut t,
+            &at,
+            10,
+            p[3],
+            Matrix3x4::from_rows(&[p[0], p[1], p[2]]),
+        );
+        t
+    }
+
+    /// Add body `b` (rate rows `omega`, `origin`) to `t` over its motor columns (`N = 2`: the
+    /// two of its limb; `N = 4`: all): `J_k omega_row' omega_row + m V' V`,
+    /// `omega_row' J_k omega_dot + m V' a` and `m V' g`.
+    #[inline(always)]
+    fn add_body<const N: usize>(
+        &self,
+        t: &mut DynamicTerms,
+        at: &BiasContext,
+        b: usize,
+        omega: RowVector4<f64>,
+        origin: Matrix3x4<f64>,
+    ) {
+        let s = self.body_state(at.cfg, b, omega, origin);
+        let (wd, acc) = Self::body_bias(b, &s, at.v, at.a, at.psi_d);
+        let m = self.bodies[b].mass;
+        let c = if N == 4 { 0 } else { 2 * Self::drive_of(b) };
+        let w = s.omega_row.fixed_columns::<N>(c);
+        let vel = s.velocity.fixed_columns::<N>(c);
+        let mut mass = t.mass.fixed_view_mut::<N, N>(c, c);
+        mass += w.tr_mul(&w) * s.axial_inertia + vel.tr_mul(&vel) * m;
+        let mut vp = t.velocity_product.fixed_rows_mut::<N>(c);
+        vp += w.transpose() * (s.axial_inertia * wd) + vel.tr_mul(&(acc * m));
+        let mut g = t.gamma.fixed_rows_mut::<N>(c);
+        g += vel.tr_mul(&(at.gravity * m));
+    }
+
+    /// The limb (0, 1) whose motors alone move body `b` (0-7: screws, nuts, arms).
+    #[inline(always)]
+    pub(crate) fn drive_of(b: usize) -> usize {
+        match b {
+            0..=3 => b / 2,
+            _ => b % 2,
+        }
     }
 }

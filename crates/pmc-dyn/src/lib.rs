@@ -17,10 +17,10 @@ pub mod rk4;
 pub mod simulate;
 pub mod torques;
 
-pub use bodies::{BodySet, BodyState, BodyStates, BODY_NAMES, N_BODIES};
+pub use bodies::{BodySet, BodyState, BodyStates, DynamicTerms, BODY_NAMES, N_BODIES};
 pub use error::DynError;
 pub use model::{DynOptions, Dynamics, TorqueBreakdown, Wrench};
-pub use rk4::rk4_step;
+pub use rk4::{rk4_step, rk4_step_from};
 pub use simulate::{simulate_open_loop, OpenLoopRun, State};
 pub use torques::{
     adept_check, adept_frequency_limit, highest_frequency, torque_trajectory, MotorCheck,

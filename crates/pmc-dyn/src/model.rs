@@ -14,7 +14,7 @@ use serde::{Deserialize, Serialize};
 
 use pmc_kin::{Configuration, Joints, KinError, PmcParams};
 
-use crate::bodies::{BodySet, BodyStates, N_BODIES};
+use crate::bodies::{BodySet, N_BODIES};
 use crate::error::DynError;
 
 /// A wrench applied to the gripper at the payload's centre of mass (world frame).
@@ -115,14 +115,12 @@ impl Dynamics {
         f
     }
 
-    /// Generalised gravity and external forces, `gamma + eta` (N m), at a configuration.
-    fn applied(&self, cfg: &Configuration, states: &BodyStates) -> (Joints, Joints) {
-        let mut gamma = Joints::zeros();
-        for (s, props) in states.body.iter().zip(&self.bodies.bodies) {
-            gamma += s.velocity.transpose() * (self.gravity * props.mass);
-        }
+    /// Generalised external force `eta = T_pm' w^E` (N m) of the external wrench at a
+    /// configuration (zero without one).
+    fn external_force(&self, cfg: &Configuration) -> Joints {
         let mut eta = Joints::zeros();
         if let Some(w) = &self.options.external_wrench {
+            let states = self.bodies.states(cfg);
             let pm = &states.body[N_BODIES - 1];
             let f = Vector3::from(w.force);
             // Moment about the body's centre of mass of the force applied at the payload.
@@ -131,38 +129,23 @@ impl Dynamics {
             let n = Vector3::from(w.moment) + lever.cross(&f);
             eta = pm.omega_row.transpose() * pm.axis.dot(&n) + pm.velocity.transpose() * f;
         }
-        (gamma, eta)
+        eta
     }
 
     /// Inverse dynamics, eq. (4), at a known configuration, with the split by origin.
     ///
-    /// Per body, with `T_i = [k omega_row; V]`: the inertial part is
-    /// `omega_row' J_k (omega_row . Psi_ddot) + m V' V Psi_ddot` and the velocity-product part
-    /// `omega_row' J_k omega_dot_b + m V' a_b`, `(omega_dot_b, a_b) = T_i_dot Psi_dot`.
+    /// The mass matrix, velocity-product and gravity terms come from
+    /// [`BodySet::dynamic_terms`].
     pub fn inverse_dynamics_at(
         &self,
         cfg: &Configuration,
         psi_d: &Joints,
         psi_dd: &Joints,
     ) -> TorqueBreakdown {
-        let states = self.bodies.states(cfg);
-        let bias = self.bodies.acceleration_bias(cfg, &states, psi_d);
-        let mut inertial = Joints::zeros();
-        let mut velocity_product = Joints::zeros();
-        let mut gamma = Joints::zeros();
-        for ((s, props), (wd_b, a_b)) in states.body.iter().zip(&self.bodies.bodies).zip(&bias) {
-            let vt = s.velocity.transpose();
-            let wt = s.omega_row.transpose();
-            inertial += wt * (s.axial_inertia * s.omega_row.dot(&psi_dd.transpose()))
-                + vt * (s.velocity * psi_dd * props.mass);
-            velocity_product += wt * (s.axial_inertia * wd_b) + vt * (a_b * props.mass);
-            gamma += vt * (self.gravity * props.mass);
-        }
-        let eta = if self.options.external_wrench.is_some() {
-            self.applied(cfg, &states).1
-        } else {
-            Joints::zeros()
-        };
+        let terms = self.bodies.dynamic_terms(cfg, psi_d, &self.gravity);
+        let inertial = terms.mass * psi_dd;
+        let (velocity_product, gamma) = (terms.velocity_product, terms.gamma);
+        let eta = self.external_force(cfg);
         let friction = self.friction_torque(psi_d);
         let gravity = -gamma;
         let external = -eta;
@@ -192,7 +175,9 @@ impl Dynamics {
 
     /// The mass matrix `I(Psi)` (kg m^2), symmetric positive definite.
     pub fn mass_matrix_at(&self, cfg: &Configuration) -> Matrix4<f64> {
-        self.bodies.mass_matrix(&self.bodies.states(cfg))
+        self.bodies
+            .dynamic_terms(cfg, &Joints::zeros(), &self.gravity)
+            .mass
     }
 
     /// The mass matrix at motor angles `psi`.
@@ -237,30 +222,10 @@ impl Dynamics {
         psi_d: &Joints,
         tau: &Joints,
     ) -> Result<Joints, DynError> {
-        let states = self.bodies.states(cfg);
-        let bias = self.bodies.acceleration_bias(cfg, &states, psi_d);
-        let mut m = Matrix4::zeros();
-        let mut h = Joints::zeros();
-        for (b, ((s, props), (wd_b, a_b))) in states
-            .body
-            .iter()
-            .zip(&self.bodies.bodies)
-            .zip(&bias)
-            .enumerate()
-        {
-            if b < 4 && self.bodies.screw_is_pure_rotor(b) {
-                // A screw whose centre of mass is on its axis: T = [e_b; 0], no bias, no weight.
-                m[(b, b)] += s.axial_inertia;
-                continue;
-            }
-            let wt = s.omega_row.transpose();
-            m += wt * s.omega_row * s.axial_inertia + s.velocity.tr_mul(&s.velocity) * props.mass;
-            h += wt * (s.axial_inertia * wd_b)
-                + s.velocity.tr_mul(&((a_b - self.gravity) * props.mass));
-        }
-        if self.options.external_wrench.is_some() {
-            h -= self.applied(cfg, &states).1;
-        }
+        let terms = self.bodies.dynamic_terms(cfg, psi_d, &self.gravity);
+        let m = terms.mass;
+        let mut h = terms.velocity_product - terms.gamma;
+        h -= self.external_force(cfg);
         h += self.friction_torque(psi_d);
         let chol = m.cholesky().ok_or(DynError::MassMatrixNotPositive {
             psi: cfg.psi.into(),

@@ -15,6 +15,18 @@ pub fn rk4_step<const N: usize, E>(
     h: f64,
 ) -> Result<SVector<f64, N>, E> {
     let k1 = f(t, x)?;
+    rk4_step_from(f, t, x, &k1, h)
+}
+
+/// [`rk4_step`] with the first stage `k1 = f(t, x)` already known (a caller that evaluated the
+/// derivative at the step start for its own use).
+pub fn rk4_step_from<const N: usize, E>(
+    f: &mut impl FnMut(f64, &SVector<f64, N>) -> Result<SVector<f64, N>, E>,
+    t: f64,
+    x: &SVector<f64, N>,
+    k1: &SVector<f64, N>,
+    h: f64,
+) -> Result<SVector<f64, N>, E> {
     let k2 = f(t + 0.5 * h, &(x + k1 * (0.5 * h)))?;
     let k3 = f(t + 0.5 * h, &(x + k2 * (0.5 * h)))?;
     let k4 = f(t + h, &(x + k3 * h))?;

@@ -3,7 +3,7 @@
 
 use nalgebra::SVector;
 
-use pmc_kin::Joints;
+use pmc_kin::{Configuration, Joints};
 
 use crate::error::DynError;
 use crate::model::Dynamics;
@@ -14,7 +14,10 @@ pub type State = SVector<f64, 8>;
 
 /// Pack motor angles and speeds into a state.
 pub fn state(psi: &Joints, psi_d: &Joints) -> State {
-    State::from_iterator(psi.iter().chain(psi_d.iter()).copied())
+    let mut x = State::zeros();
+    x.fixed_rows_mut::<4>(0).copy_from(psi);
+    x.fixed_rows_mut::<4>(4).copy_from(psi_d);
+    x
 }
 
 /// Motor angles and speeds of a state.
@@ -28,9 +31,20 @@ pub fn split(x: &State) -> (Joints, Joints) {
 impl Dynamics {
     /// State derivative `[Psi_dot; I^-1 (tau - bias)]`.
     pub fn state_derivative(&self, x: &State, tau: &Joints) -> Result<State, DynError> {
-        let (psi, psi_d) = split(x);
-        let cfg = self.configuration(&psi)?;
-        let psi_dd = self.forward_dynamics_at(&cfg, &psi_d, tau)?;
+        let cfg = self.configuration(&x.fixed_rows::<4>(0).into())?;
+        self.state_derivative_at(&cfg, x, tau)
+    }
+
+    /// [`Dynamics::state_derivative`] with the configuration of `x` already known
+    /// (`cfg = self.configuration(psi)`).
+    pub fn state_derivative_at(
+        &self,
+        cfg: &Configuration,
+        x: &State,
+        tau: &Joints,
+    ) -> Result<State, DynError> {
+        let psi_d: Joints = x.fixed_rows::<4>(4).into();
+        let psi_dd = self.forward_dynamics_at(cfg, &psi_d, tau)?;
         Ok(state(&psi_d, &psi_dd))
     }
 }

@@ -20,6 +20,20 @@ fn robot(gravity: bool, damping: bool) -> PmcParams {
     p
 }
 
+/// The robot with every screw's, nut's and the peppermill's centre of mass moved off its axis
+/// (the default has them on it, which the model exploits: this exercises the general path).
+fn off_axis(mut p: PmcParams) -> PmcParams {
+    for (i, limb) in p.limb.iter_mut().enumerate() {
+        let s = if i == 0 { 1.0 } else { -1.0 };
+        limb.screw_left.com = [0.01, 0.004 * s, -0.003];
+        limb.screw_right.com = [-0.002, 0.003, 0.005 * s];
+        limb.nut.com = [0.004, -0.006 * s, 0.008];
+    }
+    p.peppermill.com = [0.007, -0.004, p.peppermill.com[2]];
+    p.validate().expect("off-axis robot is valid");
+    p
+}
+
 /// Body centres of mass and rotation angles at pose `x`.
 fn body_positions(dynamics: &Dynamics, x: &Pose) -> [(Vector3<f64>, f64); N_BODIES] {
     let cfg = dynamics.bodies.kin.configuration(x).unwrap();
@@ -65,8 +79,13 @@ fn torque_at(dynamics: &Dynamics, cycle: &AdeptCycle, t: f64) -> (Joints, Joints
 
 #[test]
 fn power_balance_along_the_adept_cycle() {
-    let params = robot(true, true);
-    let dynamics = Dynamics::new(&params);
+    for params in [robot(true, true), off_axis(robot(true, true))] {
+        power_balance(&params);
+    }
+}
+
+fn power_balance(params: &PmcParams) {
+    let dynamics = Dynamics::new(params);
     for f in [1.0, 2.0, 3.5] {
         let cycle = AdeptCycle::at_frequency(f);
         let period = cycle.period();
@@ -122,7 +141,12 @@ fn zero_net_work_over_a_closed_frictionless_cycle() {
 
 #[test]
 fn mass_matrix_is_spd_and_forward_inverts_inverse() {
-    let dynamics = Dynamics::new(&robot(true, true));
+    for params in [robot(true, true), off_axis(robot(true, true))] {
+        spd_and_inverse(&Dynamics::new(&params));
+    }
+}
+
+fn spd_and_inverse(dynamics: &Dynamics) {
     let cycle = AdeptCycle::at_frequency(2.0);
     for k in 0..100 {
         let t = cycle.period() * k as f64 / 100.0;
@@ -159,7 +183,12 @@ fn torques_scale_with_the_square_of_the_frequency() {
 
 #[test]
 fn static_gravity_torque_matches_virtual_work() {
-    let dynamics = Dynamics::new(&robot(true, true));
+    for params in [robot(true, true), off_axis(robot(true, true))] {
+        static_gravity(&Dynamics::new(&params));
+    }
+}
+
+fn static_gravity(dynamics: &Dynamics) {
     let kin: &Kinematics = &dynamics.bodies.kin;
     let cycle = AdeptCycle::default();
     for k in 0..10 {
@@ -189,7 +218,12 @@ fn static_gravity_torque_matches_virtual_work() {
 
 #[test]
 fn velocity_product_equals_coriolis_matrix_times_speed() {
-    let dynamics = Dynamics::new(&robot(true, true));
+    for params in [robot(true, true), off_axis(robot(true, true))] {
+        velocity_product(&Dynamics::new(&params));
+    }
+}
+
+fn velocity_product(dynamics: &Dynamics) {
     let cycle = AdeptCycle::at_frequency(3.0);
     for k in 0..20 {
         let (x, xd, xdd) = cycle.pose(cycle.period() * k as f64 / 20.0);
