@@ -1,7 +1,7 @@
 """Benchmark (a script, not a test): ``robot.simulate`` against the same closed loop scripted in
 Python with ``scipy.integrate.solve_ivp``.
 
-    python tests/bench_sim_vs_solve_ivp.py [--duration 0.05] [--rtol 1e-8]
+    python tests/bench_sim_vs_solve_ivp.py [--duration 0.05] [--rtol 1e-8] [--repeat 5]
 
 One Adept cycle at 4 Hz, the paper's LQR (eq. 17: ``tau = K (sigma_d - sigma) + tau_d``, gains
 from ``pmc.lqr`` on ``robot.drive_state_space`` with the default weights and the rest of the
@@ -9,7 +9,9 @@ robot reflected at the start pose, as ``simulate`` designs them) at 10 kHz with 
 on the torque:
 
 (a) ``robot.simulate(cycle, controller="lqr", cycles=1)``: Rust, RK4 with one step per period,
-    ``sigma_v`` from the minimum-order observer;
+    ``sigma_v`` from the minimum-order observer; the reference (inverse kinematics and the
+    inverse-dynamics feed-forward at every control instant, which does not depend on the plant)
+    is evaluated before the run over all cores, the closed loop itself is sequential;
 (b) a Python loop: per period, the reference at ``t_k`` (the cycle sampled at the controller
     rate), the control law on the true ``sigma_v`` (no observer), and
     ``solve_ivp(rhs, (t_k, t_k + h), x, method="RK45")`` with ``rhs`` calling
@@ -23,6 +25,7 @@ observer's estimate and the integrators' errors).
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import numpy as np
@@ -96,6 +99,7 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=0.05, help="seconds of the cycle run in Python (default 0.05)")
     ap.add_argument("--rtol", type=float, default=1e-8)
     ap.add_argument("--atol", type=float, default=1e-9)
+    ap.add_argument("--repeat", type=int, default=5, help="runs of each side; the best is kept (default 5)")
     args = ap.parse_args()
 
     robot = pmc.Robot()
@@ -103,17 +107,21 @@ def main() -> None:
     per_cycle = round(period * SAMPLE_RATE)
     cycle = pmc.adept_cycle(FREQUENCY, samples=per_cycle + 1)
 
+    # Both sides timed as the best of --repeat runs (the usual guard against a busy machine).
     runs = []
-    for _ in range(5):
+    for _ in range(args.repeat):
         start = time.perf_counter()
         a = robot.simulate(cycle, controller="lqr", sample_rate=SAMPLE_RATE, cycles=1)
         runs.append(time.perf_counter() - start)
     t_rust = min(runs)
 
     steps = min(per_cycle, round(args.duration * SAMPLE_RATE))
-    start = time.perf_counter()
-    psi_b, evaluations = python_loop(robot, cycle, steps, args.rtol, args.atol)
-    t_python = (time.perf_counter() - start) * per_cycle / steps
+    runs = []
+    for _ in range(args.repeat):
+        start = time.perf_counter()
+        psi_b, evaluations = python_loop(robot, cycle, steps, args.rtol, args.atol)
+        runs.append(time.perf_counter() - start)
+    t_python = min(runs) * per_cycle / steps
 
     psi_a = a.psi[:steps]
     pos_a = robot.forward_kinematics(psi_a)
@@ -123,10 +131,10 @@ def main() -> None:
     err_b = 1e3 * np.linalg.norm(pos_b[:, :3] - a.pose_ref[:steps, :3], axis=1).max()
 
     print(f"Adept cycle at {FREQUENCY} Hz (T = {period} s), LQR at {SAMPLE_RATE:.0f} Hz, {per_cycle} control periods per cycle")
-    print(f"(a) robot.simulate (Rust, RK4, observer):          {t_rust * 1e3:10.1f} ms per cycle (best of 5)")
+    print(f"(a) robot.simulate (Rust, RK4, observer):          {t_rust * 1e3:10.1f} ms per cycle (best of {args.repeat})")
     print(f"(b) Python loop + solve_ivp RK45 (rtol {args.rtol:g}):   {t_python * 1e3:10.1f} ms per cycle "
-          f"(ran {steps} periods = {steps / SAMPLE_RATE:.3f} s, scaled; {evaluations / steps:.1f} rhs calls per period)")
-    print(f"ratio (b) / (a): {t_python / t_rust:.0f}x")
+          f"(best of {args.repeat}; ran {steps} periods = {steps / SAMPLE_RATE:.3f} s, scaled; {evaluations / steps:.1f} rhs calls per period)")
+    print(f"ratio (b) / (a): {t_python / t_rust:.0f}x (target at least 100x; {os.cpu_count()} cores)")
     print(f"over the first {steps / SAMPLE_RATE:.3f} s: max |psi_a - psi_b| = {d_psi:.3e} rad, "
           f"max gripper position difference = {d_pos:.3e} mm "
           f"(tracking error there: (a) {a.position_error_mm[:steps].max():.3e} mm, (b) {err_b:.3e} mm; "

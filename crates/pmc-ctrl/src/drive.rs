@@ -383,8 +383,7 @@ impl Normalisation {
 
     /// `sigma = [sigma_p; sigma_v]` in paper order (eq. 9).
     pub fn sigma(&self, psi: &Joints, psi_d: &Joints) -> Sigma {
-        let (sp, sv) = (self.sigma_p(psi), self.sigma_v(psi_d));
-        Sigma::from_iterator(sp.iter().chain(sv.iter()).copied())
+        stack(&self.sigma_p(psi), &self.sigma_v(psi_d))
     }
 
     /// Per-drive state `[sigma_p,i; sigma_v,i]` of drive `i` (0 or 1).
@@ -531,6 +530,14 @@ impl RobotStateSpace {
         b.fixed_view_mut::<4, 2>(4, 2).copy_from(&self.drives[1].b);
         b
     }
+}
+
+/// `[sigma_p; sigma_v]` (eq. 9) from its two halves.
+pub fn stack(sigma_p: &Vector4<f64>, sigma_v: &Vector4<f64>) -> Sigma {
+    let mut s = Sigma::zeros();
+    s.fixed_rows_mut::<4>(0).copy_from(sigma_p);
+    s.fixed_rows_mut::<4>(4).copy_from(sigma_v);
+    s
 }
 
 #[cfg(test)]

@@ -242,8 +242,7 @@ impl LqrController {
         sigma_d: &Sigma,
         tau_d: &Vector4<f64>,
     ) -> Vector4<f64> {
-        let sigma = Sigma::from_iterator(sigma_p.iter().chain(sigma_v.iter()).copied());
-        self.torque(&sigma, sigma_d, tau_d)
+        self.torque(&crate::drive::stack(sigma_p, sigma_v), sigma_d, tau_d)
     }
 
     /// Closed-loop poles of both drives (1/s), drive 1 first.
