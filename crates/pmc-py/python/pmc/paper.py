@@ -178,7 +178,23 @@ def figure9(robot, out, plt, cycles):
     ax.legend(fontsize=8)
     _save(fig, out, "fig9.png")
     plt.close(fig)
-    return {name: r.summary["tracking_error"] for name, r in runs.items()}
+    errors = {name: r.summary["tracking_error"] for name, r in runs.items()}
+    # Why the LQR's error is what it is: the same runs at four times the controller rate (an
+    # error set by the sampling falls fourfold), and the RMS rate of change of the feed-forward
+    # torque that the zero-order hold lags behind.
+    rate = 10_000.0
+    fast = {
+        name: robot.simulate(traj, controller="lqr", sample_rate=4 * rate, cycles=cycles, record=False).summary[
+            "tracking_error"
+        ]["position_max_mm"]
+        for name, traj in (("LQR", cycle), ("LQR + VS", auto))
+    }
+    torque_rate = {}
+    for name, traj in (("LQR", cycle), ("LQR + VS", auto)):
+        j = robot.joint_trajectory(traj)
+        tau = robot.inverse_dynamics(j.psi, j.psi_d, j.psi_dd)
+        torque_rate[name] = float(np.sqrt(np.mean(np.gradient(tau, j.t, axis=0) ** 2)))
+    return {"errors": errors, "fast": fast, "fast_rate": 4 * rate, "torque_rate_rms": torque_rate}
 
 
 def _agree(ok):
@@ -257,15 +273,26 @@ def report(out, robot, fig1, fig3, schedules, rows, curves, sweep_time, fig9):
         "| controller | position max (mm) | position RMS (mm) | orientation max (deg) |",
         "|---|---|---|---|",
     ]
-    for name, e in fig9.items():
+    errors = fig9["errors"]
+    for name, e in errors.items():
         lines.append(f"| {name} | {e['position_max_mm']:.4f} | {e['position_rms_mm']:.4f} | {e['orientation_max_deg']:.4f} |")
-    pid, lqr, lvs = (fig9[k]["position_max_mm"] for k in ["PID", "LQR", "LQR + VS"])
+    pid, lqr, lvs = (errors[k]["position_max_mm"] for k in ["PID", "LQR", "LQR + VS"])
+    fast, rate = fig9["fast"], fig9["torque_rate_rms"]
     lines += [
         "",
         f"- The paper: PID's error grows fast with the rate, LQR's stays small. pmc at 4 Hz: PID {pid:.3f} mm vs LQR {lqr:.3f} mm: {_agree(lqr < pid)}.",
         f"- The paper: LQR with velocity scheduling is smallest. pmc: LQR + VS {lvs:.3f} mm vs LQR {lqr:.3f} mm: {_agree(lvs < lqr)}."
-        + ("" if lvs < lqr else " With the inverse-dynamics feed-forward of eq. (17) the LQR's error is set by the feed-forward's "
-           "zero-order hold and the observer, not by the torque level, so scheduling does not shrink it here."),
+        + (
+            ""
+            if lvs < lqr
+            else " With the inverse-dynamics feed-forward of eq. (17) the LQR's error is set by the sampling, not by the "
+            "torque level: at four times the controller rate "
+            f"({fig9['fast_rate']:.0f} Hz) it falls from {lqr:.4f} to {fast['LQR']:.4f} mm (LQR) and from {lvs:.4f} to "
+            f"{fast['LQR + VS']:.4f} mm (LQR + VS), {lqr / fast['LQR']:.1f} and {lvs / fast['LQR + VS']:.1f} times, the "
+            "first-order error of the zero-order hold, which lags the feed-forward torque by its rate of change. The "
+            f"scheduled cycle lowers the torque peaks but raises that rate: RMS |d tau_d/dt| {rate['LQR + VS']:.0f} vs "
+            f"{rate['LQR']:.0f} N m/s ({100 * (rate['LQR + VS'] / rate['LQR'] - 1):+.0f} %), so its error is larger."
+        ),
         "",
         "The PID is the standard decentralised servo loop (no feed-forward, triple pole at 30 Hz); the LQR uses eq. (17) with the "
         "feed-forward and the minimum-order observer. Both are pmc's choices where the paper gives no gains.",
