@@ -4,15 +4,20 @@
 //!
 //! Per control period `h = 1/f_s`, at `t_k = k h`:
 //! 1. measure the motor angles (optionally quantised to the encoder's counts per turn);
-//! 2. evaluate the reference at `t_k` (quintic Hermite interpolation of the Cartesian reference,
-//!    inverse kinematics, and the inverse dynamics for the feed-forward `tau_d`);
+//! 2. take the reference at `t_k` (quintic Hermite interpolation of the Cartesian reference,
+//!    inverse kinematics, and the inverse dynamics for the feed-forward `tau_d`). It does not
+//!    depend on the plant, so when a cycle holds a whole number of control periods it is
+//!    evaluated for one cycle before the run, in parallel, and reused every cycle (an
+//!    unreachable reference fails before the run starts); otherwise it is evaluated as the run
+//!    reaches each instant;
 //! 3. LQR: `sigma_p = J_p psi_m`, `sigma_v` from the observer, `tau = K (sigma_d - sigma) + tau_d`
 //!    (eq. 17); the observer runs on the error model of eq. (13) (`e = sigma - sigma_d`, input
 //!    `v = tau - tau_d`), which the feed-forward makes accurate, rather than on the drive model
 //!    alone, whose mismatch with the coupled robot would bias the speed estimate; PID: `tau = PID(psi_ref - psi_m, psi_d_ref - psi_d_m) (+ tau_d)` with the speed
 //!    from the encoder's backward difference, as a servo drive measures it;
 //! 4. optionally saturate at the motors' peak torque; hold over `[t_k, t_k + h]`;
-//! 5. integrate the plant by `substeps` RK4 steps.
+//! 5. integrate the plant by `substeps` RK4 steps; the first stage reuses the configuration
+//!    (forward kinematics) that also gives the gripper's tracking error.
 //!
 //! A run whose motor-angle error exceeds `max_tracking_error`, that leaves the workspace, or
 //! produces a non-finite value stops with [`DynError::Diverged`] (time and state), wrapped in

@@ -748,6 +748,35 @@ impl BodySet {
         psi_d: &Joints,
         gravity: &Vector3<f64>,
     ) -> DynamicTerms {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, the one feature `dynamic_terms_avx2` is compiled for.
+            return unsafe { self.dynamic_terms_avx2(cfg, psi_d, gravity) };
+        }
+        self.dynamic_terms_portable(cfg, psi_d, gravity)
+    }
+
+    /// [`BodySet::dynamic_terms`] compiled for AVX2 (wider vectors for the small matrix
+    /// products), chosen at run time. No fused multiply-add and no reassociation: the results
+    /// are bit for bit those of the portable build.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn dynamic_terms_avx2(
+        &self,
+        cfg: &Configuration,
+        psi_d: &Joints,
+        gravity: &Vector3<f64>,
+    ) -> DynamicTerms {
+        self.dynamic_terms_portable(cfg, psi_d, gravity)
+    }
+
+    #[inline(always)]
+    fn dynamic_terms_portable(
+        &self,
+        cfg: &Configuration,
+        psi_d: &Joints,
+        gravity: &Vector3<f64>,
+    ) -> DynamicTerms {
         let jinv = self.kin.jacobian_inverse(cfg);
         let r = self.rate_rows(cfg, &jinv);
         let (v, a) = self.rate_bias(cfg, &jinv, psi_d);
@@ -770,21 +799,10 @@ impl BodySet {
                 self.add_body::<2>(&mut t, &at, b, w, Matrix3x4::zeros());
             }
         }
-        for i in 0..2 {
-            let (e, _, ax) = limb_axes(i);
-            let slide = e * r.u[i];
-            if !self.fixed[4 + i] {
-                self.add_body::<2>(&mut t, &at, 4 + i, r.chi[i], slide);
-            }
-            self.add_body::<2>(&mut t, &at, 6 + i, r.vartheta[i], slide);
-            self.add_body::<4>(
-                &mut t,
-                &at,
-                8 + i,
-                r.gamma[i],
-                slide + ax * r.elbow[i][0] + Vector3::z() * r.elbow[i][1],
-            );
-        }
+        // Limb by limb with the limb a constant, so that each body's columns are known at
+        // compile time.
+        self.add_limb::<0>(&mut t, &at, &r);
+        self.add_limb::<1>(&mut t, &at, &r);
         let p = &r.pose;
         self.add_body::<4>(
             &mut t,
@@ -794,6 +812,24 @@ impl BodySet {
             Matrix3x4::from_rows(&[p[0], p[1], p[2]]),
         );
         t
+    }
+
+    /// Add the nut assembly, arm and forearm of limb `I` to `t`.
+    #[inline(always)]
+    fn add_limb<const I: usize>(
+        &self,
+        t: &mut DynamicTerms,
+        at: &BiasContext,
+        r: &Rates<RowVector4<f64>>,
+    ) {
+        let (e, _, ax) = limb_axes(I);
+        let slide = e * r.u[I];
+        if !self.fixed[4 + I] {
+            self.add_body::<2>(t, at, 4 + I, r.chi[I], slide);
+        }
+        self.add_body::<2>(t, at, 6 + I, r.vartheta[I], slide);
+        let elbow = slide + ax * r.elbow[I][0] + Vector3::z() * r.elbow[I][1];
+        self.add_body::<4>(t, at, 8 + I, r.gamma[I], elbow);
     }
 
     /// Add body `b` (rate rows `omega`, `origin`) to `t` over its motor columns (`N = 2`: the
@@ -828,6 +864,36 @@ impl BodySet {
         match b {
             0..=3 => b / 2,
             _ => b % 2,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use pmc_kin::{AdeptCycle, PmcParams};
+
+    /// The AVX2 build of `dynamic_terms` gives exactly the portable build's numbers.
+    #[test]
+    #[cfg(target_arch = "x86_64")]
+    fn avx2_build_is_bit_identical() {
+        if !std::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        let set = BodySet::new(&PmcParams::default());
+        let g = Vector3::new(0.0, 0.0, -9.80665);
+        let cycle = AdeptCycle::at_frequency(3.0);
+        for k in 0..50 {
+            let (x, xd, xdd) = cycle.pose(cycle.period() * k as f64 / 50.0);
+            let js = set.kin.joint_state(&x, &xd, &xdd).unwrap();
+            let cfg = set.kin.configuration(&x).unwrap();
+            // SAFETY: AVX2 checked above.
+            let fast = unsafe { set.dynamic_terms_avx2(&cfg, &js.psi_d, &g) };
+            assert_eq!(
+                fast,
+                set.dynamic_terms_portable(&cfg, &js.psi_d, &g),
+                "sample {k}"
+            );
         }
     }
 }
