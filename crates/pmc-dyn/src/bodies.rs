@@ -618,29 +618,11 @@ impl BodySet {
             body: self.fixed_states,
             jacobian_inverse: jinv,
         };
-        for b in 0..4 {
-            if !self.fixed[b] {
-                let mut w = RowVector4::zeros();
-                w[b] = 1.0;
-                out.body[b] = self.body_state(cfg, b, w, Matrix3x4::zeros());
-            }
-        }
-        for i in 0..2 {
-            let (e, _, a) = limb_axes(i);
-            let slide = e * r.u[i];
-            if !self.fixed[4 + i] {
-                out.body[4 + i] = self.body_state(cfg, 4 + i, r.chi[i], slide);
-            }
-            out.body[6 + i] = self.body_state(cfg, 6 + i, r.vartheta[i], slide);
-            out.body[8 + i] = self.body_state(
-                cfg,
-                8 + i,
-                r.gamma[i],
-                slide + a * r.elbow[i][0] + Vector3::z() * r.elbow[i][1],
-            );
-        }
-        let p = &r.pose;
-        out.body[10] = self.body_state(cfg, 10, p[3], Matrix3x4::from_rows(&[p[0], p[1], p[2]]));
+        self.for_each_moving_body(
+            &r,
+            #[inline(always)]
+            |b, omega, origin| out.body[b] = self.body_state(cfg, b, omega, origin),
+        );
         out
     }
 
@@ -792,44 +774,62 @@ impl BodySet {
             psi_d,
             gravity,
         };
-        for b in 0..4 {
-            if !self.fixed[b] {
-                let mut w = RowVector4::zeros();
-                w[b] = 1.0;
-                self.add_body::<2>(&mut t, &at, b, w, Matrix3x4::zeros());
-            }
-        }
-        // Limb by limb with the limb a constant, so that each body's columns are known at
-        // compile time.
-        self.add_limb::<0>(&mut t, &at, &r);
-        self.add_limb::<1>(&mut t, &at, &r);
-        let p = &r.pose;
-        self.add_body::<4>(
-            &mut t,
-            &at,
-            10,
-            p[3],
-            Matrix3x4::from_rows(&[p[0], p[1], p[2]]),
+        self.for_each_moving_body(
+            &r,
+            #[inline(always)]
+            |b, omega, origin| {
+                if b < 8 {
+                    self.add_body::<2>(&mut t, &at, b, omega, origin)
+                } else {
+                    self.add_body::<4>(&mut t, &at, b, omega, origin)
+                }
+            },
         );
         t
     }
 
-    /// Add the nut assembly, arm and forearm of limb `I` to `t`.
+    /// Call `f(b, omega_row, origin)` for every body `b` that is not `fixed`, with its rate
+    /// rows from `r`: the angular rate row and the rows of its frame origin's velocity. The one
+    /// enumeration of the bodies behind [`BodySet::states`] and [`BodySet::dynamic_terms`];
+    /// inlined with the body index a constant at every call, so that each body's columns are
+    /// known at compile time.
     #[inline(always)]
-    fn add_limb<const I: usize>(
+    fn for_each_moving_body(
         &self,
-        t: &mut DynamicTerms,
-        at: &BiasContext,
         r: &Rates<RowVector4<f64>>,
+        mut f: impl FnMut(usize, RowVector4<f64>, Matrix3x4<f64>),
+    ) {
+        for b in 0..4 {
+            if !self.fixed[b] {
+                let mut w = RowVector4::zeros();
+                w[b] = 1.0;
+                f(b, w, Matrix3x4::zeros());
+            }
+        }
+        self.limb_bodies::<0>(r, &mut f);
+        self.limb_bodies::<1>(r, &mut f);
+        let p = &r.pose;
+        f(10, p[3], Matrix3x4::from_rows(&[p[0], p[1], p[2]]));
+    }
+
+    /// [`BodySet::for_each_moving_body`] for the nut assembly, arm and forearm of limb `I`.
+    #[inline(always)]
+    fn limb_bodies<const I: usize>(
+        &self,
+        r: &Rates<RowVector4<f64>>,
+        f: &mut impl FnMut(usize, RowVector4<f64>, Matrix3x4<f64>),
     ) {
         let (e, _, ax) = limb_axes(I);
         let slide = e * r.u[I];
         if !self.fixed[4 + I] {
-            self.add_body::<2>(t, at, 4 + I, r.chi[I], slide);
+            f(4 + I, r.chi[I], slide);
         }
-        self.add_body::<2>(t, at, 6 + I, r.vartheta[I], slide);
-        let elbow = slide + ax * r.elbow[I][0] + Vector3::z() * r.elbow[I][1];
-        self.add_body::<4>(t, at, 8 + I, r.gamma[I], elbow);
+        f(6 + I, r.vartheta[I], slide);
+        f(
+            8 + I,
+            r.gamma[I],
+            slide + ax * r.elbow[I][0] + Vector3::z() * r.elbow[I][1],
+        );
     }
 
     /// Add body `b` (rate rows `omega`, `origin`) to `t` over its motor columns (`N = 2`: the
