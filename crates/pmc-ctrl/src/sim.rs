@@ -377,7 +377,7 @@ pub struct SimulationResult {
 
 enum Controller {
     FeedForward,
-    Pid(JointPid),
+    Pid(Box<JointPid>),
     Lqr(Box<(LqrController, RobotObserver)>),
 }
 
@@ -437,7 +437,7 @@ pub fn simulate(
                 ..controller.pid
             };
             poles.push([-config.omega_c(), 0.0]);
-            Controller::Pid(JointPid::design(params, &options, config)?)
+            Controller::Pid(Box::new(JointPid::design(params, &options, config)?))
         }
         ControllerKind::Lqr => {
             let models = DriveModels::new(params, &options)?;

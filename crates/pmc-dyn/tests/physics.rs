@@ -199,7 +199,7 @@ fn static_gravity(dynamics: &Dynamics) {
         for c in 0..4 {
             let mut e = Pose::zeros();
             e[c] = 1e-6;
-            dv[c] = (potential_energy(&dynamics, &(x + e)) - potential_energy(&dynamics, &(x - e)))
+            dv[c] = (potential_energy(dynamics, &(x + e)) - potential_energy(dynamics, &(x - e)))
                 / 2e-6;
         }
         // Virtual work: tau . dPsi = dV with dPsi = J dx, so tau = J^-T dV/dx.

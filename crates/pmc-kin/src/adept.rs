@@ -255,11 +255,15 @@ mod tests {
 
     #[test]
     fn bad_parameters_are_named() {
-        let mut c = AdeptCycle::default();
-        c.frequency = -1.0;
+        let c = AdeptCycle {
+            frequency: -1.0,
+            ..AdeptCycle::default()
+        };
         assert!(c.validate().unwrap_err().to_string().contains("frequency"));
-        let mut c = AdeptCycle::default();
-        c.overlap = 1.0;
+        let c = AdeptCycle {
+            overlap: 1.0,
+            ..AdeptCycle::default()
+        };
         assert!(c.validate().unwrap_err().to_string().contains("overlap"));
         let mut c = AdeptCycle::default();
         c.start[2] = f64::NAN;

@@ -69,8 +69,10 @@ fn toml_round_trip_of_the_default_is_lossless() {
 
 #[test]
 fn toml_round_trip_of_awkward_values_is_lossless() {
-    let mut p = PmcParams::default();
-    p.name = "PMC \"test\" — Schönflies\n\tback\\slash 'quote' # not a comment".into();
+    let mut p = PmcParams {
+        name: "PMC \"test\" — Schönflies\n\tback\\slash 'quote' # not a comment".into(),
+        ..PmcParams::default()
+    };
     p.geometry.r = 0.1 + 0.2; // 0.30000000000000004
     p.geometry.l = 1.0 / 3.0 + 0.2;
     p.geometry.p = 1e-17;
@@ -461,7 +463,15 @@ fn inertia_that_is_not_spd_is_named_with_its_value() {
     // Symmetric, positive diagonal, but indefinite (eigenvalues 5, -1, -1 times 1e-3).
     let off = [[1e-3, 2e-3, 2e-3], [2e-3, 1e-3, 2e-3], [2e-3, 2e-3, 1e-3]];
     let singular = [[1e-3, 0.0, 0.0], [0.0, 1e-3, 0.0], [0.0, 0.0, 0.0]];
-    let cases: &[(Option<usize>, &str, [[f64; 3]; 3], &str, &str, &str)] = &[
+    type Case<'a> = (
+        Option<usize>,
+        &'a str,
+        [[f64; 3]; 3],
+        &'a str,
+        &'a str,
+        &'a str,
+    );
+    let cases: &[Case] = &[
         (
             Some(1),
             "arm",
