@@ -132,6 +132,24 @@ pub enum TrajectoryError {
         /// Sample index (0-based).
         index: usize,
     },
+    /// A resampling rate that is not positive and finite, or that would make too many samples.
+    #[error("trajectory: sample rate {rate} Hz over {period} s must be positive and give at most {max_samples} samples")]
+    SampleRate {
+        /// The rate asked for (Hz).
+        rate: f64,
+        /// The duration to sample (s).
+        period: f64,
+        /// The largest number of samples allowed.
+        max_samples: usize,
+    },
+    /// A path-speed profile is malformed.
+    #[error("speed profile: knot {index}: {reason}")]
+    Profile {
+        /// Knot index (0-based).
+        index: usize,
+        /// What is wrong.
+        reason: &'static str,
+    },
     /// A CSV line is malformed.
     #[error("{path}: line {line}: {message}")]
     Csv {

@@ -247,6 +247,37 @@ impl TimeScaling {
         self.raw_integral(t) * self.norm
     }
 
+    /// The original time `tau` at new time `t` (s): the inverse of [`TimeScaling::new_time`],
+    /// by Newton's method on `t'(tau) = t` kept inside a bisection bracket (`t'` is increasing
+    /// with slope `C_t > 0`); converges to the float spacing of `T` in a few steps, at most 100.
+    pub fn original_time_at(&self, t: f64) -> f64 {
+        let period = self.period;
+        let t = t.clamp(0.0, period);
+        if self.regions.is_empty() || t == 0.0 || t == period {
+            return t;
+        }
+        let (mut lo, mut hi) = (0.0, period);
+        let mut tau = t;
+        for _ in 0..100 {
+            let f = self.new_time(tau) - t;
+            if f > 0.0 {
+                hi = tau;
+            } else {
+                lo = tau;
+            }
+            if f.abs() <= 4.0 * f64::EPSILON * period || hi - lo <= f64::EPSILON * period {
+                break;
+            }
+            let next = tau - f / self.c_t(tau);
+            tau = if next > lo && next < hi {
+                next
+            } else {
+                0.5 * (lo + hi)
+            };
+        }
+        tau
+    }
+
     fn check_positive(&self) -> Result<(), ScalingError> {
         if self.regions.is_empty() {
             return Ok(());
