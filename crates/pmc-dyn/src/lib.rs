@@ -23,5 +23,6 @@ pub use model::{DynOptions, Dynamics, TorqueBreakdown, Wrench};
 pub use rk4::{rk4_step, rk4_step_from};
 pub use simulate::{simulate_open_loop, OpenLoopRun, State};
 pub use torques::{
-    adept_check, adept_frequency_limit, highest_frequency, torque_trajectory, MotorCheck,
+    adept_check, adept_frequency_limit, highest_frequency, sort_violations, torque_trajectory,
+    FrequencyLimit, Limit, MotorCheck, Ratings, Violation, MOTOR_IDS,
 };

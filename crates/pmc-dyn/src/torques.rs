@@ -2,7 +2,7 @@
 //! the motor ratings, peak speed against the maximum), and the search for the highest cycle
 //! frequency the motors can take.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use pmc_kin::{AdeptCycle, JointTrajectory, Joints, Kinematics, Motor};
 
@@ -39,6 +39,148 @@ pub fn rms(t: &[f64], values: &[Joints]) -> Joints {
     (acc / (t[t.len() - 1] - t[0])).map(f64::sqrt)
 }
 
+/// Motor names in the order of every per-motor array: `1L, 1R, 2L, 2R` (C-drive 1 left and
+/// right, C-drive 2 left and right).
+pub const MOTOR_IDS: [&str; 4] = ["1L", "1R", "2L", "2R"];
+
+/// A motor limit: what a [`Violation`] exceeds, and which limit binds a frequency search.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Limit {
+    /// `|tau|` at any instant against the motor's peak (instantaneous) torque.
+    PeakTorque,
+    /// `|psi_dot|` at any instant against the motor's maximum speed.
+    Speed,
+    /// The RMS of `tau` against the motor's rated (continuous, thermal) torque.
+    RmsTorque,
+}
+
+impl Limit {
+    /// Every limit, in the order they are reported.
+    pub const ALL: [Limit; 3] = [Limit::PeakTorque, Limit::Speed, Limit::RmsTorque];
+
+    /// Unit of the value and the rating: `N m` or `rad/s`.
+    pub fn unit(self) -> &'static str {
+        match self {
+            Limit::PeakTorque | Limit::RmsTorque => "N m",
+            Limit::Speed => "rad/s",
+        }
+    }
+}
+
+impl std::fmt::Display for Limit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Limit::PeakTorque => "peak torque",
+            Limit::Speed => "speed",
+            Limit::RmsTorque => "RMS torque",
+        })
+    }
+}
+
+/// The ratings a motor is checked against (all four motors are alike).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Ratings {
+    /// Peak (instantaneous) torque (N m).
+    pub peak_torque: f64,
+    /// Rated (continuous) torque, the bound on the RMS torque (N m).
+    pub rated_torque: f64,
+    /// Maximum speed (rad/s).
+    pub max_speed: f64,
+}
+
+impl Ratings {
+    /// The rating of `limit` (N m or rad/s).
+    pub fn of(&self, limit: Limit) -> f64 {
+        match limit {
+            Limit::PeakTorque => self.peak_torque,
+            Limit::Speed => self.max_speed,
+            Limit::RmsTorque => self.rated_torque,
+        }
+    }
+}
+
+impl From<&Motor> for Ratings {
+    fn from(m: &Motor) -> Self {
+        Ratings {
+            peak_torque: m.peak_torque,
+            rated_torque: m.rated_torque,
+            max_speed: m.max_speed,
+        }
+    }
+}
+
+/// One motor over one limit: which, where and by how much.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Violation {
+    /// The limit exceeded.
+    pub limit: Limit,
+    /// The motor, 0-3 ([`MOTOR_IDS`]: 1L, 1R, 2L, 2R).
+    pub motor: usize,
+    /// Time of the worst excess (s): of the largest `|tau|` or `|psi_dot|`; for the RMS torque,
+    /// of the motor's largest `|tau|` within the window the RMS is taken over.
+    pub t: f64,
+    /// The motor's peak `|tau|` (N m), peak `|psi_dot|` (rad/s) or RMS torque (N m).
+    pub value: f64,
+    /// The rating it is held against (N m or rad/s).
+    pub rating: f64,
+    /// `value / rating` (-), above 1.
+    pub ratio: f64,
+}
+
+impl Violation {
+    /// A violation if `value` exceeds `rating` (a non-finite value is one too).
+    pub fn check(limit: Limit, motor: usize, t: f64, value: f64, rating: f64) -> Option<Self> {
+        (!(value <= rating)).then_some(Violation {
+            limit,
+            motor,
+            t,
+            value,
+            rating,
+            ratio: value / rating,
+        })
+    }
+
+    /// The motor's name, `1L` .. `2R`.
+    pub fn motor_id(&self) -> &'static str {
+        MOTOR_IDS.get(self.motor).copied().unwrap_or("?")
+    }
+}
+
+impl std::fmt::Display for Violation {
+    /// E.g. `2L peak torque 4.420 N m > 3.820 N m (116 %) at t = 0.1230 s`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let unit = self.limit.unit();
+        let digits = match self.limit {
+            Limit::Speed => 1,
+            Limit::PeakTorque | Limit::RmsTorque => 3,
+        };
+        write!(
+            f,
+            "{} {} {:.digits$} {unit} > {:.digits$} {unit} ({:.0} %)",
+            self.motor_id(),
+            self.limit,
+            self.value,
+            self.rating,
+            100.0 * self.ratio
+        )?;
+        match self.limit {
+            Limit::RmsTorque => write!(f, ", largest |tau| at t = {:.4} s", self.t),
+            Limit::PeakTorque | Limit::Speed => write!(f, " at t = {:.4} s", self.t),
+        }
+    }
+}
+
+/// Sort violations worst first (highest ratio), then by limit and motor.
+pub fn sort_violations(v: &mut [Violation]) {
+    v.sort_by(|a, b| {
+        b.ratio
+            .total_cmp(&a.ratio)
+            .then((a.limit as u8).cmp(&(b.limit as u8)))
+            .then(a.motor.cmp(&b.motor))
+    });
+}
+
 /// Motor checks along one trajectory (all arrays per motor: 1L, 1R, 2L, 2R).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct MotorCheck {
@@ -50,6 +192,8 @@ pub struct MotorCheck {
     pub rms_torque: [f64; 4],
     /// Peak `|psi_dot|` (rad/s).
     pub peak_speed: [f64; 4],
+    /// Time of the peak speed (s).
+    pub peak_speed_time: [f64; 4],
     /// Peak torque over the motor's peak rating (-).
     pub peak_torque_ratio: [f64; 4],
     /// RMS torque over the motor's rated (continuous) torque (-).
@@ -58,29 +202,39 @@ pub struct MotorCheck {
     pub speed_ratio: [f64; 4],
     /// Index (0-3) of the motor working hardest (highest peak-torque ratio).
     pub hardest_motor: usize,
-    /// Every motor within its peak torque, rated RMS torque and maximum speed.
+    /// Every motor within its peak torque, rated RMS torque and maximum speed
+    /// (the same as [`MotorCheck::limits_ok`]).
     pub within_limits: bool,
+    /// The ratings checked against.
+    pub ratings: Ratings,
+}
+
+/// Per motor, the largest `|v|` and the time of its first occurrence.
+fn peaks_with_time(t: &[f64], values: &[Joints]) -> ([f64; 4], [f64; 4]) {
+    let mut peak = [0.0; 4];
+    let mut when = [t.first().copied().unwrap_or(0.0); 4];
+    for (k, v) in values.iter().enumerate() {
+        for m in 0..4 {
+            if v[m].abs() > peak[m] {
+                peak[m] = v[m].abs();
+                when[m] = t[k];
+            }
+        }
+    }
+    (peak, when)
 }
 
 impl MotorCheck {
     /// Evaluate a trajectory and its torques against the motor data.
     pub fn new(motor: &Motor, t: &[f64], psi_d: &[Joints], tau: &[Joints]) -> Self {
-        let mut peak = [0.0; 4];
-        let mut when = [t[0]; 4];
-        for (k, v) in tau.iter().enumerate() {
-            for m in 0..4 {
-                if v[m].abs() > peak[m] {
-                    peak[m] = v[m].abs();
-                    when[m] = t[k];
-                }
-            }
-        }
+        let ratings = Ratings::from(motor);
+        let (peak, when) = peaks_with_time(t, tau);
+        let (speed, speed_when) = peaks_with_time(t, psi_d);
         let rms_t: [f64; 4] = rms(t, tau).into();
-        let speed: [f64; 4] = JointTrajectory::peak(psi_d).into();
         let ratio = |v: [f64; 4], lim: f64| v.map(|x| x / lim);
-        let ptr = ratio(peak, motor.peak_torque);
-        let rtr = ratio(rms_t, motor.rated_torque);
-        let sr = ratio(speed, motor.max_speed);
+        let ptr = ratio(peak, ratings.peak_torque);
+        let rtr = ratio(rms_t, ratings.rated_torque);
+        let sr = ratio(speed, ratings.max_speed);
         let hardest = (0..4)
             .max_by(|&a, &b| ptr[a].total_cmp(&ptr[b]))
             .unwrap_or(0);
@@ -90,11 +244,13 @@ impl MotorCheck {
             peak_torque_time: when,
             rms_torque: rms_t,
             peak_speed: speed,
+            peak_speed_time: speed_when,
             peak_torque_ratio: ptr,
             rms_torque_ratio: rtr,
             speed_ratio: sr,
             hardest_motor: hardest,
             within_limits: within,
+            ratings,
         }
     }
 
@@ -105,6 +261,56 @@ impl MotorCheck {
             .iter()
             .chain(&self.speed_ratio)
             .fold(0.0_f64, |m, &v| m.max(v))
+    }
+
+    /// The largest ratio over the motors for one limit (-).
+    pub fn ratio(&self, limit: Limit) -> f64 {
+        let r = match limit {
+            Limit::PeakTorque => &self.peak_torque_ratio,
+            Limit::Speed => &self.speed_ratio,
+            Limit::RmsTorque => &self.rms_torque_ratio,
+        };
+        r.iter().fold(0.0_f64, |m, &v| m.max(v))
+    }
+
+    /// The motor (0-3) with the largest ratio for one limit.
+    pub fn worst_motor(&self, limit: Limit) -> usize {
+        let r = match limit {
+            Limit::PeakTorque => &self.peak_torque_ratio,
+            Limit::Speed => &self.speed_ratio,
+            Limit::RmsTorque => &self.rms_torque_ratio,
+        };
+        (0..4).max_by(|&a, &b| r[a].total_cmp(&r[b])).unwrap_or(0)
+    }
+
+    /// Every motor over every limit, worst first (empty if all are within).
+    pub fn violations(&self) -> Vec<Violation> {
+        let mut out = Vec::new();
+        for m in 0..4 {
+            let checks = [
+                (
+                    Limit::PeakTorque,
+                    self.peak_torque_time[m],
+                    self.peak_torque[m],
+                ),
+                (Limit::Speed, self.peak_speed_time[m], self.peak_speed[m]),
+                (
+                    Limit::RmsTorque,
+                    self.peak_torque_time[m],
+                    self.rms_torque[m],
+                ),
+            ];
+            for (limit, t, value) in checks {
+                out.extend(Violation::check(limit, m, t, value, self.ratings.of(limit)));
+            }
+        }
+        sort_violations(&mut out);
+        out
+    }
+
+    /// No motor over any limit.
+    pub fn limits_ok(&self) -> bool {
+        self.violations().is_empty()
     }
 }
 
@@ -164,19 +370,52 @@ pub fn adept_check(
     Ok(MotorCheck::new(motor, traj.t(), traj.psi_d(), &tau))
 }
 
-/// Which limit is reached first as the cycle frequency rises.
+/// Which limit is reached first as the cycle frequency rises. Each frequency is the highest in
+/// `(0, f_max]` with every motor within that limit (to 1e-3 Hz): `f_max` if the limit is not
+/// reached up to it, `None` if it is exceeded even at `f_max / 1024`.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct FrequencyLimit {
     /// The highest frequency (Hz) with every motor within its peak torque.
     pub peak_torque_frequency: Option<f64>,
     /// The highest frequency (Hz) with every motor within its maximum speed.
     pub speed_frequency: Option<f64>,
+    /// The highest frequency (Hz) with every motor's RMS torque over the cycle (the cycle run
+    /// back to back) within its rated torque: the thermal limit.
+    pub rms_torque_frequency: Option<f64>,
     /// The motor (0-3) that first exceeds its peak torque.
     pub first_motor: Option<usize>,
+    /// The limit with the lowest frequency: the one that binds (`None` if none is reached up to
+    /// `f_max`).
+    pub binding: Option<Limit>,
+    /// The motor (0-3) that first exceeds the binding limit.
+    pub binding_motor: Option<usize>,
 }
 
-/// Search the Adept-cycle frequency at which the first motor exceeds its peak torque, and the
-/// one at which the first exceeds its maximum speed (up to `f_max`, to 1e-3 Hz).
+impl FrequencyLimit {
+    /// The highest frequency within every limit (Hz): the lowest of the three, `None` if some
+    /// limit is exceeded even at `f_max / 1024`.
+    pub fn frequency(&self) -> Option<f64> {
+        let all = [
+            self.peak_torque_frequency,
+            self.speed_frequency,
+            self.rms_torque_frequency,
+        ];
+        all.iter()
+            .try_fold(f64::INFINITY, |m, f| f.map(|f| m.min(f)))
+    }
+
+    /// The highest frequency (Hz) within one limit.
+    pub fn of(&self, limit: Limit) -> Option<f64> {
+        match limit {
+            Limit::PeakTorque => self.peak_torque_frequency,
+            Limit::Speed => self.speed_frequency,
+            Limit::RmsTorque => self.rms_torque_frequency,
+        }
+    }
+}
+
+/// Search the Adept-cycle frequencies at which the first motor exceeds its peak torque, its
+/// maximum speed and its rated RMS torque (up to `f_max`, to 1e-3 Hz), and which binds.
 pub fn adept_frequency_limit(
     dynamics: &Dynamics,
     motor: &Motor,
@@ -184,25 +423,39 @@ pub fn adept_frequency_limit(
     samples: usize,
     f_max: f64,
 ) -> Result<FrequencyLimit, DynError> {
-    let torque = |f: f64| {
-        adept_check(dynamics, motor, template, f, samples)
-            .map(|c| c.peak_torque_ratio.iter().fold(0.0_f64, |m, &v| m.max(v)))
-    };
-    let speed = |f: f64| {
-        adept_check(dynamics, motor, template, f, samples)
-            .map(|c| c.speed_ratio.iter().fold(0.0_f64, |m, &v| m.max(v)))
-    };
-    let ft = highest_frequency(torque, f_max, 1e-3)?;
-    let fs = highest_frequency(speed, f_max, 1e-3)?;
-    let first_motor = match ft {
-        Some(f) if f < f_max => {
-            Some(adept_check(dynamics, motor, template, f + 2e-3, samples)?.hardest_motor)
+    let check = |f: f64| adept_check(dynamics, motor, template, f, samples);
+    let search =
+        |limit: Limit| highest_frequency(|f| check(f).map(|c| c.ratio(limit)), f_max, 1e-3);
+    let ft = search(Limit::PeakTorque)?;
+    let fs = search(Limit::Speed)?;
+    let fr = search(Limit::RmsTorque)?;
+    // Just above a frequency found (or at the lowest frequency tried, if even that is over),
+    // the motor that is over.
+    let lowest = f_max / 1024.0;
+    let motor_over = |limit: Limit, f: Option<f64>| -> Result<Option<usize>, DynError> {
+        match f {
+            Some(f) if f >= f_max => Ok(None),
+            Some(f) => Ok(Some(check(f + 2e-3)?.worst_motor(limit))),
+            None => Ok(Some(check(lowest)?.worst_motor(limit))),
         }
-        _ => None,
     };
-    Ok(FrequencyLimit {
+    let mut limit = FrequencyLimit {
         peak_torque_frequency: ft,
         speed_frequency: fs,
-        first_motor,
-    })
+        rms_torque_frequency: fr,
+        first_motor: motor_over(Limit::PeakTorque, ft)?,
+        binding: None,
+        binding_motor: None,
+    };
+    // The binding limit has the lowest frequency (`None`, over even at the lowest tried, is the
+    // lowest of all); there is none if every limit holds up to f_max.
+    let key = |l: Limit| limit.of(l).unwrap_or(f64::NEG_INFINITY);
+    limit.binding = Limit::ALL
+        .into_iter()
+        .filter(|&l| key(l) < f_max)
+        .min_by(|&a, &b| key(a).total_cmp(&key(b)));
+    if let Some(l) = limit.binding {
+        limit.binding_motor = motor_over(l, limit.of(l))?;
+    }
+    Ok(limit)
 }
