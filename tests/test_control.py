@@ -187,9 +187,11 @@ def test_drive_model_errors(robot):
 @pytest.fixture(scope="module")
 def runs_4hz(robot) -> dict[str, pmc.SimulationResult]:
     cycle = pmc.adept_cycle(4.0, samples=1001)
+    # The paper's comparison at 4 Hz, beyond the motors' peak torque: unclipped (saturated, the
+    # loop falls behind and the run diverges).
     return {
-        "lqr": robot.simulate(cycle, controller="lqr"),
-        "pid": robot.simulate(cycle, controller="pid"),
+        "lqr": robot.simulate(cycle, controller="lqr", saturate=False),
+        "pid": robot.simulate(cycle, controller="pid", saturate=False),
     }
 
 
@@ -247,9 +249,11 @@ def test_simulation_options_and_errors(robot):
     assert len(quiet) == 0 and quiet.t.shape == (0,)
     loud = robot.simulate(cycle, controller="lqr", cycles=1)
     assert quiet.summary["max_torque"].tolist() == loud.summary["max_torque"].tolist()
-    # Just above the peak-torque limit (3.53 Hz): saturation clips, the loop still tracks.
-    sat = robot.simulate(pmc.adept_cycle(3.6), controller="lqr", cycles=1, saturate=True)
-    assert np.abs(sat.tau).max() <= robot.motor_peak_torque + 1e-12
+    # Just above the peak-torque limit (3.53 Hz): saturation (the default) clips, the loop still
+    # tracks.
+    sat = robot.simulate(pmc.adept_cycle(3.6), controller="lqr", cycles=1)
+    assert sat.summary["saturate"]
+    assert np.abs(sat.tau).max() <= robot.motor_peak_torque
     assert sat.summary["torque_limit_fraction"] > 0
     enc = robot.simulate(cycle, controller="pid", feed_forward=True, cycles=1, encoder_counts=4096, substeps=2)
     assert np.abs(enc.tau_ff).max() > 0 and np.isfinite(enc.tau).all()
@@ -267,16 +271,19 @@ def test_simulation_options_and_errors(robot):
 
 
 def test_sweep_runs_the_same_code_as_simulate(robot):
-    points = robot.sweep([1.0, 4.0], schedule="auto", cycles=1)
+    # At 4 Hz the cycle is beyond the motors' peak torque: compared unclipped, as in the paper.
+    points = robot.sweep([1.0, 4.0], schedule="auto", cycles=1, saturate=False)
     assert [(p["frequency"], p["config"]) for p in points] == [
         (f, c) for f in (1.0, 4.0) for c in ("PID", "PID + VS", "LQR", "LQR + VS")
     ]
     assert all(p["error"] is None and p["summary"] is not None for p in points)
     by = {(p["frequency"], p["config"]): p["summary"] for p in points}
     cycle = pmc.adept_cycle(4.0, samples=1001)
-    lqr = robot.simulate(cycle, controller="lqr", cycles=1, record=False).summary
+    lqr = robot.simulate(cycle, controller="lqr", cycles=1, record=False, saturate=False).summary
     np.testing.assert_array_equal(by[(4.0, "LQR")]["max_torque"], lqr["max_torque"])
-    vs = robot.simulate(robot.schedule(cycle, method="auto").trajectory, controller="pid", cycles=1, record=False).summary
+    vs = robot.simulate(
+        robot.schedule(cycle, method="auto").trajectory, controller="pid", cycles=1, record=False, saturate=False
+    ).summary
     np.testing.assert_array_equal(by[(4.0, "PID + VS")]["max_torque"], vs["max_torque"])
     # The paper's shape (Fig. 8): scheduling lowers the torque at 4 Hz.
     assert max(by[(4.0, "LQR + VS")]["max_torque"]) < max(by[(4.0, "LQR")]["max_torque"])

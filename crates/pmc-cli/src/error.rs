@@ -69,6 +69,14 @@ pub enum CliError {
     /// Writing the MCAP trace failed.
     #[error("MCAP: {0}")]
     Mcap(#[from] mcap::McapError),
+    /// `--strict` (or `output.strict`) and some motor exceeds a limit; the outputs are written.
+    #[error("limits exceeded (strict): {worst}{}", if *.more > 0 { format!(" (and {} more)", .more) } else { String::new() })]
+    LimitsExceeded {
+        /// The first violation, with the section it is from.
+        worst: String,
+        /// How many more there are.
+        more: usize,
+    },
 }
 
 impl CliError {

@@ -97,6 +97,11 @@ struct OutputArgs {
     /// Print the summary as one JSON object on stdout instead of a table.
     #[arg(long)]
     json: bool,
+    /// Exit non-zero, after writing the outputs, if any motor exceeds its peak torque, maximum
+    /// speed or rated RMS torque (in the torque check and the closed-loop run; for `simulate`,
+    /// the closed-loop run). The scenario key is output.strict.
+    #[arg(long)]
+    strict: bool,
 }
 
 #[derive(Args)]
@@ -162,6 +167,10 @@ struct SimulateArgs {
     /// Add the inverse-dynamics feed-forward (default: on for lqr, off for pid).
     #[arg(long)]
     feed_forward: bool,
+    /// Let the plant take any torque the controller commands (default: clipped at the motors'
+    /// peak torque, as a servo drive does).
+    #[arg(long)]
+    no_saturate: bool,
     /// Robot parameter TOML file (default: the built-in robot).
     #[arg(long)]
     robot: Option<PathBuf>,
@@ -186,6 +195,10 @@ struct SweepArgs {
     /// Controller sample rate of every configuration (Hz; default 10000).
     #[arg(long)]
     sample_rate: Option<f64>,
+    /// Let the plant take any torque the controllers command (default: clipped at the motors'
+    /// peak torque; runs that then fall behind are reported as failed).
+    #[arg(long)]
+    no_saturate: bool,
     /// Robot parameter TOML file (default: the built-in robot).
     #[arg(long)]
     robot: Option<PathBuf>,
@@ -275,6 +288,7 @@ fn main() -> ExitCode {
 }
 
 /// How to print the result.
+#[derive(Clone, Copy)]
 enum Print {
     Full,
     Torques,
@@ -286,21 +300,21 @@ fn execute(command: Command) -> Result<(), CliError> {
     let (mut scenario, out, json, origin, style) = match command {
         Command::Run { scenario, output } => {
             let origin = scenario.display().to_string();
+            let mut s = Scenario::from_file(&scenario)?;
+            s.output.strict |= output.strict;
+            (s, output.out, output.json, origin, Print::Full)
+        }
+        Command::Cycle { cycle, output } => {
+            let mut s = cycle.scenario();
+            s.output.strict = output.strict;
             (
-                Scenario::from_file(&scenario)?,
+                s,
                 output.out,
                 output.json,
-                origin,
+                "pmc cycle".to_string(),
                 Print::Full,
             )
         }
-        Command::Cycle { cycle, output } => (
-            cycle.scenario(),
-            output.out,
-            output.json,
-            "pmc cycle".to_string(),
-            Print::Full,
-        ),
         Command::Torques {
             cycle,
             coulomb,
@@ -308,6 +322,7 @@ fn execute(command: Command) -> Result<(), CliError> {
         } => {
             let mut s = cycle.scenario();
             s.dynamics.coulomb = coulomb;
+            s.output.strict = output.strict;
             (
                 s,
                 output.out,
@@ -342,8 +357,10 @@ fn execute(command: Command) -> Result<(), CliError> {
             s.controller = Some(c);
             s.simulation = Some(SimulationSettings {
                 cycles: a.cycles.unwrap_or(SimulationSettings::default().cycles),
+                saturate: !a.no_saturate,
                 ..SimulationSettings::default()
             });
+            s.output.strict = a.output.strict;
             (
                 s,
                 a.output.out,
@@ -372,6 +389,7 @@ fn execute(command: Command) -> Result<(), CliError> {
             s.sweep = Some(spec);
             s.simulation = Some(SimulationSettings {
                 cycles: a.cycles.unwrap_or(SimulationSettings::default().cycles),
+                saturate: !a.no_saturate,
                 ..SimulationSettings::default()
             });
             s.output.trace = false;
@@ -411,6 +429,23 @@ fn execute(command: Command) -> Result<(), CliError> {
         (false, Print::Sweep) => s.sweep_text(),
     };
     print(&text);
+    if scenario.output.strict {
+        // `pmc simulate` is about the closed-loop run; everything else counts every section.
+        let violations: Vec<(&str, pmc_dyn::Violation)> = match style {
+            Print::Simulate => s
+                .violations()
+                .into_iter()
+                .filter(|(section, _)| *section == "simulation")
+                .collect(),
+            _ => s.violations(),
+        };
+        if let Some((section, worst)) = violations.first() {
+            return Err(CliError::LimitsExceeded {
+                worst: format!("{worst} ({section})"),
+                more: violations.len() - 1,
+            });
+        }
+    }
     Ok(())
 }
 

@@ -387,6 +387,7 @@ pub fn run_with_progress(scenario: &Scenario, progress: &dyn Progress) -> Result
     summary.schedule = schedule_summary;
     summary.simulation = sim_report;
     summary.sweep = sweep_summary;
+    summary.update_limits();
 
     let out = &scenario.output;
     let mut files: Vec<(PathBuf, Vec<u8>)> = Vec::new();

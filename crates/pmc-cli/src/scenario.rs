@@ -45,6 +45,7 @@
 //! decimate = 10             # optional: every 10th control period in the /sim channels
 //! sweep_json = "sweep.json" # default; written when [sweep] is present
 //! sweep_csv = "sweep.csv"   # optional: the sweep as CSV, one row per point
+//! strict = false            # exit non-zero (after writing the outputs) if a motor exceeds a limit
 //! ```
 //!
 //! With `[schedule]`, every downstream output (motor trajectory, torques, simulation) is for the
@@ -607,6 +608,11 @@ pub struct OutputSpec {
     /// File name inside `dir` for the sweep as CSV (one row per point), if wanted.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sweep_csv: Option<String>,
+    /// Fail the run (non-zero exit, after writing the outputs) if any motor exceeds its peak
+    /// torque, maximum speed or rated RMS torque in the torque check or the closed-loop run
+    /// (`pmc --strict` does the same).
+    #[serde(default)]
+    pub strict: bool,
 }
 
 fn yes() -> bool {
@@ -634,6 +640,7 @@ impl Default for OutputSpec {
             decimate: None,
             sweep_json: default_sweep_json(),
             sweep_csv: None,
+            strict: false,
         }
     }
 }
@@ -1306,9 +1313,16 @@ mod tests {
         assert!(s.controller.is_none());
         let s = Scenario::from_file(dir.join("simulate.toml")).unwrap();
         assert!(s.schedule.is_some());
-        // The example documents the defaults it shows.
+        // The example documents the defaults it shows, but for saturation, which it lifts to run
+        // the paper's 4 Hz case (over the motors' peak torque).
         assert_eq!(s.controller, Some(ControllerSettings::default()));
-        assert_eq!(s.simulation, Some(SimulationSettings::default()));
+        assert_eq!(
+            s.simulation,
+            Some(SimulationSettings {
+                saturate: false,
+                ..SimulationSettings::default()
+            })
+        );
     }
 
     #[test]

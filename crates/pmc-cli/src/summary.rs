@@ -14,8 +14,7 @@ use pmc_ctrl::sim::{
     ControllerKind, ControllerSettings, SimulationSettings, SimulationSummary, SweepConfig,
     SweepPoint,
 };
-use pmc_dyn::torques::FrequencyLimit;
-use pmc_dyn::{DynOptions, MotorCheck};
+use pmc_dyn::{DynOptions, FrequencyLimit, Limit, MotorCheck, Violation};
 use pmc_kin::timescale::GaussianRegion;
 use pmc_kin::{JointTrajectory, Joints, PmcParams};
 use serde::Serialize;
@@ -59,6 +58,10 @@ pub struct Summary {
     pub sweep: Option<SweepSummary>,
     /// Files written by the run.
     pub outputs: Vec<PathBuf>,
+    /// No motor over any limit, in the torque check (`dynamics`) nor in the closed-loop run
+    /// (`simulation`); each section lists its own `violations`. A sweep's points report theirs
+    /// but do not count here (a sweep is meant to go past the limits).
+    pub limits_ok: bool,
 }
 
 /// The reference trajectory.
@@ -154,21 +157,36 @@ pub struct DynamicsSummary {
     pub hardest_motor_t_s: f64,
     /// True if every motor stays within its peak torque, rated RMS torque and maximum speed.
     pub within_limits: bool,
+    /// The same as `within_limits`: `violations` is empty.
+    pub limits_ok: bool,
+    /// Every motor over a limit, worst first: `limit` (`peak_torque`, `speed`, `rms_torque`),
+    /// `motor` (0-3: 1L, 1R, 2L, 2R), `t` (s, of the largest excess; for the RMS torque, of the
+    /// motor's largest |tau|), `value` and `rating` (N m or rad/s), `ratio` (-).
+    pub violations: Vec<Violation>,
     /// The Adept-cycle frequencies at which the motors run out (`None` for a CSV trajectory or
     /// with `dynamics.frequency_limit = false`).
     pub frequency_limit: Option<FrequencyLimitSummary>,
 }
 
-/// The cycle frequencies at which the motors run out, found by scanning up to `f_max_hz` and
-/// bisecting to 1e-3 Hz; `None` where even `f_max_hz / 1024` is over the limit.
+/// The cycle frequencies at which the motors run out, per limit, found by scanning up to
+/// `f_max_hz` and bisecting to 1e-3 Hz; `None` where even `f_max_hz / 1024` is over the limit.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct FrequencyLimitSummary {
+    /// Highest frequency within every limit (Hz): the lowest of the three below.
+    pub highest_hz: Option<f64>,
+    /// The limit that sets `highest_hz` (`None` if no limit is reached up to `f_max_hz`).
+    pub binding: Option<Limit>,
+    /// The motor that first exceeds the binding limit.
+    pub binding_motor: Option<&'static str>,
     /// Highest frequency with every motor within its peak torque (Hz); `f_max_hz` if never
     /// reached.
     pub peak_torque_hz: Option<f64>,
     /// Highest frequency with every motor within its maximum speed (Hz); `f_max_hz` if never
     /// reached.
     pub speed_hz: Option<f64>,
+    /// Highest frequency with every motor's RMS torque over the cycle (run back to back) within
+    /// its rated torque, the thermal limit (Hz); `f_max_hz` if never reached.
+    pub rms_torque_hz: Option<f64>,
     /// The motor that exceeds its peak torque first (`None` if the limit is not in the range).
     pub first_motor: Option<&'static str>,
     /// Upper end of the search (Hz).
@@ -178,10 +196,15 @@ pub struct FrequencyLimitSummary {
 impl FrequencyLimitSummary {
     /// From the search's result and its upper end `f_max` (Hz).
     pub fn new(limit: &FrequencyLimit, f_max: f64) -> Self {
+        let name = |m: Option<usize>| m.and_then(|m| MOTORS.get(m).copied());
         FrequencyLimitSummary {
+            highest_hz: limit.frequency(),
+            binding: limit.binding,
+            binding_motor: name(limit.binding_motor),
             peak_torque_hz: limit.peak_torque_frequency,
             speed_hz: limit.speed_frequency,
-            first_motor: limit.first_motor.and_then(|m| MOTORS.get(m).copied()),
+            rms_torque_hz: limit.rms_torque_frequency,
+            first_motor: name(limit.first_motor),
             f_max_hz: f_max,
         }
     }
@@ -210,6 +233,8 @@ impl DynamicsSummary {
             hardest_motor: MOTORS[c.hardest_motor],
             hardest_motor_t_s: c.peak_torque_time[c.hardest_motor],
             within_limits: c.within_limits,
+            limits_ok: c.limits_ok(),
+            violations: c.violations(),
             frequency_limit,
         }
     }
@@ -237,6 +262,7 @@ impl Summary {
             })
             .collect();
         let max_speed = robot.motor.max_speed;
+        let dynamics = DynamicsSummary::new(trace, frequency_limit);
         let (worst_k, worst) = trace.condition.iter().copied().enumerate().fold(
             (0, f64::NEG_INFINITY),
             |m, (k, c)| if c > m.1 { (k, c) } else { m },
@@ -261,12 +287,33 @@ impl Summary {
                 worst,
                 t_s: trace.cartesian.t()[worst_k],
             },
-            dynamics: DynamicsSummary::new(trace, frequency_limit),
+            limits_ok: dynamics.limits_ok,
+            dynamics,
             schedule: None,
             simulation: None,
             sweep: None,
             outputs: Vec::new(),
         }
+    }
+
+    /// Every violation that the summary counts (`limits_ok`), with the section it is from
+    /// (`torque check` or `simulation`), worst first within each.
+    pub fn violations(&self) -> Vec<(&'static str, Violation)> {
+        let checks = self
+            .dynamics
+            .violations
+            .iter()
+            .map(|v| ("torque check", *v));
+        let sim = self
+            .simulation
+            .iter()
+            .flat_map(|s| s.summary.violations.iter().map(|v| ("simulation", *v)));
+        checks.chain(sim).collect()
+    }
+
+    /// Set `limits_ok` from the sections present (after adding `simulation`).
+    pub fn update_limits(&mut self) {
+        self.limits_ok = self.violations().is_empty();
     }
 
     /// The summary as one JSON object (pretty-printed, no trailing newline).
@@ -426,27 +473,17 @@ impl Summary {
     }
 }
 
-impl DynamicsSummary {
-    /// `all motors within limits`, or which motors exceed which limit.
-    fn limits_text(&self) -> String {
-        let mut over = Vec::new();
-        for (limit, ratio) in [
-            ("peak torque", &self.peak_torque_ratio),
-            ("rated RMS torque", &self.rms_torque_ratio),
-            ("max speed", &self.speed_ratio),
-        ] {
-            let motors: Vec<&str> = (0..4)
-                .filter(|&i| ratio[i] > 1.0)
-                .map(|i| motor_id(self.motors[i]))
-                .collect();
-            if !motors.is_empty() {
-                over.push(format!("{} over {limit}", motors.join(", ")));
+/// The `limits` lines of a text summary: `all motors within limits`, or `LIMITS EXCEEDED:` and
+/// the worst violation, then one line per further violation.
+fn write_violations(f: &mut dyn fmt::Write, violations: &[Violation]) -> fmt::Result {
+    match violations.split_first() {
+        None => writeln!(f, "{:<12}all motors within limits", "limits"),
+        Some((worst, rest)) => {
+            writeln!(f, "{:<12}LIMITS EXCEEDED: {worst}", "limits")?;
+            for v in rest {
+                writeln!(f, "{:<12}also {v}", "")?;
             }
-        }
-        if over.is_empty() {
-            "all motors within limits".into()
-        } else {
-            format!("EXCEEDED: {}", over.join("; "))
+            Ok(())
         }
     }
 }
@@ -520,35 +557,65 @@ impl fmt::Display for DynamicsSummary {
             100.0 * self.peak_torque_ratio[k],
             self.hardest_motor_t_s,
         )?;
-        writeln!(f, "{:<12}{}", "limits", self.limits_text())?;
+        write_violations(f, &self.violations)?;
         if let Some(l) = &self.frequency_limit {
-            writeln!(f, "{:<12}{}", "frequency", l)?;
+            write!(f, "{l}")?;
         }
         Ok(())
     }
 }
 
+impl FrequencyLimitSummary {
+    /// `3.533 Hz (motor 2L first)`, `not reached up to 20 Hz` or `exceeded even at 0.0195 Hz`.
+    fn limit_text(&self, hz: Option<f64>, motor: Option<&str>) -> String {
+        match (hz, motor) {
+            (Some(hz), _) if hz >= self.f_max_hz => format!("not reached up to {hz} Hz"),
+            (Some(hz), Some(m)) => format!("{hz:.3} Hz (motor {} first)", motor_id(m)),
+            (Some(hz), None) => format!("{hz:.3} Hz"),
+            (None, _) => format!("exceeded even at {:.4} Hz", self.f_max_hz / 1024.0),
+        }
+    }
+}
+
 impl fmt::Display for FrequencyLimitSummary {
-    /// E.g. `motors run out of peak torque at 3.412 Hz (motor 2L first); speed limit at 4.301 Hz`.
+    /// Two lines: the highest frequency within every limit and the limit that binds, then the
+    /// frequency of each limit.
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let lowest = self.f_max_hz / 1024.0;
-        match (self.peak_torque_hz, self.first_motor) {
-            (Some(hz), Some(m)) => write!(
+        match (self.binding, self.highest_hz) {
+            (Some(limit), Some(hz)) => writeln!(
                 f,
-                "motors run out of peak torque at {hz:.3} Hz (motor {} first)",
-                motor_id(m)
+                "{:<12}within every limit up to {hz:.3} Hz: {limit} binds{}",
+                "frequency",
+                self.binding_motor
+                    .map(|m| format!(" (motor {} first)", motor_id(m)))
+                    .unwrap_or_default()
             )?,
-            (Some(hz), None) => write!(
+            (Some(limit), None) => writeln!(
                 f,
-                "motors stay within peak torque up to {hz:.3} Hz (the search's f_max)"
+                "{:<12}{limit} exceeded even at {:.4} Hz",
+                "frequency",
+                self.f_max_hz / 1024.0
             )?,
-            (None, _) => write!(f, "motors exceed peak torque even at {lowest:.4} Hz")?,
+            (None, _) => writeln!(
+                f,
+                "{:<12}within every limit up to {} Hz (the search's f_max)",
+                "frequency", self.f_max_hz
+            )?,
         }
-        match self.speed_hz {
-            Some(hz) if hz < self.f_max_hz => write!(f, "; speed limit at {hz:.3} Hz"),
-            Some(hz) => write!(f, "; no speed limit up to {hz:.3} Hz"),
-            None => write!(f, "; speed limit exceeded even at {lowest:.4} Hz"),
-        }
+        let rms_motor = (self.binding == Some(Limit::RmsTorque))
+            .then_some(self.binding_motor)
+            .flatten();
+        let speed_motor = (self.binding == Some(Limit::Speed))
+            .then_some(self.binding_motor)
+            .flatten();
+        writeln!(
+            f,
+            "{:<12}peak torque {}; speed {}; RMS torque {} (to 1e-3 Hz)",
+            "",
+            self.limit_text(self.peak_torque_hz, self.first_motor),
+            self.limit_text(self.speed_hz, speed_motor),
+            self.limit_text(self.rms_torque_hz, rms_motor),
+        )
     }
 }
 
@@ -1088,11 +1155,13 @@ impl fmt::Display for SimulationReport {
         )?;
         writeln!(
             f,
-            "{:<12}{:.1} % of control periods over peak torque, {:.1} % over max speed",
-            "limits",
+            "{:<12}torque {} at the motors' peak torque; last cycle: {:.1} % of control periods commanded over peak torque, {:.1} % over max speed",
+            "saturation",
+            if s.saturate { "clipped" } else { "NOT clipped" },
             100.0 * s.torque_limit_fraction,
             100.0 * s.speed_limit_fraction
         )?;
+        write_violations(f, &s.violations)?;
         if s.controller == ControllerKind::Lqr {
             writeln!(
                 f,

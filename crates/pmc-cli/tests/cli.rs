@@ -113,8 +113,9 @@ fn torques_table_shows_torques_and_frequency_limit() {
         "of rated",
         "psi_2R",
         "hardest     motor ",
-        "motors run out of peak torque at ",
-        "speed limit at ",
+        "limits      all motors within limits",
+        "frequency   within every limit up to 2.783 Hz: RMS torque binds (motor 2L first)",
+        "peak torque 3.533 Hz (motor 2L first); speed 4.276 Hz; RMS torque 2.783 Hz",
         "wrote       out/trace.mcap",
     ] {
         assert!(text.contains(needle), "no {needle:?} in\n{text}");
@@ -540,5 +541,150 @@ fn bad_sections_and_diverging_runs_fail_in_one_line() {
         "{err}"
     );
     assert!(!dir.join("out").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `pmc` with `--strict`: the exit status and the stderr line.
+fn strict(cwd: &Path, args: &[&str]) -> (bool, String, String) {
+    let o = pmc(cwd, &[args, &["--strict"]].concat());
+    (
+        o.status.success(),
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn strict_fails_on_a_run_over_the_limits_and_passes_within() {
+    let dir = test_dir("strict");
+    // The torque check at 3 Hz: within peak torque and speed, 2L (and 1L, 1R) over the rated
+    // RMS torque.
+    let (ok, out, err) = strict(
+        &dir,
+        &["torques", "--frequency", "3", "--out", "o3", "--json"],
+    );
+    assert!(!ok, "{err}");
+    assert!(
+        err.starts_with("error: limits exceeded (strict): 2L RMS torque ")
+            && err.contains("(torque check)"),
+        "{err}"
+    );
+    assert_eq!(err.lines().count(), 1, "{err}");
+    // The outputs are written before the failure.
+    assert!(dir.join("o3/trace.mcap").is_file());
+    let j: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(j["limits_ok"], false);
+    assert_eq!(j["dynamics"]["limits_ok"], false);
+    let v = j["dynamics"]["violations"].as_array().unwrap();
+    assert_eq!(v.len(), 3, "{v:?}");
+    assert!(v.iter().all(|x| x["limit"] == "rms_torque"), "{v:?}");
+    assert_eq!(v[0]["motor"], 2);
+    assert!(v[0]["ratio"].as_f64().unwrap() > 1.0);
+    assert_eq!(j["dynamics"]["frequency_limit"]["binding"], "rms_torque");
+    assert_eq!(j["dynamics"]["frequency_limit"]["binding_motor"], "psi_2L");
+    // The same check in text, and without --strict the exit is 0.
+    let text = stdout(&pmc(&dir, &["torques", "--frequency", "3", "--out", "o3"]));
+    assert!(
+        text.contains("limits      LIMITS EXCEEDED: 2L RMS torque 1.476 N m > 1.270 N m (116 %)"),
+        "{text}"
+    );
+
+    // The closed loop at 4 Hz, scheduled, unclipped: commanded over peak torque, over speed and
+    // over rated RMS torque.
+    let sim = [
+        "simulate",
+        "--frequency",
+        "4",
+        "--controller",
+        "lqr",
+        "--schedule",
+        "auto",
+        "--no-saturate",
+        "--cycles",
+        "1",
+        "--out",
+        "o4",
+    ];
+    let (ok, out, err) = strict(&dir, &[&sim[..], &["--json"]].concat());
+    assert!(
+        !ok && err.starts_with("error: limits exceeded (strict): "),
+        "{err}"
+    );
+    assert!(
+        err.contains("(simulation)") && err.contains("more)"),
+        "{err}"
+    );
+    let j: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(
+        (&j["saturate"], &j["limits_ok"]),
+        (&serde_json::json!(false), &serde_json::json!(false))
+    );
+    let v = j["violations"].as_array().unwrap();
+    let has =
+        |limit: &str, motor: u64| v.iter().any(|x| x["limit"] == limit && x["motor"] == motor);
+    assert!(
+        has("peak_torque", 2) && has("speed", 2) && has("rms_torque", 2),
+        "{v:?}"
+    );
+    // The worst violation is named first, with its motor and limit.
+    let first = &v[0];
+    let ids = ["1L", "1R", "2L", "2R"];
+    let name = ids[first["motor"].as_u64().unwrap() as usize];
+    let limit = match first["limit"].as_str().unwrap() {
+        "peak_torque" => "peak torque",
+        "speed" => "speed",
+        _ => "RMS torque",
+    };
+    assert!(
+        err.contains(&format!("strict): {name} {limit} ")),
+        "{err} vs {first}"
+    );
+    let text = stdout(&pmc(&dir, &sim));
+    assert!(text.contains("limits      LIMITS EXCEEDED: "), "{text}");
+    assert!(text.contains("torque NOT clipped"), "{text}");
+    assert!(text.contains("also 2L peak torque "), "{text}");
+
+    // At 1 Hz everything is within limits: --strict passes.
+    let (ok, out, err) = strict(
+        &dir,
+        &[
+            "simulate",
+            "--frequency",
+            "1",
+            "--controller",
+            "lqr",
+            "--schedule",
+            "auto",
+            "--cycles",
+            "1",
+            "--out",
+            "o1",
+        ],
+    );
+    assert!(ok, "{err}");
+    assert!(
+        out.contains("limits      all motors within limits") && out.contains("torque clipped"),
+        "{out}"
+    );
+    let (ok, _, err) = strict(&dir, &["torques", "--frequency", "1", "--out", "o1"]);
+    assert!(ok, "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn strict_is_a_scenario_key() {
+    let dir = test_dir("strict_key");
+    let scenario = dir.join("s.toml");
+    let body = "[trajectory]\nkind = \"adept\"\nfrequency = 3\nsamples = 201\n[dynamics]\nfrequency_limit = false\n[output]\ndir = \"o\"\nstrict = true\n";
+    std::fs::write(&scenario, body).unwrap();
+    let o = pmc(&dir, &["run", "s.toml"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("limits exceeded (strict): 2L RMS torque"),
+        "{err}"
+    );
+    assert!(dir.join("o/trace.mcap").is_file());
+    std::fs::write(&scenario, body.replace("frequency = 3", "frequency = 1")).unwrap();
+    assert!(pmc(&dir, &["run", "s.toml"]).status.success());
     let _ = std::fs::remove_dir_all(&dir);
 }

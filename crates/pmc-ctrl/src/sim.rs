@@ -15,9 +15,14 @@
 //!    `v = tau - tau_d`), which the feed-forward makes accurate, rather than on the drive model
 //!    alone, whose mismatch with the coupled robot would bias the speed estimate; PID: `tau = PID(psi_ref - psi_m, psi_d_ref - psi_d_m) (+ tau_d)` with the speed
 //!    from the encoder's backward difference, as a servo drive measures it;
-//! 4. optionally saturate at the motors' peak torque; hold over `[t_k, t_k + h]`;
+//! 4. saturate at the motors' peak torque (unless `saturate = false`); hold over `[t_k, t_k + h]`;
 //! 5. integrate the plant by `substeps` RK4 steps; the first stage reuses the configuration
 //!    (forward kinematics) that also gives the gripper's tracking error.
+//!
+//! The limits are checked on what the controller commands and applies at its rate: the commanded
+//! torque (before saturation) against the peak torque and the plant's speed against the maximum
+//! speed at every control instant of the run, the RMS of the applied torque over the last cycle
+//! against the rated torque ([`SimulationSummary::violations`]).
 //!
 //! A run whose motor-angle error exceeds `max_tracking_error`, that leaves the workspace, or
 //! produces a non-finite value stops with [`DynError::Diverged`] (time and state), wrapped in
@@ -27,7 +32,7 @@ use nalgebra::Vector4;
 use serde::{Deserialize, Serialize};
 
 use pmc_dyn::simulate::{split, state, State};
-use pmc_dyn::{rk4_step, rk4_step_from, DynError, Dynamics};
+use pmc_dyn::{rk4_step, rk4_step_from, sort_violations, DynError, Dynamics, Limit, Violation};
 use pmc_kin::{CartesianTrajectory, Joints, KinError, PmcParams, Pose};
 
 use crate::drive::{DriveModels, DriveOptions};
@@ -159,7 +164,8 @@ pub struct SimulationSettings {
     pub substeps: usize,
     /// Encoder resolution (counts per motor turn); `None` for ideal angles.
     pub encoder_counts: Option<u32>,
-    /// Saturate the applied torque at the motors' peak torque.
+    /// Saturate the applied torque at the motors' peak torque (default true, as a servo drive
+    /// does; false lets the plant take any torque the controller commands).
     pub saturate: bool,
     /// Initial motor-angle error (rad), added to the reference's start.
     pub initial_error: [f64; 4],
@@ -178,7 +184,7 @@ impl Default for SimulationSettings {
             cycles: 3,
             substeps: 1,
             encoder_counts: None,
-            saturate: false,
+            saturate: true,
             initial_error: [0.0; 4],
             max_tracking_error: 0.5,
             continuous_feed_forward: false,
@@ -283,8 +289,10 @@ pub struct SimulationHistory {
     pub psi_ref: Vec<Joints>,
     /// Feed-forward torque (N m).
     pub tau_ff: Vec<Joints>,
-    /// Feedback torque (N m).
+    /// Feedback torque, applied minus feed-forward (N m).
     pub tau_fb: Vec<Joints>,
+    /// Commanded torque, before saturation (N m).
+    pub tau_commanded: Vec<Joints>,
     /// Applied torque after saturation (N m).
     pub tau: Vec<Joints>,
     /// Observer estimate of `sigma_v` (m/s; LQR only, else zeros).
@@ -311,6 +319,7 @@ impl SimulationHistory {
             psi_ref: Vec::with_capacity(n),
             tau_ff: Vec::with_capacity(n),
             tau_fb: Vec::with_capacity(n),
+            tau_commanded: Vec::with_capacity(n),
             tau: Vec::with_capacity(n),
             sigma_v_hat: Vec::with_capacity(n),
             sigma_v: Vec::with_capacity(n),
@@ -356,10 +365,19 @@ pub struct SimulationSummary {
     pub max_speed: [f64; 4],
     /// Tracking error at the gripper.
     pub tracking_error: TrackingError,
-    /// Fraction of control periods with some motor beyond its peak torque (before saturation).
+    /// Fraction of control periods with some motor commanded beyond its peak torque (before
+    /// saturation; last cycle).
     pub torque_limit_fraction: f64,
-    /// Fraction of control periods with some motor beyond its maximum speed.
+    /// Fraction of control periods with some motor beyond its maximum speed (last cycle).
     pub speed_limit_fraction: f64,
+    /// Whether the applied torque was clipped at the motors' peak torque.
+    pub saturate: bool,
+    /// No motor over any limit (`violations` is empty).
+    pub limits_ok: bool,
+    /// Every motor over a limit, worst first: the commanded torque (before saturation) over the
+    /// peak torque and the speed over the maximum speed at any control instant of the run; the
+    /// RMS of the applied torque over the last cycle over the rated torque.
+    pub violations: Vec<Violation>,
     /// Largest observer error `|sigma_v_hat - sigma_v|` (m/s; LQR only).
     pub observer_error_max: f64,
     /// Closed-loop poles of the LQR design (1/s, `[re, im]`), or the PID's placed pole.
@@ -485,6 +503,8 @@ pub fn simulate(
     let mut tau_d_prev = r0.tau_d;
     let mut psi_m_prev = measure(&psi0);
     let mut stats = Stats::default();
+    let mut peaks = RunPeaks::default();
+    let mut clipped_periods = 0_usize;
     for k in 0..steps {
         let t = k as f64 * h;
         let (psi, psi_d) = split(&x);
@@ -499,8 +519,17 @@ pub fn simulate(
         };
         let err = (r.psi - psi).amax();
         if !(err <= settings.max_tracking_error) {
+            let clipped = if clipped_periods > 0 {
+                format!(
+                    ", with the torque clipped at the motors' {} N m peak torque in {:.1} % of the control periods so far (the motors cannot follow; saturate = false lifts the clip)",
+                    motor.peak_torque,
+                    100.0 * clipped_periods as f64 / k as f64
+                )
+            } else {
+                String::new()
+            };
             return Err(diverged(format!(
-                "motor-angle error {err:.4} rad exceeds {} rad",
+                "motor-angle error {err:.4} rad exceeds {} rad{clipped}",
                 settings.max_tracking_error
             )));
         }
@@ -536,6 +565,10 @@ pub fn simulate(
             }
         };
         let over_torque = tau.iter().any(|v| v.abs() > motor.peak_torque);
+        let tau_commanded = tau;
+        if settings.saturate && over_torque {
+            clipped_periods += 1;
+        }
         if settings.saturate {
             tau = tau.map(|v| v.clamp(-motor.peak_torque, motor.peak_torque));
         }
@@ -552,7 +585,9 @@ pub fn simulate(
         let dx = cfg.pose - r.x;
         let pos_mm = 1e3 * dx.fixed_rows::<3>(0).norm();
         let ori_deg = dx[3].abs().to_degrees();
+        peaks.add(t, &tau_commanded, &psi_d);
         if k >= steady_from {
+            stats.add_peak_time(t, &tau);
             stats.add(
                 &tau,
                 &psi_d,
@@ -579,6 +614,7 @@ pub fn simulate(
             hist.psi_ref.push(r.psi);
             hist.tau_ff.push(ff);
             hist.tau_fb.push(tau - ff);
+            hist.tau_commanded.push(tau_commanded);
             hist.tau.push(tau);
             hist.sigma_v_hat.push(sv_hat);
             hist.position_error_mm.push(pos_mm);
@@ -618,13 +654,41 @@ pub fn simulate(
         tau_d_prev = r.tau_d;
     }
     let n = stats.count.max(1) as f64;
+    let rms_torque: [f64; 4] = (stats.sq_tau / n).map(f64::sqrt).into();
+    let mut violations = Vec::new();
+    for m in 0..4 {
+        let checks = [
+            (
+                Limit::PeakTorque,
+                peaks.torque_time[m],
+                peaks.torque[m],
+                motor.peak_torque,
+            ),
+            (
+                Limit::Speed,
+                peaks.speed_time[m],
+                peaks.speed[m],
+                motor.max_speed,
+            ),
+            (
+                Limit::RmsTorque,
+                stats.max_tau_time[m],
+                rms_torque[m],
+                motor.rated_torque,
+            ),
+        ];
+        for (limit, t, value, rating) in checks {
+            violations.extend(Violation::check(limit, m, t, value, rating));
+        }
+    }
+    sort_violations(&mut violations);
     let summary = SimulationSummary {
         controller: controller.kind,
         sample_rate: fs,
         cycle_time: period,
         cycles: settings.cycles,
         max_torque: stats.max_tau.into(),
-        rms_torque: (stats.sq_tau / n).map(f64::sqrt).into(),
+        rms_torque,
         max_speed: stats.max_speed.into(),
         tracking_error: TrackingError {
             position_max_mm: stats.pos_max,
@@ -635,6 +699,9 @@ pub fn simulate(
         },
         torque_limit_fraction: stats.over_torque as f64 / n,
         speed_limit_fraction: stats.over_speed as f64 / n,
+        saturate: settings.saturate,
+        limits_ok: violations.is_empty(),
+        violations,
         observer_error_max: stats.observer,
         closed_loop_poles: poles,
     };
@@ -644,10 +711,37 @@ pub fn simulate(
     })
 }
 
+/// Per motor over the whole run: the largest commanded `|tau|` (N m) and `|psi_d|` (rad/s) and
+/// the time of each (s, first occurrence).
+#[derive(Default)]
+struct RunPeaks {
+    torque: [f64; 4],
+    torque_time: [f64; 4],
+    speed: [f64; 4],
+    speed_time: [f64; 4],
+}
+
+impl RunPeaks {
+    fn add(&mut self, t: f64, tau_commanded: &Joints, psi_d: &Joints) {
+        for m in 0..4 {
+            if tau_commanded[m].abs() > self.torque[m] {
+                self.torque[m] = tau_commanded[m].abs();
+                self.torque_time[m] = t;
+            }
+            if psi_d[m].abs() > self.speed[m] {
+                self.speed[m] = psi_d[m].abs();
+                self.speed_time[m] = t;
+            }
+        }
+    }
+}
+
 #[derive(Default)]
 struct Stats {
     count: usize,
     max_tau: Joints,
+    /// Time of each motor's largest applied `|tau|` (s).
+    max_tau_time: [f64; 4],
     sq_tau: Joints,
     max_speed: Joints,
     joint_max: Joints,
@@ -661,6 +755,15 @@ struct Stats {
 }
 
 impl Stats {
+    /// Note the time of a new largest applied `|tau|` (before [`Stats::add`] takes it in).
+    fn add_peak_time(&mut self, t: f64, tau: &Joints) {
+        for m in 0..4 {
+            if tau[m].abs() > self.max_tau[m] {
+                self.max_tau_time[m] = t;
+            }
+        }
+    }
+
     #[allow(clippy::too_many_arguments)]
     fn add(
         &mut self,

@@ -20,7 +20,7 @@ use pmc_kin::AdeptCycle;
 use crate::convert::{
     float_array, rows_property, shape_str, value_error, vector_property, OrValueError,
 };
-use crate::dynamics::{dynamics, motors, positive, sample_count};
+use crate::dynamics::{dynamics, motors, positive, sample_count, violations_list};
 use crate::robot::Robot;
 use crate::trajectory::CartesianTrajectory;
 
@@ -309,6 +309,9 @@ fn summary_dict<'py>(py: Python<'py>, s: &SimulationSummary) -> PyResult<Bound<'
     d.set_item("tracking_error", te)?;
     d.set_item("torque_limit_fraction", s.torque_limit_fraction)?;
     d.set_item("speed_limit_fraction", s.speed_limit_fraction)?;
+    d.set_item("saturate", s.saturate)?;
+    d.set_item("limits_ok", s.limits_ok)?;
+    d.set_item("violations", violations_list(py, &s.violations)?)?;
     d.set_item("observer_error_max", s.observer_error_max)?;
     d.set_item(
         "closed_loop_poles",
@@ -355,6 +358,11 @@ impl SimulationResult {
     fn tau<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
         rows_property(py, &self.inner.history.tau)
     }
+    /// numpy.ndarray, shape (N, 4): Commanded torque, before saturation (N m).
+    #[getter]
+    fn tau_commanded<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        rows_property(py, &self.inner.history.tau_commanded)
+    }
     /// numpy.ndarray, shape (N, 4): Feed-forward torque (N m; zeros without feed-forward).
     #[getter]
     fn tau_ff<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
@@ -399,9 +407,15 @@ impl SimulationResult {
     /// ``cycle_time`` (s), ``cycles``; ``max_torque``, ``rms_torque`` (N m), ``max_speed``
     /// (rad/s), (4,) arrays; ``tracking_error`` (dict: ``position_max_mm``, ``position_rms_mm``,
     /// ``orientation_max_deg``, ``orientation_rms_deg``, ``joint_max_rad`` (4,));
-    /// ``torque_limit_fraction``, ``speed_limit_fraction`` (fractions of control periods beyond
-    /// the motor's peak torque or maximum speed); ``observer_error_max`` (m/s);
-    /// ``closed_loop_poles`` (complex array, 1/s).
+    /// ``torque_limit_fraction``, ``speed_limit_fraction`` (fractions of control periods with a
+    /// motor commanded beyond its peak torque or beyond its maximum speed); ``saturate`` (bool,
+    /// whether the torque was clipped at the peak torque); ``limits_ok`` (bool) and
+    /// ``violations`` (list of dicts, worst first, keys as in the JSON output: ``limit``
+    /// (``peak_torque``, ``speed``, ``rms_torque``), ``motor`` (0-3), ``t`` (s), ``value``,
+    /// ``rating`` (N m or rad/s), ``ratio``): the commanded torque before saturation over the
+    /// peak torque and the speed over the maximum speed at any control instant of the run, the
+    /// RMS of the applied torque over the last cycle over the rated torque;
+    /// ``observer_error_max`` (m/s); ``closed_loop_poles`` (complex array, 1/s).
     #[getter]
     fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         summary_dict(py, &self.inner.summary)
@@ -566,8 +580,9 @@ impl Robot {
     ///     Cycles to run; the summary is of the last.
     /// substeps : int, default 1
     ///     RK4 steps per control period.
-    /// saturate : bool, default False
-    ///     Clip the torque at the motors' peak torque.
+    /// saturate : bool, default True
+    ///     Clip the applied torque at the motors' peak torque, as a servo drive does; False lets
+    ///     the plant take any torque the controller commands.
     /// encoder_counts : int, optional
     ///     Quantise the measured angles to this many counts per turn (default ideal).
     /// record : bool, default True
@@ -583,7 +598,7 @@ impl Robot {
     /// ------
     /// ValueError
     ///     Invalid settings, a reference out of reach, or a diverging run (time and state).
-    #[pyo3(signature = (reference, controller = "lqr", feed_forward = None, sample_rate = 10000.0, cycles = 3, substeps = 1, saturate = false, encoder_counts = None, record = true, coulomb = false))]
+    #[pyo3(signature = (reference, controller = "lqr", feed_forward = None, sample_rate = 10000.0, cycles = 3, substeps = 1, saturate = true, encoder_counts = None, record = true, coulomb = false))]
     #[allow(clippy::too_many_arguments)]
     fn simulate(
         &self,
@@ -646,6 +661,9 @@ impl Robot {
     ///     Controller rate (Hz) of every configuration.
     /// coulomb : bool, default False
     ///     Coulomb friction at the motors.
+    /// saturate : bool, default True
+    ///     Clip the applied torque at the motors' peak torque (a run that then falls behind is
+    ///     reported as failed).
     ///
     /// Returns
     /// -------
@@ -658,7 +676,7 @@ impl Robot {
     /// ValueError
     ///     Unknown method, non-positive frequencies, invalid settings. A failing run is reported
     ///     in its entry, not raised.
-    #[pyo3(signature = (frequencies, schedule = "auto", samples = 1001, cycles = 3, sample_rate = 10000.0, coulomb = false))]
+    #[pyo3(signature = (frequencies, schedule = "auto", samples = 1001, cycles = 3, sample_rate = 10000.0, coulomb = false, saturate = true))]
     #[allow(clippy::too_many_arguments)]
     fn sweep<'py>(
         &self,
@@ -669,6 +687,7 @@ impl Robot {
         cycles: usize,
         sample_rate: f64,
         coulomb: bool,
+        saturate: bool,
     ) -> PyResult<Bound<'py, PyList>> {
         let freqs = crate::convert::extract_vector(frequencies, "frequencies")?;
         for (k, &f) in freqs.iter().enumerate() {
@@ -689,6 +708,7 @@ impl Robot {
             .collect();
         let settings = SimulationSettings {
             cycles,
+            saturate,
             ..SimulationSettings::default()
         };
         let model = dynamics(self, coulomb);

@@ -6,10 +6,11 @@
 
 use numpy::PyArray1;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyList};
 
 use pmc_dyn::{
-    adept_frequency_limit, torque_trajectory, DynOptions, Dynamics, MotorCheck, TorqueBreakdown,
+    adept_frequency_limit, torque_trajectory, DynOptions, Dynamics, Limit, MotorCheck,
+    TorqueBreakdown, Violation,
 };
 use pmc_kin::{AdeptCycle, Joints};
 
@@ -115,6 +116,36 @@ pub(crate) fn positive(key: &str, value: f64) -> PyResult<f64> {
     }
 }
 
+/// Violations as a list of dicts with the keys of the JSON output: ``limit`` (``peak_torque``,
+/// ``speed``, ``rms_torque``), ``motor`` (0-3), ``t`` (s), ``value``, ``rating`` (N m or rad/s),
+/// ``ratio``.
+pub(crate) fn violations_list<'py>(
+    py: Python<'py>,
+    violations: &[Violation],
+) -> PyResult<Bound<'py, PyList>> {
+    let list = PyList::empty(py);
+    for v in violations {
+        let d = PyDict::new(py);
+        d.set_item("limit", limit_name(v.limit))?;
+        d.set_item("motor", v.motor)?;
+        d.set_item("t", v.t)?;
+        d.set_item("value", v.value)?;
+        d.set_item("rating", v.rating)?;
+        d.set_item("ratio", v.ratio)?;
+        list.append(d)?;
+    }
+    Ok(list)
+}
+
+/// A limit's name as in the JSON output: ``peak_torque``, ``speed``, ``rms_torque``.
+fn limit_name(limit: Limit) -> &'static str {
+    match limit {
+        Limit::PeakTorque => "peak_torque",
+        Limit::Speed => "speed",
+        Limit::RmsTorque => "rms_torque",
+    }
+}
+
 /// A `MotorCheck` as a dict.
 fn motor_check_dict<'py>(py: Python<'py>, c: &MotorCheck) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
@@ -129,6 +160,8 @@ fn motor_check_dict<'py>(py: Python<'py>, c: &MotorCheck) -> PyResult<Bound<'py,
     d.set_item("ratios", ratios)?;
     d.set_item("hardest_motor", c.hardest_motor)?;
     d.set_item("within_limits", c.within_limits)?;
+    d.set_item("limits_ok", c.limits_ok())?;
+    d.set_item("violations", violations_list(py, &c.violations())?)?;
     Ok(d)
 }
 
@@ -283,7 +316,10 @@ impl Robot {
     ///     (rad/s): arrays of shape (4,); ``ratios``: dict of (4,) arrays ``peak_torque`` (over
     ///     the peak rating), ``rms_torque`` (over the rated torque), ``speed`` (over the maximum
     ///     speed); ``hardest_motor`` (int, 0-3, highest peak-torque ratio); ``within_limits``
-    ///     (bool, every ratio <= 1).
+    ///     (bool, every ratio <= 1); ``limits_ok`` (the same) and ``violations`` (list of dicts,
+    ///     worst first: ``limit`` (``peak_torque``, ``speed``, ``rms_torque``), ``motor`` (0-3),
+    ///     ``t`` (s, of the largest excess; for the RMS torque, of the motor's largest |tau|),
+    ///     ``value``, ``rating`` (N m or rad/s), ``ratio``).
     ///
     /// Raises
     /// ------
@@ -323,9 +359,11 @@ impl Robot {
         )
     }
 
-    /// The Adept-cycle frequencies at which the motors run out: the highest frequency with every
-    /// motor within its peak torque, and the highest within its maximum speed (geometric scan up
-    /// to ``f_max``, then bisection to 1e-3 Hz), as ``pmc``'s command line reports them.
+    /// The Adept-cycle frequencies at which the motors run out, per limit: the highest frequency
+    /// with every motor within its peak torque, within its maximum speed, and with its RMS torque
+    /// over the cycle (run back to back) within its rated torque, the thermal limit (geometric
+    /// scan up to ``f_max``, then bisection to 1e-3 Hz), and which limit binds, as ``pmc``'s
+    /// command line reports them.
     ///
     /// Parameters
     /// ----------
@@ -339,9 +377,13 @@ impl Robot {
     /// Returns
     /// -------
     /// dict
-    ///     ``peak_torque_frequency`` and ``speed_frequency`` (Hz; ``f_max`` if the limit is never
-    ///     reached, None if it is exceeded even at ``f_max / 1024``), ``first_motor`` (int 0-3,
-    ///     the motor that first exceeds its peak torque, or None).
+    ///     ``peak_torque_frequency``, ``speed_frequency`` and ``rms_torque_frequency`` (Hz;
+    ///     ``f_max`` if the limit is never reached, None if it is exceeded even at
+    ///     ``f_max / 1024``); ``frequency`` (Hz, the lowest of the three: within every limit);
+    ///     ``binding`` (``peak_torque``, ``speed`` or ``rms_torque``, the limit with the lowest
+    ///     frequency; None if none is reached up to ``f_max``) and ``binding_motor`` (int 0-3, the
+    ///     motor that first exceeds it); ``first_motor`` (int 0-3, the motor that first exceeds
+    ///     its peak torque, or None).
     ///
     /// Raises
     /// ------
@@ -365,6 +407,10 @@ impl Robot {
         let d = PyDict::new(py);
         d.set_item("peak_torque_frequency", limit.peak_torque_frequency)?;
         d.set_item("speed_frequency", limit.speed_frequency)?;
+        d.set_item("rms_torque_frequency", limit.rms_torque_frequency)?;
+        d.set_item("frequency", limit.frequency())?;
+        d.set_item("binding", limit.binding.map(limit_name))?;
+        d.set_item("binding_motor", limit.binding_motor)?;
         d.set_item("first_motor", limit.first_motor)?;
         Ok(d)
     }

@@ -81,10 +81,13 @@ class Robot:
     ) -> dict[str, Any]:
         """Peak/RMS torque and peak speed against the motor data: ``peak_torque``,
         ``peak_torque_time``, ``rms_torque``, ``peak_speed``, ``ratios`` (dict), ``hardest_motor``,
-        ``within_limits``."""
+        ``within_limits``, ``limits_ok``, ``violations`` (list of dicts: ``limit, motor, t, value,
+        rating, ratio``)."""
     def frequency_limit(self, samples: int = 1001, f_max: float = 20.0, coulomb: bool = False) -> dict[str, Any]:
-        """Adept-cycle frequencies (Hz) at which the motors run out: ``peak_torque_frequency``,
-        ``speed_frequency``, ``first_motor``."""
+        """Adept-cycle frequencies (Hz) at which the motors run out, per limit:
+        ``peak_torque_frequency``, ``speed_frequency``, ``rms_torque_frequency`` (thermal: RMS over
+        rated torque); ``frequency`` (the lowest), ``binding`` (``"peak_torque" | "speed" |
+        "rms_torque"`` or None), ``binding_motor``, ``first_motor`` (peak torque)."""
     # Velocity scheduling (pmc-ctrl::schedule).
     def schedule(self, cycle: CartesianTrajectory, method: _Method = "auto", coulomb: bool = False, **settings: Any) -> Schedule:
         """Velocity scheduling at fixed cycle time; ``settings``: fields of ``ScheduleSettings``."""
@@ -115,7 +118,7 @@ class Robot:
         sample_rate: float = 10000.0,
         cycles: int = 3,
         substeps: int = 1,
-        saturate: bool = False,
+        saturate: bool = True,
         encoder_counts: int | None = None,
         record: bool = True,
         coulomb: bool = False,
@@ -129,6 +132,7 @@ class Robot:
         cycles: int = 3,
         sample_rate: float = 10000.0,
         coulomb: bool = False,
+        saturate: bool = True,
     ) -> list[dict[str, Any]]:
         """PID, PID + VS, LQR, LQR + VS at every frequency: ``frequency, config, summary, error``."""
 
@@ -317,6 +321,9 @@ class SimulationResult:
     def tau(self) -> _F64:
         """Applied torque (N m), (N, 4)."""
     @property
+    def tau_commanded(self) -> _F64:
+        """Commanded torque before saturation (N m), (N, 4)."""
+    @property
     def tau_ff(self) -> _F64:
         """Feed-forward torque (N m), (N, 4)."""
     @property
@@ -342,5 +349,6 @@ class SimulationResult:
         """Reference pose (m, rad), (N, 4)."""
     @property
     def summary(self) -> dict[str, Any]:
-        """Summary of the last cycle (see the docstring of the compiled class)."""
+        """Summary of the last cycle (see the docstring of the compiled class), with ``limits_ok``
+        and ``violations`` (list of dicts: ``limit, motor, t, value, rating, ratio``)."""
     def __len__(self) -> int: ...

@@ -136,7 +136,8 @@ def table1(out, plt, schedules):
 def figure8(robot, out, plt, frequencies, cycles):
     """Maximum actuator torque vs cycle frequency for PID, PID + VS, LQR, LQR + VS."""
     t0 = time.perf_counter()
-    points = robot.sweep(frequencies, schedule="auto", cycles=cycles)
+    # The paper's comparison goes past the motors' peak torque: the torque is not clipped.
+    points = robot.sweep(frequencies, schedule="auto", cycles=cycles, saturate=False)
     elapsed = time.perf_counter() - t0
     curves = {}
     for p in points:
@@ -161,10 +162,12 @@ def figure9(robot, out, plt, cycles):
     """Trajectory-tracking error at 4 Hz: PID, LQR, LQR with velocity scheduling."""
     cycle = pmc.adept_cycle(4.0, samples=1001)
     auto = robot.schedule(cycle, method="auto").trajectory
+    # At 4 Hz the cycle needs more than the motors' peak torque; the paper's comparison is
+    # unclipped (saturated, these runs fall behind and diverge).
     runs = {
-        "PID": robot.simulate(cycle, controller="pid", feed_forward=False, cycles=cycles),
-        "LQR": robot.simulate(cycle, controller="lqr", cycles=cycles),
-        "LQR + VS": robot.simulate(auto, controller="lqr", cycles=cycles),
+        "PID": robot.simulate(cycle, controller="pid", feed_forward=False, cycles=cycles, saturate=False),
+        "LQR": robot.simulate(cycle, controller="lqr", cycles=cycles, saturate=False),
+        "LQR + VS": robot.simulate(auto, controller="lqr", cycles=cycles, saturate=False),
     }
     fig, ax = plt.subplots(figsize=(7, 4))
     styles = {"PID": "k--", "LQR": "b-", "LQR + VS": "b-."}
@@ -184,7 +187,7 @@ def figure9(robot, out, plt, cycles):
     # torque that the zero-order hold lags behind.
     rate = 10_000.0
     fast = {
-        name: robot.simulate(traj, controller="lqr", sample_rate=4 * rate, cycles=cycles, record=False).summary[
+        name: robot.simulate(traj, controller="lqr", sample_rate=4 * rate, cycles=cycles, record=False, saturate=False).summary[
             "tracking_error"
         ]["position_max_mm"]
         for name, traj in (("LQR", cycle), ("LQR + VS", auto))
