@@ -91,5 +91,41 @@ fn bench_schedule(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench_schedule);
+/// `smooth`: the smooth re-timing alone (`smooth::smooth_retiming`, 1,000 B-spline
+/// coefficients, 2 collocation points per span, warm start on 250) on the path of a
+/// pre-evaluated 1,001-sample cycle, without and with a 20 N m/s torque-rate bound.
+fn bench_smooth(c: &mut Criterion) {
+    use pmc_ctrl::schedule::smooth::{smooth_retiming, PathCoefficients, SmoothSettings};
+    let mut g = c.benchmark_group("smooth");
+    g.sample_size(10)
+        .sampling_mode(SamplingMode::Flat)
+        .measurement_time(Duration::from_secs(10))
+        .warm_up_time(Duration::from_millis(500));
+    let (dynamics, motor, traj) = setup(1001);
+    let before = evaluate(&dynamics, &motor, traj).expect("evaluate");
+    let path = PathCoefficients::from_evaluated(&dynamics, &before).expect("path");
+    for (name, rate) in [
+        ("smooth_1000_knots", None),
+        ("smooth_1000_knots_rate_20", Some(20.0)),
+    ] {
+        let settings = SmoothSettings {
+            knots: 1000,
+            torque_rate_limit: rate,
+            ..SmoothSettings::default()
+        };
+        let r = once(name, || {
+            smooth_retiming(&path, &motor, &settings).expect("smooth")
+        });
+        eprintln!(
+            "  {name}: bound {:.5} (grid {:.5}), {} solves, {} interior-point iterations, rate {:.2} N m/s",
+            r.bound, r.grid_bound, r.iterations, r.solver_iterations, r.check.torque_rate
+        );
+        g.bench_function(name, |b| {
+            b.iter(|| smooth_retiming(black_box(&path), &motor, &settings).expect("smooth"))
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench_schedule, bench_smooth);
 criterion_main!(benches);

@@ -14,6 +14,7 @@
 
 pub mod optimal;
 pub mod peaks;
+pub mod smooth;
 
 use argmin::core::{CostFunction, Executor, State};
 use argmin::solver::neldermead::NelderMead;

@@ -1,0 +1,1328 @@
+//! `smooth`: the deployable optimum. The lowest peak torque over *smooth* re-timings of a fixed
+//! path at exactly the cycle time, optionally with a bound on the torque rate (N m/s) or on the
+//! motor jerk (rad/s^3) and the motors' speed limit, solved as a second-order cone program by
+//! `clarabel`.
+//!
+//! # Path dynamics
+//!
+//! The path is the original trajectory with `s = t/T` in `[0, 1]` (as in [`super::optimal`]).
+//! A re-timing is `s(sigma)` in normalised time `sigma = t/T` (cycle = 1), described by
+//! `beta(s) = (ds/dsigma)^2` (1 on the original timing) and `u = d2s/dsigma2 = beta'(s)/2`
+//! (`'` is `d/ds`). With the original motor speed `qp(s) = Psi_dot_0(sT)` (rad/s) and
+//! acceleration `qpp(s) = Psi_ddot_0(sT)` (rad/s^2), the chain rule gives, per motor `m`:
+//! - motor speed `Psi_dot_m = qp_m sqrt(beta)` (rad/s);
+//! - motor acceleration `Psi_ddot_m = qpp_m beta + qp_m u / T` (rad/s^2);
+//! - motor torque `tau_m = a_m u + b_m beta + c_m + f_m(Psi_dot_m)` (N m), with
+//!   `a = I(q) qp / T`, `b = I(q) qpp + C(q, qp) qp`, `c` gravity and external wrench, and `f`
+//!   the friction at the motors (viscous `D Psi_dot`, plus smoothed Coulomb
+//!   `tau_c tanh(Psi_dot / w_c)` where the dynamics switch it on);
+//! - time `t(s) = T int_0^s beta^(-1/2) ds` (s), so the cycle time is `T int_0^1 beta^(-1/2) ds`.
+//!
+//! `a`, `b`, `c`, `qp`, `qpp` are known on the trajectory's samples ([`PathCoefficients`]);
+//! between samples they are interpolated by cubic Hermite polynomials with second-order
+//! finite-difference slopes (error O(h^3) for a smooth path, h the sample spacing), both in the
+//! solver and in the dense check.
+//!
+//! # The program
+//!
+//! `beta(s)` is a periodic uniform cubic B-spline (C2 across the wrap) with `K` coefficients
+//! `c_i` ([`PeriodicBSpline`]): `beta` and `beta'` are linear in `c`, so is each motor's torque
+//! except for friction. The `M + 1` collocation points are `s_j = j / M`, `M = K *
+//! collocation` (several per knot span, both ends included). Variables: `c` (K), `t_j` and `r_j`
+//! (M + 1 each), `lambda`, and an elastic slack `e >= 0` of the rate rows. Minimise
+//! `lambda + rho e` (`rho` = [`ELASTIC_WEIGHT`]) subject to
+//! 1. torque: `|tau_m(s_j)| <= lambda tau_peak` at every collocation point and motor, friction
+//!    linearised about the previous iterate's `beta` (tangent of `f(qp sqrt(beta))` in `beta`);
+//! 2. cycle time: `t_j >= beta_j^(-1/2)` through two rotated second-order cones per point,
+//!    `r_j^2 <= beta_j` and `t_j r_j >= 1`, and the trapezoidal rule `sum_j w_j t_j <= 1`
+//!    (weights `1/M`, half at both ends: the periodic trapezoidal rule, spectrally accurate for
+//!    a smooth periodic integrand);
+//! 3. floor: every coefficient `c_i >= min_beta`, so `beta(s) >= min_beta` everywhere (a
+//!    B-spline lies in the convex hull of its coefficients);
+//! 4. speed (optional): `max_m qp_m(s_j)^2 beta_j <= omega_max^2` (linear);
+//! 5. torque rate (optional, `R` N m/s): on every collocation interval,
+//!    `|tau_m(s_{j+1}) - tau_m(s_j)| <= R dt_j + e R dt_j^0`, where `dt_j = T h (beta_j^(-1/2) +
+//!    beta_{j+1}^(-1/2)) / 2` (trapezoid, `h = 1/M`) is replaced by its tangent at the previous
+//!    iterate `beta^0`: `g(beta) ~ g0 (3/2 - beta / (2 beta^0))`, `g0 = beta^0^(-1/2)`. `g` is
+//!    convex, so the tangent lies below it: a solution of the linearised program meets the rate
+//!    bound of its own `dt_j` (a convex-concave procedure; with `dt_j` simply frozen, as a
+//!    zero-order scheme would, this is not so). The mean rate over each collocation interval is
+//!    what is bounded; the dense check measures it on intervals ten times finer;
+//! 6. motor jerk (optional, `J` rad/s^3): the same with `Psi_ddot_m` in place of `tau_m`
+//!    (`Psi_ddot` is linear in `c` too).
+//!
+//! The elastic slack `e` keeps a linearisation that cannot meet the rate bound (the first one,
+//! about the original timing, far from the answer) solvable; it is zero once the bound is met.
+//!
+//! # Iterations and exactness
+//!
+//! The program is solved repeatedly, each time linearising friction and the rate bounds about
+//! the previous solution (the first about `beta = 1`). After each solve the exact cycle time of
+//! the spline, `int_0^1 beta^(-1/2) ds` by adaptive Gauss-Legendre quadrature per knot span, is
+//! computed and `beta` is scaled by its square, so that the cycle time is 1 (normalised; T in
+//! seconds) to rounding (checked to 1e-9); all reported figures are after that scaling. Then
+//! the solution is checked on a dense uniform grid of `dense_factor * M` intervals
+//! ([`check_dense`]): peak `|tau_m| / tau_peak` with the exact (not linearised) friction, the
+//! mean torque rate and jerk over each dense interval (its time from 3-point Gauss quadrature
+//! of `beta^(-1/2)`), and the speed ratio. Where a dense point's torque ratio exceeds the
+//! program's `lambda` by more than [`REFINE_TOLERANCE`] (the spline moving between collocation
+//! points), the largest such point per collocation interval is added as a torque (and speed)
+//! collocation point for the next solve (at most [`MAX_REFINEMENT_POINTS`] in all). If the dense
+//! rate differs from its limit by more than half the tolerance while the program met its own
+//! (elastic slack zero), the bound given to the program is rescaled by `limit / dense rate`,
+//! never above the limit. The iterations stop when nothing was refined, the friction
+//! linearisation error at the new solution is below [`FRICTION_TOLERANCE`] of the bound, with
+//! rate bounds the dense bound changed by less than [`BOUND_TOLERANCE`] from the previous
+//! solve, and each rate bound is met on the dense grid: at most `1 + rate_tolerance` (1 %) times
+//! the limit and, unless the program was given the limit itself, at least `1 - rate_tolerance`
+//! times it. After `max_iterations` the last solution is returned with `converged = false` and
+//! the figures reached, or an error if its elastic slack is still above 1e-3 (the rate bound
+//! cannot be met). With `warm_start` (default) the whole procedure runs first on a quarter of
+//! the knots (2 collocation points per span) and the full problem starts from its solution.
+//!
+//! What is exact: the cycle time (to 1e-9 and better). What holds to discretisation error: the
+//! torque bound between collocation points (reported as `bound`, measured on the dense grid;
+//! `grid_bound` is the program's `lambda`), the rate bounds (mean rate over each dense interval,
+//! within the tolerance), and the speed limit between collocation points (reported). The path
+//! coefficients between the trajectory's samples are interpolated (see above).
+//!
+//! # Rest points
+//!
+//! Where the original motion is at rest (`qp = 0`, on the Adept cycle at `s = 0` and `s =
+//! 0.5`) `a = 0` and the torque does not depend on `u`; `beta` needs no special treatment there
+//! (it is a smooth spline bounded below), and the motion stays at rest there (`Psi_dot = qp
+//! sqrt(beta) = 0`) with the acceleration `qpp beta`.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use serde::{Deserialize, Serialize};
+
+use pmc_dyn::Dynamics;
+use pmc_kin::{Joints, Motor};
+
+use super::{Evaluated, ScheduleError};
+
+/// Weight of the elastic slack of the rate rows in the objective (-): large against any
+/// torque-bound sensitivity, so that the slack is zero whenever the linearised rate bound can
+/// be met.
+pub const ELASTIC_WEIGHT: f64 = 1.0e3;
+
+/// The friction linearisation has settled when its error at the new solution is at most this
+/// fraction of the bound (-).
+pub const FRICTION_TOLERANCE: f64 = 1e-4;
+
+/// With rate bounds, the iterations have settled when the dense bound changed by at most this
+/// fraction from the previous solve (-).
+pub const BOUND_TOLERANCE: f64 = 1e-3;
+
+/// A dense point whose torque ratio exceeds the program's bound by more than this fraction is
+/// added as a torque collocation point and the program solved again (-).
+pub const REFINE_TOLERANCE: f64 = 1e-3;
+
+/// Most refinement points added in all (a multiple of nothing: a cap on the program's growth).
+pub const MAX_REFINEMENT_POINTS: usize = 20_000;
+
+/// The path dynamics on a grid of the path parameter `s` in `[0, 1]` (see the module
+/// documentation for the formulas).
+#[derive(Clone, Debug, PartialEq)]
+pub struct PathCoefficients {
+    /// Grid of `s` (-), strictly increasing from 0 to 1.
+    pub s: Vec<f64>,
+    /// `a = I qp / T` (N m): coefficient of `u = d2s/dsigma2` in the torque.
+    pub a: Vec<Joints>,
+    /// `b = I qpp + C(q, qp) qp` (N m): coefficient of `beta = (ds/dsigma)^2` in the torque.
+    pub b: Vec<Joints>,
+    /// Gravity and external-wrench torque (N m), independent of the timing.
+    pub c: Vec<Joints>,
+    /// Original motor speeds `qp` (rad/s): `Psi_dot = qp sqrt(beta)`.
+    pub qp: Vec<Joints>,
+    /// Original motor accelerations `qpp` (rad/s^2): `Psi_ddot = qpp beta + qp u / T`.
+    pub qpp: Vec<Joints>,
+    /// Cycle time `T` (s).
+    pub period: f64,
+    /// Viscous damping at each motor `D` (N m s/rad): friction `D Psi_dot`.
+    pub damping: f64,
+    /// Coulomb friction torque `tau_c` (N m), 0 if off: friction `tau_c tanh(Psi_dot / w_c)`.
+    pub coulomb: f64,
+    /// Coulomb smoothing speed `w_c` (rad/s), positive if `coulomb` is not 0.
+    pub coulomb_smoothing: f64,
+}
+
+impl PathCoefficients {
+    /// The path dynamics of an evaluated trajectory (mirrors the optimal re-timing's
+    /// `PathDynamics::new`): one configuration per sample, `a`, `b`, `c` from the mass matrix
+    /// and the inverse dynamics at the original speeds and accelerations, friction from the
+    /// dynamics' options. The trajectory must start at `t = 0`.
+    pub fn from_evaluated(dynamics: &Dynamics, before: &Evaluated) -> Result<Self, ScheduleError> {
+        let j = &before.joint;
+        let period = before.cartesian.duration();
+        let n = j.len();
+        if !(period > 0.0) || !period.is_finite() {
+            return Err(ScheduleError::Invalid {
+                key: "trajectory duration",
+                value: period,
+                reason: "must be positive and finite",
+            });
+        }
+        let t0 = j.t()[0];
+        if t0 != 0.0 {
+            return Err(ScheduleError::Invalid {
+                key: "trajectory start time",
+                value: t0,
+                reason: "must be 0",
+            });
+        }
+        let mut p = PathCoefficients {
+            s: Vec::with_capacity(n),
+            a: Vec::with_capacity(n),
+            b: Vec::with_capacity(n),
+            c: Vec::with_capacity(n),
+            qp: Vec::with_capacity(n),
+            qpp: Vec::with_capacity(n),
+            period,
+            damping: dynamics.damping,
+            coulomb: if dynamics.options.coulomb {
+                dynamics.coulomb_friction
+            } else {
+                0.0
+            },
+            coulomb_smoothing: dynamics.options.coulomb_smoothing,
+        };
+        for k in 0..n {
+            let cfg = dynamics
+                .configuration(&j.psi()[k])
+                .map_err(pmc_dyn::DynError::from)?;
+            let qp = j.psi_d()[k];
+            let qpp = j.psi_dd()[k];
+            let tb = dynamics.inverse_dynamics_at(&cfg, &qp, &qpp);
+            p.s.push(j.t()[k] / period);
+            p.a.push(dynamics.mass_matrix_at(&cfg) * qp / period);
+            p.b.push(tb.inertial + tb.velocity_product);
+            p.c.push(tb.gravity + tb.external);
+            p.qp.push(qp);
+            p.qpp.push(qpp);
+        }
+        if let Some(last) = p.s.last_mut() {
+            *last = 1.0;
+        }
+        Ok(p)
+    }
+
+    /// Friction torque the motors supply at motor speed `w` (rad/s), N m.
+    pub fn friction(&self, w: &Joints) -> Joints {
+        let mut f = w * self.damping;
+        if self.coulomb != 0.0 {
+            f += w.map(|x| self.coulomb * (x / self.coulomb_smoothing).tanh());
+        }
+        f
+    }
+
+    /// Friction and its derivative with respect to `beta` at `beta` (> 0), per motor.
+    fn friction_tangent(&self, qp: &Joints, beta: f64) -> (Joints, Joints) {
+        let r = beta.sqrt();
+        let w = qp * r;
+        let f = self.friction(&w);
+        let mut df = Joints::zeros();
+        for m in 0..4 {
+            let mut dw = self.damping;
+            if self.coulomb != 0.0 {
+                let th = (w[m] / self.coulomb_smoothing).tanh();
+                dw += self.coulomb / self.coulomb_smoothing * (1.0 - th * th);
+            }
+            df[m] = dw * qp[m] / (2.0 * r);
+        }
+        (f, df)
+    }
+
+    /// Checks lengths, the grid, the period, friction and finiteness.
+    pub fn validate(&self) -> Result<(), ScheduleError> {
+        let n = self.s.len();
+        if n < 3 {
+            return Err(ScheduleError::Invalid {
+                key: "path samples",
+                value: n as f64,
+                reason: "must be at least 3",
+            });
+        }
+        for (key, v) in [
+            ("path a", &self.a),
+            ("path b", &self.b),
+            ("path c", &self.c),
+            ("path qp", &self.qp),
+            ("path qpp", &self.qpp),
+        ] {
+            if v.len() != n {
+                return Err(ScheduleError::Invalid {
+                    key,
+                    value: v.len() as f64,
+                    reason: "length differs from the grid's",
+                });
+            }
+            if v.iter().any(|x| x.iter().any(|y| !y.is_finite())) {
+                return Err(ScheduleError::Invalid {
+                    key,
+                    value: f64::NAN,
+                    reason: "has a non-finite entry",
+                });
+            }
+        }
+        if self.s[0] != 0.0 || self.s[n - 1] != 1.0 {
+            return Err(ScheduleError::Invalid {
+                key: "path s",
+                value: if self.s[0] != 0.0 {
+                    self.s[0]
+                } else {
+                    self.s[n - 1]
+                },
+                reason: "must run from 0 to 1",
+            });
+        }
+        for w in self.s.windows(2) {
+            if !(w[1] > w[0]) {
+                return Err(ScheduleError::Invalid {
+                    key: "path s",
+                    value: w[1],
+                    reason: "must be strictly increasing",
+                });
+            }
+        }
+        if !(self.period > 0.0) || !self.period.is_finite() {
+            return Err(ScheduleError::Invalid {
+                key: "path period",
+                value: self.period,
+                reason: "must be positive and finite",
+            });
+        }
+        if !(self.damping >= 0.0) || !self.damping.is_finite() {
+            return Err(ScheduleError::Invalid {
+                key: "path damping",
+                value: self.damping,
+                reason: "must be non-negative and finite",
+            });
+        }
+        if !self.coulomb.is_finite() {
+            return Err(ScheduleError::Invalid {
+                key: "path coulomb",
+                value: self.coulomb,
+                reason: "must be finite",
+            });
+        }
+        if self.coulomb != 0.0
+            && (!(self.coulomb_smoothing > 0.0) || !self.coulomb_smoothing.is_finite())
+        {
+            return Err(ScheduleError::Invalid {
+                key: "path coulomb_smoothing",
+                value: self.coulomb_smoothing,
+                reason: "must be positive and finite with Coulomb friction",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// The path coefficients at one `s`.
+#[derive(Clone, Copy, Debug)]
+struct Coef {
+    a: Joints,
+    b: Joints,
+    c: Joints,
+    qp: Joints,
+    qpp: Joints,
+}
+
+/// Cubic Hermite interpolation of the path coefficients with finite-difference slopes.
+struct Interp<'a> {
+    p: &'a PathCoefficients,
+    /// `d/ds` of a, b, c, qp, qpp at the grid points.
+    d: [Vec<Joints>; 5],
+}
+
+/// Second-order finite-difference slopes on a non-uniform grid (one-sided at the ends).
+fn slopes(s: &[f64], y: &[Joints]) -> Vec<Joints> {
+    let n = s.len();
+    let mut d = Vec::with_capacity(n);
+    for k in 0..n {
+        let (i0, i1, i2) = if k == 0 {
+            (0, 1, 2)
+        } else if k == n - 1 {
+            (n - 3, n - 2, n - 1)
+        } else {
+            (k - 1, k, k + 1)
+        };
+        // Derivative at s[k] of the parabola through the three points (Lagrange form).
+        let (x0, x1, x2, x) = (s[i0], s[i1], s[i2], s[k]);
+        let l0 = ((x - x1) + (x - x2)) / ((x0 - x1) * (x0 - x2));
+        let l1 = ((x - x0) + (x - x2)) / ((x1 - x0) * (x1 - x2));
+        let l2 = ((x - x0) + (x - x1)) / ((x2 - x0) * (x2 - x1));
+        d.push(y[i0] * l0 + y[i1] * l1 + y[i2] * l2);
+    }
+    d
+}
+
+impl<'a> Interp<'a> {
+    fn new(p: &'a PathCoefficients) -> Self {
+        Interp {
+            p,
+            d: [
+                slopes(&p.s, &p.a),
+                slopes(&p.s, &p.b),
+                slopes(&p.s, &p.c),
+                slopes(&p.s, &p.qp),
+                slopes(&p.s, &p.qpp),
+            ],
+        }
+    }
+
+    fn at(&self, x: f64) -> Coef {
+        let s = &self.p.s;
+        let n = s.len();
+        let x = x.clamp(0.0, 1.0);
+        let k = s.partition_point(|&v| v <= x).clamp(1, n - 1) - 1;
+        let h = s[k + 1] - s[k];
+        let t = (x - s[k]) / h;
+        let (t2, t3) = (t * t, t * t * t);
+        let h00 = 2.0 * t3 - 3.0 * t2 + 1.0;
+        let h10 = (t3 - 2.0 * t2 + t) * h;
+        let h01 = -2.0 * t3 + 3.0 * t2;
+        let h11 = (t3 - t2) * h;
+        let f =
+            |y: &[Joints], d: &[Joints]| y[k] * h00 + d[k] * h10 + y[k + 1] * h01 + d[k + 1] * h11;
+        Coef {
+            a: f(&self.p.a, &self.d[0]),
+            b: f(&self.p.b, &self.d[1]),
+            c: f(&self.p.c, &self.d[2]),
+            qp: f(&self.p.qp, &self.d[3]),
+            qpp: f(&self.p.qpp, &self.d[4]),
+        }
+    }
+}
+
+/// A periodic uniform cubic B-spline on `[0, 1)` (C2, also across the wrap) for
+/// `beta(s) = (ds/dsigma)^2` (-): `K` coefficients, knots at `i / K`; on the span
+/// `[k/K, (k+1)/K)` it is `sum_{i=0..3} c_{(k+i) mod K} B_i(K s - k)` with the uniform cubic
+/// B-spline basis `B_i`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PeriodicBSpline {
+    /// The coefficients `c_i` (-).
+    pub coefficients: Vec<f64>,
+}
+
+/// Basis of one point: the first coefficient's index and the four weights of `beta`, `beta'`
+/// and `beta''` (derivatives in `s`).
+#[derive(Clone, Copy, Debug)]
+struct Basis {
+    first: usize,
+    n0: [f64; 4],
+    n1: [f64; 4],
+    n2: [f64; 4],
+}
+
+impl Basis {
+    fn index(&self, i: usize, k: usize) -> usize {
+        (self.first + i) % k
+    }
+}
+
+fn basis(k: usize, s: f64) -> Basis {
+    let kf = k as f64;
+    let x = s.rem_euclid(1.0) * kf;
+    let span = (x.floor() as usize).min(k - 1);
+    let u = (x - span as f64).clamp(0.0, 1.0);
+    let (u2, u3, v) = (u * u, u * u * u, 1.0 - u);
+    let n0 = [
+        v * v * v / 6.0,
+        (3.0 * u3 - 6.0 * u2 + 4.0) / 6.0,
+        (-3.0 * u3 + 3.0 * u2 + 3.0 * u + 1.0) / 6.0,
+        u3 / 6.0,
+    ];
+    let n1 = [
+        -0.5 * v * v * kf,
+        (1.5 * u2 - 2.0 * u) * kf,
+        (-1.5 * u2 + u + 0.5) * kf,
+        0.5 * u2 * kf,
+    ];
+    let k2 = kf * kf;
+    let n2 = [v * k2, (3.0 * u - 2.0) * k2, (1.0 - 3.0 * u) * k2, u * k2];
+    Basis {
+        first: span,
+        n0,
+        n1,
+        n2,
+    }
+}
+
+/// Gauss-Legendre nodes and weights on [0, 1], 5 points.
+const GL5: [(f64, f64); 5] = [
+    (0.046_910_077_030_668_004, 0.118_463_442_528_094_54),
+    (0.230_765_344_947_158_45, 0.239_314_335_249_683_23),
+    (0.5, 0.284_444_444_444_444_45),
+    (0.769_234_655_052_841_6, 0.239_314_335_249_683_23),
+    (0.953_089_922_969_332, 0.118_463_442_528_094_54),
+];
+
+/// Gauss-Legendre nodes and weights on [0, 1], 3 points.
+const GL3: [(f64, f64); 3] = [
+    (0.112_701_665_379_258_31, 0.277_777_777_777_777_8),
+    (0.5, 0.444_444_444_444_444_4),
+    (0.887_298_334_620_741_7, 0.277_777_777_777_777_8),
+];
+
+impl PeriodicBSpline {
+    /// A spline from its coefficients: at least 4, all finite and positive.
+    pub fn new(coefficients: Vec<f64>) -> Result<Self, ScheduleError> {
+        if coefficients.len() < 4 {
+            return Err(ScheduleError::Invalid {
+                key: "spline coefficients",
+                value: coefficients.len() as f64,
+                reason: "must be at least 4",
+            });
+        }
+        if let Some(&c) = coefficients.iter().find(|c| !(**c > 0.0) || !c.is_finite()) {
+            return Err(ScheduleError::Invalid {
+                key: "spline coefficient",
+                value: c,
+                reason: "must be positive and finite",
+            });
+        }
+        Ok(PeriodicBSpline { coefficients })
+    }
+
+    /// Number of coefficients (= knot spans) `K`.
+    pub fn knots(&self) -> usize {
+        self.coefficients.len()
+    }
+
+    /// `(beta, beta', beta'')` at `s` (taken modulo 1), derivatives in `s`.
+    pub fn eval(&self, s: f64) -> (f64, f64, f64) {
+        let k = self.knots();
+        let bs = basis(k, s);
+        let (mut v, mut d1, mut d2) = (0.0, 0.0, 0.0);
+        for i in 0..4 {
+            let c = self.coefficients[bs.index(i, k)];
+            v += bs.n0[i] * c;
+            d1 += bs.n1[i] * c;
+            d2 += bs.n2[i] * c;
+        }
+        (v, d1, d2)
+    }
+
+    fn beta(&self, s: f64) -> f64 {
+        self.eval(s).0
+    }
+
+    /// `int_{s0}^{s1} beta^(-1/2) ds` over a piece where `beta` is one polynomial, adaptive.
+    fn piece_time(&self, s0: f64, s1: f64, whole: f64, depth: u32) -> f64 {
+        let mid = 0.5 * (s0 + s1);
+        let left = self.gauss5(s0, mid);
+        let right = self.gauss5(mid, s1);
+        let both = left + right;
+        if depth == 0 || (both - whole).abs() <= 1e-14 * both.abs() {
+            both
+        } else {
+            self.piece_time(s0, mid, left, depth - 1) + self.piece_time(mid, s1, right, depth - 1)
+        }
+    }
+
+    fn gauss5(&self, s0: f64, s1: f64) -> f64 {
+        let h = s1 - s0;
+        GL5.iter()
+            .map(|&(x, w)| w / self.beta(s0 + x * h).sqrt())
+            .sum::<f64>()
+            * h
+    }
+
+    fn gauss3(&self, s0: f64, s1: f64) -> f64 {
+        let h = s1 - s0;
+        GL3.iter()
+            .map(|&(x, w)| w / self.beta(s0 + x * h).sqrt())
+            .sum::<f64>()
+            * h
+    }
+
+    /// Normalised time `int_{s0}^{s1} beta^(-1/2) ds` for `0 <= s0 <= s1 <= 1` (-), by adaptive
+    /// Gauss-Legendre quadrature on each knot span (`beta` is a cubic there); multiply by `T`
+    /// for seconds.
+    pub fn time(&self, s0: f64, s1: f64) -> f64 {
+        let k = self.knots() as f64;
+        let (s0, s1) = (s0.clamp(0.0, 1.0), s1.clamp(0.0, 1.0));
+        if s1 <= s0 {
+            return 0.0;
+        }
+        let mut total = 0.0;
+        let mut a = s0;
+        while a < s1 {
+            let next = (((a * k).floor() + 1.0) / k).min(s1);
+            let b = if next <= a { s1 } else { next };
+            total += self.piece_time(a, b, self.gauss5(a, b), 12);
+            a = b;
+        }
+        total
+    }
+
+    /// The cycle time `int_0^1 beta^(-1/2) ds` (-, normalised: 1 is the original cycle time).
+    pub fn cycle_time(&self) -> f64 {
+        self.time(0.0, 1.0)
+    }
+
+    /// Normalised times `sigma(s_k) = int_0^{s_k} beta^(-1/2) ds` at increasing `s_k` in
+    /// `[0, 1]` (the new clock; multiply by `T` for seconds).
+    pub fn clock(&self, s: &[f64]) -> Vec<f64> {
+        let mut out = Vec::with_capacity(s.len());
+        let (mut prev, mut acc) = (0.0, 0.0);
+        for &x in s {
+            acc += self.time(prev, x);
+            prev = x.max(prev);
+            out.push(acc);
+        }
+        out
+    }
+
+    fn scale(&mut self, f: f64) {
+        for c in self.coefficients.iter_mut() {
+            *c *= f;
+        }
+    }
+}
+
+/// Settings of the smooth re-timing.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SmoothSettings {
+    /// Number of B-spline coefficients `K` (at least 8).
+    pub knots: usize,
+    /// Collocation points per knot span (at least 1).
+    pub collocation: usize,
+    /// Bound on `|d tau_m / dt|` (N m/s), none if `None`.
+    pub torque_rate_limit: Option<f64>,
+    /// Bound on the motor jerk `|d Psi_ddot_m / dt|` (rad/s^3), none if `None`.
+    pub jerk_limit: Option<f64>,
+    /// Keep the motor speeds within the motor's maximum speed (at the collocation points).
+    pub speed_limit: bool,
+    /// Maximum number of convex solves.
+    pub max_iterations: usize,
+    /// Lower bound on the B-spline coefficients, hence on `beta` everywhere (-).
+    pub min_beta: f64,
+    /// Relative tolerance on the rate bounds as checked on the dense grid (-).
+    pub rate_tolerance: f64,
+    /// Dense check: intervals per collocation interval.
+    pub dense_factor: usize,
+    /// Solve on a quarter of the knots first and start from that solution (`knots >= 64`).
+    pub warm_start: bool,
+}
+
+impl Default for SmoothSettings {
+    fn default() -> Self {
+        SmoothSettings {
+            knots: 400,
+            collocation: 2,
+            torque_rate_limit: None,
+            jerk_limit: None,
+            speed_limit: true,
+            max_iterations: 20,
+            min_beta: 1e-4,
+            rate_tolerance: 0.01,
+            dense_factor: 10,
+            warm_start: true,
+        }
+    }
+}
+
+impl SmoothSettings {
+    /// Checks every setting, naming the first invalid one.
+    pub fn validate(&self) -> Result<(), ScheduleError> {
+        if self.knots < 8 {
+            return Err(ScheduleError::Invalid {
+                key: "smooth.knots",
+                value: self.knots as f64,
+                reason: "must be at least 8",
+            });
+        }
+        if self.collocation < 1 {
+            return Err(ScheduleError::Invalid {
+                key: "smooth.collocation",
+                value: self.collocation as f64,
+                reason: "must be at least 1",
+            });
+        }
+        if self.knots.saturating_mul(self.collocation) > 1_000_000 {
+            return Err(ScheduleError::Invalid {
+                key: "smooth.knots * smooth.collocation",
+                value: self.knots as f64 * self.collocation as f64,
+                reason: "must be at most 1e6",
+            });
+        }
+        if let Some(r) = self.torque_rate_limit {
+            if !(r > 0.0) || !r.is_finite() {
+                return Err(ScheduleError::Invalid {
+                    key: "smooth.torque_rate_limit",
+                    value: r,
+                    reason: "must be positive and finite (N m/s)",
+                });
+            }
+        }
+        if let Some(j) = self.jerk_limit {
+            if !(j > 0.0) || !j.is_finite() {
+                return Err(ScheduleError::Invalid {
+                    key: "smooth.jerk_limit",
+                    value: j,
+                    reason: "must be positive and finite (rad/s^3)",
+                });
+            }
+        }
+        if self.max_iterations < 1 {
+            return Err(ScheduleError::Invalid {
+                key: "smooth.max_iterations",
+                value: self.max_iterations as f64,
+                reason: "must be at least 1",
+            });
+        }
+        if !(self.min_beta > 0.0) || !(self.min_beta < 1.0) {
+            return Err(ScheduleError::Invalid {
+                key: "smooth.min_beta",
+                value: self.min_beta,
+                reason: "must be in (0, 1)",
+            });
+        }
+        if !(self.rate_tolerance >= 0.0) || !(self.rate_tolerance < 1.0) {
+            return Err(ScheduleError::Invalid {
+                key: "smooth.rate_tolerance",
+                value: self.rate_tolerance,
+                reason: "must be in [0, 1)",
+            });
+        }
+        if self.dense_factor < 1 || self.dense_factor > 1000 {
+            return Err(ScheduleError::Invalid {
+                key: "smooth.dense_factor",
+                value: self.dense_factor as f64,
+                reason: "must be in 1..=1000",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Figures of a re-timing measured on a dense uniform grid of `s`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct DenseCheck {
+    /// Number of dense intervals.
+    pub intervals: usize,
+    /// Peak `|tau_m|` per motor (N m), exact friction.
+    pub peak_torque: [f64; 4],
+    /// Largest `|tau_m| / tau_peak` over the motors (-).
+    pub bound: f64,
+    /// Largest mean `|d tau_m / dt|` over a dense interval, over the motors (N m/s).
+    pub torque_rate: f64,
+    /// Largest mean `|d Psi_ddot_m / dt|` over a dense interval, over the motors (rad/s^3).
+    pub jerk: f64,
+    /// Largest `|Psi_dot_m| / omega_max` (-).
+    pub speed_ratio: f64,
+    /// Smallest and largest `beta` on the grid (-).
+    pub beta_range: [f64; 2],
+}
+
+/// Checks a re-timing `beta(s)` of a path on `intervals` uniform intervals of `s`: torques with
+/// the exact friction, mean torque rate and jerk per interval (interval time by 3-point Gauss
+/// quadrature of `beta^(-1/2)`), speeds. Path coefficients are interpolated as in the solver.
+pub fn check_dense(
+    path: &PathCoefficients,
+    motor: &Motor,
+    spline: &PeriodicBSpline,
+    intervals: usize,
+) -> Result<DenseCheck, ScheduleError> {
+    path.validate()?;
+    if intervals < 1 {
+        return Err(ScheduleError::Invalid {
+            key: "dense intervals",
+            value: 0.0,
+            reason: "must be at least 1",
+        });
+    }
+    let interp = Interp::new(path);
+    Ok(dense(path, &interp, motor, spline, intervals, None))
+}
+
+fn dense(
+    path: &PathCoefficients,
+    interp: &Interp<'_>,
+    motor: &Motor,
+    spline: &PeriodicBSpline,
+    intervals: usize,
+    refine: Option<(usize, f64, &mut Vec<f64>)>,
+) -> DenseCheck {
+    // Refinement: per block of `block` dense intervals, the point of the largest torque ratio
+    // if it exceeds `threshold`.
+    let (block, threshold, mut found) = match refine {
+        Some((b, t, v)) => (b.max(1), t, Some(v)),
+        None => (usize::MAX, f64::INFINITY, None),
+    };
+    let mut block_max = (0.0_f64, 0.0_f64);
+    let period = path.period;
+    let h = 1.0 / intervals as f64;
+    let mut out = DenseCheck {
+        intervals,
+        peak_torque: [0.0; 4],
+        bound: 0.0,
+        torque_rate: 0.0,
+        jerk: 0.0,
+        speed_ratio: 0.0,
+        beta_range: [f64::INFINITY, 0.0],
+    };
+    let mut prev: Option<(Joints, Joints)> = None;
+    for i in 0..=intervals {
+        let s = if i == intervals { 1.0 } else { i as f64 * h };
+        let k = interp.at(s);
+        let (beta, d1, _) = spline.eval(s);
+        let u = 0.5 * d1;
+        let w = k.qp * beta.sqrt();
+        let tau = k.a * u + k.b * beta + k.c + path.friction(&w);
+        let acc = k.qpp * beta + k.qp * (u / period);
+        for m in 0..4 {
+            out.peak_torque[m] = out.peak_torque[m].max(tau[m].abs());
+        }
+        if let Some(v) = found.as_mut() {
+            let ratio = tau.amax() / motor.peak_torque;
+            if ratio > block_max.0 {
+                block_max = (ratio, s);
+            }
+            if (i + 1) % block == 0 || i == intervals {
+                if block_max.0 > threshold {
+                    v.push(block_max.1);
+                }
+                block_max = (0.0, 0.0);
+            }
+        }
+        out.speed_ratio = out.speed_ratio.max(w.amax() / motor.max_speed);
+        out.beta_range[0] = out.beta_range[0].min(beta);
+        out.beta_range[1] = out.beta_range[1].max(beta);
+        if let Some((tp, ap)) = prev {
+            let dt = period * spline.gauss3(s - h, s);
+            out.torque_rate = out.torque_rate.max((tau - tp).amax() / dt);
+            out.jerk = out.jerk.max((acc - ap).amax() / dt);
+        }
+        prev = Some((tau, acc));
+    }
+    out.bound = out.peak_torque.iter().fold(0.0_f64, |m, &v| m.max(v)) / motor.peak_torque;
+    out
+}
+
+/// Result of the smooth re-timing.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SmoothSolution {
+    /// `beta(s) = (ds/dsigma)^2` (-), scaled to the cycle time exactly.
+    pub spline: PeriodicBSpline,
+    /// Largest `|tau_m| / tau_peak` over the motors on the dense grid, after the scaling (-).
+    pub bound: f64,
+    /// The program's `lambda` in the last solve (collocation points, linearised friction) (-).
+    pub grid_bound: f64,
+    /// Cycle time of the returned spline, `int_0^1 beta^(-1/2) ds` (-, 1 to 1e-9).
+    pub cycle_time: f64,
+    /// Number of convex solves.
+    pub iterations: usize,
+    /// Interior-point iterations over all solves.
+    pub solver_iterations: u32,
+    /// Every rate bound holds on the dense grid within the tolerance and the bound settled.
+    pub converged: bool,
+    /// The dense check of the returned spline.
+    pub check: DenseCheck,
+    /// Bound given to the program for the torque rate in the last solve (N m/s): the limit,
+    /// tightened if the dense grid saw more than the collocation.
+    pub effective_torque_rate_limit: Option<f64>,
+    /// Bound given to the program for the jerk in the last solve (rad/s^3).
+    pub effective_jerk_limit: Option<f64>,
+}
+
+/// A rate bound is met: at most `(1 + tol)` times the limit, and either at least `(1 - tol)`
+/// times it or the program given the limit itself (then the bound is not what binds).
+fn met(limit: Option<f64>, effective: Option<f64>, value: f64, tol: f64) -> bool {
+    match (limit, effective) {
+        (Some(l), Some(e)) => value <= l * (1.0 + tol) && (value >= l * (1.0 - tol) || e >= l),
+        _ => true,
+    }
+}
+
+/// Rescales the program's rate bound by `limit / value` when the dense value is off by more
+/// than half the tolerance, at most to the limit.
+fn retarget(limit: Option<f64>, effective: Option<&mut f64>, value: f64, tol: f64) {
+    if let (Some(l), Some(e)) = (limit, effective) {
+        if value > 0.0 && (value / l - 1.0).abs() > 0.5 * tol {
+            *e = (*e * l / value).min(l);
+        }
+    }
+}
+
+/// `beta` of a spline at the points, at least `floor`.
+fn at_points(points: &[Point], spline: &PeriodicBSpline, floor: f64) -> Vec<f64> {
+    let k = spline.knots();
+    points
+        .iter()
+        .map(|p| {
+            let mut v = 0.0;
+            for i in 0..4 {
+                v += p.basis.n0[i] * spline.coefficients[p.basis.index(i, k)];
+            }
+            v.max(floor)
+        })
+        .collect()
+}
+
+/// Per-collocation-point data.
+struct Point {
+    /// `s_j` (-).
+    s: f64,
+    basis: Basis,
+    coef: Coef,
+}
+
+/// The linearisation point and the rate bounds of one solve.
+struct Linearisation<'a> {
+    /// `beta` of the previous iterate at the collocation points (> 0).
+    beta0: &'a [f64],
+    torque_rate: Option<f64>,
+    jerk: Option<f64>,
+}
+
+/// Triplet builder of `A x + s = b`.
+#[derive(Default)]
+struct Rows {
+    i: Vec<usize>,
+    j: Vec<usize>,
+    v: Vec<f64>,
+    b: Vec<f64>,
+}
+
+impl Rows {
+    fn push(&mut self, entries: &[(usize, f64)], rhs: f64) {
+        let r = self.b.len();
+        for &(j, v) in entries {
+            if v != 0.0 {
+                self.i.push(r);
+                self.j.push(j);
+                self.v.push(v);
+            }
+        }
+        self.b.push(rhs);
+    }
+}
+
+struct Outcome {
+    coefficients: Vec<f64>,
+    lambda: f64,
+    slack: f64,
+    iterations: u32,
+}
+
+/// One conic solve about a linearisation point.
+fn solve_once(
+    path: &PathCoefficients,
+    motor: &Motor,
+    settings: &SmoothSettings,
+    points: &[Point],
+    lin: &Linearisation<'_>,
+) -> Result<Outcome, ScheduleError> {
+    let k = settings.knots;
+    // The first M + 1 points are the collocation points; any after them are refinement points
+    // (torque and speed rows only).
+    let np = settings.knots * settings.collocation + 1;
+    let m_int = np - 1;
+    let h = 1.0 / m_int as f64;
+    let (it, ir, il, ie) = (k, k + np, k + 2 * np, k + 2 * np + 1);
+    let n = k + 2 * np + 2;
+    let peak = motor.peak_torque;
+    let period = path.period;
+    let mut rows = Rows::default();
+    let mut e: Vec<(usize, f64)> = Vec::with_capacity(16);
+
+    // Linearised torque at each point: (coefficient weights by local index, constant), per motor.
+    // tau_m = sum_i w_mi c_(first+i) + k_m.
+    let mut tq: Vec<[([f64; 4], f64); 4]> = Vec::with_capacity(np);
+    for (p, &b0) in points.iter().zip(lin.beta0) {
+        let (f, df) = path.friction_tangent(&p.coef.qp, b0);
+        let mut per = [([0.0; 4], 0.0); 4];
+        for m in 0..4 {
+            let bm = p.coef.b[m] + df[m];
+            let cm = p.coef.c[m] + f[m] - df[m] * b0;
+            for i in 0..4 {
+                per[m].0[i] = 0.5 * p.coef.a[m] * p.basis.n1[i] + bm * p.basis.n0[i];
+            }
+            per[m].1 = cm;
+        }
+        tq.push(per);
+    }
+
+    // 1. torque: +-tau_m / peak - lambda <= 0.
+    for (p, per) in points.iter().zip(&tq) {
+        for (w, cm) in per.iter() {
+            for sign in [1.0, -1.0] {
+                e.clear();
+                for i in 0..4 {
+                    e.push((p.basis.index(i, k), sign * w[i] / peak));
+                }
+                e.push((il, -1.0));
+                rows.push(&e, -sign * cm / peak);
+            }
+        }
+    }
+    // 2. cycle time: sum w_j t_j <= 1.
+    e.clear();
+    for j in 0..np {
+        let w = if j == 0 || j == m_int { 0.5 * h } else { h };
+        e.push((it + j, w));
+    }
+    rows.push(&e, 1.0);
+    // 3. floor on the coefficients.
+    for i in 0..k {
+        rows.push(&[(i, -1.0)], -settings.min_beta);
+    }
+    // e >= 0.
+    rows.push(&[(ie, -1.0)], 0.0);
+    // 4. speed.
+    if settings.speed_limit {
+        for p in points {
+            let q2 = p.coef.qp.iter().fold(0.0_f64, |m, &v| m.max(v * v));
+            if q2 > 0.0 {
+                let f = q2 / (motor.max_speed * motor.max_speed);
+                e.clear();
+                for i in 0..4 {
+                    e.push((p.basis.index(i, k), f * p.basis.n0[i]));
+                }
+                rows.push(&e, 1.0);
+            }
+        }
+    }
+    // 5./6. rates: |y(j+1) - y(j)| <= L T h (tangent of g at j and j+1) / 2 + e L T h g0avg.
+    let mut rate_rows =
+        |rows: &mut Rows, limit: f64, value: &dyn Fn(usize, usize) -> ([f64; 4], f64)| {
+            let scale = 1.0 / (limit * period * h);
+            for j in 0..m_int {
+                let (pa, pb) = (&points[j], &points[j + 1]);
+                let (ba, bb) = (lin.beta0[j], lin.beta0[j + 1]);
+                let (ga, gb) = (1.0 / ba.sqrt(), 1.0 / bb.sqrt());
+                // g(beta) >= g0 (3/2 - beta / (2 beta0)): tangent weights on beta, halved (trapezoid).
+                let (ta, tb) = (0.25 * ga / ba, 0.25 * gb / bb);
+                let rhs0 = 0.75 * (ga + gb);
+                for m in 0..4 {
+                    let (wa, ka) = value(j, m);
+                    let (wb, kb) = value(j + 1, m);
+                    for sign in [1.0, -1.0] {
+                        e.clear();
+                        for i in 0..4 {
+                            e.push((
+                                pb.basis.index(i, k),
+                                sign * wb[i] * scale + tb * pb.basis.n0[i],
+                            ));
+                            e.push((
+                                pa.basis.index(i, k),
+                                -sign * wa[i] * scale + ta * pa.basis.n0[i],
+                            ));
+                        }
+                        e.push((ie, -0.5 * (ga + gb)));
+                        rows.push(&e, rhs0 - sign * (kb - ka) * scale);
+                    }
+                }
+            }
+        };
+    if let Some(r) = lin.torque_rate {
+        rate_rows(&mut rows, r, &|j, m| tq[j][m]);
+    }
+    if let Some(jl) = lin.jerk {
+        let acc = |j: usize, m: usize| {
+            let p = &points[j];
+            let mut w = [0.0; 4];
+            for i in 0..4 {
+                w[i] =
+                    p.coef.qpp[m] * p.basis.n0[i] + p.coef.qp[m] * p.basis.n1[i] / (2.0 * period);
+            }
+            (w, 0.0)
+        };
+        rate_rows(&mut rows, jl, &acc);
+    }
+    let n_lin = rows.b.len();
+    // Cones per point: (beta + 1, beta - 1, 2 r) and (t + r, t - r, 2) in SOC(3).
+    for (j, p) in points[..np].iter().enumerate() {
+        e.clear();
+        for i in 0..4 {
+            e.push((p.basis.index(i, k), -p.basis.n0[i]));
+        }
+        rows.push(&e, 1.0);
+        rows.push(&e, -1.0);
+        rows.push(&[(ir + j, -2.0)], 0.0);
+        rows.push(&[(it + j, -1.0), (ir + j, -1.0)], 0.0);
+        rows.push(&[(it + j, -1.0), (ir + j, 1.0)], 0.0);
+        rows.push(&[], 2.0);
+    }
+    let m_rows = rows.b.len();
+    let a = CscMatrix::new_from_triplets(m_rows, n, rows.i, rows.j, rows.v);
+    let p_mat = CscMatrix::<f64>::zeros((n, n));
+    let mut q = vec![0.0; n];
+    q[il] = 1.0;
+    q[ie] = ELASTIC_WEIGHT;
+    let mut cones = Vec::with_capacity(1 + 2 * np);
+    cones.push(SupportedConeT::NonnegativeConeT(n_lin));
+    cones.extend((0..2 * np).map(|_| SupportedConeT::SecondOrderConeT(3)));
+    let solver_settings = DefaultSettings::<f64> {
+        verbose: std::env::var_os("PMC_SMOOTH_VERBOSE").is_some(),
+        max_iter: 200,
+        ..DefaultSettings::default()
+    };
+    let mut solver = DefaultSolver::new(&p_mat, &q, &a, &rows.b, &cones, solver_settings)
+        .map_err(|e| ScheduleError::Optimiser(format!("smooth re-timing: solver setup: {e}")))?;
+    solver.solve();
+    let sol = &solver.solution;
+    match sol.status {
+        SolverStatus::Solved | SolverStatus::AlmostSolved => {}
+        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+            return Err(ScheduleError::Optimiser(format!(
+                "smooth re-timing: infeasible: no re-timing within the cycle time keeps {}beta >= \
+                 min_beta = {}",
+                if settings.speed_limit {
+                    "the motor speeds within their maximum and "
+                } else {
+                    ""
+                },
+                settings.min_beta
+            )))
+        }
+        other => {
+            return Err(ScheduleError::Optimiser(format!(
+                "smooth re-timing: the conic solver stopped with status {other:?} after {} \
+                 iterations",
+                sol.iterations
+            )))
+        }
+    }
+    let x = &sol.x;
+    if x.iter().any(|v| !v.is_finite()) {
+        return Err(ScheduleError::Optimiser(
+            "smooth re-timing: the conic solver returned a non-finite solution".into(),
+        ));
+    }
+    Ok(Outcome {
+        coefficients: x[..k].iter().map(|&c| c.max(settings.min_beta)).collect(),
+        lambda: x[il],
+        slack: x[ie].max(0.0),
+        iterations: sol.iterations,
+    })
+}
+
+/// The smooth re-timing of a path (see the module documentation): the periodic cubic B-spline
+/// `beta(s)` with the lowest peak-torque ratio at the cycle time, within the rate bounds.
+pub fn smooth_retiming(
+    path: &PathCoefficients,
+    motor: &Motor,
+    settings: &SmoothSettings,
+) -> Result<SmoothSolution, ScheduleError> {
+    settings.validate()?;
+    path.validate()?;
+    if !(motor.peak_torque > 0.0) || !motor.peak_torque.is_finite() {
+        return Err(ScheduleError::Invalid {
+            key: "motor.peak_torque",
+            value: motor.peak_torque,
+            reason: "must be positive and finite",
+        });
+    }
+    if settings.speed_limit && (!(motor.max_speed > 0.0) || !motor.max_speed.is_finite()) {
+        return Err(ScheduleError::Invalid {
+            key: "motor.max_speed",
+            value: motor.max_speed,
+            reason: "must be positive and finite",
+        });
+    }
+    let interp = Interp::new(path);
+    // Warm start: the same problem on a quarter of the knots gives the linearisation point
+    // (friction, rates) and the tightened rate bounds, so that the full problem usually needs
+    // a single solve, two with rate bounds.
+    let mut start = Start {
+        spline: None,
+        torque_rate: settings.torque_rate_limit,
+        jerk: settings.jerk_limit,
+        solves: 0,
+        solver_iterations: 0,
+    };
+    if settings.warm_start && settings.knots >= 64 {
+        let coarse = SmoothSettings {
+            knots: settings.knots / 4,
+            collocation: 2,
+            warm_start: false,
+            ..settings.clone()
+        };
+        if let Ok(c) = run(path, &interp, motor, &coarse, start.clone()) {
+            start = Start {
+                spline: Some(c.spline),
+                torque_rate: c.effective_torque_rate_limit,
+                jerk: c.effective_jerk_limit,
+                solves: c.iterations,
+                solver_iterations: c.solver_iterations,
+            };
+        }
+    }
+    run(path, &interp, motor, settings, start)
+}
+
+/// Where the iterations start.
+#[derive(Clone)]
+struct Start {
+    /// Linearise about this `beta` first (about `beta = 1` if none).
+    spline: Option<PeriodicBSpline>,
+    torque_rate: Option<f64>,
+    jerk: Option<f64>,
+    /// Solves and interior-point iterations spent before.
+    solves: usize,
+    solver_iterations: u32,
+}
+
+fn run(
+    path: &PathCoefficients,
+    interp: &Interp<'_>,
+    motor: &Motor,
+    settings: &SmoothSettings,
+    start: Start,
+) -> Result<SmoothSolution, ScheduleError> {
+    let k = settings.knots;
+    let m_int = k * settings.collocation;
+    let mut refinements = 0;
+    let mut points: Vec<Point> = (0..=m_int)
+        .map(|j| {
+            let s = if j == m_int {
+                1.0
+            } else {
+                j as f64 / m_int as f64
+            };
+            Point {
+                s,
+                basis: basis(k, s),
+                coef: interp.at(s),
+            }
+        })
+        .collect();
+    let tol = settings.rate_tolerance;
+    let rated = settings.torque_rate_limit.is_some() || settings.jerk_limit.is_some();
+    let mut beta0 = match &start.spline {
+        Some(sp) => points
+            .iter()
+            .map(|p| sp.beta(p.s).max(settings.min_beta))
+            .collect(),
+        None => vec![1.0; points.len()],
+    };
+    let mut eff_rate = start.torque_rate;
+    let mut eff_jerk = start.jerk;
+    let mut prev_bound: Option<f64> = None;
+    let mut solver_iterations = start.solver_iterations;
+    let mut last: Option<(PeriodicBSpline, f64, DenseCheck, f64, usize)> = None;
+    let mut converged = false;
+    for iteration in 1..=settings.max_iterations {
+        let lin = Linearisation {
+            beta0: &beta0,
+            torque_rate: eff_rate,
+            jerk: eff_jerk,
+        };
+        let out = solve_once(path, motor, settings, &points, &lin)?;
+        solver_iterations += out.iterations;
+        let mut spline = PeriodicBSpline {
+            coefficients: out.coefficients,
+        };
+        // Friction linearisation error at the new solution (fraction of the peak torque).
+        let beta1 = at_points(&points, &spline, settings.min_beta);
+        let mut friction_error = 0.0_f64;
+        for ((p, &b0), &b1) in points.iter().zip(&beta0).zip(&beta1) {
+            let (f0, df) = path.friction_tangent(&p.coef.qp, b0);
+            let exact = path.friction(&(p.coef.qp * b1.sqrt()));
+            let lin = f0 + df * (b1 - b0);
+            friction_error = friction_error.max((exact - lin).amax() / motor.peak_torque);
+        }
+        let time = spline.cycle_time();
+        if !(time > 0.0) || !time.is_finite() {
+            return Err(ScheduleError::Optimiser(format!(
+                "smooth re-timing: the solution's cycle time is {time}"
+            )));
+        }
+        spline.scale(time * time);
+        let mut extra = Vec::new();
+        let check = dense(
+            path,
+            interp,
+            motor,
+            &spline,
+            m_int * settings.dense_factor,
+            Some((
+                settings.dense_factor,
+                out.lambda * (1.0 + REFINE_TOLERANCE),
+                &mut extra,
+            )),
+        );
+        // Torque rows at the dense points where the bound is exceeded between collocation
+        // points, for the next solve.
+        let refined = !extra.is_empty() && refinements < MAX_REFINEMENT_POINTS;
+        if refined {
+            refinements += extra.len();
+            points.extend(extra.into_iter().map(|s| Point {
+                s,
+                basis: basis(k, s),
+                coef: interp.at(s),
+            }));
+        }
+        let rate_ok = met(settings.torque_rate_limit, eff_rate, check.torque_rate, tol);
+        let jerk_ok = met(settings.jerk_limit, eff_jerk, check.jerk, tol);
+        let settled = !refined
+            && friction_error <= FRICTION_TOLERANCE * out.lambda
+            && (!rated
+                || prev_bound
+                    .is_some_and(|p| (check.bound - p).abs() <= BOUND_TOLERANCE * check.bound));
+        let slack = out.slack;
+        prev_bound = Some(check.bound);
+        // The program met its bound but the dense grid sees another rate (between collocation
+        // points, or a linearisation still moving): rescale the bound given to the program, never
+        // above the limit.
+        if slack <= 1e-6 {
+            retarget(
+                settings.torque_rate_limit,
+                eff_rate.as_mut(),
+                check.torque_rate,
+                tol,
+            );
+            retarget(settings.jerk_limit, eff_jerk.as_mut(), check.jerk, tol);
+        }
+        beta0 = at_points(&points, &spline, settings.min_beta);
+        last = Some((spline, out.lambda, check, slack, iteration));
+        if rate_ok && jerk_ok && settled {
+            converged = true;
+            break;
+        }
+    }
+    let (spline, grid_bound, check, slack, iterations) =
+        last.expect("max_iterations >= 1 was checked");
+    let cycle_time = spline.cycle_time();
+    if !((cycle_time - 1.0).abs() <= 1e-9) {
+        return Err(ScheduleError::Optimiser(format!(
+            "smooth re-timing: the scaled spline's cycle time is {cycle_time}, not 1"
+        )));
+    }
+    if !converged && slack > 1e-3 {
+        let what = match (settings.torque_rate_limit, settings.jerk_limit) {
+            (Some(r), _) if check.torque_rate > r * (1.0 + tol) => format!(
+                "the torque-rate limit {r} N m/s (best reached {:.4} N m/s)",
+                check.torque_rate
+            ),
+            (_, Some(j)) => format!(
+                "the jerk limit {j} rad/s^3 (best reached {:.4e} rad/s^3)",
+                check.jerk
+            ),
+            _ => "the rate limits".to_string(),
+        };
+        return Err(ScheduleError::Optimiser(format!(
+            "smooth re-timing: no re-timing within the cycle time meets {what} after {iterations} \
+             solves"
+        )));
+    }
+    Ok(SmoothSolution {
+        spline,
+        bound: check.bound,
+        grid_bound,
+        cycle_time,
+        iterations: iterations + start.solves,
+        solver_iterations,
+        converged,
+        check,
+        effective_torque_rate_limit: eff_rate,
+        effective_jerk_limit: eff_jerk,
+    })
+}

@@ -1,0 +1,287 @@
+//! Integration tests of the smooth re-timing (`pmc_ctrl::schedule::smooth`) on the default
+//! robot's Adept cycle at 1 Hz (1001 samples):
+//! - the cycle time of every solution is 1 (normalised) to 1e-9;
+//! - the reported bound is the dense-grid bound, and an independent check on a path sampled
+//!   ten times finer (so that the path coefficients are hardly interpolated) agrees with it;
+//! - with no rate bound, the bound falls towards the `optimal` method's as the knots increase,
+//!   and lies well below the unscheduled cycle's;
+//! - with a torque-rate bound R the dense-grid torque rate is within 1 % of R, and the bound
+//!   rises as R falls; a jerk bound likewise;
+//! - the solution is well behaved at the rest points (s = 0 and 0.5);
+//! - bad settings and paths give named errors, an infeasible rate bound an error.
+
+use std::sync::OnceLock;
+
+use pmc_ctrl::schedule::smooth::{
+    check_dense, smooth_retiming, PathCoefficients, PeriodicBSpline, SmoothSettings, SmoothSolution,
+};
+use pmc_ctrl::schedule::{evaluate, schedule, Evaluated, Method, ScheduleError, ScheduleSettings};
+use pmc_dyn::Dynamics;
+use pmc_kin::{AdeptCycle, Motor, PmcParams};
+
+struct Setup {
+    dynamics: Dynamics,
+    motor: Motor,
+    before: Evaluated,
+    path: PathCoefficients,
+}
+
+fn path_of(dynamics: &Dynamics, motor: &Motor, samples: usize) -> (Evaluated, PathCoefficients) {
+    let traj = AdeptCycle::at_frequency(1.0)
+        .sample(samples)
+        .expect("Adept cycle");
+    let before = evaluate(dynamics, motor, traj).expect("evaluate");
+    let path = PathCoefficients::from_evaluated(dynamics, &before).expect("path");
+    (before, path)
+}
+
+fn setup() -> &'static Setup {
+    static S: OnceLock<Setup> = OnceLock::new();
+    S.get_or_init(|| {
+        let p = PmcParams::default();
+        let dynamics = Dynamics::new(&p);
+        let motor = p.motor.clone();
+        let (before, path) = path_of(&dynamics, &motor, 1001);
+        Setup {
+            dynamics,
+            motor,
+            before,
+            path,
+        }
+    })
+}
+
+fn solve(settings: &SmoothSettings) -> SmoothSolution {
+    let s = setup();
+    smooth_retiming(&s.path, &s.motor, settings).expect("smooth re-timing")
+}
+
+fn with_knots(knots: usize) -> SmoothSettings {
+    SmoothSettings {
+        knots,
+        ..SmoothSettings::default()
+    }
+}
+
+fn assert_solution(r: &SmoothSolution, settings: &SmoothSettings) {
+    let s = setup();
+    assert!(
+        (r.cycle_time - 1.0).abs() <= 1e-9,
+        "cycle time {}",
+        r.cycle_time
+    );
+    assert!(
+        (r.spline.cycle_time() - 1.0).abs() <= 1e-9,
+        "spline cycle time {}",
+        r.spline.cycle_time()
+    );
+    let intervals = settings.knots * settings.collocation * settings.dense_factor;
+    let check = check_dense(&s.path, &s.motor, &r.spline, intervals).expect("check");
+    assert_eq!(check.bound, r.bound);
+    assert!(r.bound.is_finite() && r.grid_bound.is_finite());
+    // The dense bound is at least the program's, and within the refinement tolerance of it.
+    assert!(
+        r.bound >= r.grid_bound * (1.0 - 1e-6),
+        "{} {}",
+        r.bound,
+        r.grid_bound
+    );
+    assert!(
+        r.bound <= r.grid_bound * 1.002,
+        "{} {}",
+        r.bound,
+        r.grid_bound
+    );
+    assert!(check.beta_range[0] >= settings.min_beta);
+    if settings.speed_limit {
+        assert!(check.speed_ratio <= 1.0 + 1e-3);
+    }
+}
+
+#[test]
+fn no_rate_bound_approaches_optimal() {
+    let s = setup();
+    let optimal = schedule(
+        &s.dynamics,
+        &s.motor,
+        &s.before.cartesian,
+        &ScheduleSettings {
+            method: Method::Optimal,
+            ..ScheduleSettings::default()
+        },
+    )
+    .expect("optimal")
+    .optimal_bound
+    .expect("optimal bound");
+    let none = s.before.effort.peak_torque_ratio;
+    let mut bounds = Vec::new();
+    for knots in [100, 200, 400] {
+        let settings = with_knots(knots);
+        let r = solve(&settings);
+        assert!(r.converged);
+        assert_solution(&r, &settings);
+        eprintln!(
+            "knots {knots}: bound {:.5} (grid {:.5}), {} solves, optimal {optimal:.5}, none {none:.5}",
+            r.bound, r.grid_bound, r.iterations
+        );
+        bounds.push(r.bound);
+    }
+    // Falls with the knots, towards the optimal re-timing's bound (measured: 0.04759, 0.04704,
+    // 0.04683 at 100, 200, 400 knots, optimal 0.04698, unscheduled 0.08648). The smooth
+    // bound may fall below `optimal`'s: that one is exact for piecewise-constant path
+    // accelerations on its grid, not a lower bound over all smooth re-timings.
+    assert!(bounds[1] <= bounds[0] * (1.0 + 1e-4) && bounds[2] <= bounds[1] * (1.0 + 1e-4));
+    assert!(
+        (bounds[2] / optimal - 1.0).abs() < 0.01,
+        "{bounds:?} vs {optimal}"
+    );
+    assert!(bounds[2] < 0.6 * none);
+}
+
+#[test]
+fn finer_path_agrees() {
+    // Check the 1001-sample solution on a path sampled 10 times finer: the coefficients there
+    // are (nearly) exact, not interpolated.
+    let s = setup();
+    let settings = SmoothSettings::default();
+    let r = solve(&settings);
+    let (_, fine) = path_of(&s.dynamics, &s.motor, 10_001);
+    let check = check_dense(&fine, &s.motor, &r.spline, 100_000).expect("check");
+    eprintln!(
+        "bound {:.6}, on the 10x finer path {:.6}",
+        r.bound, check.bound
+    );
+    assert!((check.bound / r.bound - 1.0).abs() < 2e-3);
+}
+
+#[test]
+fn torque_rate_bound_holds() {
+    let mut last = 0.0;
+    for rate in [100.0, 50.0, 20.0] {
+        let settings = SmoothSettings {
+            torque_rate_limit: Some(rate),
+            ..SmoothSettings::default()
+        };
+        let r = solve(&settings);
+        assert_solution(&r, &settings);
+        eprintln!(
+            "R {rate}: bound {:.5}, dense rate {:.3} N m/s, {} solves, converged {}",
+            r.bound, r.check.torque_rate, r.iterations, r.converged
+        );
+        assert!(r.converged);
+        assert!(
+            r.check.torque_rate <= rate * 1.01,
+            "{}",
+            r.check.torque_rate
+        );
+        assert!(r.bound >= last * (1.0 - 1e-4));
+        last = r.bound;
+    }
+}
+
+#[test]
+fn jerk_bound_holds() {
+    let settings = SmoothSettings {
+        jerk_limit: Some(2.0e5),
+        ..SmoothSettings::default()
+    };
+    let r = solve(&settings);
+    assert_solution(&r, &settings);
+    eprintln!(
+        "J 2e5: bound {:.5}, dense jerk {:.4e} rad/s^3, {} solves",
+        r.bound, r.check.jerk, r.iterations
+    );
+    assert!(r.converged);
+    assert!(r.check.jerk <= 2.0e5 * 1.01);
+}
+
+#[test]
+fn rest_points_are_well_behaved() {
+    let r = solve(&SmoothSettings {
+        torque_rate_limit: Some(50.0),
+        ..SmoothSettings::default()
+    });
+    for s0 in [0.0, 0.5, 1.0] {
+        let (b, d1, d2) = r.spline.eval(s0);
+        assert!(b.is_finite() && d1.is_finite() && d2.is_finite());
+        assert!(b > 0.1 && b < 100.0, "beta({s0}) = {b}");
+    }
+    // Periodic: the same at 0 and 1.
+    assert_eq!(r.spline.eval(0.0), r.spline.eval(1.0));
+}
+
+#[test]
+fn bad_settings_are_errors() {
+    let s = setup();
+    let bad =
+        |settings: SmoothSettings, key: &str| match smooth_retiming(&s.path, &s.motor, &settings) {
+            Err(ScheduleError::Invalid { key: k, .. }) => assert_eq!(k, key),
+            other => panic!("{key}: expected an invalid setting, got {other:?}"),
+        };
+    let d = SmoothSettings::default;
+    bad(SmoothSettings { knots: 3, ..d() }, "smooth.knots");
+    bad(
+        SmoothSettings {
+            collocation: 0,
+            ..d()
+        },
+        "smooth.collocation",
+    );
+    for r in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        bad(
+            SmoothSettings {
+                torque_rate_limit: Some(r),
+                ..d()
+            },
+            "smooth.torque_rate_limit",
+        );
+        bad(
+            SmoothSettings {
+                jerk_limit: Some(r),
+                ..d()
+            },
+            "smooth.jerk_limit",
+        );
+    }
+    bad(
+        SmoothSettings {
+            min_beta: 0.0,
+            ..d()
+        },
+        "smooth.min_beta",
+    );
+    bad(
+        SmoothSettings {
+            max_iterations: 0,
+            ..d()
+        },
+        "smooth.max_iterations",
+    );
+    let mut path = s.path.clone();
+    path.a.pop();
+    match smooth_retiming(&path, &s.motor, &d()) {
+        Err(ScheduleError::Invalid { key, .. }) => assert_eq!(key, "path a"),
+        other => panic!("expected an invalid path, got {other:?}"),
+    }
+    let mut path = s.path.clone();
+    path.b[10][0] = f64::NAN;
+    assert!(smooth_retiming(&path, &s.motor, &d()).is_err());
+    assert!(PeriodicBSpline::new(vec![1.0, 1.0, 0.0, 1.0]).is_err());
+    // A torque-rate bound no re-timing within the cycle time can meet.
+    let r = smooth_retiming(
+        &s.path,
+        &s.motor,
+        &SmoothSettings {
+            knots: 100,
+            torque_rate_limit: Some(0.01),
+            ..d()
+        },
+    );
+    match r {
+        Err(ScheduleError::Optimiser(m)) => {
+            eprintln!("{m}");
+            assert!(m.contains("torque-rate limit"), "{m}");
+        }
+        other => panic!("expected an infeasible rate bound, got {other:?}"),
+    }
+}
