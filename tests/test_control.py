@@ -284,7 +284,9 @@ def test_sweep_runs_the_same_code_as_simulate(robot):
     vs = robot.simulate(
         robot.schedule(cycle, method="auto").trajectory, controller="pid", cycles=1, record=False, saturate=False
     ).summary
-    np.testing.assert_array_equal(by[(4.0, "PID + VS")]["max_torque"], vs["max_torque"])
+    # The sweep runs the scheduled motion itself, `simulate` here its samples at the controller's
+    # own instants: the same reference to rounding.
+    np.testing.assert_allclose(by[(4.0, "PID + VS")]["max_torque"], vs["max_torque"], rtol=1e-11)
     # The paper's shape (Fig. 8): scheduling lowers the torque at 4 Hz.
     assert max(by[(4.0, "LQR + VS")]["max_torque"]) < max(by[(4.0, "LQR")]["max_torque"])
     with pytest.raises(ValueError, match="unknown schedule method"):

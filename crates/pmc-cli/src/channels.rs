@@ -319,16 +319,17 @@ pub fn channels(trace: &Trace) -> Vec<Channel<'_>> {
     if let Some(s) = &trace.schedule {
         let before = &s.before;
         let (t0, t1) = (before.cartesian.t(), s.after.cartesian.t());
+        debug_assert_eq!(t0, t1, "before and after share the instants as run");
         out.push(pose_channel(
             "/reference/pose_original",
             "pmc.ReferencePose",
-            "reference pose of the gripper with its first two time derivatives, as given (before scheduling), at its original times".into(),
+            "reference pose of the gripper with its first two time derivatives, as given (before scheduling), at the same instants as the scheduled one".into(),
             &before.cartesian,
         ));
         out.push(Channel {
             topic: "/schedule/torque_original",
             schema_name: "pmc.ScheduleTorqueOriginal",
-            description: "motor torques of the trajectory as given (before scheduling), at its original times".into(),
+            description: "motor torques of the trajectory as given (before scheduling), at the same instants as the scheduled one".into(),
             fields: motor_fields("tau", "torque before scheduling", "N m").collect(),
             times: t0,
             stride: 1,
@@ -338,17 +339,17 @@ pub fn channels(trace: &Trace) -> Vec<Channel<'_>> {
             topic: "/schedule/c_t",
             schema_name: "pmc.ScheduleTimeScaling",
             description: format!(
-                "time scaling ({}): one message per sample, at its new time t = t_new; C_t = dt_new/dt_original at that sample",
+                "time scaling ({}): one message per sample of the motion as run, at its time t = t_new; t_original is the time on the original clock of the pose it reaches, C_t = dt_new/dt_original there",
                 s.method
             ),
             fields: vec![
-                Field::new("t_original", "time of the sample before scheduling (s)"),
+                Field::new("t_original", "time on the original clock of the pose reached (s)"),
                 Field::new("t_new", "time of the sample after scheduling (s)"),
                 Field::new("c_t", "time-step scaling C_t = dt_new/dt_original (-)"),
             ],
             times: t1,
             stride: 1,
-            values: Box::new(move |k| vec![t0[k], t1[k], s.c_t[k]]),
+            values: Box::new(move |k| vec![s.t_original[k], t1[k], s.c_t[k]]),
         });
     }
     if let Some(sim) = &trace.simulation {

@@ -114,13 +114,20 @@ struct ScheduleArgs {
         conflicts_with = "trajectory"
     )]
     frequency: Option<f64>,
-    /// Scheduling method: none, table1, auto, optimized (Nelder-Mead; slow) or optimal.
+    /// Scheduling method: none, table1, auto, optimized (Nelder-Mead; slow), optimal (the bound)
+    /// or smooth (the deployable optimum).
     #[arg(long, default_value = "auto", conflicts_with = "all")]
     method: Method,
-    /// Compare table1, auto, optimized and optimal on the same trajectory (one table; writes
-    /// nothing). With the max-frequency search this takes about a minute (optimized).
+    /// Compare table1, auto, optimized, optimal and smooth on the same trajectory (one table;
+    /// writes nothing). With the max-frequency search this takes minutes (optimized, smooth).
     #[arg(long)]
     all: bool,
+    /// smooth: bound on every motor's torque rate (N m/s), as run.
+    #[arg(long, conflicts_with = "jerk_limit")]
+    torque_rate_limit: Option<f64>,
+    /// smooth: bound on every motor's jerk (rad/s^3), as run.
+    #[arg(long)]
+    jerk_limit: Option<f64>,
     /// A CSV trajectory (t,x,y,z,phi or with derivatives, t from 0) instead of the Adept cycle.
     #[arg(long)]
     trajectory: Option<PathBuf>,
@@ -459,10 +466,13 @@ fn schedule(a: ScheduleArgs) -> Result<(), CliError> {
     }
     s.robot.file = a.robot;
     s.dynamics.frequency_limit = false;
-    s.schedule = Some(ScheduleSpec {
+    let mut spec = ScheduleSpec {
         max_frequency: !a.no_max_frequency,
         ..ScheduleSpec::with_method(a.method)
-    });
+    };
+    spec.settings.smooth.torque_rate_limit = a.torque_rate_limit;
+    spec.settings.smooth.jerk_limit = a.jerk_limit;
+    s.schedule = Some(spec);
     s.output.trace = a.trace.is_some();
     if let Some(dir) = a.trace {
         s.output.dir = dir;

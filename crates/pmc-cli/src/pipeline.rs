@@ -37,8 +37,7 @@ pub struct Trace {
     pub cartesian: CartesianTrajectory,
     /// Motor angles, speeds, accelerations (rad, rad/s, rad/s^2) along `cartesian`.
     pub joint: JointTrajectory,
-    /// 2-norm condition number of the Jacobian `dPsi/dx` (-) at each sample (scheduling keeps
-    /// the poses, so before and after share it).
+    /// 2-norm condition number of the Jacobian `dPsi/dx` (-) at each sample of `cartesian`.
     pub condition: Vec<f64>,
     /// Options of the dynamic model the torques were computed with.
     pub dyn_options: DynOptions,
@@ -299,10 +298,16 @@ pub fn run_with_progress(scenario: &Scenario, progress: &dyn Progress) -> Result
     let sim_settings = scenario.simulation.clone().unwrap_or_default();
     let simulation = match &scenario.controller {
         Some(controller) => {
+            // The controller samples the scheduled motion itself (exact at its own instants).
+            let motion = schedule.as_ref().map(|s| s.motion());
+            let reference: &dyn pmc_kin::Motion = match &motion {
+                Some(m) => m,
+                None => &cartesian,
+            };
             let result = simulate(
                 &loaded.robot,
                 dynamics,
-                &cartesian,
+                reference,
                 controller,
                 &sim_settings,
             )?;
@@ -363,11 +368,16 @@ pub fn run_with_progress(scenario: &Scenario, progress: &dyn Progress) -> Result
     };
 
     let (sim_trace, sim_report) = simulation.map_or((None, None), |(t, r)| (Some(t), Some(r)));
+    let condition = if schedule.is_some() {
+        condition_numbers(&cartesian, &loaded.kin).0
+    } else {
+        loaded.condition
+    };
     let trace = Trace {
         robot: loaded.robot,
         cartesian,
         joint,
-        condition: loaded.condition,
+        condition,
         dyn_options: dynamics.options,
         torques,
         schedule,
@@ -432,12 +442,13 @@ pub fn run_with_progress(scenario: &Scenario, progress: &dyn Progress) -> Result
     Ok(Report { summary, trace })
 }
 
-/// The four scheduling methods of `pmc schedule --all`.
-pub const ALL_METHODS: [Method; 4] = [
+/// The scheduling methods of `pmc schedule --all`.
+pub const ALL_METHODS: [Method; 5] = [
     Method::Table1,
     Method::Auto,
     Method::Optimized,
     Method::Optimal,
+    Method::Smooth,
 ];
 
 /// Schedule the scenario's trajectory by the unscheduled baseline (`none`) and each of `methods`
@@ -474,10 +485,11 @@ pub fn compare_schedules(
     progress.finish();
     let rows = results.into_iter().collect::<Result<Vec<_>, _>>()?;
     let keep = |m: Method| m == Method::None || methods.contains(&m);
+    // The optimal's motion as run (between its grid points too) is the reference.
     let bound = rows
         .iter()
-        .find_map(|r| r.optimal_bound)
-        .unwrap_or(f64::NAN);
+        .find(|r| r.method == Method::Optimal)
+        .map_or(f64::NAN, |r| r.peak_torque_ratio_after);
     let rows: Vec<ScheduleSummary> = rows.into_iter().filter(|r| keep(r.method)).collect();
     let samples = loaded.cartesian.len();
     Ok(ScheduleComparison::new(
@@ -851,7 +863,8 @@ mod tests {
         let sch = trace.schedule.as_ref().expect("schedule");
         // Downstream outputs are for the scheduled trajectory.
         assert_eq!(trace.cartesian, sch.after.cartesian);
-        assert_ne!(trace.cartesian.t(), sch.before.cartesian.t());
+        // As run: before and after at the same (uniform) instants.
+        assert_eq!(trace.cartesian.t(), sch.before.cartesian.t());
         assert_eq!(trace.joint, sch.after.joint);
         for k in [0, 50, 200] {
             assert!((trace.torques[k].total - sch.after.torque[k]).amax() < 1e-12);
@@ -903,7 +916,7 @@ mod tests {
 
         let bytes = std::fs::read(dir.join("trace.mcap")).unwrap();
         let counts = topics_and_counts(&bytes);
-        let n = 201;
+        let n = 10_001; // the schedule as run: 1 s at its default 10 kHz
         let periods = 2000; // 1 cycle of 1 s at 2 kHz: below 5000, so every period
         let expected = [
             ("/reference/pose", n),
@@ -934,7 +947,7 @@ mod tests {
                             "{key}: {v}"
                         )
                     };
-                    close("t_original", sch.before.cartesian.t()[k]);
+                    close("t_original", sch.t_original[k]);
                     close("t_new", sch.after.cartesian.t()[k]);
                     close("c_t", sch.c_t[k]);
                 }

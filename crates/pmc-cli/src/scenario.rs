@@ -342,8 +342,11 @@ struct ScheduleTable {
     critical_fraction: f64,
     max_iterations: u64,
     bisection_iterations: u32,
+    max_speedup: f64,
     #[serde(skip_serializing_if = "Option::is_none")]
     table1: Option<Vec<[f64; 3]>>,
+    sample_rate: f64,
+    smooth: pmc_ctrl::schedule::smooth::SmoothSettings,
     max_frequency: bool,
 }
 
@@ -364,7 +367,10 @@ impl From<ScheduleSpec> for ScheduleTable {
             critical_fraction,
             max_iterations,
             bisection_iterations,
+            max_speedup,
             table1,
+            sample_rate,
+            smooth,
         } = spec.settings;
         ScheduleTable {
             method,
@@ -375,7 +381,10 @@ impl From<ScheduleSpec> for ScheduleTable {
             critical_fraction,
             max_iterations,
             bisection_iterations,
+            max_speedup,
             table1,
+            sample_rate,
+            smooth,
             max_frequency: spec.max_frequency,
         }
     }
@@ -392,7 +401,10 @@ impl From<ScheduleTable> for ScheduleSpec {
             critical_fraction,
             max_iterations,
             bisection_iterations,
+            max_speedup,
             table1,
+            sample_rate,
+            smooth,
             max_frequency,
         } = t;
         ScheduleSpec {
@@ -405,7 +417,10 @@ impl From<ScheduleTable> for ScheduleSpec {
                 critical_fraction,
                 max_iterations,
                 bisection_iterations,
+                max_speedup,
                 table1,
+                sample_rate,
+                smooth,
             },
             max_frequency,
         }

@@ -649,9 +649,10 @@ pub struct CriticalPointSummary {
     pub span: [f64; 2],
 }
 
-/// Velocity scheduling: the trajectory before and after, per motor (order of `motors`).
-/// Times in s, torques in N m, accelerations in rad/s^2, speeds in rad/s, frequencies in Hz,
-/// reductions and ratios as fractions (0.3 = 30 %).
+/// Velocity scheduling: the trajectory before and after, per motor (order of `motors`), every
+/// figure measured on the motion as run (uniform at `sample_rate`, the motion exact at every
+/// sample) unless its name says `grid`. Times in s, torques in N m, accelerations in rad/s^2,
+/// speeds in rad/s, frequencies in Hz, reductions and ratios as fractions (0.3 = 30 %).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct ScheduleSummary {
     /// The method.
@@ -672,6 +673,8 @@ pub struct ScheduleSummary {
     pub scheduled_cycle_time: f64,
     /// Smallest and largest `C_t` over the samples (-).
     pub c_t_range: [f64; 2],
+    /// Rate at which the motion is evaluated (Hz): the controller's.
+    pub sample_rate: f64,
     /// Motor names: the order of the per-motor arrays.
     pub motors: [&'static str; 4],
     /// Peak |tau| per motor before (N m).
@@ -690,6 +693,14 @@ pub struct ScheduleSummary {
     pub peak_speed_before: [f64; 4],
     /// Peak |psi_d| per motor after (rad/s).
     pub peak_speed_after: [f64; 4],
+    /// Peak motor jerk per motor before (rad/s^3): change of the acceleration per sample period.
+    pub peak_jerk_before: [f64; 4],
+    /// The same after (rad/s^3).
+    pub peak_jerk_after: [f64; 4],
+    /// Peak torque rate per motor before (N m/s): change of the torque per sample period.
+    pub peak_torque_rate_before: [f64; 4],
+    /// The same after (N m/s).
+    pub peak_torque_rate_after: [f64; 4],
     /// Highest peak torque over the motors' peak torque, before (-).
     pub peak_torque_ratio_before: f64,
     /// The same after (-).
@@ -698,9 +709,10 @@ pub struct ScheduleSummary {
     pub peak_torque_reduction: f64,
     /// The same for the peak accelerations (-).
     pub peak_acceleration_reduction: f64,
-    /// For `optimal`: the lowest peak torque of any re-timing with this cycle time, as a
-    /// fraction of the motors' peak torque (-).
-    pub optimal_bound: Option<f64>,
+    /// For `optimal`: the lowest peak torque of any re-timing with this cycle time on the
+    /// optimal's grid, as a fraction of the motors' peak torque (-): a grid figure (its motion
+    /// as run is `peak_torque_ratio_after`).
+    pub optimal_grid_bound: Option<f64>,
     /// Highest Adept frequency within peak torque and speed, unscheduled (Hz); `None` for a CSV
     /// trajectory, with `max_frequency = false`, or if exceeded even at `f_max/1024`.
     pub max_frequency_before: Option<f64>,
@@ -753,6 +765,7 @@ impl ScheduleSummary {
             cycle_time: s.cycle_time(),
             scheduled_cycle_time: s.scheduled_cycle_time(),
             c_t_range: [c_min, c_max],
+            sample_rate: settings.sample_rate,
             motors: MOTORS,
             peak_torque_before: b.peak_torque,
             peak_torque_after: a.peak_torque,
@@ -762,11 +775,15 @@ impl ScheduleSummary {
             peak_acceleration_after: a.peak_acceleration,
             peak_speed_before: b.peak_speed,
             peak_speed_after: a.peak_speed,
+            peak_jerk_before: b.peak_jerk,
+            peak_jerk_after: a.peak_jerk,
+            peak_torque_rate_before: b.peak_torque_rate,
+            peak_torque_rate_after: a.peak_torque_rate,
             peak_torque_ratio_before: max4(&b.peak_torque) / peak,
             peak_torque_ratio_after: max4(&a.peak_torque) / peak,
             peak_torque_reduction: s.peak_torque_reduction(),
             peak_acceleration_reduction: s.peak_acceleration_reduction(),
-            optimal_bound: s.optimal_bound,
+            optimal_grid_bound: s.optimal_bound,
             max_frequency_searched: before.is_some(),
             max_frequency_before: before.as_ref().and_then(|m| m.hz),
             max_frequency_after: after.as_ref().and_then(|m| m.hz),
@@ -805,13 +822,14 @@ impl fmt::Display for ScheduleSummary {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(
             f,
-            "{:<12}method {}, cycle time {:.4} s before, {:.4} s after; C_t from {:.3} to {:.3}",
+            "{:<12}method {}, cycle time {:.4} s before, {:.4} s after; C_t from {:.3} to {:.3}; as run at {} Hz",
             "schedule",
             self.method,
             self.cycle_time,
             self.scheduled_cycle_time,
             self.c_t_range[0],
-            self.c_t_range[1]
+            self.c_t_range[1],
+            self.sample_rate
         )?;
         if !self.regions.is_empty() {
             writeln!(
@@ -871,8 +889,17 @@ impl fmt::Display for ScheduleSummary {
             100.0 * self.peak_torque_ratio_after,
             100.0 * self.peak_acceleration_reduction
         )?;
-        if let Some(b) = self.optimal_bound {
-            writeln!(f, "{:<12}lowest peak torque of any re-timing at this cycle time: {:.2} % of the motors' peak torque", "optimal", 100.0 * b)?;
+        writeln!(
+            f,
+            "{:<12}peak jerk {:.3e} -> {:.3e} rad/s^3, peak torque rate {:.1} -> {:.1} N m/s (worst motor, per sample period)",
+            "rates",
+            max4(&self.peak_jerk_before),
+            max4(&self.peak_jerk_after),
+            max4(&self.peak_torque_rate_before),
+            max4(&self.peak_torque_rate_after)
+        )?;
+        if let Some(b) = self.optimal_grid_bound {
+            writeln!(f, "{:<12}lowest peak torque of any re-timing at this cycle time, on its grid: {:.2} % of the motors' peak torque ({:.2} % as run)", "optimal", 100.0 * b, 100.0 * self.peak_torque_ratio_after)?;
         }
         if self.max_frequency_searched {
             writeln!(
@@ -900,7 +927,7 @@ pub struct PaperCuts {
 /// One method of a comparison.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct MethodComparison {
-    /// Peak-torque ratio after over the optimal bound: 1 is optimal (-).
+    /// Peak-torque ratio after (as run) over the optimal's (as run): 1 is optimal (-).
     pub of_optimal: f64,
     /// The schedule's figures.
     #[serde(flatten)]
@@ -916,7 +943,8 @@ pub struct ScheduleComparison {
     pub samples: usize,
     /// Adept cycle frequency (Hz), `None` for a CSV trajectory.
     pub frequency: Option<f64>,
-    /// Lowest peak torque of any re-timing at this cycle time, over the motors' peak torque (-).
+    /// Lowest peak torque of any re-timing at this cycle time, over the motors' peak torque,
+    /// measured on the optimal's motion as run (-).
     pub optimal_bound: f64,
     /// What the paper reports for its Table 1.
     pub paper: PaperCuts,
@@ -972,9 +1000,18 @@ impl fmt::Display for ScheduleComparison {
         )?;
         writeln!(
             f,
-            "{:<12}lowest peak torque of any re-timing at this cycle time: {:.2} % of the motors' peak torque",
+            "{:<12}lowest peak torque of any re-timing at this cycle time: {:.2} % of the motors' peak torque (the optimal's motion as run)",
             "optimal",
             100.0 * self.optimal_bound
+        )?;
+        let rate = self
+            .methods
+            .first()
+            .map_or(f64::NAN, |m| m.schedule.sample_rate);
+        writeln!(
+            f,
+            "{:<12}every figure measured on the motion as run, uniform at {rate} Hz",
+            "as run"
         )?;
         writeln!(f)?;
         let head = [
@@ -982,14 +1019,23 @@ impl fmt::Display for ScheduleComparison {
             "peak torque",
             "torque cut",
             "accel cut",
+            "torque rate",
             "of optimal",
             "max frequency",
         ];
-        let units = ["(s)", "(% of peak)", "(%)", "(%)", "(x)", "(Hz, limit)"];
+        let units = [
+            "(s)",
+            "(% of peak)",
+            "(%)",
+            "(%)",
+            "(N m/s)",
+            "(x)",
+            "(Hz, limit)",
+        ];
         for row in [head, units] {
             write!(f, "{:<11}", if row == head { "method" } else { "" })?;
             for (i, h) in row.iter().enumerate() {
-                if i == 5 {
+                if i == 6 {
                     write!(f, "   {h}")?;
                 } else {
                     write!(f, "{h:>12}")?;
@@ -1001,27 +1047,29 @@ impl fmt::Display for ScheduleComparison {
             let s = &m.schedule;
             writeln!(
                 f,
-                "{:<11}{:>12.4}{:>12.2}{:>12.1}{:>12.1}{:>12.2}   {}",
+                "{:<11}{:>12.4}{:>12.2}{:>12.1}{:>12.1}{:>12.1}{:>12.2}   {}",
                 s.method.to_string(),
                 s.scheduled_cycle_time,
                 100.0 * s.peak_torque_ratio_after,
                 100.0 * s.peak_torque_reduction,
                 100.0 * s.peak_acceleration_reduction,
+                max4(&s.peak_torque_rate_after),
                 m.of_optimal,
                 s.max_frequency_text(true),
             )?;
         }
         writeln!(
             f,
-            "{:<11}{:>12}{:>12}{:>12.1}{:>12.1}{:>12}   (Table 1 at 1 Hz, on the paper's own robot)",
+            "{:<11}{:>12}{:>12}{:>12.1}{:>12.1}{:>12}{:>12}   (Table 1 at 1 Hz, on the paper's own robot)",
             "paper",
             "",
             "",
             100.0 * self.paper.peak_torque_reduction,
             100.0 * self.paper.peak_acceleration_reduction,
             "",
+            "",
         )?;
-        writeln!(f, "\n{:<12}cuts are of the worst motor's peak; \"of optimal\" = peak torque / optimal bound (1 = optimal)", "note")
+        writeln!(f, "\n{:<12}cuts are of the worst motor's peak; \"of optimal\" = peak torque / the optimal's (1 = optimal); torque rate: worst motor, per sample period", "note")
     }
 }
 

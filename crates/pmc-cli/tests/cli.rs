@@ -269,7 +269,7 @@ fn schedule_json_has_the_comparison() {
             "--no-max-frequency",
         ],
     ));
-    let bound = j["optimal_bound"].as_f64().unwrap();
+    let bound = j["optimal_grid_bound"].as_f64().unwrap();
     let ratio = j["peak_torque_ratio_after"].as_f64().unwrap();
     assert!(
         (ratio / bound - 1.0).abs() < 0.02 && j["regions"].as_array().unwrap().is_empty(),
@@ -313,12 +313,16 @@ fn schedule_csv_round_trip() {
     assert!((j["cycle_time"].as_f64().unwrap() - 0.5).abs() < 1e-12);
     let back = pmc_kin::CartesianTrajectory::from_csv_file(dir.join("scheduled.csv")).unwrap();
     let input = pmc_kin::CartesianTrajectory::from_csv_file(dir.join("adept.csv")).unwrap();
-    assert_eq!(back.len(), input.len());
-    // Poses stay, times move, the cycle time is kept.
-    assert_eq!(back.x(), input.x());
+    // The motion as run: uniform at 10 kHz over the same cycle time, from and back to the same
+    // pose.
+    assert_eq!(back.len(), 5001);
     assert_eq!((back.t()[0], back.duration()), (0.0, input.duration()));
-    assert_ne!(back.t(), input.t());
-    assert!(back.t().windows(2).all(|w| w[1] > w[0]));
+    assert!(back
+        .t()
+        .windows(2)
+        .all(|w| (w[1] - w[0] - 1e-4).abs() < 1e-12));
+    assert!((back.x()[0] - input.x()[0]).amax() < 1e-12);
+    assert!((back.x()[5000] - input.x()[100]).amax() < 1e-12);
     // The table names the written file.
     let text = stdout(&pmc(
         &dir,

@@ -77,15 +77,20 @@ fn bench_schedule(c: &mut Criterion) {
             schedule(black_box(&dynamics), &motor, black_box(&traj), &optimal).expect("optimal")
         })
     });
-    let before = evaluate(&dynamics, &motor, traj.clone()).expect("evaluate");
-    let iterations = optimal.bisection_iterations;
+    let (iterations, speedup) = (optimal.bisection_iterations, optimal.max_speedup);
     once("optimal_retiming alone, 1000 points", || {
-        optimal_retiming(&dynamics, &motor, &before, iterations).expect("optimal")
+        optimal_retiming(&dynamics, &motor, &traj, iterations, speedup).expect("optimal")
     });
     g.bench_function("optimal_retiming_1000_points", |b| {
         b.iter(|| {
-            optimal_retiming(black_box(&dynamics), &motor, black_box(&before), iterations)
-                .expect("optimal")
+            optimal_retiming(
+                black_box(&dynamics),
+                &motor,
+                black_box(&traj),
+                iterations,
+                speedup,
+            )
+            .expect("optimal")
         })
     });
     g.finish();

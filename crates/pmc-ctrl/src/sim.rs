@@ -33,7 +33,7 @@ use serde::{Deserialize, Serialize};
 
 use pmc_dyn::simulate::{split, state, State};
 use pmc_dyn::{rk4_step, rk4_step_from, sort_violations, DynError, Dynamics, Limit, Violation};
-use pmc_kin::{CartesianTrajectory, Joints, KinError, PmcParams, Pose};
+use pmc_kin::{Joints, KinError, Motion, PmcParams, Pose};
 
 use crate::drive::{DriveModels, DriveOptions};
 use crate::error::CtrlError;
@@ -204,7 +204,7 @@ struct RefPoint {
 
 /// A periodic reference built from one cycle of a Cartesian trajectory.
 struct Reference<'a> {
-    traj: &'a CartesianTrajectory,
+    motion: &'a dyn Motion,
     dynamics: &'a Dynamics,
     period: f64,
 }
@@ -215,8 +215,7 @@ impl<'a> Reference<'a> {
     /// call (sequential access).
     fn at(&self, t: f64, hint: &mut usize) -> Result<RefPoint, SimError> {
         let local = t - (t / self.period).floor() * self.period;
-        let (x, xd, xdd, k) = self.traj.interpolate(local, *hint);
-        *hint = k;
+        let (x, xd, xdd) = self.motion.state_at(local, hint);
         let kin = &self.dynamics.bodies.kin;
         let cfg = kin
             .configuration(&x)
@@ -404,7 +403,7 @@ enum Controller {
 pub fn simulate(
     params: &PmcParams,
     dynamics: &Dynamics,
-    reference: &CartesianTrajectory,
+    reference: &dyn Motion,
     controller: &ControllerSettings,
     settings: &SimulationSettings,
 ) -> Result<SimulationResult, SimError> {
@@ -434,7 +433,7 @@ pub fn simulate(
     let f = 1.0 / period;
     let h = 1.0 / fs;
     let refs = Reference {
-        traj: reference,
+        motion: reference,
         dynamics,
         period,
     };
@@ -886,19 +885,24 @@ pub fn sweep(
                     ..template.clone()
                 };
                 let traj = cycle.sample(samples).map_err(|e| e.to_string())?;
-                let reference = if c.schedule == crate::schedule::Method::None {
-                    traj
+                let scheduled = if c.schedule == crate::schedule::Method::None {
+                    None
                 } else {
                     let s = crate::schedule::ScheduleSettings {
                         method: c.schedule,
                         ..schedule_settings.clone()
                     };
-                    crate::schedule::schedule(dynamics, &params.motor, &traj, &s)
-                        .map_err(|e| e.to_string())?
-                        .after
-                        .cartesian
+                    Some(
+                        crate::schedule::schedule(dynamics, &params.motor, &traj, &s)
+                            .map_err(|e| e.to_string())?,
+                    )
                 };
-                simulate(params, dynamics, &reference, &c.controller, &settings)
+                let motion = scheduled.as_ref().map(|s| s.motion());
+                let reference: &dyn Motion = match &motion {
+                    Some(m) => m,
+                    None => &traj,
+                };
+                simulate(params, dynamics, reference, &c.controller, &settings)
                     .map(|r| r.summary)
                     .map_err(|e| e.to_string())
             };

@@ -15,9 +15,10 @@
 
 use std::sync::OnceLock;
 
+use pmc_ctrl::schedule::optimal::REFINE_TOLERANCE;
 use pmc_ctrl::schedule::{
     auto_regions, critical_points, evaluate, max_frequency, schedule, CriticalPoint, Method,
-    Schedule, ScheduleError, ScheduleSettings, Signal,
+    Retiming, Schedule, ScheduleError, ScheduleSettings, Signal,
 };
 use pmc_dyn::{adept_frequency_limit, torque_trajectory, Dynamics};
 use pmc_kin::timescale::ScalingError;
@@ -99,15 +100,6 @@ fn peak_ratio(torque: &[Joints], motor: &Motor) -> f64 {
     torque.iter().fold(0.0_f64, |m, v| m.max(v.amax())) / motor.peak_torque
 }
 
-fn bitwise_equal(a: &[Pose], b: &[Pose]) -> bool {
-    a.len() == b.len()
-        && a.iter().zip(b).all(|(u, v)| {
-            u.iter()
-                .zip(v.iter())
-                .all(|(x, y)| x.to_bits() == y.to_bits())
-        })
-}
-
 /// Grid tolerance (relative) on the peak-torque ratio of the optimal re-timing, whose `s_ddot`
 /// is discrete (`u_k` constant over each step of the 1001-sample grid) where the Gaussian
 /// schedules' is exact: O(grid step). Measured on the Adept cycle at 1 and 3 Hz: `optimal`
@@ -123,42 +115,62 @@ const GRID_TOL: f64 = 2e-3;
 fn every_method_keeps_cycle_time_and_poses() {
     for f in [1.0, 3.0] {
         let period = 1.0 / f;
-        let traj = AdeptCycle::at_frequency(f).sample(SAMPLES).unwrap();
+        let cycle = AdeptCycle::at_frequency(f);
+        let traj = cycle.sample(SAMPLES).unwrap();
+        let rate = ScheduleSettings::default().sample_rate;
         for s in schedules(f) {
             let after = &s.after.cartesian;
             assert_eq!(s.cycle_time(), traj.duration());
             assert_eq!(after.t()[0], 0.0, "{}", s.method);
-            assert!(
-                (s.scheduled_cycle_time() - period).abs() <= 1e-12 * period,
-                "{} at {f} Hz: {}",
-                s.method,
-                s.scheduled_cycle_time()
-            );
-            assert!(after.t().windows(2).all(|w| w[1] > w[0]));
-            assert!(
-                bitwise_equal(after.x(), traj.x()),
-                "{} at {f} Hz: poses changed",
-                s.method
-            );
-            assert_eq!(s.before.cartesian, traj);
-            assert_eq!(s.c_t.len(), SAMPLES);
+            assert_eq!(s.scheduled_cycle_time(), period, "{} at {f} Hz", s.method);
+            // As run: uniform at the controller's rate, before and after at the same instants.
+            let n = after.len();
+            assert_eq!(n, (period * rate * (1.0 - 1e-12)).ceil() as usize + 1);
+            assert_eq!(s.before.cartesian.t(), after.t());
+            let h = period / (n - 1) as f64;
+            assert!(after
+                .t()
+                .windows(2)
+                .all(|w| (w[1] - w[0] - h).abs() < 1e-12));
+            // Poses on the path: the original cycle at the original time of each sample.
+            assert_eq!(s.t_original.len(), n);
+            assert_eq!(s.c_t.len(), n);
+            for k in (0..n).step_by(7) {
+                let (x, _, _) = cycle.pose(s.t_original[k]);
+                assert!((after.x()[k] - x).amax() < 1e-9, "{} sample {k}", s.method);
+            }
             assert!(s.c_t.iter().all(|&c| c > 0.0 && c.is_finite()));
+            // C_t is dt/dtau: the original clock advances by the trapezoid of 1/C_t.
+            let e = (0..n - 1)
+                .map(|k| {
+                    let dtau = s.t_original[k + 1] - s.t_original[k];
+                    let trapezoid = 0.5 * h * (1.0 / s.c_t[k] + 1.0 / s.c_t[k + 1]);
+                    (dtau / trapezoid - 1.0).abs()
+                })
+                .fold(0.0, f64::max);
+            // The optimal's path speed falls tenfold within a few samples after the rest points
+            // (constant path acceleration over grid steps shorter than a sample): there, check
+            // the clock at its knots instead.
+            match &s.retiming {
+                Retiming::Gaussian(_) => {
+                    assert!(e < 1e-3, "{}: C_t vs the clock {e:.2e}", s.method)
+                }
+                Retiming::Spline(_) => unreachable!("no smooth schedule here"),
+                Retiming::Profile(p) => {
+                    for (sk, sigma) in p.knots().iter().zip(p.knot_times()) {
+                        let c = s.retiming.original_time(sigma * period);
+                        assert!((c.tau - sk * period).abs() < 1e-12 * period);
+                    }
+                }
+            }
             // The effort is what the torques say.
             assert_eq!(
                 s.after.effort.peak_torque_ratio,
                 peak_ratio(&s.after.torque, &robot().motor)
             );
-            // C_t is dt'/dt (central differences of the new clock, O(h^2) for the Gaussians).
-            if s.method != Method::Optimal {
-                let (t0, t1) = (traj.t(), after.t());
-                let e = (1..SAMPLES - 1)
-                    .map(|k| ((t1[k + 1] - t1[k - 1]) / (t0[k + 1] - t0[k - 1]) - s.c_t[k]).abs())
-                    .fold(0.0, f64::max);
-                assert!(e < 1e-3, "{}: C_t vs the clock {e:.2e}", s.method);
-            }
             match s.method {
                 Method::None => {
-                    assert_eq!(after, &traj);
+                    assert_eq!(s.after, s.before);
                     assert!(
                         s.c_t.iter().all(|&c| c == 1.0)
                             && s.regions.is_empty()
@@ -238,52 +250,29 @@ fn optimal_effort_equals_its_bound() {
         let full = peak_ratio(&tau, &r.motor);
         eprintln!("{f} Hz: bound {bound:.8}, effort {effort:.8}, full inverse dynamics {full:.8}, rel {:.2e}", (full - bound).abs() / bound);
         assert!((full - effort).abs() <= 1e-12 * bound);
-        // The bound is solved with the friction of the previous fixed-point pass; the effort is
-        // evaluated with the final clock's: measured 1.8e-5 relative at 1 Hz (below 1e-6 in
-        // ratio units, as documented). Tolerance 1e-4 relative.
+        // As run (10 kHz, between the grid points too) the realising motion stays within the
+        // refinement tolerance of its grid bound, and the bound is reached.
         assert!(
-            (full - bound).abs() <= 1e-4 * bound,
+            full <= bound * (1.0 + 2.0 * REFINE_TOLERANCE) && full >= bound * (1.0 - 1e-3),
             "{f} Hz: {full} vs bound {bound}"
         );
     }
 }
 
-/// Second-order non-uniform central differences at the interior samples.
-fn central<V>(t: &[f64], y: &[V]) -> Vec<V>
+/// Second-order central differences at the interior samples of a uniform grid of step `h`.
+fn central<V>(h: f64, y: &[V]) -> Vec<V>
 where
-    V: Copy
-        + std::ops::Sub<Output = V>
-        + std::ops::Mul<f64, Output = V>
-        + std::ops::Add<Output = V>,
+    V: Copy + std::ops::Sub<Output = V> + std::ops::Mul<f64, Output = V>,
 {
-    (1..t.len() - 1)
-        .map(|k| {
-            let (h0, h1) = (t[k] - t[k - 1], t[k + 1] - t[k]);
-            (y[k + 1] - y[k]) * (h0 / (h1 * (h0 + h1)))
-                + (y[k] - y[k - 1]) * (h1 / (h0 * (h0 + h1)))
-        })
+    (1..y.len() - 1)
+        .map(|k| (y[k + 1] - y[k - 1]) * (0.5 / h))
         .collect()
 }
 
-/// Whether original sample `k` (of `n`) is within `w` samples of the cycle's rest points
-/// (`t = 0`, `T/2`, `T`), where the path does not move and the optimal clock may race.
-fn near_rest(k: usize, n: usize, w: usize) -> bool {
-    let half = (n - 1) / 2;
-    k <= w || k + w >= n - 1 || k.abs_diff(half) <= w
-}
-
-/// The optimal trajectory checked from its samples alone (it must be a re-timing of the path,
-/// and its torques must be what it claims), and between its samples (the step midpoints of the
-/// constant-`u` profile, from the original cycle's analytic pose). Measured (1 Hz / 3 Hz):
-/// velocity vs central differences 2.5e-3 / 2.3e-3; acceleration vs forward differences (first
-/// order, largest at the time law's breakpoints) 4.1e-2 / 3.4e-2 away from the rest points.
-/// Torque over the bound: differenced -1.4e-4 / -4.9e-5, midpoints +2.7e-4 / +7.5e-4, away from
-/// the rest points. Next to the rest point at `T/2` the grid does not resolve the optimal clock:
-/// the path coefficients vanish there, `b` jumps twelvefold within one step (to ~250, s_dot 16
-/// times the original) and the midpoint torques of those two steps reach 2.3 / 2.2 times the
-/// bound (before the
-/// interpolation constraints of `optimal.rs` they reached 7000 times, and 190 times away from
-/// the rest points).
+/// The optimal motion as run checked from its samples alone: it is a re-timing of the path
+/// (velocities are the differences of its poses), and the torques from motor angles by inverse
+/// kinematics of the poses, differenced twice over the 10 kHz clock, reach its bound and stay
+/// within it (the differences smooth the steps of its piecewise-constant path acceleration).
 #[test]
 fn optimal_is_a_retiming_of_the_path_checked_from_its_samples() {
     let r = robot();
@@ -293,106 +282,35 @@ fn optimal_is_a_retiming_of_the_path_checked_from_its_samples() {
         let bound = s.optimal_bound.unwrap();
         let c = &s.after.cartesian;
         let n = c.len();
-        let period = c.duration();
-        let away = |k: usize| !near_rest(k, n, 5);
-        // Velocities: central differences of the poses over the new clock.
+        let h = c.t()[1];
         let scale = |v: &[Pose]| v.iter().fold(0.0_f64, |m, p| m.max(p.amax()));
-        let dv = central(c.t(), c.x());
+        let dv = central(h, c.x());
         let ev = (1..n - 1)
             .map(|k| (dv[k - 1] - c.xd()[k]).amax())
             .fold(0.0, f64::max)
             / scale(c.xd());
-        // Accelerations: the optimal's u_k is the forward step's, so forward differences.
-        let fa = |k: usize| {
-            ((c.xd()[k + 1] - c.xd()[k]) / (c.t()[k + 1] - c.t()[k]) - c.xdd()[k]).amax()
-        };
-        let ea = (0..n - 1).filter(|&k| away(k)).map(fa).fold(0.0, f64::max) / scale(c.xdd());
-        let ea_all = (0..n - 1).map(fa).fold(0.0, f64::max) / scale(c.xdd());
-        // Independent torque: motor angles by inverse kinematics of the poses only, speeds and
-        // accelerations by central differences over the new clock, then inverse dynamics.
         let psi: Vec<Joints> = c.x().iter().map(|x| kin.inverse(x).unwrap()).collect();
-        let psi_d = central(c.t(), &psi);
-        let psi_dd = central(&c.t()[1..n - 1], &psi_d);
-        let tau_fd: Vec<(usize, Joints)> = (0..psi_dd.len())
+        let psi_d = central(h, &psi);
+        let psi_dd = central(h, &psi_d);
+        let fd = (0..psi_dd.len())
             .map(|k| {
-                (
-                    k + 2,
-                    r.dynamics
-                        .inverse_dynamics(&psi[k + 2], &psi_d[k + 1], &psi_dd[k])
-                        .unwrap()
-                        .total,
-                )
-            })
-            .collect();
-        let fd = |keep: &dyn Fn(usize) -> bool| {
-            tau_fd
-                .iter()
-                .filter(|(k, _)| keep(*k))
-                .fold(0.0_f64, |m, (_, v)| m.max(v.amax()))
-                / r.motor.peak_torque
-        };
-        let (fd_away, fd_all) = (fd(&away), fd(&|_| true));
-        // Between the samples: the re-timing is b = s_dot^2 linear in s over each step (constant
-        // u_k). At each step's midpoint take the original cycle's pose and path derivatives,
-        // b_m = (b_k + b_k+1) / 2, and the exact joint state and inverse dynamics.
-        let res = pmc_ctrl::schedule::optimal::optimal_retiming(
-            &r.dynamics,
-            &r.motor,
-            &s.before,
-            ScheduleSettings::default().bisection_iterations,
-        )
-        .unwrap();
-        assert_eq!(&res.trajectory, c);
-        assert_eq!(Some(res.bound), s.optimal_bound);
-        let cycle = AdeptCycle::at_frequency(f);
-        let t0 = s.before.cartesian.t();
-        let mid = (0..n - 1)
-            .map(|k| {
-                let ds = (t0[k + 1] - t0[k]) / period;
-                let (bm, u) = (
-                    0.5 * (res.b[k] + res.b[k + 1]),
-                    (res.b[k + 1] - res.b[k]) / (2.0 * ds),
-                );
-                let (x, xd0, xdd0) = cycle.pose(0.5 * (t0[k] + t0[k + 1]));
-                let js = kin
-                    .joint_state(&x, &(xd0 * bm.sqrt()), &(xdd0 * bm + xd0 * (u / period)))
-                    .unwrap();
                 r.dynamics
-                    .inverse_dynamics(&js.psi, &js.psi_d, &js.psi_dd)
+                    .inverse_dynamics(&psi[k + 2], &psi_d[k + 1], &psi_dd[k])
                     .unwrap()
                     .total
                     .amax()
-                    / r.motor.peak_torque
             })
-            .collect::<Vec<f64>>();
-        let mid_away = (0..n - 1)
-            .filter(|&k| away(k) && away(k + 1))
-            .map(|k| mid[k])
-            .fold(0.0, f64::max);
-        let mid_all = mid.iter().copied().fold(0.0, f64::max);
+            .fold(0.0_f64, f64::max)
+            / r.motor.peak_torque;
         eprintln!(
-            "{f} Hz: optimal vs differences of its samples: velocity {ev:.2e}, acceleration {ea:.2e} away from rest ({ea_all:.2e} all); \
-             torque relative to the bound {bound:.5}: differenced {:+.2e} away from rest ({:+.2e} all), at the step midpoints {:+.2e} away from rest ({:+.2e} all)",
-            fd_away / bound - 1.0,
-            fd_all / bound - 1.0,
-            mid_away / bound - 1.0,
-            mid_all / bound - 1.0
+            "{f} Hz: optimal as run vs differences of its samples: velocity {ev:.2e}; \
+             differenced torque over the bound {:+.2e}",
+            fd / bound - 1.0
         );
-        assert!(ev < 1e-2, "{f} Hz: velocity {ev:.2e}");
-        assert!(ea < 0.1, "{f} Hz: acceleration {ea:.2e}");
+        assert!(ev < 1e-3, "{f} Hz: velocity {ev:.2e}");
         assert!(
-            fd_away / bound - 1.0 < GRID_TOL,
-            "{f} Hz: differenced torque {fd_away} vs {bound}"
-        );
-        assert!(
-            mid_away / bound - 1.0 < GRID_TOL,
-            "{f} Hz: midpoint torque {mid_away} vs {bound}"
-        );
-        // Next to the rest points the grid does not resolve the optimal clock (see the test's
-        // comment): bounded, but not by the bound.
-        assert!(
-            mid_all / bound < 4.0 && fd_all / bound < 4.0,
-            "{f} Hz: near the rest points {mid_all} {fd_all} vs {bound}"
+            (fd / bound - 1.0).abs() < 1e-2,
+            "{f} Hz: differenced torque {fd} vs {bound}"
         );
     }
 }
@@ -613,11 +531,14 @@ fn auto_regions_follow_the_rule() {
     for f in [1.0, 3.0] {
         let s = &schedules(f)[2];
         let d = ScheduleSettings::default();
+        let r = robot();
+        let traj = AdeptCycle::at_frequency(f).sample(SAMPLES).unwrap();
+        let input = evaluate(&r.dynamics, &r.motor, traj.clone()).unwrap();
         let curves: [Vec<f64>; 4] =
-            std::array::from_fn(|m| s.before.torque.iter().map(|v| v[m].abs()).collect());
+            std::array::from_fn(|m| input.torque.iter().map(|v| v[m].abs()).collect());
         assert_eq!(
             s.critical_points,
-            critical_points(s.before.cartesian.t(), &curves, d.critical_fraction)
+            critical_points(traj.t(), &curves, d.critical_fraction)
         );
         assert_eq!(
             s.regions,
@@ -646,8 +567,9 @@ fn acceleration_signal_uses_motor_accelerations() {
         },
     )
     .unwrap();
+    let input = evaluate(&r.dynamics, &r.motor, traj.clone()).unwrap();
     let curves: [Vec<f64>; 4] =
-        std::array::from_fn(|m| s.before.joint.psi_dd().iter().map(|v| v[m].abs()).collect());
+        std::array::from_fn(|m| input.joint.psi_dd().iter().map(|v| v[m].abs()).collect());
     assert_eq!(s.critical_points, critical_points(traj.t(), &curves, 0.8));
 }
 

@@ -184,6 +184,37 @@ impl Clock for SpeedProfile {
     }
 }
 
+/// A motion over one cycle `[0, T]` that can be evaluated at any instant: what a controller
+/// samples as its reference.
+pub trait Motion: Sync {
+    /// Cycle time `T` (s).
+    fn duration(&self) -> f64;
+    /// Pose, rate and acceleration at time `t` in `[0, T]` (s; clamped). `hint` carries state
+    /// between sequential calls (an interpolation interval); start it at 0.
+    fn state_at(&self, t: f64, hint: &mut usize) -> (Pose, Pose, Pose);
+}
+
+impl Motion for CartesianTrajectory {
+    fn duration(&self) -> f64 {
+        CartesianTrajectory::duration(self)
+    }
+    /// The quintic Hermite interpolant of the samples (exact at the samples).
+    fn state_at(&self, t: f64, hint: &mut usize) -> (Pose, Pose, Pose) {
+        let (x, xd, xdd, k) = self.interpolate(t + self.t()[0], *hint);
+        *hint = k;
+        (x, xd, xdd)
+    }
+}
+
+impl<C: Clock + Sync> Motion for Retimed<'_, C> {
+    fn duration(&self) -> f64 {
+        self.clock.period()
+    }
+    fn state_at(&self, t: f64, hint: &mut usize) -> (Pose, Pose, Pose) {
+        self.at(t, hint)
+    }
+}
+
 /// A trajectory's path run on a new clock.
 #[derive(Clone, Copy, Debug)]
 pub struct Retimed<'a, C: Clock> {
@@ -202,34 +233,41 @@ impl<C: Clock> Retimed<'_, C> {
         *hint = k;
         (x, xp * c.rate, xpp * (c.rate * c.rate) + xp * c.accel)
     }
+}
 
-    /// The motion sampled uniformly at `rate` Hz over `[0, T]`, both ends included (the number
-    /// of steps is `ceil(T rate)`, so the step is at most `1/rate`).
+impl<C: Clock + Sync> Retimed<'_, C> {
+    /// The motion sampled uniformly at `rate` Hz (see [`resample`]).
     pub fn resample(&self, rate: f64) -> Result<CartesianTrajectory, TrajectoryError> {
-        let period = self.clock.period();
-        let steps = uniform_steps(period, rate)?;
-        let n = steps + 1;
-        let (mut t, mut x, mut xd, mut xdd) = (
-            Vec::with_capacity(n),
-            Vec::with_capacity(n),
-            Vec::with_capacity(n),
-            Vec::with_capacity(n),
-        );
-        let mut hint = 0;
-        for k in 0..n {
-            let tk = if k == steps {
-                period
-            } else {
-                period * k as f64 / steps as f64
-            };
-            let (p, v, a) = self.at(tk, &mut hint);
-            t.push(tk);
-            x.push(p);
-            xd.push(v);
-            xdd.push(a);
-        }
-        CartesianTrajectory::new(t, x, xd, xdd)
+        resample(self, rate)
     }
+}
+
+/// A motion sampled uniformly at `rate` Hz over `[0, T]`, both ends included (the number of
+/// steps is `ceil(T rate)`, so the step is at most `1/rate`), each sample exact.
+pub fn resample(motion: &dyn Motion, rate: f64) -> Result<CartesianTrajectory, TrajectoryError> {
+    let period = motion.duration();
+    let steps = uniform_steps(period, rate)?;
+    let n = steps + 1;
+    let (mut t, mut x, mut xd, mut xdd) = (
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+    );
+    let mut hint = 0;
+    for k in 0..n {
+        let tk = if k == steps {
+            period
+        } else {
+            period * k as f64 / steps as f64
+        };
+        let (p, v, a) = motion.state_at(tk, &mut hint);
+        t.push(tk);
+        x.push(p);
+        xd.push(v);
+        xdd.push(a);
+    }
+    CartesianTrajectory::new(t, x, xd, xdd)
 }
 
 /// Largest number of samples a resampling may produce (about 0.5 GB of poses): a guard against

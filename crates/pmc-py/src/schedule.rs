@@ -498,6 +498,13 @@ fn settings_from(method: &str, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<S
             "critical_fraction" => s.critical_fraction = value.extract().map_err(|_| wrong("a float"))?,
             "max_iterations" => s.max_iterations = value.extract().map_err(|_| wrong("a non-negative int"))?,
             "bisection_iterations" => s.bisection_iterations = value.extract().map_err(|_| wrong("a non-negative int"))?,
+            "max_speedup" => s.max_speedup = value.extract().map_err(|_| wrong("a float"))?,
+            "sample_rate" => s.sample_rate = value.extract().map_err(|_| wrong("a float"))?,
+            "torque_rate_limit" => s.smooth.torque_rate_limit = value.extract().map_err(|_| wrong("a float or None"))?,
+            "jerk_limit" => s.smooth.jerk_limit = value.extract().map_err(|_| wrong("a float or None"))?,
+            "knots" => s.smooth.knots = value.extract().map_err(|_| wrong("a positive int"))?,
+            "collocation" => s.smooth.collocation = value.extract().map_err(|_| wrong("a positive int"))?,
+            "speed_limit" => s.smooth.speed_limit = value.extract().map_err(|_| wrong("a bool"))?,
             "table1" => {
                 if value.is_none() {
                     s.table1 = None;
@@ -508,7 +515,7 @@ fn settings_from(method: &str, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<S
             }
             _ => {
                 return Err(PyTypeError::new_err(format!(
-                    "unknown schedule setting `{key}` (expected periodic, signal, auto_gain, auto_width, critical_fraction, max_iterations, bisection_iterations or table1)"
+                    "unknown schedule setting `{key}` (expected periodic, signal, auto_gain, auto_width, critical_fraction, max_iterations, bisection_iterations, max_speedup, sample_rate, table1, torque_rate_limit, jerk_limit, knots, collocation or speed_limit)"
                 )))
             }
         }
@@ -524,6 +531,8 @@ fn effort_dict<'py>(py: Python<'py>, e: &Effort) -> PyResult<Bound<'py, PyDict>>
     d.set_item("peak_acceleration", motors(py, e.peak_acceleration))?;
     d.set_item("rms_acceleration", motors(py, e.rms_acceleration))?;
     d.set_item("peak_speed", motors(py, e.peak_speed))?;
+    d.set_item("peak_jerk", motors(py, e.peak_jerk))?;
+    d.set_item("peak_torque_rate", motors(py, e.peak_torque_rate))?;
     d.set_item("peak_torque_ratio", e.peak_torque_ratio)?;
     d.set_item("speed_ratio", e.speed_ratio)?;
     Ok(d)
@@ -532,8 +541,10 @@ fn effort_dict<'py>(py: Python<'py>, e: &Effort) -> PyResult<Bound<'py, PyDict>>
 /// The result of :meth:`Robot.schedule`: the trajectory before and after velocity scheduling at
 /// the same cycle time, with its motor accelerations, torques and effort.
 ///
-/// Arrays are indexed by the original samples (``t_before``) and their new times
-/// (``t_after``); per-motor arrays have shape (N, 4) in the order 1L, 1R, 2L, 2R.
+/// Every array is the motion as run: uniform in time at the ``sample_rate`` setting (default
+/// 10 kHz, the controller's), exact at every sample; ``*_before`` and ``*_after`` are at the same
+/// instants (``t_before == t_after``). Per-motor arrays have shape (N, 4) in the order 1L, 1R,
+/// 2L, 2R. :meth:`at` evaluates the scheduled motion at any time, :meth:`resample` at any rate.
 #[pyclass(module = "pmc._pmc", name = "Schedule", frozen)]
 #[derive(Clone, Debug)]
 pub struct Schedule {
@@ -555,20 +566,48 @@ impl Schedule {
         regions_to_py(py, &self.inner.regions)
     }
 
-    /// numpy.ndarray, shape (N,): ``C_t = dt'/dt`` at every original sample (-; for ``optimal``
-    /// from the new clock by central differences).
+    /// numpy.ndarray, shape (N,): ``C_t = dt/dtau`` at every sample (-): above 1 where the
+    /// motion is slowed.
     #[getter]
     fn c_t<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
         vector_property(py, &self.inner.c_t)
     }
 
-    /// numpy.ndarray, shape (N,): Original sample times (s).
+    /// numpy.ndarray, shape (N,): The original time ``tau`` of every sample (s).
+    #[getter]
+    fn t_original<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        vector_property(py, &self.inner.t_original)
+    }
+
+    /// Pose, pose rate and pose acceleration of the scheduled motion at time ``t`` (s), exact.
+    ///
+    /// Returns
+    /// -------
+    /// tuple of numpy.ndarray
+    ///     ``(x, xd, xdd)``, each shape (4,): ``[x, y, z, phi]`` (m, rad) and its rates.
+    fn at<'py>(&self, py: Python<'py>, t: f64) -> PyResult<Bound<'py, PyTuple>> {
+        use pmc_kin::Motion;
+        let (x, xd, xdd) = self.inner.motion().state_at(t, &mut 0);
+        let v = |p: pmc_kin::Pose| PyArray1::from_slice(py, p.as_slice());
+        PyTuple::new(py, [v(x), v(xd), v(xdd)])
+    }
+
+    /// The scheduled motion sampled uniformly at ``rate`` Hz over the cycle, exact at every
+    /// sample (for a simulator or drive running at that rate).
+    fn resample(&self, rate: f64) -> PyResult<CartesianTrajectory> {
+        pmc_kin::motion::resample(&self.inner.motion(), rate)
+            .map(Into::into)
+            .map_err(value_error)
+    }
+
+    /// numpy.ndarray, shape (N,): Sample times before scheduling (s); the same instants as
+    /// ``t_after``.
     #[getter]
     fn t_before<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
         vector_property(py, self.inner.before.cartesian.t())
     }
 
-    /// numpy.ndarray, shape (N,): New sample times (s), same first and last.
+    /// numpy.ndarray, shape (N,): Sample times after scheduling (s): uniform at the sample rate.
     #[getter]
     fn t_after<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
         vector_property(py, self.inner.after.cartesian.t())
@@ -648,9 +687,9 @@ impl Schedule {
         self.inner.peak_acceleration_reduction()
     }
 
-    /// float or None: For ``optimal``, the optimal torque bound ``lambda*`` as a fraction of the
-    /// motors' peak torque: no re-timing on this grid with this cycle time keeps every motor
-    /// below ``lambda* * motor_peak_torque``.
+    /// float or None: For ``optimal``, the optimal torque bound ``lambda*`` on its grid, as a
+    /// fraction of the motors' peak torque (a grid figure: its motion as run reaches
+    /// ``effort_after["peak_torque_ratio"]``, within 0.2 % of it).
     #[getter]
     fn optimal_bound(&self) -> Option<f64> {
         self.inner.optimal_bound

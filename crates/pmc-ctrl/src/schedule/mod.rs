@@ -14,6 +14,7 @@
 
 pub mod optimal;
 pub mod peaks;
+pub mod retiming;
 pub mod smooth;
 
 use argmin::core::{CostFunction, Executor, State};
@@ -21,10 +22,14 @@ use argmin::solver::neldermead::NelderMead;
 use serde::{Deserialize, Serialize};
 
 use pmc_dyn::{highest_frequency, DynError, Dynamics, MotorCheck};
+use pmc_kin::motion::resample;
 use pmc_kin::timescale::{table1_regions, GaussianRegion, ScalingError, TimeScaling};
-use pmc_kin::{AdeptCycle, CartesianTrajectory, JointTrajectory, Joints, Motor, TrajectoryError};
+use pmc_kin::{
+    AdeptCycle, CartesianTrajectory, JointTrajectory, Joints, Motion, Motor, TrajectoryError,
+};
 
 use peaks::{find_peaks, time_at, width_at};
+pub use retiming::{Retiming, ScheduledMotion, SplineClock};
 
 /// A scheduling computation failed.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
@@ -70,6 +75,9 @@ pub enum Method {
     Optimized,
     /// The optimal re-timing.
     Optimal,
+    /// The smooth re-timing: the lowest peak torque over smooth re-timings (a B-spline of
+    /// `s_dot^2`), optionally within a torque-rate or jerk bound ([`smooth`]).
+    Smooth,
 }
 
 impl std::str::FromStr for Method {
@@ -81,8 +89,9 @@ impl std::str::FromStr for Method {
             "auto" => Ok(Method::Auto),
             "optimized" => Ok(Method::Optimized),
             "optimal" => Ok(Method::Optimal),
+            "smooth" => Ok(Method::Smooth),
             _ => Err(format!(
-                "unknown schedule method `{s}` (expected none, table1, auto, optimized or optimal)"
+                "unknown schedule method `{s}` (expected none, table1, auto, optimized, optimal or smooth)"
             )),
         }
     }
@@ -96,6 +105,7 @@ impl std::fmt::Display for Method {
             Method::Auto => "auto",
             Method::Optimized => "optimized",
             Method::Optimal => "optimal",
+            Method::Smooth => "smooth",
         };
         f.write_str(s)
     }
@@ -110,6 +120,10 @@ pub enum Signal {
     /// Motor acceleration magnitude `|psi_dd_m|` (the paper's choice).
     Acceleration,
 }
+
+/// Default rate (Hz) of the as-run evaluation: the closed-loop simulator's default controller
+/// rate.
+pub const DEFAULT_SAMPLE_RATE: f64 = 10_000.0;
 
 /// Settings of the scheduler.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -132,8 +146,18 @@ pub struct ScheduleSettings {
     pub max_iterations: u64,
     /// `optimal`: bisection iterations on the torque bound.
     pub bisection_iterations: u32,
+    /// `optimal`: no part of the path runs more than this many times faster than its original
+    /// timing (`C_t >= 1 / max_speedup`). At a rest point of the path (the pick and place poses
+    /// of a cycle) the torque does not depend on the path speed, and without a cap the optimum
+    /// passes it ever faster as the grid is refined.
+    pub max_speedup: f64,
     /// `table1` override: `(t_i/T, A_i, B_i/T)` triples (default: the paper's Table 1).
     pub table1: Option<Vec<[f64; 3]>>,
+    /// `smooth`: the B-spline, its collocation and the rate bounds.
+    pub smooth: smooth::SmoothSettings,
+    /// Rate (Hz) at which the scheduled motion is evaluated and returned: uniform in the new
+    /// clock, the controller's rate. Every figure of a schedule is measured on this grid.
+    pub sample_rate: f64,
 }
 
 impl Default for ScheduleSettings {
@@ -147,7 +171,10 @@ impl Default for ScheduleSettings {
             critical_fraction: 0.8,
             max_iterations: 400,
             bisection_iterations: 40,
+            max_speedup: 10.0,
             table1: None,
+            smooth: smooth::SmoothSettings::default(),
+            sample_rate: DEFAULT_SAMPLE_RATE,
         }
     }
 }
@@ -165,6 +192,11 @@ pub struct Effort {
     pub rms_acceleration: [f64; 4],
     /// Peak `|psi_d|` (rad/s).
     pub peak_speed: [f64; 4],
+    /// Peak motor jerk `|d psi_dd / dt|` (rad/s^3), as the drive sees it: the change of the
+    /// commanded acceleration over one sample period of the trajectory.
+    pub peak_jerk: [f64; 4],
+    /// Peak torque rate `|d tau / dt|` (N m/s), the change of the torque over one sample period.
+    pub peak_torque_rate: [f64; 4],
     /// Largest peak torque over the motors' peak rating (-).
     pub peak_torque_ratio: f64,
     /// Largest peak speed over the motors' maximum speed (-).
@@ -227,6 +259,8 @@ pub fn evaluate(
         peak_acceleration: JointTrajectory::peak(joint.psi_dd()).into(),
         rms_acceleration: pmc_dyn::torques::rms(joint.t(), joint.psi_dd()).into(),
         peak_speed: check.peak_speed,
+        peak_jerk: peak_rate(joint.t(), joint.psi_dd()),
+        peak_torque_rate: peak_rate(joint.t(), &torque),
         peak_torque_ratio: check
             .peak_torque_ratio
             .iter()
@@ -239,6 +273,16 @@ pub fn evaluate(
         torque,
         effort,
     })
+}
+
+/// Largest `|y_{k+1} - y_k| / (t_{k+1} - t_k)` per motor.
+fn peak_rate(t: &[f64], y: &[Joints]) -> [f64; 4] {
+    let mut peak = Joints::zeros();
+    for k in 1..t.len() {
+        let r = (y[k] - y[k - 1]).abs() / (t[k] - t[k - 1]);
+        peak = peak.sup(&r);
+    }
+    peak.into()
 }
 
 /// A critical point: a peak of one motor's curve, standing above that curve's RMS.
@@ -327,27 +371,43 @@ pub fn auto_regions(points: &[CriticalPoint], gain: f64, width_factor: f64) -> V
         .collect()
 }
 
-/// Result of scheduling a trajectory.
+/// Result of scheduling a trajectory. `before` and `after` are both evaluated as run: uniform in
+/// time at `settings.sample_rate` (the controller's rate), the motion exact at every sample (no
+/// interpolation of the scheduler's own samples), and at the same instants, so that they compare
+/// sample by sample in time.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Schedule {
     /// The method used.
     pub method: Method,
+    /// The trajectory that was scheduled (its path and original timing).
+    pub path: CartesianTrajectory,
+    /// The re-timing, exact in continuous time.
+    pub retiming: Retiming,
     /// The Gaussian regions (empty for `none` and `optimal`).
     pub regions: Vec<GaussianRegion>,
     /// The critical points found on the original trajectory.
     pub critical_points: Vec<CriticalPoint>,
-    /// `C_t` at every original sample: `dt'/dt` (for `optimal`, from the new clock by central
-    /// differences).
+    /// Original time `tau` (s) of every sample of `after`.
+    pub t_original: Vec<f64>,
+    /// `C_t = dt/dtau` (-) at every sample of `after`: above 1 where the motion is slowed.
     pub c_t: Vec<f64>,
-    /// The original trajectory, evaluated.
+    /// The original trajectory, as run (uniform at the sample rate).
     pub before: Evaluated,
-    /// The retimed trajectory, evaluated.
+    /// The retimed trajectory, as run (uniform at the sample rate).
     pub after: Evaluated,
-    /// For `optimal`: the optimal torque bound as a fraction of the motors' peak torque.
+    /// For `optimal`: the optimal torque bound on its grid, as a fraction of the motors' peak
+    /// torque (a grid figure: `after.effort.peak_torque_ratio` is what the motors see).
     pub optimal_bound: Option<f64>,
 }
 
 impl Schedule {
+    /// The scheduled motion in continuous time: what a controller at any rate should sample.
+    pub fn motion(&self) -> ScheduledMotion<'_> {
+        ScheduledMotion {
+            path: &self.path,
+            retiming: &self.retiming,
+        }
+    }
     /// The cycle time before (s).
     pub fn cycle_time(&self) -> f64 {
         self.before.cartesian.duration()
@@ -379,6 +439,17 @@ fn curves(ev: &Evaluated, signal: Signal) -> [Vec<f64>; 4] {
     std::array::from_fn(|m| src.iter().map(|v| v[m].abs()).collect())
 }
 
+/// A motion evaluated as run: sampled uniformly at `rate` Hz (exact at every sample), then
+/// inverse kinematics and dynamics at every sample.
+pub fn evaluate_as_run(
+    dynamics: &Dynamics,
+    motor: &Motor,
+    motion: &dyn Motion,
+    rate: f64,
+) -> Result<Evaluated, ScheduleError> {
+    evaluate(dynamics, motor, resample(motion, rate)?)
+}
+
 /// Schedule a trajectory spanning `[0, T]` by `settings.method`.
 pub fn schedule(
     dynamics: &Dynamics,
@@ -396,86 +467,107 @@ pub fn schedule(
         }
         .into());
     }
-    let before = evaluate(dynamics, motor, traj.clone())?;
+    // The algorithms work on the trajectory's own samples; every reported figure is measured
+    // on the motion as run.
+    let input = evaluate(dynamics, motor, traj.clone())?;
     let points = critical_points(
         traj.t(),
-        &curves(&before, settings.signal),
+        &curves(&input, settings.signal),
         settings.critical_fraction,
     );
-    let with_regions =
-        |regions: Vec<GaussianRegion>| -> Result<(TimeScaling, Evaluated), ScheduleError> {
-            let scaling = TimeScaling::new(period, regions, settings.periodic)?;
-            let after = evaluate(dynamics, motor, scaling.retime(traj)?)?;
-            Ok((scaling, after))
-        };
-    let gaussian =
-        |regions: Vec<GaussianRegion>, method: Method| -> Result<Schedule, ScheduleError> {
-            let (scaling, after) = with_regions(regions)?;
-            Ok(Schedule {
-                method,
-                c_t: traj.t().iter().map(|&t| scaling.c_t(t)).collect(),
-                regions: scaling.regions().to_vec(),
-                critical_points: points.clone(),
-                before: before.clone(),
-                after,
-                optimal_bound: None,
-            })
-        };
-    match settings.method {
-        Method::None => gaussian(Vec::new(), Method::None),
-        Method::Table1 => {
-            let regions = match &settings.table1 {
-                Some(rows) => rows
-                    .iter()
-                    .map(|r| GaussianRegion {
-                        t_i: r[0] * period,
-                        a_i: r[1],
-                        b_i: r[2] * period,
-                    })
-                    .collect(),
-                None => table1_regions(period),
-            };
-            gaussian(regions, Method::Table1)
-        }
-        Method::Auto => gaussian(
-            auto_regions(&points, settings.auto_gain, settings.auto_width),
-            Method::Auto,
-        ),
+    let scaling = |regions: Vec<GaussianRegion>| -> Result<Retiming, ScheduleError> {
+        Ok(Retiming::Gaussian(TimeScaling::new(
+            period,
+            regions,
+            settings.periodic,
+        )?))
+    };
+    let mut optimal_bound = None;
+    let retiming = match settings.method {
+        Method::None => scaling(Vec::new())?,
+        Method::Table1 => scaling(match &settings.table1 {
+            Some(rows) => rows
+                .iter()
+                .map(|r| GaussianRegion {
+                    t_i: r[0] * period,
+                    a_i: r[1],
+                    b_i: r[2] * period,
+                })
+                .collect(),
+            None => table1_regions(period),
+        })?,
+        Method::Auto => scaling(auto_regions(
+            &points,
+            settings.auto_gain,
+            settings.auto_width,
+        ))?,
         Method::Optimized => {
             let start = auto_regions(&points, settings.auto_gain, settings.auto_width);
             let regions = optimize_regions(&start, period, settings, |regions| {
-                with_regions(regions.to_vec())
-                    .map(|(_, ev)| ev.effort.peak_torque_ratio)
-                    .unwrap_or(f64::INFINITY)
+                TimeScaling::new(period, regions.to_vec(), settings.periodic)
+                    .ok()
+                    .and_then(|sc| sc.retime(traj).ok())
+                    .and_then(|tr| evaluate(dynamics, motor, tr).ok())
+                    .map_or(f64::INFINITY, |ev| ev.effort.peak_torque_ratio)
             })?;
-            gaussian(regions, Method::Optimized)
+            scaling(regions)?
         }
         Method::Optimal => {
-            let result =
-                optimal::optimal_retiming(dynamics, motor, &before, settings.bisection_iterations)?;
-            let after = evaluate(dynamics, motor, result.trajectory)?;
-            let (t0, t1) = (traj.t(), after.cartesian.t());
-            let n = t0.len();
-            let c_t = (0..n)
-                .map(|k| {
-                    let (a, b) = (k.saturating_sub(1), (k + 1).min(n - 1));
-                    (t1[b] - t1[a]) / (t0[b] - t0[a])
-                })
-                .collect();
-            Ok(Schedule {
-                method: Method::Optimal,
-                regions: Vec::new(),
-                critical_points: points,
-                c_t,
-                before,
-                after,
-                optimal_bound: Some(result.bound),
-            })
+            let result = optimal::optimal_retiming(
+                dynamics,
+                motor,
+                traj,
+                settings.bisection_iterations,
+                settings.max_speedup,
+            )?;
+            optimal_bound = Some(result.bound);
+            Retiming::Profile(result.profile)
         }
-    }
+        Method::Smooth => {
+            let path = smooth::PathCoefficients::from_evaluated(dynamics, &input)?;
+            let solution = smooth::smooth_retiming(&path, motor, &settings.smooth)?;
+            Retiming::Spline(SplineClock::new(solution.spline, period))
+        }
+    };
+    let rate = settings.sample_rate;
+    let before = evaluate_as_run(dynamics, motor, traj, rate)?;
+    let after = evaluate_as_run(
+        dynamics,
+        motor,
+        &ScheduledMotion {
+            path: traj,
+            retiming: &retiming,
+        },
+        rate,
+    )?;
+    let (t_original, c_t) = after
+        .cartesian
+        .t()
+        .iter()
+        .map(|&t| {
+            let c = retiming.original_time(t);
+            (c.tau, 1.0 / c.rate)
+        })
+        .unzip();
+    Ok(Schedule {
+        method: settings.method,
+        regions: match &retiming {
+            Retiming::Gaussian(sc) => sc.regions().to_vec(),
+            Retiming::Profile(_) | Retiming::Spline(_) => Vec::new(),
+        },
+        path: traj.clone(),
+        retiming,
+        critical_points: points,
+        t_original,
+        c_t,
+        before,
+        after,
+        optimal_bound,
+    })
 }
 
 fn check_settings(s: &ScheduleSettings) -> Result<(), ScheduleError> {
+    s.smooth.validate()?;
     let bad = |key, value, reason| Err(ScheduleError::Invalid { key, value, reason });
     if !(s.auto_gain.is_finite() && s.auto_gain >= 0.0) {
         return bad("auto_gain", s.auto_gain, "must be non-negative and finite");
@@ -489,6 +581,16 @@ fn check_settings(s: &ScheduleSettings) -> Result<(), ScheduleError> {
             s.critical_fraction,
             "must be in [0, 1]",
         );
+    }
+    if !(s.sample_rate.is_finite() && s.sample_rate > 0.0) {
+        return bad(
+            "sample_rate",
+            s.sample_rate,
+            "must be positive and finite (Hz)",
+        );
+    }
+    if !(s.max_speedup.is_finite() && s.max_speedup > 1.0) {
+        return bad("max_speedup", s.max_speedup, "must be finite and above 1");
     }
     if s.bisection_iterations == 0 || s.bisection_iterations > 200 {
         return bad(
@@ -559,6 +661,9 @@ fn optimize_regions(
     Ok(to_regions(&best))
 }
 
+/// Most samples of the as-run evaluation of one trial cycle in [`max_frequency`].
+pub const MAX_FREQUENCY_SAMPLES: f64 = 100_000.0;
+
 /// The highest Adept-cycle frequency (Hz, to `tol`) at which the scheduled cycle keeps every
 /// motor within its peak torque and maximum speed; `None` if not even `f_max/1024`.
 pub fn max_frequency(
@@ -577,7 +682,15 @@ pub fn max_frequency(
                 ..template.clone()
             };
             let traj = cycle.sample(samples)?;
-            let s = schedule(dynamics, motor, &traj, settings)?;
+            // As run at the sample rate, but at most MAX_FREQUENCY_SAMPLES over one trial cycle
+            // (the search starts at f_max / 1024: cycles of minutes).
+            let settings = ScheduleSettings {
+                sample_rate: settings
+                    .sample_rate
+                    .min(MAX_FREQUENCY_SAMPLES * cycle.frequency),
+                ..settings.clone()
+            };
+            let s = schedule(dynamics, motor, &traj, &settings)?;
             Ok(s.after
                 .effort
                 .peak_torque_ratio

@@ -27,9 +27,9 @@
 //! `s_dot` is capped at 1000/T (1000 times the original speed) so that the programs stay bounded
 //! where the path is at rest (`q' = 0`).
 
-use pmc_kin::{CartesianTrajectory, Joints, Motor, Pose};
+use pmc_kin::{CartesianTrajectory, Joints, Motion, Motor, SpeedProfile, TrajectoryError};
 
-use super::{Evaluated, ScheduleError};
+use super::ScheduleError;
 use pmc_dyn::Dynamics;
 
 /// `alpha u + beta b <= gamma`.
@@ -89,17 +89,39 @@ fn u_interval(cons: &[Half], b: f64) -> (f64, f64) {
     (lo, hi)
 }
 
-/// Torque-coefficient arrays along the path.
+/// The torque coefficients `tau = a u + b beta + c` at one point of the path, and the original
+/// motor speed there.
+#[derive(Clone, Copy, Debug)]
+struct PathPoint {
+    a: Joints,
+    b: Joints,
+    c: Joints,
+    /// Original motor speeds (rad/s): `Psi_dot = qp sqrt(beta)`, for friction and speed limits.
+    qp: Joints,
+}
+
+/// Torque-coefficient arrays along the path: at the grid points, and at the midpoint of every
+/// grid step (collocation: the step's constant `u_k` must keep the torque within the bound there
+/// too, not only at its ends).
 struct PathDynamics {
     /// Grid `s_k` in [0, 1].
     s: Vec<f64>,
-    a: Vec<Joints>,
-    b: Vec<Joints>,
-    c: Vec<Joints>,
-    /// Original motor speeds (rad/s): `Psi_dot = qp sqrt(b)`, for friction and speed limits.
-    qp: Vec<Joints>,
+    at: Vec<PathPoint>,
+    /// At `(s_k + s_{k+1}) / 2`.
+    mid: Vec<PathPoint>,
+    /// At the checkpoints inside each step (a-posteriori check).
+    check: Vec<[PathPoint; 6]>,
+    /// The path is at rest at both ends (`q' = 0`: a cycle from and back to a rest pose), so
+    /// the path speed there is free; otherwise the motion starts and ends at rest (`b = 0`).
+    free_ends: bool,
     /// Upper bound on `b` at each point (speed limits and the cap).
     b_max: Vec<f64>,
+}
+
+/// Friction torques held fixed while solving (N m), at the grid points and step midpoints.
+struct Friction {
+    at: Vec<Joints>,
+    mid: Vec<Joints>,
 }
 
 /// A minimum-time profile on the grid.
@@ -109,90 +131,94 @@ struct Profile {
 }
 
 impl PathDynamics {
-    fn new(dynamics: &Dynamics, motor: &Motor, before: &Evaluated) -> Result<Self, ScheduleError> {
-        let j = &before.joint;
-        let period = before.cartesian.duration();
-        let n = j.len();
-        let mut p = PathDynamics {
-            s: Vec::with_capacity(n),
-            a: Vec::with_capacity(n),
-            b: Vec::with_capacity(n),
-            c: Vec::with_capacity(n),
-            qp: Vec::with_capacity(n),
-            b_max: Vec::with_capacity(n),
-        };
-        let b_cap = 1e6; // s_dot at most 1000 times the original speed
-        for k in 0..n {
-            let cfg = dynamics
-                .configuration(&j.psi()[k])
-                .map_err(pmc_dyn::DynError::from)?;
-            // In normalised time (cycle = 1): Psi_dot = psi_d_0 sqrt(b),
-            // Psi_ddot = psi_dd_0 b + psi_d_0 u / T, so tau = (I psi_dd_0 + C psi_d_0) b
-            // + (I psi_d_0 / T) u + gravity.
-            let qp = j.psi_d()[k];
-            let qpp = j.psi_dd()[k];
-            let tb = dynamics.inverse_dynamics_at(&cfg, &qp, &qpp);
-            p.s.push(j.t()[k] / period);
-            p.a.push(dynamics.mass_matrix_at(&cfg) * qp / period);
-            p.b.push(tb.inertial + tb.velocity_product);
-            p.c.push(tb.gravity + tb.external);
-            let w = qp.amax();
-            p.b_max.push(if w > 0.0 {
-                (motor.max_speed / w).powi(2).min(b_cap)
-            } else {
-                b_cap
-            });
-            p.qp.push(qp);
-        }
-        Ok(p)
+    /// The coefficients on the grid `s` (`s_0 = 0`, `s_N = 1`), at the midpoints of its steps
+    /// and at the checkpoints, from the path itself (the trajectory's interpolant).
+    fn new(
+        dynamics: &Dynamics,
+        motor: &Motor,
+        path: &CartesianTrajectory,
+        s: Vec<f64>,
+        max_speedup: f64,
+    ) -> Result<Self, ScheduleError> {
+        let n = s.len();
+        let point = |sk: f64| path_point(dynamics, path, sk);
+        let at = s
+            .iter()
+            .map(|&sk| point(sk))
+            .collect::<Result<Vec<_>, _>>()?;
+        let inside = |k: usize, theta: f64| point(s[k] + theta * (s[k + 1] - s[k]));
+        let mid = (0..n - 1)
+            .map(|k| inside(k, 0.5))
+            .collect::<Result<Vec<_>, _>>()?;
+        let check = (0..n - 1)
+            .map(|k| -> Result<[PathPoint; 6], ScheduleError> {
+                let mut out = [at[k]; 6];
+                for (o, &theta) in out.iter_mut().zip(&CHECKPOINTS) {
+                    *o = inside(k, theta)?;
+                }
+                Ok(out)
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let b_cap = max_speedup * max_speedup;
+        let b_max = at
+            .iter()
+            .map(|p| {
+                let w = p.qp.amax();
+                if w > 0.0 {
+                    (motor.max_speed / w).powi(2).min(b_cap)
+                } else {
+                    b_cap
+                }
+            })
+            .collect();
+        let scale = at.iter().fold(0.0_f64, |m, p| m.max(p.qp.amax()));
+        let free_ends = at[0].qp.amax() <= 1e-9 * scale && at[n - 1].qp.amax() <= 1e-9 * scale;
+        Ok(PathDynamics {
+            s,
+            at,
+            mid,
+            check,
+            b_max,
+            free_ends,
+        })
     }
 
+    /// The constraints on `(u_k, b_k)` of step `k`: the torque within `lambda * limit` at
+    /// `s_k`, at the step's midpoint and at `s_{k+1}` (where `b = b_k + theta d2 u_k`, TOPP-RA's
+    /// first-order interpolation extended by one collocation point), `b_{k+1}` in the next
+    /// controllable set `next`, and the cap on `|u|`.
     fn constraints(
         &self,
         k: usize,
         lambda: f64,
         limit: f64,
-        friction: &[Joints],
+        friction: &Friction,
         next: (f64, f64),
         out: &mut Vec<Half>,
     ) {
         out.clear();
         let lim = lambda * limit;
-        for m in 0..4 {
-            let (a, b, c) = (self.a[k][m], self.b[k][m], self.c[k][m] + friction[k][m]);
-            out.push(Half {
-                alpha: a,
-                beta: b,
-                gamma: lim - c,
-            });
-            out.push(Half {
-                alpha: -a,
-                beta: -b,
-                gamma: lim + c,
-            });
-        }
-        if k + 1 < self.s.len() {
-            let d2 = 2.0 * (self.s[k + 1] - self.s[k]);
-            // TOPP-RA's first-order interpolation: the step's u_k must also keep the torques
-            // within the bound at s_{k+1}, where b_{k+1} = b + d2 u. Without it the profile can
-            // jump between grid points (huge u next to rest points) that the samples never see.
+        // |alpha u + beta b + c_m| <= lim for every motor.
+        let mut band = |p: &PathPoint, f: &Joints, theta_d2: f64| {
             for m in 0..4 {
-                let (a, b, c) = (
-                    self.a[k + 1][m] + d2 * self.b[k + 1][m],
-                    self.b[k + 1][m],
-                    self.c[k + 1][m] + friction[k + 1][m],
-                );
+                let (alpha, beta, c) = (p.a[m] + theta_d2 * p.b[m], p.b[m], p.c[m] + f[m]);
                 out.push(Half {
-                    alpha: a,
-                    beta: b,
+                    alpha,
+                    beta,
                     gamma: lim - c,
                 });
                 out.push(Half {
-                    alpha: -a,
-                    beta: -b,
+                    alpha: -alpha,
+                    beta: -beta,
                     gamma: lim + c,
                 });
             }
+        };
+        band(&self.at[k], &friction.at[k], 0.0);
+        if k + 1 < self.s.len() {
+            let d2 = 2.0 * (self.s[k + 1] - self.s[k]);
+            band(&self.mid[k], &friction.mid[k], 0.5 * d2);
+            band(&self.at[k + 1], &friction.at[k + 1], d2);
             out.push(Half {
                 alpha: d2,
                 beta: 1.0,
@@ -217,19 +243,41 @@ impl PathDynamics {
         }
     }
 
+    /// Friction torques on a speed profile `sdot` at the grid points (midpoints: the speed of
+    /// the step's linear `b`).
+    fn friction(&self, dynamics: &Dynamics, sdot: &[f64]) -> Friction {
+        let n = self.s.len();
+        Friction {
+            at: (0..n)
+                .map(|k| dynamics.friction_torque(&(self.at[k].qp * sdot[k])))
+                .collect(),
+            mid: (0..n - 1)
+                .map(|k| {
+                    let w = (0.5 * (sdot[k].powi(2) + sdot[k + 1].powi(2))).sqrt();
+                    dynamics.friction_torque(&(self.mid[k].qp * w))
+                })
+                .collect(),
+        }
+    }
+
     /// TOPP-RA at bound `lambda`: the minimum-time profile, or `None` if infeasible.
     fn min_time(
         &self,
         lambda: f64,
         limit: f64,
-        friction: &[Joints],
+        friction: &Friction,
         scratch: &mut Vec<Half>,
     ) -> Option<Profile> {
         let n = self.s.len();
         let mut sets = vec![(0.0, 0.0); n];
-        // Backward pass: controllable sets, K_N = {0}.
-        self.constraints(n - 1, lambda, limit, friction, (0.0, 0.0), scratch);
-        sets[n - 1] = feasible_b(scratch, 0.0, 0.0)?;
+        // Backward pass: controllable sets, K_N = {0} (or free when the path is at rest there).
+        let end = if self.free_ends {
+            self.b_max[n - 1]
+        } else {
+            0.0
+        };
+        self.constraints(n - 1, lambda, limit, friction, (0.0, end), scratch);
+        sets[n - 1] = feasible_b(scratch, 0.0, end)?;
         for k in (0..n - 1).rev() {
             self.constraints(k, lambda, limit, friction, sets[k + 1], scratch);
             sets[k] = feasible_b(scratch, 0.0, self.b_max[k])?;
@@ -237,8 +285,11 @@ impl PathDynamics {
         if sets[0].0 > 0.0 {
             return None;
         }
-        // Forward pass: greedy largest u.
+        // Forward pass: greedy largest u, from the fastest controllable start if it is free.
         let mut b = vec![0.0; n];
+        if self.free_ends {
+            b[0] = sets[0].1;
+        }
         let mut time = 0.0;
         for k in 0..n - 1 {
             self.constraints(k, lambda, limit, friction, sets[k + 1], scratch);
@@ -257,131 +308,227 @@ impl PathDynamics {
     }
 }
 
+/// The torque coefficients at path parameter `s` (-) of `path` (normalised time, cycle = 1):
+/// `Psi_dot = psi_d_0 sqrt(beta)`, `Psi_ddot = psi_dd_0 beta + psi_d_0 u / T`, so
+/// `tau = (I psi_dd_0 + C psi_d_0) beta + (I psi_d_0 / T) u + gravity`.
+fn path_point(
+    dynamics: &Dynamics,
+    path: &CartesianTrajectory,
+    s: f64,
+) -> Result<PathPoint, ScheduleError> {
+    let period = path.duration();
+    let t = s * period;
+    let (x, xd, xdd) = path.state_at(t, &mut 0);
+    let kin = &dynamics.bodies.kin;
+    let cfg = kin
+        .configuration(&x)
+        .map_err(|source| TrajectoryError::Kinematics {
+            index: 0,
+            t,
+            source,
+        })?;
+    let js = kin.joint_state_at(&cfg, &xd, &xdd);
+    let tb = dynamics.inverse_dynamics_at(&cfg, &js.psi_d, &js.psi_dd);
+    Ok(PathPoint {
+        a: dynamics.mass_matrix_at(&cfg) * js.psi_d / period,
+        b: tb.inertial + tb.velocity_product,
+        c: tb.gravity + tb.external,
+        qp: js.psi_d,
+    })
+}
+
 /// Result of the optimal re-timing.
 #[derive(Clone, Debug, PartialEq)]
 pub struct OptimalRetiming {
     /// The optimal bound `lambda*`: peak torque over the motors' peak rating (-).
     pub bound: f64,
-    /// `b_k = s_dot^2` at the grid points in normalised time (1 on the original timing).
-    pub b: Vec<f64>,
-    /// The re-timed trajectory: same poses, cycle time `T` exactly.
-    pub trajectory: CartesianTrajectory,
+    /// The re-timing: `beta_k = s_dot^2` at the grid points in normalised time (1 on the
+    /// original timing), constant path acceleration between them; cycle time `T` exactly.
+    pub profile: SpeedProfile,
+    /// Largest torque ratio between the grid points (at the checkpoints of every step) over
+    /// the bound: at most `1 + REFINE_TOLERANCE` unless the refinements ran out.
+    pub between_ratio: f64,
+    /// Grid points of the input (its samples); the profile's knots are these and the points
+    /// added by refinement.
+    pub input_points: usize,
+    /// Refinements made.
+    pub refinements: usize,
 }
 
-/// The optimal re-timing of an evaluated trajectory (see the module documentation).
+/// Relative width of the bracket at which the bisection on the bound stops.
+pub const BISECTION_TOLERANCE: f64 = 1e-6;
+
+/// Relative excess of the torque over the bound, between grid points, above which a grid step
+/// is split and the problem solved again.
+pub const REFINE_TOLERANCE: f64 = 2e-3;
+
+/// Most grid refinements (each splits the steps where the bound is exceeded between points).
+pub const MAX_REFINEMENTS: usize = 6;
+
+/// Checkpoints inside each grid step, as fractions of the step, for the a-posteriori check.
+const CHECKPOINTS: [f64; 6] = [0.125, 0.25, 0.375, 0.625, 0.75, 0.875];
+
+/// The optimal re-timing of a trajectory's path (see the module documentation), on the grid of
+/// its samples refined where the realising motion (constant `u_k` per step) exceeds the bound
+/// between grid points by more than [`REFINE_TOLERANCE`].
 pub fn optimal_retiming(
     dynamics: &Dynamics,
     motor: &Motor,
-    before: &Evaluated,
+    path: &CartesianTrajectory,
     iterations: u32,
+    max_speedup: f64,
 ) -> Result<OptimalRetiming, ScheduleError> {
-    let path = PathDynamics::new(dynamics, motor, before)?;
-    let n = path.s.len();
-    let period = before.cartesian.duration();
-    let limit = motor.peak_torque;
-    let mut scratch = Vec::with_capacity(16);
-    // Friction on the original timing first (s_dot = 1 in normalised time).
-    let mut sdot: Vec<f64> = vec![1.0; n];
-    let mut best: Option<(f64, Profile)> = None;
-    for pass in 0..3 {
-        let friction: Vec<Joints> = (0..n)
-            .map(|k| dynamics.friction_torque(&(path.qp[k] * sdot[k])))
+    let period = path.duration();
+    let mut grid: Vec<f64> = path.t().iter().map(|t| t / period).collect();
+    let input_points = grid.len();
+    let mut previous = None;
+    for refinements in 0.. {
+        let pd = PathDynamics::new(dynamics, motor, path, grid, max_speedup)?;
+        let (bound, b) = pd.solve(dynamics, motor.peak_torque, iterations, previous)?;
+        previous = Some(bound);
+        let between = pd.between(dynamics, &b, motor.peak_torque);
+        let worst = between.iter().copied().fold(0.0_f64, f64::max) / bound;
+        // Split the steps over the bound and their neighbours (the profile moves there too).
+        let hot = |k: usize| between[k] > bound * (1.0 + REFINE_TOLERANCE);
+        let over: Vec<usize> = (0..between.len())
+            .filter(|&k| hot(k) || (k > 0 && hot(k - 1)) || (k + 1 < between.len() && hot(k + 1)))
             .collect();
-        // Without friction the first pass is already exact.
-        if pass > 0 && friction.iter().all(|f| f.amax() == 0.0) {
-            break;
+        if over.is_empty() || refinements == MAX_REFINEMENTS {
+            return Ok(OptimalRetiming {
+                bound,
+                between_ratio: worst,
+                input_points,
+                refinements,
+                profile: SpeedProfile::new(period, pd.s, &b)?,
+            });
         }
-        // Lower bound: gravity and friction alone.
-        let floor = (0..n)
-            .map(|k| (path.c[k] + friction[k]).amax() / limit)
-            .fold(0.0_f64, f64::max);
-        let mut lo = floor;
-        let mut hi = before.effort.peak_torque_ratio.max(lo) * (1.0 + 1e-9) + 1e-12;
-        // Later passes only move the bound slightly: bracket the previous one (checked below).
-        if let Some((prev, _)) = &best {
-            if path
-                .min_time(prev * 0.99, limit, &friction, &mut scratch)
-                .is_none_or(|p| p.time > 1.0)
-            {
-                lo = (prev * 0.99).max(floor);
-                hi = hi.min(prev * 1.01).max(lo);
-            }
+        grid = split_steps(&pd.s, &over);
+    }
+    unreachable!("the loop returns at MAX_REFINEMENTS")
+}
+
+/// The grid with the steps `over` (sorted) split at their midpoints.
+fn split_steps(s: &[f64], over: &[usize]) -> Vec<f64> {
+    let mut out = Vec::with_capacity(s.len() + over.len());
+    let mut next = over.iter().peekable();
+    for k in 0..s.len() {
+        out.push(s[k]);
+        if next.peek() == Some(&&k) {
+            next.next();
+            out.push(0.5 * (s[k] + s[k + 1]));
         }
-        // Make sure hi is feasible within T (the original speeds may exceed the limit).
-        let mut found = path
-            .min_time(hi, limit, &friction, &mut scratch)
-            .filter(|p| p.time <= 1.0);
-        let mut grow = 0;
-        while found.is_none() {
-            hi *= 2.0;
-            grow += 1;
-            if grow > 30 {
-                return Err(ScheduleError::Optimal(
-                    "no torque bound lets the path run within the cycle time (motor speeds?)"
-                        .into(),
-                ));
-            }
-            found = path
-                .min_time(hi, limit, &friction, &mut scratch)
-                .filter(|p| p.time <= 1.0);
-        }
-        let mut profile = found.expect("checked above");
-        for _ in 0..iterations {
-            if hi - lo <= 1e-10 * hi {
+    }
+    out
+}
+
+impl PathDynamics {
+    /// The lowest bound `lambda*` and its profile `b_k` (stretched to the cycle time exactly),
+    /// friction by a fixed point on the speed profile. `near`: a bound known to be close (from
+    /// a coarser grid), tried as a bracket first.
+    fn solve(
+        &self,
+        dynamics: &Dynamics,
+        limit: f64,
+        iterations: u32,
+        near: Option<f64>,
+    ) -> Result<(f64, Vec<f64>), ScheduleError> {
+        let n = self.s.len();
+        let mut scratch = Vec::with_capacity(32);
+        // Friction on the original timing first (s_dot = 1 in normalised time).
+        let mut sdot: Vec<f64> = vec![1.0; n];
+        let mut best: Option<(f64, Profile)> = None;
+        for pass in 0..3 {
+            let friction = self.friction(dynamics, &sdot);
+            // Without friction the first pass is already exact.
+            if pass > 0 && friction.at.iter().all(|f| f.amax() == 0.0) {
                 break;
             }
-            let mid = 0.5 * (lo + hi);
-            match path.min_time(mid, limit, &friction, &mut scratch) {
-                Some(p) if p.time <= 1.0 => {
-                    hi = mid;
-                    profile = p;
+            // Lower bound: gravity and friction alone; upper: the original timing (b = 1).
+            let ratio = |k: usize, beta: f64| {
+                (self.at[k].b * beta + self.at[k].c + friction.at[k]).amax() / limit
+            };
+            let floor = (0..n).map(|k| ratio(k, 0.0)).fold(0.0_f64, f64::max);
+            let original = (0..n).map(|k| ratio(k, 1.0)).fold(0.0_f64, f64::max);
+            let mut lo = floor;
+            let mut hi = original.max(lo) * (1.0 + 1e-9) + 1e-12;
+            // Later passes and finer grids only move the bound slightly: bracket the previous
+            // one (checked below).
+            let width = if best.is_some() { 1e-2 } else { 2e-3 };
+            if let Some(prev) = best.as_ref().map(|b| b.0).or(near) {
+                if self
+                    .min_time(prev * (1.0 - width), limit, &friction, &mut scratch)
+                    .is_none_or(|p| p.time > 1.0)
+                {
+                    lo = (prev * (1.0 - width)).max(floor);
+                    hi = hi.min(prev * (1.0 + width)).max(lo);
                 }
-                _ => lo = mid,
             }
+            // Make sure hi is feasible within T (the original speeds may exceed the limit).
+            let feasible = |hi: f64, scratch: &mut Vec<Half>| {
+                self.min_time(hi, limit, &friction, scratch)
+                    .filter(|p| p.time <= 1.0)
+            };
+            let mut found = feasible(hi, &mut scratch);
+            let mut grow = 0;
+            while found.is_none() {
+                hi *= 2.0;
+                grow += 1;
+                if grow > 30 {
+                    return Err(ScheduleError::Optimal(
+                        "no torque bound lets the path run within the cycle time (motor speeds?)"
+                            .into(),
+                    ));
+                }
+                found = feasible(hi, &mut scratch);
+            }
+            let Some(mut profile) = found else {
+                unreachable!("the loop above ends with a profile")
+            };
+            for _ in 0..iterations {
+                if hi - lo <= BISECTION_TOLERANCE * hi {
+                    break;
+                }
+                let mid = 0.5 * (lo + hi);
+                match self.min_time(mid, limit, &friction, &mut scratch) {
+                    Some(p) if p.time <= 1.0 => {
+                        hi = mid;
+                        profile = p;
+                    }
+                    _ => lo = mid,
+                }
+            }
+            // Stretch uniformly to exactly the cycle time (inertial terms only shrink).
+            let stretch = profile.time * profile.time;
+            for b in profile.b.iter_mut() {
+                *b *= stretch;
+            }
+            profile.time = 1.0;
+            sdot = profile.b.iter().map(|b| b.sqrt()).collect();
+            best = Some((hi, profile));
         }
-        // Stretch uniformly to exactly the cycle time (inertial terms only shrink).
-        let stretch = profile.time * profile.time;
-        for b in profile.b.iter_mut() {
-            *b *= stretch;
-        }
-        profile.time = 1.0;
-        sdot = profile.b.iter().map(|b| b.sqrt()).collect();
-        best = Some((hi, profile));
-    }
-    let (bound, profile) = best.expect("three passes ran");
-    let b = profile.b;
-    // New clock and the re-timed trajectory: x' = x_dot T, x'' = x_ddot T^2 along s.
-    let traj = &before.cartesian;
-    let mut t = Vec::with_capacity(n);
-    t.push(0.0);
-    for k in 0..n - 1 {
-        let d = path.s[k + 1] - path.s[k];
-        let prev = t[k];
-        t.push(prev + 2.0 * d * period / (b[k].sqrt() + b[k + 1].sqrt()));
-    }
-    let total = t[n - 1];
-    for v in t.iter_mut() {
-        *v *= period / total;
-    }
-    t[n - 1] = period;
-    let (mut xd, mut xdd) = (Vec::with_capacity(n), Vec::with_capacity(n));
-    for k in 0..n {
-        let u = if k + 1 < n {
-            (b[k + 1] - b[k]) / (2.0 * (path.s[k + 1] - path.s[k]))
-        } else {
-            (b[k] - b[k - 1]) / (2.0 * (path.s[k] - path.s[k - 1]))
+        let Some((bound, profile)) = best else {
+            unreachable!("the first pass always runs")
         };
-        // b, u are in normalised time (cycle = 1); in seconds divide by T^2.
-        let (bs, us) = (b[k] / (period * period), u / (period * period));
-        let xp: Pose = traj.xd()[k] * period;
-        let xpp: Pose = traj.xdd()[k] * (period * period);
-        xd.push(xp * bs.sqrt());
-        xdd.push(xpp * bs + xp * us);
+        Ok((bound, profile.b))
     }
-    let trajectory = CartesianTrajectory::new(t, traj.x().to_vec(), xd, xdd)?;
-    Ok(OptimalRetiming {
-        bound,
-        b,
-        trajectory,
-    })
+
+    /// The largest torque ratio at the checkpoints inside each grid step of the realising
+    /// motion of `b` (constant `u_k` per step), friction included.
+    fn between(&self, dynamics: &Dynamics, b: &[f64], limit: f64) -> Vec<f64> {
+        (0..self.s.len() - 1)
+            .map(|k| {
+                let ds = self.s[k + 1] - self.s[k];
+                let u = (b[k + 1] - b[k]) / (2.0 * ds);
+                CHECKPOINTS
+                    .iter()
+                    .zip(&self.check[k])
+                    .map(|(&theta, p)| {
+                        let beta = b[k] + 2.0 * theta * ds * u;
+                        let f = dynamics.friction_torque(&(p.qp * beta.max(0.0).sqrt()));
+                        (p.a * u + p.b * beta + p.c + f).amax() / limit
+                    })
+                    .fold(0.0_f64, f64::max)
+            })
+            .collect()
+    }
 }

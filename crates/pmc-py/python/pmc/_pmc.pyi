@@ -232,7 +232,8 @@ def critical_points(t: ArrayLike, curves: ArrayLike, fraction: float = 0.8) -> l
     """Critical points of per-motor curves (4, N): ``t, motor, height, rms, prominence, span``."""
 
 class Schedule:
-    """Result of ``Robot.schedule``: the trajectory before and after, at the same cycle time."""
+    """Result of ``Robot.schedule``: the motion before and after, at the same cycle time, as run
+    (uniform at the ``sample_rate`` setting, default 10 kHz)."""
 
     @property
     def method(self) -> str: ...
@@ -241,13 +242,20 @@ class Schedule:
         """``(t_i, A_i, B_i)`` (s, -, s); empty for ``none`` and ``optimal``."""
     @property
     def c_t(self) -> _F64:
-        """``dt'/dt`` at the original samples, (N,)."""
+        """``dt/dtau`` at every sample, (N,)."""
+    @property
+    def t_original(self) -> _F64:
+        """Original time ``tau`` of every sample (s), (N,)."""
+    def at(self, t: float) -> tuple[_F64, _F64, _F64]:
+        """Pose, rate and acceleration of the scheduled motion at ``t`` (s), exact."""
+    def resample(self, rate: float) -> CartesianTrajectory:
+        """The scheduled motion sampled uniformly at ``rate`` Hz."""
     @property
     def t_before(self) -> _F64:
-        """Original times (s), (N,)."""
+        """Sample times (s), (N,), uniform."""
     @property
     def t_after(self) -> _F64:
-        """New times (s), (N,)."""
+        """Sample times (s), (N,), uniform; equal to ``t_before``."""
     @property
     def torque_before(self) -> _F64:
         """Motor torques (N m), (N, 4)."""
@@ -268,8 +276,8 @@ class Schedule:
         """The retimed motor trajectory."""
     @property
     def effort_before(self) -> dict[str, Any]:
-        """``peak_torque, rms_torque, peak_acceleration, rms_acceleration, peak_speed`` (4,),
-        ``peak_torque_ratio, speed_ratio``."""
+        """``peak_torque, rms_torque, peak_acceleration, rms_acceleration, peak_speed,
+        peak_jerk, peak_torque_rate`` (4,), ``peak_torque_ratio, speed_ratio``."""
     @property
     def effort_after(self) -> dict[str, Any]: ...
     @property

@@ -1,0 +1,145 @@
+//! The re-timing a schedule produces, in continuous time, and the scheduled motion it makes of
+//! the path: what a controller samples, at any rate.
+//!
+//! Three clocks ([`pmc_kin::Clock`]): the Gaussian time-step scaling of eq. (1-2) (`none`,
+//! `table1`, `auto`, `optimized`), the optimal's path-speed profile with constant path
+//! acceleration per grid step ([`SpeedProfile`]), and the smooth re-timing's B-spline of
+//! `beta(s) = (ds/dsigma)^2` ([`SplineClock`]).
+
+use pmc_kin::timescale::TimeScaling;
+use pmc_kin::{CartesianTrajectory, Clock, ClockPoint, Motion, Pose, Retimed, SpeedProfile};
+
+use super::smooth::PeriodicBSpline;
+
+/// A re-timing of the path at fixed cycle time, in continuous time.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Retiming {
+    /// Gaussian time-step scaling, eq. (1-2) (the identity for `none`).
+    Gaussian(TimeScaling),
+    /// A path-speed profile (the optimal re-timing: constant path acceleration per grid step).
+    Profile(SpeedProfile),
+    /// A smooth path-speed profile (the `smooth` re-timing: `beta(s)` a periodic cubic B-spline).
+    Spline(SplineClock),
+}
+
+impl Retiming {
+    /// The original time at new time `t` (s).
+    pub fn original_time(&self, t: f64) -> ClockPoint {
+        match self {
+            Retiming::Gaussian(c) => Clock::original_time(c, t),
+            Retiming::Profile(c) => c.original_time(t),
+            Retiming::Spline(c) => c.original_time(t),
+        }
+    }
+}
+
+/// A path run on a re-timing: the scheduled motion, exact at any instant.
+#[derive(Clone, Copy, Debug)]
+pub struct ScheduledMotion<'a> {
+    /// The original trajectory (the path and its original timing).
+    pub path: &'a CartesianTrajectory,
+    /// The re-timing.
+    pub retiming: &'a Retiming,
+}
+
+impl Motion for ScheduledMotion<'_> {
+    fn duration(&self) -> f64 {
+        self.path.duration()
+    }
+    fn state_at(&self, t: f64, hint: &mut usize) -> (Pose, Pose, Pose) {
+        let path = self.path;
+        match self.retiming {
+            Retiming::Gaussian(clock) => Retimed { path, clock }.at(t, hint),
+            Retiming::Profile(clock) => Retimed { path, clock }.at(t, hint),
+            Retiming::Spline(clock) => Retimed { path, clock }.at(t, hint),
+        }
+    }
+}
+
+/// Table points per B-spline knot span for inverting the clock.
+const TABLE_PER_SPAN: usize = 8;
+
+/// The clock of a smooth path-speed profile `beta(s)` (a periodic cubic B-spline over the path
+/// parameter `s = tau/T`, normalised time `sigma = t/T`, cycle time 1): `sigma(s) = int_0^s
+/// beta^(-1/2)`. Inverted by Newton's method on a table of `sigma` at [`TABLE_PER_SPAN`] points
+/// per knot span, inside the bracket of its table interval.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SplineClock {
+    spline: PeriodicBSpline,
+    period: f64,
+    s: Vec<f64>,
+    sigma: Vec<f64>,
+}
+
+impl SplineClock {
+    /// The clock of `spline` over a cycle of `period` seconds; the spline runs the path in
+    /// normalised time `spline.cycle_time()` (1 for a solution of `smooth`), scaled here to
+    /// exactly 1.
+    pub fn new(spline: PeriodicBSpline, period: f64) -> Self {
+        let m = spline.knots() * TABLE_PER_SPAN;
+        let s: Vec<f64> = (0..=m).map(|j| j as f64 / m as f64).collect();
+        let mut sigma = spline.clock(&s);
+        let total = sigma[m];
+        for v in sigma.iter_mut() {
+            *v /= total;
+        }
+        sigma[m] = 1.0;
+        SplineClock {
+            spline,
+            period,
+            s,
+            sigma,
+        }
+    }
+
+    /// The B-spline of `beta(s)`.
+    pub fn spline(&self) -> &PeriodicBSpline {
+        &self.spline
+    }
+}
+
+impl Clock for SplineClock {
+    fn period(&self) -> f64 {
+        self.period
+    }
+
+    fn original_time(&self, t: f64) -> ClockPoint {
+        let total = self.spline.cycle_time();
+        let target = (t / self.period).clamp(0.0, 1.0);
+        let n = self.s.len();
+        let k = match self.sigma.binary_search_by(|v| v.total_cmp(&target)) {
+            Ok(i) => i.min(n - 2),
+            Err(i) => i.saturating_sub(1).min(n - 2),
+        };
+        let (mut lo, mut hi) = (self.s[k], self.s[k + 1]);
+        // g(s) = sigma(s) - target, g' = beta^(-1/2) / total (the table is scaled to 1).
+        let g = |s: f64| self.sigma[k] + self.spline.time(self.s[k], s) / total - target;
+        let mut s = lo + (target - self.sigma[k]) / (self.sigma[k + 1] - self.sigma[k]) * (hi - lo);
+        for _ in 0..30 {
+            let f = g(s);
+            if f > 0.0 {
+                hi = s;
+            } else {
+                lo = s;
+            }
+            if f.abs() <= 1e-15 || hi - lo <= 1e-15 {
+                break;
+            }
+            let (beta, _, _) = self.spline.eval(s);
+            let next = s - f * beta.sqrt() * total;
+            s = if next > lo && next < hi {
+                next
+            } else {
+                0.5 * (lo + hi)
+            };
+        }
+        // Scaled to cycle time 1: beta -> beta total^2.
+        let (beta, dbeta, _) = self.spline.eval(s);
+        let (beta, dbeta) = (beta * total * total, dbeta * total * total);
+        ClockPoint {
+            tau: s * self.period,
+            rate: beta.sqrt(),
+            accel: 0.5 * dbeta / self.period,
+        }
+    }
+}
