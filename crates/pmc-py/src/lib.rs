@@ -22,6 +22,7 @@ pub mod convert;
 pub mod dynamics;
 pub mod robot;
 pub mod schedule;
+pub mod smooth;
 pub mod trajectory;
 
 /// Planning and tracking trajectories on the Peppermill Carrier (PMC), a two-limb parallel

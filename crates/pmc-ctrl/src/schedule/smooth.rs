@@ -79,6 +79,9 @@
 //! the figures reached, or an error if its elastic slack is still above 1e-3 (the rate bound
 //! cannot be met). With `warm_start` (default) the whole procedure runs first on a quarter of
 //! the knots (2 collocation points per span) and the full problem starts from its solution.
+//! With `refine = false` no refinement point is added: the program keeps its collocation rows,
+//! and without friction or rate bounds it is one solve of one fixed finite program (the one
+//! `tests/test_smooth_cvxpy.py` formulates independently with cvxpy).
 //!
 //! What is exact: the cycle time (to 1e-9 and better). What holds to discretisation error: the
 //! torque bound between collocation points (reported as `bound`, measured on the dense grid;
@@ -328,6 +331,38 @@ struct Coef {
     c: Joints,
     qp: Joints,
     qpp: Joints,
+}
+
+impl PathCoefficients {
+    /// The path coefficients at the points `s` (in `[0, 1]`), interpolated between the samples
+    /// exactly as the solver and the dense check do (cubic Hermite, finite-difference slopes);
+    /// `period` and friction are copied. At the collocation points
+    /// ([`SmoothSettings::collocation_points`]) these are the coefficients of the program's
+    /// rows, for an independent formulation of the same program.
+    pub fn interpolated(&self, s: &[f64]) -> Result<PathCoefficients, ScheduleError> {
+        self.validate()?;
+        if let Some(&x) = s.iter().find(|x| !(0.0..=1.0).contains(*x)) {
+            return Err(ScheduleError::Invalid {
+                key: "interpolation point",
+                value: x,
+                reason: "must be in [0, 1]",
+            });
+        }
+        let interp = Interp::new(self);
+        let coef: Vec<Coef> = s.iter().map(|&x| interp.at(x)).collect();
+        Ok(PathCoefficients {
+            s: s.to_vec(),
+            a: coef.iter().map(|k| k.a).collect(),
+            b: coef.iter().map(|k| k.b).collect(),
+            c: coef.iter().map(|k| k.c).collect(),
+            qp: coef.iter().map(|k| k.qp).collect(),
+            qpp: coef.iter().map(|k| k.qpp).collect(),
+            period: self.period,
+            damping: self.damping,
+            coulomb: self.coulomb,
+            coulomb_smoothing: self.coulomb_smoothing,
+        })
+    }
 }
 
 /// Cubic Hermite interpolation of the path coefficients with finite-difference slopes.
@@ -608,6 +643,13 @@ pub struct SmoothSettings {
     pub dense_factor: usize,
     /// Solve on a quarter of the knots first and start from that solution (`knots >= 64`).
     pub warm_start: bool,
+    /// Add torque rows at dense points where the bound is exceeded between collocation points
+    /// and solve again (default). Off, the program keeps exactly the collocation rows
+    /// ([`SmoothSettings::collocation_points`]): without friction and rate bounds it is then
+    /// solved once on the full knots (a warm start changes nothing but the linearisation point,
+    /// which such a program does not use), so that an independent formulation of the same
+    /// finite program can be compared with it; the dense `bound` may then exceed `grid_bound`.
+    pub refine: bool,
 }
 
 impl Default for SmoothSettings {
@@ -623,11 +665,21 @@ impl Default for SmoothSettings {
             rate_tolerance: 0.01,
             dense_factor: 10,
             warm_start: true,
+            refine: true,
         }
     }
 }
 
 impl SmoothSettings {
+    /// The program's `M + 1` collocation points `s_j = j / M`, `M = knots * collocation` (both
+    /// ends included; the last is exactly 1), before any refinement point.
+    pub fn collocation_points(&self) -> Vec<f64> {
+        let m = self.knots * self.collocation;
+        (0..=m)
+            .map(|j| if j == m { 1.0 } else { j as f64 / m as f64 })
+            .collect()
+    }
+
     /// Checks every setting, naming the first invalid one.
     pub fn validate(&self) -> Result<(), ScheduleError> {
         if self.knots < 8 {
@@ -1251,7 +1303,7 @@ fn run(
         );
         // Torque rows at the dense points where the bound is exceeded between collocation
         // points, for the next solve.
-        let refined = !extra.is_empty() && refinements < MAX_REFINEMENT_POINTS;
+        let refined = settings.refine && !extra.is_empty() && refinements < MAX_REFINEMENT_POINTS;
         if refined {
             refinements += extra.len();
             points.extend(extra.into_iter().map(|s| Point {

@@ -101,6 +101,24 @@ class Robot:
         **settings: Any,
     ) -> float | None:
         """Highest Adept-cycle frequency (Hz) within peak torque and speed, scheduled by ``method``."""
+    def smooth_problem(
+        self,
+        cycle: CartesianTrajectory,
+        knots: int = 200,
+        collocation: int = 2,
+        speed_limit: bool = False,
+        refine: bool = False,
+        min_beta: float = 1e-4,
+        warm_start: bool = True,
+        coulomb: bool = False,
+    ) -> dict[str, Any]:
+        """The ``smooth`` re-timing's convex program and its Rust solution, for an independent
+        check: ``path`` and ``collocation`` (dicts of ``s``, ``a``, ``b``, ``c``, ``qp``, ``qpp``
+        at the samples and at the collocation points), ``period``, ``tau_peak``, ``max_speed``,
+        ``damping``, ``coulomb``, ``knots``, ``min_beta``, ``speed_limit``; ``coefficients`` (K,)
+        scaled to cycle time 1, ``grid_bound`` (the program's lambda), ``bound`` (dense),
+        ``cycle_time``, ``iterations``, ``solver_iterations``, ``converged``, ``peak_torque``,
+        ``speed_ratio``, ``seconds`` (the Rust solve alone)."""
     # Control (pmc-ctrl).
     def drive_model(self, drive: int, limb_inertia_at: ArrayLike | None = None) -> dict[str, _F64]:
         """C-drive model (eq. 10) of drive 0 or 1: ``M``, ``D``, ``M_own``, ``M_limb``, each (2, 2)."""
