@@ -106,3 +106,129 @@ fn optimal_holds_its_bound_between_grid_points() {
         );
     }
 }
+
+/// The trade-off behind the default torque-rate bound of `smooth`: peak torque against the
+/// bound, and the closed-loop tracking error (LQR, 10 kHz, saturation on, 3 cycles) against it.
+/// A measurement, run on demand: `cargo test --release -p pmc-ctrl --test as_run -- --ignored
+/// --nocapture smooth_rate_tradeoff`.
+#[test]
+#[ignore]
+fn smooth_rate_tradeoff() {
+    let (p, d) = params();
+    for f in [1.0, 4.0] {
+        let traj = AdeptCycle::at_frequency(f).sample(1001).unwrap();
+        let none = schedule(
+            d,
+            &p.motor,
+            &traj,
+            &ScheduleSettings {
+                method: Method::None,
+                ..ScheduleSettings::default()
+            },
+        )
+        .unwrap();
+        eprintln!(
+            "{f} Hz unscheduled: peak {:.4}, torque rate {:.1} N m/s",
+            none.after.effort.peak_torque_ratio,
+            none.after
+                .effort
+                .peak_torque_rate
+                .iter()
+                .fold(0.0_f64, |m, &v| m.max(v))
+        );
+        for limit in [
+            None,
+            Some(400.0),
+            Some(200.0),
+            Some(100.0),
+            Some(50.0),
+            Some(20.0),
+        ] {
+            let mut settings = ScheduleSettings {
+                method: Method::Smooth,
+                ..ScheduleSettings::default()
+            };
+            settings.smooth.torque_rate_limit = limit.map(|r: f64| r * f * f);
+            if limit.is_none() {
+                settings.smooth.relative_torque_rate_limit = None;
+            }
+            let t0 = std::time::Instant::now();
+            let s = match schedule(d, &p.motor, &traj, &settings) {
+                Ok(s) => s,
+                Err(e) => {
+                    eprintln!("{f} Hz R {limit:?}: {e}");
+                    continue;
+                }
+            };
+            let el = t0.elapsed();
+            let run = simulate(
+                p,
+                d,
+                &s.motion(),
+                &ControllerSettings::default(),
+                &SimulationSettings {
+                    record: false,
+                    ..SimulationSettings::default()
+                },
+            );
+            let rate = s
+                .after
+                .effort
+                .peak_torque_rate
+                .iter()
+                .fold(0.0_f64, |m, &v| m.max(v));
+            match run {
+                Ok(r) => eprintln!(
+                    "{f} Hz R {:?} N m/s: peak {:.4} of motor peak, torque rate {rate:.1} N m/s, jerk {:.3e}, LQR max error {:.4} mm rms {:.4} mm, limits_ok {}, {el:?}",
+                    limit.map(|r| r * f * f),
+                    s.after.effort.peak_torque_ratio,
+                    s.after.effort.peak_jerk.iter().fold(0.0_f64, |m, &v| m.max(v)),
+                    r.summary.tracking_error.position_max_mm,
+                    r.summary.tracking_error.position_rms_mm,
+                    r.summary.limits_ok
+                ),
+                Err(e) => eprintln!("{f} Hz R {limit:?}: peak {:.4}, rate {rate:.1}: run failed: {e}", s.after.effort.peak_torque_ratio),
+            }
+        }
+    }
+}
+
+/// The claim of issue 9: unscheduled, the default robot needs 4.9 N m at 4 Hz on 3.82 N m motors
+/// and cannot follow the cycle with the torque saturated; the `smooth` schedule (default rate
+/// bound) runs it in closed loop (LQR, 10 kHz, saturation on, 3 cycles) within peak torque and
+/// maximum speed. What remains over its rating is the RMS torque (thermal), which no re-timing at
+/// this cycle time removes.
+#[test]
+fn smooth_runs_the_adept_cycle_at_4_hz_within_peak_torque_and_speed() {
+    let (p, d) = params();
+    let s = scheduled(4.0, Method::Smooth);
+    let run = simulate(
+        p,
+        d,
+        &s.motion(),
+        &ControllerSettings::default(),
+        &SimulationSettings::default(),
+    )
+    .unwrap();
+    let sum = &run.summary;
+    let commanded = run
+        .history
+        .tau_commanded
+        .iter()
+        .fold(0.0_f64, |m, v| m.max(v.amax()));
+    eprintln!(
+        "4 Hz smooth, LQR 10 kHz, saturation on, 3 cycles: planned peak {:.3} N m, commanded peak {commanded:.3} N m \
+         (motor peak {}), tracking max {:.4} mm rms {:.4} mm, violations {:?}",
+        s.after.effort.peak_torque_ratio * p.motor.peak_torque,
+        p.motor.peak_torque,
+        sum.tracking_error.position_max_mm,
+        sum.tracking_error.position_rms_mm,
+        sum.violations.iter().map(|v| v.to_string()).collect::<Vec<_>>()
+    );
+    assert!(commanded < p.motor.peak_torque, "{commanded}");
+    assert!(sum
+        .violations
+        .iter()
+        .all(|v| v.limit == pmc_dyn::Limit::RmsTorque));
+    assert!(sum.tracking_error.position_max_mm < 0.1);
+}

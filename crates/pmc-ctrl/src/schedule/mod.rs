@@ -482,6 +482,8 @@ pub fn schedule(
             settings.periodic,
         )?))
     };
+    let rate = settings.sample_rate;
+    let before = evaluate_as_run(dynamics, motor, traj, rate)?;
     let mut optimal_bound = None;
     let retiming = match settings.method {
         Method::None => scaling(Vec::new())?,
@@ -524,13 +526,17 @@ pub fn schedule(
             Retiming::Profile(result.profile)
         }
         Method::Smooth => {
+            let mut smooth = settings.smooth.clone();
+            if smooth.torque_rate_limit.is_none() && smooth.jerk_limit.is_none() {
+                smooth.torque_rate_limit = smooth
+                    .relative_torque_rate_limit
+                    .map(|k| k * max4(&before.effort.peak_torque_rate));
+            }
             let path = smooth::PathCoefficients::from_evaluated(dynamics, &input)?;
-            let solution = smooth::smooth_retiming(&path, motor, &settings.smooth)?;
+            let solution = smooth::smooth_retiming(&path, motor, &smooth)?;
             Retiming::Spline(SplineClock::new(solution.spline, period))
         }
     };
-    let rate = settings.sample_rate;
-    let before = evaluate_as_run(dynamics, motor, traj, rate)?;
     let after = evaluate_as_run(
         dynamics,
         motor,

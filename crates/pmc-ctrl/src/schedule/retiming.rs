@@ -67,6 +67,8 @@ const TABLE_PER_SPAN: usize = 8;
 pub struct SplineClock {
     spline: PeriodicBSpline,
     period: f64,
+    /// The spline's own cycle time `int_0^1 beta^(-1/2) ds` (-).
+    total: f64,
     s: Vec<f64>,
     sigma: Vec<f64>,
 }
@@ -87,6 +89,7 @@ impl SplineClock {
         SplineClock {
             spline,
             period,
+            total,
             s,
             sigma,
         }
@@ -104,7 +107,7 @@ impl Clock for SplineClock {
     }
 
     fn original_time(&self, t: f64) -> ClockPoint {
-        let total = self.spline.cycle_time();
+        let total = self.total;
         let target = (t / self.period).clamp(0.0, 1.0);
         let n = self.s.len();
         let k = match self.sigma.binary_search_by(|v| v.total_cmp(&target)) {

@@ -619,6 +619,10 @@ impl PeriodicBSpline {
     }
 }
 
+/// Default bound on the torque rate of `smooth`, relative to the unscheduled trajectory's
+/// peak torque rate (-).
+pub const DEFAULT_RELATIVE_TORQUE_RATE: f64 = 2.0;
+
 /// Settings of the smooth re-timing.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -629,6 +633,12 @@ pub struct SmoothSettings {
     pub collocation: usize,
     /// Bound on `|d tau_m / dt|` (N m/s), none if `None`.
     pub torque_rate_limit: Option<f64>,
+    /// When neither `torque_rate_limit` nor `jerk_limit` is set: bound the torque rate at this
+    /// multiple of the unscheduled trajectory's peak torque rate (as run), in
+    /// [`super::schedule`]. `None` for no rate bound. The default, 2, was chosen from the
+    /// trade-off measured on the default robot's Adept cycle
+    /// (`cargo test --release -p pmc-ctrl --test as_run -- --ignored --nocapture smooth_rate_tradeoff`).
+    pub relative_torque_rate_limit: Option<f64>,
     /// Bound on the motor jerk `|d Psi_ddot_m / dt|` (rad/s^3), none if `None`.
     pub jerk_limit: Option<f64>,
     /// Keep the motor speeds within the motor's maximum speed (at the collocation points).
@@ -655,9 +665,10 @@ pub struct SmoothSettings {
 impl Default for SmoothSettings {
     fn default() -> Self {
         SmoothSettings {
-            knots: 400,
+            knots: 200,
             collocation: 2,
             torque_rate_limit: None,
+            relative_torque_rate_limit: Some(DEFAULT_RELATIVE_TORQUE_RATE),
             jerk_limit: None,
             speed_limit: true,
             max_iterations: 20,
@@ -709,6 +720,15 @@ impl SmoothSettings {
                     key: "smooth.torque_rate_limit",
                     value: r,
                     reason: "must be positive and finite (N m/s)",
+                });
+            }
+        }
+        if let Some(r) = self.relative_torque_rate_limit {
+            if !(r > 0.0) || !r.is_finite() {
+                return Err(ScheduleError::Invalid {
+                    key: "smooth.relative_torque_rate_limit",
+                    value: r,
+                    reason: "must be positive and finite (a multiple of the unscheduled peak torque rate)",
                 });
             }
         }
