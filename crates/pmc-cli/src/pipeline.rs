@@ -10,7 +10,7 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::Instant;
 
-use pmc_ctrl::schedule::{self, max_frequency, Method, Schedule, ScheduleSettings};
+use pmc_ctrl::schedule::{self, frequency_limits, Method, Schedule, ScheduleSettings};
 use pmc_ctrl::sim::{simulate, sweep, ControllerKind, SimulationHistory, SweepPoint};
 use pmc_dyn::{adept_frequency_limit, torque_trajectory, DynOptions, Dynamics, TorqueBreakdown};
 use pmc_kin::{
@@ -168,34 +168,26 @@ fn max_frequency_of(
     settings: &ScheduleSettings,
     f_max: f64,
 ) -> Result<MaxFrequency, CliError> {
-    let samples = FREQUENCY_SEARCH_SAMPLES;
-    let hz = max_frequency(
+    let per_limit = frequency_limits(
         dynamics,
         &robot.motor,
         template,
-        samples,
+        FREQUENCY_SEARCH_SAMPLES,
         settings,
         f_max,
         MAX_FREQUENCY_TOL,
     )?;
-    let limited_by = match hz {
-        Some(f) if f < f_max => {
-            let above = AdeptCycle {
-                frequency: (f + MAX_FREQUENCY_TOL).min(f_max),
-                ..template.clone()
-            };
-            let e = schedule::schedule(dynamics, &robot.motor, &above.sample(samples)?, settings)?
-                .after
-                .effort;
-            Some(if e.peak_torque_ratio >= e.speed_ratio {
-                "peak torque"
-            } else {
-                "speed"
-            })
-        }
-        _ => None,
-    };
-    Ok(MaxFrequency { hz, limited_by })
+    let hz = per_limit.frequency();
+    let limited_by = per_limit.binding(f_max).map(|l| match l {
+        pmc_dyn::Limit::PeakTorque => "peak torque",
+        pmc_dyn::Limit::Speed => "speed",
+        pmc_dyn::Limit::RmsTorque => "RMS torque",
+    });
+    Ok(MaxFrequency {
+        hz,
+        limited_by,
+        per_limit,
+    })
 }
 
 /// Schedule the loaded trajectory and, for an Adept cycle with `max_frequency`, search the
@@ -1062,16 +1054,25 @@ mod tests {
             20.0,
         )
         .unwrap();
-        let own = limit
-            .peak_torque_frequency
-            .unwrap()
-            .min(limit.speed_frequency.unwrap());
+        let own = limit.frequency().unwrap();
         assert!(
             (before - own).abs() < 2.0 * MAX_FREQUENCY_TOL,
             "{before} vs {own}"
         );
-        assert!(after > before, "{after} <= {before}");
-        assert_eq!(sch.max_frequency_limited_by_before, Some("peak torque"));
+        // Per limit too; `auto` raises the peak-torque limit, but the thermal one binds.
+        let (pb, pa) = (
+            sch.max_frequency_per_limit_before.unwrap(),
+            sch.max_frequency_per_limit_after.unwrap(),
+        );
+        let own_peak = limit.peak_torque_frequency.unwrap();
+        assert!((pb.peak_torque.unwrap() - own_peak).abs() < 2.0 * MAX_FREQUENCY_TOL);
+        assert!(
+            (pb.rms_torque.unwrap() - limit.rms_torque_frequency.unwrap()).abs()
+                < 2.0 * MAX_FREQUENCY_TOL
+        );
+        assert!(pa.peak_torque.unwrap() > pb.peak_torque.unwrap());
+        assert_eq!(after, pa.frequency().unwrap());
+        assert_eq!(sch.max_frequency_limited_by_before, Some("RMS torque"));
         assert!(
             report.summary.outputs.is_empty() && !dir.exists(),
             "{:?}",

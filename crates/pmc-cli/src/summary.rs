@@ -624,14 +624,16 @@ fn max4(v: &[f64; 4]) -> f64 {
     v.iter().fold(0.0_f64, |m, &x| m.max(x))
 }
 
-/// Result of a max-frequency search.
+/// Result of a max-frequency search, measured on the motion as run.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct MaxFrequency {
-    /// Highest Adept frequency with every motor within peak torque and maximum speed (Hz);
-    /// `f_max` if never exceeded, `None` if exceeded even at `f_max/1024`.
+    /// Highest Adept frequency with every motor within peak torque, maximum speed and rated RMS
+    /// torque (Hz); `f_max` if never exceeded, `None` if exceeded even at `f_max/1024`.
     pub hz: Option<f64>,
-    /// Which limit is exceeded just above it: `peak torque` or `speed` (`None` if not in range).
+    /// Which limit binds: `peak torque`, `speed` or `RMS torque` (`None` if not in range).
     pub limited_by: Option<&'static str>,
+    /// The highest frequency per limit (Hz).
+    pub per_limit: pmc_ctrl::schedule::FrequencyLimits,
 }
 
 /// A critical point of the unscheduled trajectory (a peak of one motor's curve above its RMS).
@@ -718,7 +720,11 @@ pub struct ScheduleSummary {
     pub max_frequency_before: Option<f64>,
     /// The same, scheduled by `method` at every trial frequency (Hz).
     pub max_frequency_after: Option<f64>,
-    /// Limit hit just above `max_frequency_before`: `peak torque` or `speed`.
+    /// The highest frequency per limit, unscheduled (Hz).
+    pub max_frequency_per_limit_before: Option<pmc_ctrl::schedule::FrequencyLimits>,
+    /// The same, scheduled (Hz).
+    pub max_frequency_per_limit_after: Option<pmc_ctrl::schedule::FrequencyLimits>,
+    /// Limit hit just above `max_frequency_before`: `peak torque`, `speed` or `RMS torque`.
     pub max_frequency_limited_by_before: Option<&'static str>,
     /// Limit hit just above `max_frequency_after`.
     pub max_frequency_limited_by_after: Option<&'static str>,
@@ -785,6 +791,8 @@ impl ScheduleSummary {
             peak_acceleration_reduction: s.peak_acceleration_reduction(),
             optimal_grid_bound: s.optimal_bound,
             max_frequency_searched: before.is_some(),
+            max_frequency_per_limit_before: before.as_ref().map(|m| m.per_limit),
+            max_frequency_per_limit_after: after.as_ref().map(|m| m.per_limit),
             max_frequency_before: before.as_ref().and_then(|m| m.hz),
             max_frequency_after: after.as_ref().and_then(|m| m.hz),
             max_frequency_limited_by_before: before.and_then(|m| m.limited_by),
@@ -904,12 +912,28 @@ impl fmt::Display for ScheduleSummary {
         if self.max_frequency_searched {
             writeln!(
                 f,
-                "{:<12}{} unscheduled, {} scheduled (within peak torque and speed, to {} Hz)",
+                "{:<12}{} unscheduled, {} scheduled (within peak torque, speed and rated RMS torque, as run, to {} Hz)",
                 "max freq",
                 self.max_frequency_text(false),
                 self.max_frequency_text(true),
                 self.max_frequency_tol
             )?;
+            let hz = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.2} Hz"));
+            for (name, l) in [
+                ("unscheduled", &self.max_frequency_per_limit_before),
+                ("scheduled", &self.max_frequency_per_limit_after),
+            ] {
+                if let Some(l) = l {
+                    writeln!(
+                        f,
+                        "{:<12}{name}: peak torque {}, speed {}, RMS torque {}",
+                        "per limit",
+                        hz(l.peak_torque),
+                        hz(l.speed),
+                        hz(l.rms_torque)
+                    )?;
+                }
+            }
         }
         Ok(())
     }

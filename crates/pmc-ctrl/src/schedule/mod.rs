@@ -21,7 +21,7 @@ use argmin::core::{CostFunction, Executor, State};
 use argmin::solver::neldermead::NelderMead;
 use serde::{Deserialize, Serialize};
 
-use pmc_dyn::{highest_frequency, DynError, Dynamics, MotorCheck};
+use pmc_dyn::{highest_frequency, DynError, Dynamics, Limit, MotorCheck};
 use pmc_kin::motion::resample;
 use pmc_kin::timescale::{table1_regions, GaussianRegion, ScalingError, TimeScaling};
 use pmc_kin::{
@@ -669,6 +669,90 @@ fn optimize_regions(
 
 /// Most samples of the as-run evaluation of one trial cycle in [`max_frequency`].
 pub const MAX_FREQUENCY_SAMPLES: f64 = 100_000.0;
+
+/// The highest Adept-cycle frequency per motor limit, each scheduled by the same settings and
+/// measured as run (Hz; `None` if exceeded even at `f_max/1024`, `f_max` if never reached).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct FrequencyLimits {
+    /// Every motor within its peak torque.
+    pub peak_torque: Option<f64>,
+    /// Every motor within its maximum speed.
+    pub speed: Option<f64>,
+    /// Every motor's RMS torque within its rated (thermal) torque.
+    pub rms_torque: Option<f64>,
+}
+
+impl FrequencyLimits {
+    /// The limit reached first as the frequency rises (`None` if none is reached below `f_max`).
+    pub fn binding(&self, f_max: f64) -> Option<Limit> {
+        let f = |v: Option<f64>| v.unwrap_or(0.0);
+        let all = [
+            (Limit::PeakTorque, f(self.peak_torque)),
+            (Limit::Speed, f(self.speed)),
+            (Limit::RmsTorque, f(self.rms_torque)),
+        ];
+        let (limit, lowest) = all
+            .into_iter()
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .unwrap_or((Limit::PeakTorque, f_max));
+        (lowest < f_max).then_some(limit)
+    }
+
+    /// The highest frequency within every limit.
+    pub fn frequency(&self) -> Option<f64> {
+        match (self.peak_torque, self.speed, self.rms_torque) {
+            (Some(a), Some(b), Some(c)) => Some(a.min(b).min(c)),
+            _ => None,
+        }
+    }
+}
+
+/// The highest Adept-cycle frequency (Hz, to `tol`) per limit ([`FrequencyLimits`]), the cycle
+/// of `template` sampled at `samples` points and scheduled by `settings` at every trial
+/// frequency, each trial measured as run. Trials are shared between the three searches.
+pub fn frequency_limits(
+    dynamics: &Dynamics,
+    motor: &Motor,
+    template: &AdeptCycle,
+    samples: usize,
+    settings: &ScheduleSettings,
+    f_max: f64,
+    tol: f64,
+) -> Result<FrequencyLimits, ScheduleError> {
+    let trials = std::cell::RefCell::new(Vec::<(f64, [f64; 3])>::new());
+    let ratios = |f: f64| -> Result<[f64; 3], ScheduleError> {
+        if let Some((_, r)) = trials.borrow().iter().find(|(g, _)| *g == f) {
+            return Ok(*r);
+        }
+        let cycle = AdeptCycle {
+            frequency: f,
+            ..template.clone()
+        };
+        let traj = cycle.sample(samples)?;
+        // As run at the sample rate, but at most MAX_FREQUENCY_SAMPLES over one trial cycle
+        // (the search starts at f_max / 1024: cycles of minutes).
+        let settings = ScheduleSettings {
+            sample_rate: settings
+                .sample_rate
+                .min(MAX_FREQUENCY_SAMPLES * cycle.frequency),
+            ..settings.clone()
+        };
+        let e = schedule(dynamics, motor, &traj, &settings)?.after.effort;
+        let r = [
+            e.peak_torque_ratio,
+            e.speed_ratio,
+            max4(&e.rms_torque) / motor.rated_torque,
+        ];
+        trials.borrow_mut().push((f, r));
+        Ok(r)
+    };
+    let search = |i: usize| highest_frequency(|f| ratios(f).map(|r| r[i]), f_max, tol);
+    Ok(FrequencyLimits {
+        peak_torque: search(0)?,
+        speed: search(1)?,
+        rms_torque: search(2)?,
+    })
+}
 
 /// The highest Adept-cycle frequency (Hz, to `tol`) at which the scheduled cycle keeps every
 /// motor within its peak torque and maximum speed; `None` if not even `f_max/1024`.
