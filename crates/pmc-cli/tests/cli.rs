@@ -249,9 +249,17 @@ fn schedule_json_has_the_comparison() {
         j["max_frequency_before"].as_f64().unwrap(),
         j["max_frequency_after"].as_f64().unwrap(),
     );
-    assert!(fb > 1.0 && fa > fb && fa < 20.0, "{fb} {fa}");
+    assert!(fb > 1.0 && fa > 1.0 && fa < 20.0, "{fb} {fa}");
+    // Per limit: `auto` raises the peak-torque limit; the thermal one binds before and after.
+    let peak = |k: &str| j[k]["peak_torque"].as_f64().unwrap();
+    assert!(
+        peak("max_frequency_per_limit_after") > peak("max_frequency_per_limit_before"),
+        "{j}"
+    );
+    assert_eq!(j["max_frequency_limited_by_before"], "RMS torque");
+    assert_eq!(j["max_frequency_limited_by_after"], "RMS torque");
     assert_eq!(j["method"], "auto");
-    assert_eq!(j["optimal_bound"], serde_json::Value::Null);
+    assert_eq!(j["optimal_grid_bound"], serde_json::Value::Null);
     // Nothing written unless asked.
     assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 0);
 

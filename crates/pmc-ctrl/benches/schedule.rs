@@ -132,5 +132,31 @@ fn bench_smooth(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench_schedule, bench_smooth);
+/// The as-run evaluation of a 1 s cycle at 10 kHz (`evaluate_as_run`: exact resampling of the
+/// motion, inverse kinematics and dynamics at 10,001 samples, the effort). Target < 5 ms.
+fn bench_as_run(c: &mut Criterion) {
+    use pmc_ctrl::schedule::evaluate_as_run;
+    let (dynamics, motor, traj) = setup(1001);
+    let s = schedule(
+        &dynamics,
+        &motor,
+        &traj,
+        &ScheduleSettings {
+            method: Method::Auto,
+            ..ScheduleSettings::default()
+        },
+    )
+    .expect("auto");
+    let mut g = c.benchmark_group("as_run");
+    g.sample_size(20).measurement_time(Duration::from_secs(2));
+    once("as-run evaluation, 1 s at 10 kHz", || {
+        evaluate_as_run(&dynamics, &motor, &s.motion(), 10_000.0).expect("as run")
+    });
+    g.bench_function("evaluate_1s_at_10kHz", |b| {
+        b.iter(|| evaluate_as_run(black_box(&dynamics), &motor, &s.motion(), 10_000.0))
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench_schedule, bench_smooth, bench_as_run);
 criterion_main!(benches);

@@ -33,7 +33,7 @@ use serde::{Deserialize, Serialize};
 
 use pmc_dyn::simulate::{split, state, State};
 use pmc_dyn::{rk4_step, rk4_step_from, sort_violations, DynError, Dynamics, Limit, Violation};
-use pmc_kin::{Joints, KinError, Motion, PmcParams, Pose};
+use pmc_kin::{Hint, Joints, KinError, Motion, PmcParams, Pose};
 
 use crate::drive::{DriveModels, DriveOptions};
 use crate::error::CtrlError;
@@ -213,7 +213,7 @@ impl<'a> Reference<'a> {
     /// The reference at time `t` (s): pose, motor angles and speeds by inverse kinematics, and
     /// the inverse-dynamics feed-forward. `hint` is the interpolation interval of the previous
     /// call (sequential access).
-    fn at(&self, t: f64, hint: &mut usize) -> Result<RefPoint, SimError> {
+    fn at(&self, t: f64, hint: &mut Hint) -> Result<RefPoint, SimError> {
         let local = t - (t / self.period).floor() * self.period;
         let (x, xd, xdd) = self.motion.state_at(local, hint);
         let kin = &self.dynamics.bodies.kin;
@@ -240,7 +240,7 @@ impl<'a> Reference<'a> {
         let points: Vec<Result<RefPoint, SimError>> = (0..n)
             .into_par_iter()
             .with_min_len(256)
-            .map_init(|| 0, |hint, k| self.at(k as f64 * h, hint))
+            .map_init(Hint::default, |hint, k| self.at(k as f64 * h, hint))
             .collect();
         points.into_iter().collect()
     }
@@ -252,7 +252,7 @@ enum ReferenceSamples {
     /// a whole number of control periods, so every cycle samples the same instants.
     Periodic(Vec<RefPoint>),
     /// Evaluated as the run reaches each instant (the sampling drifts from cycle to cycle).
-    OnTheFly { hint: usize },
+    OnTheFly { hint: Hint },
 }
 
 impl ReferenceSamples {
@@ -262,7 +262,9 @@ impl ReferenceSamples {
         if n >= 1.0 && (per_period - n).abs() <= 1e-9 * n {
             Ok(ReferenceSamples::Periodic(refs.table(h, n as usize)?))
         } else {
-            Ok(ReferenceSamples::OnTheFly { hint: 0 })
+            Ok(ReferenceSamples::OnTheFly {
+                hint: Hint::default(),
+            })
         }
     }
 
@@ -628,7 +630,7 @@ pub fn simulate(
             x = if settings.continuous_feed_forward {
                 let fb = tau - ff;
                 let mut deriv = |tt: f64, s: &State| -> Result<State, SimError> {
-                    let tau_t = fb + refs.at(tt, &mut 0)?.tau_d;
+                    let tau_t = fb + refs.at(tt, &mut Hint::default())?.tau_d;
                     dynamics.state_derivative(s, &tau_t).map_err(SimError::from)
                 };
                 rk4_step(&mut deriv, ts, &x, dt)

@@ -5,6 +5,7 @@
 
 use std::sync::OnceLock;
 
+use pmc_ctrl::schedule::optimal::{optimal_retiming, REFINE_TOLERANCE};
 use pmc_ctrl::schedule::{schedule, Method, Schedule, ScheduleSettings};
 use pmc_ctrl::sim::{simulate, ControllerKind, ControllerSettings, SimulationSettings};
 use pmc_dyn::Dynamics;
@@ -86,23 +87,41 @@ fn reported_peak_torque_is_the_peak_the_simulator_commands() {
     }
 }
 
+/// The optimal's realising motion keeps its bound between its grid points (checkpoints inside
+/// every step, after refinement), and the bound converges as the grid is refined: N, 2N and 4N
+/// samples of the same path.
 #[test]
 fn optimal_holds_its_bound_between_grid_points() {
     let (p, d) = params();
     for f in [1.0, 3.0] {
-        let traj = AdeptCycle::at_frequency(f).sample(1001).unwrap();
-        let t0 = std::time::Instant::now();
-        let r =
-            pmc_ctrl::schedule::optimal::optimal_retiming(d, &p.motor, &traj, 40, 10.0).unwrap();
-        let el = t0.elapsed();
-        eprintln!(
-            "{f} Hz: bound {:.5}, between/bound {:.5}, refinements {}, knots {} (input {}), {:?}",
-            r.bound,
-            r.between_ratio,
-            r.refinements,
-            r.profile.knots().len(),
-            r.input_points,
-            el
+        let cycle = AdeptCycle::at_frequency(f);
+        let mut bounds = Vec::new();
+        for n in [501, 1001, 2001] {
+            let traj = cycle.sample(n).unwrap();
+            let t0 = std::time::Instant::now();
+            let r = optimal_retiming(d, &p.motor, &traj, 40, 10.0).unwrap();
+            eprintln!(
+                "{f} Hz, {n} samples: bound {:.6}, between/bound {:.5}, refinements {}, knots {}, {:?}",
+                r.bound,
+                r.between_ratio,
+                r.refinements,
+                r.profile.knots().len(),
+                t0.elapsed()
+            );
+            assert!(
+                r.between_ratio <= 1.0 + 2.0 * REFINE_TOLERANCE,
+                "{}",
+                r.between_ratio
+            );
+            bounds.push(r.bound);
+        }
+        // Converging: each refinement of the grid moves the bound less than the last did, and
+        // by less than 1 %.
+        let (d1, d2) = ((bounds[1] - bounds[0]).abs(), (bounds[2] - bounds[1]).abs());
+        eprintln!("{f} Hz: bound changes {d1:.2e} (N -> 2N), {d2:.2e} (2N -> 4N)");
+        assert!(
+            d2 <= d1 + 1e-6 * bounds[2] && d2 < 1e-2 * bounds[2],
+            "{bounds:?}"
         );
     }
 }

@@ -18,7 +18,7 @@ pub mod trajectory;
 pub use adept::AdeptCycle;
 pub use error::{KinError, ParamError, Singularity, TrajectoryError};
 pub use kinematics::{Configuration, JointState, Joints, Kinematics, LimbConfig, Pose};
-pub use motion::{Clock, ClockPoint, Motion, Retimed, SpeedProfile};
+pub use motion::{Clock, ClockPoint, Hint, Motion, Retimed, SpeedProfile};
 pub use params::{AssemblyMode, Body, Geometry, Limb, Motor, Payload, PmcParams};
 pub use timescale::{GaussianRegion, ScalingError, TimeScaling};
 pub use trajectory::{CartesianTrajectory, JointTrajectory};

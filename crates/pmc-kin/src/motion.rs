@@ -42,6 +42,21 @@ pub trait Clock {
     fn period(&self) -> f64;
     /// The original time at new time `t` in `[0, T]` (clamped).
     fn original_time(&self, t: f64) -> ClockPoint;
+    /// The same, given the clock at a nearby instant `(t_near, point)` (sequential access: the
+    /// previous sample), which an iterative inversion may start from. Same result.
+    fn original_time_near(&self, t: f64, _near: Option<(f64, ClockPoint)>) -> ClockPoint {
+        self.original_time(t)
+    }
+}
+
+/// State carried between sequential evaluations of a motion: the path's interpolation interval
+/// and the clock at the last instant. Start from `Hint::default()`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Hint {
+    /// Interval of the path's samples used last.
+    pub index: usize,
+    /// The last instant and the clock there.
+    pub clock: Option<(f64, ClockPoint)>,
 }
 
 impl Clock for TimeScaling {
@@ -50,7 +65,13 @@ impl Clock for TimeScaling {
     }
 
     fn original_time(&self, t: f64) -> ClockPoint {
-        let tau = self.original_time_at(t);
+        self.original_time_near(t, None)
+    }
+
+    fn original_time_near(&self, t: f64, near: Option<(f64, ClockPoint)>) -> ClockPoint {
+        let guess =
+            near.map(|(t0, c)| c.tau + c.rate * (t - t0) + 0.5 * c.accel * (t - t0).powi(2));
+        let tau = self.original_time_from(t, guess);
         let c = self.c_t(tau);
         ClockPoint {
             tau,
@@ -191,7 +212,7 @@ pub trait Motion: Sync {
     fn duration(&self) -> f64;
     /// Pose, rate and acceleration at time `t` in `[0, T]` (s; clamped). `hint` carries state
     /// between sequential calls (an interpolation interval); start it at 0.
-    fn state_at(&self, t: f64, hint: &mut usize) -> (Pose, Pose, Pose);
+    fn state_at(&self, t: f64, hint: &mut Hint) -> (Pose, Pose, Pose);
 }
 
 impl Motion for CartesianTrajectory {
@@ -199,9 +220,9 @@ impl Motion for CartesianTrajectory {
         CartesianTrajectory::duration(self)
     }
     /// The quintic Hermite interpolant of the samples (exact at the samples).
-    fn state_at(&self, t: f64, hint: &mut usize) -> (Pose, Pose, Pose) {
-        let (x, xd, xdd, k) = self.interpolate(t + self.t()[0], *hint);
-        *hint = k;
+    fn state_at(&self, t: f64, hint: &mut Hint) -> (Pose, Pose, Pose) {
+        let (x, xd, xdd, k) = self.interpolate(t + self.t()[0], hint.index);
+        hint.index = k;
         (x, xd, xdd)
     }
 }
@@ -210,7 +231,7 @@ impl<C: Clock + Sync> Motion for Retimed<'_, C> {
     fn duration(&self) -> f64 {
         self.clock.period()
     }
-    fn state_at(&self, t: f64, hint: &mut usize) -> (Pose, Pose, Pose) {
+    fn state_at(&self, t: f64, hint: &mut Hint) -> (Pose, Pose, Pose) {
         self.at(t, hint)
     }
 }
@@ -226,11 +247,12 @@ pub struct Retimed<'a, C: Clock> {
 
 impl<C: Clock> Retimed<'_, C> {
     /// Pose, rate and acceleration at new time `t` (s), exactly (chain rule on the path).
-    /// `hint` is the path's interpolation interval of the previous call (sequential access).
-    pub fn at(&self, t: f64, hint: &mut usize) -> (Pose, Pose, Pose) {
-        let c = self.clock.original_time(t);
-        let (x, xp, xpp, k) = self.path.interpolate(c.tau, *hint);
-        *hint = k;
+    /// `hint` carries the previous call's state (sequential access).
+    pub fn at(&self, t: f64, hint: &mut Hint) -> (Pose, Pose, Pose) {
+        let c = self.clock.original_time_near(t, hint.clock);
+        hint.clock = Some((t, c));
+        let (x, xp, xpp, k) = self.path.interpolate(c.tau, hint.index);
+        hint.index = k;
         (x, xp * c.rate, xpp * (c.rate * c.rate) + xp * c.accel)
     }
 }
@@ -254,7 +276,7 @@ pub fn resample(motion: &dyn Motion, rate: f64) -> Result<CartesianTrajectory, T
         Vec::with_capacity(n),
         Vec::with_capacity(n),
     );
-    let mut hint = 0;
+    let mut hint = Hint::default();
     for k in 0..n {
         let tk = if k == steps {
             period

@@ -251,13 +251,19 @@ impl TimeScaling {
     /// by Newton's method on `t'(tau) = t` kept inside a bisection bracket (`t'` is increasing
     /// with slope `C_t > 0`); converges to the float spacing of `T` in a few steps, at most 100.
     pub fn original_time_at(&self, t: f64) -> f64 {
+        self.original_time_from(t, None)
+    }
+
+    /// [`TimeScaling::original_time_at`] with Newton's method started from `guess` (a nearby
+    /// solution; `t` itself if `None`).
+    pub fn original_time_from(&self, t: f64, guess: Option<f64>) -> f64 {
         let period = self.period;
         let t = t.clamp(0.0, period);
         if self.regions.is_empty() || t == 0.0 || t == period {
             return t;
         }
         let (mut lo, mut hi) = (0.0, period);
-        let mut tau = t;
+        let mut tau = guess.filter(|g| *g > 0.0 && *g < period).unwrap_or(t);
         for _ in 0..100 {
             let f = self.new_time(tau) - t;
             if f > 0.0 {

@@ -587,7 +587,10 @@ impl Schedule {
     ///     ``(x, xd, xdd)``, each shape (4,): ``[x, y, z, phi]`` (m, rad) and its rates.
     fn at<'py>(&self, py: Python<'py>, t: f64) -> PyResult<Bound<'py, PyTuple>> {
         use pmc_kin::Motion;
-        let (x, xd, xdd) = self.inner.motion().state_at(t, &mut 0);
+        let (x, xd, xdd) = self
+            .inner
+            .motion()
+            .state_at(t, &mut pmc_kin::Hint::default());
         let v = |p: pmc_kin::Pose| PyArray1::from_slice(py, p.as_slice());
         PyTuple::new(py, [v(x), v(xd), v(xdd)])
     }

@@ -27,7 +27,7 @@
 //! `s_dot` is capped at 1000/T (1000 times the original speed) so that the programs stay bounded
 //! where the path is at rest (`q' = 0`).
 
-use pmc_kin::{CartesianTrajectory, Joints, Motion, Motor, SpeedProfile, TrajectoryError};
+use pmc_kin::{CartesianTrajectory, Hint, Joints, Motion, Motor, SpeedProfile, TrajectoryError};
 
 use super::ScheduleError;
 use pmc_dyn::Dynamics;
@@ -318,7 +318,7 @@ fn path_point(
 ) -> Result<PathPoint, ScheduleError> {
     let period = path.duration();
     let t = s * period;
-    let (x, xd, xdd) = path.state_at(t, &mut 0);
+    let (x, xd, xdd) = path.state_at(t, &mut Hint::default());
     let kin = &dynamics.bodies.kin;
     let cfg = kin
         .configuration(&x)

@@ -7,7 +7,7 @@
 //! `beta(s) = (ds/dsigma)^2` ([`SplineClock`]).
 
 use pmc_kin::timescale::TimeScaling;
-use pmc_kin::{CartesianTrajectory, Clock, ClockPoint, Motion, Pose, Retimed, SpeedProfile};
+use pmc_kin::{CartesianTrajectory, Clock, ClockPoint, Hint, Motion, Pose, Retimed, SpeedProfile};
 
 use super::smooth::PeriodicBSpline;
 
@@ -46,7 +46,7 @@ impl Motion for ScheduledMotion<'_> {
     fn duration(&self) -> f64 {
         self.path.duration()
     }
-    fn state_at(&self, t: f64, hint: &mut usize) -> (Pose, Pose, Pose) {
+    fn state_at(&self, t: f64, hint: &mut Hint) -> (Pose, Pose, Pose) {
         let path = self.path;
         match self.retiming {
             Retiming::Gaussian(clock) => Retimed { path, clock }.at(t, hint),
