@@ -402,3 +402,40 @@ def test_optimal_bound_agrees_with_toppra(robot, frequency):
     # A finer toppra grid agrees too; a 5 % lower bound cannot make the cycle time.
     assert toppra_min_time(frictionless, joint, limit, np.linspace(0, 1, 2001)) == pytest.approx(period, rel=1e-2)
     assert toppra_min_time(frictionless, joint, 0.95 * limit, grid) > 1.01 * period
+
+
+def test_smooth_holds_as_run_and_its_motion_is_exact(robot):
+    """`smooth` from Python: the cut as run, the cycle time, the default torque-rate bound (twice
+    the unscheduled peak torque rate) and the motion at any instant."""
+    cycle = pmc.adept_cycle(1.0, samples=1001)
+    s = robot.schedule(cycle, method="smooth")
+    none = robot.schedule(cycle, method="none")
+    assert s.method == "smooth" and s.regions == []
+    assert s.scheduled_cycle_time == cycle.duration
+    assert s.peak_torque_reduction > 0.40
+    rate = s.effort_after["peak_torque_rate"].max()
+    assert rate <= 2.0 * none.effort_after["peak_torque_rate"].max() * 1.02
+    # The samples are the motion itself.
+    for k in (0, 1234, 5000, 9999):
+        x, xd, xdd = s.at(s.t_after[k])
+        np.testing.assert_allclose(x, s.trajectory.x[k], atol=1e-12)
+        np.testing.assert_allclose(xdd, s.trajectory.xdd[k], rtol=1e-9, atol=1e-9)
+    fine = s.resample(20_000.0)
+    assert len(fine.t) == 20_001 and fine.t[-1] == cycle.duration
+    # Feed-forward peak at 20 kHz equals the reported one to 1 %.
+    run = robot.simulate(fine, controller="feedforward", cycles=1, sample_rate=20_000.0, saturate=False)
+    assert np.abs(run.tau_ff).max() == pytest.approx(s.effort_after["peak_torque"].max(), rel=1e-2)
+    with pytest.raises(ValueError, match="torque_rate_limit"):
+        robot.schedule(cycle, method="smooth", torque_rate_limit=-1.0)
+
+
+def test_septic_time_law_has_continuous_jerk():
+    q = pmc.adept_cycle(1.0, samples=20001)
+    s = pmc.adept_cycle(1.0, samples=20001, time_law="septic")
+    np.testing.assert_allclose(s.x[0], q.x[0], atol=1e-15)
+    jerk = lambda c: np.diff(c.xdd, axis=0) / np.diff(c.t)[:, None]
+    # The quintic's jerk jumps at the segment ends; the septic's changes by little per sample.
+    jump = lambda c: np.abs(np.diff(jerk(c), axis=0)).max() / np.abs(jerk(c)).max()
+    assert jump(s) < 0.2 * jump(q)
+    with pytest.raises(ValueError, match="time_law"):
+        pmc.adept_cycle(1.0, time_law="cubic")

@@ -155,10 +155,12 @@ fn smooth_rate_tradeoff() {
                 .iter()
                 .fold(0.0_f64, |m, &v| m.max(v))
         );
+        // `None`: the default bound (twice the unscheduled peak torque rate); `Some(0.0)`: no
+        // bound; `Some(r)`: r f^2 N m/s.
         for limit in [
             None,
+            Some(0.0),
             Some(400.0),
-            Some(200.0),
             Some(100.0),
             Some(50.0),
             Some(20.0),
@@ -167,10 +169,12 @@ fn smooth_rate_tradeoff() {
                 method: Method::Smooth,
                 ..ScheduleSettings::default()
             };
-            settings.smooth.torque_rate_limit = limit.map(|r: f64| r * f * f);
-            if limit.is_none() {
-                settings.smooth.relative_torque_rate_limit = None;
+            match limit {
+                Some(0.0) => settings.smooth.relative_torque_rate_limit = None,
+                Some(r) => settings.smooth.torque_rate_limit = Some(r * f * f),
+                None => {}
             }
+            let limit = limit.map(|r| r * f * f);
             let t0 = std::time::Instant::now();
             let s = match schedule(d, &p.motor, &traj, &settings) {
                 Ok(s) => s,
@@ -199,7 +203,7 @@ fn smooth_rate_tradeoff() {
             match run {
                 Ok(r) => eprintln!(
                     "{f} Hz R {:?} N m/s: peak {:.4} of motor peak, torque rate {rate:.1} N m/s, jerk {:.3e}, LQR max error {:.4} mm rms {:.4} mm, limits_ok {}, {el:?}",
-                    limit.map(|r| r * f * f),
+                    limit,
                     s.after.effort.peak_torque_ratio,
                     s.after.effort.peak_jerk.iter().fold(0.0_f64, |m, &v| m.max(v)),
                     r.summary.tracking_error.position_max_mm,

@@ -42,6 +42,26 @@ pub struct AdeptCycle {
     pub vertical_fraction: f64,
     /// Fraction of each vertical segment overlapping the horizontal move (corner blend), in [0, 1).
     pub overlap: f64,
+    /// Time law of every segment.
+    pub time_law: TimeLaw,
+}
+
+/// The rest-to-rest polynomial `s(u)`, `u` in `[0, 1]`, that every segment of the cycle follows.
+///
+/// The default is `quintic`: it is the time law every figure of this workspace was measured on,
+/// and the cycle's acceleration is already continuous (its jerk jumps at the segment ends).
+/// `septic` also starts and ends every segment with zero jerk, so that the jerk of the whole
+/// cycle is continuous, at the price of a 30 % higher peak acceleration of each segment
+/// (largest second derivative 7.51 against 5.77, test `septic_is_jerk_continuous`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TimeLaw {
+    /// `10u^3 - 15u^4 + 6u^5`: zero speed and acceleration at both ends.
+    #[default]
+    Quintic,
+    /// `35u^4 - 84u^5 + 70u^6 - 20u^7` (the 4-5-6-7 polynomial): zero speed, acceleration and
+    /// jerk at both ends.
+    Septic,
 }
 
 impl Default for AdeptCycle {
@@ -64,6 +84,7 @@ impl Default for AdeptCycle {
             turn: -PI,
             vertical_fraction: 0.3,
             overlap: 0.5,
+            time_law: TimeLaw::Quintic,
         }
     }
 }
@@ -85,9 +106,31 @@ fn quintic(u: f64) -> (f64, f64, f64) {
     )
 }
 
+/// The 4-5-6-7 polynomial and its first two derivatives.
+fn septic(u: f64) -> (f64, f64, f64) {
+    if u <= 0.0 {
+        return (0.0, 0.0, 0.0);
+    }
+    if u >= 1.0 {
+        return (1.0, 0.0, 0.0);
+    }
+    let u2 = u * u;
+    let u3 = u2 * u;
+    let w = 1.0 - u;
+    (
+        u2 * u2 * (35.0 - 84.0 * u + 70.0 * u2 - 20.0 * u3),
+        140.0 * u3 * w * w * w,
+        420.0 * u2 * w * w * (1.0 - 2.0 * u),
+    )
+}
+
 /// A segment starting at `t0` lasting `dur`: value, rate, acceleration at `t`.
-fn segment(t: f64, t0: f64, dur: f64) -> (f64, f64, f64) {
-    let (s, sd, sdd) = quintic((t - t0) / dur);
+fn segment(law: TimeLaw, t: f64, t0: f64, dur: f64) -> (f64, f64, f64) {
+    let u = (t - t0) / dur;
+    let (s, sd, sdd) = match law {
+        TimeLaw::Quintic => quintic(u),
+        TimeLaw::Septic => septic(u),
+    };
     (s, sd / dur, sdd / (dur * dur))
 }
 
@@ -181,9 +224,10 @@ impl AdeptCycle {
         let dv = self.vertical_fraction * half;
         let lag = dv * (1.0 - self.overlap);
         let dh = half - 2.0 * lag;
-        let up = segment(tau, 0.0, dv);
-        let down = segment(tau, half - dv, dv);
-        let across = segment(tau, lag, dh);
+        let law = self.time_law;
+        let up = segment(law, tau, 0.0, dv);
+        let down = segment(law, tau, half - dv, dv);
+        let across = segment(law, tau, lag, dh);
         let (c, s) = (self.direction.cos(), self.direction.sin());
         let st = &self.start;
         let x = Pose::new(
@@ -251,6 +295,43 @@ mod tests {
         assert_eq!(quintic(1.0), (1.0, 0.0, 0.0));
         let (s, _, _) = quintic(0.5);
         assert!((s - 0.5).abs() < 1e-15);
+    }
+
+    #[test]
+    fn septic_is_jerk_continuous() {
+        assert_eq!(septic(0.0), (0.0, 0.0, 0.0));
+        assert_eq!(septic(1.0), (1.0, 0.0, 0.0));
+        // Derivatives against central differences, and zero jerk at both ends.
+        let h = 1e-5;
+        for u in [0.1, 0.3, 0.5, 0.8] {
+            let (s0, v0, a0) = septic(u);
+            let (sp, vp, _) = septic(u + h);
+            let (sm, vm, _) = septic(u - h);
+            assert!(((sp - sm) / (2.0 * h) - v0).abs() < 1e-8);
+            assert!(((vp - vm) / (2.0 * h) - a0).abs() < 1e-6);
+            assert!(s0 > 0.0 && s0 < 1.0);
+        }
+        let jerk = |u: f64| (septic(u + h).2 - septic(u - h).2) / (2.0 * h);
+        // The jerk 840 u (1 - u) (...) is 0.017 at u = 2e-5, against 42 at u = 0.1.
+        assert!(jerk(2.0 * h).abs() < 0.05 && jerk(1.0 - 2.0 * h).abs() < 0.05);
+        assert!(jerk(0.1).abs() > 30.0);
+        // Peak accelerations: quintic 10/sqrt(3) = 5.774, septic 7.513.
+        let peak = |f: fn(f64) -> (f64, f64, f64)| {
+            (0..=10_000)
+                .map(|k| f(k as f64 / 1e4).2.abs())
+                .fold(0.0, f64::max)
+        };
+        assert!((peak(quintic) - 10.0 / 3f64.sqrt()).abs() < 1e-3);
+        assert!((peak(septic) - 7.513).abs() < 1e-3, "{}", peak(septic));
+        // The cycle with it: same poses at the segment ends, continuous.
+        let c = AdeptCycle {
+            time_law: TimeLaw::Septic,
+            ..AdeptCycle::default()
+        };
+        let (x0, _, _) = c.pose(0.0);
+        let (xh, _, _) = c.pose(0.5);
+        assert!((x0 - AdeptCycle::default().pose(0.0).0).amax() < 1e-15);
+        assert!((xh - AdeptCycle::default().pose(0.5).0).amax() < 1e-12);
     }
 
     #[test]

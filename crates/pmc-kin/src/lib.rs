@@ -15,7 +15,7 @@ pub mod spline;
 pub mod timescale;
 pub mod trajectory;
 
-pub use adept::AdeptCycle;
+pub use adept::{AdeptCycle, TimeLaw};
 pub use error::{KinError, ParamError, Singularity, TrajectoryError};
 pub use kinematics::{Configuration, JointState, Joints, Kinematics, LimbConfig, Pose};
 pub use motion::{Clock, ClockPoint, Hint, Motion, Retimed, SpeedProfile};

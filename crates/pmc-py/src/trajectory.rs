@@ -264,20 +264,32 @@ impl JointTrajectory {
 ///     Cycle frequency ``f`` (Hz, cycles per second); the cycle time is ``T = 1 / f``.
 /// samples : int, default 1001
 ///     Number of samples, from ``t = 0`` to ``t = T`` inclusive (>= 2).
+/// time_law : {"quintic", "septic"}, default "quintic"
+///     Rest-to-rest polynomial of every segment: ``septic`` (4-5-6-7) also has zero jerk at
+///     the segment ends, so the cycle's jerk is continuous.
 ///
 /// Returns
 /// -------
 /// CartesianTrajectory
-///     Poses with their analytic rates and accelerations (the time law is pmc-kin's
-///     ``AdeptCycle``: quintic rest-to-rest segments on the default robot's workspace).
+///     Poses with their analytic rates and accelerations (pmc-kin's ``AdeptCycle`` on the
+///     default robot's workspace).
 ///
 /// Raises
 /// ------
 /// ValueError
 ///     A non-positive or non-finite frequency, or fewer than two samples.
 #[pyfunction]
-#[pyo3(signature = (frequency, samples = 1001))]
-pub fn adept_cycle(frequency: f64, samples: i64) -> PyResult<CartesianTrajectory> {
+#[pyo3(signature = (frequency, samples = 1001, time_law = "quintic"))]
+pub fn adept_cycle(frequency: f64, samples: i64, time_law: &str) -> PyResult<CartesianTrajectory> {
+    let time_law = match time_law {
+        "quintic" => pmc_kin::adept::TimeLaw::Quintic,
+        "septic" => pmc_kin::adept::TimeLaw::Septic,
+        _ => {
+            return Err(value_error(format!(
+                "time_law = {time_law:?} (expected \"quintic\" or \"septic\")"
+            )))
+        }
+    };
     let n = usize::try_from(samples)
         .map_err(|_| value_error(format!("samples = {samples} must be at least 2")))?;
     if n > MAX_SAMPLES {
@@ -285,8 +297,11 @@ pub fn adept_cycle(frequency: f64, samples: i64) -> PyResult<CartesianTrajectory
             "samples = {samples} exceeds the limit of {MAX_SAMPLES}"
         )));
     }
-    Ok(AdeptCycle::at_frequency(frequency)
-        .sample(n)
-        .or_value_error()?
-        .into())
+    Ok(AdeptCycle {
+        time_law,
+        ..AdeptCycle::at_frequency(frequency)
+    }
+    .sample(n)
+    .or_value_error()?
+    .into())
 }

@@ -11,7 +11,7 @@ __version__: str
 _F64 = NDArray[np.float64]
 _C128 = NDArray[np.complex128]
 _Region = tuple[float, float, float]
-_Method = Literal["none", "table1", "auto", "optimized", "optimal"]
+_Method = Literal["none", "table1", "auto", "optimized", "optimal", "smooth"]
 _Path = str | os.PathLike[str]
 
 class Robot:
@@ -206,7 +206,7 @@ class JointTrajectory:
         """Motor accelerations (rad/s^2), shape (N, 4)."""
     def __len__(self) -> int: ...
 
-def adept_cycle(frequency: float, samples: int = 1001) -> CartesianTrajectory:
+def adept_cycle(frequency: float, samples: int = 1001, time_law: Literal["quintic", "septic"] = "quintic") -> CartesianTrajectory:
     """The Adept test cycle at ``frequency`` (Hz), sampled from t = 0 to T = 1/f inclusive."""
 
 class TimeScaling:
