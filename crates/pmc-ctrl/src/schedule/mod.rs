@@ -707,6 +707,30 @@ impl FrequencyLimits {
     }
 }
 
+/// The effort as run of the cycle of `template` at frequency `f`, sampled at `samples` points and
+/// scheduled by `settings`: one trial of a frequency search. Evaluated at the sample rate, but at
+/// most [`MAX_FREQUENCY_SAMPLES`] samples over the cycle (a search starts at `f_max / 1024`:
+/// cycles of minutes).
+fn trial_effort(
+    dynamics: &Dynamics,
+    motor: &Motor,
+    template: &AdeptCycle,
+    samples: usize,
+    settings: &ScheduleSettings,
+    f: f64,
+) -> Result<Effort, ScheduleError> {
+    let cycle = AdeptCycle {
+        frequency: f,
+        ..template.clone()
+    };
+    let traj = cycle.sample(samples)?;
+    let settings = ScheduleSettings {
+        sample_rate: settings.sample_rate.min(MAX_FREQUENCY_SAMPLES * f),
+        ..settings.clone()
+    };
+    Ok(schedule(dynamics, motor, &traj, &settings)?.after.effort)
+}
+
 /// The highest Adept-cycle frequency (Hz, to `tol`) per limit ([`FrequencyLimits`]), the cycle
 /// of `template` sampled at `samples` points and scheduled by `settings` at every trial
 /// frequency, each trial measured as run. Trials are shared between the three searches.
@@ -724,20 +748,7 @@ pub fn frequency_limits(
         if let Some((_, r)) = trials.borrow().iter().find(|(g, _)| *g == f) {
             return Ok(*r);
         }
-        let cycle = AdeptCycle {
-            frequency: f,
-            ..template.clone()
-        };
-        let traj = cycle.sample(samples)?;
-        // As run at the sample rate, but at most MAX_FREQUENCY_SAMPLES over one trial cycle
-        // (the search starts at f_max / 1024: cycles of minutes).
-        let settings = ScheduleSettings {
-            sample_rate: settings
-                .sample_rate
-                .min(MAX_FREQUENCY_SAMPLES * cycle.frequency),
-            ..settings.clone()
-        };
-        let e = schedule(dynamics, motor, &traj, &settings)?.after.effort;
+        let e = trial_effort(dynamics, motor, template, samples, settings, f)?;
         let r = [
             e.peak_torque_ratio,
             e.speed_ratio,
@@ -766,25 +777,9 @@ pub fn max_frequency(
     tol: f64,
 ) -> Result<Option<f64>, ScheduleError> {
     highest_frequency(
-        |f| -> Result<f64, ScheduleError> {
-            let cycle = AdeptCycle {
-                frequency: f,
-                ..template.clone()
-            };
-            let traj = cycle.sample(samples)?;
-            // As run at the sample rate, but at most MAX_FREQUENCY_SAMPLES over one trial cycle
-            // (the search starts at f_max / 1024: cycles of minutes).
-            let settings = ScheduleSettings {
-                sample_rate: settings
-                    .sample_rate
-                    .min(MAX_FREQUENCY_SAMPLES * cycle.frequency),
-                ..settings.clone()
-            };
-            let s = schedule(dynamics, motor, &traj, &settings)?;
-            Ok(s.after
-                .effort
-                .peak_torque_ratio
-                .max(s.after.effort.speed_ratio))
+        |f| {
+            trial_effort(dynamics, motor, template, samples, settings, f)
+                .map(|e| e.peak_torque_ratio.max(e.speed_ratio))
         },
         f_max,
         tol,
