@@ -43,7 +43,7 @@ def test_paper_quick_runs_and_writes_every_figure(paper_run):
     assert not list(out.glob("*.tmp*")), "temporary files left behind"
     summary = json.loads(proc.stdout)
     assert Path(summary["report"]) == out / "report.md"
-    assert set(summary["cuts"]) == {"table1", "auto", "optimized", "optimal"}
+    assert set(summary["cuts"]) == {"table1", "auto", "optimized", "optimal", "smooth"}
     assert summary["cuts"]["optimal"] >= max(summary["cuts"].values()) - 1e-3
 
 

@@ -90,30 +90,37 @@ def figure3(robot, out, plt):
 
 
 def figure4_5(robot, out, plt, schedules):
-    """Fig. 4: C_t for the PMC at 1 Hz; Fig. 5: its effect on (a) acceleration, (b) torque."""
-    fig, ax = plt.subplots(figsize=(7, 3.5))
+    """Fig. 4: C_t of every method at 1 Hz against the original clock; Fig. 5: what it does to the
+    worst motor's (a) acceleration and (b) torque, every method, as run at 10 kHz."""
+    fig, ax = plt.subplots(figsize=(7, 3.2))
     for name, s in schedules.items():
-        ax.plot(s.t_before, s.c_t, label=name)
+        ax.plot(s.t_original, s.c_t, lw=1, label=name)
     ax.axhline(1.0, color="0.5", lw=0.8)
-    ax.set_xlabel("t (s), original clock")
-    ax.set_ylabel("C_t = dt'/dt")
-    ax.set_ylim(0.0, 3.0)
-    ax.legend(fontsize=8)
+    ax.set_xlabel("original time tau (s)")
+    ax.set_ylabel("C_t = dt/dtau")
+    ax.set_ylim(0.0, min(3.0, 1.15 * max(float(np.max(s.c_t)) for s in schedules.values())))
+    ax.set_title("Adept cycle at 1 Hz, default robot; cycle time 1 s for every method", fontsize=9)
+    ax.legend(fontsize=7, ncol=3, loc="upper center")
     _save(fig, out, "fig4.png")
     plt.close(fig)
 
-    s = schedules["auto"]
-    fig, ax = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
-    for m, color in [(2, "k"), (0, "b")]:
-        ax[0].plot(s.t_before, s.psi_dd_before[:, m], color=color, lw=1, label=f"psi_{MOTORS[m]} original")
-        ax[0].plot(s.t_after, s.psi_dd_after[:, m], color=color, lw=1, ls="--", label=f"psi_{MOTORS[m]} scheduled (auto)")
-        ax[1].plot(s.t_before, s.torque_before[:, m], color=color, lw=1, label=f"tau_{MOTORS[m]} original")
-        ax[1].plot(s.t_after, s.torque_after[:, m], color=color, lw=1, ls="--", label=f"tau_{MOTORS[m]} scheduled (auto)")
-    ax[0].set_ylabel("(a) acceleration (rad/s^2)")
-    ax[1].set_ylabel("(b) torque (N m)")
-    ax[1].set_xlabel("t (s)")
-    ax[0].legend(fontsize=7, ncol=2)
-    ax[1].legend(fontsize=7, ncol=2)
+    first = next(iter(schedules.values()))
+    m = int(np.argmax(first.effort_before["peak_torque"]))
+    fig, ax = plt.subplots(2, 1, figsize=(7, 6.5), sharex=True)
+    ax[0].plot(first.t_before, first.psi_dd_before[:, m], color="k", lw=1.4, label="original")
+    ax[1].plot(first.t_before, first.torque_before[:, m], color="k", lw=1.4, label="original")
+    for name, s in schedules.items():
+        ax[0].plot(s.t_after, s.psi_dd_after[:, m], lw=0.9, label=name)
+        ax[1].plot(s.t_after, s.torque_after[:, m], lw=0.9, label=name)
+    ax[0].set_ylabel(f"(a) psi_dd of motor {MOTORS[m]} (rad/s^2)")
+    ax[1].set_ylabel(f"(b) tau of motor {MOTORS[m]} (N m)")
+    ax[1].set_xlabel("t (s), as run at 10 kHz")
+    ax[0].set_title(
+        f"motor {MOTORS[m]} (the hardest), Adept cycle at 1 Hz; motor peak torque {robot.motor_peak_torque:.2f} N m",
+        fontsize=9,
+    )
+    ax[1].legend(fontsize=7, ncol=4, loc="upper center", bbox_to_anchor=(0.5, -0.22))
+    fig.subplots_adjust(bottom=0.18)
     _save(fig, out, "fig5.png")
     plt.close(fig)
 
@@ -223,16 +230,18 @@ def report(out, robot, fig1, fig3, schedules, rows, curves, sweep_time, fig9):
         "",
         "## Table 1 and Fig. 4-5: velocity scheduling at 1 Hz, same cycle time",
         "",
-        "| method | cycle time before (s) | after (s) | peak acceleration cut | peak torque cut | peak torque / optimum |",
-        "|---|---|---|---|---|---|",
+        "Every figure is measured on the motion as run, uniform at 10 kHz.",
+        "",
+        "| method | cycle time before (s) | after (s) | peak acceleration cut | peak torque cut | peak torque rate (N m/s) | peak torque / optimum |",
+        "|---|---|---|---|---|---|---|",
     ]
     opt = schedules["optimal"]
     best = max(opt.effort_after["peak_torque"])
     for name, s in schedules.items():
         ratio = max(s.effort_after["peak_torque"]) / best
         lines.append(
-            f"| {name} | {s.cycle_time:.12f} | {s.scheduled_cycle_time:.12f} | {100 * s.peak_acceleration_reduction:.1f} % | "
-            f"{100 * s.peak_torque_reduction:.1f} % | {ratio:.3f} |"
+            f"| {name} | {s.cycle_time:.6f} | {s.scheduled_cycle_time:.6f} | {100 * s.peak_acceleration_reduction:.1f} % | "
+            f"{100 * s.peak_torque_reduction:.1f} % | {max(s.effort_after['peak_torque_rate']):.1f} | {ratio:.3f} |"
         )
     lines += [
         f"| paper (its robot) | 1 | 1 | {100 * PAPER_ACCELERATION_CUT:.0f} % | {100 * PAPER_TORQUE_CUT:.0f} % | - |",
@@ -248,8 +257,10 @@ def report(out, robot, fig1, fig3, schedules, rows, curves, sweep_time, fig9):
         f"{_agree(abs(t1.peak_acceleration_reduction - PAPER_ACCELERATION_CUT) < 0.1)} on acceleration. "
         "Table 1 was tuned to the paper's own time law; its regions do not sit on pmc's peaks. "
         f"pmc's `auto` rule (from the critical points) cuts {100 * au.peak_torque_reduction:.1f} % of the torque peak, "
-        f"`optimized` {100 * schedules['optimized'].peak_torque_reduction:.1f} %, and the optimal re-timing, the bound no schedule "
-        f"can beat on this path and cycle time, {100 * opt.peak_torque_reduction:.1f} %.",
+        f"`optimized` {100 * schedules['optimized'].peak_torque_reduction:.1f} %, the optimal re-timing (the bound, to its grid) "
+        f"{100 * opt.peak_torque_reduction:.1f} % at a torque rate of {max(opt.effort_after['peak_torque_rate']):.0f} N m/s, and `smooth` "
+        f"(torque rate bounded at twice the unscheduled cycle's) {100 * schedules['smooth'].peak_torque_reduction:.1f} % at "
+        f"{max(schedules['smooth'].effort_after['peak_torque_rate']):.1f} N m/s.",
         "",
         "## Fig. 8: maximum actuator torque vs cycle frequency",
         f"Sweep of {sum(len(v) for v in curves.values())} closed-loop runs (full 11-body plant, RK4, 10 kHz controller) in {sweep_time:.1f} s.",
@@ -313,7 +324,8 @@ def run(out, robot=None, quick=False):
     os.makedirs(out, exist_ok=True)
     robot = robot or pmc.Robot()
     cycle = pmc.adept_cycle(1.0, samples=1001)
-    schedules = {m: robot.schedule(cycle, method=m) for m in ["table1", "auto", "optimized", "optimal"]}
+    methods = ["table1", "auto", "optimized", "optimal", "smooth"]
+    schedules = {m: robot.schedule(cycle, method=m) for m in methods}
     fig1 = figure1(robot, out, plt)
     fig3 = figure3(robot, out, plt)
     figure4_5(robot, out, plt, schedules)
