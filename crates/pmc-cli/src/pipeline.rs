@@ -178,11 +178,7 @@ fn max_frequency_of(
         MAX_FREQUENCY_TOL,
     )?;
     let hz = per_limit.frequency();
-    let limited_by = per_limit.binding(f_max).map(|l| match l {
-        pmc_dyn::Limit::PeakTorque => "peak torque",
-        pmc_dyn::Limit::Speed => "speed",
-        pmc_dyn::Limit::RmsTorque => "RMS torque",
-    });
+    let limited_by = per_limit.binding.map(pmc_dyn::Limit::name);
     Ok(MaxFrequency {
         hz,
         limited_by,
@@ -1065,14 +1061,19 @@ mod tests {
             sch.max_frequency_per_limit_after.unwrap(),
         );
         let own_peak = limit.peak_torque_frequency.unwrap();
-        assert!((pb.peak_torque.unwrap() - own_peak).abs() < 2.0 * MAX_FREQUENCY_TOL);
+        assert!((pb.peak_torque_frequency.unwrap() - own_peak).abs() < 2.0 * MAX_FREQUENCY_TOL);
         assert!(
-            (pb.rms_torque.unwrap() - limit.rms_torque_frequency.unwrap()).abs()
+            (pb.rms_torque_frequency.unwrap() - limit.rms_torque_frequency.unwrap()).abs()
                 < 2.0 * MAX_FREQUENCY_TOL
         );
-        assert!(pa.peak_torque.unwrap() > pb.peak_torque.unwrap());
+        assert!(pa.peak_torque_frequency.unwrap() > pb.peak_torque_frequency.unwrap());
         assert_eq!(after, pa.frequency().unwrap());
         assert_eq!(sch.max_frequency_limited_by_before, Some("RMS torque"));
+        // The same binding limit and motor as the dynamics' own search, unscheduled.
+        assert_eq!(
+            (pb.binding, pb.binding_motor),
+            (limit.binding, limit.binding_motor)
+        );
         assert!(
             report.summary.outputs.is_empty() && !dir.exists(),
             "{:?}",

@@ -633,7 +633,7 @@ pub struct MaxFrequency {
     /// Which limit binds: `peak torque`, `speed` or `RMS torque` (`None` if not in range).
     pub limited_by: Option<&'static str>,
     /// The highest frequency per limit (Hz).
-    pub per_limit: pmc_ctrl::schedule::FrequencyLimits,
+    pub per_limit: pmc_dyn::FrequencyLimit,
 }
 
 /// A critical point of the unscheduled trajectory (a peak of one motor's curve above its RMS).
@@ -721,9 +721,9 @@ pub struct ScheduleSummary {
     /// The same, scheduled by `method` at every trial frequency (Hz).
     pub max_frequency_after: Option<f64>,
     /// The highest frequency per limit, unscheduled (Hz).
-    pub max_frequency_per_limit_before: Option<pmc_ctrl::schedule::FrequencyLimits>,
+    pub max_frequency_per_limit_before: Option<pmc_dyn::FrequencyLimit>,
     /// The same, scheduled (Hz).
-    pub max_frequency_per_limit_after: Option<pmc_ctrl::schedule::FrequencyLimits>,
+    pub max_frequency_per_limit_after: Option<pmc_dyn::FrequencyLimit>,
     /// Limit hit just above `max_frequency_before`: `peak torque`, `speed` or `RMS torque`.
     pub max_frequency_limited_by_before: Option<&'static str>,
     /// Limit hit just above `max_frequency_after`.
@@ -791,8 +791,8 @@ impl ScheduleSummary {
             peak_acceleration_reduction: s.peak_acceleration_reduction(),
             optimal_grid_bound: s.optimal_bound,
             max_frequency_searched: before.is_some(),
-            max_frequency_per_limit_before: before.as_ref().map(|m| m.per_limit),
-            max_frequency_per_limit_after: after.as_ref().map(|m| m.per_limit),
+            max_frequency_per_limit_before: before.as_ref().map(|m| m.per_limit.clone()),
+            max_frequency_per_limit_after: after.as_ref().map(|m| m.per_limit.clone()),
             max_frequency_before: before.as_ref().and_then(|m| m.hz),
             max_frequency_after: after.as_ref().and_then(|m| m.hz),
             max_frequency_limited_by_before: before.and_then(|m| m.limited_by),
@@ -928,9 +928,9 @@ impl fmt::Display for ScheduleSummary {
                         f,
                         "{:<12}{name}: peak torque {}, speed {}, RMS torque {}",
                         "per limit",
-                        hz(l.peak_torque),
-                        hz(l.speed),
-                        hz(l.rms_torque)
+                        hz(l.peak_torque_frequency),
+                        hz(l.speed_frequency),
+                        hz(l.rms_torque_frequency)
                     )?;
                 }
             }

@@ -251,7 +251,7 @@ fn schedule_json_has_the_comparison() {
     );
     assert!(fb > 1.0 && fa > 1.0 && fa < 20.0, "{fb} {fa}");
     // Per limit: `auto` raises the peak-torque limit; the thermal one binds before and after.
-    let peak = |k: &str| j[k]["peak_torque"].as_f64().unwrap();
+    let peak = |k: &str| j[k]["peak_torque_frequency"].as_f64().unwrap();
     assert!(
         peak("max_frequency_per_limit_after") > peak("max_frequency_per_limit_before"),
         "{j}"

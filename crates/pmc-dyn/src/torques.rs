@@ -59,6 +59,15 @@ impl Limit {
     /// Every limit, in the order they are reported.
     pub const ALL: [Limit; 3] = [Limit::PeakTorque, Limit::Speed, Limit::RmsTorque];
 
+    /// Its name in messages and summaries: `peak torque`, `speed` or `RMS torque`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Limit::PeakTorque => "peak torque",
+            Limit::Speed => "speed",
+            Limit::RmsTorque => "RMS torque",
+        }
+    }
+
     /// Unit of the value and the rating: `N m` or `rad/s`.
     pub fn unit(self) -> &'static str {
         match self {
@@ -70,11 +79,7 @@ impl Limit {
 
 impl std::fmt::Display for Limit {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            Limit::PeakTorque => "peak torque",
-            Limit::Speed => "speed",
-            Limit::RmsTorque => "RMS torque",
-        })
+        f.write_str(self.name())
     }
 }
 
@@ -404,6 +409,16 @@ impl FrequencyLimit {
             .try_fold(f64::INFINITY, |m, f| f.map(|f| m.min(f)))
     }
 
+    /// The limit with the lowest frequency, the one that binds (`None`, over even at the lowest
+    /// frequency tried, is the lowest of all); `None` if every limit holds up to `f_max`.
+    pub fn binding_limit(&self, f_max: f64) -> Option<Limit> {
+        let key = |l: Limit| self.of(l).unwrap_or(f64::NEG_INFINITY);
+        Limit::ALL
+            .into_iter()
+            .filter(|&l| key(l) < f_max)
+            .min_by(|&a, &b| key(a).total_cmp(&key(b)))
+    }
+
     /// The highest frequency (Hz) within one limit.
     pub fn of(&self, limit: Limit) -> Option<f64> {
         match limit {
@@ -447,13 +462,7 @@ pub fn adept_frequency_limit(
         binding: None,
         binding_motor: None,
     };
-    // The binding limit has the lowest frequency (`None`, over even at the lowest tried, is the
-    // lowest of all); there is none if every limit holds up to f_max.
-    let key = |l: Limit| limit.of(l).unwrap_or(f64::NEG_INFINITY);
-    limit.binding = Limit::ALL
-        .into_iter()
-        .filter(|&l| key(l) < f_max)
-        .min_by(|&a, &b| key(a).total_cmp(&key(b)));
+    limit.binding = limit.binding_limit(f_max);
     if let Some(l) = limit.binding {
         limit.binding_motor = motor_over(l, limit.of(l))?;
     }

@@ -267,10 +267,20 @@ impl<C: Clock + Sync> Retimed<'_, C> {
 /// A motion sampled uniformly at `rate` Hz over `[0, T]`, both ends included (the number of
 /// steps is `ceil(T rate)`, so the step is at most `1/rate`), each sample exact.
 pub fn resample(motion: &dyn Motion, rate: f64) -> Result<CartesianTrajectory, TrajectoryError> {
+    resample_with_clock(motion, rate).map(|(traj, _)| traj)
+}
+
+/// [`resample`], with the clock at every sample as the motion's evaluation found it (the
+/// identity, `tau = t`, for a motion without a re-timing), so that it is not inverted twice.
+pub fn resample_with_clock(
+    motion: &dyn Motion,
+    rate: f64,
+) -> Result<(CartesianTrajectory, Vec<ClockPoint>), TrajectoryError> {
     let period = motion.duration();
     let steps = uniform_steps(period, rate)?;
     let n = steps + 1;
-    let (mut t, mut x, mut xd, mut xdd) = (
+    let (mut t, mut x, mut xd, mut xdd, mut clock) = (
+        Vec::with_capacity(n),
         Vec::with_capacity(n),
         Vec::with_capacity(n),
         Vec::with_capacity(n),
@@ -288,8 +298,16 @@ pub fn resample(motion: &dyn Motion, rate: f64) -> Result<CartesianTrajectory, T
         x.push(p);
         xd.push(v);
         xdd.push(a);
+        clock.push(match hint.clock {
+            Some((tc, c)) if tc == tk => c,
+            _ => ClockPoint {
+                tau: tk,
+                rate: 1.0,
+                accel: 0.0,
+            },
+        });
     }
-    CartesianTrajectory::new(t, x, xd, xdd)
+    Ok((CartesianTrajectory::new(t, x, xd, xdd)?, clock))
 }
 
 /// Largest number of samples a resampling may produce (about 0.5 GB of poses): a guard against

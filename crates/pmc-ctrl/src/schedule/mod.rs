@@ -21,8 +21,8 @@ use argmin::core::{CostFunction, Executor, State};
 use argmin::solver::neldermead::NelderMead;
 use serde::{Deserialize, Serialize};
 
-use pmc_dyn::{highest_frequency, DynError, Dynamics, Limit, MotorCheck};
-use pmc_kin::motion::resample;
+use pmc_dyn::{highest_frequency, DynError, Dynamics, FrequencyLimit, Limit, MotorCheck};
+use pmc_kin::motion::{resample, resample_with_clock};
 use pmc_kin::timescale::{table1_regions, GaussianRegion, ScalingError, TimeScaling};
 use pmc_kin::{
     AdeptCycle, CartesianTrajectory, JointTrajectory, Joints, Motion, Motor, TrajectoryError,
@@ -273,6 +273,26 @@ pub fn evaluate(
         torque,
         effort,
     })
+}
+
+/// The path's torque coefficients at one configuration, shared by `optimal` and `smooth`: along
+/// any re-timing with `beta = s_dot^2` and `u = s_ddot` in normalised time (cycle = 1), from the
+/// original motor speed `qp` (rad/s) and acceleration `qpp` (rad/s^2) over a cycle of `period`
+/// seconds, `tau = a u + b beta + c` with `a = I qp / T`, `b = I qpp + C(q, qp) qp` and `c` the
+/// gravity and external-wrench torque (N m; friction apart).
+pub(crate) fn torque_coefficients(
+    dynamics: &Dynamics,
+    cfg: &pmc_kin::Configuration,
+    qp: &Joints,
+    qpp: &Joints,
+    period: f64,
+) -> (Joints, Joints, Joints) {
+    let tb = dynamics.inverse_dynamics_at(cfg, qp, qpp);
+    (
+        dynamics.mass_matrix_at(cfg) * qp / period,
+        tb.inertial + tb.velocity_product,
+        tb.gravity + tb.external,
+    )
 }
 
 /// Largest `|y_{k+1} - y_k| / (t_{k+1} - t_k)` per motor.
@@ -537,24 +557,16 @@ pub fn schedule(
             Retiming::Spline(SplineClock::new(solution.spline, period))
         }
     };
-    let after = evaluate_as_run(
-        dynamics,
-        motor,
+    // The clock at every sample as the resampling found it (inverted once).
+    let (after, clock) = resample_with_clock(
         &ScheduledMotion {
             path: traj,
             retiming: &retiming,
         },
         rate,
     )?;
-    let (t_original, c_t) = after
-        .cartesian
-        .t()
-        .iter()
-        .map(|&t| {
-            let c = retiming.original_time(t);
-            (c.tau, 1.0 / c.rate)
-        })
-        .unzip();
+    let after = evaluate(dynamics, motor, after)?;
+    let (t_original, c_t) = clock.iter().map(|c| (c.tau, 1.0 / c.rate)).unzip();
     Ok(Schedule {
         method: settings.method,
         regions: match &retiming {
@@ -670,43 +682,6 @@ fn optimize_regions(
 /// Most samples of the as-run evaluation of one trial cycle in [`max_frequency`].
 pub const MAX_FREQUENCY_SAMPLES: f64 = 100_000.0;
 
-/// The highest Adept-cycle frequency per motor limit, each scheduled by the same settings and
-/// measured as run (Hz; `None` if exceeded even at `f_max/1024`, `f_max` if never reached).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-pub struct FrequencyLimits {
-    /// Every motor within its peak torque.
-    pub peak_torque: Option<f64>,
-    /// Every motor within its maximum speed.
-    pub speed: Option<f64>,
-    /// Every motor's RMS torque within its rated (thermal) torque.
-    pub rms_torque: Option<f64>,
-}
-
-impl FrequencyLimits {
-    /// The limit reached first as the frequency rises (`None` if none is reached below `f_max`).
-    pub fn binding(&self, f_max: f64) -> Option<Limit> {
-        let f = |v: Option<f64>| v.unwrap_or(0.0);
-        let all = [
-            (Limit::PeakTorque, f(self.peak_torque)),
-            (Limit::Speed, f(self.speed)),
-            (Limit::RmsTorque, f(self.rms_torque)),
-        ];
-        let (limit, lowest) = all
-            .into_iter()
-            .min_by(|a, b| a.1.total_cmp(&b.1))
-            .unwrap_or((Limit::PeakTorque, f_max));
-        (lowest < f_max).then_some(limit)
-    }
-
-    /// The highest frequency within every limit.
-    pub fn frequency(&self) -> Option<f64> {
-        match (self.peak_torque, self.speed, self.rms_torque) {
-            (Some(a), Some(b), Some(c)) => Some(a.min(b).min(c)),
-            _ => None,
-        }
-    }
-}
-
 /// The effort as run of the cycle of `template` at frequency `f`, sampled at `samples` points and
 /// scheduled by `settings`: one trial of a frequency search. Evaluated at the sample rate, but at
 /// most [`MAX_FREQUENCY_SAMPLES`] samples over the cycle (a search starts at `f_max / 1024`:
@@ -731,9 +706,21 @@ fn trial_effort(
     Ok(schedule(dynamics, motor, &traj, &settings)?.after.effort)
 }
 
-/// The highest Adept-cycle frequency (Hz, to `tol`) per limit ([`FrequencyLimits`]), the cycle
-/// of `template` sampled at `samples` points and scheduled by `settings` at every trial
-/// frequency, each trial measured as run. Trials are shared between the three searches.
+/// The motor (0-3) furthest over `limit` in an effort (all motors share one rating).
+fn worst_motor(e: &Effort, limit: Limit) -> usize {
+    let v = match limit {
+        Limit::PeakTorque => &e.peak_torque,
+        Limit::Speed => &e.peak_speed,
+        Limit::RmsTorque => &e.rms_torque,
+    };
+    (0..4).fold(0, |m, i| if v[i] > v[m] { i } else { m })
+}
+
+/// The highest Adept-cycle frequency (Hz, to `tol`) per limit (peak torque, speed, rated RMS
+/// torque) and the one that binds, as [`pmc_dyn::adept_frequency_limit`] finds them for the
+/// cycle as given, here for the cycle of `template` sampled at `samples` points and scheduled by
+/// `settings` at every trial frequency, each trial measured as run. Trials are shared between the
+/// searches.
 pub fn frequency_limits(
     dynamics: &Dynamics,
     motor: &Motor,
@@ -742,27 +729,51 @@ pub fn frequency_limits(
     settings: &ScheduleSettings,
     f_max: f64,
     tol: f64,
-) -> Result<FrequencyLimits, ScheduleError> {
-    let trials = std::cell::RefCell::new(Vec::<(f64, [f64; 3])>::new());
-    let ratios = |f: f64| -> Result<[f64; 3], ScheduleError> {
-        if let Some((_, r)) = trials.borrow().iter().find(|(g, _)| *g == f) {
-            return Ok(*r);
+) -> Result<FrequencyLimit, ScheduleError> {
+    let trials = std::cell::RefCell::new(Vec::<(f64, Effort)>::new());
+    let effort = |f: f64| -> Result<Effort, ScheduleError> {
+        if let Some((_, e)) = trials.borrow().iter().find(|(g, _)| *g == f) {
+            return Ok(e.clone());
         }
         let e = trial_effort(dynamics, motor, template, samples, settings, f)?;
-        let r = [
-            e.peak_torque_ratio,
-            e.speed_ratio,
-            max4(&e.rms_torque) / motor.rated_torque,
-        ];
-        trials.borrow_mut().push((f, r));
-        Ok(r)
+        trials.borrow_mut().push((f, e.clone()));
+        Ok(e)
     };
-    let search = |i: usize| highest_frequency(|f| ratios(f).map(|r| r[i]), f_max, tol);
-    Ok(FrequencyLimits {
-        peak_torque: search(0)?,
-        speed: search(1)?,
-        rms_torque: search(2)?,
-    })
+    let ratio = |e: &Effort, limit: Limit| match limit {
+        Limit::PeakTorque => e.peak_torque_ratio,
+        Limit::Speed => e.speed_ratio,
+        Limit::RmsTorque => max4(&e.rms_torque) / motor.rated_torque,
+    };
+    let search =
+        |limit: Limit| highest_frequency(|f| effort(f).map(|e| ratio(&e, limit)), f_max, tol);
+    // Just above a frequency found (or at the lowest tried, if even that is over), the motor
+    // that is over.
+    let motor_over = |limit: Limit, f: Option<f64>| -> Result<Option<usize>, ScheduleError> {
+        let at = match f {
+            Some(f) if f >= f_max => return Ok(None),
+            Some(f) => (f + tol).min(f_max),
+            None => f_max / 1024.0,
+        };
+        Ok(Some(worst_motor(&effort(at)?, limit)))
+    };
+    let (ft, fs, fr) = (
+        search(Limit::PeakTorque)?,
+        search(Limit::Speed)?,
+        search(Limit::RmsTorque)?,
+    );
+    let mut limit = FrequencyLimit {
+        peak_torque_frequency: ft,
+        speed_frequency: fs,
+        rms_torque_frequency: fr,
+        first_motor: motor_over(Limit::PeakTorque, ft)?,
+        binding: None,
+        binding_motor: None,
+    };
+    limit.binding = limit.binding_limit(f_max);
+    if let Some(l) = limit.binding {
+        limit.binding_motor = motor_over(l, limit.of(l))?;
+    }
+    Ok(limit)
 }
 
 /// The highest Adept-cycle frequency (Hz, to `tol`) at which the scheduled cycle keeps every

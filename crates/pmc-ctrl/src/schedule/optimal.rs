@@ -328,11 +328,11 @@ fn path_point(
             source,
         })?;
     let js = kin.joint_state_at(&cfg, &xd, &xdd);
-    let tb = dynamics.inverse_dynamics_at(&cfg, &js.psi_d, &js.psi_dd);
+    let (a, b, c) = super::torque_coefficients(dynamics, &cfg, &js.psi_d, &js.psi_dd, period);
     Ok(PathPoint {
-        a: dynamics.mass_matrix_at(&cfg) * js.psi_d / period,
-        b: tb.inertial + tb.velocity_product,
-        c: tb.gravity + tb.external,
+        a,
+        b,
+        c,
         qp: js.psi_d,
     })
 }

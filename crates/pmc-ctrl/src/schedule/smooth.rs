@@ -152,10 +152,9 @@ pub struct PathCoefficients {
 }
 
 impl PathCoefficients {
-    /// The path dynamics of an evaluated trajectory (mirrors the optimal re-timing's
-    /// `PathDynamics::new`): one configuration per sample, `a`, `b`, `c` from the mass matrix
-    /// and the inverse dynamics at the original speeds and accelerations, friction from the
-    /// dynamics' options. The trajectory must start at `t = 0`.
+    /// The path dynamics of an evaluated trajectory: one configuration per sample, `a`, `b`, `c`
+    /// as for the optimal re-timing (`super::torque_coefficients`), friction from the dynamics'
+    /// options. The trajectory must start at `t = 0`.
     pub fn from_evaluated(dynamics: &Dynamics, before: &Evaluated) -> Result<Self, ScheduleError> {
         let j = &before.joint;
         let period = before.cartesian.duration();
@@ -197,11 +196,11 @@ impl PathCoefficients {
                 .map_err(pmc_dyn::DynError::from)?;
             let qp = j.psi_d()[k];
             let qpp = j.psi_dd()[k];
-            let tb = dynamics.inverse_dynamics_at(&cfg, &qp, &qpp);
+            let (a, b, c) = super::torque_coefficients(dynamics, &cfg, &qp, &qpp, period);
             p.s.push(j.t()[k] / period);
-            p.a.push(dynamics.mass_matrix_at(&cfg) * qp / period);
-            p.b.push(tb.inertial + tb.velocity_product);
-            p.c.push(tb.gravity + tb.external);
+            p.a.push(a);
+            p.b.push(b);
+            p.c.push(c);
             p.qp.push(qp);
             p.qpp.push(qpp);
         }
