@@ -1133,6 +1133,11 @@ fn solve_once(
     let solver_settings = DefaultSettings::<f64> {
         verbose: std::env::var_os("PMC_SMOOTH_VERBOSE").is_some(),
         max_iter: 200,
+        // Iterative refinement of each KKT solve to 1e-9 (clarabel's default, 1e-13, spends a
+        // third of the time refining solves far below the 1e-8 termination tolerances; the
+        // cvxpy cross-check still agrees to 3e-8).
+        iterative_refinement_reltol: 1e-9,
+        iterative_refinement_abstol: 1e-10,
         ..DefaultSettings::default()
     };
     let mut solver = DefaultSolver::new(&p_mat, &q, &a, &rows.b, &cones, solver_settings)
