@@ -5,8 +5,10 @@ use std::path::PathBuf;
 
 use pmc_ctrl::schedule::ScheduleError;
 use pmc_ctrl::sim::SimError;
+use pmc_ctrl::CtrlError;
 use pmc_dyn::DynError;
-use pmc_kin::{ParamError, TrajectoryError};
+use pmc_kin::timescale::ScalingError;
+use pmc_kin::{KinError, ParamError, TrajectoryError};
 use thiserror::Error;
 
 /// Anything that can make a `pmc` run fail.
@@ -110,5 +112,138 @@ fn sim_message(e: &SimError) -> String {
     match e {
         SimError::Control(c) => format!("controller design: {c}"),
         other => prefixed("simulation", other.to_string()),
+    }
+}
+
+/// What kind of failure an error is, for callers that branch on it (the Python bindings map each
+/// kind to one exception class, `pmc.PmcError`'s subclasses).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ErrorKind {
+    /// A pose (or a trajectory sample) out of the robot's reach, or a limb that cannot be
+    /// assembled at the given motor angles.
+    UnreachablePose,
+    /// A pose at (or too near) a singularity.
+    SingularPose,
+    /// A setting, argument or robot parameter is invalid (also a malformed scenario).
+    InvalidSetting,
+    /// A closed-loop simulation diverged (left the workspace, non-finite state, tracking error
+    /// beyond its bound).
+    Diverged,
+    /// A trajectory (file or arrays) is malformed: unreadable CSV, too short, non-monotonic time,
+    /// non-finite values.
+    BadTrajectory,
+    /// No schedule meets the cycle time and the bounds, or the optimiser failed.
+    InfeasibleSchedule,
+    /// `--strict` and a limit is exceeded.
+    LimitsExceeded,
+    /// A file could not be read or written, or an output could not be encoded.
+    Io,
+}
+
+/// Errors that know their [`ErrorKind`]. Implemented here, once, for every error type of the
+/// workspace.
+pub trait Classify {
+    /// The kind of failure.
+    fn kind(&self) -> ErrorKind;
+}
+
+impl Classify for KinError {
+    fn kind(&self) -> ErrorKind {
+        match self {
+            KinError::Unreachable { .. } | KinError::NotAssemblable { .. } => {
+                ErrorKind::UnreachablePose
+            }
+            KinError::Singular { .. } => ErrorKind::SingularPose,
+            KinError::NonFinite { .. } => ErrorKind::InvalidSetting,
+        }
+    }
+}
+
+impl Classify for ParamError {
+    fn kind(&self) -> ErrorKind {
+        match self {
+            ParamError::Io { .. } => ErrorKind::Io,
+            ParamError::Toml(_) | ParamError::Invalid { .. } => ErrorKind::InvalidSetting,
+        }
+    }
+}
+
+impl Classify for TrajectoryError {
+    fn kind(&self) -> ErrorKind {
+        match self {
+            TrajectoryError::Kinematics { source, .. } => source.kind(),
+            TrajectoryError::SampleRate { .. } | TrajectoryError::Invalid { .. } => {
+                ErrorKind::InvalidSetting
+            }
+            _ => ErrorKind::BadTrajectory,
+        }
+    }
+}
+
+impl Classify for ScalingError {
+    fn kind(&self) -> ErrorKind {
+        ErrorKind::InvalidSetting
+    }
+}
+
+impl Classify for DynError {
+    fn kind(&self) -> ErrorKind {
+        match self {
+            DynError::Kinematics(k) | DynError::AtSample { source: k, .. } => k.kind(),
+            DynError::Trajectory(t) => t.kind(),
+            DynError::Diverged { .. } => ErrorKind::Diverged,
+            _ => ErrorKind::InvalidSetting,
+        }
+    }
+}
+
+impl Classify for CtrlError {
+    fn kind(&self) -> ErrorKind {
+        ErrorKind::InvalidSetting
+    }
+}
+
+impl Classify for ScheduleError {
+    fn kind(&self) -> ErrorKind {
+        match self {
+            ScheduleError::Scaling(e) => e.kind(),
+            ScheduleError::Dynamics(e) => e.kind(),
+            ScheduleError::Trajectory(e) => e.kind(),
+            ScheduleError::Invalid { .. } => ErrorKind::InvalidSetting,
+            ScheduleError::Optimal(_) | ScheduleError::Optimiser(_) => {
+                ErrorKind::InfeasibleSchedule
+            }
+        }
+    }
+}
+
+impl Classify for SimError {
+    fn kind(&self) -> ErrorKind {
+        match self {
+            SimError::Reference { source, .. } => source.kind(),
+            SimError::Control(e) => e.kind(),
+            SimError::Dynamics(e) => e.kind(),
+            SimError::Invalid { .. } => ErrorKind::InvalidSetting,
+        }
+    }
+}
+
+impl Classify for CliError {
+    fn kind(&self) -> ErrorKind {
+        match self {
+            CliError::Scenario { .. } => ErrorKind::InvalidSetting,
+            CliError::Robot(e) => e.kind(),
+            CliError::Trajectory(e) => e.kind(),
+            CliError::Dynamics(e) => e.kind(),
+            CliError::Unreachable { .. } => ErrorKind::UnreachablePose,
+            CliError::Schedule(e) => e.kind(),
+            CliError::Simulation(e) => e.kind(),
+            CliError::LimitsExceeded { .. } => ErrorKind::LimitsExceeded,
+            CliError::Io { .. }
+            | CliError::Toml(_)
+            | CliError::Json(_)
+            | CliError::Time(_)
+            | CliError::Mcap(_) => ErrorKind::Io,
+        }
     }
 }

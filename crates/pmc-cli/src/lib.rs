@@ -21,7 +21,10 @@ pub mod scenario;
 pub mod summary;
 
 pub use error::CliError;
-pub use pipeline::{compare_schedules, run, run_with_progress, Progress, Report, Trace};
+pub use pipeline::{
+    compare_schedules, compute, run, run_with_progress, write_mcap, write_outputs, Progress,
+    Report, Trace,
+};
 pub use scenario::Scenario;
 pub use summary::Summary;
 

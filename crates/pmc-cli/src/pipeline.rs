@@ -7,7 +7,7 @@
 //! output. [`compare_schedules`] (`pmc schedule --all`) shares the loading and scheduling stages.
 
 use std::collections::BTreeMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use pmc_ctrl::schedule::{self, frequency_limits, Method, Schedule, ScheduleSettings};
@@ -73,6 +73,8 @@ pub const MAX_FREQUENCY_TOL: f64 = 0.01;
 /// The result of a run.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Report {
+    /// The scenario that was run.
+    pub scenario: Scenario,
     /// Key figures (its `outputs` lists the files written).
     pub summary: Summary,
     /// The computed samples.
@@ -245,12 +247,20 @@ fn schedule_stage(
     Ok((s, summary))
 }
 
-/// Run a scenario: compute, summarise, write the MCAP trace and the files asked for in
-/// `[output]`; `progress` hears of the long steps.
+/// Run a scenario: compute it ([`compute`]), then write the MCAP trace and the files asked for
+/// in `[output]` ([`write_outputs`]); `progress` hears of the long steps.
 ///
 /// Fails with [`CliError::Unreachable`] (writing nothing) if any sample is out of reach or
 /// singular, and with [`CliError::Simulation`] (writing nothing) if the closed loop diverges.
 pub fn run_with_progress(scenario: &Scenario, progress: &dyn Progress) -> Result<Report, CliError> {
+    let mut report = compute(scenario, progress)?;
+    write_outputs(&mut report)?;
+    Ok(report)
+}
+
+/// Compute a scenario without writing anything: the summary (its `outputs` empty) and the
+/// trace. What `pmc.run` in Python returns.
+pub fn compute(scenario: &Scenario, progress: &dyn Progress) -> Result<Report, CliError> {
     let loaded = load(scenario)?;
     let (schedule, schedule_summary) = match &scenario.schedule {
         Some(spec) => {
@@ -387,21 +397,41 @@ pub fn run_with_progress(scenario: &Scenario, progress: &dyn Progress) -> Result
     summary.sweep = sweep_summary;
     summary.update_limits();
 
-    let out = &scenario.output;
+    Ok(Report {
+        scenario: scenario.clone(),
+        summary,
+        trace,
+    })
+}
+
+/// The MCAP trace of a report as bytes: every channel of [`channels`], and the scenario (as
+/// run, defaults filled in), the robot and the version as metadata.
+pub fn mcap_bytes(report: &Report) -> Result<Vec<u8>, CliError> {
+    let metadata = BTreeMap::from([
+        ("scenario".to_string(), report.scenario.to_toml_string()?),
+        ("robot".to_string(), report.trace.robot.to_toml_string()),
+        ("version".to_string(), crate::VERSION.to_string()),
+    ]);
+    mcap_out::to_bytes(&channels(&report.trace), &[("pmc".into(), metadata)])
+}
+
+/// Write the report's MCAP trace to `path`, whole or not at all (a temporary file renamed).
+pub fn write_mcap(report: &Report, path: &Path) -> Result<(), CliError> {
+    let bytes = mcap_bytes(report)?;
+    pmc_kin::io::write_atomic(path, &bytes).map_err(|e| CliError::io(path, e))
+}
+
+/// Write the files the scenario's `[output]` asks for (MCAP trace, trajectory CSV, sweep JSON and
+/// CSV, summary JSON), each whole or not at all, and list them in `report.summary.outputs`.
+pub fn write_outputs(report: &mut Report) -> Result<(), CliError> {
     let mut files: Vec<(PathBuf, Vec<u8>)> = Vec::new();
-    if out.trace {
-        let metadata = BTreeMap::from([
-            ("scenario".to_string(), scenario.to_toml_string()?),
-            ("robot".to_string(), trace.robot.to_toml_string()),
-            ("version".to_string(), crate::VERSION.to_string()),
-        ]);
-        files.push((
-            out.mcap_path(),
-            mcap_out::to_bytes(&channels(&trace), &[("pmc".into(), metadata)])?,
-        ));
+    if report.scenario.output.trace {
+        files.push((report.scenario.output.mcap_path(), mcap_bytes(report)?));
     }
+    let out = &report.scenario.output;
+    let summary = &mut report.summary;
     if let Some(path) = out.trajectory_csv_path() {
-        files.push((path, trace.cartesian.to_csv_string().into_bytes()));
+        files.push((path, report.trace.cartesian.to_csv_string().into_bytes()));
     }
     if let Some(sw) = &summary.sweep {
         files.push((
@@ -427,7 +457,7 @@ pub fn run_with_progress(scenario: &Scenario, progress: &dyn Progress) -> Result
     for (path, bytes) in &files {
         pmc_kin::io::write_atomic(path, bytes).map_err(|e| CliError::io(path, e))?;
     }
-    Ok(Report { summary, trace })
+    Ok(())
 }
 
 /// The scheduling methods of `pmc schedule --all`.

@@ -18,7 +18,7 @@ use pmc_ctrl::{DriveModel, DriveModels, DriveOptions, Normalisation};
 use pmc_kin::AdeptCycle;
 
 use crate::convert::{
-    float_array, rows_property, shape_str, value_error, vector_property, OrValueError,
+    float_array, rows_property, shape_str, value_error, vector_property, OrInvalid, OrValueError,
 };
 use crate::dynamics::{dynamics, motors, positive, sample_count, violations_list};
 use crate::robot::Robot;
@@ -27,7 +27,7 @@ use crate::trajectory::CartesianTrajectory;
 /// A 2-D float array as a faer matrix; `what` names it, `expected` its shape.
 fn matrix(obj: &Bound<'_, PyAny>, what: &str, expected: &str) -> PyResult<Mat<f64>> {
     let arr = float_array(obj, what, expected)?;
-    let ro = arr.try_readonly().or_value_error()?;
+    let ro = arr.try_readonly().or_invalid()?;
     let view = ro.as_array();
     match view.shape() {
         &[r, c] => Ok(Mat::from_fn(r, c, |i, j| view[[i, j]])),
@@ -46,7 +46,7 @@ fn faer_to_py<'py>(py: Python<'py>, m: &Mat<f64>) -> PyResult<Bound<'py, PyArray
     if m.nrows() == 0 {
         return Ok(PyArray2::zeros(py, [0, m.ncols()], false));
     }
-    PyArray2::from_vec2(py, &rows).or_value_error()
+    PyArray2::from_vec2(py, &rows).or_invalid()
 }
 
 /// A fixed-size nalgebra matrix as a numpy `(R, C)` array.
@@ -57,7 +57,7 @@ fn smatrix_to_py<'py, const R: usize, const C: usize>(
     let rows: Vec<Vec<f64>> = (0..R)
         .map(|i| (0..C).map(|j| m[(i, j)]).collect())
         .collect();
-    PyArray2::from_vec2(py, &rows).or_value_error()
+    PyArray2::from_vec2(py, &rows).or_invalid()
 }
 
 /// Complex eigenvalues as a numpy `complex128` array.

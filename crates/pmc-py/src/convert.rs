@@ -17,6 +17,8 @@ use nalgebra::{SMatrix, SVector};
 use numpy::ndarray::{ArrayD, IxDyn};
 use numpy::prelude::*;
 use numpy::{PyArray1, PyArrayDyn, PyUntypedArray};
+use pmc_cli::error::{Classify, ErrorKind};
+use pyo3::create_exception;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -25,20 +27,115 @@ use pyo3::types::PyDict;
 /// memory, which would abort the interpreter instead of raising).
 pub const MAX_SAMPLES: usize = 100_000_000;
 
-/// A `ValueError` with this message.
-pub fn value_error(message: impl Display) -> PyErr {
-    PyValueError::new_err(message.to_string())
+create_exception!(
+    pmc,
+    PmcError,
+    PyValueError,
+    "Base class of every error pmc raises (a ValueError, so `except ValueError` still catches it)."
+);
+create_exception!(
+    pmc,
+    UnreachablePoseError,
+    PmcError,
+    "A pose or trajectory sample out of the robot's reach, or a limb that cannot be assembled."
+);
+create_exception!(
+    pmc,
+    SingularPoseError,
+    PmcError,
+    "A pose at, or too near, a singularity of the robot."
+);
+create_exception!(
+    pmc,
+    InvalidSettingError,
+    PmcError,
+    "An invalid setting, argument, robot parameter or scenario (the message names it)."
+);
+create_exception!(
+    pmc,
+    SimulationDivergedError,
+    PmcError,
+    "A closed-loop simulation diverged (the message gives the time and the state)."
+);
+create_exception!(
+    pmc,
+    TrajectoryDataError,
+    PmcError,
+    "A malformed trajectory file or array: unreadable CSV, too short, time not increasing, NaN."
+);
+create_exception!(
+    pmc,
+    InfeasibleScheduleError,
+    PmcError,
+    "No schedule meets the cycle time and the bounds, or the optimiser failed."
+);
+create_exception!(
+    pmc,
+    LimitsExceededError,
+    PmcError,
+    "A strict run exceeded a motor limit (peak torque, speed or rated RMS torque)."
+);
+create_exception!(
+    pmc,
+    FileAccessError,
+    PmcError,
+    "A file could not be read or written, or an output could not be encoded."
+);
+
+/// The exception classes, by name, for the module to export.
+pub fn add_exceptions(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add("PmcError", py.get_type::<PmcError>())?;
+    m.add(
+        "UnreachablePoseError",
+        py.get_type::<UnreachablePoseError>(),
+    )?;
+    m.add("SingularPoseError", py.get_type::<SingularPoseError>())?;
+    m.add("InvalidSettingError", py.get_type::<InvalidSettingError>())?;
+    m.add(
+        "SimulationDivergedError",
+        py.get_type::<SimulationDivergedError>(),
+    )?;
+    m.add("TrajectoryDataError", py.get_type::<TrajectoryDataError>())?;
+    m.add(
+        "InfeasibleScheduleError",
+        py.get_type::<InfeasibleScheduleError>(),
+    )?;
+    m.add("LimitsExceededError", py.get_type::<LimitsExceededError>())?;
+    m.add("FileAccessError", py.get_type::<FileAccessError>())?;
+    Ok(())
 }
 
-/// Map any Rust error to a `ValueError` carrying its message.
+/// The one mapping of a Rust error to its Python exception: the class by its kind, the message
+/// kept.
+pub fn pmc_error(kind: ErrorKind, message: impl Display) -> PyErr {
+    let m = message.to_string();
+    match kind {
+        ErrorKind::UnreachablePose => UnreachablePoseError::new_err(m),
+        ErrorKind::SingularPose => SingularPoseError::new_err(m),
+        ErrorKind::InvalidSetting => InvalidSettingError::new_err(m),
+        ErrorKind::Diverged => SimulationDivergedError::new_err(m),
+        ErrorKind::BadTrajectory => TrajectoryDataError::new_err(m),
+        ErrorKind::InfeasibleSchedule => InfeasibleScheduleError::new_err(m),
+        ErrorKind::LimitsExceeded => LimitsExceededError::new_err(m),
+        ErrorKind::Io => FileAccessError::new_err(m),
+    }
+}
+
+/// An invalid argument or setting ([`InvalidSettingError`]) with this message.
+pub fn value_error(message: impl Display) -> PyErr {
+    pmc_error(ErrorKind::InvalidSetting, message)
+}
+
+/// Map a Rust error to its `pmc` exception ([`pmc_error`]).
 pub trait OrValueError<T> {
-    /// `Err(e)` becomes `ValueError(str(e))`.
+    /// `Err(e)` becomes the exception of `e.kind()`, with `str(e)` as its message.
     fn or_value_error(self) -> PyResult<T>;
 }
 
-impl<T, E: Display> OrValueError<T> for Result<T, E> {
+impl<T, E: Display + Classify> OrValueError<T> for Result<T, E> {
     fn or_value_error(self) -> PyResult<T> {
-        self.map_err(value_error)
+        self.map_err(|e| pmc_error(e.kind(), e))
     }
 }
 
@@ -105,7 +202,7 @@ fn values<'py>(
     expected: &str,
 ) -> PyResult<(Vec<usize>, Vec<f64>)> {
     let arr = float_array(obj, what, expected)?;
-    let ro = arr.try_readonly().or_value_error()?;
+    let ro = arr.try_readonly().or_invalid()?;
     let view = ro.as_array();
     Ok((view.shape().to_vec(), view.iter().copied().collect()))
 }
@@ -159,9 +256,10 @@ impl<const C: usize> Rows<C> {
         }
     }
 
-    /// Apply a fallible Rust function to each row. An error is a `ValueError` with the Rust
-    /// message, prefixed by `what[k]: ` for a batch so that the failing row is known.
-    pub fn try_map<T, E: Display>(
+    /// Apply a fallible Rust function to each row. An error is the `pmc` exception of its kind
+    /// with the Rust message, prefixed by `what[k]: ` for a batch so that the failing row is
+    /// known.
+    pub fn try_map<T, E: Display + Classify>(
         &self,
         what: &str,
         f: impl Fn(&SVector<f64, C>) -> Result<T, E>,
@@ -172,9 +270,9 @@ impl<const C: usize> Rows<C> {
             .map(|(k, row)| {
                 f(row).map_err(|e| {
                     if self.single {
-                        value_error(e)
+                        pmc_error(e.kind(), e)
                     } else {
-                        value_error(format!("{what}[{k}]: {e}"))
+                        pmc_error(e.kind(), format!("{what}[{k}]: {e}"))
                     }
                 })
             })
@@ -200,7 +298,7 @@ pub fn array_from_shape<'py>(
     shape: &[usize],
     data: Vec<f64>,
 ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
-    let a = ArrayD::from_shape_vec(IxDyn(shape), data).or_value_error()?;
+    let a = ArrayD::from_shape_vec(IxDyn(shape), data).or_invalid()?;
     Ok(a.into_pyarray(py))
 }
 
@@ -267,4 +365,17 @@ pub fn rows_property<'py, const C: usize>(
     rows: &[SVector<f64, C>],
 ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
     read_only(rows_to_py(py, rows, false)?)
+}
+
+/// Map an error of the bindings' own plumbing (numpy conversions, shapes) to
+/// [`InvalidSettingError`], keeping its message.
+pub trait OrInvalid<T> {
+    /// `Err(e)` becomes `InvalidSettingError(str(e))`.
+    fn or_invalid(self) -> PyResult<T>;
+}
+
+impl<T, E: Display> OrInvalid<T> for Result<T, E> {
+    fn or_invalid(self) -> PyResult<T> {
+        self.map_err(value_error)
+    }
 }

@@ -17,6 +17,7 @@
 
 use pyo3::prelude::*;
 
+pub mod app;
 pub mod control;
 pub mod convert;
 pub mod dynamics;
@@ -30,7 +31,11 @@ pub mod trajectory;
 #[pymodule]
 fn _pmc(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    convert::add_exceptions(m)?;
     m.add_class::<robot::Robot>()?;
+    m.add_class::<app::Scenario>()?;
+    m.add_class::<app::Report>()?;
+    m.add_function(wrap_pyfunction!(app::run, m)?)?;
     m.add_class::<trajectory::CartesianTrajectory>()?;
     m.add_class::<trajectory::JointTrajectory>()?;
     m.add_function(wrap_pyfunction!(trajectory::adept_cycle, m)?)?;

@@ -123,11 +123,11 @@ impl Robot {
     ///
     /// Raises
     /// ------
-    /// ValueError
+    /// FileAccessError
     ///     The file cannot be written (the message names it); the target is then untouched.
     fn to_toml(&self, path: PathBuf) -> PyResult<()> {
         pmc_kin::io::write_atomic(&path, self.params.to_toml_string().as_bytes())
-            .map_err(|e| format!("{}: {e}", path.display()))
+            .map_err(|e| pmc_cli::CliError::io(&path, e))
             .or_value_error()
     }
 
@@ -139,6 +139,12 @@ impl Robot {
     /// str
     fn to_toml_str(&self) -> String {
         self.params.to_toml_string()
+    }
+
+    /// Pickle through the parameters' TOML (lossless).
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        let ctor = slf.get_type().getattr("from_toml_str")?;
+        Ok((ctor, (slf.get().to_toml_str(),)))
     }
 
     /// str: Free-form name of the robot.

@@ -16,7 +16,7 @@ use pmc_kin::timescale::{self, GaussianRegion};
 use pmc_kin::AdeptCycle;
 
 use crate::convert::{
-    extract_vector, float_array, rows_property, shape_str, value_error, vector_property,
+    extract_vector, float_array, rows_property, shape_str, value_error, vector_property, OrInvalid,
     OrValueError,
 };
 use crate::dynamics::{dynamics, motors, positive, sample_count};
@@ -31,7 +31,7 @@ fn regions_to_py<'py>(py: Python<'py>, regions: &[GaussianRegion]) -> PyResult<B
 /// Regions from a sequence of `(t_i, a_i, b_i)` (or an array of shape (K, 3)).
 fn regions_from_py(obj: &Bound<'_, PyAny>) -> PyResult<Vec<GaussianRegion>> {
     let arr = float_array(obj, "regions", "(K, 3) of (t_i, A_i, B_i)")?;
-    let ro = arr.try_readonly().or_value_error()?;
+    let ro = arr.try_readonly().or_invalid()?;
     let view = ro.as_array();
     match view.shape() {
         [0] => Ok(Vec::new()),
@@ -73,7 +73,7 @@ fn elementwise<'py>(
         }
     }
     let arr = float_array(obj, what, "() or any shape")?;
-    let ro = arr.try_readonly().or_value_error()?;
+    let ro = arr.try_readonly().or_invalid()?;
     let view = ro.as_array();
     if let Some((k, v)) = view.iter().enumerate().find(|(_, v)| !v.is_finite()) {
         return Err(value_error(format!(
@@ -436,7 +436,7 @@ pub fn critical_points<'py>(
         )));
     }
     let arr = float_array(curves, "curves", "(4, N)")?;
-    let ro = arr.try_readonly().or_value_error()?;
+    let ro = arr.try_readonly().or_invalid()?;
     let view = ro.as_array();
     let n = t.len();
     if view.shape() != [4, n] {
@@ -549,6 +549,12 @@ fn effort_dict<'py>(py: Python<'py>, e: &Effort) -> PyResult<Bound<'py, PyDict>>
 #[derive(Clone, Debug)]
 pub struct Schedule {
     inner: sched::Schedule,
+}
+
+impl From<sched::Schedule> for Schedule {
+    fn from(inner: sched::Schedule) -> Self {
+        Schedule { inner }
+    }
 }
 
 #[pymethods]

@@ -10,6 +10,14 @@ use crate::convert::{
     extract_vector, rows_property, value_error, vector_property, OrValueError, Rows, MAX_SAMPLES,
 };
 
+/// Four arrays: the constructor's arguments, for pickling.
+type PyTuple4<'py> = (
+    Bound<'py, PyAny>,
+    Bound<'py, PyAny>,
+    Bound<'py, PyAny>,
+    Bound<'py, PyAny>,
+);
+
 /// A pose trajectory: sample times with poses, pose rates and pose accelerations.
 ///
 /// Parameters
@@ -117,6 +125,21 @@ impl CartesianTrajectory {
         self.inner.write_csv(&path).or_value_error()
     }
 
+    /// Pickle as the constructor's arguments (exact: the arrays are stored as they are).
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, PyTuple4<'py>)> {
+        let py = slf.py();
+        let me = slf.get();
+        Ok((
+            slf.get_type().into_any(),
+            (
+                me.t(py)?.into_any(),
+                me.x(py)?.into_any(),
+                me.xd(py)?.into_any(),
+                me.xdd(py)?.into_any(),
+            ),
+        ))
+    }
+
     /// numpy.ndarray, shape (N,): Sample times (s); read-only.
     #[getter]
     fn t<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
@@ -215,6 +238,21 @@ impl JointTrajectory {
         Ok(pmc_kin::JointTrajectory::new(t, psi, psi_d, psi_dd)
             .or_value_error()?
             .into())
+    }
+
+    /// Pickle as the constructor's arguments (exact).
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, PyTuple4<'py>)> {
+        let py = slf.py();
+        let me = slf.get();
+        Ok((
+            slf.get_type().into_any(),
+            (
+                me.t(py)?.into_any(),
+                me.psi(py)?.into_any(),
+                me.psi_d(py)?.into_any(),
+                me.psi_dd(py)?.into_any(),
+            ),
+        ))
     }
 
     /// numpy.ndarray, shape (N,): Sample times (s); read-only.

@@ -28,20 +28,54 @@ care, lqr, j_p, j_v
     The Riccati solver, the LQR (python-control's convention) and the normalisation of eq. (7-8).
 SimulationResult
     The result of ``Robot.simulate``: closed-loop time histories and their summary.
+Scenario, run, Report
+    A ``pmc run`` scenario (TOML or dict), the same pipeline as the command line, its report
+    (``Report.summary`` is the object ``pmc run --json`` prints; ``Report.write_mcap``).
 
 ``Robot`` also carries the dynamics (``inverse_dynamics``, ``mass_matrix``, ``forward_dynamics``,
 ``motor_check``, ``frequency_limit``), the scheduling (``schedule``, ``max_frequency``) and the
 control (``drive_model``, ``state_space``, ``drive_state_space``, ``simulate``, ``sweep``).
 
-Every error raised by the Rust core is a ``ValueError`` carrying its message.
+Errors
+------
+Every error pmc raises is a ``PmcError``, a subclass of ``ValueError`` (so ``except ValueError``
+still catches it), carrying the Rust core's message. The subclass names the failure:
+``UnreachablePoseError``, ``SingularPoseError``, ``InvalidSettingError`` (a setting, argument,
+parameter or scenario), ``SimulationDivergedError``, ``TrajectoryDataError`` (a malformed
+trajectory file or array), ``InfeasibleScheduleError``, ``LimitsExceededError`` and
+``FileAccessError``.
 """
 
 from ._pmc import CartesianTrajectory, JointTrajectory, Robot, __version__, adept_cycle
 from ._pmc import Schedule, TimeScaling, critical_points, find_peaks, peak_width_at, table1_regions
 from ._pmc import SimulationResult, care, j_p, j_v, lqr
+from ._pmc import Report, Scenario, run
+from ._pmc import (
+    FileAccessError,
+    InfeasibleScheduleError,
+    InvalidSettingError,
+    LimitsExceededError,
+    PmcError,
+    SimulationDivergedError,
+    SingularPoseError,
+    TrajectoryDataError,
+    UnreachablePoseError,
+)
 
 __all__ = [
     "CartesianTrajectory",
+    "FileAccessError",
+    "InfeasibleScheduleError",
+    "InvalidSettingError",
+    "LimitsExceededError",
+    "PmcError",
+    "Report",
+    "Scenario",
+    "SimulationDivergedError",
+    "SingularPoseError",
+    "TrajectoryDataError",
+    "UnreachablePoseError",
+    "run",
     "JointTrajectory",
     "Robot",
     "Schedule",

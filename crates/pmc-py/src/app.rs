@@ -1,0 +1,232 @@
+//! `pmc.Scenario`, `pmc.run` and `pmc.Report`: the application layer of `pmc-cli` (the same
+//! scenario, pipeline and report as `pmc run`), exposed field by field. Nothing is computed here.
+
+use std::path::{Path, PathBuf};
+
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyType};
+
+use pmc_cli::pipeline::{self, NoProgress};
+
+use crate::convert::{value_error, OrInvalid, OrValueError};
+use crate::robot::Robot;
+use crate::schedule::Schedule;
+use crate::trajectory::{CartesianTrajectory, JointTrajectory};
+
+/// A scenario: robot, trajectory, schedule, controller, simulation, sweep and outputs, as in a
+/// ``pmc run`` TOML file (same keys, same defaults, same validation; unknown keys are errors).
+///
+/// Build one with :meth:`from_toml`, :meth:`from_toml_str` or :meth:`from_dict`; run it with
+/// :func:`pmc.run`. Scenarios compare equal when every setting is equal, and pickle.
+#[pyclass(module = "pmc._pmc", name = "Scenario", frozen, eq)]
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scenario {
+    inner: pmc_cli::Scenario,
+}
+
+fn json_loads<'py>(py: Python<'py>, text: &str) -> PyResult<Bound<'py, PyAny>> {
+    py.import("json")?.call_method1("loads", (text,))
+}
+
+fn json_dumps(obj: &Bound<'_, PyAny>) -> PyResult<String> {
+    obj.py()
+        .import("json")?
+        .call_method1("dumps", (obj,))?
+        .extract()
+}
+
+#[pymethods]
+impl Scenario {
+    /// Read a scenario TOML file; relative input paths (``robot.file``, ``trajectory.path``) are
+    /// resolved against the file's directory.
+    ///
+    /// Raises
+    /// ------
+    /// InvalidSettingError
+    ///     A key is unknown or a value is invalid (the message names the file and the key).
+    /// FileAccessError
+    ///     The file cannot be read.
+    #[classmethod]
+    fn from_toml(_cls: &Bound<'_, PyType>, path: PathBuf) -> PyResult<Self> {
+        let inner = pmc_cli::Scenario::from_file(&path).or_value_error()?;
+        Ok(Scenario { inner })
+    }
+
+    /// Parse scenario TOML text; relative input paths are resolved against ``base_dir``
+    /// (default: the current directory).
+    #[classmethod]
+    #[pyo3(signature = (text, base_dir = None))]
+    fn from_toml_str(
+        _cls: &Bound<'_, PyType>,
+        text: &str,
+        base_dir: Option<PathBuf>,
+    ) -> PyResult<Self> {
+        let base = base_dir.unwrap_or_default();
+        let inner = pmc_cli::Scenario::from_toml_str(text, "scenario", &base).or_value_error()?;
+        Ok(Scenario { inner })
+    }
+
+    /// Build a scenario from a dict with the TOML's tables and keys, e.g.
+    /// ``{"trajectory": {"kind": "adept", "frequency": 2.0}, "schedule": {"method": "smooth"}}``.
+    #[classmethod]
+    #[pyo3(signature = (data, base_dir = None))]
+    fn from_dict(
+        _cls: &Bound<'_, PyType>,
+        data: &Bound<'_, PyDict>,
+        base_dir: Option<PathBuf>,
+    ) -> PyResult<Self> {
+        let json = json_dumps(data.as_any())?;
+        let value: toml::Value = serde_json::from_str(&json).map_err(|e| {
+            value_error(format!(
+                "scenario: {e} (values must be numbers, strings, booleans, lists or dicts)"
+            ))
+        })?;
+        let text = toml::to_string(&value).or_invalid()?;
+        let base = base_dir.unwrap_or_default();
+        let inner = pmc_cli::Scenario::from_toml_str(&text, "scenario", &base).or_value_error()?;
+        Ok(Scenario { inner })
+    }
+
+    /// The scenario as TOML, every default filled in (what :func:`pmc.run` runs).
+    fn to_toml(&self) -> PyResult<String> {
+        self.inner.to_toml_string().or_value_error()
+    }
+
+    /// The scenario as a dict of the TOML's tables, every default filled in (through the TOML
+    /// value, so that unset options are absent rather than ``None``).
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let value = toml::Value::try_from(&self.inner).or_invalid()?;
+        json_loads(py, &serde_json::to_string(&value).or_invalid()?)
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        let ctor = slf.get_type().getattr("from_toml_str")?;
+        Ok((ctor, (slf.get().to_toml()?,)))
+    }
+
+    fn __deepcopy__(&self, _memo: &Bound<'_, PyAny>) -> Self {
+        self.clone()
+    }
+
+    fn __copy__(&self) -> Self {
+        self.clone()
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Scenario(trajectory={}, schedule={}, controller={}, sweep={})",
+            match &self.inner.trajectory {
+                pmc_cli::scenario::TrajectorySpec::Adept(a) => format!("adept {} Hz", a.frequency),
+                pmc_cli::scenario::TrajectorySpec::Csv(c) => format!("csv {}", c.path.display()),
+            },
+            self.inner
+                .schedule
+                .as_ref()
+                .map_or("none".to_string(), |s| s.settings.method.to_string()),
+            self.inner
+                .controller
+                .as_ref()
+                .map_or("none".to_string(), |c| format!("{:?}", c.kind)
+                    .to_lowercase()),
+            self.inner.sweep.is_some(),
+        )
+    }
+}
+
+/// The result of :func:`pmc.run`: the summary (the same object as ``pmc run --json``), the
+/// computed trajectories, the schedule if any, and writers of the outputs.
+#[pyclass(module = "pmc._pmc", name = "Report", frozen)]
+pub struct Report {
+    inner: pipeline::Report,
+}
+
+#[pymethods]
+impl Report {
+    /// dict: The run's key figures, the object ``pmc run --json`` prints (its ``outputs`` lists
+    /// the files written: none until :meth:`write_outputs`).
+    #[getter]
+    fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        json_loads(py, &self.summary_json()?)
+    }
+
+    /// The summary as JSON text (what ``pmc run --json`` prints).
+    fn summary_json(&self) -> PyResult<String> {
+        self.inner.summary.to_json().or_invalid()
+    }
+
+    /// str: The summary as the table ``pmc run`` prints.
+    #[getter]
+    fn text(&self) -> String {
+        self.inner.summary.to_string()
+    }
+
+    /// Scenario: The scenario that was run.
+    #[getter]
+    fn scenario(&self) -> Scenario {
+        Scenario {
+            inner: self.inner.scenario.clone(),
+        }
+    }
+
+    /// Robot: The robot of the run.
+    #[getter]
+    fn robot(&self) -> Robot {
+        Robot::from_params(self.inner.trace.robot.clone())
+    }
+
+    /// CartesianTrajectory: The reference (the scheduled trajectory if the scenario schedules).
+    #[getter]
+    fn trajectory(&self) -> CartesianTrajectory {
+        self.inner.trace.cartesian.clone().into()
+    }
+
+    /// JointTrajectory: Motor angles, speeds and accelerations along :attr:`trajectory`.
+    #[getter]
+    fn joint_trajectory(&self) -> JointTrajectory {
+        self.inner.trace.joint.clone().into()
+    }
+
+    /// Schedule or None: The schedule, if the scenario has ``[schedule]``.
+    #[getter]
+    fn schedule(&self) -> Option<Schedule> {
+        self.inner.trace.schedule.clone().map(Schedule::from)
+    }
+
+    /// Write the MCAP trace (every channel ``pmc run`` writes, with the scenario, robot and
+    /// version as metadata) to ``path``, whole or not at all.
+    fn write_mcap(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
+        let report = &self.inner;
+        py.detach(|| pipeline::write_mcap(report, Path::new(&path)))
+            .or_value_error()
+    }
+
+    /// Write the files the scenario's ``[output]`` asks for, as ``pmc run`` does, and return
+    /// their paths.
+    fn write_outputs(&self, py: Python<'_>) -> PyResult<Vec<PathBuf>> {
+        let mut report = self.inner.clone();
+        py.detach(|| pipeline::write_outputs(&mut report))
+            .or_value_error()?;
+        Ok(report.summary.outputs)
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Report({})", self.inner.summary.trajectory.source)
+    }
+}
+
+/// Run a scenario as ``pmc run`` does, without writing anything (see
+/// :meth:`Report.write_outputs`, :meth:`Report.write_mcap`).
+///
+/// Raises
+/// ------
+/// PmcError
+///     The subclass names the failure: ``UnreachablePoseError``, ``InvalidSettingError``,
+///     ``SimulationDivergedError``, ``InfeasibleScheduleError``, ...
+#[pyfunction]
+pub fn run(py: Python<'_>, scenario: &Scenario) -> PyResult<Report> {
+    let s = &scenario.inner;
+    let inner = py
+        .detach(|| pipeline::compute(s, &NoProgress))
+        .or_value_error()?;
+    Ok(Report { inner })
+}

@@ -1,0 +1,211 @@
+"""The application layer from Python: ``pmc.Scenario``, ``pmc.run``, ``pmc.Report``, the typed
+exceptions and pickling.
+
+``pmc.run`` and ``pmc run`` are two doors onto one library call (``pmc_cli::pipeline``): their
+summaries must be the same object, number for number.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import pickle
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import pmc
+
+EXAMPLES = ["cycle.toml", "schedule.toml", "simulate.toml"]
+
+
+def _without_run_specifics(summary: dict) -> dict:
+    """The summary without what differs by where and when it ran: the files written and the
+    sweep's wall time."""
+    s = copy.deepcopy(summary)
+    s.pop("outputs", None)
+    if "sweep" in s:
+        s["sweep"].pop("wall_time_s", None)
+    return s
+
+
+@pytest.mark.parametrize("example", EXAMPLES)
+def test_run_summary_equals_the_cli_json(pmc_bin, repo_root, tmp_path, example):
+    path = repo_root / "examples" / example
+    cli = subprocess.run(
+        [str(pmc_bin), "run", str(path), "--json", "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=True,
+    )
+    from_cli = json.loads(cli.stdout)
+    report = pmc.run(pmc.Scenario.from_toml(path))
+    assert report.summary["outputs"] == []
+    assert _without_run_specifics(report.summary) == _without_run_specifics(from_cli)
+    assert report.summary == json.loads(report.summary_json())
+
+
+def test_scenario_from_dict_equals_from_toml(repo_root):
+    path = repo_root / "examples" / "schedule.toml"
+    from_file = pmc.Scenario.from_toml(path)
+    again = pmc.Scenario.from_dict(from_file.to_dict())
+    assert again == from_file
+    assert pmc.Scenario.from_toml_str(from_file.to_toml()) == from_file
+
+
+def test_scenario_from_dict_fills_defaults_and_rejects_unknown_keys():
+    s = pmc.Scenario.from_dict({"trajectory": {"kind": "adept", "frequency": 2.0}})
+    d = s.to_dict()
+    assert d["trajectory"]["frequency"] == 2.0
+    assert d["trajectory"]["samples"] == 1001
+    with pytest.raises(pmc.InvalidSettingError, match="frequencyy"):
+        pmc.Scenario.from_dict({"trajectory": {"kind": "adept", "frequencyy": 2.0}})
+    with pytest.raises(pmc.InvalidSettingError, match="samples"):
+        pmc.Scenario.from_dict({"trajectory": {"kind": "adept", "frequency": 2.0, "samples": 1}})
+
+
+def test_run_agrees_with_the_schedule_binding(robot):
+    """The scenario's schedule and ``Robot.schedule`` with the same settings are one call."""
+    report = pmc.run(
+        pmc.Scenario.from_dict(
+            {
+                "trajectory": {"kind": "adept", "frequency": 2.0},
+                "schedule": {"method": "auto", "max_frequency": False},
+                "output": {"trace": False},
+            }
+        )
+    )
+    direct = robot.schedule(pmc.adept_cycle(2.0), method="auto")
+    s = report.schedule
+    assert s is not None
+    np.testing.assert_array_equal(s.t_after, direct.t_after)
+    np.testing.assert_array_equal(s.torque_after, direct.torque_after)
+    assert report.summary["schedule"]["peak_torque_reduction"] == direct.peak_torque_reduction
+
+
+def test_write_mcap_and_outputs(tmp_path):
+    scenario = pmc.Scenario.from_dict(
+        {
+            "trajectory": {"kind": "adept", "frequency": 1.0, "samples": 201},
+            "output": {"dir": str(tmp_path / "out"), "summary_json": "summary.json"},
+        }
+    )
+    report = pmc.run(scenario)
+    assert not (tmp_path / "out").exists(), "pmc.run writes nothing"
+    report.write_mcap(tmp_path / "trace.mcap")
+    data = (tmp_path / "trace.mcap").read_bytes()
+    assert data[:8] == b"\x89MCAP0\r\n" and data[-8:] == b"\x89MCAP0\r\n"
+    written = [Path(p) for p in report.write_outputs()]
+    assert {p.name for p in written} == {"trace.mcap", "summary.json"}
+    on_disk = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert _without_run_specifics(on_disk) == _without_run_specifics(report.summary)
+    with pytest.raises(pmc.FileAccessError):
+        report.write_mcap(tmp_path / "no" / "such" / "dir" / "trace.mcap")
+
+
+# Each exception class is raised by the case it names, and every one is a ValueError.
+def test_exception_hierarchy():
+    for cls in [
+        pmc.UnreachablePoseError,
+        pmc.SingularPoseError,
+        pmc.InvalidSettingError,
+        pmc.SimulationDivergedError,
+        pmc.TrajectoryDataError,
+        pmc.InfeasibleScheduleError,
+        pmc.LimitsExceededError,
+        pmc.FileAccessError,
+    ]:
+        assert issubclass(cls, pmc.PmcError)
+        assert cls.__module__ == "pmc"
+    assert issubclass(pmc.PmcError, ValueError)
+
+
+def test_unreachable_pose(robot):
+    with pytest.raises(pmc.UnreachablePoseError, match="unreachable"):
+        robot.inverse_kinematics([0.0, 0.0, -5.0, 0.0])
+
+
+def test_unreachable_scenario():
+    s = pmc.Scenario.from_dict(
+        {"trajectory": {"kind": "adept", "frequency": 1.0, "adept": {"width": 5.0}}}
+    )
+    with pytest.raises(pmc.UnreachablePoseError, match="not reachable"):
+        pmc.run(s)
+
+
+def test_invalid_setting(robot):
+    with pytest.raises(pmc.InvalidSettingError, match="sample_rate"):
+        robot.schedule(pmc.adept_cycle(1.0), method="auto", sample_rate=-1.0)
+
+
+def test_bad_trajectory_file(tmp_path):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t,x,y,z,phi\n0,0,0,-0.8,0\n0,0,0,-0.8,0\n")
+    with pytest.raises(pmc.TrajectoryDataError):
+        pmc.CartesianTrajectory.from_csv(bad)
+
+
+def test_diverged_simulation():
+    """An initial error beyond the divergence bound diverges at once."""
+    s = pmc.Scenario.from_dict(
+        {
+            "trajectory": {"kind": "adept", "frequency": 1.0},
+            "controller": {"kind": "pid"},
+            "simulation": {
+                "cycles": 1,
+                "initial_error": [0.4, 0.0, 0.0, 0.0],
+                "max_tracking_error": 0.01,
+            },
+            "output": {"trace": False},
+        }
+    )
+    with pytest.raises(pmc.SimulationDivergedError, match="diverged"):
+        pmc.run(s)
+
+
+def test_infeasible_schedule(robot):
+    """No smooth re-timing within the cycle time meets a torque-rate bound of 1e-6 N m/s."""
+    with pytest.raises(pmc.InfeasibleScheduleError):
+        robot.schedule(pmc.adept_cycle(1.0), method="smooth", torque_rate_limit=1e-6, knots=16)
+
+
+def test_limits_exceeded_is_a_strict_run(pmc_bin, tmp_path):
+    """The command line's --strict failure is the LimitsExceeded kind; from Python the summary
+    says so instead (limits_ok), since pmc.run does not exit."""
+    report = pmc.run(
+        pmc.Scenario.from_dict(
+            {"trajectory": {"kind": "adept", "frequency": 4.0}, "output": {"trace": False}}
+        )
+    )
+    assert report.summary["limits_ok"] is False
+    cli = subprocess.run(
+        [str(pmc_bin), "torques", "--frequency", "4", "--strict", "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert cli.returncode != 0 and "limits exceeded" in cli.stderr
+
+
+# Pickle and deep-copy round trips are exact.
+def test_pickle_robot_and_trajectories(robot):
+    r = pmc.Robot.from_toml_str(robot.to_toml_str())
+    again = pickle.loads(pickle.dumps(r))
+    assert again.to_toml_str() == r.to_toml_str()
+    traj = pmc.adept_cycle(1.3, samples=101)
+    t2 = pickle.loads(pickle.dumps(traj))
+    for name in ["t", "x", "xd", "xdd"]:
+        np.testing.assert_array_equal(getattr(t2, name), getattr(traj, name))
+    joint = robot.joint_trajectory(traj)
+    j2 = copy.deepcopy(joint)
+    for name in ["t", "psi", "psi_d", "psi_dd"]:
+        np.testing.assert_array_equal(getattr(j2, name), getattr(joint, name))
+
+
+def test_pickle_scenario(repo_root):
+    s = pmc.Scenario.from_toml(repo_root / "examples" / "simulate.toml")
+    assert pickle.loads(pickle.dumps(s)) == s
+    assert copy.deepcopy(s) == s
