@@ -259,8 +259,15 @@ def test_simulation_options_and_errors(robot):
     assert np.abs(enc.tau_ff).max() > 0 and np.isfinite(enc.tau).all()
     ff = robot.simulate(cycle, controller="feedforward", cycles=1)
     np.testing.assert_array_equal(ff.tau_fb, 0.0)
-    with pytest.raises(ValueError, match="unknown controller `mpc`"):
+    with pytest.raises(pmc.InvalidSettingError, match="unknown variant `mpc`"):
         robot.simulate(cycle, controller="mpc")
+    with pytest.raises(pmc.InvalidSettingError, match="unknown simulation setting `cycle`"):
+        robot.simulate(cycle, cycle=2)
+    # The [controller] and [simulation] tables' keys, nested tables as dicts.
+    custom = robot.simulate(
+        cycle, cycles=1, record=False, lqr={"q_p": 2.0e4}, observer={"speed_factor": 4.0}, limb_inertia=False
+    )
+    assert custom.summary["cycles"] == 1
     with pytest.raises(ValueError, match="cycles/substeps = 0 must be at least 1"):
         robot.simulate(cycle, cycles=0)
     with pytest.raises(ValueError, match="sample_rate = -1 must be positive"):

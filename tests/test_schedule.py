@@ -326,15 +326,15 @@ def test_schedule_settings(robot, cycle, schedules):
     np.testing.assert_allclose(mine.regions, [(0.5, 0.2, 0.1)], rtol=1e-15)
     coarse = robot.schedule(cycle, method="optimal", bisection_iterations=5)
     assert coarse.optimal_bound >= schedules["optimal"].optimal_bound
-    with pytest.raises(ValueError, match="unknown schedule method `fast`"):
+    with pytest.raises(pmc.InvalidSettingError, match="unknown variant `fast`"):
         robot.schedule(cycle, method="fast")
-    with pytest.raises(TypeError, match="unknown schedule setting `gain`"):
+    with pytest.raises(pmc.InvalidSettingError, match="unknown field `gain`"):
         robot.schedule(cycle, gain=1.0)
-    with pytest.raises(TypeError, match="periodic: expected a bool"):
+    with pytest.raises(pmc.InvalidSettingError, match="invalid type: string \"yes\", expected a boolean"):
         robot.schedule(cycle, periodic="yes")
     with pytest.raises(ValueError, match="auto_gain = -1 must be non-negative"):
         robot.schedule(cycle, auto_gain=-1.0)
-    with pytest.raises(ValueError, match="signal = \"jerk\""):
+    with pytest.raises(ValueError, match="unknown variant `jerk`"):
         robot.schedule(cycle, signal="jerk")
     with pytest.raises(ValueError, match="bisection_iterations = 0 must be in 1..=200"):
         robot.schedule(cycle, method="optimal", bisection_iterations=0)
@@ -439,3 +439,22 @@ def test_septic_time_law_has_continuous_jerk():
     assert jump(s) < 0.2 * jump(q)
     with pytest.raises(ValueError, match="time_law"):
         pmc.adept_cycle(1.0, time_law="cubic")
+
+
+def test_every_schedule_key_of_the_scenario_is_a_keyword(robot):
+    """Python and the scenario's [schedule] table are one settings type: every TOML key (with
+    its default value) is accepted as a keyword, nested [schedule.smooth] as a dict, and the
+    default-valued call gives the default schedule."""
+    table = pmc.Scenario.from_dict(
+        {"trajectory": {"kind": "adept", "frequency": 1.0}, "schedule": {"method": "none"}}
+    ).to_dict()["schedule"]
+    table.pop("max_frequency")  # the scenario's, not the scheduler's
+    assert {"method", "sample_rate", "smooth", "max_speedup", "periodic"} <= set(table)
+    cycle = pmc.adept_cycle(1.0, samples=101)
+    method = table.pop("method")
+    plain = robot.schedule(cycle, method=method)
+    for key, value in table.items():
+        s = robot.schedule(cycle, method=method, **{key: value})
+        np.testing.assert_array_equal(s.torque_after, plain.torque_after, err_msg=key)
+    for key, value in table["smooth"].items():
+        robot.schedule(cycle, method=method, smooth={key: value})

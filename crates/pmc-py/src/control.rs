@@ -11,14 +11,13 @@ use pyo3::types::{PyDict, PyList};
 
 use pmc_ctrl::drive::{j_p as drive_j_p, j_v as drive_j_v};
 use pmc_ctrl::schedule::{Method, ScheduleSettings};
-use pmc_ctrl::sim::{
-    self, ControllerKind, ControllerSettings, SimulationSettings, SimulationSummary, SweepConfig,
-};
+use pmc_ctrl::sim::{self, ControllerSettings, SimulationSettings, SimulationSummary, SweepConfig};
 use pmc_ctrl::{DriveModel, DriveModels, DriveOptions, Normalisation};
 use pmc_kin::AdeptCycle;
 
 use crate::convert::{
-    float_array, rows_property, shape_str, value_error, vector_property, OrInvalid, OrValueError,
+    float_array, json_value, keys_of, rows_property, settings_from_json, shape_str, value_error,
+    vector_property, OrInvalid, OrValueError,
 };
 use crate::dynamics::{dynamics, motors, positive, sample_count, violations_list};
 use crate::robot::Robot;
@@ -438,10 +437,6 @@ impl SimulationResult {
 /// so this caps them near 2 GB; an allocation failure would abort the interpreter, not raise).
 const MAX_RECORDED_PERIODS: f64 = 5.0e6;
 
-fn controller_kind(controller: &str) -> PyResult<ControllerKind> {
-    controller.parse::<ControllerKind>().map_err(value_error)
-}
-
 #[pymethods]
 impl Robot {
     /// The C-drive model ``M psi_dd + D psi_d = tau`` of eq. (10) for one drive.
@@ -571,24 +566,17 @@ impl Robot {
     /// controller : str, default "lqr"
     ///     ``lqr`` (the paper's normalised-variable LQR with the minimum-order observer),
     ///     ``pid`` (independent joint PID, the baseline) or ``feedforward`` (open loop).
-    /// feed_forward : bool, optional
-    ///     Add the inverse-dynamics feed-forward of eq. (17); default True for ``lqr``, False for
-    ///     ``pid``.
-    /// sample_rate : float, default 10000.0
-    ///     Controller rate (Hz).
-    /// cycles : int, default 3
-    ///     Cycles to run; the summary is of the last.
-    /// substeps : int, default 1
-    ///     RK4 steps per control period.
-    /// saturate : bool, default True
-    ///     Clip the applied torque at the motors' peak torque, as a servo drive does; False lets
-    ///     the plant take any torque the controller commands.
-    /// encoder_counts : int, optional
-    ///     Quantise the measured angles to this many counts per turn (default ideal).
-    /// record : bool, default True
-    ///     Keep the time histories.
     /// coulomb : bool, default False
     ///     Coulomb friction at the motors of the plant (and the feed-forward).
+    /// **settings
+    ///     Any key of the scenario's ``[controller]`` table (``sample_rate`` = 10000.0 Hz,
+    ///     ``feed_forward``: default True for ``lqr``, False for ``pid``; ``limb_inertia``,
+    ///     ``lqr``, ``observer``, ``pid`` as dicts of their tables) or of its ``[simulation]``
+    ///     table (``cycles`` = 3, the summary is of the last; ``substeps`` = 1 RK4 step per
+    ///     control period; ``saturate`` = True, clip the applied torque at the motors' peak
+    ///     torque; ``encoder_counts``; ``initial_error`` (rad); ``max_tracking_error`` (rad);
+    ///     ``record`` = True, keep the time histories; ``continuous_feed_forward``), with the
+    ///     same defaults and checks. Unknown keys are errors.
     ///
     /// Returns
     /// -------
@@ -596,45 +584,29 @@ impl Robot {
     ///
     /// Raises
     /// ------
-    /// ValueError
-    ///     Invalid settings, a reference out of reach, or a diverging run (time and state).
-    #[pyo3(signature = (reference, controller = "lqr", feed_forward = None, sample_rate = 10000.0, cycles = 3, substeps = 1, saturate = true, encoder_counts = None, record = true, coulomb = false))]
-    #[allow(clippy::too_many_arguments)]
+    /// InvalidSettingError
+    ///     An unknown key or an invalid setting.
+    /// UnreachablePoseError
+    ///     A reference out of reach.
+    /// SimulationDivergedError
+    ///     A diverging run (time and state).
+    #[pyo3(signature = (reference, controller = "lqr", coulomb = false, **settings))]
     fn simulate(
         &self,
         py: Python<'_>,
         reference: PyRef<'_, CartesianTrajectory>,
         controller: &str,
-        feed_forward: Option<bool>,
-        sample_rate: f64,
-        cycles: usize,
-        substeps: usize,
-        saturate: bool,
-        encoder_counts: Option<u32>,
-        record: bool,
         coulomb: bool,
+        settings: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<SimulationResult> {
-        let kind = controller_kind(controller)?;
+        let (ctrl, settings) = simulation_settings_from(controller, settings)?;
+        let (cycles, sample_rate) = (settings.cycles, ctrl.sample_rate);
         let periods = cycles as f64 * reference.inner().duration() * sample_rate;
-        if record && periods > MAX_RECORDED_PERIODS {
+        if settings.record && periods > MAX_RECORDED_PERIODS {
             return Err(value_error(format!(
                 "{periods:.0} control periods ({cycles} cycles at {sample_rate} Hz) exceed the {MAX_RECORDED_PERIODS:.0} that may be recorded; pass record=False for the summary alone"
             )));
         }
-        let ctrl = ControllerSettings {
-            kind,
-            sample_rate,
-            feed_forward,
-            ..ControllerSettings::default()
-        };
-        let settings = SimulationSettings {
-            cycles,
-            substeps,
-            saturate,
-            encoder_counts,
-            record,
-            ..SimulationSettings::default()
-        };
         let model = dynamics(self, coulomb);
         let params = self.params();
         let traj = reference.inner();
@@ -740,4 +712,45 @@ impl Robot {
         }
         Ok(out)
     }
+}
+
+/// The controller's and the simulation's settings from ``controller`` (the kind) and keyword
+/// arguments with the keys of the scenario's ``[controller]`` and ``[simulation]`` tables, each
+/// routed to its table and read through serde (their defaults, their checks).
+fn simulation_settings_from(
+    controller: &str,
+    kwargs: Option<&Bound<'_, PyDict>>,
+) -> PyResult<(ControllerSettings, SimulationSettings)> {
+    let mut ctrl = serde_json::Map::new();
+    let mut sim = serde_json::Map::new();
+    let ctrl_keys = keys_of::<ControllerSettings>();
+    let sim_keys = keys_of::<SimulationSettings>();
+    if let Some(kwargs) = kwargs {
+        for (key, value) in kwargs.iter() {
+            let key: String = key.extract()?;
+            let v = json_value(&value)?;
+            if key != "kind" && ctrl_keys.contains(&key) {
+                ctrl.insert(key, v);
+            } else if sim_keys.contains(&key) {
+                sim.insert(key, v);
+            } else {
+                return Err(value_error(format!(
+                    "unknown simulation setting `{key}`: expected a key of [controller] ({}) or \
+                     [simulation] ({})",
+                    ctrl_keys
+                        .iter()
+                        .filter(|k| *k != "kind")
+                        .cloned()
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                    sim_keys.join(", ")
+                )));
+            }
+        }
+    }
+    ctrl.insert("kind".into(), controller.into());
+    Ok((
+        settings_from_json("controller settings", ctrl.into())?,
+        settings_from_json("simulation settings", sim.into())?,
+    ))
 }

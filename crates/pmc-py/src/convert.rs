@@ -379,3 +379,51 @@ impl<T, E: Display> OrInvalid<T> for Result<T, E> {
         self.map_err(value_error)
     }
 }
+
+/// A Python object as a JSON value: dicts, lists, tuples, numbers, strings, booleans and None,
+/// with numpy scalars and arrays as numbers and lists (through ``.tolist()``).
+pub fn json_value(obj: &Bound<'_, PyAny>) -> PyResult<serde_json::Value> {
+    let py = obj.py();
+    let default = pyo3::types::PyCFunction::new_closure(
+        py,
+        None,
+        None,
+        |args: &Bound<'_, pyo3::types::PyTuple>, _kwargs| -> PyResult<Py<PyAny>> {
+            let o = args.get_item(0)?;
+            if o.hasattr("tolist")? {
+                Ok(o.call_method0("tolist")?.unbind())
+            } else {
+                Err(pyo3::exceptions::PyTypeError::new_err(format!(
+                    "{} is not a number, string, bool, list or dict",
+                    o.get_type().name()?
+                )))
+            }
+        },
+    )?;
+    let kwargs = PyDict::new(py);
+    kwargs.set_item("default", default)?;
+    let text: String = py
+        .import("json")?
+        .call_method("dumps", (obj,), Some(&kwargs))
+        .map_err(|e| value_error(format!("settings: {e}")))?
+        .extract()?;
+    serde_json::from_str(&text).or_invalid()
+}
+
+/// A settings value (`ScheduleSettings`, `ControllerSettings`, ...) from a JSON object with the
+/// scenario TOML's keys, through serde: the same defaults, unknown keys and wrong types refused
+/// with a message naming `what` and the key.
+pub fn settings_from_json<T: serde::de::DeserializeOwned>(
+    what: &str,
+    value: serde_json::Value,
+) -> PyResult<T> {
+    serde_json::from_value(value).map_err(|e| value_error(format!("{what}: {e}")))
+}
+
+/// The top-level keys of a settings type (those of its serialised default).
+pub fn keys_of<T: serde::Serialize + Default>() -> Vec<String> {
+    match serde_json::to_value(T::default()) {
+        Ok(serde_json::Value::Object(m)) => m.keys().cloned().collect(),
+        _ => Vec::new(),
+    }
+}

@@ -6,18 +6,18 @@
 use numpy::ndarray::ArrayD;
 use numpy::prelude::*;
 use numpy::{PyArray1, PyArrayDyn, PyUntypedArray};
-use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyTuple};
 
 use pmc_ctrl::schedule::peaks;
-use pmc_ctrl::schedule::{self as sched, CriticalPoint, Effort, Method, ScheduleSettings, Signal};
+use pmc_ctrl::schedule::smooth::SmoothSettings;
+use pmc_ctrl::schedule::{self as sched, CriticalPoint, Effort, ScheduleSettings};
 use pmc_kin::timescale::{self, GaussianRegion};
 use pmc_kin::AdeptCycle;
 
 use crate::convert::{
-    extract_vector, float_array, rows_property, shape_str, value_error, vector_property, OrInvalid,
-    OrValueError,
+    extract_vector, float_array, json_value, keys_of, rows_property, settings_from_json, shape_str,
+    value_error, vector_property, OrInvalid, OrValueError,
 };
 use crate::dynamics::{dynamics, motors, positive, sample_count};
 use crate::robot::Robot;
@@ -463,64 +463,40 @@ pub fn critical_points<'py>(
     critical_list(py, &sched::critical_points(&t, &c, fraction))
 }
 
-/// Settings of the scheduler from a method name and keyword arguments (the fields of
-/// `pmc_ctrl::schedule::ScheduleSettings`).
+/// The scheduler's settings from ``method`` and keyword arguments with the keys of the scenario's
+/// ``[schedule]`` table (``ScheduleSettings`` through serde: its defaults, its checks). The keys
+/// of ``[schedule.smooth]`` may be given flat too (``knots=400``) or as ``smooth={...}``;
+/// ``table1`` also takes the region objects of :func:`table1_regions`.
 fn settings_from(method: &str, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<ScheduleSettings> {
-    let mut s = ScheduleSettings {
-        method: method.parse::<Method>().map_err(value_error)?,
-        ..ScheduleSettings::default()
-    };
-    let Some(kwargs) = kwargs else { return Ok(s) };
-    for (key, value) in kwargs.iter() {
-        let key: String = key.extract()?;
-        let wrong = |kind: &str| {
-            PyTypeError::new_err(format!(
-                "{key}: expected {kind}, got {}",
-                value
-                    .get_type()
-                    .name()
-                    .map(|n| n.to_string())
-                    .unwrap_or_default()
-            ))
-        };
-        match key.as_str() {
-            "periodic" => s.periodic = value.extract().map_err(|_| wrong("a bool"))?,
-            "signal" => {
-                let v: String = value.extract().map_err(|_| wrong("a str"))?;
-                s.signal = match v.as_str() {
-                    "torque" => Signal::Torque,
-                    "acceleration" => Signal::Acceleration,
-                    _ => return Err(value_error(format!("signal = {v:?} (expected \"torque\" or \"acceleration\")"))),
+    let mut table = serde_json::Map::new();
+    let mut smooth = serde_json::Map::new();
+    let own = keys_of::<ScheduleSettings>();
+    let smooth_keys = keys_of::<SmoothSettings>();
+    if let Some(kwargs) = kwargs {
+        for (key, value) in kwargs.iter() {
+            let key: String = key.extract()?;
+            let v = if key == "table1" && !value.is_none() {
+                let r = regions_from_py(&value)?;
+                serde_json::json!(r.iter().map(|r| [r.t_i, r.a_i, r.b_i]).collect::<Vec<_>>())
+            } else {
+                json_value(&value)?
+            };
+            match v {
+                serde_json::Value::Object(m) if key == "smooth" => smooth.extend(m),
+                v if !own.contains(&key) && smooth_keys.contains(&key) => {
+                    smooth.insert(key, v);
                 }
-            }
-            "auto_gain" => s.auto_gain = value.extract().map_err(|_| wrong("a float"))?,
-            "auto_width" => s.auto_width = value.extract().map_err(|_| wrong("a float"))?,
-            "critical_fraction" => s.critical_fraction = value.extract().map_err(|_| wrong("a float"))?,
-            "max_iterations" => s.max_iterations = value.extract().map_err(|_| wrong("a non-negative int"))?,
-            "bisection_iterations" => s.bisection_iterations = value.extract().map_err(|_| wrong("a non-negative int"))?,
-            "max_speedup" => s.max_speedup = value.extract().map_err(|_| wrong("a float"))?,
-            "sample_rate" => s.sample_rate = value.extract().map_err(|_| wrong("a float"))?,
-            "torque_rate_limit" => s.smooth.torque_rate_limit = value.extract().map_err(|_| wrong("a float or None"))?,
-            "jerk_limit" => s.smooth.jerk_limit = value.extract().map_err(|_| wrong("a float or None"))?,
-            "knots" => s.smooth.knots = value.extract().map_err(|_| wrong("a positive int"))?,
-            "collocation" => s.smooth.collocation = value.extract().map_err(|_| wrong("a positive int"))?,
-            "speed_limit" => s.smooth.speed_limit = value.extract().map_err(|_| wrong("a bool"))?,
-            "table1" => {
-                if value.is_none() {
-                    s.table1 = None;
-                } else {
-                    let r = regions_from_py(&value)?;
-                    s.table1 = Some(r.iter().map(|r| [r.t_i, r.a_i, r.b_i]).collect());
+                v => {
+                    table.insert(key, v);
                 }
-            }
-            _ => {
-                return Err(PyTypeError::new_err(format!(
-                    "unknown schedule setting `{key}` (expected periodic, signal, auto_gain, auto_width, critical_fraction, max_iterations, bisection_iterations, max_speedup, sample_rate, table1, torque_rate_limit, jerk_limit, knots, collocation or speed_limit)"
-                )))
             }
         }
     }
-    Ok(s)
+    table.insert("method".into(), method.into());
+    if !smooth.is_empty() {
+        table.insert("smooth".into(), smooth.into());
+    }
+    settings_from_json("schedule settings", table.into())
 }
 
 /// An `Effort` as a dict.
