@@ -12,9 +12,12 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-FIGURES = ["fig1.png", "fig3.png", "fig4.png", "fig5.png", "fig8.png", "fig9.png", "table1.png"]
+import pmc
+
+FIGURES = ["fig1.png", "fig3.png", "fig4.png", "fig5.png", "fig8.png", "fig9.png", "table1.png", "fig_rate_tradeoff.png"]
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
@@ -70,3 +73,59 @@ def test_paper_bad_robot_file_fails_with_one_line(tmp_path):
     )
     assert proc.returncode == 1
     assert proc.stderr.startswith("error: ") and "bad.toml" in proc.stderr
+
+
+def test_rate_tradeoff_of_smooth_is_physical(paper_run, robot):
+    """The trade-off behind the default torque-rate bound of ``smooth``, as the report and the
+    figure show it: a tighter bound never lowers the peak torque, every bound is met as run, the
+    tightest costs peak torque, and without a bound ``smooth`` reaches the optimal bound."""
+    out, proc, _ = paper_run
+    assert proc.returncode == 0, proc.stderr
+    tradeoffs = json.loads(proc.stdout)["rate_tradeoff"]
+    assert [t["frequency"] for t in tradeoffs] == [1.0, 3.0]
+    report = (out / "report.md").read_text()
+    for t in tradeoffs:
+        f, points, unscheduled, optimal = t["frequency"], t["points"], t["unscheduled"], t["optimal"]
+        assert all("failed" not in p for p in points), points
+        bounds = [p["bound"] for p in points]
+        # At least four finite bounds besides the default, growing; no bound last.
+        assert len(bounds) >= 6 and bounds[-1] is None and None not in bounds[:-1], bounds
+        assert bounds[:-1] == sorted(bounds[:-1])
+        defaults = [p for p in points if p["default"]]
+        assert len(defaults) == 1
+        assert defaults[0]["bound"] == pytest.approx(pmc.DEFAULT_RELATIVE_TORQUE_RATE * unscheduled["torque_rate"], rel=1e-12)
+        peaks = [p["peak_ratio"] for p in points]
+        # Non-increasing as R grows (0.2 %: the motion as run against the program's grid).
+        for (a, pa), (b, pb) in zip(zip(bounds, peaks), zip(bounds[1:], peaks[1:])):
+            assert pb <= pa * (1 + 2e-3), f"{f} Hz: peak {pb} at R {b} above {pa} at R {a}"
+        # Every bound met as run, within 2 %.
+        for p in points[:-1]:
+            assert p["torque_rate"] <= 1.02 * p["bound"], (f, p)
+        # Not a flat curve: the tightest bound binds and costs peak torque, every smooth schedule
+        # still beats the unscheduled cycle.
+        assert points[0]["torque_rate"] < 0.2 * points[-1]["torque_rate"], (f, points)
+        assert peaks[0] > 1.05 * peaks[-1], (f, peaks)
+        assert max(peaks) < unscheduled["peak_ratio"]
+        # Unbounded: within 1 % of the optimal bound lambda*, and not below it by more than 1 %
+        # (lambda* is a lower bound up to its grid).
+        lam = optimal["bound"]
+        assert lam is not None and 0.99 * lam <= peaks[-1] <= 1.01 * lam, (f, peaks[-1], lam)
+        # Closed-loop errors are measured numbers, positive and small, and the report tabulates
+        # every point.
+        for p in points + [unscheduled, optimal]:
+            assert 0 < p["error_mm"] < 0.1, (f, p)
+        assert f"### {f:g} Hz" in report
+        for p in points:
+            if p["bound"] is not None:
+                assert f"| {p['bound']:.1f} | {p['relative']:.2f} | {100 * p['peak_ratio']:.3f} |" in report, (f, p)
+
+    # Independently of the schedule's own effort figures: the tightest bound at 1 Hz, solved
+    # again here, has a torque rate (finite differences of the torque as run) within its bound and
+    # the peak the report states.
+    t = tradeoffs[0]
+    tight = t["points"][0]
+    s = robot.schedule(pmc.adept_cycle(1.0, samples=1001), method="smooth", torque_rate_limit=tight["bound"])
+    tau, time_ = s.torque_after, s.t_after
+    rate = np.abs(np.diff(tau, axis=0) / np.diff(time_)[:, None]).max()
+    assert rate <= 1.02 * tight["bound"], (rate, tight["bound"])
+    assert np.abs(tau).max() / robot.motor_peak_torque == pytest.approx(tight["peak_ratio"], rel=1e-9)

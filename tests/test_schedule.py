@@ -427,6 +427,17 @@ def test_smooth_holds_as_run_and_its_motion_is_exact(robot):
     assert np.abs(run.tau_ff).max() == pytest.approx(s.effort_after["peak_torque"].max(), rel=1e-2)
     with pytest.raises(ValueError, match="torque_rate_limit"):
         robot.schedule(cycle, method="smooth", torque_rate_limit=-1.0)
+    # The default bound is the `relative_torque_rate_limit` setting: set explicitly to its
+    # default, the same schedule; None, no bound (a far higher torque rate).
+    assert pmc.DEFAULT_RELATIVE_TORQUE_RATE == 2.0
+    same = robot.schedule(cycle, method="smooth", relative_torque_rate_limit=pmc.DEFAULT_RELATIVE_TORQUE_RATE)
+    assert same.effort_after["peak_torque_ratio"] == s.effort_after["peak_torque_ratio"]
+    free = robot.schedule(cycle, method="smooth", relative_torque_rate_limit=None)
+    assert free.effort_after["peak_torque_rate"].max() > 5 * rate
+    with pytest.raises(ValueError, match="relative_torque_rate_limit"):
+        robot.schedule(cycle, method="smooth", relative_torque_rate_limit=0.0)
+    with pytest.raises(TypeError, match="relative_torque_rate_limit: expected a float or None"):
+        robot.schedule(cycle, method="smooth", relative_torque_rate_limit="2")
 
 
 def test_septic_time_law_has_continuous_jerk():

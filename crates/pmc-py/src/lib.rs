@@ -30,6 +30,12 @@ pub mod trajectory;
 #[pymodule]
 fn _pmc(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    // The default torque-rate bound of `smooth`, a multiple of the unscheduled cycle's peak
+    // torque rate (`relative_torque_rate_limit`).
+    m.add(
+        "DEFAULT_RELATIVE_TORQUE_RATE",
+        pmc_ctrl::schedule::smooth::DEFAULT_RELATIVE_TORQUE_RATE,
+    )?;
     m.add_class::<robot::Robot>()?;
     m.add_class::<trajectory::CartesianTrajectory>()?;
     m.add_class::<trajectory::JointTrajectory>()?;

@@ -501,6 +501,9 @@ fn settings_from(method: &str, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<S
             "max_speedup" => s.max_speedup = value.extract().map_err(|_| wrong("a float"))?,
             "sample_rate" => s.sample_rate = value.extract().map_err(|_| wrong("a float"))?,
             "torque_rate_limit" => s.smooth.torque_rate_limit = value.extract().map_err(|_| wrong("a float or None"))?,
+            "relative_torque_rate_limit" => {
+                s.smooth.relative_torque_rate_limit = value.extract().map_err(|_| wrong("a float or None"))?
+            }
             "jerk_limit" => s.smooth.jerk_limit = value.extract().map_err(|_| wrong("a float or None"))?,
             "knots" => s.smooth.knots = value.extract().map_err(|_| wrong("a positive int"))?,
             "collocation" => s.smooth.collocation = value.extract().map_err(|_| wrong("a positive int"))?,
@@ -515,7 +518,7 @@ fn settings_from(method: &str, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<S
             }
             _ => {
                 return Err(PyTypeError::new_err(format!(
-                    "unknown schedule setting `{key}` (expected periodic, signal, auto_gain, auto_width, critical_fraction, max_iterations, bisection_iterations, max_speedup, sample_rate, table1, torque_rate_limit, jerk_limit, knots, collocation or speed_limit)"
+                    "unknown schedule setting `{key}` (expected periodic, signal, auto_gain, auto_width, critical_fraction, max_iterations, bisection_iterations, max_speedup, sample_rate, table1, torque_rate_limit, relative_torque_rate_limit, jerk_limit, knots, collocation or speed_limit)"
                 )))
             }
         }
@@ -727,14 +730,19 @@ impl Robot {
     /// method : str, default "auto"
     ///     ``none``; ``table1`` (the paper's Table 1); ``auto`` (regions from the critical
     ///     points); ``optimized`` (the regions optimised by Nelder-Mead from ``auto``);
-    ///     ``optimal`` (the lowest peak torque of any monotone re-timing, TOPP-RA on the samples).
+    ///     ``optimal`` (the lowest peak torque of any monotone re-timing, TOPP-RA on the samples);
+    ///     ``smooth`` (the lowest peak torque of a C2 re-timing, torque rate bounded).
     /// coulomb : bool, default False
     ///     Include Coulomb friction at the motors.
     /// **settings
     ///     Fields of ``pmc_ctrl::schedule::ScheduleSettings``: ``periodic`` (bool, True),
     ///     ``signal`` (``"torque"`` or ``"acceleration"``), ``auto_gain`` (1.5), ``auto_width``
     ///     (1.5), ``critical_fraction`` (0.8), ``max_iterations`` (400), ``bisection_iterations``
-    ///     (40), ``table1`` (list of ``(t_i/T, A_i, B_i/T)``, default the paper's).
+    ///     (40), ``table1`` (list of ``(t_i/T, A_i, B_i/T)``, default the paper's); for
+    ///     ``smooth``: ``torque_rate_limit`` (N m/s, None), ``relative_torque_rate_limit`` (2.0:
+    ///     when neither ``torque_rate_limit`` nor ``jerk_limit`` is set, the bound is this multiple
+    ///     of the unscheduled cycle's peak torque rate; None for no rate bound), ``jerk_limit``
+    ///     (rad/s^3, None), ``knots`` (200), ``collocation`` (2), ``speed_limit`` (True).
     ///
     /// Returns
     /// -------

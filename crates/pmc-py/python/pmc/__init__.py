@@ -24,6 +24,8 @@ find_peaks, peak_width_at, critical_points
     Peaks of sampled curves (scipy semantics) and the critical points of the motor curves.
 Schedule
     The result of ``Robot.schedule``: velocity scheduling at fixed cycle time.
+DEFAULT_RELATIVE_TORQUE_RATE
+    The default torque-rate bound of the ``smooth`` schedule, relative to the unscheduled cycle's.
 care, lqr, j_p, j_v
     The Riccati solver, the LQR (python-control's convention) and the normalisation of eq. (7-8).
 SimulationResult
@@ -36,11 +38,12 @@ control (``drive_model``, ``state_space``, ``drive_state_space``, ``simulate``, 
 Every error raised by the Rust core is a ``ValueError`` carrying its message.
 """
 
-from ._pmc import CartesianTrajectory, JointTrajectory, Robot, __version__, adept_cycle
+from ._pmc import DEFAULT_RELATIVE_TORQUE_RATE, CartesianTrajectory, JointTrajectory, Robot, __version__, adept_cycle
 from ._pmc import Schedule, TimeScaling, critical_points, find_peaks, peak_width_at, table1_regions
 from ._pmc import SimulationResult, care, j_p, j_v, lqr
 
 __all__ = [
+    "DEFAULT_RELATIVE_TORQUE_RATE",
     "CartesianTrajectory",
     "JointTrajectory",
     "Robot",

@@ -7,6 +7,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __version__: str
+#: Default torque-rate bound of ``smooth``: this multiple of the unscheduled cycle's peak torque
+#: rate (the ``relative_torque_rate_limit`` setting of ``Robot.schedule``).
+DEFAULT_RELATIVE_TORQUE_RATE: float
 
 _F64 = NDArray[np.float64]
 _C128 = NDArray[np.complex128]

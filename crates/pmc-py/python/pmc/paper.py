@@ -10,8 +10,9 @@ Usage::
     python -m pmc.paper --out DIR [--robot FILE] [--quick]
 
 writes ``fig1.png``, ``fig3.png``, ``fig4.png``, ``fig5.png``, ``fig8.png``, ``fig9.png``,
-``table1.png`` and ``report.md`` (every number beside the paper's) into ``DIR``. Needs
-matplotlib (``pip install pmc[paper]``).
+``table1.png`` and ``report.md`` (every number beside the paper's) into ``DIR``, and
+``fig_rate_tradeoff.png``, pmc's own: the measured trade-off behind the default torque-rate bound
+of the ``smooth`` schedule. Needs matplotlib (``pip install pmc[paper]``).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import json
 import os
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -32,6 +34,11 @@ TABLE1 = [(0.15, 0.5, 0.15), (0.31, 0.3, 0.12), (0.69, 0.3, 0.12), (0.85, 0.5, 0
 PAPER_ACCELERATION_CUT = 0.35
 PAPER_TORQUE_CUT = 0.30
 MOTORS = ["1L", "1R", "2L", "2R"]
+#: The trade-off of ``smooth``: the Adept cycle at these frequencies (Hz), torque-rate bounds at
+#: these multiples of the unscheduled cycle's peak torque rate, besides the default bound
+#: (``pmc.DEFAULT_RELATIVE_TORQUE_RATE`` of them) and no bound.
+TRADEOFF_FREQUENCIES = [1.0, 3.0]
+TRADEOFF_MULTIPLES = [1.0, 1.5, 5.0, 20.0]
 
 
 def _plt():
@@ -207,11 +214,241 @@ def figure9(robot, out, plt, cycles):
     return {"errors": errors, "fast": fast, "fast_rate": 4 * rate, "torque_rate_rms": torque_rate}
 
 
+def rate_tradeoff(robot, frequencies, cycles, reuse=None):
+    """The trade-off behind the default torque-rate bound of ``smooth``: at every frequency, the
+    smooth schedule under a range of bounds R (N m/s), the default one and none; of each, the
+    worst motor's peak torque and its torque rate as run (10 kHz), and the closed-loop tracking
+    error of the LQR (10 kHz, saturation on, the last of ``cycles`` cycles). ``reuse``: schedules
+    already computed, ``{(frequency, "optimal" | "smooth"): Schedule}`` (``smooth``: the default
+    bound). The schedules and runs go in parallel over the cores (the Rust core releases the GIL)."""
+    reuse = dict(reuse or {})
+
+    def run(s):
+        result = {"peak_ratio": float(s.effort_after["peak_torque_ratio"]), "torque_rate": float(max(s.effort_after["peak_torque_rate"]))}
+        try:
+            summary = robot.simulate(s.trajectory, cycles=cycles, record=False).summary
+        except ValueError as e:  # a run that cannot follow (saturated, diverging): no error figure
+            return dict(result, error_mm=np.nan, error_rms_mm=np.nan, violations=[f"run failed: {str(e).split(' (')[0]}"])
+        return dict(
+            result,
+            error_mm=float(summary["tracking_error"]["position_max_mm"]),
+            error_rms_mm=float(summary["tracking_error"]["position_rms_mm"]),
+            violations=sorted({v["limit"] for v in summary["violations"]}),
+        )
+
+    def job(frequency, cycle, method, settings):
+        t0 = time.perf_counter()
+        try:
+            s = reuse.get((frequency, method)) if settings is None else None
+            s = s or robot.schedule(cycle, method=method, **(settings or {}))
+        except ValueError as e:
+            return {"failed": str(e), "seconds": time.perf_counter() - t0}, None
+        result = run(s)
+        result["seconds"] = time.perf_counter() - t0
+        return result, s
+
+    t0 = time.perf_counter()
+    results, jobs = [], []
+    for f in frequencies:
+        cycle = pmc.adept_cycle(f, samples=1001)
+        none = reuse.setdefault((f, "none"), robot.schedule(cycle, method="none"))
+        rate = float(max(none.effort_before["peak_torque_rate"]))
+        default = pmc.DEFAULT_RELATIVE_TORQUE_RATE * rate
+        cases = [("none", None, None, None), ("optimal", None, None, None), ("smooth", default, True, None)]
+        cases += [("smooth", k * rate, False, {"torque_rate_limit": k * rate}) for k in TRADEOFF_MULTIPLES]
+        cases.append(("smooth", None, False, {"relative_torque_rate_limit": None}))
+        results.append({"frequency": f, "unscheduled_rate": rate, "default_bound": default, "cases": cases})
+        jobs += [(f, cycle, method, settings) for method, _, _, settings in cases]
+    with ThreadPoolExecutor(max_workers=max(1, min(len(jobs), os.cpu_count() or 1))) as pool:
+        done = iter(list(pool.map(lambda j: job(*j), jobs)))
+    for r in results:
+        points = []
+        for method, bound, is_default, _ in r.pop("cases"):
+            measured, s = next(done)
+            if method == "none":
+                r["unscheduled"] = measured
+            elif method == "optimal":
+                r["optimal"] = dict(measured, bound=s.optimal_bound if s else None)
+            else:
+                points.append(dict(measured, bound=bound, default=is_default, relative=None if bound is None else bound / r["unscheduled_rate"]))
+        # Growing bound; no bound last.
+        points.sort(key=lambda p: np.inf if p["bound"] is None else p["bound"])
+        r["points"] = points
+    return results, time.perf_counter() - t0
+
+
+def figure_rate_tradeoff(robot, out, plt, tradeoffs, cycles):
+    """Peak torque (top) and LQR tracking error (bottom) of ``smooth`` against its torque-rate
+    bound R, one column per frequency; no bound drawn at the right, beyond the largest R."""
+    n = len(tradeoffs)
+    fig, axes = plt.subplots(2, n, figsize=(5.2 * n, 6.8), sharex="col", squeeze=False)
+    multiple = pmc.DEFAULT_RELATIVE_TORQUE_RATE
+    for j, tr in enumerate(tradeoffs):
+        ok = [p for p in tr["points"] if "failed" not in p]
+        finite = [p for p in ok if p["bound"] is not None]
+        free = next((p for p in ok if p["bound"] is None), None)
+        bounds = [p["bound"] for p in finite]
+        x_free = 4.0 * max(bounds) if bounds else 1.0
+        for row, key, scale in [(0, "peak_ratio", 100.0), (1, "error_mm", 1.0)]:
+            a = axes[row][j]
+            a.plot(bounds, [scale * p[key] for p in finite], "b-o", ms=4, lw=1.2, label="smooth, bound R")
+            if free is not None:
+                if finite:
+                    a.plot([bounds[-1], x_free], [scale * finite[-1][key], scale * free[key]], "b:", lw=1)
+                a.plot([x_free], [scale * free[key]], "bs", ms=6, label="smooth, no bound (drawn at right)")
+                below = row == 1  # the error panel: the square sits at the top of its range
+                a.annotate(
+                    "no bound",
+                    (x_free, scale * free[key]),
+                    textcoords="offset points",
+                    xytext=(0, -9 if below else 8),
+                    ha="center",
+                    va="top" if below else "bottom",
+                    fontsize=7,
+                    color="b",
+                )
+            for p in finite:
+                if p["default"]:
+                    a.plot([p["bound"]], [scale * p[key]], "r*", ms=11, zorder=5, label="smooth, default bound")
+            a.axvline(tr["default_bound"], color="r", lw=0.9, ls="-.", label=f"default ({multiple:g}x unscheduled)")
+            if np.isfinite(tr["unscheduled"][key]):
+                a.axhline(scale * tr["unscheduled"][key], color="0.45", lw=1, ls=":", label="unscheduled")
+            a.set_xscale("log")
+            a.margins(y=0.1)
+            a.grid(True, which="both", color="0.9", lw=0.5)
+        top, bottom = axes[0][j], axes[1][j]
+        if tr["optimal"].get("bound") is not None:
+            top.axhline(100.0 * tr["optimal"]["bound"], color="k", lw=1, ls="--", label="optimal bound lambda*")
+        rate = tr["unscheduled_rate"]
+        sec = top.secondary_xaxis("top", functions=(lambda x, r=rate: x / r, lambda x, r=rate: x * r))
+        ticks = sorted({p["relative"] for p in finite})
+        sec.set_xticks(ticks, labels=[f"{k:g}" for k in ticks], fontsize=8)
+        sec.xaxis.set_minor_locator(plt.NullLocator())
+        sec.set_xlabel("R / unscheduled peak torque rate", fontsize=8)
+        top.set_title(f"Adept cycle at {tr['frequency']:g} Hz (unscheduled torque rate {rate:.1f} N m/s)", fontsize=9)
+        bottom.set_xlabel("torque-rate bound R (N m/s)")
+        if j == 0:
+            top.set_ylabel("worst motor's peak torque\n(% of motor peak)")
+            bottom.set_ylabel("LQR max gripper position\nerror (mm)")
+    handles, labels = {}, []
+    for a in (axes[0][0], axes[1][0]):
+        for h, label in zip(*a.get_legend_handles_labels()):
+            if label not in handles:
+                handles[label] = h
+                labels.append(label)
+    fig.suptitle(
+        f"smooth schedule: peak torque as run (10 kHz) and LQR tracking error (10 kHz, saturation on, last of {cycles} cycles)",
+        fontsize=9,
+    )
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
+    fig.legend([handles[label] for label in labels], labels, loc="lower center", ncol=4, fontsize=7.5, bbox_to_anchor=(0.5, 0.0))
+    _save(fig, out, "fig_rate_tradeoff.png")
+    plt.close(fig)
+
+
+def _tradeoff_lines(tradeoffs, seconds, cycles):
+    multiple = pmc.DEFAULT_RELATIVE_TORQUE_RATE
+    lines = [
+        "## The torque-rate bound of `smooth` (fig_rate_tradeoff.png)",
+        "",
+        f"pmc's own figure, not the paper's: the `smooth` schedule (same cycle time) under torque-rate bounds R, the default "
+        f"(`relative_torque_rate_limit` = {multiple:g}: {multiple:g} times the unscheduled cycle's peak torque rate) and none. "
+        "Peak torque and torque rate of the worst motor as run (10 kHz); LQR tracking error of the gripper at 10 kHz, "
+        f"saturation on, the last of {cycles} cycles. Computed in {seconds:.1f} s.",
+        "",
+    ]
+    for tr in tradeoffs:
+        f, un, opt = tr["frequency"], tr["unscheduled"], tr["optimal"]
+        lam = opt.get("bound")
+        lines += [
+            f"### {f:g} Hz",
+            "",
+            "| schedule | R (N m/s) | R / unscheduled rate | peak torque (% of motor peak) | peak / lambda* | torque rate as run (N m/s) | "
+            "LQR max error (mm) | LQR RMS error (mm) | limits exceeded |",
+            "|---|---|---|---|---|---|---|---|---|",
+        ]
+
+        def row(name, bound, relative, m):
+            if "failed" in m:
+                return f"| {name} | {bound} | {relative} | failed: {m['failed']} | | | | | |"
+            ratio = f"{m['peak_ratio'] / lam:.4f}" if lam else "-"
+            return (
+                f"| {name} | {bound} | {relative} | {100 * m['peak_ratio']:.3f} | {ratio} | {m['torque_rate']:.1f} | "
+                f"{m['error_mm']:.5f} | {m['error_rms_mm']:.5f} | {', '.join(m['violations']) or 'none'} |"
+            )
+
+        lines.append(row("unscheduled", "-", "-", un))
+        for p in tr["points"]:
+            if p["bound"] is None:
+                lines.append(row("smooth, no bound", "none", "-", p))
+            else:
+                name = "**smooth, default**" if p["default"] else "smooth"
+                lines.append(row(name, f"{p['bound']:.1f}", f"{p['relative']:.2f}", p))
+        lines.append(row("optimal (lambda* = " + (f"{100 * lam:.3f} %)" if lam else "-)"), "-", "-", opt))
+        lines.append("")
+        ok = [p for p in tr["points"] if "failed" not in p]
+        default = next((p for p in ok if p["default"]), None)
+        free = next((p for p in ok if p["bound"] is None), None)
+        if default and free:
+
+            def removed(key):
+                # Share of the no-bound schedule's excess over the unscheduled cycle that the default removes.
+                excess = free[key] - un[key]
+                return 100 * (free[key] - default[key]) / excess if excess > 0 else float("nan")
+
+            tight = min((p for p in ok if p["bound"] is not None), key=lambda p: p["bound"])
+            lines += [
+                f"At {f:g} Hz the default bound, R = {default['bound']:.1f} N m/s, costs "
+                f"{100 * (default['peak_ratio'] / free['peak_ratio'] - 1):.1f} % more peak torque than no bound "
+                f"({100 * default['peak_ratio']:.3f} against {100 * free['peak_ratio']:.3f} % of the motor peak; unscheduled "
+                f"{100 * un['peak_ratio']:.3f} %). It removes {removed('torque_rate'):.0f} % of the no-bound schedule's excess "
+                f"torque rate over the unscheduled cycle's ({free['torque_rate']:.1f} -> {default['torque_rate']:.1f} N m/s, "
+                f"unscheduled {un['torque_rate']:.1f}) and "
+                + (
+                    f"{removed('error_mm'):.0f} % of its excess LQR error ({free['error_mm']:.5f} -> {default['error_mm']:.5f} mm, "
+                    f"unscheduled {un['error_mm']:.5f}). "
+                    if np.isfinite(un["error_mm"])
+                    else f"lowers the LQR's maximum error from {free['error_mm']:.5f} to {default['error_mm']:.5f} mm "
+                    "(the unscheduled run cannot follow). "
+                )
+                + f"The tightest bound here, R = {tight['bound']:.1f} N m/s ({tight['relative']:g} x unscheduled), costs "
+                f"{100 * (tight['peak_ratio'] / free['peak_ratio'] - 1):.1f} % more peak torque than no bound.",
+                "",
+            ]
+        runs = [un] + ok + ([opt] if "failed" not in opt else [])
+        common = set.intersection(*(set(m["violations"]) for m in runs))
+        if common:
+            lines += [
+                f"Every run at {f:g} Hz, unscheduled included, exceeds the {', '.join(sorted(common))} rating: a limit none of these "
+                "re-timings removes.",
+                "",
+            ]
+    # Does the error follow the torque rate as run? Smooth schedules sorted by their rate.
+    follows = []
+    for tr in tradeoffs:
+        ok = sorted((p for p in tr["points"] if "failed" not in p), key=lambda p: p["torque_rate"])
+        follows.append(all(b["error_mm"] >= 0.99 * a["error_mm"] for a, b in zip(ok, ok[1:])))
+    lines += [
+        "Ordered by their torque rate as run, the smooth schedules' LQR errors "
+        + (
+            "grow with it at every frequency (to 1 %): with the feed-forward of eq. (17) the error follows the rate of "
+            "change of the feed-forward torque (see Fig. 9), not its peak, and a tighter bound trades peak torque for "
+            "tracking."
+            if all(follows)
+            else "do not grow with it at every frequency: "
+            + ", ".join(f"{tr['frequency']:g} Hz {'yes' if y else 'no'}" for tr, y in zip(tradeoffs, follows))
+            + "."
+        ),
+        "",
+    ]
+    return lines
+
+
 def _agree(ok):
     return "agrees" if ok else "differs"
 
 
-def report(out, robot, fig1, fig3, schedules, rows, curves, sweep_time, fig9):
+def report(out, robot, fig1, fig3, schedules, rows, curves, sweep_time, fig9, tradeoff_lines=()):
     lines = ["# The paper, reproduced by pmc", ""]
     lines += [
         f"Robot: `{robot.name}` (pmc's default parameters; the paper's are unpublished). "
@@ -310,7 +547,9 @@ def report(out, robot, fig1, fig3, schedules, rows, curves, sweep_time, fig9):
         "",
         "The PID is the standard decentralised servo loop (no feed-forward, triple pole at 30 Hz); the LQR uses eq. (17) with the "
         "feed-forward and the minimum-order observer. Both are pmc's choices where the paper gives no gains.",
+        "",
     ]
+    lines += tradeoff_lines
     path = os.path.join(out, "report.md")
     with open(path + ".tmp", "w") as f:
         f.write("\n".join(lines) + "\n")
@@ -334,8 +573,19 @@ def run(out, robot=None, quick=False):
     cycles = 2 if quick else 3
     curves, sweep_time = figure8(robot, out, plt, frequencies, cycles)
     fig9 = figure9(robot, out, plt, cycles)
-    path = report(out, robot, fig1, fig3, schedules, rows, curves, sweep_time, fig9)
-    return {"report": path, "sweep_seconds": sweep_time, "fig9": fig9, "cuts": {m: s.peak_torque_reduction for m, s in schedules.items()}}
+    reuse = {(1.0, m): schedules[m] for m in ("optimal", "smooth")}
+    tradeoffs, tradeoff_time = rate_tradeoff(robot, TRADEOFF_FREQUENCIES, cycles, reuse)
+    figure_rate_tradeoff(robot, out, plt, tradeoffs, cycles)
+    lines = _tradeoff_lines(tradeoffs, tradeoff_time, cycles)
+    path = report(out, robot, fig1, fig3, schedules, rows, curves, sweep_time, fig9, lines)
+    return {
+        "report": path,
+        "sweep_seconds": sweep_time,
+        "fig9": fig9,
+        "cuts": {m: s.peak_torque_reduction for m, s in schedules.items()},
+        "rate_tradeoff": tradeoffs,
+        "rate_tradeoff_seconds": tradeoff_time,
+    }
 
 
 def main(argv=None):
