@@ -209,3 +209,49 @@ def test_pickle_scenario(repo_root):
     s = pmc.Scenario.from_toml(repo_root / "examples" / "simulate.toml")
     assert pickle.loads(pickle.dumps(s)) == s
     assert copy.deepcopy(s) == s
+
+
+def _assert_same(a, b, where="") -> None:
+    """Exact equality of nested dicts, lists and arrays."""
+    if isinstance(a, dict):
+        assert a.keys() == b.keys(), where
+        for k in a:
+            _assert_same(a[k], b[k], f"{where}.{k}")
+    elif isinstance(a, (list, tuple, np.ndarray)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b), err_msg=where)
+    else:
+        assert a == b, where
+
+
+@pytest.mark.parametrize("method", ["auto", "optimal", "smooth"])
+def test_pickle_schedule_is_exact(robot, method):
+    """Each kind of re-timing (Gaussian, speed profile, spline) survives pickling bit for bit,
+    arrays and the continuous motion alike."""
+    s = robot.schedule(pmc.adept_cycle(1.0, samples=201), method=method, knots=32, sample_rate=2000.0)
+    again = pickle.loads(pickle.dumps(s))
+    for name in ["t_after", "torque_after", "c_t", "t_original", "psi_dd_before"]:
+        np.testing.assert_array_equal(getattr(again, name), getattr(s, name), err_msg=name)
+    _assert_same(again.effort_after, s.effort_after)
+    for t in [0.0, 0.123456, 0.5, 0.999]:
+        for a, b in zip(again.at(t), s.at(t)):
+            np.testing.assert_array_equal(a, b)
+    assert copy.deepcopy(s).peak_torque_reduction == s.peak_torque_reduction
+
+
+def test_pickle_simulation_result_is_exact(robot):
+    r = robot.simulate(pmc.adept_cycle(2.0, samples=201), controller="lqr", cycles=1, sample_rate=2000.0)
+    again = pickle.loads(pickle.dumps(r))
+    for name in ["t", "psi", "tau", "tau_ff"]:
+        np.testing.assert_array_equal(getattr(again, name), getattr(r, name), err_msg=name)
+    _assert_same(again.summary, r.summary)
+
+
+def test_pickled_state_is_validated():
+    """A tampered state is refused with a message, not accepted into an invalid trajectory."""
+    traj = pmc.adept_cycle(1.0, samples=11)
+    s = pmc.Robot().schedule(traj, method="none", sample_rate=100.0)
+    ctor, (state,) = s.__reduce__()
+    bad = state.replace('"t":[0.0,', '"t":[5.0,', 1)
+    assert bad != state
+    with pytest.raises(pmc.InvalidSettingError, match="bad pickled state"):
+        ctor(bad)

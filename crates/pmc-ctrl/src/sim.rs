@@ -278,7 +278,7 @@ impl ReferenceSamples {
 }
 
 /// Time histories of a run (one entry per control period).
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct SimulationHistory {
     /// Control instants (s).
     pub t: Vec<f64>,
@@ -333,7 +333,7 @@ impl SimulationHistory {
 }
 
 /// Tracking error at the gripper over the steady-state cycle.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct TrackingError {
     /// Largest position error (mm).
     pub position_max_mm: f64,
@@ -348,7 +348,7 @@ pub struct TrackingError {
 }
 
 /// Summary of a run (steady state: the last cycle).
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SimulationSummary {
     /// Controller used.
     pub controller: ControllerKind,
@@ -386,7 +386,7 @@ pub struct SimulationSummary {
 }
 
 /// Result of a closed-loop run.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SimulationResult {
     /// Time histories (empty unless `record`).
     pub history: SimulationHistory,

@@ -20,6 +20,8 @@
 //! Hermite on its samples' positions, velocities and accelerations): the path itself, not a
 //! re-timed sampling of it.
 
+use serde::{Deserialize, Serialize};
+
 use crate::kinematics::Pose;
 use crate::timescale::TimeScaling;
 use crate::trajectory::CartesianTrajectory;
@@ -84,7 +86,7 @@ impl Clock for TimeScaling {
 /// A path-speed profile `beta(s) = (ds/dsigma)^2` at knots `s_k` (`s_0 = 0`, `s_N = 1`),
 /// linear in `s` between them: constant path acceleration `u_k = (beta_{k+1} - beta_k) / (2
 /// (s_{k+1} - s_k))` along each span, over a cycle of `period` seconds.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SpeedProfile {
     period: f64,
     s: Vec<f64>,

@@ -95,7 +95,8 @@ pub enum ScalingError {
 }
 
 /// The normalised time-step scaling function `C_t` of eq. (2) over one cycle `[0, T]`.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "RawScaling", into = "RawScaling")]
 pub struct TimeScaling {
     period: f64,
     regions: Vec<GaussianRegion>,
@@ -524,5 +525,32 @@ mod tests {
         assert!(TimeScaling::new(1.0, vec![r(0.6, -0.5, 0.1)], true).is_ok());
         assert!(TimeScaling::new(-1.0, vec![], true).is_err());
         assert!(TimeScaling::new(1.0, vec![r(0.5, f64::NAN, 0.1)], true).is_err());
+    }
+}
+
+/// The serialised form of a [`TimeScaling`]: what defines it; deserialising rebuilds (and
+/// validates) it with [`TimeScaling::new`], which is deterministic, so a round trip is exact.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawScaling {
+    period: f64,
+    regions: Vec<GaussianRegion>,
+    periodic: bool,
+}
+
+impl From<TimeScaling> for RawScaling {
+    fn from(c: TimeScaling) -> Self {
+        RawScaling {
+            period: c.period,
+            regions: c.regions,
+            periodic: c.periodic,
+        }
+    }
+}
+
+impl TryFrom<RawScaling> for TimeScaling {
+    type Error = ScalingError;
+    fn try_from(r: RawScaling) -> Result<Self, ScalingError> {
+        TimeScaling::new(r.period, r.regions, r.periodic)
     }
 }

@@ -11,6 +11,8 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
+use serde::{Deserialize, Serialize};
+
 use crate::error::TrajectoryError;
 use crate::kinematics::{Joints, Kinematics, Pose};
 use crate::spline::{spline_derivatives, SplineEnds};
@@ -54,7 +56,8 @@ fn check_samples(t: &[f64], fields: [(&'static str, &[Pose]); 3]) -> Result<(), 
 }
 
 /// A pose trajectory `x(t)` with `x_dot` and `x_ddot` at the same instants (SI units).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "RawTrajectory<Pose>", into = "RawTrajectory<Pose>")]
 pub struct CartesianTrajectory {
     t: Vec<f64>,
     x: Vec<Pose>,
@@ -300,7 +303,8 @@ impl CartesianTrajectory {
 }
 
 /// A motor-space trajectory `Psi(t)` with `Psi_dot`, `Psi_ddot` (rad, rad/s, rad/s^2).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "RawTrajectory<Joints>", into = "RawTrajectory<Joints>")]
 pub struct JointTrajectory {
     t: Vec<f64>,
     psi: Vec<Joints>,
@@ -449,5 +453,53 @@ mod tests {
         )
         .unwrap_err();
         assert!(matches!(e, TrajectoryError::TooShort(1)));
+    }
+}
+
+/// The serialised form of a trajectory: times and three arrays of 4-vectors (a value and its
+/// first two time derivatives). Deserialising validates it as [`CartesianTrajectory::new`] and
+/// [`JointTrajectory::new`] do.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawTrajectory<V> {
+    t: Vec<f64>,
+    value: Vec<V>,
+    rate: Vec<V>,
+    acceleration: Vec<V>,
+}
+
+impl From<CartesianTrajectory> for RawTrajectory<Pose> {
+    fn from(c: CartesianTrajectory) -> Self {
+        RawTrajectory {
+            t: c.t,
+            value: c.x,
+            rate: c.xd,
+            acceleration: c.xdd,
+        }
+    }
+}
+
+impl TryFrom<RawTrajectory<Pose>> for CartesianTrajectory {
+    type Error = TrajectoryError;
+    fn try_from(r: RawTrajectory<Pose>) -> Result<Self, TrajectoryError> {
+        CartesianTrajectory::new(r.t, r.value, r.rate, r.acceleration)
+    }
+}
+
+impl From<JointTrajectory> for RawTrajectory<Joints> {
+    fn from(j: JointTrajectory) -> Self {
+        RawTrajectory {
+            t: j.t,
+            value: j.psi,
+            rate: j.psi_d,
+            acceleration: j.psi_dd,
+        }
+    }
+}
+
+impl TryFrom<RawTrajectory<Joints>> for JointTrajectory {
+    type Error = TrajectoryError;
+    fn try_from(r: RawTrajectory<Joints>) -> Result<Self, TrajectoryError> {
+        JointTrajectory::new(r.t, r.value, r.rate, r.acceleration)
     }
 }

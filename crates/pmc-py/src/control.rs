@@ -16,8 +16,8 @@ use pmc_ctrl::{DriveModel, DriveModels, DriveOptions, Normalisation};
 use pmc_kin::AdeptCycle;
 
 use crate::convert::{
-    float_array, json_value, keys_of, rows_property, settings_from_json, shape_str, value_error,
-    vector_property, OrInvalid, OrValueError,
+    float_array, from_state, json_value, keys_of, rows_property, settings_from_json, shape_str,
+    state_of, value_error, vector_property, OrInvalid, OrValueError,
 };
 use crate::dynamics::{dynamics, motors, positive, sample_count, violations_list};
 use crate::robot::Robot;
@@ -332,6 +332,20 @@ pub struct SimulationResult {
 
 #[pymethods]
 impl SimulationResult {
+    /// Rebuild from :meth:`__reduce__`'s state (pickling).
+    #[staticmethod]
+    fn _from_state(state: &str) -> PyResult<Self> {
+        Ok(SimulationResult {
+            inner: from_state("SimulationResult", state)?,
+        })
+    }
+
+    /// Pickle through serde (exact).
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        let ctor = slf.get_type().getattr("_from_state")?;
+        Ok((ctor, (state_of(&slf.get().inner)?,)))
+    }
+
     /// numpy.ndarray, shape (N,): Control instants ``k / sample_rate`` (s).
     #[getter]
     fn t<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {

@@ -427,3 +427,13 @@ pub fn keys_of<T: serde::Serialize + Default>() -> Vec<String> {
         _ => Vec::new(),
     }
 }
+
+/// The pickled state of a result: its serde JSON (floats round-trip exactly).
+pub fn state_of<T: serde::Serialize>(value: &T) -> PyResult<String> {
+    serde_json::to_string(value).or_invalid()
+}
+
+/// A result from its pickled state ([`state_of`]); validated where the type validates.
+pub fn from_state<T: serde::de::DeserializeOwned>(what: &str, state: &str) -> PyResult<T> {
+    serde_json::from_str(state).map_err(|e| value_error(format!("{what}: bad pickled state: {e}")))
+}

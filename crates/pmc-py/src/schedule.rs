@@ -16,8 +16,8 @@ use pmc_kin::timescale::{self, GaussianRegion};
 use pmc_kin::AdeptCycle;
 
 use crate::convert::{
-    extract_vector, float_array, json_value, keys_of, rows_property, settings_from_json, shape_str,
-    value_error, vector_property, OrInvalid, OrValueError,
+    extract_vector, float_array, from_state, json_value, keys_of, rows_property,
+    settings_from_json, shape_str, state_of, value_error, vector_property, OrInvalid, OrValueError,
 };
 use crate::dynamics::{dynamics, motors, positive, sample_count};
 use crate::robot::Robot;
@@ -535,6 +535,20 @@ impl From<sched::Schedule> for Schedule {
 
 #[pymethods]
 impl Schedule {
+    /// Rebuild from :meth:`__reduce__`'s state (pickling).
+    #[staticmethod]
+    fn _from_state(state: &str) -> PyResult<Self> {
+        Ok(Schedule {
+            inner: from_state("Schedule", state)?,
+        })
+    }
+
+    /// Pickle through serde (exact).
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        let ctor = slf.get_type().getattr("_from_state")?;
+        Ok((ctor, (state_of(&slf.get().inner)?,)))
+    }
+
     /// str: The method (``none``, ``table1``, ``auto``, ``optimized`` or ``optimal``).
     #[getter]
     fn method(&self) -> String {

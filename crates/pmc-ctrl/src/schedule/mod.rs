@@ -180,7 +180,7 @@ impl Default for ScheduleSettings {
 }
 
 /// Effort of a trajectory: per motor (1L, 1R, 2L, 2R).
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Effort {
     /// Peak `|tau|` (N m).
     pub peak_torque: [f64; 4],
@@ -204,7 +204,7 @@ pub struct Effort {
 }
 
 /// A trajectory with its motor-space motion, torques and effort.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Evaluated {
     /// The Cartesian trajectory.
     pub cartesian: CartesianTrajectory,
@@ -306,7 +306,7 @@ fn peak_rate(t: &[f64], y: &[Joints]) -> [f64; 4] {
 }
 
 /// A critical point: a peak of one motor's curve, standing above that curve's RMS.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct CriticalPoint {
     /// Time of the peak (s).
     pub t: f64,
@@ -395,7 +395,7 @@ pub fn auto_regions(points: &[CriticalPoint], gain: f64, width_factor: f64) -> V
 /// time at `settings.sample_rate` (the controller's rate), the motion exact at every sample (no
 /// interpolation of the scheduler's own samples), and at the same instants, so that they compare
 /// sample by sample in time.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Schedule {
     /// The method used.
     pub method: Method,

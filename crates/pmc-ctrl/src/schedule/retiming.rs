@@ -6,13 +6,15 @@
 //! acceleration per grid step ([`SpeedProfile`]), and the smooth re-timing's B-spline of
 //! `beta(s) = (ds/dsigma)^2` ([`SplineClock`]).
 
+use serde::{Deserialize, Serialize};
+
 use pmc_kin::timescale::TimeScaling;
 use pmc_kin::{CartesianTrajectory, Clock, ClockPoint, Hint, Motion, Pose, Retimed, SpeedProfile};
 
 use super::smooth::PeriodicBSpline;
 
 /// A re-timing of the path at fixed cycle time, in continuous time.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub enum Retiming {
     /// Gaussian time-step scaling, eq. (1-2) (the identity for `none`).
     Gaussian(TimeScaling),
@@ -63,7 +65,7 @@ const TABLE_PER_SPAN: usize = 8;
 /// parameter `s = tau/T`, normalised time `sigma = t/T`, cycle time 1): `sigma(s) = int_0^s
 /// beta^(-1/2)`. Inverted by Newton's method on a table of `sigma` at [`TABLE_PER_SPAN`] points
 /// per knot span, inside the bracket of its table interval.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SplineClock {
     spline: PeriodicBSpline,
     period: f64,
