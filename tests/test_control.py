@@ -268,7 +268,7 @@ def test_simulation_options_and_errors(robot):
         cycle, cycles=1, record=False, lqr={"q_p": 2.0e4}, observer={"speed_factor": 4.0}, limb_inertia=False
     )
     assert custom.summary["cycles"] == 1
-    with pytest.raises(ValueError, match="cycles/substeps = 0 must be at least 1"):
+    with pytest.raises(ValueError, match="simulation.cycles = 0 must be at least 1"):
         robot.simulate(cycle, cycles=0)
     with pytest.raises(ValueError, match="sample_rate = -1 must be positive"):
         robot.simulate(cycle, sample_rate=-1.0)

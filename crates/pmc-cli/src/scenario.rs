@@ -798,29 +798,15 @@ impl Scenario {
         if self.simulation.is_some() && self.controller.is_none() && self.sweep.is_none() {
             return bad("simulation: the [simulation] section needs a [controller] (or [sweep]) section to simulate".into());
         }
+        // The settings types check themselves; the scenario names the file.
+        if let Some(spec) = &self.schedule {
+            spec.settings.validate().or_else(|e| bad(e.to_string()))?;
+        }
         if let Some(c) = &self.controller {
-            if !(c.sample_rate.is_finite() && c.sample_rate > 0.0) {
-                return bad(format!(
-                    "controller.sample_rate = {}: must be positive and finite (Hz)",
-                    c.sample_rate
-                ));
-            }
+            c.validate().or_else(|e| bad(e.to_string()))?;
         }
         if let Some(sim) = &self.simulation {
-            for (key, value) in [
-                ("simulation.cycles", sim.cycles),
-                ("simulation.substeps", sim.substeps),
-            ] {
-                if value == 0 {
-                    return bad(format!("{key} = 0: must be at least 1"));
-                }
-            }
-            if !(sim.max_tracking_error.is_finite() && sim.max_tracking_error > 0.0) {
-                return bad(format!(
-                    "simulation.max_tracking_error = {}: must be positive and finite (rad)",
-                    sim.max_tracking_error
-                ));
-            }
+            sim.validate().or_else(|e| bad(e.to_string()))?;
         }
         if let Some(sw) = &self.sweep {
             if !adept {
@@ -833,9 +819,9 @@ impl Scenario {
                     return bad("sweep.configs: empty (leave it out for the paper's four)".into());
                 }
                 for (i, c) in configs.iter().enumerate() {
-                    if !(c.controller.sample_rate.is_finite() && c.controller.sample_rate > 0.0) {
-                        return bad(format!("sweep.configs[{i}].controller.sample_rate = {}: must be positive and finite", c.controller.sample_rate));
-                    }
+                    c.controller
+                        .validate()
+                        .or_else(|e| bad(format!("sweep.configs[{i}]: {e}")))?;
                 }
             }
         }

@@ -138,6 +138,22 @@ impl ControllerSettings {
             ControllerKind::Pid => self.feed_forward.unwrap_or(false),
         }
     }
+
+    /// Checks the settings that do not depend on the robot (the sample rate, the LQR weights),
+    /// naming the first invalid one by its key in the scenario's `[controller]` table. The one
+    /// place these rules live: [`simulate`] calls it, the scenario adds its key path.
+    pub fn validate(&self) -> Result<(), SimError> {
+        let fs = self.sample_rate;
+        if !(fs.is_finite() && fs > 0.0) {
+            return Err(SimError::Invalid {
+                key: "controller.sample_rate",
+                value: fs,
+                reason: "must be positive and finite (Hz)",
+            });
+        }
+        self.lqr.validate()?;
+        Ok(())
+    }
 }
 
 impl Default for ControllerSettings {
@@ -176,6 +192,35 @@ pub struct SimulationSettings {
     pub continuous_feed_forward: bool,
     /// Keep the time histories (false for sweeps: only the summary).
     pub record: bool,
+}
+
+impl SimulationSettings {
+    /// Checks every setting, naming the first invalid one by its key in the scenario's
+    /// `[simulation]` table. The one place these rules live: [`simulate`] calls it, the scenario
+    /// adds its key path.
+    pub fn validate(&self) -> Result<(), SimError> {
+        let bad = |key, value, reason| Err(SimError::Invalid { key, value, reason });
+        if self.cycles == 0 {
+            return bad("simulation.cycles", 0.0, "must be at least 1");
+        }
+        if self.substeps == 0 {
+            return bad("simulation.substeps", 0.0, "must be at least 1");
+        }
+        if self.encoder_counts == Some(0) {
+            return bad("simulation.encoder_counts", 0.0, "must be at least 1");
+        }
+        if !(self.max_tracking_error.is_finite() && self.max_tracking_error > 0.0) {
+            return bad(
+                "simulation.max_tracking_error",
+                self.max_tracking_error,
+                "must be positive and finite (rad)",
+            );
+        }
+        if let Some(&e) = self.initial_error.iter().find(|e| !e.is_finite()) {
+            return bad("simulation.initial_error", e, "must be finite (rad)");
+        }
+        Ok(())
+    }
 }
 
 impl Default for SimulationSettings {
@@ -409,28 +454,9 @@ pub fn simulate(
     controller: &ControllerSettings,
     settings: &SimulationSettings,
 ) -> Result<SimulationResult, SimError> {
+    controller.validate()?;
+    settings.validate()?;
     let fs = controller.sample_rate;
-    if !(fs.is_finite() && fs > 0.0) {
-        return Err(SimError::Invalid {
-            key: "controller.sample_rate",
-            value: fs,
-            reason: "must be positive and finite",
-        });
-    }
-    if settings.cycles == 0 || settings.substeps == 0 {
-        return Err(SimError::Invalid {
-            key: "simulation.cycles/substeps",
-            value: 0.0,
-            reason: "must be at least 1",
-        });
-    }
-    if !(settings.max_tracking_error > 0.0) {
-        return Err(SimError::Invalid {
-            key: "simulation.max_tracking_error",
-            value: settings.max_tracking_error,
-            reason: "must be positive",
-        });
-    }
     let period = reference.duration();
     let f = 1.0 / period;
     let h = 1.0 / fs;

@@ -179,6 +179,47 @@ impl Default for ScheduleSettings {
     }
 }
 
+impl ScheduleSettings {
+    /// Checks every setting (the smooth re-timing's too), naming the first invalid one: the
+    /// one place these rules live ([`schedule`] calls it; the scenario adds the key path).
+    pub fn validate(&self) -> Result<(), ScheduleError> {
+        let s = self;
+        s.smooth.validate()?;
+        let bad = |key, value, reason| Err(ScheduleError::Invalid { key, value, reason });
+        if !(s.auto_gain.is_finite() && s.auto_gain >= 0.0) {
+            return bad("auto_gain", s.auto_gain, "must be non-negative and finite");
+        }
+        if !(s.auto_width.is_finite() && s.auto_width > 0.0) {
+            return bad("auto_width", s.auto_width, "must be positive and finite");
+        }
+        if !(s.critical_fraction >= 0.0 && s.critical_fraction <= 1.0) {
+            return bad(
+                "critical_fraction",
+                s.critical_fraction,
+                "must be in [0, 1]",
+            );
+        }
+        if !(s.sample_rate.is_finite() && s.sample_rate > 0.0) {
+            return bad(
+                "sample_rate",
+                s.sample_rate,
+                "must be positive and finite (Hz)",
+            );
+        }
+        if !(s.max_speedup.is_finite() && s.max_speedup > 1.0) {
+            return bad("max_speedup", s.max_speedup, "must be finite and above 1");
+        }
+        if s.bisection_iterations == 0 || s.bisection_iterations > 200 {
+            return bad(
+                "bisection_iterations",
+                s.bisection_iterations as f64,
+                "must be in 1..=200",
+            );
+        }
+        Ok(())
+    }
+}
+
 /// Effort of a trajectory: per motor (1L, 1R, 2L, 2R).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Effort {
@@ -477,7 +518,7 @@ pub fn schedule(
     traj: &CartesianTrajectory,
     settings: &ScheduleSettings,
 ) -> Result<Schedule, ScheduleError> {
-    check_settings(settings)?;
+    settings.validate()?;
     let period = traj.duration();
     if traj.t()[0] != 0.0 {
         return Err(ScalingError::Span {
@@ -582,42 +623,6 @@ pub fn schedule(
         after,
         optimal_bound,
     })
-}
-
-fn check_settings(s: &ScheduleSettings) -> Result<(), ScheduleError> {
-    s.smooth.validate()?;
-    let bad = |key, value, reason| Err(ScheduleError::Invalid { key, value, reason });
-    if !(s.auto_gain.is_finite() && s.auto_gain >= 0.0) {
-        return bad("auto_gain", s.auto_gain, "must be non-negative and finite");
-    }
-    if !(s.auto_width.is_finite() && s.auto_width > 0.0) {
-        return bad("auto_width", s.auto_width, "must be positive and finite");
-    }
-    if !(s.critical_fraction >= 0.0 && s.critical_fraction <= 1.0) {
-        return bad(
-            "critical_fraction",
-            s.critical_fraction,
-            "must be in [0, 1]",
-        );
-    }
-    if !(s.sample_rate.is_finite() && s.sample_rate > 0.0) {
-        return bad(
-            "sample_rate",
-            s.sample_rate,
-            "must be positive and finite (Hz)",
-        );
-    }
-    if !(s.max_speedup.is_finite() && s.max_speedup > 1.0) {
-        return bad("max_speedup", s.max_speedup, "must be finite and above 1");
-    }
-    if s.bisection_iterations == 0 || s.bisection_iterations > 200 {
-        return bad(
-            "bisection_iterations",
-            s.bisection_iterations as f64,
-            "must be in 1..=200",
-        );
-    }
-    Ok(())
 }
 
 /// Nelder-Mead over `(t_i/T, A_i, B_i/T)` of every region, from `start`, minimising `cost`.
