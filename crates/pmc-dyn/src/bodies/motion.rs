@@ -1,4 +1,6 @@
-//! Body kinematics of the 11-body PMC model: pose, twist and twist-shaping matrix of each body.
+//! Body motion of the 11-body PMC model: pose, twist `t_i` and twist-shaping matrix
+//! `T_i = d t_i / d Psi_dot` of each body, and `T_i_dot Psi_dot`, all from the configuration
+//! (motor angles `Psi`, rad) and the motor speeds `Psi_dot` (rad/s).
 //!
 //! Every body of the PMC turns about an axis of fixed direction `k` while its frame origin
 //! translates, so its twist at the centre of mass is `t = [omega k; v]` with
@@ -12,13 +14,6 @@
 //! | 8, 9 | forearms 1, 2 | `n_i` | forearm angle `gamma_i` in the limb plane | elbow |
 //! | 10 | peppermill with payload | +Z | `phi` | pose point |
 //!
-//! Lumped parts: each motor's rotor is part of its screw (coaxial, direct drive, inertia
-//! `motor.rotor_inertia` about `e_i`); nuts, belt pulleys and the strain-wave gear's wave
-//! generator turn together at `chi_i` and, with the carriage that only translates, form the nut
-//! assembly; the strain-wave gear's output flange belongs to the arm; each collar (translates
-//! with the forearm's distal end, does not turn with the peppermill) is part of its forearm; the
-//! payload is rigidly attached to the peppermill.
-//!
 //! Each body's twist is the time derivative of a pose that depends on `Psi` alone (one angle
 //! about a fixed axis, one centre of mass), so `T_i = d t_i / d Psi_dot` is a Jacobian and the
 //! bilinear map `T_i_dot(Psi_dot_a) Psi_dot_b` is symmetric. [`BodySet::twist_rate_bias`] gives
@@ -26,41 +21,14 @@
 //! from it exactly by polarisation.
 
 use nalgebra::{
-    Matrix3, Matrix3x4, Matrix4, Matrix4x3, Matrix6x4, Rotation3, RowVector4, Unit, Vector2,
-    Vector3, Vector6,
+    Matrix3, Matrix3x4, Matrix4, Matrix6x4, Rotation3, RowVector4, Unit, Vector2, Vector3, Vector6,
 };
 use std::f64::consts::PI;
 
-use pmc_kin::{Configuration, Joints, Kinematics, PmcParams, Pose};
+use pmc_kin::{Configuration, Joints, Pose};
 
-/// Number of rigid bodies in the model.
-pub const N_BODIES: usize = 11;
-
-/// Names of the bodies, in index order.
-pub const BODY_NAMES: [&str; N_BODIES] = [
-    "screw_1L",
-    "screw_1R",
-    "screw_2L",
-    "screw_2R",
-    "nut_1",
-    "nut_2",
-    "arm_1",
-    "arm_2",
-    "forearm_1",
-    "forearm_2",
-    "peppermill",
-];
-
-/// Mass properties of one body in its own frame.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct MassProperties {
-    /// Mass (kg).
-    pub mass: f64,
-    /// Centre of mass in the body frame (m).
-    pub com: Vector3<f64>,
-    /// Inertia tensor about the centre of mass in the body frame (kg m^2).
-    pub inertia: Matrix3<f64>,
-}
+use super::mass::N_BODIES;
+use super::BodySet;
 
 /// Position and orientation of one body.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -110,21 +78,10 @@ impl BodyState {
     }
 }
 
-/// The terms of eq. (4) at one state ([`BodySet::dynamic_terms`]).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct DynamicTerms {
-    /// Mass matrix `I(Psi)` (kg m^2).
-    pub mass: Matrix4<f64>,
-    /// Velocity-product (Coriolis and centrifugal) force `C(Psi, Psi_dot) Psi_dot` (N m).
-    pub velocity_product: Joints,
-    /// Generalised weight `gamma` (N m): the motors hold the robot with `-gamma`.
-    pub gamma: Joints,
-}
-
 /// All 11 bodies at one configuration, with the inverse Jacobian they were built from.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BodyStates {
-    /// The bodies, in index order ([`BODY_NAMES`]).
+    /// The bodies, in index order ([`BODY_NAMES`](super::BODY_NAMES)).
     pub body: [BodyState; N_BODIES],
     /// `J^-1` at this configuration (`x_dot = J^-1 Psi_dot`).
     pub jacobian_inverse: Matrix4<f64>,
@@ -137,49 +94,6 @@ impl std::ops::Index<usize> for BodyStates {
     }
 }
 
-/// The 11 bodies of a PMC: mass properties and the geometry to place them.
-#[derive(Clone, Debug, PartialEq)]
-pub struct BodySet {
-    /// Kinematic model.
-    pub kin: Kinematics,
-    /// Mass properties, in index order ([`BODY_NAMES`]); the screws include their motor rotors,
-    /// the peppermill its payload.
-    pub bodies: [MassProperties; N_BODIES],
-    /// Centre of the payload in the peppermill frame (m): where an external wrench acts.
-    pub payload_com: Vector3<f64>,
-    /// Screws, nuts and the peppermill when their centre of mass lies on their rotation axis:
-    /// their `rho` does not depend on the rotation angle, which saves the trigonometry in the hot
-    /// path.
-    com_on_axis: [bool; N_BODIES],
-    /// Axial moments of inertia `k' I k` (kg m^2), constant for a body turning about fixed `k`.
-    axial: [f64; N_BODIES],
-    /// Bodies whose twist-shaping matrix does not depend on the configuration: screws and nut
-    /// assemblies with their centre of mass on their axis (`T_i = [k chi_row; k u_row]`). Their
-    /// accelerations with `Psi_ddot = 0` vanish, so they add only a constant `fixed_mass` to `I`
-    /// and `fixed_weight g` to `gamma`.
-    fixed: [bool; N_BODIES],
-    /// The `fixed` bodies' states (other entries unused).
-    fixed_states: [BodyState; N_BODIES],
-    /// `sum T_i' M_i T_i` over the `fixed` bodies (kg m^2).
-    fixed_mass: Matrix4<f64>,
-    /// `sum m_i V_i'` over the `fixed` bodies (kg m/rad): their `gamma` is this times the
-    /// gravity vector.
-    fixed_weight: Matrix4x3<f64>,
-}
-
-fn mass_props(b: &pmc_kin::Body) -> MassProperties {
-    MassProperties {
-        mass: b.mass,
-        com: Vector3::from(b.com),
-        inertia: Matrix3::from_fn(|i, j| b.inertia[i][j]),
-    }
-}
-
-/// Inertia of a point-mass offset `d` about the reference (parallel-axis term), kg m^2.
-fn parallel_axis(m: f64, d: &Vector3<f64>) -> Matrix3<f64> {
-    (Matrix3::identity() * d.norm_squared() - d * d.transpose()) * m
-}
-
 /// Drive axis `e_i` (+X, +Y), limb normal `n_i` (+X, -Y) and in-plane direction `a_i` (+Y, +X).
 #[inline]
 pub fn limb_axes(i: usize) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
@@ -190,24 +104,15 @@ pub fn limb_axes(i: usize) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
     }
 }
 
-/// What [`BodySet::body_bias`] and [`BodySet::add_body`] need besides the body.
-struct BiasContext<'a> {
-    cfg: &'a Configuration,
-    v: &'a Rates<f64>,
-    a: &'a Rates<f64>,
-    psi_d: &'a Joints,
-    gravity: &'a Vector3<f64>,
-}
-
 /// Rate rows of the drives that do not depend on the configuration.
-struct DriveRows {
-    u: [RowVector4<f64>; 2],
-    chi: [RowVector4<f64>; 2],
+pub(super) struct DriveRows {
+    pub(super) u: [RowVector4<f64>; 2],
+    pub(super) chi: [RowVector4<f64>; 2],
     vartheta: [RowVector4<f64>; 2],
 }
 
 /// Rates of the intermediate coordinates, as rows acting on `Psi_dot` (gradients) or as values.
-struct Rates<T> {
+pub(super) struct Rates<T> {
     /// `u_i` rates.
     u: [T; 2],
     /// `chi_i` rates.
@@ -223,111 +128,9 @@ struct Rates<T> {
 }
 
 impl BodySet {
-    /// Mass properties and geometry from (validated) parameters.
-    pub fn new(params: &PmcParams) -> Self {
-        let kin = Kinematics::new(params);
-        let mut bodies = [MassProperties {
-            mass: 0.0,
-            com: Vector3::zeros(),
-            inertia: Matrix3::zeros(),
-        }; N_BODIES];
-        for i in 0..2 {
-            let limb = &params.limb[i];
-            let (e, _, _) = limb_axes(i);
-            let rotor = e * e.transpose() * params.motor.rotor_inertia;
-            for (j, s) in [&limb.screw_left, &limb.screw_right]
-                .into_iter()
-                .enumerate()
-            {
-                let mut b = mass_props(s);
-                b.inertia += rotor;
-                bodies[2 * i + j] = b;
-            }
-            bodies[4 + i] = mass_props(&limb.nut);
-            bodies[6 + i] = mass_props(&limb.arm);
-            bodies[8 + i] = mass_props(&limb.forearm);
-        }
-        // Peppermill and payload combined about their common centre of mass.
-        let pm = mass_props(&params.peppermill);
-        let pl = &params.payload;
-        let (ml, cl) = (pl.mass, Vector3::from(pl.com));
-        let m = pm.mass + ml;
-        let c = (pm.com * pm.mass + cl * ml) / m;
-        let inertia = pm.inertia
-            + parallel_axis(pm.mass, &(pm.com - c))
-            + Matrix3::from_fn(|i, j| pl.inertia[i][j])
-            + parallel_axis(ml, &(cl - c));
-        bodies[10] = MassProperties {
-            mass: m,
-            com: c,
-            inertia,
-        };
-        let mut com_on_axis = [false; N_BODIES];
-        let mut axial = [0.0; N_BODIES];
-        for b in 0..N_BODIES {
-            // Axis in the body's own frame: the drive axis for screws and nuts (world-aligned
-            // frames), the first frame axis for arms and forearms, Z for the peppermill.
-            let k = match b {
-                0..=3 => limb_axes(b / 2).0,
-                4 | 5 => limb_axes(b - 4).0,
-                6..=9 => Vector3::x(),
-                _ => Vector3::z(),
-            };
-            axial[b] = k.dot(&(bodies[b].inertia * k));
-            com_on_axis[b] = (b < 6 || b == 10) && bodies[b].com.cross(&k).norm() == 0.0;
-        }
-        let zero = BodyState {
-            axis: Vector3::zeros(),
-            rho: Vector3::zeros(),
-            axial_inertia: 0.0,
-            omega_row: RowVector4::zeros(),
-            velocity: Matrix3x4::zeros(),
-        };
-        let mut set = BodySet {
-            kin,
-            bodies,
-            payload_com: cl,
-            com_on_axis,
-            axial,
-            fixed: [false; N_BODIES],
-            fixed_states: [zero; N_BODIES],
-            fixed_mass: Matrix4::zeros(),
-            fixed_weight: Matrix4x3::zeros(),
-        };
-        let drive = set.drive_rows();
-        for b in 0..6 {
-            if !com_on_axis[b] {
-                continue;
-            }
-            // Screw: [e_b; 0]; nut assembly: [e chi_row; e u_row] (k x rho = 0).
-            let (axis, omega_row, velocity) = if b < 4 {
-                let mut w = RowVector4::zeros();
-                w[b] = 1.0;
-                (limb_axes(b / 2).0, w, Matrix3x4::zeros())
-            } else {
-                let e = limb_axes(b - 4).0;
-                (e, drive.chi[b - 4], e * drive.u[b - 4])
-            };
-            let st = BodyState {
-                axis,
-                rho: set.bodies[b].com,
-                axial_inertia: axial[b],
-                omega_row,
-                velocity,
-            };
-            let m = set.bodies[b].mass;
-            set.fixed[b] = true;
-            set.fixed_states[b] = st;
-            set.fixed_mass +=
-                omega_row.transpose() * omega_row * axial[b] + velocity.tr_mul(&velocity) * m;
-            set.fixed_weight += velocity.transpose() * m;
-        }
-        set
-    }
-
     /// The configuration-independent rate rows of each limb's drive: `u_i` (m/rad), `chi_i`
     /// and `vartheta_i` (rad/rad) as rows acting on `Psi_dot`.
-    fn drive_rows(&self) -> DriveRows {
+    pub(super) fn drive_rows(&self) -> DriveRows {
         let ku = self.kin.p / (4.0 * PI);
         let kt = 0.5 / self.kin.gear_ratio;
         DriveRows {
@@ -438,7 +241,11 @@ impl BodySet {
     }
 
     /// Rate gradients: every intermediate rate as a row acting on `Psi_dot`.
-    fn rate_rows(&self, cfg: &Configuration, jinv: &Matrix4<f64>) -> Rates<RowVector4<f64>> {
+    pub(super) fn rate_rows(
+        &self,
+        cfg: &Configuration,
+        jinv: &Matrix4<f64>,
+    ) -> Rates<RowVector4<f64>> {
         let k = &self.kin;
         let row =
             |r: usize| RowVector4::new(jinv[(r, 0)], jinv[(r, 1)], jinv[(r, 2)], jinv[(r, 3)]);
@@ -471,7 +278,7 @@ impl BodySet {
 
     /// Intermediate rates (values) and their accelerations with `Psi_ddot = 0`, i.e. the
     /// velocity-product parts of the accelerations, in closed form.
-    fn rate_bias(
+    pub(super) fn rate_bias(
         &self,
         cfg: &Configuration,
         jinv: &Matrix4<f64>,
@@ -590,7 +397,7 @@ impl BodySet {
     /// Body `b` from its rate rows: axis, `rho`, axial inertia, `omega_row` and the
     /// centre-of-mass velocity rows `origin + (k x rho) omega_row`.
     #[inline(always)]
-    fn body_state(
+    pub(super) fn body_state(
         &self,
         cfg: &Configuration,
         b: usize,
@@ -648,7 +455,7 @@ impl BodySet {
     /// their accelerations `a` ([`BodySet::rate_bias`]): `a = o_ddot + (k x rho) omega_dot +
     /// k x (k x rho) omega^2`. Zero for the `fixed` bodies.
     #[inline(always)]
-    fn body_bias(
+    pub(super) fn body_bias(
         b: usize,
         s: &BodyState,
         v: &Rates<f64>,
@@ -714,87 +521,13 @@ impl BodySet {
         out
     }
 
-    /// The configuration- and speed-dependent terms of eq. (4) in one pass over the bodies:
-    /// the mass matrix `I = sum T_i' M_i T_i` (kg m^2), the velocity-product force
-    /// `C Psi_dot = sum omega_row' J_k omega_dot_b + m V' a_b` and the generalised weight
-    /// `gamma = sum m V' g` (N m), with `T_i = [k omega_row; V]` and `(omega_dot_b, a_b) =
-    /// T_i_dot Psi_dot` ([`BodySet::acceleration_bias`]).
-    ///
-    /// Nothing is stored per body: this is the hot path of inverse and forward dynamics. The
-    /// `fixed` bodies add the constant `fixed_mass` and `fixed_weight g`; the screws, nuts and
-    /// arms of limb `i` move with its two motors only (their rows vanish outside columns
-    /// `2i, 2i+1`) and add to that 2x2 diagonal block; forearms and peppermill couple all four.
-    pub fn dynamic_terms(
-        &self,
-        cfg: &Configuration,
-        psi_d: &Joints,
-        gravity: &Vector3<f64>,
-    ) -> DynamicTerms {
-        #[cfg(target_arch = "x86_64")]
-        if std::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2, the one feature `dynamic_terms_avx2` is compiled for.
-            return unsafe { self.dynamic_terms_avx2(cfg, psi_d, gravity) };
-        }
-        self.dynamic_terms_portable(cfg, psi_d, gravity)
-    }
-
-    /// [`BodySet::dynamic_terms`] compiled for AVX2 (wider vectors for the small matrix
-    /// products), chosen at run time. No fused multiply-add and no reassociation: the results
-    /// are bit for bit those of the portable build.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    fn dynamic_terms_avx2(
-        &self,
-        cfg: &Configuration,
-        psi_d: &Joints,
-        gravity: &Vector3<f64>,
-    ) -> DynamicTerms {
-        self.dynamic_terms_portable(cfg, psi_d, gravity)
-    }
-
-    #[inline(always)]
-    fn dynamic_terms_portable(
-        &self,
-        cfg: &Configuration,
-        psi_d: &Joints,
-        gravity: &Vector3<f64>,
-    ) -> DynamicTerms {
-        let jinv = self.kin.jacobian_inverse(cfg);
-        let r = self.rate_rows(cfg, &jinv);
-        let (v, a) = self.rate_bias(cfg, &jinv, psi_d);
-        let mut t = DynamicTerms {
-            mass: self.fixed_mass,
-            velocity_product: Joints::zeros(),
-            gamma: self.fixed_weight * gravity,
-        };
-        let at = BiasContext {
-            cfg,
-            v: &v,
-            a: &a,
-            psi_d,
-            gravity,
-        };
-        self.for_each_moving_body(
-            &r,
-            #[inline(always)]
-            |b, omega, origin| {
-                if b < 8 {
-                    self.add_body::<2>(&mut t, &at, b, omega, origin)
-                } else {
-                    self.add_body::<4>(&mut t, &at, b, omega, origin)
-                }
-            },
-        );
-        t
-    }
-
     /// Call `f(b, omega_row, origin)` for every body `b` that is not `fixed`, with its rate
     /// rows from `r`: the angular rate row and the rows of its frame origin's velocity. The one
     /// enumeration of the bodies behind [`BodySet::states`] and [`BodySet::dynamic_terms`];
     /// inlined with the body index a constant at every call, so that each body's columns are
     /// known at compile time.
     #[inline(always)]
-    fn for_each_moving_body(
+    pub(super) fn for_each_moving_body(
         &self,
         r: &Rates<RowVector4<f64>>,
         mut f: impl FnMut(usize, RowVector4<f64>, Matrix3x4<f64>),
@@ -830,70 +563,5 @@ impl BodySet {
             r.gamma[I],
             slide + ax * r.elbow[I][0] + Vector3::z() * r.elbow[I][1],
         );
-    }
-
-    /// Add body `b` (rate rows `omega`, `origin`) to `t` over its motor columns (`N = 2`: the
-    /// two of its limb; `N = 4`: all): `J_k omega_row' omega_row + m V' V`,
-    /// `omega_row' J_k omega_dot + m V' a` and `m V' g`.
-    #[inline(always)]
-    fn add_body<const N: usize>(
-        &self,
-        t: &mut DynamicTerms,
-        at: &BiasContext,
-        b: usize,
-        omega: RowVector4<f64>,
-        origin: Matrix3x4<f64>,
-    ) {
-        let s = self.body_state(at.cfg, b, omega, origin);
-        let (wd, acc) = Self::body_bias(b, &s, at.v, at.a, at.psi_d);
-        let m = self.bodies[b].mass;
-        let c = if N == 4 { 0 } else { 2 * Self::drive_of(b) };
-        let w = s.omega_row.fixed_columns::<N>(c);
-        let vel = s.velocity.fixed_columns::<N>(c);
-        let mut mass = t.mass.fixed_view_mut::<N, N>(c, c);
-        mass += w.tr_mul(&w) * s.axial_inertia + vel.tr_mul(&vel) * m;
-        let mut vp = t.velocity_product.fixed_rows_mut::<N>(c);
-        vp += w.transpose() * (s.axial_inertia * wd) + vel.tr_mul(&(acc * m));
-        let mut g = t.gamma.fixed_rows_mut::<N>(c);
-        g += vel.tr_mul(&(at.gravity * m));
-    }
-
-    /// The limb (0, 1) whose motors alone move body `b` (0-7: screws, nuts, arms).
-    #[inline(always)]
-    pub(crate) fn drive_of(b: usize) -> usize {
-        match b {
-            0..=3 => b / 2,
-            _ => b % 2,
-        }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use pmc_kin::{AdeptCycle, PmcParams};
-
-    /// The AVX2 build of `dynamic_terms` gives exactly the portable build's numbers.
-    #[test]
-    #[cfg(target_arch = "x86_64")]
-    fn avx2_build_is_bit_identical() {
-        if !std::is_x86_feature_detected!("avx2") {
-            return;
-        }
-        let set = BodySet::new(&PmcParams::default());
-        let g = Vector3::new(0.0, 0.0, -9.80665);
-        let cycle = AdeptCycle::at_frequency(3.0);
-        for k in 0..50 {
-            let (x, xd, xdd) = cycle.pose(cycle.period() * k as f64 / 50.0);
-            let js = set.kin.joint_state(&x, &xd, &xdd).unwrap();
-            let cfg = set.kin.configuration(&x).unwrap();
-            // SAFETY: AVX2 checked above.
-            let fast = unsafe { set.dynamic_terms_avx2(&cfg, &js.psi_d, &g) };
-            assert_eq!(
-                fast,
-                set.dynamic_terms_portable(&cfg, &js.psi_d, &g),
-                "sample {k}"
-            );
-        }
     }
 }
