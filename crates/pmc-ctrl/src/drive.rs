@@ -38,7 +38,7 @@
 //! `sigma_p` and `sigma_v` are in m/s (angles in rad, `p` in m per revolution, the cycle frequency
 //! `f` in Hz), which is what makes the state dimensionally homogeneous. `J_p` and `J_v` are
 //! isotropic (`sqrt 2` times a scaled rotation), so their weighted Frobenius condition number is 1
-//! ([`kappa_f`], [`crate::linalg::kappa_frobenius`]), whereas `J_C` of eq. (3b) mixes m and rad and
+//! ([`crate::linalg::kappa_frobenius`]), whereas `J_C` of eq. (3b) mixes m and rad and
 //! has `kappa_F(J_C) = ((2 pi)^2 + (p G)^2) / (4 pi p G)` per drive (2.3 for the default robot,
 //! and it grows without bound as `p G` departs from `2 pi` m: it depends on the choice of units).
 //!
@@ -193,9 +193,10 @@ impl DriveModel {
         })
     }
 
-    /// `J_C` of this drive (eq. 3b), `psi = J_C [u, theta]`: `(1/p) [[2 pi, p G], [-2 pi, p G]]`.
+    /// `J_C` of this drive (eq. 3b), `psi = J_C [u, theta]`: `[[2 pi / p, G], [-2 pi / p, G]]`
+    /// ([`pmc_kin::kinematics::drive_j_c`]).
     pub fn j_c(&self) -> Matrix2<f64> {
-        j_c(self.p, self.gear_ratio)
+        pmc_kin::kinematics::drive_j_c(self.p, self.gear_ratio)
     }
 
     /// The inertia in the drive outputs `d = [u, theta]`, `J_C' M J_C`: `[kg, kg m; kg m, kg m^2]`.
@@ -305,20 +306,6 @@ pub fn j_star(p: f64, f: f64) -> Matrix4<f64> {
     t.fixed_view_mut::<2, 2>(0, 0).copy_from(&j_p(p, f));
     t.fixed_view_mut::<2, 2>(2, 2).copy_from(&j_v(p));
     t
-}
-
-/// `J_C` of one drive (eq. 3b), `(1/p) [[2 pi, p G], [-2 pi, p G]]`: `psi = J_C [u, theta]`.
-pub fn j_c(p: f64, gear: f64) -> Matrix2<f64> {
-    Matrix2::new(2.0 * PI, p * gear, -2.0 * PI, p * gear) / p
-}
-
-/// The paper's weighted-Frobenius condition number of a fixed-size square matrix,
-/// `(1/n) ||A||_F ||A^-1||_F` (1 for an isotropic matrix, `inf` if singular).
-pub fn kappa_f<const N: usize>(a: &SMatrix<f64, N, N>) -> f64 {
-    match a.try_inverse() {
-        Some(inv) => a.norm() * inv.norm() / N as f64,
-        None => f64::INFINITY,
-    }
 }
 
 /// The normalisation of eq. (6-9) for both drives: lead `p` (m/rev) and cycle frequency `f` (Hz).

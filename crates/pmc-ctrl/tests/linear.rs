@@ -16,6 +16,7 @@ use pmc_ctrl::pid::*;
 use pmc_ctrl::riccati::*;
 use pmc_ctrl::CtrlError;
 use pmc_dyn::Dynamics;
+use pmc_kin::kinematics::drive_j_c;
 use pmc_kin::{Kinematics, PmcParams, Pose};
 
 // ------------------------------------------------------------------------------------ helpers
@@ -580,6 +581,13 @@ fn drive_model_with_limb_inertia_equals_full_block() {
     assert!(matches!(e, CtrlError::Kinematics(_)), "{e}");
 }
 
+/// `kappa_F` ([`kappa_frobenius`]) of a nalgebra matrix.
+fn kappa_f<R: nalgebra::Dim, C: nalgebra::Dim, S: nalgebra::RawStorage<f64, R, C>>(
+    a: &nalgebra::Matrix<f64, R, C, S>,
+) -> f64 {
+    kappa_frobenius(to_faer(a).as_ref())
+}
+
 #[test]
 fn normalised_jacobians_are_isotropic_and_j_c_is_not() {
     let params = PmcParams::default();
@@ -594,8 +602,6 @@ fn normalised_jacobians_are_isotropic_and_j_c_is_not() {
             ] {
                 assert!((k - 1.0).abs() < 1e-14, "p = {p}, f = {fr}: kappa = {k}");
             }
-            assert!((kappa_frobenius(to_faer(&j_p4(p, fr)).as_ref()) - 1.0).abs() < 1e-14);
-            assert!((kappa_frobenius(to_faer(&j_v4(p)).as_ref()) - 1.0).abs() < 1e-14);
         }
     }
     let kin = Kinematics::new(&params);
@@ -604,8 +610,8 @@ fn normalised_jacobians_are_isotropic_and_j_c_is_not() {
     let formula = ((2.0 * PI).powi(2) + (p0 * g).powi(2)) / (4.0 * PI * p0 * g);
     assert!((kc - formula).abs() < 1e-12 * formula, "{kc} vs {formula}");
     assert!(kc > 2.0, "J_C of the default robot: kappa_F = {kc}");
-    assert!((kappa_f(&j_c(p0, g)) - formula).abs() < 1e-12);
-    assert!(kappa_f(&j_c(0.01, g)) > 10.0);
+    assert!((kappa_f(&drive_j_c(p0, g)) - formula).abs() < 1e-12);
+    assert!(kappa_f(&drive_j_c(0.01, g)) > 10.0);
     eprintln!("kappa_F: J_p = J_v = 1, J_C = {kc:.4}");
     // sigma_p = [2 pi f u, G p f theta] and sigma_v = sigma_p_dot / (2 pi f).
     let fr = 2.5;

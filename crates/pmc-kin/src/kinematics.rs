@@ -20,7 +20,7 @@
 //! `vartheta_dot = (w . P_dot) / D` and
 //! `vartheta_ddot = (w . P_ddot + vartheta_dot^2 (w . E) + |P_dot - E_dot|^2) / D`.
 
-use nalgebra::{Matrix4, RowVector4, Vector2, Vector4};
+use nalgebra::{Matrix2, Matrix4, RowVector4, Vector2, Vector4};
 use std::f64::consts::PI;
 
 use crate::error::{KinError, Singularity};
@@ -30,6 +30,15 @@ use crate::params::PmcParams;
 pub type Pose = Vector4<f64>;
 /// Motor angles `[psi_1L, psi_1R, psi_2L, psi_2R]` (rad), or their rates and accelerations.
 pub type Joints = Vector4<f64>;
+
+/// `J_C` of one C-drive (eq. 3b), `[psi_iL, psi_iR] = J_C [u_i, theta_i]`:
+/// `[[2 pi / p, G], [-2 pi / p, G]]` (rad/m, -), with the screw lead `p` (m/rev) and the gear
+/// ratio `G` (-). The one definition of `J_C`: [`Kinematics::j_c`] stacks it for both drives,
+/// the controller's drive model (`pmc_ctrl::DriveModel::j_c`) uses it per drive.
+pub fn drive_j_c(p: f64, gear_ratio: f64) -> Matrix2<f64> {
+    let a = 2.0 * PI / p;
+    Matrix2::new(a, gear_ratio, -a, gear_ratio)
+}
 
 /// Poses closer to a singularity than this (sine of the relevant angle) are rejected.
 pub const SINGULARITY_TOLERANCE: f64 = 1e-6;
@@ -174,13 +183,14 @@ impl Kinematics {
         }
     }
 
-    /// `J_C` of eq. (3b), `Psi = J_C d`.
+    /// `J_C` of eq. (3b) for both drives, `Psi = J_C d`: `blockdiag(J_C,1, J_C,2)` of
+    /// [`drive_j_c`] (the two drives share `p` and `G`).
     pub fn j_c(&self) -> Matrix4<f64> {
-        let a = 2.0 * PI / self.p;
-        let g = self.gear_ratio;
-        Matrix4::new(
-            a, g, 0.0, 0.0, -a, g, 0.0, 0.0, 0.0, 0.0, a, g, 0.0, 0.0, -a, g,
-        )
+        let j = drive_j_c(self.p, self.gear_ratio);
+        let mut m = Matrix4::zeros();
+        m.fixed_view_mut::<2, 2>(0, 0).copy_from(&j);
+        m.fixed_view_mut::<2, 2>(2, 2).copy_from(&j);
+        m
     }
 
     /// `d = J_C^-1 Psi`: `u_i = p (psi_iL - psi_iR) / (4 pi)`, `theta_i = (psi_iL + psi_iR) / (2 G)`.
