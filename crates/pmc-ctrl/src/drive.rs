@@ -300,14 +300,6 @@ pub fn j_v4(p: f64) -> Matrix4<f64> {
     blockdiag2(&j, &j)
 }
 
-/// `J^*` of eq. (18) for one drive, `blockdiag(J_p, J_v)`: `[sigma_p; sigma_v] = J^* [psi; psi_d]`.
-pub fn j_star(p: f64, f: f64) -> Matrix4<f64> {
-    let mut t = Matrix4::zeros();
-    t.fixed_view_mut::<2, 2>(0, 0).copy_from(&j_p(p, f));
-    t.fixed_view_mut::<2, 2>(2, 2).copy_from(&j_v(p));
-    t
-}
-
 /// The normalisation of eq. (6-9) for both drives: lead `p` (m/rev) and cycle frequency `f` (Hz).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Normalisation {
@@ -445,7 +437,8 @@ impl DriveStateSpace {
         let minv = m.try_inverse().ok_or(CtrlError::Singular {
             what: "drive inertia M",
         })?;
-        let t = j_star(p, f);
+        // `J^*` of eq. (18), `[sigma_p; sigma_v] = J^* [psi; psi_d]`.
+        let t = blockdiag2(&norm.jp, &norm.jv);
         let t_inv = t.try_inverse().ok_or(CtrlError::Singular {
             what: "blockdiag(J_p, J_v)",
         })?;
@@ -457,7 +450,6 @@ impl DriveStateSpace {
         b0.fixed_view_mut::<2, 2>(2, 0).copy_from(&minv);
         let a = t * a0 * t_inv;
         let b = t * b0;
-        let _ = norm;
         Ok(DriveStateSpace {
             f,
             p,

@@ -134,14 +134,6 @@ pub fn blockdiag(blocks: &[MatRef<'_, f64>]) -> Mat<f64> {
     out
 }
 
-/// Kronecker product `A (x) B`.
-pub fn kron(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
-    let (p, q) = (b.nrows(), b.ncols());
-    Mat::from_fn(a.nrows() * p, a.ncols() * q, |i, j| {
-        a[(i / p, j / q)] * b[(i % p, j % q)]
-    })
-}
-
 // ---------------------------------------------------------------------------------------------
 // Matrix exponential
 // ---------------------------------------------------------------------------------------------

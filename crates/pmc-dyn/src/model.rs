@@ -250,17 +250,6 @@ impl Dynamics {
     pub fn kinetic_energy_at(&self, cfg: &Configuration, psi_d: &Joints) -> f64 {
         0.5 * psi_d.dot(&(self.mass_matrix_at(cfg) * psi_d))
     }
-
-    /// Gravitational potential energy `-sum m_i g . c_i` (J) at a configuration (zero at the
-    /// world origin).
-    pub fn potential_energy_at(&self, cfg: &Configuration) -> f64 {
-        let poses = self.bodies.poses(cfg);
-        poses
-            .iter()
-            .zip(&self.bodies.bodies)
-            .map(|(p, b)| -b.mass * self.gravity.dot(&p.com))
-            .sum()
-    }
 }
 
 pub(crate) fn check_finite(what: &'static str, v: &Joints) -> Result<(), DynError> {

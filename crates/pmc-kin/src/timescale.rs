@@ -248,14 +248,9 @@ impl TimeScaling {
     }
 
     /// The original time `tau` at new time `t` (s): the inverse of [`TimeScaling::new_time`],
-    /// by Newton's method on `t'(tau) = t` kept inside a bisection bracket (`t'` is increasing
-    /// with slope `C_t > 0`); converges to the float spacing of `T` in a few steps, at most 100.
-    pub fn original_time_at(&self, t: f64) -> f64 {
-        self.original_time_from(t, None)
-    }
-
-    /// [`TimeScaling::original_time_at`] with Newton's method started from `guess` (a nearby
-    /// solution; `t` itself if `None`).
+    /// by Newton's method on `t'(tau) = t`, started from `guess` (a nearby solution; `t` itself
+    /// if `None`) and kept inside a bisection bracket (`t'` is increasing with slope `C_t > 0`);
+    /// converges to the float spacing of `T` in a few steps, at most 100.
     pub fn original_time_from(&self, t: f64, guess: Option<f64>) -> f64 {
         let period = self.period;
         let t = t.clamp(0.0, period);
