@@ -229,6 +229,11 @@ fn peaks_with_time(t: &[f64], values: &[Joints]) -> ([f64; 4], [f64; 4]) {
     (peak, when)
 }
 
+/// The motor (0-3) with the largest of the ratios `r` (the last of equal ones).
+fn worst_of(r: &[f64; 4]) -> usize {
+    (0..4).max_by(|&a, &b| r[a].total_cmp(&r[b])).unwrap_or(0)
+}
+
 impl MotorCheck {
     /// Evaluate a trajectory and its torques against the motor data.
     pub fn new(motor: &Motor, t: &[f64], psi_d: &[Joints], tau: &[Joints]) -> Self {
@@ -240,9 +245,7 @@ impl MotorCheck {
         let ptr = ratio(peak, ratings.peak_torque);
         let rtr = ratio(rms_t, ratings.rated_torque);
         let sr = ratio(speed, ratings.max_speed);
-        let hardest = (0..4)
-            .max_by(|&a, &b| ptr[a].total_cmp(&ptr[b]))
-            .unwrap_or(0);
+        let hardest = worst_of(&ptr);
         let within = (0..4).all(|m| ptr[m] <= 1.0 && rtr[m] <= 1.0 && sr[m] <= 1.0);
         MotorCheck {
             peak_torque: peak,
@@ -268,24 +271,23 @@ impl MotorCheck {
             .fold(0.0_f64, |m, &v| m.max(v))
     }
 
-    /// The largest ratio over the motors for one limit (-).
-    pub fn ratio(&self, limit: Limit) -> f64 {
-        let r = match limit {
+    /// Every motor's ratio for one limit (-).
+    fn ratios(&self, limit: Limit) -> &[f64; 4] {
+        match limit {
             Limit::PeakTorque => &self.peak_torque_ratio,
             Limit::Speed => &self.speed_ratio,
             Limit::RmsTorque => &self.rms_torque_ratio,
-        };
-        r.iter().fold(0.0_f64, |m, &v| m.max(v))
+        }
+    }
+
+    /// The largest ratio over the motors for one limit (-).
+    pub fn ratio(&self, limit: Limit) -> f64 {
+        self.ratios(limit).iter().fold(0.0_f64, |m, &v| m.max(v))
     }
 
     /// The motor (0-3) with the largest ratio for one limit.
     pub fn worst_motor(&self, limit: Limit) -> usize {
-        let r = match limit {
-            Limit::PeakTorque => &self.peak_torque_ratio,
-            Limit::Speed => &self.speed_ratio,
-            Limit::RmsTorque => &self.rms_torque_ratio,
-        };
-        (0..4).max_by(|&a, &b| r[a].total_cmp(&r[b])).unwrap_or(0)
+        worst_of(self.ratios(limit))
     }
 
     /// Every motor over every limit, worst first (empty if all are within).

@@ -89,39 +89,43 @@ impl Default for AdeptCycle {
     }
 }
 
+/// A rest-to-rest law `s(u)` from 0 to 1: `law(u)` (value, first and second derivative) inside
+/// `(0, 1)`, at rest at 0 before and at 1 after.
+fn rest_to_rest(u: f64, law: impl Fn(f64) -> (f64, f64, f64)) -> (f64, f64, f64) {
+    if u <= 0.0 {
+        (0.0, 0.0, 0.0)
+    } else if u >= 1.0 {
+        (1.0, 0.0, 0.0)
+    } else {
+        law(u)
+    }
+}
+
 /// The rest-to-rest quintic on `[0, 1]`: value, first and second derivative.
 fn quintic(u: f64) -> (f64, f64, f64) {
-    if u <= 0.0 {
-        return (0.0, 0.0, 0.0);
-    }
-    if u >= 1.0 {
-        return (1.0, 0.0, 0.0);
-    }
-    let u2 = u * u;
-    let u3 = u2 * u;
-    (
-        u3 * (10.0 - 15.0 * u + 6.0 * u2),
-        30.0 * u2 * (1.0 - u) * (1.0 - u),
-        60.0 * u * (1.0 - u) * (1.0 - 2.0 * u),
-    )
+    rest_to_rest(u, |u| {
+        let u2 = u * u;
+        let u3 = u2 * u;
+        (
+            u3 * (10.0 - 15.0 * u + 6.0 * u2),
+            30.0 * u2 * (1.0 - u) * (1.0 - u),
+            60.0 * u * (1.0 - u) * (1.0 - 2.0 * u),
+        )
+    })
 }
 
 /// The 4-5-6-7 polynomial and its first two derivatives.
 fn septic(u: f64) -> (f64, f64, f64) {
-    if u <= 0.0 {
-        return (0.0, 0.0, 0.0);
-    }
-    if u >= 1.0 {
-        return (1.0, 0.0, 0.0);
-    }
-    let u2 = u * u;
-    let u3 = u2 * u;
-    let w = 1.0 - u;
-    (
-        u2 * u2 * (35.0 - 84.0 * u + 70.0 * u2 - 20.0 * u3),
-        140.0 * u3 * w * w * w,
-        420.0 * u2 * w * w * (1.0 - 2.0 * u),
-    )
+    rest_to_rest(u, |u| {
+        let u2 = u * u;
+        let u3 = u2 * u;
+        let w = 1.0 - u;
+        (
+            u2 * u2 * (35.0 - 84.0 * u + 70.0 * u2 - 20.0 * u3),
+            140.0 * u3 * w * w * w,
+            420.0 * u2 * w * w * (1.0 - 2.0 * u),
+        )
+    })
 }
 
 /// A segment starting at `t0` lasting `dur`: value, rate, acceleration at `t`.

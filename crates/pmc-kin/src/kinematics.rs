@@ -221,15 +221,7 @@ impl Kinematics {
                 values: (*x).into(),
             });
         }
-        let mut limbs = [LimbConfig {
-            collar: Vector2::zeros(),
-            elbow: Vector2::zeros(),
-            vartheta: 0.0,
-            cross: 0.0,
-        }; 2];
-        for (i, limb) in limbs.iter_mut().enumerate() {
-            *limb = self.limb_ik(i, x)?;
-        }
+        let limbs = [self.limb_ik(0, x)?, self.limb_ik(1, x)?];
         let d = Vector4::new(
             x[0],
             THETA_OFFSET[0] + THETA_SIGN[0] * limbs[0].vartheta,
