@@ -72,6 +72,9 @@ use crate::error::CliError;
 /// Default number of samples of a generated trajectory.
 pub const DEFAULT_SAMPLES: usize = 1001;
 
+/// Default upper end (Hz) of the frequency-limit and max-frequency searches (`dynamics.f_max`).
+pub const DEFAULT_F_MAX: f64 = 20.0;
+
 /// A complete description of one run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -271,7 +274,7 @@ impl Default for DynamicsSpec {
             coulomb_smoothing: o.coulomb_smoothing,
             external_wrench: o.external_wrench,
             frequency_limit: true,
-            f_max: 20.0,
+            f_max: DEFAULT_F_MAX,
         }
     }
 }

@@ -998,8 +998,8 @@ impl ScheduleComparison {
             frequency,
             optimal_bound,
             paper: PaperCuts {
-                peak_acceleration_reduction: 0.35,
-                peak_torque_reduction: 0.30,
+                peak_acceleration_reduction: pmc_kin::timescale::PAPER_ACCELERATION_CUT,
+                peak_torque_reduction: pmc_kin::timescale::PAPER_TORQUE_CUT,
             },
             methods,
         }

@@ -450,6 +450,13 @@ pub fn romberg(f: impl Fn(f64) -> f64, a: f64, b: f64, tol: f64) -> f64 {
     r[24][24]
 }
 
+/// The paper's reported cut of the joint-acceleration peaks with its Table 1 at 1 Hz, same
+/// cycle time, on its own (unpublished) robot parameters (-).
+pub const PAPER_ACCELERATION_CUT: f64 = 0.35;
+
+/// The paper's reported cut of the motor-torque peaks with its Table 1 at 1 Hz (-).
+pub const PAPER_TORQUE_CUT: f64 = 0.30;
+
 /// Table 1 of the paper: `(t_i/T, A_i, B_i/T)` of the four critical points at 1 Hz.
 pub const TABLE1: [(f64, f64, f64); 4] = [
     (0.15, 0.5, 0.15),

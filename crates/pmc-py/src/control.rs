@@ -15,6 +15,9 @@ use pmc_ctrl::sim::{self, ControllerSettings, SimulationSettings, SimulationSumm
 use pmc_ctrl::{DriveModel, DriveModels, DriveOptions, Normalisation};
 use pmc_kin::AdeptCycle;
 
+use pmc_cli::scenario::DEFAULT_SAMPLES;
+use pmc_ctrl::schedule::DEFAULT_SAMPLE_RATE;
+
 use crate::convert::{
     float_array, from_state, json_value, keys_of, rows_property, settings_from_json, shape_str,
     state_of, value_error, vector_property, OrInvalid, OrValueError,
@@ -662,7 +665,7 @@ impl Robot {
     /// ValueError
     ///     Unknown method, non-positive frequencies, invalid settings. A failing run is reported
     ///     in its entry, not raised.
-    #[pyo3(signature = (frequencies, schedule = "auto", samples = 1001, cycles = 3, sample_rate = 10000.0, coulomb = false, saturate = true))]
+    #[pyo3(signature = (frequencies, schedule = "auto", samples = DEFAULT_SAMPLES as i64, cycles = 3, sample_rate = DEFAULT_SAMPLE_RATE, coulomb = false, saturate = true))]
     #[allow(clippy::too_many_arguments)]
     fn sweep<'py>(
         &self,

@@ -14,6 +14,8 @@ use pmc_dyn::{
 };
 use pmc_kin::{AdeptCycle, Joints};
 
+use pmc_cli::scenario::{DEFAULT_F_MAX, DEFAULT_SAMPLES};
+
 use crate::convert::{matrices_to_py, rows_to_py, value_error, OrValueError, Rows, MAX_SAMPLES};
 use crate::robot::Robot;
 use crate::trajectory::JointTrajectory;
@@ -389,7 +391,7 @@ impl Robot {
     /// ------
     /// ValueError
     ///     ``samples < 2`` or a non-positive ``f_max``; the cycle out of reach.
-    #[pyo3(signature = (samples = 1001, f_max = 20.0, coulomb = false))]
+    #[pyo3(signature = (samples = DEFAULT_SAMPLES as i64, f_max = DEFAULT_F_MAX, coulomb = false))]
     fn frequency_limit<'py>(
         &self,
         py: Python<'py>,

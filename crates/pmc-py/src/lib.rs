@@ -38,6 +38,13 @@ fn _pmc(m: &Bound<'_, PyModule>) -> PyResult<()> {
         "DEFAULT_RELATIVE_TORQUE_RATE",
         pmc_ctrl::schedule::smooth::DEFAULT_RELATIVE_TORQUE_RATE,
     )?;
+    // The paper's Table 1 `(t_i/T, A_i, B_i/T)` and its reported cuts at 1 Hz.
+    m.add("TABLE1", pmc_kin::timescale::TABLE1.to_vec())?;
+    m.add(
+        "PAPER_ACCELERATION_CUT",
+        pmc_kin::timescale::PAPER_ACCELERATION_CUT,
+    )?;
+    m.add("PAPER_TORQUE_CUT", pmc_kin::timescale::PAPER_TORQUE_CUT)?;
     m.add_class::<robot::Robot>()?;
     m.add_class::<app::Scenario>()?;
     m.add_class::<app::Report>()?;

@@ -15,6 +15,9 @@ use pmc_ctrl::schedule::{self as sched, CriticalPoint, Effort, ScheduleSettings}
 use pmc_kin::timescale::{self, GaussianRegion};
 use pmc_kin::AdeptCycle;
 
+use pmc_cli::pipeline::MAX_FREQUENCY_TOL;
+use pmc_cli::scenario::{DEFAULT_F_MAX, DEFAULT_SAMPLES};
+
 use crate::convert::{
     extract_vector, float_array, from_state, json_value, keys_of, rows_property,
     settings_from_json, shape_str, state_of, value_error, vector_property, OrInvalid, OrValueError,
@@ -795,7 +798,7 @@ impl Robot {
     /// ------
     /// ValueError
     ///     As for :meth:`schedule`; a non-positive ``f_max`` or ``tol``.
-    #[pyo3(signature = (method = "none", samples = 1001, f_max = 20.0, tol = 0.01, coulomb = false, **settings))]
+    #[pyo3(signature = (method = "none", samples = DEFAULT_SAMPLES as i64, f_max = DEFAULT_F_MAX, tol = MAX_FREQUENCY_TOL, coulomb = false, **settings))]
     #[allow(clippy::too_many_arguments)]
     fn max_frequency(
         &self,

@@ -6,6 +6,8 @@ use numpy::{PyArray1, PyArrayDyn};
 use pmc_kin::AdeptCycle;
 use pyo3::prelude::*;
 
+use pmc_cli::scenario::DEFAULT_SAMPLES;
+
 use crate::convert::{
     extract_vector, rows_property, value_error, vector_property, OrValueError, Rows, MAX_SAMPLES,
 };
@@ -317,7 +319,7 @@ impl JointTrajectory {
 /// ValueError
 ///     A non-positive or non-finite frequency, or fewer than two samples.
 #[pyfunction]
-#[pyo3(signature = (frequency, samples = 1001, time_law = "quintic"))]
+#[pyo3(signature = (frequency, samples = DEFAULT_SAMPLES as i64, time_law = "quintic"))]
 pub fn adept_cycle(frequency: f64, samples: i64, time_law: &str) -> PyResult<CartesianTrajectory> {
     let time_law = match time_law {
         "quintic" => pmc_kin::adept::TimeLaw::Quintic,

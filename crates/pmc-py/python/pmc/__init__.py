@@ -18,8 +18,10 @@ JointTrajectory
     Sample times with motor angles, speeds and accelerations.
 adept_cycle
     The Adept pick-and-place test cycle at a given frequency.
-TimeScaling, table1_regions
+TimeScaling, table1_regions, TABLE1
     The time-step scaling function of eq. (1-2) and the paper's Table 1.
+PAPER_TORQUE_CUT, PAPER_ACCELERATION_CUT
+    The cuts the paper reports with Table 1 at 1 Hz (on its own robot's parameters).
 find_peaks, peak_width_at, critical_points
     Peaks of sampled curves (scipy semantics) and the critical points of the motor curves.
 Schedule
@@ -51,7 +53,7 @@ trajectory file or array), ``InfeasibleScheduleError``, ``LimitsExceededError`` 
 from ._pmc import DEFAULT_RELATIVE_TORQUE_RATE, CartesianTrajectory, JointTrajectory, Robot, __version__, adept_cycle
 from ._pmc import Schedule, TimeScaling, critical_points, find_peaks, peak_width_at, table1_regions
 from ._pmc import SimulationResult, care, j_p, j_v, lqr
-from ._pmc import Report, Scenario, run
+from ._pmc import PAPER_ACCELERATION_CUT, PAPER_TORQUE_CUT, TABLE1, Report, Scenario, run
 from ._pmc import (
     FileAccessError,
     InfeasibleScheduleError,
@@ -66,6 +68,9 @@ from ._pmc import (
 
 __all__ = [
     "DEFAULT_RELATIVE_TORQUE_RATE",
+    "PAPER_ACCELERATION_CUT",
+    "PAPER_TORQUE_CUT",
+    "TABLE1",
     "CartesianTrajectory",
     "FileAccessError",
     "InfeasibleScheduleError",

@@ -10,6 +10,9 @@ __version__: str
 #: Default torque-rate bound of ``smooth``: this multiple of the unscheduled cycle's peak torque
 #: rate (the ``relative_torque_rate_limit`` setting of ``Robot.schedule``).
 DEFAULT_RELATIVE_TORQUE_RATE: float
+TABLE1: list[tuple[float, float, float]]
+PAPER_ACCELERATION_CUT: float
+PAPER_TORQUE_CUT: float
 
 _F64 = NDArray[np.float64]
 _C128 = NDArray[np.complex128]

@@ -29,10 +29,10 @@ import numpy as np
 import pmc
 
 #: The paper's Table 1: (t_i/T, A_i, B_i/T) at 1 Hz.
-TABLE1 = [(0.15, 0.5, 0.15), (0.31, 0.3, 0.12), (0.69, 0.3, 0.12), (0.85, 0.5, 0.15)]
-#: The paper's reported cuts at 1 Hz, same cycle time.
-PAPER_ACCELERATION_CUT = 0.35
-PAPER_TORQUE_CUT = 0.30
+TABLE1 = pmc.TABLE1
+#: The paper's reported cuts at 1 Hz, same cycle time (exposed once, by the Rust core).
+PAPER_ACCELERATION_CUT = pmc.PAPER_ACCELERATION_CUT
+PAPER_TORQUE_CUT = pmc.PAPER_TORQUE_CUT
 MOTORS = ["1L", "1R", "2L", "2R"]
 #: The trade-off of ``smooth``: the Adept cycle at these frequencies (Hz), torque-rate bounds at
 #: these multiples of the unscheduled cycle's peak torque rate, besides the default bound
