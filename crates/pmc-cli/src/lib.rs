@@ -1,8 +1,11 @@
-//! `pmc-cli`: runs a PMC scenario (robot + trajectory, optionally velocity scheduling, a
-//! closed-loop simulation and a controller sweep, + outputs) and writes an MCAP trace and a
-//! summary. The `pmc` binary is a thin shell over [`pipeline::run`], the one entry point that
-//! the command line and the Python bindings share (`pmc schedule`, `simulate`, `sweep` build
-//! scenarios too; `pmc schedule --all` is [`pipeline::compare_schedules`]).
+//! `pmc-cli`: the application layer. Runs a PMC scenario (robot + trajectory, optionally
+//! velocity scheduling, a closed-loop simulation and a controller sweep, + outputs) and writes
+//! an MCAP trace and a summary. The `pmc` binary (feature `cli`, on by default) is a thin shell
+//! over [`pipeline::run`] (= [`pipeline::compute`] + [`pipeline::write_outputs`]); the Python
+//! bindings (`pmc.run`, `pmc.Scenario`, `pmc.Report`) call [`pipeline::compute`] and
+//! [`pipeline::write_mcap`] on the same [`Scenario`] (`pmc schedule`, `simulate`, `sweep` build
+//! scenarios too; `pmc schedule --all` is [`pipeline::compare_schedules`]). Errors know their
+//! kind ([`error::Classify`]), which the bindings map to one exception class each.
 //!
 //! Modules, one purpose each:
 //! - [`scenario`]: the scenario file (TOML) and its validation;
@@ -10,7 +13,7 @@
 //! - [`summary`]: the run's key figures, as a table or JSON (schedule, simulation, sweep too);
 //! - [`channels`]: which per-sample channels go into the trace;
 //! - [`mcap_out`]: writes channels and metadata as an MCAP file (JSON messages);
-//! - [`error`]: the error type, [`CliError`].
+//! - [`error`]: the error type, [`CliError`], and the error kinds of the workspace ([`error::ErrorKind`]).
 #![warn(missing_docs)]
 
 pub mod channels;
