@@ -177,6 +177,8 @@ def test_json_summary(pmc_bin, repo_root, scenario_file, tmp_path):
     assert proc.returncode == 0, proc.stderr
     summary = json.loads(proc.stdout)
     assert isinstance(summary, dict) and summary
+    assert summary["version"] == pmc.__version__
+    assert summary["robot"] and isinstance(summary["limits_ok"], bool)
     assert (tmp_path / "trace.mcap").is_file()
 
 

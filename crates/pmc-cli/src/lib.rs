@@ -22,7 +22,7 @@ pub mod summary;
 
 pub use error::CliError;
 pub use pipeline::{
-    compare_schedules, compute, run, run_with_progress, write_mcap, write_outputs, Progress,
+    check, compare_schedules, compute, run, run_with_progress, write_mcap, write_outputs, Progress,
     Report, Trace,
 };
 pub use scenario::Scenario;

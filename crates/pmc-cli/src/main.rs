@@ -1,17 +1,21 @@
-//! `pmc`: the command line of the Peppermill Carrier tools. A thin shell over
-//! [`pmc_cli::run`]: every subcommand builds a [`Scenario`] and runs the one pipeline; see
-//! `pmc --help`.
+//! `pmc`: the command line of the Peppermill Carrier tools. A thin shell over the library:
+//! `pmc run` reads scenario files and the shortcuts (`cycle`, `torques`, `schedule`, `simulate`,
+//! `sweep`) build a [`Scenario`] from their flags, and all run the one pipeline
+//! ([`pmc_cli::run_with_progress`]) and print the one [`pmc_cli::Summary`]; `pmc check` loads
+//! scenarios without running them ([`pmc_cli::check`]); `pmc completions` prints a shell
+//! completion script. See `pmc --help`.
 
 use std::io::{IsTerminal, Write};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Duration;
 
-use clap::{Args, Parser, Subcommand};
+use clap::{Args, CommandFactory, Parser, Subcommand};
+use clap_complete::Shell;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use pmc_cli::pipeline::{compare_schedules, run_with_progress, Progress, ALL_METHODS};
 use pmc_cli::scenario::{
-    parse_frequencies, CsvSpec, Frequencies, ScheduleSpec, SweepSpec, TrajectorySpec,
+    parse_frequencies, CsvSpec, Frequencies, OutputSpec, ScheduleSpec, SweepSpec, TrajectorySpec,
     DEFAULT_SAMPLES,
 };
 use pmc_cli::{CliError, Scenario};
@@ -22,7 +26,11 @@ use pmc_ctrl::sim::{ControllerKind, ControllerSettings, SimulationSettings};
 #[command(
     name = "pmc",
     version,
-    about = "Plan and check trajectories of the Peppermill Carrier (PMC) robot"
+    about = "Plan and check trajectories of the Peppermill Carrier (PMC) robot",
+    after_help = "Outputs: `pmc run` writes what each scenario's [output] asks for (into output.dir, \
+                  or --out DIR). The shortcuts (cycle, torques, schedule, simulate, sweep) write \
+                  nothing unless asked: --out DIR writes their files into DIR, --trace FILE the \
+                  MCAP trace to FILE. --json prints the summary as one JSON object per line."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -31,13 +39,22 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Run a scenario file: robot, trajectory, schedule, controller, sweep, outputs (MCAP trace,
-    /// summary).
+    /// Run scenario files, in order: robot, trajectory, schedule, controller, sweep, outputs (MCAP
+    /// trace, summary). Every scenario is tried; the exit is non-zero if any failed.
     Run {
-        /// The scenario TOML file (see examples/cycle.toml, schedule.toml, simulate.toml).
-        scenario: PathBuf,
+        /// Scenario TOML files (see examples/cycle.toml, schedule.toml, simulate.toml).
+        #[arg(required = true, value_name = "SCENARIO")]
+        scenarios: Vec<PathBuf>,
         #[command(flatten)]
-        output: OutputArgs,
+        output: RunOutputArgs,
+    },
+    /// Check scenario files without running them: parse, validate, load the robot and trajectory
+    /// files, and check that the robot reaches every sample. One line per file; the exit is
+    /// non-zero if any fails.
+    Check {
+        /// Scenario TOML files.
+        #[arg(required = true, value_name = "SCENARIO")]
+        scenarios: Vec<PathBuf>,
     },
     /// Run the Adept test cycle at a frequency (a scenario built from the flags).
     Cycle {
@@ -58,13 +75,21 @@ enum Command {
         output: OutputArgs,
     },
     /// Velocity scheduling at fixed cycle time: the Adept cycle (or a CSV trajectory) before and
-    /// after, and the highest frequency each allows. Writes only what is asked (--out, --trace).
+    /// after, and the highest frequency each allows. --out DIR writes DIR/trajectory.csv (the
+    /// retimed trajectory) and DIR/summary.json.
     Schedule(ScheduleArgs),
     /// Closed-loop simulation of the Adept cycle (optionally scheduled) under the LQR or the PID.
     Simulate(SimulateArgs),
     /// Max torque and tracking error of the paper's four configurations (PID, PID + VS, LQR,
-    /// LQR + VS) over a range of cycle frequencies, in parallel.
+    /// LQR + VS) over a range of cycle frequencies, in parallel. --out DIR writes DIR/sweep.json,
+    /// DIR/sweep.csv and DIR/summary.json.
     Sweep(SweepArgs),
+    /// Print a shell completion script for pmc to stdout, e.g. `pmc completions bash >
+    /// ~/.local/share/bash-completion/completions/pmc`.
+    Completions {
+        /// The shell.
+        shell: Shell,
+    },
 }
 
 #[derive(Args)]
@@ -88,21 +113,77 @@ impl CycleArgs {
     }
 }
 
+/// The output flags of `pmc run`.
 #[derive(Args)]
-struct OutputArgs {
-    /// Output directory, relative to the current directory (overrides the scenario's
-    /// output.dir; default "out").
-    #[arg(long)]
+struct RunOutputArgs {
+    /// Output directory, relative to the current directory (overrides every scenario's
+    /// output.dir; created if missing).
+    #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
-    /// Print the summary as one JSON object on stdout instead of a table.
+    /// Write the MCAP trace to FILE (relative to the current directory), whatever the
+    /// scenario's output.trace and output.mcap say. One scenario only.
+    #[arg(long, value_name = "FILE", conflicts_with = "no_trace")]
+    trace: Option<PathBuf>,
+    /// Write no MCAP trace, whatever the scenario's output.trace says.
+    #[arg(long)]
+    no_trace: bool,
+    /// Print each scenario's summary as one JSON object on one line (JSON Lines, in the order
+    /// given; `null` for a scenario that failed before its summary) instead of a table.
     #[arg(long)]
     json: bool,
     /// Exit non-zero, after writing the outputs, if any motor exceeds its peak torque, maximum
-    /// speed or rated RMS torque (in the torque check and the closed-loop run; for `simulate`,
-    /// the closed-loop run). The scenario key is output.strict.
+    /// speed or rated RMS torque (in the torque check and the closed-loop run). The scenario
+    /// key is output.strict.
     #[arg(long)]
     strict: bool,
 }
+
+/// The output flags of the shortcuts: nothing is written unless asked.
+#[derive(Args)]
+struct OutputArgs {
+    /// Write the command's files into DIR (relative to the current directory, created if
+    /// missing): summary.json (the --json object); schedule adds trajectory.csv, sweep adds
+    /// sweep.json and sweep.csv. Without --out nothing is written but the --trace file.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Also write the MCAP trace to FILE (relative to the current directory).
+    #[arg(long, value_name = "FILE", conflicts_with = "no_trace")]
+    trace: Option<PathBuf>,
+    /// Write no MCAP trace (the default; accepted for symmetry with `pmc run --no-trace`).
+    #[arg(long)]
+    no_trace: bool,
+    /// Print the summary as one JSON object on one line instead of a table (the object
+    /// `pmc run --json` prints).
+    #[arg(long)]
+    json: bool,
+    /// Exit non-zero, after writing the outputs, if any motor exceeds its peak torque, maximum
+    /// speed or rated RMS torque (for `simulate`: in the closed-loop run).
+    #[arg(long)]
+    strict: bool,
+}
+
+impl OutputArgs {
+    /// The `[output]` of a shortcut's scenario: the trace if `--trace`, and with `--out` the
+    /// summary and the files `extra` adds.
+    fn spec(&self, extra: impl FnOnce(&mut OutputSpec)) -> OutputSpec {
+        let mut o = OutputSpec {
+            trace: self.trace.is_some(),
+            trace_path: self.trace.clone(),
+            sweep_json: None,
+            strict: self.strict,
+            ..OutputSpec::default()
+        };
+        if let Some(dir) = &self.out {
+            o.dir = dir.clone();
+            o.summary_json = Some(SUMMARY_JSON.into());
+            extra(&mut o);
+        }
+        o
+    }
+}
+
+/// File name of the summary that a shortcut's `--out DIR` writes.
+const SUMMARY_JSON: &str = "summary.json";
 
 #[derive(Args)]
 struct ScheduleArgs {
@@ -119,8 +200,9 @@ struct ScheduleArgs {
     #[arg(long, default_value = "auto", conflicts_with = "all")]
     method: Method,
     /// Compare table1, auto, optimized, optimal and smooth on the same trajectory (one table;
-    /// writes nothing). With the max-frequency search this takes minutes (optimized, smooth).
-    #[arg(long)]
+    /// --json prints the comparison object, --out DIR writes it to DIR/comparison.json). With
+    /// the max-frequency search this takes minutes (optimized, smooth).
+    #[arg(long, conflicts_with_all = ["trace", "strict"])]
     all: bool,
     /// smooth: bound on every motor's torque rate (N m/s), as run.
     #[arg(long, conflicts_with = "jerk_limit")]
@@ -137,18 +219,11 @@ struct ScheduleArgs {
     /// Number of samples over one Adept cycle, both ends included.
     #[arg(long, default_value_t = DEFAULT_SAMPLES)]
     samples: usize,
-    /// Write the retimed Cartesian trajectory to this CSV file (positions and derivatives).
-    #[arg(long, conflicts_with = "all")]
-    out: Option<PathBuf>,
-    /// Also write the MCAP trace (trace.mcap) into this directory.
-    #[arg(long, conflicts_with = "all")]
-    trace: Option<PathBuf>,
     /// Skip the max-frequency search (Adept cycle only; with optimized it takes about a minute).
     #[arg(long)]
     no_max_frequency: bool,
-    /// Print the result as one JSON object on stdout instead of a table.
-    #[arg(long)]
-    json: bool,
+    #[command(flatten)]
+    output: OutputArgs,
 }
 
 #[derive(Args)]
@@ -159,7 +234,7 @@ struct SimulateArgs {
     /// Controller: lqr (normalised-variable LQR with observer) or pid.
     #[arg(long, default_value = "lqr")]
     controller: ControllerKind,
-    /// Schedule the reference first: none, table1, auto, optimized or optimal.
+    /// Schedule the reference first: none, table1, auto, optimized, optimal or smooth.
     #[arg(long)]
     schedule: Option<Method>,
     /// Cycles to simulate (the figures are of the last).
@@ -212,12 +287,8 @@ struct SweepArgs {
     /// Number of samples of each reference cycle, both ends included.
     #[arg(long, default_value_t = DEFAULT_SAMPLES)]
     samples: usize,
-    /// Output directory for sweep.json and sweep.csv (default: sweep.json only, into "out").
-    #[arg(long)]
-    out: Option<PathBuf>,
-    /// Print the sweep as one JSON object on stdout instead of tables.
-    #[arg(long)]
-    json: bool,
+    #[command(flatten)]
+    output: OutputArgs,
 }
 
 fn frequencies_arg(s: &str) -> Result<Frequencies, String> {
@@ -279,49 +350,170 @@ impl Progress for Bar {
 
 fn main() -> ExitCode {
     // clap prints usage errors itself and exits with code 2.
-    match execute(Cli::parse().command) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            let message = e.to_string();
-            let one_line: Vec<&str> = message
-                .lines()
-                .map(str::trim)
-                .filter(|l| !l.is_empty())
-                .collect();
-            eprintln!("error: {}", one_line.join(" "));
-            ExitCode::from(1)
+    let command = Cli::parse().command;
+    match command {
+        Command::Run { scenarios, output } => run(&scenarios, &output),
+        Command::Check { scenarios } => check(&scenarios),
+        Command::Completions { shell } => {
+            let mut script = Vec::new();
+            clap_complete::generate(shell, &mut Cli::command(), "pmc", &mut script);
+            print(&String::from_utf8_lossy(&script));
+            ExitCode::SUCCESS
         }
+        shortcut => match execute(shortcut) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("error: {}", one_line(&e.to_string()));
+                ExitCode::from(1)
+            }
+        },
     }
 }
 
-/// How to print the result.
-#[derive(Clone, Copy)]
+/// A message on one line: its lines trimmed and joined by spaces.
+fn one_line(message: &str) -> String {
+    let lines: Vec<&str> = message
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .collect();
+    lines.join(" ")
+}
+
+/// The one-line error of a scenario file: the message, prefixed by the file unless it already
+/// starts with it.
+fn file_error(file: &str, e: &CliError) -> String {
+    let message = one_line(&e.to_string());
+    if message.starts_with(file) {
+        message
+    } else {
+        format!("{file}: {message}")
+    }
+}
+
+/// `pmc run`: each scenario in order; every failure is one line on stderr naming the file, and
+/// the exit is 1 if any failed (after trying all).
+fn run(paths: &[PathBuf], output: &RunOutputArgs) -> ExitCode {
+    if output.trace.is_some() && paths.len() > 1 {
+        Cli::command()
+            .error(
+                clap::error::ErrorKind::ArgumentConflict,
+                "--trace FILE takes one scenario (the traces of several would overwrite each \
+                 other); name each scenario's trace with its output.mcap instead",
+            )
+            .exit();
+    }
+    let mut failed = 0;
+    for (i, path) in paths.iter().enumerate() {
+        let file = path.display().to_string();
+        if !output.json && paths.len() > 1 {
+            print(&format!(
+                "{}{:<12}{file}\n",
+                if i > 0 { "\n" } else { "" },
+                "scenario"
+            ));
+        }
+        let mut printed = false;
+        if let Err(e) = run_one(path, &file, output, &mut printed) {
+            if output.json && !printed {
+                print("null\n");
+            }
+            eprintln!("error: {}", file_error(&file, &e));
+            failed += 1;
+        }
+    }
+    if failed > 0 {
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
+    }
+}
+
+/// One scenario of `pmc run`; `printed` tells whether its summary was printed.
+fn run_one(
+    path: &Path,
+    file: &str,
+    output: &RunOutputArgs,
+    printed: &mut bool,
+) -> Result<(), CliError> {
+    let mut s = Scenario::from_file(path)?;
+    if let Some(dir) = &output.out {
+        s.output.dir = dir.clone();
+    }
+    if let Some(trace) = &output.trace {
+        s.output.trace = true;
+        s.output.trace_path = Some(trace.clone());
+    }
+    if output.no_trace {
+        s.output.trace = false;
+    }
+    s.output.strict |= output.strict;
+    s.validate(file)?;
+    let report = run_with_progress(&s, &Bar::new())?;
+    let summary = &report.summary;
+    print(&if output.json {
+        summary.to_json_line()? + "\n"
+    } else {
+        summary.to_string()
+    });
+    *printed = true;
+    if s.output.strict {
+        strict_check(summary.violations())?;
+    }
+    Ok(())
+}
+
+/// `pmc check`: one line per file (stdout if good, stderr if not); exit 1 if any fails.
+fn check(paths: &[PathBuf]) -> ExitCode {
+    let mut failed = 0;
+    for path in paths {
+        let file = path.display().to_string();
+        match Scenario::from_file(path).and_then(|s| pmc_cli::check(&s)) {
+            Ok(c) => print(&format!(
+                "{file}: ok (robot {}; {}, {} samples, cycle time {} s, all reachable)\n",
+                c.robot, c.trajectory.source, c.trajectory.samples, c.trajectory.cycle_time_s
+            )),
+            Err(e) => {
+                eprintln!("error: {}", file_error(&file, &e));
+                failed += 1;
+            }
+        }
+    }
+    if failed > 0 {
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
+    }
+}
+
+/// `--strict`: fail on the first of `violations`, naming how many more there are.
+fn strict_check(violations: Vec<(&str, pmc_dyn::Violation)>) -> Result<(), CliError> {
+    match violations.first() {
+        Some((section, worst)) => Err(CliError::LimitsExceeded {
+            worst: format!("{worst} ({section})"),
+            more: violations.len() - 1,
+        }),
+        None => Ok(()),
+    }
+}
+
+/// How a shortcut prints its summary as a table.
+#[derive(Clone, Copy, PartialEq)]
 enum Print {
     Full,
     Torques,
+    Schedule,
     Simulate,
     Sweep,
 }
 
+/// The shortcuts: build a scenario from the flags and run it.
 fn execute(command: Command) -> Result<(), CliError> {
-    let (mut scenario, out, json, origin, style) = match command {
-        Command::Run { scenario, output } => {
-            let origin = scenario.display().to_string();
-            let mut s = Scenario::from_file(&scenario)?;
-            s.output.strict |= output.strict;
-            (s, output.out, output.json, origin, Print::Full)
+    let (mut scenario, output, origin, style) = match command {
+        Command::Run { .. } | Command::Check { .. } | Command::Completions { .. } => {
+            unreachable!("handled in main")
         }
-        Command::Cycle { cycle, output } => {
-            let mut s = cycle.scenario();
-            s.output.strict = output.strict;
-            (
-                s,
-                output.out,
-                output.json,
-                "pmc cycle".to_string(),
-                Print::Full,
-            )
-        }
+        Command::Cycle { cycle, output } => (cycle.scenario(), output, "pmc cycle", Print::Full),
         Command::Torques {
             cycle,
             coulomb,
@@ -329,16 +521,16 @@ fn execute(command: Command) -> Result<(), CliError> {
         } => {
             let mut s = cycle.scenario();
             s.dynamics.coulomb = coulomb;
-            s.output.strict = output.strict;
-            (
-                s,
-                output.out,
-                output.json,
-                "pmc torques".to_string(),
-                Print::Torques,
-            )
+            (s, output, "pmc torques", Print::Torques)
         }
-        Command::Schedule(a) => return schedule(a),
+        Command::Schedule(a) => {
+            let all = a.all;
+            let (s, output) = a.scenario();
+            if all {
+                return schedule_all(&s, &output);
+            }
+            (s, output, "pmc schedule", Print::Schedule)
+        }
         Command::Simulate(a) => {
             let mut s = Scenario::adept_cycle(a.frequency, a.samples);
             s.robot.file = a.robot;
@@ -367,14 +559,7 @@ fn execute(command: Command) -> Result<(), CliError> {
                 saturate: !a.no_saturate,
                 ..SimulationSettings::default()
             });
-            s.output.strict = a.output.strict;
-            (
-                s,
-                a.output.out,
-                a.output.json,
-                "pmc simulate".to_string(),
-                Print::Simulate,
-            )
+            (s, a.output, "pmc simulate", Print::Simulate)
         }
         Command::Sweep(a) => {
             let first = a.frequencies.0.first().copied().unwrap_or(1.0);
@@ -399,105 +584,90 @@ fn execute(command: Command) -> Result<(), CliError> {
                 saturate: !a.no_saturate,
                 ..SimulationSettings::default()
             });
-            s.output.trace = false;
-            if a.out.is_some() {
-                s.output.sweep_csv = Some("sweep.csv".into());
-            }
-            (s, a.out, a.json, "pmc sweep".to_string(), Print::Sweep)
+            (s, a.output, "pmc sweep", Print::Sweep)
         }
     };
-    if let Some(dir) = out {
-        scenario.output.dir = dir;
-    }
-    scenario.validate(&origin)?;
+    scenario.output = output.spec(|o| match style {
+        Print::Schedule => o.trajectory_csv = Some("trajectory.csv".into()),
+        Print::Sweep => {
+            o.sweep_json = Some("sweep.json".into());
+            o.sweep_csv = Some("sweep.csv".into());
+        }
+        _ => {}
+    });
+    scenario.validate(origin)?;
     let report = run_with_progress(&scenario, &Bar::new())?;
     let s = &report.summary;
-    let text = match (json, style) {
-        (true, Print::Simulate) => {
-            s.simulation
-                .as_ref()
-                .map(|r| r.to_json())
-                .transpose()?
-                .unwrap_or_default()
-                + "\n"
+    print(&if output.json {
+        s.to_json_line()? + "\n"
+    } else {
+        match style {
+            Print::Full => s.to_string(),
+            Print::Torques => s.torques_text(),
+            Print::Schedule => s.schedule_text(),
+            Print::Simulate => s.simulate_text(),
+            Print::Sweep => s.sweep_text(),
         }
-        (true, Print::Sweep) => {
-            s.sweep
-                .as_ref()
-                .map(|r| r.to_json())
-                .transpose()?
-                .unwrap_or_default()
-                + "\n"
-        }
-        (true, _) => s.to_json()? + "\n",
-        (false, Print::Full) => s.to_string(),
-        (false, Print::Torques) => s.torques_text(),
-        (false, Print::Simulate) => s.simulate_text(),
-        (false, Print::Sweep) => s.sweep_text(),
-    };
-    print(&text);
+    });
     if scenario.output.strict {
         // `pmc simulate` is about the closed-loop run; everything else counts every section.
-        let violations: Vec<(&str, pmc_dyn::Violation)> = match style {
-            Print::Simulate => s
-                .violations()
-                .into_iter()
-                .filter(|(section, _)| *section == "simulation")
-                .collect(),
-            _ => s.violations(),
-        };
-        if let Some((section, worst)) = violations.first() {
-            return Err(CliError::LimitsExceeded {
-                worst: format!("{worst} ({section})"),
-                more: violations.len() - 1,
-            });
-        }
+        let violations = s
+            .violations()
+            .into_iter()
+            .filter(|(section, _)| style != Print::Simulate || *section == "simulation")
+            .collect();
+        strict_check(violations)?;
     }
     Ok(())
 }
 
-/// `pmc schedule`.
-fn schedule(a: ScheduleArgs) -> Result<(), CliError> {
-    let origin = "pmc schedule";
-    // clap guarantees exactly one of --frequency and --trajectory.
-    let mut s = Scenario::adept_cycle(a.frequency.unwrap_or(1.0), a.samples);
-    if let Some(path) = a.trajectory {
-        s.trajectory = TrajectorySpec::Csv(CsvSpec { path });
+impl ScheduleArgs {
+    /// The scenario of `pmc schedule` (outputs not yet set) and the output flags.
+    fn scenario(self) -> (Scenario, OutputArgs) {
+        // clap guarantees exactly one of --frequency and --trajectory.
+        let mut s = Scenario::adept_cycle(self.frequency.unwrap_or(1.0), self.samples);
+        if let Some(path) = self.trajectory {
+            s.trajectory = TrajectorySpec::Csv(CsvSpec { path });
+        }
+        s.robot.file = self.robot;
+        s.dynamics.frequency_limit = false;
+        let mut spec = ScheduleSpec {
+            max_frequency: !self.no_max_frequency,
+            ..ScheduleSpec::with_method(self.method)
+        };
+        spec.settings.smooth.torque_rate_limit = self.torque_rate_limit;
+        spec.settings.smooth.jerk_limit = self.jerk_limit;
+        s.schedule = Some(spec);
+        (s, self.output)
     }
-    s.robot.file = a.robot;
-    s.dynamics.frequency_limit = false;
-    let mut spec = ScheduleSpec {
-        max_frequency: !a.no_max_frequency,
-        ..ScheduleSpec::with_method(a.method)
+}
+
+/// `pmc schedule --all`: the comparison, printed and (with `--out DIR`) written to
+/// DIR/comparison.json.
+fn schedule_all(s: &Scenario, output: &OutputArgs) -> Result<(), CliError> {
+    s.validate("pmc schedule")?;
+    let comparison = compare_schedules(s, &ALL_METHODS, &Bar::new())?;
+    let json = serde_json::to_string(&comparison)?;
+    let written = match &output.out {
+        Some(dir) => {
+            let path = dir.join("comparison.json");
+            std::fs::create_dir_all(dir).map_err(|e| CliError::io(dir, e))?;
+            let pretty = serde_json::to_string_pretty(&comparison)? + "\n";
+            pmc_kin::io::write_atomic(&path, pretty.as_bytes())
+                .map_err(|e| CliError::io(&path, e))?;
+            Some(path)
+        }
+        None => None,
     };
-    spec.settings.smooth.torque_rate_limit = a.torque_rate_limit;
-    spec.settings.smooth.jerk_limit = a.jerk_limit;
-    s.schedule = Some(spec);
-    s.output.trace = a.trace.is_some();
-    if let Some(dir) = a.trace {
-        s.output.dir = dir;
-    }
-    s.validate(origin)?;
-    if a.all {
-        let comparison = compare_schedules(&s, &ALL_METHODS, &Bar::new())?;
-        print(&if a.json {
-            comparison.to_json()? + "\n"
-        } else {
-            comparison.to_string()
-        });
-        return Ok(());
-    }
-    let mut report = run_with_progress(&s, &Bar::new())?;
-    if let Some(path) = a.out {
-        report.trace.cartesian.write_csv(&path)?;
-        report.summary.outputs.push(path);
-    }
-    let summary = &report.summary;
-    let text = match (&summary.schedule, a.json) {
-        (Some(sch), true) => serde_json::to_string_pretty(sch)? + "\n",
-        _ => summary.schedule_text(),
-    };
-    print(&text);
+    print(&if output.json {
+        json + "\n"
+    } else {
+        let mut text = comparison.to_string();
+        if let Some(path) = written {
+            text.push_str(&format!("\n{:<12}{}\n", "wrote", path.display()));
+        }
+        text
+    });
     Ok(())
 }
 

@@ -24,7 +24,7 @@ use crate::mcap_out;
 use crate::scenario::{Scenario, ScheduleSpec, TrajectorySpec, DEFAULT_SAMPLES};
 use crate::summary::{
     FrequencyLimitSummary, MaxFrequency, Reachability, ScheduleComparison, ScheduleSummary,
-    SimulationReport, Summary, SweepSummary,
+    SimulationReport, Summary, SweepSummary, TrajectorySummary,
 };
 
 /// Everything a run computed, sample by sample (the trajectory arrays have one entry per sample).
@@ -150,6 +150,30 @@ fn load(scenario: &Scenario) -> Result<Loaded, CliError> {
         source,
         condition,
         reachability,
+    })
+}
+
+/// What [`check`] found.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Checked {
+    /// Robot name (`name` of the robot parameters).
+    pub robot: String,
+    /// The trajectory, every sample of which the robot reaches.
+    pub trajectory: TrajectorySummary,
+}
+
+/// Check a scenario without running it (`pmc check`): validate it, load the robot and the
+/// trajectory (files too), and check that the robot reaches every sample, not singular. Cheap: no
+/// dynamics, schedule, simulation or sweep, nothing written.
+pub fn check(scenario: &Scenario) -> Result<Checked, CliError> {
+    let loaded = load(scenario)?;
+    Ok(Checked {
+        robot: loaded.robot.name,
+        trajectory: TrajectorySummary {
+            source: loaded.source,
+            cycle_time_s: loaded.cartesian.duration(),
+            samples: loaded.cartesian.len(),
+        },
     })
 }
 
@@ -434,12 +458,14 @@ pub fn write_outputs(report: &mut Report) -> Result<(), CliError> {
         files.push((path, report.trace.cartesian.to_csv_string().into_bytes()));
     }
     if let Some(sw) = &summary.sweep {
-        files.push((
-            out.dir.join(&out.sweep_json),
-            (serde_json::to_string_pretty(sw)? + "\n").into_bytes(),
-        ));
-        if let Some(name) = &out.sweep_csv {
-            files.push((out.dir.join(name), sw.to_csv().into_bytes()));
+        if let Some(path) = out.sweep_json_path() {
+            files.push((
+                path,
+                (serde_json::to_string_pretty(sw)? + "\n").into_bytes(),
+            ));
+        }
+        if let Some(path) = out.sweep_csv_path() {
+            files.push((path, sw.to_csv().into_bytes()));
         }
     }
     let summary_path = out.summary_path();
@@ -451,8 +477,16 @@ pub fn write_outputs(report: &mut Report) -> Result<(), CliError> {
     if let Some(path) = summary_path {
         files.push((path, (summary.to_json()? + "\n").into_bytes()));
     }
-    if !files.is_empty() {
-        std::fs::create_dir_all(&out.dir).map_err(|e| CliError::io(&out.dir, e))?;
+    // The directories: `dir`, and the trace's own if it goes elsewhere (`--trace FILE`).
+    let mut dirs: Vec<&Path> = Vec::new();
+    for (path, _) in &files {
+        let dir = path.parent().unwrap_or(Path::new(""));
+        if !dir.as_os_str().is_empty() && !dirs.contains(&dir) {
+            dirs.push(dir);
+        }
+    }
+    for dir in dirs {
+        std::fs::create_dir_all(dir).map_err(|e| CliError::io(dir, e))?;
     }
     for (path, bytes) in &files {
         pmc_kin::io::write_atomic(path, bytes).map_err(|e| CliError::io(path, e))?;
@@ -511,6 +545,7 @@ pub fn compare_schedules(
     let rows: Vec<ScheduleSummary> = rows.into_iter().filter(|r| keep(r.method)).collect();
     let samples = loaded.cartesian.len();
     Ok(ScheduleComparison::new(
+        loaded.robot.name.clone(),
         loaded.source,
         samples,
         adept_template(scenario).map(|a| a.frequency),
@@ -890,22 +925,22 @@ mod tests {
         let s = summary.schedule.as_ref().unwrap();
         assert_eq!(s.method, Method::Auto);
         assert!(
-            (s.cycle_time - s.scheduled_cycle_time).abs() < 1e-12
-                && (s.cycle_time - 1.0).abs() < 1e-12
+            (s.cycle_time_s - s.scheduled_cycle_time_s).abs() < 1e-12
+                && (s.cycle_time_s - 1.0).abs() < 1e-12
         );
         // The same torques, from the inverse-kinematics configuration (schedule) and from the
         // forward-kinematics one (dynamics summary): equal to rounding.
         for m in 0..4 {
             assert!(
-                (s.peak_torque_after[m] - summary.dynamics.peak_torque_nm[m]).abs()
-                    <= 1e-12 * s.peak_torque_after[m]
+                (s.peak_torque_after_nm[m] - summary.dynamics.peak_torque_nm[m]).abs()
+                    <= 1e-12 * s.peak_torque_after_nm[m]
             );
         }
         assert!(
             s.peak_torque_reduction > 0.05 && !s.regions.is_empty(),
             "{s:?}"
         );
-        assert!(!s.max_frequency_searched && s.max_frequency_before.is_none());
+        assert!(!s.max_frequency_searched && s.max_frequency_before_hz.is_none());
         assert!(
             summary.trajectory.source.ends_with("scheduled (auto)"),
             "{}",
@@ -1067,8 +1102,8 @@ mod tests {
         let report = run(&s).unwrap();
         let sch = report.summary.schedule.unwrap();
         let (before, after) = (
-            sch.max_frequency_before.unwrap(),
-            sch.max_frequency_after.unwrap(),
+            sch.max_frequency_before_hz.unwrap(),
+            sch.max_frequency_after_hz.unwrap(),
         );
         // The unscheduled search agrees with the dynamics' own (to 1e-3 Hz) within the tolerance.
         let d = Dynamics::new(&PmcParams::default());
@@ -1091,18 +1126,19 @@ mod tests {
             sch.max_frequency_per_limit_after.unwrap(),
         );
         let own_peak = limit.peak_torque_frequency.unwrap();
-        assert!((pb.peak_torque_frequency.unwrap() - own_peak).abs() < 2.0 * MAX_FREQUENCY_TOL);
+        assert!((pb.peak_torque_hz.unwrap() - own_peak).abs() < 2.0 * MAX_FREQUENCY_TOL);
         assert!(
-            (pb.rms_torque_frequency.unwrap() - limit.rms_torque_frequency.unwrap()).abs()
+            (pb.rms_torque_hz.unwrap() - limit.rms_torque_frequency.unwrap()).abs()
                 < 2.0 * MAX_FREQUENCY_TOL
         );
-        assert!(pa.peak_torque_frequency.unwrap() > pb.peak_torque_frequency.unwrap());
-        assert_eq!(after, pa.frequency().unwrap());
+        assert!(pa.peak_torque_hz.unwrap() > pb.peak_torque_hz.unwrap());
+        assert_eq!(Some(after), pa.highest_hz);
+        assert_eq!(pa.f_max_hz, 20.0);
         assert_eq!(sch.max_frequency_limited_by_before, Some("RMS torque"));
         // The same binding limit and motor as the dynamics' own search, unscheduled.
         assert_eq!(
             (pb.binding, pb.binding_motor),
-            (limit.binding, limit.binding_motor)
+            (limit.binding, limit.binding_motor.map(|m| crate::MOTORS[m]))
         );
         assert!(
             report.summary.outputs.is_empty() && !dir.exists(),
@@ -1141,7 +1177,7 @@ mod tests {
                 m.schedule.method,
                 m.of_optimal
             );
-            assert!((m.schedule.cycle_time - m.schedule.scheduled_cycle_time).abs() < 1e-12);
+            assert!((m.schedule.cycle_time_s - m.schedule.scheduled_cycle_time_s).abs() < 1e-12);
         }
         assert!(
             (c.methods[3].of_optimal - 1.0).abs() < 0.02,

@@ -39,7 +39,7 @@
 //! [output]                  # optional
 //! dir = "out"               # default "out", relative to the current directory
 //! mcap = "trace.mcap"       # default "trace.mcap", a file name inside dir
-//! trace = true              # write the MCAP trace (default true)
+//! trace = true              # write the MCAP trace (default true; pmc run --trace FILE, --no-trace)
 //! summary_json = "summary.json"   # optional, a file name inside dir
 //! trajectory_csv = "trajectory.csv"  # optional: the (scheduled) Cartesian trajectory as CSV
 //! decimate = 10             # optional: every 10th control period in the /sim channels
@@ -56,7 +56,8 @@
 //! Input paths (`robot.file`, `trajectory.path`) are relative to the scenario file's directory;
 //! [`Scenario::from_file`] resolves them, so a loaded [`Scenario`] holds paths usable from the
 //! current directory. The output directory `output.dir` is relative to the current directory
-//! (like `pmc run --out`), so `pmc run examples/cycle.toml` writes `out/trace.mcap`.
+//! (like `pmc run --out`), so `pmc run examples/cycle.toml` writes `out/cycle.mcap` (the example
+//! names its trace `cycle.mcap`).
 //! Unknown keys are errors. Every error names the file and the key (and the line for TOML errors).
 
 use std::path::{Path, PathBuf};
@@ -606,6 +607,10 @@ pub struct OutputSpec {
     /// Write the MCAP trace (default true).
     #[serde(default = "yes")]
     pub trace: bool,
+    /// Where the trace goes instead of `dir/mcap`, relative to the current directory: set by
+    /// `pmc --trace FILE`, not a scenario key (a scenario names its trace with `mcap`).
+    #[serde(skip)]
+    pub trace_path: Option<PathBuf>,
     /// File name of the JSON summary inside `dir`, if wanted.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub summary_json: Option<String>,
@@ -617,9 +622,13 @@ pub struct OutputSpec {
     /// Default: the smallest stride that keeps each at most [`crate::channels::MAX_SIM_MESSAGES`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub decimate: Option<usize>,
-    /// File name of the sweep's JSON inside `dir` (written when `[sweep]` is present).
-    #[serde(default = "default_sweep_json")]
-    pub sweep_json: String,
+    /// File name of the sweep's JSON inside `dir` (written when `[sweep]` is present; default
+    /// `sweep.json`; `None`, which only `pmc sweep` without `--out` sets, writes none).
+    #[serde(
+        default = "default_sweep_json",
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub sweep_json: Option<String>,
     /// File name inside `dir` for the sweep as CSV (one row per point), if wanted.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sweep_csv: Option<String>,
@@ -633,8 +642,8 @@ pub struct OutputSpec {
 fn yes() -> bool {
     true
 }
-fn default_sweep_json() -> String {
-    "sweep.json".into()
+fn default_sweep_json() -> Option<String> {
+    Some("sweep.json".into())
 }
 
 fn default_dir() -> PathBuf {
@@ -650,6 +659,7 @@ impl Default for OutputSpec {
             dir: default_dir(),
             mcap: default_mcap(),
             trace: true,
+            trace_path: None,
             summary_json: None,
             trajectory_csv: None,
             decimate: None,
@@ -671,9 +681,19 @@ impl AdeptSpec {
 }
 
 impl OutputSpec {
-    /// Path of the MCAP trace.
+    /// Path of the MCAP trace: `trace_path` if set, else `mcap` inside `dir`.
     pub fn mcap_path(&self) -> PathBuf {
-        self.dir.join(&self.mcap)
+        self.trace_path
+            .clone()
+            .unwrap_or_else(|| self.dir.join(&self.mcap))
+    }
+    /// Path of the sweep's JSON, if wanted.
+    pub fn sweep_json_path(&self) -> Option<PathBuf> {
+        self.sweep_json.as_ref().map(|n| self.dir.join(n))
+    }
+    /// Path of the sweep's CSV, if wanted.
+    pub fn sweep_csv_path(&self) -> Option<PathBuf> {
+        self.sweep_csv.as_ref().map(|n| self.dir.join(n))
     }
     /// Path of the JSON summary, if wanted.
     pub fn summary_path(&self) -> Option<PathBuf> {
@@ -847,7 +867,7 @@ impl Scenario {
             ("output.mcap", Some(&o.mcap)),
             ("output.summary_json", o.summary_json.as_ref()),
             ("output.trajectory_csv", o.trajectory_csv.as_ref()),
-            ("output.sweep_json", Some(&o.sweep_json)),
+            ("output.sweep_json", o.sweep_json.as_ref()),
             ("output.sweep_csv", o.sweep_csv.as_ref()),
         ];
         for (i, (key, name)) in names.iter().enumerate() {
@@ -859,6 +879,17 @@ impl Scenario {
             }
             if let Some((other, _)) = names[..i].iter().find(|(_, n)| *n == Some(*name)) {
                 return bad(format!("{key} = {name:?}: same file as {other}"));
+            }
+        }
+        if let Some(trace) = o.trace_path.as_ref().filter(|_| o.trace) {
+            let clash = names[1..]
+                .iter()
+                .find(|(_, n)| n.is_some_and(|n| o.dir.join(n) == *trace));
+            if let Some((key, _)) = clash {
+                return bad(format!(
+                    "trace file {}: the same file as {key}",
+                    trace.display()
+                ));
             }
         }
         Ok(())
@@ -1011,6 +1042,31 @@ mod tests {
         assert!(e.contains("output.mcap"), "{e}");
         let e = err("[trajectory\n");
         assert!(e.contains("line 1"), "{e}");
+    }
+
+    #[test]
+    fn trace_path_replaces_dir_and_mcap() {
+        let mut s = Scenario::adept_cycle(1.0, 11);
+        s.output.trace_path = Some("elsewhere/t.mcap".into());
+        assert_eq!(s.output.mcap_path(), Path::new("elsewhere/t.mcap"));
+        s.validate("s").unwrap();
+        // Not a scenario key: it does not go into the TOML, nor come from it.
+        assert!(!s.to_toml_string().unwrap().contains("elsewhere"));
+        let e =
+            parse("[trajectory]\nkind = \"adept\"\nfrequency = 1\n[output]\ntrace_path = \"x\"\n")
+                .unwrap_err()
+                .to_string();
+        assert!(e.contains("unknown field `trace_path`"), "{e}");
+        // It must not be another output's file.
+        s.output.summary_json = Some("s.json".into());
+        s.output.trace_path = Some(s.output.dir.join("s.json"));
+        let e = s.validate("s").unwrap_err().to_string();
+        assert!(
+            e.contains("trace file out/s.json: the same file as output.summary_json"),
+            "{e}"
+        );
+        s.output.trace = false;
+        s.validate("s").unwrap();
     }
 
     #[test]

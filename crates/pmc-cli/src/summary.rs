@@ -30,11 +30,25 @@ fn motor_id(name: &str) -> &str {
 /// rad/s to revolutions per minute.
 const RPM_PER_RAD_S: f64 = 60.0 / (2.0 * PI);
 
-/// Everything `pmc` reports about a run.
+/// Everything `pmc` reports about a run: the one object that every command's `--json` prints
+/// (`pmc run`, `cycle`, `torques`, `schedule`, `simulate`, `sweep`; only `pmc schedule --all`
+/// prints its own [`ScheduleComparison`]), that `summary.json` holds and that `pmc.run` returns
+/// as `Report.summary`. Sections a run does not have (`schedule`, `simulation`, `sweep`) are
+/// left out.
+///
+/// Units: every key with a physical unit ends in it (`_s`, `_hz`, `_nm`, `_nm_s`, `_rad_s`,
+/// `_rad_s2`, `_rad_s3`, `_rpm`, `_mm`, `_deg`, `_rad`, `_m_s`, `_per_s`). Keys without a unit
+/// suffix are names, counts, flags or dimensionless: ratios, reductions and fractions as
+/// fractions (0.3 = 30 %), condition numbers, `C_t`. Four exceptions name their unit elsewhere:
+/// a violation's `value` and `rating` are in the unit of its `limit` (N m for `peak_torque` and
+/// `rms_torque`, rad/s for `speed`); a critical point's `height` and `rms` in the unit of the
+/// schedule's `signal`; the schedule's `regions` keep the paper's symbols (`t_i`, `b_i` in s,
+/// `a_i` dimensionless); and the settings echoed from the scenario (`dynamics.options`,
+/// `sweep.config_settings`) keep the scenario's key names, with the units documented there.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Summary {
-    /// pmc version.
-    pub pmc_version: String,
+    /// pmc version (the workspace version, [`crate::VERSION`]).
+    pub version: String,
     /// Robot name (`name` of the robot parameters).
     pub robot: String,
     /// The reference trajectory.
@@ -160,8 +174,8 @@ pub struct DynamicsSummary {
     /// The same as `within_limits`: `violations` is empty.
     pub limits_ok: bool,
     /// Every motor over a limit, worst first: `limit` (`peak_torque`, `speed`, `rms_torque`),
-    /// `motor` (0-3: 1L, 1R, 2L, 2R), `t` (s, of the largest excess; for the RMS torque, of the
-    /// motor's largest |tau|), `value` and `rating` (N m or rad/s), `ratio` (-).
+    /// `motor` (0-3: 1L, 1R, 2L, 2R), `t_s` (s, of the largest excess; for the RMS torque, of the
+    /// motor's largest |tau|), `value` and `rating` (N m, or rad/s for `speed`), `ratio` (-).
     pub violations: Vec<Violation>,
     /// The Adept-cycle frequencies at which the motors run out (`None` for a CSV trajectory or
     /// with `dynamics.frequency_limit = false`).
@@ -268,7 +282,7 @@ impl Summary {
             |m, (k, c)| if c > m.1 { (k, c) } else { m },
         );
         Summary {
-            pmc_version: crate::VERSION.into(),
+            version: crate::VERSION.into(),
             robot: robot.name.clone(),
             trajectory: TrajectorySummary {
                 source,
@@ -319,6 +333,12 @@ impl Summary {
     /// The summary as one JSON object (pretty-printed, no trailing newline).
     pub fn to_json(&self) -> Result<String, serde_json::Error> {
         serde_json::to_string_pretty(self)
+    }
+
+    /// The summary as one JSON object on one line (no trailing newline): what `--json` prints,
+    /// one line per run.
+    pub fn to_json_line(&self) -> Result<String, serde_json::Error> {
+        serde_json::to_string(self)
     }
 }
 
@@ -640,27 +660,29 @@ pub struct MaxFrequency {
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct CriticalPointSummary {
     /// Time of the peak (s).
-    pub t: f64,
+    pub t_s: f64,
     /// The motor with the highest peak there.
     pub motor: &'static str,
-    /// Peak value (N m for the torque signal, rad/s^2 for the acceleration signal).
+    /// Peak value, in the unit of `signal`: N m for `torque`, rad/s^2 for `acceleration`.
     pub height: f64,
-    /// RMS of that motor's curve (same unit).
+    /// RMS of that motor's curve (the unit of `height`).
     pub rms: f64,
     /// Where the peak crosses the RMS level, left and right (s).
-    pub span: [f64; 2],
+    pub span_s: [f64; 2],
 }
 
 /// Velocity scheduling: the trajectory before and after, per motor (order of `motors`), every
-/// figure measured on the motion as run (uniform at `sample_rate`, the motion exact at every
-/// sample) unless its name says `grid`. Times in s, torques in N m, accelerations in rad/s^2,
-/// speeds in rad/s, frequencies in Hz, reductions and ratios as fractions (0.3 = 30 %).
+/// figure measured on the motion as run (uniform at `sample_rate_hz`, the motion exact at every
+/// sample) unless its name says `grid`. Every key with a physical unit names it (`_s`, `_hz`,
+/// `_nm`, `_nm_s`, `_rad_s`, `_rad_s2`, `_rad_s3`); keys without one are counts, names or
+/// dimensionless: reductions, ratios and `C_t` as fractions (0.3 = 30 %), `regions` in the
+/// paper's symbols (`t_i`, `b_i` in s, `a_i` dimensionless).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct ScheduleSummary {
     /// The method.
     pub method: Method,
     /// Adept cycle frequency (Hz), `None` for a CSV trajectory.
-    pub frequency: Option<f64>,
+    pub frequency_hz: Option<f64>,
     /// The curve whose peaks are the critical points.
     pub signal: Signal,
     /// Whether `C_t` wraps around the cycle.
@@ -670,39 +692,39 @@ pub struct ScheduleSummary {
     /// The critical points of the unscheduled trajectory.
     pub critical_points: Vec<CriticalPointSummary>,
     /// Cycle time before (s).
-    pub cycle_time: f64,
-    /// Cycle time after (s): equal to `cycle_time` by construction.
-    pub scheduled_cycle_time: f64,
+    pub cycle_time_s: f64,
+    /// Cycle time after (s): equal to `cycle_time_s` by construction.
+    pub scheduled_cycle_time_s: f64,
     /// Smallest and largest `C_t` over the samples (-).
     pub c_t_range: [f64; 2],
     /// Rate at which the motion is evaluated (Hz): the controller's.
-    pub sample_rate: f64,
+    pub sample_rate_hz: f64,
     /// Motor names: the order of the per-motor arrays.
     pub motors: [&'static str; 4],
     /// Peak |tau| per motor before (N m).
-    pub peak_torque_before: [f64; 4],
+    pub peak_torque_before_nm: [f64; 4],
     /// Peak |tau| per motor after (N m).
-    pub peak_torque_after: [f64; 4],
+    pub peak_torque_after_nm: [f64; 4],
     /// RMS torque per motor before (N m).
-    pub rms_torque_before: [f64; 4],
+    pub rms_torque_before_nm: [f64; 4],
     /// RMS torque per motor after (N m).
-    pub rms_torque_after: [f64; 4],
+    pub rms_torque_after_nm: [f64; 4],
     /// Peak |psi_dd| per motor before (rad/s^2).
-    pub peak_acceleration_before: [f64; 4],
+    pub peak_acceleration_before_rad_s2: [f64; 4],
     /// Peak |psi_dd| per motor after (rad/s^2).
-    pub peak_acceleration_after: [f64; 4],
+    pub peak_acceleration_after_rad_s2: [f64; 4],
     /// Peak |psi_d| per motor before (rad/s).
-    pub peak_speed_before: [f64; 4],
+    pub peak_speed_before_rad_s: [f64; 4],
     /// Peak |psi_d| per motor after (rad/s).
-    pub peak_speed_after: [f64; 4],
+    pub peak_speed_after_rad_s: [f64; 4],
     /// Peak motor jerk per motor before (rad/s^3): change of the acceleration per sample period.
-    pub peak_jerk_before: [f64; 4],
+    pub peak_jerk_before_rad_s3: [f64; 4],
     /// The same after (rad/s^3).
-    pub peak_jerk_after: [f64; 4],
+    pub peak_jerk_after_rad_s3: [f64; 4],
     /// Peak torque rate per motor before (N m/s): change of the torque per sample period.
-    pub peak_torque_rate_before: [f64; 4],
+    pub peak_torque_rate_before_nm_s: [f64; 4],
     /// The same after (N m/s).
-    pub peak_torque_rate_after: [f64; 4],
+    pub peak_torque_rate_after_nm_s: [f64; 4],
     /// Highest peak torque over the motors' peak torque, before (-).
     pub peak_torque_ratio_before: f64,
     /// The same after (-).
@@ -717,23 +739,24 @@ pub struct ScheduleSummary {
     pub optimal_grid_bound: Option<f64>,
     /// Highest Adept frequency within peak torque and speed, unscheduled (Hz); `None` for a CSV
     /// trajectory, with `max_frequency = false`, or if exceeded even at `f_max/1024`.
-    pub max_frequency_before: Option<f64>,
+    pub max_frequency_before_hz: Option<f64>,
     /// The same, scheduled by `method` at every trial frequency (Hz).
-    pub max_frequency_after: Option<f64>,
-    /// The highest frequency per limit, unscheduled (Hz).
-    pub max_frequency_per_limit_before: Option<pmc_dyn::FrequencyLimit>,
-    /// The same, scheduled (Hz).
-    pub max_frequency_per_limit_after: Option<pmc_dyn::FrequencyLimit>,
-    /// Limit hit just above `max_frequency_before`: `peak torque`, `speed` or `RMS torque`.
+    pub max_frequency_after_hz: Option<f64>,
+    /// The highest frequency per limit and the binding limit and motor, unscheduled (the same
+    /// object as `dynamics.frequency_limit`).
+    pub max_frequency_per_limit_before: Option<FrequencyLimitSummary>,
+    /// The same, scheduled.
+    pub max_frequency_per_limit_after: Option<FrequencyLimitSummary>,
+    /// Limit hit just above `max_frequency_before_hz`: `peak torque`, `speed` or `RMS torque`.
     pub max_frequency_limited_by_before: Option<&'static str>,
-    /// Limit hit just above `max_frequency_after`.
+    /// Limit hit just above `max_frequency_after_hz`.
     pub max_frequency_limited_by_after: Option<&'static str>,
     /// Whether the max-frequency searches ran.
     pub max_frequency_searched: bool,
     /// Tolerance of the searches (Hz).
-    pub max_frequency_tol: f64,
+    pub max_frequency_tol_hz: f64,
     /// Upper end of the searches (Hz).
-    pub max_frequency_f_max: f64,
+    pub max_frequency_f_max_hz: f64,
 }
 
 impl ScheduleSummary {
@@ -753,7 +776,7 @@ impl ScheduleSummary {
         let peak = robot.motor.peak_torque;
         ScheduleSummary {
             method: s.method,
-            frequency,
+            frequency_hz: frequency,
             signal: settings.signal,
             periodic: settings.periodic,
             regions: s.regions.clone(),
@@ -761,44 +784,48 @@ impl ScheduleSummary {
                 .critical_points
                 .iter()
                 .map(|c| CriticalPointSummary {
-                    t: c.t,
+                    t_s: c.t,
                     motor: MOTORS[c.motor.min(3)],
                     height: c.height,
                     rms: c.rms,
-                    span: c.span,
+                    span_s: c.span,
                 })
                 .collect(),
-            cycle_time: s.cycle_time(),
-            scheduled_cycle_time: s.scheduled_cycle_time(),
+            cycle_time_s: s.cycle_time(),
+            scheduled_cycle_time_s: s.scheduled_cycle_time(),
             c_t_range: [c_min, c_max],
-            sample_rate: settings.sample_rate,
+            sample_rate_hz: settings.sample_rate,
             motors: MOTORS,
-            peak_torque_before: b.peak_torque,
-            peak_torque_after: a.peak_torque,
-            rms_torque_before: b.rms_torque,
-            rms_torque_after: a.rms_torque,
-            peak_acceleration_before: b.peak_acceleration,
-            peak_acceleration_after: a.peak_acceleration,
-            peak_speed_before: b.peak_speed,
-            peak_speed_after: a.peak_speed,
-            peak_jerk_before: b.peak_jerk,
-            peak_jerk_after: a.peak_jerk,
-            peak_torque_rate_before: b.peak_torque_rate,
-            peak_torque_rate_after: a.peak_torque_rate,
+            peak_torque_before_nm: b.peak_torque,
+            peak_torque_after_nm: a.peak_torque,
+            rms_torque_before_nm: b.rms_torque,
+            rms_torque_after_nm: a.rms_torque,
+            peak_acceleration_before_rad_s2: b.peak_acceleration,
+            peak_acceleration_after_rad_s2: a.peak_acceleration,
+            peak_speed_before_rad_s: b.peak_speed,
+            peak_speed_after_rad_s: a.peak_speed,
+            peak_jerk_before_rad_s3: b.peak_jerk,
+            peak_jerk_after_rad_s3: a.peak_jerk,
+            peak_torque_rate_before_nm_s: b.peak_torque_rate,
+            peak_torque_rate_after_nm_s: a.peak_torque_rate,
             peak_torque_ratio_before: max4(&b.peak_torque) / peak,
             peak_torque_ratio_after: max4(&a.peak_torque) / peak,
             peak_torque_reduction: s.peak_torque_reduction(),
             peak_acceleration_reduction: s.peak_acceleration_reduction(),
             optimal_grid_bound: s.optimal_bound,
             max_frequency_searched: before.is_some(),
-            max_frequency_per_limit_before: before.as_ref().map(|m| m.per_limit.clone()),
-            max_frequency_per_limit_after: after.as_ref().map(|m| m.per_limit.clone()),
-            max_frequency_before: before.as_ref().and_then(|m| m.hz),
-            max_frequency_after: after.as_ref().and_then(|m| m.hz),
+            max_frequency_per_limit_before: before
+                .as_ref()
+                .map(|m| FrequencyLimitSummary::new(&m.per_limit, f_max)),
+            max_frequency_per_limit_after: after
+                .as_ref()
+                .map(|m| FrequencyLimitSummary::new(&m.per_limit, f_max)),
+            max_frequency_before_hz: before.as_ref().and_then(|m| m.hz),
+            max_frequency_after_hz: after.as_ref().and_then(|m| m.hz),
             max_frequency_limited_by_before: before.and_then(|m| m.limited_by),
             max_frequency_limited_by_after: after.and_then(|m| m.limited_by),
-            max_frequency_tol: crate::pipeline::MAX_FREQUENCY_TOL,
-            max_frequency_f_max: f_max,
+            max_frequency_tol_hz: crate::pipeline::MAX_FREQUENCY_TOL,
+            max_frequency_f_max_hz: f_max,
         }
     }
 
@@ -806,12 +833,12 @@ impl ScheduleSummary {
     fn max_frequency_text(&self, after: bool) -> String {
         let (v, by) = if after {
             (
-                self.max_frequency_after,
+                self.max_frequency_after_hz,
                 self.max_frequency_limited_by_after,
             )
         } else {
             (
-                self.max_frequency_before,
+                self.max_frequency_before_hz,
                 self.max_frequency_limited_by_before,
             )
         };
@@ -819,7 +846,7 @@ impl ScheduleSummary {
             (Some(v), Some(by)) => format!("{v:.2} Hz ({by})"),
             (Some(v), None) => format!(">= {v:.2} Hz (f_max)"),
             (None, _) if self.max_frequency_searched => {
-                format!("< {:.3} Hz", self.max_frequency_f_max / 1024.0)
+                format!("< {:.3} Hz", self.max_frequency_f_max_hz / 1024.0)
             }
             (None, _) => "-".into(),
         }
@@ -833,11 +860,11 @@ impl fmt::Display for ScheduleSummary {
             "{:<12}method {}, cycle time {:.4} s before, {:.4} s after; C_t from {:.3} to {:.3}; as run at {} Hz",
             "schedule",
             self.method,
-            self.cycle_time,
-            self.scheduled_cycle_time,
+            self.cycle_time_s,
+            self.scheduled_cycle_time_s,
             self.c_t_range[0],
             self.c_t_range[1],
-            self.sample_rate
+            self.sample_rate_hz
         )?;
         if !self.regions.is_empty() {
             writeln!(
@@ -851,7 +878,7 @@ impl fmt::Display for ScheduleSummary {
                     "{:<12}{:>10.4}{:>10.3}{:>10.3}{:>10.4}",
                     "",
                     r.t_i,
-                    r.t_i / self.cycle_time,
+                    r.t_i / self.cycle_time_s,
                     r.a_i,
                     r.b_i
                 )?;
@@ -876,10 +903,10 @@ impl fmt::Display for ScheduleSummary {
         }
         let change = |a: f64, b: f64| 100.0 * (a / b - 1.0);
         for (i, name) in self.motors.iter().enumerate() {
-            let (tb, ta) = (self.peak_torque_before[i], self.peak_torque_after[i]);
+            let (tb, ta) = (self.peak_torque_before_nm[i], self.peak_torque_after_nm[i]);
             let (ab, aa) = (
-                self.peak_acceleration_before[i],
-                self.peak_acceleration_after[i],
+                self.peak_acceleration_before_rad_s2[i],
+                self.peak_acceleration_after_rad_s2[i],
             );
             writeln!(
                 f,
@@ -901,10 +928,10 @@ impl fmt::Display for ScheduleSummary {
             f,
             "{:<12}peak jerk {:.3e} -> {:.3e} rad/s^3, peak torque rate {:.1} -> {:.1} N m/s (worst motor, per sample period)",
             "rates",
-            max4(&self.peak_jerk_before),
-            max4(&self.peak_jerk_after),
-            max4(&self.peak_torque_rate_before),
-            max4(&self.peak_torque_rate_after)
+            max4(&self.peak_jerk_before_rad_s3),
+            max4(&self.peak_jerk_after_rad_s3),
+            max4(&self.peak_torque_rate_before_nm_s),
+            max4(&self.peak_torque_rate_after_nm_s)
         )?;
         if let Some(b) = self.optimal_grid_bound {
             writeln!(f, "{:<12}lowest peak torque of any re-timing at this cycle time, on its grid: {:.2} % of the motors' peak torque ({:.2} % as run)", "optimal", 100.0 * b, 100.0 * self.peak_torque_ratio_after)?;
@@ -916,7 +943,7 @@ impl fmt::Display for ScheduleSummary {
                 "max freq",
                 self.max_frequency_text(false),
                 self.max_frequency_text(true),
-                self.max_frequency_tol
+                self.max_frequency_tol_hz
             )?;
             let hz = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.2} Hz"));
             for (name, l) in [
@@ -928,9 +955,9 @@ impl fmt::Display for ScheduleSummary {
                         f,
                         "{:<12}{name}: peak torque {}, speed {}, RMS torque {}",
                         "per limit",
-                        hz(l.peak_torque_frequency),
-                        hz(l.speed_frequency),
-                        hz(l.rms_torque_frequency)
+                        hz(l.peak_torque_hz),
+                        hz(l.speed_hz),
+                        hz(l.rms_torque_hz)
                     )?;
                 }
             }
@@ -958,15 +985,21 @@ pub struct MethodComparison {
     pub schedule: ScheduleSummary,
 }
 
-/// `pmc schedule --all`: the methods side by side on one trajectory.
+/// `pmc schedule --all`: the methods side by side on one trajectory. Its own object, not a
+/// [`Summary`] (it has no single trajectory as run, hence no `limits_ok`), but with the same
+/// `version` and `robot`; each of `methods` is a [`ScheduleSummary`] with `of_optimal`.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct ScheduleComparison {
+    /// pmc version (as in [`Summary::version`]).
+    pub version: String,
+    /// Robot name (`name` of the robot parameters).
+    pub robot: String,
     /// The trajectory.
     pub trajectory: String,
     /// Its number of samples.
     pub samples: usize,
     /// Adept cycle frequency (Hz), `None` for a CSV trajectory.
-    pub frequency: Option<f64>,
+    pub frequency_hz: Option<f64>,
     /// Lowest peak torque of any re-timing at this cycle time, over the motors' peak torque,
     /// measured on the optimal's motion as run (-).
     pub optimal_bound: f64,
@@ -977,8 +1010,9 @@ pub struct ScheduleComparison {
 }
 
 impl ScheduleComparison {
-    /// From the per-method summaries and the optimal bound.
+    /// From the per-method summaries and the optimal bound; `robot` is the robot's name.
     pub fn new(
+        robot: String,
         trajectory: String,
         samples: usize,
         frequency: Option<f64>,
@@ -993,9 +1027,11 @@ impl ScheduleComparison {
             })
             .collect();
         ScheduleComparison {
+            version: crate::VERSION.into(),
+            robot,
             trajectory,
             samples,
-            frequency,
+            frequency_hz: frequency,
             optimal_bound,
             paper: PaperCuts {
                 peak_acceleration_reduction: 0.35,
@@ -1016,7 +1052,7 @@ impl fmt::Display for ScheduleComparison {
         let cycle = self
             .methods
             .first()
-            .map_or(f64::NAN, |m| m.schedule.cycle_time);
+            .map_or(f64::NAN, |m| m.schedule.cycle_time_s);
         writeln!(
             f,
             "{:<12}{}, {} samples, cycle time {:.4} s",
@@ -1031,7 +1067,7 @@ impl fmt::Display for ScheduleComparison {
         let rate = self
             .methods
             .first()
-            .map_or(f64::NAN, |m| m.schedule.sample_rate);
+            .map_or(f64::NAN, |m| m.schedule.sample_rate_hz);
         writeln!(
             f,
             "{:<12}every figure measured on the motion as run, uniform at {rate} Hz",
@@ -1073,11 +1109,11 @@ impl fmt::Display for ScheduleComparison {
                 f,
                 "{:<11}{:>12.4}{:>12.2}{:>12.1}{:>12.1}{:>12.1}{:>12.2}   {}",
                 s.method.to_string(),
-                s.scheduled_cycle_time,
+                s.scheduled_cycle_time_s,
                 100.0 * s.peak_torque_ratio_after,
                 100.0 * s.peak_torque_reduction,
                 100.0 * s.peak_acceleration_reduction,
-                max4(&s.peak_torque_rate_after),
+                max4(&s.peak_torque_rate_after_nm_s),
                 m.of_optimal,
                 s.max_frequency_text(true),
             )?;
@@ -1107,7 +1143,8 @@ pub struct SimulationReport {
     pub feed_forward: bool,
     /// Stride of the `/sim/*` MCAP channels (control periods per message).
     pub mcap_stride: usize,
-    /// The run's figures: `max_torque` (N m per motor), `tracking_error`, limits, poles, ...
+    /// The run's figures: `max_torque_nm` (per motor), `tracking_error`, `limits_ok`,
+    /// `violations`, `closed_loop_poles_per_s`, ... ([`SimulationSummary`] names the keys).
     #[serde(flatten)]
     pub summary: SimulationSummary,
 }
@@ -1126,11 +1163,6 @@ impl SimulationReport {
             mcap_stride: stride,
             summary,
         }
-    }
-
-    /// The report as one JSON object (pretty-printed, no trailing newline).
-    pub fn to_json(&self) -> Result<String, serde_json::Error> {
-        serde_json::to_string_pretty(self)
     }
 }
 
@@ -1249,7 +1281,7 @@ impl fmt::Display for SimulationReport {
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct SweepSummary {
     /// Frequencies (Hz).
-    pub frequencies: Vec<f64>,
+    pub frequencies_hz: Vec<f64>,
     /// Configuration names, in order.
     pub configs: Vec<String>,
     /// Each configuration's controller and scheduling method.
@@ -1274,7 +1306,7 @@ impl SweepSummary {
         wall_time_s: f64,
     ) -> Self {
         SweepSummary {
-            frequencies: frequencies.to_vec(),
+            frequencies_hz: frequencies.to_vec(),
             configs: configs.iter().map(|c| c.name.clone()).collect(),
             config_settings: configs.to_vec(),
             cycles: settings.cycles,
@@ -1282,11 +1314,6 @@ impl SweepSummary {
             failed: points.iter().filter(|p| p.summary.is_none()).count(),
             points,
         }
-    }
-
-    /// The sweep as one JSON object (pretty-printed, no trailing newline).
-    pub fn to_json(&self) -> Result<String, serde_json::Error> {
-        serde_json::to_string_pretty(self)
     }
 
     fn point(&self, f: f64, config: &str) -> Option<&SweepPoint> {
@@ -1354,7 +1381,7 @@ impl fmt::Display for SweepSummary {
             f,
             "{:<12}{} frequencies x {} configurations = {n} runs of {} cycle(s), {:.1} s wall time{}",
             "sweep",
-            self.frequencies.len(),
+            self.frequencies_hz.len(),
             self.configs.len(),
             self.cycles,
             self.wall_time_s,
@@ -1384,7 +1411,7 @@ impl fmt::Display for SweepSummary {
                 write!(f, "{c:>w$}")?;
             }
             writeln!(f)?;
-            for &fr in &self.frequencies {
+            for &fr in &self.frequencies_hz {
                 write!(f, "{fr:<10.3}")?;
                 for c in &self.configs {
                     let cell = match self.point(fr, c).and_then(|p| p.summary.as_ref()) {

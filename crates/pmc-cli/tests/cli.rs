@@ -1,6 +1,8 @@
 //! The `pmc` binary end to end: `pmc torques` (JSON and table), `pmc schedule` (JSON, CSV in and
-//! out), `pmc simulate`, `pmc sweep`, where `pmc run` writes its outputs, and one-line errors.
-//! Every run is short: few samples, 1 cycle, 2 kHz.
+//! out), `pmc simulate`, `pmc sweep`, where `pmc run` writes its outputs, and one-line errors; the
+//! output flags of every command (`--out DIR`, `--trace FILE`, `--no-trace`, `--json`), `pmc run`
+//! with several scenarios, `pmc check` and `pmc completions`. Every run is short: few samples,
+//! 1 cycle, 2 kHz.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -11,6 +13,29 @@ fn test_dir(name: &str) -> PathBuf {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     dir
+}
+
+/// Every file under `dir`, relative to it with `/` separators, sorted.
+fn files_under(dir: &Path) -> Vec<String> {
+    fn walk(base: &Path, dir: &Path, out: &mut Vec<String>) {
+        for entry in std::fs::read_dir(dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                walk(base, &path, out);
+            } else {
+                let rel = path.strip_prefix(base).unwrap();
+                let parts: Vec<String> = rel
+                    .components()
+                    .map(|c| c.as_os_str().to_string_lossy().into_owned())
+                    .collect();
+                out.push(parts.join("/"));
+            }
+        }
+    }
+    let mut out = Vec::new();
+    walk(dir, dir, &mut out);
+    out.sort();
+    out
 }
 
 fn pmc(cwd: &Path, args: &[&str]) -> Output {
@@ -91,7 +116,12 @@ fn torques_json_has_per_motor_arrays_and_the_frequency_limit() {
         d["motors"].as_array().unwrap().contains(&l["first_motor"]),
         "{l}"
     );
-    assert!(dir.join("o/trace.mcap").is_file());
+    // --out DIR: the summary (the same object) and no trace.
+    let saved: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("o/summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(saved["dynamics"], json["dynamics"]);
+    assert_eq!(files_under(&dir), ["o/summary.json"]);
 
     // Coulomb friction only adds torque against the motion: the RMS torque grows.
     let with = torques_json(&dir, &["--coulomb"]);
@@ -116,12 +146,15 @@ fn torques_table_shows_torques_and_frequency_limit() {
         "limits      all motors within limits",
         "frequency   within every limit up to 2.783 Hz: RMS torque binds (motor 2L first)",
         "peak torque 3.533 Hz (motor 2L first); speed 4.276 Hz; RMS torque 2.783 Hz",
-        "wrote       out/trace.mcap",
     ] {
         assert!(text.contains(needle), "no {needle:?} in\n{text}");
     }
-    assert!(!text.contains("peak accel"), "{text}");
-    assert!(dir.join("out/trace.mcap").is_file());
+    assert!(
+        !text.contains("peak accel") && !text.contains("wrote"),
+        "{text}"
+    );
+    // Nothing written unless asked.
+    assert!(files_under(&dir).is_empty());
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -204,7 +237,7 @@ fn four_numbers(v: &serde_json::Value, key: &str) -> Vec<f64> {
 #[test]
 fn schedule_json_has_the_comparison() {
     let dir = test_dir("schedule_json");
-    let j = json(&pmc(
+    let top = json(&pmc(
         &dir,
         &[
             "schedule",
@@ -217,17 +250,29 @@ fn schedule_json_has_the_comparison() {
             "--json",
         ],
     ));
+    // The summary of every command, with the schedule as its section.
+    assert!(
+        top["version"].is_string() && top["limits_ok"].is_boolean(),
+        "{top}"
+    );
+    let j = &top["schedule"];
     let (t0, t1) = (
-        j["cycle_time"].as_f64().unwrap(),
-        j["scheduled_cycle_time"].as_f64().unwrap(),
+        j["cycle_time_s"].as_f64().unwrap(),
+        j["scheduled_cycle_time_s"].as_f64().unwrap(),
     );
     assert!(
         (t0 - 1.0).abs() < 1e-12 && (t0 - t1).abs() < 1e-12,
         "{t0} vs {t1}"
     );
     let (before, after) = (
-        four_numbers(&j, "peak_torque_before"),
-        four_numbers(&j, "peak_torque_after"),
+        four_numbers(j, "peak_torque_before_nm"),
+        four_numbers(j, "peak_torque_after_nm"),
+    );
+    // The summary's torque check is of the scheduled trajectory (equal to rounding).
+    let checked = four_numbers(&top["dynamics"], "peak_torque_nm");
+    assert!(
+        (0..4).all(|m| (checked[m] - after[m]).abs() <= 1e-12 * after[m]),
+        "{checked:?} vs {after:?}"
     );
     let max = |v: &[f64]| v.iter().fold(0.0_f64, |m, &x| m.max(x));
     let cut = j["peak_torque_reduction"].as_f64().unwrap();
@@ -246,24 +291,26 @@ fn schedule_json_has_the_comparison() {
         );
     }
     let (fb, fa) = (
-        j["max_frequency_before"].as_f64().unwrap(),
-        j["max_frequency_after"].as_f64().unwrap(),
+        j["max_frequency_before_hz"].as_f64().unwrap(),
+        j["max_frequency_after_hz"].as_f64().unwrap(),
     );
     assert!(fb > 1.0 && fa > 1.0 && fa < 20.0, "{fb} {fa}");
     // Per limit: `auto` raises the peak-torque limit; the thermal one binds before and after.
-    let peak = |k: &str| j[k]["peak_torque_frequency"].as_f64().unwrap();
+    let peak = |k: &str| j[k]["peak_torque_hz"].as_f64().unwrap();
     assert!(
         peak("max_frequency_per_limit_after") > peak("max_frequency_per_limit_before"),
         "{j}"
     );
+    assert_eq!(j["max_frequency_per_limit_before"]["binding"], "rms_torque");
+    assert_eq!(j["max_frequency_per_limit_after"]["highest_hz"], fa);
     assert_eq!(j["max_frequency_limited_by_before"], "RMS torque");
     assert_eq!(j["max_frequency_limited_by_after"], "RMS torque");
     assert_eq!(j["method"], "auto");
     assert_eq!(j["optimal_grid_bound"], serde_json::Value::Null);
     // Nothing written unless asked.
-    assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 0);
+    assert!(files_under(&dir).is_empty());
 
-    let j = json(&pmc(
+    let top = json(&pmc(
         &dir,
         &[
             "schedule",
@@ -277,13 +324,14 @@ fn schedule_json_has_the_comparison() {
             "--no-max-frequency",
         ],
     ));
+    let j = &top["schedule"];
     let bound = j["optimal_grid_bound"].as_f64().unwrap();
     let ratio = j["peak_torque_ratio_after"].as_f64().unwrap();
     assert!(
         (ratio / bound - 1.0).abs() < 0.02 && j["regions"].as_array().unwrap().is_empty(),
         "{ratio} vs {bound}"
     );
-    assert_eq!(j["max_frequency_after"], serde_json::Value::Null);
+    assert_eq!(j["max_frequency_after_hz"], serde_json::Value::Null);
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -309,17 +357,27 @@ fn schedule_csv_round_trip() {
             "--method",
             "table1",
             "--out",
-            "scheduled.csv",
+            "o",
             "--json",
         ],
     );
-    let j = json(&o);
-    assert_eq!(j["frequency"], serde_json::Value::Null);
-    assert_eq!(j["max_frequency_before"], serde_json::Value::Null);
-    assert_eq!(j["max_frequency_after"], serde_json::Value::Null);
+    let top = json(&o);
+    let j = &top["schedule"];
+    assert_eq!(j["frequency_hz"], serde_json::Value::Null);
+    assert_eq!(j["max_frequency_before_hz"], serde_json::Value::Null);
+    assert_eq!(j["max_frequency_after_hz"], serde_json::Value::Null);
     assert_eq!(j["regions"].as_array().unwrap().len(), 4);
-    assert!((j["cycle_time"].as_f64().unwrap() - 0.5).abs() < 1e-12);
-    let back = pmc_kin::CartesianTrajectory::from_csv_file(dir.join("scheduled.csv")).unwrap();
+    assert!((j["cycle_time_s"].as_f64().unwrap() - 0.5).abs() < 1e-12);
+    // --out DIR: the retimed trajectory and the summary, no trace.
+    assert_eq!(
+        top["outputs"],
+        serde_json::json!(["o/trajectory.csv", "o/summary.json"])
+    );
+    assert_eq!(
+        files_under(&dir),
+        ["adept.csv", "o/summary.json", "o/trajectory.csv"]
+    );
+    let back = pmc_kin::CartesianTrajectory::from_csv_file(dir.join("o/trajectory.csv")).unwrap();
     let input = pmc_kin::CartesianTrajectory::from_csv_file(dir.join("adept.csv")).unwrap();
     // The motion as run: uniform at 10 kHz over the same cycle time, from and back to the same
     // pose.
@@ -341,12 +399,12 @@ fn schedule_csv_round_trip() {
             "--method",
             "auto",
             "--out",
-            "s2.csv",
+            "o2",
         ],
     ));
     assert!(
         text.contains("schedule    method auto")
-            && text.contains("wrote       s2.csv")
+            && text.contains("wrote       o2/trajectory.csv\n            o2/summary.json")
             && !text.contains("max freq"),
         "{text}"
     );
@@ -372,8 +430,9 @@ fn simulate_json_has_torques_and_tracking() {
         "--out",
         "o",
     ];
-    let j = json(&pmc(&dir, &args));
-    let tau = four_numbers(&j, "max_torque");
+    let top = json(&pmc(&dir, &args));
+    let j = &top["simulation"];
+    let tau = four_numbers(j, "max_torque_nm");
     assert!(tau.iter().all(|&t| t > 0.0 && t < 1.0), "{tau:?}");
     let e = &j["tracking_error"];
     for key in [
@@ -391,12 +450,17 @@ fn simulate_json_has_torques_and_tracking() {
         (
             j["controller"].as_str(),
             j["cycles"].as_u64(),
-            j["sample_rate"].as_f64()
+            j["sample_rate_hz"].as_f64()
         ),
         (Some("lqr"), Some(1), Some(2000.0))
     );
     assert_eq!(j["feed_forward"], true);
-    assert!(dir.join("o/trace.mcap").is_file());
+    assert!(
+        j["closed_loop_poles_per_s"].as_array().unwrap().len() > 4,
+        "{j}"
+    );
+    assert!(j["observer_error_max_m_s"].as_f64().unwrap() >= 0.0);
+    assert_eq!(files_under(&dir), ["o/summary.json"]);
 
     let args = [
         "simulate",
@@ -420,10 +484,10 @@ fn simulate_json_has_torques_and_tracking() {
         "reference scheduled (table1)",
         "schedule    table1: peak torque cut",
         "tracking    position max",
-        "wrote       out/trace.mcap",
     ] {
         assert!(text.contains(needle), "no {needle:?} in\n{text}");
     }
+    assert_eq!(files_under(&dir), ["o/summary.json"]);
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -446,25 +510,27 @@ fn sweep_writes_its_files() {
         "--out",
         "o",
     ];
-    let j = json(&pmc(&dir, &args));
-    assert_eq!(j["frequencies"], serde_json::json!([1.0, 2.0]));
+    let top = json(&pmc(&dir, &args));
+    let j = &top["sweep"];
+    assert_eq!(j["frequencies_hz"], serde_json::json!([1.0, 2.0]));
     let points = j["points"].as_array().unwrap();
     assert_eq!(points.len(), 8);
-    assert!(
-        points
-            .iter()
-            .all(|p| p["error"].is_null()
-                && p["summary"]["max_torque"].as_array().unwrap().len() == 4)
-    );
+    assert!(points.iter().all(|p| p["error"].is_null()
+        && p["frequency_hz"].is_number()
+        && p["summary"]["max_torque_nm"].as_array().unwrap().len() == 4));
     assert_eq!(points[1]["config"], "PID + VS");
     let csv = std::fs::read_to_string(dir.join("o/sweep.csv")).unwrap();
     assert_eq!(csv.lines().count(), 9);
     let saved: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("o/sweep.json")).unwrap()).unwrap();
     assert_eq!(saved["points"], j["points"]);
-    assert!(!dir.join("o/trace.mcap").exists());
+    assert_eq!(
+        files_under(&dir),
+        ["o/summary.json", "o/sweep.csv", "o/sweep.json"]
+    );
+    let _ = std::fs::remove_dir_all(dir.join("o"));
 
-    // Without --out: the table, sweep.json into out/, no CSV; no progress bar when stderr is not a terminal.
+    // Without --out: the table and no file; no progress bar when stderr is not a terminal.
     let o = pmc(
         &dir,
         &[
@@ -481,8 +547,7 @@ fn sweep_writes_its_files() {
     );
     let text = stdout(&o);
     assert!(
-        text.contains("max torque, worst motor (N m)")
-            && text.contains("wrote       out/sweep.json"),
+        text.contains("max torque, worst motor (N m)") && !text.contains("wrote"),
         "{text}"
     );
     assert!(
@@ -490,7 +555,7 @@ fn sweep_writes_its_files() {
         "{}",
         String::from_utf8_lossy(&o.stderr)
     );
-    assert!(dir.join("out/sweep.json").is_file() && !dir.join("out/sweep.csv").exists());
+    assert!(files_under(&dir).is_empty());
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -533,7 +598,7 @@ fn bad_sections_and_diverging_runs_fail_in_one_line() {
         (
             "diverge.toml",
             format!("{head}[controller]\nsample_rate = 2000\n[simulation]\ncycles = 1\nmax_tracking_error = 1e-9\n"),
-            "error: simulation diverged at t = ",
+            "error: diverge.toml: simulation diverged at t = ",
         ),
     ];
     for (name, text, needle) in &cases {
@@ -583,7 +648,7 @@ fn strict_fails_on_a_run_over_the_limits_and_passes_within() {
     );
     assert_eq!(err.lines().count(), 1, "{err}");
     // The outputs are written before the failure.
-    assert!(dir.join("o3/trace.mcap").is_file());
+    assert!(dir.join("o3/summary.json").is_file());
     let j: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert_eq!(j["limits_ok"], false);
     assert_eq!(j["dynamics"]["limits_ok"], false);
@@ -626,7 +691,9 @@ fn strict_fails_on_a_run_over_the_limits_and_passes_within() {
         err.contains("(simulation)") && err.contains("more)"),
         "{err}"
     );
-    let j: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let top: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(top["limits_ok"], false);
+    let j = &top["simulation"];
     assert_eq!(
         (&j["saturate"], &j["limits_ok"]),
         (&serde_json::json!(false), &serde_json::json!(false))
@@ -698,5 +765,376 @@ fn strict_is_a_scenario_key() {
     assert!(dir.join("o/trace.mcap").is_file());
     std::fs::write(&scenario, body.replace("frequency = 3", "frequency = 1")).unwrap();
     assert!(pmc(&dir, &["run", "s.toml"]).status.success());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A quick scenario: the Adept cycle at 1 Hz, 51 samples, no frequency search; `output` is the
+/// body of its `[output]` table.
+fn small_scenario(output: &str) -> String {
+    format!(
+        "[trajectory]\nkind = \"adept\"\nfrequency = 1\nsamples = 51\n[dynamics]\nfrequency_limit = false\n[output]\n{output}"
+    )
+}
+
+/// The shortcuts, each quick (few samples, 1 cycle at 2 kHz), with the files `--out DIR` writes.
+const SHORTCUTS: [(&[&str], &[&str]); 5] = [
+    (
+        &["cycle", "--frequency", "1", "--samples", "51"],
+        &["summary.json"],
+    ),
+    (
+        &["torques", "--frequency", "1", "--samples", "51"],
+        &["summary.json"],
+    ),
+    (
+        &[
+            "schedule",
+            "--frequency",
+            "1",
+            "--samples",
+            "51",
+            "--method",
+            "table1",
+            "--no-max-frequency",
+        ],
+        &["summary.json", "trajectory.csv"],
+    ),
+    (
+        &[
+            "simulate",
+            "--frequency",
+            "1",
+            "--samples",
+            "101",
+            "--cycles",
+            "1",
+            "--sample-rate",
+            "2000",
+        ],
+        &["summary.json"],
+    ),
+    (
+        &[
+            "sweep",
+            "--frequencies",
+            "1",
+            "--samples",
+            "101",
+            "--cycles",
+            "1",
+            "--sample-rate",
+            "2000",
+        ],
+        &["summary.json", "sweep.csv", "sweep.json"],
+    ),
+];
+
+fn is_mcap(path: &Path) -> bool {
+    std::fs::read(path).is_ok_and(|b| b.len() > 16 && b.starts_with(b"\x89MCAP0\r\n"))
+}
+
+#[test]
+fn out_is_a_directory_for_every_command() {
+    let dir = test_dir("out_dir");
+    std::fs::write(
+        dir.join("s.toml"),
+        small_scenario("mcap = \"s.mcap\"\nsummary_json = \"summary.json\"\n"),
+    )
+    .unwrap();
+    let mut commands: Vec<(Vec<&str>, &[&str])> = SHORTCUTS
+        .iter()
+        .map(|(args, files)| (args.to_vec(), *files))
+        .collect();
+    commands.push((vec!["run", "s.toml"], &["s.mcap", "summary.json"]));
+    commands.push((
+        vec![
+            "schedule",
+            "--frequency",
+            "1",
+            "--samples",
+            "51",
+            "--no-max-frequency",
+            "--all",
+        ],
+        &["comparison.json"],
+    ));
+    for (i, (args, files)) in commands.iter().enumerate() {
+        let out = format!("d{i}/sub");
+        let o = pmc(&dir, &[&args[..], &["--out", &out]].concat());
+        let text = stdout(&o);
+        let mut want: Vec<String> = files.iter().map(|f| format!("{out}/{f}")).collect();
+        want.sort();
+        let got: Vec<String> = files_under(&dir)
+            .into_iter()
+            .filter(|f| f.starts_with(&format!("d{i}/")))
+            .collect();
+        assert_eq!(got, want, "{args:?}");
+        // The table names what was written.
+        let first = format!(
+            "{out}/{}",
+            if args[0] == "run" { "s.mcap" } else { files[0] }
+        );
+        assert!(text.contains(&first), "{args:?}: no {first} in\n{text}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn every_json_is_the_summary_with_version_and_limits_ok() {
+    let dir = test_dir("json_schema");
+    std::fs::write(dir.join("s.toml"), small_scenario("trace = false\n")).unwrap();
+    let mut commands: Vec<Vec<&str>> = SHORTCUTS.iter().map(|(a, _)| a.to_vec()).collect();
+    commands.push(vec!["run", "s.toml"]);
+    let mut keys = Vec::new();
+    for args in &commands {
+        let j = json(&pmc(&dir, &[&args[..], &["--json"]].concat()));
+        assert_eq!(j["version"], env!("CARGO_PKG_VERSION"), "{args:?}");
+        assert_eq!(j["robot"], "PMC default (pmc assumptions)", "{args:?}");
+        assert!(j["limits_ok"].is_boolean(), "{args:?}: {j}");
+        assert!(j["outputs"].as_array().unwrap().is_empty(), "{args:?}");
+        let section = match args[0] {
+            "schedule" => Some("schedule"),
+            "simulate" => Some("simulation"),
+            "sweep" => Some("sweep"),
+            _ => None,
+        };
+        if let Some(section) = section {
+            assert!(j[section].is_object(), "{args:?}: no {section}");
+        }
+        let mut k: Vec<String> = j.as_object().unwrap().keys().cloned().collect();
+        k.retain(|k| !["schedule", "simulation", "sweep"].contains(&k.as_str()));
+        keys.push(k);
+    }
+    // One schema: the same top-level keys (but for the optional sections) everywhere.
+    assert!(keys.windows(2).all(|w| w[0] == w[1]), "{keys:?}");
+    // `schedule --all` prints its own object, with the version and the robot too.
+    let j = json(&pmc(
+        &dir,
+        &[
+            "schedule",
+            "--frequency",
+            "1",
+            "--samples",
+            "51",
+            "--no-max-frequency",
+            "--all",
+            "--json",
+        ],
+    ));
+    assert_eq!(j["version"], env!("CARGO_PKG_VERSION"));
+    assert_eq!(j["robot"], "PMC default (pmc assumptions)");
+    assert_eq!(j["methods"].as_array().unwrap().len(), 6);
+    // No shortcut writes a trace (or anything else) without --trace / --out.
+    assert_eq!(files_under(&dir), ["s.toml"]);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn trace_file_is_written_exactly_there() {
+    let dir = test_dir("trace_file");
+    for (i, (args, _)) in SHORTCUTS.iter().enumerate() {
+        let trace = format!("t{i}/deeper/{}.mcap", args[0]);
+        let j = json(&pmc(
+            &dir,
+            &[args, &["--trace", &trace, "--json"][..]].concat(),
+        ));
+        assert_eq!(j["outputs"], serde_json::json!([trace]), "{args:?}");
+        assert!(is_mcap(&dir.join(&trace)), "{args:?}");
+    }
+    let mut want: Vec<String> = SHORTCUTS
+        .iter()
+        .enumerate()
+        .map(|(i, (args, _))| format!("t{i}/deeper/{}.mcap", args[0]))
+        .collect();
+    want.sort();
+    assert_eq!(files_under(&dir), want);
+
+    // `pmc run --trace FILE`: there instead of the scenario's output.dir/output.mcap (or even
+    // with output.trace = false); the other outputs stay in output.dir.
+    for (name, output) in [
+        (
+            "a.toml",
+            "dir = \"o\"\nmcap = \"a.mcap\"\nsummary_json = \"a.json\"\n",
+        ),
+        (
+            "b.toml",
+            "dir = \"o\"\ntrace = false\nsummary_json = \"b.json\"\n",
+        ),
+    ] {
+        std::fs::write(dir.join(name), small_scenario(output)).unwrap();
+        let trace = format!("elsewhere/{name}.mcap");
+        stdout(&pmc(&dir, &["run", name, "--trace", &trace]));
+        assert!(is_mcap(&dir.join(&trace)), "{name}");
+    }
+    assert!(!dir.join("o/a.mcap").exists());
+    assert!(dir.join("o/a.json").is_file() && dir.join("o/b.json").is_file());
+    // --trace names one file: with several scenarios it is a usage error.
+    let o = pmc(&dir, &["run", "a.toml", "b.toml", "--trace", "x.mcap"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--trace FILE takes one scenario"));
+    assert!(!dir.join("x.mcap").exists());
+    // --trace and --no-trace contradict each other.
+    let o = pmc(
+        &dir,
+        &[
+            "torques",
+            "--frequency",
+            "1",
+            "--trace",
+            "x.mcap",
+            "--no-trace",
+        ],
+    );
+    assert_eq!(o.status.code(), Some(2));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn no_trace_overrides_the_scenario() {
+    let dir = test_dir("no_trace");
+    std::fs::write(
+        dir.join("s.toml"),
+        small_scenario("dir = \"o\"\nmcap = \"s.mcap\"\nsummary_json = \"s.json\"\n"),
+    )
+    .unwrap();
+    // The scenario asks for the trace; --no-trace leaves it out, and only it.
+    let j = json(&pmc(&dir, &["run", "s.toml", "--no-trace", "--json"]));
+    assert_eq!(j["outputs"], serde_json::json!(["o/s.json"]));
+    assert_eq!(files_under(&dir), ["o/s.json", "s.toml"]);
+    // Without it, the scenario's trace is written, named by output.mcap.
+    stdout(&pmc(&dir, &["run", "s.toml"]));
+    assert!(is_mcap(&dir.join("o/s.mcap")));
+    // A shortcut takes --no-trace too (its default).
+    stdout(&pmc(
+        &dir,
+        &["cycle", "--frequency", "1", "--samples", "51", "--no-trace"],
+    ));
+    assert_eq!(files_under(&dir), ["o/s.json", "o/s.mcap", "s.toml"]);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn check_validates_without_running() {
+    let dir = test_dir("check");
+    std::fs::write(dir.join("good.toml"), small_scenario("dir = \"o\"\n")).unwrap();
+    std::fs::write(
+        dir.join("typo.toml"),
+        "[trajectory]\nkind = \"adept\"\nfrequncy = 1\n",
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("far.toml"),
+        "[trajectory]\nkind = \"adept\"\nfrequency = 1\n[trajectory.adept]\nwidth = 5.0\n",
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("robot.toml"),
+        "[robot]\nfile = \"no/such/robot.toml\"\n[trajectory]\nkind = \"adept\"\nfrequency = 1\n",
+    )
+    .unwrap();
+    let o = pmc(&dir, &["check", "good.toml"]);
+    let text = stdout(&o);
+    assert_eq!(text.lines().count(), 1, "{text}");
+    assert!(
+        text.starts_with(
+            "good.toml: ok (robot PMC default (pmc assumptions); Adept cycle at 1 Hz, 51 samples"
+        ) && text.contains("all reachable"),
+        "{text}"
+    );
+    let files = [
+        "good.toml",
+        "typo.toml",
+        "far.toml",
+        "robot.toml",
+        "missing.toml",
+    ];
+    let o = pmc(&dir, &[&["check"][..], &files].concat());
+    assert_eq!(o.status.code(), Some(1));
+    let out = String::from_utf8_lossy(&o.stdout);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(out.lines().collect::<Vec<_>>().len(), 1, "{out}");
+    assert!(out.starts_with("good.toml: ok"), "{out}");
+    let lines: Vec<&str> = err.lines().collect();
+    assert_eq!(lines.len(), 4, "{err}");
+    for (line, (file, needle)) in lines.iter().zip([
+        ("typo.toml", "unknown field `frequncy`"),
+        ("far.toml", "not reachable"),
+        ("robot.toml", "no/such/robot.toml"),
+        ("missing.toml", "missing.toml"),
+    ]) {
+        assert!(
+            line.starts_with(&format!("error: {file}: ")) && line.contains(needle),
+            "{line}"
+        );
+    }
+    // Nothing is run, nothing written.
+    assert_eq!(
+        files_under(&dir),
+        ["far.toml", "good.toml", "robot.toml", "typo.toml"]
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn run_takes_several_scenarios() {
+    let dir = test_dir("run_several");
+    std::fs::write(dir.join("a.toml"), small_scenario("mcap = \"a.mcap\"\n")).unwrap();
+    std::fs::write(
+        dir.join("b.toml"),
+        small_scenario("mcap = \"b.mcap\"\n").replace("frequency = 1", "frequency = 2"),
+    )
+    .unwrap();
+    std::fs::write(dir.join("bad.toml"), "[trajectory]\nkind = \"adept\"\n").unwrap();
+    // Both run, in order: one JSON object per line.
+    let o = pmc(&dir, &["run", "a.toml", "b.toml", "--json", "--out", "o"]);
+    let text = stdout(&o);
+    let lines: Vec<serde_json::Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 2, "{text}");
+    assert_eq!(lines[0]["trajectory"]["source"], "Adept cycle at 1 Hz");
+    assert_eq!(lines[1]["trajectory"]["source"], "Adept cycle at 2 Hz");
+    assert_eq!(files_under(&dir.join("o")), ["a.mcap", "b.mcap"]);
+    // A failing scenario in the middle: the others still run, its line is null, its error names
+    // it, and the exit is 1.
+    let o = pmc(&dir, &["run", "a.toml", "bad.toml", "b.toml", "--json"]);
+    assert_eq!(o.status.code(), Some(1));
+    let text = String::from_utf8_lossy(&o.stdout);
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 3, "{text}");
+    assert_eq!(lines[1], "null");
+    assert!(
+        lines[0].starts_with('{') && lines[2].starts_with('{'),
+        "{text}"
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.starts_with("error: bad.toml: "), "{err}");
+    assert!(dir.join("out/a.mcap").is_file() && dir.join("out/b.mcap").is_file());
+    // As tables: each under a line naming its scenario.
+    let text = stdout(&pmc(&dir, &["run", "a.toml", "b.toml", "--no-trace"]));
+    assert!(
+        text.starts_with("scenario    a.toml\nrobot ")
+            && text.contains("\n\nscenario    b.toml\nrobot "),
+        "{text}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn completions_for_bash() {
+    let dir = test_dir("completions");
+    let text = stdout(&pmc(&dir, &["completions", "bash"]));
+    assert!(
+        text.len() > 1000 && text.contains("_pmc()") && text.contains("--no-trace"),
+        "{}",
+        &text[..text.len().min(500)]
+    );
+    for shell in ["zsh", "fish"] {
+        assert!(!stdout(&pmc(&dir, &["completions", shell])).is_empty());
+    }
+    assert_eq!(pmc(&dir, &["completions", "tcsh"]).status.code(), Some(2));
+    assert!(files_under(&dir).is_empty());
     let _ = std::fs::remove_dir_all(&dir);
 }

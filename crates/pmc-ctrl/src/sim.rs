@@ -347,22 +347,30 @@ pub struct TrackingError {
     pub joint_max_rad: [f64; 4],
 }
 
-/// Summary of a run (steady state: the last cycle).
+/// Summary of a run (steady state: the last cycle). Serialised (the `pmc` summary's
+/// `simulation`) with the unit in every key that has one: `sample_rate_hz`, `cycle_time_s`,
+/// `max_torque_nm`, `rms_torque_nm`, `max_speed_rad_s`, `observer_error_max_m_s`,
+/// `closed_loop_poles_per_s`; the fractions (`torque_limit_fraction`, ...) are dimensionless.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct SimulationSummary {
     /// Controller used.
     pub controller: ControllerKind,
     /// Sample rate (Hz).
+    #[serde(rename = "sample_rate_hz")]
     pub sample_rate: f64,
     /// Cycle time of the reference (s).
+    #[serde(rename = "cycle_time_s")]
     pub cycle_time: f64,
     /// Cycles run.
     pub cycles: usize,
     /// Largest applied `|tau|` per motor (N m).
+    #[serde(rename = "max_torque_nm")]
     pub max_torque: [f64; 4],
     /// RMS applied torque per motor (N m).
+    #[serde(rename = "rms_torque_nm")]
     pub rms_torque: [f64; 4],
     /// Largest `|psi_d|` per motor (rad/s).
+    #[serde(rename = "max_speed_rad_s")]
     pub max_speed: [f64; 4],
     /// Tracking error at the gripper.
     pub tracking_error: TrackingError,
@@ -380,8 +388,10 @@ pub struct SimulationSummary {
     /// RMS of the applied torque over the last cycle over the rated torque.
     pub violations: Vec<Violation>,
     /// Largest observer error `|sigma_v_hat - sigma_v|` (m/s; LQR only).
+    #[serde(rename = "observer_error_max_m_s")]
     pub observer_error_max: f64,
     /// Closed-loop poles of the LQR design (1/s, `[re, im]`), or the PID's placed pole.
+    #[serde(rename = "closed_loop_poles_per_s")]
     pub closed_loop_poles: Vec<[f64; 2]>,
 }
 
@@ -846,6 +856,7 @@ impl SweepConfig {
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct SweepPoint {
     /// Cycle frequency (Hz).
+    #[serde(rename = "frequency_hz")]
     pub frequency: f64,
     /// Configuration name.
     pub config: String,

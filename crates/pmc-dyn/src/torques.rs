@@ -123,7 +123,9 @@ pub struct Violation {
     /// The motor, 0-3 ([`MOTOR_IDS`]: 1L, 1R, 2L, 2R).
     pub motor: usize,
     /// Time of the worst excess (s): of the largest `|tau|` or `|psi_dot|`; for the RMS torque,
-    /// of the motor's largest `|tau|` within the window the RMS is taken over.
+    /// of the motor's largest `|tau|` within the window the RMS is taken over. Serialised as
+    /// `t_s`.
+    #[serde(rename = "t_s")]
     pub t: f64,
     /// The motor's peak `|tau|` (N m), peak `|psi_dot|` (rad/s) or RMS torque (N m).
     pub value: f64,

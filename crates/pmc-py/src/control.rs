@@ -410,11 +410,12 @@ impl SimulationResult {
     /// ``torque_limit_fraction``, ``speed_limit_fraction`` (fractions of control periods with a
     /// motor commanded beyond its peak torque or beyond its maximum speed); ``saturate`` (bool,
     /// whether the torque was clipped at the peak torque); ``limits_ok`` (bool) and
-    /// ``violations`` (list of dicts, worst first, keys as in the JSON output: ``limit``
-    /// (``peak_torque``, ``speed``, ``rms_torque``), ``motor`` (0-3), ``t`` (s), ``value``,
-    /// ``rating`` (N m or rad/s), ``ratio``): the commanded torque before saturation over the
-    /// peak torque and the speed over the maximum speed at any control instant of the run, the
-    /// RMS of the applied torque over the last cycle over the rated torque;
+    /// ``violations`` (list of dicts, worst first; keys as in the JSON output, but ``t`` for its
+    /// ``t_s``: ``limit`` (``peak_torque``, ``speed``, ``rms_torque``), ``motor`` (0-3), ``t``
+    /// (s), ``value``, ``rating`` (N m or rad/s), ``ratio``): the commanded torque before
+    /// saturation over the peak torque and the speed over the maximum speed at any control
+    /// instant of the run, the RMS of the applied torque over the last cycle over the rated
+    /// torque;
     /// ``observer_error_max`` (m/s); ``closed_loop_poles`` (complex array, 1/s).
     #[getter]
     fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {

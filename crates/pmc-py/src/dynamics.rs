@@ -116,7 +116,8 @@ pub(crate) fn positive(key: &str, value: f64) -> PyResult<f64> {
     }
 }
 
-/// Violations as a list of dicts with the keys of the JSON output: ``limit`` (``peak_torque``,
+/// Violations as a list of dicts with the keys of the JSON output (but ``t`` for the JSON's
+/// ``t_s``, as the other dicts of this module name no units): ``limit`` (``peak_torque``,
 /// ``speed``, ``rms_torque``), ``motor`` (0-3), ``t`` (s), ``value``, ``rating`` (N m or rad/s),
 /// ``ratio``.
 pub(crate) fn violations_list<'py>(
