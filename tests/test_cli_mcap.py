@@ -1,6 +1,6 @@
 """The ``pmc`` command line: ``pmc run SCENARIO.toml [--out DIR] [--json]``.
 
-Contract checked here: ``pmc run examples/cycle.toml --out DIR`` writes ``DIR/trace.mcap`` with
+Contract checked here: ``pmc run examples/cycle.toml --out DIR`` writes ``DIR/cycle.mcap`` with
 JSON-encoded channels ``/reference/pose``, ``/motors/angle``, ``/motors/speed``,
 ``/motors/acceleration`` and ``/kinematics/condition``, each with a JSON Schema
 (``schema.encoding == "jsonschema"``) and one message per sample, and a metadata record ``pmc``
@@ -51,7 +51,7 @@ def trace(pmc_bin, repo_root, scenario_file, tmp_path_factory) -> dict:
     out = tmp_path_factory.mktemp("cycle_out")
     proc = run_pmc(pmc_bin, "run", scenario_file.relative_to(repo_root), "--out", out, cwd=repo_root)
     assert proc.returncode == 0, f"pmc run failed ({proc.returncode}):\n{proc.stderr}"
-    path = out / "trace.mcap"
+    path = out / "cycle.mcap"
     assert path.is_file(), f"pmc run wrote no {path}; it wrote {sorted(p.name for p in out.iterdir())}"
     messages: dict[str, list] = defaultdict(list)
     channels, schemas = {}, {}
@@ -179,7 +179,7 @@ def test_json_summary(pmc_bin, repo_root, scenario_file, tmp_path):
     assert isinstance(summary, dict) and summary
     assert summary["version"] == pmc.__version__
     assert summary["robot"] and isinstance(summary["limits_ok"], bool)
-    assert (tmp_path / "trace.mcap").is_file()
+    assert (tmp_path / "cycle.mcap").is_file()
 
 
 # --------------------------------------------------------------------------- malformed scenarios
@@ -211,4 +211,4 @@ def test_malformed_scenario_fails_with_one_line(pmc_bin, scenario_file, tmp_path
     assert len(err.splitlines()) == 1, f"{case}: stderr is not one line:\n{proc.stderr}"
     assert "panicked" not in err and "RUST_BACKTRACE" not in err, err
     assert path.name in err, f"{case}: the error does not name the scenario file: {err}"
-    assert not (out / "trace.mcap").exists(), f"{case}: a trace was written"
+    assert not out.exists(), f"{case}: something was written: {sorted(out.iterdir())}"

@@ -28,7 +28,7 @@ def sim_trace(pmc_bin, repo_root, tmp_path_factory) -> dict:
     summary = json.loads(proc.stdout)
     messages: dict[str, list] = defaultdict(list)
     encodings = {}
-    with open(out / "trace.mcap", "rb") as f:
+    with open(out / "simulate.mcap", "rb") as f:
         for schema, channel, message in make_reader(f).iter_messages(log_time_order=False):
             encodings[channel.topic] = (channel.message_encoding, schema.encoding, json.loads(schema.data))
             messages[channel.topic].append((message.log_time, json.loads(message.data)))
