@@ -12,7 +12,8 @@ Usage::
 writes ``fig1.png``, ``fig3.png``, ``fig4.png``, ``fig5.png``, ``fig8.png``, ``fig9.png``,
 ``table1.png`` and ``report.md`` (every number beside the paper's) into ``DIR``, and
 ``fig_rate_tradeoff.png``, pmc's own: the measured trade-off behind the default torque-rate bound
-of the ``smooth`` schedule. Needs matplotlib (``pip install pmc[paper]``).
+of the ``smooth`` schedule. Needs matplotlib: ``pip install matplotlib``, or install pmc with its
+``paper`` extra (from the checkout: ``pip install './crates/pmc-py[paper]'``).
 """
 
 from __future__ import annotations
@@ -48,7 +49,10 @@ def _plt():
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError as e:  # pragma: no cover - depends on the environment
-        raise SystemExit("pmc.paper needs matplotlib: pip install 'pmc[paper]'") from e
+        raise SystemExit(
+            "pmc.paper needs matplotlib: pip install matplotlib "
+            "(or, from the checkout, pip install './crates/pmc-py[paper]')"
+        ) from e
     return plt
 
 
