@@ -1,15 +1,54 @@
-"""Type stubs of the compiled core ``pmc._pmc`` (SI units, angles in radians)."""
+"""Type stubs of the compiled core ``pmc._pmc`` (SI units, angles in radians).
+
+Checked against the compiled module by ``python -m mypy.stubtest pmc`` (``.ci/run``). Every
+class is ``@final``: pyo3 classes cannot be subclassed. Constructors are ``__new__``, as pyo3
+defines them; classes without one (``Schedule``, ``SimulationResult``, ``Report``) are made by
+``Robot`` and ``run`` only.
+"""
 
 import os
-from typing import Any, Literal
+from pathlib import Path
+from typing import Any, ClassVar, Final, Literal, final, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__version__: str
+__all__ = [
+    "__version__",
+    "PmcError",
+    "UnreachablePoseError",
+    "SingularPoseError",
+    "InvalidSettingError",
+    "SimulationDivergedError",
+    "TrajectoryDataError",
+    "InfeasibleScheduleError",
+    "LimitsExceededError",
+    "FileAccessError",
+    "DEFAULT_RELATIVE_TORQUE_RATE",
+    "Robot",
+    "Scenario",
+    "Report",
+    "run",
+    "CartesianTrajectory",
+    "JointTrajectory",
+    "adept_cycle",
+    "TimeScaling",
+    "Schedule",
+    "table1_regions",
+    "find_peaks",
+    "peak_width_at",
+    "critical_points",
+    "SimulationResult",
+    "care",
+    "lqr",
+    "j_p",
+    "j_v",
+]
+
+__version__: Final[str]
 #: Default torque-rate bound of ``smooth``: this multiple of the unscheduled cycle's peak torque
 #: rate (the ``relative_torque_rate_limit`` setting of ``Robot.schedule``).
-DEFAULT_RELATIVE_TORQUE_RATE: float
+DEFAULT_RELATIVE_TORQUE_RATE: Final[float]
 
 _F64 = NDArray[np.float64]
 _C128 = NDArray[np.complex128]
@@ -17,10 +56,11 @@ _Region = tuple[float, float, float]
 _Method = Literal["none", "table1", "auto", "optimized", "optimal", "smooth"]
 _Path = str | os.PathLike[str]
 
+@final
 class Robot:
     """A Peppermill Carrier: parameters and exact kinematics (eq. 3 of the paper)."""
 
-    def __init__(self) -> None:
+    def __new__(cls) -> Robot:
         """The default robot (``robots/pmc.toml``)."""
     @staticmethod
     def from_toml(path: _Path) -> Robot:
@@ -70,11 +110,20 @@ class Robot:
     def joint_trajectory(self, trajectory: CartesianTrajectory) -> JointTrajectory:
         """The motor-space trajectory of a Cartesian trajectory."""
     # Dynamics (pmc-dyn).
+    @overload
     def inverse_dynamics(
-        self, psi: ArrayLike, psi_d: ArrayLike, psi_dd: ArrayLike, parts: bool = False, coulomb: bool = False
-    ) -> _F64 | dict[str, _F64]:
+        self, psi: ArrayLike, psi_d: ArrayLike, psi_dd: ArrayLike, parts: Literal[False] = False, coulomb: bool = False
+    ) -> _F64:
         """Motor torques (N m), (4,) or (N, 4); with ``parts=True`` a dict ``total, inertial,
         velocity_product, gravity, friction, external``."""
+    @overload
+    def inverse_dynamics(
+        self, psi: ArrayLike, psi_d: ArrayLike, psi_dd: ArrayLike, parts: Literal[True], coulomb: bool = False
+    ) -> dict[str, _F64]: ...
+    @overload
+    def inverse_dynamics(
+        self, psi: ArrayLike, psi_d: ArrayLike, psi_dd: ArrayLike, parts: bool, coulomb: bool = False
+    ) -> _F64 | dict[str, _F64]: ...
     def mass_matrix(self, psi: ArrayLike) -> _F64:
         """Mass matrix (kg m^2), (4, 4) or (N, 4, 4), symmetric positive definite."""
     def forward_dynamics(self, psi: ArrayLike, psi_d: ArrayLike, tau: ArrayLike, coulomb: bool = False) -> _F64:
@@ -93,7 +142,9 @@ class Robot:
         "rms_torque"`` or None), ``binding_motor``, ``first_motor`` (peak torque)."""
     # Velocity scheduling (pmc-ctrl::schedule).
     def schedule(self, cycle: CartesianTrajectory, method: _Method = "auto", coulomb: bool = False, **settings: Any) -> Schedule:
-        """Velocity scheduling at fixed cycle time; ``settings``: fields of ``ScheduleSettings``."""
+        """Velocity scheduling at fixed cycle time; ``settings``: the keys of a scenario's
+        ``[schedule]`` table (``smooth``'s flat or as a dict), with their defaults and checks;
+        an unknown key or an invalid value is an ``InvalidSettingError``."""
     def max_frequency(
         self,
         method: _Method = "none",
@@ -135,16 +186,15 @@ class Robot:
         self,
         reference: CartesianTrajectory,
         controller: Literal["lqr", "pid", "feedforward"] = "lqr",
-        feed_forward: bool | None = None,
-        sample_rate: float = 10000.0,
-        cycles: int = 3,
-        substeps: int = 1,
-        saturate: bool = True,
-        encoder_counts: int | None = None,
-        record: bool = True,
         coulomb: bool = False,
+        **settings: Any,
     ) -> SimulationResult:
-        """Closed-loop simulation of the full plant under a digital controller."""
+        """Closed-loop simulation of the full plant under a digital controller; ``settings``: the
+        keys of a scenario's ``[controller]`` table (``sample_rate``, ``feed_forward``,
+        ``limb_inertia``, ``lqr``, ``observer``, ``pid``) and ``[simulation]`` table (``cycles``,
+        ``substeps``, ``saturate``, ``encoder_counts``, ``initial_error``,
+        ``max_tracking_error``, ``record``, ``continuous_feed_forward``), with their defaults and
+        checks; an unknown key or an invalid value is an ``InvalidSettingError``."""
     def sweep(
         self,
         frequencies: ArrayLike,
@@ -157,16 +207,17 @@ class Robot:
     ) -> list[dict[str, Any]]:
         """PID, PID + VS, LQR, LQR + VS at every frequency: ``frequency, config, summary, error``."""
 
+@final
 class CartesianTrajectory:
     """Sample times (s) with poses, pose rates and pose accelerations (N, 4)."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         t: ArrayLike,
         x: ArrayLike,
         xd: ArrayLike | None = None,
         xdd: ArrayLike | None = None,
-    ) -> None:
+    ) -> CartesianTrajectory:
         """``t`` (N,), ``x`` (N, 4); ``xd``, ``xdd`` (N, 4) both or neither (then a spline)."""
     @staticmethod
     def from_csv(path: _Path) -> CartesianTrajectory:
@@ -190,10 +241,11 @@ class CartesianTrajectory:
         """``t[-1] - t[0]`` (s)."""
     def __len__(self) -> int: ...
 
+@final
 class JointTrajectory:
     """Sample times (s) with motor angles, speeds and accelerations (N, 4)."""
 
-    def __init__(self, t: ArrayLike, psi: ArrayLike, psi_d: ArrayLike, psi_dd: ArrayLike) -> None:
+    def __new__(cls, t: ArrayLike, psi: ArrayLike, psi_d: ArrayLike, psi_dd: ArrayLike) -> JointTrajectory:
         """``t`` (N,); ``psi`` (rad), ``psi_d`` (rad/s), ``psi_dd`` (rad/s^2), each (N, 4)."""
     @property
     def t(self) -> _F64:
@@ -212,17 +264,27 @@ class JointTrajectory:
 def adept_cycle(frequency: float, samples: int = 1001, time_law: Literal["quintic", "septic"] = "quintic") -> CartesianTrajectory:
     """The Adept test cycle at ``frequency`` (Hz), sampled from t = 0 to T = 1/f inclusive."""
 
+@final
 class TimeScaling:
     """The normalised time-step scaling function ``C_t`` of eq. (1-2) over one cycle."""
 
-    def __init__(self, period: float, regions: ArrayLike, periodic: bool = True) -> None:
+    def __new__(cls, period: float, regions: ArrayLike, periodic: bool = True) -> TimeScaling:
         """``regions``: ``(t_i, A_i, B_i)`` (s, -, s)."""
-    def c_t(self, t: ArrayLike) -> float | _F64:
+    @overload
+    def c_t(self, t: float) -> float:
         """``C_t`` at ``t`` (s), shaped like ``t``."""
-    def c_t_dot(self, t: ArrayLike) -> float | _F64:
+    @overload
+    def c_t(self, t: ArrayLike) -> float | _F64: ...
+    @overload
+    def c_t_dot(self, t: float) -> float:
         """``dC_t/dt`` (1/s), shaped like ``t``."""
-    def new_time(self, t: ArrayLike) -> float | _F64:
+    @overload
+    def c_t_dot(self, t: ArrayLike) -> float | _F64: ...
+    @overload
+    def new_time(self, t: float) -> float:
         """New clock ``t'(t)`` (s), shaped like ``t``."""
+    @overload
+    def new_time(self, t: ArrayLike) -> float | _F64: ...
     @property
     def normalisation(self) -> float:
         """``T / int_0^T c`` of eq. (2)."""
@@ -252,6 +314,7 @@ def peak_width_at(x: ArrayLike, peak: int, level: float) -> tuple[float, float]:
 def critical_points(t: ArrayLike, curves: ArrayLike, fraction: float = 0.8) -> list[dict[str, Any]]:
     """Critical points of per-motor curves (4, N): ``t, motor, height, rms, prominence, span``."""
 
+@final
 class Schedule:
     """Result of ``Robot.schedule``: the motion before and after, at the same cycle time, as run
     (uniform at the ``sample_rate`` setting, default 10 kHz)."""
@@ -331,6 +394,7 @@ def j_p(p: float, f: float) -> _F64:
 def j_v(p: float) -> _F64:
     """``J_v = (p / 4 pi) [[1, -1], [1, 1]]`` (2, 2), eq. (8b)."""
 
+@final
 class SimulationResult:
     """Result of ``Robot.simulate``: histories (one entry per control period) and summary."""
 
@@ -382,44 +446,92 @@ class SimulationResult:
         and ``violations`` (list of dicts: ``limit, motor, t, value, rating, ratio``)."""
     def __len__(self) -> int: ...
 
-class PmcError(ValueError): ...
-class UnreachablePoseError(PmcError): ...
-class SingularPoseError(PmcError): ...
-class InvalidSettingError(PmcError): ...
-class SimulationDivergedError(PmcError): ...
-class TrajectoryDataError(PmcError): ...
-class InfeasibleScheduleError(PmcError): ...
-class LimitsExceededError(PmcError): ...
-class FileAccessError(PmcError): ...
+class PmcError(ValueError):
+    """Base class of every error pmc raises (a ValueError, so ``except ValueError`` still catches it)."""
 
+class UnreachablePoseError(PmcError):
+    """A pose or trajectory sample out of the robot's reach, or a limb that cannot be assembled."""
+
+class SingularPoseError(PmcError):
+    """A pose at, or too near, a singularity of the robot."""
+
+class InvalidSettingError(PmcError):
+    """An invalid setting, argument, robot parameter or scenario (the message names it)."""
+
+class SimulationDivergedError(PmcError):
+    """A closed-loop simulation diverged (the message gives the time and the state)."""
+
+class TrajectoryDataError(PmcError):
+    """A malformed trajectory file or array: unreadable CSV, too short, time not increasing, NaN."""
+
+class InfeasibleScheduleError(PmcError):
+    """No schedule meets the cycle time and the bounds, or the optimiser failed."""
+
+class LimitsExceededError(PmcError):
+    """A strict run exceeded a motor limit (peak torque, speed or rated RMS torque)."""
+
+class FileAccessError(PmcError):
+    """A file could not be read or written, or an output could not be encoded."""
+
+@final
 class Scenario:
-    @classmethod
-    def from_toml(cls, path: str | os.PathLike[str]) -> Scenario: ...
-    @classmethod
-    def from_toml_str(cls, text: str, base_dir: str | os.PathLike[str] | None = None) -> Scenario: ...
-    @classmethod
-    def from_dict(cls, data: dict[str, Any], base_dir: str | os.PathLike[str] | None = None) -> Scenario: ...
-    def to_toml(self) -> str: ...
-    def to_dict(self) -> dict[str, Any]: ...
-    def __eq__(self, other: object) -> bool: ...
+    """A scenario: robot, trajectory, schedule, controller, simulation, sweep and outputs, as in a
+    ``pmc run`` TOML file (same keys, same defaults, same validation; unknown keys are errors).
+    Scenarios compare equal when every setting is equal, and pickle."""
 
+    @classmethod
+    def from_toml(cls, path: _Path) -> Scenario:
+        """Read a scenario TOML file; relative input paths resolve against its directory."""
+    @classmethod
+    def from_toml_str(cls, text: str, base_dir: _Path | None = None) -> Scenario:
+        """Parse scenario TOML text; relative input paths resolve against ``base_dir`` (default:
+        the current directory)."""
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], base_dir: _Path | None = None) -> Scenario:
+        """Build a scenario from a dict with the TOML's tables and keys."""
+    def to_toml(self) -> str:
+        """The scenario as TOML, every default filled in (what ``run`` runs)."""
+    def to_dict(self) -> dict[str, Any]:
+        """The scenario as a dict of the TOML's tables, every default filled in."""
+    def __eq__(self, value: object, /) -> bool: ...
+    def __ne__(self, value: object, /) -> bool: ...
+    # Equality without a hash (pyo3's `eq`): scenarios are unhashable, like a dict.
+    __hash__: ClassVar[None]  # type: ignore[assignment]
+    def __copy__(self) -> Scenario: ...
+    def __deepcopy__(self, _memo: Any, /) -> Scenario: ...
+
+@final
 class Report:
-    @property
-    def summary(self) -> dict[str, Any]: ...
-    def summary_json(self) -> str: ...
-    @property
-    def text(self) -> str: ...
-    @property
-    def scenario(self) -> Scenario: ...
-    @property
-    def robot(self) -> Robot: ...
-    @property
-    def trajectory(self) -> CartesianTrajectory: ...
-    @property
-    def joint_trajectory(self) -> JointTrajectory: ...
-    @property
-    def schedule(self) -> Schedule | None: ...
-    def write_mcap(self, path: str | os.PathLike[str]) -> None: ...
-    def write_outputs(self) -> list[str]: ...
+    """The result of ``run``: the summary (the object ``pmc run --json`` prints), the computed
+    trajectories, the schedule if any, and writers of the outputs."""
 
-def run(scenario: Scenario) -> Report: ...
+    @property
+    def summary(self) -> dict[str, Any]:
+        """The run's key figures, the object ``pmc run --json`` prints."""
+    def summary_json(self) -> str:
+        """The summary as JSON text (what ``pmc run --json`` prints)."""
+    @property
+    def text(self) -> str:
+        """The summary as the table ``pmc run`` prints."""
+    @property
+    def scenario(self) -> Scenario:
+        """The scenario that was run."""
+    @property
+    def robot(self) -> Robot:
+        """The robot of the run."""
+    @property
+    def trajectory(self) -> CartesianTrajectory:
+        """The reference (the scheduled trajectory if the scenario schedules)."""
+    @property
+    def joint_trajectory(self) -> JointTrajectory:
+        """Motor angles, speeds and accelerations along ``trajectory``."""
+    @property
+    def schedule(self) -> Schedule | None:
+        """The schedule, if the scenario has ``[schedule]``."""
+    def write_mcap(self, path: _Path) -> None:
+        """Write the MCAP trace to ``path``, whole or not at all."""
+    def write_outputs(self) -> list[Path]:
+        """Write the files the scenario's ``[output]`` asks for, as ``pmc run`` does; their paths."""
+
+def run(scenario: Scenario) -> Report:
+    """Run a scenario as ``pmc run`` does, without writing anything."""
