@@ -19,6 +19,14 @@ import pmc
 ROOT = Path(__file__).resolve().parent.parent
 
 
+def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line(
+        "markers",
+        "install: runs the README's install commands into a fresh venv and a temporary cargo root "
+        "(tests/test_install.py; needs PyPI; deselect with -m 'not install')",
+    )
+
+
 @pytest.fixture(scope="session")
 def repo_root() -> Path:
     """The repository root."""
