@@ -731,14 +731,18 @@ impl Robot {
     /// coulomb : bool, default False
     ///     Include Coulomb friction at the motors.
     /// **settings
-    ///     Fields of ``pmc_ctrl::schedule::ScheduleSettings``: ``periodic`` (bool, True),
-    ///     ``signal`` (``"torque"`` or ``"acceleration"``), ``auto_gain`` (1.5), ``auto_width``
-    ///     (1.5), ``critical_fraction`` (0.8), ``max_iterations`` (400), ``bisection_iterations``
-    ///     (40), ``table1`` (list of ``(t_i/T, A_i, B_i/T)``, default the paper's); for
-    ///     ``smooth``: ``torque_rate_limit`` (N m/s, None), ``relative_torque_rate_limit`` (2.0:
-    ///     when neither ``torque_rate_limit`` nor ``jerk_limit`` is set, the bound is this multiple
-    ///     of the unscheduled cycle's peak torque rate; None for no rate bound), ``jerk_limit``
-    ///     (rad/s^3, None), ``knots`` (200), ``collocation`` (2), ``speed_limit`` (True).
+    ///     Any key of the scenario's ``[schedule]`` table, read by the same serde type
+    ///     (``ScheduleSettings``) with the same defaults and checks: ``periodic``, ``signal``
+    ///     (``"torque"`` or ``"acceleration"``), ``auto_gain``, ``auto_width``,
+    ///     ``critical_fraction``, ``max_iterations``, ``bisection_iterations``, ``max_speedup``,
+    ///     ``sample_rate`` (Hz, the as-run grid), ``table1`` (list of ``(t_i/T, A_i, B_i/T)`` or
+    ///     the regions of :func:`table1_regions`); the ``[schedule.smooth]`` table as
+    ///     ``smooth={...}`` or its keys flat: ``torque_rate_limit`` (N m/s),
+    ///     ``relative_torque_rate_limit`` (when neither ``torque_rate_limit`` nor ``jerk_limit``
+    ///     is set, the bound is this multiple of the unscheduled cycle's peak torque rate,
+    ///     :data:`DEFAULT_RELATIVE_TORQUE_RATE`; None for no rate bound), ``jerk_limit``
+    ///     (rad/s^3), ``knots``, ``collocation``, ``speed_limit``. The defaults are the
+    ///     scenario's (``pmc.Scenario.from_dict({...}).to_dict()["schedule"]`` lists them).
     ///
     /// Returns
     /// -------
@@ -746,11 +750,13 @@ impl Robot {
     ///
     /// Raises
     /// ------
-    /// ValueError
-    ///     Unknown method, invalid setting, a trajectory not starting at 0, a sample out of
-    ///     reach, or no feasible re-timing.
-    /// TypeError
-    ///     Unknown setting, or a setting of the wrong type.
+    /// InvalidSettingError
+    ///     Unknown method or setting, a setting of the wrong type or out of range, a trajectory
+    ///     not starting at 0.
+    /// UnreachablePoseError
+    ///     A sample out of reach.
+    /// InfeasibleScheduleError
+    ///     No feasible re-timing (e.g. a rate bound that cannot be met in the cycle time).
     #[pyo3(signature = (cycle, method = "auto", coulomb = false, **settings))]
     fn schedule(
         &self,
