@@ -255,3 +255,30 @@ def test_pickled_state_is_validated():
     assert bad != state
     with pytest.raises(pmc.InvalidSettingError, match="bad pickled state"):
         ctor(bad)
+
+
+def test_outputs_are_all_or_nothing(tmp_path):
+    """When one output cannot be written, none is: the folder is left exactly as it was."""
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "trace.mcap").write_bytes(b"old trace")
+    (out / "summary.json").mkdir()  # the second output cannot be a file
+    before = sorted(p.name for p in out.iterdir())
+    report = pmc.run(
+        pmc.Scenario.from_dict(
+            {
+                "trajectory": {"kind": "adept", "frequency": 1.0, "samples": 101},
+                "output": {"dir": str(out), "summary_json": "summary.json"},
+            }
+        )
+    )
+    with pytest.raises(pmc.FileAccessError, match="summary.json"):
+        report.write_outputs()
+    assert sorted(p.name for p in out.iterdir()) == before
+    assert (out / "trace.mcap").read_bytes() == b"old trace"
+
+
+def test_max_frequency_ends_for_any_tolerance(robot):
+    """The bisection's tolerance is floored at the float spacing: tol = 1e-16 returns."""
+    f = robot.max_frequency(method="none", samples=101, tol=1e-16)
+    assert f is not None and 0.0 < f < 20.0

@@ -71,6 +71,9 @@ pub enum CliError {
     /// Writing the MCAP trace failed.
     #[error("MCAP: {0}")]
     Mcap(#[from] mcap::McapError),
+    /// Stopped by Ctrl-C or SIGTERM ([`crate::interrupt`]); nothing was written.
+    #[error("interrupted: nothing written")]
+    Interrupted,
     /// `--strict` (or `output.strict`) and some motor exceeds a limit; the outputs are written.
     #[error("limits exceeded (strict): {worst}{}", if *.more > 0 { format!(" (and {} more)", .more) } else { String::new() })]
     LimitsExceeded {
@@ -138,6 +141,8 @@ pub enum ErrorKind {
     LimitsExceeded,
     /// A file could not be read or written, or an output could not be encoded.
     Io,
+    /// Stopped by an interrupt (Ctrl-C, SIGTERM): nothing was written.
+    Interrupted,
 }
 
 /// Errors that know their [`ErrorKind`]. Implemented here, once, for every error type of the
@@ -213,6 +218,7 @@ impl Classify for ScheduleError {
             ScheduleError::Optimal(_) | ScheduleError::Optimiser(_) => {
                 ErrorKind::InfeasibleSchedule
             }
+            ScheduleError::Interrupted => ErrorKind::Interrupted,
         }
     }
 }
@@ -239,6 +245,7 @@ impl Classify for CliError {
             CliError::Schedule(e) => e.kind(),
             CliError::Simulation(e) => e.kind(),
             CliError::LimitsExceeded { .. } => ErrorKind::LimitsExceeded,
+            CliError::Interrupted => ErrorKind::Interrupted,
             CliError::Io { .. }
             | CliError::Toml(_)
             | CliError::Json(_)

@@ -18,6 +18,7 @@
 
 pub mod channels;
 pub mod error;
+pub mod interrupt;
 pub mod mcap_out;
 pub mod pipeline;
 pub mod scenario;

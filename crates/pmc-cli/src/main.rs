@@ -351,7 +351,9 @@ impl Progress for Bar {
 fn main() -> ExitCode {
     // clap prints usage errors itself and exits with code 2.
     let command = Cli::parse().command;
-    match command {
+    // Ctrl-C and SIGTERM stop the computation (within milliseconds) and leave no file behind.
+    let _interrupt = pmc_cli::interrupt::InterruptGuard::install();
+    let code = match command {
         Command::Run { scenarios, output } => run(&scenarios, &output),
         Command::Check { scenarios } => check(&scenarios),
         Command::Completions { shell } => {
@@ -367,6 +369,12 @@ fn main() -> ExitCode {
                 ExitCode::from(1)
             }
         },
+    };
+    if pmc_kin::interrupt::requested() {
+        // The shell's convention for a run ended by SIGINT.
+        ExitCode::from(130)
+    } else {
+        code
     }
 }
 
@@ -405,6 +413,9 @@ fn run(paths: &[PathBuf], output: &RunOutputArgs) -> ExitCode {
     }
     let mut failed = 0;
     for (i, path) in paths.iter().enumerate() {
+        if pmc_kin::interrupt::requested() {
+            break;
+        }
         let file = path.display().to_string();
         if !output.json && paths.len() > 1 {
             print(&format!(

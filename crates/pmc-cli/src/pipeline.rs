@@ -101,6 +101,15 @@ pub fn run(scenario: &Scenario) -> Result<Report, CliError> {
     run_with_progress(scenario, &NoProgress)
 }
 
+/// `Err(Interrupted)` once a stop has been asked for (Ctrl-C): checked between the stages.
+fn interrupted() -> Result<(), CliError> {
+    if pmc_kin::interrupt::requested() {
+        Err(CliError::Interrupted)
+    } else {
+        Ok(())
+    }
+}
+
 /// The robot, model and trajectory of a scenario, checked reachable.
 struct Loaded {
     robot: PmcParams,
@@ -286,6 +295,7 @@ pub fn run_with_progress(scenario: &Scenario, progress: &dyn Progress) -> Result
 /// trace. What `pmc.run` in Python returns.
 pub fn compute(scenario: &Scenario, progress: &dyn Progress) -> Result<Report, CliError> {
     let loaded = load(scenario)?;
+    interrupted()?;
     let (schedule, schedule_summary) = match &scenario.schedule {
         Some(spec) => {
             let (s, summary) = schedule_stage(scenario, &loaded, spec, progress)?;
@@ -317,6 +327,7 @@ pub fn compute(scenario: &Scenario, progress: &dyn Progress) -> Result<Report, C
         }
         _ => None,
     };
+    interrupted()?;
     let sim_settings = scenario.simulation.clone().unwrap_or_default();
     let simulation = match &scenario.controller {
         Some(controller) => {
@@ -389,6 +400,7 @@ pub fn compute(scenario: &Scenario, progress: &dyn Progress) -> Result<Report, C
         _ => None,
     };
 
+    interrupted()?;
     let (sim_trace, sim_report) = simulation.map_or((None, None), |(t, r)| (Some(t), Some(r)));
     let condition = if schedule.is_some() {
         condition_numbers(&cartesian, &loaded.kin).0
@@ -485,13 +497,30 @@ pub fn write_outputs(report: &mut Report) -> Result<(), CliError> {
             dirs.push(dir);
         }
     }
-    for dir in dirs {
-        std::fs::create_dir_all(dir).map_err(|e| CliError::io(dir, e))?;
+    // Directories this run creates are removed again if it fails.
+    let mut created: Vec<PathBuf> = Vec::new();
+    let result = (|| {
+        for dir in dirs {
+            for d in dir.ancestors().collect::<Vec<_>>().into_iter().rev() {
+                if !d.as_os_str().is_empty() && !d.exists() {
+                    std::fs::create_dir(d).map_err(|e| CliError::io(d, e))?;
+                    created.push(d.to_path_buf());
+                }
+            }
+        }
+        // All or nothing: every file to a temporary first, renamed only when all are written.
+        pmc_kin::io::write_all_or_nothing(
+            &files,
+            |p: &Path, e| CliError::io(p, e),
+            || pmc_kin::interrupt::requested().then_some(CliError::Interrupted),
+        )
+    })();
+    if result.is_err() {
+        for d in created.iter().rev() {
+            let _ = std::fs::remove_dir(d);
+        }
     }
-    for (path, bytes) in &files {
-        pmc_kin::io::write_atomic(path, bytes).map_err(|e| CliError::io(path, e))?;
-    }
-    Ok(())
+    result
 }
 
 /// The scheduling methods of `pmc schedule --all`.

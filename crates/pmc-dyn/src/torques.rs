@@ -323,6 +323,9 @@ impl MotorCheck {
     }
 }
 
+/// Most bisection steps of [`highest_frequency`].
+pub const MAX_BISECTION_STEPS: usize = 200;
+
 /// The highest frequency `f` in `(0, f_max]` with `ratio(f) <= 1`, for a ratio that grows with
 /// `f` (peak torque or speed over its limit): a geometric scan brackets the crossing, bisection
 /// refines it to `tol` (Hz). `None` if even the lowest frequency tried (`f_max / 1024`) is over
@@ -347,8 +350,17 @@ pub fn highest_frequency<E>(
         }
         lo = hi;
     }
-    while hi - lo > tol {
+    // The tolerance is floored at a few float spacings of f_max, and the bisection capped (it
+    // halves the bracket, so 200 steps reach any floor), so that it ends for any `tol`.
+    let tol = tol.max(4.0 * f64::EPSILON * f_max);
+    for _ in 0..MAX_BISECTION_STEPS {
+        if !(hi - lo > tol) {
+            break;
+        }
         let mid = 0.5 * (lo + hi);
+        if mid <= lo || mid >= hi {
+            break;
+        }
         if ratio(mid)? > 1.0 {
             hi = mid;
         } else {

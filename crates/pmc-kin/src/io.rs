@@ -1,30 +1,94 @@
 //! Files are written whole or not at all: to a temporary file beside the target, then renamed.
+//! A set of files ([`write_all_or_nothing`]) is written as a set: every file to its temporary
+//! first, and only when all have been written are they renamed over their targets.
 
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+
+/// A temporary file beside its target, removed when dropped unless [`Staged::commit`]ted (so an
+/// error, a panic or an interrupt leaves no temporary file behind).
+#[derive(Debug)]
+pub struct Staged {
+    tmp: PathBuf,
+    target: PathBuf,
+    done: bool,
+}
+
+impl Staged {
+    /// Write `bytes` to a temporary file in `path`'s directory and sync it.
+    pub fn write(path: &Path, bytes: &[u8]) -> std::io::Result<Staged> {
+        let dir = match path.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "out".into());
+        static COUNTER: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+        let n = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let staged = Staged {
+            tmp: dir.join(format!(".{name}.tmp{}-{n}", std::process::id())),
+            target: path.to_path_buf(),
+            done: false,
+        };
+        let mut f = std::fs::File::create(&staged.tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        Ok(staged)
+    }
+
+    /// Rename the temporary file over the target.
+    pub fn commit(mut self) -> std::io::Result<()> {
+        std::fs::rename(&self.tmp, &self.target)?;
+        self.done = true;
+        Ok(())
+    }
+}
+
+impl Drop for Staged {
+    fn drop(&mut self) {
+        if !self.done {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
 
 /// Write `bytes` to `path` atomically (a temporary file in the same directory, synced, then
 /// renamed over the target). On failure the target is untouched and the temporary file removed.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => std::path::PathBuf::from("."),
-    };
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "out".into());
-    static COUNTER: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
-    let n = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    let tmp = dir.join(format!(".{name}.tmp{}-{n}", std::process::id()));
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
+    Staged::write(path, bytes)?.commit()
+}
+
+/// Write a set of files as a set: each to a temporary file first; if any fails, every
+/// temporary file is removed and no target is touched. Then they are renamed, each over its
+/// target. `on_error` names the file of a failure. Before the renames `interrupted` is asked
+/// once more, so that a run interrupted while writing leaves the folder as it was.
+pub fn write_all_or_nothing<E>(
+    files: &[(PathBuf, Vec<u8>)],
+    on_error: impl Fn(&Path, std::io::Error) -> E,
+    interrupted: impl Fn() -> Option<E>,
+) -> Result<(), E> {
+    // A target that is a directory would fail its rename after others have been renamed.
+    for (path, _) in files {
+        if path.is_dir() {
+            let e = std::io::Error::new(
+                std::io::ErrorKind::IsADirectory,
+                "is a directory, not a file",
+            );
+            return Err(on_error(path, e));
+        }
     }
-    result
+    let mut staged = Vec::with_capacity(files.len());
+    for (path, bytes) in files {
+        staged.push(Staged::write(path, bytes).map_err(|e| on_error(path, e))?);
+    }
+    if let Some(e) = interrupted() {
+        return Err(e);
+    }
+    for s in staged {
+        let target = s.target.clone();
+        s.commit().map_err(|e| on_error(&target, e))?;
+    }
+    Ok(())
 }

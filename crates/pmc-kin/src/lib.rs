@@ -7,6 +7,7 @@
 
 pub mod adept;
 pub mod error;
+pub mod interrupt;
 pub mod io;
 pub mod kinematics;
 pub mod motion;

@@ -8,7 +8,7 @@ use pyo3::types::{PyDict, PyType};
 
 use pmc_cli::pipeline::{self, NoProgress};
 
-use crate::convert::{value_error, OrInvalid, OrValueError};
+use crate::convert::{interruptible, value_error, OrInvalid, OrValueError};
 use crate::robot::Robot;
 use crate::schedule::Schedule;
 use crate::trajectory::{CartesianTrajectory, JointTrajectory};
@@ -225,8 +225,6 @@ impl Report {
 #[pyfunction]
 pub fn run(py: Python<'_>, scenario: &Scenario) -> PyResult<Report> {
     let s = &scenario.inner;
-    let inner = py
-        .detach(|| pipeline::compute(s, &NoProgress))
-        .or_value_error()?;
+    let inner = interruptible(py, || pipeline::compute(s, &NoProgress))?;
     Ok(Report { inner })
 }

@@ -19,8 +19,8 @@ use pmc_cli::scenario::DEFAULT_SAMPLES;
 use pmc_ctrl::schedule::DEFAULT_SAMPLE_RATE;
 
 use crate::convert::{
-    float_array, from_state, json_value, keys_of, rows_property, settings_from_json, shape_str,
-    state_of, value_error, vector_property, OrInvalid, OrValueError,
+    float_array, from_state, interruptible, json_value, keys_of, rows_property, settings_from_json,
+    shape_str, state_of, value_error, vector_property, OrInvalid, OrValueError,
 };
 use crate::dynamics::{dynamics, motors, positive, sample_count, violations_list};
 use crate::robot::Robot;
@@ -628,9 +628,7 @@ impl Robot {
         let model = dynamics(self, coulomb);
         let params = self.params();
         let traj = reference.inner();
-        let inner = py
-            .detach(|| sim::simulate(params, &model, traj, &ctrl, &settings))
-            .or_value_error()?;
+        let inner = interruptible(py, || sim::simulate(params, &model, traj, &ctrl, &settings))?;
         Ok(SimulationResult { inner })
     }
 

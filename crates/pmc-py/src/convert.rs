@@ -119,6 +119,7 @@ pub fn pmc_error(kind: ErrorKind, message: impl Display) -> PyErr {
         ErrorKind::InfeasibleSchedule => InfeasibleScheduleError::new_err(m),
         ErrorKind::LimitsExceeded => LimitsExceededError::new_err(m),
         ErrorKind::Io => FileAccessError::new_err(m),
+        ErrorKind::Interrupted => pyo3::exceptions::PyKeyboardInterrupt::new_err(m),
     }
 }
 
@@ -436,4 +437,27 @@ pub fn state_of<T: serde::Serialize>(value: &T) -> PyResult<String> {
 /// A result from its pickled state ([`state_of`]); validated where the type validates.
 pub fn from_state<T: serde::de::DeserializeOwned>(what: &str, state: &str) -> PyResult<T> {
     serde_json::from_str(state).map_err(|e| value_error(format!("{what}: bad pickled state: {e}")))
+}
+
+/// Run a long computation without the GIL, stoppable by Ctrl-C: while it runs, SIGINT (and
+/// SIGTERM) request a stop that its loops poll ([`pmc_cli::interrupt::InterruptGuard`]); it then
+/// ends within milliseconds, and the interpreter's own handler (chained) raises
+/// `KeyboardInterrupt` here. Errors map as [`OrValueError`] does.
+pub fn interruptible<T, E>(py: Python<'_>, f: impl FnOnce() -> Result<T, E> + Send) -> PyResult<T>
+where
+    T: Send,
+    E: Display + Classify + Send,
+{
+    let guard = pmc_cli::interrupt::InterruptGuard::install();
+    let result = py.detach(f);
+    drop(guard);
+    if pmc_kin::interrupt::requested() {
+        pmc_kin::interrupt::clear();
+        // The interpreter's handler ran too: let it raise (KeyboardInterrupt by default).
+        py.check_signals()?;
+        return Err(pyo3::exceptions::PyKeyboardInterrupt::new_err(
+            "interrupted",
+        ));
+    }
+    result.or_value_error()
 }

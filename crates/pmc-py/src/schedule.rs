@@ -19,7 +19,7 @@ use pmc_cli::pipeline::MAX_FREQUENCY_TOL;
 use pmc_cli::scenario::{DEFAULT_F_MAX, DEFAULT_SAMPLES};
 
 use crate::convert::{
-    extract_vector, float_array, from_state, json_value, keys_of, rows_property,
+    extract_vector, float_array, from_state, interruptible, json_value, keys_of, rows_property,
     settings_from_json, shape_str, state_of, value_error, vector_property, OrInvalid, OrValueError,
 };
 use crate::dynamics::{dynamics, motors, positive, sample_count};
@@ -770,9 +770,7 @@ impl Robot {
         let model = dynamics(self, coulomb);
         let motor = &self.params().motor;
         let traj = cycle.inner();
-        let inner = py
-            .detach(|| sched::schedule(&model, motor, traj, &s))
-            .or_value_error()?;
+        let inner = interruptible(py, || sched::schedule(&model, motor, traj, &s))?;
         Ok(Schedule { inner })
     }
 
@@ -821,7 +819,8 @@ impl Robot {
         let (f_max, tol) = (positive("f_max", f_max)?, positive("tol", tol)?);
         let model = dynamics(self, coulomb);
         let motor = &self.params().motor;
-        py.detach(|| sched::max_frequency(&model, motor, &AdeptCycle::default(), n, &s, f_max, tol))
-            .or_value_error()
+        interruptible(py, || {
+            sched::max_frequency(&model, motor, &AdeptCycle::default(), n, &s, f_max, tol)
+        })
     }
 }

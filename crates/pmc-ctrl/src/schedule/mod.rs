@@ -59,6 +59,19 @@ pub enum ScheduleError {
     /// The optimiser failed.
     #[error("schedule: optimiser failed: {0}")]
     Optimiser(String),
+    /// Stopped by an interrupt ([`pmc_kin::interrupt`], Ctrl-C).
+    #[error("schedule: interrupted")]
+    Interrupted,
+}
+
+/// `Err(Interrupted)` once a stop has been asked for ([`pmc_kin::interrupt::request`]): polled
+/// by every long loop of the scheduler.
+pub(crate) fn check_interrupt() -> Result<(), ScheduleError> {
+    if pmc_kin::interrupt::requested() {
+        Err(ScheduleError::Interrupted)
+    } else {
+        Ok(())
+    }
 }
 
 /// Which scheduling method.
@@ -519,6 +532,7 @@ pub fn schedule(
     settings: &ScheduleSettings,
 ) -> Result<Schedule, ScheduleError> {
     settings.validate()?;
+    check_interrupt()?;
     let period = traj.duration();
     if traj.t()[0] != 0.0 {
         return Err(ScalingError::Span {
@@ -567,12 +581,16 @@ pub fn schedule(
         Method::Optimized => {
             let start = auto_regions(&points, settings.auto_gain, settings.auto_width);
             let regions = optimize_regions(&start, period, settings, |regions| {
+                if pmc_kin::interrupt::requested() {
+                    return f64::INFINITY; // the search then ends quickly, and stops below
+                }
                 TimeScaling::new(period, regions.to_vec(), settings.periodic)
                     .ok()
                     .and_then(|sc| sc.retime(traj).ok())
                     .and_then(|tr| evaluate(dynamics, motor, tr).ok())
                     .map_or(f64::INFINITY, |ev| ev.effort.peak_torque_ratio)
             })?;
+            check_interrupt()?;
             scaling(regions)?
         }
         Method::Optimal => {

@@ -485,6 +485,7 @@ impl PathDynamics {
                 unreachable!("the loop above ends with a profile")
             };
             for _ in 0..iterations {
+                super::check_interrupt()?;
                 if hi - lo <= BISECTION_TOLERANCE * hi {
                     break;
                 }

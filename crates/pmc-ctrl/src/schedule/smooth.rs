@@ -1286,6 +1286,7 @@ fn run(
     let mut last: Option<(PeriodicBSpline, f64, DenseCheck, f64, usize)> = None;
     let mut converged = false;
     for iteration in 1..=settings.max_iterations {
+        super::check_interrupt()?;
         let lin = Linearisation {
             beta0: &beta0,
             torque_rate: eff_rate,

@@ -1,0 +1,74 @@
+"""Ctrl-C stops long calls: in Python a KeyboardInterrupt within 0.5 s of SIGINT, on the command
+line exit 130 with nothing written."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import threading
+import time
+
+import pytest
+
+import pmc
+
+
+def _sigint_after(delay: float) -> list[float]:
+    """Send SIGINT to this process after `delay` s; the list receives the time it was sent."""
+    sent: list[float] = []
+
+    def fire() -> None:
+        time.sleep(delay)
+        sent.append(time.monotonic())
+        os.kill(os.getpid(), signal.SIGINT)
+
+    threading.Thread(target=fire, daemon=True).start()
+    return sent
+
+
+@pytest.mark.skipif(os.name != "posix", reason="POSIX signals")
+def test_long_max_frequency_stops_on_sigint(robot):
+    # `optimized` at every trial frequency: tens of seconds if not interrupted.
+    sent = _sigint_after(0.5)
+    with pytest.raises(KeyboardInterrupt):
+        robot.max_frequency(method="optimized", samples=1001)
+    latency = time.monotonic() - sent[0]
+    assert latency < 0.5, f"stopped {latency:.3f} s after SIGINT"
+    # The flag is cleared: the next call runs normally.
+    assert robot.max_frequency(method="none", samples=101) is not None
+
+
+@pytest.mark.skipif(os.name != "posix", reason="POSIX signals")
+def test_long_run_stops_on_sigint():
+    scenario = pmc.Scenario.from_dict(
+        {
+            "trajectory": {"kind": "adept", "frequency": 1.0},
+            "schedule": {"method": "optimized"},
+            "output": {"trace": False},
+        }
+    )
+    sent = _sigint_after(0.5)
+    with pytest.raises(KeyboardInterrupt):
+        pmc.run(scenario)
+    assert time.monotonic() - sent[0] < 0.5
+
+
+@pytest.mark.skipif(os.name != "posix", reason="POSIX signals")
+def test_cli_stops_on_sigint_and_writes_nothing(pmc_bin, tmp_path):
+    out = tmp_path / "out"
+    proc = subprocess.Popen(
+        [str(pmc_bin), "schedule", "--frequency", "1", "--method", "optimized", "--out", str(out), "--trace", str(tmp_path / "t.mcap")],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    time.sleep(1.0)
+    t0 = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    assert time.monotonic() - t0 < 2.0
+    assert proc.returncode == 130, err
+    assert "interrupted" in err
+    assert not out.exists() and not (tmp_path / "t.mcap").exists()
+    assert list(tmp_path.iterdir()) == []
