@@ -44,6 +44,10 @@ pub enum CliError {
         /// The first failure, with its sample index and time.
         first: String,
     },
+    /// The trajectory comes too near a singularity: a condition number above
+    /// `dynamics.max_condition`, or a sign change of `det(d Psi / d x)` between two samples.
+    #[error("trajectory is too near a singularity: {0}")]
+    IllConditioned(String),
     /// Scheduling failed (the message names the setting or the sample).
     #[error("{}", prefixed("schedule", .0.to_string()))]
     Schedule(#[from] ScheduleError),
@@ -242,6 +246,7 @@ impl Classify for CliError {
             CliError::Trajectory(e) => e.kind(),
             CliError::Dynamics(e) => e.kind(),
             CliError::Unreachable { .. } => ErrorKind::UnreachablePose,
+            CliError::IllConditioned(_) => ErrorKind::SingularPose,
             CliError::Schedule(e) => e.kind(),
             CliError::Simulation(e) => e.kind(),
             CliError::LimitsExceeded { .. } => ErrorKind::LimitsExceeded,

@@ -142,7 +142,7 @@ fn load(scenario: &Scenario) -> Result<Loaded, CliError> {
             (traj, format!("CSV {}", c.path.display()))
         }
     };
-    let (condition, reachability) = condition_numbers(&cartesian, &kin);
+    let (condition, reachability, crossing) = condition_numbers(&cartesian, &kin);
     if let Some(first) = &reachability.first_error {
         return Err(CliError::Unreachable {
             samples: cartesian.len(),
@@ -150,6 +150,12 @@ fn load(scenario: &Scenario) -> Result<Loaded, CliError> {
             first: first.clone(),
         });
     }
+    check_conditioning(
+        &cartesian,
+        &condition,
+        crossing,
+        scenario.dynamics.max_condition,
+    )?;
     let dynamics = Dynamics::with_options(&robot, scenario.dynamics.options());
     Ok(Loaded {
         robot,
@@ -583,12 +589,38 @@ pub fn compare_schedules(
     ))
 }
 
-/// Condition number at each sample (NaN where unreachable) and the reachability of all samples.
+/// Stop on a trajectory too near a singularity: a condition number above `max` (the first
+/// sample over it is named), or a sign change of `det(d Psi / d x)` between two samples.
+fn check_conditioning(
+    cartesian: &CartesianTrajectory,
+    condition: &[f64],
+    crossing: Option<String>,
+    max: f64,
+) -> Result<(), CliError> {
+    if let Some(i) = condition.iter().position(|&c| !(c <= max)) {
+        return Err(CliError::IllConditioned(format!(
+            "condition number {:.4e} at sample {i} (t = {} s) exceeds dynamics.max_condition = \
+             {max:e} (raise it to accept the trajectory)",
+            condition[i],
+            cartesian.t()[i]
+        )));
+    }
+    match crossing {
+        Some(c) => Err(CliError::IllConditioned(c)),
+        None => Ok(()),
+    }
+}
+
+/// Condition number at each sample (NaN where unreachable), the reachability of all samples,
+/// and the first sign change of `det(d Psi / d x)` between reachable samples (a singularity
+/// crossed between them), if any.
 fn condition_numbers(
     cartesian: &CartesianTrajectory,
     kin: &Kinematics,
-) -> (Vec<f64>, Reachability) {
+) -> (Vec<f64>, Reachability, Option<String>) {
     let mut condition = Vec::with_capacity(cartesian.len());
+    let mut last_det: Option<(usize, f64)> = None;
+    let mut crossing: Option<String> = None;
     let mut reach = Reachability {
         all_reachable: true,
         unreachable_samples: 0,
@@ -596,7 +628,19 @@ fn condition_numbers(
     };
     for (index, (x, &t)) in cartesian.x().iter().zip(cartesian.t()).enumerate() {
         match kin.configuration(x) {
-            Ok(cfg) => condition.push(kin.condition_number(&cfg)),
+            Ok(cfg) => {
+                condition.push(kin.condition_number(&cfg));
+                let det = kin.jacobian(&cfg).determinant();
+                if let Some((i0, d0)) = last_det {
+                    if d0 * det < 0.0 && crossing.is_none() {
+                        crossing = Some(format!(
+                            "det(dPsi/dx) changes sign between samples {i0} and {index} (t = {t} s): \
+                             the path crosses a singularity"
+                        ));
+                    }
+                }
+                last_det = Some((index, det));
+            }
             Err(source) => {
                 condition.push(f64::NAN);
                 reach.all_reachable = false;
@@ -607,7 +651,7 @@ fn condition_numbers(
             }
         }
     }
-    (condition, reach)
+    (condition, reach, crossing)
 }
 
 #[cfg(test)]

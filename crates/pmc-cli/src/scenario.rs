@@ -73,6 +73,11 @@ use crate::error::CliError;
 /// Default number of samples of a generated trajectory.
 pub const DEFAULT_SAMPLES: usize = 1001;
 
+/// Default bound on the Jacobian's condition number along a trajectory (`dynamics.max_condition`):
+/// about 70 times the Adept cycle's worst on the default robot (142), far from the singularities
+/// where torques and speeds blow up (-).
+pub const DEFAULT_MAX_CONDITION: f64 = 1e4;
+
 /// Default upper end (Hz) of the frequency-limit and max-frequency searches (`dynamics.f_max`).
 pub const DEFAULT_F_MAX: f64 = 20.0;
 
@@ -265,6 +270,10 @@ pub struct DynamicsSpec {
     pub frequency_limit: bool,
     /// Upper end of that search (Hz, > 0).
     pub f_max: f64,
+    /// Largest 2-norm condition number of the Jacobian `d Psi / d x` (-) a trajectory may reach;
+    /// above it (or across a singularity between samples, where `det` changes sign) the run
+    /// stops with an error. The Adept cycle on the default robot reaches 142.
+    pub max_condition: f64,
 }
 
 impl Default for DynamicsSpec {
@@ -276,6 +285,7 @@ impl Default for DynamicsSpec {
             external_wrench: o.external_wrench,
             frequency_limit: true,
             f_max: DEFAULT_F_MAX,
+            max_condition: DEFAULT_MAX_CONDITION,
         }
     }
 }
@@ -800,6 +810,12 @@ impl Scenario {
             }
         }
         let d = &self.dynamics;
+        if !(d.max_condition.is_finite() && d.max_condition > 1.0) {
+            return bad(format!(
+                "dynamics.max_condition = {}: must be finite and above 1",
+                d.max_condition
+            ));
+        }
         for (key, value) in [
             ("dynamics.coulomb_smoothing", d.coulomb_smoothing),
             ("dynamics.f_max", d.f_max),
