@@ -1,0 +1,128 @@
+//! What a run gives: the [`SimulationHistory`] (one entry per control period, when recorded),
+//! the [`SimulationSummary`] of the steady-state cycle with its [`TrackingError`], and both
+//! together as the [`SimulationResult`].
+
+use nalgebra::Vector4;
+use serde::{Deserialize, Serialize};
+
+use pmc_dyn::Violation;
+use pmc_kin::{Joints, Pose};
+
+use super::ControllerKind;
+
+/// Time histories of a run (one entry per control period).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct SimulationHistory {
+    /// Control instants (s).
+    pub t: Vec<f64>,
+    /// Motor angles (rad), true.
+    pub psi: Vec<Joints>,
+    /// Motor speeds (rad/s), true.
+    pub psi_d: Vec<Joints>,
+    /// Reference motor angles (rad).
+    pub psi_ref: Vec<Joints>,
+    /// Feed-forward torque (N m).
+    pub tau_ff: Vec<Joints>,
+    /// Feedback torque, applied minus feed-forward (N m).
+    pub tau_fb: Vec<Joints>,
+    /// Commanded torque, before saturation (N m).
+    pub tau_commanded: Vec<Joints>,
+    /// Applied torque after saturation (N m).
+    pub tau: Vec<Joints>,
+    /// Observer estimate of `sigma_v` (m/s; LQR only, else zeros).
+    pub sigma_v_hat: Vec<Vector4<f64>>,
+    /// True `sigma_v` (m/s).
+    pub sigma_v: Vec<Vector4<f64>>,
+    /// Gripper position error (mm) through forward kinematics.
+    pub position_error_mm: Vec<f64>,
+    /// Gripper orientation error (deg).
+    pub orientation_error_deg: Vec<f64>,
+    /// Pose of the plant (m, rad).
+    pub pose: Vec<Pose>,
+    /// Reference pose (m, rad).
+    pub pose_ref: Vec<Pose>,
+}
+
+impl SimulationHistory {
+    /// Empty histories with room for `n` control periods.
+    pub(super) fn with_capacity(n: usize) -> Self {
+        SimulationHistory {
+            t: Vec::with_capacity(n),
+            psi: Vec::with_capacity(n),
+            psi_d: Vec::with_capacity(n),
+            psi_ref: Vec::with_capacity(n),
+            tau_ff: Vec::with_capacity(n),
+            tau_fb: Vec::with_capacity(n),
+            tau_commanded: Vec::with_capacity(n),
+            tau: Vec::with_capacity(n),
+            sigma_v_hat: Vec::with_capacity(n),
+            sigma_v: Vec::with_capacity(n),
+            position_error_mm: Vec::with_capacity(n),
+            orientation_error_deg: Vec::with_capacity(n),
+            pose: Vec::with_capacity(n),
+            pose_ref: Vec::with_capacity(n),
+        }
+    }
+}
+
+/// Tracking error at the gripper over the steady-state cycle.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TrackingError {
+    /// Largest position error (mm).
+    pub position_max_mm: f64,
+    /// RMS position error (mm).
+    pub position_rms_mm: f64,
+    /// Largest orientation error (deg).
+    pub orientation_max_deg: f64,
+    /// RMS orientation error (deg).
+    pub orientation_rms_deg: f64,
+    /// Largest motor-angle error per motor (rad).
+    pub joint_max_rad: [f64; 4],
+}
+
+/// Summary of a run (steady state: the last cycle).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SimulationSummary {
+    /// Controller used.
+    pub controller: ControllerKind,
+    /// Sample rate (Hz).
+    pub sample_rate: f64,
+    /// Cycle time of the reference (s).
+    pub cycle_time: f64,
+    /// Cycles run.
+    pub cycles: usize,
+    /// Largest applied `|tau|` per motor (N m).
+    pub max_torque: [f64; 4],
+    /// RMS applied torque per motor (N m).
+    pub rms_torque: [f64; 4],
+    /// Largest `|psi_d|` per motor (rad/s).
+    pub max_speed: [f64; 4],
+    /// Tracking error at the gripper.
+    pub tracking_error: TrackingError,
+    /// Fraction of control periods with some motor commanded beyond its peak torque (before
+    /// saturation; last cycle).
+    pub torque_limit_fraction: f64,
+    /// Fraction of control periods with some motor beyond its maximum speed (last cycle).
+    pub speed_limit_fraction: f64,
+    /// Whether the applied torque was clipped at the motors' peak torque.
+    pub saturate: bool,
+    /// No motor over any limit (`violations` is empty).
+    pub limits_ok: bool,
+    /// Every motor over a limit, worst first: the commanded torque (before saturation) over the
+    /// peak torque and the speed over the maximum speed at any control instant of the run; the
+    /// RMS of the applied torque over the last cycle over the rated torque.
+    pub violations: Vec<Violation>,
+    /// Largest observer error `|sigma_v_hat - sigma_v|` (m/s; LQR only).
+    pub observer_error_max: f64,
+    /// Closed-loop poles of the LQR design (1/s, `[re, im]`), or the PID's placed pole.
+    pub closed_loop_poles: Vec<[f64; 2]>,
+}
+
+/// Result of a closed-loop run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SimulationResult {
+    /// Time histories (empty unless `record`).
+    pub history: SimulationHistory,
+    /// The summary.
+    pub summary: SimulationSummary,
+}
