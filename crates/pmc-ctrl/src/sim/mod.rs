@@ -32,12 +32,15 @@
 //! One job per file:
 //! - `settings.rs`: what to run ([`ControllerSettings`], [`SimulationSettings`]);
 //! - `reference.rs`: the reference (pose, `psi`, `psi_d`, `tau_d`) at the control instants;
-//! - `run.rs`: the run loop ([`simulate`]);
-//! - `stats.rs`: the statistics of the summary;
+//! - `controller.rs`: the encoder and the control law, measurement in, torque command out (the
+//!   glue of eq. 13, 17 and 22 for the LQR);
+//! - `run.rs`: the run loop ([`simulate`]): saturate, record, integrate by RK4;
+//! - `stats.rs`: the statistics of a run, its summary and the limit check;
 //! - `result.rs`: what a run gives ([`SimulationResult`]);
 //! - `sweep.rs`: every configuration at every frequency ([`sweep`]);
 //! - `error.rs`: [`SimError`].
 
+mod controller;
 mod error;
 mod reference;
 mod result;

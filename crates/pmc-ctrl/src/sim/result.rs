@@ -63,6 +63,54 @@ impl SimulationHistory {
             pose_ref: Vec::with_capacity(n),
         }
     }
+
+    /// Append one control period (`sigma_v` zeros unless LQR, `tau_fb = tau - tau_ff`).
+    pub(super) fn push(&mut self, s: &Sample) {
+        self.t.push(s.t);
+        self.psi.push(s.psi);
+        self.psi_d.push(s.psi_d);
+        self.psi_ref.push(s.psi_ref);
+        self.tau_ff.push(s.tau_ff);
+        self.tau_fb.push(s.tau - s.tau_ff);
+        self.tau_commanded.push(s.tau_commanded);
+        self.tau.push(s.tau);
+        self.sigma_v_hat.push(s.sigma_v_hat);
+        self.sigma_v.push(s.sigma_v.unwrap_or_else(Vector4::zeros));
+        self.position_error_mm.push(s.position_error_mm);
+        self.orientation_error_deg.push(s.orientation_error_deg);
+        self.pose.push(s.pose);
+        self.pose_ref.push(s.pose_ref);
+    }
+}
+
+/// One control period at `t_k`: one entry of each history, and what the statistics take in.
+pub(super) struct Sample {
+    /// Control instant `t_k` (s).
+    pub t: f64,
+    /// True motor angles `psi` (rad).
+    pub psi: Joints,
+    /// True motor speeds `psi_d` (rad/s).
+    pub psi_d: Joints,
+    /// Reference motor angles (rad).
+    pub psi_ref: Joints,
+    /// Feed-forward torque (N m; `tau_d` or zeros).
+    pub tau_ff: Joints,
+    /// Commanded torque, before saturation (N m).
+    pub tau_commanded: Joints,
+    /// Applied torque after saturation (N m).
+    pub tau: Joints,
+    /// Observer estimate of `sigma_v` (m/s; LQR only, else zeros).
+    pub sigma_v_hat: Vector4<f64>,
+    /// True `sigma_v = J_v psi_d` (m/s; LQR only).
+    pub sigma_v: Option<Vector4<f64>>,
+    /// Gripper position error (mm) through forward kinematics.
+    pub position_error_mm: f64,
+    /// Gripper orientation error (deg).
+    pub orientation_error_deg: f64,
+    /// Pose of the plant (m, rad).
+    pub pose: Pose,
+    /// Reference pose (m, rad).
+    pub pose_ref: Pose,
 }
 
 /// Tracking error at the gripper over the steady-state cycle.

@@ -1,28 +1,17 @@
-//! The run loop of [`simulate`]: controller design, then per control period measure, control,
-//! saturate, record and integrate the plant by RK4.
-
-use nalgebra::Vector4;
+//! The run loop of [`simulate`]: per control period measure, control, saturate, record and
+//! integrate the plant by RK4 (the steps of the module's documentation).
 
 use pmc_dyn::simulate::{split, state, State};
-use pmc_dyn::{rk4_step, rk4_step_from, sort_violations, DynError, Dynamics, Limit, Violation};
-use pmc_kin::{Hint, Joints, Motion, PmcParams};
+use pmc_dyn::{rk4_step, rk4_step_from, DynError, Dynamics};
+use pmc_kin::{Configuration, Hint, Joints, Motion, Motor, PmcParams};
 
-use super::reference::{Reference, ReferenceSamples};
-use super::stats::{RunPeaks, Stats};
+use super::controller::{Controller, Encoder};
+use super::reference::{RefPoint, Reference, ReferenceSamples};
+use super::result::Sample;
+use super::stats::Statistics;
 use super::{
-    ControllerKind, ControllerSettings, SimError, SimulationHistory, SimulationResult,
-    SimulationSettings, SimulationSummary, TrackingError,
+    ControllerSettings, SimError, SimulationHistory, SimulationResult, SimulationSettings,
 };
-use crate::drive::{DriveModels, DriveOptions};
-use crate::lqr::LqrController;
-use crate::observer::{ObserverConfig, RobotObserver};
-use crate::pid::{JointPid, PidConfig};
-
-enum Controller {
-    FeedForward,
-    Pid(Box<JointPid>),
-    Lqr(Box<(LqrController, RobotObserver)>),
-}
 
 /// Simulate the robot tracking one cycle of `reference` (a Cartesian trajectory over
 /// `[0, T]`, repeated `cycles` times) under `controller`.
@@ -35,284 +24,237 @@ pub fn simulate(
 ) -> Result<SimulationResult, SimError> {
     controller.validate()?;
     settings.validate()?;
-    let fs = controller.sample_rate;
-    let period = reference.duration();
-    let f = 1.0 / period;
-    let h = 1.0 / fs;
-    let refs = Reference {
-        motion: reference,
-        dynamics,
-        period,
-    };
-    let mut samples = ReferenceSamples::new(&refs, h)?;
-    let r0 = samples.get(&refs, 0, h)?;
-    let options = if controller.limb_inertia {
-        DriveOptions::with_limb_inertia_at(r0.x)
-    } else {
-        DriveOptions::own_bodies()
-    };
-    let mut poles = Vec::new();
-    let mut ctrl = match controller.kind {
-        ControllerKind::FeedForward => Controller::FeedForward,
-        ControllerKind::Pid => {
-            let config = PidConfig {
-                sample_rate: fs,
-                feed_forward: controller.uses_feed_forward(),
-                ..controller.pid
-            };
-            poles.push([-config.omega_c(), 0.0]);
-            Controller::Pid(Box::new(JointPid::design(params, &options, config)?))
-        }
-        ControllerKind::Lqr => {
-            let models = DriveModels::new(params, &options)?;
-            let lqr = LqrController::from_models(&models, f, &controller.lqr)?;
-            poles = lqr
-                .closed_loop_poles()
-                .iter()
-                .map(|z| [z.re, z.im])
-                .collect();
-            let config = ObserverConfig {
-                sample_rate: fs,
-                ..controller.observer
-            };
-            let observer =
-                RobotObserver::new(&models.state_space(f)?, lqr.fastest_pole(), &config)?;
-            Controller::Lqr(Box::new((lqr, observer)))
-        }
-    };
-    let motor = &params.motor;
-    let quantum = settings
-        .encoder_counts
-        .map(|c| 2.0 * std::f64::consts::PI / c.max(1) as f64);
-    let measure = |psi: &Joints| match quantum {
-        Some(q) => psi.map(|v| (v / q).round() * q),
-        None => *psi,
-    };
-    let psi0 = r0.psi + Joints::from(settings.initial_error);
-    let mut x: State = state(&psi0, &r0.psi_d);
-    if let Controller::Lqr(b) = &mut ctrl {
-        let (lqr, obs) = &mut **b;
-        // The observer runs on the error dynamics of eq. (13), e = sigma - sigma_d with input
-        // v = tau - tau_d: start from the measured position error and zero speed error.
-        obs.reset(
-            &(lqr.norm.sigma(&measure(&psi0), &r0.psi_d) - lqr.norm.sigma(&r0.psi, &r0.psi_d)),
-        );
+    let mut run = Run::new(params, dynamics, reference, controller, settings)?;
+    for k in 0..run.steps {
+        run.period(k)?;
     }
-    let steps = (settings.cycles as f64 * period * fs).round() as usize;
-    let steady_from = ((settings.cycles - 1) as f64 * period * fs).round() as usize;
-    let mut hist = if settings.record {
-        SimulationHistory::with_capacity(steps)
-    } else {
-        SimulationHistory::default()
-    };
-    let mut tau_prev = r0.tau_d;
-    let mut tau_d_prev = r0.tau_d;
-    let mut psi_m_prev = measure(&psi0);
-    let mut stats = Stats::default();
-    let mut peaks = RunPeaks::default();
-    let mut clipped_periods = 0_usize;
-    for k in 0..steps {
-        let t = k as f64 * h;
-        let (psi, psi_d) = split(&x);
-        let r = samples.get(&refs, k, h)?;
-        let diverged = |reason: String| {
-            SimError::Dynamics(DynError::Diverged {
-                t,
-                psi: psi.into(),
-                psi_d: psi_d.into(),
-                reason,
-            })
+    Ok(run.finish())
+}
+
+/// A run in progress: the plant's state `x` at the start of the next control period, what the
+/// controller and the statistics remember, and the histories.
+struct Run<'a> {
+    motor: &'a Motor,
+    dynamics: &'a Dynamics,
+    controller: &'a ControllerSettings,
+    settings: &'a SimulationSettings,
+    refs: Reference<'a>,
+    samples: ReferenceSamples,
+    encoder: Encoder,
+    ctrl: Controller,
+    /// Closed-loop poles of the design (1/s, `[re, im]`).
+    poles: Vec<[f64; 2]>,
+    /// Control period `h = 1/f_s` (s).
+    h: f64,
+    /// Control periods in the run.
+    steps: usize,
+    /// Plant state `[psi; psi_d]` (rad, rad/s).
+    x: State,
+    stats: Statistics,
+    hist: SimulationHistory,
+    /// Control periods so far whose commanded torque was clipped at the peak torque.
+    clipped_periods: usize,
+}
+
+impl<'a> Run<'a> {
+    /// Sample the reference, design the controller, and start the plant at the reference's
+    /// start plus `settings.initial_error` with the reference's speed.
+    fn new(
+        params: &'a PmcParams,
+        dynamics: &'a Dynamics,
+        reference: &'a dyn Motion,
+        controller: &'a ControllerSettings,
+        settings: &'a SimulationSettings,
+    ) -> Result<Self, SimError> {
+        let fs = controller.sample_rate;
+        let period = reference.duration();
+        let h = 1.0 / fs;
+        let refs = Reference {
+            motion: reference,
+            dynamics,
+            period,
         };
-        let err = (r.psi - psi).amax();
-        if !(err <= settings.max_tracking_error) {
-            let clipped = if clipped_periods > 0 {
-                format!(
-                    ", with the torque clipped at the motors' {} N m peak torque in {:.1} % of the control periods so far (the motors cannot follow; saturate = false lifts the clip)",
-                    motor.peak_torque,
-                    100.0 * clipped_periods as f64 / k as f64
-                )
-            } else {
-                String::new()
-            };
-            return Err(diverged(format!(
-                "motor-angle error {err:.4} rad exceeds {} rad{clipped}",
-                settings.max_tracking_error
-            )));
-        }
-        let psi_m = measure(&psi);
-        let speed_m = if k == 0 {
-            r.psi_d
+        let mut samples = ReferenceSamples::new(&refs, h)?;
+        let r0 = samples.get(&refs, 0, h)?;
+        let encoder = Encoder::new(settings.encoder_counts);
+        let psi0 = r0.psi + Joints::from(settings.initial_error);
+        let (ctrl, poles) = Controller::design(
+            params,
+            controller,
+            1.0 / period,
+            &r0,
+            &encoder.measure(&psi0),
+        )?;
+        let steps = (settings.cycles as f64 * period * fs).round() as usize;
+        let steady_from = ((settings.cycles - 1) as f64 * period * fs).round() as usize;
+        let hist = if settings.record {
+            SimulationHistory::with_capacity(steps)
         } else {
-            (psi_m - psi_m_prev) * fs
+            SimulationHistory::default()
         };
-        psi_m_prev = psi_m;
-        let ff = if controller.uses_feed_forward() {
-            r.tau_d
-        } else {
-            Joints::zeros()
-        };
-        let (mut tau, sv_hat) = match &mut ctrl {
-            Controller::FeedForward => (r.tau_d, Vector4::zeros()),
-            Controller::Pid(pid) => (
-                pid.step(&psi_m, &speed_m, &r.psi, &r.psi_d, &r.tau_d),
-                Vector4::zeros(),
-            ),
-            Controller::Lqr(b) => {
-                let (lqr, obs) = &mut **b;
-                let sp = lqr.norm.sigma_p(&psi_m);
-                let sigma_d = lqr.norm.sigma(&r.psi, &r.psi_d);
-                let e_p = sp - sigma_d.fixed_rows::<4>(0);
-                // Observer of the speed error from the position error and v = tau - tau_d over
-                // the last period (the linear model is the error model of eq. 13, which the
-                // inverse-dynamics feed-forward makes accurate); sigma_v = sigma_v_d + e_v.
-                let e_v = obs.step(&e_p, &(tau_prev - tau_d_prev));
-                let sv = sigma_d.fixed_rows::<4>(4) + e_v;
-                (lqr.torque_split(&sp, &sv, &sigma_d, &ff), sv)
-            }
-        };
-        let over_torque = tau.iter().any(|v| v.abs() > motor.peak_torque);
-        let tau_commanded = tau;
-        if settings.saturate && over_torque {
-            clipped_periods += 1;
-        }
-        if settings.saturate {
-            tau = tau.map(|v| v.clamp(-motor.peak_torque, motor.peak_torque));
-        }
-        if !tau.iter().all(|v| v.is_finite()) {
-            return Err(diverged(format!(
-                "torque {:?} N m is not finite",
-                tau.as_slice()
-            )));
-        }
+        Ok(Run {
+            motor: &params.motor,
+            dynamics,
+            controller,
+            settings,
+            refs,
+            samples,
+            encoder,
+            ctrl,
+            poles,
+            h,
+            steps,
+            x: state(&psi0, &r0.psi_d),
+            stats: Statistics::new(steady_from),
+            hist,
+            clipped_periods: 0,
+        })
+    }
+
+    /// Control period `k`, `[t_k, t_k + h]`.
+    fn period(&mut self, k: usize) -> Result<(), SimError> {
+        let t = k as f64 * self.h;
+        let (psi, psi_d) = split(&self.x);
+        let r = self.samples.get(&self.refs, k, self.h)?;
+        let diverged = |reason: String| diverged(t, &psi, &psi_d, reason);
+        self.check_tracking(k, &psi, &r).map_err(diverged)?;
+        let command = self.ctrl.step(&self.encoder.measure(&psi), &r);
+        let tau = self.saturate(&command.tau).map_err(diverged)?;
+        self.ctrl.applied(&tau, &r.tau_d);
         // The plant's configuration, as its dynamics sees it (also the first RK4 stage's).
-        let cfg = dynamics
+        let cfg = self
+            .dynamics
             .configuration(&psi)
             .map_err(|e| diverged(e.to_string()))?;
         let dx = cfg.pose - r.x;
-        let pos_mm = 1e3 * dx.fixed_rows::<3>(0).norm();
-        let ori_deg = dx[3].abs().to_degrees();
-        peaks.add(t, &tau_commanded, &psi_d);
-        if k >= steady_from {
-            stats.add_peak_time(t, &tau);
-            stats.add(
-                &tau,
-                &psi_d,
-                &(r.psi - psi),
-                pos_mm,
-                ori_deg,
-                over_torque,
-                psi_d.iter().any(|v| v.abs() > motor.max_speed),
-            );
+        let sample = Sample {
+            t,
+            psi,
+            psi_d,
+            psi_ref: r.psi,
+            tau_ff: command.tau_ff,
+            tau_commanded: command.tau,
+            tau,
+            sigma_v_hat: command.sigma_v_hat,
+            sigma_v: self.ctrl.sigma_v(&psi_d),
+            position_error_mm: 1e3 * dx.fixed_rows::<3>(0).norm(),
+            orientation_error_deg: dx[3].abs().to_degrees(),
+            pose: cfg.pose,
+            pose_ref: r.x,
+        };
+        self.stats.add(k, &sample, self.motor);
+        if self.settings.record {
+            self.hist.push(&sample);
         }
-        if let Controller::Lqr(b) = &ctrl {
-            let sv_true = b.0.norm.sigma_v(&psi_d);
-            stats.observer = stats.observer.max((sv_hat - sv_true).amax());
-            if settings.record {
-                hist.sigma_v.push(sv_true);
+        self.x = self
+            .integrate(t, &cfg, &tau, &command.tau_ff)
+            .map_err(|e| diverged(e.to_string()))?;
+        if !self.x.iter().all(|v| v.is_finite()) {
+            return Err(diverged("state is not finite".into()));
+        }
+        Ok(())
+    }
+
+    /// The motor-angle error against `max_tracking_error` at control period `k`: why the run
+    /// diverged if it is beyond.
+    fn check_tracking(&self, k: usize, psi: &Joints, r: &RefPoint) -> Result<(), String> {
+        let err = (r.psi - psi).amax();
+        let max = self.settings.max_tracking_error;
+        if err <= max {
+            return Ok(());
+        }
+        let clipped = if self.clipped_periods > 0 {
+            format!(
+                ", with the torque clipped at the motors' {} N m peak torque in {:.1} % of the control periods so far (the motors cannot follow; saturate = false lifts the clip)",
+                self.motor.peak_torque,
+                100.0 * self.clipped_periods as f64 / k as f64
+            )
+        } else {
+            String::new()
+        };
+        Err(format!(
+            "motor-angle error {err:.4} rad exceeds {max} rad{clipped}"
+        ))
+    }
+
+    /// The applied torque (N m): the commanded `tau` clipped at the motors' peak torque if
+    /// `saturate` (counting the clipped periods); why the run diverged if it is not finite.
+    fn saturate(&mut self, tau_commanded: &Joints) -> Result<Joints, String> {
+        let peak = self.motor.peak_torque;
+        let mut tau = *tau_commanded;
+        if self.settings.saturate {
+            if tau.iter().any(|v| v.abs() > peak) {
+                self.clipped_periods += 1;
             }
-        } else if settings.record {
-            hist.sigma_v.push(Vector4::zeros());
+            tau = tau.map(|v| v.clamp(-peak, peak));
         }
-        if settings.record {
-            hist.t.push(t);
-            hist.psi.push(psi);
-            hist.psi_d.push(psi_d);
-            hist.psi_ref.push(r.psi);
-            hist.tau_ff.push(ff);
-            hist.tau_fb.push(tau - ff);
-            hist.tau_commanded.push(tau_commanded);
-            hist.tau.push(tau);
-            hist.sigma_v_hat.push(sv_hat);
-            hist.position_error_mm.push(pos_mm);
-            hist.orientation_error_deg.push(ori_deg);
-            hist.pose.push(cfg.pose);
-            hist.pose_ref.push(r.x);
+        if !tau.iter().all(|v| v.is_finite()) {
+            return Err(format!("torque {:?} N m is not finite", tau.as_slice()));
         }
-        // Plant over [t, t + h].
-        let dt = h / settings.substeps as f64;
-        for j in 0..settings.substeps {
+        Ok(tau)
+    }
+
+    /// The plant over `[t, t + h]` by `substeps` RK4 steps under the held torque `tau` (N m);
+    /// the first stage reuses the configuration `cfg` at `t`. With `continuous_feed_forward`
+    /// the feedback `tau - tau_ff` is held and the feed-forward evaluated at every stage.
+    fn integrate(
+        &self,
+        t: f64,
+        cfg: &Configuration,
+        tau: &Joints,
+        tau_ff: &Joints,
+    ) -> Result<State, SimError> {
+        let dynamics = self.dynamics;
+        let dt = self.h / self.settings.substeps as f64;
+        let mut x = self.x;
+        for j in 0..self.settings.substeps {
             let ts = t + j as f64 * dt;
-            x = if settings.continuous_feed_forward {
-                let fb = tau - ff;
+            x = if self.settings.continuous_feed_forward {
+                let fb = tau - tau_ff;
                 let mut deriv = |tt: f64, s: &State| -> Result<State, SimError> {
-                    let tau_t = fb + refs.at(tt, &mut Hint::default())?.tau_d;
+                    let tau_t = fb + self.refs.at(tt, &mut Hint::default())?.tau_d;
                     dynamics.state_derivative(s, &tau_t).map_err(SimError::from)
                 };
                 rk4_step(&mut deriv, ts, &x, dt)
             } else {
                 let mut deriv =
-                    |_t: f64, s: &State| dynamics.state_derivative(s, &tau).map_err(SimError::from);
+                    |_t: f64, s: &State| dynamics.state_derivative(s, tau).map_err(SimError::from);
                 let k1 = if j == 0 {
                     dynamics
-                        .state_derivative_at(&cfg, &x, &tau)
+                        .state_derivative_at(cfg, &x, tau)
                         .map_err(SimError::from)
                 } else {
                     deriv(ts, &x)
                 };
                 k1.and_then(|k1| rk4_step_from(&mut deriv, ts, &x, &k1, dt))
-            }
-            .map_err(|e| diverged(e.to_string()))?;
+            }?;
         }
-        if !x.iter().all(|v| v.is_finite()) {
-            return Err(diverged("state is not finite".into()));
-        }
-        tau_prev = tau;
-        tau_d_prev = r.tau_d;
+        Ok(x)
     }
-    let n = stats.count.max(1) as f64;
-    let rms_torque: [f64; 4] = (stats.sq_tau / n).map(f64::sqrt).into();
-    let mut violations = Vec::new();
-    for m in 0..4 {
-        let checks = [
-            (
-                Limit::PeakTorque,
-                peaks.torque_time[m],
-                peaks.torque[m],
-                motor.peak_torque,
-            ),
-            (
-                Limit::Speed,
-                peaks.speed_time[m],
-                peaks.speed[m],
-                motor.max_speed,
-            ),
-            (
-                Limit::RmsTorque,
-                stats.max_tau_time[m],
-                rms_torque[m],
-                motor.rated_torque,
-            ),
-        ];
-        for (limit, t, value, rating) in checks {
-            violations.extend(Violation::check(limit, m, t, value, rating));
+
+    /// The result: the histories and the summary.
+    fn finish(self) -> SimulationResult {
+        let summary = self.stats.summary(
+            self.motor,
+            self.controller,
+            self.settings,
+            self.refs.period,
+            self.poles,
+        );
+        SimulationResult {
+            history: self.hist,
+            summary,
         }
     }
-    sort_violations(&mut violations);
-    let summary = SimulationSummary {
-        controller: controller.kind,
-        sample_rate: fs,
-        cycle_time: period,
-        cycles: settings.cycles,
-        max_torque: stats.max_tau.into(),
-        rms_torque,
-        max_speed: stats.max_speed.into(),
-        tracking_error: TrackingError {
-            position_max_mm: stats.pos_max,
-            position_rms_mm: (stats.pos_sq / n).sqrt(),
-            orientation_max_deg: stats.ori_max,
-            orientation_rms_deg: (stats.ori_sq / n).sqrt(),
-            joint_max_rad: stats.joint_max.into(),
-        },
-        torque_limit_fraction: stats.over_torque as f64 / n,
-        speed_limit_fraction: stats.over_speed as f64 / n,
-        saturate: settings.saturate,
-        limits_ok: violations.is_empty(),
-        violations,
-        observer_error_max: stats.observer,
-        closed_loop_poles: poles,
-    };
-    Ok(SimulationResult {
-        history: hist,
-        summary,
+}
+
+/// The run diverged at `t` (s) with the plant at motor angles `psi` (rad) and speeds `psi_d`
+/// (rad/s).
+fn diverged(t: f64, psi: &Joints, psi_d: &Joints, reason: String) -> SimError {
+    SimError::Dynamics(DynError::Diverged {
+        t,
+        psi: (*psi).into(),
+        psi_d: (*psi_d).into(),
+        reason,
     })
 }
