@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use pmc_ctrl::schedule::ScheduleError;
-use pmc_ctrl::sim::SimError;
+use pmc_ctrl::sim::{SimError, SweepError};
 use pmc_ctrl::CtrlError;
 use pmc_dyn::DynError;
 use pmc_kin::timescale::ScalingError;
@@ -51,6 +51,10 @@ pub enum CliError {
     /// a controller that cannot be designed, an invalid setting.
     #[error("{}", sim_message(.0))]
     Simulation(#[from] SimError),
+    /// The settings of a sweep are invalid (nothing was run; a failing run is reported in its
+    /// point instead).
+    #[error(transparent)]
+    Sweep(#[from] SweepError),
     /// A file or directory could not be read or written.
     #[error("{}: {source}", path.display())]
     Io {
@@ -238,6 +242,7 @@ impl Classify for CliError {
             CliError::Unreachable { .. } => ErrorKind::UnreachablePose,
             CliError::Schedule(e) => e.kind(),
             CliError::Simulation(e) => e.kind(),
+            CliError::Sweep(_) => ErrorKind::InvalidSetting,
             CliError::LimitsExceeded { .. } => ErrorKind::LimitsExceeded,
             CliError::Io { .. }
             | CliError::Toml(_)

@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use pmc_ctrl::schedule::{self, frequency_limits, Method, Schedule, ScheduleSettings};
-use pmc_ctrl::sim::{simulate, sweep, ControllerKind, SimulationHistory, SweepPoint};
+use pmc_ctrl::sim::{simulate, sweep, ControllerKind, SimulationHistory, SweepSettings};
 use pmc_dyn::{adept_frequency_limit, torque_trajectory, DynOptions, Dynamics, TorqueBreakdown};
 use pmc_kin::{
     AdeptCycle, CartesianTrajectory, JointTrajectory, Kinematics, PmcParams, TrajectoryError,
@@ -334,30 +334,27 @@ pub fn compute(scenario: &Scenario, progress: &dyn Progress) -> Result<Report, C
         (Some(spec), Some(template), TrajectorySpec::Adept(a)) => {
             let configs = spec.configs();
             let frequencies = &spec.frequencies.0;
-            let settings = scenario
-                .schedule
-                .as_ref()
-                .map(|s| s.settings.clone())
-                .unwrap_or_default();
+            let settings = SweepSettings {
+                template,
+                samples: a.samples,
+                frequencies: frequencies.clone(),
+                configs: configs.clone(),
+                schedule: scenario
+                    .schedule
+                    .as_ref()
+                    .map(|s| s.settings.clone())
+                    .unwrap_or_default(),
+                simulation: sim_settings.clone(),
+            };
             progress.start("sweep", Some((frequencies.len() * configs.len()) as u64));
             let started = Instant::now();
             let tick = || progress.tick();
-            let points: Vec<SweepPoint> = sweep(
-                &loaded.robot,
-                dynamics,
-                &template,
-                a.samples,
-                frequencies,
-                &configs,
-                &settings,
-                &sim_settings,
-                &tick,
-            );
+            let points = sweep(&loaded.robot, dynamics, &settings, &tick);
             progress.finish();
             Some(SweepSummary::new(
                 frequencies,
                 &configs,
-                points,
+                points?,
                 &sim_settings,
                 started.elapsed().as_secs_f64(),
             ))

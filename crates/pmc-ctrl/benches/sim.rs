@@ -15,6 +15,7 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use pmc_ctrl::schedule::{Method, ScheduleSettings};
 use pmc_ctrl::sim::{
     simulate, sweep, ControllerKind, ControllerSettings, SimulationSettings, SweepConfig,
+    SweepSettings,
 };
 use pmc_dyn::simulate::state;
 use pmc_dyn::{rk4_step, Dynamics};
@@ -81,17 +82,15 @@ fn bench_sim(c: &mut Criterion) {
 
     let freqs: Vec<f64> = (0..13).map(|k| 1.0 + 0.25 * k as f64).collect();
     let t0 = Instant::now();
-    let points = sweep(
-        &params,
-        &dynamics,
-        &AdeptCycle::default(),
-        1001,
-        &freqs,
-        &SweepConfig::paper(Method::Auto),
-        &ScheduleSettings::default(),
-        &SimulationSettings::default(),
-        &|| {},
-    );
+    let settings = SweepSettings {
+        template: AdeptCycle::default(),
+        samples: 1001,
+        frequencies: freqs,
+        configs: SweepConfig::paper(Method::Auto),
+        schedule: ScheduleSettings::default(),
+        simulation: SimulationSettings::default(),
+    };
+    let points = sweep(&params, &dynamics, &settings, &|| {}).expect("valid sweep settings");
     let s = t0.elapsed().as_secs_f64();
     let failed = points.iter().filter(|p| p.summary.is_none()).count();
     eprintln!("Fig. 8 sweep: {} runs (4 configurations x 13 frequencies x 3 cycles) in {s:.2} s on {} threads (target 5 s: {:.2}x of it), {failed} failed", points.len(), rayon::current_num_threads(), s / 5.0);

@@ -1,7 +1,12 @@
 //! The closed-loop simulator: the plant follows a perfect feed-forward to integrator accuracy,
-//! RK4's order shows when the step is halved, divergence and unreachable references are errors.
+//! RK4's order shows when the step is halved, divergence and unreachable references are errors;
+//! invalid sweep settings fail before any run.
 
-use pmc_ctrl::sim::{simulate, ControllerKind, ControllerSettings, SimError, SimulationSettings};
+use pmc_ctrl::schedule::{Method, ScheduleSettings};
+use pmc_ctrl::sim::{
+    simulate, sweep, ControllerKind, ControllerSettings, SimError, SimulationSettings, SweepConfig,
+    SweepSettings,
+};
 use pmc_dyn::{DynError, Dynamics};
 use pmc_kin::{AdeptCycle, Joints, PmcParams};
 
@@ -164,4 +169,70 @@ fn divergence_and_unreachable_references_are_errors() {
         ..Default::default()
     };
     assert!(simulate(&p, &d, &traj, &ControllerSettings::default(), &bad).is_err());
+}
+
+#[test]
+fn invalid_sweep_settings_fail_before_any_run() {
+    let (p, d) = setup();
+    let valid = SweepSettings {
+        template: AdeptCycle::default(),
+        samples: 101,
+        frequencies: vec![1.0, 2.0],
+        configs: SweepConfig::paper(Method::Table1),
+        schedule: ScheduleSettings::default(),
+        simulation: SimulationSettings::default(),
+    };
+    assert_eq!(valid.validate(), Ok(()));
+    let runs = std::sync::atomic::AtomicUsize::new(0);
+    let count = || {
+        runs.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    };
+    let check = |settings: SweepSettings, names: &str| {
+        let e = sweep(&p, &d, &settings, &count).unwrap_err();
+        assert!(e.to_string().contains(names), "{e}");
+    };
+    check(
+        SweepSettings {
+            frequencies: vec![1.0, -2.0],
+            ..valid.clone()
+        },
+        "Adept cycle at -2 Hz",
+    );
+    check(
+        SweepSettings {
+            samples: 1,
+            ..valid.clone()
+        },
+        "samples = 1",
+    );
+    let mut configs = valid.configs.clone();
+    configs[1].controller.sample_rate = 0.0;
+    check(
+        SweepSettings {
+            configs,
+            ..valid.clone()
+        },
+        "sweep.configs[1] (PID + VS)",
+    );
+    check(
+        SweepSettings {
+            simulation: SimulationSettings {
+                cycles: 0,
+                ..Default::default()
+            },
+            ..valid.clone()
+        },
+        "simulation.cycles",
+    );
+    check(
+        SweepSettings {
+            schedule: ScheduleSettings {
+                max_speedup: 1.0,
+                ..Default::default()
+            },
+            ..valid
+        },
+        "max_speedup",
+    );
+    assert_eq!(runs.into_inner(), 0, "no run starts on invalid settings");
 }

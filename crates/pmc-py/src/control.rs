@@ -11,7 +11,9 @@ use pyo3::types::{PyDict, PyList};
 
 use pmc_ctrl::drive::{j_p as drive_j_p, j_v as drive_j_v};
 use pmc_ctrl::schedule::{Method, ScheduleSettings};
-use pmc_ctrl::sim::{self, ControllerSettings, SimulationSettings, SimulationSummary, SweepConfig};
+use pmc_ctrl::sim::{
+    self, ControllerSettings, SimulationSettings, SimulationSummary, SweepConfig, SweepSettings,
+};
 use pmc_ctrl::{DriveModel, DriveModels, DriveOptions, Normalisation};
 use pmc_kin::AdeptCycle;
 
@@ -699,19 +701,17 @@ impl Robot {
         };
         let model = dynamics(self, coulomb);
         let params = self.params();
-        let points = py.detach(|| {
-            sim::sweep(
-                params,
-                &model,
-                &AdeptCycle::default(),
-                n,
-                &freqs,
-                &configs,
-                &ScheduleSettings::default(),
-                &settings,
-                &|| {},
-            )
-        });
+        let settings = SweepSettings {
+            template: AdeptCycle::default(),
+            samples: n,
+            frequencies: freqs,
+            configs,
+            schedule: ScheduleSettings::default(),
+            simulation: settings,
+        };
+        let points = py
+            .detach(|| sim::sweep(params, &model, &settings, &|| {}))
+            .map_err(value_error)?;
         let out = PyList::empty(py);
         for p in &points {
             let d = PyDict::new(py);

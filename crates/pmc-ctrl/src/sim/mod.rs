@@ -37,7 +37,7 @@
 //! - `run.rs`: the run loop ([`simulate`]): saturate, record, integrate by RK4;
 //! - `stats.rs`: the statistics of a run, its summary and the limit check;
 //! - `result.rs`: what a run gives ([`SimulationResult`]);
-//! - `sweep.rs`: every configuration at every frequency ([`sweep`]);
+//! - `sweep.rs`: every configuration at every frequency ([`sweep`], [`SweepSettings`]);
 //! - `error.rs`: [`SimError`].
 
 mod controller;
@@ -53,4 +53,4 @@ pub use error::SimError;
 pub use result::{SimulationHistory, SimulationResult, SimulationSummary, TrackingError};
 pub use run::simulate;
 pub use settings::{ControllerKind, ControllerSettings, SimulationSettings};
-pub use sweep::{sweep, SweepConfig, SweepPoint};
+pub use sweep::{sweep, SweepConfig, SweepError, SweepPoint, SweepSettings};

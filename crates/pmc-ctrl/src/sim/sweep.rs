@@ -1,12 +1,15 @@
 //! Sweeps: every [`SweepConfig`] (a controller, with or without velocity scheduling) at every
-//! frequency of the Adept cycle, one [`SweepPoint`] per run ([`sweep`]).
+//! frequency of the Adept cycle ([`SweepSettings`]), one [`SweepPoint`] per run ([`sweep`]).
 
 use serde::{Deserialize, Serialize};
 
 use pmc_dyn::Dynamics;
-use pmc_kin::{Motion, PmcParams};
+use pmc_kin::{AdeptCycle, Motion, PmcParams, TrajectoryError};
 
-use super::{simulate, ControllerKind, ControllerSettings, SimulationSettings, SimulationSummary};
+use super::{
+    simulate, ControllerKind, ControllerSettings, SimError, SimulationSettings, SimulationSummary,
+};
+use crate::schedule::{schedule, Method, ScheduleError, ScheduleSettings};
 
 /// One configuration of a sweep: a controller, with or without velocity scheduling.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -17,13 +20,13 @@ pub struct SweepConfig {
     /// Controller settings.
     pub controller: ControllerSettings,
     /// Scheduling method applied to the reference first (`none` for the plain cycle).
-    pub schedule: crate::schedule::Method,
+    pub schedule: Method,
 }
 
 impl SweepConfig {
     /// The paper's four configurations (Fig. 8): PID (no feed-forward, as a standard servo loop),
     /// PID + VS, LQR (eq. 17, with feed-forward), LQR + VS; VS by `method`.
-    pub fn paper(method: crate::schedule::Method) -> Vec<SweepConfig> {
+    pub fn paper(method: Method) -> Vec<SweepConfig> {
         let pid = ControllerSettings {
             kind: ControllerKind::Pid,
             feed_forward: Some(false),
@@ -34,7 +37,7 @@ impl SweepConfig {
             feed_forward: Some(true),
             ..Default::default()
         };
-        use crate::schedule::Method::None as Plain;
+        use Method::None as Plain;
         vec![
             SweepConfig {
                 name: "PID".into(),
@@ -73,75 +76,161 @@ pub struct SweepPoint {
     pub error: Option<String>,
 }
 
-/// Run every configuration at every frequency of the Adept cycle `template` (sampled at
-/// `samples` points), in parallel over the cores (rayon). `progress` is called once per finished
-/// run (for a progress bar). A failing run is reported in its point, not as an error of the sweep.
-#[allow(clippy::too_many_arguments)]
+/// What a sweep runs: every configuration at every frequency of the Adept cycle.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SweepSettings {
+    /// The Adept cycle whose frequency `f` the sweep sets (the rest of its geometry and time law
+    /// is kept).
+    pub template: AdeptCycle,
+    /// Samples per cycle of the Cartesian reference (at least 2).
+    pub samples: usize,
+    /// Cycle frequencies `f` (Hz).
+    pub frequencies: Vec<f64>,
+    /// The configurations run at every frequency.
+    pub configs: Vec<SweepConfig>,
+    /// Settings of the velocity scheduling of the configurations that schedule (their
+    /// `schedule` sets the method).
+    pub schedule: ScheduleSettings,
+    /// Settings of every run (`record` is overridden: a sweep keeps only the summaries).
+    pub simulation: SimulationSettings,
+}
+
+impl SweepSettings {
+    /// Checks every setting: the Adept cycle at each frequency, the number of samples, the
+    /// schedule settings, the simulation settings and each configuration's controller settings,
+    /// by the `validate` of each type (the one place their rules live); [`sweep`] calls it.
+    pub fn validate(&self) -> Result<(), SweepError> {
+        for &frequency in &self.frequencies {
+            self.cycle(frequency)
+                .validate()
+                .map_err(|source| SweepError::Cycle { frequency, source })?;
+        }
+        if self.samples < 2 {
+            return Err(SweepError::Samples(self.samples));
+        }
+        self.schedule.validate()?;
+        self.simulation.validate()?;
+        for (index, c) in self.configs.iter().enumerate() {
+            c.controller
+                .validate()
+                .map_err(|source| SweepError::Config {
+                    index,
+                    name: c.name.clone(),
+                    source: Box::new(source),
+                })?;
+        }
+        Ok(())
+    }
+
+    /// The template at cycle frequency `frequency` (Hz).
+    fn cycle(&self, frequency: f64) -> AdeptCycle {
+        AdeptCycle {
+            frequency,
+            ..self.template.clone()
+        }
+    }
+}
+
+/// The settings of a sweep are invalid ([`SweepSettings::validate`]); nothing was run.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum SweepError {
+    /// The Adept cycle at one of the frequencies is invalid.
+    #[error("sweep: Adept cycle at {frequency} Hz: {source}")]
+    Cycle {
+        /// The frequency (Hz).
+        frequency: f64,
+        /// What is wrong with the cycle.
+        #[source]
+        source: TrajectoryError,
+    },
+    /// Fewer than 2 samples per cycle.
+    #[error("sweep: samples = {0}: the cycle needs at least 2")]
+    Samples(usize),
+    /// The schedule settings are invalid.
+    #[error(transparent)]
+    Schedule(#[from] ScheduleError),
+    /// The simulation settings are invalid.
+    #[error(transparent)]
+    Simulation(#[from] SimError),
+    /// The controller settings of a configuration are invalid.
+    #[error("sweep.configs[{index}] ({name}): {source}")]
+    Config {
+        /// Index of the configuration in [`SweepSettings::configs`].
+        index: usize,
+        /// Its name.
+        name: String,
+        /// What is wrong.
+        #[source]
+        source: Box<SimError>,
+    },
+}
+
+/// Run every configuration at every frequency of the Adept cycle `settings.template` (sampled
+/// at `settings.samples` points), in parallel over the cores (rayon). `progress` is called once
+/// per finished run (for a progress bar). Invalid settings fail before any run
+/// ([`SweepSettings::validate`]); a failing run is reported in its point, not as an error of
+/// the sweep.
 pub fn sweep(
     params: &PmcParams,
     dynamics: &Dynamics,
-    template: &pmc_kin::AdeptCycle,
-    samples: usize,
-    frequencies: &[f64],
-    configs: &[SweepConfig],
-    schedule_settings: &crate::schedule::ScheduleSettings,
-    settings: &SimulationSettings,
+    settings: &SweepSettings,
     progress: &(dyn Fn() + Sync),
-) -> Vec<SweepPoint> {
+) -> Result<Vec<SweepPoint>, SweepError> {
     use rayon::prelude::*;
-    let jobs: Vec<(f64, &SweepConfig)> = frequencies
+    settings.validate()?;
+    let jobs: Vec<(f64, &SweepConfig)> = settings
+        .frequencies
         .iter()
-        .flat_map(|&f| configs.iter().map(move |c| (f, c)))
+        .flat_map(|&f| settings.configs.iter().map(move |c| (f, c)))
         .collect();
-    let settings = SimulationSettings {
+    let simulation = SimulationSettings {
         record: false,
-        ..settings.clone()
+        ..settings.simulation.clone()
     };
-    jobs.par_iter()
+    Ok(jobs
+        .par_iter()
         .map(|&(f, c)| {
-            let run = || -> Result<SimulationSummary, String> {
-                let cycle = pmc_kin::AdeptCycle {
-                    frequency: f,
-                    ..template.clone()
-                };
-                let traj = cycle.sample(samples).map_err(|e| e.to_string())?;
-                let scheduled = if c.schedule == crate::schedule::Method::None {
-                    None
-                } else {
-                    let s = crate::schedule::ScheduleSettings {
-                        method: c.schedule,
-                        ..schedule_settings.clone()
-                    };
-                    Some(
-                        crate::schedule::schedule(dynamics, &params.motor, &traj, &s)
-                            .map_err(|e| e.to_string())?,
-                    )
-                };
-                let motion = scheduled.as_ref().map(|s| s.motion());
-                let reference: &dyn Motion = match &motion {
-                    Some(m) => m,
-                    None => &traj,
-                };
-                simulate(params, dynamics, reference, &c.controller, &settings)
-                    .map(|r| r.summary)
-                    .map_err(|e| e.to_string())
-            };
-            let result = run();
+            let result = run(params, dynamics, settings, &simulation, f, c);
             progress();
-            match result {
-                Ok(s) => SweepPoint {
-                    frequency: f,
-                    config: c.name.clone(),
-                    summary: Some(s),
-                    error: None,
-                },
-                Err(e) => SweepPoint {
-                    frequency: f,
-                    config: c.name.clone(),
-                    summary: None,
-                    error: Some(e),
-                },
+            SweepPoint {
+                frequency: f,
+                config: c.name.clone(),
+                error: result.as_ref().err().cloned(),
+                summary: result.ok(),
             }
         })
-        .collect()
+        .collect())
+}
+
+/// One run of a sweep: configuration `c` at cycle frequency `f` (Hz), scheduled first if `c`
+/// says so, under `simulation`; the summary, or why it failed.
+fn run(
+    params: &PmcParams,
+    dynamics: &Dynamics,
+    settings: &SweepSettings,
+    simulation: &SimulationSettings,
+    f: f64,
+    c: &SweepConfig,
+) -> Result<SimulationSummary, String> {
+    let traj = settings
+        .cycle(f)
+        .sample(settings.samples)
+        .map_err(|e| e.to_string())?;
+    let scheduled = if c.schedule == Method::None {
+        None
+    } else {
+        let s = ScheduleSettings {
+            method: c.schedule,
+            ..settings.schedule.clone()
+        };
+        Some(schedule(dynamics, &params.motor, &traj, &s).map_err(|e| e.to_string())?)
+    };
+    let motion = scheduled.as_ref().map(|s| s.motion());
+    let reference: &dyn Motion = match &motion {
+        Some(m) => m,
+        None => &traj,
+    };
+    simulate(params, dynamics, reference, &c.controller, simulation)
+        .map(|r| r.summary)
+        .map_err(|e| e.to_string())
 }
