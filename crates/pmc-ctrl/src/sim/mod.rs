@@ -37,7 +37,7 @@
 //! - `run.rs`: the run loop ([`simulate`]): saturate, record, integrate by RK4;
 //! - `stats.rs`: the statistics of a run, its summary and the limit check;
 //! - `result.rs`: what a run gives ([`SimulationResult`]);
-//! - `sweep.rs`: every configuration at every frequency ([`sweep`], [`SweepSettings`]);
+//! - `sweep.rs`: every configuration at every frequency ([`sweep()`], [`SweepSettings`]);
 //! - `error.rs`: [`SimError`].
 
 mod controller;
