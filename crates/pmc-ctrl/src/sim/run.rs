@@ -1,0 +1,260 @@
+//! The run loop of [`simulate`]: per control period measure, control, saturate, record and
+//! integrate the plant by RK4 (the steps of the module's documentation).
+
+use pmc_dyn::simulate::{split, state, State};
+use pmc_dyn::{rk4_step, rk4_step_from, DynError, Dynamics};
+use pmc_kin::{Configuration, Hint, Joints, Motion, Motor, PmcParams};
+
+use super::controller::{Controller, Encoder};
+use super::reference::{RefPoint, Reference, ReferenceSamples};
+use super::result::Sample;
+use super::stats::Statistics;
+use super::{
+    ControllerSettings, SimError, SimulationHistory, SimulationResult, SimulationSettings,
+};
+
+/// Simulate the robot tracking one cycle of `reference` (a Cartesian trajectory over
+/// `[0, T]`, repeated `cycles` times) under `controller`.
+pub fn simulate(
+    params: &PmcParams,
+    dynamics: &Dynamics,
+    reference: &dyn Motion,
+    controller: &ControllerSettings,
+    settings: &SimulationSettings,
+) -> Result<SimulationResult, SimError> {
+    controller.validate()?;
+    settings.validate()?;
+    let mut run = Run::new(params, dynamics, reference, controller, settings)?;
+    for k in 0..run.steps {
+        run.period(k)?;
+    }
+    Ok(run.finish())
+}
+
+/// A run in progress: the plant's state `x` at the start of the next control period, what the
+/// controller and the statistics remember, and the histories.
+struct Run<'a> {
+    motor: &'a Motor,
+    dynamics: &'a Dynamics,
+    controller: &'a ControllerSettings,
+    settings: &'a SimulationSettings,
+    refs: Reference<'a>,
+    samples: ReferenceSamples,
+    encoder: Encoder,
+    ctrl: Controller,
+    /// Closed-loop poles of the design (1/s, `[re, im]`).
+    poles: Vec<[f64; 2]>,
+    /// Control period `h = 1/f_s` (s).
+    h: f64,
+    /// Control periods in the run.
+    steps: usize,
+    /// Plant state `[psi; psi_d]` (rad, rad/s).
+    x: State,
+    stats: Statistics,
+    hist: SimulationHistory,
+    /// Control periods so far whose commanded torque was clipped at the peak torque.
+    clipped_periods: usize,
+}
+
+impl<'a> Run<'a> {
+    /// Sample the reference, design the controller, and start the plant at the reference's
+    /// start plus `settings.initial_error` with the reference's speed.
+    fn new(
+        params: &'a PmcParams,
+        dynamics: &'a Dynamics,
+        reference: &'a dyn Motion,
+        controller: &'a ControllerSettings,
+        settings: &'a SimulationSettings,
+    ) -> Result<Self, SimError> {
+        let fs = controller.sample_rate;
+        let period = reference.duration();
+        let h = 1.0 / fs;
+        let refs = Reference {
+            motion: reference,
+            dynamics,
+            period,
+        };
+        let mut samples = ReferenceSamples::new(&refs, h)?;
+        let r0 = samples.get(&refs, 0, h)?;
+        let encoder = Encoder::new(settings.encoder_counts);
+        let psi0 = r0.psi + Joints::from(settings.initial_error);
+        let (ctrl, poles) = Controller::design(
+            params,
+            controller,
+            1.0 / period,
+            &r0,
+            &encoder.measure(&psi0),
+        )?;
+        let steps = (settings.cycles as f64 * period * fs).round() as usize;
+        let steady_from = ((settings.cycles - 1) as f64 * period * fs).round() as usize;
+        let hist = if settings.record {
+            SimulationHistory::with_capacity(steps)
+        } else {
+            SimulationHistory::default()
+        };
+        Ok(Run {
+            motor: &params.motor,
+            dynamics,
+            controller,
+            settings,
+            refs,
+            samples,
+            encoder,
+            ctrl,
+            poles,
+            h,
+            steps,
+            x: state(&psi0, &r0.psi_d),
+            stats: Statistics::new(steady_from),
+            hist,
+            clipped_periods: 0,
+        })
+    }
+
+    /// Control period `k`, `[t_k, t_k + h]`.
+    fn period(&mut self, k: usize) -> Result<(), SimError> {
+        let t = k as f64 * self.h;
+        let (psi, psi_d) = split(&self.x);
+        let r = self.samples.get(&self.refs, k, self.h)?;
+        let diverged = |reason: String| diverged(t, &psi, &psi_d, reason);
+        self.check_tracking(k, &psi, &r).map_err(diverged)?;
+        let command = self.ctrl.step(&self.encoder.measure(&psi), &r);
+        let tau = self.saturate(&command.tau).map_err(diverged)?;
+        self.ctrl.applied(&tau, &r.tau_d);
+        // The plant's configuration, as its dynamics sees it (also the first RK4 stage's).
+        let cfg = self
+            .dynamics
+            .configuration(&psi)
+            .map_err(|e| diverged(e.to_string()))?;
+        let dx = cfg.pose - r.x;
+        let sample = Sample {
+            t,
+            psi,
+            psi_d,
+            psi_ref: r.psi,
+            tau_ff: command.tau_ff,
+            tau_commanded: command.tau,
+            tau,
+            sigma_v_hat: command.sigma_v_hat,
+            sigma_v: self.ctrl.sigma_v(&psi_d),
+            position_error_mm: 1e3 * dx.fixed_rows::<3>(0).norm(),
+            orientation_error_deg: dx[3].abs().to_degrees(),
+            pose: cfg.pose,
+            pose_ref: r.x,
+        };
+        self.stats.add(k, &sample, self.motor);
+        if self.settings.record {
+            self.hist.push(&sample);
+        }
+        self.x = self
+            .integrate(t, &cfg, &tau, &command.tau_ff)
+            .map_err(|e| diverged(e.to_string()))?;
+        if !self.x.iter().all(|v| v.is_finite()) {
+            return Err(diverged("state is not finite".into()));
+        }
+        Ok(())
+    }
+
+    /// The motor-angle error against `max_tracking_error` at control period `k`: why the run
+    /// diverged if it is beyond.
+    fn check_tracking(&self, k: usize, psi: &Joints, r: &RefPoint) -> Result<(), String> {
+        let err = (r.psi - psi).amax();
+        let max = self.settings.max_tracking_error;
+        if err <= max {
+            return Ok(());
+        }
+        let clipped = if self.clipped_periods > 0 {
+            format!(
+                ", with the torque clipped at the motors' {} N m peak torque in {:.1} % of the control periods so far (the motors cannot follow; saturate = false lifts the clip)",
+                self.motor.peak_torque,
+                100.0 * self.clipped_periods as f64 / k as f64
+            )
+        } else {
+            String::new()
+        };
+        Err(format!(
+            "motor-angle error {err:.4} rad exceeds {max} rad{clipped}"
+        ))
+    }
+
+    /// The applied torque (N m): the commanded `tau` clipped at the motors' peak torque if
+    /// `saturate` (counting the clipped periods); why the run diverged if it is not finite.
+    fn saturate(&mut self, tau_commanded: &Joints) -> Result<Joints, String> {
+        let peak = self.motor.peak_torque;
+        let mut tau = *tau_commanded;
+        if self.settings.saturate {
+            if tau.iter().any(|v| v.abs() > peak) {
+                self.clipped_periods += 1;
+            }
+            tau = tau.map(|v| v.clamp(-peak, peak));
+        }
+        if !tau.iter().all(|v| v.is_finite()) {
+            return Err(format!("torque {:?} N m is not finite", tau.as_slice()));
+        }
+        Ok(tau)
+    }
+
+    /// The plant over `[t, t + h]` by `substeps` RK4 steps under the held torque `tau` (N m);
+    /// the first stage reuses the configuration `cfg` at `t`. With `continuous_feed_forward`
+    /// the feedback `tau - tau_ff` is held and the feed-forward evaluated at every stage.
+    fn integrate(
+        &self,
+        t: f64,
+        cfg: &Configuration,
+        tau: &Joints,
+        tau_ff: &Joints,
+    ) -> Result<State, SimError> {
+        let dynamics = self.dynamics;
+        let dt = self.h / self.settings.substeps as f64;
+        let mut x = self.x;
+        for j in 0..self.settings.substeps {
+            let ts = t + j as f64 * dt;
+            x = if self.settings.continuous_feed_forward {
+                let fb = tau - tau_ff;
+                let mut deriv = |tt: f64, s: &State| -> Result<State, SimError> {
+                    let tau_t = fb + self.refs.at(tt, &mut Hint::default())?.tau_d;
+                    dynamics.state_derivative(s, &tau_t).map_err(SimError::from)
+                };
+                rk4_step(&mut deriv, ts, &x, dt)
+            } else {
+                let mut deriv =
+                    |_t: f64, s: &State| dynamics.state_derivative(s, tau).map_err(SimError::from);
+                let k1 = if j == 0 {
+                    dynamics
+                        .state_derivative_at(cfg, &x, tau)
+                        .map_err(SimError::from)
+                } else {
+                    deriv(ts, &x)
+                };
+                k1.and_then(|k1| rk4_step_from(&mut deriv, ts, &x, &k1, dt))
+            }?;
+        }
+        Ok(x)
+    }
+
+    /// The result: the histories and the summary.
+    fn finish(self) -> SimulationResult {
+        let summary = self.stats.summary(
+            self.motor,
+            self.controller,
+            self.settings,
+            self.refs.period,
+            self.poles,
+        );
+        SimulationResult {
+            history: self.hist,
+            summary,
+        }
+    }
+}
+
+/// The run diverged at `t` (s) with the plant at motor angles `psi` (rad) and speeds `psi_d`
+/// (rad/s).
+fn diverged(t: f64, psi: &Joints, psi_d: &Joints, reason: String) -> SimError {
+    SimError::Dynamics(DynError::Diverged {
+        t,
+        psi: (*psi).into(),
+        psi_d: (*psi_d).into(),
+        reason,
+    })
+}
