@@ -238,6 +238,19 @@ impl Classify for SimError {
             SimError::Control(e) => e.kind(),
             SimError::Dynamics(e) => e.kind(),
             SimError::Invalid { .. } => ErrorKind::InvalidSetting,
+            SimError::Interrupted => ErrorKind::Interrupted,
+        }
+    }
+}
+
+impl Classify for SweepError {
+    fn kind(&self) -> ErrorKind {
+        match self {
+            SweepError::Interrupted => ErrorKind::Interrupted,
+            SweepError::Schedule(e) => e.kind(),
+            SweepError::Simulation(e) => e.kind(),
+            SweepError::Cycle { source, .. } => source.kind(),
+            _ => ErrorKind::InvalidSetting,
         }
     }
 }
@@ -253,7 +266,7 @@ impl Classify for CliError {
             CliError::IllConditioned(_) => ErrorKind::SingularPose,
             CliError::Schedule(e) => e.kind(),
             CliError::Simulation(e) => e.kind(),
-            CliError::Sweep(_) => ErrorKind::InvalidSetting,
+            CliError::Sweep(e) => e.kind(),
             CliError::LimitsExceeded { .. } => ErrorKind::LimitsExceeded,
             CliError::Interrupted => ErrorKind::Interrupted,
             CliError::Io { .. }

@@ -453,10 +453,6 @@ impl SimulationResult {
     }
 }
 
-/// Most control periods a simulation may record (its histories take about 420 bytes per period,
-/// so this caps them near 2 GB; an allocation failure would abort the interpreter, not raise).
-const MAX_RECORDED_PERIODS: f64 = 5.0e6;
-
 #[pymethods]
 impl Robot {
     /// The C-drive model ``M psi_dd + D psi_d = tau`` of eq. (10) for one drive.
@@ -620,13 +616,6 @@ impl Robot {
         settings: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<SimulationResult> {
         let (ctrl, settings) = simulation_settings_from(controller, settings)?;
-        let (cycles, sample_rate) = (settings.cycles, ctrl.sample_rate);
-        let periods = cycles as f64 * reference.inner().duration() * sample_rate;
-        if settings.record && periods > MAX_RECORDED_PERIODS {
-            return Err(value_error(format!(
-                "{periods:.0} control periods ({cycles} cycles at {sample_rate} Hz) exceed the {MAX_RECORDED_PERIODS:.0} that may be recorded; pass record=False for the summary alone"
-            )));
-        }
         let model = dynamics(self, coulomb);
         let params = self.params();
         let traj = reference.inner();
@@ -711,9 +700,7 @@ impl Robot {
             schedule: ScheduleSettings::default(),
             simulation: settings,
         };
-        let points = py
-            .detach(|| sim::sweep(params, &model, &settings, &|| {}))
-            .map_err(value_error)?;
+        let points = interruptible(py, || sim::sweep(params, &model, &settings, &|| {}))?;
         let out = PyList::empty(py);
         for p in &points {
             let d = PyDict::new(py);

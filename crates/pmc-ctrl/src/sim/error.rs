@@ -23,6 +23,9 @@ pub enum SimError {
     /// Dynamics failed, or the run diverged ([`DynError::Diverged`]: time and state).
     #[error(transparent)]
     Dynamics(#[from] DynError),
+    /// Stopped by an interrupt ([`pmc_kin::interrupt`], Ctrl-C).
+    #[error("simulation: interrupted")]
+    Interrupted,
     /// A setting is invalid.
     #[error("simulation: {key} = {value} {reason}")]
     Invalid {

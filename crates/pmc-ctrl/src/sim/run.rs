@@ -26,9 +26,77 @@ pub fn simulate(
     settings.validate()?;
     let mut run = Run::new(params, dynamics, reference, controller, settings)?;
     for k in 0..run.steps {
+        // A few milliseconds of simulation between polls of the interrupt flag.
+        if k % INTERRUPT_POLL_PERIODS == 0 && pmc_kin::interrupt::requested() {
+            return Err(SimError::Interrupted);
+        }
         run.period(k)?;
     }
     Ok(run.finish())
+}
+
+/// Control periods between polls of [`pmc_kin::interrupt`] (about 1 ms of computing).
+const INTERRUPT_POLL_PERIODS: usize = 256;
+
+/// Fewest control periods per cycle of the reference: below it the controller cannot follow
+/// the cycle at all (and a summary of zero periods would read as perfect tracking).
+pub const MIN_PERIODS_PER_CYCLE: f64 = 20.0;
+
+/// Most control periods a run may take (about an hour of computing at 4 us per period).
+pub const MAX_PERIODS: f64 = 1.0e9;
+
+/// Most control periods a run may record (its histories take about 420 bytes per period, so
+/// this caps them near 2 GB; an allocation failure would abort, not return an error).
+pub const MAX_RECORDED_PERIODS: f64 = 5.0e6;
+
+/// The checks that need the reference and the design: enough control periods per cycle, a
+/// sample rate at least twice the fastest closed-loop pole's frequency, and a bounded run.
+fn check_rates(
+    controller: &ControllerSettings,
+    settings: &SimulationSettings,
+    period: f64,
+) -> Result<(), SimError> {
+    let fs = controller.sample_rate;
+    if !(fs * period >= MIN_PERIODS_PER_CYCLE) {
+        return Err(SimError::Invalid {
+            key: "controller.sample_rate",
+            value: fs,
+            reason: "gives fewer than 20 control periods per cycle of the reference (Hz)",
+        });
+    }
+    let periods = settings.cycles as f64 * period * fs;
+    if !(periods <= MAX_PERIODS) {
+        return Err(SimError::Invalid {
+            key: "simulation.cycles x cycle time x controller.sample_rate",
+            value: periods,
+            reason: "control periods exceed the 1e9 a run may take",
+        });
+    }
+    if settings.record && periods > MAX_RECORDED_PERIODS {
+        return Err(SimError::Invalid {
+            key: "simulation.cycles x cycle time x controller.sample_rate",
+            value: periods,
+            reason: "control periods exceed the 5e6 that may be recorded (set simulation.record = false for the summary alone)",
+        });
+    }
+    Ok(())
+}
+
+/// The sample rate must be at least twice the frequency of the fastest closed-loop pole
+/// (Nyquist), or the digital controller cannot realise its continuous design.
+fn check_bandwidth(fs: f64, poles: &[[f64; 2]]) -> Result<(), SimError> {
+    let fastest = poles
+        .iter()
+        .map(|p| p[0].hypot(p[1]))
+        .fold(0.0_f64, f64::max);
+    if fs < 2.0 * fastest / (2.0 * std::f64::consts::PI) {
+        return Err(SimError::Invalid {
+            key: "controller.sample_rate",
+            value: fs,
+            reason: "is below twice the frequency of the fastest closed-loop pole (Hz)",
+        });
+    }
+    Ok(())
 }
 
 /// A run in progress: the plant's state `x` at the start of the next control period, what the
@@ -68,6 +136,7 @@ impl<'a> Run<'a> {
     ) -> Result<Self, SimError> {
         let fs = controller.sample_rate;
         let period = reference.duration();
+        check_rates(controller, settings, period)?;
         let h = 1.0 / fs;
         let refs = Reference {
             motion: reference,
@@ -85,6 +154,7 @@ impl<'a> Run<'a> {
             &r0,
             &encoder.measure(&psi0),
         )?;
+        check_bandwidth(fs, &poles)?;
         let steps = (settings.cycles as f64 * period * fs).round() as usize;
         let steady_from = ((settings.cycles - 1) as f64 * period * fs).round() as usize;
         let hist = if settings.record {

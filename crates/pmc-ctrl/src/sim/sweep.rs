@@ -153,6 +153,9 @@ pub enum SweepError {
     /// The simulation settings are invalid.
     #[error(transparent)]
     Simulation(#[from] SimError),
+    /// Stopped by an interrupt ([`pmc_kin::interrupt`], Ctrl-C).
+    #[error("sweep: interrupted")]
+    Interrupted,
     /// The controller settings of a configuration are invalid.
     #[error("sweep.configs[{index}] ({name}): {source}")]
     Config {
@@ -188,7 +191,7 @@ pub fn sweep(
         record: false,
         ..settings.simulation.clone()
     };
-    Ok(jobs
+    let points: Vec<SweepPoint> = jobs
         .par_iter()
         .map(|&(f, c)| {
             let result = run(params, dynamics, settings, &simulation, f, c);
@@ -200,7 +203,12 @@ pub fn sweep(
                 summary: result.ok(),
             }
         })
-        .collect())
+        .collect();
+    // An interrupted sweep is not a set of failed runs.
+    if pmc_kin::interrupt::requested() {
+        return Err(SweepError::Interrupted);
+    }
+    Ok(points)
 }
 
 /// One run of a sweep: configuration `c` at cycle frequency `f` (Hz), scheduled first if `c`
