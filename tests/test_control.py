@@ -303,7 +303,7 @@ def test_sweep_runs_the_same_code_as_simulate(robot):
 
 
 def test_recording_is_bounded(robot):
-    with pytest.raises(ValueError, match="exceed the 5000000 that may be recorded; pass record=False"):
+    with pytest.raises(pmc.InvalidSettingError, match="exceed the 5e6 that may be recorded .*record = false"):
         robot.simulate(pmc.adept_cycle(1.0), sample_rate=1e7)
 
 
@@ -317,3 +317,22 @@ def test_control_and_schedule_api_is_documented():
     for method in ("schedule", "max_frequency", "drive_model", "state_space", "drive_state_space", "simulate", "sweep"):
         doc = getattr(pmc.Robot, method).__doc__
         assert "Parameters" in doc and "Returns" in doc and "Raises" in doc, method
+
+
+def test_every_controller_and_simulation_key_of_the_scenario_is_a_keyword(robot):
+    """Python and the scenario's [controller] and [simulation] tables are the same settings types:
+    every TOML key (at its default value) is accepted by Robot.simulate, and gives the default
+    run; a key added to either table is covered here without a change."""
+    d = pmc.Scenario.from_dict(
+        {"trajectory": {"kind": "adept", "frequency": 2.0}, "controller": {"kind": "lqr"}, "simulation": {}}
+    ).to_dict()
+    keys = {**d["controller"], **d["simulation"]}
+    keys.pop("kind")
+    assert {"sample_rate", "lqr", "observer", "pid", "cycles", "saturate", "initial_error"} <= set(keys)
+    cycle = pmc.adept_cycle(2.0, samples=101)
+    plain = robot.simulate(cycle, controller="lqr", cycles=1, record=False, sample_rate=2000.0).summary
+    for key, value in keys.items():
+        if key in ("cycles", "record", "sample_rate"):
+            continue
+        s = robot.simulate(cycle, controller="lqr", cycles=1, record=False, sample_rate=2000.0, **{key: value}).summary
+        np.testing.assert_array_equal(s["max_torque"], plain["max_torque"], err_msg=key)
