@@ -3,8 +3,10 @@
 //! add its data to [`Trace`] and push one more [`Channel`] in [`channels`]; [`crate::mcap_out`]
 //! needs no change.
 //!
-//! Every message is one flat JSON object (so Foxglove plots each field): `t` (s) first, then the
-//! channel's fields. The trajectory channels have one message per sample of the (scheduled, if
+//! Every message is one flat JSON object (so Foxglove plots each field): `t` (s) first, then
+//! `timestamp` (the same time as Foxglove's `{"sec", "nsec"}`), then the channel's fields. In a
+//! simulation trace the channels along the reference repeat over every simulated cycle
+//! ([`Repeat`]), so that all channels share one timeline. The trajectory channels have one message per sample of the (scheduled, if
 //! any) trajectory; with `[schedule]`, `/reference/pose_original`, `/schedule/torque_original`
 //! and `/schedule/c_t` add the unscheduled trajectory and the time scaling. With `[controller]`,
 //! the `/sim/*` channels carry the closed loop, one message every `stride` control periods
@@ -73,25 +75,99 @@ pub struct Channel<'a> {
     pub times: &'a [f64],
     /// Every `stride`-th sample is written (1: all).
     pub stride: usize,
+    /// Repetition over cycles: one timeline with the simulation, whose cycles repeat the reference.
+    pub repeat: Repeat,
     /// The field values at sample `k`, in the order of `fields`.
     pub values: Box<dyn Fn(usize) -> Vec<f64> + 'a>,
 }
 
+/// How a channel repeats its samples: `cycles` times, each shifted by `period` (s). A cycle whose
+/// first sample falls on the previous cycle's last one (a closed cycle) skips it, so no instant
+/// has two messages.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Repeat {
+    /// Number of cycles (>= 1).
+    pub cycles: usize,
+    /// Time shift from one cycle to the next (s).
+    pub period: f64,
+}
+
+impl Repeat {
+    /// Written once, unshifted.
+    pub const ONCE: Repeat = Repeat {
+        cycles: 1,
+        period: 0.0,
+    };
+
+    /// The repetition that makes a trajectory of sample times `t` cover `[t_0, t_end]`: as many
+    /// cycles of its duration as it takes (at least one).
+    pub fn covering(t: &[f64], t_end: f64) -> Repeat {
+        let (Some(&first), Some(&last)) = (t.first(), t.last()) else {
+            return Repeat::ONCE;
+        };
+        let period = last - first;
+        if !(period > 0.0) || !(t_end > last) {
+            return Repeat::ONCE;
+        }
+        let cycles = ((t_end - first) / period - 1e-9).ceil().max(1.0) as usize;
+        Repeat { cycles, period }
+    }
+}
+
+/// One message of a channel: sample `k` of cycle `cycle`, at `time` (s).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sample {
+    /// Index into the channel's samples.
+    pub k: usize,
+    /// Time of the message (s): `times[k] + cycle * period`.
+    pub time: f64,
+    /// Running message number within the channel's samples over all cycles (`cycle * n + k`).
+    pub sequence: usize,
+}
+
 impl Channel<'_> {
-    /// The samples written, in order.
+    /// The samples written in one cycle, in order.
     pub fn samples(&self) -> impl Iterator<Item = usize> {
         (0..self.times.len()).step_by(self.stride.max(1))
     }
+
+    /// The messages written, over every cycle of [`Channel::repeat`], in time order.
+    pub fn messages(&self) -> impl Iterator<Item = Sample> + '_ {
+        repeated(self.times, self.stride, self.repeat)
+    }
+}
+
+/// Samples `0, stride, ..` of `times`, repeated as `repeat` says (see [`Repeat`]).
+pub fn repeated(times: &[f64], stride: usize, repeat: Repeat) -> impl Iterator<Item = Sample> + '_ {
+    let n = times.len();
+    let closed = n > 1
+        && repeat.cycles > 1
+        && (times[0] + repeat.period - times[n - 1]).abs() <= 1e-9 * repeat.period.abs().max(1.0);
+    (0..repeat.cycles.max(1)).flat_map(move |c| {
+        (0..n)
+            .step_by(stride.max(1))
+            .filter(move |&k| !(closed && c > 0 && k == 0))
+            .map(move |k| Sample {
+                k,
+                time: times[k] + c as f64 * repeat.period,
+                sequence: c * n + k,
+            })
+    })
 }
 
 /// The JSON Schema (draft 2020-12) of one message of `channel`.
 pub fn json_schema(channel: &Channel) -> serde_json::Value {
     let mut properties = serde_json::Map::new();
     properties.insert("t".into(), number("time (s)"));
+    properties.insert(
+        "timestamp".into(),
+        crate::foxglove::time_schema("time of the message, t as Foxglove's time"),
+    );
     for f in &channel.fields {
         properties.insert(f.name.clone(), number(&f.description));
     }
-    let required: Vec<&str> = std::iter::once("t")
+    let required: Vec<&str> = ["t", "timestamp"]
+        .into_iter()
         .chain(channel.fields.iter().map(|f| f.name.as_str()))
         .collect();
     serde_json::json!({
@@ -127,6 +203,7 @@ fn motor_channel<'a>(
             .collect(),
         times,
         stride: 1,
+        repeat: Repeat::ONCE,
         values: Box::new(move |k| data[k].iter().copied().collect()),
     }
 }
@@ -174,6 +251,7 @@ fn pose_channel<'a>(
             .collect(),
         times: cart.t(),
         stride: 1,
+        repeat: Repeat::ONCE,
         values: Box::new(|k| {
             cart.x()[k]
                 .iter()
@@ -212,6 +290,7 @@ fn sim_channels(sim: &SimulationTrace) -> Vec<Channel<'_>> {
                 .collect(),
             times: t,
             stride,
+            repeat: Repeat::ONCE,
             values: Box::new(|k| h.psi[k].iter().chain(h.psi_d[k].iter()).chain(h.psi_ref[k].iter()).copied().collect()),
         },
         Channel {
@@ -224,6 +303,7 @@ fn sim_channels(sim: &SimulationTrace) -> Vec<Channel<'_>> {
                 .collect(),
             times: t,
             stride,
+            repeat: Repeat::ONCE,
             values: Box::new(|k| h.tau_ff[k].iter().chain(h.tau_fb[k].iter()).chain(h.tau[k].iter()).copied().collect()),
         },
         Channel {
@@ -239,6 +319,7 @@ fn sim_channels(sim: &SimulationTrace) -> Vec<Channel<'_>> {
             .collect(),
             times: t,
             stride,
+            repeat: Repeat::ONCE,
             values: Box::new(|k| {
                 let e: Joints = h.psi_ref[k] - h.psi[k];
                 [h.position_error_mm[k], h.orientation_error_deg[k]].into_iter().chain(e.iter().copied()).collect()
@@ -257,6 +338,7 @@ fn sim_channels(sim: &SimulationTrace) -> Vec<Channel<'_>> {
                 .collect(),
             times: t,
             stride,
+            repeat: Repeat::ONCE,
             values: Box::new(|k| h.sigma_v_hat[k].iter().chain(h.sigma_v[k].iter()).copied().collect()),
         });
     }
@@ -292,6 +374,7 @@ pub fn channels(trace: &Trace) -> Vec<Channel<'_>> {
                 .collect(),
             times: t,
             stride: 1,
+            repeat: Repeat::ONCE,
             values: Box::new(|k| {
                 let b = &trace.torques[k];
                 [b.total, b.inertial, b.velocity_product, b.gravity, b.friction, b.external].iter().flat_map(|j| j.iter().copied()).collect()
@@ -304,6 +387,7 @@ pub fn channels(trace: &Trace) -> Vec<Channel<'_>> {
             fields: MOTOR_IDS.iter().map(|m| Field::new(format!("ratio_{m}"), format!("|tau| of motor {m} over its peak torque (-)"))).collect(),
             times: t,
             stride: 1,
+            repeat: Repeat::ONCE,
             values: Box::new(move |k| trace.torques[k].total.iter().map(|v| v.abs() / peak_torque).collect()),
         },
         Channel {
@@ -313,6 +397,7 @@ pub fn channels(trace: &Trace) -> Vec<Channel<'_>> {
             fields: vec![Field::new("condition", "condition number of the Jacobian (-)")],
             times: t,
             stride: 1,
+            repeat: Repeat::ONCE,
             values: Box::new(|k| vec![trace.condition[k]]),
         },
     ];
@@ -333,6 +418,7 @@ pub fn channels(trace: &Trace) -> Vec<Channel<'_>> {
             fields: motor_fields("tau", "torque before scheduling", "N m").collect(),
             times: t0,
             stride: 1,
+            repeat: Repeat::ONCE,
             values: Box::new(|k| before.torque[k].iter().copied().collect()),
         });
         out.push(Channel {
@@ -349,11 +435,29 @@ pub fn channels(trace: &Trace) -> Vec<Channel<'_>> {
             ],
             times: t1,
             stride: 1,
+            repeat: Repeat::ONCE,
             values: Box::new(move |k| vec![s.t_original[k], t1[k], s.c_t[k]]),
         });
     }
     if let Some(sim) = &trace.simulation {
+        // One timeline: the reference and everything along it repeat over the simulated cycles.
+        let repeat = timeline(trace);
+        for c in &mut out {
+            c.repeat = repeat;
+        }
         out.extend(sim_channels(sim));
     }
     out
+}
+
+/// How the channels along the reference repeat: once, or over every simulated cycle in a
+/// simulation trace (so that they cover the span of `/sim/*`).
+pub fn timeline(trace: &Trace) -> Repeat {
+    match &trace.simulation {
+        Some(sim) => match sim.history.t.last() {
+            Some(&t_end) => Repeat::covering(trace.cartesian.t(), t_end),
+            None => Repeat::ONCE,
+        },
+        None => Repeat::ONCE,
+    }
 }

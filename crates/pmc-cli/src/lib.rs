@@ -12,12 +12,14 @@
 //! - [`pipeline`]: [`pipeline::run`], from a scenario to a [`pipeline::Report`];
 //! - [`summary`]: the run's key figures, as a table or JSON (schedule, simulation, sweep too);
 //! - [`channels`]: which per-sample channels go into the trace;
-//! - [`mcap_out`]: writes channels and metadata as an MCAP file (JSON messages);
+//! - [`foxglove`]: the channels of Foxglove's well-known schemas (frames, scene, poses, log);
+//! - [`mcap_out`]: writes channels and metadata as an MCAP file (JSON messages, compressed);
 //! - [`error`]: the error type, [`CliError`], and the error kinds of the workspace ([`error::ErrorKind`]).
 #![warn(missing_docs)]
 
 pub mod channels;
 pub mod error;
+pub mod foxglove;
 pub mod mcap_out;
 pub mod pipeline;
 pub mod scenario;

@@ -1,8 +1,13 @@
 //! The MCAP trace: channels of JSON messages (`message_encoding = "json"`), each with a JSON
-//! Schema (`schema encoding = "jsonschema"`), and metadata records. Log and publish times are
-//! the message's `t` in nanoseconds; a message's `sequence` is its sample index (with gaps in a
-//! decimated channel). Built in memory, uncompressed; the caller writes the
-//! bytes with `pmc_kin::io::write_atomic` so the file is whole or absent.
+//! Schema (`schema encoding = "jsonschema"`), and metadata records. Two kinds of channel:
+//! the `pmc.*` channels of numbers ([`Channel`], one flat object per message) and channels of
+//! Foxglove's well-known schemas ([`Encoded`], built by [`crate::foxglove`]). Log and publish
+//! times are the message's time in nanoseconds, and every message carries it as `timestamp`
+//! (`{"sec", "nsec"}`, Foxglove's `time`); a `pmc.*` message's `sequence` is its sample index
+//! (`cycle * samples + k` when the channel repeats over cycles, with gaps in a decimated
+//! channel). Built in memory, chunked and compressed as `[output] compression` says (zstd by
+//! default); the caller writes the bytes with `pmc_kin::io::write_atomic` so the file is whole or
+//! absent.
 
 use std::collections::BTreeMap;
 use std::io::Cursor;
@@ -10,12 +15,49 @@ use std::io::Cursor;
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{WriteOptions, Writer};
 use serde::ser::{Serialize, SerializeMap, Serializer};
+use serde::Deserialize;
 
 use crate::channels::{json_schema, Channel};
 use crate::error::CliError;
 
 /// One metadata record: a name and string key-value pairs.
 pub type MetadataRecord = (String, BTreeMap<String, String>);
+
+/// Compression of the trace's chunks (`[output] compression`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Compression {
+    /// Zstandard (default): the smallest files, read by every MCAP reader.
+    #[default]
+    Zstd,
+    /// LZ4: faster to write and read, larger.
+    Lz4,
+    /// No compression.
+    None,
+}
+
+impl Compression {
+    fn to_mcap(self) -> Option<mcap::Compression> {
+        match self {
+            Compression::Zstd => Some(mcap::Compression::Zstd),
+            Compression::Lz4 => Some(mcap::Compression::Lz4),
+            Compression::None => None,
+        }
+    }
+}
+
+/// A channel whose messages are already encoded (JSON), with their log times (ns).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Encoded {
+    /// Topic, e.g. `/tf`.
+    pub topic: &'static str,
+    /// Schema name, e.g. `foxglove.FrameTransforms`.
+    pub schema_name: &'static str,
+    /// Its JSON Schema.
+    pub schema: serde_json::Value,
+    /// `(log time (ns), JSON message)`, in time order.
+    pub messages: Vec<(u64, Vec<u8>)>,
+}
 
 /// Trajectory time `t` (s) as an MCAP time (ns).
 pub fn nanoseconds(t: f64) -> Result<u64, CliError> {
@@ -27,17 +69,38 @@ pub fn nanoseconds(t: f64) -> Result<u64, CliError> {
     }
 }
 
-/// One message as JSON: `{"t": .., field: value, ..}` in field order.
+/// A time (ns) as Foxglove's `time`: `{"sec": .., "nsec": ..}`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+pub struct Timestamp {
+    /// Whole seconds.
+    pub sec: u64,
+    /// Nanoseconds, `0..1e9`.
+    pub nsec: u32,
+}
+
+impl Timestamp {
+    /// The time `ns` nanoseconds after zero.
+    pub fn from_ns(ns: u64) -> Self {
+        Timestamp {
+            sec: ns / 1_000_000_000,
+            nsec: (ns % 1_000_000_000) as u32,
+        }
+    }
+}
+
+/// One message as JSON: `{"t": .., "timestamp": {..}, field: value, ..}` in field order.
 struct MessageJson<'a> {
     t: f64,
+    timestamp: Timestamp,
     names: &'a [&'a str],
     values: &'a [f64],
 }
 
 impl Serialize for MessageJson<'_> {
     fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        let mut map = s.serialize_map(Some(self.names.len() + 1))?;
+        let mut map = s.serialize_map(Some(self.names.len() + 2))?;
         map.serialize_entry("t", &self.t)?;
+        map.serialize_entry("timestamp", &self.timestamp)?;
         for (n, v) in self.names.iter().zip(self.values) {
             map.serialize_entry(n, v)?;
         }
@@ -45,45 +108,71 @@ impl Serialize for MessageJson<'_> {
     }
 }
 
-/// The MCAP file of `channels` and `metadata`, messages in time order across channels.
-pub fn to_bytes(channels: &[Channel], metadata: &[MetadataRecord]) -> Result<Vec<u8>, CliError> {
+/// The MCAP file of `channels` (`pmc.*`), `encoded` (Foxglove) and `metadata`, messages in time
+/// order across channels (at equal times, channels in their order, `channels` first).
+pub fn to_bytes(
+    channels: &[Channel],
+    encoded: &[Encoded],
+    metadata: &[MetadataRecord],
+    compression: Compression,
+) -> Result<Vec<u8>, CliError> {
     let options = WriteOptions::new()
-        .compression(None)
+        .compression(compression.to_mcap())
         .library(format!("pmc {}", crate::VERSION));
     let mut writer = Writer::with_options(Cursor::new(Vec::new()), options)?;
-    let mut ids = Vec::with_capacity(channels.len());
+    let mut ids = Vec::with_capacity(channels.len() + encoded.len());
     for c in channels {
         let schema = serde_json::to_vec(&json_schema(c))?;
         let schema_id = writer.add_schema(c.schema_name, "jsonschema", &schema)?;
         ids.push(writer.add_channel(schema_id, c.topic, "json", &BTreeMap::new())?);
     }
-    // (time, channel, sample), stably sorted by time: at equal times, channels in their order.
+    for e in encoded {
+        let schema = serde_json::to_vec(&e.schema)?;
+        let schema_id = writer.add_schema(e.schema_name, "jsonschema", &schema)?;
+        ids.push(writer.add_channel(schema_id, e.topic, "json", &BTreeMap::new())?);
+    }
+    // (time, channel, sample, time (s), sequence), stably sorted by time.
     let mut order = Vec::new();
     for (i, c) in channels.iter().enumerate() {
-        for k in c.samples() {
-            order.push((nanoseconds(c.times[k])?, i, k));
+        for m in c.messages() {
+            order.push((nanoseconds(m.time)?, i, m.k, m.time, m.sequence));
         }
     }
-    order.sort_by_key(|&(ns, _, _)| ns);
+    for (j, e) in encoded.iter().enumerate() {
+        for (k, (ns, _)) in e.messages.iter().enumerate() {
+            order.push((*ns, channels.len() + j, k, 0.0, k));
+        }
+    }
+    order.sort_by_key(|&(ns, i, ..)| (ns, i));
     let names: Vec<Vec<&str>> = channels
         .iter()
         .map(|c| c.fields.iter().map(|f| f.name.as_str()).collect())
         .collect();
-    for (ns, i, k) in order {
-        let c = &channels[i];
-        let values = (c.values)(k);
-        let data = serde_json::to_vec(&MessageJson {
-            t: c.times[k],
-            names: &names[i],
-            values: &values,
-        })?;
+    let mut data = Vec::with_capacity(4096);
+    for (ns, i, k, time, sequence) in order {
         let header = MessageHeader {
             channel_id: ids[i],
-            sequence: u32::try_from(k).unwrap_or(u32::MAX),
+            sequence: u32::try_from(sequence).unwrap_or(u32::MAX),
             log_time: ns,
             publish_time: ns,
         };
-        writer.write_to_known_channel(&header, &data)?;
+        if let Some(c) = channels.get(i) {
+            let values = (c.values)(k);
+            data.clear();
+            serde_json::to_writer(
+                &mut data,
+                &MessageJson {
+                    t: time,
+                    timestamp: Timestamp::from_ns(ns),
+                    names: &names[i],
+                    values: &values,
+                },
+            )?;
+            writer.write_to_known_channel(&header, &data)?;
+        } else {
+            let e = &encoded[i - channels.len()];
+            writer.write_to_known_channel(&header, &e.messages[k].1)?;
+        }
     }
     for (name, map) in metadata {
         writer.write_metadata(&Metadata {

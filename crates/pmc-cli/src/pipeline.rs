@@ -436,7 +436,14 @@ pub fn mcap_bytes(report: &Report) -> Result<Vec<u8>, CliError> {
         ("robot".to_string(), report.trace.robot.to_toml_string()),
         ("version".to_string(), crate::VERSION.to_string()),
     ]);
-    mcap_out::to_bytes(&channels(&report.trace), &[("pmc".into(), metadata)])
+    let foxglove = crate::foxglove::encoded(report)?;
+    let compression = report.scenario.output.compression;
+    mcap_out::to_bytes(
+        &channels(&report.trace),
+        &foxglove,
+        &[("pmc".into(), metadata)],
+        compression,
+    )
 }
 
 /// Write the report's MCAP trace to `path`, whole or not at all (a temporary file renamed).
@@ -665,8 +672,23 @@ mod tests {
             "/motors/torque_ratio",
             "/kinematics/condition",
         ];
-        assert_eq!(summary.channels.len(), expected.len(), "{topics:?}");
+        // The pmc.* channels of numbers, and Foxglove's (crate::foxglove, tested there).
+        let is_pmc = |c: &mcap::Channel| {
+            c.schema
+                .as_ref()
+                .is_some_and(|s| s.name.starts_with("pmc."))
+        };
+        let foxglove = ["/tf", "/scene", "/reference/gripper_pose", "/log"];
+        assert_eq!(
+            summary.channels.len(),
+            expected.len() + foxglove.len(),
+            "{topics:?}"
+        );
         for c in summary.channels.values() {
+            if !is_pmc(c) {
+                assert!(foxglove.contains(&c.topic.as_str()), "{}", c.topic);
+                continue;
+            }
             assert!(expected.contains(&c.topic.as_str()), "{}", c.topic);
             assert_eq!(c.message_encoding, "json");
             let schema = c.schema.as_ref().expect("schema");
@@ -679,13 +701,18 @@ mod tests {
                 .contains("(s)"));
         }
         let stats = summary.stats.as_ref().expect("statistics");
-        assert_eq!(stats.channel_count as usize, expected.len());
-        assert_eq!(stats.message_count as usize, expected.len() * samples);
+        assert_eq!(
+            stats.channel_count as usize,
+            expected.len() + foxglove.len()
+        );
 
         let mut counts = BTreeMap::new();
         let mut last_time = 0;
         for m in mcap::MessageStream::new(&bytes).unwrap() {
             let m = m.unwrap();
+            if !is_pmc(&m.channel) {
+                continue;
+            }
             *counts.entry(m.channel.topic.clone()).or_insert(0) += 1;
             let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
             let t = v["t"].as_f64().unwrap();
@@ -695,9 +722,10 @@ mod tests {
             last_time = m.log_time;
             let schema: serde_json::Value =
                 serde_json::from_slice(&m.channel.schema.as_ref().unwrap().data).unwrap();
+            assert!(v["timestamp"]["sec"].is_u64() && v["timestamp"]["nsec"].is_u64());
             for key in schema["required"].as_array().unwrap() {
                 assert!(
-                    v[key.as_str().unwrap()].is_number(),
+                    key == "timestamp" || v[key.as_str().unwrap()].is_number(),
                     "{}: {key} missing in {v}",
                     m.channel.topic
                 );
@@ -711,8 +739,8 @@ mod tests {
             let k = m.sequence as usize;
             let b = &report.trace.torques[k];
             if m.channel.topic == "/motors/torque" {
-                // One flat object: t, 4 totals and 5 parts of 4 motors, the parts summing to the total.
-                assert_eq!(v.as_object().unwrap().len(), 1 + 24, "{v}");
+                // One flat object: t, timestamp, 4 totals and 5 parts of 4 motors, the parts summing to the total.
+                assert_eq!(v.as_object().unwrap().len(), 2 + 24, "{v}");
                 for (i, id) in crate::MOTOR_IDS.iter().enumerate() {
                     // serde_json parses floats to within an ulp.
                     assert!((v[format!("tau_{id}")].as_f64().unwrap() - b.total[i]).abs() < 1e-12);
@@ -904,7 +932,10 @@ mod tests {
         summary
             .channels
             .iter()
-            .map(|(id, c)| (c.topic.clone(), stats.channel_message_counts[id] as usize))
+            .map(|(id, c)| {
+                let n = stats.channel_message_counts.get(id).copied().unwrap_or(0);
+                (c.topic.clone(), n as usize)
+            })
             .collect()
     }
 
@@ -986,7 +1017,8 @@ mod tests {
         for (topic, count) in expected {
             assert_eq!(counts.get(topic), Some(&count), "{topic}: {counts:?}");
         }
-        assert_eq!(counts.len(), 14, "{counts:?}");
+        // 14 pmc.* channels and 5 of Foxglove's (crate::foxglove).
+        assert_eq!(counts.len(), 19, "{counts:?}");
         for m in mcap::MessageStream::new(&bytes).unwrap() {
             let m = m.unwrap();
             let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();

@@ -640,6 +640,9 @@ pub struct OutputSpec {
     /// (`pmc --strict` does the same).
     #[serde(default)]
     pub strict: bool,
+    /// Compression of the trace's chunks: `"zstd"` (default), `"lz4"` or `"none"`.
+    #[serde(default)]
+    pub compression: crate::mcap_out::Compression,
 }
 
 fn yes() -> bool {
@@ -669,6 +672,7 @@ impl Default for OutputSpec {
             sweep_json: default_sweep_json(),
             sweep_csv: None,
             strict: false,
+            compression: crate::mcap_out::Compression::Zstd,
         }
     }
 }
