@@ -1,0 +1,318 @@
+"""The traces as Foxglove reads them (issue 12): Foxglove's well-known schemas, JSON-encoded.
+
+Checked with independent readers, the ``mcap`` package and the ``jsonschema`` validator:
+
+- every message of every example's trace validates against its channel's JSON Schema, and carries
+  a ``timestamp`` equal to its log time;
+- the frame transforms of ``/tf``, composed from ``world`` to ``gripper``, reproduce pmc's forward
+  kinematics of ``/motors/angle`` to 1e-9 at every sample;
+- ``/scene`` has one entity per body and its geometry follows the robot's parameters (a longer
+  forearm ``l`` gives a longer forearm);
+- in a simulation trace the reference and simulated channels cover the same span;
+- zstd-, lz4- and un-compressed traces read back equal.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+from collections import defaultdict
+from pathlib import Path
+
+import jsonschema
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+import pmc
+
+BODIES = ["screw_1L", "screw_1R", "screw_2L", "screw_2R", "nut_1", "nut_2", "arm_1", "arm_2",
+          "forearm_1", "forearm_2", "peppermill"]
+CHAIN = ["base", "nut_1", "arm_1", "forearm_1", "collar_1", "peppermill", "gripper"]
+FOXGLOVE = {"/tf": "foxglove.FrameTransforms", "/scene": "foxglove.SceneUpdate",
+            "/reference/gripper_pose": "foxglove.PoseInFrame", "/log": "foxglove.Log"}
+
+
+def run_pmc(pmc_bin: Path, scenario: Path, out: Path, cwd: Path) -> subprocess.CompletedProcess:
+    proc = subprocess.run([str(pmc_bin), "run", str(scenario), "--out", str(out)], cwd=cwd,
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    return proc
+
+
+def read(path: Path) -> dict:
+    """Schemas, channels, messages ``(log_time, data)`` per topic, metadata and summary."""
+    messages: dict[str, list] = defaultdict(list)
+    channels, schemas = {}, {}
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        for channel in summary.channels.values():
+            channels[channel.topic] = channel
+            schemas[channel.topic] = summary.schemas[channel.schema_id]
+        for _, channel, message in reader.iter_messages(log_time_order=True):
+            messages[channel.topic].append((message.log_time, bytes(message.data)))
+        metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+    return dict(channels=channels, schemas=schemas, messages=messages, metadata=metadata, summary=summary)
+
+
+@pytest.fixture(scope="module")
+def traces(pmc_bin, repo_root, tmp_path_factory) -> dict[str, dict]:
+    """Every example's trace, by example name."""
+    out = {}
+    for scenario in sorted((repo_root / "examples").glob("*.toml")):
+        d = tmp_path_factory.mktemp(f"fox_{scenario.stem}")
+        run_pmc(pmc_bin, scenario.relative_to(repo_root), d, repo_root)
+        files = list(d.glob("*.mcap"))
+        assert len(files) == 1, files
+        out[scenario.stem] = read(files[0])
+    return out
+
+
+def decoded(trace: dict, topic: str) -> list[tuple[int, dict]]:
+    return [(t, json.loads(data)) for t, data in trace["messages"][topic]]
+
+
+def ns(stamp: dict) -> int:
+    return stamp["sec"] * 1_000_000_000 + stamp["nsec"]
+
+
+# --------------------------------------------------------------------------- schemas
+
+
+def test_every_message_validates_against_its_schema(traces):
+    for name, trace in traces.items():
+        assert set(FOXGLOVE) <= set(trace["channels"]), (name, sorted(trace["channels"]))
+        for topic, schema_name in FOXGLOVE.items():
+            assert trace["schemas"][topic].name == schema_name, (name, topic)
+        for topic, msgs in trace["messages"].items():
+            channel, schema = trace["channels"][topic], trace["schemas"][topic]
+            assert channel.message_encoding == "json" and schema.encoding == "jsonschema", (name, topic)
+            body = json.loads(schema.data)
+            jsonschema.Draft202012Validator.check_schema(body)
+            validator = jsonschema.Draft202012Validator(body)
+            for k, (_, data) in enumerate(msgs):
+                errors = list(validator.iter_errors(json.loads(data)))
+                assert not errors, f"{name} {topic}[{k}]: {errors[0].message}"
+
+
+def test_every_message_has_a_timestamp_equal_to_its_log_time(traces):
+    for name, trace in traces.items():
+        for topic in trace["messages"]:
+            for log_time, m in decoded(trace, topic):
+                if topic == "/tf":
+                    stamps = [tr["timestamp"] for tr in m["transforms"]]
+                elif topic == "/scene":
+                    stamps = [e["timestamp"] for e in m["entities"]]
+                else:
+                    stamps = [m["timestamp"]]
+                assert stamps and all(ns(s) == log_time for s in stamps), (name, topic, log_time)
+                if "t" in m:
+                    assert abs(m["t"] * 1e9 - log_time) <= 1.0, (name, topic)
+
+
+# --------------------------------------------------------------------------- frames
+
+
+def quat_matrix(q: dict) -> np.ndarray:
+    x, y, z, w = q["x"], q["y"], q["z"], q["w"]
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def compose(transforms: list[dict], chain: list[str]) -> tuple[np.ndarray, np.ndarray]:
+    """World pose (rotation, origin) of the last frame of ``chain``, each a child of the previous."""
+    by_child = {tr["child_frame_id"]: tr for tr in transforms}
+    rot, origin, parent = np.eye(3), np.zeros(3), "world"
+    for frame in chain:
+        tr = by_child[frame]
+        assert tr["parent_frame_id"] == parent, (frame, tr["parent_frame_id"], parent)
+        t = tr["translation"]
+        origin = origin + rot @ np.array([t["x"], t["y"], t["z"]])
+        rot = rot @ quat_matrix(tr["rotation"])
+        parent = frame
+    return rot, origin
+
+
+def wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+@pytest.mark.parametrize("example", ["cycle", "simulate"])
+def test_frames_compose_to_forward_kinematics(traces, example):
+    trace = traces[example]
+    robot = pmc.Robot.from_toml_str(trace["metadata"]["pmc"]["robot"])
+    angles = {t: m for t, m in decoded(trace, "/motors/angle")}
+    tf = decoded(trace, "/tf")
+    assert len(tf) > 100 and all(t in angles for t, _ in tf)
+    parents = {tr["child_frame_id"]: tr["parent_frame_id"] for tr in tf[0][1]["transforms"]}
+    assert set(parents) >= set(BODIES) | {"base", "collar_1", "collar_2", "gripper"}
+    worst = 0.0
+    for t, m in tf:
+        a = angles[t]
+        x = robot.forward_kinematics([a["psi_1L"], a["psi_1R"], a["psi_2L"], a["psi_2R"]])
+        rot, origin = compose(m["transforms"], CHAIN)
+        phi = math.atan2(rot[1, 0], rot[0, 0])
+        worst = max(worst, float(np.max(np.abs(origin - x[:3]))), abs(wrap(phi - x[3])),
+                    abs(rot[2, 2] - 1.0), float(np.max(np.abs(rot[:2, 2]))))
+    assert worst <= 1e-9, worst
+
+
+def test_poses_in_frame_are_the_reference_and_the_simulated_gripper(traces):
+    trace = traces["simulate"]
+    ref = dict(decoded(trace, "/reference/pose"))
+    poses = decoded(trace, "/reference/gripper_pose")
+    assert [t for t, _ in poses] == [t for t, _ in decoded(trace, "/tf")]
+    for t, p in poses:
+        r = ref[t]
+        pos, q = p["pose"]["position"], p["pose"]["orientation"]
+        assert p["frame_id"] == "world"
+        assert max(abs(pos["x"] - r["x"]), abs(pos["y"] - r["y"]), abs(pos["z"] - r["z"])) <= 1e-12
+        assert abs(wrap(2 * math.atan2(q["z"], q["w"]) - r["phi"])) <= 1e-12
+    robot = pmc.Robot.from_toml_str(trace["metadata"]["pmc"]["robot"])
+    state = dict(decoded(trace, "/sim/state"))
+    sim = decoded(trace, "/sim/gripper_pose")
+    assert len(sim) == len(state)
+    for t, p in sim[:: max(1, len(sim) // 200)]:
+        s = state[t]
+        x = robot.forward_kinematics([s["psi_1L"], s["psi_1R"], s["psi_2L"], s["psi_2R"]])
+        pos, q = p["pose"]["position"], p["pose"]["orientation"]
+        assert np.allclose([pos["x"], pos["y"], pos["z"]], x[:3], atol=1e-9)
+        assert abs(wrap(2 * math.atan2(q["z"], q["w"]) - x[3])) <= 1e-9
+
+
+# --------------------------------------------------------------------------- the scene
+
+
+def entities(trace: dict) -> dict[str, dict]:
+    first = decoded(trace, "/scene")[0][1]["entities"]
+    ids = [e["id"] for e in first]
+    assert len(ids) == len(set(ids)), ids
+    return {e["id"]: e for e in first}
+
+
+def test_scene_has_one_entity_per_body(traces):
+    for name, trace in traces.items():
+        scene = entities(trace)
+        assert set(BODIES) <= set(scene), (name, sorted(scene))
+        for body in BODIES:
+            assert scene[body]["frame_id"] == body and scene[body]["frame_locked"], (name, body)
+        assert {"gripper", "collar_1", "collar_2", "path", "workspace"} <= set(scene)
+        # Every later update recolours the four screws only.
+        for _, m in decoded(trace, "/scene")[1:50]:
+            assert sorted(e["id"] for e in m["entities"]) == sorted(BODIES[:4])
+
+
+def test_screws_are_coloured_by_torque_against_the_peak(traces):
+    trace = traces["cycle"]
+    robot = pmc.Robot.from_toml_str(trace["metadata"]["pmc"]["robot"])
+    torques = dict(decoded(trace, "/motors/torque"))
+    for t, m in decoded(trace, "/scene")[::37]:
+        for e in m["entities"]:
+            if e["id"] not in BODIES[:4]:
+                continue
+            ratio = abs(torques[t]["tau_" + e["id"][6:]]) / robot.motor_peak_torque
+            c = e["cylinders"][0]["color"]
+            assert math.isclose(c["r"], min(1.0, 2 * ratio), abs_tol=1e-12), (t, e["id"])
+            assert math.isclose(c["g"], min(1.0, 2 * (1 - ratio)), abs_tol=1e-12), (t, e["id"])
+
+
+def test_scene_geometry_follows_the_parameters(pmc_bin, repo_root, traces, tmp_path):
+    default = entities(traces["cycle"])
+    robot = pmc.Robot()
+    assert default["forearm_1"]["cubes"][0]["size"]["y"] == pytest.approx(robot.l)
+    assert default["arm_2"]["cubes"][0]["size"]["y"] == pytest.approx(robot.r)
+    text = robot.to_toml_str()
+    assert "\nl = 0.45" in text
+    (tmp_path / "long.toml").write_text(text.replace("\nl = 0.45", "\nl = 0.5", 1))
+    scenario = (repo_root / "examples" / "cycle.toml").read_text()
+    assert "\n[robot]\n" in scenario
+    (tmp_path / "long_cycle.toml").write_text(scenario.replace("\n[robot]\n", '\n[robot]\nfile = "long.toml"\n', 1))
+    run_pmc(pmc_bin, tmp_path / "long_cycle.toml", tmp_path / "out", repo_root)
+    trace = read(next((tmp_path / "out").glob("*.mcap")))
+    scene = entities(trace)
+    for i in (1, 2):
+        cube = scene[f"forearm_{i}"]["cubes"][0]
+        assert cube["size"]["y"] == pytest.approx(0.5)
+        assert cube["pose"]["position"]["y"] == pytest.approx(0.25)
+    # The collar frame sits at the forearm's length from the elbow, at every sample.
+    for _, m in decoded(trace, "/tf")[::50]:
+        collar = next(tr for tr in m["transforms"] if tr["child_frame_id"] == "collar_1")
+        t = collar["translation"]
+        assert math.hypot(t["x"], t["y"], t["z"]) == pytest.approx(0.5, abs=1e-12)
+
+
+# --------------------------------------------------------------------------- timeline, compression
+
+
+def test_reference_and_simulation_cover_the_same_span(traces):
+    trace = traces["simulate"]
+    sim = [t for t, _ in trace["messages"]["/sim/state"]]
+    dt = (sim[-1] - sim[0]) / (len(sim) - 1)
+    for topic, msgs in trace["messages"].items():
+        if topic == "/log":
+            continue
+        times = [t for t, _ in msgs]
+        assert times == sorted(times) and len(set(times)) == len(times), topic
+        assert times[0] == sim[0] == 0, topic
+        step = max(dt, (times[-1] - times[0]) / max(1, len(times) - 1))
+        assert abs(times[-1] - sim[-1]) <= 1.01 * step, (topic, times[-1], sim[-1])
+    # Three cycles of the reference, the shared instants at the cycles' ends written once.
+    samples = len(trace["messages"]["/schedule/c_t"]) // 3 + 1
+    assert len(trace["messages"]["/reference/pose"]) == 3 * (samples - 1) + 1
+    c_t = decoded(trace, "/schedule/c_t")
+    assert c_t[samples - 1][1]["t"] == pytest.approx(0.25) and c_t[samples][1]["t_new"] == c_t[1][1]["t_new"]
+
+
+@pytest.mark.parametrize("compression", ["zstd", "lz4"])
+def test_compressed_traces_read_back_equal_to_uncompressed(pmc_bin, repo_root, tmp_path, compression):
+    scenario = (repo_root / "examples" / "cycle.toml").read_text()
+    assert "\n[output]\n" in scenario
+    got = {}
+    for c in ["none", compression]:
+        path = tmp_path / f"{c}.toml"
+        path.write_text(scenario.replace("\n[output]\n", f'\n[output]\ncompression = "{c}"\n', 1))
+        run_pmc(pmc_bin, path, tmp_path / c, repo_root)
+        mcap_file = next((tmp_path / c).glob("*.mcap"))
+        got[c] = read(mcap_file)
+        chunks = {ci.compression for ci in got[c]["summary"].chunk_indexes}
+        assert chunks == {"" if c == "none" else c}, chunks
+        got[c]["size"] = mcap_file.stat().st_size
+    assert got["none"]["messages"] == got[compression]["messages"]
+    assert got["none"]["metadata"] == got[compression]["metadata"]
+    assert got[compression]["size"] < got["none"]["size"] / 2
+
+
+def test_the_default_compression_is_zstd(traces):
+    for name, trace in traces.items():
+        assert {ci.compression for ci in trace["summary"].chunk_indexes} == {"zstd"}, name
+
+
+# --------------------------------------------------------------------------- the layout
+
+
+def test_the_layout_names_only_what_the_traces_have(repo_root, traces):
+    layout = json.loads((repo_root / "foxglove" / "pmc-layout.json").read_text())
+    panels = layout["configById"]
+
+    def leaves(node):
+        return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
+
+    assert sorted(leaves(layout["layout"])) == sorted(panels)
+    assert any(p.startswith("3D!") for p in panels)
+    topics = {**traces["schedule"]["messages"], **traces["simulate"]["messages"]}
+    fields = {t: json.loads(topics[t][0][1]) for t in topics}
+    paths = [p["value"] for c in panels.values() for p in c.get("paths", [])]
+    assert paths
+    for path in paths:
+        topic, field = path.split(".", 1)
+        assert topic in fields and field in fields[topic], path
+    for panel in panels.values():
+        for topic in panel.get("topics", {}):
+            assert topic in topics, topic
+        if "topicPath" in panel:
+            assert panel["topicPath"] in traces["simulate"]["channels"]
