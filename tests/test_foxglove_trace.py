@@ -283,7 +283,12 @@ def test_compressed_traces_read_back_equal_to_uncompressed(pmc_bin, repo_root, t
         assert chunks == {"" if c == "none" else c}, chunks
         got[c]["size"] = mcap_file.stat().st_size
     assert got["none"]["messages"] == got[compression]["messages"]
-    assert got["none"]["metadata"] == got[compression]["metadata"]
+    # The metadata differ only in the scenario's compression and output directory.
+    meta = {c: dict(got[c]["metadata"]["pmc"]) for c in got}
+    for c in meta:
+        lines = meta[c]["scenario"].splitlines()
+        meta[c]["scenario"] = [x for x in lines if not x.startswith(("compression = ", "dir = "))]
+    assert meta["none"] == meta[compression]
     assert got[compression]["size"] < got["none"]["size"] / 2
 
 
