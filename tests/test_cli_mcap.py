@@ -163,12 +163,12 @@ def test_trace_agrees_with_the_python_bindings(trace, scenario, robot):
     np.testing.assert_allclose(x, cycle.x, rtol=0, atol=1e-12)
     joint = robot.joint_trajectory(cycle)
     for topic, expected in (("/motors/angle", joint.psi), ("/motors/speed", joint.psi_d), ("/motors/acceleration", joint.psi_dd)):
-        fields = [f for f in json.loads(trace["schemas"][topic].data)["required"] if f != "t"]
+        fields = [f for f in json.loads(trace["schemas"][topic].data)["required"] if f not in ("t", "timestamp")]
         assert len(fields) == 4, f"{topic}: {fields}"
         got = np.array([[m[f] for f in fields] for m in decoded(trace, topic)])
         np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-9, err_msg=topic)
     condition = decoded(trace, "/kinematics/condition")
-    field = [f for f in json.loads(trace["schemas"]["/kinematics/condition"].data)["required"] if f != "t"][0]
+    field = [f for f in json.loads(trace["schemas"]["/kinematics/condition"].data)["required"] if f not in ("t", "timestamp")][0]
     np.testing.assert_allclose([m[field] for m in condition], robot.condition_number(cycle.x), rtol=1e-9)
 
 
