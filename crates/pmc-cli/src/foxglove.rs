@@ -113,7 +113,7 @@ pub fn world_frames(bodies: &BodySet, cfg: &Configuration) -> [Frame; 15] {
     let screw = |b: usize| {
         let drive = b / 2;
         let (e, _, a) = pmc_dyn::bodies::limb_axes(drive);
-        let side = if b % 2 == 0 { 1.0 } else { -1.0 };
+        let side = if b.is_multiple_of(2) { 1.0 } else { -1.0 };
         let height = bodies.kin.limbs[drive].axis_height;
         Frame {
             origin: a * (side * drawing::SCREW_OFFSET) + Vector3::z() * height,
