@@ -12,12 +12,15 @@
 //! - [`pipeline`]: [`pipeline::run`], from a scenario to a [`pipeline::Report`];
 //! - [`summary`]: the run's key figures, as a table or JSON (schedule, simulation, sweep too);
 //! - [`channels`]: which per-sample channels go into the trace;
-//! - [`mcap_out`]: writes channels and metadata as an MCAP file (JSON messages);
-//! - [`error`]: the error type, [`CliError`], and the error kinds of the workspace ([`error::ErrorKind`]).
+//! - [`foxglove`]: the channels of Foxglove's well-known schemas (frames, scene, poses, log);
+//! - [`mcap_out`]: writes channels and metadata as an MCAP file (JSON messages, compressed);
+//! - [`error`]: the error type, [`CliError`], and the error kinds of the workspace ([`error::ErrorKind`]);
+//! - [`interrupt`]: Ctrl-C and SIGTERM turned into a stop request while a run computes.
 #![warn(missing_docs)]
 
 pub mod channels;
 pub mod error;
+pub mod foxglove;
 pub mod interrupt;
 pub mod mcap_out;
 pub mod pipeline;
