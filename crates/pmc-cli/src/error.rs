@@ -154,7 +154,7 @@ impl Classify for KinError {
                 ErrorKind::UnreachablePose
             }
             KinError::Singular { .. } => ErrorKind::SingularPose,
-            KinError::NonFinite { .. } => ErrorKind::InvalidSetting,
+            KinError::NonFinite { .. } | KinError::Overflow { .. } => ErrorKind::InvalidSetting,
         }
     }
 }
@@ -172,9 +172,9 @@ impl Classify for TrajectoryError {
     fn kind(&self) -> ErrorKind {
         match self {
             TrajectoryError::Kinematics { source, .. } => source.kind(),
-            TrajectoryError::SampleRate { .. } | TrajectoryError::Invalid { .. } => {
-                ErrorKind::InvalidSetting
-            }
+            TrajectoryError::SampleRate { .. }
+            | TrajectoryError::Invalid { .. }
+            | TrajectoryError::TooManySamples { .. } => ErrorKind::InvalidSetting,
             _ => ErrorKind::BadTrajectory,
         }
     }

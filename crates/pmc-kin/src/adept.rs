@@ -20,7 +20,7 @@ use std::f64::consts::PI;
 
 use crate::error::TrajectoryError;
 use crate::kinematics::Pose;
-use crate::trajectory::CartesianTrajectory;
+use crate::trajectory::{CartesianTrajectory, MAX_SAMPLES};
 
 /// Parameters of the Adept test cycle.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -262,6 +262,13 @@ impl AdeptCycle {
         self.validate()?;
         if samples < 2 {
             return Err(TrajectoryError::TooShort(samples));
+        }
+        if samples > MAX_SAMPLES {
+            return Err(TrajectoryError::TooManySamples {
+                key: "samples",
+                requested: samples as u128,
+                max: MAX_SAMPLES,
+            });
         }
         let period = self.period();
         let n = samples - 1;

@@ -94,6 +94,18 @@ pub enum KinError {
         /// Its values.
         values: [f64; 4],
     },
+    /// Finite inputs whose result overflows (or loses all precision) in floating point: a pose
+    /// or rate too large by orders of magnitude.
+    #[error("{what} is not finite (overflow) at {at:?}: {values:?}")]
+    Overflow {
+        /// Which result.
+        what: &'static str,
+        /// The input: the pose `[x, y, z, phi]` (m, rad), or the motor angles (rad) for forward
+        /// kinematics.
+        at: [f64; 4],
+        /// The result's values.
+        values: [f64; 4],
+    },
 }
 
 /// A trajectory (time samples with values) is malformed.
@@ -102,6 +114,17 @@ pub enum TrajectoryError {
     /// Fewer than two samples.
     #[error("trajectory: needs at least 2 samples, got {0}")]
     TooShort(usize),
+    /// More samples than [`crate::trajectory::MAX_SAMPLES`]: refused before anything is
+    /// allocated.
+    #[error("trajectory: {key} = {requested} asks for more than the limit of {max} samples (about 100 bytes each per trajectory, several trajectories per run)")]
+    TooManySamples {
+        /// The setting or argument that asks for them (e.g. `samples`).
+        key: &'static str,
+        /// What it asks for.
+        requested: u128,
+        /// The limit.
+        max: usize,
+    },
     /// Arrays of different lengths.
     #[error("trajectory: {what} has {got} samples but t has {expected}")]
     LengthMismatch {

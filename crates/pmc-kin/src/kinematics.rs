@@ -132,6 +132,34 @@ enum Branch {
 const THETA_SIGN: [f64; 2] = [1.0, -1.0];
 const THETA_OFFSET: [f64; 2] = [0.0, 2.0 * PI];
 
+/// [`KinError::Overflow`] unless every value of a result is finite.
+fn check_result(
+    what: &'static str,
+    at: &Vector4<f64>,
+    values: &Vector4<f64>,
+) -> Result<(), KinError> {
+    if values.iter().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err(KinError::Overflow {
+            what,
+            at: (*at).into(),
+            values: (*values).into(),
+        })
+    }
+}
+
+/// [`KinError::Overflow`] unless both limbs' geometry (elbow, collar, `D`, the Jacobian's
+/// gradient `w / D`) is finite.
+fn check_limbs(at: &Vector4<f64>, limbs: &[LimbConfig; 2]) -> Result<(), KinError> {
+    for l in limbs {
+        let g = l.gradient();
+        let v = Vector4::new(l.elbow.x, l.elbow.y, g.x, g.y);
+        check_result("limb geometry (elbow, w / D)", at, &v)?;
+    }
+    Ok(())
+}
+
 fn planar_cross(a: &Vector2<f64>, b: &Vector2<f64>) -> f64 {
     a.x * b.y - a.y * b.x
 }
@@ -228,10 +256,15 @@ impl Kinematics {
             x[1],
             THETA_OFFSET[1] + THETA_SIGN[1] * limbs[1].vartheta,
         );
+        let psi = self.motor_angles(&d);
+        // Finite for a reachable pose of a robot of sensible size; a backstop for extreme
+        // constants (any finite value is a valid parameter).
+        check_result("motor angles", x, &psi)?;
+        check_limbs(x, &limbs)?;
         Ok(Configuration {
             pose: *x,
             d,
-            psi: self.motor_angles(&d),
+            psi,
             limbs,
         })
     }
@@ -384,6 +417,8 @@ impl Kinematics {
                 cross,
             };
         }
+        check_result("pose", psi, &pose)?;
+        check_limbs(psi, &limbs)?;
         Ok(Configuration {
             pose,
             d,
@@ -487,7 +522,12 @@ impl Kinematics {
             }
         }
         let cfg = self.configuration(x)?;
-        Ok(self.joint_state_at(&cfg, xd, xdd))
+        let js = self.joint_state_at(&cfg, xd, xdd);
+        // Finite rates can overflow through the velocity maps (near a singularity, or rates
+        // too large by orders of magnitude).
+        check_result("motor speeds", x, &js.psi_d)?;
+        check_result("motor accelerations", x, &js.psi_dd)?;
+        Ok(js)
     }
 
     /// The velocity and acceleration maps at a known configuration (no inverse kinematics).

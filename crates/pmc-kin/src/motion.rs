@@ -312,9 +312,9 @@ pub fn resample_with_clock(
     Ok((CartesianTrajectory::new(t, x, xd, xdd)?, clock))
 }
 
-/// Largest number of samples a resampling may produce (about 0.5 GB of poses): a guard against
-/// a sample rate or cycle time typed wrong by orders of magnitude.
-pub const MAX_RESAMPLE: usize = 10_000_000;
+/// Largest number of samples a resampling may produce: [`crate::trajectory::MAX_SAMPLES`], a
+/// guard against a sample rate or cycle time typed wrong by orders of magnitude.
+pub const MAX_RESAMPLE: usize = crate::trajectory::MAX_SAMPLES;
 
 /// Number of uniform steps of at most `1/rate` over `period`, validated.
 pub fn uniform_steps(period: f64, rate: f64) -> Result<usize, TrajectoryError> {

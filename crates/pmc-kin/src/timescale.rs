@@ -19,8 +19,26 @@
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
+use crate::error::TrajectoryError;
 use crate::kinematics::Pose;
 use crate::trajectory::CartesianTrajectory;
+
+/// Most regions of one scaling function (the paper has four; `auto` one per critical point).
+pub const MAX_REGIONS: usize = 100;
+
+/// Widest region, as a multiple of the cycle time: `B_i <= MAX_WIDTH_CYCLES T`. A wider
+/// Gaussian is constant over the cycle to better than 1e-6 and the normalisation of eq. (2)
+/// cancels it; it would also need `2 B / T` wrapped images per evaluation.
+pub const MAX_WIDTH_CYCLES: f64 = 10.0;
+
+/// Largest magnitude `|A_i|`: beyond it `C_t` spans more than 12 orders of magnitude over the
+/// cycle, and the retimed rates overflow (or lose all precision) long before.
+pub const MAX_MAGNITUDE: f64 = 1e6;
+
+/// Most evaluations of a Gaussian term in the positivity check of [`TimeScaling::new`] (grid
+/// points times wrapped terms): a bound on its time (about ten seconds), reached only by many
+/// regions mixing very narrow and very wide ones.
+pub const MAX_CHECK_TERMS: f64 = 2e9;
 
 /// One slowed (A > 0) or hastened (A < 0) region of the scaling function.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -40,13 +58,36 @@ pub enum ScalingError {
     /// The cycle time is not positive and finite.
     #[error("time scaling: cycle time T = {0} s must be positive and finite")]
     Period(f64),
-    /// A region's width is not positive.
-    #[error("time scaling: region {region}: B = {b_i} s must be positive and finite")]
+    /// A region's width is not positive, or wider than [`MAX_WIDTH_CYCLES`] cycles.
+    #[error("time scaling: region {region}: B = {b_i} s must be positive, finite and at most {MAX_WIDTH_CYCLES} cycle times")]
     Width {
         /// Region index (0-based).
         region: usize,
         /// Its `B_i`.
         b_i: f64,
+    },
+    /// More regions than [`MAX_REGIONS`].
+    #[error("time scaling: {0} regions, more than the limit of {MAX_REGIONS}")]
+    TooManyRegions(usize),
+    /// The positivity check would take more than [`MAX_CHECK_TERMS`] evaluations.
+    #[error("time scaling: checking C_t > 0 for {regions} regions (B from {b_min} to {b_max} s) would take {terms:.3e} evaluations, more than {MAX_CHECK_TERMS:e}: use fewer regions, or narrow ones less narrow")]
+    TooCostly {
+        /// Number of regions.
+        regions: usize,
+        /// Smallest `B_i` (s).
+        b_min: f64,
+        /// Largest `B_i` (s).
+        b_max: f64,
+        /// Evaluations the check would take.
+        terms: f64,
+    },
+    /// The retimed trajectory is not valid: rates or accelerations that overflow where `C_t` is
+    /// extreme.
+    #[error("time scaling: the retimed trajectory is invalid ({source}): C_t ranges too widely for this trajectory")]
+    Retimed {
+        /// What is wrong with it.
+        #[source]
+        source: TrajectoryError,
     },
     /// A region's centre is outside the cycle.
     #[error("time scaling: region {region}: t_i = {t_i} s is outside the cycle [0, {period}] s")]
@@ -58,8 +99,8 @@ pub enum ScalingError {
         /// The cycle time.
         period: f64,
     },
-    /// A region's magnitude is not finite.
-    #[error("time scaling: region {region}: A = {a_i} is not finite")]
+    /// A region's magnitude is not finite, or above [`MAX_MAGNITUDE`].
+    #[error("time scaling: region {region}: A = {a_i} must be finite and at most {MAX_MAGNITUDE:e} in magnitude")]
     Magnitude {
         /// Region index (0-based).
         region: usize,
@@ -122,8 +163,11 @@ impl TimeScaling {
         if !(period.is_finite() && period > 0.0) {
             return Err(ScalingError::Period(period));
         }
+        if regions.len() > MAX_REGIONS {
+            return Err(ScalingError::TooManyRegions(regions.len()));
+        }
         for (region, r) in regions.iter().enumerate() {
-            if !(r.b_i.is_finite() && r.b_i > 0.0) {
+            if !(r.b_i.is_finite() && r.b_i > 0.0 && r.b_i <= MAX_WIDTH_CYCLES * period) {
                 return Err(ScalingError::Width { region, b_i: r.b_i });
             }
             if !(r.t_i.is_finite() && r.t_i >= 0.0 && r.t_i <= period) {
@@ -133,7 +177,7 @@ impl TimeScaling {
                     period,
                 });
             }
-            if !r.a_i.is_finite() {
+            if !(r.a_i.is_finite() && r.a_i.abs() <= MAX_MAGNITUDE) {
                 return Err(ScalingError::Magnitude { region, a_i: r.a_i });
             }
         }
@@ -141,6 +185,7 @@ impl TimeScaling {
             .iter()
             .map(|r| {
                 if periodic {
+                    // At most 38 (B <= 10 T, checked above).
                     (r.b_i / period * (40.0_f64 / 3.0).sqrt()).ceil() as i32 + 1
                 } else {
                     0
@@ -204,10 +249,13 @@ impl TimeScaling {
         let (mut c, mut cd) = (1.0, 0.0);
         for (r, &k) in self.regions.iter().zip(&self.images) {
             for j in -k..=k {
-                let d = t - r.t_i - j as f64 * self.period;
-                let g = (-3.0 * d * d / (r.b_i * r.b_i)).exp();
-                c += r.a_i * g;
-                cd += r.a_i * g * (-6.0 * d / (r.b_i * r.b_i));
+                // `z = d / B` first: `B * B` underflows for a narrow region (0/0 at its centre).
+                let z = (t - r.t_i - j as f64 * self.period) / r.b_i;
+                let g = (-3.0 * z * z).exp();
+                if g > 0.0 {
+                    c += r.a_i * g;
+                    cd += r.a_i * g * (-6.0 * z / r.b_i);
+                }
             }
         }
         (c, cd)
@@ -285,19 +333,35 @@ impl TimeScaling {
             return Ok(());
         }
         let b_min = self.regions.iter().fold(f64::INFINITY, |m, r| m.min(r.b_i));
+        let b_max = self.regions.iter().fold(0.0_f64, |m, r| m.max(r.b_i));
         let n = ((20.0 * self.period / b_min).ceil() as usize).clamp(512, 2_000_000);
+        let terms: f64 = self.images.iter().map(|&k| (2 * k + 1) as f64).sum();
+        if (n + 1) as f64 * terms > MAX_CHECK_TERMS {
+            return Err(ScalingError::TooCostly {
+                regions: self.regions.len(),
+                b_min,
+                b_max,
+                terms: (n + 1) as f64 * terms,
+            });
+        }
         let h = self.period / n as f64;
         let raw = |t: f64| self.raw(t).0;
-        // Lowest grid point, then golden-section refinement in its neighbourhood.
-        let (mut k_min, mut v_min) = (0, f64::INFINITY);
-        for k in 0..=n {
-            let v = raw(k as f64 * h);
+        // Lowest grid point (and region centre: a region narrower than the grid's 20 points per
+        // smallest width, at its 2e6 points, is lowest there), then golden-section refinement
+        // in its neighbourhood.
+        let (mut t_min, mut v_min) = (0.0, f64::INFINITY);
+        for t in (0..=n)
+            .map(|k| k as f64 * h)
+            .chain(self.regions.iter().map(|r| r.t_i))
+        {
+            let v = raw(t);
             if v < v_min {
                 v_min = v;
-                k_min = k;
+                t_min = t;
             }
         }
-        let (mut a, mut b) = ((k_min as f64 - 1.0) * h, (k_min as f64 + 1.0) * h);
+        let w = h.min(b_min);
+        let (mut a, mut b) = (t_min - w, t_min + w);
         if !self.periodic {
             a = a.max(0.0);
             b = b.min(self.period);
@@ -325,8 +389,7 @@ impl TimeScaling {
                 (-k..=k)
                     .map(|j| {
                         r.a_i
-                            * (-3.0 * (t - r.t_i - j as f64 * self.period).powi(2) / r.b_i.powi(2))
-                                .exp()
+                            * (-3.0 * ((t - r.t_i - j as f64 * self.period) / r.b_i).powi(2)).exp()
                     })
                     .sum()
             };
@@ -364,8 +427,10 @@ impl TimeScaling {
             xd.push(v / c);
             xdd.push(a / (c * c) - v * (cd / (c * c * c)));
         }
-        Ok(CartesianTrajectory::new(t, traj.x().to_vec(), xd, xdd)
-            .expect("a positive C_t keeps time increasing and values finite"))
+        // C_t > 0 (checked) keeps time increasing; the rates may still overflow where C_t is
+        // extreme, which `new` refuses.
+        CartesianTrajectory::new(t, traj.x().to_vec(), xd, xdd)
+            .map_err(|source| ScalingError::Retimed { source })
     }
 
     /// The paper's discrete variant: each time step multiplied by `C_t` at its midpoint, the
@@ -397,7 +462,7 @@ impl TimeScaling {
         let x = traj.x().to_vec();
         let xd = finite_difference(&t, &x);
         let xdd = finite_difference(&t, &xd);
-        Ok(CartesianTrajectory::new(t, x, xd, xdd).expect("positive steps keep time increasing"))
+        CartesianTrajectory::new(t, x, xd, xdd).map_err(|source| ScalingError::Retimed { source })
     }
 
     fn check_span(&self, traj: &CartesianTrajectory) -> Result<(), ScalingError> {

@@ -22,6 +22,21 @@ pub const CARTESIAN_CSV_HEADER: &str = "t,x,y,z,phi,xd,yd,zd,phid,xdd,ydd,zdd,ph
 /// The CSV header of a positions-only Cartesian trajectory.
 pub const POSITION_CSV_HEADER: &str = "t,x,y,z,phi";
 
+/// Largest number of samples of a trajectory that pmc builds, reads or resamples: generated
+/// cycles (`samples`), CSV rows, uniform resampling (`sample_rate` times the duration).
+///
+/// Memory budget: a Cartesian (or joint) trajectory takes 104 bytes per sample, 1.04 GB at the
+/// limit; a run keeps several per-sample arrays (the motor trajectory, the torques by origin,
+/// a schedule's before and after, the trace), about 1 kB per sample in all, so that a run at
+/// the limit stays within about 10 GB (the CI machine has 24 GB). A request over it is a typo
+/// by orders of magnitude (the default is 1001 samples; 10 kHz over a 1 s cycle is 10,001),
+/// refused with an error naming it instead of an allocation failure that aborts the process.
+pub const MAX_SAMPLES: usize = 10_000_000;
+
+/// Largest CSV file read (bytes): 10 million rows with derivatives at full precision
+/// ([`CartesianTrajectory::to_csv_string`] writes about 300 bytes a row) fit.
+pub const MAX_CSV_BYTES: u64 = 4 << 30;
+
 fn check_samples(t: &[f64], fields: [(&'static str, &[Pose]); 3]) -> Result<(), TrajectoryError> {
     if t.len() < 2 {
         return Err(TrajectoryError::TooShort(t.len()));
@@ -171,7 +186,15 @@ impl CartesianTrajectory {
             message,
         };
         let mut header: Option<usize> = None;
-        let (mut t, mut x, mut xd, mut xdd) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        // Room for every line (an upper bound on the rows, at most the limit), reserved
+        // fallibly: the size comes from the file.
+        let lines = text.lines().count().min(MAX_SAMPLES + 1);
+        let reserve = |v: &mut Vec<Pose>| v.try_reserve_exact(lines);
+        let mut t: Vec<f64> = Vec::new();
+        let (mut x, mut xd, mut xdd) = (Vec::new(), Vec::new(), Vec::new());
+        t.try_reserve_exact(lines)
+            .and_then(|()| reserve(&mut x))
+            .map_err(|e| csv_err(1, format!("cannot allocate memory for {lines} rows: {e}")))?;
         for (n, raw) in text.lines().enumerate() {
             let line_no = n + 1;
             let line = raw.split('#').next().unwrap_or("").trim();
@@ -196,6 +219,22 @@ impl CartesianTrajectory {
                 });
                 continue;
             };
+            if t.len() == MAX_SAMPLES {
+                return Err(csv_err(
+                    line_no,
+                    format!("more than {MAX_SAMPLES} rows (the limit of a trajectory)"),
+                ));
+            }
+            if cols == 13 && xd.is_empty() {
+                reserve(&mut xd)
+                    .and_then(|()| reserve(&mut xdd))
+                    .map_err(|e| {
+                        csv_err(
+                            line_no,
+                            format!("cannot allocate memory for {lines} rows: {e}"),
+                        )
+                    })?;
+            }
             let fields: Vec<&str> = line.split(',').map(str::trim).collect();
             if fields.len() != cols {
                 return Err(csv_err(
@@ -237,13 +276,29 @@ impl CartesianTrajectory {
         }
     }
 
-    /// Read a CSV file.
+    /// Read a CSV file (at most [`MAX_CSV_BYTES`], read into memory reserved fallibly).
     pub fn from_csv_file(path: impl AsRef<Path>) -> Result<Self, TrajectoryError> {
+        use std::io::Read as _;
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|e| TrajectoryError::Io {
+        let io = |message: String| TrajectoryError::Io {
             path: path.display().to_string(),
-            message: e.to_string(),
-        })?;
+            message,
+        };
+        let file = std::fs::File::open(path).map_err(|e| io(e.to_string()))?;
+        let size = file.metadata().map_err(|e| io(e.to_string()))?.len();
+        if size > MAX_CSV_BYTES {
+            return Err(io(format!(
+                "{size} bytes, more than the limit of {MAX_CSV_BYTES} bytes for a trajectory CSV"
+            )));
+        }
+        let mut text = String::new();
+        text.try_reserve_exact(size as usize)
+            .map_err(|e| io(format!("cannot allocate {size} bytes to read it: {e}")))?;
+        // `take`: a file that grows while it is read stops at the limit (and is then refused
+        // by the row count or the parse).
+        file.take(MAX_CSV_BYTES)
+            .read_to_string(&mut text)
+            .map_err(|e| io(e.to_string()))?;
         Self::from_csv_str(&text, &path.display().to_string())
     }
 

@@ -502,3 +502,19 @@ fn default_cycle_is_well_inside_the_workspace() {
         "sin beta {sin_beta}, |w_y|/l {tilt}, k margin {k_margin}"
     );
 }
+
+/// Issue 11: `pmc cycle --samples 18446744073709551615` panicked with "capacity overflow", and
+/// `--samples 1000000000` aborted on an allocation of 100 GB: both are refused by name.
+#[test]
+fn too_many_samples_are_refused_before_allocating() {
+    use pmc_kin::trajectory::MAX_SAMPLES;
+    let c = AdeptCycle::default();
+    for n in [usize::MAX, 1_000_000_000, MAX_SAMPLES + 1] {
+        let e = c.sample(n).unwrap_err();
+        assert!(
+            matches!(e, TrajectoryError::TooManySamples { key: "samples", .. }),
+            "{e}"
+        );
+        assert!(e.to_string().contains(&format!("samples = {n}")), "{e}");
+    }
+}

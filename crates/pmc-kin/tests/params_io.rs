@@ -746,3 +746,35 @@ fn write_csv_is_whole_and_leaves_no_temporary_file() {
     assert!(!dir.join("missing").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Issue 11: a CSV larger than the limit is refused by its size before it is read (a sparse
+/// file: nothing is written to disk), and one with more rows than `MAX_SAMPLES` at the row
+/// after the limit.
+#[test]
+fn oversized_csv_is_refused_before_reading() {
+    use pmc_kin::trajectory::{MAX_CSV_BYTES, MAX_SAMPLES};
+    let path = std::env::temp_dir().join(format!("pmc-huge-{}.csv", std::process::id()));
+    let f = std::fs::File::create(&path).unwrap();
+    f.set_len(MAX_CSV_BYTES + 1).unwrap();
+    drop(f);
+    let e = CartesianTrajectory::from_csv_file(&path).unwrap_err();
+    let _ = std::fs::remove_file(&path);
+    assert!(matches!(e, TrajectoryError::Io { .. }), "{e}");
+    assert!(e.to_string().contains("more than the limit"), "{e}");
+
+    let mut text = String::with_capacity(8 * (MAX_SAMPLES + 2));
+    text.push_str(POSITION_CSV_HEADER);
+    text.push('\n');
+    for k in 0..=MAX_SAMPLES {
+        // Times strictly increasing to the last row; the content is not parsed past the limit.
+        text.push_str(&format!("{k},0,0,0,0\n"));
+    }
+    let e = CartesianTrajectory::from_csv_str(&text, "big.csv").unwrap_err();
+    assert!(
+        e.to_string().contains(&format!(
+            "line {}: more than {MAX_SAMPLES} rows",
+            MAX_SAMPLES + 2
+        )),
+        "{e}"
+    );
+}

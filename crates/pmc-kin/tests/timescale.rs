@@ -782,3 +782,33 @@ fn trajectory_must_span_the_cycle() {
     assert_eq!(id.xd(), one.xd());
     assert_eq!(id.xdd(), one.xdd());
 }
+
+/// Issue 11: extreme regions used to panic in `retime` (`expect` on the retimed trajectory): a
+/// width so narrow that `B^2` underflows (0/0 at the centre), or a magnitude so large that the
+/// rates overflow. Now the first retimes exactly as without the region, the second is refused
+/// by name.
+#[test]
+fn extreme_regions_are_refused_or_harmless() {
+    let traj = pmc_kin::AdeptCycle::default().sample(101).unwrap();
+    let r = |t_i, a_i, b_i| GaussianRegion { t_i, a_i, b_i };
+    for periodic in [true, false] {
+        let s = TimeScaling::new(1.0, vec![r(0.5, 0.5, 1e-200)], periodic).unwrap();
+        let out = s.retime(&traj).unwrap();
+        assert!(out.xdd().iter().all(|v| v.iter().all(|c| c.is_finite())));
+        s.retime_discrete(&traj).unwrap();
+        let e = TimeScaling::new(1.0, vec![r(0.5, 1e300, 0.1)], periodic).unwrap_err();
+        assert!(
+            matches!(e, ScalingError::Magnitude { region: 0, .. }),
+            "{e}"
+        );
+        assert!(e.to_string().contains("at most 1e6 in magnitude"), "{e}");
+        let e = TimeScaling::new(1.0, vec![r(0.5, 0.5, 1e300)], periodic).unwrap_err();
+        assert!(matches!(e, ScalingError::Width { region: 0, .. }), "{e}");
+    }
+    let many = vec![r(0.5, 0.1, 0.1); pmc_kin::timescale::MAX_REGIONS + 1];
+    let e = TimeScaling::new(1.0, many, true).unwrap_err();
+    assert!(matches!(e, ScalingError::TooManyRegions(101)), "{e}");
+    // A narrow dip between the grid points of the positivity check is found at its centre.
+    let e = TimeScaling::new(1.0, vec![r(0.123456789, -2.0, 1e-9)], true).unwrap_err();
+    assert!(matches!(e, ScalingError::NotPositive { .. }), "{e}");
+}
