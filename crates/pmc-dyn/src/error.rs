@@ -59,6 +59,17 @@ pub enum DynError {
         /// What happened.
         reason: String,
     },
+    /// Finite inputs whose result overflows in floating point (speeds or torques too large by
+    /// orders of magnitude).
+    #[error("{what} is not finite (overflow){}: {values:?}", index.map_or(String::new(), |k| format!(" at sample {k}")))]
+    Overflow {
+        /// Which result.
+        what: &'static str,
+        /// The sample of a trajectory, if any.
+        index: Option<usize>,
+        /// Its values.
+        values: [f64; 4],
+    },
     /// A parameter of a computation is invalid.
     #[error("{key} = {value} {reason}")]
     Invalid {

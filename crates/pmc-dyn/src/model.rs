@@ -170,7 +170,9 @@ impl Dynamics {
         check_finite("psi_d", psi_d)?;
         check_finite("psi_dd", psi_dd)?;
         let cfg = self.configuration(psi)?;
-        Ok(self.inverse_dynamics_at(&cfg, psi_d, psi_dd))
+        let tb = self.inverse_dynamics_at(&cfg, psi_d, psi_dd);
+        check_result("motor torques", None, &tb)?;
+        Ok(tb)
     }
 
     /// The mass matrix `I(Psi)` (kg m^2), symmetric positive definite.
@@ -230,7 +232,15 @@ impl Dynamics {
         let chol = m.cholesky().ok_or(DynError::MassMatrixNotPositive {
             psi: cfg.psi.into(),
         })?;
-        Ok(chol.solve(&(tau - h)))
+        let psi_dd = chol.solve(&(tau - h));
+        if !psi_dd.iter().all(|v| v.is_finite()) {
+            return Err(DynError::Overflow {
+                what: "motor accelerations",
+                index: None,
+                values: psi_dd.into(),
+            });
+        }
+        Ok(psi_dd)
     }
 
     /// Forward dynamics from motor angles, speeds and torques: motor accelerations (rad/s^2).
@@ -250,6 +260,33 @@ impl Dynamics {
     pub fn kinetic_energy_at(&self, cfg: &Configuration, psi_d: &Joints) -> f64 {
         0.5 * psi_d.dot(&(self.mass_matrix_at(cfg) * psi_d))
     }
+}
+
+/// [`DynError::Overflow`] unless every part of a torque breakdown is finite (finite speeds and
+/// accelerations can overflow through the velocity-product and inertial terms). `index`: the
+/// sample of a trajectory.
+pub fn check_result(
+    what: &'static str,
+    index: Option<usize>,
+    tb: &TorqueBreakdown,
+) -> Result<(), DynError> {
+    for v in [
+        &tb.inertial,
+        &tb.velocity_product,
+        &tb.gravity,
+        &tb.friction,
+        &tb.external,
+        &tb.total,
+    ] {
+        if !v.iter().all(|x| x.is_finite()) {
+            return Err(DynError::Overflow {
+                what,
+                index,
+                values: (*v).into(),
+            });
+        }
+    }
+    Ok(())
 }
 
 pub(crate) fn check_finite(what: &'static str, v: &Joints) -> Result<(), DynError> {

@@ -23,7 +23,9 @@ pub fn torque_trajectory(
                 t: traj.t()[k],
                 source,
             })?;
-        out.push(dynamics.inverse_dynamics_at(&cfg, &traj.psi_d()[k], &traj.psi_dd()[k]));
+        let tb = dynamics.inverse_dynamics_at(&cfg, &traj.psi_d()[k], &traj.psi_dd()[k]);
+        crate::model::check_result("motor torques", Some(k), &tb)?;
+        out.push(tb);
     }
     Ok(out)
 }
