@@ -28,7 +28,7 @@ use pmc_kin::{
     AdeptCycle, CartesianTrajectory, JointTrajectory, Joints, Motion, Motor, TrajectoryError,
 };
 
-use peaks::{find_peaks, time_at, width_at};
+use peaks::{find_peaks, time_at, width_at, Peak};
 pub use retiming::{Retiming, ScheduledMotion, SplineClock};
 
 /// A scheduling computation failed.
@@ -370,14 +370,12 @@ pub struct CriticalPoint {
 /// span) are merged into the highest.
 pub fn critical_points(t: &[f64], curves: &[Vec<f64>; 4], fraction: f64) -> Vec<CriticalPoint> {
     let mut all = Vec::new();
-    let top = curves
-        .iter()
-        .flat_map(|c| find_peaks(c))
-        .fold(0.0_f64, |m, p| m.max(p.height));
-    for (motor, x) in curves.iter().enumerate() {
+    let peaks: Vec<Vec<Peak>> = curves.iter().map(|c| find_peaks(c)).collect();
+    let top = peaks.iter().flatten().fold(0.0_f64, |m, p| m.max(p.height));
+    for (motor, (x, peaks)) in curves.iter().zip(&peaks).enumerate() {
         let xs: Vec<Joints> = x.iter().map(|&v| Joints::new(v, 0.0, 0.0, 0.0)).collect();
         let rms = pmc_dyn::torques::rms(t, &xs)[0];
-        for p in find_peaks(x) {
+        for &p in peaks {
             if p.height <= rms || p.height < fraction * top {
                 continue;
             }
