@@ -44,6 +44,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let settings = scenario.simulation.clone().unwrap_or_default();
             let (s, r) = best_of(3, || {
                 pmc_ctrl::sim::simulate(robot, &dynamics, reference, controller, &settings)
+                    .map(|_| ())
+                    .map_err(Box::new)
             });
             r?;
             Some(s)

@@ -28,10 +28,10 @@ pub enum CliError {
     Robot(#[from] ParamError),
     /// The trajectory could not be read or built (the message names file, line or sample).
     #[error(transparent)]
-    Trajectory(#[from] TrajectoryError),
+    Trajectory(Box<TrajectoryError>),
     /// The dynamics failed (the message names the sample).
     #[error("dynamics: {0}")]
-    Dynamics(#[from] DynError),
+    Dynamics(Box<DynError>),
     /// Some samples of the trajectory are out of reach of the robot (or singular).
     #[error(
         "trajectory is not reachable: {unreachable} of {samples} samples fail; first: {first}"
@@ -50,15 +50,15 @@ pub enum CliError {
     IllConditioned(String),
     /// Scheduling failed (the message names the setting or the sample).
     #[error("{}", prefixed("schedule", .0.to_string()))]
-    Schedule(#[from] ScheduleError),
+    Schedule(Box<ScheduleError>),
     /// The closed-loop simulation failed: diverged (time and state), an unreachable reference,
     /// a controller that cannot be designed, an invalid setting.
     #[error("{}", sim_message(.0))]
-    Simulation(#[from] SimError),
+    Simulation(Box<SimError>),
     /// The settings of a sweep are invalid (nothing was run; a failing run is reported in its
     /// point instead).
     #[error(transparent)]
-    Sweep(#[from] SweepError),
+    Sweep(Box<SweepError>),
     /// A file or directory could not be read or written.
     #[error("{}: {source}", path.display())]
     Io {
@@ -78,7 +78,7 @@ pub enum CliError {
     Time(f64),
     /// Writing the MCAP trace failed.
     #[error("MCAP: {0}")]
-    Mcap(#[from] mcap::McapError),
+    Mcap(Box<mcap::McapError>),
     /// Stopped by Ctrl-C or SIGTERM ([`crate::interrupt`]); nothing was written.
     #[error("interrupted: nothing written")]
     Interrupted,
@@ -90,6 +90,44 @@ pub enum CliError {
         /// How many more there are.
         more: usize,
     },
+}
+
+// Boxed: the scheduler's and the simulator's errors carry states and samples, and would make
+// every `Result<_, CliError>` large.
+impl From<ScheduleError> for CliError {
+    fn from(e: ScheduleError) -> Self {
+        CliError::Schedule(Box::new(e))
+    }
+}
+
+impl From<SweepError> for CliError {
+    fn from(e: SweepError) -> Self {
+        CliError::Sweep(Box::new(e))
+    }
+}
+
+impl From<TrajectoryError> for CliError {
+    fn from(e: TrajectoryError) -> Self {
+        CliError::Trajectory(Box::new(e))
+    }
+}
+
+impl From<DynError> for CliError {
+    fn from(e: DynError) -> Self {
+        CliError::Dynamics(Box::new(e))
+    }
+}
+
+impl From<mcap::McapError> for CliError {
+    fn from(e: mcap::McapError) -> Self {
+        CliError::Mcap(Box::new(e))
+    }
+}
+
+impl From<SimError> for CliError {
+    fn from(e: SimError) -> Self {
+        CliError::Simulation(Box::new(e))
+    }
 }
 
 impl CliError {

@@ -121,7 +121,7 @@ pub enum TrajectoryError {
         /// The setting or argument that asks for them (e.g. `samples`).
         key: &'static str,
         /// What it asks for.
-        requested: u128,
+        requested: u64,
         /// The limit.
         max: usize,
     },

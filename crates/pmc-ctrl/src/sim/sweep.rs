@@ -149,10 +149,10 @@ pub enum SweepError {
     Samples(usize),
     /// The schedule settings are invalid.
     #[error(transparent)]
-    Schedule(#[from] ScheduleError),
+    Schedule(Box<ScheduleError>),
     /// The simulation settings are invalid.
     #[error(transparent)]
-    Simulation(#[from] SimError),
+    Simulation(Box<SimError>),
     /// Stopped by an interrupt ([`pmc_kin::interrupt`], Ctrl-C).
     #[error("sweep: interrupted")]
     Interrupted,
@@ -167,6 +167,18 @@ pub enum SweepError {
         #[source]
         source: Box<SimError>,
     },
+}
+
+impl From<ScheduleError> for SweepError {
+    fn from(e: ScheduleError) -> Self {
+        SweepError::Schedule(Box::new(e))
+    }
+}
+
+impl From<SimError> for SweepError {
+    fn from(e: SimError) -> Self {
+        SweepError::Simulation(Box::new(e))
+    }
 }
 
 /// Run every configuration at every frequency of the Adept cycle `settings.template` (sampled
