@@ -178,6 +178,35 @@ def test_critical_points(robot, cycle, schedules):
         pmc.critical_points(cycle.t, np.abs(tau).T, fraction=1.5)
     with pytest.raises(ValueError, match="strictly increasing"):
         pmc.critical_points(cycle.t[::-1], np.abs(tau).T)
+    for bad in (-0.01, 1.5, np.nan):
+        with pytest.raises(ValueError, match="min_prominence = .* must be in"):
+            pmc.critical_points(cycle.t, np.abs(tau).T, min_prominence=bad)
+
+
+def test_critical_points_ignore_noise_whatever_the_sampling(robot, cycle):
+    """The prominence floor (``min_prominence``, default 1 % of each curve's peak-to-peak range):
+    the cycle at 1001 samples and at 100,001 samples with 1e-4 N m added to every other torque
+    sample (a local maximum every other sample wherever the torque changes by less per sample;
+    the floor is about 3e-3 N m) give the same critical points; without the floor the noise adds
+    some (three, on flanks above 80 % of the top). ``find_peaks`` keeps scipy's semantics on the
+    noisy curve (every local maximum is a peak)."""
+    reference = pmc.critical_points(cycle.t, np.abs(torque_curves(robot, cycle)).T)
+    assert len(reference) == 4
+    assert pmc.critical_points(cycle.t, np.abs(torque_curves(robot, cycle)).T, min_prominence=0.0) == reference
+    fine = pmc.adept_cycle(1.0, samples=100_001)
+    noisy = np.abs(torque_curves(robot, fine)).T + 1e-4 * (np.arange(len(fine.t)) % 2)
+    assert_peaks_agree(noisy[0])
+    assert len(pmc.find_peaks(noisy[0])["peaks"]) > 300
+    assert len(pmc.critical_points(fine.t, noisy, min_prominence=0.0)) > len(reference)
+    points = pmc.critical_points(fine.t, noisy)
+    assert [c["motor"] for c in points] == [c["motor"] for c in reference]
+    for a, b in zip(points, reference):
+        assert a["t"] == pytest.approx(b["t"], abs=5e-4)
+        assert a["height"] == pytest.approx(b["height"], rel=2e-3)
+        assert a["span"] == pytest.approx(b["span"], abs=1e-3)
+        # Above the floor: 1 % of the curve's range.
+        x = noisy[a["motor"]]
+        assert a["prominence"] >= 0.01 * (x.max() - x.min())
 
 
 # --------------------------------------------------------------------------- time scaling
@@ -338,6 +367,10 @@ def test_schedule_settings(robot, cycle, schedules):
         robot.schedule(cycle, signal="jerk")
     with pytest.raises(ValueError, match="bisection_iterations = 0 must be in 1..=200"):
         robot.schedule(cycle, method="optimal", bisection_iterations=0)
+    with pytest.raises(ValueError, match=r"min_prominence = 2 must be in \[0, 1\]"):
+        robot.schedule(cycle, min_prominence=2.0)
+    # The floor changes nothing on the cycle at 1001 samples.
+    assert robot.schedule(cycle, min_prominence=0.0).regions == schedules["auto"].regions
     with pytest.raises(ValueError, match="unreachable"):
         moved = pmc.CartesianTrajectory(cycle.t, cycle.x + [0.0, 2.0, 0.0, 0.0], cycle.xd, cycle.xdd)
         robot.schedule(moved)

@@ -18,7 +18,7 @@ use std::sync::OnceLock;
 use pmc_ctrl::schedule::optimal::REFINE_TOLERANCE;
 use pmc_ctrl::schedule::{
     auto_regions, critical_points, evaluate, max_frequency, schedule, CriticalPoint, Method,
-    Retiming, Schedule, ScheduleError, ScheduleSettings, Signal,
+    Retiming, Schedule, ScheduleError, ScheduleSettings, Signal, DEFAULT_MIN_PROMINENCE,
 };
 use pmc_dyn::{adept_frequency_limit, torque_trajectory, Dynamics};
 use pmc_kin::timescale::ScalingError;
@@ -447,7 +447,7 @@ fn critical_points_on_synthetic_curves() {
     assert!((b + 4.0) / r[0] > (b + 3.2) / r[1]);
     // m2's 0.9 bump stands below m2's RMS; m0's 0.6 and m1's 0.85 peaks below 80 % of the top.
     assert!(b + 0.1 < r[2] && b + 1.5 < 0.8 * (b + 4.0) && b + 3.2 > 0.8 * (b + 4.0));
-    let p = critical_points(&t, &curves, 0.8);
+    let p = critical_points(&t, &curves, 0.8, DEFAULT_MIN_PROMINENCE);
     let got: Vec<(f64, usize)> = p.iter().map(|p| (p.t, p.motor)).collect();
     assert_eq!(got, vec![(0.2, 0), (0.4, 2), (0.6, 3)], "{p:#?}");
     // Heights, RMS, spans at the RMS level; the merged one spans both motors' spans.
@@ -468,11 +468,14 @@ fn critical_points_on_synthetic_curves() {
     check(&p[2], b + 3.8, r[3], span(0.6, 3.8, 0.02, b, r[3]));
     // Fraction 0: every peak above its motor's RMS (m2's small bump still not); m0's 0.6 and
     // m3's 0.6 coincide and merge into m3's (higher over its RMS).
-    let p = critical_points(&t, &curves, 0.0);
+    let p = critical_points(&t, &curves, 0.0, DEFAULT_MIN_PROMINENCE);
     let got: Vec<(f64, usize)> = p.iter().map(|p| (p.t, p.motor)).collect();
     assert_eq!(got, vec![(0.2, 0), (0.4, 2), (0.6, 3), (0.85, 1)], "{p:#?}");
     // Fraction 1: only the top one.
-    assert_eq!(critical_points(&t, &curves, 1.0).len(), 1);
+    assert_eq!(
+        critical_points(&t, &curves, 1.0, DEFAULT_MIN_PROMINENCE).len(),
+        1
+    );
 }
 
 #[test]
@@ -482,13 +485,13 @@ fn coincident_means_closer_than_half_the_smaller_span() {
     let zero: &[(f64, f64, f64)] = &[];
     // Half-span of one bump alone at its own RMS level.
     let (t, alone) = synthetic([&[(0.5, h, s)], zero, zero, zero], b);
-    let p = critical_points(&t, &alone, 0.5);
+    let p = critical_points(&t, &alone, 0.5, DEFAULT_MIN_PROMINENCE);
     assert_eq!(p.len(), 1);
     let half = 0.5 * (p[0].span[1] - p[0].span[0]);
     for (factor, merged) in [(0.8, true), (1.2, false)] {
         let d = (factor * half * 2000.0).round() / 2000.0; // on the grid
         let (t, curves) = synthetic([&[(0.5, h, s)], &[(0.5 + d, 0.9 * h, s)], zero, zero], b);
-        let p = critical_points(&t, &curves, 0.5);
+        let p = critical_points(&t, &curves, 0.5, DEFAULT_MIN_PROMINENCE);
         let half_min = p
             .iter()
             .map(|p| 0.5 * (p.span[1] - p.span[0]))
@@ -515,7 +518,7 @@ fn auto_regions_follow_the_rule() {
         ],
         b,
     );
-    let p = critical_points(&t, &curves, 0.5);
+    let p = critical_points(&t, &curves, 0.5, DEFAULT_MIN_PROMINENCE);
     assert_eq!(p.len(), 3);
     for (gain, width) in [(1.5, 1.5), (1.0, 0.7), (0.0, 2.0)] {
         let regions = auto_regions(&p, gain, width);
@@ -538,7 +541,7 @@ fn auto_regions_follow_the_rule() {
             std::array::from_fn(|m| input.torque.iter().map(|v| v[m].abs()).collect());
         assert_eq!(
             s.critical_points,
-            critical_points(traj.t(), &curves, d.critical_fraction)
+            critical_points(traj.t(), &curves, d.critical_fraction, d.min_prominence)
         );
         assert_eq!(
             s.regions,
@@ -570,7 +573,144 @@ fn acceleration_signal_uses_motor_accelerations() {
     let input = evaluate(&r.dynamics, &r.motor, traj.clone()).unwrap();
     let curves: [Vec<f64>; 4] =
         std::array::from_fn(|m| input.joint.psi_dd().iter().map(|v| v[m].abs()).collect());
-    assert_eq!(s.critical_points, critical_points(traj.t(), &curves, 0.8));
+    assert_eq!(
+        s.critical_points,
+        critical_points(traj.t(), &curves, 0.8, DEFAULT_MIN_PROMINENCE)
+    );
+}
+
+/// The Adept cycle at 1 Hz sampled at `n` points, as a positions-only CSV written with `digits`
+/// significant digits gives it: poses rounded so, derivatives from the spline.
+fn positions_only(n: usize, digits: usize) -> CartesianTrajectory {
+    let exact = AdeptCycle::at_frequency(1.0).sample(n).unwrap();
+    let round = |v: f64| -> f64 { format!("{v:.*e}", digits - 1).parse().unwrap() };
+    let x = exact.x().iter().map(|p| p.map(round)).collect();
+    CartesianTrajectory::from_positions(exact.t().to_vec(), x).unwrap()
+}
+
+fn torque_curves(traj: &CartesianTrajectory) -> [Vec<f64>; 4] {
+    let r = robot();
+    let input = evaluate(&r.dynamics, &r.motor, traj.clone()).unwrap();
+    std::array::from_fn(|m| input.torque.iter().map(|v| v[m].abs()).collect())
+}
+
+/// Critical points agree to `dt` (s) in time and `rel` in height and span.
+fn assert_same_points(a: &[CriticalPoint], b: &[CriticalPoint], dt: f64, rel: f64, what: &str) {
+    let times = |p: &[CriticalPoint]| p.iter().map(|c| c.t).collect::<Vec<_>>();
+    assert_eq!(a.len(), b.len(), "{what}: {:?} vs {:?}", times(a), times(b));
+    for (p, q) in a.iter().zip(b) {
+        assert_eq!(p.motor, q.motor, "{what}: {p:?} vs {q:?}");
+        assert!((p.t - q.t).abs() <= dt, "{what}: {p:?} vs {q:?}");
+        assert!(
+            (p.height / q.height - 1.0).abs() <= rel,
+            "{what}: {p:?} vs {q:?}"
+        );
+        let (wp, wq) = (p.span[1] - p.span[0], q.span[1] - q.span[0]);
+        assert!((wp / wq - 1.0).abs() <= rel, "{what}: {p:?} vs {q:?}");
+    }
+}
+
+/// A finer sampling of the same motion gives the same critical points and regions: the Adept
+/// cycle at 1 Hz at 1001 samples; at 100,001 (analytic derivatives); the same with 0 or 1e-6 N m
+/// at random added to every torque sample; and as a positions-only CSV written with 15
+/// significant digits at 100,001 samples (derivatives from the spline: 2e-6 N m of torque
+/// noise; the case of issue 11). Without the prominence floor the noisy curves have hundreds of
+/// peaks, some of them "critical" where a torque is nearly flat (0.13 s), and `auto` on the CSV
+/// raises the peak torque; with the floor every variant finds the four points of the coarse
+/// cycle, `auto` the same regions, and it cuts the peak torque as much.
+#[test]
+fn critical_points_do_not_depend_on_the_sampling() {
+    let r = robot();
+    let d = ScheduleSettings::default();
+    let points = |t: &[f64], curves: &[Vec<f64>; 4], floor: f64| {
+        critical_points(t, curves, d.critical_fraction, floor)
+    };
+    let coarse = AdeptCycle::at_frequency(1.0).sample(SAMPLES).unwrap();
+    let reference = points(coarse.t(), &torque_curves(&coarse), d.min_prominence);
+    assert_eq!(reference.len(), 4, "{reference:#?}");
+    // The floor changes nothing on the coarse cycle.
+    assert_eq!(reference, points(coarse.t(), &torque_curves(&coarse), 0.0));
+    let fine = AdeptCycle::at_frequency(1.0).sample(100_001).unwrap();
+    let curves = torque_curves(&fine);
+    // Sample times differ by up to half a coarse step (the peak is a sample of each grid).
+    let (dt, rel) = (0.5e-3, 2e-3);
+    assert_same_points(
+        &reference,
+        &points(fine.t(), &curves, d.min_prominence),
+        dt,
+        rel,
+        "100,001 samples",
+    );
+    let mut rng = Rng(11);
+    let noisy: [Vec<f64>; 4] = std::array::from_fn(|m| {
+        curves[m]
+            .iter()
+            .map(|v| v + 1e-6 * rng.uniform().signum().max(0.0))
+            .collect()
+    });
+    let all_peaks = pmc_ctrl::schedule::peaks::find_peaks(&noisy[0]).len();
+    assert!(all_peaks > 300, "{all_peaks} peaks in the noise");
+    // Without the floor, noise peaks on a nearly flat stretch at 0.13 s become critical.
+    assert!(points(fine.t(), &noisy, 0.0).len() > reference.len());
+    assert_same_points(
+        &reference,
+        &points(fine.t(), &noisy, d.min_prominence),
+        dt,
+        rel,
+        "100,001 samples, 1e-6 N m noise",
+    );
+    let csv = positions_only(100_001, 15);
+    let csv_curves = torque_curves(&csv);
+    let noise = (0..4)
+        .map(|m| {
+            csv_curves[m]
+                .iter()
+                .zip(&curves[m])
+                .fold(0.0_f64, |e, (a, b)| e.max((a - b).abs()))
+        })
+        .fold(0.0_f64, f64::max);
+    eprintln!("positions-only, 100,001 samples: torque noise up to {noise:.2e} N m");
+    // Without the floor: two narrow "critical points" in the noise at 0.13 s, and `auto` on
+    // them raises the peak torque (measured: 26-fold).
+    assert!(points(csv.t(), &csv_curves, 0.0).len() > reference.len());
+    let unfloored = ScheduleSettings {
+        min_prominence: 0.0,
+        ..settings(Method::Auto)
+    };
+    let s = schedule(&r.dynamics, &r.motor, &csv, &unfloored).unwrap();
+    assert!(
+        s.peak_torque_reduction() < 0.0,
+        "{}",
+        s.peak_torque_reduction()
+    );
+    assert_same_points(
+        &reference,
+        &points(csv.t(), &csv_curves, d.min_prominence),
+        dt,
+        rel,
+        "positions only, 100,001 samples",
+    );
+    // `auto` on each: the same regions, to the tolerances, and the same cut.
+    let auto = settings(Method::Auto);
+    let coarse_auto = &schedules(1.0)[2];
+    for (what, traj) in [("100,001 samples", &fine), ("positions only", &csv)] {
+        let s = schedule(&r.dynamics, &r.motor, traj, &auto).unwrap();
+        assert_eq!(s.regions.len(), coarse_auto.regions.len(), "{what}");
+        for (a, b) in s.regions.iter().zip(&coarse_auto.regions) {
+            assert!((a.t_i - b.t_i).abs() <= dt, "{what}: {a:?} vs {b:?}");
+            assert!((a.a_i / b.a_i - 1.0).abs() <= rel, "{what}: {a:?} vs {b:?}");
+            assert!((a.b_i / b.b_i - 1.0).abs() <= rel, "{what}: {a:?} vs {b:?}");
+        }
+        let (cut, coarse_cut) = (
+            s.peak_torque_reduction(),
+            coarse_auto.peak_torque_reduction(),
+        );
+        eprintln!("{what}: auto cuts the peak torque by {cut:.4} (1001 samples: {coarse_cut:.4})");
+        assert!(
+            cut > 0.0 && (cut - coarse_cut).abs() < 2e-3,
+            "{what}: {cut} vs {coarse_cut}"
+        );
+    }
 }
 
 // --------------------------------------------------------------------------- frequency, errors
@@ -651,6 +791,20 @@ fn bad_settings_are_named() {
                 ..base.clone()
             },
             "critical_fraction",
+        ),
+        (
+            ScheduleSettings {
+                min_prominence: -0.01,
+                ..base.clone()
+            },
+            "min_prominence",
+        ),
+        (
+            ScheduleSettings {
+                min_prominence: f64::NAN,
+                ..base.clone()
+            },
+            "min_prominence",
         ),
         (
             ScheduleSettings {

@@ -399,9 +399,12 @@ fn critical_list<'py>(py: Python<'py>, points: &[CriticalPoint]) -> PyResult<Bou
     )
 }
 
-/// The critical points of four per-motor curves: peaks higher than the motor's RMS and at least
-/// ``fraction`` of the highest peak over all motors, with their widths at the RMS level; peaks
-/// of different motors that coincide are merged into the highest (the rule of ``auto``).
+/// The critical points of four per-motor curves: prominent peaks (prominence at least
+/// ``min_prominence`` times the peak-to-peak range of their curve), higher than the motor's RMS
+/// and at least ``fraction`` of the highest such peak over all motors, with their widths at the
+/// RMS level; peaks of different motors that coincide are merged into the highest (the rule of
+/// ``auto``). :func:`find_peaks` gives every peak, as scipy does; the prominence floor is what
+/// keeps noise (a local maximum every few samples of a finely sampled curve) out.
 ///
 /// Parameters
 /// ----------
@@ -411,6 +414,9 @@ fn critical_list<'py>(py: Python<'py>, points: &[CriticalPoint]) -> PyResult<Bou
 ///     Per-motor curves (e.g. ``abs(torque).T``), finite.
 /// fraction : float, default 0.8
 ///     Keep peaks of at least this fraction of the highest peak, in [0, 1].
+/// min_prominence : float, default 0.01
+///     Keep peaks whose prominence is at least this fraction of the peak-to-peak range of their
+///     curve, in [0, 1] (0 keeps every peak).
 ///
 /// Returns
 /// -------
@@ -421,15 +427,16 @@ fn critical_list<'py>(py: Python<'py>, points: &[CriticalPoint]) -> PyResult<Bou
 /// Raises
 /// ------
 /// ValueError
-///     Wrong shapes, non-finite values, times not strictly increasing, ``fraction`` outside
-///     [0, 1].
+///     Wrong shapes, non-finite values, times not strictly increasing, ``fraction`` or
+///     ``min_prominence`` outside [0, 1].
 #[pyfunction]
-#[pyo3(signature = (t, curves, fraction = 0.8))]
+#[pyo3(signature = (t, curves, fraction = 0.8, min_prominence = sched::DEFAULT_MIN_PROMINENCE))]
 pub fn critical_points<'py>(
     py: Python<'py>,
     t: &Bound<'py, PyAny>,
     curves: &Bound<'py, PyAny>,
     fraction: f64,
+    min_prominence: f64,
 ) -> PyResult<Bound<'py, PyList>> {
     let t = curve(t, "t")?;
     if t.len() < 2 || t.windows(2).any(|w| w[1] <= w[0]) {
@@ -462,8 +469,16 @@ pub fn critical_points<'py>(
             "fraction = {fraction} must be in [0, 1]"
         )));
     }
+    if !(0.0..=1.0).contains(&min_prominence) {
+        return Err(value_error(format!(
+            "min_prominence = {min_prominence} must be in [0, 1]"
+        )));
+    }
     let c: [Vec<f64>; 4] = std::array::from_fn(|m| values[m * n..(m + 1) * n].to_vec());
-    critical_list(py, &sched::critical_points(&t, &c, fraction))
+    critical_list(
+        py,
+        &sched::critical_points(&t, &c, fraction, min_prominence),
+    )
 }
 
 /// The scheduler's settings from ``method`` and keyword arguments with the keys of the scenario's
@@ -733,7 +748,9 @@ impl Robot {
     /// **settings
     ///     Fields of ``pmc_ctrl::schedule::ScheduleSettings``: ``periodic`` (bool, True),
     ///     ``signal`` (``"torque"`` or ``"acceleration"``), ``auto_gain`` (1.5), ``auto_width``
-    ///     (1.5), ``critical_fraction`` (0.8), ``max_iterations`` (400), ``bisection_iterations``
+    ///     (1.5), ``critical_fraction`` (0.8), ``min_prominence`` (0.01: a critical point's
+    ///     prominence is at least this fraction of its motor curve's peak-to-peak range),
+    ///     ``max_iterations`` (400), ``bisection_iterations``
     ///     (40), ``table1`` (list of ``(t_i/T, A_i, B_i/T)``, default the paper's); for
     ///     ``smooth``: ``torque_rate_limit`` (N m/s, None), ``relative_torque_rate_limit`` (2.0:
     ///     when neither ``torque_rate_limit`` nor ``jerk_limit`` is set, the bound is this multiple

@@ -121,6 +121,10 @@ pub enum Signal {
     Acceleration,
 }
 
+/// Default prominence floor of a critical point, as a fraction of the peak-to-peak range of its
+/// motor's curve ([`critical_points`]).
+pub const DEFAULT_MIN_PROMINENCE: f64 = 0.01;
+
 /// Default rate (Hz) of the as-run evaluation: the closed-loop simulator's default controller
 /// rate.
 pub const DEFAULT_SAMPLE_RATE: f64 = 10_000.0;
@@ -142,6 +146,10 @@ pub struct ScheduleSettings {
     /// `auto`: a peak is critical if it reaches this fraction of the curve's highest peak (over
     /// all motors) and stands above the motor's RMS.
     pub critical_fraction: f64,
+    /// `auto`: a peak counts only if its prominence is at least this fraction of the
+    /// peak-to-peak range of its motor's curve (`P_k >= min_prominence (max y_m - min y_m)`,
+    /// see [`critical_points`]): lower peaks are noise, whatever the sampling density.
+    pub min_prominence: f64,
     /// `optimized`: maximum Nelder-Mead iterations.
     pub max_iterations: u64,
     /// `optimal`: bisection iterations on the torque bound.
@@ -169,6 +177,7 @@ impl Default for ScheduleSettings {
             auto_gain: 1.5,
             auto_width: 1.5,
             critical_fraction: 0.8,
+            min_prominence: DEFAULT_MIN_PROMINENCE,
             max_iterations: 400,
             bisection_iterations: 40,
             max_speedup: 10.0,
@@ -198,6 +207,9 @@ impl ScheduleSettings {
                 s.critical_fraction,
                 "must be in [0, 1]",
             );
+        }
+        if !(s.min_prominence >= 0.0 && s.min_prominence <= 1.0) {
+            return bad("min_prominence", s.min_prominence, "must be in [0, 1]");
         }
         if !(s.sample_rate.is_finite() && s.sample_rate > 0.0) {
             return bad(
@@ -364,13 +376,44 @@ pub struct CriticalPoint {
 }
 
 /// The critical points of per-motor curves `curves[m][k]` at times `t`: peaks (scipy
-/// `find_peaks` semantics) higher than the motor's RMS and at least `fraction` of the highest
-/// peak over all motors; widths at the RMS level (scipy `peak_widths` semantics, bounded by the
-/// peak's bases). Peaks of different motors that coincide (centres closer than half the smaller
-/// span) are merged into the highest.
-pub fn critical_points(t: &[f64], curves: &[Vec<f64>; 4], fraction: f64) -> Vec<CriticalPoint> {
+/// `find_peaks` semantics) that are prominent, higher than the motor's RMS and at least
+/// `fraction` of the highest prominent peak over all motors; widths at the RMS level (scipy
+/// `peak_widths` semantics, bounded by the peak's bases). Peaks of different motors that
+/// coincide (centres closer than half the smaller span) are merged into the highest.
+///
+/// Prominent: with `y_m` motor `m`'s curve and `P_k` the prominence of its peak `k` (its height
+/// above the higher of the lowest points between it and the nearest higher samples either
+/// side), `P_k >= min_prominence (max y_m - min y_m)`. The floor is relative to the curve's own
+/// range, so it depends neither on the units nor on the sampling: a finer sampling of the same
+/// motion finds the same peaks. Rounding does not: a positions-only CSV, differentiated through
+/// the spline, has a local maximum of the torques every few samples where they are nearly flat
+/// once the sampling is fine, each a "peak" of scipy's `find_peaks` with a prominence of the
+/// noise's size, and each narrow enough to make a region with a steep `C_t`. With the default
+/// 1 %, on the Adept cycle at 1 Hz the floor is 3e-3 N m, the spline's noise at 100,001 samples
+/// 2e-6 N m, and the floor changes nothing at 1001 samples (`tests/schedule.rs`). A real peak
+/// with noise on it keeps its prominence (that of its highest sample); `min_prominence = 0`
+/// keeps every peak.
+pub fn critical_points(
+    t: &[f64],
+    curves: &[Vec<f64>; 4],
+    fraction: f64,
+    min_prominence: f64,
+) -> Vec<CriticalPoint> {
     let mut all = Vec::new();
-    let peaks: Vec<Vec<Peak>> = curves.iter().map(|c| find_peaks(c)).collect();
+    let peaks: Vec<Vec<Peak>> = curves
+        .iter()
+        .map(|c| {
+            let (lo, hi) = c
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
+                    (lo.min(v), hi.max(v))
+                });
+            let floor = min_prominence * (hi - lo);
+            let mut p = find_peaks(c);
+            p.retain(|p| p.prominence >= floor);
+            p
+        })
+        .collect();
     let top = peaks.iter().flatten().fold(0.0_f64, |m, p| m.max(p.height));
     for (motor, (x, peaks)) in curves.iter().zip(&peaks).enumerate() {
         let xs: Vec<Joints> = x.iter().map(|&v| Joints::new(v, 0.0, 0.0, 0.0)).collect();
@@ -533,6 +576,7 @@ pub fn schedule(
         traj.t(),
         &curves(&input, settings.signal),
         settings.critical_fraction,
+        settings.min_prominence,
     );
     let scaling = |regions: Vec<GaussianRegion>| -> Result<Retiming, ScheduleError> {
         Ok(Retiming::Gaussian(TimeScaling::new(

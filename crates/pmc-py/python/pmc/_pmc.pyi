@@ -252,8 +252,11 @@ def find_peaks(x: ArrayLike) -> dict[str, NDArray[Any]]:
 def peak_width_at(x: ArrayLike, peak: int, level: float) -> tuple[float, float]:
     """``(left_ip, right_ip)`` where ``x`` crosses ``level`` around ``peak``, within its bases."""
 
-def critical_points(t: ArrayLike, curves: ArrayLike, fraction: float = 0.8) -> list[dict[str, Any]]:
-    """Critical points of per-motor curves (4, N): ``t, motor, height, rms, prominence, span``."""
+def critical_points(
+    t: ArrayLike, curves: ArrayLike, fraction: float = 0.8, min_prominence: float = 0.01
+) -> list[dict[str, Any]]:
+    """Critical points of per-motor curves (4, N): ``t, motor, height, rms, prominence, span``;
+    peaks of prominence below ``min_prominence`` times their curve's range are left out."""
 
 class Schedule:
     """Result of ``Robot.schedule``: the motion before and after, at the same cycle time, as run
