@@ -415,6 +415,30 @@ pub struct FrequencyLimit {
 }
 
 impl FrequencyLimit {
+    /// The limit from the three searches' frequencies (peak torque, speed, RMS torque; `None`
+    /// if over even at the lowest tried), with the binding limit and the motors that are over:
+    /// `motor_over(limit, f)` names the motor over `limit` just above `f`. Shared by the cycle
+    /// as given and the scheduled searches.
+    pub fn from_searches<E>(
+        [ft, fs, fr]: [Option<f64>; 3],
+        f_max: f64,
+        mut motor_over: impl FnMut(Limit, Option<f64>) -> Result<Option<usize>, E>,
+    ) -> Result<Self, E> {
+        let mut limit = FrequencyLimit {
+            peak_torque_frequency: ft,
+            speed_frequency: fs,
+            rms_torque_frequency: fr,
+            first_motor: motor_over(Limit::PeakTorque, ft)?,
+            binding: None,
+            binding_motor: None,
+        };
+        limit.binding = limit.binding_limit(f_max);
+        if let Some(l) = limit.binding {
+            limit.binding_motor = motor_over(l, limit.of(l))?;
+        }
+        Ok(limit)
+    }
+
     /// The highest frequency within every limit (Hz): the lowest of the three, `None` if some
     /// limit is exceeded even at `f_max / 1024`.
     pub fn frequency(&self) -> Option<f64> {
@@ -472,17 +496,5 @@ pub fn adept_frequency_limit(
             None => Ok(Some(check(lowest)?.worst_motor(limit))),
         }
     };
-    let mut limit = FrequencyLimit {
-        peak_torque_frequency: ft,
-        speed_frequency: fs,
-        rms_torque_frequency: fr,
-        first_motor: motor_over(Limit::PeakTorque, ft)?,
-        binding: None,
-        binding_motor: None,
-    };
-    limit.binding = limit.binding_limit(f_max);
-    if let Some(l) = limit.binding {
-        limit.binding_motor = motor_over(l, limit.of(l))?;
-    }
-    Ok(limit)
+    FrequencyLimit::from_searches([ft, fs, fr], f_max, motor_over)
 }

@@ -826,19 +826,7 @@ pub fn frequency_limits(
         search(Limit::Speed)?,
         search(Limit::RmsTorque)?,
     );
-    let mut limit = FrequencyLimit {
-        peak_torque_frequency: ft,
-        speed_frequency: fs,
-        rms_torque_frequency: fr,
-        first_motor: motor_over(Limit::PeakTorque, ft)?,
-        binding: None,
-        binding_motor: None,
-    };
-    limit.binding = limit.binding_limit(f_max);
-    if let Some(l) = limit.binding {
-        limit.binding_motor = motor_over(l, limit.of(l))?;
-    }
-    Ok(limit)
+    FrequencyLimit::from_searches([ft, fs, fr], f_max, motor_over)
 }
 
 /// The highest Adept-cycle frequency (Hz, to `tol`) at which the scheduled cycle keeps every
