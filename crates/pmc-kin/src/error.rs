@@ -96,15 +96,13 @@ pub enum KinError {
     },
     /// Finite inputs whose result overflows (or loses all precision) in floating point: a pose
     /// or rate too large by orders of magnitude.
-    #[error("{what} is not finite (overflow) at {at:?}: {values:?}")]
+    #[error("{what} is not finite (overflow) at {at:?}")]
     Overflow {
         /// Which result.
         what: &'static str,
         /// The input: the pose `[x, y, z, phi]` (m, rad), or the motor angles (rad) for forward
         /// kinematics.
         at: [f64; 4],
-        /// The result's values.
-        values: [f64; 4],
     },
 }
 

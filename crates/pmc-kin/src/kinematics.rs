@@ -144,7 +144,6 @@ fn check_result(
         Err(KinError::Overflow {
             what,
             at: (*at).into(),
-            values: (*values).into(),
         })
     }
 }

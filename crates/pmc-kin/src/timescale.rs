@@ -85,9 +85,9 @@ pub enum ScalingError {
     /// extreme.
     #[error("time scaling: the retimed trajectory is invalid ({source}): C_t ranges too widely for this trajectory")]
     Retimed {
-        /// What is wrong with it.
+        /// What is wrong with it (boxed: the error stays small).
         #[source]
-        source: TrajectoryError,
+        source: Box<TrajectoryError>,
     },
     /// A region's centre is outside the cycle.
     #[error("time scaling: region {region}: t_i = {t_i} s is outside the cycle [0, {period}] s")]
@@ -429,8 +429,9 @@ impl TimeScaling {
         }
         // C_t > 0 (checked) keeps time increasing; the rates may still overflow where C_t is
         // extreme, which `new` refuses.
-        CartesianTrajectory::new(t, traj.x().to_vec(), xd, xdd)
-            .map_err(|source| ScalingError::Retimed { source })
+        CartesianTrajectory::new(t, traj.x().to_vec(), xd, xdd).map_err(|e| ScalingError::Retimed {
+            source: Box::new(e),
+        })
     }
 
     /// The paper's discrete variant: each time step multiplied by `C_t` at its midpoint, the
@@ -462,7 +463,9 @@ impl TimeScaling {
         let x = traj.x().to_vec();
         let xd = finite_difference(&t, &x);
         let xdd = finite_difference(&t, &xd);
-        CartesianTrajectory::new(t, x, xd, xdd).map_err(|source| ScalingError::Retimed { source })
+        CartesianTrajectory::new(t, x, xd, xdd).map_err(|e| ScalingError::Retimed {
+            source: Box::new(e),
+        })
     }
 
     fn check_span(&self, traj: &CartesianTrajectory) -> Result<(), ScalingError> {
