@@ -327,13 +327,30 @@ impl Normalisation {
             ));
         }
         let (jp, jv) = (j_p(p, f), j_v(p));
+        // `(k [[1, -1], [1, 1]])^-1 = [[1, 1], [-1, 1]] / (2 k)`: in closed form, refused when
+        // `k` is so small or large (outside [1e-100, 1e100]; physical values are 1e-4 to 1e2)
+        // that the matrix, its inverse or a product with them under- or overflows, e.g. for
+        // `p f = 1e-300`, where the inverse does not exist in floating point.
+        let inverse = |m: &Matrix2<f64>, key: &'static str, value: f64| {
+            let k = m[(0, 0)];
+            let inv = Matrix2::new(1.0, 1.0, -1.0, 1.0) / (2.0 * k);
+            if (1e-100..=1e100).contains(&k) {
+                Ok(inv)
+            } else {
+                Err(CtrlError::invalid(
+                    key,
+                    value,
+                    "is out of the floating-point range of the normalisation (J_p, J_v or their inverses under- or overflow)",
+                ))
+            }
+        };
         Ok(Normalisation {
             p,
             f,
             jp,
             jv,
-            jp_inv: jp.try_inverse().unwrap(),
-            jv_inv: jv.try_inverse().unwrap(),
+            jp_inv: inverse(&jp, "p * f", p * f)?,
+            jv_inv: inverse(&jv, "p", p)?,
         })
     }
 

@@ -190,7 +190,8 @@ const THETA: [f64; 5] = [
 /// degree `m` whose bound `theta_m` covers `||A||_1` is used; otherwise `A` is scaled by `2^-s`
 /// so that `||A / 2^s||_1 <= theta_13`, `r_13(A / 2^s)` is formed from
 /// `U = A sum b_odd A^(2k)`, `V = sum b_even A^(2k)`, `r = (V - U)^-1 (V + U)`, and squared `s`
-/// times. Backward error at most unit roundoff in exact arithmetic of the approximant.
+/// times. Backward error at most unit roundoff in exact arithmetic of the approximant. A matrix
+/// with a non-finite entry gives a matrix of NaN (at most 1024 squarings otherwise).
 pub fn expm(a: MatRef<'_, f64>) -> Mat<f64> {
     assert_eq!(a.nrows(), a.ncols(), "expm needs a square matrix");
     let n = a.nrows();
@@ -198,6 +199,11 @@ pub fn expm(a: MatRef<'_, f64>) -> Mat<f64> {
         return Mat::zeros(0, 0);
     }
     let norm = norm1(a);
+    if !norm.is_finite() {
+        // NaN in, NaN out (the callers check): scaling an infinite norm down would take
+        // `i32::MAX` squarings.
+        return Mat::from_fn(n, n, |_, _| f64::NAN);
+    }
     let eye = Mat::<f64>::identity(n, n);
     for (k, coeffs) in [&PADE3[..], &PADE5[..], &PADE7[..], &PADE9[..]]
         .iter()

@@ -140,8 +140,18 @@ impl DriveLqr {
             to_faer(&r).as_ref(),
             weights.n.as_ref().map(|_| nf.as_ref()),
         )?;
-        let k = to_smatrix::<2, 4>(sol.k.as_ref()).expect("K is 2x4");
-        let p = to_smatrix::<4, 4>(sol.p.as_ref()).expect("P is 4x4");
+        // `care` of a 4x4 `A` and a 4x2 `B` gives a 2x4 `K` and a 4x4 `P`.
+        let shape =
+            |matrix, m: faer::MatRef<'_, f64>, expected: &str| CtrlError::DimensionMismatch {
+                matrix,
+                rows: m.nrows(),
+                cols: m.ncols(),
+                expected: expected.into(),
+            };
+        let k =
+            to_smatrix::<2, 4>(sol.k.as_ref()).ok_or_else(|| shape("K", sol.k.as_ref(), "2x4"))?;
+        let p =
+            to_smatrix::<4, 4>(sol.p.as_ref()).ok_or_else(|| shape("P", sol.p.as_ref(), "4x4"))?;
         Ok(DriveLqr {
             system: *system,
             q,

@@ -255,6 +255,18 @@ impl DriveObserver {
                 )
             }
         };
+        if ![l, u, v, phi, gamma0, gamma1, gamma_z]
+            .iter()
+            .all(|m| m.iter().all(|x| x.is_finite()))
+        {
+            return Err(CtrlError::invalid(
+                "sample_rate",
+                sample_rate,
+                format!(
+                    "with observer poles {poles:?} 1/s gives a non-finite observer (its gain or e^(U h) overflows)"
+                ),
+            ));
+        }
         Ok(DriveObserver {
             l,
             u,

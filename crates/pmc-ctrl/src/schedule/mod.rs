@@ -23,7 +23,7 @@ use serde::{Deserialize, Serialize};
 
 use pmc_dyn::{highest_frequency, DynError, Dynamics, FrequencyLimit, Limit, MotorCheck};
 use pmc_kin::motion::{resample, resample_with_clock};
-use pmc_kin::timescale::{table1_regions, GaussianRegion, ScalingError, TimeScaling};
+use pmc_kin::timescale::{self, table1_regions, GaussianRegion, ScalingError, TimeScaling};
 use pmc_kin::{
     AdeptCycle, CartesianTrajectory, JointTrajectory, Joints, Motion, Motor, TrajectoryError,
 };
@@ -121,6 +121,16 @@ pub enum Signal {
     Acceleration,
 }
 
+/// Largest `auto_gain`: `A_i = auto_gain (sqrt(peak/RMS) - 1)`; the default is 1.5.
+pub const MAX_AUTO_GAIN: f64 = 100.0;
+
+/// Largest `auto_width`: `B_i = auto_width w_i` with the peak's width `w_i` at most the cycle
+/// time, so that `B_i` stays within [`timescale::MAX_WIDTH_CYCLES`] cycle times.
+pub const MAX_AUTO_WIDTH: f64 = timescale::MAX_WIDTH_CYCLES;
+
+/// Largest `max_iterations` of the Nelder-Mead optimisation (the default is 400).
+pub const MAX_OPTIMIZER_ITERATIONS: u64 = 1_000_000;
+
 /// Default rate (Hz) of the as-run evaluation: the closed-loop simulator's default controller
 /// rate.
 pub const DEFAULT_SAMPLE_RATE: f64 = 10_000.0;
@@ -186,11 +196,35 @@ impl ScheduleSettings {
         let s = self;
         s.smooth.validate()?;
         let bad = |key, value, reason| Err(ScheduleError::Invalid { key, value, reason });
-        if !(s.auto_gain.is_finite() && s.auto_gain >= 0.0) {
-            return bad("auto_gain", s.auto_gain, "must be non-negative and finite");
+        if !(s.auto_gain >= 0.0 && s.auto_gain <= MAX_AUTO_GAIN) {
+            return bad(
+                "auto_gain",
+                s.auto_gain,
+                "must be in [0, 100] (A_i = auto_gain (sqrt(peak/RMS) - 1))",
+            );
         }
-        if !(s.auto_width.is_finite() && s.auto_width > 0.0) {
-            return bad("auto_width", s.auto_width, "must be positive and finite");
+        if !(s.auto_width > 0.0 && s.auto_width <= MAX_AUTO_WIDTH) {
+            return bad(
+                "auto_width",
+                s.auto_width,
+                "must be positive and at most 10 (B_i = auto_width times the peak's width, at most 10 cycle times)",
+            );
+        }
+        if s.max_iterations > MAX_OPTIMIZER_ITERATIONS {
+            return bad(
+                "max_iterations",
+                s.max_iterations as f64,
+                "must be at most 1e6",
+            );
+        }
+        if let Some(rows) = &s.table1 {
+            if rows.len() > timescale::MAX_REGIONS {
+                return bad(
+                    "table1",
+                    rows.len() as f64,
+                    "has more rows than the limit of 100 regions",
+                );
+            }
         }
         if !(s.critical_fraction >= 0.0 && s.critical_fraction <= 1.0) {
             return bad(
@@ -283,11 +317,9 @@ pub fn evaluate(
                 source,
             })?;
         let js = kin.joint_state_at(&cfg, xd, xdd);
-        torque.push(
-            dynamics
-                .inverse_dynamics_at(&cfg, &js.psi_d, &js.psi_dd)
-                .total,
-        );
+        let tb = dynamics.inverse_dynamics_at(&cfg, &js.psi_d, &js.psi_dd);
+        pmc_dyn::model::check_result("motor torques", Some(k), &tb)?;
+        torque.push(tb.total);
         psi.push(js.psi);
         psi_d.push(js.psi_d);
         psi_dd.push(js.psi_dd);
