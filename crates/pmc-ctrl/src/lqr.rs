@@ -84,6 +84,19 @@ impl LqrWeights {
                 ));
             }
         }
+        if let Some(n) = &self.n {
+            for (i, row) in n.iter().enumerate() {
+                for (j, v) in row.iter().enumerate() {
+                    if !v.is_finite() {
+                        return Err(CtrlError::invalid(
+                            format!("lqr.n[{i}][{j}]"),
+                            *v,
+                            "must be finite",
+                        ));
+                    }
+                }
+            }
+        }
         Ok(())
     }
 

@@ -115,8 +115,12 @@ impl PidConfig {
             ("pid.output_limit", self.output_limit),
         ] {
             if let Some(v) = v {
-                if v.is_nan() || v <= 0.0 {
-                    return Err(CtrlError::invalid(k, v, "must be positive"));
+                if !(v.is_finite() && v > 0.0) {
+                    return Err(CtrlError::invalid(
+                        k,
+                        v,
+                        "must be positive and finite (leave it out for no limit)",
+                    ));
                 }
             }
         }

@@ -473,6 +473,18 @@ pub fn care_with(
         what: "closed-loop eigenvalues",
         reason: format!("{e:?}"),
     })?;
+    // A matrix with entries near the float range (A = 1.8e308) gives poles that are not
+    // finite: no solution in floating point (NaN would slip through the comparison below).
+    if let Some(z) = closed_loop_poles
+        .iter()
+        .find(|z| !(z.re.is_finite() && z.im.is_finite()))
+    {
+        return Err(CtrlError::NoStabilisingSolution {
+            reason: format!(
+                "A - B K has a non-finite eigenvalue {z:?} (entries of A, B, Q or R too large for floating point)"
+            ),
+        });
+    }
     let worst = smallest_real_part(&closed_loop_poles);
     if worst >= 0.0 {
         return Err(CtrlError::NoStabilisingSolution {

@@ -225,6 +225,20 @@ impl ScheduleSettings {
                     "has more rows than the limit of 100 regions",
                 );
             }
+            for r in rows {
+                let ok = (0.0..=1.0).contains(&r[0])
+                    && r[1].abs() <= timescale::MAX_MAGNITUDE
+                    && r[2] > 0.0
+                    && r[2] <= timescale::MAX_WIDTH_CYCLES;
+                if !ok {
+                    let v = r.iter().copied().find(|v| !v.is_finite()).unwrap_or(r[0]);
+                    return bad(
+                        "table1",
+                        v,
+                        "rows [t_i/T, A_i, B_i/T] need t_i/T in [0, 1], |A_i| <= 1e6 and B_i/T in (0, 10]",
+                    );
+                }
+            }
         }
         if !(s.critical_fraction >= 0.0 && s.critical_fraction <= 1.0) {
             return bad(
