@@ -130,6 +130,8 @@ fn load(scenario: &Scenario) -> Result<Loaded, CliError> {
                 let message = format!("time starts at t = {} s, must be >= 0", traj.t()[0]);
                 return Err(CliError::scenario(c.path.display().to_string(), message));
             }
+            crate::scenario::check_run_samples("rows", traj.len() as f64)
+                .map_err(|e| CliError::scenario(c.path.display().to_string(), e))?;
             (traj, format!("CSV {}", c.path.display()))
         }
     };
@@ -196,6 +198,17 @@ fn schedule_stage(
     spec: &ScheduleSpec,
     progress: &dyn Progress,
 ) -> Result<(Schedule, ScheduleSummary), CliError> {
+    // The scheduled trajectory is the run's: sampled at the schedule's rate over the cycle.
+    let steps = (loaded.cartesian.duration() * spec.settings.sample_rate).ceil() + 1.0;
+    crate::scenario::check_run_samples(
+        &format!(
+            "schedule.sample_rate = {} Hz over {} s: samples",
+            spec.settings.sample_rate,
+            loaded.cartesian.duration()
+        ),
+        steps,
+    )
+    .map_err(|e| CliError::scenario("scenario", e))?;
     let s = schedule::schedule(
         &loaded.dynamics,
         &loaded.robot.motor,
@@ -302,6 +315,12 @@ pub fn compute(scenario: &Scenario, progress: &dyn Progress) -> Result<Report, C
                 Some(m) => m,
                 None => &cartesian,
             };
+            crate::scenario::check_simulation_size(
+                reference.duration(),
+                controller.sample_rate,
+                sim_settings.cycles,
+            )
+            .map_err(|e| CliError::scenario("scenario", e))?;
             let result = simulate(
                 &loaded.robot,
                 dynamics,

@@ -463,6 +463,54 @@ impl SweepSpec {
     }
 }
 
+/// Most samples of the trajectory of a run (`trajectory.samples`, the rows of a CSV, the
+/// schedule's `sample_rate` times the cycle time). A run keeps about 2.5 kB a sample with its
+/// MCAP trace (measured: 1.0 GB at most for 400,001 samples, a trace of 790 MB), so about 5 GB
+/// at the limit, well within the 24 GB of the CI machine; the ten times larger trajectory limit
+/// of `pmc-kin` ([`pmc_kin::trajectory::MAX_SAMPLES`]) would not be.
+pub const MAX_RUN_SAMPLES: usize = 2_000_000;
+
+/// Checks a run's number of trajectory samples against [`MAX_RUN_SAMPLES`]; `key` names what
+/// asks for them.
+pub fn check_run_samples(key: &str, samples: f64) -> Result<(), String> {
+    if samples.is_nan() || samples > MAX_RUN_SAMPLES as f64 {
+        return Err(format!(
+            "{key} = {samples}: a run takes at most {MAX_RUN_SAMPLES} trajectory samples (about 2.5 kB of memory each, with the MCAP trace)"
+        ));
+    }
+    Ok(())
+}
+
+/// Most control periods of one closed-loop simulation (`controller.sample_rate` times the cycle
+/// time times `simulation.cycles`): [`pmc_kin::trajectory::MAX_SAMPLES`]. The histories take
+/// about 380 bytes a period (3.8 GB at the limit), the reference table of one cycle 128; a run
+/// takes about a microsecond of RK4 a period.
+pub const MAX_SIMULATION_PERIODS: usize = pmc_kin::trajectory::MAX_SAMPLES;
+
+/// Checks the size of a closed-loop simulation before anything is allocated: a cycle of
+/// `period` seconds run `cycles` times at `sample_rate` Hz must take at most
+/// [`MAX_SIMULATION_PERIODS`] control periods. The message names the keys.
+pub fn check_simulation_size(period: f64, sample_rate: f64, cycles: usize) -> Result<(), String> {
+    let periods = cycles as f64 * period * sample_rate;
+    if periods.is_nan() || periods > MAX_SIMULATION_PERIODS as f64 {
+        return Err(format!(
+            "controller.sample_rate = {sample_rate} Hz x cycle time {period} s x simulation.cycles = {cycles} gives {periods:.4e} control periods, more than the limit of {MAX_SIMULATION_PERIODS} (about 380 bytes of history each)"
+        ));
+    }
+    Ok(())
+}
+
+/// Checks every setting of a controller, the observer's and the PID's too (whichever the kind
+/// uses: a scenario's values must all be valid).
+pub fn validate_controller(c: &ControllerSettings) -> Result<(), String> {
+    c.validate().map_err(|e| e.to_string())?;
+    c.observer
+        .validate()
+        .map_err(|e| format!("controller.{e}"))?;
+    c.pid.validate().map_err(|e| format!("controller.{e}"))?;
+    Ok(())
+}
+
 /// Largest number of frequencies of a sweep.
 pub const MAX_SWEEP_FREQUENCIES: usize = 10_000;
 
@@ -764,6 +812,7 @@ impl Scenario {
                         a.samples
                     ));
                 }
+                check_run_samples("trajectory.samples", a.samples as f64).or_else(bad)?;
                 if let Err(TrajectoryError::Invalid { key, value, reason }) = a.cycle().validate() {
                     let key = if key == "frequency" {
                         "trajectory.frequency".into()
@@ -806,10 +855,18 @@ impl Scenario {
             spec.settings.validate().or_else(|e| bad(e.to_string()))?;
         }
         if let Some(c) = &self.controller {
-            c.validate().or_else(|e| bad(e.to_string()))?;
+            validate_controller(c).or_else(bad)?;
         }
         if let Some(sim) = &self.simulation {
             sim.validate().or_else(|e| bad(e.to_string()))?;
+        }
+        // Simulation sizes, where the cycle time is known (a CSV's is checked once read).
+        let cycles = self
+            .simulation
+            .as_ref()
+            .map_or_else(|| SimulationSettings::default().cycles, |s| s.cycles);
+        if let (Some(c), TrajectorySpec::Adept(a)) = (&self.controller, &self.trajectory) {
+            check_simulation_size(1.0 / a.frequency, c.sample_rate, cycles).or_else(bad)?;
         }
         if let Some(sw) = &self.sweep {
             if !adept {
@@ -817,13 +874,22 @@ impl Scenario {
             }
             check_frequencies(&sw.frequencies.0)
                 .or_else(|e| bad(format!("sweep.frequencies: {e}")))?;
+            // The longest cycle, at the lowest frequency, is the largest run.
+            let lowest = sw
+                .frequencies
+                .0
+                .iter()
+                .fold(f64::INFINITY, |m, &f| m.min(f));
+            for c in sw.configs() {
+                check_simulation_size(1.0 / lowest, c.controller.sample_rate, cycles)
+                    .or_else(|e| bad(format!("sweep ({}): {e}", c.name)))?;
+            }
             if let Some(configs) = &sw.configs {
                 if configs.is_empty() {
                     return bad("sweep.configs: empty (leave it out for the paper's four)".into());
                 }
                 for (i, c) in configs.iter().enumerate() {
-                    c.controller
-                        .validate()
+                    validate_controller(&c.controller)
                         .or_else(|e| bad(format!("sweep.configs[{i}]: {e}")))?;
                 }
             }
