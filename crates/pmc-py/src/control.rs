@@ -618,6 +618,12 @@ impl Robot {
     ) -> PyResult<SimulationResult> {
         let (ctrl, settings) = simulation_settings_from(controller, settings)?;
         let (cycles, sample_rate) = (settings.cycles, ctrl.sample_rate);
+        pmc_cli::scenario::validate_controller(&ctrl).map_err(value_error)?;
+        settings.validate().or_value_error()?;
+        // The size before anything is allocated (the reference table of a cycle too, recorded
+        // or not), as the scenario checks it.
+        pmc_cli::scenario::check_simulation_size(reference.inner().duration(), sample_rate, cycles)
+            .map_err(value_error)?;
         let periods = cycles as f64 * reference.inner().duration() * sample_rate;
         if settings.record && periods > MAX_RECORDED_PERIODS {
             return Err(value_error(format!(
@@ -688,6 +694,22 @@ impl Robot {
             return Err(value_error("cycles = 0 must be at least 1"));
         }
         let method = schedule.parse::<Method>().map_err(value_error)?;
+        if freqs.is_empty() {
+            return Err(value_error(
+                "frequencies: no frequencies (give at least one)",
+            ));
+        }
+        if freqs.len() > pmc_cli::scenario::MAX_SWEEP_FREQUENCIES {
+            return Err(value_error(format!(
+                "frequencies: {} frequencies, more than {}",
+                freqs.len(),
+                pmc_cli::scenario::MAX_SWEEP_FREQUENCIES
+            )));
+        }
+        // The longest cycle, at the lowest frequency, is the largest run.
+        let lowest = freqs.iter().fold(f64::INFINITY, |m, &f| m.min(f));
+        pmc_cli::scenario::check_simulation_size(1.0 / lowest, sample_rate, cycles)
+            .map_err(value_error)?;
         let configs: Vec<SweepConfig> = SweepConfig::paper(method)
             .into_iter()
             .map(|mut c| {

@@ -24,8 +24,9 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 /// Largest number of samples a generated trajectory may ask for (keeps a typo from exhausting
-/// memory, which would abort the interpreter instead of raising).
-pub const MAX_SAMPLES: usize = 100_000_000;
+/// memory, which would abort the interpreter instead of raising): the workspace's one limit,
+/// [`pmc_kin::trajectory::MAX_SAMPLES`] (about 1 GB a trajectory).
+pub const MAX_SAMPLES: usize = pmc_kin::trajectory::MAX_SAMPLES;
 
 create_exception!(
     pmc,

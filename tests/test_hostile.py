@@ -1,0 +1,237 @@
+"""Hostile inputs (issue 11, items 1 and 2): what used to panic (``PanicException``, which
+``except Exception`` does not catch) or abort the interpreter on an allocation of gigabytes now
+raises a ``pmc.PmcError`` subclass whose message names the argument or key.
+
+Every case runs in the test process itself: an abort would take the test run down with it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import pmc
+
+
+def raises(cls, *needles):
+    """``pytest.raises(cls)``, then each needle must be in the message."""
+
+    class Check:
+        def __enter__(self):
+            self.ctx = pytest.raises(cls)
+            self.info = self.ctx.__enter__()
+            return self.info
+
+        def __exit__(self, *exc):
+            out = self.ctx.__exit__(*exc)
+            message = str(self.info.value)
+            for n in needles:
+                assert n in message, f"{n!r} not in {message!r}"
+            assert isinstance(self.info.value, pmc.PmcError)
+            return out
+
+    return Check()
+
+
+@pytest.fixture(scope="module")
+def cycle():
+    return pmc.adept_cycle(1.0, samples=101)
+
+
+# --- Panics that were: extreme time-scaling regions, the normalisation, huge samples ---------
+
+
+@pytest.mark.parametrize("periodic", [True, False])
+def test_extreme_regions_are_refused_by_name(periodic):
+    with raises(pmc.InvalidSettingError, "A = ", "1e6"):
+        pmc.TimeScaling(1.0, [(0.5, 1e300, 0.1)], periodic=periodic)
+    with raises(pmc.InvalidSettingError, "B = ", "cycle times"):
+        pmc.TimeScaling(1.0, [(0.5, 0.5, 1e300)], periodic=periodic)
+    with raises(pmc.InvalidSettingError, "regions"):
+        pmc.TimeScaling(1.0, [(0.5, 0.1, 0.1)] * 101, periodic=periodic)
+
+
+def test_a_vanishing_region_retimes_like_none(cycle):
+    """B = 1e-200 panicked in retime (0/0 at the region's centre); now it has no effect."""
+    s = pmc.TimeScaling(1.0, [(0.5, 0.5, 1e-200)])
+    out = s.retime(cycle)
+    assert np.all(np.isfinite(out.xdd))
+    np.testing.assert_allclose(out.t, cycle.t, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "settings, needle",
+    [
+        ({"table1": [[0.5, 1e300, 0.1]]}, "table1"),
+        ({"table1": [[0.5, 0.5, -0.1]]}, "table1"),
+        ({"table1": [[1.5, 0.5, 0.1]]}, "table1"),
+        ({"table1": [[0.5, 0.5, 1e-200]]}, None),
+    ],
+)
+def test_table1_overrides(robot, cycle, settings, needle):
+    if needle is None:
+        s = robot.schedule(cycle, method="table1", sample_rate=500.0, **settings)
+        assert np.all(np.isfinite(s.torque_after))
+        return
+    with raises(pmc.InvalidSettingError, needle):
+        robot.schedule(cycle, method="table1", sample_rate=500.0, **settings)
+
+
+@pytest.mark.parametrize("key, value", [("auto_width", 1e300), ("auto_width", 0.0), ("auto_gain", 1e300), ("max_iterations", 10**12)])
+def test_auto_rule_out_of_range(robot, cycle, key, value):
+    with raises(pmc.InvalidSettingError, key):
+        robot.schedule(cycle, method="auto", **{key: value})
+
+
+def test_tiny_auto_width_does_not_panic(robot, cycle):
+    try:
+        s = robot.schedule(cycle, method="auto", auto_width=1e-200, sample_rate=500.0)
+    except pmc.PmcError:
+        return
+    assert np.all(np.isfinite(s.torque_after))
+
+
+@pytest.mark.parametrize("p, f, key", [(1e-200, 1e-200, "p * f"), (1e-300, 1.0, "p * f"), (1e200, 1e200, "p * f")])
+def test_normalisation_out_of_floating_point_range(p, f, key):
+    with raises(pmc.InvalidSettingError, key, "floating-point range"):
+        pmc.j_p(p, f)
+
+
+def test_j_v_out_of_range():
+    with raises(pmc.InvalidSettingError, "p", "floating-point range"):
+        pmc.j_v(1e-300)
+
+
+# --- Aborts that were: samples, sample rates, simulation sizes ------------------------------
+
+
+@pytest.mark.parametrize("samples", [100_000_000, 10**12, 2**62])
+def test_adept_cycle_samples_beyond_the_limit(samples):
+    with raises(pmc.InvalidSettingError, f"samples = {samples}"):
+        pmc.adept_cycle(1.0, samples=samples)
+
+
+@pytest.mark.parametrize("call", ["frequency_limit", "max_frequency"])
+def test_search_samples_beyond_the_limit(robot, call):
+    with raises(pmc.InvalidSettingError, "samples = 1000000000"):
+        getattr(robot, call)(samples=1_000_000_000)
+
+
+@pytest.mark.parametrize("rate", [1e9, 1e300])
+def test_schedule_sample_rate_beyond_the_limit(robot, cycle, rate):
+    with raises(pmc.InvalidSettingError, "sample rate", "10000000"):
+        robot.schedule(cycle, method="none", sample_rate=rate)
+
+
+def test_resample_beyond_the_limit(robot, cycle):
+    s = robot.schedule(cycle, method="none", sample_rate=200.0)
+    with raises(pmc.InvalidSettingError, "sample rate"):
+        s.resample(1e9)
+
+
+@pytest.mark.parametrize(
+    "settings, needles",
+    [
+        ({"sample_rate": 1e9, "record": False}, ("controller.sample_rate", "control periods")),
+        ({"cycles": 10**9, "record": False}, ("simulation.cycles", "control periods")),
+        ({"sample_rate": 1e9}, ("controller.sample_rate",)),
+    ],
+)
+def test_simulation_size_beyond_the_limit(robot, cycle, settings, needles):
+    with raises(pmc.InvalidSettingError, *needles):
+        robot.simulate(cycle, controller="lqr", **settings)
+
+
+def test_controller_settings_unused_by_the_kind_are_checked(robot, cycle):
+    """With given poles, the observer's max_fraction was unused and not checked; the PID's
+    settings were not checked for an LQR run (both now are, as in a scenario)."""
+    with raises(pmc.InvalidSettingError, "observer.max_fraction"):
+        robot.simulate(cycle, controller="lqr", observer={"poles": [-100.0, -120.0], "max_fraction": 0.9})
+    with raises(pmc.InvalidSettingError, "pid.output_limit"):
+        robot.simulate(cycle, controller="lqr", pid={"output_limit": -1.0})
+
+
+def test_sweep_size_and_empty(robot):
+    with raises(pmc.InvalidSettingError, "controller.sample_rate"):
+        robot.sweep([1.0], sample_rate=1e9)
+    with raises(pmc.InvalidSettingError, "simulation.cycles"):
+        robot.sweep([1e-6])
+    with raises(pmc.InvalidSettingError, "frequencies"):
+        robot.sweep([])
+
+
+# --- Scenarios ------------------------------------------------------------------------------
+
+ADEPT = '[trajectory]\nkind = "adept"\nfrequency = 1.0\n'
+
+
+@pytest.mark.parametrize(
+    "extra, needle",
+    [
+        ("samples = 1000000000\n", "trajectory.samples = 1000000000"),
+        ("samples = 18446744073709551615\n", "samples"),
+        ('[controller]\nkind = "lqr"\nsample_rate = 1e9\n', "controller.sample_rate"),
+        ('[controller]\nkind = "lqr"\n[simulation]\ncycles = 1000000000\n', "simulation.cycles"),
+        ('[controller]\nkind = "lqr"\n[controller.observer]\npoles = [-100.0, -120.0]\nmax_fraction = nan\n', "observer.max_fraction"),
+        ('[schedule]\nmethod = "table1"\ntable1 = [[nan, 0.5, 0.15]]\n', "table1"),
+        ('[schedule]\nauto_width = 1e300\n', "auto_width"),
+        ('[schedule]\nsample_rate = 1e9\n', None),
+        ('[sweep]\nfrequencies = [1e-6]\n', "simulation.cycles"),
+    ],
+)
+def test_scenario_sizes_and_values(extra, needle):
+    text = ADEPT + extra
+    if needle is None:
+        # Valid as a setting (a positive rate); refused by the run before it resamples.
+        with raises(pmc.InvalidSettingError, "schedule.sample_rate", "at most 2000000"):
+            pmc.run(pmc.Scenario.from_toml_str(text))
+        return
+    with raises(pmc.InvalidSettingError, needle):
+        pmc.Scenario.from_toml_str(text)
+
+
+# --- Dynamics and kinematics whose results overflow -----------------------------------------
+
+
+def test_dynamics_overflow_is_an_error(robot):
+    psi = robot.inverse_kinematics([0.3, 0.3, -0.42, 0.0])
+    with raises(pmc.InvalidSettingError, "overflow"):
+        robot.inverse_dynamics(psi, [1e200] * 4, [0.0] * 4)
+    with raises(pmc.InvalidSettingError, "overflow"):
+        robot.forward_dynamics(psi, [0.0] * 4, [1e308, -1e308, 1e308, -1e308])
+
+
+def test_rates_that_overflow_are_an_error(robot):
+    x = np.array([[0.3, 0.3, -0.42, 0.0], [0.31, 0.3, -0.42, 0.0]])
+    traj = pmc.CartesianTrajectory([0.0, 1.0], x, np.full((2, 4), 1e300), np.full((2, 4), 1e300))
+    with raises(pmc.PmcError, "not finite"):
+        robot.joint_trajectory(traj)
+
+
+# --- Files ----------------------------------------------------------------------------------
+
+
+def test_oversized_csv_is_refused_before_reading(tmp_path):
+    path = tmp_path / "huge.csv"
+    with open(path, "wb") as f:
+        f.truncate((4 << 30) + 1)  # sparse: nothing is written
+    with raises(pmc.PmcError, "huge.csv", "more than the limit"):
+        pmc.CartesianTrajectory.from_csv(path)
+
+
+def test_no_panic_exception_escapes(robot, cycle):
+    """A sample of the above, each of which must raise a PmcError (an Exception), never a
+    PanicException (a BaseException)."""
+    calls = [
+        lambda: pmc.TimeScaling(1.0, [(0.5, 1e300, 0.1)]),
+        lambda: pmc.j_p(1e-200, 1e-200),
+        lambda: pmc.adept_cycle(1.0, samples=10**12),
+        lambda: robot.schedule(cycle, method="table1", table1=[[0.5, 1e300, 0.1]]),
+    ]
+    for call in calls:
+        try:
+            call()
+        except Exception as e:  # noqa: BLE001 - the point: it is an Exception
+            assert isinstance(e, pmc.PmcError), repr(e)
+        else:
+            pytest.fail("no error")
