@@ -266,7 +266,7 @@ impl AdeptCycle {
         if samples > MAX_SAMPLES {
             return Err(TrajectoryError::TooManySamples {
                 key: "samples",
-                requested: samples as u128,
+                requested: samples,
                 max: MAX_SAMPLES,
             });
         }

@@ -119,7 +119,7 @@ pub enum TrajectoryError {
         /// The setting or argument that asks for them (e.g. `samples`).
         key: &'static str,
         /// What it asks for.
-        requested: u128,
+        requested: usize,
         /// The limit.
         max: usize,
     },
