@@ -134,7 +134,7 @@ def test_resample_beyond_the_limit(robot, cycle):
     [
         ({"sample_rate": 1e9, "record": False}, ("controller.sample_rate", "control periods")),
         ({"cycles": 10**9, "record": False}, ("simulation.cycles", "control periods")),
-        ({"sample_rate": 1e9}, ("controller.sample_rate",)),
+        ({"sample_rate": 1e9}, ("control periods", "record=False")),
     ],
 )
 def test_simulation_size_beyond_the_limit(robot, cycle, settings, needles):

@@ -9,7 +9,7 @@
 //! 10,000 cases of the cheap methods (`none`, `table1`, `auto`: 8 s), 2,000 of `smooth` (a conic
 //! program each: 8 s), 1,000 of `optimal` (18 s) and 300 of `optimized` (Nelder-Mead, up to 15
 //! iterations: 14 s), measured in release mode on the 2-core machine under a load average of 7
-//! (other builds); about 50 s for the file. `PMC_PROPTEST_TRACE=1` prints every schedule's
+//! (other builds); 35 s for the whole file in the last full run. `PMC_PROPTEST_TRACE=1` prints every schedule's
 //! outcome (to see what the cases reach).
 
 use std::sync::OnceLock;

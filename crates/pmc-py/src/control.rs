@@ -620,16 +620,16 @@ impl Robot {
         let (cycles, sample_rate) = (settings.cycles, ctrl.sample_rate);
         pmc_cli::scenario::validate_controller(&ctrl).map_err(value_error)?;
         settings.validate().or_value_error()?;
-        // The size before anything is allocated (the reference table of a cycle too, recorded
-        // or not), as the scenario checks it.
-        pmc_cli::scenario::check_simulation_size(reference.inner().duration(), sample_rate, cycles)
-            .map_err(value_error)?;
         let periods = cycles as f64 * reference.inner().duration() * sample_rate;
         if settings.record && periods > MAX_RECORDED_PERIODS {
             return Err(value_error(format!(
                 "{periods:.0} control periods ({cycles} cycles at {sample_rate} Hz) exceed the {MAX_RECORDED_PERIODS:.0} that may be recorded; pass record=False for the summary alone"
             )));
         }
+        // The size before anything is allocated (the reference table of a cycle too, recorded
+        // or not), as the scenario checks it.
+        pmc_cli::scenario::check_simulation_size(reference.inner().duration(), sample_rate, cycles)
+            .map_err(value_error)?;
         let model = dynamics(self, coulomb);
         let params = self.params();
         let traj = reference.inner();
