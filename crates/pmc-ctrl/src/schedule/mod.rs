@@ -200,7 +200,7 @@ impl ScheduleSettings {
             return bad(
                 "auto_gain",
                 s.auto_gain,
-                "must be in [0, 100] (A_i = auto_gain (sqrt(peak/RMS) - 1))",
+                "must be non-negative and at most 100 (A_i = auto_gain (sqrt(peak/RMS) - 1))",
             );
         }
         if !(s.auto_width > 0.0 && s.auto_width <= MAX_AUTO_WIDTH) {
