@@ -63,7 +63,7 @@
 use std::path::{Path, PathBuf};
 
 use pmc_ctrl::schedule::{Method, ScheduleSettings, Signal};
-use pmc_ctrl::sim::{ControllerSettings, SimulationSettings, SweepConfig};
+use pmc_ctrl::sim::{check_run_size, ControllerSettings, SimulationSettings, SweepConfig};
 use pmc_dyn::{DynOptions, Wrench};
 use pmc_kin::{AdeptCycle, TrajectoryError};
 use serde::{Deserialize, Serialize};
@@ -479,8 +479,36 @@ impl SweepSpec {
     }
 }
 
-/// Largest number of frequencies of a sweep.
-pub const MAX_SWEEP_FREQUENCIES: usize = 10_000;
+/// Most samples of the trajectory of a run (`trajectory.samples`, the rows of a CSV, the
+/// schedule's `sample_rate` times the cycle time). A run keeps about 2.5 kB a sample with its
+/// MCAP trace (measured: 1.0 GB at most for 400,001 samples, a trace of 790 MB), so about 5 GB
+/// at the limit, well within the 24 GB of the CI machine; the ten times larger trajectory limit
+/// of `pmc-kin` ([`pmc_kin::trajectory::MAX_SAMPLES`]) would not be.
+pub const MAX_RUN_SAMPLES: usize = 2_000_000;
+
+/// Checks a run's number of trajectory samples against [`MAX_RUN_SAMPLES`]; `key` names what
+/// asks for them.
+pub fn check_run_samples(key: &str, samples: f64) -> Result<(), String> {
+    if samples.is_nan() || samples > MAX_RUN_SAMPLES as f64 {
+        return Err(format!(
+            "{key} = {samples}: a run takes at most {MAX_RUN_SAMPLES} trajectory samples (about 2.5 kB of memory each, with the MCAP trace)"
+        ));
+    }
+    Ok(())
+}
+
+/// Checks every setting of a controller, the observer's and the PID's too (whichever the kind
+/// uses: a scenario's values must all be valid).
+pub fn validate_controller(c: &ControllerSettings) -> Result<(), String> {
+    c.validate().map_err(|e| e.to_string())?;
+    c.observer
+        .validate()
+        .map_err(|e| format!("controller.{e}"))?;
+    c.pid.validate().map_err(|e| format!("controller.{e}"))?;
+    Ok(())
+}
+
+pub use pmc_ctrl::sim::MAX_SWEEP_FREQUENCIES;
 
 /// Cycle frequencies of a sweep (Hz), written in the file as a list of numbers, a
 /// `"start:stop:step"` string or a `{ start, stop, step }` table (both ends included).
@@ -803,6 +831,7 @@ impl Scenario {
                         a.samples
                     ));
                 }
+                check_run_samples("trajectory.samples", a.samples as f64).or_else(bad)?;
                 if let Err(TrajectoryError::Invalid { key, value, reason }) = a.cycle().validate() {
                     let key = if key == "frequency" {
                         "trajectory.frequency".into()
@@ -851,10 +880,15 @@ impl Scenario {
             spec.settings.validate().or_else(|e| bad(e.to_string()))?;
         }
         if let Some(c) = &self.controller {
-            c.validate().or_else(|e| bad(e.to_string()))?;
+            validate_controller(c).or_else(bad)?;
         }
         if let Some(sim) = &self.simulation {
             sim.validate().or_else(|e| bad(e.to_string()))?;
+        }
+        // Simulation sizes, where the cycle time is known (a CSV's is checked once read).
+        let sim = self.simulation.clone().unwrap_or_default();
+        if let (Some(c), TrajectorySpec::Adept(a)) = (&self.controller, &self.trajectory) {
+            check_run_size(c, &sim, 1.0 / a.frequency).or_else(|e| bad(e.to_string()))?;
         }
         if let Some(sw) = &self.sweep {
             if !adept {
@@ -862,13 +896,26 @@ impl Scenario {
             }
             check_frequencies(&sw.frequencies.0)
                 .or_else(|e| bad(format!("sweep.frequencies: {e}")))?;
+            // The longest cycle, at the lowest frequency, is the largest run.
+            let lowest = sw
+                .frequencies
+                .0
+                .iter()
+                .fold(f64::INFINITY, |m, &f| m.min(f));
+            let sweep_sim = SimulationSettings {
+                record: false,
+                ..sim.clone()
+            };
+            for c in sw.configs() {
+                check_run_size(&c.controller, &sweep_sim, 1.0 / lowest)
+                    .or_else(|e| bad(format!("sweep ({}): {e}", c.name)))?;
+            }
             if let Some(configs) = &sw.configs {
                 if configs.is_empty() {
                     return bad("sweep.configs: empty (leave it out for the paper's four)".into());
                 }
                 for (i, c) in configs.iter().enumerate() {
-                    c.controller
-                        .validate()
+                    validate_controller(&c.controller)
                         .or_else(|e| bad(format!("sweep.configs[{i}]: {e}")))?;
                 }
             }

@@ -84,6 +84,19 @@ impl LqrWeights {
                 ));
             }
         }
+        if let Some(n) = &self.n {
+            for (i, row) in n.iter().enumerate() {
+                for (j, v) in row.iter().enumerate() {
+                    if !v.is_finite() {
+                        return Err(CtrlError::invalid(
+                            format!("lqr.n[{i}][{j}]"),
+                            *v,
+                            "must be finite",
+                        ));
+                    }
+                }
+            }
+        }
         Ok(())
     }
 
@@ -140,8 +153,18 @@ impl DriveLqr {
             to_faer(&r).as_ref(),
             weights.n.as_ref().map(|_| nf.as_ref()),
         )?;
-        let k = to_smatrix::<2, 4>(sol.k.as_ref()).expect("K is 2x4");
-        let p = to_smatrix::<4, 4>(sol.p.as_ref()).expect("P is 4x4");
+        // `care` of a 4x4 `A` and a 4x2 `B` gives a 2x4 `K` and a 4x4 `P`.
+        let shape =
+            |matrix, m: faer::MatRef<'_, f64>, expected: &str| CtrlError::DimensionMismatch {
+                matrix,
+                rows: m.nrows(),
+                cols: m.ncols(),
+                expected: expected.into(),
+            };
+        let k =
+            to_smatrix::<2, 4>(sol.k.as_ref()).ok_or_else(|| shape("K", sol.k.as_ref(), "2x4"))?;
+        let p =
+            to_smatrix::<4, 4>(sol.p.as_ref()).ok_or_else(|| shape("P", sol.p.as_ref(), "4x4"))?;
         Ok(DriveLqr {
             system: *system,
             q,

@@ -51,6 +51,6 @@ mod sweep;
 
 pub use error::SimError;
 pub use result::{SimulationHistory, SimulationResult, SimulationSummary, TrackingError};
-pub use run::simulate;
+pub use run::{check_run_size, simulate, MAX_PERIODS, MAX_RECORDED_PERIODS};
 pub use settings::{ControllerKind, ControllerSettings, SimulationSettings};
-pub use sweep::{sweep, SweepConfig, SweepError, SweepPoint, SweepSettings};
+pub use sweep::{sweep, SweepConfig, SweepError, SweepPoint, SweepSettings, MAX_SWEEP_FREQUENCIES};

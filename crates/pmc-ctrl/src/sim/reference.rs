@@ -67,6 +67,9 @@ impl<'a> Reference<'a> {
     }
 }
 
+/// Most control periods of one cycle tabulated before a run (about 128 MB).
+const MAX_TABLE: f64 = 1.0e6;
+
 /// The reference at the control instants of a run.
 pub(super) enum ReferenceSamples {
     /// One period's worth, evaluated before the run and reused every cycle: the period holds
@@ -81,7 +84,9 @@ impl ReferenceSamples {
     pub(super) fn new(refs: &Reference, h: f64) -> Result<Self, SimError> {
         let per_period = refs.period / h;
         let n = per_period.round();
-        if n >= 1.0 && (per_period - n).abs() <= 1e-9 * n {
+        // A table longer than MAX_TABLE (128 bytes a point) would cost more memory than
+        // evaluating on the fly costs time.
+        if (1.0..=MAX_TABLE).contains(&n) && (per_period - n).abs() <= 1e-9 * n {
             Ok(ReferenceSamples::Periodic(refs.table(h, n as usize)?))
         } else {
             Ok(ReferenceSamples::OnTheFly {

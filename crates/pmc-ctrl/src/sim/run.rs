@@ -42,16 +42,19 @@ const INTERRUPT_POLL_PERIODS: usize = 256;
 /// the cycle at all (and a summary of zero periods would read as perfect tracking).
 pub const MIN_PERIODS_PER_CYCLE: f64 = 20.0;
 
-/// Most control periods a run may take (about an hour of computing at 4 us per period).
-pub const MAX_PERIODS: f64 = 1.0e9;
+/// Most control periods a run may take (a few minutes of computing at 1-4 us per period).
+pub const MAX_PERIODS: f64 = 1.0e8;
 
 /// Most control periods a run may record (its histories take about 420 bytes per period, so
 /// this caps them near 2 GB; an allocation failure would abort, not return an error).
 pub const MAX_RECORDED_PERIODS: f64 = 5.0e6;
 
-/// The checks that need the reference and the design: enough control periods per cycle, a
-/// sample rate at least twice the fastest closed-loop pole's frequency, and a bounded run.
-fn check_rates(
+/// The checks of a run's size, before anything is allocated: at least
+/// [`MIN_PERIODS_PER_CYCLE`] control periods per cycle of `period` seconds, at most
+/// [`MAX_PERIODS`] in the run and at most [`MAX_RECORDED_PERIODS`] recorded. [`simulate`] calls
+/// it; a scenario or a sweep calls it earlier, before any other work, where the cycle time is
+/// known.
+pub fn check_run_size(
     controller: &ControllerSettings,
     settings: &SimulationSettings,
     period: f64,
@@ -69,14 +72,14 @@ fn check_rates(
         return Err(SimError::Invalid {
             key: "simulation.cycles x cycle time x controller.sample_rate",
             value: periods,
-            reason: "control periods exceed the 1e9 a run may take",
+            reason: "control periods exceed the 1e8 a run may take",
         });
     }
     if settings.record && periods > MAX_RECORDED_PERIODS {
         return Err(SimError::Invalid {
             key: "simulation.cycles x cycle time x controller.sample_rate",
             value: periods,
-            reason: "control periods exceed the 5e6 that may be recorded (set simulation.record = false for the summary alone)",
+            reason: "control periods exceed the 5e6 that may be recorded (set simulation.record = false, record=False in Python, for the summary alone)",
         });
     }
     Ok(())
@@ -136,7 +139,7 @@ impl<'a> Run<'a> {
     ) -> Result<Self, SimError> {
         let fs = controller.sample_rate;
         let period = reference.duration();
-        check_rates(controller, settings, period)?;
+        check_run_size(controller, settings, period)?;
         let h = 1.0 / fs;
         let refs = Reference {
             motion: reference,

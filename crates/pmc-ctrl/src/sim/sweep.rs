@@ -7,7 +7,8 @@ use pmc_dyn::Dynamics;
 use pmc_kin::{AdeptCycle, Motion, PmcParams, TrajectoryError};
 
 use super::{
-    simulate, ControllerKind, ControllerSettings, SimError, SimulationSettings, SimulationSummary,
+    check_run_size, simulate, ControllerKind, ControllerSettings, SimError, SimulationSettings,
+    SimulationSummary,
 };
 use crate::schedule::{schedule, Method, ScheduleError, ScheduleSettings};
 
@@ -101,6 +102,17 @@ impl SweepSettings {
     /// schedule settings, the simulation settings and each configuration's controller settings,
     /// by the `validate` of each type (the one place their rules live); [`sweep`] calls it.
     pub fn validate(&self) -> Result<(), SweepError> {
+        if self.frequencies.is_empty() {
+            return Err(SweepError::Frequencies(
+                "no frequencies (give at least one)".into(),
+            ));
+        }
+        if self.frequencies.len() > MAX_SWEEP_FREQUENCIES {
+            return Err(SweepError::Frequencies(format!(
+                "{} frequencies, more than {MAX_SWEEP_FREQUENCIES}",
+                self.frequencies.len()
+            )));
+        }
         for &frequency in &self.frequencies {
             self.cycle(frequency)
                 .validate()
@@ -111,9 +123,19 @@ impl SweepSettings {
         }
         self.schedule.validate()?;
         self.simulation.validate()?;
+        // The longest cycle, at the lowest frequency, is the largest run (a sweep records none).
+        let lowest = self
+            .frequencies
+            .iter()
+            .fold(f64::INFINITY, |m, &f| m.min(f));
+        let simulation = SimulationSettings {
+            record: false,
+            ..self.simulation.clone()
+        };
         for (index, c) in self.configs.iter().enumerate() {
             c.controller
                 .validate()
+                .and_then(|()| check_run_size(&c.controller, &simulation, 1.0 / lowest))
                 .map_err(|source| SweepError::Config {
                     index,
                     name: c.name.clone(),
@@ -132,6 +154,9 @@ impl SweepSettings {
     }
 }
 
+/// Most frequencies of one sweep.
+pub const MAX_SWEEP_FREQUENCIES: usize = 10_000;
+
 /// The settings of a sweep are invalid ([`SweepSettings::validate`]); nothing was run.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
 pub enum SweepError {
@@ -144,6 +169,9 @@ pub enum SweepError {
         #[source]
         source: TrajectoryError,
     },
+    /// The list of frequencies is empty or too long.
+    #[error("sweep.frequencies: {0}")]
+    Frequencies(String),
     /// Fewer than 2 samples per cycle.
     #[error("sweep: samples = {0}: the cycle needs at least 2")]
     Samples(usize),
