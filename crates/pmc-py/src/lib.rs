@@ -45,6 +45,16 @@ fn _pmc(m: &Bound<'_, PyModule>) -> PyResult<()> {
         pmc_kin::timescale::PAPER_ACCELERATION_CUT,
     )?;
     m.add("PAPER_TORQUE_CUT", pmc_kin::timescale::PAPER_TORQUE_CUT)?;
+    // The body frames of `Robot.body_frames` and of the trace's `/tf`, and each one's parent.
+    let frames = pmc_cli::foxglove::FRAMES;
+    m.add(
+        "FRAME_NAMES",
+        frames.iter().map(|f| f.0).collect::<Vec<_>>(),
+    )?;
+    m.add(
+        "FRAME_PARENTS",
+        frames.iter().map(|f| f.1).collect::<Vec<_>>(),
+    )?;
     m.add_class::<robot::Robot>()?;
     m.add_class::<app::Scenario>()?;
     m.add_class::<app::Report>()?;

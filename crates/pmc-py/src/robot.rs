@@ -310,6 +310,53 @@ impl Robot {
         scalars_to_py(py, c, rows.single)
     }
 
+    /// The world pose of every body frame at gripper poses ``x``: the frames of the MCAP trace's
+    /// ``/tf`` channel (:data:`pmc.FRAME_NAMES`, each with its parent), here all in the world
+    /// frame. Screw frames sit on their drive axis (``x`` for drive 1, ``y`` for drive 2) and
+    /// turn about it by their motor angle; arm and forearm frames sit at their proximal joint
+    /// with the link along their second axis (lengths ``r`` and ``l``); the collar frames at
+    /// the forearms' ends; the peppermill and gripper frames at the collar of limb 1, turning
+    /// with ``phi``.
+    ///
+    /// Parameters
+    /// ----------
+    /// x : array_like, shape (4,) or (N, 4)
+    ///     Poses ``[x_c, y_c, z_c, phi]`` (m, m, m, rad).
+    ///
+    /// Returns
+    /// -------
+    /// numpy.ndarray, shape (15, 4, 4) or (N, 15, 4, 4)
+    ///     Homogeneous transforms world <- frame (rotation, translation in m), in the order of
+    ///     :data:`pmc.FRAME_NAMES`.
+    ///
+    /// Raises
+    /// ------
+    /// ValueError
+    ///     As for :meth:`inverse_kinematics`.
+    fn body_frames<'py>(
+        &self,
+        py: Python<'py>,
+        x: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let rows = Rows::<4>::extract(x, "x")?;
+        let bodies = pmc_dyn::BodySet::new(&self.params);
+        let frames = rows.try_map("x", |x| self.kin.configuration(x))?;
+        let n = pmc_cli::foxglove::FRAMES.len();
+        let mut data = Vec::with_capacity(frames.len() * n * 16);
+        for cfg in &frames {
+            for f in pmc_cli::foxglove::world_frames(&bodies, cfg) {
+                let h = f.rotation.to_homogeneous().append_translation(&f.origin);
+                data.extend(h.transpose().iter().copied());
+            }
+        }
+        let shape: &[usize] = if rows.single {
+            &[n, 4, 4]
+        } else {
+            &[frames.len(), n, 4, 4]
+        };
+        Ok(crate::convert::array_from_shape(py, shape, data)?.into_any())
+    }
+
     /// The motor-space trajectory of a Cartesian trajectory: inverse kinematics and the exact
     /// velocity and acceleration maps at every sample.
     ///

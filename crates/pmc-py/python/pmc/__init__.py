@@ -26,6 +26,8 @@ find_peaks, peak_width_at, critical_points
     Peaks of sampled curves (scipy semantics) and the critical points of the motor curves.
 Schedule
     The result of ``Robot.schedule``: velocity scheduling at fixed cycle time.
+FRAME_NAMES, FRAME_PARENTS
+    The body frames of ``Robot.body_frames`` and the trace's ``/tf``, with their parents.
 DEFAULT_RELATIVE_TORQUE_RATE
     The default torque-rate bound of the ``smooth`` schedule, relative to the unscheduled cycle's.
 care, lqr, j_p, j_v
@@ -53,7 +55,7 @@ trajectory file or array), ``InfeasibleScheduleError``, ``LimitsExceededError`` 
 from ._pmc import DEFAULT_RELATIVE_TORQUE_RATE, CartesianTrajectory, JointTrajectory, Robot, __version__, adept_cycle
 from ._pmc import Schedule, TimeScaling, critical_points, find_peaks, peak_width_at, table1_regions
 from ._pmc import SimulationResult, care, j_p, j_v, lqr
-from ._pmc import PAPER_ACCELERATION_CUT, PAPER_TORQUE_CUT, TABLE1, Report, Scenario, run
+from ._pmc import FRAME_NAMES, FRAME_PARENTS, PAPER_ACCELERATION_CUT, PAPER_TORQUE_CUT, TABLE1, Report, Scenario, run
 from ._pmc import (
     FileAccessError,
     InfeasibleScheduleError,
@@ -68,6 +70,8 @@ from ._pmc import (
 
 __all__ = [
     "DEFAULT_RELATIVE_TORQUE_RATE",
+    "FRAME_NAMES",
+    "FRAME_PARENTS",
     "PAPER_ACCELERATION_CUT",
     "PAPER_TORQUE_CUT",
     "TABLE1",

@@ -28,6 +28,8 @@ __all__ = [
     "TABLE1",
     "PAPER_ACCELERATION_CUT",
     "PAPER_TORQUE_CUT",
+    "FRAME_NAMES",
+    "FRAME_PARENTS",
     "Robot",
     "Scenario",
     "Report",
@@ -55,6 +57,10 @@ DEFAULT_RELATIVE_TORQUE_RATE: Final[float]
 TABLE1: Final[list[tuple[float, float, float]]]
 PAPER_ACCELERATION_CUT: Final[float]
 PAPER_TORQUE_CUT: Final[float]
+#: The body frames of ``Robot.body_frames`` and of the trace's ``/tf`` channel, and each one's
+#: parent (``world`` is the root).
+FRAME_NAMES: Final[list[str]]
+FRAME_PARENTS: Final[list[str]]
 
 _F64 = NDArray[np.float64]
 _C128 = NDArray[np.complex128]
@@ -113,6 +119,8 @@ class Robot:
         """``J = d psi / d x``, shape (4, 4) or (N, 4, 4), at poses of shape (4,) or (N, 4)."""
     def condition_number(self, x: ArrayLike) -> float | _F64:
         """2-norm condition number of ``J``: a float for one pose, shape (N,) for a batch."""
+    def body_frames(self, x: ArrayLike) -> _F64:
+        """World transforms of the body frames (``FRAME_NAMES``), (15, 4, 4) or (N, 15, 4, 4), at poses (4,) or (N, 4)."""
     def joint_trajectory(self, trajectory: CartesianTrajectory) -> JointTrajectory:
         """The motor-space trajectory of a Cartesian trajectory."""
     # Dynamics (pmc-dyn).

@@ -12,7 +12,8 @@ Usage::
 writes ``fig1.png``, ``fig3.png``, ``fig4.png``, ``fig5.png``, ``fig8.png``, ``fig9.png``,
 ``table1.png`` and ``report.md`` (every number beside the paper's) into ``DIR``, and
 ``fig_rate_tradeoff.png``, pmc's own: the measured trade-off behind the default torque-rate bound
-of the ``smooth`` schedule. Needs matplotlib: ``pip install matplotlib``, or install pmc with its
+of the ``smooth`` schedule, and ``animation.gif``: the robot running the 1 Hz cycle under the
+``smooth`` schedule (:mod:`pmc.animate`). Needs matplotlib: ``pip install matplotlib``, or install pmc with its
 ``paper`` extra (from the checkout: ``pip install './crates/pmc-py[paper]'``).
 """
 
@@ -81,6 +82,13 @@ def figure1(robot, out, plt):
         a.set_title(title)
         a.set_xlabel("t / T")
     ax[0].set_ylabel("C_t")
+    fig.suptitle(
+        f"Table 1's {len(TABLE1)} regions (t_i/T, A_i, B_i/T) = "
+        + ", ".join(f"({t:g}, {a:g}, {b:g})" for t, a, b in TABLE1)
+        + f", T = {period:g} s, not periodic",
+        fontsize=8,
+    )
+    fig.tight_layout()
     _save(fig, out, "fig1.png")
     plt.close(fig)
     return {"integral_raw": float(np.trapezoid(raw, t)), "integral_normalised": float(np.trapezoid(c, t)), "normalisation": scaling.normalisation}
@@ -94,6 +102,7 @@ def figure3(robot, out, plt):
         ax.plot(joint.t, joint.psi_dd[:, m], style, lw=1, label=f"psi_{MOTORS[m]}")
     ax.set_xlabel("t (s)")
     ax.set_ylabel("motor acceleration (rad/s^2)")
+    ax.set_title(f"Adept cycle at 1 Hz (quintic time law, {len(joint)} samples), robot {robot.name}, unscheduled", fontsize=9)
     ax.legend(ncol=4, fontsize=8)
     _save(fig, out, "fig3.png")
     plt.close(fig)
@@ -167,10 +176,17 @@ def figure8(robot, out, plt, frequencies, cycles):
         pts.sort()
         f, tau, _ = zip(*pts)
         ax.plot(f, tau, styles.get(name, "-"), marker="o", ms=3, label=name)
-    ax.axhline(robot.motor_peak_torque, color="r", lw=0.8, label="motor peak torque")
+    peak, rated = robot.motor_peak_torque, robot.motor_rated_torque
+    ax.axhline(peak, color="r", lw=0.9, label=f"motor peak torque {peak:.2f} N m")
+    ax.axhline(rated, color="r", lw=0.9, ls=":", label=f"motor rated (RMS) torque {rated:.2f} N m")
+    top = max(1.05 * max(t for pts in curves.values() for _, t, _ in pts if np.isfinite(t)), 1.1 * peak)
+    ax.axhspan(peak, top, color="r", alpha=0.07, lw=0)
+    ax.text(0.02, 0.97, "above the peak: not achievable\n(saturation off, as in the paper)", transform=ax.transAxes, va="top", fontsize=7.5, color="r")
+    ax.set_ylim(0.0, top)
     ax.set_xlabel("cycle frequency (Hz)")
     ax.set_ylabel("max actuator torque (N m)")
-    ax.legend(fontsize=8)
+    ax.set_title(f"Adept cycle, schedule auto for + VS; {cycles} cycles, 10 kHz controllers; torque not clipped", fontsize=9)
+    ax.legend(fontsize=8, loc="lower right")
     _save(fig, out, "fig8.png")
     plt.close(fig)
     return curves, elapsed
@@ -184,11 +200,12 @@ def figure9(robot, out, plt, cycles):
     # unclipped (saturated, these runs fall behind and diverge).
     runs = {
         "PID": robot.simulate(cycle, controller="pid", feed_forward=False, cycles=cycles, saturate=False),
+        "PID + VS": robot.simulate(auto, controller="pid", feed_forward=False, cycles=cycles, saturate=False),
         "LQR": robot.simulate(cycle, controller="lqr", cycles=cycles, saturate=False),
         "LQR + VS": robot.simulate(auto, controller="lqr", cycles=cycles, saturate=False),
     }
     fig, ax = plt.subplots(figsize=(7, 4))
-    styles = {"PID": "k--", "LQR": "b-", "LQR + VS": "b-."}
+    styles = {"PID": "k--", "PID + VS": "k:", "LQR": "b-", "LQR + VS": "b-."}
     period = 0.25
     for name, r in runs.items():
         last = r.t >= (cycles - 1) * period - 1e-12
@@ -196,7 +213,8 @@ def figure9(robot, out, plt, cycles):
     ax.set_xlabel("t (s), last cycle")
     ax.set_ylabel("gripper position error (mm)")
     ax.set_yscale("log")
-    ax.legend(fontsize=8)
+    ax.set_title(f"Adept cycle at 4 Hz, VS = schedule auto; last of {cycles} cycles, 10 kHz, torque not clipped", fontsize=9)
+    ax.legend(fontsize=8, ncol=4)
     _save(fig, out, "fig9.png")
     plt.close(fig)
     errors = {name: r.summary["tracking_error"] for name, r in runs.items()}
@@ -487,7 +505,11 @@ def report(out, robot, fig1, fig3, schedules, rows, curves, sweep_time, fig9, tr
     lines += [
         f"| paper (its robot) | 1 | 1 | {100 * PAPER_ACCELERATION_CUT:.0f} % | {100 * PAPER_TORQUE_CUT:.0f} % | - |",
         "",
-        "Regions (t_i/T, A_i, B_i/T): " + "; ".join(f"{r[0]} ({r[1]}, {r[2]}, {r[3]})" for r in rows) + ".",
+        "Regions of the Gaussian re-timings:",
+        "",
+        "| source | t_i / T | A_i | B_i / T |",
+        "|---|---|---|---|",
+        *(f"| {r[0]} | {r[1]} | {r[2]} | {r[3]} |" for r in rows),
         "",
     ]
     t1, au = schedules["table1"], schedules["auto"]
@@ -531,11 +553,13 @@ def report(out, robot, fig1, fig3, schedules, rows, curves, sweep_time, fig9, tr
     errors = fig9["errors"]
     for name, e in errors.items():
         lines.append(f"| {name} | {e['position_max_mm']:.4f} | {e['position_rms_mm']:.4f} | {e['orientation_max_deg']:.4f} |")
-    pid, lqr, lvs = (errors[k]["position_max_mm"] for k in ["PID", "LQR", "LQR + VS"])
+    pid, pvs, lqr, lvs = (errors[k]["position_max_mm"] for k in ["PID", "PID + VS", "LQR", "LQR + VS"])
     fast, rate = fig9["fast"], fig9["torque_rate_rms"]
     lines += [
         "",
         f"- The paper: PID's error grows fast with the rate, LQR's stays small. pmc at 4 Hz: PID {pid:.3f} mm vs LQR {lqr:.3f} mm: {_agree(lqr < pid)}.",
+        f"- PID with velocity scheduling (the paper does not show it): PID + VS {pvs:.3f} mm vs PID {pid:.3f} mm"
+        + (": scheduling helps the PID too." if pvs < pid else ": scheduling makes the PID (no feed-forward) worse, so Fig. 9 shows both."),
         f"- The paper: LQR with velocity scheduling is smallest. pmc: LQR + VS {lvs:.3f} mm vs LQR {lqr:.3f} mm: {_agree(lvs < lqr)}."
         + (
             ""
@@ -582,6 +606,16 @@ def run(out, robot=None, quick=False):
     figure_rate_tradeoff(robot, out, plt, tradeoffs, cycles)
     lines = _tradeoff_lines(tradeoffs, tradeoff_time, cycles)
     path = report(out, robot, fig1, fig3, schedules, rows, curves, sweep_time, fig9, lines)
+    from . import animate
+
+    animation = animate.animate(
+        robot,
+        schedules["smooth"],
+        os.path.join(out, "animation.gif"),
+        frames_per_cycle=12 if quick else 40,
+        fps=20,
+        title="Adept cycle at 1 Hz under the smooth schedule, as run",
+    )
     return {
         "report": path,
         "sweep_seconds": sweep_time,
@@ -589,6 +623,7 @@ def run(out, robot=None, quick=False):
         "cuts": {m: s.peak_torque_reduction for m, s in schedules.items()},
         "rate_tradeoff": tradeoffs,
         "rate_tradeoff_seconds": tradeoff_time,
+        "animation": animation["path"],
     }
 
 
