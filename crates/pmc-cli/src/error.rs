@@ -257,7 +257,7 @@ impl Classify for CtrlError {
 impl Classify for ScheduleError {
     fn kind(&self) -> ErrorKind {
         match self {
-            ScheduleError::Scaling(e) => e.kind(),
+            ScheduleError::Scaling(e) | ScheduleError::Table1(e) => e.kind(),
             ScheduleError::Dynamics(e) => e.kind(),
             ScheduleError::Trajectory(e) => e.kind(),
             ScheduleError::Invalid { .. } => ErrorKind::InvalidSetting,

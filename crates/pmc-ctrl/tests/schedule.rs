@@ -836,7 +836,7 @@ fn bad_settings_are_named() {
     assert!(
         matches!(
             e,
-            ScheduleError::Scaling(ScalingError::Width { region: 1, .. })
+            ScheduleError::Table1(ScalingError::Width { region: 1, .. })
         ),
         "{e}"
     );
@@ -847,10 +847,11 @@ fn bad_settings_are_named() {
     assert!(
         matches!(
             e,
-            ScheduleError::Scaling(ScalingError::NotPositive { region: 0, .. })
+            ScheduleError::Table1(ScalingError::NotPositive { region: 0, .. })
         ),
         "{e}"
     );
+    assert!(e.to_string().starts_with("schedule.table1: "), "{e}");
     // A trajectory not starting at 0.
     let late = CartesianTrajectory::new(
         traj.t().iter().map(|t| t + 0.1).collect(),

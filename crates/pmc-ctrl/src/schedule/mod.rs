@@ -37,6 +37,9 @@ pub enum ScheduleError {
     /// The scaling function is invalid.
     #[error(transparent)]
     Scaling(#[from] ScalingError),
+    /// The `table1` override's rows `[t_i/T, A_i, B_i/T]` give an invalid scaling function.
+    #[error("schedule.table1: {0}")]
+    Table1(ScalingError),
     /// The dynamics failed (an unreachable pose, ...).
     #[error(transparent)]
     Dynamics(#[from] DynError),
@@ -629,17 +632,22 @@ pub fn schedule(
     let mut optimal_bound = None;
     let retiming = match settings.method {
         Method::None => scaling(Vec::new())?,
-        Method::Table1 => scaling(match &settings.table1 {
-            Some(rows) => rows
-                .iter()
-                .map(|r| GaussianRegion {
-                    t_i: r[0] * period,
-                    a_i: r[1],
-                    b_i: r[2] * period,
-                })
-                .collect(),
-            None => table1_regions(period),
-        })?,
+        Method::Table1 => match &settings.table1 {
+            Some(rows) => scaling(
+                rows.iter()
+                    .map(|r| GaussianRegion {
+                        t_i: r[0] * period,
+                        a_i: r[1],
+                        b_i: r[2] * period,
+                    })
+                    .collect(),
+            )
+            .map_err(|e| match e {
+                ScheduleError::Scaling(e) => ScheduleError::Table1(e),
+                e => e,
+            })?,
+            None => scaling(table1_regions(period))?,
+        },
         Method::Auto => scaling(auto_regions(
             &points,
             settings.auto_gain,
