@@ -52,14 +52,24 @@ pub struct GaussianRegion {
     pub b_i: f64,
 }
 
+/// A value for a message: as written for moderate magnitudes (`0`, `-0.1`, `2.5`), in
+/// exponent form for extreme ones (`1e300`, not 301 digits).
+fn short(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() || (1e-4..1e9).contains(&x.abs()) {
+        x.to_string()
+    } else {
+        format!("{x:e}")
+    }
+}
+
 /// A scaling function is invalid.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
 pub enum ScalingError {
     /// The cycle time is not positive and finite.
-    #[error("time scaling: cycle time T = {0:?} s must be positive and finite")]
+    #[error("time scaling: cycle time T = {0} s must be positive and finite")]
     Period(f64),
     /// A region's width is not positive, or wider than [`MAX_WIDTH_CYCLES`] cycles.
-    #[error("time scaling: region {region}: B = {b_i:?} s must be positive, finite and at most {MAX_WIDTH_CYCLES} cycle times")]
+    #[error("time scaling: region {region}: B = {} s must be positive, finite and at most {MAX_WIDTH_CYCLES} cycle times", short(*b_i))]
     Width {
         /// Region index (0-based).
         region: usize,
@@ -90,7 +100,7 @@ pub enum ScalingError {
         source: Box<TrajectoryError>,
     },
     /// A region's centre is outside the cycle.
-    #[error("time scaling: region {region}: t_i = {t_i:?} s is outside the cycle [0, {period}] s")]
+    #[error("time scaling: region {region}: t_i = {} s is outside the cycle [0, {period}] s", short(*t_i))]
     Centre {
         /// Region index (0-based).
         region: usize,
@@ -100,7 +110,7 @@ pub enum ScalingError {
         period: f64,
     },
     /// A region's magnitude is not finite, or above [`MAX_MAGNITUDE`].
-    #[error("time scaling: region {region}: A = {a_i:?} must be finite and at most {MAX_MAGNITUDE:e} in magnitude")]
+    #[error("time scaling: region {region}: A = {} must be finite and at most {MAX_MAGNITUDE:e} in magnitude", short(*a_i))]
     Magnitude {
         /// Region index (0-based).
         region: usize,

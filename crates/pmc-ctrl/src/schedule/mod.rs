@@ -151,6 +151,24 @@ pub const MAX_AUTO_WIDTH: f64 = timescale::MAX_WIDTH_CYCLES;
 /// Largest `max_iterations` of the Nelder-Mead optimisation (the default is 400).
 pub const MAX_OPTIMIZER_ITERATIONS: u64 = 1_000_000;
 
+/// The scaling function of a `table1` override: rows `[t_i/T, A_i, B_i/T]` at cycle time
+/// `period` (s); an invalid row is a [`ScheduleError::Table1`].
+fn table1_scaling(
+    rows: &[[f64; 3]],
+    period: f64,
+    periodic: bool,
+) -> Result<TimeScaling, ScheduleError> {
+    let regions = rows
+        .iter()
+        .map(|r| GaussianRegion {
+            t_i: r[0] * period,
+            a_i: r[1],
+            b_i: r[2] * period,
+        })
+        .collect();
+    TimeScaling::new(period, regions, periodic).map_err(ScheduleError::Table1)
+}
+
 /// Default rate (Hz) of the as-run evaluation: the closed-loop simulator's default controller
 /// rate.
 pub const DEFAULT_SAMPLE_RATE: f64 = 10_000.0;
@@ -242,8 +260,12 @@ impl ScheduleSettings {
                 "must be at most 1e6",
             );
         }
-        // The `table1` rows are checked where the regions are built (`TimeScaling::new`, one
-        // validator for every source of regions), which names the region at fault.
+        // The `table1` rows, by the one validator of every source of regions
+        // (`TimeScaling::new`, which names the region at fault), at T = 1: the rows are in
+        // units of the cycle time, and the checks scale with it.
+        if let Some(rows) = &s.table1 {
+            table1_scaling(rows, 1.0, s.periodic)?;
+        }
         if !(s.critical_fraction >= 0.0 && s.critical_fraction <= 1.0) {
             return bad(
                 "critical_fraction",
@@ -633,19 +655,7 @@ pub fn schedule(
     let retiming = match settings.method {
         Method::None => scaling(Vec::new())?,
         Method::Table1 => match &settings.table1 {
-            Some(rows) => scaling(
-                rows.iter()
-                    .map(|r| GaussianRegion {
-                        t_i: r[0] * period,
-                        a_i: r[1],
-                        b_i: r[2] * period,
-                    })
-                    .collect(),
-            )
-            .map_err(|e| match e {
-                ScheduleError::Scaling(e) => ScheduleError::Table1(e),
-                e => e,
-            })?,
+            Some(rows) => Retiming::Gaussian(table1_scaling(rows, period, settings.periodic)?),
             None => scaling(table1_regions(period))?,
         },
         Method::Auto => scaling(auto_regions(

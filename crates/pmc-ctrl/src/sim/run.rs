@@ -68,18 +68,18 @@ pub fn check_run_size(
         });
     }
     let periods = settings.cycles as f64 * period * fs;
-    if !(periods <= MAX_PERIODS) {
-        return Err(SimError::Invalid {
-            key: "simulation.cycles x cycle time x controller.sample_rate",
-            value: periods,
-            reason: "control periods exceed the 1e8 a run may take",
-        });
-    }
     if settings.record && periods > MAX_RECORDED_PERIODS {
         return Err(SimError::Invalid {
             key: "simulation.cycles x cycle time x controller.sample_rate",
             value: periods,
             reason: "control periods exceed the 5e6 that may be recorded (set simulation.record = false, record=False in Python, for the summary alone)",
+        });
+    }
+    if !(periods <= MAX_PERIODS) {
+        return Err(SimError::Invalid {
+            key: "simulation.cycles x cycle time x controller.sample_rate",
+            value: periods,
+            reason: "control periods exceed the 1e8 a run may take",
         });
     }
     Ok(())
