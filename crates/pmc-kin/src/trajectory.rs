@@ -179,7 +179,10 @@ impl CartesianTrajectory {
     }
 
     /// Parse CSV text (see the module documentation); `source` names the file in errors.
+    /// A UTF-8 byte order mark at the start of the text (as some spreadsheet programs write
+    /// it) is skipped.
     pub fn from_csv_str(text: &str, source: &str) -> Result<Self, TrajectoryError> {
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
         let csv_err = |line: usize, message: String| TrajectoryError::Csv {
             path: source.to_string(),
             line,
@@ -453,6 +456,19 @@ mod tests {
             .to_string();
         assert!(e.contains("line 3") && e.contains("not finite"), "{e}");
         assert!(CartesianTrajectory::from_csv_str("", "a.csv").is_err());
+    }
+
+    #[test]
+    fn a_utf8_bom_before_the_header_is_skipped() {
+        let body = "t,x,y,z,phi\n0,0.3,0.3,-0.42,0\n0.5,0.31,0.3,-0.42,0\n1,0.3,0.3,-0.42,0\n";
+        let plain = CartesianTrajectory::from_csv_str(body, "a.csv").unwrap();
+        let with_bom = CartesianTrajectory::from_csv_str(&format!("\u{feff}{body}"), "a.csv")
+            .unwrap_or_else(|e| panic!("a BOM is refused: {e}"));
+        assert_eq!(plain.t, with_bom.t);
+        assert_eq!(plain.x, with_bom.x);
+        // Only at the start: a BOM inside a field is still not a number.
+        let inner = "t,x,y,z,phi\n0,\u{feff}0,0,0,0\n";
+        assert!(CartesianTrajectory::from_csv_str(inner, "a.csv").is_err());
     }
 
     #[test]
