@@ -32,18 +32,18 @@ pub enum CtrlError {
         /// The entry.
         value: f64,
     },
-    /// A matrix that must be symmetric is not (to the stated relative tolerance).
-    #[error("{matrix} is not symmetric: |{matrix} - {matrix}'|_F / |{matrix}|_F = {asymmetry:.3e} > {tolerance:.1e}")]
-    NotSymmetric {
-        /// Which matrix.
+    /// The state weight `Q` (or, with a cross weight `N`, `Q - N R^-1 N'`, so that the cost
+    /// `[[Q, N], [N', R]]` is positive semi-definite) is not symmetric positive semi-definite;
+    /// checked before the Riccati equation is solved.
+    #[error("{matrix} must be symmetric positive semi-definite: {reason}")]
+    QNotPositiveSemidefinite {
+        /// `"Q"`, or `"Q - N R^-1 N'"` with a cross weight.
         matrix: &'static str,
-        /// Relative asymmetry.
-        asymmetry: f64,
-        /// Tolerance.
-        tolerance: f64,
+        /// What failed (asymmetry, the smallest eigenvalue).
+        reason: String,
     },
     /// The control weight `R` is not symmetric positive definite.
-    #[error("R is not symmetric positive definite: {reason}")]
+    #[error("R must be symmetric positive definite: {reason}")]
     RNotPositiveDefinite {
         /// What failed (Cholesky factorisation, symmetry).
         reason: String,

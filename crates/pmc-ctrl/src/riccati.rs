@@ -5,7 +5,9 @@
 //! `A' P + P A - (P B + N) R^-1 (B' P + N') + Q = 0`,   `K = R^-1 (B' P + N')`,
 //!
 //! with `A` n x n, `B` n x m, `Q = Q'` n x n, `R = R' > 0` m x m and the cross weight `N` n x m
-//! (eq. 15-16 of the paper, Matlab's `care`/`lqr`, scipy's `solve_continuous_are`). "Stabilising"
+//! (eq. 15-16 of the paper, Matlab's `care`/`lqr`, scipy's `solve_continuous_are`), for an LQR
+//! cost bounded below: `Q - N R^-1 N' >= 0` (`Q >= 0` without `N`), checked before the solve
+//! ([`CtrlError::QNotPositiveSemidefinite`], [`CtrlError::RNotPositiveDefinite`]). "Stabilising"
 //! means `A - B K` Hurwitz; it exists iff `(A, B)` is stabilisable and the Hamiltonian below has
 //! no eigenvalue on the imaginary axis (e.g. `(Q - N R^-1 N', A - B R^-1 N')` detectable with
 //! `Q - N R^-1 N' >= 0`).
@@ -34,7 +36,7 @@
 //!    magnitude more to rounding (measured: a 10-state single-input case went from 9e-10 to
 //!    2e-13 relative residual).
 //! 4. **Checks**: `A - B K` Hurwitz (eigenvalues by faer's real Schur-based `eigenvalues`),
-//!    `P` symmetric positive semi-definite when `Q_r >= 0` (where theory guarantees it), and the
+//!    `P` symmetric positive semi-definite (theory guarantees it as `Q_r >= 0`), and the
 //!    relative residual below `residual_tolerance`.
 //!
 //! # Why this method
@@ -205,16 +207,21 @@ fn validate_and_reduce(
     }
     let qa = asymmetry(q);
     if qa > opts.symmetry_tolerance {
-        return Err(CtrlError::NotSymmetric {
+        return Err(CtrlError::QNotPositiveSemidefinite {
             matrix: "Q",
-            asymmetry: qa,
-            tolerance: opts.symmetry_tolerance,
+            reason: format!(
+                "|Q - Q'|_F / |Q|_F = {qa:.3e} > {:.1e}",
+                opts.symmetry_tolerance
+            ),
         });
     }
     let ra = asymmetry(r);
     if ra > opts.symmetry_tolerance {
         return Err(CtrlError::RNotPositiveDefinite {
-            reason: format!("relative asymmetry {ra:.3e}"),
+            reason: format!(
+                "|R - R'|_F / |R|_F = {ra:.3e} > {:.1e}",
+                opts.symmetry_tolerance
+            ),
         });
     }
     let r = symmetrize(r);
@@ -248,6 +255,28 @@ fn validate_and_reduce(
         Some(nm) => symmetrize((&q - nm * &rinv_nt).as_ref()),
         None => q.clone(),
     };
+    // The cost must be bounded below: Q >= 0 (with N: the Schur complement Q - N R^-1 N' >= 0),
+    // checked here, before the solve, so that an indefinite weight is named as such instead of
+    // surfacing as a Hamiltonian without a stabilising solution.
+    let qr_eig = qr
+        .as_ref()
+        .self_adjoint_eigenvalues(Side::Lower)
+        .map_err(|e| CtrlError::NoConvergence {
+            what: "eigenvalues of Q - N R^-1 N'",
+            reason: format!("{e:?}"),
+        })?;
+    let qr_scale = qr_eig.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+    if qr_eig[0] < -1e-12 * qr_scale {
+        let matrix = if n.is_some() { "Q - N R^-1 N'" } else { "Q" };
+        return Err(CtrlError::QNotPositiveSemidefinite {
+            matrix,
+            reason: format!(
+                "smallest eigenvalue {:.3e} < 0 (largest {:.3e})",
+                qr_eig[0],
+                qr_eig[qr_eig.len() - 1]
+            ),
+        });
+    }
     Ok(Reduced {
         ar,
         g,
@@ -507,17 +536,9 @@ pub fn care_with(
         })?;
     let p_min_eigenvalue = p_eig[0];
     let p_norm = frobenius(p.as_ref());
-    let qr_eig = red
-        .qr
-        .as_ref()
-        .self_adjoint_eigenvalues(Side::Lower)
-        .map_err(|e| CtrlError::NoConvergence {
-            what: "eigenvalues of Q - N R^-1 N'",
-            reason: format!("{e:?}"),
-        })?;
-    let qr_psd = qr_eig[0] >= -1e-12 * frobenius(red.qr.as_ref());
+    // Q - N R^-1 N' >= 0 was checked up front, and then the stabilising P is >= 0 in theory.
     let tol = 1e-10 * p_norm.max(f64::MIN_POSITIVE);
-    if qr_psd && p_min_eigenvalue < -tol {
+    if p_min_eigenvalue < -tol {
         return Err(CtrlError::NotPositiveSemidefinite {
             min_eigenvalue: p_min_eigenvalue,
             norm: p_norm,

@@ -327,6 +327,54 @@ fn care_errors() {
     )
     .unwrap_err();
     assert!(matches!(e, CtrlError::RNotPositiveDefinite { .. }), "{e}");
+    assert!(
+        e.to_string()
+            .starts_with("R must be symmetric positive definite"),
+        "{e}"
+    );
+    // Q indefinite, Q not symmetric, and with a cross weight Q - N R^-1 N' indefinite although
+    // Q itself is positive definite: each named before the solve, not blamed on detectability.
+    let q_indef = Mat::from_fn(2, 2, |i, j| [[1.0, 0.0], [0.0, -1.0]][i][j]);
+    let q_asym = Mat::from_fn(2, 2, |i, j| [[1.0, 0.5], [0.0, 1.0]][i][j]);
+    let n_big = Mat::from_fn(2, 1, |i, _| [2.0, 0.0][i]);
+    for (q, n, matrix) in [
+        (&q_indef, None, "Q"),
+        (&q_asym, None, "Q"),
+        (&eye(2), Some(&n_big), "Q - N R^-1 N'"),
+    ] {
+        for lqr_too in [false, true] {
+            let e = if lqr_too {
+                pmc_ctrl::lqr(
+                    a.as_ref(),
+                    b.as_ref(),
+                    q.as_ref(),
+                    eye(1).as_ref(),
+                    n.map(|n| n.as_ref()),
+                )
+                .map(|_| ())
+                .unwrap_err()
+            } else {
+                care(
+                    a.as_ref(),
+                    b.as_ref(),
+                    q.as_ref(),
+                    eye(1).as_ref(),
+                    n.map(|n| n.as_ref()),
+                )
+                .map(|_| ())
+                .unwrap_err()
+            };
+            assert!(
+                matches!(e, CtrlError::QNotPositiveSemidefinite { matrix: m, .. } if m == matrix),
+                "{e}"
+            );
+            assert!(
+                e.to_string()
+                    .starts_with(&format!("{matrix} must be symmetric positive semi-definite")),
+                "{e}"
+            );
+        }
+    }
     let b2 = Mat::<f64>::identity(2, 2);
     let r_indef = Mat::from_fn(2, 2, |i, j| if i == j { 1.0 } else { 2.0 });
     let e = care(
@@ -374,7 +422,7 @@ fn care_errors() {
     )
     .unwrap_err();
     assert!(
-        matches!(e, CtrlError::NotSymmetric { matrix: "Q", .. }),
+        matches!(e, CtrlError::QNotPositiveSemidefinite { matrix: "Q", .. }),
         "{e}"
     );
     // Non-finite input.
