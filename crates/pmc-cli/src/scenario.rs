@@ -498,14 +498,9 @@ pub fn check_run_samples(key: &str, samples: f64) -> Result<(), String> {
 }
 
 /// Checks every setting of a controller, the observer's and the PID's too (whichever the kind
-/// uses: a scenario's values must all be valid).
+/// uses: a scenario's values must all be valid), through [`ControllerSettings::validate`].
 pub fn validate_controller(c: &ControllerSettings) -> Result<(), String> {
-    c.validate().map_err(|e| e.to_string())?;
-    c.observer
-        .validate()
-        .map_err(|e| format!("controller.{e}"))?;
-    c.pid.validate().map_err(|e| format!("controller.{e}"))?;
-    Ok(())
+    c.validate().map_err(|e| e.to_string())
 }
 
 pub use pmc_ctrl::sim::MAX_SWEEP_FREQUENCIES;

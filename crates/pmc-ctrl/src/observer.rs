@@ -138,6 +138,30 @@ impl ObserverConfig {
         Ok(())
     }
 
+    /// Given poles must be realisable at the sample rate `fs` (Hz) the observer runs at: each at
+    /// most `pi fs` (1/s) in magnitude, i.e. `fs` at least twice its frequency `|p| / 2 pi`
+    /// (Nyquist), the bound the closed-loop poles have too. A faster observer is refused here,
+    /// naming the key, instead of leaving the run to diverge. (The default poles are at most
+    /// `2 pi fs max_fraction` with `max_fraction < 0.5`, so they always pass.)
+    pub fn check_poles_at(&self, fs: f64) -> Result<(), CtrlError> {
+        let Some(p) = self.poles else {
+            return Ok(());
+        };
+        let limit = std::f64::consts::PI * fs;
+        for (j, v) in p.iter().enumerate() {
+            if !(v.abs() <= limit) {
+                return Err(CtrlError::invalid(
+                    format!("observer.poles[{j}]"),
+                    *v,
+                    format!(
+                        "is faster than the sample rate {fs} Hz can realise: |p| must be at most pi f_s = {limit:.6e} 1/s (f_s at least twice the pole's frequency |p| / 2 pi)"
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// The poles to place (1/s) given the magnitude of the fastest controller pole (rad/s).
     pub fn poles_for(&self, fastest_controller_pole: f64) -> Result<[f64; 2], CtrlError> {
         if !(self.sample_rate.is_finite() && self.sample_rate > 0.0) {
@@ -157,6 +181,7 @@ impl ObserverConfig {
                     ));
                 }
             }
+            self.check_poles_at(self.sample_rate)?;
             return Ok(p);
         }
         if !(self.speed_factor.is_finite() && self.speed_factor > 0.0) {

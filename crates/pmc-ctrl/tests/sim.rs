@@ -172,6 +172,49 @@ fn divergence_and_unreachable_references_are_errors() {
 }
 
 #[test]
+fn observer_poles_beyond_the_sample_rate_and_zero_encoder_counts_fail_up_front() {
+    let (p, d) = setup();
+    let traj = AdeptCycle::at_frequency(1.0).sample(101).unwrap();
+    let s = SimulationSettings {
+        cycles: 1,
+        record: false,
+        ..Default::default()
+    };
+    let mut c = ControllerSettings::default();
+    // 10 kHz: |p| at most pi 1e4 = 31416 1/s.
+    for (poles, refused) in [
+        ([-1e12, -1.1e12], Some(0)),
+        ([-100.0, -31_500.0], Some(1)),
+        ([-100.0, -31_000.0], None),
+    ] {
+        c.observer.poles = Some(poles);
+        let v = c.validate();
+        match refused {
+            Some(j) => {
+                let e = v.unwrap_err().to_string();
+                assert!(
+                    e.contains(&format!("controller.observer.poles[{j}]"))
+                        && e.contains("sample rate"),
+                    "{e}"
+                );
+                // simulate refuses it the same way, before any period is run.
+                let e = simulate(&p, &d, &traj, &c, &s).unwrap_err().to_string();
+                assert!(e.contains(&format!("observer.poles[{j}]")), "{e}");
+            }
+            None => v.unwrap(),
+        }
+    }
+    let counts = SimulationSettings {
+        encoder_counts: Some(0),
+        ..s.clone()
+    };
+    let e = simulate(&p, &d, &traj, &ControllerSettings::default(), &counts)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("simulation.encoder_counts"), "{e}");
+}
+
+#[test]
 fn invalid_sweep_settings_fail_before_any_run() {
     let (p, d) = setup();
     let valid = SweepSettings {

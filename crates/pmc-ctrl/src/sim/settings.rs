@@ -5,6 +5,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::SimError;
+use crate::error::CtrlError;
 use crate::lqr::LqrWeights;
 use crate::observer::ObserverConfig;
 use crate::pid::PidConfig;
@@ -77,10 +78,11 @@ impl ControllerSettings {
         }
     }
 
-    /// Checks the settings that do not depend on the robot (the sample rate, the LQR weights),
-    /// naming the first invalid one by its key in the scenario's `[controller]` table. The one
-    /// place these rules live: [`simulate`](super::simulate) calls it, the scenario adds its key
-    /// path.
+    /// Checks the settings that do not depend on the robot (the sample rate, the LQR weights,
+    /// the observer's and the PID's settings whichever the kind uses, and given observer poles
+    /// against the sample rate), naming the first invalid one by its key in the scenario's
+    /// `[controller]` table (`controller.observer.poles[0]`). The one place these rules live:
+    /// [`simulate`](super::simulate) calls it, the scenario adds its key path.
     pub fn validate(&self) -> Result<(), SimError> {
         let fs = self.sample_rate;
         if !(fs.is_finite() && fs > 0.0) {
@@ -90,7 +92,19 @@ impl ControllerSettings {
                 reason: "must be positive and finite (Hz)",
             });
         }
-        self.lqr.validate()?;
+        let in_table = |e: CtrlError| match e {
+            CtrlError::Invalid { key, value, reason } => CtrlError::Invalid {
+                key: format!("controller.{key}"),
+                value,
+                reason,
+            },
+            other => other,
+        };
+        self.lqr.validate().map_err(in_table)?;
+        self.observer.validate().map_err(in_table)?;
+        // The observer runs at the controller's rate (its own `sample_rate` is overridden).
+        self.observer.check_poles_at(fs).map_err(in_table)?;
+        self.pid.validate().map_err(in_table)?;
         Ok(())
     }
 }
