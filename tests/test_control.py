@@ -107,8 +107,8 @@ def test_care_on_random_stabilisable_systems():
         ((np.eye(3), np.ones((3, 1)), np.eye(3), np.eye(2)), r"R is 2x2, expected 1x1"),
         ((np.ones((3, 2)), np.ones((3, 1)), np.eye(3), np.eye(1)), r"A is 3x2, expected square"),
         ((np.eye(3), np.ones(3), np.eye(3), np.eye(1)), r"B: expected a 2-D array of shape \(n, m\), got shape \(3,\)"),
-        ((np.eye(3), np.ones((3, 1)), np.eye(3), -np.eye(1)), r"R is not symmetric positive definite"),
-        ((np.eye(3), np.ones((3, 1)), np.eye(3) + np.triu(np.ones((3, 3)), 1), np.eye(1)), r"Q is not symmetric"),
+        ((np.eye(3), np.ones((3, 1)), np.eye(3), -np.eye(1)), r"R must be symmetric positive definite"),
+        ((np.eye(3), np.ones((3, 1)), np.eye(3) + np.triu(np.ones((3, 3)), 1), np.eye(1)), r"Q must be symmetric positive semi-definite"),
         ((np.diag([np.nan, 1.0, 1.0]), np.ones((3, 1)), np.eye(3), np.eye(1)), r"A has a non-finite entry at \(0, 0\)"),
         # An unstable mode the input cannot reach.
         ((np.diag([1.0, -1.0]), np.array([[0.0], [1.0]]), np.eye(2), np.eye(1)), r"no stabilising Riccati solution"),
@@ -171,7 +171,7 @@ def test_state_space_is_eq_12b(robot, limb_inertia_at):
 
 
 def test_drive_model_errors(robot):
-    with pytest.raises(ValueError, match="drive = 2 must be 0"):
+    with pytest.raises(ValueError, match=r"drive = 2 must be in 0..=1"):
         robot.drive_model(2)
     with pytest.raises(ValueError, match=r"limb_inertia_at: expected shape \(N, 4\) or \(4,\), got \(3,\)"):
         robot.drive_model(0, limb_inertia_at=[0.3, 0.3, -0.4])
@@ -216,22 +216,22 @@ def test_simulation_arrays(robot, runs_4hz):
         # The summary is of the last cycle.
         s = run.summary
         last = run.t >= 2 * 0.25 - 1e-9
-        np.testing.assert_allclose(s["max_torque"], np.abs(run.tau[last]).max(axis=0), rtol=1e-15)
-        np.testing.assert_allclose(s["max_speed"], np.abs(run.psi_d[last]).max(axis=0), rtol=1e-15)
+        np.testing.assert_allclose(s["max_torque_nm"], np.abs(run.tau[last]).max(axis=0), rtol=1e-15)
+        np.testing.assert_allclose(s["max_speed_rad_s"], np.abs(run.psi_d[last]).max(axis=0), rtol=1e-15)
         te = s["tracking_error"]
         assert te["position_max_mm"] == pytest.approx(run.position_error_mm[last].max(), rel=1e-15)
         assert te["position_rms_mm"] == pytest.approx(np.sqrt(np.mean(run.position_error_mm[last] ** 2)), rel=1e-12)
         np.testing.assert_allclose(te["joint_max_rad"], np.abs(run.psi_ref[last] - run.psi[last]).max(axis=0), rtol=1e-15)
         over = (np.abs(run.tau[last]) > robot.motor_peak_torque).any(axis=1).mean()
         assert s["torque_limit_fraction"] == pytest.approx(over, abs=1e-12)
-        assert s["controller"] == name and s["cycles"] == 3 and s["cycle_time"] == 0.25
+        assert s["controller"] == name and s["cycles"] == 3 and s["cycle_time_s"] == 0.25
     # LQR: the observer's estimate, the feed-forward, the closed-loop poles of both drives.
     lqr = runs_4hz["lqr"]
     np.testing.assert_allclose(lqr.sigma_v, (scipy.linalg.block_diag(pmc.j_v(robot.p), pmc.j_v(robot.p)) @ lqr.psi_d.T).T, rtol=1e-12, atol=1e-15)
-    assert lqr.summary["observer_error_max"] == pytest.approx(np.abs(lqr.sigma_v_hat - lqr.sigma_v)[lqr.t >= 0.5 - 1e-9].max(), rel=1e-12)
+    assert lqr.summary["observer_error_max_m_s"] == pytest.approx(np.abs(lqr.sigma_v_hat - lqr.sigma_v)[lqr.t >= 0.5 - 1e-9].max(), rel=1e-12)
     assert np.abs(lqr.tau_ff).max() > 0
-    poles = lqr.summary["closed_loop_poles"]
-    assert poles.shape == (8,) and (poles.real < 0).all()
+    poles = np.array(lqr.summary["closed_loop_poles_per_s"])
+    assert poles.shape == (8, 2) and (poles[:, 0] < 0).all()
     # The PID of the paper's baseline has no feed-forward by default.
     np.testing.assert_array_equal(runs_4hz["pid"].tau_ff, 0.0)
 
@@ -248,7 +248,7 @@ def test_simulation_options_and_errors(robot):
     quiet = robot.simulate(cycle, controller="lqr", cycles=1, record=False)
     assert len(quiet) == 0 and quiet.t.shape == (0,)
     loud = robot.simulate(cycle, controller="lqr", cycles=1)
-    assert quiet.summary["max_torque"].tolist() == loud.summary["max_torque"].tolist()
+    assert quiet.summary["max_torque_nm"] == loud.summary["max_torque_nm"]
     # Just above the peak-torque limit (3.53 Hz): saturation (the default) clips, the loop still
     # tracks.
     sat = robot.simulate(pmc.adept_cycle(3.6), controller="lqr", cycles=1)
@@ -280,22 +280,22 @@ def test_simulation_options_and_errors(robot):
 def test_sweep_runs_the_same_code_as_simulate(robot):
     # At 4 Hz the cycle is beyond the motors' peak torque: compared unclipped, as in the paper.
     points = robot.sweep([1.0, 4.0], schedule="auto", cycles=1, saturate=False)
-    assert [(p["frequency"], p["config"]) for p in points] == [
+    assert [(p["frequency_hz"], p["config"]) for p in points] == [
         (f, c) for f in (1.0, 4.0) for c in ("PID", "PID + VS", "LQR", "LQR + VS")
     ]
     assert all(p["error"] is None and p["summary"] is not None for p in points)
-    by = {(p["frequency"], p["config"]): p["summary"] for p in points}
+    by = {(p["frequency_hz"], p["config"]): p["summary"] for p in points}
     cycle = pmc.adept_cycle(4.0, samples=1001)
     lqr = robot.simulate(cycle, controller="lqr", cycles=1, record=False, saturate=False).summary
-    np.testing.assert_array_equal(by[(4.0, "LQR")]["max_torque"], lqr["max_torque"])
+    np.testing.assert_array_equal(by[(4.0, "LQR")]["max_torque_nm"], lqr["max_torque_nm"])
     vs = robot.simulate(
         robot.schedule(cycle, method="auto").trajectory, controller="pid", cycles=1, record=False, saturate=False
     ).summary
     # The sweep runs the scheduled motion itself, `simulate` here its samples at the controller's
     # own instants: the same reference to rounding.
-    np.testing.assert_allclose(by[(4.0, "PID + VS")]["max_torque"], vs["max_torque"], rtol=1e-11)
+    np.testing.assert_allclose(by[(4.0, "PID + VS")]["max_torque_nm"], vs["max_torque_nm"], rtol=1e-11)
     # The paper's shape (Fig. 8): scheduling lowers the torque at 4 Hz.
-    assert max(by[(4.0, "LQR + VS")]["max_torque"]) < max(by[(4.0, "LQR")]["max_torque"])
+    assert max(by[(4.0, "LQR + VS")]["max_torque_nm"]) < max(by[(4.0, "LQR")]["max_torque_nm"])
     with pytest.raises(ValueError, match="unknown schedule method"):
         robot.sweep([1.0], schedule="fast")
     with pytest.raises(ValueError, match=r"frequencies\[1\] = 0 must be positive"):
@@ -335,4 +335,4 @@ def test_every_controller_and_simulation_key_of_the_scenario_is_a_keyword(robot)
         if key in ("cycles", "record", "sample_rate"):
             continue
         s = robot.simulate(cycle, controller="lqr", cycles=1, record=False, sample_rate=2000.0, **{key: value}).summary
-        np.testing.assert_array_equal(s["max_torque"], plain["max_torque"], err_msg=key)
+        np.testing.assert_array_equal(s["max_torque_nm"], plain["max_torque_nm"], err_msg=key)

@@ -224,10 +224,10 @@ def test_motor_check_against_numpy(robot):
     rms = np.sqrt(np.trapezoid(tau**2, j.t, axis=0) / (j.t[-1] - j.t[0]))
     np.testing.assert_allclose(check["rms_torque"], rms, rtol=1e-12)
     np.testing.assert_array_equal(check["peak_speed"], np.abs(j.psi_d).max(axis=0))
-    r = check["ratios"]
-    np.testing.assert_allclose(r["peak_torque"], check["peak_torque"] / robot.motor_peak_torque, rtol=1e-15)
+    r = {k: np.array(check[f"{k}_ratio"]) for k in ("peak_torque", "rms_torque", "speed")}
+    np.testing.assert_allclose(r["peak_torque"], np.array(check["peak_torque"]) / robot.motor_peak_torque, rtol=1e-15)
     np.testing.assert_allclose(r["rms_torque"], rms / robot.motor_rated_torque, rtol=1e-12)
-    np.testing.assert_allclose(r["speed"], check["peak_speed"] / robot.motor_max_speed, rtol=1e-15)
+    np.testing.assert_allclose(r["speed"], np.array(check["peak_speed"]) / robot.motor_max_speed, rtol=1e-15)
     assert check["hardest_motor"] == int(np.argmax(r["peak_torque"]))
     within = (r["peak_torque"] <= 1).all() and (r["rms_torque"] <= 1).all() and (r["speed"] <= 1).all()
     assert check["within_limits"] == within

@@ -235,3 +235,72 @@ def test_no_panic_exception_escapes(robot, cycle):
             assert isinstance(e, pmc.PmcError), repr(e)
         else:
             pytest.fail("no error")
+
+
+# --- Integer arguments out of range (issue 11, item 7) ---------------------------------------
+
+
+@pytest.mark.parametrize("value", [-1, -3, 2**70, -(2**70), 10**50])
+@pytest.mark.parametrize(
+    "name, call",
+    [
+        ("samples", lambda r, v: pmc.adept_cycle(1.0, samples=v)),
+        ("samples", lambda r, v: r.frequency_limit(samples=v)),
+        ("samples", lambda r, v: r.max_frequency(samples=v)),
+        ("samples", lambda r, v: r.sweep([1.0], samples=v)),
+        ("cycles", lambda r, v: r.sweep([1.0], cycles=v)),
+        ("drive", lambda r, v: r.drive_model(v)),
+        ("knots", lambda r, v: r.smooth_problem(pmc.adept_cycle(1.0, samples=51), knots=v)),
+        ("collocation", lambda r, v: r.smooth_problem(pmc.adept_cycle(1.0, samples=51), collocation=v)),
+        ("peak", lambda r, v: pmc.peak_width_at([0.0, 1.0, 0.0], v, 0.5)),
+    ],
+)
+def test_integer_arguments_out_of_range_name_the_argument(robot, name, call, value):
+    """Not pyo3's bare OverflowError: an InvalidSettingError (a ValueError) naming the argument
+    and the value (a huge one by its digits)."""
+    shown = str(value) if len(str(value)) <= 40 else "an integer of"
+    with raises(pmc.InvalidSettingError, f"{name} = {shown}"):
+        call(robot, value)
+
+
+def test_integer_arguments_accept_numpy_integers_and_refuse_floats(robot):
+    assert len(pmc.adept_cycle(1.0, samples=np.int64(11))) == 11
+    with pytest.raises(TypeError, match="samples"):
+        pmc.adept_cycle(1.0, samples=11.0)
+
+
+# --- lqr / care weights, observer poles (issue 11, item 7) ---------------------------------
+
+
+A2 = [[0.0, 1.0], [0.0, 0.0]]
+B2 = [[0.0], [1.0]]
+
+
+@pytest.mark.parametrize("fn", [pmc.lqr, pmc.care])
+@pytest.mark.parametrize(
+    "Q, R, N, needle",
+    [
+        ([[1.0, 0.0], [0.0, -1.0]], [[1.0]], None, "Q must be symmetric positive semi-definite"),
+        ([[-1.0, 0.0], [0.0, -1.0]], [[1.0]], None, "Q must be symmetric positive semi-definite"),
+        ([[1.0, 0.5], [0.0, 1.0]], [[1.0]], None, "Q must be symmetric positive semi-definite"),
+        (np.eye(2), [[1.0]], [[2.0], [0.0]], "Q - N R^-1 N' must be symmetric positive semi-definite"),
+        (np.eye(2), [[-1.0]], None, "R must be symmetric positive definite"),
+        (np.eye(2), [[0.0]], None, "R must be symmetric positive definite"),
+    ],
+)
+def test_lqr_weights_are_checked_before_the_solve(fn, Q, R, N, needle):
+    with raises(pmc.InvalidSettingError, needle) as info:
+        fn(A2, B2, Q, R, N)
+    assert "detectable" not in str(info.value)
+
+
+def test_observer_poles_beyond_the_sample_rate_are_refused_by_key(robot, cycle):
+    with raises(pmc.InvalidSettingError, "controller.observer.poles[0]", "sample rate"):
+        robot.simulate(cycle, controller="lqr", cycles=1, observer={"poles": [-1e12, -1e12]})
+    with raises(pmc.InvalidSettingError, "observer.poles[1]"):
+        robot.simulate(cycle, controller="lqr", cycles=1, sample_rate=1000.0, observer={"poles": [-100.0, -5000.0]})
+    with raises(pmc.InvalidSettingError, "simulation.encoder_counts"):
+        robot.simulate(cycle, controller="lqr", cycles=1, encoder_counts=0)
+    scenario = ADEPT + '[controller]\nkind = "lqr"\n[controller.observer]\npoles = [-1e12, -1e12]\n'
+    with raises(pmc.InvalidSettingError, "controller.observer.poles[0]"):
+        pmc.Scenario.from_toml_str(scenario)

@@ -428,7 +428,7 @@ def test_adept_cycle_scales_with_frequency():
 
 @pytest.mark.parametrize(
     "args, message",
-    [((0.0,), "frequency"), ((-1.0,), "frequency"), ((math.nan,), "frequency"), ((1.0, 1), "at least 2"), ((1.0, -5), "at least 2")],
+    [((0.0,), "frequency"), ((-1.0,), "frequency"), ((math.nan,), "frequency"), ((1.0, 1), "samples = 1 must be in 2"), ((1.0, -5), "samples = -5 must be in 2")],
 )
 def test_adept_cycle_errors(args, message):
     with pytest.raises(ValueError, match=message):

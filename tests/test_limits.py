@@ -8,7 +8,7 @@ import pytest
 
 import pmc
 
-KEYS = {"limit", "motor", "t", "value", "rating", "ratio"}
+KEYS = {"limit", "motor", "t_s", "value", "rating", "ratio"}
 
 
 @pytest.fixture(scope="module")
@@ -24,7 +24,7 @@ def check_against_history(robot, run):
     """Every violation in the summary is the one computed here from the histories, and no other."""
     s = run.summary
     t = run.t
-    last = t >= t[-1] - s["cycle_time"] + 0.5 / s["sample_rate"]
+    last = t >= t[-1] - s["cycle_time_s"] + 0.5 / s["sample_rate_hz"]
     rms = np.sqrt(np.mean(run.tau[last] ** 2, axis=0))
     checks = {
         "peak_torque": (np.abs(run.tau_commanded), robot.motor_peak_torque, None),
@@ -46,7 +46,7 @@ def check_against_history(robot, run):
                 v = found[0]
                 assert set(v) == KEYS
                 assert v["value"] == pytest.approx(value, rel=1e-9)
-                assert v["rating"] == rating and v["t"] == pytest.approx(when, abs=1e-12)
+                assert v["rating"] == rating and v["t_s"] == pytest.approx(when, abs=1e-12)
                 assert v["ratio"] == pytest.approx(value / rating, rel=1e-12)
                 count += 1
             else:
@@ -90,7 +90,7 @@ def test_motor_check_lists_violations(robot):
     assert check["limits_ok"] is False and check["within_limits"] is False
     over = sorted(v["motor"] for v in check["violations"])
     assert {v["limit"] for v in check["violations"]} == {"rms_torque"}
-    assert over == [m for m in range(4) if check["ratios"]["rms_torque"][m] > 1.0]
+    assert over == [m for m in range(4) if check["rms_torque_ratio"][m] > 1.0]
     assert robot.motor_check(robot.joint_trajectory(pmc.adept_cycle(1.0)))["violations"] == []
 
 
@@ -106,7 +106,7 @@ def test_frequency_limit_per_limit(robot):
 
     def rms_ratio(f):
         j = robot.joint_trajectory(pmc.adept_cycle(f, samples=1001))
-        return robot.motor_check(j)["ratios"]["rms_torque"].max()
+        return max(robot.motor_check(j)["rms_torque_ratio"])
 
     f = per["rms_torque"]
     assert rms_ratio(f) <= 1.0 < rms_ratio(f + 2e-3)

@@ -36,3 +36,30 @@ def test_condition_number_bound():
         pmc.run(pmc.Scenario.from_dict(tight))
     with pytest.raises(pmc.InvalidSettingError, match="max_condition"):
         pmc.run(pmc.Scenario.from_dict({**base, "dynamics": {"max_condition": 0.5}}))
+
+
+def test_python_applies_the_pipelines_condition_bound(robot):
+    """Robot.schedule and Robot.simulate check the cycle as pmc.run does (one library
+    function): the same error, word for word, for the same bound; the default bound (1e4) passes
+    the Adept cycle (142)."""
+    cycle = pmc.adept_cycle(1.0, samples=201)
+    scenario = {
+        "trajectory": {"kind": "adept", "frequency": 1.0, "samples": 201},
+        "dynamics": {"max_condition": 100.0, "frequency_limit": False},
+        "output": {"trace": False},
+    }
+    with pytest.raises(pmc.SingularPoseError) as from_run:
+        pmc.run(pmc.Scenario.from_dict(scenario))
+    with pytest.raises(pmc.SingularPoseError) as from_schedule:
+        robot.schedule(cycle, method="none", max_condition=100.0)
+    with pytest.raises(pmc.SingularPoseError) as from_simulate:
+        robot.simulate(cycle, cycles=1, record=False, max_condition=100.0)
+    assert str(from_schedule.value) == str(from_run.value)
+    assert str(from_simulate.value) == str(from_run.value)
+    robot.schedule(cycle, method="none")
+    robot.simulate(cycle, cycles=1, record=False)
+    for bad in (0.5, float("nan"), float("inf")):
+        with pytest.raises(pmc.InvalidSettingError, match="max_condition"):
+            robot.schedule(cycle, method="none", max_condition=bad)
+        with pytest.raises(pmc.InvalidSettingError, match="max_condition"):
+            robot.simulate(cycle, cycles=1, max_condition=bad)

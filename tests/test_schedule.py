@@ -446,8 +446,8 @@ def test_smooth_holds_as_run_and_its_motion_is_exact(robot):
     assert s.method == "smooth" and s.regions == []
     assert s.scheduled_cycle_time == cycle.duration
     assert s.peak_torque_reduction > 0.40
-    rate = s.effort_after["peak_torque_rate"].max()
-    assert rate <= 2.0 * none.effort_after["peak_torque_rate"].max() * 1.02
+    rate = max(s.effort_after["peak_torque_rate"])
+    assert rate <= 2.0 * max(none.effort_after["peak_torque_rate"]) * 1.02
     # The samples are the motion itself.
     for k in (0, 1234, 5000, 9999):
         x, xd, xdd = s.at(s.t_after[k])
@@ -457,7 +457,7 @@ def test_smooth_holds_as_run_and_its_motion_is_exact(robot):
     assert len(fine.t) == 20_001 and fine.t[-1] == cycle.duration
     # Feed-forward peak at 20 kHz equals the reported one to 1 %.
     run = robot.simulate(fine, controller="feedforward", cycles=1, sample_rate=20_000.0, saturate=False)
-    assert np.abs(run.tau_ff).max() == pytest.approx(s.effort_after["peak_torque"].max(), rel=1e-2)
+    assert np.abs(run.tau_ff).max() == pytest.approx(max(s.effort_after["peak_torque"]), rel=1e-2)
     with pytest.raises(ValueError, match="torque_rate_limit"):
         robot.schedule(cycle, method="smooth", torque_rate_limit=-1.0)
     # The default bound is the `relative_torque_rate_limit` setting: set explicitly to its
@@ -466,7 +466,7 @@ def test_smooth_holds_as_run_and_its_motion_is_exact(robot):
     same = robot.schedule(cycle, method="smooth", relative_torque_rate_limit=pmc.DEFAULT_RELATIVE_TORQUE_RATE)
     assert same.effort_after["peak_torque_ratio"] == s.effort_after["peak_torque_ratio"]
     free = robot.schedule(cycle, method="smooth", relative_torque_rate_limit=None)
-    assert free.effort_after["peak_torque_rate"].max() > 5 * rate
+    assert max(free.effort_after["peak_torque_rate"]) > 5 * rate
     with pytest.raises(ValueError, match="relative_torque_rate_limit"):
         robot.schedule(cycle, method="smooth", relative_torque_rate_limit=0.0)
     with pytest.raises(pmc.InvalidSettingError, match="invalid type: string \"2\", expected f64"):

@@ -10,6 +10,7 @@
 //! Modules, one purpose each:
 //! - [`scenario`]: the scenario file (TOML) and its validation;
 //! - [`pipeline`]: [`pipeline::run`], from a scenario to a [`pipeline::Report`];
+//! - [`conditioning`]: a trajectory's reachability and condition-number check (pipeline and Python);
 //! - [`summary`]: the run's key figures, as a table or JSON (schedule, simulation, sweep too);
 //! - [`channels`]: which per-sample channels go into the trace;
 //! - [`foxglove`]: the channels of Foxglove's well-known schemas (frames, scene, poses, log);
@@ -19,6 +20,7 @@
 #![warn(missing_docs)]
 
 pub mod channels;
+pub mod conditioning;
 pub mod error;
 pub mod foxglove;
 pub mod interrupt;

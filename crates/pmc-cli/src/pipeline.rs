@@ -13,12 +13,11 @@ use std::time::Instant;
 use pmc_ctrl::schedule::{self, frequency_limits, Method, Schedule, ScheduleSettings};
 use pmc_ctrl::sim::{simulate, sweep, ControllerKind, SimulationHistory, SweepSettings};
 use pmc_dyn::{adept_frequency_limit, torque_trajectory, DynOptions, Dynamics, TorqueBreakdown};
-use pmc_kin::{
-    AdeptCycle, CartesianTrajectory, JointTrajectory, Kinematics, PmcParams, TrajectoryError,
-};
+use pmc_kin::{AdeptCycle, CartesianTrajectory, JointTrajectory, Kinematics, PmcParams};
 use rayon::prelude::*;
 
 use crate::channels::{channels, sim_stride};
+use crate::conditioning::{condition_numbers, scan, Scan};
 use crate::error::CliError;
 use crate::mcap_out;
 use crate::scenario::{Scenario, ScheduleSpec, TrajectorySpec, DEFAULT_SAMPLES};
@@ -144,20 +143,10 @@ fn load(scenario: &Scenario) -> Result<Loaded, CliError> {
             (traj, format!("CSV {}", c.path.display()))
         }
     };
-    let (condition, reachability, crossing) = condition_numbers(&cartesian, &kin);
-    if let Some(first) = &reachability.first_error {
-        return Err(CliError::Unreachable {
-            samples: cartesian.len(),
-            unreachable: reachability.unreachable_samples,
-            first: first.clone(),
-        });
-    }
-    check_conditioning(
-        &cartesian,
-        &condition,
-        crossing,
-        scenario.dynamics.max_condition,
-    )?;
+    let Scan {
+        condition,
+        reachability,
+    } = scan(&cartesian, &kin, scenario.dynamics.max_condition)?;
     let dynamics = Dynamics::with_options(&robot, scenario.dynamics.options());
     Ok(Loaded {
         robot,
@@ -606,71 +595,6 @@ pub fn compare_schedules(
     ))
 }
 
-/// Stop on a trajectory too near a singularity: a condition number above `max` (the first
-/// sample over it is named), or a sign change of `det(d Psi / d x)` between two samples.
-fn check_conditioning(
-    cartesian: &CartesianTrajectory,
-    condition: &[f64],
-    crossing: Option<String>,
-    max: f64,
-) -> Result<(), CliError> {
-    if let Some(i) = condition.iter().position(|&c| !(c <= max)) {
-        return Err(CliError::IllConditioned(format!(
-            "condition number {:.4e} at sample {i} (t = {} s) exceeds dynamics.max_condition = \
-             {max:e} (raise it to accept the trajectory)",
-            condition[i],
-            cartesian.t()[i]
-        )));
-    }
-    match crossing {
-        Some(c) => Err(CliError::IllConditioned(c)),
-        None => Ok(()),
-    }
-}
-
-/// Condition number at each sample (NaN where unreachable), the reachability of all samples,
-/// and the first sign change of `det(d Psi / d x)` between reachable samples (a singularity
-/// crossed between them), if any.
-fn condition_numbers(
-    cartesian: &CartesianTrajectory,
-    kin: &Kinematics,
-) -> (Vec<f64>, Reachability, Option<String>) {
-    let mut condition = Vec::with_capacity(cartesian.len());
-    let mut last_det: Option<(usize, f64)> = None;
-    let mut crossing: Option<String> = None;
-    let mut reach = Reachability {
-        all_reachable: true,
-        unreachable_samples: 0,
-        first_error: None,
-    };
-    for (index, (x, &t)) in cartesian.x().iter().zip(cartesian.t()).enumerate() {
-        match kin.configuration(x) {
-            Ok(cfg) => {
-                condition.push(kin.condition_number(&cfg));
-                let det = kin.jacobian(&cfg).determinant();
-                if let Some((i0, d0)) = last_det {
-                    if d0 * det < 0.0 && crossing.is_none() {
-                        crossing = Some(format!(
-                            "det(dPsi/dx) changes sign between samples {i0} and {index} (t = {t} s): \
-                             the path crosses a singularity"
-                        ));
-                    }
-                }
-                last_det = Some((index, det));
-            }
-            Err(source) => {
-                condition.push(f64::NAN);
-                reach.all_reachable = false;
-                reach.unreachable_samples += 1;
-                reach.first_error.get_or_insert_with(|| {
-                    TrajectoryError::Kinematics { index, t, source }.to_string()
-                });
-            }
-        }
-    }
-    (condition, reach, crossing)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1051,7 +975,7 @@ mod tests {
             );
         }
         assert!(
-            s.peak_torque_reduction > 0.05 && !s.regions.is_empty(),
+            s.peak_torque_reduction.is_some_and(|c| c > 0.05) && !s.regions.is_empty(),
             "{s:?}"
         );
         assert!(!s.max_frequency_searched && s.max_frequency_before_hz.is_none());
@@ -1299,7 +1223,7 @@ mod tests {
             "{}",
             c.methods[3].of_optimal
         );
-        assert_eq!(c.methods[0].schedule.peak_torque_reduction, 0.0);
+        assert_eq!(c.methods[0].schedule.peak_torque_reduction, Some(0.0));
         let table = c.to_string();
         assert!(
             table.contains("paper")

@@ -843,12 +843,7 @@ impl Scenario {
             }
         }
         let d = &self.dynamics;
-        if !(d.max_condition.is_finite() && d.max_condition > 1.0) {
-            return bad(format!(
-                "dynamics.max_condition = {}: must be finite and above 1",
-                d.max_condition
-            ));
-        }
+        crate::conditioning::check_max_condition(d.max_condition).or_else(bad)?;
         for (key, value) in [
             ("dynamics.coulomb_smoothing", d.coulomb_smoothing),
             ("dynamics.f_max", d.f_max),

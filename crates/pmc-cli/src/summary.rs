@@ -467,11 +467,11 @@ impl Summary {
         if let Some(s) = &self.schedule {
             let _ = writeln!(
                 text,
-                "{:<12}{}: peak torque cut {:.1} %, peak acceleration cut {:.1} % (worst motor)",
+                "{:<12}{}: peak torque cut {} %, peak acceleration cut {} % (worst motor)",
                 "schedule",
                 s.method,
-                100.0 * s.peak_torque_reduction,
-                100.0 * s.peak_acceleration_reduction
+                percent(s.peak_torque_reduction, 1),
+                percent(s.peak_acceleration_reduction, 1)
             );
         }
         if let Some(s) = &self.simulation {
@@ -729,10 +729,11 @@ pub struct ScheduleSummary {
     pub peak_torque_ratio_before: f64,
     /// The same after (-).
     pub peak_torque_ratio_after: f64,
-    /// `1 - max_m after / max_m before` of the peak torques: the worst motor's cut (-).
-    pub peak_torque_reduction: f64,
-    /// The same for the peak accelerations (-).
-    pub peak_acceleration_reduction: f64,
+    /// `1 - max_m after / max_m before` of the peak torques: the worst motor's cut (-); `None`
+    /// (JSON null, "n/a") when there is nothing to cut (a zero peak before: [`relative_cut`]).
+    pub peak_torque_reduction: Option<f64>,
+    /// The same for the peak accelerations (-); `None` for a motionless cycle.
+    pub peak_acceleration_reduction: Option<f64>,
     /// For `optimal`: the lowest peak torque of any re-timing with this cycle time on the
     /// optimal's grid, as a fraction of the motors' peak torque (-): a grid figure (its motion
     /// as run is `peak_torque_ratio_after`).
@@ -810,8 +811,8 @@ impl ScheduleSummary {
             peak_torque_rate_after_nm_s: a.peak_torque_rate,
             peak_torque_ratio_before: max4(&b.peak_torque) / peak,
             peak_torque_ratio_after: max4(&a.peak_torque) / peak,
-            peak_torque_reduction: s.peak_torque_reduction(),
-            peak_acceleration_reduction: s.peak_acceleration_reduction(),
+            peak_torque_reduction: relative_cut(&b.peak_torque, &a.peak_torque),
+            peak_acceleration_reduction: relative_cut(&b.peak_acceleration, &a.peak_acceleration),
             optimal_grid_bound: s.optimal_bound,
             max_frequency_searched: before.is_some(),
             max_frequency_per_limit_before: before
@@ -901,7 +902,14 @@ impl fmt::Display for ScheduleSummary {
             }
             writeln!(f)?;
         }
-        let change = |a: f64, b: f64| 100.0 * (a / b - 1.0);
+        // A change from zero (a motionless cycle's accelerations) is not applicable.
+        let change = |a: f64, b: f64| {
+            if b > 0.0 {
+                format!("{:+.1}", 100.0 * (a / b - 1.0))
+            } else {
+                "n/a".to_string()
+            }
+        };
         for (i, name) in self.motors.iter().enumerate() {
             let (tb, ta) = (self.peak_torque_before_nm[i], self.peak_torque_after_nm[i]);
             let (ab, aa) = (
@@ -910,19 +918,19 @@ impl fmt::Display for ScheduleSummary {
             );
             writeln!(
                 f,
-                "{name:<8}{tb:>12.3}{ta:>12.3}{:>+12.1}{ab:>12.1}{aa:>12.1}{:>+12.1}",
+                "{name:<8}{tb:>12.3}{ta:>12.3}{:>12}{ab:>12.1}{aa:>12.1}{:>12}",
                 change(ta, tb),
                 change(aa, ab)
             )?;
         }
         writeln!(
             f,
-            "{:<12}peak torque {:.1} % (worst motor: {:.2} % -> {:.2} % of the motors' peak torque); peak acceleration {:.1} %",
+            "{:<12}peak torque {} % (worst motor: {:.2} % -> {:.2} % of the motors' peak torque); peak acceleration {} %",
             "cut",
-            100.0 * self.peak_torque_reduction,
+            percent(self.peak_torque_reduction, 1),
             100.0 * self.peak_torque_ratio_before,
             100.0 * self.peak_torque_ratio_after,
-            100.0 * self.peak_acceleration_reduction
+            percent(self.peak_acceleration_reduction, 1)
         )?;
         writeln!(
             f,
@@ -963,6 +971,22 @@ impl fmt::Display for ScheduleSummary {
             }
         }
         Ok(())
+    }
+}
+
+/// The relative cut `1 - max_m after / max_m before` of the worst motor's peak (-): `None`
+/// when the peak before is zero (a motionless cycle's accelerations: zero over zero, nothing
+/// to cut), never NaN. The one definition the summary and the Python `Schedule` use.
+pub fn relative_cut(before: &[f64; 4], after: &[f64; 4]) -> Option<f64> {
+    let (b, a) = (max4(before), max4(after));
+    (b > 0.0).then(|| 1.0 - a / b)
+}
+
+/// A fraction as a percentage with `decimals`, or "n/a" when not applicable.
+fn percent(fraction: Option<f64>, decimals: usize) -> String {
+    match fraction {
+        Some(v) => format!("{:.*}", decimals, 100.0 * v),
+        None => "n/a".to_string(),
     }
 }
 
@@ -1107,12 +1131,12 @@ impl fmt::Display for ScheduleComparison {
             let s = &m.schedule;
             writeln!(
                 f,
-                "{:<11}{:>12.4}{:>12.2}{:>12.1}{:>12.1}{:>12.1}{:>12.2}   {}",
+                "{:<11}{:>12.4}{:>12.2}{:>12}{:>12}{:>12.1}{:>12.2}   {}",
                 s.method.to_string(),
                 s.scheduled_cycle_time_s,
                 100.0 * s.peak_torque_ratio_after,
-                100.0 * s.peak_torque_reduction,
-                100.0 * s.peak_acceleration_reduction,
+                percent(s.peak_torque_reduction, 1),
+                percent(s.peak_acceleration_reduction, 1),
                 max4(&s.peak_torque_rate_after_nm_s),
                 m.of_optimal,
                 s.max_frequency_text(true),

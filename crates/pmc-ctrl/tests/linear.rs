@@ -369,8 +369,9 @@ fn care_errors() {
                 "{e}"
             );
             assert!(
-                e.to_string()
-                    .starts_with(&format!("{matrix} must be symmetric positive semi-definite")),
+                e.to_string().starts_with(&format!(
+                    "{matrix} must be symmetric positive semi-definite"
+                )),
                 "{e}"
             );
         }

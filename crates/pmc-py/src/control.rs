@@ -7,13 +7,11 @@ use nalgebra::{Matrix2, SMatrix};
 use numpy::prelude::*;
 use numpy::{Complex64, PyArray1, PyArray2, PyArrayDyn};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList};
+use pyo3::types::PyDict;
 
 use pmc_ctrl::drive::{j_p as drive_j_p, j_v as drive_j_v};
 use pmc_ctrl::schedule::{Method, ScheduleSettings};
-use pmc_ctrl::sim::{
-    self, ControllerSettings, SimulationSettings, SimulationSummary, SweepConfig, SweepSettings,
-};
+use pmc_ctrl::sim::{self, ControllerSettings, SimulationSettings, SweepConfig, SweepSettings};
 use pmc_ctrl::{DriveModel, DriveModels, DriveOptions, Normalisation};
 use pmc_kin::AdeptCycle;
 
@@ -22,11 +20,12 @@ use pmc_ctrl::schedule::DEFAULT_SAMPLE_RATE;
 
 use crate::convert::{
     float_array, from_state, interruptible, json_value, keys_of, rows_property, settings_from_json,
-    shape_str, state_of, value_error, vector_property, OrInvalid, OrValueError,
+    shape_str, state_of, to_py_data, value_error, vector_property, IntArg, OrInvalid, OrValueError,
 };
-use crate::dynamics::{dynamics, motors, positive, sample_count, violations_list};
+use crate::dynamics::{dynamics, positive, sample_count};
 use crate::robot::Robot;
 use crate::trajectory::CartesianTrajectory;
+use pmc_cli::conditioning::{scan, DEFAULT_MAX_CONDITION};
 
 /// A 2-D float array as a faer matrix; `what` names it, `expected` its shape.
 fn matrix(obj: &Bound<'_, PyAny>, what: &str, expected: &str) -> PyResult<Mat<f64>> {
@@ -141,8 +140,9 @@ fn care_args(
 /// ------
 /// ValueError
 ///     Wrong shapes (the message names the matrix and the shape expected), non-finite entries,
-///     ``Q`` or ``R`` not symmetric, ``R`` not positive definite, or no stabilising solution
-///     (``(A, B)`` not stabilisable or ``(Q, A)`` not detectable).
+///     ``Q`` not symmetric positive semi-definite (with ``N``: ``Q - N R^-1 N'``), ``R`` not
+///     symmetric positive definite (both checked before the solve, each with its own message),
+///     or no stabilising solution (``(A, B)`` not stabilisable or ``(Q, A)`` not detectable).
 #[pyfunction]
 #[pyo3(name = "care", signature = (A, B, Q, R, N = None))]
 #[allow(non_snake_case)]
@@ -280,48 +280,13 @@ fn drive_options(limb_inertia_at: Option<&Bound<'_, PyAny>>) -> PyResult<DriveOp
     }
 }
 
-fn drive_index(drive: i64) -> PyResult<usize> {
-    match drive {
-        0 | 1 => Ok(drive as usize),
-        _ => Err(value_error(format!(
-            "drive = {drive} must be 0 (C-drive 1, along +X) or 1 (C-drive 2, along +Y)"
-        ))),
-    }
+/// `drive`: 0 (C-drive 1, along +X) or 1 (C-drive 2, along +Y).
+fn drive_index(drive: &IntArg) -> PyResult<usize> {
+    drive.within("drive", 0..=1)
 }
 
 fn m2<'py>(py: Python<'py>, m: &Matrix2<f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
     smatrix_to_py(py, m)
-}
-
-/// A simulation summary as a dict.
-fn summary_dict<'py>(py: Python<'py>, s: &SimulationSummary) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    d.set_item("controller", s.controller.to_string())?;
-    d.set_item("sample_rate", s.sample_rate)?;
-    d.set_item("cycle_time", s.cycle_time)?;
-    d.set_item("cycles", s.cycles)?;
-    d.set_item("max_torque", motors(py, s.max_torque))?;
-    d.set_item("rms_torque", motors(py, s.rms_torque))?;
-    d.set_item("max_speed", motors(py, s.max_speed))?;
-    let e = &s.tracking_error;
-    let te = PyDict::new(py);
-    te.set_item("position_max_mm", e.position_max_mm)?;
-    te.set_item("position_rms_mm", e.position_rms_mm)?;
-    te.set_item("orientation_max_deg", e.orientation_max_deg)?;
-    te.set_item("orientation_rms_deg", e.orientation_rms_deg)?;
-    te.set_item("joint_max_rad", motors(py, e.joint_max_rad))?;
-    d.set_item("tracking_error", te)?;
-    d.set_item("torque_limit_fraction", s.torque_limit_fraction)?;
-    d.set_item("speed_limit_fraction", s.speed_limit_fraction)?;
-    d.set_item("saturate", s.saturate)?;
-    d.set_item("limits_ok", s.limits_ok)?;
-    d.set_item("violations", violations_list(py, &s.violations)?)?;
-    d.set_item("observer_error_max", s.observer_error_max)?;
-    d.set_item(
-        "closed_loop_poles",
-        complex_to_py(py, s.closed_loop_poles.iter().map(|z| (z[0], z[1]))),
-    )?;
-    Ok(d)
 }
 
 /// The result of :meth:`Robot.simulate`: time histories, one entry per control period (empty
@@ -421,23 +386,23 @@ impl SimulationResult {
     fn pose_ref<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
         rows_property(py, &self.inner.history.pose_ref)
     }
-    /// dict: Summary of the last cycle: ``controller`` (str), ``sample_rate`` (Hz),
-    /// ``cycle_time`` (s), ``cycles``; ``max_torque``, ``rms_torque`` (N m), ``max_speed``
-    /// (rad/s), (4,) arrays; ``tracking_error`` (dict: ``position_max_mm``, ``position_rms_mm``,
-    /// ``orientation_max_deg``, ``orientation_rms_deg``, ``joint_max_rad`` (4,));
+    /// dict: Summary of the last cycle, with the keys (and units) of ``pmc simulate --json``'s
+    /// ``simulation`` object: ``controller`` (str), ``sample_rate_hz``, ``cycle_time_s``,
+    /// ``cycles``; ``max_torque_nm``, ``rms_torque_nm``, ``max_speed_rad_s`` (lists of 4, per
+    /// motor); ``tracking_error`` (dict: ``position_max_mm``, ``position_rms_mm``,
+    /// ``orientation_max_deg``, ``orientation_rms_deg``, ``joint_max_rad`` (4));
     /// ``torque_limit_fraction``, ``speed_limit_fraction`` (fractions of control periods with a
     /// motor commanded beyond its peak torque or beyond its maximum speed); ``saturate`` (bool,
     /// whether the torque was clipped at the peak torque); ``limits_ok`` (bool) and
-    /// ``violations`` (list of dicts, worst first; keys as in the JSON output, but ``t`` for its
-    /// ``t_s``: ``limit`` (``peak_torque``, ``speed``, ``rms_torque``), ``motor`` (0-3), ``t``
-    /// (s), ``value``, ``rating`` (N m or rad/s), ``ratio``): the commanded torque before
-    /// saturation over the peak torque and the speed over the maximum speed at any control
-    /// instant of the run, the RMS of the applied torque over the last cycle over the rated
-    /// torque;
-    /// ``observer_error_max`` (m/s); ``closed_loop_poles`` (complex array, 1/s).
+    /// ``violations`` (list of dicts, worst first: ``limit`` (``peak_torque``, ``speed``,
+    /// ``rms_torque``), ``motor`` (0-3), ``t_s``, ``value``, ``rating`` (N m or rad/s),
+    /// ``ratio``): the commanded torque before saturation over the peak torque and the speed
+    /// over the maximum speed at any control instant of the run, the RMS of the applied torque
+    /// over the last cycle over the rated torque; ``observer_error_max_m_s``;
+    /// ``closed_loop_poles_per_s`` (list of ``[re, im]``, 1/s).
     #[getter]
-    fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        summary_dict(py, &self.inner.summary)
+    fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_py_data(py, &self.inner.summary)
     }
 
     fn __len__(&self) -> usize {
@@ -479,12 +444,12 @@ impl Robot {
     fn drive_model<'py>(
         &self,
         py: Python<'py>,
-        drive: i64,
+        drive: IntArg,
         limb_inertia_at: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let m = DriveModel::new(
             self.params(),
-            drive_index(drive)?,
+            drive_index(&drive)?,
             &drive_options(limb_inertia_at)?,
         )
         .or_value_error()?;
@@ -557,13 +522,13 @@ impl Robot {
     fn drive_state_space<'py>(
         &self,
         py: Python<'py>,
-        drive: i64,
+        drive: IntArg,
         frequency: f64,
         limb_inertia_at: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<MatrixPair<'py>> {
         let ss = DriveModel::new(
             self.params(),
-            drive_index(drive)?,
+            drive_index(&drive)?,
             &drive_options(limb_inertia_at)?,
         )
         .and_then(|m| m.state_space(frequency))
@@ -584,6 +549,9 @@ impl Robot {
     ///     ``pid`` (independent joint PID, the baseline) or ``feedforward`` (open loop).
     /// coulomb : bool, default False
     ///     Coulomb friction at the motors of the plant (and the feed-forward).
+    /// max_condition : float, default 1e4
+    ///     Largest condition number of the Jacobian ``d Psi / d x`` the reference may reach,
+    ///     as in :meth:`schedule`.
     /// **settings
     ///     Any key of the scenario's ``[controller]`` table (``sample_rate`` = 10000.0 Hz,
     ///     ``feed_forward``: default True for ``lqr``, False for ``pid``; ``limb_inertia``,
@@ -604,21 +572,26 @@ impl Robot {
     ///     An unknown key or an invalid setting.
     /// UnreachablePoseError
     ///     A reference out of reach.
+    /// SingularPoseError
+    ///     The reference's condition number exceeds ``max_condition``, or it crosses a
+    ///     singularity.
     /// SimulationDivergedError
     ///     A diverging run (time and state).
-    #[pyo3(signature = (reference, controller = "lqr", coulomb = false, **settings))]
+    #[pyo3(signature = (reference, controller = "lqr", coulomb = false, max_condition = DEFAULT_MAX_CONDITION, **settings))]
     fn simulate(
         &self,
         py: Python<'_>,
         reference: PyRef<'_, CartesianTrajectory>,
         controller: &str,
         coulomb: bool,
+        max_condition: f64,
         settings: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<SimulationResult> {
         let (ctrl, settings) = simulation_settings_from(controller, settings)?;
         let model = dynamics(self, coulomb);
         let params = self.params();
         let traj = reference.inner();
+        interruptible(py, || scan(traj, self.kinematics(), max_condition))?;
         let inner = interruptible(py, || sim::simulate(params, &model, traj, &ctrl, &settings))?;
         Ok(SimulationResult { inner })
     }
@@ -647,36 +620,35 @@ impl Robot {
     /// Returns
     /// -------
     /// list of dict
-    ///     One per run, frequency-major: ``frequency`` (Hz), ``config`` (str), ``summary`` (dict
-    ///     as :attr:`SimulationResult.summary`, or None if the run failed), ``error`` (str or None).
+    ///     One per run, frequency-major, as the ``points`` of ``pmc sweep --json``:
+    ///     ``frequency_hz``, ``config`` (str), ``summary`` (dict as
+    ///     :attr:`SimulationResult.summary`, or None if the run failed), ``error`` (str or None).
     ///
     /// Raises
     /// ------
     /// ValueError
     ///     Unknown method, non-positive frequencies, invalid settings. A failing run is reported
     ///     in its entry, not raised.
-    #[pyo3(signature = (frequencies, schedule = "auto", samples = DEFAULT_SAMPLES as i64, cycles = 3, sample_rate = DEFAULT_SAMPLE_RATE, coulomb = false, saturate = true))]
+    #[pyo3(signature = (frequencies, schedule = "auto", samples = IntArg::from(DEFAULT_SAMPLES as i64), cycles = IntArg::from(3), sample_rate = DEFAULT_SAMPLE_RATE, coulomb = false, saturate = true))]
     #[allow(clippy::too_many_arguments)]
     fn sweep<'py>(
         &self,
         py: Python<'py>,
         frequencies: &Bound<'py, PyAny>,
         schedule: &str,
-        samples: i64,
-        cycles: usize,
+        samples: IntArg,
+        cycles: IntArg,
         sample_rate: f64,
         coulomb: bool,
         saturate: bool,
-    ) -> PyResult<Bound<'py, PyList>> {
+    ) -> PyResult<Bound<'py, PyAny>> {
         let freqs = crate::convert::extract_vector(frequencies, "frequencies")?;
         for (k, &f) in freqs.iter().enumerate() {
             positive(&format!("frequencies[{k}]"), f)?;
         }
-        let n = sample_count(samples)?;
+        let n = sample_count(&samples)?;
         positive("sample_rate", sample_rate)?;
-        if cycles == 0 {
-            return Err(value_error("cycles = 0 must be at least 1"));
-        }
+        let cycles = cycles.within("cycles", 1..=usize::MAX)?;
         let method = schedule.parse::<Method>().map_err(value_error)?;
         let configs: Vec<SweepConfig> = SweepConfig::paper(method)
             .into_iter()
@@ -701,19 +673,7 @@ impl Robot {
             simulation: settings,
         };
         let points = interruptible(py, || sim::sweep(params, &model, &settings, &|| {}))?;
-        let out = PyList::empty(py);
-        for p in &points {
-            let d = PyDict::new(py);
-            d.set_item("frequency", p.frequency)?;
-            d.set_item("config", &p.config)?;
-            match &p.summary {
-                Some(s) => d.set_item("summary", summary_dict(py, s)?)?,
-                None => d.set_item("summary", py.None())?,
-            }
-            d.set_item("error", p.error.as_deref())?;
-            out.append(d)?;
-        }
-        Ok(out)
+        to_py_data(py, &points)
     }
 }
 

@@ -141,6 +141,66 @@ impl<T, E: Display + Classify> OrValueError<T> for Result<T, E> {
     }
 }
 
+/// A Python integer argument of any size (a count such as `samples` or `cycles`, an index such
+/// as `drive`): taken whole, so that `-1` or `2**70` reach [`IntArg::within`], which raises an
+/// [`InvalidSettingError`] naming the argument, instead of pyo3's bare `OverflowError` from a
+/// `usize` or `i64` argument. Anything `int()` accepts without loss (Python and numpy integers)
+/// is an integer; anything else is pyo3's `TypeError` naming the argument.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct IntArg(Result<i64, String>);
+
+impl From<i64> for IntArg {
+    fn from(v: i64) -> Self {
+        IntArg(Ok(v))
+    }
+}
+
+impl<'a, 'py> FromPyObject<'a, 'py> for IntArg {
+    type Error = PyErr;
+
+    fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        match obj.extract::<i64>() {
+            Ok(v) => Ok(IntArg(Ok(v))),
+            Err(e) if e.is_instance_of::<pyo3::exceptions::PyOverflowError>(obj.py()) => {
+                // Beyond 64 bits: kept as its decimal text (shortened if long) for the message.
+                let text = obj.str()?.to_string();
+                let shown = if text.len() > 40 {
+                    format!(
+                        "an integer of {} digits",
+                        text.trim_start_matches('-').len()
+                    )
+                } else {
+                    text
+                };
+                Ok(IntArg(Err(shown)))
+            }
+            Err(e) => Err(e),
+        }
+    }
+}
+
+impl IntArg {
+    /// The value as a `usize` in `range`; otherwise an [`InvalidSettingError`]
+    /// "`name` = value must be in lo..=hi".
+    pub fn within(&self, name: &str, range: std::ops::RangeInclusive<usize>) -> PyResult<usize> {
+        let refuse = |shown: &dyn Display| {
+            let (lo, hi) = (range.start(), range.end());
+            value_error(if *hi == usize::MAX {
+                format!("{name} = {shown} must be at least {lo} and fit in 64 bits")
+            } else {
+                format!("{name} = {shown} must be in {lo}..={hi}")
+            })
+        };
+        match &self.0 {
+            Ok(v) => match usize::try_from(*v) {
+                Ok(n) if range.contains(&n) => Ok(n),
+                _ => Err(refuse(v)),
+            },
+            Err(shown) => Err(refuse(shown)),
+        }
+    }
+}
+
 /// A shape as Python prints it: `(3,)`, `(5, 4)`.
 pub fn shape_str(shape: &[usize]) -> String {
     match shape {
@@ -428,6 +488,18 @@ pub fn keys_of<T: serde::Serialize + Default>() -> Vec<String> {
         Ok(serde_json::Value::Object(m)) => m.keys().cloned().collect(),
         _ => Vec::new(),
     }
+}
+
+/// A result as plain Python data (dicts, lists, floats, ints, strings, booleans, None) through
+/// its serde serialisation: the one conversion of the result types, so that the keys are those
+/// of the Rust types' serde names, the CLI's JSON keys with their units (`max_torque_nm`,
+/// `t_s`, ...), and the numbers the same to the last bit (a NaN, which JSON has not, is None).
+pub fn to_py_data<'py, T: serde::Serialize>(
+    py: Python<'py>,
+    value: &T,
+) -> PyResult<Bound<'py, PyAny>> {
+    let text = serde_json::to_string(value).or_invalid()?;
+    py.import("json")?.call_method1("loads", (text,))
 }
 
 /// The pickled state of a result: its serde JSON (floats round-trip exactly).

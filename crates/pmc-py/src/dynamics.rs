@@ -6,7 +6,7 @@
 
 use numpy::PyArray1;
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList};
+use pyo3::types::PyDict;
 
 use pmc_dyn::{
     adept_frequency_limit, torque_trajectory, DynOptions, Dynamics, Limit, MotorCheck,
@@ -16,7 +16,9 @@ use pmc_kin::{AdeptCycle, Joints};
 
 use pmc_cli::scenario::{DEFAULT_F_MAX, DEFAULT_SAMPLES};
 
-use crate::convert::{matrices_to_py, rows_to_py, value_error, OrValueError, Rows, MAX_SAMPLES};
+use crate::convert::{
+    matrices_to_py, rows_to_py, to_py_data, value_error, IntArg, OrValueError, Rows, MAX_SAMPLES,
+};
 use crate::robot::Robot;
 use crate::trajectory::JointTrajectory;
 
@@ -98,13 +100,8 @@ pub(crate) fn check_rows_finite(what: &str, rows: &[Joints]) -> PyResult<()> {
 }
 
 /// A number of samples in `2..=MAX_SAMPLES`.
-pub(crate) fn sample_count(samples: i64) -> PyResult<usize> {
-    match usize::try_from(samples) {
-        Ok(n) if (2..=MAX_SAMPLES).contains(&n) => Ok(n),
-        _ => Err(value_error(format!(
-            "samples = {samples} must be in 2..={MAX_SAMPLES}"
-        ))),
-    }
+pub(crate) fn sample_count(samples: &IntArg) -> PyResult<usize> {
+    samples.within("samples", 2..=MAX_SAMPLES)
 }
 
 /// A positive, finite value.
@@ -118,28 +115,6 @@ pub(crate) fn positive(key: &str, value: f64) -> PyResult<f64> {
     }
 }
 
-/// Violations as a list of dicts with the keys of the JSON output (but ``t`` for the JSON's
-/// ``t_s``, as the other dicts of this module name no units): ``limit`` (``peak_torque``,
-/// ``speed``, ``rms_torque``), ``motor`` (0-3), ``t`` (s), ``value``, ``rating`` (N m or rad/s),
-/// ``ratio``.
-pub(crate) fn violations_list<'py>(
-    py: Python<'py>,
-    violations: &[Violation],
-) -> PyResult<Bound<'py, PyList>> {
-    let list = PyList::empty(py);
-    for v in violations {
-        let d = PyDict::new(py);
-        d.set_item("limit", limit_name(v.limit))?;
-        d.set_item("motor", v.motor)?;
-        d.set_item("t", v.t)?;
-        d.set_item("value", v.value)?;
-        d.set_item("rating", v.rating)?;
-        d.set_item("ratio", v.ratio)?;
-        list.append(d)?;
-    }
-    Ok(list)
-}
-
 /// A limit's name as in the JSON output: ``peak_torque``, ``speed``, ``rms_torque``.
 fn limit_name(limit: Limit) -> &'static str {
     match limit {
@@ -150,22 +125,22 @@ fn limit_name(limit: Limit) -> &'static str {
 }
 
 /// A `MotorCheck` as a dict.
-fn motor_check_dict<'py>(py: Python<'py>, c: &MotorCheck) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    d.set_item("peak_torque", motors(py, c.peak_torque))?;
-    d.set_item("peak_torque_time", motors(py, c.peak_torque_time))?;
-    d.set_item("rms_torque", motors(py, c.rms_torque))?;
-    d.set_item("peak_speed", motors(py, c.peak_speed))?;
-    let ratios = PyDict::new(py);
-    ratios.set_item("peak_torque", motors(py, c.peak_torque_ratio))?;
-    ratios.set_item("rms_torque", motors(py, c.rms_torque_ratio))?;
-    ratios.set_item("speed", motors(py, c.speed_ratio))?;
-    d.set_item("ratios", ratios)?;
-    d.set_item("hardest_motor", c.hardest_motor)?;
-    d.set_item("within_limits", c.within_limits)?;
-    d.set_item("limits_ok", c.limits_ok())?;
-    d.set_item("violations", violations_list(py, &c.violations())?)?;
-    Ok(d)
+fn motor_check_dict<'py>(py: Python<'py>, c: &MotorCheck) -> PyResult<Bound<'py, PyAny>> {
+    #[derive(serde::Serialize)]
+    struct WithViolations<'a> {
+        #[serde(flatten)]
+        check: &'a MotorCheck,
+        limits_ok: bool,
+        violations: Vec<Violation>,
+    }
+    to_py_data(
+        py,
+        &WithViolations {
+            check: c,
+            limits_ok: c.limits_ok(),
+            violations: c.violations(),
+        },
+    )
 }
 
 #[pymethods]
@@ -315,14 +290,17 @@ impl Robot {
     /// Returns
     /// -------
     /// dict
-    ///     ``peak_torque`` (N m), ``peak_torque_time`` (s), ``rms_torque`` (N m), ``peak_speed``
-    ///     (rad/s): arrays of shape (4,); ``ratios``: dict of (4,) arrays ``peak_torque`` (over
-    ///     the peak rating), ``rms_torque`` (over the rated torque), ``speed`` (over the maximum
-    ///     speed); ``hardest_motor`` (int, 0-3, highest peak-torque ratio); ``within_limits``
-    ///     (bool, every ratio <= 1); ``limits_ok`` (the same) and ``violations`` (list of dicts,
-    ///     worst first: ``limit`` (``peak_torque``, ``speed``, ``rms_torque``), ``motor`` (0-3),
-    ///     ``t`` (s, of the largest excess; for the RMS torque, of the motor's largest |tau|),
-    ///     ``value``, ``rating`` (N m or rad/s), ``ratio``).
+    ///     The serde keys of the library's ``MotorCheck``: ``peak_torque`` (N m),
+    ///     ``peak_torque_time`` (s), ``rms_torque`` (N m), ``peak_speed`` (rad/s),
+    ///     ``peak_speed_time`` (s), ``peak_torque_ratio`` (over the peak rating),
+    ///     ``rms_torque_ratio`` (over the rated torque), ``speed_ratio`` (over the maximum
+    ///     speed): lists of 4 (per motor); ``hardest_motor`` (int, 0-3, highest peak-torque
+    ///     ratio); ``within_limits`` (bool, every ratio <= 1); ``ratings`` (dict:
+    ///     ``peak_torque``, ``rated_torque`` (N m), ``max_speed`` (rad/s)); ``limits_ok`` (the
+    ///     same as ``within_limits``) and ``violations`` (list of dicts, worst first, as in the
+    ///     CLI's JSON: ``limit`` (``peak_torque``, ``speed``, ``rms_torque``), ``motor`` (0-3),
+    ///     ``t_s`` (s, of the largest excess; for the RMS torque, of the motor's largest
+    ///     |tau|), ``value``, ``rating`` (N m or rad/s), ``ratio``).
     ///
     /// Raises
     /// ------
@@ -335,7 +313,7 @@ impl Robot {
         joint_trajectory: PyRef<'py, JointTrajectory>,
         torque: Option<&Bound<'py, PyAny>>,
         coulomb: bool,
-    ) -> PyResult<Bound<'py, PyDict>> {
+    ) -> PyResult<Bound<'py, PyAny>> {
         let traj = joint_trajectory.inner();
         let tau: Vec<Joints> = match torque {
             Some(obj) => {
@@ -392,15 +370,15 @@ impl Robot {
     /// ------
     /// ValueError
     ///     ``samples < 2`` or a non-positive ``f_max``; the cycle out of reach.
-    #[pyo3(signature = (samples = DEFAULT_SAMPLES as i64, f_max = DEFAULT_F_MAX, coulomb = false))]
+    #[pyo3(signature = (samples = IntArg::from(DEFAULT_SAMPLES as i64), f_max = DEFAULT_F_MAX, coulomb = false))]
     fn frequency_limit<'py>(
         &self,
         py: Python<'py>,
-        samples: i64,
+        samples: IntArg,
         f_max: f64,
         coulomb: bool,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let n = sample_count(samples)?;
+        let n = sample_count(&samples)?;
         let f_max = positive("f_max", f_max)?;
         let model = dynamics(self, coulomb);
         let motor = &self.params().motor;

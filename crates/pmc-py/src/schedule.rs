@@ -11,7 +11,7 @@ use pyo3::types::{PyDict, PyList, PyTuple};
 
 use pmc_ctrl::schedule::peaks;
 use pmc_ctrl::schedule::smooth::SmoothSettings;
-use pmc_ctrl::schedule::{self as sched, CriticalPoint, Effort, ScheduleSettings};
+use pmc_ctrl::schedule::{self as sched, CriticalPoint, ScheduleSettings};
 use pmc_kin::timescale::{self, GaussianRegion};
 use pmc_kin::AdeptCycle;
 
@@ -20,11 +20,14 @@ use pmc_cli::scenario::{DEFAULT_F_MAX, DEFAULT_SAMPLES};
 
 use crate::convert::{
     extract_vector, float_array, from_state, interruptible, json_value, keys_of, rows_property,
-    settings_from_json, shape_str, state_of, value_error, vector_property, OrInvalid, OrValueError,
+    settings_from_json, shape_str, state_of, to_py_data, value_error, vector_property, IntArg,
+    OrInvalid, OrValueError,
 };
-use crate::dynamics::{dynamics, motors, positive, sample_count};
+use crate::dynamics::{dynamics, positive, sample_count};
 use crate::robot::Robot;
 use crate::trajectory::{CartesianTrajectory, JointTrajectory};
+use pmc_cli::conditioning::{scan, DEFAULT_MAX_CONDITION};
+use pmc_cli::summary::relative_cut;
 
 /// Regions as a list of `(t_i, a_i, b_i)` tuples.
 fn regions_to_py<'py>(py: Python<'py>, regions: &[GaussianRegion]) -> PyResult<Bound<'py, PyList>> {
@@ -359,10 +362,11 @@ pub fn find_peaks<'py>(py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<Bound
 /// ValueError
 ///     ``peak`` is not a peak of ``x``, ``level`` is above it or not finite.
 #[pyfunction]
-pub fn peak_width_at(x: &Bound<'_, PyAny>, peak: i64, level: f64) -> PyResult<(f64, f64)> {
+pub fn peak_width_at(x: &Bound<'_, PyAny>, peak: IntArg, level: f64) -> PyResult<(f64, f64)> {
     let x = curve(x, "x")?;
+    let peak = peak.within("peak", 0..=x.len().saturating_sub(1))?;
     let found = peaks::find_peaks(&x);
-    let Some(p) = found.iter().find(|p| p.index as i64 == peak) else {
+    let Some(p) = found.iter().find(|p| p.index == peak) else {
         let list: Vec<usize> = found.iter().map(|p| p.index).collect();
         return Err(value_error(format!(
             "peak = {peak} is not a peak of x (find_peaks gives {list:?})"
@@ -517,21 +521,6 @@ fn settings_from(method: &str, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<S
     settings_from_json("schedule settings", table.into())
 }
 
-/// An `Effort` as a dict.
-fn effort_dict<'py>(py: Python<'py>, e: &Effort) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    d.set_item("peak_torque", motors(py, e.peak_torque))?;
-    d.set_item("rms_torque", motors(py, e.rms_torque))?;
-    d.set_item("peak_acceleration", motors(py, e.peak_acceleration))?;
-    d.set_item("rms_acceleration", motors(py, e.rms_acceleration))?;
-    d.set_item("peak_speed", motors(py, e.peak_speed))?;
-    d.set_item("peak_jerk", motors(py, e.peak_jerk))?;
-    d.set_item("peak_torque_rate", motors(py, e.peak_torque_rate))?;
-    d.set_item("peak_torque_ratio", e.peak_torque_ratio)?;
-    d.set_item("speed_ratio", e.speed_ratio)?;
-    Ok(d)
-}
-
 /// The result of :meth:`Robot.schedule`: the trajectory before and after velocity scheduling at
 /// the same cycle time, with its motor accelerations, torques and effort.
 ///
@@ -666,18 +655,20 @@ impl Schedule {
         self.inner.after.joint.clone().into()
     }
 
-    /// dict: Effort before scheduling: ``peak_torque``, ``rms_torque`` (N m), ``peak_acceleration``,
-    /// ``rms_acceleration`` (rad/s^2), ``peak_speed`` (rad/s), (4,) arrays; ``peak_torque_ratio``,
-    /// ``speed_ratio`` (floats, worst motor over its rating).
+    /// dict: Effort before scheduling, with the serde keys of the library's ``Effort``:
+    /// ``peak_torque``, ``rms_torque`` (N m), ``peak_acceleration``, ``rms_acceleration``
+    /// (rad/s^2), ``peak_speed`` (rad/s), ``peak_jerk`` (rad/s^3), ``peak_torque_rate``
+    /// (N m/s), lists of 4 (per motor); ``peak_torque_ratio``, ``speed_ratio`` (floats, worst
+    /// motor over its rating).
     #[getter]
-    fn effort_before<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        effort_dict(py, &self.inner.before.effort)
+    fn effort_before<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_py_data(py, &self.inner.before.effort)
     }
 
     /// dict: Effort after scheduling, as :attr:`effort_before`.
     #[getter]
-    fn effort_after<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        effort_dict(py, &self.inner.after.effort)
+    fn effort_after<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_py_data(py, &self.inner.after.effort)
     }
 
     /// float: Cycle time before (s).
@@ -692,16 +683,20 @@ impl Schedule {
         self.inner.scheduled_cycle_time()
     }
 
-    /// float: Relative cut of the worst motor's peak torque, ``1 - after / before``.
+    /// float or None: Relative cut of the worst motor's peak torque, ``1 - after / before``;
+    /// None when the peak before is zero (nothing to cut), as ``null`` in the CLI's JSON.
     #[getter]
-    fn peak_torque_reduction(&self) -> f64 {
-        self.inner.peak_torque_reduction()
+    fn peak_torque_reduction(&self) -> Option<f64> {
+        let (b, a) = (&self.inner.before.effort, &self.inner.after.effort);
+        relative_cut(&b.peak_torque, &a.peak_torque)
     }
 
-    /// float: Relative cut of the worst motor's peak acceleration.
+    /// float or None: Relative cut of the worst motor's peak acceleration; None for a
+    /// motionless cycle (zero over zero).
     #[getter]
-    fn peak_acceleration_reduction(&self) -> f64 {
-        self.inner.peak_acceleration_reduction()
+    fn peak_acceleration_reduction(&self) -> Option<f64> {
+        let (b, a) = (&self.inner.before.effort, &self.inner.after.effort);
+        relative_cut(&b.peak_acceleration, &a.peak_acceleration)
     }
 
     /// float or None: For ``optimal``, the optimal torque bound ``lambda*`` on its grid, as a
@@ -720,10 +715,11 @@ impl Schedule {
 
     fn __repr__(&self) -> String {
         format!(
-            "Schedule(method={}, {} regions, peak torque cut {:.1} %, cycle time {} s)",
+            "Schedule(method={}, {} regions, peak torque cut {} %, cycle time {} s)",
             self.inner.method,
             self.inner.regions.len(),
-            100.0 * self.inner.peak_torque_reduction(),
+            self.peak_torque_reduction()
+                .map_or("n/a".to_string(), |c| format!("{:.1}", 100.0 * c)),
             self.inner.scheduled_cycle_time()
         )
     }
@@ -745,6 +741,10 @@ impl Robot {
     ///     ``smooth`` (the lowest peak torque of a C2 re-timing, torque rate bounded).
     /// coulomb : bool, default False
     ///     Include Coulomb friction at the motors.
+    /// max_condition : float, default 1e4
+    ///     Largest condition number of the Jacobian ``d Psi / d x`` the cycle may reach (the
+    ///     scenario's ``dynamics.max_condition``, checked as the command line checks it, with a
+    ///     sign change of its determinant between samples: a singularity crossed).
     /// **settings
     ///     Any key of the scenario's ``[schedule]`` table, read by the same serde type
     ///     (``ScheduleSettings``) with the same defaults and checks: ``periodic``, ``signal``
@@ -771,21 +771,25 @@ impl Robot {
     ///     not starting at 0.
     /// UnreachablePoseError
     ///     A sample out of reach.
+    /// SingularPoseError
+    ///     The cycle's condition number exceeds ``max_condition``, or it crosses a singularity.
     /// InfeasibleScheduleError
     ///     No feasible re-timing (e.g. a rate bound that cannot be met in the cycle time).
-    #[pyo3(signature = (cycle, method = "auto", coulomb = false, **settings))]
+    #[pyo3(signature = (cycle, method = "auto", coulomb = false, max_condition = DEFAULT_MAX_CONDITION, **settings))]
     fn schedule(
         &self,
         py: Python<'_>,
         cycle: PyRef<'_, CartesianTrajectory>,
         method: &str,
         coulomb: bool,
+        max_condition: f64,
         settings: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Schedule> {
         let s = settings_from(method, settings)?;
         let model = dynamics(self, coulomb);
         let motor = &self.params().motor;
         let traj = cycle.inner();
+        interruptible(py, || scan(traj, self.kinematics(), max_condition))?;
         let inner = interruptible(py, || sched::schedule(&model, motor, traj, &s))?;
         Ok(Schedule { inner })
     }
@@ -818,20 +822,20 @@ impl Robot {
     /// ------
     /// ValueError
     ///     As for :meth:`schedule`; a non-positive ``f_max`` or ``tol``.
-    #[pyo3(signature = (method = "none", samples = DEFAULT_SAMPLES as i64, f_max = DEFAULT_F_MAX, tol = MAX_FREQUENCY_TOL, coulomb = false, **settings))]
+    #[pyo3(signature = (method = "none", samples = IntArg::from(DEFAULT_SAMPLES as i64), f_max = DEFAULT_F_MAX, tol = MAX_FREQUENCY_TOL, coulomb = false, **settings))]
     #[allow(clippy::too_many_arguments)]
     fn max_frequency(
         &self,
         py: Python<'_>,
         method: &str,
-        samples: i64,
+        samples: IntArg,
         f_max: f64,
         tol: f64,
         coulomb: bool,
         settings: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Option<f64>> {
         let s = settings_from(method, settings)?;
-        let n = sample_count(samples)?;
+        let n = sample_count(&samples)?;
         let (f_max, tol) = (positive("f_max", f_max)?, positive("tol", tol)?);
         let model = dynamics(self, coulomb);
         let motor = &self.params().motor;

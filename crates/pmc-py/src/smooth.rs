@@ -11,7 +11,7 @@ use pyo3::types::PyDict;
 use pmc_ctrl::schedule as sched;
 use pmc_ctrl::schedule::smooth::{smooth_retiming, PathCoefficients, SmoothSettings};
 
-use crate::convert::{rows_to_py, OrValueError};
+use crate::convert::{rows_to_py, IntArg, OrValueError};
 use crate::dynamics::{dynamics, motors};
 use crate::robot::Robot;
 use crate::trajectory::CartesianTrajectory;
@@ -76,14 +76,14 @@ impl Robot {
     /// ------
     /// ValueError
     ///     An invalid setting, a trajectory not starting at 0, or no feasible re-timing.
-    #[pyo3(signature = (cycle, knots = 200, collocation = 2, speed_limit = false, refine = false, min_beta = 1e-4, warm_start = true, coulomb = false))]
+    #[pyo3(signature = (cycle, knots = IntArg::from(200), collocation = IntArg::from(2), speed_limit = false, refine = false, min_beta = 1e-4, warm_start = true, coulomb = false))]
     #[allow(clippy::too_many_arguments)]
     fn smooth_problem<'py>(
         &self,
         py: Python<'py>,
         cycle: PyRef<'_, CartesianTrajectory>,
-        knots: usize,
-        collocation: usize,
+        knots: IntArg,
+        collocation: IntArg,
         speed_limit: bool,
         refine: bool,
         min_beta: f64,
@@ -91,8 +91,8 @@ impl Robot {
         coulomb: bool,
     ) -> PyResult<Bound<'py, PyDict>> {
         let settings = SmoothSettings {
-            knots,
-            collocation,
+            knots: knots.within("knots", 0..=usize::MAX)?,
+            collocation: collocation.within("collocation", 0..=usize::MAX)?,
             speed_limit,
             refine,
             min_beta,
@@ -122,7 +122,7 @@ impl Robot {
         d.set_item("max_speed", motor.max_speed)?;
         d.set_item("damping", path.damping)?;
         d.set_item("coulomb", path.coulomb)?;
-        d.set_item("knots", knots)?;
+        d.set_item("knots", settings.knots)?;
         d.set_item("min_beta", min_beta)?;
         d.set_item("speed_limit", speed_limit)?;
         d.set_item(

@@ -9,7 +9,7 @@ use pyo3::prelude::*;
 use pmc_cli::scenario::DEFAULT_SAMPLES;
 
 use crate::convert::{
-    extract_vector, rows_property, value_error, vector_property, OrValueError, Rows, MAX_SAMPLES,
+    extract_vector, rows_property, value_error, vector_property, IntArg, OrValueError, Rows,
 };
 
 /// Four arrays: the constructor's arguments, for pickling.
@@ -319,8 +319,12 @@ impl JointTrajectory {
 /// ValueError
 ///     A non-positive or non-finite frequency, or fewer than two samples.
 #[pyfunction]
-#[pyo3(signature = (frequency, samples = DEFAULT_SAMPLES as i64, time_law = "quintic"))]
-pub fn adept_cycle(frequency: f64, samples: i64, time_law: &str) -> PyResult<CartesianTrajectory> {
+#[pyo3(signature = (frequency, samples = IntArg::from(DEFAULT_SAMPLES as i64), time_law = "quintic"))]
+pub fn adept_cycle(
+    frequency: f64,
+    samples: IntArg,
+    time_law: &str,
+) -> PyResult<CartesianTrajectory> {
     let time_law = match time_law {
         "quintic" => pmc_kin::adept::TimeLaw::Quintic,
         "septic" => pmc_kin::adept::TimeLaw::Septic,
@@ -330,13 +334,7 @@ pub fn adept_cycle(frequency: f64, samples: i64, time_law: &str) -> PyResult<Car
             )))
         }
     };
-    let n = usize::try_from(samples)
-        .map_err(|_| value_error(format!("samples = {samples} must be at least 2")))?;
-    if n > MAX_SAMPLES {
-        return Err(value_error(format!(
-            "samples = {samples} exceeds the limit of {MAX_SAMPLES}"
-        )));
-    }
+    let n = crate::dynamics::sample_count(&samples)?;
     Ok(AdeptCycle {
         time_law,
         ..AdeptCycle::at_frequency(frequency)

@@ -137,17 +137,25 @@ class Robot:
     def motor_check(
         self, joint_trajectory: JointTrajectory, torque: ArrayLike | None = None, coulomb: bool = False
     ) -> dict[str, Any]:
-        """Peak/RMS torque and peak speed against the motor data: ``peak_torque``,
-        ``peak_torque_time``, ``rms_torque``, ``peak_speed``, ``ratios`` (dict), ``hardest_motor``,
-        ``within_limits``, ``limits_ok``, ``violations`` (list of dicts: ``limit, motor, t, value,
-        rating, ratio``)."""
+        """Peak/RMS torque and peak speed against the motor data, with the library's serde keys:
+        ``peak_torque``, ``peak_torque_time``, ``rms_torque``, ``peak_speed``, ``peak_speed_time``,
+        ``peak_torque_ratio``, ``rms_torque_ratio``, ``speed_ratio`` (lists of 4),
+        ``hardest_motor``, ``within_limits``, ``ratings`` (dict), ``limits_ok``, ``violations``
+        (list of dicts: ``limit, motor, t_s, value, rating, ratio``)."""
     def frequency_limit(self, samples: int = ..., f_max: float = ..., coulomb: bool = False) -> dict[str, Any]:
         """Adept-cycle frequencies (Hz) at which the motors run out, per limit:
         ``peak_torque_frequency``, ``speed_frequency``, ``rms_torque_frequency`` (thermal: RMS over
         rated torque); ``frequency`` (the lowest), ``binding`` (``"peak_torque" | "speed" |
         "rms_torque"`` or None), ``binding_motor``, ``first_motor`` (peak torque)."""
     # Velocity scheduling (pmc-ctrl::schedule).
-    def schedule(self, cycle: CartesianTrajectory, method: _Method = "auto", coulomb: bool = False, **settings: Any) -> Schedule:
+    def schedule(
+        self,
+        cycle: CartesianTrajectory,
+        method: _Method = "auto",
+        coulomb: bool = False,
+        max_condition: float = 1e4,
+        **settings: Any,
+    ) -> Schedule:
         """Velocity scheduling at fixed cycle time; ``settings``: the keys of a scenario's
         ``[schedule]`` table (``smooth``'s flat or as a dict), with their defaults and checks;
         an unknown key or an invalid value is an ``InvalidSettingError``."""
@@ -164,8 +172,8 @@ class Robot:
     def smooth_problem(
         self,
         cycle: CartesianTrajectory,
-        knots: int = 200,
-        collocation: int = 2,
+        knots: int = ...,
+        collocation: int = ...,
         speed_limit: bool = False,
         refine: bool = False,
         min_beta: float = 1e-4,
@@ -193,6 +201,7 @@ class Robot:
         reference: CartesianTrajectory,
         controller: Literal["lqr", "pid", "feedforward"] = "lqr",
         coulomb: bool = False,
+        max_condition: float = 1e4,
         **settings: Any,
     ) -> SimulationResult:
         """Closed-loop simulation of the full plant under a digital controller; ``settings``: the
@@ -206,7 +215,7 @@ class Robot:
         frequencies: ArrayLike,
         schedule: _Method = "auto",
         samples: int = ...,
-        cycles: int = 3,
+        cycles: int = ...,
         sample_rate: float = ...,
         coulomb: bool = False,
         saturate: bool = True,
@@ -370,7 +379,7 @@ class Schedule:
     @property
     def effort_before(self) -> dict[str, Any]:
         """``peak_torque, rms_torque, peak_acceleration, rms_acceleration, peak_speed,
-        peak_jerk, peak_torque_rate`` (4,), ``peak_torque_ratio, speed_ratio``."""
+        peak_jerk, peak_torque_rate`` (lists of 4), ``peak_torque_ratio, speed_ratio``."""
     @property
     def effort_after(self) -> dict[str, Any]: ...
     @property
@@ -378,9 +387,9 @@ class Schedule:
     @property
     def scheduled_cycle_time(self) -> float: ...
     @property
-    def peak_torque_reduction(self) -> float: ...
+    def peak_torque_reduction(self) -> float | None: ...
     @property
-    def peak_acceleration_reduction(self) -> float: ...
+    def peak_acceleration_reduction(self) -> float | None: ...
     @property
     def optimal_bound(self) -> float | None:
         """``lambda*`` (fraction of the motor peak torque) for ``optimal``."""
@@ -451,8 +460,10 @@ class SimulationResult:
         """Reference pose (m, rad), (N, 4)."""
     @property
     def summary(self) -> dict[str, Any]:
-        """Summary of the last cycle (see the docstring of the compiled class), with ``limits_ok``
-        and ``violations`` (list of dicts: ``limit, motor, t, value, rating, ratio``)."""
+        """Summary of the last cycle with the keys of ``pmc simulate --json``'s ``simulation``
+        (``max_torque_nm``, ``sample_rate_hz``, ``closed_loop_poles_per_s``, ...; see the
+        docstring of the compiled class), with ``limits_ok`` and ``violations`` (list of dicts:
+        ``limit, motor, t_s, value, rating, ratio``)."""
     def __len__(self) -> int: ...
 
 class PmcError(ValueError):

@@ -160,7 +160,7 @@ def figure8(robot, out, plt, frequencies, cycles):
     curves = {}
     for p in points:
         s = p["summary"]
-        curves.setdefault(p["config"], []).append((p["frequency"], max(s["max_torque"]) if s else np.nan, s["tracking_error"]["position_max_mm"] if s else np.nan))
+        curves.setdefault(p["config"], []).append((p["frequency_hz"], max(s["max_torque_nm"]) if s else np.nan, s["tracking_error"]["position_max_mm"] if s else np.nan))
     fig, ax = plt.subplots(figsize=(7, 4))
     styles = {"PID": "k--", "PID + VS": "k:", "LQR": "b-", "LQR + VS": "b-."}
     for name, pts in curves.items():
