@@ -6,7 +6,9 @@ The tests run against the installed ``pmc`` wheel (``.ci/run`` builds and instal
 
 from __future__ import annotations
 
+import json
 import os
+import re
 import subprocess
 import tomllib
 from pathlib import Path
@@ -62,3 +64,58 @@ def pmc_bin() -> Path:
         subprocess.run(["cargo", "build", "--release", "-p", "pmc-cli"], cwd=ROOT, check=True)
     assert exe.exists(), f"cargo build did not produce {exe}"
     return exe
+
+
+@pytest.fixture(scope="session")
+def run_pmc(pmc_bin: Path):
+    """``run_pmc(*args, cwd=None, timeout=600)``: run the ``pmc`` binary with ``args`` (paths
+    and numbers are converted to strings) and return the completed process, text captured."""
+
+    def run(*args, cwd: Path | None = None, timeout: float = 600) -> subprocess.CompletedProcess:
+        return subprocess.run(
+            [str(pmc_bin), *map(str, args)], cwd=cwd, capture_output=True, text=True, timeout=timeout
+        )
+
+    return run
+
+
+@pytest.fixture(scope="session")
+def pmc_json(run_pmc):
+    """``pmc_json(*args, cwd=None)``: run ``pmc ARGS --json``, require success, and return the
+    JSON object it printed (the last line: one object per scenario)."""
+
+    def run(*args, cwd: Path | None = None) -> dict:
+        proc = run_pmc(*args, "--json", cwd=cwd)
+        assert proc.returncode == 0, f"pmc {' '.join(map(str, args))} failed ({proc.returncode}):\n{proc.stderr}"
+        return json.loads(proc.stdout.strip().splitlines()[-1])
+
+    return run
+
+
+@pytest.fixture(scope="session")
+def robot_with():
+    """``robot_with(robot, **values)``: the robot with some TOML values replaced (``key = value``
+    lines, first occurrence of each key)."""
+
+    def make(robot: pmc.Robot, **values) -> pmc.Robot:
+        text = robot.to_toml_str()
+        for key, value in values.items():
+            text, n = re.subn(rf"(?m)^{key} = .*$", f"{key} = {value!r}", text, count=1)
+            assert n == 1, key
+        return pmc.Robot.from_toml_str(text)
+
+    return make
+
+
+@pytest.fixture()
+def write_scenario(tmp_path: Path):
+    """``write_scenario(scenario, name="scenario.toml")``: write a scenario (TOML text, or a dict
+    of the TOML's tables) into the test's temporary folder and return its path."""
+
+    def write(scenario: str | dict, name: str = "scenario.toml") -> Path:
+        text = scenario if isinstance(scenario, str) else pmc.Scenario.from_dict(scenario).to_toml()
+        path = tmp_path / name
+        path.write_text(text)
+        return path
+
+    return write

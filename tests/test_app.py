@@ -10,7 +10,6 @@ from __future__ import annotations
 import copy
 import json
 import pickle
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -32,16 +31,9 @@ def _without_run_specifics(summary: dict) -> dict:
 
 
 @pytest.mark.parametrize("example", EXAMPLES)
-def test_run_summary_equals_the_cli_json(pmc_bin, repo_root, tmp_path, example):
+def test_run_summary_equals_the_cli_json(pmc_json, repo_root, tmp_path, example):
     path = repo_root / "examples" / example
-    cli = subprocess.run(
-        [str(pmc_bin), "run", str(path), "--json", "--out", str(tmp_path)],
-        capture_output=True,
-        text=True,
-        timeout=600,
-        check=True,
-    )
-    from_cli = json.loads(cli.stdout)
+    from_cli = pmc_json("run", path, "--out", tmp_path)
     report = pmc.run(pmc.Scenario.from_toml(path))
     assert report.summary["outputs"] == []
     assert _without_run_specifics(report.summary) == _without_run_specifics(from_cli)
@@ -172,7 +164,7 @@ def test_infeasible_schedule(robot):
         robot.schedule(pmc.adept_cycle(1.0), method="smooth", torque_rate_limit=1e-6, knots=16)
 
 
-def test_limits_exceeded_is_a_strict_run(pmc_bin, tmp_path):
+def test_limits_exceeded_is_a_strict_run(run_pmc, tmp_path):
     """The command line's --strict failure is the LimitsExceeded kind; from Python the summary
     says so instead (limits_ok), since pmc.run does not exit."""
     report = pmc.run(
@@ -181,12 +173,7 @@ def test_limits_exceeded_is_a_strict_run(pmc_bin, tmp_path):
         )
     )
     assert report.summary["limits_ok"] is False
-    cli = subprocess.run(
-        [str(pmc_bin), "torques", "--frequency", "4", "--strict", "--out", str(tmp_path)],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    cli = run_pmc("torques", "--frequency", "4", "--strict", "--out", tmp_path, timeout=120)
     assert cli.returncode != 0 and "limits exceeded" in cli.stderr
 
 
@@ -282,3 +269,79 @@ def test_max_frequency_ends_for_any_tolerance(robot):
     """The bisection's tolerance is floored at the float spacing: tol = 1e-16 returns."""
     f = robot.max_frequency(method="none", samples=101, tol=1e-16)
     assert f is not None and 0.0 < f < 20.0
+
+
+def test_pickle_report_round_trip(tmp_path, write_scenario):
+    """A Report pickles as its scenario and runs it again: the copy's summary equals the
+    original's (all but the sweep's wall time) and its trajectories are the same arrays."""
+    scenario = {
+        "trajectory": {"kind": "adept", "frequency": 2.0, "samples": 201},
+        "schedule": {"method": "auto"},
+        "controller": {"kind": "lqr", "sample_rate": 4000.0},
+        "simulation": {"cycles": 1},
+        "output": {"trace": False},
+    }
+    report = pmc.run(pmc.Scenario.from_dict(scenario))
+    for again in (pickle.loads(pickle.dumps(report)), copy.deepcopy(report)):
+        assert isinstance(again, pmc.Report)
+        assert again.summary_json() == report.summary_json()
+        assert again.scenario == report.scenario
+        for name in ("t", "x", "xd", "xdd"):
+            np.testing.assert_array_equal(getattr(again.trajectory, name), getattr(report.trajectory, name))
+        np.testing.assert_array_equal(again.joint_trajectory.psi, report.joint_trajectory.psi)
+    # A CSV scenario too (the file is read again where it is unpickled).
+    csv = tmp_path / "line.csv"
+    csv.write_text("t,x,y,z,phi\n0,0.3,0.3,-0.42,0\n0.5,0.32,0.3,-0.42,0\n1,0.3,0.3,-0.42,0\n")
+    path = write_scenario(f'[trajectory]\nkind = "csv"\npath = "{csv}"\n[output]\ntrace = false\n')
+    r = pmc.run(pmc.Scenario.from_toml(path))
+    assert pickle.loads(pickle.dumps(r)).summary_json() == r.summary_json()
+
+
+# Each Python entry point gives the CLI shortcut's numbers for the same settings.
+_SIM_ARGS = {"frequency": 2.0, "samples": 201, "cycles": 1, "sample_rate": 4000.0}
+
+
+@pytest.mark.parametrize("controller", ["lqr", "pid"])
+def test_simulate_equals_the_cli_json(robot, pmc_json, controller):
+    a = _SIM_ARGS
+    cli = pmc_json(
+        "simulate", "--frequency", a["frequency"], "--samples", a["samples"], "--cycles", a["cycles"],
+        "--sample-rate", a["sample_rate"], "--controller", controller,
+    )["simulation"]
+    py = robot.simulate(
+        pmc.adept_cycle(a["frequency"], samples=a["samples"]), controller=controller,
+        cycles=a["cycles"], sample_rate=a["sample_rate"], record=False,
+    ).summary
+    # The CLI's object adds how the run was made (schedule, feed-forward, trace stride).
+    assert {k: cli[k] for k in py} == py
+    assert set(cli) - set(py) == {"schedule", "feed_forward", "mcap_stride"}
+
+
+def test_sweep_equals_the_cli_json(robot, pmc_json):
+    cli = pmc_json(
+        "sweep", "--frequencies", "1,2", "--samples", 101, "--cycles", 1, "--schedule", "table1",
+        "--sample-rate", 4000,
+    )["sweep"]
+    py = robot.sweep([1.0, 2.0], schedule="table1", samples=101, cycles=1, sample_rate=4000.0)
+    assert len(py) == 8 and py == cli["points"]
+
+
+def test_a_motionless_cycle_reports_no_nan(robot, run_pmc, pmc_json, tmp_path):
+    """Zero over zero (the acceleration cut of a cycle that does not move) is not applicable:
+    None in Python, null in the JSON, n/a in the text, never NaN."""
+    csv = tmp_path / "still.csv"
+    csv.write_text("t,x,y,z,phi\n0,0.3,0.3,-0.42,0\n0.5,0.3,0.3,-0.42,0\n1,0.3,0.3,-0.42,0\n")
+    for method in ("none", "auto", "table1"):
+        s = robot.schedule(pmc.CartesianTrajectory.from_csv(csv), method=method, sample_rate=1000.0)
+        assert s.peak_acceleration_reduction is None
+        assert s.peak_torque_reduction == pytest.approx(0.0, abs=1e-12)  # it holds against gravity
+        assert "nan" not in repr(s).lower()
+        text = run_pmc("schedule", "--trajectory", csv, "--method", method)
+        assert text.returncode == 0, text.stderr
+        assert "NaN" not in text.stdout and "n/a" in text.stdout
+        summary = pmc_json("schedule", "--trajectory", csv, "--method", method)["schedule"]
+        assert summary["peak_acceleration_reduction"] is None
+        assert summary["peak_torque_reduction"] == s.peak_torque_reduction
+    report = pmc.run(pmc.Scenario.from_dict({"trajectory": {"kind": "csv", "path": str(csv)}, "schedule": {"method": "auto"}, "output": {"trace": False}}))
+    assert report.summary["schedule"]["peak_acceleration_reduction"] is None
+    assert "NaN" not in report.text and "nan" not in report.summary_json().lower()

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
 import tomllib
 from collections import defaultdict
 from pathlib import Path
@@ -24,10 +23,6 @@ from mcap.reader import make_reader
 import pmc
 
 TOPICS = ["/reference/pose", "/motors/angle", "/motors/speed", "/motors/acceleration", "/kinematics/condition"]
-
-
-def run_pmc(pmc_bin: Path, *args: str, cwd: Path) -> subprocess.CompletedProcess:
-    return subprocess.run([str(pmc_bin), *map(str, args)], cwd=cwd, capture_output=True, text=True, timeout=120)
 
 
 @pytest.fixture(scope="module")
@@ -45,11 +40,11 @@ def scenario(scenario_file: Path) -> dict:
 
 
 @pytest.fixture(scope="module")
-def trace(pmc_bin, repo_root, scenario_file, tmp_path_factory) -> dict:
+def trace(run_pmc, repo_root, scenario_file, tmp_path_factory) -> dict:
     """Run the example scenario once and read its MCAP back: schemas, channels, messages
     (decoded) per topic with their log times, and metadata records by name."""
     out = tmp_path_factory.mktemp("cycle_out")
-    proc = run_pmc(pmc_bin, "run", scenario_file.relative_to(repo_root), "--out", out, cwd=repo_root)
+    proc = run_pmc("run", scenario_file.relative_to(repo_root), "--out", out, cwd=repo_root)
     assert proc.returncode == 0, f"pmc run failed ({proc.returncode}):\n{proc.stderr}"
     path = out / "cycle.mcap"
     assert path.is_file(), f"pmc run wrote no {path}; it wrote {sorted(p.name for p in out.iterdir())}"
@@ -172,8 +167,8 @@ def test_trace_agrees_with_the_python_bindings(trace, scenario, robot):
     np.testing.assert_allclose([m[field] for m in condition], robot.condition_number(cycle.x), rtol=1e-9)
 
 
-def test_json_summary(pmc_bin, repo_root, scenario_file, tmp_path):
-    proc = run_pmc(pmc_bin, "run", scenario_file, "--out", tmp_path, "--json", cwd=tmp_path)
+def test_json_summary(run_pmc, repo_root, scenario_file, tmp_path):
+    proc = run_pmc("run", scenario_file, "--out", tmp_path, "--json", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     summary = json.loads(proc.stdout)
     assert isinstance(summary, dict) and summary
@@ -196,7 +191,7 @@ def _malformed(example: str) -> dict[str, str | None]:
 
 
 @pytest.mark.parametrize("case", ["toml-syntax", "unknown-key", "wrong-type", "negative-frequency", "missing-file"])
-def test_malformed_scenario_fails_with_one_line(pmc_bin, scenario_file, tmp_path, case):
+def test_malformed_scenario_fails_with_one_line(run_pmc, scenario_file, tmp_path, case):
     example = scenario_file.read_text()
     text = _malformed(example)[case]
     path = tmp_path / f"{case}.toml"
@@ -204,7 +199,7 @@ def test_malformed_scenario_fails_with_one_line(pmc_bin, scenario_file, tmp_path
         assert text != example, f"the {case} edit did not change the example scenario"
         path.write_text(text)
     out = tmp_path / "out"
-    proc = run_pmc(pmc_bin, "run", path, "--out", out, cwd=tmp_path)
+    proc = run_pmc("run", path, "--out", out, cwd=tmp_path)
     assert proc.returncode != 0, f"{case}: pmc run succeeded:\n{proc.stdout}"
     err = proc.stderr.strip()
     assert err, f"{case}: nothing on stderr"

@@ -14,7 +14,6 @@ satisfies, ``shared/NOTES.md`` section 2), computed here in numpy:
 
 from __future__ import annotations
 
-import re
 
 import numpy as np
 import pytest
@@ -22,17 +21,8 @@ import pytest
 import pmc
 
 
-def robot_with(robot: pmc.Robot, **values) -> pmc.Robot:
-    """The robot with some TOML values replaced (``key = value`` lines, first occurrence)."""
-    text = robot.to_toml_str()
-    for key, value in values.items():
-        text, n = re.subn(rf"(?m)^{key} = .*$", f"{key} = {value!r}", text, count=1)
-        assert n == 1, key
-    return pmc.Robot.from_toml_str(text)
-
-
 @pytest.fixture(scope="module")
-def ideal(robot) -> pmc.Robot:
+def ideal(robot, robot_with) -> pmc.Robot:
     """The default robot without gravity or damping (a conservative, force-free system)."""
     return robot_with(robot, gravity=[0.0, 0.0, 0.0], viscous_damping=0.0)
 

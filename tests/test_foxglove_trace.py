@@ -34,9 +34,8 @@ FOXGLOVE = {"/tf": "foxglove.FrameTransforms", "/scene": "foxglove.SceneUpdate",
             "/reference/gripper_pose": "foxglove.PoseInFrame", "/log": "foxglove.Log"}
 
 
-def run_pmc(pmc_bin: Path, scenario: Path, out: Path, cwd: Path) -> subprocess.CompletedProcess:
-    proc = subprocess.run([str(pmc_bin), "run", str(scenario), "--out", str(out)], cwd=cwd,
-                          capture_output=True, text=True, timeout=600)
+def run_scenario(run_pmc, scenario: Path, out: Path, cwd: Path) -> subprocess.CompletedProcess:
+    proc = run_pmc("run", scenario, "--out", out, cwd=cwd)
     assert proc.returncode == 0, proc.stderr
     return proc
 
@@ -58,12 +57,12 @@ def read(path: Path) -> dict:
 
 
 @pytest.fixture(scope="module")
-def traces(pmc_bin, repo_root, tmp_path_factory) -> dict[str, dict]:
+def traces(run_pmc, repo_root, tmp_path_factory) -> dict[str, dict]:
     """Every example's trace, by example name."""
     out = {}
     for scenario in sorted((repo_root / "examples").glob("*.toml")):
         d = tmp_path_factory.mktemp(f"fox_{scenario.stem}")
-        run_pmc(pmc_bin, scenario.relative_to(repo_root), d, repo_root)
+        run_scenario(run_pmc, scenario.relative_to(repo_root), d, repo_root)
         files = list(d.glob("*.mcap"))
         assert len(files) == 1, files
         out[scenario.stem] = read(files[0])
@@ -221,7 +220,7 @@ def test_screws_are_coloured_by_torque_against_the_peak(traces):
             assert math.isclose(c["g"], min(1.0, 2 * (1 - ratio)), abs_tol=1e-12), (t, e["id"])
 
 
-def test_scene_geometry_follows_the_parameters(pmc_bin, repo_root, traces, tmp_path):
+def test_scene_geometry_follows_the_parameters(run_pmc, repo_root, traces, tmp_path):
     default = entities(traces["cycle"])
     robot = pmc.Robot()
     assert default["forearm_1"]["cubes"][0]["size"]["y"] == pytest.approx(robot.l)
@@ -232,7 +231,7 @@ def test_scene_geometry_follows_the_parameters(pmc_bin, repo_root, traces, tmp_p
     scenario = (repo_root / "examples" / "cycle.toml").read_text()
     assert "\n[robot]\n" in scenario
     (tmp_path / "long_cycle.toml").write_text(scenario.replace("\n[robot]\n", '\n[robot]\nfile = "long.toml"\n', 1))
-    run_pmc(pmc_bin, tmp_path / "long_cycle.toml", tmp_path / "out", repo_root)
+    run_scenario(run_pmc, tmp_path / "long_cycle.toml", tmp_path / "out", repo_root)
     trace = read(next((tmp_path / "out").glob("*.mcap")))
     scene = entities(trace)
     for i in (1, 2):
@@ -269,14 +268,14 @@ def test_reference_and_simulation_cover_the_same_span(traces):
 
 
 @pytest.mark.parametrize("compression", ["zstd", "lz4"])
-def test_compressed_traces_read_back_equal_to_uncompressed(pmc_bin, repo_root, tmp_path, compression):
+def test_compressed_traces_read_back_equal_to_uncompressed(run_pmc, repo_root, tmp_path, compression):
     scenario = (repo_root / "examples" / "cycle.toml").read_text()
     assert "\n[output]\n" in scenario
     got = {}
     for c in ["none", compression]:
         path = tmp_path / f"{c}.toml"
         path.write_text(scenario.replace("\n[output]\n", f'\n[output]\ncompression = "{c}"\n', 1))
-        run_pmc(pmc_bin, path, tmp_path / c, repo_root)
+        run_scenario(run_pmc, path, tmp_path / c, repo_root)
         mcap_file = next((tmp_path / c).glob("*.mcap"))
         got[c] = read(mcap_file)
         chunks = {ci.compression for ci in got[c]["summary"].chunk_indexes}

@@ -11,11 +11,6 @@ import pmc
 KEYS = {"limit", "motor", "t_s", "value", "rating", "ratio"}
 
 
-@pytest.fixture(scope="module")
-def robot() -> pmc.Robot:
-    return pmc.Robot()
-
-
 def find(violations, limit, motor):
     return [v for v in violations if v["limit"] == limit and v["motor"] == motor]
 

@@ -9,7 +9,6 @@
 from __future__ import annotations
 
 import logging
-import re
 import warnings
 
 import numpy as np
@@ -20,15 +19,6 @@ import scipy.signal
 import pmc
 
 METHODS = ["none", "table1", "auto", "optimized", "optimal"]
-
-
-def robot_with(robot: pmc.Robot, **values) -> pmc.Robot:
-    """The robot with some TOML values replaced (``key = value`` lines, first occurrence)."""
-    text = robot.to_toml_str()
-    for key, value in values.items():
-        text, n = re.subn(rf"(?m)^{key} = .*$", f"{key} = {value!r}", text, count=1)
-        assert n == 1, key
-    return pmc.Robot.from_toml_str(text)
 
 
 @pytest.fixture(scope="module")
@@ -421,7 +411,7 @@ def toppra_min_time(robot: pmc.Robot, joint: pmc.JointTrajectory, torque_limit: 
 
 
 @pytest.mark.parametrize("frequency", [1.0, 3.0])
-def test_optimal_bound_agrees_with_toppra(robot, frequency):
+def test_optimal_bound_agrees_with_toppra(robot, robot_with, frequency):
     frictionless = robot_with(robot, viscous_damping=0.0)
     cycle = pmc.adept_cycle(frequency, samples=1001)
     s = frictionless.schedule(cycle, method="optimal")

@@ -209,6 +209,17 @@ impl Report {
         Ok(report.summary.outputs)
     }
 
+    /// A report pickles as the scenario that produced it: unpickling (``pickle``, ``copy``,
+    /// multiprocessing) runs :func:`pmc.run` on it again. Runs are deterministic, so the copy
+    /// equals the original (its summary to the bit but the wall times, its trajectories
+    /// exactly); it costs a run, and a CSV trajectory must still be readable where it is
+    /// unpickled. (A `pipeline::Report` has no serde form to restore without running: its
+    /// summary holds static motor names.)
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Scenario,))> {
+        let run = slf.py().import("pmc._pmc")?.getattr("run")?;
+        Ok((run, (slf.get().scenario(),)))
+    }
+
     fn __repr__(&self) -> String {
         format!("Report({})", self.inner.summary.trajectory.source)
     }

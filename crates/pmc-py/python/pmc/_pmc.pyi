@@ -153,7 +153,7 @@ class Robot:
         cycle: CartesianTrajectory,
         method: _Method = "auto",
         coulomb: bool = False,
-        max_condition: float = 1e4,
+        max_condition: float = ...,
         **settings: Any,
     ) -> Schedule:
         """Velocity scheduling at fixed cycle time; ``settings``: the keys of a scenario's
@@ -201,7 +201,7 @@ class Robot:
         reference: CartesianTrajectory,
         controller: Literal["lqr", "pid", "feedforward"] = "lqr",
         coulomb: bool = False,
-        max_condition: float = 1e4,
+        max_condition: float = ...,
         **settings: Any,
     ) -> SimulationResult:
         """Closed-loop simulation of the full plant under a digital controller; ``settings``: the
