@@ -56,16 +56,29 @@ impl<'a> Reference<'a> {
 
     /// The reference at the control instants `k h`, `k = 0..n`, evaluated in parallel (rayon;
     /// it does not depend on the plant). An unreachable point gives the error of the earliest.
+    ///
+    /// In fixed chunks of [`TABLE_CHUNK`] instants, each from a fresh [`Hint`]: the hint (the
+    /// warm start of the lookups) changes the last bits of a point, so it must not depend on
+    /// how rayon happens to split the work (with `map_init` it did, and a run's figures moved
+    /// by up to 1e-11 relative from one call to the next on a loaded machine).
     fn table(&self, h: f64, n: usize) -> Result<Vec<RefPoint>, SimError> {
         use rayon::prelude::*;
-        let points: Vec<Result<RefPoint, SimError>> = (0..n)
+        let chunks: Vec<Vec<Result<RefPoint, SimError>>> = (0..n.div_ceil(TABLE_CHUNK))
             .into_par_iter()
-            .with_min_len(256)
-            .map_init(Hint::default, |hint, k| self.at(k as f64 * h, hint))
+            .map(|c| {
+                let mut hint = Hint::default();
+                (c * TABLE_CHUNK..n.min((c + 1) * TABLE_CHUNK))
+                    .map(|k| self.at(k as f64 * h, &mut hint))
+                    .collect()
+            })
             .collect();
-        points.into_iter().collect()
+        chunks.into_iter().flatten().collect()
     }
 }
+
+/// Control instants per chunk of the reference table, each chunk evaluated by one thread from
+/// a fresh hint (so that the table does not depend on the thread count or the scheduling).
+const TABLE_CHUNK: usize = 256;
 
 /// Most control periods of one cycle tabulated before a run (about 128 MB).
 const MAX_TABLE: f64 = 1.0e6;
