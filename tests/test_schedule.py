@@ -9,7 +9,6 @@
 from __future__ import annotations
 
 import logging
-import re
 import warnings
 
 import numpy as np
@@ -20,15 +19,6 @@ import scipy.signal
 import pmc
 
 METHODS = ["none", "table1", "auto", "optimized", "optimal"]
-
-
-def robot_with(robot: pmc.Robot, **values) -> pmc.Robot:
-    """The robot with some TOML values replaced (``key = value`` lines, first occurrence)."""
-    text = robot.to_toml_str()
-    for key, value in values.items():
-        text, n = re.subn(rf"(?m)^{key} = .*$", f"{key} = {value!r}", text, count=1)
-        assert n == 1, key
-    return pmc.Robot.from_toml_str(text)
 
 
 @pytest.fixture(scope="module")
@@ -421,7 +411,7 @@ def toppra_min_time(robot: pmc.Robot, joint: pmc.JointTrajectory, torque_limit: 
 
 
 @pytest.mark.parametrize("frequency", [1.0, 3.0])
-def test_optimal_bound_agrees_with_toppra(robot, frequency):
+def test_optimal_bound_agrees_with_toppra(robot, robot_with, frequency):
     frictionless = robot_with(robot, viscous_damping=0.0)
     cycle = pmc.adept_cycle(frequency, samples=1001)
     s = frictionless.schedule(cycle, method="optimal")
@@ -446,8 +436,8 @@ def test_smooth_holds_as_run_and_its_motion_is_exact(robot):
     assert s.method == "smooth" and s.regions == []
     assert s.scheduled_cycle_time == cycle.duration
     assert s.peak_torque_reduction > 0.40
-    rate = s.effort_after["peak_torque_rate"].max()
-    assert rate <= 2.0 * none.effort_after["peak_torque_rate"].max() * 1.02
+    rate = max(s.effort_after["peak_torque_rate"])
+    assert rate <= 2.0 * max(none.effort_after["peak_torque_rate"]) * 1.02
     # The samples are the motion itself.
     for k in (0, 1234, 5000, 9999):
         x, xd, xdd = s.at(s.t_after[k])
@@ -457,7 +447,7 @@ def test_smooth_holds_as_run_and_its_motion_is_exact(robot):
     assert len(fine.t) == 20_001 and fine.t[-1] == cycle.duration
     # Feed-forward peak at 20 kHz equals the reported one to 1 %.
     run = robot.simulate(fine, controller="feedforward", cycles=1, sample_rate=20_000.0, saturate=False)
-    assert np.abs(run.tau_ff).max() == pytest.approx(s.effort_after["peak_torque"].max(), rel=1e-2)
+    assert np.abs(run.tau_ff).max() == pytest.approx(max(s.effort_after["peak_torque"]), rel=1e-2)
     with pytest.raises(ValueError, match="torque_rate_limit"):
         robot.schedule(cycle, method="smooth", torque_rate_limit=-1.0)
     # The default bound is the `relative_torque_rate_limit` setting: set explicitly to its
@@ -466,7 +456,7 @@ def test_smooth_holds_as_run_and_its_motion_is_exact(robot):
     same = robot.schedule(cycle, method="smooth", relative_torque_rate_limit=pmc.DEFAULT_RELATIVE_TORQUE_RATE)
     assert same.effort_after["peak_torque_ratio"] == s.effort_after["peak_torque_ratio"]
     free = robot.schedule(cycle, method="smooth", relative_torque_rate_limit=None)
-    assert free.effort_after["peak_torque_rate"].max() > 5 * rate
+    assert max(free.effort_after["peak_torque_rate"]) > 5 * rate
     with pytest.raises(ValueError, match="relative_torque_rate_limit"):
         robot.schedule(cycle, method="smooth", relative_torque_rate_limit=0.0)
     with pytest.raises(pmc.InvalidSettingError, match="invalid type: string \"2\", expected f64"):

@@ -498,14 +498,9 @@ pub fn check_run_samples(key: &str, samples: f64) -> Result<(), String> {
 }
 
 /// Checks every setting of a controller, the observer's and the PID's too (whichever the kind
-/// uses: a scenario's values must all be valid).
+/// uses: a scenario's values must all be valid), through [`ControllerSettings::validate`].
 pub fn validate_controller(c: &ControllerSettings) -> Result<(), String> {
-    c.validate().map_err(|e| e.to_string())?;
-    c.observer
-        .validate()
-        .map_err(|e| format!("controller.{e}"))?;
-    c.pid.validate().map_err(|e| format!("controller.{e}"))?;
-    Ok(())
+    c.validate().map_err(|e| e.to_string())
 }
 
 pub use pmc_ctrl::sim::MAX_SWEEP_FREQUENCIES;
@@ -848,12 +843,7 @@ impl Scenario {
             }
         }
         let d = &self.dynamics;
-        if !(d.max_condition.is_finite() && d.max_condition > 1.0) {
-            return bad(format!(
-                "dynamics.max_condition = {}: must be finite and above 1",
-                d.max_condition
-            ));
-        }
+        crate::conditioning::check_max_condition(d.max_condition).or_else(bad)?;
         for (key, value) in [
             ("dynamics.coulomb_smoothing", d.coulomb_smoothing),
             ("dynamics.f_max", d.f_max),
