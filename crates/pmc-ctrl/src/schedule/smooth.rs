@@ -47,7 +47,9 @@
 //!    convex, so the tangent lies below it: a solution of the linearised program meets the rate
 //!    bound of its own `dt_j` (a convex-concave procedure; with `dt_j` simply frozen, as a
 //!    zero-order scheme would, this is not so). The mean rate over each collocation interval is
-//!    what is bounded; the dense check measures it on intervals ten times finer;
+//!    what is bounded (on the collocation intervals, and on the dense intervals that refinement
+//!    adds where the dense check sees more); the dense check measures it on intervals ten times
+//!    finer;
 //! 6. motor jerk (optional, `J` rad/s^3): the same with `Psi_ddot_m` in place of `tau_m`
 //!    (`Psi_ddot` is linear in `c` too).
 //!
@@ -66,15 +68,23 @@
 //! mean torque rate and jerk over each dense interval (its time from 3-point Gauss quadrature
 //! of `beta^(-1/2)`), and the speed ratio. Where a dense point's torque ratio exceeds the
 //! program's `lambda` by more than [`REFINE_TOLERANCE`] (the spline moving between collocation
-//! points), the largest such point per collocation interval is added as a torque (and speed)
-//! collocation point for the next solve (at most [`MAX_REFINEMENT_POINTS`] in all). If the dense
-//! rate differs from its limit by more than half the tolerance while the program met its own
-//! (elastic slack zero), the bound given to the program is rescaled by `limit / dense rate`,
-//! never above the limit. The iterations stop when nothing was refined, the friction
-//! linearisation error at the new solution is below [`FRICTION_TOLERANCE`] of the bound, with
-//! rate bounds the dense bound changed by less than [`BOUND_TOLERANCE`] from the previous
-//! solve, and each rate bound is met on the dense grid: at most `1 + rate_tolerance` (1 %) times
-//! the limit and, unless the program was given the limit itself, at least `1 - rate_tolerance`
+//! points), every dense point of that collocation interval is added as a torque (and speed)
+//! collocation point for the next solve (adding only the largest lets the bulge move to the next
+//! dense point, a solve per move). Where a dense rate exceeds its limit by more than half the
+//! tolerance (on the Adept cycle next to the rest points), a rate row is added on every dense
+//! interval of that collocation interval, its time the trapezoid of the tangent of
+//! `beta^(-1/2)` as above. No refinement is made while the friction linearisation error is
+//! above [`REFINE_TOLERANCE`] of the bound (the excess then says as much about the
+//! linearisation), and at most [`MAX_REFINEMENT_POINTS`] points are added in all. If the dense
+//! rate still differs from its limit by more than half the tolerance when no rate row was
+//! added and the program met its own bound (elastic slack zero), the bound given to the program
+//! is rescaled by `limit / dense rate`, never above the limit. The iterations stop when nothing
+//! was refined, the friction linearisation error at the new solution is below
+//! [`FRICTION_TOLERANCE`] of the bound, with rate bounds the tangent of `beta^(-1/2)` is within
+//! [`TANGENT_TOLERANCE`] of its value at the new solution (the rows were that little stricter
+//! than the bound; no extra solve is needed to see that the linearisation settled), and each
+//! rate bound is met on the dense grid: at most `1 + rate_tolerance` (1 %) times the limit and,
+//! unless the program was given the limit itself, at least `1 - rate_tolerance`
 //! times it. After `max_iterations` the last solution is returned with `converged = false` and
 //! the figures reached, or an error if its elastic slack is still above 1e-3 (the rate bound
 //! cannot be met). With `warm_start` (default) the whole procedure runs first on a quarter of
@@ -114,9 +124,11 @@ pub const ELASTIC_WEIGHT: f64 = 1.0e3;
 /// fraction of the bound (-).
 pub const FRICTION_TOLERANCE: f64 = 1e-4;
 
-/// With rate bounds, the iterations have settled when the dense bound changed by at most this
-/// fraction from the previous solve (-).
-pub const BOUND_TOLERANCE: f64 = 1e-3;
+/// With rate bounds, the iterations have settled when the tangent of `beta^(-1/2)` in the rate
+/// rows is at most this fraction below its value at the new solution (-): the rows were then
+/// that little stricter than the rate bound, and a solve about the new solution would change
+/// them by no more.
+pub const TANGENT_TOLERANCE: f64 = 1e-3;
 
 /// A dense point whose torque ratio exceeds the program's bound by more than this fraction is
 /// added as a torque collocation point and the program solved again (-).
@@ -124,6 +136,11 @@ pub const REFINE_TOLERANCE: f64 = 1e-3;
 
 /// Most refinement points added in all (a multiple of nothing: a cap on the program's growth).
 pub const MAX_REFINEMENT_POINTS: usize = 20_000;
+
+/// With `rms_torque_limit`, the dense grid's RMS torque is at most `1 + RMS_TOLERANCE` times the
+/// rated torque (and, unless the program was given the rated torque itself, at least `1 -
+/// RMS_TOLERANCE` times it) when the iterations stop (-).
+pub const RMS_TOLERANCE: f64 = 1e-3;
 
 /// The path dynamics on a grid of the path parameter `s` in `[0, 1]` (see the module
 /// documentation for the formulas).
@@ -642,6 +659,9 @@ pub struct SmoothSettings {
     pub jerk_limit: Option<f64>,
     /// Keep the motor speeds within the motor's maximum speed (at the collocation points).
     pub speed_limit: bool,
+    /// Keep every motor's RMS torque over the cycle within the motor's rated (continuous)
+    /// torque, `Motor::rated_torque` (exact convex rows; see the module documentation).
+    pub rms_torque_limit: bool,
     /// Maximum number of convex solves.
     pub max_iterations: usize,
     /// Lower bound on the B-spline coefficients, hence on `beta` everywhere (-).
@@ -670,6 +690,7 @@ impl Default for SmoothSettings {
             relative_torque_rate_limit: Some(DEFAULT_RELATIVE_TORQUE_RATE),
             jerk_limit: None,
             speed_limit: true,
+            rms_torque_limit: false,
             max_iterations: 20,
             min_beta: 1e-4,
             rate_tolerance: 0.01,
@@ -781,6 +802,9 @@ pub struct DenseCheck {
     pub peak_torque: [f64; 4],
     /// Largest `|tau_m| / tau_peak` over the motors (-).
     pub bound: f64,
+    /// RMS torque per motor over the cycle, `(int_0^1 tau_m^2 beta^(-1/2) ds)^(1/2)` (N m; the
+    /// cycle time is 1 in these units), by the trapezoid on the dense grid, exact friction.
+    pub rms_torque: [f64; 4],
     /// Largest mean `|d tau_m / dt|` over a dense interval, over the motors (N m/s).
     pub torque_rate: f64,
     /// Largest mean `|d Psi_ddot_m / dt|` over a dense interval, over the motors (rad/s^3).
@@ -812,27 +836,37 @@ pub fn check_dense(
     Ok(dense(path, &interp, motor, spline, intervals, None))
 }
 
+/// What the dense check collects for the next solve: per block of `block` dense intervals
+/// (one collocation interval), whether the torque ratio exceeds `torque` somewhere in it, and
+/// whether the mean torque rate (jerk) over one of its dense intervals exceeds `rate` (`jerk`).
+struct Refine<'a> {
+    block: usize,
+    torque: f64,
+    rate: Option<f64>,
+    jerk: Option<f64>,
+    /// Blocks (collocation intervals) whose torque ratio exceeds `torque`.
+    torque_blocks: &'a mut Vec<usize>,
+    /// Blocks whose dense rate (jerk) exceeds `rate` (`jerk`).
+    rate_blocks: &'a mut Vec<usize>,
+}
+
 fn dense(
     path: &PathCoefficients,
     interp: &Interp<'_>,
     motor: &Motor,
     spline: &PeriodicBSpline,
     intervals: usize,
-    refine: Option<(usize, f64, &mut Vec<f64>)>,
+    mut refine: Option<Refine<'_>>,
 ) -> DenseCheck {
-    // Refinement: per block of `block` dense intervals, the point of the largest torque ratio
-    // if it exceeds `threshold`.
-    let (block, threshold, mut found) = match refine {
-        Some((b, t, v)) => (b.max(1), t, Some(v)),
-        None => (usize::MAX, f64::INFINITY, None),
-    };
-    let mut block_max = (0.0_f64, 0.0_f64);
+    let block = refine.as_ref().map_or(usize::MAX, |r| r.block.max(1));
+    let (mut block_torque, mut block_rate) = (false, false);
     let period = path.period;
     let h = 1.0 / intervals as f64;
     let mut out = DenseCheck {
         intervals,
         peak_torque: [0.0; 4],
         bound: 0.0,
+        rms_torque: [0.0; 4],
         torque_rate: 0.0,
         jerk: 0.0,
         speed_ratio: 0.0,
@@ -847,32 +881,47 @@ fn dense(
         let w = k.qp * beta.sqrt();
         let tau = k.a * u + k.b * beta + k.c + path.friction(&w);
         let acc = k.qpp * beta + k.qp * (u / period);
+        let w_rms = if i == 0 || i == intervals { 0.5 * h } else { h } / beta.sqrt();
         for m in 0..4 {
             out.peak_torque[m] = out.peak_torque[m].max(tau[m].abs());
+            out.rms_torque[m] += w_rms * tau[m] * tau[m];
         }
-        if let Some(v) = found.as_mut() {
-            let ratio = tau.amax() / motor.peak_torque;
-            if ratio > block_max.0 {
-                block_max = (ratio, s);
-            }
-            if (i + 1) % block == 0 || i == intervals {
-                if block_max.0 > threshold {
-                    v.push(block_max.1);
-                }
-                block_max = (0.0, 0.0);
-            }
+        if let Some(r) = refine.as_ref() {
+            block_torque |= tau.amax() / motor.peak_torque > r.torque;
         }
         out.speed_ratio = out.speed_ratio.max(w.amax() / motor.max_speed);
         out.beta_range[0] = out.beta_range[0].min(beta);
         out.beta_range[1] = out.beta_range[1].max(beta);
         if let Some((tp, ap)) = prev {
             let dt = period * spline.gauss3(s - h, s);
+            if let Some(r) = refine.as_ref() {
+                block_rate |= r.rate.is_some_and(|l| (tau - tp).amax() / dt > l)
+                    || r.jerk.is_some_and(|l| (acc - ap).amax() / dt > l);
+            }
             out.torque_rate = out.torque_rate.max((tau - tp).amax() / dt);
             out.jerk = out.jerk.max((acc - ap).amax() / dt);
         }
         prev = Some((tau, acc));
+        // Block b holds the dense intervals ending at b * block + 1 ..= (b + 1) * block.
+        if let Some(r) = refine.as_mut() {
+            if i > 0 && (i % block == 0 || i == intervals) {
+                let b = (i - 1) / block;
+                if block_torque {
+                    r.torque_blocks.push(b);
+                }
+                if block_rate {
+                    r.rate_blocks.push(b);
+                }
+                // The collocation point at the block's end belongs to the next block too.
+                block_torque = tau.amax() / motor.peak_torque > r.torque;
+                block_rate = false;
+            }
+        }
     }
     out.bound = out.peak_torque.iter().fold(0.0_f64, |m, &v| m.max(v)) / motor.peak_torque;
+    for v in out.rms_torque.iter_mut() {
+        *v = v.sqrt();
+    }
     out
 }
 
@@ -900,6 +949,9 @@ pub struct SmoothSolution {
     pub effective_torque_rate_limit: Option<f64>,
     /// Bound given to the program for the jerk in the last solve (rad/s^3).
     pub effective_jerk_limit: Option<f64>,
+    /// Bound given to the program for each motor's RMS torque in the last solve (N m): the
+    /// rated torque, rescaled if the dense grid saw more or less than the collocation.
+    pub effective_rms_torque_limit: Option<f64>,
 }
 
 /// A rate bound is met: at most `(1 + tol)` times the limit, and either at least `(1 - tol)`
@@ -950,6 +1002,8 @@ struct Linearisation<'a> {
     beta0: &'a [f64],
     torque_rate: Option<f64>,
     jerk: Option<f64>,
+    /// Bound on each motor's RMS torque (N m).
+    rms_torque: Option<f64>,
 }
 
 /// Triplet builder of `A x + s = b`.
@@ -988,6 +1042,7 @@ fn solve_once(
     motor: &Motor,
     settings: &SmoothSettings,
     points: &[Point],
+    pairs: &[(usize, usize)],
     lin: &Linearisation<'_>,
 ) -> Result<Outcome, ScheduleError> {
     let k = settings.knots;
@@ -997,7 +1052,9 @@ fn solve_once(
     let m_int = np - 1;
     let h = 1.0 / m_int as f64;
     let (it, ir, il, ie) = (k, k + np, k + 2 * np, k + 2 * np + 1);
-    let n = k + 2 * np + 2;
+    // With an RMS bound: v_mj >= (tau_mj / tau_rms)^2 / r_j, motor m at point j, from iv.
+    let iv = k + 2 * np + 2;
+    let n = iv + if lin.rms_torque.is_some() { 4 * np } else { 0 };
     let peak = motor.peak_torque;
     let period = path.period;
     let mut rows = Rows::default();
@@ -1060,20 +1117,22 @@ fn solve_once(
             }
         }
     }
-    // 5./6. rates: |y(j+1) - y(j)| <= L T h (tangent of g at j and j+1) / 2 + e L T h g0avg.
+    // 5./6. rates: |y(b) - y(a)| <= L T h_ab (tangent of g at a and b) / 2 + e L T h_ab g0avg
+    // on every collocation interval (a, b) = (j, j + 1), h_ab = h, and on the refinement's
+    // dense intervals.
     let mut rate_rows =
         |rows: &mut Rows, limit: f64, value: &dyn Fn(usize, usize) -> ([f64; 4], f64)| {
-            let scale = 1.0 / (limit * period * h);
-            for j in 0..m_int {
-                let (pa, pb) = (&points[j], &points[j + 1]);
-                let (ba, bb) = (lin.beta0[j], lin.beta0[j + 1]);
+            for (ja, jb) in (0..m_int).map(|j| (j, j + 1)).chain(pairs.iter().copied()) {
+                let (pa, pb) = (&points[ja], &points[jb]);
+                let scale = 1.0 / (limit * period * (pb.s - pa.s));
+                let (ba, bb) = (lin.beta0[ja], lin.beta0[jb]);
                 let (ga, gb) = (1.0 / ba.sqrt(), 1.0 / bb.sqrt());
                 // g(beta) >= g0 (3/2 - beta / (2 beta0)): tangent weights on beta, halved (trapezoid).
                 let (ta, tb) = (0.25 * ga / ba, 0.25 * gb / bb);
                 let rhs0 = 0.75 * (ga + gb);
                 for m in 0..4 {
-                    let (wa, ka) = value(j, m);
-                    let (wb, kb) = value(j + 1, m);
+                    let (wa, ka) = value(ja, m);
+                    let (wb, kb) = value(jb, m);
                     for sign in [1.0, -1.0] {
                         e.clear();
                         for i in 0..4 {
@@ -1107,6 +1166,18 @@ fn solve_once(
         };
         rate_rows(&mut rows, jl, &acc);
     }
+    // 7. RMS torque: per motor sum_j w_j v_mj <= 1 (the periodic trapezoid of
+    // (tau_m / tau_rms)^2 beta^(-1/2), the mean square over the cycle in units of tau_rms^2).
+    if lin.rms_torque.is_some() {
+        for m in 0..4 {
+            e.clear();
+            for j in 0..np {
+                let w = if j == 0 || j == m_int { 0.5 * h } else { h };
+                e.push((iv + 4 * j + m, w));
+            }
+            rows.push(&e, 1.0);
+        }
+    }
     let n_lin = rows.b.len();
     // Cones per point: (beta + 1, beta - 1, 2 r) and (t + r, t - r, 2) in SOC(3).
     for (j, p) in points[..np].iter().enumerate() {
@@ -1121,15 +1192,32 @@ fn solve_once(
         rows.push(&[(it + j, -1.0), (ir + j, 1.0)], 0.0);
         rows.push(&[], 2.0);
     }
+    // RMS cones per point and motor: (v + r, v - r, 2 tau / tau_rms) in SOC(3), i.e.
+    // v r >= (tau / tau_rms)^2 with r <= beta^(1/2) from the cones above.
+    if let Some(rms) = lin.rms_torque {
+        for (j, per) in tq[..np].iter().enumerate() {
+            for (m, (w, cm)) in per.iter().enumerate() {
+                let v = iv + 4 * j + m;
+                rows.push(&[(v, -1.0), (ir + j, -1.0)], 0.0);
+                rows.push(&[(v, -1.0), (ir + j, 1.0)], 0.0);
+                e.clear();
+                for i in 0..4 {
+                    e.push((points[j].basis.index(i, k), -2.0 * w[i] / rms));
+                }
+                rows.push(&e, 2.0 * cm / rms);
+            }
+        }
+    }
     let m_rows = rows.b.len();
     let a = CscMatrix::new_from_triplets(m_rows, n, rows.i, rows.j, rows.v);
     let p_mat = CscMatrix::<f64>::zeros((n, n));
     let mut q = vec![0.0; n];
     q[il] = 1.0;
     q[ie] = ELASTIC_WEIGHT;
-    let mut cones = Vec::with_capacity(1 + 2 * np);
+    let n_cones = if lin.rms_torque.is_some() { 6 * np } else { 2 * np };
+    let mut cones = Vec::with_capacity(1 + n_cones);
     cones.push(SupportedConeT::NonnegativeConeT(n_lin));
-    cones.extend((0..2 * np).map(|_| SupportedConeT::SecondOrderConeT(3)));
+    cones.extend((0..n_cones).map(|_| SupportedConeT::SecondOrderConeT(3)));
     let solver_settings = DefaultSettings::<f64> {
         verbose: std::env::var_os("PMC_SMOOTH_VERBOSE").is_some(),
         max_iter: 200,
@@ -1148,12 +1236,16 @@ fn solve_once(
         SolverStatus::Solved | SolverStatus::AlmostSolved => {}
         SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
             return Err(ScheduleError::Optimiser(format!(
-                "smooth re-timing: infeasible: no re-timing within the cycle time keeps {}beta >= \
+                "smooth re-timing: infeasible: no re-timing within the cycle time keeps {}{}beta >= \
                  min_beta = {}",
                 if settings.speed_limit {
                     "the motor speeds within their maximum and "
                 } else {
                     ""
+                },
+                match lin.rms_torque {
+                    Some(r) => format!("every motor's RMS torque within {r} N m and "),
+                    None => String::new(),
                 },
                 settings.min_beta
             )))
@@ -1203,6 +1295,15 @@ pub fn smooth_retiming(
             reason: "must be positive and finite",
         });
     }
+    if settings.rms_torque_limit
+        && (!(motor.rated_torque > 0.0) || !motor.rated_torque.is_finite())
+    {
+        return Err(ScheduleError::Invalid {
+            key: "motor.rated_torque",
+            value: motor.rated_torque,
+            reason: "must be positive and finite with smooth.rms_torque_limit",
+        });
+    }
     let interp = Interp::new(path);
     // Warm start: the same problem on a quarter of the knots gives the linearisation point
     // (friction, rates) and the tightened rate bounds, so that the full problem usually needs
@@ -1211,6 +1312,7 @@ pub fn smooth_retiming(
         spline: None,
         torque_rate: settings.torque_rate_limit,
         jerk: settings.jerk_limit,
+        rms_torque: settings.rms_torque_limit.then_some(motor.rated_torque),
         solves: 0,
         solver_iterations: 0,
     };
@@ -1226,6 +1328,7 @@ pub fn smooth_retiming(
                 spline: Some(c.spline),
                 torque_rate: c.effective_torque_rate_limit,
                 jerk: c.effective_jerk_limit,
+                rms_torque: c.effective_rms_torque_limit,
                 solves: c.iterations,
                 solver_iterations: c.solver_iterations,
             };
@@ -1241,6 +1344,7 @@ struct Start {
     spline: Option<PeriodicBSpline>,
     torque_rate: Option<f64>,
     jerk: Option<f64>,
+    rms_torque: Option<f64>,
     /// Solves and interior-point iterations spent before.
     solves: usize,
     solver_iterations: u32,
@@ -1255,7 +1359,6 @@ fn run(
 ) -> Result<SmoothSolution, ScheduleError> {
     let k = settings.knots;
     let m_int = k * settings.collocation;
-    let mut refinements = 0;
     let mut points: Vec<Point> = (0..=m_int)
         .map(|j| {
             let s = if j == m_int {
@@ -1270,6 +1373,18 @@ fn run(
             }
         })
         .collect();
+    let block = settings.dense_factor;
+    let intervals = m_int * block;
+    let hd = 1.0 / intervals as f64;
+    // Point index of each dense point in the program (collocation point j is dense point
+    // j * block), rate intervals added by refinement (pairs of point indices), and the
+    // collocation intervals already refined for the torque and for the rates.
+    let mut at_dense: std::collections::BTreeMap<usize, usize> =
+        (0..=m_int).map(|j| (j * block, j)).collect();
+    let mut pairs: Vec<(usize, usize)> = Vec::new();
+    let mut done_torque = std::collections::BTreeSet::new();
+    let mut done_rate = std::collections::BTreeSet::new();
+    let mut refinements = 0;
     let tol = settings.rate_tolerance;
     let rated = settings.torque_rate_limit.is_some() || settings.jerk_limit.is_some();
     let mut beta0 = match &start.spline {
@@ -1281,7 +1396,8 @@ fn run(
     };
     let mut eff_rate = start.torque_rate;
     let mut eff_jerk = start.jerk;
-    let mut prev_bound: Option<f64> = None;
+    let mut eff_rms = start.rms_torque;
+    let rms_limit = settings.rms_torque_limit.then_some(motor.rated_torque);
     let mut solver_iterations = start.solver_iterations;
     let mut last: Option<(PeriodicBSpline, f64, DenseCheck, f64, usize)> = None;
     let mut converged = false;
@@ -1291,20 +1407,26 @@ fn run(
             beta0: &beta0,
             torque_rate: eff_rate,
             jerk: eff_jerk,
+            rms_torque: eff_rms,
         };
-        let out = solve_once(path, motor, settings, &points, &lin)?;
+        let out = solve_once(path, motor, settings, &points, &pairs, &lin)?;
         solver_iterations += out.iterations;
         let mut spline = PeriodicBSpline {
             coefficients: out.coefficients,
         };
-        // Friction linearisation error at the new solution (fraction of the peak torque).
+        // Linearisation errors at the new solution: friction (fraction of the peak torque) and
+        // the tangent of g(beta) = beta^(-1/2) in the rate rows (relative; the tangent lies
+        // below g, so this is how much stricter than the rate bound the rows were).
         let beta1 = at_points(&points, &spline, settings.min_beta);
         let mut friction_error = 0.0_f64;
+        let mut tangent_error = 0.0_f64;
         for ((p, &b0), &b1) in points.iter().zip(&beta0).zip(&beta1) {
             let (f0, df) = path.friction_tangent(&p.coef.qp, b0);
             let exact = path.friction(&(p.coef.qp * b1.sqrt()));
             let lin = f0 + df * (b1 - b0);
             friction_error = friction_error.max((exact - lin).amax() / motor.peak_torque);
+            let g = 1.0 / b1.sqrt();
+            tangent_error = tangent_error.max((g - (1.5 - b1 / (2.0 * b0)) / b0.sqrt()) / g);
         }
         let time = spline.cycle_time();
         if !(time > 0.0) || !time.is_finite() {
@@ -1313,43 +1435,73 @@ fn run(
             )));
         }
         spline.scale(time * time);
-        let mut extra = Vec::new();
+        let (mut torque_blocks, mut rate_blocks) = (Vec::new(), Vec::new());
         let check = dense(
             path,
             interp,
             motor,
             &spline,
-            m_int * settings.dense_factor,
-            Some((
-                settings.dense_factor,
-                out.lambda * (1.0 + REFINE_TOLERANCE),
-                &mut extra,
-            )),
+            intervals,
+            Some(Refine {
+                block,
+                torque: out.lambda * (1.0 + REFINE_TOLERANCE),
+                rate: settings.torque_rate_limit.map(|l| l * (1.0 + 0.5 * tol)),
+                jerk: settings.jerk_limit.map(|l| l * (1.0 + 0.5 * tol)),
+                torque_blocks: &mut torque_blocks,
+                rate_blocks: &mut rate_blocks,
+            }),
         );
-        // Torque rows at the dense points where the bound is exceeded between collocation
-        // points, for the next solve.
-        let refined = settings.refine && !extra.is_empty() && refinements < MAX_REFINEMENT_POINTS;
-        if refined {
-            refinements += extra.len();
-            points.extend(extra.into_iter().map(|s| Point {
-                s,
-                basis: basis(k, s),
-                coef: interp.at(s),
-            }));
+        // Refinement, for the next solve: torque rows at every dense point of a collocation
+        // interval where the bound is exceeded between its collocation points (adding only the
+        // largest lets the bulge move to the next dense point, a solve per move), rate rows on
+        // every dense interval of a collocation interval where a dense rate exceeds its limit.
+        // While the friction linearisation is still far off, the dense excess says as much
+        // about it as about the spline between the collocation points: solve again first.
+        let may_refine = settings.refine
+            && friction_error <= REFINE_TOLERANCE * out.lambda
+            && refinements < MAX_REFINEMENT_POINTS;
+        let (before_points, before_pairs) = (points.len(), pairs.len());
+        if may_refine {
+            let mut add = |d: usize, points: &mut Vec<Point>| -> usize {
+                *at_dense.entry(d).or_insert_with(|| {
+                    let s = if d >= intervals { 1.0 } else { d as f64 * hd };
+                    points.push(Point {
+                        s,
+                        basis: basis(k, s),
+                        coef: interp.at(s),
+                    });
+                    refinements += 1;
+                    points.len() - 1
+                })
+            };
+            for b in torque_blocks {
+                if done_torque.insert(b) {
+                    for d in b * block + 1..(b + 1) * block {
+                        add(d, &mut points);
+                    }
+                }
+            }
+            for b in rate_blocks {
+                if done_rate.insert(b) {
+                    for d in b * block..(b + 1) * block {
+                        let (pa, pb) = (add(d, &mut points), add(d + 1, &mut points));
+                        pairs.push((pa, pb));
+                    }
+                }
+            }
         }
         let rate_ok = met(settings.torque_rate_limit, eff_rate, check.torque_rate, tol);
         let jerk_ok = met(settings.jerk_limit, eff_jerk, check.jerk, tol);
+        let rate_refined = pairs.len() > before_pairs;
+        let refined = rate_refined || points.len() > before_points;
         let settled = !refined
             && friction_error <= FRICTION_TOLERANCE * out.lambda
-            && (!rated
-                || prev_bound
-                    .is_some_and(|p| (check.bound - p).abs() <= BOUND_TOLERANCE * check.bound));
+            && (!rated || tangent_error <= TANGENT_TOLERANCE);
         let slack = out.slack;
-        prev_bound = Some(check.bound);
         // The program met its bound but the dense grid sees another rate (between collocation
-        // points, or a linearisation still moving): rescale the bound given to the program, never
-        // above the limit.
-        if slack <= 1e-6 {
+        // points where refinement cannot add rows, or a linearisation still moving): rescale
+        // the bound given to the program, never above the limit.
+        if slack <= 1e-6 && !rate_refined && friction_error <= REFINE_TOLERANCE * out.lambda {
             retarget(
                 settings.torque_rate_limit,
                 eff_rate.as_mut(),
@@ -1358,9 +1510,16 @@ fn run(
             );
             retarget(settings.jerk_limit, eff_jerk.as_mut(), check.jerk, tol);
         }
+        // The RMS rows are the trapezoid on the collocation points of the linearised torque:
+        // the dense grid, exact friction, may see a little more or less; rescale likewise.
+        let rms = check.rms_torque.iter().fold(0.0_f64, |m, &v| m.max(v));
+        if slack <= 1e-6 && friction_error <= REFINE_TOLERANCE * out.lambda {
+            retarget(rms_limit, eff_rms.as_mut(), rms, RMS_TOLERANCE);
+        }
+        let rms_ok = met(rms_limit, eff_rms, rms, RMS_TOLERANCE);
         beta0 = at_points(&points, &spline, settings.min_beta);
         last = Some((spline, out.lambda, check, slack, iteration));
-        if rate_ok && jerk_ok && settled {
+        if rate_ok && jerk_ok && rms_ok && settled {
             converged = true;
             break;
         }
@@ -1401,5 +1560,6 @@ fn run(
         check,
         effective_torque_rate_limit: eff_rate,
         effective_jerk_limit: eff_jerk,
+        effective_rms_torque_limit: eff_rms,
     })
 }
