@@ -8,7 +8,11 @@
 //! - with a torque-rate bound R the dense-grid torque rate is within 1 % of R, and the bound
 //!   rises as R falls; a jerk bound likewise;
 //! - the solution is well behaved at the rest points (s = 0 and 0.5);
-//! - bad settings and paths give named errors, an infeasible rate bound an error.
+//! - bad settings and paths give named errors, an infeasible rate bound an error;
+//! - with `rms_torque_limit` at 3 Hz (where the smooth schedule without it runs over the rated
+//!   torque) the RMS torque as run and in the feed-forward simulation is within 1 % of rated,
+//!   and the peak no lower than without the limit; a rated torque far below gravity's torque
+//!   is an infeasibility error naming the RMS limit.
 
 use std::sync::OnceLock;
 
@@ -16,6 +20,7 @@ use pmc_ctrl::schedule::smooth::{
     check_dense, smooth_retiming, PathCoefficients, PeriodicBSpline, SmoothSettings, SmoothSolution,
 };
 use pmc_ctrl::schedule::{evaluate, schedule, Evaluated, Method, ScheduleError, ScheduleSettings};
+use pmc_ctrl::sim::{simulate, ControllerKind, ControllerSettings, SimulationSettings};
 use pmc_dyn::Dynamics;
 use pmc_kin::{AdeptCycle, Motor, PmcParams};
 
@@ -284,4 +289,118 @@ fn bad_settings_are_errors() {
         }
         other => panic!("expected an infeasible rate bound, got {other:?}"),
     }
+}
+
+/// The RMS-torque limit at 3 Hz, where the smooth schedule without it runs a motor over its
+/// rated (continuous) torque: with `rms_torque_limit` the as-run RMS torque (the schedule's
+/// evaluation at 10 kHz) is within 1 % of the rated torque or below, the dense check within
+/// `RMS_TOLERANCE`, the cycle time exact, and the peak no lower than without the limit (the
+/// limit only restricts the program; 1e-3 allowed for the solver's tolerances).
+#[test]
+fn rms_torque_limit_holds_as_run() {
+    use pmc_ctrl::schedule::smooth::RMS_TOLERANCE;
+    let p = PmcParams::default();
+    let dynamics = Dynamics::new(&p);
+    let motor = p.motor.clone();
+    let traj = AdeptCycle::at_frequency(3.0)
+        .sample(1001)
+        .expect("Adept cycle");
+    let free = ScheduleSettings {
+        method: Method::Smooth,
+        ..ScheduleSettings::default()
+    };
+    let mut limited = free.clone();
+    limited.smooth.rms_torque_limit = true;
+    let max4 = |v: &[f64; 4]| v.iter().fold(0.0_f64, |m, &x| m.max(x));
+    let a = schedule(&dynamics, &motor, &traj, &free).expect("smooth");
+    let b = schedule(&dynamics, &motor, &traj, &limited).expect("smooth, RMS limit");
+    let (rms_a, rms_b) = (
+        max4(&a.after.effort.rms_torque),
+        max4(&b.after.effort.rms_torque),
+    );
+    let (peak_a, peak_b) = (
+        a.after.effort.peak_torque_ratio,
+        b.after.effort.peak_torque_ratio,
+    );
+    eprintln!(
+        "3 Hz smooth: RMS {rms_a:.4} -> {rms_b:.4} N m (rated {}), peak ratio {peak_a:.4} -> \
+         {peak_b:.4}",
+        motor.rated_torque
+    );
+    assert!(
+        rms_a > motor.rated_torque * 1.01,
+        "premise: without the limit the RMS torque {rms_a} exceeds the rated {}",
+        motor.rated_torque
+    );
+    assert!(
+        rms_b <= motor.rated_torque * 1.01,
+        "as run, RMS {rms_b} over rated {}",
+        motor.rated_torque
+    );
+    assert!(peak_b >= peak_a * (1.0 - 1e-3), "{peak_b} < {peak_a}");
+    // The simulator's feed-forward torque on the scheduled motion, one cycle at 20 kHz: its
+    // RMS (mean square over the uniform samples) agrees.
+    let controller = ControllerSettings {
+        kind: ControllerKind::FeedForward,
+        sample_rate: 20_000.0,
+        ..ControllerSettings::default()
+    };
+    let sim = SimulationSettings {
+        cycles: 1,
+        saturate: false,
+        ..SimulationSettings::default()
+    };
+    let run = simulate(&p, &dynamics, &b.motion(), &controller, &sim).expect("simulate");
+    let n = run.history.tau_ff.len() as f64;
+    let ff = (0..4)
+        .map(|m| {
+            (run.history.tau_ff.iter().map(|t| t[m] * t[m]).sum::<f64>() / n).sqrt()
+        })
+        .fold(0.0_f64, f64::max);
+    eprintln!("  feed-forward at 20 kHz: RMS {ff:.4} N m");
+    assert!(ff <= motor.rated_torque * 1.01, "feed-forward RMS {ff}");
+
+    // The smooth re-timing itself: dense RMS within RMS_TOLERANCE, cycle time exact.
+    let before = evaluate(&dynamics, &motor, traj).expect("evaluate");
+    let path = PathCoefficients::from_evaluated(&dynamics, &before).expect("path");
+    let settings = SmoothSettings {
+        rms_torque_limit: true,
+        ..SmoothSettings::default()
+    };
+    let r = smooth_retiming(&path, &motor, &settings).expect("smooth, RMS limit");
+    let rms = max4(&r.check.rms_torque);
+    assert!(
+        rms <= motor.rated_torque * (1.0 + RMS_TOLERANCE),
+        "dense RMS {rms}"
+    );
+    assert!(r.converged);
+    assert!((r.cycle_time - 1.0).abs() <= 1e-9);
+    let free = smooth_retiming(&path, &motor, &SmoothSettings::default()).expect("smooth");
+    assert!(max4(&free.check.rms_torque) > motor.rated_torque);
+    assert!(r.bound >= free.bound * (1.0 - 1e-3));
+}
+
+/// The RMS limit's errors: a motor without a rated torque, and a rated torque that the cycle's
+/// gravity torque alone breaks (infeasible).
+#[test]
+fn rms_torque_limit_errors() {
+    let s = setup();
+    let settings = SmoothSettings {
+        rms_torque_limit: true,
+        knots: 64,
+        ..SmoothSettings::default()
+    };
+    let mut motor = s.motor.clone();
+    motor.rated_torque = 0.0;
+    let e = smooth_retiming(&s.path, &motor, &settings).unwrap_err();
+    assert!(e.to_string().contains("motor.rated_torque"), "{e}");
+    let gravity = s
+        .path
+        .c
+        .iter()
+        .map(|c| c.amax())
+        .fold(f64::INFINITY, f64::min);
+    motor.rated_torque = 1e-2 * gravity;
+    let e = smooth_retiming(&s.path, &motor, &settings).unwrap_err();
+    assert!(e.to_string().contains("RMS torque"), "{e}");
 }

@@ -757,7 +757,8 @@ impl Robot {
     ///     ``relative_torque_rate_limit`` (when neither ``torque_rate_limit`` nor ``jerk_limit``
     ///     is set, the bound is this multiple of the unscheduled cycle's peak torque rate,
     ///     :data:`DEFAULT_RELATIVE_TORQUE_RATE`; None for no rate bound), ``jerk_limit``
-    ///     (rad/s^3), ``knots``, ``collocation``, ``speed_limit``. The defaults are the
+    ///     (rad/s^3), ``knots``, ``collocation``, ``speed_limit``, ``rms_torque_limit`` (keep
+    ///     every motor's RMS torque within its rated torque). The defaults are the
     ///     scenario's (``pmc.Scenario.from_dict({...}).to_dict()["schedule"]`` lists them).
     ///
     /// Returns

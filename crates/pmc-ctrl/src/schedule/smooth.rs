@@ -52,6 +52,20 @@
 //!    finer;
 //! 6. motor jerk (optional, `J` rad/s^3): the same with `Psi_ddot_m` in place of `tau_m`
 //!    (`Psi_ddot` is linear in `c` too).
+//! 7. RMS torque (optional, `rms_torque_limit`, the rated torque `tau_rms`): the mean square
+//!    over the cycle, `(1/T) int_0^T tau_m^2 dt = int_0^1 tau_m(s)^2 beta(s)^(-1/2) ds`
+//!    (normalised time), at most `tau_rms^2` per motor. `tau^2 / r` is jointly convex in
+//!    `(tau, r)` for `r > 0` and decreasing in `r`, and `sqrt(beta)` is concave, so
+//!    `tau^2 beta^(-1/2)` is jointly convex in `(tau, beta)`: the constraint is convex, no
+//!    linearisation needed (friction aside, as in 1.). In the program: `v_mj r_j >=
+//!    (tau_mj / tau_rms)^2` (a rotated cone `(v + r, v - r, 2 tau / tau_rms)` in SOC(3)) with the
+//!    same `r_j <= beta_j^(1/2)` as the cycle time, and the periodic trapezoid `sum_j w_j v_mj
+//!    <= 1`. Sharing `r_j` is exact: both uses only want `r_j` larger, so at the optimum
+//!    `r_j = beta_j^(1/2)` can always be taken, and `v >= tau^2 / r >= tau^2 beta^(-1/2)`
+//!    makes the rows conservative, never optimistic. What is approximate is the trapezoid on
+//!    the collocation points (against the dense grid's) and friction's linearisation; the dense
+//!    check measures the RMS with the exact friction, and the bound given to the program is
+//!    rescaled as the rate bounds are until the dense RMS is within [`RMS_TOLERANCE`].
 //!
 //! The elastic slack `e` keeps a linearisation that cannot meet the rate bound (the first one,
 //! about the original timing, far from the answer) solvable; it is zero once the bound is met.
