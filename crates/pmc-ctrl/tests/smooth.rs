@@ -353,9 +353,7 @@ fn rms_torque_limit_holds_as_run() {
     let run = simulate(&p, &dynamics, &b.motion(), &controller, &sim).expect("simulate");
     let n = run.history.tau_ff.len() as f64;
     let ff = (0..4)
-        .map(|m| {
-            (run.history.tau_ff.iter().map(|t| t[m] * t[m]).sum::<f64>() / n).sqrt()
-        })
+        .map(|m| (run.history.tau_ff.iter().map(|t| t[m] * t[m]).sum::<f64>() / n).sqrt())
         .fold(0.0_f64, f64::max);
     eprintln!("  feed-forward at 20 kHz: RMS {ff:.4} N m");
     assert!(ff <= motor.rated_torque * 1.01, "feed-forward RMS {ff}");

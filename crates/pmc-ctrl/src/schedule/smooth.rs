@@ -1228,7 +1228,11 @@ fn solve_once(
     let mut q = vec![0.0; n];
     q[il] = 1.0;
     q[ie] = ELASTIC_WEIGHT;
-    let n_cones = if lin.rms_torque.is_some() { 6 * np } else { 2 * np };
+    let n_cones = if lin.rms_torque.is_some() {
+        6 * np
+    } else {
+        2 * np
+    };
     let mut cones = Vec::with_capacity(1 + n_cones);
     cones.push(SupportedConeT::NonnegativeConeT(n_lin));
     cones.extend((0..n_cones).map(|_| SupportedConeT::SecondOrderConeT(3)));
@@ -1309,8 +1313,7 @@ pub fn smooth_retiming(
             reason: "must be positive and finite",
         });
     }
-    if settings.rms_torque_limit
-        && (!(motor.rated_torque > 0.0) || !motor.rated_torque.is_finite())
+    if settings.rms_torque_limit && (!(motor.rated_torque > 0.0) || !motor.rated_torque.is_finite())
     {
         return Err(ScheduleError::Invalid {
             key: "motor.rated_torque",
