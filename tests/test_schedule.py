@@ -502,3 +502,22 @@ def test_every_schedule_key_of_the_scenario_is_a_keyword(robot):
         np.testing.assert_array_equal(s.torque_after, plain.torque_after, err_msg=key)
     for key, value in table["smooth"].items():
         robot.schedule(cycle, method=method, smooth={key: value})
+
+
+def test_smooth_rms_torque_limit(robot):
+    # At 3 Hz `smooth` runs a motor over its rated (RMS) torque; with `rms_torque_limit` (a key
+    # of [schedule.smooth], flat here) the RMS torque as run and in the feed-forward simulation
+    # at 20 kHz is within 1 % of rated, and the peak is no lower than without the limit.
+    cycle = pmc.adept_cycle(3.0, samples=1001)
+    rated = robot.motor_rated_torque
+    free = robot.schedule(cycle, method="smooth")
+    limited = robot.schedule(cycle, method="smooth", rms_torque_limit=True)
+    assert free.effort_after["rms_torque"].max() > 1.01 * rated
+    assert limited.effort_after["rms_torque"].max() <= 1.01 * rated
+    assert limited.effort_after["peak_torque_ratio"] >= free.effort_after["peak_torque_ratio"] * (1 - 1e-3)
+    run = robot.simulate(
+        limited.resample(20_000.0), controller="feedforward", cycles=1, sample_rate=20_000.0, saturate=False
+    )
+    assert np.sqrt((run.tau_ff**2).mean(axis=0)).max() <= 1.01 * rated
+    with pytest.raises(pmc.InvalidSettingError, match="invalid type"):
+        robot.schedule(cycle, method="smooth", rms_torque_limit="yes")
