@@ -73,12 +73,11 @@ impl Clock for TimeScaling {
     fn original_time_near(&self, t: f64, near: Option<(f64, ClockPoint)>) -> ClockPoint {
         let guess =
             near.map(|(t0, c)| c.tau + c.rate * (t - t0) + 0.5 * c.accel * (t - t0).powi(2));
-        let tau = self.original_time_from(t, guess);
-        let c = self.c_t(tau);
+        let (tau, c, c_dot) = self.invert(t, guess);
         ClockPoint {
             tau,
             rate: 1.0 / c,
-            accel: -self.c_t_dot(tau) / (c * c * c),
+            accel: -c_dot / (c * c * c),
         }
     }
 }
@@ -349,6 +348,61 @@ mod tests {
             let c = Clock::original_time(&s, t);
             assert!((c.tau - tau).abs() < 1e-12, "{tau} {}", c.tau);
             assert!((c.rate * s.c_t(tau) - 1.0).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn sequential_clock_equals_the_clock_from_scratch() {
+        // The one-step inversion from the previous sample (`original_time_near`, what a
+        // resampling uses) against the bracketed Newton from scratch, at 10 kHz, on a wide, a
+        // narrow (B = 2 ms) and a strongly slowing region, periodic or not.
+        for (regions, periodic) in [
+            (crate::timescale::table1_regions(1.0), true),
+            (
+                vec![
+                    GaussianRegion {
+                        t_i: 0.3,
+                        a_i: 0.8,
+                        b_i: 0.002,
+                    },
+                    GaussianRegion {
+                        t_i: 0.95,
+                        a_i: 5.0,
+                        b_i: 0.2,
+                    },
+                ],
+                true,
+            ),
+            (
+                vec![GaussianRegion {
+                    t_i: 0.5,
+                    a_i: -0.6,
+                    b_i: 0.05,
+                }],
+                false,
+            ),
+        ] {
+            let s = TimeScaling::new(1.0, regions, periodic).unwrap();
+            let mut near = None;
+            let (mut worst_tau, mut worst_rate, mut worst_accel) = (0.0_f64, 0.0_f64, 0.0_f64);
+            let accel_scale = (0..=1000)
+                .map(|k| Clock::original_time(&s, k as f64 / 1000.0).accel.abs())
+                .fold(0.0_f64, f64::max);
+            for k in 0..=10_000 {
+                let t = k as f64 / 10_000.0;
+                let fast = s.original_time_near(t, near);
+                near = Some((t, fast));
+                let slow = Clock::original_time(&s, t);
+                worst_tau = worst_tau.max((fast.tau - slow.tau).abs());
+                worst_rate = worst_rate.max((fast.rate - slow.rate).abs() / slow.rate);
+                worst_accel = worst_accel.max((fast.accel - slow.accel).abs() / accel_scale);
+            }
+            // Both stop within 4 eps T of the new clock; the rates then differ by that times
+            // the slope of C_t (up to about 1e3 /s on the narrow region).
+            assert!(worst_tau <= 1e-14, "tau {worst_tau:e}");
+            assert!(worst_rate <= 1e-11, "rate {worst_rate:e}");
+            assert!(worst_accel <= 1e-10, "accel {worst_accel:e}");
+            eprintln!("tau {worst_tau:e}, rate {worst_rate:e}, accel {worst_accel:e}");
         }
     }
 

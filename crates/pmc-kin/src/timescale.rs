@@ -17,7 +17,6 @@
 //! `dx/dt' = x_dot / C_t`, `d2x/dt'2 = x_ddot / C_t^2 - x_dot C_t_dot / C_t^3`.
 
 use serde::{Deserialize, Serialize};
-use std::f64::consts::PI;
 
 use crate::error::TrajectoryError;
 use crate::kinematics::Pose;
@@ -34,6 +33,48 @@ pub const MAX_WIDTH_CYCLES: f64 = 10.0;
 /// Largest magnitude `|A_i|`: beyond it `C_t` spans more than 12 orders of magnitude over the
 /// cycle, and the retimed rates overflow (or lose all precision) long before.
 pub const MAX_MAGNITUDE: f64 = 1e6;
+
+/// Reach of a Gaussian term, in widths `B_i`: beyond `sqrt(40/3)` widths it is below `e^-40`
+/// of `A_i` and its integral's `erf` is exactly `+-1`. The number of wrapped images is chosen
+/// with the same reach.
+const REACH: f64 = 3.651_483_716_701_107;
+
+/// `sqrt(pi/3) / 2`: `int exp(-3 s^2 / B^2) ds = B sqrt(pi/3)/2 erf(sqrt(3) s / B)`.
+const HALF_SQRT_PI_3: f64 = 0.511_663_353_973_244_3;
+
+/// The images `j` (in `-k..=k`, period `period`) of region `r` within [`REACH`] widths of `t`,
+/// as an inclusive range, and the numbers of images beyond it before (`t` past them:
+/// `erf = +1`) and after it (`erf = -1`).
+fn window(period: f64, r: &GaussianRegion, k: i32, t: f64) -> (i64, i64, i64, i64) {
+    let (k, d) = (i64::from(k), t - r.t_i);
+    // Clamped to one image beyond either end before the conversion, so that the counts below
+    // cannot overflow whatever `t` and `T` are.
+    let bound = (k + 1) as f64;
+    let lo = ((d - REACH * r.b_i) / period).ceil().clamp(-bound, bound) as i64;
+    let hi = ((d + REACH * r.b_i) / period).floor().clamp(-bound, bound) as i64;
+    let width = 2 * k + 1;
+    (
+        lo.max(-k),
+        hi.min(k),
+        (lo + k).clamp(0, width),
+        (k - hi).clamp(0, width),
+    )
+}
+
+/// `sum_j erf(sqrt(3) (t - t_i - j T) / B_i)` over the `2k + 1` images of region `r`, the ones
+/// beyond [`REACH`] counted as exactly `+-1`.
+fn erf_sum(period: f64, r: &GaussianRegion, k: i32, t: f64) -> f64 {
+    let (lo, hi, before, after) = window(period, r, k, t);
+    let mut sum = (before - after) as f64;
+    for j in lo..=hi {
+        let z = (t - r.t_i - j as f64 * period) / r.b_i;
+        sum += libm::erf(SQRT_3 * z);
+    }
+    sum
+}
+
+/// `sqrt(3)`.
+const SQRT_3: f64 = 1.732_050_807_568_877_2;
 
 /// Most evaluations of a Gaussian term in the positivity check of [`TimeScaling::new`] (grid
 /// points times wrapped terms): a bound on its time (about ten seconds), reached only by many
@@ -192,21 +233,11 @@ impl TimeScaling {
                 }
             })
             .collect();
-        let s3 = 3.0_f64.sqrt();
-        let half_sqrt_pi_3 = 0.5 * (PI / 3.0).sqrt();
+        // `int_0^0 c = 0` exactly: the offsets are the same sums as `raw_all` makes at 0.
         let offsets = regions
             .iter()
             .zip(&images)
-            .map(|(r, &k): (&GaussianRegion, &i32)| {
-                (-k..=k)
-                    .map(|j| {
-                        r.a_i
-                            * r.b_i
-                            * half_sqrt_pi_3
-                            * libm::erf(-s3 * (r.t_i + j as f64 * period) / r.b_i)
-                    })
-                    .sum::<f64>()
-            })
+            .map(|(r, &k)| r.a_i * r.b_i * HALF_SQRT_PI_3 * erf_sum(period, r, k, 0.0))
             .collect();
         let mut s = TimeScaling {
             period,
@@ -244,11 +275,14 @@ impl TimeScaling {
         self.norm
     }
 
-    /// Unnormalised `c(t)` and its derivative.
+    /// Unnormalised `c(t)` and its derivative. Only the images within [`REACH`] widths of `t`
+    /// are summed: the others add less than `|A_i| e^-40` each, the truncation the number of
+    /// wrapped images already makes.
     fn raw(&self, t: f64) -> (f64, f64) {
         let (mut c, mut cd) = (1.0, 0.0);
         for (r, &k) in self.regions.iter().zip(&self.images) {
-            for j in -k..=k {
+            let (lo, hi, _, _) = window(self.period, r, k, t);
+            for j in lo..=hi {
                 // `z = d / B` first: `B * B` underflows for a narrow region (0/0 at its centre).
                 let z = (t - r.t_i - j as f64 * self.period) / r.b_i;
                 let g = (-3.0 * z * z).exp();
@@ -261,21 +295,41 @@ impl TimeScaling {
         (c, cd)
     }
 
-    /// `int_0^t c` in closed form (erf).
+    /// `int_0^t c` in closed form (erf). Beyond [`REACH`] widths an image's `erf` is exactly
+    /// `+-1` (its argument is above 6 in magnitude), counted without evaluating it.
     fn raw_integral(&self, t: f64) -> f64 {
-        // int exp(-3 s^2 / B^2) ds = B sqrt(pi/3)/2 erf(sqrt(3) s / B).
-        let mut total = t;
-        let s3 = 3.0_f64.sqrt();
-        let half_sqrt_pi_3 = 0.5 * (PI / 3.0).sqrt();
+        self.raw_all(t, false).0
+    }
+
+    /// `(int_0^t c, c(t), c'(t), c''(t))` unnormalised, in one pass over the images
+    /// (`with_rate`: also the last three, else `(1, 0, 0)`).
+    fn raw_all(&self, t: f64, with_rate: bool) -> (f64, f64, f64, f64) {
+        let (mut total, mut c, mut cd, mut cdd) = (t, 1.0, 0.0, 0.0);
         for ((r, &k), off) in self.regions.iter().zip(&self.images).zip(&self.offsets) {
-            let scale = r.a_i * r.b_i * half_sqrt_pi_3;
-            for j in -k..=k {
-                let c = r.t_i + j as f64 * self.period;
-                total += scale * libm::erf(s3 * (t - c) / r.b_i);
+            let scale = r.a_i * r.b_i * HALF_SQRT_PI_3;
+            let sum = erf_sum(self.period, r, k, t);
+            if with_rate {
+                let (lo, hi, _, _) = window(self.period, r, k, t);
+                for j in lo..=hi {
+                    let z = (t - r.t_i - j as f64 * self.period) / r.b_i;
+                    let g = (-3.0 * z * z).exp();
+                    if g > 0.0 {
+                        let ag = r.a_i * g;
+                        c += ag;
+                        cd += ag * (-6.0 * z / r.b_i);
+                        cdd += ag * ((36.0 * z * z - 6.0) / r.b_i) / r.b_i;
+                    }
+                }
             }
-            total -= off;
+            total += scale * sum - off;
         }
-        total
+        (total, c, cd, cdd)
+    }
+
+    /// `(C_t(t), dC_t/dt)` (-, 1/s) in one pass over the regions.
+    pub fn c_t_and_dot(&self, t: f64) -> (f64, f64) {
+        let (c, cd) = self.raw(t);
+        (c * self.norm, cd * self.norm)
     }
 
     /// `C_t(t)` (-), eq. (2).
@@ -301,31 +355,67 @@ impl TimeScaling {
     /// if `None`) and kept inside a bisection bracket (`t'` is increasing with slope `C_t > 0`);
     /// converges to the float spacing of `T` in a few steps, at most 100.
     pub fn original_time_from(&self, t: f64, guess: Option<f64>) -> f64 {
+        self.invert(t, guess).0
+    }
+
+    /// [`TimeScaling::original_time_from`] with `C_t` and `dC_t/dt` (1/s) at the result,
+    /// from the same evaluations as the Newton steps: one pass over the regions per step.
+    pub fn invert(&self, t: f64, guess: Option<f64>) -> (f64, f64, f64) {
         let period = self.period;
         let t = t.clamp(0.0, period);
+        let norm = self.norm;
         if self.regions.is_empty() || t == 0.0 || t == period {
-            return t;
+            let (c, cd) = self.raw(t);
+            return (t, c * norm, cd * norm);
+        }
+        let guess = guess.filter(|g| *g > 0.0 && *g < period);
+        if let Some(tau) = guess {
+            // Close to the solution (the previous sample's clock, extrapolated), one Newton
+            // step settles it: `delta = -f / C_t` leaves an error in the new clock of
+            // `C_t_dot delta^2 / 2 + C_t'' delta^3 / 6 + ...`. When the first two terms are
+            // within the tolerance of the loop below and the step is a small fraction of the
+            // narrowest region (so the rest of the series is smaller still), the step is the
+            // answer; `C_t` and `C_t_dot` there are evaluated exactly (no erf needed).
+            let (integral, raw_c, raw_cd, raw_cdd) = self.raw_all(tau, true);
+            let (c, cd, cdd) = (raw_c * norm, raw_cd * norm, raw_cdd * norm);
+            let delta = -(integral * norm - t) / c;
+            let next = tau + delta;
+            let narrowest = self.regions.iter().fold(f64::INFINITY, |m, r| m.min(r.b_i));
+            let residual = delta * delta * (0.5 * cd.abs() + cdd.abs() * delta.abs() / 6.0);
+            if residual <= 4.0 * f64::EPSILON * period
+                && delta.abs() <= 1e-3 * narrowest
+                && next > 0.0
+                && next < period
+            {
+                let (c, cd) = self.raw(next);
+                return (next, c * norm, cd * norm);
+            }
         }
         let (mut lo, mut hi) = (0.0, period);
-        let mut tau = guess.filter(|g| *g > 0.0 && *g < period).unwrap_or(t);
+        let mut tau = guess.unwrap_or(t);
         for _ in 0..100 {
-            let f = self.new_time(tau) - t;
+            let (integral, raw_c, raw_cd, _) = self.raw_all(tau, true);
+            let (c, cd) = (raw_c * norm, raw_cd * norm);
+            let f = integral * norm - t;
             if f > 0.0 {
                 hi = tau;
             } else {
                 lo = tau;
             }
             if f.abs() <= 4.0 * f64::EPSILON * period || hi - lo <= f64::EPSILON * period {
-                break;
+                return (tau, c, cd);
             }
-            let next = tau - f / self.c_t(tau);
+            let next = tau - f / c;
             tau = if next > lo && next < hi {
                 next
             } else {
                 0.5 * (lo + hi)
             };
         }
-        tau
+        // Not reached in practice (Newton in a bracket converges in a few steps); the last
+        // step's `tau`, at which `C_t` is evaluated anew.
+        let (c, cd) = self.raw(tau);
+        (tau, c * norm, cd * norm)
     }
 
     fn check_positive(&self) -> Result<(), ScalingError> {
