@@ -5,8 +5,11 @@
 //!   optimal re-timing alone (`optimal::optimal_retiming`, 3 friction passes x 40 bisection
 //!   steps of TOPP-RA's two passes) on a pre-evaluated trajectory.
 //!
-//! `cargo bench -p pmc-ctrl --bench schedule` (about 15 s). Targets: auto < 5 ms,
-//! optimal < 100 ms. Before criterion's statistics, one timed call of each is printed.
+//! - `optimized` on 1,001 and 16,001 samples (the whole `schedule` call);
+//! - `smooth` alone, and the as-run evaluation of a 1 s cycle at 10 kHz.
+//!
+//! `cargo bench -p pmc-ctrl --bench schedule` (about a minute). Targets: auto < 5 ms,
+//! optimal < 100 ms, as-run evaluation < 5 ms. Before criterion's statistics, one timed call of each is printed.
 
 use std::hint::black_box;
 use std::time::{Duration, Instant};
@@ -96,6 +99,38 @@ fn bench_schedule(c: &mut Criterion) {
     g.finish();
 }
 
+/// `optimized` (Nelder-Mead over the Gaussian regions from `auto`, default 400 iterations, the
+/// result evaluated as run at 10 kHz): the whole `schedule` call on 1,001 and 16,001 samples.
+fn bench_optimized(c: &mut Criterion) {
+    let mut g = c.benchmark_group("optimized");
+    g.sample_size(10)
+        .sampling_mode(SamplingMode::Flat)
+        .measurement_time(Duration::from_secs(5))
+        .warm_up_time(Duration::from_millis(500));
+    let settings = ScheduleSettings {
+        method: Method::Optimized,
+        ..ScheduleSettings::default()
+    };
+    for samples in [1001, 16001] {
+        let (dynamics, motor, traj) = setup(samples);
+        let name = format!("optimized_{samples}_samples");
+        g.bench_function(&name, |b| {
+            b.iter(|| {
+                schedule(black_box(&dynamics), &motor, black_box(&traj), &settings)
+                    .expect("optimized")
+            })
+        });
+        let s = schedule(&dynamics, &motor, &traj, &settings).expect("optimized");
+        eprintln!(
+            "  {name}: cut as run {:.2} % (peak torque ratio {:.5} -> {:.5})",
+            100.0 * s.peak_torque_reduction(),
+            s.before.effort.peak_torque_ratio,
+            s.after.effort.peak_torque_ratio
+        );
+    }
+    g.finish();
+}
+
 /// `smooth`: the smooth re-timing alone (`smooth::smooth_retiming`, 1,000 B-spline
 /// coefficients, 2 collocation points per span, warm start on 250) on the path of a
 /// pre-evaluated 1,001-sample cycle, without and with a 20 N m/s torque-rate bound.
@@ -158,5 +193,11 @@ fn bench_as_run(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench_schedule, bench_smooth, bench_as_run);
+criterion_group!(
+    benches,
+    bench_schedule,
+    bench_optimized,
+    bench_smooth,
+    bench_as_run
+);
 criterion_main!(benches);

@@ -8,17 +8,17 @@
 //! - [`Method::Table1`]: the paper's Table 1 (`t_i/T`, `A_i`, `B_i/T`);
 //! - [`Method::Auto`]: regions from the critical points, no hand tuning (rule in [`auto_regions`]);
 //! - [`Method::Optimized`]: the regions' `(t_i, A_i, B_i)` optimised by Nelder-Mead (argmin) to
-//!   minimise the largest peak-torque ratio `max_m max_t |tau_m| / tau_peak`, from `auto`;
+//!   minimise the largest peak-torque ratio `max_m max_t |tau_m| / tau_peak`, from `auto`
+//!   ([`optimized`]);
 //! - [`Method::Optimal`]: the lowest peak-torque ratio over all monotone re-parameterisations of
 //!   the path with the same cycle time ([`optimal`]).
 
 pub mod optimal;
+pub mod optimized;
 pub mod peaks;
 pub mod retiming;
 pub mod smooth;
 
-use argmin::core::{CostFunction, Executor, State};
-use argmin::solver::neldermead::NelderMead;
 use serde::{Deserialize, Serialize};
 
 use pmc_dyn::{highest_frequency, DynError, Dynamics, FrequencyLimit, Limit, MotorCheck};
@@ -309,6 +309,10 @@ pub struct Evaluated {
     pub effort: Effort,
 }
 
+/// Samples per parallel task of [`evaluate`]: a fixed size, so that the work split does not
+/// depend on the number of threads.
+const EVALUATE_CHUNK: usize = 1024;
+
 /// Inverse kinematics and dynamics along a trajectory, and its effort against the motors.
 pub fn evaluate(
     dynamics: &Dynamics,
@@ -316,16 +320,15 @@ pub fn evaluate(
     cartesian: CartesianTrajectory,
 ) -> Result<Evaluated, ScheduleError> {
     // One inverse-kinematics pass gives both the motor motion and the configuration for the
-    // inverse dynamics (no forward kinematics needed).
+    // inverse dynamics (no forward kinematics needed). Samples are independent: chunks of
+    // EVALUATE_CHUNK samples in parallel (rayon), the same result whatever the thread count.
+    use rayon::prelude::*;
     let kin = &dynamics.bodies.kin;
     let n = cartesian.len();
-    let (mut psi, mut psi_d, mut psi_dd, mut torque) = (
-        Vec::with_capacity(n),
-        Vec::with_capacity(n),
-        Vec::with_capacity(n),
-        Vec::with_capacity(n),
-    );
-    for k in 0..n {
+    let zero = Joints::zeros();
+    let (mut psi, mut psi_d, mut psi_dd, mut torque) =
+        (vec![zero; n], vec![zero; n], vec![zero; n], vec![zero; n]);
+    let sample = |k: usize| -> Result<[Joints; 4], ScheduleError> {
         let (x, xd, xdd) = (&cartesian.x()[k], &cartesian.xd()[k], &cartesian.xdd()[k]);
         let cfg = kin
             .configuration(x)
@@ -337,11 +340,23 @@ pub fn evaluate(
         let js = kin.joint_state_at(&cfg, xd, xdd);
         let tb = dynamics.inverse_dynamics_at(&cfg, &js.psi_d, &js.psi_dd);
         pmc_dyn::model::check_result("motor torques", Some(k), &tb)?;
-        torque.push(tb.total);
-        psi.push(js.psi);
-        psi_d.push(js.psi_d);
-        psi_dd.push(js.psi_dd);
-    }
+        Ok([js.psi, js.psi_d, js.psi_dd, tb.total])
+    };
+    let chunks: Vec<Result<(), ScheduleError>> = psi
+        .par_chunks_mut(EVALUATE_CHUNK)
+        .zip(psi_d.par_chunks_mut(EVALUATE_CHUNK))
+        .zip(psi_dd.par_chunks_mut(EVALUATE_CHUNK))
+        .zip(torque.par_chunks_mut(EVALUATE_CHUNK))
+        .enumerate()
+        .map(|(c, (((q, qd), qdd), tau))| {
+            for i in 0..q.len() {
+                [q[i], qd[i], qdd[i], tau[i]] = sample(c * EVALUATE_CHUNK + i)?;
+            }
+            Ok(())
+        })
+        .collect();
+    // The first failing sample, as a sequential pass would report it.
+    chunks.into_iter().collect::<Result<(), _>>()?;
     let joint = JointTrajectory::new(cartesian.t().to_vec(), psi, psi_d, psi_dd)?;
     let check = MotorCheck::new(motor, joint.t(), joint.psi_d(), &torque);
     let effort = Effort {
@@ -647,18 +662,27 @@ pub fn schedule(
         ))?,
         Method::Optimized => {
             let start = auto_regions(&points, settings.auto_gain, settings.auto_width);
-            let regions = optimize_regions(&start, period, settings, |regions| {
-                if pmc_kin::interrupt::requested() {
-                    return f64::INFINITY; // the search then ends quickly, and stops below
-                }
-                TimeScaling::new(period, regions.to_vec(), settings.periodic)
-                    .ok()
-                    .and_then(|sc| sc.retime(traj).ok())
-                    .and_then(|tr| evaluate(dynamics, motor, tr).ok())
-                    .map_or(f64::INFINITY, |ev| ev.effort.peak_torque_ratio)
-            })?;
+            let path = smooth::PathCoefficients::from_evaluated(dynamics, &input)?;
+            let found = optimized::optimize_regions(&path, motor, &start, settings)?;
             check_interrupt()?;
-            scaling(regions)?
+            // The search's cost is the peak on the trajectory's own samples; the choice between
+            // its result and its start (`auto`) is made on the motion as run, so that
+            // `optimized` is never worse than `auto` as the motors see it.
+            let (found, start) = (scaling(found)?, scaling(start)?);
+            let peak = |r: &Retiming| -> Result<f64, ScheduleError> {
+                let motion = ScheduledMotion {
+                    path: traj,
+                    retiming: r,
+                };
+                Ok(evaluate_as_run(dynamics, motor, &motion, rate)?
+                    .effort
+                    .peak_torque_ratio)
+            };
+            if peak(&found)? <= peak(&start)? {
+                found
+            } else {
+                start
+            }
         }
         Method::Optimal => {
             let result = optimal::optimal_retiming(
@@ -708,65 +732,6 @@ pub fn schedule(
         after,
         optimal_bound,
     })
-}
-
-/// Nelder-Mead over `(t_i/T, A_i, B_i/T)` of every region, from `start`, minimising `cost`.
-/// Invalid parameter sets (a `C_t` that is not positive, `B <= 0`) cost infinity.
-fn optimize_regions(
-    start: &[GaussianRegion],
-    period: f64,
-    settings: &ScheduleSettings,
-    cost: impl Fn(&[GaussianRegion]) -> f64,
-) -> Result<Vec<GaussianRegion>, ScheduleError> {
-    if start.is_empty() {
-        return Ok(Vec::new());
-    }
-    let to_regions = |p: &[f64]| -> Vec<GaussianRegion> {
-        p.chunks(3)
-            .map(|c| GaussianRegion {
-                t_i: c[0].rem_euclid(1.0) * period,
-                a_i: c[1],
-                b_i: c[2] * period,
-            })
-            .collect()
-    };
-    struct Problem<F: Fn(&[f64]) -> f64>(F);
-    impl<F: Fn(&[f64]) -> f64> CostFunction for Problem<F> {
-        type Param = Vec<f64>;
-        type Output = f64;
-        fn cost(&self, p: &Vec<f64>) -> Result<f64, argmin::core::Error> {
-            Ok((self.0)(p))
-        }
-    }
-    let x0: Vec<f64> = start
-        .iter()
-        .flat_map(|r| [r.t_i / period, r.a_i, r.b_i / period])
-        .collect();
-    let mut simplex = vec![x0.clone()];
-    for i in 0..x0.len() {
-        let mut x = x0.clone();
-        x[i] += match i % 3 {
-            0 => 0.02,
-            1 => 0.15 * x0[i].abs().max(0.2),
-            _ => 0.25 * x0[i],
-        };
-        simplex.push(x);
-    }
-    let problem = Problem(|p: &[f64]| {
-        if p.chunks(3).any(|c| !(c[2] > 0.0)) {
-            return f64::INFINITY;
-        }
-        cost(&to_regions(p))
-    });
-    let solver = NelderMead::new(simplex)
-        .with_sd_tolerance(1e-7)
-        .map_err(|e| ScheduleError::Optimiser(e.to_string()))?;
-    let res = Executor::new(problem, solver)
-        .configure(|s| s.max_iters(settings.max_iterations))
-        .run()
-        .map_err(|e| ScheduleError::Optimiser(e.to_string()))?;
-    let best = res.state().get_best_param().cloned().unwrap_or(x0);
-    Ok(to_regions(&best))
 }
 
 /// Most samples of the as-run evaluation of one trial cycle in [`max_frequency`].

@@ -10,7 +10,8 @@
 //! Friction is handled explicitly: viscous (and Coulomb) friction depends on `s_dot = sqrt(b)`,
 //! which would make the constraints non-linear, so `f_m(s)` is evaluated on the previous speed
 //! profile and held fixed while solving (a fixed-point iteration, started from the original
-//! timing; three passes change the bound by less than 1e-6 on the default robot). The reported
+//! timing; at most three passes, stopping once a pass moves the bound by less than
+//! [`BISECTION_TOLERANCE`], which on the default robot the second pass does). The reported
 //! torques of the result are evaluated afterwards by the full inverse dynamics, friction included.
 //!
 //! For a torque bound `lambda` (a fraction of the motors' peak torque), the minimum time to run
@@ -21,7 +22,8 @@
 //! next to the rest points by orders of magnitude): a backward pass computes the controllable sets
 //! `K_k` of `b_k` (2-variable linear programs, here solved exactly by Fourier-Motzkin elimination
 //! of `u`), a forward pass takes the largest admissible `u_k` at every step. The minimum time
-//! decreases with `lambda`; bisection finds the `lambda*` at which it equals the cycle time
+//! decreases with `lambda`; a bracketing search (Illinois regula falsi, bisection where the time
+//! is unknown at one end) finds the `lambda*` at which it equals the cycle time
 //! (rest to rest: `b_0 = b_N = 0`; motor speeds are kept within their maximum too). The result is
 //! exact to the grid: no re-timing on this grid keeps every sample below `lambda*`.
 //! `s_dot` is capped at 1000/T (1000 times the original speed) so that the programs stay bounded
@@ -41,10 +43,25 @@ struct Half {
 }
 
 /// The interval of `b` in `[lo, hi]` for which some `u` satisfies all constraints, by
-/// Fourier-Motzkin elimination of `u`.
+/// Fourier-Motzkin elimination of `u`. Each constraint with `alpha != 0` is first normalised to
+/// `u <= g/a - (b/a) beta` (an upper bound on `u`, `alpha > 0`) or `u >= ...` (a lower bound):
+/// one division per constraint instead of two per pair, and a pair's own division only when it
+/// tightens the interval (every pair of an upper and a lower bound is still checked).
 fn feasible_b(cons: &[Half], mut lo: f64, mut hi: f64) -> Option<(f64, f64)> {
-    for c in cons.iter().filter(|c| c.alpha == 0.0) {
-        if c.beta > 0.0 {
+    // (gamma/alpha, beta/alpha) of the upper and the lower bounds on `u`.
+    let mut upper = [(0.0, 0.0); MAX_CONSTRAINTS];
+    let mut lower = [(0.0, 0.0); MAX_CONSTRAINTS];
+    let (mut nu, mut nl) = (0, 0);
+    for c in cons {
+        if c.alpha > 0.0 {
+            let ia = 1.0 / c.alpha;
+            upper[nu] = (c.gamma * ia, c.beta * ia);
+            nu += 1;
+        } else if c.alpha < 0.0 {
+            let ia = 1.0 / c.alpha;
+            lower[nl] = (c.gamma * ia, c.beta * ia);
+            nl += 1;
+        } else if c.beta > 0.0 {
             hi = hi.min(c.gamma / c.beta);
         } else if c.beta < 0.0 {
             lo = lo.max(c.gamma / c.beta);
@@ -52,16 +69,19 @@ fn feasible_b(cons: &[Half], mut lo: f64, mut hi: f64) -> Option<(f64, f64)> {
             return None;
         }
     }
-    for p in cons.iter().filter(|c| c.alpha > 0.0) {
-        for n in cons.iter().filter(|c| c.alpha < 0.0) {
-            // u <= (g_p - b_p b)/a_p and u >= (g_n - b_n b)/a_n: need k b <= r.
-            let (ia, ib) = (1.0 / p.alpha, 1.0 / n.alpha);
-            let k = p.beta * ia - n.beta * ib;
-            let r = p.gamma * ia - n.gamma * ib;
+    for &(pg, pb) in &upper[..nu] {
+        for &(ng, nb) in &lower[..nl] {
+            // u <= pg - pb b and u >= ng - nb b: need k b <= r.
+            let k = pb - nb;
+            let r = pg - ng;
             if k > 0.0 {
-                hi = hi.min(r / k);
+                if r < k * hi {
+                    hi = hi.min(r / k);
+                }
             } else if k < 0.0 {
-                lo = lo.max(r / k);
+                if r < k * lo {
+                    lo = lo.max(r / k);
+                }
             } else if r < 0.0 {
                 return None;
             }
@@ -74,6 +94,10 @@ fn feasible_b(cons: &[Half], mut lo: f64, mut hi: f64) -> Option<(f64, f64)> {
         None
     }
 }
+
+/// Most constraints of one grid step ([`PathDynamics::constraints`]: three torque bands of
+/// eight half-planes, the next controllable set and the cap on `|u|`, two each).
+const MAX_CONSTRAINTS: usize = 28;
 
 /// The admissible interval of `u` at a given `b`.
 fn u_interval(cons: &[Half], b: f64) -> (f64, f64) {
@@ -451,16 +475,17 @@ impl PathDynamics {
             let original = (0..n).map(|k| ratio(k, 1.0)).fold(0.0_f64, f64::max);
             let mut lo = floor;
             let mut hi = original.max(lo) * (1.0 + 1e-9) + 1e-12;
+            // `time - 1` at `lo`, when known (the profile there is feasible but too slow).
+            let mut excess_lo = None;
             // Later passes and finer grids only move the bound slightly: bracket the previous
             // one (checked below).
             let width = if best.is_some() { 1e-2 } else { 2e-3 };
             if let Some(prev) = best.as_ref().map(|b| b.0).or(near) {
-                if self
-                    .min_time(prev * (1.0 - width), limit, &friction, &mut scratch)
-                    .is_none_or(|p| p.time > 1.0)
-                {
+                let below = self.min_time(prev * (1.0 - width), limit, &friction, &mut scratch);
+                if below.as_ref().is_none_or(|p| p.time > 1.0) {
                     lo = (prev * (1.0 - width)).max(floor);
                     hi = hi.min(prev * (1.0 + width)).max(lo);
+                    excess_lo = below.filter(|_| lo > floor).map(|p| p.time - 1.0);
                 }
             }
             // Make sure hi is feasible within T (the original speeds may exceed the limit).
@@ -484,18 +509,44 @@ impl PathDynamics {
             let Some(mut profile) = found else {
                 unreachable!("the loop above ends with a profile")
             };
+            // Bracketing root-finding on `time(lambda) = 1` (the minimum time decreases with
+            // the bound): the Illinois variant of regula falsi where the time is known at both
+            // ends, bisection where it is not (an infeasible `lo`), each trial inside the bracket
+            // by at least half the tolerance. The bracket always holds an infeasible-or-slow
+            // `lo` and a feasible `hi`, as in bisection, and shrinks to the same tolerance.
+            let mut excess_hi = profile.time - 1.0;
+            let mut last_side = 0i8;
             for _ in 0..iterations {
                 super::check_interrupt()?;
                 if hi - lo <= BISECTION_TOLERANCE * hi {
                     break;
                 }
-                let mid = 0.5 * (lo + hi);
+                let margin = 0.5 * BISECTION_TOLERANCE * hi;
+                let mid = match excess_lo {
+                    Some(e_lo) if e_lo > excess_hi => {
+                        let x = lo + (hi - lo) * e_lo / (e_lo - excess_hi);
+                        x.clamp(lo + margin, hi - margin)
+                    }
+                    _ => 0.5 * (lo + hi),
+                };
                 match self.min_time(mid, limit, &friction, &mut scratch) {
                     Some(p) if p.time <= 1.0 => {
                         hi = mid;
+                        excess_hi = p.time - 1.0;
                         profile = p;
+                        if last_side == 1 {
+                            excess_lo = excess_lo.map(|e| 0.5 * e);
+                        }
+                        last_side = 1;
                     }
-                    _ => lo = mid,
+                    other => {
+                        lo = mid;
+                        excess_lo = other.map(|p| p.time - 1.0);
+                        if last_side == -1 {
+                            excess_hi *= 0.5;
+                        }
+                        last_side = -1;
+                    }
                 }
             }
             // Stretch uniformly to exactly the cycle time (inertial terms only shrink).
@@ -505,7 +556,16 @@ impl PathDynamics {
             }
             profile.time = 1.0;
             sdot = profile.b.iter().map(|b| b.sqrt()).collect();
+            // The friction fixed point has settled once a pass moves the bound by less than
+            // the bracket's tolerance: the next would move it less still.
+            let settled = pass > 0
+                && best
+                    .as_ref()
+                    .is_some_and(|(prev, _)| (hi - prev).abs() <= BISECTION_TOLERANCE * hi);
             best = Some((hi, profile));
+            if settled {
+                break;
+            }
         }
         let Some((bound, profile)) = best else {
             unreachable!("the first pass always runs")
