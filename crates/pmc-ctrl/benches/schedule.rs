@@ -168,28 +168,37 @@ fn bench_smooth(c: &mut Criterion) {
 }
 
 /// The as-run evaluation of a 1 s cycle at 10 kHz (`evaluate_as_run`: exact resampling of the
-/// motion, inverse kinematics and dynamics at 10,001 samples, the effort). Target < 5 ms.
+/// motion, inverse kinematics and dynamics at 10,001 samples, the effort), on the `auto`
+/// schedule (Gaussian clock), the `optimal` one (piecewise-constant path acceleration) and the
+/// default `smooth` one (B-spline clock). Target < 5 ms.
 fn bench_as_run(c: &mut Criterion) {
     use pmc_ctrl::schedule::evaluate_as_run;
     let (dynamics, motor, traj) = setup(1001);
-    let s = schedule(
-        &dynamics,
-        &motor,
-        &traj,
-        &ScheduleSettings {
-            method: Method::Auto,
-            ..ScheduleSettings::default()
-        },
-    )
-    .expect("auto");
     let mut g = c.benchmark_group("as_run");
     g.sample_size(20).measurement_time(Duration::from_secs(2));
-    once("as-run evaluation, 1 s at 10 kHz", || {
-        evaluate_as_run(&dynamics, &motor, &s.motion(), 10_000.0).expect("as run")
-    });
-    g.bench_function("evaluate_1s_at_10kHz", |b| {
-        b.iter(|| evaluate_as_run(black_box(&dynamics), &motor, &s.motion(), 10_000.0))
-    });
+    for (name, method) in [
+        ("evaluate_1s_at_10kHz", Method::Auto),
+        ("evaluate_1s_at_10kHz_optimal", Method::Optimal),
+        ("evaluate_1s_at_10kHz_smooth", Method::Smooth),
+    ] {
+        let s = schedule(
+            &dynamics,
+            &motor,
+            &traj,
+            &ScheduleSettings {
+                method,
+                ..ScheduleSettings::default()
+            },
+        )
+        .expect("schedule");
+        once(
+            &format!("as-run evaluation, 1 s at 10 kHz, {method}"),
+            || evaluate_as_run(&dynamics, &motor, &s.motion(), 10_000.0).expect("as run"),
+        );
+        g.bench_function(name, |b| {
+            b.iter(|| evaluate_as_run(black_box(&dynamics), &motor, &s.motion(), 10_000.0))
+        });
+    }
     g.finish();
 }
 

@@ -307,11 +307,13 @@ impl TimeScaling {
         let (mut total, mut c, mut cd, mut cdd) = (t, 1.0, 0.0, 0.0);
         for ((r, &k), off) in self.regions.iter().zip(&self.images).zip(&self.offsets) {
             let scale = r.a_i * r.b_i * HALF_SQRT_PI_3;
-            let sum = erf_sum(self.period, r, k, t);
-            if with_rate {
-                let (lo, hi, _, _) = window(self.period, r, k, t);
-                for j in lo..=hi {
-                    let z = (t - r.t_i - j as f64 * self.period) / r.b_i;
+            // The same sum as `erf_sum` (same terms, same order), with the rates alongside.
+            let (lo, hi, before, after) = window(self.period, r, k, t);
+            let mut sum = (before - after) as f64;
+            for j in lo..=hi {
+                let z = (t - r.t_i - j as f64 * self.period) / r.b_i;
+                sum += libm::erf(SQRT_3 * z);
+                if with_rate {
                     let g = (-3.0 * z * z).exp();
                     if g > 0.0 {
                         let ag = r.a_i * g;

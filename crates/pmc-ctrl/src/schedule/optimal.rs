@@ -11,7 +11,7 @@
 //! which would make the constraints non-linear, so `f_m(s)` is evaluated on the previous speed
 //! profile and held fixed while solving (a fixed-point iteration, started from the original
 //! timing; at most three passes, stopping once a pass moves the bound by less than
-//! [`BISECTION_TOLERANCE`], which on the default robot the second pass does). The reported
+//! [`BISECTION_TOLERANCE`] relative). The reported
 //! torques of the result are evaluated afterwards by the full inverse dynamics, friction included.
 //!
 //! For a torque bound `lambda` (a fraction of the motors' peak torque), the minimum time to run

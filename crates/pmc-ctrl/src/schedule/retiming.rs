@@ -109,6 +109,25 @@ impl Clock for SplineClock {
     }
 
     fn original_time(&self, t: f64) -> ClockPoint {
+        self.invert(t, None)
+    }
+
+    /// Newton started from the clock at the previous instant, extrapolated to second order
+    /// (inside the same table bracket, so the same answer to the same tolerance).
+    fn original_time_near(&self, t: f64, near: Option<(f64, ClockPoint)>) -> ClockPoint {
+        let guess = near.map(|(t0, c)| {
+            let dt = t - t0;
+            (c.tau + dt * (c.rate + 0.5 * dt * c.accel)) / self.period
+        });
+        self.invert(t, guess)
+    }
+}
+
+impl SplineClock {
+    /// The clock at new time `t` (s): `s` by Newton's method on `sigma(s) = t/T` inside the
+    /// bracket of its table interval, from `guess` (a path parameter) if it lies in the bracket,
+    /// else from the linear interpolation of the table.
+    fn invert(&self, t: f64, guess: Option<f64>) -> ClockPoint {
         let total = self.total;
         let target = (t / self.period).clamp(0.0, 1.0);
         let n = self.s.len();
@@ -119,7 +138,10 @@ impl Clock for SplineClock {
         let (mut lo, mut hi) = (self.s[k], self.s[k + 1]);
         // g(s) = sigma(s) - target, g' = beta^(-1/2) / total (the table is scaled to 1).
         let g = |s: f64| self.sigma[k] + self.spline.time(self.s[k], s) / total - target;
-        let mut s = lo + (target - self.sigma[k]) / (self.sigma[k + 1] - self.sigma[k]) * (hi - lo);
+        let mut s = match guess {
+            Some(g) if g > lo && g < hi => g,
+            _ => lo + (target - self.sigma[k]) / (self.sigma[k + 1] - self.sigma[k]) * (hi - lo),
+        };
         for _ in 0..30 {
             let f = g(s);
             if f > 0.0 {
@@ -146,5 +168,39 @@ impl Clock for SplineClock {
             rate: beta.sqrt(),
             accel: 0.5 * dbeta / self.period,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sequential_spline_clock_equals_the_clock_from_scratch() {
+        // beta(s) = 1 + 0.6 sin(2 pi s) + 0.2 cos(6 pi s) in 50 periodic coefficients.
+        let coefficients: Vec<f64> = (0..50)
+            .map(|i| {
+                let s = i as f64 / 50.0;
+                let tau = std::f64::consts::TAU;
+                1.0 + 0.6 * (tau * s).sin() + 0.2 * (3.0 * tau * s).cos()
+            })
+            .collect();
+        let clock = SplineClock::new(PeriodicBSpline::new(coefficients).unwrap(), 0.5);
+        let mut near = None;
+        let (mut tau, mut rate, mut accel) = (0.0_f64, 0.0_f64, 0.0_f64);
+        for k in 0..=5000 {
+            let t = 0.5 * k as f64 / 5000.0;
+            let fast = clock.original_time_near(t, near);
+            near = Some((t, fast));
+            let slow = clock.original_time(t);
+            tau = tau.max((fast.tau - slow.tau).abs());
+            rate = rate.max((fast.rate - slow.rate).abs() / slow.rate);
+            accel = accel.max((fast.accel - slow.accel).abs());
+        }
+        // Both stop within 1e-15 of the normalised clock.
+        assert!(
+            tau <= 1e-14 && rate <= 1e-12 && accel <= 1e-10,
+            "{tau:e} {rate:e} {accel:e}"
+        );
     }
 }
