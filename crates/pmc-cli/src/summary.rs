@@ -730,7 +730,7 @@ pub struct ScheduleSummary {
     /// The same after (-).
     pub peak_torque_ratio_after: f64,
     /// `1 - max_m after / max_m before` of the peak torques: the worst motor's cut (-); `None`
-    /// (JSON null, "n/a") when there is nothing to cut (a zero peak before: [`relative_cut`]).
+    /// (JSON null, "n/a") when there is nothing to cut (a zero peak before: [`pmc_ctrl::schedule::relative_cut`]).
     pub peak_torque_reduction: Option<f64>,
     /// The same for the peak accelerations (-); `None` for a motionless cycle.
     pub peak_acceleration_reduction: Option<f64>,
@@ -811,8 +811,8 @@ impl ScheduleSummary {
             peak_torque_rate_after_nm_s: a.peak_torque_rate,
             peak_torque_ratio_before: max4(&b.peak_torque) / peak,
             peak_torque_ratio_after: max4(&a.peak_torque) / peak,
-            peak_torque_reduction: relative_cut(&b.peak_torque, &a.peak_torque),
-            peak_acceleration_reduction: relative_cut(&b.peak_acceleration, &a.peak_acceleration),
+            peak_torque_reduction: s.peak_torque_reduction(),
+            peak_acceleration_reduction: s.peak_acceleration_reduction(),
             optimal_grid_bound: s.optimal_bound,
             max_frequency_searched: before.is_some(),
             max_frequency_per_limit_before: before
@@ -972,14 +972,6 @@ impl fmt::Display for ScheduleSummary {
         }
         Ok(())
     }
-}
-
-/// The relative cut `1 - max_m after / max_m before` of the worst motor's peak (-): `None`
-/// when the peak before is zero (a motionless cycle's accelerations: zero over zero, nothing
-/// to cut), never NaN. The one definition the summary and the Python `Schedule` use.
-pub fn relative_cut(before: &[f64; 4], after: &[f64; 4]) -> Option<f64> {
-    let (b, a) = (max4(before), max4(after));
-    (b > 0.0).then(|| 1.0 - a / b)
 }
 
 /// A fraction as a percentage with `decimals`, or "n/a" when not applicable.

@@ -123,7 +123,7 @@ fn bench_optimized(c: &mut Criterion) {
         let s = schedule(&dynamics, &motor, &traj, &settings).expect("optimized");
         eprintln!(
             "  {name}: cut as run {:.2} % (peak torque ratio {:.5} -> {:.5})",
-            100.0 * s.peak_torque_reduction(),
+            100.0 * s.peak_torque_reduction().unwrap(),
             s.before.effort.peak_torque_ratio,
             s.after.effort.peak_torque_ratio
         );

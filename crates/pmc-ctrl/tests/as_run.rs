@@ -73,7 +73,7 @@ fn reported_peak_torque_is_the_peak_the_simulator_commands() {
                 "{f} Hz {method}: reported {reported:.4} N m, simulated at 20 kHz {sim:.4} N m \
                  ({:+.3} %), cut as run {:.1} %{}",
                 100.0 * (sim / reported - 1.0),
-                100.0 * s.peak_torque_reduction(),
+                100.0 * s.peak_torque_reduction().unwrap(),
                 s.optimal_bound.map_or(String::new(), |b| format!(
                     ", grid bound {:.4} N m",
                     b * p.motor.peak_torque

@@ -679,9 +679,9 @@ fn critical_points_do_not_depend_on_the_sampling() {
     };
     let s = schedule(&r.dynamics, &r.motor, &csv, &unfloored).unwrap();
     assert!(
-        s.peak_torque_reduction() < 0.0,
+        s.peak_torque_reduction().unwrap() < 0.0,
         "{}",
-        s.peak_torque_reduction()
+        s.peak_torque_reduction().unwrap()
     );
     assert_same_points(
         &reference,
@@ -702,8 +702,8 @@ fn critical_points_do_not_depend_on_the_sampling() {
             assert!((a.b_i / b.b_i - 1.0).abs() <= rel, "{what}: {a:?} vs {b:?}");
         }
         let (cut, coarse_cut) = (
-            s.peak_torque_reduction(),
-            coarse_auto.peak_torque_reduction(),
+            s.peak_torque_reduction().unwrap(),
+            coarse_auto.peak_torque_reduction().unwrap(),
         );
         eprintln!("{what}: auto cuts the peak torque by {cut:.4} (1001 samples: {coarse_cut:.4})");
         assert!(

@@ -27,7 +27,6 @@ use crate::dynamics::{dynamics, positive, sample_count};
 use crate::robot::Robot;
 use crate::trajectory::{CartesianTrajectory, JointTrajectory};
 use pmc_cli::conditioning::{scan, DEFAULT_MAX_CONDITION};
-use pmc_cli::summary::relative_cut;
 
 /// Regions as a list of `(t_i, a_i, b_i)` tuples.
 fn regions_to_py<'py>(py: Python<'py>, regions: &[GaussianRegion]) -> PyResult<Bound<'py, PyList>> {
@@ -687,16 +686,14 @@ impl Schedule {
     /// None when the peak before is zero (nothing to cut), as ``null`` in the CLI's JSON.
     #[getter]
     fn peak_torque_reduction(&self) -> Option<f64> {
-        let (b, a) = (&self.inner.before.effort, &self.inner.after.effort);
-        relative_cut(&b.peak_torque, &a.peak_torque)
+        self.inner.peak_torque_reduction()
     }
 
     /// float or None: Relative cut of the worst motor's peak acceleration; None for a
     /// motionless cycle (zero over zero).
     #[getter]
     fn peak_acceleration_reduction(&self) -> Option<f64> {
-        let (b, a) = (&self.inner.before.effort, &self.inner.after.effort);
-        relative_cut(&b.peak_acceleration, &a.peak_acceleration)
+        self.inner.peak_acceleration_reduction()
     }
 
     /// float or None: For ``optimal``, the optimal torque bound ``lambda*`` on its grid, as a

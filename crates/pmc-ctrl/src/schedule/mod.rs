@@ -596,15 +596,30 @@ impl Schedule {
     pub fn scheduled_cycle_time(&self) -> f64 {
         self.after.cartesian.duration()
     }
-    /// Relative cut of the worst motor's peak torque, `1 - max_m after / max_m before`.
-    pub fn peak_torque_reduction(&self) -> f64 {
-        1.0 - max4(&self.after.effort.peak_torque) / max4(&self.before.effort.peak_torque)
+    /// Relative cut of the worst motor's peak torque, `1 - max_m after / max_m before` (-);
+    /// `None` for a motionless cycle ([`relative_cut`]).
+    pub fn peak_torque_reduction(&self) -> Option<f64> {
+        relative_cut(
+            &self.before.effort.peak_torque,
+            &self.after.effort.peak_torque,
+        )
     }
-    /// Relative cut of the worst motor's peak acceleration.
-    pub fn peak_acceleration_reduction(&self) -> f64 {
-        1.0 - max4(&self.after.effort.peak_acceleration)
-            / max4(&self.before.effort.peak_acceleration)
+    /// Relative cut of the worst motor's peak acceleration (-); `None` for a motionless
+    /// cycle.
+    pub fn peak_acceleration_reduction(&self) -> Option<f64> {
+        relative_cut(
+            &self.before.effort.peak_acceleration,
+            &self.after.effort.peak_acceleration,
+        )
     }
+}
+
+/// The relative cut `1 - max_m after / max_m before` of the worst motor's peak (-): `None`
+/// when the peak before is zero (a motionless cycle's accelerations: zero over zero, nothing
+/// to cut), never NaN. The one definition the schedule, the summary and Python use.
+pub fn relative_cut(before: &[f64; 4], after: &[f64; 4]) -> Option<f64> {
+    let (b, a) = (max4(before), max4(after));
+    (b > 0.0).then(|| 1.0 - a / b)
 }
 
 fn max4(v: &[f64; 4]) -> f64 {
