@@ -10,8 +10,10 @@
 //! any) trajectory; with `[schedule]`, `/reference/pose_original`, `/schedule/torque_original`
 //! and `/schedule/c_t` add the unscheduled trajectory and the time scaling. With `[controller]`,
 //! the `/sim/*` channels carry the closed loop, one message every `stride` control periods
-//! (`output.decimate`, or automatic: at most [`MAX_SIM_MESSAGES`] per channel); their schema
-//! descriptions state the stride.
+//! (`output.decimate`, or automatic: at most `output.rate` messages per second and
+//! [`MAX_SIM_MESSAGES`] per channel); their schema descriptions state the stride. The channels
+//! along the reference are written at most `output.rate` per second too ([`rate_stride`]:
+//! every `Trace::stride`-th sample), unless `output.full_rate`.
 
 use pmc_ctrl::sim::ControllerKind;
 use pmc_kin::Joints;
@@ -22,12 +24,47 @@ use crate::{MOTORS, MOTOR_IDS};
 /// Most messages per `/sim/*` channel with automatic decimation.
 pub const MAX_SIM_MESSAGES: usize = 5000;
 
-/// Stride of the `/sim/*` channels for `n` control periods: `decimate` if given, else the
-/// smallest stride that keeps at most [`MAX_SIM_MESSAGES`] messages.
-pub fn sim_stride(n: usize, decimate: Option<usize>) -> usize {
-    decimate
-        .unwrap_or_else(|| n.div_ceil(MAX_SIM_MESSAGES))
-        .max(1)
+/// Default of `[output] rate`: at most 1000 messages per second of trace time on each channel.
+/// Enough for the 3D view (drawn at the screen's rate) and for plots (250 points over a 4 Hz
+/// cycle); `[output] full_rate = true` writes every sample.
+pub const DEFAULT_TRACE_RATE: f64 = 1000.0;
+
+/// The smallest stride over samples `t` (s, increasing) that writes at most `rate` messages
+/// per second on average (every sample if they come no faster, or with `rate = None`).
+pub fn rate_stride(t: &[f64], rate: Option<f64>) -> usize {
+    let Some(rate) = rate.filter(|r| r.is_finite() && *r > 0.0) else {
+        return 1;
+    };
+    match (t.first(), t.last()) {
+        (Some(&a), Some(&b)) if b > a && t.len() > 1 => {
+            let sampled = (t.len() - 1) as f64 / (b - a);
+            stride_for(sampled, rate)
+        }
+        _ => 1,
+    }
+}
+
+/// Stride that brings `sampled` (Hz) down to at most `rate` (Hz), relative tolerance 1e-9.
+fn stride_for(sampled: f64, rate: f64) -> usize {
+    let s = ((sampled / rate) * (1.0 - 1e-9)).ceil();
+    if s.is_finite() && s >= 1.0 {
+        s.min(usize::MAX as f64) as usize
+    } else {
+        1
+    }
+}
+
+/// Stride of the `/sim/*` channels for `n` control periods at `sample_rate` (Hz): `decimate`
+/// if given; else at most `rate` messages per second (every period with `rate = None`), and
+/// at most [`MAX_SIM_MESSAGES`] messages unless `rate` is `None` (full rate).
+pub fn sim_stride(n: usize, sample_rate: f64, decimate: Option<usize>, rate: Option<f64>) -> usize {
+    if let Some(d) = decimate {
+        return d.max(1);
+    }
+    match rate {
+        Some(rate) => stride_for(sample_rate, rate).max(n.div_ceil(MAX_SIM_MESSAGES)),
+        None => 1,
+    }
 }
 
 /// The parts of `/motors/torque` after the totals `tau_*`: field prefix and what it is.
@@ -274,7 +311,7 @@ fn sim_channels(sim: &SimulationTrace) -> Vec<Channel<'_>> {
     let rate = sim.sample_rate / sim.stride.max(1) as f64;
     let note = format!(
         "; decimated: every {} control period(s) of {} Hz, i.e. {messages} of {n} periods ({rate} messages/s; stride from output.decimate, \
-         or automatic for at most {MAX_SIM_MESSAGES} messages)",
+         or automatic: output.rate, at most {MAX_SIM_MESSAGES} messages)",
         sim.stride, sim.sample_rate
     );
     let t = h.t.as_slice();
@@ -438,6 +475,10 @@ pub fn channels(trace: &Trace) -> Vec<Channel<'_>> {
             repeat: Repeat::ONCE,
             values: Box::new(move |k| vec![s.t_original[k], t1[k], s.c_t[k]]),
         });
+    }
+    // Every channel along the reference at the trace's rate ([output] rate).
+    for c in &mut out {
+        c.stride = trace.stride;
     }
     if let Some(sim) = &trace.simulation {
         // One timeline: the reference and everything along it repeat over the simulated cycles.

@@ -79,6 +79,14 @@ pub enum CliError {
     /// Writing the MCAP trace failed.
     #[error("MCAP: {0}")]
     Mcap(Box<mcap::McapError>),
+    /// The live view's server failed (`what`: binding the port, accepting, the handshake).
+    #[error("live view: {what}: {source}")]
+    Live {
+        /// What it was doing, e.g. `binding 127.0.0.1:8765`.
+        what: String,
+        /// Operating-system or WebSocket error.
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
     /// Stopped by Ctrl-C or SIGTERM ([`crate::interrupt`]); nothing was written.
     #[error("interrupted: nothing written")]
     Interrupted,
@@ -308,6 +316,7 @@ impl Classify for CliError {
             CliError::LimitsExceeded { .. } => ErrorKind::LimitsExceeded,
             CliError::Interrupted => ErrorKind::Interrupted,
             CliError::Io { .. }
+            | CliError::Live { .. }
             | CliError::Toml(_)
             | CliError::Json(_)
             | CliError::Time(_)

@@ -2,9 +2,11 @@
 //!
 //! | topic | schema | what |
 //! |---|---|---|
-//! | `/tf` | `foxglove.FrameTransforms` | every frame of [`FRAMES`], one message per reference sample (at most [`MAX_FRAME_RATE`] per second) |
-//! | `/scene` | `foxglove.SceneUpdate` | the robot drawn from its parameters (at t = 0), then the four screws coloured by `|tau|` / peak torque at every sample |
+//! | `/tf` | `foxglove.FrameTransforms` | every frame of [`FRAMES`], one message every `Trace::stride`-th reference sample (`[output] rate`) |
+//! | `/scene` | `foxglove.SceneUpdate` | the robot drawn from its parameters (at t = 0), then the four screws coloured by `|tau|` / peak torque at every message of `/tf` |
 //! | `/reference/gripper_pose` | `foxglove.PoseInFrame` | the reference gripper pose in `world` |
+//! | `/sim/tf` | `foxglove.FrameTransforms` | with `[controller]`: the frames of the simulated robot (forward kinematics of the plant's motor angles), named with [`SIM_PREFIX`] (`sim/base` in `world`, `sim/nut_1` in `sim/base`, ..), at the `/sim/*` stride |
+//! | `/sim/scene` | `foxglove.SceneUpdate` | with `[controller]`: the simulated robot's bodies, translucent, in the `sim/` frames (one message at t = 0; they follow their frames) |
 //! | `/sim/gripper_pose` | `foxglove.PoseInFrame` | the simulated gripper pose (forward kinematics of the plant's motor angles), with `[controller]` |
 //! | `/log` | `foxglove.Log` | the limit violations of the summary, at their times |
 //!
@@ -664,21 +666,67 @@ fn scene(robot: &PmcParams, path: &[[f64; 3]], ratios: &[f64; 4], ts: Timestamp)
 
 // ---------------------------------------------------------------- the channels
 
-/// Most messages per second of trace time on `/tf`, `/scene` and `/reference/gripper_pose`:
-/// plenty for the 3D view, whose frames come at the screen's rate.
-pub const MAX_FRAME_RATE: f64 = 2000.0;
+/// Prefix of the simulated robot's frames on `/sim/tf` (`sim/base` .. `sim/gripper`); the
+/// root, `world`, is shared with the reference robot.
+pub const SIM_PREFIX: &str = "sim/";
 
-/// Stride of the 3D channels over the reference samples `t`: every sample up to
-/// [`MAX_FRAME_RATE`], every `stride`-th above it.
-pub fn frame_stride(t: &[f64]) -> usize {
-    match (t.first(), t.last()) {
-        (Some(&a), Some(&b)) if b > a && t.len() > 1 => {
-            let rate = (t.len() - 1) as f64 / (b - a);
-            ((rate / MAX_FRAME_RATE) * (1.0 - 1e-9)).ceil().max(1.0) as usize
+/// The frame names of the simulated robot, child and parent, in the order of [`FRAMES`].
+pub fn sim_frames() -> Vec<(String, String)> {
+    let name = |f: &str| {
+        if f == "world" {
+            f.to_string()
+        } else {
+            format!("{SIM_PREFIX}{f}")
         }
-        _ => 1,
-    }
+    };
+    FRAMES.iter().map(|(c, p)| (name(c), name(p))).collect()
 }
+
+/// One `/tf` message: the transform of every frame `names[k]` (child, parent) is `relative[k]`.
+fn transforms_message<'a>(
+    names: impl Iterator<Item = (&'a str, &'a str)>,
+    relative: &[Frame; 15],
+    ts: Timestamp,
+) -> Result<Vec<u8>, CliError> {
+    let transforms = names
+        .zip(relative)
+        .map(|((child, parent), f)| FrameTransform {
+            timestamp: ts,
+            parent_frame_id: parent,
+            child_frame_id: child,
+            translation: f.origin.into(),
+            rotation: Quat::from_matrix(&f.rotation),
+        })
+        .collect();
+    Ok(serde_json::to_vec(&FrameTransforms { transforms })?)
+}
+
+/// The simulated robot's bodies: the scene's entities in body frames (not the path and the
+/// workspace, drawn in `world`), in the `sim/` frames, with ids prefixed likewise, translucent.
+fn sim_scene(robot: &PmcParams, ratios: &[f64; 4], ts: Timestamp) -> Vec<Entity> {
+    scene(robot, &[], ratios, ts)
+        .into_iter()
+        .filter(|e| e.frame_id != "world")
+        .map(|mut e| {
+            e.frame_id = format!("{SIM_PREFIX}{}", e.frame_id);
+            e.id = format!("{SIM_PREFIX}{}", e.id);
+            for c in e
+                .cubes
+                .iter_mut()
+                .chain(e.spheres.iter_mut())
+                .map(|c| &mut c.color)
+                .chain(e.cylinders.iter_mut().map(|c| &mut c.color))
+                .chain(e.lines.iter_mut().map(|l| &mut l.color))
+            {
+                c.a = SIM_ALPHA;
+            }
+            e
+        })
+        .collect()
+}
+
+/// Opacity of the simulated robot's bodies, drawn over the reference robot.
+const SIM_ALPHA: f64 = 0.45;
 
 /// The Foxglove channels of a report (see the module documentation), on the trace's timeline
 /// ([`crate::channels::timeline`]).
@@ -714,23 +762,14 @@ pub fn encoded(report: &Report) -> Result<Vec<Encoded>, CliError> {
         .map(|b| std::array::from_fn(|m| b.total[m].abs() / peak))
         .collect();
 
-    let stride = frame_stride(t);
     let (mut tf, mut scene_msgs, mut poses) = (Vec::new(), Vec::new(), Vec::new());
-    for s in repeated(t, stride, repeat) {
+    for s in repeated(t, trace.stride, repeat) {
         let ns = nanoseconds(s.time)?;
         let ts = Timestamp::from_ns(ns);
-        let transforms = FRAMES
-            .iter()
-            .zip(&relative[s.k])
-            .map(|((child, parent), f)| FrameTransform {
-                timestamp: ts,
-                parent_frame_id: parent,
-                child_frame_id: child,
-                translation: f.origin.into(),
-                rotation: Quat::from_matrix(&f.rotation),
-            })
-            .collect();
-        tf.push((ns, serde_json::to_vec(&FrameTransforms { transforms })?));
+        tf.push((
+            ns,
+            transforms_message(FRAMES.iter().copied(), &relative[s.k], ts)?,
+        ));
         let x = &cart.x()[s.k];
         poses.push((
             ns,
@@ -778,6 +817,43 @@ pub fn encoded(report: &Report) -> Result<Vec<Encoded>, CliError> {
     ];
     if let Some(sim) = &trace.simulation {
         let h = &sim.history;
+        let names = sim_frames();
+        let mut sim_tf = Vec::new();
+        for s in repeated(&h.t, sim.stride, Repeat::ONCE) {
+            let ns = nanoseconds(s.time)?;
+            let cfg = kin
+                .forward(&h.psi[s.k])
+                .map_err(|source| TrajectoryError::Kinematics {
+                    index: s.k,
+                    t: s.time,
+                    source,
+                })?;
+            let rel = relative_frames(&world_frames(&bodies, &cfg));
+            let pairs = names.iter().map(|(c, p)| (c.as_str(), p.as_str()));
+            sim_tf.push((ns, transforms_message(pairs, &rel, Timestamp::from_ns(ns))?));
+        }
+        out.push(Encoded {
+            topic: "/sim/tf",
+            schema_name: "foxglove.FrameTransforms",
+            schema: frame_transforms_schema(),
+            messages: sim_tf,
+        });
+        if let Some(tau) = h.tau.first() {
+            let ratios: [f64; 4] = std::array::from_fn(|m| tau[m].abs() / peak);
+            let ts = Timestamp::from_ns(0);
+            out.push(Encoded {
+                topic: "/sim/scene",
+                schema_name: "foxglove.SceneUpdate",
+                schema: scene_update_schema(),
+                messages: vec![(
+                    0,
+                    serde_json::to_vec(&SceneUpdate {
+                        deletions: [],
+                        entities: sim_scene(robot, &ratios, ts),
+                    })?,
+                )],
+            });
+        }
         let mut msgs = Vec::new();
         for s in repeated(&h.t, sim.stride, Repeat::ONCE) {
             let ns = nanoseconds(s.time)?;
@@ -1067,15 +1143,130 @@ mod tests {
         }
     }
 
+    /// Compose the transforms of a `/tf` message along `chain` (child names, from the root's
+    /// child down), checking each parent.
+    fn compose(message: &[u8], chain: &[String], root: &str) -> Frame {
+        let v: Value = serde_json::from_slice(message).unwrap();
+        let transforms = v["transforms"].as_array().unwrap();
+        let mut acc = Frame {
+            origin: Vector3::zeros(),
+            rotation: Matrix3::identity(),
+        };
+        let mut parent = root.to_string();
+        for name in chain {
+            let tr = transforms
+                .iter()
+                .find(|t| t["child_frame_id"] == name.as_str())
+                .unwrap();
+            assert_eq!(tr["parent_frame_id"], parent.as_str());
+            let f = |o: &Value, k: &str| o[k].as_f64().unwrap();
+            let (t, r) = (&tr["translation"], &tr["rotation"]);
+            let q = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                f(r, "w"),
+                f(r, "x"),
+                f(r, "y"),
+                f(r, "z"),
+            ));
+            let origin = Vector3::new(f(t, "x"), f(t, "y"), f(t, "z"));
+            acc = Frame {
+                origin: acc.origin + acc.rotation * origin,
+                rotation: acc.rotation * *q.to_rotation_matrix().matrix(),
+            };
+            parent = name.clone();
+        }
+        acc
+    }
+
     #[test]
-    fn colours_and_strides() {
+    fn sim_frames_compose_to_the_forward_kinematics_of_the_simulated_angles() {
+        let mut s = crate::Scenario::adept_cycle(2.0, 201);
+        s.dynamics.frequency_limit = false;
+        s.controller = Some(pmc_ctrl::sim::ControllerSettings {
+            kind: pmc_ctrl::sim::ControllerKind::Pid,
+            sample_rate: 2000.0,
+            ..Default::default()
+        });
+        // An initial error, so that the simulated robot is not the reference one.
+        s.simulation = Some(pmc_ctrl::sim::SimulationSettings {
+            cycles: 1,
+            initial_error: [0.05, -0.04, 0.03, -0.02],
+            ..Default::default()
+        });
+        s.output.rate = 500.0;
+        let report = crate::compute(&s, &crate::pipeline::NoProgress).unwrap();
+        let sim = report.trace.simulation.as_ref().unwrap();
+        assert_eq!(sim.stride, 4, "2 kHz written at 500 Hz");
+        let channels = encoded(&report).unwrap();
+        let by_topic = |t: &str| channels.iter().find(|e| e.topic == t).unwrap();
+        let sim_tf = by_topic("/sim/tf");
+        let h = &sim.history;
+        assert_eq!(sim_tf.messages.len(), h.t.len().div_ceil(4));
+        let kin = Kinematics::new(&report.trace.robot);
+        let chain: Vec<String> = [
+            "base",
+            "nut_1",
+            "arm_1",
+            "forearm_1",
+            "collar_1",
+            "peppermill",
+            "gripper",
+        ]
+        .iter()
+        .map(|c| format!("{SIM_PREFIX}{c}"))
+        .collect();
+        let mut worst: f64 = 0.0;
+        let mut off_reference: f64 = 0.0;
+        for (i, (ns, msg)) in sim_tf.messages.iter().enumerate() {
+            let k = 4 * i;
+            assert_eq!(*ns, nanoseconds(h.t[k]).unwrap());
+            let acc = compose(msg, &chain, "world");
+            let x = kin.forward(&h.psi[k]).unwrap().pose;
+            let q = Quat::from_matrix(&acc.rotation);
+            let phi = 2.0 * q.z.atan2(q.w);
+            let d = (phi - x[3] + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI)
+                - std::f64::consts::PI;
+            worst = worst
+                .max((acc.origin - Vector3::new(x[0], x[1], x[2])).norm())
+                .max(d.abs())
+                .max(q.x.abs())
+                .max(q.y.abs());
+            off_reference = off_reference.max((x - h.pose_ref[k]).norm());
+        }
+        assert!(worst < 1e-9, "{worst}");
+        // The check is not vacuous: the simulated robot starts away from the reference.
+        assert!(off_reference > 1e-3, "{off_reference}");
+        // The reference's /tf at 500 Hz at most: 201 samples over 0.5 s (400 Hz), all written.
+        assert_eq!(report.trace.stride, 1);
+        assert_eq!(by_topic("/tf").messages.len(), 201);
+        // The simulated bodies: one entity per body and the gripper, in sim/ frames, once.
+        let scene = &by_topic("/sim/scene").messages;
+        assert_eq!(scene.len(), 1);
+        let v: Value = serde_json::from_slice(&scene[0].1).unwrap();
+        let frames: Vec<&str> = v["entities"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|e| e["frame_id"].as_str().unwrap())
+            .collect();
+        let mut want: Vec<String> = FRAMES
+            .iter()
+            .map(|(c, _)| format!("{SIM_PREFIX}{c}"))
+            .collect();
+        let mut got: Vec<String> = frames.iter().map(|f| f.to_string()).collect();
+        want.sort();
+        got.sort();
+        assert_eq!(got, want);
+        assert!(
+            frames.iter().all(|f| f.starts_with(SIM_PREFIX)),
+            "{frames:?}"
+        );
+    }
+
+    #[test]
+    fn colours() {
         assert_eq!(torque_color(0.0), [0.0, 1.0, 0.1, 1.0]);
         assert_eq!(torque_color(0.5), [1.0, 1.0, 0.1, 1.0]);
         assert_eq!(torque_color(1.0), [1.0, 0.0, 0.1, 1.0]);
         assert_eq!(torque_color(1.5), [1.0, 0.0, 1.0, 1.0]);
-        let t: Vec<f64> = (0..=1000).map(|k| k as f64 / 1000.0).collect();
-        assert_eq!(frame_stride(&t), 1);
-        let t: Vec<f64> = (0..=2500).map(|k| k as f64 / 10_000.0).collect();
-        assert_eq!(frame_stride(&t), 5);
     }
 }

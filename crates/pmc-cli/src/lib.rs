@@ -15,13 +15,17 @@
 //! - [`foxglove`]: the channels of Foxglove's well-known schemas (frames, scene, poses, log);
 //! - [`mcap_out`]: writes channels and metadata as an MCAP file (JSON messages, compressed);
 //! - [`error`]: the error type, [`CliError`], and the error kinds of the workspace ([`error::ErrorKind`]);
-//! - [`interrupt`]: Ctrl-C and SIGTERM turned into a stop request while a run computes.
+//! - [`interrupt`]: Ctrl-C and SIGTERM turned into a stop request while a run computes;
+//! - `live` (feature `live`, on with `cli`): the live view, a run served over Foxglove's
+//!   WebSocket protocol.
 #![warn(missing_docs)]
 
 pub mod channels;
 pub mod error;
 pub mod foxglove;
 pub mod interrupt;
+#[cfg(feature = "live")]
+pub mod live;
 pub mod mcap_out;
 pub mod pipeline;
 pub mod scenario;

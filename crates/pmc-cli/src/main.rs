@@ -13,6 +13,7 @@ use std::time::Duration;
 use clap::{Args, CommandFactory, Parser, Subcommand};
 use clap_complete::Shell;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use pmc_cli::live::LiveSettings;
 use pmc_cli::pipeline::{compare_schedules, run_with_progress, Progress, ALL_METHODS};
 use pmc_cli::scenario::{
     parse_frequencies, CsvSpec, Frequencies, OutputSpec, ScheduleSpec, SweepSpec, TrajectorySpec,
@@ -259,6 +260,20 @@ struct SimulateArgs {
     /// Number of samples of the reference cycle, both ends included.
     #[arg(long, default_value_t = DEFAULT_SAMPLES)]
     samples: usize,
+    /// After the run, serve it live over Foxglove's WebSocket protocol on 127.0.0.1 (in
+    /// Foxglove: Open connection, Foxglove WebSocket, ws://127.0.0.1:PORT): the trace's messages
+    /// at real time x --speed, once; then stop. Waits at most --live-wait s for a client.
+    #[arg(long)]
+    live: bool,
+    /// Port of the live view (0: any free port; the address is printed on stderr).
+    #[arg(long, default_value_t = pmc_cli::live::DEFAULT_PORT, requires = "live")]
+    port: u16,
+    /// Speed factor of the live view: trace time over wall time (0.1: ten times slower).
+    #[arg(long, default_value_t = 1.0, requires = "live")]
+    speed: f64,
+    /// Longest wait for a first client of the live view (s).
+    #[arg(long, default_value_t = pmc_cli::live::DEFAULT_WAIT, requires = "live")]
+    live_wait: f64,
     #[command(flatten)]
     output: OutputArgs,
 }
@@ -520,6 +535,7 @@ enum Print {
 
 /// The shortcuts: build a scenario from the flags and run it.
 fn execute(command: Command) -> Result<(), CliError> {
+    let mut live = None;
     let (mut scenario, output, origin, style) = match command {
         Command::Run { .. } | Command::Check { .. } | Command::Completions { .. } => {
             unreachable!("handled in main")
@@ -543,6 +559,15 @@ fn execute(command: Command) -> Result<(), CliError> {
             (s, output, "pmc schedule", Print::Schedule)
         }
         Command::Simulate(a) => {
+            if a.live {
+                let settings = LiveSettings {
+                    port: a.port,
+                    speed: a.speed,
+                    wait: a.live_wait,
+                };
+                settings.validate()?;
+                live = Some(settings);
+            }
             let mut s = Scenario::adept_cycle(a.frequency, a.samples);
             s.robot.file = a.robot;
             s.dynamics.frequency_limit = false;
@@ -620,6 +645,9 @@ fn execute(command: Command) -> Result<(), CliError> {
             Print::Sweep => s.sweep_text(),
         }
     });
+    if let Some(settings) = &live {
+        serve_live(&report, settings)?;
+    }
     if scenario.output.strict {
         // `pmc simulate` is about the closed-loop run; everything else counts every section.
         let violations = s
@@ -628,6 +656,42 @@ fn execute(command: Command) -> Result<(), CliError> {
             .filter(|(section, _)| style != Print::Simulate || *section == "simulation")
             .collect();
         strict_check(violations)?;
+    }
+    Ok(())
+}
+
+/// `pmc simulate --live`: serve the run, saying on stderr where and what it did.
+fn serve_live(report: &pmc_cli::Report, settings: &LiveSettings) -> Result<(), CliError> {
+    let mut listening = |address: std::net::SocketAddr| {
+        eprintln!(
+            "live view: listening on ws://{address} (Foxglove: Open connection, Foxglove WebSocket); waiting up to {} s for a client",
+            settings.wait
+        );
+    };
+    let done = match pmc_cli::live::serve(report, settings, &mut listening) {
+        Ok(done) => done,
+        // The outputs are written; main exits with 130.
+        Err(CliError::Interrupted) => {
+            eprintln!("live view: interrupted; stopped");
+            return Ok(());
+        }
+        Err(e) => return Err(e),
+    };
+    if done.clients == 0 {
+        eprintln!("live view: no client within {} s; stopped", settings.wait);
+    } else {
+        eprintln!(
+            "live view: streamed {} messages ({} frames) to {} client(s) in {:.2} s{}; stopped",
+            done.messages,
+            done.frames,
+            done.clients,
+            done.seconds,
+            if done.abandoned {
+                ", ended early: every client left"
+            } else {
+                ""
+            }
+        );
     }
     Ok(())
 }

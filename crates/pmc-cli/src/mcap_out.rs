@@ -11,6 +11,7 @@
 
 use std::collections::BTreeMap;
 use std::io::Cursor;
+use std::ops::ControlFlow;
 
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{WriteOptions, Writer};
@@ -108,29 +109,63 @@ impl Serialize for MessageJson<'_> {
     }
 }
 
-/// The MCAP file of `channels` (`pmc.*`), `encoded` (Foxglove) and `metadata`, messages in time
-/// order across channels (at equal times, channels in their order, `channels` first).
-pub fn to_bytes(
+/// One channel of a trace as advertised: topic, schema name and JSON Schema (bytes).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ChannelInfo {
+    /// Topic, e.g. `/tf`.
+    pub topic: &'static str,
+    /// Schema name, e.g. `foxglove.FrameTransforms`.
+    pub schema_name: &'static str,
+    /// The JSON Schema (`jsonschema`), serialised.
+    pub schema: Vec<u8>,
+}
+
+/// The channels of a trace, `channels` (`pmc.*`) then `encoded` (Foxglove): the index of a
+/// channel here is [`Message::channel`].
+pub fn channel_infos(
     channels: &[Channel],
     encoded: &[Encoded],
-    metadata: &[MetadataRecord],
-    compression: Compression,
-) -> Result<Vec<u8>, CliError> {
-    let options = WriteOptions::new()
-        .compression(compression.to_mcap())
-        .library(format!("pmc {}", crate::VERSION));
-    let mut writer = Writer::with_options(Cursor::new(Vec::new()), options)?;
-    let mut ids = Vec::with_capacity(channels.len() + encoded.len());
+) -> Result<Vec<ChannelInfo>, CliError> {
+    let mut out = Vec::with_capacity(channels.len() + encoded.len());
     for c in channels {
-        let schema = serde_json::to_vec(&json_schema(c))?;
-        let schema_id = writer.add_schema(c.schema_name, "jsonschema", &schema)?;
-        ids.push(writer.add_channel(schema_id, c.topic, "json", &BTreeMap::new())?);
+        out.push(ChannelInfo {
+            topic: c.topic,
+            schema_name: c.schema_name,
+            schema: serde_json::to_vec(&json_schema(c))?,
+        });
     }
     for e in encoded {
-        let schema = serde_json::to_vec(&e.schema)?;
-        let schema_id = writer.add_schema(e.schema_name, "jsonschema", &schema)?;
-        ids.push(writer.add_channel(schema_id, e.topic, "json", &BTreeMap::new())?);
+        out.push(ChannelInfo {
+            topic: e.topic,
+            schema_name: e.schema_name,
+            schema: serde_json::to_vec(&e.schema)?,
+        });
     }
+    Ok(out)
+}
+
+/// One message of a trace, as written to the MCAP file and streamed by the live view.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Message<'a> {
+    /// Index of its channel in [`channel_infos`].
+    pub channel: usize,
+    /// Log (and publish) time (ns).
+    pub log_time: u64,
+    /// Sequence number within its channel.
+    pub sequence: u32,
+    /// The JSON message.
+    pub data: &'a [u8],
+}
+
+/// Every message of `channels` and `encoded`, in time order across channels (at equal times,
+/// channels in the order of [`channel_infos`]), to `visit`, which may end the walk early
+/// (`ControlFlow::Break`) or with an error. The one source of the messages of both the MCAP
+/// trace and the live view.
+pub fn for_each_message(
+    channels: &[Channel],
+    encoded: &[Encoded],
+    mut visit: impl FnMut(Message<'_>) -> Result<ControlFlow<()>, CliError>,
+) -> Result<(), CliError> {
     // (time, channel, sample, time (s), sequence), stably sorted by time.
     let mut order = Vec::new();
     for (i, c) in channels.iter().enumerate() {
@@ -150,12 +185,7 @@ pub fn to_bytes(
         .collect();
     let mut data = Vec::with_capacity(4096);
     for (ns, i, k, time, sequence) in order {
-        let header = MessageHeader {
-            channel_id: ids[i],
-            sequence: u32::try_from(sequence).unwrap_or(u32::MAX),
-            log_time: ns,
-            publish_time: ns,
-        };
+        let sequence = u32::try_from(sequence).unwrap_or(u32::MAX);
         if let Some(c) = channels.get(i) {
             let values = (c.values)(k);
             data.clear();
@@ -168,12 +198,58 @@ pub fn to_bytes(
                     values: &values,
                 },
             )?;
-            writer.write_to_known_channel(&header, &data)?;
+            let message = Message {
+                channel: i,
+                log_time: ns,
+                sequence,
+                data: &data,
+            };
+            if visit(message)?.is_break() {
+                break;
+            }
         } else {
             let e = &encoded[i - channels.len()];
-            writer.write_to_known_channel(&header, &e.messages[k].1)?;
+            let message = Message {
+                channel: i,
+                log_time: ns,
+                sequence,
+                data: &e.messages[k].1,
+            };
+            if visit(message)?.is_break() {
+                break;
+            }
         }
     }
+    Ok(())
+}
+
+/// The MCAP file of `channels` (`pmc.*`), `encoded` (Foxglove) and `metadata`, messages in time
+/// order across channels (at equal times, channels in their order, `channels` first).
+pub fn to_bytes(
+    channels: &[Channel],
+    encoded: &[Encoded],
+    metadata: &[MetadataRecord],
+    compression: Compression,
+) -> Result<Vec<u8>, CliError> {
+    let options = WriteOptions::new()
+        .compression(compression.to_mcap())
+        .library(format!("pmc {}", crate::VERSION));
+    let mut writer = Writer::with_options(Cursor::new(Vec::new()), options)?;
+    let mut ids = Vec::with_capacity(channels.len() + encoded.len());
+    for c in channel_infos(channels, encoded)? {
+        let schema_id = writer.add_schema(c.schema_name, "jsonschema", &c.schema)?;
+        ids.push(writer.add_channel(schema_id, c.topic, "json", &BTreeMap::new())?);
+    }
+    for_each_message(channels, encoded, |m| {
+        let header = MessageHeader {
+            channel_id: ids[m.channel],
+            sequence: m.sequence,
+            log_time: m.log_time,
+            publish_time: m.log_time,
+        };
+        writer.write_to_known_channel(&header, m.data)?;
+        Ok(ControlFlow::Continue(()))
+    })?;
     for (name, map) in metadata {
         writer.write_metadata(&Metadata {
             name: name.clone(),

@@ -18,7 +18,7 @@ use pmc_kin::{
 };
 use rayon::prelude::*;
 
-use crate::channels::{channels, sim_stride};
+use crate::channels::{channels, rate_stride, sim_stride};
 use crate::error::CliError;
 use crate::mcap_out;
 use crate::scenario::{Scenario, ScheduleSpec, TrajectorySpec, DEFAULT_SAMPLES};
@@ -47,6 +47,10 @@ pub struct Trace {
     pub schedule: Option<Schedule>,
     /// The closed-loop simulation, if any.
     pub simulation: Option<SimulationTrace>,
+    /// Stride of the trace's channels along `cartesian` (`/reference/*`, `/motors/*`,
+    /// `/schedule/*`, `/kinematics/*` and the 3D channels): every `stride`-th sample, from
+    /// `[output] rate` ([`rate_stride`]; 1 with `full_rate`).
+    pub stride: usize,
 }
 
 /// Time histories of the closed-loop simulation.
@@ -363,7 +367,12 @@ pub fn compute(scenario: &Scenario, progress: &dyn Progress) -> Result<Report, C
                 controller,
                 &sim_settings,
             )?;
-            let stride = sim_stride(result.history.t.len(), scenario.output.decimate);
+            let stride = sim_stride(
+                result.history.t.len(),
+                controller.sample_rate,
+                scenario.output.decimate,
+                scenario.output.trace_rate(),
+            );
             let report = SimulationReport::new(
                 result.summary,
                 controller,
@@ -423,7 +432,9 @@ pub fn compute(scenario: &Scenario, progress: &dyn Progress) -> Result<Report, C
     } else {
         loaded.condition
     };
+    let stride = rate_stride(cartesian.t(), scenario.output.trace_rate());
     let trace = Trace {
+        stride,
         robot: loaded.robot,
         cartesian,
         joint,
@@ -1151,11 +1162,23 @@ mod tests {
 
     #[test]
     fn sim_channels_are_decimated() {
-        assert_eq!(sim_stride(30_000, None), 6);
-        assert_eq!(sim_stride(5_000, None), 1);
-        assert_eq!(sim_stride(5_001, None), 2);
-        assert_eq!(sim_stride(0, None), 1);
-        assert_eq!(sim_stride(30_000, Some(3)), 3);
+        // At most 1 kHz and 5000 messages by default, every period at full rate.
+        let rate = Some(1000.0);
+        assert_eq!(sim_stride(30_000, 10_000.0, None, rate), 10);
+        assert_eq!(sim_stride(100_000, 10_000.0, None, rate), 20);
+        assert_eq!(sim_stride(5_000, 1000.0, None, rate), 1);
+        assert_eq!(sim_stride(5_001, 1000.0, None, rate), 2);
+        assert_eq!(sim_stride(0, 1000.0, None, rate), 1);
+        assert_eq!(sim_stride(30_000, 10_000.0, None, None), 1);
+        assert_eq!(sim_stride(30_000, 10_000.0, Some(3), rate), 3);
+        assert_eq!(sim_stride(30_000, 10_000.0, Some(3), None), 3);
+        let t: Vec<f64> = (0..=1000).map(|k| k as f64 / 1000.0).collect();
+        assert_eq!(rate_stride(&t, rate), 1);
+        assert_eq!(rate_stride(&t, Some(500.0)), 2);
+        assert_eq!(rate_stride(&t, None), 1);
+        let t: Vec<f64> = (0..=1000).map(|k| k as f64 / 4000.0).collect();
+        assert_eq!(rate_stride(&t, rate), 4);
+        assert_eq!(rate_stride(&t[..1], rate), 1);
         let dir = test_dir("decimate");
         let mut s = scheduled_sim(&dir, ControllerKind::Pid);
         s.output.decimate = Some(3);

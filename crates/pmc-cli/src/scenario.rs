@@ -42,6 +42,8 @@
 //! trace = true              # write the MCAP trace (default true; pmc run --trace FILE, --no-trace)
 //! summary_json = "summary.json"   # optional, a file name inside dir
 //! trajectory_csv = "trajectory.csv"  # optional: the (scheduled) Cartesian trajectory as CSV
+//! rate = 1000.0             # default: at most 1000 messages per second of trace time per channel
+//! full_rate = false         # true: every sample (and every control period) instead
 //! decimate = 10             # optional: every 10th control period in the /sim channels
 //! sweep_json = "sweep.json" # default; written when [sweep] is present
 //! sweep_csv = "sweep.csv"   # optional: the sweep as CSV, one row per point
@@ -665,9 +667,19 @@ pub struct OutputSpec {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub trajectory_csv: Option<String>,
     /// Stride of the `/sim/*` channels: one message every `decimate` control periods (>= 1).
-    /// Default: the smallest stride that keeps each at most [`crate::channels::MAX_SIM_MESSAGES`].
+    /// Default: from `rate` (and at most [`crate::channels::MAX_SIM_MESSAGES`] per channel).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub decimate: Option<usize>,
+    /// Most messages per second of trace time on each channel (Hz, > 0; default
+    /// [`crate::channels::DEFAULT_TRACE_RATE`]): a channel sampled faster is written every
+    /// `stride`-th sample, the smallest stride within the rate
+    /// ([`crate::channels::rate_stride`]).
+    #[serde(default = "default_rate")]
+    pub rate: f64,
+    /// Write every sample of every channel (the reference at each of its samples, `/sim/*` at
+    /// every control period or every `decimate`-th), whatever `rate` says.
+    #[serde(default)]
+    pub full_rate: bool,
     /// File name of the sweep's JSON inside `dir` (written when `[sweep]` is present; default
     /// `sweep.json`; `None`, which only `pmc sweep` without `--out` sets, writes none).
     #[serde(
@@ -691,6 +703,9 @@ pub struct OutputSpec {
 fn yes() -> bool {
     true
 }
+fn default_rate() -> f64 {
+    crate::channels::DEFAULT_TRACE_RATE
+}
 fn default_sweep_json() -> Option<String> {
     Some("sweep.json".into())
 }
@@ -712,6 +727,8 @@ impl Default for OutputSpec {
             summary_json: None,
             trajectory_csv: None,
             decimate: None,
+            rate: default_rate(),
+            full_rate: false,
             sweep_json: default_sweep_json(),
             sweep_csv: None,
             strict: false,
@@ -752,6 +769,11 @@ impl OutputSpec {
     /// Path of the trajectory CSV, if wanted.
     pub fn trajectory_csv_path(&self) -> Option<PathBuf> {
         self.trajectory_csv.as_ref().map(|n| self.dir.join(n))
+    }
+    /// The trace's rate limit (messages per second of trace time per channel): `rate`, or none
+    /// with `full_rate`.
+    pub fn trace_rate(&self) -> Option<f64> {
+        (!self.full_rate).then_some(self.rate)
     }
 }
 
@@ -923,6 +945,12 @@ impl Scenario {
         let o = &self.output;
         if o.decimate == Some(0) {
             return bad("output.decimate = 0: must be at least 1".into());
+        }
+        if !(o.rate.is_finite() && o.rate > 0.0) {
+            return bad(format!(
+                "output.rate = {}: must be positive and finite (messages per second)",
+                o.rate
+            ));
         }
         let names = [
             ("output.mcap", Some(&o.mcap)),
