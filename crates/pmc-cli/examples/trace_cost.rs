@@ -4,7 +4,8 @@
 //! `examples/simulate.toml`, 3 cycles at 4 Hz): times the whole computation, the closed-loop
 //! simulation alone (`pmc_ctrl::sim::simulate` on the same reference, best of 3), and the trace
 //! (`pipeline::mcap_bytes`, best of 3) with each compression, and prints sizes and message
-//! counts.
+//! counts (with the uncompressed JSON bytes per topic), and how long building the Foxglove
+//! channels (`foxglove::encoded`) takes of the trace's time.
 
 use std::time::Instant;
 
@@ -56,6 +57,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if let Some(s) = sim_s {
         println!("  simulation alone: {s:.3} s (best of 3)");
     }
+    let (fox_s, fox) = best_of(3, || pmc_cli::foxglove::encoded(&report));
+    fox?;
+    println!("  of which building the Foxglove channels: {fox_s:.3} s (best of 3)");
     for c in [Compression::Zstd, Compression::Lz4, Compression::None] {
         report.scenario.output.compression = c;
         let (s, bytes) = best_of(3, || mcap_bytes(&report));
@@ -74,6 +78,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             stats.channel_count
         );
         if c == Compression::Zstd {
+            let mut bytes_of = std::collections::BTreeMap::<String, usize>::new();
+            for m in mcap::MessageStream::new(&bytes)? {
+                let m = m?;
+                *bytes_of.entry(m.channel.topic.clone()).or_default() += m.data.len();
+            }
             let mut counts: Vec<(String, u64)> = stats
                 .channel_message_counts
                 .iter()
@@ -81,7 +90,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 .collect();
             counts.sort();
             for (topic, n) in counts {
-                println!("    {topic}: {n}");
+                let b = bytes_of.get(&topic).copied().unwrap_or(0);
+                println!(
+                    "    {topic}: {n} messages, {:.2} MB of JSON",
+                    b as f64 / 1e6
+                );
             }
         }
     }

@@ -3,7 +3,7 @@
 //! | topic | schema | what |
 //! |---|---|---|
 //! | `/tf` | `foxglove.FrameTransforms` | every frame of [`FRAMES`], one message every `Trace::stride`-th reference sample (`[output] rate`) |
-//! | `/scene` | `foxglove.SceneUpdate` | the robot drawn from its parameters (at t = 0), then the four screws coloured by `|tau|` / peak torque at every message of `/tf` |
+//! | `/scene` | `foxglove.SceneUpdate` | the robot drawn from its parameters (at t = 0), then the four screws coloured by `|tau|` / peak torque at instants of `/tf`, at most [`SCENE_RATE`] per second |
 //! | `/reference/gripper_pose` | `foxglove.PoseInFrame` | the reference gripper pose in `world` |
 //! | `/sim/tf` | `foxglove.FrameTransforms` | with `[controller]`: the frames of the simulated robot (forward kinematics of the plant's motor angles), named with [`SIM_PREFIX`] (`sim/base` in `world`, `sim/nut_1` in `sim/base`, ..), at the `/sim/*` stride |
 //! | `/sim/scene` | `foxglove.SceneUpdate` | with `[controller]`: the simulated robot's bodies, translucent, in the `sim/` frames (one message at t = 0; they follow their frames) |
@@ -666,6 +666,10 @@ fn scene(robot: &PmcParams, path: &[[f64; 3]], ratios: &[f64; 4], ts: Timestamp)
 
 // ---------------------------------------------------------------- the channels
 
+/// Most colour updates of the screws on `/scene` per second of trace time (the screen's rate;
+/// a torque changes little in 10 ms), unless `[output] full_rate`.
+pub const SCENE_RATE: f64 = 100.0;
+
 /// Prefix of the simulated robot's frames on `/sim/tf` (`sim/base` .. `sim/gripper`); the
 /// root, `world`, is shared with the reference robot.
 pub const SIM_PREFIX: &str = "sim/";
@@ -739,36 +743,40 @@ pub fn encoded(report: &Report) -> Result<Vec<Encoded>, CliError> {
     let t = cart.t();
     let repeat: Repeat = timeline(trace);
     let peak = robot.motor.peak_torque;
-    let configurations = cart
-        .x()
-        .iter()
-        .enumerate()
-        .map(|(k, x)| {
-            kin.configuration(x)
+    // The frames at the samples written only (every `stride`-th), indexed by `k / stride`.
+    let stride = trace.stride.max(1);
+    let relative = (0..cart.x().len())
+        .step_by(stride)
+        .map(|k| {
+            kin.configuration(&cart.x()[k])
+                .map(|c| relative_frames(&world_frames(&bodies, &c)))
                 .map_err(|source| TrajectoryError::Kinematics {
                     index: k,
                     t: t[k],
                     source,
                 })
         })
-        .collect::<Result<Vec<_>, _>>()?;
-    let relative: Vec<[Frame; 15]> = configurations
-        .iter()
-        .map(|c| relative_frames(&world_frames(&bodies, c)))
-        .collect();
+        .collect::<Result<Vec<[Frame; 15]>, _>>()?;
     let ratios: Vec<[f64; 4]> = trace
         .torques
         .iter()
         .map(|b| std::array::from_fn(|m| b.total[m].abs() / peak))
         .collect();
 
+    // The screws' colours every `recolour`-th frame: at most SCENE_RATE per second (all with
+    // full_rate).
+    let recolour = if report.scenario.output.full_rate {
+        1
+    } else {
+        crate::channels::rate_stride(t, Some(SCENE_RATE)).div_ceil(stride)
+    };
     let (mut tf, mut scene_msgs, mut poses) = (Vec::new(), Vec::new(), Vec::new());
     for s in repeated(t, trace.stride, repeat) {
         let ns = nanoseconds(s.time)?;
         let ts = Timestamp::from_ns(ns);
         tf.push((
             ns,
-            transforms_message(FRAMES.iter().copied(), &relative[s.k], ts)?,
+            transforms_message(FRAMES.iter().copied(), &relative[s.k / stride], ts)?,
         ));
         let x = &cart.x()[s.k];
         poses.push((
@@ -782,10 +790,12 @@ pub fn encoded(report: &Report) -> Result<Vec<Encoded>, CliError> {
         let entities = if s.sequence == 0 {
             let path: Vec<[f64; 3]> = cart.x().iter().map(|x| [x[0], x[1], x[2]]).collect();
             scene(robot, &path, &ratios[s.k], ts)
-        } else {
+        } else if (s.k / stride).is_multiple_of(recolour) {
             (0..4)
                 .map(|m| screw_entity(ts, m, ratios[s.k][m]))
                 .collect()
+        } else {
+            continue;
         };
         scene_msgs.push((
             ns,
@@ -1238,6 +1248,8 @@ mod tests {
         // The reference's /tf at 500 Hz at most: 201 samples over 0.5 s (400 Hz), all written.
         assert_eq!(report.trace.stride, 1);
         assert_eq!(by_topic("/tf").messages.len(), 201);
+        // The screws recoloured at most 100 times a second: every 4th frame of 400 Hz.
+        assert_eq!(by_topic("/scene").messages.len(), 51);
         // The simulated bodies: one entity per body and the gripper, in sim/ frames, once.
         let scene = &by_topic("/sim/scene").messages;
         assert_eq!(scene.len(), 1);
