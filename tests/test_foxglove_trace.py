@@ -5,7 +5,8 @@ Checked with independent readers, the ``mcap`` package and the ``jsonschema`` va
 - every message of every example's trace validates against its channel's JSON Schema, and carries
   a ``timestamp`` equal to its log time;
 - the frame transforms of ``/tf``, composed from ``world`` to ``gripper``, reproduce pmc's forward
-  kinematics of ``/motors/angle`` to 1e-9 at every sample;
+  kinematics of ``/motors/angle`` to 1e-9 at every sample, and those of ``/sim/tf`` (``sim/``
+  frames) the forward kinematics of the simulated angles of ``/sim/state``;
 - ``/scene`` has one entity per body and its geometry follows the robot's parameters (a longer
   forearm ``l`` gives a longer forearm);
 - in a simulation trace the reference and simulated channels cover the same span;
@@ -100,10 +101,11 @@ def test_every_message_validates_against_its_schema(traces):
 def test_every_message_has_a_timestamp_equal_to_its_log_time(traces):
     for name, trace in traces.items():
         for topic in trace["messages"]:
+            schema_name = trace["schemas"][topic].name
             for log_time, m in decoded(trace, topic):
-                if topic == "/tf":
+                if schema_name == "foxglove.FrameTransforms":
                     stamps = [tr["timestamp"] for tr in m["transforms"]]
-                elif topic == "/scene":
+                elif schema_name == "foxglove.SceneUpdate":
                     stamps = [e["timestamp"] for e in m["entities"]]
                 else:
                     stamps = [m["timestamp"]]
@@ -160,6 +162,36 @@ def test_frames_compose_to_forward_kinematics(traces, example):
         worst = max(worst, float(np.max(np.abs(origin - x[:3]))), abs(wrap(phi - x[3])),
                     abs(rot[2, 2] - 1.0), float(np.max(np.abs(rot[:2, 2]))))
     assert worst <= 1e-9, worst
+
+
+def test_sim_frames_compose_to_forward_kinematics_of_the_simulated_angles(traces):
+    """``/sim/tf`` draws the simulated robot: its ``sim/`` frames, composed from ``world`` to
+    ``sim/gripper``, are the forward kinematics of ``/sim/state``'s motor angles to 1e-9."""
+    trace = traces["simulate"]
+    robot = pmc.Robot.from_toml_str(trace["metadata"]["pmc"]["robot"])
+    state = dict(decoded(trace, "/sim/state"))
+    tf = decoded(trace, "/sim/tf")
+    assert len(tf) == len(state) and all(t in state for t, _ in tf)
+    names = {tr["child_frame_id"] for tr in tf[0][1]["transforms"]}
+    assert names == {"sim/" + f for f in BODIES} | {"sim/base", "sim/collar_1", "sim/collar_2", "sim/gripper"}
+    worst, apart = 0.0, 0.0
+    reference = {t: m for t, m in decoded(trace, "/reference/pose")}
+    for t, m in tf:
+        s = state[t]
+        x = robot.forward_kinematics([s["psi_1L"], s["psi_1R"], s["psi_2L"], s["psi_2R"]])
+        rot, origin = compose(m["transforms"], ["sim/" + f for f in CHAIN])
+        phi = math.atan2(rot[1, 0], rot[0, 0])
+        worst = max(worst, float(np.max(np.abs(origin - x[:3]))), abs(wrap(phi - x[3])))
+        if t in reference:
+            r = reference[t]
+            apart = max(apart, float(np.max(np.abs(x[:3] - [r["x"], r["y"], r["z"]]))))
+    assert worst <= 1e-9, worst
+    # The simulated robot is its own: it tracks the reference, but not exactly.
+    assert 0.0 < apart < 1e-2, apart
+    scene = decoded(trace, "/sim/scene")
+    first = {e["id"]: e for e in scene[0][1]["entities"]}
+    assert {"sim/" + b for b in BODIES} <= set(first)
+    assert all(e["frame_id"].startswith("sim/") for e in first.values())
 
 
 def test_poses_in_frame_are_the_reference_and_the_simulated_gripper(traces):

@@ -6,7 +6,7 @@
 //! | `/scene` | `foxglove.SceneUpdate` | the robot drawn from its parameters (at t = 0), then the four screws coloured by `|tau|` / peak torque at instants of `/tf`, at most [`SCENE_RATE`] per second |
 //! | `/reference/gripper_pose` | `foxglove.PoseInFrame` | the reference gripper pose in `world` |
 //! | `/sim/tf` | `foxglove.FrameTransforms` | with `[controller]`: the frames of the simulated robot (forward kinematics of the plant's motor angles), named with [`SIM_PREFIX`] (`sim/base` in `world`, `sim/nut_1` in `sim/base`, ..), at the `/sim/*` stride |
-//! | `/sim/scene` | `foxglove.SceneUpdate` | with `[controller]`: the simulated robot's bodies, translucent, in the `sim/` frames (one message at t = 0; they follow their frames) |
+//! | `/sim/scene` | `foxglove.SceneUpdate` | with `[controller]`: the simulated robot's bodies, translucent, in the `sim/` frames (at t = 0; they follow their frames), then its screws coloured by the applied torque over the peak, at most [`SCENE_RATE`] per second |
 //! | `/sim/gripper_pose` | `foxglove.PoseInFrame` | the simulated gripper pose (forward kinematics of the plant's motor angles), with `[controller]` |
 //! | `/log` | `foxglove.Log` | the limit violations of the summary, at their times |
 //!
@@ -848,22 +848,38 @@ pub fn encoded(report: &Report) -> Result<Vec<Encoded>, CliError> {
             schema: frame_transforms_schema(),
             messages: sim_tf,
         });
-        if let Some(tau) = h.tau.first() {
-            let ratios: [f64; 4] = std::array::from_fn(|m| tau[m].abs() / peak);
-            let ts = Timestamp::from_ns(0);
-            out.push(Encoded {
-                topic: "/sim/scene",
-                schema_name: "foxglove.SceneUpdate",
-                schema: scene_update_schema(),
-                messages: vec![(
-                    0,
-                    serde_json::to_vec(&SceneUpdate {
-                        deletions: [],
-                        entities: sim_scene(robot, &ratios, ts),
-                    })?,
-                )],
-            });
+        // The simulated bodies at t = 0, then their screws recoloured by the applied torque,
+        // at most SCENE_RATE per second, like /scene.
+        let recolour = if report.scenario.output.full_rate {
+            1
+        } else {
+            crate::channels::rate_stride(&h.t, Some(SCENE_RATE)).div_ceil(sim.stride.max(1))
+        };
+        let mut sim_scene_msgs = Vec::new();
+        for (i, s) in repeated(&h.t, sim.stride, Repeat::ONCE).enumerate() {
+            if !i.is_multiple_of(recolour) {
+                continue;
+            }
+            let ns = nanoseconds(s.time)?;
+            let ratios: [f64; 4] = std::array::from_fn(|m| h.tau[s.k][m].abs() / peak);
+            let mut entities = sim_scene(robot, &ratios, Timestamp::from_ns(ns));
+            if i > 0 {
+                entities.retain(|e| e.id.starts_with(&format!("{SIM_PREFIX}screw_")));
+            }
+            sim_scene_msgs.push((
+                ns,
+                serde_json::to_vec(&SceneUpdate {
+                    deletions: [],
+                    entities,
+                })?,
+            ));
         }
+        out.push(Encoded {
+            topic: "/sim/scene",
+            schema_name: "foxglove.SceneUpdate",
+            schema: scene_update_schema(),
+            messages: sim_scene_msgs,
+        });
         let mut msgs = Vec::new();
         for s in repeated(&h.t, sim.stride, Repeat::ONCE) {
             let ns = nanoseconds(s.time)?;
@@ -1250,9 +1266,10 @@ mod tests {
         assert_eq!(by_topic("/tf").messages.len(), 201);
         // The screws recoloured at most 100 times a second: every 4th frame of 400 Hz.
         assert_eq!(by_topic("/scene").messages.len(), 51);
-        // The simulated bodies: one entity per body and the gripper, in sim/ frames, once.
+        // The simulated bodies: one entity per body and the gripper, in sim/ frames, at t = 0;
+        // then the screws at most 100 times a second (every 5th of 500 messages a second).
         let scene = &by_topic("/sim/scene").messages;
-        assert_eq!(scene.len(), 1);
+        assert_eq!(scene.len(), h.t.len().div_ceil(4).div_ceil(5));
         let v: Value = serde_json::from_slice(&scene[0].1).unwrap();
         let frames: Vec<&str> = v["entities"]
             .as_array()
