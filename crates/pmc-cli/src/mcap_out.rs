@@ -233,6 +233,9 @@ pub fn to_bytes(
 ) -> Result<Vec<u8>, CliError> {
     let options = WriteOptions::new()
         .compression(compression.to_mcap())
+        // zstd level 1: on pmc's traces faster than the default (3) and no larger
+        // (`examples/trace_cost.rs`, README); lz4 ignores it.
+        .compression_level(1)
         .library(format!("pmc {}", crate::VERSION));
     let mut writer = Writer::with_options(Cursor::new(Vec::new()), options)?;
     let mut ids = Vec::with_capacity(channels.len() + encoded.len());
