@@ -1094,8 +1094,11 @@ mod tests {
 
         let bytes = std::fs::read(dir.join("trace.mcap")).unwrap();
         let counts = topics_and_counts(&bytes);
-        let n = 10_001; // the schedule as run: 1 s at its default 10 kHz
-        let periods = 2000; // 1 cycle of 1 s at 2 kHz: below 5000, so every period
+        // At the default [output] rate, 1000 messages a second: the schedule as run (1 s at its
+        // default 10 kHz, 10,001 samples) every 10th sample, the loop (1 cycle of 1 s at 2 kHz)
+        // every 2nd period.
+        let n = 1001;
+        let periods = 1000;
         let expected = [
             ("/reference/pose", n),
             ("/reference/pose_original", n),
@@ -1111,8 +1114,8 @@ mod tests {
         for (topic, count) in expected {
             assert_eq!(counts.get(topic), Some(&count), "{topic}: {counts:?}");
         }
-        // 14 pmc.* channels and 5 of Foxglove's (crate::foxglove).
-        assert_eq!(counts.len(), 19, "{counts:?}");
+        // 14 pmc.* channels and 7 of Foxglove's (crate::foxglove).
+        assert_eq!(counts.len(), 21, "{counts:?}");
         for m in mcap::MessageStream::new(&bytes).unwrap() {
             let m = m.unwrap();
             let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
