@@ -502,8 +502,8 @@ def test_smooth_rms_torque_limit(robot):
     rated = robot.motor_rated_torque
     free = robot.schedule(cycle, method="smooth")
     limited = robot.schedule(cycle, method="smooth", rms_torque_limit=True)
-    assert free.effort_after["rms_torque"].max() > 1.01 * rated
-    assert limited.effort_after["rms_torque"].max() <= 1.01 * rated
+    assert max(free.effort_after["rms_torque"]) > 1.01 * rated
+    assert max(limited.effort_after["rms_torque"]) <= 1.01 * rated
     assert limited.effort_after["peak_torque_ratio"] >= free.effort_after["peak_torque_ratio"] * (1 - 1e-3)
     run = robot.simulate(
         limited.resample(20_000.0), controller="feedforward", cycles=1, sample_rate=20_000.0, saturate=False

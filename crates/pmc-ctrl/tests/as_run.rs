@@ -255,3 +255,41 @@ fn smooth_runs_the_adept_cycle_at_4_hz_within_peak_torque_and_speed() {
         .all(|v| v.limit == pmc_dyn::Limit::RmsTorque));
     assert!(sum.tracking_error.position_max_mm < 0.1);
 }
+
+/// A torque-rate bound of `smooth` holds as run: on the controller's grid, uniform in time at
+/// the evaluation rate, not only on the solver's dense grid (uniform in `s`, whose intervals are
+/// long in time next to the rest points). At 1 Hz and 5x the unscheduled peak rate the dense
+/// check alone let the rate as run reach 1.044x the bound.
+#[test]
+fn smooth_torque_rate_bound_holds_as_run() {
+    let (p, d) = params();
+    let traj = AdeptCycle::at_frequency(1.0).sample(1001).unwrap();
+    let none = scheduled(1.0, Method::None);
+    let unscheduled = none
+        .after
+        .effort
+        .peak_torque_rate
+        .iter()
+        .fold(0.0_f64, |m, &v| m.max(v));
+    for k in [1.5, 5.0] {
+        let mut settings = ScheduleSettings {
+            method: Method::Smooth,
+            ..ScheduleSettings::default()
+        };
+        settings.smooth.torque_rate_limit = Some(k * unscheduled);
+        let tolerance = settings.smooth.rate_tolerance;
+        let s = schedule(d, &p.motor, &traj, &settings).unwrap();
+        let as_run = s
+            .after
+            .effort
+            .peak_torque_rate
+            .iter()
+            .fold(0.0_f64, |m, &v| m.max(v));
+        assert!(
+            as_run <= (1.0 + tolerance) * k * unscheduled,
+            "{k}x: as run {as_run} N m/s against the bound {}",
+            k * unscheduled
+        );
+        assert!((s.scheduled_cycle_time() - 1.0).abs() < 1e-9);
+    }
+}

@@ -736,8 +736,7 @@ pub fn schedule(
                     .map(|k| k * max4(&before.effort.peak_torque_rate));
             }
             let path = smooth::PathCoefficients::from_evaluated(dynamics, &input)?;
-            let solution = smooth::smooth_retiming(&path, motor, &smooth)?;
-            Retiming::Spline(SplineClock::new(solution.spline, period))
+            smooth_as_run(dynamics, motor, traj, &path, smooth, rate)?
         }
     };
     // The clock at every sample as the resampling found it (inverted once).
@@ -765,6 +764,57 @@ pub fn schedule(
         after,
         optimal_bound,
     })
+}
+
+/// Most extra solves of `smooth` that [`smooth_as_run`] spends to meet a rate bound as run.
+const AS_RUN_RATE_PASSES: usize = 3;
+
+/// `smooth`, with its rate bounds met as run. The solver checks them on a grid uniform in `s`,
+/// whose intervals are long in time where the motion is slow (next to the rest points); on the
+/// controller's grid, uniform in time at `rate` Hz, the peak torque rate (or jerk) can exceed
+/// that check's. While it exceeds the limit by more than `rate_tolerance`, the bound given to
+/// the solver is scaled by `limit / as-run peak` and the program solved again, at most
+/// [`AS_RUN_RATE_PASSES`] times; the last solution is kept either way (the summary reports the
+/// rate as run, and its violation if any).
+fn smooth_as_run(
+    dynamics: &Dynamics,
+    motor: &Motor,
+    traj: &CartesianTrajectory,
+    path: &smooth::PathCoefficients,
+    mut smooth: smooth::SmoothSettings,
+    rate: f64,
+) -> Result<Retiming, ScheduleError> {
+    let period = traj.duration();
+    let solve = |s: &smooth::SmoothSettings| -> Result<Retiming, ScheduleError> {
+        let solution = smooth::smooth_retiming(path, motor, s)?;
+        Ok(Retiming::Spline(SplineClock::new(solution.spline, period)))
+    };
+    let (torque_limit, jerk_limit) = (smooth.torque_rate_limit, smooth.jerk_limit);
+    let mut retiming = solve(&smooth)?;
+    if torque_limit.is_none() && jerk_limit.is_none() {
+        return Ok(retiming);
+    }
+    for _ in 0..AS_RUN_RATE_PASSES {
+        let motion = ScheduledMotion {
+            path: traj,
+            retiming: &retiming,
+        };
+        let effort = evaluate_as_run(dynamics, motor, &motion, rate)?.effort;
+        let excess = |limit: Option<f64>, peak: f64| limit.map_or(1.0, |l| peak / l);
+        let torque = excess(torque_limit, max4(&effort.peak_torque_rate));
+        let jerk = excess(jerk_limit, max4(&effort.peak_jerk));
+        if torque.max(jerk) <= 1.0 + smooth.rate_tolerance {
+            break;
+        }
+        if torque > 1.0 {
+            smooth.torque_rate_limit = smooth.torque_rate_limit.map(|b| b / torque);
+        }
+        if jerk > 1.0 {
+            smooth.jerk_limit = smooth.jerk_limit.map(|b| b / jerk);
+        }
+        retiming = solve(&smooth)?;
+    }
+    Ok(retiming)
 }
 
 /// Most samples of the as-run evaluation of one trial cycle in [`max_frequency`].
