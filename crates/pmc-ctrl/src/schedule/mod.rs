@@ -774,8 +774,8 @@ const AS_RUN_RATE_PASSES: usize = 3;
 /// controller's grid, uniform in time at `rate` Hz, the peak torque rate (or jerk) can exceed
 /// that check's. While it exceeds the limit by more than `rate_tolerance`, the bound given to
 /// the solver is scaled by `limit / as-run peak` and the program solved again, at most
-/// [`AS_RUN_RATE_PASSES`] times; the last solution is kept either way (the summary reports the
-/// rate as run, and its violation if any).
+/// [`AS_RUN_RATE_PASSES`] times. The last solution is kept when the passes run out or a
+/// tighter bound cannot be met at this cycle time (the summary reports the rate as run).
 fn smooth_as_run(
     dynamics: &Dynamics,
     motor: &Motor,
@@ -812,7 +812,12 @@ fn smooth_as_run(
         if jerk > 1.0 {
             smooth.jerk_limit = smooth.jerk_limit.map(|b| b / jerk);
         }
-        retiming = solve(&smooth)?;
+        // A tighter bound the cycle time cannot meet keeps the last solution.
+        match solve(&smooth) {
+            Ok(r) => retiming = r,
+            Err(_) if pmc_kin::interrupt::requested() => return Err(ScheduleError::Interrupted),
+            Err(_) => break,
+        }
     }
     Ok(retiming)
 }
