@@ -164,39 +164,10 @@ impl ObserverConfig {
 
     /// The poles to place (1/s) given the magnitude of the fastest controller pole (rad/s).
     pub fn poles_for(&self, fastest_controller_pole: f64) -> Result<[f64; 2], CtrlError> {
-        if !(self.sample_rate.is_finite() && self.sample_rate > 0.0) {
-            return Err(CtrlError::invalid(
-                "observer.sample_rate",
-                self.sample_rate,
-                "must be positive",
-            ));
-        }
+        self.validate()?;
         if let Some(p) = self.poles {
-            for (j, v) in p.iter().enumerate() {
-                if !(v.is_finite() && *v < 0.0) {
-                    return Err(CtrlError::invalid(
-                        format!("observer.poles[{j}]"),
-                        *v,
-                        "must be negative (1/s)",
-                    ));
-                }
-            }
             self.check_poles_at(self.sample_rate)?;
             return Ok(p);
-        }
-        if !(self.speed_factor.is_finite() && self.speed_factor > 0.0) {
-            return Err(CtrlError::invalid(
-                "observer.speed_factor",
-                self.speed_factor,
-                "must be positive",
-            ));
-        }
-        if !(self.max_fraction.is_finite() && self.max_fraction > 0.0 && self.max_fraction < 0.5) {
-            return Err(CtrlError::invalid(
-                "observer.max_fraction",
-                self.max_fraction,
-                "must be in (0, 0.5): below Nyquist",
-            ));
         }
         let w = (self.speed_factor * fastest_controller_pole)
             .min(2.0 * std::f64::consts::PI * self.sample_rate * self.max_fraction);
