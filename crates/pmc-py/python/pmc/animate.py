@@ -168,9 +168,9 @@ def animate(
     ratio = np.abs(tau) / robot.motor_peak_torque
     idx = frame_samples(trajectory.t, frames_per_cycle, cycles)
     x = trajectory.x
-    frames = robot.body_frames(x[idx])
-    spans = screw_spans(robot.body_frames(x))
-    sticks = [skeleton(robot, f, spans) for f in frames]
+    every = robot.body_frames(x)
+    spans = screw_spans(every)
+    sticks = [skeleton(robot, f, spans) for f in every[idx]]
 
     fig = plt.figure(figsize=(6.4, 5.6))
     ax = fig.add_subplot(projection="3d")
