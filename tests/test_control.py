@@ -111,7 +111,9 @@ def test_care_on_random_stabilisable_systems():
         ((np.eye(3), np.ones((3, 1)), np.eye(3) + np.triu(np.ones((3, 3)), 1), np.eye(1)), r"Q must be symmetric positive semi-definite"),
         ((np.diag([np.nan, 1.0, 1.0]), np.ones((3, 1)), np.eye(3), np.eye(1)), r"A has a non-finite entry at \(0, 0\)"),
         # An unstable mode the input cannot reach.
-        ((np.diag([1.0, -1.0]), np.array([[0.0], [1.0]]), np.eye(2), np.eye(1)), r"no stabilising Riccati solution"),
+        ((np.diag([1.0, -1.0]), np.array([[0.0], [1.0]]), np.eye(2), np.eye(1)), r"\(A, B\) is not stabilisable: the mode of A at eigenvalue 1.0000e0"),
+        # A marginal mode the cost does not see (A = 0, Q = 0).
+        ((np.zeros((1, 1)), np.eye(1), np.zeros((1, 1)), np.eye(1)), r"\(Q, A\) is not detectable"),
     ],
 )
 def test_care_errors(args, message):

@@ -48,6 +48,29 @@ pub enum CtrlError {
         /// What failed (Cholesky factorisation, symmetry).
         reason: String,
     },
+    /// `(A, B)` is not stabilisable: a mode of `A` with real part `>= 0` is not reached by `B`
+    /// (Popov-Belevitch-Hautus test: `[A - lambda I, B]` loses rank at that eigenvalue), so no
+    /// feedback can stabilise it and the Riccati equation has no stabilising solution.
+    #[error("(A, B) is not stabilisable: the mode of A at eigenvalue {eigenvalue} (real part >= 0) is not reached by B (smallest singular value of [A - lambda I, B] is {margin:.1e} of |[A, B]|)")]
+    NotStabilisable {
+        /// The unreachable eigenvalue of `A - B R^-1 N'`, formatted `re+imi`.
+        eigenvalue: String,
+        /// The smallest singular value of `[A - lambda I, B]` relative to `|[A, B]|_F`.
+        margin: f64,
+    },
+    /// `(Q, A)` has an undetectable mode on the imaginary axis: the cost does not see it
+    /// (`[A - lambda I; Q]` loses rank at that eigenvalue; with a cross weight, of `A - B R^-1 N'`
+    /// and `Q - N R^-1 N'`), so the Hamiltonian has an eigenvalue on the imaginary axis and no
+    /// stabilising solution exists.
+    #[error("(Q, A) is not detectable: the mode of A at eigenvalue {eigenvalue} (on the imaginary axis) does not enter the state weight {matrix} (smallest singular value of [A - lambda I; Q] is {margin:.1e} of |[A; Q]|)")]
+    NotDetectable {
+        /// `"Q"`, or `"Q - N R^-1 N'"` with a cross weight.
+        matrix: &'static str,
+        /// The unseen eigenvalue, formatted `re+imi`.
+        eigenvalue: String,
+        /// The smallest singular value of `[A - lambda I; Q]` relative to `|[A; Q]|_F`.
+        margin: f64,
+    },
     /// The Riccati equation has no stabilising solution: `(A, B)` not stabilisable or `(Q, A)`
     /// not detectable, i.e. the Hamiltonian has eigenvalues on (or numerically at) the imaginary
     /// axis, the sign iteration did not converge, or the computed solution does not stabilise.

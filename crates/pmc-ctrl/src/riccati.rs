@@ -382,6 +382,78 @@ fn sign_function(h: &Mat<f64>, opts: &CareOptions) -> Result<(Mat<f64>, usize), 
     ))
 }
 
+/// Relative rank threshold of the PBH tests: a smallest singular value below this fraction of
+/// the matrix's norm is a lost rank. Rounding puts an exact loss at about 1e-16; a reachable
+/// mode of a well-scaled system is many orders above.
+const PBH_RANK_TOLERANCE: f64 = 1e-10;
+
+/// Why the CARE has no stabilising solution, when the cause is structural: a mode of
+/// `A_r = A - B R^-1 N'` with `Re lambda >= 0` (up to rounding) that `B` cannot reach
+/// ([`CtrlError::NotStabilisable`]), or a mode on the imaginary axis that `Q_r` does not see
+/// ([`CtrlError::NotDetectable`]: it puts an eigenvalue of the Hamiltonian on the axis; an unseen
+/// mode strictly in the right half-plane does not prevent a stabilising solution), by the
+/// Popov-Belevitch-Hautus rank tests on `[A_r - lambda I, B]` and `[A_r - lambda I; Q_r]`
+/// (stabilisability of `(A, B)` and `(A_r, B)` are the same). `None` when both hold (the
+/// failure is then numerical). Run only after a failure, so the solve pays nothing for it.
+fn structural_cause(red: &Reduced, cost: &'static str) -> Option<CtrlError> {
+    let nx = red.ar.nrows();
+    let eigenvalues = red.ar.eigenvalues().ok()?;
+    let a_scale = frobenius(red.ar.as_ref()).max(f64::MIN_POSITIVE);
+    // Eigenvalues are accurate to about sqrt(eps) |A| for a defective (Jordan) mode.
+    let axis = PBH_RANK_TOLERANCE.sqrt() * a_scale;
+    // sigma_min of [A_r - lambda I, X] (columns appended: reachability) or of its dual
+    // [A_r' - conj(lambda) I, X'] (rows appended: observability), relative to |[A_r, X]|.
+    let margin = |lambda: &c64, x: &Mat<f64>, dual: bool| -> Option<f64> {
+        let k = if dual { x.nrows() } else { x.ncols() };
+        let m = Mat::<c64>::from_fn(nx, nx + k, |i, j| {
+            if j < nx {
+                let aij = if dual { red.ar[(j, i)] } else { red.ar[(i, j)] };
+                let shift = if i == j {
+                    if dual {
+                        lambda.conj()
+                    } else {
+                        *lambda
+                    }
+                } else {
+                    c64::new(0.0, 0.0)
+                };
+                c64::new(aij, 0.0) - shift
+            } else if dual {
+                c64::new(x[(j - nx, i)], 0.0)
+            } else {
+                c64::new(x[(i, j - nx)], 0.0)
+            }
+        });
+        let sv = m.singular_values().ok()?;
+        let scale = (a_scale.powi(2) + frobenius(x.as_ref()).powi(2)).sqrt();
+        Some(sv.get(nx - 1).copied().unwrap_or(0.0) / scale.max(f64::MIN_POSITIVE))
+    };
+    let format = |l: &c64| format!("{:.4e}{:+.4e}i", l.re, l.im);
+    for lambda in eigenvalues.iter().filter(|l| l.re >= -axis) {
+        if let Some(m) = margin(lambda, &red.b, false) {
+            if m < PBH_RANK_TOLERANCE {
+                return Some(CtrlError::NotStabilisable {
+                    eigenvalue: format(lambda),
+                    margin: m,
+                });
+            }
+        }
+        if lambda.re.abs() > axis {
+            continue;
+        }
+        if let Some(m) = margin(lambda, &red.qr, true) {
+            if m < PBH_RANK_TOLERANCE {
+                return Some(CtrlError::NotDetectable {
+                    matrix: cost,
+                    eigenvalue: format(lambda),
+                    margin: m,
+                });
+            }
+        }
+    }
+    None
+}
+
 fn smallest_real_part(poles: &[c64]) -> f64 {
     poles.iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max)
 }
@@ -409,6 +481,23 @@ pub fn care_with(
     opts: &CareOptions,
 ) -> Result<CareSolution, CtrlError> {
     let red = validate_and_reduce(a, b, q, r, n, opts)?;
+    let cost = if n.is_some() { "Q - N R^-1 N'" } else { "Q" };
+    solve_reduced(a, b, q, r, n, &red, opts).map_err(|e| match e {
+        CtrlError::NoStabilisingSolution { .. } => structural_cause(&red, cost).unwrap_or(e),
+        e => e,
+    })
+}
+
+/// The CARE of validated, cross-term-reduced data: sign function, Newton polish, checks.
+fn solve_reduced(
+    a: MatRef<'_, f64>,
+    b: MatRef<'_, f64>,
+    q: MatRef<'_, f64>,
+    r: MatRef<'_, f64>,
+    n: Option<MatRef<'_, f64>>,
+    red: &Reduced,
+    opts: &CareOptions,
+) -> Result<CareSolution, CtrlError> {
     let nx = a.nrows();
     // Hamiltonian.
     let mut h = Mat::<f64>::zeros(2 * nx, 2 * nx);

@@ -453,7 +453,10 @@ fn care_errors() {
         None,
     )
     .unwrap_err();
-    assert!(matches!(e, CtrlError::NoStabilisingSolution { .. }), "{e}");
+    assert!(
+        matches!(&e, CtrlError::NotStabilisable { eigenvalue, .. } if eigenvalue.starts_with("1.0000e0")),
+        "{e}"
+    );
     eprintln!("unstabilisable: {e}");
     // Undetectable on the imaginary axis: A = 0, B = 1, Q = 0 (Hamiltonian eigenvalues at 0).
     let z = Mat::<f64>::zeros(1, 1);
@@ -465,7 +468,10 @@ fn care_errors() {
         None,
     )
     .unwrap_err();
-    assert!(matches!(e, CtrlError::NoStabilisingSolution { .. }), "{e}");
+    assert!(
+        matches!(e, CtrlError::NotDetectable { matrix: "Q", .. }),
+        "{e}"
+    );
     // Undetectable oscillator: A = [[0, 1], [-1, 0]], B = [0; 1], Q = 0: eigenvalues +-i.
     let osc = Mat::from_fn(2, 2, |i, j| [[0.0, 1.0], [-1.0, 0.0]][i][j]);
     let e = care(
@@ -476,8 +482,56 @@ fn care_errors() {
         None,
     )
     .unwrap_err();
-    assert!(matches!(e, CtrlError::NoStabilisingSolution { .. }), "{e}");
+    assert!(
+        matches!(&e, CtrlError::NotDetectable { matrix: "Q", eigenvalue, .. } if eigenvalue.ends_with("e0i")),
+        "{e}"
+    );
     eprintln!("oscillator: {e}");
+    // The same oscillator seen through its position (Q = diag(1, 0)) is detectable, and
+    // controllable through B: the CARE is solvable, so neither diagnosis fires.
+    let q_pos = Mat::from_fn(2, 2, |i, j| if i == 0 && j == 0 { 1.0 } else { 0.0 });
+    care(
+        osc.as_ref(),
+        b.as_ref(),
+        q_pos.as_ref(),
+        eye(1).as_ref(),
+        None,
+    )
+    .expect("observable through the position");
+    // Stable but unreachable is fine (stabilisable): A = diag(-1, 1), B = [0; 1].
+    let a_stable_hidden = Mat::from_fn(2, 2, |i, j| [[-1.0, 0.0], [0.0, 1.0]][i][j]);
+    care(
+        a_stable_hidden.as_ref(),
+        b.as_ref(),
+        eye(2).as_ref(),
+        eye(1).as_ref(),
+        None,
+    )
+    .expect("the unreachable mode is stable");
+    // With a cross weight the detectability test is on Q - N R^-1 N' and A - B R^-1 N': Q = I,
+    // N = [1; 0], R = 1 leave Q_r = diag(0, 1), blind to the first state, whose mode of
+    // A_r = A - B N' = diag(0, -1) (A = [[1, 0], [1, -1]], B = [1; 1]) is on the imaginary axis.
+    let a2 = Mat::from_fn(2, 2, |i, j| [[1.0, 0.0], [1.0, -1.0]][i][j]);
+    let b2 = Mat::from_fn(2, 1, |_, _| 1.0);
+    let n2 = Mat::from_fn(2, 1, |i, _| if i == 0 { 1.0 } else { 0.0 });
+    let e = care(
+        a2.as_ref(),
+        b2.as_ref(),
+        eye(2).as_ref(),
+        eye(1).as_ref(),
+        Some(n2.as_ref()),
+    )
+    .unwrap_err();
+    assert!(
+        matches!(
+            e,
+            CtrlError::NotDetectable {
+                matrix: "Q - N R^-1 N'",
+                ..
+            }
+        ),
+        "{e}"
+    );
 }
 
 #[test]
