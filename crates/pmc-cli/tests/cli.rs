@@ -1138,3 +1138,66 @@ fn completions_for_bash() {
     assert!(files_under(&dir).is_empty());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A physical path through a parallel singularity, sampled so that no sample is on it: limb 1's
+/// forearm swings through horizontal and back (the elbow fixed in its plane at 0.5 rad, the
+/// forearm's angle `eps(t) = 0.01 + 0.1 sin(2 pi t)` rad, which is zero between samples). With
+/// the condition bound raised far above every sample's condition number, only the sign change of
+/// `det(d Psi / d x)` between two samples shows the crossing: the run is refused with a one-line
+/// error naming the samples. Off the singularity (`eps(t) = 0.06 + 0.03 sin(2 pi t)`) the same
+/// scenario runs.
+#[test]
+fn a_path_across_a_parallel_singularity_is_refused() {
+    let dir = test_dir("singularity_crossing");
+    let kin = pmc_kin::Kinematics::new(&pmc_kin::PmcParams::default());
+    let samples = 41;
+    let path = |offset: f64, swing: f64| {
+        let mut text = String::from("t,x,y,z,phi\n");
+        let mut worst = 0.0_f64;
+        let mut sign_changes = 0;
+        let mut last_det = None;
+        for k in 0..samples {
+            let t = k as f64 / (samples - 1) as f64;
+            let eps = offset + swing * (2.0 * std::f64::consts::PI * t).sin();
+            let (vt, other_a) = (0.5_f64, 0.35);
+            let y = kin.r * vt.cos() + kin.l * eps.cos();
+            let z = kin.r * vt.sin() + kin.l * eps.sin();
+            let cfg = kin
+                .configuration(&pmc_kin::Pose::new(other_a, y, z, 0.0))
+                .expect("every sample reachable");
+            worst = worst.max(kin.condition_number(&cfg));
+            let det = kin.jacobian(&cfg).determinant();
+            if last_det.is_some_and(|d: f64| d * det < 0.0) {
+                sign_changes += 1;
+            }
+            last_det = Some(det);
+            text.push_str(&format!("{t:e},{other_a:e},{y:e},{z:e},0\n"));
+        }
+        (text, worst, sign_changes)
+    };
+    let scenario = "[trajectory]\nkind = \"csv\"\npath = \"path.csv\"\n\
+                    [dynamics]\nmax_condition = 1e7\nfrequency_limit = false\n\
+                    [output]\ntrace = false\n";
+    std::fs::write(dir.join("run.toml"), scenario).unwrap();
+    let (crossing, worst, changes) = path(0.01, 0.1);
+    assert!(worst < 1e6 && changes == 2, "{worst:e} {changes}");
+    std::fs::write(dir.join("path.csv"), crossing).unwrap();
+    let o = pmc(&dir, &["run", "run.toml"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success(),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    assert!(
+        err.contains("det(dPsi/dx) changes sign between samples")
+            && err.contains("crosses a singularity")
+            && err.lines().count() == 1,
+        "{err}"
+    );
+    let (clear, worst, changes) = path(0.06, 0.03);
+    assert!(worst < 1e6 && changes == 0, "{worst:e} {changes}");
+    std::fs::write(dir.join("path.csv"), clear).unwrap();
+    stdout(&pmc(&dir, &["run", "run.toml"]));
+    let _ = std::fs::remove_dir_all(&dir);
+}
