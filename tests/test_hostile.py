@@ -176,10 +176,15 @@ ADEPT = '[trajectory]\nkind = "adept"\nfrequency = 1.0\n'
         ('[schedule]\nmethod = "table1"\ntable1 = [[nan, 0.5, 0.15]]\n', "table1"),
         ('[schedule]\nauto_width = 1e300\n', "auto_width"),
         ('[schedule]\nsample_rate = 1e9\n', None),
-        ('[sweep]\nfrequencies = [1e-6]\n', "simulation.cycles"),
+        ('[sweep]\nfrequencies = [1e-6]\n', "frequency 1e-6: must be in [0.001, 1000] Hz"),
+        # A frequency or search bound out of physical range is named, not met later as an
+        # MCAP log-time overflow or a non-finite acceleration.
+        ('[dynamics]\nf_max = 1e300\n', "dynamics.f_max = 1e300: must be in [0.001, 1000] Hz"),
+        ('[dynamics]\nf_max = 0.0\n', "dynamics.f_max = 0: must be in"),
     ],
 )
 def test_scenario_sizes_and_values(extra, needle):
+    """Each bad size or value is refused when the scenario is read, naming its key."""
     text = ADEPT + extra
     if needle is None:
         # Valid as a setting (a positive rate); refused by the run before it resamples.
@@ -304,3 +309,16 @@ def test_observer_poles_beyond_the_sample_rate_are_refused_by_key(robot, cycle):
     scenario = ADEPT + '[controller]\nkind = "lqr"\n[controller.observer]\npoles = [-1e12, -1e12]\n'
     with raises(pmc.InvalidSettingError, "controller.observer.poles[0]"):
         pmc.Scenario.from_toml_str(scenario)
+
+
+@pytest.mark.parametrize("frequency", [1e-300, 1e-4, 2e3, 1e300])
+def test_cycle_frequency_out_of_range_is_named(robot, frequency):
+    """A cycle time beyond 1000 s or below 1 ms is refused by the cycle, the scenario and the
+    frequency searches alike (1e-300 Hz used to print a cycle time of 1e300 s; f_max = 1e300
+    blamed a non-finite acceleration)."""
+    with raises(pmc.InvalidSettingError, "frequency", "must be in [0.001, 1000] Hz"):
+        pmc.adept_cycle(frequency, samples=11)
+    with raises(pmc.InvalidSettingError, "trajectory.frequency", "must be in [0.001, 1000] Hz"):
+        pmc.Scenario.from_toml_str(f'[trajectory]\nkind = "adept"\nfrequency = {frequency!r}\n')
+    with raises(pmc.InvalidSettingError, "f_max", "must be in [0.001, 1000] Hz"):
+        robot.frequency_limit(samples=101, f_max=frequency)

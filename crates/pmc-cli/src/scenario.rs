@@ -6,7 +6,7 @@
 //!
 //! [trajectory]
 //! kind = "adept"            # the Adept test cycle ...
-//! frequency = 1.0           # cycles per second (Hz)
+//! frequency = 1.0           # cycles per second (Hz), 0.001 to 1000 (pmc_kin::adept::FREQUENCY_RANGE)
 //! samples = 1001            # optional, default 1001, from t = 0 to t = 1/frequency inclusive
 //! [trajectory.adept]        # optional overrides of pmc_kin::AdeptCycle (all but frequency)
 //! width = 0.25
@@ -18,7 +18,7 @@
 //! coulomb_smoothing = 0.05  # speed (rad/s) over which Coulomb friction is smoothed (tanh)
 //! external_wrench = { force = [0.0, 0.0, -10.0], moment = [0.0, 0.0, 0.0] }  # optional (N, N m)
 //! frequency_limit = true    # Adept only: search the frequencies where motors run out
-//! f_max = 20.0              # upper end of that search (Hz)
+//! f_max = 20.0              # upper end of that search (Hz), 0.001 to 1000
 //!
 //! [schedule]                # optional: velocity scheduling at fixed cycle time
 //! method = "auto"           # none, table1, auto, optimized, optimal (pmc_ctrl::schedule)
@@ -67,6 +67,7 @@ use std::path::{Path, PathBuf};
 use pmc_ctrl::schedule::{Method, ScheduleSettings, Signal};
 use pmc_ctrl::sim::{check_run_size, ControllerSettings, SimulationSettings, SweepConfig};
 use pmc_dyn::{DynOptions, Wrench};
+use pmc_kin::error::short;
 use pmc_kin::{AdeptCycle, TrajectoryError};
 use serde::{Deserialize, Serialize};
 
@@ -621,19 +622,7 @@ pub fn frequency_range(start: f64, stop: f64, step: f64) -> Result<Vec<f64>, Str
 }
 
 fn check_frequencies(v: &[f64]) -> Result<(), String> {
-    if v.is_empty() {
-        return Err("no frequencies".into());
-    }
-    if v.len() > MAX_SWEEP_FREQUENCIES {
-        return Err(format!(
-            "{} frequencies, more than {MAX_SWEEP_FREQUENCIES}",
-            v.len()
-        ));
-    }
-    match v.iter().find(|f| !(f.is_finite() && **f > 0.0)) {
-        Some(f) => Err(format!("frequency {f}: must be positive and finite (Hz)")),
-        None => Ok(()),
-    }
+    pmc_ctrl::sim::frequencies_problem(v).map_or(Ok(()), Err)
 }
 
 /// `[output]`.
@@ -855,7 +844,7 @@ impl Scenario {
                     } else {
                         format!("trajectory.adept.{key}")
                     };
-                    return bad(format!("{key} = {value}: {reason}"));
+                    return bad(format!("{key} = {}: {reason}", short(value)));
                 }
             }
             TrajectorySpec::Csv(c) => {
@@ -866,13 +855,14 @@ impl Scenario {
         }
         let d = &self.dynamics;
         crate::conditioning::check_max_condition(d.max_condition).or_else(bad)?;
-        for (key, value) in [
-            ("dynamics.coulomb_smoothing", d.coulomb_smoothing),
-            ("dynamics.f_max", d.f_max),
-        ] {
-            if !(value.is_finite() && value > 0.0) {
-                return bad(format!("{key} = {value}: must be positive and finite"));
-            }
+        if !(d.coulomb_smoothing.is_finite() && d.coulomb_smoothing > 0.0) {
+            return bad(format!(
+                "dynamics.coulomb_smoothing = {}: must be positive and finite",
+                d.coulomb_smoothing
+            ));
+        }
+        if let Some(reason) = pmc_kin::adept::frequency_out_of_range(d.f_max) {
+            return bad(format!("dynamics.f_max = {}: {reason}", short(d.f_max)));
         }
         if let Some(w) = &d.external_wrench {
             for (key, v) in [("force", &w.force), ("moment", &w.moment)] {
@@ -1197,7 +1187,15 @@ mod tests {
         let e = err(&format!("{head}coulomb = \"yes\"\n"));
         assert!(e.contains("line 5 (coulomb = \"yes\")"), "{e}");
         let e = err(&format!("{head}f_max = 0\n"));
-        assert!(e.contains("dynamics.f_max = 0: must be positive"), "{e}");
+        assert!(
+            e.contains("dynamics.f_max = 0: must be in [0.001, 1000] Hz"),
+            "{e}"
+        );
+        let e = err(&format!("{head}f_max = 1e300\n"));
+        assert!(
+            e.contains("dynamics.f_max = 1e300: must be in [0.001, 1000] Hz"),
+            "{e}"
+        );
         let e = err(&format!("{head}coulomb_smoothing = -1\n"));
         assert!(e.contains("dynamics.coulomb_smoothing = -1"), "{e}");
         let e = err(&format!(
@@ -1371,7 +1369,7 @@ mod tests {
             ("1:1000:0.01", "more than 10000"),
             ("", "empty frequency specification"),
             ("1,x", "frequency `x` is not a number"),
-            ("1,-2", "frequency -2: must be positive"),
+            ("1,-2", "frequency -2: must be in [0.001, 1000] Hz"),
         ] {
             let e = parse_frequencies(spec).unwrap_err();
             assert!(e.contains(needle), "{spec:?}: {e}");

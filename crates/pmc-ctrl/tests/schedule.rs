@@ -873,3 +873,48 @@ fn bad_settings_are_named() {
     }
     assert!("fastest".parse::<Method>().unwrap_err().contains("fastest"));
 }
+
+/// The `optimal` bound `lambda*` is the reference every method is judged against: no method's
+/// peak torque as run (uniform at 10 kHz, exact chain rule) is below it, `smooth` included, with
+/// its default rate bound and with none. The tolerance is the bound's own grid convergence:
+/// `lambda*` is exact for piecewise-constant path accelerations on its 1001-sample grid, and
+/// the unbounded `smooth` (1000 knots) comes within 0.3 % of it from either side (measured
+/// 0.4683 at 400 knots against 0.4698, `no_rate_bound_approaches_optimal` in tests/smooth.rs).
+#[test]
+fn optimal_bound_is_below_every_method_as_run() {
+    const BOUND_TOL: f64 = 5e-3;
+    let r = robot();
+    for f in [1.0, 3.0] {
+        let s = schedules(f);
+        let bound = s[4].optimal_bound.expect("optimal bound");
+        let traj = AdeptCycle::at_frequency(f).sample(SAMPLES).unwrap();
+        let smooth = |torque_rate: bool| {
+            let mut settings = settings(Method::Smooth);
+            if !torque_rate {
+                settings.smooth.relative_torque_rate_limit = None;
+                settings.smooth.torque_rate_limit = None;
+            }
+            schedule(&r.dynamics, &r.motor, &traj, &settings).expect("smooth")
+        };
+        let (smooth_default, smooth_free) = (smooth(true), smooth(false));
+        let as_run: Vec<(String, f64)> = s
+            .iter()
+            .chain([&smooth_default, &smooth_free])
+            .zip(METHODS.iter().map(|m| m.to_string()).chain([
+                "smooth (default rate bound)".to_string(),
+                "smooth (no rate bound)".to_string(),
+            ]))
+            .map(|(s, name)| (name, s.after.effort.peak_torque_ratio))
+            .collect();
+        eprintln!("{f} Hz: optimal bound {bound:.5}; as run {as_run:?}");
+        for (name, ratio) in &as_run {
+            assert!(
+                bound <= ratio * (1.0 + BOUND_TOL),
+                "{f} Hz: the optimal bound {bound} is above {name}'s {ratio} as run"
+            );
+        }
+        // The unbounded smooth schedule does come that close (the tolerance is not slack).
+        let free = as_run[6].1;
+        assert!((free / bound - 1.0).abs() < 0.02, "{free} vs {bound}");
+    }
+}

@@ -239,7 +239,7 @@ fn invalid_sweep_settings_fail_before_any_run() {
             frequencies: vec![1.0, -2.0],
             ..valid.clone()
         },
-        "Adept cycle at -2 Hz",
+        "sweep.frequencies: frequency -2: must be in [0.001, 1000] Hz",
     );
     check(
         SweepSettings {

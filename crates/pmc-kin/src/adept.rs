@@ -138,6 +138,26 @@ fn segment(law: TimeLaw, t: f64, t0: f64, dur: f64) -> (f64, f64, f64) {
     (s, sd / dur, sdd / (dur * dur))
 }
 
+/// The cycle frequencies pmc accepts (Hz): a cycle time from 1 ms to 1000 s. Below, a trace's
+/// nanosecond clock and the sweep's control periods run out of range long before anything
+/// physical is learnt; above, no pick-and-place drive is within orders of magnitude of the
+/// torques. The bound of every frequency a user sets: the cycle's, a sweep's, and the top of the
+/// frequency-limit searches (`dynamics.f_max`).
+pub const FREQUENCY_RANGE: (f64, f64) = (1e-3, 1e3);
+
+/// Why `frequency` (Hz) is not a cycle frequency pmc accepts, or `None` if it is one
+/// (finite, within [`FREQUENCY_RANGE`]).
+pub fn frequency_out_of_range(frequency: f64) -> Option<&'static str> {
+    let (lo, hi) = FREQUENCY_RANGE;
+    if !frequency.is_finite() {
+        Some("must be finite")
+    } else if !(lo..=hi).contains(&frequency) {
+        Some("must be in [0.001, 1000] Hz (a cycle time from 1 ms to 1000 s)")
+    } else {
+        None
+    }
+}
+
 impl AdeptCycle {
     /// The cycle at frequency `f` with the default geometry.
     pub fn at_frequency(frequency: f64) -> Self {
@@ -150,8 +170,8 @@ impl AdeptCycle {
     /// Check every parameter; the error names it.
     pub fn validate(&self) -> Result<(), TrajectoryError> {
         let bad = |key, value, reason| Err(TrajectoryError::Invalid { key, value, reason });
-        if !(self.frequency.is_finite() && self.frequency > 0.0) {
-            return bad("frequency", self.frequency, "must be positive and finite");
+        if let Some(reason) = frequency_out_of_range(self.frequency) {
+            return bad("frequency", self.frequency, reason);
         }
         for (v, k) in self
             .start

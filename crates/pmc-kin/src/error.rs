@@ -201,7 +201,7 @@ pub enum TrajectoryError {
         source: KinError,
     },
     /// Parameters of a generated trajectory are invalid.
-    #[error("trajectory: {key} = {value} {reason}")]
+    #[error("trajectory: {key} = {} {reason}", short(*value))]
     Invalid {
         /// Which parameter.
         key: &'static str,
@@ -210,4 +210,14 @@ pub enum TrajectoryError {
         /// What is wrong.
         reason: &'static str,
     },
+}
+
+/// A value for a message: as written for moderate magnitudes (`0`, `-0.1`, `2.5`), in
+/// exponent form for extreme ones (`1e300`, not 301 digits).
+pub fn short(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() || (1e-4..1e9).contains(&x.abs()) {
+        x.to_string()
+    } else {
+        format!("{x:e}")
+    }
 }

@@ -16,6 +16,7 @@
 //! (chain rule, no re-differentiation of samples):
 //! `dx/dt' = x_dot / C_t`, `d2x/dt'2 = x_ddot / C_t^2 - x_dot C_t_dot / C_t^3`.
 
+use crate::error::short;
 use serde::{Deserialize, Serialize};
 
 use crate::error::TrajectoryError;
@@ -91,16 +92,6 @@ pub struct GaussianRegion {
     pub a_i: f64,
     /// Half-width `B_i` (s): the region spans about `2 B_i` at the 5 % level.
     pub b_i: f64,
-}
-
-/// A value for a message: as written for moderate magnitudes (`0`, `-0.1`, `2.5`), in
-/// exponent form for extreme ones (`1e300`, not 301 digits).
-fn short(x: f64) -> String {
-    if x == 0.0 || !x.is_finite() || (1e-4..1e9).contains(&x.abs()) {
-        x.to_string()
-    } else {
-        format!("{x:e}")
-    }
 }
 
 /// A scaling function is invalid.

@@ -19,8 +19,9 @@ use pmc_cli::scenario::DEFAULT_SAMPLES;
 use pmc_ctrl::schedule::DEFAULT_SAMPLE_RATE;
 
 use crate::convert::{
-    float_array, from_state, interruptible, json_value, keys_of, rows_property, settings_from_json,
-    shape_str, state_of, to_py_data, value_error, vector_property, IntArg, OrInvalid, OrValueError,
+    float_array, from_state, interruptible, json_value, keys_of, result_from, rows_property,
+    settings_from_json, shape_str, state_of, to_result, to_results, value_error, vector_property,
+    IntArg, OrInvalid, OrValueError,
 };
 use crate::dynamics::{dynamics, positive, sample_count};
 use crate::robot::Robot;
@@ -386,23 +387,16 @@ impl SimulationResult {
     fn pose_ref<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
         rows_property(py, &self.inner.history.pose_ref)
     }
-    /// dict: Summary of the last cycle, with the keys (and units) of ``pmc simulate --json``'s
-    /// ``simulation`` object: ``controller`` (str), ``sample_rate_hz``, ``cycle_time_s``,
-    /// ``cycles``; ``max_torque_nm``, ``rms_torque_nm``, ``max_speed_rad_s`` (lists of 4, per
-    /// motor); ``tracking_error`` (dict: ``position_max_mm``, ``position_rms_mm``,
-    /// ``orientation_max_deg``, ``orientation_rms_deg``, ``joint_max_rad`` (4));
-    /// ``torque_limit_fraction``, ``speed_limit_fraction`` (fractions of control periods with a
-    /// motor commanded beyond its peak torque or beyond its maximum speed); ``saturate`` (bool,
-    /// whether the torque was clipped at the peak torque); ``limits_ok`` (bool) and
-    /// ``violations`` (list of dicts, worst first: ``limit`` (``peak_torque``, ``speed``,
-    /// ``rms_torque``), ``motor`` (0-3), ``t_s``, ``value``, ``rating`` (N m or rad/s),
-    /// ``ratio``): the commanded torque before saturation over the peak torque and the speed
-    /// over the maximum speed at any control instant of the run, the RMS of the applied torque
-    /// over the last cycle over the rated torque; ``observer_error_max_m_s``;
-    /// ``closed_loop_poles_per_s`` (list of ``[re, im]``, 1/s).
+    /// SimulationSummary: Summary of the last cycle (:class:`pmc.SimulationSummary`), with the
+    /// keys (and units) of ``pmc simulate --json``'s ``simulation`` object: peak and RMS torque,
+    /// peak speed, the tracking error at the gripper, the fractions of control periods over
+    /// peak torque and speed, whether the torque was clipped, the limit verdict and every
+    /// violation (the commanded torque before saturation over the peak torque and the speed
+    /// over the maximum speed at any control instant, the RMS of the applied torque over the
+    /// last cycle over the rated torque), the observer's largest error and the closed-loop poles.
     #[getter]
     fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        to_py_data(py, &self.inner.summary)
+        to_result(py, "SimulationSummary", &self.inner.summary)
     }
 
     fn __len__(&self) -> usize {
@@ -432,9 +426,10 @@ impl Robot {
     ///
     /// Returns
     /// -------
-    /// dict
+    /// DriveModel
     ///     ``M`` (2, 2) (kg m^2), ``D`` (2, 2) (N m s/rad), and ``M_own``, ``M_limb`` (2, 2): the
-    ///     drive's own bodies and the reflected rest (``M = M_own + M_limb``).
+    ///     drive's own bodies and the reflected rest (``M = M_own + M_limb``); see
+    ///     :class:`pmc.DriveModel`.
     ///
     /// Raises
     /// ------
@@ -446,7 +441,7 @@ impl Robot {
         py: Python<'py>,
         drive: IntArg,
         limb_inertia_at: Option<&Bound<'py, PyAny>>,
-    ) -> PyResult<Bound<'py, PyDict>> {
+    ) -> PyResult<Bound<'py, PyAny>> {
         let m = DriveModel::new(
             self.params(),
             drive_index(&drive)?,
@@ -458,7 +453,7 @@ impl Robot {
         d.set_item("D", m2(py, &m.d)?)?;
         d.set_item("M_own", m2(py, &m.m_own)?)?;
         d.set_item("M_limb", m2(py, &m.m_limb)?)?;
-        Ok(d)
+        result_from(py, "DriveModel", d.into_any())
     }
 
     /// State-space form of both C-drives, eq. (12b), in paper order:
@@ -619,10 +614,10 @@ impl Robot {
     ///
     /// Returns
     /// -------
-    /// list of dict
+    /// list of SweepPoint
     ///     One per run, frequency-major, as the ``points`` of ``pmc sweep --json``:
-    ///     ``frequency_hz``, ``config`` (str), ``summary`` (dict as
-    ///     :attr:`SimulationResult.summary`, or None if the run failed), ``error`` (str or None).
+    ///     ``frequency_hz``, ``config`` (str), ``summary`` (as :attr:`SimulationResult.summary`,
+    ///     or None if the run failed), ``error`` (str or None); see :class:`pmc.SweepPoint`.
     ///
     /// Raises
     /// ------
@@ -673,7 +668,7 @@ impl Robot {
             simulation: settings,
         };
         let points = interruptible(py, || sim::sweep(params, &model, &settings, &|| {}))?;
-        to_py_data(py, &points)
+        to_results(py, "SweepPoint", &points)
     }
 }
 

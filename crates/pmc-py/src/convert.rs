@@ -502,6 +502,41 @@ pub fn to_py_data<'py, T: serde::Serialize>(
     py.import("json")?.call_method1("loads", (text,))
 }
 
+/// A result as an instance of its class in `pmc.results` (a frozen dataclass with the serde
+/// keys as attributes, `to_dict()` and `from_dict()`), built from [`to_py_data`]'s plain data.
+pub fn to_result<'py, T: serde::Serialize>(
+    py: Python<'py>,
+    class: &str,
+    value: &T,
+) -> PyResult<Bound<'py, PyAny>> {
+    result_from(py, class, to_py_data(py, value)?)
+}
+
+/// A list of results, each an instance of `pmc.results.<class>`.
+pub fn to_results<'py, T: serde::Serialize>(
+    py: Python<'py>,
+    class: &str,
+    values: &[T],
+) -> PyResult<Bound<'py, PyAny>> {
+    let class = py.import("pmc.results")?.getattr(class)?;
+    let items = values
+        .iter()
+        .map(|v| class.call_method1("from_dict", (to_py_data(py, v)?,)))
+        .collect::<PyResult<Vec<_>>>()?;
+    Ok(pyo3::types::PyList::new(py, items)?.into_any())
+}
+
+/// `pmc.results.<class>.from_dict(data)`: plain data (a dict) as its result class.
+pub fn result_from<'py>(
+    py: Python<'py>,
+    class: &str,
+    data: Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyAny>> {
+    py.import("pmc.results")?
+        .getattr(class)?
+        .call_method1("from_dict", (data,))
+}
+
 /// The pickled state of a result: its serde JSON (floats round-trip exactly).
 pub fn state_of<T: serde::Serialize>(value: &T) -> PyResult<String> {
     serde_json::to_string(value).or_invalid()

@@ -17,7 +17,8 @@ use pmc_kin::{AdeptCycle, Joints};
 use pmc_cli::scenario::{DEFAULT_F_MAX, DEFAULT_SAMPLES};
 
 use crate::convert::{
-    matrices_to_py, rows_to_py, to_py_data, value_error, IntArg, OrValueError, Rows, MAX_SAMPLES,
+    matrices_to_py, result_from, rows_to_py, to_result, value_error, IntArg, OrValueError, Rows,
+    MAX_SAMPLES,
 };
 use crate::robot::Robot;
 use crate::trajectory::JointTrajectory;
@@ -115,6 +116,18 @@ pub(crate) fn positive(key: &str, value: f64) -> PyResult<f64> {
     }
 }
 
+/// The top of a frequency-limit search, checked as the scenario's `dynamics.f_max` is
+/// ([`pmc_kin::adept::frequency_out_of_range`]).
+pub(crate) fn f_max_arg(f_max: f64) -> PyResult<f64> {
+    match pmc_kin::adept::frequency_out_of_range(f_max) {
+        None => Ok(f_max),
+        Some(reason) => Err(value_error(format!(
+            "f_max = {} {reason}",
+            pmc_kin::error::short(f_max)
+        ))),
+    }
+}
+
 /// A limit's name as in the JSON output: ``peak_torque``, ``speed``, ``rms_torque``.
 fn limit_name(limit: Limit) -> &'static str {
     match limit {
@@ -124,7 +137,7 @@ fn limit_name(limit: Limit) -> &'static str {
     }
 }
 
-/// A `MotorCheck` as a dict.
+/// A `MotorCheck` as a `pmc.MotorCheck`, with its limit verdict and violations.
 fn motor_check_dict<'py>(py: Python<'py>, c: &MotorCheck) -> PyResult<Bound<'py, PyAny>> {
     #[derive(serde::Serialize)]
     struct WithViolations<'a> {
@@ -133,8 +146,9 @@ fn motor_check_dict<'py>(py: Python<'py>, c: &MotorCheck) -> PyResult<Bound<'py,
         limits_ok: bool,
         violations: Vec<Violation>,
     }
-    to_py_data(
+    to_result(
         py,
+        "MotorCheck",
         &WithViolations {
             check: c,
             limits_ok: c.limits_ok(),
@@ -166,8 +180,9 @@ impl Robot {
     ///
     /// Returns
     /// -------
-    /// numpy.ndarray, shape (4,) or (N, 4), or dict
-    ///     Motor torques (N m), batched like ``psi``. With ``parts=True`` a dict of such arrays:
+    /// numpy.ndarray, shape (4,) or (N, 4), or TorqueParts
+    ///     Motor torques (N m), batched like ``psi``. With ``parts=True`` a
+    ///     :class:`pmc.TorqueParts` of such arrays:
     ///     ``total = inertial + velocity_product + gravity + friction + external``.
     ///
     /// Raises
@@ -205,7 +220,7 @@ impl Robot {
         d.set_item("gravity", rows_to_py(py, &pick(|b| b.gravity), single)?)?;
         d.set_item("friction", rows_to_py(py, &pick(|b| b.friction), single)?)?;
         d.set_item("external", rows_to_py(py, &pick(|b| b.external), single)?)?;
-        Ok(d.into_any())
+        result_from(py, "TorqueParts", d.into_any())
     }
 
     /// The mass matrix ``I(psi)`` of eq. (4), symmetric positive definite.
@@ -289,18 +304,10 @@ impl Robot {
     ///
     /// Returns
     /// -------
-    /// dict
-    ///     The serde keys of the library's ``MotorCheck``: ``peak_torque`` (N m),
-    ///     ``peak_torque_time`` (s), ``rms_torque`` (N m), ``peak_speed`` (rad/s),
-    ///     ``peak_speed_time`` (s), ``peak_torque_ratio`` (over the peak rating),
-    ///     ``rms_torque_ratio`` (over the rated torque), ``speed_ratio`` (over the maximum
-    ///     speed): lists of 4 (per motor); ``hardest_motor`` (int, 0-3, highest peak-torque
-    ///     ratio); ``within_limits`` (bool, every ratio <= 1); ``ratings`` (dict:
-    ///     ``peak_torque``, ``rated_torque`` (N m), ``max_speed`` (rad/s)); ``limits_ok`` (the
-    ///     same as ``within_limits``) and ``violations`` (list of dicts, worst first, as in the
-    ///     CLI's JSON: ``limit`` (``peak_torque``, ``speed``, ``rms_torque``), ``motor`` (0-3),
-    ///     ``t_s`` (s, of the largest excess; for the RMS torque, of the motor's largest
-    ///     |tau|), ``value``, ``rating`` (N m or rad/s), ``ratio``).
+    /// MotorCheck
+    ///     Peak and RMS torque, peak speed and their ratios over the ratings, per motor, the
+    ///     hardest motor and every violation (attributes in :class:`pmc.MotorCheck`;
+    ///     ``to_dict()`` gives the keys of the CLI's JSON).
     ///
     /// Raises
     /// ------
@@ -357,14 +364,9 @@ impl Robot {
     ///
     /// Returns
     /// -------
-    /// dict
-    ///     ``peak_torque_frequency``, ``speed_frequency`` and ``rms_torque_frequency`` (Hz;
-    ///     ``f_max`` if the limit is never reached, None if it is exceeded even at
-    ///     ``f_max / 1024``); ``frequency`` (Hz, the lowest of the three: within every limit);
-    ///     ``binding`` (``peak_torque``, ``speed`` or ``rms_torque``, the limit with the lowest
-    ///     frequency; None if none is reached up to ``f_max``) and ``binding_motor`` (int 0-3, the
-    ///     motor that first exceeds it); ``first_motor`` (int 0-3, the motor that first exceeds
-    ///     its peak torque, or None).
+    /// FrequencyLimit
+    ///     The highest frequency within peak torque, speed and rated RMS torque, the lowest of
+    ///     them, and which limit and motor bind (attributes in :class:`pmc.FrequencyLimit`).
     ///
     /// Raises
     /// ------
@@ -377,9 +379,9 @@ impl Robot {
         samples: IntArg,
         f_max: f64,
         coulomb: bool,
-    ) -> PyResult<Bound<'py, PyDict>> {
+    ) -> PyResult<Bound<'py, PyAny>> {
         let n = sample_count(&samples)?;
-        let f_max = positive("f_max", f_max)?;
+        let f_max = f_max_arg(f_max)?;
         let model = dynamics(self, coulomb);
         let motor = &self.params().motor;
         let limit = py
@@ -393,6 +395,6 @@ impl Robot {
         d.set_item("binding", limit.binding.map(limit_name))?;
         d.set_item("binding_motor", limit.binding_motor)?;
         d.set_item("first_motor", limit.first_motor)?;
-        Ok(d)
+        result_from(py, "FrequencyLimit", d.into_any())
     }
 }

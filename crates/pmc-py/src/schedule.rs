@@ -19,9 +19,9 @@ use pmc_cli::pipeline::MAX_FREQUENCY_TOL;
 use pmc_cli::scenario::{DEFAULT_F_MAX, DEFAULT_SAMPLES};
 
 use crate::convert::{
-    extract_vector, float_array, from_state, interruptible, json_value, keys_of, rows_property,
-    settings_from_json, shape_str, state_of, to_py_data, value_error, vector_property, IntArg,
-    OrInvalid, OrValueError,
+    extract_vector, float_array, from_state, interruptible, json_value, keys_of, result_from,
+    rows_property, settings_from_json, shape_str, state_of, to_result, value_error,
+    vector_property, IntArg, OrInvalid, OrValueError,
 };
 use crate::dynamics::{dynamics, positive, sample_count};
 use crate::robot::Robot;
@@ -380,8 +380,8 @@ pub fn peak_width_at(x: &Bound<'_, PyAny>, peak: IntArg, level: f64) -> PyResult
     Ok(peaks::width_at(&x, p, level))
 }
 
-/// A critical point as a dict.
-fn critical_dict<'py>(py: Python<'py>, c: &CriticalPoint) -> PyResult<Bound<'py, PyDict>> {
+/// A critical point as a `pmc.CriticalPoint`.
+fn critical_point<'py>(py: Python<'py>, c: &CriticalPoint) -> PyResult<Bound<'py, PyAny>> {
     let d = PyDict::new(py);
     d.set_item("t", c.t)?;
     d.set_item("motor", c.motor)?;
@@ -389,7 +389,7 @@ fn critical_dict<'py>(py: Python<'py>, c: &CriticalPoint) -> PyResult<Bound<'py,
     d.set_item("rms", c.rms)?;
     d.set_item("prominence", c.prominence)?;
     d.set_item("span", PyTuple::new(py, c.span)?)?;
-    Ok(d)
+    result_from(py, "CriticalPoint", d.into_any())
 }
 
 fn critical_list<'py>(py: Python<'py>, points: &[CriticalPoint]) -> PyResult<Bound<'py, PyList>> {
@@ -397,7 +397,7 @@ fn critical_list<'py>(py: Python<'py>, points: &[CriticalPoint]) -> PyResult<Bou
         py,
         points
             .iter()
-            .map(|c| critical_dict(py, c))
+            .map(|c| critical_point(py, c))
             .collect::<PyResult<Vec<_>>>()?,
     )
 }
@@ -423,9 +423,10 @@ fn critical_list<'py>(py: Python<'py>, points: &[CriticalPoint]) -> PyResult<Bou
 ///
 /// Returns
 /// -------
-/// list of dict
+/// list of CriticalPoint
 ///     In time order: ``t`` (s), ``motor`` (0-3), ``height``, ``rms``, ``prominence`` (the curve's
-///     unit), ``span`` (``(left, right)``, s: where the peak crosses the RMS level).
+///     unit), ``span`` (``(left, right)``, s: where the peak crosses the RMS level); see
+///     :class:`pmc.CriticalPoint`.
 ///
 /// Raises
 /// ------
@@ -654,20 +655,20 @@ impl Schedule {
         self.inner.after.joint.clone().into()
     }
 
-    /// dict: Effort before scheduling, with the serde keys of the library's ``Effort``:
+    /// Effort: Effort before scheduling (:class:`pmc.Effort`), with the serde keys of the library's ``Effort``:
     /// ``peak_torque``, ``rms_torque`` (N m), ``peak_acceleration``, ``rms_acceleration``
     /// (rad/s^2), ``peak_speed`` (rad/s), ``peak_jerk`` (rad/s^3), ``peak_torque_rate``
     /// (N m/s), lists of 4 (per motor); ``peak_torque_ratio``, ``speed_ratio`` (floats, worst
     /// motor over its rating).
     #[getter]
     fn effort_before<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        to_py_data(py, &self.inner.before.effort)
+        to_result(py, "Effort", &self.inner.before.effort)
     }
 
-    /// dict: Effort after scheduling, as :attr:`effort_before`.
+    /// Effort: Effort after scheduling, as :attr:`effort_before`.
     #[getter]
     fn effort_after<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        to_py_data(py, &self.inner.after.effort)
+        to_result(py, "Effort", &self.inner.after.effort)
     }
 
     /// float: Cycle time before (s).
@@ -704,7 +705,7 @@ impl Schedule {
         self.inner.optimal_bound
     }
 
-    /// list of dict: The critical points of the original trajectory (see :func:`critical_points`).
+    /// list of CriticalPoint: The critical points of the original trajectory (see :func:`critical_points`).
     #[getter]
     fn critical_points<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
         critical_list(py, &self.inner.critical_points)
@@ -834,7 +835,7 @@ impl Robot {
     ) -> PyResult<Option<f64>> {
         let s = settings_from(method, settings)?;
         let n = sample_count(&samples)?;
-        let (f_max, tol) = (positive("f_max", f_max)?, positive("tol", tol)?);
+        let (f_max, tol) = (crate::dynamics::f_max_arg(f_max)?, positive("tol", tol)?);
         let model = dynamics(self, coulomb);
         let motor = &self.params().motor;
         interruptible(py, || {

@@ -53,4 +53,7 @@ pub use error::SimError;
 pub use result::{SimulationHistory, SimulationResult, SimulationSummary, TrackingError};
 pub use run::{check_run_size, simulate, MAX_PERIODS, MAX_RECORDED_PERIODS};
 pub use settings::{ControllerKind, ControllerSettings, SimulationSettings};
-pub use sweep::{sweep, SweepConfig, SweepError, SweepPoint, SweepSettings, MAX_SWEEP_FREQUENCIES};
+pub use sweep::{
+    frequencies_problem, sweep, SweepConfig, SweepError, SweepPoint, SweepSettings,
+    MAX_SWEEP_FREQUENCIES,
+};

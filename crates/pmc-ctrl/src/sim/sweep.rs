@@ -97,21 +97,33 @@ pub struct SweepSettings {
     pub simulation: SimulationSettings,
 }
 
+/// What is wrong with a sweep's list of frequencies (Hz), if anything: empty, longer than
+/// [`MAX_SWEEP_FREQUENCIES`], or a frequency out of [`pmc_kin::adept::FREQUENCY_RANGE`]. The one
+/// rule for the list, wherever it is given (scenario, CLI, Python); [`SweepSettings::validate`]
+/// applies it.
+pub fn frequencies_problem(frequencies: &[f64]) -> Option<String> {
+    if frequencies.is_empty() {
+        return Some("no frequencies (give at least one)".into());
+    }
+    if frequencies.len() > MAX_SWEEP_FREQUENCIES {
+        return Some(format!(
+            "{} frequencies, more than {MAX_SWEEP_FREQUENCIES}",
+            frequencies.len()
+        ));
+    }
+    frequencies.iter().find_map(|&f| {
+        pmc_kin::adept::frequency_out_of_range(f)
+            .map(|reason| format!("frequency {}: {reason}", pmc_kin::error::short(f)))
+    })
+}
+
 impl SweepSettings {
     /// Checks every setting: the Adept cycle at each frequency, the number of samples, the
     /// schedule settings, the simulation settings and each configuration's controller settings,
     /// by the `validate` of each type (the one place their rules live); [`sweep`] calls it.
     pub fn validate(&self) -> Result<(), SweepError> {
-        if self.frequencies.is_empty() {
-            return Err(SweepError::Frequencies(
-                "no frequencies (give at least one)".into(),
-            ));
-        }
-        if self.frequencies.len() > MAX_SWEEP_FREQUENCIES {
-            return Err(SweepError::Frequencies(format!(
-                "{} frequencies, more than {MAX_SWEEP_FREQUENCIES}",
-                self.frequencies.len()
-            )));
+        if let Some(problem) = frequencies_problem(&self.frequencies) {
+            return Err(SweepError::Frequencies(problem));
         }
         for &frequency in &self.frequencies {
             self.cycle(frequency)

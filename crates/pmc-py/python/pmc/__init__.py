@@ -56,6 +56,20 @@ from ._pmc import DEFAULT_RELATIVE_TORQUE_RATE, CartesianTrajectory, JointTrajec
 from ._pmc import Schedule, TimeScaling, critical_points, find_peaks, peak_width_at, table1_regions
 from ._pmc import SimulationResult, care, j_p, j_v, lqr
 from ._pmc import FRAME_NAMES, FRAME_PARENTS, PAPER_ACCELERATION_CUT, PAPER_TORQUE_CUT, TABLE1, Report, Scenario, run
+from .results import (
+    CriticalPoint,
+    DriveModel,
+    Effort,
+    FrequencyLimit,
+    MotorCheck,
+    MotorRatings,
+    Result,
+    SimulationSummary,
+    SweepPoint,
+    TorqueParts,
+    TrackingError,
+    Violation,
+)
 from ._pmc import (
     FileAccessError,
     InfeasibleScheduleError,
@@ -103,4 +117,17 @@ __all__ = [
     "lqr",
     "peak_width_at",
     "table1_regions",
+    # Result types (pmc.results).
+    "CriticalPoint",
+    "DriveModel",
+    "Effort",
+    "FrequencyLimit",
+    "MotorCheck",
+    "MotorRatings",
+    "Result",
+    "SimulationSummary",
+    "SweepPoint",
+    "TorqueParts",
+    "TrackingError",
+    "Violation",
 ]

@@ -13,6 +13,17 @@ from typing import Any, ClassVar, Final, Literal, final, overload
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .results import (
+    CriticalPoint,
+    DriveModel,
+    Effort,
+    FrequencyLimit,
+    MotorCheck,
+    SimulationSummary,
+    SweepPoint,
+    TorqueParts,
+)
+
 __all__ = [
     "__version__",
     "PmcError",
@@ -128,29 +139,29 @@ class Robot:
     def inverse_dynamics(
         self, psi: ArrayLike, psi_d: ArrayLike, psi_dd: ArrayLike, parts: Literal[False] = False, coulomb: bool = False
     ) -> _F64:
-        """Motor torques (N m), (4,) or (N, 4); with ``parts=True`` a dict ``total, inertial,
-        velocity_product, gravity, friction, external``."""
+        """Motor torques (N m), (4,) or (N, 4); with ``parts=True`` a ``TorqueParts`` (``total,
+        inertial, velocity_product, gravity, friction, external``)."""
     @overload
     def inverse_dynamics(
         self, psi: ArrayLike, psi_d: ArrayLike, psi_dd: ArrayLike, parts: Literal[True], coulomb: bool = False
-    ) -> dict[str, _F64]: ...
+    ) -> TorqueParts: ...
     @overload
     def inverse_dynamics(
         self, psi: ArrayLike, psi_d: ArrayLike, psi_dd: ArrayLike, parts: bool, coulomb: bool = False
-    ) -> _F64 | dict[str, _F64]: ...
+    ) -> _F64 | TorqueParts: ...
     def mass_matrix(self, psi: ArrayLike) -> _F64:
         """Mass matrix (kg m^2), (4, 4) or (N, 4, 4), symmetric positive definite."""
     def forward_dynamics(self, psi: ArrayLike, psi_d: ArrayLike, tau: ArrayLike, coulomb: bool = False) -> _F64:
         """Motor accelerations (rad/s^2), (4,) or (N, 4), under torques ``tau`` (N m)."""
     def motor_check(
         self, joint_trajectory: JointTrajectory, torque: ArrayLike | None = None, coulomb: bool = False
-    ) -> dict[str, Any]:
+    ) -> MotorCheck:
         """Peak/RMS torque and peak speed against the motor data, with the library's serde keys:
         ``peak_torque``, ``peak_torque_time``, ``rms_torque``, ``peak_speed``, ``peak_speed_time``,
         ``peak_torque_ratio``, ``rms_torque_ratio``, ``speed_ratio`` (lists of 4),
         ``hardest_motor``, ``within_limits``, ``ratings`` (dict), ``limits_ok``, ``violations``
         (list of dicts: ``limit, motor, t_s, value, rating, ratio``)."""
-    def frequency_limit(self, samples: int = ..., f_max: float = ..., coulomb: bool = False) -> dict[str, Any]:
+    def frequency_limit(self, samples: int = ..., f_max: float = ..., coulomb: bool = False) -> FrequencyLimit:
         """Adept-cycle frequencies (Hz) at which the motors run out, per limit:
         ``peak_torque_frequency``, ``speed_frequency``, ``rms_torque_frequency`` (thermal: RMS over
         rated torque); ``frequency`` (the lowest), ``binding`` (``"peak_torque" | "speed" |
@@ -196,7 +207,7 @@ class Robot:
         ``cycle_time``, ``iterations``, ``solver_iterations``, ``converged``, ``peak_torque``,
         ``speed_ratio``, ``seconds`` (the Rust solve alone)."""
     # Control (pmc-ctrl).
-    def drive_model(self, drive: int, limb_inertia_at: ArrayLike | None = None) -> dict[str, _F64]:
+    def drive_model(self, drive: int, limb_inertia_at: ArrayLike | None = None) -> DriveModel:
         """C-drive model (eq. 10) of drive 0 or 1: ``M``, ``D``, ``M_own``, ``M_limb``, each (2, 2)."""
     def state_space(self, frequency: float, limb_inertia_at: ArrayLike | None = None) -> tuple[_F64, _F64]:
         """``(A (8, 8), B (8, 4))`` of both drives in paper order, eq. (12b)."""
@@ -227,8 +238,8 @@ class Robot:
         sample_rate: float = ...,
         coulomb: bool = False,
         saturate: bool = True,
-    ) -> list[dict[str, Any]]:
-        """PID, PID + VS, LQR, LQR + VS at every frequency: ``frequency, config, summary, error``."""
+    ) -> list[SweepPoint]:
+        """PID, PID + VS, LQR, LQR + VS at every frequency: ``frequency_hz, config, summary, error``."""
 
 @final
 class CartesianTrajectory:
@@ -336,7 +347,7 @@ def peak_width_at(x: ArrayLike, peak: int, level: float) -> tuple[float, float]:
 
 def critical_points(
     t: ArrayLike, curves: ArrayLike, fraction: float = 0.8, min_prominence: float = ...
-) -> list[dict[str, Any]]:
+) -> list[CriticalPoint]:
     """Critical points of per-motor curves (4, N): ``t, motor, height, rms, prominence, span``;
     peaks of prominence below ``min_prominence`` times their curve's range are left out."""
 
@@ -385,11 +396,11 @@ class Schedule:
     def joint_trajectory(self) -> JointTrajectory:
         """The retimed motor trajectory."""
     @property
-    def effort_before(self) -> dict[str, Any]:
+    def effort_before(self) -> Effort:
         """``peak_torque, rms_torque, peak_acceleration, rms_acceleration, peak_speed,
         peak_jerk, peak_torque_rate`` (lists of 4), ``peak_torque_ratio, speed_ratio``."""
     @property
-    def effort_after(self) -> dict[str, Any]: ...
+    def effort_after(self) -> Effort: ...
     @property
     def cycle_time(self) -> float: ...
     @property
@@ -402,7 +413,7 @@ class Schedule:
     def optimal_bound(self) -> float | None:
         """``lambda*`` (fraction of the motor peak torque) for ``optimal``."""
     @property
-    def critical_points(self) -> list[dict[str, Any]]: ...
+    def critical_points(self) -> list[CriticalPoint]: ...
 
 def care(
     A: ArrayLike, B: ArrayLike, Q: ArrayLike, R: ArrayLike, N: ArrayLike | None = None
@@ -467,7 +478,7 @@ class SimulationResult:
     def pose_ref(self) -> _F64:
         """Reference pose (m, rad), (N, 4)."""
     @property
-    def summary(self) -> dict[str, Any]:
+    def summary(self) -> SimulationSummary:
         """Summary of the last cycle with the keys of ``pmc simulate --json``'s ``simulation``
         (``max_torque_nm``, ``sample_rate_hz``, ``closed_loop_poles_per_s``, ...; see the
         docstring of the compiled class), with ``limits_ok`` and ``violations`` (list of dicts:

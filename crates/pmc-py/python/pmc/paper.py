@@ -125,7 +125,7 @@ def figure4_5(robot, out, plt, schedules):
     plt.close(fig)
 
     first = next(iter(schedules.values()))
-    m = int(np.argmax(first.effort_before["peak_torque"]))
+    m = int(np.argmax(first.effort_before.peak_torque))
     fig, ax = plt.subplots(2, 1, figsize=(7, 6.5), sharex=True)
     ax[0].plot(first.t_before, first.psi_dd_before[:, m], color="k", lw=1.4, label="original")
     ax[1].plot(first.t_before, first.torque_before[:, m], color="k", lw=1.4, label="original")
@@ -168,8 +168,8 @@ def figure8(robot, out, plt, frequencies, cycles):
     elapsed = time.perf_counter() - t0
     curves = {}
     for p in points:
-        s = p["summary"]
-        curves.setdefault(p["config"], []).append((p["frequency_hz"], max(s["max_torque_nm"]) if s else np.nan, s["tracking_error"]["position_max_mm"] if s else np.nan))
+        s = p.summary
+        curves.setdefault(p.config, []).append((p.frequency_hz, max(s.max_torque_nm) if s else np.nan, s.tracking_error.position_max_mm if s else np.nan))
     fig, ax = plt.subplots(figsize=(7, 4))
     styles = {"PID": "k--", "PID + VS": "k:", "LQR": "b-", "LQR + VS": "b-."}
     for name, pts in curves.items():
@@ -217,15 +217,13 @@ def figure9(robot, out, plt, cycles):
     ax.legend(fontsize=8, ncol=4)
     _save(fig, out, "fig9.png")
     plt.close(fig)
-    errors = {name: r.summary["tracking_error"] for name, r in runs.items()}
+    errors = {name: r.summary.tracking_error for name, r in runs.items()}
     # Why the LQR's error is what it is: the same runs at four times the controller rate (an
     # error set by the sampling falls fourfold), and the RMS rate of change of the feed-forward
     # torque that the zero-order hold lags behind.
     rate = 10_000.0
     fast = {
-        name: robot.simulate(traj, controller="lqr", sample_rate=4 * rate, cycles=cycles, record=False, saturate=False).summary[
-            "tracking_error"
-        ]["position_max_mm"]
+        name: robot.simulate(traj, controller="lqr", sample_rate=4 * rate, cycles=cycles, record=False, saturate=False).summary.tracking_error.position_max_mm
         for name, traj in (("LQR", cycle), ("LQR + VS", auto))
     }
     torque_rate = {}
@@ -246,16 +244,16 @@ def rate_tradeoff(robot, frequencies, cycles, reuse=None):
     reuse = dict(reuse or {})
 
     def run(s):
-        result = {"peak_ratio": float(s.effort_after["peak_torque_ratio"]), "torque_rate": float(max(s.effort_after["peak_torque_rate"]))}
+        result = {"peak_ratio": float(s.effort_after.peak_torque_ratio), "torque_rate": float(max(s.effort_after.peak_torque_rate))}
         try:
             summary = robot.simulate(s.trajectory, cycles=cycles, record=False).summary
         except ValueError as e:  # a run that cannot follow (saturated, diverging): no error figure
             return dict(result, error_mm=np.nan, error_rms_mm=np.nan, violations=[f"run failed: {str(e).split(' (')[0]}"])
         return dict(
             result,
-            error_mm=float(summary["tracking_error"]["position_max_mm"]),
-            error_rms_mm=float(summary["tracking_error"]["position_rms_mm"]),
-            violations=sorted({v["limit"] for v in summary["violations"]}),
+            error_mm=float(summary.tracking_error.position_max_mm),
+            error_rms_mm=float(summary.tracking_error.position_rms_mm),
+            violations=sorted({v.limit for v in summary.violations}),
         )
 
     def job(frequency, cycle, method, settings):
@@ -274,7 +272,7 @@ def rate_tradeoff(robot, frequencies, cycles, reuse=None):
     for f in frequencies:
         cycle = pmc.adept_cycle(f, samples=1001)
         none = reuse.setdefault((f, "none"), robot.schedule(cycle, method="none"))
-        rate = float(max(none.effort_before["peak_torque_rate"]))
+        rate = float(max(none.effort_before.peak_torque_rate))
         default = pmc.DEFAULT_RELATIVE_TORQUE_RATE * rate
         cases = [("none", None, None, None), ("optimal", None, None, None), ("smooth", default, True, None)]
         cases += [("smooth", k * rate, False, {"torque_rate_limit": k * rate}) for k in TRADEOFF_MULTIPLES]
@@ -495,12 +493,12 @@ def report(out, robot, fig1, fig3, schedules, rows, curves, sweep_time, fig9, tr
         "|---|---|---|---|---|---|---|",
     ]
     opt = schedules["optimal"]
-    best = max(opt.effort_after["peak_torque"])
+    best = max(opt.effort_after.peak_torque)
     for name, s in schedules.items():
-        ratio = max(s.effort_after["peak_torque"]) / best
+        ratio = max(s.effort_after.peak_torque) / best
         lines.append(
             f"| {name} | {s.cycle_time:.6f} | {s.scheduled_cycle_time:.6f} | {100 * s.peak_acceleration_reduction:.1f} % | "
-            f"{100 * s.peak_torque_reduction:.1f} % | {max(s.effort_after['peak_torque_rate']):.1f} | {ratio:.3f} |"
+            f"{100 * s.peak_torque_reduction:.1f} % | {max(s.effort_after.peak_torque_rate):.1f} | {ratio:.3f} |"
         )
     lines += [
         f"| paper (its robot) | 1 | 1 | {100 * PAPER_ACCELERATION_CUT:.0f} % | {100 * PAPER_TORQUE_CUT:.0f} % | - |",
@@ -521,9 +519,9 @@ def report(out, robot, fig1, fig3, schedules, rows, curves, sweep_time, fig9, tr
         "Table 1 was tuned to the paper's own time law; its regions do not sit on pmc's peaks. "
         f"pmc's `auto` rule (from the critical points) cuts {100 * au.peak_torque_reduction:.1f} % of the torque peak, "
         f"`optimized` {100 * schedules['optimized'].peak_torque_reduction:.1f} %, the optimal re-timing (the bound, to its grid) "
-        f"{100 * opt.peak_torque_reduction:.1f} % at a torque rate of {max(opt.effort_after['peak_torque_rate']):.0f} N m/s, and `smooth` "
+        f"{100 * opt.peak_torque_reduction:.1f} % at a torque rate of {max(opt.effort_after.peak_torque_rate):.0f} N m/s, and `smooth` "
         f"(torque rate bounded at twice the unscheduled cycle's) {100 * schedules['smooth'].peak_torque_reduction:.1f} % at "
-        f"{max(schedules['smooth'].effort_after['peak_torque_rate']):.1f} N m/s.",
+        f"{max(schedules['smooth'].effort_after.peak_torque_rate):.1f} N m/s.",
         "",
         "## Fig. 8: maximum actuator torque vs cycle frequency",
         f"Sweep of {sum(len(v) for v in curves.values())} closed-loop runs (full 11-body plant, RK4, 10 kHz controller) in {sweep_time:.1f} s.",
@@ -553,7 +551,7 @@ def report(out, robot, fig1, fig3, schedules, rows, curves, sweep_time, fig9, tr
     errors = fig9["errors"]
     for name, e in errors.items():
         lines.append(f"| {name} | {e['position_max_mm']:.4f} | {e['position_rms_mm']:.4f} | {e['orientation_max_deg']:.4f} |")
-    pid, pvs, lqr, lvs = (errors[k]["position_max_mm"] for k in ["PID", "PID + VS", "LQR", "LQR + VS"])
+    pid, pvs, lqr, lvs = (errors[k].position_max_mm for k in ["PID", "PID + VS", "LQR", "LQR + VS"])
     fast, rate = fig9["fast"], fig9["torque_rate_rms"]
     lines += [
         "",
