@@ -92,7 +92,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             for (topic, n) in counts {
                 let b = bytes_of.get(&topic).copied().unwrap_or(0);
                 println!(
-                    "    {topic}: {n} messages, {:.2} MB of JSON",
+                    "    {topic}: {n} messages, {:.2} MB (JSON or protobuf, before compression)",
                     b as f64 / 1e6
                 );
             }

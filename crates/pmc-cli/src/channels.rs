@@ -198,7 +198,7 @@ pub fn json_schema(channel: &Channel) -> serde_json::Value {
     properties.insert("t".into(), number("time (s)"));
     properties.insert(
         "timestamp".into(),
-        crate::foxglove::time_schema("time of the message, t as Foxglove's time"),
+        time_schema("time of the message, t as Foxglove's time"),
     );
     for f in &channel.fields {
         properties.insert(f.name.clone(), number(&f.description));
@@ -214,6 +214,20 @@ pub fn json_schema(channel: &Channel) -> serde_json::Value {
         "type": "object",
         "properties": properties,
         "required": required,
+    })
+}
+
+/// JSON Schema of Foxglove's `time`, `{"sec", "nsec"}`.
+pub fn time_schema(description: &str) -> serde_json::Value {
+    serde_json::json!({
+        "type": "object",
+        "title": "time",
+        "description": description,
+        "properties": {
+            "sec": {"type": "integer", "minimum": 0},
+            "nsec": {"type": "integer", "minimum": 0, "maximum": 999_999_999},
+        },
+        "required": ["sec", "nsec"],
     })
 }
 

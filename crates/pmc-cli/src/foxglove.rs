@@ -10,10 +10,14 @@
 //! | `/sim/gripper_pose` | `foxglove.PoseInFrame` | the simulated gripper pose (forward kinematics of the plant's motor angles), with `[controller]` |
 //! | `/log` | `foxglove.Log` | the limit violations of the summary, at their times |
 //!
-//! Messages are JSON (`message_encoding = "json"`), which Foxglove accepts for its well-known
-//! schemas; each channel's schema is a JSON Schema (`jsonschema`) written here for the fields pmc
-//! writes, with the names and types of Foxglove's message definitions. This keeps the `foxglove`
-//! SDK crate (protobuf, a WebSocket server, TLS by default) out of the build.
+//! Messages are Protocol Buffers (`message_encoding = "protobuf"`), Foxglove's native encoding,
+//! written by the small encoder of [`crate::protobuf`] with the field numbers of Foxglove's
+//! `.proto` files; each channel's schema is Foxglove's own `FileDescriptorSet`
+//! ([`crate::protobuf::FRAME_TRANSFORMS`], ..). This keeps the `foxglove` SDK crate (prost, a
+//! WebSocket server, TLS by default) out of the build.
+//!
+//! The screws are drawn over the span their nuts travel in the trace plus a margin
+//! ([`screw_spans`]), each robot's (reference, simulated) over its own nuts' travel.
 //!
 //! Quaternions: from `phi` about +Z for the poses, from each body's rotation matrix
 //! ([`pmc_dyn::bodies::BodyPose::rotation`]) for the frames. Every frame transform is the pose of
@@ -21,16 +25,16 @@
 //! -> peppermill -> gripper` gives the gripper pose.
 
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
-use serde::Serialize;
-use serde_json::{json, Value};
+use rayon::prelude::*;
 
 use pmc_dyn::BodySet;
 use pmc_kin::{Configuration, Kinematics, PmcParams, TrajectoryError};
 
 use crate::channels::{repeated, timeline, Repeat};
 use crate::error::CliError;
-use crate::mcap_out::{nanoseconds, Encoded, Timestamp};
+use crate::mcap_out::{nanoseconds, Encoded, Messages, Timestamp};
 use crate::pipeline::Report;
+use crate::protobuf as pb;
 use crate::MOTOR_IDS;
 
 /// The frames, child and parent, in the order of a `/tf` message. `world` is the root.
@@ -52,10 +56,13 @@ pub const FRAMES: [(&str, &str); 15] = [
     ("gripper", "peppermill"),
 ];
 
-/// Drawing sizes that the robot's parameters do not give (m): screws 0.40 m long (as in
-/// `robots/pmc.toml`), the two screws of a drive either side of its axis.
+/// Drawing sizes that the robot's parameters do not give (m): the screws over their nuts'
+/// travel ([`screw_spans`]), the two screws of a drive either side of its axis.
 pub mod drawing {
-    /// Length of a screw.
+    /// How far a screw reaches beyond its nut's travel, either side (as `pmc.animate`'s
+    /// `SCREW_MARGIN`).
+    pub const SCREW_MARGIN: f64 = 0.05;
+    /// Length of a screw when no nut travel is known (a trace without samples).
     pub const SCREW_LENGTH: f64 = 0.40;
     /// Diameter of a screw.
     pub const SCREW_DIAMETER: f64 = 0.016;
@@ -160,8 +167,11 @@ pub fn relative_frames(world: &[Frame; 15]) -> [Frame; 15] {
 }
 
 // ---------------------------------------------------------------- messages
+//
+// Each type writes itself in protobuf with the field numbers of Foxglove's `.proto` file of the
+// same name (`foxglove/Vector3.proto`, ..), proto3 defaults left out.
 
-#[derive(Clone, Copy, Serialize)]
+#[derive(Clone, Copy)]
 struct V3 {
     x: f64,
     y: f64,
@@ -178,7 +188,21 @@ impl From<Vector3<f64>> for V3 {
     }
 }
 
-#[derive(Clone, Copy, Serialize)]
+impl V3 {
+    const ZERO: V3 = V3 {
+        x: 0.0,
+        y: 0.0,
+        z: 0.0,
+    };
+    /// `foxglove.Vector3` or `foxglove.Point3`: x = 1, y = 2, z = 3.
+    fn encode(&self, b: &mut Vec<u8>) {
+        pb::double(b, 1, self.x);
+        pb::double(b, 2, self.y);
+        pb::double(b, 3, self.z);
+    }
+}
+
+#[derive(Clone, Copy)]
 struct Quat {
     x: f64,
     y: f64,
@@ -212,9 +236,16 @@ impl Quat {
             w: c,
         }
     }
+    /// `foxglove.Quaternion`: x = 1, y = 2, z = 3, w = 4.
+    fn encode(&self, b: &mut Vec<u8>) {
+        pb::double(b, 1, self.x);
+        pb::double(b, 2, self.y);
+        pb::double(b, 3, self.z);
+        pb::double(b, 4, self.w);
+    }
 }
 
-#[derive(Clone, Copy, Serialize)]
+#[derive(Clone, Copy)]
 struct PoseMsg {
     position: V3,
     orientation: Quat,
@@ -227,9 +258,14 @@ impl PoseMsg {
             orientation,
         }
     }
+    /// `foxglove.Pose`: position = 1, orientation = 2.
+    fn encode(&self, b: &mut Vec<u8>) {
+        pb::message(b, 1, |b| self.position.encode(b));
+        pb::message(b, 2, |b| self.orientation.encode(b));
+    }
 }
 
-#[derive(Clone, Copy, Serialize)]
+#[derive(Clone, Copy)]
 struct Color {
     r: f64,
     g: f64,
@@ -237,57 +273,78 @@ struct Color {
     a: f64,
 }
 
-#[derive(Serialize)]
-struct FrameTransform<'a> {
-    timestamp: Timestamp,
-    parent_frame_id: &'a str,
-    child_frame_id: &'a str,
-    translation: V3,
-    rotation: Quat,
+impl Color {
+    /// `foxglove.Color`: r = 1, g = 2, b = 3, a = 4.
+    fn encode(&self, b: &mut Vec<u8>) {
+        pb::double(b, 1, self.r);
+        pb::double(b, 2, self.g);
+        pb::double(b, 3, self.b);
+        pb::double(b, 4, self.a);
+    }
 }
 
-#[derive(Serialize)]
-struct FrameTransforms<'a> {
-    transforms: Vec<FrameTransform<'a>>,
+/// `google.protobuf.Timestamp` (seconds = 1, nanos = 2) as field `field`.
+fn timestamp(b: &mut Vec<u8>, field: u32, ts: Timestamp) {
+    pb::message(b, field, |b| {
+        pb::uint(b, 1, ts.sec);
+        pb::uint(b, 2, u64::from(ts.nsec));
+    });
 }
 
-#[derive(Serialize)]
-struct PoseInFrame<'a> {
-    timestamp: Timestamp,
-    frame_id: &'a str,
-    pose: PoseMsg,
+/// One `foxglove.FrameTransform` (timestamp = 1, parent_frame_id = 2, child_frame_id = 3,
+/// translation = 4, rotation = 5) as field `field`.
+fn frame_transform(
+    b: &mut Vec<u8>,
+    field: u32,
+    ts: Timestamp,
+    parent: &str,
+    child: &str,
+    f: &Frame,
+) {
+    pb::message(b, field, |b| {
+        timestamp(b, 1, ts);
+        pb::string(b, 2, parent);
+        pb::string(b, 3, child);
+        pb::message(b, 4, |b| V3::from(f.origin).encode(b));
+        pb::message(b, 5, |b| Quat::from_matrix(&f.rotation).encode(b));
+    });
 }
 
-#[derive(Serialize)]
-struct Log<'a> {
-    timestamp: Timestamp,
-    level: u8,
-    message: String,
-    name: &'a str,
-    file: &'a str,
-    line: u32,
+/// A `foxglove.PoseInFrame` (timestamp = 1, frame_id = 2, pose = 3).
+fn pose_in_frame(b: &mut Vec<u8>, ts: Timestamp, frame_id: &str, pose: &PoseMsg) {
+    timestamp(b, 1, ts);
+    pb::string(b, 2, frame_id);
+    pb::message(b, 3, |b| pose.encode(b));
 }
 
-#[derive(Serialize)]
-struct Duration {
-    sec: i64,
-    nsec: u32,
+/// A `foxglove.Log` (timestamp = 1, level = 2, message = 3, name = 4, file = 5, line = 6).
+fn log(b: &mut Vec<u8>, ts: Timestamp, level: u64, message: &str, name: &str) {
+    timestamp(b, 1, ts);
+    pb::uint(b, 2, level);
+    pb::string(b, 3, message);
+    pb::string(b, 4, name);
 }
 
-#[derive(Serialize)]
-struct KeyValue {
-    key: String,
-    value: String,
-}
+/// Log level WARNING of `foxglove.Log.Level`.
+const WARNING: u64 = 3;
 
-#[derive(Serialize)]
+/// `foxglove.CubePrimitive` or `foxglove.SpherePrimitive`.
 struct Cube {
     pose: PoseMsg,
     size: V3,
     color: Color,
 }
 
-#[derive(Serialize)]
+impl Cube {
+    /// pose = 1, size = 2, color = 3.
+    fn encode(&self, b: &mut Vec<u8>) {
+        pb::message(b, 1, |b| self.pose.encode(b));
+        pb::message(b, 2, |b| self.size.encode(b));
+        pb::message(b, 3, |b| self.color.encode(b));
+    }
+}
+
+/// `foxglove.CylinderPrimitive`.
 struct Cylinder {
     pose: PoseMsg,
     size: V3,
@@ -296,36 +353,55 @@ struct Cylinder {
     color: Color,
 }
 
-#[derive(Serialize)]
+impl Cylinder {
+    /// pose = 1, size = 2, bottom_scale = 3, top_scale = 4, color = 5.
+    fn encode(&self, b: &mut Vec<u8>) {
+        pb::message(b, 1, |b| self.pose.encode(b));
+        pb::message(b, 2, |b| self.size.encode(b));
+        pb::double(b, 3, self.bottom_scale);
+        pb::double(b, 4, self.top_scale);
+        pb::message(b, 5, |b| self.color.encode(b));
+    }
+}
+
+/// `foxglove.LinePrimitive` with one colour and no indices.
 struct Line {
-    #[serde(rename = "type")]
-    kind: u8,
+    /// 0 strip, 1 loop, 2 list.
+    kind: u64,
     pose: PoseMsg,
     thickness: f64,
     scale_invariant: bool,
     points: Vec<V3>,
     color: Color,
-    colors: Vec<Color>,
-    indices: Vec<u32>,
 }
 
-/// A scene entity; the primitive kinds pmc does not use are written as empty arrays.
-#[derive(Serialize)]
+impl Line {
+    /// type = 1, pose = 2, thickness = 3, scale_invariant = 4, points = 5, color = 6.
+    fn encode(&self, b: &mut Vec<u8>) {
+        pb::uint(b, 1, self.kind);
+        pb::message(b, 2, |b| self.pose.encode(b));
+        pb::double(b, 3, self.thickness);
+        pb::boolean(b, 4, self.scale_invariant);
+        for p in &self.points {
+            pb::message(b, 5, |b| p.encode(b));
+        }
+        pb::message(b, 6, |b| self.color.encode(b));
+    }
+}
+
+/// A `foxglove.SceneEntity` with the primitives pmc draws; its lifetime is left at zero (shown
+/// until replaced).
 struct Entity {
     timestamp: Timestamp,
     frame_id: String,
     id: String,
-    lifetime: Duration,
     frame_locked: bool,
-    metadata: Vec<KeyValue>,
-    arrows: [(); 0],
+    /// `(key, value)`.
+    metadata: Vec<(String, String)>,
     cubes: Vec<Cube>,
     spheres: Vec<Cube>,
     cylinders: Vec<Cylinder>,
     lines: Vec<Line>,
-    triangles: [(); 0],
-    texts: [(); 0],
-    models: [(); 0],
 }
 
 impl Entity {
@@ -334,28 +410,49 @@ impl Entity {
             timestamp,
             frame_id: frame_id.into(),
             id: id.into(),
-            lifetime: Duration { sec: 0, nsec: 0 },
             frame_locked: true,
-            metadata: vec![KeyValue {
-                key: "what".into(),
-                value: what.into(),
-            }],
-            arrows: [],
+            metadata: vec![("what".into(), what.into())],
             cubes: Vec::new(),
             spheres: Vec::new(),
             cylinders: Vec::new(),
             lines: Vec::new(),
-            triangles: [],
-            texts: [],
-            models: [],
+        }
+    }
+
+    /// timestamp = 1, frame_id = 2, id = 3, frame_locked = 5, metadata = 6
+    /// (`foxglove.KeyValuePair`: key = 1, value = 2), cubes = 8, spheres = 9, cylinders = 10,
+    /// lines = 11.
+    fn encode(&self, b: &mut Vec<u8>) {
+        timestamp(b, 1, self.timestamp);
+        pb::string(b, 2, &self.frame_id);
+        pb::string(b, 3, &self.id);
+        pb::boolean(b, 5, self.frame_locked);
+        for (k, v) in &self.metadata {
+            pb::message(b, 6, |b| {
+                pb::string(b, 1, k);
+                pb::string(b, 2, v);
+            });
+        }
+        for c in &self.cubes {
+            pb::message(b, 8, |b| c.encode(b));
+        }
+        for c in &self.spheres {
+            pb::message(b, 9, |b| c.encode(b));
+        }
+        for c in &self.cylinders {
+            pb::message(b, 10, |b| c.encode(b));
+        }
+        for l in &self.lines {
+            pb::message(b, 11, |b| l.encode(b));
         }
     }
 }
 
-#[derive(Serialize)]
-struct SceneUpdate {
-    deletions: [(); 0],
-    entities: Vec<Entity>,
+/// A `foxglove.SceneUpdate` adding or replacing `entities` (entities = 2; no deletions).
+fn scene_update(b: &mut Vec<u8>, entities: &[Entity]) {
+    for e in entities {
+        pb::message(b, 2, |b| e.encode(b));
+    }
 }
 
 // ---------------------------------------------------------------- the scene
@@ -424,8 +521,35 @@ fn cylinder_along(e: &Vector3<f64>) -> Quat {
     }
 }
 
-/// The screw entity of motor `m` with its torque ratio.
-fn screw_entity(ts: Timestamp, m: usize, ratio: f64) -> Entity {
+/// Extent of each screw along its drive axis `e_i`, from the screw frame's origin (m): `[lo, hi]`
+/// for the screws `1L, 1R, 2L, 2R`.
+pub type ScrewSpans = [[f64; 2]; 4];
+
+/// The span each screw is drawn over: the travel of its nut along the drive axis over `frames`
+/// (relative frames, [`relative_frames`]: screws and nuts are children of `base`), plus
+/// [`drawing::SCREW_MARGIN`] either side; [`drawing::SCREW_LENGTH`] centred on the screw
+/// frame's origin without frames.
+pub fn screw_spans<'a>(frames: impl IntoIterator<Item = &'a [Frame; 15]>) -> ScrewSpans {
+    let mut span = [[f64::INFINITY, f64::NEG_INFINITY]; 4];
+    for f in frames {
+        for (b, s) in span.iter_mut().enumerate() {
+            let (e, _, _) = pmc_dyn::bodies::limb_axes(b / 2);
+            let along = (f[5 + b / 2].origin - f[1 + b].origin).dot(&e);
+            s[0] = s[0].min(along);
+            s[1] = s[1].max(along);
+        }
+    }
+    span.map(|[lo, hi]| {
+        if lo <= hi {
+            [lo - drawing::SCREW_MARGIN, hi + drawing::SCREW_MARGIN]
+        } else {
+            [-0.5 * drawing::SCREW_LENGTH, 0.5 * drawing::SCREW_LENGTH]
+        }
+    })
+}
+
+/// The screw entity of motor `m` with its torque ratio, drawn over `span` along its axis.
+fn screw_entity(ts: Timestamp, m: usize, ratio: f64, span: [f64; 2]) -> Entity {
     let (e, _, _) = pmc_dyn::bodies::limb_axes(m / 2);
     let name = pmc_dyn::BODY_NAMES[m];
     let mut ent = Entity::new(
@@ -433,23 +557,21 @@ fn screw_entity(ts: Timestamp, m: usize, ratio: f64) -> Entity {
         name,
         name,
         &format!(
-            "screw {} with its motor, coloured by |tau| / peak torque",
+            "screw {} with its motor, coloured by |tau| / peak torque, drawn over its nut's travel",
             MOTOR_IDS[m]
         ),
     );
+    // The screw frame turns about e, so e is also its axis in the screw frame.
+    let centre = e * (0.5 * (span[0] + span[1]));
     ent.cylinders.push(Cylinder {
         pose: PoseMsg {
-            position: V3 {
-                x: 0.0,
-                y: 0.0,
-                z: 0.0,
-            },
+            position: centre.into(),
             orientation: cylinder_along(&e),
         },
         size: V3 {
             x: drawing::SCREW_DIAMETER,
             y: drawing::SCREW_DIAMETER,
-            z: drawing::SCREW_LENGTH,
+            z: span[1] - span[0],
         },
         bottom_scale: 1.0,
         top_scale: 1.0,
@@ -460,15 +582,20 @@ fn screw_entity(ts: Timestamp, m: usize, ratio: f64) -> Entity {
 
 /// The whole robot at t = 0: one entity per body (named as [`pmc_dyn::BODY_NAMES`], in the
 /// body's frame), the base, the collars, the gripper, the path (a line strip of the reference
-/// positions, world frame) and the workspace (the path's bounding box, a line list).
-fn scene(robot: &PmcParams, path: &[[f64; 3]], ratios: &[f64; 4], ts: Timestamp) -> Vec<Entity> {
+/// positions, world frame) and the workspace (the path's bounding box, a line list); the
+/// screws and the drive axes over `spans`.
+fn scene(
+    robot: &PmcParams,
+    path: &[[f64; 3]],
+    ratios: &[f64; 4],
+    spans: &ScrewSpans,
+    ts: Timestamp,
+) -> Vec<Entity> {
     let g = &robot.geometry;
-    let origin = V3 {
-        x: 0.0,
-        y: 0.0,
-        z: 0.0,
-    };
-    let mut out: Vec<Entity> = (0..4).map(|m| screw_entity(ts, m, ratios[m])).collect();
+    let origin = V3::ZERO;
+    let mut out: Vec<Entity> = (0..4)
+        .map(|m| screw_entity(ts, m, ratios[m], spans[m]))
+        .collect();
     for i in 0..2 {
         let (e, _, _) = pmc_dyn::bodies::limb_axes(i);
         let name = pmc_dyn::BODY_NAMES[4 + i];
@@ -585,13 +712,12 @@ fn scene(robot: &PmcParams, path: &[[f64; 3]], ratios: &[f64; 4], ts: Timestamp)
             pose: PoseMsg::at(0.0, 0.0, 0.0, Quat::IDENTITY),
             thickness: 0.004,
             scale_invariant: false,
+            // The drive axis, over both screws' spans.
             points: vec![
-                (e * (-0.5 * drawing::SCREW_LENGTH) + Vector3::z() * h).into(),
-                (e * (0.5 * drawing::SCREW_LENGTH) + Vector3::z() * h).into(),
+                (e * spans[2 * i][0].min(spans[2 * i + 1][0]) + Vector3::z() * h).into(),
+                (e * spans[2 * i][1].max(spans[2 * i + 1][1]) + Vector3::z() * h).into(),
             ],
             color: GREY,
-            colors: Vec::new(),
-            indices: Vec::new(),
         });
     }
     out.push(base);
@@ -615,8 +741,6 @@ fn scene(robot: &PmcParams, path: &[[f64; 3]], ratios: &[f64; 4], ts: Timestamp)
             b: 0.2,
             a: 1.0,
         },
-        colors: Vec::new(),
-        indices: Vec::new(),
     });
     out.push(strip);
     let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
@@ -657,8 +781,6 @@ fn scene(robot: &PmcParams, path: &[[f64; 3]], ratios: &[f64; 4], ts: Timestamp)
             b: 0.7,
             a: 0.6,
         },
-        colors: Vec::new(),
-        indices: Vec::new(),
     });
     out.push(ws);
     out
@@ -686,29 +808,37 @@ pub fn sim_frames() -> Vec<(String, String)> {
     FRAMES.iter().map(|(c, p)| (name(c), name(p))).collect()
 }
 
-/// One `/tf` message: the transform of every frame `names[k]` (child, parent) is `relative[k]`.
+/// One `foxglove.FrameTransforms` (transforms = 1): the transform of every frame `names[k]`
+/// (child, parent) is `relative[k]`.
 fn transforms_message<'a>(
+    b: &mut Vec<u8>,
     names: impl Iterator<Item = (&'a str, &'a str)>,
     relative: &[Frame; 15],
     ts: Timestamp,
-) -> Result<Vec<u8>, CliError> {
-    let transforms = names
-        .zip(relative)
-        .map(|((child, parent), f)| FrameTransform {
-            timestamp: ts,
-            parent_frame_id: parent,
-            child_frame_id: child,
-            translation: f.origin.into(),
-            rotation: Quat::from_matrix(&f.rotation),
-        })
-        .collect();
-    Ok(serde_json::to_vec(&FrameTransforms { transforms })?)
+) {
+    for ((child, parent), f) in names.zip(relative) {
+        frame_transform(b, 1, ts, parent, child, f);
+    }
 }
 
 /// The simulated robot's bodies: the scene's entities in body frames (not the path and the
 /// workspace, drawn in `world`), in the `sim/` frames, with ids prefixed likewise, translucent.
-fn sim_scene(robot: &PmcParams, ratios: &[f64; 4], ts: Timestamp) -> Vec<Entity> {
-    scene(robot, &[], ratios, ts)
+/// `screws_only`: the four screws alone (a recolouring).
+fn sim_scene(
+    robot: &PmcParams,
+    ratios: &[f64; 4],
+    spans: &ScrewSpans,
+    ts: Timestamp,
+    screws_only: bool,
+) -> Vec<Entity> {
+    let entities = if screws_only {
+        (0..4)
+            .map(|m| screw_entity(ts, m, ratios[m], spans[m]))
+            .collect()
+    } else {
+        scene(robot, &[], ratios, spans, ts)
+    };
+    entities
         .into_iter()
         .filter(|e| e.frame_id != "world")
         .map(|mut e| {
@@ -732,24 +862,29 @@ fn sim_scene(robot: &PmcParams, ratios: &[f64; 4], ts: Timestamp) -> Vec<Entity>
 /// Opacity of the simulated robot's bodies, drawn over the reference robot.
 const SIM_ALPHA: f64 = 0.45;
 
-/// The Foxglove channels of a report (see the module documentation), on the trace's timeline
-/// ([`crate::channels::timeline`]).
-pub fn encoded(report: &Report) -> Result<Vec<Encoded>, CliError> {
+/// Bytes of one `/tf` message, to size the buffers (15 transforms of about 100 bytes).
+const TF_BYTES: usize = 1600;
+
+/// The reference channels: `/tf`, `/scene` and `/reference/gripper_pose`.
+fn reference_channels(
+    report: &Report,
+    kin: &Kinematics,
+    bodies: &BodySet,
+) -> Result<[Encoded; 3], CliError> {
     let trace = &report.trace;
     let robot = &trace.robot;
-    let kin = Kinematics::new(robot);
-    let bodies = BodySet::new(robot);
     let cart = &trace.cartesian;
     let t = cart.t();
     let repeat: Repeat = timeline(trace);
     let peak = robot.motor.peak_torque;
     // The frames at the samples written only (every `stride`-th), indexed by `k / stride`.
     let stride = trace.stride.max(1);
-    let relative = (0..cart.x().len())
-        .step_by(stride)
-        .map(|k| {
+    let written: Vec<usize> = (0..cart.x().len()).step_by(stride).collect();
+    let relative = written
+        .par_iter()
+        .map(|&k| {
             kin.configuration(&cart.x()[k])
-                .map(|c| relative_frames(&world_frames(&bodies, &c)))
+                .map(|c| relative_frames(&world_frames(bodies, &c)))
                 .map_err(|source| TrajectoryError::Kinematics {
                     index: k,
                     t: t[k],
@@ -757,12 +892,9 @@ pub fn encoded(report: &Report) -> Result<Vec<Encoded>, CliError> {
                 })
         })
         .collect::<Result<Vec<[Frame; 15]>, _>>()?;
-    let ratios: Vec<[f64; 4]> = trace
-        .torques
-        .iter()
-        .map(|b| std::array::from_fn(|m| b.total[m].abs() / peak))
-        .collect();
-
+    let spans = screw_spans(&relative);
+    let ratio =
+        |k: usize| -> [f64; 4] { std::array::from_fn(|m| trace.torques[k].total[m].abs() / peak) };
     // The screws' colours every `recolour`-th frame: at most SCENE_RATE per second (all with
     // full_rate).
     let recolour = if report.scenario.output.full_rate {
@@ -770,352 +902,198 @@ pub fn encoded(report: &Report) -> Result<Vec<Encoded>, CliError> {
     } else {
         crate::channels::rate_stride(t, Some(SCENE_RATE)).div_ceil(stride)
     };
-    let (mut tf, mut scene_msgs, mut poses) = (Vec::new(), Vec::new(), Vec::new());
-    for s in repeated(t, trace.stride, repeat) {
-        let ns = nanoseconds(s.time)?;
-        let ts = Timestamp::from_ns(ns);
-        tf.push((
-            ns,
-            transforms_message(FRAMES.iter().copied(), &relative[s.k / stride], ts)?,
-        ));
-        let x = &cart.x()[s.k];
-        poses.push((
-            ns,
-            serde_json::to_vec(&PoseInFrame {
-                timestamp: ts,
-                frame_id: "world",
-                pose: PoseMsg::at(x[0], x[1], x[2], Quat::about_z(x[3])),
-            })?,
-        ));
-        let entities = if s.sequence == 0 {
-            let path: Vec<[f64; 3]> = cart.x().iter().map(|x| [x[0], x[1], x[2]]).collect();
-            scene(robot, &path, &ratios[s.k], ts)
-        } else if (s.k / stride).is_multiple_of(recolour) {
-            (0..4)
-                .map(|m| screw_entity(ts, m, ratios[s.k][m]))
-                .collect()
-        } else {
-            continue;
-        };
-        scene_msgs.push((
-            ns,
-            serde_json::to_vec(&SceneUpdate {
-                deletions: [],
-                entities,
-            })?,
-        ));
-    }
-    let mut out = vec![
+    let samples: Vec<(u64, crate::channels::Sample)> = repeated(t, trace.stride, repeat)
+        .map(|s| nanoseconds(s.time).map(|ns| (ns, s)))
+        .collect::<Result<_, _>>()?;
+    let n = samples.len();
+    let (tf, (scene_msgs, poses)) = rayon::join(
+        || {
+            let mut tf = Messages::with_capacity(n, n * TF_BYTES);
+            for (ns, s) in &samples {
+                tf.push(*ns, |b| {
+                    transforms_message(
+                        b,
+                        FRAMES.iter().copied(),
+                        &relative[s.k / stride],
+                        Timestamp::from_ns(*ns),
+                    )
+                });
+            }
+            tf
+        },
+        || {
+            let mut scene_msgs = Messages::default();
+            let mut poses = Messages::with_capacity(n, n * 100);
+            for (ns, s) in &samples {
+                let ts = Timestamp::from_ns(*ns);
+                let x = &cart.x()[s.k];
+                poses.push(*ns, |b| {
+                    pose_in_frame(
+                        b,
+                        ts,
+                        "world",
+                        &PoseMsg::at(x[0], x[1], x[2], Quat::about_z(x[3])),
+                    )
+                });
+                let entities = if s.sequence == 0 {
+                    let path: Vec<[f64; 3]> = cart.x().iter().map(|x| [x[0], x[1], x[2]]).collect();
+                    scene(robot, &path, &ratio(s.k), &spans, ts)
+                } else if (s.k / stride).is_multiple_of(recolour) {
+                    let r = ratio(s.k);
+                    (0..4)
+                        .map(|m| screw_entity(ts, m, r[m], spans[m]))
+                        .collect()
+                } else {
+                    continue;
+                };
+                scene_msgs.push(*ns, |b| scene_update(b, &entities));
+            }
+            (scene_msgs, poses)
+        },
+    );
+    Ok([
         Encoded {
             topic: "/tf",
-            schema_name: "foxglove.FrameTransforms",
-            schema: frame_transforms_schema(),
+            schema: pb::FRAME_TRANSFORMS,
             messages: tf,
         },
         Encoded {
             topic: "/scene",
-            schema_name: "foxglove.SceneUpdate",
-            schema: scene_update_schema(),
+            schema: pb::SCENE_UPDATE,
             messages: scene_msgs,
         },
         Encoded {
             topic: "/reference/gripper_pose",
-            schema_name: "foxglove.PoseInFrame",
-            schema: pose_in_frame_schema(),
+            schema: pb::POSE_IN_FRAME,
             messages: poses,
         },
-    ];
-    if let Some(sim) = &trace.simulation {
-        let h = &sim.history;
-        let names = sim_frames();
-        let mut sim_tf = Vec::new();
-        for s in repeated(&h.t, sim.stride, Repeat::ONCE) {
-            let ns = nanoseconds(s.time)?;
-            let cfg = kin
-                .forward(&h.psi[s.k])
+    ])
+}
+
+/// The simulated robot's channels: `/sim/tf`, `/sim/scene` and `/sim/gripper_pose`.
+fn sim_channels(
+    report: &Report,
+    sim: &crate::pipeline::SimulationTrace,
+    kin: &Kinematics,
+    bodies: &BodySet,
+) -> Result<[Encoded; 3], CliError> {
+    let robot = &report.trace.robot;
+    let peak = robot.motor.peak_torque;
+    let h = &sim.history;
+    let samples: Vec<(u64, crate::channels::Sample)> = repeated(&h.t, sim.stride, Repeat::ONCE)
+        .map(|s| nanoseconds(s.time).map(|ns| (ns, s)))
+        .collect::<Result<_, _>>()?;
+    let relative = samples
+        .par_iter()
+        .map(|(_, s)| {
+            kin.forward(&h.psi[s.k])
+                .map(|cfg| relative_frames(&world_frames(bodies, &cfg)))
                 .map_err(|source| TrajectoryError::Kinematics {
                     index: s.k,
                     t: s.time,
                     source,
-                })?;
-            let rel = relative_frames(&world_frames(&bodies, &cfg));
-            let pairs = names.iter().map(|(c, p)| (c.as_str(), p.as_str()));
-            sim_tf.push((ns, transforms_message(pairs, &rel, Timestamp::from_ns(ns))?));
-        }
-        out.push(Encoded {
+                })
+        })
+        .collect::<Result<Vec<[Frame; 15]>, _>>()?;
+    let spans = screw_spans(&relative);
+    let n = samples.len();
+    // The simulated bodies at t = 0, then their screws recoloured by the applied torque, at
+    // most SCENE_RATE per second, like /scene.
+    let recolour = if report.scenario.output.full_rate {
+        1
+    } else {
+        crate::channels::rate_stride(&h.t, Some(SCENE_RATE)).div_ceil(sim.stride.max(1))
+    };
+    let (sim_tf, (scene_msgs, poses)) = rayon::join(
+        || {
+            let names = sim_frames();
+            let mut sim_tf = Messages::with_capacity(n, n * TF_BYTES);
+            for ((ns, _), rel) in samples.iter().zip(&relative) {
+                let pairs = names.iter().map(|(c, p)| (c.as_str(), p.as_str()));
+                sim_tf.push(*ns, |b| {
+                    transforms_message(b, pairs, rel, Timestamp::from_ns(*ns))
+                });
+            }
+            sim_tf
+        },
+        || {
+            let mut scene_msgs = Messages::default();
+            let mut poses = Messages::with_capacity(n, n * 100);
+            for (i, (ns, s)) in samples.iter().enumerate() {
+                let ts = Timestamp::from_ns(*ns);
+                let x = &h.pose[s.k];
+                poses.push(*ns, |b| {
+                    pose_in_frame(
+                        b,
+                        ts,
+                        "world",
+                        &PoseMsg::at(x[0], x[1], x[2], Quat::about_z(x[3])),
+                    )
+                });
+                if !i.is_multiple_of(recolour) {
+                    continue;
+                }
+                let ratios: [f64; 4] = std::array::from_fn(|m| h.tau[s.k][m].abs() / peak);
+                let entities = sim_scene(robot, &ratios, &spans, ts, i > 0);
+                scene_msgs.push(*ns, |b| scene_update(b, &entities));
+            }
+            (scene_msgs, poses)
+        },
+    );
+    Ok([
+        Encoded {
             topic: "/sim/tf",
-            schema_name: "foxglove.FrameTransforms",
-            schema: frame_transforms_schema(),
+            schema: pb::FRAME_TRANSFORMS,
             messages: sim_tf,
-        });
-        // The simulated bodies at t = 0, then their screws recoloured by the applied torque,
-        // at most SCENE_RATE per second, like /scene.
-        let recolour = if report.scenario.output.full_rate {
-            1
-        } else {
-            crate::channels::rate_stride(&h.t, Some(SCENE_RATE)).div_ceil(sim.stride.max(1))
-        };
-        let mut sim_scene_msgs = Vec::new();
-        for (i, s) in repeated(&h.t, sim.stride, Repeat::ONCE).enumerate() {
-            if !i.is_multiple_of(recolour) {
-                continue;
-            }
-            let ns = nanoseconds(s.time)?;
-            let ratios: [f64; 4] = std::array::from_fn(|m| h.tau[s.k][m].abs() / peak);
-            let mut entities = sim_scene(robot, &ratios, Timestamp::from_ns(ns));
-            if i > 0 {
-                entities.retain(|e| e.id.starts_with(&format!("{SIM_PREFIX}screw_")));
-            }
-            sim_scene_msgs.push((
-                ns,
-                serde_json::to_vec(&SceneUpdate {
-                    deletions: [],
-                    entities,
-                })?,
-            ));
-        }
-        out.push(Encoded {
+        },
+        Encoded {
             topic: "/sim/scene",
-            schema_name: "foxglove.SceneUpdate",
-            schema: scene_update_schema(),
-            messages: sim_scene_msgs,
-        });
-        let mut msgs = Vec::new();
-        for s in repeated(&h.t, sim.stride, Repeat::ONCE) {
-            let ns = nanoseconds(s.time)?;
-            let x = &h.pose[s.k];
-            msgs.push((
-                ns,
-                serde_json::to_vec(&PoseInFrame {
-                    timestamp: Timestamp::from_ns(ns),
-                    frame_id: "world",
-                    pose: PoseMsg::at(x[0], x[1], x[2], Quat::about_z(x[3])),
-                })?,
-            ));
-        }
-        out.push(Encoded {
+            schema: pb::SCENE_UPDATE,
+            messages: scene_msgs,
+        },
+        Encoded {
             topic: "/sim/gripper_pose",
-            schema_name: "foxglove.PoseInFrame",
-            schema: pose_in_frame_schema(),
-            messages: msgs,
+            schema: pb::POSE_IN_FRAME,
+            messages: poses,
+        },
+    ])
+}
+
+/// The Foxglove channels of a report (see the module documentation), on the trace's timeline
+/// ([`crate::channels::timeline`]); the reference's and the simulation's built in parallel.
+pub fn encoded(report: &Report) -> Result<Vec<Encoded>, CliError> {
+    let trace = &report.trace;
+    let kin = Kinematics::new(&trace.robot);
+    let bodies = BodySet::new(&trace.robot);
+    let (reference, sim) = rayon::join(
+        || reference_channels(report, &kin, &bodies),
+        || {
+            trace
+                .simulation
+                .as_ref()
+                .map(|sim| sim_channels(report, sim, &kin, &bodies))
+                .transpose()
+        },
+    );
+    let mut out: Vec<Encoded> = reference?.into_iter().collect();
+    out.extend(sim?.into_iter().flatten());
+    let mut violations = Vec::new();
+    for (section, v) in report.summary.violations() {
+        violations.push((nanoseconds(v.t.max(0.0))?, format!("{section}: {v}")));
+    }
+    violations.sort_by_key(|(ns, _)| *ns);
+    let mut logs = Messages::default();
+    for (ns, message) in &violations {
+        logs.push(*ns, |b| {
+            log(b, Timestamp::from_ns(*ns), WARNING, message, "pmc")
         });
     }
-    let mut logs = Vec::new();
-    for (section, v) in report.summary.violations() {
-        let ns = nanoseconds(v.t.max(0.0))?;
-        logs.push((
-            ns,
-            serde_json::to_vec(&Log {
-                timestamp: Timestamp::from_ns(ns),
-                level: 3,
-                message: format!("{section}: {v}"),
-                name: "pmc",
-                file: "",
-                line: 0,
-            })?,
-        ));
-    }
-    logs.sort_by_key(|(ns, _)| *ns);
     out.push(Encoded {
         topic: "/log",
-        schema_name: "foxglove.Log",
-        schema: log_schema(),
+        schema: pb::LOG,
         messages: logs,
     });
     Ok(out)
-}
-
-// ---------------------------------------------------------------- JSON Schemas
-
-/// JSON Schema of Foxglove's `time`, `{"sec", "nsec"}`.
-pub fn time_schema(description: &str) -> Value {
-    json!({
-        "type": "object",
-        "title": "time",
-        "description": description,
-        "properties": {
-            "sec": {"type": "integer", "minimum": 0},
-            "nsec": {"type": "integer", "minimum": 0, "maximum": 999_999_999},
-        },
-        "required": ["sec", "nsec"],
-    })
-}
-
-fn object(title: &str, description: &str, properties: Value) -> Value {
-    let required: Vec<String> = properties
-        .as_object()
-        .map(|m| m.keys().cloned().collect())
-        .unwrap_or_default();
-    json!({
-        "title": title,
-        "description": description,
-        "type": "object",
-        "properties": properties,
-        "required": required,
-    })
-}
-
-fn numbers(title: &str, description: &str, keys: &[&str]) -> Value {
-    let props: serde_json::Map<String, Value> = keys
-        .iter()
-        .map(|k| (k.to_string(), json!({"type": "number"})))
-        .collect();
-    object(title, description, Value::Object(props))
-}
-
-fn vector3(description: &str) -> Value {
-    numbers("foxglove.Vector3", description, &["x", "y", "z"])
-}
-
-fn quaternion(description: &str) -> Value {
-    numbers("foxglove.Quaternion", description, &["x", "y", "z", "w"])
-}
-
-fn color_schema() -> Value {
-    numbers(
-        "foxglove.Color",
-        "RGBA, each between 0 and 1",
-        &["r", "g", "b", "a"],
-    )
-}
-
-fn pose_schema(description: &str) -> Value {
-    object(
-        "foxglove.Pose",
-        description,
-        json!({
-            "position": vector3("position (m)"),
-            "orientation": quaternion("orientation"),
-        }),
-    )
-}
-
-fn array(items: Value) -> Value {
-    json!({"type": "array", "items": items})
-}
-
-fn frame_transform_schema() -> Value {
-    object(
-        "foxglove.FrameTransform",
-        "a transform between two reference frames",
-        json!({
-            "timestamp": time_schema("timestamp of the transform"),
-            "parent_frame_id": {"type": "string"},
-            "child_frame_id": {"type": "string"},
-            "translation": vector3("translation of the child frame's origin in the parent frame (m)"),
-            "rotation": quaternion("rotation of the child frame in the parent frame"),
-        }),
-    )
-}
-
-fn schema_root(mut v: Value) -> Value {
-    if let Some(m) = v.as_object_mut() {
-        m.insert(
-            "$schema".into(),
-            json!("https://json-schema.org/draft/2020-12/schema"),
-        );
-    }
-    v
-}
-
-/// `foxglove.FrameTransforms`.
-pub fn frame_transforms_schema() -> Value {
-    schema_root(object(
-        "foxglove.FrameTransforms",
-        "the transform of every frame of the robot in its parent, at one instant",
-        json!({"transforms": array(frame_transform_schema())}),
-    ))
-}
-
-/// `foxglove.PoseInFrame`.
-pub fn pose_in_frame_schema() -> Value {
-    schema_root(object(
-        "foxglove.PoseInFrame",
-        "the gripper pose (pose point x_c, y_c, z_c; phi about +Z) in a frame",
-        json!({
-            "timestamp": time_schema("timestamp of the pose"),
-            "frame_id": {"type": "string"},
-            "pose": pose_schema("the pose"),
-        }),
-    ))
-}
-
-/// `foxglove.Log`.
-pub fn log_schema() -> Value {
-    schema_root(object(
-        "foxglove.Log",
-        "a limit violation or a warning, at its time",
-        json!({
-            "timestamp": time_schema("time of the event"),
-            "level": {"type": "integer", "description": "0 unknown, 1 debug, 2 info, 3 warning, 4 error, 5 fatal", "minimum": 0, "maximum": 5},
-            "message": {"type": "string"},
-            "name": {"type": "string"},
-            "file": {"type": "string"},
-            "line": {"type": "integer", "minimum": 0},
-        }),
-    ))
-}
-
-/// `foxglove.SceneUpdate`, for the primitives pmc writes (cubes, spheres, cylinders, lines).
-pub fn scene_update_schema() -> Value {
-    let empty = json!({"type": "array", "maxItems": 0});
-    let cube = |title: &str| {
-        object(
-            title,
-            "a box or an ellipsoid",
-            json!({"pose": pose_schema("centre and orientation"), "size": vector3("size along each axis (m)"), "color": color_schema()}),
-        )
-    };
-    let cylinder = object(
-        "foxglove.CylinderPrimitive",
-        "a cylinder along its local z axis",
-        json!({
-            "pose": pose_schema("centre and orientation"),
-            "size": vector3("diameters along x and y, height along z (m)"),
-            "bottom_scale": {"type": "number"},
-            "top_scale": {"type": "number"},
-            "color": color_schema(),
-        }),
-    );
-    let line = object(
-        "foxglove.LinePrimitive",
-        "a line strip (0), loop (1) or list (2)",
-        json!({
-            "type": {"type": "integer", "minimum": 0, "maximum": 2},
-            "pose": pose_schema("origin of the points"),
-            "thickness": {"type": "number"},
-            "scale_invariant": {"type": "boolean"},
-            "points": array(vector3("a point (m)")),
-            "color": color_schema(),
-            "colors": array(color_schema()),
-            "indices": array(json!({"type": "integer", "minimum": 0})),
-        }),
-    );
-    let entity = object(
-        "foxglove.SceneEntity",
-        "one part of the robot, drawn in its frame",
-        json!({
-            "timestamp": time_schema("timestamp of the entity"),
-            "frame_id": {"type": "string"},
-            "id": {"type": "string"},
-            "lifetime": object("duration", "zero: until replaced", json!({"sec": {"type": "integer"}, "nsec": {"type": "integer", "minimum": 0, "maximum": 999_999_999}})),
-            "frame_locked": {"type": "boolean"},
-            "metadata": array(object("foxglove.KeyValuePair", "a key and its value", json!({"key": {"type": "string"}, "value": {"type": "string"}}))),
-            "arrows": empty.clone(),
-            "cubes": array(cube("foxglove.CubePrimitive")),
-            "spheres": array(cube("foxglove.SpherePrimitive")),
-            "cylinders": array(cylinder),
-            "lines": array(line),
-            "triangles": empty.clone(),
-            "texts": empty.clone(),
-            "models": empty.clone(),
-        }),
-    );
-    schema_root(object(
-        "foxglove.SceneUpdate",
-        "the robot drawn from its parameters, or an update of its motors' colours",
-        json!({"deletions": empty, "entities": array(entity)}),
-    ))
 }
 
 #[cfg(test)]
@@ -1169,38 +1147,138 @@ mod tests {
         }
     }
 
+    /// A decoded `foxglove.FrameTransform`: parent, child, translation, rotation.
+    struct Transform {
+        parent: String,
+        child: String,
+        translation: Vector3<f64>,
+        rotation: UnitQuaternion<f64>,
+        stamp: u64,
+    }
+
+    fn nanos(b: &[u8]) -> u64 {
+        let f = pb::fields(b).unwrap();
+        pb::get_uint(&f, 1) * 1_000_000_000 + pb::get_uint(&f, 2)
+    }
+
+    fn text(b: &[u8]) -> String {
+        String::from_utf8(b.to_vec()).unwrap()
+    }
+
+    fn vector(b: &[u8]) -> Vector3<f64> {
+        let f = pb::fields(b).unwrap();
+        Vector3::new(pb::get_f64(&f, 1), pb::get_f64(&f, 2), pb::get_f64(&f, 3))
+    }
+
+    /// The transforms of a `foxglove.FrameTransforms` message.
+    fn transforms(message: &[u8]) -> Vec<Transform> {
+        let top = pb::fields(message).unwrap();
+        pb::repeated(&top, 1)
+            .into_iter()
+            .map(|tr| {
+                let f = pb::fields(tr).unwrap();
+                let q = pb::fields(pb::get_bytes(&f, 5)).unwrap();
+                Transform {
+                    stamp: nanos(pb::get_bytes(&f, 1)),
+                    parent: text(pb::get_bytes(&f, 2)),
+                    child: text(pb::get_bytes(&f, 3)),
+                    translation: vector(pb::get_bytes(&f, 4)),
+                    rotation: UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                        pb::get_f64(&q, 4),
+                        pb::get_f64(&q, 1),
+                        pb::get_f64(&q, 2),
+                        pb::get_f64(&q, 3),
+                    )),
+                }
+            })
+            .collect()
+    }
+
     /// Compose the transforms of a `/tf` message along `chain` (child names, from the root's
     /// child down), checking each parent.
     fn compose(message: &[u8], chain: &[String], root: &str) -> Frame {
-        let v: Value = serde_json::from_slice(message).unwrap();
-        let transforms = v["transforms"].as_array().unwrap();
+        let all = transforms(message);
         let mut acc = Frame {
             origin: Vector3::zeros(),
             rotation: Matrix3::identity(),
         };
         let mut parent = root.to_string();
         for name in chain {
-            let tr = transforms
-                .iter()
-                .find(|t| t["child_frame_id"] == name.as_str())
-                .unwrap();
-            assert_eq!(tr["parent_frame_id"], parent.as_str());
-            let f = |o: &Value, k: &str| o[k].as_f64().unwrap();
-            let (t, r) = (&tr["translation"], &tr["rotation"]);
-            let q = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-                f(r, "w"),
-                f(r, "x"),
-                f(r, "y"),
-                f(r, "z"),
-            ));
-            let origin = Vector3::new(f(t, "x"), f(t, "y"), f(t, "z"));
+            let tr = all.iter().find(|t| &t.child == name).unwrap();
+            assert_eq!(tr.parent, parent);
             acc = Frame {
-                origin: acc.origin + acc.rotation * origin,
-                rotation: acc.rotation * *q.to_rotation_matrix().matrix(),
+                origin: acc.origin + acc.rotation * tr.translation,
+                rotation: acc.rotation * *tr.rotation.to_rotation_matrix().matrix(),
             };
             parent = name.clone();
         }
         acc
+    }
+
+    /// A decoded `foxglove.SceneEntity`: frame, id, and its cylinders as (centre, axis of the
+    /// cylinder (its local z), length).
+    struct Drawn {
+        frame: String,
+        id: String,
+        cylinders: Vec<(Vector3<f64>, Vector3<f64>, f64)>,
+    }
+
+    fn entities(message: &[u8]) -> Vec<Drawn> {
+        let top = pb::fields(message).unwrap();
+        pb::repeated(&top, 2)
+            .into_iter()
+            .map(|e| {
+                let f = pb::fields(e).unwrap();
+                let cylinders = pb::repeated(&f, 10)
+                    .into_iter()
+                    .map(|c| {
+                        let c = pb::fields(c).unwrap();
+                        let pose = pb::fields(pb::get_bytes(&c, 1)).unwrap();
+                        let q = pb::fields(pb::get_bytes(&pose, 2)).unwrap();
+                        let q = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                            pb::get_f64(&q, 4),
+                            pb::get_f64(&q, 1),
+                            pb::get_f64(&q, 2),
+                            pb::get_f64(&q, 3),
+                        ));
+                        let size = vector(pb::get_bytes(&c, 2));
+                        (vector(pb::get_bytes(&pose, 1)), q * Vector3::z(), size.z)
+                    })
+                    .collect();
+                Drawn {
+                    frame: text(pb::get_bytes(&f, 2)),
+                    id: text(pb::get_bytes(&f, 3)),
+                    cylinders,
+                }
+            })
+            .collect()
+    }
+
+    /// Every nut position of a `/tf` (or `/sim/tf`) channel lies on its screws as drawn by the
+    /// first message of the scene channel; returns the smallest clearance to a screw's end (m).
+    fn nuts_on_drawn_screws(tf: &Messages, scene: &Messages, prefix: &str) -> f64 {
+        let first = entities(scene.get(0).unwrap().1);
+        let mut clearance = f64::INFINITY;
+        for b in 0..4 {
+            let name = format!("{prefix}{}", pmc_dyn::BODY_NAMES[b]);
+            let screw = first.iter().find(|e| e.id == name).unwrap();
+            assert_eq!(screw.frame, name);
+            let (centre, axis, length) = screw.cylinders[0];
+            let (e, _, _) = pmc_dyn::bodies::limb_axes(b / 2);
+            assert!((axis - e).norm() < 1e-12 || (axis + e).norm() < 1e-12);
+            let nut = format!("{prefix}nut_{}", b / 2 + 1);
+            for (_, m) in tf.iter() {
+                let all = transforms(m);
+                let find = |c: &str| all.iter().find(|t| t.child == c).unwrap();
+                let (s, n) = (find(&name), find(&nut));
+                assert_eq!(s.parent, n.parent, "both in the base");
+                // The nut's origin in the screw frame, along the screw's drawn axis.
+                let local = s.rotation.inverse() * (n.translation - s.translation);
+                let along = (local - centre).dot(&axis);
+                clearance = clearance.min(0.5 * length - along.abs());
+            }
+        }
+        clearance
     }
 
     #[test]
@@ -1227,6 +1305,7 @@ mod tests {
         let sim_tf = by_topic("/sim/tf");
         let h = &sim.history;
         assert_eq!(sim_tf.messages.len(), h.t.len().div_ceil(4));
+        assert_eq!(sim_tf.schema, pb::FRAME_TRANSFORMS);
         let kin = Kinematics::new(&report.trace.robot);
         let chain: Vec<String> = [
             "base",
@@ -1244,7 +1323,8 @@ mod tests {
         let mut off_reference: f64 = 0.0;
         for (i, (ns, msg)) in sim_tf.messages.iter().enumerate() {
             let k = 4 * i;
-            assert_eq!(*ns, nanoseconds(h.t[k]).unwrap());
+            assert_eq!(ns, nanoseconds(h.t[k]).unwrap());
+            assert!(transforms(msg).iter().all(|t| t.stamp == ns));
             let acc = compose(msg, &chain, "world");
             let x = kin.forward(&h.psi[k]).unwrap().pose;
             let q = Quat::from_matrix(&acc.rotation);
@@ -1270,25 +1350,71 @@ mod tests {
         // then the screws at most 100 times a second (every 5th of 500 messages a second).
         let scene = &by_topic("/sim/scene").messages;
         assert_eq!(scene.len(), h.t.len().div_ceil(4).div_ceil(5));
-        let v: Value = serde_json::from_slice(&scene[0].1).unwrap();
-        let frames: Vec<&str> = v["entities"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|e| e["frame_id"].as_str().unwrap())
-            .collect();
+        let first = entities(scene.get(0).unwrap().1);
+        let mut got: Vec<String> = first.iter().map(|e| e.frame.clone()).collect();
         let mut want: Vec<String> = FRAMES
             .iter()
             .map(|(c, _)| format!("{SIM_PREFIX}{c}"))
             .collect();
-        let mut got: Vec<String> = frames.iter().map(|f| f.to_string()).collect();
         want.sort();
         got.sort();
         assert_eq!(got, want);
-        assert!(
-            frames.iter().all(|f| f.starts_with(SIM_PREFIX)),
-            "{frames:?}"
+        // Later updates recolour the four screws alone.
+        let (_, second) = scene.get(1).unwrap();
+        let ids: Vec<String> = entities(second).into_iter().map(|e| e.id).collect();
+        assert_eq!(
+            ids,
+            [
+                "sim/screw_1L",
+                "sim/screw_1R",
+                "sim/screw_2L",
+                "sim/screw_2R"
+            ]
         );
+    }
+
+    /// Issue 12: the screws are drawn over the span their nuts travel (they ran past the
+    /// screws' ends when drawn 0.40 m long about the axis origin).
+    #[test]
+    fn every_nut_lies_on_its_screw_as_drawn() {
+        let mut s = crate::Scenario::adept_cycle(2.0, 201);
+        s.dynamics.frequency_limit = false;
+        s.controller = Some(pmc_ctrl::sim::ControllerSettings {
+            kind: pmc_ctrl::sim::ControllerKind::Pid,
+            sample_rate: 2000.0,
+            ..Default::default()
+        });
+        s.simulation = Some(pmc_ctrl::sim::SimulationSettings {
+            cycles: 1,
+            initial_error: [0.05, -0.04, 0.03, -0.02],
+            ..Default::default()
+        });
+        let report = crate::compute(&s, &crate::pipeline::NoProgress).unwrap();
+        let channels = encoded(&report).unwrap();
+        let by_topic = |t: &str| &channels.iter().find(|e| e.topic == t).unwrap().messages;
+        for (tf, scene, prefix) in [("/tf", "/scene", ""), ("/sim/tf", "/sim/scene", SIM_PREFIX)] {
+            let clearance = nuts_on_drawn_screws(by_topic(tf), by_topic(scene), prefix);
+            // Within the span, and by the margin: the span is the travel plus the margin.
+            assert!(
+                (clearance - drawing::SCREW_MARGIN).abs() < 1e-9,
+                "{tf}: {clearance}"
+            );
+        }
+        // Every recolouring draws the same screws.
+        let scene = by_topic("/scene");
+        let first = entities(scene.get(0).unwrap().1);
+        for (_, m) in scene.iter().skip(1) {
+            for e in entities(m) {
+                let f = first.iter().find(|f| f.id == e.id).unwrap();
+                assert_eq!(f.cylinders, e.cylinders, "{}", e.id);
+            }
+        }
+    }
+
+    #[test]
+    fn screw_spans_without_frames_are_centred() {
+        let l = drawing::SCREW_LENGTH;
+        assert_eq!(screw_spans(&[]), [[-0.5 * l, 0.5 * l]; 4]);
     }
 
     #[test]

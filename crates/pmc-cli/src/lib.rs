@@ -30,6 +30,7 @@ pub mod interrupt;
 pub mod live;
 pub mod mcap_out;
 pub mod pipeline;
+pub mod protobuf;
 pub mod scenario;
 pub mod summary;
 

@@ -5,10 +5,12 @@
 //!
 //! The messages are those of the MCAP trace, from the same builders
 //! ([`crate::channels::channels`], [`crate::foxglove::encoded`]) in the same order
-//! ([`crate::mcap_out::for_each_message`]): every channel is advertised with its JSON Schema
-//! (`encoding = "json"`, `schemaEncoding = "jsonschema"`), and each message goes to the clients
-//! subscribed to its channel as a `messageData` binary frame (opcode 1, the subscription id as
-//! u32 and the log time in ns as u64, little-endian, then the JSON message), sent when the
+//! ([`crate::mcap_out::for_each_message`]): every channel is advertised with its encodings and
+//! schema as in the file: the `pmc.*` channels with their JSON Schema (`encoding = "json"`,
+//! `schemaEncoding = "jsonschema"`), the Foxglove channels with their `FileDescriptorSet` in
+//! base64 (`encoding = "protobuf"`, `schemaEncoding = "protobuf"`), and each message goes to the
+//! clients subscribed to its channel as a `messageData` binary frame (opcode 1, the subscription
+//! id as u32 and the log time in ns as u64, little-endian, then the message), sent when the
 //! wall clock reaches `log time / speed` after the start of the stream.
 //!
 //! Bounded in time: the server waits at most `wait` seconds for a first client (then stops,
@@ -253,13 +255,19 @@ fn hello(channels: &[ChannelInfo]) -> Result<[String; 2], CliError> {
         .iter()
         .enumerate()
         .map(|(id, c)| {
+            // ws-protocol: a text schema as is, a binary one (protobuf) in base64.
+            let schema = if c.schema_encoding == "protobuf" {
+                base64(&c.schema)
+            } else {
+                String::from_utf8_lossy(&c.schema).into_owned()
+            };
             json!({
                 "id": id,
                 "topic": c.topic,
-                "encoding": "json",
+                "encoding": c.message_encoding,
                 "schemaName": c.schema_name,
-                "schema": String::from_utf8_lossy(&c.schema),
-                "schemaEncoding": "jsonschema",
+                "schema": schema,
+                "schemaEncoding": c.schema_encoding,
             })
         })
         .collect();
@@ -268,6 +276,28 @@ fn hello(channels: &[ChannelInfo]) -> Result<[String; 2], CliError> {
         serde_json::to_string(&info)?,
         serde_json::to_string(&advertise)?,
     ])
+}
+
+/// Standard base64 (RFC 4648, with `=` padding) of `data`.
+pub fn base64(data: &[u8]) -> String {
+    const ALPHABET: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut out = String::with_capacity(data.len().div_ceil(3) * 4);
+    for chunk in data.chunks(3) {
+        let b = [
+            chunk[0],
+            *chunk.get(1).unwrap_or(&0),
+            *chunk.get(2).unwrap_or(&0),
+        ];
+        let n = u32::from(b[0]) << 16 | u32::from(b[1]) << 8 | u32::from(b[2]);
+        for (i, shift) in [18, 12, 6, 0].into_iter().enumerate() {
+            if i <= chunk.len() {
+                out.push(ALPHABET[(n >> shift & 63) as usize] as char);
+            } else {
+                out.push('=');
+            }
+        }
+    }
+    out
 }
 
 /// A `messageData` frame: opcode, subscription id, log time (ns), message.
@@ -497,6 +527,23 @@ mod tests {
             0x0102_0304_0506_0708
         );
         assert_eq!(&f[13..], b"{}");
+    }
+
+    #[test]
+    fn base64_is_rfc_4648() {
+        // RFC 4648, section 10.
+        for (data, want) in [
+            ("", ""),
+            ("f", "Zg=="),
+            ("fo", "Zm8="),
+            ("foo", "Zm9v"),
+            ("foob", "Zm9vYg=="),
+            ("fooba", "Zm9vYmE="),
+            ("foobar", "Zm9vYmFy"),
+        ] {
+            assert_eq!(base64(data.as_bytes()), want, "{data}");
+        }
+        assert_eq!(base64(&[0xfb, 0xff, 0xbf]), "+/+/");
     }
 
     #[test]

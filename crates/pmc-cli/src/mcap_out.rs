@@ -1,9 +1,11 @@
-//! The MCAP trace: channels of JSON messages (`message_encoding = "json"`), each with a JSON
-//! Schema (`schema encoding = "jsonschema"`), and metadata records. Two kinds of channel:
-//! the `pmc.*` channels of numbers ([`Channel`], one flat object per message) and channels of
-//! Foxglove's well-known schemas ([`Encoded`], built by [`crate::foxglove`]). Log and publish
+//! The MCAP trace: channels and metadata records. Two kinds of channel: the `pmc.*` channels of
+//! numbers ([`Channel`], one flat JSON object per message, `message_encoding = "json"`, with a
+//! JSON Schema, `jsonschema`), and the channels of Foxglove's well-known schemas ([`Encoded`],
+//! built by [`crate::foxglove`]), Protocol Buffers (`protobuf`, the schema a
+//! `FileDescriptorSet`: [`crate::protobuf`]), Foxglove's native encoding. Log and publish
 //! times are the message's time in nanoseconds, and every message carries it as `timestamp`
-//! (`{"sec", "nsec"}`, Foxglove's `time`); a `pmc.*` message's `sequence` is its sample index
+//! (JSON `{"sec", "nsec"}`, Foxglove's `time`; protobuf `google.protobuf.Timestamp`); a `pmc.*`
+//! message's `sequence` is its sample index
 //! (`cycle * samples + k` when the channel repeats over cycles, with gaps in a decimated
 //! channel). Built in memory, chunked and compressed as `[output] compression` says (zstd by
 //! default); the caller writes the bytes with `pmc_kin::io::write_atomic` so the file is whole or
@@ -20,6 +22,7 @@ use serde::Deserialize;
 
 use crate::channels::{json_schema, Channel};
 use crate::error::CliError;
+use crate::protobuf::Descriptor;
 
 /// One metadata record: a name and string key-value pairs.
 pub type MetadataRecord = (String, BTreeMap<String, String>);
@@ -47,17 +50,66 @@ impl Compression {
     }
 }
 
-/// A channel whose messages are already encoded (JSON), with their log times (ns).
+/// The encoded messages of one channel with their log times (ns), in time order, in one buffer.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Messages {
+    data: Vec<u8>,
+    /// `(log time (ns), end of the message in data)`.
+    index: Vec<(u64, usize)>,
+}
+
+impl Messages {
+    /// Room for `messages` messages of `bytes` bytes in all.
+    pub fn with_capacity(messages: usize, bytes: usize) -> Self {
+        Messages {
+            data: Vec::with_capacity(bytes),
+            index: Vec::with_capacity(messages),
+        }
+    }
+
+    /// Appends one message at `log_time` (ns), written by `encode`.
+    pub fn push(&mut self, log_time: u64, encode: impl FnOnce(&mut Vec<u8>)) {
+        encode(&mut self.data);
+        self.index.push((log_time, self.data.len()));
+    }
+
+    /// Number of messages.
+    pub fn len(&self) -> usize {
+        self.index.len()
+    }
+
+    /// No message.
+    pub fn is_empty(&self) -> bool {
+        self.index.is_empty()
+    }
+
+    /// Message `k`: its log time (ns) and bytes.
+    pub fn get(&self, k: usize) -> Option<(u64, &[u8])> {
+        let &(ns, end) = self.index.get(k)?;
+        let start = if k == 0 { 0 } else { self.index[k - 1].1 };
+        Some((ns, &self.data[start..end]))
+    }
+
+    /// Every message, `(log time (ns), bytes)`, in order.
+    pub fn iter(&self) -> impl Iterator<Item = (u64, &[u8])> + '_ {
+        (0..self.len()).filter_map(|k| self.get(k))
+    }
+
+    /// Bytes of all messages.
+    pub fn bytes(&self) -> usize {
+        self.data.len()
+    }
+}
+
+/// A channel of one of Foxglove's well-known schemas, its messages already encoded (protobuf).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Encoded {
     /// Topic, e.g. `/tf`.
     pub topic: &'static str,
-    /// Schema name, e.g. `foxglove.FrameTransforms`.
-    pub schema_name: &'static str,
-    /// Its JSON Schema.
-    pub schema: serde_json::Value,
-    /// `(log time (ns), JSON message)`, in time order.
-    pub messages: Vec<(u64, Vec<u8>)>,
+    /// Its schema, e.g. [`crate::protobuf::FRAME_TRANSFORMS`].
+    pub schema: Descriptor,
+    /// The messages, in time order.
+    pub messages: Messages,
 }
 
 /// Trajectory time `t` (s) as an MCAP time (ns).
@@ -109,14 +161,18 @@ impl Serialize for MessageJson<'_> {
     }
 }
 
-/// One channel of a trace as advertised: topic, schema name and JSON Schema (bytes).
+/// One channel of a trace as advertised: topic, encodings, schema name and schema (bytes).
 #[derive(Clone, Debug, PartialEq)]
 pub struct ChannelInfo {
     /// Topic, e.g. `/tf`.
     pub topic: &'static str,
+    /// Message encoding: `json` or `protobuf`.
+    pub message_encoding: &'static str,
+    /// Schema encoding: `jsonschema` or `protobuf`.
+    pub schema_encoding: &'static str,
     /// Schema name, e.g. `foxglove.FrameTransforms`.
     pub schema_name: &'static str,
-    /// The JSON Schema (`jsonschema`), serialised.
+    /// The schema: a JSON Schema, serialised, or a serialized `FileDescriptorSet`.
     pub schema: Vec<u8>,
 }
 
@@ -130,6 +186,8 @@ pub fn channel_infos(
     for c in channels {
         out.push(ChannelInfo {
             topic: c.topic,
+            message_encoding: "json",
+            schema_encoding: "jsonschema",
             schema_name: c.schema_name,
             schema: serde_json::to_vec(&json_schema(c))?,
         });
@@ -137,8 +195,10 @@ pub fn channel_infos(
     for e in encoded {
         out.push(ChannelInfo {
             topic: e.topic,
-            schema_name: e.schema_name,
-            schema: serde_json::to_vec(&e.schema)?,
+            message_encoding: "protobuf",
+            schema_encoding: "protobuf",
+            schema_name: e.schema.name,
+            schema: e.schema.data.to_vec(),
         });
     }
     Ok(out)
@@ -153,7 +213,7 @@ pub struct Message<'a> {
     pub log_time: u64,
     /// Sequence number within its channel.
     pub sequence: u32,
-    /// The JSON message.
+    /// The message: JSON or protobuf, as its channel says.
     pub data: &'a [u8],
 }
 
@@ -175,7 +235,7 @@ pub fn for_each_message(
     }
     for (j, e) in encoded.iter().enumerate() {
         for (k, (ns, _)) in e.messages.iter().enumerate() {
-            order.push((*ns, channels.len() + j, k, 0.0, k));
+            order.push((ns, channels.len() + j, k, 0.0, k));
         }
     }
     order.sort_by_key(|&(ns, i, ..)| (ns, i));
@@ -209,11 +269,12 @@ pub fn for_each_message(
             }
         } else {
             let e = &encoded[i - channels.len()];
+            let data = e.messages.get(k).map_or(&[][..], |(_, d)| d);
             let message = Message {
                 channel: i,
                 log_time: ns,
                 sequence,
-                data: &e.messages[k].1,
+                data,
             };
             if visit(message)?.is_break() {
                 break;
@@ -240,8 +301,8 @@ pub fn to_bytes(
     let mut writer = Writer::with_options(Cursor::new(Vec::new()), options)?;
     let mut ids = Vec::with_capacity(channels.len() + encoded.len());
     for c in channel_infos(channels, encoded)? {
-        let schema_id = writer.add_schema(c.schema_name, "jsonschema", &c.schema)?;
-        ids.push(writer.add_channel(schema_id, c.topic, "json", &BTreeMap::new())?);
+        let schema_id = writer.add_schema(c.schema_name, c.schema_encoding, &c.schema)?;
+        ids.push(writer.add_channel(schema_id, c.topic, c.message_encoding, &BTreeMap::new())?);
     }
     for_each_message(channels, encoded, |m| {
         let header = MessageHeader {

@@ -705,6 +705,8 @@ mod tests {
         for c in summary.channels.values() {
             if !is_pmc(c) {
                 assert!(foxglove.contains(&c.topic.as_str()), "{}", c.topic);
+                assert_eq!(c.message_encoding, "protobuf", "{}", c.topic);
+                assert_eq!(c.schema.as_ref().unwrap().encoding, "protobuf");
                 continue;
             }
             assert!(expected.contains(&c.topic.as_str()), "{}", c.topic);
@@ -1042,6 +1044,9 @@ mod tests {
         assert_eq!(counts.len(), 21, "{counts:?}");
         for m in mcap::MessageStream::new(&bytes).unwrap() {
             let m = m.unwrap();
+            if m.channel.message_encoding != "json" {
+                continue; // Foxglove's channels, protobuf: tested in crate::foxglove.
+            }
             let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
             let k = m.sequence as usize;
             match m.channel.topic.as_str() {

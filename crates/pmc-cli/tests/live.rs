@@ -10,6 +10,7 @@ use std::process::{Child, ChildStderr, Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
+use pmc_cli::protobuf as pb;
 use serde_json::Value;
 use tungstenite::client::IntoClientRequest;
 use tungstenite::http::HeaderValue;
@@ -119,11 +120,22 @@ fn a_client_subscribes_to_tf_and_receives_increasing_frames() {
         assert!(topics.contains(&t), "{t} not advertised: {topics:?}");
     }
     let tf = channels.iter().find(|c| c["topic"] == "/tf").unwrap();
-    assert_eq!(tf["encoding"], "json");
+    // Foxglove's channels are protobuf, the FileDescriptorSet in base64; pmc's are JSON.
+    assert_eq!(tf["encoding"], "protobuf");
     assert_eq!(tf["schemaName"], "foxglove.FrameTransforms");
-    assert_eq!(tf["schemaEncoding"], "jsonschema");
-    let schema: Value = serde_json::from_str(tf["schema"].as_str().unwrap()).unwrap();
-    assert_eq!(schema["title"], "foxglove.FrameTransforms");
+    assert_eq!(tf["schemaEncoding"], "protobuf");
+    assert_eq!(
+        tf["schema"].as_str().unwrap(),
+        pmc_cli::live::base64(pb::FRAME_TRANSFORMS.data)
+    );
+    let state = channels
+        .iter()
+        .find(|c| c["topic"] == "/sim/state")
+        .unwrap();
+    assert_eq!(state["encoding"], "json");
+    assert_eq!(state["schemaEncoding"], "jsonschema");
+    let schema: Value = serde_json::from_str(state["schema"].as_str().unwrap()).unwrap();
+    assert_eq!(schema["title"], "pmc.SimState");
     let channel_id = tf["id"].as_u64().unwrap();
     let subscription = 42u32;
     ws.send(Message::text(
@@ -146,19 +158,22 @@ fn a_client_subscribes_to_tf_and_receives_increasing_frames() {
             subscription
         );
         let ns = u64::from_le_bytes(data[5..13].try_into().unwrap());
-        let message: Value = serde_json::from_slice(&data[13..]).unwrap();
-        let transforms = message["transforms"].as_array().unwrap();
+        // foxglove.FrameTransforms: transforms = 1, each timestamp = 1 (seconds = 1,
+        // nanos = 2), parent_frame_id = 2, child_frame_id = 3.
+        let message = pb::fields(&data[13..]).unwrap();
+        let transforms = pb::repeated(&message, 1);
         assert_eq!(transforms.len(), 15);
+        let mut collar_parent = None;
         for tr in transforms {
-            let ts = &tr["timestamp"];
-            let inner = ts["sec"].as_u64().unwrap() * 1_000_000_000 + ts["nsec"].as_u64().unwrap();
+            let tr = pb::fields(tr).unwrap();
+            let ts = pb::fields(pb::get_bytes(&tr, 1)).unwrap();
+            let inner = pb::get_uint(&ts, 1) * 1_000_000_000 + pb::get_uint(&ts, 2);
             assert_eq!(inner, ns, "the frame's timestamp is the message's");
+            if pb::get_bytes(&tr, 3) == b"collar_1" {
+                collar_parent = Some(pb::get_bytes(&tr, 2).to_vec());
+            }
         }
-        let collar = transforms
-            .iter()
-            .find(|t| t["child_frame_id"] == "collar_1")
-            .unwrap();
-        assert_eq!(collar["parent_frame_id"], "forearm_1");
+        assert_eq!(collar_parent.as_deref(), Some(&b"forearm_1"[..]));
         if let Some(prev) = last {
             assert!(ns > prev, "timestamps increase: {prev} then {ns}");
         }
