@@ -1,20 +1,25 @@
-"""The traces as Foxglove reads them (issue 12): Foxglove's well-known schemas, JSON-encoded.
+"""The traces as Foxglove reads them (issue 12): Foxglove's well-known schemas in protobuf,
+pmc's channels of numbers in JSON.
 
-Checked with independent readers, the ``mcap`` package and the ``jsonschema`` validator:
+Checked with independent readers, the ``mcap`` package with ``mcap-protobuf-support`` for protobuf
+and the ``jsonschema`` validator for JSON:
 
-- every message of every example's trace validates against its channel's JSON Schema, and carries
-  a ``timestamp`` equal to its log time;
+- every message of every example's trace decodes with its schema (protobuf: Foxglove's own
+  FileDescriptorSet, the one ``foxglove-schemas-protobuf`` builds, with no field the schema does
+  not know; JSON: valid against its JSON Schema), and carries a ``timestamp`` equal to its log
+  time;
 - the frame transforms of ``/tf``, composed from ``world`` to ``gripper``, reproduce pmc's forward
   kinematics of ``/motors/angle`` to 1e-9 at every sample, and those of ``/sim/tf`` (``sim/``
   frames) the forward kinematics of the simulated angles of ``/sim/state``;
 - ``/scene`` has one entity per body and its geometry follows the robot's parameters (a longer
-  forearm ``l`` gives a longer forearm);
+  forearm ``l`` gives a longer forearm); every nut lies on its screws as drawn;
 - in a simulation trace the reference and simulated channels cover the same span;
 - zstd-, lz4- and un-compressed traces read back equal.
 """
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
 import subprocess
@@ -24,7 +29,10 @@ from pathlib import Path
 import jsonschema
 import numpy as np
 import pytest
+from google.protobuf.message import Message
+from google.protobuf.unknown_fields import UnknownFieldSet
 from mcap.reader import make_reader
+from mcap_protobuf.decoder import DecoderFactory
 
 import pmc
 
@@ -70,8 +78,52 @@ def traces(run_pmc, repo_root, tmp_path_factory) -> dict[str, dict]:
     return out
 
 
+def to_dict(m: Message) -> dict:
+    """A protobuf message as the JSON object of the same fields (every field, defaults included);
+    ``google.protobuf.Timestamp``/``Duration`` as Foxglove's ``{"sec", "nsec"}``."""
+    if m.DESCRIPTOR.full_name in ("google.protobuf.Timestamp", "google.protobuf.Duration"):
+        return {"sec": m.seconds, "nsec": m.nanos}
+    out = {}
+    for f in m.DESCRIPTOR.fields:
+        v = getattr(m, f.name)
+        if isinstance(v, Message):
+            out[f.name] = to_dict(v)
+        elif isinstance(v, (str, bytes, bool, int, float)):
+            out[f.name] = v
+        else:
+            out[f.name] = [to_dict(x) if isinstance(x, Message) else x for x in v]
+    return out
+
+
+def unknown_fields(m: Message, where: str = "") -> list[str]:
+    """Where ``m`` (recursively) holds fields its schema does not know (a wrong field number or
+    wire type decodes as one)."""
+    out = [f"{where or m.DESCRIPTOR.full_name}: {len(UnknownFieldSet(m))} unknown"] if len(UnknownFieldSet(m)) else []
+    for f, v in m.ListFields():
+        items = v if f.is_repeated else [v]
+        for k, x in enumerate(items):
+            if isinstance(x, Message):
+                out += unknown_fields(x, f"{where}.{f.name}[{k}]")
+    return out
+
+
+def decoder(trace: dict, topic: str):
+    """The decoder of a channel: ``json.loads``, or mcap-protobuf-support's for its schema."""
+    channel, schema = trace["channels"][topic], trace["schemas"][topic]
+    if channel.message_encoding == "json":
+        return json.loads
+    decode = DecoderFactory().decoder_for(channel.message_encoding, schema)
+    assert decode is not None, (topic, channel.message_encoding, schema.encoding)
+    return decode
+
+
 def decoded(trace: dict, topic: str) -> list[tuple[int, dict]]:
-    return [(t, json.loads(data)) for t, data in trace["messages"][topic]]
+    cache = trace.setdefault("decoded", {})
+    if topic not in cache:
+        decode = decoder(trace, topic)
+        as_dict = json.loads if decode is json.loads else lambda data: to_dict(decode(data))
+        cache[topic] = [(t, as_dict(data)) for t, data in trace["messages"][topic]]
+    return cache[topic]
 
 
 def ns(stamp: dict) -> int:
@@ -81,13 +133,46 @@ def ns(stamp: dict) -> int:
 # --------------------------------------------------------------------------- schemas
 
 
-def test_every_message_validates_against_its_schema(traces):
+def generator():
+    """``crates/pmc-cli/src/foxglove_descriptors/generate.py``, imported."""
+    path = Path(__file__).resolve().parent.parent / "crates/pmc-cli/src/foxglove_descriptors/generate.py"
+    spec = importlib.util.spec_from_file_location("generate_descriptors", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module, path.parent
+
+
+def test_the_descriptors_are_foxglove_s():
+    """The checked-in FileDescriptorSets are those of ``foxglove-schemas-protobuf``, as
+    ``mcap_protobuf.schema.build_file_descriptor_set`` builds them."""
+    module, here = generator()
+    sets = module.descriptor_sets()
+    assert sorted(sets) == sorted(f"{n}.bin" for n in set(FOXGLOVE.values()))
+    for file, data in sets.items():
+        assert (here / file).read_bytes() == data, file
+
+
+def test_every_message_decodes_with_its_schema(traces):
+    module, here = generator()
     for name, trace in traces.items():
         assert set(FOXGLOVE) <= set(trace["channels"]), (name, sorted(trace["channels"]))
         for topic, schema_name in FOXGLOVE.items():
             assert trace["schemas"][topic].name == schema_name, (name, topic)
         for topic, msgs in trace["messages"].items():
             channel, schema = trace["channels"][topic], trace["schemas"][topic]
+            if schema.name.startswith("foxglove."):
+                # Foxglove's native encoding, with Foxglove's schema.
+                assert channel.message_encoding == schema.encoding == "protobuf", (name, topic)
+                assert schema.data == (here / f"{schema.name}.bin").read_bytes(), (name, topic)
+                decode = decoder(trace, topic)
+                for k, (_, data) in enumerate(msgs):
+                    m = decode(data)
+                    assert m.DESCRIPTOR.full_name == schema.name
+                    assert not unknown_fields(m), f"{name} {topic}[{k}]: {unknown_fields(m)}"
+                    # Nothing but what the fields say: it serializes back to as many bytes.
+                    assert len(m.SerializeToString()) == len(data), f"{name} {topic}[{k}]"
+                continue
+            assert schema.name.startswith("pmc."), (name, topic)
             assert channel.message_encoding == "json" and schema.encoding == "jsonschema", (name, topic)
             body = json.loads(schema.data)
             jsonschema.Draft202012Validator.check_schema(body)
@@ -277,6 +362,38 @@ def test_scene_geometry_follows_the_parameters(run_pmc, repo_root, traces, tmp_p
         assert math.hypot(t["x"], t["y"], t["z"]) == pytest.approx(0.5, abs=1e-12)
 
 
+def vec(v: dict) -> np.ndarray:
+    return np.array([v["x"], v["y"], v["z"]])
+
+
+@pytest.mark.parametrize("example,prefix", [("cycle", ""), ("simulate", ""), ("simulate", "sim/")])
+def test_every_nut_lies_on_its_screws_as_drawn(traces, example, prefix):
+    """The screws are drawn over the span their nut travels (plus 0.05 m either side): every nut
+    position of ``/tf`` (``/sim/tf``) lies on its two screws as the scene draws them."""
+    trace = traces[example]
+    tf_topic, scene_topic = ("/sim/tf", "/sim/scene") if prefix else ("/tf", "/scene")
+    scene = {e["id"]: e for e in decoded(trace, scene_topic)[0][1]["entities"]}
+    tf = decoded(trace, tf_topic)
+    clearance = math.inf
+    for screw in BODIES[:4]:
+        nut = f"{prefix}nut_{screw[6]}"
+        cylinder = scene[prefix + screw]["cylinders"][0]
+        assert scene[prefix + screw]["frame_id"] == prefix + screw
+        centre, half = vec(cylinder["pose"]["position"]), 0.5 * cylinder["size"]["z"]
+        axis = quat_matrix(cylinder["pose"]["orientation"])[:, 2]
+        assert half > 0.05
+        for _, m in tf:
+            by_child = {tr["child_frame_id"]: tr for tr in m["transforms"]}
+            s, n = by_child[prefix + screw], by_child[nut]
+            assert s["parent_frame_id"] == n["parent_frame_id"] == prefix + "base"
+            # The nut's origin in the screw's frame, along the screw as drawn.
+            local = quat_matrix(s["rotation"]).T @ (vec(n["translation"]) - vec(s["translation"]))
+            along = float((local - centre) @ axis)
+            clearance = min(clearance, half - abs(along))
+    # Inside, and by the margin exactly: the span is the nut's travel plus the margin.
+    assert clearance == pytest.approx(0.05, abs=1e-9), clearance
+
+
 # --------------------------------------------------------------------------- timeline, compression
 
 
@@ -340,8 +457,17 @@ def test_the_layout_names_only_what_the_traces_have(repo_root, traces):
 
     assert sorted(leaves(layout["layout"])) == sorted(panels)
     assert any(p.startswith("3D!") for p in panels)
+    # The 3D panel shows both robots: every channel it can draw, the reference's and /sim/*.
+    drawn = {t for t, sc in traces["simulate"]["schemas"].items()
+             if sc.name in ("foxglove.FrameTransforms", "foxglove.SceneUpdate", "foxglove.PoseInFrame")}
+    assert {"/tf", "/scene", "/sim/tf", "/sim/scene", "/sim/gripper_pose"} <= drawn
+    three_d = [c for p, c in panels.items() if p.startswith("3D!")]
+    for panel in three_d:
+        shown = {t for t, v in panel["topics"].items() if v.get("visible")}
+        assert drawn <= shown, sorted(drawn - shown)
     topics = {**traces["schedule"]["messages"], **traces["simulate"]["messages"]}
-    fields = {t: json.loads(topics[t][0][1]) for t in topics}
+    fields = {t: decoded(traces["simulate"] if t in traces["simulate"]["messages"] else traces["schedule"], t)[0][1]
+              for t in topics}
     paths = [p["value"] for c in panels.values() for p in c.get("paths", [])]
     assert paths
     for path in paths:

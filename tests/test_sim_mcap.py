@@ -1,5 +1,6 @@
 """The MCAP trace of a closed-loop simulation (``pmc run examples/simulate.toml``) reads back with
-the ``mcap`` package: every channel has a JSON Schema, messages decode, the simulation channels
+the ``mcap`` package: every ``pmc.*`` channel has a JSON Schema (Foxglove's channels are protobuf,
+checked in ``test_foxglove_trace.py``), messages decode, the simulation channels
 are there with consistent counts and times, and the torques add up (applied = feed-forward +
 feedback without saturation)."""
 
@@ -30,15 +31,24 @@ def sim_trace(pmc_bin, repo_root, tmp_path_factory) -> dict:
     encodings = {}
     with open(out / "simulate.mcap", "rb") as f:
         for schema, channel, message in make_reader(f).iter_messages(log_time_order=False):
+            if not schema.name.startswith("pmc."):
+                encodings[channel.topic] = (channel.message_encoding, schema.encoding, schema.name)
+                continue
             encodings[channel.topic] = (channel.message_encoding, schema.encoding, json.loads(schema.data))
             messages[channel.topic].append((message.log_time, json.loads(message.data)))
     return {"messages": messages, "encodings": encodings, "summary": summary}
 
 
-def test_every_channel_is_json_with_a_json_schema(sim_trace):
+def test_pmc_channels_are_json_with_a_json_schema_foxglove_s_protobuf(sim_trace):
+    kinds = set()
     for topic, (msg_enc, schema_enc, schema) in sim_trace["encodings"].items():
-        assert msg_enc == "json" and schema_enc == "jsonschema", topic
-        assert schema.get("type") == "object" and schema.get("properties"), topic
+        if isinstance(schema, str):
+            assert schema.startswith("foxglove.") and msg_enc == schema_enc == "protobuf", topic
+        else:
+            assert msg_enc == "json" and schema_enc == "jsonschema", topic
+            assert schema.get("type") == "object" and schema.get("properties"), topic
+        kinds.add(msg_enc)
+    assert kinds == {"json", "protobuf"}
 
 
 def test_simulation_channels_are_present_and_consistent(sim_trace):

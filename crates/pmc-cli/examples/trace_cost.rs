@@ -2,8 +2,8 @@
 //!
 //! `cargo run --release -p pmc-cli --example trace_cost [SCENARIO]` (default
 //! `examples/simulate.toml`, 3 cycles at 4 Hz): times the whole computation, the closed-loop
-//! simulation alone (`pmc_ctrl::sim::simulate` on the same reference, best of 3), and the trace
-//! (`pipeline::mcap_bytes`, best of 3) with each compression, and prints sizes and message
+//! simulation alone (`pmc_ctrl::sim::simulate` on the same reference, best of 10), and the trace
+//! (`pipeline::mcap_bytes`, best of 10) with each compression, and prints sizes and message
 //! counts (with the uncompressed JSON bytes per topic), and how long building the Foxglove
 //! channels (`foxglove::encoded`) takes of the trace's time.
 
@@ -43,7 +43,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 None => &report.trace.cartesian,
             };
             let settings = scenario.simulation.clone().unwrap_or_default();
-            let (s, r) = best_of(3, || {
+            let (s, r) = best_of(10, || {
                 pmc_ctrl::sim::simulate(robot, &dynamics, reference, controller, &settings)
                     .map(|_| ())
                     .map_err(Box::new)
@@ -55,14 +55,27 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     println!("{path}: compute {compute_s:.3} s");
     if let Some(s) = sim_s {
-        println!("  simulation alone: {s:.3} s (best of 3)");
+        println!("  simulation alone: {s:.3} s (best of 10)");
     }
-    let (fox_s, fox) = best_of(3, || pmc_cli::foxglove::encoded(&report));
-    fox?;
-    println!("  of which building the Foxglove channels: {fox_s:.3} s (best of 3)");
+    let (fox_s, fox) = best_of(10, || pmc_cli::foxglove::encoded(&report));
+    println!("  of which building the Foxglove channels: {fox_s:.3} s (best of 10)");
+    let fox = fox?;
+    let pmc = pmc_cli::channels::channels(&report.trace);
+    let (walk_s, walked) = best_of(10, || {
+        let mut bytes = 0usize;
+        pmc_cli::mcap_out::for_each_message(&pmc, &fox, |m| {
+            bytes += m.data.len();
+            Ok(std::ops::ControlFlow::Continue(()))
+        })
+        .map(|()| bytes)
+    });
+    println!(
+        "  of which encoding the pmc.* channels (JSON) and merging every message in time order: {walk_s:.3} s (best of 10), {} bytes",
+        walked?
+    );
     for c in [Compression::Zstd, Compression::Lz4, Compression::None] {
         report.scenario.output.compression = c;
-        let (s, bytes) = best_of(3, || mcap_bytes(&report));
+        let (s, bytes) = best_of(10, || mcap_bytes(&report));
         let bytes = bytes?;
         let summary = mcap::Summary::read(&bytes)?.ok_or("no summary")?;
         let stats = summary.stats.ok_or("no statistics")?;

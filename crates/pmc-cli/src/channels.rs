@@ -115,7 +115,7 @@ pub struct Channel<'a> {
     /// Repetition over cycles: one timeline with the simulation, whose cycles repeat the reference.
     pub repeat: Repeat,
     /// The field values at sample `k`, in the order of `fields`.
-    pub values: Box<dyn Fn(usize) -> Vec<f64> + 'a>,
+    pub values: Box<dyn Fn(usize) -> Vec<f64> + Sync + 'a>,
 }
 
 /// How a channel repeats its samples: `cycles` times, each shifted by `period` (s). A cycle whose

@@ -17,6 +17,7 @@ use std::ops::ControlFlow;
 
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{WriteOptions, Writer};
+use rayon::prelude::*;
 use serde::ser::{Serialize, SerializeMap, Serializer};
 use serde::Deserialize;
 
@@ -217,68 +218,79 @@ pub struct Message<'a> {
     pub data: &'a [u8],
 }
 
+/// The JSON messages of one `pmc.*` channel, over every cycle of its repeat, with their
+/// sequence numbers.
+fn json_messages(c: &Channel) -> Result<(Messages, Vec<u32>), CliError> {
+    let names: Vec<&str> = c.fields.iter().map(|f| f.name.as_str()).collect();
+    // About 24 bytes per field and 60 for `t` and `timestamp`.
+    let n = c.messages().count();
+    let mut out = Messages::with_capacity(n, n * (60 + 24 * names.len()));
+    let mut sequences = Vec::with_capacity(n);
+    let mut result = Ok(());
+    for m in c.messages() {
+        let ns = nanoseconds(m.time)?;
+        let values = (c.values)(m.k);
+        out.push(ns, |b| {
+            result = serde_json::to_writer(
+                b,
+                &MessageJson {
+                    t: m.time,
+                    timestamp: Timestamp::from_ns(ns),
+                    names: &names,
+                    values: &values,
+                },
+            );
+        });
+        std::mem::replace(&mut result, Ok(()))?;
+        sequences.push(u32::try_from(m.sequence).unwrap_or(u32::MAX));
+    }
+    Ok((out, sequences))
+}
+
 /// Every message of `channels` and `encoded`, in time order across channels (at equal times,
 /// channels in the order of [`channel_infos`]), to `visit`, which may end the walk early
 /// (`ControlFlow::Break`) or with an error. The one source of the messages of both the MCAP
-/// trace and the live view.
+/// trace and the live view. The `pmc.*` channels are encoded first, in parallel (rayon), then
+/// merged by time.
 pub fn for_each_message(
     channels: &[Channel],
     encoded: &[Encoded],
     mut visit: impl FnMut(Message<'_>) -> Result<ControlFlow<()>, CliError>,
 ) -> Result<(), CliError> {
-    // (time, channel, sample, time (s), sequence), stably sorted by time.
-    let mut order = Vec::new();
-    for (i, c) in channels.iter().enumerate() {
-        for m in c.messages() {
-            order.push((nanoseconds(m.time)?, i, m.k, m.time, m.sequence));
-        }
-    }
-    for (j, e) in encoded.iter().enumerate() {
-        for (k, (ns, _)) in e.messages.iter().enumerate() {
-            order.push((ns, channels.len() + j, k, 0.0, k));
-        }
-    }
-    order.sort_by_key(|&(ns, i, ..)| (ns, i));
-    let names: Vec<Vec<&str>> = channels
+    let json: Vec<(Messages, Vec<u32>)> = channels
+        .par_iter()
+        .map(json_messages)
+        .collect::<Result<_, _>>()?;
+    // (time, channel, message index), stably sorted by (time, channel).
+    let mut order = Vec::with_capacity(
+        json.iter().map(|(m, _)| m.len()).sum::<usize>()
+            + encoded.iter().map(|e| e.messages.len()).sum::<usize>(),
+    );
+    let all = json
         .iter()
-        .map(|c| c.fields.iter().map(|f| f.name.as_str()).collect())
-        .collect();
-    let mut data = Vec::with_capacity(4096);
-    for (ns, i, k, time, sequence) in order {
-        let sequence = u32::try_from(sequence).unwrap_or(u32::MAX);
-        if let Some(c) = channels.get(i) {
-            let values = (c.values)(k);
-            data.clear();
-            serde_json::to_writer(
-                &mut data,
-                &MessageJson {
-                    t: time,
-                    timestamp: Timestamp::from_ns(ns),
-                    names: &names[i],
-                    values: &values,
-                },
-            )?;
-            let message = Message {
-                channel: i,
-                log_time: ns,
-                sequence,
-                data: &data,
-            };
-            if visit(message)?.is_break() {
-                break;
-            }
-        } else {
-            let e = &encoded[i - channels.len()];
-            let data = e.messages.get(k).map_or(&[][..], |(_, d)| d);
-            let message = Message {
-                channel: i,
-                log_time: ns,
-                sequence,
-                data,
-            };
-            if visit(message)?.is_break() {
-                break;
-            }
+        .map(|(m, _)| m)
+        .chain(encoded.iter().map(|e| &e.messages));
+    for (i, messages) in all.enumerate() {
+        for (k, (ns, _)) in messages.iter().enumerate() {
+            order.push((ns, i as u32, k as u32));
+        }
+    }
+    order.sort_unstable();
+    for (ns, i, k) in order {
+        let (i, k) = (i as usize, k as usize);
+        let (messages, sequence) = match json.get(i) {
+            Some((m, sequences)) => (m, sequences[k]),
+            None => (&encoded[i - json.len()].messages, k as u32),
+        };
+        let data = messages.get(k).map_or(&[][..], |(_, d)| d);
+        let message = Message {
+            channel: i,
+            log_time: ns,
+            sequence,
+            data,
+        };
+        if visit(message)?.is_break() {
+            break;
         }
     }
     Ok(())
