@@ -115,7 +115,7 @@ pub struct Channel<'a> {
     /// Repetition over cycles: one timeline with the simulation, whose cycles repeat the reference.
     pub repeat: Repeat,
     /// The field values at sample `k`, in the order of `fields`.
-    pub values: Box<dyn Fn(usize) -> Vec<f64> + 'a>,
+    pub values: Box<dyn Fn(usize) -> Vec<f64> + Sync + 'a>,
 }
 
 /// How a channel repeats its samples: `cycles` times, each shifted by `period` (s). A cycle whose
@@ -198,7 +198,7 @@ pub fn json_schema(channel: &Channel) -> serde_json::Value {
     properties.insert("t".into(), number("time (s)"));
     properties.insert(
         "timestamp".into(),
-        crate::foxglove::time_schema("time of the message, t as Foxglove's time"),
+        time_schema("time of the message, t as Foxglove's time"),
     );
     for f in &channel.fields {
         properties.insert(f.name.clone(), number(&f.description));
@@ -214,6 +214,20 @@ pub fn json_schema(channel: &Channel) -> serde_json::Value {
         "type": "object",
         "properties": properties,
         "required": required,
+    })
+}
+
+/// JSON Schema of Foxglove's `time`, `{"sec", "nsec"}`.
+pub fn time_schema(description: &str) -> serde_json::Value {
+    serde_json::json!({
+        "type": "object",
+        "title": "time",
+        "description": description,
+        "properties": {
+            "sec": {"type": "integer", "minimum": 0},
+            "nsec": {"type": "integer", "minimum": 0, "maximum": 999_999_999},
+        },
+        "required": ["sec", "nsec"],
     })
 }
 
