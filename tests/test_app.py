@@ -311,7 +311,7 @@ def test_simulate_equals_the_cli_json(robot, pmc_json, controller):
     py = robot.simulate(
         pmc.adept_cycle(a["frequency"], samples=a["samples"]), controller=controller,
         cycles=a["cycles"], sample_rate=a["sample_rate"], record=False,
-    ).summary
+    ).summary.to_dict()
     # The CLI's object adds how the run was made (schedule, feed-forward, trace stride).
     assert {k: cli[k] for k in py} == py
     assert set(cli) - set(py) == {"schedule", "feed_forward", "mcap_stride"}
@@ -323,7 +323,8 @@ def test_sweep_equals_the_cli_json(robot, pmc_json):
         "--sample-rate", 4000,
     )["sweep"]
     py = robot.sweep([1.0, 2.0], schedule="table1", samples=101, cycles=1, sample_rate=4000.0)
-    assert len(py) == 8 and py == cli["points"]
+    assert len(py) == 8 and [p.to_dict() for p in py] == cli["points"]
+    assert all(isinstance(p, pmc.SweepPoint) and isinstance(p.summary, pmc.SimulationSummary) for p in py)
 
 
 def test_a_motionless_cycle_reports_no_nan(robot, run_pmc, pmc_json, tmp_path):

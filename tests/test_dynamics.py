@@ -52,12 +52,13 @@ def test_shapes(robot):
 def test_parts_add_up(robot):
     j = robot.joint_trajectory(pmc.adept_cycle(2.0, samples=201))
     parts = robot.inverse_dynamics(j.psi, j.psi_d, j.psi_dd, parts=True, coulomb=True)
-    assert set(parts) == {"total", "inertial", "velocity_product", "gravity", "friction", "external"}
-    for v in parts.values():
-        assert v.shape == (201, 4)
-    s = parts["inertial"] + parts["velocity_product"] + parts["gravity"] + parts["friction"] + parts["external"]
-    np.testing.assert_allclose(s, parts["total"], rtol=0, atol=1e-14)
-    np.testing.assert_array_equal(parts["external"], 0.0)
+    assert isinstance(parts, pmc.TorqueParts)
+    assert parts.keys() == ["total", "inertial", "velocity_product", "gravity", "friction", "external"]
+    for k in parts.keys():
+        assert getattr(parts, k).shape == (201, 4)
+    s = parts.inertial + parts.velocity_product + parts.gravity + parts.friction + parts.external
+    np.testing.assert_allclose(s, parts.total, rtol=0, atol=1e-14)
+    np.testing.assert_array_equal(parts.external, 0.0)
     # The inertial part is I psi_dd with the mass matrix.
     m = robot.mass_matrix(j.psi)
     np.testing.assert_allclose(parts["inertial"], np.einsum("nij,nj->ni", m, j.psi_dd), rtol=1e-12, atol=1e-15)
@@ -258,7 +259,7 @@ def test_frequency_limit_brackets_the_motor_limits(robot):
     assert robot.frequency_limit(coulomb=True)["peak_torque_frequency"] < f_t
     with pytest.raises(ValueError, match="samples = 1 must be in 2"):
         robot.frequency_limit(samples=1)
-    with pytest.raises(ValueError, match="f_max = -1 must be positive"):
+    with pytest.raises(ValueError, match=r"f_max = -1 must be in \[0.001, 1000\] Hz"):
         robot.frequency_limit(f_max=-1.0)
 
 

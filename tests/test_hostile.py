@@ -154,8 +154,10 @@ def test_controller_settings_unused_by_the_kind_are_checked(robot, cycle):
 def test_sweep_size_and_empty(robot):
     with raises(pmc.InvalidSettingError, "controller.sample_rate"):
         robot.sweep([1.0], sample_rate=1e9)
-    with raises(pmc.InvalidSettingError, "simulation.cycles"):
+    with raises(pmc.InvalidSettingError, "frequency 1e-6: must be in [0.001, 1000] Hz"):
         robot.sweep([1e-6])
+    with raises(pmc.InvalidSettingError, "simulation.cycles"):
+        robot.sweep([0.001], cycles=10**6)
     with raises(pmc.InvalidSettingError, "frequencies"):
         robot.sweep([])
 

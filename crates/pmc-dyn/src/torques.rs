@@ -325,19 +325,28 @@ impl MotorCheck {
     }
 }
 
+/// The lowest frequency a search up to `f_max` tries (Hz): `f_max / 1024`, but no lower than
+/// the lowest cycle frequency pmc accepts ([`pmc_kin::adept::FREQUENCY_RANGE`]) nor above
+/// `f_max`.
+pub fn lowest_search_frequency(f_max: f64) -> f64 {
+    (f_max / 1024.0)
+        .max(pmc_kin::adept::FREQUENCY_RANGE.0)
+        .min(f_max)
+}
+
 /// Most bisection steps of [`highest_frequency`].
 pub const MAX_BISECTION_STEPS: usize = 200;
 
 /// The highest frequency `f` in `(0, f_max]` with `ratio(f) <= 1`, for a ratio that grows with
 /// `f` (peak torque or speed over its limit): a geometric scan brackets the crossing, bisection
-/// refines it to `tol` (Hz). `None` if even the lowest frequency tried (`f_max / 1024`) is over
-/// the limit; `f_max` if the limit is never reached.
+/// refines it to `tol` (Hz). `None` if even the lowest frequency tried
+/// ([`lowest_search_frequency`]) is over the limit; `f_max` if the limit is never reached.
 pub fn highest_frequency<E>(
     mut ratio: impl FnMut(f64) -> Result<f64, E>,
     f_max: f64,
     tol: f64,
 ) -> Result<Option<f64>, E> {
-    let mut lo = f_max / 1024.0;
+    let mut lo = lowest_search_frequency(f_max);
     if ratio(lo)? > 1.0 {
         return Ok(None);
     }
@@ -395,7 +404,7 @@ pub fn adept_check(
 
 /// Which limit is reached first as the cycle frequency rises. Each frequency is the highest in
 /// `(0, f_max]` with every motor within that limit (to 1e-3 Hz): `f_max` if the limit is not
-/// reached up to it, `None` if it is exceeded even at `f_max / 1024`.
+/// reached up to it, `None` if it is exceeded even at [`lowest_search_frequency`].
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct FrequencyLimit {
     /// The highest frequency (Hz) with every motor within its peak torque.
@@ -440,7 +449,7 @@ impl FrequencyLimit {
     }
 
     /// The highest frequency within every limit (Hz): the lowest of the three, `None` if some
-    /// limit is exceeded even at `f_max / 1024`.
+    /// limit is exceeded even at [`lowest_search_frequency`].
     pub fn frequency(&self) -> Option<f64> {
         let all = [
             self.peak_torque_frequency,
@@ -488,11 +497,11 @@ pub fn adept_frequency_limit(
     let fr = search(Limit::RmsTorque)?;
     // Just above a frequency found (or at the lowest frequency tried, if even that is over),
     // the motor that is over.
-    let lowest = f_max / 1024.0;
+    let lowest = lowest_search_frequency(f_max);
     let motor_over = |limit: Limit, f: Option<f64>| -> Result<Option<usize>, DynError> {
         match f {
             Some(f) if f >= f_max => Ok(None),
-            Some(f) => Ok(Some(check(f + 2e-3)?.worst_motor(limit))),
+            Some(f) => Ok(Some(check((f + 2e-3).min(f_max))?.worst_motor(limit))),
             None => Ok(Some(check(lowest)?.worst_motor(limit))),
         }
     };

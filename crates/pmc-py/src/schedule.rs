@@ -815,7 +815,7 @@ impl Robot {
     /// Returns
     /// -------
     /// float or None
-    ///     Frequency (Hz); ``f_max`` if never limited, None if limited even at ``f_max / 1024``.
+    ///     Frequency (Hz); ``f_max`` if never limited, None if limited even at ``f_max / 1024`` (at least 0.001 Hz).
     ///
     /// Raises
     /// ------

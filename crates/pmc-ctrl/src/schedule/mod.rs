@@ -895,7 +895,7 @@ pub fn frequency_limits(
         let at = match f {
             Some(f) if f >= f_max => return Ok(None),
             Some(f) => (f + tol).min(f_max),
-            None => f_max / 1024.0,
+            None => pmc_dyn::torques::lowest_search_frequency(f_max),
         };
         Ok(Some(worst_motor(&effort(at)?, limit)))
     };

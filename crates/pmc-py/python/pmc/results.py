@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from collections.abc import Iterator
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -94,6 +95,14 @@ class Result:
     def keys(self) -> list[str]:
         """The field names, in order (those of ``to_dict``)."""
         return [f.name for f in dataclasses.fields(self)]
+
+    def __iter__(self) -> Iterator[str]:
+        """The field names (so that ``dict(result)`` and ``for key in result`` work as on the
+        dicts these types replace)."""
+        return iter(self.keys())
+
+    def __contains__(self, key: object) -> bool:
+        return key in self.keys()
 
 
 @dataclass(frozen=True)
@@ -185,7 +194,7 @@ class MotorCheck(Result):
 class FrequencyLimit(Result):
     """Adept-cycle frequencies (Hz) at which the motors run out, per limit
     (``Robot.frequency_limit``): each is ``f_max`` if the limit is not reached up to it and
-    None if it is exceeded even at ``f_max / 1024``.
+    None if it is exceeded even at ``f_max / 1024`` (at least 0.001 Hz).
 
     Attributes
     ----------
@@ -271,6 +280,10 @@ class CriticalPoint(Result):
     rms: float
     prominence: float
     span: tuple[float, float]
+
+    def __post_init__(self) -> None:
+        # A pair, also when read back from JSON (which has lists only).
+        object.__setattr__(self, "span", tuple(self.span))
 
 
 @dataclass(frozen=True)
