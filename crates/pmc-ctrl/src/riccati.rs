@@ -556,7 +556,7 @@ fn solve_reduced(
         });
     }
     // Newton–Kleinman polish in defect-correction form.
-    let (mut res, mut k) = residual_and_gain(&red, &p);
+    let (mut res, mut k) = residual_and_gain(red, &p);
     let mut res_norm = frobenius(res.as_ref());
     let mut newton_steps = 0;
     for _ in 0..opts.max_newton_steps {
@@ -570,7 +570,7 @@ fn solve_reduced(
             Err(_) => break,
         };
         let p_new = symmetrize((&p + &delta).as_ref());
-        let (res_new, k_new) = residual_and_gain(&red, &p_new);
+        let (res_new, k_new) = residual_and_gain(red, &p_new);
         let res_new_norm = frobenius(res_new.as_ref());
         if res_new_norm.is_nan() || res_new_norm >= res_norm {
             break;
