@@ -183,6 +183,9 @@ ADEPT = '[trajectory]\nkind = "adept"\nfrequency = 1.0\n'
         # MCAP log-time overflow or a non-finite acceleration.
         ('[dynamics]\nf_max = 1e300\n', "dynamics.f_max = 1e300: must be in [0.001, 1000] Hz"),
         ('[dynamics]\nf_max = 0.0\n', "dynamics.f_max = 0: must be in"),
+        # A start beyond the divergence threshold is named, not reported as diverged at t = 0.
+        ('[controller]\nkind = "lqr"\n[simulation]\ninitial_error = [1e300, 0, 0, 0]\n', "simulation.initial_error = 1e300 must be smaller in magnitude"),
+        ('[controller]\nkind = "lqr"\n[simulation]\ninitial_error = [0, 0, 0, -0.6]\n', "simulation.initial_error = -0.6 must be smaller in magnitude than simulation.max_tracking_error"),
     ],
 )
 def test_scenario_sizes_and_values(extra, needle):

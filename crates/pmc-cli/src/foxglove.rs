@@ -1281,8 +1281,9 @@ mod tests {
         clearance
     }
 
-    #[test]
-    fn sim_frames_compose_to_the_forward_kinematics_of_the_simulated_angles() {
+    /// A short PID simulation of the 2 Hz cycle with an initial error, so that the simulated
+    /// robot is not the reference one.
+    fn simulation_with_an_initial_error() -> crate::Scenario {
         let mut s = crate::Scenario::adept_cycle(2.0, 201);
         s.dynamics.frequency_limit = false;
         s.controller = Some(pmc_ctrl::sim::ControllerSettings {
@@ -1290,12 +1291,17 @@ mod tests {
             sample_rate: 2000.0,
             ..Default::default()
         });
-        // An initial error, so that the simulated robot is not the reference one.
         s.simulation = Some(pmc_ctrl::sim::SimulationSettings {
             cycles: 1,
             initial_error: [0.05, -0.04, 0.03, -0.02],
             ..Default::default()
         });
+        s
+    }
+
+    #[test]
+    fn sim_frames_compose_to_the_forward_kinematics_of_the_simulated_angles() {
+        let mut s = simulation_with_an_initial_error();
         s.output.rate = 500.0;
         let report = crate::compute(&s, &crate::pipeline::NoProgress).unwrap();
         let sim = report.trace.simulation.as_ref().unwrap();
@@ -1377,18 +1383,7 @@ mod tests {
     /// screws' ends when drawn 0.40 m long about the axis origin).
     #[test]
     fn every_nut_lies_on_its_screw_as_drawn() {
-        let mut s = crate::Scenario::adept_cycle(2.0, 201);
-        s.dynamics.frequency_limit = false;
-        s.controller = Some(pmc_ctrl::sim::ControllerSettings {
-            kind: pmc_ctrl::sim::ControllerKind::Pid,
-            sample_rate: 2000.0,
-            ..Default::default()
-        });
-        s.simulation = Some(pmc_ctrl::sim::SimulationSettings {
-            cycles: 1,
-            initial_error: [0.05, -0.04, 0.03, -0.02],
-            ..Default::default()
-        });
+        let s = simulation_with_an_initial_error();
         let report = crate::compute(&s, &crate::pipeline::NoProgress).unwrap();
         let channels = encoded(&report).unwrap();
         let by_topic = |t: &str| &channels.iter().find(|e| e.topic == t).unwrap().messages;

@@ -112,7 +112,7 @@ pub enum CtrlError {
         reason: String,
     },
     /// A design parameter is out of range.
-    #[error("{key} = {value} {reason}")]
+    #[error("{key} = {} {reason}", pmc_kin::error::short(*value))]
     Invalid {
         /// Which parameter.
         key: String,

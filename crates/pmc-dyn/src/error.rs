@@ -71,7 +71,7 @@ pub enum DynError {
         values: [f64; 4],
     },
     /// A parameter of a computation is invalid.
-    #[error("{key} = {value} {reason}")]
+    #[error("{key} = {} {reason}", pmc_kin::error::short(*value))]
     Invalid {
         /// Which parameter.
         key: &'static str,

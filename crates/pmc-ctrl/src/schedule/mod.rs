@@ -47,7 +47,7 @@ pub enum ScheduleError {
     #[error(transparent)]
     Trajectory(#[from] TrajectoryError),
     /// A setting is invalid.
-    #[error("schedule: {key} = {value} {reason}")]
+    #[error("schedule: {key} = {} {reason}", pmc_kin::error::short(*value))]
     Invalid {
         /// Which setting.
         key: &'static str,

@@ -27,7 +27,7 @@ pub enum SimError {
     #[error("simulation: interrupted")]
     Interrupted,
     /// A setting is invalid.
-    #[error("simulation: {key} = {value} {reason}")]
+    #[error("simulation: {key} = {} {reason}", pmc_kin::error::short(*value))]
     Invalid {
         /// Which setting.
         key: &'static str,

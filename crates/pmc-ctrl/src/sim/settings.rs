@@ -172,6 +172,19 @@ impl SimulationSettings {
         if let Some(&e) = self.initial_error.iter().find(|e| !e.is_finite()) {
             return bad("simulation.initial_error", e, "must be finite (rad)");
         }
+        // A start beyond the divergence threshold would be declared diverged at t = 0.
+        if let Some(&e) = self
+            .initial_error
+            .iter()
+            .find(|e| e.abs() >= self.max_tracking_error)
+        {
+            return bad(
+                "simulation.initial_error",
+                e,
+                "must be smaller in magnitude than simulation.max_tracking_error (rad): the run \
+                 would start diverged",
+            );
+        }
         Ok(())
     }
 }

@@ -379,12 +379,27 @@ class SweepPoint(Result):
     error: str | None
 
 
-def _arrays_equal(a: Any, b: Any) -> bool:
-    return all(np.array_equal(getattr(a, f.name), getattr(b, f.name)) for f in dataclasses.fields(a))
+@dataclass(frozen=True, eq=False)
+class _ArrayResult(Result):
+    """A result of numpy arrays: equal when every array is; ``to_dict`` gives nested lists."""
+
+    def __eq__(self, other: object) -> bool:
+        return type(other) is type(self) and all(
+            np.array_equal(getattr(self, f.name), getattr(other, f.name)) for f in dataclasses.fields(self)
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """The arrays as nested lists."""
+        return {f.name: getattr(self, f.name).tolist() for f in dataclasses.fields(self)}
+
+    @classmethod
+    def from_dict(cls: type[_R], data: dict[str, Any]) -> _R:
+        """From ``to_dict``'s nested lists (or arrays)."""
+        return cls(**{k: np.asarray(v, dtype=np.float64) for k, v in data.items()})
 
 
 @dataclass(frozen=True, eq=False)
-class DriveModel(Result):
+class DriveModel(_ArrayResult):
     """The C-drive model of eq. (10) (``Robot.drive_model``): ``M`` (2, 2) the drive's mass
     matrix (kg m^2) with ``M = M_own + M_limb`` (its own parts and the limb's reflected inertia),
     ``D`` (2, 2) its viscous damping (N m s/rad)."""
@@ -394,21 +409,9 @@ class DriveModel(Result):
     M_own: NDArray[np.float64]
     M_limb: NDArray[np.float64]
 
-    def __eq__(self, other: object) -> bool:
-        return type(other) is type(self) and _arrays_equal(self, other)
-
-    def to_dict(self) -> dict[str, Any]:
-        """The matrices as nested lists."""
-        return {f.name: getattr(self, f.name).tolist() for f in dataclasses.fields(self)}
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> DriveModel:
-        """From ``to_dict``'s nested lists (or arrays)."""
-        return cls(**{k: np.asarray(v, dtype=np.float64) for k, v in data.items()})
-
 
 @dataclass(frozen=True, eq=False)
-class TorqueParts(Result):
+class TorqueParts(_ArrayResult):
     """Inverse dynamics split into its terms (``Robot.inverse_dynamics(..., parts=True)``), each
     (4,) or (N, 4) in N m: ``total = inertial + velocity_product + gravity + friction +
     external``."""
@@ -419,15 +422,3 @@ class TorqueParts(Result):
     gravity: NDArray[np.float64]
     friction: NDArray[np.float64]
     external: NDArray[np.float64]
-
-    def __eq__(self, other: object) -> bool:
-        return type(other) is type(self) and _arrays_equal(self, other)
-
-    def to_dict(self) -> dict[str, Any]:
-        """The arrays as nested lists."""
-        return {f.name: getattr(self, f.name).tolist() for f in dataclasses.fields(self)}
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> TorqueParts:
-        """From ``to_dict``'s nested lists (or arrays)."""
-        return cls(**{k: np.asarray(v, dtype=np.float64) for k, v in data.items()})
