@@ -141,14 +141,16 @@ def test_bad_trajectory_file(tmp_path):
 
 
 def test_diverged_simulation():
-    """An initial error beyond the divergence bound diverges at once."""
+    """Open loop (feed-forward only) from an initial error just inside a tight divergence
+    bound: the error grows past it (at t = 0.41 s). An initial error beyond the bound is a bad
+    setting, not a divergence."""
     s = pmc.Scenario.from_dict(
         {
             "trajectory": {"kind": "adept", "frequency": 1.0},
-            "controller": {"kind": "pid"},
+            "controller": {"kind": "feedforward"},
             "simulation": {
                 "cycles": 1,
-                "initial_error": [0.4, 0.0, 0.0, 0.0],
+                "initial_error": [0.009, 0.0, 0.0, 0.0],
                 "max_tracking_error": 0.01,
             },
             "output": {"trace": False},
@@ -272,8 +274,10 @@ def test_max_frequency_ends_for_any_tolerance(robot):
 
 
 def test_pickle_report_round_trip(tmp_path, write_scenario):
-    """A Report pickles as its scenario and runs it again: the copy's summary equals the
-    original's (all but the sweep's wall time) and its trajectories are the same arrays."""
+    """A Report pickles through serde, without running again: the copy's summary is the
+    original's to the byte (the sweep's wall time included), its trajectories are the same
+    arrays, and it writes the same trace, byte for byte. A CSV scenario's copy still works when
+    the file is gone (nothing is read again)."""
     scenario = {
         "trajectory": {"kind": "adept", "frequency": 2.0, "samples": 201},
         "schedule": {"method": "auto"},
@@ -282,19 +286,25 @@ def test_pickle_report_round_trip(tmp_path, write_scenario):
         "output": {"trace": False},
     }
     report = pmc.run(pmc.Scenario.from_dict(scenario))
-    for again in (pickle.loads(pickle.dumps(report)), copy.deepcopy(report)):
+    report.write_mcap(tmp_path / "original.mcap")
+    for k, again in enumerate((pickle.loads(pickle.dumps(report)), copy.deepcopy(report))):
         assert isinstance(again, pmc.Report)
         assert again.summary_json() == report.summary_json()
         assert again.scenario == report.scenario
         for name in ("t", "x", "xd", "xdd"):
             np.testing.assert_array_equal(getattr(again.trajectory, name), getattr(report.trajectory, name))
         np.testing.assert_array_equal(again.joint_trajectory.psi, report.joint_trajectory.psi)
-    # A CSV scenario too (the file is read again where it is unpickled).
+        again.write_mcap(tmp_path / f"copy{k}.mcap")
+        assert (tmp_path / f"copy{k}.mcap").read_bytes() == (tmp_path / "original.mcap").read_bytes()
     csv = tmp_path / "line.csv"
     csv.write_text("t,x,y,z,phi\n0,0.3,0.3,-0.42,0\n0.5,0.32,0.3,-0.42,0\n1,0.3,0.3,-0.42,0\n")
     path = write_scenario(f'[trajectory]\nkind = "csv"\npath = "{csv}"\n[output]\ntrace = false\n')
     r = pmc.run(pmc.Scenario.from_toml(path))
-    assert pickle.loads(pickle.dumps(r)).summary_json() == r.summary_json()
+    state = pickle.dumps(r)
+    csv.unlink()
+    assert pickle.loads(state).summary_json() == r.summary_json()
+    with pytest.raises(pmc.PmcError, match="Report: bad pickled state"):
+        pmc.Report._from_state("{}")
 
 
 # Each Python entry point gives the CLI shortcut's numbers for the same settings.

@@ -27,7 +27,7 @@ use crate::summary::{
 };
 
 /// Everything a run computed, sample by sample (the trajectory arrays have one entry per sample).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Trace {
     /// The robot.
     pub robot: PmcParams,
@@ -53,7 +53,7 @@ pub struct Trace {
 }
 
 /// Time histories of the closed-loop simulation.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SimulationTrace {
     /// The controller.
     pub controller: ControllerKind,
@@ -74,7 +74,7 @@ pub const FREQUENCY_SEARCH_SAMPLES: usize = DEFAULT_SAMPLES;
 pub const MAX_FREQUENCY_TOL: f64 = 0.01;
 
 /// The result of a run.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Report {
     /// The scenario that was run.
     pub scenario: Scenario,
@@ -214,7 +214,7 @@ fn max_frequency_of(
         MAX_FREQUENCY_TOL,
     )?;
     let hz = per_limit.frequency();
-    let limited_by = per_limit.binding.map(pmc_dyn::Limit::name);
+    let limited_by = per_limit.binding.map(|l| l.name().to_string());
     Ok(MaxFrequency {
         hz,
         limited_by,
@@ -848,7 +848,7 @@ mod tests {
         let l = d.frequency_limit.as_ref().expect("frequency limit");
         let (ft, fs) = (l.peak_torque_hz.unwrap(), l.speed_hz.unwrap());
         assert!(ft > 3.0 && ft < l.f_max_hz && fs > 3.0, "{l:?}");
-        assert!(crate::MOTORS.contains(&l.first_motor.unwrap()));
+        assert!(crate::MOTORS.contains(&l.first_motor.as_deref().unwrap()));
         // The speed ratio is linear in the frequency: the speed limit is where it reaches 1.
         let speed_ratio = d.speed_ratio.iter().fold(0.0_f64, |m, &r| m.max(r));
         assert!(
@@ -858,7 +858,10 @@ mod tests {
         );
         let text = run(&s).unwrap().summary.torques_text();
         assert!(
-            text.contains(&format!("motor {} first", &l.first_motor.unwrap()[4..])),
+            text.contains(&format!(
+                "motor {} first",
+                &l.first_motor.as_deref().unwrap()[4..]
+            )),
             "{text}"
         );
         // No search when switched off; a CSV trajectory has none either.
@@ -1144,17 +1147,21 @@ mod tests {
     #[test]
     fn diverging_simulation_fails_and_writes_nothing() {
         let dir = test_dir("diverge");
-        let mut s = scheduled_sim(&dir, ControllerKind::Lqr);
+        // Open loop from an initial error just inside a tight divergence bound: the error
+        // grows past it within the cycle.
+        let mut s = scheduled_sim(&dir, ControllerKind::FeedForward);
         s.simulation = Some(pmc_ctrl::sim::SimulationSettings {
             cycles: 1,
-            initial_error: [0.6, 0.0, 0.0, 0.0],
+            initial_error: [0.009, 0.0, 0.0, 0.0],
+            max_tracking_error: 0.01,
             ..Default::default()
         });
         let e = run(&s).unwrap_err();
         assert!(matches!(e, CliError::Simulation(_)), "{e}");
         let msg = e.to_string();
         assert!(
-            msg.starts_with("simulation diverged at t = 0.000000 s (psi = [")
+            msg.starts_with("simulation diverged at t = ")
+                && msg.contains("(psi = [")
                 && msg.contains("psi_d = ")
                 && !msg.contains('\n'),
             "{msg}"
@@ -1204,11 +1211,17 @@ mod tests {
         assert!(pa.peak_torque_hz.unwrap() > pb.peak_torque_hz.unwrap());
         assert_eq!(Some(after), pa.highest_hz);
         assert_eq!(pa.f_max_hz, 20.0);
-        assert_eq!(sch.max_frequency_limited_by_before, Some("RMS torque"));
+        assert_eq!(
+            sch.max_frequency_limited_by_before,
+            Some("RMS torque".to_string())
+        );
         // The same binding limit and motor as the dynamics' own search, unscheduled.
         assert_eq!(
             (pb.binding, pb.binding_motor),
-            (limit.binding, limit.binding_motor.map(|m| crate::MOTORS[m]))
+            (
+                limit.binding,
+                limit.binding_motor.map(|m| crate::MOTORS[m].to_string())
+            )
         );
         assert!(
             report.summary.outputs.is_empty() && !dir.exists(),
@@ -1362,6 +1375,31 @@ mod tests {
         let back = CartesianTrajectory::from_csv_file(dir.join("scheduled.csv")).unwrap();
         assert_eq!(back, report.trace.cartesian);
         let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// A report is data: serialised (as `pmc.Report` pickles) and read back, it is the same,
+    /// value for value, for a run that schedules, simulates and searches the frequency limits.
+    #[test]
+    fn a_report_round_trips_through_serde() {
+        let mut s = Scenario::adept_cycle(2.0, 101);
+        s.schedule = Some(ScheduleSpec::with_method(Method::Auto));
+        s.controller = Some(pmc_ctrl::sim::ControllerSettings {
+            kind: ControllerKind::Lqr,
+            sample_rate: 2000.0,
+            ..Default::default()
+        });
+        s.simulation = Some(pmc_ctrl::sim::SimulationSettings {
+            cycles: 1,
+            ..Default::default()
+        });
+        let report = compute(&s, &NoProgress).unwrap();
+        let text = serde_json::to_string(&report).unwrap();
+        let back: Report = serde_json::from_str(&text).unwrap();
+        assert_eq!(back, report);
+        assert_eq!(
+            back.summary.to_json().unwrap(),
+            report.summary.to_json().unwrap()
+        );
     }
 
     #[test]

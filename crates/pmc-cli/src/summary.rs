@@ -17,7 +17,7 @@ use pmc_ctrl::sim::{
 use pmc_dyn::{DynOptions, FrequencyLimit, Limit, MotorCheck, Violation};
 use pmc_kin::timescale::GaussianRegion;
 use pmc_kin::{JointTrajectory, Joints, PmcParams};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::pipeline::Trace;
 use crate::MOTORS;
@@ -45,7 +45,7 @@ const RPM_PER_RAD_S: f64 = 60.0 / (2.0 * PI);
 /// schedule's `signal`; the schedule's `regions` keep the paper's symbols (`t_i`, `b_i` in s,
 /// `a_i` dimensionless); and the settings echoed from the scenario (`dynamics.options`,
 /// `sweep.config_settings`) keep the scenario's key names, with the units documented there.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
     /// pmc version (the workspace version, [`crate::VERSION`]).
     pub version: String,
@@ -79,7 +79,7 @@ pub struct Summary {
 }
 
 /// The reference trajectory.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TrajectorySummary {
     /// Where it comes from, e.g. `Adept cycle at 1 Hz` or `CSV poses.csv`.
     pub source: String,
@@ -90,7 +90,7 @@ pub struct TrajectorySummary {
 }
 
 /// Reachability of all samples.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Reachability {
     /// True if every sample is reachable and not singular.
     pub all_reachable: bool,
@@ -101,10 +101,10 @@ pub struct Reachability {
 }
 
 /// Peaks of one motor.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MotorSummary {
     /// Motor name, `psi_1L` .. `psi_2R`.
-    pub name: &'static str,
+    pub name: String,
     /// Largest |speed| (rad/s).
     pub peak_speed_rad_s: f64,
     /// Largest |speed| (rpm).
@@ -114,7 +114,7 @@ pub struct MotorSummary {
 }
 
 /// The four motors against their speed limit.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MotorsSummary {
     /// Per motor, in the order `psi_1L, psi_1R, psi_2L, psi_2R`.
     pub peaks: Vec<MotorSummary>,
@@ -129,7 +129,7 @@ pub struct MotorsSummary {
 }
 
 /// The worst (largest) 2-norm condition number of the Jacobian over the trajectory.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ConditionSummary {
     /// Largest condition number (-).
     pub worst: f64,
@@ -139,12 +139,12 @@ pub struct ConditionSummary {
 
 /// The motor checks: torques (from the inverse dynamics) and speeds against the motor ratings.
 /// Every array has one entry per motor, in the order of `motors`.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct DynamicsSummary {
     /// Options of the dynamic model (Coulomb friction, external wrench).
     pub options: DynOptions,
     /// Motor names, `psi_1L` .. `psi_2R`: the order of the arrays.
-    pub motors: [&'static str; 4],
+    pub motors: [String; 4],
     /// Peak |tau| (N m).
     pub peak_torque_nm: [f64; 4],
     /// Time of the peak |tau| (s).
@@ -166,7 +166,7 @@ pub struct DynamicsSummary {
     /// Motor maximum speed (rad/s).
     pub motor_max_speed_rad_s: f64,
     /// The motor working hardest: the highest peak-torque ratio.
-    pub hardest_motor: &'static str,
+    pub hardest_motor: String,
     /// When the hardest motor reaches its peak torque (s).
     pub hardest_motor_t_s: f64,
     /// True if every motor stays within its peak torque, rated RMS torque and maximum speed.
@@ -184,14 +184,14 @@ pub struct DynamicsSummary {
 
 /// The cycle frequencies at which the motors run out, per limit, found by scanning up to
 /// `f_max_hz` and bisecting to 1e-3 Hz; `None` where even `f_max_hz / 1024` is over the limit.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct FrequencyLimitSummary {
     /// Highest frequency within every limit (Hz): the lowest of the three below.
     pub highest_hz: Option<f64>,
     /// The limit that sets `highest_hz` (`None` if no limit is reached up to `f_max_hz`).
     pub binding: Option<Limit>,
     /// The motor that first exceeds the binding limit.
-    pub binding_motor: Option<&'static str>,
+    pub binding_motor: Option<String>,
     /// Highest frequency with every motor within its peak torque (Hz); `f_max_hz` if never
     /// reached.
     pub peak_torque_hz: Option<f64>,
@@ -202,7 +202,7 @@ pub struct FrequencyLimitSummary {
     /// its rated torque, the thermal limit (Hz); `f_max_hz` if never reached.
     pub rms_torque_hz: Option<f64>,
     /// The motor that exceeds its peak torque first (`None` if the limit is not in the range).
-    pub first_motor: Option<&'static str>,
+    pub first_motor: Option<String>,
     /// Upper end of the search (Hz).
     pub f_max_hz: f64,
 }
@@ -210,7 +210,7 @@ pub struct FrequencyLimitSummary {
 impl FrequencyLimitSummary {
     /// From the search's result and its upper end `f_max` (Hz).
     pub fn new(limit: &FrequencyLimit, f_max: f64) -> Self {
-        let name = |m: Option<usize>| m.and_then(|m| MOTORS.get(m).copied());
+        let name = |m: Option<usize>| m.and_then(|m| MOTORS.get(m).map(|s| s.to_string()));
         FrequencyLimitSummary {
             highest_hz: limit.frequency(),
             binding: limit.binding,
@@ -233,7 +233,7 @@ impl DynamicsSummary {
         let c = MotorCheck::new(motor, joint.t(), joint.psi_d(), &tau);
         DynamicsSummary {
             options: trace.dyn_options,
-            motors: MOTORS,
+            motors: MOTORS.map(String::from),
             peak_torque_nm: c.peak_torque,
             peak_torque_t_s: c.peak_torque_time,
             rms_torque_nm: c.rms_torque,
@@ -244,7 +244,7 @@ impl DynamicsSummary {
             motor_peak_torque_nm: motor.peak_torque,
             motor_rated_torque_nm: motor.rated_torque,
             motor_max_speed_rad_s: motor.max_speed,
-            hardest_motor: MOTORS[c.hardest_motor],
+            hardest_motor: MOTORS[c.hardest_motor].to_string(),
             hardest_motor_t_s: c.peak_torque_time[c.hardest_motor],
             within_limits: c.within_limits,
             limits_ok: c.limits_ok(),
@@ -269,7 +269,7 @@ impl Summary {
         let accel = JointTrajectory::peak(joint.psi_dd());
         let peaks = (0..4)
             .map(|i| MotorSummary {
-                name: MOTORS[i],
+                name: MOTORS[i].to_string(),
                 peak_speed_rad_s: speed[i],
                 peak_speed_rpm: speed[i] * RPM_PER_RAD_S,
                 peak_acceleration_rad_s2: accel[i],
@@ -573,7 +573,7 @@ impl fmt::Display for DynamicsSummary {
             f,
             "{:<12}motor {}, {:.1} % of its peak torque at t = {:.4} s",
             "hardest",
-            motor_id(self.hardest_motor),
+            motor_id(&self.hardest_motor),
             100.0 * self.peak_torque_ratio[k],
             self.hardest_motor_t_s,
         )?;
@@ -607,6 +607,7 @@ impl fmt::Display for FrequencyLimitSummary {
                 "{:<12}within every limit up to {hz:.3} Hz: {limit} binds{}",
                 "frequency",
                 self.binding_motor
+                    .as_deref()
                     .map(|m| format!(" (motor {} first)", motor_id(m)))
                     .unwrap_or_default()
             )?,
@@ -623,16 +624,16 @@ impl fmt::Display for FrequencyLimitSummary {
             )?,
         }
         let rms_motor = (self.binding == Some(Limit::RmsTorque))
-            .then_some(self.binding_motor)
+            .then_some(self.binding_motor.as_deref())
             .flatten();
         let speed_motor = (self.binding == Some(Limit::Speed))
-            .then_some(self.binding_motor)
+            .then_some(self.binding_motor.as_deref())
             .flatten();
         writeln!(
             f,
             "{:<12}peak torque {}; speed {}; RMS torque {} (to 1e-3 Hz)",
             "",
-            self.limit_text(self.peak_torque_hz, self.first_motor),
+            self.limit_text(self.peak_torque_hz, self.first_motor.as_deref()),
             self.limit_text(self.speed_hz, speed_motor),
             self.limit_text(self.rms_torque_hz, rms_motor),
         )
@@ -645,24 +646,24 @@ fn max4(v: &[f64; 4]) -> f64 {
 }
 
 /// Result of a max-frequency search, measured on the motion as run.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MaxFrequency {
     /// Highest Adept frequency with every motor within peak torque, maximum speed and rated RMS
     /// torque (Hz); `f_max` if never exceeded, `None` if exceeded even at `f_max/1024`.
     pub hz: Option<f64>,
     /// Which limit binds: `peak torque`, `speed` or `RMS torque` (`None` if not in range).
-    pub limited_by: Option<&'static str>,
+    pub limited_by: Option<String>,
     /// The highest frequency per limit (Hz).
     pub per_limit: pmc_dyn::FrequencyLimit,
 }
 
 /// A critical point of the unscheduled trajectory (a peak of one motor's curve above its RMS).
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct CriticalPointSummary {
     /// Time of the peak (s).
     pub t_s: f64,
     /// The motor with the highest peak there.
-    pub motor: &'static str,
+    pub motor: String,
     /// Peak value, in the unit of `signal`: N m for `torque`, rad/s^2 for `acceleration`.
     pub height: f64,
     /// RMS of that motor's curve (the unit of `height`).
@@ -677,7 +678,7 @@ pub struct CriticalPointSummary {
 /// `_nm`, `_nm_s`, `_rad_s`, `_rad_s2`, `_rad_s3`); keys without one are counts, names or
 /// dimensionless: reductions, ratios and `C_t` as fractions (0.3 = 30 %), `regions` in the
 /// paper's symbols (`t_i`, `b_i` in s, `a_i` dimensionless).
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ScheduleSummary {
     /// The method.
     pub method: Method,
@@ -700,7 +701,7 @@ pub struct ScheduleSummary {
     /// Rate at which the motion is evaluated (Hz): the controller's.
     pub sample_rate_hz: f64,
     /// Motor names: the order of the per-motor arrays.
-    pub motors: [&'static str; 4],
+    pub motors: [String; 4],
     /// Peak |tau| per motor before (N m).
     pub peak_torque_before_nm: [f64; 4],
     /// Peak |tau| per motor after (N m).
@@ -749,9 +750,9 @@ pub struct ScheduleSummary {
     /// The same, scheduled.
     pub max_frequency_per_limit_after: Option<FrequencyLimitSummary>,
     /// Limit hit just above `max_frequency_before_hz`: `peak torque`, `speed` or `RMS torque`.
-    pub max_frequency_limited_by_before: Option<&'static str>,
+    pub max_frequency_limited_by_before: Option<String>,
     /// Limit hit just above `max_frequency_after_hz`.
-    pub max_frequency_limited_by_after: Option<&'static str>,
+    pub max_frequency_limited_by_after: Option<String>,
     /// Whether the max-frequency searches ran.
     pub max_frequency_searched: bool,
     /// Tolerance of the searches (Hz).
@@ -786,7 +787,7 @@ impl ScheduleSummary {
                 .iter()
                 .map(|c| CriticalPointSummary {
                     t_s: c.t,
-                    motor: MOTORS[c.motor.min(3)],
+                    motor: MOTORS[c.motor.min(3)].to_string(),
                     height: c.height,
                     rms: c.rms,
                     span_s: c.span,
@@ -796,7 +797,7 @@ impl ScheduleSummary {
             scheduled_cycle_time_s: s.scheduled_cycle_time(),
             c_t_range: [c_min, c_max],
             sample_rate_hz: settings.sample_rate,
-            motors: MOTORS,
+            motors: MOTORS.map(String::from),
             peak_torque_before_nm: b.peak_torque,
             peak_torque_after_nm: a.peak_torque,
             rms_torque_before_nm: b.rms_torque,
@@ -835,12 +836,12 @@ impl ScheduleSummary {
         let (v, by) = if after {
             (
                 self.max_frequency_after_hz,
-                self.max_frequency_limited_by_after,
+                self.max_frequency_limited_by_after.as_deref(),
             )
         } else {
             (
                 self.max_frequency_before_hz,
-                self.max_frequency_limited_by_before,
+                self.max_frequency_limited_by_before.as_deref(),
             )
         };
         match (v, by) {
@@ -983,7 +984,7 @@ fn percent(fraction: Option<f64>, decimals: usize) -> String {
 }
 
 /// The paper's reported cuts (its Table 1 at 1 Hz, on its own, unpublished robot parameters).
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PaperCuts {
     /// Cut of the joint-acceleration peaks (-).
     pub peak_acceleration_reduction: f64,
@@ -992,7 +993,7 @@ pub struct PaperCuts {
 }
 
 /// One method of a comparison.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MethodComparison {
     /// Peak-torque ratio after (as run) over the optimal's (as run): 1 is optimal (-).
     pub of_optimal: f64,
@@ -1004,7 +1005,7 @@ pub struct MethodComparison {
 /// `pmc schedule --all`: the methods side by side on one trajectory. Its own object, not a
 /// [`Summary`] (it has no single trajectory as run, hence no `limits_ok`), but with the same
 /// `version` and `robot`; each of `methods` is a [`ScheduleSummary`] with `of_optimal`.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ScheduleComparison {
     /// pmc version (as in [`Summary::version`]).
     pub version: String,
@@ -1151,7 +1152,7 @@ impl fmt::Display for ScheduleComparison {
 
 /// The closed-loop simulation: the library's summary (steady state: the last cycle) and how it
 /// was run.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SimulationReport {
     /// The reference's scheduling method (`None`: the trajectory as given).
     pub schedule: Option<Method>,
@@ -1294,7 +1295,7 @@ impl fmt::Display for SimulationReport {
 }
 
 /// The sweep: every configuration at every frequency.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SweepSummary {
     /// Frequencies (Hz).
     pub frequencies_hz: Vec<f64>,

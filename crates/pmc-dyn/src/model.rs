@@ -52,7 +52,7 @@ impl Default for DynOptions {
 
 /// Motor torques of one sample split by origin (N m): `total = inertial + velocity_product +
 /// gravity + friction + external`.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TorqueBreakdown {
     /// `I Psi_ddot`.
     pub inertial: Joints,

@@ -405,7 +405,7 @@ pub fn adept_check(
 /// Which limit is reached first as the cycle frequency rises. Each frequency is the highest in
 /// `(0, f_max]` with every motor within that limit (to 1e-3 Hz): `f_max` if the limit is not
 /// reached up to it, `None` if it is exceeded even at [`lowest_search_frequency`].
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct FrequencyLimit {
     /// The highest frequency (Hz) with every motor within its peak torque.
     pub peak_torque_frequency: Option<f64>,

@@ -8,7 +8,7 @@ use pyo3::types::{PyDict, PyType};
 
 use pmc_cli::pipeline::{self, NoProgress};
 
-use crate::convert::{interruptible, value_error, OrInvalid, OrValueError};
+use crate::convert::{from_state, interruptible, state_of, value_error, OrInvalid, OrValueError};
 use crate::robot::Robot;
 use crate::schedule::Schedule;
 use crate::trajectory::{CartesianTrajectory, JointTrajectory};
@@ -215,9 +215,25 @@ impl Report {
     /// exactly); it costs a run, and a CSV trajectory must still be readable where it is
     /// unpickled. (A `pipeline::Report` has no serde form to restore without running: its
     /// summary holds static motor names.)
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Scenario,))> {
-        let run = slf.py().import("pmc._pmc")?.getattr("run")?;
-        Ok((run, (slf.get().scenario(),)))
+    /// Rebuild from :meth:`__reduce__`'s state (pickling).
+    #[staticmethod]
+    fn _from_state(state: &str) -> PyResult<Self> {
+        Ok(Report {
+            inner: from_state("Report", state)?,
+        })
+    }
+
+    /// Pickle through serde (exact): the scenario, the summary and every computed sample, so
+    /// that the copy writes the same trace and outputs without running again.
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        let ctor = slf.get_type().getattr("_from_state")?;
+        Ok((ctor, (state_of(&slf.get().inner)?,)))
+    }
+
+    fn __deepcopy__(&self, _memo: &Bound<'_, PyAny>) -> Self {
+        Report {
+            inner: self.inner.clone(),
+        }
     }
 
     fn __repr__(&self) -> String {

@@ -65,7 +65,7 @@ impl SweepConfig {
 }
 
 /// One point of a sweep.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct SweepPoint {
     /// Cycle frequency (Hz).
     #[serde(rename = "frequency_hz")]

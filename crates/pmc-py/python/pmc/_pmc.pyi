@@ -571,6 +571,7 @@ class Report:
         """Write the MCAP trace to ``path``, whole or not at all."""
     def write_outputs(self) -> list[Path]:
         """Write the files the scenario's ``[output]`` asks for, as ``pmc run`` does; their paths."""
+    def __deepcopy__(self, _memo: Any, /) -> Report: ...
 
 def run(scenario: Scenario) -> Report:
     """Run a scenario as ``pmc run`` does, without writing anything."""
