@@ -95,14 +95,31 @@
 //! is rescaled by `limit / dense rate`, never above the limit. The iterations stop when nothing
 //! was refined, the friction linearisation error at the new solution is below
 //! [`FRICTION_TOLERANCE`] of the bound, with rate bounds the tangent of `beta^(-1/2)` is within
-//! [`TANGENT_TOLERANCE`] of its value at the new solution (the rows were that little stricter
-//! than the bound; no extra solve is needed to see that the linearisation settled), and each
+//! [`TANGENT_TOLERANCE`] of its value at the new solution at both ends of every rate row that
+//! binds there (rate within 1 % of its bound: the binding rows were that little stricter than
+//! the bound; no extra solve is needed to see that the linearisation settled, and a row that
+//! does not bind neither moves the solution nor tightens with a new tangent), and each
 //! rate bound is met on the dense grid: at most `1 + rate_tolerance` (1 %) times the limit and,
 //! unless the program was given the limit itself, at least `1 - rate_tolerance`
 //! times it. After `max_iterations` the last solution is returned with `converged = false` and
 //! the figures reached, or an error if its elastic slack is still above 1e-3 (the rate bound
-//! cannot be met). With `warm_start` (default) the whole procedure runs first on a quarter of
-//! the knots (2 collocation points per span) and the full problem starts from its solution.
+//! cannot be met). With `warm_start` (default) one solve on a quarter of the knots (2
+//! collocation points per span, linearised about `beta = 1`) gives the full problem its first
+//! linearisation point (carried over to the full knots by quasi-interpolation) and its rate
+//! bounds; iterating further on the coarse problem was measured to save no solve on the full
+//! one.
+//!
+//! # Solves
+//!
+//! Each solve starts from a linearisation point (after the first). Rows far from binding there
+//! are left out of the conic program ([`DROP_MARGIN`]: a torque row of the sign opposite to the
+//! torque's, a speed row below half the maximum squared speed; rate rows are always in), the
+//! solution is checked against every row left out, and violated rows are added and the program
+//! solved again, so that every solve returns the solution of the whole program (to
+//! `VIOLATION_TOLERANCE` of a row's scale, far below the solver's tolerances). A solve whose
+//! constraint matrix has the pattern of the previous one (rows kept from the previous solve of
+//! the same rows stay in) reuses its solver through clarabel's data updates, without the
+//! ordering and symbolic factorisation. Each is counted in `iterations`.
 //! With `refine = false` no refinement point is added: the program keeps its collocation rows,
 //! and without friction or rate bounds it is one solve of one fixed finite program (the one
 //! `tests/test_smooth_cvxpy.py` formulates independently with cvxpy).
@@ -642,6 +659,24 @@ impl PeriodicBSpline {
         out
     }
 
+    /// Coefficients of a spline on `k` knots close to this one (the same if `k` is this
+    /// spline's), each at least `floor`: the quasi-interpolant
+    /// `(8 beta(x_i) - beta(x_i - 1/k) - beta(x_i + 1/k)) / 6` at the coefficient's centre
+    /// `x_i = (i - 1) / k`, exact for a cubic.
+    fn on_knots(&self, k: usize, floor: f64) -> Vec<f64> {
+        if k == self.knots() {
+            return self.coefficients.iter().map(|&c| c.max(floor)).collect();
+        }
+        let h = 1.0 / k as f64;
+        (0..k)
+            .map(|i| {
+                let x = (i as f64 - 1.0) * h;
+                let v = (8.0 * self.beta(x) - self.beta(x - h) - self.beta(x + h)) / 6.0;
+                v.max(floor)
+            })
+            .collect()
+    }
+
     fn scale(&mut self, f: f64) {
         for c in self.coefficients.iter_mut() {
             *c *= f;
@@ -1014,6 +1049,10 @@ struct Point {
 struct Linearisation<'a> {
     /// `beta` of the previous iterate at the collocation points (> 0).
     beta0: &'a [f64],
+    /// The previous iterate's coefficients on the program's knots, `beta0` at the points (up
+    /// to the floor), if there is one: the rows far from binding there are left out of the
+    /// first solve ([`DROP_MARGIN`]).
+    coefficients0: Option<&'a [f64]>,
     torque_rate: Option<f64>,
     jerk: Option<f64>,
     /// Bound on each motor's RMS torque (N m).
@@ -1043,12 +1082,112 @@ impl Rows {
     }
 }
 
+/// The rows of `A x + s = b` in the nonnegative cone that a solve may leave out while they
+/// hold (torque, speed and rate rows): row `r` is `sum val x[col] <= rhs` over the entries
+/// `start[r]..start[r + 1]`, `scale[r]` its size (what "violated" is relative to), `drop[r]`
+/// how far below binding its residual must be at the linearisation point to be left out.
+#[derive(Default)]
+struct Candidates {
+    start: Vec<usize>,
+    col: Vec<usize>,
+    val: Vec<f64>,
+    rhs: Vec<f64>,
+    scale: Vec<f64>,
+    drop: Vec<f64>,
+    /// The two points of each rate row (`None` for the other rows).
+    interval: Vec<Option<(usize, usize)>>,
+}
+
+impl Candidates {
+    fn push(&mut self, entries: &[(usize, f64)], rhs: f64, scale: f64, drop: f64) {
+        self.push_on(entries, rhs, scale, drop, None);
+    }
+
+    fn push_on(
+        &mut self,
+        entries: &[(usize, f64)],
+        rhs: f64,
+        scale: f64,
+        drop: f64,
+        interval: Option<(usize, usize)>,
+    ) {
+        if self.start.is_empty() {
+            self.start.push(0);
+        }
+        for &(j, v) in entries {
+            if v != 0.0 {
+                self.col.push(j);
+                self.val.push(v);
+            }
+        }
+        self.start.push(self.col.len());
+        self.rhs.push(rhs);
+        self.scale.push(scale);
+        self.drop.push(drop);
+        self.interval.push(interval);
+    }
+
+    fn len(&self) -> usize {
+        self.rhs.len()
+    }
+
+    /// `a_r x - b_r`: positive where row `r` is violated at `x`.
+    fn residual(&self, r: usize, x: &[f64]) -> f64 {
+        let (a, b) = (self.start[r], self.start[r + 1]);
+        self.col[a..b]
+            .iter()
+            .zip(&self.val[a..b])
+            .map(|(&j, &v)| v * x[j])
+            .sum::<f64>()
+            - self.rhs[r]
+    }
+
+    /// Appends the rows marked in `keep` to `rows`.
+    fn append_to(&self, keep: &[bool], rows: &mut Rows) {
+        for r in (0..self.len()).filter(|&r| keep[r]) {
+            let row = rows.b.len();
+            for e in self.start[r]..self.start[r + 1] {
+                rows.i.push(row);
+                rows.j.push(self.col[e]);
+                rows.v.push(self.val[e]);
+            }
+            rows.b.push(self.rhs[r]);
+        }
+    }
+}
+
+/// Rows far from binding at the linearisation point are left out of a solve: a speed row whose
+/// `Psi_dot^2` is below `1 - DROP_MARGIN` of `omega_max^2` there, a rate row whose rate is below
+/// `1 - DROP_MARGIN` of its bound, and a torque row of the sign opposite to the torque's there
+/// (`-tau_m <= lambda tau_peak` where `tau_m > 0`). The solution is then checked against every
+/// row left out, the violated ones are added and the program solved again (at most
+/// [`MAX_ROW_PASSES`] times, then with every row), so that what is returned solves the whole
+/// program (-).
+pub const DROP_MARGIN: f64 = 0.5;
+
+/// A row left out is violated when its residual at the solution exceeds this fraction of its
+/// scale (-): far below the solver's tolerances on the bound.
+const VIOLATION_TOLERANCE: f64 = 1e-7;
+
+/// Solves with rows left out before all rows are put back (a bound on the passes, each of
+/// which adds at least one row).
+pub const MAX_ROW_PASSES: usize = 4;
+
 struct Outcome {
     coefficients: Vec<f64>,
     lambda: f64,
     slack: f64,
     iterations: u32,
+    /// Conic solves spent (1, or more when rows left out were violated).
+    solves: usize,
+    /// Per point: an end of a rate row that binds at the solution (within [`BINDING`]).
+    binding: Vec<bool>,
 }
+
+/// A rate row binds when its rate at the solution is within this fraction of its bound (-):
+/// only the tangents of binding rows decide whether the linearisation settled (a row that does
+/// not bind does not move the solution, and a new tangent only loosens it).
+const BINDING: f64 = 1e-2;
 
 /// One conic solve about a linearisation point.
 fn solve_once(
@@ -1058,6 +1197,7 @@ fn solve_once(
     points: &[Point],
     pairs: &[(usize, usize)],
     lin: &Linearisation<'_>,
+    warm: &mut Warm,
 ) -> Result<Outcome, ScheduleError> {
     let k = settings.knots;
     // The first M + 1 points are the collocation points; any after them are refinement points
@@ -1071,7 +1211,11 @@ fn solve_once(
     let n = iv + if lin.rms_torque.is_some() { 4 * np } else { 0 };
     let peak = motor.peak_torque;
     let period = path.period;
+    // Rows always in the program (`rows`: cycle time, floor, slack, RMS sums), rows that may be
+    // left out while they hold (`cand`: torque, speed, rates), and the cones (`cone_rows`).
     let mut rows = Rows::default();
+    let mut cand = Candidates::default();
+    let mut cone_rows = Rows::default();
     let mut e: Vec<(usize, f64)> = Vec::with_capacity(16);
 
     // Linearised torque at each point: (coefficient weights by local index, constant), per motor.
@@ -1091,6 +1235,21 @@ fn solve_once(
         tq.push(per);
     }
 
+    // The linearisation point as a point of the program, for the rows left out: the previous
+    // coefficients, lambda0 their largest linearised torque ratio, no elastic slack.
+    let mut x0 = vec![0.0; n];
+    let mut lambda0 = 0.0_f64;
+    if let Some(c0) = lin.coefficients0 {
+        x0[..k].copy_from_slice(c0);
+        for (p, per) in points.iter().zip(&tq) {
+            for (w, cm) in per.iter() {
+                let tau = (0..4).map(|i| w[i] * c0[p.basis.index(i, k)]).sum::<f64>() + cm;
+                lambda0 = lambda0.max(tau.abs() / peak);
+            }
+        }
+        x0[il] = lambda0;
+    }
+    let torque_scale = if lambda0 > 0.0 { lambda0 } else { 1.0 };
     // 1. torque: +-tau_m / peak - lambda <= 0.
     for (p, per) in points.iter().zip(&tq) {
         for (w, cm) in per.iter() {
@@ -1100,7 +1259,7 @@ fn solve_once(
                     e.push((p.basis.index(i, k), sign * w[i] / peak));
                 }
                 e.push((il, -1.0));
-                rows.push(&e, -sign * cm / peak);
+                cand.push(&e, -sign * cm / peak, torque_scale, torque_scale);
             }
         }
     }
@@ -1127,7 +1286,7 @@ fn solve_once(
                 for i in 0..4 {
                     e.push((p.basis.index(i, k), f * p.basis.n0[i]));
                 }
-                rows.push(&e, 1.0);
+                cand.push(&e, 1.0, 1.0, DROP_MARGIN);
             }
         }
     }
@@ -1135,7 +1294,7 @@ fn solve_once(
     // on every collocation interval (a, b) = (j, j + 1), h_ab = h, and on the refinement's
     // dense intervals.
     let mut rate_rows =
-        |rows: &mut Rows, limit: f64, value: &dyn Fn(usize, usize) -> ([f64; 4], f64)| {
+        |cand: &mut Candidates, limit: f64, value: &dyn Fn(usize, usize) -> ([f64; 4], f64)| {
             for (ja, jb) in (0..m_int).map(|j| (j, j + 1)).chain(pairs.iter().copied()) {
                 let (pa, pb) = (&points[ja], &points[jb]);
                 let scale = 1.0 / (limit * period * (pb.s - pa.s));
@@ -1160,13 +1319,21 @@ fn solve_once(
                             ));
                         }
                         e.push((ie, -0.5 * (ga + gb)));
-                        rows.push(&e, rhs0 - sign * (kb - ka) * scale);
+                        // Never left out: a finer spline than the linearisation point's
+                        // would wiggle where they are missing.
+                        cand.push_on(
+                            &e,
+                            rhs0 - sign * (kb - ka) * scale,
+                            0.5 * (ga + gb),
+                            f64::INFINITY,
+                            Some((ja, jb)),
+                        );
                     }
                 }
             }
         };
     if let Some(r) = lin.torque_rate {
-        rate_rows(&mut rows, r, &|j, m| tq[j][m]);
+        rate_rows(&mut cand, r, &|j, m| tq[j][m]);
     }
     if let Some(jl) = lin.jerk {
         let acc = |j: usize, m: usize| {
@@ -1178,7 +1345,7 @@ fn solve_once(
             }
             (w, 0.0)
         };
-        rate_rows(&mut rows, jl, &acc);
+        rate_rows(&mut cand, jl, &acc);
     }
     // 7. RMS torque: per motor sum_j w_j v_mj <= 1 (the periodic trapezoid of
     // (tau_m / tau_rms)^2 beta^(-1/2), the mean square over the cycle in units of tau_rms^2).
@@ -1192,19 +1359,18 @@ fn solve_once(
             rows.push(&e, 1.0);
         }
     }
-    let n_lin = rows.b.len();
     // Cones per point: (beta + 1, beta - 1, 2 r) and (t + r, t - r, 2) in SOC(3).
     for (j, p) in points[..np].iter().enumerate() {
         e.clear();
         for i in 0..4 {
             e.push((p.basis.index(i, k), -p.basis.n0[i]));
         }
-        rows.push(&e, 1.0);
-        rows.push(&e, -1.0);
-        rows.push(&[(ir + j, -2.0)], 0.0);
-        rows.push(&[(it + j, -1.0), (ir + j, -1.0)], 0.0);
-        rows.push(&[(it + j, -1.0), (ir + j, 1.0)], 0.0);
-        rows.push(&[], 2.0);
+        cone_rows.push(&e, 1.0);
+        cone_rows.push(&e, -1.0);
+        cone_rows.push(&[(ir + j, -2.0)], 0.0);
+        cone_rows.push(&[(it + j, -1.0), (ir + j, -1.0)], 0.0);
+        cone_rows.push(&[(it + j, -1.0), (ir + j, 1.0)], 0.0);
+        cone_rows.push(&[], 2.0);
     }
     // RMS cones per point and motor: (v + r, v - r, 2 tau / tau_rms) in SOC(3), i.e.
     // v r >= (tau / tau_rms)^2 with r <= beta^(1/2) from the cones above.
@@ -1212,18 +1378,16 @@ fn solve_once(
         for (j, per) in tq[..np].iter().enumerate() {
             for (m, (w, cm)) in per.iter().enumerate() {
                 let v = iv + 4 * j + m;
-                rows.push(&[(v, -1.0), (ir + j, -1.0)], 0.0);
-                rows.push(&[(v, -1.0), (ir + j, 1.0)], 0.0);
+                cone_rows.push(&[(v, -1.0), (ir + j, -1.0)], 0.0);
+                cone_rows.push(&[(v, -1.0), (ir + j, 1.0)], 0.0);
                 e.clear();
                 for i in 0..4 {
                     e.push((points[j].basis.index(i, k), -2.0 * w[i] / rms));
                 }
-                rows.push(&e, 2.0 * cm / rms);
+                cone_rows.push(&e, 2.0 * cm / rms);
             }
         }
     }
-    let m_rows = rows.b.len();
-    let a = CscMatrix::new_from_triplets(m_rows, n, rows.i, rows.j, rows.v);
     let p_mat = CscMatrix::<f64>::zeros((n, n));
     let mut q = vec![0.0; n];
     q[il] = 1.0;
@@ -1233,23 +1397,159 @@ fn solve_once(
     } else {
         2 * np
     };
-    let mut cones = Vec::with_capacity(1 + n_cones);
-    cones.push(SupportedConeT::NonnegativeConeT(n_lin));
-    cones.extend((0..n_cones).map(|_| SupportedConeT::SecondOrderConeT(3)));
+    // Without a linearisation point every row is in; with one, the rows far from binding there
+    // are left out until the solution violates them.
+    // The rows kept in the previous solve of the same rows stay (so that a solve that adds
+    // nothing keeps the pattern, and the solver its ordering and factorisation structure).
+    let same_rows = warm.shape == (points.len(), pairs.len(), cand.len());
+    let mut keep: Vec<bool> = (0..cand.len())
+        .map(|r| {
+            lin.coefficients0.is_none()
+                || (same_rows && warm.keep[r])
+                || cand.residual(r, &x0) >= -cand.drop[r]
+        })
+        .collect();
+    let (mut iterations, mut solves) = (0, 0);
+    loop {
+        let mut all = Rows {
+            i: rows.i.clone(),
+            j: rows.j.clone(),
+            v: rows.v.clone(),
+            b: rows.b.clone(),
+        };
+        cand.append_to(&keep, &mut all);
+        let n_lin = all.b.len();
+        let offset = n_lin;
+        all.i.extend(cone_rows.i.iter().map(|&r| r + offset));
+        all.j.extend_from_slice(&cone_rows.j);
+        all.v.extend_from_slice(&cone_rows.v);
+        all.b.extend_from_slice(&cone_rows.b);
+        let m_rows = all.b.len();
+        let a = CscMatrix::new_from_triplets(m_rows, n, all.i, all.j, all.v);
+        let mut cones = Vec::with_capacity(1 + n_cones);
+        cones.push(SupportedConeT::NonnegativeConeT(n_lin));
+        cones.extend((0..n_cones).map(|_| SupportedConeT::SecondOrderConeT(3)));
+        let x = conic_solve(
+            &p_mat,
+            &q,
+            &a,
+            &all.b,
+            &cones,
+            settings,
+            lin,
+            &mut warm.solver,
+            &mut iterations,
+        )?;
+        solves += 1;
+        let violated: Vec<usize> = (0..cand.len())
+            .filter(|&r| !keep[r] && cand.residual(r, &x) > VIOLATION_TOLERANCE * cand.scale[r])
+            .collect();
+        if violated.is_empty() {
+            let mut binding = vec![false; points.len()];
+            for r in 0..cand.len() {
+                if let Some((ja, jb)) = cand.interval[r] {
+                    if cand.residual(r, &x) >= -BINDING * cand.scale[r] {
+                        binding[ja] = true;
+                        binding[jb] = true;
+                    }
+                }
+            }
+            warm.shape = (points.len(), pairs.len(), cand.len());
+            warm.keep = keep;
+            return Ok(Outcome {
+                binding,
+                coefficients: x[..k].iter().map(|&c| c.max(settings.min_beta)).collect(),
+                lambda: x[il],
+                slack: x[ie].max(0.0),
+                iterations,
+                solves,
+            });
+        }
+        if solves >= MAX_ROW_PASSES {
+            keep.iter_mut().for_each(|v| *v = true);
+        } else {
+            for r in violated {
+                keep[r] = true;
+            }
+        }
+    }
+}
+
+/// What one solve leaves for the next of the same run: the rows kept and the solver.
+#[derive(Default)]
+pub(crate) struct Warm {
+    /// Points, rate pairs and candidate rows of the last solve.
+    shape: (usize, usize, usize),
+    /// The candidate rows it kept.
+    keep: Vec<bool>,
+    /// Its solver, with the pattern of its constraint matrix.
+    solver: Option<CachedSolver>,
+}
+
+/// A conic solver set up for one pattern of `A` (and cones): a program with the same pattern
+/// is solved by updating its data (`update_q`, `update_A`, `update_b`), without the symbolic
+/// analysis (ordering) of its KKT system. Equilibration stays that of the first program.
+pub(crate) struct CachedSolver {
+    solver: DefaultSolver<f64>,
+    colptr: Vec<usize>,
+    rowval: Vec<usize>,
+    cones: Vec<SupportedConeT<f64>>,
+}
+
+/// One run of the conic solver; the solution `x`, its iterations added to `iterations`. The
+/// solver in `cache` is reused when `A`'s pattern and the cones are its own.
+#[allow(clippy::too_many_arguments)]
+fn conic_solve(
+    p_mat: &CscMatrix<f64>,
+    q: &[f64],
+    a: &CscMatrix<f64>,
+    b: &[f64],
+    cones: &[SupportedConeT<f64>],
+    settings: &SmoothSettings,
+    lin: &Linearisation<'_>,
+    cache: &mut Option<CachedSolver>,
+    iterations: &mut u32,
+) -> Result<Vec<f64>, ScheduleError> {
     let solver_settings = DefaultSettings::<f64> {
         verbose: std::env::var_os("PMC_SMOOTH_VERBOSE").is_some(),
         max_iter: 200,
-        // Iterative refinement of each KKT solve to 1e-9 (clarabel's default, 1e-13, spends a
-        // third of the time refining solves far below the 1e-8 termination tolerances; the
-        // cvxpy cross-check still agrees to 3e-8).
-        iterative_refinement_reltol: 1e-9,
-        iterative_refinement_abstol: 1e-10,
+        // No iterative refinement of the KKT solves: the interior-point method corrects an
+        // inexact step at the next iteration, and its termination tests the true residuals to
+        // the tolerances; refinement (to 1e-9) spent a quarter of the time (1,000 knots).
+        iterative_refinement_enable: false,
+        // Data updates (a reused solver) are refused after a presolve.
+        presolve_enable: false,
         ..DefaultSettings::default()
     };
-    let mut solver = DefaultSolver::new(&p_mat, &q, &a, &rows.b, &cones, solver_settings)
-        .map_err(|e| ScheduleError::Optimiser(format!("smooth re-timing: solver setup: {e}")))?;
+    let reusable = cache.as_ref().is_some_and(|c| {
+        c.colptr == a.colptr && c.rowval == a.rowval && c.cones.as_slice() == cones
+    });
+    let updated = reusable
+        && cache.as_mut().is_some_and(|c| {
+            c.solver.update_q(&q.to_vec()).is_ok()
+                && c.solver.update_A(a).is_ok()
+                && c.solver.update_b(&b.to_vec()).is_ok()
+        });
+    if !updated {
+        let solver = DefaultSolver::new(p_mat, q, a, b, cones, solver_settings).map_err(|e| {
+            ScheduleError::Optimiser(format!("smooth re-timing: solver setup: {e}"))
+        })?;
+        *cache = Some(CachedSolver {
+            solver,
+            colptr: a.colptr.clone(),
+            rowval: a.rowval.clone(),
+            cones: cones.to_vec(),
+        });
+    }
+    let Some(cached) = cache.as_mut() else {
+        return Err(ScheduleError::Optimiser(
+            "smooth re-timing: no conic solver".into(),
+        ));
+    };
+    let solver = &mut cached.solver;
     solver.solve();
     let sol = &solver.solution;
+    *iterations += sol.iterations;
     match sol.status {
         SolverStatus::Solved | SolverStatus::AlmostSolved => {}
         SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
@@ -1282,12 +1582,7 @@ fn solve_once(
             "smooth re-timing: the conic solver returned a non-finite solution".into(),
         ));
     }
-    Ok(Outcome {
-        coefficients: x[..k].iter().map(|&c| c.max(settings.min_beta)).collect(),
-        lambda: x[il],
-        slack: x[ie].max(0.0),
-        iterations: sol.iterations,
-    })
+    Ok(x.clone())
 }
 
 /// The smooth re-timing of a path (see the module documentation): the periodic cubic B-spline
@@ -1338,9 +1633,10 @@ pub fn smooth_retiming(
             knots: settings.knots / 4,
             collocation: 2,
             warm_start: false,
+            max_iterations: 1,
             ..settings.clone()
         };
-        if let Ok(c) = run(path, &interp, motor, &coarse, start.clone()) {
+        if let Ok(c) = run(path, &interp, motor, &coarse, start.clone(), true) {
             start = Start {
                 spline: Some(c.spline),
                 torque_rate: c.effective_torque_rate_limit,
@@ -1351,7 +1647,7 @@ pub fn smooth_retiming(
             };
         }
     }
-    run(path, &interp, motor, settings, start)
+    run(path, &interp, motor, settings, start, false)
 }
 
 /// Where the iterations start.
@@ -1373,6 +1669,7 @@ fn run(
     motor: &Motor,
     settings: &SmoothSettings,
     start: Start,
+    warm_up: bool,
 ) -> Result<SmoothSolution, ScheduleError> {
     let k = settings.knots;
     let m_int = k * settings.collocation;
@@ -1411,6 +1708,14 @@ fn run(
             .collect(),
         None => vec![1.0; points.len()],
     };
+    // The linearisation point's coefficients on these knots (the start's, carried over to
+    // them), for the rows left out of a solve.
+    let mut coefficients0: Option<Vec<f64>> = start
+        .spline
+        .as_ref()
+        .map(|sp| sp.on_knots(k, settings.min_beta));
+    let mut solves = start.solves;
+    let mut warm = Warm::default();
     let mut eff_rate = start.torque_rate;
     let mut eff_jerk = start.jerk;
     let mut eff_rms = start.rms_torque;
@@ -1422,12 +1727,14 @@ fn run(
         super::check_interrupt()?;
         let lin = Linearisation {
             beta0: &beta0,
+            coefficients0: coefficients0.as_deref(),
             torque_rate: eff_rate,
             jerk: eff_jerk,
             rms_torque: eff_rms,
         };
-        let out = solve_once(path, motor, settings, &points, &pairs, &lin)?;
+        let out = solve_once(path, motor, settings, &points, &pairs, &lin, &mut warm)?;
         solver_iterations += out.iterations;
+        solves += out.solves;
         let mut spline = PeriodicBSpline {
             coefficients: out.coefficients,
         };
@@ -1437,13 +1744,15 @@ fn run(
         let beta1 = at_points(&points, &spline, settings.min_beta);
         let mut friction_error = 0.0_f64;
         let mut tangent_error = 0.0_f64;
-        for ((p, &b0), &b1) in points.iter().zip(&beta0).zip(&beta1) {
+        for (((p, &b0), &b1), &binds) in points.iter().zip(&beta0).zip(&beta1).zip(&out.binding) {
             let (f0, df) = path.friction_tangent(&p.coef.qp, b0);
             let exact = path.friction(&(p.coef.qp * b1.sqrt()));
             let lin = f0 + df * (b1 - b0);
             friction_error = friction_error.max((exact - lin).amax() / motor.peak_torque);
             let g = 1.0 / b1.sqrt();
-            tangent_error = tangent_error.max((g - (1.5 - b1 / (2.0 * b0)) / b0.sqrt()) / g);
+            if binds {
+                tangent_error = tangent_error.max((g - (1.5 - b1 / (2.0 * b0)) / b0.sqrt()) / g);
+            }
         }
         let time = spline.cycle_time();
         if !(time > 0.0) || !time.is_finite() {
@@ -1535,6 +1844,7 @@ fn run(
         }
         let rms_ok = met(rms_limit, eff_rms, rms, RMS_TOLERANCE);
         beta0 = at_points(&points, &spline, settings.min_beta);
+        coefficients0 = Some(spline.coefficients.clone());
         last = Some((spline, out.lambda, check, slack, iteration));
         if rate_ok && jerk_ok && rms_ok && settled {
             converged = true;
@@ -1549,7 +1859,7 @@ fn run(
             "smooth re-timing: the scaled spline's cycle time is {cycle_time}, not 1"
         )));
     }
-    if !converged && slack > 1e-3 {
+    if !converged && slack > 1e-3 && !warm_up {
         let what = match (settings.torque_rate_limit, settings.jerk_limit) {
             (Some(r), _) if check.torque_rate > r * (1.0 + tol) => format!(
                 "the torque-rate limit {r} N m/s (best reached {:.4} N m/s)",
@@ -1571,7 +1881,7 @@ fn run(
         bound: check.bound,
         grid_bound,
         cycle_time,
-        iterations: iterations + start.solves,
+        iterations: solves,
         solver_iterations,
         converged,
         check,
