@@ -463,6 +463,21 @@ def test_smooth_holds_as_run_and_its_motion_is_exact(robot):
         robot.schedule(cycle, method="smooth", relative_torque_rate_limit="2")
 
 
+def test_smooth_reports_its_rate_bound_as_run(robot):
+    """`rate_bounds`: the default bound met as run on 1001 samples; on a coarse path (51
+    samples) exceeded, and said so (`met` False, the rate as run and the ratio)."""
+    fine = robot.schedule(pmc.adept_cycle(1.0, samples=1001), method="smooth")
+    (ok,) = fine.rate_bounds
+    assert ok["bound"] == "torque_rate" and ok["met"]
+    assert ok["as_run"] == max(fine.effort_after["peak_torque_rate"])
+    coarse = robot.schedule(pmc.adept_cycle(1.0, samples=51), method="smooth")
+    (bad,) = coarse.rate_bounds
+    assert not bad["met"] and bad["ratio"] > 1.01
+    assert bad["as_run"] == max(coarse.effort_after["peak_torque_rate"])
+    assert bad["ratio"] == pytest.approx(bad["as_run"] / bad["limit"], rel=1e-15)
+    assert robot.schedule(pmc.adept_cycle(1.0, samples=51), method="auto").rate_bounds == []
+
+
 def test_septic_time_law_has_continuous_jerk():
     q = pmc.adept_cycle(1.0, samples=20001)
     s = pmc.adept_cycle(1.0, samples=20001, time_law="septic")

@@ -9,7 +9,7 @@ use std::f64::consts::PI;
 use std::fmt::{self, Write as _};
 use std::path::PathBuf;
 
-use pmc_ctrl::schedule::{Method, Schedule, ScheduleSettings, Signal};
+use pmc_ctrl::schedule::{Method, RateBoundCheck, Schedule, ScheduleSettings, Signal};
 use pmc_ctrl::sim::{
     ControllerKind, ControllerSettings, SimulationSettings, SimulationSummary, SweepConfig,
     SweepPoint,
@@ -738,6 +738,10 @@ pub struct ScheduleSummary {
     /// optimal's grid, as a fraction of the motors' peak torque (-): a grid figure (its motion
     /// as run is `peak_torque_ratio_after`).
     pub optimal_grid_bound: Option<f64>,
+    /// For `smooth`: each rate bound against the motion's peak rate as run, `bound`
+    /// (`torque_rate` in N m/s or `jerk` in rad/s^3), `limit`, `as_run`, `ratio` (-) and `met`
+    /// (false where the re-timing could not keep it, e.g. on a coarse path); empty otherwise.
+    pub rate_bounds: Vec<RateBoundCheck>,
     /// Highest Adept frequency within peak torque and speed, unscheduled (Hz); `None` for a CSV
     /// trajectory, with `max_frequency = false`, or if exceeded even at `f_max/1024`.
     pub max_frequency_before_hz: Option<f64>,
@@ -814,6 +818,7 @@ impl ScheduleSummary {
             peak_torque_reduction: s.peak_torque_reduction(),
             peak_acceleration_reduction: s.peak_acceleration_reduction(),
             optimal_grid_bound: s.optimal_bound,
+            rate_bounds: s.rate_bounds.clone(),
             max_frequency_searched: before.is_some(),
             max_frequency_per_limit_before: before
                 .as_ref()
@@ -941,6 +946,10 @@ impl fmt::Display for ScheduleSummary {
             max4(&self.peak_torque_rate_before_nm_s),
             max4(&self.peak_torque_rate_after_nm_s)
         )?;
+        for b in &self.rate_bounds {
+            let label = if b.met { "rate bound" } else { "WARNING" };
+            writeln!(f, "{label:<12}{b}")?;
+        }
         if let Some(b) = self.optimal_grid_bound {
             writeln!(f, "{:<12}lowest peak torque of any re-timing at this cycle time, on its grid: {:.2} % of the motors' peak torque ({:.2} % as run)", "optimal", 100.0 * b, 100.0 * self.peak_torque_ratio_after)?;
         }
@@ -1145,7 +1154,13 @@ impl fmt::Display for ScheduleComparison {
             "",
             "",
         )?;
-        writeln!(f, "\n{:<12}cuts are of the worst motor's peak; \"of optimal\" = peak torque / the optimal's (1 = optimal); torque rate: worst motor, per sample period", "note")
+        writeln!(f, "\n{:<12}cuts are of the worst motor's peak; \"of optimal\" = peak torque / the optimal's (1 = optimal); torque rate: worst motor, per sample period", "note")?;
+        for m in &self.methods {
+            for b in m.schedule.rate_bounds.iter().filter(|b| !b.met) {
+                writeln!(f, "{:<12}{}: {b}", "WARNING", m.schedule.method)?;
+            }
+        }
+        Ok(())
     }
 }
 

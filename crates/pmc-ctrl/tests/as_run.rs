@@ -6,7 +6,7 @@
 use std::sync::OnceLock;
 
 use pmc_ctrl::schedule::optimal::{optimal_retiming, REFINE_TOLERANCE};
-use pmc_ctrl::schedule::{schedule, Method, Schedule, ScheduleSettings};
+use pmc_ctrl::schedule::{schedule, Method, RateBound, Schedule, ScheduleSettings};
 use pmc_ctrl::sim::{simulate, ControllerKind, ControllerSettings, SimulationSettings};
 use pmc_dyn::Dynamics;
 use pmc_kin::{AdeptCycle, PmcParams};
@@ -291,5 +291,46 @@ fn smooth_torque_rate_bound_holds_as_run() {
             k * unscheduled
         );
         assert!((s.scheduled_cycle_time() - 1.0).abs() < 1e-9);
+        // And the schedule says so.
+        assert_eq!(s.rate_bounds.len(), 1);
+        let check = s.rate_bounds[0];
+        assert_eq!(check.bound, RateBound::TorqueRate);
+        assert_eq!((check.limit, check.as_run), (k * unscheduled, as_run));
+        assert!(check.met, "{k}x: {check}");
     }
+}
+
+/// A rate bound that `smooth` cannot keep as run is reported, not passed over: on a coarse path
+/// (51 samples at 1 Hz) the default bound (2x the unscheduled peak torque rate) is exceeded
+/// many times over as run; the schedule's `rate_bounds` names the bound, the rate as run and
+/// the ratio, with `met` false. Methods without a rate bound report none.
+#[test]
+fn smooth_reports_a_rate_bound_unmet_as_run() {
+    let (p, d) = params();
+    let traj = AdeptCycle::at_frequency(1.0).sample(51).unwrap();
+    let settings = ScheduleSettings {
+        method: Method::Smooth,
+        ..ScheduleSettings::default()
+    };
+    let s = schedule(d, &p.motor, &traj, &settings).unwrap();
+    let max4 = |v: &[f64; 4]| v.iter().fold(0.0_f64, |m, &x| m.max(x));
+    let limit = 2.0 * max4(&s.before.effort.peak_torque_rate);
+    let as_run = max4(&s.after.effort.peak_torque_rate);
+    assert_eq!(s.rate_bounds.len(), 1, "{:?}", s.rate_bounds);
+    let check = s.rate_bounds[0];
+    assert_eq!(check.bound, RateBound::TorqueRate);
+    assert!((check.limit / limit - 1.0).abs() < 1e-12, "{check}");
+    assert_eq!(check.as_run, as_run);
+    assert_eq!(check.ratio, as_run / check.limit);
+    assert!(
+        check.ratio > 1.0 + settings.smooth.rate_tolerance,
+        "{check}"
+    );
+    assert!(!check.met, "{check}");
+    assert!(check.to_string().contains("over its bound"), "{check}");
+    let auto = ScheduleSettings::default();
+    assert!(schedule(d, &p.motor, &traj, &auto)
+        .unwrap()
+        .rate_bounds
+        .is_empty());
 }

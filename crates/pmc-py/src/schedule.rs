@@ -704,6 +704,15 @@ impl Schedule {
         self.inner.optimal_bound
     }
 
+    /// list of dict: For ``smooth``, each rate bound against the motion's peak rate as run:
+    /// ``bound`` (``"torque_rate"`` in N m/s or ``"jerk"`` in rad/s^3), ``limit``, ``as_run``,
+    /// ``ratio`` (-) and ``met`` (False where the re-timing could not keep it, e.g. on a coarse
+    /// path); empty for the other methods and without a bound.
+    #[getter]
+    fn rate_bounds<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_py_data(py, &self.inner.rate_bounds)
+    }
+
     /// list of dict: The critical points of the original trajectory (see :func:`critical_points`).
     #[getter]
     fn critical_points<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {

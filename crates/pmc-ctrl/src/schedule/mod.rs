@@ -578,6 +578,89 @@ pub struct Schedule {
     /// For `optimal`: the optimal torque bound on its grid, as a fraction of the motors' peak
     /// torque (a grid figure: `after.effort.peak_torque_ratio` is what the motors see).
     pub optimal_bound: Option<f64>,
+    /// For `smooth`: each rate bound (torque rate, jerk) against the motion's rate as run
+    /// (`met` is false where the re-timing could not keep it, e.g. on a coarse path); empty
+    /// for the other methods and without a bound.
+    pub rate_bounds: Vec<RateBoundCheck>,
+}
+
+/// The rate that `smooth` bounds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RateBound {
+    /// The motors' torque rate `|d tau_m / dt|` (N m/s).
+    TorqueRate,
+    /// The motors' jerk `|d Psi_ddot_m / dt|` (rad/s^3).
+    Jerk,
+}
+
+impl RateBound {
+    /// Its name in messages: `torque rate` or `jerk`.
+    pub fn name(self) -> &'static str {
+        match self {
+            RateBound::TorqueRate => "torque rate",
+            RateBound::Jerk => "jerk",
+        }
+    }
+
+    /// Unit of the limit and the value: `N m/s` or `rad/s^3`.
+    pub fn unit(self) -> &'static str {
+        match self {
+            RateBound::TorqueRate => "N m/s",
+            RateBound::Jerk => "rad/s^3",
+        }
+    }
+}
+
+/// A rate bound of `smooth` against the scheduled motion's peak rate as run (worst motor, per
+/// sample period at the sample rate).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RateBoundCheck {
+    /// The rate bounded.
+    pub bound: RateBound,
+    /// The bound (N m/s or rad/s^3): the one set, or the default relative one in N m/s.
+    pub limit: f64,
+    /// The peak rate as run (N m/s or rad/s^3).
+    pub as_run: f64,
+    /// `as_run / limit` (-).
+    pub ratio: f64,
+    /// `ratio <= 1 + rate_tolerance` (the smooth settings' tolerance).
+    pub met: bool,
+}
+
+impl RateBoundCheck {
+    /// The check of `as_run` against `limit` within `tolerance` (relative).
+    pub fn new(bound: RateBound, limit: f64, as_run: f64, tolerance: f64) -> Self {
+        let ratio = as_run / limit;
+        RateBoundCheck {
+            bound,
+            limit,
+            as_run,
+            ratio,
+            met: ratio <= 1.0 + tolerance,
+        }
+    }
+}
+
+impl std::fmt::Display for RateBoundCheck {
+    /// E.g. `torque rate 1084.5 N m/s as run over its bound 23.3 N m/s (4653 %)`; a jerk in
+    /// `{:.3e}`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let unit = self.bound.unit();
+        let value = |v: f64| match self.bound {
+            RateBound::TorqueRate => format!("{v:.1}"),
+            RateBound::Jerk => format!("{v:.3e}"),
+        };
+        write!(
+            f,
+            "{} {} {unit} as run {} its bound {} {unit} ({:.0} %)",
+            self.bound.name(),
+            value(self.as_run),
+            if self.met { "within" } else { "over" },
+            value(self.limit),
+            100.0 * self.ratio
+        )
+    }
 }
 
 impl Schedule {
@@ -682,6 +765,7 @@ pub fn schedule(
     let rate = settings.sample_rate;
     let before = evaluate_as_run(dynamics, motor, traj, rate)?;
     let mut optimal_bound = None;
+    let mut rate_limits = Vec::new();
     let retiming = match settings.method {
         Method::None => scaling(Vec::new())?,
         Method::Table1 => match &settings.table1 {
@@ -735,6 +819,8 @@ pub fn schedule(
                     .relative_torque_rate_limit
                     .map(|k| k * max4(&before.effort.peak_torque_rate));
             }
+            rate_limits.extend(smooth.torque_rate_limit.map(|r| (RateBound::TorqueRate, r)));
+            rate_limits.extend(smooth.jerk_limit.map(|j| (RateBound::Jerk, j)));
             let path = smooth::PathCoefficients::from_evaluated(dynamics, &input)?;
             smooth_as_run(dynamics, motor, traj, &path, smooth, rate)?
         }
@@ -749,6 +835,16 @@ pub fn schedule(
     )?;
     let after = evaluate(dynamics, motor, after)?;
     let (t_original, c_t) = clock.iter().map(|c| (c.tau, 1.0 / c.rate)).unzip();
+    let rate_bounds = rate_limits
+        .into_iter()
+        .map(|(bound, limit)| {
+            let as_run = match bound {
+                RateBound::TorqueRate => max4(&after.effort.peak_torque_rate),
+                RateBound::Jerk => max4(&after.effort.peak_jerk),
+            };
+            RateBoundCheck::new(bound, limit, as_run, settings.smooth.rate_tolerance)
+        })
+        .collect();
     Ok(Schedule {
         method: settings.method,
         regions: match &retiming {
@@ -763,6 +859,7 @@ pub fn schedule(
         before,
         after,
         optimal_bound,
+        rate_bounds,
     })
 }
 

@@ -402,6 +402,9 @@ class Schedule:
     def optimal_bound(self) -> float | None:
         """``lambda*`` (fraction of the motor peak torque) for ``optimal``."""
     @property
+    def rate_bounds(self) -> list[dict[str, Any]]:
+        """``smooth``'s rate bounds against the rates as run (``met`` False if not kept)."""
+    @property
     def critical_points(self) -> list[dict[str, Any]]: ...
 
 def care(
