@@ -1513,10 +1513,13 @@ fn conic_solve(
     let solver_settings = DefaultSettings::<f64> {
         verbose: std::env::var_os("PMC_SMOOTH_VERBOSE").is_some(),
         max_iter: 200,
-        // No iterative refinement of the KKT solves: the interior-point method corrects an
-        // inexact step at the next iteration, and its termination tests the true residuals to
-        // the tolerances; refinement (to 1e-9) spent a quarter of the time (1,000 knots).
-        iterative_refinement_enable: false,
+        // Iterative refinement of each KKT solve to 1e-9 (clarabel's default, 1e-13, spends a
+        // third of the time refining solves far below the 1e-8 termination tolerances; the
+        // cvxpy cross-check still agrees to 3e-8). Not looser: without refinement, or to 1e-8,
+        // the solver reports `Solved` 1e-4 above the optimum at 1,000 knots (measured against
+        // cvxpy with `tests/bench_smooth_vs_cvxpy.py`).
+        iterative_refinement_reltol: 1e-9,
+        iterative_refinement_abstol: 1e-10,
         // Data updates (a reused solver) are refused after a presolve.
         presolve_enable: false,
         ..DefaultSettings::default()
