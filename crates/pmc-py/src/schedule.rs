@@ -20,7 +20,7 @@ use pmc_cli::scenario::{DEFAULT_F_MAX, DEFAULT_SAMPLES};
 
 use crate::convert::{
     extract_vector, float_array, from_state, interruptible, json_value, keys_of, result_from,
-    rows_property, settings_from_json, shape_str, state_of, to_result, value_error,
+    rows_property, settings_from_json, shape_str, state_of, to_result, to_results, value_error,
     vector_property, IntArg, OrInvalid, OrValueError,
 };
 use crate::dynamics::{dynamics, positive, sample_count};
@@ -703,6 +703,15 @@ impl Schedule {
     #[getter]
     fn optimal_bound(&self) -> Option<f64> {
         self.inner.optimal_bound
+    }
+
+    /// list of RateBound: For ``smooth``, each rate bound against the motion's peak rate as run
+    /// (:class:`pmc.RateBound`): ``bound`` (``"torque_rate"`` in N m/s or ``"jerk"`` in
+    /// rad/s^3), ``limit``, ``as_run``, ``ratio`` (-) and ``met`` (False where the re-timing could
+    /// not keep it, e.g. on a coarse path); empty for the other methods and without a bound.
+    #[getter]
+    fn rate_bounds<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_results(py, "RateBound", &self.inner.rate_bounds)
     }
 
     /// list of CriticalPoint: The critical points of the original trajectory (see :func:`critical_points`).

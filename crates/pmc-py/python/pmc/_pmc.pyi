@@ -19,6 +19,7 @@ from .results import (
     Effort,
     FrequencyLimit,
     MotorCheck,
+    RateBound,
     SimulationSummary,
     SweepPoint,
     TorqueParts,
@@ -412,6 +413,9 @@ class Schedule:
     @property
     def optimal_bound(self) -> float | None:
         """``lambda*`` (fraction of the motor peak torque) for ``optimal``."""
+    @property
+    def rate_bounds(self) -> list[RateBound]:
+        """``smooth``'s rate bounds against the rates as run (``met`` False if not kept)."""
     @property
     def critical_points(self) -> list[CriticalPoint]: ...
 

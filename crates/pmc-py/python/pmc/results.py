@@ -30,6 +30,7 @@ __all__ = [
     "FrequencyLimit",
     "Effort",
     "CriticalPoint",
+    "RateBound",
     "TrackingError",
     "SimulationSummary",
     "SweepPoint",
@@ -284,6 +285,33 @@ class CriticalPoint(Result):
     def __post_init__(self) -> None:
         # A pair, also when read back from JSON (which has lists only).
         object.__setattr__(self, "span", tuple(self.span))
+
+
+@dataclass(frozen=True)
+class RateBound(Result):
+    """A rate bound of ``smooth`` against the scheduled motion's peak rate as run (worst motor,
+    per sample period at the sample rate), ``Schedule.rate_bounds``.
+
+    Attributes
+    ----------
+    bound : str
+        ``"torque_rate"`` (N m/s) or ``"jerk"`` (rad/s^3).
+    limit : float
+        The bound: the one set, or the default relative one in N m/s.
+    as_run : float
+        The peak rate as run.
+    ratio : float
+        ``as_run / limit`` (-).
+    met : bool
+        ``ratio <= 1 + rate_tolerance``; False where the re-timing could not keep the bound
+        (e.g. on a coarse path).
+    """
+
+    bound: str
+    limit: float
+    as_run: float
+    ratio: float
+    met: bool
 
 
 @dataclass(frozen=True)
