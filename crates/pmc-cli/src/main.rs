@@ -484,7 +484,7 @@ fn run_one(
     });
     *printed = true;
     if s.output.strict {
-        strict_check(summary.violations())?;
+        strict_check(summary.violations(), summary.unmet_rate_bounds())?;
     }
     Ok(())
 }
@@ -512,14 +512,23 @@ fn check(paths: &[PathBuf]) -> ExitCode {
     }
 }
 
-/// `--strict`: fail on the first of `violations`, naming how many more there are.
-fn strict_check(violations: Vec<(&str, pmc_dyn::Violation)>) -> Result<(), CliError> {
-    match violations.first() {
-        Some((section, worst)) => Err(CliError::LimitsExceeded {
+/// `--strict`: fail on the first of `violations` (a motor over a limit), else on the first rate
+/// bound the schedule did not keep as run, naming how many more there are of both.
+fn strict_check(
+    violations: Vec<(&str, pmc_dyn::Violation)>,
+    unmet_bounds: Vec<String>,
+) -> Result<(), CliError> {
+    let more = (violations.len() + unmet_bounds.len()).saturating_sub(1);
+    match (violations.first(), unmet_bounds.first()) {
+        (Some((section, worst)), _) => Err(CliError::LimitsExceeded {
             worst: format!("{worst} ({section})"),
-            more: violations.len() - 1,
+            more,
         }),
-        None => Ok(()),
+        (None, Some(bound)) => Err(CliError::LimitsExceeded {
+            worst: format!("{bound} (schedule)"),
+            more,
+        }),
+        (None, None) => Ok(()),
     }
 }
 
@@ -655,7 +664,12 @@ fn execute(command: Command) -> Result<(), CliError> {
             .into_iter()
             .filter(|(section, _)| style != Print::Simulate || *section == "simulation")
             .collect();
-        strict_check(violations)?;
+        let unmet = if style == Print::Simulate {
+            Vec::new()
+        } else {
+            s.unmet_rate_bounds()
+        };
+        strict_check(violations, unmet)?;
     }
     Ok(())
 }

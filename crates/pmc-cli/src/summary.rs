@@ -325,6 +325,21 @@ impl Summary {
         checks.chain(sim).collect()
     }
 
+    /// The schedule's rate bounds (`smooth`'s torque rate or jerk) not kept as run, each as
+    /// `smooth: torque rate 1084.5 N m/s as run over its bound 23.3 N m/s (4653 %)`; what
+    /// `--strict` fails on besides the motors' limits.
+    pub fn unmet_rate_bounds(&self) -> Vec<String> {
+        self.schedule
+            .iter()
+            .flat_map(|s| {
+                s.rate_bounds
+                    .iter()
+                    .filter(|b| !b.met)
+                    .map(move |b| format!("{}: {b}", s.method))
+            })
+            .collect()
+    }
+
     /// Set `limits_ok` from the sections present (after adding `simulation`).
     pub fn update_limits(&mut self) {
         self.limits_ok = self.violations().is_empty();

@@ -747,6 +747,38 @@ fn strict_fails_on_a_run_over_the_limits_and_passes_within() {
     );
     let (ok, _, err) = strict(&dir, &["torques", "--frequency", "1", "--out", "o1"]);
     assert!(ok, "{err}");
+
+    // `smooth` on a coarse path (51 samples at 1 Hz) cannot keep its torque-rate bound as run:
+    // every motor within its limits, but --strict fails on the bound, naming it; 1001 samples
+    // keep it and pass.
+    let smooth = |samples: &str| {
+        strict(
+            &dir,
+            &[
+                "schedule",
+                "--frequency",
+                "1",
+                "--method",
+                "smooth",
+                "--samples",
+                samples,
+                "--no-max-frequency",
+                "--json",
+            ],
+        )
+    };
+    let (ok, out, err) = smooth("51");
+    assert!(!ok, "{out}");
+    assert!(
+        err.starts_with("error: limits exceeded (strict): smooth: torque rate ")
+            && err.contains("N m/s as run over its bound")
+            && err.ends_with("(schedule)\n"),
+        "{err}"
+    );
+    let j: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(j["schedule"]["rate_bounds"][0]["met"], false);
+    let (ok, _, err) = smooth("1001");
+    assert!(ok, "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
