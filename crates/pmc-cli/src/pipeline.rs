@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use pmc_ctrl::schedule::{self, frequency_limits, Method, Schedule, ScheduleSettings};
-use pmc_ctrl::sim::{simulate, sweep, ControllerKind, SimulationHistory, SweepSettings};
+use pmc_ctrl::sim::{simulate, sweep, ControllerKind, SimulationHistory};
 use pmc_dyn::{adept_frequency_limit, torque_trajectory, DynOptions, Dynamics, TorqueBreakdown};
 use pmc_kin::{AdeptCycle, CartesianTrajectory, JointTrajectory, Kinematics, PmcParams};
 use rayon::prelude::*;
@@ -378,26 +378,10 @@ pub fn compute(scenario: &Scenario, progress: &dyn Progress) -> Result<Report, C
         }
         None => None,
     };
-    let sweep_summary = match (
-        &scenario.sweep,
-        adept_template(scenario),
-        &scenario.trajectory,
-    ) {
-        (Some(spec), Some(template), TrajectorySpec::Adept(a)) => {
-            let configs = spec.configs();
-            let frequencies = &spec.frequencies.0;
-            let settings = SweepSettings {
-                template,
-                samples: a.samples,
-                frequencies: frequencies.clone(),
-                configs: configs.clone(),
-                schedule: scenario
-                    .schedule
-                    .as_ref()
-                    .map(|s| s.settings.clone())
-                    .unwrap_or_default(),
-                simulation: sim_settings.clone(),
-            };
+    let sweep_summary = match scenario.sweep_settings() {
+        Some(settings) => {
+            let configs = &settings.configs;
+            let frequencies = &settings.frequencies;
             progress.start("sweep", Some((frequencies.len() * configs.len()) as u64));
             let started = Instant::now();
             let tick = || progress.tick();
@@ -405,13 +389,13 @@ pub fn compute(scenario: &Scenario, progress: &dyn Progress) -> Result<Report, C
             progress.finish();
             Some(SweepSummary::new(
                 frequencies,
-                &configs,
+                configs,
                 points?,
                 &sim_settings,
                 started.elapsed().as_secs_f64(),
             ))
         }
-        _ => None,
+        None => None,
     };
 
     interrupted()?;

@@ -65,7 +65,9 @@
 use std::path::{Path, PathBuf};
 
 use pmc_ctrl::schedule::{Method, ScheduleSettings, Signal};
-use pmc_ctrl::sim::{check_run_size, ControllerSettings, SimulationSettings, SweepConfig};
+use pmc_ctrl::sim::{
+    check_run_size, ControllerSettings, SimulationSettings, SweepConfig, SweepSettings,
+};
 use pmc_dyn::{DynOptions, Wrench};
 use pmc_kin::error::short;
 use pmc_kin::{AdeptCycle, TrajectoryError};
@@ -762,6 +764,28 @@ impl OutputSpec {
 }
 
 impl Scenario {
+    /// What `[sweep]` runs, as the core's settings: every configuration at every frequency of
+    /// the scenario's Adept cycle, with its samples, schedule and simulation settings. `None`
+    /// without `[sweep]` or for a CSV trajectory (a sweep needs the Adept cycle). The pipeline
+    /// runs it and [`Scenario::validate`] checks it, by [`SweepSettings::validate`].
+    pub fn sweep_settings(&self) -> Option<SweepSettings> {
+        let (Some(spec), TrajectorySpec::Adept(a)) = (&self.sweep, &self.trajectory) else {
+            return None;
+        };
+        Some(SweepSettings {
+            template: a.cycle(),
+            samples: a.samples,
+            frequencies: spec.frequencies.0.clone(),
+            configs: spec.configs(),
+            schedule: self
+                .schedule
+                .as_ref()
+                .map(|s| s.settings.clone())
+                .unwrap_or_default(),
+            simulation: self.simulation.clone().unwrap_or_default(),
+        })
+    }
+
     /// The Adept cycle at `frequency` (Hz) with `samples` samples, the default robot and outputs.
     pub fn adept_cycle(frequency: f64, samples: usize) -> Self {
         Scenario {
@@ -896,30 +920,13 @@ impl Scenario {
             if !adept {
                 return bad("sweep: needs trajectory kind = \"adept\" (it runs the Adept cycle at each frequency)".into());
             }
-            check_frequencies(&sw.frequencies.0)
-                .or_else(|e| bad(format!("sweep.frequencies: {e}")))?;
-            // The longest cycle, at the lowest frequency, is the largest run.
-            let lowest = sw
-                .frequencies
-                .0
-                .iter()
-                .fold(f64::INFINITY, |m, &f| m.min(f));
-            let sweep_sim = SimulationSettings {
-                record: false,
-                ..sim.clone()
-            };
-            for c in sw.configs() {
-                check_run_size(&c.controller, &sweep_sim, 1.0 / lowest)
-                    .or_else(|e| bad(format!("sweep ({}): {e}", c.name)))?;
+            if sw.configs.as_ref().is_some_and(|c| c.is_empty()) {
+                return bad("sweep.configs: empty (leave it out for the paper's four)".into());
             }
-            if let Some(configs) = &sw.configs {
-                if configs.is_empty() {
-                    return bad("sweep.configs: empty (leave it out for the paper's four)".into());
-                }
-                for (i, c) in configs.iter().enumerate() {
-                    validate_controller(&c.controller)
-                        .or_else(|e| bad(format!("sweep.configs[{i}]: {e}")))?;
-                }
+            // The frequencies, the cycle at each, each configuration's controller and the
+            // largest run's size: the core's rules, in one place.
+            if let Some(settings) = self.sweep_settings() {
+                settings.validate().or_else(|e| bad(e.to_string()))?;
             }
         }
         let o = &self.output;
