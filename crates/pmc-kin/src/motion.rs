@@ -271,43 +271,60 @@ pub fn resample(motion: &dyn Motion, rate: f64) -> Result<CartesianTrajectory, T
     resample_with_clock(motion, rate).map(|(traj, _)| traj)
 }
 
+/// Samples per parallel task of [`resample_with_clock`]: a fixed size, so that the result does
+/// not depend on the number of threads (each task starts its clock inversion afresh).
+const RESAMPLE_CHUNK: usize = 1024;
+
 /// [`resample`], with the clock at every sample as the motion's evaluation found it (the
 /// identity, `tau = t`, for a motion without a re-timing), so that it is not inverted twice.
+/// Chunks of [`RESAMPLE_CHUNK`] samples are evaluated in parallel (rayon), each sequentially
+/// from a fresh [`Hint`].
 pub fn resample_with_clock(
     motion: &dyn Motion,
     rate: f64,
 ) -> Result<(CartesianTrajectory, Vec<ClockPoint>), TrajectoryError> {
+    use rayon::prelude::*;
     let period = motion.duration();
     let steps = uniform_steps(period, rate)?;
     let n = steps + 1;
-    let (mut t, mut x, mut xd, mut xdd, mut clock) = (
-        Vec::with_capacity(n),
-        Vec::with_capacity(n),
-        Vec::with_capacity(n),
-        Vec::with_capacity(n),
-        Vec::with_capacity(n),
-    );
-    let mut hint = Hint::default();
-    for k in 0..n {
-        let tk = if k == steps {
+    let time = |k: usize| {
+        if k == steps {
             period
         } else {
             period * k as f64 / steps as f64
-        };
-        let (p, v, a) = motion.state_at(tk, &mut hint);
-        t.push(tk);
-        x.push(p);
-        xd.push(v);
-        xdd.push(a);
-        clock.push(match hint.clock {
-            Some((tc, c)) if tc == tk => c,
-            _ => ClockPoint {
-                tau: tk,
-                rate: 1.0,
-                accel: 0.0,
-            },
+        }
+    };
+    let t: Vec<f64> = (0..n).map(time).collect();
+    let zero = Pose::zeros();
+    let identity = ClockPoint {
+        tau: 0.0,
+        rate: 1.0,
+        accel: 0.0,
+    };
+    let (mut x, mut xd, mut xdd, mut clock) = (
+        vec![zero; n],
+        vec![zero; n],
+        vec![zero; n],
+        vec![identity; n],
+    );
+    x.par_chunks_mut(RESAMPLE_CHUNK)
+        .zip(xd.par_chunks_mut(RESAMPLE_CHUNK))
+        .zip(xdd.par_chunks_mut(RESAMPLE_CHUNK))
+        .zip(clock.par_chunks_mut(RESAMPLE_CHUNK))
+        .zip(t.par_chunks(RESAMPLE_CHUNK))
+        .for_each(|((((x, xd), xdd), clock), t)| {
+            let mut hint = Hint::default();
+            for (i, &tk) in t.iter().enumerate() {
+                (x[i], xd[i], xdd[i]) = motion.state_at(tk, &mut hint);
+                clock[i] = match hint.clock {
+                    Some((tc, c)) if tc == tk => c,
+                    _ => ClockPoint {
+                        tau: tk,
+                        ..identity
+                    },
+                };
+            }
         });
-    }
     Ok((CartesianTrajectory::new(t, x, xd, xdd)?, clock))
 }
 
