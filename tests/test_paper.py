@@ -71,6 +71,8 @@ def test_report_states_the_conditions_the_figures_need(paper_run):
     assert re.search(r"(?m)^\| PID \+ VS \| [0-9.]+ \|", report), "Fig. 9's table lacks PID + VS"
     assert "| source | t_i / T | A_i | B_i / T |" in report
     assert not re.search(r"\d\.\d{7,}", report), "a number printed to 7 or more decimals"
+    # smooth's rate bound, against the rate as run, and whether it was kept.
+    assert re.search(r"`smooth`'s torque rate bound [0-9.]+ N m/s as run: [0-9.]+ N m/s \([0-9.]+ % of it\), kept\.", report), report
 
 
 def test_paper_bad_robot_file_fails_with_one_line(tmp_path):

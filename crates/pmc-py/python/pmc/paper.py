@@ -43,6 +43,9 @@ TRADEOFF_FREQUENCIES = [1.0, 3.0]
 TRADEOFF_MULTIPLES = [1.0, 1.5, 5.0, 20.0]
 
 
+#: Units of smooth's rate bounds (``RateBound.bound``).
+_RATE_UNITS = {"torque_rate": "N m/s", "jerk": "rad/s^3"}
+
 def _plt():
     try:
         import matplotlib
@@ -522,6 +525,14 @@ def report(out, robot, fig1, fig3, schedules, rows, curves, sweep_time, fig9, tr
         f"{100 * opt.peak_torque_reduction:.1f} % at a torque rate of {max(opt.effort_after.peak_torque_rate):.0f} N m/s, and `smooth` "
         f"(torque rate bounded at twice the unscheduled cycle's) {100 * schedules['smooth'].peak_torque_reduction:.1f} % at "
         f"{max(schedules['smooth'].effort_after.peak_torque_rate):.1f} N m/s.",
+        "",
+        *(
+            f"`{name}`'s {b.bound.replace('_', ' ')} bound {b.limit:.4g} {_RATE_UNITS[b.bound]} as run: "
+            f"{b.as_run:.4g} {_RATE_UNITS[b.bound]} ({100 * b.ratio:.1f} % of it), "
+            f"{'kept' if b.met else '**NOT kept**: the path is too coarsely sampled for it'}."
+            for name, s in schedules.items()
+            for b in s.rate_bounds
+        ),
         "",
         "## Fig. 8: maximum actuator torque vs cycle frequency",
         f"Sweep of {sum(len(v) for v in curves.values())} closed-loop runs (full 11-body plant, RK4, 10 kHz controller) in {sweep_time:.1f} s.",
