@@ -41,10 +41,9 @@ MOTORS = ["1L", "1R", "2L", "2R"]
 #: (``pmc.DEFAULT_RELATIVE_TORQUE_RATE`` of them) and no bound.
 TRADEOFF_FREQUENCIES = [1.0, 3.0]
 TRADEOFF_MULTIPLES = [1.0, 1.5, 5.0, 20.0]
-
-
 #: Units of smooth's rate bounds (``RateBound.bound``).
 _RATE_UNITS = {"torque_rate": "N m/s", "jerk": "rad/s^3"}
+
 
 def _plt():
     try:
