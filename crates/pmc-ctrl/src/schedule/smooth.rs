@@ -592,23 +592,44 @@ impl PeriodicBSpline {
         self.eval(s).0
     }
 
-    /// `int_{s0}^{s1} beta^(-1/2) ds` over a piece where `beta` is one polynomial, adaptive.
-    fn piece_time(&self, s0: f64, s1: f64, whole: f64, depth: u32) -> f64 {
-        let mid = 0.5 * (s0 + s1);
-        let left = self.gauss5(s0, mid);
-        let right = self.gauss5(mid, s1);
+    /// `beta` on knot span `span` as a cubic in the span's own coordinate `u = s K - span` in
+    /// `[0, 1]`: `[c0, c1, c2, c3]` with `beta = c0 + u (c1 + u (c2 + u c3))` (the uniform cubic
+    /// B-spline's basis in power form), so that a quadrature on the span evaluates a polynomial
+    /// instead of the basis at every node.
+    fn span_cubic(&self, span: usize) -> [f64; 4] {
+        let k = self.knots();
+        let c = |i: usize| self.coefficients[(span + i) % k];
+        let (p0, p1, p2, p3) = (c(0), c(1), c(2), c(3));
+        [
+            (p0 + 4.0 * p1 + p2) / 6.0,
+            (p2 - p0) / 2.0,
+            (p0 - 2.0 * p1 + p2) / 2.0,
+            (-p0 + 3.0 * p1 - 3.0 * p2 + p3) / 6.0,
+        ]
+    }
+
+    /// `int_{u0}^{u1} p(u)^(-1/2) du` of one span's cubic `p` ([`Self::span_cubic`]), adaptive
+    /// Gauss-Legendre: halves until two halves agree with the whole to 1e-14.
+    fn piece_time(p: &[f64; 4], u0: f64, u1: f64, whole: f64, depth: u32) -> f64 {
+        let mid = 0.5 * (u0 + u1);
+        let left = Self::gauss5(p, u0, mid);
+        let right = Self::gauss5(p, mid, u1);
         let both = left + right;
         if depth == 0 || (both - whole).abs() <= 1e-14 * both.abs() {
             both
         } else {
-            self.piece_time(s0, mid, left, depth - 1) + self.piece_time(mid, s1, right, depth - 1)
+            Self::piece_time(p, u0, mid, left, depth - 1)
+                + Self::piece_time(p, mid, u1, right, depth - 1)
         }
     }
 
-    fn gauss5(&self, s0: f64, s1: f64) -> f64 {
-        let h = s1 - s0;
+    fn gauss5(p: &[f64; 4], u0: f64, u1: f64) -> f64 {
+        let h = u1 - u0;
         GL5.iter()
-            .map(|&(x, w)| w / self.beta(s0 + x * h).sqrt())
+            .map(|&(x, w)| {
+                let u = u0 + x * h;
+                w / (p[0] + u * (p[1] + u * (p[2] + u * p[3]))).sqrt()
+            })
             .sum::<f64>()
             * h
     }
@@ -630,15 +651,24 @@ impl PeriodicBSpline {
         if s1 <= s0 {
             return 0.0;
         }
+        // Span by span (beta is one cubic on each): span j covers [j / K, (j + 1) / K].
+        let last = self.knots() - 1;
+        let (first, end) = (
+            ((s0 * k).floor() as usize).min(last),
+            ((s1 * k).floor() as usize).min(last),
+        );
         let mut total = 0.0;
-        let mut a = s0;
-        while a < s1 {
-            let next = (((a * k).floor() + 1.0) / k).min(s1);
-            let b = if next <= a { s1 } else { next };
-            total += self.piece_time(a, b, self.gauss5(a, b), 12);
-            a = b;
+        for j in first..=end {
+            let (u0, u1) = (
+                (s0 * k - j as f64).clamp(0.0, 1.0),
+                (s1 * k - j as f64).clamp(0.0, 1.0),
+            );
+            if u1 > u0 {
+                let p = self.span_cubic(j);
+                total += Self::piece_time(&p, u0, u1, Self::gauss5(&p, u0, u1), 12);
+            }
         }
-        total
+        total / k
     }
 
     /// The cycle time `int_0^1 beta^(-1/2) ds` (-, normalised: 1 is the original cycle time).
