@@ -1100,20 +1100,23 @@ pub fn encoded(report: &Report) -> Result<Vec<Encoded>, CliError> {
 mod tests {
     use super::*;
 
+    /// The frames from the base to the gripper through limb 1, parent first.
+    const LIMB_1_CHAIN: [&str; 7] = [
+        "base",
+        "nut_1",
+        "arm_1",
+        "forearm_1",
+        "collar_1",
+        "peppermill",
+        "gripper",
+    ];
+
     #[test]
     fn the_chain_composes_to_the_gripper_pose() {
         let robot = PmcParams::default();
         let kin = Kinematics::new(&robot);
         let bodies = BodySet::new(&robot);
-        let chain = [
-            "base",
-            "nut_1",
-            "arm_1",
-            "forearm_1",
-            "collar_1",
-            "peppermill",
-            "gripper",
-        ];
+        let chain = LIMB_1_CHAIN;
         for x in [
             pmc_kin::Pose::new(0.0, 0.0, -0.45, 0.0),
             pmc_kin::Pose::new(0.1, -0.05, -0.5, 1.2),
@@ -1313,18 +1316,10 @@ mod tests {
         assert_eq!(sim_tf.messages.len(), h.t.len().div_ceil(4));
         assert_eq!(sim_tf.schema, pb::FRAME_TRANSFORMS);
         let kin = Kinematics::new(&report.trace.robot);
-        let chain: Vec<String> = [
-            "base",
-            "nut_1",
-            "arm_1",
-            "forearm_1",
-            "collar_1",
-            "peppermill",
-            "gripper",
-        ]
-        .iter()
-        .map(|c| format!("{SIM_PREFIX}{c}"))
-        .collect();
+        let chain: Vec<String> = LIMB_1_CHAIN
+            .iter()
+            .map(|c| format!("{SIM_PREFIX}{c}"))
+            .collect();
         let mut worst: f64 = 0.0;
         let mut off_reference: f64 = 0.0;
         for (i, (ns, msg)) in sim_tf.messages.iter().enumerate() {

@@ -14,6 +14,7 @@ use pmc_ctrl::sim::{
     ControllerKind, ControllerSettings, SimulationSettings, SimulationSummary, SweepConfig,
     SweepPoint,
 };
+use pmc_dyn::torques::lowest_search_frequency;
 use pmc_dyn::{DynOptions, FrequencyLimit, Limit, MotorCheck, Violation};
 use pmc_kin::timescale::GaussianRegion;
 use pmc_kin::{JointTrajectory, Joints, PmcParams};
@@ -183,7 +184,7 @@ pub struct DynamicsSummary {
 }
 
 /// The cycle frequencies at which the motors run out, per limit, found by scanning up to
-/// `f_max_hz` and bisecting to 1e-3 Hz; `None` where even `f_max_hz / 1024` is over the limit.
+/// `f_max_hz` and bisecting to 1e-3 Hz; `None` where even the lowest frequency tried ([`lowest_search_frequency`]) is over the limit.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct FrequencyLimitSummary {
     /// Highest frequency within every limit (Hz): the lowest of the three below.
@@ -607,7 +608,10 @@ impl FrequencyLimitSummary {
             (Some(hz), _) if hz >= self.f_max_hz => format!("not reached up to {hz} Hz"),
             (Some(hz), Some(m)) => format!("{hz:.3} Hz (motor {} first)", motor_id(m)),
             (Some(hz), None) => format!("{hz:.3} Hz"),
-            (None, _) => format!("exceeded even at {:.4} Hz", self.f_max_hz / 1024.0),
+            (None, _) => format!(
+                "exceeded even at {:.4} Hz",
+                lowest_search_frequency(self.f_max_hz)
+            ),
         }
     }
 }
@@ -630,7 +634,7 @@ impl fmt::Display for FrequencyLimitSummary {
                 f,
                 "{:<12}{limit} exceeded even at {:.4} Hz",
                 "frequency",
-                self.f_max_hz / 1024.0
+                lowest_search_frequency(self.f_max_hz)
             )?,
             (None, _) => writeln!(
                 f,
@@ -664,7 +668,7 @@ fn max4(v: &[f64; 4]) -> f64 {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MaxFrequency {
     /// Highest Adept frequency with every motor within peak torque, maximum speed and rated RMS
-    /// torque (Hz); `f_max` if never exceeded, `None` if exceeded even at `f_max/1024`.
+    /// torque (Hz); `f_max` if never exceeded, `None` if exceeded even at [`lowest_search_frequency`].
     pub hz: Option<f64>,
     /// Which limit binds: `peak torque`, `speed` or `RMS torque` (`None` if not in range).
     pub limited_by: Option<String>,
@@ -759,7 +763,7 @@ pub struct ScheduleSummary {
     /// (false where the re-timing could not keep it, e.g. on a coarse path); empty otherwise.
     pub rate_bounds: Vec<RateBoundCheck>,
     /// Highest Adept frequency within peak torque and speed, unscheduled (Hz); `None` for a CSV
-    /// trajectory, with `max_frequency = false`, or if exceeded even at `f_max/1024`.
+    /// trajectory, with `max_frequency = false`, or if exceeded even at [`lowest_search_frequency`].
     pub max_frequency_before_hz: Option<f64>,
     /// The same, scheduled by `method` at every trial frequency (Hz).
     pub max_frequency_after_hz: Option<f64>,
@@ -868,7 +872,10 @@ impl ScheduleSummary {
             (Some(v), Some(by)) => format!("{v:.2} Hz ({by})"),
             (Some(v), None) => format!(">= {v:.2} Hz (f_max)"),
             (None, _) if self.max_frequency_searched => {
-                format!("< {:.3} Hz", self.max_frequency_f_max_hz / 1024.0)
+                format!(
+                    "< {:.3} Hz",
+                    lowest_search_frequency(self.max_frequency_f_max_hz)
+                )
             }
             (None, _) => "-".into(),
         }

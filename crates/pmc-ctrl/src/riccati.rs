@@ -167,6 +167,16 @@ struct Reduced {
     llt: faer::linalg::solvers::Llt<f64>,
 }
 
+/// The state weight the checks are on: `Q`, or with a cross weight `N` the Schur complement
+/// `Q - N R^-1 N'`.
+fn state_weight_name(cross_weight: bool) -> &'static str {
+    if cross_weight {
+        "Q - N R^-1 N'"
+    } else {
+        "Q"
+    }
+}
+
 fn validate_and_reduce(
     a: MatRef<'_, f64>,
     b: MatRef<'_, f64>,
@@ -267,7 +277,7 @@ fn validate_and_reduce(
         })?;
     let qr_scale = qr_eig.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
     if qr_eig[0] < -1e-12 * qr_scale {
-        let matrix = if n.is_some() { "Q - N R^-1 N'" } else { "Q" };
+        let matrix = state_weight_name(n.is_some());
         return Err(CtrlError::QNotPositiveSemidefinite {
             matrix,
             reason: format!(
@@ -481,7 +491,7 @@ pub fn care_with(
     opts: &CareOptions,
 ) -> Result<CareSolution, CtrlError> {
     let red = validate_and_reduce(a, b, q, r, n, opts)?;
-    let cost = if n.is_some() { "Q - N R^-1 N'" } else { "Q" };
+    let cost = state_weight_name(n.is_some());
     solve_reduced(a, b, q, r, n, &red, opts).map_err(|e| match e {
         CtrlError::NoStabilisingSolution { .. } => structural_cause(&red, cost).unwrap_or(e),
         e => e,
