@@ -144,7 +144,7 @@ use serde::{Deserialize, Serialize};
 use pmc_dyn::Dynamics;
 use pmc_kin::{Joints, Motor};
 
-use super::{Evaluated, ScheduleError};
+use super::{ipm, Evaluated, ScheduleError};
 
 /// Weight of the elastic slack of the rate rows in the objective (-): large against any
 /// torque-bound sensitivity, so that the slack is zero whenever the linearised rate bound can
@@ -1439,6 +1439,18 @@ fn solve_once(
                 || cand.residual(r, &x0) >= -cand.drop[r]
         })
         .collect();
+    let structure = Structured::new(
+        k,
+        il,
+        ie,
+        np,
+        h,
+        points,
+        &tq,
+        lin.rms_torque,
+        settings.min_beta,
+    );
+    let x_start = structure.start(lin.coefficients0, &tq, points, peak, settings.min_beta, n);
     let (mut iterations, mut solves) = (0, 0);
     loop {
         let mut all = Rows {
@@ -1455,21 +1467,32 @@ fn solve_once(
         all.v.extend_from_slice(&cone_rows.v);
         all.b.extend_from_slice(&cone_rows.b);
         let m_rows = all.b.len();
-        let a = CscMatrix::new_from_triplets(m_rows, n, all.i, all.j, all.v);
-        let mut cones = Vec::with_capacity(1 + n_cones);
-        cones.push(SupportedConeT::NonnegativeConeT(n_lin));
-        cones.extend((0..n_cones).map(|_| SupportedConeT::SecondOrderConeT(3)));
-        let x = conic_solve(
-            &p_mat,
-            &q,
-            &a,
-            &all.b,
-            &cones,
-            settings,
-            lin,
-            &mut warm.solver,
-            &mut iterations,
-        )?;
+        let x = match structured_solve(&structure, &cand, &keep, &x_start) {
+            Ok((x, it)) => {
+                iterations += it;
+                x
+            }
+            Err(err) => {
+                if std::env::var_os("PMC_SMOOTH_VERBOSE").is_some() {
+                    eprintln!("structured solve: {err}; solving the conic program");
+                }
+                let a = CscMatrix::new_from_triplets(m_rows, n, all.i, all.j, all.v);
+                let mut cones = Vec::with_capacity(1 + n_cones);
+                cones.push(SupportedConeT::NonnegativeConeT(n_lin));
+                cones.extend((0..n_cones).map(|_| SupportedConeT::SecondOrderConeT(3)));
+                conic_solve(
+                    &p_mat,
+                    &q,
+                    &a,
+                    &all.b,
+                    &cones,
+                    settings,
+                    lin,
+                    &mut warm.solver,
+                    &mut iterations,
+                )?
+            }
+        };
         solves += 1;
         let violated: Vec<usize> = (0..cand.len())
             .filter(|&r| !keep[r] && cand.residual(r, &x) > VIOLATION_TOLERANCE * cand.scale[r])
@@ -1503,6 +1526,142 @@ fn solve_once(
             }
         }
     }
+}
+
+/// The program in the variables of [`ipm`]: the coefficients, then `lambda` and the elastic
+/// slack; the cycle time and the RMS torques as convex sums instead of cones. Holds the rows
+/// that are always in (floor, slack), the candidates are added per solve.
+struct Structured {
+    base: ipm::Program,
+    /// `lambda`'s and the slack's indices in the conic program's variables.
+    il: usize,
+    ie: usize,
+}
+
+impl Structured {
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        k: usize,
+        il: usize,
+        ie: usize,
+        np: usize,
+        h: f64,
+        points: &[Point],
+        tq: &[[([f64; 4], f64); 4]],
+        rms: Option<f64>,
+        min_beta: f64,
+    ) -> Self {
+        let mut rows = ipm::LinearRows::default();
+        for i in 0..k {
+            rows.push(&[(i, -1.0)], -min_beta);
+        }
+        rows.push(&[(k + 1, -1.0)], 0.0);
+        let weight = |j: usize| if j == 0 || j == np - 1 { 0.5 * h } else { h };
+        let term = |j: usize, tau: [f64; 4], tau0: f64| {
+            let p = &points[j];
+            ipm::Term {
+                idx: std::array::from_fn(|i| p.basis.index(i, k)),
+                beta: p.basis.n0,
+                tau,
+                tau0,
+                w: weight(j),
+            }
+        };
+        let mut sums = vec![ipm::Sum {
+            kind: ipm::Kind::InvSqrt,
+            terms: (0..np).map(|j| term(j, [0.0; 4], 0.0)).collect(),
+            bound: 1.0,
+        }];
+        if let Some(r) = rms {
+            for m in 0..4 {
+                sums.push(ipm::Sum {
+                    kind: ipm::Kind::SquareOverSqrt,
+                    terms: (0..np)
+                        .map(|j| {
+                            let (w, c) = tq[j][m];
+                            term(j, w.map(|v| v / r), c / r)
+                        })
+                        .collect(),
+                    bound: 1.0,
+                });
+            }
+        }
+        let mut q = vec![0.0; k + 2];
+        q[k] = 1.0;
+        q[k + 1] = ELASTIC_WEIGHT;
+        Structured {
+            base: ipm::Program { k, q, rows, sums },
+            il,
+            ie,
+        }
+    }
+
+    /// The start, in the conic program's layout (length `n`): the linearisation point's
+    /// coefficients (1 without one) off the floor, `lambda` above their largest torque ratio,
+    /// a unit slack.
+    fn start(
+        &self,
+        coefficients0: Option<&[f64]>,
+        tq: &[[([f64; 4], f64); 4]],
+        points: &[Point],
+        peak: f64,
+        min_beta: f64,
+        n: usize,
+    ) -> Vec<f64> {
+        let k = self.base.k;
+        let mut x = vec![0.0; n];
+        for (i, xi) in x[..k].iter_mut().enumerate() {
+            *xi = coefficients0.map_or(1.0, |c| c[i]).max(1.5 * min_beta);
+        }
+        let mut lambda = 0.0_f64;
+        for (p, per) in points.iter().zip(tq) {
+            for (w, cm) in per {
+                let tau = (0..4).map(|i| w[i] * x[p.basis.index(i, k)]).sum::<f64>() + cm;
+                lambda = lambda.max(tau.abs() / peak);
+            }
+        }
+        x[self.il] = 1.1 * lambda + 1e-3;
+        x[self.ie] = 1.0;
+        x
+    }
+}
+
+/// One solve by [`ipm`] of the rows in and the candidates kept; the solution in the conic
+/// program's layout, and the iterations.
+fn structured_solve(
+    st: &Structured,
+    cand: &Candidates,
+    keep: &[bool],
+    x_start: &[f64],
+) -> Result<(Vec<f64>, u32), ipm::IpmError> {
+    let k = st.base.k;
+    let to = |j: usize| {
+        if j < k {
+            j
+        } else if j == st.il {
+            k
+        } else {
+            k + 1
+        }
+    };
+    let mut prog = st.base.clone();
+    let mut e: Vec<(usize, f64)> = Vec::with_capacity(16);
+    for r in (0..cand.len()).filter(|&r| keep[r]) {
+        e.clear();
+        for i in cand.start[r]..cand.start[r + 1] {
+            e.push((to(cand.col[i]), cand.val[i]));
+        }
+        prog.rows.push(&e, cand.rhs[r]);
+    }
+    let mut x0 = x_start[..k].to_vec();
+    x0.push(x_start[st.il]);
+    x0.push(x_start[st.ie]);
+    let sol = ipm::solve(&prog, &x0)?;
+    let mut x = x_start.to_vec();
+    x[..k].copy_from_slice(&sol.x[..k]);
+    x[st.il] = sol.x[k];
+    x[st.ie] = sol.x[k + 1];
+    Ok((x, sol.iterations))
 }
 
 /// What one solve leaves for the next of the same run: the rows kept and the solver.

@@ -1,0 +1,1045 @@
+//! A primal-dual interior-point method for `smooth`'s program in its own variables: the `K`
+//! periodic B-spline coefficients `c` of `beta(s)` and a few scalars (`lambda`, the elastic
+//! slack), with linear rows and a few convex sums over the collocation points (the cycle time
+//! `sum_j w_j beta_j^(-1/2) <= 1`, and per motor the mean square torque `sum_j w_j tau_j^2
+//! beta_j^(-1/2) <= 1`).
+//!
+//! A conic solver needs an epigraph variable and two cones per collocation point for the cycle
+//! time, so its KKT system has tens of thousands of rows at 1,000 coefficients. Here the cycle
+//! time and the RMS torques stay smooth convex functions of `c`, and every Newton step is a
+//! system in `c` and the scalars only: the normal matrix `H + G' D G` (`H` the constraints'
+//! curvature, `G` the linear rows, `D = Z S^-1`) is cyclically banded in `c`, because a point's
+//! `beta` involves four consecutive coefficients, with a border for the scalars; each convex
+//! sum adds a dense rank-one term `d_k grad f_k grad f_k'`, taken in by the
+//! Sherman-Morrison-Woodbury identity. The banded part is factored by a banded Cholesky
+//! factorisation with the last coefficients moved to the border (which removes the wrap), and
+//! a dense Cholesky factorisation of the border's Schur complement.
+//!
+//! The method is Mehrotra's predictor-corrector on `g(x) + s = 0`, `s, z >= 0`, from a start
+//! that satisfies the rows that hold there, which includes the floor `c_i >= min_beta` (so
+//! every `beta` stays positive and the convex sums defined). It stops when the primal and
+//! dual residuals and the complementarity `s'z` are within [`TOLERANCE`] of their scale, and
+//! reports [`IpmError`] otherwise (the caller then asks a general conic solver, which
+//! certifies infeasibility).
+
+use nalgebra::{DMatrix, DVector};
+
+/// Relative tolerance on the residuals and the complementarity gap (-), as clarabel's default
+/// `tol_feas` and `tol_gap_rel` (1e-8) and a little tighter.
+pub const TOLERANCE: f64 = 1e-9;
+
+/// Most iterations (Mehrotra's method needs 20-40 on `smooth`'s programs).
+pub const MAX_ITERATIONS: u32 = 150;
+
+/// Iterations without a better iterate after which the best is returned, if it is within
+/// [`ALMOST`].
+const STALL: u32 = 4;
+
+/// The looser tolerance of a stalled solve (-), as clarabel's `AlmostSolved` (its
+/// `reduced_tol_*`, 5e-5) and a little tighter.
+const ALMOST: f64 = 1e-6;
+
+/// Fraction of the way to the boundary of `s, z >= 0` a step goes (-).
+const STEP_FRACTION: f64 = 0.99;
+
+/// Linear rows `sum_e val_e x[col_e] <= rhs` (compressed by row).
+#[derive(Clone, Debug, Default)]
+pub struct LinearRows {
+    start: Vec<usize>,
+    col: Vec<usize>,
+    val: Vec<f64>,
+    rhs: Vec<f64>,
+}
+
+impl LinearRows {
+    /// Appends a row; entries with the same column are summed, zeros left out.
+    pub fn push(&mut self, entries: &[(usize, f64)], rhs: f64) {
+        if self.start.is_empty() {
+            self.start.push(0);
+        }
+        let first = self.col.len();
+        for &(j, v) in entries {
+            if v == 0.0 {
+                continue;
+            }
+            match self.col[first..].iter().position(|&c| c == j) {
+                Some(p) => self.val[first + p] += v,
+                None => {
+                    self.col.push(j);
+                    self.val.push(v);
+                }
+            }
+        }
+        self.start.push(self.col.len());
+        self.rhs.push(rhs);
+    }
+
+    /// Number of rows.
+    pub fn len(&self) -> usize {
+        self.rhs.len()
+    }
+
+    fn row(&self, r: usize) -> (&[usize], &[f64]) {
+        let (a, b) = (self.start[r], self.start[r + 1]);
+        (&self.col[a..b], &self.val[a..b])
+    }
+
+    fn dot(&self, r: usize, x: &[f64]) -> f64 {
+        let (c, v) = self.row(r);
+        c.iter().zip(v).map(|(&j, &a)| a * x[j]).sum()
+    }
+}
+
+/// One collocation point's term of a convex sum: `w phi(beta, tau)` with `beta = beta' x[idx]`
+/// (> 0) and `tau = tau' x[idx] + tau0`.
+#[derive(Clone, Debug)]
+pub struct Term {
+    /// The four coefficients involved (indices into `x`, all below `K`).
+    pub idx: [usize; 4],
+    /// `beta`'s weights on them (the B-spline basis at the point).
+    pub beta: [f64; 4],
+    /// `tau`'s weights on them (unused by [`Kind::InvSqrt`]).
+    pub tau: [f64; 4],
+    /// `tau`'s constant part.
+    pub tau0: f64,
+    /// Quadrature weight `w_j` (-).
+    pub w: f64,
+}
+
+/// The function of a convex sum's terms.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    /// `phi = beta^(-1/2)`: the time to cover the path, normalised.
+    InvSqrt,
+    /// `phi = tau^2 beta^(-1/2)`: a squared torque weighted by time (jointly convex for
+    /// `beta > 0`).
+    SquareOverSqrt,
+}
+
+/// A convex constraint `sum_j w_j phi(beta_j, tau_j) <= bound`.
+#[derive(Clone, Debug)]
+pub struct Sum {
+    /// The function of each term.
+    pub kind: Kind,
+    /// One term per collocation point.
+    pub terms: Vec<Term>,
+    /// Upper bound on the sum.
+    pub bound: f64,
+}
+
+/// The program: minimise `q' x` subject to the linear rows and the convex sums. The first `k`
+/// variables are the periodic B-spline coefficients; the others (at most a few) are scalars.
+#[derive(Clone, Debug)]
+pub struct Program {
+    /// Number of periodic B-spline coefficients `K` (the first variables).
+    pub k: usize,
+    /// Objective `q` (one entry per variable).
+    pub q: Vec<f64>,
+    /// Linear rows `G x <= h`.
+    pub rows: LinearRows,
+    /// Convex sums `f_k(x) <= bound_k`.
+    pub sums: Vec<Sum>,
+}
+
+/// Why the method stopped without a solution.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum IpmError {
+    /// The residuals were not within the tolerance after [`MAX_ITERATIONS`].
+    #[error("no convergence in {iterations} iterations (primal residual {primal:.1e}, dual {dual:.1e}, gap {gap:.1e})")]
+    NotConverged {
+        /// Iterations made.
+        iterations: u32,
+        /// Largest primal residual `|g(x) + s|`.
+        primal: f64,
+        /// Largest dual residual `|q + J' z|`.
+        dual: f64,
+        /// Complementarity `s' z`.
+        gap: f64,
+    },
+    /// The normal matrix was not positive definite (at this iteration).
+    #[error("the Newton system is not positive definite at iteration {0}")]
+    Singular(u32),
+    /// A `beta` was not positive at the start or along every step.
+    #[error("the start point is not in the domain (a beta <= 0)")]
+    Domain,
+}
+
+/// The solution and the iterations it took.
+#[derive(Clone, Debug)]
+pub struct Solution {
+    /// The variables at the optimum.
+    pub x: Vec<f64>,
+    /// Iterations made.
+    pub iterations: u32,
+}
+
+impl Sum {
+    /// Value, and (if asked) the gradient added into `grad` (dense, length of `x`).
+    fn eval(&self, x: &[f64], mut grad: Option<&mut [f64]>) -> Option<f64> {
+        let mut f = 0.0;
+        for t in &self.terms {
+            let beta: f64 = (0..4).map(|i| t.beta[i] * x[t.idx[i]]).sum();
+            if !(beta > 0.0) {
+                return None;
+            }
+            let g = 1.0 / beta.sqrt();
+            match self.kind {
+                Kind::InvSqrt => {
+                    f += t.w * g;
+                    if let Some(gr) = grad.as_deref_mut() {
+                        let db = -0.5 * t.w * g / beta;
+                        for i in 0..4 {
+                            gr[t.idx[i]] += db * t.beta[i];
+                        }
+                    }
+                }
+                Kind::SquareOverSqrt => {
+                    let tau: f64 = (0..4).map(|i| t.tau[i] * x[t.idx[i]]).sum::<f64>() + t.tau0;
+                    f += t.w * tau * tau * g;
+                    if let Some(gr) = grad.as_deref_mut() {
+                        let (dt, db) = (2.0 * t.w * tau * g, -0.5 * t.w * tau * tau * g / beta);
+                        for i in 0..4 {
+                            gr[t.idx[i]] += dt * t.tau[i] + db * t.beta[i];
+                        }
+                    }
+                }
+            }
+        }
+        Some(f - self.bound)
+    }
+
+    /// Adds `z` times the Hessian into the normal matrix.
+    fn add_hessian(&self, x: &[f64], z: f64, n: &mut Normal) {
+        for t in &self.terms {
+            let beta: f64 = (0..4).map(|i| t.beta[i] * x[t.idx[i]]).sum();
+            let g = 1.0 / beta.sqrt();
+            // Hessian of phi in (tau, beta): [[h_tt, h_tb], [h_tb, h_bb]].
+            let (h_tt, h_tb, h_bb) = match self.kind {
+                Kind::InvSqrt => (0.0, 0.0, 0.75 * g / (beta * beta)),
+                Kind::SquareOverSqrt => {
+                    let tau: f64 = (0..4).map(|i| t.tau[i] * x[t.idx[i]]).sum::<f64>() + t.tau0;
+                    (
+                        2.0 * g,
+                        -tau * g / beta,
+                        0.75 * tau * tau * g / (beta * beta),
+                    )
+                }
+            };
+            let s = z * t.w;
+            for a in 0..4 {
+                for b in a..4 {
+                    let v = h_tt * t.tau[a] * t.tau[b]
+                        + h_tb * (t.tau[a] * t.beta[b] + t.beta[a] * t.tau[b])
+                        + h_bb * t.beta[a] * t.beta[b];
+                    n.add(t.idx[a], t.idx[b], s * v);
+                }
+            }
+        }
+    }
+}
+
+/// The normal matrix `H + G' D G`: cyclically banded (half-width `p`) in the first `k`
+/// variables, dense in the others.
+struct Normal {
+    k: usize,
+    n: usize,
+    p: usize,
+    /// `band[i (p + 1) + d] = N(i, (i + d) mod k)`, `d <= p`.
+    band: Vec<f64>,
+    /// `cb[i nb + b] = N(i, k + b)`.
+    cb: Vec<f64>,
+    /// `bb[a nb + b] = N(k + a, k + b)`, upper triangle (`a <= b`).
+    bb: Vec<f64>,
+}
+
+impl Normal {
+    fn new(k: usize, n: usize, p: usize) -> Self {
+        let nb = n - k;
+        Normal {
+            k,
+            n,
+            p,
+            band: vec![0.0; k * (p + 1)],
+            cb: vec![0.0; k * nb],
+            bb: vec![0.0; nb * nb],
+        }
+    }
+
+    fn clear(&mut self) {
+        self.band.fill(0.0);
+        self.cb.fill(0.0);
+        self.bb.fill(0.0);
+    }
+
+    /// Adds `v` to `N(i, j)` and `N(j, i)` (once if `i == j`).
+    fn add(&mut self, i: usize, j: usize, v: f64) {
+        let (store, at) = self.position(i, j);
+        match store {
+            Store::Band => self.band[at] += v,
+            Store::Border => self.cb[at] += v,
+            Store::Corner => self.bb[at] += v,
+        }
+    }
+
+    /// Where `N(i, j)` (and `N(j, i)`) is kept.
+    fn position(&self, i: usize, j: usize) -> (Store, usize) {
+        let (k, p, nb) = (self.k, self.p, self.n - self.k);
+        match (i < k, j < k) {
+            (true, true) => {
+                let d = (j + k - i) % k;
+                if d <= p {
+                    (Store::Band, i * (p + 1) + d)
+                } else {
+                    (Store::Band, j * (p + 1) + (k - d))
+                }
+            }
+            (true, false) => (Store::Border, i * nb + (j - k)),
+            (false, true) => (Store::Border, j * nb + (i - k)),
+            (false, false) => {
+                let (a, b) = (i.min(j) - k, i.max(j) - k);
+                (Store::Corner, a * nb + b)
+            }
+        }
+    }
+
+    /// The positions of every pair of entries of every linear row, in row order (`a <= b`
+    /// within a row), for [`Normal::add_rows`].
+    fn row_positions(&self, rows: &LinearRows) -> Vec<(Store, u32)> {
+        let mut out = Vec::new();
+        for r in 0..rows.len() {
+            let c = rows.row(r).0;
+            for a in 0..c.len() {
+                for b in a..c.len() {
+                    let (s, at) = self.position(c[a], c[b]);
+                    out.push((s, at as u32));
+                }
+            }
+        }
+        out
+    }
+
+    /// Adds `G' D G` of the linear rows, `pos` from [`Normal::row_positions`].
+    fn add_rows(&mut self, rows: &LinearRows, d: &[f64], pos: &[(Store, u32)]) {
+        let mut it = pos.iter();
+        for (r, &dr) in d.iter().enumerate().take(rows.len()) {
+            let v = rows.row(r).1;
+            for a in 0..v.len() {
+                let da = dr * v[a];
+                for &vb in &v[a..] {
+                    let Some(&(s, at)) = it.next() else { return };
+                    let x = da * vb;
+                    match s {
+                        Store::Band => self.band[at as usize] += x,
+                        Store::Border => self.cb[at as usize] += x,
+                        Store::Corner => self.bb[at as usize] += x,
+                    }
+                }
+            }
+        }
+    }
+
+    /// `out = N v`.
+    fn mul(&self, v: &[f64], out: &mut [f64]) {
+        let (k, p, nb) = (self.k, self.p, self.n - self.k);
+        out.fill(0.0);
+        for i in 0..k {
+            for d in 0..=p {
+                let a = self.band[i * (p + 1) + d];
+                let j = (i + d) % k;
+                out[i] += a * v[j];
+                if d != 0 {
+                    out[j] += a * v[i];
+                }
+            }
+            for b in 0..nb {
+                let a = self.cb[i * nb + b];
+                out[i] += a * v[k + b];
+                out[k + b] += a * v[i];
+            }
+        }
+        for a in 0..nb {
+            for b in a..nb {
+                let x = self.bb[a * nb + b];
+                out[k + a] += x * v[k + b];
+                if a != b {
+                    out[k + b] += x * v[k + a];
+                }
+            }
+        }
+    }
+
+    /// The whole matrix, dense (for small `k`, and for the tests).
+    fn dense(&self) -> DMatrix<f64> {
+        let (k, p, nb) = (self.k, self.p, self.n - self.k);
+        let mut m = DMatrix::zeros(self.n, self.n);
+        let mut put = |i: usize, j: usize, v: f64| {
+            m[(i, j)] += v;
+            if i != j {
+                m[(j, i)] += v;
+            }
+        };
+        for i in 0..k {
+            for d in 0..=p {
+                put(i, (i + d) % k, self.band[i * (p + 1) + d]);
+            }
+            for b in 0..nb {
+                put(i, k + b, self.cb[i * nb + b]);
+            }
+        }
+        for a in 0..nb {
+            for b in a..nb {
+                put(k + a, k + b, self.bb[a * nb + b]);
+            }
+        }
+        m
+    }
+}
+
+/// Which part of [`Normal`] holds an entry.
+#[derive(Clone, Copy, Debug)]
+enum Store {
+    Band,
+    Border,
+    Corner,
+}
+
+/// A factorisation of the normal matrix: either dense, or the banded interior (the first `k -
+/// p` coefficients) with a dense Schur complement on the border (the last `p` coefficients
+/// and the scalars).
+enum Factor {
+    Dense(nalgebra::Cholesky<f64, nalgebra::Dyn>),
+    Bordered(Bordered),
+}
+
+struct Bordered {
+    /// Interior size `k - p`, half-width `p`.
+    ni: usize,
+    p: usize,
+    /// Banded Cholesky factor of the interior: `l[i (p + 1) + d] = L(i, i - d)`.
+    l: Vec<f64>,
+    /// `A_IB` (interior rows, border columns), column-major `ni x nbt`.
+    aib: Vec<f64>,
+    /// `X = A_II^-1 A_IB`, same layout.
+    x: Vec<f64>,
+    nbt: usize,
+    schur: nalgebra::Cholesky<f64, nalgebra::Dyn>,
+}
+
+impl Factor {
+    fn new(nm: &Normal) -> Option<Factor> {
+        let (k, p) = (nm.k, nm.p);
+        if k <= 64 || k < 3 * p + 2 {
+            return nalgebra::Cholesky::new(nm.dense()).map(Factor::Dense);
+        }
+        let ni = k - p;
+        let nb = nm.n - k;
+        let nbt = p + nb;
+        // Interior band, as L(i, i - d).
+        let mut l = vec![0.0; ni * (p + 1)];
+        let mut aib = vec![0.0; ni * nbt];
+        let mut abb = DMatrix::<f64>::zeros(nbt, nbt);
+        // Border index of a variable: coefficients k - p.. k, then the scalars.
+        let border = |j: usize| if j < k { j - ni } else { p + (j - k) };
+        let mut put = |i: usize, j: usize, v: f64| {
+            let (i, j) = (i.min(j), i.max(j));
+            match (i < ni, j < ni) {
+                (true, true) => l[j * (p + 1) + (j - i)] += v,
+                (true, false) => aib[border(j) * ni + i] += v,
+                (false, _) => {
+                    let (a, b) = (border(i), border(j));
+                    abb[(a, b)] += v;
+                    if a != b {
+                        abb[(b, a)] += v;
+                    }
+                }
+            }
+        };
+        for i in 0..k {
+            for d in 0..=p {
+                let j = (i + d) % k;
+                let v = nm.band[i * (p + 1) + d];
+                if v != 0.0 {
+                    put(i, j, v);
+                }
+            }
+            for b in 0..nb {
+                put(i, k + b, nm.cb[i * nb + b]);
+            }
+        }
+        for a in 0..nb {
+            for b in a..nb {
+                put(k + a, k + b, nm.bb[a * nb + b]);
+            }
+        }
+        band_cholesky(&mut l, ni, p)?;
+        let mut x = aib.clone();
+        for c in 0..nbt {
+            band_solve(&l, ni, p, &mut x[c * ni..(c + 1) * ni]);
+        }
+        for a in 0..nbt {
+            for b in 0..nbt {
+                let s: f64 = (0..ni).map(|i| aib[a * ni + i] * x[b * ni + i]).sum();
+                abb[(a, b)] -= s;
+            }
+        }
+        let schur = nalgebra::Cholesky::new(abb)?;
+        Some(Factor::Bordered(Bordered {
+            ni,
+            p,
+            l,
+            aib,
+            x,
+            nbt,
+            schur,
+        }))
+    }
+
+    /// Solves `N y = r` in place.
+    fn solve(&self, r: &mut [f64]) {
+        match self {
+            Factor::Dense(c) => {
+                let y = c.solve(&DVector::from_column_slice(r));
+                r.copy_from_slice(y.as_slice());
+            }
+            Factor::Bordered(f) => {
+                let (ni, nbt) = (f.ni, f.nbt);
+                // r = (r_I, r_B) with r_B the last p coefficients then the scalars: the
+                // variables' order is already interior, then border.
+                let (ri, rb) = r.split_at_mut(ni);
+                band_solve(&f.l, ni, f.p, ri);
+                let mut yb = DVector::from_column_slice(rb);
+                for a in 0..nbt {
+                    let s: f64 = (0..ni).map(|i| f.aib[a * ni + i] * ri[i]).sum();
+                    yb[a] -= s;
+                }
+                let yb = f.schur.solve(&yb);
+                for a in 0..nbt {
+                    let ya = yb[a];
+                    for i in 0..ni {
+                        ri[i] -= f.x[a * ni + i] * ya;
+                    }
+                }
+                rb.copy_from_slice(yb.as_slice());
+            }
+        }
+    }
+}
+
+/// Cholesky factorisation in place of a symmetric positive definite band matrix of size `n`
+/// and half-width `p`, stored as `a[i (p + 1) + d] = A(i, i - d)`; `None` if not positive
+/// definite.
+fn band_cholesky(a: &mut [f64], n: usize, p: usize) -> Option<()> {
+    let w = p + 1;
+    for i in 0..n {
+        for d in (0..=p.min(i)).rev() {
+            let j = i - d;
+            // L(i, j) = (A(i, j) - sum_{m < j} L(i, m) L(j, m)) / L(j, j)
+            let lo = i.saturating_sub(p);
+            let mut s = a[i * w + d];
+            for m in lo..j {
+                s -= a[i * w + (i - m)] * a[j * w + (j - m)];
+            }
+            if d == 0 {
+                if !(s > 0.0) || !s.is_finite() {
+                    return None;
+                }
+                a[i * w] = s.sqrt();
+            } else {
+                a[i * w + d] = s / a[j * w];
+            }
+        }
+    }
+    Some(())
+}
+
+/// Solves `L L' y = r` in place with the factor of [`band_cholesky`].
+fn band_solve(l: &[f64], n: usize, p: usize, r: &mut [f64]) {
+    let w = p + 1;
+    for i in 0..n {
+        let mut s = r[i];
+        for m in i.saturating_sub(p)..i {
+            s -= l[i * w + (i - m)] * r[m];
+        }
+        r[i] = s / l[i * w];
+    }
+    for i in (0..n).rev() {
+        let mut s = r[i];
+        for m in (i + 1)..(i + 1 + p).min(n) {
+            s -= l[m * w + (m - i)] * r[m];
+        }
+        r[i] = s / l[i * w];
+    }
+}
+
+/// Half-width of the band of the coefficients coupled by any row or term (cyclic distance).
+fn half_width(prog: &Program) -> usize {
+    let k = prog.k;
+    let cyc = |a: usize, b: usize| {
+        let d = (b + k - a) % k;
+        d.min(k - d)
+    };
+    let mut p = 0;
+    let mut span = |cols: &mut dyn Iterator<Item = usize>| {
+        let c: Vec<usize> = cols.filter(|&j| j < k).collect();
+        for (a, &i) in c.iter().enumerate() {
+            for &j in &c[a + 1..] {
+                p = p.max(cyc(i, j));
+            }
+        }
+    };
+    for r in 0..prog.rows.len() {
+        span(&mut prog.rows.row(r).0.iter().copied());
+    }
+    for s in &prog.sums {
+        for t in &s.terms {
+            span(&mut t.idx.iter().copied());
+        }
+    }
+    p.max(1)
+}
+
+/// The iterate's residuals and the directions' workspace.
+struct State {
+    x: Vec<f64>,
+    /// Slacks and multipliers, linear rows first, then the convex sums.
+    s: Vec<f64>,
+    z: Vec<f64>,
+}
+
+/// Solves the program from `x0`, which must satisfy the floor rows strictly (every `beta > 0`).
+pub fn solve(prog: &Program, x0: &[f64]) -> Result<Solution, IpmError> {
+    let n = prog.q.len();
+    let (ml, mn) = (prog.rows.len(), prog.sums.len());
+    let m = ml + mn;
+    let p = half_width(prog);
+    let mut st = State {
+        x: x0.to_vec(),
+        s: vec![0.0; m],
+        z: vec![1.0; m],
+    };
+    let mut g = vec![0.0; m];
+    let mut grads = vec![vec![0.0; n]; mn];
+    constraints(prog, &st.x, &mut g, &mut grads).ok_or(IpmError::Domain)?;
+    // Rows that hold at the start keep their slack (and hold throughout); the others start
+    // at slack 1 (their residual then shrinks with every step).
+    for (s, &gi) in st.s.iter_mut().zip(&g) {
+        *s = if gi < -1e-8 { -gi } else { 1.0 };
+    }
+    let scale_q = 1.0 + prog.q.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+    let scale_b = 1.0 + prog.rows.rhs.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+    let mut nm = Normal::new(prog.k, n, p);
+    let positions = nm.row_positions(&prog.rows);
+    let mut dl = vec![0.0; ml];
+    let (mut rd, mut rp) = (vec![0.0; n], vec![0.0; m]);
+    let (mut dx, mut ds, mut dz) = (vec![0.0; n], vec![0.0; m], vec![0.0; m]);
+    let (mut dx_a, mut ds_a, mut dz_a) = (vec![0.0; n], vec![0.0; m], vec![0.0; m]);
+    let mut rc = vec![0.0; m];
+    let mut best = (f64::INFINITY, x0.to_vec(), 0);
+    for iteration in 0..MAX_ITERATIONS {
+        constraints(prog, &st.x, &mut g, &mut grads).ok_or(IpmError::Domain)?;
+        // Residuals: dual q + J' z, primal g + s.
+        rd.copy_from_slice(&prog.q);
+        add_jt(prog, &grads, &st.z, &mut rd);
+        for i in 0..m {
+            rp[i] = g[i] + st.s[i];
+        }
+        let gap: f64 = st.s.iter().zip(&st.z).map(|(s, z)| s * z).sum();
+        let obj: f64 = prog.q.iter().zip(&st.x).map(|(q, x)| q * x).sum();
+        let (pres, dres) = (inf_norm(&rp), inf_norm(&rd));
+        // The dual residual against the size of its terms, as clarabel measures it.
+        let scale_d = scale_q + jt_abs_max(prog, &grads, &st.z);
+        let merit = (pres / scale_b)
+            .max(dres / scale_d)
+            .max(gap / obj.abs().max(1.0));
+        if merit <= TOLERANCE {
+            return Ok(Solution {
+                x: st.x,
+                iterations: iteration,
+            });
+        }
+        if merit < best.0 {
+            best = (merit, st.x.clone(), iteration);
+        } else if iteration >= best.2 + STALL && best.0 <= ALMOST {
+            // Progress stalled (rounding in the Newton systems near the end): the best
+            // iterate, if nearly solved, as clarabel's `AlmostSolved`.
+            return Ok(Solution {
+                x: best.1,
+                iterations: iteration,
+            });
+        }
+        let mu = gap / m as f64;
+        if std::env::var_os("PMC_IPM_TRACE").is_some() {
+            eprintln!("ipm {iteration:3} obj {obj:.9e} pres {pres:.1e} dres {dres:.1e} gap {gap:.1e} m {m} p {p} lam {:.3e} e {:.3e}", st.x[prog.k], st.x[n - 1]);
+        }
+        // The normal matrix and its factorisation (shared by both directions).
+        nm.clear();
+        for (k, sum) in prog.sums.iter().enumerate() {
+            sum.add_hessian(&st.x, st.z[ml + k], &mut nm);
+        }
+        for r in 0..ml {
+            dl[r] = st.z[r] / st.s[r];
+        }
+        nm.add_rows(&prog.rows, &dl, &positions);
+        let factor = Factor::new(&nm).ok_or(IpmError::Singular(iteration))?;
+        let wood =
+            Woodbury::new(&factor, &grads, &st, ml, n).ok_or(IpmError::Singular(iteration))?;
+        // Predictor (affine scaling): r_c = s o z.
+        for i in 0..m {
+            rc[i] = st.s[i] * st.z[i];
+        }
+        direction(
+            prog,
+            &grads,
+            &st,
+            &rd,
+            &rp,
+            &rc,
+            &nm,
+            &factor,
+            &wood,
+            (&mut dx_a, &mut ds_a, &mut dz_a),
+        );
+        let (ap, ad) = (max_step(&st.s, &ds_a), max_step(&st.z, &dz_a));
+        let mu_aff: f64 = (0..m)
+            .map(|i| (st.s[i] + ap * ds_a[i]) * (st.z[i] + ad * dz_a[i]))
+            .sum::<f64>()
+            / m as f64;
+        let sigma = (mu_aff / mu).clamp(0.0, 1.0).powi(3);
+        // Corrector: r_c = s o z + ds_a o dz_a - sigma mu, the second-order term of the
+        // affine step as far as it goes (the whole of it, when the affine step is short, sends
+        // the unbounded directions far out).
+        for i in 0..m {
+            rc[i] = st.s[i] * st.z[i] + ap * ds_a[i] * ad * dz_a[i] - sigma * mu;
+        }
+        direction(
+            prog,
+            &grads,
+            &st,
+            &rd,
+            &rp,
+            &rc,
+            &nm,
+            &factor,
+            &wood,
+            (&mut dx, &mut ds, &mut dz),
+        );
+        let mut alpha = (STEP_FRACTION * max_step(&st.s, &ds).min(max_step(&st.z, &dz))).min(1.0);
+        // Stay in the domain of the convex sums (beta > 0); the floor rows should see to it.
+        let mut trial = st.x.clone();
+        loop {
+            for i in 0..n {
+                trial[i] = st.x[i] + alpha * dx[i];
+            }
+            if prog.sums.iter().all(|s| s.eval(&trial, None).is_some()) {
+                break;
+            }
+            alpha *= 0.5;
+            if alpha < 1e-12 {
+                return Err(IpmError::Domain);
+            }
+        }
+        st.x.copy_from_slice(&trial);
+        for i in 0..m {
+            st.s[i] += alpha * ds[i];
+            st.z[i] += alpha * dz[i];
+        }
+    }
+    constraints(prog, &st.x, &mut g, &mut grads).ok_or(IpmError::Domain)?;
+    rd.copy_from_slice(&prog.q);
+    add_jt(prog, &grads, &st.z, &mut rd);
+    Err(IpmError::NotConverged {
+        iterations: MAX_ITERATIONS,
+        primal: (0..m).map(|i| (g[i] + st.s[i]).abs()).fold(0.0, f64::max),
+        dual: inf_norm(&rd),
+        gap: st.s.iter().zip(&st.z).map(|(s, z)| s * z).sum(),
+    })
+}
+
+/// `max_j sum_r |J_rj z_r|`: the size of the dual residual's terms.
+fn jt_abs_max(prog: &Program, grads: &[Vec<f64>], z: &[f64]) -> f64 {
+    let ml = prog.rows.len();
+    let mut acc = vec![0.0_f64; prog.q.len()];
+    for (r, &zr) in z.iter().enumerate().take(ml) {
+        let (c, v) = prog.rows.row(r);
+        for (&j, &a) in c.iter().zip(v) {
+            acc[j] += (a * zr).abs();
+        }
+    }
+    for (k, gk) in grads.iter().enumerate() {
+        let zk = z[ml + k].abs();
+        for (o, &gi) in acc.iter_mut().zip(gk) {
+            *o += zk * gi.abs();
+        }
+    }
+    inf_norm(&acc)
+}
+
+fn inf_norm(v: &[f64]) -> f64 {
+    v.iter().fold(0.0_f64, |a, x| a.max(x.abs()))
+}
+
+/// `g(x)` (linear rows `a x - b`, then the sums' `f_k - bound`) and the sums' gradients.
+fn constraints(prog: &Program, x: &[f64], g: &mut [f64], grads: &mut [Vec<f64>]) -> Option<()> {
+    let ml = prog.rows.len();
+    for r in 0..ml {
+        g[r] = prog.rows.dot(r, x) - prog.rows.rhs[r];
+    }
+    for (k, sum) in prog.sums.iter().enumerate() {
+        grads[k].fill(0.0);
+        g[ml + k] = sum.eval(x, Some(&mut grads[k]))?;
+    }
+    Some(())
+}
+
+/// `out += J' z`.
+fn add_jt(prog: &Program, grads: &[Vec<f64>], z: &[f64], out: &mut [f64]) {
+    let ml = prog.rows.len();
+    for (r, &zr) in z.iter().enumerate().take(ml) {
+        let (c, v) = prog.rows.row(r);
+        for (&j, &a) in c.iter().zip(v) {
+            out[j] += a * zr;
+        }
+    }
+    for (k, gk) in grads.iter().enumerate() {
+        let zk = z[ml + k];
+        for (o, &gi) in out.iter_mut().zip(gk) {
+            *o += zk * gi;
+        }
+    }
+}
+
+/// The rank-`mn` correction of the convex sums' gradients: `N = N_s + U D U'`, `U` their
+/// gradients, `D = z / s`; `N^-1 r = y - Y C^-1 U' y` with `y = N_s^-1 r`, `Y = N_s^-1 U`,
+/// `C = D^-1 + U' Y`.
+struct Woodbury {
+    y: Vec<Vec<f64>>,
+    c: Option<nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>>,
+}
+
+impl Woodbury {
+    fn new(f: &Factor, grads: &[Vec<f64>], st: &State, ml: usize, n: usize) -> Option<Woodbury> {
+        let mn = grads.len();
+        if mn == 0 {
+            return Some(Woodbury { y: vec![], c: None });
+        }
+        let y: Vec<Vec<f64>> = grads
+            .iter()
+            .map(|g| {
+                let mut v = g.clone();
+                f.solve(&mut v);
+                v
+            })
+            .collect();
+        let mut c = DMatrix::<f64>::zeros(mn, mn);
+        for a in 0..mn {
+            for b in 0..mn {
+                c[(a, b)] = (0..n).map(|i| grads[a][i] * y[b][i]).sum();
+            }
+            c[(a, a)] += st.s[ml + a] / st.z[ml + a];
+        }
+        let lu = c.lu();
+        if !lu.is_invertible() {
+            return None;
+        }
+        Some(Woodbury { y, c: Some(lu) })
+    }
+
+    /// Solves `N v = r` in place, `N = nm + U D U'`, with two steps of iterative refinement
+    /// against `N` itself (near the end `D` spans many orders of magnitude).
+    fn solve_refined(&self, nm: &Normal, f: &Factor, grads: &[Vec<f64>], d: &[f64], r: &mut [f64]) {
+        let rhs = r.to_vec();
+        self.solve(f, grads, r);
+        let mut res = vec![0.0; r.len()];
+        for _ in 0..2 {
+            nm.mul(r, &mut res);
+            for (g, &dk) in grads.iter().zip(d) {
+                let gv: f64 = g.iter().zip(r.iter()).map(|(a, b)| a * b).sum();
+                for (o, &gi) in res.iter_mut().zip(g) {
+                    *o += dk * gv * gi;
+                }
+            }
+            for (o, &b) in res.iter_mut().zip(&rhs) {
+                *o = b - *o;
+            }
+            self.solve(f, grads, &mut res);
+            for (x, c) in r.iter_mut().zip(&res) {
+                *x += c;
+            }
+        }
+    }
+
+    /// Solves `N v = r` in place.
+    fn solve(&self, f: &Factor, grads: &[Vec<f64>], r: &mut [f64]) {
+        f.solve(r);
+        if let Some(c) = &self.c {
+            let u: DVector<f64> = DVector::from_iterator(
+                grads.len(),
+                grads
+                    .iter()
+                    .map(|g| g.iter().zip(r.iter()).map(|(a, b)| a * b).sum()),
+            );
+            if let Some(w) = c.solve(&u) {
+                for (k, yk) in self.y.iter().enumerate() {
+                    for (ri, &yi) in r.iter_mut().zip(yk) {
+                        *ri -= yi * w[k];
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The Newton direction for the residuals `rd`, `rp` and the complementarity target `rc`:
+/// `N dx = -rd + J' ((rc - z o rp) / s)`, `ds = -rp - J dx`, `dz = -(rc + z o ds) / s`.
+#[allow(clippy::too_many_arguments)]
+fn direction(
+    prog: &Program,
+    grads: &[Vec<f64>],
+    st: &State,
+    rd: &[f64],
+    rp: &[f64],
+    rc: &[f64],
+    nm: &Normal,
+    factor: &Factor,
+    wood: &Woodbury,
+    (dx, ds, dz): (&mut Vec<f64>, &mut Vec<f64>, &mut Vec<f64>),
+) {
+    let m = st.s.len();
+    let ml = prog.rows.len();
+    let w: Vec<f64> = (0..m)
+        .map(|i| (rc[i] - st.z[i] * rp[i]) / st.s[i])
+        .collect();
+    for (d, &r) in dx.iter_mut().zip(rd) {
+        *d = -r;
+    }
+    add_jt(prog, grads, &w, dx);
+    let d: Vec<f64> = (ml..m).map(|i| st.z[i] / st.s[i]).collect();
+    wood.solve_refined(nm, factor, grads, &d, dx);
+    for r in 0..ml {
+        ds[r] = -rp[r] - prog.rows.dot(r, dx);
+    }
+    for (k, gk) in grads.iter().enumerate() {
+        ds[ml + k] = -rp[ml + k] - gk.iter().zip(dx.iter()).map(|(a, b)| a * b).sum::<f64>();
+    }
+    for i in 0..m {
+        dz[i] = -(rc[i] + st.z[i] * ds[i]) / st.s[i];
+    }
+}
+
+/// Largest step `a <= 1 / STEP_FRACTION` with `v + a dv >= 0`.
+fn max_step(v: &[f64], dv: &[f64]) -> f64 {
+    let mut a = 1.0 / STEP_FRACTION;
+    for (&vi, &di) in v.iter().zip(dv) {
+        if di < 0.0 {
+            a = a.min(-vi / di);
+        }
+    }
+    a
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A small program: minimise lambda over a periodic spline with K coefficients, beta at
+    /// points with random-ish torque rows, the cycle time, floors.
+    fn program(k: usize, points: usize) -> (Program, Vec<f64>) {
+        let mut rows = LinearRows::default();
+        let lam = k;
+        let mut time = Vec::new();
+        for j in 0..points {
+            let s = j as f64 / points as f64;
+            let x = s * k as f64;
+            let span = x.floor() as usize;
+            let u = x - span as f64;
+            let v = 1.0 - u;
+            let n0 = [
+                v * v * v / 6.0,
+                (3.0 * u * u * u - 6.0 * u * u + 4.0) / 6.0,
+                (-3.0 * u * u * u + 3.0 * u * u + 3.0 * u + 1.0) / 6.0,
+                u * u * u / 6.0,
+            ];
+            let idx = [span % k, (span + 1) % k, (span + 2) % k, (span + 3) % k];
+            let b = (2.0 * std::f64::consts::PI * s).sin() + 1.5;
+            for sign in [1.0, -1.0] {
+                let e: Vec<(usize, f64)> = (0..4)
+                    .map(|i| (idx[i], sign * b * n0[i]))
+                    .chain([(lam, -1.0)])
+                    .collect();
+                rows.push(&e, -sign * 0.2 * (3.0 * s).cos());
+            }
+            time.push(Term {
+                idx,
+                beta: n0,
+                tau: [0.0; 4],
+                tau0: 0.0,
+                w: 1.0 / points as f64,
+            });
+        }
+        for i in 0..k {
+            rows.push(&[(i, -1.0)], -1e-4);
+        }
+        let mut q = vec![0.0; k + 1];
+        q[lam] = 1.0;
+        let prog = Program {
+            k,
+            q,
+            rows,
+            sums: vec![Sum {
+                kind: Kind::InvSqrt,
+                terms: time,
+                bound: 1.0,
+            }],
+        };
+        let mut x0 = vec![1.2; k + 1];
+        x0[lam] = 10.0;
+        (prog, x0)
+    }
+
+    #[test]
+    fn banded_and_dense_factorisations_agree() {
+        let (prog, x0) = program(100, 300);
+        let p = half_width(&prog);
+        let mut nm = Normal::new(prog.k, prog.q.len(), p);
+        for r in 0..prog.rows.len() {
+            let (c, v) = prog.rows.row(r);
+            for a in 0..c.len() {
+                for b in a..c.len() {
+                    nm.add(c[a], c[b], (1.0 + r as f64 * 0.01) * v[a] * v[b]);
+                }
+            }
+        }
+        prog.sums[0].add_hessian(&x0, 0.7, &mut nm);
+        let dense = nm.dense();
+        let f = Factor::new(&nm).expect("positive definite");
+        assert!(matches!(f, Factor::Bordered(_)));
+        let r: Vec<f64> = (0..prog.q.len()).map(|i| (i as f64 * 0.37).sin()).collect();
+        let mut y = r.clone();
+        f.solve(&mut y);
+        let back = &dense * DVector::from_column_slice(&y);
+        for i in 0..r.len() {
+            assert!(
+                (back[i] - r[i]).abs() < 1e-9,
+                "{i}: {} vs {}",
+                back[i],
+                r[i]
+            );
+        }
+    }
+
+    #[test]
+    fn solves_to_the_kkt_conditions_with_both_factorisations() {
+        for k in [40, 200] {
+            let (prog, x0) = program(k, 3 * k);
+            let sol = solve(&prog, &x0).expect("solves");
+            let x = &sol.x;
+            // Feasible, the cycle time binding.
+            for r in 0..prog.rows.len() {
+                assert!(prog.rows.dot(r, x) - prog.rows.rhs[r] <= 1e-8);
+            }
+            let t = prog.sums[0].eval(x, None).expect("domain");
+            assert!(t.abs() < 1e-8, "cycle time constraint {t}");
+            assert!(sol.iterations < 60, "{} iterations", sol.iterations);
+        }
+    }
+}
