@@ -25,8 +25,8 @@
 use nalgebra::{DMatrix, DVector};
 
 /// Relative tolerance on the residuals and the complementarity gap (-), as clarabel's default
-/// `tol_feas` and `tol_gap_rel` (1e-8) and a little tighter.
-pub const TOLERANCE: f64 = 1e-9;
+/// `tol_feas` and `tol_gap_rel`.
+pub const TOLERANCE: f64 = 1e-8;
 
 /// Most iterations (Mehrotra's method needs 20-40 on `smooth`'s programs).
 pub const MAX_ITERATIONS: u32 = 150;
@@ -46,7 +46,7 @@ const STEP_FRACTION: f64 = 0.99;
 #[derive(Clone, Debug, Default)]
 pub struct LinearRows {
     start: Vec<usize>,
-    col: Vec<usize>,
+    col: Vec<u32>,
     val: Vec<f64>,
     rhs: Vec<f64>,
 }
@@ -62,10 +62,10 @@ impl LinearRows {
             if v == 0.0 {
                 continue;
             }
-            match self.col[first..].iter().position(|&c| c == j) {
+            match self.col[first..].iter().position(|&c| c as usize == j) {
                 Some(p) => self.val[first + p] += v,
                 None => {
-                    self.col.push(j);
+                    self.col.push(j as u32);
                     self.val.push(v);
                 }
             }
@@ -79,14 +79,19 @@ impl LinearRows {
         self.rhs.len()
     }
 
-    fn row(&self, r: usize) -> (&[usize], &[f64]) {
+    /// Whether there are no rows.
+    pub fn is_empty(&self) -> bool {
+        self.rhs.is_empty()
+    }
+
+    fn row(&self, r: usize) -> (&[u32], &[f64]) {
         let (a, b) = (self.start[r], self.start[r + 1]);
         (&self.col[a..b], &self.val[a..b])
     }
 
     fn dot(&self, r: usize, x: &[f64]) -> f64 {
         let (c, v) = self.row(r);
-        c.iter().zip(v).map(|(&j, &a)| a * x[j]).sum()
+        c.iter().zip(v).map(|(&j, &a)| a * x[j as usize]).sum()
     }
 }
 
@@ -239,79 +244,82 @@ impl Sum {
 }
 
 /// The normal matrix `H + G' D G`: cyclically banded (half-width `p`) in the first `k`
-/// variables, dense in the others.
+/// variables, dense in the others. One flat array: the band (`N(i, (i + d) mod k)` at `i (p +
+/// 1) + d`, `d <= p`), then the border (`N(i, k + b)` at `cb0 + i nb + b`), then the corner
+/// (`N(k + a, k + b)`, `a <= b`, at `bb0 + a nb + b`).
 struct Normal {
     k: usize,
     n: usize,
     p: usize,
-    /// `band[i (p + 1) + d] = N(i, (i + d) mod k)`, `d <= p`.
-    band: Vec<f64>,
-    /// `cb[i nb + b] = N(i, k + b)`.
-    cb: Vec<f64>,
-    /// `bb[a nb + b] = N(k + a, k + b)`, upper triangle (`a <= b`).
-    bb: Vec<f64>,
+    data: Vec<f64>,
+    cb0: usize,
+    bb0: usize,
 }
 
 impl Normal {
     fn new(k: usize, n: usize, p: usize) -> Self {
         let nb = n - k;
+        let cb0 = k * (p + 1);
+        let bb0 = cb0 + k * nb;
         Normal {
             k,
             n,
             p,
-            band: vec![0.0; k * (p + 1)],
-            cb: vec![0.0; k * nb],
-            bb: vec![0.0; nb * nb],
+            data: vec![0.0; bb0 + nb * nb],
+            cb0,
+            bb0,
         }
     }
 
     fn clear(&mut self) {
-        self.band.fill(0.0);
-        self.cb.fill(0.0);
-        self.bb.fill(0.0);
+        self.data.fill(0.0);
+    }
+
+    fn band(&self, i: usize, d: usize) -> f64 {
+        self.data[i * (self.p + 1) + d]
+    }
+
+    fn cb(&self, i: usize, b: usize) -> f64 {
+        self.data[self.cb0 + i * (self.n - self.k) + b]
+    }
+
+    fn bb(&self, a: usize, b: usize) -> f64 {
+        self.data[self.bb0 + a * (self.n - self.k) + b]
     }
 
     /// Adds `v` to `N(i, j)` and `N(j, i)` (once if `i == j`).
     fn add(&mut self, i: usize, j: usize, v: f64) {
-        let (store, at) = self.position(i, j);
-        match store {
-            Store::Band => self.band[at] += v,
-            Store::Border => self.cb[at] += v,
-            Store::Corner => self.bb[at] += v,
-        }
+        let at = self.position(i, j);
+        self.data[at] += v;
     }
 
-    /// Where `N(i, j)` (and `N(j, i)`) is kept.
-    fn position(&self, i: usize, j: usize) -> (Store, usize) {
+    /// Where `N(i, j)` (and `N(j, i)`) is kept in `data`.
+    fn position(&self, i: usize, j: usize) -> usize {
         let (k, p, nb) = (self.k, self.p, self.n - self.k);
         match (i < k, j < k) {
             (true, true) => {
                 let d = (j + k - i) % k;
                 if d <= p {
-                    (Store::Band, i * (p + 1) + d)
+                    i * (p + 1) + d
                 } else {
-                    (Store::Band, j * (p + 1) + (k - d))
+                    j * (p + 1) + (k - d)
                 }
             }
-            (true, false) => (Store::Border, i * nb + (j - k)),
-            (false, true) => (Store::Border, j * nb + (i - k)),
-            (false, false) => {
-                let (a, b) = (i.min(j) - k, i.max(j) - k);
-                (Store::Corner, a * nb + b)
-            }
+            (true, false) => self.cb0 + i * nb + (j - k),
+            (false, true) => self.cb0 + j * nb + (i - k),
+            (false, false) => self.bb0 + (i.min(j) - k) * nb + (i.max(j) - k),
         }
     }
 
     /// The positions of every pair of entries of every linear row, in row order (`a <= b`
     /// within a row), for [`Normal::add_rows`].
-    fn row_positions(&self, rows: &LinearRows) -> Vec<(Store, u32)> {
+    fn row_positions(&self, rows: &LinearRows) -> Vec<u32> {
         let mut out = Vec::new();
         for r in 0..rows.len() {
             let c = rows.row(r).0;
             for a in 0..c.len() {
                 for b in a..c.len() {
-                    let (s, at) = self.position(c[a], c[b]);
-                    out.push((s, at as u32));
+                    out.push(self.position(c[a] as usize, c[b] as usize) as u32);
                 }
             }
         }
@@ -319,20 +327,15 @@ impl Normal {
     }
 
     /// Adds `G' D G` of the linear rows, `pos` from [`Normal::row_positions`].
-    fn add_rows(&mut self, rows: &LinearRows, d: &[f64], pos: &[(Store, u32)]) {
+    fn add_rows(&mut self, rows: &LinearRows, d: &[f64], pos: &[u32]) {
         let mut it = pos.iter();
         for (r, &dr) in d.iter().enumerate().take(rows.len()) {
             let v = rows.row(r).1;
             for a in 0..v.len() {
                 let da = dr * v[a];
                 for &vb in &v[a..] {
-                    let Some(&(s, at)) = it.next() else { return };
-                    let x = da * vb;
-                    match s {
-                        Store::Band => self.band[at as usize] += x,
-                        Store::Border => self.cb[at as usize] += x,
-                        Store::Corner => self.bb[at as usize] += x,
-                    }
+                    let Some(&at) = it.next() else { return };
+                    self.data[at as usize] += da * vb;
                 }
             }
         }
@@ -344,7 +347,7 @@ impl Normal {
         out.fill(0.0);
         for i in 0..k {
             for d in 0..=p {
-                let a = self.band[i * (p + 1) + d];
+                let a = self.band(i, d);
                 let j = (i + d) % k;
                 out[i] += a * v[j];
                 if d != 0 {
@@ -352,14 +355,14 @@ impl Normal {
                 }
             }
             for b in 0..nb {
-                let a = self.cb[i * nb + b];
+                let a = self.cb(i, b);
                 out[i] += a * v[k + b];
                 out[k + b] += a * v[i];
             }
         }
         for a in 0..nb {
             for b in a..nb {
-                let x = self.bb[a * nb + b];
+                let x = self.bb(a, b);
                 out[k + a] += x * v[k + b];
                 if a != b {
                     out[k + b] += x * v[k + a];
@@ -380,27 +383,19 @@ impl Normal {
         };
         for i in 0..k {
             for d in 0..=p {
-                put(i, (i + d) % k, self.band[i * (p + 1) + d]);
+                put(i, (i + d) % k, self.band(i, d));
             }
             for b in 0..nb {
-                put(i, k + b, self.cb[i * nb + b]);
+                put(i, k + b, self.cb(i, b));
             }
         }
         for a in 0..nb {
             for b in a..nb {
-                put(k + a, k + b, self.bb[a * nb + b]);
+                put(k + a, k + b, self.bb(a, b));
             }
         }
         m
     }
-}
-
-/// Which part of [`Normal`] holds an entry.
-#[derive(Clone, Copy, Debug)]
-enum Store {
-    Band,
-    Border,
-    Corner,
 }
 
 /// A factorisation of the normal matrix: either dense, or the banded interior (the first `k -
@@ -426,10 +421,16 @@ struct Bordered {
 }
 
 impl Factor {
-    fn new(nm: &Normal) -> Option<Factor> {
+    /// Factors `N + reg I` (`reg >= 0`, a static regularisation that iterative refinement
+    /// against `N` then takes out).
+    fn new(nm: &Normal, reg: f64) -> Option<Factor> {
         let (k, p) = (nm.k, nm.p);
         if k <= 64 || k < 3 * p + 2 {
-            return nalgebra::Cholesky::new(nm.dense()).map(Factor::Dense);
+            let mut d = nm.dense();
+            for i in 0..nm.n {
+                d[(i, i)] += reg;
+            }
+            return nalgebra::Cholesky::new(d).map(Factor::Dense);
         }
         let ni = k - p;
         let nb = nm.n - k;
@@ -457,19 +458,22 @@ impl Factor {
         for i in 0..k {
             for d in 0..=p {
                 let j = (i + d) % k;
-                let v = nm.band[i * (p + 1) + d];
+                let v = nm.band(i, d);
                 if v != 0.0 {
                     put(i, j, v);
                 }
             }
             for b in 0..nb {
-                put(i, k + b, nm.cb[i * nb + b]);
+                put(i, k + b, nm.cb(i, b));
             }
         }
         for a in 0..nb {
             for b in a..nb {
-                put(k + a, k + b, nm.bb[a * nb + b]);
+                put(k + a, k + b, nm.bb(a, b));
             }
+        }
+        for i in 0..nm.n {
+            put(i, i, reg);
         }
         band_cholesky(&mut l, ni, p)?;
         let mut x = aib.clone();
@@ -523,6 +527,22 @@ impl Factor {
             }
         }
     }
+}
+
+/// Factors the normal matrix; where rounding has made it (numerically) indefinite, as it can
+/// near the end when `D = Z S^-1` spans twenty orders of magnitude, with a static
+/// regularisation of 1e-12, 1e-9, then 1e-6 of its largest diagonal entry.
+fn factorise(nm: &Normal) -> Option<Factor> {
+    Factor::new(nm, 0.0).or_else(|| {
+        let (k, nb) = (nm.k, nm.n - nm.k);
+        let diag = (0..k)
+            .map(|i| nm.band(i, 0))
+            .chain((0..nb).map(|a| nm.bb(a, a)))
+            .fold(0.0_f64, f64::max);
+        [1e-12, 1e-9, 1e-6]
+            .iter()
+            .find_map(|r| Factor::new(nm, r * diag))
+    })
 }
 
 /// Cholesky factorisation in place of a symmetric positive definite band matrix of size `n`
@@ -588,7 +608,7 @@ fn half_width(prog: &Program) -> usize {
         }
     };
     for r in 0..prog.rows.len() {
-        span(&mut prog.rows.row(r).0.iter().copied());
+        span(&mut prog.rows.row(r).0.iter().map(|&j| j as usize));
     }
     for s in &prog.sums {
         for t in &s.terms {
@@ -680,7 +700,7 @@ pub fn solve(prog: &Program, x0: &[f64]) -> Result<Solution, IpmError> {
             dl[r] = st.z[r] / st.s[r];
         }
         nm.add_rows(&prog.rows, &dl, &positions);
-        let factor = Factor::new(&nm).ok_or(IpmError::Singular(iteration))?;
+        let factor = factorise(&nm).ok_or(IpmError::Singular(iteration))?;
         let wood =
             Woodbury::new(&factor, &grads, &st, ml, n).ok_or(IpmError::Singular(iteration))?;
         // Predictor (affine scaling): r_c = s o z.
@@ -762,7 +782,7 @@ fn jt_abs_max(prog: &Program, grads: &[Vec<f64>], z: &[f64]) -> f64 {
     for (r, &zr) in z.iter().enumerate().take(ml) {
         let (c, v) = prog.rows.row(r);
         for (&j, &a) in c.iter().zip(v) {
-            acc[j] += (a * zr).abs();
+            acc[j as usize] += (a * zr).abs();
         }
     }
     for (k, gk) in grads.iter().enumerate() {
@@ -797,7 +817,7 @@ fn add_jt(prog: &Program, grads: &[Vec<f64>], z: &[f64], out: &mut [f64]) {
     for (r, &zr) in z.iter().enumerate().take(ml) {
         let (c, v) = prog.rows.row(r);
         for (&j, &a) in c.iter().zip(v) {
-            out[j] += a * zr;
+            out[j as usize] += a * zr;
         }
     }
     for (k, gk) in grads.iter().enumerate() {
@@ -844,7 +864,7 @@ impl Woodbury {
         Some(Woodbury { y, c: Some(lu) })
     }
 
-    /// Solves `N v = r` in place, `N = nm + U D U'`, with two steps of iterative refinement
+    /// Solves `N v = r` in place, `N = nm + U D U'`, with a step of iterative refinement
     /// against `N` itself (near the end `D` spans many orders of magnitude).
     fn solve_refined(&self, nm: &Normal, f: &Factor, grads: &[Vec<f64>], d: &[f64], r: &mut [f64]) {
         let rhs = r.to_vec();
@@ -1005,13 +1025,17 @@ mod tests {
             let (c, v) = prog.rows.row(r);
             for a in 0..c.len() {
                 for b in a..c.len() {
-                    nm.add(c[a], c[b], (1.0 + r as f64 * 0.01) * v[a] * v[b]);
+                    nm.add(
+                        c[a] as usize,
+                        c[b] as usize,
+                        (1.0 + r as f64 * 0.01) * v[a] * v[b],
+                    );
                 }
             }
         }
         prog.sums[0].add_hessian(&x0, 0.7, &mut nm);
         let dense = nm.dense();
-        let f = Factor::new(&nm).expect("positive definite");
+        let f = Factor::new(&nm, 0.0).expect("positive definite");
         assert!(matches!(f, Factor::Bordered(_)));
         let r: Vec<f64> = (0..prog.q.len()).map(|i| (i as f64 * 0.37).sin()).collect();
         let mut y = r.clone();

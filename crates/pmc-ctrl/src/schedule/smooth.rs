@@ -1,7 +1,9 @@
 //! `smooth`: the deployable optimum. The lowest peak torque over *smooth* re-timings of a fixed
 //! path at exactly the cycle time, optionally with a bound on the torque rate (N m/s) or on the
-//! motor jerk (rad/s^3) and the motors' speed limit, solved as a second-order cone program by
-//! `clarabel`.
+//! motor jerk (rad/s^3) and the motors' speed limit: a convex program, solved by the
+//! structured interior-point method of [`super::ipm`] (the cycle time a convex sum, a banded
+//! Newton system), or, where that does not converge (an infeasible program, say), as the
+//! second-order cone program below by `clarabel`, which certifies infeasibility.
 //!
 //! # Path dynamics
 //!
@@ -112,14 +114,21 @@
 //! # Solves
 //!
 //! Each solve starts from a linearisation point (after the first). Rows far from binding there
-//! are left out of the conic program ([`DROP_MARGIN`]: a torque row of the sign opposite to the
-//! torque's, a speed row below half the maximum squared speed; rate rows are always in), the
-//! solution is checked against every row left out, and violated rows are added and the program
-//! solved again, so that every solve returns the solution of the whole program (to
-//! `VIOLATION_TOLERANCE` of a row's scale, far below the solver's tolerances). A solve whose
-//! constraint matrix has the pattern of the previous one (rows kept from the previous solve of
-//! the same rows stay in) reuses its solver through clarabel's data updates, without the
-//! ordering and symbolic factorisation. Each is counted in `iterations`.
+//! are left out of the program ([`DROP_MARGIN`]: a torque row of the sign opposite to the
+//! torque's, a speed row below half the maximum squared speed, a rate row below half its
+//! bound), the solution is checked against every row left out, and violated rows are added and
+//! the program solved again, so that every solve returns the solution of the whole program (to
+//! `VIOLATION_TOLERANCE` of a row's scale, far below the solver's tolerances). Each is counted
+//! in `iterations`.
+//!
+//! The program is the same for both solvers. [`super::ipm`] takes it in the coefficients,
+//! `lambda` and `e` only: the cycle time `sum_j w_j beta_j^(-1/2) <= 1` and the RMS sums
+//! `sum_j w_j (tau_mj / tau_rms)^2 beta_j^(-1/2) <= 1` stay convex functions, so that each
+//! Newton step is a banded system in the coefficients (about 1,000 unknowns at 1,000 knots);
+//! the conic form below needs two cones and two variables per collocation point for them
+//! (a KKT system of 25,000-40,000 rows at 1,000 knots, several times slower). A conic solve
+//! whose constraint matrix has the pattern of the previous one (rows kept from the previous
+//! solve of the same rows stay in) reuses its solver through clarabel's data updates.
 //! With `refine = false` no refinement point is added: the program keeps its collocation rows,
 //! and without friction or rate bounds it is one solve of one fixed finite program (the one
 //! `tests/test_smooth_cvxpy.py` formulates independently with cvxpy).
@@ -1349,13 +1358,11 @@ fn solve_once(
                             ));
                         }
                         e.push((ie, -0.5 * (ga + gb)));
-                        // Never left out: a finer spline than the linearisation point's
-                        // would wiggle where they are missing.
                         cand.push_on(
                             &e,
                             rhs0 - sign * (kb - ka) * scale,
                             0.5 * (ga + gb),
-                            f64::INFINITY,
+                            DROP_MARGIN * 0.5 * (ga + gb),
                             Some((ja, jb)),
                         );
                     }
@@ -2035,6 +2042,13 @@ fn run(
             retarget(rms_limit, eff_rms.as_mut(), rms, RMS_TOLERANCE);
         }
         let rms_ok = met(rms_limit, eff_rms, rms, RMS_TOLERANCE);
+        if std::env::var_os("PMC_SMOOTH_VERBOSE").is_some() {
+            eprintln!(
+                "smooth solve {iteration} (knots {k}): lambda {:.6} dense {:.6}, points +{}, pairs +{}, friction {:.1e}, tangent {:.1e}, rate {:.3} (program's {:?}), rate_ok {rate_ok}, settled {settled}",
+                out.lambda, check.bound, points.len() - before_points, pairs.len() - before_pairs,
+                friction_error / out.lambda, tangent_error, check.torque_rate, eff_rate
+            );
+        }
         beta0 = at_points(&points, &spline, settings.min_beta);
         coefficients0 = Some(spline.coefficients.clone());
         last = Some((spline, out.lambda, check, slack, iteration));
