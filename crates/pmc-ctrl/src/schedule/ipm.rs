@@ -28,12 +28,15 @@ use nalgebra::{DMatrix, DVector};
 /// `tol_feas` and `tol_gap_rel`.
 pub const TOLERANCE: f64 = 1e-8;
 
-/// Most iterations (Mehrotra's method needs 20-40 on `smooth`'s programs).
-pub const MAX_ITERATIONS: u32 = 150;
+/// Most iterations (Mehrotra's method needs 15-40 on `smooth`'s programs).
+pub const MAX_ITERATIONS: u32 = 100;
 
 /// Iterations without a better iterate after which the best is returned, if it is within
 /// [`ALMOST`].
 const STALL: u32 = 4;
+
+/// Iterations without a better iterate after which the method gives up.
+const GIVE_UP: u32 = 12;
 
 /// The looser tolerance of a stalled solve (-), as clarabel's `AlmostSolved` (its
 /// `reduced_tol_*`, 5e-5) and a little tighter.
@@ -685,6 +688,15 @@ pub fn solve(prog: &Program, x0: &[f64]) -> Result<Solution, IpmError> {
             return Ok(Solution {
                 x: best.1,
                 iterations: iteration,
+            });
+        } else if iteration >= best.2 + GIVE_UP {
+            // No progress at all (an infeasible program, typically): the caller's conic
+            // solver says why.
+            return Err(IpmError::NotConverged {
+                iterations: iteration,
+                primal: pres,
+                dual: dres,
+                gap,
             });
         }
         let mu = gap / m as f64;

@@ -167,8 +167,11 @@ pub const FRICTION_TOLERANCE: f64 = 1e-4;
 /// With rate bounds, the iterations have settled when the tangent of `beta^(-1/2)` in the rate
 /// rows is at most this fraction below its value at the new solution (-): the rows were then
 /// that little stricter than the rate bound, and a solve about the new solution would change
-/// them by no more.
-pub const TANGENT_TOLERANCE: f64 = 1e-3;
+/// them by no more. The rate bound itself is checked on the dense grid regardless. At 5 % one
+/// solve fewer is needed on the default robot's 1 Hz cycle (1,000 knots, 20 N m/s), for a peak
+/// bound 8e-5 above the converged one (0.048166 against 0.048162 at 1e-3; `cargo run --release
+/// -p pmc-ctrl --example smooth_speed`).
+pub const TANGENT_TOLERANCE: f64 = 5e-2;
 
 /// A dense point whose torque ratio exceeds the program's bound by more than this fraction is
 /// added as a torque collocation point and the program solved again (-).
