@@ -657,12 +657,12 @@ pub fn solve(prog: &Program, x0: &[f64]) -> Result<Solution, IpmError> {
     let (mut dx, mut ds, mut dz) = (vec![0.0; n], vec![0.0; m], vec![0.0; m]);
     let (mut dx_a, mut ds_a, mut dz_a) = (vec![0.0; n], vec![0.0; m], vec![0.0; m]);
     let mut rc = vec![0.0; m];
+    let mut acc = vec![0.0; n];
     let mut best = (f64::INFINITY, x0.to_vec(), 0);
     for iteration in 0..MAX_ITERATIONS {
         constraints(prog, &st.x, &mut g, &mut grads).ok_or(IpmError::Domain)?;
         // Residuals: dual q + J' z, primal g + s.
-        rd.copy_from_slice(&prog.q);
-        add_jt(prog, &grads, &st.z, &mut rd);
+        let jt_size = dual_residual(prog, &grads, &st.z, &mut rd, &mut acc);
         for i in 0..m {
             rp[i] = g[i] + st.s[i];
         }
@@ -670,7 +670,7 @@ pub fn solve(prog: &Program, x0: &[f64]) -> Result<Solution, IpmError> {
         let obj: f64 = prog.q.iter().zip(&st.x).map(|(q, x)| q * x).sum();
         let (pres, dres) = (inf_norm(&rp), inf_norm(&rd));
         // The dual residual against the size of its terms, as clarabel measures it.
-        let scale_d = scale_q + jt_abs_max(prog, &grads, &st.z);
+        let scale_d = scale_q + jt_size;
         let merit = (pres / scale_b)
             .max(dres / scale_d)
             .max(gap / obj.abs().max(1.0));
@@ -790,23 +790,34 @@ pub fn solve(prog: &Program, x0: &[f64]) -> Result<Solution, IpmError> {
     })
 }
 
-/// `max_j sum_r |J_rj z_r|`: the size of the dual residual's terms.
-fn jt_abs_max(prog: &Program, grads: &[Vec<f64>], z: &[f64]) -> f64 {
+/// The dual residual `rd = q + J' z`, and the size of its terms, `max_j sum_r |J_rj z_r|`
+/// (`acc` a workspace of the variables' length).
+fn dual_residual(
+    prog: &Program,
+    grads: &[Vec<f64>],
+    z: &[f64],
+    rd: &mut [f64],
+    acc: &mut [f64],
+) -> f64 {
     let ml = prog.rows.len();
-    let mut acc = vec![0.0_f64; prog.q.len()];
+    rd.copy_from_slice(&prog.q);
+    acc.fill(0.0);
     for (r, &zr) in z.iter().enumerate().take(ml) {
         let (c, v) = prog.rows.row(r);
         for (&j, &a) in c.iter().zip(v) {
-            acc[j as usize] += (a * zr).abs();
+            let t = a * zr;
+            rd[j as usize] += t;
+            acc[j as usize] += t.abs();
         }
     }
     for (k, gk) in grads.iter().enumerate() {
-        let zk = z[ml + k].abs();
-        for (o, &gi) in acc.iter_mut().zip(gk) {
-            *o += zk * gi.abs();
+        let zk = z[ml + k];
+        for ((o, a), &gi) in rd.iter_mut().zip(acc.iter_mut()).zip(gk) {
+            *o += zk * gi;
+            *a += (zk * gi).abs();
         }
     }
-    inf_norm(&acc)
+    inf_norm(acc)
 }
 
 fn inf_norm(v: &[f64]) -> f64 {
