@@ -5,14 +5,15 @@ through cvxpy, in one run.
 
 The program is the one of ``tests/test_smooth_cvxpy.py`` (its formulation is imported from
 there): a frictionless robot, no rate bound, no speed rows, ``refine=False``, so both sides solve
-one fixed second-order cone program (``M + 1 = K * collocation + 1`` torque and cycle-time rows).
+one fixed convex program (``M + 1 = K * collocation + 1`` torque and cycle-time rows): pmc in its
+structured form, cvxpy as a second-order cone program.
 
 - pmc: ``Robot.smooth_problem(..., warm_start=False)``, the time of the Rust solve alone
-  (``seconds``: building the program, Clarabel, the exact cycle-time scaling and the dense check;
-  not the path evaluation), best of ``--repeat``;
+  (``seconds``: building the program, pmc's structured interior-point solve, the exact cycle-time
+  scaling and the dense check; not the path evaluation), best of ``--repeat``;
 - cvxpy: the time from the path coefficients at the collocation points to the solution: the
-  B-spline basis (scipy), building the cvxpy problem, cvxpy's compilation and Clarabel (the same
-  solver, through cvxpy), best of ``--repeat``; cvxpy's own solver time is printed beside it.
+  B-spline basis (scipy), building the cvxpy problem, cvxpy's compilation and Clarabel (a general
+  conic solver, through cvxpy), best of ``--repeat``; cvxpy's own solver time is printed beside it.
 
 The lambdas printed side by side are the check that it is the same problem.
 """
@@ -48,7 +49,7 @@ def bench(robot: pmc.Robot, cycle, knots: int, collocation: int, repeat: int) ->
     lam_rust, lam_cvx = p["grid_bound"], float(lam.value)
     m = knots * collocation
     print(f"K = {knots} coefficients, {m + 1} collocation points ({prob.status})")
-    print(f"  pmc   (Rust, Clarabel)        {t_rust * 1e3:9.1f} ms   lambda {lam_rust:.10f} "
+    print(f"  pmc   (Rust, structured IPM)  {t_rust * 1e3:9.1f} ms   lambda {lam_rust:.10f} "
           f"({p['solver_iterations']} IP iterations)")
     print(f"  cvxpy (+ scipy basis, Clarabel) {t_cvx * 1e3:7.1f} ms   lambda {lam_cvx:.10f} "
           f"(compile {min(compile_) * 1e3:.1f} ms, solver {min(solver) * 1e3:.1f} ms, "
