@@ -3,15 +3,18 @@
 //! add its data to [`Trace`] and push one more [`Channel`] in [`channels`]; [`crate::mcap_out`]
 //! needs no change.
 //!
-//! Every message is one flat JSON object (so Foxglove plots each field): `t` (s) first, then
-//! `timestamp` (the same time as Foxglove's `{"sec", "nsec"}`), then the channel's fields. In a
+//! Every message is one flat protobuf message (so Foxglove plots each field; encoded by
+//! [`crate::mcap_out`]): `timestamp` (`google.protobuf.Timestamp`, field 1), `t` (s, 2), then the
+//! channel's fields (`double`, 3, 4, .. in the order of [`Channel::fields`]: append new fields
+//! at the end so that numbers stay stable), each field's meaning and unit in the channel's
+//! metadata (`field.NAME`). In a
 //! simulation trace the channels along the reference repeat over every simulated cycle
 //! ([`Repeat`]), so that all channels share one timeline. The trajectory channels have one message per sample of the (scheduled, if
 //! any) trajectory; with `[schedule]`, `/reference/pose_original`, `/schedule/torque_original`
 //! and `/schedule/c_t` add the unscheduled trajectory and the time scaling. With `[controller]`,
 //! the `/sim/*` channels carry the closed loop, one message every `stride` control periods
 //! (`output.decimate`, or automatic: at most `output.rate` messages per second and
-//! [`MAX_SIM_MESSAGES`] per channel); their schema descriptions state the stride. The channels
+//! [`MAX_SIM_MESSAGES`] per channel); their channel descriptions (metadata `description`) state the stride. The channels
 //! along the reference are written at most `output.rate` per second too ([`rate_stride`]:
 //! every `Trace::stride`-th sample), unless `output.full_rate`.
 
@@ -82,7 +85,7 @@ const TORQUE_PARTS: [(&str, &str); 5] = [
 /// One numeric field of a message.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Field {
-    /// JSON key.
+    /// Field name (a protobuf identifier).
     pub name: String,
     /// What it is, with its unit, e.g. `gripper position x_c (m)`.
     pub description: String,
@@ -190,49 +193,6 @@ pub fn repeated(times: &[f64], stride: usize, repeat: Repeat) -> impl Iterator<I
                 sequence: c * n + k,
             })
     })
-}
-
-/// The JSON Schema (draft 2020-12) of one message of `channel`.
-pub fn json_schema(channel: &Channel) -> serde_json::Value {
-    let mut properties = serde_json::Map::new();
-    properties.insert("t".into(), number("time (s)"));
-    properties.insert(
-        "timestamp".into(),
-        time_schema("time of the message, t as Foxglove's time"),
-    );
-    for f in &channel.fields {
-        properties.insert(f.name.clone(), number(&f.description));
-    }
-    let required: Vec<&str> = ["t", "timestamp"]
-        .into_iter()
-        .chain(channel.fields.iter().map(|f| f.name.as_str()))
-        .collect();
-    serde_json::json!({
-        "$schema": "https://json-schema.org/draft/2020-12/schema",
-        "title": channel.schema_name,
-        "description": channel.description,
-        "type": "object",
-        "properties": properties,
-        "required": required,
-    })
-}
-
-/// JSON Schema of Foxglove's `time`, `{"sec", "nsec"}`.
-pub fn time_schema(description: &str) -> serde_json::Value {
-    serde_json::json!({
-        "type": "object",
-        "title": "time",
-        "description": description,
-        "properties": {
-            "sec": {"type": "integer", "minimum": 0},
-            "nsec": {"type": "integer", "minimum": 0, "maximum": 999_999_999},
-        },
-        "required": ["sec", "nsec"],
-    })
-}
-
-fn number(description: &str) -> serde_json::Value {
-    serde_json::json!({ "type": "number", "description": description })
 }
 
 /// A channel with one field per motor, `psi_1L` .. `psi_2R`.

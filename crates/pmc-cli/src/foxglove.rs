@@ -285,10 +285,7 @@ impl Color {
 
 /// `google.protobuf.Timestamp` (seconds = 1, nanos = 2) as field `field`.
 fn timestamp(b: &mut Vec<u8>, field: u32, ts: Timestamp) {
-    pb::message(b, field, |b| {
-        pb::uint(b, 1, ts.sec);
-        pb::uint(b, 2, u64::from(ts.nsec));
-    });
+    pb::timestamp(b, field, ts.sec, ts.nsec);
 }
 
 /// One `foxglove.FrameTransform` (timestamp = 1, parent_frame_id = 2, child_frame_id = 3,
@@ -792,6 +789,25 @@ fn scene(
 /// a torque changes little in 10 ms), unless `[output] full_rate`.
 pub const SCENE_RATE: f64 = 100.0;
 
+/// Most `/tf` and `/sim/tf` messages per second of trace time, unless `[output] full_rate`.
+/// Foxglove's 3D panel interpolates between a frame's transforms (translation linearly, rotation
+/// by slerp: `CoordinateFrame.Interpolate` of its transform tree), so the robot moves smoothly at
+/// any playback speed; between samples 1/200 s apart the interpolated frames stay within
+/// `a h^2 / 8` of the true ones, 0.2 mm at an acceleration of 60 m/s^2
+/// (`frames_between_samples_interpolate_to_within_half_a_millimetre` measures it on the
+/// examples). The numeric channels keep `[output] rate`.
+pub const FRAME_RATE: f64 = 200.0;
+
+/// Every how many written samples (stride `stride` over sample times `t`, s) a frame-transforms
+/// message goes out: at most [`FRAME_RATE`] per second, every one with `[output] full_rate`.
+fn frame_every(report: &Report, t: &[f64], stride: usize) -> usize {
+    if report.scenario.output.full_rate {
+        1
+    } else {
+        crate::channels::rate_stride(t, Some(FRAME_RATE)).div_ceil(stride.max(1)).max(1)
+    }
+}
+
 /// Prefix of the simulated robot's frames on `/sim/tf` (`sim/base` .. `sim/gripper`); the
 /// root, `world`, is shared with the reference robot.
 pub const SIM_PREFIX: &str = "sim/";
@@ -877,9 +893,11 @@ fn reference_channels(
     let t = cart.t();
     let repeat: Repeat = timeline(trace);
     let peak = robot.motor.peak_torque;
-    // The frames at the samples written only (every `stride`-th), indexed by `k / stride`.
+    // The frames at the samples of /tf only (every `stride * tf_every`-th), indexed by
+    // `k / (stride * tf_every)`.
     let stride = trace.stride.max(1);
-    let written: Vec<usize> = (0..cart.x().len()).step_by(stride).collect();
+    let tf_every = frame_every(report, t, stride);
+    let written: Vec<usize> = (0..cart.x().len()).step_by(stride * tf_every).collect();
     let relative = written
         .par_iter()
         .map(|&k| {
@@ -908,13 +926,13 @@ fn reference_channels(
     let n = samples.len();
     let (tf, (scene_msgs, poses)) = rayon::join(
         || {
-            let mut tf = Messages::with_capacity(n, n * TF_BYTES);
-            for (ns, s) in &samples {
+            let mut tf = Messages::with_capacity(n / tf_every + 1, (n / tf_every + 1) * TF_BYTES);
+            for (ns, s) in samples.iter().filter(|(_, s)| (s.k / stride).is_multiple_of(tf_every)) {
                 tf.push(*ns, |b| {
                     transforms_message(
                         b,
                         FRAMES.iter().copied(),
-                        &relative[s.k / stride],
+                        &relative[s.k / (stride * tf_every)],
                         Timestamp::from_ns(*ns),
                     )
                 });
@@ -983,7 +1001,11 @@ fn sim_channels(
     let samples: Vec<(u64, crate::channels::Sample)> = repeated(&h.t, sim.stride, Repeat::ONCE)
         .map(|s| nanoseconds(s.time).map(|ns| (ns, s)))
         .collect::<Result<_, _>>()?;
-    let relative = samples
+    // The frames at the samples of /sim/tf only: every `tf_every`-th written sample.
+    let tf_every = frame_every(report, &h.t, sim.stride.max(1));
+    let tf_samples: Vec<(u64, crate::channels::Sample)> =
+        samples.iter().step_by(tf_every).copied().collect();
+    let relative = tf_samples
         .par_iter()
         .map(|(_, s)| {
             kin.forward(&h.psi[s.k])
@@ -1007,8 +1029,9 @@ fn sim_channels(
     let (sim_tf, (scene_msgs, poses)) = rayon::join(
         || {
             let names = sim_frames();
-            let mut sim_tf = Messages::with_capacity(n, n * TF_BYTES);
-            for ((ns, _), rel) in samples.iter().zip(&relative) {
+            let m = tf_samples.len();
+            let mut sim_tf = Messages::with_capacity(m, m * TF_BYTES);
+            for ((ns, _), rel) in tf_samples.iter().zip(&relative) {
                 let pairs = names.iter().map(|(c, p)| (c.as_str(), p.as_str()));
                 sim_tf.push(*ns, |b| {
                     transforms_message(b, pairs, rel, Timestamp::from_ns(*ns))

@@ -6,9 +6,8 @@
 //! The messages are those of the MCAP trace, from the same builders
 //! ([`crate::channels::channels`], [`crate::foxglove::encoded`]) in the same order
 //! ([`crate::mcap_out::for_each_message`]): every channel is advertised with its encodings and
-//! schema as in the file: the `pmc.*` channels with their JSON Schema (`encoding = "json"`,
-//! `schemaEncoding = "jsonschema"`), the Foxglove channels with their `FileDescriptorSet` in
-//! base64 (`encoding = "protobuf"`, `schemaEncoding = "protobuf"`), and each message goes to the
+//! schema as in the file: protobuf, the `FileDescriptorSet` in base64 (`encoding = "protobuf"`,
+//! `schemaEncoding = "protobuf"`), and each message goes to the
 //! clients subscribed to its channel as a `messageData` binary frame (opcode 1, the subscription
 //! id as u32 and the log time in ns as u64, little-endian, then the message), sent when the
 //! wall clock reaches `log time / speed` after the start of the stream.
@@ -438,7 +437,7 @@ pub fn serve(
     settings.validate()?;
     let channels = crate::channels::channels(&report.trace);
     let encoded = crate::foxglove::encoded(report)?;
-    let infos = channel_infos(&channels, &encoded)?;
+    let infos = channel_infos(&channels, &encoded);
     let address = SocketAddr::from((Ipv4Addr::LOCALHOST, settings.port));
     let listener =
         TcpListener::bind(address).map_err(|e| live_error(format!("binding {address}"), e))?;

@@ -1,29 +1,28 @@
-//! The MCAP trace: channels and metadata records. Two kinds of channel: the `pmc.*` channels of
-//! numbers ([`Channel`], one flat JSON object per message, `message_encoding = "json"`, with a
-//! JSON Schema, `jsonschema`), and the channels of Foxglove's well-known schemas ([`Encoded`],
-//! built by [`crate::foxglove`]), Protocol Buffers (`protobuf`, the schema a
-//! `FileDescriptorSet`: [`crate::protobuf`]), Foxglove's native encoding. Log and publish
-//! times are the message's time in nanoseconds, and every message carries it as `timestamp`
-//! (JSON `{"sec", "nsec"}`, Foxglove's `time`; protobuf `google.protobuf.Timestamp`); a `pmc.*`
-//! message's `sequence` is its sample index
+//! The MCAP trace: channels and metadata records. Every message is Protocol Buffers
+//! (`message_encoding = "protobuf"`, Foxglove's native and fastest encoding; the schema a
+//! `FileDescriptorSet`, `schema_encoding = "protobuf"`: [`crate::protobuf`]). Two kinds of
+//! channel: the `pmc.*` channels of numbers ([`Channel`], one flat message per sample:
+//! `timestamp = 1`, `t = 2`, then the channel's fields from 3 in order, all `double`; schema
+//! built at run time, [`crate::protobuf::flat_descriptor_set`]; each field's meaning and unit in
+//! the channel's metadata, [`channel_metadata`]), and the channels of Foxglove's well-known
+//! schemas ([`Encoded`], built by [`crate::foxglove`]). Log and publish times are the message's
+//! time in nanoseconds, and every message carries it as `timestamp`
+//! (`google.protobuf.Timestamp`); a `pmc.*` message's `sequence` is its sample index
 //! (`cycle * samples + k` when the channel repeats over cycles, with gaps in a decimated
 //! channel). Built in memory, chunked and compressed as `[output] compression` says (zstd by
 //! default); the caller writes the bytes with `pmc_kin::io::write_atomic` so the file is whole or
 //! absent.
 
 use std::collections::BTreeMap;
-use std::io::Cursor;
 use std::ops::ControlFlow;
 
-use mcap::records::{MessageHeader, Metadata};
-use mcap::{WriteOptions, Writer};
 use rayon::prelude::*;
-use serde::ser::{Serialize, SerializeMap, Serializer};
 use serde::Deserialize;
 
-use crate::channels::{json_schema, Channel};
+use crate::channels::Channel;
 use crate::error::CliError;
-use crate::protobuf::Descriptor;
+use crate::mcap_write::{ChannelDecl, ChunkCompression, McapWriter};
+use crate::protobuf::{self as pb, Descriptor};
 
 /// One metadata record: a name and string key-value pairs.
 pub type MetadataRecord = (String, BTreeMap<String, String>);
@@ -32,7 +31,7 @@ pub type MetadataRecord = (String, BTreeMap<String, String>);
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Compression {
-    /// Zstandard (default): the smallest files, read by every MCAP reader.
+    /// Zstandard, level 1 (default): the smallest files, read by every MCAP reader.
     #[default]
     Zstd,
     /// LZ4: faster to write and read, larger.
@@ -42,11 +41,11 @@ pub enum Compression {
 }
 
 impl Compression {
-    fn to_mcap(self) -> Option<mcap::Compression> {
+    fn chunks(self) -> ChunkCompression {
         match self {
-            Compression::Zstd => Some(mcap::Compression::Zstd),
-            Compression::Lz4 => Some(mcap::Compression::Lz4),
-            Compression::None => None,
+            Compression::Zstd => ChunkCompression::Zstd,
+            Compression::Lz4 => ChunkCompression::Lz4,
+            Compression::None => ChunkCompression::None,
         }
     }
 }
@@ -123,8 +122,8 @@ pub fn nanoseconds(t: f64) -> Result<u64, CliError> {
     }
 }
 
-/// A time (ns) as Foxglove's `time`: `{"sec": .., "nsec": ..}`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+/// A time (ns) as seconds and nanoseconds (`google.protobuf.Timestamp`, Foxglove's `time`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Timestamp {
     /// Whole seconds.
     pub sec: u64,
@@ -142,55 +141,55 @@ impl Timestamp {
     }
 }
 
-/// One message as JSON: `{"t": .., "timestamp": {..}, field: value, ..}` in field order.
-struct MessageJson<'a> {
-    t: f64,
-    timestamp: Timestamp,
-    names: &'a [&'a str],
-    values: &'a [f64],
-}
-
-impl Serialize for MessageJson<'_> {
-    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        let mut map = s.serialize_map(Some(self.names.len() + 2))?;
-        map.serialize_entry("t", &self.t)?;
-        map.serialize_entry("timestamp", &self.timestamp)?;
-        for (n, v) in self.names.iter().zip(self.values) {
-            map.serialize_entry(n, v)?;
-        }
-        map.end()
-    }
-}
-
 /// One channel of a trace as advertised: topic, encodings, schema name and schema (bytes).
 #[derive(Clone, Debug, PartialEq)]
 pub struct ChannelInfo {
     /// Topic, e.g. `/tf`.
     pub topic: &'static str,
-    /// Message encoding: `json` or `protobuf`.
+    /// Message encoding: `protobuf`.
     pub message_encoding: &'static str,
-    /// Schema encoding: `jsonschema` or `protobuf`.
+    /// Schema encoding: `protobuf`.
     pub schema_encoding: &'static str,
-    /// Schema name, e.g. `foxglove.FrameTransforms`.
+    /// Schema name, e.g. `foxglove.FrameTransforms` or `pmc.MotorTorque`.
     pub schema_name: &'static str,
-    /// The schema: a JSON Schema, serialised, or a serialized `FileDescriptorSet`.
+    /// The schema: a serialized `FileDescriptorSet`.
     pub schema: Vec<u8>,
+    /// The channel's MCAP metadata: for a `pmc.*` channel, [`channel_metadata`].
+    pub metadata: BTreeMap<String, String>,
+}
+
+/// What a `pmc.*` channel's messages mean, as its MCAP channel metadata: `description` (one
+/// message), and `field.NAME` = `NUMBER: meaning (unit)` for `t` and every field (the protobuf
+/// schema carries names and numbers, not meanings).
+pub fn channel_metadata(c: &Channel) -> BTreeMap<String, String> {
+    let mut out = BTreeMap::new();
+    out.insert("description".into(), c.description.clone());
+    out.insert("field.t".into(), "2: time (s)".into());
+    for (k, f) in c.fields.iter().enumerate() {
+        out.insert(format!("field.{}", f.name), format!("{}: {}", k + 3, f.description));
+    }
+    out
+}
+
+/// A `pmc.*` channel's schema: [`pb::flat_descriptor_set`] of its fields after `t`.
+fn schema(c: &Channel) -> Vec<u8> {
+    let short = c.schema_name.strip_prefix("pmc.").unwrap_or(c.schema_name);
+    let names = std::iter::once("t").chain(c.fields.iter().map(|f| f.name.as_str()));
+    pb::flat_descriptor_set(short, names)
 }
 
 /// The channels of a trace, `channels` (`pmc.*`) then `encoded` (Foxglove): the index of a
 /// channel here is [`Message::channel`].
-pub fn channel_infos(
-    channels: &[Channel],
-    encoded: &[Encoded],
-) -> Result<Vec<ChannelInfo>, CliError> {
+pub fn channel_infos(channels: &[Channel], encoded: &[Encoded]) -> Vec<ChannelInfo> {
     let mut out = Vec::with_capacity(channels.len() + encoded.len());
     for c in channels {
         out.push(ChannelInfo {
             topic: c.topic,
-            message_encoding: "json",
-            schema_encoding: "jsonschema",
+            message_encoding: "protobuf",
+            schema_encoding: "protobuf",
             schema_name: c.schema_name,
-            schema: serde_json::to_vec(&json_schema(c))?,
+            schema: schema(c),
+            metadata: channel_metadata(c),
         });
     }
     for e in encoded {
@@ -200,9 +199,10 @@ pub fn channel_infos(
             schema_encoding: "protobuf",
             schema_name: e.schema.name,
             schema: e.schema.data.to_vec(),
+            metadata: BTreeMap::new(),
         });
     }
-    Ok(out)
+    out
 }
 
 /// One message of a trace, as written to the MCAP file and streamed by the live view.
@@ -214,34 +214,28 @@ pub struct Message<'a> {
     pub log_time: u64,
     /// Sequence number within its channel.
     pub sequence: u32,
-    /// The message: JSON or protobuf, as its channel says.
+    /// The message (protobuf).
     pub data: &'a [u8],
 }
 
-/// The JSON messages of one `pmc.*` channel, over every cycle of its repeat, with their
-/// sequence numbers.
-fn json_messages(c: &Channel) -> Result<(Messages, Vec<u32>), CliError> {
-    let names: Vec<&str> = c.fields.iter().map(|f| f.name.as_str()).collect();
-    // About 24 bytes per field and 60 for `t` and `timestamp`.
+/// The messages of one `pmc.*` channel (protobuf: `timestamp = 1`, `t = 2`, field `k` as
+/// `k + 3`), over every cycle of its repeat, with their sequence numbers.
+fn encode_messages(c: &Channel) -> Result<(Messages, Vec<u32>), CliError> {
+    // 9 bytes per double (a one-byte key up to field 15, two beyond), 10 for the timestamp.
     let n = c.messages().count();
-    let mut out = Messages::with_capacity(n, n * (60 + 24 * names.len()));
+    let mut out = Messages::with_capacity(n, n * (20 + 10 * c.fields.len()));
     let mut sequences = Vec::with_capacity(n);
-    let mut result = Ok(());
     for m in c.messages() {
         let ns = nanoseconds(m.time)?;
         let values = (c.values)(m.k);
+        let ts = Timestamp::from_ns(ns);
         out.push(ns, |b| {
-            result = serde_json::to_writer(
-                b,
-                &MessageJson {
-                    t: m.time,
-                    timestamp: Timestamp::from_ns(ns),
-                    names: &names,
-                    values: &values,
-                },
-            );
+            pb::timestamp(b, 1, ts.sec, ts.nsec);
+            pb::double(b, 2, m.time);
+            for (k, v) in values.iter().enumerate() {
+                pb::double(b, k as u32 + 3, *v);
+            }
         });
-        std::mem::replace(&mut result, Ok(()))?;
         sequences.push(u32::try_from(m.sequence).unwrap_or(u32::MAX));
     }
     Ok((out, sequences))
@@ -257,16 +251,16 @@ pub fn for_each_message(
     encoded: &[Encoded],
     mut visit: impl FnMut(Message<'_>) -> Result<ControlFlow<()>, CliError>,
 ) -> Result<(), CliError> {
-    let json: Vec<(Messages, Vec<u32>)> = channels
+    let own: Vec<(Messages, Vec<u32>)> = channels
         .par_iter()
-        .map(json_messages)
+        .map(encode_messages)
         .collect::<Result<_, _>>()?;
     // (time, channel, message index), stably sorted by (time, channel).
     let mut order = Vec::with_capacity(
-        json.iter().map(|(m, _)| m.len()).sum::<usize>()
+        own.iter().map(|(m, _)| m.len()).sum::<usize>()
             + encoded.iter().map(|e| e.messages.len()).sum::<usize>(),
     );
-    let all = json
+    let all = own
         .iter()
         .map(|(m, _)| m)
         .chain(encoded.iter().map(|e| &e.messages));
@@ -278,9 +272,9 @@ pub fn for_each_message(
     order.sort_unstable();
     for (ns, i, k) in order {
         let (i, k) = (i as usize, k as usize);
-        let (messages, sequence) = match json.get(i) {
+        let (messages, sequence) = match own.get(i) {
             Some((m, sequences)) => (m, sequences[k]),
-            None => (&encoded[i - json.len()].messages, k as u32),
+            None => (&encoded[i - own.len()].messages, k as u32),
         };
         let data = messages.get(k).map_or(&[][..], |(_, d)| d);
         let message = Message {
@@ -297,41 +291,31 @@ pub fn for_each_message(
 }
 
 /// The MCAP file of `channels` (`pmc.*`), `encoded` (Foxglove) and `metadata`, messages in time
-/// order across channels (at equal times, channels in their order, `channels` first).
+/// order across channels (at equal times, channels in their order, `channels` first), written by
+/// [`crate::mcap_write`].
 pub fn to_bytes(
     channels: &[Channel],
     encoded: &[Encoded],
     metadata: &[MetadataRecord],
     compression: Compression,
 ) -> Result<Vec<u8>, CliError> {
-    let options = WriteOptions::new()
-        .compression(compression.to_mcap())
-        // zstd level 1: on pmc's traces faster than the default (3) and no larger
-        // (`examples/trace_cost.rs`, README); lz4 ignores it.
-        .compression_level(1)
-        .library(format!("pmc {}", crate::VERSION));
-    let mut writer = Writer::with_options(Cursor::new(Vec::new()), options)?;
-    let mut ids = Vec::with_capacity(channels.len() + encoded.len());
-    for c in channel_infos(channels, encoded)? {
-        let schema_id = writer.add_schema(c.schema_name, c.schema_encoding, &c.schema)?;
-        ids.push(writer.add_channel(schema_id, c.topic, c.message_encoding, &BTreeMap::new())?);
-    }
+    let infos = channel_infos(channels, encoded);
+    let decls = infos
+        .iter()
+        .map(|c| ChannelDecl {
+            topic: c.topic,
+            message_encoding: c.message_encoding,
+            schema_name: c.schema_name,
+            schema_encoding: c.schema_encoding,
+            schema: &c.schema,
+            metadata: &c.metadata,
+        })
+        .collect();
+    let mut writer = McapWriter::new(format!("pmc {}", crate::VERSION), decls)?;
     for_each_message(channels, encoded, |m| {
-        let header = MessageHeader {
-            channel_id: ids[m.channel],
-            sequence: m.sequence,
-            log_time: m.log_time,
-            publish_time: m.log_time,
-        };
-        writer.write_to_known_channel(&header, m.data)?;
+        // Channel ids fit: McapWriter::new refuses more than u16::MAX channels.
+        writer.message(m.channel as u16, m.sequence, m.log_time, m.data);
         Ok(ControlFlow::Continue(()))
     })?;
-    for (name, map) in metadata {
-        writer.write_metadata(&Metadata {
-            name: name.clone(),
-            metadata: map.clone(),
-        })?;
-    }
-    writer.finish()?;
-    Ok(writer.into_inner().into_inner())
+    writer.finish(metadata, compression.chunks())
 }

@@ -44,6 +44,71 @@ pub const LOG: Descriptor = Descriptor {
     data: include_bytes!("foxglove_descriptors/foxglove.Log.bin"),
 };
 
+/// Path of `google.protobuf.Timestamp`'s file, which every schema here imports.
+pub const TIMESTAMP_FILE: &str = "google/protobuf/timestamp.proto";
+
+/// The `FileDescriptorSet` of a flat message `pmc.{name}` (`name` without the package): field 1
+/// `google.protobuf.Timestamp timestamp`, then one `double` per name of `doubles`, numbered 2,
+/// 3, .. in order (proto3). Its file is `pmc/{name}.proto`; `google/protobuf/timestamp.proto`'s
+/// own descriptor goes with it, taken from Foxglove's descriptor set of [`LOG`].
+pub fn flat_descriptor_set<'a>(name: &str, doubles: impl IntoIterator<Item = &'a str>) -> Vec<u8> {
+    // descriptor.proto: FieldDescriptorProto name = 1, number = 3, label = 4 (1: optional),
+    // type = 5 (1: double, 11: message), type_name = 6.
+    let field = |b: &mut Vec<u8>, name: &str, number: u32, ty: u64, type_name: &str| {
+        message(b, 2, |b| {
+            string(b, 1, name);
+            uint(b, 3, u64::from(number));
+            uint(b, 4, 1);
+            uint(b, 5, ty);
+            string(b, 6, type_name);
+        })
+    };
+    let mut file = Vec::with_capacity(1024);
+    // FileDescriptorProto: name = 1, package = 2, dependency = 3, message_type = 4, syntax = 12.
+    string(&mut file, 1, &format!("pmc/{name}.proto"));
+    string(&mut file, 2, "pmc");
+    string(&mut file, 3, TIMESTAMP_FILE);
+    message(&mut file, 4, |b| {
+        // DescriptorProto: name = 1, field = 2.
+        string(b, 1, name);
+        field(b, "timestamp", 1, 11, ".google.protobuf.Timestamp");
+        for (k, d) in doubles.into_iter().enumerate() {
+            field(b, d, k as u32 + 2, 1, "");
+        }
+    });
+    string(&mut file, 12, "proto3");
+    // FileDescriptorSet: file = 1, dependencies first.
+    let mut set = Vec::with_capacity(file.len() + 512);
+    if let Some(ts) = timestamp_file() {
+        set_bytes(&mut set, 1, ts);
+    }
+    set_bytes(&mut set, 1, &file);
+    set
+}
+
+/// A length-delimited field of the given bytes (written even when empty).
+fn set_bytes(buf: &mut Vec<u8>, field: u32, bytes: &[u8]) {
+    key(buf, field, LEN);
+    varint(buf, bytes.len() as u64);
+    buf.extend_from_slice(bytes);
+}
+
+/// `google/protobuf/timestamp.proto`'s `FileDescriptorProto`, from [`LOG`]'s set.
+fn timestamp_file() -> Option<&'static [u8]> {
+    let files = fields(LOG.data).ok()?;
+    repeated(&files, 1).into_iter().find(|file| {
+        fields(file).is_ok_and(|f| get_bytes(&f, 1) == TIMESTAMP_FILE.as_bytes())
+    })
+}
+
+/// A `google.protobuf.Timestamp` (seconds = 1, nanos = 2) as field `field`.
+pub fn timestamp(buf: &mut Vec<u8>, field: u32, seconds: u64, nanos: u32) {
+    message(buf, field, |b| {
+        uint(b, 1, seconds);
+        uint(b, 2, u64::from(nanos));
+    });
+}
+
 const VARINT: u32 = 0;
 const FIXED64: u32 = 1;
 const LEN: u32 = 2;
