@@ -1336,7 +1336,8 @@ mod tests {
         let by_topic = |t: &str| channels.iter().find(|e| e.topic == t).unwrap();
         let sim_tf = by_topic("/sim/tf");
         let h = &sim.history;
-        assert_eq!(sim_tf.messages.len(), h.t.len().div_ceil(4));
+        // /sim/tf at most FRAME_RATE (200/s): every 3rd of the messages written at 500/s.
+        assert_eq!(sim_tf.messages.len(), h.t.len().div_ceil(4).div_ceil(3));
         assert_eq!(sim_tf.schema, pb::FRAME_TRANSFORMS);
         let kin = Kinematics::new(&report.trace.robot);
         let chain: Vec<String> = LIMB_1_CHAIN
@@ -1346,7 +1347,7 @@ mod tests {
         let mut worst: f64 = 0.0;
         let mut off_reference: f64 = 0.0;
         for (i, (ns, msg)) in sim_tf.messages.iter().enumerate() {
-            let k = 4 * i;
+            let k = 12 * i;
             assert_eq!(ns, nanoseconds(h.t[k]).unwrap());
             assert!(transforms(msg).iter().all(|t| t.stamp == ns));
             let acc = compose(msg, &chain, "world");
@@ -1365,9 +1366,11 @@ mod tests {
         assert!(worst < 1e-9, "{worst}");
         // The check is not vacuous: the simulated robot starts away from the reference.
         assert!(off_reference > 1e-3, "{off_reference}");
-        // The reference's /tf at 500 Hz at most: 201 samples over 0.5 s (400 Hz), all written.
+        // The reference at 500 Hz at most: 201 samples over 0.5 s (400 Hz), all written; its
+        // /tf at most FRAME_RATE (200/s): every other sample.
         assert_eq!(report.trace.stride, 1);
-        assert_eq!(by_topic("/tf").messages.len(), 201);
+        assert_eq!(by_topic("/reference/gripper_pose").messages.len(), 201);
+        assert_eq!(by_topic("/tf").messages.len(), 101);
         // The screws recoloured at most 100 times a second: every 4th frame of 400 Hz.
         assert_eq!(by_topic("/scene").messages.len(), 51);
         // The simulated bodies: one entity per body and the gripper, in sim/ frames, at t = 0;

@@ -431,3 +431,77 @@ fn put_map(b: &mut Vec<u8>, map: &BTreeMap<String, String>) -> Result<(), CliErr
     }
     put_bytes(b, &m)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two channels (one schema shared), enough messages for several chunks, read back by the
+    /// `mcap` crate (which checks the chunks' CRCs) with every compression.
+    #[test]
+    fn files_read_back_with_the_mcap_crate() {
+        let meta = BTreeMap::from([("k".to_string(), "v".to_string())]);
+        let none = BTreeMap::new();
+        let decl = |topic| ChannelDecl {
+            topic,
+            message_encoding: "protobuf",
+            schema_name: "pmc.Example",
+            schema_encoding: "protobuf",
+            schema: b"\x0a\x00",
+            metadata: &meta,
+        };
+        let n = 40_000u64;
+        let mut files = Vec::new();
+        for compression in [ChunkCompression::Zstd, ChunkCompression::Lz4, ChunkCompression::None] {
+            let mut w = McapWriter::new("test".into(), vec![decl("/a"), decl("/b")]).unwrap();
+            for k in 0..n {
+                let data = k.to_le_bytes();
+                w.message((k % 2) as u16, k as u32, 1000 * k, &data[..1 + (k % 8) as usize]);
+            }
+            let bytes = w.finish(&[("pmc".into(), none.clone())], compression).unwrap();
+            let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+            let stats = summary.stats.as_ref().unwrap();
+            assert_eq!(stats.message_count, n);
+            assert_eq!((stats.schema_count, stats.channel_count), (1, 2));
+            assert_eq!(stats.message_end_time, 1000 * (n - 1));
+            assert!(summary.chunk_indexes.len() > 1, "several chunks");
+            assert_eq!(summary.channels[&1].metadata["k"], "v");
+            assert_eq!(summary.metadata_indexes[0].name, "pmc");
+            let mut k = 0u64;
+            for m in mcap::MessageStream::new(&bytes).unwrap() {
+                let m = m.unwrap();
+                assert_eq!((m.channel.id, m.sequence), ((k % 2) as u16, k as u32));
+                assert_eq!((m.log_time, m.publish_time), (1000 * k, 1000 * k));
+                assert_eq!(&m.data[..], &k.to_le_bytes()[..1 + (k % 8) as usize]);
+                k += 1;
+            }
+            assert_eq!(k, n);
+            // Indexed reading: every message has an index entry; each channel's last message
+            // in every chunk is found through its entry.
+            let mut indexed = 0;
+            for chunk in &summary.chunk_indexes {
+                let index = summary.read_message_indexes(&bytes, chunk).unwrap();
+                for (channel, entries) in &index {
+                    indexed += entries.len() as u64;
+                    let e = entries.last().unwrap();
+                    let m = summary.seek_message(&bytes, chunk, e).unwrap();
+                    assert_eq!((m.channel.id, m.log_time), (channel.id, e.log_time));
+                }
+            }
+            assert_eq!(indexed, n);
+            files.push(bytes);
+        }
+        assert!(files[0].len() < files[2].len() && files[1].len() < files[2].len());
+    }
+
+    #[test]
+    fn an_empty_file_reads_back() {
+        let bytes = McapWriter::new("test".into(), Vec::new())
+            .unwrap()
+            .finish(&[], ChunkCompression::Zstd)
+            .unwrap();
+        let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+        assert_eq!(summary.stats.unwrap().message_count, 0);
+        assert_eq!(mcap::MessageStream::new(&bytes).unwrap().count(), 0);
+    }
+}

@@ -694,15 +694,18 @@ mod tests {
                 continue;
             }
             assert!(expected.contains(&c.topic.as_str()), "{}", c.topic);
-            assert_eq!(c.message_encoding, "json");
+            assert_eq!(c.message_encoding, "protobuf");
             let schema = c.schema.as_ref().expect("schema");
-            assert_eq!(schema.encoding, "jsonschema");
-            let schema: serde_json::Value = serde_json::from_slice(&schema.data).unwrap();
-            assert_eq!(schema["type"], "object");
-            assert!(schema["properties"]["t"]["description"]
-                .as_str()
-                .unwrap()
-                .contains("(s)"));
+            assert_eq!(schema.encoding, "protobuf");
+            let flat = crate::protobuf::flat_fields(&schema.data).unwrap();
+            assert_eq!(flat[0], (2, "t".to_string()), "{}", c.topic);
+            // Every field's meaning and unit in the channel's metadata.
+            assert!(c.metadata["field.t"].contains("(s)"));
+            for (n, name) in &flat {
+                let m = &c.metadata[&format!("field.{name}")];
+                assert!(m.starts_with(&format!("{n}: ")) && m.ends_with(')'), "{m}");
+            }
+            assert!(!c.metadata["description"].is_empty());
         }
         let stats = summary.stats.as_ref().expect("statistics");
         assert_eq!(
@@ -718,36 +721,31 @@ mod tests {
                 continue;
             }
             *counts.entry(m.channel.topic.clone()).or_insert(0) += 1;
-            let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
-            let t = v["t"].as_f64().unwrap();
+            let schema = &m.channel.schema.as_ref().unwrap().data;
+            let flat = crate::protobuf::flat_fields(schema).unwrap();
+            let (v, (sec, nsec)) = crate::protobuf::decode_flat(&flat, &m.data).unwrap();
+            let t = v["t"];
             assert_eq!(m.log_time, (t * 1e9).round() as u64);
+            assert_eq!(m.log_time, sec * 1_000_000_000 + nsec);
             assert_eq!(m.publish_time, m.log_time);
             assert!(m.log_time >= last_time, "messages out of time order");
             last_time = m.log_time;
-            let schema: serde_json::Value =
-                serde_json::from_slice(&m.channel.schema.as_ref().unwrap().data).unwrap();
-            assert!(v["timestamp"]["sec"].is_u64() && v["timestamp"]["nsec"].is_u64());
-            for key in schema["required"].as_array().unwrap() {
-                assert!(
-                    key == "timestamp" || v[key.as_str().unwrap()].is_number(),
-                    "{}: {key} missing in {v}",
-                    m.channel.topic
-                );
+            // Nothing the schema does not declare.
+            let declared: Vec<u32> = std::iter::once(1).chain(flat.iter().map(|f| f.0)).collect();
+            for (n, _) in crate::protobuf::fields(&m.data).unwrap() {
+                assert!(declared.contains(&n), "{}: field {n}", m.channel.topic);
             }
             if m.channel.topic == "/motors/speed" && m.sequence == 10 {
-                assert_eq!(
-                    v["psi_2R"].as_f64().unwrap(),
-                    report.trace.joint.psi_d()[10][3]
-                );
+                assert_eq!(v["psi_2R"], report.trace.joint.psi_d()[10][3]);
             }
             let k = m.sequence as usize;
             let b = &report.trace.torques[k];
             if m.channel.topic == "/motors/torque" {
-                // One flat object: t, timestamp, 4 totals and 5 parts of 4 motors, the parts summing to the total.
-                assert_eq!(v.as_object().unwrap().len(), 2 + 24, "{v}");
+                // One flat message: t, 4 totals and 5 parts of 4 motors (and the timestamp), the
+                // parts summing to the total.
+                assert_eq!(v.len(), 1 + 24, "{v:?}");
                 for (i, id) in crate::MOTOR_IDS.iter().enumerate() {
-                    // serde_json parses floats to within an ulp.
-                    assert!((v[format!("tau_{id}")].as_f64().unwrap() - b.total[i]).abs() < 1e-12);
+                    assert_eq!(v[&format!("tau_{id}")], b.total[i]);
                     let parts: f64 = [
                         "inertial",
                         "velocity_product",
@@ -756,7 +754,7 @@ mod tests {
                         "external",
                     ]
                     .iter()
-                    .map(|p| v[format!("{p}_{id}")].as_f64().unwrap())
+                    .map(|p| v[&format!("{p}_{id}")])
                     .sum();
                     assert!(
                         (parts - b.total[i]).abs() < 1e-12,
@@ -766,11 +764,9 @@ mod tests {
                 }
             }
             if m.channel.topic == "/motors/torque_ratio" {
-                assert!(
-                    (v["ratio_2L"].as_f64().unwrap()
-                        - b.total[2].abs() / report.trace.robot.motor.peak_torque)
-                        .abs()
-                        < 1e-12
+                assert_eq!(
+                    v["ratio_2L"],
+                    b.total[2].abs() / report.trace.robot.motor.peak_torque
                 );
             }
         }
@@ -1031,47 +1027,38 @@ mod tests {
         assert_eq!(counts.len(), 21, "{counts:?}");
         for m in mcap::MessageStream::new(&bytes).unwrap() {
             let m = m.unwrap();
-            if m.channel.message_encoding != "json" {
-                continue; // Foxglove's channels, protobuf: tested in crate::foxglove.
+            let schema = m.channel.schema.as_ref().unwrap();
+            if !schema.name.starts_with("pmc.") {
+                continue; // Foxglove's channels: tested in crate::foxglove.
             }
-            let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+            let flat = crate::protobuf::flat_fields(&schema.data).unwrap();
+            let (v, _) = crate::protobuf::decode_flat(&flat, &m.data).unwrap();
             let k = m.sequence as usize;
             match m.channel.topic.as_str() {
                 "/schedule/c_t" => {
-                    // serde_json parses floats to within an ulp.
-                    let close = |key: &str, want: f64| {
-                        assert!(
-                            (v[key].as_f64().unwrap() - want).abs() < 1e-12,
-                            "{key}: {v}"
-                        )
-                    };
-                    close("t_original", sch.t_original[k]);
-                    close("t_new", sch.after.cartesian.t()[k]);
-                    close("c_t", sch.c_t[k]);
+                    assert_eq!(v["t_original"], sch.t_original[k]);
+                    assert_eq!(v["t_new"], sch.after.cartesian.t()[k]);
+                    assert_eq!(v["c_t"], sch.c_t[k]);
                 }
-                "/reference/pose_original" => assert!(
-                    (v["x"].as_f64().unwrap() - sch.before.cartesian.x()[k][0]).abs() < 1e-12
-                ),
+                "/reference/pose_original" => {
+                    assert_eq!(v["x"], sch.before.cartesian.x()[k][0])
+                }
                 "/sim/torque" => {
                     let h = &trace.simulation.as_ref().unwrap().history;
                     for (i, id) in crate::MOTOR_IDS.iter().enumerate() {
-                        let (ff, fb, tau) = (
-                            v[format!("ff_{id}")].as_f64().unwrap(),
-                            v[format!("fb_{id}")].as_f64().unwrap(),
-                            v[format!("tau_{id}")].as_f64().unwrap(),
-                        );
+                        let at = |p: &str| v[&format!("{p}_{id}")];
+                        let (ff, fb, tau) = (at("ff"), at("fb"), at("tau"));
                         assert!(
-                            (ff + fb - tau).abs() < 1e-9 && (tau - h.tau[k][i]).abs() < 1e-12,
-                            "{v}"
+                            (ff + fb - tau).abs() < 1e-9 && tau == h.tau[k][i],
+                            "{v:?}"
                         );
                     }
                 }
                 "/sim/tracking" => assert!(
-                    v["position_error_mm"].as_f64().unwrap() >= 0.0
-                        && v["joint_error_2R"].is_number()
+                    v["position_error_mm"] >= 0.0 && v.contains_key("joint_error_2R")
                 ),
                 "/sim/observer" => {
-                    assert!(v["sigma_v_hat_2th"].is_number() && v["sigma_v_1u"].is_number())
+                    assert!(v.contains_key("sigma_v_hat_2th") && v.contains_key("sigma_v_1u"))
                 }
                 _ => {}
             }
@@ -1116,14 +1103,10 @@ mod tests {
             .values()
             .find(|c| c.topic == "/sim/state")
             .unwrap();
-        let schema: serde_json::Value =
-            serde_json::from_slice(&state.schema.as_ref().unwrap().data).unwrap();
+        let description = &state.metadata["description"];
         assert!(
-            schema["description"]
-                .as_str()
-                .unwrap()
-                .contains("every 3 control period(s) of 2000 Hz"),
-            "{schema}"
+            description.contains("every 3 control period(s) of 2000 Hz"),
+            "{description}"
         );
         let _ = std::fs::remove_dir_all(&dir);
     }

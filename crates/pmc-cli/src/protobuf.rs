@@ -341,6 +341,41 @@ pub fn repeated<'a>(fields: &[(u32, Value<'a>)], n: u32) -> Vec<&'a [u8]> {
         .collect()
 }
 
+/// The `double` fields of the message a [`flat_descriptor_set`] declares (its last file's
+/// messages), `(number, name)` in order.
+pub fn flat_fields(set: &[u8]) -> Result<Vec<(u32, String)>, WireError> {
+    let files = fields(set)?;
+    let Some(file) = repeated(&files, 1).last().copied() else {
+        return Ok(Vec::new());
+    };
+    let mut out = Vec::new();
+    for m in repeated(&fields(file)?, 4) {
+        for f in repeated(&fields(m)?, 2) {
+            let f = fields(f)?;
+            if get_uint(&f, 5) == 1 {
+                let name = String::from_utf8_lossy(get_bytes(&f, 1)).into_owned();
+                out.push((get_uint(&f, 3) as u32, name));
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// A flat message (schema: `flat`, from [`flat_fields`]) read back: its doubles by name (0.0
+/// where left out, proto3's default) and its timestamp `(seconds, nanos)`.
+pub fn decode_flat(
+    flat: &[(u32, String)],
+    data: &[u8],
+) -> Result<(std::collections::BTreeMap<String, f64>, (u64, u64)), WireError> {
+    let f = fields(data)?;
+    let ts = fields(get_bytes(&f, 1))?;
+    let values = flat
+        .iter()
+        .map(|(n, name)| (name.clone(), get_f64(&f, *n)))
+        .collect();
+    Ok((values, (get_uint(&ts, 1), get_uint(&ts, 2))))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -416,6 +451,29 @@ mod tests {
             ),
             Err(WireError::VarintTooLong { at: 1 })
         );
+    }
+
+    #[test]
+    fn a_flat_message_reads_back_by_its_descriptor() {
+        let set = flat_descriptor_set("Example", ["t", "tau_1L", "tau_2R"]);
+        let flat = flat_fields(&set).unwrap();
+        let names: Vec<(u32, &str)> = flat.iter().map(|(n, s)| (*n, s.as_str())).collect();
+        assert_eq!(names, [(2, "t"), (3, "tau_1L"), (4, "tau_2R")]);
+        // The set holds timestamp.proto, then pmc/Example.proto importing it.
+        let files = fields(&set).unwrap();
+        let files = repeated(&files, 1);
+        assert_eq!(files.len(), 2);
+        assert_eq!(get_bytes(&fields(files[0]).unwrap(), 1), TIMESTAMP_FILE.as_bytes());
+        let own = fields(files[1]).unwrap();
+        assert_eq!(get_bytes(&own, 3), TIMESTAMP_FILE.as_bytes());
+        assert_eq!(get_bytes(&own, 12), b"proto3");
+        let mut b = Vec::new();
+        timestamp(&mut b, 1, 2, 500);
+        double(&mut b, 2, 2.0000005);
+        double(&mut b, 4, -1.25);
+        let (v, ts) = decode_flat(&flat, &b).unwrap();
+        assert_eq!(ts, (2, 500));
+        assert_eq!((v["t"], v["tau_1L"], v["tau_2R"]), (2.0000005, 0.0, -1.25));
     }
 
     #[test]

@@ -120,7 +120,7 @@ fn a_client_subscribes_to_tf_and_receives_increasing_frames() {
         assert!(topics.contains(&t), "{t} not advertised: {topics:?}");
     }
     let tf = channels.iter().find(|c| c["topic"] == "/tf").unwrap();
-    // Foxglove's channels are protobuf, the FileDescriptorSet in base64; pmc's are JSON.
+    // Every channel is protobuf, its FileDescriptorSet in base64.
     assert_eq!(tf["encoding"], "protobuf");
     assert_eq!(tf["schemaName"], "foxglove.FrameTransforms");
     assert_eq!(tf["schemaEncoding"], "protobuf");
@@ -132,10 +132,13 @@ fn a_client_subscribes_to_tf_and_receives_increasing_frames() {
         .iter()
         .find(|c| c["topic"] == "/sim/state")
         .unwrap();
-    assert_eq!(state["encoding"], "json");
-    assert_eq!(state["schemaEncoding"], "jsonschema");
-    let schema: Value = serde_json::from_str(state["schema"].as_str().unwrap()).unwrap();
-    assert_eq!(schema["title"], "pmc.SimState");
+    assert_eq!(state["encoding"], "protobuf");
+    assert_eq!(state["schemaEncoding"], "protobuf");
+    assert_eq!(state["schemaName"], "pmc.SimState");
+    let schema = unbase64(state["schema"].as_str().unwrap());
+    let flat = pb::flat_fields(&schema).unwrap();
+    assert_eq!(flat[0], (2, "t".to_string()));
+    assert!(flat.iter().any(|(_, name)| name == "psi_ref_2R"), "{flat:?}");
     let channel_id = tf["id"].as_u64().unwrap();
     let subscription = 42u32;
     ws.send(Message::text(
@@ -143,7 +146,7 @@ fn a_client_subscribes_to_tf_and_receives_increasing_frames() {
             .to_string(),
     ))
     .unwrap();
-    // 60 frames: 0.3 s of a 1 kHz-or-slower /tf at half speed.
+    // 60 frames: 0.3 s of the 200/s /tf at half speed.
     let mut last = None;
     let mut received = 0;
     while received < 60 {
@@ -226,4 +229,17 @@ fn bad_speed_is_a_one_line_error() {
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("--speed 0"), "{err}");
+}
+
+/// RFC 4648 base64 (with padding) decoded.
+fn unbase64(text: &str) -> Vec<u8> {
+    const ALPHABET: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let sextet = |c: u8| ALPHABET.iter().position(|&a| a == c).unwrap() as u32;
+    let mut out = Vec::new();
+    for chunk in text.as_bytes().chunks(4) {
+        let data: Vec<u8> = chunk.iter().copied().filter(|&c| c != b'=').collect();
+        let v = data.iter().fold(0u32, |v, &c| v << 6 | sextet(c)) << (6 * (4 - data.len()));
+        out.extend_from_slice(&v.to_be_bytes()[1..data.len()]);
+    }
+    out
 }
