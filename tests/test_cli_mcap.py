@@ -1,10 +1,11 @@
 """The ``pmc`` command line: ``pmc run SCENARIO.toml [--out DIR] [--json]``.
 
 Contract checked here: ``pmc run examples/cycle.toml --out DIR`` writes ``DIR/cycle.mcap`` with
-JSON-encoded channels ``/reference/pose``, ``/motors/angle``, ``/motors/speed``,
-``/motors/acceleration`` and ``/kinematics/condition``, each with a JSON Schema
-(``schema.encoding == "jsonschema"``) and one message per sample, and a metadata record ``pmc``
-holding the scenario and the robot. A malformed scenario exits non-zero with a one-line error on
+protobuf channels ``/reference/pose``, ``/motors/angle``, ``/motors/speed``,
+``/motors/acceleration`` and ``/kinematics/condition``, each with its ``FileDescriptorSet``
+(flat ``pmc.*`` messages: ``timestamp = 1``, ``t = 2``, fields from 3, their meaning and unit in the
+channel's metadata) and one message per sample, and a metadata record ``pmc`` holding the
+scenario and the robot. A malformed scenario exits non-zero with a one-line error on
 stderr and writes nothing.
 """
 
@@ -21,6 +22,7 @@ import pytest
 from mcap.reader import make_reader
 
 import pmc
+from trace_decode import decode_all, pmc_fields
 
 TOPICS = ["/reference/pose", "/motors/angle", "/motors/speed", "/motors/acceleration", "/kinematics/condition"]
 
@@ -61,51 +63,37 @@ def trace(run_pmc, repo_root, scenario_file, tmp_path_factory) -> dict:
     return dict(channels=channels, schemas=schemas, messages=messages, metadata=metadata, summary=summary, stdout=proc.stdout)
 
 
-def validate(instance, schema: dict, where: str) -> None:
-    """A small JSON Schema check: ``type``, ``required`` and ``properties`` (recursively)."""
-    kind = schema.get("type")
-    checks = {
-        "object": lambda v: isinstance(v, dict),
-        "array": lambda v: isinstance(v, list),
-        "string": lambda v: isinstance(v, str),
-        "boolean": lambda v: isinstance(v, bool),
-        "integer": lambda v: isinstance(v, int) and not isinstance(v, bool),
-        "number": lambda v: isinstance(v, (int, float)) and not isinstance(v, bool),
-        "null": lambda v: v is None,
-    }
-    if kind is not None:
-        kinds = kind if isinstance(kind, list) else [kind]
-        assert any(checks[k](instance) for k in kinds), f"{where}: {instance!r} is not of type {kind}"
-        if "number" in kinds and isinstance(instance, float):
-            assert math.isfinite(instance), f"{where}: {instance!r} is not finite"
-    if isinstance(instance, dict):
-        missing = [k for k in schema.get("required", []) if k not in instance]
-        assert not missing, f"{where}: required fields {missing} are missing from {sorted(instance)}"
-        for key, sub in schema.get("properties", {}).items():
-            if key in instance:
-                validate(instance[key], sub, f"{where}.{key}")
-    if isinstance(instance, list) and isinstance(schema.get("items"), dict):
-        for k, item in enumerate(instance):
-            validate(item, schema["items"], f"{where}[{k}]")
-
-
 def decoded(trace: dict, topic: str) -> list[dict]:
-    return [json.loads(data) for _, data in trace["messages"][topic]]
+    """A channel's messages as dicts, each checked against its schema (no unknown field)."""
+    cache = trace.setdefault("decoded", {})
+    if topic not in cache:
+        datas = [data for _, data in trace["messages"][topic]]
+        cache[topic] = decode_all(trace["channels"][topic], trace["schemas"][topic], datas)
+    return cache[topic]
+
+
+def fields(trace: dict, topic: str) -> list[str]:
+    """A ``pmc.*`` channel's fields after ``t``, in order."""
+    return [name for _, name in pmc_fields(trace["schemas"][topic]) if name != "t"]
 
 
 # --------------------------------------------------------------------------- the trace
 
 
-def test_every_channel_has_a_json_schema(trace):
+def test_every_channel_is_protobuf_with_its_fields_described(trace):
     assert set(TOPICS) <= set(trace["channels"]), f"missing topics: {set(TOPICS) - set(trace['channels'])}"
     for topic in TOPICS:
         channel, schema = trace["channels"][topic], trace["schemas"][topic]
-        assert channel.message_encoding == "json", topic
-        assert schema is not None and schema.encoding == "jsonschema", topic
-        body = json.loads(schema.data)
-        assert body.get("type") == "object", topic
-        assert body.get("required"), f"{topic}: the schema names no required fields"
-        assert set(body["required"]) <= set(body.get("properties", {})), topic
+        assert channel.message_encoding == "protobuf", topic
+        assert schema is not None and schema.encoding == "protobuf" and schema.name.startswith("pmc."), topic
+        numbered = pmc_fields(schema)
+        assert numbered[0] == (2, "t"), topic
+        # Numbered 2, 3, .. in order, every one described with its unit in the channel metadata.
+        assert [n for n, _ in numbered] == list(range(2, 2 + len(numbered))), topic
+        for n, name in numbered:
+            text = channel.metadata[f"field.{name}"]
+            assert text.startswith(f"{n}: ") and text.endswith(")"), (topic, name, text)
+        assert channel.metadata["description"], topic
 
 
 def test_message_counts_equal_sample_count(trace, scenario):
@@ -119,12 +107,13 @@ def test_message_counts_equal_sample_count(trace, scenario):
                 assert count == scenario["samples"], by_id[channel_id]
 
 
-def test_messages_are_json_valid_against_their_schema(trace):
+def test_messages_decode_with_their_schema(trace):
+    """Every message decodes with its channel's schema, holds nothing else, and is finite."""
     for topic in TOPICS:
-        schema = json.loads(trace["schemas"][topic].data)
-        for k, (_, data) in enumerate(trace["messages"][topic]):
-            message = json.loads(data)
-            validate(message, schema, f"{topic}[{k}]")
+        names = fields(trace, topic)
+        for k, m in enumerate(decoded(trace, topic)):
+            assert set(m) == {"timestamp", "t", *names}, (topic, k)
+            assert all(math.isfinite(m[f]) for f in ["t", *names]), (topic, k, m)
 
 
 def test_log_times_increase_and_span_the_cycle(trace, scenario):
@@ -158,12 +147,12 @@ def test_trace_agrees_with_the_python_bindings(trace, scenario, robot):
     np.testing.assert_allclose(x, cycle.x, rtol=0, atol=1e-12)
     joint = robot.joint_trajectory(cycle)
     for topic, expected in (("/motors/angle", joint.psi), ("/motors/speed", joint.psi_d), ("/motors/acceleration", joint.psi_dd)):
-        fields = [f for f in json.loads(trace["schemas"][topic].data)["required"] if f not in ("t", "timestamp")]
-        assert len(fields) == 4, f"{topic}: {fields}"
-        got = np.array([[m[f] for f in fields] for m in decoded(trace, topic)])
+        names = fields(trace, topic)
+        assert len(names) == 4, f"{topic}: {names}"
+        got = np.array([[m[f] for f in names] for m in decoded(trace, topic)])
         np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-9, err_msg=topic)
     condition = decoded(trace, "/kinematics/condition")
-    field = [f for f in json.loads(trace["schemas"]["/kinematics/condition"].data)["required"] if f not in ("t", "timestamp")][0]
+    (field,) = fields(trace, "/kinematics/condition")
     np.testing.assert_allclose([m[field] for m in condition], robot.condition_number(cycle.x), rtol=1e-9)
 
 

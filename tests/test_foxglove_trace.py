@@ -1,16 +1,17 @@
-"""The traces as Foxglove reads them (issue 12): Foxglove's well-known schemas in protobuf,
-pmc's channels of numbers in JSON.
+"""The traces as Foxglove reads them (issue 12): every channel protobuf, Foxglove's well-known
+schemas and pmc's flat channels of numbers (``pmc.*``).
 
-Checked with independent readers, the ``mcap`` package with ``mcap-protobuf-support`` for protobuf
-and the ``jsonschema`` validator for JSON:
+Checked with independent readers, the ``mcap`` package with ``mcap-protobuf-support``:
 
-- every message of every example's trace decodes with its schema (protobuf: Foxglove's own
-  FileDescriptorSet, the one ``foxglove-schemas-protobuf`` builds, with no field the schema does
-  not know; JSON: valid against its JSON Schema), and carries a ``timestamp`` equal to its log
-  time;
+- every message of every example's trace decodes with its schema (Foxglove's own
+  FileDescriptorSet, the one ``foxglove-schemas-protobuf`` builds; for ``pmc.*``, the set in the
+  file, ``google/protobuf/timestamp.proto`` and the flat message of ``double`` fields) with no
+  field the schema does not know, and carries a ``timestamp`` equal to its log time;
 - the frame transforms of ``/tf``, composed from ``world`` to ``gripper``, reproduce pmc's forward
   kinematics of ``/motors/angle`` to 1e-9 at every sample, and those of ``/sim/tf`` (``sim/``
-  frames) the forward kinematics of the simulated angles of ``/sim/state``;
+  frames) the forward kinematics of the simulated angles of ``/sim/state``; between the samples
+  of ``/tf`` (200 a second), its frames interpolated as Foxglove's 3D panel does (translation
+  linearly, rotation by slerp) put the gripper within 1 mm of ``/reference/gripper_pose``;
 - ``/scene`` has one entity per body and its geometry follows the robot's parameters (a longer
   forearm ``l`` gives a longer forearm); every nut lies on its screws as drawn;
 - in a simulation trace the reference and simulated channels cover the same span;
@@ -26,15 +27,13 @@ import subprocess
 from collections import defaultdict
 from pathlib import Path
 
-import jsonschema
 import numpy as np
 import pytest
-from google.protobuf.message import Message
-from google.protobuf.unknown_fields import UnknownFieldSet
 from mcap.reader import make_reader
-from mcap_protobuf.decoder import DecoderFactory
 
 import pmc
+from trace_decode import decoder as channel_decoder
+from trace_decode import to_dict, unknown_fields
 
 BODIES = ["screw_1L", "screw_1R", "screw_2L", "screw_2R", "nut_1", "nut_2", "arm_1", "arm_2",
           "forearm_1", "forearm_2", "peppermill"]
@@ -78,51 +77,16 @@ def traces(run_pmc, repo_root, tmp_path_factory) -> dict[str, dict]:
     return out
 
 
-def to_dict(m: Message) -> dict:
-    """A protobuf message as the JSON object of the same fields (every field, defaults included);
-    ``google.protobuf.Timestamp``/``Duration`` as Foxglove's ``{"sec", "nsec"}``."""
-    if m.DESCRIPTOR.full_name in ("google.protobuf.Timestamp", "google.protobuf.Duration"):
-        return {"sec": m.seconds, "nsec": m.nanos}
-    out = {}
-    for f in m.DESCRIPTOR.fields:
-        v = getattr(m, f.name)
-        if isinstance(v, Message):
-            out[f.name] = to_dict(v)
-        elif isinstance(v, (str, bytes, bool, int, float)):
-            out[f.name] = v
-        else:
-            out[f.name] = [to_dict(x) if isinstance(x, Message) else x for x in v]
-    return out
-
-
-def unknown_fields(m: Message, where: str = "") -> list[str]:
-    """Where ``m`` (recursively) holds fields its schema does not know (a wrong field number or
-    wire type decodes as one)."""
-    out = [f"{where or m.DESCRIPTOR.full_name}: {len(UnknownFieldSet(m))} unknown"] if len(UnknownFieldSet(m)) else []
-    for f, v in m.ListFields():
-        items = v if f.is_repeated else [v]
-        for k, x in enumerate(items):
-            if isinstance(x, Message):
-                out += unknown_fields(x, f"{where}.{f.name}[{k}]")
-    return out
-
-
 def decoder(trace: dict, topic: str):
-    """The decoder of a channel: ``json.loads``, or mcap-protobuf-support's for its schema."""
-    channel, schema = trace["channels"][topic], trace["schemas"][topic]
-    if channel.message_encoding == "json":
-        return json.loads
-    decode = DecoderFactory().decoder_for(channel.message_encoding, schema)
-    assert decode is not None, (topic, channel.message_encoding, schema.encoding)
-    return decode
+    """mcap-protobuf-support's decoder of a channel, from the schema in the file."""
+    return channel_decoder(trace["channels"][topic], trace["schemas"][topic])
 
 
 def decoded(trace: dict, topic: str) -> list[tuple[int, dict]]:
     cache = trace.setdefault("decoded", {})
     if topic not in cache:
         decode = decoder(trace, topic)
-        as_dict = json.loads if decode is json.loads else lambda data: to_dict(decode(data))
-        cache[topic] = [(t, as_dict(data)) for t, data in trace["messages"][topic]]
+        cache[topic] = [(t, to_dict(decode(data))) for t, data in trace["messages"][topic]]
     return cache[topic]
 
 
@@ -160,26 +124,19 @@ def test_every_message_decodes_with_its_schema(traces):
             assert trace["schemas"][topic].name == schema_name, (name, topic)
         for topic, msgs in trace["messages"].items():
             channel, schema = trace["channels"][topic], trace["schemas"][topic]
+            assert channel.message_encoding == schema.encoding == "protobuf", (name, topic)
             if schema.name.startswith("foxglove."):
-                # Foxglove's native encoding, with Foxglove's schema.
-                assert channel.message_encoding == schema.encoding == "protobuf", (name, topic)
+                # Foxglove's schema, as foxglove-schemas-protobuf builds it.
                 assert schema.data == (here / f"{schema.name}.bin").read_bytes(), (name, topic)
-                decode = decoder(trace, topic)
-                for k, (_, data) in enumerate(msgs):
-                    m = decode(data)
-                    assert m.DESCRIPTOR.full_name == schema.name
-                    assert not unknown_fields(m), f"{name} {topic}[{k}]: {unknown_fields(m)}"
-                    # Nothing but what the fields say: it serializes back to as many bytes.
-                    assert len(m.SerializeToString()) == len(data), f"{name} {topic}[{k}]"
-                continue
-            assert schema.name.startswith("pmc."), (name, topic)
-            assert channel.message_encoding == "json" and schema.encoding == "jsonschema", (name, topic)
-            body = json.loads(schema.data)
-            jsonschema.Draft202012Validator.check_schema(body)
-            validator = jsonschema.Draft202012Validator(body)
+            else:
+                assert schema.name.startswith("pmc."), (name, topic)
+            decode = decoder(trace, topic)
             for k, (_, data) in enumerate(msgs):
-                errors = list(validator.iter_errors(json.loads(data)))
-                assert not errors, f"{name} {topic}[{k}]: {errors[0].message}"
+                m = decode(data)
+                assert m.DESCRIPTOR.full_name == schema.name
+                assert not unknown_fields(m), f"{name} {topic}[{k}]: {unknown_fields(m)}"
+                # Nothing but what the fields say: it serializes back to as many bytes.
+                assert len(m.SerializeToString()) == len(data), f"{name} {topic}[{k}]"
 
 
 def test_every_message_has_a_timestamp_equal_to_its_log_time(traces):
@@ -255,7 +212,8 @@ def test_sim_frames_compose_to_forward_kinematics_of_the_simulated_angles(traces
     robot = pmc.Robot.from_toml_str(trace["metadata"]["pmc"]["robot"])
     state = dict(decoded(trace, "/sim/state"))
     tf = decoded(trace, "/sim/tf")
-    assert len(tf) == len(state) and all(t in state for t, _ in tf)
+    # At most 200 a second, on instants of /sim/state (1000 a second).
+    assert 100 < len(tf) < len(state) and all(t in state for t, _ in tf)
     names = {tr["child_frame_id"] for tr in tf[0][1]["transforms"]}
     assert names == {"sim/" + f for f in BODIES} | {"sim/base", "sim/collar_1", "sim/collar_2", "sim/gripper"}
     worst, apart = 0.0, 0.0
@@ -278,11 +236,65 @@ def test_sim_frames_compose_to_forward_kinematics_of_the_simulated_angles(traces
     assert all(e["frame_id"].startswith("sim/") for e in first.values())
 
 
+def slerp(a: dict, b: dict, f: float) -> dict:
+    """Spherical interpolation of unit quaternions ``a`` to ``b`` at fraction ``f``."""
+    qa, qb = (np.array([q["x"], q["y"], q["z"], q["w"]]) for q in (a, b))
+    if qa @ qb < 0:
+        qb = -qb
+    angle = math.acos(min(1.0, float(qa @ qb)))
+    if angle < 1e-12:
+        q = qa
+    else:
+        q = (math.sin((1 - f) * angle) * qa + math.sin(f * angle) * qb) / math.sin(angle)
+    return dict(zip("xyzw", q / np.linalg.norm(q)))
+
+
+def interpolated(lower: list[dict], upper: list[dict], f: float) -> list[dict]:
+    """Every transform between two ``/tf`` messages at fraction ``f``, as Foxglove's 3D panel
+    interpolates a frame's history (``CoordinateFrame.Interpolate``: translation linearly,
+    rotation by slerp)."""
+    by_child = {tr["child_frame_id"]: tr for tr in upper}
+    out = []
+    for a in lower:
+        b = by_child[a["child_frame_id"]]
+        t = {k: (1 - f) * a["translation"][k] + f * b["translation"][k] for k in "xyz"}
+        out.append({**a, "translation": t, "rotation": slerp(a["rotation"], b["rotation"], f)})
+    return out
+
+
+@pytest.mark.parametrize("example", ["cycle", "simulate"])
+def test_frames_interpolate_to_the_gripper_pose_between_samples(traces, example):
+    """``/tf`` goes out at most 200 times a second; the gripper pose goes out at every sample of
+    the trace. Between two ``/tf`` messages, the frames interpolated as Foxglove draws them put
+    the gripper within 1 mm of the reference pose (the cost of drawing from fewer frames: about
+    a pixel of a 0.6 m robot drawn 600 pixels wide)."""
+    trace = traces[example]
+    tf = decoded(trace, "/tf")
+    poses = decoded(trace, "/reference/gripper_pose")
+    assert len(poses) > len(tf) > 100
+    times = [t for t, _ in tf]
+    worst, between = 0.0, 0
+    for t, pose in poses:
+        j = int(np.searchsorted(times, t, side="right")) - 1
+        if j < 0 or j + 1 >= len(tf):
+            continue
+        f = (t - times[j]) / (times[j + 1] - times[j])
+        between += 0.0 < f < 1.0
+        frames = interpolated(tf[j][1]["transforms"], tf[j + 1][1]["transforms"], f)
+        _, origin = compose(frames, CHAIN)
+        p = pose["pose"]["position"]
+        worst = max(worst, float(np.linalg.norm(origin - np.array([p["x"], p["y"], p["z"]]))))
+    assert between > len(tf), between
+    assert worst < 1e-3, worst
+
+
 def test_poses_in_frame_are_the_reference_and_the_simulated_gripper(traces):
     trace = traces["simulate"]
     ref = dict(decoded(trace, "/reference/pose"))
     poses = decoded(trace, "/reference/gripper_pose")
-    assert [t for t, _ in poses] == [t for t, _ in decoded(trace, "/tf")]
+    # At every sample of the reference; /tf (at most 200 a second) on a subset of its instants.
+    assert [t for t, _ in poses] == list(ref)
+    assert {t for t, _ in decoded(trace, "/tf")} < set(ref)
     for t, p in poses:
         r = ref[t]
         pos, q = p["pose"]["position"], p["pose"]["orientation"]
@@ -437,7 +449,8 @@ def test_compressed_traces_read_back_equal_to_uncompressed(run_pmc, repo_root, t
         lines = meta[c]["scenario"].splitlines()
         meta[c]["scenario"] = [x for x in lines if not x.startswith(("compression = ", "dir = "))]
     assert meta["none"] == meta[compression]
-    assert got[compression]["size"] < got["none"]["size"] / 2
+    # Compressed by a third at least (binary doubles compress less than JSON's digits did).
+    assert got[compression]["size"] < 0.67 * got["none"]["size"]
 
 
 def test_the_default_compression_is_zstd(traces):

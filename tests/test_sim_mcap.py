@@ -1,6 +1,7 @@
 """The MCAP trace of a closed-loop simulation (``pmc run examples/simulate.toml``) reads back with
-the ``mcap`` package: every ``pmc.*`` channel has a JSON Schema (Foxglove's channels are protobuf,
-checked in ``test_foxglove_trace.py``), messages decode, the simulation channels
+the ``mcap`` package: every channel is protobuf, the ``pmc.*`` channels with their flat schemas
+(Foxglove's channels checked in ``test_foxglove_trace.py``), messages decode with them (no unknown
+field), the simulation channels
 are there with consistent counts and times, and the torques add up (applied = feed-forward +
 feedback without saturation)."""
 
@@ -15,6 +16,8 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
+from trace_decode import decoder, pmc_fields, to_dict, unknown_fields
+
 SIM_TOPICS = ["/sim/state", "/sim/torque", "/sim/tracking", "/sim/observer"]
 
 
@@ -28,27 +31,30 @@ def sim_trace(pmc_bin, repo_root, tmp_path_factory) -> dict:
     assert proc.returncode == 0, proc.stderr
     summary = json.loads(proc.stdout)
     messages: dict[str, list] = defaultdict(list)
-    encodings = {}
+    encodings, decoders = {}, {}
     with open(out / "simulate.mcap", "rb") as f:
         for schema, channel, message in make_reader(f).iter_messages(log_time_order=False):
-            if not schema.name.startswith("pmc."):
+            if channel.topic not in encodings:
                 encodings[channel.topic] = (channel.message_encoding, schema.encoding, schema.name)
+                if schema.name.startswith("pmc."):
+                    decoders[channel.topic] = decoder(channel, schema)
+                    encodings[channel.topic] += (pmc_fields(schema),)
+            if not schema.name.startswith("pmc."):
                 continue
-            encodings[channel.topic] = (channel.message_encoding, schema.encoding, json.loads(schema.data))
-            messages[channel.topic].append((message.log_time, json.loads(message.data)))
+            m = decoders[channel.topic](bytes(message.data))
+            assert not unknown_fields(m), channel.topic
+            messages[channel.topic].append((message.log_time, to_dict(m)))
     return {"messages": messages, "encodings": encodings, "summary": summary}
 
 
-def test_pmc_channels_are_json_with_a_json_schema_foxglove_s_protobuf(sim_trace):
-    kinds = set()
-    for topic, (msg_enc, schema_enc, schema) in sim_trace["encodings"].items():
-        if isinstance(schema, str):
-            assert schema.startswith("foxglove.") and msg_enc == schema_enc == "protobuf", topic
-        else:
-            assert msg_enc == "json" and schema_enc == "jsonschema", topic
-            assert schema.get("type") == "object" and schema.get("properties"), topic
-        kinds.add(msg_enc)
-    assert kinds == {"json", "protobuf"}
+def test_every_channel_is_protobuf_the_pmc_ones_flat(sim_trace):
+    for topic, (msg_enc, schema_enc, name, *numbered) in sim_trace["encodings"].items():
+        assert msg_enc == schema_enc == "protobuf", topic
+        assert name.startswith(("foxglove.", "pmc.")), topic
+        if name.startswith("pmc."):
+            (numbered,) = numbered
+            assert numbered[0] == (2, "t") and len(numbered) > 1, topic
+    assert {t for t, e in sim_trace["encodings"].items() if e[2].startswith("pmc.")} >= set(SIM_TOPICS)
 
 
 def test_simulation_channels_are_present_and_consistent(sim_trace):

@@ -4,8 +4,9 @@
 //! `examples/simulate.toml`, 3 cycles at 4 Hz): times the whole computation, the closed-loop
 //! simulation alone (`pmc_ctrl::sim::simulate` on the same reference, best of 10), and the trace
 //! (`pipeline::mcap_bytes`, best of 10) with each compression, and prints sizes and message
-//! counts (with the uncompressed JSON bytes per topic), and how long building the Foxglove
-//! channels (`foxglove::encoded`) takes of the trace's time.
+//! counts (with the protobuf bytes per topic before compression), and how long building the
+//! Foxglove channels (`foxglove::encoded`) and encoding and merging the `pmc.*` channels take of
+//! the trace's time.
 
 use std::time::Instant;
 
@@ -70,7 +71,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .map(|()| bytes)
     });
     println!(
-        "  of which encoding the pmc.* channels (JSON) and merging every message in time order: {walk_s:.3} s (best of 10), {} bytes",
+        "  of which encoding the pmc.* channels (protobuf) and merging every message in time order: {walk_s:.3} s (best of 10), {} bytes",
         walked?
     );
     for c in [Compression::Zstd, Compression::Lz4, Compression::None] {
@@ -105,7 +106,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             for (topic, n) in counts {
                 let b = bytes_of.get(&topic).copied().unwrap_or(0);
                 println!(
-                    "    {topic}: {n} messages, {:.2} MB (JSON or protobuf, before compression)",
+                    "    {topic}: {n} messages, {:.2} MB (protobuf, before compression)",
                     b as f64 / 1e6
                 );
             }

@@ -2,10 +2,10 @@
 //!
 //! | topic | schema | what |
 //! |---|---|---|
-//! | `/tf` | `foxglove.FrameTransforms` | every frame of [`FRAMES`], one message every `Trace::stride`-th reference sample (`[output] rate`) |
+//! | `/tf` | `foxglove.FrameTransforms` | every frame of [`FRAMES`], at most [`FRAME_RATE`] messages per second (on the instants of the other reference channels; Foxglove interpolates between them) |
 //! | `/scene` | `foxglove.SceneUpdate` | the robot drawn from its parameters (at t = 0), then the four screws coloured by `|tau|` / peak torque at instants of `/tf`, at most [`SCENE_RATE`] per second |
 //! | `/reference/gripper_pose` | `foxglove.PoseInFrame` | the reference gripper pose in `world` |
-//! | `/sim/tf` | `foxglove.FrameTransforms` | with `[controller]`: the frames of the simulated robot (forward kinematics of the plant's motor angles), named with [`SIM_PREFIX`] (`sim/base` in `world`, `sim/nut_1` in `sim/base`, ..), at the `/sim/*` stride |
+//! | `/sim/tf` | `foxglove.FrameTransforms` | with `[controller]`: the frames of the simulated robot (forward kinematics of the plant's motor angles), named with [`SIM_PREFIX`] (`sim/base` in `world`, `sim/nut_1` in `sim/base`, ..), at most [`FRAME_RATE`] per second, on instants of `/sim/*` |
 //! | `/sim/scene` | `foxglove.SceneUpdate` | with `[controller]`: the simulated robot's bodies, translucent, in the `sim/` frames (at t = 0; they follow their frames), then its screws coloured by the applied torque over the peak, at most [`SCENE_RATE`] per second |
 //! | `/sim/gripper_pose` | `foxglove.PoseInFrame` | the simulated gripper pose (forward kinematics of the plant's motor angles), with `[controller]` |
 //! | `/log` | `foxglove.Log` | the limit violations of the summary, at their times |
@@ -792,10 +792,13 @@ pub const SCENE_RATE: f64 = 100.0;
 /// Most `/tf` and `/sim/tf` messages per second of trace time, unless `[output] full_rate`.
 /// Foxglove's 3D panel interpolates between a frame's transforms (translation linearly, rotation
 /// by slerp: `CoordinateFrame.Interpolate` of its transform tree), so the robot moves smoothly at
-/// any playback speed; between samples 1/200 s apart the interpolated frames stay within
-/// `a h^2 / 8` of the true ones, 0.2 mm at an acceleration of 60 m/s^2
-/// (`frames_between_samples_interpolate_to_within_half_a_millimetre` measures it on the
-/// examples). The numeric channels keep `[output] rate`.
+/// any playback speed; between frames `h` = 1/200 s apart a point moving with acceleration `a`
+/// is drawn within about `a h^2 / 8` of where it is (0.2 mm at 60 m/s^2), and
+/// `tests/test_foxglove_trace.py::test_frames_interpolate_to_the_gripper_pose_between_samples`
+/// checks the interpolated gripper against `/reference/gripper_pose` (every sample) to 1 mm
+/// (0.71 mm at most on `examples/simulate.toml`'s 4 Hz cycle: about a pixel of the robot drawn
+/// 600 pixels wide).
+/// The numeric channels, and the gripper poses, keep `[output] rate`.
 pub const FRAME_RATE: f64 = 200.0;
 
 /// Every how many written samples (stride `stride` over sample times `t`, s) a frame-transforms
@@ -804,7 +807,9 @@ fn frame_every(report: &Report, t: &[f64], stride: usize) -> usize {
     if report.scenario.output.full_rate {
         1
     } else {
-        crate::channels::rate_stride(t, Some(FRAME_RATE)).div_ceil(stride.max(1)).max(1)
+        crate::channels::rate_stride(t, Some(FRAME_RATE))
+            .div_ceil(stride.max(1))
+            .max(1)
     }
 }
 
@@ -927,7 +932,10 @@ fn reference_channels(
     let (tf, (scene_msgs, poses)) = rayon::join(
         || {
             let mut tf = Messages::with_capacity(n / tf_every + 1, (n / tf_every + 1) * TF_BYTES);
-            for (ns, s) in samples.iter().filter(|(_, s)| (s.k / stride).is_multiple_of(tf_every)) {
+            for (ns, s) in samples
+                .iter()
+                .filter(|(_, s)| (s.k / stride).is_multiple_of(tf_every))
+            {
                 tf.push(*ns, |b| {
                     transforms_message(
                         b,

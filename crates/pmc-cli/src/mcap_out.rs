@@ -166,7 +166,10 @@ pub fn channel_metadata(c: &Channel) -> BTreeMap<String, String> {
     out.insert("description".into(), c.description.clone());
     out.insert("field.t".into(), "2: time (s)".into());
     for (k, f) in c.fields.iter().enumerate() {
-        out.insert(format!("field.{}", f.name), format!("{}: {}", k + 3, f.description));
+        out.insert(
+            format!("field.{}", f.name),
+            format!("{}: {}", k + 3, f.description),
+        );
     }
     out
 }

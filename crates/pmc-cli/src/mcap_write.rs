@@ -452,13 +452,24 @@ mod tests {
         };
         let n = 40_000u64;
         let mut files = Vec::new();
-        for compression in [ChunkCompression::Zstd, ChunkCompression::Lz4, ChunkCompression::None] {
+        for compression in [
+            ChunkCompression::Zstd,
+            ChunkCompression::Lz4,
+            ChunkCompression::None,
+        ] {
             let mut w = McapWriter::new("test".into(), vec![decl("/a"), decl("/b")]).unwrap();
             for k in 0..n {
                 let data = k.to_le_bytes();
-                w.message((k % 2) as u16, k as u32, 1000 * k, &data[..1 + (k % 8) as usize]);
+                w.message(
+                    (k % 2) as u16,
+                    k as u32,
+                    1000 * k,
+                    &data[..1 + (k % 8) as usize],
+                );
             }
-            let bytes = w.finish(&[("pmc".into(), none.clone())], compression).unwrap();
+            let bytes = w
+                .finish(&[("pmc".into(), none.clone())], compression)
+                .unwrap();
             let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
             let stats = summary.stats.as_ref().unwrap();
             assert_eq!(stats.message_count, n);

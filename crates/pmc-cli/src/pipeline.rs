@@ -1048,15 +1048,12 @@ mod tests {
                     for (i, id) in crate::MOTOR_IDS.iter().enumerate() {
                         let at = |p: &str| v[&format!("{p}_{id}")];
                         let (ff, fb, tau) = (at("ff"), at("fb"), at("tau"));
-                        assert!(
-                            (ff + fb - tau).abs() < 1e-9 && tau == h.tau[k][i],
-                            "{v:?}"
-                        );
+                        assert!((ff + fb - tau).abs() < 1e-9 && tau == h.tau[k][i], "{v:?}");
                     }
                 }
-                "/sim/tracking" => assert!(
-                    v["position_error_mm"] >= 0.0 && v.contains_key("joint_error_2R")
-                ),
+                "/sim/tracking" => {
+                    assert!(v["position_error_mm"] >= 0.0 && v.contains_key("joint_error_2R"))
+                }
                 "/sim/observer" => {
                     assert!(v.contains_key("sigma_v_hat_2th") && v.contains_key("sigma_v_1u"))
                 }

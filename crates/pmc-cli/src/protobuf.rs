@@ -96,9 +96,9 @@ fn set_bytes(buf: &mut Vec<u8>, field: u32, bytes: &[u8]) {
 /// `google/protobuf/timestamp.proto`'s `FileDescriptorProto`, from [`LOG`]'s set.
 fn timestamp_file() -> Option<&'static [u8]> {
     let files = fields(LOG.data).ok()?;
-    repeated(&files, 1).into_iter().find(|file| {
-        fields(file).is_ok_and(|f| get_bytes(&f, 1) == TIMESTAMP_FILE.as_bytes())
-    })
+    repeated(&files, 1)
+        .into_iter()
+        .find(|file| fields(file).is_ok_and(|f| get_bytes(&f, 1) == TIMESTAMP_FILE.as_bytes()))
 }
 
 /// A `google.protobuf.Timestamp` (seconds = 1, nanos = 2) as field `field`.
@@ -463,7 +463,10 @@ mod tests {
         let files = fields(&set).unwrap();
         let files = repeated(&files, 1);
         assert_eq!(files.len(), 2);
-        assert_eq!(get_bytes(&fields(files[0]).unwrap(), 1), TIMESTAMP_FILE.as_bytes());
+        assert_eq!(
+            get_bytes(&fields(files[0]).unwrap(), 1),
+            TIMESTAMP_FILE.as_bytes()
+        );
         let own = fields(files[1]).unwrap();
         assert_eq!(get_bytes(&own, 3), TIMESTAMP_FILE.as_bytes());
         assert_eq!(get_bytes(&own, 12), b"proto3");

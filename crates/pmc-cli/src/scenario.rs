@@ -43,7 +43,8 @@
 //! summary_json = "summary.json"   # optional, a file name inside dir
 //! trajectory_csv = "trajectory.csv"  # optional: the (scheduled) Cartesian trajectory as CSV
 //! rate = 1000.0             # default: at most 1000 messages per second of trace time per channel
-//! full_rate = false         # true: every sample (and every control period) instead
+//!                           # (/tf, /sim/tf: at most foxglove::FRAME_RATE, 200)
+//! full_rate = false         # true: every sample (and every control period, every frame) instead
 //! decimate = 10             # optional: every 10th control period in the /sim channels
 //! sweep_json = "sweep.json" # default; written when [sweep] is present
 //! sweep_csv = "sweep.csv"   # optional: the sweep as CSV, one row per point
@@ -663,7 +664,8 @@ pub struct OutputSpec {
     #[serde(default = "default_rate")]
     pub rate: f64,
     /// Write every sample of every channel (the reference at each of its samples, `/sim/*` at
-    /// every control period or every `decimate`-th), whatever `rate` says.
+    /// every control period or every `decimate`-th, `/tf` and `/sim/tf` with them), whatever
+    /// `rate` says.
     #[serde(default)]
     pub full_rate: bool,
     /// File name of the sweep's JSON inside `dir` (written when `[sweep]` is present; default

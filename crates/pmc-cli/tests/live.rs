@@ -138,7 +138,10 @@ fn a_client_subscribes_to_tf_and_receives_increasing_frames() {
     let schema = unbase64(state["schema"].as_str().unwrap());
     let flat = pb::flat_fields(&schema).unwrap();
     assert_eq!(flat[0], (2, "t".to_string()));
-    assert!(flat.iter().any(|(_, name)| name == "psi_ref_2R"), "{flat:?}");
+    assert!(
+        flat.iter().any(|(_, name)| name == "psi_ref_2R"),
+        "{flat:?}"
+    );
     let channel_id = tf["id"].as_u64().unwrap();
     let subscription = 42u32;
     ws.send(Message::text(
