@@ -361,12 +361,12 @@ pub fn flat_fields(set: &[u8]) -> Result<Vec<(u32, String)>, WireError> {
     Ok(out)
 }
 
+/// A flat message read back: its doubles by name, and its timestamp `(seconds, nanos)`.
+pub type FlatMessage = (std::collections::BTreeMap<String, f64>, (u64, u64));
+
 /// A flat message (schema: `flat`, from [`flat_fields`]) read back: its doubles by name (0.0
 /// where left out, proto3's default) and its timestamp `(seconds, nanos)`.
-pub fn decode_flat(
-    flat: &[(u32, String)],
-    data: &[u8],
-) -> Result<(std::collections::BTreeMap<String, f64>, (u64, u64)), WireError> {
+pub fn decode_flat(flat: &[(u32, String)], data: &[u8]) -> Result<FlatMessage, WireError> {
     let f = fields(data)?;
     let ts = fields(get_bytes(&f, 1))?;
     let values = flat
