@@ -76,9 +76,9 @@ pub enum CliError {
     /// A time cannot be an MCAP log time (negative or not finite).
     #[error("MCAP: time t = {0} s cannot be a log time (must be finite and >= 0)")]
     Time(f64),
-    /// Writing the MCAP trace failed: compressing a chunk, or a record too large for the format.
+    /// Writing the MCAP trace failed.
     #[error("MCAP: {0}")]
-    Mcap(std::io::Error),
+    Mcap(Box<mcap::McapError>),
     /// The live view's server failed (`what`: binding the port, accepting, the handshake).
     #[error("live view: {what}: {source}")]
     Live {
@@ -123,6 +123,12 @@ impl From<TrajectoryError> for CliError {
 impl From<DynError> for CliError {
     fn from(e: DynError) -> Self {
         CliError::Dynamics(Box::new(e))
+    }
+}
+
+impl From<mcap::McapError> for CliError {
+    fn from(e: mcap::McapError) -> Self {
+        CliError::Mcap(Box::new(e))
     }
 }
 

@@ -14,8 +14,7 @@
 //! - [`summary`]: the run's key figures, as a table or JSON (schedule, simulation, sweep too);
 //! - [`channels`]: which per-sample channels go into the trace;
 //! - [`foxglove`]: the channels of Foxglove's well-known schemas (frames, scene, poses, log);
-//! - [`mcap_out`]: the trace's channels (protobuf messages, their schemas) and metadata, in time order;
-//! - [`mcap_write`]: the MCAP container, chunks compressed in parallel;
+//! - [`mcap_out`]: writes channels and metadata as an MCAP file (protobuf messages, compressed);
 //! - [`error`]: the error type, [`CliError`], and the error kinds of the workspace ([`error::ErrorKind`]);
 //! - [`interrupt`]: Ctrl-C and SIGTERM turned into a stop request while a run computes;
 //! - `live` (feature `live`, on with `cli`): the live view, a run served over Foxglove's
@@ -30,7 +29,6 @@ pub mod interrupt;
 #[cfg(feature = "live")]
 pub mod live;
 pub mod mcap_out;
-pub mod mcap_write;
 pub mod pipeline;
 pub mod protobuf;
 pub mod scenario;

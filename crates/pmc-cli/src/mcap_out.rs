@@ -14,14 +14,16 @@
 //! absent.
 
 use std::collections::BTreeMap;
+use std::io::Cursor;
 use std::ops::ControlFlow;
 
+use mcap::records::{MessageHeader, Metadata};
+use mcap::{WriteOptions, Writer};
 use rayon::prelude::*;
 use serde::Deserialize;
 
 use crate::channels::Channel;
 use crate::error::CliError;
-use crate::mcap_write::{ChannelDecl, ChunkCompression, McapWriter};
 use crate::protobuf::{self as pb, Descriptor};
 
 /// One metadata record: a name and string key-value pairs.
@@ -41,11 +43,11 @@ pub enum Compression {
 }
 
 impl Compression {
-    fn chunks(self) -> ChunkCompression {
+    fn to_mcap(self) -> Option<mcap::Compression> {
         match self {
-            Compression::Zstd => ChunkCompression::Zstd,
-            Compression::Lz4 => ChunkCompression::Lz4,
-            Compression::None => ChunkCompression::None,
+            Compression::Zstd => Some(mcap::Compression::Zstd),
+            Compression::Lz4 => Some(mcap::Compression::Lz4),
+            Compression::None => None,
         }
     }
 }
@@ -295,30 +297,46 @@ pub fn for_each_message(
 
 /// The MCAP file of `channels` (`pmc.*`), `encoded` (Foxglove) and `metadata`, messages in time
 /// order across channels (at equal times, channels in their order, `channels` first), written by
-/// [`crate::mcap_write`].
+/// the `mcap` crate's [`Writer`].
 pub fn to_bytes(
     channels: &[Channel],
     encoded: &[Encoded],
     metadata: &[MetadataRecord],
     compression: Compression,
 ) -> Result<Vec<u8>, CliError> {
-    let infos = channel_infos(channels, encoded);
-    let decls = infos
-        .iter()
-        .map(|c| ChannelDecl {
-            topic: c.topic,
-            message_encoding: c.message_encoding,
-            schema_name: c.schema_name,
-            schema_encoding: c.schema_encoding,
-            schema: &c.schema,
-            metadata: &c.metadata,
-        })
-        .collect();
-    let mut writer = McapWriter::new(format!("pmc {}", crate::VERSION), decls)?;
+    let options = WriteOptions::new()
+        .compression(compression.to_mcap())
+        // zstd level 1: on pmc's traces faster than the default (3) and no larger
+        // (`examples/trace_cost.rs`, README); lz4 ignores it.
+        .compression_level(1)
+        // zstd on the calling thread: the crate's default, one zstd worker per physical core,
+        // was slower on pmc's traces (a few 1 MiB chunks; 24 -> 18 ms median for
+        // `examples/simulate.toml` on 2 cores, `examples/trace_cost.rs`, README); other chunk sizes did not
+        // measurably help.
+        .compression_threads(0)
+        .library(format!("pmc {}", crate::VERSION));
+    let mut writer = Writer::with_options(Cursor::new(Vec::new()), options)?;
+    let mut ids = Vec::with_capacity(channels.len() + encoded.len());
+    for c in channel_infos(channels, encoded) {
+        let schema_id = writer.add_schema(c.schema_name, c.schema_encoding, &c.schema)?;
+        ids.push(writer.add_channel(schema_id, c.topic, c.message_encoding, &c.metadata)?);
+    }
     for_each_message(channels, encoded, |m| {
-        // Channel ids fit: McapWriter::new refuses more than u16::MAX channels.
-        writer.message(m.channel as u16, m.sequence, m.log_time, m.data);
+        let header = MessageHeader {
+            channel_id: ids[m.channel],
+            sequence: m.sequence,
+            log_time: m.log_time,
+            publish_time: m.log_time,
+        };
+        writer.write_to_known_channel(&header, m.data)?;
         Ok(ControlFlow::Continue(()))
     })?;
-    writer.finish(metadata, compression.chunks())
+    for (name, map) in metadata {
+        writer.write_metadata(&Metadata {
+            name: name.clone(),
+            metadata: map.clone(),
+        })?;
+    }
+    writer.finish()?;
+    Ok(writer.into_inner().into_inner())
 }
