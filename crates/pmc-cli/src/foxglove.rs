@@ -2,10 +2,10 @@
 //!
 //! | topic | schema | what |
 //! |---|---|---|
-//! | `/tf` | `foxglove.FrameTransforms` | every frame of [`FRAMES`], one message every `Trace::stride`-th reference sample (`[output] rate`) |
+//! | `/tf` | `foxglove.FrameTransforms` | every frame of [`FRAMES`], at most [`FRAME_RATE`] messages per second (on the instants of the other reference channels; Foxglove interpolates between them) |
 //! | `/scene` | `foxglove.SceneUpdate` | the robot drawn from its parameters (at t = 0), then the four screws coloured by `|tau|` / peak torque at instants of `/tf`, at most [`SCENE_RATE`] per second |
 //! | `/reference/gripper_pose` | `foxglove.PoseInFrame` | the reference gripper pose in `world` |
-//! | `/sim/tf` | `foxglove.FrameTransforms` | with `[controller]`: the frames of the simulated robot (forward kinematics of the plant's motor angles), named with [`SIM_PREFIX`] (`sim/base` in `world`, `sim/nut_1` in `sim/base`, ..), at the `/sim/*` stride |
+//! | `/sim/tf` | `foxglove.FrameTransforms` | with `[controller]`: the frames of the simulated robot (forward kinematics of the plant's motor angles), named with [`SIM_PREFIX`] (`sim/base` in `world`, `sim/nut_1` in `sim/base`, ..), at most [`FRAME_RATE`] per second, on instants of `/sim/*` |
 //! | `/sim/scene` | `foxglove.SceneUpdate` | with `[controller]`: the simulated robot's bodies, translucent, in the `sim/` frames (at t = 0; they follow their frames), then its screws coloured by the applied torque over the peak, at most [`SCENE_RATE`] per second |
 //! | `/sim/gripper_pose` | `foxglove.PoseInFrame` | the simulated gripper pose (forward kinematics of the plant's motor angles), with `[controller]` |
 //! | `/log` | `foxglove.Log` | the limit violations of the summary, at their times |
@@ -285,10 +285,7 @@ impl Color {
 
 /// `google.protobuf.Timestamp` (seconds = 1, nanos = 2) as field `field`.
 fn timestamp(b: &mut Vec<u8>, field: u32, ts: Timestamp) {
-    pb::message(b, field, |b| {
-        pb::uint(b, 1, ts.sec);
-        pb::uint(b, 2, u64::from(ts.nsec));
-    });
+    pb::timestamp(b, field, ts.sec, ts.nsec);
 }
 
 /// One `foxglove.FrameTransform` (timestamp = 1, parent_frame_id = 2, child_frame_id = 3,
@@ -792,6 +789,30 @@ fn scene(
 /// a torque changes little in 10 ms), unless `[output] full_rate`.
 pub const SCENE_RATE: f64 = 100.0;
 
+/// Most `/tf` and `/sim/tf` messages per second of trace time, unless `[output] full_rate`.
+/// Foxglove's 3D panel interpolates between a frame's transforms (translation linearly, rotation
+/// by slerp: `CoordinateFrame.Interpolate` of its transform tree), so the robot moves smoothly at
+/// any playback speed; between frames `h` = 1/200 s apart a point moving with acceleration `a`
+/// is drawn within about `a h^2 / 8` of where it is (0.2 mm at 60 m/s^2), and
+/// `tests/test_foxglove_trace.py::test_frames_interpolate_to_the_gripper_pose_between_samples`
+/// checks the interpolated gripper against `/reference/gripper_pose` (every sample) to 1 mm
+/// (0.71 mm at most on `examples/simulate.toml`'s 4 Hz cycle: about a pixel of the robot drawn
+/// 600 pixels wide).
+/// The numeric channels, and the gripper poses, keep `[output] rate`.
+pub const FRAME_RATE: f64 = 200.0;
+
+/// Every how many written samples (stride `stride` over sample times `t`, s) a frame-transforms
+/// message goes out: at most [`FRAME_RATE`] per second, every one with `[output] full_rate`.
+fn frame_every(report: &Report, t: &[f64], stride: usize) -> usize {
+    if report.scenario.output.full_rate {
+        1
+    } else {
+        crate::channels::rate_stride(t, Some(FRAME_RATE))
+            .div_ceil(stride.max(1))
+            .max(1)
+    }
+}
+
 /// Prefix of the simulated robot's frames on `/sim/tf` (`sim/base` .. `sim/gripper`); the
 /// root, `world`, is shared with the reference robot.
 pub const SIM_PREFIX: &str = "sim/";
@@ -877,9 +898,11 @@ fn reference_channels(
     let t = cart.t();
     let repeat: Repeat = timeline(trace);
     let peak = robot.motor.peak_torque;
-    // The frames at the samples written only (every `stride`-th), indexed by `k / stride`.
+    // The frames at the samples of /tf only (every `stride * tf_every`-th), indexed by
+    // `k / (stride * tf_every)`.
     let stride = trace.stride.max(1);
-    let written: Vec<usize> = (0..cart.x().len()).step_by(stride).collect();
+    let tf_every = frame_every(report, t, stride);
+    let written: Vec<usize> = (0..cart.x().len()).step_by(stride * tf_every).collect();
     let relative = written
         .par_iter()
         .map(|&k| {
@@ -908,13 +931,16 @@ fn reference_channels(
     let n = samples.len();
     let (tf, (scene_msgs, poses)) = rayon::join(
         || {
-            let mut tf = Messages::with_capacity(n, n * TF_BYTES);
-            for (ns, s) in &samples {
+            let mut tf = Messages::with_capacity(n / tf_every + 1, (n / tf_every + 1) * TF_BYTES);
+            for (ns, s) in samples
+                .iter()
+                .filter(|(_, s)| (s.k / stride).is_multiple_of(tf_every))
+            {
                 tf.push(*ns, |b| {
                     transforms_message(
                         b,
                         FRAMES.iter().copied(),
-                        &relative[s.k / stride],
+                        &relative[s.k / (stride * tf_every)],
                         Timestamp::from_ns(*ns),
                     )
                 });
@@ -983,7 +1009,11 @@ fn sim_channels(
     let samples: Vec<(u64, crate::channels::Sample)> = repeated(&h.t, sim.stride, Repeat::ONCE)
         .map(|s| nanoseconds(s.time).map(|ns| (ns, s)))
         .collect::<Result<_, _>>()?;
-    let relative = samples
+    // The frames at the samples of /sim/tf only: every `tf_every`-th written sample.
+    let tf_every = frame_every(report, &h.t, sim.stride.max(1));
+    let tf_samples: Vec<(u64, crate::channels::Sample)> =
+        samples.iter().step_by(tf_every).copied().collect();
+    let relative = tf_samples
         .par_iter()
         .map(|(_, s)| {
             kin.forward(&h.psi[s.k])
@@ -1007,8 +1037,9 @@ fn sim_channels(
     let (sim_tf, (scene_msgs, poses)) = rayon::join(
         || {
             let names = sim_frames();
-            let mut sim_tf = Messages::with_capacity(n, n * TF_BYTES);
-            for ((ns, _), rel) in samples.iter().zip(&relative) {
+            let m = tf_samples.len();
+            let mut sim_tf = Messages::with_capacity(m, m * TF_BYTES);
+            for ((ns, _), rel) in tf_samples.iter().zip(&relative) {
                 let pairs = names.iter().map(|(c, p)| (c.as_str(), p.as_str()));
                 sim_tf.push(*ns, |b| {
                     transforms_message(b, pairs, rel, Timestamp::from_ns(*ns))
@@ -1313,7 +1344,8 @@ mod tests {
         let by_topic = |t: &str| channels.iter().find(|e| e.topic == t).unwrap();
         let sim_tf = by_topic("/sim/tf");
         let h = &sim.history;
-        assert_eq!(sim_tf.messages.len(), h.t.len().div_ceil(4));
+        // /sim/tf at most FRAME_RATE (200/s): every 3rd of the messages written at 500/s.
+        assert_eq!(sim_tf.messages.len(), h.t.len().div_ceil(4).div_ceil(3));
         assert_eq!(sim_tf.schema, pb::FRAME_TRANSFORMS);
         let kin = Kinematics::new(&report.trace.robot);
         let chain: Vec<String> = LIMB_1_CHAIN
@@ -1323,7 +1355,7 @@ mod tests {
         let mut worst: f64 = 0.0;
         let mut off_reference: f64 = 0.0;
         for (i, (ns, msg)) in sim_tf.messages.iter().enumerate() {
-            let k = 4 * i;
+            let k = 12 * i;
             assert_eq!(ns, nanoseconds(h.t[k]).unwrap());
             assert!(transforms(msg).iter().all(|t| t.stamp == ns));
             let acc = compose(msg, &chain, "world");
@@ -1342,9 +1374,11 @@ mod tests {
         assert!(worst < 1e-9, "{worst}");
         // The check is not vacuous: the simulated robot starts away from the reference.
         assert!(off_reference > 1e-3, "{off_reference}");
-        // The reference's /tf at 500 Hz at most: 201 samples over 0.5 s (400 Hz), all written.
+        // The reference at 500 Hz at most: 201 samples over 0.5 s (400 Hz), all written; its
+        // /tf at most FRAME_RATE (200/s): every other sample.
         assert_eq!(report.trace.stride, 1);
-        assert_eq!(by_topic("/tf").messages.len(), 201);
+        assert_eq!(by_topic("/reference/gripper_pose").messages.len(), 201);
+        assert_eq!(by_topic("/tf").messages.len(), 101);
         // The screws recoloured at most 100 times a second: every 4th frame of 400 Hz.
         assert_eq!(by_topic("/scene").messages.len(), 51);
         // The simulated bodies: one entity per body and the gripper, in sim/ frames, at t = 0;

@@ -14,7 +14,7 @@
 //! - [`summary`]: the run's key figures, as a table or JSON (schedule, simulation, sweep too);
 //! - [`channels`]: which per-sample channels go into the trace;
 //! - [`foxglove`]: the channels of Foxglove's well-known schemas (frames, scene, poses, log);
-//! - [`mcap_out`]: writes channels and metadata as an MCAP file (JSON messages, compressed);
+//! - [`mcap_out`]: writes channels and metadata as an MCAP file (protobuf messages, compressed);
 //! - [`error`]: the error type, [`CliError`], and the error kinds of the workspace ([`error::ErrorKind`]);
 //! - [`interrupt`]: Ctrl-C and SIGTERM turned into a stop request while a run computes;
 //! - `live` (feature `live`, on with `cli`): the live view, a run served over Foxglove's
