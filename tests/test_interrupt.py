@@ -14,7 +14,7 @@ import pytest
 import pmc
 
 
-# How soon after SIGINT a call must have stopped (s): typically 0.1-0.3 s; 0.5 s was seen to be
+# How soon after SIGINT a call must have stopped (s): 0.5 s was seen to be
 # exceeded (0.72 s) on a 2-core machine with a build running alongside.
 LATENCY = 2.0
 
