@@ -700,37 +700,26 @@ pub fn solve(prog: &Program, x0: &[f64]) -> Result<Solution, IpmError> {
             });
         }
         let mu = gap / m as f64;
-        if std::env::var_os("PMC_IPM_TRACE").is_some() {
-            eprintln!("ipm {iteration:3} obj {obj:.9e} pres {pres:.1e} dres {dres:.1e} gap {gap:.1e} m {m} p {p} lam {:.3e} e {:.3e}", st.x[prog.k], st.x[n - 1]);
-        }
-        // The normal matrix and its factorisation (shared by both directions).
-        nm.clear();
-        for (k, sum) in prog.sums.iter().enumerate() {
-            sum.add_hessian(&st.x, st.z[ml + k], &mut nm);
-        }
-        for r in 0..ml {
-            dl[r] = st.z[r] / st.s[r];
-        }
-        nm.add_rows(&prog.rows, &dl, &positions);
+        // The normal matrix and its factorisation, shared by both directions.
+        assemble(prog, &st, &positions, &mut dl, &mut nm);
         let factor = factorise(&nm).ok_or(IpmError::Singular(iteration))?;
         let wood =
             Woodbury::new(&factor, &grads, &st, ml, n).ok_or(IpmError::Singular(iteration))?;
+        let newton = Newton {
+            prog,
+            grads: &grads,
+            st: &st,
+            rd: &rd,
+            rp: &rp,
+            nm: &nm,
+            factor: &factor,
+            wood: &wood,
+        };
         // Predictor (affine scaling): r_c = s o z.
         for i in 0..m {
             rc[i] = st.s[i] * st.z[i];
         }
-        direction(
-            prog,
-            &grads,
-            &st,
-            &rd,
-            &rp,
-            &rc,
-            &nm,
-            &factor,
-            &wood,
-            (&mut dx_a, &mut ds_a, &mut dz_a),
-        );
+        newton.direction(&rc, (&mut dx_a, &mut ds_a, &mut dz_a));
         let (ap, ad) = (max_step(&st.s, &ds_a), max_step(&st.z, &dz_a));
         let mu_aff: f64 = (0..m)
             .map(|i| (st.s[i] + ap * ds_a[i]) * (st.z[i] + ad * dz_a[i]))
@@ -743,41 +732,8 @@ pub fn solve(prog: &Program, x0: &[f64]) -> Result<Solution, IpmError> {
         for i in 0..m {
             rc[i] = st.s[i] * st.z[i] + ap * ds_a[i] * ad * dz_a[i] - sigma * mu;
         }
-        direction(
-            prog,
-            &grads,
-            &st,
-            &rd,
-            &rp,
-            &rc,
-            &nm,
-            &factor,
-            &wood,
-            (&mut dx, &mut ds, &mut dz),
-        );
-        // Separate primal and dual steps, as in linear programming (a fifth fewer iterations
-        // than one step for both on `smooth`'s programs).
-        let mut alpha = (STEP_FRACTION * max_step(&st.s, &ds)).min(1.0);
-        let alpha_d = (STEP_FRACTION * max_step(&st.z, &dz)).min(1.0);
-        // Stay in the domain of the convex sums (beta > 0); the floor rows should see to it.
-        let mut trial = st.x.clone();
-        loop {
-            for i in 0..n {
-                trial[i] = st.x[i] + alpha * dx[i];
-            }
-            if prog.sums.iter().all(|s| s.eval(&trial, None).is_some()) {
-                break;
-            }
-            alpha *= 0.5;
-            if alpha < 1e-12 {
-                return Err(IpmError::Domain);
-            }
-        }
-        st.x.copy_from_slice(&trial);
-        for i in 0..m {
-            st.s[i] += alpha * ds[i];
-            st.z[i] += alpha_d * dz[i];
-        }
+        newton.direction(&rc, (&mut dx, &mut ds, &mut dz));
+        take_step(prog, &mut st, (&dx, &ds, &dz))?;
     }
     constraints(prog, &st.x, &mut g, &mut grads).ok_or(IpmError::Domain)?;
     rd.copy_from_slice(&prog.q);
@@ -935,41 +891,94 @@ impl Woodbury {
     }
 }
 
-/// The Newton direction for the residuals `rd`, `rp` and the complementarity target `rc`:
-/// `N dx = -rd + J' ((rc - z o rp) / s)`, `ds = -rp - J dx`, `dz = -(rc + z o ds) / s`.
-#[allow(clippy::too_many_arguments)]
-fn direction(
-    prog: &Program,
-    grads: &[Vec<f64>],
-    st: &State,
-    rd: &[f64],
-    rp: &[f64],
-    rc: &[f64],
-    nm: &Normal,
-    factor: &Factor,
-    wood: &Woodbury,
-    (dx, ds, dz): (&mut Vec<f64>, &mut Vec<f64>, &mut Vec<f64>),
-) {
-    let m = st.s.len();
+/// One iteration's Newton systems: the iterate, its residuals `rd` (dual) and `rp` (primal),
+/// the normal matrix, its factorisation and the convex sums' rank-one terms.
+struct Newton<'a> {
+    prog: &'a Program,
+    grads: &'a [Vec<f64>],
+    st: &'a State,
+    rd: &'a [f64],
+    rp: &'a [f64],
+    nm: &'a Normal,
+    factor: &'a Factor,
+    wood: &'a Woodbury,
+}
+
+impl Newton<'_> {
+    /// The direction for the complementarity target `rc`: `N dx = -rd + J' ((rc - z o rp) /
+    /// s)`, `ds = -rp - J dx`, `dz = -(rc + z o ds) / s`.
+    fn direction(&self, rc: &[f64], (dx, ds, dz): (&mut [f64], &mut [f64], &mut [f64])) {
+        let (prog, st, rp) = (self.prog, self.st, self.rp);
+        let m = st.s.len();
+        let ml = prog.rows.len();
+        let w: Vec<f64> = (0..m)
+            .map(|i| (rc[i] - st.z[i] * rp[i]) / st.s[i])
+            .collect();
+        for (d, &r) in dx.iter_mut().zip(self.rd) {
+            *d = -r;
+        }
+        add_jt(prog, self.grads, &w, dx);
+        let d: Vec<f64> = (ml..m).map(|i| st.z[i] / st.s[i]).collect();
+        self.wood
+            .solve_refined(self.nm, self.factor, self.grads, &d, dx);
+        for r in 0..ml {
+            ds[r] = -rp[r] - prog.rows.dot(r, dx);
+        }
+        for (k, gk) in self.grads.iter().enumerate() {
+            ds[ml + k] = -rp[ml + k] - gk.iter().zip(dx.iter()).map(|(a, b)| a * b).sum::<f64>();
+        }
+        for i in 0..m {
+            dz[i] = -(rc[i] + st.z[i] * ds[i]) / st.s[i];
+        }
+    }
+}
+
+/// Puts the normal matrix `H + G' D G` of the iterate into `nm` (`dl` a workspace of the
+/// linear rows' length).
+fn assemble(prog: &Program, st: &State, positions: &[u32], dl: &mut [f64], nm: &mut Normal) {
     let ml = prog.rows.len();
-    let w: Vec<f64> = (0..m)
-        .map(|i| (rc[i] - st.z[i] * rp[i]) / st.s[i])
-        .collect();
-    for (d, &r) in dx.iter_mut().zip(rd) {
-        *d = -r;
+    nm.clear();
+    for (k, sum) in prog.sums.iter().enumerate() {
+        sum.add_hessian(&st.x, st.z[ml + k], nm);
     }
-    add_jt(prog, grads, &w, dx);
-    let d: Vec<f64> = (ml..m).map(|i| st.z[i] / st.s[i]).collect();
-    wood.solve_refined(nm, factor, grads, &d, dx);
     for r in 0..ml {
-        ds[r] = -rp[r] - prog.rows.dot(r, dx);
+        dl[r] = st.z[r] / st.s[r];
     }
-    for (k, gk) in grads.iter().enumerate() {
-        ds[ml + k] = -rp[ml + k] - gk.iter().zip(dx.iter()).map(|(a, b)| a * b).sum::<f64>();
+    nm.add_rows(&prog.rows, dl, positions);
+}
+
+/// Moves the iterate along the direction: separate primal and dual steps, as in linear
+/// programming (a fifth fewer iterations than one step for both on `smooth`'s programs), the
+/// fraction [`STEP_FRACTION`] of the way to the boundary, the primal one shortened to stay in
+/// the domain of the convex sums (`beta > 0`; the floor rows should see to it).
+fn take_step(
+    prog: &Program,
+    st: &mut State,
+    (dx, ds, dz): (&[f64], &[f64], &[f64]),
+) -> Result<(), IpmError> {
+    let mut alpha = (STEP_FRACTION * max_step(&st.s, ds)).min(1.0);
+    let alpha_d = (STEP_FRACTION * max_step(&st.z, dz)).min(1.0);
+    let mut trial = st.x.clone();
+    loop {
+        for (t, (&x, &d)) in trial.iter_mut().zip(st.x.iter().zip(dx)) {
+            *t = x + alpha * d;
+        }
+        if prog.sums.iter().all(|s| s.eval(&trial, None).is_some()) {
+            break;
+        }
+        alpha *= 0.5;
+        if alpha < 1e-12 {
+            return Err(IpmError::Domain);
+        }
     }
-    for i in 0..m {
-        dz[i] = -(rc[i] + st.z[i] * ds[i]) / st.s[i];
+    st.x = trial;
+    for (s, &d) in st.s.iter_mut().zip(ds) {
+        *s += alpha * d;
     }
+    for (z, &d) in st.z.iter_mut().zip(dz) {
+        *z += alpha_d * d;
+    }
+    Ok(())
 }
 
 /// Largest step `a <= 1 / STEP_FRACTION` with `v + a dv >= 0`.
