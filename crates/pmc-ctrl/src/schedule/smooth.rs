@@ -126,7 +126,9 @@
 //! `sum_j w_j (tau_mj / tau_rms)^2 beta_j^(-1/2) <= 1` stay convex functions, so that each
 //! Newton step is a banded system in the coefficients (about 1,000 unknowns at 1,000 knots);
 //! the conic form below needs two cones and two variables per collocation point for them
-//! (a KKT system of 25,000-40,000 rows at 1,000 knots, several times slower). A conic solve
+//! (5,004 variables and 21,000-39,000 constraint rows at 1,000 knots; 13-17 times slower, as
+//! measured with `cargo run --release -p pmc-ctrl --example smooth_speed` against the conic
+//! build). A conic solve
 //! whose constraint matrix has the pattern of the previous one (rows kept from the previous
 //! solve of the same rows stay in) reuses its solver through clarabel's data updates.
 //! With `refine = false` no refinement point is added: the program keeps its collocation rows,
@@ -1283,12 +1285,7 @@ fn solve_once(
     let mut lambda0 = 0.0_f64;
     if let Some(c0) = lin.coefficients0 {
         x0[..k].copy_from_slice(c0);
-        for (p, per) in points.iter().zip(&tq) {
-            for (w, cm) in per.iter() {
-                let tau = (0..4).map(|i| w[i] * c0[p.basis.index(i, k)]).sum::<f64>() + cm;
-                lambda0 = lambda0.max(tau.abs() / peak);
-            }
-        }
+        lambda0 = largest_torque_ratio(points, &tq, c0, peak);
         x0[il] = lambda0;
     }
     let torque_scale = if lambda0 > 0.0 { lambda0 } else { 1.0 };
@@ -1463,20 +1460,6 @@ fn solve_once(
     let x_start = structure.start(lin.coefficients0, &tq, points, peak, settings.min_beta, n);
     let (mut iterations, mut solves) = (0, 0);
     loop {
-        let mut all = Rows {
-            i: rows.i.clone(),
-            j: rows.j.clone(),
-            v: rows.v.clone(),
-            b: rows.b.clone(),
-        };
-        cand.append_to(&keep, &mut all);
-        let n_lin = all.b.len();
-        let offset = n_lin;
-        all.i.extend(cone_rows.i.iter().map(|&r| r + offset));
-        all.j.extend_from_slice(&cone_rows.j);
-        all.v.extend_from_slice(&cone_rows.v);
-        all.b.extend_from_slice(&cone_rows.b);
-        let m_rows = all.b.len();
         let x = match structured_solve(&structure, &cand, &keep, &x_start) {
             Ok((x, it)) => {
                 iterations += it;
@@ -1486,6 +1469,20 @@ fn solve_once(
                 if std::env::var_os("PMC_SMOOTH_VERBOSE").is_some() {
                     eprintln!("structured solve: {err}; solving the conic program");
                 }
+                // The conic form: the rows always in, the candidates kept, the cones.
+                let mut all = Rows {
+                    i: rows.i.clone(),
+                    j: rows.j.clone(),
+                    v: rows.v.clone(),
+                    b: rows.b.clone(),
+                };
+                cand.append_to(&keep, &mut all);
+                let n_lin = all.b.len();
+                all.i.extend(cone_rows.i.iter().map(|&r| r + n_lin));
+                all.j.extend_from_slice(&cone_rows.j);
+                all.v.extend_from_slice(&cone_rows.v);
+                all.b.extend_from_slice(&cone_rows.b);
+                let m_rows = all.b.len();
                 let a = CscMatrix::new_from_triplets(m_rows, n, all.i, all.j, all.v);
                 let mut cones = Vec::with_capacity(1 + n_cones);
                 cones.push(SupportedConeT::NonnegativeConeT(n_lin));
@@ -1623,17 +1620,30 @@ impl Structured {
         for (i, xi) in x[..k].iter_mut().enumerate() {
             *xi = coefficients0.map_or(1.0, |c| c[i]).max(1.5 * min_beta);
         }
-        let mut lambda = 0.0_f64;
-        for (p, per) in points.iter().zip(tq) {
-            for (w, cm) in per {
-                let tau = (0..4).map(|i| w[i] * x[p.basis.index(i, k)]).sum::<f64>() + cm;
-                lambda = lambda.max(tau.abs() / peak);
-            }
-        }
+        let lambda = largest_torque_ratio(points, tq, &x[..k], peak);
         x[self.il] = 1.1 * lambda + 1e-3;
         x[self.ie] = 1.0;
         x
     }
+}
+
+/// The largest linearised torque ratio `|tau_m| / tau_peak` over the points and motors, for the
+/// coefficients `c`.
+fn largest_torque_ratio(
+    points: &[Point],
+    tq: &[[([f64; 4], f64); 4]],
+    c: &[f64],
+    peak: f64,
+) -> f64 {
+    let k = c.len();
+    let mut lambda = 0.0_f64;
+    for (p, per) in points.iter().zip(tq) {
+        for (w, cm) in per {
+            let tau = (0..4).map(|i| w[i] * c[p.basis.index(i, k)]).sum::<f64>() + cm;
+            lambda = lambda.max(tau.abs() / peak);
+        }
+    }
+    lambda
 }
 
 /// One solve by [`ipm`] of the rows in and the candidates kept; the solution in the conic
