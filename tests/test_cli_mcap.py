@@ -4,7 +4,8 @@ Contract checked here: ``pmc run examples/cycle.toml --out DIR`` writes ``DIR/cy
 protobuf channels ``/reference/pose``, ``/motors/angle``, ``/motors/speed``,
 ``/motors/acceleration`` and ``/kinematics/condition``, each with its ``FileDescriptorSet``
 (flat ``pmc.*`` messages: ``timestamp = 1``, ``t = 2``, fields from 3, their meaning and unit in the
-channel's metadata) and one message per sample, and a metadata record ``pmc`` holding the
+channel's metadata) and one message every ``stride``-th sample (at most ``[output] rate``, 200, a
+second: every 5th of the 1 Hz cycle's 1001 samples), and a metadata record ``pmc`` holding the
 scenario and the robot. A malformed scenario exits non-zero with a one-line error on
 stderr and writes nothing.
 """
@@ -34,11 +35,19 @@ def scenario_file(repo_root: Path) -> Path:
     return path
 
 
+DEFAULT_RATE = 200.0  # [output] rate's default, messages per second (pmc_cli::channels)
+
+
 @pytest.fixture(scope="module")
 def scenario(scenario_file: Path) -> dict:
-    """The example scenario's frequency (Hz) and sample count."""
-    trajectory = tomllib.loads(scenario_file.read_text())["trajectory"]
-    return {"frequency": float(trajectory.get("frequency", 1.0)), "samples": int(trajectory.get("samples", 1001))}
+    """The example scenario's frequency (Hz), sample count, and the indices of the samples its
+    trace writes: every ``stride``-th, the smallest stride within ``[output] rate``."""
+    toml = tomllib.loads(scenario_file.read_text())
+    trajectory = toml["trajectory"]
+    frequency, samples = float(trajectory.get("frequency", 1.0)), int(trajectory.get("samples", 1001))
+    rate = float(toml.get("output", {}).get("rate", DEFAULT_RATE))
+    stride = max(1, math.ceil((samples - 1) * frequency / rate * (1 - 1e-9)))
+    return {"frequency": frequency, "samples": samples, "written": np.arange(0, samples, stride)}
 
 
 @pytest.fixture(scope="module")
@@ -96,15 +105,17 @@ def test_every_channel_is_protobuf_with_its_fields_described(trace):
         assert channel.metadata["description"], topic
 
 
-def test_message_counts_equal_sample_count(trace, scenario):
+def test_message_counts_equal_written_sample_count(trace, scenario):
+    n = len(scenario["written"])
+    assert n < scenario["samples"]  # the default rate thins the 1 Hz cycle's 1000 samples a second
     for topic in TOPICS:
-        assert len(trace["messages"][topic]) == scenario["samples"], topic
+        assert len(trace["messages"][topic]) == n, topic
     stats = trace["summary"].statistics if trace["summary"] else None
     if stats is not None:
         by_id = {c.id: c.topic for c in trace["channels"].values()}
         for channel_id, count in stats.channel_message_counts.items():
             if by_id.get(channel_id) in TOPICS:
-                assert count == scenario["samples"], by_id[channel_id]
+                assert count == n, by_id[channel_id]
 
 
 def test_messages_decode_with_their_schema(trace):
@@ -142,18 +153,20 @@ def test_metadata_has_scenario_and_robot(trace, scenario, robot):
 def test_trace_agrees_with_the_python_bindings(trace, scenario, robot):
     """The CLI and the bindings call the same Rust code: the same cycle, angles and condition."""
     cycle = pmc.adept_cycle(scenario["frequency"], scenario["samples"])
+    k = scenario["written"]
     pose = decoded(trace, "/reference/pose")
     x = np.array([[m["x"], m["y"], m["z"], m["phi"]] for m in pose])
-    np.testing.assert_allclose(x, cycle.x, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(x, cycle.x[k], rtol=0, atol=1e-12)
+    np.testing.assert_allclose([m["t"] for m in pose], cycle.t[k], rtol=0, atol=1e-12)
     joint = robot.joint_trajectory(cycle)
     for topic, expected in (("/motors/angle", joint.psi), ("/motors/speed", joint.psi_d), ("/motors/acceleration", joint.psi_dd)):
         names = fields(trace, topic)
         assert len(names) == 4, f"{topic}: {names}"
         got = np.array([[m[f] for f in names] for m in decoded(trace, topic)])
-        np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-9, err_msg=topic)
+        np.testing.assert_allclose(got, expected[k], rtol=1e-12, atol=1e-9, err_msg=topic)
     condition = decoded(trace, "/kinematics/condition")
     (field,) = fields(trace, "/kinematics/condition")
-    np.testing.assert_allclose([m[field] for m in condition], robot.condition_number(cycle.x), rtol=1e-9)
+    np.testing.assert_allclose([m[field] for m in condition], robot.condition_number(cycle.x)[k], rtol=1e-9)
 
 
 def test_json_summary(run_pmc, repo_root, scenario_file, tmp_path):

@@ -77,6 +77,26 @@ def traces(run_pmc, repo_root, tmp_path_factory) -> dict[str, dict]:
     return out
 
 
+@pytest.fixture(scope="module")
+def dense_traces(run_pmc, repo_root, tmp_path_factory) -> dict[str, dict]:
+    """The traces of ``cycle.toml`` and ``simulate.toml`` with ``[output] rate = 1000`` (the
+    numeric channels and the gripper poses at 1000 a second, ``/tf`` still at most 200), and
+    each run's summary (``--json``)."""
+    out = {}
+    for name in ["cycle", "simulate"]:
+        d = tmp_path_factory.mktemp(f"dense_{name}")
+        text = (repo_root / "examples" / f"{name}.toml").read_text()
+        assert "\n[output]\n" in text, name
+        scenario = d / f"{name}.toml"
+        scenario.write_text(text.replace("\n[output]\n", "\n[output]\nrate = 1000.0\n", 1))
+        proc = run_pmc("run", scenario, "--out", d, "--json", cwd=repo_root)
+        assert proc.returncode in (0, 1), proc.stderr
+        files = list(d.glob("*.mcap"))
+        assert len(files) == 1, files
+        out[name] = read(files[0])
+    return out
+
+
 def decoder(trace: dict, topic: str):
     """mcap-protobuf-support's decoder of a channel, from the schema in the file."""
     return channel_decoder(trace["channels"][topic], trace["schemas"][topic])
@@ -212,8 +232,8 @@ def test_sim_frames_compose_to_forward_kinematics_of_the_simulated_angles(traces
     robot = pmc.Robot.from_toml_str(trace["metadata"]["pmc"]["robot"])
     state = dict(decoded(trace, "/sim/state"))
     tf = decoded(trace, "/sim/tf")
-    # At most 200 a second, on instants of /sim/state (1000 a second).
-    assert 100 < len(tf) < len(state) and all(t in state for t, _ in tf)
+    # At most 200 a second, on instants of /sim/state (at the default rate, 200 a second: all).
+    assert 100 < len(tf) <= len(state) and all(t in state for t, _ in tf)
     names = {tr["child_frame_id"] for tr in tf[0][1]["transforms"]}
     assert names == {"sim/" + f for f in BODIES} | {"sim/base", "sim/collar_1", "sim/collar_2", "sim/gripper"}
     worst, apart = 0.0, 0.0
@@ -263,12 +283,13 @@ def interpolated(lower: list[dict], upper: list[dict], f: float) -> list[dict]:
 
 
 @pytest.mark.parametrize("example", ["cycle", "simulate"])
-def test_frames_interpolate_to_the_gripper_pose_between_samples(traces, example):
-    """``/tf`` goes out at most 200 times a second; the gripper pose goes out at every sample of
-    the trace. Between two ``/tf`` messages, the frames interpolated as Foxglove draws them put
+def test_frames_interpolate_to_the_gripper_pose_between_samples(dense_traces, example):
+    """``/tf`` goes out at most 200 times a second; with ``[output] rate = 1000`` the gripper
+    pose goes out 5 times as often (at the default rate, 200, on the instants of ``/tf``
+    alone). Between two ``/tf`` messages, the frames interpolated as Foxglove draws them put
     the gripper within 1 mm of the reference pose (the cost of drawing from fewer frames: about
     a pixel of a 0.6 m robot drawn 600 pixels wide)."""
-    trace = traces[example]
+    trace = dense_traces[example]
     tf = decoded(trace, "/tf")
     poses = decoded(trace, "/reference/gripper_pose")
     assert len(poses) > len(tf) > 100
@@ -288,13 +309,41 @@ def test_frames_interpolate_to_the_gripper_pose_between_samples(traces, example)
     assert worst < 1e-3, worst
 
 
+def test_the_default_rate_keeps_the_peaks_the_summary_reports(traces, pmc_json, repo_root):
+    """At the default ``[output] rate`` (200 a second: 50 points over the 4 Hz cycle), the
+    plotted peaks of ``simulate.toml``'s trace are close to the figures of the summary, which are
+    of every sample: the reference torque (``/motors/torque``) and the applied torque
+    (``/sim/torque``) within 1 %, the tracking error (``/sim/tracking``) within 3 %; never
+    above them."""
+    trace = traces["simulate"]
+    summary = pmc_json("run", "examples/simulate.toml", "--no-trace", cwd=repo_root)
+    motors = ["1L", "1R", "2L", "2R"]
+    plotted = {
+        topic: [max(abs(m[field]) for _, m in decoded(trace, topic)) for field in fields]
+        for topic, fields in [
+            ("/motors/torque", [f"tau_{m}" for m in motors]),
+            ("/sim/torque", [f"tau_{m}" for m in motors]),
+            ("/sim/tracking", ["position_error_mm"]),
+        ]
+    }
+    full = {
+        "/motors/torque": summary["dynamics"]["peak_torque_nm"],
+        "/sim/torque": summary["simulation"]["max_torque_nm"],
+        "/sim/tracking": [summary["simulation"]["tracking_error"]["position_max_mm"]],
+    }
+    for topic, tolerance in [("/motors/torque", 0.01), ("/sim/torque", 0.01), ("/sim/tracking", 0.03)]:
+        for got, want in zip(plotted[topic], full[topic], strict=True):
+            assert want * (1 - tolerance) <= got <= want * (1 + 1e-9), (topic, got, want)
+
+
 def test_poses_in_frame_are_the_reference_and_the_simulated_gripper(traces):
     trace = traces["simulate"]
     ref = dict(decoded(trace, "/reference/pose"))
     poses = decoded(trace, "/reference/gripper_pose")
-    # At every sample of the reference; /tf (at most 200 a second) on a subset of its instants.
+    # At every sample of the reference; /tf (at most 200 a second) on instants of it (at the
+    # default rate, 200 a second: all of them).
     assert [t for t, _ in poses] == list(ref)
-    assert {t for t, _ in decoded(trace, "/tf")} < set(ref)
+    assert {t for t, _ in decoded(trace, "/tf")} <= set(ref)
     for t, p in poses:
         r = ref[t]
         pos, q = p["pose"]["position"], p["pose"]["orientation"]

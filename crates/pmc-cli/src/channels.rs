@@ -27,10 +27,15 @@ use crate::{MOTORS, MOTOR_IDS};
 /// Most messages per `/sim/*` channel with automatic decimation.
 pub const MAX_SIM_MESSAGES: usize = 5000;
 
-/// Default of `[output] rate`: at most 1000 messages per second of trace time on each channel.
-/// Enough for the 3D view (drawn at the screen's rate) and for plots (250 points over a 4 Hz
-/// cycle); `[output] full_rate = true` writes every sample.
-pub const DEFAULT_TRACE_RATE: f64 = 1000.0;
+/// Default of `[output] rate`: at most 200 messages per second of trace time on each channel,
+/// the rate of `/tf` ([`crate::foxglove::FRAME_RATE`]), so that plots and the 3D view share
+/// their instants. 50 points over a 4 Hz cycle: on `examples/simulate.toml` the plotted torque
+/// peaks (`/motors/torque`, `/sim/torque`) are within 0.8 % of the full-rate ones, the tracking
+/// error's within 2.5 % (`tests/test_foxglove_trace.py`), and writing the trace takes about a
+/// third of the time it took at 1000 a second (`examples/trace_cost.rs`, README). The summary's
+/// figures are of every sample whatever the rate; `[output] full_rate = true` writes every
+/// sample.
+pub const DEFAULT_TRACE_RATE: f64 = 200.0;
 
 /// The smallest stride over samples `t` (s, increasing) that writes at most `rate` messages
 /// per second on average (every sample if they come no faster, or with `rate = None`).

@@ -577,9 +577,51 @@ fn screw_entity(ts: Timestamp, m: usize, ratio: f64, span: [f64; 2]) -> Entity {
     ent
 }
 
+/// Largest distance (m) of a reference position from the drawn path's line strip: 0.1 mm, a
+/// tenth of a pixel of the robot drawn 600 pixels wide.
+pub const PATH_TOLERANCE: f64 = 1e-4;
+
+/// Distance (m) of `p` from the segment `a`-`b`.
+fn segment_distance(p: &[f64; 3], a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    let ab = Vector3::from(*b) - Vector3::from(*a);
+    let ap = Vector3::from(*p) - Vector3::from(*a);
+    let len2 = ab.norm_squared();
+    let u = if len2 > 0.0 {
+        (ap.dot(&ab) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (ap - ab * u).norm()
+}
+
+/// The indices of the points of `path` that draw it within `tolerance` (m): the
+/// Ramer-Douglas-Peucker simplification (keep the farthest point from the chord while it is
+/// farther than `tolerance`), the first and the last point always, in order.
+pub fn simplified(path: &[[f64; 3]], tolerance: f64) -> Vec<usize> {
+    if path.len() < 3 {
+        return (0..path.len()).collect();
+    }
+    let mut keep = vec![false; path.len()];
+    let (first, last) = (0, path.len() - 1);
+    keep[first] = true;
+    keep[last] = true;
+    let mut spans = vec![(first, last)];
+    while let Some((a, b)) = spans.pop() {
+        let far = (a + 1..b)
+            .map(|k| (k, segment_distance(&path[k], &path[a], &path[b])))
+            .max_by(|x, y| x.1.total_cmp(&y.1));
+        if let Some((k, _)) = far.filter(|&(_, d)| d > tolerance) {
+            keep[k] = true;
+            spans.push((a, k));
+            spans.push((k, b));
+        }
+    }
+    (0..path.len()).filter(|&k| keep[k]).collect()
+}
+
 /// The whole robot at t = 0: one entity per body (named as [`pmc_dyn::BODY_NAMES`], in the
 /// body's frame), the base, the collars, the gripper, the path (a line strip of the reference
-/// positions, world frame) and the workspace (the path's bounding box, a line list); the
+/// positions within [`PATH_TOLERANCE`], world frame) and the workspace (the path's bounding box, a line list); the
 /// screws and the drive axes over `spans`.
 fn scene(
     robot: &PmcParams,
@@ -724,12 +766,14 @@ fn scene(
         pose: PoseMsg::at(0.0, 0.0, 0.0, Quat::IDENTITY),
         thickness: 0.003,
         scale_invariant: false,
-        points: path
-            .iter()
-            .map(|p| V3 {
-                x: p[0],
-                y: p[1],
-                z: p[2],
+        // Every reference position within PATH_TOLERANCE of the strip (not every sample: 2,501 at
+        // 10 kHz were 73 kB of the 4 Hz trace).
+        points: simplified(path, PATH_TOLERANCE)
+            .into_iter()
+            .map(|k| V3 {
+                x: path[k][0],
+                y: path[k][1],
+                z: path[k][2],
             })
             .collect(),
         color: Color {
@@ -785,9 +829,10 @@ fn scene(
 
 // ---------------------------------------------------------------- the channels
 
-/// Most colour updates of the screws on `/scene` per second of trace time (the screen's rate;
-/// a torque changes little in 10 ms), unless `[output] full_rate`.
-pub const SCENE_RATE: f64 = 100.0;
+/// Most colour updates of the screws on `/scene` per second of trace time, unless `[output]
+/// full_rate`: 12 a cycle at 4 Hz, where a motor's torque takes tens of milliseconds to cross
+/// from low to peak. Each update re-sends the four screws' entities (1 kB).
+pub const SCENE_RATE: f64 = 50.0;
 
 /// Most `/tf` and `/sim/tf` messages per second of trace time, unless `[output] full_rate`.
 /// Foxglove's 3D panel interpolates between a frame's transforms (translation linearly, rotation
@@ -1131,6 +1176,39 @@ pub fn encoded(report: &Report) -> Result<Vec<Encoded>, CliError> {
 mod tests {
     use super::*;
 
+    /// The drawn path keeps every sample of the 4 Hz Adept cycle at 10 kHz within
+    /// PATH_TOLERANCE, with a small fraction of its points, and every sample of a straight line
+    /// with two points.
+    #[test]
+    fn the_simplified_path_is_within_its_tolerance() {
+        let cycle = pmc_kin::adept::AdeptCycle::at_frequency(4.0)
+            .sample(2501)
+            .unwrap();
+        let path: Vec<[f64; 3]> = cycle.x().iter().map(|x| [x[0], x[1], x[2]]).collect();
+        let kept = simplified(&path, PATH_TOLERANCE);
+        assert_eq!((kept[0], *kept.last().unwrap()), (0, path.len() - 1));
+        assert!(kept.windows(2).all(|w| w[0] < w[1]));
+        assert!(
+            kept.len() < path.len() / 10,
+            "{} of {}",
+            kept.len(),
+            path.len()
+        );
+        // Every sample against the whole strip, not only against its own segment.
+        let worst = path
+            .iter()
+            .map(|p| {
+                kept.windows(2)
+                    .map(|w| segment_distance(p, &path[w[0]], &path[w[1]]))
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .fold(0.0, f64::max);
+        assert!(worst <= PATH_TOLERANCE, "{worst}");
+        let line: Vec<[f64; 3]> = (0..50).map(|k| [k as f64 * 1e-3, 0.0, -0.4]).collect();
+        assert_eq!(simplified(&line, PATH_TOLERANCE), vec![0, 49]);
+        assert_eq!(simplified(&line[..2], PATH_TOLERANCE), vec![0, 1]);
+    }
+
     /// The frames from the base to the gripper through limb 1, parent first.
     const LIMB_1_CHAIN: [&str; 7] = [
         "base",
@@ -1379,12 +1457,12 @@ mod tests {
         assert_eq!(report.trace.stride, 1);
         assert_eq!(by_topic("/reference/gripper_pose").messages.len(), 201);
         assert_eq!(by_topic("/tf").messages.len(), 101);
-        // The screws recoloured at most 100 times a second: every 4th frame of 400 Hz.
-        assert_eq!(by_topic("/scene").messages.len(), 51);
+        // The screws recoloured at most 50 times a second: every 8th frame of 400 Hz.
+        assert_eq!(by_topic("/scene").messages.len(), 26);
         // The simulated bodies: one entity per body and the gripper, in sim/ frames, at t = 0;
-        // then the screws at most 100 times a second (every 5th of 500 messages a second).
+        // then the screws at most 50 times a second (every 10th of 500 messages a second).
         let scene = &by_topic("/sim/scene").messages;
-        assert_eq!(scene.len(), h.t.len().div_ceil(4).div_ceil(5));
+        assert_eq!(scene.len(), h.t.len().div_ceil(4).div_ceil(10));
         let first = entities(scene.get(0).unwrap().1);
         let mut got: Vec<String> = first.iter().map(|e| e.frame.clone()).collect();
         let mut want: Vec<String> = FRAMES

@@ -1003,11 +1003,11 @@ mod tests {
 
         let bytes = std::fs::read(dir.join("trace.mcap")).unwrap();
         let counts = topics_and_counts(&bytes);
-        // At the default [output] rate, 1000 messages a second: the schedule as run (1 s at its
-        // default 10 kHz, 10,001 samples) every 10th sample, the loop (1 cycle of 1 s at 2 kHz)
-        // every 2nd period.
-        let n = 1001;
-        let periods = 1000;
+        // At the default [output] rate, 200 messages a second: the schedule as run (1 s at its
+        // default 10 kHz, 10,001 samples) every 50th sample, the loop (1 cycle of 1 s at 2 kHz)
+        // every 10th period.
+        let n = 201;
+        let periods = 200;
         let expected = [
             ("/reference/pose", n),
             ("/reference/pose_original", n),

@@ -42,8 +42,8 @@
 //! trace = true              # write the MCAP trace (default true; pmc run --trace FILE, --no-trace)
 //! summary_json = "summary.json"   # optional, a file name inside dir
 //! trajectory_csv = "trajectory.csv"  # optional: the (scheduled) Cartesian trajectory as CSV
-//! rate = 1000.0             # default: at most 1000 messages per second of trace time per channel
-//!                           # (/tf, /sim/tf: at most foxglove::FRAME_RATE, 200)
+//! rate = 200.0              # default: at most 200 messages per second of trace time per channel
+//!                           # (/tf, /sim/tf: at most foxglove::FRAME_RATE, 200; /scene: 50)
 //! full_rate = false         # true: every sample (and every control period, every frame) instead
 //! decimate = 10             # optional: every 10th control period in the /sim channels
 //! sweep_json = "sweep.json" # default; written when [sweep] is present
