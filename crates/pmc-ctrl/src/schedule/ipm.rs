@@ -42,6 +42,12 @@ const GIVE_UP: u32 = 12;
 /// `reduced_tol_*`, 5e-5) and a little tighter.
 const ALMOST: f64 = 1e-6;
 
+/// Steps of iterative refinement of each Newton system. One step leaves the optimum of
+/// `tests::equals_clarabel_on_the_conic_form` 1.6e-7 from clarabel's (two: within 1e-7); on
+/// `smooth`'s 1 Hz programs no step at all changes an iteration count or an optimum, and each
+/// costs about 4 % of the time (`examples/smooth_speed` under callgrind).
+const REFINEMENT_STEPS: usize = 2;
+
 /// Fraction of the way to the boundary of `s, z >= 0` a step goes (-).
 const STEP_FRACTION: f64 = 0.99;
 
@@ -92,9 +98,28 @@ impl LinearRows {
         (&self.col[a..b], &self.val[a..b])
     }
 
+    #[cfg(test)]
     fn dot(&self, r: usize, x: &[f64]) -> f64 {
         let (c, v) = self.row(r);
         c.iter().zip(v).map(|(&j, &a)| a * x[j as usize]).sum()
+    }
+
+    /// `out[r] = a_r x` for every row (one pass over the entries).
+    fn mul(&self, x: &[f64], out: &mut [f64]) {
+        for (o, w) in out.iter_mut().zip(self.start.windows(2)) {
+            let (c, v) = (&self.col[w[0]..w[1]], &self.val[w[0]..w[1]]);
+            *o = c.iter().zip(v).map(|(&j, &a)| a * x[j as usize]).sum();
+        }
+    }
+
+    /// `out += A' z` (one pass over the entries).
+    fn add_transposed(&self, z: &[f64], out: &mut [f64]) {
+        for (&zr, w) in z.iter().zip(self.start.windows(2)) {
+            let (c, v) = (&self.col[w[0]..w[1]], &self.val[w[0]..w[1]]);
+            for (&j, &a) in c.iter().zip(v) {
+                out[j as usize] += a * zr;
+            }
+        }
     }
 }
 
@@ -657,6 +682,7 @@ pub fn solve(prog: &Program, x0: &[f64]) -> Result<Solution, IpmError> {
     let (mut dx, mut ds, mut dz) = (vec![0.0; n], vec![0.0; m], vec![0.0; m]);
     let (mut dx_a, mut ds_a, mut dz_a) = (vec![0.0; n], vec![0.0; m], vec![0.0; m]);
     let mut rc = vec![0.0; m];
+    let mut w = vec![0.0; m];
     let mut acc = vec![0.0; n];
     let mut best = (f64::INFINITY, x0.to_vec(), 0);
     for iteration in 0..MAX_ITERATIONS {
@@ -719,7 +745,7 @@ pub fn solve(prog: &Program, x0: &[f64]) -> Result<Solution, IpmError> {
         for i in 0..m {
             rc[i] = st.s[i] * st.z[i];
         }
-        newton.direction(&rc, (&mut dx_a, &mut ds_a, &mut dz_a));
+        newton.direction(&rc, &mut w, (&mut dx_a, &mut ds_a, &mut dz_a));
         let (ap, ad) = (max_step(&st.s, &ds_a), max_step(&st.z, &dz_a));
         let mu_aff: f64 = (0..m)
             .map(|i| (st.s[i] + ap * ds_a[i]) * (st.z[i] + ad * dz_a[i]))
@@ -732,7 +758,7 @@ pub fn solve(prog: &Program, x0: &[f64]) -> Result<Solution, IpmError> {
         for i in 0..m {
             rc[i] = st.s[i] * st.z[i] + ap * ds_a[i] * ad * dz_a[i] - sigma * mu;
         }
-        newton.direction(&rc, (&mut dx, &mut ds, &mut dz));
+        newton.direction(&rc, &mut w, (&mut dx, &mut ds, &mut dz));
         take_step(prog, &mut st, (&dx, &ds, &dz))?;
     }
     constraints(prog, &st.x, &mut g, &mut grads).ok_or(IpmError::Domain)?;
@@ -783,8 +809,9 @@ fn inf_norm(v: &[f64]) -> f64 {
 /// `g(x)` (linear rows `a x - b`, then the sums' `f_k - bound`) and the sums' gradients.
 fn constraints(prog: &Program, x: &[f64], g: &mut [f64], grads: &mut [Vec<f64>]) -> Option<()> {
     let ml = prog.rows.len();
-    for r in 0..ml {
-        g[r] = prog.rows.dot(r, x) - prog.rows.rhs[r];
+    prog.rows.mul(x, &mut g[..ml]);
+    for (gr, &b) in g.iter_mut().zip(&prog.rows.rhs) {
+        *gr -= b;
     }
     for (k, sum) in prog.sums.iter().enumerate() {
         grads[k].fill(0.0);
@@ -796,12 +823,7 @@ fn constraints(prog: &Program, x: &[f64], g: &mut [f64], grads: &mut [Vec<f64>])
 /// `out += J' z`.
 fn add_jt(prog: &Program, grads: &[Vec<f64>], z: &[f64], out: &mut [f64]) {
     let ml = prog.rows.len();
-    for (r, &zr) in z.iter().enumerate().take(ml) {
-        let (c, v) = prog.rows.row(r);
-        for (&j, &a) in c.iter().zip(v) {
-            out[j as usize] += a * zr;
-        }
-    }
+    prog.rows.add_transposed(&z[..ml], out);
     for (k, gk) in grads.iter().enumerate() {
         let zk = z[ml + k];
         for (o, &gi) in out.iter_mut().zip(gk) {
@@ -846,13 +868,14 @@ impl Woodbury {
         Some(Woodbury { y, c: Some(lu) })
     }
 
-    /// Solves `N v = r` in place, `N = nm + U D U'`, with a step of iterative refinement
-    /// against `N` itself (near the end `D` spans many orders of magnitude).
+    /// Solves `N v = r` in place, `N = nm + U D U'`, with [`REFINEMENT_STEPS`] steps of
+    /// iterative refinement against `N` itself (near the end `D` spans many orders of
+    /// magnitude).
     fn solve_refined(&self, nm: &Normal, f: &Factor, grads: &[Vec<f64>], d: &[f64], r: &mut [f64]) {
         let rhs = r.to_vec();
         self.solve(f, grads, r);
         let mut res = vec![0.0; r.len()];
-        for _ in 0..2 {
+        for _ in 0..REFINEMENT_STEPS {
             nm.mul(r, &mut res);
             for (g, &dk) in grads.iter().zip(d) {
                 let gv: f64 = g.iter().zip(r.iter()).map(|(a, b)| a * b).sum();
@@ -907,22 +930,29 @@ struct Newton<'a> {
 impl Newton<'_> {
     /// The direction for the complementarity target `rc`: `N dx = -rd + J' ((rc - z o rp) /
     /// s)`, `ds = -rp - J dx`, `dz = -(rc + z o ds) / s`.
-    fn direction(&self, rc: &[f64], (dx, ds, dz): (&mut [f64], &mut [f64], &mut [f64])) {
+    /// `w` is a workspace of the rows' length (`s`, `z`).
+    fn direction(
+        &self,
+        rc: &[f64],
+        w: &mut [f64],
+        (dx, ds, dz): (&mut [f64], &mut [f64], &mut [f64]),
+    ) {
         let (prog, st, rp) = (self.prog, self.st, self.rp);
         let m = st.s.len();
         let ml = prog.rows.len();
-        let w: Vec<f64> = (0..m)
-            .map(|i| (rc[i] - st.z[i] * rp[i]) / st.s[i])
-            .collect();
+        for i in 0..m {
+            w[i] = (rc[i] - st.z[i] * rp[i]) / st.s[i];
+        }
         for (d, &r) in dx.iter_mut().zip(self.rd) {
             *d = -r;
         }
-        add_jt(prog, self.grads, &w, dx);
+        add_jt(prog, self.grads, w, dx);
         let d: Vec<f64> = (ml..m).map(|i| st.z[i] / st.s[i]).collect();
         self.wood
             .solve_refined(self.nm, self.factor, self.grads, &d, dx);
-        for r in 0..ml {
-            ds[r] = -rp[r] - prog.rows.dot(r, dx);
+        prog.rows.mul(dx, &mut ds[..ml]);
+        for (d, &r) in ds.iter_mut().zip(rp) {
+            *d = -r - *d;
         }
         for (k, gk) in self.grads.iter().enumerate() {
             ds[ml + k] = -rp[ml + k] - gk.iter().zip(dx.iter()).map(|(a, b)| a * b).sum::<f64>();
