@@ -80,8 +80,7 @@ def traces(run_pmc, repo_root, tmp_path_factory) -> dict[str, dict]:
 @pytest.fixture(scope="module")
 def dense_traces(run_pmc, repo_root, tmp_path_factory) -> dict[str, dict]:
     """The traces of ``cycle.toml`` and ``simulate.toml`` with ``[output] rate = 1000`` (the
-    numeric channels and the gripper poses at 1000 a second, ``/tf`` still at most 200), and
-    each run's summary (``--json``)."""
+    numeric channels and the gripper poses at 1000 a second, ``/tf`` still at most 200)."""
     out = {}
     for name in ["cycle", "simulate"]:
         d = tmp_path_factory.mktemp(f"dense_{name}")
@@ -89,8 +88,7 @@ def dense_traces(run_pmc, repo_root, tmp_path_factory) -> dict[str, dict]:
         assert "\n[output]\n" in text, name
         scenario = d / f"{name}.toml"
         scenario.write_text(text.replace("\n[output]\n", "\n[output]\nrate = 1000.0\n", 1))
-        proc = run_pmc("run", scenario, "--out", d, "--json", cwd=repo_root)
-        assert proc.returncode in (0, 1), proc.stderr
+        run_scenario(run_pmc, scenario, d, repo_root)
         files = list(d.glob("*.mcap"))
         assert len(files) == 1, files
         out[name] = read(files[0])

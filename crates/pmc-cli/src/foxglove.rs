@@ -840,9 +840,9 @@ pub const SCENE_RATE: f64 = 50.0;
 /// any playback speed; between frames `h` = 1/200 s apart a point moving with acceleration `a`
 /// is drawn within about `a h^2 / 8` of where it is (0.2 mm at 60 m/s^2), and
 /// `tests/test_foxglove_trace.py::test_frames_interpolate_to_the_gripper_pose_between_samples`
-/// checks the interpolated gripper against `/reference/gripper_pose` (every sample) to 1 mm
-/// (0.71 mm at most on `examples/simulate.toml`'s 4 Hz cycle: about a pixel of the robot drawn
-/// 600 pixels wide).
+/// checks the interpolated gripper against `/reference/gripper_pose`, written five times as
+/// often for it (`[output] rate = 1000`), to 1 mm (0.71 mm at most on `examples/simulate.toml`'s
+/// 4 Hz cycle: about a pixel of the robot drawn 600 pixels wide).
 /// The numeric channels, and the gripper poses, keep `[output] rate`.
 pub const FRAME_RATE: f64 = 200.0;
 

@@ -307,7 +307,7 @@ pub fn to_bytes(
     let options = WriteOptions::new()
         .compression(compression.to_mcap())
         // zstd level 1: on pmc's traces faster than the default (3) and no larger
-        // (`examples/trace_cost.rs`, README); lz4 ignores it.
+        // (`examples/trace_cost.rs`, README); the crate gives lz4 the same level, its fast mode.
         .compression_level(1)
         // zstd on the calling thread: the crate's default, one zstd worker per physical core,
         // was slower on pmc's traces (a few 1 MiB chunks; 24 -> 18 ms median for
