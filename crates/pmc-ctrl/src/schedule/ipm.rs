@@ -48,6 +48,12 @@ const ALMOST: f64 = 1e-6;
 /// costs about 4 % of the time (`examples/smooth_speed` under callgrind).
 const REFINEMENT_STEPS: usize = 2;
 
+/// Residual of a Newton system (largest entry, relative to the right-hand side's) below which
+/// its solve is not refined further (-). On `smooth`'s 1 Hz programs half the solves are
+/// already below it and nine in ten after one step (`examples/smooth_speed`); the iterations
+/// and optima are those of two steps everywhere.
+const REFINEMENT_TOLERANCE: f64 = 1e-14;
+
 /// Fraction of the way to the boundary of `s, z >= 0` a step goes (-).
 const STEP_FRACTION: f64 = 0.99;
 
@@ -326,7 +332,7 @@ impl Normal {
         let (k, p, nb) = (self.k, self.p, self.n - self.k);
         match (i < k, j < k) {
             (true, true) => {
-                let d = (j + k - i) % k;
+                let d = cyclic(j + k - i, k);
                 if d <= p {
                     i * (p + 1) + d
                 } else {
@@ -376,7 +382,7 @@ impl Normal {
         for i in 0..k {
             for d in 0..=p {
                 let a = self.band(i, d);
-                let j = (i + d) % k;
+                let j = cyclic(i + d, k);
                 out[i] += a * v[j];
                 if d != 0 {
                     out[j] += a * v[i];
@@ -411,7 +417,7 @@ impl Normal {
         };
         for i in 0..k {
             for d in 0..=p {
-                put(i, (i + d) % k, self.band(i, d));
+                put(i, cyclic(i + d, k), self.band(i, d));
             }
             for b in 0..nb {
                 put(i, k + b, self.cb(i, b));
@@ -440,6 +446,8 @@ struct Bordered {
     p: usize,
     /// Banded Cholesky factor of the interior: `l[i (p + 1) + d] = L(i, i - d)`.
     l: Vec<f64>,
+    /// `1 / L(i, i)`.
+    inv: Vec<f64>,
     /// `A_IB` (interior rows, border columns), column-major `ni x nbt`.
     aib: Vec<f64>,
     /// `X = A_II^-1 A_IB`, same layout.
@@ -485,7 +493,7 @@ impl Factor {
         };
         for i in 0..k {
             for d in 0..=p {
-                let j = (i + d) % k;
+                let j = cyclic(i + d, k);
                 let v = nm.band(i, d);
                 if v != 0.0 {
                     put(i, j, v);
@@ -503,10 +511,10 @@ impl Factor {
         for i in 0..nm.n {
             put(i, i, reg);
         }
-        band_cholesky(&mut l, ni, p)?;
+        let inv = band_cholesky(&mut l, ni, p)?;
         let mut x = aib.clone();
         for c in 0..nbt {
-            band_solve(&l, ni, p, &mut x[c * ni..(c + 1) * ni]);
+            band_solve(&l, &inv, ni, p, &mut x[c * ni..(c + 1) * ni]);
         }
         for a in 0..nbt {
             for b in 0..nbt {
@@ -519,6 +527,7 @@ impl Factor {
             ni,
             p,
             l,
+            inv,
             aib,
             x,
             nbt,
@@ -538,7 +547,7 @@ impl Factor {
                 // r = (r_I, r_B) with r_B the last p coefficients then the scalars: the
                 // variables' order is already interior, then border.
                 let (ri, rb) = r.split_at_mut(ni);
-                band_solve(&f.l, ni, f.p, ri);
+                band_solve(&f.l, &f.inv, ni, f.p, ri);
                 let mut yb = DVector::from_column_slice(rb);
                 for a in 0..nbt {
                     let s: f64 = (0..ni).map(|i| f.aib[a * ni + i] * ri[i]).sum();
@@ -574,10 +583,12 @@ fn factorise(nm: &Normal) -> Option<Factor> {
 }
 
 /// Cholesky factorisation in place of a symmetric positive definite band matrix of size `n`
-/// and half-width `p`, stored as `a[i (p + 1) + d] = A(i, i - d)`; `None` if not positive
-/// definite.
-fn band_cholesky(a: &mut [f64], n: usize, p: usize) -> Option<()> {
+/// and half-width `p`, stored as `a[i (p + 1) + d] = A(i, i - d)`; the reciprocals of the
+/// factor's diagonal (so that the solves multiply: a division on their critical path made
+/// them a tenth of `smooth`'s time), `None` if not positive definite.
+fn band_cholesky(a: &mut [f64], n: usize, p: usize) -> Option<Vec<f64>> {
     let w = p + 1;
+    let mut inv = vec![0.0; n];
     for i in 0..n {
         for d in (0..=p.min(i)).rev() {
             let j = i - d;
@@ -592,30 +603,32 @@ fn band_cholesky(a: &mut [f64], n: usize, p: usize) -> Option<()> {
                     return None;
                 }
                 a[i * w] = s.sqrt();
+                inv[i] = 1.0 / a[i * w];
             } else {
-                a[i * w + d] = s / a[j * w];
+                a[i * w + d] = s * inv[j];
             }
         }
     }
-    Some(())
+    Some(inv)
 }
 
-/// Solves `L L' y = r` in place with the factor of [`band_cholesky`].
-fn band_solve(l: &[f64], n: usize, p: usize, r: &mut [f64]) {
+/// Solves `L L' y = r` in place with the factor of [`band_cholesky`] and the reciprocals of
+/// its diagonal.
+fn band_solve(l: &[f64], inv: &[f64], n: usize, p: usize, r: &mut [f64]) {
     let w = p + 1;
     for i in 0..n {
         let mut s = r[i];
         for m in i.saturating_sub(p)..i {
             s -= l[i * w + (i - m)] * r[m];
         }
-        r[i] = s / l[i * w];
+        r[i] = s * inv[i];
     }
     for i in (0..n).rev() {
         let mut s = r[i];
         for m in (i + 1)..(i + 1 + p).min(n) {
             s -= l[m * w + (m - i)] * r[m];
         }
-        r[i] = s / l[i * w];
+        r[i] = s * inv[i];
     }
 }
 
@@ -644,6 +657,16 @@ fn half_width(prog: &Program) -> usize {
         }
     }
     p.max(1)
+}
+
+/// `j mod k`, without an integer division where `j < k` (the wrap of a periodic index: a
+/// division costs tens of cycles, and the normal matrix's assembly takes one per entry).
+pub(crate) fn cyclic(j: usize, k: usize) -> usize {
+    if j < k {
+        j
+    } else {
+        j % k
+    }
 }
 
 /// The iterate's residuals and the directions' workspace.
@@ -868,11 +891,12 @@ impl Woodbury {
         Some(Woodbury { y, c: Some(lu) })
     }
 
-    /// Solves `N v = r` in place, `N = nm + U D U'`, with [`REFINEMENT_STEPS`] steps of
-    /// iterative refinement against `N` itself (near the end `D` spans many orders of
-    /// magnitude).
+    /// Solves `N v = r` in place, `N = nm + U D U'`, with at most [`REFINEMENT_STEPS`] steps
+    /// of iterative refinement against `N` itself (near the end `D` spans many orders of
+    /// magnitude), until the residual is within [`REFINEMENT_TOLERANCE`] of `r`.
     fn solve_refined(&self, nm: &Normal, f: &Factor, grads: &[Vec<f64>], d: &[f64], r: &mut [f64]) {
         let rhs = r.to_vec();
+        let scale = inf_norm(&rhs);
         self.solve(f, grads, r);
         let mut res = vec![0.0; r.len()];
         for _ in 0..REFINEMENT_STEPS {
@@ -885,6 +909,9 @@ impl Woodbury {
             }
             for (o, &b) in res.iter_mut().zip(&rhs) {
                 *o = b - *o;
+            }
+            if inf_norm(&res) <= REFINEMENT_TOLERANCE * scale {
+                break;
             }
             self.solve(f, grads, &mut res);
             for (x, c) in r.iter_mut().zip(&res) {

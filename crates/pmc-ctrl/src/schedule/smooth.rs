@@ -493,6 +493,77 @@ impl<'a> Interp<'a> {
     }
 }
 
+/// A dense uniform grid of `s` with the path coefficients at its points, interpolated once:
+/// the dense check of every solve and the refinement points read them.
+struct DenseGrid {
+    /// Number of intervals.
+    intervals: usize,
+    /// The path coefficients at the `intervals + 1` points.
+    coef: Vec<Coef>,
+}
+
+impl DenseGrid {
+    fn new(interp: &Interp<'_>, intervals: usize) -> Self {
+        let mut grid = DenseGrid {
+            intervals,
+            coef: Vec::with_capacity(intervals + 1),
+        };
+        grid.coef = (0..=intervals).map(|i| interp.at(grid.s(i))).collect();
+        grid
+    }
+
+    /// The `i`-th point (-).
+    fn s(&self, i: usize) -> f64 {
+        if i >= self.intervals {
+            1.0
+        } else {
+            i as f64 * (1.0 / self.intervals as f64)
+        }
+    }
+}
+
+/// `beta` and `beta'` of a spline from its knot spans' cubics ([`PeriodicBSpline::span_cubic`]),
+/// keeping the last span's: the dense check evaluates the spline 4 times per dense interval,
+/// twenty intervals to a span.
+struct SpanCubics<'a> {
+    spline: &'a PeriodicBSpline,
+    span: usize,
+    cubic: [f64; 4],
+}
+
+impl<'a> SpanCubics<'a> {
+    fn new(spline: &'a PeriodicBSpline) -> Self {
+        SpanCubics {
+            spline,
+            span: usize::MAX,
+            cubic: [0.0; 4],
+        }
+    }
+
+    /// `(beta, beta')` at `s` (taken modulo 1), the derivative in `s`.
+    fn at(&mut self, s: f64) -> (f64, f64) {
+        let k = self.spline.knots();
+        let (span, u) = span_of(k, s);
+        if span != self.span {
+            self.span = span;
+            self.cubic = self.spline.span_cubic(span);
+        }
+        let c = &self.cubic;
+        let beta = c[0] + u * (c[1] + u * (c[2] + u * c[3]));
+        let d1 = (c[1] + u * (2.0 * c[2] + 3.0 * u * c[3])) * k as f64;
+        (beta, d1)
+    }
+
+    /// `int_{s0}^{s1} beta^(-1/2) ds` by 3-point Gauss-Legendre quadrature.
+    fn gauss3(&mut self, s0: f64, s1: f64) -> f64 {
+        let h = s1 - s0;
+        GL3.iter()
+            .map(|&(x, w)| w / self.at(s0 + x * h).0.sqrt())
+            .sum::<f64>()
+            * h
+    }
+}
+
 /// A periodic uniform cubic B-spline on `[0, 1)` (C2, also across the wrap) for
 /// `beta(s) = (ds/dsigma)^2` (-): `K` coefficients, knots at `i / K`; on the span
 /// `[k/K, (k+1)/K)` it is `sum_{i=0..3} c_{(k+i) mod K} B_i(K s - k)` with the uniform cubic
@@ -515,15 +586,28 @@ struct Basis {
 
 impl Basis {
     fn index(&self, i: usize, k: usize) -> usize {
-        (self.first + i) % k
+        ipm::cyclic(self.first + i, k)
     }
+}
+
+/// The knot span of `s` (taken modulo 1) on `k` uniform spans, and `s`'s coordinate on it in
+/// `[0, 1]`.
+fn span_of(k: usize, s: f64) -> (usize, f64) {
+    let kf = k as f64;
+    // `rem_euclid` is a call to `fmod`: only where `s` is outside [0, 1).
+    let s = if (0.0..1.0).contains(&s) {
+        s
+    } else {
+        s.rem_euclid(1.0)
+    };
+    let x = s * kf;
+    let span = (x.floor() as usize).min(k - 1);
+    (span, (x - span as f64).clamp(0.0, 1.0))
 }
 
 fn basis(k: usize, s: f64) -> Basis {
     let kf = k as f64;
-    let x = s.rem_euclid(1.0) * kf;
-    let span = (x.floor() as usize).min(k - 1);
-    let u = (x - span as f64).clamp(0.0, 1.0);
+    let (span, u) = span_of(k, s);
     let (u2, u3, v) = (u * u, u * u * u, 1.0 - u);
     let n0 = [
         v * v * v / 6.0,
@@ -612,7 +696,7 @@ impl PeriodicBSpline {
     /// instead of the basis at every node.
     fn span_cubic(&self, span: usize) -> [f64; 4] {
         let k = self.knots();
-        let c = |i: usize| self.coefficients[(span + i) % k];
+        let c = |i: usize| self.coefficients[ipm::cyclic(span + i, k)];
         let (p0, p1, p2, p3) = (c(0), c(1), c(2), c(3));
         [
             (p0 + 4.0 * p1 + p2) / 6.0,
@@ -644,14 +728,6 @@ impl PeriodicBSpline {
                 let u = u0 + x * h;
                 w / (p[0] + u * (p[1] + u * (p[2] + u * p[3]))).sqrt()
             })
-            .sum::<f64>()
-            * h
-    }
-
-    fn gauss3(&self, s0: f64, s1: f64) -> f64 {
-        let h = s1 - s0;
-        GL3.iter()
-            .map(|&(x, w)| w / self.beta(s0 + x * h).sqrt())
             .sum::<f64>()
             * h
     }
@@ -925,8 +1001,8 @@ pub fn check_dense(
             reason: "must be at least 1",
         });
     }
-    let interp = Interp::new(path);
-    Ok(dense(path, &interp, motor, spline, intervals, None))
+    let grid = DenseGrid::new(&Interp::new(path), intervals);
+    Ok(dense(path, &grid, motor, spline, None))
 }
 
 /// What the dense check collects for the next solve: per block of `block` dense intervals
@@ -945,12 +1021,13 @@ struct Refine<'a> {
 
 fn dense(
     path: &PathCoefficients,
-    interp: &Interp<'_>,
+    grid: &DenseGrid,
     motor: &Motor,
     spline: &PeriodicBSpline,
-    intervals: usize,
     mut refine: Option<Refine<'_>>,
 ) -> DenseCheck {
+    let intervals = grid.intervals;
+    let mut cubics = SpanCubics::new(spline);
     let block = refine.as_ref().map_or(usize::MAX, |r| r.block.max(1));
     let (mut block_torque, mut block_rate) = (false, false);
     let period = path.period;
@@ -967,9 +1044,9 @@ fn dense(
     };
     let mut prev: Option<(Joints, Joints)> = None;
     for i in 0..=intervals {
-        let s = if i == intervals { 1.0 } else { i as f64 * h };
-        let k = interp.at(s);
-        let (beta, d1, _) = spline.eval(s);
+        let s = grid.s(i);
+        let k = &grid.coef[i];
+        let (beta, d1) = cubics.at(s);
         let u = 0.5 * d1;
         let w = k.qp * beta.sqrt();
         let tau = k.a * u + k.b * beta + k.c + path.friction(&w);
@@ -986,7 +1063,7 @@ fn dense(
         out.beta_range[0] = out.beta_range[0].min(beta);
         out.beta_range[1] = out.beta_range[1].max(beta);
         if let Some((tp, ap)) = prev {
-            let dt = period * spline.gauss3(s - h, s);
+            let dt = period * cubics.gauss3(s - h, s);
             if let Some(r) = refine.as_ref() {
                 block_rate |= r.rate.is_some_and(|l| (tau - tp).amax() / dt > l)
                     || r.jerk.is_some_and(|l| (acc - ap).amax() / dt > l);
@@ -1143,6 +1220,19 @@ struct Candidates {
 }
 
 impl Candidates {
+    /// Room for `rows` rows of `entries` entries in all.
+    fn with_capacity(rows: usize, entries: usize) -> Self {
+        Candidates {
+            start: Vec::with_capacity(rows + 1),
+            col: Vec::with_capacity(entries),
+            val: Vec::with_capacity(entries),
+            rhs: Vec::with_capacity(rows),
+            scale: Vec::with_capacity(rows),
+            drop: Vec::with_capacity(rows),
+            interval: Vec::with_capacity(rows),
+        }
+    }
+
     fn push(&mut self, entries: &[(usize, f64)], rhs: f64, scale: f64, drop: f64) {
         self.push_on(entries, rhs, scale, drop, None);
     }
@@ -1255,11 +1345,13 @@ fn solve_once(
     let n = iv + if lin.rms_torque.is_some() { 4 * np } else { 0 };
     let peak = motor.peak_torque;
     let period = path.period;
-    // Rows always in the program (`rows`: cycle time, floor, slack, RMS sums), rows that may be
-    // left out while they hold (`cand`: torque, speed, rates), and the cones (`cone_rows`).
-    let mut rows = Rows::default();
-    let mut cand = Candidates::default();
-    let mut cone_rows = Rows::default();
+    // Rows that may be left out while they hold (`cand`: torque, speed, rates); the others
+    // are built where they are needed (`Structured` for the interior-point method,
+    // `conic_rows` for the conic solver).
+    let rows_ahead = points.len() * (8 + usize::from(settings.speed_limit))
+        + 8 * (m_int + pairs.len())
+            * (usize::from(lin.torque_rate.is_some()) + usize::from(lin.jerk.is_some()));
+    let mut cand = Candidates::with_capacity(rows_ahead, 6 * rows_ahead);
     let mut e: Vec<(usize, f64)> = Vec::with_capacity(16);
 
     // Linearised torque at each point: (coefficient weights by local index, constant), per motor.
@@ -1302,19 +1394,6 @@ fn solve_once(
             }
         }
     }
-    // 2. cycle time: sum w_j t_j <= 1.
-    e.clear();
-    for j in 0..np {
-        let w = if j == 0 || j == m_int { 0.5 * h } else { h };
-        e.push((it + j, w));
-    }
-    rows.push(&e, 1.0);
-    // 3. floor on the coefficients.
-    for i in 0..k {
-        rows.push(&[(i, -1.0)], -settings.min_beta);
-    }
-    // e >= 0.
-    rows.push(&[(ie, -1.0)], 0.0);
     // 4. speed.
     if settings.speed_limit {
         for p in points {
@@ -1384,47 +1463,66 @@ fn solve_once(
         };
         rate_rows(&mut cand, jl, &acc);
     }
-    // 7. RMS torque: per motor sum_j w_j v_mj <= 1 (the periodic trapezoid of
-    // (tau_m / tau_rms)^2 beta^(-1/2), the mean square over the cycle in units of tau_rms^2).
-    if lin.rms_torque.is_some() {
-        for m in 0..4 {
-            e.clear();
-            for j in 0..np {
-                let w = if j == 0 || j == m_int { 0.5 * h } else { h };
-                e.push((iv + 4 * j + m, w));
-            }
-            rows.push(&e, 1.0);
-        }
-    }
-    // Cones per point: (beta + 1, beta - 1, 2 r) and (t + r, t - r, 2) in SOC(3).
-    for (j, p) in points[..np].iter().enumerate() {
+    // The rows always in the conic form (cycle time, floor, slack, RMS sums) and its cones.
+    let conic_rows = || {
+        let (mut rows, mut cone_rows) = (Rows::default(), Rows::default());
+        let mut e: Vec<(usize, f64)> = Vec::with_capacity(16);
+        // 2. cycle time: sum w_j t_j <= 1.
         e.clear();
-        for i in 0..4 {
-            e.push((p.basis.index(i, k), -p.basis.n0[i]));
+        for j in 0..np {
+            let w = if j == 0 || j == m_int { 0.5 * h } else { h };
+            e.push((it + j, w));
         }
-        cone_rows.push(&e, 1.0);
-        cone_rows.push(&e, -1.0);
-        cone_rows.push(&[(ir + j, -2.0)], 0.0);
-        cone_rows.push(&[(it + j, -1.0), (ir + j, -1.0)], 0.0);
-        cone_rows.push(&[(it + j, -1.0), (ir + j, 1.0)], 0.0);
-        cone_rows.push(&[], 2.0);
-    }
-    // RMS cones per point and motor: (v + r, v - r, 2 tau / tau_rms) in SOC(3), i.e.
-    // v r >= (tau / tau_rms)^2 with r <= beta^(1/2) from the cones above.
-    if let Some(rms) = lin.rms_torque {
-        for (j, per) in tq[..np].iter().enumerate() {
-            for (m, (w, cm)) in per.iter().enumerate() {
-                let v = iv + 4 * j + m;
-                cone_rows.push(&[(v, -1.0), (ir + j, -1.0)], 0.0);
-                cone_rows.push(&[(v, -1.0), (ir + j, 1.0)], 0.0);
+        rows.push(&e, 1.0);
+        // 3. floor on the coefficients.
+        for i in 0..k {
+            rows.push(&[(i, -1.0)], -settings.min_beta);
+        }
+        // e >= 0.
+        rows.push(&[(ie, -1.0)], 0.0);
+        // 7. RMS torque: per motor sum_j w_j v_mj <= 1 (the periodic trapezoid of
+        // (tau_m / tau_rms)^2 beta^(-1/2), the mean square over the cycle in units of tau_rms^2).
+        if lin.rms_torque.is_some() {
+            for m in 0..4 {
                 e.clear();
-                for i in 0..4 {
-                    e.push((points[j].basis.index(i, k), -2.0 * w[i] / rms));
+                for j in 0..np {
+                    let w = if j == 0 || j == m_int { 0.5 * h } else { h };
+                    e.push((iv + 4 * j + m, w));
                 }
-                cone_rows.push(&e, 2.0 * cm / rms);
+                rows.push(&e, 1.0);
             }
         }
-    }
+        // Cones per point: (beta + 1, beta - 1, 2 r) and (t + r, t - r, 2) in SOC(3).
+        for (j, p) in points[..np].iter().enumerate() {
+            e.clear();
+            for i in 0..4 {
+                e.push((p.basis.index(i, k), -p.basis.n0[i]));
+            }
+            cone_rows.push(&e, 1.0);
+            cone_rows.push(&e, -1.0);
+            cone_rows.push(&[(ir + j, -2.0)], 0.0);
+            cone_rows.push(&[(it + j, -1.0), (ir + j, -1.0)], 0.0);
+            cone_rows.push(&[(it + j, -1.0), (ir + j, 1.0)], 0.0);
+            cone_rows.push(&[], 2.0);
+        }
+        // RMS cones per point and motor: (v + r, v - r, 2 tau / tau_rms) in SOC(3), i.e.
+        // v r >= (tau / tau_rms)^2 with r <= beta^(1/2) from the cones above.
+        if let Some(rms) = lin.rms_torque {
+            for (j, per) in tq[..np].iter().enumerate() {
+                for (m, (w, cm)) in per.iter().enumerate() {
+                    let v = iv + 4 * j + m;
+                    cone_rows.push(&[(v, -1.0), (ir + j, -1.0)], 0.0);
+                    cone_rows.push(&[(v, -1.0), (ir + j, 1.0)], 0.0);
+                    e.clear();
+                    for i in 0..4 {
+                        e.push((points[j].basis.index(i, k), -2.0 * w[i] / rms));
+                    }
+                    cone_rows.push(&e, 2.0 * cm / rms);
+                }
+            }
+        }
+        (rows, cone_rows)
+    };
     let p_mat = CscMatrix::<f64>::zeros((n, n));
     let mut q = vec![0.0; n];
     q[il] = 1.0;
@@ -1470,12 +1568,7 @@ fn solve_once(
                     eprintln!("structured solve: {err}; solving the conic program");
                 }
                 // The conic form: the rows always in, the candidates kept, the cones.
-                let mut all = Rows {
-                    i: rows.i.clone(),
-                    j: rows.j.clone(),
-                    v: rows.v.clone(),
-                    b: rows.b.clone(),
-                };
+                let (mut all, cone_rows) = conic_rows();
                 cand.append_to(&keep, &mut all);
                 let n_lin = all.b.len();
                 all.i.extend(cone_rows.i.iter().map(|&r| r + n_lin));
@@ -1901,7 +1994,7 @@ fn run(
         .collect();
     let block = settings.dense_factor;
     let intervals = m_int * block;
-    let hd = 1.0 / intervals as f64;
+    let grid = DenseGrid::new(interp, intervals);
     // Point index of each dense point in the program (collocation point j is dense point
     // j * block), rate intervals added by refinement (pairs of point indices), and the
     // collocation intervals already refined for the torque and for the rates.
@@ -1976,10 +2069,9 @@ fn run(
         let (mut torque_blocks, mut rate_blocks) = (Vec::new(), Vec::new());
         let check = dense(
             path,
-            interp,
+            &grid,
             motor,
             &spline,
-            intervals,
             Some(Refine {
                 block,
                 torque: out.lambda * (1.0 + REFINE_TOLERANCE),
@@ -2002,11 +2094,11 @@ fn run(
         if may_refine {
             let mut add = |d: usize, points: &mut Vec<Point>| -> usize {
                 *at_dense.entry(d).or_insert_with(|| {
-                    let s = if d >= intervals { 1.0 } else { d as f64 * hd };
+                    let s = grid.s(d);
                     points.push(Point {
                         s,
                         basis: basis(k, s),
-                        coef: interp.at(s),
+                        coef: grid.coef[d.min(intervals)],
                     });
                     refinements += 1;
                     points.len() - 1
@@ -2057,8 +2149,8 @@ fn run(
         let rms_ok = met(rms_limit, eff_rms, rms, RMS_TOLERANCE);
         if std::env::var_os("PMC_SMOOTH_VERBOSE").is_some() {
             eprintln!(
-                "smooth solve {iteration} (knots {k}): lambda {:.6} dense {:.6}, points +{}, pairs +{}, friction {:.1e}, tangent {:.1e}, rate {:.3} (program's {:?}), rate_ok {rate_ok}, settled {settled}",
-                out.lambda, check.bound, points.len() - before_points, pairs.len() - before_pairs,
+                "smooth solve {iteration} (knots {k}): {} interior-point iterations in {} passes, lambda {:.6} dense {:.6}, points +{}, pairs +{}, friction {:.1e}, tangent {:.1e}, rate {:.3} (program's {:?}), rate_ok {rate_ok}, settled {settled}",
+                out.iterations, out.solves, out.lambda, check.bound, points.len() - before_points, pairs.len() - before_pairs,
                 friction_error / out.lambda, tangent_error, check.torque_rate, eff_rate
             );
         }
