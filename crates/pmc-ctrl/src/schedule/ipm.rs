@@ -388,11 +388,18 @@ impl Normal {
                     out[j] += a * v[i];
                 }
             }
-            for b in 0..nb {
+        }
+        // The border by column: each scalar's sum in a register (adding into `out[k + b]` row
+        // by row made one chain of dependent stores of all `k` rows).
+        for b in 0..nb {
+            let vb = v[k + b];
+            let mut sum = 0.0;
+            for i in 0..k {
                 let a = self.cb(i, b);
-                out[i] += a * v[k + b];
-                out[k + b] += a * v[i];
+                out[i] += a * vb;
+                sum += a * v[i];
             }
+            out[k + b] += sum;
         }
         for a in 0..nb {
             for b in a..nb {
@@ -475,6 +482,12 @@ impl Factor {
         let mut l = vec![0.0; ni * (p + 1)];
         let mut aib = vec![0.0; ni * nbt];
         let mut abb = DMatrix::<f64>::zeros(nbt, nbt);
+        // The interior's band: the normal matrix's own layout, shifted.
+        for i in 0..ni {
+            for d in 0..=p.min(ni - 1 - i) {
+                l[(i + d) * (p + 1) + d] = nm.band(i, d);
+            }
+        }
         // Border index of a variable: coefficients k - p.. k, then the scalars.
         let border = |j: usize| if j < k { j - ni } else { p + (j - k) };
         let mut put = |i: usize, j: usize, v: f64| {
@@ -493,10 +506,9 @@ impl Factor {
         };
         for i in 0..k {
             for d in 0..=p {
-                let j = cyclic(i + d, k);
                 let v = nm.band(i, d);
-                if v != 0.0 {
-                    put(i, j, v);
+                if i + d >= ni && v != 0.0 {
+                    put(i, cyclic(i + d, k), v);
                 }
             }
             for b in 0..nb {
@@ -516,10 +528,14 @@ impl Factor {
         for c in 0..nbt {
             band_solve(&l, &inv, ni, p, &mut x[c * ni..(c + 1) * ni]);
         }
+        // A_BB - A_IB' X, symmetric.
         for a in 0..nbt {
-            for b in 0..nbt {
+            for b in a..nbt {
                 let s: f64 = (0..ni).map(|i| aib[a * ni + i] * x[b * ni + i]).sum();
                 abb[(a, b)] -= s;
+                if a != b {
+                    abb[(b, a)] -= s;
+                }
             }
         }
         let schur = nalgebra::Cholesky::new(abb)?;
@@ -659,11 +675,13 @@ fn half_width(prog: &Program) -> usize {
     p.max(1)
 }
 
-/// `j mod k`, without an integer division where `j < k` (the wrap of a periodic index: a
+/// `j mod k`, without an integer division where `j < 2 k` (the wrap of a periodic index: a
 /// division costs tens of cycles, and the normal matrix's assembly takes one per entry).
 pub(crate) fn cyclic(j: usize, k: usize) -> usize {
     if j < k {
         j
+    } else if j - k < k {
+        j - k
     } else {
         j % k
     }
@@ -675,6 +693,9 @@ struct State {
     /// Slacks and multipliers, linear rows first, then the convex sums.
     s: Vec<f64>,
     z: Vec<f64>,
+    /// `1 / s`, of this iteration's `s` (the directions and the normal matrix divide by `s`
+    /// several times each: one division per row, then products).
+    inv_s: Vec<f64>,
 }
 
 /// Solves the program from `x0`, which must satisfy the floor rows strictly (every `beta > 0`).
@@ -686,7 +707,8 @@ pub fn solve(prog: &Program, x0: &[f64]) -> Result<Solution, IpmError> {
     let mut st = State {
         x: x0.to_vec(),
         s: vec![0.0; m],
-        z: vec![1.0; m],
+        z: vec![0.0; m],
+        inv_s: vec![0.0; m],
     };
     let mut g = vec![0.0; m];
     let mut grads = vec![vec![0.0; n]; mn];
@@ -695,6 +717,15 @@ pub fn solve(prog: &Program, x0: &[f64]) -> Result<Solution, IpmError> {
     // at slack 1 (their residual then shrinks with every step).
     for (s, &gi) in st.s.iter_mut().zip(&g) {
         *s = if gi < -1e-8 { -gi } else { 1.0 };
+    }
+    // Multipliers of 1, and of 1 / s where the slack is below 1, so that no product s_i z_i
+    // starts below 1 (a nearly binding row starts no closer to its end of the central path
+    // than the others): 78 iterations against 85 on the 1 Hz program with a rate bound, 76
+    // against 79 without (`examples/smooth_speed`). Centring every product on the mean slack
+    // instead saves as many there, but leaves elastic programs (an unreachable rate bound in
+    // `tests/smooth.rs`) unsolved in 100 iterations.
+    for (z, &s) in st.z.iter_mut().zip(&st.s) {
+        *z = (1.0 / s).max(1.0);
     }
     let scale_q = 1.0 + prog.q.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
     let scale_b = 1.0 + prog.rows.rhs.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
@@ -749,6 +780,9 @@ pub fn solve(prog: &Program, x0: &[f64]) -> Result<Solution, IpmError> {
             });
         }
         let mu = gap / m as f64;
+        for (v, &si) in st.inv_s.iter_mut().zip(&st.s) {
+            *v = 1.0 / si;
+        }
         // The normal matrix and its factorisation, shared by both directions.
         assemble(prog, &st, &positions, &mut dl, &mut nm);
         let factor = factorise(&nm).ok_or(IpmError::Singular(iteration))?;
@@ -968,13 +1002,13 @@ impl Newton<'_> {
         let m = st.s.len();
         let ml = prog.rows.len();
         for i in 0..m {
-            w[i] = (rc[i] - st.z[i] * rp[i]) / st.s[i];
+            w[i] = (rc[i] - st.z[i] * rp[i]) * st.inv_s[i];
         }
         for (d, &r) in dx.iter_mut().zip(self.rd) {
             *d = -r;
         }
         add_jt(prog, self.grads, w, dx);
-        let d: Vec<f64> = (ml..m).map(|i| st.z[i] / st.s[i]).collect();
+        let d: Vec<f64> = (ml..m).map(|i| st.z[i] * st.inv_s[i]).collect();
         self.wood
             .solve_refined(self.nm, self.factor, self.grads, &d, dx);
         prog.rows.mul(dx, &mut ds[..ml]);
@@ -985,7 +1019,7 @@ impl Newton<'_> {
             ds[ml + k] = -rp[ml + k] - gk.iter().zip(dx.iter()).map(|(a, b)| a * b).sum::<f64>();
         }
         for i in 0..m {
-            dz[i] = -(rc[i] + st.z[i] * ds[i]) / st.s[i];
+            dz[i] = -(rc[i] + st.z[i] * ds[i]) * st.inv_s[i];
         }
     }
 }
@@ -999,7 +1033,7 @@ fn assemble(prog: &Program, st: &State, positions: &[u32], dl: &mut [f64], nm: &
         sum.add_hessian(&st.x, st.z[ml + k], nm);
     }
     for r in 0..ml {
-        dl[r] = st.z[r] / st.s[r];
+        dl[r] = st.z[r] * st.inv_s[r];
     }
     nm.add_rows(&prog.rows, dl, positions);
 }

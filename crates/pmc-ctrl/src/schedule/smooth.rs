@@ -471,9 +471,31 @@ impl<'a> Interp<'a> {
 
     fn at(&self, x: f64) -> Coef {
         let s = &self.p.s;
-        let n = s.len();
         let x = x.clamp(0.0, 1.0);
-        let k = s.partition_point(|&v| v <= x).clamp(1, n - 1) - 1;
+        let k = s.partition_point(|&v| v <= x).clamp(1, s.len() - 1) - 1;
+        self.on(k, x)
+    }
+
+    /// At increasing points `x`: the sample interval found by walking on from the last one's
+    /// instead of by bisection.
+    fn along(&self, x: impl Iterator<Item = f64>) -> Vec<Coef> {
+        let s = &self.p.s;
+        let last = s.len() - 2;
+        let mut k = 0;
+        x.map(|x| {
+            let x = x.clamp(0.0, 1.0);
+            // The last sample interval whose start is at most x (the first if none is).
+            while k < last && s[k + 1] <= x {
+                k += 1;
+            }
+            self.on(k, x)
+        })
+        .collect()
+    }
+
+    /// At `x` in sample interval `k` (or beyond its ends, at the path's).
+    fn on(&self, k: usize, x: f64) -> Coef {
+        let s = &self.p.s;
         let h = s[k + 1] - s[k];
         let t = (x - s[k]) / h;
         let (t2, t3) = (t * t, t * t * t);
@@ -506,9 +528,9 @@ impl DenseGrid {
     fn new(interp: &Interp<'_>, intervals: usize) -> Self {
         let mut grid = DenseGrid {
             intervals,
-            coef: Vec::with_capacity(intervals + 1),
+            coef: Vec::new(),
         };
-        grid.coef = (0..=intervals).map(|i| interp.at(grid.s(i))).collect();
+        grid.coef = interp.along((0..=intervals).map(|i| grid.s(i)));
         grid
     }
 
