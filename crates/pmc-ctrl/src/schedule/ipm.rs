@@ -49,10 +49,11 @@ const ALMOST: f64 = 1e-6;
 const REFINEMENT_STEPS: usize = 2;
 
 /// Residual of a Newton system (largest entry, relative to the right-hand side's) below which
-/// its solve is not refined further (-). On `smooth`'s 1 Hz programs half the solves are
-/// already below it and nine in ten after one step (`examples/smooth_speed`); the iterations
-/// and optima are those of two steps everywhere.
-const REFINEMENT_TOLERANCE: f64 = 1e-14;
+/// its solve is not refined further (-). On `smooth`'s 1 Hz programs five solves in six are
+/// below it unrefined, and the iterations and optima are those of two steps everywhere (as
+/// they are at 1e-10; `examples/smooth_speed`); `tests::equals_clarabel_on_the_conic_form`
+/// holds too.
+const REFINEMENT_TOLERANCE: f64 = 1e-12;
 
 /// Fraction of the way to the boundary of `s, z >= 0` a step goes (-).
 const STEP_FRACTION: f64 = 0.99;
