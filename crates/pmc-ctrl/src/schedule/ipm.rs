@@ -25,7 +25,7 @@
 use nalgebra::{DMatrix, DVector};
 
 /// Relative tolerance on the residuals and the complementarity gap (-), as clarabel's default
-/// `tol_feas` and `tol_gap_rel`.
+/// `tol_feas` and `tol_gap_rel`: what [`solve`] is given for a solution.
 pub const TOLERANCE: f64 = 1e-8;
 
 /// Most iterations (Mehrotra's method needs 15-40 on `smooth`'s programs).
@@ -699,8 +699,10 @@ struct State {
     inv_s: Vec<f64>,
 }
 
-/// Solves the program from `x0`, which must satisfy the floor rows strictly (every `beta > 0`).
-pub fn solve(prog: &Program, x0: &[f64]) -> Result<Solution, IpmError> {
+/// Solves the program from `x0`, which must satisfy the floor rows strictly (every `beta > 0`),
+/// until the residuals and the gap are within `tolerance` (-) of their scale ([`TOLERANCE`]
+/// for a solution, looser for a start).
+pub fn solve(prog: &Program, x0: &[f64], tolerance: f64) -> Result<Solution, IpmError> {
     let n = prog.q.len();
     let (ml, mn) = (prog.rows.len(), prog.sums.len());
     let m = ml + mn;
@@ -755,7 +757,7 @@ pub fn solve(prog: &Program, x0: &[f64]) -> Result<Solution, IpmError> {
         let merit = (pres / scale_b)
             .max(dres / scale_d)
             .max(gap / obj.abs().max(1.0));
-        if merit <= TOLERANCE {
+        if merit <= tolerance {
             return Ok(Solution {
                 x: st.x,
                 iterations: iteration,
@@ -1206,7 +1208,7 @@ mod tests {
     fn equals_clarabel_on_the_conic_form() {
         for k in [40, 200] {
             let (prog, x0) = program(k, 3 * k);
-            let ours = solve(&prog, &x0).expect("solves");
+            let ours = solve(&prog, &x0, TOLERANCE).expect("solves");
             let obj: f64 = prog.q.iter().zip(&ours.x).map(|(q, x)| q * x).sum();
             let theirs = clarabel_optimum(&prog);
             assert!(
@@ -1255,7 +1257,7 @@ mod tests {
     fn solves_to_the_kkt_conditions_with_both_factorisations() {
         for k in [40, 200] {
             let (prog, x0) = program(k, 3 * k);
-            let sol = solve(&prog, &x0).expect("solves");
+            let sol = solve(&prog, &x0, TOLERANCE).expect("solves");
             let x = &sol.x;
             // Feasible, the cycle time binding.
             // Within the tolerance of a stalled solve at worst.

@@ -1345,7 +1345,16 @@ struct Outcome {
 /// not bind does not move the solution, and a new tangent only loosens it).
 const BINDING: f64 = 1e-2;
 
-/// One conic solve about a linearisation point.
+/// The interior-point tolerance of the warm-up on a quarter of the knots (-): its solution is
+/// only where the full solve linearises first. At 1e-4 the 1 Hz programs take 69 interior-point
+/// iterations against 76 (no rate bound) and 78 (20 N m/s) at [`ipm::TOLERANCE`], with the
+/// same solves and optima (`examples/smooth_speed`); 1e-3 saves 2-4 more, a tenth of the
+/// margin to a start whose torque bound is only good to its third digit.
+const WARM_UP_TOLERANCE: f64 = 1e-4;
+
+/// One conic solve about a linearisation point (to `tolerance` where the interior-point method
+/// solves it).
+#[allow(clippy::too_many_arguments)]
 fn solve_once(
     path: &PathCoefficients,
     motor: &Motor,
@@ -1354,6 +1363,7 @@ fn solve_once(
     pairs: &[(usize, usize)],
     lin: &Linearisation<'_>,
     warm: &mut Warm,
+    tolerance: f64,
 ) -> Result<Outcome, ScheduleError> {
     let k = settings.knots;
     // The first M + 1 points are the collocation points; any after them are refinement points
@@ -1580,7 +1590,7 @@ fn solve_once(
     let x_start = structure.start(lin.coefficients0, &tq, points, peak, settings.min_beta, n);
     let (mut iterations, mut solves) = (0, 0);
     loop {
-        let x = match structured_solve(&structure, &cand, &keep, &x_start) {
+        let x = match structured_solve(&structure, &cand, &keep, &x_start, tolerance) {
             Ok((x, it)) => {
                 iterations += it;
                 x
@@ -1768,6 +1778,7 @@ fn structured_solve(
     cand: &Candidates,
     keep: &[bool],
     x_start: &[f64],
+    tolerance: f64,
 ) -> Result<(Vec<f64>, u32), ipm::IpmError> {
     let k = st.base.k;
     let to = |j: usize| {
@@ -1791,7 +1802,7 @@ fn structured_solve(
     let mut x0 = x_start[..k].to_vec();
     x0.push(x_start[st.il]);
     x0.push(x_start[st.ie]);
-    let sol = ipm::solve(&prog, &x0)?;
+    let sol = ipm::solve(&prog, &x0, tolerance)?;
     let mut x = x_start.to_vec();
     x[..k].copy_from_slice(&sol.x[..k]);
     x[st.il] = sol.x[k];
@@ -2059,7 +2070,14 @@ fn run(
             jerk: eff_jerk,
             rms_torque: eff_rms,
         };
-        let out = solve_once(path, motor, settings, &points, &pairs, &lin, &mut warm)?;
+        let tolerance = if warm_up {
+            WARM_UP_TOLERANCE
+        } else {
+            ipm::TOLERANCE
+        };
+        let out = solve_once(
+            path, motor, settings, &points, &pairs, &lin, &mut warm, tolerance,
+        )?;
         solver_iterations += out.iterations;
         solves += out.solves;
         let mut spline = PeriodicBSpline {
