@@ -17,10 +17,11 @@
 //!
 //! The method is Mehrotra's predictor-corrector on `g(x) + s = 0`, `s, z >= 0`, from a start
 //! that satisfies the rows that hold there, which includes the floor `c_i >= min_beta` (so
-//! every `beta` stays positive and the convex sums defined). It stops when the primal and
-//! dual residuals and the complementarity `s'z` are within [`TOLERANCE`] of their scale, and
-//! reports [`IpmError`] otherwise (the caller then asks a general conic solver, which
-//! certifies infeasibility).
+//! every `beta` stays positive and the convex sums defined), with multipliers that start no
+//! complementarity product below 1. It stops when the primal and dual residuals and the
+//! complementarity `s'z` are within the tolerance it is given ([`TOLERANCE`] for a solution)
+//! of their scale, and reports [`IpmError`] otherwise (the caller then asks a general conic
+//! solver, which certifies infeasibility).
 
 use nalgebra::{DMatrix, DVector};
 

@@ -126,7 +126,7 @@
 //! `sum_j w_j (tau_mj / tau_rms)^2 beta_j^(-1/2) <= 1` stay convex functions, so that each
 //! Newton step is a banded system in the coefficients (about 1,000 unknowns at 1,000 knots);
 //! the conic form below needs two cones and two variables per collocation point for them
-//! (5,004 variables and 21,000-39,000 constraint rows at 1,000 knots; 13-17 times slower, as
+//! (5,004 variables and 21,000-39,000 constraint rows at 1,000 knots; 21-27 times slower, as
 //! measured with `cargo run --release -p pmc-ctrl --example smooth_speed` against the conic
 //! build). A conic solve
 //! whose constraint matrix has the pattern of the previous one (rows kept from the previous
