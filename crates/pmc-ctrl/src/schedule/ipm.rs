@@ -725,9 +725,9 @@ pub fn solve(prog: &Program, x0: &[f64], tolerance: f64) -> Result<Solution, Ipm
     // Multipliers of 1, and of 1 / s where the slack is below 1, so that no product s_i z_i
     // starts below 1 (a nearly binding row starts no closer to its end of the central path
     // than the others): 78 iterations against 85 on the 1 Hz program with a rate bound, 76
-    // against 79 without (`examples/smooth_speed`). Centring every product on the mean slack
-    // instead saves as many there, but leaves elastic programs (an unreachable rate bound in
-    // `tests/smooth.rs`) unsolved in 100 iterations.
+    // against 79 without (`examples/smooth_speed`, every solve to `TOLERANCE`). Centring every
+    // product on the mean slack instead saves as many there, but leaves elastic programs (an
+    // unreachable rate bound in `tests/smooth.rs`) unsolved in 100 iterations.
     for (z, &s) in st.z.iter_mut().zip(&st.s) {
         *z = (1.0 / s).max(1.0);
     }
