@@ -126,9 +126,8 @@
 //! `sum_j w_j (tau_mj / tau_rms)^2 beta_j^(-1/2) <= 1` stay convex functions, so that each
 //! Newton step is a banded system in the coefficients (about 1,000 unknowns at 1,000 knots);
 //! the conic form below needs two cones and two variables per collocation point for them
-//! (5,004 variables and 21,000-39,000 constraint rows at 1,000 knots; 21-27 times slower, as
-//! measured with `cargo run --release -p pmc-ctrl --example smooth_speed` against the conic
-//! build). A conic solve
+//! (5,004 variables and 21,000-39,000 constraint rows at 1,000 knots; 14 times slower through
+//! cvxpy and clarabel in the same run, `tests/bench_smooth_vs_cvxpy.py`). A conic solve
 //! whose constraint matrix has the pattern of the previous one (rows kept from the previous
 //! solve of the same rows stay in) reuses its solver through clarabel's data updates.
 //! With `refine = false` no refinement point is added: the program keeps its collocation rows,
@@ -1379,7 +1378,9 @@ fn solve_once(
     let period = path.period;
     // Rows that may be left out while they hold (`cand`: torque, speed, rates); the others
     // are built where they are needed (`Structured` for the interior-point method,
-    // `conic_rows` for the conic solver).
+    // `conic_rows` for the conic solver). Presized for 6 entries a row, an estimate (torque
+    // rows have 5, rate rows 9): sized exactly, the larger blocks cost more page faults than
+    // the regrowth does (30k against 20k for `examples/smooth_speed`'s 10 calls, no faster).
     let rows_ahead = points.len() * (8 + usize::from(settings.speed_limit))
         + 8 * (m_int + pairs.len())
             * (usize::from(lin.torque_rate.is_some()) + usize::from(lin.jerk.is_some()));
