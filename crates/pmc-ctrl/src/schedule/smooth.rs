@@ -1380,7 +1380,7 @@ fn solve_once(
     // are built where they are needed (`Structured` for the interior-point method,
     // `conic_rows` for the conic solver). Presized for 6 entries a row, an estimate (torque
     // rows have 5, rate rows 9): sized exactly, the larger blocks cost more page faults than
-    // the regrowth does (30k against 20k for `examples/smooth_speed`'s 10 calls, no faster).
+    // the regrowth does (33k against 20k for `examples/smooth_speed`'s 10 calls, no faster).
     let rows_ahead = points.len() * (8 + usize::from(settings.speed_limit))
         + 8 * (m_int + pairs.len())
             * (usize::from(lin.torque_rate.is_some()) + usize::from(lin.jerk.is_some()));
