@@ -14,7 +14,7 @@ use pmc_ctrl::sim::{
     ControllerKind, ControllerSettings, SimulationSettings, SimulationSummary, SweepConfig,
     SweepPoint,
 };
-use pmc_dyn::torques::lowest_search_frequency;
+use pmc_dyn::lowest_search_frequency;
 use pmc_dyn::{DynOptions, FrequencyLimit, Limit, MotorCheck, Violation};
 use pmc_kin::timescale::GaussianRegion;
 use pmc_kin::{JointTrajectory, Joints, PmcParams};

@@ -14,6 +14,7 @@ pub mod bodies;
 pub mod error;
 pub mod model;
 pub mod rk4;
+pub mod search;
 pub mod simulate;
 pub mod torques;
 
@@ -21,8 +22,9 @@ pub use bodies::{BodySet, BodyState, BodyStates, DynamicTerms, BODY_NAMES, N_BOD
 pub use error::DynError;
 pub use model::{DynOptions, Dynamics, TorqueBreakdown, Wrench};
 pub use rk4::{rk4_step, rk4_step_from};
+pub use search::{highest_frequency, lowest_search_frequency, SearchStart};
 pub use simulate::{simulate_open_loop, OpenLoopRun, State};
 pub use torques::{
-    adept_check, adept_frequency_limit, highest_frequency, sort_violations, torque_trajectory,
-    FrequencyLimit, Limit, MotorCheck, Ratings, Violation, MOTOR_IDS,
+    adept_check, adept_frequency_limit, sort_violations, torque_trajectory, FrequencyLimit, Limit,
+    MotorCheck, Ratings, Violation, MOTOR_IDS,
 };

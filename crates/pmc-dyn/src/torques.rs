@@ -8,6 +8,7 @@ use pmc_kin::{AdeptCycle, JointTrajectory, Joints, Kinematics, Motor};
 
 use crate::error::DynError;
 use crate::model::{Dynamics, TorqueBreakdown};
+use crate::search::{highest_frequency, lowest_search_frequency, SearchStart};
 
 /// Inverse dynamics at every sample of a joint trajectory (configuration by forward kinematics).
 pub fn torque_trajectory(
@@ -75,6 +76,15 @@ impl Limit {
         match self {
             Limit::PeakTorque | Limit::RmsTorque => "N m",
             Limit::Speed => "rad/s",
+        }
+    }
+
+    /// The exponent `p` of its ratio's growth `r ~ f^p` with the cycle frequency under time
+    /// scaling (speed 1, torques 2), from which a frequency search first predicts the crossing.
+    pub fn exponent(self) -> f64 {
+        match self {
+            Limit::Speed => crate::search::SPEED_EXPONENT,
+            Limit::PeakTorque | Limit::RmsTorque => crate::search::TORQUE_EXPONENT,
         }
     }
 }
@@ -325,62 +335,6 @@ impl MotorCheck {
     }
 }
 
-/// The lowest frequency a search up to `f_max` tries (Hz): `f_max / 1024`, but no lower than
-/// the lowest cycle frequency pmc accepts ([`pmc_kin::adept::FREQUENCY_RANGE`]) nor above
-/// `f_max`.
-pub fn lowest_search_frequency(f_max: f64) -> f64 {
-    (f_max / 1024.0)
-        .max(pmc_kin::adept::FREQUENCY_RANGE.0)
-        .min(f_max)
-}
-
-/// Most bisection steps of [`highest_frequency`].
-pub const MAX_BISECTION_STEPS: usize = 200;
-
-/// The highest frequency `f` in `(0, f_max]` with `ratio(f) <= 1`, for a ratio that grows with
-/// `f` (peak torque or speed over its limit): a geometric scan brackets the crossing, bisection
-/// refines it to `tol` (Hz). `None` if even the lowest frequency tried
-/// ([`lowest_search_frequency`]) is over the limit; `f_max` if the limit is never reached.
-pub fn highest_frequency<E>(
-    mut ratio: impl FnMut(f64) -> Result<f64, E>,
-    f_max: f64,
-    tol: f64,
-) -> Result<Option<f64>, E> {
-    let mut lo = lowest_search_frequency(f_max);
-    if ratio(lo)? > 1.0 {
-        return Ok(None);
-    }
-    let mut hi = lo;
-    loop {
-        hi = (hi * 1.5).min(f_max);
-        if ratio(hi)? > 1.0 {
-            break;
-        }
-        if hi >= f_max {
-            return Ok(Some(f_max));
-        }
-        lo = hi;
-    }
-    // The tolerance is floored at a few float spacings of f_max, and the bisection capped (it
-    // halves the bracket, so 200 steps reach any floor), so that it ends for any `tol`.
-    let tol = tol.max(4.0 * f64::EPSILON * f_max);
-    for _ in 0..MAX_BISECTION_STEPS {
-        if !(hi - lo > tol) {
-            break;
-        }
-        let mid = 0.5 * (lo + hi);
-        if mid <= lo || mid >= hi {
-            break;
-        }
-        if ratio(mid)? > 1.0 {
-            hi = mid;
-        } else {
-            lo = mid;
-        }
-    }
-    Ok(Some(lo))
-}
-
 /// Motor checks of the Adept cycle `template` run at frequency `f`, sampled at `samples` points.
 pub fn adept_check(
     dynamics: &Dynamics,
@@ -490,8 +444,13 @@ pub fn adept_frequency_limit(
     f_max: f64,
 ) -> Result<FrequencyLimit, DynError> {
     let check = |f: f64| adept_check(dynamics, motor, template, f, samples);
-    let search =
-        |limit: Limit| highest_frequency(|f| check(f).map(|c| c.ratio(limit)), f_max, 1e-3);
+    let search = |limit: Limit| {
+        let start = SearchStart {
+            frequency: template.frequency,
+            exponent: limit.exponent(),
+        };
+        highest_frequency(|f| check(f).map(|c| c.ratio(limit)), start, f_max, 1e-3)
+    };
     let ft = search(Limit::PeakTorque)?;
     let fs = search(Limit::Speed)?;
     let fr = search(Limit::RmsTorque)?;

@@ -22,7 +22,9 @@ pub mod smooth;
 
 use serde::{Deserialize, Serialize};
 
-use pmc_dyn::{highest_frequency, DynError, Dynamics, FrequencyLimit, Limit, MotorCheck};
+use pmc_dyn::{
+    highest_frequency, DynError, Dynamics, FrequencyLimit, Limit, MotorCheck, SearchStart,
+};
 use pmc_kin::motion::{resample, resample_with_clock};
 use pmc_kin::timescale::{self, table1_regions, GaussianRegion, ScalingError, TimeScaling};
 use pmc_kin::{
@@ -925,8 +927,8 @@ pub const MAX_FREQUENCY_SAMPLES: f64 = 100_000.0;
 
 /// The effort as run of the cycle of `template` at frequency `f`, sampled at `samples` points and
 /// scheduled by `settings`: one trial of a frequency search. Evaluated at the sample rate, but at
-/// most [`MAX_FREQUENCY_SAMPLES`] samples over the cycle (a search starts at `f_max / 1024`:
-/// cycles of minutes).
+/// most [`MAX_FREQUENCY_SAMPLES`] samples over the cycle (a search may go down to
+/// [`pmc_dyn::lowest_search_frequency`]: cycles of minutes).
 fn trial_effort(
     dynamics: &Dynamics,
     motor: &Motor,
@@ -960,8 +962,10 @@ fn worst_motor(e: &Effort, limit: Limit) -> usize {
 /// The highest Adept-cycle frequency (Hz, to `tol`) per limit (peak torque, speed, rated RMS
 /// torque) and the one that binds, as [`pmc_dyn::adept_frequency_limit`] finds them for the
 /// cycle as given, here for the cycle of `template` sampled at `samples` points and scheduled by
-/// `settings` at every trial frequency, each trial measured as run. Trials are shared between the
-/// searches.
+/// `settings` at every trial frequency, each trial measured as run. Each search starts at the
+/// template's own frequency ([`pmc_dyn::search`]); trials are shared between the searches.
+/// `optimized`, whose trials each run an optimiser, starts each search where `auto`'s (its
+/// starting point, cheap) found that limit, so that its own trials only confirm.
 pub fn frequency_limits(
     dynamics: &Dynamics,
     motor: &Motor,
@@ -971,6 +975,17 @@ pub fn frequency_limits(
     f_max: f64,
     tol: f64,
 ) -> Result<FrequencyLimit, ScheduleError> {
+    let starts = match settings.method {
+        Method::Optimized => {
+            let auto = ScheduleSettings {
+                method: Method::Auto,
+                ..settings.clone()
+            };
+            let found = frequency_limits(dynamics, motor, template, samples, &auto, f_max, tol)?;
+            Limit::ALL.map(|l| found.of(l).unwrap_or(template.frequency))
+        }
+        _ => [template.frequency; 3],
+    };
     let trials = std::cell::RefCell::new(Vec::<(f64, Effort)>::new());
     let effort = |f: f64| -> Result<Effort, ScheduleError> {
         if let Some((_, e)) = trials.borrow().iter().find(|(g, _)| *g == f) {
@@ -985,28 +1000,30 @@ pub fn frequency_limits(
         Limit::Speed => e.speed_ratio,
         Limit::RmsTorque => max4(&e.rms_torque) / motor.rated_torque,
     };
-    let search =
-        |limit: Limit| highest_frequency(|f| effort(f).map(|e| ratio(&e, limit)), f_max, tol);
+    let search = |limit: Limit, start: f64| {
+        let start = SearchStart {
+            frequency: start,
+            exponent: limit.exponent(),
+        };
+        highest_frequency(|f| effort(f).map(|e| ratio(&e, limit)), start, f_max, tol)
+    };
     // Just above a frequency found (or at the lowest tried, if even that is over), the motor
     // that is over.
     let motor_over = |limit: Limit, f: Option<f64>| -> Result<Option<usize>, ScheduleError> {
         let at = match f {
             Some(f) if f >= f_max => return Ok(None),
             Some(f) => (f + tol).min(f_max),
-            None => pmc_dyn::torques::lowest_search_frequency(f_max),
+            None => pmc_dyn::lowest_search_frequency(f_max),
         };
         Ok(Some(worst_motor(&effort(at)?, limit)))
     };
-    let (ft, fs, fr) = (
-        search(Limit::PeakTorque)?,
-        search(Limit::Speed)?,
-        search(Limit::RmsTorque)?,
-    );
-    FrequencyLimit::from_searches([ft, fs, fr], f_max, motor_over)
+    let [ft, fs, fr] = [0, 1, 2].map(|i| search(Limit::ALL[i], starts[i]));
+    FrequencyLimit::from_searches([ft?, fs?, fr?], f_max, motor_over)
 }
 
 /// The highest Adept-cycle frequency (Hz, to `tol`) at which the scheduled cycle keeps every
-/// motor within its peak torque and maximum speed; `None` if not even `f_max/1024`.
+/// motor within its peak torque and maximum speed; `None` if not even
+/// [`pmc_dyn::lowest_search_frequency`]. The search starts at the template's frequency.
 pub fn max_frequency(
     dynamics: &Dynamics,
     motor: &Motor,
@@ -1016,11 +1033,16 @@ pub fn max_frequency(
     f_max: f64,
     tol: f64,
 ) -> Result<Option<f64>, ScheduleError> {
+    let start = SearchStart {
+        frequency: template.frequency,
+        exponent: Limit::PeakTorque.exponent(),
+    };
     highest_frequency(
         |f| {
             trial_effort(dynamics, motor, template, samples, settings, f)
                 .map(|e| e.peak_torque_ratio.max(e.speed_ratio))
         },
+        start,
         f_max,
         tol,
     )
