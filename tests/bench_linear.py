@@ -10,9 +10,8 @@ Each CSV is the Adept cycle of the default robot, written with 17 significant di
 - ``fine`` (default): positions only (``t,x,y,z,phi``), one 1 s cycle sampled at N rows, so the
   derivatives come from the spline and carry its rounding noise (a local maximum every few
   samples of the torques). The as-run evaluation stays at 10 kHz (10,001 samples); this is
-  where the per-peak prominence scans were quadratic (issue 11: 48 s at 640k rows with
-  ``--method none``, 508 s at 1M), and where, without the prominence floor, ``auto`` took noise
-  for critical points (and its C_t check then ran over a grid of 2M points per region);
+  where a per-peak prominence scan would be quadratic in the rows, and where, without the
+  prominence floor, ``auto`` would take noise for critical points;
 - ``slow``: positions and derivatives (``t,x,y,z,phi,xd,...``) of a cycle of N/10,000 s at
   10 kHz, so the as-run evaluation has N samples too.
 

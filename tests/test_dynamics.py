@@ -2,7 +2,7 @@
 checks and the frequency limit.
 
 The physics checks are independent of pmc's formulation (they only use what any correct model
-satisfies, ``shared/NOTES.md`` section 2), computed here in numpy:
+satisfies, ``docs/theory.md``, *Dynamics*), computed here in numpy:
 
 - power balance: without gravity and damping the work of the motor torques,
   ``W(t) = int_0^t tau . psi_d``, equals the change of the kinetic energy

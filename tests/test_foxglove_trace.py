@@ -1,4 +1,4 @@
-"""The traces as Foxglove reads them (issue 12): every channel protobuf, Foxglove's well-known
+"""The traces as Foxglove reads them: every channel protobuf, Foxglove's well-known
 schemas and pmc's flat channels of numbers (``pmc.*``).
 
 Checked with independent readers, the ``mcap`` package with ``mcap-protobuf-support``:

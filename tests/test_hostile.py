@@ -1,6 +1,6 @@
-"""Hostile inputs (issue 11, items 1 and 2): what used to panic (``PanicException``, which
-``except Exception`` does not catch) or abort the interpreter on an allocation of gigabytes now
-raises a ``pmc.PmcError`` subclass whose message names the argument or key.
+"""Hostile inputs: what could panic (``PanicException``, which ``except Exception`` does not
+catch) or abort the interpreter on an allocation of gigabytes raises a ``pmc.PmcError``
+subclass whose message names the argument or key.
 
 Every case runs in the test process itself: an abort would take the test run down with it.
 """
@@ -38,7 +38,7 @@ def cycle():
     return pmc.adept_cycle(1.0, samples=101)
 
 
-# --- Panics that were: extreme time-scaling regions, the normalisation, huge samples ---------
+# --- Would-be panics: extreme time-scaling regions, the normalisation, huge samples ---------
 
 
 @pytest.mark.parametrize("periodic", [True, False])
@@ -102,7 +102,7 @@ def test_j_v_out_of_range():
         pmc.j_v(1e-300)
 
 
-# --- Aborts that were: samples, sample rates, simulation sizes ------------------------------
+# --- Would-be aborts: samples, sample rates, simulation sizes ------------------------------
 
 
 @pytest.mark.parametrize("samples", [100_000_000, 10**12, 2**62])
@@ -247,7 +247,7 @@ def test_no_panic_exception_escapes(robot, cycle):
             pytest.fail("no error")
 
 
-# --- Integer arguments out of range (issue 11, item 7) ---------------------------------------
+# --- Integer arguments out of range ---------------------------------------
 
 
 @pytest.mark.parametrize("value", [-1, -3, 2**70, -(2**70), 10**50])
@@ -279,7 +279,7 @@ def test_integer_arguments_accept_numpy_integers_and_refuse_floats(robot):
         pmc.adept_cycle(1.0, samples=11.0)
 
 
-# --- lqr / care weights, observer poles (issue 11, item 7) ---------------------------------
+# --- lqr / care weights, observer poles ---------------------------------
 
 
 A2 = [[0.0, 1.0], [0.0, 0.0]]
@@ -319,8 +319,8 @@ def test_observer_poles_beyond_the_sample_rate_are_refused_by_key(robot, cycle):
 @pytest.mark.parametrize("frequency", [1e-300, 1e-4, 2e3, 1e300])
 def test_cycle_frequency_out_of_range_is_named(robot, frequency):
     """A cycle time beyond 1000 s or below 1 ms is refused by the cycle, the scenario and the
-    frequency searches alike (1e-300 Hz used to print a cycle time of 1e300 s; f_max = 1e300
-    blamed a non-finite acceleration)."""
+    frequency searches alike (not a cycle time of 1e300 s for 1e-300 Hz, nor a non-finite
+    acceleration for f_max = 1e300)."""
     with raises(pmc.InvalidSettingError, "frequency", "must be in [0.001, 1000] Hz"):
         pmc.adept_cycle(frequency, samples=11)
     with raises(pmc.InvalidSettingError, "trajectory.frequency", "must be in [0.001, 1000] Hz"):

@@ -17,17 +17,15 @@ The trade-off, and why the whole path is affordable in CI: nothing here reuses t
 ``pyproject.toml`` or a missing extra would go unseen), and nothing passes
 ``--no-build-isolation`` (a user has no maturin installed beforehand). Both builds are in-tree,
 so cargo reuses the workspace's ``target/`` (``CARGO_TARGET_DIR`` if set): maturin's PEP 517
-build after ``.ci/run``'s ``maturin build --release`` compiles nothing (measured: "Finished in
-0.23 s"; a maturin release on PyPI that passed cargo other flags than ``.venv``'s would cost
-one release build of the extension), and ``cargo install --locked`` after ``cargo build
+build after ``.ci/run``'s ``maturin build --release`` compiles nothing (a maturin release on
+PyPI that passed cargo other flags than ``.venv``'s would cost one release build of the
+extension), and ``cargo install --locked`` after ``cargo build
 --release -p pmc-cli`` (the ``pmc_bin`` fixture) compiles nothing either. That holds only with
 ``--locked``: without it cargo resolves the newest compatible dependencies instead of
-``Cargo.lock``'s and recompiles every crate above a newer one (measured: 28 crates, 5 min on
-two shared cores, with ``wide`` 1.8.0 out beside ``Cargo.lock``'s 1.7.1). On a cold
-``target/`` these tests build what ``.ci/run`` builds anyway. Measured warm: 22 s alone, 47 s
-within the full suite on two shared cores; nearly all of it is pip downloading and installing
-maturin, numpy and matplotlib into the fresh venv (so PyPI must be reachable, as for
-``requirements-test.txt``), cargo 1.4 s.
+``Cargo.lock``'s and recompiles every crate above a newer one (whenever a dependency has a
+release newer than ``Cargo.lock``'s). On a cold ``target/`` these tests build what ``.ci/run``
+builds anyway; warm, nearly all their time is pip downloading and installing maturin, numpy and
+matplotlib into the fresh venv (so PyPI must be reachable, as for ``requirements-test.txt``).
 
 Marked ``install``: ``pytest -m "not install"`` leaves them out.
 """

@@ -1,7 +1,7 @@
 """Kinematics, trajectories and the Adept cycle through the Python bindings.
 
 The reference here is an independent numpy implementation of eq. (3), written from
-``shared/NOTES.md`` section 1 (it does not call ``pmc``):
+``docs/theory.md``, *Kinematics* (it does not call ``pmc``):
 
 - ``u1 = x_c``, ``u2 = y_c``;
 - ``h1 = z_c - q phi / (2 pi)``, ``h2 = z_c + q phi / (2 pi)``;

@@ -9,8 +9,9 @@ import pmc
 
 @pytest.mark.parametrize("rate", [2.0, 1e-9, 60.0])
 def test_sample_rate_below_a_few_periods_per_cycle_is_an_error(robot, rate):
-    """At 4 Hz, 2 Hz or 1e-9 Hz control (0 or a fraction of a period per cycle) used to report
-    0.0000 mm tracking error; 60 Hz gives 15 periods per cycle, still below 20."""
+    """At 4 Hz, 2 Hz or 1e-9 Hz control (0 or a fraction of a period per cycle) a run would
+    track nothing and report 0.0000 mm of error, so it is refused; 60 Hz gives 15 periods per
+    cycle, still below 20."""
     with pytest.raises(pmc.InvalidSettingError, match="controller.sample_rate .*fewer than 20 control periods"):
         robot.simulate(pmc.adept_cycle(4.0, samples=101), controller="lqr", sample_rate=rate, cycles=1)
 

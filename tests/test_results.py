@@ -1,4 +1,4 @@
-"""Result types (issue 10, item 2): every result of the Python API is a class with attributes
+"""Result types: every result of the Python API is a class with attributes
 (``pmc.results``), whose ``to_dict()`` is the plain data the CLI prints as JSON, which
 round-trips through ``from_dict``, pickle and deepcopy exactly, and which still answers
 ``result["key"]`` for code written against the dicts they replace."""
@@ -56,7 +56,7 @@ def test_every_result_is_its_class(results):
 def test_nested_results_are_classes(results):
     check = results[pmc.MotorCheck]
     assert isinstance(check.ratings, pmc.MotorRatings)
-    # At 3 Hz motor 2L is over its rated RMS torque (README: RMS binds at 2.78 Hz).
+    # At 3 Hz motor 2L is over its rated RMS torque (`pmc torques --frequency 3`: RMS binds at 2.78 Hz).
     assert not check.limits_ok and check.violations
     assert all(isinstance(v, pmc.Violation) for v in check.violations)
     assert {v.limit for v in check.violations} == {"rms_torque"}

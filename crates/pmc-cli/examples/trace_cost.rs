@@ -1,4 +1,4 @@
-//! What writing the trace costs against the simulation it records (issue 12: at most 20 %).
+//! What writing the trace costs against the simulation it records.
 //!
 //! `cargo run --release -p pmc-cli --example trace_cost [SCENARIO]` (default
 //! `examples/simulate.toml`, 3 cycles at 4 Hz): times the whole computation; the closed-loop

@@ -31,8 +31,8 @@ pub const MAX_SIM_MESSAGES: usize = 5000;
 /// the rate of `/tf` ([`crate::foxglove::FRAME_RATE`]), so that plots and the 3D view share
 /// their instants. 50 points over a 4 Hz cycle: on `examples/simulate.toml` the plotted torque
 /// peaks (`/motors/torque`, `/sim/torque`) are within 0.8 % of the full-rate ones, the tracking
-/// error's within 2.5 % (`tests/test_foxglove_trace.py`), and writing the trace takes about a
-/// third of the time it took at 1000 a second (`examples/trace_cost.rs`, README). The summary's
+/// error's within 2.5 % (`tests/test_foxglove_trace.py`), and the trace costs a fraction of what
+/// every sample would (`examples/trace_cost.rs`, `docs/measurements.md`). The summary's
 /// figures are of every sample whatever the rate; `[output] full_rate = true` writes every
 /// sample.
 pub const DEFAULT_TRACE_RATE: f64 = 200.0;

@@ -766,8 +766,8 @@ fn scene(
         pose: PoseMsg::at(0.0, 0.0, 0.0, Quat::IDENTITY),
         thickness: 0.003,
         scale_invariant: false,
-        // Every reference position within PATH_TOLERANCE of the strip (not every sample: 2,501 at
-        // 10 kHz were 73 kB of the 4 Hz trace).
+        // Every reference position within PATH_TOLERANCE of the strip, by the fewest points that
+        // keep it so (Ramer-Douglas-Peucker), not one point per sample.
         points: simplified(path, PATH_TOLERANCE)
             .into_iter()
             .map(|k| V3 {
@@ -1486,8 +1486,8 @@ mod tests {
         );
     }
 
-    /// Issue 12: the screws are drawn over the span their nuts travel (they ran past the
-    /// screws' ends when drawn 0.40 m long about the axis origin).
+    /// The screws are drawn over the span their nuts travel, so that every nut of the trace
+    /// lies on its screw as drawn.
     #[test]
     fn every_nut_lies_on_its_screw_as_drawn() {
         let s = simulation_with_an_initial_error();

@@ -307,12 +307,11 @@ pub fn to_bytes(
     let options = WriteOptions::new()
         .compression(compression.to_mcap())
         // zstd level 1: on pmc's traces faster than the default (3) and no larger
-        // (`examples/trace_cost.rs`, README); the crate gives lz4 the same level, its fast mode.
+        // (`examples/trace_cost.rs` prints both); the crate gives lz4 the same level, its fast mode.
         .compression_level(1)
-        // zstd on the calling thread: the crate's default, one zstd worker per physical core,
-        // was slower on pmc's traces (a few 1 MiB chunks; 24 -> 18 ms median for
-        // `examples/simulate.toml` on 2 cores, `examples/trace_cost.rs`, README); other chunk sizes did not
-        // measurably help.
+        // zstd on the calling thread: a trace is a few 1 MiB chunks, too few for the crate's
+        // default of one zstd worker per physical core to gain from its threads, and the hand-off
+        // costs more than it saves (`examples/trace_cost.rs` times the trace).
         .compression_threads(0)
         .library(format!("pmc {}", crate::VERSION));
     let mut writer = Writer::with_options(Cursor::new(Vec::new()), options)?;

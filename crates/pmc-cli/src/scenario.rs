@@ -486,10 +486,9 @@ impl SweepSpec {
 }
 
 /// Most samples of the trajectory of a run (`trajectory.samples`, the rows of a CSV, the
-/// schedule's `sample_rate` times the cycle time). A run keeps about 2.5 kB a sample with its
-/// MCAP trace (measured: 1.0 GB at most for 400,001 samples, a trace of 790 MB), so about 5 GB
-/// at the limit, well within the 24 GB of the CI machine; the ten times larger trajectory limit
-/// of `pmc-kin` ([`pmc_kin::trajectory::MAX_SAMPLES`]) would not be.
+/// schedule's `sample_rate` times the cycle time). A run keeps about 1 kB a sample with its MCAP
+/// trace (`docs/measurements.md`), so the limit keeps a run to a few GB of memory; the ten times
+/// larger trajectory limit of `pmc-kin` ([`pmc_kin::trajectory::MAX_SAMPLES`]) would not.
 pub const MAX_RUN_SAMPLES: usize = 2_000_000;
 
 /// Checks a run's number of trajectory samples against [`MAX_RUN_SAMPLES`]; `key` names what

@@ -1,4 +1,4 @@
-//! Long CSV trajectories through `pmc schedule --method auto` (issue 11, "linear in the input"):
+//! Long CSV trajectories through `pmc schedule --method auto`, whose cost must be linear in the input:
 //! a benchmark run on demand, not a timed assertion (timings on a shared machine are noise).
 //!
 //! ```text
@@ -9,9 +9,8 @@
 //! 250,000 and 1,000,000 rows: the derivatives come from the spline and carry its rounding noise,
 //! a local maximum of the torques every few samples. The run must find the four critical points
 //! of the cycle at 1001 samples and cut the peak torque as much (17.9 %); it prints the wall time
-//! and the time per row of each size. Measured (2 shared cores): 4.7 / 4.2 / 4.0 us per row, 4.0 s
-//! at 1M rows (before the fix: 48 s at 640k rows even with `--method none`, 508 s at 1M, and
-//! `auto` at 1M rows did not finish in 10 minutes).
+//! and the time per row of each size, which stays about the same from size to size for a cost
+//! linear in the length (`docs/measurements.md` has the figures).
 
 use std::fmt::Write as _;
 use std::path::PathBuf;

@@ -1,4 +1,4 @@
-//! Property tests of the scenario parser `Scenario::from_toml_str` (issue 11, "no panic
+//! Property tests of the scenario parser `Scenario::from_toml_str` ("no panic
 //! reachable from input"), on arbitrary text and on a valid scenario with every section, with
 //! random values put in random places: `Ok` with only finite numbers (and a scenario that
 //! serialises), or a typed error; never a panic.

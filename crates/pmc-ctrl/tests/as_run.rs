@@ -1,4 +1,4 @@
-//! Every figure of a schedule is a figure of the motion as run (issue 9): the peak torque that
+//! Every figure of a schedule is a figure of the motion as run: the peak torque that
 //! `schedule` reports equals the peak of the closed-loop simulator's feed-forward torque when the
 //! scheduled trajectory is run at 20 kHz (twice the evaluation rate, so half the control
 //! instants fall between the schedule's samples), for every method at 1, 2, 3 and 4 Hz.
@@ -216,7 +216,7 @@ fn smooth_rate_tradeoff() {
     }
 }
 
-/// The claim of issue 9: unscheduled, the default robot needs 4.9 N m at 4 Hz on 3.82 N m motors
+/// The 4 Hz claim: unscheduled, the default robot needs 4.9 N m at 4 Hz on 3.82 N m motors
 /// and cannot follow the cycle with the torque saturated; the `smooth` schedule (default rate
 /// bound) runs it in closed loop (LQR, 10 kHz, saturation on, 3 cycles) within peak torque and
 /// maximum speed. What remains over its rating is the RMS torque (thermal), which no re-timing at

@@ -1,16 +1,16 @@
-//! Property tests of the public math entry points of `pmc-ctrl` (issue 11, "no panic reachable
-//! from input"): `schedule` with random settings of every method on a short cycle, the
+//! Property tests of the public math entry points of `pmc-ctrl` (no panic reachable from
+//! input): `schedule` with random settings of every method on a short cycle, the
 //! normalisation of eq. (6-9), the matrix exponential and the CARE / LQR solver, on arbitrary
 //! finite and non-finite values. Each must return `Ok` with finite values or a typed error, and
 //! never panic.
 //!
 //! Cases: 10,000 for the normalisation, `expm` and `care`; `schedule` runs the whole scheduler
 //! (inverse kinematics and dynamics along the cycle twice, the method's optimisation) and gets
-//! 10,000 cases of the cheap methods (`none`, `table1`, `auto`: 8 s), 2,000 of `smooth` (a conic
-//! program each: 8 s), 1,000 of `optimal` (18 s) and 300 of `optimized` (Nelder-Mead, up to 15
-//! iterations: 14 s), measured in release mode on the 2-core machine under a load average of 7
-//! (other builds); 35 s for the whole file in the last full run. `PMC_PROPTEST_TRACE=1` prints every schedule's
-//! outcome (to see what the cases reach).
+//! 10,000 cases of the cheap methods (`none`, `table1`, `auto`), 2,000 of `smooth` (a conic
+//! program each), 1,000 of `optimal` and 300 of `optimized` (Nelder-Mead, up to 15
+//! iterations): fewer cases where each costs more, so that every method gets a similar share of
+//! the file's time. `PMC_PROPTEST_TRACE=1` prints every schedule's outcome (to see what the
+//! cases reach).
 
 use std::sync::OnceLock;
 
@@ -308,7 +308,7 @@ fn normalisation_out_of_range_is_an_error() {
     assert!(Normalisation::new(0.01, 1.0).is_ok());
 }
 
-/// An infinite entry used to make `expm` square `i32::MAX` times (a hang); now NaN comes back.
+/// An infinite entry must not make `expm` square `i32::MAX` times (a hang): NaN comes back.
 #[test]
 fn expm_of_a_non_finite_matrix_returns_at_once() {
     let a = Mat::from_fn(2, 2, |i, j| if i == j { f64::INFINITY } else { 0.0 });

@@ -1,4 +1,4 @@
-//! Integration tests of velocity scheduling (`pmc_ctrl::schedule`, `shared/NOTES.md` section 3,
+//! Integration tests of velocity scheduling (`pmc_ctrl::schedule`, `docs/theory.md`, *Time scaling*,
 //! paper section 4) on the default robot's Adept cycle at 1 Hz and 3 Hz (1001 samples):
 //! - every method keeps the cycle time (1e-12) and the poses (bitwise);
 //! - `optimal` is never worse than `none`, `table1`, `auto`, `optimized` in the largest
@@ -614,7 +614,7 @@ fn assert_same_points(a: &[CriticalPoint], b: &[CriticalPoint], dt: f64, rel: f6
 /// cycle at 1 Hz at 1001 samples; at 100,001 (analytic derivatives); the same with 0 or 1e-6 N m
 /// at random added to every torque sample; and as a positions-only CSV written with 15
 /// significant digits at 100,001 samples (derivatives from the spline: 2e-6 N m of torque
-/// noise; the case of issue 11). Without the prominence floor the noisy curves have hundreds of
+/// noise). Without the prominence floor the noisy curves have hundreds of
 /// peaks, some of them "critical" where a torque is nearly flat (0.13 s), and `auto` on the CSV
 /// raises the peak torque; with the floor every variant finds the four points of the coarse
 /// cycle, `auto` the same regions, and it cuts the peak torque as much.
@@ -671,7 +671,7 @@ fn critical_points_do_not_depend_on_the_sampling() {
         .fold(0.0_f64, f64::max);
     eprintln!("positions-only, 100,001 samples: torque noise up to {noise:.2e} N m");
     // Without the floor: two narrow "critical points" in the noise at 0.13 s, and `auto` on
-    // them raises the peak torque (measured: 26-fold).
+    // them raises the peak torque instead of cutting it (asserted below).
     assert!(points(csv.t(), &csv_curves, 0.0).len() > reference.len());
     let unfloored = ScheduleSettings {
         min_prominence: 0.0,
@@ -878,8 +878,8 @@ fn bad_settings_are_named() {
 /// peak torque as run (uniform at 10 kHz, exact chain rule) is below it, `smooth` included, with
 /// its default rate bound and with none. The tolerance is the bound's own grid convergence:
 /// `lambda*` is exact for piecewise-constant path accelerations on its 1001-sample grid, and
-/// the unbounded `smooth` (1000 knots) comes within 0.3 % of it from either side (measured
-/// 0.4683 at 400 knots against 0.4698, `no_rate_bound_approaches_optimal` in tests/smooth.rs).
+/// the unbounded `smooth` (1000 knots) comes within 0.3 % of it from either side
+/// (`no_rate_bound_approaches_optimal` in tests/smooth.rs checks the convergence).
 #[test]
 fn optimal_bound_is_below_every_method_as_run() {
     const BOUND_TOL: f64 = 5e-3;

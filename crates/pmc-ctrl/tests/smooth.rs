@@ -131,8 +131,8 @@ fn no_rate_bound_approaches_optimal() {
         );
         bounds.push(r.bound);
     }
-    // Falls with the knots, towards the optimal re-timing's bound (measured: 0.04759, 0.04704,
-    // 0.04683 at 100, 200, 400 knots, optimal 0.04698, unscheduled 0.08648). The smooth
+    // Falls with the knots, towards the optimal re-timing's bound (the test prints each bound
+    // with the optimal and the unscheduled ones, `--nocapture`). The smooth
     // bound may fall below `optimal`'s: that one is exact for piecewise-constant path
     // accelerations on its grid, not a lower bound over all smooth re-timings.
     assert!(bounds[1] <= bounds[0] * (1.0 + 1e-4) && bounds[2] <= bounds[1] * (1.0 + 1e-4));

@@ -1,4 +1,4 @@
-//! Property tests of the public entry points of `pmc-dyn` (issue 11, "no panic reachable from
+//! Property tests of the public entry points of `pmc-dyn` ("no panic reachable from
 //! input"): inverse dynamics (single point and along a trajectory), forward dynamics and the
 //! mass matrix, on arbitrary finite and non-finite motor angles, speeds, accelerations and
 //! torques. Each must return `Ok` with finite values or a typed error, and never panic.

@@ -1,4 +1,4 @@
-//! The Adept test cycle (`../shared/NOTES.md` section 5): 25 mm up, 300 mm across with a 180°
+//! The Adept test cycle (`docs/theory.md`, *The Adept cycle*): 25 mm up, 300 mm across with a 180°
 //! clockwise turn, 25 mm down, then the same path back, at `f` cycles per second.
 //!
 //! Time law. Each half cycle (duration `T/2`, `T = 1/f`) superposes three rest-to-rest segments,
@@ -48,8 +48,8 @@ pub struct AdeptCycle {
 
 /// The rest-to-rest polynomial `s(u)`, `u` in `[0, 1]`, that every segment of the cycle follows.
 ///
-/// The default is `quintic`: it is the time law every figure of this workspace was measured on,
-/// and the cycle's acceleration is already continuous (its jerk jumps at the segment ends).
+/// The default is `quintic`: it is the time law of every figure in `docs/measurements.md`, and
+/// the cycle's acceleration is already continuous (its jerk jumps at the segment ends).
 /// `septic` also starts and ends every segment with zero jerk, so that the jerk of the whole
 /// cycle is continuous, at the price of a 30 % higher peak acceleration of each segment
 /// (largest second derivative 7.51 against 5.77, test `septic_is_jerk_continuous`).

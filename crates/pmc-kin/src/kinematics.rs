@@ -1,4 +1,4 @@
-//! Exact kinematics of the PMC, eq. (3) of the paper (`../shared/NOTES.md` section 1).
+//! Exact kinematics of the PMC, eq. (3) of the paper (`docs/theory.md`, *Kinematics*).
 //!
 //! Symbols:
 //! - pose `x = [x_c, y_c, z_c, phi]` (m, m, m, rad): the gripper reference point and the

@@ -1,5 +1,5 @@
 //! Time-step scaling and retiming of a trajectory at fixed cycle time, eq. (1-2) of the paper
-//! (`../shared/NOTES.md` section 3). Pure kinematics: poses stay, times move.
+//! (`docs/theory.md`, *Time scaling*). Pure kinematics: poses stay, times move.
 //!
 //! The scaling function (eq. 1), with `n` Gaussian regions `(t_i, A_i, B_i)`:
 //! `c(t) = 1 + sum_i A_i g_i(t)`, `g_i(t) = exp(-3 (t - t_i)^2 / B_i^2)`

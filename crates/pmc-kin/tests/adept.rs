@@ -1,4 +1,4 @@
-//! Integration tests of the Adept test cycle (`pmc_kin::adept`, `shared/NOTES.md` section 5):
+//! Integration tests of the Adept test cycle (`pmc_kin::adept`, `docs/theory.md`, *The Adept cycle*):
 //! the benchmark's geometry (25 mm up, 300 mm across with a 180° clockwise turn, 25 mm down,
 //! the same path back), periodicity, rest at both ends of each half, smoothness, sampling, and
 //! that the default cycle is well inside the default robot's workspace and motor limits.

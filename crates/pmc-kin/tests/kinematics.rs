@@ -1,7 +1,7 @@
 //! Integration tests of the PMC's exact kinematics (`pmc_kin::kinematics`).
 //!
-//! Every check is against an independent statement of the math: eq. (3) of the paper as restated
-//! in `shared/NOTES.md` section 1, loop closure (`|E| = r`, `|P - E| = l`), finite differences,
+//! Every check is against an independent statement of the math: eq. (3) of the paper as stated
+//! in `docs/theory.md`, *Kinematics*, loop closure (`|E| = r`, `|P - E| = l`), finite differences,
 //! or matrix identities. Random poses come from a seeded SplitMix64 generator so a failure is
 //! reproducible; each failing assertion prints the pose.
 

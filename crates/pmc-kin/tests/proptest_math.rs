@@ -1,4 +1,4 @@
-//! Property tests of the public math entry points of `pmc-kin` (issue 11, "no panic reachable
+//! Property tests of the public math entry points of `pmc-kin` ("no panic reachable
 //! from input"): inverse and forward kinematics with the velocity and acceleration maps,
 //! `TimeScaling::new` with `retime` and `retime_discrete`, and `AdeptCycle::sample` with random
 //! parameters, on arbitrary finite and non-finite values. Each must return `Ok` with finite

@@ -1,4 +1,4 @@
-//! Property tests of the parsers of `pmc-kin` (issue 11, "no panic reachable from input"): the
+//! Property tests of the parsers of `pmc-kin` ("no panic reachable from input"): the
 //! robot TOML (`PmcParams::from_toml_str`) and the trajectory CSV
 //! (`CartesianTrajectory::from_csv_str`), on arbitrary text and on valid files with random
 //! values put in random places. Each must return `Ok` with finite values or a typed error, and

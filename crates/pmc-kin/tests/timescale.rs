@@ -1,5 +1,5 @@
 //! Integration tests of the time scaling and retiming (`pmc_kin::timescale`, eq. 1-2 of the
-//! paper, `shared/NOTES.md` section 3):
+//! paper, `docs/theory.md`, *Time scaling*):
 //! - eq. (2): `int_0^T C_t = T` (closed form against Romberg, and `C_t` against eq. 2 written
 //!   out here independently), for Table 1 and random region sets, periodic and not;
 //! - the new clock `t'(t)`: monotone, `t'(0) = 0`, `t'(T) = T`, equal to Romberg of `C_t` on
@@ -783,10 +783,9 @@ fn trajectory_must_span_the_cycle() {
     assert_eq!(id.xdd(), one.xdd());
 }
 
-/// Issue 11: extreme regions used to panic in `retime` (`expect` on the retimed trajectory): a
-/// width so narrow that `B^2` underflows (0/0 at the centre), or a magnitude so large that the
-/// rates overflow. Now the first retimes exactly as without the region, the second is refused
-/// by name.
+/// Extreme regions must not panic in `retime`: a width so narrow that `B^2` underflows (0/0 at
+/// the centre), or a magnitude so large that the rates overflow. The first retimes exactly as
+/// without the region, the second is refused by name.
 #[test]
 fn extreme_regions_are_refused_or_harmless() {
     let traj = pmc_kin::AdeptCycle::default().sample(101).unwrap();

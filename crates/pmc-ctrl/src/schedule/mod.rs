@@ -1,5 +1,6 @@
 //! Velocity scheduling at fixed cycle time: keep the path and the cycle time, move time along the
-//! path so that the motors' torque peaks drop (`../shared/NOTES.md` section 3).
+//! path so that the motors' torque peaks drop (`docs/theory.md`, *Time scaling* and *Re-timing as
+//! a path-parameter problem*).
 //!
 //! The pure time scaling (`C_t`, the new clock, the chain-rule retiming) is kinematics and lives
 //! in [`pmc_kin::timescale`]; this module adds what needs the dynamics: finding the critical

@@ -108,8 +108,8 @@
 //! cannot be met). With `warm_start` (default) one solve on a quarter of the knots (2
 //! collocation points per span, linearised about `beta = 1`) gives the full problem its first
 //! linearisation point (carried over to the full knots by quasi-interpolation) and its rate
-//! bounds; iterating further on the coarse problem was measured to save no solve on the full
-//! one.
+//! bounds; one coarse solve is enough, since iterating further on the coarse problem saves no
+//! solve on the full one.
 //!
 //! # Solves
 //!
@@ -1852,8 +1852,8 @@ fn conic_solve(
         // Iterative refinement of each KKT solve to 1e-9 (clarabel's default, 1e-13, spends a
         // third of the time refining solves far below the 1e-8 termination tolerances; the
         // cvxpy cross-check still agrees to 3e-8). Not looser: without refinement, or to 1e-8,
-        // the solver reports `Solved` 1e-4 above the optimum at 1,000 knots (measured against
-        // cvxpy with `tests/bench_smooth_vs_cvxpy.py`).
+        // the solver reports `Solved` 1e-4 above the optimum at 1,000 knots (against cvxpy:
+        // `tests/bench_smooth_vs_cvxpy.py`).
         iterative_refinement_reltol: 1e-9,
         iterative_refinement_abstol: 1e-10,
         // Data updates (a reused solver) are refused after a presolve.
