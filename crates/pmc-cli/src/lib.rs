@@ -33,6 +33,7 @@ pub mod pipeline;
 pub mod protobuf;
 pub mod scenario;
 pub mod summary;
+pub mod verdict;
 
 pub use error::CliError;
 pub use pipeline::{

@@ -56,6 +56,10 @@ enum Command {
         /// Scenario TOML files.
         #[arg(required = true, value_name = "SCENARIO")]
         scenarios: Vec<PathBuf>,
+        /// Print one JSON object per file on one line (`file`, `ok`, `robot`, `trajectory`,
+        /// `error`) instead of the text.
+        #[arg(long)]
+        json: bool,
     },
     /// Run the Adept test cycle at a frequency (a scenario built from the flags).
     Cycle {
@@ -206,10 +210,10 @@ struct ScheduleArgs {
     #[arg(long, conflicts_with_all = ["trace", "strict"])]
     all: bool,
     /// smooth: bound on every motor's torque rate (N m/s), as run.
-    #[arg(long, conflicts_with = "jerk_limit")]
+    #[arg(long, conflicts_with = "jerk_limit", allow_negative_numbers = true)]
     torque_rate_limit: Option<f64>,
     /// smooth: bound on every motor's jerk (rad/s^3), as run.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     jerk_limit: Option<f64>,
     /// A CSV trajectory (t,x,y,z,phi or with derivatives, t from 0) instead of the Adept cycle.
     #[arg(long)]
@@ -235,14 +239,15 @@ struct SimulateArgs {
     /// Controller: lqr (normalised-variable LQR with observer) or pid.
     #[arg(long, default_value = "lqr")]
     controller: ControllerKind,
-    /// Schedule the reference first: none, table1, auto, optimized, optimal or smooth.
-    #[arg(long)]
-    schedule: Option<Method>,
+    /// Re-time the reference first (at the same cycle time): none, table1, auto, optimized,
+    /// optimal or smooth (the same methods as `pmc schedule --method`).
+    #[arg(long, alias = "schedule")]
+    method: Option<Method>,
     /// Cycles to simulate (the figures are of the last).
     #[arg(long)]
     cycles: Option<usize>,
     /// Controller sample rate (Hz; default 10000).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     sample_rate: Option<f64>,
     /// Leave out the inverse-dynamics feed-forward (default: on for lqr, eq. 17; off for pid).
     #[arg(long, conflicts_with = "feed_forward")]
@@ -269,10 +274,20 @@ struct SimulateArgs {
     #[arg(long, default_value_t = pmc_cli::live::DEFAULT_PORT, requires = "live")]
     port: u16,
     /// Speed factor of the live view: trace time over wall time (0.1: ten times slower).
-    #[arg(long, default_value_t = 1.0, requires = "live")]
+    #[arg(
+        long,
+        default_value_t = 1.0,
+        requires = "live",
+        allow_negative_numbers = true
+    )]
     speed: f64,
     /// Longest wait for a first client of the live view (s).
-    #[arg(long, default_value_t = pmc_cli::live::DEFAULT_WAIT, requires = "live")]
+    #[arg(
+        long,
+        default_value_t = pmc_cli::live::DEFAULT_WAIT,
+        requires = "live",
+        allow_negative_numbers = true
+    )]
     live_wait: f64,
     #[command(flatten)]
     output: OutputArgs,
@@ -283,14 +298,14 @@ struct SweepArgs {
     /// Frequencies (Hz): start:stop:step (inclusive, e.g. 1:4:0.25) or a list 1,2,3.
     #[arg(long, value_parser = frequencies_arg)]
     frequencies: Frequencies,
-    /// Scheduling method of the "+ VS" configurations.
-    #[arg(long, default_value = "auto")]
-    schedule: Method,
+    /// Re-timing method of the "+ VS" configurations (as `pmc schedule --method`).
+    #[arg(long, alias = "schedule", default_value = "auto")]
+    method: Method,
     /// Cycles per run (the figures are of the last; default 3).
     #[arg(long)]
     cycles: Option<usize>,
     /// Controller sample rate of every configuration (Hz; default 10000).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     sample_rate: Option<f64>,
     /// Let the plant take any torque the controllers command (default: clipped at the motors'
     /// peak torque; runs that then fall behind are reported as failed).
@@ -370,26 +385,30 @@ fn main() -> ExitCode {
     let _interrupt = pmc_cli::interrupt::InterruptGuard::install();
     let code = match command {
         Command::Run { scenarios, output } => run(&scenarios, &output),
-        Command::Check { scenarios } => check(&scenarios),
+        Command::Check { scenarios, json } => check(&scenarios, json),
         Command::Completions { shell } => {
             let mut script = Vec::new();
             clap_complete::generate(shell, &mut Cli::command(), "pmc", &mut script);
-            print(&String::from_utf8_lossy(&script));
-            ExitCode::SUCCESS
+            report(print(&String::from_utf8_lossy(&script)))
         }
-        shortcut => match execute(shortcut) {
-            Ok(()) => ExitCode::SUCCESS,
-            Err(e) => {
-                eprintln!("error: {}", one_line(&e.to_string()));
-                ExitCode::from(1)
-            }
-        },
+        shortcut => report(execute(shortcut)),
     };
     if pmc_kin::interrupt::requested() {
         // The shell's convention for a run ended by SIGINT.
         ExitCode::from(130)
     } else {
         code
+    }
+}
+
+/// The exit of a shortcut: 0, or its error on one line of stderr and [`exit_code`].
+fn report(result: Result<(), CliError>) -> ExitCode {
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {}", one_line(&e.to_string()));
+            ExitCode::from(exit_code(&e))
+        }
     }
 }
 
@@ -418,7 +437,10 @@ fn file_error(file: &str, e: &CliError) -> String {
 /// the exit is 1 if any failed (after trying all).
 fn run(paths: &[PathBuf], output: &RunOutputArgs) -> ExitCode {
     if output.trace.is_some() && paths.len() > 1 {
-        Cli::command()
+        let mut cli = Cli::command();
+        cli.build();
+        cli.find_subcommand_mut("run")
+            .expect("the run subcommand")
             .error(
                 clap::error::ErrorKind::ArgumentConflict,
                 "--trace FILE takes one scenario (the traces of several would overwrite each \
@@ -426,33 +448,33 @@ fn run(paths: &[PathBuf], output: &RunOutputArgs) -> ExitCode {
             )
             .exit();
     }
-    let mut failed = 0;
+    // The exit: 1 if a scenario failed, else 3 if one exceeded a limit under --strict.
+    let mut code = 0;
     for (i, path) in paths.iter().enumerate() {
         if pmc_kin::interrupt::requested() {
             break;
         }
         let file = path.display().to_string();
-        if !output.json && paths.len() > 1 {
-            print(&format!(
-                "{}{:<12}{file}\n",
-                if i > 0 { "\n" } else { "" },
-                "scenario"
-            ));
-        }
         let mut printed = false;
-        if let Err(e) = run_one(path, &file, output, &mut printed) {
+        let result = (|| {
+            if !output.json && paths.len() > 1 {
+                let gap = if i > 0 { "\n" } else { "" };
+                print(&format!("{gap}{:<12}{file}\n", "scenario"))?;
+            }
+            run_one(path, &file, output, &mut printed)
+        })();
+        if let Err(e) = result {
             if output.json && !printed {
-                print("null\n");
+                let _ = print("null\n");
             }
             eprintln!("error: {}", file_error(&file, &e));
-            failed += 1;
+            code = match (code, exit_code(&e)) {
+                (1, _) | (_, 1) => 1,
+                (_, c) => c,
+            };
         }
     }
-    if failed > 0 {
-        ExitCode::from(1)
-    } else {
-        ExitCode::SUCCESS
-    }
+    ExitCode::from(code)
 }
 
 /// One scenario of `pmc run`; `printed` tells whether its summary was printed.
@@ -481,7 +503,7 @@ fn run_one(
         summary.to_json_line()? + "\n"
     } else {
         summary.to_string()
-    });
+    })?;
     *printed = true;
     if s.output.strict {
         strict_check(summary.violations(), summary.unmet_rate_bounds())?;
@@ -489,27 +511,59 @@ fn run_one(
     Ok(())
 }
 
-/// `pmc check`: one line per file (stdout if good, stderr if not); exit 1 if any fails.
-fn check(paths: &[PathBuf]) -> ExitCode {
-    let mut failed = 0;
+/// `pmc check --json`: one line per file.
+#[derive(serde::Serialize)]
+struct CheckLine<'a> {
+    /// The scenario file.
+    file: &'a str,
+    /// Whether it passed.
+    ok: bool,
+    /// The robot's name (if it passed).
+    robot: Option<&'a str>,
+    /// The trajectory (if it passed).
+    trajectory: Option<&'a pmc_cli::summary::TrajectorySummary>,
+    /// Why not (if it failed), the line stderr has.
+    error: Option<String>,
+}
+
+/// `pmc check`: one line per file (stdout if good, stderr if not; with `--json` one JSON object
+/// per file on stdout); exit 1 if any fails.
+fn check(paths: &[PathBuf], json: bool) -> ExitCode {
+    let mut failed = false;
     for path in paths {
         let file = path.display().to_string();
-        match Scenario::from_file(path).and_then(|s| pmc_cli::check(&s)) {
-            Ok(c) => print(&format!(
+        let checked = Scenario::from_file(path).and_then(|s| pmc_cli::check(&s));
+        failed |= checked.is_err();
+        let error = checked.as_ref().err().map(|e| file_error(&file, e));
+        let line = match (&checked, json) {
+            (_, true) => {
+                let c = checked.as_ref().ok();
+                let line = CheckLine {
+                    file: &file,
+                    ok: c.is_some(),
+                    robot: c.map(|c| c.robot.as_str()),
+                    trajectory: c.map(|c| &c.trajectory),
+                    error,
+                };
+                serde_json::to_string(&line)
+                    .map(|j| j + "\n")
+                    .map_err(CliError::from)
+            }
+            (Ok(c), false) => Ok(format!(
                 "{file}: ok (robot {}; {}, {} samples, cycle time {} s, all reachable)\n",
                 c.robot, c.trajectory.source, c.trajectory.samples, c.trajectory.cycle_time_s
             )),
-            Err(e) => {
-                eprintln!("error: {}", file_error(&file, &e));
-                failed += 1;
+            (Err(_), false) => {
+                eprintln!("error: {}", error.unwrap_or_default());
+                continue;
             }
+        };
+        if let Err(e) = line.and_then(|l| print(&l)) {
+            eprintln!("error: {}", one_line(&e.to_string()));
+            return ExitCode::from(1);
         }
     }
-    if failed > 0 {
-        ExitCode::from(1)
-    } else {
-        ExitCode::SUCCESS
-    }
+    ExitCode::from(u8::from(failed))
 }
 
 /// `--strict`: fail on the first of `violations` (a motor over a limit), else on the first rate
@@ -580,7 +634,7 @@ fn execute(command: Command) -> Result<(), CliError> {
             let mut s = Scenario::adept_cycle(a.frequency, a.samples);
             s.robot.file = a.robot;
             s.dynamics.frequency_limit = false;
-            s.schedule = a.schedule.map(|m| ScheduleSpec {
+            s.schedule = a.method.map(|m| ScheduleSpec {
                 max_frequency: false,
                 ..ScheduleSpec::with_method(m)
             });
@@ -613,7 +667,7 @@ fn execute(command: Command) -> Result<(), CliError> {
             s.dynamics.frequency_limit = false;
             let mut spec = SweepSpec {
                 frequencies: a.frequencies,
-                schedule: a.schedule,
+                schedule: a.method,
                 configs: None,
             };
             if let Some(rate) = a.sample_rate {
@@ -653,7 +707,7 @@ fn execute(command: Command) -> Result<(), CliError> {
             Print::Simulate => s.simulate_text(),
             Print::Sweep => s.sweep_text(),
         }
-    });
+    })?;
     if let Some(settings) = &live {
         serve_live(&report, settings)?;
     }
@@ -756,11 +810,27 @@ fn schedule_all(s: &Scenario, output: &OutputArgs) -> Result<(), CliError> {
             text.push_str(&format!("\n{:<12}{}\n", "wrote", path.display()));
         }
         text
-    });
-    Ok(())
+    })
 }
 
-/// Print to stdout; a closed stdout (e.g. `| head`) is not an error of the run.
-fn print(text: &str) {
-    let _ = std::io::stdout().lock().write_all(text.as_bytes());
+/// Print to stdout. A closed stdout (e.g. `| head`) is not an error of the run; any other write
+/// error (a full disk) is.
+fn print(text: &str) -> Result<(), CliError> {
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(CliError::io("stdout", e)),
+        _ => Ok(()),
+    }
+}
+
+/// Exit code of a run that completed but exceeded a limit under `--strict` (a failure is 1, a
+/// usage error 2, an interrupt 130).
+const EXIT_LIMITS_EXCEEDED: u8 = 3;
+
+/// The exit code of a failed command.
+fn exit_code(e: &CliError) -> u8 {
+    match e {
+        CliError::LimitsExceeded { .. } => EXIT_LIMITS_EXCEEDED,
+        _ => 1,
+    }
 }

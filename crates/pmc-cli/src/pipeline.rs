@@ -222,13 +222,29 @@ fn max_frequency_of(
     })
 }
 
+/// The lowest peak-torque ratio of any re-timing of the loaded trajectory at its cycle time: the
+/// optimal re-timing's bound ([`pmc_ctrl::schedule::optimal`]), with the scenario's settings.
+fn optimal_bound(loaded: &Loaded, settings: &ScheduleSettings) -> Result<f64, CliError> {
+    let result = schedule::optimal::optimal_retiming(
+        &loaded.dynamics,
+        &loaded.robot.motor,
+        &loaded.cartesian,
+        settings.bisection_iterations,
+        settings.max_speedup,
+    )?;
+    Ok(result.bound)
+}
+
 /// Schedule the loaded trajectory and, for an Adept cycle with `max_frequency`, search the
-/// highest frequency unscheduled and scheduled (the two searches in parallel).
+/// highest frequency unscheduled and scheduled (the two searches in parallel). With `bound`,
+/// the optimal bound at the cycle time too, so that the summary says how far the schedule is
+/// from it (`optimal` has its own).
 fn schedule_stage(
     scenario: &Scenario,
     loaded: &Loaded,
     spec: &ScheduleSpec,
     progress: &dyn Progress,
+    bound: bool,
 ) -> Result<(Schedule, ScheduleSummary), CliError> {
     // The scheduled trajectory is the run's: sampled at the schedule's rate over the cycle.
     let steps = (loaded.cartesian.duration() * spec.settings.sample_rate).ceil() + 1.0;
@@ -279,12 +295,18 @@ fn schedule_stage(
         }
         _ => (None, None),
     };
+    let bound = match spec.settings.method {
+        Method::Optimal => None,
+        _ if bound => Some(optimal_bound(loaded, &spec.settings)?),
+        _ => None,
+    };
     let frequency = adept_template(scenario).map(|a| a.frequency);
     let summary = ScheduleSummary::new(
         &s,
         &spec.settings,
         frequency,
         &loaded.robot,
+        bound,
         before,
         after,
         scenario.dynamics.f_max,
@@ -310,7 +332,7 @@ pub fn compute(scenario: &Scenario, progress: &dyn Progress) -> Result<Report, C
     interrupted()?;
     let (schedule, schedule_summary) = match &scenario.schedule {
         Some(spec) => {
-            let (s, summary) = schedule_stage(scenario, &loaded, spec, progress)?;
+            let (s, summary) = schedule_stage(scenario, &loaded, spec, progress, true)?;
             (Some(s), Some(summary))
         }
         None => (None, None),
@@ -565,7 +587,7 @@ pub fn compare_schedules(
                 },
                 ..base.clone()
             };
-            let r = schedule_stage(scenario, &loaded, &spec, &NoProgress).map(|(_, s)| s);
+            let r = schedule_stage(scenario, &loaded, &spec, &NoProgress, false).map(|(_, s)| s);
             progress.tick();
             r
         })
@@ -579,11 +601,14 @@ pub fn compare_schedules(
         .find(|r| r.method == Method::Optimal)
         .map_or(f64::NAN, |r| r.peak_torque_ratio_after);
     let rows: Vec<ScheduleSummary> = rows.into_iter().filter(|r| keep(r.method)).collect();
-    let samples = loaded.cartesian.len();
+    let trajectory = TrajectorySummary {
+        source: loaded.source,
+        cycle_time_s: loaded.cartesian.duration(),
+        samples: loaded.cartesian.len(),
+    };
     Ok(ScheduleComparison::new(
         loaded.robot.name.clone(),
-        loaded.source,
-        samples,
+        trajectory,
         adept_template(scenario).map(|a| a.frequency),
         bound,
         rows,

@@ -74,8 +74,9 @@ pub struct Summary {
     /// Files written by the run.
     pub outputs: Vec<PathBuf>,
     /// No motor over any limit, in the torque check (`dynamics`) nor in the closed-loop run
-    /// (`simulation`); each section lists its own `violations`. A sweep's points report theirs
-    /// but do not count here (a sweep is meant to go past the limits).
+    /// (`simulation`), and every rate bound of the schedule met (`schedule.rate_bounds`); each
+    /// section lists its own `violations`. A sweep's points report theirs but do not count here
+    /// (a sweep is meant to go past the limits). What `--strict` fails on.
     pub limits_ok: bool,
 }
 
@@ -170,9 +171,8 @@ pub struct DynamicsSummary {
     pub hardest_motor: String,
     /// When the hardest motor reaches its peak torque (s).
     pub hardest_motor_t_s: f64,
-    /// True if every motor stays within its peak torque, rated RMS torque and maximum speed.
-    pub within_limits: bool,
-    /// The same as `within_limits`: `violations` is empty.
+    /// True if every motor stays within its peak torque, rated RMS torque and maximum speed:
+    /// `violations` is empty.
     pub limits_ok: bool,
     /// Every motor over a limit, worst first: `limit` (`peak_torque`, `speed`, `rms_torque`),
     /// `motor` (0-3: 1L, 1R, 2L, 2R), `t_s` (s, of the largest excess; for the RMS torque, of the
@@ -247,8 +247,7 @@ impl DynamicsSummary {
             motor_max_speed_rad_s: motor.max_speed,
             hardest_motor: MOTORS[c.hardest_motor].to_string(),
             hardest_motor_t_s: c.peak_torque_time[c.hardest_motor],
-            within_limits: c.within_limits,
-            limits_ok: c.limits_ok(),
+            limits_ok: c.limits_ok,
             violations: c.violations(),
             frequency_limit,
         }
@@ -327,8 +326,8 @@ impl Summary {
     }
 
     /// The schedule's rate bounds (`smooth`'s torque rate or jerk) not kept as run, each as
-    /// `smooth: torque rate 1084.5 N m/s as run over its bound 23.3 N m/s (4653 %)`; what
-    /// `--strict` fails on besides the motors' limits.
+    /// `smooth: torque rate 1084.5 N m/s as run, 4653.2 % of its bound 23.3 N m/s: NOT MET
+    /// (tolerance 1 %)`; what `--strict` fails on besides the motors' limits.
     pub fn unmet_rate_bounds(&self) -> Vec<String> {
         self.schedule
             .iter()
@@ -341,9 +340,11 @@ impl Summary {
             .collect()
     }
 
-    /// Set `limits_ok` from the sections present (after adding `simulation`).
+    /// Set `limits_ok` from the sections present (after adding `schedule` and `simulation`):
+    /// no motor over a limit and every rate bound of the schedule met, the rule `--strict`
+    /// applies.
     pub fn update_limits(&mut self) {
-        self.limits_ok = self.violations().is_empty();
+        self.limits_ok = self.violations().is_empty() && self.unmet_rate_bounds().is_empty();
     }
 
     /// The summary as one JSON object (pretty-printed, no trailing newline).
@@ -447,7 +448,15 @@ impl fmt::Display for Summary {
         )?;
         write!(f, "\n{}", self.dynamics)?;
         self.write_sections(f)?;
-        self.write_outputs(f)
+        if self.sweep.is_none() {
+            write!(f, "\n{}", crate::verdict::in_short(self))?;
+        }
+        self.write_outputs(f)?;
+        let next = crate::verdict::next_steps(self);
+        if !next.is_empty() {
+            write!(f, "\n{next}")?;
+        }
+        Ok(())
     }
 }
 
@@ -465,13 +474,16 @@ impl Summary {
         Ok(())
     }
 
-    /// What `pmc schedule` prints: the trajectory and the schedule (before against after).
+    /// What `pmc schedule` prints: the trajectory, the schedule (before against after), the
+    /// scheduled motion's limits and the `in short` block.
     pub fn schedule_text(&self) -> String {
         let mut text = String::new();
         let _ = self.write_header(&mut text);
         if let Some(s) = &self.schedule {
             let _ = write!(text, "\n{s}");
         }
+        let _ = write_violations(&mut text, &self.dynamics.violations);
+        let _ = write!(text, "\n{}", crate::verdict::in_short(self));
         let _ = self.write_outputs(&mut text);
         text
     }
@@ -493,6 +505,7 @@ impl Summary {
         if let Some(s) = &self.simulation {
             let _ = write!(text, "\n{s}");
         }
+        let _ = write!(text, "\n{}", crate::verdict::in_short(self));
         let _ = self.write_outputs(&mut text);
         text
     }
@@ -749,15 +762,26 @@ pub struct ScheduleSummary {
     pub peak_torque_ratio_before: f64,
     /// The same after (-).
     pub peak_torque_ratio_after: f64,
+    /// Highest RMS torque over the motors' rated (continuous) torque, before (-): above 1 the
+    /// motors overheat if the cycle runs back to back.
+    pub rms_torque_ratio_before: f64,
+    /// The same after (-).
+    pub rms_torque_ratio_after: f64,
+    /// The motors' rated (continuous) torque (N m).
+    pub motor_rated_torque_nm: f64,
     /// `1 - max_m after / max_m before` of the peak torques: the worst motor's cut (-); `None`
     /// (JSON null, "n/a") when there is nothing to cut (a zero peak before: [`pmc_ctrl::schedule::relative_cut`]).
     pub peak_torque_reduction: Option<f64>,
     /// The same for the peak accelerations (-); `None` for a motionless cycle.
     pub peak_acceleration_reduction: Option<f64>,
-    /// For `optimal`: the lowest peak torque of any re-timing with this cycle time on the
-    /// optimal's grid, as a fraction of the motors' peak torque (-): a grid figure (its motion
-    /// as run is `peak_torque_ratio_after`).
+    /// The lowest peak torque of any re-timing with this cycle time, on the optimal's grid
+    /// (the trajectory's samples, refined), as a fraction of the motors' peak torque (-): the
+    /// bound no method goes below; a grid figure. `None` only where it was not computed
+    /// (`pmc schedule --all` reports it once, as `optimal_bound`).
     pub optimal_grid_bound: Option<f64>,
+    /// `peak_torque_ratio_after / optimal_grid_bound`: how far the schedule, as run, is from
+    /// the bound (1 = on it) (-).
+    pub of_bound: Option<f64>,
     /// For `smooth`: each rate bound against the motion's peak rate as run, `bound`
     /// (`torque_rate` in N m/s or `jerk` in rad/s^3), `limit`, `as_run`, `ratio` (-) and `met`
     /// (false where the re-timing could not keep it, e.g. on a coarse path); empty otherwise.
@@ -785,17 +809,20 @@ pub struct ScheduleSummary {
 }
 
 impl ScheduleSummary {
-    /// From a schedule and the max-frequency searches (if they ran).
+    /// From a schedule, the optimal bound at its cycle time (`bound`, if computed; the
+    /// schedule's own for `optimal`) and the max-frequency searches (if they ran).
     pub fn new(
         s: &Schedule,
         settings: &ScheduleSettings,
         frequency: Option<f64>,
         robot: &PmcParams,
+        bound: Option<f64>,
         before: Option<MaxFrequency>,
         after: Option<MaxFrequency>,
         f_max: f64,
     ) -> Self {
         let (b, a) = (&s.before.effort, &s.after.effort);
+        let bound = s.optimal_bound.or(bound);
         let c_min = s.c_t.iter().copied().fold(f64::INFINITY, f64::min);
         let c_max = s.c_t.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let peak = robot.motor.peak_torque;
@@ -835,9 +862,13 @@ impl ScheduleSummary {
             peak_torque_rate_after_nm_s: a.peak_torque_rate,
             peak_torque_ratio_before: max4(&b.peak_torque) / peak,
             peak_torque_ratio_after: max4(&a.peak_torque) / peak,
+            rms_torque_ratio_before: max4(&b.rms_torque) / robot.motor.rated_torque,
+            rms_torque_ratio_after: max4(&a.rms_torque) / robot.motor.rated_torque,
+            motor_rated_torque_nm: robot.motor.rated_torque,
             peak_torque_reduction: s.peak_torque_reduction(),
             peak_acceleration_reduction: s.peak_acceleration_reduction(),
-            optimal_grid_bound: s.optimal_bound,
+            optimal_grid_bound: bound,
+            of_bound: bound.map(|g| max4(&a.peak_torque) / peak / g),
             rate_bounds: s.rate_bounds.clone(),
             max_frequency_searched: before.is_some(),
             max_frequency_per_limit_before: before
@@ -973,8 +1004,28 @@ impl fmt::Display for ScheduleSummary {
             let label = if b.met { "rate bound" } else { "WARNING" };
             writeln!(f, "{label:<12}{b}")?;
         }
-        if let Some(b) = self.optimal_grid_bound {
-            writeln!(f, "{:<12}lowest peak torque of any re-timing at this cycle time, on its grid: {:.2} % of the motors' peak torque ({:.2} % as run)", "optimal", 100.0 * b, 100.0 * self.peak_torque_ratio_after)?;
+        writeln!(
+            f,
+            "{:<12}worst motor {:.3} -> {:.3} N m, {:.1} % -> {:.1} % of the rated {:.2} N m",
+            "RMS torque",
+            max4(&self.rms_torque_before_nm),
+            max4(&self.rms_torque_after_nm),
+            100.0 * self.rms_torque_ratio_before,
+            100.0 * self.rms_torque_ratio_after,
+            self.motor_rated_torque_nm
+        )?;
+        if let (Some(b), Some(of)) = (self.optimal_grid_bound, self.of_bound) {
+            writeln!(
+                f,
+                "{:<12}lowest peak torque of any re-timing at this cycle time: {:.2} % of the motors' peak torque (on its grid); this schedule, as run, is {}",
+                "bound",
+                100.0 * b,
+                if (of - 1.0).abs() < 5e-5 {
+                    "on it".to_string()
+                } else {
+                    format!("{:+.1} % from it", 100.0 * (of - 1.0))
+                }
+            )?;
         }
         if self.max_frequency_searched {
             writeln!(
@@ -1042,10 +1093,8 @@ pub struct ScheduleComparison {
     pub version: String,
     /// Robot name (`name` of the robot parameters).
     pub robot: String,
-    /// The trajectory.
-    pub trajectory: String,
-    /// Its number of samples.
-    pub samples: usize,
+    /// The trajectory (the object of [`Summary::trajectory`]).
+    pub trajectory: TrajectorySummary,
     /// Adept cycle frequency (Hz), `None` for a CSV trajectory.
     pub frequency_hz: Option<f64>,
     /// Lowest peak torque of any re-timing at this cycle time, over the motors' peak torque,
@@ -1061,8 +1110,7 @@ impl ScheduleComparison {
     /// From the per-method summaries and the optimal bound; `robot` is the robot's name.
     pub fn new(
         robot: String,
-        trajectory: String,
-        samples: usize,
+        trajectory: TrajectorySummary,
         frequency: Option<f64>,
         optimal_bound: f64,
         rows: Vec<ScheduleSummary>,
@@ -1078,7 +1126,6 @@ impl ScheduleComparison {
             version: crate::VERSION.into(),
             robot,
             trajectory,
-            samples,
             frequency_hz: frequency,
             optimal_bound,
             paper: PaperCuts {
@@ -1097,14 +1144,11 @@ impl ScheduleComparison {
 
 impl fmt::Display for ScheduleComparison {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let cycle = self
-            .methods
-            .first()
-            .map_or(f64::NAN, |m| m.schedule.cycle_time_s);
+        let tr = &self.trajectory;
         writeln!(
             f,
             "{:<12}{}, {} samples, cycle time {:.4} s",
-            "trajectory", self.trajectory, self.samples, cycle
+            "trajectory", tr.source, tr.samples, tr.cycle_time_s
         )?;
         writeln!(
             f,
@@ -1241,7 +1285,7 @@ fn poles_text(poles: &[[f64; 2]]) -> String {
     parts.join(", ")
 }
 
-fn controller_name(kind: ControllerKind) -> &'static str {
+pub(crate) fn controller_name(kind: ControllerKind) -> &'static str {
     match kind {
         ControllerKind::Pid => "PID",
         ControllerKind::Lqr => "LQR",

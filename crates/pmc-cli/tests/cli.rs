@@ -771,7 +771,8 @@ fn strict_fails_on_a_run_over_the_limits_and_passes_within() {
     assert!(!ok, "{out}");
     assert!(
         err.starts_with("error: limits exceeded (strict): smooth: torque rate ")
-            && err.contains("N m/s as run over its bound")
+            && err.contains("of its bound")
+            && err.contains("NOT MET")
             && err.ends_with("(schedule)\n"),
         "{err}"
     );

@@ -327,7 +327,7 @@ fn smooth_reports_a_rate_bound_unmet_as_run() {
         "{check}"
     );
     assert!(!check.met, "{check}");
-    assert!(check.to_string().contains("over its bound"), "{check}");
+    assert!(check.to_string().contains("NOT MET"), "{check}");
     let auto = ScheduleSettings::default();
     assert!(schedule(d, &p.motor, &traj, &auto)
         .unwrap()

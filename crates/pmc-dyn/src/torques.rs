@@ -46,6 +46,34 @@ pub fn rms(t: &[f64], values: &[Joints]) -> Joints {
 /// right, C-drive 2 left and right).
 pub const MOTOR_IDS: [&str; 4] = ["1L", "1R", "2L", "2R"];
 
+/// Serde of a motor index (0-3) as its name, `psi_1L` .. `psi_2R`, the name every output uses.
+pub mod motor_name {
+    use serde::{de::Error as _, ser::Error as _, Deserialize, Deserializer, Serializer};
+
+    use super::MOTOR_IDS;
+
+    /// The index as `psi_1L` .. `psi_2R`.
+    pub fn serialize<S: Serializer>(m: &usize, s: S) -> Result<S::Ok, S::Error> {
+        match MOTOR_IDS.get(*m) {
+            Some(id) => s.serialize_str(&format!("psi_{id}")),
+            None => Err(S::Error::custom(format!("motor index {m} is not 0-3"))),
+        }
+    }
+
+    /// `psi_1L` .. `psi_2R` as the index.
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<usize, D::Error> {
+        let name = String::deserialize(d)?;
+        MOTOR_IDS
+            .iter()
+            .position(|id| name.strip_prefix("psi_") == Some(id))
+            .ok_or_else(|| {
+                D::Error::custom(format!(
+                    "unknown motor `{name}` (expected psi_1L, psi_1R, psi_2L or psi_2R)"
+                ))
+            })
+    }
+}
+
 /// A motor limit: what a [`Violation`] exceeds, and which limit binds a frequency search.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -132,7 +160,9 @@ impl From<&Motor> for Ratings {
 pub struct Violation {
     /// The limit exceeded.
     pub limit: Limit,
-    /// The motor, 0-3 ([`MOTOR_IDS`]: 1L, 1R, 2L, 2R).
+    /// The motor, 0-3 ([`MOTOR_IDS`]: 1L, 1R, 2L, 2R); serialised by name, `psi_1L` ..
+    /// `psi_2R`.
+    #[serde(with = "motor_name")]
     pub motor: usize,
     /// Time of the worst excess (s): of the largest `|tau|` or `|psi_dot|`; for the RMS torque,
     /// of the motor's largest `|tau|` within the window the RMS is taken over. Serialised as
@@ -219,11 +249,13 @@ pub struct MotorCheck {
     pub rms_torque_ratio: [f64; 4],
     /// Peak speed over the motor's maximum speed (-).
     pub speed_ratio: [f64; 4],
-    /// Index (0-3) of the motor working hardest (highest peak-torque ratio).
+    /// Index (0-3) of the motor working hardest (highest peak-torque ratio); serialised by
+    /// name, `psi_1L` .. `psi_2R`.
+    #[serde(serialize_with = "motor_name::serialize")]
     pub hardest_motor: usize,
-    /// Every motor within its peak torque, rated RMS torque and maximum speed
-    /// (the same as [`MotorCheck::limits_ok`]).
-    pub within_limits: bool,
+    /// Every motor within its peak torque, rated RMS torque and maximum speed: no
+    /// [`MotorCheck::violations`].
+    pub limits_ok: bool,
     /// The ratings checked against.
     pub ratings: Ratings,
 }
@@ -271,7 +303,7 @@ impl MotorCheck {
             rms_torque_ratio: rtr,
             speed_ratio: sr,
             hardest_motor: hardest,
-            within_limits: within,
+            limits_ok: within,
             ratings,
         }
     }
@@ -327,11 +359,6 @@ impl MotorCheck {
         }
         sort_violations(&mut out);
         out
-    }
-
-    /// No motor over any limit.
-    pub fn limits_ok(&self) -> bool {
-        self.violations().is_empty()
     }
 }
 

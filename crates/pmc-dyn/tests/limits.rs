@@ -43,7 +43,7 @@ fn violations_name_the_motor_limit_and_excess() {
     let motor = &p.motor;
     // At 1 Hz the default robot is well within every limit.
     let ok = adept_check(&d, motor, &AdeptCycle::default(), 1.0, SAMPLES).unwrap();
-    assert!(ok.limits_ok() && ok.within_limits && ok.violations().is_empty());
+    assert!(ok.limits_ok && ok.violations().is_empty());
 
     // At 3 Hz: within peak torque and speed (3.53 Hz, 4.28 Hz), over the rated RMS torque.
     let cycle = AdeptCycle::at_frequency(3.0);
@@ -59,7 +59,7 @@ fn violations_name_the_motor_limit_and_excess() {
         .collect();
     let check = MotorCheck::new(motor, traj.t(), traj.psi_d(), &tau);
     let v = check.violations();
-    assert!(!check.limits_ok() && !check.within_limits);
+    assert!(!check.limits_ok);
     let (peak, when, rms) = independent_peaks(traj.t(), &tau);
     let want: Vec<usize> = (0..4).filter(|&m| rms[m] > motor.rated_torque).collect();
     assert!(!want.is_empty(), "RMS torques {rms:?} N m");

@@ -143,7 +143,6 @@ fn motor_check_dict<'py>(py: Python<'py>, c: &MotorCheck) -> PyResult<Bound<'py,
     struct WithViolations<'a> {
         #[serde(flatten)]
         check: &'a MotorCheck,
-        limits_ok: bool,
         violations: Vec<Violation>,
     }
     to_result(
@@ -151,7 +150,6 @@ fn motor_check_dict<'py>(py: Python<'py>, c: &MotorCheck) -> PyResult<Bound<'py,
         "MotorCheck",
         &WithViolations {
             check: c,
-            limits_ok: c.limits_ok(),
             violations: c.violations(),
         },
     )

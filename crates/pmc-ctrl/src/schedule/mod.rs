@@ -628,7 +628,10 @@ pub struct RateBoundCheck {
     pub as_run: f64,
     /// `as_run / limit` (-).
     pub ratio: f64,
-    /// `ratio <= 1 + rate_tolerance` (the smooth settings' tolerance).
+    /// The relative tolerance within which the bound counts as met: the smooth settings'
+    /// `rate_tolerance` (-).
+    pub tolerance: f64,
+    /// `ratio <= 1 + tolerance`: the one rule for "met", in the JSON, the text and `--strict`.
     pub met: bool,
 }
 
@@ -641,13 +644,15 @@ impl RateBoundCheck {
             limit,
             as_run,
             ratio,
+            tolerance,
             met: ratio <= 1.0 + tolerance,
         }
     }
 }
 
 impl std::fmt::Display for RateBoundCheck {
-    /// E.g. `torque rate 1084.5 N m/s as run over its bound 23.3 N m/s (4653 %)`; a jerk in
+    /// E.g. `torque rate 1299.8 N m/s as run, 100.3 % of its bound 1295.4 N m/s: met (within
+    /// 1 %)` or `... 4653.2 % of its bound 23.3 N m/s: NOT MET (tolerance 1 %)`; a jerk in
     /// `{:.3e}`.
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let unit = self.bound.unit();
@@ -655,14 +660,19 @@ impl std::fmt::Display for RateBoundCheck {
             RateBound::TorqueRate => format!("{v:.1}"),
             RateBound::Jerk => format!("{v:.3e}"),
         };
+        let tolerance = 100.0 * self.tolerance;
         write!(
             f,
-            "{} {} {unit} as run {} its bound {} {unit} ({:.0} %)",
+            "{} {} {unit} as run, {:.1} % of its bound {} {unit}: {}",
             self.bound.name(),
             value(self.as_run),
-            if self.met { "within" } else { "over" },
+            100.0 * self.ratio,
             value(self.limit),
-            100.0 * self.ratio
+            if self.met {
+                format!("met (within {tolerance} %)")
+            } else {
+                format!("NOT MET (tolerance {tolerance} %)")
+            }
         )
     }
 }
