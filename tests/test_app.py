@@ -329,7 +329,7 @@ def test_simulate_equals_the_cli_json(robot, pmc_json, controller):
 
 def test_sweep_equals_the_cli_json(robot, pmc_json):
     cli = pmc_json(
-        "sweep", "--frequencies", "1,2", "--samples", 101, "--cycles", 1, "--schedule", "table1",
+        "sweep", "--frequencies", "1,2", "--samples", 101, "--cycles", 1, "--method", "table1",
         "--sample-rate", 4000,
     )["sweep"]
     py = robot.sweep([1.0, 2.0], schedule="table1", samples=101, cycles=1, sample_rate=4000.0)

@@ -44,8 +44,10 @@ def test_paper_quick_runs_and_writes_every_figure(paper_run):
         assert data.startswith(PNG_MAGIC) and len(data) > 5000, name
     assert (out / "animation.gif").read_bytes().startswith(b"GIF89a")
     assert not list(out.glob("*.tmp*")), "temporary files left behind"
-    summary = json.loads(proc.stdout)
+    summary = json.loads((out / "summary.json").read_text())
     assert Path(summary["report"]) == out / "report.md"
+    # stdout is a short summary, not the numbers.
+    assert len(proc.stdout.splitlines()) <= 3 and "report.md" in proc.stdout, proc.stdout
     assert set(summary["cuts"]) == {"table1", "auto", "optimized", "optimal", "smooth"}
     assert summary["cuts"]["optimal"] >= max(summary["cuts"].values()) - 1e-3
 
@@ -94,7 +96,7 @@ def test_rate_tradeoff_of_smooth_is_physical(paper_run, robot):
     tightest costs peak torque, and without a bound ``smooth`` reaches the optimal bound."""
     out, proc, _ = paper_run
     assert proc.returncode == 0, proc.stderr
-    tradeoffs = json.loads(proc.stdout)["rate_tradeoff"]
+    tradeoffs = json.loads((out / "summary.json").read_text())["rate_tradeoff"]
     assert [t["frequency"] for t in tradeoffs] == [1.0, 3.0]
     report = (out / "report.md").read_text()
     for t in tradeoffs:

@@ -8,7 +8,7 @@
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use clap::{Args, CommandFactory, Parser, Subcommand};
 use clap_complete::Shell;
@@ -136,9 +136,10 @@ struct RunOutputArgs {
     /// given; `null` for a scenario that failed before its summary) instead of a table.
     #[arg(long)]
     json: bool,
-    /// Exit non-zero, after writing the outputs, if any motor exceeds its peak torque, maximum
-    /// speed or rated RMS torque (in the torque check and the closed-loop run). The scenario
-    /// key is output.strict.
+    /// Exit with code 3, after writing the outputs, if any motor exceeds its peak torque,
+    /// maximum speed or rated RMS torque (in the torque check or the closed-loop run), or a rate
+    /// bound of the schedule is not met as run (a failure exits 1). The scenario key is
+    /// output.strict.
     #[arg(long)]
     strict: bool,
 }
@@ -147,8 +148,8 @@ struct RunOutputArgs {
 #[derive(Args)]
 struct OutputArgs {
     /// Write the command's files into DIR (relative to the current directory, created if
-    /// missing): summary.json (the --json object); schedule adds trajectory.csv, sweep adds
-    /// sweep.json and sweep.csv. Without --out nothing is written but the --trace file.
+    /// missing): summary.json (the --json object) and those its description names. Without
+    /// --out nothing is written but the --trace file.
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
     /// Also write the MCAP trace to FILE (relative to the current directory).
@@ -161,8 +162,8 @@ struct OutputArgs {
     /// `pmc run --json` prints).
     #[arg(long)]
     json: bool,
-    /// Exit non-zero, after writing the outputs, if any motor exceeds its peak torque, maximum
-    /// speed or rated RMS torque (for `simulate`: in the closed-loop run).
+    /// Exit with code 3, after writing the outputs, if any motor exceeds its peak torque,
+    /// maximum speed or rated RMS torque, or a rate bound of the schedule is not met as run.
     #[arg(long)]
     strict: bool,
 }
@@ -325,18 +326,51 @@ fn frequencies_arg(s: &str) -> Result<Frequencies, String> {
     parse_frequencies(s).map(Frequencies)
 }
 
-/// A progress bar on stderr, drawn only when stderr is a terminal (and only between `start` and
-/// `finish`).
+/// Progress on stderr: a bar, drawn only when stderr is a terminal (and only between `start` and
+/// `finish`); elsewhere (a log, CI) a line every [`LOG_EVERY`] and one when a step that took over
+/// a second ends.
 struct Bar {
     bar: ProgressBar,
     terminal: bool,
+    /// The step's label, its start and the last line's time (non-terminal only).
+    log: std::sync::Mutex<Option<(String, Instant, Instant)>>,
 }
+
+/// Longest silence of the non-terminal progress lines.
+const LOG_EVERY: Duration = Duration::from_secs(5);
 
 impl Bar {
     fn new() -> Self {
         Bar {
             bar: ProgressBar::hidden(),
             terminal: std::io::stderr().is_terminal(),
+            log: std::sync::Mutex::new(None),
+        }
+    }
+
+    /// The non-terminal line of the step, if it is due (`force`: at its end, if it took over a
+    /// second).
+    fn log_line(&self, end: bool) {
+        if self.terminal {
+            return;
+        }
+        let Ok(mut log) = self.log.lock() else { return };
+        let now = Instant::now();
+        if let Some((label, start, last)) = log.as_mut() {
+            let elapsed = now.duration_since(*start).as_secs_f64();
+            let count = match self.bar.length() {
+                Some(n) => format!(" {}/{n}", self.bar.position()),
+                None => String::new(),
+            };
+            if end && elapsed > 1.0 {
+                eprintln!("{label}:{count} done in {elapsed:.1} s");
+            } else if !end && now.duration_since(*last) >= LOG_EVERY {
+                eprintln!("{label}:{count} ({elapsed:.0} s)");
+                *last = now;
+            }
+        }
+        if end {
+            *log = None;
         }
     }
 }
@@ -361,6 +395,10 @@ impl Progress for Bar {
         }
         bar.set_message(label.to_string());
         bar.reset();
+        if let Ok(mut log) = self.log.lock() {
+            let now = Instant::now();
+            *log = Some((label.to_string(), now, now));
+        }
         if self.terminal {
             bar.set_draw_target(ProgressDrawTarget::stderr());
             if total.is_none() {
@@ -370,8 +408,10 @@ impl Progress for Bar {
     }
     fn tick(&self) {
         self.bar.inc(1);
+        self.log_line(false);
     }
     fn finish(&self) {
+        self.log_line(true);
         self.bar.disable_steady_tick();
         self.bar.finish_and_clear();
         self.bar.set_draw_target(ProgressDrawTarget::hidden());

@@ -849,7 +849,7 @@ mod tests {
             !over(&d.peak_torque_ratio) && !over(&d.speed_ratio) && over(&d.rms_torque_ratio),
             "{d:?}"
         );
-        assert!(!d.within_limits);
+        assert!(!d.limits_ok);
         let l = d.frequency_limit.as_ref().expect("frequency limit");
         let (ft, fs) = (l.peak_torque_hz.unwrap(), l.speed_hz.unwrap());
         assert!(ft > 3.0 && ft < l.f_max_hz && fs > 3.0, "{l:?}");
@@ -1150,8 +1150,8 @@ mod tests {
         let msg = e.to_string();
         assert!(
             msg.starts_with("simulation diverged at t = ")
-                && msg.contains("(psi = [")
-                && msg.contains("psi_d = ")
+                && msg.contains("'s angle error ")
+                && msg.len() < 300
                 && !msg.contains('\n'),
             "{msg}"
         );

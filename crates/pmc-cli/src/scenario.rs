@@ -1459,8 +1459,13 @@ mod tests {
     fn shipped_examples_parse() {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples");
         let cycle = Scenario::from_file(dir.join("cycle.toml")).unwrap();
-        // The quick main job: no scheduling, no simulation.
-        assert!(cycle.schedule.is_none() && cycle.controller.is_none() && cycle.sweep.is_none());
+        // The main job: the 4 Hz cycle re-timed by smooth, tracked by the LQR, saturated.
+        let spec = cycle.schedule.as_ref().unwrap();
+        assert_eq!(spec.settings.method, Method::Smooth);
+        assert!(spec.max_frequency);
+        assert_eq!(cycle.controller, Some(ControllerSettings::default()));
+        assert_eq!(cycle.simulation, Some(SimulationSettings::default()));
+        assert!(cycle.simulation.as_ref().unwrap().saturate);
         let s = Scenario::from_file(dir.join("schedule.toml")).unwrap();
         assert_eq!(
             s.schedule.as_ref().unwrap().settings,
@@ -1468,17 +1473,10 @@ mod tests {
         );
         assert!(s.controller.is_none());
         let s = Scenario::from_file(dir.join("simulate.toml")).unwrap();
-        assert!(s.schedule.is_some());
-        // The example documents the defaults it shows, but for saturation, which it lifts to run
-        // the paper's 4 Hz case (over the motors' peak torque).
+        assert_eq!(s.schedule.as_ref().unwrap().settings.method, Method::Smooth);
+        // The example documents the defaults it shows.
         assert_eq!(s.controller, Some(ControllerSettings::default()));
-        assert_eq!(
-            s.simulation,
-            Some(SimulationSettings {
-                saturate: false,
-                ..SimulationSettings::default()
-            })
-        );
+        assert_eq!(s.simulation, Some(SimulationSettings::default()));
     }
 
     #[test]

@@ -1020,10 +1020,10 @@ impl fmt::Display for ScheduleSummary {
                 "{:<12}lowest peak torque of any re-timing at this cycle time: {:.2} % of the motors' peak torque (on its grid); this schedule, as run, is {}",
                 "bound",
                 100.0 * b,
-                if (of - 1.0).abs() < 5e-5 {
+                if of - 1.0 < 5e-4 {
                     "on it".to_string()
                 } else {
-                    format!("{:+.1} % from it", 100.0 * (of - 1.0))
+                    format!("{:.1} % above it", 100.0 * (of - 1.0))
                 }
             )?;
         }

@@ -156,7 +156,7 @@ fn write_in_short(f: &mut dyn fmt::Write, s: &Summary) -> fmt::Result {
                 (Some(b), Some(of)) => format!(
                     "; the lowest any re-timing reaches is {}, {}",
                     pct(b),
-                    if of > 1.0 {
+                    if of - 1.0 >= 5e-4 {
                         format!("{:.1} % above it", 100.0 * (of - 1.0))
                     } else {
                         "on it".to_string()

@@ -306,7 +306,13 @@ fn schedule_json_has_the_comparison() {
     assert_eq!(j["max_frequency_limited_by_before"], "RMS torque");
     assert_eq!(j["max_frequency_limited_by_after"], "RMS torque");
     assert_eq!(j["method"], "auto");
-    assert_eq!(j["optimal_grid_bound"], serde_json::Value::Null);
+    // The bound of any re-timing at this cycle time, and how far auto is from it.
+    let (bound, of) = (
+        j["optimal_grid_bound"].as_f64().unwrap(),
+        j["of_bound"].as_f64().unwrap(),
+    );
+    assert!(bound > 0.0 && bound < j["peak_torque_ratio_after"].as_f64().unwrap());
+    assert!((of - j["peak_torque_ratio_after"].as_f64().unwrap() / bound).abs() < 1e-12);
     // Nothing written unless asked.
     assert!(files_under(&dir).is_empty());
 
@@ -468,7 +474,7 @@ fn simulate_json_has_torques_and_tracking() {
         "1",
         "--controller",
         "pid",
-        "--schedule",
+        "--method",
         "table1",
         "--no-feed-forward",
         "--cycles",
@@ -498,7 +504,7 @@ fn sweep_writes_its_files() {
         "sweep",
         "--frequencies",
         "1:2:1",
-        "--schedule",
+        "--method",
         "table1",
         "--cycles",
         "1",
@@ -614,7 +620,9 @@ fn bad_sections_and_diverging_runs_fail_in_one_line() {
     let o = pmc(&dir, &["run", "diverge.toml"]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
-        err.contains("(psi = [") && err.contains("psi_d = ") && err.contains("motor-angle error"),
+        err.contains("simulation diverged at t = ")
+            && err.contains("'s angle error ")
+            && err.len() < 300,
         "{err}"
     );
     assert!(!dir.join("out").exists());
@@ -655,7 +663,7 @@ fn strict_fails_on_a_run_over_the_limits_and_passes_within() {
     let v = j["dynamics"]["violations"].as_array().unwrap();
     assert_eq!(v.len(), 3, "{v:?}");
     assert!(v.iter().all(|x| x["limit"] == "rms_torque"), "{v:?}");
-    assert_eq!(v[0]["motor"], 2);
+    assert_eq!(v[0]["motor"], "psi_2L");
     assert!(v[0]["ratio"].as_f64().unwrap() > 1.0);
     assert_eq!(j["dynamics"]["frequency_limit"]["binding"], "rms_torque");
     assert_eq!(j["dynamics"]["frequency_limit"]["binding_motor"], "psi_2L");
@@ -674,7 +682,7 @@ fn strict_fails_on_a_run_over_the_limits_and_passes_within() {
         "4",
         "--controller",
         "lqr",
-        "--schedule",
+        "--method",
         "auto",
         "--no-saturate",
         "--cycles",
@@ -732,7 +740,7 @@ fn strict_fails_on_a_run_over_the_limits_and_passes_within() {
             "1",
             "--controller",
             "lqr",
-            "--schedule",
+            "--method",
             "auto",
             "--cycles",
             "1",
@@ -1232,5 +1240,126 @@ fn a_path_across_a_parallel_singularity_is_refused() {
     assert!(worst < 1e6 && changes == 0, "{worst:e} {changes}");
     std::fs::write(dir.join("path.csv"), clear).unwrap();
     stdout(&pmc(&dir, &["run", "run.toml"]));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The repository's `examples/NAME`.
+fn example(name: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../examples")
+        .join(name)
+        .display()
+        .to_string()
+}
+
+#[test]
+fn the_main_job_tells_the_story_and_strict_exits_3() {
+    let dir = test_dir("story");
+    let cycle = example("cycle.toml");
+    let o = pmc(&dir, &["run", &cycle, "--no-trace"]);
+    assert_eq!(o.status.code(), Some(0), "{o:?}");
+    let text = stdout(&o);
+    let block = &text[text.find("in short").expect("an in-short block")..];
+    for needle in [
+        "Adept cycle at 4 Hz, cycle time 0.2500 s",
+        "  as given  peak torque 128.5 % of the motors' 3.82 N m: over (within it up to 3.5",
+        "  smooth    same cycle time: peak torque 75.0 % (cut 41.6 %); the lowest any re-timing reaches is ",
+        "  LQR       tracks it at 10000 Hz, torque clipped at the peak",
+        "EXCEEDED: RMS torque",
+        "  duty      over the rated RMS torque",
+        "pmc schedule --frequency 4 --all",
+    ] {
+        assert!(block.contains(needle), "{needle}\n{block}");
+    }
+    // Peak torque and speed hold, as the JSON says.
+    assert!(
+        block.contains("held: peak torque") && block.contains("speed"),
+        "{block}"
+    );
+    let j: serde_json::Value = serde_json::from_str(&stdout(&pmc(
+        &dir,
+        &["run", &cycle, "--no-trace", "--json"],
+    )))
+    .unwrap();
+    assert_eq!(j["limits_ok"], false);
+    assert!(j["simulation"]["violations"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|v| v["limit"] == "rms_torque"));
+    // Under --strict a completed run over a limit exits 3, not 1.
+    let o = pmc(&dir, &["run", &cycle, "--no-trace", "--strict"]);
+    assert_eq!(o.status.code(), Some(3), "{o:?}");
+    assert!(String::from_utf8_lossy(&o.stderr).contains("limits exceeded (strict)"));
+    // simulate.toml runs within every limit, and says so.
+    let o = pmc(
+        &dir,
+        &["run", &example("simulate.toml"), "--no-trace", "--strict"],
+    );
+    assert_eq!(o.status.code(), Some(0), "{o:?}");
+    let text = stdout(&o);
+    assert!(
+        !text.contains("EXCEEDED") && text.contains("  limits    held: peak torque"),
+        "{text}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn check_json_stdout_errors_and_negative_values() {
+    let dir = test_dir("check_json");
+    let o = pmc(
+        &dir,
+        &["check", "--json", &example("cycle.toml"), "missing.toml"],
+    );
+    assert_eq!(o.status.code(), Some(1), "{o:?}");
+    let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 2);
+    assert_eq!(lines[0]["ok"], true);
+    assert_eq!(lines[0]["trajectory"]["cycle_time_s"], 0.25);
+    assert_eq!(lines[1]["ok"], false);
+    assert!(lines[1]["error"].as_str().unwrap().contains("missing.toml"));
+    // A negative value after a flag is a value, refused by the range check, not a flag.
+    let o = pmc(
+        &dir,
+        &[
+            "schedule",
+            "--frequency",
+            "1",
+            "--method",
+            "smooth",
+            "--no-max-frequency",
+            "--torque-rate-limit",
+            "-5",
+        ],
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("torque_rate_limit = -5 must be positive"),
+        "{err}"
+    );
+    // A full disk on stdout is an error, not a silent success.
+    if Path::new("/dev/full").exists() {
+        let full = std::fs::OpenOptions::new()
+            .write(true)
+            .open("/dev/full")
+            .unwrap();
+        let o = Command::new(env!("CARGO_BIN_EXE_pmc"))
+            .args(["cycle", "--frequency", "1", "--json"])
+            .current_dir(&dir)
+            .stdout(full)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{err}");
+        assert!(
+            err.contains("stdout") && err.contains("No space left"),
+            "{err}"
+        );
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -48,7 +48,7 @@ pub enum DynError {
         psi: [f64; 4],
     },
     /// A simulation left the workspace or produced non-finite values.
-    #[error("simulation diverged at t = {t:.6} s (psi = {psi:?} rad, psi_d = {psi_d:?} rad/s): {reason}")]
+    #[error("simulation diverged at t = {t:.4} s: {reason}")]
     Diverged {
         /// Time (s).
         t: f64,

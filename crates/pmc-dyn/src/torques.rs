@@ -60,6 +60,26 @@ pub mod motor_name {
         }
     }
 
+    /// An optional index, as an optional name.
+    pub mod option {
+        use serde::{Deserialize, Deserializer, Serializer};
+
+        /// `None` as `null`, an index as its name.
+        pub fn serialize<S: Serializer>(m: &Option<usize>, s: S) -> Result<S::Ok, S::Error> {
+            match m {
+                Some(m) => super::serialize(m, s),
+                None => s.serialize_none(),
+            }
+        }
+
+        /// `null` as `None`, a name as its index.
+        pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<usize>, D::Error> {
+            #[derive(Deserialize)]
+            struct Name(#[serde(deserialize_with = "super::deserialize")] usize);
+            Ok(Option::<Name>::deserialize(d)?.map(|n| n.0))
+        }
+    }
+
     /// `psi_1L` .. `psi_2R` as the index.
     pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<usize, D::Error> {
         let name = String::deserialize(d)?;
@@ -395,12 +415,14 @@ pub struct FrequencyLimit {
     /// The highest frequency (Hz) with every motor's RMS torque over the cycle (the cycle run
     /// back to back) within its rated torque: the thermal limit.
     pub rms_torque_frequency: Option<f64>,
-    /// The motor (0-3) that first exceeds its peak torque.
+    /// The motor (0-3) that first exceeds its peak torque; serialised by name.
+    #[serde(with = "motor_name::option")]
     pub first_motor: Option<usize>,
     /// The limit with the lowest frequency: the one that binds (`None` if none is reached up to
     /// `f_max`).
     pub binding: Option<Limit>,
-    /// The motor (0-3) that first exceeds the binding limit.
+    /// The motor (0-3) that first exceeds the binding limit; serialised by name.
+    #[serde(with = "motor_name::option")]
     pub binding_motor: Option<usize>,
 }
 

@@ -25,7 +25,33 @@ use crate::convert::{
 };
 use crate::dynamics::{dynamics, positive, sample_count};
 use crate::robot::Robot;
+use crate::schedule::Schedule;
 use crate::trajectory::CartesianTrajectory;
+
+/// A `UserWarning` when a controller at `rate` (Hz) reads a trajectory sampled more slowly: it
+/// then runs the trajectory's interpolant between samples, not a planned motion.
+fn warn_if_interpolated(
+    py: Python<'_>,
+    traj: &pmc_kin::CartesianTrajectory,
+    rate: f64,
+) -> PyResult<()> {
+    let own = (traj.len() - 1) as f64 / traj.duration();
+    if rate > own * (1.0 + 1e-9) {
+        let message = std::ffi::CString::new(format!(
+            "reference sampled at {own:.1} Hz, simulated at {rate:.1} Hz: between its samples \
+             the controller reads their quintic Hermite interpolant; pass the Schedule itself \
+             to run its exact clock at any rate"
+        ))
+        .map_err(|e| value_error(e.to_string()))?;
+        PyErr::warn(
+            py,
+            &py.get_type::<pyo3::exceptions::PyUserWarning>(),
+            &message,
+            1,
+        )?;
+    }
+    Ok(())
+}
 use pmc_cli::conditioning::{scan, DEFAULT_MAX_CONDITION};
 
 /// A 2-D float array as a faer matrix; `what` names it, `expected` its shape.
@@ -537,8 +563,12 @@ impl Robot {
     ///
     /// Parameters
     /// ----------
-    /// reference : CartesianTrajectory
-    ///     One cycle over ``[0, T]``, repeated ``cycles`` times.
+    /// reference : Schedule or CartesianTrajectory
+    ///     One cycle over ``[0, T]``, repeated ``cycles`` times. A :class:`Schedule` runs its
+    ///     exact clock at the controller's own instants, at any ``sample_rate``: what was
+    ///     planned is what is simulated. A trajectory is sampled; between its samples the
+    ///     controller reads its quintic Hermite interpolant (exact at the samples), and a
+    ///     ``UserWarning`` says so when ``sample_rate`` is above the trajectory's own rate.
     /// controller : str, default "lqr"
     ///     ``lqr`` (the paper's normalised-variable LQR with the minimum-order observer),
     ///     ``pid`` (independent joint PID, the baseline) or ``feedforward`` (open loop).
@@ -576,7 +606,7 @@ impl Robot {
     fn simulate(
         &self,
         py: Python<'_>,
-        reference: PyRef<'_, CartesianTrajectory>,
+        reference: &Bound<'_, PyAny>,
         controller: &str,
         coulomb: bool,
         max_condition: f64,
@@ -585,9 +615,30 @@ impl Robot {
         let (ctrl, settings) = simulation_settings_from(controller, settings)?;
         let model = dynamics(self, coulomb);
         let params = self.params();
-        let traj = reference.inner();
-        interruptible(py, || scan(traj, self.kinematics(), max_condition))?;
-        let inner = interruptible(py, || sim::simulate(params, &model, traj, &ctrl, &settings))?;
+        let inner = if let Ok(s) = reference.cast::<Schedule>() {
+            let s = s.get().inner();
+            interruptible(py, || {
+                scan(&s.after.cartesian, self.kinematics(), max_condition)
+            })?;
+            let motion = s.motion();
+            interruptible(py, || {
+                sim::simulate(params, &model, &motion, &ctrl, &settings)
+            })?
+        } else {
+            let traj: PyRef<'_, CartesianTrajectory> = reference.extract().map_err(|_| {
+                value_error(format!(
+                    "reference: expected a Schedule or a CartesianTrajectory, got {}",
+                    reference
+                        .get_type()
+                        .name()
+                        .map_or("?".into(), |n| n.to_string())
+                ))
+            })?;
+            let traj = traj.inner();
+            warn_if_interpolated(py, traj, ctrl.sample_rate)?;
+            interruptible(py, || scan(traj, self.kinematics(), max_condition))?;
+            interruptible(py, || sim::simulate(params, &model, traj, &ctrl, &settings))?
+        };
         Ok(SimulationResult { inner })
     }
 

@@ -384,7 +384,10 @@ pub fn peak_width_at(x: &Bound<'_, PyAny>, peak: IntArg, level: f64) -> PyResult
 fn critical_point<'py>(py: Python<'py>, c: &CriticalPoint) -> PyResult<Bound<'py, PyAny>> {
     let d = PyDict::new(py);
     d.set_item("t", c.t)?;
-    d.set_item("motor", c.motor)?;
+    d.set_item(
+        "motor",
+        format!("psi_{}", pmc_dyn::MOTOR_IDS[c.motor.min(3)]),
+    )?;
     d.set_item("height", c.height)?;
     d.set_item("rms", c.rms)?;
     d.set_item("prominence", c.prominence)?;
@@ -537,6 +540,13 @@ pub struct Schedule {
 impl From<sched::Schedule> for Schedule {
     fn from(inner: sched::Schedule) -> Self {
         Schedule { inner }
+    }
+}
+
+impl Schedule {
+    /// The library's schedule.
+    pub fn inner(&self) -> &sched::Schedule {
+        &self.inner
     }
 }
 

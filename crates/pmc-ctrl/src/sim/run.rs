@@ -231,14 +231,16 @@ impl<'a> Run<'a> {
     /// The motor-angle error against `max_tracking_error` at control period `k`: why the run
     /// diverged if it is beyond.
     fn check_tracking(&self, k: usize, psi: &Joints, r: &RefPoint) -> Result<(), String> {
-        let err = (r.psi - psi).amax();
+        let errors = (r.psi - psi).abs();
+        let worst = errors.imax();
+        let err = errors[worst];
         let max = self.settings.max_tracking_error;
         if err <= max {
             return Ok(());
         }
         let clipped = if self.clipped_periods > 0 {
             format!(
-                ", with the torque clipped at the motors' {} N m peak torque in {:.1} % of the control periods so far (the motors cannot follow; saturate = false lifts the clip)",
+                ", with the torque clipped at the motors' {} N m peak in {:.0} % of the control periods (the motors cannot follow this cycle; --no-saturate or saturate = false lifts the clip)",
                 self.motor.peak_torque,
                 100.0 * self.clipped_periods as f64 / k as f64
             )
@@ -246,7 +248,8 @@ impl<'a> Run<'a> {
             String::new()
         };
         Err(format!(
-            "motor-angle error {err:.4} rad exceeds {max} rad{clipped}"
+            "motor {}'s angle error {err:.3} rad exceeds {max} rad{clipped}",
+            pmc_dyn::MOTOR_IDS[worst]
         ))
     }
 

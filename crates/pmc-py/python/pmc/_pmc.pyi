@@ -218,7 +218,7 @@ class Robot:
         """``(A (4, 4), B (4, 2))`` of one drive, eq. (12b)/(19)."""
     def simulate(
         self,
-        reference: CartesianTrajectory,
+        reference: Schedule | CartesianTrajectory,
         controller: Literal["lqr", "pid", "feedforward"] = "lqr",
         coulomb: bool = False,
         max_condition: float = ...,

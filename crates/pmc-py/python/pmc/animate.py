@@ -2,7 +2,7 @@
 
 Usage::
 
-    python -m pmc.animate --out cycle.gif [--frequency F] [--schedule METHOD] [--robot FILE]
+    python -m pmc.animate --out cycle.gif [--frequency F] [--method METHOD] [--robot FILE]
 
 or, from Python, :func:`animate`. The robot is drawn as in the MCAP trace's 3D scene: the four
 screws on their drive axes, coloured by their motor's torque against its peak rating (green to
@@ -232,7 +232,10 @@ def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m pmc.animate", description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", required=True, help="output file, .gif or .mp4")
     ap.add_argument("--frequency", type=float, default=1.0, help="Adept cycle frequency (Hz)")
-    ap.add_argument("--schedule", default="none", help="velocity scheduling method (none, auto, smooth, ...)")
+    ap.add_argument(
+        "--method", "--schedule", dest="method", default="none",
+        help="re-timing method, as pmc schedule --method (none, auto, smooth, ...)",
+    )
     ap.add_argument("--robot", help="robot parameter TOML (default: the built-in robot)")
     ap.add_argument("--frames", type=int, default=60, help="frames per cycle")
     ap.add_argument("--fps", type=float, default=30.0, help="frames per second of the animation")
@@ -240,14 +243,14 @@ def main(argv=None):
     try:
         robot = pmc.Robot.from_toml(args.robot) if args.robot else pmc.Robot()
         cycle = pmc.adept_cycle(args.frequency)
-        motion = cycle if args.schedule == "none" else robot.schedule(cycle, method=args.schedule)
+        motion = cycle if args.method == "none" else robot.schedule(cycle, method=args.method)
         result = animate(
             robot,
             motion,
             args.out,
             frames_per_cycle=args.frames,
             fps=args.fps,
-            title=f"Adept cycle at {args.frequency:g} Hz, schedule {args.schedule}",
+            title=f"Adept cycle at {args.frequency:g} Hz, schedule {args.method}",
         )
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)

@@ -647,8 +647,27 @@ def main(argv=None):
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
-    print(json.dumps({k: v for k, v in result.items() if k != "fig9"}, indent=1))
+    numbers = {k: v for k, v in result.items() if k != "fig9"}
+    path = os.path.join(args.out, "summary.json")
+    with open(path + ".tmp", "w") as f:
+        json.dump(numbers, f, indent=1)
+        f.write("\n")
+    os.replace(path + ".tmp", path)
+    print(_short_summary(args.out, numbers))
     return 0
+
+
+def _short_summary(out, numbers):
+    """The lines ``main`` prints: what was written, and the peak-torque cuts at 1 Hz."""
+    figures = sorted(n for n in os.listdir(out) if n.endswith(".png"))
+    cuts = ", ".join(f"{m} {100 * c:.1f} %" for m, c in numbers["cuts"].items() if c is not None)
+    return "\n".join(
+        [
+            f"wrote {numbers['report']}, {len(figures)} figures, {os.path.basename(numbers['animation'])} and "
+            f"summary.json (every number of the report) in {out}",
+            f"peak torque cut at 1 Hz, as run: {cuts}",
+        ]
+    )
 
 
 if __name__ == "__main__":

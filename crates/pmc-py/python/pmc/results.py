@@ -114,8 +114,8 @@ class Violation(Result):
     ----------
     limit : str
         ``"peak_torque"``, ``"speed"`` or ``"rms_torque"`` (rated, thermal).
-    motor : int
-        Motor index 0-3 (``1L, 1R, 2L, 2R``).
+    motor : str
+        The motor, ``"psi_1L"``, ``"psi_1R"``, ``"psi_2L"`` or ``"psi_2R"``.
     t_s : float
         When the limit is worst exceeded (s); for the RMS torque, the motor's largest ``|tau|``
         within the window the RMS is taken over.
@@ -128,7 +128,7 @@ class Violation(Result):
     """
 
     limit: str
-    motor: int
+    motor: str
     t_s: float
     value: float
     rating: float
@@ -162,14 +162,12 @@ class MotorCheck(Result):
         When it occurs (s).
     peak_torque_ratio, rms_torque_ratio, speed_ratio : list of float
         The figures over their ratings (-).
-    hardest_motor : int
-        The motor with the largest peak-torque ratio (0-3).
-    within_limits : bool
-        Every motor within peak torque and speed.
-    ratings : MotorRatings
-        The ratings compared with.
+    hardest_motor : str
+        The motor with the largest peak-torque ratio (``"psi_1L"`` .. ``"psi_2R"``).
     limits_ok : bool
         No motor over any limit, rated RMS torque included (``violations`` empty).
+    ratings : MotorRatings
+        The ratings compared with.
     violations : list of Violation
         Every motor over a limit, worst first.
     """
@@ -184,10 +182,9 @@ class MotorCheck(Result):
     peak_torque_ratio: list[float]
     rms_torque_ratio: list[float]
     speed_ratio: list[float]
-    hardest_motor: int
-    within_limits: bool
-    ratings: MotorRatings
+    hardest_motor: str
     limits_ok: bool
+    ratings: MotorRatings
     violations: list[Violation]
 
 
@@ -206,10 +203,10 @@ class FrequencyLimit(Result):
     binding : str or None
         The limit that binds there (``"peak_torque"``, ``"speed"``, ``"rms_torque"``); None if
         none is reached up to ``f_max``.
-    binding_motor : int or None
-        The motor that reaches it first (0-3).
-    first_motor : int or None
-        The motor that reaches its peak torque first (0-3).
+    binding_motor : str or None
+        The motor that reaches it first (``"psi_1L"`` .. ``"psi_2R"``).
+    first_motor : str or None
+        The motor that reaches its peak torque first.
     """
 
     peak_torque_frequency: float | None
@@ -217,8 +214,8 @@ class FrequencyLimit(Result):
     rms_torque_frequency: float | None
     frequency: float | None
     binding: str | None
-    binding_motor: int | None
-    first_motor: int | None
+    binding_motor: str | None
+    first_motor: str | None
 
 
 @dataclass(frozen=True)
@@ -263,8 +260,8 @@ class CriticalPoint(Result):
     ----------
     t : float
         Time of the peak (s).
-    motor : int
-        Motor index 0-3.
+    motor : str
+        The motor, ``"psi_1L"`` .. ``"psi_2R"``.
     height : float
         The curve's value there.
     rms : float
@@ -276,7 +273,7 @@ class CriticalPoint(Result):
     """
 
     t: float
-    motor: int
+    motor: str
     height: float
     rms: float
     prominence: float
