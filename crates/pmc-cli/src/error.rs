@@ -231,6 +231,8 @@ impl Classify for TrajectoryError {
     fn kind(&self) -> ErrorKind {
         match self {
             TrajectoryError::Kinematics { source, .. } => source.kind(),
+            // A file that cannot be read is the same failure everywhere: FileAccessError.
+            TrajectoryError::Io { .. } => ErrorKind::Io,
             TrajectoryError::SampleRate { .. }
             | TrajectoryError::Invalid { .. }
             | TrajectoryError::TooManySamples { .. } => ErrorKind::InvalidSetting,

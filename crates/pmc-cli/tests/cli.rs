@@ -708,15 +708,14 @@ fn strict_fails_on_a_run_over_the_limits_and_passes_within() {
     );
     let v = j["violations"].as_array().unwrap();
     let has =
-        |limit: &str, motor: u64| v.iter().any(|x| x["limit"] == limit && x["motor"] == motor);
+        |limit: &str, motor: &str| v.iter().any(|x| x["limit"] == limit && x["motor"] == motor);
     assert!(
-        has("peak_torque", 2) && has("speed", 2) && has("rms_torque", 2),
+        has("peak_torque", "psi_2L") && has("speed", "psi_2L") && has("rms_torque", "psi_2L"),
         "{v:?}"
     );
     // The worst violation is named first, with its motor and limit.
     let first = &v[0];
-    let ids = ["1L", "1R", "2L", "2R"];
-    let name = ids[first["motor"].as_u64().unwrap() as usize];
+    let name = first["motor"].as_str().unwrap().trim_start_matches("psi_");
     let limit = match first["limit"].as_str().unwrap() {
         "peak_torque" => "peak torque",
         "speed" => "speed",

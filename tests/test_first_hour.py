@@ -1,7 +1,8 @@
-"""A schedule runs as planned at any rate: ``robot.simulate`` takes the ``Schedule`` itself and
-evaluates its exact clock at the controller's own instants, so the torque a user simulates is
-the torque the schedule reported; a sampled trajectory asked to run faster than its samples says
-how it is read between them."""
+"""What a newcomer meets first. A schedule runs as planned at any rate: ``robot.simulate`` takes
+the ``Schedule`` itself and evaluates its exact clock at the controller's own instants, so the
+torque a user simulates is the torque the schedule reported; a sampled trajectory asked to run
+faster than its samples says how it is read between them. A missing file is one exception class
+everywhere."""
 
 from __future__ import annotations
 
@@ -53,3 +54,14 @@ def test_a_schedule_and_its_trajectory_agree_at_its_own_rate(robot):
 def test_simulate_rejects_what_is_not_a_reference(robot):
     with pytest.raises(ValueError, match="expected a Schedule or a CartesianTrajectory"):
         robot.simulate([1.0, 2.0])
+
+
+@pytest.mark.parametrize(
+    "read",
+    [pmc.Robot.from_toml, pmc.CartesianTrajectory.from_csv, pmc.Scenario.from_toml],
+    ids=["Robot.from_toml", "CartesianTrajectory.from_csv", "Scenario.from_toml"],
+)
+def test_a_missing_file_is_the_same_error_everywhere(tmp_path, read):
+    missing = tmp_path / "no_such_file"
+    with pytest.raises(pmc.FileAccessError, match="no_such_file"):
+        read(missing)
