@@ -96,6 +96,45 @@ pub struct SpeedProfile {
 }
 
 impl SpeedProfile {
+    /// Check a profile read from outside (a pickled schedule), whose fields serde fills without
+    /// [`SpeedProfile::new`]'s checks: a positive finite cycle time, at least two knots, `sdot`
+    /// and `sigma` one per knot, `s` and `sigma` finite and increasing, `sdot` finite and
+    /// non-negative. The error names the field and the index.
+    pub fn check(&self) -> Result<(), String> {
+        let n = self.s.len();
+        if !(self.period.is_finite() && self.period > 0.0) {
+            return Err(format!(
+                "period = {}: must be positive and finite",
+                self.period
+            ));
+        }
+        if n < 2 {
+            return Err(format!("s: {n} knots, at least 2 needed"));
+        }
+        for (what, v) in [("sdot", &self.sdot), ("sigma", &self.sigma)] {
+            if v.len() != n {
+                return Err(format!("{what}: {} values for {n} knots", v.len()));
+            }
+        }
+        for k in 0..n {
+            if !(self.sdot[k].is_finite() && self.sdot[k] >= 0.0) {
+                return Err(format!(
+                    "sdot[{k}] = {}: must be finite and >= 0",
+                    self.sdot[k]
+                ));
+            }
+            for (what, v) in [("s", &self.s), ("sigma", &self.sigma)] {
+                if !v[k].is_finite() || (k > 0 && !(v[k] > v[k - 1])) {
+                    return Err(format!(
+                        "{what}[{k}] = {}: must be finite and increasing",
+                        v[k]
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// Build from knots and `beta` at them. The profile is scaled uniformly in speed so that it
     /// runs the path in exactly `period` seconds (`sigma_N = 1`). `beta` must be non-negative
     /// and positive at one end of every span.

@@ -8,7 +8,10 @@ use pyo3::types::{PyDict, PyType};
 
 use pmc_cli::pipeline::{self, NoProgress};
 
-use crate::convert::{from_state, interruptible, state_of, value_error, OrInvalid, OrValueError};
+use crate::convert::{
+    from_state, interruptible, py_data, settings_from_json, state_of, value_error, OrInvalid,
+    OrValueError,
+};
 use crate::robot::Robot;
 use crate::schedule::Schedule;
 use crate::trajectory::{CartesianTrajectory, JointTrajectory};
@@ -26,13 +29,6 @@ pub struct Scenario {
 
 fn json_loads<'py>(py: Python<'py>, text: &str) -> PyResult<Bound<'py, PyAny>> {
     py.import("json")?.call_method1("loads", (text,))
-}
-
-fn json_dumps(obj: &Bound<'_, PyAny>) -> PyResult<String> {
-    obj.py()
-        .import("json")?
-        .call_method1("dumps", (obj,))?
-        .extract()
 }
 
 #[pymethods]
@@ -75,10 +71,15 @@ impl Scenario {
         data: &Bound<'_, PyDict>,
         base_dir: Option<PathBuf>,
     ) -> PyResult<Self> {
-        let json = json_dumps(data.as_any())?;
-        let value: toml::Value = serde_json::from_str(&json).map_err(|e| {
+        // Read directly (numpy numbers accepted, every refusal naming its key path), typed once
+        // through serde for the key path of a wrong type, then as TOML text for the file's own
+        // checks and path resolution.
+        let json = py_data(data.as_any(), "")?;
+        settings_from_json::<pmc_cli::Scenario>("scenario", json.clone())?;
+        let value: toml::Value = serde_path_to_error::deserialize(json).map_err(|e| {
             value_error(format!(
-                "scenario: {e} (values must be numbers, strings, booleans, lists or dicts)"
+                "{} (TOML has no null: leave the key out instead)",
+                crate::convert::path_message("scenario", &e)
             ))
         })?;
         let text = toml::to_string(&value).or_invalid()?;
@@ -194,18 +195,21 @@ impl Report {
 
     /// Write the MCAP trace (every channel ``pmc run`` writes, with the scenario, robot and
     /// version as metadata) to ``path``, whole or not at all.
+    ///
+    /// The path must be a regular file or a new path, and not the robot file or the CSV
+    /// trajectory of the run (``InvalidSettingError`` otherwise). Ctrl-C stops a large trace
+    /// within milliseconds and leaves no file (``KeyboardInterrupt``); a write that completes
+    /// returns normally.
     fn write_mcap(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
         let report = &self.inner;
-        py.detach(|| pipeline::write_mcap(report, Path::new(&path)))
-            .or_value_error()
+        crate::convert::interruptible_write(py, || pipeline::write_mcap(report, Path::new(&path)))
     }
 
     /// Write the files the scenario's ``[output]`` asks for, as ``pmc run`` does, and return
     /// their paths.
     fn write_outputs(&self, py: Python<'_>) -> PyResult<Vec<PathBuf>> {
         let mut report = self.inner.clone();
-        py.detach(|| pipeline::write_outputs(&mut report))
-            .or_value_error()?;
+        crate::convert::interruptible_write(py, || pipeline::write_outputs(&mut report))?;
         Ok(report.summary.outputs)
     }
 
@@ -217,9 +221,9 @@ impl Report {
     /// summary holds static motor names.)
     /// Rebuild from :meth:`__reduce__`'s state (pickling).
     #[staticmethod]
-    fn _from_state(state: &str) -> PyResult<Self> {
+    fn _from_state(state: &Bound<'_, PyAny>) -> PyResult<Self> {
         Ok(Report {
-            inner: from_state("Report", state)?,
+            inner: from_state("Report", state, crate::state::check_report)?,
         })
     }
 

@@ -19,7 +19,7 @@ use pmc_cli::scenario::DEFAULT_SAMPLES;
 use pmc_ctrl::schedule::DEFAULT_SAMPLE_RATE;
 
 use crate::convert::{
-    float_array, from_state, interruptible, json_value, keys_of, result_from, rows_property,
+    float_array, from_state, interruptible, keys_of, py_data, result_from, rows_property,
     settings_from_json, shape_str, state_of, to_result, to_results, value_error, vector_property,
     IntArg, OrInvalid, OrValueError,
 };
@@ -305,9 +305,9 @@ pub struct SimulationResult {
 impl SimulationResult {
     /// Rebuild from :meth:`__reduce__`'s state (pickling).
     #[staticmethod]
-    fn _from_state(state: &str) -> PyResult<Self> {
+    fn _from_state(state: &Bound<'_, PyAny>) -> PyResult<Self> {
         Ok(SimulationResult {
-            inner: from_state("SimulationResult", state)?,
+            inner: from_state("SimulationResult", state, crate::state::check_simulation)?,
         })
     }
 
@@ -686,7 +686,7 @@ fn simulation_settings_from(
     if let Some(kwargs) = kwargs {
         for (key, value) in kwargs.iter() {
             let key: String = key.extract()?;
-            let v = json_value(&value)?;
+            let v = py_data(&value, &key)?;
             if key != "kind" && ctrl_keys.contains(&key) {
                 ctrl.insert(key, v);
             } else if sim_keys.contains(&key) {

@@ -78,6 +78,13 @@ create_exception!(
 );
 create_exception!(
     pmc,
+    InternalError,
+    PmcError,
+    "A defect of pmc itself (a Rust panic caught at the binding boundary): please report it, with \
+     the message and the call that raised it, at the project's issue tracker."
+);
+create_exception!(
+    pmc,
     FileAccessError,
     PmcError,
     "A file could not be read or written, or an output could not be encoded."
@@ -104,6 +111,8 @@ pub fn add_exceptions(m: &Bound<'_, PyModule>) -> PyResult<()> {
     )?;
     m.add("LimitsExceededError", py.get_type::<LimitsExceededError>())?;
     m.add("FileAccessError", py.get_type::<FileAccessError>())?;
+    m.add("InternalError", py.get_type::<InternalError>())?;
+    m.add_function(pyo3::wrap_pyfunction!(internal_error_from_panic, m)?)?;
     Ok(())
 }
 
@@ -442,44 +451,163 @@ impl<T, E: Display> OrInvalid<T> for Result<T, E> {
     }
 }
 
-/// A Python object as a JSON value: dicts, lists, tuples, numbers, strings, booleans and None,
-/// with numpy scalars and arrays as numbers and lists (through ``.tolist()``).
-pub fn json_value(obj: &Bound<'_, PyAny>) -> PyResult<serde_json::Value> {
-    let py = obj.py();
-    let default = pyo3::types::PyCFunction::new_closure(
-        py,
-        None,
-        None,
-        |args: &Bound<'_, pyo3::types::PyTuple>, _kwargs| -> PyResult<Py<PyAny>> {
-            let o = args.get_item(0)?;
-            if o.hasattr("tolist")? {
-                Ok(o.call_method0("tolist")?.unbind())
-            } else {
-                Err(pyo3::exceptions::PyTypeError::new_err(format!(
-                    "{} is not a number, string, bool, list or dict",
-                    o.get_type().name()?
-                )))
-            }
-        },
-    )?;
-    let kwargs = PyDict::new(py);
-    kwargs.set_item("default", default)?;
-    let text: String = py
-        .import("json")?
-        .call_method("dumps", (obj,), Some(&kwargs))
-        .map_err(|e| value_error(format!("settings: {e}")))?
-        .extract()?;
-    serde_json::from_str(&text).or_invalid()
+/// Deepest nesting of lists and dicts [`py_data`] follows (a self-containing list would recurse
+/// without end, and overflow the stack, which aborts the interpreter).
+const MAX_DEPTH: usize = 32;
+
+/// An object's `repr`, shortened for a message.
+pub fn shown(obj: &Bound<'_, PyAny>) -> String {
+    let text = obj
+        .repr()
+        .map(|r| r.to_string())
+        .unwrap_or_else(|_| "<unprintable>".into());
+    if text.chars().count() > 60 {
+        format!("{}...", text.chars().take(57).collect::<String>())
+    } else {
+        text
+    }
 }
 
-/// A settings value (`ScheduleSettings`, `ControllerSettings`, ...) from a JSON object with the
+/// A Python value as plain data (a JSON value), read directly, not through `json.dumps`, so
+/// that every refusal names `path` (the keyword argument or the key path, `smooth.knots`,
+/// `trajectory.samples`) and the value: dicts with string keys, lists and tuples, strings,
+/// booleans, None, and numbers, numpy scalars and 0-d arrays included (`np.int64(201)`,
+/// `np.array(2.0)`); numpy arrays become lists. A NaN or infinite number is refused here,
+/// since no setting takes one.
+pub fn py_data(obj: &Bound<'_, PyAny>, path: &str) -> PyResult<serde_json::Value> {
+    py_data_at(obj, path, 0)
+}
+
+fn py_data_at(obj: &Bound<'_, PyAny>, path: &str, depth: usize) -> PyResult<serde_json::Value> {
+    use pyo3::types::{PyBool, PyFloat, PyInt, PyList, PyString, PyTuple};
+    use serde_json::Value;
+    let name = if path.is_empty() { "value" } else { path };
+    if depth > MAX_DEPTH {
+        return Err(value_error(format!(
+            "{name}: nested deeper than {MAX_DEPTH} levels"
+        )));
+    }
+    if obj.is_none() {
+        return Ok(Value::Null);
+    }
+    if let Ok(b) = obj.cast::<PyBool>() {
+        return Ok(Value::Bool(b.is_true()));
+    }
+    if let Ok(s) = obj.cast::<PyString>() {
+        return Ok(Value::String(s.to_str()?.to_owned()));
+    }
+    if obj.cast::<PyInt>().is_ok() {
+        return int_data(obj, name);
+    }
+    if let Ok(f) = obj.cast::<PyFloat>() {
+        return float_data(f.value(), obj, name);
+    }
+    if let Ok(d) = obj.cast::<PyDict>() {
+        let mut map = serde_json::Map::new();
+        for (k, v) in d.iter() {
+            let Ok(key) = k.cast::<PyString>() else {
+                return Err(value_error(format!(
+                    "{name}: key {} is not a string",
+                    shown(&k)
+                )));
+            };
+            let key = key.to_str()?.to_owned();
+            let sub = if path.is_empty() {
+                key.clone()
+            } else {
+                format!("{path}.{key}")
+            };
+            map.insert(key, py_data_at(&v, &sub, depth + 1)?);
+        }
+        return Ok(Value::Object(map));
+    }
+    if obj.cast::<PyList>().is_ok() || obj.cast::<PyTuple>().is_ok() {
+        let items = obj
+            .try_iter()?
+            .enumerate()
+            .map(|(i, v)| py_data_at(&v?, &format!("{name}[{i}]"), depth + 1))
+            .collect::<PyResult<Vec<_>>>()?;
+        return Ok(Value::Array(items));
+    }
+    // numpy: a scalar or a 0-d array is its number, an array its nested list.
+    if let Ok(arr) = obj.cast::<PyUntypedArray>() {
+        let kind = arr.dtype().kind();
+        if !matches!(kind, b'f' | b'i' | b'u' | b'b') {
+            return Err(value_error(format!(
+                "{name} = {}: a numpy array of dtype {} is not a number or a list of numbers",
+                shown(obj),
+                arr.dtype()
+            )));
+        }
+        return py_data_at(&obj.call_method0("tolist")?, path, depth + 1);
+    }
+    if obj.hasattr("dtype")? && obj.hasattr("item")? {
+        let item = obj.call_method0("item")?;
+        if item.cast::<PyInt>().is_ok()
+            || item.cast::<PyFloat>().is_ok()
+            || item.cast::<PyBool>().is_ok()
+        {
+            return py_data_at(&item, path, depth + 1);
+        }
+    }
+    // Other integers (`__index__`) and reals (`__float__`: fractions, decimals).
+    if obj.hasattr("__index__")? {
+        if let Ok(i) = obj.call_method0("__index__") {
+            return int_data(&i, name);
+        }
+    }
+    if obj.hasattr("__float__")? {
+        if let Ok(f) = obj
+            .call_method0("__float__")
+            .and_then(|f| f.extract::<f64>())
+        {
+            return float_data(f, obj, name);
+        }
+    }
+    Err(value_error(format!(
+        "{name} = {}: expected a number, string, bool, list or dict, got {}",
+        shown(obj),
+        obj.get_type().name()?
+    )))
+}
+
+fn int_data(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<serde_json::Value> {
+    if let Ok(v) = obj.extract::<i64>() {
+        return Ok(v.into());
+    }
+    if let Ok(v) = obj.extract::<u64>() {
+        return Ok(v.into());
+    }
+    Err(value_error(format!(
+        "{name} = {}: too large (beyond 64 bits)",
+        shown(obj)
+    )))
+}
+
+fn float_data(v: f64, obj: &Bound<'_, PyAny>, name: &str) -> PyResult<serde_json::Value> {
+    serde_json::Number::from_f64(v)
+        .map(serde_json::Value::Number)
+        .ok_or_else(|| value_error(format!("{name} = {}: must be finite", shown(obj))))
+}
+
+/// A settings value (`ScheduleSettings`, `ControllerSettings`, ...) from plain data with the
 /// scenario TOML's keys, through serde: the same defaults, unknown keys and wrong types refused
-/// with a message naming `what` and the key.
+/// with a message naming `what`, the key path and the value.
 pub fn settings_from_json<T: serde::de::DeserializeOwned>(
     what: &str,
     value: serde_json::Value,
 ) -> PyResult<T> {
-    serde_json::from_value(value).map_err(|e| value_error(format!("{what}: {e}")))
+    serde_path_to_error::deserialize(value).map_err(|e| value_error(path_message(what, &e)))
+}
+
+/// `what: path: message` of a serde error with its key path (`what: message` at the top).
+pub fn path_message<E: Display>(what: &str, e: &serde_path_to_error::Error<E>) -> String {
+    let path = e.path().to_string();
+    if path.is_empty() || path == "." {
+        format!("{what}: {}", e.inner())
+    } else {
+        format!("{what}: {path}: {}", e.inner())
+    }
 }
 
 /// The top-level keys of a settings type (those of its serialised default).
@@ -542,9 +670,80 @@ pub fn state_of<T: serde::Serialize>(value: &T) -> PyResult<String> {
     serde_json::to_string(value).or_invalid()
 }
 
-/// A result from its pickled state ([`state_of`]); validated where the type validates.
-pub fn from_state<T: serde::de::DeserializeOwned>(what: &str, state: &str) -> PyResult<T> {
-    serde_json::from_str(state).map_err(|e| value_error(format!("{what}: bad pickled state: {e}")))
+/// A result from its pickled state ([`state_of`]), then checked by `check` (lengths, finiteness,
+/// the robot: what serde's types alone do not hold). Every refusal is an
+/// [`InvalidSettingError`] "`what`: bad pickled state: `field.path`: reason".
+pub fn from_state<T: serde::de::DeserializeOwned + serde::Serialize>(
+    what: &str,
+    state: &Bound<'_, PyAny>,
+    check: impl FnOnce(&T) -> Result<(), String>,
+) -> PyResult<T> {
+    let refuse = |m: String| value_error(format!("{what}: bad pickled state: {m}"));
+    let Ok(text) = state.cast::<pyo3::types::PyString>() else {
+        return Err(refuse(format!(
+            "expected the JSON text of __reduce__, got {} {}",
+            state.get_type().name()?,
+            shown(state)
+        )));
+    };
+    let given: serde_json::Value =
+        serde_json::from_str(text.to_str()?).map_err(|e| refuse(e.to_string()))?;
+    let value: T = serde_path_to_error::deserialize(&given).map_err(|e| {
+        let path = e.path().to_string();
+        refuse(if path.is_empty() || path == "." {
+            e.inner().to_string()
+        } else {
+            format!("{path}: {}", e.inner())
+        })
+    })?;
+    // Keys serde skipped: what the value does not serialise back.
+    let back = serde_json::to_value(&value).map_err(|e| refuse(e.to_string()))?;
+    if let Some(key) = unknown_key(&given, &back, "") {
+        return Err(refuse(format!("{key}: unknown key")));
+    }
+    check(&value).map_err(refuse)?;
+    Ok(value)
+}
+
+/// The first key path of `given` that `back` (the value read from it, serialised again) does
+/// not have: a key that deserialisation ignored.
+fn unknown_key(given: &serde_json::Value, back: &serde_json::Value, path: &str) -> Option<String> {
+    use serde_json::Value;
+    match (given, back) {
+        (Value::Object(g), Value::Object(b)) => g.iter().find_map(|(k, v)| {
+            let sub = if path.is_empty() {
+                k.clone()
+            } else {
+                format!("{path}.{k}")
+            };
+            match b.get(k) {
+                None => Some(sub),
+                Some(bv) => unknown_key(v, bv, &sub),
+            }
+        }),
+        (Value::Array(g), Value::Array(b)) => g
+            .iter()
+            .zip(b)
+            .enumerate()
+            .find_map(|(i, (v, bv))| unknown_key(v, bv, &format!("{path}[{i}]"))),
+        _ => None,
+    }
+}
+
+/// The last resort of the binding boundary: a `pyo3_runtime.PanicException` (a Rust panic,
+/// which is a `BaseException` that `except Exception` cannot catch) as an [`InternalError`]
+/// with a bug-report hint. `pmc` calls it in one place, the wrapper that `pmc/_guard.py` puts
+/// around every function and method of the extension.
+#[pyfunction]
+#[pyo3(name = "_internal_error_from_panic")]
+fn internal_error_from_panic(py: Python<'_>, panic: &Bound<'_, PyAny>) -> PyResult<Py<PyAny>> {
+    let message = panic.str().map(|s| s.to_string()).unwrap_or_default();
+    let err = InternalError::new_err(format!(
+        "internal error in pmc {} (a bug, not your input's fault): {message}. Please report it \
+         with the call that raised it and this message.",
+        env!("CARGO_PKG_VERSION")
+    ));
+    Ok(err.into_value(py).into_any())
 }
 
 /// Run a long computation without the GIL, stoppable by Ctrl-C: while it runs, SIGINT (and
@@ -568,4 +767,41 @@ where
         ));
     }
     result.or_value_error()
+}
+
+/// Write a file without the GIL, stoppable by Ctrl-C as [`interruptible`] is, but never both
+/// kept and interrupted: a write stopped before its rename leaves no file and raises
+/// `KeyboardInterrupt`; a write that completed returns normally, a Ctrl-C that came too late to
+/// stop it dropped (the file is whole).
+pub fn interruptible_write<E>(
+    py: Python<'_>,
+    f: impl FnOnce() -> Result<(), E> + Send,
+) -> PyResult<()>
+where
+    E: Display + Classify + Send,
+{
+    let guard = pmc_cli::interrupt::InterruptGuard::install();
+    let result = py.detach(f);
+    drop(guard);
+    let stopped = pmc_kin::interrupt::requested();
+    pmc_kin::interrupt::clear();
+    match result {
+        Ok(()) => {
+            if stopped {
+                // The interpreter's handler ran too; its KeyboardInterrupt is for a write that
+                // is done.
+                if let Err(e) = py.check_signals() {
+                    if !e.is_instance_of::<pyo3::exceptions::PyKeyboardInterrupt>(py) {
+                        return Err(e);
+                    }
+                }
+            }
+            Ok(())
+        }
+        Err(e) if stopped => {
+            py.check_signals()?;
+            Err(pmc_error(e.kind(), e))
+        }
+        Err(e) => Err(pmc_error(e.kind(), e)),
+    }
 }

@@ -24,6 +24,7 @@ pub mod dynamics;
 pub mod robot;
 pub mod schedule;
 pub mod smooth;
+pub mod state;
 pub mod trajectory;
 
 /// Planning and tracking trajectories on the Peppermill Carrier (PMC), a two-limb parallel

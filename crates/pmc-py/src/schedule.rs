@@ -19,7 +19,7 @@ use pmc_cli::pipeline::MAX_FREQUENCY_TOL;
 use pmc_cli::scenario::{DEFAULT_F_MAX, DEFAULT_SAMPLES};
 
 use crate::convert::{
-    extract_vector, float_array, from_state, interruptible, json_value, keys_of, result_from,
+    extract_vector, float_array, from_state, interruptible, keys_of, py_data, result_from,
     rows_property, settings_from_json, shape_str, state_of, to_result, to_results, value_error,
     vector_property, IntArg, OrInvalid, OrValueError,
 };
@@ -501,7 +501,7 @@ fn settings_from(method: &str, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<S
                 let r = regions_from_py(&value)?;
                 serde_json::json!(r.iter().map(|r| [r.t_i, r.a_i, r.b_i]).collect::<Vec<_>>())
             } else {
-                json_value(&value)?
+                py_data(&value, &key)?
             };
             match v {
                 serde_json::Value::Object(m) if key == "smooth" => smooth.extend(m),
@@ -518,7 +518,10 @@ fn settings_from(method: &str, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<S
     if !smooth.is_empty() {
         table.insert("smooth".into(), smooth.into());
     }
-    settings_from_json("schedule settings", table.into())
+    let settings: ScheduleSettings = settings_from_json("schedule settings", table.into())?;
+    // A setting the method does not use is an error (the library's one check, as the CLI's).
+    settings.check_used().or_value_error()?;
+    Ok(settings)
 }
 
 /// The result of :meth:`Robot.schedule`: the trajectory before and after velocity scheduling at
@@ -544,9 +547,9 @@ impl From<sched::Schedule> for Schedule {
 impl Schedule {
     /// Rebuild from :meth:`__reduce__`'s state (pickling).
     #[staticmethod]
-    fn _from_state(state: &str) -> PyResult<Self> {
+    fn _from_state(state: &Bound<'_, PyAny>) -> PyResult<Self> {
         Ok(Schedule {
-            inner: from_state("Schedule", state)?,
+            inner: from_state("Schedule", state, crate::state::check_schedule)?,
         })
     }
 
@@ -590,6 +593,11 @@ impl Schedule {
     ///     ``(x, xd, xdd)``, each shape (4,): ``[x, y, z, phi]`` (m, rad) and its rates.
     fn at<'py>(&self, py: Python<'py>, t: f64) -> PyResult<Bound<'py, PyTuple>> {
         use pmc_kin::Motion;
+        if !t.is_finite() {
+            return Err(value_error(format!(
+                "t = {t}: must be finite (s; the motion is periodic, any finite time is on it)"
+            )));
+        }
         let (x, xd, xdd) = self
             .inner
             .motion()
@@ -695,6 +703,22 @@ impl Schedule {
     #[getter]
     fn peak_acceleration_reduction(&self) -> Option<f64> {
         self.inner.peak_acceleration_reduction()
+    }
+
+    /// str or None: Why :attr:`peak_torque_reduction` is None (``"nothing to cut: ..."``, the
+    /// ``peak_torque_reduction_note`` of the CLI's JSON); None where there is a cut.
+    #[getter]
+    fn peak_torque_reduction_note(&self) -> Option<&'static str> {
+        let e = (&self.inner.before.effort, &self.inner.after.effort);
+        sched::cut_note(&e.0.peak_torque, &e.1.peak_torque)
+    }
+
+    /// str or None: Why :attr:`peak_acceleration_reduction` is None (a motionless cycle:
+    /// ``"nothing to cut: ..."``); None where there is a cut.
+    #[getter]
+    fn peak_acceleration_reduction_note(&self) -> Option<&'static str> {
+        let e = (&self.inner.before.effort, &self.inner.after.effort);
+        sched::cut_note(&e.0.peak_acceleration, &e.1.peak_acceleration)
     }
 
     /// float or None: For ``optimal``, the optimal torque bound ``lambda*`` on its grid, as a

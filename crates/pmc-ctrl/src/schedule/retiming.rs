@@ -25,6 +25,34 @@ pub enum Retiming {
 }
 
 impl Retiming {
+    /// Check a re-timing read from outside (a pickled schedule), whose private tables serde
+    /// fills without the constructors' checks: a Gaussian scaling is checked by its own
+    /// deserialisation; a profile by [`SpeedProfile::check`]; a spline clock must be the one
+    /// [`SplineClock::new`] builds from its spline and cycle time. The error names the field.
+    pub fn check(&self) -> Result<(), String> {
+        match self {
+            Retiming::Gaussian(_) => Ok(()),
+            Retiming::Profile(p) => p.check().map_err(|e| format!("Profile.{e}")),
+            Retiming::Spline(c) => {
+                if !(c.period.is_finite() && c.period > 0.0) {
+                    return Err(format!(
+                        "Spline.period = {}: must be positive and finite",
+                        c.period
+                    ));
+                }
+                let spline = PeriodicBSpline::new(c.spline.coefficients.clone())
+                    .map_err(|e| format!("Spline.spline.coefficients: {e}"))?;
+                if SplineClock::new(spline, c.period) != *c {
+                    return Err(
+                        "Spline: its clock table (total, s, sigma) is not the one of its spline"
+                            .into(),
+                    );
+                }
+                Ok(())
+            }
+        }
+    }
+
     /// The original time at new time `t` (s).
     pub fn original_time(&self, t: f64) -> ClockPoint {
         match self {

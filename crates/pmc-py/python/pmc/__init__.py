@@ -48,9 +48,15 @@ Every error pmc raises is a ``PmcError``, a subclass of ``ValueError`` (so ``exc
 still catches it), carrying the Rust core's message. The subclass names the failure:
 ``UnreachablePoseError``, ``SingularPoseError``, ``InvalidSettingError`` (a setting, argument,
 parameter or scenario), ``SimulationDivergedError``, ``TrajectoryDataError`` (a malformed
-trajectory file or array), ``InfeasibleScheduleError``, ``LimitsExceededError`` and
-``FileAccessError``.
+trajectory file or array), ``InfeasibleScheduleError``, ``LimitsExceededError``,
+``FileAccessError`` and ``InternalError`` (a defect of pmc, e.g. a Rust panic caught at the
+binding boundary: please report it).
 """
+
+from . import _guard, _pmc
+
+# Before anything is taken from the extension: a Rust panic raises pmc.InternalError.
+_guard.guard(_pmc)
 
 from ._pmc import DEFAULT_RELATIVE_TORQUE_RATE, CartesianTrajectory, JointTrajectory, Robot, __version__, adept_cycle
 from ._pmc import Schedule, TimeScaling, critical_points, find_peaks, peak_width_at, table1_regions
@@ -74,6 +80,7 @@ from .results import (
 from ._pmc import (
     FileAccessError,
     InfeasibleScheduleError,
+    InternalError,
     InvalidSettingError,
     LimitsExceededError,
     PmcError,
@@ -93,6 +100,7 @@ __all__ = [
     "CartesianTrajectory",
     "FileAccessError",
     "InfeasibleScheduleError",
+    "InternalError",
     "InvalidSettingError",
     "LimitsExceededError",
     "PmcError",

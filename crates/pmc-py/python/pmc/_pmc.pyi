@@ -411,6 +411,12 @@ class Schedule:
     @property
     def peak_acceleration_reduction(self) -> float | None: ...
     @property
+    def peak_torque_reduction_note(self) -> str | None:
+        """Why ``peak_torque_reduction`` is None ("nothing to cut: ..."); None where there is a cut."""
+    @property
+    def peak_acceleration_reduction_note(self) -> str | None:
+        """Why ``peak_acceleration_reduction`` is None (a motionless cycle: "nothing to cut: ..."); None where there is a cut."""
+    @property
     def optimal_bound(self) -> float | None:
         """``lambda*`` (fraction of the motor peak torque) for ``optimal``."""
     @property
@@ -516,6 +522,9 @@ class LimitsExceededError(PmcError):
 class FileAccessError(PmcError):
     """A file could not be read or written, or an output could not be encoded."""
 
+class InternalError(PmcError):
+    """A defect of pmc itself (a Rust panic caught at the binding boundary): please report it, with the message and the call that raised it, at the project's issue tracker."""
+
 @final
 class Scenario:
     """A scenario: robot, trajectory, schedule, controller, simulation, sweep and outputs, as in a
@@ -572,7 +581,7 @@ class Report:
     def schedule(self) -> Schedule | None:
         """The schedule, if the scenario has ``[schedule]``."""
     def write_mcap(self, path: _Path) -> None:
-        """Write the MCAP trace to ``path``, whole or not at all."""
+        """Write the MCAP trace to ``path``, whole or not at all; refused over an input, a device node, a FIFO or a directory; Ctrl-C leaves no file."""
     def write_outputs(self) -> list[Path]:
         """Write the files the scenario's ``[output]`` asks for, as ``pmc run`` does; their paths."""
     def __deepcopy__(self, _memo: Any, /) -> Report: ...

@@ -52,35 +52,162 @@ def _plain(value: Any) -> Any:
     return value
 
 
+def _refuse(where: str, message: str) -> Exception:
+    """The error of a malformed result: ``pmc.InvalidSettingError`` naming the field."""
+    from ._pmc import InvalidSettingError
+
+    return InvalidSettingError(f"{where}: {message}")
+
+
+def _shown(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+# Per-motor lists have one entry per motor; motor indices are 0-3.
+_MOTORS = 4
+_MOTOR_FIELDS = {"motor", "hardest_motor", "binding_motor", "first_motor"}
+
+
+def _number(where: str, value: Any, integer: bool) -> Any:
+    """A finite float, or an int (bools refused), numpy scalars and 0-d arrays accepted."""
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value[()]
+    if isinstance(value, np.generic) and not isinstance(value, (np.bool_, np.str_, np.bytes_)):
+        value = value.item()
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        kind = "an integer" if integer else "a number"
+        return _fail(where, f"= {_shown(value)}: expected {kind}, got {type(value).__name__}")
+    if integer:
+        if isinstance(value, float):
+            if not value.is_integer():
+                return _fail(where, f"= {_shown(value)}: expected an integer")
+            value = int(value)
+        return value
+    value = float(value)
+    if not np.isfinite(value):
+        return _fail(where, f"= {value}: must be finite")
+    return value
+
+
+def _fail(where: str, message: str) -> Any:
+    """Raise ``pmc.InvalidSettingError`` "``where`` = value: reason" (or "``where``: reason")."""
+    from ._pmc import InvalidSettingError
+
+    raise InvalidSettingError(where + (" " if message.startswith("=") else "") + message)
+
+
+def _check(where: str, kind: Any, value: Any) -> Any:
+    """``value`` checked against a field's annotation (``float``, ``int | None``,
+    ``list[float]``, ``tuple[float, float]``, ``list[list[float]]``, ``str``, ``bool``, a
+    result class or a one-element list of one), converted to plain data; else the error names
+    ``where``."""
+    if isinstance(kind, list):
+        if not isinstance(value, (list, tuple)):
+            return _fail(where, f"= {_shown(value)}: expected a list, got {type(value).__name__}")
+        return [_check(f"{where}[{i}]", kind[0], v) for i, v in enumerate(value)]
+    if isinstance(kind, type) and issubclass(kind, Result):
+        if isinstance(value, kind):
+            return value
+        if not isinstance(value, dict):
+            return _fail(where, f"= {_shown(value)}: expected a {kind.__name__} or its dict, got {type(value).__name__}")
+        return kind._from_dict_at(where, value)
+    kind = str(kind).replace(" ", "")
+    if kind.endswith("|None"):
+        return None if value is None else _check(where, kind[: -len("|None")], value)
+    if value is None:
+        return _fail(where, f"= None: expected {kind}")
+    if kind == "float":
+        return _number(where, value, integer=False)
+    if kind == "int":
+        v = _number(where, value, integer=True)
+        if where.rsplit(".", 1)[-1] in _MOTOR_FIELDS and not 0 <= v < _MOTORS:
+            return _fail(where, f"= {v}: a motor index must be 0-3")
+        if v < 0:
+            return _fail(where, f"= {v}: must be >= 0")
+        return v
+    if kind == "bool":
+        if isinstance(value, np.bool_):
+            value = bool(value)
+        if not isinstance(value, bool):
+            return _fail(where, f"= {_shown(value)}: expected a bool, got {type(value).__name__}")
+        return value
+    if kind == "str":
+        if not isinstance(value, str):
+            return _fail(where, f"= {_shown(value)}: expected a string, got {type(value).__name__}")
+        return value
+    if kind in ("list[float]", "tuple[float,float]", "list[list[float]]"):
+        if isinstance(value, np.ndarray):
+            value = value.tolist()
+        if not isinstance(value, (list, tuple)):
+            return _fail(where, f"= {_shown(value)}: expected a list, got {type(value).__name__}")
+        if kind == "list[list[float]]":
+            return [list(_check(f"{where}[{i}]", "tuple[float,float]", v)) for i, v in enumerate(value)]
+        n = 2 if kind.startswith("tuple") else _MOTORS
+        if len(value) != n:
+            what = "a pair" if n == 2 else "one per motor (1L, 1R, 2L, 2R)"
+            return _fail(where, f": {len(value)} entries, expected {n} ({what})")
+        items = [_number(f"{where}[{i}]", v, integer=False) for i, v in enumerate(value)]
+        return tuple(items) if n == 2 and kind.startswith("tuple") else items
+    raise TypeError(f"pmc.results: no check for the annotation {kind!r} of {where}")  # a defect
+
+
 @dataclass(frozen=True)
 class Result:
     """Base of the result types: ``to_dict``, ``from_dict`` and read-only mapping access."""
 
     #: Fields holding a nested result (``name: type``) or a list of them (``name: [type]``).
     _nested: ClassVar[dict[str, Any]] = {}
+    #: Fields whose string is one of a few values.
+    _choices: ClassVar[dict[str, tuple[str | None, ...]]] = {}
 
     @classmethod
     def from_dict(cls: type[_R], data: dict[str, Any]) -> _R:
         """The result from its plain-data form (as ``to_dict`` gives it, or the CLI's JSON).
 
+        Every field is checked: its type (numpy scalars count as numbers), finiteness, the
+        length of per-motor lists, motor indices, nested results.
+
         Raises
         ------
-        ValueError
-            A key missing or unknown.
+        InvalidSettingError
+            A key missing or unknown, or a value of the wrong type, length or range (the
+            message names the field, e.g. ``MotorCheck.ratings.peak_torque``).
         """
-        names = {f.name for f in dataclasses.fields(cls)}
-        missing = sorted(names - data.keys())
-        unknown = sorted(data.keys() - names)
+        return cls._from_dict_at(cls.__name__, data)
+
+    @classmethod
+    def _from_dict_at(cls: type[_R], where: str, data: Any) -> _R:
+        return cls(**cls._checked(where, data))
+
+    @classmethod
+    def _checked(cls, where: str, data: Any) -> dict[str, Any]:
+        """The fields of ``data`` checked (see :meth:`from_dict`); ``where`` names it."""
+        if not isinstance(data, dict):
+            raise _refuse(where, f"expected a dict of the fields, got {type(data).__name__}")
+        fields = dataclasses.fields(cls)
+        names = {f.name for f in fields}
+        keys = set(data.keys())
+        missing = sorted(names - keys)
+        unknown = sorted(str(k) for k in keys - names)
         if missing or unknown:
-            raise ValueError(f"{cls.__name__}.from_dict: missing keys {missing}, unknown keys {unknown}")
-        values = dict(data)
-        for name, kind in cls._nested.items():
-            v = values[name]
-            if isinstance(kind, list):
-                values[name] = [kind[0].from_dict(x) if isinstance(x, dict) else x for x in v]
-            elif isinstance(v, dict):
-                values[name] = kind.from_dict(v)
-        return cls(**values)
+            at = f"{where}.from_dict" if where == cls.__name__ else where
+            raise _refuse(at, f"missing keys {missing}, unknown keys {unknown}")
+        values: dict[str, Any] = {}
+        for f in fields:
+            kind = cls._nested.get(f.name, f.type)
+            optional = str(f.type).replace(" ", "").endswith("|None")
+            v = None if optional and data[f.name] is None else _check(f"{where}.{f.name}", kind, data[f.name])
+            choices = cls._choices.get(f.name)
+            if choices is not None and v not in choices:
+                raise _refuse(f"{where}.{f.name}", f"= {_shown(v)}: expected one of {[c for c in choices if c is not None]}")
+            values[f.name] = v
+        return values
+
+    def __setstate__(self, state: Any) -> None:
+        """Unpickling: the state checked as :meth:`from_dict` checks a dict."""
+        for name, value in type(self)._checked(f"{type(self).__name__} (pickled state)", state).items():
+            object.__setattr__(self, name, value)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data (dicts, lists, floats, ints, strings, booleans, None), with the CLI's
@@ -126,6 +253,8 @@ class Violation(Result):
     ratio : float
         ``value / rating`` (above 1).
     """
+
+    _choices: ClassVar[dict[str, tuple[str | None, ...]]] = {"limit": ("peak_torque", "speed", "rms_torque")}
 
     limit: str
     motor: int
@@ -211,6 +340,8 @@ class FrequencyLimit(Result):
     first_motor : int or None
         The motor that reaches its peak torque first (0-3).
     """
+
+    _choices: ClassVar[dict[str, tuple[str | None, ...]]] = {"binding": ("peak_torque", "speed", "rms_torque", None)}
 
     peak_torque_frequency: float | None
     speed_frequency: float | None
@@ -307,6 +438,8 @@ class RateBound(Result):
         (e.g. on a coarse path).
     """
 
+    _choices: ClassVar[dict[str, tuple[str | None, ...]]] = {"bound": ("torque_rate", "jerk")}
+
     bound: str
     limit: float
     as_run: float
@@ -365,6 +498,7 @@ class SimulationSummary(Result):
     """
 
     _nested: ClassVar[dict[str, Any]] = {"tracking_error": TrackingError, "violations": [Violation]}
+    _choices: ClassVar[dict[str, tuple[str | None, ...]]] = {"controller": ("lqr", "pid", "feedforward")}
 
     controller: str
     sample_rate_hz: float
@@ -420,10 +554,56 @@ class _ArrayResult(Result):
         """The arrays as nested lists."""
         return {f.name: getattr(self, f.name).tolist() for f in dataclasses.fields(self)}
 
+    #: The shape of every array: fixed (``(2, 2)``), or ``None`` for ``(4,)`` or ``(N, 4)``, the
+    #: same for all fields.
+    _shape: ClassVar[tuple[int, ...] | None] = None
+
     @classmethod
     def from_dict(cls: type[_R], data: dict[str, Any]) -> _R:
-        """From ``to_dict``'s nested lists (or arrays)."""
-        return cls(**{k: np.asarray(v, dtype=np.float64) for k, v in data.items()})
+        """From ``to_dict``'s nested lists (or arrays), each checked: a real number array of
+        the class's shape, every value finite.
+
+        Raises
+        ------
+        InvalidSettingError
+            A key missing or unknown, or an array of the wrong type, shape or with a NaN (the
+            message names the field).
+        """
+        return cls(**cls._checked(cls.__name__, data))
+
+    @classmethod
+    def _checked(cls, where: str, data: Any) -> dict[str, Any]:
+        if not isinstance(data, dict):
+            raise _refuse(where, f"expected a dict of the arrays, got {type(data).__name__}")
+        names = [f.name for f in dataclasses.fields(cls)]
+        missing = sorted(set(names) - data.keys())
+        unknown = sorted(str(k) for k in data.keys() - set(names))
+        if missing or unknown:
+            at = f"{where}.from_dict" if where == cls.__name__ else where
+            raise _refuse(at, f"missing keys {missing}, unknown keys {unknown}")
+        values: dict[str, Any] = {}
+        shape = cls._shape
+        for name in names:
+            v = data[name]
+            at = f"{where}.{name}"
+            try:
+                a = np.asarray(v)
+            except Exception as e:  # ragged lists and the like
+                raise _refuse(at, f"not an array ({e})") from None
+            if a.dtype.kind not in "fiu":
+                raise _refuse(at, f"expected real numbers, got dtype {a.dtype} ({_shown(v)})")
+            a = a.astype(np.float64)
+            if shape is None:
+                if not (a.ndim in (1, 2) and a.shape[-1] == _MOTORS):
+                    raise _refuse(at, f"expected shape (4,) or (N, 4), got {a.shape}")
+                if values and a.shape != next(iter(values.values())).shape:
+                    raise _refuse(at, f"shape {a.shape} differs from {names[0]}'s {next(iter(values.values())).shape}")
+            elif a.shape != shape:
+                raise _refuse(at, f"expected shape {shape}, got {a.shape}")
+            if not np.isfinite(a).all():
+                raise _refuse(at, "must be finite (has NaN or infinity)")
+            values[name] = a
+        return values
 
 
 @dataclass(frozen=True, eq=False)
@@ -431,6 +611,8 @@ class DriveModel(_ArrayResult):
     """The C-drive model of eq. (10) (``Robot.drive_model``): ``M`` (2, 2) the drive's mass
     matrix (kg m^2) with ``M = M_own + M_limb`` (its own parts and the limb's reflected inertia),
     ``D`` (2, 2) its viscous damping (N m s/rad)."""
+
+    _shape: ClassVar[tuple[int, ...] | None] = (2, 2)
 
     M: NDArray[np.float64]
     D: NDArray[np.float64]
