@@ -15,6 +15,7 @@
 //! - [`channels`]: which per-sample channels go into the trace;
 //! - [`foxglove`]: the channels of Foxglove's well-known schemas (frames, scene, poses, log);
 //! - [`mcap_out`]: writes channels and metadata as an MCAP file (protobuf messages, compressed);
+//! - [`outpath`]: the one rule for output paths (no input, no other output, no device node);
 //! - [`error`]: the error type, [`CliError`], and the error kinds of the workspace ([`error::ErrorKind`]);
 //! - [`interrupt`]: Ctrl-C and SIGTERM turned into a stop request while a run computes;
 //! - `live` (feature `live`, on with `cli`): the live view, a run served over Foxglove's
@@ -29,6 +30,7 @@ pub mod interrupt;
 #[cfg(feature = "live")]
 pub mod live;
 pub mod mcap_out;
+pub mod outpath;
 pub mod pipeline;
 pub mod protobuf;
 pub mod scenario;

@@ -475,6 +475,7 @@ fn run_one(
     }
     s.output.strict |= output.strict;
     s.validate(file)?;
+    pmc_cli::outpath::check_run(&s, path)?;
     let report = run_with_progress(&s, &Bar::new())?;
     let summary = &report.summary;
     print(&if output.json {
