@@ -268,10 +268,12 @@ impl Classify for ScheduleError {
             ScheduleError::Scaling(e) | ScheduleError::Table1(e) => e.kind(),
             ScheduleError::Dynamics(e) => e.kind(),
             ScheduleError::Trajectory(e) => e.kind(),
-            ScheduleError::Invalid { .. } => ErrorKind::InvalidSetting,
-            ScheduleError::Optimal(_) | ScheduleError::Optimiser(_) => {
-                ErrorKind::InfeasibleSchedule
-            }
+            ScheduleError::Invalid { .. }
+            | ScheduleError::Unused { .. }
+            | ScheduleError::Derived(_) => ErrorKind::InvalidSetting,
+            ScheduleError::Optimal(_)
+            | ScheduleError::Optimiser(_)
+            | ScheduleError::Infeasible(_) => ErrorKind::InfeasibleSchedule,
             ScheduleError::Interrupted => ErrorKind::Interrupted,
         }
     }

@@ -932,6 +932,16 @@ const SIM_ALPHA: f64 = 0.45;
 const TF_BYTES: usize = 1600;
 
 /// The reference channels: `/tf`, `/scene` and `/reference/gripper_pose`.
+/// `Err(Interrupted)` once Ctrl-C asked for a stop: polled between the encoding's phases, so
+/// that a large trace stops within a fraction of a second.
+fn stop_if_interrupted() -> Result<(), CliError> {
+    if pmc_kin::interrupt::requested() {
+        Err(CliError::Interrupted)
+    } else {
+        Ok(())
+    }
+}
+
 fn reference_channels(
     report: &Report,
     kin: &Kinematics,
@@ -960,6 +970,7 @@ fn reference_channels(
                 })
         })
         .collect::<Result<Vec<[Frame; 15]>, _>>()?;
+    stop_if_interrupted()?;
     let spans = screw_spans(&relative);
     let ratio =
         |k: usize| -> [f64; 4] { std::array::from_fn(|m| trace.torques[k].total[m].abs() / peak) };
@@ -1070,6 +1081,7 @@ fn sim_channels(
                 })
         })
         .collect::<Result<Vec<[Frame; 15]>, _>>()?;
+    stop_if_interrupted()?;
     let spans = screw_spans(&relative);
     let n = samples.len();
     // The simulated bodies at t = 0, then their screws recoloured by the applied torque, at

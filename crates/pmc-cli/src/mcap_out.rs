@@ -230,7 +230,11 @@ fn encode_messages(c: &Channel) -> Result<(Messages, Vec<u32>), CliError> {
     let n = c.messages().count();
     let mut out = Messages::with_capacity(n, n * (20 + 10 * c.fields.len()));
     let mut sequences = Vec::with_capacity(n);
-    for m in c.messages() {
+    for (i, m) in c.messages().enumerate() {
+        // Ctrl-C: a large trace stops within milliseconds.
+        if i % 4096 == 4095 && pmc_kin::interrupt::requested() {
+            return Err(CliError::Interrupted);
+        }
         let ns = nanoseconds(m.time)?;
         let values = (c.values)(m.k);
         let ts = Timestamp::from_ns(ns);
@@ -321,7 +325,13 @@ pub fn to_bytes(
         let schema_id = writer.add_schema(c.schema_name, c.schema_encoding, &c.schema)?;
         ids.push(writer.add_channel(schema_id, c.topic, c.message_encoding, &c.metadata)?);
     }
+    let mut written = 0_usize;
     for_each_message(channels, encoded, |m| {
+        // Ctrl-C: a large trace stops within milliseconds (nothing is written then).
+        written += 1;
+        if written.is_multiple_of(4096) && pmc_kin::interrupt::requested() {
+            return Err(CliError::Interrupted);
+        }
         let header = MessageHeader {
             channel_id: ids[m.channel],
             sequence: m.sequence,

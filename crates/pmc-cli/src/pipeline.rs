@@ -230,6 +230,8 @@ fn schedule_stage(
     spec: &ScheduleSpec,
     progress: &dyn Progress,
 ) -> Result<(Schedule, ScheduleSummary), CliError> {
+    // A setting the method does not use is an error (the library's one check).
+    spec.settings.check_used()?;
     // The scheduled trajectory is the run's: sampled at the schedule's rate over the cycle.
     let steps = (loaded.cartesian.duration() * spec.settings.sample_rate).ceil() + 1.0;
     crate::scenario::check_run_samples(
@@ -449,6 +451,7 @@ pub fn mcap_bytes(report: &Report) -> Result<Vec<u8>, CliError> {
         ("version".to_string(), crate::VERSION.to_string()),
     ]);
     let foxglove = crate::foxglove::encoded(report)?;
+    interrupted()?;
     let compression = report.scenario.output.compression;
     mcap_out::to_bytes(
         &channels(&report.trace),
@@ -460,8 +463,14 @@ pub fn mcap_bytes(report: &Report) -> Result<Vec<u8>, CliError> {
 
 /// Write the report's MCAP trace to `path`, whole or not at all (a temporary file renamed).
 pub fn write_mcap(report: &Report, path: &Path) -> Result<(), CliError> {
+    crate::outpath::check_outputs(&[path], &crate::outpath::inputs_of(&report.scenario))?;
     let bytes = mcap_bytes(report)?;
-    pmc_kin::io::write_atomic(path, &bytes).map_err(|e| CliError::io(path, e))
+    // Ctrl-C while writing: the temporary file is removed and the target left as it was.
+    pmc_kin::io::write_all_or_nothing(
+        &[(path.to_path_buf(), bytes)],
+        |p: &Path, e| CliError::io(p, e),
+        || pmc_kin::interrupt::requested().then_some(CliError::Interrupted),
+    )
 }
 
 /// Write the files the scenario's `[output]` asks for (MCAP trace, trajectory CSV, sweep JSON and
@@ -496,6 +505,9 @@ pub fn write_outputs(report: &mut Report) -> Result<(), CliError> {
     if let Some(path) = summary_path {
         files.push((path, (summary.to_json()? + "\n").into_bytes()));
     }
+    // No output over an input, another output, a device node or a FIFO (crate::outpath).
+    let outputs: Vec<&Path> = files.iter().map(|(p, _)| p.as_path()).collect();
+    crate::outpath::check_outputs(&outputs, &crate::outpath::inputs_of(&report.scenario))?;
     // The directories: `dir`, and the trace's own if it goes elsewhere (`--trace FILE`).
     let mut dirs: Vec<&Path> = Vec::new();
     for (path, _) in &files {
@@ -559,10 +571,7 @@ pub fn compare_schedules(
         .par_iter()
         .map(|&method| {
             let spec = ScheduleSpec {
-                settings: ScheduleSettings {
-                    method,
-                    ..base.settings.clone()
-                },
+                settings: base.settings.for_method(method),
                 ..base.clone()
             };
             let r = schedule_stage(scenario, &loaded, &spec, &NoProgress).map(|(_, s)| s);

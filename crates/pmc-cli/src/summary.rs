@@ -754,6 +754,14 @@ pub struct ScheduleSummary {
     pub peak_torque_reduction: Option<f64>,
     /// The same for the peak accelerations (-); `None` for a motionless cycle.
     pub peak_acceleration_reduction: Option<f64>,
+    /// Why `peak_torque_reduction` is null ([`pmc_ctrl::schedule::NOTHING_TO_CUT`]); absent
+    /// when there is a cut.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub peak_torque_reduction_note: Option<String>,
+    /// Why `peak_acceleration_reduction` is null (a motionless cycle: nothing to cut); absent
+    /// when there is a cut.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub peak_acceleration_reduction_note: Option<String>,
     /// For `optimal`: the lowest peak torque of any re-timing with this cycle time on the
     /// optimal's grid, as a fraction of the motors' peak torque (-): a grid figure (its motion
     /// as run is `peak_torque_ratio_after`).
@@ -837,6 +845,16 @@ impl ScheduleSummary {
             peak_torque_ratio_after: max4(&a.peak_torque) / peak,
             peak_torque_reduction: s.peak_torque_reduction(),
             peak_acceleration_reduction: s.peak_acceleration_reduction(),
+            peak_torque_reduction_note: pmc_ctrl::schedule::cut_note(
+                &b.peak_torque,
+                &a.peak_torque,
+            )
+            .map(String::from),
+            peak_acceleration_reduction_note: pmc_ctrl::schedule::cut_note(
+                &b.peak_acceleration,
+                &a.peak_acceleration,
+            )
+            .map(String::from),
             optimal_grid_bound: s.optimal_bound,
             rate_bounds: s.rate_bounds.clone(),
             max_frequency_searched: before.is_some(),

@@ -4,7 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use pmc_kin::{AdeptCycle, JointTrajectory, Joints, Kinematics, Motor};
+use pmc_kin::{AdeptCycle, JointTrajectory, Joints, Kinematics, Motor, TrajectoryError};
 
 use crate::error::DynError;
 use crate::model::{Dynamics, TorqueBreakdown};
@@ -490,6 +490,16 @@ pub fn adept_frequency_limit(
     f_max: f64,
 ) -> Result<FrequencyLimit, DynError> {
     let check = |f: f64| adept_check(dynamics, motor, template, f, samples);
+    // Too few samples to see the cycle move (2 samples are its two rest poses): no limit is
+    // ever reached on them, and the search would report its upper end as the limit.
+    if check(f_max)?.peak_speed.iter().all(|v| *v == 0.0) {
+        return Err(TrajectoryError::Invalid {
+            key: "samples",
+            value: samples as f64,
+            reason: "are too few to judge the cycle: on them its motors do not move (use more, e.g. the default 1001)",
+        }
+        .into());
+    }
     let search =
         |limit: Limit| highest_frequency(|f| check(f).map(|c| c.ratio(limit)), f_max, 1e-3);
     let ft = search(Limit::PeakTorque)?;

@@ -203,6 +203,9 @@ pub enum IpmError {
     /// A `beta` was not positive at the start or along every step.
     #[error("the start point is not in the domain (a beta <= 0)")]
     Domain,
+    /// Stopped by an interrupt ([`pmc_kin::interrupt`], Ctrl-C), between two iterations.
+    #[error("interrupted")]
+    Interrupted,
 }
 
 /// The solution and the iterations it took.
@@ -744,6 +747,9 @@ pub fn solve(prog: &Program, x0: &[f64], tolerance: f64) -> Result<Solution, Ipm
     let mut acc = vec![0.0; n];
     let mut best = (f64::INFINITY, x0.to_vec(), 0);
     for iteration in 0..MAX_ITERATIONS {
+        if pmc_kin::interrupt::requested() {
+            return Err(IpmError::Interrupted);
+        }
         constraints(prog, &st.x, &mut g, &mut grads).ok_or(IpmError::Domain)?;
         // Residuals: dual q + J' z, primal g + s.
         let jt_size = dual_residual(prog, &grads, &st.z, &mut rd, &mut acc);

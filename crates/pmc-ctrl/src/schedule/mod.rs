@@ -66,6 +66,25 @@ pub enum ScheduleError {
     /// Stopped by an interrupt ([`pmc_kin::interrupt`], Ctrl-C).
     #[error("schedule: interrupted")]
     Interrupted,
+    /// A setting that the chosen method does not use ([`ScheduleSettings::check_used`]).
+    #[error("schedule: {key} = {value} is a setting of {used_by}, not of method {method}: leave it out, or choose {used_by}")]
+    Unused {
+        /// The key (`smooth.torque_rate_limit`).
+        key: &'static str,
+        /// Its value as written.
+        value: String,
+        /// The method chosen.
+        method: Method,
+        /// The method(s) that use it (`method smooth`).
+        used_by: &'static str,
+    },
+    /// A bound derived from a default that cannot be met or used (a zero torque-rate bound on a
+    /// path at rest); the message says what it was derived from and what to set instead.
+    #[error("schedule: {0}")]
+    Derived(String),
+    /// Bounds that no re-timing within the cycle time can keep, in the user's terms.
+    #[error("schedule: infeasible: {0}")]
+    Infeasible(String),
 }
 
 /// `Err(Interrupted)` once a stop has been asked for ([`pmc_kin::interrupt::request`]): polled
@@ -233,7 +252,172 @@ impl Default for ScheduleSettings {
     }
 }
 
+/// Which methods use which setting (beyond `method` and `sample_rate`, which all use): the
+/// table of [`ScheduleSettings::check_used`] and [`ScheduleSettings::for_method`].
+fn used_by(key: &str) -> (&'static [Method], &'static str) {
+    use Method::*;
+    match key {
+        "periodic" => (
+            &[Table1, Auto, Optimized],
+            "methods table1, auto and optimized",
+        ),
+        "signal" | "auto_gain" | "auto_width" | "critical_fraction" | "min_prominence" => {
+            (&[Auto, Optimized], "methods auto and optimized")
+        }
+        "max_iterations" => (&[Optimized], "method optimized"),
+        "bisection_iterations" | "max_speedup" => (&[Optimal], "method optimal"),
+        "table1" => (&[Table1], "method table1"),
+        "smooth" => (&[Smooth], "method smooth"),
+        _ => (
+            &[None, Table1, Auto, Optimized, Optimal, Smooth],
+            "every method",
+        ),
+    }
+}
+
 impl ScheduleSettings {
+    /// The settings that differ from their defaults, each `(key, value as written)`; the keys of
+    /// `smooth` one by one (`smooth.torque_rate_limit`).
+    fn changed(&self) -> Vec<(&'static str, String)> {
+        let d = ScheduleSettings::default();
+        let mut out: Vec<(&'static str, String)> = Vec::new();
+        macro_rules! cmp {
+            ($($f:ident),*) => {$(
+                if self.$f != d.$f {
+                    out.push((stringify!($f), format!("{:?}", self.$f)));
+                }
+            )*};
+        }
+        cmp!(
+            periodic,
+            signal,
+            auto_gain,
+            auto_width,
+            critical_fraction,
+            min_prominence,
+            max_iterations,
+            bisection_iterations,
+            max_speedup,
+            table1
+        );
+        let (s, ds) = (&self.smooth, &d.smooth);
+        macro_rules! cmp_smooth {
+            ($($f:ident),*) => {$(
+                if s.$f != ds.$f {
+                    out.push((concat!("smooth.", stringify!($f)), format!("{:?}", s.$f)));
+                }
+            )*};
+        }
+        cmp_smooth!(
+            knots,
+            collocation,
+            torque_rate_limit,
+            relative_torque_rate_limit,
+            jerk_limit,
+            speed_limit,
+            rms_torque_limit,
+            max_iterations,
+            min_beta,
+            rate_tolerance,
+            dense_factor,
+            warm_start,
+            refine
+        );
+        out
+    }
+
+    /// The one check that every setting given is one the chosen method uses: a setting left at
+    /// its default passes whatever the method, one set otherwise (e.g.
+    /// `smooth.torque_rate_limit` with method `auto`) is an [`ScheduleError::Unused`] error
+    /// naming the method that would use it. Called where a user's settings enter (the
+    /// scenario's schedule stage, the Python settings), not by [`schedule`] itself, which the
+    /// comparisons, sweeps and max-frequency searches call with a method of their own.
+    pub fn check_used(&self) -> Result<(), ScheduleError> {
+        for (key, value) in self.changed() {
+            let top = key.split('.').next().unwrap_or(key);
+            let (methods, names) = used_by(top);
+            if !methods.contains(&self.method) {
+                let value = value
+                    .strip_prefix("Some(")
+                    .and_then(|v| v.strip_suffix(')'))
+                    .map_or(value.clone(), str::to_string);
+                return Err(ScheduleError::Unused {
+                    key,
+                    value: value.to_lowercase(),
+                    method: self.method,
+                    used_by: names,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// These settings with `method`, every setting that `method` does not use back at its
+    /// default (for a comparison of methods on one set of settings, `pmc schedule --all`).
+    pub fn for_method(&self, method: Method) -> ScheduleSettings {
+        let d = ScheduleSettings::default();
+        let uses = |key: &str| used_by(key).0.contains(&method);
+        ScheduleSettings {
+            method,
+            periodic: if uses("periodic") {
+                self.periodic
+            } else {
+                d.periodic
+            },
+            signal: if uses("signal") {
+                self.signal
+            } else {
+                d.signal
+            },
+            auto_gain: if uses("auto_gain") {
+                self.auto_gain
+            } else {
+                d.auto_gain
+            },
+            auto_width: if uses("auto_width") {
+                self.auto_width
+            } else {
+                d.auto_width
+            },
+            critical_fraction: if uses("critical_fraction") {
+                self.critical_fraction
+            } else {
+                d.critical_fraction
+            },
+            min_prominence: if uses("min_prominence") {
+                self.min_prominence
+            } else {
+                d.min_prominence
+            },
+            max_iterations: if uses("max_iterations") {
+                self.max_iterations
+            } else {
+                d.max_iterations
+            },
+            bisection_iterations: if uses("bisection_iterations") {
+                self.bisection_iterations
+            } else {
+                d.bisection_iterations
+            },
+            max_speedup: if uses("max_speedup") {
+                self.max_speedup
+            } else {
+                d.max_speedup
+            },
+            table1: if uses("table1") {
+                self.table1.clone()
+            } else {
+                d.table1
+            },
+            smooth: if uses("smooth") {
+                self.smooth.clone()
+            } else {
+                d.smooth
+            },
+            sample_rate: self.sample_rate,
+        }
+    }
+
     /// Checks every setting (the smooth re-timing's too), naming the first invalid one: the
     /// one place these rules live ([`schedule`] calls it; the scenario adds the key path).
     pub fn validate(&self) -> Result<(), ScheduleError> {
@@ -706,6 +890,18 @@ pub fn relative_cut(before: &[f64; 4], after: &[f64; 4]) -> Option<f64> {
     (b > 0.0).then(|| 1.0 - a / b)
 }
 
+/// Why a relative cut ([`relative_cut`]) is `None`: the reason field that goes with it in the
+/// summary's JSON and in Python, so that a missing cut says what it means.
+pub const NOTHING_TO_CUT: &str =
+    "nothing to cut: the worst motor's peak before is zero (the motion does not move it)";
+
+/// The reason a cut is `None` ([`NOTHING_TO_CUT`]), or `None` where there is a cut.
+pub fn cut_note(before: &[f64; 4], after: &[f64; 4]) -> Option<&'static str> {
+    relative_cut(before, after)
+        .is_none()
+        .then_some(NOTHING_TO_CUT)
+}
+
 fn max4(v: &[f64; 4]) -> f64 {
     v.iter().fold(0.0_f64, |m, &x| m.max(x))
 }
@@ -815,10 +1011,14 @@ pub fn schedule(
         }
         Method::Smooth => {
             let mut smooth = settings.smooth.clone();
+            let peak_rate = max4(&before.effort.peak_torque_rate);
             if smooth.torque_rate_limit.is_none() && smooth.jerk_limit.is_none() {
-                smooth.torque_rate_limit = smooth
-                    .relative_torque_rate_limit
-                    .map(|k| k * max4(&before.effort.peak_torque_rate));
+                smooth.torque_rate_limit = match smooth.relative_torque_rate_limit {
+                    Some(k) => Some(derived_torque_rate(k, peak_rate, traj.len())?),
+                    None => None,
+                };
+            } else {
+                check_rate_bounds(&smooth, peak_rate, max4(&before.effort.peak_jerk))?;
             }
             rate_limits.extend(smooth.torque_rate_limit.map(|r| (RateBound::TorqueRate, r)));
             rate_limits.extend(smooth.jerk_limit.map(|j| (RateBound::Jerk, j)));
@@ -945,6 +1145,66 @@ fn trial_effort(
         ..settings.clone()
     };
     Ok(schedule(dynamics, motor, &traj, &settings)?.after.effort)
+}
+
+/// Explicit rate bounds below this fraction of the unscheduled motion's own peak rate are
+/// refused as infeasible before any solve: a re-timing within the same cycle time cannot slow
+/// the motion's rates by a factor of 1e9 (the solver would otherwise end on a numerical status).
+pub const MIN_RELATIVE_RATE_BOUND: f64 = 1e-9;
+
+/// `smooth`'s default torque-rate bound, `k` times the unscheduled peak torque rate `peak`: a
+/// zero or subnormal result (a path at rest, 2 samples) is an error saying what it was derived
+/// from and what to set instead.
+fn derived_torque_rate(k: f64, peak: f64, samples: usize) -> Result<f64, ScheduleError> {
+    let r = k * peak;
+    if r.is_normal() && r > 0.0 {
+        return Ok(r);
+    }
+    Err(ScheduleError::Derived(format!(
+        "smooth: the default torque-rate bound derives to {r:e} N m/s: \
+         smooth.relative_torque_rate_limit = {k} times the unscheduled motion's peak torque \
+         rate, which is {peak:e} N m/s on this trajectory ({samples} samples; a path at rest or \
+         of 2 samples has none). Set smooth.torque_rate_limit (N m/s) or smooth.jerk_limit \
+         (rad/s^3) explicitly, or smooth.relative_torque_rate_limit to none for no rate bound"
+    )))
+}
+
+/// Explicit rate bounds against the unscheduled motion's own peak rates: a bound that is
+/// subnormal, or below [`MIN_RELATIVE_RATE_BOUND`] of a positive peak rate, is
+/// [`ScheduleError::Infeasible`], in the user's terms.
+fn check_rate_bounds(
+    smooth: &smooth::SmoothSettings,
+    peak_rate: f64,
+    peak_jerk: f64,
+) -> Result<(), ScheduleError> {
+    let bounds = [
+        (
+            "smooth.torque_rate_limit",
+            "torque rate",
+            "N m/s",
+            smooth.torque_rate_limit,
+            peak_rate,
+        ),
+        (
+            "smooth.jerk_limit",
+            "jerk",
+            "rad/s^3",
+            smooth.jerk_limit,
+            peak_jerk,
+        ),
+    ];
+    for (key, what, unit, bound, peak) in bounds {
+        let Some(b) = bound else { continue };
+        if !b.is_normal() || (peak > 0.0 && b < MIN_RELATIVE_RATE_BOUND * peak) {
+            return Err(ScheduleError::Infeasible(format!(
+                "{key} = {b:e} {unit}: no re-timing within the cycle time keeps every motor's \
+                 {what} that low (the unscheduled motion's peak is {peak:e} {unit}; a bound \
+                 below {:e} {unit} is refused). Raise {key}",
+                MIN_RELATIVE_RATE_BOUND * peak
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// The motor (0-3) furthest over `limit` in an effort (all motors share one rating).

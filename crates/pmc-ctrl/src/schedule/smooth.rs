@@ -1596,6 +1596,7 @@ fn solve_once(
                 iterations += it;
                 x
             }
+            Err(ipm::IpmError::Interrupted) => return Err(ScheduleError::Interrupted),
             Err(err) => {
                 if std::env::var_os("PMC_SMOOTH_VERBOSE").is_some() {
                     eprintln!("structured solve: {err}; solving the conic program");
@@ -1870,9 +1871,12 @@ fn conic_solve(
                 && c.solver.update_b(&b.to_vec()).is_ok()
         });
     if !updated {
-        let solver = DefaultSolver::new(p_mat, q, a, b, cones, solver_settings).map_err(|e| {
-            ScheduleError::Optimiser(format!("smooth re-timing: solver setup: {e}"))
-        })?;
+        let mut solver =
+            DefaultSolver::new(p_mat, q, a, b, cones, solver_settings).map_err(|e| {
+                ScheduleError::Optimiser(format!("smooth re-timing: solver setup: {e}"))
+            })?;
+        // Ctrl-C: asked between the solver's iterations.
+        solver.set_termination_callback(|_| pmc_kin::interrupt::requested());
         *cache = Some(CachedSolver {
             solver,
             colptr: a.colptr.clone(),
@@ -1891,6 +1895,7 @@ fn conic_solve(
     *iterations += sol.iterations;
     match sol.status {
         SolverStatus::Solved | SolverStatus::AlmostSolved => {}
+        SolverStatus::CallbackTerminated => return Err(ScheduleError::Interrupted),
         SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
             return Err(ScheduleError::Optimiser(format!(
                 "smooth re-timing: infeasible: no re-timing within the cycle time keeps {}{}beta >= \

@@ -280,10 +280,7 @@ fn run(
     let scheduled = if c.schedule == Method::None {
         None
     } else {
-        let s = ScheduleSettings {
-            method: c.schedule,
-            ..settings.schedule.clone()
-        };
+        let s = settings.schedule.for_method(c.schedule);
         Some(schedule(dynamics, &params.motor, &traj, &s).map_err(|e| e.to_string())?)
     };
     let motion = scheduled.as_ref().map(|s| s.motion());
