@@ -961,15 +961,18 @@ fn reference_channels(
     let relative = written
         .par_iter()
         .map(|&k| {
+            stop_if_interrupted()?;
             kin.configuration(&cart.x()[k])
                 .map(|c| relative_frames(&world_frames(bodies, &c)))
-                .map_err(|source| TrajectoryError::Kinematics {
-                    index: k,
-                    t: t[k],
-                    source,
+                .map_err(|source| {
+                    CliError::from(TrajectoryError::Kinematics {
+                        index: k,
+                        t: t[k],
+                        source,
+                    })
                 })
         })
-        .collect::<Result<Vec<[Frame; 15]>, _>>()?;
+        .collect::<Result<Vec<[Frame; 15]>, CliError>>()?;
     stop_if_interrupted()?;
     let spans = screw_spans(&relative);
     let ratio =
@@ -1072,15 +1075,18 @@ fn sim_channels(
     let relative = tf_samples
         .par_iter()
         .map(|(_, s)| {
+            stop_if_interrupted()?;
             kin.forward(&h.psi[s.k])
                 .map(|cfg| relative_frames(&world_frames(bodies, &cfg)))
-                .map_err(|source| TrajectoryError::Kinematics {
-                    index: s.k,
-                    t: s.time,
-                    source,
+                .map_err(|source| {
+                    CliError::from(TrajectoryError::Kinematics {
+                        index: s.k,
+                        t: s.time,
+                        source,
+                    })
                 })
         })
-        .collect::<Result<Vec<[Frame; 15]>, _>>()?;
+        .collect::<Result<Vec<[Frame; 15]>, CliError>>()?;
     stop_if_interrupted()?;
     let spans = screw_spans(&relative);
     let n = samples.len();

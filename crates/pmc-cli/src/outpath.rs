@@ -85,8 +85,15 @@ fn not_regular(path: &Path) -> Option<&'static str> {
     Some("not a regular file")
 }
 
+/// A refused output: a file-access error (`FileAccessError` in Python) naming the path.
 fn refuse(output: &Path, message: String) -> CliError {
-    CliError::scenario(format!("output {}", output.display()), message)
+    CliError::io(
+        output,
+        std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            format!("refused as an output: {message}"),
+        ),
+    )
 }
 
 /// Check a run's outputs against the rule (see the module): each must be a regular file or a

@@ -197,7 +197,7 @@ impl Report {
     /// version as metadata) to ``path``, whole or not at all.
     ///
     /// The path must be a regular file or a new path, and not the robot file or the CSV
-    /// trajectory of the run (``InvalidSettingError`` otherwise). Ctrl-C stops a large trace
+    /// trajectory of the run (``FileAccessError`` otherwise). Ctrl-C stops a large trace
     /// within milliseconds and leaves no file (``KeyboardInterrupt``); a write that completes
     /// returns normally.
     fn write_mcap(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {

@@ -36,6 +36,8 @@ __all__ = [
     "InfeasibleScheduleError",
     "LimitsExceededError",
     "FileAccessError",
+    "InternalError",
+    "_internal_error_from_panic",
     "DEFAULT_RELATIVE_TORQUE_RATE",
     "TABLE1",
     "PAPER_ACCELERATION_CUT",
@@ -524,6 +526,9 @@ class FileAccessError(PmcError):
 
 class InternalError(PmcError):
     """A defect of pmc itself (a Rust panic caught at the binding boundary): please report it, with the message and the call that raised it, at the project's issue tracker."""
+
+def _internal_error_from_panic(panic: BaseException) -> InternalError:
+    """A ``pyo3_runtime.PanicException`` as an ``InternalError`` with a bug-report hint (used by ``pmc._guard``)."""
 
 @final
 class Scenario:
