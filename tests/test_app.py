@@ -216,7 +216,9 @@ def _assert_same(a, b, where="") -> None:
 def test_pickle_schedule_is_exact(robot, method):
     """Each kind of re-timing (Gaussian, speed profile, spline) survives pickling bit for bit,
     arrays and the continuous motion alike."""
-    s = robot.schedule(pmc.adept_cycle(1.0, samples=201), method=method, knots=32, sample_rate=2000.0)
+    # `knots` for smooth only: a setting the method does not use is an error (issue 24).
+    extra = {"knots": 32} if method == "smooth" else {}
+    s = robot.schedule(pmc.adept_cycle(1.0, samples=201), method=method, sample_rate=2000.0, **extra)
     again = pickle.loads(pickle.dumps(s))
     for name in ["t_after", "torque_after", "c_t", "t_original", "psi_dd_before"]:
         np.testing.assert_array_equal(getattr(again, name), getattr(s, name), err_msg=name)
