@@ -1152,6 +1152,19 @@ fn trial_effort(
 /// the motion's rates by a factor of 1e9 (the solver would otherwise end on a numerical status).
 pub const MIN_RELATIVE_RATE_BOUND: f64 = 1e-9;
 
+/// A figure for a message: four significant digits, plain between 1e-3 and 1e6, else in
+/// exponent form (`10.18`, `1.018e-8`, `0`).
+fn figure(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() {
+        x.to_string()
+    } else if (1e-3..1e6).contains(&x.abs()) {
+        let digits = (3 - x.abs().log10().floor() as i32).max(0) as usize;
+        format!("{x:.digits$}")
+    } else {
+        format!("{x:.3e}")
+    }
+}
+
 /// `smooth`'s default torque-rate bound, `k` times the unscheduled peak torque rate `peak`: a
 /// zero or subnormal result (a path at rest, 2 samples) is an error saying what it was derived
 /// from and what to set instead.
@@ -1161,11 +1174,13 @@ fn derived_torque_rate(k: f64, peak: f64, samples: usize) -> Result<f64, Schedul
         return Ok(r);
     }
     Err(ScheduleError::Derived(format!(
-        "smooth: the default torque-rate bound derives to {r:e} N m/s: \
+        "smooth: the default torque-rate bound derives to {} N m/s: \
          smooth.relative_torque_rate_limit = {k} times the unscheduled motion's peak torque \
-         rate, which is {peak:e} N m/s on this trajectory ({samples} samples; a path at rest or \
+         rate, which is {} N m/s on this trajectory ({samples} samples; a path at rest or \
          of 2 samples has none). Set smooth.torque_rate_limit (N m/s) or smooth.jerk_limit \
-         (rad/s^3) explicitly, or smooth.relative_torque_rate_limit to none for no rate bound"
+         (rad/s^3) explicitly, or smooth.relative_torque_rate_limit to none for no rate bound",
+        figure(r),
+        figure(peak)
     )))
 }
 
@@ -1198,9 +1213,10 @@ fn check_rate_bounds(
         if !b.is_normal() || (peak > 0.0 && b < MIN_RELATIVE_RATE_BOUND * peak) {
             return Err(ScheduleError::Infeasible(format!(
                 "{key} = {b:e} {unit}: no re-timing within the cycle time keeps every motor's \
-                 {what} that low (the unscheduled motion's peak is {peak:e} {unit}; a bound \
-                 below {:e} {unit} is refused). Raise {key}",
-                MIN_RELATIVE_RATE_BOUND * peak
+                 {what} that low (the unscheduled motion's peak is {} {unit}; a bound below {} \
+                 {unit} is refused). Raise {key}",
+                figure(peak),
+                figure(MIN_RELATIVE_RATE_BOUND * peak)
             )));
         }
     }
