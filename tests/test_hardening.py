@@ -514,10 +514,19 @@ def test_ctrl_c_during_write_mcap_leaves_no_file_or_a_whole_one(tmp_path):
             assert not path.exists()
             assert list(tmp_path.iterdir()) == []
         else:
-            # Completed: whole, and no KeyboardInterrupt left pending for the next statement.
-            print(f"\nwrite_mcap ({whole:.2f} s): SIGINT at {delay:.2f} s came too late, the file is whole")
+            # Completed (the SIGINT came after the last check): the file is whole.
             assert path.stat().st_size == size
             path.unlink()
+            # A SIGINT still to come lands after the call returned: the caller's Ctrl-C, not
+            # the call's; absorbed here so that it does not stop the test session.
+            try:
+                while not sent:
+                    time.sleep(0.01)
+                time.sleep(0.05)
+                where = "during the call (dropped: the write was done)"
+            except KeyboardInterrupt:
+                where = "after the call returned"
+            print(f"\nwrite_mcap ({whole:.2f} s): SIGINT at {delay:.2f} s came too late, {where}; the file is whole")
         time.sleep(0.05)
 
 
