@@ -932,6 +932,16 @@ const SIM_ALPHA: f64 = 0.45;
 const TF_BYTES: usize = 1600;
 
 /// The reference channels: `/tf`, `/scene` and `/reference/gripper_pose`.
+/// `Err(Interrupted)` once Ctrl-C asked for a stop: polled between the encoding's phases, so
+/// that a large trace stops within a fraction of a second.
+fn stop_if_interrupted() -> Result<(), CliError> {
+    if pmc_kin::interrupt::requested() {
+        Err(CliError::Interrupted)
+    } else {
+        Ok(())
+    }
+}
+
 fn reference_channels(
     report: &Report,
     kin: &Kinematics,
@@ -951,15 +961,19 @@ fn reference_channels(
     let relative = written
         .par_iter()
         .map(|&k| {
+            stop_if_interrupted()?;
             kin.configuration(&cart.x()[k])
                 .map(|c| relative_frames(&world_frames(bodies, &c)))
-                .map_err(|source| TrajectoryError::Kinematics {
-                    index: k,
-                    t: t[k],
-                    source,
+                .map_err(|source| {
+                    CliError::from(TrajectoryError::Kinematics {
+                        index: k,
+                        t: t[k],
+                        source,
+                    })
                 })
         })
-        .collect::<Result<Vec<[Frame; 15]>, _>>()?;
+        .collect::<Result<Vec<[Frame; 15]>, CliError>>()?;
+    stop_if_interrupted()?;
     let spans = screw_spans(&relative);
     let ratio =
         |k: usize| -> [f64; 4] { std::array::from_fn(|m| trace.torques[k].total[m].abs() / peak) };
@@ -1061,15 +1075,19 @@ fn sim_channels(
     let relative = tf_samples
         .par_iter()
         .map(|(_, s)| {
+            stop_if_interrupted()?;
             kin.forward(&h.psi[s.k])
                 .map(|cfg| relative_frames(&world_frames(bodies, &cfg)))
-                .map_err(|source| TrajectoryError::Kinematics {
-                    index: s.k,
-                    t: s.time,
-                    source,
+                .map_err(|source| {
+                    CliError::from(TrajectoryError::Kinematics {
+                        index: s.k,
+                        t: s.time,
+                        source,
+                    })
                 })
         })
-        .collect::<Result<Vec<[Frame; 15]>, _>>()?;
+        .collect::<Result<Vec<[Frame; 15]>, CliError>>()?;
+    stop_if_interrupted()?;
     let spans = screw_spans(&relative);
     let n = samples.len();
     // The simulated bodies at t = 0, then their screws recoloured by the applied torque, at

@@ -495,11 +495,11 @@ impl Summary {
         if let Some(s) = &self.schedule {
             let _ = writeln!(
                 text,
-                "{:<12}{}: peak torque cut {} %, peak acceleration cut {} % (worst motor)",
+                "{:<12}{}: peak torque cut {}, peak acceleration cut {} (worst motor)",
                 "schedule",
                 s.method,
-                percent(s.peak_torque_reduction, 1),
-                percent(s.peak_acceleration_reduction, 1)
+                cut_text(s.peak_torque_reduction),
+                cut_text(s.peak_acceleration_reduction)
             );
         }
         if let Some(s) = &self.simulation {
@@ -770,10 +770,18 @@ pub struct ScheduleSummary {
     /// The motors' rated (continuous) torque (N m).
     pub motor_rated_torque_nm: f64,
     /// `1 - max_m after / max_m before` of the peak torques: the worst motor's cut (-); `None`
-    /// (JSON null, "n/a") when there is nothing to cut (a zero peak before: [`pmc_ctrl::schedule::relative_cut`]).
+    /// (JSON null with `peak_torque_reduction_note`, text "nothing to cut") when there is nothing to cut (a zero peak before: [`pmc_ctrl::schedule::relative_cut`]).
     pub peak_torque_reduction: Option<f64>,
     /// The same for the peak accelerations (-); `None` for a motionless cycle.
     pub peak_acceleration_reduction: Option<f64>,
+    /// Why `peak_torque_reduction` is null ([`pmc_ctrl::schedule::NOTHING_TO_CUT`]); absent
+    /// when there is a cut.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub peak_torque_reduction_note: Option<String>,
+    /// Why `peak_acceleration_reduction` is null (a motionless cycle: nothing to cut); absent
+    /// when there is a cut.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub peak_acceleration_reduction_note: Option<String>,
     /// The lowest peak torque of any re-timing with this cycle time, on the optimal's grid
     /// (the trajectory's samples, refined), as a fraction of the motors' peak torque (-): the
     /// bound no method goes below; a grid figure. `None` only where it was not computed
@@ -867,6 +875,16 @@ impl ScheduleSummary {
             motor_rated_torque_nm: robot.motor.rated_torque,
             peak_torque_reduction: s.peak_torque_reduction(),
             peak_acceleration_reduction: s.peak_acceleration_reduction(),
+            peak_torque_reduction_note: pmc_ctrl::schedule::cut_note(
+                &b.peak_torque,
+                &a.peak_torque,
+            )
+            .map(String::from),
+            peak_acceleration_reduction_note: pmc_ctrl::schedule::cut_note(
+                &b.peak_acceleration,
+                &a.peak_acceleration,
+            )
+            .map(String::from),
             optimal_grid_bound: bound,
             of_bound: bound.map(|g| max4(&a.peak_torque) / peak / g),
             rate_bounds: s.rate_bounds.clone(),
@@ -984,12 +1002,12 @@ impl fmt::Display for ScheduleSummary {
         }
         writeln!(
             f,
-            "{:<12}peak torque {} % (worst motor: {:.2} % -> {:.2} % of the motors' peak torque); peak acceleration {} %",
+            "{:<12}peak torque {} (worst motor: {:.2} % -> {:.2} % of the motors' peak torque); peak acceleration {}",
             "cut",
-            percent(self.peak_torque_reduction, 1),
+            cut_text(self.peak_torque_reduction),
             100.0 * self.peak_torque_ratio_before,
             100.0 * self.peak_torque_ratio_after,
-            percent(self.peak_acceleration_reduction, 1)
+            cut_text(self.peak_acceleration_reduction)
         )?;
         writeln!(
             f,
@@ -1058,6 +1076,15 @@ impl fmt::Display for ScheduleSummary {
 }
 
 /// A fraction as a percentage with `decimals`, or "n/a" when not applicable.
+/// A cut as `41.6 %`, or `none (nothing to cut)` where there was nothing to cut (the JSON's
+/// `null` with its `*_note`).
+fn cut_text(fraction: Option<f64>) -> String {
+    match fraction {
+        Some(v) => format!("{:.1} %", 100.0 * v),
+        None => "none (nothing to cut: no motion before)".to_string(),
+    }
+}
+
 fn percent(fraction: Option<f64>, decimals: usize) -> String {
     match fraction {
         Some(v) => format!("{:.*}", decimals, 100.0 * v),
