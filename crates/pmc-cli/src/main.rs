@@ -262,7 +262,8 @@ struct SimulateArgs {
     samples: usize,
     /// After the run, serve it live over Foxglove's WebSocket protocol on 127.0.0.1 (in
     /// Foxglove: Open connection, Foxglove WebSocket, ws://127.0.0.1:PORT): the trace's messages
-    /// at real time x --speed, once; then stop. Waits at most --live-wait s for a client.
+    /// at real time x --speed, replayed again and again until Ctrl-C (--live-once: once).
+    /// Clients may connect and leave at any time.
     #[arg(long)]
     live: bool,
     /// Port of the live view (0: any free port; the address is printed on stderr).
@@ -271,9 +272,14 @@ struct SimulateArgs {
     /// Speed factor of the live view: trace time over wall time (0.1: ten times slower).
     #[arg(long, default_value_t = 1.0, requires = "live")]
     speed: f64,
-    /// Longest wait for a first client of the live view (s).
-    #[arg(long, default_value_t = pmc_cli::live::DEFAULT_WAIT, requires = "live")]
-    live_wait: f64,
+    /// Longest wait for a first client of the live view (s); none by then: stop. Default:
+    /// without limit, or 10 s with --live-once. Later clients may come at any time.
+    #[arg(long, requires = "live")]
+    live_wait: Option<f64>,
+    /// Replay the live view once and stop (early if every client has left), instead of
+    /// replaying until Ctrl-C.
+    #[arg(long, requires = "live")]
+    live_once: bool,
     #[command(flatten)]
     output: OutputArgs,
 }
@@ -572,7 +578,10 @@ fn execute(command: Command) -> Result<(), CliError> {
                 let settings = LiveSettings {
                     port: a.port,
                     speed: a.speed,
-                    wait: a.live_wait,
+                    wait: a
+                        .live_wait
+                        .or(a.live_once.then_some(pmc_cli::live::DEFAULT_WAIT)),
+                    once: a.live_once,
                 };
                 settings.validate()?;
                 live = Some(settings);
@@ -676,28 +685,36 @@ fn execute(command: Command) -> Result<(), CliError> {
 
 /// `pmc simulate --live`: serve the run, saying on stderr where and what it did.
 fn serve_live(report: &pmc_cli::Report, settings: &LiveSettings) -> Result<(), CliError> {
+    let waiting = match settings.wait {
+        Some(wait) => format!("waiting up to {wait} s for a client"),
+        None => "waiting for a client".to_string(),
+    };
     let mut listening = |address: std::net::SocketAddr| {
         eprintln!(
-            "live view: listening on ws://{address} (Foxglove: Open connection, Foxglove WebSocket); waiting up to {} s for a client",
-            settings.wait
+            "live view: listening on ws://{address} (Foxglove: Open connection, Foxglove WebSocket); {waiting}{}",
+            if settings.once { "" } else { "; Ctrl-C stops it" }
         );
     };
-    let done = match pmc_cli::live::serve(report, settings, &mut listening) {
-        Ok(done) => done,
-        // The outputs are written; main exits with 130.
-        Err(CliError::Interrupted) => {
-            eprintln!("live view: interrupted; stopped");
-            return Ok(());
-        }
-        Err(e) => return Err(e),
+    // An interrupt ends the view (the outputs are already written); main exits with 130.
+    let done = pmc_cli::live::serve(report, settings, &mut listening)?;
+    let how = if done.interrupted {
+        "interrupted; stopped"
+    } else {
+        "stopped"
     };
     if done.clients == 0 {
-        eprintln!("live view: no client within {} s; stopped", settings.wait);
+        match settings.wait {
+            Some(wait) if !done.interrupted => {
+                eprintln!("live view: no client within {wait} s; stopped")
+            }
+            _ => eprintln!("live view: no client; {how}"),
+        }
     } else {
         eprintln!(
-            "live view: streamed {} messages ({} frames) to {} client(s) in {:.2} s{}; stopped",
+            "live view: streamed {} messages ({} frames, {} replay(s)) to {} client(s) in {:.2} s{}; {how}",
             done.messages,
             done.frames,
+            done.replays,
             done.clients,
             done.seconds,
             if done.abandoned {

@@ -1,7 +1,7 @@
 //! `pmc simulate --live` for real: the binary is started on a free port, a WebSocket client on
 //! loopback speaks Foxglove's ws-protocol v1 to it (subprotocol, serverInfo, advertise,
-//! subscribe, messageData), and the server stops by itself. Every wait is bounded: a test that
-//! would hang fails instead.
+//! subscribe, messageData, time, close), and the server stops by itself (`--live-once`) or on
+//! SIGINT. Every wait is bounded: a test that would hang fails instead. Loopback only.
 #![cfg(feature = "live")]
 
 use std::io::{BufRead, BufReader};
@@ -90,7 +90,7 @@ fn text(m: Message) -> Value {
 
 #[test]
 fn a_client_subscribes_to_tf_and_receives_increasing_frames() {
-    let (mut child, lines) = start(&["--speed", "0.5", "--live-wait", "60"]);
+    let (mut child, lines) = start(&["--speed", "0.5", "--live-wait", "60", "--live-once"]);
     let url = address(&lines);
     let host = url.trim_start_matches("ws://");
     let stream = TcpStream::connect(host).unwrap();
@@ -154,6 +154,8 @@ fn a_client_subscribes_to_tf_and_receives_increasing_frames() {
     let mut received = 0;
     while received < 60 {
         let data = match ws.read().unwrap() {
+            // The clock (`time`, opcode 2) comes before the messages of each new log time.
+            Message::Binary(b) if b[0] == 2 => continue,
             Message::Binary(b) => b,
             Message::Text(t) => panic!("unexpected text during the stream: {t}"),
             _ => continue,
@@ -232,6 +234,205 @@ fn bad_speed_is_a_one_line_error() {
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("--speed 0"), "{err}");
+}
+
+/// A client connected to `url` with the subprotocol, its reads bounded by [`TIMEOUT`].
+fn connect(url: &str) -> tungstenite::WebSocket<TcpStream> {
+    let stream = TcpStream::connect(url.trim_start_matches("ws://")).unwrap();
+    stream.set_read_timeout(Some(TIMEOUT)).unwrap();
+    let mut request = url.into_client_request().unwrap();
+    request.headers_mut().insert(
+        "Sec-WebSocket-Protocol",
+        HeaderValue::from_static(SUBPROTOCOL),
+    );
+    tungstenite::client(request, stream).expect("handshake").0
+}
+
+/// The greeting: `serverInfo` then `advertise`.
+fn greeting(ws: &mut tungstenite::WebSocket<TcpStream>) -> (Value, Vec<Value>) {
+    let info = text(ws.read().unwrap());
+    assert_eq!(info["op"], "serverInfo");
+    let advertise = text(ws.read().unwrap());
+    assert_eq!(advertise["op"], "advertise");
+    (info, advertise["channels"].as_array().unwrap().clone())
+}
+
+/// Subscribe to every channel of `channels`, subscription id = channel id.
+fn subscribe_all(ws: &mut tungstenite::WebSocket<TcpStream>, channels: &[Value]) {
+    let subscriptions: Vec<Value> = channels
+        .iter()
+        .map(|c| serde_json::json!({"id": c["id"], "channelId": c["id"]}))
+        .collect();
+    ws.send(Message::text(
+        serde_json::json!({"op": "subscribe", "subscriptions": subscriptions}).to_string(),
+    ))
+    .unwrap();
+}
+
+/// The frames a client receives: `messageData` (subscription, time) and `time`, up to the
+/// server's close frame (`true`) or the end of the connection without one (`false`).
+#[derive(Default)]
+struct Received {
+    data: Vec<(u32, u64)>,
+    times: Vec<u64>,
+    closed_by_server: bool,
+}
+
+/// Read frames until `enough` holds (then return, the connection open) or the server closes.
+fn receive(
+    ws: &mut tungstenite::WebSocket<TcpStream>,
+    enough: impl Fn(&Received) -> bool,
+) -> Received {
+    let mut r = Received::default();
+    let deadline = Instant::now() + TIMEOUT;
+    while Instant::now() < deadline {
+        match ws.read() {
+            Ok(Message::Binary(b)) => match b[0] {
+                1 => r.data.push((
+                    u32::from_le_bytes(b[1..5].try_into().unwrap()),
+                    u64::from_le_bytes(b[5..13].try_into().unwrap()),
+                )),
+                2 => {
+                    assert_eq!(b.len(), 9, "a time frame is opcode and u64");
+                    r.times
+                        .push(u64::from_le_bytes(b[1..9].try_into().unwrap()));
+                }
+                op => panic!("unexpected binary opcode {op}"),
+            },
+            Ok(Message::Close(_)) => {
+                r.closed_by_server = true;
+                // Let tungstenite answer the close; the next read ends the connection.
+                while ws.read().is_ok() {}
+                return r;
+            }
+            Ok(Message::Text(t)) => panic!("unexpected text during the stream: {t}"),
+            Ok(_) => {}
+            Err(_) => return r,
+        }
+        if enough(&r) {
+            return r;
+        }
+    }
+    panic!("no end of the stream within {TIMEOUT:?}");
+}
+
+/// Send SIGINT to the child, as Ctrl-C does.
+fn interrupt(child: &Child) {
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+}
+
+#[test]
+fn a_client_that_connects_during_the_replay_is_served_and_closed_on_ctrl_c() {
+    // Replays of 0.5 s at speed 0.5 (1 s each), again and again.
+    let (mut child, lines) = start(&["--speed", "0.5"]);
+    let url = address(&lines);
+    let mut first = connect(&url);
+    let (_, channels) = greeting(&mut first);
+    subscribe_all(&mut first, &channels);
+    // The replay has begun: the first client receives messages.
+    let got = receive(&mut first, |r| r.data.len() >= 20);
+    assert!(got.data.len() >= 20 && !got.closed_by_server);
+    std::thread::sleep(Duration::from_millis(300));
+    let mut late = connect(&url);
+    let (info, late_channels) = greeting(&mut late);
+    assert_eq!(info["capabilities"], serde_json::json!(["time"]));
+    assert_eq!(late_channels, channels, "the same advertisement");
+    let tf = channels.iter().find(|c| c["topic"] == "/tf").unwrap();
+    let tf_id = tf["id"].as_u64().unwrap() as u32;
+    subscribe_all(&mut late, &channels);
+    // More than one replay's worth of /tf (200/s over 0.5 s): the replay starts again.
+    let late_got = receive(&mut late, |r| {
+        r.data.iter().filter(|(s, _)| *s == tf_id).count() > 150
+    });
+    assert!(!late_got.closed_by_server);
+    let tf_times: Vec<u64> = late_got
+        .data
+        .iter()
+        .filter(|(s, _)| *s == tf_id)
+        .map(|&(_, t)| t)
+        .collect();
+    assert!(
+        tf_times.windows(2).any(|w| w[1] < w[0]),
+        "the replay loops: {:?}",
+        &tf_times[..5]
+    );
+    // Every message's time was announced by a time frame before it.
+    assert!(!late_got.times.is_empty());
+    for (_, t) in &late_got.data {
+        assert!(late_got.times.contains(t), "no time frame for {t}");
+    }
+    interrupt(&child);
+    for ws in [&mut first, &mut late] {
+        let rest = receive(ws, |_| false);
+        assert!(rest.closed_by_server, "the server sent a close frame");
+    }
+    let status = exits_by_itself(&mut child, TIMEOUT);
+    assert_eq!(status.code(), Some(130), "{status:?}");
+    let rest: Vec<String> = lines.try_iter().collect();
+    assert!(
+        rest.iter()
+            .any(|l| l.contains("2 client(s)") && l.contains("interrupted")),
+        "{rest:?}"
+    );
+}
+
+#[test]
+fn every_advertised_channel_has_messages_and_the_end_is_a_close_frame() {
+    let (mut child, lines) = start(&["--speed", "5", "--live-once", "--live-wait", "60"]);
+    let url = address(&lines);
+    let mut ws = connect(&url);
+    let (info, channels) = greeting(&mut ws);
+    assert!(
+        info["capabilities"]
+            .as_array()
+            .unwrap()
+            .contains(&Value::from("time")),
+        "{info}"
+    );
+    subscribe_all(&mut ws, &channels);
+    let got = receive(&mut ws, |_| false);
+    assert!(got.closed_by_server, "the server sent a close frame");
+    for c in &channels {
+        let id = c["id"].as_u64().unwrap() as u32;
+        assert!(
+            got.data.iter().any(|(s, _)| *s == id),
+            "{} advertised without messages",
+            c["topic"]
+        );
+    }
+    let status = exits_by_itself(&mut child, TIMEOUT);
+    assert!(status.success(), "{status:?}");
+}
+
+#[test]
+fn a_client_beyond_the_limit_gets_an_http_answer() {
+    let (mut child, lines) = start(&["--speed", "0.1"]);
+    let url = address(&lines);
+    let mut clients: Vec<_> = (0..pmc_cli::live::MAX_CLIENTS)
+        .map(|_| connect(&url))
+        .collect();
+    for ws in &mut clients {
+        greeting(ws);
+    }
+    let stream = TcpStream::connect(url.trim_start_matches("ws://")).unwrap();
+    stream.set_read_timeout(Some(TIMEOUT)).unwrap();
+    let mut request = url.as_str().into_client_request().unwrap();
+    request.headers_mut().insert(
+        "Sec-WebSocket-Protocol",
+        HeaderValue::from_static(SUBPROTOCOL),
+    );
+    let e = tungstenite::client(request, stream).unwrap_err();
+    assert!(e.to_string().contains("503"), "{e}");
+    interrupt(&child);
+    for ws in &mut clients {
+        assert!(receive(ws, |_| false).closed_by_server);
+    }
+    let status = exits_by_itself(&mut child, TIMEOUT);
+    assert_eq!(status.code(), Some(130), "{status:?}");
 }
 
 /// RFC 4648 base64 (with padding) decoded.
