@@ -119,7 +119,7 @@ impl LiveSettings {
             ));
         }
         if let Some(wait) = self.wait {
-            if !(wait >= 0.0 && wait <= MAX_WAIT) {
+            if !(0.0..=MAX_WAIT).contains(&wait) {
                 return bad(format!(
                     "--live-wait {wait}: must be between 0 and {MAX_WAIT} s"
                 ));
