@@ -40,15 +40,22 @@ pub const DEFAULT_TRACE_RATE: f64 = 200.0;
 /// The smallest stride over samples `t` (s, increasing) that writes at most `rate` messages
 /// per second on average (every sample if they come no faster, or with `rate = None`).
 pub fn rate_stride(t: &[f64], rate: Option<f64>) -> usize {
+    match (t.first(), t.last()) {
+        (Some(&first), Some(&last)) => rate_stride_span(t.len(), first, last, rate),
+        _ => 1,
+    }
+}
+
+/// [`rate_stride`] over `n` samples evenly spread from `first` to `last` (s).
+pub fn rate_stride_span(n: usize, first: f64, last: f64, rate: Option<f64>) -> usize {
     let Some(rate) = rate.filter(|r| r.is_finite() && *r > 0.0) else {
         return 1;
     };
-    match (t.first(), t.last()) {
-        (Some(&a), Some(&b)) if b > a && t.len() > 1 => {
-            let sampled = (t.len() - 1) as f64 / (b - a);
-            stride_for(sampled, rate)
-        }
-        _ => 1,
+    if last > first && n > 1 {
+        let sampled = (n - 1) as f64 / (last - first);
+        stride_for(sampled, rate)
+    } else {
+        1
     }
 }
 
@@ -120,6 +127,10 @@ pub struct Channel<'a> {
     pub times: &'a [f64],
     /// Every `stride`-th sample is written (1: all).
     pub stride: usize,
+    /// Sample `k` of `times` is sample `k * sequence_step` of its source (the `/sim/*`
+    /// channels' samples are every `stride`-th control period): the messages' sequence
+    /// numbers count the source's samples.
+    pub sequence_step: usize,
     /// Repetition over cycles: one timeline with the simulation, whose cycles repeat the reference.
     pub repeat: Repeat,
     /// The field values at sample `k`, in the order of `fields`.
@@ -180,15 +191,32 @@ impl Channel<'_> {
     pub fn messages(&self) -> impl Iterator<Item = Sample> + '_ {
         repeated(self.times, self.stride, self.repeat)
     }
+
+    /// The messages of cycle `cycle` of [`Channel::repeat`], in time order.
+    pub fn messages_of_cycle(&self, cycle: usize) -> impl Iterator<Item = Sample> + '_ {
+        repeated_cycles(self.times, self.stride, self.repeat, cycle..cycle + 1)
+    }
 }
 
 /// Samples `0, stride, ..` of `times`, repeated as `repeat` says (see [`Repeat`]).
 pub fn repeated(times: &[f64], stride: usize, repeat: Repeat) -> impl Iterator<Item = Sample> + '_ {
+    repeated_cycles(times, stride, repeat, 0..repeat.cycles.max(1))
+}
+
+/// The samples of [`repeated`] in its cycles `cycles` only (a cycle at a time: the trace is
+/// written so, in memory of one cycle).
+pub fn repeated_cycles(
+    times: &[f64],
+    stride: usize,
+    repeat: Repeat,
+    cycles: std::ops::Range<usize>,
+) -> impl Iterator<Item = Sample> + '_ {
     let n = times.len();
     let closed = n > 1
         && repeat.cycles > 1
         && (times[0] + repeat.period - times[n - 1]).abs() <= 1e-9 * repeat.period.abs().max(1.0);
-    (0..repeat.cycles.max(1)).flat_map(move |c| {
+    let cycles = cycles.start..cycles.end.min(repeat.cycles.max(1));
+    cycles.flat_map(move |c| {
         (0..n)
             .step_by(stride.max(1))
             .filter(move |&k| !(closed && c > 0 && k == 0))
@@ -219,6 +247,7 @@ fn motor_channel<'a>(
             .collect(),
         times,
         stride: 1,
+        sequence_step: 1,
         repeat: Repeat::ONCE,
         values: Box::new(move |k| data[k].iter().copied().collect()),
     }
@@ -267,6 +296,7 @@ fn pose_channel<'a>(
             .collect(),
         times: cart.t(),
         stride: 1,
+        sequence_step: 1,
         repeat: Repeat::ONCE,
         values: Box::new(|k| {
             cart.x()[k]
@@ -285,16 +315,18 @@ const SIGMA_IDS: [&str; 4] = ["1u", "1th", "2u", "2th"];
 /// The `/sim/*` channels.
 fn sim_channels(sim: &SimulationTrace) -> Vec<Channel<'_>> {
     let h = &sim.history;
-    let n = h.t.len();
-    let messages = n.div_ceil(sim.stride.max(1));
+    let n = sim.periods;
+    let messages = h.t.len();
     let rate = sim.sample_rate / sim.stride.max(1) as f64;
     let note = format!(
         "; decimated: every {} control period(s) of {} Hz, i.e. {messages} of {n} periods ({rate} messages/s; stride from output.decimate, \
          or automatic: output.rate, at most {MAX_SIM_MESSAGES} messages)",
         sim.stride, sim.sample_rate
     );
+    // The histories hold the written periods only: every entry is written.
     let t = h.t.as_slice();
-    let stride = sim.stride;
+    let stride = 1;
+    let sequence_step = sim.stride.max(1);
     let mut out = vec![
         Channel {
             topic: "/sim/state",
@@ -306,6 +338,7 @@ fn sim_channels(sim: &SimulationTrace) -> Vec<Channel<'_>> {
                 .collect(),
             times: t,
             stride,
+            sequence_step,
             repeat: Repeat::ONCE,
             values: Box::new(|k| h.psi[k].iter().chain(h.psi_d[k].iter()).chain(h.psi_ref[k].iter()).copied().collect()),
         },
@@ -319,6 +352,7 @@ fn sim_channels(sim: &SimulationTrace) -> Vec<Channel<'_>> {
                 .collect(),
             times: t,
             stride,
+            sequence_step,
             repeat: Repeat::ONCE,
             values: Box::new(|k| h.tau_ff[k].iter().chain(h.tau_fb[k].iter()).chain(h.tau[k].iter()).copied().collect()),
         },
@@ -335,6 +369,7 @@ fn sim_channels(sim: &SimulationTrace) -> Vec<Channel<'_>> {
             .collect(),
             times: t,
             stride,
+            sequence_step,
             repeat: Repeat::ONCE,
             values: Box::new(|k| {
                 let e: Joints = h.psi_ref[k] - h.psi[k];
@@ -354,6 +389,7 @@ fn sim_channels(sim: &SimulationTrace) -> Vec<Channel<'_>> {
                 .collect(),
             times: t,
             stride,
+            sequence_step,
             repeat: Repeat::ONCE,
             values: Box::new(|k| h.sigma_v_hat[k].iter().chain(h.sigma_v[k].iter()).copied().collect()),
         });
@@ -390,6 +426,7 @@ pub fn channels(trace: &Trace) -> Vec<Channel<'_>> {
                 .collect(),
             times: t,
             stride: 1,
+            sequence_step: 1,
             repeat: Repeat::ONCE,
             values: Box::new(|k| {
                 let b = &trace.torques[k];
@@ -403,6 +440,7 @@ pub fn channels(trace: &Trace) -> Vec<Channel<'_>> {
             fields: MOTOR_IDS.iter().map(|m| Field::new(format!("ratio_{m}"), format!("|tau| of motor {m} over its peak torque (-)"))).collect(),
             times: t,
             stride: 1,
+            sequence_step: 1,
             repeat: Repeat::ONCE,
             values: Box::new(move |k| trace.torques[k].total.iter().map(|v| v.abs() / peak_torque).collect()),
         },
@@ -413,6 +451,7 @@ pub fn channels(trace: &Trace) -> Vec<Channel<'_>> {
             fields: vec![Field::new("condition", "condition number of the Jacobian (-)")],
             times: t,
             stride: 1,
+            sequence_step: 1,
             repeat: Repeat::ONCE,
             values: Box::new(|k| vec![trace.condition[k]]),
         },
@@ -434,6 +473,7 @@ pub fn channels(trace: &Trace) -> Vec<Channel<'_>> {
             fields: motor_fields("tau", "torque before scheduling", "N m").collect(),
             times: t0,
             stride: 1,
+            sequence_step: 1,
             repeat: Repeat::ONCE,
             values: Box::new(|k| before.torque[k].iter().copied().collect()),
         });
@@ -451,6 +491,7 @@ pub fn channels(trace: &Trace) -> Vec<Channel<'_>> {
             ],
             times: t1,
             stride: 1,
+            sequence_step: 1,
             repeat: Repeat::ONCE,
             values: Box::new(move |k| vec![s.t_original[k], t1[k], s.c_t[k]]),
         });
@@ -474,8 +515,8 @@ pub fn channels(trace: &Trace) -> Vec<Channel<'_>> {
 /// simulation trace (so that they cover the span of `/sim/*`).
 pub fn timeline(trace: &Trace) -> Repeat {
     match &trace.simulation {
-        Some(sim) => match sim.history.t.last() {
-            Some(&t_end) => Repeat::covering(trace.cartesian.t(), t_end),
+        Some(sim) => match sim.t_end() {
+            Some(t_end) => Repeat::covering(trace.cartesian.t(), t_end),
             None => Repeat::ONCE,
         },
         None => Repeat::ONCE,

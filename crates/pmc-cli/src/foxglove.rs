@@ -30,9 +30,9 @@ use rayon::prelude::*;
 use pmc_dyn::BodySet;
 use pmc_kin::{Configuration, Kinematics, PmcParams, TrajectoryError};
 
-use crate::channels::{repeated, timeline, Repeat};
+use crate::channels::{repeated, repeated_cycles, timeline, Repeat};
 use crate::error::CliError;
-use crate::mcap_out::{nanoseconds, Encoded, Messages, Timestamp};
+use crate::mcap_out::{nanoseconds, CyclicChannels, Encoded, Messages, Timestamp};
 use crate::pipeline::Report;
 use crate::protobuf as pb;
 use crate::MOTOR_IDS;
@@ -846,15 +846,14 @@ pub const SCENE_RATE: f64 = 50.0;
 /// The numeric channels, and the gripper poses, keep `[output] rate`.
 pub const FRAME_RATE: f64 = 200.0;
 
-/// Every how many written samples (stride `stride` over sample times `t`, s) a frame-transforms
+/// Every how many written samples (stride `stride` over samples whose
+/// [`crate::channels::rate_stride`] at [`FRAME_RATE`] is `at_frame_rate`) a frame-transforms
 /// message goes out: at most [`FRAME_RATE`] per second, every one with `[output] full_rate`.
-fn frame_every(report: &Report, t: &[f64], stride: usize) -> usize {
+fn frame_every(report: &Report, at_frame_rate: usize, stride: usize) -> usize {
     if report.scenario.output.full_rate {
         1
     } else {
-        crate::channels::rate_stride(t, Some(FRAME_RATE))
-            .div_ceil(stride.max(1))
-            .max(1)
+        at_frame_rate.div_ceil(stride.max(1)).max(1)
     }
 }
 
@@ -931,114 +930,185 @@ const SIM_ALPHA: f64 = 0.45;
 /// Bytes of one `/tf` message, to size the buffers (15 transforms of about 100 bytes).
 const TF_BYTES: usize = 1600;
 
-/// The reference channels: `/tf`, `/scene` and `/reference/gripper_pose`.
-fn reference_channels(
-    report: &Report,
-    kin: &Kinematics,
-    bodies: &BodySet,
-) -> Result<[Encoded; 3], CliError> {
-    let trace = &report.trace;
-    let robot = &trace.robot;
-    let cart = &trace.cartesian;
-    let t = cart.t();
-    let repeat: Repeat = timeline(trace);
-    let peak = robot.motor.peak_torque;
-    // The frames at the samples of /tf only (every `stride * tf_every`-th), indexed by
-    // `k / (stride * tf_every)`.
-    let stride = trace.stride.max(1);
-    let tf_every = frame_every(report, t, stride);
-    let written: Vec<usize> = (0..cart.x().len()).step_by(stride * tf_every).collect();
-    let relative = written
-        .par_iter()
-        .map(|&k| {
-            kin.configuration(&cart.x()[k])
-                .map(|c| relative_frames(&world_frames(bodies, &c)))
-                .map_err(|source| TrajectoryError::Kinematics {
-                    index: k,
-                    t: t[k],
-                    source,
-                })
+/// The reference robot's channels, `/tf`, `/scene` and `/reference/gripper_pose`, over the
+/// trace's timeline ([`timeline`]: every simulated cycle), generated a cycle at a time
+/// ([`ReferenceChannels::encode`]): what a cycle needs (the frames at the samples of `/tf`, the
+/// screws' spans) is computed once.
+pub struct ReferenceChannels<'a> {
+    report: &'a Report,
+    repeat: Repeat,
+    stride: usize,
+    tf_every: usize,
+    recolour: usize,
+    /// The frames at the samples of /tf only (every `stride * tf_every`-th), indexed by
+    /// `k / (stride * tf_every)`.
+    relative: Vec<[Frame; 15]>,
+    spans: ScrewSpans,
+}
+
+impl<'a> ReferenceChannels<'a> {
+    /// The frames and spans of `report`'s reference.
+    pub fn new(report: &'a Report, kin: &Kinematics, bodies: &BodySet) -> Result<Self, CliError> {
+        let trace = &report.trace;
+        let cart = &trace.cartesian;
+        let t = cart.t();
+        let stride = trace.stride.max(1);
+        let tf_every = frame_every(
+            report,
+            crate::channels::rate_stride(t, Some(FRAME_RATE)),
+            stride,
+        );
+        let written: Vec<usize> = (0..cart.x().len()).step_by(stride * tf_every).collect();
+        let relative = written
+            .par_iter()
+            .map(|&k| {
+                kin.configuration(&cart.x()[k])
+                    .map(|c| relative_frames(&world_frames(bodies, &c)))
+                    .map_err(|source| TrajectoryError::Kinematics {
+                        index: k,
+                        t: t[k],
+                        source,
+                    })
+            })
+            .collect::<Result<Vec<[Frame; 15]>, _>>()?;
+        let spans = screw_spans(&relative);
+        // The screws' colours every `recolour`-th frame: at most SCENE_RATE per second (all
+        // with full_rate).
+        let recolour = if report.scenario.output.full_rate {
+            1
+        } else {
+            crate::channels::rate_stride(t, Some(SCENE_RATE)).div_ceil(stride)
+        };
+        Ok(ReferenceChannels {
+            report,
+            repeat: timeline(trace),
+            stride,
+            tf_every,
+            recolour,
+            relative,
+            spans,
         })
-        .collect::<Result<Vec<[Frame; 15]>, _>>()?;
-    let spans = screw_spans(&relative);
-    let ratio =
-        |k: usize| -> [f64; 4] { std::array::from_fn(|m| trace.torques[k].total[m].abs() / peak) };
-    // The screws' colours every `recolour`-th frame: at most SCENE_RATE per second (all with
-    // full_rate).
-    let recolour = if report.scenario.output.full_rate {
-        1
-    } else {
-        crate::channels::rate_stride(t, Some(SCENE_RATE)).div_ceil(stride)
-    };
-    let samples: Vec<(u64, crate::channels::Sample)> = repeated(t, trace.stride, repeat)
-        .map(|s| nanoseconds(s.time).map(|ns| (ns, s)))
-        .collect::<Result<_, _>>()?;
-    let n = samples.len();
-    let (tf, (scene_msgs, poses)) = rayon::join(
-        || {
-            let mut tf = Messages::with_capacity(n / tf_every + 1, (n / tf_every + 1) * TF_BYTES);
-            for (ns, s) in samples
-                .iter()
-                .filter(|(_, s)| (s.k / stride).is_multiple_of(tf_every))
-            {
-                tf.push(*ns, |b| {
-                    transforms_message(
-                        b,
-                        FRAMES.iter().copied(),
-                        &relative[s.k / (stride * tf_every)],
-                        Timestamp::from_ns(*ns),
-                    )
-                });
-            }
-            tf
-        },
-        || {
-            let mut scene_msgs = Messages::default();
-            let mut poses = Messages::with_capacity(n, n * 100);
-            for (ns, s) in &samples {
-                let ts = Timestamp::from_ns(*ns);
-                let x = &cart.x()[s.k];
-                poses.push(*ns, |b| {
-                    pose_in_frame(
-                        b,
-                        ts,
-                        "world",
-                        &PoseMsg::at(x[0], x[1], x[2], Quat::about_z(x[3])),
-                    )
-                });
-                let entities = if s.sequence == 0 {
-                    let path: Vec<[f64; 3]> = cart.x().iter().map(|x| [x[0], x[1], x[2]]).collect();
-                    scene(robot, &path, &ratio(s.k), &spans, ts)
-                } else if (s.k / stride).is_multiple_of(recolour) {
-                    let r = ratio(s.k);
-                    (0..4)
-                        .map(|m| screw_entity(ts, m, r[m], spans[m]))
-                        .collect()
-                } else {
-                    continue;
-                };
-                scene_msgs.push(*ns, |b| scene_update(b, &entities));
-            }
-            (scene_msgs, poses)
-        },
-    );
-    Ok([
-        Encoded {
-            topic: "/tf",
-            schema: pb::FRAME_TRANSFORMS,
-            messages: tf,
-        },
-        Encoded {
-            topic: "/scene",
-            schema: pb::SCENE_UPDATE,
-            messages: scene_msgs,
-        },
-        Encoded {
-            topic: "/reference/gripper_pose",
-            schema: pb::POSE_IN_FRAME,
-            messages: poses,
-        },
-    ])
+    }
+
+    /// Cycles of the timeline.
+    pub fn cycles(&self) -> usize {
+        self.repeat.cycles.max(1)
+    }
+
+    /// The three channels' messages over the cycles `cycles` of the timeline.
+    pub fn encode(&self, cycles: std::ops::Range<usize>) -> Result<[Encoded; 3], CliError> {
+        let trace = &self.report.trace;
+        let robot = &trace.robot;
+        let cart = &trace.cartesian;
+        let t = cart.t();
+        let peak = robot.motor.peak_torque;
+        let (stride, tf_every, recolour) = (self.stride, self.tf_every, self.recolour);
+        let (relative, spans) = (&self.relative, &self.spans);
+        let ratio = |k: usize| -> [f64; 4] {
+            std::array::from_fn(|m| trace.torques[k].total[m].abs() / peak)
+        };
+        let samples: Vec<(u64, crate::channels::Sample)> =
+            repeated_cycles(t, trace.stride, self.repeat, cycles)
+                .map(|s| nanoseconds(s.time).map(|ns| (ns, s)))
+                .collect::<Result<_, _>>()?;
+        let n = samples.len();
+        let (tf, (scene_msgs, poses)) = rayon::join(
+            || {
+                let mut tf =
+                    Messages::with_capacity(n / tf_every + 1, (n / tf_every + 1) * TF_BYTES);
+                for (ns, s) in samples
+                    .iter()
+                    .filter(|(_, s)| (s.k / stride).is_multiple_of(tf_every))
+                {
+                    tf.push(*ns, |b| {
+                        transforms_message(
+                            b,
+                            FRAMES.iter().copied(),
+                            &relative[s.k / (stride * tf_every)],
+                            Timestamp::from_ns(*ns),
+                        )
+                    });
+                }
+                tf
+            },
+            || {
+                let mut scene_msgs = Messages::default();
+                let mut poses = Messages::with_capacity(n, n * 100);
+                for (ns, s) in &samples {
+                    let ts = Timestamp::from_ns(*ns);
+                    let x = &cart.x()[s.k];
+                    poses.push(*ns, |b| {
+                        pose_in_frame(
+                            b,
+                            ts,
+                            "world",
+                            &PoseMsg::at(x[0], x[1], x[2], Quat::about_z(x[3])),
+                        )
+                    });
+                    let entities = if s.sequence == 0 {
+                        let path: Vec<[f64; 3]> =
+                            cart.x().iter().map(|x| [x[0], x[1], x[2]]).collect();
+                        scene(robot, &path, &ratio(s.k), spans, ts)
+                    } else if (s.k / stride).is_multiple_of(recolour) {
+                        let r = ratio(s.k);
+                        (0..4)
+                            .map(|m| screw_entity(ts, m, r[m], spans[m]))
+                            .collect()
+                    } else {
+                        continue;
+                    };
+                    scene_msgs.push(*ns, |b| scene_update(b, &entities));
+                }
+                (scene_msgs, poses)
+            },
+        );
+        Ok([
+            Encoded {
+                topic: "/tf",
+                schema: pb::FRAME_TRANSFORMS,
+                messages: tf,
+            },
+            Encoded {
+                topic: "/scene",
+                schema: pb::SCENE_UPDATE,
+                messages: scene_msgs,
+            },
+            Encoded {
+                topic: "/reference/gripper_pose",
+                schema: pb::POSE_IN_FRAME,
+                messages: poses,
+            },
+        ])
+    }
+}
+
+impl CyclicChannels for ReferenceChannels<'_> {
+    fn channels(&self) -> Vec<Encoded> {
+        [
+            ("/tf", pb::FRAME_TRANSFORMS),
+            ("/scene", pb::SCENE_UPDATE),
+            ("/reference/gripper_pose", pb::POSE_IN_FRAME),
+        ]
+        .into_iter()
+        .map(|(topic, schema)| Encoded {
+            topic,
+            schema,
+            messages: Messages::default(),
+        })
+        .collect()
+    }
+
+    fn cycles(&self) -> usize {
+        ReferenceChannels::cycles(self)
+    }
+
+    fn cycle(&self, cycle: usize) -> Result<Vec<Messages>, CliError> {
+        Ok(self
+            .encode(cycle..cycle + 1)?
+            .into_iter()
+            .map(|e| e.messages)
+            .collect())
+    }
 }
 
 /// The simulated robot's channels: `/sim/tf`, `/sim/scene` and `/sim/gripper_pose`.
@@ -1051,11 +1121,13 @@ fn sim_channels(
     let robot = &report.trace.robot;
     let peak = robot.motor.peak_torque;
     let h = &sim.history;
-    let samples: Vec<(u64, crate::channels::Sample)> = repeated(&h.t, sim.stride, Repeat::ONCE)
+    // The histories hold the written control periods only (every `sim.stride`-th): each
+    // entry is a sample.
+    let samples: Vec<(u64, crate::channels::Sample)> = repeated(&h.t, 1, Repeat::ONCE)
         .map(|s| nanoseconds(s.time).map(|ns| (ns, s)))
         .collect::<Result<_, _>>()?;
     // The frames at the samples of /sim/tf only: every `tf_every`-th written sample.
-    let tf_every = frame_every(report, &h.t, sim.stride.max(1));
+    let tf_every = frame_every(report, sim.rate_stride(FRAME_RATE), sim.stride.max(1));
     let tf_samples: Vec<(u64, crate::channels::Sample)> =
         samples.iter().step_by(tf_every).copied().collect();
     let relative = tf_samples
@@ -1077,7 +1149,7 @@ fn sim_channels(
     let recolour = if report.scenario.output.full_rate {
         1
     } else {
-        crate::channels::rate_stride(&h.t, Some(SCENE_RATE)).div_ceil(sim.stride.max(1))
+        sim.rate_stride(SCENE_RATE).div_ceil(sim.stride.max(1))
     };
     let (sim_tf, (scene_msgs, poses)) = rayon::join(
         || {
@@ -1136,13 +1208,27 @@ fn sim_channels(
 }
 
 /// The Foxglove channels of a report (see the module documentation), on the trace's timeline
-/// ([`crate::channels::timeline`]); the reference's and the simulation's built in parallel.
+/// ([`crate::channels::timeline`]), all in memory; the reference's and the simulation's built in
+/// parallel.
 pub fn encoded(report: &Report) -> Result<Vec<Encoded>, CliError> {
+    let (reference, rest) = streamed(report)?;
+    let mut out: Vec<Encoded> = reference
+        .encode(0..reference.cycles())?
+        .into_iter()
+        .collect();
+    out.extend(rest);
+    Ok(out)
+}
+
+/// The Foxglove channels of a report as [`encoded`] gives them, the reference's to be generated
+/// a cycle at a time ([`ReferenceChannels`]), then the others (the simulation's, `/log`) in
+/// memory: the simulation's are bounded by its decimation, `/log` by the violations.
+pub fn streamed(report: &Report) -> Result<(ReferenceChannels<'_>, Vec<Encoded>), CliError> {
     let trace = &report.trace;
     let kin = Kinematics::new(&trace.robot);
     let bodies = BodySet::new(&trace.robot);
     let (reference, sim) = rayon::join(
-        || reference_channels(report, &kin, &bodies),
+        || ReferenceChannels::new(report, &kin, &bodies),
         || {
             trace
                 .simulation
@@ -1151,8 +1237,7 @@ pub fn encoded(report: &Report) -> Result<Vec<Encoded>, CliError> {
                 .transpose()
         },
     );
-    let mut out: Vec<Encoded> = reference?.into_iter().collect();
-    out.extend(sim?.into_iter().flatten());
+    let mut out: Vec<Encoded> = sim?.into_iter().flatten().collect();
     let mut violations = Vec::new();
     for (section, v) in report.summary.violations() {
         violations.push((nanoseconds(v.t.max(0.0))?, format!("{section}: {v}")));
@@ -1169,7 +1254,7 @@ pub fn encoded(report: &Report) -> Result<Vec<Encoded>, CliError> {
         schema: pb::LOG,
         messages: logs,
     });
-    Ok(out)
+    Ok((reference?, out))
 }
 
 #[cfg(test)]
@@ -1423,7 +1508,9 @@ mod tests {
         let sim_tf = by_topic("/sim/tf");
         let h = &sim.history;
         // /sim/tf at most FRAME_RATE (200/s): every 3rd of the messages written at 500/s.
-        assert_eq!(sim_tf.messages.len(), h.t.len().div_ceil(4).div_ceil(3));
+        // The histories hold the periods written at 500/s: every 4th of 2 kHz.
+        assert_eq!(h.t.len(), sim.periods.div_ceil(4));
+        assert_eq!(sim_tf.messages.len(), h.t.len().div_ceil(3));
         assert_eq!(sim_tf.schema, pb::FRAME_TRANSFORMS);
         let kin = Kinematics::new(&report.trace.robot);
         let chain: Vec<String> = LIMB_1_CHAIN
@@ -1433,7 +1520,7 @@ mod tests {
         let mut worst: f64 = 0.0;
         let mut off_reference: f64 = 0.0;
         for (i, (ns, msg)) in sim_tf.messages.iter().enumerate() {
-            let k = 12 * i;
+            let k = 3 * i;
             assert_eq!(ns, nanoseconds(h.t[k]).unwrap());
             assert!(transforms(msg).iter().all(|t| t.stamp == ns));
             let acc = compose(msg, &chain, "world");
@@ -1462,7 +1549,7 @@ mod tests {
         // The simulated bodies: one entity per body and the gripper, in sim/ frames, at t = 0;
         // then the screws at most 50 times a second (every 10th of 500 messages a second).
         let scene = &by_topic("/sim/scene").messages;
-        assert_eq!(scene.len(), h.t.len().div_ceil(4).div_ceil(10));
+        assert_eq!(scene.len(), h.t.len().div_ceil(10));
         let first = entities(scene.get(0).unwrap().1);
         let mut got: Vec<String> = first.iter().map(|e| e.frame.clone()).collect();
         let mut want: Vec<String> = FRAMES

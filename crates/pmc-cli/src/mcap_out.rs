@@ -9,20 +9,20 @@
 //! time in nanoseconds, and every message carries it as `timestamp`
 //! (`google.protobuf.Timestamp`); a `pmc.*` message's `sequence` is its sample index
 //! (`cycle * samples + k` when the channel repeats over cycles, with gaps in a decimated
-//! channel). Built in memory, chunked and compressed as `[output] compression` says (zstd by
-//! default); the caller writes the bytes with `pmc_kin::io::write_atomic` so the file is whole or
-//! absent.
+//! channel). Chunked and compressed as `[output] compression` says (zstd by default), and
+//! written as it is built ([`write`]: to a file, a chunk at a time) or into memory
+//! ([`to_bytes`]); the caller writes a file to a temporary beside its target and renames it
+//! when complete (`pmc_kin::io::Staged`), so the file is whole or absent.
 
 use std::collections::BTreeMap;
-use std::io::Cursor;
+use std::io::{Cursor, Seek, Write};
 use std::ops::ControlFlow;
 
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{WriteOptions, Writer};
-use rayon::prelude::*;
 use serde::Deserialize;
 
-use crate::channels::Channel;
+use crate::channels::{Channel, Sample};
 use crate::error::CliError;
 use crate::protobuf::{self as pb, Descriptor};
 
@@ -223,14 +223,18 @@ pub struct Message<'a> {
     pub data: &'a [u8],
 }
 
-/// The messages of one `pmc.*` channel (protobuf: `timestamp = 1`, `t = 2`, field `k` as
-/// `k + 3`), over every cycle of its repeat, with their sequence numbers.
-fn encode_messages(c: &Channel) -> Result<(Messages, Vec<u32>), CliError> {
+/// The messages `samples` of one `pmc.*` channel (protobuf: `timestamp = 1`, `t = 2`, field
+/// `k` as `k + 3`), with their sequence numbers.
+fn encode_messages(
+    c: &Channel,
+    samples: impl Iterator<Item = Sample>,
+) -> Result<(Messages, Vec<u32>), CliError> {
+    let samples: Vec<Sample> = samples.collect();
+    let n = samples.len();
     // 9 bytes per double (a one-byte key up to field 15, two beyond), 10 for the timestamp.
-    let n = c.messages().count();
     let mut out = Messages::with_capacity(n, n * (20 + 10 * c.fields.len()));
     let mut sequences = Vec::with_capacity(n);
-    for m in c.messages() {
+    for m in samples {
         let ns = nanoseconds(m.time)?;
         let values = (c.values)(m.k);
         let ts = Timestamp::from_ns(ns);
@@ -241,69 +245,257 @@ fn encode_messages(c: &Channel) -> Result<(Messages, Vec<u32>), CliError> {
                 pb::double(b, k as u32 + 3, *v);
             }
         });
-        sequences.push(u32::try_from(m.sequence).unwrap_or(u32::MAX));
+        let sequence = m.sequence.saturating_mul(c.sequence_step.max(1));
+        sequences.push(u32::try_from(sequence).unwrap_or(u32::MAX));
     }
     Ok((out, sequences))
+}
+
+/// Channels of Foxglove's schemas generated a cycle of the reference at a time, so that a
+/// trace is written holding one cycle of them, not the whole run.
+pub trait CyclicChannels: Sync {
+    /// The channels, their messages empty: topics and schemas, in channel order.
+    fn channels(&self) -> Vec<Encoded>;
+    /// Number of cycles.
+    fn cycles(&self) -> usize;
+    /// The messages of cycle `cycle`, per channel in the order of [`CyclicChannels::channels`].
+    fn cycle(&self, cycle: usize) -> Result<Vec<Messages>, CliError>;
+}
+
+/// Where one channel's messages come from, a batch at a time.
+enum Feed<'a> {
+    /// A `pmc.*` channel, a cycle of its repeat per batch.
+    Own(&'a Channel<'a>),
+    /// Channel `part` of the cyclic channels, a cycle per batch.
+    Cyclic(usize),
+    /// Messages already encoded, one batch.
+    Fixed(&'a Messages),
+}
+
+/// One channel's messages in the merge: the batch in hand and the position in it.
+struct ChannelCursor<'a> {
+    feed: Feed<'a>,
+    /// The batch in hand (`Own`, `Cyclic`) and its sequence numbers (`Own`).
+    batch: Messages,
+    sequences: Vec<u32>,
+    /// Batches loaded so far.
+    loaded: usize,
+    /// Position in the batch.
+    pos: usize,
+    /// Messages of the channel before the one at `pos` (the sequence of `Cyclic` and `Fixed`).
+    before: u32,
+}
+
+/// The cycle of the cyclic channels last generated, each channel's part until taken.
+struct CycleCache {
+    cycle: Option<usize>,
+    parts: Vec<Option<Messages>>,
+}
+
+impl<'a> ChannelCursor<'a> {
+    fn new(feed: Feed<'a>) -> Self {
+        ChannelCursor {
+            // Fixed messages are their one batch, in hand from the start.
+            loaded: usize::from(matches!(feed, Feed::Fixed(_))),
+            feed,
+            batch: Messages::default(),
+            sequences: Vec::new(),
+            pos: 0,
+            before: 0,
+        }
+    }
+
+    fn messages(&self) -> &Messages {
+        match self.feed {
+            Feed::Fixed(m) => m,
+            _ => &self.batch,
+        }
+    }
+
+    /// The message at the cursor: log time, bytes, sequence.
+    fn head(&self) -> Option<(u64, &[u8], u32)> {
+        let (ns, data) = self.messages().get(self.pos)?;
+        let sequence = match self.feed {
+            Feed::Own(_) => self.sequences[self.pos],
+            _ => self.before,
+        };
+        Some((ns, data, sequence))
+    }
+
+    /// Load batches until one has a message at the cursor or none is left.
+    fn fill(
+        &mut self,
+        cyclic: Option<&dyn CyclicChannels>,
+        cache: &mut CycleCache,
+    ) -> Result<(), CliError> {
+        while self.pos >= self.messages().len() {
+            let batches = match self.feed {
+                Feed::Own(c) => c.repeat.cycles.max(1),
+                Feed::Cyclic(_) => cyclic.map_or(0, |c| c.cycles()),
+                Feed::Fixed(_) => 1,
+            };
+            if self.loaded >= batches {
+                return Ok(());
+            }
+            let cycle = self.loaded;
+            self.loaded += 1;
+            self.pos = 0;
+            match self.feed {
+                Feed::Own(c) => {
+                    (self.batch, self.sequences) = encode_messages(c, c.messages_of_cycle(cycle))?;
+                }
+                Feed::Cyclic(part) => {
+                    let Some(source) = cyclic else {
+                        return Ok(());
+                    };
+                    let taken = cache.parts.get_mut(part).and_then(Option::take);
+                    self.batch = match taken {
+                        Some(m) if cache.cycle == Some(cycle) => m,
+                        _ => {
+                            cache.parts = source.cycle(cycle)?.into_iter().map(Some).collect();
+                            cache.cycle = Some(cycle);
+                            cache
+                                .parts
+                                .get_mut(part)
+                                .and_then(Option::take)
+                                .unwrap_or_default()
+                        }
+                    };
+                }
+                Feed::Fixed(_) => {}
+            }
+        }
+        Ok(())
+    }
+
+    /// Step past the message at the cursor.
+    fn advance(
+        &mut self,
+        cyclic: Option<&dyn CyclicChannels>,
+        cache: &mut CycleCache,
+    ) -> Result<(), CliError> {
+        self.pos += 1;
+        self.before = self.before.saturating_add(1);
+        self.fill(cyclic, cache)
+    }
 }
 
 /// Every message of `channels` and `encoded`, in time order across channels (at equal times,
 /// channels in the order of [`channel_infos`]), to `visit`, which may end the walk early
 /// (`ControlFlow::Break`) or with an error. The one source of the messages of both the MCAP
-/// trace and the live view. The `pmc.*` channels are encoded first, in parallel (rayon), then
-/// merged by time.
+/// trace and the live view.
 pub fn for_each_message(
     channels: &[Channel],
     encoded: &[Encoded],
+    visit: impl FnMut(Message<'_>) -> Result<ControlFlow<()>, CliError>,
+) -> Result<(), CliError> {
+    for_each_message_streamed(channels, None, encoded, visit)
+}
+
+/// [`for_each_message`] of `channels` (`pmc.*`), then the `cyclic` channels, then `encoded`
+/// (in the order of [`channel_infos`] of the three), merged by time as they are generated:
+/// each `pmc.*` channel and the cyclic ones a cycle at a time, so that the memory held is a
+/// cycle of each, not the run.
+pub fn for_each_message_streamed(
+    channels: &[Channel],
+    cyclic: Option<&dyn CyclicChannels>,
+    encoded: &[Encoded],
     mut visit: impl FnMut(Message<'_>) -> Result<ControlFlow<()>, CliError>,
 ) -> Result<(), CliError> {
-    let own: Vec<(Messages, Vec<u32>)> = channels
-        .par_iter()
-        .map(encode_messages)
-        .collect::<Result<_, _>>()?;
-    // (time, channel, message index), stably sorted by (time, channel).
-    let mut order = Vec::with_capacity(
-        own.iter().map(|(m, _)| m.len()).sum::<usize>()
-            + encoded.iter().map(|e| e.messages.len()).sum::<usize>(),
-    );
-    let all = own
+    use std::cmp::Reverse;
+    use std::collections::BinaryHeap;
+    let parts = cyclic.map_or(0, |c| c.channels().len());
+    let mut cursors: Vec<ChannelCursor> = channels
         .iter()
-        .map(|(m, _)| m)
-        .chain(encoded.iter().map(|e| &e.messages));
-    for (i, messages) in all.enumerate() {
-        for (k, (ns, _)) in messages.iter().enumerate() {
-            order.push((ns, i as u32, k as u32));
+        .map(|c| ChannelCursor::new(Feed::Own(c)))
+        .chain((0..parts).map(|p| ChannelCursor::new(Feed::Cyclic(p))))
+        .chain(
+            encoded
+                .iter()
+                .map(|e| ChannelCursor::new(Feed::Fixed(&e.messages))),
+        )
+        .collect();
+    let mut cache = CycleCache {
+        cycle: None,
+        parts: Vec::new(),
+    };
+    // The next message of every channel, by (log time, channel).
+    let mut heap = BinaryHeap::with_capacity(cursors.len());
+    for (i, c) in cursors.iter_mut().enumerate() {
+        c.fill(cyclic, &mut cache)?;
+        if let Some((ns, _, _)) = c.head() {
+            heap.push(Reverse((ns, i)));
         }
     }
-    order.sort_unstable();
-    for (ns, i, k) in order {
-        let (i, k) = (i as usize, k as usize);
-        let (messages, sequence) = match own.get(i) {
-            Some((m, sequences)) => (m, sequences[k]),
-            None => (&encoded[i - own.len()].messages, k as u32),
-        };
-        let data = messages.get(k).map_or(&[][..], |(_, d)| d);
-        let message = Message {
-            channel: i,
-            log_time: ns,
-            sequence,
-            data,
-        };
-        if visit(message)?.is_break() {
-            break;
+    while let Some(Reverse((ns, i))) = heap.pop() {
+        let cursor = &mut cursors[i];
+        if let Some((log_time, data, sequence)) = cursor.head() {
+            let message = Message {
+                channel: i,
+                log_time,
+                sequence,
+                data,
+            };
+            if visit(message)?.is_break() {
+                return Ok(());
+            }
+        }
+        debug_assert!(cursor.head().is_some_and(|(t, _, _)| t == ns));
+        cursor.advance(cyclic, &mut cache)?;
+        if let Some((next, _, _)) = cursor.head() {
+            heap.push(Reverse((next, i)));
         }
     }
     Ok(())
 }
 
-/// The MCAP file of `channels` (`pmc.*`), `encoded` (Foxglove) and `metadata`, messages in time
-/// order across channels (at equal times, channels in their order, `channels` first), written by
-/// the `mcap` crate's [`Writer`].
+/// Messages written between polls of [`pmc_kin::interrupt`].
+const INTERRUPT_POLL_MESSAGES: usize = 4096;
+
+/// The MCAP file of `channels` (`pmc.*`), `encoded` (Foxglove) and `metadata` in memory: see
+/// [`write`].
 pub fn to_bytes(
     channels: &[Channel],
     encoded: &[Encoded],
     metadata: &[MetadataRecord],
     compression: Compression,
 ) -> Result<Vec<u8>, CliError> {
+    let out = write(
+        Cursor::new(Vec::new()),
+        channels,
+        encoded,
+        metadata,
+        compression,
+    )?;
+    Ok(out.into_inner())
+}
+
+/// The MCAP file of `channels` (`pmc.*`), `encoded` (Foxglove) and `metadata`, messages in time
+/// order across channels (at equal times, channels in their order, `channels` first), written
+/// to `out` by the `mcap` crate's [`Writer`] as it goes (a chunk, 1 MiB at most, is all it
+/// holds back); `out` is given back at the end. Ctrl-C or SIGTERM stops it
+/// ([`CliError::Interrupted`]).
+pub fn write<W: Write + Seek>(
+    out: W,
+    channels: &[Channel],
+    encoded: &[Encoded],
+    metadata: &[MetadataRecord],
+    compression: Compression,
+) -> Result<W, CliError> {
+    write_streamed(out, channels, None, encoded, metadata, compression)
+}
+
+/// [`write`] with the `cyclic` channels generated a cycle at a time between `channels` and
+/// `encoded` ([`for_each_message_streamed`]): the same file as [`write`] of the three in that
+/// order, in memory of a cycle.
+pub fn write_streamed<W: Write + Seek>(
+    out: W,
+    channels: &[Channel],
+    cyclic: Option<&dyn CyclicChannels>,
+    encoded: &[Encoded],
+    metadata: &[MetadataRecord],
+    compression: Compression,
+) -> Result<W, CliError> {
     let options = WriteOptions::new()
         .compression(compression.to_mcap())
         // zstd level 1: on pmc's traces faster than the default (3) and no larger
@@ -314,13 +506,22 @@ pub fn to_bytes(
         // costs more than it saves (`examples/trace_cost.rs` times the trace).
         .compression_threads(0)
         .library(format!("pmc {}", crate::VERSION));
-    let mut writer = Writer::with_options(Cursor::new(Vec::new()), options)?;
+    let mut writer = Writer::with_options(out, options)?;
     let mut ids = Vec::with_capacity(channels.len() + encoded.len());
-    for c in channel_infos(channels, encoded) {
+    let all: Vec<Encoded> = cyclic.map(|c| c.channels()).unwrap_or_default();
+    let infos = channel_infos(channels, &all)
+        .into_iter()
+        .chain(channel_infos(&[], encoded));
+    for c in infos {
         let schema_id = writer.add_schema(c.schema_name, c.schema_encoding, &c.schema)?;
         ids.push(writer.add_channel(schema_id, c.topic, c.message_encoding, &c.metadata)?);
     }
-    for_each_message(channels, encoded, |m| {
+    let mut written = 0usize;
+    for_each_message_streamed(channels, cyclic, encoded, |m| {
+        written += 1;
+        if written.is_multiple_of(INTERRUPT_POLL_MESSAGES) && pmc_kin::interrupt::requested() {
+            return Err(CliError::Interrupted);
+        }
         let header = MessageHeader {
             channel_id: ids[m.channel],
             sequence: m.sequence,
@@ -337,5 +538,5 @@ pub fn to_bytes(
         })?;
     }
     writer.finish()?;
-    Ok(writer.into_inner().into_inner())
+    Ok(writer.into_inner())
 }

@@ -11,7 +11,9 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use pmc_ctrl::schedule::{self, frequency_limits, Method, Schedule, ScheduleSettings};
-use pmc_ctrl::sim::{simulate, sweep, ControllerKind, SimulationHistory};
+use pmc_ctrl::sim::{
+    control_periods, simulate_recording_every, sweep, ControllerKind, SimulationHistory,
+};
 use pmc_dyn::{adept_frequency_limit, torque_trajectory, DynOptions, Dynamics, TorqueBreakdown};
 use pmc_kin::{AdeptCycle, CartesianTrajectory, JointTrajectory, Kinematics, PmcParams};
 use rayon::prelude::*;
@@ -52,17 +54,40 @@ pub struct Trace {
     pub stride: usize,
 }
 
-/// Time histories of the closed-loop simulation.
+/// Time histories of the closed-loop simulation, as the trace writes them.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SimulationTrace {
     /// The controller.
     pub controller: ControllerKind,
-    /// Its sample rate (Hz): the histories have one entry per control period.
+    /// Its sample rate (Hz): control period `k` is at `k / sample_rate`.
     pub sample_rate: f64,
-    /// The histories (empty with `simulation.record = false`).
+    /// The histories at control periods `0, stride, 2 stride, ..` (entry `i` is period
+    /// `i * stride`): the samples of the `/sim/*` channels. Empty with
+    /// `simulation.record = false`.
     pub history: SimulationHistory,
     /// Stride of the `/sim/*` channels: every `stride`-th control period is written.
     pub stride: usize,
+    /// Control periods of the run (0 with `simulation.record = false`).
+    pub periods: usize,
+}
+
+impl SimulationTrace {
+    /// The last control instant of the run (s), if recorded.
+    pub fn t_end(&self) -> Option<f64> {
+        (self.periods > 0 && !self.history.t.is_empty())
+            .then(|| (self.periods - 1) as f64 * (1.0 / self.sample_rate))
+    }
+
+    /// [`crate::channels::rate_stride`] over every control instant of the run (recorded or
+    /// not), at most `rate` per second.
+    pub fn rate_stride(&self, rate: f64) -> usize {
+        match (self.history.t.first(), self.t_end()) {
+            (Some(&first), Some(last)) => {
+                crate::channels::rate_stride_span(self.periods, first, last, Some(rate))
+            }
+            _ => 1,
+        }
+    }
 }
 
 /// Samples per trial cycle of the frequency-limit searches. Fixed, so that the limit depends on
@@ -349,19 +374,27 @@ pub fn compute(scenario: &Scenario, progress: &dyn Progress) -> Result<Report, C
                 Some(m) => m,
                 None => &cartesian,
             };
-            let result = simulate(
+            // The histories keep only the periods the trace writes (every `stride`-th), so
+            // that their memory does not grow with the run's length past the trace's bound.
+            let periods = if sim_settings.record {
+                control_periods(controller, &sim_settings, reference.duration())
+            } else {
+                0
+            };
+            let stride = sim_stride(
+                periods,
+                controller.sample_rate,
+                scenario.output.decimate,
+                scenario.output.trace_rate(),
+            );
+            let result = simulate_recording_every(
                 &loaded.robot,
                 dynamics,
                 reference,
                 controller,
                 &sim_settings,
+                stride,
             )?;
-            let stride = sim_stride(
-                result.history.t.len(),
-                controller.sample_rate,
-                scenario.output.decimate,
-                scenario.output.trace_rate(),
-            );
             let report = SimulationReport::new(
                 result.summary,
                 controller,
@@ -373,6 +406,7 @@ pub fn compute(scenario: &Scenario, progress: &dyn Progress) -> Result<Report, C
                 sample_rate: controller.sample_rate,
                 history: result.history,
                 stride,
+                periods,
             };
             Some((trace, report))
         }
@@ -458,25 +492,48 @@ pub fn mcap_bytes(report: &Report) -> Result<Vec<u8>, CliError> {
     )
 }
 
-/// Write the report's MCAP trace to `path`, whole or not at all (a temporary file renamed).
+/// Write the report's MCAP trace to `path`, whole or not at all: streamed to a temporary file
+/// beside it (memory bounded by the trace's largest chunk, not its length), renamed when
+/// complete, removed on an error or an interrupt.
 pub fn write_mcap(report: &Report, path: &Path) -> Result<(), CliError> {
-    let bytes = mcap_bytes(report)?;
-    pmc_kin::io::write_atomic(path, &bytes).map_err(|e| CliError::io(path, e))
+    stage_mcap(report, path)?
+        .commit()
+        .map_err(|e| CliError::io(path, e))
+}
+
+/// The report's MCAP trace streamed to a temporary file for `path`, synced, not yet renamed.
+fn stage_mcap(report: &Report, path: &Path) -> Result<pmc_kin::io::Staged, CliError> {
+    let io = |e| CliError::io(path, e);
+    let (staged, file) = pmc_kin::io::Staged::create(path).map_err(io)?;
+    let metadata = BTreeMap::from([
+        ("scenario".to_string(), report.scenario.to_toml_string()?),
+        ("robot".to_string(), report.trace.robot.to_toml_string()),
+        ("version".to_string(), crate::VERSION.to_string()),
+    ]);
+    let (reference, foxglove) = crate::foxglove::streamed(report)?;
+    let out = mcap_out::write_streamed(
+        std::io::BufWriter::new(file),
+        &channels(&report.trace),
+        Some(&reference),
+        &foxglove,
+        &[("pmc".into(), metadata)],
+        report.scenario.output.compression,
+    )?;
+    let file = out.into_inner().map_err(|e| io(e.into_error()))?;
+    file.sync_all().map_err(io)?;
+    Ok(staged)
 }
 
 /// Write the files the scenario's `[output]` asks for (MCAP trace, trajectory CSV, sweep JSON and
 /// CSV, summary JSON), each whole or not at all, and list them in `report.summary.outputs`.
 pub fn write_outputs(report: &mut Report) -> Result<(), CliError> {
-    let mut files: Vec<(PathBuf, Vec<u8>)> = Vec::new();
-    if report.scenario.output.trace {
-        files.push((report.scenario.output.mcap_path(), mcap_bytes(report)?));
-    }
     let out = &report.scenario.output;
-    let summary = &mut report.summary;
+    let mcap_path = out.trace.then(|| out.mcap_path());
+    let mut files: Vec<(PathBuf, Vec<u8>)> = Vec::new();
     if let Some(path) = out.trajectory_csv_path() {
         files.push((path, report.trace.cartesian.to_csv_string().into_bytes()));
     }
-    if let Some(sw) = &summary.sweep {
+    if let Some(sw) = &report.summary.sweep {
         if let Some(path) = out.sweep_json_path() {
             files.push((
                 path,
@@ -488,26 +545,22 @@ pub fn write_outputs(report: &mut Report) -> Result<(), CliError> {
         }
     }
     let summary_path = out.summary_path();
-    summary.outputs = files
-        .iter()
-        .map(|(p, _)| p.clone())
-        .chain(summary_path.clone())
-        .collect();
-    if let Some(path) = summary_path {
-        files.push((path, (summary.to_json()? + "\n").into_bytes()));
-    }
     // The directories: `dir`, and the trace's own if it goes elsewhere (`--trace FILE`).
-    let mut dirs: Vec<&Path> = Vec::new();
-    for (path, _) in &files {
+    let mut dirs: Vec<PathBuf> = Vec::new();
+    let paths = mcap_path
+        .iter()
+        .chain(files.iter().map(|(p, _)| p))
+        .chain(summary_path.iter());
+    for path in paths {
         let dir = path.parent().unwrap_or(Path::new(""));
-        if !dir.as_os_str().is_empty() && !dirs.contains(&dir) {
-            dirs.push(dir);
+        if !dir.as_os_str().is_empty() && !dirs.iter().any(|d| d == dir) {
+            dirs.push(dir.to_path_buf());
         }
     }
     // Directories this run creates are removed again if it fails.
     let mut created: Vec<PathBuf> = Vec::new();
     let result = (|| {
-        for dir in dirs {
+        for dir in &dirs {
             for d in dir.ancestors().collect::<Vec<_>>().into_iter().rev() {
                 if !d.as_os_str().is_empty() && !d.exists() {
                     std::fs::create_dir(d).map_err(|e| CliError::io(d, e))?;
@@ -515,8 +568,32 @@ pub fn write_outputs(report: &mut Report) -> Result<(), CliError> {
                 }
             }
         }
+        // The trace streamed to its temporary file first (a directory in its place fails
+        // here, before any file is written).
+        let mut staged = Vec::new();
+        if let Some(path) = &mcap_path {
+            if path.is_dir() {
+                let e = std::io::Error::new(
+                    std::io::ErrorKind::IsADirectory,
+                    "is a directory, not a file",
+                );
+                return Err(CliError::io(path, e));
+            }
+            staged.push(stage_mcap(report, path)?);
+        }
+        let summary = &mut report.summary;
+        summary.outputs = mcap_path
+            .iter()
+            .chain(files.iter().map(|(p, _)| p))
+            .chain(summary_path.iter())
+            .cloned()
+            .collect();
+        if let Some(path) = &summary_path {
+            files.push((path.clone(), (summary.to_json()? + "\n").into_bytes()));
+        }
         // All or nothing: every file to a temporary first, renamed only when all are written.
-        pmc_kin::io::write_all_or_nothing(
+        pmc_kin::io::commit_all_or_nothing(
+            staged,
             &files,
             |p: &Path, e| CliError::io(p, e),
             || pmc_kin::interrupt::requested().then_some(CliError::Interrupted),
@@ -1044,11 +1121,15 @@ mod tests {
                     assert_eq!(v["x"], sch.before.cartesian.x()[k][0])
                 }
                 "/sim/torque" => {
-                    let h = &trace.simulation.as_ref().unwrap().history;
+                    let sim = trace.simulation.as_ref().unwrap();
+                    // The histories keep the written periods only: period k is entry k / stride.
+                    assert!(k.is_multiple_of(sim.stride));
+                    let h = &sim.history;
                     for (i, id) in crate::MOTOR_IDS.iter().enumerate() {
                         let at = |p: &str| v[&format!("{p}_{id}")];
                         let (ff, fb, tau) = (at("ff"), at("fb"), at("tau"));
-                        assert!((ff + fb - tau).abs() < 1e-9 && tau == h.tau[k][i], "{v:?}");
+                        let applied = h.tau[k / sim.stride][i];
+                        assert!((ff + fb - tau).abs() < 1e-9 && tau == applied, "{v:?}");
                     }
                 }
                 "/sim/tracking" => {

@@ -67,7 +67,8 @@ use std::path::{Path, PathBuf};
 
 use pmc_ctrl::schedule::{Method, ScheduleSettings, Signal};
 use pmc_ctrl::sim::{
-    check_run_size, ControllerSettings, SimulationSettings, SweepConfig, SweepSettings,
+    check_run_size_recording_every, control_periods, ControllerSettings, SimulationSettings,
+    SweepConfig, SweepSettings,
 };
 use pmc_dyn::{DynOptions, Wrench};
 use pmc_kin::error::short;
@@ -915,7 +916,16 @@ impl Scenario {
         // Simulation sizes, where the cycle time is known (a CSV's is checked once read).
         let sim = self.simulation.clone().unwrap_or_default();
         if let (Some(c), TrajectorySpec::Adept(a)) = (&self.controller, &self.trajectory) {
-            check_run_size(c, &sim, 1.0 / a.frequency).or_else(|e| bad(e.to_string()))?;
+            // The run records only the control periods its trace writes (as the pipeline does).
+            let period = 1.0 / a.frequency;
+            let every = crate::channels::sim_stride(
+                control_periods(c, &sim, period),
+                c.sample_rate,
+                self.output.decimate,
+                self.output.trace_rate(),
+            );
+            check_run_size_recording_every(c, &sim, period, every)
+                .or_else(|e| bad(e.to_string()))?;
         }
         if let Some(sw) = &self.sweep {
             if !adept {

@@ -17,6 +17,15 @@ pub struct Staged {
 impl Staged {
     /// Write `bytes` to a temporary file in `path`'s directory and sync it.
     pub fn write(path: &Path, bytes: &[u8]) -> std::io::Result<Staged> {
+        let (staged, mut f) = Staged::create(path)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        Ok(staged)
+    }
+
+    /// A new, empty temporary file in `path`'s directory, for the caller to write (and sync)
+    /// before [`Staged::commit`]; dropped uncommitted, it is removed.
+    pub fn create(path: &Path) -> std::io::Result<(Staged, std::fs::File)> {
         let dir = match path.parent() {
             Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
             _ => PathBuf::from("."),
@@ -32,10 +41,13 @@ impl Staged {
             target: path.to_path_buf(),
             done: false,
         };
-        let mut f = std::fs::File::create(&staged.tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        Ok(staged)
+        let f = std::fs::File::create(&staged.tmp)?;
+        Ok((staged, f))
+    }
+
+    /// The file this one will replace.
+    pub fn target(&self) -> &Path {
+        &self.target
     }
 
     /// Rename the temporary file over the target.
@@ -69,8 +81,23 @@ pub fn write_all_or_nothing<E>(
     on_error: impl Fn(&Path, std::io::Error) -> E,
     interrupted: impl Fn() -> Option<E>,
 ) -> Result<(), E> {
+    commit_all_or_nothing(Vec::new(), files, on_error, interrupted)
+}
+
+/// [`write_all_or_nothing`] of `files` together with files already `staged` (written by the
+/// caller, e.g. streamed): all are renamed over their targets, or none.
+pub fn commit_all_or_nothing<E>(
+    staged: Vec<Staged>,
+    files: &[(PathBuf, Vec<u8>)],
+    on_error: impl Fn(&Path, std::io::Error) -> E,
+    interrupted: impl Fn() -> Option<E>,
+) -> Result<(), E> {
     // A target that is a directory would fail its rename after others have been renamed.
-    for (path, _) in files {
+    let targets = staged
+        .iter()
+        .map(|s| s.target.as_path())
+        .chain(files.iter().map(|(p, _)| p.as_path()));
+    for path in targets {
         if path.is_dir() {
             let e = std::io::Error::new(
                 std::io::ErrorKind::IsADirectory,
@@ -79,7 +106,8 @@ pub fn write_all_or_nothing<E>(
             return Err(on_error(path, e));
         }
     }
-    let mut staged = Vec::with_capacity(files.len());
+    let mut staged = staged;
+    staged.reserve(files.len());
     for (path, bytes) in files {
         staged.push(Staged::write(path, bytes).map_err(|e| on_error(path, e))?);
     }

@@ -51,7 +51,10 @@ mod sweep;
 
 pub use error::SimError;
 pub use result::{SimulationHistory, SimulationResult, SimulationSummary, TrackingError};
-pub use run::{check_run_size, simulate, MAX_PERIODS, MAX_RECORDED_PERIODS};
+pub use run::{
+    check_run_size, check_run_size_recording_every, control_periods, simulate,
+    simulate_recording_every, MAX_PERIODS, MAX_RECORDED_PERIODS,
+};
 pub use settings::{ControllerKind, ControllerSettings, SimulationSettings};
 pub use sweep::{
     frequencies_problem, sweep, SweepConfig, SweepError, SweepPoint, SweepSettings,

@@ -1,4 +1,4 @@
-//! What a run gives: the [`SimulationHistory`] (one entry per control period, when recorded),
+//! What a run gives: the [`SimulationHistory`] (one entry per recorded control period),
 //! the [`SimulationSummary`] of the steady-state cycle with its [`TrackingError`], and both
 //! together as the [`SimulationResult`].
 
@@ -10,7 +10,9 @@ use pmc_kin::{Joints, Pose};
 
 use super::ControllerKind;
 
-/// Time histories of a run (one entry per control period).
+/// Time histories of a run: one entry per recorded control period (every one with
+/// [`simulate`](super::simulate), every `every`-th with
+/// [`simulate_recording_every`](super::simulate_recording_every)).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct SimulationHistory {
     /// Control instants (s).

@@ -22,9 +22,30 @@ pub fn simulate(
     controller: &ControllerSettings,
     settings: &SimulationSettings,
 ) -> Result<SimulationResult, SimError> {
+    simulate_recording_every(params, dynamics, reference, controller, settings, 1)
+}
+
+/// [`simulate`], the histories (with `settings.record`) keeping only control periods `0,
+/// every, 2 every, ..` (`every` >= 1; 0 counts as 1): what a decimated trace writes, in memory
+/// that does not grow with the run's length. The summary is of every period all the same.
+pub fn simulate_recording_every(
+    params: &PmcParams,
+    dynamics: &Dynamics,
+    reference: &dyn Motion,
+    controller: &ControllerSettings,
+    settings: &SimulationSettings,
+    every: usize,
+) -> Result<SimulationResult, SimError> {
     controller.validate()?;
     settings.validate()?;
-    let mut run = Run::new(params, dynamics, reference, controller, settings)?;
+    let mut run = Run::new(
+        params,
+        dynamics,
+        reference,
+        controller,
+        settings,
+        every.max(1),
+    )?;
     for k in 0..run.steps {
         // A few milliseconds of simulation between polls of the interrupt flag.
         if k % INTERRUPT_POLL_PERIODS == 0 && pmc_kin::interrupt::requested() {
@@ -49,6 +70,16 @@ pub const MAX_PERIODS: f64 = 1.0e8;
 /// this caps them near 2 GB; an allocation failure would abort, not return an error).
 pub const MAX_RECORDED_PERIODS: f64 = 5.0e6;
 
+/// The control periods of a run of `settings.cycles` cycles of `period` seconds: the length of
+/// its full histories.
+pub fn control_periods(
+    controller: &ControllerSettings,
+    settings: &SimulationSettings,
+    period: f64,
+) -> usize {
+    (settings.cycles as f64 * period * controller.sample_rate).round() as usize
+}
+
 /// The checks of a run's size, before anything is allocated: at least
 /// [`MIN_PERIODS_PER_CYCLE`] control periods per cycle of `period` seconds, at most
 /// [`MAX_PERIODS`] in the run and at most [`MAX_RECORDED_PERIODS`] recorded. [`simulate`] calls
@@ -59,6 +90,17 @@ pub fn check_run_size(
     settings: &SimulationSettings,
     period: f64,
 ) -> Result<(), SimError> {
+    check_run_size_recording_every(controller, settings, period, 1)
+}
+
+/// [`check_run_size`] for a run that records every `every`-th control period
+/// ([`simulate_recording_every`]).
+pub fn check_run_size_recording_every(
+    controller: &ControllerSettings,
+    settings: &SimulationSettings,
+    period: f64,
+    every: usize,
+) -> Result<(), SimError> {
     let fs = controller.sample_rate;
     if !(fs * period >= MIN_PERIODS_PER_CYCLE) {
         return Err(SimError::Invalid {
@@ -68,7 +110,7 @@ pub fn check_run_size(
         });
     }
     let periods = settings.cycles as f64 * period * fs;
-    if settings.record && periods > MAX_RECORDED_PERIODS {
+    if settings.record && periods / every.max(1) as f64 > MAX_RECORDED_PERIODS {
         return Err(SimError::Invalid {
             key: "simulation.cycles x cycle time x controller.sample_rate",
             value: periods,
@@ -123,6 +165,8 @@ struct Run<'a> {
     x: State,
     stats: Statistics,
     hist: SimulationHistory,
+    /// The histories keep every `record_every`-th control period.
+    record_every: usize,
     /// Control periods so far whose commanded torque was clipped at the peak torque.
     clipped_periods: usize,
 }
@@ -136,10 +180,11 @@ impl<'a> Run<'a> {
         reference: &'a dyn Motion,
         controller: &'a ControllerSettings,
         settings: &'a SimulationSettings,
+        record_every: usize,
     ) -> Result<Self, SimError> {
         let fs = controller.sample_rate;
         let period = reference.duration();
-        check_run_size(controller, settings, period)?;
+        check_run_size_recording_every(controller, settings, period, record_every)?;
         let h = 1.0 / fs;
         let refs = Reference {
             motion: reference,
@@ -158,10 +203,10 @@ impl<'a> Run<'a> {
             &encoder.measure(&psi0),
         )?;
         check_bandwidth(fs, &poles)?;
-        let steps = (settings.cycles as f64 * period * fs).round() as usize;
+        let steps = control_periods(controller, settings, period);
         let steady_from = ((settings.cycles - 1) as f64 * period * fs).round() as usize;
         let hist = if settings.record {
-            SimulationHistory::with_capacity(steps)
+            SimulationHistory::with_capacity(steps.div_ceil(record_every))
         } else {
             SimulationHistory::default()
         };
@@ -180,6 +225,7 @@ impl<'a> Run<'a> {
             x: state(&psi0, &r0.psi_d),
             stats: Statistics::new(steady_from),
             hist,
+            record_every,
             clipped_periods: 0,
         })
     }
@@ -216,7 +262,7 @@ impl<'a> Run<'a> {
             pose_ref: r.x,
         };
         self.stats.add(k, &sample, self.motor);
-        if self.settings.record {
+        if self.settings.record && k.is_multiple_of(self.record_every) {
             self.hist.push(&sample);
         }
         self.x = self
