@@ -65,3 +65,38 @@ def test_a_missing_file_is_the_same_error_everywhere(tmp_path, read):
     missing = tmp_path / "no_such_file"
     with pytest.raises(pmc.FileAccessError, match="no_such_file"):
         read(missing)
+
+
+def _public_callables():
+    """Every public function of ``pmc`` and every public method of its classes."""
+    import inspect
+
+    for name in pmc.__all__:
+        obj = getattr(pmc, name)
+        if inspect.isclass(obj):
+            for attr, member in vars(obj).items():
+                if not attr.startswith("_") and callable(member):
+                    yield f"{name}.{attr}", getattr(obj, attr)
+        elif callable(obj):
+            yield name, obj
+
+
+def test_help_shows_real_defaults():
+    """``help()`` and ``inspect.signature`` give the defaults themselves, never ``...``."""
+    import inspect
+
+    seen = 0
+    for name, f in _public_callables():
+        try:
+            sig = inspect.signature(f)
+        except (TypeError, ValueError):
+            continue
+        seen += 1
+        for p in sig.parameters.values():
+            assert p.default is not Ellipsis, f"{name}({p.name}=...)"
+    assert seen > 20, seen
+    # And they are the defaults the functions use.
+    samples = inspect.signature(pmc.adept_cycle).parameters["samples"].default
+    assert len(pmc.adept_cycle(1.0).t) == samples == 1001
+    sig = inspect.signature(pmc.Robot.schedule)
+    assert sig.parameters["max_condition"].default == 1e4

@@ -334,8 +334,7 @@ fn schedule_stage(
         frequency,
         &loaded.robot,
         bound,
-        before,
-        after,
+        (before, after),
         scenario.dynamics.f_max,
     );
     Ok((s, summary))

@@ -818,15 +818,15 @@ pub struct ScheduleSummary {
 
 impl ScheduleSummary {
     /// From a schedule, the optimal bound at its cycle time (`bound`, if computed; the
-    /// schedule's own for `optimal`) and the max-frequency searches (if they ran).
+    /// schedule's own for `optimal`) and the max-frequency searches unscheduled and scheduled
+    /// (if they ran), up to `f_max` (Hz).
     pub fn new(
         s: &Schedule,
         settings: &ScheduleSettings,
         frequency: Option<f64>,
         robot: &PmcParams,
         bound: Option<f64>,
-        before: Option<MaxFrequency>,
-        after: Option<MaxFrequency>,
+        (before, after): (Option<MaxFrequency>, Option<MaxFrequency>),
         f_max: f64,
     ) -> Self {
         let (b, a) = (&s.before.effort, &s.after.effort);

@@ -602,7 +602,10 @@ impl Robot {
     ///     singularity.
     /// SimulationDivergedError
     ///     A diverging run (time and state).
-    #[pyo3(signature = (reference, controller = "lqr", coulomb = false, max_condition = DEFAULT_MAX_CONDITION, **settings))]
+    #[pyo3(
+        signature = (reference, controller = "lqr", coulomb = false, max_condition = DEFAULT_MAX_CONDITION, **settings),
+        text_signature = "($self, reference, controller='lqr', coulomb=False, max_condition=10000.0, **settings)"
+    )]
     fn simulate(
         &self,
         py: Python<'_>,
@@ -675,7 +678,10 @@ impl Robot {
     /// ValueError
     ///     Unknown method, non-positive frequencies, invalid settings. A failing run is reported
     ///     in its entry, not raised.
-    #[pyo3(signature = (frequencies, schedule = "auto", samples = IntArg::from(DEFAULT_SAMPLES as i64), cycles = IntArg::from(3), sample_rate = DEFAULT_SAMPLE_RATE, coulomb = false, saturate = true))]
+    #[pyo3(
+        signature = (frequencies, schedule = "auto", samples = IntArg::from(DEFAULT_SAMPLES as i64), cycles = IntArg::from(3), sample_rate = DEFAULT_SAMPLE_RATE, coulomb = false, saturate = true),
+        text_signature = "($self, frequencies, schedule='auto', samples=1001, cycles=3, sample_rate=10000.0, coulomb=False, saturate=True)"
+    )]
     #[allow(clippy::too_many_arguments)]
     fn sweep<'py>(
         &self,

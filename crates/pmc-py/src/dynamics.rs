@@ -370,7 +370,10 @@ impl Robot {
     /// ------
     /// ValueError
     ///     ``samples < 2`` or a non-positive ``f_max``; the cycle out of reach.
-    #[pyo3(signature = (samples = IntArg::from(DEFAULT_SAMPLES as i64), f_max = DEFAULT_F_MAX, coulomb = false))]
+    #[pyo3(
+        signature = (samples = IntArg::from(DEFAULT_SAMPLES as i64), f_max = DEFAULT_F_MAX, coulomb = false),
+        text_signature = "($self, samples=1001, f_max=20.0, coulomb=False)"
+    )]
     fn frequency_limit<'py>(
         &self,
         py: Python<'py>,

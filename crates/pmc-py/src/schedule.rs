@@ -437,7 +437,10 @@ fn critical_list<'py>(py: Python<'py>, points: &[CriticalPoint]) -> PyResult<Bou
 ///     Wrong shapes, non-finite values, times not strictly increasing, ``fraction`` or
 ///     ``min_prominence`` outside [0, 1].
 #[pyfunction]
-#[pyo3(signature = (t, curves, fraction = 0.8, min_prominence = sched::DEFAULT_MIN_PROMINENCE))]
+#[pyo3(
+    signature = (t, curves, fraction = 0.8, min_prominence = sched::DEFAULT_MIN_PROMINENCE),
+    text_signature = "(t, curves, fraction=0.8, min_prominence=0.01)"
+)]
 pub fn critical_points<'py>(
     py: Python<'py>,
     t: &Bound<'py, PyAny>,
@@ -817,7 +820,10 @@ impl Robot {
     ///     The cycle's condition number exceeds ``max_condition``, or it crosses a singularity.
     /// InfeasibleScheduleError
     ///     No feasible re-timing (e.g. a rate bound that cannot be met in the cycle time).
-    #[pyo3(signature = (cycle, method = "auto", coulomb = false, max_condition = DEFAULT_MAX_CONDITION, **settings))]
+    #[pyo3(
+        signature = (cycle, method = "auto", coulomb = false, max_condition = DEFAULT_MAX_CONDITION, **settings),
+        text_signature = "($self, cycle, method='auto', coulomb=False, max_condition=10000.0, **settings)"
+    )]
     fn schedule(
         &self,
         py: Python<'_>,
@@ -864,7 +870,10 @@ impl Robot {
     /// ------
     /// ValueError
     ///     As for :meth:`schedule`; a non-positive ``f_max`` or ``tol``.
-    #[pyo3(signature = (method = "none", samples = IntArg::from(DEFAULT_SAMPLES as i64), f_max = DEFAULT_F_MAX, tol = MAX_FREQUENCY_TOL, coulomb = false, **settings))]
+    #[pyo3(
+        signature = (method = "none", samples = IntArg::from(DEFAULT_SAMPLES as i64), f_max = DEFAULT_F_MAX, tol = MAX_FREQUENCY_TOL, coulomb = false, **settings),
+        text_signature = "($self, method='none', samples=1001, f_max=20.0, tol=0.01, coulomb=False, **settings)"
+    )]
     #[allow(clippy::too_many_arguments)]
     fn max_frequency(
         &self,

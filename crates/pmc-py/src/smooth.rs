@@ -76,7 +76,10 @@ impl Robot {
     /// ------
     /// ValueError
     ///     An invalid setting, a trajectory not starting at 0, or no feasible re-timing.
-    #[pyo3(signature = (cycle, knots = IntArg::from(200), collocation = IntArg::from(2), speed_limit = false, refine = false, min_beta = 1e-4, warm_start = true, coulomb = false))]
+    #[pyo3(
+        signature = (cycle, knots = IntArg::from(200), collocation = IntArg::from(2), speed_limit = false, refine = false, min_beta = 1e-4, warm_start = true, coulomb = false),
+        text_signature = "($self, cycle, knots=200, collocation=2, speed_limit=False, refine=False, min_beta=0.0001, warm_start=True, coulomb=False)"
+    )]
     #[allow(clippy::too_many_arguments)]
     fn smooth_problem<'py>(
         &self,

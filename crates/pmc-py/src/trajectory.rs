@@ -319,7 +319,10 @@ impl JointTrajectory {
 /// ValueError
 ///     A non-positive or non-finite frequency, or fewer than two samples.
 #[pyfunction]
-#[pyo3(signature = (frequency, samples = IntArg::from(DEFAULT_SAMPLES as i64), time_law = "quintic"))]
+#[pyo3(
+    signature = (frequency, samples = IntArg::from(DEFAULT_SAMPLES as i64), time_law = "quintic"),
+    text_signature = "(frequency, samples=1001, time_law='quintic')"
+)]
 pub fn adept_cycle(
     frequency: f64,
     samples: IntArg,
