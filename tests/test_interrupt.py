@@ -34,10 +34,11 @@ def _sigint_after(delay: float) -> list[float]:
 
 @pytest.mark.skipif(os.name != "posix", reason="POSIX signals")
 def test_long_max_frequency_stops_on_sigint(robot):
-    # `optimized` at every trial frequency: tens of seconds if not interrupted.
+    # `optimized` at every trial frequency, on 100001 samples a trial: many seconds if not
+    # interrupted.
     sent = _sigint_after(0.5)
     with pytest.raises(KeyboardInterrupt):
-        robot.max_frequency(method="optimized", samples=1001)
+        robot.max_frequency(method="optimized", samples=100001)
     latency = time.monotonic() - sent[0]
     assert latency < LATENCY, f"stopped {latency:.3f} s after SIGINT"
     # The flag is cleared: the next call runs normally.
@@ -48,7 +49,8 @@ def test_long_max_frequency_stops_on_sigint(robot):
 def test_long_run_stops_on_sigint():
     scenario = pmc.Scenario.from_dict(
         {
-            "trajectory": {"kind": "adept", "frequency": 1.0},
+            # `optimized` on 100001 samples: seconds (4-6 s on 2 cores) if not interrupted.
+            "trajectory": {"kind": "adept", "frequency": 1.0, "samples": 100001},
             "schedule": {"method": "optimized"},
             "output": {"trace": False},
         }
@@ -64,7 +66,9 @@ def test_long_run_stops_on_sigint():
 def test_cli_stops_on_sigint_and_writes_nothing(pmc_bin, tmp_path):
     out = tmp_path / "out"
     proc = subprocess.Popen(
-        [str(pmc_bin), "schedule", "--frequency", "1", "--method", "optimized", "--out", str(out), "--trace", str(tmp_path / "t.mcap")],
+        # `optimized` on 100001 samples: seconds (4-6 s on 2 cores) if not interrupted.
+        [str(pmc_bin), "schedule", "--frequency", "1", "--method", "optimized", "--samples", "100001",
+         "--out", str(out), "--trace", str(tmp_path / "t.mcap")],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
