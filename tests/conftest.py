@@ -9,7 +9,10 @@ from __future__ import annotations
 import json
 import os
 import re
+import signal
 import subprocess
+import threading
+import time
 import tomllib
 from pathlib import Path
 
@@ -119,3 +122,22 @@ def write_scenario(tmp_path: Path):
         return path
 
     return write
+
+
+@pytest.fixture()
+def sigint_after():
+    """``sigint_after(delay)``: send SIGINT to this process after ``delay`` s, from a thread; the
+    returned list receives the ``time.monotonic()`` at which it was sent."""
+
+    def start(delay: float) -> list[float]:
+        sent: list[float] = []
+
+        def fire() -> None:
+            time.sleep(delay)
+            sent.append(time.monotonic())
+            os.kill(os.getpid(), signal.SIGINT)
+
+        threading.Thread(target=fire, daemon=True).start()
+        return sent
+
+    return start

@@ -16,9 +16,7 @@ import json
 import os
 import pickle
 import random
-import signal
 import stat
-import threading
 import time
 from pathlib import Path
 
@@ -460,22 +458,12 @@ def test_cli_schedule_refuses_a_setting_the_method_does_not_use(run_pmc):
 # ---------------------------------------------------------------- Ctrl-C: outcome, latency printed
 
 
-def _sigint_after(delay: float) -> list[float]:
-    sent: list[float] = []
-
-    def fire() -> None:
-        time.sleep(delay)
-        sent.append(time.monotonic())
-        os.kill(os.getpid(), signal.SIGINT)
-
-    threading.Thread(target=fire, daemon=True).start()
-    return sent
 
 
 @pytest.mark.skipif(os.name != "posix", reason="POSIX signals")
-def test_ctrl_c_stops_smooth(robot):
+def test_ctrl_c_stops_smooth(robot, sigint_after):
     cycle = pmc.adept_cycle(1.0, samples=1001)
-    sent = _sigint_after(1.0)
+    sent = sigint_after(1.0)
     t0 = time.monotonic()
     with pytest.raises(KeyboardInterrupt):
         # Thousands of knots: tens of seconds if not interrupted.
@@ -487,7 +475,7 @@ def test_ctrl_c_stops_smooth(robot):
 
 
 @pytest.mark.skipif(os.name != "posix", reason="POSIX signals")
-def test_ctrl_c_during_write_mcap_leaves_no_file_or_a_whole_one(tmp_path):
+def test_ctrl_c_during_write_mcap_leaves_no_file_or_a_whole_one(tmp_path, sigint_after):
     scenario = pmc.Scenario.from_dict(
         {
             "trajectory": {"kind": "adept", "frequency": 0.5, "samples": 2001},
@@ -505,7 +493,7 @@ def test_ctrl_c_during_write_mcap_leaves_no_file_or_a_whole_one(tmp_path):
     size = path.stat().st_size
     path.unlink()
     for delay in (0.05, whole / 2, whole * 0.95):
-        sent = _sigint_after(delay)
+        sent = sigint_after(delay)
         try:
             report.write_mcap(path)
         except KeyboardInterrupt:

@@ -6,7 +6,6 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
-import threading
 import time
 
 import pytest
@@ -19,24 +18,13 @@ import pmc
 LATENCY = 2.0
 
 
-def _sigint_after(delay: float) -> list[float]:
-    """Send SIGINT to this process after `delay` s; the list receives the time it was sent."""
-    sent: list[float] = []
-
-    def fire() -> None:
-        time.sleep(delay)
-        sent.append(time.monotonic())
-        os.kill(os.getpid(), signal.SIGINT)
-
-    threading.Thread(target=fire, daemon=True).start()
-    return sent
 
 
 @pytest.mark.skipif(os.name != "posix", reason="POSIX signals")
-def test_long_max_frequency_stops_on_sigint(robot):
+def test_long_max_frequency_stops_on_sigint(robot, sigint_after):
     # `optimized` at every trial frequency, on 100001 samples a trial: many seconds if not
     # interrupted.
-    sent = _sigint_after(0.5)
+    sent = sigint_after(0.5)
     with pytest.raises(KeyboardInterrupt):
         robot.max_frequency(method="optimized", samples=100001)
     latency = time.monotonic() - sent[0]
@@ -46,7 +34,7 @@ def test_long_max_frequency_stops_on_sigint(robot):
 
 
 @pytest.mark.skipif(os.name != "posix", reason="POSIX signals")
-def test_long_run_stops_on_sigint():
+def test_long_run_stops_on_sigint(sigint_after):
     scenario = pmc.Scenario.from_dict(
         {
             # `optimized` on 100001 samples: seconds (4-6 s on 2 cores) if not interrupted.
@@ -55,7 +43,7 @@ def test_long_run_stops_on_sigint():
             "output": {"trace": False},
         }
     )
-    sent = _sigint_after(0.5)
+    sent = sigint_after(0.5)
     with pytest.raises(KeyboardInterrupt):
         pmc.run(scenario)
     latency = time.monotonic() - sent[0]
