@@ -206,8 +206,8 @@ struct ScheduleArgs {
     #[arg(long, default_value = "auto", conflicts_with = "all")]
     method: Method,
     /// Compare table1, auto, optimized, optimal and smooth on the same trajectory (one table;
-    /// --json prints the comparison object, --out DIR writes it to DIR/comparison.json). With
-    /// the max-frequency search this takes minutes (optimized, smooth).
+    /// --json prints the comparison object, --out DIR writes it to DIR/comparison.json), each
+    /// with its max-frequency search.
     #[arg(long, conflicts_with_all = ["trace", "strict"])]
     all: bool,
     /// smooth: bound on every motor's torque rate (N m/s), as run.
@@ -225,7 +225,8 @@ struct ScheduleArgs {
     /// Number of samples over one Adept cycle, both ends included.
     #[arg(long, default_value_t = DEFAULT_SAMPLES)]
     samples: usize,
-    /// Skip the max-frequency search (Adept cycle only; with optimized it takes about a minute).
+    /// Skip the max-frequency search (Adept cycle only; it takes a few trials of the method per
+    /// limit).
     #[arg(long)]
     no_max_frequency: bool,
     #[command(flatten)]

@@ -324,8 +324,8 @@ pub struct ScheduleSpec {
     /// within its peak torque and maximum speed, unscheduled and scheduled
     /// ([`pmc_ctrl::schedule::max_frequency`], to [`crate::pipeline::MAX_FREQUENCY_TOL`] Hz,
     /// each trial cycle sampled at [`crate::pipeline::FREQUENCY_SEARCH_SAMPLES`] points, up to
-    /// `dynamics.f_max`). Default true; with `method = "optimized"` each trial schedule is an
-    /// optimisation, and the search takes about a minute.
+    /// `dynamics.f_max`). Default true; each search starts at the cycle's own frequency and
+    /// takes a few trials of the method per limit ([`pmc_dyn::search`]).
     pub max_frequency: bool,
 }
 

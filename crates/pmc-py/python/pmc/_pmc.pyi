@@ -162,7 +162,7 @@ class Robot:
         """Peak/RMS torque and peak speed against the motor data, with the library's serde keys:
         ``peak_torque``, ``peak_torque_time``, ``rms_torque``, ``peak_speed``, ``peak_speed_time``,
         ``peak_torque_ratio``, ``rms_torque_ratio``, ``speed_ratio`` (lists of 4),
-        ``hardest_motor``, ``within_limits``, ``ratings`` (dict), ``limits_ok``, ``violations``
+        ``hardest_motor`` (``"psi_1L"`` .. ``"psi_2R"``), ``limits_ok``, ``ratings`` (dict), ``violations``
         (list of dicts: ``limit, motor, t_s, value, rating, ratio``)."""
     def frequency_limit(self, samples: int = ..., f_max: float = ..., coulomb: bool = False) -> FrequencyLimit:
         """Adept-cycle frequencies (Hz) at which the motors run out, per limit:

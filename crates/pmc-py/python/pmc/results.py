@@ -321,7 +321,8 @@ class MotorCheck(Result):
 class FrequencyLimit(Result):
     """Adept-cycle frequencies (Hz) at which the motors run out, per limit
     (``Robot.frequency_limit``): each is ``f_max`` if the limit is not reached up to it and
-    None if it is exceeded even at ``f_max / 1024`` (at least 0.001 Hz).
+    None if it is exceeded even at the lowest frequency searched, ``f_max / 1024`` (at least
+    0.001 Hz).
 
     Attributes
     ----------
