@@ -186,8 +186,8 @@ def _malformed(example: str) -> dict[str, str | None]:
     return {
         "toml-syntax": example.replace("[trajectory]", "[trajectory", 1),
         "unknown-key": example.replace("[trajectory]", "[trajectory]\nbogus_key = 1", 1),
-        "wrong-type": example.replace("frequency = 1.0", 'frequency = "fast"', 1),
-        "negative-frequency": example.replace("frequency = 1.0", "frequency = -2.0", 1),
+        "wrong-type": example.replace("frequency = 4.0", 'frequency = "fast"', 1),
+        "negative-frequency": example.replace("frequency = 4.0", "frequency = -2.0", 1),
         "missing-file": None,
     }
 

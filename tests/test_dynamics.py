@@ -20,6 +20,8 @@ import pytest
 
 import pmc
 
+MOTORS = ("psi_1L", "psi_1R", "psi_2L", "psi_2R")
+
 
 @pytest.fixture(scope="module")
 def ideal(robot, robot_with) -> pmc.Robot:
@@ -219,13 +221,13 @@ def test_motor_check_against_numpy(robot):
     np.testing.assert_allclose(r["peak_torque"], np.array(check["peak_torque"]) / robot.motor_peak_torque, rtol=1e-15)
     np.testing.assert_allclose(r["rms_torque"], rms / robot.motor_rated_torque, rtol=1e-12)
     np.testing.assert_allclose(r["speed"], np.array(check["peak_speed"]) / robot.motor_max_speed, rtol=1e-15)
-    assert check["hardest_motor"] == int(np.argmax(r["peak_torque"]))
+    assert check["hardest_motor"] == MOTORS[int(np.argmax(r["peak_torque"]))]
     within = (r["peak_torque"] <= 1).all() and (r["rms_torque"] <= 1).all() and (r["speed"] <= 1).all()
-    assert check["within_limits"] == within
+    assert check["limits_ok"] == within
     # The default torques are the inverse dynamics of the trajectory.
     default = robot.motor_check(j)
     np.testing.assert_array_equal(default["peak_torque"], check["peak_torque"])
-    assert not robot.motor_check(j, 10 * tau)["within_limits"]
+    assert not robot.motor_check(j, 10 * tau)["limits_ok"]
 
 
 def test_motor_check_errors(robot):
@@ -253,7 +255,7 @@ def test_frequency_limit_brackets_the_motor_limits(robot):
 
     below, above = worst(f_t), worst(f_t + 2e-3)
     assert below[0].max() <= 1.0 < above[0].max()
-    assert limit["first_motor"] == int(np.argmax(above[0]))
+    assert limit["first_motor"] == MOTORS[int(np.argmax(above[0]))]
     assert worst(f_s)[1] <= 1.0 < worst(f_s + 2e-3)[1]
     # Coulomb friction costs torque, so the limit drops.
     assert robot.frequency_limit(coulomb=True)["peak_torque_frequency"] < f_t

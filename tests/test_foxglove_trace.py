@@ -24,6 +24,7 @@ import importlib.util
 import json
 import math
 import subprocess
+import tomllib
 from collections import defaultdict
 from pathlib import Path
 
@@ -307,14 +308,16 @@ def test_frames_interpolate_to_the_gripper_pose_between_samples(dense_traces, ex
     assert worst < 1e-3, worst
 
 
-def test_the_default_rate_keeps_the_peaks_the_summary_reports(traces, pmc_json, repo_root):
-    """At the default ``[output] rate`` (200 a second: 50 points over the 4 Hz cycle), the
-    plotted peaks of ``simulate.toml``'s trace are close to the figures of the summary, which are
-    of every sample: the reference torque (``/motors/torque``) and the applied torque
-    (``/sim/torque``) within 1 %, the tracking error (``/sim/tracking``) within 3 %; never
-    above them."""
-    trace = traces["simulate"]
-    summary = pmc_json("run", "examples/simulate.toml", "--no-trace", cwd=repo_root)
+@pytest.mark.parametrize("example", ["cycle", "simulate"])
+def test_the_default_rate_keeps_the_peaks_the_summary_reports(traces, pmc_json, repo_root, example):
+    """At the default ``[output] rate`` (200 a second: 50 points over the 4 Hz cycle of
+    ``cycle.toml``, 80 over the 2.5 Hz one of ``simulate.toml``), the plotted peaks of the trace
+    are close to the figures of the summary, which are of every sample, and never above them:
+    the reference torque (``/motors/torque``) within 0.5 %; the applied torque (``/sim/torque``)
+    within 2.5 % and the tracking error (``/sim/tracking``) within 10 %, whose sharpest features
+    under ``smooth`` fall between the plotted instants (measured: 1.9 % and 7.5 % at most)."""
+    trace = traces[example]
+    summary = pmc_json("run", f"examples/{example}.toml", "--no-trace", cwd=repo_root)
     motors = ["1L", "1R", "2L", "2R"]
     plotted = {
         topic: [max(abs(m[field]) for _, m in decoded(trace, topic)) for field in fields]
@@ -329,8 +332,9 @@ def test_the_default_rate_keeps_the_peaks_the_summary_reports(traces, pmc_json, 
         "/sim/torque": summary["simulation"]["max_torque_nm"],
         "/sim/tracking": [summary["simulation"]["tracking_error"]["position_max_mm"]],
     }
-    for topic, tolerance in [("/motors/torque", 0.01), ("/sim/torque", 0.01), ("/sim/tracking", 0.03)]:
+    for topic, tolerance in [("/motors/torque", 0.005), ("/sim/torque", 0.025), ("/sim/tracking", 0.10)]:
         for got, want in zip(plotted[topic], full[topic], strict=True):
+            print(f"{example} {topic}: plotted {got:.6g}, summary {want:.6g} ({100 * (1 - got / want):.2f} % below)")
             assert want * (1 - tolerance) <= got <= want * (1 + 1e-9), (topic, got, want)
 
 
@@ -472,7 +476,8 @@ def test_reference_and_simulation_cover_the_same_span(traces):
     samples = len(trace["messages"]["/schedule/c_t"]) // 3 + 1
     assert len(trace["messages"]["/reference/pose"]) == 3 * (samples - 1) + 1
     c_t = decoded(trace, "/schedule/c_t")
-    assert c_t[samples - 1][1]["t"] == pytest.approx(0.25) and c_t[samples][1]["t_new"] == c_t[1][1]["t_new"]
+    period = 1.0 / tomllib.loads(trace["metadata"]["pmc"]["scenario"])["trajectory"]["frequency"]
+    assert c_t[samples - 1][1]["t"] == pytest.approx(period) and c_t[samples][1]["t_new"] == c_t[1][1]["t_new"]
 
 
 @pytest.mark.parametrize("compression", ["zstd", "lz4"])

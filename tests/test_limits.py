@@ -9,10 +9,12 @@ import pytest
 import pmc
 
 KEYS = {"limit", "motor", "t_s", "value", "rating", "ratio"}
+MOTORS = ("psi_1L", "psi_1R", "psi_2L", "psi_2R")
 
 
 def find(violations, limit, motor):
-    return [v for v in violations if v["limit"] == limit and v["motor"] == motor]
+    """The violations of ``limit`` by ``motor`` (its index, 0-3: violations name it)."""
+    return [v for v in violations if v["limit"] == limit and v["motor"] == MOTORS[motor]]
 
 
 def check_against_history(robot, run):
@@ -82,8 +84,8 @@ def test_run_within_limits(robot):
 def test_motor_check_lists_violations(robot):
     j = robot.joint_trajectory(pmc.adept_cycle(3.0))
     check = robot.motor_check(j)
-    assert check["limits_ok"] is False and check["within_limits"] is False
-    over = sorted(v["motor"] for v in check["violations"])
+    assert check["limits_ok"] is False
+    over = sorted(MOTORS.index(v["motor"]) for v in check["violations"])
     assert {v["limit"] for v in check["violations"]} == {"rms_torque"}
     assert over == [m for m in range(4) if check["rms_torque_ratio"][m] > 1.0]
     assert robot.motor_check(robot.joint_trajectory(pmc.adept_cycle(1.0)))["violations"] == []
@@ -96,7 +98,7 @@ def test_frequency_limit_per_limit(robot):
     assert limit["binding"] == binding
     assert limit["frequency"] == per[binding]
     # Measured on the default robot: the thermal limit binds, at 2.78 Hz (motor 2L).
-    assert binding == "rms_torque" and limit["binding_motor"] == 2
+    assert binding == "rms_torque" and limit["binding_motor"] == "psi_2L"
     assert per["rms_torque"] == pytest.approx(2.783, abs=0.01)
 
     def rms_ratio(f):

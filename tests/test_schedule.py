@@ -18,6 +18,8 @@ import scipy.signal
 
 import pmc
 
+MOTORS = ("psi_1L", "psi_1R", "psi_2L", "psi_2R")
+
 METHODS = ["none", "table1", "auto", "optimized", "optimal"]
 
 
@@ -134,7 +136,7 @@ def test_critical_points(robot, cycle, schedules):
     assert len(points) >= 2
     top = np.abs(tau).max()
     for c in points:
-        x = np.abs(tau[:, c["motor"]])
+        x = np.abs(tau[:, MOTORS.index(c["motor"])])
         k = int(np.searchsorted(cycle.t, c["t"]))
         assert cycle.t[k] == c["t"] and x[k] == c["height"]
         rms = np.sqrt(np.trapezoid(x**2, cycle.t) / cycle.duration)
@@ -146,7 +148,7 @@ def test_critical_points(robot, cycle, schedules):
     alone = np.zeros((4, len(cycle.t)))
     alone[2] = np.abs(tau[:, 2])
     single = pmc.critical_points(cycle.t, alone, fraction=0.5)
-    assert single and all(c["motor"] == 2 for c in single)
+    assert single and all(c["motor"] == "psi_2L" for c in single)
     peaks = pmc.find_peaks(alone[2])
     bases = cycle.t[np.concatenate([peaks["left_bases"], peaks["right_bases"]])]
     crossings = 0
@@ -195,7 +197,7 @@ def test_critical_points_ignore_noise_whatever_the_sampling(robot, cycle):
         assert a["height"] == pytest.approx(b["height"], rel=2e-3)
         assert a["span"] == pytest.approx(b["span"], abs=1e-3)
         # Above the floor: 1 % of the curve's range.
-        x = noisy[a["motor"]]
+        x = noisy[MOTORS.index(a["motor"])]
         assert a["prominence"] >= 0.01 * (x.max() - x.min())
 
 

@@ -68,8 +68,9 @@ def test_simulation_channels_are_present_and_consistent(sim_trace):
     times = np.array([lt for lt, _ in msgs["/sim/state"]], dtype=np.int64)
     times.sort()
     assert np.all(np.diff(times) > 0)
-    # Three cycles at 4 Hz: the trace spans 0.75 s, less one (decimated) control period.
-    assert 0.70e9 < times[-1] - times[0] <= 0.75e9
+    # Three cycles of 0.4 s (2.5 Hz): the trace spans 1.2 s, less one (decimated) control
+    # period.
+    assert 1.15e9 < times[-1] - times[0] <= 1.2e9
     for topic in SIM_TOPICS:
         for _, m in msgs[topic]:
             assert all(np.isfinite(v) for v in m.values() if isinstance(v, float)), topic

@@ -394,8 +394,9 @@ impl Robot {
         d.set_item("rms_torque_frequency", limit.rms_torque_frequency)?;
         d.set_item("frequency", limit.frequency())?;
         d.set_item("binding", limit.binding.map(limit_name))?;
-        d.set_item("binding_motor", limit.binding_motor)?;
-        d.set_item("first_motor", limit.first_motor)?;
+        let name = |m: Option<usize>| m.map(|m| format!("psi_{}", pmc_dyn::MOTOR_IDS[m.min(3)]));
+        d.set_item("binding_motor", name(limit.binding_motor))?;
+        d.set_item("first_motor", name(limit.first_motor))?;
         result_from(py, "FrequencyLimit", d.into_any())
     }
 }

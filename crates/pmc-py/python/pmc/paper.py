@@ -196,8 +196,10 @@ def figure8(robot, out, plt, frequencies, cycles):
 
 def figure9(robot, out, plt, cycles):
     """Trajectory-tracking error at 4 Hz: PID, LQR, LQR with velocity scheduling."""
-    cycle = pmc.adept_cycle(4.0, samples=1001)
-    auto = robot.schedule(cycle, method="auto").trajectory
+    # Sampled at the controller's 10 kHz, so that it runs its own samples; the scheduled cycle
+    # runs its exact clock (the Schedule itself).
+    cycle = pmc.adept_cycle(4.0, samples=2501)
+    auto = robot.schedule(pmc.adept_cycle(4.0, samples=1001), method="auto")
     # At 4 Hz the cycle needs more than the motors' peak torque; the paper's comparison is
     # unclipped (saturated, these runs fall behind and diverge).
     runs = {
@@ -224,12 +226,13 @@ def figure9(robot, out, plt, cycles):
     # error set by the sampling falls fourfold), and the RMS rate of change of the feed-forward
     # torque that the zero-order hold lags behind.
     rate = 10_000.0
+    fast_cycle = pmc.adept_cycle(4.0, samples=10_001)  # sampled at the fast rate, 40 kHz
     fast = {
         name: robot.simulate(traj, controller="lqr", sample_rate=4 * rate, cycles=cycles, record=False, saturate=False).summary.tracking_error.position_max_mm
-        for name, traj in (("LQR", cycle), ("LQR + VS", auto))
+        for name, traj in (("LQR", fast_cycle), ("LQR + VS", auto))
     }
     torque_rate = {}
-    for name, traj in (("LQR", cycle), ("LQR + VS", auto)):
+    for name, traj in (("LQR", cycle), ("LQR + VS", auto.trajectory)):
         j = robot.joint_trajectory(traj)
         tau = robot.inverse_dynamics(j.psi, j.psi_d, j.psi_dd)
         torque_rate[name] = float(np.sqrt(np.mean(np.gradient(tau, j.t, axis=0) ** 2)))
@@ -248,7 +251,7 @@ def rate_tradeoff(robot, frequencies, cycles, reuse=None):
     def run(s):
         result = {"peak_ratio": float(s.effort_after.peak_torque_ratio), "torque_rate": float(max(s.effort_after.peak_torque_rate))}
         try:
-            summary = robot.simulate(s.trajectory, cycles=cycles, record=False).summary
+            summary = robot.simulate(s, cycles=cycles, record=False).summary
         except ValueError as e:  # a run that cannot follow (saturated, diverging): no error figure
             return dict(result, error_mm=np.nan, error_rms_mm=np.nan, violations=[f"run failed: {str(e).split(' (')[0]}"])
         return dict(

@@ -64,9 +64,10 @@ def _shown(value: Any) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
-# Per-motor lists have one entry per motor; motor indices are 0-3.
+# Per-motor lists have one entry per motor; a motor is named as in every output.
 _MOTORS = 4
 _MOTOR_FIELDS = {"motor", "hardest_motor", "binding_motor", "first_motor"}
+_MOTOR_NAMES = ("psi_1L", "psi_1R", "psi_2L", "psi_2R")
 
 
 def _number(where: str, value: Any, integer: bool) -> Any:
@@ -121,8 +122,6 @@ def _check(where: str, kind: Any, value: Any) -> Any:
         return _number(where, value, integer=False)
     if kind == "int":
         v = _number(where, value, integer=True)
-        if where.rsplit(".", 1)[-1] in _MOTOR_FIELDS and not 0 <= v < _MOTORS:
-            return _fail(where, f"= {v}: a motor index must be 0-3")
         if v < 0:
             return _fail(where, f"= {v}: must be >= 0")
         return v
@@ -135,6 +134,8 @@ def _check(where: str, kind: Any, value: Any) -> Any:
     if kind == "str":
         if not isinstance(value, str):
             return _fail(where, f"= {_shown(value)}: expected a string, got {type(value).__name__}")
+        if where.rsplit(".", 1)[-1] in _MOTOR_FIELDS and value not in _MOTOR_NAMES:
+            return _fail(where, f"= {_shown(value)}: a motor is one of {', '.join(_MOTOR_NAMES)}")
         return value
     if kind in ("list[float]", "tuple[float,float]", "list[list[float]]"):
         if isinstance(value, np.ndarray):
@@ -431,8 +432,10 @@ class RateBound(Result):
         The peak rate as run.
     ratio : float
         ``as_run / limit`` (-).
+    tolerance : float
+        The relative tolerance within which the bound counts as met (-).
     met : bool
-        ``ratio <= 1 + rate_tolerance``; False where the re-timing could not keep the bound
+        ``ratio <= 1 + tolerance``; False where the re-timing could not keep the bound
         (e.g. on a coarse path).
     """
 
@@ -442,6 +445,7 @@ class RateBound(Result):
     limit: float
     as_run: float
     ratio: float
+    tolerance: float
     met: bool
 
 
