@@ -28,10 +28,26 @@ from trace_decode import decode_all, pmc_fields
 TOPICS = ["/reference/pose", "/motors/angle", "/motors/speed", "/motors/acceleration", "/kinematics/condition"]
 
 
+# The Adept cycle at 1 Hz and its torque check, nothing else: the channels every trace has.
+CYCLE_1HZ = """\
+[trajectory]
+kind = "adept"
+frequency = 1.0
+samples = 1001
+
+[dynamics]
+frequency_limit = true
+
+[output]
+dir = "out"
+mcap = "cycle.mcap"
+"""
+
+
 @pytest.fixture(scope="module")
-def scenario_file(repo_root: Path) -> Path:
-    path = repo_root / "examples" / "cycle.toml"
-    assert path.exists(), f"{path} is missing"
+def scenario_file(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("scenario") / "cycle.toml"
+    path.write_text(CYCLE_1HZ)
     return path
 
 
@@ -55,7 +71,7 @@ def trace(run_pmc, repo_root, scenario_file, tmp_path_factory) -> dict:
     """Run the example scenario once and read its MCAP back: schemas, channels, messages
     (decoded) per topic with their log times, and metadata records by name."""
     out = tmp_path_factory.mktemp("cycle_out")
-    proc = run_pmc("run", scenario_file.relative_to(repo_root), "--out", out, cwd=repo_root)
+    proc = run_pmc("run", scenario_file, "--out", out, cwd=repo_root)
     assert proc.returncode == 0, f"pmc run failed ({proc.returncode}):\n{proc.stderr}"
     path = out / "cycle.mcap"
     assert path.is_file(), f"pmc run wrote no {path}; it wrote {sorted(p.name for p in out.iterdir())}"
@@ -186,8 +202,8 @@ def _malformed(example: str) -> dict[str, str | None]:
     return {
         "toml-syntax": example.replace("[trajectory]", "[trajectory", 1),
         "unknown-key": example.replace("[trajectory]", "[trajectory]\nbogus_key = 1", 1),
-        "wrong-type": example.replace("frequency = 4.0", 'frequency = "fast"', 1),
-        "negative-frequency": example.replace("frequency = 4.0", "frequency = -2.0", 1),
+        "wrong-type": example.replace("frequency = 1.0", 'frequency = "fast"', 1),
+        "negative-frequency": example.replace("frequency = 1.0", "frequency = -2.0", 1),
         "missing-file": None,
     }
 

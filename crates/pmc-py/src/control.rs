@@ -43,11 +43,12 @@ fn warn_if_interpolated(
              to run its exact clock at any rate"
         ))
         .map_err(|e| value_error(e.to_string()))?;
+        // Level 2: the caller's line, past the binding's guard (pmc/_guard.py).
         PyErr::warn(
             py,
             &py.get_type::<pyo3::exceptions::PyUserWarning>(),
             &message,
-            1,
+            2,
         )?;
     }
     Ok(())
