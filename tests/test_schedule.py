@@ -131,7 +131,7 @@ def test_critical_points(robot, cycle, schedules):
     assert len(points) == len(reference)
     for a, b in zip(points, reference):
         assert a.keys() == b.keys() and a["motor"] == b["motor"]
-        for k in a:
+        for k in [key for key in a.keys() if key != "motor"]:
             np.testing.assert_allclose(a[k], b[k], rtol=1e-12, atol=1e-15, err_msg=k)
     assert len(points) >= 2
     top = np.abs(tau).max()
