@@ -284,49 +284,55 @@ fn schedule_stage(
         steps,
     )
     .map_err(|e| CliError::scenario("scenario", e))?;
-    let s = schedule::schedule(
-        &loaded.dynamics,
-        &loaded.robot.motor,
-        &loaded.cartesian,
-        &spec.settings,
-    )?;
-    let (before, after) = match adept_template(scenario) {
-        Some(template) if spec.max_frequency => {
-            let f_max = scenario.dynamics.f_max;
-            let plain = ScheduleSettings {
-                method: Method::None,
-                ..spec.settings.clone()
-            };
-            progress.start(
-                &format!(
-                    "max frequency, {} and {}",
-                    Method::None,
-                    spec.settings.method
-                ),
-                None,
-            );
-            let (b, a) = rayon::join(
-                || max_frequency_of(&loaded.dynamics, &loaded.robot, &template, &plain, f_max),
-                || {
-                    max_frequency_of(
-                        &loaded.dynamics,
-                        &loaded.robot,
-                        &template,
-                        &spec.settings,
-                        f_max,
-                    )
-                },
-            );
-            progress.finish();
-            (Some(b?), Some(a?))
-        }
-        _ => (None, None),
+    // The schedule, the bound and the two searches are independent: they run in parallel.
+    let plan = || {
+        schedule::schedule(
+            &loaded.dynamics,
+            &loaded.robot.motor,
+            &loaded.cartesian,
+            &spec.settings,
+        )
+        .map_err(CliError::from)
     };
-    let bound = match spec.settings.method {
-        Method::Optimal => None,
-        _ if bound => Some(optimal_bound(loaded, &spec.settings)?),
-        _ => None,
+    let bound_of = || match spec.settings.method {
+        Method::Optimal => Ok(None),
+        _ if bound => optimal_bound(loaded, &spec.settings).map(Some),
+        _ => Ok(None),
     };
+    let searches = || -> Result<(Option<MaxFrequency>, Option<MaxFrequency>), CliError> {
+        let Some(template) = adept_template(scenario).filter(|_| spec.max_frequency) else {
+            return Ok((None, None));
+        };
+        let f_max = scenario.dynamics.f_max;
+        let plain = ScheduleSettings {
+            method: Method::None,
+            ..spec.settings.clone()
+        };
+        progress.start(
+            &format!(
+                "max frequency, {} and {}",
+                Method::None,
+                spec.settings.method
+            ),
+            None,
+        );
+        let (b, a) = rayon::join(
+            || max_frequency_of(&loaded.dynamics, &loaded.robot, &template, &plain, f_max),
+            || {
+                max_frequency_of(
+                    &loaded.dynamics,
+                    &loaded.robot,
+                    &template,
+                    &spec.settings,
+                    f_max,
+                )
+            },
+        );
+        progress.finish();
+        Ok((Some(b?), Some(a?)))
+    };
+    let (s, (found, bound)) = rayon::join(plan, || rayon::join(searches, bound_of));
+    let (s, (before, after), bound) = (s?, found?, bound?);
     let frequency = adept_template(scenario).map(|a| a.frequency);
     let summary = ScheduleSummary::new(
         &s,

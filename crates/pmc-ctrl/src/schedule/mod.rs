@@ -1273,13 +1273,25 @@ pub fn frequency_limits(
         }
         _ => [template.frequency; 3],
     };
-    let trials = std::cell::RefCell::new(Vec::<(f64, Effort)>::new());
+    // Every trial, shared by the three searches, which run in parallel.
+    let trials = std::sync::Mutex::new(Vec::<(f64, Effort)>::new());
+    let cached = |pick: &dyn Fn(f64, &Effort) -> bool| -> Option<(f64, Effort)> {
+        let trials = trials.lock().unwrap_or_else(|e| e.into_inner());
+        trials
+            .iter()
+            .filter(|(g, e)| pick(*g, e))
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+            .cloned()
+    };
     let effort = |f: f64| -> Result<Effort, ScheduleError> {
-        if let Some((_, e)) = trials.borrow().iter().find(|(g, _)| *g == f) {
-            return Ok(e.clone());
+        if let Some((_, e)) = cached(&|g, _| g == f) {
+            return Ok(e);
         }
         let e = trial_effort(dynamics, motor, template, samples, settings, f)?;
-        trials.borrow_mut().push((f, e.clone()));
+        trials
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .push((f, e.clone()));
         Ok(e)
     };
     let ratio = |e: &Effort, limit: Limit| match limit {
@@ -1294,17 +1306,28 @@ pub fn frequency_limits(
         };
         highest_frequency(|f| effort(f).map(|e| ratio(&e, limit)), start, f_max, tol)
     };
-    // Just above a frequency found (or at the lowest tried, if even that is over), the motor
-    // that is over.
+    // Just above a frequency found (the bracket's upper trial, within `tol` of it; or at the
+    // lowest tried, if even that is over), the motor that is over.
     let motor_over = |limit: Limit, f: Option<f64>| -> Result<Option<usize>, ScheduleError> {
-        let at = match f {
+        let e = match f {
             Some(f) if f >= f_max => return Ok(None),
-            Some(f) => (f + tol).min(f_max),
-            None => pmc_dyn::lowest_search_frequency(f_max),
+            Some(f) => match cached(&|g, e| g > f && g <= f + tol && ratio(e, limit) > 1.0) {
+                Some((_, e)) => e,
+                None => effort((f + tol).min(f_max))?,
+            },
+            None => effort(pmc_dyn::lowest_search_frequency(f_max))?,
         };
-        Ok(Some(worst_motor(&effort(at)?, limit)))
+        Ok(Some(worst_motor(&e, limit)))
     };
-    let [ft, fs, fr] = [0, 1, 2].map(|i| search(Limit::ALL[i], starts[i]));
+    let (ft, (fs, fr)) = rayon::join(
+        || search(Limit::PeakTorque, starts[0]),
+        || {
+            rayon::join(
+                || search(Limit::Speed, starts[1]),
+                || search(Limit::RmsTorque, starts[2]),
+            )
+        },
+    );
     FrequencyLimit::from_searches([ft?, fs?, fr?], f_max, motor_over)
 }
 
