@@ -20,14 +20,16 @@ def _peak_ratio(torques_nm, robot: pmc.Robot) -> float:
 
 @pytest.mark.parametrize("rate", [10_000.0, 20_000.0, 7_000.0])
 def test_a_schedule_simulated_at_any_rate_gives_the_reported_peak(robot, rate):
-    """The optimal re-timing at 3 Hz, simulated open loop (feed-forward only, no saturation) at
-    rates of its own and others: the applied torque is its inverse dynamics at the controller's
-    instants, so its peak equals the schedule's reported peak (evaluated at 10 kHz) to the
-    difference the sampling instants make (0.5 %), not the several percent that reading the
-    sampled trajectory between samples loses."""
+    """The optimal re-timing at 3 Hz, simulated open loop (feed-forward only, saturated at the
+    peak torque as by default; the schedule stays below it) at rates of its own and others: the
+    applied torque is its inverse dynamics at the controller's instants, so its peak equals the
+    schedule's reported peak (evaluated at 10 kHz) to the difference the sampling instants make
+    (0.5 %), not the several percent that reading the sampled trajectory between samples
+    loses."""
     s = robot.schedule(pmc.adept_cycle(3.0, samples=1001), method="optimal")
     reported = s.effort_after.peak_torque_ratio
-    run = robot.simulate(s, controller="feedforward", sample_rate=rate, saturate=False, cycles=1)
+    assert reported < 1.0
+    run = robot.simulate(s, controller="feedforward", sample_rate=rate, cycles=1)
     simulated = _peak_ratio(run.summary.max_torque_nm, robot)
     print(f"optimal at 3 Hz, {rate:.0f} Hz: reported {reported:.5f}, simulated {simulated:.5f}")
     assert simulated == pytest.approx(reported, rel=5e-3)

@@ -350,8 +350,8 @@ impl Bar {
         }
     }
 
-    /// The non-terminal line of the step, if it is due (`force`: at its end, if it took over a
-    /// second).
+    /// The non-terminal line of the step, if it is due (`end`: the step ended; a line if it
+    /// took over a second).
     fn log_line(&self, end: bool) {
         if self.terminal {
             return;

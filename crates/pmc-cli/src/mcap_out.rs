@@ -10,12 +10,12 @@
 //! (`google.protobuf.Timestamp`); a `pmc.*` message's `sequence` is its sample index
 //! (`cycle * samples + k` when the channel repeats over cycles, with gaps in a decimated
 //! channel). Chunked and compressed as `[output] compression` says (zstd by default), and
-//! written as it is built ([`write`]: to a file, a chunk at a time) or into memory
-//! ([`to_bytes`]); the caller writes a file to a temporary beside its target and renames it
+//! written as it is built ([`write_streamed`], a chunk at a time, to a file or into memory); the
+//! caller writes a file to a temporary beside its target and renames it
 //! when complete (`pmc_kin::io::Staged`), so the file is whole or absent.
 
 use std::collections::BTreeMap;
-use std::io::{Cursor, Seek, Write};
+use std::io::{Seek, Write};
 use std::ops::ControlFlow;
 
 use mcap::records::{MessageHeader, Metadata};
@@ -452,42 +452,13 @@ pub fn for_each_message_streamed(
 /// Messages written between polls of [`pmc_kin::interrupt`].
 const INTERRUPT_POLL_MESSAGES: usize = 4096;
 
-/// The MCAP file of `channels` (`pmc.*`), `encoded` (Foxglove) and `metadata` in memory: see
-/// [`write`].
-pub fn to_bytes(
-    channels: &[Channel],
-    encoded: &[Encoded],
-    metadata: &[MetadataRecord],
-    compression: Compression,
-) -> Result<Vec<u8>, CliError> {
-    let out = write(
-        Cursor::new(Vec::new()),
-        channels,
-        encoded,
-        metadata,
-        compression,
-    )?;
-    Ok(out.into_inner())
-}
-
 /// The MCAP file of `channels` (`pmc.*`), `encoded` (Foxglove) and `metadata`, messages in time
 /// order across channels (at equal times, channels in their order, `channels` first), written
 /// to `out` by the `mcap` crate's [`Writer`] as it goes (a chunk, 1 MiB at most, is all it
 /// holds back); `out` is given back at the end. Ctrl-C or SIGTERM stops it
 /// ([`CliError::Interrupted`]).
-pub fn write<W: Write + Seek>(
-    out: W,
-    channels: &[Channel],
-    encoded: &[Encoded],
-    metadata: &[MetadataRecord],
-    compression: Compression,
-) -> Result<W, CliError> {
-    write_streamed(out, channels, None, encoded, metadata, compression)
-}
-
-/// [`write`] with the `cyclic` channels generated a cycle at a time between `channels` and
-/// `encoded` ([`for_each_message_streamed`]): the same file as [`write`] of the three in that
-/// order, in memory of a cycle.
+/// The `cyclic` channels (if any) are generated a cycle at a time between `channels` and
+/// `encoded` ([`for_each_message_streamed`]), so the memory is that of a cycle.
 pub fn write_streamed<W: Write + Seek>(
     out: W,
     channels: &[Channel],

@@ -503,23 +503,30 @@ pub fn compute(scenario: &Scenario, progress: &dyn Progress) -> Result<Report, C
     })
 }
 
-/// The MCAP trace of a report as bytes: every channel of [`channels`], and the scenario (as
-/// run, defaults filled in), the robot and the version as metadata.
-pub fn mcap_bytes(report: &Report) -> Result<Vec<u8>, CliError> {
+/// The report's MCAP trace written to `out`: every channel of [`channels`], the Foxglove
+/// channels (the reference's generated a cycle at a time), and the scenario (as run, defaults
+/// filled in), the robot and the version as metadata; `out` is given back at the end.
+fn write_trace<W: std::io::Write + std::io::Seek>(report: &Report, out: W) -> Result<W, CliError> {
     let metadata = BTreeMap::from([
         ("scenario".to_string(), report.scenario.to_toml_string()?),
         ("robot".to_string(), report.trace.robot.to_toml_string()),
         ("version".to_string(), crate::VERSION.to_string()),
     ]);
-    let foxglove = crate::foxglove::encoded(report)?;
+    let (reference, foxglove) = crate::foxglove::streamed(report)?;
     interrupted()?;
-    let compression = report.scenario.output.compression;
-    mcap_out::to_bytes(
+    mcap_out::write_streamed(
+        out,
         &channels(&report.trace),
+        Some(&reference),
         &foxglove,
         &[("pmc".into(), metadata)],
-        compression,
+        report.scenario.output.compression,
     )
+}
+
+/// The MCAP trace of a report as bytes ([`write_trace`] in memory).
+pub fn mcap_bytes(report: &Report) -> Result<Vec<u8>, CliError> {
+    Ok(write_trace(report, std::io::Cursor::new(Vec::new()))?.into_inner())
 }
 
 /// Write the report's MCAP trace to `path`, whole or not at all: streamed to a temporary file
@@ -536,20 +543,7 @@ pub fn write_mcap(report: &Report, path: &Path) -> Result<(), CliError> {
 fn stage_mcap(report: &Report, path: &Path) -> Result<pmc_kin::io::Staged, CliError> {
     let io = |e| CliError::io(path, e);
     let (staged, file) = pmc_kin::io::Staged::create(path).map_err(io)?;
-    let metadata = BTreeMap::from([
-        ("scenario".to_string(), report.scenario.to_toml_string()?),
-        ("robot".to_string(), report.trace.robot.to_toml_string()),
-        ("version".to_string(), crate::VERSION.to_string()),
-    ]);
-    let (reference, foxglove) = crate::foxglove::streamed(report)?;
-    let out = mcap_out::write_streamed(
-        std::io::BufWriter::new(file),
-        &channels(&report.trace),
-        Some(&reference),
-        &foxglove,
-        &[("pmc".into(), metadata)],
-        report.scenario.output.compression,
-    )?;
+    let out = write_trace(report, std::io::BufWriter::new(file))?;
     let file = out.into_inner().map_err(|e| io(e.into_error()))?;
     file.sync_all().map_err(io)?;
     Ok(staged)

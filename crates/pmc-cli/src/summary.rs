@@ -183,8 +183,9 @@ pub struct DynamicsSummary {
     pub frequency_limit: Option<FrequencyLimitSummary>,
 }
 
-/// The cycle frequencies at which the motors run out, per limit, found by scanning up to
-/// `f_max_hz` and bisecting to 1e-3 Hz; `None` where even the lowest frequency tried ([`lowest_search_frequency`]) is over the limit.
+/// The cycle frequencies at which the motors run out, per limit, found up to `f_max_hz` from the
+/// cycle's own frequency ([`pmc_dyn::search`]); `None` where even the lowest frequency searched
+/// ([`lowest_search_frequency`]) is over the limit.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct FrequencyLimitSummary {
     /// Highest frequency within every limit (Hz): the lowest of the three below.

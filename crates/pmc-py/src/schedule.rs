@@ -843,8 +843,8 @@ impl Robot {
     }
 
     /// The highest Adept-cycle frequency at which the scheduled cycle keeps every motor within
-    /// its peak torque and maximum speed (geometric scan up to ``f_max``, then bisection to
-    /// ``tol``), as the command line's ``max_frequency``.
+    /// its peak torque and maximum speed (searched from the cycle's own frequency up to
+    /// ``f_max``, to ``tol``), as the command line's ``max_frequency``.
     ///
     /// Parameters
     /// ----------

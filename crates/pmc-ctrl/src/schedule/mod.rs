@@ -359,66 +359,31 @@ impl ScheduleSettings {
     /// default (for a comparison of methods on one set of settings, `pmc schedule --all`).
     pub fn for_method(&self, method: Method) -> ScheduleSettings {
         let d = ScheduleSettings::default();
-        let uses = |key: &str| used_by(key).0.contains(&method);
-        ScheduleSettings {
+        let mut out = ScheduleSettings {
             method,
-            periodic: if uses("periodic") {
-                self.periodic
-            } else {
-                d.periodic
-            },
-            signal: if uses("signal") {
-                self.signal
-            } else {
-                d.signal
-            },
-            auto_gain: if uses("auto_gain") {
-                self.auto_gain
-            } else {
-                d.auto_gain
-            },
-            auto_width: if uses("auto_width") {
-                self.auto_width
-            } else {
-                d.auto_width
-            },
-            critical_fraction: if uses("critical_fraction") {
-                self.critical_fraction
-            } else {
-                d.critical_fraction
-            },
-            min_prominence: if uses("min_prominence") {
-                self.min_prominence
-            } else {
-                d.min_prominence
-            },
-            max_iterations: if uses("max_iterations") {
-                self.max_iterations
-            } else {
-                d.max_iterations
-            },
-            bisection_iterations: if uses("bisection_iterations") {
-                self.bisection_iterations
-            } else {
-                d.bisection_iterations
-            },
-            max_speedup: if uses("max_speedup") {
-                self.max_speedup
-            } else {
-                d.max_speedup
-            },
-            table1: if uses("table1") {
-                self.table1.clone()
-            } else {
-                d.table1
-            },
-            smooth: if uses("smooth") {
-                self.smooth.clone()
-            } else {
-                d.smooth
-            },
-            sample_rate: self.sample_rate,
+            ..self.clone()
+        };
+        macro_rules! reset_unused {
+            ($($f:ident),*) => {$(
+                if !used_by(stringify!($f)).0.contains(&method) {
+                    out.$f = d.$f.clone();
+                }
+            )*};
         }
+        reset_unused!(
+            periodic,
+            signal,
+            auto_gain,
+            auto_width,
+            critical_fraction,
+            min_prominence,
+            max_iterations,
+            bisection_iterations,
+            max_speedup,
+            table1,
+            smooth
+        );
+        out
     }
 
     /// Checks every setting (the smooth re-timing's too), naming the first invalid one: the
@@ -1319,6 +1284,13 @@ pub fn frequency_limits(
         };
         Ok(Some(worst_motor(&e, limit)))
     };
+    // A start shared by several searches is tried once, before they part.
+    for (i, f) in starts.iter().enumerate() {
+        let shared = starts.iter().filter(|g| *g == f).count() > 1;
+        if shared && !starts[..i].contains(f) {
+            effort(*f)?;
+        }
+    }
     let (ft, (fs, fr)) = rayon::join(
         || search(Limit::PeakTorque, starts[0]),
         || {
