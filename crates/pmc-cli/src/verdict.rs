@@ -154,7 +154,7 @@ fn write_in_short(f: &mut dyn fmt::Write, s: &Summary) -> fmt::Result {
                 .map_or("nothing to cut".to_string(), |c| format!("cut {}", pct(c)));
             let bound = match (sc.optimal_grid_bound, sc.of_bound) {
                 (Some(b), Some(of)) => format!(
-                    "; the lowest any re-timing reaches is {}, {}",
+                    "; no re-timing goes below {} (the optimal bound), {}",
                     pct(b),
                     if of - 1.0 >= 5e-4 {
                         format!("{:.1} % above it", 100.0 * (of - 1.0))
