@@ -124,20 +124,40 @@ def write_scenario(tmp_path: Path):
     return write
 
 
+class PendingSigint:
+    """A SIGINT that a thread sends to this process (see ``sigint_after``)."""
+
+    def __init__(self) -> None:
+        self.sent_at: float | None = None
+        self.fired = threading.Event()
+
+    def absorb(self) -> bool:
+        """Wait until the SIGINT was sent and Python has run its handler; a KeyboardInterrupt that
+        arrives meanwhile is absorbed (True), so that it cannot stop the test session."""
+        try:
+            self.fired.wait()
+            time.sleep(0.2)  # the handler runs at the main thread's next bytecode check
+        except KeyboardInterrupt:
+            return True
+        return False
+
+
 @pytest.fixture()
 def sigint_after():
-    """``sigint_after(delay)``: send SIGINT to this process after ``delay`` s, from a thread; the
-    returned list receives the ``time.monotonic()`` at which it was sent."""
+    """``sigint_after(delay)``: send SIGINT to this process after ``delay`` s, from a thread. The
+    returned ``PendingSigint`` holds the ``time.monotonic()`` at which it was sent (``sent_at``)
+    and an event set once ``os.kill`` has returned (``fired``)."""
 
-    def start(delay: float) -> list[float]:
-        sent: list[float] = []
+    def start(delay: float) -> PendingSigint:
+        pending = PendingSigint()
 
         def fire() -> None:
             time.sleep(delay)
-            sent.append(time.monotonic())
+            pending.sent_at = time.monotonic()
             os.kill(os.getpid(), signal.SIGINT)
+            pending.fired.set()
 
         threading.Thread(target=fire, daemon=True).start()
-        return sent
+        return pending
 
     return start

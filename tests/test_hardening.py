@@ -458,8 +458,6 @@ def test_cli_schedule_refuses_a_setting_the_method_does_not_use(run_pmc):
 # ---------------------------------------------------------------- Ctrl-C: outcome, latency printed
 
 
-
-
 @pytest.mark.skipif(os.name != "posix", reason="POSIX signals")
 def test_ctrl_c_stops_smooth(robot, sigint_after):
     cycle = pmc.adept_cycle(1.0, samples=1001)
@@ -468,7 +466,7 @@ def test_ctrl_c_stops_smooth(robot, sigint_after):
     with pytest.raises(KeyboardInterrupt):
         # Thousands of knots: tens of seconds if not interrupted.
         robot.schedule(cycle, method="smooth", knots=4000, warm_start=False)
-    latency = time.monotonic() - sent[0]
+    latency = time.monotonic() - sent.sent_at
     print(f"\nsmooth: stopped {latency * 1000:.0f} ms after SIGINT ({time.monotonic() - t0:.2f} s in all)")
     # The flag is cleared: the next call runs.
     assert robot.schedule(pmc.adept_cycle(1.0, samples=101), method="none", sample_rate=500.0) is not None
@@ -494,28 +492,37 @@ def test_ctrl_c_during_write_mcap_leaves_no_file_or_a_whole_one(tmp_path, sigint
     path.unlink()
     for delay in (0.05, whole / 2, whole * 0.95):
         sent = sigint_after(delay)
+        interrupted, late = False, False
         try:
-            report.write_mcap(path)
+            try:
+                report.write_mcap(path)
+            except KeyboardInterrupt:
+                interrupted = True
+                latency = time.monotonic() - sent.sent_at
         except KeyboardInterrupt:
-            latency = time.monotonic() - sent[0]
-            print(f"\nwrite_mcap ({whole:.2f} s, {size / 1e6:.0f} MB): SIGINT at {delay:.2f} s, stopped {latency * 1000:.0f} ms later, no file")
-            assert not path.exists()
+            # Between the call's return and the assignment: the call had completed.
+            late = True
+        # One SIGINT per round: once it raised, none is to come; otherwise wait for it here, so
+        # that a SIGINT landing after the call returned (the caller's Ctrl-C, not the call's)
+        # cannot stop the test session.
+        if not (interrupted or late):
+            late = sent.absorb()
+        if interrupted:
+            # No file, or (the SIGINT raised as the call returned) the whole file; never a part.
+            if path.exists():
+                assert path.stat().st_size == size
+                path.unlink()
+                outcome = "raised as the call returned; the file is whole"
+            else:
+                outcome = "no file"
             assert list(tmp_path.iterdir()) == []
+            print(f"\nwrite_mcap ({whole:.2f} s, {size / 1e6:.0f} MB): SIGINT at {delay:.2f} s, stopped {latency * 1000:.0f} ms later, {outcome}")
         else:
             # Completed (the SIGINT came after the last check): the file is whole.
+            where = "after the call returned" if late else "during the call (dropped: the write was done)"
+            print(f"\nwrite_mcap ({whole:.2f} s): SIGINT at {delay:.2f} s came too late, {where}; the file is whole")
             assert path.stat().st_size == size
             path.unlink()
-            # A SIGINT still to come lands after the call returned: the caller's Ctrl-C, not
-            # the call's; absorbed here so that it does not stop the test session.
-            try:
-                while not sent:
-                    time.sleep(0.01)
-                time.sleep(0.05)
-                where = "during the call (dropped: the write was done)"
-            except KeyboardInterrupt:
-                where = "after the call returned"
-            print(f"\nwrite_mcap ({whole:.2f} s): SIGINT at {delay:.2f} s came too late, {where}; the file is whole")
-        time.sleep(0.05)
 
 
 def test_no_panic_exception_reaches_python():

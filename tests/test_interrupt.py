@@ -27,7 +27,7 @@ def test_long_max_frequency_stops_on_sigint(robot, sigint_after):
     sent = sigint_after(0.5)
     with pytest.raises(KeyboardInterrupt):
         robot.max_frequency(method="optimized", samples=100001)
-    latency = time.monotonic() - sent[0]
+    latency = time.monotonic() - sent.sent_at
     assert latency < LATENCY, f"stopped {latency:.3f} s after SIGINT"
     # The flag is cleared: the next call runs normally.
     assert robot.max_frequency(method="none", samples=101) is not None
@@ -46,7 +46,7 @@ def test_long_run_stops_on_sigint(sigint_after):
     sent = sigint_after(0.5)
     with pytest.raises(KeyboardInterrupt):
         pmc.run(scenario)
-    latency = time.monotonic() - sent[0]
+    latency = time.monotonic() - sent.sent_at
     assert latency < LATENCY, f"stopped {latency:.3f} s after SIGINT"
 
 
