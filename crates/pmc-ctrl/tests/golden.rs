@@ -170,10 +170,10 @@ fn max_frequency_of_smooth() {
         &motor,
         &AdeptCycle::at_frequency(1.0),
         201,
-        &settings(Method::Smooth, Some(20.0)),
+        &settings(Method::Smooth, None),
         20.0,
         0.01,
     )
     .expect("the search");
-    check("max_frequency_smooth_rate", json!({ "max_frequency": f }));
+    check("max_frequency_smooth", json!({ "max_frequency": f }));
 }
