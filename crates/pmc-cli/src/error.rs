@@ -3,6 +3,7 @@
 
 use std::path::PathBuf;
 
+use pmc_ctrl::path::PathError;
 use pmc_ctrl::schedule::ScheduleError;
 use pmc_ctrl::sim::{SimError, SweepError};
 use pmc_ctrl::CtrlError;
@@ -273,10 +274,25 @@ impl Classify for ScheduleError {
             ScheduleError::Invalid { .. }
             | ScheduleError::Unused { .. }
             | ScheduleError::Derived(_) => ErrorKind::InvalidSetting,
-            ScheduleError::Optimal(_)
-            | ScheduleError::Optimiser(_)
-            | ScheduleError::Infeasible(_) => ErrorKind::InfeasibleSchedule,
+            ScheduleError::Path(e) => e.kind(),
+            ScheduleError::Optimiser(_) | ScheduleError::Infeasible(_) => {
+                ErrorKind::InfeasibleSchedule
+            }
             ScheduleError::Interrupted => ErrorKind::Interrupted,
+        }
+    }
+}
+
+impl Classify for PathError {
+    fn kind(&self) -> ErrorKind {
+        match self {
+            PathError::Invalid { .. }
+            | PathError::NonFinite { .. }
+            | PathError::Dynamics { .. } => ErrorKind::InvalidSetting,
+            PathError::Infeasible { .. } | PathError::Solver { .. } => {
+                ErrorKind::InfeasibleSchedule
+            }
+            PathError::Interrupted => ErrorKind::Interrupted,
         }
     }
 }

@@ -8,6 +8,7 @@ pub mod error;
 pub mod linalg;
 pub mod lqr;
 pub mod observer;
+pub mod path;
 pub mod pid;
 pub mod riccati;
 pub mod schedule;

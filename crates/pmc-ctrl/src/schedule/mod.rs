@@ -35,6 +35,8 @@ use pmc_kin::{
 use peaks::{find_peaks, time_at, width_at, Peak};
 pub use retiming::{Retiming, ScheduledMotion, SplineClock};
 
+use crate::path::PathError;
+
 /// A scheduling computation failed.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
 pub enum ScheduleError {
@@ -60,9 +62,10 @@ pub enum ScheduleError {
         /// What is wrong.
         reason: &'static str,
     },
-    /// No re-timing with the cycle time keeps the torques within any bound found.
-    #[error("schedule: optimal re-timing failed: {0}")]
-    Optimal(String),
+    /// The path-dynamics core failed: infeasible limits (where), a solver (which, status), bad
+    /// path data (which sample).
+    #[error("schedule: {0}")]
+    Path(PathError),
     /// The optimiser failed.
     #[error("schedule: optimiser failed: {0}")]
     Optimiser(String),
@@ -88,6 +91,15 @@ pub enum ScheduleError {
     /// Bounds that no re-timing within the cycle time can keep, in the user's terms.
     #[error("schedule: infeasible: {0}")]
     Infeasible(String),
+}
+
+impl From<PathError> for ScheduleError {
+    fn from(e: PathError) -> Self {
+        match e {
+            PathError::Interrupted => ScheduleError::Interrupted,
+            e => ScheduleError::Path(e),
+        }
+    }
 }
 
 /// `Err(Interrupted)` once a stop has been asked for ([`pmc_kin::interrupt::request`]): polled

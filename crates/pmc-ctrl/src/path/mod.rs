@@ -1,0 +1,28 @@
+//! The path-dynamics core: re-timing a fixed path of any robot, with any number of joints,
+//! within its duration, kept apart as TOPP-RA keeps them:
+//! - the **path and its dynamics** ([`source`]: the torque coefficients `a`, `b`, `c` and the
+//!   joint speeds of the original timing at any `s`, from a [`PathSource`]; [`robot`]: the
+//!   standard source, a joint path with a robot's inverse dynamics);
+//! - the **limits** ([`limits`], [`friction`]);
+//! - the **algorithms** ([`optimal`]: the lowest peak torque reachable within the duration);
+//! - the **errors** ([`error`]): infeasible (where), solver failure (which, status), bad data
+//!   (which sample).
+//!
+//! Nothing here knows the PMC: `crate::schedule` builds a [`PathSource`] from a PMC trajectory
+//! and its dynamics.
+
+pub mod error;
+pub mod friction;
+pub mod limits;
+pub mod optimal;
+pub mod problem;
+pub mod robot;
+pub mod source;
+
+pub use error::PathError;
+pub use friction::Friction;
+pub use limits::Limits;
+pub use optimal::{optimal, OptimalRetiming, OptimalSettings};
+pub use problem::{Fields, PathProblem};
+pub use robot::{JointPath, RobotDynamics, RobotPath};
+pub use source::{PathSource, Points};

@@ -1,0 +1,706 @@
+//! `optimal`: the lowest peak torque reachable by any monotone re-parameterisation of a fixed
+//! path within its duration (Verscheure et al. 2009; TOPP-RA, Pham & Pham 2018), for any number
+//! of joints.
+//!
+//! In the variables of [`super::source`] (`beta = (ds/dsigma)^2`, here written `b`, and
+//! `u = d2s/dsigma2`, normalised time), the torque along any re-timing is, per joint `m`,
+//! `tau_m = a_m u + b_m b + c_m + f_m`. For a torque bound `lambda` (a fraction of each joint's
+//! peak torque) the minimum time to run the path within it is found by TOPP-RA's two passes on a
+//! grid, with `b_{k+1} = b_k + 2 (s_{k+1} - s_k) u_k` and TOPP-RA's first-order interpolation
+//! extended by one collocation point (each step's `u_k` keeps the torques within the bound at
+//! `s_k`, at the step's midpoint and at `s_{k+1}`; with `s_k` alone the profile jumps between
+//! grid points where the samples never see it): a backward pass computes the controllable sets
+//! `K_k` of `b_k` (2-variable linear programs, solved exactly by Fourier-Motzkin elimination of
+//! `u`), a forward pass takes the largest admissible `u_k` at every step. The minimum time
+//! decreases with `lambda`; a bracketing search (Illinois regula falsi, bisection where the time
+//! is unknown at one end) finds the `lambda*` at which it equals the duration. The result is
+//! exact to the grid: no re-timing on this grid keeps every point below `lambda*`.
+//!
+//! - **Friction** depends on `s_dot = sqrt(b)`, which would make the rows non-linear: `f_m(s)` is
+//!   evaluated on the previous speed profile and held fixed while solving (a fixed point,
+//!   started from the original timing; at most three passes, stopping once a pass moves the
+//!   bound by less than [`BISECTION_TOLERANCE`] relative).
+//! - **Ends.** Where the path is at rest at both ends (`q' = 0`: a cycle from and back to a rest
+//!   pose) the path speed there is free; otherwise the motion starts and ends at rest (`b = 0`).
+//! - **Speed and acceleration limits** are rows of the same programs: `qp_m^2 b <= qdot_max^2`
+//!   bounds `b` at each point, `|qpp_m b + qp_m u / T| <= qddot_max,m` is linear in `(u, b)`.
+//!   `s_dot` is also capped at `max_speedup` times the original speed, so that the programs stay
+//!   bounded where the path is at rest.
+//! - **Between grid points** the realising motion (constant `u_k` per step) is checked at six
+//!   points of every step; steps where it exceeds the bound by more than [`REFINE_TOLERANCE`]
+//!   are split, with their neighbours, and the problem solved again (at most
+//!   [`MAX_REFINEMENTS`] times).
+
+use pmc_kin::SpeedProfile;
+
+use super::error::check_interrupt;
+use super::source::{amax, PathSource, Points};
+use super::{Limits, PathError};
+
+/// Relative width of the bracket at which the bisection on the bound stops.
+pub const BISECTION_TOLERANCE: f64 = 1e-6;
+
+/// Relative excess of the torque over the bound, between grid points, above which a grid step
+/// is split and the problem solved again.
+pub const REFINE_TOLERANCE: f64 = 2e-3;
+
+/// Most grid refinements (each splits the steps where the bound is exceeded between points).
+pub const MAX_REFINEMENTS: usize = 6;
+
+/// Checkpoints inside each grid step, as fractions of the step, for the a-posteriori check.
+const CHECKPOINTS: [f64; 6] = [0.125, 0.25, 0.375, 0.625, 0.75, 0.875];
+
+/// Settings of [`optimal`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OptimalSettings {
+    /// Most steps of the search on the bound (each a TOPP-RA solve).
+    pub iterations: u32,
+    /// Cap on the path speed, as a multiple of the original timing's (-).
+    pub max_speedup: f64,
+}
+
+impl Default for OptimalSettings {
+    fn default() -> Self {
+        OptimalSettings {
+            iterations: 40,
+            max_speedup: 10.0,
+        }
+    }
+}
+
+/// Result of the optimal re-timing.
+#[derive(Clone, Debug, PartialEq)]
+pub struct OptimalRetiming {
+    /// The optimal bound `lambda*`: peak torque over the joints' peak torque (-), on the grid.
+    pub bound: f64,
+    /// The re-timing: `beta_k = s_dot^2` at the grid points in normalised time (1 on the
+    /// original timing), constant path acceleration between them; duration `T` exactly.
+    pub profile: SpeedProfile,
+    /// Largest torque ratio between the grid points (at the checkpoints of every step) over
+    /// the bound: at most `1 + REFINE_TOLERANCE` unless the refinements ran out.
+    pub between_ratio: f64,
+    /// Grid points of the input (its samples); the profile's knots are these and the points
+    /// added by refinement.
+    pub input_points: usize,
+    /// Refinements made.
+    pub refinements: usize,
+}
+
+/// The optimal re-timing of `source`'s path within its duration (see the module
+/// documentation), on the grid of its samples refined where the realising motion exceeds the
+/// bound between grid points.
+pub fn optimal(
+    source: &dyn PathSource,
+    limits: &Limits,
+    settings: &OptimalSettings,
+) -> Result<OptimalRetiming, PathError> {
+    limits.validate(source.dof())?;
+    source.friction().validate(source.dof())?;
+    let s = settings.max_speedup;
+    if !(s.is_finite() && s > 0.0) {
+        return Err(PathError::Invalid {
+            key: "max_speedup".into(),
+            value: s,
+            reason: "must be positive and finite",
+        });
+    }
+    let period = source.duration();
+    let mut grid: Vec<f64> = source.samples().to_vec();
+    let input_points = grid.len();
+    let mut previous = None;
+    for refinements in 0.. {
+        let pd = Grid::new(source, limits, grid, settings.max_speedup)?;
+        let (bound, b) = pd.solve(settings.iterations, previous)?;
+        previous = Some(bound);
+        let between = pd.between(&b);
+        let worst = between.iter().copied().fold(0.0_f64, f64::max) / bound;
+        // Split the steps over the bound and their neighbours (the profile moves there too).
+        let hot = |k: usize| between[k] > bound * (1.0 + REFINE_TOLERANCE);
+        let over: Vec<usize> = (0..between.len())
+            .filter(|&k| hot(k) || (k > 0 && hot(k - 1)) || (k + 1 < between.len() && hot(k + 1)))
+            .collect();
+        if over.is_empty() || refinements == MAX_REFINEMENTS {
+            let profile = SpeedProfile::new(period, pd.s, &b).map_err(|e| PathError::Solver {
+                solver: "reachability",
+                status: format!("its profile is not a re-timing: {e}"),
+            })?;
+            return Ok(OptimalRetiming {
+                bound,
+                between_ratio: worst,
+                input_points,
+                refinements,
+                profile,
+            });
+        }
+        grid = split_steps(&pd.s, &over);
+    }
+    unreachable!("the loop returns at MAX_REFINEMENTS")
+}
+
+/// The grid with the steps `over` (sorted) split at their midpoints.
+fn split_steps(s: &[f64], over: &[usize]) -> Vec<f64> {
+    let mut out = Vec::with_capacity(s.len() + over.len());
+    let mut next = over.iter().peekable();
+    for k in 0..s.len() {
+        out.push(s[k]);
+        if next.peek() == Some(&&k) {
+            next.next();
+            out.push(0.5 * (s[k] + s[k + 1]));
+        }
+    }
+    out
+}
+
+/// `alpha u + beta b <= gamma`.
+#[derive(Clone, Copy, Debug)]
+struct Half {
+    alpha: f64,
+    beta: f64,
+    gamma: f64,
+}
+
+/// Scratch space of one solve: the rows of a step and their normalised bounds on `u`.
+struct Scratch {
+    rows: Vec<Half>,
+    upper: Vec<(f64, f64)>,
+    lower: Vec<(f64, f64)>,
+}
+
+impl Scratch {
+    fn new(dof: usize) -> Self {
+        let rows = 3 * 4 * dof + 4;
+        Scratch {
+            rows: Vec::with_capacity(rows),
+            upper: Vec::with_capacity(rows),
+            lower: Vec::with_capacity(rows),
+        }
+    }
+}
+
+/// The interval of `b` in `[lo, hi]` for which some `u` satisfies all rows, by Fourier-Motzkin
+/// elimination of `u`. Each row with `alpha != 0` is first normalised to `u <= g/a - (b/a) beta`
+/// (an upper bound on `u`, `alpha > 0`) or `u >= ...` (a lower bound): one division per row
+/// instead of two per pair, and a pair's own division only when it tightens the interval (every
+/// pair of an upper and a lower bound is still checked).
+fn feasible_b(sc: &mut Scratch, mut lo: f64, mut hi: f64) -> Option<(f64, f64)> {
+    sc.upper.clear();
+    sc.lower.clear();
+    for c in &sc.rows {
+        if c.alpha > 0.0 {
+            let ia = 1.0 / c.alpha;
+            sc.upper.push((c.gamma * ia, c.beta * ia));
+        } else if c.alpha < 0.0 {
+            let ia = 1.0 / c.alpha;
+            sc.lower.push((c.gamma * ia, c.beta * ia));
+        } else if c.beta > 0.0 {
+            hi = hi.min(c.gamma / c.beta);
+        } else if c.beta < 0.0 {
+            lo = lo.max(c.gamma / c.beta);
+        } else if c.gamma < 0.0 {
+            return None;
+        }
+    }
+    for &(pg, pb) in &sc.upper {
+        for &(ng, nb) in &sc.lower {
+            // u <= pg - pb b and u >= ng - nb b: need k b <= r.
+            let k = pb - nb;
+            let r = pg - ng;
+            if k > 0.0 {
+                if r < k * hi {
+                    hi = hi.min(r / k);
+                }
+            } else if k < 0.0 {
+                if r < k * lo {
+                    lo = lo.max(r / k);
+                }
+            } else if r < 0.0 {
+                return None;
+            }
+        }
+    }
+    let tol = 1e-12 * hi.abs().max(lo.abs()).max(1e-300);
+    if lo <= hi + tol {
+        Some((lo.min(hi), hi))
+    } else {
+        None
+    }
+}
+
+/// The admissible interval of `u` at a given `b`.
+fn u_interval(rows: &[Half], b: f64) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
+    for c in rows {
+        let v = (c.gamma - c.beta * b) / c.alpha;
+        if c.alpha > 0.0 {
+            hi = hi.min(v);
+        } else if c.alpha < 0.0 {
+            lo = lo.max(v);
+        }
+    }
+    (lo, hi)
+}
+
+/// The path's coefficients on one grid: at the grid points, at the midpoint of every step
+/// (collocation) and at the checkpoints inside each step (the a-posteriori check).
+struct Grid<'a> {
+    source: &'a dyn PathSource,
+    limits: &'a Limits,
+    /// Grid `s_k` in [0, 1].
+    s: Vec<f64>,
+    at: Points,
+    /// At `(s_k + s_{k+1}) / 2`.
+    mid: Points,
+    /// At the checkpoints of step `k`: rows `6 k .. 6 k + 6`.
+    check: Points,
+    /// The path is at rest at both ends, so the path speed there is free; otherwise the motion
+    /// starts and ends at rest (`b = 0`).
+    free_ends: bool,
+    /// Upper bound on `b` at each point (speed limits and the cap).
+    b_max: Vec<f64>,
+}
+
+/// Friction torques held fixed while solving (N m), at the grid points and step midpoints,
+/// `dof` values per point.
+struct Friction {
+    at: Vec<f64>,
+    mid: Vec<f64>,
+}
+
+/// A minimum-time profile on the grid.
+struct Profile {
+    b: Vec<f64>,
+    time: f64,
+}
+
+/// Why a bound admits no profile: the grid point where the controllable sets empty.
+struct Stuck(usize);
+
+impl<'a> Grid<'a> {
+    fn new(
+        source: &'a dyn PathSource,
+        limits: &'a Limits,
+        s: Vec<f64>,
+        max_speedup: f64,
+    ) -> Result<Self, PathError> {
+        let n = s.len();
+        // The sample at or before each grid point (for errors).
+        let samples = source.samples();
+        let index = |x: f64| samples.partition_point(|&v| v <= x).saturating_sub(1);
+        let at = Points::of(source, s.iter().map(|&x| (x, index(x))))?;
+        let inside = |k: usize, theta: f64| s[k] + theta * (s[k + 1] - s[k]);
+        let mid = Points::of(source, (0..n - 1).map(|k| (inside(k, 0.5), index(s[k]))))?;
+        let check = Points::of(
+            source,
+            (0..n - 1)
+                .flat_map(|k| CHECKPOINTS.iter().map(move |&th| (k, th)))
+                .map(|(k, th)| (inside(k, th), index(s[k]))),
+        )?;
+        let b_cap = max_speedup * max_speedup;
+        let b_max = (0..n)
+            .map(|k| {
+                let mut b = b_cap;
+                for (m, &w) in at.qp(k).iter().enumerate() {
+                    if w != 0.0 {
+                        b = b.min((limits.speed_of(m) / w.abs()).powi(2));
+                    }
+                }
+                b
+            })
+            .collect();
+        let scale = (0..n).fold(0.0_f64, |m, k| m.max(amax(at.qp(k))));
+        let free_ends = amax(at.qp(0)) <= 1e-9 * scale && amax(at.qp(n - 1)) <= 1e-9 * scale;
+        Ok(Grid {
+            source,
+            limits,
+            s,
+            at,
+            mid,
+            check,
+            free_ends,
+            b_max,
+        })
+    }
+
+    /// The rows on `(u_k, b_k)` of step `k`: the torque within `lambda` of each joint's limit
+    /// at `s_k`, at the step's midpoint and at `s_{k+1}` (where `b = b_k + theta d2 u_k`), the
+    /// acceleration limits at the same points, `b_{k+1}` in the next controllable set `next`,
+    /// and the cap on `|u|`.
+    fn rows(
+        &self,
+        k: usize,
+        lambda: f64,
+        friction: &Friction,
+        next: (f64, f64),
+        out: &mut Vec<Half>,
+    ) {
+        out.clear();
+        let dof = self.source.dof();
+        let inv_t = 1.0 / self.source.duration();
+        let limits = self.limits;
+        // |alpha u + beta b + c_m| <= lambda tau_peak,m for every joint, and the acceleration.
+        let mut band = |p: &Points, i: usize, f: &[f64], theta_d2: f64| {
+            let (a, b, c) = (p.a(i), p.b(i), p.c(i));
+            for m in 0..dof {
+                let lim = lambda * limits.torque[m];
+                let (alpha, beta, c) = (a[m] + theta_d2 * b[m], b[m], c[m] + f[m]);
+                out.push(Half {
+                    alpha,
+                    beta,
+                    gamma: lim - c,
+                });
+                out.push(Half {
+                    alpha: -alpha,
+                    beta: -beta,
+                    gamma: lim + c,
+                });
+            }
+            if let Some(acc) = &limits.acceleration {
+                let (qp, qpp) = (p.qp(i), p.qpp(i));
+                for m in 0..dof {
+                    let (alpha, beta) = (qp[m] * inv_t + theta_d2 * qpp[m], qpp[m]);
+                    out.push(Half {
+                        alpha,
+                        beta,
+                        gamma: acc[m],
+                    });
+                    out.push(Half {
+                        alpha: -alpha,
+                        beta: -beta,
+                        gamma: acc[m],
+                    });
+                }
+            }
+        };
+        band(&self.at, k, &friction.at[k * dof..(k + 1) * dof], 0.0);
+        if k + 1 < self.s.len() {
+            let d2 = 2.0 * (self.s[k + 1] - self.s[k]);
+            band(
+                &self.mid,
+                k,
+                &friction.mid[k * dof..(k + 1) * dof],
+                0.5 * d2,
+            );
+            band(
+                &self.at,
+                k + 1,
+                &friction.at[(k + 1) * dof..(k + 2) * dof],
+                d2,
+            );
+            out.push(Half {
+                alpha: d2,
+                beta: 1.0,
+                gamma: next.1,
+            });
+            out.push(Half {
+                alpha: -d2,
+                beta: -1.0,
+                gamma: -next.0,
+            });
+            let u_cap = 2.0 * self.b_max[k].max(self.b_max[k + 1]) / d2;
+            out.push(Half {
+                alpha: 1.0,
+                beta: 0.0,
+                gamma: u_cap,
+            });
+            out.push(Half {
+                alpha: -1.0,
+                beta: 0.0,
+                gamma: u_cap,
+            });
+        }
+    }
+
+    /// Friction torques on a speed profile `sdot` at the grid points (midpoints: the speed of
+    /// the step's linear `b`).
+    fn friction(&self, sdot: &[f64]) -> Friction {
+        let (n, dof) = (self.s.len(), self.source.dof());
+        let fr = self.source.friction();
+        let mut at = Vec::with_capacity(n * dof);
+        for k in 0..n {
+            at.extend(
+                self.at
+                    .qp(k)
+                    .iter()
+                    .enumerate()
+                    .map(|(m, &q)| fr.torque(m, q * sdot[k])),
+            );
+        }
+        let mut mid = Vec::with_capacity((n - 1) * dof);
+        for k in 0..n - 1 {
+            let w = (0.5 * (sdot[k].powi(2) + sdot[k + 1].powi(2))).sqrt();
+            mid.extend(
+                self.mid
+                    .qp(k)
+                    .iter()
+                    .enumerate()
+                    .map(|(m, &q)| fr.torque(m, q * w)),
+            );
+        }
+        Friction { at, mid }
+    }
+
+    /// TOPP-RA at bound `lambda`: the minimum-time profile, or the grid point where the bound
+    /// admits none.
+    fn min_time(
+        &self,
+        lambda: f64,
+        friction: &Friction,
+        sc: &mut Scratch,
+    ) -> Result<Profile, Stuck> {
+        let n = self.s.len();
+        let mut sets = vec![(0.0, 0.0); n];
+        // Backward pass: controllable sets, K_N = {0} (or free when the path is at rest there).
+        let end = if self.free_ends {
+            self.b_max[n - 1]
+        } else {
+            0.0
+        };
+        self.rows(n - 1, lambda, friction, (0.0, end), &mut sc.rows);
+        sets[n - 1] = feasible_b(sc, 0.0, end).ok_or(Stuck(n - 1))?;
+        for k in (0..n - 1).rev() {
+            self.rows(k, lambda, friction, sets[k + 1], &mut sc.rows);
+            sets[k] = feasible_b(sc, 0.0, self.b_max[k]).ok_or(Stuck(k))?;
+        }
+        if sets[0].0 > 0.0 {
+            return Err(Stuck(0));
+        }
+        // Forward pass: greedy largest u, from the fastest controllable start if it is free.
+        let mut b = vec![0.0; n];
+        if self.free_ends {
+            b[0] = sets[0].1;
+        }
+        let mut time = 0.0;
+        for k in 0..n - 1 {
+            self.rows(k, lambda, friction, sets[k + 1], &mut sc.rows);
+            let (_, u_hi) = u_interval(&sc.rows, b[k]);
+            let d2 = 2.0 * (self.s[k + 1] - self.s[k]);
+            b[k + 1] = (b[k] + d2 * u_hi)
+                .clamp(sets[k + 1].0, sets[k + 1].1)
+                .max(0.0);
+            let v = b[k].sqrt() + b[k + 1].sqrt();
+            if v <= 0.0 {
+                return Err(Stuck(k));
+            }
+            time += d2 / v;
+        }
+        Ok(Profile { b, time })
+    }
+
+    /// The largest torque ratio `max_m |tau_m| / tau_peak,m` at point `i` of `p`.
+    fn ratio(&self, p: &Points, i: usize, u: f64, beta: f64, f: impl Fn(usize) -> f64) -> f64 {
+        let (a, b, c) = (p.a(i), p.b(i), p.c(i));
+        (0..self.source.dof())
+            .map(|m| (a[m] * u + b[m] * beta + c[m] + f(m)).abs() / self.limits.torque[m])
+            .fold(0.0_f64, f64::max)
+    }
+}
+
+impl Grid<'_> {
+    /// The lowest bound `lambda*` and its profile `b_k` (stretched to the duration exactly),
+    /// friction by a fixed point on the speed profile. `near`: a bound known to be close (from
+    /// a coarser grid), tried as a bracket first.
+    fn solve(&self, iterations: u32, near: Option<f64>) -> Result<(f64, Vec<f64>), PathError> {
+        let n = self.s.len();
+        let mut sc = Scratch::new(self.source.dof());
+        // Friction on the original timing first (s_dot = 1 in normalised time).
+        let mut sdot: Vec<f64> = vec![1.0; n];
+        let mut best: Option<(f64, Profile)> = None;
+        for pass in 0..3 {
+            let friction = self.friction(&sdot);
+            // Without friction the first pass is already exact.
+            if pass > 0 && friction.at.iter().all(|&f| f == 0.0) {
+                break;
+            }
+            let (bound, mut profile) = self.bound(
+                &friction,
+                iterations,
+                best.as_ref().map(|b| b.0).or(near),
+                best.is_some(),
+                &mut sc,
+            )?;
+            // Stretch uniformly to exactly the duration (inertial terms only shrink).
+            let stretch = profile.time * profile.time;
+            for b in profile.b.iter_mut() {
+                *b *= stretch;
+            }
+            profile.time = 1.0;
+            sdot = profile.b.iter().map(|b| b.sqrt()).collect();
+            // The friction fixed point has settled once a pass moves the bound by less than
+            // the bracket's tolerance: the next would move it less still.
+            let settled = pass > 0
+                && best
+                    .as_ref()
+                    .is_some_and(|(prev, _)| (bound - prev).abs() <= BISECTION_TOLERANCE * bound);
+            best = Some((bound, profile));
+            if settled {
+                break;
+            }
+        }
+        let Some((bound, profile)) = best else {
+            unreachable!("the first pass always runs")
+        };
+        Ok((bound, profile.b))
+    }
+
+    /// The lowest bound at fixed friction, and its minimum-time profile (within the duration):
+    /// a bracketing root-finding on `time(lambda) = 1` (the minimum time decreases with the
+    /// bound), the Illinois variant of regula falsi where the time is known at both ends,
+    /// bisection where it is not (an infeasible `lo`), each trial inside the bracket by at least
+    /// half the tolerance. The bracket always holds an infeasible-or-slow `lo` and a feasible
+    /// `hi`, and shrinks to [`BISECTION_TOLERANCE`]. `prev`: a bound known to be close (`later`:
+    /// from the previous friction pass, else from a coarser grid), tried as a bracket first.
+    fn bound(
+        &self,
+        friction: &Friction,
+        iterations: u32,
+        prev: Option<f64>,
+        later: bool,
+        sc: &mut Scratch,
+    ) -> Result<(f64, Profile), PathError> {
+        let n = self.s.len();
+        let dof = self.source.dof();
+        // Lower bound: gravity and friction alone; upper: the original timing (b = 1).
+        let ratio =
+            |k: usize, beta: f64| self.ratio(&self.at, k, 0.0, beta, |m| friction.at[k * dof + m]);
+        let floor = (0..n).map(|k| ratio(k, 0.0)).fold(0.0_f64, f64::max);
+        let original = (0..n).map(|k| ratio(k, 1.0)).fold(0.0_f64, f64::max);
+        let mut lo = floor;
+        let mut hi = original.max(lo) * (1.0 + 1e-9) + 1e-12;
+        // `time - 1` at `lo`, when known (the profile there is feasible but too slow).
+        let mut excess_lo = None;
+        // Later passes and finer grids only move the bound slightly: bracket the previous
+        // one (checked below).
+        let width = if later { 1e-2 } else { 2e-3 };
+        if let Some(prev) = prev {
+            let below = self.min_time(prev * (1.0 - width), friction, sc).ok();
+            if below.as_ref().is_none_or(|p| p.time > 1.0) {
+                lo = (prev * (1.0 - width)).max(floor);
+                hi = hi.min(prev * (1.0 + width)).max(lo);
+                excess_lo = below.filter(|_| lo > floor).map(|p| p.time - 1.0);
+            }
+        }
+        // Make sure hi is feasible within the duration: the original timing may not be (its
+        // speeds over the limits, or not at rest where the re-timing must start and end), and
+        // its torques may be no scale at all (a path without gravity at constant speed); after
+        // the first trial, grow from the largest torque any coefficient gives at `u = b = 1`.
+        let scale = (0..n)
+            .map(|k| {
+                let (a, b, c) = (self.at.a(k), self.at.b(k), self.at.c(k));
+                (0..dof)
+                    .map(|m| (a[m].abs() + b[m].abs() + c[m].abs()) / self.limits.torque[m])
+                    .fold(0.0_f64, f64::max)
+            })
+            .fold(0.0_f64, f64::max);
+        let mut grow = 0;
+        let mut profile = loop {
+            match self.min_time(hi, friction, sc) {
+                Ok(p) if p.time <= 1.0 => break p,
+                outcome => {
+                    grow += 1;
+                    if grow > 40 {
+                        return Err(self.infeasible(hi, outcome));
+                    }
+                    hi = (hi * 2.0).max(scale);
+                }
+            }
+        };
+        let mut excess_hi = profile.time - 1.0;
+        let mut last_side = 0i8;
+        for _ in 0..iterations {
+            check_interrupt()?;
+            if hi - lo <= BISECTION_TOLERANCE * hi {
+                break;
+            }
+            let margin = 0.5 * BISECTION_TOLERANCE * hi;
+            let mid = match excess_lo {
+                Some(e_lo) if e_lo > excess_hi => {
+                    let x = lo + (hi - lo) * e_lo / (e_lo - excess_hi);
+                    x.clamp(lo + margin, hi - margin)
+                }
+                _ => 0.5 * (lo + hi),
+            };
+            match self.min_time(mid, friction, sc) {
+                Ok(p) if p.time <= 1.0 => {
+                    hi = mid;
+                    excess_hi = p.time - 1.0;
+                    profile = p;
+                    if last_side == 1 {
+                        excess_lo = excess_lo.map(|e| 0.5 * e);
+                    }
+                    last_side = 1;
+                }
+                other => {
+                    lo = mid;
+                    excess_lo = other.ok().map(|p| p.time - 1.0);
+                    if last_side == -1 {
+                        excess_hi *= 0.5;
+                    }
+                    last_side = -1;
+                }
+            }
+        }
+        Ok((hi, profile))
+    }
+
+    /// Why no torque bound up to `hi` lets the path run within the duration: the speed or
+    /// acceleration limits, or the cap on the path speed (a torque bound so large does not bind),
+    /// with the grid point where the controllable sets empty, or the time they need.
+    fn infeasible(&self, hi: f64, outcome: Result<Profile, Stuck>) -> PathError {
+        let what = match (
+            self.limits.speed.is_some(),
+            self.limits.acceleration.is_some(),
+        ) {
+            (true, true) => "the speed and acceleration limits",
+            (true, false) => "the speed limits",
+            (false, true) => "the acceleration limits",
+            (false, false) => "the cap on the path speed (max_speedup)",
+        };
+        let (index, reason) = match outcome {
+            Err(Stuck(k)) => (
+                k,
+                format!("{what} leave no path speed here, at any torque bound up to {hi:.3e} of the torque limits"),
+            ),
+            Ok(p) => {
+                // The slowest point: where the speed bound on `b` is lowest.
+                let k = (0..self.b_max.len())
+                    .min_by(|&i, &j| self.b_max[i].total_cmp(&self.b_max[j]))
+                    .unwrap_or(0);
+                (
+                    k,
+                    format!(
+                        "{what} need {:.4} times the duration (slowest here), at any torque bound",
+                        p.time
+                    ),
+                )
+            }
+        };
+        PathError::Infeasible {
+            index,
+            s: self.s[index],
+            reason,
+        }
+    }
+
+    /// The largest torque ratio at the checkpoints inside each grid step of the realising
+    /// motion of `b` (constant `u_k` per step), friction included.
+    fn between(&self, b: &[f64]) -> Vec<f64> {
+        let fr = self.source.friction();
+        (0..self.s.len() - 1)
+            .map(|k| {
+                let ds = self.s[k + 1] - self.s[k];
+                let u = (b[k + 1] - b[k]) / (2.0 * ds);
+                CHECKPOINTS
+                    .iter()
+                    .enumerate()
+                    .map(|(j, &theta)| {
+                        let i = CHECKPOINTS.len() * k + j;
+                        let beta = b[k] + 2.0 * theta * ds * u;
+                        let w = beta.max(0.0).sqrt();
+                        let qp = self.check.qp(i);
+                        self.ratio(&self.check, i, u, beta, |m| fr.torque(m, qp[m] * w))
+                    })
+                    .fold(0.0_f64, f64::max)
+            })
+            .collect()
+    }
+}

@@ -1,0 +1,144 @@
+//! The path dynamics as the algorithms read them: at any path parameter `s` in `[0, 1]`, per
+//! joint `m`, the coefficients of the torque in the path-speed variables, and the joint speed and
+//! acceleration of the original timing.
+//!
+//! The path is `q(s)`, `s = t/T` on the original timing of duration `T` (s). A re-timing is
+//! `s(sigma)` in normalised time `sigma = t'/T` (the new motion has the same duration `T`),
+//! described by `beta(s) = (ds/dsigma)^2` (1 on the original timing) and
+//! `u = d2s/dsigma2 = beta'(s)/2`. With `qp = q'(s)/T` (rad/s) and `qpp = q''(s)/T^2` (rad/s^2)
+//! the joint speed and acceleration of the original timing, the chain rule gives
+//! - joint speed `qdot_m = qp_m sqrt(beta)` (rad/s);
+//! - joint acceleration `qddot_m = qpp_m beta + qp_m u / T` (rad/s^2);
+//! - joint torque `tau_m = a_m u + b_m beta + c_m + f_m(qdot_m)` (N m), where, with the mass
+//!   matrix `M(q)`, the velocity-product torque `C(q, qd) qd` and gravity `g(q)`,
+//!   `a = M qp / T`, `b = M qpp + C(q, qp) qp`, `c = g` (plus any external load), and `f` the
+//!   friction ([`super::Friction`]).
+//!
+//! `a`, `b`, `c` are what TOPP-RA's `JointTorqueConstraint` computes; here they are in
+//! normalised time, so that a re-timing of the same duration is `beta = 1`.
+
+use super::{Friction, PathError};
+
+/// Where one point's coefficients sit in a row of [`PathSource::point`]'s output and of a
+/// [`Points`] table: `[a | b | c | qp | qpp]`, `dof` values each.
+pub const FIELDS: usize = 5;
+
+/// A path with its dynamics: what every algorithm of the core reads.
+pub trait PathSource: Sync {
+    /// Number of joints `n`.
+    fn dof(&self) -> usize;
+    /// Duration `T` (s) of the original timing, and of every re-timing.
+    fn duration(&self) -> f64;
+    /// The path's own samples `s_k` (0 first, 1 last, strictly increasing): the grid an
+    /// algorithm starts from.
+    fn samples(&self) -> &[f64];
+    /// The joints' friction.
+    fn friction(&self) -> &Friction;
+    /// The coefficients at `s` into `out` (`FIELDS * dof` values: `a`, `b`, `c` in N m, `qp` in
+    /// rad/s, `qpp` in rad/s^2). `index` is the sample at or before `s`, for the error.
+    fn point(&self, s: f64, index: usize, out: &mut [f64]) -> Result<(), PathError>;
+}
+
+/// The coefficients of a path at many points, one row of [`FIELDS`]` * dof` values per point.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Points {
+    dof: usize,
+    data: Vec<f64>,
+}
+
+impl Points {
+    /// The coefficients of `source` at the points `s`, each with the sample index at or before
+    /// it (for errors); every value checked finite.
+    pub fn of(
+        source: &dyn PathSource,
+        s: impl Iterator<Item = (f64, usize)>,
+    ) -> Result<Self, PathError> {
+        let dof = source.dof();
+        let w = FIELDS * dof;
+        let mut data = Vec::with_capacity(w * s.size_hint().0);
+        for (x, index) in s {
+            let start = data.len();
+            data.resize(start + w, 0.0);
+            source.point(x, index, &mut data[start..])?;
+            if let Some(j) = data[start..].iter().position(|v| !v.is_finite()) {
+                let name = ["a", "b", "c", "qp", "qpp"][j / dof];
+                return Err(PathError::NonFinite {
+                    what: format!("{name}[{}]", j % dof),
+                    index,
+                    s: x,
+                });
+            }
+        }
+        Ok(Points { dof, data })
+    }
+
+    /// From rows of [`FIELDS`]` * dof` values (`data.len()` a multiple of it).
+    pub(crate) fn from_data(dof: usize, data: Vec<f64>) -> Self {
+        debug_assert!(dof > 0 && data.len().is_multiple_of(FIELDS * dof));
+        Points { dof, data }
+    }
+
+    /// The row of point `k`: `[a | b | c | qp | qpp]`.
+    #[inline]
+    pub fn row(&self, k: usize) -> &[f64] {
+        let w = FIELDS * self.dof;
+        &self.data[k * w..(k + 1) * w]
+    }
+
+    /// Number of points.
+    pub fn len(&self) -> usize {
+        self.data.len() / (FIELDS * self.dof).max(1)
+    }
+
+    /// Whether there is none.
+    pub fn is_empty(&self) -> bool {
+        self.data.is_empty()
+    }
+
+    /// Number of joints.
+    pub fn dof(&self) -> usize {
+        self.dof
+    }
+
+    #[inline]
+    fn field(&self, k: usize, f: usize) -> &[f64] {
+        let w = FIELDS * self.dof;
+        &self.data[k * w + f * self.dof..k * w + (f + 1) * self.dof]
+    }
+
+    /// `a` (N m) at point `k`.
+    #[inline]
+    pub fn a(&self, k: usize) -> &[f64] {
+        self.field(k, 0)
+    }
+
+    /// `b` (N m) at point `k`.
+    #[inline]
+    pub fn b(&self, k: usize) -> &[f64] {
+        self.field(k, 1)
+    }
+
+    /// `c` (N m) at point `k`.
+    #[inline]
+    pub fn c(&self, k: usize) -> &[f64] {
+        self.field(k, 2)
+    }
+
+    /// `qp` (rad/s) at point `k`.
+    #[inline]
+    pub fn qp(&self, k: usize) -> &[f64] {
+        self.field(k, 3)
+    }
+
+    /// `qpp` (rad/s^2) at point `k`.
+    #[inline]
+    pub fn qpp(&self, k: usize) -> &[f64] {
+        self.field(k, 4)
+    }
+}
+
+/// The largest `|x_m|`.
+#[inline]
+pub(crate) fn amax(x: &[f64]) -> f64 {
+    x.iter().fold(0.0_f64, |m, v| m.max(v.abs()))
+}
