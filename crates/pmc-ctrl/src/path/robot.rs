@@ -10,6 +10,21 @@
 //! The path through the samples is a cubic spline, C2: periodic where the path is a cycle
 //! (`q` at `s = 1` equal to `q` at `s = 0`, and the spline's slope and curvature wrap), else
 //! not-a-knot (scipy's `CubicSpline` default, TOPP-RA's `SplineInterpolator`).
+//!
+//! **Time law.** The spline is the geometric path `q(p)` over the samples' parameter `p` in
+//! `[0, 1]`; the original timing advances `p` with the normalised time `sigma = t/T` of the
+//! original motion by a [`TimeLaw`], and the core's path parameter is `sigma` itself: the path
+//! the algorithms read is `q(p(sigma))`, with, by the chain rule (`'` is `d/dsigma`, subscripts
+//! `d/dp`),
+//! - `q' = q_p p'`,
+//! - `q'' = q_pp p'^2 + q_p p''`.
+//!
+//! [`TimeLaw::Uniform`] is `p = sigma` (the samples' own timing). [`TimeLaw::Quintic`] is the
+//! rest-to-rest quintic `p(sigma) = 10 sigma^3 - 15 sigma^4 + 6 sigma^5`, with
+//! `p' = 30 sigma^2 (1 - sigma)^2` and `p'' = 60 sigma (1 - sigma) (1 - 2 sigma)`: `p'` and `p''`
+//! vanish at `sigma = 0` and `1`, so the original timing rests at both ends (`q' = q'' = 0`) and
+//! the path speed there is free for a re-timing. Its grid (the path's samples, as the algorithms
+//! start from) is uniform in `sigma`, as many points as the path has samples.
 
 use super::source::{PathSource, FIELDS};
 use super::{Friction, PathError};
@@ -43,6 +58,37 @@ pub struct JointPath {
     slope: Vec<f64>,
     /// Whether the spline is periodic.
     periodic: bool,
+    /// The original timing: `p(sigma)`.
+    law: TimeLaw,
+    /// The grid in `sigma` the algorithms start from: `s` for the uniform law, uniform for the
+    /// quintic.
+    grid: Vec<f64>,
+}
+
+/// How the original timing advances the spline's parameter `p` with normalised time `sigma`
+/// (see the module documentation).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum TimeLaw {
+    /// `p = sigma`: the samples' own timing.
+    #[default]
+    Uniform,
+    /// `p = 10 sigma^3 - 15 sigma^4 + 6 sigma^5`: rest to rest.
+    Quintic,
+}
+
+impl TimeLaw {
+    /// `(p, dp/dsigma, d2p/dsigma2)` at `sigma` in `[0, 1]`.
+    #[inline]
+    pub fn at(self, sigma: f64) -> (f64, f64, f64) {
+        match self {
+            TimeLaw::Uniform => (sigma, 1.0, 0.0),
+            TimeLaw::Quintic => {
+                let (x, y) = (sigma, 1.0 - sigma);
+                let p = x * x * x * (10.0 - 15.0 * x + 6.0 * x * x);
+                (p, 30.0 * x * x * y * y, 60.0 * x * y * (y - x))
+            }
+        }
+    }
 }
 
 impl JointPath {
@@ -113,12 +159,36 @@ impl JointPath {
             }
         }
         Ok(JointPath {
+            grid: s.clone(),
             s,
             dof,
             q,
             slope,
             periodic,
+            law: TimeLaw::Uniform,
         })
+    }
+
+    /// The same path on the original timing `law` (its grid: the samples' `s` for the uniform
+    /// law, `sigma_k = k / (N - 1)` for the quintic).
+    pub fn with_time_law(mut self, law: TimeLaw) -> Self {
+        let n = self.s.len();
+        self.grid = match law {
+            TimeLaw::Uniform => self.s.clone(),
+            TimeLaw::Quintic => (0..n).map(|k| k as f64 / (n - 1) as f64).collect(),
+        };
+        self.law = law;
+        self
+    }
+
+    /// The original timing.
+    pub fn time_law(&self) -> TimeLaw {
+        self.law
+    }
+
+    /// The spline's knots `p_k` (the samples' parameters).
+    pub fn knots(&self) -> &[f64] {
+        &self.s
     }
 
     /// Number of joints.
@@ -126,9 +196,10 @@ impl JointPath {
         self.dof
     }
 
-    /// The samples' `s_k`.
+    /// The grid `sigma_k` of the original timing that the algorithms start from (the samples'
+    /// `s_k` on the uniform law).
     pub fn samples(&self) -> &[f64] {
-        &self.s
+        &self.grid
     }
 
     /// Whether the spline is periodic.
@@ -136,8 +207,24 @@ impl JointPath {
         self.periodic
     }
 
-    /// `q`, `dq/ds`, `d2q/ds2` at `x` (clamped to `[0, 1]`) into the three slices.
-    pub fn eval(&self, x: f64, q: &mut [f64], q1: &mut [f64], q2: &mut [f64]) {
+    /// `q`, `dq/dsigma`, `d2q/dsigma2` at `sigma` (clamped to `[0, 1]`) on the original timing,
+    /// into the three slices (`q' = q_p p'`, `q'' = q_pp p'^2 + q_p p''`).
+    pub fn eval(&self, sigma: f64, q: &mut [f64], q1: &mut [f64], q2: &mut [f64]) {
+        let sigma = sigma.clamp(0.0, 1.0);
+        if self.law == TimeLaw::Uniform {
+            return self.eval_geometric(sigma, q, q1, q2);
+        }
+        let (p, dp, ddp) = self.law.at(sigma);
+        self.eval_geometric(p, q, q1, q2);
+        for m in 0..self.dof {
+            let (qp, qpp) = (q1[m], q2[m]);
+            q1[m] = qp * dp;
+            q2[m] = qpp * dp * dp + qp * ddp;
+        }
+    }
+
+    /// `q`, `dq/dp`, `d2q/dp2` of the spline at `x` (clamped to `[0, 1]`) into the three slices.
+    pub fn eval_geometric(&self, x: f64, q: &mut [f64], q1: &mut [f64], q2: &mut [f64]) {
         let s = &self.s;
         let x = x.clamp(0.0, 1.0);
         let k = s.partition_point(|&v| v <= x).clamp(1, s.len() - 1) - 1;
@@ -257,16 +344,16 @@ fn thomas(l: &[f64], m: &mut [f64], u: &[f64], r: &mut [f64]) {
 }
 
 /// A joint path with a robot's inverse dynamics: the [`PathSource`] of any robot.
-pub struct RobotPath<'a, D: RobotDynamics> {
+pub struct RobotPath<'a, D: RobotDynamics + ?Sized> {
     path: &'a JointPath,
     dynamics: &'a D,
     duration: f64,
     friction: Friction,
 }
 
-impl<'a, D: RobotDynamics> RobotPath<'a, D> {
-    /// `path` run in `duration` (s) on the original timing `s = t/T`, by a robot with
-    /// `dynamics` and `friction`.
+impl<'a, D: RobotDynamics + ?Sized> RobotPath<'a, D> {
+    /// `path` run in `duration` (s) on its time law (the core's parameter `s` is the original
+    /// timing's normalised time `t/T`), by a robot with `dynamics` and `friction`.
     pub fn new(
         path: &'a JointPath,
         dynamics: &'a D,
@@ -297,7 +384,7 @@ impl<'a, D: RobotDynamics> RobotPath<'a, D> {
     }
 }
 
-impl<D: RobotDynamics> PathSource for RobotPath<'_, D> {
+impl<D: RobotDynamics + ?Sized> PathSource for RobotPath<'_, D> {
     fn dof(&self) -> usize {
         self.path.dof()
     }
@@ -346,5 +433,90 @@ impl<D: RobotDynamics> PathSource for RobotPath<'_, D> {
             b[m] = tau[m] - c[m];
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A smooth path through 41 samples of two joints (not a cubic: the spline only
+    /// approximates it, but exactly the same spline is read both ways below).
+    fn path() -> JointPath {
+        let n = 41;
+        let s: Vec<f64> = (0..n).map(|k| k as f64 / (n - 1) as f64).collect();
+        let q = s
+            .iter()
+            .flat_map(|&x| [0.4 + 1.3 * x - 0.7 * x * x, (2.0 * x).sin()])
+            .collect();
+        JointPath::new(s, 2, q, false).expect("the path")
+    }
+
+    #[test]
+    fn quintic_law_and_its_derivatives() {
+        let law = TimeLaw::Quintic;
+        assert_eq!(law.at(0.0), (0.0, 0.0, 0.0));
+        assert_eq!(law.at(1.0).0, 1.0);
+        assert_eq!((law.at(1.0).1, law.at(1.0).2), (0.0, 0.0));
+        assert_eq!(law.at(0.5).0, 0.5);
+        // p' and p'' against central differences of p and p'.
+        let h = 1e-5;
+        for i in 1..20 {
+            let x = i as f64 / 20.0;
+            let (_, dp, ddp) = law.at(x);
+            let fd1 = (law.at(x + h).0 - law.at(x - h).0) / (2.0 * h);
+            let fd2 = (law.at(x + h).1 - law.at(x - h).1) / (2.0 * h);
+            assert!((dp - fd1).abs() < 1e-8, "p' at {x}: {dp} vs {fd1}");
+            assert!((ddp - fd2).abs() < 1e-7, "p'' at {x}: {ddp} vs {fd2}");
+        }
+    }
+
+    #[test]
+    fn quintic_timing_is_the_chain_rule_and_rests_at_both_ends() {
+        let uniform = path();
+        let quintic = path().with_time_law(TimeLaw::Quintic);
+        assert_eq!(quintic.samples().len(), uniform.samples().len());
+        assert_eq!(quintic.samples()[1], 1.0 / 40.0);
+        let (mut q, mut q1, mut q2) = ([0.0; 2], [0.0; 2], [0.0; 2]);
+        let (mut g, mut g1, mut g2) = ([0.0; 2], [0.0; 2], [0.0; 2]);
+        for i in 0..=50 {
+            let sigma = i as f64 / 50.0;
+            quintic.eval(sigma, &mut q, &mut q1, &mut q2);
+            let p = 10.0 * sigma.powi(3) - 15.0 * sigma.powi(4) + 6.0 * sigma.powi(5);
+            let dp = 30.0 * sigma.powi(2) - 60.0 * sigma.powi(3) + 30.0 * sigma.powi(4);
+            let ddp = 60.0 * sigma - 180.0 * sigma.powi(2) + 120.0 * sigma.powi(3);
+            uniform.eval(p, &mut g, &mut g1, &mut g2);
+            for m in 0..2 {
+                assert!((q[m] - g[m]).abs() < 1e-12);
+                assert!((q1[m] - g1[m] * dp).abs() < 1e-10);
+                assert!((q2[m] - (g2[m] * dp * dp + g1[m] * ddp)).abs() < 1e-9);
+            }
+        }
+        for end in [0.0, 1.0] {
+            quintic.eval(end, &mut q, &mut q1, &mut q2);
+            assert_eq!(q1, [0.0; 2]);
+            assert_eq!(q2, [0.0; 2]);
+        }
+        // The same through a robot: the original timing's qp and qpp vanish at the ends.
+        struct Unit;
+        impl RobotDynamics for Unit {
+            fn dof(&self) -> usize {
+                2
+            }
+            fn inverse_dynamics(
+                &self,
+                _q: &[f64],
+                _qd: &[f64],
+                qdd: &[f64],
+                tau: &mut [f64],
+            ) -> Result<(), String> {
+                tau.copy_from_slice(qdd);
+                Ok(())
+            }
+        }
+        let robot = RobotPath::new(&quintic, &Unit, 2.0, Friction::none()).expect("source");
+        let mut out = vec![0.0; FIELDS * 2];
+        robot.point(0.0, 0, &mut out).expect("point");
+        assert!(out[6..].iter().all(|&v| v == 0.0), "{out:?}");
     }
 }
