@@ -5,6 +5,8 @@
 //!   standard source, a joint path with a robot's inverse dynamics);
 //! - the **limits** ([`limits`], [`friction`]);
 //! - the **algorithms** ([`optimal`]: the lowest peak torque reachable within the duration);
+//! - the **entry point** ([`retime`]: joint samples, a duration, dynamics, limits and a method
+//!   to a re-timed motion, exact at any time, with its figures as run);
 //! - the **errors** ([`error`]): infeasible (where), solver failure (which, status), bad data
 //!   (which sample).
 //!
@@ -16,6 +18,7 @@ pub mod friction;
 pub mod limits;
 pub mod optimal;
 pub mod problem;
+pub mod retime;
 pub mod robot;
 pub mod source;
 
@@ -24,5 +27,6 @@ pub use friction::Friction;
 pub use limits::Limits;
 pub use optimal::{optimal, OptimalRetiming, OptimalSettings};
 pub use problem::{Fields, PathProblem};
-pub use robot::{JointPath, RobotDynamics, RobotPath};
+pub use retime::{retime, BatchDynamics, Dynamics, Method, Request, Retiming};
+pub use robot::{JointPath, RobotDynamics, RobotPath, TimeLaw};
 pub use source::{PathSource, Points};
