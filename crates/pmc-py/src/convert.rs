@@ -363,6 +363,19 @@ pub fn extract_vector(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<f64>> 
     }
 }
 
+/// A 2-D array `(N, C)`, any `C` (a 1-D `(N,)` is one column): its shape and row-major values.
+pub fn extract_matrix(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<([usize; 2], Vec<f64>)> {
+    let (shape, v) = values(obj, what, "(N, n)")?;
+    match shape.as_slice() {
+        [r, c] if *c > 0 => Ok(([*r, *c], v)),
+        [r] => Ok(([*r, 1], v)),
+        s => Err(value_error(format!(
+            "{what}: expected shape (N, n), got {}",
+            shape_str(s)
+        ))),
+    }
+}
+
 /// A numpy array of the given shape from row-major values.
 pub fn array_from_shape<'py>(
     py: Python<'py>,
@@ -767,6 +780,31 @@ where
         ));
     }
     result.or_value_error()
+}
+
+/// [`interruptible`] for a computation that calls back into Python (taking the GIL for each
+/// call): the first exception a callback raised, kept in `raised`, becomes the `__cause__` of
+/// the `pmc` error the computation's failure maps to; one that is not an `Exception`
+/// (`KeyboardInterrupt`, `SystemExit`) is raised itself.
+pub fn interruptible_calling<T, E>(
+    py: Python<'_>,
+    raised: &std::sync::Mutex<Option<PyErr>>,
+    f: impl FnOnce() -> Result<T, E> + Send,
+) -> PyResult<T>
+where
+    T: Send,
+    E: Display + Classify + Send,
+{
+    let result = interruptible(py, f);
+    let cause = raised.lock().ok().and_then(|mut r| r.take());
+    result.map_err(|e| match cause {
+        Some(c) if !c.is_instance_of::<pyo3::exceptions::PyException>(py) => c,
+        Some(c) if !e.is_instance_of::<pyo3::exceptions::PyKeyboardInterrupt>(py) => {
+            e.set_cause(py, Some(c));
+            e
+        }
+        _ => e,
+    })
 }
 
 /// Write a file without the GIL, stoppable by Ctrl-C as [`interruptible`] is, but never both

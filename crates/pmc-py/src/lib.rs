@@ -9,6 +9,8 @@
 //! - [`schedule`]: `pmc.TimeScaling`, `pmc.table1_regions`, `pmc.find_peaks`,
 //!   `pmc.peak_width_at`, `pmc.critical_points`, `pmc.Schedule`, `Robot.schedule`,
 //!   `Robot.max_frequency` (calls into `pmc-kin::timescale` and `pmc-ctrl::schedule`);
+//! - [`retime`]: `pmc.retime`, `pmc.Retiming`: any robot's joint path re-timed at a duration
+//!   (calls into `pmc-ctrl::path::retime`);
 //! - [`control`]: `pmc.care`, `pmc.lqr`, `pmc.j_p`, `pmc.j_v`, `pmc.SimulationResult`,
 //!   `Robot.drive_model`, `state_space`, `drive_state_space`, `simulate`, `sweep` (calls into
 //!   `pmc-ctrl`).
@@ -21,6 +23,7 @@ pub mod app;
 pub mod control;
 pub mod convert;
 pub mod dynamics;
+pub mod retime;
 pub mod robot;
 pub mod schedule;
 pub mod smooth;
@@ -69,6 +72,8 @@ fn _pmc(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(schedule::find_peaks, m)?)?;
     m.add_function(wrap_pyfunction!(schedule::peak_width_at, m)?)?;
     m.add_function(wrap_pyfunction!(schedule::critical_points, m)?)?;
+    m.add_class::<retime::Retiming>()?;
+    m.add_function(wrap_pyfunction!(retime::retime, m)?)?;
     m.add_class::<control::SimulationResult>()?;
     m.add_function(wrap_pyfunction!(control::py_care, m)?)?;
     m.add_function(wrap_pyfunction!(control::py_lqr, m)?)?;

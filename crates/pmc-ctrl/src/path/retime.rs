@@ -244,7 +244,19 @@ impl Retiming {
     /// The motion at `rate` (Hz) from 0 to `T`, both included (steps of at most `1/rate`):
     /// times and row-major `q`, `q_dot`, `q_ddot`.
     pub fn sample(&self, rate: f64) -> Result<Sampled, PathError> {
-        let times = time_grid(self.duration, rate, "rate")?;
+        self.at_times(&time_grid(self.duration, rate, "rate")?)
+    }
+
+    /// The motion at the times `times` (s; each finite, clamped to `[0, T]`).
+    pub fn at_times(&self, times: &[f64]) -> Result<Sampled, PathError> {
+        if let Some(i) = times.iter().position(|t| !t.is_finite()) {
+            return Err(PathError::Invalid {
+                key: format!("t[{i}]"),
+                value: times[i],
+                reason: "must be finite",
+            });
+        }
+        let times = times.to_vec();
         let n = self.dof();
         let mut out = Sampled {
             q: vec![0.0; times.len() * n],

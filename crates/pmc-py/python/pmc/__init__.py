@@ -26,6 +26,10 @@ find_peaks, peak_width_at, critical_points
     Peaks of sampled curves (scipy semantics) and the critical points of the motor curves.
 Schedule
     The result of ``Robot.schedule``: velocity scheduling at fixed cycle time.
+retime, Retiming
+    Any robot's joint path re-timed at a fixed duration (lowest peak torque, or the original
+    timing), from its inverse dynamics (a Python callable, e.g. Pinocchio's ``rnea``), with its
+    bound and its figures as run.
 FRAME_NAMES, FRAME_PARENTS
     The body frames of ``Robot.body_frames`` and the trace's ``/tf``, with their parents.
 DEFAULT_RELATIVE_TORQUE_RATE
@@ -61,6 +65,7 @@ _guard.guard(_pmc)
 from ._pmc import DEFAULT_RELATIVE_TORQUE_RATE, CartesianTrajectory, JointTrajectory, Robot, __version__, adept_cycle
 from ._pmc import Schedule, TimeScaling, critical_points, find_peaks, peak_width_at, table1_regions
 from ._pmc import SimulationResult, care, j_p, j_v, lqr
+from ._pmc import Retiming, retime
 from ._pmc import FRAME_NAMES, FRAME_PARENTS, PAPER_ACCELERATION_CUT, PAPER_TORQUE_CUT, TABLE1, Report, Scenario, run
 from .results import (
     CriticalPoint,
@@ -125,6 +130,8 @@ __all__ = [
     "j_v",
     "lqr",
     "peak_width_at",
+    "retime",
+    "Retiming",
     "table1_regions",
     # Result types (pmc.results).
     "CriticalPoint",

@@ -8,6 +8,7 @@ defines them; classes without one (``Schedule``, ``SimulationResult``, ``Report`
 
 import os
 from pathlib import Path
+from collections.abc import Callable
 from typing import Any, ClassVar, Final, Literal, final, overload
 
 import numpy as np
@@ -57,6 +58,8 @@ __all__ = [
     "find_peaks",
     "peak_width_at",
     "critical_points",
+    "Retiming",
+    "retime",
     "SimulationResult",
     "care",
     "lqr",
@@ -593,3 +596,82 @@ class Report:
 
 def run(scenario: Scenario) -> Report:
     """Run a scenario as ``pmc run`` does, without writing anything."""
+
+_PerJoint = float | ArrayLike
+
+@final
+class Retiming:
+    """Result of ``retime``: the re-timed motion (exact at any time), its bound and its figures
+    as run on a uniform time grid at ``check_rate``; per-joint arrays have shape (n,)."""
+
+    @property
+    def method(self) -> Literal["optimal", "none"]: ...
+    @property
+    def duration(self) -> float:
+        """Duration of the motion (s)."""
+    @property
+    def dof(self) -> int:
+        """Number of joints."""
+    @property
+    def bound(self) -> float | None:
+        """The optimal bound ``lambda*`` (-); None for ``none``."""
+    @property
+    def peak_ratio(self) -> float:
+        """The largest peak torque over its limit as run (-)."""
+    @property
+    def distance_from_bound(self) -> float | None:
+        """``peak_ratio / bound - 1`` (-); None without a bound."""
+    @property
+    def check_points(self) -> int:
+        """Points of the as-run time grid."""
+    @property
+    def peak_torque(self) -> _F64:
+        """Peak ``|tau|`` as run (N m), friction included."""
+    @property
+    def torque_ratio(self) -> _F64:
+        """Peak ``|tau|`` over the torque limit (-)."""
+    @property
+    def rms_torque(self) -> _F64:
+        """RMS torque as run (N m)."""
+    @property
+    def peak_speed(self) -> _F64:
+        """Peak ``|qd|`` (rad/s)."""
+    @property
+    def peak_acceleration(self) -> _F64:
+        """Peak ``|qdd|`` (rad/s^2)."""
+    @property
+    def peak_torque_rate(self) -> _F64:
+        """Peak ``|d tau/dt|`` between grid points (N m/s)."""
+    @property
+    def margins(self) -> dict[str, _F64]:
+        """``1 - peak / limit`` per joint of each limit given (``torque``, ``velocity``,
+        ``acceleration``, ``torque_rate``)."""
+    @overload
+    def at(self, t: float) -> tuple[_F64, _F64, _F64]: ...
+    @overload
+    def at(self, t: ArrayLike) -> tuple[_F64, _F64, _F64]: ...
+    def sample(self, rate: float) -> tuple[_F64, _F64, _F64, _F64]:
+        """``(t, q, qd, qdd)`` uniformly at ``rate`` Hz, both ends included."""
+
+def retime(
+    s: ArrayLike,
+    q: ArrayLike,
+    duration: float,
+    inverse_dynamics: Callable[[_F64, _F64, _F64], ArrayLike] | None = None,
+    *,
+    torque_limit: _PerJoint,
+    velocity_limit: _PerJoint | None = None,
+    acceleration_limit: _PerJoint | None = None,
+    torque_rate_limit: _PerJoint | None = None,
+    periodic: bool = False,
+    method: Literal["optimal", "none"] = "optimal",
+    vectorized: bool = False,
+    a: ArrayLike | None = None,
+    b: ArrayLike | None = None,
+    c: ArrayLike | None = None,
+    viscous_friction: _PerJoint | None = None,
+    coulomb_friction: _PerJoint | None = None,
+    coulomb_smoothing: float = 0.05,
+    check_rate: float = 1000.0,
+) -> Retiming:
+    """Re-time a robot's joint path at a fixed duration (see ``help(pmc.retime)``)."""

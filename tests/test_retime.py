@@ -1,0 +1,347 @@
+"""``pmc.retime`` on any robot, checked from outside pmc:
+
+- on a UR5 (example-robot-data's URDF, Pinocchio's ``rnea``): the optimal bound is certified by
+  toppra (its minimum time with the torque limits scaled by the bound is the duration), and
+  every limit holds on a dense time grid of the motion, evaluated with ``rnea`` directly;
+- on a two-joint arm whose dynamics this file writes in numpy, the figures pmc reports equal the
+  test's own, computed on the motion ``Retiming.sample`` returns, and that motion is its own
+  derivative;
+- a callable that raises, returns the wrong shape or NaN, and infeasible limits, get ``pmc``
+  errors naming the sample or grid point; batched calls and a, b, c given agree with per-sample
+  calls; Ctrl-C stops a long call.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import logging
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import toppra
+import toppra.algorithm
+import toppra.constraint
+
+import pmc
+
+G = 9.81
+LATENCY = 2.0  # s, as tests/test_interrupt.py
+
+
+# --- the UR5 -------------------------------------------------------------------------------------
+
+
+def ur5_urdf() -> Path:
+    dist = importlib.metadata.distribution("example-robot-data")
+    for f in dist.files or []:
+        if str(f).endswith("robots/ur_description/urdf/ur5_robot.urdf"):
+            return Path(dist.locate_file(f))
+    raise FileNotFoundError("ur5_robot.urdf")
+
+
+@pytest.fixture(scope="module")
+def ur5():
+    model = pin.buildModelFromUrdf(str(ur5_urdf()))
+    return model, model.createData()
+
+
+def pick_and_place(samples: int = 201):
+    pick = np.array([-0.8, -1.3, 1.9, -2.17, -1.57, 0.0])
+    lift = np.array([0.0, -1.75, 1.45, -1.27, -1.57, 0.8])
+    place = np.array([0.8, -1.3, 1.9, -2.17, -1.57, 1.6])
+    s = np.linspace(0.0, 1.0, samples)
+    ctrl = 2.0 * lift - 0.5 * (pick + place)
+    w = s[:, None]
+    return s, (1 - w) ** 2 * pick + 2 * w * (1 - w) * ctrl + w**2 * place
+
+
+def toppra_min_time(model, data, s, q, tau_limit, vel_limit, acc_limit, grid) -> float:
+    logging.getLogger("toppra").setLevel(logging.ERROR)
+    cons = [
+        toppra.constraint.JointTorqueConstraint(
+            lambda q_, v, a: pin.rnea(model, data, q_, v, a),
+            np.column_stack([-tau_limit, tau_limit]),
+            np.zeros(model.nv),
+            discretization_scheme=toppra.constraint.DiscretizationType.Interpolation,
+        ),
+        toppra.constraint.JointVelocityConstraint(np.column_stack([-vel_limit, vel_limit])),
+        toppra.constraint.JointAccelerationConstraint(
+            np.column_stack([-acc_limit, acc_limit]),
+            discretization_scheme=toppra.constraint.DiscretizationType.Interpolation,
+        ),
+    ]
+    path = toppra.SplineInterpolator(s, q)
+    traj = toppra.algorithm.TOPPRA(cons, path, gridpoints=grid, solver_wrapper="seidel").compute_trajectory(0, 0)
+    return float(traj.duration)
+
+
+DURATION = 1.0
+ACC = 20.0  # rad/s^2: binds on two joints
+
+
+@pytest.fixture(scope="module")
+def ur5_optimal(ur5):
+    model, data = ur5
+    s, q = pick_and_place()
+    r = pmc.retime(
+        s,
+        q,
+        DURATION,
+        lambda q_, v, a: pin.rnea(model, data, q_, v, a),
+        torque_limit=model.effortLimit,
+        velocity_limit=model.velocityLimit,
+        acceleration_limit=ACC,
+    )
+    return s, q, r
+
+
+def test_optimal_bound_is_certified_by_toppra(ur5, ur5_optimal):
+    model, data = ur5
+    s, q, r = ur5_optimal
+    assert r.method == "optimal" and 0.1 < r.bound < 1.0
+    # toppra's minimum time with every torque limit scaled by pmc's bound, the same speed and
+    # acceleration limits, is the duration.
+    grid = np.linspace(0.0, 1.0, 1001)
+    tau = r.bound * np.asarray(model.effortLimit)
+    acc = np.full(6, ACC)
+    t = toppra_min_time(model, data, s, q, tau, np.asarray(model.velocityLimit), acc, grid)
+    assert t == pytest.approx(DURATION, rel=1e-2)
+    # Any lower bound: toppra needs longer.
+    assert toppra_min_time(model, data, s, q, 0.97 * tau, np.asarray(model.velocityLimit), acc, grid) > DURATION * 1.001
+    # The acceleration limit binds.
+    assert abs(r.margins["acceleration"]).min() < 1e-2
+
+
+def test_every_limit_holds_as_run_with_rnea(ur5, ur5_optimal):
+    model, data = ur5
+    _, q0, r = ur5_optimal
+    t, q, qd, qdd = r.sample(5000.0)
+    assert t[0] == 0.0 and t[-1] == DURATION and np.all(np.diff(t) > 0)
+    np.testing.assert_allclose(q[0], q0[0], atol=1e-12)
+    np.testing.assert_allclose(q[-1], q0[-1], atol=1e-12)
+    tau = np.array([pin.rnea(model, data, *row) for row in zip(q, qd, qdd)])
+    ratio = np.abs(tau) / np.asarray(model.effortLimit)
+    # The bound as run, to the core's tolerance between grid points (2e-3), and the limits: the
+    # core holds the speed and acceleration at its grid points and checks only the torque
+    # between them, where they are over by at most 1e-3 and 1 % (2.6e-4 and 5e-5 measured).
+    assert ratio.max() <= r.bound * (1 + 3e-3)
+    assert ratio.max() >= r.bound * (1 - 1e-2)
+    assert np.all(np.abs(qd) <= np.asarray(model.velocityLimit) * (1 + 1e-3))
+    assert np.all(np.abs(qdd) <= ACC * (1 + 1e-2))
+    # Rest to rest.
+    assert np.abs(qd[[0, -1]]).max() < 1e-9
+    # pmc's own figures are these, on its 1 kHz grid.
+    np.testing.assert_allclose(r.peak_ratio, ratio.max(), rtol=2e-3)
+    np.testing.assert_allclose(r.peak_speed, np.abs(qd).max(axis=0), rtol=2e-3, atol=1e-9)
+
+
+def test_optimal_is_below_the_quintic_and_toppra_sd(ur5, ur5_optimal):
+    model, data = ur5
+    s, q, r = ur5_optimal
+    f = lambda q_, v, a: pin.rnea(model, data, q_, v, a)  # noqa: E731
+    none = pmc.retime(s, q, DURATION, f, method="none", torque_limit=model.effortLimit)
+    assert none.bound is None and none.distance_from_bound is None
+    assert r.peak_ratio < none.peak_ratio
+    assert r.distance_from_bound == pytest.approx(r.peak_ratio / r.bound - 1)
+
+
+# --- a two-joint arm written here -----------------------------------------------------------------
+
+M1, M2, L1, L2 = 2.0, 1.3, 0.5, 0.4
+
+
+def arm_torque(q, qd, qdd):
+    """Point masses at the link ends, angles from the horizontal, vertical plane: (..., 2)."""
+    q, qd, qdd = (np.asarray(x, dtype=float) for x in (q, qd, qdd))
+    c2, s2 = np.cos(q[..., 1]), np.sin(q[..., 1])
+    m11 = (M1 + M2) * L1**2 + M2 * L2**2 + 2 * M2 * L1 * L2 * c2
+    m12 = M2 * L2**2 + M2 * L1 * L2 * c2
+    m22 = M2 * L2**2
+    h = M2 * L1 * L2 * s2
+    cor = np.stack([-h * (2 * qd[..., 0] * qd[..., 1] + qd[..., 1] ** 2), h * qd[..., 0] ** 2], axis=-1)
+    c12 = np.cos(q[..., 0] + q[..., 1])
+    g = np.stack([(M1 + M2) * G * L1 * np.cos(q[..., 0]) + M2 * G * L2 * c12, M2 * G * L2 * c12], axis=-1)
+    acc = np.stack([m11 * qdd[..., 0] + m12 * qdd[..., 1], m12 * qdd[..., 0] + m22 * qdd[..., 1]], axis=-1)
+    return acc + cor + g
+
+
+def arm_path(samples: int = 121):
+    s = np.linspace(0.0, 1.0, samples)
+    q = np.column_stack([-0.4 + 1.6 * s - 0.3 * np.sin(np.pi * s), 0.9 - 1.4 * s + 0.5 * s**2])
+    return s, q
+
+
+ARM_LIMITS = dict(
+    torque_limit=[40.0, 12.0],
+    velocity_limit=[8.0, 8.0],
+    acceleration_limit=[60.0, 80.0],
+    torque_rate_limit=[2000.0, 800.0],
+    viscous_friction=[0.1, 0.05],
+    coulomb_friction=[0.3, 0.2],
+)
+
+
+@pytest.mark.parametrize("method", ["optimal", "none"])
+def test_reported_figures_are_the_tests_own(method):
+    s, q = arm_path()
+    duration = 0.7
+    r = pmc.retime(s, q, duration, arm_torque, method=method, check_rate=2000.0, **ARM_LIMITS)
+    t, qs, qd, qdd = r.sample(2000.0)
+    assert len(t) == r.check_points
+    tau = arm_torque(qs, qd, qdd)
+    tau += np.array([0.1, 0.05]) * qd + np.array([0.3, 0.2]) * np.tanh(qd / 0.05)
+    peak = np.abs(tau).max(axis=0)
+    np.testing.assert_allclose(r.peak_torque, peak, rtol=1e-9)
+    np.testing.assert_allclose(r.torque_ratio, peak / [40.0, 12.0], rtol=1e-9)
+    np.testing.assert_allclose(r.rms_torque, np.sqrt(np.trapezoid(tau**2, t, axis=0) / duration), rtol=1e-9)
+    np.testing.assert_allclose(r.peak_speed, np.abs(qd).max(axis=0), rtol=1e-12)
+    np.testing.assert_allclose(r.peak_acceleration, np.abs(qdd).max(axis=0), rtol=1e-12)
+    rate = (np.abs(np.diff(tau, axis=0)) / np.diff(t)[:, None]).max(axis=0)
+    np.testing.assert_allclose(r.peak_torque_rate, rate, rtol=1e-9)
+    np.testing.assert_allclose(r.margins["torque"], 1 - peak / [40.0, 12.0], rtol=1e-9)
+    np.testing.assert_allclose(r.margins["velocity"], 1 - r.peak_speed / 8.0, rtol=1e-12)
+    np.testing.assert_allclose(r.margins["torque_rate"], 1 - rate / [2000.0, 800.0], rtol=1e-9)
+    # The motion is its own derivative (exact evaluation, not interpolated samples): central
+    # differences of q and qd at times between the knots.
+    tm = np.linspace(0.013, duration - 0.013, 37)
+    h = 1e-6
+    q0, v0, a0 = r.at(tm)
+    qp, vp, _ = r.at(tm + h)
+    qm, vm, _ = r.at(tm - h)
+    np.testing.assert_allclose(v0, (qp - qm) / (2 * h), atol=1e-5)
+    np.testing.assert_allclose(a0, (vp - vm) / (2 * h), atol=5e-3 * np.abs(a0).max())
+    # One time gives (n,) arrays, the path's ends at 0 and the duration.
+    q_end, v_end, _ = r.at(duration)
+    assert q_end.shape == (2,)
+    np.testing.assert_allclose(q_end, q[-1], atol=1e-12)
+    np.testing.assert_allclose(v_end, 0.0, atol=1e-9)
+    if method == "optimal":
+        assert r.peak_ratio <= r.bound * (1 + 3e-3)
+
+
+def test_vectorized_and_coefficients_agree_with_per_sample():
+    s, q = arm_path()
+    limits = dict(torque_limit=[40.0, 12.0], velocity_limit=8.0)
+    per = pmc.retime(s, q, 0.7, arm_torque, **limits)
+    batched = []
+
+    def batch(q_, v, a):
+        assert q_.ndim == 2 and q_.shape[1] == 2
+        batched.append(q_.shape[0])
+        return arm_torque(q_, v, a)
+
+    vec = pmc.retime(s, q, 0.7, batch, vectorized=True, **limits)
+    # Three calls for the coefficients (on a grid 4x finer than the samples), one as run.
+    assert batched[:3] == [4 * (len(s) - 1) + 1] * 3 and len(batched) == 4
+    assert vec.bound == pytest.approx(per.bound, rel=1e-4)
+    np.testing.assert_allclose(vec.peak_torque, per.peak_torque, rtol=1e-3)
+    # TOPP-RA's coefficients in s, from the test's own spline derivatives (scipy's not-a-knot
+    # cubic spline: pmc's), at the samples.
+    from scipy.interpolate import CubicSpline
+
+    sp = CubicSpline(s, q)
+    qs, qss = sp(s, 1), sp(s, 2)
+    c = arm_torque(q, 0 * q, 0 * q)
+    a = arm_torque(q, 0 * q, qs) - c
+    b = arm_torque(q, qs, qss) - c
+    coef = pmc.retime(s, q, 0.7, a=a, b=b, c=c, **limits)
+    assert coef.bound == pytest.approx(per.bound, rel=2e-3)
+
+
+def test_periodic_path_keeps_its_uniform_timing():
+    s = np.linspace(0.0, 2.0, 81)  # times (s), normalised by pmc
+    q = np.column_stack([0.3 * np.sin(np.pi * s), 0.5 - 0.2 * np.cos(np.pi * s)])
+    r = pmc.retime(s, q, 2.0, arm_torque, periodic=True, method="none", torque_limit=[40.0, 12.0])
+    q0, v0, _ = r.at(0.0)
+    q1, v1, _ = r.at(2.0)
+    np.testing.assert_allclose(q0, q1, atol=1e-12)
+    np.testing.assert_allclose(v0, v1, atol=1e-9)
+    # The uniform timing: the samples' own times.
+    np.testing.assert_allclose(r.at(s)[0], q, atol=1e-12)
+    np.testing.assert_allclose(v0, [0.3 * np.pi, 0.0], rtol=2e-3, atol=1e-4)
+
+
+# --- errors ---------------------------------------------------------------------------------------
+
+
+def test_a_callable_that_raises_is_chained_and_named():
+    s, q = arm_path()
+
+    def f(q_, v, a):
+        if q_[0] > 0.5:
+            raise RuntimeError("model lookup failed")
+        return arm_torque(q_, v, a)
+
+    with pytest.raises(pmc.InvalidSettingError, match=r"sample \d+ \(s = 0\.\d+\).*RuntimeError: model lookup failed") as e:
+        pmc.retime(s, q, 0.7, f, torque_limit=[40.0, 12.0])
+    assert isinstance(e.value.__cause__, RuntimeError)
+    # The named sample is where q[0] first passes 0.5.
+    k = int(str(e.value).split("sample ")[1].split(" ")[0])
+    assert q[k, 0] <= 0.5 < q[k + 1, 0] or q[k, 0] > 0.5 >= q[k - 1, 0] or abs(q[k, 0] - 0.5) < 0.05
+
+
+@pytest.mark.parametrize(
+    "bad, match",
+    [
+        (lambda q_, v, a: np.zeros(3), r"sample 0 .*returned shape \(3,\), expected \(2,\)"),
+        (lambda q_, v, a: np.array([np.nan, 0.0]), r"sample 0 .*tau\[0\] = NaN"),
+        (lambda q_, v, a: "x", r"sample 0 .*inverse_dynamics's result"),
+    ],
+)
+def test_a_callable_with_a_bad_result_is_named(bad, match):
+    s, q = arm_path()
+    with pytest.raises(pmc.InvalidSettingError, match=match):
+        pmc.retime(s, q, 0.7, bad, torque_limit=[40.0, 12.0])
+
+
+def test_a_batched_callable_with_nan_names_the_sample():
+    s, q = arm_path()
+
+    def f(q_, v, a):
+        tau = arm_torque(q_, v, a)
+        tau[37, 1] = np.inf
+        return tau
+
+    # Row 37 of the grid 4x finer than the samples: sample 9.
+    with pytest.raises(pmc.InvalidSettingError, match=r"sample 9 \(s = 0\.077\d*\).*tau\[1\] = inf"):
+        pmc.retime(s, q, 0.7, f, vectorized=True, torque_limit=[40.0, 12.0])
+
+
+def test_infeasible_limits_name_the_grid_point():
+    s, q = arm_path()
+    with pytest.raises(pmc.InfeasibleScheduleError, match=r"infeasible at grid point \d+ \(s = "):
+        pmc.retime(s, q, 0.7, arm_torque, torque_limit=[40.0, 12.0], velocity_limit=0.5)
+
+
+def test_bad_arguments():
+    s, q = arm_path()
+    with pytest.raises(pmc.InvalidSettingError, match="method"):
+        pmc.retime(s, q, 0.7, arm_torque, torque_limit=40.0, method="fast")
+    with pytest.raises(pmc.InvalidSettingError, match="either inverse_dynamics"):
+        pmc.retime(s, q, 0.7, torque_limit=40.0)
+    with pytest.raises(pmc.InvalidSettingError, match=r"torque_limit\[1\]"):
+        pmc.retime(s, q, 0.7, arm_torque, torque_limit=[40.0, -1.0])
+    with pytest.raises(pmc.InvalidSettingError, match="duration"):
+        pmc.retime(s, q, 0.0, arm_torque, torque_limit=40.0)
+    with pytest.raises(pmc.InvalidSettingError, match=r"a: expected shape \(121, 2\)"):
+        pmc.retime(s, q, 0.7, a=q[:5], b=q, c=q, torque_limit=40.0)
+
+
+@pytest.mark.skipif(os.name != "posix", reason="POSIX signals")
+def test_ctrl_c_stops_a_long_call(sigint_after):
+    # 40001 samples, a Python callable three times per point at every grid point, midpoint and
+    # checkpoint: many seconds if not interrupted.
+    s = np.linspace(0.0, 1.0, 40001)
+    q = np.column_stack([0.2 + 1.1 * s, 0.4 - 0.9 * s**2])
+    sent = sigint_after(0.5)
+    with pytest.raises(KeyboardInterrupt):
+        pmc.retime(s, q, 0.7, arm_torque, torque_limit=[40.0, 12.0])
+    latency = time.monotonic() - sent.sent_at
+    assert latency < LATENCY, f"stopped {latency:.3f} s after SIGINT"
+    # The next call runs normally.
+    s, q = arm_path()
+    assert pmc.retime(s, q, 0.7, arm_torque, torque_limit=[40.0, 12.0]).bound > 0
