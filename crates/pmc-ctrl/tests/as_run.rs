@@ -1,7 +1,8 @@
 //! Every figure of a schedule is a figure of the motion as run: the peak torque that
 //! `schedule` reports equals the peak of the closed-loop simulator's feed-forward torque when the
 //! scheduled trajectory is run at 20 kHz (twice the evaluation rate, so half the control
-//! instants fall between the schedule's samples), for every method at 1, 2, 3 and 4 Hz.
+//! instants fall between the schedule's samples), for every method at 1, 2, 3 and 4 Hz; the
+//! optimal's within 0.5 % of its grid bound.
 
 use std::sync::OnceLock;
 
@@ -83,6 +84,14 @@ fn reported_peak_torque_is_the_peak_the_simulator_commands() {
                 (sim / reported - 1.0).abs() < 0.01,
                 "{f} Hz {method}: reported {reported} vs simulated {sim}"
             );
+            // The optimal's own motion, as run, is within 0.5 % of its grid bound.
+            if let Some(b) = s.optimal_bound {
+                let bound = b * p.motor.peak_torque;
+                assert!(
+                    sim <= bound * 1.005,
+                    "{f} Hz optimal: simulated {sim} over its bound {bound}"
+                );
+            }
         }
     }
 }

@@ -16,7 +16,9 @@ use pmc_kin::{CartesianTrajectory, Hint, Motion, Motor, TrajectoryError};
 
 use super::ScheduleError;
 use crate::path::source::FIELDS;
-use crate::path::{optimal, Friction, Limits, OptimalSettings, PathError, PathSource};
+use crate::path::{
+    optimal, Friction, Limits, OptimalSettings, PathError, PathSource, RobotDynamics,
+};
 
 pub use crate::path::optimal::{
     OptimalRetiming, BISECTION_TOLERANCE, MAX_REFINEMENTS, REFINE_TOLERANCE,
@@ -100,6 +102,33 @@ impl PathSource for PmcPath<'_> {
             out[f * 4..(f + 1) * 4].copy_from_slice(v.as_slice());
         }
         debug_assert_eq!(out.len(), FIELDS * 4);
+        Ok(())
+    }
+}
+
+/// The PMC's rigid-body inverse dynamics in its motor angles, as the core's [`RobotDynamics`]:
+/// the configuration from the forward kinematics of `q = Psi`, then `I Psi_ddot + C Psi_dot +
+/// gravity + external wrench` (no friction: the core adds [`Friction`]). A robot like any other
+/// for [`crate::path::RobotPath`]; [`PmcPath`] reads the same torques from the Cartesian path
+/// through the inverse kinematics, without a forward-kinematics solve per call.
+pub struct PmcDynamics<'a>(pub &'a Dynamics);
+
+impl RobotDynamics for PmcDynamics<'_> {
+    fn dof(&self) -> usize {
+        4
+    }
+
+    fn inverse_dynamics(
+        &self,
+        q: &[f64],
+        qd: &[f64],
+        qdd: &[f64],
+        tau: &mut [f64],
+    ) -> Result<(), String> {
+        let v = |x: &[f64]| pmc_kin::Joints::from_column_slice(x);
+        let cfg = self.0.configuration(&v(q)).map_err(|e| e.to_string())?;
+        let t = self.0.inverse_dynamics_at(&cfg, &v(qd), &v(qdd));
+        tau.copy_from_slice((t.total - t.friction).as_slice());
         Ok(())
     }
 }
