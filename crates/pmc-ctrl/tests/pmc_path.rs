@@ -3,10 +3,9 @@
 //!   kinematics of the Cartesian path: `a = I qp / T`, `b = I qpp + C qp`, `c` gravity) equal the
 //!   core's three-call split of its inverse dynamics in motor angles (`PmcDynamics`, through the
 //!   forward kinematics) at every sample of the Adept cycle;
-//! - `optimal` on the PMC's motor-angle samples through `JointPath` and `PmcDynamics` (a periodic
-//!   spline of
-//!   the motor angles, not the Cartesian interpolant) finds the same bound as through `PmcPath`,
-//!   to the difference of the two interpolations.
+//! - `optimal` on the PMC's motor-angle samples through `JointPath` and `PmcDynamics` (a
+//!   periodic spline of the motor angles, not the Cartesian interpolant) finds the same bound as
+//!   through `PmcPath`, to the difference of the two interpolations.
 
 use pmc_ctrl::path::RobotDynamics;
 use pmc_ctrl::path::{optimal, JointPath, Limits, OptimalSettings, PathSource, RobotPath};
