@@ -34,7 +34,7 @@
 use pmc_kin::SpeedProfile;
 
 use super::error::check_interrupt;
-use super::source::{amax, PathSource, Points};
+use super::source::{amax, Known, PathSource, Points};
 use super::{Limits, PathError};
 
 /// Relative width of the bracket at which the bisection on the bound stops.
@@ -108,8 +108,16 @@ pub fn optimal(
     let mut grid: Vec<f64> = source.samples().to_vec();
     let input_points = grid.len();
     let mut previous = None;
+    // The previous grid, whose points a refined one keeps.
+    let mut coarser: Option<Grid> = None;
     for refinements in 0.. {
-        let pd = Grid::new(source, limits, grid, settings.max_speedup)?;
+        let pd = {
+            let mut known = Known::new();
+            if let Some(g) = &coarser {
+                g.remember(&mut known);
+            }
+            Grid::new(source, limits, grid, settings.max_speedup, &known)?
+        };
         let (bound, b) = pd.solve(settings.iterations, previous)?;
         previous = Some(bound);
         let between = pd.between(&b);
@@ -133,6 +141,7 @@ pub fn optimal(
             });
         }
         grid = split_steps(&pd.s, &over);
+        coarser = Some(pd);
     }
     unreachable!("the loop returns at MAX_REFINEMENTS")
 }
@@ -272,6 +281,11 @@ struct Profile {
     time: f64,
 }
 
+/// The point a fraction `theta` into grid step `k`.
+fn inside(s: &[f64], k: usize, theta: f64) -> f64 {
+    s[k] + theta * (s[k + 1] - s[k])
+}
+
 /// Why a bound admits no profile: the grid point where the controllable sets empty.
 struct Stuck(usize);
 
@@ -281,20 +295,23 @@ impl<'a> Grid<'a> {
         limits: &'a Limits,
         s: Vec<f64>,
         max_speedup: f64,
+        known: &Known<'_>,
     ) -> Result<Self, PathError> {
         let n = s.len();
         // The sample at or before each grid point (for errors).
         let samples = source.samples();
         let index = |x: f64| samples.partition_point(|&v| v <= x).saturating_sub(1);
-        let at = Points::of(source, s.iter().map(|&x| (x, index(x))))?;
-        let inside = |k: usize, theta: f64| s[k] + theta * (s[k + 1] - s[k]);
-        let mid = Points::of(source, (0..n - 1).map(|k| (inside(k, 0.5), index(s[k]))))?;
-        let check = Points::of(
-            source,
-            (0..n - 1)
-                .flat_map(|k| CHECKPOINTS.iter().map(move |&th| (k, th)))
-                .map(|(k, th)| (inside(k, th), index(s[k]))),
-        )?;
+        let at_s: Vec<(f64, usize)> = s.iter().map(|&x| (x, index(x))).collect();
+        let mid_s: Vec<(f64, usize)> = (0..n - 1)
+            .map(|k| (inside(&s, k, 0.5), index(s[k])))
+            .collect();
+        let check_s: Vec<(f64, usize)> = (0..n - 1)
+            .flat_map(|k| CHECKPOINTS.iter().map(move |&th| (k, th)))
+            .map(|(k, th)| (inside(&s, k, th), index(s[k])))
+            .collect();
+        let at = Points::of(source, &at_s, known)?;
+        let mid = Points::of(source, &mid_s, known)?;
+        let check = Points::of(source, &check_s, known)?;
         let b_cap = max_speedup * max_speedup;
         let b_max = (0..n)
             .map(|k| {
@@ -319,6 +336,18 @@ impl<'a> Grid<'a> {
             free_ends,
             b_max,
         })
+    }
+
+    /// Every point evaluated on this grid, by its `s`.
+    fn remember<'g>(&'g self, known: &mut Known<'g>) {
+        let n = self.s.len();
+        self.at.remember(self.s.iter().copied(), known);
+        self.mid
+            .remember((0..n - 1).map(|k| inside(&self.s, k, 0.5)), known);
+        self.check.remember(
+            (0..n - 1).flat_map(|k| CHECKPOINTS.iter().map(move |&th| inside(&self.s, k, th))),
+            known,
+        );
     }
 
     /// The rows on `(u_k, b_k)` of step `k`: the torque within `lambda` of each joint's limit

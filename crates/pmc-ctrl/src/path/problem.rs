@@ -4,7 +4,7 @@
 //! a cubic Hermite polynomial with second-order finite-difference slopes (error `O(h^3)` for a
 //! smooth path, `h` the spacing), the same in every algorithm and in every check.
 
-use super::source::{amax, PathSource, Points, FIELDS};
+use super::source::{amax, Known, PathSource, Points, FIELDS};
 use super::{Friction, PathError};
 
 /// The path dynamics on a grid (see [`super::source`] for the symbols).
@@ -104,7 +104,8 @@ impl PathProblem {
     pub fn sample(source: &dyn PathSource) -> Result<Self, PathError> {
         let s = source.samples().to_vec();
         check_grid(&s)?;
-        let values = Points::of(source, s.iter().copied().zip(0..))?;
+        let points: Vec<(f64, usize)> = s.iter().copied().zip(0..).collect();
+        let values = Points::of(source, &points, &Known::new())?;
         let slopes = slopes(&s, &values);
         Ok(PathProblem {
             s,

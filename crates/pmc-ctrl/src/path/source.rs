@@ -46,30 +46,56 @@ pub struct Points {
     data: Vec<f64>,
 }
 
+/// Rows already evaluated, by their exact `s` (bit pattern): a refined grid keeps most of its
+/// points, and reads them here instead of evaluating the path again.
+pub type Known<'a> = std::collections::HashMap<u64, &'a [f64]>;
+
 impl Points {
-    /// The coefficients of `source` at the points `s`, each with the sample index at or before
-    /// it (for errors); every value checked finite.
+    /// The coefficients of `source` at the points `(s, index)`, `index` the sample at or before
+    /// `s` (for errors); rows found in `known` are copied, the others evaluated in parallel
+    /// (rayon: the same values whatever the thread count), every value checked finite. The error
+    /// is the one of the first point that fails.
     pub fn of(
         source: &dyn PathSource,
-        s: impl Iterator<Item = (f64, usize)>,
+        points: &[(f64, usize)],
+        known: &Known<'_>,
     ) -> Result<Self, PathError> {
+        use rayon::prelude::*;
         let dof = source.dof();
         let w = FIELDS * dof;
-        let mut data = Vec::with_capacity(w * s.size_hint().0);
-        for (x, index) in s {
-            let start = data.len();
-            data.resize(start + w, 0.0);
-            source.point(x, index, &mut data[start..])?;
-            if let Some(j) = data[start..].iter().position(|v| !v.is_finite()) {
-                let name = ["a", "b", "c", "qp", "qpp"][j / dof];
-                return Err(PathError::NonFinite {
-                    what: format!("{name}[{}]", j % dof),
-                    index,
-                    s: x,
-                });
-            }
+        let mut data = vec![0.0; w * points.len()];
+        let first_error = data
+            .par_chunks_mut(w)
+            .zip(points.par_iter())
+            .map(|(row, &(x, index))| {
+                if let Some(k) = known.get(&x.to_bits()) {
+                    row.copy_from_slice(k);
+                    return Ok(());
+                }
+                source.point(x, index, row)?;
+                match row.iter().position(|v| !v.is_finite()) {
+                    Some(j) => Err(PathError::NonFinite {
+                        what: format!("{}[{}]", ["a", "b", "c", "qp", "qpp"][j / dof], j % dof),
+                        index,
+                        s: x,
+                    }),
+                    None => Ok(()),
+                }
+            })
+            .collect::<Vec<_>>()
+            .into_iter()
+            .find(Result::is_err);
+        match first_error {
+            Some(Err(e)) => Err(e),
+            _ => Ok(Points { dof, data }),
         }
-        Ok(Points { dof, data })
+    }
+
+    /// Add every row to `known`, under its point's `s`.
+    pub fn remember<'a>(&'a self, s: impl Iterator<Item = f64>, known: &mut Known<'a>) {
+        for (k, x) in s.enumerate().take(self.len()) {
+            known.insert(x.to_bits(), self.row(k));
+        }
     }
 
     /// From rows of [`FIELDS`]` * dof` values (`data.len()` a multiple of it).
