@@ -272,9 +272,9 @@ fn optimal_on_an_inertia_reaches_the_bang_bang_bound() {
     .expect("optimal");
     let want = 4.0 * j * d / (t * t) / tau;
     eprintln!(
-        "inertia: bound {:.6}, bang-bang {want:.6} ({:+.3} %)",
+        "inertia: bound {:.6}, bang-bang {want:.6} ({:+.1e} relative)",
         r.bound,
-        (r.bound / want - 1.0) * 100.0
+        r.bound / want - 1.0
     );
     assert!(
         (r.bound / want - 1.0).abs() < 0.01,
