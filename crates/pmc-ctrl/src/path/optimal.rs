@@ -173,6 +173,11 @@ struct Scratch {
     rows: Vec<Half>,
     upper: Vec<(f64, f64)>,
     lower: Vec<(f64, f64)>,
+    /// Every step's rows of the backward pass, which the forward pass reads again (the same
+    /// bound, friction and next controllable set): step `k`'s are `steps[span[k]..span[k + 1]]`
+    /// in the order the backward pass stores them (`span` indexed from the last step).
+    steps: Vec<Half>,
+    span: Vec<(usize, usize)>,
 }
 
 impl Scratch {
@@ -182,7 +187,22 @@ impl Scratch {
             rows: Vec::with_capacity(rows),
             upper: Vec::with_capacity(rows),
             lower: Vec::with_capacity(rows),
+            steps: Vec::new(),
+            span: Vec::new(),
         }
+    }
+
+    /// Keep the current rows as step `k`'s.
+    fn keep(&mut self, k: usize) {
+        let start = self.steps.len();
+        self.steps.extend_from_slice(&self.rows);
+        self.span[k] = (start, self.steps.len());
+    }
+
+    /// Step `k`'s rows kept by the backward pass.
+    fn step(&self, k: usize) -> &[Half] {
+        let (a, b) = self.span[k];
+        &self.steps[a..b]
     }
 }
 
@@ -486,9 +506,13 @@ impl<'a> Grid<'a> {
         };
         self.rows(n - 1, lambda, friction, (0.0, end), &mut sc.rows);
         sets[n - 1] = feasible_b(sc, 0.0, end).ok_or(Stuck(n - 1))?;
+        sc.steps.clear();
+        sc.span.clear();
+        sc.span.resize(n, (0, 0));
         for k in (0..n - 1).rev() {
             self.rows(k, lambda, friction, sets[k + 1], &mut sc.rows);
             sets[k] = feasible_b(sc, 0.0, self.b_max[k]).ok_or(Stuck(k))?;
+            sc.keep(k);
         }
         if sets[0].0 > 0.0 {
             return Err(Stuck(0));
@@ -500,8 +524,7 @@ impl<'a> Grid<'a> {
         }
         let mut time = 0.0;
         for k in 0..n - 1 {
-            self.rows(k, lambda, friction, sets[k + 1], &mut sc.rows);
-            let (_, u_hi) = u_interval(&sc.rows, b[k]);
+            let (_, u_hi) = u_interval(sc.step(k), b[k]);
             let d2 = 2.0 * (self.s[k + 1] - self.s[k]);
             b[k + 1] = (b[k] + d2 * u_hi)
                 .clamp(sets[k + 1].0, sets[k + 1].1)
