@@ -16,6 +16,7 @@
 
 use std::sync::OnceLock;
 
+use pmc_ctrl::path::PathError;
 use pmc_ctrl::schedule::smooth::{
     check_dense, smooth_retiming, PathCoefficients, PeriodicBSpline, SmoothSettings, SmoothSolution,
 };
@@ -283,9 +284,10 @@ fn bad_settings_are_errors() {
         },
     );
     match r {
-        Err(ScheduleError::Optimiser(m)) => {
-            eprintln!("{m}");
-            assert!(m.contains("torque-rate limit"), "{m}");
+        Err(ScheduleError::Path(PathError::Infeasible { index, s, reason })) => {
+            eprintln!("{index} {s} {reason}");
+            assert!(reason.contains("torque-rate limit"), "{reason}");
+            assert!((0.0..=1.0).contains(&s), "{s}");
         }
         other => panic!("expected an infeasible rate bound, got {other:?}"),
     }

@@ -4,7 +4,10 @@
 //!   joint speeds of the original timing at any `s`, from a [`PathSource`]; [`robot`]: the
 //!   standard source, a joint path with a robot's inverse dynamics);
 //! - the **limits** ([`limits`], [`friction`]);
-//! - the **algorithms** ([`optimal`]: the lowest peak torque reachable within the duration);
+//! - the **algorithms** ([`optimal`]: the lowest peak torque reachable within the duration;
+//!   [`smooth`]: the lowest peak torque over smooth re-timings, with rate and RMS bounds);
+//! - the **solvers** ([`solver`]: the [`solver::ConvexSolver`] trait, a banded interior point
+//!   and clarabel);
 //! - the **errors** ([`error`]): infeasible (where), solver failure (which, status), bad data
 //!   (which sample).
 //!
@@ -17,6 +20,8 @@ pub mod limits;
 pub mod optimal;
 pub mod problem;
 pub mod robot;
+pub mod smooth;
+pub mod solver;
 pub mod source;
 
 pub use error::PathError;

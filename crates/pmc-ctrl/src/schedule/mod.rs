@@ -14,7 +14,6 @@
 //! - [`Method::Optimal`]: the lowest peak-torque ratio over all monotone re-parameterisations of
 //!   the path with the same cycle time ([`optimal`]).
 
-pub mod ipm;
 pub mod optimal;
 pub mod optimized;
 pub mod peaks;

@@ -25,6 +25,8 @@
 
 use nalgebra::{DMatrix, DVector};
 
+use super::{cyclic, ConvexSolver, Kind, LinearRows, Program, Solution, SolverError, Sum};
+
 /// Relative tolerance on the residuals and the complementarity gap (-), as clarabel's default
 /// `tol_feas` and `tol_gap_rel`: what [`solve`] is given for a solution.
 pub const TOLERANCE: f64 = 1e-8;
@@ -59,129 +61,6 @@ const REFINEMENT_TOLERANCE: f64 = 1e-12;
 /// Fraction of the way to the boundary of `s, z >= 0` a step goes (-).
 const STEP_FRACTION: f64 = 0.99;
 
-/// Linear rows `sum_e val_e x[col_e] <= rhs` (compressed by row).
-#[derive(Clone, Debug, Default)]
-pub struct LinearRows {
-    start: Vec<usize>,
-    col: Vec<u32>,
-    val: Vec<f64>,
-    rhs: Vec<f64>,
-}
-
-impl LinearRows {
-    /// Appends a row; entries with the same column are summed, zeros left out.
-    pub fn push(&mut self, entries: &[(usize, f64)], rhs: f64) {
-        if self.start.is_empty() {
-            self.start.push(0);
-        }
-        let first = self.col.len();
-        for &(j, v) in entries {
-            if v == 0.0 {
-                continue;
-            }
-            match self.col[first..].iter().position(|&c| c as usize == j) {
-                Some(p) => self.val[first + p] += v,
-                None => {
-                    self.col.push(j as u32);
-                    self.val.push(v);
-                }
-            }
-        }
-        self.start.push(self.col.len());
-        self.rhs.push(rhs);
-    }
-
-    /// Number of rows.
-    pub fn len(&self) -> usize {
-        self.rhs.len()
-    }
-
-    /// Whether there are no rows.
-    pub fn is_empty(&self) -> bool {
-        self.rhs.is_empty()
-    }
-
-    fn row(&self, r: usize) -> (&[u32], &[f64]) {
-        let (a, b) = (self.start[r], self.start[r + 1]);
-        (&self.col[a..b], &self.val[a..b])
-    }
-
-    #[cfg(test)]
-    fn dot(&self, r: usize, x: &[f64]) -> f64 {
-        let (c, v) = self.row(r);
-        c.iter().zip(v).map(|(&j, &a)| a * x[j as usize]).sum()
-    }
-
-    /// `out[r] = a_r x` for every row (one pass over the entries).
-    fn mul(&self, x: &[f64], out: &mut [f64]) {
-        for (o, w) in out.iter_mut().zip(self.start.windows(2)) {
-            let (c, v) = (&self.col[w[0]..w[1]], &self.val[w[0]..w[1]]);
-            *o = c.iter().zip(v).map(|(&j, &a)| a * x[j as usize]).sum();
-        }
-    }
-
-    /// `out += A' z` (one pass over the entries).
-    fn add_transposed(&self, z: &[f64], out: &mut [f64]) {
-        for (&zr, w) in z.iter().zip(self.start.windows(2)) {
-            let (c, v) = (&self.col[w[0]..w[1]], &self.val[w[0]..w[1]]);
-            for (&j, &a) in c.iter().zip(v) {
-                out[j as usize] += a * zr;
-            }
-        }
-    }
-}
-
-/// One collocation point's term of a convex sum: `w phi(beta, tau)` with `beta = beta' x[idx]`
-/// (> 0) and `tau = tau' x[idx] + tau0`.
-#[derive(Clone, Debug)]
-pub struct Term {
-    /// The four coefficients involved (indices into `x`, all below `K`).
-    pub idx: [usize; 4],
-    /// `beta`'s weights on them (the B-spline basis at the point).
-    pub beta: [f64; 4],
-    /// `tau`'s weights on them (unused by [`Kind::InvSqrt`]).
-    pub tau: [f64; 4],
-    /// `tau`'s constant part.
-    pub tau0: f64,
-    /// Quadrature weight `w_j` (-).
-    pub w: f64,
-}
-
-/// The function of a convex sum's terms.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Kind {
-    /// `phi = beta^(-1/2)`: the time to cover the path, normalised.
-    InvSqrt,
-    /// `phi = tau^2 beta^(-1/2)`: a squared torque weighted by time (jointly convex for
-    /// `beta > 0`).
-    SquareOverSqrt,
-}
-
-/// A convex constraint `sum_j w_j phi(beta_j, tau_j) <= bound`.
-#[derive(Clone, Debug)]
-pub struct Sum {
-    /// The function of each term.
-    pub kind: Kind,
-    /// One term per collocation point.
-    pub terms: Vec<Term>,
-    /// Upper bound on the sum.
-    pub bound: f64,
-}
-
-/// The program: minimise `q' x` subject to the linear rows and the convex sums. The first `k`
-/// variables are the periodic B-spline coefficients; the others (at most a few) are scalars.
-#[derive(Clone, Debug)]
-pub struct Program {
-    /// Number of periodic B-spline coefficients `K` (the first variables).
-    pub k: usize,
-    /// Objective `q` (one entry per variable).
-    pub q: Vec<f64>,
-    /// Linear rows `G x <= h`.
-    pub rows: LinearRows,
-    /// Convex sums `f_k(x) <= bound_k`.
-    pub sums: Vec<Sum>,
-}
-
 /// Why the method stopped without a solution.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum IpmError {
@@ -208,13 +87,29 @@ pub enum IpmError {
     Interrupted,
 }
 
-/// The solution and the iterations it took.
-#[derive(Clone, Debug)]
-pub struct Solution {
-    /// The variables at the optimum.
-    pub x: Vec<f64>,
-    /// Iterations made.
-    pub iterations: u32,
+/// The interior-point method as a [`ConvexSolver`].
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Ipm;
+
+impl ConvexSolver for Ipm {
+    fn name(&self) -> &'static str {
+        "ipm"
+    }
+
+    fn solve(
+        &mut self,
+        program: &Program,
+        start: &[f64],
+        tolerance: f64,
+    ) -> Result<Solution, SolverError> {
+        solve(program, start, tolerance).map_err(|e| match e {
+            IpmError::Interrupted => SolverError::Interrupted,
+            e => SolverError::Failed {
+                solver: "ipm",
+                status: e.to_string(),
+            },
+        })
+    }
 }
 
 impl Sum {
@@ -680,18 +575,6 @@ fn half_width(prog: &Program) -> usize {
     p.max(1)
 }
 
-/// `j mod k`, without an integer division where `j < 2 k` (the wrap of a periodic index: a
-/// division costs tens of cycles, and the normal matrix's assembly takes one per entry).
-pub(crate) fn cyclic(j: usize, k: usize) -> usize {
-    if j < k {
-        j
-    } else if j - k < k {
-        j - k
-    } else {
-        j % k
-    }
-}
-
 /// The iterate's residuals and the directions' workspace.
 struct State {
     x: Vec<f64>,
@@ -1095,6 +978,7 @@ fn max_step(v: &[f64], dv: &[f64]) -> f64 {
 
 #[cfg(test)]
 mod tests {
+    use super::super::Term;
     use super::*;
 
     /// A small program: minimise lambda over a periodic spline with K coefficients, beta at

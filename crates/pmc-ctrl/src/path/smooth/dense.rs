@@ -1,0 +1,286 @@
+//! The dense check of a re-timing `beta(s)`: on a uniform grid of `s` much finer than the
+//! collocation, per joint `m`, the torque `tau_m = a_m u + b_m beta + c_m + f_m(qdot_m)` with
+//! the exact (not linearised) friction (N m), the RMS torque
+//! `(int_0^1 tau_m^2 beta^(-1/2) ds)^(1/2)` by the trapezoid (N m; the cycle is 1 in normalised
+//! time), the mean torque rate and jerk over each dense interval (its time `T int beta^(-1/2)
+//! ds` by 3-point Gauss-Legendre quadrature; N m/s, rad/s^3) and the joint speed
+//! `qdot_m = qp_m beta^(1/2)` (rad/s). The path's coefficients are interpolated as in the
+//! program ([`PathProblem::on`]).
+//!
+//! The same pass collects what refinement needs: the collocation intervals where the torque
+//! ratio exceeds the program's bound between collocation points, and those where a dense rate
+//! exceeds its limit.
+
+use serde::Serialize;
+
+use super::spline::{PeriodicBSpline, SpanCubics};
+use crate::path::source::{Points, FIELDS};
+use crate::path::{PathError, PathProblem, PathSource};
+
+/// A dense uniform grid of `s` with the path coefficients at its points, interpolated once:
+/// the dense check of every solve and the refinement points read them.
+pub(super) struct DenseGrid {
+    /// Number of intervals.
+    pub(super) intervals: usize,
+    /// The path coefficients at the `intervals + 1` points.
+    pub(super) coef: Points,
+}
+
+impl DenseGrid {
+    pub(super) fn new(problem: &PathProblem, intervals: usize) -> Self {
+        let dof = problem.values().dof();
+        let w = FIELDS * dof;
+        let mut data = vec![0.0; (intervals + 1) * w];
+        for (i, row) in data.chunks_exact_mut(w).enumerate() {
+            let x = grid_s(intervals, i);
+            problem.on(problem.interval(x), x, row);
+        }
+        DenseGrid {
+            intervals,
+            coef: Points::from_data(dof, data),
+        }
+    }
+
+    /// The `i`-th point (-).
+    #[inline]
+    pub(super) fn s(&self, i: usize) -> f64 {
+        grid_s(self.intervals, i)
+    }
+}
+
+fn grid_s(intervals: usize, i: usize) -> f64 {
+    if i >= intervals {
+        1.0
+    } else {
+        i as f64 * (1.0 / intervals as f64)
+    }
+}
+
+/// Figures of a re-timing measured on a dense uniform grid of `s`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct DenseCheck {
+    /// Number of dense intervals.
+    pub intervals: usize,
+    /// Peak `|tau_m|` per joint (N m), exact friction.
+    pub peak_torque: Vec<f64>,
+    /// Largest `|tau_m| / tau_peak,m` over the joints (-).
+    pub bound: f64,
+    /// RMS torque per joint over the cycle (N m), exact friction.
+    pub rms_torque: Vec<f64>,
+    /// Largest mean `|d tau_m / dt|` over a dense interval, per joint (N m/s).
+    pub torque_rate: Vec<f64>,
+    /// Largest mean `|d qddot_m / dt|` over a dense interval, per joint (rad/s^3).
+    pub jerk: Vec<f64>,
+    /// Peak `|qdot_m|` per joint (rad/s).
+    pub peak_speed: Vec<f64>,
+    /// Largest `|qdot_m| / qdot_max,m` (-), 0 without a speed limit.
+    pub speed_ratio: f64,
+    /// Smallest and largest `beta` on the grid (-).
+    pub beta_range: [f64; 2],
+}
+
+/// The joints' peak torque (N m) and speed limit (rad/s, if bounded) the check divides by.
+#[derive(Clone, Copy)]
+pub(super) struct Scale<'a> {
+    pub(super) torque: &'a [f64],
+    pub(super) speed: Option<&'a [f64]>,
+}
+
+/// What the dense check collects for the next solve: per block of `block` dense intervals
+/// (one collocation interval), whether the torque ratio exceeds `torque` somewhere in it, and
+/// whether the mean torque rate (jerk) of a joint over one of its dense intervals exceeds
+/// `rate * weight_m` (`jerk`).
+pub(super) struct Refine<'a> {
+    pub(super) block: usize,
+    pub(super) torque: f64,
+    pub(super) rate: Option<(f64, &'a [f64])>,
+    pub(super) jerk: Option<(f64, &'a [f64])>,
+    /// Blocks (collocation intervals) whose torque ratio exceeds `torque`.
+    pub(super) torque_blocks: &'a mut Vec<usize>,
+    /// Blocks whose dense rate (jerk) exceeds `rate` (`jerk`).
+    pub(super) rate_blocks: &'a mut Vec<usize>,
+    /// The first dense interval (its end point) whose rate or jerk exceeds its threshold.
+    pub(super) first_rate: Option<usize>,
+}
+
+/// Checks a re-timing `beta(s)` of a path on `intervals` uniform intervals of `s` (see the
+/// module documentation), against the joints' peak `torque` (N m) and `speed` limits (rad/s).
+pub fn check_dense(
+    problem: &PathProblem,
+    torque: &[f64],
+    speed: Option<&[f64]>,
+    spline: &PeriodicBSpline,
+    intervals: usize,
+) -> Result<DenseCheck, PathError> {
+    let dof = problem.values().dof();
+    let limits = crate::path::Limits {
+        torque: torque.to_vec(),
+        speed: speed.map(<[f64]>::to_vec),
+        acceleration: None,
+    };
+    limits.validate(dof)?;
+    if !(1..=100_000_000).contains(&intervals) {
+        return Err(PathError::Invalid {
+            key: "dense intervals".into(),
+            value: intervals as f64,
+            reason: "must be in 1..=1e8",
+        });
+    }
+    let grid = DenseGrid::new(problem, intervals);
+    Ok(dense(problem, &grid, Scale { torque, speed }, spline, None))
+}
+
+/// The buffers of one dense pass: this point's torque and acceleration, the previous point's.
+struct Rows {
+    tau: Vec<f64>,
+    acc: Vec<f64>,
+    tau_prev: Vec<f64>,
+    acc_prev: Vec<f64>,
+    speed: Vec<f64>,
+}
+
+/// `tau`, `qddot` and `qdot` of point `i` of the grid at `(beta, beta')` into `r`; the
+/// largest torque ratio.
+fn point(
+    problem: &PathProblem,
+    grid: &DenseGrid,
+    scale: Scale<'_>,
+    i: usize,
+    (beta, d1): (f64, f64),
+    r: &mut Rows,
+) -> f64 {
+    let (a, b, c) = (grid.coef.a(i), grid.coef.b(i), grid.coef.c(i));
+    let (qp, qpp) = (grid.coef.qp(i), grid.coef.qpp(i));
+    let f = problem.friction();
+    let period = PathSource::duration(problem);
+    let u = 0.5 * d1;
+    let rb = beta.sqrt();
+    let mut ratio = 0.0_f64;
+    for m in 0..qp.len() {
+        let w = qp[m] * rb;
+        r.speed[m] = w;
+        r.tau[m] = a[m] * u + b[m] * beta + c[m] + f.torque(m, w);
+        r.acc[m] = qpp[m] * beta + qp[m] * (u / period);
+        ratio = ratio.max(r.tau[m].abs() / scale.torque[m]);
+    }
+    ratio
+}
+
+/// The dense check on `grid`, collecting refinement blocks into `refine` if given.
+pub(super) fn dense(
+    problem: &PathProblem,
+    grid: &DenseGrid,
+    scale: Scale<'_>,
+    spline: &PeriodicBSpline,
+    mut refine: Option<&mut Refine<'_>>,
+) -> DenseCheck {
+    let dof = problem.values().dof();
+    let intervals = grid.intervals;
+    let mut cubics = SpanCubics::new(spline);
+    let block = refine.as_ref().map_or(usize::MAX, |r| r.block.max(1));
+    let (mut block_torque, mut block_rate) = (false, false);
+    let period = PathSource::duration(problem);
+    let h = 1.0 / intervals as f64;
+    let mut out = DenseCheck {
+        intervals,
+        peak_torque: vec![0.0; dof],
+        bound: 0.0,
+        rms_torque: vec![0.0; dof],
+        torque_rate: vec![0.0; dof],
+        jerk: vec![0.0; dof],
+        peak_speed: vec![0.0; dof],
+        speed_ratio: 0.0,
+        beta_range: [f64::INFINITY, 0.0],
+    };
+    let mut r = Rows {
+        tau: vec![0.0; dof],
+        acc: vec![0.0; dof],
+        tau_prev: vec![0.0; dof],
+        acc_prev: vec![0.0; dof],
+        speed: vec![0.0; dof],
+    };
+    for i in 0..=intervals {
+        let s = grid.s(i);
+        let (beta, d1) = cubics.at(s);
+        let ratio = point(problem, grid, scale, i, (beta, d1), &mut r);
+        accumulate(&mut out, &r, scale, beta, h, i);
+        if let Some(rf) = refine.as_ref() {
+            block_torque |= ratio > rf.torque;
+        }
+        if i > 0 {
+            let dt = period * cubics.gauss3(s - h, s);
+            let over = rates(&mut out, &r, dt, refine.as_deref());
+            block_rate |= over;
+            if let Some(rf) = refine.as_mut() {
+                if over && rf.first_rate.is_none() {
+                    rf.first_rate = Some(i);
+                }
+            }
+        }
+        std::mem::swap(&mut r.tau, &mut r.tau_prev);
+        std::mem::swap(&mut r.acc, &mut r.acc_prev);
+        // Block b holds the dense intervals ending at b * block + 1 ..= (b + 1) * block.
+        if let Some(rf) = refine.as_mut() {
+            if i > 0 && (i % block == 0 || i == intervals) {
+                let b = (i - 1) / block;
+                if block_torque {
+                    rf.torque_blocks.push(b);
+                }
+                if block_rate {
+                    rf.rate_blocks.push(b);
+                }
+                // The collocation point at the block's end belongs to the next block too.
+                block_torque = ratio > rf.torque;
+                block_rate = false;
+            }
+        }
+    }
+    finish(&mut out, scale);
+    out
+}
+
+/// Peaks, the RMS sums, speeds and `beta`'s range at one point.
+fn accumulate(out: &mut DenseCheck, r: &Rows, scale: Scale<'_>, beta: f64, h: f64, i: usize) {
+    let last = out.intervals;
+    let w_rms = if i == 0 || i == last { 0.5 * h } else { h } / beta.sqrt();
+    for (m, &tau) in r.tau.iter().enumerate() {
+        out.peak_torque[m] = out.peak_torque[m].max(tau.abs());
+        out.rms_torque[m] += w_rms * tau * tau;
+        let w = r.speed[m].abs();
+        out.peak_speed[m] = out.peak_speed[m].max(w);
+        if let Some(limit) = scale.speed {
+            out.speed_ratio = out.speed_ratio.max(w / limit[m]);
+        }
+    }
+    out.beta_range[0] = out.beta_range[0].min(beta);
+    out.beta_range[1] = out.beta_range[1].max(beta);
+}
+
+/// The mean rates over the interval ending at this point (time `dt`, s); whether one exceeds
+/// its refinement threshold.
+fn rates(out: &mut DenseCheck, r: &Rows, dt: f64, refine: Option<&Refine<'_>>) -> bool {
+    let mut over = false;
+    for m in 0..r.tau.len() {
+        let rate = (r.tau[m] - r.tau_prev[m]).abs() / dt;
+        let jerk = (r.acc[m] - r.acc_prev[m]).abs() / dt;
+        out.torque_rate[m] = out.torque_rate[m].max(rate);
+        out.jerk[m] = out.jerk[m].max(jerk);
+        if let Some(rf) = refine {
+            over |= rf.rate.is_some_and(|(l, w)| rate / w[m] > l)
+                || rf.jerk.is_some_and(|(l, w)| jerk / w[m] > l);
+        }
+    }
+    over
+}
+
+/// The bound over the joints and the RMS torques' square roots.
+fn finish(out: &mut DenseCheck, scale: Scale<'_>) {
+    out.bound = out
+        .peak_torque
+        .iter()
+        .zip(scale.torque)
+        .fold(0.0_f64, |b, (&p, &l)| b.max(p / l));
+    for v in out.rms_torque.iter_mut() {
+        *v = v.sqrt();
+    }
+}
