@@ -7,6 +7,8 @@ At the same duration it is timed four ways:
 
 - ``quintic``: the original timing, a rest-to-rest quintic time law (``pmc.retime(method="none")``);
 - ``pmc optimal``: the lowest peak torque within the duration, and its bound ``lambda*``;
+- ``pmc smooth``: the lowest peak over smooth re-timings (a C2 path speed, so a continuous
+  torque), optionally with a torque-rate limit;
 - ``toppra sd``: toppra's ``TOPPRAsd`` at the same duration under the full torque limits;
 - ``toppra min time at lambda*``: toppra's minimum time with every torque limit scaled by pmc's
   bound, which should equal the duration (the certificate of the bound).
@@ -14,11 +16,12 @@ At the same duration it is timed four ways:
 Each motion is measured as run with ``rnea`` on a 1 kHz grid. Prints a table and saves
 ``docs/figures/any_robot.png``. Run::
 
-    python examples/any_robot.py
+    python examples/any_robot.py [--samples 801]
 """
 
 from __future__ import annotations
 
+import argparse
 import importlib.metadata
 import logging
 import time
@@ -61,7 +64,7 @@ def ur5() -> tuple[pin.Model, pin.Data]:
     return model, model.createData()
 
 
-def pick_and_place(samples: int = 201) -> tuple[np.ndarray, np.ndarray]:
+def pick_and_place(samples: int = 801) -> tuple[np.ndarray, np.ndarray]:
     """``(s, q)``: the joint path pick -> lifted waypoint -> place, a quadratic Bezier curve in
     joint space through the waypoint at ``s = 0.5``."""
     s = np.linspace(0.0, 1.0, samples)
@@ -122,15 +125,19 @@ def as_run(model, data, t, q, qd, qdd, tau_limit) -> dict:
     tau = torques(model, data, q, qd, qdd)
     ratio = np.abs(tau) / tau_limit
     rms = np.sqrt(np.trapezoid(tau**2, t, axis=0) / (t[-1] - t[0]))
-    return {"t": t, "ratio": ratio, "peak": float(ratio.max()), "rms": rms}
+    rate = float((np.abs(np.diff(tau, axis=0)) / np.diff(t)[:, None]).max())
+    return {"t": t, "ratio": ratio, "peak": float(ratio.max()), "rms": rms, "rate": rate}
 
 
 def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--samples", type=int, default=801, help="path samples (pmc's and toppra's grid)")
+    args = ap.parse_args()
     logging.getLogger("toppra").setLevel(logging.ERROR)
     model, data = ur5()
     tau_limit = np.array(model.effortLimit)
     vel_limit = np.array(model.velocityLimit)
-    s, q = pick_and_place()
+    s, q = pick_and_place(args.samples)
     f = rnea_of(model, data)
     limits = dict(torque_limit=tau_limit, velocity_limit=vel_limit)
 
@@ -142,6 +149,9 @@ def main() -> None:
     opt = pmc.retime(s, q, DURATION, f, method="optimal", **limits)
     rows.append(("pmc optimal", DURATION, opt, time.perf_counter() - t0))
     bound = opt.bound
+    t0 = time.perf_counter()
+    smooth = pmc.retime(s, q, DURATION, f, method="smooth", **limits)
+    rows.append(("pmc smooth", DURATION, smooth, time.perf_counter() - t0))
 
     runs = {}
     for name, duration, r, _ in rows:
@@ -163,13 +173,13 @@ def main() -> None:
           f"({100 * (t_cert / DURATION - 1):+.2f} % of the duration; {t_min:.2f} s)")
     print()
     print(f"| {'timing':<20} | {'duration (s)':>12} | {'peak |tau|/limit':>16} | {'vs lambda*':>10} | "
-          f"{'max RMS (N m)':>13} | {'compute (s)':>11} |")
-    print(f"|{'-' * 22}|{'-' * 14}|{'-' * 18}|{'-' * 12}|{'-' * 15}|{'-' * 13}|")
+          f"{'max RMS (N m)':>13} | {'peak dtau/dt (N m/s)':>20} | {'compute (s)':>11} |")
+    print(f"|{'-' * 22}|{'-' * 14}|{'-' * 18}|{'-' * 12}|{'-' * 15}|{'-' * 22}|{'-' * 13}|")
     table = [(n, d, runs[n], c) for n, d, _, c in rows] + [("toppra sd", traj.duration, runs["toppra sd"], t_sd)]
     for name, duration, run, compute in table:
         vs = 100 * (run["peak"] / bound - 1)
         print(f"| {name:<20} | {duration:>12.4f} | {run['peak']:>16.4f} | {vs:>+9.2f}% | "
-              f"{run['rms'].max():>13.2f} | {compute:>11.2f} |")
+              f"{run['rms'].max():>13.2f} | {run['rate']:>20.0f} | {compute:>11.2f} |")
     print()
     print(f"pmc optimal as reported by pmc: peak ratio {opt.peak_ratio:.4f}, "
           f"distance from the bound {100 * opt.distance_from_bound:+.2f} %, margins "

@@ -49,7 +49,7 @@ def ur5():
     return model, model.createData()
 
 
-def pick_and_place(samples: int = 201):
+def pick_and_place(samples: int = 801):
     pick = np.array([-0.8, -1.3, 1.9, -2.17, -1.57, 0.0])
     lift = np.array([0.0, -1.75, 1.45, -1.27, -1.57, 0.8])
     place = np.array([0.8, -1.3, 1.9, -2.17, -1.57, 1.6])
@@ -137,6 +137,50 @@ def test_every_limit_holds_as_run_with_rnea(ur5, ur5_optimal):
     # pmc's own figures are these, on its 1 kHz grid.
     np.testing.assert_allclose(r.peak_ratio, ratio.max(), rtol=2e-3)
     np.testing.assert_allclose(r.peak_speed, np.abs(qd).max(axis=0), rtol=2e-3, atol=1e-9)
+
+
+def toppra_sd(model, data, s, q, tau_limit, vel_limit, duration, grid):
+    logging.getLogger("toppra").setLevel(logging.ERROR)
+    cons = [
+        toppra.constraint.JointTorqueConstraint(
+            lambda q_, v, a: pin.rnea(model, data, q_, v, a),
+            np.column_stack([-tau_limit, tau_limit]),
+            np.zeros(model.nv),
+            discretization_scheme=toppra.constraint.DiscretizationType.Interpolation,
+        ),
+        toppra.constraint.JointVelocityConstraint(np.column_stack([-vel_limit, vel_limit])),
+    ]
+    algo = toppra.algorithm.TOPPRAsd(cons, toppra.SplineInterpolator(s, q), gridpoints=grid, solver_wrapper="seidel")
+    algo.set_desired_duration(duration)
+    return algo.compute_trajectory(0, 0)
+
+
+def peak_ratio_with_rnea(model, data, q, qd, qdd) -> float:
+    tau = np.array([pin.rnea(model, data, *row) for row in zip(q, qd, qdd)])
+    return float((np.abs(tau) / np.asarray(model.effortLimit)).max())
+
+
+def test_smooth_peak_as_run_is_at_or_below_toppra_sd(ur5, ur5_optimal):
+    model, data = ur5
+    s, q, best = ur5_optimal
+    limits = dict(torque_limit=model.effortLimit, velocity_limit=model.velocityLimit)
+    sm = pmc.retime(s, q, DURATION, lambda q_, v, a: pin.rnea(model, data, q_, v, a), method="smooth", **limits)
+    assert sm.method == "smooth"
+    t, qs, qd, qdd = sm.sample(2000.0)
+    peak = peak_ratio_with_rnea(model, data, qs, qd, qdd)
+    traj = toppra_sd(model, data, s, q, np.asarray(model.effortLimit), np.asarray(model.velocityLimit), DURATION, s)
+    assert traj.duration == pytest.approx(DURATION, rel=1e-3)
+    ts = np.linspace(0.0, traj.duration, 2001)
+    peak_toppra = peak_ratio_with_rnea(model, data, traj(ts), traj(ts, 1), traj(ts, 2))
+    assert peak <= peak_toppra
+    # Its bound is optimal's (without the acceleration limit), and it is not below it by more
+    # than optimal's grid error (first order in the spacing: 0.11 % at 801 samples).
+    opt = pmc.retime(s, q, DURATION, lambda q_, v, a: pin.rnea(model, data, q_, v, a), **limits)
+    assert sm.bound == opt.bound
+    assert peak >= opt.bound * (1 - 2e-3)
+    np.testing.assert_allclose(sm.peak_ratio, peak, rtol=2e-3)
+    assert np.abs(qd).max(axis=0).max() <= 3.2 * (1 + 1e-2)
+    np.testing.assert_allclose(qs[-1], q[-1], atol=1e-9)
 
 
 def test_optimal_is_below_the_quintic_and_toppra_sd(ur5, ur5_optimal):
@@ -319,8 +363,10 @@ def test_infeasible_limits_name_the_grid_point():
 
 def test_bad_arguments():
     s, q = arm_path()
-    with pytest.raises(pmc.InvalidSettingError, match="method"):
+    with pytest.raises(pmc.InvalidSettingError, match=r"method = \"fast\": must be one of \[\"optimal\", \"smooth\", \"none\"\]"):
         pmc.retime(s, q, 0.7, arm_torque, torque_limit=40.0, method="fast")
+    with pytest.raises(pmc.InvalidSettingError, match="acceleration_limit.*not a limit of smooth"):
+        pmc.retime(s, q, 0.7, arm_torque, torque_limit=40.0, acceleration_limit=9.0, method="smooth")
     with pytest.raises(pmc.InvalidSettingError, match="either inverse_dynamics"):
         pmc.retime(s, q, 0.7, torque_limit=40.0)
     with pytest.raises(pmc.InvalidSettingError, match=r"torque_limit\[1\]"):

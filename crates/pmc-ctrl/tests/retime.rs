@@ -194,3 +194,34 @@ fn errors_name_the_sample() {
         other => panic!("{other:?}"),
     }
 }
+
+#[test]
+fn smooth_keeps_its_torque_rate_above_the_optimal_bound() {
+    let (s, q) = samples();
+    let mut req = request(&s, &q, Method::Smooth);
+    // The bang-bang's peak torque 4 J D / T^2 = 1.875 N m, reached from rest in 0.1 s at most.
+    req.torque_rate = Some(vec![20.0]);
+    let r = retime(&req, Dynamics::Robot(&Inertia)).unwrap();
+    let optimal = retime(&request(&s, &q, Method::Optimal), Dynamics::Robot(&Inertia)).unwrap();
+    assert_eq!(r.bound, optimal.bound);
+    let bound = r.bound.unwrap();
+    eprintln!(
+        "smooth: peak {} vs bound {bound}, rate {:?}",
+        r.peak_ratio(),
+        r.as_run.peak_torque_rate
+    );
+    assert!(r.peak_ratio() > bound * (1.0 - 1e-3));
+    assert!(r.as_run.peak_torque_rate[0] <= 20.0 * 1.02);
+    assert!(r.margins.torque_rate.as_ref().unwrap()[0] > -0.02);
+    // The duration, rest to rest.
+    let (mut x, mut v, mut a) = ([0.0], [0.0], [0.0]);
+    r.at(T, &mut x, &mut v, &mut a);
+    assert!((x[0] - D).abs() < 1e-9 && v[0].abs() < 1e-9, "{x:?} {v:?}");
+    // An acceleration limit is not smooth's.
+    let mut req = request(&s, &q, Method::Smooth);
+    req.limits.acceleration = Some(vec![100.0]);
+    assert!(matches!(
+        retime(&req, Dynamics::Robot(&Inertia)),
+        Err(PathError::Invalid { .. })
+    ));
+}

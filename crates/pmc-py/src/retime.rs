@@ -181,8 +181,9 @@ fn given(
 /// cubic spline. The original timing is a rest-to-rest quintic time law over ``duration``
 /// (``periodic=False``) or, for a cycle whose last sample equals its first, the periodic spline
 /// at the uniform timing of ``s``. ``method="optimal"`` finds the re-timing of the lowest peak
-/// torque (as a fraction of ``torque_limit``) within the duration, and its bound; ``"none"``
-/// keeps the original timing. The result is exact at any time (:meth:`Retiming.at`) and is
+/// torque (as a fraction of ``torque_limit``) within the duration, and its bound;
+/// ``"smooth"`` the lowest peak over smooth re-timings (a C2 path speed, the torque-rate limit
+/// imposed), with optimal's bound; ``"none"`` keeps the original timing. The result is exact at any time (:meth:`Retiming.at`) and is
 /// measured as run on a time grid at ``check_rate`` Hz.
 ///
 /// Parameters
@@ -198,13 +199,16 @@ fn given(
 ///     ``vectorized=True`` arrays (M, n) -> (M, n). Called with the GIL held.
 /// torque_limit : float or array_like, shape (n,)
 ///     Peak torque of each joint (N m).
-/// velocity_limit, acceleration_limit : float or array_like, optional
-///     Joint speed (rad/s) and acceleration (rad/s^2) limits, imposed by ``optimal``.
+/// velocity_limit : float or array_like, optional
+///     Joint speed limit (rad/s), imposed.
+/// acceleration_limit : float or array_like, optional
+///     Joint acceleration limit (rad/s^2), imposed by ``optimal`` (``smooth`` refuses it).
 /// torque_rate_limit : float or array_like, optional
-///     Torque-rate limit (N m/s): checked as run (``margins["torque_rate"]``), not imposed.
+///     Torque-rate limit (N m/s): imposed by ``smooth``, checked as run by all
+///     (``margins["torque_rate"]``).
 /// periodic : bool, default False
 ///     The path is a cycle.
-/// method : {"optimal", "none"}, default "optimal"
+/// method : {"optimal", "smooth", "none"}, default "optimal"
 ///     How to re-time.
 /// vectorized : bool, default False
 ///     ``inverse_dynamics`` takes and returns batches (M, n); it is then evaluated on a grid
@@ -321,7 +325,7 @@ pub struct Retiming {
 
 #[pymethods]
 impl Retiming {
-    /// str: The method (``optimal`` or ``none``).
+    /// str: The method (``optimal``, ``smooth`` or ``none``).
     #[getter]
     fn method(&self) -> &'static str {
         self.inner.method.name()
@@ -340,7 +344,8 @@ impl Retiming {
     }
 
     /// float or None: The optimal bound ``lambda*`` (-): no re-timing within the duration keeps
-    /// every joint's peak torque below ``lambda*`` times its limit; None for ``none``.
+    /// every joint's peak torque below ``lambda*`` times its limit; for ``optimal`` and
+    /// ``smooth``, None for ``none``.
     #[getter]
     fn bound(&self) -> Option<f64> {
         self.inner.bound

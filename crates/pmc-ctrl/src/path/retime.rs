@@ -26,6 +26,10 @@
 //! **Methods.** [`Method::None`]: the original timing itself. [`Method::Optimal`]: the lowest
 //! peak re-timing within the duration ([`super::optimal`]), with its bound `lambda*`: no
 //! re-timing of the path within `T` keeps every joint's torque below `lambda*` times its limit.
+//! [`Method::Smooth`]: the lowest peak over smooth re-timings ([`super::smooth`]: `beta(s)` a C2
+//! cubic B-spline, the torque-rate limit imposed, no acceleration limit), on the coefficients
+//! at the grid's points ([`PathProblem::sample`]); its bound is `optimal`'s `lambda*` too, so
+//! that its distance from the bound is what smoothness costs.
 //!
 //! **The motion as planned**, exact at any time `t`: the re-timing's `(s, s_dot, s_ddot)` at
 //! `t/T` ([`SpeedProfile::path_at`]; `(t/T, 1, 0)` for the original timing) and the spline's
@@ -40,14 +44,15 @@
 //! points (a jump of the torque, as the optimal re-timing's piecewise-constant path acceleration
 //! makes at its knots, shows as `jump / dt`). Each given limit's margin is
 //! `1 - peak / limit` (-): negative where the motion exceeds it. The torque-rate limit is
-//! checked, not imposed, by these methods.
+//! imposed by `smooth` and checked, not imposed, by `optimal` and `none`.
 
-use pmc_kin::SpeedProfile;
+use pmc_kin::{Clock, SpeedProfile};
 
 use super::error::check_interrupt;
 use super::optimal::{optimal, OptimalSettings};
 use super::problem::{Fields, PathProblem};
 use super::robot::{JointPath, RobotDynamics, RobotPath, TimeLaw};
+use super::smooth::{smooth, SmoothLimits, SmoothOptions};
 use super::source::{PathSource, FIELDS};
 use super::{Friction, Limits, PathError};
 
@@ -67,6 +72,8 @@ pub enum Method {
     None,
     /// The lowest peak torque within the duration ([`super::optimal`]).
     Optimal,
+    /// The lowest peak torque over smooth re-timings ([`super::smooth`]).
+    Smooth,
 }
 
 impl Method {
@@ -75,11 +82,12 @@ impl Method {
         match self {
             Method::None => "none",
             Method::Optimal => "optimal",
+            Method::Smooth => "smooth",
         }
     }
 
     /// Every method, by name.
-    pub const ALL: [Method; 2] = [Method::Optimal, Method::None];
+    pub const ALL: [Method; 3] = [Method::Optimal, Method::Smooth, Method::None];
 
     /// The method of a name, if one.
     pub fn parse(name: &str) -> Option<Self> {
@@ -139,7 +147,7 @@ pub struct Request<'a> {
     pub periodic: bool,
     /// Torque, speed and acceleration limits per joint.
     pub limits: Limits,
-    /// Torque-rate limit per joint (N m/s), checked on the motion as run.
+    /// Torque-rate limit per joint (N m/s): imposed by `smooth`, checked on the motion as run.
     pub torque_rate: Option<Vec<f64>>,
     /// The joints' friction.
     pub friction: Friction,
@@ -188,15 +196,25 @@ pub struct Retiming {
     pub method: Method,
     /// Duration `T` (s).
     pub duration: f64,
-    /// The optimal bound `lambda*` (-), for [`Method::Optimal`].
+    /// The optimal bound `lambda*` (-), for [`Method::Optimal`] and [`Method::Smooth`].
     pub bound: Option<f64>,
     /// The figures as run.
     pub as_run: AsRun,
     /// The margins of the limits as run.
     pub margins: Margins,
     path: JointPath,
-    /// The re-timing (`None`: the original timing).
-    profile: Option<SpeedProfile>,
+    timing: Timing,
+}
+
+/// The re-timing `s(sigma)` of a [`Retiming`].
+#[derive(Clone, Debug)]
+enum Timing {
+    /// The original timing, `s = sigma`.
+    Original,
+    /// `optimal`'s piecewise-linear `beta(s)`.
+    Profile(SpeedProfile),
+    /// `smooth`'s cubic B-spline `beta(s)`, inverted by its clock.
+    Spline(crate::schedule::SplineClock),
 }
 
 impl Retiming {
@@ -205,9 +223,12 @@ impl Retiming {
         self.path.dof()
     }
 
-    /// The re-timing's path-speed profile (`None` for the original timing).
+    /// `optimal`'s path-speed profile (`None` for the other methods).
     pub fn profile(&self) -> Option<&SpeedProfile> {
-        self.profile.as_ref()
+        match &self.timing {
+            Timing::Profile(p) => Some(p),
+            _ => None,
+        }
     }
 
     /// The largest torque ratio as run over all joints (-).
@@ -222,9 +243,13 @@ impl Retiming {
     /// timing's normalised time and its rates in normalised time.
     pub fn clock(&self, t: f64) -> (f64, f64, f64) {
         let sigma = (t / self.duration).clamp(0.0, 1.0);
-        match &self.profile {
-            Some(p) => p.path_at(sigma),
-            None => (sigma, 1.0, 0.0),
+        match &self.timing {
+            Timing::Original => (sigma, 1.0, 0.0),
+            Timing::Profile(p) => p.path_at(sigma),
+            Timing::Spline(c) => {
+                let p = c.original_time(sigma * self.duration);
+                (p.tau / self.duration, p.rate, p.accel * self.duration)
+            }
         }
     }
 
@@ -311,14 +336,7 @@ pub fn retime(request: &Request<'_>, dynamics: Dynamics<'_>) -> Result<Retiming,
             &table
         }
     };
-    let (bound, profile) = match request.method {
-        Method::None => (None, None),
-        Method::Optimal => {
-            let r = optimal(source, &request.limits, &OptimalSettings::default())
-                .map_err(|e| on_samples(e, &path))?;
-            (Some(r.bound), Some(r.profile))
-        }
-    };
+    let (bound, timing) = method(source, request).map_err(|e| on_samples(e, &path))?;
     let mut out = Retiming {
         method: request.method,
         duration: request.duration,
@@ -331,12 +349,41 @@ pub fn retime(request: &Request<'_>, dynamics: Dynamics<'_>) -> Result<Retiming,
             torque_rate: None,
         },
         path: path.clone(),
-        profile,
+        timing,
     };
     let torques = as_run_torques(&out, source, dynamics, request)?;
     out.as_run = measure(&out, &torques, request);
     out.margins = margins(&out.as_run, request);
     Ok(out)
+}
+
+/// The re-timing of `request.method` and its bound.
+fn method(source: &dyn PathSource, r: &Request<'_>) -> Result<(Option<f64>, Timing), PathError> {
+    if r.method == Method::None {
+        return Ok((None, Timing::Original));
+    }
+    if r.method == Method::Smooth {
+        // Its limits first: an acceleration limit is refused before any solve.
+        SmoothLimits {
+            joints: r.limits.clone(),
+            torque_rate: r.torque_rate.clone(),
+            ..SmoothLimits::default()
+        }
+        .validate(r.dof)?;
+    }
+    let best = optimal(source, &r.limits, &OptimalSettings::default())?;
+    if r.method == Method::Optimal {
+        return Ok((Some(best.bound), Timing::Profile(best.profile)));
+    }
+    let limits = SmoothLimits {
+        joints: r.limits.clone(),
+        torque_rate: r.torque_rate.clone(),
+        ..SmoothLimits::default()
+    };
+    let problem = PathProblem::sample(source)?;
+    let s = smooth(&problem, &limits, &SmoothOptions::default())?;
+    let clock = crate::schedule::SplineClock::new(s.spline, r.duration);
+    Ok((Some(best.bound), Timing::Spline(clock)))
 }
 
 /// The one check of a request: shapes, finiteness, the limits, friction, rates; the spline and

@@ -605,7 +605,7 @@ class Retiming:
     as run on a uniform time grid at ``check_rate``; per-joint arrays have shape (n,)."""
 
     @property
-    def method(self) -> Literal["optimal", "none"]: ...
+    def method(self) -> Literal["optimal", "smooth", "none"]: ...
     @property
     def duration(self) -> float:
         """Duration of the motion (s)."""
@@ -614,7 +614,7 @@ class Retiming:
         """Number of joints."""
     @property
     def bound(self) -> float | None:
-        """The optimal bound ``lambda*`` (-); None for ``none``."""
+        """The optimal bound ``lambda*`` (-), for ``optimal`` and ``smooth``; None for ``none``."""
     @property
     def peak_ratio(self) -> float:
         """The largest peak torque over its limit as run (-)."""
@@ -664,7 +664,7 @@ def retime(
     acceleration_limit: _PerJoint | None = None,
     torque_rate_limit: _PerJoint | None = None,
     periodic: bool = False,
-    method: Literal["optimal", "none"] = "optimal",
+    method: Literal["optimal", "smooth", "none"] = "optimal",
     vectorized: bool = False,
     a: ArrayLike | None = None,
     b: ArrayLike | None = None,
