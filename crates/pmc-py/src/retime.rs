@@ -3,10 +3,10 @@
 //! Python inverse dynamics from the core (per sample, or batched): the GIL is released for the
 //! whole computation and taken again for each call of the callable.
 
-use std::sync::Mutex;
+use std::sync::{Mutex, OnceLock};
 
 use numpy::prelude::*;
-use numpy::PyArray1;
+use numpy::{PyArray1, PyArrayDyn};
 use pmc_ctrl::path::retime as core;
 use pmc_ctrl::path::{BatchDynamics, Dynamics, Friction, Limits, Method, RobotDynamics};
 use pyo3::prelude::*;
@@ -39,7 +39,14 @@ impl Callable {
         }
         Python::attach(|py| {
             let arrays = args
-                .map(|v| PyArray1::from_slice(py, v).reshape(shape.to_vec()))
+                .map(|v| {
+                    let a = PyArray1::from_slice(py, v);
+                    if shape.len() == 1 {
+                        Ok(a.into_any())
+                    } else {
+                        a.reshape(shape.to_vec()).map(Bound::into_any)
+                    }
+                })
                 .into_iter()
                 .collect::<PyResult<Vec<_>>>()
                 .map_err(|e| (None, e.to_string()))?;
@@ -54,8 +61,12 @@ impl Callable {
                     }
                     (None, message)
                 })?;
-            let got = float_array(&out, "inverse_dynamics's result", &shape_str(shape))
-                .map_err(|e| (None, e.to_string()))?;
+            // A float64 array as returned, else numpy's conversion (its dtype checked).
+            let got = match out.cast::<PyArrayDyn<f64>>() {
+                Ok(a) => a.clone(),
+                Err(_) => float_array(&out, "inverse_dynamics's result", &shape_str(shape))
+                    .map_err(|e| (None, e.to_string()))?,
+            };
             let ro = got.try_readonly().map_err(|e| (None, e.to_string()))?;
             let view = ro.as_array();
             if view.shape() != shape {
@@ -111,6 +122,20 @@ impl BatchDynamics for Callable {
         tau: &mut [f64],
     ) -> Result<(), (Option<usize>, String)> {
         self.call(&[rows, self.dof], [q, qd, qdd], tau)
+    }
+}
+
+/// Run `f` on one worker thread that keeps its Python thread state while `f` runs: the
+/// callable's calls all hold the GIL, so that the core's parallel loops gain nothing from more
+/// threads, and a thread without a thread state would create and destroy one at every call (ten
+/// times the cost of the call itself, `tests/bench_retime.py`). Without a pool (none could be
+/// started), on the current pool.
+fn on_one_thread<T: Send>(f: impl FnOnce() -> T + Send) -> T {
+    static POOL: OnceLock<Option<rayon::ThreadPool>> = OnceLock::new();
+    let pool = POOL.get_or_init(|| rayon::ThreadPoolBuilder::new().num_threads(1).build().ok());
+    match pool {
+        Some(pool) => pool.install(|| Python::attach(|py| py.detach(f))),
+        None => f(),
     }
 }
 
@@ -297,10 +322,10 @@ pub fn retime(
     };
     let inner = match given(inverse_dynamics, vectorized, [a, b, c], (shape[0], dof))? {
         Given::Callable(f, false) => interruptible_calling(py, &f.raised, || {
-            core::retime(&request, Dynamics::Robot(&f))
+            on_one_thread(|| core::retime(&request, Dynamics::Robot(&f)))
         }),
         Given::Callable(f, true) => interruptible_calling(py, &f.raised, || {
-            core::retime(&request, Dynamics::Batch(&f))
+            on_one_thread(|| core::retime(&request, Dynamics::Batch(&f)))
         }),
         Given::Coefficients([a, b, c]) => interruptible_calling(py, &Mutex::new(None), || {
             core::retime(
