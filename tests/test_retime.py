@@ -127,7 +127,8 @@ def test_every_limit_holds_as_run_with_rnea(ur5, ur5_optimal):
     ratio = np.abs(tau) / np.asarray(model.effortLimit)
     # The bound as run, to the core's tolerance between grid points (2e-3), and the limits: the
     # core holds the speed and acceleration at its grid points and checks only the torque
-    # between them, where they are over by at most 1e-3 and 1 % (2.6e-4 and 5e-5 measured).
+    # between them, where they are over by at most 1e-3 and 1 % (1.7e-5 and 3e-6 measured at 801
+    # samples, 2.6e-4 and 5e-5 at 201).
     assert ratio.max() <= r.bound * (1 + 3e-3)
     assert ratio.max() >= r.bound * (1 - 1e-2)
     assert np.all(np.abs(qd) <= np.asarray(model.velocityLimit) * (1 + 1e-3))
@@ -380,7 +381,7 @@ def test_bad_arguments():
 @pytest.mark.skipif(os.name != "posix", reason="POSIX signals")
 def test_ctrl_c_stops_a_long_call(sigint_after):
     # 40001 samples, a Python callable three times per point at every grid point, midpoint and
-    # checkpoint: many seconds if not interrupted.
+    # checkpoint: 24 s if not interrupted (measured on 2 cores).
     s = np.linspace(0.0, 1.0, 40001)
     q = np.column_stack([0.2 + 1.1 * s, 0.4 - 0.9 * s**2])
     sent = sigint_after(0.5)
