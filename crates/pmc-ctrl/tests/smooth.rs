@@ -404,3 +404,41 @@ fn rms_torque_limit_errors() {
     let e = smooth_retiming(&s.path, &motor, &settings).unwrap_err();
     assert!(e.to_string().contains("RMS torque"), "{e}");
 }
+
+/// `max_frequency` with `smooth` and a 20 N m/s torque-rate bound: the trial frequencies at
+/// which no re-timing within the cycle time meets the bound (a typed `Infeasible`) count as over
+/// the limit, and the search returns a frequency at which the schedule exists and keeps the
+/// motors within their peak torque and speed.
+#[test]
+fn max_frequency_counts_an_infeasible_rate_bound_as_over() {
+    use pmc_ctrl::schedule::max_frequency;
+    let s = setup();
+    let mut settings = ScheduleSettings {
+        method: Method::Smooth,
+        ..ScheduleSettings::default()
+    };
+    settings.smooth.torque_rate_limit = Some(20.0);
+    let template = AdeptCycle::at_frequency(1.0);
+    let f = max_frequency(&s.dynamics, &s.motor, &template, 201, &settings, 20.0, 0.01)
+        .expect("the search")
+        .expect("a frequency within the limits");
+    eprintln!("max_frequency(smooth, 20 N m/s) = {f:.3} Hz");
+    let traj = AdeptCycle::at_frequency(f).sample(201).expect("the cycle");
+    let at = schedule(&s.dynamics, &s.motor, &traj, &settings).expect("the schedule at f");
+    assert!(at.after.effort.peak_torque_ratio <= 1.0 + 1e-9);
+    // Well above it the bound cannot be met: the trial the search counts as over.
+    let traj = AdeptCycle::at_frequency(2.0 * f)
+        .sample(201)
+        .expect("the cycle");
+    match schedule(&s.dynamics, &s.motor, &traj, &settings) {
+        Err(ScheduleError::Path(PathError::Infeasible { .. })) => {}
+        Ok(r) => assert!(
+            r.after
+                .effort
+                .peak_torque_ratio
+                .max(r.after.effort.speed_ratio)
+                > 1.0
+        ),
+        Err(e) => panic!("unexpected error at {} Hz: {e}", 2.0 * f),
+    }
+}

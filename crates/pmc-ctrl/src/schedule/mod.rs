@@ -1316,7 +1316,9 @@ pub fn frequency_limits(
 
 /// The highest Adept-cycle frequency (Hz, to `tol`) at which the scheduled cycle keeps every
 /// motor within its peak torque and maximum speed; `None` if not even
-/// [`pmc_dyn::lowest_search_frequency`]. The search starts at the template's frequency.
+/// [`pmc_dyn::lowest_search_frequency`]. The search starts at the template's frequency. A trial
+/// frequency at which the method's own bounds cannot hold (a `smooth` torque-rate bound that no
+/// re-timing within that cycle time meets: [`PathError::Infeasible`]) counts as over the limit.
 pub fn max_frequency(
     dynamics: &Dynamics,
     motor: &Motor,
@@ -1331,9 +1333,10 @@ pub fn max_frequency(
         exponent: Limit::PeakTorque.exponent(),
     };
     highest_frequency(
-        |f| {
-            trial_effort(dynamics, motor, template, samples, settings, f)
-                .map(|e| e.peak_torque_ratio.max(e.speed_ratio))
+        |f| match trial_effort(dynamics, motor, template, samples, settings, f) {
+            Ok(e) => Ok(e.peak_torque_ratio.max(e.speed_ratio)),
+            Err(ScheduleError::Path(PathError::Infeasible { .. })) => Ok(f64::INFINITY),
+            Err(e) => Err(e),
         },
         start,
         f_max,
