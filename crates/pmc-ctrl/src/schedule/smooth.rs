@@ -147,6 +147,12 @@ impl PathCoefficients {
                 });
             }
         }
+        self.validate_grid_and_friction()
+    }
+
+    /// Checks the grid, the period and friction.
+    fn validate_grid_and_friction(&self) -> Result<(), ScheduleError> {
+        let n = self.s.len();
         if self.s[0] != 0.0 || self.s[n - 1] != 1.0 {
             return Err(ScheduleError::Invalid {
                 key: "path s",

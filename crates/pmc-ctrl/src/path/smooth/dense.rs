@@ -139,6 +139,35 @@ struct Rows {
     speed: Vec<f64>,
 }
 
+impl Rows {
+    fn new(dof: usize) -> Self {
+        Rows {
+            tau: vec![0.0; dof],
+            acc: vec![0.0; dof],
+            tau_prev: vec![0.0; dof],
+            acc_prev: vec![0.0; dof],
+            speed: vec![0.0; dof],
+        }
+    }
+}
+
+impl DenseCheck {
+    /// Nothing measured yet, on `intervals` intervals, `dof` joints.
+    fn zeros(intervals: usize, dof: usize) -> Self {
+        DenseCheck {
+            intervals,
+            peak_torque: vec![0.0; dof],
+            bound: 0.0,
+            rms_torque: vec![0.0; dof],
+            torque_rate: vec![0.0; dof],
+            jerk: vec![0.0; dof],
+            peak_speed: vec![0.0; dof],
+            speed_ratio: 0.0,
+            beta_range: [f64::INFINITY, 0.0],
+        }
+    }
+}
+
 /// `tau`, `qddot` and `qdot` of point `i` of the grid at `(beta, beta')` into `r`; the
 /// largest torque ratio.
 fn point(
@@ -181,24 +210,8 @@ pub(super) fn dense(
     let (mut block_torque, mut block_rate) = (false, false);
     let period = PathSource::duration(problem);
     let h = 1.0 / intervals as f64;
-    let mut out = DenseCheck {
-        intervals,
-        peak_torque: vec![0.0; dof],
-        bound: 0.0,
-        rms_torque: vec![0.0; dof],
-        torque_rate: vec![0.0; dof],
-        jerk: vec![0.0; dof],
-        peak_speed: vec![0.0; dof],
-        speed_ratio: 0.0,
-        beta_range: [f64::INFINITY, 0.0],
-    };
-    let mut r = Rows {
-        tau: vec![0.0; dof],
-        acc: vec![0.0; dof],
-        tau_prev: vec![0.0; dof],
-        acc_prev: vec![0.0; dof],
-        speed: vec![0.0; dof],
-    };
+    let mut out = DenseCheck::zeros(intervals, dof);
+    let mut r = Rows::new(dof);
     for i in 0..=intervals {
         let s = grid.s(i);
         let (beta, d1) = cubics.at(s);

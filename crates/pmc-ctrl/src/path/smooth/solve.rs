@@ -119,16 +119,8 @@ pub(super) fn solve_once(
 ) -> Result<Outcome, SolverError> {
     let k = pts.k;
     let tq = torque_tangents(pts, st.friction, lin.beta0);
-    // The linearisation point as a point of the program, for the rows left out: the previous
-    // coefficients, lambda0 their largest linearised torque ratio, no elastic slack.
-    let mut x0 = vec![0.0; k + 2];
-    let mut lambda0 = 0.0_f64;
-    if let Some(c0) = lin.coefficients0 {
-        x0[..k].copy_from_slice(c0);
-        lambda0 = largest_torque_ratio(pts, &tq, c0, st.peak);
-        x0[k] = lambda0;
-    }
-    let torque_scale = if lambda0 > 0.0 { lambda0 } else { 1.0 };
+    let x0 = linearisation_point(st, pts, lin, &tq);
+    let torque_scale = if x0[k] > 0.0 { x0[k] } else { 1.0 };
     let cand = candidates(st, pts, pairs, lin, &tq, torque_scale);
     // Without a linearisation point every row is in; with one, the rows far from binding there
     // are left out until the solution violates them. The rows kept in the previous solve of
@@ -176,6 +168,24 @@ pub(super) fn solve_once(
             }
         }
     }
+}
+
+/// The linearisation point as a point of the program, for the rows left out: the previous
+/// coefficients, `lambda` their largest linearised torque ratio, no elastic slack (all zero
+/// without one).
+fn linearisation_point(
+    st: &Setup<'_>,
+    pts: &Collocation,
+    lin: &Linearisation<'_>,
+    tq: &[Linear],
+) -> Vec<f64> {
+    let k = pts.k;
+    let mut x0 = vec![0.0; k + 2];
+    if let Some(c0) = lin.coefficients0 {
+        x0[..k].copy_from_slice(c0);
+        x0[k] = largest_torque_ratio(pts, tq, c0, st.peak);
+    }
+    x0
 }
 
 /// Per point: an end of a rate row that binds at `x`.

@@ -376,53 +376,8 @@ impl Factor {
             return nalgebra::Cholesky::new(d).map(Factor::Dense);
         }
         let ni = k - p;
-        let nb = nm.n - k;
-        let nbt = p + nb;
-        // Interior band, as L(i, i - d).
-        let mut l = vec![0.0; ni * (p + 1)];
-        let mut aib = vec![0.0; ni * nbt];
-        let mut abb = DMatrix::<f64>::zeros(nbt, nbt);
-        // The interior's band: the normal matrix's own layout, shifted.
-        for i in 0..ni {
-            for d in 0..=p.min(ni - 1 - i) {
-                l[(i + d) * (p + 1) + d] = nm.band(i, d);
-            }
-        }
-        // Border index of a variable: coefficients k - p.. k, then the scalars.
-        let border = |j: usize| if j < k { j - ni } else { p + (j - k) };
-        let mut put = |i: usize, j: usize, v: f64| {
-            let (i, j) = (i.min(j), i.max(j));
-            match (i < ni, j < ni) {
-                (true, true) => l[j * (p + 1) + (j - i)] += v,
-                (true, false) => aib[border(j) * ni + i] += v,
-                (false, _) => {
-                    let (a, b) = (border(i), border(j));
-                    abb[(a, b)] += v;
-                    if a != b {
-                        abb[(b, a)] += v;
-                    }
-                }
-            }
-        };
-        for i in 0..k {
-            for d in 0..=p {
-                let v = nm.band(i, d);
-                if i + d >= ni && v != 0.0 {
-                    put(i, cyclic(i + d, k), v);
-                }
-            }
-            for b in 0..nb {
-                put(i, k + b, nm.cb(i, b));
-            }
-        }
-        for a in 0..nb {
-            for b in a..nb {
-                put(k + a, k + b, nm.bb(a, b));
-            }
-        }
-        for i in 0..nm.n {
-            put(i, i, reg);
-        }
+        let nbt = p + (nm.n - k);
+        let (mut l, aib, mut abb) = split(nm, reg);
         let inv = band_cholesky(&mut l, ni, p)?;
         let mut x = aib.clone();
         for c in 0..nbt {
@@ -480,6 +435,62 @@ impl Factor {
             }
         }
     }
+}
+
+/// The normal matrix (plus `reg` on the diagonal) as the interior band `L(i, i - d)` of the
+/// first `k - p` coefficients, their coupling with the border (the last `p` coefficients and
+/// the scalars) and the border's own block.
+fn split(nm: &Normal, reg: f64) -> (Vec<f64>, Vec<f64>, DMatrix<f64>) {
+    let (k, p) = (nm.k, nm.p);
+    let ni = k - p;
+    let nb = nm.n - k;
+    let nbt = p + nb;
+    // Interior band, as L(i, i - d).
+    let mut l = vec![0.0; ni * (p + 1)];
+    let mut aib = vec![0.0; ni * nbt];
+    let mut abb = DMatrix::<f64>::zeros(nbt, nbt);
+    // The interior's band: the normal matrix's own layout, shifted.
+    for i in 0..ni {
+        for d in 0..=p.min(ni - 1 - i) {
+            l[(i + d) * (p + 1) + d] = nm.band(i, d);
+        }
+    }
+    // Border index of a variable: coefficients k - p.. k, then the scalars.
+    let border = |j: usize| if j < k { j - ni } else { p + (j - k) };
+    let mut put = |i: usize, j: usize, v: f64| {
+        let (i, j) = (i.min(j), i.max(j));
+        match (i < ni, j < ni) {
+            (true, true) => l[j * (p + 1) + (j - i)] += v,
+            (true, false) => aib[border(j) * ni + i] += v,
+            (false, _) => {
+                let (a, b) = (border(i), border(j));
+                abb[(a, b)] += v;
+                if a != b {
+                    abb[(b, a)] += v;
+                }
+            }
+        }
+    };
+    for i in 0..k {
+        for d in 0..=p {
+            let v = nm.band(i, d);
+            if i + d >= ni && v != 0.0 {
+                put(i, cyclic(i + d, k), v);
+            }
+        }
+        for b in 0..nb {
+            put(i, k + b, nm.cb(i, b));
+        }
+    }
+    for a in 0..nb {
+        for b in a..nb {
+            put(k + a, k + b, nm.bb(a, b));
+        }
+    }
+    for i in 0..nm.n {
+        put(i, i, reg);
+    }
+    (l, aib, abb)
 }
 
 /// Factors the normal matrix; where rounding has made it (numerically) indefinite, as it can
@@ -590,71 +601,27 @@ struct State {
 /// until the residuals and the gap are within `tolerance` (-) of their scale ([`TOLERANCE`]
 /// for a solution, looser for a start).
 pub fn solve(prog: &Program, x0: &[f64], tolerance: f64) -> Result<Solution, IpmError> {
-    let n = prog.q.len();
-    let (ml, mn) = (prog.rows.len(), prog.sums.len());
-    let m = ml + mn;
-    let p = half_width(prog);
-    let mut st = State {
-        x: x0.to_vec(),
-        s: vec![0.0; m],
-        z: vec![0.0; m],
-        inv_s: vec![0.0; m],
-    };
-    let mut g = vec![0.0; m];
-    let mut grads = vec![vec![0.0; n]; mn];
-    constraints(prog, &st.x, &mut g, &mut grads).ok_or(IpmError::Domain)?;
-    // Rows that hold at the start keep their slack (and hold throughout); the others start
-    // at slack 1 (their residual then shrinks with every step).
-    for (s, &gi) in st.s.iter_mut().zip(&g) {
-        *s = if gi < -1e-8 { -gi } else { 1.0 };
-    }
-    // Multipliers of 1, and of 1 / s where the slack is below 1, so that no product s_i z_i
-    // starts below 1 (a nearly binding row starts no closer to its end of the central path
-    // than the others): 78 iterations against 85 on the 1 Hz program with a rate bound, 76
-    // against 79 without (`examples/smooth_speed`, every solve to `TOLERANCE`). Centring every
-    // product on the mean slack instead saves as many there, but leaves elastic programs (an
-    // unreachable rate bound in `tests/smooth.rs`) unsolved in 100 iterations.
-    for (z, &s) in st.z.iter_mut().zip(&st.s) {
-        *z = (1.0 / s).max(1.0);
-    }
+    let (n, m) = (prog.q.len(), prog.rows.len() + prog.sums.len());
+    let mut wk = Work::new(n, m, prog.sums.len());
+    let mut st = start(prog, x0, &mut wk)?;
     let scale_q = 1.0 + prog.q.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
     let scale_b = 1.0 + prog.rows.rhs.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
-    let mut nm = Normal::new(prog.k, n, p);
+    let mut nm = Normal::new(prog.k, n, half_width(prog));
     let positions = nm.row_positions(&prog.rows);
-    let mut dl = vec![0.0; ml];
-    let (mut rd, mut rp) = (vec![0.0; n], vec![0.0; m]);
-    let (mut dx, mut ds, mut dz) = (vec![0.0; n], vec![0.0; m], vec![0.0; m]);
-    let (mut dx_a, mut ds_a, mut dz_a) = (vec![0.0; n], vec![0.0; m], vec![0.0; m]);
-    let mut rc = vec![0.0; m];
-    let mut w = vec![0.0; m];
-    let mut acc = vec![0.0; n];
     let mut best = (f64::INFINITY, x0.to_vec(), 0);
     for iteration in 0..MAX_ITERATIONS {
         if pmc_kin::interrupt::requested() {
             return Err(IpmError::Interrupted);
         }
-        constraints(prog, &st.x, &mut g, &mut grads).ok_or(IpmError::Domain)?;
-        // Residuals: dual q + J' z, primal g + s.
-        let jt_size = dual_residual(prog, &grads, &st.z, &mut rd, &mut acc);
-        for i in 0..m {
-            rp[i] = g[i] + st.s[i];
-        }
-        let gap: f64 = st.s.iter().zip(&st.z).map(|(s, z)| s * z).sum();
-        let obj: f64 = prog.q.iter().zip(&st.x).map(|(q, x)| q * x).sum();
-        let (pres, dres) = (inf_norm(&rp), inf_norm(&rd));
-        // The dual residual against the size of its terms, as clarabel measures it.
-        let scale_d = scale_q + jt_size;
-        let merit = (pres / scale_b)
-            .max(dres / scale_d)
-            .max(gap / obj.abs().max(1.0));
-        if merit <= tolerance {
+        let r = residuals(prog, &st, &mut wk, (scale_q, scale_b))?;
+        if r.merit <= tolerance {
             return Ok(Solution {
                 x: st.x,
                 iterations: iteration,
             });
         }
-        if merit < best.0 {
-            best = (merit, st.x.clone(), iteration);
+        if r.merit < best.0 {
+            best = (r.merit, st.x.clone(), iteration);
         } else if iteration >= best.2 + STALL && best.0 <= ALMOST {
             // Progress stalled (rounding in the Newton systems near the end): the best
             // iterate, if nearly solved, as clarabel's `AlmostSolved`.
@@ -667,59 +634,201 @@ pub fn solve(prog: &Program, x0: &[f64], tolerance: f64) -> Result<Solution, Ipm
             // solver says why.
             return Err(IpmError::NotConverged {
                 iterations: iteration,
-                primal: pres,
-                dual: dres,
-                gap,
+                primal: r.primal,
+                dual: r.dual,
+                gap: r.gap,
             });
         }
-        let mu = gap / m as f64;
-        for (v, &si) in st.inv_s.iter_mut().zip(&st.s) {
-            *v = 1.0 / si;
-        }
-        // The normal matrix and its factorisation, shared by both directions.
-        assemble(prog, &st, &positions, &mut dl, &mut nm);
-        let factor = factorise(&nm).ok_or(IpmError::Singular(iteration))?;
-        let wood =
-            Woodbury::new(&factor, &grads, &st, ml, n).ok_or(IpmError::Singular(iteration))?;
-        let newton = Newton {
-            prog,
-            grads: &grads,
-            st: &st,
-            rd: &rd,
-            rp: &rp,
-            nm: &nm,
-            factor: &factor,
-            wood: &wood,
+        let mut step = Step {
+            nm: &mut nm,
+            positions: &positions,
+            iteration,
         };
-        // Predictor (affine scaling): r_c = s o z.
-        for i in 0..m {
-            rc[i] = st.s[i] * st.z[i];
-        }
-        newton.direction(&rc, &mut w, (&mut dx_a, &mut ds_a, &mut dz_a));
-        let (ap, ad) = (max_step(&st.s, &ds_a), max_step(&st.z, &dz_a));
-        let mu_aff: f64 = (0..m)
-            .map(|i| (st.s[i] + ap * ds_a[i]) * (st.z[i] + ad * dz_a[i]))
-            .sum::<f64>()
-            / m as f64;
-        let sigma = (mu_aff / mu).clamp(0.0, 1.0).powi(3);
-        // Corrector: r_c = s o z + ds_a o dz_a - sigma mu, the second-order term of the
-        // affine step as far as it goes (the whole of it, when the affine step is short, sends
-        // the unbounded directions far out).
-        for i in 0..m {
-            rc[i] = st.s[i] * st.z[i] + ap * ds_a[i] * ad * dz_a[i] - sigma * mu;
-        }
-        newton.direction(&rc, &mut w, (&mut dx, &mut ds, &mut dz));
-        take_step(prog, &mut st, (&dx, &ds, &dz))?;
+        predictor_corrector(prog, &mut st, &mut wk, &mut step, r.gap)?;
     }
-    constraints(prog, &st.x, &mut g, &mut grads).ok_or(IpmError::Domain)?;
-    rd.copy_from_slice(&prog.q);
-    add_jt(prog, &grads, &st.z, &mut rd);
-    Err(IpmError::NotConverged {
-        iterations: MAX_ITERATIONS,
-        primal: (0..m).map(|i| (g[i] + st.s[i]).abs()).fold(0.0, f64::max),
-        dual: inf_norm(&rd),
-        gap: st.s.iter().zip(&st.z).map(|(s, z)| s * z).sum(),
+    Err(not_converged(prog, &st, &mut wk))
+}
+
+/// The workspace of [`solve`]: constraint values and gradients, residuals, directions.
+struct Work {
+    g: Vec<f64>,
+    grads: Vec<Vec<f64>>,
+    dl: Vec<f64>,
+    rd: Vec<f64>,
+    rp: Vec<f64>,
+    dx: Vec<f64>,
+    ds: Vec<f64>,
+    dz: Vec<f64>,
+    dx_a: Vec<f64>,
+    ds_a: Vec<f64>,
+    dz_a: Vec<f64>,
+    rc: Vec<f64>,
+    w: Vec<f64>,
+    acc: Vec<f64>,
+}
+
+impl Work {
+    /// For `n` variables, `m` rows and sums, `mn` of them sums.
+    fn new(n: usize, m: usize, mn: usize) -> Self {
+        Work {
+            g: vec![0.0; m],
+            grads: vec![vec![0.0; n]; mn],
+            dl: vec![0.0; m - mn],
+            rd: vec![0.0; n],
+            rp: vec![0.0; m],
+            dx: vec![0.0; n],
+            ds: vec![0.0; m],
+            dz: vec![0.0; m],
+            dx_a: vec![0.0; n],
+            ds_a: vec![0.0; m],
+            dz_a: vec![0.0; m],
+            rc: vec![0.0; m],
+            w: vec![0.0; m],
+            acc: vec![0.0; n],
+        }
+    }
+}
+
+/// The start: `x0`, slacks and multipliers.
+fn start(prog: &Program, x0: &[f64], wk: &mut Work) -> Result<State, IpmError> {
+    let m = wk.g.len();
+    let mut st = State {
+        x: x0.to_vec(),
+        s: vec![0.0; m],
+        z: vec![0.0; m],
+        inv_s: vec![0.0; m],
+    };
+    constraints(prog, &st.x, &mut wk.g, &mut wk.grads).ok_or(IpmError::Domain)?;
+    // Rows that hold at the start keep their slack (and hold throughout); the others start
+    // at slack 1 (their residual then shrinks with every step).
+    for (s, &gi) in st.s.iter_mut().zip(&wk.g) {
+        *s = if gi < -1e-8 { -gi } else { 1.0 };
+    }
+    // Multipliers of 1, and of 1 / s where the slack is below 1, so that no product s_i z_i
+    // starts below 1 (a nearly binding row starts no closer to its end of the central path
+    // than the others): 78 iterations against 85 on the 1 Hz program with a rate bound, 76
+    // against 79 without (`examples/smooth_speed`, every solve to `TOLERANCE`). Centring every
+    // product on the mean slack instead saves as many there, but leaves elastic programs (an
+    // unreachable rate bound in `tests/smooth.rs`) unsolved in 100 iterations.
+    for (z, &s) in st.z.iter_mut().zip(&st.s) {
+        *z = (1.0 / s).max(1.0);
+    }
+    Ok(st)
+}
+
+/// The residuals of an iterate and their merit against the tolerance.
+struct Residuals {
+    merit: f64,
+    primal: f64,
+    dual: f64,
+    gap: f64,
+}
+
+/// The constraints at the iterate, the residuals (dual `q + J' z`, primal `g + s`) and the
+/// merit, relative to `(scale_q, scale_b)`.
+fn residuals(
+    prog: &Program,
+    st: &State,
+    wk: &mut Work,
+    (scale_q, scale_b): (f64, f64),
+) -> Result<Residuals, IpmError> {
+    constraints(prog, &st.x, &mut wk.g, &mut wk.grads).ok_or(IpmError::Domain)?;
+    let jt_size = dual_residual(prog, &wk.grads, &st.z, &mut wk.rd, &mut wk.acc);
+    for i in 0..wk.g.len() {
+        wk.rp[i] = wk.g[i] + st.s[i];
+    }
+    let gap: f64 = st.s.iter().zip(&st.z).map(|(s, z)| s * z).sum();
+    let obj: f64 = prog.q.iter().zip(&st.x).map(|(q, x)| q * x).sum();
+    let (primal, dual) = (inf_norm(&wk.rp), inf_norm(&wk.rd));
+    // The dual residual against the size of its terms, as clarabel measures it.
+    let scale_d = scale_q + jt_size;
+    let merit = (primal / scale_b)
+        .max(dual / scale_d)
+        .max(gap / obj.abs().max(1.0));
+    Ok(Residuals {
+        merit,
+        primal,
+        dual,
+        gap,
     })
+}
+
+/// The normal matrix of [`solve`], its rows' positions in it, and the iteration (for errors).
+struct Step<'a> {
+    nm: &'a mut Normal,
+    positions: &'a [u32],
+    iteration: u32,
+}
+
+/// One step of Mehrotra's predictor-corrector from the iterate, whose gap is `gap`.
+fn predictor_corrector(
+    prog: &Program,
+    st: &mut State,
+    wk: &mut Work,
+    step: &mut Step<'_>,
+    gap: f64,
+) -> Result<(), IpmError> {
+    let (m, ml, n) = (wk.g.len(), prog.rows.len(), prog.q.len());
+    let mu = gap / m as f64;
+    for (v, &si) in st.inv_s.iter_mut().zip(&st.s) {
+        *v = 1.0 / si;
+    }
+    // The normal matrix and its factorisation, shared by both directions.
+    assemble(prog, st, step.positions, &mut wk.dl, step.nm);
+    let singular = IpmError::Singular(step.iteration);
+    let factor = factorise(step.nm).ok_or(singular.clone())?;
+    let wood = Woodbury::new(&factor, &wk.grads, st, ml, n).ok_or(singular)?;
+    let newton = Newton {
+        prog,
+        grads: &wk.grads,
+        st,
+        rd: &wk.rd,
+        rp: &wk.rp,
+        nm: step.nm,
+        factor: &factor,
+        wood: &wood,
+    };
+    // Predictor (affine scaling): r_c = s o z.
+    for i in 0..m {
+        wk.rc[i] = st.s[i] * st.z[i];
+    }
+    newton.direction(
+        &wk.rc,
+        &mut wk.w,
+        (&mut wk.dx_a, &mut wk.ds_a, &mut wk.dz_a),
+    );
+    let (ds_a, dz_a) = (&wk.ds_a, &wk.dz_a);
+    let (ap, ad) = (max_step(&st.s, ds_a), max_step(&st.z, dz_a));
+    let mu_aff: f64 = (0..m)
+        .map(|i| (st.s[i] + ap * ds_a[i]) * (st.z[i] + ad * dz_a[i]))
+        .sum::<f64>()
+        / m as f64;
+    let sigma = (mu_aff / mu).clamp(0.0, 1.0).powi(3);
+    // Corrector: r_c = s o z + ds_a o dz_a - sigma mu, the second-order term of the
+    // affine step as far as it goes (the whole of it, when the affine step is short, sends
+    // the unbounded directions far out).
+    for i in 0..m {
+        wk.rc[i] = st.s[i] * st.z[i] + ap * ds_a[i] * ad * dz_a[i] - sigma * mu;
+    }
+    newton.direction(&wk.rc, &mut wk.w, (&mut wk.dx, &mut wk.ds, &mut wk.dz));
+    take_step(prog, st, (&wk.dx, &wk.ds, &wk.dz))
+}
+
+/// The error after [`MAX_ITERATIONS`], with the last iterate's residuals.
+fn not_converged(prog: &Program, st: &State, wk: &mut Work) -> IpmError {
+    if constraints(prog, &st.x, &mut wk.g, &mut wk.grads).is_none() {
+        return IpmError::Domain;
+    }
+    wk.rd.copy_from_slice(&prog.q);
+    add_jt(prog, &wk.grads, &st.z, &mut wk.rd);
+    IpmError::NotConverged {
+        iterations: MAX_ITERATIONS,
+        primal: (0..wk.g.len())
+            .map(|i| (wk.g[i] + st.s[i]).abs())
+            .fold(0.0, f64::max),
+        dual: inf_norm(&wk.rd),
+        gap: st.s.iter().zip(&st.z).map(|(s, z)| s * z).sum(),
+    }
 }
 
 /// The dual residual `rd = q + J' z`, and the size of its terms, `max_j sum_r |J_rj z_r|`
