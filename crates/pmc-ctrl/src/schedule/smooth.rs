@@ -1,7 +1,7 @@
 //! `smooth` for the PMC: the deployable optimum, the lowest peak torque over smooth re-timings
 //! of the PMC's path at exactly its cycle time ([`crate::path::smooth`] holds the algorithm,
 //! its program and its documentation). Here: the path dynamics of the PMC's evaluated
-//! trajectory ([`PathCoefficients`]: `a`, `b`, `c` from [`super::torque_coefficients`], the
+//! trajectory ([`PathCoefficients`]: `a`, `b`, `c` from `super::torque_coefficients`, the
 //! motors' friction), the settings as the scenario, the CLI and Python know them
 //! ([`SmoothSettings`]), and the core's result for the four motors ([`SmoothSolution`]), whose
 //! spline becomes the schedule's [`super::SplineClock`].

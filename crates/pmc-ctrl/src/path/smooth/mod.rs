@@ -1,26 +1,42 @@
 //! `smooth`: the deployable optimum. The lowest peak torque over *smooth* re-timings of a fixed
-//! path at exactly the cycle time, optionally with a bound on the torque rate (N m/s) or on the
-//! motor jerk (rad/s^3) and the motors' speed limit: a convex program, solved by the
-//! structured interior-point method of [`super::ipm`] (the cycle time a convex sum, a banded
-//! Newton system), or, where that does not converge (an infeasible program, say), as the
-//! second-order cone program below by `clarabel`, which certifies infeasibility.
+//! path of a robot with `n` joints at exactly its duration, optionally with per-joint bounds on
+//! the torque rate (N m/s), the joint jerk (rad/s^3), the joint speed (rad/s) and the RMS torque
+//! (N m): a convex program, handed to a [`ConvexSolver`] (by default the structured
+//! interior-point method of [`crate::path::solver::ipm`], the cycle time a convex sum, a banded
+//! Newton system; where that does not converge, an infeasible program say, the second-order
+//! cone program below by clarabel, which certifies infeasibility).
+//!
+//! # Layout
+//!
+//! - this module: the algorithm, the loop of solves (warm start, refinement, rescaled bounds,
+//!   stopping rules) on the path dynamics of a [`PathProblem`];
+//! - [`spline`]: `beta` as a [`PeriodicBSpline`] and its clock;
+//! - `program`: the rows, one function per kind of constraint;
+//! - `solve`: one solve with the rows far from binding left out;
+//! - [`dense`]: the dense check;
+//! - [`settings`]: the limits ([`SmoothLimits`]) and options ([`SmoothOptions`]).
+//!
+//! The algorithm never names a solver: [`smooth_with`] takes any [`ConvexSolver`], and the
+//! program ([`crate::path::solver::Program`]) is the one both solvers read. The split follows
+//! what changes together: the rows change with the constraint kinds, the loop with the stopping
+//! rules, the solvers with the numerics.
 //!
 //! # Path dynamics
 //!
-//! The path is the original trajectory with `s = t/T` in `[0, 1]` (as in [`super::optimal`]).
+//! The path is the original trajectory with `s = t/T` in `[0, 1]` (as in [`mod@crate::path::optimal`]).
 //! A re-timing is `s(sigma)` in normalised time `sigma = t/T` (cycle = 1), described by
 //! `beta(s) = (ds/dsigma)^2` (1 on the original timing) and `u = d2s/dsigma2 = beta'(s)/2`
-//! (`'` is `d/ds`). With the original motor speed `qp(s) = Psi_dot_0(sT)` (rad/s) and
-//! acceleration `qpp(s) = Psi_ddot_0(sT)` (rad/s^2), the chain rule gives, per motor `m`:
-//! - motor speed `Psi_dot_m = qp_m sqrt(beta)` (rad/s);
-//! - motor acceleration `Psi_ddot_m = qpp_m beta + qp_m u / T` (rad/s^2);
-//! - motor torque `tau_m = a_m u + b_m beta + c_m + f_m(Psi_dot_m)` (N m), with
-//!   `a = I(q) qp / T`, `b = I(q) qpp + C(q, qp) qp`, `c` gravity and external wrench, and `f`
-//!   the friction at the motors (viscous `D Psi_dot`, plus smoothed Coulomb
-//!   `tau_c tanh(Psi_dot / w_c)` where the dynamics switch it on);
+//! (`'` is `d/ds`). With the original joint speed `qp(s)` (rad/s) and acceleration `qpp(s)`
+//! (rad/s^2) ([`crate::path::source`]), the chain rule gives, per joint `m`:
+//! - joint speed `qdot_m = qp_m sqrt(beta)` (rad/s);
+//! - joint acceleration `qddot_m = qpp_m beta + qp_m u / T` (rad/s^2);
+//! - joint torque `tau_m = a_m u + b_m beta + c_m + f_m(qdot_m)` (N m), with
+//!   `a = M(q) qp / T`, `b = M(q) qpp + C(q, qp) qp`, `c` gravity and external load, and `f`
+//!   the joint friction ([`crate::path::Friction`]: viscous `D_m qdot`, plus smoothed Coulomb
+//!   `tau_c,m tanh(qdot / w_c)`);
 //! - time `t(s) = T int_0^s beta^(-1/2) ds` (s), so the cycle time is `T int_0^1 beta^(-1/2) ds`.
 //!
-//! `a`, `b`, `c`, `qp`, `qpp` are known on the trajectory's samples ([`PathCoefficients`]);
+//! `a`, `b`, `c`, `qp`, `qpp` are known on the path's samples ([`PathProblem`]);
 //! between samples they are interpolated by cubic Hermite polynomials with second-order
 //! finite-difference slopes (error O(h^3) for a smooth path, h the sample spacing), both in the
 //! solver and in the dense check.
@@ -28,12 +44,12 @@
 //! # The program
 //!
 //! `beta(s)` is a periodic uniform cubic B-spline (C2 across the wrap) with `K` coefficients
-//! `c_i` ([`PeriodicBSpline`]): `beta` and `beta'` are linear in `c`, so is each motor's torque
+//! `c_i` ([`PeriodicBSpline`]): `beta` and `beta'` are linear in `c`, so is each joint's torque
 //! except for friction. The `M + 1` collocation points are `s_j = j / M`, `M = K *
 //! collocation` (several per knot span, both ends included). Variables: `c` (K), `t_j` and `r_j`
 //! (M + 1 each), `lambda`, and an elastic slack `e >= 0` of the rate rows. Minimise
 //! `lambda + rho e` (`rho` = [`ELASTIC_WEIGHT`]) subject to
-//! 1. torque: `|tau_m(s_j)| <= lambda tau_peak` at every collocation point and motor, friction
+//! 1. torque: `|tau_m(s_j)| <= lambda tau_peak,m` at every collocation point and joint, friction
 //!    linearised about the previous iterate's `beta` (tangent of `f(qp sqrt(beta))` in `beta`);
 //! 2. cycle time: `t_j >= beta_j^(-1/2)` through two rotated second-order cones per point,
 //!    `r_j^2 <= beta_j` and `t_j r_j >= 1`, and the trapezoidal rule `sum_j w_j t_j <= 1`
@@ -41,9 +57,9 @@
 //!    a smooth periodic integrand);
 //! 3. floor: every coefficient `c_i >= min_beta`, so `beta(s) >= min_beta` everywhere (a
 //!    B-spline lies in the convex hull of its coefficients);
-//! 4. speed (optional): `max_m qp_m(s_j)^2 beta_j <= omega_max^2` (linear);
-//! 5. torque rate (optional, `R` N m/s): on every collocation interval,
-//!    `|tau_m(s_{j+1}) - tau_m(s_j)| <= R dt_j + e R dt_j^0`, where `dt_j = T h (beta_j^(-1/2) +
+//! 4. speed (optional): `max_m (qp_m(s_j) / qdot_max,m)^2 beta_j <= 1` (linear);
+//! 5. torque rate (optional, `R_m` N m/s per joint): on every collocation interval,
+//!    `|tau_m(s_{j+1}) - tau_m(s_j)| <= R_m dt_j + e R_m dt_j^0`, where `dt_j = T h (beta_j^(-1/2) +
 //!    beta_{j+1}^(-1/2)) / 2` (trapezoid, `h = 1/M`) is replaced by its tangent at the previous
 //!    iterate `beta^0`: `g(beta) ~ g0 (3/2 - beta / (2 beta^0))`, `g0 = beta^0^(-1/2)`. `g` is
 //!    convex, so the tangent lies below it: a solution of the linearised program meets the rate
@@ -52,15 +68,15 @@
 //!    what is bounded (on the collocation intervals, and on the dense intervals that refinement
 //!    adds where the dense check sees more); the dense check measures it on intervals ten times
 //!    finer;
-//! 6. motor jerk (optional, `J` rad/s^3): the same with `Psi_ddot_m` in place of `tau_m`
-//!    (`Psi_ddot` is linear in `c` too).
-//! 7. RMS torque (optional, `rms_torque_limit`, the rated torque `tau_rms`): the mean square
+//! 6. joint jerk (optional, `J_m` rad/s^3): the same with `qddot_m` in place of `tau_m`
+//!    (`qddot` is linear in `c` too).
+//! 7. RMS torque (optional, `tau_rms,m` N m per joint): the mean square
 //!    over the cycle, `(1/T) int_0^T tau_m^2 dt = int_0^1 tau_m(s)^2 beta(s)^(-1/2) ds`
-//!    (normalised time), at most `tau_rms^2` per motor. `tau^2 / r` is jointly convex in
+//!    (normalised time), at most `tau_rms,m^2` per joint. `tau^2 / r` is jointly convex in
 //!    `(tau, r)` for `r > 0` and decreasing in `r`, and `sqrt(beta)` is concave, so
 //!    `tau^2 beta^(-1/2)` is jointly convex in `(tau, beta)`: the constraint is convex, no
 //!    linearisation needed (friction aside, as in 1.). In the program: `v_mj r_j >=
-//!    (tau_mj / tau_rms)^2` (a rotated cone `(v + r, v - r, 2 tau / tau_rms)` in SOC(3)) with the
+//!    (tau_mj / tau_rms,m)^2` (a rotated cone `(v + r, v - r, 2 tau / tau_rms,m)` in SOC(3)) with the
 //!    same `r_j <= beta_j^(1/2)` as the cycle time, and the periodic trapezoid `sum_j w_j v_mj
 //!    <= 1`. Sharing `r_j` is exact: both uses only want `r_j` larger, so at the optimum
 //!    `r_j = beta_j^(1/2)` can always be taken, and `v >= tau^2 / r >= tau^2 beta^(-1/2)`
@@ -80,21 +96,23 @@
 //! computed and `beta` is scaled by its square, so that the cycle time is 1 (normalised; T in
 //! seconds) to rounding (checked to 1e-9); all reported figures are after that scaling. Then
 //! the solution is checked on a dense uniform grid of `dense_factor * M` intervals
-//! ([`check_dense`]): peak `|tau_m| / tau_peak` with the exact (not linearised) friction, the
+//! ([`check_dense`]): peak `|tau_m| / tau_peak,m` with the exact (not linearised) friction, the
 //! mean torque rate and jerk over each dense interval (its time from 3-point Gauss quadrature
 //! of `beta^(-1/2)`), and the speed ratio. Where a dense point's torque ratio exceeds the
 //! program's `lambda` by more than [`REFINE_TOLERANCE`] (the spline moving between collocation
 //! points), every dense point of that collocation interval is added as a torque (and speed)
 //! collocation point for the next solve (adding only the largest lets the bulge move to the next
 //! dense point, a solve per move). Where a dense rate exceeds its limit by more than half the
-//! tolerance (on the Adept cycle next to the rest points), a rate row is added on every dense
+//! tolerance (on the PMC's Adept cycle next to the rest points), a rate row is added on every dense
 //! interval of that collocation interval, its time the trapezoid of the tangent of
 //! `beta^(-1/2)` as above. No refinement is made while the friction linearisation error is
 //! above [`REFINE_TOLERANCE`] of the bound (the excess then says as much about the
 //! linearisation), and at most [`MAX_REFINEMENT_POINTS`] points are added in all. If the dense
 //! rate still differs from its limit by more than half the tolerance when no rate row was
 //! added and the program met its own bound (elastic slack zero), the bound given to the program
-//! is rescaled by `limit / dense rate`, never above the limit. The iterations stop when nothing
+//! is rescaled by `limit / dense rate`, never above the limit (per-joint bounds as one scale and
+//! per-joint weights, `limit_m = scale weight_m`: the scale is rescaled, the dense rate read as
+//! `max_m rate_m / weight_m`). The iterations stop when nothing
 //! was refined, the friction linearisation error at the new solution is below
 //! [`FRICTION_TOLERANCE`] of the bound, with rate bounds the tangent of `beta^(-1/2)` is within
 //! [`TANGENT_TOLERANCE`] of its value at the new solution at both ends of every rate row that
@@ -104,8 +122,8 @@
 //! rate bound is met on the dense grid: at most `1 + rate_tolerance` (1 %) times the limit and,
 //! unless the program was given the limit itself, at least `1 - rate_tolerance`
 //! times it. After `max_iterations` the last solution is returned with `converged = false` and
-//! the figures reached, or an error if its elastic slack is still above 1e-3 (the rate bound
-//! cannot be met). With `warm_start` (default) one solve on a quarter of the knots (2
+//! the figures reached, or [`PathError::Infeasible`] if its elastic slack is still above 1e-3
+//! (the rate bound cannot be met; it names the first dense interval over the bound). With `warm_start` (default) one solve on a quarter of the knots (2
 //! collocation points per span, linearised about `beta = 1`) gives the full problem its first
 //! linearisation point (carried over to the full knots by quasi-interpolation) and its rate
 //! bounds; one coarse solve is enough, since iterating further on the coarse problem saves no
@@ -121,18 +139,19 @@
 //! `VIOLATION_TOLERANCE` of a row's scale, far below the solver's tolerances). Each is counted
 //! in `iterations`.
 //!
-//! The program is the same for both solvers. [`super::ipm`] takes it in the coefficients,
+//! The program is the same for both solvers. [`crate::path::solver::ipm`] takes it in the coefficients,
 //! `lambda` and `e` only: the cycle time `sum_j w_j beta_j^(-1/2) <= 1` and the RMS sums
-//! `sum_j w_j (tau_mj / tau_rms)^2 beta_j^(-1/2) <= 1` stay convex functions, so that each
+//! `sum_j w_j (tau_mj / tau_rms,m)^2 beta_j^(-1/2) <= 1` stay convex functions, so that each
 //! Newton step is a banded system in the coefficients (about 1,000 unknowns at 1,000 knots);
 //! the conic form below needs two cones and two variables per collocation point for them
 //! (5,004 variables and 21,000-39,000 constraint rows at 1,000 knots; 14 times slower through
-//! cvxpy and clarabel in the same run, `tests/bench_smooth_vs_cvxpy.py`). A conic solve
+//! cvxpy and clarabel in the same run, `tests/bench_smooth_vs_cvxpy.py`; 5-7.5 times through
+//! the trait, `examples/smooth_solvers`). A conic solve
 //! whose constraint matrix has the pattern of the previous one (rows kept from the previous
 //! solve of the same rows stay in) reuses its solver through clarabel's data updates.
 //! With `refine = false` no refinement point is added: the program keeps its collocation rows,
 //! and without friction or rate bounds it is one solve of one fixed finite program (the one
-//! `tests/test_smooth_cvxpy.py` formulates independently with cvxpy).
+//! `tests/test_smooth_cvxpy.py` formulates independently with cvxpy for the PMC).
 //!
 //! What is exact: the cycle time (to 1e-9 and better). What holds to discretisation error: the
 //! torque bound between collocation points (reported as `bound`, measured on the dense grid;
@@ -142,13 +161,13 @@
 //!
 //! # Rest points
 //!
-//! Where the original motion is at rest (`qp = 0`, on the Adept cycle at `s = 0` and `s =
-//! 0.5`) `a = 0` and the torque does not depend on `u`; `beta` needs no special treatment there
-//! (it is a smooth spline bounded below), and the motion stays at rest there (`Psi_dot = qp
+//! Where the original motion is at rest (`qp = 0`, on the PMC's Adept cycle at `s = 0` and
+//! `s = 0.5`) `a = 0` and the torque does not depend on `u`; `beta` needs no special treatment there
+//! (it is a smooth spline bounded below), and the motion stays at rest there (`qdot = qp
 //! sqrt(beta) = 0`) with the acceleration `qpp beta`.
 
 pub mod dense;
-pub mod program;
+mod program;
 pub mod settings;
 mod solve;
 pub mod spline;

@@ -1,7 +1,7 @@
 //! A primal-dual interior-point method for `smooth`'s program in its own variables: the `K`
 //! periodic B-spline coefficients `c` of `beta(s)` and a few scalars (`lambda`, the elastic
 //! slack), with linear rows and a few convex sums over the collocation points (the cycle time
-//! `sum_j w_j beta_j^(-1/2) <= 1`, and per motor the mean square torque `sum_j w_j tau_j^2
+//! `sum_j w_j beta_j^(-1/2) <= 1`, and per joint the mean square torque `sum_j w_j tau_j^2
 //! beta_j^(-1/2) <= 1`).
 //!
 //! A conic solver needs an epigraph variable and two cones per collocation point for the cycle
