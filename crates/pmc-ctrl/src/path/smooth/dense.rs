@@ -31,9 +31,16 @@ impl DenseGrid {
         let dof = problem.values().dof();
         let w = FIELDS * dof;
         let mut data = vec![0.0; (intervals + 1) * w];
+        let (s, last) = (problem.grid(), problem.grid().len() - 2);
+        let mut k = 0;
         for (i, row) in data.chunks_exact_mut(w).enumerate() {
             let x = grid_s(intervals, i);
-            problem.on(problem.interval(x), x, row);
+            // The last sample interval whose start is at most x (the points increase: walked
+            // on from the previous one's, as `PathProblem::interval` finds it by bisection).
+            while k < last && s[k + 1] <= x {
+                k += 1;
+            }
+            problem.on(k, x, row);
         }
         DenseGrid {
             intervals,
@@ -137,16 +144,25 @@ struct Rows {
     tau_prev: Vec<f64>,
     acc_prev: Vec<f64>,
     speed: Vec<f64>,
+    /// The joints' viscous damping and Coulomb torque (0 where none), and the Coulomb
+    /// smoothing speed ([`crate::path::Friction`]).
+    viscous: Vec<f64>,
+    coulomb: Vec<f64>,
+    smoothing: f64,
 }
 
 impl Rows {
-    fn new(dof: usize) -> Self {
+    fn new(dof: usize, friction: &crate::path::Friction) -> Self {
+        let per_joint = |v: &[f64]| (0..dof).map(|m| v.get(m).copied().unwrap_or(0.0)).collect();
         Rows {
             tau: vec![0.0; dof],
             acc: vec![0.0; dof],
             tau_prev: vec![0.0; dof],
             acc_prev: vec![0.0; dof],
             speed: vec![0.0; dof],
+            viscous: per_joint(&friction.viscous),
+            coulomb: per_joint(&friction.coulomb),
+            smoothing: friction.coulomb_smoothing,
         }
     }
 }
@@ -178,19 +194,28 @@ fn point(
     (beta, d1): (f64, f64),
     r: &mut Rows,
 ) -> f64 {
+    let dof = r.tau.len();
     let (a, b, c) = (grid.coef.a(i), grid.coef.b(i), grid.coef.c(i));
     let (qp, qpp) = (grid.coef.qp(i), grid.coef.qpp(i));
-    let f = problem.friction();
+    let (a, b, c, qp, qpp) = (&a[..dof], &b[..dof], &c[..dof], &qp[..dof], &qpp[..dof]);
+    let (speed, tau, acc) = (&mut r.speed[..dof], &mut r.tau[..dof], &mut r.acc[..dof]);
+    let peak = &scale.torque[..dof];
+    let (viscous, coulomb, wc) = (&r.viscous[..dof], &r.coulomb[..dof], r.smoothing);
     let period = PathSource::duration(problem);
     let u = 0.5 * d1;
     let rb = beta.sqrt();
     let mut ratio = 0.0_f64;
-    for m in 0..qp.len() {
+    for m in 0..dof {
         let w = qp[m] * rb;
-        r.speed[m] = w;
-        r.tau[m] = a[m] * u + b[m] * beta + c[m] + f.torque(m, w);
-        r.acc[m] = qpp[m] * beta + qp[m] * (u / period);
-        ratio = ratio.max(r.tau[m].abs() / scale.torque[m]);
+        speed[m] = w;
+        // The friction torque of `Friction::torque`, its per-joint values read once.
+        let mut f = w * viscous[m];
+        if coulomb[m] != 0.0 {
+            f += coulomb[m] * (w / wc).tanh();
+        }
+        tau[m] = a[m] * u + b[m] * beta + c[m] + f;
+        acc[m] = qpp[m] * beta + qp[m] * (u / period);
+        ratio = ratio.max(tau[m].abs() / peak[m]);
     }
     ratio
 }
@@ -211,7 +236,7 @@ pub(super) fn dense(
     let period = PathSource::duration(problem);
     let h = 1.0 / intervals as f64;
     let mut out = DenseCheck::zeros(intervals, dof);
-    let mut r = Rows::new(dof);
+    let mut r = Rows::new(dof, problem.friction());
     for i in 0..=intervals {
         let s = grid.s(i);
         let (beta, d1) = cubics.at(s);
@@ -256,13 +281,18 @@ pub(super) fn dense(
 fn accumulate(out: &mut DenseCheck, r: &Rows, scale: Scale<'_>, beta: f64, h: f64, i: usize) {
     let last = out.intervals;
     let w_rms = if i == 0 || i == last { 0.5 * h } else { h } / beta.sqrt();
-    for (m, &tau) in r.tau.iter().enumerate() {
-        out.peak_torque[m] = out.peak_torque[m].max(tau.abs());
-        out.rms_torque[m] += w_rms * tau * tau;
-        let w = r.speed[m].abs();
-        out.peak_speed[m] = out.peak_speed[m].max(w);
-        if let Some(limit) = scale.speed {
-            out.speed_ratio = out.speed_ratio.max(w / limit[m]);
+    let dof = r.tau.len();
+    let (tau, speed) = (&r.tau[..dof], &r.speed[..dof]);
+    let (peak, rms) = (&mut out.peak_torque[..dof], &mut out.rms_torque[..dof]);
+    let peak_speed = &mut out.peak_speed[..dof];
+    for m in 0..dof {
+        peak[m] = peak[m].max(tau[m].abs());
+        rms[m] += w_rms * tau[m] * tau[m];
+        peak_speed[m] = peak_speed[m].max(speed[m].abs());
+    }
+    if let Some(limit) = scale.speed {
+        for (w, l) in speed.iter().zip(limit) {
+            out.speed_ratio = out.speed_ratio.max(w.abs() / l);
         }
     }
     out.beta_range[0] = out.beta_range[0].min(beta);
@@ -273,11 +303,15 @@ fn accumulate(out: &mut DenseCheck, r: &Rows, scale: Scale<'_>, beta: f64, h: f6
 /// its refinement threshold.
 fn rates(out: &mut DenseCheck, r: &Rows, dt: f64, refine: Option<&Refine<'_>>) -> bool {
     let mut over = false;
-    for m in 0..r.tau.len() {
-        let rate = (r.tau[m] - r.tau_prev[m]).abs() / dt;
-        let jerk = (r.acc[m] - r.acc_prev[m]).abs() / dt;
-        out.torque_rate[m] = out.torque_rate[m].max(rate);
-        out.jerk[m] = out.jerk[m].max(jerk);
+    let dof = r.tau.len();
+    let (tau, tau_prev) = (&r.tau[..dof], &r.tau_prev[..dof]);
+    let (acc, acc_prev) = (&r.acc[..dof], &r.acc_prev[..dof]);
+    let (out_rate, out_jerk) = (&mut out.torque_rate[..dof], &mut out.jerk[..dof]);
+    for m in 0..dof {
+        let rate = (tau[m] - tau_prev[m]).abs() / dt;
+        let jerk = (acc[m] - acc_prev[m]).abs() / dt;
+        out_rate[m] = out_rate[m].max(rate);
+        out_jerk[m] = out_jerk[m].max(jerk);
         if let Some(rf) = refine {
             over |= rf.rate.is_some_and(|(l, w)| rate / w[m] > l)
                 || rf.jerk.is_some_and(|(l, w)| jerk / w[m] > l);

@@ -218,6 +218,7 @@ impl Candidates {
         }
     }
 
+    #[inline]
     fn push(
         &mut self,
         entries: &[(usize, f64)],
@@ -245,6 +246,7 @@ impl Candidates {
     }
 
     /// `a_r x - b_r`: positive where row `r` is violated at `x`.
+    #[inline]
     pub(super) fn residual(&self, r: usize, x: &[f64]) -> f64 {
         let (a, b) = (self.start[r], self.start[r + 1]);
         self.col[a..b]

@@ -27,6 +27,7 @@ impl<'a> SpanCubics<'a> {
     }
 
     /// `(beta, beta')` at `s` (taken modulo 1), the derivative in `s`.
+    #[inline]
     pub(super) fn at(&mut self, s: f64) -> (f64, f64) {
         let k = self.spline.knots();
         let (span, u) = span_of(k, s);
@@ -41,6 +42,7 @@ impl<'a> SpanCubics<'a> {
     }
 
     /// `int_{s0}^{s1} beta^(-1/2) ds` by 3-point Gauss-Legendre quadrature.
+    #[inline]
     pub(super) fn gauss3(&mut self, s0: f64, s1: f64) -> f64 {
         let h = s1 - s0;
         GL3.iter()
@@ -79,6 +81,7 @@ impl Basis {
 
 /// The knot span of `s` (taken modulo 1) on `k` uniform spans, and `s`'s coordinate on it in
 /// `[0, 1]`.
+#[inline]
 fn span_of(k: usize, s: f64) -> (usize, f64) {
     let kf = k as f64;
     // `rem_euclid` is a call to `fmod`: only where `s` is outside [0, 1).

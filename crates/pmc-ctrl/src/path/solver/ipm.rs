@@ -114,6 +114,7 @@ impl ConvexSolver for Ipm {
 
 impl Sum {
     /// Value, and (if asked) the gradient added into `grad` (dense, length of `x`).
+    #[inline]
     fn eval(&self, x: &[f64], mut grad: Option<&mut [f64]>) -> Option<f64> {
         let mut f = 0.0;
         for t in &self.terms {
@@ -148,6 +149,7 @@ impl Sum {
     }
 
     /// Adds `z` times the Hessian into the normal matrix.
+    #[inline]
     fn add_hessian(&self, x: &[f64], z: f64, n: &mut Normal) {
         for t in &self.terms {
             let beta: f64 = (0..4).map(|i| t.beta[i] * x[t.idx[i]]).sum();
@@ -222,6 +224,7 @@ impl Normal {
     }
 
     /// Adds `v` to `N(i, j)` and `N(j, i)` (once if `i == j`).
+    #[inline]
     fn add(&mut self, i: usize, j: usize, v: f64) {
         let at = self.position(i, j);
         self.data[at] += v;

@@ -67,6 +67,7 @@ impl LinearRows {
         self.rhs.is_empty()
     }
 
+    #[inline]
     pub(crate) fn row(&self, r: usize) -> (&[u32], &[f64]) {
         let (a, b) = (self.start[r], self.start[r + 1]);
         (&self.col[a..b], &self.val[a..b])
@@ -79,6 +80,7 @@ impl LinearRows {
     }
 
     /// `out[r] = a_r x` for every row (one pass over the entries).
+    #[inline]
     pub(crate) fn mul(&self, x: &[f64], out: &mut [f64]) {
         for (o, w) in out.iter_mut().zip(self.start.windows(2)) {
             let (c, v) = (&self.col[w[0]..w[1]], &self.val[w[0]..w[1]]);
@@ -87,6 +89,7 @@ impl LinearRows {
     }
 
     /// `out += A' z` (one pass over the entries).
+    #[inline]
     pub(crate) fn add_transposed(&self, z: &[f64], out: &mut [f64]) {
         for (&zr, w) in z.iter().zip(self.start.windows(2)) {
             let (c, v) = (&self.col[w[0]..w[1]], &self.val[w[0]..w[1]]);
