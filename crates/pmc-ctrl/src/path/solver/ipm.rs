@@ -1,7 +1,7 @@
 //! A primal-dual interior-point method for `smooth`'s program in its own variables: the `K`
 //! periodic B-spline coefficients `c` of `beta(s)` and a few scalars (`lambda`, the elastic
 //! slack), with linear rows and a few convex sums over the collocation points (the cycle time
-//! `sum_j w_j beta_j^(-1/2) <= 1`, and per motor the mean square torque `sum_j w_j tau_j^2
+//! `sum_j w_j beta_j^(-1/2) <= 1`, and per joint the mean square torque `sum_j w_j tau_j^2
 //! beta_j^(-1/2) <= 1`).
 //!
 //! A conic solver needs an epigraph variable and two cones per collocation point for the cycle
@@ -114,6 +114,7 @@ impl ConvexSolver for Ipm {
 
 impl Sum {
     /// Value, and (if asked) the gradient added into `grad` (dense, length of `x`).
+    #[inline]
     fn eval(&self, x: &[f64], mut grad: Option<&mut [f64]>) -> Option<f64> {
         let mut f = 0.0;
         for t in &self.terms {
@@ -148,6 +149,7 @@ impl Sum {
     }
 
     /// Adds `z` times the Hessian into the normal matrix.
+    #[inline]
     fn add_hessian(&self, x: &[f64], z: f64, n: &mut Normal) {
         for t in &self.terms {
             let beta: f64 = (0..4).map(|i| t.beta[i] * x[t.idx[i]]).sum();
@@ -222,6 +224,7 @@ impl Normal {
     }
 
     /// Adds `v` to `N(i, j)` and `N(j, i)` (once if `i == j`).
+    #[inline]
     fn add(&mut self, i: usize, j: usize, v: f64) {
         let at = self.position(i, j);
         self.data[at] += v;
