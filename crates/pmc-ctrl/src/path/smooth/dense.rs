@@ -149,10 +149,22 @@ struct Rows {
     viscous: Vec<f64>,
     coulomb: Vec<f64>,
     smoothing: f64,
+    /// The peak torque (speed limit) of every joint, where they are all the same.
+    uniform_torque: Option<f64>,
+    uniform_speed: Option<f64>,
+    /// Whether the refinement's rate (jerk) weights are all 1 (then `rate / w = rate`).
+    unit_rate: bool,
+    unit_jerk: bool,
 }
 
 impl Rows {
-    fn new(dof: usize, friction: &crate::path::Friction) -> Self {
+    fn new(
+        dof: usize,
+        friction: &crate::path::Friction,
+        scale: Scale<'_>,
+        refine: Option<&Refine<'_>>,
+    ) -> Self {
+        let unit = |w: Option<(f64, &[f64])>| w.is_some_and(|(_, w)| w.iter().all(|&x| x == 1.0));
         let per_joint = |v: &[f64]| (0..dof).map(|m| v.get(m).copied().unwrap_or(0.0)).collect();
         Rows {
             tau: vec![0.0; dof],
@@ -163,6 +175,10 @@ impl Rows {
             viscous: per_joint(&friction.viscous),
             coulomb: per_joint(&friction.coulomb),
             smoothing: friction.coulomb_smoothing,
+            uniform_torque: common(scale.torque),
+            uniform_speed: scale.speed.and_then(common),
+            unit_rate: unit(refine.and_then(|r| r.rate)),
+            unit_jerk: unit(refine.and_then(|r| r.jerk)),
         }
     }
 }
@@ -215,9 +231,20 @@ fn point(
         }
         tau[m] = a[m] * u + b[m] * beta + c[m] + f;
         acc[m] = qpp[m] * beta + qp[m] * (u / period);
-        ratio = ratio.max(tau[m].abs() / peak[m]);
+        // With one peak torque for every joint, the largest |tau| over it: one division, the
+        // same value (division by a positive number keeps the order).
+        ratio = match r.uniform_torque {
+            Some(_) => ratio.max(tau[m].abs()),
+            None => ratio.max(tau[m].abs() / peak[m]),
+        };
     }
-    ratio
+    r.uniform_torque.map_or(ratio, |l| ratio / l)
+}
+
+/// The common value of `v`, if every entry is the same.
+fn common(v: &[f64]) -> Option<f64> {
+    let first = *v.first()?;
+    v.iter().all(|&x| x == first).then_some(first)
 }
 
 /// The dense check on `grid`, collecting refinement blocks into `refine` if given.
@@ -236,7 +263,7 @@ pub(super) fn dense(
     let period = PathSource::duration(problem);
     let h = 1.0 / intervals as f64;
     let mut out = DenseCheck::zeros(intervals, dof);
-    let mut r = Rows::new(dof, problem.friction());
+    let mut r = Rows::new(dof, problem.friction(), scale, refine.as_deref());
     for i in 0..=intervals {
         let s = grid.s(i);
         let (beta, d1) = cubics.at(s);
@@ -290,10 +317,17 @@ fn accumulate(out: &mut DenseCheck, r: &Rows, scale: Scale<'_>, beta: f64, h: f6
         rms[m] += w_rms * tau[m] * tau[m];
         peak_speed[m] = peak_speed[m].max(speed[m].abs());
     }
-    if let Some(limit) = scale.speed {
-        for (w, l) in speed.iter().zip(limit) {
-            out.speed_ratio = out.speed_ratio.max(w.abs() / l);
+    match (scale.speed, r.uniform_speed) {
+        (Some(_), Some(l)) => {
+            let w = speed.iter().fold(0.0_f64, |m, w| m.max(w.abs()));
+            out.speed_ratio = out.speed_ratio.max(w / l);
         }
+        (Some(limit), None) => {
+            for (w, l) in speed.iter().zip(limit) {
+                out.speed_ratio = out.speed_ratio.max(w.abs() / l);
+            }
+        }
+        (None, _) => {}
     }
     out.beta_range[0] = out.beta_range[0].min(beta);
     out.beta_range[1] = out.beta_range[1].max(beta);
@@ -313,8 +347,13 @@ fn rates(out: &mut DenseCheck, r: &Rows, dt: f64, refine: Option<&Refine<'_>>) -
         out_rate[m] = out_rate[m].max(rate);
         out_jerk[m] = out_jerk[m].max(jerk);
         if let Some(rf) = refine {
-            over |= rf.rate.is_some_and(|(l, w)| rate / w[m] > l)
-                || rf.jerk.is_some_and(|(l, w)| jerk / w[m] > l);
+            let (rw, jw) = (r.unit_rate, r.unit_jerk);
+            over |= rf
+                .rate
+                .is_some_and(|(l, w)| if rw { rate > l } else { rate / w[m] > l })
+                || rf
+                    .jerk
+                    .is_some_and(|(l, w)| if jw { jerk > l } else { jerk / w[m] > l });
         }
     }
     over
