@@ -16,6 +16,7 @@
 //! - [`foxglove`]: the channels of Foxglove's well-known schemas (frames, scene, poses, log);
 //! - [`mcap_out`]: writes channels and metadata as an MCAP file (protobuf messages, compressed);
 //! - [`outpath`]: the one rule for output paths (no input, no other output, no device node);
+//! - [`study`]: design studies, one scenario over many points of its inputs, resumable;
 //! - [`error`]: the error type, [`CliError`], and the error kinds of the workspace ([`error::ErrorKind`]);
 //! - [`interrupt`]: Ctrl-C and SIGTERM turned into a stop request while a run computes;
 //! - `live` (feature `live`, on with `cli`): the live view, a run served over Foxglove's
@@ -34,6 +35,7 @@ pub mod outpath;
 pub mod pipeline;
 pub mod protobuf;
 pub mod scenario;
+pub mod study;
 pub mod summary;
 pub mod verdict;
 

@@ -89,6 +89,10 @@ enum Command {
     /// LQR + VS) over a range of cycle frequencies, in parallel. --out DIR writes DIR/sweep.json,
     /// DIR/sweep.csv and DIR/summary.json.
     Sweep(SweepArgs),
+    /// A design study: the scenario's [study] section run point by point (in parallel), one
+    /// row per point in a table (default OUT/STEM.csv), each point committed to a store as it
+    /// finishes (default OUT/STEM.store) so that a rerun skips it and a stopped run resumes.
+    Study(StudyArgs),
     /// Print a shell completion script for pmc to stdout, e.g. `pmc completions bash >
     /// ~/.local/share/bash-completion/completions/pmc`.
     Completions {
@@ -324,6 +328,61 @@ struct SweepArgs {
     output: OutputArgs,
 }
 
+#[derive(Args)]
+struct StudyArgs {
+    /// The scenario TOML file with a [study] section (see examples/study.toml).
+    scenario: PathBuf,
+    /// Directory of the default table and store (default: the scenario's output.dir).
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// The table (CSV) to write (default OUT/STEM.csv).
+    #[arg(long, value_name = "FILE")]
+    table: Option<PathBuf>,
+    /// The store directory (default OUT/STEM.store).
+    #[arg(long, value_name = "DIR", conflicts_with = "no_store")]
+    store: Option<PathBuf>,
+    /// Keep nothing between runs (every point is computed).
+    #[arg(long)]
+    no_store: bool,
+    /// Worker threads (default: one per core).
+    #[arg(long, value_name = "N")]
+    threads: Option<usize>,
+    /// Rows of the best points to print (by the highest scheduled frequency).
+    #[arg(long, default_value_t = 5)]
+    best: usize,
+}
+
+/// `pmc study`: run the points not in the store, write the table, print the best points.
+fn study(a: StudyArgs) -> Result<(), CliError> {
+    let file = a.scenario.display().to_string();
+    let s = Scenario::from_file(&a.scenario)?;
+    let study = pmc_cli::study::Study::new(&s, &file)?;
+    let stem = a
+        .scenario
+        .file_stem()
+        .map_or("study".into(), |n| n.to_string_lossy().into_owned());
+    let dir = a.out.unwrap_or_else(|| s.output.dir.clone());
+    let table_path = a.table.unwrap_or_else(|| dir.join(format!("{stem}.csv")));
+    let options = pmc_cli::study::RunOptions {
+        threads: a.threads.unwrap_or(0),
+        store: (!a.no_store).then(|| a.store.unwrap_or_else(|| dir.join(format!("{stem}.store")))),
+    };
+    if let Some(parent) = table_path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).map_err(|e| CliError::io(parent, e))?;
+    }
+    let started = Instant::now();
+    let ran = pmc_cli::study::run(&study, &options, &Bar::new())?;
+    let table = pmc_cli::study::table::Table::new(&study, &ran.records);
+    table.write_csv(&table_path)?;
+    print(&pmc_cli::study::summary_text(
+        &study,
+        &ran,
+        a.best,
+        &table_path,
+        started.elapsed().as_secs_f64(),
+    ))
+}
+
 fn frequencies_arg(s: &str) -> Result<Frequencies, String> {
     parse_frequencies(s).map(Frequencies)
 }
@@ -433,6 +492,7 @@ fn main() -> ExitCode {
             clap_complete::generate(shell, &mut Cli::command(), "pmc", &mut script);
             report(print(&String::from_utf8_lossy(&script)))
         }
+        Command::Study(a) => report(study(a)),
         shortcut => report(execute(shortcut)),
     };
     if pmc_kin::interrupt::requested() {
@@ -527,6 +587,12 @@ fn run_one(
     printed: &mut bool,
 ) -> Result<(), CliError> {
     let mut s = Scenario::from_file(path)?;
+    if s.study.is_some() {
+        return Err(CliError::scenario(
+            file,
+            "study: a [study] section is run by `pmc study`, not `pmc run`",
+        ));
+    }
     if let Some(dir) = &output.out {
         s.output.dir = dir.clone();
     }
@@ -643,7 +709,10 @@ enum Print {
 fn execute(command: Command) -> Result<(), CliError> {
     let mut live = None;
     let (mut scenario, output, origin, style) = match command {
-        Command::Run { .. } | Command::Check { .. } | Command::Completions { .. } => {
+        Command::Run { .. }
+        | Command::Check { .. }
+        | Command::Completions { .. }
+        | Command::Study(_) => {
             unreachable!("handled in main")
         }
         Command::Cycle { cycle, output } => (cycle.scenario(), output, "pmc cycle", Print::Full),

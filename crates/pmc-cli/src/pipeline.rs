@@ -151,10 +151,20 @@ struct Loaded {
 
 fn load(scenario: &Scenario) -> Result<Loaded, CliError> {
     scenario.validate("scenario")?;
-    let robot = match &scenario.robot.file {
+    load_with(scenario, load_robot(scenario)?)
+}
+
+/// The scenario's robot: `robot.file`, or the built-in default robot.
+pub fn load_robot(scenario: &Scenario) -> Result<PmcParams, CliError> {
+    Ok(match &scenario.robot.file {
         Some(path) => PmcParams::from_toml_file(path)?,
         None => PmcParams::default(),
-    };
+    })
+}
+
+/// [`load`] with the robot given (validated here) instead of read from `robot.file`.
+fn load_with(scenario: &Scenario, robot: PmcParams) -> Result<Loaded, CliError> {
+    robot.validate()?;
     let kin = Kinematics::new(&robot);
     let (cartesian, source) = match &scenario.trajectory {
         TrajectorySpec::Adept(a) => (
@@ -360,7 +370,19 @@ pub fn run_with_progress(scenario: &Scenario, progress: &dyn Progress) -> Result
 /// Compute a scenario without writing anything: the summary (its `outputs` empty) and the
 /// trace. What `pmc.run` in Python returns.
 pub fn compute(scenario: &Scenario, progress: &dyn Progress) -> Result<Report, CliError> {
-    let loaded = load(scenario)?;
+    scenario.validate("scenario")?;
+    compute_for_robot(scenario, load_robot(scenario)?, progress)
+}
+
+/// [`compute`] on the robot given instead of the scenario's `robot.file` (a design study's
+/// point: the scenario's robot with some parameters changed); `robot` is validated first.
+pub fn compute_for_robot(
+    scenario: &Scenario,
+    robot: PmcParams,
+    progress: &dyn Progress,
+) -> Result<Report, CliError> {
+    scenario.validate("scenario")?;
+    let loaded = load_with(scenario, robot)?;
     interrupted()?;
     let (schedule, schedule_summary) = match &scenario.schedule {
         Some(spec) => {

@@ -115,6 +115,9 @@ pub struct Scenario {
     /// Where the outputs go (`[output]`).
     #[serde(default)]
     pub output: OutputSpec,
+    /// A design study over this scenario (`[study]`, run by `pmc study`; [`crate::study`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub study: Option<crate::study::StudySpec>,
 }
 
 /// `[robot]`: the robot parameters.
@@ -803,6 +806,7 @@ impl Scenario {
             simulation: None,
             sweep: None,
             output: OutputSpec::default(),
+            study: None,
         }
     }
 
@@ -842,6 +846,9 @@ impl Scenario {
         }
         if let TrajectorySpec::Csv(c) = &mut s.trajectory {
             resolve(&mut c.path);
+        }
+        if let Some(f) = s.study.as_mut().and_then(|st| st.motors.as_mut()) {
+            resolve(f);
         }
         s.validate(origin)?;
         Ok(s)
