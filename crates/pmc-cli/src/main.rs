@@ -90,7 +90,7 @@ enum Command {
     /// DIR/sweep.csv and DIR/summary.json.
     Sweep(SweepArgs),
     /// A design study: the scenario's [study] section run point by point (in parallel), one
-    /// row per point in a table (default OUT/STEM.csv), each point committed to a store as it
+    /// row per point in a table (default OUT/STEM.parquet), each point committed to a store as it
     /// finishes (default OUT/STEM.store) so that a rerun skips it and a stopped run resumes.
     Study(StudyArgs),
     /// Print a shell completion script for pmc to stdout, e.g. `pmc completions bash >
@@ -335,7 +335,8 @@ struct StudyArgs {
     /// Directory of the default table and store (default: the scenario's output.dir).
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
-    /// The table (CSV) to write (default OUT/STEM.csv).
+    /// The table to write: Parquet if FILE ends in .parquet, else CSV (default
+    /// OUT/STEM.parquet).
     #[arg(long, value_name = "FILE")]
     table: Option<PathBuf>,
     /// The store directory (default OUT/STEM.store).
@@ -347,7 +348,7 @@ struct StudyArgs {
     /// Worker threads (default: one per core).
     #[arg(long, value_name = "N")]
     threads: Option<usize>,
-    /// Rows of the best points to print (by the highest scheduled frequency).
+    /// Rows of the best points to print (by the highest frequency, unscheduled or scheduled).
     #[arg(long, default_value_t = 5)]
     best: usize,
 }
@@ -362,7 +363,9 @@ fn study(a: StudyArgs) -> Result<(), CliError> {
         .file_stem()
         .map_or("study".into(), |n| n.to_string_lossy().into_owned());
     let dir = a.out.unwrap_or_else(|| s.output.dir.clone());
-    let table_path = a.table.unwrap_or_else(|| dir.join(format!("{stem}.csv")));
+    let table_path = a
+        .table
+        .unwrap_or_else(|| dir.join(format!("{stem}.parquet")));
     let options = pmc_cli::study::RunOptions {
         threads: a.threads.unwrap_or(0),
         store: (!a.no_store).then(|| a.store.unwrap_or_else(|| dir.join(format!("{stem}.store")))),
@@ -373,7 +376,7 @@ fn study(a: StudyArgs) -> Result<(), CliError> {
     let started = Instant::now();
     let ran = pmc_cli::study::run(&study, &options, &Bar::new())?;
     let table = pmc_cli::study::table::Table::new(&study, &ran.records);
-    table.write_csv(&table_path)?;
+    table.write(&table_path)?;
     print(&pmc_cli::study::summary_text(
         &study,
         &ran,

@@ -565,9 +565,9 @@ pub fn run_points(
     })
 }
 
-/// What `pmc study` prints: the count of points (failed, computed, from the store), the `best` points by the
-/// highest scheduled frequency with their inputs, the first error of a failed point, and where
-/// the table is.
+/// What `pmc study` prints: the count of points (failed, computed, from the store), the `best`
+/// points by the highest frequency (unscheduled or scheduled, whichever is higher) with their
+/// inputs, the first error of a failed point, and where the table is.
 pub fn summary_text(study: &Study, ran: &Ran, best: usize, table: &Path, seconds: f64) -> String {
     let records = &ran.records;
     let failed: Vec<&Record> = records
@@ -587,19 +587,28 @@ pub fn summary_text(study: &Study, ran: &Ran, best: usize, table: &Path, seconds
     let mut ranked: Vec<(usize, f64)> = records
         .iter()
         .enumerate()
-        .filter_map(|(i, r)| Some((i, r.metrics.as_ref()?.max_frequency_scheduled_hz?)))
+        .filter_map(|(i, r)| {
+            let m = r.metrics.as_ref()?;
+            let both = [m.max_frequency_unscheduled_hz, m.max_frequency_scheduled_hz];
+            Some((i, both.into_iter().flatten().reduce(f64::max)?))
+        })
         .collect();
     ranked.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
     if best > 0 && !ranked.is_empty() {
-        let keys: Vec<&str> = study.parameters.iter().map(|p| p.key.as_str()).collect();
+        let keys: Vec<String> = study
+            .parameters
+            .iter()
+            .map(|p| format!("{:>14}", p.key))
+            .collect();
         out.push_str(&format!(
-            "\nbest points by highest frequency (scheduled / unscheduled, Hz):\n{:>7}  {}  {:>9}  {:>11}\n",
+            "\nbest points by the highest frequency, unscheduled or scheduled (Hz):\n{:>7}  {}  {:>11}  {:>9}\n",
             "point",
-            keys.iter().map(|k| format!("{k:>14}")).collect::<Vec<_>>().join("  "),
-            "scheduled",
-            "unscheduled"
+            keys.join("  "),
+            "unscheduled",
+            "scheduled"
         ));
-        for &(i, f) in ranked.iter().take(best) {
+        let hz = |f: Option<f64>| f.map_or("-".into(), |f| format!("{f:.3}"));
+        for &(i, _) in ranked.iter().take(best) {
             let r = &records[i];
             let inputs: Vec<String> = r
                 .inputs
@@ -609,14 +618,12 @@ pub fn summary_text(study: &Study, ran: &Ran, best: usize, table: &Path, seconds
                     Value::Name(n) => format!("{n:>14}"),
                 })
                 .collect();
-            let before = r
-                .metrics
-                .as_ref()
-                .and_then(|m| m.max_frequency_unscheduled_hz);
+            let m = r.metrics.as_ref();
             out.push_str(&format!(
-                "{i:>7}  {}  {f:>9.3}  {:>11}\n",
+                "{i:>7}  {}  {:>11}  {:>9}\n",
                 inputs.join("  "),
-                before.map_or("-".into(), |b| format!("{b:.3}"))
+                hz(m.and_then(|m| m.max_frequency_unscheduled_hz)),
+                hz(m.and_then(|m| m.max_frequency_scheduled_hz)),
             ));
         }
     }

@@ -1,11 +1,15 @@
 //! The table of a study: one row per point (inputs, status, metrics, pmc version, robot hash,
-//! store key), as typed columns, written as CSV.
+//! store key), as typed columns.
 //!
 //! Columns, in order: `point` (index), one per parameter (its key; numbers or names), `status`
 //! (`ok` or `failed`), `error`, the [`Metrics`] flattened (per-motor figures suffixed `_1L`,
 //! `_1R`, `_2L`, `_2R`; per-limit frequencies as `peak_torque_hz_*`, `speed_hz_*`,
 //! `rms_torque_hz_*`), `pmc_version`, `robot_hash`, `key`. A missing value (a failed point's
 //! metrics, a closed-loop figure without a controller, a limit not found) is empty.
+//!
+//! Written as CSV or (feature `parquet`, on with `cli`) as Parquet: `point` a required INT64,
+//! numbers optional DOUBLE, flags optional BOOLEAN, text optional UTF-8 strings; missing values
+//! are nulls.
 
 use std::path::Path;
 
@@ -237,8 +241,171 @@ impl Table {
         out
     }
 
+    /// Write the table as Parquet (a `.parquet` path; needs the feature `parquet`) or CSV (any
+    /// other).
+    pub fn write(&self, path: &Path) -> Result<(), CliError> {
+        match path.extension().and_then(|e| e.to_str()) {
+            #[cfg(feature = "parquet")]
+            Some("parquet") => self.write_parquet(path),
+            #[cfg(not(feature = "parquet"))]
+            Some("parquet") => Err(CliError::scenario(
+                path.display().to_string(),
+                "this build of pmc writes no Parquet (feature `parquet`); name a .csv table",
+            )),
+            _ => self.write_csv(path),
+        }
+    }
+
     /// Write the table as CSV, atomically.
     pub fn write_csv(&self, path: &Path) -> Result<(), CliError> {
         pmc_kin::io::write_atomic(path, self.to_csv().as_bytes()).map_err(|e| CliError::io(path, e))
+    }
+}
+
+#[cfg(feature = "parquet")]
+impl Table {
+    /// The Parquet schema: `point` a required INT64, numbers optional DOUBLE, flags optional
+    /// BOOLEAN, text optional BYTE_ARRAY annotated as UTF-8 strings.
+    fn parquet_schema(&self) -> parquet::errors::Result<parquet::schema::types::Type> {
+        use parquet::basic::{LogicalType, Repetition, Type as Physical};
+        use parquet::schema::types::Type;
+        let fields = self
+            .columns
+            .iter()
+            .map(|(name, c)| {
+                let (physical, repetition) = match c {
+                    Column::Int(_) => (Physical::INT64, Repetition::REQUIRED),
+                    Column::Float(_) => (Physical::DOUBLE, Repetition::OPTIONAL),
+                    Column::Bool(_) => (Physical::BOOLEAN, Repetition::OPTIONAL),
+                    Column::Text(_) => (Physical::BYTE_ARRAY, Repetition::OPTIONAL),
+                };
+                let mut b =
+                    Type::primitive_type_builder(name, physical).with_repetition(repetition);
+                if matches!(c, Column::Text(_)) {
+                    b = b.with_logical_type(Some(LogicalType::String));
+                }
+                b.build().map(std::sync::Arc::new)
+            })
+            .collect::<parquet::errors::Result<Vec<_>>>()?;
+        Type::group_type_builder("study")
+            .with_fields(fields)
+            .build()
+    }
+
+    /// The table as a Parquet file (one row group, uncompressed, with `pmc_version` in its
+    /// key-value metadata).
+    pub fn to_parquet(&self) -> parquet::errors::Result<Vec<u8>> {
+        use parquet::data_type::{BoolType, ByteArray, ByteArrayType, DoubleType, Int64Type};
+        use parquet::file::properties::WriterProperties;
+        use parquet::file::writer::SerializedFileWriter;
+        let props = WriterProperties::builder()
+            .set_created_by(format!("pmc {}", crate::VERSION))
+            .build();
+        let schema = std::sync::Arc::new(self.parquet_schema()?);
+        let mut out = Vec::new();
+        let mut writer = SerializedFileWriter::new(&mut out, schema, std::sync::Arc::new(props))?;
+        let mut group = writer.next_row_group()?;
+        // Definition levels of an optional column: 1 where a value is present.
+        fn split<T: Clone, U>(v: &[Option<T>], f: impl Fn(&T) -> U) -> (Vec<U>, Vec<i16>) {
+            let values = v.iter().flatten().map(f).collect();
+            (values, v.iter().map(|x| x.is_some() as i16).collect())
+        }
+        for (_, column) in &self.columns {
+            let mut w = group
+                .next_column()?
+                .ok_or_else(|| parquet::errors::ParquetError::General("missing column".into()))?;
+            match column {
+                Column::Int(v) => {
+                    w.typed::<Int64Type>().write_batch(v, None, None)?;
+                }
+                Column::Float(v) => {
+                    let (values, def) = split(v, |x| *x);
+                    w.typed::<DoubleType>()
+                        .write_batch(&values, Some(&def), None)?;
+                }
+                Column::Bool(v) => {
+                    let (values, def) = split(v, |x| *x);
+                    w.typed::<BoolType>()
+                        .write_batch(&values, Some(&def), None)?;
+                }
+                Column::Text(v) => {
+                    let (values, def) = split(v, |s| ByteArray::from(s.as_str()));
+                    w.typed::<ByteArrayType>()
+                        .write_batch(&values, Some(&def), None)?;
+                }
+            }
+            w.close()?;
+        }
+        group.close()?;
+        writer.close()?;
+        Ok(out)
+    }
+
+    /// Write the table as Parquet, atomically.
+    pub fn write_parquet(&self, path: &Path) -> Result<(), CliError> {
+        let bytes = self
+            .to_parquet()
+            .map_err(|e| CliError::scenario(path.display().to_string(), format!("parquet: {e}")))?;
+        pmc_kin::io::write_atomic(path, &bytes).map_err(|e| CliError::io(path, e))
+    }
+}
+
+#[cfg(all(test, feature = "parquet"))]
+mod tests {
+    use super::*;
+    use parquet::file::reader::{FileReader, SerializedFileReader};
+
+    #[test]
+    fn parquet_reads_back_to_the_table() {
+        let table = Table {
+            columns: vec![
+                ("point".into(), Column::Int(vec![0, 1, 2])),
+                (
+                    "geometry.gear_ratio".into(),
+                    Column::Float(vec![Some(8.0), None, Some(0.1 + 0.2)]),
+                ),
+                (
+                    "reachable".into(),
+                    Column::Bool(vec![Some(true), None, Some(false)]),
+                ),
+                (
+                    "error".into(),
+                    Column::Text(vec![None, Some("a, \"b\"".into()), None]),
+                ),
+            ],
+        };
+        let path = std::env::temp_dir().join(format!("pmc-table-{}.parquet", std::process::id()));
+        table.write(&path).unwrap();
+        let reader = SerializedFileReader::new(std::fs::File::open(&path).unwrap()).unwrap();
+        std::fs::remove_file(&path).ok();
+        let meta = reader.metadata().file_metadata();
+        assert_eq!(meta.num_rows(), 3);
+        let names: Vec<&str> = meta
+            .schema_descr()
+            .columns()
+            .iter()
+            .map(|c| c.name())
+            .collect();
+        assert_eq!(
+            names,
+            ["point", "geometry.gear_ratio", "reachable", "error"]
+        );
+        let rows: Vec<String> = reader
+            .get_row_iter(None)
+            .unwrap()
+            .map(|r| r.unwrap().to_string())
+            .collect();
+        assert_eq!(
+            rows,
+            [
+                "{point: 0, geometry.gear_ratio: 8.0, reachable: true, error: null}",
+                "{point: 1, geometry.gear_ratio: null, reachable: null, error: \"a, \"b\"\"}",
+                "{point: 2, geometry.gear_ratio: 0.30000000000000004, reachable: false, error: null}",
+            ]
+        );
+        assert_eq!(
+            table.to_csv().lines().nth(2).unwrap(),
+            "1,,,\"a, \"\"b\"\"\""
+        );
     }
 }
