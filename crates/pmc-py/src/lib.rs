@@ -12,6 +12,8 @@
 //! - [`control`]: `pmc.care`, `pmc.lqr`, `pmc.j_p`, `pmc.j_v`, `pmc.SimulationResult`,
 //!   `Robot.drive_model`, `state_space`, `drive_state_space`, `simulate`, `sweep` (calls into
 //!   `pmc-ctrl`).
+//! - [`study`]: `pmc.StudyPlan`, `pmc.StudyStore`, the design studies of `pmc study` (for
+//!   `pmc.study`).
 //!
 //! The Python package (`python/pmc/`) re-exports these from the extension module `pmc._pmc`.
 
@@ -25,6 +27,7 @@ pub mod robot;
 pub mod schedule;
 pub mod smooth;
 pub mod state;
+pub mod study;
 pub mod trajectory;
 
 /// Planning and tracking trajectories on the Peppermill Carrier (PMC), a two-limb parallel
@@ -74,5 +77,7 @@ fn _pmc(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(control::py_lqr, m)?)?;
     m.add_function(wrap_pyfunction!(control::j_p, m)?)?;
     m.add_function(wrap_pyfunction!(control::j_v, m)?)?;
+    m.add_class::<study::StudyPlan>()?;
+    m.add_class::<study::StudyStore>()?;
     Ok(())
 }

@@ -37,6 +37,9 @@ SimulationResult
 Scenario, run, Report
     A ``pmc run`` scenario (TOML or dict), the same pipeline as the command line, its report
     (``Report.summary`` is the object ``pmc run --json`` prints; ``Report.write_mcap``).
+study, StudyPlan, StudyStore
+    Design studies (``pmc study``): the table as a pandas DataFrame, run here or on a Dask
+    cluster, resumable through a store.
 
 ``Robot`` also carries the dynamics (``inverse_dynamics``, ``mass_matrix``, ``forward_dynamics``,
 ``motor_check``, ``frequency_limit``), the scheduling (``schedule``, ``max_frequency``) and the
@@ -62,6 +65,8 @@ from ._pmc import DEFAULT_RELATIVE_TORQUE_RATE, CartesianTrajectory, JointTrajec
 from ._pmc import Schedule, TimeScaling, critical_points, find_peaks, peak_width_at, table1_regions
 from ._pmc import SimulationResult, care, j_p, j_v, lqr
 from ._pmc import FRAME_NAMES, FRAME_PARENTS, PAPER_ACCELERATION_CUT, PAPER_TORQUE_CUT, TABLE1, Report, Scenario, run
+from ._pmc import StudyPlan, StudyStore
+from ._study import study
 from .results import (
     CriticalPoint,
     DriveModel,
@@ -111,6 +116,9 @@ __all__ = [
     "TrajectoryDataError",
     "UnreachablePoseError",
     "run",
+    "study",
+    "StudyPlan",
+    "StudyStore",
     "JointTrajectory",
     "Robot",
     "Schedule",

@@ -48,6 +48,8 @@ __all__ = [
     "Scenario",
     "Report",
     "run",
+    "StudyPlan",
+    "StudyStore",
     "CartesianTrajectory",
     "JointTrajectory",
     "adept_cycle",
@@ -593,3 +595,37 @@ class Report:
 
 def run(scenario: Scenario) -> Report:
     """Run a scenario as ``pmc run`` does, without writing anything."""
+
+@final
+class StudyPlan:
+    """A checked design study: the scenario TOML with its ``[study]`` section, its points drawn
+    (``pmc study``'s code); pickles as its text, to ship to other processes."""
+
+    def __new__(cls, text: str, base_dir: _Path | None = None) -> StudyPlan: ...
+    def __len__(self) -> int: ...
+    def __reduce__(self) -> tuple[Any, tuple[str, Path]]: ...
+    @property
+    def parameters(self) -> list[str]:
+        """The parameter keys, in column order."""
+    def keys(self) -> list[str]:
+        """The store key of every point, in point order."""
+    def run(
+        self, indices: list[int] | None = None, threads: int | None = None, store: _Path | None = None
+    ) -> list[str]:
+        """Run points (all by default) without the GIL, skipping and committing to ``store``; their records (JSON)."""
+    def run_batch(self, indices: list[int]) -> list[str]:
+        """Run a batch of points on one thread without the GIL and without a store (one Dask task)."""
+    def table(self, records: list[str]) -> dict[str, list[Any]]:
+        """The table of every point's record, as a dict of columns."""
+
+@final
+class StudyStore:
+    """A study's store, open and locked by this process until closed."""
+
+    def __new__(cls, path: _Path) -> StudyStore: ...
+    def get(self, key: str) -> str | None:
+        """The record under ``key`` (JSON), or ``None``."""
+    def put(self, record: str) -> None:
+        """Commit a record (JSON), atomically."""
+    def close(self) -> None:
+        """Release the lock."""
