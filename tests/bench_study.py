@@ -7,7 +7,7 @@ Measured in the same run, on the same machine:
 
 - points per second of ``pmc.study`` run here on ``--threads`` threads (rayon, GIL released), for
   the default point (the Adept cycle at 3 Hz on a Latin hypercube over gear ratio 8-40, payload
-  0-0.5 kg and the three motors of examples/motors.toml: schedule ``auto``, torques, and the
+  0-0.5 kg and the three motors of examples/catalogue/motors.toml: schedule ``auto``, torques, and the
   highest frequency per limit unscheduled and scheduled) and for a closed-loop point (the same at
   4 Hz, then three cycles under the LQR at 10 kHz);
 - Dask's overhead: the same ``--points`` points mapped over a ``LocalCluster`` of ``--threads``
@@ -71,7 +71,7 @@ def main() -> None:
 
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp)
-        shutil.copy(ROOT / "examples" / "motors.toml", d / "motors.toml")
+        shutil.copy(ROOT / "examples" / "catalogue" / "motors.toml", d / "motors.toml")
         open_loop = d / "open.toml"
         open_loop.write_text(study_text(args.points, 3.0, "none"))
         closed = d / "closed.toml"

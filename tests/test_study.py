@@ -35,7 +35,7 @@ motor = ["200W", "400W", "750W"]
 
 @pytest.fixture()
 def study_file(tmp_path: Path, repo_root: Path) -> Path:
-    shutil.copy(repo_root / "examples" / "motors.toml", tmp_path / "motors.toml")
+    shutil.copy(repo_root / "examples" / "catalogue" / "motors.toml", tmp_path / "motors.toml")
     path = tmp_path / "small.toml"
     path.write_text(STUDY)
     return path

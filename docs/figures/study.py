@@ -1,7 +1,7 @@
 """Draw docs/figures/study.png: the highest frequency against gear ratio for each catalogue motor.
 
 The motor-sizing study of examples/study.toml (gear ratio 8-40, three motors of
-examples/motors.toml, payload 0-0.5 kg): for each motor, the highest Adept frequency within
+examples/catalogue/motors.toml, payload 0-0.5 kg): for each motor, the highest Adept frequency within
 peak torque, speed and rated RMS torque, unscheduled (solid) and scheduled by `auto` (dashed),
 with the heaviest payload of the study.
 

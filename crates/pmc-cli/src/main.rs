@@ -590,11 +590,8 @@ fn run_one(
     printed: &mut bool,
 ) -> Result<(), CliError> {
     let mut s = Scenario::from_file(path)?;
-    if s.study.is_some() {
-        return Err(CliError::scenario(
-            file,
-            "study: a [study] section is run by `pmc study`, not `pmc run`",
-        ));
+    if s.study.take().is_some() {
+        eprintln!("note: {file}: its [study] is run by `pmc study`; `pmc run` runs the scenario without it");
     }
     if let Some(dir) = &output.out {
         s.output.dir = dir.clone();

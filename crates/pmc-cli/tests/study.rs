@@ -26,7 +26,7 @@ fn examples() -> PathBuf {
 /// catalogue is the shipped one.
 fn scenario(study: &str) -> Result<Scenario, String> {
     let text = format!(
-        "[trajectory]\nkind = \"adept\"\nfrequency = 3.0\n[schedule]\nmethod = \"auto\"\n[study]\nmotors = \"motors.toml\"\n{study}"
+        "[trajectory]\nkind = \"adept\"\nfrequency = 3.0\n[schedule]\nmethod = \"auto\"\n[study]\nmotors = \"catalogue/motors.toml\"\n{study}"
     );
     let s = Scenario::from_toml_str(&text, "s.toml", &examples()).map_err(|e| e.to_string())?;
     Study::new(&s, "s.toml").map_err(|e| e.to_string())?;
@@ -250,7 +250,11 @@ fn a_failed_point_records_its_error_and_the_others_complete() {
 
 /// A 24-point study file in `dir` (the shipped catalogue copied beside it).
 fn study_file(dir: &Path) -> PathBuf {
-    std::fs::copy(examples().join("motors.toml"), dir.join("motors.toml")).unwrap();
+    std::fs::copy(
+        examples().join("catalogue/motors.toml"),
+        dir.join("motors.toml"),
+    )
+    .unwrap();
     let path = dir.join("small.toml");
     std::fs::write(
         &path,
@@ -357,13 +361,21 @@ fn the_shipped_study_parses() {
 }
 
 #[test]
-fn pmc_run_refuses_a_study_scenario() {
+fn pmc_run_runs_a_study_scenario_without_its_study() {
+    let dir = test_dir("run");
     let out = Command::new(env!("CARGO_BIN_EXE_pmc"))
-        .args(["run", "--no-trace"])
+        .args(["run", "--no-trace", "--out"])
+        .arg(&dir)
         .arg(examples().join("study.toml"))
         .output()
         .unwrap();
-    assert!(!out.status.success());
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let e = String::from_utf8_lossy(&out.stderr);
-    assert!(e.contains("a [study] section is run by `pmc study`"), "{e}");
+    assert!(e.contains("its [study] is run by `pmc study`"), "{e}");
+    assert!(String::from_utf8_lossy(&out.stdout).contains("auto"));
+    std::fs::remove_dir_all(&dir).ok();
 }

@@ -84,7 +84,7 @@ mod tests {
     #[test]
     fn shipped_catalogue_reads_and_bad_motors_are_named() {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples");
-        let c = read_catalogue(&dir.join("motors.toml")).unwrap();
+        let c = read_catalogue(&dir.join("catalogue/motors.toml")).unwrap();
         assert!(c.len() >= 3, "{c:?}");
         let tmp = std::env::temp_dir().join(format!("pmc-cat-{}.toml", std::process::id()));
         std::fs::write(

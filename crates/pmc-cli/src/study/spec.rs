@@ -52,7 +52,7 @@ pub struct StudySpec {
     /// Number of points of `random` and `latin` (not allowed with `grid`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub samples: Option<usize>,
-    /// The motor catalogue (a TOML file of `[NAME]` tables, see `examples/motors.toml`),
+    /// The motor catalogue (a TOML file of `[NAME]` tables, see `examples/catalogue/motors.toml`),
     /// resolved against the scenario file's directory; required by a `motor` parameter.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub motors: Option<PathBuf>,
