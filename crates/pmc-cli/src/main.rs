@@ -374,7 +374,24 @@ fn study(a: StudyArgs) -> Result<(), CliError> {
         std::fs::create_dir_all(parent).map_err(|e| CliError::io(parent, e))?;
     }
     let started = Instant::now();
-    let ran = pmc_cli::study::run(&study, &options, &Bar::new())?;
+    let ran = match pmc_cli::study::run(&study, &options, &Bar::new()) {
+        Err(CliError::Interrupted) => {
+            if let Some(store) = &options.store {
+                let kept = std::fs::read_dir(store.join("points")).map_or(0, |d| {
+                    d.flatten()
+                        .filter(|e| e.file_name().to_string_lossy().ends_with(".json"))
+                        .count()
+                });
+                eprintln!(
+                    "study: {kept} points are in {} (of {} in the study); run it again to resume",
+                    store.display(),
+                    study.points.len()
+                );
+            }
+            return Err(CliError::Interrupted);
+        }
+        other => other?,
+    };
     let table = pmc_cli::study::table::Table::new(&study, &ran.records);
     table.write(&table_path)?;
     print(&pmc_cli::study::summary_text(

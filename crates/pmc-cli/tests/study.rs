@@ -337,6 +337,43 @@ fn rerun_skips_every_point_and_a_killed_run_resumes_to_the_same_table() {
 }
 
 #[test]
+fn ctrl_c_keeps_the_finished_points_and_says_how_to_resume() {
+    let dir = test_dir("sigint");
+    let file = study_file(&dir);
+    let store = dir.join("s.store");
+    let child = pmc_study(&file, &store, &dir.join("t.csv"), "1")
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while records(&store) < 2 && start.elapsed() < Duration::from_secs(120) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let sent = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(130));
+    let e = String::from_utf8_lossy(&out.stderr);
+    let kept = records(&store);
+    assert!((2..24).contains(&kept), "{kept}");
+    assert!(
+        e.contains(&format!("study: {kept} points are in")) && e.contains("run it again to resume"),
+        "{e}"
+    );
+    assert!(!dir.join("t.csv").exists());
+    let stray = std::fs::read_dir(store.join("points"))
+        .unwrap()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().contains(".tmp"))
+        .count();
+    assert_eq!(stray, 0);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
 fn a_second_run_on_a_locked_store_is_refused() {
     let dir = test_dir("lock");
     let file = study_file(&dir);
