@@ -384,6 +384,9 @@ impl<'a, D: RobotDynamics + ?Sized> RobotPath<'a, D> {
     }
 }
 
+/// Joints up to which a point's scratch space is on the stack.
+const STACK_JOINTS: usize = 32;
+
 impl<D: RobotDynamics + ?Sized> PathSource for RobotPath<'_, D> {
     fn dof(&self) -> usize {
         self.path.dof()
@@ -404,9 +407,17 @@ impl<D: RobotDynamics + ?Sized> PathSource for RobotPath<'_, D> {
     fn point(&self, s: f64, index: usize, out: &mut [f64]) -> Result<(), PathError> {
         let n = self.dof();
         debug_assert_eq!(out.len(), FIELDS * n);
-        // out = [a | b | c | qp | qpp]; q in a scratch row, the torques into out's fields.
-        let mut q = vec![0.0; 3 * n];
-        let (q, rest) = q.split_at_mut(n);
+        // out = [a | b | c | qp | qpp]; q in a scratch row, the torques into out's fields. The
+        // scratch row is on the stack up to STACK_JOINTS joints (no allocation per point).
+        let mut stack = [0.0; 3 * STACK_JOINTS];
+        let mut heap = Vec::new();
+        let scratch = if n <= STACK_JOINTS {
+            &mut stack[..3 * n]
+        } else {
+            heap.resize(3 * n, 0.0);
+            &mut heap[..]
+        };
+        let (q, rest) = scratch.split_at_mut(n);
         let (zero, tau) = rest.split_at_mut(n);
         let (abc, qpq) = out.split_at_mut(3 * n);
         let (qp, qpp) = qpq.split_at_mut(n);
