@@ -929,18 +929,22 @@ impl ScheduleArgs {
 /// DIR/comparison.json.
 fn schedule_all(s: &Scenario, output: &OutputArgs) -> Result<(), CliError> {
     s.validate("pmc schedule")?;
+    // The output under the rule of every other output (`outpath`), before computing.
+    let target = output.out.as_ref().map(|dir| dir.join("comparison.json"));
+    if let Some(path) = &target {
+        pmc_cli::outpath::check_outputs(&[path], &pmc_cli::outpath::inputs_of(s))?;
+    }
     let comparison = compare_schedules(s, &ALL_METHODS, &Bar::new())?;
     let json = serde_json::to_string(&comparison)?;
-    let written = match &output.out {
-        Some(dir) => {
-            let path = dir.join("comparison.json");
+    let written = match (&output.out, target) {
+        (Some(dir), Some(path)) => {
             std::fs::create_dir_all(dir).map_err(|e| CliError::io(dir, e))?;
             let pretty = serde_json::to_string_pretty(&comparison)? + "\n";
             pmc_kin::io::write_atomic(&path, pretty.as_bytes())
                 .map_err(|e| CliError::io(&path, e))?;
             Some(path)
         }
-        None => None,
+        _ => None,
     };
     print(&if output.json {
         json + "\n"

@@ -1362,3 +1362,34 @@ fn check_json_stdout_errors_and_negative_values() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn schedule_all_refuses_a_comparison_json_that_is_not_a_file() {
+    // `--all`'s comparison.json is under the rule of every output: a directory in its place is
+    // refused before anything is computed, and nothing is written.
+    let dir = test_dir("all_outpath");
+    std::fs::create_dir_all(dir.join("o/comparison.json")).unwrap();
+    let o = pmc(
+        &dir,
+        &[
+            "schedule",
+            "--frequency",
+            "1",
+            "--samples",
+            "51",
+            "--no-max-frequency",
+            "--all",
+            "--out",
+            "o",
+        ],
+    );
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("comparison.json") && err.contains("not a regular file"),
+        "{err}"
+    );
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(dir.join("o/comparison.json").is_dir());
+    let _ = std::fs::remove_dir_all(&dir);
+}
