@@ -4,15 +4,17 @@
 //! - `optimal` with the dynamics evaluated by the core (three calls per path point, at the
 //!   grid, midpoints and checkpoints);
 //! - `optimal` on the same path's coefficients precomputed at the samples (`PathProblem`,
-//!   interpolated between them).
+//!   interpolated between them);
+//! - `smooth` on those coefficients, 1,000 B-spline coefficients (the path rests at both ends).
 //!
-//! `cargo bench -p pmc-ctrl --bench path`. Target: under 20 ms each. Before criterion's
+//! `cargo bench -p pmc-ctrl --bench path`. Targets: `optimal` under 20 ms, `smooth` under 100 ms. Before criterion's
 //! statistics, one timed call of each is printed with its bound.
 
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use pmc_ctrl::path::smooth::{smooth, SmoothLimits, SmoothOptions};
 use pmc_ctrl::path::{
     optimal, Friction, JointPath, Limits, OptimalSettings, PathProblem, RobotDynamics, RobotPath,
 };
@@ -128,6 +130,26 @@ fn bench_path(c: &mut Criterion) {
     eprintln!("  bound {:.4}, {} refinements", r.bound, r.refinements);
     g.bench_function("optimal_7_joints_coefficients", |b| {
         b.iter(|| optimal(black_box(&problem), &limits, &settings).expect("optimal"))
+    });
+    let options = SmoothOptions {
+        knots: 1000,
+        ..SmoothOptions::default()
+    };
+    let bounds = SmoothLimits {
+        joints: limits.clone(),
+        torque_rate: None,
+        jerk: None,
+        rms_torque: None,
+    };
+    let r = once("smooth, 7-link chain, 1,000 knots", || {
+        smooth(&problem, &bounds, &options).expect("smooth")
+    });
+    eprintln!(
+        "  bound {:.4} (the last program's lambda {:.4}), {} solves, {} interior-point iterations",
+        r.bound, r.grid_bound, r.iterations, r.solver_iterations
+    );
+    g.bench_function("smooth_7_joints_1000_knots", |b| {
+        b.iter(|| smooth(black_box(&problem), &bounds, &options).expect("smooth"))
     });
     g.finish();
 }
