@@ -16,26 +16,7 @@ use pmc_ctrl::path::{
 };
 
 mod common;
-use common::TwoLink;
-
-/// One rigid inertia `J` (kg m^2), no gravity.
-struct Inertia(f64);
-
-impl RobotDynamics for Inertia {
-    fn dof(&self) -> usize {
-        1
-    }
-    fn inverse_dynamics(
-        &self,
-        _q: &[f64],
-        _qd: &[f64],
-        qdd: &[f64],
-        tau: &mut [f64],
-    ) -> Result<(), String> {
-        tau[0] = self.0 * qdd[0];
-        Ok(())
-    }
-}
+use common::{Inertia, TwoLink};
 
 /// A cubic in `s` per joint (the not-a-knot spline through its samples is itself): `q(s)`,
 /// `q'(s)`, `q''(s)`.

@@ -16,23 +16,11 @@ const D: f64 = 1.5;
 const T: f64 = 0.8;
 const TAU: f64 = 10.0;
 
-struct Inertia;
+mod common;
+use common::Inertia;
 
-impl RobotDynamics for Inertia {
-    fn dof(&self) -> usize {
-        1
-    }
-    fn inverse_dynamics(
-        &self,
-        _q: &[f64],
-        _qd: &[f64],
-        qdd: &[f64],
-        tau: &mut [f64],
-    ) -> Result<(), String> {
-        tau[0] = J * qdd[0];
-        Ok(())
-    }
-}
+/// The inertia `J`, per point (`RobotDynamics`, from `common`) and batched (below).
+const INERTIA: Inertia = Inertia(J);
 
 impl BatchDynamics for Inertia {
     fn dof(&self) -> usize {
@@ -47,7 +35,7 @@ impl BatchDynamics for Inertia {
         tau: &mut [f64],
     ) -> Result<(), (Option<usize>, String)> {
         for (t, a) in tau.iter_mut().zip(qdd) {
-            *t = J * a;
+            *t = self.0 * a;
         }
         Ok(())
     }
@@ -78,7 +66,7 @@ fn request<'a>(s: &'a [f64], q: &'a [f64], method: Method) -> Request<'a> {
 #[test]
 fn the_original_timing_is_the_quintic_law() {
     let (s, q) = samples();
-    let r = retime(&request(&s, &q, Method::None), Dynamics::Robot(&Inertia)).unwrap();
+    let r = retime(&request(&s, &q, Method::None), Dynamics::Robot(&INERTIA)).unwrap();
     let acc = 10.0 * D / (3f64.sqrt() * T * T);
     assert!(
         (r.as_run.peak_acceleration[0] / acc - 1.0).abs() < 1e-5,
@@ -96,8 +84,8 @@ fn optimal_reaches_bang_bang_in_every_form_of_the_dynamics() {
     let (s, q) = samples();
     let bang = 4.0 * J * D / (T * T * TAU);
     let req = request(&s, &q, Method::Optimal);
-    let robot = retime(&req, Dynamics::Robot(&Inertia)).unwrap();
-    let batch = retime(&req, Dynamics::Batch(&Inertia)).unwrap();
+    let robot = retime(&req, Dynamics::Robot(&INERTIA)).unwrap();
+    let batch = retime(&req, Dynamics::Batch(&INERTIA)).unwrap();
     // TOPP-RA's coefficients of a straight line in p: a_p = J D, b_p = 0, c = 0.
     let (a, zero) = (vec![J * D; s.len()], vec![0.0; s.len()]);
     let coeff = retime(
@@ -130,7 +118,7 @@ fn optimal_reaches_bang_bang_in_every_form_of_the_dynamics() {
 #[test]
 fn the_planned_motion_is_its_own_derivative() {
     let (s, q) = samples();
-    let r = retime(&request(&s, &q, Method::Optimal), Dynamics::Robot(&Inertia)).unwrap();
+    let r = retime(&request(&s, &q, Method::Optimal), Dynamics::Robot(&INERTIA)).unwrap();
     let h = 1e-6;
     for i in 1..40 {
         let t = T * i as f64 / 40.0 + 1e-4;
@@ -189,7 +177,7 @@ fn errors_name_the_sample() {
     // A torque limit below what the duration needs: infeasible at a grid point.
     let mut req = request(&s, &q, Method::Optimal);
     req.limits = Limits::uniform(1, TAU, Some(0.5 * D / T));
-    match retime(&req, Dynamics::Robot(&Inertia)) {
+    match retime(&req, Dynamics::Robot(&INERTIA)) {
         Err(PathError::Infeasible { index, .. }) => assert!(index < s.len()),
         other => panic!("{other:?}"),
     }
@@ -201,8 +189,8 @@ fn smooth_keeps_its_torque_rate_above_the_optimal_bound() {
     let mut req = request(&s, &q, Method::Smooth);
     // The bang-bang's peak torque 4 J D / T^2 = 1.875 N m, reached from rest in 0.1 s at most.
     req.torque_rate = Some(vec![20.0]);
-    let r = retime(&req, Dynamics::Robot(&Inertia)).unwrap();
-    let optimal = retime(&request(&s, &q, Method::Optimal), Dynamics::Robot(&Inertia)).unwrap();
+    let r = retime(&req, Dynamics::Robot(&INERTIA)).unwrap();
+    let optimal = retime(&request(&s, &q, Method::Optimal), Dynamics::Robot(&INERTIA)).unwrap();
     assert_eq!(r.bound, optimal.bound);
     let bound = r.bound.unwrap();
     eprintln!(
@@ -221,7 +209,7 @@ fn smooth_keeps_its_torque_rate_above_the_optimal_bound() {
     let mut req = request(&s, &q, Method::Smooth);
     req.limits.acceleration = Some(vec![100.0]);
     assert!(matches!(
-        retime(&req, Dynamics::Robot(&Inertia)),
+        retime(&req, Dynamics::Robot(&INERTIA)),
         Err(PathError::Invalid { .. })
     ));
 }

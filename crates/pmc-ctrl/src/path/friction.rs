@@ -95,7 +95,7 @@ impl Friction {
         if let Some(&c) = self.coulomb.get(m) {
             if c != 0.0 {
                 let th = (w / self.coulomb_smoothing).tanh();
-                d += c * (1.0 - th * th) / self.coulomb_smoothing;
+                d += c / self.coulomb_smoothing * (1.0 - th * th);
             }
         }
         d

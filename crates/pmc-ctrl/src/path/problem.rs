@@ -184,7 +184,7 @@ impl PathSource for PathProblem {
 }
 
 /// At least 3 points, from 0 to 1, strictly increasing.
-fn check_grid(s: &[f64]) -> Result<(), PathError> {
+pub(super) fn check_grid(s: &[f64]) -> Result<(), PathError> {
     let n = s.len();
     if n < 3 {
         return Err(PathError::Invalid {

@@ -110,20 +110,7 @@ impl JointPath {
                 reason: "must be the samples times the joints, at least one joint",
             });
         }
-        if s[0] != 0.0 || s[n - 1] != 1.0 {
-            return Err(PathError::Invalid {
-                key: "s".into(),
-                value: if s[0] != 0.0 { s[0] } else { s[n - 1] },
-                reason: "must run from 0 to 1",
-            });
-        }
-        if let Some(k) = s.windows(2).position(|w| !(w[1] > w[0])) {
-            return Err(PathError::Invalid {
-                key: format!("s[{}]", k + 1),
-                value: s[k + 1],
-                reason: "must be strictly increasing",
-            });
-        }
+        super::problem::check_grid(&s)?;
         if let Some(i) = q.iter().position(|x| !x.is_finite()) {
             return Err(PathError::NonFinite {
                 what: format!("q[{}]", i % dof),

@@ -1,5 +1,5 @@
-//! Robots the integration tests write themselves, shared by `tests/path.rs` and
-//! `tests/smooth_core.rs`.
+//! Robots the integration tests write themselves, shared by `tests/path.rs`,
+//! `tests/retime.rs` and `tests/smooth_core.rs`.
 
 #![allow(dead_code)]
 
@@ -7,6 +7,25 @@ use pmc_ctrl::path::RobotDynamics;
 
 /// Gravity (m/s^2).
 pub const G: f64 = 9.81;
+
+/// One rigid inertia `J` (kg m^2), no gravity: `tau = J qdd`.
+pub struct Inertia(pub f64);
+
+impl RobotDynamics for Inertia {
+    fn dof(&self) -> usize {
+        1
+    }
+    fn inverse_dynamics(
+        &self,
+        _q: &[f64],
+        _qd: &[f64],
+        qdd: &[f64],
+        tau: &mut [f64],
+    ) -> Result<(), String> {
+        tau[0] = self.0 * qdd[0];
+        Ok(())
+    }
+}
 
 /// A planar two-link arm in a vertical plane, point masses at the link ends, angles from the
 /// horizontal: the textbook model.

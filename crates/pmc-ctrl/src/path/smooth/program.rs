@@ -120,14 +120,7 @@ impl Collocation {
 pub(super) fn friction_tangent(f: &Friction, m: usize, qp: f64, beta: f64) -> (f64, f64) {
     let r = beta.sqrt();
     let w = qp * r;
-    let mut dw = f.viscous.get(m).copied().unwrap_or(0.0);
-    if let Some(&c) = f.coulomb.get(m) {
-        if c != 0.0 {
-            let th = (w / f.coulomb_smoothing).tanh();
-            dw += c / f.coulomb_smoothing * (1.0 - th * th);
-        }
-    }
-    (f.torque(m, w), dw * qp / (2.0 * r))
+    (f.torque(m, w), f.slope(m, w) * qp / (2.0 * r))
 }
 
 /// One joint's torque at one point, linear in the coefficients: `sum_i w_i c_(first+i) + k`.
