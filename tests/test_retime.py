@@ -392,3 +392,35 @@ def test_ctrl_c_stops_a_long_call(sigint_after):
     # The next call runs normally.
     s, q = arm_path()
     assert pmc.retime(s, q, 0.7, arm_torque, torque_limit=[40.0, 12.0]).bound > 0
+
+
+def test_rms_objective_has_the_lowest_rms_torque_with_rnea(ur5, ur5_optimal):
+    # `objective="rms_torque"`: the lowest RMS torque against the joints' ratings, every joint
+    # within its peak torque, measured here with Pinocchio's own rnea on a 2 kHz time grid.
+    model, data = ur5
+    s, q, _ = ur5_optimal
+    rated = np.asarray(model.effortLimit) / 4.0
+    limits = dict(torque_limit=model.effortLimit, velocity_limit=model.velocityLimit)
+    rnea = lambda q_, v, a: pin.rnea(model, data, q_, v, a)  # noqa: E731
+
+    def as_run(r):
+        t, qs, qd, qdd = r.sample(2000.0)
+        tau = np.array([pin.rnea(model, data, a, b, c) for a, b, c in zip(qs, qd, qdd)])
+        rms = np.sqrt(np.trapezoid(tau**2, t, axis=0) / DURATION)
+        return (rms / rated).max(), (np.abs(tau) / np.asarray(model.effortLimit)).max(), rms
+
+    rms = pmc.retime(
+        s, q, DURATION, rnea, method="smooth", objective="rms_torque", rms_torque_limit=rated, check_rate=2000.0, **limits
+    )
+    ours, peak, per_joint = as_run(rms)
+    assert rms.bound is None
+    assert peak <= 1.0
+    np.testing.assert_allclose(rms.rms_torque, per_joint, rtol=1e-9)
+    np.testing.assert_allclose(rms.margins["rms_torque"], 1.0 - rms.rms_torque / rated, rtol=1e-12)
+    for method in ("none", "optimal", "smooth"):
+        other = pmc.retime(s, q, DURATION, rnea, method=method, **limits)
+        assert ours < as_run(other)[0], method
+    with pytest.raises(pmc.InvalidSettingError, match="objective"):
+        pmc.retime(s, q, DURATION, rnea, method="smooth", objective="thermal", rms_torque_limit=rated, **limits)
+    with pytest.raises(pmc.InvalidSettingError, match="rms_torque_limit"):
+        pmc.retime(s, q, DURATION, rnea, method="smooth", objective="rms_torque", **limits)

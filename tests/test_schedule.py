@@ -529,3 +529,32 @@ def test_smooth_rms_torque_limit(robot):
     assert np.sqrt((run.tau_ff**2).mean(axis=0)).max() <= 1.01 * rated
     with pytest.raises(pmc.InvalidSettingError, match="invalid type"):
         robot.schedule(cycle, method="smooth", rms_torque_limit="yes")
+
+
+def test_smooth_rms_objective(robot):
+    # `objective="rms_torque"`: the lowest RMS torque at the cycle time, every motor within its
+    # peak torque. At 3 Hz every other method runs a motor over its rated torque; this one is
+    # within it, as run and in the feed-forward simulation at 20 kHz (its own RMS computed here
+    # from the simulated torques), and its RMS is the lowest of all the methods.
+    cycle = pmc.adept_cycle(3.0, samples=1001)
+    rated = robot.motor_rated_torque
+    rms = robot.schedule(cycle, method="smooth", objective="rms_torque")
+    ours = max(rms.effort_after["rms_torque"])
+    assert ours <= rated
+    assert rms.effort_after["peak_torque_ratio"] <= 1.0
+    for method in ("none", "auto", "optimal", "smooth"):
+        other = robot.schedule(cycle, method=method)
+        assert ours < max(other.effort_after["rms_torque"]), method
+    run = robot.simulate(
+        rms.resample(20_000.0), controller="feedforward", cycles=1, sample_rate=20_000.0, saturate=False
+    )
+    simulated = np.sqrt((run.tau_ff[:-1] ** 2).mean(axis=0)).max()
+    assert simulated == pytest.approx(ours, rel=2e-3)
+    assert np.abs(run.tau_ff).max() <= robot.motor_peak_torque * (1 + 1e-3)
+    with pytest.raises(pmc.InvalidSettingError, match="objective"):
+        robot.schedule(cycle, method="smooth", objective="thermal")
+    with pytest.raises(ValueError, match="rms_torque_limit"):
+        robot.schedule(cycle, method="smooth", objective="rms_torque", rms_torque_limit=True)
+    # Beyond the peak torque's reach: infeasible, naming where.
+    with pytest.raises(pmc.InfeasibleScheduleError, match="peak torque"):
+        robot.schedule(pmc.adept_cycle(6.0, samples=1001), method="smooth", objective="rms_torque")

@@ -9,6 +9,7 @@ use std::f64::consts::PI;
 use std::fmt::{self, Write as _};
 use std::path::PathBuf;
 
+use pmc_ctrl::schedule::smooth::Objective;
 use pmc_ctrl::schedule::{Method, RateBoundCheck, Schedule, ScheduleSettings, Signal};
 use pmc_ctrl::sim::{
     ControllerKind, ControllerSettings, SimulationSettings, SimulationSummary, SweepConfig,
@@ -715,6 +716,8 @@ pub struct CriticalPointSummary {
 pub struct ScheduleSummary {
     /// The method.
     pub method: Method,
+    /// What `smooth` minimised (`peak_torque` or `rms_torque`); `None` for the other methods.
+    pub objective: Option<Objective>,
     /// Adept cycle frequency (Hz), `None` for a CSV trajectory.
     pub frequency_hz: Option<f64>,
     /// The curve whose peaks are the critical points.
@@ -837,6 +840,7 @@ impl ScheduleSummary {
         let peak = robot.motor.peak_torque;
         ScheduleSummary {
             method: s.method,
+            objective: (s.method == Method::Smooth).then_some(settings.smooth.objective),
             frequency_hz: frequency,
             signal: settings.signal,
             periodic: settings.periodic,
@@ -936,9 +940,13 @@ impl fmt::Display for ScheduleSummary {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(
             f,
-            "{:<12}method {}, cycle time {:.4} s before, {:.4} s after; C_t from {:.3} to {:.3}; as run at {} Hz",
+            "{:<12}method {}{}, cycle time {:.4} s before, {:.4} s after; C_t from {:.3} to {:.3}; as run at {} Hz",
             "schedule",
             self.method,
+            match self.objective {
+                Some(Objective::RmsTorque) => " (lowest RMS torque, within the peak torque)",
+                _ => "",
+            },
             self.cycle_time_s,
             self.scheduled_cycle_time_s,
             self.c_t_range[0],

@@ -6,6 +6,7 @@
 
 use std::fmt::{self, Write as _};
 
+use pmc_ctrl::schedule::smooth::Objective;
 use pmc_dyn::Limit;
 
 use crate::summary::{FrequencyLimitSummary, Summary};
@@ -164,12 +165,25 @@ fn write_in_short(f: &mut dyn fmt::Write, s: &Summary) -> fmt::Result {
                 ),
                 _ => String::new(),
             };
-            writeln!(
-                f,
-                "{:<LABEL$}same cycle time: peak torque {} ({cut}){bound}",
-                format!("  {}", sc.method),
-                pct(sc.peak_torque_ratio_after),
-            )?;
+            if sc.objective == Some(Objective::RmsTorque) {
+                writeln!(
+                    f,
+                    "{:<LABEL$}same cycle time, lowest RMS torque: {} of the rated {:.2} N m \
+                     (as given {}), peak torque {}",
+                    format!("  {}", sc.method),
+                    pct(sc.rms_torque_ratio_after),
+                    sc.motor_rated_torque_nm,
+                    pct(sc.rms_torque_ratio_before),
+                    pct(sc.peak_torque_ratio_after),
+                )?;
+            } else {
+                writeln!(
+                    f,
+                    "{:<LABEL$}same cycle time: peak torque {} ({cut}){bound}",
+                    format!("  {}", sc.method),
+                    pct(sc.peak_torque_ratio_after),
+                )?;
+            }
         }
         None => writeln!(
             f,

@@ -137,9 +137,7 @@ fn bench_path(c: &mut Criterion) {
     };
     let bounds = SmoothLimits {
         joints: limits.clone(),
-        torque_rate: None,
-        jerk: None,
-        rms_torque: None,
+        ..SmoothLimits::default()
     };
     let r = once("smooth, 7-link chain, 1,000 knots", || {
         smooth(&problem, &bounds, &options).expect("smooth")

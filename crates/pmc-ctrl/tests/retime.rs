@@ -5,8 +5,11 @@
 //! - the lowest peak is the bang-bang `4 J D / T^2` (a fraction `4 J D / (T^2 tau_max)` of the
 //!   limit);
 //! - the three forms of the dynamics (per point, batched, coefficients) give the same bound;
+//! - the lowest RMS torque (the RMS objective, the peak limit not binding) is the cubic's
+//!   `2 sqrt(3) J D / T^2` (the minimum of `int qddot^2 dt` rest to rest: `qddot` linear in `t`);
 //! - `at(t)` is the derivative of itself (finite differences), and the errors name the sample.
 
+use pmc_ctrl::path::smooth::Objective;
 use pmc_ctrl::path::{
     retime, BatchDynamics, Dynamics, Friction, Limits, Method, PathError, Request, RobotDynamics,
 };
@@ -57,6 +60,8 @@ fn request<'a>(s: &'a [f64], q: &'a [f64], method: Method) -> Request<'a> {
         periodic: false,
         limits: Limits::uniform(1, TAU, None),
         torque_rate: None,
+        rms_torque: None,
+        objective: Objective::PeakTorque,
         friction: Friction::none(),
         method,
         check_rate: 20_000.0,
@@ -212,4 +217,47 @@ fn smooth_keeps_its_torque_rate_above_the_optimal_bound() {
         retime(&req, Dynamics::Robot(&INERTIA)),
         Err(PathError::Invalid { .. })
     ));
+}
+
+#[test]
+fn the_rms_objective_reaches_the_cubic() {
+    let (s, q) = samples();
+    let rms_request = Request {
+        rms_torque: Some(vec![1.0]),
+        objective: Objective::RmsTorque,
+        ..request(&s, &q, Method::Smooth)
+    };
+    let r = retime(&rms_request, Dynamics::Robot(&INERTIA)).unwrap();
+    let cubic = 2.0 * 3f64.sqrt() * J * D / (T * T);
+    let rms = r.as_run.rms_torque[0];
+    eprintln!(
+        "RMS objective: RMS {rms:.5} N m as run, the cubic's {cubic:.5} ({:+.3} %), peak {:.4} N m",
+        100.0 * (rms / cubic - 1.0),
+        r.as_run.peak_torque[0]
+    );
+    assert!(
+        rms >= cubic * (1.0 - 1e-4) && rms <= cubic * 1.01,
+        "{rms} against {cubic}"
+    );
+    assert!(r.bound.is_none());
+    assert!((r.margins.rms_torque.as_ref().unwrap()[0] - (1.0 - rms)).abs() < 1e-12);
+    for method in [Method::None, Method::Optimal, Method::Smooth] {
+        let other = retime(&request(&s, &q, method), Dynamics::Robot(&INERTIA)).unwrap();
+        assert!(rms < other.as_run.rms_torque[0], "{method:?}");
+    }
+    // Only smooth takes it, and it needs the ratings.
+    let wrong = Request {
+        method: Method::Optimal,
+        ..rms_request.clone()
+    };
+    assert!(matches!(
+        retime(&wrong, Dynamics::Robot(&INERTIA)),
+        Err(PathError::Invalid { .. })
+    ));
+    let unrated = Request {
+        rms_torque: None,
+        ..rms_request
+    };
+    let e = retime(&unrated, Dynamics::Robot(&INERTIA)).unwrap_err();
+    assert!(e.to_string().contains("rms_torque_limit"), "{e}");
 }

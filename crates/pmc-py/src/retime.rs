@@ -8,6 +8,7 @@ use std::sync::{Mutex, OnceLock};
 use numpy::prelude::*;
 use numpy::{PyArray1, PyArrayDyn};
 use pmc_ctrl::path::retime as core;
+use pmc_ctrl::path::smooth::Objective;
 use pmc_ctrl::path::{BatchDynamics, Dynamics, Friction, Limits, Method, RobotDynamics};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
@@ -231,6 +232,14 @@ fn given(
 /// torque_rate_limit : float or array_like, optional
 ///     Torque-rate limit (N m/s): imposed by ``smooth``, checked as run by all
 ///     (``margins["torque_rate"]``).
+/// rms_torque_limit : float or array_like, optional
+///     Rated (continuous) RMS torque of each joint (N m): a bound of ``smooth``, what the
+///     ``rms_torque`` objective is measured against; checked as run by all
+///     (``margins["rms_torque"]``).
+/// objective : {"peak_torque", "rms_torque"}, default "peak_torque"
+///     What ``smooth`` minimises: the peak-torque ratio, or the largest RMS torque against
+///     ``rms_torque_limit`` with every joint within ``torque_limit`` (the thermal objective;
+///     no ``bound`` is reported then).
 /// periodic : bool, default False
 ///     The path is a cycle.
 /// method : {"optimal", "smooth", "none"}, default "optimal"
@@ -264,10 +273,11 @@ fn given(
 #[pyfunction]
 #[pyo3(
     signature = (s, q, duration, inverse_dynamics = None, *, torque_limit, velocity_limit = None,
-        acceleration_limit = None, torque_rate_limit = None, periodic = false, method = "optimal",
+        acceleration_limit = None, torque_rate_limit = None, rms_torque_limit = None,
+        objective = "peak_torque", periodic = false, method = "optimal",
         vectorized = false, a = None, b = None, c = None, viscous_friction = None,
         coulomb_friction = None, coulomb_smoothing = 0.05, check_rate = core::DEFAULT_CHECK_RATE),
-    text_signature = "(s, q, duration, inverse_dynamics=None, *, torque_limit, velocity_limit=None, acceleration_limit=None, torque_rate_limit=None, periodic=False, method='optimal', vectorized=False, a=None, b=None, c=None, viscous_friction=None, coulomb_friction=None, coulomb_smoothing=0.05, check_rate=1000.0)"
+    text_signature = "(s, q, duration, inverse_dynamics=None, *, torque_limit, velocity_limit=None, acceleration_limit=None, torque_rate_limit=None, rms_torque_limit=None, objective='peak_torque', periodic=False, method='optimal', vectorized=False, a=None, b=None, c=None, viscous_friction=None, coulomb_friction=None, coulomb_smoothing=0.05, check_rate=1000.0)"
 )]
 #[allow(clippy::too_many_arguments)]
 pub fn retime(
@@ -280,6 +290,8 @@ pub fn retime(
     velocity_limit: Option<&Bound<'_, PyAny>>,
     acceleration_limit: Option<&Bound<'_, PyAny>>,
     torque_rate_limit: Option<&Bound<'_, PyAny>>,
+    rms_torque_limit: Option<&Bound<'_, PyAny>>,
+    objective: &str,
     periodic: bool,
     method: &str,
     vectorized: bool,
@@ -307,6 +319,16 @@ pub fn retime(
             acceleration: joint(acceleration_limit, "acceleration_limit")?,
         },
         torque_rate: joint(torque_rate_limit, "torque_rate_limit")?,
+        rms_torque: joint(rms_torque_limit, "rms_torque_limit")?,
+        objective: match objective {
+            "peak_torque" => Objective::PeakTorque,
+            "rms_torque" => Objective::RmsTorque,
+            _ => {
+                return Err(value_error(format!(
+                    "objective = {objective:?}: must be one of [\"peak_torque\", \"rms_torque\"]"
+                )))
+            }
+        },
         friction: Friction {
             viscous: joint(viscous_friction, "viscous_friction")?.unwrap_or_default(),
             coulomb: joint(coulomb_friction, "coulomb_friction")?.unwrap_or_default(),
@@ -432,7 +454,8 @@ impl Retiming {
     }
 
     /// dict of str to numpy.ndarray: ``1 - peak / limit`` per joint (-) of each limit given:
-    /// ``torque`` always, ``velocity``, ``acceleration``, ``torque_rate`` when given; negative
+    /// ``torque`` always, ``velocity``, ``acceleration``, ``torque_rate``, ``rms_torque`` (of the
+    /// RMS torque against its rating) when given; negative
     /// where the motion exceeds it.
     #[getter]
     fn margins<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
@@ -443,6 +466,7 @@ impl Retiming {
             ("velocity", &m.speed),
             ("acceleration", &m.acceleration),
             ("torque_rate", &m.torque_rate),
+            ("rms_torque", &m.rms_torque),
         ] {
             if let Some(v) = v {
                 d.set_item(key, vector_property(py, v)?)?;

@@ -802,7 +802,9 @@ impl Robot {
     ///     is set, the bound is this multiple of the unscheduled cycle's peak torque rate,
     ///     :data:`DEFAULT_RELATIVE_TORQUE_RATE`; None for no rate bound), ``jerk_limit``
     ///     (rad/s^3), ``knots``, ``collocation``, ``speed_limit``, ``rms_torque_limit`` (keep
-    ///     every motor's RMS torque within its rated torque). The defaults are the
+    ///     every motor's RMS torque within its rated torque), ``objective``
+    ///     (``"peak_torque"``, the default, or ``"rms_torque"``: the lowest RMS torque against
+    ///     the rated torque, every motor within its peak torque). The defaults are the
     ///     scenario's (``pmc.Scenario.from_dict({...}).to_dict()["schedule"]`` lists them).
     ///
     /// Returns

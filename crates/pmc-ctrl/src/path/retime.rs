@@ -29,7 +29,11 @@
 //! [`Method::Smooth`]: the lowest peak over smooth re-timings ([`super::smooth`]: `beta(s)` a C2
 //! cubic B-spline, the torque-rate limit imposed, no acceleration limit), on the coefficients
 //! at the grid's points ([`PathProblem::sample`]); its bound is `optimal`'s `lambda*` too, so
-//! that its distance from the bound is what smoothness costs.
+//! that its distance from the bound is what smoothness costs. With
+//! [`Objective::RmsTorque`] `smooth` minimises instead the largest RMS torque against the
+//! joints' rated torques (`rms_torque`), every joint within its peak torque: the thermal,
+//! continuous-duty objective (no bound is reported then). With the peak objective a rated RMS
+//! torque given is a bound of `smooth`, and checked as run by every method.
 //!
 //! **The motion as planned**, exact at any time `t`: the re-timing's `(s, s_dot, s_ddot)` at
 //! `t/T` ([`SpeedProfile::path_at`]; `(t/T, 1, 0)` for the original timing) and the spline's
@@ -52,7 +56,7 @@ use super::error::check_interrupt;
 use super::optimal::{optimal, OptimalSettings};
 use super::problem::{Fields, PathProblem};
 use super::robot::{JointPath, RobotDynamics, RobotPath, TimeLaw};
-use super::smooth::{smooth, SmoothLimits, SmoothOptions};
+use super::smooth::{smooth, Objective, SmoothLimits, SmoothOptions};
 use super::source::{PathSource, FIELDS};
 use super::{Friction, Limits, PathError};
 
@@ -149,6 +153,11 @@ pub struct Request<'a> {
     pub limits: Limits,
     /// Torque-rate limit per joint (N m/s): imposed by `smooth`, checked on the motion as run.
     pub torque_rate: Option<Vec<f64>>,
+    /// Rated (continuous) RMS torque per joint (N m): `smooth`'s bound with the peak
+    /// objective, what the RMS objective is measured against; checked on the motion as run.
+    pub rms_torque: Option<Vec<f64>>,
+    /// What `smooth` minimises (the other methods take only [`Objective::PeakTorque`]).
+    pub objective: Objective,
     /// The joints' friction.
     pub friction: Friction,
     /// The method.
@@ -187,6 +196,8 @@ pub struct Margins {
     pub acceleration: Option<Vec<f64>>,
     /// Of the torque-rate limit, if given.
     pub torque_rate: Option<Vec<f64>>,
+    /// Of the rated RMS torque, if given.
+    pub rms_torque: Option<Vec<f64>>,
 }
 
 /// A re-timed path: the motion as planned, exact at any time, and its figures as run.
@@ -347,6 +358,7 @@ pub fn retime(request: &Request<'_>, dynamics: Dynamics<'_>) -> Result<Retiming,
             speed: None,
             acceleration: None,
             torque_rate: None,
+            rms_torque: None,
         },
         path: path.clone(),
         timing,
@@ -362,28 +374,49 @@ fn method(source: &dyn PathSource, r: &Request<'_>) -> Result<(Option<f64>, Timi
     if r.method == Method::None {
         return Ok((None, Timing::Original));
     }
-    if r.method == Method::Smooth {
-        // Its limits first: an acceleration limit is refused before any solve.
-        SmoothLimits {
-            joints: r.limits.clone(),
-            torque_rate: r.torque_rate.clone(),
-            ..SmoothLimits::default()
-        }
-        .validate(r.dof)?;
-    }
-    let best = optimal(source, &r.limits, &OptimalSettings::default())?;
-    if r.method == Method::Optimal {
-        return Ok((Some(best.bound), Timing::Profile(best.profile)));
-    }
     let limits = SmoothLimits {
+        objective: r.objective,
         joints: r.limits.clone(),
         torque_rate: r.torque_rate.clone(),
-        ..SmoothLimits::default()
+        jerk: None,
+        rms_torque: r.rms_torque.clone(),
     };
+    if r.method == Method::Smooth {
+        // Its limits first: an acceleration limit is refused before any solve.
+        limits.validate(r.dof)?;
+    }
+    let bound = match r.objective {
+        Objective::PeakTorque => Some(optimal(source, &r.limits, &OptimalSettings::default())?),
+        Objective::RmsTorque => None,
+    };
+    if let (Method::Optimal, Some(best)) = (r.method, &bound) {
+        return Ok((Some(best.bound), Timing::Profile(best.profile.clone())));
+    }
     let problem = PathProblem::sample(source)?;
     let s = smooth(&problem, &limits, &SmoothOptions::default())?;
     let clock = crate::schedule::SplineClock::new(s.spline, r.duration);
-    Ok((Some(best.bound), Timing::Spline(clock)))
+    Ok((bound.map(|b| b.bound), Timing::Spline(clock)))
+}
+
+/// A per-joint bound, if given: one positive finite value per joint, its errors under `key`.
+fn check_per_joint(v: Option<&[f64]>, dof: usize, key: &str) -> Result<(), PathError> {
+    let Some(v) = v else { return Ok(()) };
+    let check = Limits {
+        torque: v.to_vec(),
+        ..Limits::default()
+    };
+    check.validate(dof).map_err(|e| match e {
+        PathError::Invalid {
+            key: k,
+            value,
+            reason,
+        } => PathError::Invalid {
+            key: k.replace("torque_limit", key),
+            value,
+            reason,
+        },
+        e => e,
+    })
 }
 
 /// The one check of a request: shapes, finiteness, the limits, friction, rates; the spline and
@@ -420,19 +453,14 @@ fn validate(r: &Request<'_>, dynamics: &Dynamics<'_>) -> Result<JointPath, PathE
         return Err(invalid(&format!("s[{i}]"), r.s[i], "must be finite"));
     }
     r.limits.validate(r.dof)?;
-    if let Some(v) = &r.torque_rate {
-        let check = Limits {
-            torque: v.clone(),
-            ..Limits::default()
-        };
-        check.validate(r.dof).map_err(|e| match e {
-            PathError::Invalid { key, value, reason } => PathError::Invalid {
-                key: key.replace("torque_limit", "torque_rate_limit"),
-                value,
-                reason,
-            },
-            e => e,
-        })?;
+    check_per_joint(r.torque_rate.as_deref(), r.dof, "torque_rate_limit")?;
+    check_per_joint(r.rms_torque.as_deref(), r.dof, "rms_torque_limit")?;
+    if r.objective == Objective::RmsTorque && r.method != Method::Smooth {
+        return Err(invalid(
+            "objective",
+            0.0,
+            "rms_torque is an objective of method smooth only",
+        ));
     }
     r.friction.validate(r.dof)?;
     let dof = match dynamics {
@@ -784,5 +812,6 @@ fn margins(a: &AsRun, r: &Request<'_>) -> Margins {
             .as_ref()
             .map(|l| of(&a.peak_acceleration, l)),
         torque_rate: r.torque_rate.as_ref().map(|l| of(&a.peak_torque_rate, l)),
+        rms_torque: r.rms_torque.as_ref().map(|l| of(&a.rms_torque, l)),
     }
 }

@@ -323,6 +323,7 @@ impl ScheduleSettings {
             )*};
         }
         cmp_smooth!(
+            objective,
             knots,
             collocation,
             torque_rate_limit,
@@ -1228,7 +1229,9 @@ fn worst_motor(e: &Effort, limit: Limit) -> usize {
 /// `settings` at every trial frequency, each trial measured as run. Each search starts at the
 /// template's own frequency ([`pmc_dyn::search`]); trials are shared between the searches.
 /// `optimized`, whose trials each run an optimiser, starts each search where `auto`'s (its
-/// starting point, cheap) found that limit, so that its own trials only confirm.
+/// starting point, cheap) found that limit, so that its own trials only confirm. A trial
+/// frequency at which the method's own bounds cannot hold ([`PathError::Infeasible`]: `smooth`'s
+/// rate bounds, or the peak torque under its RMS objective) counts as over every limit.
 pub fn frequency_limits(
     dynamics: &Dynamics,
     motor: &Motor,
@@ -1249,41 +1252,53 @@ pub fn frequency_limits(
         }
         _ => [template.frequency; 3],
     };
-    // Every trial, shared by the three searches, which run in parallel.
-    let trials = std::sync::Mutex::new(Vec::<(f64, Effort)>::new());
-    let cached = |pick: &dyn Fn(f64, &Effort) -> bool| -> Option<(f64, Effort)> {
+    // Every trial, shared by the three searches, which run in parallel: its effort as run, or
+    // `None` where the method's own bounds cannot hold at that frequency (over every limit).
+    let trials = std::sync::Mutex::new(Vec::<(f64, Option<Effort>)>::new());
+    let cached = |pick: &dyn Fn(f64, Option<&Effort>) -> bool| -> Option<(f64, Option<Effort>)> {
         let trials = trials.lock().unwrap_or_else(|e| e.into_inner());
         trials
             .iter()
-            .filter(|(g, e)| pick(*g, e))
+            .filter(|(g, e)| pick(*g, e.as_ref()))
             .min_by(|a, b| a.0.total_cmp(&b.0))
             .cloned()
     };
-    let effort = |f: f64| -> Result<Effort, ScheduleError> {
+    let effort = |f: f64| -> Result<Option<Effort>, ScheduleError> {
         if let Some((_, e)) = cached(&|g, _| g == f) {
             return Ok(e);
         }
-        let e = trial_effort(dynamics, motor, template, samples, settings, f)?;
+        let e = match trial_effort(dynamics, motor, template, samples, settings, f) {
+            Ok(e) => Some(e),
+            Err(ScheduleError::Path(PathError::Infeasible { .. })) => None,
+            Err(e) => return Err(e),
+        };
         trials
             .lock()
             .unwrap_or_else(|e| e.into_inner())
             .push((f, e.clone()));
         Ok(e)
     };
-    let ratio = |e: &Effort, limit: Limit| match limit {
-        Limit::PeakTorque => e.peak_torque_ratio,
-        Limit::Speed => e.speed_ratio,
-        Limit::RmsTorque => max4(&e.rms_torque) / motor.rated_torque,
+    let ratio = |e: Option<&Effort>, limit: Limit| match (e, limit) {
+        (None, _) => f64::INFINITY,
+        (Some(e), Limit::PeakTorque) => e.peak_torque_ratio,
+        (Some(e), Limit::Speed) => e.speed_ratio,
+        (Some(e), Limit::RmsTorque) => max4(&e.rms_torque) / motor.rated_torque,
     };
     let search = |limit: Limit, start: f64| {
         let start = SearchStart {
             frequency: start,
             exponent: limit.exponent(),
         };
-        highest_frequency(|f| effort(f).map(|e| ratio(&e, limit)), start, f_max, tol)
+        highest_frequency(
+            |f| effort(f).map(|e| ratio(e.as_ref(), limit)),
+            start,
+            f_max,
+            tol,
+        )
     };
     // Just above a frequency found (the bracket's upper trial, within `tol` of it; or at the
-    // lowest tried, if even that is over), the motor that is over.
+    // lowest tried, if even that is over), the motor that is over (none named where the
+    // method's bounds cannot hold there).
     let motor_over = |limit: Limit, f: Option<f64>| -> Result<Option<usize>, ScheduleError> {
         let e = match f {
             Some(f) if f >= f_max => return Ok(None),
@@ -1293,7 +1308,7 @@ pub fn frequency_limits(
             },
             None => effort(pmc_dyn::lowest_search_frequency(f_max))?,
         };
-        Ok(Some(worst_motor(&e, limit)))
+        Ok(e.map(|e| worst_motor(&e, limit)))
     };
     // A start shared by several searches is tried once, before they part.
     for (i, f) in starts.iter().enumerate() {

@@ -17,8 +17,9 @@ use crate::path::smooth::{self as core, all, SmoothLimits, SmoothOptions};
 use crate::path::{Fields, Friction, Limits, PathProblem};
 
 pub use crate::path::smooth::{
-    PeriodicBSpline, DROP_MARGIN, ELASTIC_WEIGHT, FRICTION_TOLERANCE, MAX_REFINEMENT_POINTS,
-    MAX_ROW_PASSES, REFINE_TOLERANCE, RMS_TOLERANCE, TANGENT_TOLERANCE,
+    Objective, PeriodicBSpline, DROP_MARGIN, ELASTIC_WEIGHT, FRICTION_TOLERANCE,
+    MAX_REFINEMENT_POINTS, MAX_ROW_PASSES, PEAK_LEVEL, REFINE_TOLERANCE, RMS_TOLERANCE,
+    TANGENT_TOLERANCE,
 };
 
 /// The path dynamics on a grid of the path parameter `s` in `[0, 1]` (see the module
@@ -282,6 +283,10 @@ pub const DEFAULT_RELATIVE_TORQUE_RATE: f64 = 2.0;
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SmoothSettings {
+    /// What is minimised: the peak-torque ratio (`peak_torque`, default) or, within the
+    /// motors' peak torque, the RMS-torque ratio against the motors' rated torque
+    /// (`rms_torque`: the thermal objective, for continuous duty).
+    pub objective: Objective,
     /// Number of B-spline coefficients `K` (at least 8).
     pub knots: usize,
     /// Collocation points per knot span (at least 1).
@@ -323,6 +328,7 @@ pub struct SmoothSettings {
 impl Default for SmoothSettings {
     fn default() -> Self {
         SmoothSettings {
+            objective: Objective::PeakTorque,
             knots: 200,
             collocation: 2,
             torque_rate_limit: None,
@@ -383,12 +389,23 @@ impl SmoothSettings {
             "smooth.jerk_limit",
             self.jerk_limit,
             "must be positive and finite (rad/s^3)",
-        )
+        )?;
+        if self.rms_torque_limit && self.objective == Objective::RmsTorque {
+            return Err(invalid((
+                "smooth.rms_torque_limit",
+                1.0,
+                "is a bound of the peak_torque objective: with smooth.objective = \"rms_torque\" \
+                 the RMS torque is what is minimised (leave it out)",
+            )));
+        }
+        Ok(())
     }
 
     /// The PMC motor's limits as the core reads them: the same at the four motors.
     pub fn limits(&self, motor: &Motor) -> SmoothLimits {
+        let rms = self.rms_torque_limit || self.objective == Objective::RmsTorque;
         SmoothLimits {
+            objective: self.objective,
             joints: Limits {
                 torque: all(4, motor.peak_torque),
                 speed: self.speed_limit.then(|| all(4, motor.max_speed)),
@@ -396,7 +413,7 @@ impl SmoothSettings {
             },
             torque_rate: self.torque_rate_limit.map(|r| all(4, r)),
             jerk: self.jerk_limit.map(|j| all(4, j)),
-            rms_torque: self.rms_torque_limit.then(|| all(4, motor.rated_torque)),
+            rms_torque: rms.then(|| all(4, motor.rated_torque)),
         }
     }
 }
@@ -509,11 +526,12 @@ fn check_motor(motor: &Motor, settings: &SmoothSettings) -> Result<(), ScheduleE
             reason: "must be positive and finite",
         });
     }
-    if settings.rms_torque_limit && bad(motor.rated_torque) {
+    let rms = settings.rms_torque_limit || settings.objective == Objective::RmsTorque;
+    if rms && bad(motor.rated_torque) {
         return Err(ScheduleError::Invalid {
             key: "motor.rated_torque",
             value: motor.rated_torque,
-            reason: "must be positive and finite with smooth.rms_torque_limit",
+            reason: "must be positive and finite with smooth.rms_torque_limit or the rms_torque objective",
         });
     }
     Ok(())

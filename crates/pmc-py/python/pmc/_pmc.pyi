@@ -665,6 +665,8 @@ def retime(
     velocity_limit: _PerJoint | None = None,
     acceleration_limit: _PerJoint | None = None,
     torque_rate_limit: _PerJoint | None = None,
+    rms_torque_limit: _PerJoint | None = None,
+    objective: Literal["peak_torque", "rms_torque"] = "peak_torque",
     periodic: bool = False,
     method: Literal["optimal", "smooth", "none"] = "optimal",
     vectorized: bool = False,

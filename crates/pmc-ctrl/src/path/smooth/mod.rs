@@ -176,7 +176,7 @@ use std::collections::{BTreeMap, BTreeSet};
 
 pub use dense::{check_dense, DenseCheck};
 pub use program::{DROP_MARGIN, ELASTIC_WEIGHT};
-pub use settings::{all, SmoothLimits, SmoothOptions};
+pub use settings::{all, Objective, SmoothLimits, SmoothOptions};
 pub use solve::MAX_ROW_PASSES;
 pub use spline::PeriodicBSpline;
 
@@ -214,6 +214,14 @@ pub const MAX_REFINEMENT_POINTS: usize = 20_000;
 /// was given the bound itself, at least `1 - RMS_TOLERANCE` times it) when the iterations stop.
 pub const RMS_TOLERANCE: f64 = 1e-3;
 
+/// With the RMS objective ([`Objective::RmsTorque`]), the torque rows' level
+/// `|tau_m| / tau_peak,m <= PEAK_LEVEL` (-): a little below 1, so that the peak between the
+/// collocation points (refinement brings it within [`REFINE_TOLERANCE`] of the level) and as
+/// run stays within the limit. Where the dense grid still sees more than 1, the level is
+/// lowered by `PEAK_LEVEL / dense peak` and the program solved again: the iterations stop with
+/// the dense peak at most 1.
+pub const PEAK_LEVEL: f64 = 0.999;
+
 /// The interior-point tolerance of the warm-up on a quarter of the knots (-): its solution is
 /// only where the full solve linearises first. At 1e-4 the PMC's 1 Hz programs take 69
 /// interior-point iterations against 76 (no rate bound) and 78 (20 N m/s) at
@@ -232,8 +240,14 @@ pub struct Smooth {
     pub spline: PeriodicBSpline,
     /// Largest `|tau_m| / tau_peak,m` over the joints on the dense grid, after the scaling (-).
     pub bound: f64,
-    /// The program's `lambda` in the last solve (collocation points, linearised friction) (-).
+    /// The program's `lambda` in the last solve (collocation points, linearised friction) (-);
+    /// with the RMS objective the torque rows' fixed level (1, or a little less).
     pub grid_bound: f64,
+    /// What was minimised.
+    pub objective: Objective,
+    /// With RMS ratings ([`SmoothLimits::rms_torque`]): the largest `rms_m / tau_rms,m` on the
+    /// dense grid (-), the RMS objective's value.
+    pub rms_ratio: Option<f64>,
     /// Duration of the returned spline, `int_0^1 beta^(-1/2) ds` (-, 1 to 1e-9).
     pub cycle_time: f64,
     /// Number of convex solves.
@@ -287,6 +301,8 @@ struct Effective {
     rate: Option<f64>,
     jerk: Option<f64>,
     rms: Option<f64>,
+    /// The torque rows' level under the RMS objective (-).
+    peak: f64,
 }
 
 /// Where the iterations start.
@@ -323,6 +339,7 @@ pub fn smooth_with(
             rate: limit(&ctx.rate),
             jerk: limit(&ctx.jerk),
             rms: limit(&ctx.rms),
+            peak: PEAK_LEVEL,
         },
         solves: 0,
         solver_iterations: 0,
@@ -379,6 +396,8 @@ struct Step {
     slack: f64,
     /// The first dense interval whose rate exceeds its limit, if any.
     first_rate: Option<usize>,
+    /// The first dense point of a collocation interval whose torque exceeds the rows' level.
+    first_torque: Option<usize>,
 }
 
 /// The state of the iterations on one set of knots.
@@ -521,6 +540,7 @@ impl<'a> Run<'a> {
         let [rate, jerk, rms] = self.bounds();
         let lim = &self.ctx.limits.joints;
         let setup = Setup {
+            objective: self.ctx.limits.objective,
             friction: self.ctx.problem.friction(),
             period: self.ctx.problem.duration(),
             peak: &lim.torque,
@@ -539,6 +559,7 @@ impl<'a> Run<'a> {
             torque_rate: rate.as_deref(),
             jerk: jerk.as_deref(),
             rms_torque: rms.as_deref(),
+            peak_level: self.eff.peak,
         };
         solve_once(&setup, &self.pts, &self.pairs, &lin, &mut self.warm, solver)
             .map_err(|e| self.solver_error(e, rms.as_deref()))
@@ -588,6 +609,7 @@ impl Run<'_> {
         spline.scale(time * time);
         let mut blocks = Blocks::default();
         let (check, first_rate) = self.check(&spline, out.lambda, &mut blocks);
+        let first_torque = blocks.torque.first().map(|b| b * self.opt.dense_factor);
         let settled_friction = friction_error <= REFINE_TOLERANCE * out.lambda;
         let (before_points, before_pairs) = (self.pts.len(), self.pairs.len());
         if self.opt.refine && settled_friction && self.refinements < MAX_REFINEMENT_POINTS {
@@ -600,10 +622,15 @@ impl Run<'_> {
             && friction_error <= FRICTION_TOLERANCE * out.lambda
             && (!rated || tangent_error <= TANGENT_TOLERANCE);
         let met = self.rescale(&check, out.slack, settled_friction, rate_refined);
+        // Under the RMS objective the torque rows are elastic: a settled solution that needs
+        // the slack cannot meet the peak limit, and no further solve will.
+        let hopeless = self.ctx.limits.objective == Objective::RmsTorque
+            && out.slack > SLACK_FAILURE
+            && settled;
         if std::env::var_os("PMC_SMOOTH_VERBOSE").is_some() {
             eprintln!(
-                "smooth solve {iteration} (knots {}): {} solver iterations in {} passes, lambda {:.6} dense {:.6}, points +{}, pairs +{}, friction {:.1e}, tangent {:.1e}, met {met}, settled {settled}",
-                self.opt.knots, out.iterations, out.solves, out.lambda, check.bound,
+                "smooth solve {iteration} (knots {}): {} solver iterations in {} passes, lambda {:.6} objective {:.6} dense {:.6}, points +{}, pairs +{}, friction {:.1e}, tangent {:.1e}, met {met}, settled {settled}",
+                self.opt.knots, out.iterations, out.solves, out.lambda, out.objective, check.bound,
                 self.pts.len() - before_points, self.pairs.len() - before_pairs,
                 friction_error / out.lambda, tangent_error
             );
@@ -616,8 +643,9 @@ impl Run<'_> {
             check,
             slack: out.slack,
             first_rate,
+            first_torque,
         };
-        Ok((step, met && settled))
+        Ok((step, (met && settled) || hopeless))
     }
 
     /// The dense check of `spline`, collecting the blocks to refine against the program's
@@ -709,12 +737,24 @@ impl Run<'_> {
             retarget(limit(&c.rate), self.eff.rate.as_mut(), rate, tol);
             retarget(limit(&c.jerk), self.eff.jerk.as_mut(), jerk, tol);
         }
-        let rms = value(&c.rms, &check.rms_torque);
-        if slack <= 1e-6 && settled {
-            retarget(limit(&c.rms), self.eff.rms.as_mut(), rms, RMS_TOLERANCE);
-        }
-        let rms_ok = met(limit(&c.rms), self.eff.rms, rms, RMS_TOLERANCE);
-        rate_ok && jerk_ok && rms_ok
+        let bounds_ok = match c.limits.objective {
+            Objective::PeakTorque => {
+                let rms = value(&c.rms, &check.rms_torque);
+                if slack <= 1e-6 && settled {
+                    retarget(limit(&c.rms), self.eff.rms.as_mut(), rms, RMS_TOLERANCE);
+                }
+                met(limit(&c.rms), self.eff.rms, rms, RMS_TOLERANCE)
+            }
+            // The peak limit is a bound: the rows' level is lowered where the dense grid sees
+            // more than 1.
+            Objective::RmsTorque => {
+                if check.bound > 1.0 && slack <= 1e-6 && !refined && settled {
+                    self.eff.peak *= PEAK_LEVEL / check.bound;
+                }
+                check.bound <= 1.0
+            }
+        };
+        rate_ok && jerk_ok && bounds_ok
     }
 
     /// The result of the last step: an error where its cycle time is not 1 or a rate bound
@@ -732,14 +772,22 @@ impl Run<'_> {
                 status: format!("the scaled spline's cycle time is {cycle_time}, not 1"),
             });
         }
-        if !converged && step.slack > SLACK_FAILURE && !self.warm_up {
+        let rms = self.ctx.limits.objective == Objective::RmsTorque;
+        if (!converged || rms) && step.slack > SLACK_FAILURE && !self.warm_up {
             return Err(self.rate_infeasible(&step));
         }
         let [rate, jerk, rms] = self.bounds();
+        let rms_ratio = self
+            .ctx
+            .rms
+            .as_ref()
+            .map(|s| s.of(&step.check.rms_torque) / s.limit);
         let smooth = Smooth {
             spline: step.spline,
             bound: step.check.bound,
             grid_bound: step.lambda,
+            objective: self.ctx.limits.objective,
+            rms_ratio,
             cycle_time,
             iterations: self.solves,
             solver_iterations: self.solver_iterations,
@@ -752,11 +800,32 @@ impl Run<'_> {
         Ok((smooth, self.eff))
     }
 
-    /// No re-timing within the duration meets the rate bounds: where the last solution exceeds
-    /// them first.
+    /// No re-timing within the duration meets the rate bounds (or, under the RMS objective, the
+    /// peak torque): where the last solution exceeds them first.
     fn rate_infeasible(&self, step: &Step) -> PathError {
         let (c, tol) = (self.ctx, self.opt.rate_tolerance);
         let rate = c.rate.as_ref().map(|s| (s, s.of(&step.check.torque_rate)));
+        if c.limits.objective == Objective::RmsTorque && step.check.bound > 1.0 {
+            let index = step.first_torque.unwrap_or(0);
+            return PathError::Infeasible {
+                index,
+                s: self.grid.s(index),
+                reason: format!(
+                    "no re-timing within the duration keeps every joint within its peak torque \
+                     {:?} N m{} (best reached {:.4} of it) after {} solves (first exceeded on \
+                     the dense grid of {} intervals)",
+                    c.limits.joints.torque,
+                    if c.rate.is_some() || c.jerk.is_some() {
+                        " and the rate limits"
+                    } else {
+                        ""
+                    },
+                    step.check.bound,
+                    self.solves,
+                    self.grid.intervals
+                ),
+            };
+        }
         let what = match (rate, &c.jerk) {
             (Some((s, v)), _) if v > s.limit * (1.0 + tol) => format!(
                 "the torque-rate limit {} N m/s (best reached {v:.4} N m/s)",
@@ -802,9 +871,15 @@ impl Run<'_> {
         } else {
             ""
         };
-        let rms = match rms {
-            Some(r) => format!("every joint's RMS torque within {r:?} N m and "),
-            None => String::new(),
+        let rms = match (self.ctx.limits.objective, rms) {
+            (Objective::RmsTorque, _) => format!(
+                "every joint's torque within its peak torque {:?} N m and ",
+                lim.torque
+            ),
+            (Objective::PeakTorque, Some(r)) => {
+                format!("every joint's RMS torque within {r:?} N m and ")
+            }
+            (Objective::PeakTorque, None) => String::new(),
         };
         PathError::Infeasible {
             index,

@@ -263,16 +263,32 @@ impl Candidates {
     }
 }
 
-/// 1. torque: `+-tau_m / tau_peak,m - lambda <= 0` at every point and joint, `scale` the
-///    rows' size (the linearisation point's `lambda`).
+/// The right-hand side of the torque rows `+-tau_m / tau_peak,m <= level`.
+#[derive(Clone, Copy, Debug)]
+pub(super) enum TorqueLevel {
+    /// The variable `lambda` (index `K`), the peak objective; the rows' size, the
+    /// linearisation point's `lambda`.
+    Lambda(f64),
+    /// A fixed level (-), the peak limit under the RMS objective (a little below 1), with the
+    /// elastic slack `e` (index `K + 1`) added to it, so that the program stays solvable where
+    /// the limit cannot be met (then `e > 0` says by how much).
+    Fixed(f64),
+}
+
+/// 1. torque: `+-tau_m / tau_peak,m <= level` at every point and joint (`level` the variable
+///    `lambda`, or a fixed bound plus the elastic slack: [`TorqueLevel`]).
 pub(super) fn torque_rows(
     cand: &mut Candidates,
     pts: &Collocation,
     tq: &[Linear],
     peak: &[f64],
-    scale: f64,
+    level: TorqueLevel,
 ) {
     let (knots, dof) = (pts.k, peak.len());
+    let (scale, fixed) = match level {
+        TorqueLevel::Lambda(scale) => (scale, None),
+        TorqueLevel::Fixed(l) => (l, Some(l)),
+    };
     let mut e: Vec<(usize, f64)> = Vec::with_capacity(8);
     for (b, per) in pts.basis.iter().zip(tq.chunks_exact(dof)) {
         for ((w, cm), &p) in per.iter().zip(peak) {
@@ -281,8 +297,9 @@ pub(super) fn torque_rows(
                 for i in 0..4 {
                     e.push((b.index(i, knots), sign * w[i] / p));
                 }
-                e.push((knots, -1.0));
-                cand.push(&e, (-sign * cm / p, scale, scale), None);
+                e.push((if fixed.is_none() { knots } else { knots + 1 }, -1.0));
+                let rhs = fixed.unwrap_or(0.0) - sign * cm / p;
+                cand.push(&e, (rhs, scale, scale), None);
             }
         }
     }
@@ -356,12 +373,15 @@ pub(super) fn rate_rows(
 
 /// The rows always in (the floor `c_i >= min_beta`, `e >= 0`), the cycle time and, with
 /// `rms` (N m per joint), the RMS sums over the first `np` points (the collocation points,
-/// periodic trapezoid weights `1/M`, halved at both ends); objective `lambda + rho e`.
+/// periodic trapezoid weights `1/M`, halved at both ends): each `<= 1`, or with
+/// `rms_objective` `<= rho` (the variable at index `K`). Objective `lambda + rho_e e` (or
+/// `rho + rho_e e`), `rho_e` = [`ELASTIC_WEIGHT`].
 pub(super) fn base_program(
     pts: &Collocation,
     np: usize,
     tq: &[Linear],
     rms: Option<&[f64]>,
+    rms_objective: bool,
     min_beta: f64,
 ) -> Program {
     let k = pts.k;
@@ -385,8 +405,14 @@ pub(super) fn base_program(
     let mut sums = vec![Sum {
         kind: Kind::InvSqrt,
         terms: (0..np).map(|j| term(j, [0.0; 4], 0.0)).collect(),
+        linear: Vec::new(),
         bound: 1.0,
     }];
+    let (linear, bound) = if rms_objective {
+        (vec![(k, -1.0)], 0.0)
+    } else {
+        (Vec::new(), 1.0)
+    };
     if let Some(rms) = rms {
         let dof = rms.len();
         for (m, &r) in rms.iter().enumerate() {
@@ -398,7 +424,8 @@ pub(super) fn base_program(
                         term(j, w.map(|v| v / r), c / r)
                     })
                     .collect(),
-                bound: 1.0,
+                linear: linear.clone(),
+                bound,
             });
         }
     }
@@ -409,21 +436,29 @@ pub(super) fn base_program(
 }
 
 /// The start of a solve: the linearisation point's coefficients (1 without one) off the
-/// floor, `lambda` above their largest torque ratio, a unit slack.
+/// floor, the objective's variable above its value there (`lambda` above their largest torque
+/// ratio; with the RMS objective `rho` above the largest of `prog`'s RMS sums), a unit slack.
 pub(super) fn start(
     pts: &Collocation,
     coefficients0: Option<&[f64]>,
     tq: &[Linear],
     peak: &[f64],
     min_beta: f64,
+    rms_objective: Option<&Program>,
 ) -> Vec<f64> {
     let k = pts.k;
     let mut x = vec![0.0; k + 2];
     for (i, xi) in x[..k].iter_mut().enumerate() {
         *xi = coefficients0.map_or(1.0, |c| c[i]).max(1.5 * min_beta);
     }
-    let lambda = largest_torque_ratio(pts, tq, &x[..k], peak);
-    x[k] = 1.1 * lambda + 1e-3;
+    let value = match rms_objective {
+        Some(prog) => prog.sums[1..]
+            .iter()
+            .filter_map(|s| s.terms_value(&x))
+            .fold(0.0_f64, f64::max),
+        None => largest_torque_ratio(pts, tq, &x[..k], peak),
+    };
+    x[k] = 1.1 * value + 1e-3;
     x[k + 1] = 1.0;
     x
 }

@@ -1,20 +1,40 @@
-//! What `smooth` is asked: the joints' limits ([`SmoothLimits`], SI units, per joint) and the
-//! discretisation and stopping rules ([`SmoothOptions`]), each checked once here.
+//! What `smooth` is asked: its objective ([`Objective`]), the joints' limits
+//! ([`SmoothLimits`], SI units, per joint) and the discretisation and stopping rules
+//! ([`SmoothOptions`]), each checked once here.
 
 use crate::path::{Limits, PathError};
 
-/// The limits of a smooth re-timing, per joint `m`.
+/// What `smooth` minimises (`"peak_torque"` or `"rms_torque"` in a scenario).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Objective {
+    /// The peak-torque ratio `lambda = max_m max_s |tau_m| / tau_peak,m` (-): the lowest torque
+    /// peaks at the duration.
+    #[default]
+    PeakTorque,
+    /// The RMS-torque ratio `max_m tau_rms,m / tau_rated,m` (-), the ratings `tau_rated,m` given as
+    /// [`SmoothLimits::rms_torque`], with every joint within its peak torque
+    /// (`|tau_m| <= tau_peak,m`): the thermal, continuous-duty objective. At most 1 means the
+    /// motion can run back to back within the motors' ratings.
+    RmsTorque,
+}
+
+/// The objective and limits of a smooth re-timing, per joint `m`.
 #[derive(Clone, Debug, PartialEq, Default)]
 pub struct SmoothLimits {
-    /// Peak torque `tau_peak,m` (N m): the program minimises `lambda` with
-    /// `|tau_m| <= lambda tau_peak,m`; speed `qdot_max,m` (rad/s), if bounded. Acceleration
-    /// limits are not used by `smooth` (must be `None`).
+    /// What is minimised.
+    pub objective: Objective,
+    /// Peak torque `tau_peak,m` (N m): with [`Objective::PeakTorque`] the program minimises
+    /// `lambda` with `|tau_m| <= lambda tau_peak,m`, with [`Objective::RmsTorque`] it keeps
+    /// `|tau_m| <= tau_peak,m`; speed `qdot_max,m` (rad/s), if bounded. Acceleration limits are
+    /// not used by `smooth` (must be `None`).
     pub joints: Limits,
     /// Torque rate `|d tau_m / dt| <= R_m` (N m/s), if bounded.
     pub torque_rate: Option<Vec<f64>>,
     /// Jerk `|d qddot_m / dt| <= J_m` (rad/s^3), if bounded.
     pub jerk: Option<Vec<f64>>,
-    /// RMS torque over the cycle `<= tau_rms,m` (N m), if bounded.
+    /// RMS torque over the cycle `<= tau_rms,m` (N m), if bounded; with
+    /// [`Objective::RmsTorque`] the ratings the RMS torque is measured against (required).
     pub rms_torque: Option<Vec<f64>>,
 }
 
@@ -56,7 +76,15 @@ impl SmoothLimits {
         };
         check("torque_rate_limit", self.torque_rate.as_ref())?;
         check("jerk_limit", self.jerk.as_ref())?;
-        check("rms_torque_limit", self.rms_torque.as_ref())
+        check("rms_torque_limit", self.rms_torque.as_ref())?;
+        if self.objective == Objective::RmsTorque && self.rms_torque.is_none() {
+            return Err(PathError::Invalid {
+                key: "rms_torque_limit (length)".into(),
+                value: 0.0,
+                reason: "must give the joints' rated torques with the RMS-torque objective",
+            });
+        }
+        Ok(())
     }
 }
 

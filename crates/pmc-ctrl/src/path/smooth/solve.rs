@@ -5,8 +5,9 @@
 
 use super::program::{
     base_program, jerk_weights, largest_torque_ratio, rate_rows, speed_rows, start, torque_rows,
-    torque_tangents, Candidates, Collocation, Linear, RateBound,
+    torque_tangents, Candidates, Collocation, Linear, RateBound, TorqueLevel,
 };
+use super::settings::Objective;
 use crate::path::solver::{ConvexSolver, SolverError};
 use crate::path::Friction;
 
@@ -34,10 +35,14 @@ pub(super) struct Linearisation<'a> {
     pub(super) torque_rate: Option<&'a [f64]>,
     pub(super) jerk: Option<&'a [f64]>,
     pub(super) rms_torque: Option<&'a [f64]>,
+    /// With [`Objective::RmsTorque`], the torque rows' fixed level `|tau_m| / tau_peak,m <=
+    /// peak_level` (-).
+    pub(super) peak_level: f64,
 }
 
 /// The fixed data of the solves of one run.
 pub(super) struct Setup<'a> {
+    pub(super) objective: Objective,
     pub(super) friction: &'a Friction,
     pub(super) period: f64,
     pub(super) peak: &'a [f64],
@@ -51,7 +56,10 @@ pub(super) struct Setup<'a> {
 /// What one solve returns.
 pub(super) struct Outcome {
     pub(super) coefficients: Vec<f64>,
+    /// The torque rows' level: `lambda` (the peak objective) or the fixed peak level.
     pub(super) lambda: f64,
+    /// The objective's value: `lambda`, or the largest RMS sum `rho` (a mean-square ratio).
+    pub(super) objective: f64,
     pub(super) slack: f64,
     pub(super) iterations: u32,
     /// Solves spent (1, or more when rows left out were violated).
@@ -76,7 +84,7 @@ fn candidates(
     pairs: &[(usize, usize)],
     lin: &Linearisation<'_>,
     tq: &[Linear],
-    torque_scale: f64,
+    level: TorqueLevel,
 ) -> Candidates {
     let m_int = st.np - 1;
     // Presized for 6 entries a row, an estimate (torque rows have 5, rate rows 9).
@@ -86,7 +94,7 @@ fn candidates(
             * (m_int + pairs.len())
             * (usize::from(lin.torque_rate.is_some()) + usize::from(lin.jerk.is_some()));
     let mut cand = Candidates::with_capacity(rows_ahead, 6 * rows_ahead);
-    torque_rows(&mut cand, pts, tq, st.peak, torque_scale);
+    torque_rows(&mut cand, pts, tq, st.peak, level);
     if let Some(w) = st.speed {
         speed_rows(&mut cand, pts, w);
     }
@@ -120,8 +128,12 @@ pub(super) fn solve_once(
     let k = pts.k;
     let tq = torque_tangents(pts, st.friction, lin.beta0);
     let x0 = linearisation_point(st, pts, lin, &tq);
-    let torque_scale = if x0[k] > 0.0 { x0[k] } else { 1.0 };
-    let cand = candidates(st, pts, pairs, lin, &tq, torque_scale);
+    let rms_objective = st.objective == Objective::RmsTorque;
+    let level = match st.objective {
+        Objective::PeakTorque => TorqueLevel::Lambda(if x0[k] > 0.0 { x0[k] } else { 1.0 }),
+        Objective::RmsTorque => TorqueLevel::Fixed(lin.peak_level),
+    };
+    let cand = candidates(st, pts, pairs, lin, &tq, level);
     // Without a linearisation point every row is in; with one, the rows far from binding there
     // are left out until the solution violates them. The rows kept in the previous solve of
     // the same rows stay (a solve that adds nothing keeps the pattern).
@@ -134,8 +146,15 @@ pub(super) fn solve_once(
                 || cand.residual(r, &x0) >= -cand.drop[r]
         })
         .collect();
-    let base = base_program(pts, st.np, &tq, lin.rms_torque, st.min_beta);
-    let x_start = start(pts, lin.coefficients0, &tq, st.peak, st.min_beta);
+    let base = base_program(pts, st.np, &tq, lin.rms_torque, rms_objective, st.min_beta);
+    let x_start = start(
+        pts,
+        lin.coefficients0,
+        &tq,
+        st.peak,
+        st.min_beta,
+        rms_objective.then_some(&base),
+    );
     let (mut iterations, mut solves) = (0, 0);
     loop {
         let mut prog = base.clone();
@@ -154,7 +173,11 @@ pub(super) fn solve_once(
             return Ok(Outcome {
                 binding,
                 coefficients: x[..k].iter().map(|&c| c.max(st.min_beta)).collect(),
-                lambda: x[k],
+                lambda: match level {
+                    TorqueLevel::Lambda(_) => x[k],
+                    TorqueLevel::Fixed(l) => l,
+                },
+                objective: x[k],
                 slack: x[k + 1].max(0.0),
                 iterations,
                 solves,

@@ -139,10 +139,8 @@ fn conic(prog: &Program) -> Conic {
         );
     }
     for (sum, vars) in prog.sums.iter().zip(&lay.vars) {
-        lin.push(
-            sum.terms.iter().zip(vars).map(|(t, &(_, e))| (e, t.w)),
-            sum.bound,
-        );
+        let terms = sum.terms.iter().zip(vars).map(|(t, &(_, e))| (e, t.w));
+        lin.push(terms.chain(sum.linear.iter().copied()), sum.bound);
     }
     let n_lin = lin.b.len();
     let mut cones = Triplets::default();

@@ -145,6 +145,12 @@ impl Sum {
                 }
             }
         }
+        for &(j, l) in &self.linear {
+            f += l * x[j];
+            if let Some(gr) = grad.as_deref_mut() {
+                gr[j] += l;
+            }
+        }
         Some(f - self.bound)
     }
 
@@ -771,7 +777,7 @@ fn predictor_corrector(
     step: &mut Step<'_>,
     gap: f64,
 ) -> Result<(), IpmError> {
-    let (m, ml, n) = (wk.g.len(), prog.rows.len(), prog.q.len());
+    let (m, ml) = (wk.g.len(), prog.rows.len());
     let mu = gap / m as f64;
     for (v, &si) in st.inv_s.iter_mut().zip(&st.s) {
         *v = 1.0 / si;
@@ -779,8 +785,9 @@ fn predictor_corrector(
     // The normal matrix and its factorisation, shared by both directions.
     assemble(prog, st, step.positions, &mut wk.dl, step.nm);
     let singular = IpmError::Singular(step.iteration);
-    let factor = factorise(step.nm).ok_or(singular.clone())?;
-    let wood = Woodbury::new(&factor, &wk.grads, st, ml, n).ok_or(singular)?;
+    let shift = shifts(step.nm, &wk.grads, st, ml);
+    let factor = factor_shifted(step.nm, &shift).ok_or(singular.clone())?;
+    let wood = Woodbury::new(&factor, &wk.grads, &shift, st, ml).ok_or(singular)?;
     let newton = Newton {
         prog,
         grads: &wk.grads,
@@ -897,37 +904,99 @@ fn add_jt(prog: &Program, grads: &[Vec<f64>], z: &[f64], out: &mut [f64]) {
 /// The rank-`mn` correction of the convex sums' gradients: `N = N_s + U D U'`, `U` their
 /// gradients, `D = z / s`; `N^-1 r = y - Y C^-1 U' y` with `y = N_s^-1 r`, `Y = N_s^-1 U`,
 /// `C = D^-1 + U' Y`.
+///
+/// A scalar variable that only the sums' linear parts reach (the RMS objective's `rho`) has no
+/// diagonal in `N_s`, which is then singular. Such a variable `j` is shifted ([`shifts`]): `N_s +
+/// delta_j e_j e_j'` is factored, and `U` gains the column `e_j` with `D`'s entry `-delta_j`
+/// (the same `N`).
 struct Woodbury {
     y: Vec<Vec<f64>>,
+    /// The shifted variables (the columns `e_j` after the gradients).
+    shifted: Vec<usize>,
     c: Option<nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>>,
 }
 
+/// The shifts `(j, delta_j)` of the scalar variables whose diagonal in `N_s` is (numerically)
+/// zero against the sums' rank-one terms there, `delta_j = sum_k d_k g_kj^2`.
+fn shifts(nm: &Normal, grads: &[Vec<f64>], st: &State, ml: usize) -> Vec<(usize, f64)> {
+    let k = nm.k;
+    (k..nm.n)
+        .filter_map(|j| {
+            let w: f64 = grads
+                .iter()
+                .enumerate()
+                .map(|(a, g)| st.z[ml + a] * st.inv_s[ml + a] * g[j] * g[j])
+                .sum();
+            (w > 0.0 && nm.bb(j - k, j - k) < 1e-8 * w).then_some((j, w))
+        })
+        .collect()
+}
+
 impl Woodbury {
-    fn new(f: &Factor, grads: &[Vec<f64>], st: &State, ml: usize, n: usize) -> Option<Woodbury> {
-        let mn = grads.len();
-        if mn == 0 {
-            return Some(Woodbury { y: vec![], c: None });
+    fn new(
+        f: &Factor,
+        grads: &[Vec<f64>],
+        shift: &[(usize, f64)],
+        st: &State,
+        ml: usize,
+    ) -> Option<Woodbury> {
+        let (mn, t) = (grads.len(), grads.len() + shift.len());
+        let shifted: Vec<usize> = shift.iter().map(|&(j, _)| j).collect();
+        if t == 0 {
+            return Some(Woodbury {
+                y: vec![],
+                shifted,
+                c: None,
+            });
         }
+        let n = st.x.len();
+        let unit = |j: usize| {
+            let mut v = vec![0.0; n];
+            v[j] = 1.0;
+            v
+        };
         let y: Vec<Vec<f64>> = grads
             .iter()
-            .map(|g| {
-                let mut v = g.clone();
+            .cloned()
+            .chain(shifted.iter().map(|&j| unit(j)))
+            .map(|mut v| {
                 f.solve(&mut v);
                 v
             })
             .collect();
-        let mut c = DMatrix::<f64>::zeros(mn, mn);
-        for a in 0..mn {
-            for b in 0..mn {
-                c[(a, b)] = (0..n).map(|i| grads[a][i] * y[b][i]).sum();
+        let mut w = Woodbury {
+            y,
+            shifted,
+            c: None,
+        };
+        let mut c = DMatrix::<f64>::zeros(t, t);
+        for b in 0..t {
+            let ub = w.u_dot(grads, &w.y[b]);
+            for (a, v) in ub.into_iter().enumerate() {
+                c[(a, b)] = v;
             }
+        }
+        for a in 0..mn {
             c[(a, a)] += st.s[ml + a] / st.z[ml + a];
+        }
+        for (i, &(_, delta)) in shift.iter().enumerate() {
+            c[(mn + i, mn + i)] -= 1.0 / delta;
         }
         let lu = c.lu();
         if !lu.is_invertible() {
             return None;
         }
-        Some(Woodbury { y, c: Some(lu) })
+        w.c = Some(lu);
+        Some(w)
+    }
+
+    /// `U' v`: the gradients', then the shifted unit columns' products with `v`.
+    fn u_dot(&self, grads: &[Vec<f64>], v: &[f64]) -> Vec<f64> {
+        grads
+            .iter()
+            .map(|g| g.iter().zip(v).map(|(a, b)| a * b).sum())
+            .chain(self.shifted.iter().map(|&j| v[j]))
+            .collect()
     }
 
     /// Solves `N v = r` in place, `N = nm + U D U'`, with at most [`REFINEMENT_STEPS`] steps
@@ -963,12 +1032,7 @@ impl Woodbury {
     fn solve(&self, f: &Factor, grads: &[Vec<f64>], r: &mut [f64]) {
         f.solve(r);
         if let Some(c) = &self.c {
-            let u: DVector<f64> = DVector::from_iterator(
-                grads.len(),
-                grads
-                    .iter()
-                    .map(|g| g.iter().zip(r.iter()).map(|(a, b)| a * b).sum()),
-            );
+            let u = DVector::from_vec(self.u_dot(grads, r));
             if let Some(w) = c.solve(&u) {
                 for (k, yk) in self.y.iter().enumerate() {
                     for (ri, &yi) in r.iter_mut().zip(yk) {
@@ -1031,6 +1095,24 @@ impl Newton<'_> {
 
 /// Puts the normal matrix `H + G' D G` of the iterate into `nm` (`dl` a workspace of the
 /// linear rows' length).
+/// Factors `nm` with the `shift` on its diagonal, leaving `nm` as it was.
+fn factor_shifted(nm: &mut Normal, shift: &[(usize, f64)]) -> Option<Factor> {
+    let saved: Vec<(usize, f64)> = shift
+        .iter()
+        .map(|&(j, delta)| {
+            let at = nm.position(j, j);
+            let v = nm.data[at];
+            nm.data[at] += delta;
+            (at, v)
+        })
+        .collect();
+    let factor = factorise(nm);
+    for (at, v) in saved {
+        nm.data[at] = v;
+    }
+    factor
+}
+
 fn assemble(prog: &Program, st: &State, positions: &[u32], dl: &mut [f64], nm: &mut Normal) {
     let ml = prog.rows.len();
     nm.clear();
@@ -1140,6 +1222,7 @@ mod tests {
             sums: vec![Sum {
                 kind: Kind::InvSqrt,
                 terms: time,
+                linear: Vec::new(),
                 bound: 1.0,
             }],
         };

@@ -7,7 +7,7 @@
 //! first, then a few scalars (for `smooth`: the peak ratio `lambda` and an elastic slack).
 //! Minimise `q' x` subject to
 //! - linear rows `G x <= h` ([`LinearRows`]);
-//! - convex sums `sum_j w_j phi(beta_j, tau_j) <= bound` ([`Sum`]), each term at one point with
+//! - convex sums `sum_j w_j phi(beta_j, tau_j) + l' x <= bound` ([`Sum`]), each term at one point with
 //!   `beta_j = beta_j' c` (four consecutive coefficients, > 0) and `tau_j = tau_j' c + tau0_j`:
 //!   `phi = beta^(-1/2)` ([`Kind::InvSqrt`], the time to cover the path) or
 //!   `phi = tau^2 beta^(-1/2)` ([`Kind::SquareOverSqrt`], a squared torque weighted by time;
@@ -126,15 +126,41 @@ pub enum Kind {
     SquareOverSqrt,
 }
 
-/// A convex constraint `sum_j w_j phi(beta_j, tau_j) <= bound`.
+/// A convex constraint `sum_j w_j phi(beta_j, tau_j) + l' x <= bound`: the terms, and a linear
+/// part on a few variables (the objective's epigraph variable, say: `sum - rho <= 0`).
 #[derive(Clone, Debug)]
 pub struct Sum {
     /// The function of each term.
     pub kind: Kind,
     /// One term per collocation point.
     pub terms: Vec<Term>,
+    /// The linear part `l' x`, as `(variable, l)` (empty for none).
+    pub linear: Vec<(usize, f64)>,
     /// Upper bound on the sum.
     pub bound: f64,
+}
+
+impl Sum {
+    /// `sum_j w_j phi(beta_j, tau_j)` at `x` (the terms, without the linear part); `None` where
+    /// some `beta_j <= 0`.
+    pub fn terms_value(&self, x: &[f64]) -> Option<f64> {
+        let mut f = 0.0;
+        for t in &self.terms {
+            let beta: f64 = (0..4).map(|i| t.beta[i] * x[t.idx[i]]).sum();
+            if !(beta > 0.0) {
+                return None;
+            }
+            let phi = match self.kind {
+                Kind::InvSqrt => 1.0,
+                Kind::SquareOverSqrt => {
+                    let tau: f64 = (0..4).map(|i| t.tau[i] * x[t.idx[i]]).sum::<f64>() + t.tau0;
+                    tau * tau
+                }
+            };
+            f += t.w * phi / beta.sqrt();
+        }
+        Some(f)
+    }
 }
 
 /// The program: minimise `q' x` subject to the linear rows and the convex sums. The first `k`
