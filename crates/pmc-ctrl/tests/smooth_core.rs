@@ -15,7 +15,7 @@ mod common;
 
 use common::TwoLink;
 use pmc_ctrl::path::smooth::{
-    all, check_dense, smooth, smooth_with, Smooth, SmoothLimits, SmoothOptions,
+    all, check_dense, smooth, smooth_with, Objective, Smooth, SmoothLimits, SmoothOptions,
 };
 use pmc_ctrl::path::solver::clarabel::Clarabel;
 use pmc_ctrl::path::solver::ipm::Ipm;
@@ -130,7 +130,23 @@ fn kinds(problem: &PathProblem, free: &Smooth) -> Vec<(&'static str, SmoothLimit
             "RMS torque",
             with(&|l| l.rms_torque = Some(scaled(&o.rms_torque, 0.995))),
         ),
+        (
+            "RMS objective",
+            with(&|l| {
+                l.objective = Objective::RmsTorque;
+                l.rms_torque = Some(o.rms_torque.clone());
+            }),
+        ),
     ]
+}
+
+/// The objective's value: the program's `lambda`, or the dense RMS ratio under the RMS
+/// objective.
+fn objective_of(s: &Smooth) -> f64 {
+    match s.objective {
+        Objective::PeakTorque => s.grid_bound,
+        Objective::RmsTorque => s.rms_ratio.expect("rated"),
+    }
 }
 
 fn largest_relative_difference(a: &[f64], b: &[f64]) -> f64 {
@@ -148,13 +164,14 @@ fn every_constraint_kind_agrees_between_ipm_and_clarabel() {
         let ipm = smooth_with(&problem, &limits, &one_program(), &mut Ipm).expect(name);
         let cla =
             smooth_with(&problem, &limits, &one_program(), &mut Clarabel::default()).expect(name);
-        let objective = (ipm.grid_bound - cla.grid_bound).abs() / cla.grid_bound;
+        let (vi, vc) = (objective_of(&ipm), objective_of(&cla));
+        let objective = (vi - vc).abs() / vc;
         let solution =
             largest_relative_difference(&cla.spline.coefficients, &ipm.spline.coefficients);
         eprintln!(
-            "{name}: lambda ipm {:.8} clarabel {:.8} (free {:.8}), objective {objective:.1e}, \
-             coefficients {solution:.1e}",
-            ipm.grid_bound, cla.grid_bound, free.grid_bound
+            "{name}: objective ipm {vi:.8} clarabel {vc:.8} (lambda free {:.8}), differs by \
+             {objective:.1e}, coefficients {solution:.1e}",
+            free.grid_bound
         );
         // clarabel's termination tolerances are 1e-8 on its own (scaled) conic form: on the RMS
         // rows its optimum is 1.8e-6 above the interior point's.
@@ -163,6 +180,16 @@ fn every_constraint_kind_agrees_between_ipm_and_clarabel() {
             "{name}: objective differs by {objective:e}"
         );
         assert!(solution <= 1e-3, "{name}: solution differs by {solution:e}");
+        // The RMS objective: below the RMS of the peak objective's optimum, within the peak.
+        if limits.objective == Objective::RmsTorque {
+            let rated = original(&problem).rms_torque;
+            let free_rms = (0..2).fold(0.0_f64, |a, m| a.max(free.check.rms_torque[m] / rated[m]));
+            eprintln!("  RMS ratio {vi:.6} against the peak objective's {free_rms:.6}");
+            assert!(vi < free_rms * (1.0 - 1e-3), "{vi} against {free_rms}");
+            // One program without refinement: the peak holds at the collocation points.
+            assert!(ipm.bound <= 1.0 + 1e-2, "{}", ipm.bound);
+            continue;
+        }
         // The constraint binds: the optimum is above the one without it.
         if name != "torque" {
             assert!(
