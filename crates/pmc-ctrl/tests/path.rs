@@ -7,12 +7,15 @@
 //!   on the two-joint arm, its motion evaluated by the test's own dynamics on a dense time grid
 //!   keeps the reported bound and the duration, and no joint is over its speed or acceleration
 //!   limit;
+//! - `minimum_time` (TOPP-RA's question) on the inertia is the bang-bang `2 sqrt(J D / tau)`,
+//!   and on the arm at `lambda*` times the torque limits it is the duration: pmc certifies its
+//!   own bound;
 //! - infeasible limits, a dynamics that fails and one that returns NaN get typed errors naming
 //!   the grid point or sample.
 
 use pmc_ctrl::path::{
-    optimal, Friction, JointPath, Limits, OptimalSettings, PathError, PathSource, RobotDynamics,
-    RobotPath,
+    minimum_time, optimal, Friction, JointPath, Limits, OptimalSettings, PathError, PathSource,
+    RobotDynamics, RobotPath,
 };
 
 mod common;
@@ -360,4 +363,74 @@ fn failing_dynamics_name_the_sample() {
         }
         e => panic!("{e:?}"),
     }
+}
+
+#[test]
+fn minimum_time_is_bang_bang_and_certifies_the_bound() {
+    // The inertia: rest to rest over D within |J qdd| <= tau takes at least 2 sqrt(J D / tau).
+    let (j, d, t, tau) = (0.02, 1.5, 0.5, 1.0);
+    let s: Vec<f64> = (0..=400).map(|k| k as f64 / 400.0).collect();
+    let q = s.iter().map(|x| d * x).collect();
+    let path = JointPath::new(s, 1, q, false).expect("the path");
+    let inertia = Inertia(j);
+    let source = RobotPath::new(&path, &inertia, t, Friction::none()).expect("the source");
+    let settings = OptimalSettings::default();
+    let fastest = minimum_time(&source, &Limits::uniform(1, tau, None), &settings).expect("time");
+    let want = 2.0 * (j * d / tau).sqrt();
+    eprintln!(
+        "inertia: minimum time {:.6} s, bang-bang {want:.6} s ({:+.2e})",
+        fastest.time,
+        fastest.time / want - 1.0
+    );
+    assert!((fastest.time / want - 1.0).abs() < 5e-3, "{}", fastest.time);
+    let end = fastest.profile.knot_times().last().copied().unwrap_or(0.0);
+    assert!((end - 1.0).abs() < 1e-12, "{end}");
+    // The arm: at lambda* times its torque limits the minimum time is the duration.
+    let arm = TwoLink {
+        m: [2.0, 1.3],
+        l: [0.5, 0.4],
+    };
+    let path = arm_joint_path(301);
+    let t = 0.6;
+    let source =
+        RobotPath::new(&path, &arm, t, Friction::uniform(2, 0.05, 0.0, 0.0)).expect("the source");
+    let limits = Limits {
+        torque: vec![30.0, 12.0],
+        speed: Some(vec![6.0, 6.0]),
+        acceleration: None,
+    };
+    let best = optimal(&source, &limits, &settings).expect("optimal");
+    let at_bound = Limits {
+        torque: limits.torque.iter().map(|l| l * best.bound).collect(),
+        ..limits.clone()
+    };
+    let certificate = minimum_time(&source, &at_bound, &settings).expect("time");
+    eprintln!(
+        "two-link: lambda* {:.6}, minimum time there {:.6} s against the duration {t} s ({:+.2e})",
+        best.bound,
+        certificate.time,
+        certificate.time / t - 1.0
+    );
+    assert!((certificate.time / t - 1.0).abs() < 1e-2);
+    // Below the bound the duration cannot be kept, above it the path runs faster.
+    let scaled = |f: f64| Limits {
+        torque: at_bound.torque.iter().map(|l| l * f).collect(),
+        ..limits.clone()
+    };
+    assert!(
+        minimum_time(&source, &scaled(0.97), &settings)
+            .expect("time")
+            .time
+            > t
+    );
+    assert!(
+        minimum_time(&source, &scaled(1.03), &settings)
+            .expect("time")
+            .time
+            < t
+    );
+    // Limits gravity alone exceeds: infeasible, naming the point.
+    let weak = Limits::uniform(2, 1e-3, None);
+    let e = minimum_time(&source, &weak, &settings).unwrap_err();
+    assert!(matches!(e, PathError::Infeasible { .. }), "{e}");
 }

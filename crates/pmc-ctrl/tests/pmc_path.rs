@@ -5,10 +5,14 @@
 //!   forward kinematics) at every sample of the Adept cycle;
 //! - `optimal` on the PMC's motor-angle samples through `JointPath` and `PmcDynamics` (a
 //!   periodic spline of the motor angles, not the Cartesian interpolant) finds the same bound as
-//!   through `PmcPath`, to the difference of the two interpolations.
+//!   through `PmcPath`, to the difference of the two interpolations;
+//! - pmc certifies its own bound on the PMC: the minimum time at `lambda*` times the motors'
+//!   peak torque is the cycle time.
 
 use pmc_ctrl::path::RobotDynamics;
-use pmc_ctrl::path::{optimal, JointPath, Limits, OptimalSettings, PathSource, RobotPath};
+use pmc_ctrl::path::{
+    minimum_time, optimal, JointPath, Limits, OptimalSettings, PathSource, RobotPath,
+};
 use pmc_ctrl::schedule::evaluate;
 use pmc_ctrl::schedule::optimal::{optimal_retiming, PmcDynamics, PmcPath};
 use pmc_dyn::Dynamics;
@@ -84,4 +88,26 @@ fn optimal_through_the_motor_angle_spline_finds_the_same_bound() {
         through_ik.bound, through_fk.bound, rel
     );
     assert!(rel.abs() < 2e-3, "{rel}");
+}
+
+#[test]
+fn the_minimum_time_at_the_bound_is_the_cycle_time() {
+    let p = PmcParams::default();
+    let dynamics = Dynamics::new(&p);
+    for f in [1.0, 3.0] {
+        let traj = AdeptCycle::at_frequency(f).sample(1001).expect("the cycle");
+        let source = PmcPath::new(&dynamics, &traj);
+        let best = optimal_retiming(&dynamics, &p.motor, &traj, 40, 10.0).expect("optimal");
+        let limits = Limits::uniform(4, best.bound * p.motor.peak_torque, None);
+        let fastest =
+            minimum_time(&source, &limits, &OptimalSettings::default()).expect("minimum time");
+        let rel = fastest.time / traj.duration() - 1.0;
+        eprintln!(
+            "{f} Hz: lambda* {:.6}, the minimum time there {:.6} s against the cycle time {:.6} s ({rel:+.2e})",
+            best.bound,
+            fastest.time,
+            traj.duration()
+        );
+        assert!(rel.abs() < 1e-2, "{rel}");
+    }
 }

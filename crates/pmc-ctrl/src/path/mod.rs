@@ -30,7 +30,7 @@ pub mod source;
 pub use error::PathError;
 pub use friction::Friction;
 pub use limits::Limits;
-pub use optimal::{optimal, OptimalRetiming, OptimalSettings};
+pub use optimal::{minimum_time, optimal, MinimumTime, OptimalRetiming, OptimalSettings};
 pub use problem::{Fields, PathProblem};
 pub use retime::{retime, BatchDynamics, Dynamics, Method, Request, Retiming};
 pub use robot::{JointPath, RobotDynamics, RobotPath, TimeLaw};

@@ -94,16 +94,7 @@ pub fn optimal(
     limits: &Limits,
     settings: &OptimalSettings,
 ) -> Result<OptimalRetiming, PathError> {
-    limits.validate(source.dof())?;
-    source.friction().validate(source.dof())?;
-    let s = settings.max_speedup;
-    if !(s.is_finite() && s > 0.0) {
-        return Err(PathError::Invalid {
-            key: "max_speedup".into(),
-            value: s,
-            reason: "must be positive and finite",
-        });
-    }
+    check(source, limits, settings)?;
     let period = source.duration();
     let mut grid: Vec<f64> = source.samples().to_vec();
     let input_points = grid.len();
@@ -144,6 +135,70 @@ pub fn optimal(
         coarser = Some(pd);
     }
     unreachable!("the loop returns at MAX_REFINEMENTS")
+}
+
+/// The minimum time to run a path within its limits: TOPP-RA's own question.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MinimumTime {
+    /// The minimum time (s) on the grid of the path's samples.
+    pub time: f64,
+    /// The fastest re-timing: `beta_k = s_dot^2` at the samples, constant path acceleration
+    /// between them; duration `time`.
+    pub profile: SpeedProfile,
+}
+
+/// The minimum time to run `source`'s path with every joint within `limits` (torque, speed,
+/// acceleration), TOPP-RA's two passes at the torque limits themselves (`lambda = 1`) on the grid
+/// of the path's samples, friction by the same fixed point on the speed profile as [`optimal`]'s.
+/// The path speed is capped at `max_speedup` times the original timing's, which bounds it
+/// where the path rests (a time below `duration / max_speedup` is not reached).
+///
+/// It certifies [`optimal`]'s bound: at `lambda*` times the torque limits the minimum time is
+/// the duration (to the grid).
+pub fn minimum_time(
+    source: &dyn PathSource,
+    limits: &Limits,
+    settings: &OptimalSettings,
+) -> Result<MinimumTime, PathError> {
+    check(source, limits, settings)?;
+    let grid = Grid::new(
+        source,
+        limits,
+        source.samples().to_vec(),
+        settings.max_speedup,
+        &Known::new(),
+    )?;
+    let (time, b) = grid.fastest()?;
+    let period = source.duration() * time;
+    // The profile in the normalised time of its own duration: `s_dot` scales by `time`.
+    let b: Vec<f64> = b.iter().map(|v| v * time * time).collect();
+    let profile = SpeedProfile::new(period, grid.s, &b).map_err(|e| PathError::Solver {
+        solver: "reachability",
+        status: format!("its profile is not a re-timing: {e}"),
+    })?;
+    Ok(MinimumTime {
+        time: period,
+        profile,
+    })
+}
+
+/// The checks [`optimal`] and [`minimum_time`] make of their arguments.
+fn check(
+    source: &dyn PathSource,
+    limits: &Limits,
+    settings: &OptimalSettings,
+) -> Result<(), PathError> {
+    limits.validate(source.dof())?;
+    source.friction().validate(source.dof())?;
+    let s = settings.max_speedup;
+    if !(s.is_finite() && s > 0.0) {
+        return Err(PathError::Invalid {
+            key: "max_speedup".into(),
+            value: s,
+            reason: "must be positive and finite",
+        });
+    }
+    Ok(())
 }
 
 /// The grid with the steps `over` (sorted) split at their midpoints.
@@ -592,6 +647,42 @@ impl Grid<'_> {
             unreachable!("the first pass always runs")
         };
         Ok((bound, profile.b))
+    }
+
+    /// The minimum time at the torque limits (normalised: 1 is the duration) and its profile
+    /// `b_k` in the duration's normalised time, friction by a fixed point on the speed profile
+    /// (at most three passes, until the time moves by less than [`BISECTION_TOLERANCE`]).
+    fn fastest(&self) -> Result<(f64, Vec<f64>), PathError> {
+        let mut sc = Scratch::new(self.source.dof());
+        let mut sdot: Vec<f64> = vec![1.0; self.s.len()];
+        let mut best: Option<Profile> = None;
+        for pass in 0..3 {
+            let friction = self.friction(&sdot);
+            if pass > 0 && friction.at.iter().all(|&f| f == 0.0) {
+                break;
+            }
+            let p = self.min_time(1.0, &friction, &mut sc).map_err(|Stuck(k)| {
+                PathError::Infeasible {
+                    index: k,
+                    s: self.s[k],
+                    reason: "the torque limits (with the speed and acceleration limits, if any) \
+                             leave no path speed here"
+                        .into(),
+                }
+            })?;
+            sdot = p.b.iter().map(|b| b.sqrt()).collect();
+            let settled = best
+                .as_ref()
+                .is_some_and(|q| (p.time - q.time).abs() <= BISECTION_TOLERANCE * p.time);
+            best = Some(p);
+            if settled {
+                break;
+            }
+        }
+        let Some(p) = best else {
+            unreachable!("the first pass always runs")
+        };
+        Ok((p.time, p.b))
     }
 
     /// The lowest bound at fixed friction, and its minimum-time profile (within the duration):
