@@ -924,12 +924,11 @@ pub fn schedule(
 ) -> Result<Schedule, ScheduleError> {
     settings.validate()?;
     check_interrupt()?;
-    let period = traj.duration();
     if traj.t()[0] != 0.0 {
         return Err(ScalingError::Span {
             start: traj.t()[0],
             end: traj.t()[traj.len() - 1],
-            period,
+            period: traj.duration(),
         }
         .into());
     }
@@ -942,116 +941,171 @@ pub fn schedule(
         settings.critical_fraction,
         settings.min_prominence,
     );
-    let scaling = |regions: Vec<GaussianRegion>| -> Result<Retiming, ScheduleError> {
+    let plan = Plan {
+        dynamics,
+        motor,
+        traj,
+        settings,
+        input: &input,
+        points: &points,
+        before: evaluate_as_run(dynamics, motor, traj, settings.sample_rate)?,
+    };
+    let planned = plan.retiming()?;
+    plan.run(planned)
+}
+
+/// One `schedule` call's data: the trajectory, its evaluation on its own samples, its critical
+/// points and its evaluation as run.
+struct Plan<'a> {
+    dynamics: &'a Dynamics,
+    motor: &'a Motor,
+    traj: &'a CartesianTrajectory,
+    settings: &'a ScheduleSettings,
+    input: &'a Evaluated,
+    points: &'a [CriticalPoint],
+    before: Evaluated,
+}
+
+/// What a method planned: the re-timing, `optimal`'s bound and the rate bounds it was given.
+struct Planned {
+    retiming: Retiming,
+    optimal_bound: Option<f64>,
+    rate_limits: Vec<(RateBound, f64)>,
+}
+
+impl Plan<'_> {
+    fn scaling(&self, regions: Vec<GaussianRegion>) -> Result<Retiming, ScheduleError> {
+        let (period, periodic) = (self.traj.duration(), self.settings.periodic);
         Ok(Retiming::Gaussian(TimeScaling::new(
-            period,
-            regions,
-            settings.periodic,
+            period, regions, periodic,
         )?))
-    };
-    let rate = settings.sample_rate;
-    let before = evaluate_as_run(dynamics, motor, traj, rate)?;
-    let mut optimal_bound = None;
-    let mut rate_limits = Vec::new();
-    let retiming = match settings.method {
-        Method::None => scaling(Vec::new())?,
-        Method::Table1 => match &settings.table1 {
-            Some(rows) => Retiming::Gaussian(table1_scaling(rows, period, settings.periodic)?),
-            None => scaling(table1_regions(period))?,
-        },
-        Method::Auto => scaling(auto_regions(
-            &points,
-            settings.auto_gain,
-            settings.auto_width,
-        ))?,
-        Method::Optimized => {
-            let start = auto_regions(&points, settings.auto_gain, settings.auto_width);
-            let path = smooth::PathCoefficients::from_evaluated(dynamics, &input)?;
-            let found = optimized::optimize_regions(&path, motor, &start, settings)?;
-            check_interrupt()?;
-            // The search's cost is the peak on the trajectory's own samples; the choice between
-            // its result and its start (`auto`) is made on the motion as run, so that
-            // `optimized` is never worse than `auto` as the motors see it.
-            let (found, start) = (scaling(found)?, scaling(start)?);
-            let peak = |r: &Retiming| -> Result<f64, ScheduleError> {
-                let motion = ScheduledMotion {
-                    path: traj,
-                    retiming: r,
-                };
-                Ok(evaluate_as_run(dynamics, motor, &motion, rate)?
-                    .effort
-                    .peak_torque_ratio)
-            };
-            if peak(&found)? <= peak(&start)? {
-                found
-            } else {
-                start
+    }
+
+    /// The re-timing of the settings' method.
+    fn retiming(&self) -> Result<Planned, ScheduleError> {
+        let (settings, period) = (self.settings, self.traj.duration());
+        let auto = || auto_regions(self.points, settings.auto_gain, settings.auto_width);
+        let plain = |retiming| Planned {
+            retiming,
+            optimal_bound: None,
+            rate_limits: Vec::new(),
+        };
+        Ok(match settings.method {
+            Method::None => plain(self.scaling(Vec::new())?),
+            Method::Table1 => plain(match &settings.table1 {
+                Some(rows) => Retiming::Gaussian(table1_scaling(rows, period, settings.periodic)?),
+                None => self.scaling(table1_regions(period))?,
+            }),
+            Method::Auto => plain(self.scaling(auto())?),
+            Method::Optimized => plain(self.optimized(auto())?),
+            Method::Optimal => {
+                let result = optimal::optimal_retiming(
+                    self.dynamics,
+                    self.motor,
+                    self.traj,
+                    settings.bisection_iterations,
+                    settings.max_speedup,
+                )?;
+                Planned {
+                    retiming: Retiming::Profile(result.profile),
+                    optimal_bound: Some(result.bound),
+                    rate_limits: Vec::new(),
+                }
             }
-        }
-        Method::Optimal => {
-            let result = optimal::optimal_retiming(
-                dynamics,
-                motor,
-                traj,
-                settings.bisection_iterations,
-                settings.max_speedup,
-            )?;
-            optimal_bound = Some(result.bound);
-            Retiming::Profile(result.profile)
-        }
-        Method::Smooth => {
-            let mut smooth = settings.smooth.clone();
-            let peak_rate = max4(&before.effort.peak_torque_rate);
-            if smooth.torque_rate_limit.is_none() && smooth.jerk_limit.is_none() {
-                smooth.torque_rate_limit = match smooth.relative_torque_rate_limit {
-                    Some(k) => Some(derived_torque_rate(k, peak_rate, traj.len())?),
-                    None => None,
-                };
-            } else {
-                check_rate_bounds(&smooth, peak_rate, max4(&before.effort.peak_jerk))?;
-            }
-            rate_limits.extend(smooth.torque_rate_limit.map(|r| (RateBound::TorqueRate, r)));
-            rate_limits.extend(smooth.jerk_limit.map(|j| (RateBound::Jerk, j)));
-            let path = smooth::PathCoefficients::from_evaluated(dynamics, &input)?;
-            smooth_as_run(dynamics, motor, traj, &path, smooth, rate)?
-        }
-    };
-    // The clock at every sample as the resampling found it (inverted once).
-    let (after, clock) = resample_with_clock(
-        &ScheduledMotion {
-            path: traj,
-            retiming: &retiming,
-        },
-        rate,
-    )?;
-    let after = evaluate(dynamics, motor, after)?;
-    let (t_original, c_t) = clock.iter().map(|c| (c.tau, 1.0 / c.rate)).unzip();
-    let rate_bounds = rate_limits
-        .into_iter()
-        .map(|(bound, limit)| {
-            let as_run = match bound {
-                RateBound::TorqueRate => max4(&after.effort.peak_torque_rate),
-                RateBound::Jerk => max4(&after.effort.peak_jerk),
-            };
-            RateBoundCheck::new(bound, limit, as_run, settings.smooth.rate_tolerance)
+            Method::Smooth => self.smooth()?,
         })
-        .collect();
-    Ok(Schedule {
-        method: settings.method,
-        regions: match &retiming {
-            Retiming::Gaussian(sc) => sc.regions().to_vec(),
-            Retiming::Profile(_) | Retiming::Spline(_) => Vec::new(),
-        },
-        path: traj.clone(),
-        retiming,
-        critical_points: points,
-        t_original,
-        c_t,
-        before,
-        after,
-        optimal_bound,
-        rate_bounds,
-    })
+    }
+
+    /// `optimized`: the regions optimised from `auto`'s (`start`). The search's cost is the peak
+    /// on the trajectory's own samples; the choice between its result and its start is made on
+    /// the motion as run, so that `optimized` is never worse than `auto` as the motors see it.
+    fn optimized(&self, start: Vec<GaussianRegion>) -> Result<Retiming, ScheduleError> {
+        let path = smooth::PathCoefficients::from_evaluated(self.dynamics, self.input)?;
+        let found = optimized::optimize_regions(&path, self.motor, &start, self.settings)?;
+        check_interrupt()?;
+        let (found, start) = (self.scaling(found)?, self.scaling(start)?);
+        let peak = |r: &Retiming| -> Result<f64, ScheduleError> {
+            let motion = ScheduledMotion {
+                path: self.traj,
+                retiming: r,
+            };
+            let rate = self.settings.sample_rate;
+            Ok(evaluate_as_run(self.dynamics, self.motor, &motion, rate)?
+                .effort
+                .peak_torque_ratio)
+        };
+        Ok(if peak(&found)? <= peak(&start)? {
+            found
+        } else {
+            start
+        })
+    }
+
+    /// `smooth`, its rate bounds derived from (or checked against) the unscheduled motion's.
+    fn smooth(&self) -> Result<Planned, ScheduleError> {
+        let mut smooth = self.settings.smooth.clone();
+        let peak_rate = max4(&self.before.effort.peak_torque_rate);
+        if smooth.torque_rate_limit.is_none() && smooth.jerk_limit.is_none() {
+            smooth.torque_rate_limit = match smooth.relative_torque_rate_limit {
+                Some(k) => Some(derived_torque_rate(k, peak_rate, self.traj.len())?),
+                None => None,
+            };
+        } else {
+            check_rate_bounds(&smooth, peak_rate, max4(&self.before.effort.peak_jerk))?;
+        }
+        let mut rate_limits = Vec::new();
+        rate_limits.extend(smooth.torque_rate_limit.map(|r| (RateBound::TorqueRate, r)));
+        rate_limits.extend(smooth.jerk_limit.map(|j| (RateBound::Jerk, j)));
+        let path = smooth::PathCoefficients::from_evaluated(self.dynamics, self.input)?;
+        let rate = self.settings.sample_rate;
+        let retiming = smooth_as_run(self.dynamics, self.motor, self.traj, &path, smooth, rate)?;
+        Ok(Planned {
+            retiming,
+            optimal_bound: None,
+            rate_limits,
+        })
+    }
+
+    /// The schedule: the planned motion resampled at the sample rate, evaluated as run, its
+    /// rate bounds checked there.
+    fn run(self, planned: Planned) -> Result<Schedule, ScheduleError> {
+        let (traj, settings) = (self.traj, self.settings);
+        // The clock at every sample as the resampling found it (inverted once).
+        let motion = ScheduledMotion {
+            path: traj,
+            retiming: &planned.retiming,
+        };
+        let (after, clock) = resample_with_clock(&motion, settings.sample_rate)?;
+        let after = evaluate(self.dynamics, self.motor, after)?;
+        let (t_original, c_t) = clock.iter().map(|c| (c.tau, 1.0 / c.rate)).unzip();
+        let rate_bounds = planned
+            .rate_limits
+            .into_iter()
+            .map(|(bound, limit)| {
+                let as_run = match bound {
+                    RateBound::TorqueRate => max4(&after.effort.peak_torque_rate),
+                    RateBound::Jerk => max4(&after.effort.peak_jerk),
+                };
+                RateBoundCheck::new(bound, limit, as_run, settings.smooth.rate_tolerance)
+            })
+            .collect();
+        Ok(Schedule {
+            method: settings.method,
+            regions: match &planned.retiming {
+                Retiming::Gaussian(sc) => sc.regions().to_vec(),
+                Retiming::Profile(_) | Retiming::Spline(_) => Vec::new(),
+            },
+            path: traj.clone(),
+            retiming: planned.retiming,
+            critical_points: self.points.to_vec(),
+            t_original,
+            c_t,
+            before: self.before,
+            after,
+            optimal_bound: planned.optimal_bound,
+            rate_bounds,
+        })
+    }
 }
 
 /// Most extra solves of `smooth` that [`smooth_as_run`] spends to meet a rate bound as run.
@@ -1252,71 +1306,29 @@ pub fn frequency_limits(
         }
         _ => [template.frequency; 3],
     };
-    // Every trial, shared by the three searches, which run in parallel: its effort as run, or
-    // `None` where the method's own bounds cannot hold at that frequency (over every limit).
-    let trials = std::sync::Mutex::new(Vec::<(f64, Option<Effort>)>::new());
-    let cached = |pick: &dyn Fn(f64, Option<&Effort>) -> bool| -> Option<(f64, Option<Effort>)> {
-        let trials = trials.lock().unwrap_or_else(|e| e.into_inner());
-        trials
-            .iter()
-            .filter(|(g, e)| pick(*g, e.as_ref()))
-            .min_by(|a, b| a.0.total_cmp(&b.0))
-            .cloned()
-    };
-    let effort = |f: f64| -> Result<Option<Effort>, ScheduleError> {
-        if let Some((_, e)) = cached(&|g, _| g == f) {
-            return Ok(e);
-        }
-        let e = match trial_effort(dynamics, motor, template, samples, settings, f) {
-            Ok(e) => Some(e),
-            Err(ScheduleError::Path(PathError::Infeasible { .. })) => None,
-            Err(e) => return Err(e),
-        };
-        trials
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .push((f, e.clone()));
-        Ok(e)
-    };
-    let ratio = |e: Option<&Effort>, limit: Limit| match (e, limit) {
-        (None, _) => f64::INFINITY,
-        (Some(e), Limit::PeakTorque) => e.peak_torque_ratio,
-        (Some(e), Limit::Speed) => e.speed_ratio,
-        (Some(e), Limit::RmsTorque) => max4(&e.rms_torque) / motor.rated_torque,
-    };
-    let search = |limit: Limit, start: f64| {
-        let start = SearchStart {
-            frequency: start,
-            exponent: limit.exponent(),
-        };
-        highest_frequency(
-            |f| effort(f).map(|e| ratio(e.as_ref(), limit)),
-            start,
-            f_max,
-            tol,
-        )
-    };
-    // Just above a frequency found (the bracket's upper trial, within `tol` of it; or at the
-    // lowest tried, if even that is over), the motor that is over (none named where the
-    // method's bounds cannot hold there).
-    let motor_over = |limit: Limit, f: Option<f64>| -> Result<Option<usize>, ScheduleError> {
-        let e = match f {
-            Some(f) if f >= f_max => return Ok(None),
-            Some(f) => match cached(&|g, e| g > f && g <= f + tol && ratio(e, limit) > 1.0) {
-                Some((_, e)) => e,
-                None => effort((f + tol).min(f_max))?,
-            },
-            None => effort(pmc_dyn::lowest_search_frequency(f_max))?,
-        };
-        Ok(e.map(|e| worst_motor(&e, limit)))
+    let trials = Trials {
+        dynamics,
+        motor,
+        template,
+        samples,
+        settings,
+        done: std::sync::Mutex::new(Vec::new()),
     };
     // A start shared by several searches is tried once, before they part.
     for (i, f) in starts.iter().enumerate() {
         let shared = starts.iter().filter(|g| *g == f).count() > 1;
         if shared && !starts[..i].contains(f) {
-            effort(*f)?;
+            trials.effort(*f)?;
         }
     }
+    let search = |limit: Limit, start: f64| {
+        let start = SearchStart {
+            frequency: start,
+            exponent: limit.exponent(),
+        };
+        let ratio = |f| trials.effort(f).map(|e| trials.ratio(e.as_ref(), limit));
+        highest_frequency(ratio, start, f_max, tol)
+    };
     let (ft, (fs, fr)) = rayon::join(
         || search(Limit::PeakTorque, starts[0]),
         || {
@@ -1326,7 +1338,84 @@ pub fn frequency_limits(
             )
         },
     );
-    FrequencyLimit::from_searches([ft?, fs?, fr?], f_max, motor_over)
+    FrequencyLimit::from_searches([ft?, fs?, fr?], f_max, |limit, f| {
+        trials.motor_over(limit, f, f_max, tol)
+    })
+}
+
+/// The trials of a frequency search, shared by its three searches (which run in parallel):
+/// each trial frequency's effort as run, or `None` where the method's own bounds cannot hold
+/// at that frequency (over every limit).
+struct Trials<'a> {
+    dynamics: &'a Dynamics,
+    motor: &'a Motor,
+    template: &'a AdeptCycle,
+    samples: usize,
+    settings: &'a ScheduleSettings,
+    done: std::sync::Mutex<Vec<(f64, Option<Effort>)>>,
+}
+
+impl Trials<'_> {
+    /// The lowest trial frequency that `pick` accepts, and its effort.
+    fn cached(&self, pick: &dyn Fn(f64, Option<&Effort>) -> bool) -> Option<(f64, Option<Effort>)> {
+        let done = self.done.lock().unwrap_or_else(|e| e.into_inner());
+        done.iter()
+            .filter(|(g, e)| pick(*g, e.as_ref()))
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+            .cloned()
+    }
+
+    /// The effort as run at frequency `f` (tried once).
+    fn effort(&self, f: f64) -> Result<Option<Effort>, ScheduleError> {
+        if let Some((_, e)) = self.cached(&|g, _| g == f) {
+            return Ok(e);
+        }
+        let (d, m, t, n) = (self.dynamics, self.motor, self.template, self.samples);
+        let e = match trial_effort(d, m, t, n, self.settings, f) {
+            Ok(e) => Some(e),
+            Err(ScheduleError::Path(PathError::Infeasible { .. })) => None,
+            Err(e) => return Err(e),
+        };
+        let mut done = self.done.lock().unwrap_or_else(|e| e.into_inner());
+        done.push((f, e.clone()));
+        Ok(e)
+    }
+
+    /// The ratio to `limit` of an effort (infinite where the bounds cannot hold).
+    fn ratio(&self, e: Option<&Effort>, limit: Limit) -> f64 {
+        match (e, limit) {
+            (None, _) => f64::INFINITY,
+            (Some(e), Limit::PeakTorque) => e.peak_torque_ratio,
+            (Some(e), Limit::Speed) => e.speed_ratio,
+            (Some(e), Limit::RmsTorque) => max4(&e.rms_torque) / self.motor.rated_torque,
+        }
+    }
+
+    /// Just above a frequency found (the bracket's upper trial, within `tol` of it; or at the
+    /// lowest tried, if even that is over), the motor that is over (none named where the
+    /// method's bounds cannot hold there).
+    fn motor_over(
+        &self,
+        limit: Limit,
+        f: Option<f64>,
+        f_max: f64,
+        tol: f64,
+    ) -> Result<Option<usize>, ScheduleError> {
+        let e = match f {
+            Some(f) if f >= f_max => return Ok(None),
+            Some(f) => {
+                let over = |g: f64, e: Option<&Effort>| {
+                    g > f && g <= f + tol && self.ratio(e, limit) > 1.0
+                };
+                match self.cached(&over) {
+                    Some((_, e)) => e,
+                    None => self.effort((f + tol).min(f_max))?,
+                }
+            }
+            None => self.effort(pmc_dyn::lowest_search_frequency(f_max))?,
+        };
+        Ok(e.map(|e| worst_motor(&e, limit)))
+    }
 }
 
 /// The highest Adept-cycle frequency (Hz, to `tol`) at which the scheduled cycle keeps every
