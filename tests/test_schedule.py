@@ -558,3 +558,15 @@ def test_smooth_rms_objective(robot):
     # Beyond the peak torque's reach: infeasible, naming where.
     with pytest.raises(pmc.InfeasibleScheduleError, match="peak torque"):
         robot.schedule(pmc.adept_cycle(6.0, samples=1001), method="smooth", objective="rms_torque")
+
+
+def test_rms_objective_raises_the_continuous_duty_frequency(robot):
+    # The highest frequency per limit, scheduled at every trial: with the RMS objective the
+    # motors stay within their rating up to at least 3.1 Hz, against 2.78 Hz unscheduled (which
+    # equals the unscheduled search of `frequency_limit`).
+    plain = robot.frequency_limits(samples=401)
+    rms = robot.frequency_limits(method="smooth", samples=401, objective="rms_torque")
+    assert plain.rms_torque_frequency == pytest.approx(robot.frequency_limit(samples=401).rms_torque_frequency, abs=0.011)
+    assert plain.binding == rms.binding == "rms_torque"
+    assert rms.rms_torque_frequency >= 3.1 > plain.rms_torque_frequency
+    assert rms.frequency == rms.rms_torque_frequency

@@ -388,15 +388,23 @@ impl Robot {
         let limit = py
             .detach(|| adept_frequency_limit(&model, motor, &AdeptCycle::default(), n, f_max))
             .or_value_error()?;
-        let d = PyDict::new(py);
-        d.set_item("peak_torque_frequency", limit.peak_torque_frequency)?;
-        d.set_item("speed_frequency", limit.speed_frequency)?;
-        d.set_item("rms_torque_frequency", limit.rms_torque_frequency)?;
-        d.set_item("frequency", limit.frequency())?;
-        d.set_item("binding", limit.binding.map(limit_name))?;
-        let name = |m: Option<usize>| m.map(|m| format!("psi_{}", pmc_dyn::MOTOR_IDS[m.min(3)]));
-        d.set_item("binding_motor", name(limit.binding_motor))?;
-        d.set_item("first_motor", name(limit.first_motor))?;
-        result_from(py, "FrequencyLimit", d.into_any())
+        frequency_limit_result(py, &limit)
     }
+}
+
+/// A [`pmc_dyn::FrequencyLimit`] as a `pmc.FrequencyLimit`.
+pub(crate) fn frequency_limit_result<'py>(
+    py: Python<'py>,
+    limit: &pmc_dyn::FrequencyLimit,
+) -> PyResult<Bound<'py, PyAny>> {
+    let d = PyDict::new(py);
+    d.set_item("peak_torque_frequency", limit.peak_torque_frequency)?;
+    d.set_item("speed_frequency", limit.speed_frequency)?;
+    d.set_item("rms_torque_frequency", limit.rms_torque_frequency)?;
+    d.set_item("frequency", limit.frequency())?;
+    d.set_item("binding", limit.binding.map(limit_name))?;
+    let name = |m: Option<usize>| m.map(|m| format!("psi_{}", pmc_dyn::MOTOR_IDS[m.min(3)]));
+    d.set_item("binding_motor", name(limit.binding_motor))?;
+    d.set_item("first_motor", name(limit.first_motor))?;
+    result_from(py, "FrequencyLimit", d.into_any())
 }

@@ -896,4 +896,61 @@ impl Robot {
             sched::max_frequency(&model, motor, &AdeptCycle::default(), n, &s, f_max, tol)
         })
     }
+
+    /// The highest Adept-cycle frequency per limit of the cycle scheduled by ``method`` at every
+    /// trial frequency, measured as run: within the peak torque, the maximum speed and the rated
+    /// RMS torque (the thermal limit), and which limit binds, as the command line's
+    /// ``max_frequency`` search reports them (``per limit``). With ``method="smooth"`` and
+    /// ``objective="rms_torque"``, ``rms_torque_frequency`` is the highest continuous-duty rate.
+    ///
+    /// Parameters
+    /// ----------
+    /// method : str, default "none"
+    ///     Scheduling method, as in :meth:`schedule`.
+    /// samples : int, default 1001
+    ///     Samples per trial cycle.
+    /// f_max : float, default 20.0
+    ///     Upper end of the search (Hz).
+    /// tol : float, default 0.01
+    ///     Tolerance of the bisection (Hz).
+    /// coulomb : bool, default False
+    ///     Include Coulomb friction at the motors.
+    /// **settings
+    ///     Scheduler settings, as in :meth:`schedule`.
+    ///
+    /// Returns
+    /// -------
+    /// FrequencyLimit
+    ///     As :meth:`frequency_limit`: a trial at which the method's own bounds cannot hold
+    ///     counts as over every limit.
+    ///
+    /// Raises
+    /// ------
+    /// ValueError
+    ///     As for :meth:`schedule`; a non-positive ``f_max`` or ``tol``.
+    #[pyo3(
+        signature = (method = "none", samples = IntArg::from(DEFAULT_SAMPLES as i64), f_max = DEFAULT_F_MAX, tol = MAX_FREQUENCY_TOL, coulomb = false, **settings),
+        text_signature = "($self, method='none', samples=1001, f_max=20.0, tol=0.01, coulomb=False, **settings)"
+    )]
+    #[allow(clippy::too_many_arguments)]
+    fn frequency_limits<'py>(
+        &self,
+        py: Python<'py>,
+        method: &str,
+        samples: IntArg,
+        f_max: f64,
+        tol: f64,
+        coulomb: bool,
+        settings: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let s = settings_from(method, settings)?;
+        let n = sample_count(&samples)?;
+        let (f_max, tol) = (crate::dynamics::f_max_arg(f_max)?, positive("tol", tol)?);
+        let (model, motor) = (dynamics(self, coulomb), &self.params().motor);
+        let cycle = AdeptCycle::default();
+        let limit = interruptible(py, || {
+            sched::frequency_limits(&model, motor, &cycle, n, &s, f_max, tol)
+        })?;
+        crate::dynamics::frequency_limit_result(py, &limit)
+    }
 }

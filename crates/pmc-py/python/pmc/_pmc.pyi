@@ -196,6 +196,16 @@ class Robot:
         **settings: Any,
     ) -> float | None:
         """Highest Adept-cycle frequency (Hz) within peak torque and speed, scheduled by ``method``."""
+    def frequency_limits(
+        self,
+        method: _Method = "none",
+        samples: int = ...,
+        f_max: float = ...,
+        tol: float = ...,
+        coulomb: bool = False,
+        **settings: Any,
+    ) -> FrequencyLimit:
+        """Highest Adept-cycle frequency per limit (peak torque, speed, rated RMS torque), scheduled by ``method``."""
     def smooth_problem(
         self,
         cycle: CartesianTrajectory,
