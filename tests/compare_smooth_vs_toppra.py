@@ -10,7 +10,8 @@ dynamics at every such instant (``Robot.inverse_dynamics``). Per frequency of th
 
 - the bound ``lambda*``: ``optimal``'s bound (the lowest peak-torque ratio of any re-timing at
   the cycle time ``T``) on the path sampled at 1,001 ... ``--grid`` ... 8,001 points, to show how
-  it converges; the one at ``--grid`` points is the reference;
+  it converges (first order, from above), and its limit by Richardson extrapolation from the two
+  finest; the one at ``--grid`` points is the reference;
 - ``smooth`` as the user calls it, ``robot.schedule(cycle, method="smooth")`` on the default
   1,001-sample cycle: with its default settings (a torque-rate bound at
   ``relative_torque_rate_limit`` times the unscheduled peak torque rate) and with no torque-rate
@@ -143,7 +144,13 @@ def measure(robot: pmc.Robot, frequency: float, args) -> dict[str, float]:
     for n, v in b.items():
         print(f"  bound lambda* (optimal, {n:5d} samples): {100 * v:.4f} % of motor peak")
     bound = b[args.grid]
-    out = {"bound": bound}
+    # First order in the grid step (each doubling halves the change): the limit of the grid
+    # bounds, by Richardson extrapolation from the two finest.
+    n1, n2 = sorted(b)[-2:]
+    limit = 2.0 * b[n2] - b[n1]
+    print(f"  bound's limit (Richardson, {n1} and {n2} samples): {100 * limit:.4f} %; the bound at {args.grid} "
+          f"samples is {pct(bound, limit)} from it")
+    out = {"bound": bound, "limit": limit}
 
     smooth = robot.schedule(cycle, method="smooth")
     free = robot.schedule(cycle, method="smooth", relative_torque_rate_limit=None)
@@ -202,7 +209,9 @@ def main() -> None:
         ("smooth (default settings)", lambda r: f"{100 * r['smooth']:.3f}"),
         ("smooth (no torque-rate bound)", lambda r: f"{100 * r['smooth_free']:.3f}"),
         ("optimal's own motion", lambda r: f"{100 * r['optimal']:.3f}"),
+        ("bound's limit (Richardson, the two finest grids)", lambda r: f"{100 * r['limit']:.3f}"),
         ("smooth (default) vs bound", lambda r: pct(r["smooth"], r["bound"])),
+        ("smooth (default) vs the bound's limit", lambda r: pct(r["smooth"], r["limit"])),
         ("smooth (no rate bound) vs bound", lambda r: pct(r["smooth_free"], r["bound"])),
         ("optimal vs its own bound", lambda r: pct(r["optimal"], r["optimal_own_bound"])),
     ]
