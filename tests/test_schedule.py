@@ -429,6 +429,31 @@ def test_optimal_bound_agrees_with_toppra(robot, robot_with, frequency):
     assert toppra_min_time(frictionless, joint, 0.95 * limit, grid) > 1.01 * period
 
 
+@pytest.mark.parametrize("frequency", [1.0, 3.0])
+def test_smooth_is_at_or_below_toppras_best(robot, robot_with, frequency):
+    """`smooth` without a torque-rate bound (toppra's ``ParametrizeConstAccel`` has none either),
+    as run at 20 kHz (exact motion, inverse dynamics at every instant), on the frictionless
+    robot: at or below the best toppra reaches at the same cycle time (its torque limit bisected
+    until its minimum time is the cycle time, 4,001 grid points, realised by
+    ``ParametrizeConstAccel``, as run at 20 kHz too), and within 1.5 % of the bound on 4,001
+    samples (``tests/compare_smooth_vs_toppra.py`` prints the figures)."""
+    import toppra.parametrizer
+    from compare_smooth_vs_toppra import as_run, toppra_as_run, toppra_best
+
+    logging.getLogger("toppra").setLevel(logging.ERROR)
+    frictionless = robot_with(robot, viscous_damping=0.0)
+    cycle = pmc.adept_cycle(frequency, samples=1001)
+    free = frictionless.schedule(cycle, method="smooth", relative_torque_rate_limit=None)
+    smooth = as_run(frictionless, free, 20_000.0)
+    fine = pmc.adept_cycle(frequency, samples=4001)
+    bound = frictionless.schedule(fine, method="optimal").optimal_bound
+    _, _, path, grid, sd = toppra_best(frictionless, frequency, 4001, 1e-6)
+    best, duration = toppra_as_run(frictionless, toppra.parametrizer.ParametrizeConstAccel(path, grid, sd), 20_000.0)
+    assert duration == pytest.approx(cycle.duration, rel=1e-6)
+    assert smooth <= best, (smooth, best)
+    assert bound * (1 - 5e-3) <= smooth <= 1.015 * bound, (smooth, bound)
+
+
 def test_smooth_holds_as_run_and_its_motion_is_exact(robot):
     """`smooth` from Python: the cut as run, the cycle time, the default torque-rate bound (twice
     the unscheduled peak torque rate) and the motion at any instant."""

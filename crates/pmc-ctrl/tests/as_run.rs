@@ -2,7 +2,8 @@
 //! `schedule` reports equals the peak of the closed-loop simulator's feed-forward torque when the
 //! scheduled trajectory is run at 20 kHz (twice the evaluation rate, so half the control
 //! instants fall between the schedule's samples), for every method at 1, 2, 3 and 4 Hz; the
-//! optimal's within 0.5 % of its grid bound.
+//! optimal's within 0.5 % of its grid bound; `smooth` without a torque-rate bound within 1.5 %
+//! of the bound on a 4,001-sample grid at 1 and 3 Hz (and what the default rate bound costs).
 
 use std::sync::OnceLock;
 
@@ -93,6 +94,53 @@ fn reported_peak_torque_is_the_peak_the_simulator_commands() {
                 );
             }
         }
+    }
+}
+
+/// `smooth` as the controller runs it (the feed-forward simulator at 20 kHz) against the bound
+/// (`optimal` on the path at 4,001 samples; its own grid error, the change from 2,001 samples, is
+/// printed: the bound converges from above at first order): without a torque-rate bound within
+/// 1.5 % of it at 1 and 3 Hz, and not below it by more than its grid error. With the default
+/// bound (`DEFAULT_RELATIVE_TORQUE_RATE` times the unscheduled peak torque rate) the figure is
+/// printed: the price of the smoother torque.
+#[test]
+fn smooth_as_run_is_within_one_and_a_half_percent_of_the_bound() {
+    let (p, d) = params();
+    for f in [1.0, 3.0] {
+        let cycle = AdeptCycle::at_frequency(f);
+        let bound = |n: usize| {
+            optimal_retiming(d, &p.motor, &cycle.sample(n).unwrap(), 40, 10.0)
+                .unwrap()
+                .bound
+                * p.motor.peak_torque
+        };
+        let (coarse, bound) = (bound(2001), bound(4001));
+        let traj = cycle.sample(1001).unwrap();
+        let mut settings = ScheduleSettings {
+            method: Method::Smooth,
+            ..ScheduleSettings::default()
+        };
+        let rated = simulated_peak(&schedule(d, &p.motor, &traj, &settings).unwrap(), 20_000.0);
+        settings.smooth.relative_torque_rate_limit = None;
+        let free = schedule(d, &p.motor, &traj, &settings).unwrap();
+        assert!(free.rate_bounds.is_empty());
+        let sim = simulated_peak(&free, 20_000.0);
+        eprintln!(
+            "{f} Hz: bound {bound:.5} N m at 4001 samples ({:+.3} % from 2001); smooth as run at \
+             20 kHz {sim:.5} N m ({:+.3} %) without a rate bound, {rated:.5} N m ({:+.3} %) with \
+             the default one",
+            100.0 * (bound / coarse - 1.0),
+            100.0 * (sim / bound - 1.0),
+            100.0 * (rated / bound - 1.0)
+        );
+        assert!(
+            sim <= 1.015 * bound,
+            "{f} Hz: smooth {sim} vs the bound {bound}"
+        );
+        assert!(
+            sim >= bound * (1.0 - 5e-3),
+            "{f} Hz: smooth {sim} below the bound {bound}"
+        );
     }
 }
 
