@@ -225,7 +225,7 @@ enum Timing {
     /// `optimal`'s piecewise-linear `beta(s)`.
     Profile(SpeedProfile),
     /// `smooth`'s cubic B-spline `beta(s)`, inverted by its clock.
-    Spline(crate::schedule::SplineClock),
+    Spline(super::smooth::SplineClock),
 }
 
 impl Retiming {
@@ -394,7 +394,7 @@ fn method(source: &dyn PathSource, r: &Request<'_>) -> Result<(Option<f64>, Timi
     }
     let problem = PathProblem::sample(source)?;
     let s = smooth(&problem, &limits, &SmoothOptions::default())?;
-    let clock = crate::schedule::SplineClock::new(s.spline, r.duration);
+    let clock = super::smooth::SplineClock::new(s.spline, r.duration);
     Ok((bound.map(|b| b.bound), Timing::Spline(clock)))
 }
 

@@ -10,7 +10,8 @@
 //!
 //! - this module: the algorithm, the loop of solves (warm start, refinement, rescaled bounds,
 //!   stopping rules) on the path dynamics of a [`PathProblem`];
-//! - [`spline`]: `beta` as a [`PeriodicBSpline`] and its clock;
+//! - [`spline`]: `beta` as a [`PeriodicBSpline`]; [`clock`]: its clock ([`SplineClock`]), the
+//!   original time at any new time;
 //! - `program`: the rows, one function per kind of constraint;
 //! - `solve`: one solve with the rows far from binding left out;
 //! - [`dense`]: the dense check;
@@ -166,6 +167,7 @@
 //! (it is a smooth spline bounded below), and the motion stays at rest there (`qdot = qp
 //! sqrt(beta) = 0`) with the acceleration `qpp beta`.
 
+pub mod clock;
 pub mod dense;
 mod program;
 pub mod settings;
@@ -174,6 +176,7 @@ pub mod spline;
 
 use std::collections::{BTreeMap, BTreeSet};
 
+pub use clock::SplineClock;
 pub use dense::{check_dense, DenseCheck};
 pub use program::{DROP_MARGIN, ELASTIC_WEIGHT};
 pub use settings::{all, Objective, SmoothLimits, SmoothOptions};
