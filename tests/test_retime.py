@@ -366,8 +366,8 @@ def test_bad_arguments():
     s, q = arm_path()
     with pytest.raises(pmc.InvalidSettingError, match=r"method = \"fast\": must be one of \[\"optimal\", \"smooth\", \"none\"\]"):
         pmc.retime(s, q, 0.7, arm_torque, torque_limit=40.0, method="fast")
-    with pytest.raises(pmc.InvalidSettingError, match="acceleration_limit.*not a limit of smooth"):
-        pmc.retime(s, q, 0.7, arm_torque, torque_limit=40.0, acceleration_limit=9.0, method="smooth")
+    with pytest.raises(pmc.InvalidSettingError, match=r"acceleration_limit\[0\]"):
+        pmc.retime(s, q, 0.7, arm_torque, torque_limit=40.0, acceleration_limit=[-9.0, 9.0], method="smooth")
     with pytest.raises(pmc.InvalidSettingError, match="either inverse_dynamics"):
         pmc.retime(s, q, 0.7, torque_limit=40.0)
     with pytest.raises(pmc.InvalidSettingError, match=r"torque_limit\[1\]"):
@@ -424,3 +424,25 @@ def test_rms_objective_has_the_lowest_rms_torque_with_rnea(ur5, ur5_optimal):
         pmc.retime(s, q, DURATION, rnea, method="smooth", objective="thermal", rms_torque_limit=rated, **limits)
     with pytest.raises(pmc.InvalidSettingError, match="rms_torque_limit"):
         pmc.retime(s, q, DURATION, rnea, method="smooth", objective="rms_torque", **limits)
+
+
+def test_smooth_keeps_the_acceleration_limit_with_rnea(ur5, ur5_optimal):
+    # `smooth` with the acceleration limit that binds `optimal` on two joints: every joint within
+    # it and within its torque and speed limits as run (Pinocchio's rnea on a 2 kHz time grid),
+    # its peak no lower than without the limit.
+    model, data = ur5
+    s, q, best = ur5_optimal
+    rnea = lambda q_, v, a: pin.rnea(model, data, q_, v, a)  # noqa: E731
+    limits = dict(torque_limit=model.effortLimit, velocity_limit=model.velocityLimit)
+    free = pmc.retime(s, q, DURATION, rnea, method="smooth", **limits)
+    assert free.peak_acceleration.max() > ACC
+    sm = pmc.retime(s, q, DURATION, rnea, method="smooth", acceleration_limit=ACC, **limits)
+    t, qs, qd, qdd = sm.sample(2000.0)
+    assert np.abs(qdd).max() <= ACC * (1 + 3e-3)
+    assert np.abs(qd).max(axis=0).max() <= np.asarray(model.velocityLimit).min() * (1 + 1e-2) or (
+        np.abs(qd) <= np.asarray(model.velocityLimit) * (1 + 1e-2)
+    ).all()
+    peak = peak_ratio_with_rnea(model, data, qs, qd, qdd)
+    assert peak >= free.peak_ratio * (1 - 1e-3)
+    assert peak >= best.bound * (1 - 2e-3)
+    assert sm.margins["acceleration"].min() >= -3e-3

@@ -210,12 +210,22 @@ fn smooth_keeps_its_torque_rate_above_the_optimal_bound() {
     let (mut x, mut v, mut a) = ([0.0], [0.0], [0.0]);
     r.at(T, &mut x, &mut v, &mut a);
     assert!((x[0] - D).abs() < 1e-9 && v[0].abs() < 1e-9, "{x:?} {v:?}");
-    // An acceleration limit is not smooth's.
+    // Acceleration limits: above the bang-bang's 4 D / T^2 the motion keeps them as run,
+    // below it no motion within the duration exists.
+    let bang = 4.0 * D / (T * T);
     let mut req = request(&s, &q, Method::Smooth);
-    req.limits.acceleration = Some(vec![100.0]);
+    req.limits.acceleration = Some(vec![1.2 * bang]);
+    let r = retime(&req, Dynamics::Robot(&INERTIA)).unwrap();
+    eprintln!(
+        "smooth within {:.4} rad/s^2: peak acceleration as run {:.4}",
+        1.2 * bang,
+        r.as_run.peak_acceleration[0]
+    );
+    assert!(r.as_run.peak_acceleration[0] <= 1.2 * bang * (1.0 + 3e-3));
+    req.limits.acceleration = Some(vec![0.95 * bang]);
     assert!(matches!(
         retime(&req, Dynamics::Robot(&INERTIA)),
-        Err(PathError::Invalid { .. })
+        Err(PathError::Infeasible { .. })
     ));
 }
 

@@ -122,6 +122,12 @@ fn kinds(problem: &PathProblem, free: &Smooth) -> Vec<(&'static str, SmoothLimit
             with(&|l| l.joints.speed = Some(scaled(&free.check.peak_speed, 0.9))),
         ),
         (
+            "acceleration",
+            with(&|l| {
+                l.joints.acceleration = Some(scaled(&free.check.peak_acceleration, 0.9));
+            }),
+        ),
+        (
             "torque rate",
             with(&|l| l.torque_rate = Some(scaled(&o.torque_rate, 1.2))),
         ),

@@ -228,7 +228,7 @@ fn given(
 /// velocity_limit : float or array_like, optional
 ///     Joint speed limit (rad/s), imposed.
 /// acceleration_limit : float or array_like, optional
-///     Joint acceleration limit (rad/s^2), imposed by ``optimal`` (``smooth`` refuses it).
+///     Joint acceleration limit (rad/s^2), imposed.
 /// torque_rate_limit : float or array_like, optional
 ///     Torque-rate limit (N m/s): imposed by ``smooth``, checked as run by all
 ///     (``margins["torque_rate"]``).

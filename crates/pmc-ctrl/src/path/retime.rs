@@ -27,7 +27,7 @@
 //! peak re-timing within the duration ([`super::optimal`]), with its bound `lambda*`: no
 //! re-timing of the path within `T` keeps every joint's torque below `lambda*` times its limit.
 //! [`Method::Smooth`]: the lowest peak over smooth re-timings ([`super::smooth`]: `beta(s)` a C2
-//! cubic B-spline, the torque-rate limit imposed, no acceleration limit), on the coefficients
+//! cubic B-spline, the torque-rate limit imposed), on the coefficients
 //! at the grid's points ([`PathProblem::sample`]); its bound is `optimal`'s `lambda*` too, so
 //! that its distance from the bound is what smoothness costs. With
 //! [`Objective::RmsTorque`] `smooth` minimises instead the largest RMS torque against the
@@ -382,7 +382,7 @@ fn method(source: &dyn PathSource, r: &Request<'_>) -> Result<(Option<f64>, Timi
         rms_torque: r.rms_torque.clone(),
     };
     if r.method == Method::Smooth {
-        // Its limits first: an acceleration limit is refused before any solve.
+        // Its limits first, checked before any solve.
         limits.validate(r.dof)?;
     }
     let bound = match r.objective {

@@ -4,12 +4,13 @@
 //! `(int_0^1 tau_m^2 beta^(-1/2) ds)^(1/2)` by the trapezoid (N m; the cycle is 1 in normalised
 //! time), the mean torque rate and jerk over each dense interval (its time `T int beta^(-1/2)
 //! ds` by 3-point Gauss-Legendre quadrature; N m/s, rad/s^3) and the joint speed
-//! `qdot_m = qp_m beta^(1/2)` (rad/s). The path's coefficients are interpolated as in the
+//! `qdot_m = qp_m beta^(1/2)` (rad/s) and acceleration `qddot_m = qpp_m beta + qp_m u / T`
+//! (rad/s^2). The path's coefficients are interpolated as in the
 //! program ([`PathProblem::on`]).
 //!
 //! The same pass collects what refinement needs: the collocation intervals where the torque
-//! ratio exceeds the program's bound between collocation points, and those where a dense rate
-//! exceeds its limit.
+//! ratio (or, with an acceleration limit, the acceleration ratio) exceeds the program's bound
+//! between collocation points, and those where a dense rate exceeds its limit.
 
 use serde::Serialize;
 
@@ -82,6 +83,10 @@ pub struct DenseCheck {
     pub peak_speed: Vec<f64>,
     /// Largest `|qdot_m| / qdot_max,m` (-), 0 without a speed limit.
     pub speed_ratio: f64,
+    /// Peak `|qddot_m|` per joint (rad/s^2).
+    pub peak_acceleration: Vec<f64>,
+    /// Largest `|qddot_m| / qddot_max,m` (-), 0 without an acceleration limit.
+    pub acceleration_ratio: f64,
     /// Smallest and largest `beta` on the grid (-).
     pub beta_range: [f64; 2],
 }
@@ -91,6 +96,8 @@ pub struct DenseCheck {
 pub(super) struct Scale<'a> {
     pub(super) torque: &'a [f64],
     pub(super) speed: Option<&'a [f64]>,
+    /// The acceleration limit (rad/s^2), if bounded.
+    pub(super) acceleration: Option<&'a [f64]>,
 }
 
 /// What the dense check collects for the next solve: per block of `block` dense intervals
@@ -134,7 +141,12 @@ pub fn check_dense(
         });
     }
     let grid = DenseGrid::new(problem, intervals);
-    Ok(dense(problem, &grid, Scale { torque, speed }, spline, None))
+    let scale = Scale {
+        torque,
+        speed,
+        acceleration: None,
+    };
+    Ok(dense(problem, &grid, scale, spline, None))
 }
 
 /// The buffers of one dense pass: this point's torque and acceleration, the previous point's.
@@ -195,6 +207,8 @@ impl DenseCheck {
             jerk: vec![0.0; dof],
             peak_speed: vec![0.0; dof],
             speed_ratio: 0.0,
+            peak_acceleration: vec![0.0; dof],
+            acceleration_ratio: 0.0,
             beta_range: [f64::INFINITY, 0.0],
         }
     }
@@ -269,8 +283,9 @@ pub(super) fn dense(
         let (beta, d1) = cubics.at(s);
         let ratio = point(problem, grid, scale, i, (beta, d1), &mut r);
         accumulate(&mut out, &r, scale, beta, h, i);
+        let acc_ratio = acceleration_ratio(&mut out, &r, scale);
         if let Some(rf) = refine.as_ref() {
-            block_torque |= ratio > rf.torque;
+            block_torque |= ratio > rf.torque || acc_ratio > 1.0 + super::REFINE_TOLERANCE;
         }
         if i > 0 {
             let dt = period * cubics.gauss3(s - h, s);
@@ -295,7 +310,7 @@ pub(super) fn dense(
                     rf.rate_blocks.push(b);
                 }
                 // The collocation point at the block's end belongs to the next block too.
-                block_torque = ratio > rf.torque;
+                block_torque = ratio > rf.torque || acc_ratio > 1.0 + super::REFINE_TOLERANCE;
                 block_rate = false;
             }
         }
@@ -331,6 +346,24 @@ fn accumulate(out: &mut DenseCheck, r: &Rows, scale: Scale<'_>, beta: f64, h: f6
     }
     out.beta_range[0] = out.beta_range[0].min(beta);
     out.beta_range[1] = out.beta_range[1].max(beta);
+}
+
+/// The peak accelerations at one point; its largest acceleration ratio (0 without a limit).
+fn acceleration_ratio(out: &mut DenseCheck, r: &Rows, scale: Scale<'_>) -> f64 {
+    let dof = r.acc.len();
+    let (acc, peak) = (&r.acc[..dof], &mut out.peak_acceleration[..dof]);
+    for m in 0..dof {
+        peak[m] = peak[m].max(acc[m].abs());
+    }
+    let Some(limit) = scale.acceleration else {
+        return 0.0;
+    };
+    let ratio = acc
+        .iter()
+        .zip(limit)
+        .fold(0.0_f64, |x, (a, l)| x.max(a.abs() / l));
+    out.acceleration_ratio = out.acceleration_ratio.max(ratio);
+    ratio
 }
 
 /// The mean rates over the interval ending at this point (time `dt`, s); whether one exceeds

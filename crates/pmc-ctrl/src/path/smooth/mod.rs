@@ -58,7 +58,9 @@
 //!    a smooth periodic integrand);
 //! 3. floor: every coefficient `c_i >= min_beta`, so `beta(s) >= min_beta` everywhere (a
 //!    B-spline lies in the convex hull of its coefficients);
-//! 4. speed (optional): `max_m (qp_m(s_j) / qdot_max,m)^2 beta_j <= 1` (linear);
+//! 4. speed (optional): `max_m (qp_m(s_j) / qdot_max,m)^2 beta_j <= 1` (linear); joint
+//!    acceleration (optional): `|qpp_m beta_j + qp_m u_j / T| <= qddot_max,m` (linear in `c`:
+//!    `beta` and `u = beta' / 2` are);
 //! 5. torque rate (optional, `R_m` N m/s per joint): on every collocation interval,
 //!    `|tau_m(s_{j+1}) - tau_m(s_j)| <= R_m dt_j + e R_m dt_j^0`, where `dt_j = T h (beta_j^(-1/2) +
 //!    beta_{j+1}^(-1/2)) / 2` (trapezoid, `h = 1/M`) is replaced by its tangent at the previous
@@ -294,6 +296,7 @@ impl Context<'_> {
         Scale {
             torque: &self.limits.joints.torque,
             speed: self.limits.joints.speed.as_deref(),
+            acceleration: self.limits.joints.acceleration.as_deref(),
         }
     }
 }
@@ -548,6 +551,7 @@ impl<'a> Run<'a> {
             period: self.ctx.problem.duration(),
             peak: &lim.torque,
             speed: lim.speed.as_deref(),
+            acceleration: lim.acceleration.as_deref(),
             min_beta: self.opt.min_beta,
             np: self.opt.knots * self.opt.collocation + 1,
             tolerance: if self.warm_up {
@@ -869,10 +873,11 @@ impl Run<'_> {
             let np = self.opt.knots * self.opt.collocation + 1;
             index = (0..np).fold(0, |b, j| if ratio(j) > ratio(b) { j } else { b });
         }
-        let speed = if lim.speed.is_some() {
-            "the joint speeds within their limits and "
-        } else {
-            ""
+        let speed = match (lim.speed.is_some(), lim.acceleration.is_some()) {
+            (true, true) => "the joint speeds and accelerations within their limits and ",
+            (true, false) => "the joint speeds within their limits and ",
+            (false, true) => "the joint accelerations within their limits and ",
+            (false, false) => "",
         };
         let rms = match (self.ctx.limits.objective, rms) {
             (Objective::RmsTorque, _) => format!(

@@ -6,6 +6,8 @@
 //!   `w_mi = a_m N1_i / 2 + (b_m + f_m') N0_i` and `k_m = c_m + f_m - f_m' beta0`
 //!   ([`torque_tangents`]); rows `+-tau_m / tau_peak,m - lambda <= 0` ([`torque_rows`]);
 //! - speed: `max_m (qp_m / qdot_max,m)^2 beta <= 1` ([`speed_rows`]);
+//! - acceleration: `+-qddot_m / qddot_max,m <= 1`, `qddot_m = qpp_m beta + qp_m u / T`
+//!   ([`acceleration_rows`]);
 //! - torque rate and jerk on an interval `(a, b)`: `|y_m(b) - y_m(a)| <= L_m T (s_b - s_a)
 //!   (g~(beta_a) + g~(beta_b)) / 2 + e L_m T (s_b - s_a) (g0_a + g0_b) / 2`, `g~` the tangent of
 //!   `g = beta^(-1/2)` at `beta0` ([`rate_rows`]; `y` the torque, or the joint acceleration
@@ -320,6 +322,29 @@ pub(super) fn speed_rows(cand: &mut Candidates, pts: &Collocation, speed: &[f64]
                 e.push((b.index(i, pts.k), f * b.n0[i]));
             }
             cand.push(&e, (1.0, 1.0, DROP_MARGIN), None);
+        }
+    }
+}
+
+/// 4b. acceleration: `+-qddot_m / qddot_max,m <= 1` at every point and joint
+///    (`qddot` from [`jerk_weights`]).
+pub(super) fn acceleration_rows(
+    cand: &mut Candidates,
+    pts: &Collocation,
+    period: f64,
+    limit: &[f64],
+) {
+    let mut e: Vec<(usize, f64)> = Vec::with_capacity(4);
+    for (j, b) in pts.basis.iter().enumerate() {
+        for (m, &l) in limit.iter().enumerate() {
+            let (w, _) = jerk_weights(pts, period, j, m);
+            for sign in [1.0, -1.0] {
+                e.clear();
+                for i in 0..4 {
+                    e.push((b.index(i, pts.k), sign * w[i] / l));
+                }
+                cand.push(&e, (1.0, 1.0, DROP_MARGIN), None);
+            }
         }
     }
 }

@@ -26,8 +26,8 @@ pub struct SmoothLimits {
     pub objective: Objective,
     /// Peak torque `tau_peak,m` (N m): with [`Objective::PeakTorque`] the program minimises
     /// `lambda` with `|tau_m| <= lambda tau_peak,m`, with [`Objective::RmsTorque`] it keeps
-    /// `|tau_m| <= tau_peak,m`; speed `qdot_max,m` (rad/s), if bounded. Acceleration limits are
-    /// not used by `smooth` (must be `None`).
+    /// `|tau_m| <= tau_peak,m`; speed `qdot_max,m` (rad/s) and acceleration `qddot_max,m`
+    /// (rad/s^2), if bounded.
     pub joints: Limits,
     /// Torque rate `|d tau_m / dt| <= R_m` (N m/s), if bounded.
     pub torque_rate: Option<Vec<f64>>,
@@ -47,13 +47,6 @@ impl SmoothLimits {
     /// Check them against `dof` joints: one positive finite value per joint each.
     pub fn validate(&self, dof: usize) -> Result<(), PathError> {
         self.joints.validate(dof)?;
-        if let Some(a) = &self.joints.acceleration {
-            return Err(PathError::Invalid {
-                key: "acceleration_limit (length)".into(),
-                value: a.len() as f64,
-                reason: "is not a limit of smooth: leave it out",
-            });
-        }
         let check = |key: &str, v: Option<&Vec<f64>>| {
             Limits {
                 torque: v.cloned().unwrap_or_else(|| vec![1.0; dof]),

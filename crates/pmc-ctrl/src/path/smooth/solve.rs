@@ -4,8 +4,8 @@
 //! returned solves the whole program (to [`VIOLATION_TOLERANCE`] of a row's scale).
 
 use super::program::{
-    base_program, jerk_weights, largest_torque_ratio, rate_rows, speed_rows, start, torque_rows,
-    torque_tangents, Candidates, Collocation, Linear, RateBound, TorqueLevel,
+    acceleration_rows, base_program, jerk_weights, largest_torque_ratio, rate_rows, speed_rows,
+    start, torque_rows, torque_tangents, Candidates, Collocation, Linear, RateBound, TorqueLevel,
 };
 use super::settings::Objective;
 use crate::path::solver::{ConvexSolver, SolverError};
@@ -47,6 +47,7 @@ pub(super) struct Setup<'a> {
     pub(super) period: f64,
     pub(super) peak: &'a [f64],
     pub(super) speed: Option<&'a [f64]>,
+    pub(super) acceleration: Option<&'a [f64]>,
     pub(super) min_beta: f64,
     /// Collocation points (the first `np` points).
     pub(super) np: usize,
@@ -89,7 +90,10 @@ fn candidates(
     let m_int = st.np - 1;
     // Presized for 6 entries a row, an estimate (torque rows have 5, rate rows 9).
     let dof = st.peak.len();
-    let rows_ahead = pts.len() * (2 * dof + usize::from(st.speed.is_some()))
+    let rows_ahead = pts.len()
+        * (2 * dof
+            + usize::from(st.speed.is_some())
+            + 2 * dof * usize::from(st.acceleration.is_some()))
         + 2 * dof
             * (m_int + pairs.len())
             * (usize::from(lin.torque_rate.is_some()) + usize::from(lin.jerk.is_some()));
@@ -97,6 +101,9 @@ fn candidates(
     torque_rows(&mut cand, pts, tq, st.peak, level);
     if let Some(w) = st.speed {
         speed_rows(&mut cand, pts, w);
+    }
+    if let Some(a) = st.acceleration {
+        acceleration_rows(&mut cand, pts, st.period, a);
     }
     let intervals = || (0..m_int).map(|j| (j, j + 1)).chain(pairs.iter().copied());
     let bound = |limit| RateBound {
