@@ -422,36 +422,7 @@ fn check_per_joint(v: Option<&[f64]>, dof: usize, key: &str) -> Result<(), PathE
 /// The one check of a request: shapes, finiteness, the limits, friction, rates; the spline and
 /// its time law.
 fn validate(r: &Request<'_>, dynamics: &Dynamics<'_>) -> Result<JointPath, PathError> {
-    let invalid = |key: &str, value: f64, reason: &'static str| PathError::Invalid {
-        key: key.into(),
-        value,
-        reason,
-    };
-    let n = r.s.len();
-    if r.dof == 0 || r.q.len() != n * r.dof {
-        return Err(invalid(
-            "q (length)",
-            r.q.len() as f64,
-            "must be the samples times the joints, at least one joint",
-        ));
-    }
-    if !(r.duration.is_finite() && r.duration > 0.0) {
-        return Err(invalid(
-            "duration",
-            r.duration,
-            "must be positive and finite",
-        ));
-    }
-    if !(r.check_rate.is_finite() && r.check_rate > 0.0) {
-        return Err(invalid(
-            "check_rate",
-            r.check_rate,
-            "must be positive and finite",
-        ));
-    }
-    if let Some(i) = r.s.iter().position(|x| !x.is_finite()) {
-        return Err(invalid(&format!("s[{i}]"), r.s[i], "must be finite"));
-    }
+    check_scalars(r)?;
     r.limits.validate(r.dof)?;
     check_per_joint(r.torque_rate.as_deref(), r.dof, "torque_rate_limit")?;
     check_per_joint(r.rms_torque.as_deref(), r.dof, "rms_torque_limit")?;
@@ -475,9 +446,48 @@ fn validate(r: &Request<'_>, dynamics: &Dynamics<'_>) -> Result<JointPath, PathE
             "must match the path's joints",
         ));
     }
+    joint_path(r)
+}
+
+fn invalid(key: &str, value: f64, reason: &'static str) -> PathError {
+    PathError::Invalid {
+        key: key.into(),
+        value,
+        reason,
+    }
+}
+
+/// The request's shapes, duration, rate and samples.
+fn check_scalars(r: &Request<'_>) -> Result<(), PathError> {
+    let n = r.s.len();
+    if r.dof == 0 || r.q.len() != n * r.dof {
+        return Err(invalid(
+            "q (length)",
+            r.q.len() as f64,
+            "must be the samples times the joints, at least one joint",
+        ));
+    }
+    let positive = |key: &str, v: f64| {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err(invalid(key, v, "must be positive and finite"))
+        }
+    };
+    positive("duration", r.duration)?;
+    positive("check_rate", r.check_rate)?;
+    if let Some(i) = r.s.iter().position(|x| !x.is_finite()) {
+        return Err(invalid(&format!("s[{i}]"), r.s[i], "must be finite"));
+    }
     if n >= 2 && !(r.s[n - 1] > r.s[0]) {
         return Err(invalid("s", r.s[n - 1], "must increase"));
     }
+    Ok(())
+}
+
+/// The joint path through the samples at `p = (s - s_0) / (s_N - s_0)`, with its time law.
+fn joint_path(r: &Request<'_>) -> Result<JointPath, PathError> {
+    let n = r.s.len();
     let span = if n >= 2 { r.s[n - 1] - r.s[0] } else { 1.0 };
     let mut p: Vec<f64> = r.s.iter().map(|&x| (x - r.s[0]) / span).collect();
     if let Some(last) = p.last_mut() {
@@ -720,7 +730,6 @@ fn as_run_torques(
         let w = j * n..(j + 1) * n;
         motion.at(tj, &mut q[w.clone()], &mut qd[w.clone()], &mut qdd[w]);
     }
-    let mut tau = vec![0.0; rows * n];
     let fail = |j: usize, message: String| {
         on_samples(
             PathError::Dynamics {
@@ -731,6 +740,34 @@ fn as_run_torques(
             &motion.path,
         )
     };
+    let mut tau = vec![0.0; rows * n];
+    let states = [q.as_slice(), qd.as_slice(), qdd.as_slice()];
+    inverse_dynamics_on(motion, source, dynamics, (&t, states), &mut tau, &fail)?;
+    for j in 0..rows {
+        for m in 0..n {
+            tau[j * n + m] += r.friction.torque(m, qd[j * n + m]);
+        }
+    }
+    if let Some(i) = tau.iter().position(|v| !v.is_finite()) {
+        return Err(fail(
+            i / n,
+            format!("a non-finite torque ({}) at joint {}", tau[i], i % n),
+        ));
+    }
+    Ok(Run { t, qd, qdd, tau })
+}
+
+/// The torques without friction at the times `t` of states `[q, qd, qdd]` (row-major, `n`
+/// per row) of `motion`, by `dynamics`; `fail(row, message)` the error of a failing call.
+fn inverse_dynamics_on(
+    motion: &Retiming,
+    source: &dyn PathSource,
+    dynamics: Dynamics<'_>,
+    (t, [q, qd, qdd]): (&[f64], [&[f64]; 3]),
+    tau: &mut [f64],
+    fail: &dyn Fn(usize, String) -> PathError,
+) -> Result<(), PathError> {
+    let (n, rows) = (motion.dof(), t.len());
     match dynamics {
         Dynamics::Robot(d) => {
             for j in 0..rows {
@@ -744,7 +781,7 @@ fn as_run_torques(
         }
         Dynamics::Batch(d) => {
             check_interrupt()?;
-            d.inverse_dynamics_batch(rows, &q, &qd, &qdd, &mut tau)
+            d.inverse_dynamics_batch(rows, q, qd, qdd, tau)
                 .map_err(|(row, m)| fail(row.unwrap_or(0).min(rows - 1), m))?;
         }
         Dynamics::Coefficients { .. } => {
@@ -758,18 +795,7 @@ fn as_run_torques(
             }
         }
     }
-    for j in 0..rows {
-        for m in 0..n {
-            tau[j * n + m] += r.friction.torque(m, qd[j * n + m]);
-        }
-    }
-    if let Some(i) = tau.iter().position(|v| !v.is_finite()) {
-        return Err(fail(
-            i / n,
-            format!("a non-finite torque ({}) at joint {}", tau[i], i % n),
-        ));
-    }
-    Ok(Run { t, qd, qdd, tau })
+    Ok(())
 }
 
 /// The per-joint figures of a run.
