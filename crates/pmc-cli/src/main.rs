@@ -20,6 +20,7 @@ use pmc_cli::scenario::{
     DEFAULT_SAMPLES,
 };
 use pmc_cli::{CliError, Scenario};
+use pmc_ctrl::schedule::smooth::Objective;
 use pmc_ctrl::schedule::Method;
 use pmc_ctrl::sim::{ControllerKind, ControllerSettings, SimulationSettings};
 
@@ -220,6 +221,10 @@ struct ScheduleArgs {
     /// smooth: bound on every motor's jerk (rad/s^3), as run.
     #[arg(long, allow_negative_numbers = true)]
     jerk_limit: Option<f64>,
+    /// smooth: what it minimises, peak_torque (the default) or rms_torque (the lowest RMS torque
+    /// against the rated torque, every motor within its peak torque: continuous duty).
+    #[arg(long)]
+    objective: Option<Objective>,
     /// A CSV trajectory (t,x,y,z,phi or with derivatives, t from 0) instead of the Adept cycle.
     #[arg(long)]
     trajectory: Option<PathBuf>,
@@ -920,6 +925,9 @@ impl ScheduleArgs {
         };
         spec.settings.smooth.torque_rate_limit = self.torque_rate_limit;
         spec.settings.smooth.jerk_limit = self.jerk_limit;
+        if let Some(o) = self.objective {
+            spec.settings.smooth.objective = o;
+        }
         s.schedule = Some(spec);
         (s, self.output)
     }

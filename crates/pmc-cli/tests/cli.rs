@@ -1393,3 +1393,48 @@ fn schedule_all_refuses_a_comparison_json_that_is_not_a_file() {
     assert!(dir.join("o/comparison.json").is_dir());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `pmc schedule --method smooth --objective rms_torque`: the lowest RMS torque at the cycle time,
+/// every motor within its peak torque; the summary names the objective, the motors run within
+/// their rating at 3 Hz (over it unscheduled), and the scheduled search's RMS-torque frequency
+/// is at least 3.1 Hz against 2.78 Hz unscheduled. `--objective` with another method is refused.
+#[test]
+fn schedule_with_the_rms_objective() {
+    let dir = test_dir("rms_objective");
+    let o = pmc(
+        &dir,
+        &[
+            "schedule",
+            "--frequency",
+            "3",
+            "--samples",
+            "401",
+            "--method",
+            "smooth",
+            "--objective",
+            "rms_torque",
+            "--json",
+        ],
+    );
+    let j = json(&o)["schedule"].clone();
+    assert_eq!(j["objective"], "rms_torque");
+    let (before, after) = (
+        j["rms_torque_ratio_before"].as_f64().unwrap(),
+        j["rms_torque_ratio_after"].as_f64().unwrap(),
+    );
+    assert!(before > 1.0 && after < 1.0, "{before} -> {after}");
+    assert!(j["peak_torque_ratio_after"].as_f64().unwrap() <= 1.0);
+    let rms_hz = |k: &str| j[k]["rms_torque_hz"].as_f64().unwrap();
+    let (plain, scheduled) = (
+        rms_hz("max_frequency_per_limit_before"),
+        rms_hz("max_frequency_per_limit_after"),
+    );
+    assert!(scheduled >= 3.1 && plain < 2.8, "{plain} -> {scheduled}");
+    let o = pmc(
+        &dir,
+        &["schedule", "--frequency", "3", "--objective", "rms_torque"],
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("smooth.objective = rms_torque"), "{err}");
+}

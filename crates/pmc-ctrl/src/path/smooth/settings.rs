@@ -5,7 +5,7 @@
 use crate::path::{Limits, PathError};
 
 /// What `smooth` minimises (`"peak_torque"` or `"rms_torque"` in a scenario).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Objective {
     /// The peak-torque ratio `lambda = max_m max_s |tau_m| / tau_peak,m` (-): the lowest torque
@@ -17,6 +17,42 @@ pub enum Objective {
     /// (`|tau_m| <= tau_peak,m`): the thermal, continuous-duty objective. At most 1 means the
     /// motion can run back to back within the motors' ratings.
     RmsTorque,
+}
+
+impl Objective {
+    /// Its name in a scenario (`peak_torque`, `rms_torque`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Objective::PeakTorque => "peak_torque",
+            Objective::RmsTorque => "rms_torque",
+        }
+    }
+}
+
+/// The name, as a scenario writes it (what error messages quote).
+impl std::fmt::Debug for Objective {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::fmt::Display for Objective {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Objective {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "peak_torque" => Ok(Objective::PeakTorque),
+            "rms_torque" => Ok(Objective::RmsTorque),
+            _ => Err(format!(
+                "unknown objective `{s}` (expected peak_torque or rms_torque)"
+            )),
+        }
+    }
 }
 
 /// The objective and limits of a smooth re-timing, per joint `m`.
