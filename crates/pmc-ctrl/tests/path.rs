@@ -216,16 +216,24 @@ fn optimal_on_an_inertia_reaches_the_bang_bang_bound() {
     assert!((r.profile.knot_times().last().copied().unwrap_or(0.0) - 1.0).abs() < 1e-12);
 }
 
+/// The two-link arm of the tests below, its duration (s) and its source (viscous friction
+/// 0.05 N m s/rad at both joints).
+const ARM: TwoLink = TwoLink {
+    m: [2.0, 1.3],
+    l: [0.5, 0.4],
+};
+const ARM_DURATION: f64 = 0.6;
+
+fn arm_source(path: &JointPath) -> RobotPath<'_, TwoLink> {
+    let friction = Friction::uniform(2, 0.05, 0.0, 0.0);
+    RobotPath::new(path, &ARM, ARM_DURATION, friction).expect("the source")
+}
+
 #[test]
 fn optimal_on_a_two_joint_arm_holds_its_bound_and_limits_as_run() {
-    let arm = TwoLink {
-        m: [2.0, 1.3],
-        l: [0.5, 0.4],
-    };
+    let (arm, t) = (ARM, ARM_DURATION);
     let path = arm_joint_path(301);
-    let t = 0.6;
-    let source =
-        RobotPath::new(&path, &arm, t, Friction::uniform(2, 0.05, 0.0, 0.0)).expect("the source");
+    let source = arm_source(&path);
     let limits = Limits {
         torque: vec![30.0, 12.0],
         speed: Some(vec![6.0, 6.0]),
@@ -386,14 +394,9 @@ fn minimum_time_is_bang_bang_and_certifies_the_bound() {
     let end = fastest.profile.knot_times().last().copied().unwrap_or(0.0);
     assert!((end - 1.0).abs() < 1e-12, "{end}");
     // The arm: at lambda* times its torque limits the minimum time is the duration.
-    let arm = TwoLink {
-        m: [2.0, 1.3],
-        l: [0.5, 0.4],
-    };
+    let t = ARM_DURATION;
     let path = arm_joint_path(301);
-    let t = 0.6;
-    let source =
-        RobotPath::new(&path, &arm, t, Friction::uniform(2, 0.05, 0.0, 0.0)).expect("the source");
+    let source = arm_source(&path);
     let limits = Limits {
         torque: vec![30.0, 12.0],
         speed: Some(vec![6.0, 6.0]),

@@ -27,9 +27,9 @@ impl Limits {
 
     /// Check them against `dof` joints: one positive finite value per joint each.
     pub fn validate(&self, dof: usize) -> Result<(), PathError> {
-        check("torque_limit", Some(&self.torque), dof)?;
-        check("velocity_limit", self.speed.as_ref(), dof)?;
-        check("acceleration_limit", self.acceleration.as_ref(), dof)
+        per_joint("torque_limit", Some(&self.torque), dof)?;
+        per_joint("velocity_limit", self.speed.as_deref(), dof)?;
+        per_joint("acceleration_limit", self.acceleration.as_deref(), dof)
     }
 
     /// The speed limit of joint `m` (rad/s), infinite if unbounded.
@@ -39,7 +39,9 @@ impl Limits {
     }
 }
 
-fn check(key: &str, v: Option<&Vec<f64>>, dof: usize) -> Result<(), PathError> {
+/// A per-joint bound named `key`, if given: one positive finite value per joint (the error names
+/// the length or the joint: `key (length)`, `key[m]`).
+pub fn per_joint(key: &str, v: Option<&[f64]>, dof: usize) -> Result<(), PathError> {
     let Some(v) = v else { return Ok(()) };
     if v.len() != dof {
         return Err(PathError::Invalid {

@@ -53,6 +53,7 @@
 use pmc_kin::{Clock, SpeedProfile};
 
 use super::error::check_interrupt;
+use super::limits::per_joint;
 use super::optimal::{optimal, OptimalSettings};
 use super::problem::{Fields, PathProblem};
 use super::robot::{JointPath, RobotDynamics, RobotPath, TimeLaw};
@@ -398,34 +399,13 @@ fn method(source: &dyn PathSource, r: &Request<'_>) -> Result<(Option<f64>, Timi
     Ok((bound.map(|b| b.bound), Timing::Spline(clock)))
 }
 
-/// A per-joint bound, if given: one positive finite value per joint, its errors under `key`.
-fn check_per_joint(v: Option<&[f64]>, dof: usize, key: &str) -> Result<(), PathError> {
-    let Some(v) = v else { return Ok(()) };
-    let check = Limits {
-        torque: v.to_vec(),
-        ..Limits::default()
-    };
-    check.validate(dof).map_err(|e| match e {
-        PathError::Invalid {
-            key: k,
-            value,
-            reason,
-        } => PathError::Invalid {
-            key: k.replace("torque_limit", key),
-            value,
-            reason,
-        },
-        e => e,
-    })
-}
-
 /// The one check of a request: shapes, finiteness, the limits, friction, rates; the spline and
 /// its time law.
 fn validate(r: &Request<'_>, dynamics: &Dynamics<'_>) -> Result<JointPath, PathError> {
     check_scalars(r)?;
     r.limits.validate(r.dof)?;
-    check_per_joint(r.torque_rate.as_deref(), r.dof, "torque_rate_limit")?;
-    check_per_joint(r.rms_torque.as_deref(), r.dof, "rms_torque_limit")?;
+    per_joint("torque_rate_limit", r.torque_rate.as_deref(), r.dof)?;
+    per_joint("rms_torque_limit", r.rms_torque.as_deref(), r.dof)?;
     if r.objective == Objective::RmsTorque && r.method != Method::Smooth {
         return Err(invalid(
             "objective",

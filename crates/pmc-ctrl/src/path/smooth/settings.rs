@@ -2,6 +2,7 @@
 //! ([`SmoothLimits`], SI units, per joint) and the discretisation and stopping rules
 //! ([`SmoothOptions`]), each checked once here.
 
+use crate::path::limits::per_joint;
 use crate::path::{Limits, PathError};
 
 /// What `smooth` minimises (`"peak_torque"` or `"rms_torque"` in a scenario).
@@ -83,29 +84,9 @@ impl SmoothLimits {
     /// Check them against `dof` joints: one positive finite value per joint each.
     pub fn validate(&self, dof: usize) -> Result<(), PathError> {
         self.joints.validate(dof)?;
-        let check = |key: &str, v: Option<&Vec<f64>>| {
-            Limits {
-                torque: v.cloned().unwrap_or_else(|| vec![1.0; dof]),
-                speed: None,
-                acceleration: None,
-            }
-            .validate(dof)
-            .map_err(|e| match e {
-                PathError::Invalid {
-                    key: k,
-                    value,
-                    reason,
-                } => PathError::Invalid {
-                    key: k.replace("torque_limit", key),
-                    value,
-                    reason,
-                },
-                e => e,
-            })
-        };
-        check("torque_rate_limit", self.torque_rate.as_ref())?;
-        check("jerk_limit", self.jerk.as_ref())?;
-        check("rms_torque_limit", self.rms_torque.as_ref())?;
+        per_joint("torque_rate_limit", self.torque_rate.as_deref(), dof)?;
+        per_joint("jerk_limit", self.jerk.as_deref(), dof)?;
+        per_joint("rms_torque_limit", self.rms_torque.as_deref(), dof)?;
         if self.objective == Objective::RmsTorque && self.rms_torque.is_none() {
             return Err(PathError::Invalid {
                 key: "rms_torque_limit (length)".into(),
