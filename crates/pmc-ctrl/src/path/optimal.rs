@@ -112,7 +112,7 @@ pub fn optimal(
     let mut coarser: Option<Grid> = None;
     for refinements in 0.. {
         let pd = {
-            let mut known = Known::new();
+            let mut known = Known::default();
             if let Some(g) = &coarser {
                 g.remember(&mut known);
             }
@@ -209,8 +209,10 @@ impl Scratch {
 /// The interval of `b` in `[lo, hi]` for which some `u` satisfies all rows, by Fourier-Motzkin
 /// elimination of `u`. Each row with `alpha != 0` is first normalised to `u <= g/a - (b/a) beta`
 /// (an upper bound on `u`, `alpha > 0`) or `u >= ...` (a lower bound): one division per row
-/// instead of two per pair, and a pair's own division only when it tightens the interval (every
-/// pair of an upper and a lower bound is still checked).
+/// instead of two per pair. The ends of the interval are then found by walking the envelopes
+/// ([`envelope_end`]: a few passes over the rows instead of one over every pair of an upper
+/// and a lower bound); where the walk does not end on a non-empty interval (an empty or
+/// nearly empty set), every pair is checked ([`pairwise`]), which decides the tolerance.
 fn feasible_b(sc: &mut Scratch, mut lo: f64, mut hi: f64) -> Option<(f64, f64)> {
     sc.upper.clear();
     sc.lower.clear();
@@ -229,9 +231,90 @@ fn feasible_b(sc: &mut Scratch, mut lo: f64, mut hi: f64) -> Option<(f64, f64)> 
             return None;
         }
     }
-    for &(pg, pb) in &sc.upper {
-        for &(ng, nb) in &sc.lower {
-            // u <= pg - pb b and u >= ng - nb b: need k b <= r.
+    let walked = envelope_end(&sc.upper, &sc.lower, hi, lo, 1.0).and_then(|top| {
+        envelope_end(&sc.upper, &sc.lower, lo, top, -1.0).map(|bottom| (bottom, top))
+    });
+    let (lo, hi) = match walked {
+        Some(ends) => ends,
+        None => pairwise(&sc.upper, &sc.lower, lo, hi)?,
+    };
+    let tol = 1e-12 * hi.abs().max(lo.abs()).max(1e-300);
+    if lo <= hi + tol {
+        Some((lo.min(hi), hi))
+    } else {
+        None
+    }
+}
+
+/// Most steps of [`envelope_end`]'s walk (one or two on the PMC's paths).
+const MAX_WALK: usize = 16;
+
+/// An end of the set of `b` where the lowest upper bound on `u`, `min_i (pg_i - pb_i b)`, is
+/// at least the highest lower bound, `max_j (ng_j - nb_j b)`: the upper end (`dir = 1`), from
+/// `from` down to no further than `limit`, or the lower end (`dir = -1`), from `from` up. At
+/// `b`, the bounds that are lowest and highest there are the pair that binds first; if it is
+/// violated at `b`, its crossing `b = (pg - ng) / (pb - nb)` is the next `b` (the difference of
+/// the envelopes is concave, so the walk never passes the end). The crossing is the one a pair
+/// check of that pair computes. `None` where the set looks empty beyond `limit`, or the walk
+/// does not settle (the caller then checks every pair).
+fn envelope_end(
+    upper: &[(f64, f64)],
+    lower: &[(f64, f64)],
+    from: f64,
+    limit: f64,
+    dir: f64,
+) -> Option<f64> {
+    if upper.is_empty() || lower.is_empty() {
+        return Some(from);
+    }
+    let mut b = from;
+    for _ in 0..MAX_WALK {
+        let (mut pg, mut pb, mut low) = (0.0, 0.0, f64::INFINITY);
+        for &(g, s) in upper {
+            let v = g - s * b;
+            if v < low {
+                (pg, pb, low) = (g, s, v);
+            }
+        }
+        let (mut ng, mut nb, mut high) = (0.0, 0.0, f64::NEG_INFINITY);
+        for &(g, s) in lower {
+            let v = g - s * b;
+            if v > high {
+                (ng, nb, high) = (g, s, v);
+            }
+        }
+        if !(low.is_finite() && high.is_finite()) {
+            return None;
+        }
+        // The binding pair's row on b: k b <= r.
+        let (k, r) = (pb - nb, pg - ng);
+        if !(r < k * b) {
+            return Some(b);
+        }
+        // Violated at b: its crossing lies beyond b in the walk's direction, or nothing does.
+        if !(dir * k > 0.0) {
+            return None;
+        }
+        let next = r / k;
+        if !(dir * (b - next) > 0.0) || dir * (next - limit) < 0.0 {
+            return None;
+        }
+        b = next;
+    }
+    None
+}
+
+/// The interval of `b` in `[lo, hi]` from every pair of an upper and a lower bound on `u`
+/// (`u <= pg - pb b` and `u >= ng - nb b`: `(pb - nb) b <= pg - ng`); a pair's division only
+/// when it tightens the interval. `None` where a pair of parallel bounds leaves no `u`.
+fn pairwise(
+    upper: &[(f64, f64)],
+    lower: &[(f64, f64)],
+    mut lo: f64,
+    mut hi: f64,
+) -> Option<(f64, f64)> {
+    for &(pg, pb) in upper {
+        for &(ng, nb) in lower {
             let k = pb - nb;
             let r = pg - ng;
             if k > 0.0 {
@@ -247,12 +330,7 @@ fn feasible_b(sc: &mut Scratch, mut lo: f64, mut hi: f64) -> Option<(f64, f64)> 
             }
         }
     }
-    let tol = 1e-12 * hi.abs().max(lo.abs()).max(1e-300);
-    if lo <= hi + tol {
-        Some((lo.min(hi), hi))
-    } else {
-        None
-    }
+    Some((lo, hi))
 }
 
 /// The admissible interval of `u` at a given `b`.
@@ -754,5 +832,100 @@ impl Grid<'_> {
                     .fold(0.0_f64, f64::max)
             })
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every pair of rows checked, as Fourier-Motzkin elimination states it: the reference
+    /// for [`feasible_b`]'s walk along the envelopes.
+    fn by_pairs(rows: &[Half], mut lo: f64, mut hi: f64) -> Option<(f64, f64)> {
+        for c in rows.iter().filter(|c| c.alpha == 0.0) {
+            if c.beta > 0.0 {
+                hi = hi.min(c.gamma / c.beta);
+            } else if c.beta < 0.0 {
+                lo = lo.max(c.gamma / c.beta);
+            } else if c.gamma < 0.0 {
+                return None;
+            }
+        }
+        for p in rows.iter().filter(|c| c.alpha > 0.0) {
+            for n in rows.iter().filter(|c| c.alpha < 0.0) {
+                // u <= (gp - bp b) / ap and u >= (gn - bn b) / an.
+                let k = p.beta / p.alpha - n.beta / n.alpha;
+                let r = p.gamma / p.alpha - n.gamma / n.alpha;
+                if k > 0.0 {
+                    hi = hi.min(r / k);
+                } else if k < 0.0 {
+                    lo = lo.max(r / k);
+                } else if r < 0.0 {
+                    return None;
+                }
+            }
+        }
+        let tol = 1e-12 * hi.abs().max(lo.abs()).max(1e-300);
+        (lo <= hi + tol).then_some((lo.min(hi), hi))
+    }
+
+    #[test]
+    fn walking_the_envelopes_finds_the_pairs_interval() {
+        let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+        let mut uniform = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut sc = Scratch::new(4);
+        let (mut some, mut none) = (0, 0);
+        for _ in 0..20_000 {
+            // A step's rows as `Grid::rows` makes them: per point and joint a torque band
+            // `|alpha u + beta b + c| <= lim`, then the next set and the cap on `|u|`.
+            sc.rows.clear();
+            for _ in 0..12 {
+                let alpha = uniform() - 0.5;
+                let beta = 2.0 * uniform() - 1.0;
+                let c = 0.6 * uniform() - 0.3;
+                let lim = 0.3 + 0.2 * uniform();
+                sc.rows.push(Half {
+                    alpha,
+                    beta,
+                    gamma: lim - c,
+                });
+                sc.rows.push(Half {
+                    alpha: -alpha,
+                    beta: -beta,
+                    gamma: lim + c,
+                });
+            }
+            let d2 = 0.002 + 0.01 * uniform();
+            let (n0, n1) = (uniform(), 2.0 * uniform());
+            let cap = 2.0 * 4.0 / d2;
+            for (alpha, beta, gamma) in [(d2, 1.0, n1), (-d2, -1.0, -n0), (1.0, 0.0, cap)] {
+                sc.rows.push(Half { alpha, beta, gamma });
+            }
+            sc.rows.push(Half {
+                alpha: -1.0,
+                beta: 0.0,
+                gamma: cap,
+            });
+            let want = by_pairs(&sc.rows, 0.0, 4.0);
+            let got = feasible_b(&mut sc, 0.0, 4.0);
+            match (got, want) {
+                (Some(g), Some(w)) => {
+                    some += 1;
+                    let scale = w.1.abs().max(1e-12);
+                    assert!(
+                        (g.0 - w.0).abs() <= 1e-12 * scale && (g.1 - w.1).abs() <= 1e-12 * scale,
+                        "{g:?} against the pairs' {w:?}"
+                    );
+                }
+                (None, None) => none += 1,
+                other => panic!("{other:?}"),
+            }
+        }
+        assert!(some > 1000 && none > 1000, "{some} feasible, {none} empty");
     }
 }

@@ -105,7 +105,7 @@ impl PathProblem {
         let s = source.samples().to_vec();
         check_grid(&s)?;
         let points: Vec<(f64, usize)> = s.iter().copied().zip(0..).collect();
-        let values = Points::of(source, &points, &Known::new())?;
+        let values = Points::of(source, &points, &Known::default())?;
         let slopes = slopes(&s, &values);
         Ok(PathProblem {
             s,

@@ -48,7 +48,41 @@ pub struct Points {
 
 /// Rows already evaluated, by their exact `s` (bit pattern): a refined grid keeps most of its
 /// points, and reads them here instead of evaluating the path again.
-pub type Known<'a> = std::collections::HashMap<u64, &'a [f64]>;
+pub type Known<'a> = std::collections::HashMap<u64, &'a [f64], BitsHash>;
+
+/// The hash of [`Known`]'s keys, bit patterns of `s`: splitmix64's finaliser (a few
+/// multiplications and shifts, against SipHash's rounds; the keys are the algorithm's own grid
+/// points, not input chosen to collide).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct BitsHash;
+
+impl std::hash::BuildHasher for BitsHash {
+    type Hasher = BitsHasher;
+    fn build_hasher(&self) -> BitsHasher {
+        BitsHasher(0)
+    }
+}
+
+/// The state of [`BitsHash`].
+#[derive(Clone, Copy, Debug, Default)]
+pub struct BitsHasher(u64);
+
+impl std::hash::Hasher for BitsHasher {
+    fn finish(&self) -> u64 {
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = self.0.rotate_left(8) ^ u64::from(b);
+        }
+    }
+    fn write_u64(&mut self, v: u64) {
+        self.0 ^= v;
+    }
+}
 
 impl Points {
     /// The coefficients of `source` at the points `(s, index)`, `index` the sample at or before
