@@ -248,36 +248,6 @@ impl Normal {
         }
     }
 
-    /// The positions of every pair of entries of every linear row, in row order (`a <= b`
-    /// within a row), for [`Normal::add_rows`].
-    fn row_positions(&self, rows: &LinearRows) -> Vec<u32> {
-        let mut out = Vec::new();
-        for r in 0..rows.len() {
-            let c = rows.row(r).0;
-            for a in 0..c.len() {
-                for b in a..c.len() {
-                    out.push(self.position(c[a] as usize, c[b] as usize) as u32);
-                }
-            }
-        }
-        out
-    }
-
-    /// Adds `G' D G` of the linear rows, `pos` from [`Normal::row_positions`].
-    fn add_rows(&mut self, rows: &LinearRows, d: &[f64], pos: &[u32]) {
-        let mut it = pos.iter();
-        for (r, &dr) in d.iter().enumerate().take(rows.len()) {
-            let v = rows.row(r).1;
-            for a in 0..v.len() {
-                let da = dr * v[a];
-                for &vb in &v[a..] {
-                    let Some(&at) = it.next() else { return };
-                    self.data[at as usize] += da * vb;
-                }
-            }
-        }
-    }
-
     /// `out = N v`.
     fn mul(&self, v: &[f64], out: &mut [f64]) {
         let (k, p, nb) = (self.k, self.p, self.n - self.k);
@@ -339,6 +309,238 @@ impl Normal {
             }
         }
         m
+    }
+}
+
+/// Most columns of a row that [`Runs`] groups (a rate row has nine; longer rows are taken one
+/// by one).
+const RUN_COLUMNS: usize = 12;
+
+/// Pairs of entries of a row of [`RUN_COLUMNS`] entries.
+const PAIRS: usize = RUN_COLUMNS * (RUN_COLUMNS + 1) / 2;
+
+/// The linear rows as runs of consecutive rows on the same columns (one point's torque rows,
+/// one interval's rate rows: up to `2 n` rows on the same five or nine columns), for the
+/// passes over the rows: a run reads its columns' values once, keeps their sums in registers
+/// across its rows (a kernel per row length, unrolled) and writes them once. Each sum still adds
+/// the rows' terms in the rows' order, so every pass gives what one row after another gives, to
+/// the bit.
+struct Runs {
+    /// Per run: its first row, the row after its last, and where its pairs' positions in the
+    /// normal matrix start in `pos`; `u32::MAX` where its rows are taken one by one (a row
+    /// without entries or longer than [`RUN_COLUMNS`], or two of its pairs at one position).
+    runs: Vec<(u32, u32, u32)>,
+    /// The positions in the normal matrix of every pair of entries (`a <= b`) of each run's
+    /// columns, and of each row taken one by one, for [`Runs::add_rows`].
+    pos: Vec<u32>,
+}
+
+/// Calls `$f::<N>($args)` for the row length `$n` (1 to [`RUN_COLUMNS`]).
+macro_rules! by_length {
+    ($n:expr, $f:ident, $($args:expr),*) => {
+        match $n {
+            1 => $f::<1>($($args),*),
+            2 => $f::<2>($($args),*),
+            3 => $f::<3>($($args),*),
+            4 => $f::<4>($($args),*),
+            5 => $f::<5>($($args),*),
+            6 => $f::<6>($($args),*),
+            7 => $f::<7>($($args),*),
+            8 => $f::<8>($($args),*),
+            9 => $f::<9>($($args),*),
+            10 => $f::<10>($($args),*),
+            11 => $f::<11>($($args),*),
+            _ => $f::<12>($($args),*),
+        }
+    };
+}
+
+/// The pairs' positions of row `c` (`a <= b`), appended to `pos`.
+fn pair_positions(c: &[u32], nm: &Normal, pos: &mut Vec<u32>) {
+    for a in 0..c.len() {
+        for b in a..c.len() {
+            pos.push(nm.position(c[a] as usize, c[b] as usize) as u32);
+        }
+    }
+}
+
+impl Runs {
+    fn new(rows: &LinearRows, nm: &Normal) -> Self {
+        let (mut runs, mut pos) = (Vec::new(), Vec::new());
+        let mut r = 0;
+        while r < rows.len() {
+            let c = rows.row(r).0;
+            let mut end = r + 1;
+            while end < rows.len() && rows.row(end).0 == c {
+                end += 1;
+            }
+            let at = pos.len();
+            pair_positions(c, nm, &mut pos);
+            let mut seen = pos[at..].to_vec();
+            seen.sort_unstable();
+            seen.dedup();
+            if (1..=RUN_COLUMNS).contains(&c.len()) && seen.len() == pos.len() - at {
+                runs.push((r as u32, end as u32, at as u32));
+            } else {
+                pos.truncate(at);
+                for row in r..end {
+                    pair_positions(rows.row(row).0, nm, &mut pos);
+                }
+                runs.push((r as u32, end as u32, u32::MAX));
+            }
+            r = end;
+        }
+        Runs { runs, pos }
+    }
+
+    /// `out[r] = a_r x` for every row.
+    fn mul(&self, rows: &LinearRows, x: &[f64], out: &mut [f64]) {
+        for &(a, b, at) in &self.runs {
+            let (a, b) = (a as usize, b as usize);
+            let c = rows.row(a).0;
+            if at == u32::MAX {
+                for (r, o) in (a..b).zip(&mut out[a..b]) {
+                    let (c, v) = rows.row(r);
+                    *o = c.iter().zip(v).map(|(&j, &a)| a * x[j as usize]).sum();
+                }
+            } else {
+                let vals = &rows.val[rows.start[a]..rows.start[b]];
+                by_length!(c.len(), mul_run, c, vals, x, &mut out[a..b]);
+            }
+        }
+    }
+
+    /// `out += A' z`, and with `size`, `size += |A|' |z|` (the size of the terms).
+    fn add_transposed(
+        &self,
+        rows: &LinearRows,
+        z: &[f64],
+        out: &mut [f64],
+        mut size: Option<&mut [f64]>,
+    ) {
+        for &(a, b, at) in &self.runs {
+            let (a, b) = (a as usize, b as usize);
+            if at == u32::MAX {
+                for r in a..b {
+                    let (c, v) = rows.row(r);
+                    for (&j, &a) in c.iter().zip(v) {
+                        let t = a * z[r];
+                        out[j as usize] += t;
+                        if let Some(s) = size.as_deref_mut() {
+                            s[j as usize] += t.abs();
+                        }
+                    }
+                }
+                continue;
+            }
+            let c = rows.row(a).0;
+            let vals = &rows.val[rows.start[a]..rows.start[b]];
+            match size.as_deref_mut() {
+                Some(s) => by_length!(c.len(), add_sized_run, c, vals, &z[a..b], out, s),
+                None => by_length!(c.len(), add_run, c, vals, &z[a..b], out),
+            }
+        }
+    }
+
+    /// Adds `G' D G` of the linear rows into the normal matrix.
+    fn add_rows(&self, rows: &LinearRows, d: &[f64], nm: &mut Normal) {
+        let (mut next, mut acc) = (0, [0.0; PAIRS]);
+        for &(a, b, at) in &self.runs {
+            let (a, b) = (a as usize, b as usize);
+            if at == u32::MAX {
+                for r in a..b {
+                    let v = rows.row(r).1;
+                    for x in 0..v.len() {
+                        let dx = d[r] * v[x];
+                        for &vy in &v[x..] {
+                            nm.data[self.pos[next] as usize] += dx * vy;
+                            next += 1;
+                        }
+                    }
+                }
+                continue;
+            }
+            let c = rows.row(a).0;
+            let n = c.len();
+            let pos = &self.pos[at as usize..at as usize + n * (n + 1) / 2];
+            next = at as usize + pos.len();
+            let vals = &rows.val[rows.start[a]..rows.start[b]];
+            let io = (&mut nm.data[..], &mut acc);
+            by_length!(n, rows_run, pos, vals, &d[a..b], io);
+        }
+    }
+}
+
+/// [`Runs::mul`] on one run of rows of `N` entries on the columns `c`.
+#[inline]
+fn mul_run<const N: usize>(c: &[u32], vals: &[f64], x: &[f64], out: &mut [f64]) {
+    let xs: [f64; N] = std::array::from_fn(|t| x[c[t] as usize]);
+    for (o, v) in out.iter_mut().zip(vals.chunks_exact(N)) {
+        *o = v.iter().zip(&xs).map(|(&a, &x)| a * x).sum();
+    }
+}
+
+/// [`Runs::add_transposed`] on one run, without the terms' size.
+#[inline]
+fn add_run<const N: usize>(c: &[u32], vals: &[f64], z: &[f64], out: &mut [f64]) {
+    let mut acc: [f64; N] = std::array::from_fn(|t| out[c[t] as usize]);
+    for (v, &zr) in vals.chunks_exact(N).zip(z) {
+        for (s, &a) in acc.iter_mut().zip(v) {
+            *s += a * zr;
+        }
+    }
+    for (&j, &s) in c.iter().zip(&acc) {
+        out[j as usize] = s;
+    }
+}
+
+/// [`Runs::add_transposed`] on one run, with the terms' size.
+#[inline]
+fn add_sized_run<const N: usize>(
+    c: &[u32],
+    vals: &[f64],
+    z: &[f64],
+    out: &mut [f64],
+    size: &mut [f64],
+) {
+    let mut acc: [f64; N] = std::array::from_fn(|t| out[c[t] as usize]);
+    let mut abs: [f64; N] = std::array::from_fn(|t| size[c[t] as usize]);
+    for (v, &zr) in vals.chunks_exact(N).zip(z) {
+        for ((s, m), &a) in acc.iter_mut().zip(abs.iter_mut()).zip(v) {
+            let t = a * zr;
+            *s += t;
+            *m += t.abs();
+        }
+    }
+    for ((&j, &s), &m) in c.iter().zip(&acc).zip(&abs) {
+        out[j as usize] = s;
+        size[j as usize] = m;
+    }
+}
+
+/// [`Runs::add_rows`] on one run: `d_r a_r a_r'` of each row into the pairs' positions `pos`.
+#[inline]
+fn rows_run<const N: usize>(
+    pos: &[u32],
+    vals: &[f64],
+    d: &[f64],
+    (data, acc): (&mut [f64], &mut [f64; PAIRS]),
+) {
+    for (s, &q) in acc.iter_mut().zip(pos) {
+        *s = data[q as usize];
+    }
+    for (v, &dr) in vals.chunks_exact(N).zip(d) {
+        let mut p = 0;
+        for x in 0..N {
+            let dx = dr * v[x];
+            for &vy in &v[x..] {
+                acc[p] += dx * vy;
+                p += 1;
+            }
+        }
+    }
+    for (&s, &q) in acc.iter().zip(pos) {
+        data[q as usize] = s;
     }
 }
 
@@ -605,12 +807,11 @@ struct State {
 /// for a solution, looser for a start).
 pub fn solve(prog: &Program, x0: &[f64], tolerance: f64) -> Result<Solution, IpmError> {
     let (n, m) = (prog.q.len(), prog.rows.len() + prog.sums.len());
-    let mut wk = Work::new(n, m, prog.sums.len());
+    let mut nm = Normal::new(prog.k, n, half_width(prog));
+    let mut wk = Work::new(n, m, prog.sums.len(), Runs::new(&prog.rows, &nm));
     let mut st = start(prog, x0, &mut wk)?;
     let scale_q = 1.0 + prog.q.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
     let scale_b = 1.0 + prog.rows.rhs.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
-    let mut nm = Normal::new(prog.k, n, half_width(prog));
-    let positions = nm.row_positions(&prog.rows);
     let mut best = (f64::INFINITY, x0.to_vec(), 0);
     for iteration in 0..MAX_ITERATIONS {
         if pmc_kin::interrupt::requested() {
@@ -644,7 +845,6 @@ pub fn solve(prog: &Program, x0: &[f64], tolerance: f64) -> Result<Solution, Ipm
         }
         let mut step = Step {
             nm: &mut nm,
-            positions: &positions,
             iteration,
         };
         predictor_corrector(prog, &mut st, &mut wk, &mut step, r.gap)?;
@@ -652,8 +852,10 @@ pub fn solve(prog: &Program, x0: &[f64], tolerance: f64) -> Result<Solution, Ipm
     Err(not_converged(prog, &st, &mut wk))
 }
 
-/// The workspace of [`solve`]: constraint values and gradients, residuals, directions.
+/// The workspace of [`solve`]: the rows' runs, constraint values and gradients, residuals,
+/// directions.
 struct Work {
+    runs: Runs,
     g: Vec<f64>,
     grads: Vec<Vec<f64>>,
     dl: Vec<f64>,
@@ -671,9 +873,10 @@ struct Work {
 }
 
 impl Work {
-    /// For `n` variables, `m` rows and sums, `mn` of them sums.
-    fn new(n: usize, m: usize, mn: usize) -> Self {
+    /// For `n` variables, `m` rows and sums, `mn` of them sums, the rows' `runs`.
+    fn new(n: usize, m: usize, mn: usize, runs: Runs) -> Self {
         Work {
+            runs,
             g: vec![0.0; m],
             grads: vec![vec![0.0; n]; mn],
             dl: vec![0.0; m - mn],
@@ -701,7 +904,7 @@ fn start(prog: &Program, x0: &[f64], wk: &mut Work) -> Result<State, IpmError> {
         z: vec![0.0; m],
         inv_s: vec![0.0; m],
     };
-    constraints(prog, &st.x, &mut wk.g, &mut wk.grads).ok_or(IpmError::Domain)?;
+    constraints(prog, &wk.runs, &st.x, &mut wk.g, &mut wk.grads).ok_or(IpmError::Domain)?;
     // Rows that hold at the start keep their slack (and hold throughout); the others start
     // at slack 1 (their residual then shrinks with every step).
     for (s, &gi) in st.s.iter_mut().zip(&wk.g) {
@@ -735,8 +938,8 @@ fn residuals(
     wk: &mut Work,
     (scale_q, scale_b): (f64, f64),
 ) -> Result<Residuals, IpmError> {
-    constraints(prog, &st.x, &mut wk.g, &mut wk.grads).ok_or(IpmError::Domain)?;
-    let jt_size = dual_residual(prog, &wk.grads, &st.z, &mut wk.rd, &mut wk.acc);
+    constraints(prog, &wk.runs, &st.x, &mut wk.g, &mut wk.grads).ok_or(IpmError::Domain)?;
+    let jt_size = dual_residual(prog, wk, &st.z);
     for i in 0..wk.g.len() {
         wk.rp[i] = wk.g[i] + st.s[i];
     }
@@ -756,10 +959,9 @@ fn residuals(
     })
 }
 
-/// The normal matrix of [`solve`], its rows' positions in it, and the iteration (for errors).
+/// The normal matrix of [`solve`] and the iteration (for errors).
 struct Step<'a> {
     nm: &'a mut Normal,
-    positions: &'a [u32],
     iteration: u32,
 }
 
@@ -777,12 +979,13 @@ fn predictor_corrector(
         *v = 1.0 / si;
     }
     // The normal matrix and its factorisation, shared by both directions.
-    assemble(prog, st, step.positions, &mut wk.dl, step.nm);
+    assemble(prog, st, &wk.runs, &mut wk.dl, step.nm);
     let singular = IpmError::Singular(step.iteration);
     let factor = factorise(step.nm).ok_or(singular.clone())?;
     let wood = Woodbury::new(&factor, &wk.grads, st, ml, n).ok_or(singular)?;
     let newton = Newton {
         prog,
+        runs: &wk.runs,
         grads: &wk.grads,
         st,
         rd: &wk.rd,
@@ -819,11 +1022,11 @@ fn predictor_corrector(
 
 /// The error after [`MAX_ITERATIONS`], with the last iterate's residuals.
 fn not_converged(prog: &Program, st: &State, wk: &mut Work) -> IpmError {
-    if constraints(prog, &st.x, &mut wk.g, &mut wk.grads).is_none() {
+    if constraints(prog, &wk.runs, &st.x, &mut wk.g, &mut wk.grads).is_none() {
         return IpmError::Domain;
     }
     wk.rd.copy_from_slice(&prog.q);
-    add_jt(prog, &wk.grads, &st.z, &mut wk.rd);
+    add_jt(prog, &wk.runs, &wk.grads, &st.z, &mut wk.rd);
     IpmError::NotConverged {
         iterations: MAX_ITERATIONS,
         primal: (0..wk.g.len())
@@ -834,27 +1037,16 @@ fn not_converged(prog: &Program, st: &State, wk: &mut Work) -> IpmError {
     }
 }
 
-/// The dual residual `rd = q + J' z`, and the size of its terms, `max_j sum_r |J_rj z_r|`
-/// (`acc` a workspace of the variables' length).
-fn dual_residual(
-    prog: &Program,
-    grads: &[Vec<f64>],
-    z: &[f64],
-    rd: &mut [f64],
-    acc: &mut [f64],
-) -> f64 {
+/// The dual residual `rd = q + J' z` (into `wk.rd`), and the size of its terms, `max_j sum_r
+/// |J_rj z_r|` (`wk.acc` its workspace).
+fn dual_residual(prog: &Program, wk: &mut Work, z: &[f64]) -> f64 {
     let ml = prog.rows.len();
+    let (rd, acc) = (&mut wk.rd, &mut wk.acc);
     rd.copy_from_slice(&prog.q);
     acc.fill(0.0);
-    for (r, &zr) in z.iter().enumerate().take(ml) {
-        let (c, v) = prog.rows.row(r);
-        for (&j, &a) in c.iter().zip(v) {
-            let t = a * zr;
-            rd[j as usize] += t;
-            acc[j as usize] += t.abs();
-        }
-    }
-    for (k, gk) in grads.iter().enumerate() {
+    wk.runs
+        .add_transposed(&prog.rows, &z[..ml], rd, Some(&mut acc[..]));
+    for (k, gk) in wk.grads.iter().enumerate() {
         let zk = z[ml + k];
         for ((o, a), &gi) in rd.iter_mut().zip(acc.iter_mut()).zip(gk) {
             *o += zk * gi;
@@ -869,9 +1061,15 @@ fn inf_norm(v: &[f64]) -> f64 {
 }
 
 /// `g(x)` (linear rows `a x - b`, then the sums' `f_k - bound`) and the sums' gradients.
-fn constraints(prog: &Program, x: &[f64], g: &mut [f64], grads: &mut [Vec<f64>]) -> Option<()> {
+fn constraints(
+    prog: &Program,
+    runs: &Runs,
+    x: &[f64],
+    g: &mut [f64],
+    grads: &mut [Vec<f64>],
+) -> Option<()> {
     let ml = prog.rows.len();
-    prog.rows.mul(x, &mut g[..ml]);
+    runs.mul(&prog.rows, x, &mut g[..ml]);
     for (gr, &b) in g.iter_mut().zip(&prog.rows.rhs) {
         *gr -= b;
     }
@@ -883,9 +1081,9 @@ fn constraints(prog: &Program, x: &[f64], g: &mut [f64], grads: &mut [Vec<f64>])
 }
 
 /// `out += J' z`.
-fn add_jt(prog: &Program, grads: &[Vec<f64>], z: &[f64], out: &mut [f64]) {
+fn add_jt(prog: &Program, runs: &Runs, grads: &[Vec<f64>], z: &[f64], out: &mut [f64]) {
     let ml = prog.rows.len();
-    prog.rows.add_transposed(&z[..ml], out);
+    runs.add_transposed(&prog.rows, &z[..ml], out, None);
     for (k, gk) in grads.iter().enumerate() {
         let zk = z[ml + k];
         for (o, &gi) in out.iter_mut().zip(gk) {
@@ -984,6 +1182,7 @@ impl Woodbury {
 /// the normal matrix, its factorisation and the convex sums' rank-one terms.
 struct Newton<'a> {
     prog: &'a Program,
+    runs: &'a Runs,
     grads: &'a [Vec<f64>],
     st: &'a State,
     rd: &'a [f64],
@@ -1012,11 +1211,11 @@ impl Newton<'_> {
         for (d, &r) in dx.iter_mut().zip(self.rd) {
             *d = -r;
         }
-        add_jt(prog, self.grads, w, dx);
+        add_jt(prog, self.runs, self.grads, w, dx);
         let d: Vec<f64> = (ml..m).map(|i| st.z[i] * st.inv_s[i]).collect();
         self.wood
             .solve_refined(self.nm, self.factor, self.grads, &d, dx);
-        prog.rows.mul(dx, &mut ds[..ml]);
+        self.runs.mul(&prog.rows, dx, &mut ds[..ml]);
         for (d, &r) in ds.iter_mut().zip(rp) {
             *d = -r - *d;
         }
@@ -1031,7 +1230,7 @@ impl Newton<'_> {
 
 /// Puts the normal matrix `H + G' D G` of the iterate into `nm` (`dl` a workspace of the
 /// linear rows' length).
-fn assemble(prog: &Program, st: &State, positions: &[u32], dl: &mut [f64], nm: &mut Normal) {
+fn assemble(prog: &Program, st: &State, runs: &Runs, dl: &mut [f64], nm: &mut Normal) {
     let ml = prog.rows.len();
     nm.clear();
     for (k, sum) in prog.sums.iter().enumerate() {
@@ -1040,7 +1239,7 @@ fn assemble(prog: &Program, st: &State, positions: &[u32], dl: &mut [f64], nm: &
     for r in 0..ml {
         dl[r] = st.z[r] * st.inv_s[r];
     }
-    nm.add_rows(&prog.rows, dl, positions);
+    runs.add_rows(&prog.rows, dl, nm);
 }
 
 /// Moves the iterate along the direction: separate primal and dual steps, as in linear

@@ -78,26 +78,6 @@ impl LinearRows {
         let (c, v) = self.row(r);
         c.iter().zip(v).map(|(&j, &a)| a * x[j as usize]).sum()
     }
-
-    /// `out[r] = a_r x` for every row (one pass over the entries).
-    #[inline]
-    pub(crate) fn mul(&self, x: &[f64], out: &mut [f64]) {
-        for (o, w) in out.iter_mut().zip(self.start.windows(2)) {
-            let (c, v) = (&self.col[w[0]..w[1]], &self.val[w[0]..w[1]]);
-            *o = c.iter().zip(v).map(|(&j, &a)| a * x[j as usize]).sum();
-        }
-    }
-
-    /// `out += A' z` (one pass over the entries).
-    #[inline]
-    pub(crate) fn add_transposed(&self, z: &[f64], out: &mut [f64]) {
-        for (&zr, w) in z.iter().zip(self.start.windows(2)) {
-            let (c, v) = (&self.col[w[0]..w[1]], &self.val[w[0]..w[1]]);
-            for (&j, &a) in c.iter().zip(v) {
-                out[j as usize] += a * zr;
-            }
-        }
-    }
 }
 
 /// One collocation point's term of a convex sum: `w phi(beta, tau)` with `beta = beta' x[idx]`
