@@ -586,7 +586,11 @@ impl Factor {
         let inv = band_cholesky(&mut l, ni, p)?;
         let mut x = aib.clone();
         for c in 0..nbt {
-            band_solve(&l, &inv, ni, p, &mut x[c * ni..(c + 1) * ni]);
+            // A column of zeros (the elastic slack's, without rate rows) solves to zeros.
+            let col = &mut x[c * ni..(c + 1) * ni];
+            if col.iter().any(|v| v.to_bits() != 0) {
+                band_solve(&l, &inv, ni, p, col);
+            }
         }
         // A_BB - A_IB' X, symmetric.
         for a in 0..nbt {
@@ -889,7 +893,7 @@ impl Work {
             ds_a: vec![0.0; m],
             dz_a: vec![0.0; m],
             rc: vec![0.0; m],
-            w: vec![0.0; m],
+            w: vec![0.0; m + 2 * n],
             acc: vec![0.0; n],
         }
     }
@@ -1017,7 +1021,7 @@ fn predictor_corrector(
         wk.rc[i] = st.s[i] * st.z[i] + ap * ds_a[i] * ad * dz_a[i] - sigma * mu;
     }
     newton.direction(&wk.rc, &mut wk.w, (&mut wk.dx, &mut wk.ds, &mut wk.dz));
-    take_step(prog, st, (&wk.dx, &wk.ds, &wk.dz))
+    take_step(prog, st, (&wk.dx, &wk.ds, &wk.dz), &mut wk.acc)
 }
 
 /// The error after [`MAX_ITERATIONS`], with the last iterate's residuals.
@@ -1131,27 +1135,32 @@ impl Woodbury {
     /// Solves `N v = r` in place, `N = nm + U D U'`, with at most [`REFINEMENT_STEPS`] steps
     /// of iterative refinement against `N` itself (near the end `D` spans many orders of
     /// magnitude), until the residual is within [`REFINEMENT_TOLERANCE`] of `r`.
-    fn solve_refined(&self, nm: &Normal, f: &Factor, grads: &[Vec<f64>], d: &[f64], r: &mut [f64]) {
-        let rhs = r.to_vec();
-        let scale = inf_norm(&rhs);
+    /// `rhs` and `res` are workspaces of `r`'s length.
+    fn solve_refined(
+        &self,
+        (nm, f, grads, d): (&Normal, &Factor, &[Vec<f64>], &[f64]),
+        r: &mut [f64],
+        (rhs, res): (&mut [f64], &mut [f64]),
+    ) {
+        rhs.copy_from_slice(r);
+        let scale = inf_norm(rhs);
         self.solve(f, grads, r);
-        let mut res = vec![0.0; r.len()];
         for _ in 0..REFINEMENT_STEPS {
-            nm.mul(r, &mut res);
+            nm.mul(r, res);
             for (g, &dk) in grads.iter().zip(d) {
                 let gv: f64 = g.iter().zip(r.iter()).map(|(a, b)| a * b).sum();
                 for (o, &gi) in res.iter_mut().zip(g) {
                     *o += dk * gv * gi;
                 }
             }
-            for (o, &b) in res.iter_mut().zip(&rhs) {
+            for (o, &b) in res.iter_mut().zip(rhs.iter()) {
                 *o = b - *o;
             }
-            if inf_norm(&res) <= REFINEMENT_TOLERANCE * scale {
+            if inf_norm(res) <= REFINEMENT_TOLERANCE * scale {
                 break;
             }
-            self.solve(f, grads, &mut res);
-            for (x, c) in r.iter_mut().zip(&res) {
+            self.solve(f, grads, res);
+            for (x, c) in r.iter_mut().zip(res.iter()) {
                 *x += c;
             }
         }
@@ -1195,7 +1204,7 @@ struct Newton<'a> {
 impl Newton<'_> {
     /// The direction for the complementarity target `rc`: `N dx = -rd + J' ((rc - z o rp) /
     /// s)`, `ds = -rp - J dx`, `dz = -(rc + z o ds) / s`.
-    /// `w` is a workspace of the rows' length (`s`, `z`).
+    /// `w` is a workspace of the rows' length (`s`, `z`) and twice the variables'.
     fn direction(
         &self,
         rc: &[f64],
@@ -1205,6 +1214,8 @@ impl Newton<'_> {
         let (prog, st, rp) = (self.prog, self.st, self.rp);
         let m = st.s.len();
         let ml = prog.rows.len();
+        let (w, rest) = w.split_at_mut(m);
+        let (rhs, res) = rest.split_at_mut(dx.len());
         for i in 0..m {
             w[i] = (rc[i] - st.z[i] * rp[i]) * st.inv_s[i];
         }
@@ -1212,9 +1223,12 @@ impl Newton<'_> {
             *d = -r;
         }
         add_jt(prog, self.runs, self.grads, w, dx);
-        let d: Vec<f64> = (ml..m).map(|i| st.z[i] * st.inv_s[i]).collect();
-        self.wood
-            .solve_refined(self.nm, self.factor, self.grads, &d, dx);
+        // The sums' `D = z / s`, where their `w` was.
+        for i in ml..m {
+            w[i] = st.z[i] * st.inv_s[i];
+        }
+        let system = (self.nm, self.factor, self.grads, &w[ml..m]);
+        self.wood.solve_refined(system, dx, (rhs, res));
         self.runs.mul(&prog.rows, dx, &mut ds[..ml]);
         for (d, &r) in ds.iter_mut().zip(rp) {
             *d = -r - *d;
@@ -1245,20 +1259,21 @@ fn assemble(prog: &Program, st: &State, runs: &Runs, dl: &mut [f64], nm: &mut No
 /// Moves the iterate along the direction: separate primal and dual steps, as in linear
 /// programming (a fifth fewer iterations than one step for both on `smooth`'s programs), the
 /// fraction [`STEP_FRACTION`] of the way to the boundary, the primal one shortened to stay in
-/// the domain of the convex sums (`beta > 0`; the floor rows should see to it).
+/// the domain of the convex sums (`beta > 0`; the floor rows should see to it). `trial` is a
+/// workspace of the variables' length.
 fn take_step(
     prog: &Program,
     st: &mut State,
     (dx, ds, dz): (&[f64], &[f64], &[f64]),
+    trial: &mut [f64],
 ) -> Result<(), IpmError> {
     let mut alpha = (STEP_FRACTION * max_step(&st.s, ds)).min(1.0);
     let alpha_d = (STEP_FRACTION * max_step(&st.z, dz)).min(1.0);
-    let mut trial = st.x.clone();
     loop {
         for (t, (&x, &d)) in trial.iter_mut().zip(st.x.iter().zip(dx)) {
             *t = x + alpha * d;
         }
-        if prog.sums.iter().all(|s| s.eval(&trial, None).is_some()) {
+        if prog.sums.iter().all(|s| s.eval(trial, None).is_some()) {
             break;
         }
         alpha *= 0.5;
@@ -1266,7 +1281,7 @@ fn take_step(
             return Err(IpmError::Domain);
         }
     }
-    st.x = trial;
+    st.x.copy_from_slice(trial);
     for (s, &d) in st.s.iter_mut().zip(ds) {
         *s += alpha * d;
     }
