@@ -1,8 +1,11 @@
 //! Where the optimal re-timing's time goes, on the default robot's Adept cycle at 1 Hz with
 //! 1,001 samples: the whole call, the number of path points evaluated (inverse kinematics and
-//! dynamics each) and their share of the time, and the refinements.
+//! dynamics each) and their share of the time, and the refinements; then the best wall time and
+//! the median thread-CPU time of the calls (from `/proc/thread-self/schedstat`, what a shared
+//! machine's load does not inflate; the whole call's with `RAYON_NUM_THREADS=1`, the path
+//! points being evaluated in parallel otherwise).
 //!
-//! `cargo run --release -p pmc-ctrl --example optimal_speed`
+//! `RAYON_NUM_THREADS=1 cargo run --release -p pmc-ctrl --example optimal_speed`
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
@@ -42,6 +45,13 @@ impl PathSource for Counted<'_> {
     }
 }
 
+/// CPU time of this thread (s), if the kernel reports it.
+fn thread_cpu() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    let ns: f64 = s.split_whitespace().next()?.parse().ok()?;
+    Some(ns * 1e-9)
+}
+
 fn main() {
     let p = PmcParams::default();
     let dynamics = Dynamics::new(&p);
@@ -51,15 +61,19 @@ fn main() {
     let limits = Limits::uniform(4, p.motor.peak_torque, Some(p.motor.max_speed));
     let runs = 5;
     let mut best = f64::INFINITY;
+    let mut cpu = Vec::new();
     for _ in 0..runs {
         let source = Counted {
             inner: PmcPath::new(&dynamics, &traj),
             calls: AtomicUsize::new(0),
             nanos: AtomicUsize::new(0),
         };
-        let t = Instant::now();
+        let (t, c0) = (Instant::now(), thread_cpu());
         let r = optimal(&source, &limits, &OptimalSettings::default()).expect("optimal");
         let whole = t.elapsed().as_secs_f64();
+        if let (Some(a), Some(b)) = (c0, thread_cpu()) {
+            cpu.push(b - a);
+        }
         let points = source.calls.load(Ordering::Relaxed);
         let eval = source.nanos.load(Ordering::Relaxed) as f64 * 1e-9;
         best = best.min(whole);
@@ -73,5 +87,9 @@ fn main() {
             r.bound
         );
     }
-    println!("best of {runs}: {:.1} ms", best * 1e3);
+    cpu.sort_by(f64::total_cmp);
+    let cpu = cpu
+        .get(cpu.len() / 2)
+        .map_or("n/a".to_string(), |c| format!("{:.1} ms", c * 1e3));
+    println!("best of {runs}: {:.1} ms; cpu {cpu} (median)", best * 1e3);
 }

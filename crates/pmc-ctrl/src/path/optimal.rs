@@ -171,8 +171,8 @@ struct Half {
 /// Scratch space of one solve: the rows of a step and their normalised bounds on `u`.
 struct Scratch {
     rows: Vec<Half>,
-    upper: Vec<(f64, f64)>,
-    lower: Vec<(f64, f64)>,
+    upper: Bounds,
+    lower: Bounds,
     /// Every step's rows of the backward pass, which the forward pass reads again (the same
     /// bound, friction and next controllable set): step `k`'s are `steps[span[k]..span[k + 1]]`
     /// in the order the backward pass stores them (`span` indexed from the last step).
@@ -192,19 +192,15 @@ impl Scratch {
         }
     }
 
-    /// Keep the current rows as step `k`'s.
-    fn keep(&mut self, k: usize) {
-        let start = self.steps.len();
-        self.steps.extend_from_slice(&self.rows);
-        self.span[k] = (start, self.steps.len());
-    }
-
     /// Step `k`'s rows kept by the backward pass.
     fn step(&self, k: usize) -> &[Half] {
         let (a, b) = self.span[k];
         &self.steps[a..b]
     }
 }
+
+/// Bounds `u <= g - s b` (or `u >= g - s b`) as `(g, s)`.
+type Bounds = Vec<(f64, f64)>;
 
 /// The interval of `b` in `[lo, hi]` for which some `u` satisfies all rows, by Fourier-Motzkin
 /// elimination of `u`. Each row with `alpha != 0` is first normalised to `u <= g/a - (b/a) beta`
@@ -213,16 +209,22 @@ impl Scratch {
 /// ([`envelope_end`]: a few passes over the rows instead of one over every pair of an upper
 /// and a lower bound); where the walk does not end on a non-empty interval (an empty or
 /// nearly empty set), every pair is checked ([`pairwise`]), which decides the tolerance.
-fn feasible_b(sc: &mut Scratch, mut lo: f64, mut hi: f64) -> Option<(f64, f64)> {
-    sc.upper.clear();
-    sc.lower.clear();
-    for c in &sc.rows {
+/// `upper` and `lower` are workspaces.
+fn feasible_b(
+    rows: &[Half],
+    (upper, lower): (&mut Bounds, &mut Bounds),
+    mut lo: f64,
+    mut hi: f64,
+) -> Option<(f64, f64)> {
+    upper.clear();
+    lower.clear();
+    for c in rows {
         if c.alpha > 0.0 {
             let ia = 1.0 / c.alpha;
-            sc.upper.push((c.gamma * ia, c.beta * ia));
+            upper.push((c.gamma * ia, c.beta * ia));
         } else if c.alpha < 0.0 {
             let ia = 1.0 / c.alpha;
-            sc.lower.push((c.gamma * ia, c.beta * ia));
+            lower.push((c.gamma * ia, c.beta * ia));
         } else if c.beta > 0.0 {
             hi = hi.min(c.gamma / c.beta);
         } else if c.beta < 0.0 {
@@ -231,12 +233,11 @@ fn feasible_b(sc: &mut Scratch, mut lo: f64, mut hi: f64) -> Option<(f64, f64)> 
             return None;
         }
     }
-    let walked = envelope_end(&sc.upper, &sc.lower, hi, lo, 1.0).and_then(|top| {
-        envelope_end(&sc.upper, &sc.lower, lo, top, -1.0).map(|bottom| (bottom, top))
-    });
+    let walked = envelope_end(upper, lower, hi, lo, 1.0)
+        .and_then(|top| envelope_end(upper, lower, lo, top, -1.0).map(|bottom| (bottom, top)));
     let (lo, hi) = match walked {
         Some(ends) => ends,
-        None => pairwise(&sc.upper, &sc.lower, lo, hi)?,
+        None => pairwise(upper, lower, lo, hi)?,
     };
     let tol = 1e-12 * hi.abs().max(lo.abs()).max(1e-300);
     if lo <= hi + tol {
@@ -451,7 +452,7 @@ impl<'a> Grid<'a> {
     /// The rows on `(u_k, b_k)` of step `k`: the torque within `lambda` of each joint's limit
     /// at `s_k`, at the step's midpoint and at `s_{k+1}` (where `b = b_k + theta d2 u_k`), the
     /// acceleration limits at the same points, `b_{k+1}` in the next controllable set `next`,
-    /// and the cap on `|u|`.
+    /// and the cap on `|u|`, appended to `out`.
     fn rows(
         &self,
         k: usize,
@@ -460,16 +461,16 @@ impl<'a> Grid<'a> {
         next: (f64, f64),
         out: &mut Vec<Half>,
     ) {
-        out.clear();
         let dof = self.source.dof();
         let inv_t = 1.0 / self.source.duration();
         let limits = self.limits;
         // |alpha u + beta b + c_m| <= lambda tau_peak,m for every joint, and the acceleration.
         let mut band = |p: &Points, i: usize, f: &[f64], theta_d2: f64| {
             let (a, b, c) = (p.a(i), p.b(i), p.c(i));
-            for m in 0..dof {
-                let lim = lambda * limits.torque[m];
-                let (alpha, beta, c) = (a[m] + theta_d2 * b[m], b[m], c[m] + f[m]);
+            let joints = a.iter().zip(b).zip(c).zip(f).zip(&limits.torque);
+            for ((((&a, &b), &c), &f), &peak) in joints {
+                let lim = lambda * peak;
+                let (alpha, beta, c) = (a + theta_d2 * b, b, c + f);
                 out.push(Half {
                     alpha,
                     beta,
@@ -582,15 +583,20 @@ impl<'a> Grid<'a> {
         } else {
             0.0
         };
+        sc.rows.clear();
         self.rows(n - 1, lambda, friction, (0.0, end), &mut sc.rows);
-        sets[n - 1] = feasible_b(sc, 0.0, end).ok_or(Stuck(n - 1))?;
+        let bounds = (&mut sc.upper, &mut sc.lower);
+        sets[n - 1] = feasible_b(&sc.rows, bounds, 0.0, end).ok_or(Stuck(n - 1))?;
         sc.steps.clear();
         sc.span.clear();
         sc.span.resize(n, (0, 0));
         for k in (0..n - 1).rev() {
-            self.rows(k, lambda, friction, sets[k + 1], &mut sc.rows);
-            sets[k] = feasible_b(sc, 0.0, self.b_max[k]).ok_or(Stuck(k))?;
-            sc.keep(k);
+            // Step k's rows, kept for the forward pass.
+            let start = sc.steps.len();
+            self.rows(k, lambda, friction, sets[k + 1], &mut sc.steps);
+            let bounds = (&mut sc.upper, &mut sc.lower);
+            sets[k] = feasible_b(&sc.steps[start..], bounds, 0.0, self.b_max[k]).ok_or(Stuck(k))?;
+            sc.span[k] = (start, sc.steps.len());
         }
         if sets[0].0 > 0.0 {
             return Err(Stuck(0));
@@ -912,7 +918,7 @@ mod tests {
                 gamma: cap,
             });
             let want = by_pairs(&sc.rows, 0.0, 4.0);
-            let got = feasible_b(&mut sc, 0.0, 4.0);
+            let got = feasible_b(&sc.rows, (&mut sc.upper, &mut sc.lower), 0.0, 4.0);
             match (got, want) {
                 (Some(g), Some(w)) => {
                     some += 1;
