@@ -475,7 +475,7 @@ impl Runs {
 #[inline]
 fn mul_run<const N: usize>(c: &[u32], vals: &[f64], x: &[f64], out: &mut [f64]) {
     let xs: [f64; N] = std::array::from_fn(|t| x[c[t] as usize]);
-    for (o, v) in out.iter_mut().zip(vals.chunks_exact(N)) {
+    for (o, v) in out.iter_mut().zip(vals.as_chunks::<N>().0) {
         *o = v.iter().zip(&xs).map(|(&a, &x)| a * x).sum();
     }
 }
@@ -484,7 +484,7 @@ fn mul_run<const N: usize>(c: &[u32], vals: &[f64], x: &[f64], out: &mut [f64]) 
 #[inline]
 fn add_run<const N: usize>(c: &[u32], vals: &[f64], z: &[f64], out: &mut [f64]) {
     let mut acc: [f64; N] = std::array::from_fn(|t| out[c[t] as usize]);
-    for (v, &zr) in vals.chunks_exact(N).zip(z) {
+    for (v, &zr) in vals.as_chunks::<N>().0.iter().zip(z) {
         for (s, &a) in acc.iter_mut().zip(v) {
             *s += a * zr;
         }
@@ -505,7 +505,7 @@ fn add_sized_run<const N: usize>(
 ) {
     let mut acc: [f64; N] = std::array::from_fn(|t| out[c[t] as usize]);
     let mut abs: [f64; N] = std::array::from_fn(|t| size[c[t] as usize]);
-    for (v, &zr) in vals.chunks_exact(N).zip(z) {
+    for (v, &zr) in vals.as_chunks::<N>().0.iter().zip(z) {
         for ((s, m), &a) in acc.iter_mut().zip(abs.iter_mut()).zip(v) {
             let t = a * zr;
             *s += t;
@@ -529,7 +529,7 @@ fn rows_run<const N: usize>(
     for (s, &q) in acc.iter_mut().zip(pos) {
         *s = data[q as usize];
     }
-    for (v, &dr) in vals.chunks_exact(N).zip(d) {
+    for (v, &dr) in vals.as_chunks::<N>().0.iter().zip(d) {
         let mut p = 0;
         for x in 0..N {
             let dx = dr * v[x];
