@@ -2,8 +2,9 @@
 //! 1,001 samples: the whole call, the number of path points evaluated (inverse kinematics and
 //! dynamics each) and their share of the time, and the refinements; then the best wall time and
 //! the median thread-CPU time of the calls (from `/proc/thread-self/schedstat`, what a shared
-//! machine's load does not inflate; the whole call's with `RAYON_NUM_THREADS=1`, the path
-//! points being evaluated in parallel otherwise).
+//! machine's load does not inflate): the calling thread's, which runs the passes and the
+//! search on the bound, while the path points are evaluated on rayon's threads
+//! (`RAYON_NUM_THREADS=1`: one of them, so that the wall time is one core's).
 //!
 //! `RAYON_NUM_THREADS=1 cargo run --release -p pmc-ctrl --example optimal_speed`
 
