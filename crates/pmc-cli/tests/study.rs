@@ -72,8 +72,10 @@ fn bad_study_specs_are_named() {
     let e =
         err("sampling = \"latin\"\n[study.parameters]\n\"payload.mass\" = { min = 0, max = 1 }\n");
     assert!(e.contains("study.samples: missing"), "{e}");
-    let e = err("sampling = \"sobol\"\n[study.parameters]\n");
-    assert!(e.contains("line 8") && e.contains("sobol"), "{e}");
+    let e = err("sampling = \"halton\"\n[study.parameters]\n");
+    assert!(e.contains("line 8") && e.contains("halton"), "{e}");
+    let e = err("sampling = \"sobol\"\nsamples = 70000\n[study.parameters]\n\"payload.mass\" = { min = 0, max = 1 }\n");
+    assert!(e.contains("sobol draws at most 65536 points"), "{e}");
     let e = err("[study.parameters]\n");
     assert!(e.contains("study.parameters: empty"), "{e}");
     let e = err("[study.parameters]\n\"payload.mass\" = { min = 0, max = 1, count = 1e9 }\n");
@@ -111,6 +113,23 @@ fn points_are_drawn_as_specified() {
         .collect();
     strata.sort();
     assert_eq!(strata, (0..12).collect::<Vec<_>>());
+    // Sobol: 16 points, one in each sixteenth of both ranges; the same seed, the same points.
+    let text = "sampling = \"sobol\"\nsamples = 16\nseed = 3\n[study.parameters]\n\"payload.mass\" = { min = 0, max = 0.6 }\n\"geometry.gear_ratio\" = { min = 8, max = 40 }\n";
+    let study = Study::new(&scenario(text).unwrap(), "s").unwrap();
+    for (d, (lo, hi)) in [(0, (8.0, 40.0)), (1, (0.0, 0.6))] {
+        let mut strata: Vec<usize> = study
+            .points
+            .iter()
+            .map(|p| match p[d] {
+                pmc_cli::study::Value::Number(x) => ((x - lo) / (hi - lo) * 16.0) as usize,
+                _ => panic!(),
+            })
+            .collect();
+        strata.sort();
+        assert_eq!(strata, (0..16).collect::<Vec<_>>(), "parameter {d}");
+    }
+    let again = Study::new(&scenario(text).unwrap(), "s").unwrap();
+    assert_eq!(study.points, again.points);
 }
 
 /// The point's robot with its parameters set, written as a robot file.

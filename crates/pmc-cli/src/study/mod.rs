@@ -94,12 +94,12 @@ impl Study {
         let grid = spec.sampling == Sampling::Grid;
         match (grid, spec.samples) {
             (true, Some(_)) => return Err(bad(
-                "study.samples: a grid takes every combination; samples is for random and latin"
+                "study.samples: a grid takes every combination; samples is for random, latin and sobol"
                     .into(),
             )),
             (false, None) => {
                 return Err(bad(
-                    "study.samples: missing (random and latin draw that many points)".into(),
+                    "study.samples: missing (random, latin and sobol draw that many points)".into(),
                 ))
             }
             (false, Some(0)) => return Err(bad("study.samples = 0: must be at least 1".into())),
@@ -433,6 +433,9 @@ fn draw(spec: &StudySpec, parameters: &[Parameter]) -> Result<Vec<Point>, String
             return Err(format!(
                 "study.samples = {n}: more than {MAX_STUDY_POINTS} points"
             ));
+        }
+        if let Some(why) = spec::sampling_limit(spec.sampling, n, parameters.len()) {
+            return Err(why);
         }
         let units = spec::unit_points(spec.sampling, n, parameters.len(), spec.seed);
         return Ok(units

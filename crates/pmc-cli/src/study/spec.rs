@@ -2,9 +2,9 @@
 //!
 //! ```toml
 //! [study]
-//! sampling = "grid"          # grid (default), random or latin (Latin hypercube)
-//! seed = 1                   # random and latin: the generator's seed (default 0)
-//! samples = 200              # random and latin: number of points (required there)
+//! sampling = "grid"          # grid (default), random, latin (Latin hypercube) or sobol
+//! seed = 1                   # random, latin, sobol: the generator's seed (default 0)
+//! samples = 200              # random, latin, sobol: number of points (required there)
 //! motors = "motors.toml"     # the motor catalogue (relative to the scenario file)
 //!
 //! [study.parameters]
@@ -26,10 +26,19 @@
 //! - `random`: each coordinate `u` uniform in `[0, 1)`, independently;
 //! - `latin`: a Latin hypercube: along each parameter, point `i` takes `u = (pi(i) + v) / n`
 //!   with `pi` a random permutation of `0..n` and `v` uniform in `[0, 1)`, so that each of the
-//!   `n` strata holds exactly one point.
+//!   `n` strata holds exactly one point;
+//! - `sobol`: the Sobol sequence with Owen scrambling, `u_d(i) = sobol_burley::sample(i, d, s)`
+//!   (Burley, *Practical Hash-based Owen Scrambling*, JCGT 9(4) 2020; the Joe-Kuo
+//!   `new-joe-kuo-6` direction numbers, Joe & Kuo, SIAM J. Sci. Comput. 30, 2008; the
+//!   `sobol_burley` crate), at most [`SOBOL_MAX_POINTS`] points in at most
+//!   [`SOBOL_MAX_DIMENSIONS`] parameters. Owen scrambling keeps the sequence's nets: the first
+//!   `2^m` points put exactly one point in each of the `2^m` strata of every parameter, and one
+//!   in each of the `2^m` cells `2^-a x 2^-b` (`a + b = m`) of every pair among the first
+//!   parameters. Its seed `s` is the low 32 bits of SplitMix64's first output for `seed`.
 //!
-//! A range maps `u` to `min + u (max - min)`, a list to its level `floor(u k)`. The generator is
-//! SplitMix64 seeded by `seed`: the same spec gives the same points on every machine.
+//! A range maps `u` to `min + u (max - min)`, a list to its level `floor(u k)`. The generator of
+//! `random` and `latin` is SplitMix64 seeded by `seed`: the same spec gives the same points on
+//! every machine (`sobol` is integer arithmetic too, its `f32` coordinates exact in `f64`).
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -39,6 +48,12 @@ use serde::{Deserialize, Serialize};
 /// Most points of one study: about 2 kB each in the store.
 pub const MAX_STUDY_POINTS: usize = 10_000_000;
 
+/// Most points of `sampling = "sobol"`: the sequence length of `sobol_burley` (`2^16`).
+pub const SOBOL_MAX_POINTS: usize = 1 << 16;
+
+/// Most parameters of `sampling = "sobol"`: the dimensions of `sobol_burley`'s direction numbers.
+pub const SOBOL_MAX_DIMENSIONS: usize = sobol_burley::NUM_DIMENSIONS as usize;
+
 /// `[study]` as written in the scenario file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -46,10 +61,10 @@ pub struct StudySpec {
     /// How points are drawn.
     #[serde(default)]
     pub sampling: Sampling,
-    /// Seed of `random` and `latin`.
+    /// Seed of `random`, `latin` and `sobol`.
     #[serde(default)]
     pub seed: u64,
-    /// Number of points of `random` and `latin` (not allowed with `grid`).
+    /// Number of points of `random`, `latin` and `sobol` (not allowed with `grid`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub samples: Option<usize>,
     /// The motor catalogue (a TOML file of `[NAME]` tables, see `examples/catalogue/motors.toml`),
@@ -71,6 +86,8 @@ pub enum Sampling {
     Random,
     /// A Latin hypercube.
     Latin,
+    /// An Owen-scrambled Sobol sequence.
+    Sobol,
 }
 
 /// The levels of one parameter.
@@ -86,7 +103,7 @@ pub enum Levels {
         min: f64,
         /// Upper end (`>= min`).
         max: f64,
-        /// Levels of a grid (`None` for random and latin).
+        /// Levels of a grid (`None` for random, latin and sobol).
         count: Option<usize>,
     },
 }
@@ -163,7 +180,7 @@ impl Levels {
             (None, false) => None,
             (Some(_), false) => {
                 return Err(format!(
-                    "{at}.count: only a grid takes a count (random and latin draw in [min, max])"
+                    "{at}.count: only a grid takes a count (random, latin and sobol draw in [min, max])"
                 ))
             }
             (Some(v), true) => match v.as_integer() {
@@ -246,11 +263,40 @@ impl SplitMix64 {
     }
 }
 
+/// Why `n` points in `dims` dimensions cannot be drawn by `sampling`, if they cannot (`sobol`
+/// beyond its sequence length or dimensions).
+pub fn sampling_limit(sampling: Sampling, n: usize, dims: usize) -> Option<String> {
+    if sampling != Sampling::Sobol {
+        None
+    } else if n > SOBOL_MAX_POINTS {
+        Some(format!(
+            "study.samples = {n}: sobol draws at most {SOBOL_MAX_POINTS} points (2^16)"
+        ))
+    } else if dims > SOBOL_MAX_DIMENSIONS {
+        Some(format!(
+            "study.parameters: {dims} parameters, sobol has at most {SOBOL_MAX_DIMENSIONS}"
+        ))
+    } else {
+        None
+    }
+}
+
 /// The unit coordinates of `n` points in `dims` dimensions, row by row: independent uniforms
-/// (`random`) or a Latin hypercube (`latin`).
+/// (`random`), a Latin hypercube (`latin`) or the scrambled Sobol sequence (`sobol`, within
+/// [`sampling_limit`]).
 pub fn unit_points(sampling: Sampling, n: usize, dims: usize, seed: u64) -> Vec<Vec<f64>> {
     let mut rng = SplitMix64::new(seed);
     match sampling {
+        Sampling::Sobol => {
+            let s = rng.next_u64() as u32;
+            (0..n as u32)
+                .map(|i| {
+                    (0..dims as u32)
+                        .map(|d| f64::from(sobol_burley::sample(i, d, s)))
+                        .collect()
+                })
+                .collect()
+        }
         Sampling::Latin => {
             let strata: Vec<Vec<usize>> = (0..dims)
                 .map(|_| {
@@ -290,6 +336,73 @@ mod tests {
         }
         assert_eq!(pts, unit_points(Sampling::Latin, n, 3, 7));
         assert_ne!(pts, unit_points(Sampling::Latin, n, 3, 8));
+    }
+
+    /// The strata of width `1/2^a` (dimension `d`) times `1/2^b` (dimension `e`) that the
+    /// points fall in, sorted.
+    fn cells(pts: &[Vec<f64>], d: usize, a: u32, e: usize, b: u32) -> Vec<(usize, usize)> {
+        let cell = |u: f64, k: u32| (u * f64::from(1u32 << k)) as usize;
+        let mut c: Vec<(usize, usize)> =
+            pts.iter().map(|p| (cell(p[d], a), cell(p[e], b))).collect();
+        c.sort();
+        c
+    }
+
+    #[test]
+    fn sobol_points_are_stratified_as_sobol_nets() {
+        let dims = 6;
+        for m in [4u32, 8] {
+            let n = 1usize << m;
+            let pts = unit_points(Sampling::Sobol, n, dims, 11);
+            assert!(pts.iter().flatten().all(|u| (0.0..1.0).contains(u)));
+            // One point in each of the n strata of every dimension.
+            for d in 0..dims {
+                let all: Vec<(usize, usize)> = (0..n).map(|j| (j, 0)).collect();
+                assert_eq!(cells(&pts, d, m, d, 0), all, "dimension {d}, n = {n}");
+            }
+            // The first two dimensions form a (0, m, 2)-net: one point in every elementary cell.
+            for a in 0..=m {
+                let want: Vec<(usize, usize)> = (0..1usize << a)
+                    .flat_map(|i| (0..1usize << (m - a)).map(move |j| (i, j)))
+                    .collect();
+                assert_eq!(
+                    cells(&pts, 0, a, 1, m - a),
+                    want,
+                    "cells 2^-{a} x 2^-{}",
+                    m - a
+                );
+            }
+        }
+        // A prefix that is not a power of two still holds at most one point per stratum of
+        // the next power of two.
+        let pts = unit_points(Sampling::Sobol, 100, 3, 11);
+        for d in 0..3 {
+            let c = cells(&pts, d, 7, d, 0);
+            assert!(c.windows(2).all(|w| w[0] != w[1]), "dimension {d}");
+        }
+    }
+
+    #[test]
+    fn sobol_points_follow_their_seed() {
+        let a = unit_points(Sampling::Sobol, 64, 3, 5);
+        assert_eq!(a, unit_points(Sampling::Sobol, 64, 3, 5));
+        let b = unit_points(Sampling::Sobol, 64, 3, 6);
+        assert_ne!(a, b);
+        // Different seeds: different points, not a permutation of the same ones.
+        let mut sa: Vec<f64> = a.iter().map(|p| p[0]).collect();
+        let mut sb: Vec<f64> = b.iter().map(|p| p[0]).collect();
+        sa.sort_by(f64::total_cmp);
+        sb.sort_by(f64::total_cmp);
+        assert_ne!(sa, sb);
+        // The first points of a longer draw are the shorter draw.
+        assert_eq!(unit_points(Sampling::Sobol, 16, 3, 5), a[..16].to_vec());
+        assert!(sampling_limit(Sampling::Sobol, 1 << 16, 256).is_none());
+        assert!(sampling_limit(Sampling::Sobol, (1 << 16) + 1, 2)
+            .unwrap()
+            .contains("2^16"));
+        assert!(sampling_limit(Sampling::Sobol, 8, 257)
+            .unwrap()
+            .contains("at most 256"));
     }
 
     #[test]
