@@ -267,6 +267,67 @@ fn a_failed_point_records_its_error_and_the_others_complete() {
     );
 }
 
+#[test]
+fn auto_placement_places_each_design_and_names_those_it_cannot() {
+    let run = |study: &Study| {
+        pmc_cli::study::run(study, &Default::default(), &pmc_cli::pipeline::NoProgress).unwrap()
+    };
+    // Drive axes raised by 0.35 m: the scenario's cycle is out of reach, a placed one is not.
+    let params = "[study.parameters]\n\"limb.axis_height\" = [0.0, 0.35]\n";
+    let own = Study::new(&scenario(params).unwrap(), "s").unwrap();
+    let auto_text = format!("placement = \"auto\"\n{params}");
+    let auto = Study::new(&scenario(&auto_text).unwrap(), "s").unwrap();
+    let (own_ran, auto_ran) = (run(&own), run(&auto));
+    assert_eq!(own_ran.records[1].status, Status::Failed);
+    assert!(auto_ran.records.iter().all(|r| r.status == Status::Ok));
+    let m: Vec<_> = auto_ran
+        .records
+        .iter()
+        .map(|r| r.metrics.clone().unwrap())
+        .collect();
+    let own_m = own_ran.records[0].metrics.as_ref().unwrap();
+    assert!(own_m.placement_m.is_none());
+    assert!(m[0].worst_condition <= own_m.worst_condition, "{m:?}");
+    // The raised robot's placement is the other's, raised by the same 0.35 m.
+    let (c0, c1) = (m[0].placement_m.unwrap(), m[1].placement_m.unwrap());
+    assert!(
+        (c1[0] - c0[0]).abs() < 1e-9 && (c1[1] - c0[1]).abs() < 1e-9,
+        "{c0:?} {c1:?}"
+    );
+    assert!((c1[2] - c0[2] - 0.35).abs() < 1e-9, "{c0:?} {c1:?}");
+    assert!((m[1].worst_condition - m[0].worst_condition).abs() < 1e-6 * m[0].worst_condition);
+    // Another key than the scenario placement's, and the table has the centre.
+    assert_ne!(auto_ran.records[0].key, own_ran.records[0].key);
+    let table = pmc_cli::study::table::Table::new(&auto, &auto_ran.records).to_csv();
+    let header: Vec<&str> = table.lines().next().unwrap().split(',').collect();
+    assert_eq!(
+        header[1..7],
+        [
+            "limb.axis_height",
+            "status",
+            "error",
+            "placement_x_m",
+            "placement_y_m",
+            "placement_z_m"
+        ]
+    );
+    let row: Vec<&str> = table.lines().nth(2).unwrap().split(',').collect();
+    assert_eq!(row[6].parse::<f64>().unwrap(), c1[2]);
+    // A cycle 3 m across fits nowhere: each point records why, and the study completes.
+    let text = format!(
+        "[trajectory]\nkind = \"adept\"\nfrequency = 3.0\n[trajectory.adept]\nwidth = 3.0\n[study]\n{auto_text}"
+    );
+    let wide = Scenario::from_toml_str(&text, "s.toml", &examples()).unwrap();
+    let ran = run(&Study::new(&wide, "s").unwrap());
+    for r in &ran.records {
+        let e = r.error.as_deref().unwrap_or("");
+        assert!(
+            r.status == Status::Failed && e.contains("no placement of the cycle within"),
+            "{e}"
+        );
+    }
+}
+
 /// A 24-point study file in `dir` (the shipped catalogue copied beside it).
 fn study_file(dir: &Path) -> PathBuf {
     std::fs::copy(

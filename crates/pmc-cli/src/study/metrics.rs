@@ -12,6 +12,9 @@ use crate::summary::{FrequencyLimitSummary, Summary};
 /// The figures of one point.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Metrics {
+    /// With `placement = "auto"`: the centre `[x, y, z]` the cycle was placed at (m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub placement_m: Option<[f64; 3]>,
     /// Every sample of the cycle is reachable (an unreachable point fails instead, with the
     /// sample in its error).
     pub reachable: bool,
@@ -62,6 +65,7 @@ impl Metrics {
             .ok_or("the run has no max-frequency search")?;
         let sim = s.simulation.as_ref().map(|r| &r.summary);
         Ok(Metrics {
+            placement_m: None,
             reachable: s.reachability.all_reachable,
             worst_condition: s.condition.worst,
             peak_torque_nm: s.dynamics.peak_torque_nm,

@@ -31,7 +31,7 @@ use crate::pipeline::{self, NoProgress, Progress};
 use crate::scenario::{Scenario, TrajectorySpec};
 pub use catalogue::{read_catalogue, Catalogue, CatalogueMotor};
 pub use metrics::{Metrics, Record, Status};
-pub use spec::{Levels, Sampling, StudySpec, Value, MAX_STUDY_POINTS};
+pub use spec::{Levels, PlacementMode, Sampling, StudySpec, Value, MAX_STUDY_POINTS};
 pub use store::Store;
 
 /// What a parameter of a study sets.
@@ -76,6 +76,8 @@ pub struct Study {
     pub parameters: Vec<Parameter>,
     /// The points, in order.
     pub points: Vec<Point>,
+    /// Where each point's cycle is placed.
+    pub placement: PlacementMode,
 }
 
 impl Study {
@@ -138,6 +140,7 @@ impl Study {
             catalogue,
             parameters,
             points,
+            placement: spec.placement,
         };
         // Every method and controller of the study builds a valid scenario.
         for point in study.distinct_settings() {
@@ -209,14 +212,42 @@ impl Study {
         Ok((s, robot))
     }
 
+    /// The scenario with its cycle placed for `robot` (`placement = "auto"`), and the centre
+    /// chosen; the scenario as it is otherwise. A design no placement fits fails here.
+    pub fn placed(
+        &self,
+        mut s: Scenario,
+        robot: &PmcParams,
+    ) -> Result<(Scenario, Option<[f64; 3]>), CliError> {
+        let TrajectorySpec::Adept(a) = &mut s.trajectory else {
+            return Ok((s, None));
+        };
+        if self.placement == PlacementMode::Scenario {
+            return Ok((s, None));
+        }
+        robot.validate()?;
+        let kin = pmc_kin::Kinematics::new(robot);
+        let bound = s.dynamics.max_condition;
+        let p = pmc_kin::place_cycle(&kin, &a.cycle(), a.samples, bound)
+            .map_err(|e| CliError::scenario("placement", e.to_string()))?;
+        a.adept = a.adept.centred_at(p.centre);
+        Ok((s, Some(p.centre)))
+    }
+
     /// Evaluate one point: its metrics, or the error that stopped it (a failed point).
     /// `Err` only for an interruption (Ctrl-C), which is no result of the point.
     pub fn evaluate(&self, point: &Point) -> Result<Result<Metrics, String>, CliError> {
-        let report = self
-            .scenario_of(point)
-            .and_then(|(s, robot)| pipeline::compute_for_robot(&s, robot, &NoProgress));
+        let report = self.scenario_of(point).and_then(|(s, robot)| {
+            let (s, centre) = self.placed(s, &robot)?;
+            pipeline::compute_for_robot(&s, robot, &NoProgress).map(|r| (r, centre))
+        });
         match report {
-            Ok(r) => Ok(Metrics::from_summary(&r.summary).map_err(|e| e.to_string())),
+            Ok((r, centre)) => Ok(Metrics::from_summary(&r.summary)
+                .map(|m| Metrics {
+                    placement_m: centre,
+                    ..m
+                })
+                .map_err(|e| e.to_string())),
             Err(CliError::Interrupted) => Err(CliError::Interrupted),
             Err(e) => Ok(Err(e.to_string().replace('\n', " "))),
         }
@@ -242,9 +273,14 @@ impl Study {
     }
 
     /// The store key of point `index`: a hash of the point's scenario and robot (canonical
-    /// TOML) and the pmc version ([`store::point_key`]).
+    /// TOML) and the pmc version ([`store::point_key`]), and of `placement = "auto"` where the
+    /// cycle is placed (the placement is a function of these).
     pub fn key(&self, index: usize) -> String {
         match self.scenario_of(&self.points[index]) {
+            Ok((s, robot)) if self.placement == PlacementMode::Auto => store::hash_hex(&format!(
+                "{}\nplacement = auto",
+                store::point_key(&s, &robot)
+            )),
             Ok((s, robot)) => store::point_key(&s, &robot),
             // A point whose scenario cannot be built is keyed by its inputs.
             Err(_) => store::hash_hex(&format!(

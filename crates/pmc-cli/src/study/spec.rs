@@ -6,6 +6,7 @@
 //! seed = 1                   # random, latin, sobol: the generator's seed (default 0)
 //! samples = 200              # random, latin, sobol: number of points (required there)
 //! motors = "motors.toml"     # the motor catalogue (relative to the scenario file)
+//! placement = "auto"         # place each point's cycle for its robot (default "scenario")
 //!
 //! [study.parameters]
 //! "geometry.gear_ratio" = { min = 8, max = 40, count = 9 }   # grid: count levels, ends included
@@ -67,12 +68,35 @@ pub struct StudySpec {
     /// Number of points of `random`, `latin` and `sobol` (not allowed with `grid`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub samples: Option<usize>,
+    /// Where each point's Adept cycle is placed: the scenario's own placement, or searched for
+    /// the point's robot (`auto`, [`pmc_kin::placement`]).
+    #[serde(default, skip_serializing_if = "PlacementMode::is_scenario")]
+    pub placement: PlacementMode,
     /// The motor catalogue (a TOML file of `[NAME]` tables, see `examples/catalogue/motors.toml`),
     /// resolved against the scenario file's directory; required by a `motor` parameter.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub motors: Option<PathBuf>,
     /// The inputs that vary, by name, and their levels; checked by [`crate::study::Study::new`].
     pub parameters: BTreeMap<String, toml::Value>,
+}
+
+/// Where a study point's cycle is placed.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PlacementMode {
+    /// The scenario's own `[trajectory.adept]` placement, at every point.
+    #[default]
+    Scenario,
+    /// For each point, the centre where its robot reaches the whole cycle best conditioned
+    /// ([`pmc_kin::place_cycle`]).
+    Auto,
+}
+
+impl PlacementMode {
+    /// Whether it is the default, the scenario's placement.
+    pub fn is_scenario(&self) -> bool {
+        *self == PlacementMode::Scenario
+    }
 }
 
 /// How the points of a study are drawn.

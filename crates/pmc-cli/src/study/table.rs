@@ -2,7 +2,8 @@
 //! store key), as typed columns.
 //!
 //! Columns, in order: `point` (index), one per parameter (its key; numbers or names), `status`
-//! (`ok` or `failed`), `error`, the [`Metrics`] flattened (per-motor figures suffixed `_1L`,
+//! (`ok` or `failed`), `error`, with `placement = "auto"` the cycle's centre `placement_x_m`,
+//! `placement_y_m`, `placement_z_m`, the [`Metrics`] flattened (per-motor figures suffixed `_1L`,
 //! `_1R`, `_2L`, `_2R`; per-limit frequencies as `peak_torque_hz_*`, `speed_hz_*`,
 //! `rms_torque_hz_*`), `pmc_version`, `robot_hash`, `key`. A missing value (a failed point's
 //! metrics, a closed-loop figure without a controller, a limit not found) is empty.
@@ -154,6 +155,17 @@ impl Table {
             }),
         ));
         columns.push(("error".into(), text(records, |r| r.error.clone())));
+        if study.placement == super::PlacementMode::Auto {
+            for (i, axis) in ["x", "y", "z"].iter().enumerate() {
+                let cells = records
+                    .iter()
+                    .map(|r| r.metrics.as_ref().and_then(|m| m.placement_m).map(|c| c[i]));
+                columns.push((
+                    format!("placement_{axis}_m"),
+                    Column::Float(cells.collect()),
+                ));
+            }
+        }
         for (name, get) in metric_columns() {
             let cells: Vec<Option<Cell>> = records
                 .iter()
