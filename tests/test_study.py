@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import shutil
 import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -117,6 +118,54 @@ def test_the_gil_is_released_inside_the_points(study_file: Path) -> None:
     t.join()
     # A held GIL would let the counter run only between calls (a handful of ticks).
     assert elapsed > 0.2 and ticks > 50, (elapsed, ticks)
+
+
+THREADS_SCRIPT = """
+import os, sys, threading, time
+import pmc
+
+def count():
+    return len(os.listdir("/proc/self/task"))
+
+plan = pmc.StudyPlan(open(sys.argv[1]).read(), os.path.dirname(sys.argv[1]))
+for threads in (1, 2):
+    seen, done = [], threading.Event()
+    def watch():
+        while not done.is_set():
+            seen.append(count())
+            time.sleep(0.002)
+    watcher = threading.Thread(target=watch)
+    watcher.start()
+    time.sleep(0.05)
+    before = count()
+    if threads == 1:
+        plan.run_batch([0, 1, 2], threads=1)
+    else:
+        plan.run(indices=[0, 1, 2], threads=2)
+    done.set()
+    watcher.join()
+    print(threads, before, max(seen))
+    deadline = time.monotonic() + 10
+    while count() > before - 1 and time.monotonic() < deadline:  # the pool's threads end
+        time.sleep(0.01)
+"""
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="counts threads in /proc")
+def test_a_study_runs_on_the_threads_it_is_given(study_file: Path, tmp_path: Path) -> None:
+    # In a fresh process, so that no other test has started rayon's global pool: a study on
+    # n threads adds n threads, its nested parallel sections included, and starts no pool of
+    # one thread per core.
+    script = tmp_path / "threads.py"
+    script.write_text(THREADS_SCRIPT)
+    out = subprocess.run(
+        [sys.executable, script, study_file], capture_output=True, text=True, timeout=600, check=True
+    ).stdout.split("\n")
+    for line in filter(None, out):
+        threads, before, most = map(int, line.split())
+        assert most == before + threads, line
+    with pytest.raises(pmc.InvalidSettingError, match="threads = 0"):
+        pmc.StudyPlan(study_file.read_text(), study_file.parent).run_batch([0], threads=0)
 
 
 def test_bad_studies_raise_naming_the_key(study_file: Path) -> None:

@@ -71,7 +71,7 @@ impl StudyPlan {
     }
 
     /// Run the points at ``indices`` (all by default) on ``threads`` threads (default: one per
-    /// core), without the GIL; with ``store``, the points already there are read, the others
+    /// core; every parallel section of a point runs on them), without the GIL; with ``store``, the points already there are read, the others
     /// committed as they finish. Returns their records (JSON text), in the order given. Ctrl-C
     /// raises ``KeyboardInterrupt`` (the finished points stay stored).
     #[pyo3(signature = (indices = None, threads = None, store = None))]
@@ -97,11 +97,23 @@ impl StudyPlan {
             .collect()
     }
 
-    /// Run a batch of points on one thread, without the GIL and without a store: the work of one
-    /// Dask task (the worker's threads run several at once). Returns their records (JSON text).
-    fn run_batch(&self, py: Python<'_>, indices: Vec<usize>) -> PyResult<Vec<String>> {
+    /// Run a batch of points on ``threads`` threads (default one), without the GIL and without
+    /// a store: the work of one Dask task (the worker's threads run several at once). Every
+    /// parallel section of a point runs on those threads. Returns their records (JSON text).
+    #[pyo3(signature = (indices, threads = 1))]
+    fn run_batch(
+        &self,
+        py: Python<'_>,
+        indices: Vec<usize>,
+        threads: usize,
+    ) -> PyResult<Vec<String>> {
+        if threads == 0 {
+            return Err(value_error(
+                "threads = 0: a batch runs on at least one thread",
+            ));
+        }
         let options = RunOptions {
-            threads: 1,
+            threads,
             store: None,
         };
         let study = &self.study;

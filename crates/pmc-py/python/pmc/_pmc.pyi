@@ -695,8 +695,8 @@ class StudyPlan:
         self, indices: list[int] | None = None, threads: int | None = None, store: _Path | None = None
     ) -> list[str]:
         """Run points (all by default) without the GIL, skipping and committing to ``store``; their records (JSON)."""
-    def run_batch(self, indices: list[int]) -> list[str]:
-        """Run a batch of points on one thread without the GIL and without a store (one Dask task)."""
+    def run_batch(self, indices: list[int], threads: int = 1) -> list[str]:
+        """Run a batch of points on ``threads`` threads without the GIL and without a store (one Dask task)."""
     def table(self, records: list[str]) -> dict[str, list[Any]]:
         """The table of every point's record, as a dict of columns."""
 

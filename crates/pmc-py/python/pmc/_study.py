@@ -2,10 +2,11 @@
 
 The study is the scenario's ``[study]`` section (``docs/study.md``), checked and its points drawn
 by ``StudyPlan`` (the same code as ``pmc study``). Locally its points run in parallel on a rayon
-pool inside the extension, without the GIL. With a ``dask.distributed.Client`` they are mapped
-over the cluster in batches: each task runs one batch on one thread of its worker and returns the
-batch's records (small JSON texts, no trajectories), which this process commits to the store as
-they arrive. Either way a rerun skips the points in the store, and the table is built from the
+pool inside the extension, without the GIL; every parallel section inside a point (the schedule's
+frequency searches, the path tables) runs on that pool too. With a ``dask.distributed.Client``
+they are mapped over the cluster in batches: each task runs one batch on one thread of its worker
+(``threads`` threads if given) and returns the batch's records (small JSON texts, no
+trajectories), which this process commits to the store as they arrive. Either way a rerun skips the points in the store, and the table is built from the
 records in point order, so that the local and the distributed run give the same table.
 """
 
@@ -31,12 +32,14 @@ def _plan(spec: str | os.PathLike[str]) -> StudyPlan:
     return StudyPlan(text, Path.cwd())
 
 
-def _run_batch(plan: StudyPlan, indices: list[int]) -> list[str]:
-    """One Dask task: the records of a batch of points (run on one thread, GIL released)."""
-    return plan.run_batch(indices)
+def _run_batch(plan: StudyPlan, indices: list[int], threads: int) -> list[str]:
+    """One Dask task: the records of a batch of points (run on ``threads`` threads, GIL released)."""
+    return plan.run_batch(indices, threads=threads)
 
 
-def _distributed(plan: StudyPlan, client: Any, store: StudyStore | None, batch_size: int) -> list[str]:
+def _distributed(
+    plan: StudyPlan, client: Any, store: StudyStore | None, batch_size: int, threads: int
+) -> list[str]:
     from dask.distributed import as_completed
 
     keys = plan.keys()
@@ -45,7 +48,7 @@ def _distributed(plan: StudyPlan, client: Any, store: StudyStore | None, batch_s
     batches = [pending[i : i + batch_size] for i in range(0, len(pending), batch_size)]
     if batches:
         shipped = client.scatter(plan, broadcast=True)
-        futures = [client.submit(_run_batch, shipped, b, pure=False) for b in batches]
+        futures = [client.submit(_run_batch, shipped, b, threads, pure=False) for b in batches]
         where = {f.key: b for f, b in zip(futures, batches)}
         for future, batch_records in as_completed(futures, with_results=True):
             for i, record in zip(where[future.key], batch_records):
@@ -76,7 +79,9 @@ def study(
         The store directory: the points already there are skipped, the others committed as they
         finish; ``None`` keeps nothing.
     threads
-        Threads of the local run (default: one per core); unused with a client.
+        Threads of the local run (default: one per core); with a client, threads of each task
+        (default one, so that a worker runs no more threads than its Dask threads). Every
+        parallel section of a point runs on these threads.
     batch_size
         Points per Dask task.
 
@@ -99,9 +104,11 @@ def study(
     else:
         if batch_size < 1:
             raise ValueError(f"batch_size = {batch_size}: must be at least 1")
+        if threads is not None and threads < 1:
+            raise ValueError(f"threads = {threads}: must be at least 1")
         opened = None if store is None else StudyStore(Path(store))
         try:
-            records = _distributed(plan, client, opened, batch_size)
+            records = _distributed(plan, client, opened, batch_size, 1 if threads is None else threads)
         finally:
             if opened is not None:
                 opened.close()
