@@ -12,7 +12,11 @@ Measured in the same run, on the same machine:
   4 Hz, then three cycles under the LQR at 10 kHz);
 - Dask's overhead: the same ``--points`` points mapped over a ``LocalCluster`` of ``--threads``
   single-threaded worker processes on loopback (its start not timed), against the local run;
-  the issue's target is under 25 %;
+  the issue's target is under 25 %. In wall time and in CPU time (user + system of this
+  process, which holds the scheduler, and of its children, the nannies and workers, from
+  ``psutil``): on a machine shared with other work the wall times move with the load, the
+  CPU times much less. Once with Dask's default worker environment, once without its
+  ``MALLOC_TRIM_THRESHOLD_``;
 - the store's overhead per point: committing each record (temporary file, sync, rename) and
   reading it back, against the point's own time; the target is under 1 %.
 
@@ -28,6 +32,7 @@ import time
 from pathlib import Path
 
 import pandas.testing as pdt
+import psutil
 
 import pmc
 
@@ -60,6 +65,26 @@ def timed(f):
     return out, time.perf_counter() - start
 
 
+def cpu_seconds() -> float:
+    """User + system CPU time of this process and of its children, alive or reaped (s)."""
+    me = psutil.Process()
+    procs = [me, *me.children(recursive=True)]
+    total = 0.0
+    for p in procs:
+        try:
+            t = p.cpu_times()
+        except psutil.NoSuchProcess:
+            continue
+        total += t.user + t.system + (t.children_user + t.children_system if p is me else 0.0)
+    return total
+
+
+def cpu_timed(f):
+    c0 = cpu_seconds()
+    out, wall = timed(f)
+    return out, wall, cpu_seconds() - c0
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--points", type=int, default=1000)
@@ -67,6 +92,7 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--batch", type=int, default=16)
     args = parser.parse_args()
+    import dask
     from dask.distributed import Client, LocalCluster
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -77,22 +103,37 @@ def main() -> None:
         closed = d / "closed.toml"
         closed.write_text(study_text(args.closed_loop_points, 4.0, "lqr"))
 
-        local, t_local = timed(lambda: pmc.study(open_loop, threads=args.threads))
+        local, t_local, c_local = cpu_timed(lambda: pmc.study(open_loop, threads=args.threads))
         print(f"default point:     {args.points} points in {t_local:.1f} s on {args.threads} threads: "
-              f"{args.points / t_local:.1f} points/s ({(local['status'] == 'ok').sum()} ok)")
+              f"{args.points / t_local:.1f} points/s ({(local['status'] == 'ok').sum()} ok); "
+              f"CPU {c_local:.1f} s, {c_local / args.points * 1e3:.0f} ms per point")
         loop, t_loop = timed(lambda: pmc.study(closed, threads=args.threads))
         n = args.closed_loop_points
         print(f"closed-loop point: {n} points in {t_loop:.1f} s on {args.threads} threads: "
               f"{n / t_loop:.1f} points/s ({(loop['status'] == 'ok').sum()} ok)")
 
-        with LocalCluster(n_workers=args.threads, threads_per_worker=1, processes=True,
-                          host="127.0.0.1", dashboard_address=None) as cluster, Client(cluster) as client:
-            client.run(lambda: None)
-            remote, t_dask = timed(lambda: pmc.study(open_loop, client=client, batch_size=args.batch))
-        pdt.assert_frame_equal(local, remote, check_exact=True)
-        overhead = t_dask / t_local - 1
-        print(f"dask LocalCluster: {args.points} points in {t_dask:.1f} s ({args.threads} workers x 1 thread, "
-              f"batches of {args.batch}): {overhead * 100:+.1f} % against local (target < 25 %); same table")
+        # Dask's nanny starts its workers with MALLOC_TRIM_THRESHOLD_=65536 (its default
+        # `distributed.nanny.pre-spawn-environ`), which also fixes glibc's mmap threshold at
+        # 128 kB: every larger allocation of a point is then an mmap and munmap. Measured both
+        # with Dask's defaults and with that variable left out of the workers' environment.
+        environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ"))
+        untrimmed = {k: v for k, v in environ.items() if k != "MALLOC_TRIM_THRESHOLD_"}
+        for label, env in [("dask defaults", environ), ("no malloc trim", untrimmed)]:
+            with dask.config.set({"distributed.nanny.pre-spawn-environ": env}), LocalCluster(
+                n_workers=args.threads, threads_per_worker=1, processes=True,
+                host="127.0.0.1", dashboard_address=None,
+            ) as cluster, Client(cluster) as client:
+                client.run(lambda: None)
+                remote, t_dask, c_dask = cpu_timed(
+                    lambda: pmc.study(open_loop, client=client, batch_size=args.batch)
+                )
+            pdt.assert_frame_equal(local, remote, check_exact=True)
+            overhead = t_dask / t_local - 1
+            print(f"dask LocalCluster, {label}: {args.points} points in {t_dask:.1f} s ({args.threads} workers "
+                  f"x 1 thread, batches of {args.batch}): {overhead * 100:+.1f} % against local (target < 25 %); "
+                  f"same table")
+            print(f"    CPU {c_dask:.1f} s (scheduler, nannies, workers) against {c_local:.1f} s local: "
+                  f"{(c_dask / c_local - 1) * 100:+.1f} %")
 
         plan = pmc.StudyPlan(open_loop.read_text(), d)
         records = plan.run(indices=list(range(min(args.points, 200))), threads=args.threads)
