@@ -328,6 +328,34 @@ fn auto_placement_places_each_design_and_names_those_it_cannot() {
     }
 }
 
+#[test]
+fn one_calls_stop_does_not_stop_another() {
+    use pmc_kin::interrupt::Token;
+    let text = "[study.parameters]\n\"geometry.gear_ratio\" = { min = 8, max = 40, count = 6 }\n";
+    let study = Study::new(&scenario(text).unwrap(), "s").unwrap();
+    let options = pmc_cli::study::RunOptions {
+        threads: 1,
+        store: None,
+    };
+    let run = |token: &Token| {
+        token.scope(|| pmc_cli::study::run(&study, &options, &pmc_cli::pipeline::NoProgress))
+    };
+    let (a, b) = (Token::new(), Token::new());
+    let (ra, rb) = std::thread::scope(|scope| {
+        let ha = scope.spawn(|| run(&a));
+        let hb = scope.spawn(|| run(&b));
+        std::thread::sleep(Duration::from_millis(300));
+        a.request();
+        (ha.join().unwrap(), hb.join().unwrap())
+    });
+    assert!(matches!(ra, Err(pmc_cli::CliError::Interrupted)), "{ra:?}");
+    let rb = rb.unwrap();
+    assert_eq!(rb.computed, 6);
+    assert!(rb.records.iter().all(|r| r.status == Status::Ok));
+    // A stopped token stays stopped: the next call under it stops at once.
+    assert!(matches!(run(&a), Err(pmc_cli::CliError::Interrupted)));
+}
+
 /// A 24-point study file in `dir` (the shipped catalogue copied beside it).
 fn study_file(dir: &Path) -> PathBuf {
     std::fs::copy(

@@ -762,17 +762,19 @@ fn internal_error_from_panic(py: Python<'_>, panic: &Bound<'_, PyAny>) -> PyResu
 /// Run a long computation without the GIL, stoppable by Ctrl-C: while it runs, SIGINT (and
 /// SIGTERM) request a stop that its loops poll ([`pmc_cli::interrupt::InterruptGuard`]); it then
 /// ends within milliseconds, and the interpreter's own handler (chained) raises
-/// `KeyboardInterrupt` here. Errors map as [`OrValueError`] does.
+/// `KeyboardInterrupt` here. The call runs under its own [`pmc_kin::interrupt::Token`], so that
+/// another call starting or ending meanwhile (another Python thread's) cannot erase its stop.
+/// Errors map as [`OrValueError`] does.
 pub fn interruptible<T, E>(py: Python<'_>, f: impl FnOnce() -> Result<T, E> + Send) -> PyResult<T>
 where
     T: Send,
     E: Display + Classify + Send,
 {
+    let token = pmc_kin::interrupt::Token::new();
     let guard = pmc_cli::interrupt::InterruptGuard::install();
-    let result = py.detach(f);
+    let result = py.detach(|| token.scope(f));
     drop(guard);
-    if pmc_kin::interrupt::requested() {
-        pmc_kin::interrupt::clear();
+    if token.requested() {
         // The interpreter's handler ran too: let it raise (KeyboardInterrupt by default).
         py.check_signals()?;
         return Err(pyo3::exceptions::PyKeyboardInterrupt::new_err(
@@ -818,11 +820,11 @@ pub fn interruptible_write<E>(
 where
     E: Display + Classify + Send,
 {
+    let token = pmc_kin::interrupt::Token::new();
     let guard = pmc_cli::interrupt::InterruptGuard::install();
-    let result = py.detach(f);
+    let result = py.detach(|| token.scope(f));
     drop(guard);
-    let stopped = pmc_kin::interrupt::requested();
-    pmc_kin::interrupt::clear();
+    let stopped = token.requested();
     match result {
         Ok(()) => {
             if stopped {

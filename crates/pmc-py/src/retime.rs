@@ -134,7 +134,11 @@ fn on_one_thread<T: Send>(f: impl FnOnce() -> T + Send) -> T {
     static POOL: OnceLock<Option<rayon::ThreadPool>> = OnceLock::new();
     let pool = POOL.get_or_init(|| rayon::ThreadPoolBuilder::new().num_threads(1).build().ok());
     match pool {
-        Some(pool) => pool.install(|| Python::attach(|py| py.detach(f))),
+        // The call's stop token goes with `f` to the pool's thread.
+        Some(pool) => {
+            let f = pmc_kin::interrupt::carry(f);
+            pool.install(|| Python::attach(|py| py.detach(f)))
+        }
         None => f(),
     }
 }

@@ -529,8 +529,10 @@ pub struct Ran {
 
 /// Run a study: every point not yet in the store, in parallel on a pool of `options.threads`,
 /// each committed as it finishes; `progress` ticks once a point. The records come back in point
-/// order. A stop request (Ctrl-C) stops the points in flight without recording them and starts
-/// no new one; the run then returns [`CliError::Interrupted`] (the finished points stay stored).
+/// order. A stop request (Ctrl-C, or the caller's [`pmc_kin::interrupt::Token`]: the pool's
+/// threads carry the calling thread's token) stops the points in flight without recording them
+/// and starts no new one; the run then returns [`CliError::Interrupted`] (the finished points
+/// stay stored).
 pub fn run(study: &Study, options: &RunOptions, progress: &dyn Progress) -> Result<Ran, CliError> {
     run_points(
         study,
@@ -563,8 +565,15 @@ pub fn run_points(
     let pending: Vec<usize> = (0..indices.len())
         .filter(|&j| records[j].is_none())
         .collect();
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(options.threads)
+    // The pool's workers run under the caller's stop token, if it has one: nested parallel
+    // sections of a point, on any worker, stop with this call and no other.
+    let mut builder = rayon::ThreadPoolBuilder::new().num_threads(options.threads);
+    if let Some(token) = pmc_kin::interrupt::current() {
+        builder = builder.start_handler(move |_| {
+            pmc_kin::interrupt::set_current(Some(token.clone()));
+        });
+    }
+    let pool = builder
         .build()
         .map_err(|e| CliError::scenario("study", format!("thread pool: {e}")))?;
     progress.start("study", Some(pending.len() as u64));
