@@ -28,9 +28,11 @@
 //! than the cycle's own on those samples.
 //!
 //! Cost, in kinematics evaluations (an inverse kinematics, a Jacobian, its SVD and determinant):
-//! `(GRID^3 + 1 + 6 s) SEARCH_SAMPLES + 2 samples`, with `s` the compass steps (at most
-//! [`MAX_STEPS`]); [`Placement::evaluations`] counts them. With the defaults, about
-//! `(729 + 1 + 6 * 30) * 33 + 2 * 1001 = 32,000`: a few tens of milliseconds, kinematics only.
+//! at most `(GRID^3 + 1 + 6 s) SEARCH_SAMPLES + 2 samples`, with `s` the compass steps (at most
+//! [`MAX_STEPS`]), about `(729 + 1 + 6 * 30) * 33 + 2 * 1001 = 32,000` with the defaults; but a
+//! placement's scoring stops at the pose where it can no longer beat the best so far, so that
+//! most cost a few poses. [`Placement::evaluations`] counts them: 6,550 for the default robot
+//! (`cargo test --release -p pmc-kin --test placement -- --nocapture`), kinematics only.
 
 use crate::adept::AdeptCycle;
 use crate::kinematics::{Kinematics, Pose};
@@ -158,8 +160,23 @@ fn sample_instants(cycle: &AdeptCycle, n: usize) -> impl Iterator<Item = f64> {
     })
 }
 
-/// Score the poses `rel` translated to the centre `c`.
-fn score(kin: &Kinematics, rel: &[Pose], c: [f64; 3], bound: f64) -> Score {
+/// No score: worse than any.
+const WORST: Score = Score {
+    missed: usize::MAX,
+    worst: f64::INFINITY,
+};
+
+/// Score the poses `rel` translated to the centre `c`, adding the kinematics evaluations to
+/// `evals`. Stops as soon as the score cannot end better than `cutoff` (both parts only grow
+/// pose by pose), returning the partial score, which is no better than `cutoff` either.
+fn score(
+    kin: &Kinematics,
+    rel: &[Pose],
+    c: [f64; 3],
+    bound: f64,
+    cutoff: &Score,
+    evals: &mut usize,
+) -> Score {
     let shift = Pose::new(c[0], c[1], c[2], 0.0);
     let mut s = Score {
         missed: 0,
@@ -167,6 +184,10 @@ fn score(kin: &Kinematics, rel: &[Pose], c: [f64; 3], bound: f64) -> Score {
     };
     let mut last_det: Option<f64> = None;
     for x in rel {
+        if !s.better_than(cutoff) {
+            break;
+        }
+        *evals += 1;
         let Ok(cfg) = kin.configuration(&(x + shift)) else {
             s.missed += 1;
             last_det = None;
@@ -218,22 +239,22 @@ pub fn search_box(kin: &Kinematics, cycle: &AdeptCycle) -> SearchBox {
 }
 
 /// The best centre of the coarse grid over `b`, and its score.
-fn coarse(kin: &Kinematics, rel: &[Pose], b: &SearchBox, bound: f64) -> ([f64; 3], Score) {
+fn coarse(
+    kin: &Kinematics,
+    rel: &[Pose],
+    b: &SearchBox,
+    bound: f64,
+    evals: &mut usize,
+) -> ([f64; 3], Score) {
     let at = |axis: usize, j: usize| {
         b.min[axis] + (b.max[axis] - b.min[axis]) * (j as f64 + 0.5) / GRID as f64
     };
-    let mut best = (
-        [0.0; 3],
-        Score {
-            missed: usize::MAX,
-            worst: f64::INFINITY,
-        },
-    );
+    let mut best = ([0.0; 3], WORST);
     for i in 0..GRID {
         for j in 0..GRID {
             for k in 0..GRID {
                 let c = [at(0, i), at(1, j), at(2, k)];
-                let s = score(kin, rel, c, bound);
+                let s = score(kin, rel, c, bound, &best.1, evals);
                 if s.better_than(&best.1) {
                     best = (c, s);
                 }
@@ -243,28 +264,28 @@ fn coarse(kin: &Kinematics, rel: &[Pose], b: &SearchBox, bound: f64) -> ([f64; 3
     best
 }
 
-/// Compass search from `start`: the centre and its score, and the scores computed.
+/// Compass search from `start`: the centre and its score.
 fn refine(
     kin: &Kinematics,
     rel: &[Pose],
     start: ([f64; 3], Score),
     mut h: f64,
     bound: f64,
-) -> (([f64; 3], Score), usize) {
+    evals: &mut usize,
+) -> ([f64; 3], Score) {
     let mut best = start;
-    let mut scored = 0;
     for _ in 0..MAX_STEPS {
         if h < STEP_MIN {
             break;
         }
-        let mut step = None;
+        let mut step: Option<([f64; 3], Score)> = None;
         for axis in 0..3 {
             for dir in [-1.0, 1.0] {
                 let mut c = best.0;
                 c[axis] += dir * h;
-                let s = score(kin, rel, c, bound);
-                scored += 1;
-                if s.better_than(&step.map_or(best.1, |(_, s)| s)) {
+                let cutoff = step.map_or(best.1, |(_, s)| s);
+                let s = score(kin, rel, c, bound, &cutoff, evals);
+                if s.better_than(&cutoff) {
                     step = Some((c, s));
                 }
             }
@@ -274,7 +295,7 @@ fn refine(
             None => h *= 0.5,
         }
     }
-    (best, scored)
+    best
 }
 
 /// Place `cycle` for the robot of `kin`: the centre, within [`search_box`], where every one of
@@ -291,18 +312,18 @@ pub fn place_cycle(
     let b = search_box(kin, cycle);
     let rel = relative_poses(cycle, way_out(cycle, SEARCH_SAMPLES));
     let own = cycle.centre();
-    let own_score = score(kin, &rel, own, bound);
-    let mut start = coarse(kin, &rel, &b, bound);
+    let mut evals = 0;
+    let own_score = score(kin, &rel, own, bound, &WORST, &mut evals);
+    let mut start = coarse(kin, &rel, &b, bound, &mut evals);
     let mut h = 0.5 * (b.max[0] - b.min[0]).max(b.max[2] - b.min[2]) / GRID as f64;
     if own_score.better_than(&start.1) {
         start = (own, own_score);
         h = 0.5 * STEP_MIN.max(0.1 * cycle.width.abs());
     }
-    let (best, steps) = refine(kin, &rel, start, h, bound);
-    let evaluations = (GRID.pow(3) + 1 + steps) * SEARCH_SAMPLES + 2 * samples;
+    let best = refine(kin, &rel, start, h, bound, &mut evals);
     let full = relative_poses(cycle, sample_instants(cycle, samples));
-    let found = score(kin, &full, best.0, bound);
-    let own_full = score(kin, &full, own, bound);
+    let own_full = score(kin, &full, own, bound, &WORST, &mut evals);
+    let found = score(kin, &full, best.0, bound, &own_full, &mut evals);
     let (centre, s, is_own) = if found.better_than(&own_full) {
         (best.0, found, false)
     } else {
@@ -322,6 +343,6 @@ pub fn place_cycle(
         centre,
         worst_condition: s.worst,
         own: is_own,
-        evaluations,
+        evaluations: evals,
     })
 }
