@@ -72,8 +72,10 @@ fn bad_study_specs_are_named() {
     let e =
         err("sampling = \"latin\"\n[study.parameters]\n\"payload.mass\" = { min = 0, max = 1 }\n");
     assert!(e.contains("study.samples: missing"), "{e}");
-    let e = err("sampling = \"sobol\"\n[study.parameters]\n");
-    assert!(e.contains("line 8") && e.contains("sobol"), "{e}");
+    let e = err("sampling = \"halton\"\n[study.parameters]\n");
+    assert!(e.contains("line 8") && e.contains("halton"), "{e}");
+    let e = err("sampling = \"sobol\"\nsamples = 70000\n[study.parameters]\n\"payload.mass\" = { min = 0, max = 1 }\n");
+    assert!(e.contains("sobol draws at most 65536 points"), "{e}");
     let e = err("[study.parameters]\n");
     assert!(e.contains("study.parameters: empty"), "{e}");
     let e = err("[study.parameters]\n\"payload.mass\" = { min = 0, max = 1, count = 1e9 }\n");
@@ -111,6 +113,23 @@ fn points_are_drawn_as_specified() {
         .collect();
     strata.sort();
     assert_eq!(strata, (0..12).collect::<Vec<_>>());
+    // Sobol: 16 points, one in each sixteenth of both ranges; the same seed, the same points.
+    let text = "sampling = \"sobol\"\nsamples = 16\nseed = 3\n[study.parameters]\n\"payload.mass\" = { min = 0, max = 0.6 }\n\"geometry.gear_ratio\" = { min = 8, max = 40 }\n";
+    let study = Study::new(&scenario(text).unwrap(), "s").unwrap();
+    for (d, (lo, hi)) in [(0, (8.0, 40.0)), (1, (0.0, 0.6))] {
+        let mut strata: Vec<usize> = study
+            .points
+            .iter()
+            .map(|p| match p[d] {
+                pmc_cli::study::Value::Number(x) => ((x - lo) / (hi - lo) * 16.0) as usize,
+                _ => panic!(),
+            })
+            .collect();
+        strata.sort();
+        assert_eq!(strata, (0..16).collect::<Vec<_>>(), "parameter {d}");
+    }
+    let again = Study::new(&scenario(text).unwrap(), "s").unwrap();
+    assert_eq!(study.points, again.points);
 }
 
 /// The point's robot with its parameters set, written as a robot file.
@@ -246,6 +265,95 @@ fn a_failed_point_records_its_error_and_the_others_complete() {
         row.starts_with("1,0.12,failed,\"trajectory is not reachable"),
         "{row}"
     );
+}
+
+#[test]
+fn auto_placement_places_each_design_and_names_those_it_cannot() {
+    let run = |study: &Study| {
+        pmc_cli::study::run(study, &Default::default(), &pmc_cli::pipeline::NoProgress).unwrap()
+    };
+    // Drive axes raised by 0.35 m: the scenario's cycle is out of reach, a placed one is not.
+    let params = "[study.parameters]\n\"limb.axis_height\" = [0.0, 0.35]\n";
+    let own = Study::new(&scenario(params).unwrap(), "s").unwrap();
+    let auto_text = format!("placement = \"auto\"\n{params}");
+    let auto = Study::new(&scenario(&auto_text).unwrap(), "s").unwrap();
+    let (own_ran, auto_ran) = (run(&own), run(&auto));
+    assert_eq!(own_ran.records[1].status, Status::Failed);
+    assert!(auto_ran.records.iter().all(|r| r.status == Status::Ok));
+    let m: Vec<_> = auto_ran
+        .records
+        .iter()
+        .map(|r| r.metrics.clone().unwrap())
+        .collect();
+    let own_m = own_ran.records[0].metrics.as_ref().unwrap();
+    assert!(own_m.placement_m.is_none());
+    assert!(m[0].worst_condition <= own_m.worst_condition, "{m:?}");
+    // The raised robot's placement is the other's, raised by the same 0.35 m.
+    let (c0, c1) = (m[0].placement_m.unwrap(), m[1].placement_m.unwrap());
+    assert!(
+        (c1[0] - c0[0]).abs() < 1e-9 && (c1[1] - c0[1]).abs() < 1e-9,
+        "{c0:?} {c1:?}"
+    );
+    assert!((c1[2] - c0[2] - 0.35).abs() < 1e-9, "{c0:?} {c1:?}");
+    assert!((m[1].worst_condition - m[0].worst_condition).abs() < 1e-6 * m[0].worst_condition);
+    // Another key than the scenario placement's, and the table has the centre.
+    assert_ne!(auto_ran.records[0].key, own_ran.records[0].key);
+    let table = pmc_cli::study::table::Table::new(&auto, &auto_ran.records).to_csv();
+    let header: Vec<&str> = table.lines().next().unwrap().split(',').collect();
+    assert_eq!(
+        header[1..7],
+        [
+            "limb.axis_height",
+            "status",
+            "error",
+            "placement_x_m",
+            "placement_y_m",
+            "placement_z_m"
+        ]
+    );
+    let row: Vec<&str> = table.lines().nth(2).unwrap().split(',').collect();
+    assert_eq!(row[6].parse::<f64>().unwrap(), c1[2]);
+    // A cycle 3 m across fits nowhere: each point records why, and the study completes.
+    let text = format!(
+        "[trajectory]\nkind = \"adept\"\nfrequency = 3.0\n[trajectory.adept]\nwidth = 3.0\n[study]\n{auto_text}"
+    );
+    let wide = Scenario::from_toml_str(&text, "s.toml", &examples()).unwrap();
+    let ran = run(&Study::new(&wide, "s").unwrap());
+    for r in &ran.records {
+        let e = r.error.as_deref().unwrap_or("");
+        assert!(
+            r.status == Status::Failed && e.contains("no placement of the cycle within"),
+            "{e}"
+        );
+    }
+}
+
+#[test]
+fn one_calls_stop_does_not_stop_another() {
+    use pmc_kin::interrupt::Token;
+    let text = "[study.parameters]\n\"geometry.gear_ratio\" = { min = 8, max = 40, count = 6 }\n";
+    let study = Study::new(&scenario(text).unwrap(), "s").unwrap();
+    let options = pmc_cli::study::RunOptions {
+        threads: 1,
+        store: None,
+    };
+    let run = |token: &Token| {
+        token.scope(|| pmc_cli::study::run(&study, &options, &pmc_cli::pipeline::NoProgress))
+    };
+    let (a, b) = (Token::new(), Token::new());
+    let (ra, rb) = std::thread::scope(|scope| {
+        let ha = scope.spawn(|| run(&a));
+        let hb = scope.spawn(|| run(&b));
+        std::thread::sleep(Duration::from_millis(300));
+        a.request();
+        (ha.join().unwrap(), hb.join().unwrap())
+    });
+    assert!(matches!(ra, Err(pmc_cli::CliError::Interrupted)), "{ra:?}");
+    let rb = rb.unwrap();
+    assert_eq!(rb.computed, 6);
+    assert!(rb.records.iter().all(|r| r.status == Status::Ok));
+    // A stopped token stays stopped: the next call under it stops at once.
+    assert!(matches!(run(&a), Err(pmc_cli::CliError::Interrupted)));
 }
 
 /// A 24-point study file in `dir` (the shipped catalogue copied beside it).
