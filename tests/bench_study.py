@@ -17,7 +17,7 @@ Measured in the same run, on the same machine:
   ``psutil``): on a machine shared with other work the wall times move with the load, the
   CPU times much less. Once with Dask's default worker environment, once without its
   ``MALLOC_TRIM_THRESHOLD_``;
-- the store's overhead per point: committing each record (temporary file, sync, rename) and
+- the store's overhead per point: committing each record (temporary file, rename) and
   reading it back, against the point's own time; the target is under 1 %.
 
 Needs the ``pmc`` package, pandas and dask[distributed].

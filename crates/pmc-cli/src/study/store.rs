@@ -5,9 +5,13 @@
 //!   canonical TOML (every default filled in) and pmc's version. The hash is FNV-1a over 128 bits
 //!   (offset basis `0x6c62272e07bb014262b821756295c58d`, prime `2^88 + 0x13b`), written as 32 hex
 //!   digits; a record also keeps its key, and one whose key or version differs is not reused.
-//! - Each record is written to a temporary file in the same directory, synced, then renamed over
-//!   its name ([`pmc_kin::io::write_atomic`]): a kill at any instant leaves either the whole
-//!   record or none. A record that does not parse counts as absent and is computed again.
+//! - Each record is written to a temporary file in the same directory, then renamed over its
+//!   name ([`pmc_kin::io::Staged`]): a kill at any instant (SIGINT, SIGKILL) leaves either the
+//!   whole record or none, since the system keeps what a killed process wrote. A record that
+//!   does not parse counts as absent and is computed again, so the record is not synced to the
+//!   disk first: a power loss may lose or tear records the system had not yet written, and a
+//!   rerun computes those again (a sync per record would cost more than a point's own time on
+//!   a slow disk, the store's target being 1 % of it).
 //! - One run at a time: opening the store takes an exclusive lock on `DIR/lock`
 //!   ([`std::fs::File::try_lock`]; the system releases it when the process ends, killed or
 //!   not); a second run on the same store fails with a clear error. Temporary files a killed
@@ -108,11 +112,17 @@ impl Store {
         (record.key == key && record.version == crate::VERSION).then_some(record)
     }
 
-    /// Commit a record (atomically: temporary file, sync, rename).
+    /// Commit a record (atomically: temporary file, rename; not synced, see the module
+    /// documentation).
     pub fn put(&self, record: &Record) -> Result<(), CliError> {
+        use std::io::Write;
         let path = self.path(&record.key);
         let text = serde_json::to_string(record)?;
-        pmc_kin::io::write_atomic(&path, text.as_bytes()).map_err(|e| CliError::io(&path, e))
+        let io = |e| CliError::io(&path, e);
+        let (staged, mut file) = pmc_kin::io::Staged::create(&path).map_err(io)?;
+        file.write_all(text.as_bytes()).map_err(io)?;
+        drop(file);
+        staged.commit().map_err(io)
     }
 
     /// Number of records in the store.
