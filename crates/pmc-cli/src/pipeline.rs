@@ -395,109 +395,35 @@ pub fn compute_for_robot(
         .as_ref()
         .map_or_else(|| loaded.cartesian.clone(), |s| s.after.cartesian.clone());
     let joint = cartesian.to_joint(&loaded.kin)?;
-    let dynamics = &loaded.dynamics;
-    let torques = torque_trajectory(dynamics, &joint)?;
-    // The frequency limit of the cycle as given; with a schedule its max-frequency search (before
-    // and after) takes its place.
-    let frequency_limit = match &scenario.trajectory {
-        TrajectorySpec::Adept(a)
-            if scenario.dynamics.frequency_limit && scenario.schedule.is_none() =>
-        {
-            let f_max = scenario.dynamics.f_max;
-            let limit = adept_frequency_limit(
-                dynamics,
-                &loaded.robot.motor,
-                &a.adept,
-                FREQUENCY_SEARCH_SAMPLES,
-                f_max,
-            )?;
-            Some(FrequencyLimitSummary::new(&limit, f_max))
-        }
-        _ => None,
-    };
+    let torques = torque_trajectory(&loaded.dynamics, &joint)?;
+    let frequency_limit = frequency_limit_stage(scenario, &loaded)?;
     interrupted()?;
-    let sim_settings = scenario.simulation.clone().unwrap_or_default();
     let simulation = match &scenario.controller {
         Some(controller) => {
-            // The controller samples the scheduled motion itself (exact at its own instants).
             let motion = schedule.as_ref().map(|s| s.motion());
             let reference: &dyn pmc_kin::Motion = match &motion {
                 Some(m) => m,
                 None => &cartesian,
             };
-            // The histories keep only the periods the trace writes (every `stride`-th), so
-            // that their memory does not grow with the run's length past the trace's bound.
-            let periods = if sim_settings.record {
-                control_periods(controller, &sim_settings, reference.duration())
-            } else {
-                0
-            };
-            let stride = sim_stride(
-                periods,
-                controller.sample_rate,
-                scenario.output.decimate,
-                scenario.output.trace_rate(),
-            );
-            let result = simulate_recording_every(
-                &loaded.robot,
-                dynamics,
-                reference,
-                controller,
-                &sim_settings,
-                stride,
-            )?;
-            let report = SimulationReport::new(
-                result.summary,
-                controller,
-                scenario.schedule.as_ref().map(|s| s.settings.method),
-                stride,
-            );
-            let trace = SimulationTrace {
-                controller: controller.kind,
-                sample_rate: controller.sample_rate,
-                history: result.history,
-                stride,
-                periods,
-            };
-            Some((trace, report))
+            Some(simulation_stage(scenario, &loaded, controller, reference)?)
         }
         None => None,
     };
-    let sweep_summary = match scenario.sweep_settings() {
-        Some(settings) => {
-            let configs = &settings.configs;
-            let frequencies = &settings.frequencies;
-            progress.start("sweep", Some((frequencies.len() * configs.len()) as u64));
-            let started = Instant::now();
-            let tick = || progress.tick();
-            let points = sweep(&loaded.robot, dynamics, &settings, &tick);
-            progress.finish();
-            Some(SweepSummary::new(
-                frequencies,
-                configs,
-                points?,
-                &sim_settings,
-                started.elapsed().as_secs_f64(),
-            ))
-        }
-        None => None,
-    };
-
+    let sweep_summary = sweep_stage(scenario, &loaded, progress)?;
     interrupted()?;
-    let (sim_trace, sim_report) = simulation.map_or((None, None), |(t, r)| (Some(t), Some(r)));
     let condition = if schedule.is_some() {
         condition_numbers(&cartesian, &loaded.kin).0
     } else {
         loaded.condition
     };
-    let stride = rate_stride(cartesian.t(), scenario.output.trace_rate());
+    let (sim_trace, sim_report) = simulation.map_or((None, None), |(t, r)| (Some(t), Some(r)));
     let trace = Trace {
-        stride,
+        stride: rate_stride(cartesian.t(), scenario.output.trace_rate()),
         robot: loaded.robot,
         cartesian,
         joint,
         condition,
-        dyn_options: dynamics.options,
+        dyn_options: loaded.dynamics.options,
         torques,
         schedule,
         simulation: sim_trace,
@@ -517,12 +443,106 @@ pub fn compute_for_robot(
     summary.simulation = sim_report;
     summary.sweep = sweep_summary;
     summary.update_limits();
-
     Ok(Report {
         scenario: scenario.clone(),
         summary,
         trace,
     })
+}
+
+/// The frequency limit of the Adept cycle as given, if the scenario asks for it (with a
+/// schedule, its max-frequency search, before and after, takes its place).
+fn frequency_limit_stage(
+    scenario: &Scenario,
+    loaded: &Loaded,
+) -> Result<Option<FrequencyLimitSummary>, CliError> {
+    match &scenario.trajectory {
+        TrajectorySpec::Adept(a)
+            if scenario.dynamics.frequency_limit && scenario.schedule.is_none() =>
+        {
+            let f_max = scenario.dynamics.f_max;
+            let limit = adept_frequency_limit(
+                &loaded.dynamics,
+                &loaded.robot.motor,
+                &a.adept,
+                FREQUENCY_SEARCH_SAMPLES,
+                f_max,
+            )?;
+            Ok(Some(FrequencyLimitSummary::new(&limit, f_max)))
+        }
+        _ => Ok(None),
+    }
+}
+
+/// The closed loop on `reference` (the scheduled motion, which the controller samples exactly
+/// at its own instants, or the trajectory as given): its trace and its report.
+fn simulation_stage(
+    scenario: &Scenario,
+    loaded: &Loaded,
+    controller: &pmc_ctrl::sim::ControllerSettings,
+    reference: &dyn pmc_kin::Motion,
+) -> Result<(SimulationTrace, SimulationReport), CliError> {
+    let sim_settings = scenario.simulation.clone().unwrap_or_default();
+    // The histories keep only the periods the trace writes (every `stride`-th), so that their
+    // memory does not grow with the run's length past the trace's bound.
+    let periods = if sim_settings.record {
+        control_periods(controller, &sim_settings, reference.duration())
+    } else {
+        0
+    };
+    let stride = sim_stride(
+        periods,
+        controller.sample_rate,
+        scenario.output.decimate,
+        scenario.output.trace_rate(),
+    );
+    let result = simulate_recording_every(
+        &loaded.robot,
+        &loaded.dynamics,
+        reference,
+        controller,
+        &sim_settings,
+        stride,
+    )?;
+    let report = SimulationReport::new(
+        result.summary,
+        controller,
+        scenario.schedule.as_ref().map(|s| s.settings.method),
+        stride,
+    );
+    let trace = SimulationTrace {
+        controller: controller.kind,
+        sample_rate: controller.sample_rate,
+        history: result.history,
+        stride,
+        periods,
+    };
+    Ok((trace, report))
+}
+
+/// The scenario's sweep, if it has one.
+fn sweep_stage(
+    scenario: &Scenario,
+    loaded: &Loaded,
+    progress: &dyn Progress,
+) -> Result<Option<SweepSummary>, CliError> {
+    let Some(settings) = scenario.sweep_settings() else {
+        return Ok(None);
+    };
+    let sim_settings = scenario.simulation.clone().unwrap_or_default();
+    let (configs, frequencies) = (&settings.configs, &settings.frequencies);
+    progress.start("sweep", Some((frequencies.len() * configs.len()) as u64));
+    let started = Instant::now();
+    let tick = || progress.tick();
+    let points = sweep(&loaded.robot, &loaded.dynamics, &settings, &tick);
+    progress.finish();
+    Ok(Some(SweepSummary::new(
+        frequencies,
+        configs,
+        points?,
+        &sim_settings,
+        started.elapsed().as_secs_f64(),
+    )))
 }
 
 /// The report's MCAP trace written to `out`: every channel of [`channels`], the Foxglove
