@@ -187,13 +187,20 @@ fn as_run(
     (peak, speed, accel)
 }
 
+/// The inertia's path: a straight line of `LINE` (rad), 401 samples, rest to rest.
+const LINE: f64 = 1.5;
+
+fn line() -> JointPath {
+    let s: Vec<f64> = (0..=400).map(|k| k as f64 / 400.0).collect();
+    let q = s.iter().map(|x| LINE * x).collect();
+    JointPath::new(s, 1, q, false).expect("the path")
+}
+
 #[test]
 fn optimal_on_an_inertia_reaches_the_bang_bang_bound() {
     // Rest to rest over D in T with |J qdd| <= tau: the least peak torque is 4 J D / T^2.
-    let (j, d, t, tau) = (0.02, 1.5, 0.5, 1.0);
-    let s: Vec<f64> = (0..=400).map(|k| k as f64 / 400.0).collect();
-    let q = s.iter().map(|x| d * x).collect();
-    let path = JointPath::new(s, 1, q, false).expect("the path");
+    let (j, d, t, tau) = (0.02, LINE, 0.5, 1.0);
+    let path = line();
     let inertia = Inertia(j);
     let source = RobotPath::new(&path, &inertia, t, Friction::none()).expect("the source");
     let r = optimal(
@@ -376,10 +383,8 @@ fn failing_dynamics_name_the_sample() {
 #[test]
 fn minimum_time_is_bang_bang_and_certifies_the_bound() {
     // The inertia: rest to rest over D within |J qdd| <= tau takes at least 2 sqrt(J D / tau).
-    let (j, d, t, tau) = (0.02, 1.5, 0.5, 1.0);
-    let s: Vec<f64> = (0..=400).map(|k| k as f64 / 400.0).collect();
-    let q = s.iter().map(|x| d * x).collect();
-    let path = JointPath::new(s, 1, q, false).expect("the path");
+    let (j, d, t, tau) = (0.02, LINE, 0.5, 1.0);
+    let path = line();
     let inertia = Inertia(j);
     let source = RobotPath::new(&path, &inertia, t, Friction::none()).expect("the source");
     let settings = OptimalSettings::default();
