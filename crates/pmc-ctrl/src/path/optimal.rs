@@ -99,6 +99,9 @@ pub fn optimal(
     let mut grid: Vec<f64> = source.samples().to_vec();
     let input_points = grid.len();
     let mut previous = None;
+    // The previous grid's path speed `s_dot` at its points, where a refined grid starts its
+    // friction.
+    let mut speeds: Option<Vec<f64>> = None;
     // The previous grid, whose points a refined one keeps.
     let mut coarser: Option<Grid> = None;
     for refinements in 0.. {
@@ -109,8 +112,14 @@ pub fn optimal(
             }
             Grid::new(source, limits, grid, settings.max_speedup, &known)?
         };
-        let (bound, b) = pd.solve(settings.iterations, previous)?;
+        let coarse = coarser.as_ref().zip(speeds.as_deref());
+        let (bound, b) = pd.solve(
+            settings.iterations,
+            previous,
+            coarse.map(|(g, v)| (g.s.as_slice(), v)),
+        )?;
         previous = Some(bound);
+        speeds = Some(b.iter().map(|v| v.sqrt()).collect::<Vec<f64>>());
         let between = pd.between(&b);
         let worst = between.iter().copied().fold(0.0_f64, f64::max) / bound;
         // Split the steps over the bound and their neighbours (the profile moves there too).
@@ -199,6 +208,20 @@ fn check(
         });
     }
     Ok(())
+}
+
+/// `v0` (at the increasing points `s0`) interpolated linearly at the increasing points `s`.
+fn interpolate(s0: &[f64], v0: &[f64], s: &[f64]) -> Vec<f64> {
+    let mut k = 0;
+    s.iter()
+        .map(|&x| {
+            while k + 2 < s0.len() && s0[k + 1] <= x {
+                k += 1;
+            }
+            let w = ((x - s0[k]) / (s0[k + 1] - s0[k])).clamp(0.0, 1.0);
+            v0[k] + w * (v0[k + 1] - v0[k])
+        })
+        .collect()
 }
 
 /// The grid with the steps `over` (sorted) split at their midpoints.
@@ -690,11 +713,20 @@ impl Grid<'_> {
     /// The lowest bound `lambda*` and its profile `b_k` (stretched to the duration exactly),
     /// friction by a fixed point on the speed profile. `near`: a bound known to be close (from
     /// a coarser grid), tried as a bracket first.
-    fn solve(&self, iterations: u32, near: Option<f64>) -> Result<(f64, Vec<f64>), PathError> {
+    fn solve(
+        &self,
+        iterations: u32,
+        near: Option<f64>,
+        coarser: Option<(&[f64], &[f64])>,
+    ) -> Result<(f64, Vec<f64>), PathError> {
         let n = self.s.len();
         let mut sc = Scratch::new(self.source.dof());
-        // Friction on the original timing first (s_dot = 1 in normalised time).
-        let mut sdot: Vec<f64> = vec![1.0; n];
+        // Friction on the coarser grid's speed profile (interpolated), or on the original
+        // timing first (s_dot = 1 in normalised time).
+        let mut sdot: Vec<f64> = match coarser {
+            Some((s0, v0)) => interpolate(s0, v0, &self.s),
+            None => vec![1.0; n],
+        };
         let mut best: Option<(f64, Profile)> = None;
         for pass in 0..3 {
             let friction = self.friction(&sdot);
