@@ -948,14 +948,25 @@ pub fn schedule(
         settings,
         input: &input,
         points: &points,
-        before: evaluate_as_run(dynamics, motor, traj, settings.sample_rate)?,
     };
-    let planned = plan.retiming()?;
-    plan.run(planned)
+    let before = || evaluate_as_run(dynamics, motor, traj, settings.sample_rate);
+    // `smooth` derives its rate bound from the motion as given, as run; the other methods do
+    // not need it, and it is evaluated beside their planning.
+    let (planned, before) = match settings.method {
+        Method::Smooth => {
+            let before = before()?;
+            (plan.smooth(&before)?, before)
+        }
+        _ => {
+            let (planned, before) = rayon::join(|| plan.retiming(), before);
+            (planned?, before?)
+        }
+    };
+    plan.run(planned, before)
 }
 
-/// One `schedule` call's data: the trajectory, its evaluation on its own samples, its critical
-/// points and its evaluation as run.
+/// One `schedule` call's data: the trajectory, its evaluation on its own samples and its
+/// critical points.
 struct Plan<'a> {
     dynamics: &'a Dynamics,
     motor: &'a Motor,
@@ -963,7 +974,6 @@ struct Plan<'a> {
     settings: &'a ScheduleSettings,
     input: &'a Evaluated,
     points: &'a [CriticalPoint],
-    before: Evaluated,
 }
 
 /// What a method planned: the re-timing, `optimal`'s bound and the rate bounds it was given.
@@ -981,7 +991,9 @@ impl Plan<'_> {
         )?))
     }
 
-    /// The re-timing of the settings' method.
+    /// The re-timing of the settings' method. For `smooth` the motion as given is evaluated as
+    /// run here, for its rate bound; [`schedule`] calls [`Plan::smooth`] directly with the
+    /// evaluation it makes anyway.
     fn retiming(&self) -> Result<Planned, ScheduleError> {
         let (settings, period) = (self.settings, self.traj.duration());
         let auto = || auto_regions(self.points, settings.auto_gain, settings.auto_width);
@@ -1012,7 +1024,15 @@ impl Plan<'_> {
                     rate_limits: Vec::new(),
                 }
             }
-            Method::Smooth => self.smooth()?,
+            Method::Smooth => {
+                let rate = settings.sample_rate;
+                self.smooth(&evaluate_as_run(
+                    self.dynamics,
+                    self.motor,
+                    self.traj,
+                    rate,
+                )?)?
+            }
         })
     }
 
@@ -1041,17 +1061,18 @@ impl Plan<'_> {
         })
     }
 
-    /// `smooth`, its rate bounds derived from (or checked against) the unscheduled motion's.
-    fn smooth(&self) -> Result<Planned, ScheduleError> {
+    /// `smooth`, its rate bounds derived from (or checked against) the unscheduled motion's
+    /// as run (`before`).
+    fn smooth(&self, before: &Evaluated) -> Result<Planned, ScheduleError> {
         let mut smooth = self.settings.smooth.clone();
-        let peak_rate = max4(&self.before.effort.peak_torque_rate);
+        let peak_rate = max4(&before.effort.peak_torque_rate);
         if smooth.torque_rate_limit.is_none() && smooth.jerk_limit.is_none() {
             smooth.torque_rate_limit = match smooth.relative_torque_rate_limit {
                 Some(k) => Some(derived_torque_rate(k, peak_rate, self.traj.len())?),
                 None => None,
             };
         } else {
-            check_rate_bounds(&smooth, peak_rate, max4(&self.before.effort.peak_jerk))?;
+            check_rate_bounds(&smooth, peak_rate, max4(&before.effort.peak_jerk))?;
         }
         let mut rate_limits = Vec::new();
         rate_limits.extend(smooth.torque_rate_limit.map(|r| (RateBound::TorqueRate, r)));
@@ -1068,7 +1089,7 @@ impl Plan<'_> {
 
     /// The schedule: the planned motion resampled at the sample rate, evaluated as run, its
     /// rate bounds checked there.
-    fn run(self, planned: Planned) -> Result<Schedule, ScheduleError> {
+    fn run(self, planned: Planned, before: Evaluated) -> Result<Schedule, ScheduleError> {
         let (traj, settings) = (self.traj, self.settings);
         // The clock at every sample as the resampling found it (inverted once).
         let motion = ScheduledMotion {
@@ -1100,7 +1121,7 @@ impl Plan<'_> {
             critical_points: self.points.to_vec(),
             t_original,
             c_t,
-            before: self.before,
+            before,
             after,
             optimal_bound: planned.optimal_bound,
             rate_bounds,
