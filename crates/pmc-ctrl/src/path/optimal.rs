@@ -18,8 +18,9 @@
 //!
 //! - **Friction** depends on `s_dot = sqrt(b)`, which would make the rows non-linear: `f_m(s)` is
 //!   evaluated on the previous speed profile and held fixed while solving (a fixed point,
-//!   started from the original timing; at most three passes, stopping once a pass moves the
-//!   bound by less than [`BISECTION_TOLERANCE`] relative).
+//!   started from the original timing on the samples' grid and from the coarser grid's profile
+//!   on a refined one; at most three passes, stopping once a pass moves the bound by less than
+//!   [`BISECTION_TOLERANCE`] relative).
 //! - **Ends.** Where the path is at rest at both ends (`q' = 0`: a cycle from and back to a rest
 //!   pose) the path speed there is free; otherwise the motion starts and ends at rest (`b = 0`).
 //! - **Speed and acceleration limits** are rows of the same programs: `qp_m^2 b <= qdot_max^2`
