@@ -46,12 +46,8 @@ impl PathSource for Counted<'_> {
     }
 }
 
-/// CPU time of this thread (s), if the kernel reports it.
-fn thread_cpu() -> Option<f64> {
-    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
-    let ns: f64 = s.split_whitespace().next()?.parse().ok()?;
-    Some(ns * 1e-9)
-}
+mod common;
+use common::thread_cpu;
 
 fn main() {
     let p = PmcParams::default();

@@ -14,30 +14,15 @@ use pmc_ctrl::path::smooth::smooth_with;
 use pmc_ctrl::path::solver::clarabel::Clarabel;
 use pmc_ctrl::path::solver::ipm::Ipm;
 use pmc_ctrl::path::solver::ConvexSolver;
-use pmc_ctrl::schedule::evaluate;
-use pmc_ctrl::schedule::smooth::{PathCoefficients, SmoothSettings};
-use pmc_dyn::Dynamics;
-use pmc_kin::{AdeptCycle, PmcParams};
+use pmc_ctrl::schedule::smooth::SmoothSettings;
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
+mod common;
+use common::{median, pmc_1hz, runs};
 
 fn main() {
-    let runs: usize = std::env::var("PMC_SMOOTH_RUNS")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(3)
-        .max(1);
-    let p = PmcParams::default();
-    let dynamics = Dynamics::new(&p);
+    let runs = runs(3);
+    let (p, _, path) = pmc_1hz();
     let motor = p.motor.clone();
-    let traj = AdeptCycle::at_frequency(1.0)
-        .sample(1001)
-        .expect("Adept cycle");
-    let before = evaluate(&dynamics, &motor, traj).expect("evaluate");
-    let path = PathCoefficients::from_evaluated(&dynamics, &before).expect("path");
     let problem = path.problem().expect("the path problem");
     for (name, knots, rate) in [
         ("default (200 knots)", 200, None),

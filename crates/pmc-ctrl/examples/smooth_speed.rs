@@ -8,37 +8,15 @@
 
 use std::time::Instant;
 
-use pmc_ctrl::schedule::evaluate;
-use pmc_ctrl::schedule::smooth::{smooth_retiming, PathCoefficients, SmoothSettings};
-use pmc_dyn::Dynamics;
-use pmc_kin::{AdeptCycle, PmcParams};
+use pmc_ctrl::schedule::smooth::{smooth_retiming, SmoothSettings};
 
-/// CPU time of this thread (s), if the kernel reports it.
-fn thread_cpu() -> Option<f64> {
-    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
-    let ns: f64 = s.split_whitespace().next()?.parse().ok()?;
-    Some(ns * 1e-9)
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
+mod common;
+use common::{median, pmc_1hz, runs, thread_cpu};
 
 fn main() {
-    let runs: usize = std::env::var("PMC_SMOOTH_RUNS")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(5)
-        .max(1);
-    let p = PmcParams::default();
-    let dynamics = Dynamics::new(&p);
+    let runs = runs(5);
+    let (p, _, path) = pmc_1hz();
     let motor = p.motor.clone();
-    let traj = AdeptCycle::at_frequency(1.0)
-        .sample(1001)
-        .expect("Adept cycle");
-    let before = evaluate(&dynamics, &motor, traj).expect("evaluate");
-    let path = PathCoefficients::from_evaluated(&dynamics, &before).expect("path");
     for (name, rate) in [("no rate bound", None), ("rate 20 N m/s", Some(20.0))] {
         let settings = SmoothSettings {
             knots: 1000,
