@@ -175,9 +175,15 @@ impl Sum {
             let s = z * t.w;
             for a in 0..4 {
                 for b in a..4 {
-                    let v = h_tt * t.tau[a] * t.tau[b]
-                        + h_tb * (t.tau[a] * t.beta[b] + t.beta[a] * t.tau[b])
-                        + h_bb * t.beta[a] * t.beta[b];
+                    // The cycle time's terms have no torque part (`h_tt = h_tb = 0`).
+                    let v = match self.kind {
+                        Kind::InvSqrt => h_bb * t.beta[a] * t.beta[b],
+                        Kind::SquareOverSqrt => {
+                            h_tt * t.tau[a] * t.tau[b]
+                                + h_tb * (t.tau[a] * t.beta[b] + t.beta[a] * t.tau[b])
+                                + h_bb * t.beta[a] * t.beta[b]
+                        }
+                    };
                     n.add(t.idx[a], t.idx[b], s * v);
                 }
             }
@@ -836,21 +842,26 @@ fn half_width(prog: &Program) -> usize {
         let d = (b + k - a) % k;
         d.min(k - d)
     };
-    let mut p = 0;
-    let mut span = |cols: &mut dyn Iterator<Item = usize>| {
-        let c: Vec<usize> = cols.filter(|&j| j < k).collect();
-        for (a, &i) in c.iter().enumerate() {
-            for &j in &c[a + 1..] {
+    // The widest pair of coefficients (index below `k`) of a row or term.
+    let span = |c: &[usize]| {
+        let mut p = 0;
+        for (a, &i) in c.iter().enumerate().filter(|&(_, &i)| i < k) {
+            for &j in c[a + 1..].iter().filter(|&&j| j < k) {
                 p = p.max(cyc(i, j));
             }
         }
+        p
     };
+    let mut cols = Vec::with_capacity(RUN_COLUMNS);
+    let mut p = 0;
     for r in 0..prog.rows.len() {
-        span(&mut prog.rows.row(r).0.iter().map(|&j| j as usize));
+        cols.clear();
+        cols.extend(prog.rows.row(r).0.iter().map(|&j| j as usize));
+        p = p.max(span(&cols));
     }
     for s in &prog.sums {
         for t in &s.terms {
-            span(&mut t.idx.iter().copied());
+            p = p.max(span(&t.idx));
         }
     }
     p.max(1)
@@ -1005,12 +1016,14 @@ fn residuals(
 ) -> Result<Residuals, IpmError> {
     constraints(prog, &wk.runs, &st.x, &mut wk.g, &mut wk.grads).ok_or(IpmError::Domain)?;
     let jt_size = dual_residual(prog, wk, &st.z);
-    for i in 0..wk.g.len() {
-        wk.rp[i] = wk.g[i] + st.s[i];
+    let (mut gap, mut primal) = (0.0, 0.0_f64);
+    for (((rp, &g), &s), &z) in wk.rp.iter_mut().zip(&wk.g).zip(&st.s).zip(&st.z) {
+        *rp = g + s;
+        primal = if rp.abs() > primal { rp.abs() } else { primal };
+        gap += s * z;
     }
-    let gap: f64 = st.s.iter().zip(&st.z).map(|(s, z)| s * z).sum();
     let obj: f64 = prog.q.iter().zip(&st.x).map(|(q, x)| q * x).sum();
-    let (primal, dual) = (inf_norm(&wk.rp), inf_norm(&wk.rd));
+    let dual = inf_norm(&wk.rd);
     // The dual residual against the size of its terms, as clarabel measures it.
     let scale_d = scale_q + jt_size;
     let merit = (primal / scale_b)
@@ -1061,8 +1074,8 @@ fn predictor_corrector(
         wood: &wood,
     };
     // Predictor (affine scaling): r_c = s o z.
-    for i in 0..m {
-        wk.rc[i] = st.s[i] * st.z[i];
+    for ((rc, &s), &z) in wk.rc.iter_mut().zip(&st.s).zip(&st.z) {
+        *rc = s * z;
     }
     newton.direction(
         &wk.rc,
@@ -1071,16 +1084,20 @@ fn predictor_corrector(
     );
     let (ds_a, dz_a) = (&wk.ds_a, &wk.dz_a);
     let (ap, ad) = (max_step(&st.s, ds_a), max_step(&st.z, dz_a));
-    let mu_aff: f64 = (0..m)
-        .map(|i| (st.s[i] + ap * ds_a[i]) * (st.z[i] + ad * dz_a[i]))
+    let mu_aff: f64 = (st.s.iter().zip(ds_a))
+        .zip(st.z.iter().zip(dz_a))
+        .map(|((&s, &ds), (&z, &dz))| (s + ap * ds) * (z + ad * dz))
         .sum::<f64>()
         / m as f64;
     let sigma = (mu_aff / mu).clamp(0.0, 1.0).powi(3);
     // Corrector: r_c = s o z + ds_a o dz_a - sigma mu, the second-order term of the
     // affine step as far as it goes (the whole of it, when the affine step is short, sends
     // the unbounded directions far out).
-    for i in 0..m {
-        wk.rc[i] = st.s[i] * st.z[i] + ap * ds_a[i] * ad * dz_a[i] - sigma * mu;
+    let target = sigma * mu;
+    for ((rc, (&s, &z)), (&ds, &dz)) in
+        (wk.rc.iter_mut().zip(st.s.iter().zip(&st.z))).zip(ds_a.iter().zip(dz_a))
+    {
+        *rc = s * z + ap * ds * ad * dz - target;
     }
     newton.direction(&wk.rc, &mut wk.w, (&mut wk.dx, &mut wk.ds, &mut wk.dz));
     take_step(prog, st, (&wk.dx, &wk.ds, &wk.dz), &mut wk.acc)
@@ -1122,8 +1139,10 @@ fn dual_residual(prog: &Program, wk: &mut Work, z: &[f64]) -> f64 {
     inf_norm(acc)
 }
 
+/// The largest `|v_i|` (0 for an empty `v`; a NaN entry is passed over, as `f64::max` does).
 fn inf_norm(v: &[f64]) -> f64 {
-    v.iter().fold(0.0_f64, |a, x| a.max(x.abs()))
+    v.iter()
+        .fold(0.0_f64, |a, x| if x.abs() > a { x.abs() } else { a })
 }
 
 /// `g(x)` (linear rows `a x - b`, then the sums' `f_k - bound`) and the sums' gradients.
@@ -1335,16 +1354,18 @@ impl Newton<'_> {
         let ml = prog.rows.len();
         let (w, rest) = w.split_at_mut(m);
         let (rhs, res) = rest.split_at_mut(dx.len());
-        for i in 0..m {
-            w[i] = (rc[i] - st.z[i] * rp[i]) * st.inv_s[i];
+        for (((w, &rc), &z), (&rp, &inv_s)) in
+            (w.iter_mut().zip(rc).zip(&st.z)).zip(rp.iter().zip(&st.inv_s))
+        {
+            *w = (rc - z * rp) * inv_s;
         }
         for (d, &r) in dx.iter_mut().zip(self.rd) {
             *d = -r;
         }
         add_jt(prog, self.runs, self.grads, w, dx);
         // The sums' `D = z / s`, where their `w` was.
-        for i in ml..m {
-            w[i] = st.z[i] * st.inv_s[i];
+        for ((w, &z), &inv_s) in w[ml..].iter_mut().zip(&st.z[ml..]).zip(&st.inv_s[ml..]) {
+            *w = z * inv_s;
         }
         let system = (self.nm, self.factor, self.grads, &w[ml..m]);
         self.wood.solve_refined(system, dx, (rhs, res));
@@ -1355,8 +1376,10 @@ impl Newton<'_> {
         for (k, gk) in self.grads.iter().enumerate() {
             ds[ml + k] = -rp[ml + k] - gk.iter().zip(dx.iter()).map(|(a, b)| a * b).sum::<f64>();
         }
-        for i in 0..m {
-            dz[i] = -(rc[i] + st.z[i] * ds[i]) * st.inv_s[i];
+        for (((dz, &rc), &z), (&ds, &inv_s)) in
+            (dz.iter_mut().zip(rc).zip(&st.z)).zip(ds.iter().zip(&st.inv_s))
+        {
+            *dz = -(rc + z * ds) * inv_s;
         }
     }
 }
@@ -1387,8 +1410,8 @@ fn assemble(prog: &Program, st: &State, runs: &Runs, dl: &mut [f64], nm: &mut No
     for (k, sum) in prog.sums.iter().enumerate() {
         sum.add_hessian(&st.x, st.z[ml + k], nm);
     }
-    for r in 0..ml {
-        dl[r] = st.z[r] * st.inv_s[r];
+    for ((d, &z), &inv_s) in dl.iter_mut().zip(&st.z[..ml]).zip(&st.inv_s[..ml]) {
+        *d = z * inv_s;
     }
     runs.add_rows(&prog.rows, dl, nm);
 }
@@ -1428,15 +1451,36 @@ fn take_step(
     Ok(())
 }
 
-/// Largest step `a <= 1 / STEP_FRACTION` with `v + a dv >= 0`.
+/// Largest step `a <= 1 / STEP_FRACTION` with `v + a dv >= 0`: the smallest `-v_i / dv_i`
+/// over `dv_i < 0`, in four lanes without branches (a minimum does not depend on the order;
+/// the signs of `dv` are as good as random, and a branch on them mispredicts half the time).
 fn max_step(v: &[f64], dv: &[f64]) -> f64 {
-    let mut a = 1.0 / STEP_FRACTION;
-    for (&vi, &di) in v.iter().zip(dv) {
+    #[inline(always)]
+    fn ratio(vi: f64, di: f64) -> f64 {
         if di < 0.0 {
-            a = a.min(-vi / di);
+            -vi / di
+        } else {
+            f64::INFINITY
         }
     }
-    a
+    // `if r < a` is `a.min(r)` for an `a` that is never NaN (a NaN `r` leaves `a`), without
+    // the NaN handling of `f64::min`.
+    let mut lanes = [1.0 / STEP_FRACTION; 4];
+    let (vc, vt) = v.as_chunks::<4>();
+    let (dc, dt) = dv.as_chunks::<4>();
+    for (x, d) in vc.iter().zip(dc) {
+        for l in 0..4 {
+            let r = ratio(x[l], d[l]);
+            lanes[l] = if r < lanes[l] { r } else { lanes[l] };
+        }
+    }
+    for (&x, &d) in vt.iter().zip(dt) {
+        let r = ratio(x, d);
+        lanes[0] = if r < lanes[0] { r } else { lanes[0] };
+    }
+    lanes
+        .iter()
+        .fold(1.0 / STEP_FRACTION, |a, &r| if r < a { r } else { a })
 }
 
 #[cfg(test)]
