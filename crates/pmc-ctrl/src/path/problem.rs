@@ -38,6 +38,56 @@ pub struct Fields<'a> {
     pub qpp: &'a [f64],
 }
 
+/// At least one joint, and a positive finite duration (s).
+fn check_scalars(dof: usize, duration: f64) -> Result<(), PathError> {
+    if dof == 0 {
+        return Err(PathError::Invalid {
+            key: "joints".into(),
+            value: 0.0,
+            reason: "must be at least 1",
+        });
+    }
+    if !(duration.is_finite() && duration > 0.0) {
+        return Err(PathError::Invalid {
+            key: "duration".into(),
+            value: duration,
+            reason: "must be positive and finite",
+        });
+    }
+    Ok(())
+}
+
+/// The five fields checked (each `N x dof` long, every value finite) and interleaved point by
+/// point into the `[a | b | c | qp | qpp]` table.
+fn interleave(s: &[f64], dof: usize, fields: &Fields<'_>) -> Result<Points, PathError> {
+    let n = s.len();
+    let all = [fields.a, fields.b, fields.c, fields.qp, fields.qpp];
+    let names = ["a", "b", "c", "qp", "qpp"];
+    for (name, v) in names.iter().zip(&all) {
+        if v.len() != n * dof {
+            return Err(PathError::Invalid {
+                key: format!("{name} (length)"),
+                value: v.len() as f64,
+                reason: "must be the grid's points times the joints",
+            });
+        }
+        if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+            return Err(PathError::NonFinite {
+                what: format!("{name}[{}]", i % dof),
+                index: i / dof,
+                s: s[i / dof],
+            });
+        }
+    }
+    let mut data = Vec::with_capacity(n * FIELDS * dof);
+    for k in 0..n {
+        for v in &all {
+            data.extend_from_slice(&v[k * dof..(k + 1) * dof]);
+        }
+    }
+    Ok(Points::from_data(dof, data))
+}
+
 impl PathProblem {
     /// From the values on the grid `s`, each field row-major (`N x dof`), checked: at least 3
     /// points, `s` from 0 to 1 strictly increasing, every value finite, `duration` positive.
@@ -49,47 +99,9 @@ impl PathProblem {
         friction: Friction,
     ) -> Result<Self, PathError> {
         check_grid(&s)?;
-        if dof == 0 {
-            return Err(PathError::Invalid {
-                key: "joints".into(),
-                value: 0.0,
-                reason: "must be at least 1",
-            });
-        }
-        if !(duration.is_finite() && duration > 0.0) {
-            return Err(PathError::Invalid {
-                key: "duration".into(),
-                value: duration,
-                reason: "must be positive and finite",
-            });
-        }
+        check_scalars(dof, duration)?;
         friction.validate(dof)?;
-        let n = s.len();
-        let all = [fields.a, fields.b, fields.c, fields.qp, fields.qpp];
-        let names = ["a", "b", "c", "qp", "qpp"];
-        for (name, v) in names.iter().zip(&all) {
-            if v.len() != n * dof {
-                return Err(PathError::Invalid {
-                    key: format!("{name} (length)"),
-                    value: v.len() as f64,
-                    reason: "must be the grid's points times the joints",
-                });
-            }
-            if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-                return Err(PathError::NonFinite {
-                    what: format!("{name}[{}]", i % dof),
-                    index: i / dof,
-                    s: s[i / dof],
-                });
-            }
-        }
-        let mut data = Vec::with_capacity(n * FIELDS * dof);
-        for k in 0..n {
-            for v in &all {
-                data.extend_from_slice(&v[k * dof..(k + 1) * dof]);
-            }
-        }
-        let values = Points::from_data(dof, data);
+        let values = interleave(&s, dof, &fields)?;
         let slopes = slopes(&s, &values);
         Ok(PathProblem {
             s,

@@ -91,60 +91,83 @@ impl TimeLaw {
     }
 }
 
+/// The samples' shape and values: at least 4 points, `s` a grid from 0 to 1, `q` of
+/// `N x dof` finite values, at least one joint.
+fn check_samples(s: &[f64], dof: usize, q: &[f64]) -> Result<(), PathError> {
+    let n = s.len();
+    if n < 4 {
+        return Err(PathError::Invalid {
+            key: "path samples".into(),
+            value: n as f64,
+            reason: "must be at least 4",
+        });
+    }
+    if dof == 0 || q.len() != n * dof {
+        return Err(PathError::Invalid {
+            key: "q (length)".into(),
+            value: q.len() as f64,
+            reason: "must be the samples times the joints, at least one joint",
+        });
+    }
+    super::problem::check_grid(s)?;
+    if let Some(i) = q.iter().position(|x| !x.is_finite()) {
+        return Err(PathError::NonFinite {
+            what: format!("q[{}]", i % dof),
+            index: i / dof,
+            s: s[i / dof],
+        });
+    }
+    Ok(())
+}
+
+/// A cycle's last sample equals its first, each joint to `1e-9` of the largest `|q|` (at least
+/// 1 rad).
+fn check_closed(dof: usize, q: &[f64]) -> Result<(), PathError> {
+    let n = q.len() / dof;
+    let (first, last) = (&q[..dof], &q[(n - 1) * dof..]);
+    let scale = q.iter().fold(1.0_f64, |m, x| m.max(x.abs()));
+    match (0..dof).find(|&m| (first[m] - last[m]).abs() > 1e-9 * scale) {
+        Some(m) => Err(PathError::Invalid {
+            key: format!("q[{m}] at s = 1 (periodic path)"),
+            value: last[m],
+            reason: "must equal its value at s = 0",
+        }),
+        None => Ok(()),
+    }
+}
+
+/// The spline's knot slopes `dq/ds`, row-major `N x dof`: each joint's periodic or not-a-knot
+/// cubic spline through its samples.
+fn knot_slopes(s: &[f64], dof: usize, q: &[f64], periodic: bool) -> Vec<f64> {
+    let n = s.len();
+    let mut slope = vec![0.0; n * dof];
+    let mut y = vec![0.0; n];
+    let mut d = vec![0.0; n];
+    for m in 0..dof {
+        for k in 0..n {
+            y[k] = q[k * dof + m];
+        }
+        if periodic {
+            periodic_slopes(s, &y, &mut d);
+        } else {
+            not_a_knot_slopes(s, &y, &mut d);
+        }
+        for k in 0..n {
+            slope[k * dof + m] = d[k];
+        }
+    }
+    slope
+}
+
 impl JointPath {
     /// The spline through `q` (row-major `N x dof`, rad) at `s` (from 0 to 1, strictly
     /// increasing, at least 4 points); `periodic`: a cycle (its last sample must equal its first).
     pub fn new(s: Vec<f64>, dof: usize, q: Vec<f64>, periodic: bool) -> Result<Self, PathError> {
-        let n = s.len();
-        if n < 4 {
-            return Err(PathError::Invalid {
-                key: "path samples".into(),
-                value: n as f64,
-                reason: "must be at least 4",
-            });
-        }
-        if dof == 0 || q.len() != n * dof {
-            return Err(PathError::Invalid {
-                key: "q (length)".into(),
-                value: q.len() as f64,
-                reason: "must be the samples times the joints, at least one joint",
-            });
-        }
-        super::problem::check_grid(&s)?;
-        if let Some(i) = q.iter().position(|x| !x.is_finite()) {
-            return Err(PathError::NonFinite {
-                what: format!("q[{}]", i % dof),
-                index: i / dof,
-                s: s[i / dof],
-            });
-        }
+        check_samples(&s, dof, &q)?;
         if periodic {
-            let (first, last) = (&q[..dof], &q[(n - 1) * dof..]);
-            let scale = q.iter().fold(1.0_f64, |m, x| m.max(x.abs()));
-            if let Some(m) = (0..dof).find(|&m| (first[m] - last[m]).abs() > 1e-9 * scale) {
-                return Err(PathError::Invalid {
-                    key: format!("q[{m}] at s = 1 (periodic path)"),
-                    value: last[m],
-                    reason: "must equal its value at s = 0",
-                });
-            }
+            check_closed(dof, &q)?;
         }
-        let mut slope = vec![0.0; n * dof];
-        let mut y = vec![0.0; n];
-        let mut d = vec![0.0; n];
-        for m in 0..dof {
-            for k in 0..n {
-                y[k] = q[k * dof + m];
-            }
-            if periodic {
-                periodic_slopes(&s, &y, &mut d);
-            } else {
-                not_a_knot_slopes(&s, &y, &mut d);
-            }
-            for k in 0..n {
-                slope[k * dof + m] = d[k];
-            }
-        }
+        let slope = knot_slopes(&s, dof, &q, periodic);
         Ok(JointPath {
             grid: s.clone(),
             s,
