@@ -401,64 +401,90 @@ impl ScheduleSettings {
     /// Checks every setting (the smooth re-timing's too), naming the first invalid one: the
     /// one place these rules live ([`schedule`] calls it; the scenario adds the key path).
     pub fn validate(&self) -> Result<(), ScheduleError> {
-        let s = self;
-        s.smooth.validate()?;
-        let bad = |key, value, reason| Err(ScheduleError::Invalid { key, value, reason });
-        if !(s.auto_gain >= 0.0 && s.auto_gain <= MAX_AUTO_GAIN) {
-            return bad(
-                "auto_gain",
-                s.auto_gain,
-                "must be non-negative and at most 100 (A_i = auto_gain (sqrt(peak/RMS) - 1))",
-            );
-        }
-        if !(s.auto_width > 0.0 && s.auto_width <= MAX_AUTO_WIDTH) {
-            return bad(
-                "auto_width",
-                s.auto_width,
-                "must be positive and at most 10 (B_i = auto_width times the peak's width, at most 10 cycle times)",
-            );
-        }
-        if s.max_iterations > MAX_OPTIMIZER_ITERATIONS {
-            return bad(
-                "max_iterations",
-                s.max_iterations as f64,
-                "must be at most 1e6",
-            );
-        }
+        self.smooth.validate()?;
+        first_invalid(&self.rule_checks())?;
         // The `table1` rows, by the one validator of every source of regions
         // (`TimeScaling::new`, which names the region at fault), at T = 1: the rows are in
         // units of the cycle time, and the checks scale with it.
-        if let Some(rows) = &s.table1 {
-            table1_scaling(rows, 1.0, s.periodic)?;
+        if let Some(rows) = &self.table1 {
+            table1_scaling(rows, 1.0, self.periodic)?;
         }
-        if !(s.critical_fraction >= 0.0 && s.critical_fraction <= 1.0) {
-            return bad(
+        first_invalid(&self.search_checks())
+    }
+
+    /// The `auto` rule's gain and width, and the optimiser's iterations: `(key, value, valid,
+    /// reason)`.
+    fn rule_checks(&self) -> [Check; 3] {
+        let s = self;
+        [
+            (
+                "auto_gain",
+                s.auto_gain,
+                s.auto_gain >= 0.0 && s.auto_gain <= MAX_AUTO_GAIN,
+                "must be non-negative and at most 100 (A_i = auto_gain (sqrt(peak/RMS) - 1))",
+            ),
+            (
+                "auto_width",
+                s.auto_width,
+                s.auto_width > 0.0 && s.auto_width <= MAX_AUTO_WIDTH,
+                "must be positive and at most 10 (B_i = auto_width times the peak's width, at most 10 cycle times)",
+            ),
+            (
+                "max_iterations",
+                s.max_iterations as f64,
+                s.max_iterations <= MAX_OPTIMIZER_ITERATIONS,
+                "must be at most 1e6",
+            ),
+        ]
+    }
+
+    /// The critical points' thresholds, the sample rate and the frequency searches' bounds:
+    /// `(key, value, valid, reason)`.
+    fn search_checks(&self) -> [Check; 5] {
+        let s = self;
+        [
+            (
                 "critical_fraction",
                 s.critical_fraction,
+                s.critical_fraction >= 0.0 && s.critical_fraction <= 1.0,
                 "must be in [0, 1]",
-            );
-        }
-        if !(s.min_prominence >= 0.0 && s.min_prominence <= 1.0) {
-            return bad("min_prominence", s.min_prominence, "must be in [0, 1]");
-        }
-        if !(s.sample_rate.is_finite() && s.sample_rate > 0.0) {
-            return bad(
+            ),
+            (
+                "min_prominence",
+                s.min_prominence,
+                s.min_prominence >= 0.0 && s.min_prominence <= 1.0,
+                "must be in [0, 1]",
+            ),
+            (
                 "sample_rate",
                 s.sample_rate,
+                s.sample_rate.is_finite() && s.sample_rate > 0.0,
                 "must be positive and finite (Hz)",
-            );
-        }
-        if !(s.max_speedup.is_finite() && s.max_speedup > 1.0) {
-            return bad("max_speedup", s.max_speedup, "must be finite and above 1");
-        }
-        if s.bisection_iterations == 0 || s.bisection_iterations > 200 {
-            return bad(
+            ),
+            (
+                "max_speedup",
+                s.max_speedup,
+                s.max_speedup.is_finite() && s.max_speedup > 1.0,
+                "must be finite and above 1",
+            ),
+            (
                 "bisection_iterations",
                 s.bisection_iterations as f64,
+                s.bisection_iterations != 0 && s.bisection_iterations <= 200,
                 "must be in 1..=200",
-            );
-        }
-        Ok(())
+            ),
+        ]
+    }
+}
+
+/// One setting's check: its key, its value, whether it is valid, and why not.
+type Check = (&'static str, f64, bool, &'static str);
+
+/// The first failed check of `checks`, in order, as [`ScheduleError::Invalid`].
+fn first_invalid(checks: &[Check]) -> Result<(), ScheduleError> {
+    match checks.iter().find(|c| !c.2) {
+        Some(&(key, value, _, reason)) => Err(ScheduleError::Invalid { key, value, reason }),
+        None => Ok(()),
     }
 }
 
@@ -509,9 +535,29 @@ pub fn evaluate(
     motor: &Motor,
     cartesian: CartesianTrajectory,
 ) -> Result<Evaluated, ScheduleError> {
-    // One inverse-kinematics pass gives both the motor motion and the configuration for the
-    // inverse dynamics (no forward kinematics needed). Samples are independent: chunks of
-    // EVALUATE_CHUNK samples in parallel (rayon), the same result whatever the thread count.
+    let (psi, psi_d, psi_dd, torque) = motor_motion(dynamics, &cartesian)?;
+    let joint = JointTrajectory::new(cartesian.t().to_vec(), psi, psi_d, psi_dd)?;
+    let effort = effort(motor, &joint, &torque);
+    Ok(Evaluated {
+        cartesian,
+        joint,
+        torque,
+        effort,
+    })
+}
+
+/// The motor motion `(psi, psi_d, psi_dd)` and torques per sample of a trajectory.
+type MotorMotion = (Vec<Joints>, Vec<Joints>, Vec<Joints>, Vec<Joints>);
+
+/// The motor positions, speeds, accelerations and torques at every sample of `cartesian`: one
+/// inverse-kinematics pass gives both the motor motion and the configuration for the inverse
+/// dynamics (no forward kinematics needed). Samples are independent: chunks of
+/// [`EVALUATE_CHUNK`] samples in parallel (rayon), the same result whatever the thread count;
+/// the error is the first failing sample's, as a sequential pass would report it.
+fn motor_motion(
+    dynamics: &Dynamics,
+    cartesian: &CartesianTrajectory,
+) -> Result<MotorMotion, ScheduleError> {
     use rayon::prelude::*;
     let kin = &dynamics.bodies.kin;
     let n = cartesian.len();
@@ -545,30 +591,27 @@ pub fn evaluate(
             Ok(())
         })
         .collect();
-    // The first failing sample, as a sequential pass would report it.
     chunks.into_iter().collect::<Result<(), _>>()?;
-    let joint = JointTrajectory::new(cartesian.t().to_vec(), psi, psi_d, psi_dd)?;
-    let check = MotorCheck::new(motor, joint.t(), joint.psi_d(), &torque);
-    let effort = Effort {
+    Ok((psi, psi_d, psi_dd, torque))
+}
+
+/// The effort of a motor motion with its torques, against the motors' ratings.
+fn effort(motor: &Motor, joint: &JointTrajectory, torque: &[Joints]) -> Effort {
+    let check = MotorCheck::new(motor, joint.t(), joint.psi_d(), torque);
+    Effort {
         peak_torque: check.peak_torque,
         rms_torque: check.rms_torque,
         peak_acceleration: JointTrajectory::peak(joint.psi_dd()).into(),
         rms_acceleration: pmc_dyn::torques::rms(joint.t(), joint.psi_dd()).into(),
         peak_speed: check.peak_speed,
         peak_jerk: peak_rate(joint.t(), joint.psi_dd()),
-        peak_torque_rate: peak_rate(joint.t(), &torque),
+        peak_torque_rate: peak_rate(joint.t(), torque),
         peak_torque_ratio: check
             .peak_torque_ratio
             .iter()
             .fold(0.0_f64, |m, &v| m.max(v)),
         speed_ratio: check.speed_ratio.iter().fold(0.0_f64, |m, &v| m.max(v)),
-    };
-    Ok(Evaluated {
-        cartesian,
-        joint,
-        torque,
-        effort,
-    })
+    }
 }
 
 /// The path's torque coefficients at one configuration, shared by `optimal` and `smooth`: along
@@ -642,8 +685,15 @@ pub fn critical_points(
     fraction: f64,
     min_prominence: f64,
 ) -> Vec<CriticalPoint> {
-    let mut all = Vec::new();
-    let peaks: Vec<Vec<Peak>> = curves
+    let peaks = prominent_peaks(curves, min_prominence);
+    let mut all = candidates(t, curves, &peaks, fraction);
+    all.sort_by(|a, b| a.t.total_cmp(&b.t));
+    merge_coincident(all)
+}
+
+/// Each curve's peaks whose prominence is at least `min_prominence` of the curve's range.
+fn prominent_peaks(curves: &[Vec<f64>; 4], min_prominence: f64) -> Vec<Vec<Peak>> {
+    curves
         .iter()
         .map(|c| {
             let (lo, hi) = c
@@ -656,9 +706,20 @@ pub fn critical_points(
             p.retain(|p| p.prominence >= floor);
             p
         })
-        .collect();
+        .collect()
+}
+
+/// The critical points of every motor, motor by motor: its `peaks` above its curve's RMS and
+/// at least `fraction` of the highest over all motors, with their spans at the RMS level.
+fn candidates(
+    t: &[f64],
+    curves: &[Vec<f64>; 4],
+    peaks: &[Vec<Peak>],
+    fraction: f64,
+) -> Vec<CriticalPoint> {
+    let mut all = Vec::new();
     let top = peaks.iter().flatten().fold(0.0_f64, |m, p| m.max(p.height));
-    for (motor, (x, peaks)) in curves.iter().zip(&peaks).enumerate() {
+    for (motor, (x, peaks)) in curves.iter().zip(peaks).enumerate() {
         let xs: Vec<Joints> = x.iter().map(|&v| Joints::new(v, 0.0, 0.0, 0.0)).collect();
         let rms = pmc_dyn::torques::rms(t, &xs)[0];
         for &p in peaks {
@@ -676,7 +737,13 @@ pub fn critical_points(
             });
         }
     }
-    all.sort_by(|a, b| a.t.total_cmp(&b.t));
+    all
+}
+
+/// Critical points sorted by time, those that coincide with the previous one (centres closer
+/// than half the smaller span) merged into it: the union of the spans, the point of the higher
+/// peak-to-RMS ratio.
+fn merge_coincident(all: Vec<CriticalPoint>) -> Vec<CriticalPoint> {
     let mut merged: Vec<CriticalPoint> = Vec::new();
     for c in all {
         if let Some(last) = merged.last_mut() {
@@ -1316,7 +1383,35 @@ pub fn frequency_limits(
     f_max: f64,
     tol: f64,
 ) -> Result<FrequencyLimit, ScheduleError> {
-    let starts = match settings.method {
+    let starts = search_starts(dynamics, motor, template, samples, settings, f_max, tol)?;
+    let trials = Trials {
+        dynamics,
+        motor,
+        template,
+        samples,
+        settings,
+        done: std::sync::Mutex::new(Vec::new()),
+    };
+    trials.shared_starts(&starts)?;
+    let found = trials.searches(&starts, f_max, tol)?;
+    FrequencyLimit::from_searches(found, f_max, |limit, f| {
+        trials.motor_over(limit, f, f_max, tol)
+    })
+}
+
+/// Where each search of [`frequency_limits`] starts (peak torque, speed, RMS torque): the
+/// template's frequency, or for `optimized` the limits `auto` finds (the template's frequency
+/// for a limit `auto` does not find).
+fn search_starts(
+    dynamics: &Dynamics,
+    motor: &Motor,
+    template: &AdeptCycle,
+    samples: usize,
+    settings: &ScheduleSettings,
+    f_max: f64,
+    tol: f64,
+) -> Result<[f64; 3], ScheduleError> {
+    Ok(match settings.method {
         Method::Optimized => {
             let auto = ScheduleSettings {
                 method: Method::Auto,
@@ -1326,41 +1421,6 @@ pub fn frequency_limits(
             Limit::ALL.map(|l| found.of(l).unwrap_or(template.frequency))
         }
         _ => [template.frequency; 3],
-    };
-    let trials = Trials {
-        dynamics,
-        motor,
-        template,
-        samples,
-        settings,
-        done: std::sync::Mutex::new(Vec::new()),
-    };
-    // A start shared by several searches is tried once, before they part.
-    for (i, f) in starts.iter().enumerate() {
-        let shared = starts.iter().filter(|g| *g == f).count() > 1;
-        if shared && !starts[..i].contains(f) {
-            trials.effort(*f)?;
-        }
-    }
-    let search = |limit: Limit, start: f64| {
-        let start = SearchStart {
-            frequency: start,
-            exponent: limit.exponent(),
-        };
-        let ratio = |f| trials.effort(f).map(|e| trials.ratio(e.as_ref(), limit));
-        highest_frequency(ratio, start, f_max, tol)
-    };
-    let (ft, (fs, fr)) = rayon::join(
-        || search(Limit::PeakTorque, starts[0]),
-        || {
-            rayon::join(
-                || search(Limit::Speed, starts[1]),
-                || search(Limit::RmsTorque, starts[2]),
-            )
-        },
-    );
-    FrequencyLimit::from_searches([ft?, fs?, fr?], f_max, |limit, f| {
-        trials.motor_over(limit, f, f_max, tol)
     })
 }
 
@@ -1377,6 +1437,45 @@ struct Trials<'a> {
 }
 
 impl Trials<'_> {
+    /// Tries once, before the searches part, each start that several searches share.
+    fn shared_starts(&self, starts: &[f64; 3]) -> Result<(), ScheduleError> {
+        for (i, f) in starts.iter().enumerate() {
+            let shared = starts.iter().filter(|g| *g == f).count() > 1;
+            if shared && !starts[..i].contains(f) {
+                self.effort(*f)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The three searches (peak torque, speed, RMS torque) from `starts`, in parallel; the
+    /// first error in that order.
+    fn searches(
+        &self,
+        starts: &[f64; 3],
+        f_max: f64,
+        tol: f64,
+    ) -> Result<[Option<f64>; 3], ScheduleError> {
+        let search = |limit: Limit, start: f64| {
+            let start = SearchStart {
+                frequency: start,
+                exponent: limit.exponent(),
+            };
+            let ratio = |f| self.effort(f).map(|e| self.ratio(e.as_ref(), limit));
+            highest_frequency(ratio, start, f_max, tol)
+        };
+        let (ft, (fs, fr)) = rayon::join(
+            || search(Limit::PeakTorque, starts[0]),
+            || {
+                rayon::join(
+                    || search(Limit::Speed, starts[1]),
+                    || search(Limit::RmsTorque, starts[2]),
+                )
+            },
+        );
+        Ok([ft?, fs?, fr?])
+    }
+
     /// The lowest trial frequency that `pick` accepts, and its effort.
     fn cached(&self, pick: &dyn Fn(f64, Option<&Effort>) -> bool) -> Option<(f64, Option<Effort>)> {
         let done = self.done.lock().unwrap_or_else(|e| e.into_inner());

@@ -53,52 +53,17 @@ pub fn optimize_regions(
         return Ok(Vec::new());
     }
     let period = path.period;
-    let to_regions = |p: &[f64]| -> Vec<GaussianRegion> {
-        p.chunks(3)
-            .map(|c| GaussianRegion {
-                t_i: c[0].rem_euclid(1.0) * period,
-                a_i: c[1],
-                b_i: c[2] * period,
-            })
-            .collect()
-    };
-    let cost = |regions: Vec<GaussianRegion>| -> f64 {
-        if pmc_kin::interrupt::requested() {
-            return f64::INFINITY;
-        }
-        TimeScaling::new(period, regions, settings.periodic).map_or(f64::INFINITY, |sc| {
-            grid_peak_ratio(path, &sc, motor.peak_torque)
-        })
-    };
-    struct Problem<F: Fn(&[f64]) -> f64>(F);
-    impl<F: Fn(&[f64]) -> f64> CostFunction for Problem<F> {
-        type Param = Vec<f64>;
-        type Output = f64;
-        fn cost(&self, p: &Vec<f64>) -> Result<f64, argmin::core::Error> {
-            Ok((self.0)(p))
-        }
-    }
-    let x0: Vec<f64> = start
-        .iter()
-        .flat_map(|r| [r.t_i / period, r.a_i, r.b_i / period])
-        .collect();
-    let mut simplex = vec![x0.clone()];
-    for i in 0..x0.len() {
-        let mut x = x0.clone();
-        x[i] += match i % 3 {
-            0 => 0.02,
-            1 => 0.15 * x0[i].abs().max(0.2),
-            _ => 0.25 * x0[i],
-        };
-        simplex.push(x);
-    }
     let problem = Problem(|p: &[f64]| {
-        if p.chunks(3).any(|c| !(c[2] > 0.0)) {
+        if p.chunks(3).any(|c| !(c[2] > 0.0)) || pmc_kin::interrupt::requested() {
             return f64::INFINITY;
         }
-        cost(to_regions(p))
+        TimeScaling::new(period, to_regions(p, period), settings.periodic)
+            .map_or(f64::INFINITY, |sc| {
+                grid_peak_ratio(path, &sc, motor.peak_torque)
+            })
     });
-    let solver = NelderMead::new(simplex)
+    let x0 = to_params(start, period);
+    let solver = NelderMead::new(initial_simplex(&x0))
         .with_sd_tolerance(1e-7)
         .map_err(|e| ScheduleError::Optimiser(e.to_string()))?;
     let res = Executor::new(problem, solver)
@@ -106,5 +71,52 @@ pub fn optimize_regions(
         .run()
         .map_err(|e| ScheduleError::Optimiser(e.to_string()))?;
     let best = res.state().get_best_param().cloned().unwrap_or(x0);
-    Ok(to_regions(&best))
+    Ok(to_regions(&best, period))
+}
+
+/// The search's cost as argmin reads it: `p` the parameters `(t_i/T, A_i, B_i/T)`, region after
+/// region.
+struct Problem<F: Fn(&[f64]) -> f64>(F);
+
+impl<F: Fn(&[f64]) -> f64> CostFunction for Problem<F> {
+    type Param = Vec<f64>;
+    type Output = f64;
+    fn cost(&self, p: &Vec<f64>) -> Result<f64, argmin::core::Error> {
+        Ok((self.0)(p))
+    }
+}
+
+/// The regions' parameters `(t_i/T, A_i, B_i/T)`, `T = period` (s).
+fn to_params(regions: &[GaussianRegion], period: f64) -> Vec<f64> {
+    regions
+        .iter()
+        .flat_map(|r| [r.t_i / period, r.a_i, r.b_i / period])
+        .collect()
+}
+
+/// The regions of parameters `p` (see [`to_params`]), each centre wrapped into the cycle.
+fn to_regions(p: &[f64], period: f64) -> Vec<GaussianRegion> {
+    p.chunks(3)
+        .map(|c| GaussianRegion {
+            t_i: c[0].rem_euclid(1.0) * period,
+            a_i: c[1],
+            b_i: c[2] * period,
+        })
+        .collect()
+}
+
+/// The starting simplex around `x0`: `x0`, and one vertex per parameter, moved by 0.02 of the
+/// cycle for a centre, by 15 % of `|A_i|` (at least 0.03) for a height, by 25 % for a width.
+fn initial_simplex(x0: &[f64]) -> Vec<Vec<f64>> {
+    let mut simplex = vec![x0.to_vec()];
+    for i in 0..x0.len() {
+        let mut x = x0.to_vec();
+        x[i] += match i % 3 {
+            0 => 0.02,
+            1 => 0.15 * x0[i].abs().max(0.2),
+            _ => 0.25 * x0[i],
+        };
+        simplex.push(x);
+    }
+    simplex
 }
