@@ -516,23 +516,7 @@ fn py_data_at(obj: &Bound<'_, PyAny>, path: &str, depth: usize) -> PyResult<serd
         return float_data(f.value(), obj, name);
     }
     if let Ok(d) = obj.cast::<PyDict>() {
-        let mut map = serde_json::Map::new();
-        for (k, v) in d.iter() {
-            let Ok(key) = k.cast::<PyString>() else {
-                return Err(value_error(format!(
-                    "{name}: key {} is not a string",
-                    shown(&k)
-                )));
-            };
-            let key = key.to_str()?.to_owned();
-            let sub = if path.is_empty() {
-                key.clone()
-            } else {
-                format!("{path}.{key}")
-            };
-            map.insert(key, py_data_at(&v, &sub, depth + 1)?);
-        }
-        return Ok(Value::Object(map));
+        return dict_data(d, path, name, depth);
     }
     if obj.cast::<PyList>().is_ok() || obj.cast::<PyTuple>().is_ok() {
         let items = obj
@@ -542,7 +526,55 @@ fn py_data_at(obj: &Bound<'_, PyAny>, path: &str, depth: usize) -> PyResult<serd
             .collect::<PyResult<Vec<_>>>()?;
         return Ok(Value::Array(items));
     }
-    // numpy: a scalar or a 0-d array is its number, an array its nested list.
+    if let Some(v) = numpy_data(obj, path, name, depth)? {
+        return Ok(v);
+    }
+    if let Some(v) = protocol_number_data(obj, name)? {
+        return Ok(v);
+    }
+    Err(value_error(format!(
+        "{name} = {}: expected a number, string, bool, list or dict, got {}",
+        shown(obj),
+        obj.get_type().name()?
+    )))
+}
+
+/// A dict with string keys, each value at the key path `path.key`.
+fn dict_data(
+    d: &Bound<'_, PyDict>,
+    path: &str,
+    name: &str,
+    depth: usize,
+) -> PyResult<serde_json::Value> {
+    use pyo3::types::PyString;
+    let mut map = serde_json::Map::new();
+    for (k, v) in d.iter() {
+        let Ok(key) = k.cast::<PyString>() else {
+            return Err(value_error(format!(
+                "{name}: key {} is not a string",
+                shown(&k)
+            )));
+        };
+        let key = key.to_str()?.to_owned();
+        let sub = if path.is_empty() {
+            key.clone()
+        } else {
+            format!("{path}.{key}")
+        };
+        map.insert(key, py_data_at(&v, &sub, depth + 1)?);
+    }
+    Ok(serde_json::Value::Object(map))
+}
+
+/// numpy: a scalar or a 0-d array is its number, an array its nested list (of a numeric or
+/// boolean dtype); `None` if `obj` is neither.
+fn numpy_data(
+    obj: &Bound<'_, PyAny>,
+    path: &str,
+    name: &str,
+    depth: usize,
+) -> PyResult<Option<serde_json::Value>> {
+    use pyo3::types::{PyBool, PyFloat, PyInt};
     if let Ok(arr) = obj.cast::<PyUntypedArray>() {
         let kind = arr.dtype().kind();
         if !matches!(kind, b'f' | b'i' | b'u' | b'b') {
@@ -552,7 +584,7 @@ fn py_data_at(obj: &Bound<'_, PyAny>, path: &str, depth: usize) -> PyResult<serd
                 arr.dtype()
             )));
         }
-        return py_data_at(&obj.call_method0("tolist")?, path, depth + 1);
+        return py_data_at(&obj.call_method0("tolist")?, path, depth + 1).map(Some);
     }
     if obj.hasattr("dtype")? && obj.hasattr("item")? {
         let item = obj.call_method0("item")?;
@@ -560,13 +592,18 @@ fn py_data_at(obj: &Bound<'_, PyAny>, path: &str, depth: usize) -> PyResult<serd
             || item.cast::<PyFloat>().is_ok()
             || item.cast::<PyBool>().is_ok()
         {
-            return py_data_at(&item, path, depth + 1);
+            return py_data_at(&item, path, depth + 1).map(Some);
         }
     }
-    // Other integers (`__index__`) and reals (`__float__`: fractions, decimals).
+    Ok(None)
+}
+
+/// Other integers (`__index__`) and reals (`__float__`: fractions, decimals); `None` if `obj`
+/// is neither.
+fn protocol_number_data(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Option<serde_json::Value>> {
     if obj.hasattr("__index__")? {
         if let Ok(i) = obj.call_method0("__index__") {
-            return int_data(&i, name);
+            return int_data(&i, name).map(Some);
         }
     }
     if obj.hasattr("__float__")? {
@@ -574,14 +611,10 @@ fn py_data_at(obj: &Bound<'_, PyAny>, path: &str, depth: usize) -> PyResult<serd
             .call_method0("__float__")
             .and_then(|f| f.extract::<f64>())
         {
-            return float_data(f, obj, name);
+            return float_data(f, obj, name).map(Some);
         }
     }
-    Err(value_error(format!(
-        "{name} = {}: expected a number, string, bool, list or dict, got {}",
-        shown(obj),
-        obj.get_type().name()?
-    )))
+    Ok(None)
 }
 
 fn int_data(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<serde_json::Value> {

@@ -9,7 +9,9 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use pmc_ctrl::schedule as sched;
-use pmc_ctrl::schedule::smooth::{smooth_retiming, PathCoefficients, SmoothSettings};
+use pmc_ctrl::schedule::smooth::{
+    smooth_retiming, PathCoefficients, SmoothSettings, SmoothSolution,
+};
 
 use crate::convert::{rows_to_py, IntArg, OrValueError};
 use crate::dynamics::{dynamics, motors};
@@ -27,6 +29,25 @@ fn path_dict<'py>(py: Python<'py>, p: &PathCoefficients) -> PyResult<Bound<'py, 
     d.set_item("qp", rows_to_py(py, &p.qp, false)?)?;
     d.set_item("qpp", rows_to_py(py, &p.qpp, false)?)?;
     Ok(d)
+}
+
+/// The solution's items of [`Robot::smooth_problem`]'s dict: the spline's coefficients, the
+/// program's and the dense grid's bounds, the cycle time, the iterations, and the dense check.
+fn solution_items(d: &Bound<'_, PyDict>, solution: &SmoothSolution) -> PyResult<()> {
+    let py = d.py();
+    d.set_item(
+        "coefficients",
+        PyArray1::from_slice(py, &solution.spline.coefficients),
+    )?;
+    d.set_item("grid_bound", solution.grid_bound)?;
+    d.set_item("bound", solution.bound)?;
+    d.set_item("cycle_time", solution.cycle_time)?;
+    d.set_item("iterations", solution.iterations)?;
+    d.set_item("solver_iterations", solution.solver_iterations)?;
+    d.set_item("converged", solution.converged)?;
+    d.set_item("peak_torque", motors(py, solution.check.peak_torque))?;
+    d.set_item("speed_ratio", solution.check.speed_ratio)?;
+    Ok(())
 }
 
 #[pymethods]
@@ -128,18 +149,7 @@ impl Robot {
         d.set_item("knots", settings.knots)?;
         d.set_item("min_beta", min_beta)?;
         d.set_item("speed_limit", speed_limit)?;
-        d.set_item(
-            "coefficients",
-            PyArray1::from_slice(py, &solution.spline.coefficients),
-        )?;
-        d.set_item("grid_bound", solution.grid_bound)?;
-        d.set_item("bound", solution.bound)?;
-        d.set_item("cycle_time", solution.cycle_time)?;
-        d.set_item("iterations", solution.iterations)?;
-        d.set_item("solver_iterations", solution.solver_iterations)?;
-        d.set_item("converged", solution.converged)?;
-        d.set_item("peak_torque", motors(py, solution.check.peak_torque))?;
-        d.set_item("speed_ratio", solution.check.speed_ratio)?;
+        solution_items(&d, &solution)?;
         d.set_item("seconds", seconds)?;
         Ok(d)
     }
