@@ -8,7 +8,7 @@ At the same duration it is timed four ways:
 - ``quintic``: the original timing, a rest-to-rest quintic time law (``pmc.retime(method="none")``);
 - ``pmc optimal``: the lowest peak torque within the duration, and its bound ``lambda*``;
 - ``pmc smooth``: the lowest peak over smooth re-timings (a C2 path speed, so a continuous
-  torque), optionally with a torque-rate limit;
+  torque), optionally with a torque-rate limit: ``pmc.retime``'s default method;
 - ``toppra sd``: toppra's ``TOPPRAsd`` at the same duration under the full torque limits;
 - ``toppra min time at lambda*``: toppra's minimum time with every torque limit scaled by pmc's
   bound, which should equal the duration (the certificate of the bound).

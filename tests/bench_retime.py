@@ -65,7 +65,7 @@ def main() -> None:
     args = ap.parse_args()
     model, data = ur5()
     s, q = path(args.samples)
-    limits = dict(torque_limit=model.effortLimit, velocity_limit=model.velocityLimit)
+    limits = dict(torque_limit=model.effortLimit, velocity_limit=model.velocityLimit, method="optimal")
     duration = 1.0
 
     def rnea(q_, v, a):

@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 import importlib.metadata
+import inspect
 import logging
 import os
 import time
@@ -95,6 +96,7 @@ def ur5_optimal(ur5):
         torque_limit=model.effortLimit,
         velocity_limit=model.velocityLimit,
         acceleration_limit=ACC,
+        method="optimal",
     )
     return s, q, r
 
@@ -176,7 +178,7 @@ def test_smooth_peak_as_run_is_at_or_below_toppra_sd(ur5, ur5_optimal):
     assert peak <= peak_toppra
     # Its bound is optimal's (without the acceleration limit), and it is not below it by more
     # than optimal's grid error (first order in the spacing: 0.11 % at 801 samples).
-    opt = pmc.retime(s, q, DURATION, lambda q_, v, a: pin.rnea(model, data, q_, v, a), **limits)
+    opt = pmc.retime(s, q, DURATION, lambda q_, v, a: pin.rnea(model, data, q_, v, a), method="optimal", **limits)
     assert sm.bound == opt.bound
     assert peak >= opt.bound * (1 - 2e-3)
     np.testing.assert_allclose(sm.peak_ratio, peak, rtol=2e-3)
@@ -270,7 +272,7 @@ def test_reported_figures_are_the_tests_own(method):
 
 def test_vectorized_and_coefficients_agree_with_per_sample():
     s, q = arm_path()
-    limits = dict(torque_limit=[40.0, 12.0], velocity_limit=8.0)
+    limits = dict(torque_limit=[40.0, 12.0], velocity_limit=8.0, method="optimal")
     per = pmc.retime(s, q, 0.7, arm_torque, **limits)
     batched = []
 
@@ -295,6 +297,16 @@ def test_vectorized_and_coefficients_agree_with_per_sample():
     b = arm_torque(q, qs, qss) - c
     coef = pmc.retime(s, q, 0.7, a=a, b=b, c=c, **limits)
     assert coef.bound == pytest.approx(per.bound, rel=2e-3)
+
+
+def test_the_default_method_is_smooth_with_optimals_bound():
+    s, q = arm_path()
+    limits = dict(torque_limit=[40.0, 12.0], velocity_limit=8.0)
+    default = pmc.retime(s, q, 0.7, arm_torque, **limits)
+    # The signature shows the default the call takes.
+    assert inspect.signature(pmc.retime).parameters["method"].default == default.method == "smooth"
+    opt = pmc.retime(s, q, 0.7, arm_torque, method="optimal", **limits)
+    assert default.bound is not None and default.bound == opt.bound
 
 
 def test_periodic_path_keeps_its_uniform_timing():
@@ -386,7 +398,7 @@ def test_ctrl_c_stops_a_long_call(sigint_after):
     q = np.column_stack([0.2 + 1.1 * s, 0.4 - 0.9 * s**2])
     sent = sigint_after(0.5)
     with pytest.raises(KeyboardInterrupt):
-        pmc.retime(s, q, 0.7, arm_torque, torque_limit=[40.0, 12.0])
+        pmc.retime(s, q, 0.7, arm_torque, torque_limit=[40.0, 12.0], method="optimal")
     latency = time.monotonic() - sent.sent_at
     assert latency < LATENCY, f"stopped {latency:.3f} s after SIGINT"
     # The next call runs normally.

@@ -62,34 +62,44 @@ impl Callable {
                     }
                     (None, message)
                 })?;
-            // A float64 array as returned, else numpy's conversion (its dtype checked).
-            let got = match out.cast::<PyArrayDyn<f64>>() {
-                Ok(a) => a.clone(),
-                Err(_) => float_array(&out, "inverse_dynamics's result", &shape_str(shape))
-                    .map_err(|e| (None, e.to_string()))?,
-            };
-            let ro = got.try_readonly().map_err(|e| (None, e.to_string()))?;
-            let view = ro.as_array();
-            if view.shape() != shape {
-                return Err((
-                    None,
-                    format!(
-                        "the callable returned shape {}, expected {}",
-                        shape_str(view.shape()),
-                        shape_str(shape)
-                    ),
-                ));
-            }
-            for (i, (t, &v)) in tau.iter_mut().zip(view.iter()).enumerate() {
-                if !v.is_finite() {
-                    let row = (shape.len() == 2).then_some(i / self.dof);
-                    let m = i % self.dof;
-                    return Err((row, format!("the callable returned tau[{m}] = {v}")));
-                }
-                *t = v;
-            }
-            Ok(())
+            self.copy_result(&out, shape, tau)
         })
+    }
+
+    /// The callable's result `out` into `tau`, checked: a float64 array as returned, else
+    /// numpy's conversion (its dtype checked), of `shape`, every value finite.
+    fn copy_result(
+        &self,
+        out: &Bound<'_, PyAny>,
+        shape: &[usize],
+        tau: &mut [f64],
+    ) -> Result<(), (Option<usize>, String)> {
+        let got = match out.cast::<PyArrayDyn<f64>>() {
+            Ok(a) => a.clone(),
+            Err(_) => float_array(out, "inverse_dynamics's result", &shape_str(shape))
+                .map_err(|e| (None, e.to_string()))?,
+        };
+        let ro = got.try_readonly().map_err(|e| (None, e.to_string()))?;
+        let view = ro.as_array();
+        if view.shape() != shape {
+            return Err((
+                None,
+                format!(
+                    "the callable returned shape {}, expected {}",
+                    shape_str(view.shape()),
+                    shape_str(shape)
+                ),
+            ));
+        }
+        for (i, (t, &v)) in tau.iter_mut().zip(view.iter()).enumerate() {
+            if !v.is_finite() {
+                let row = (shape.len() == 2).then_some(i / self.dof);
+                let m = i % self.dof;
+                return Err((row, format!("the callable returned tau[{m}] = {v}")));
+            }
+            *t = v;
+        }
+        Ok(())
     }
 }
 
@@ -161,6 +171,25 @@ enum Given {
     Coefficients([Vec<f64>; 3]),
 }
 
+impl Given {
+    /// The core's re-timing of `request` on these dynamics, without the GIL (a callable's
+    /// calls take it, on one thread), stoppable by Ctrl-C; errors mapped once, a callable's
+    /// exception chained.
+    fn retime(&self, py: Python<'_>, request: &core::Request<'_>) -> PyResult<core::Retiming> {
+        match self {
+            Given::Callable(f, false) => interruptible_calling(py, &f.raised, || {
+                on_one_thread(|| core::retime(request, Dynamics::Robot(f)))
+            }),
+            Given::Callable(f, true) => interruptible_calling(py, &f.raised, || {
+                on_one_thread(|| core::retime(request, Dynamics::Batch(f)))
+            }),
+            Given::Coefficients([a, b, c]) => interruptible_calling(py, &Mutex::new(None), || {
+                core::retime(request, Dynamics::Coefficients { a, b, c })
+            }),
+        }
+    }
+}
+
 /// `inverse_dynamics` or all of `a`, `b`, `c`, (N, n) each.
 fn given(
     f: Option<Bound<'_, PyAny>>,
@@ -205,16 +234,107 @@ fn given(
     }
 }
 
+/// The arguments of [`retime`] as Python gave them (see its documentation).
+struct Args<'a, 'py> {
+    s: &'a Bound<'py, PyAny>,
+    q: &'a Bound<'py, PyAny>,
+    duration: f64,
+    inverse_dynamics: Option<Bound<'py, PyAny>>,
+    torque_limit: &'a Bound<'py, PyAny>,
+    velocity_limit: Option<&'a Bound<'py, PyAny>>,
+    acceleration_limit: Option<&'a Bound<'py, PyAny>>,
+    torque_rate_limit: Option<&'a Bound<'py, PyAny>>,
+    rms_torque_limit: Option<&'a Bound<'py, PyAny>>,
+    objective: &'a str,
+    periodic: bool,
+    method: &'a str,
+    vectorized: bool,
+    abc: [Option<&'a Bound<'py, PyAny>>; 3],
+    viscous_friction: Option<&'a Bound<'py, PyAny>>,
+    coulomb_friction: Option<&'a Bound<'py, PyAny>>,
+    coulomb_smoothing: f64,
+    check_rate: f64,
+}
+
+impl Args<'_, '_> {
+    /// Converts the arguments (the samples, then the request's settings, then the dynamics;
+    /// the first bad one named) and re-times on the core.
+    fn run(self, py: Python<'_>) -> PyResult<core::Retiming> {
+        let s = extract_vector(self.s, "s")?;
+        let (shape, q) = extract_matrix(self.q, "q")?;
+        let request = self.request(&s, &q, shape[1])?;
+        given(
+            self.inverse_dynamics,
+            self.vectorized,
+            self.abc,
+            (shape[0], shape[1]),
+        )?
+        .retime(py, &request)
+    }
+
+    /// The core's request on the samples `s` and `q` (`dof` joints): per-joint limits and
+    /// friction (a number for every joint, or one per joint), the objective and the method by
+    /// name; their values are validated by the core.
+    fn request<'r>(&self, s: &'r [f64], q: &'r [f64], dof: usize) -> PyResult<core::Request<'r>> {
+        let joint = |x, what| per_joint(x, what, dof);
+        Ok(core::Request {
+            s,
+            q,
+            dof,
+            duration: self.duration,
+            periodic: self.periodic,
+            limits: Limits {
+                torque: joint(Some(self.torque_limit), "torque_limit")?.unwrap_or_default(),
+                speed: joint(self.velocity_limit, "velocity_limit")?,
+                acceleration: joint(self.acceleration_limit, "acceleration_limit")?,
+            },
+            torque_rate: joint(self.torque_rate_limit, "torque_rate_limit")?,
+            rms_torque: joint(self.rms_torque_limit, "rms_torque_limit")?,
+            objective: objective(self.objective)?,
+            friction: Friction {
+                viscous: joint(self.viscous_friction, "viscous_friction")?.unwrap_or_default(),
+                coulomb: joint(self.coulomb_friction, "coulomb_friction")?.unwrap_or_default(),
+                coulomb_smoothing: self.coulomb_smoothing,
+            },
+            method: method(self.method)?,
+            check_rate: self.check_rate,
+        })
+    }
+}
+
+/// The objective of a name.
+fn objective(name: &str) -> PyResult<Objective> {
+    [Objective::PeakTorque, Objective::RmsTorque]
+        .into_iter()
+        .find(|o| o.name() == name)
+        .ok_or_else(|| {
+            value_error(format!(
+                "objective = {name:?}: must be one of [\"peak_torque\", \"rms_torque\"]"
+            ))
+        })
+}
+
+/// The method of a name.
+fn method(name: &str) -> PyResult<Method> {
+    Method::parse(name).ok_or_else(|| {
+        value_error(format!(
+            "method = {name:?}: must be one of {:?}",
+            Method::ALL.map(Method::name)
+        ))
+    })
+}
+
 /// Re-time a robot's joint path at a fixed duration.
 ///
 /// The samples ``q`` (rad) at ``s`` (path parameters or times, increasing) are joined by a C2
 /// cubic spline. The original timing is a rest-to-rest quintic time law over ``duration``
 /// (``periodic=False``) or, for a cycle whose last sample equals its first, the periodic spline
-/// at the uniform timing of ``s``. ``method="optimal"`` finds the re-timing of the lowest peak
-/// torque (as a fraction of ``torque_limit``) within the duration, and its bound;
-/// ``"smooth"`` the lowest peak over smooth re-timings (a C2 path speed, the torque-rate limit
-/// imposed), with optimal's bound; ``"none"`` keeps the original timing. The result is exact at any time (:meth:`Retiming.at`) and is
-/// measured as run on a time grid at ``check_rate`` Hz.
+/// at the uniform timing of ``s``. ``method="smooth"`` (the default, the deployable one) finds
+/// the lowest peak torque (as a fraction of ``torque_limit``) over smooth re-timings (a C2 path
+/// speed, the torque-rate limit imposed), with ``optimal``'s bound beside it; ``"optimal"`` the
+/// re-timing of the lowest peak within the duration, and its bound; ``"none"`` keeps the
+/// original timing. The result is exact at any time (:meth:`Retiming.at`) and is measured as
+/// run on a time grid at ``check_rate`` Hz.
 ///
 /// Parameters
 /// ----------
@@ -246,7 +366,7 @@ fn given(
 ///     no ``bound`` is reported then).
 /// periodic : bool, default False
 ///     The path is a cycle.
-/// method : {"optimal", "smooth", "none"}, default "optimal"
+/// method : {"optimal", "smooth", "none"}, default "smooth"
 ///     How to re-time.
 /// vectorized : bool, default False
 ///     ``inverse_dynamics`` takes and returns batches (M, n); it is then evaluated on a grid
@@ -278,10 +398,10 @@ fn given(
 #[pyo3(
     signature = (s, q, duration, inverse_dynamics = None, *, torque_limit, velocity_limit = None,
         acceleration_limit = None, torque_rate_limit = None, rms_torque_limit = None,
-        objective = "peak_torque", periodic = false, method = "optimal",
+        objective = Objective::default().name(), periodic = false, method = core::DEFAULT_METHOD.name(),
         vectorized = false, a = None, b = None, c = None, viscous_friction = None,
-        coulomb_friction = None, coulomb_smoothing = 0.05, check_rate = core::DEFAULT_CHECK_RATE),
-    text_signature = "(s, q, duration, inverse_dynamics=None, *, torque_limit, velocity_limit=None, acceleration_limit=None, torque_rate_limit=None, rms_torque_limit=None, objective='peak_torque', periodic=False, method='optimal', vectorized=False, a=None, b=None, c=None, viscous_friction=None, coulomb_friction=None, coulomb_smoothing=0.05, check_rate=1000.0)"
+        coulomb_friction = None, coulomb_smoothing = core::DEFAULT_COULOMB_SMOOTHING, check_rate = core::DEFAULT_CHECK_RATE),
+    text_signature = "(s, q, duration, inverse_dynamics=None, *, torque_limit, velocity_limit=None, acceleration_limit=None, torque_rate_limit=None, rms_torque_limit=None, objective='peak_torque', periodic=False, method='smooth', vectorized=False, a=None, b=None, c=None, viscous_friction=None, coulomb_friction=None, coulomb_smoothing=0.05, check_rate=1000.0)"
 )]
 #[allow(clippy::too_many_arguments)]
 pub fn retime(
@@ -307,64 +427,27 @@ pub fn retime(
     coulomb_smoothing: f64,
     check_rate: f64,
 ) -> PyResult<Retiming> {
-    let s = extract_vector(s, "s")?;
-    let (shape, q) = extract_matrix(q, "q")?;
-    let dof = shape[1];
-    let joint = |x, what| per_joint(x, what, dof);
-    let request = core::Request {
-        s: &s,
-        q: &q,
-        dof,
+    let args = Args {
+        s,
+        q,
         duration,
+        inverse_dynamics,
+        torque_limit,
+        velocity_limit,
+        acceleration_limit,
+        torque_rate_limit,
+        rms_torque_limit,
+        objective,
         periodic,
-        limits: Limits {
-            torque: joint(Some(torque_limit), "torque_limit")?.unwrap_or_default(),
-            speed: joint(velocity_limit, "velocity_limit")?,
-            acceleration: joint(acceleration_limit, "acceleration_limit")?,
-        },
-        torque_rate: joint(torque_rate_limit, "torque_rate_limit")?,
-        rms_torque: joint(rms_torque_limit, "rms_torque_limit")?,
-        objective: match objective {
-            "peak_torque" => Objective::PeakTorque,
-            "rms_torque" => Objective::RmsTorque,
-            _ => {
-                return Err(value_error(format!(
-                    "objective = {objective:?}: must be one of [\"peak_torque\", \"rms_torque\"]"
-                )))
-            }
-        },
-        friction: Friction {
-            viscous: joint(viscous_friction, "viscous_friction")?.unwrap_or_default(),
-            coulomb: joint(coulomb_friction, "coulomb_friction")?.unwrap_or_default(),
-            coulomb_smoothing,
-        },
-        method: Method::parse(method).ok_or_else(|| {
-            value_error(format!(
-                "method = {method:?}: must be one of {:?}",
-                Method::ALL.map(Method::name)
-            ))
-        })?,
+        method,
+        vectorized,
+        abc: [a, b, c],
+        viscous_friction,
+        coulomb_friction,
+        coulomb_smoothing,
         check_rate,
     };
-    let inner = match given(inverse_dynamics, vectorized, [a, b, c], (shape[0], dof))? {
-        Given::Callable(f, false) => interruptible_calling(py, &f.raised, || {
-            on_one_thread(|| core::retime(&request, Dynamics::Robot(&f)))
-        }),
-        Given::Callable(f, true) => interruptible_calling(py, &f.raised, || {
-            on_one_thread(|| core::retime(&request, Dynamics::Batch(&f)))
-        }),
-        Given::Coefficients([a, b, c]) => interruptible_calling(py, &Mutex::new(None), || {
-            core::retime(
-                &request,
-                Dynamics::Coefficients {
-                    a: &a,
-                    b: &b,
-                    c: &c,
-                },
-            )
-        }),
-    }?;
-    Ok(Retiming { inner })
+    args.run(py).map(|inner| Retiming { inner })
 }
 
 /// The result of :func:`retime`: the re-timed motion, exact at any time, its bound and its

@@ -64,6 +64,13 @@ use super::{Friction, Limits, PathError};
 /// Default rate (Hz) of the time grid on which the motion is measured as run.
 pub const DEFAULT_CHECK_RATE: f64 = 1000.0;
 
+/// Default method: `smooth`, the deployable re-timing (a C2 path speed, the torque-rate limit
+/// imposed), reported beside `optimal`'s bound.
+pub const DEFAULT_METHOD: Method = Method::Smooth;
+
+/// Default Coulomb smoothing speed `w_c` (rad/s) of a call's friction (see [`Friction`]).
+pub const DEFAULT_COULOMB_SMOOTHING: f64 = 0.05;
+
 /// Grid steps per sample interval at which a [`BatchDynamics`] is evaluated.
 pub const BATCH_SUBSTEPS: usize = 4;
 
@@ -82,8 +89,8 @@ pub enum Method {
 }
 
 impl Method {
-    /// Its name (`"none"`, `"optimal"`).
-    pub fn name(self) -> &'static str {
+    /// Its name (`"none"`, `"optimal"`, `"smooth"`).
+    pub const fn name(self) -> &'static str {
         match self {
             Method::None => "none",
             Method::Optimal => "optimal",

@@ -678,7 +678,7 @@ def retime(
     rms_torque_limit: _PerJoint | None = None,
     objective: Literal["peak_torque", "rms_torque"] = "peak_torque",
     periodic: bool = False,
-    method: Literal["optimal", "smooth", "none"] = "optimal",
+    method: Literal["optimal", "smooth", "none"] = "smooth",
     vectorized: bool = False,
     a: ArrayLike | None = None,
     b: ArrayLike | None = None,
