@@ -7,7 +7,7 @@
 //! out of bounds.
 
 use pmc_cli::pipeline::{Report, SimulationTrace};
-use pmc_ctrl::schedule::{Evaluated, Schedule};
+use pmc_ctrl::schedule::{CriticalPoint, Evaluated, Schedule};
 use pmc_ctrl::sim::{SimulationHistory, SimulationResult, SimulationSummary};
 
 /// Every value finite, else "`what`[i] = v: must be finite".
@@ -76,7 +76,27 @@ pub fn check_schedule(s: &Schedule) -> Result<(), String> {
     for (i, r) in s.regions.iter().enumerate() {
         finite(&format!("regions[{i}]"), [&r.t_i, &r.a_i, &r.b_i])?;
     }
-    for (i, c) in s.critical_points.iter().enumerate() {
+    check_critical_points(&s.critical_points)?;
+    check_evaluated("before", &s.before)?;
+    check_evaluated("after", &s.after)?;
+    check_lengths(s)?;
+    finite("t_original", &s.t_original)?;
+    finite("c_t", &s.c_t)?;
+    if let Some(b) = &s.optimal_bound {
+        finite("optimal_bound", [b])?;
+    }
+    for (i, r) in s.rate_bounds.iter().enumerate() {
+        finite(
+            &format!("rate_bounds[{i}]"),
+            [&r.limit, &r.as_run, &r.ratio],
+        )?;
+    }
+    Ok(())
+}
+
+/// Critical points: a motor 0-3, every number finite.
+fn check_critical_points(points: &[CriticalPoint]) -> Result<(), String> {
+    for (i, c) in points.iter().enumerate() {
         if c.motor > 3 {
             return Err(format!(
                 "critical_points[{i}].motor = {}: must be 0-3",
@@ -95,8 +115,11 @@ pub fn check_schedule(s: &Schedule) -> Result<(), String> {
             ],
         )?;
     }
-    check_evaluated("before", &s.before)?;
-    check_evaluated("after", &s.after)?;
+    Ok(())
+}
+
+/// `before`, `after`, `t_original` and `c_t` of one length.
+fn check_lengths(s: &Schedule) -> Result<(), String> {
     let n = s.after.cartesian.len();
     length(
         "before.cartesian",
@@ -111,17 +134,6 @@ pub fn check_schedule(s: &Schedule) -> Result<(), String> {
         "one per sample of after",
     )?;
     length("c_t", s.c_t.len(), n, "one per sample of after")?;
-    finite("t_original", &s.t_original)?;
-    finite("c_t", &s.c_t)?;
-    if let Some(b) = &s.optimal_bound {
-        finite("optimal_bound", [b])?;
-    }
-    for (i, r) in s.rate_bounds.iter().enumerate() {
-        finite(
-            &format!("rate_bounds[{i}]"),
-            [&r.limit, &r.as_run, &r.ratio],
-        )?;
-    }
     Ok(())
 }
 
