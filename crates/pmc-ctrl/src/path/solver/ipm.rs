@@ -597,13 +597,12 @@ impl Factor {
         let (mut l, aib, mut abb) = split(nm, reg);
         let inv = band_cholesky(&mut l, ni, p)?;
         let mut x = aib.clone();
-        for c in 0..nbt {
-            // A column of zeros (the elastic slack's, without rate rows) solves to zeros.
-            let col = &mut x[c * ni..(c + 1) * ni];
-            if col.iter().any(|v| v.to_bits() != 0) {
-                band_solve(&l, &inv, ni, p, col);
-            }
-        }
+        // A column of zeros (the elastic slack's, without rate rows) solves to zeros.
+        let mut cols: Vec<&mut [f64]> = x
+            .chunks_exact_mut(ni)
+            .filter(|c| c.iter().any(|v| v.to_bits() != 0))
+            .collect();
+        band_solve_columns(&l, &inv, ni, p, &mut cols);
         // A_BB - A_IB' X, symmetric.
         for a in 0..nbt {
             for b in a..nbt {
@@ -769,6 +768,67 @@ fn band_solve(l: &[f64], inv: &[f64], n: usize, p: usize, r: &mut [f64]) {
         3 => band_solve_by::<3>(l, inv, n, r),
         4 => band_solve_by::<4>(l, inv, n, r),
         _ => band_solve_any(l, inv, n, p, r),
+    }
+}
+
+/// [`band_solve`] of several columns, side by side: each column takes the operations of its
+/// own [`band_solve`] in the same order (the same values), but the columns' substitutions,
+/// each a chain of dependent multiplications and subtractions, overlap.
+fn band_solve_columns(l: &[f64], inv: &[f64], n: usize, p: usize, cols: &mut [&mut [f64]]) {
+    match p {
+        1 => band_solve_columns_by::<1>(l, inv, n, cols),
+        2 => band_solve_columns_by::<2>(l, inv, n, cols),
+        3 => band_solve_columns_by::<3>(l, inv, n, cols),
+        4 => band_solve_columns_by::<4>(l, inv, n, cols),
+        _ => cols
+            .iter_mut()
+            .for_each(|c| band_solve_any(l, inv, n, p, c)),
+    }
+}
+
+/// [`band_solve_columns`] for the half-width `P`, as [`band_solve_by`] column by column.
+fn band_solve_columns_by<const P: usize>(
+    l: &[f64],
+    inv: &[f64],
+    n: usize,
+    cols: &mut [&mut [f64]],
+) {
+    if n <= 2 * P {
+        return cols
+            .iter_mut()
+            .for_each(|c| band_solve_any(l, inv, n, P, c));
+    }
+    let w = P + 1;
+    for c in cols.iter_mut() {
+        band_solve_any_forward(l, inv, P, P, c);
+    }
+    for i in P..n {
+        let li = &l[i * w..i * w + w];
+        for c in cols.iter_mut() {
+            let mut s = c[i];
+            for d in (1..=P).rev() {
+                s -= li[d] * c[i - d];
+            }
+            c[i] = s * inv[i];
+        }
+    }
+    for c in cols.iter_mut() {
+        for i in (n - P..n).rev() {
+            let mut s = c[i];
+            for m in (i + 1)..n {
+                s -= l[m * w + (m - i)] * c[m];
+            }
+            c[i] = s * inv[i];
+        }
+    }
+    for i in (0..n - P).rev() {
+        for c in cols.iter_mut() {
+            let mut s = c[i];
+            for d in 1..=P {
+                s -= l[(i + d) * w + d] * c[i + d];
+            }
+            c[i] = s * inv[i];
+        }
     }
 }
 
