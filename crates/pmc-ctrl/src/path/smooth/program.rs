@@ -200,17 +200,22 @@ pub(super) struct Candidates {
 }
 
 impl Candidates {
-    /// Room for `rows` rows of `entries` entries in all.
-    pub(super) fn with_capacity(rows: usize, entries: usize) -> Self {
-        Candidates {
-            start: Vec::with_capacity(rows + 1),
-            col: Vec::with_capacity(entries),
-            val: Vec::with_capacity(entries),
-            rhs: Vec::with_capacity(rows),
-            scale: Vec::with_capacity(rows),
-            drop: Vec::with_capacity(rows),
-            interval: Vec::with_capacity(rows),
-        }
+    /// Empty, with room for `rows` rows of `entries` entries in all (the storage kept).
+    pub(super) fn clear(&mut self, rows: usize, entries: usize) {
+        self.start.clear();
+        self.col.clear();
+        self.val.clear();
+        self.rhs.clear();
+        self.scale.clear();
+        self.drop.clear();
+        self.interval.clear();
+        self.start.reserve(rows + 1);
+        self.col.reserve(entries);
+        self.val.reserve(entries);
+        self.rhs.reserve(rows);
+        self.scale.reserve(rows);
+        self.drop.reserve(rows);
+        self.interval.reserve(rows);
     }
 
     #[inline]

@@ -69,13 +69,15 @@ pub(super) struct Outcome {
     pub(super) binding: Vec<bool>,
 }
 
-/// What one solve leaves for the next of the same run: the rows kept.
+/// What one solve leaves for the next of the same run: the rows kept, and the candidates'
+/// storage (a megabyte at 1,000 knots: reused, not allocated and paged in again).
 #[derive(Default)]
 pub(super) struct Warm {
     /// Points, rate pairs and candidate rows of the last solve.
     shape: (usize, usize, usize),
     /// The candidate rows it kept.
     keep: Vec<bool>,
+    cand: Candidates,
 }
 
 /// Every candidate row: torque, speed, rates.
@@ -85,8 +87,8 @@ fn candidates(
     pairs: &[(usize, usize)],
     lin: &Linearisation<'_>,
     tq: &[Linear],
-    level: TorqueLevel,
-) -> Candidates {
+    (level, cand): (TorqueLevel, &mut Candidates),
+) {
     let m_int = st.np - 1;
     // Presized for 6 entries a row, an estimate (torque rows have 5, rate rows 9).
     let dof = st.peak.len();
@@ -97,13 +99,13 @@ fn candidates(
         + 2 * dof
             * (m_int + pairs.len())
             * (usize::from(lin.torque_rate.is_some()) + usize::from(lin.jerk.is_some()));
-    let mut cand = Candidates::with_capacity(rows_ahead, 6 * rows_ahead);
-    torque_rows(&mut cand, pts, tq, st.peak, level);
+    cand.clear(rows_ahead, 6 * rows_ahead);
+    torque_rows(cand, pts, tq, st.peak, level);
     if let Some(w) = st.speed {
-        speed_rows(&mut cand, pts, w);
+        speed_rows(cand, pts, w);
     }
     if let Some(a) = st.acceleration {
-        acceleration_rows(&mut cand, pts, st.period, a);
+        acceleration_rows(cand, pts, st.period, a);
     }
     let intervals = || (0..m_int).map(|j| (j, j + 1)).chain(pairs.iter().copied());
     let bound = |limit| RateBound {
@@ -112,15 +114,12 @@ fn candidates(
         limit,
     };
     if let Some(r) = lin.torque_rate {
-        rate_rows(&mut cand, pts, intervals(), &bound(r), &|j, m| {
-            tq[j * dof + m]
-        });
+        rate_rows(cand, pts, intervals(), &bound(r), &|j, m| tq[j * dof + m]);
     }
     if let Some(jl) = lin.jerk {
         let acc = |j: usize, m: usize| jerk_weights(pts, st.period, j, m);
-        rate_rows(&mut cand, pts, intervals(), &bound(jl), &acc);
+        rate_rows(cand, pts, intervals(), &bound(jl), &acc);
     }
-    cand
 }
 
 /// One solve about a linearisation point by `solver` (see the module documentation).
@@ -140,7 +139,8 @@ pub(super) fn solve_once(
         Objective::PeakTorque => TorqueLevel::Lambda(if x0[k] > 0.0 { x0[k] } else { 1.0 }),
         Objective::RmsTorque => TorqueLevel::Fixed(lin.peak_level),
     };
-    let cand = candidates(st, pts, pairs, lin, &tq, level);
+    let mut cand = std::mem::take(&mut warm.cand);
+    candidates(st, pts, pairs, lin, &tq, (level, &mut cand));
     // Without a linearisation point every row is in; with one, the rows far from binding there
     // are left out until the solution violates them. The rows kept in the previous solve of
     // the same rows stay (a solve that adds nothing keeps the pattern).
@@ -153,18 +153,19 @@ pub(super) fn solve_once(
                 || cand.residual(r, &x0) >= -cand.drop[r]
         })
         .collect();
-    let base = base_program(pts, st.np, &tq, lin.rms_torque, rms_objective, st.min_beta);
+    let mut prog = base_program(pts, st.np, &tq, lin.rms_torque, rms_objective, st.min_beta);
+    let base_rows = prog.rows.len();
     let x_start = start(
         pts,
         lin.coefficients0,
         &tq,
         st.peak,
         st.min_beta,
-        rms_objective.then_some(&base),
+        rms_objective.then_some(&prog),
     );
     let (mut iterations, mut solves) = (0, 0);
     loop {
-        let mut prog = base.clone();
+        prog.rows.truncate(base_rows);
         cand.append_to(&keep, &mut prog.rows);
         let sol = solver.solve(&prog, &x_start, st.tolerance)?;
         iterations += sol.iterations;
@@ -177,6 +178,7 @@ pub(super) fn solve_once(
             let binding = binding(&cand, &x, pts.len());
             warm.shape = shape;
             warm.keep = keep;
+            warm.cand = cand;
             return Ok(Outcome {
                 binding,
                 coefficients: x[..k].iter().map(|&c| c.max(st.min_beta)).collect(),

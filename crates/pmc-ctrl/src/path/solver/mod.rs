@@ -57,6 +57,16 @@ impl LinearRows {
         self.rhs.push(rhs);
     }
 
+    /// Keeps the first `rows` rows (all of them if there are fewer).
+    pub fn truncate(&mut self, rows: usize) {
+        if rows < self.len() {
+            self.col.truncate(self.start[rows]);
+            self.val.truncate(self.start[rows]);
+            self.start.truncate(rows + 1);
+            self.rhs.truncate(rows);
+        }
+    }
+
     /// Number of rows.
     pub fn len(&self) -> usize {
         self.rhs.len()
