@@ -1512,31 +1512,29 @@ fn take_step(
 }
 
 /// Largest step `a <= 1 / STEP_FRACTION` with `v + a dv >= 0`: the smallest `-v_i / dv_i`
-/// over `dv_i < 0`, in four lanes without branches (a minimum does not depend on the order;
-/// the signs of `dv` are as good as random, and a branch on them mispredicts half the time).
+/// over `dv_i < 0`. In four lanes, each dividing only where the lane's step so far would
+/// cross zero (`v_i + a dv_i < 0`): a running minimum over `n` entries falls about `ln n`
+/// times, so a handful of divisions replace `n` of them.
 fn max_step(v: &[f64], dv: &[f64]) -> f64 {
     #[inline(always)]
-    fn ratio(vi: f64, di: f64) -> f64 {
-        if di < 0.0 {
-            -vi / di
-        } else {
-            f64::INFINITY
+    fn lane(a: &mut f64, vi: f64, di: f64) {
+        if vi + *a * di < 0.0 {
+            let r = -vi / di;
+            if r < *a {
+                *a = r;
+            }
         }
     }
-    // `if r < a` is `a.min(r)` for an `a` that is never NaN (a NaN `r` leaves `a`), without
-    // the NaN handling of `f64::min`.
     let mut lanes = [1.0 / STEP_FRACTION; 4];
     let (vc, vt) = v.as_chunks::<4>();
     let (dc, dt) = dv.as_chunks::<4>();
     for (x, d) in vc.iter().zip(dc) {
         for l in 0..4 {
-            let r = ratio(x[l], d[l]);
-            lanes[l] = if r < lanes[l] { r } else { lanes[l] };
+            lane(&mut lanes[l], x[l], d[l]);
         }
     }
     for (&x, &d) in vt.iter().zip(dt) {
-        let r = ratio(x, d);
-        lanes[0] = if r < lanes[0] { r } else { lanes[0] };
+        lane(&mut lanes[0], x, d);
     }
     lanes
         .iter()
