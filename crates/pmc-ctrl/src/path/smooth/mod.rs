@@ -234,6 +234,17 @@ pub const PEAK_LEVEL: f64 = 0.999;
 /// (`examples/smooth_speed`).
 const WARM_UP_TOLERANCE: f64 = 1e-4;
 
+/// The interior-point tolerance of the first solve on the full knots, a draft (-): its
+/// solution is a linearisation point and says where to refine, and the iterations never stop
+/// at it. On the PMC's Adept cycle (1 to 4 Hz; 200 and 1,000 knots; with and without a rate
+/// bound) the draft at 1e-6 saves 3 to 10 interior-point iterations a call against
+/// [`crate::path::solver::ipm::TOLERANCE`] (65 against 69 at 1 Hz, 1,000 knots), the bounds the
+/// same to seven digits; where the draft's solution would have been the result (4 Hz, 1,000
+/// knots, no rate bound) a solve more follows (76 iterations against 59). At 1e-4 and 1e-5 the
+/// draft refines elsewhere at 1 Hz, and a solve more follows there too (`examples/smooth_speed`
+/// with `PMC_SMOOTH_VERBOSE=1`).
+const DRAFT_TOLERANCE: f64 = 1e-6;
+
 /// Elastic slack above which a run that did not converge is an error (the rate bound cannot be
 /// met).
 const SLACK_FAILURE: f64 = 1e-3;
@@ -411,6 +422,8 @@ struct Run<'a> {
     ctx: &'a Context<'a>,
     opt: &'a SmoothOptions,
     warm_up: bool,
+    /// The next solve is the draft (see [`DRAFT_TOLERANCE`]).
+    draft: bool,
     pts: Collocation,
     grid: DenseGrid,
     /// Point index of each dense point in the program (collocation point `j` is dense point
@@ -491,6 +504,7 @@ impl<'a> Run<'a> {
             ctx,
             opt,
             warm_up,
+            draft: !warm_up && opt.max_iterations > 1,
             at_dense: (0..=m_int).map(|j| (j * block, j)).collect(),
             pts,
             grid,
@@ -556,6 +570,8 @@ impl<'a> Run<'a> {
             np: self.opt.knots * self.opt.collocation + 1,
             tolerance: if self.warm_up {
                 WARM_UP_TOLERANCE
+            } else if self.draft {
+                DRAFT_TOLERANCE
             } else {
                 super::solver::ipm::TOLERANCE
             },
@@ -598,6 +614,7 @@ impl Run<'_> {
         solver: &mut dyn ConvexSolver,
     ) -> Result<(Step, bool), PathError> {
         let out = self.solve(solver)?;
+        let draft = std::mem::take(&mut self.draft);
         self.solver_iterations += out.iterations;
         self.solves += out.solves;
         let mut spline = PeriodicBSpline {
@@ -652,7 +669,7 @@ impl Run<'_> {
             first_rate,
             first_torque,
         };
-        Ok((step, (met && settled) || hopeless))
+        Ok((step, !draft && ((met && settled) || hopeless)))
     }
 
     /// The dense check of `spline`, collecting the blocks to refine against the program's
