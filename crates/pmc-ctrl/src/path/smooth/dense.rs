@@ -261,7 +261,22 @@ fn common(v: &[f64]) -> Option<f64> {
     v.iter().all(|&x| x == first).then_some(first)
 }
 
-/// The dense check on `grid`, collecting refinement blocks into `refine` if given.
+/// Dense intervals above which the check runs in two halves on two threads (a half then takes
+/// hundreds of microseconds, against a few for the threads' hand-over).
+const SHARED_INTERVALS: usize = 4096;
+
+/// What one stretch of the dense pass found for refinement (see [`Refine`]).
+#[derive(Default)]
+struct Found {
+    torque_blocks: Vec<usize>,
+    rate_blocks: Vec<usize>,
+    first_rate: Option<usize>,
+}
+
+/// The dense check on `grid`, collecting refinement blocks into `refine` if given. On a long
+/// grid the two halves (split at a block's end) are checked on two threads and their figures
+/// merged: the peaks and the blocks as one pass finds them, the RMS sums as the sum of the
+/// halves' sums; the same values whatever the number of threads.
 pub(super) fn dense(
     problem: &PathProblem,
     grid: &DenseGrid,
@@ -269,54 +284,119 @@ pub(super) fn dense(
     spline: &PeriodicBSpline,
     mut refine: Option<&mut Refine<'_>>,
 ) -> DenseCheck {
+    let intervals = grid.intervals;
+    let block = refine.as_ref().map_or(usize::MAX, |r| r.block.max(1));
+    let split = if intervals < SHARED_INTERVALS {
+        0
+    } else if block == usize::MAX {
+        intervals / 2
+    } else {
+        intervals.div_ceil(block) / 2 * block
+    };
+    let rf = refine.as_deref();
+    let pass = |range: (usize, usize)| stretch(problem, grid, scale, spline, rf, range);
+    let (mut out, found) = if split == 0 || split >= intervals {
+        pass((0, intervals))
+    } else {
+        let ((mut a, mut fa), (b, fb)) =
+            rayon::join(|| pass((0, split)), || pass((split, intervals)));
+        merge(&mut a, &b);
+        fa.torque_blocks.extend(fb.torque_blocks);
+        fa.rate_blocks.extend(fb.rate_blocks);
+        fa.first_rate = fa.first_rate.or(fb.first_rate);
+        (a, fa)
+    };
+    if let Some(rf) = refine.as_mut() {
+        rf.torque_blocks.extend(found.torque_blocks);
+        rf.rate_blocks.extend(found.rate_blocks);
+        rf.first_rate = rf.first_rate.or(found.first_rate);
+    }
+    finish(&mut out, scale);
+    out
+}
+
+/// The dense pass over the points `range.0 ..= range.1` (a stretch after the first starts at a
+/// block's end, whose point the stretch before it measures: it is only the previous point of
+/// the first interval here, and the first point of its block).
+fn stretch(
+    problem: &PathProblem,
+    grid: &DenseGrid,
+    scale: Scale<'_>,
+    spline: &PeriodicBSpline,
+    refine: Option<&Refine<'_>>,
+    (first, last): (usize, usize),
+) -> (DenseCheck, Found) {
     let dof = problem.values().dof();
     let intervals = grid.intervals;
     let mut cubics = SpanCubics::new(spline);
-    let block = refine.as_ref().map_or(usize::MAX, |r| r.block.max(1));
+    let block = refine.map_or(usize::MAX, |r| r.block.max(1));
+    let over_torque = |ratio: f64, acc_ratio: f64| {
+        refine.is_some_and(|rf| ratio > rf.torque || acc_ratio > 1.0 + super::REFINE_TOLERANCE)
+    };
     let (mut block_torque, mut block_rate) = (false, false);
     let period = PathSource::duration(problem);
     let h = 1.0 / intervals as f64;
     let mut out = DenseCheck::zeros(intervals, dof);
-    let mut r = Rows::new(dof, problem.friction(), scale, refine.as_deref());
-    for i in 0..=intervals {
+    let mut found = Found::default();
+    let mut r = Rows::new(dof, problem.friction(), scale, refine);
+    if first > 0 {
+        let (beta, d1) = cubics.at(grid.s(first));
+        let ratio = point(problem, grid, scale, first, (beta, d1), &mut r);
+        let mut scratch = DenseCheck::zeros(intervals, dof);
+        block_torque = over_torque(ratio, acceleration_ratio(&mut scratch, &r, scale));
+        std::mem::swap(&mut r.tau, &mut r.tau_prev);
+        std::mem::swap(&mut r.acc, &mut r.acc_prev);
+    }
+    let start = if first > 0 { first + 1 } else { 0 };
+    for i in start..=last {
         let s = grid.s(i);
         let (beta, d1) = cubics.at(s);
         let ratio = point(problem, grid, scale, i, (beta, d1), &mut r);
         accumulate(&mut out, &r, scale, beta, h, i);
         let acc_ratio = acceleration_ratio(&mut out, &r, scale);
-        if let Some(rf) = refine.as_ref() {
-            block_torque |= ratio > rf.torque || acc_ratio > 1.0 + super::REFINE_TOLERANCE;
-        }
+        block_torque |= over_torque(ratio, acc_ratio);
         if i > 0 {
             let dt = period * cubics.gauss3(s - h, s);
-            let over = rates(&mut out, &r, dt, refine.as_deref());
+            let over = rates(&mut out, &r, dt, refine);
             block_rate |= over;
-            if let Some(rf) = refine.as_mut() {
-                if over && rf.first_rate.is_none() {
-                    rf.first_rate = Some(i);
-                }
+            if over && refine.is_some() && found.first_rate.is_none() {
+                found.first_rate = Some(i);
             }
         }
         std::mem::swap(&mut r.tau, &mut r.tau_prev);
         std::mem::swap(&mut r.acc, &mut r.acc_prev);
         // Block b holds the dense intervals ending at b * block + 1 ..= (b + 1) * block.
-        if let Some(rf) = refine.as_mut() {
-            if i > 0 && (i % block == 0 || i == intervals) {
-                let b = (i - 1) / block;
-                if block_torque {
-                    rf.torque_blocks.push(b);
-                }
-                if block_rate {
-                    rf.rate_blocks.push(b);
-                }
-                // The collocation point at the block's end belongs to the next block too.
-                block_torque = ratio > rf.torque || acc_ratio > 1.0 + super::REFINE_TOLERANCE;
-                block_rate = false;
+        if refine.is_some() && i > 0 && (i % block == 0 || i == intervals) {
+            let b = (i - 1) / block;
+            if block_torque {
+                found.torque_blocks.push(b);
             }
+            if block_rate {
+                found.rate_blocks.push(b);
+            }
+            // The collocation point at the block's end belongs to the next block too.
+            block_torque = over_torque(ratio, acc_ratio);
+            block_rate = false;
         }
     }
-    finish(&mut out, scale);
-    out
+    (out, found)
+}
+
+/// `a` and `b`'s figures as one pass over both (the RMS sums added, before [`finish`]).
+fn merge(a: &mut DenseCheck, b: &DenseCheck) {
+    let max = |x: &mut [f64], y: &[f64]| x.iter_mut().zip(y).for_each(|(x, &y)| *x = x.max(y));
+    max(&mut a.peak_torque, &b.peak_torque);
+    max(&mut a.torque_rate, &b.torque_rate);
+    max(&mut a.jerk, &b.jerk);
+    max(&mut a.peak_speed, &b.peak_speed);
+    max(&mut a.peak_acceleration, &b.peak_acceleration);
+    for (x, &y) in a.rms_torque.iter_mut().zip(&b.rms_torque) {
+        *x += y;
+    }
+    a.speed_ratio = a.speed_ratio.max(b.speed_ratio);
+    a.acceleration_ratio = a.acceleration_ratio.max(b.acceleration_ratio);
+    a.beta_range[0] = a.beta_range[0].min(b.beta_range[0]);
+    a.beta_range[1] = a.beta_range[1].max(b.beta_range[1]);
 }
 
 /// Peaks, the RMS sums, speeds and `beta`'s range at one point.
