@@ -195,6 +195,14 @@ impl Rows {
     }
 }
 
+impl Rows {
+    /// This point's torque and acceleration become the previous point's.
+    fn advance(&mut self) {
+        std::mem::swap(&mut self.tau, &mut self.tau_prev);
+        std::mem::swap(&mut self.acc, &mut self.acc_prev);
+    }
+}
+
 impl DenseCheck {
     /// Nothing measured yet, on `intervals` intervals, `dof` joints.
     fn zeros(intervals: usize, dof: usize) -> Self {
@@ -340,12 +348,12 @@ fn stretch(
     let mut found = Found::default();
     let mut r = Rows::new(dof, problem.friction(), scale, refine);
     if first > 0 {
+        // The previous point of the first interval (measured by the stretch before).
         let (beta, d1) = cubics.at(grid.s(first));
         let ratio = point(problem, grid, scale, first, (beta, d1), &mut r);
-        let mut scratch = DenseCheck::zeros(intervals, dof);
-        block_torque = over_torque(ratio, acceleration_ratio(&mut scratch, &r, scale));
-        std::mem::swap(&mut r.tau, &mut r.tau_prev);
-        std::mem::swap(&mut r.acc, &mut r.acc_prev);
+        let acc_ratio = acceleration_ratio(&mut DenseCheck::zeros(intervals, dof), &r, scale);
+        block_torque = over_torque(ratio, acc_ratio);
+        r.advance();
     }
     let start = if first > 0 { first + 1 } else { 0 };
     for i in start..=last {
@@ -363,23 +371,28 @@ fn stretch(
                 found.first_rate = Some(i);
             }
         }
-        std::mem::swap(&mut r.tau, &mut r.tau_prev);
-        std::mem::swap(&mut r.acc, &mut r.acc_prev);
+        r.advance();
         // Block b holds the dense intervals ending at b * block + 1 ..= (b + 1) * block.
         if refine.is_some() && i > 0 && (i % block == 0 || i == intervals) {
-            let b = (i - 1) / block;
-            if block_torque {
-                found.torque_blocks.push(b);
-            }
-            if block_rate {
-                found.rate_blocks.push(b);
-            }
+            found.end_block((i - 1) / block, (block_torque, block_rate));
             // The collocation point at the block's end belongs to the next block too.
             block_torque = over_torque(ratio, acc_ratio);
             block_rate = false;
         }
     }
     (out, found)
+}
+
+impl Found {
+    /// Block `b` ends: refined for the torque and for the rates, as `over` says.
+    fn end_block(&mut self, b: usize, over: (bool, bool)) {
+        if over.0 {
+            self.torque_blocks.push(b);
+        }
+        if over.1 {
+            self.rate_blocks.push(b);
+        }
+    }
 }
 
 /// `a` and `b`'s figures as one pass over both (the RMS sums added, before [`finish`]).

@@ -605,6 +605,19 @@ struct Blocks {
     rate: Vec<usize>,
 }
 
+/// Scales `spline` so that its exact cycle time is 1 (normalised).
+fn unit_cycle(spline: &mut PeriodicBSpline, solver: &'static str) -> Result<(), PathError> {
+    let time = spline.cycle_time();
+    if !(time > 0.0) || !time.is_finite() {
+        return Err(PathError::Solver {
+            solver,
+            status: format!("the solution's cycle time is {time}"),
+        });
+    }
+    spline.scale(time * time);
+    Ok(())
+}
+
 impl Run<'_> {
     /// One solve, its dense check, refinement and the bounds rescaled; the step, and whether
     /// the iterations stop there.
@@ -623,14 +636,7 @@ impl Run<'_> {
         let beta1 = self.pts.beta_of(&spline, self.opt.min_beta);
         let (friction_error, tangent_error) =
             linearisation_errors(self.ctx, &self.pts, (&self.beta0, &beta1), &out.binding);
-        let time = spline.cycle_time();
-        if !(time > 0.0) || !time.is_finite() {
-            return Err(PathError::Solver {
-                solver: solver.name(),
-                status: format!("the solution's cycle time is {time}"),
-            });
-        }
-        spline.scale(time * time);
+        unit_cycle(&mut spline, solver.name())?;
         let mut blocks = Blocks::default();
         let (check, first_rate) = self.check(&spline, out.lambda, &mut blocks);
         let first_torque = blocks.torque.first().map(|b| b * self.opt.dense_factor);
@@ -654,8 +660,8 @@ impl Run<'_> {
         if std::env::var_os("PMC_SMOOTH_VERBOSE").is_some() {
             eprintln!(
                 "smooth solve {iteration} (knots {}): {} solver iterations in {} passes, lambda {:.6} objective {:.6} dense {:.6}, points +{}, pairs +{}, friction {:.1e}, tangent {:.1e}, met {met}, settled {settled}",
-                self.opt.knots, out.iterations, out.solves, out.lambda, out.objective, check.bound,
-                self.pts.len() - before_points, self.pairs.len() - before_pairs,
+                self.opt.knots, out.iterations, out.solves, out.lambda, out.objective,
+                check.bound, self.pts.len() - before_points, self.pairs.len() - before_pairs,
                 friction_error / out.lambda, tangent_error
             );
         }

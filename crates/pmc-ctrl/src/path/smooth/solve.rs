@@ -8,7 +8,7 @@ use super::program::{
     start, torque_rows, torque_tangents, Candidates, Collocation, Linear, RateBound, TorqueLevel,
 };
 use super::settings::Objective;
-use crate::path::solver::{ConvexSolver, SolverError};
+use crate::path::solver::{ConvexSolver, Program, SolverError};
 use crate::path::Friction;
 
 /// A row left out is violated when its residual at the solution exceeds this fraction of its
@@ -141,20 +141,9 @@ pub(super) fn solve_once(
     };
     let mut cand = std::mem::take(&mut warm.cand);
     candidates(st, pts, pairs, lin, &tq, (level, &mut cand));
-    // Without a linearisation point every row is in; with one, the rows far from binding there
-    // are left out until the solution violates them. The rows kept in the previous solve of
-    // the same rows stay (a solve that adds nothing keeps the pattern).
     let shape = (pts.len(), pairs.len(), cand.len());
-    let same_rows = warm.shape == shape;
-    let mut keep: Vec<bool> = (0..cand.len())
-        .map(|r| {
-            lin.coefficients0.is_none()
-                || (same_rows && warm.keep[r])
-                || cand.residual(r, &x0) >= -cand.drop[r]
-        })
-        .collect();
-    let mut prog = base_program(pts, st.np, &tq, lin.rms_torque, rms_objective, st.min_beta);
-    let base_rows = prog.rows.len();
+    let keep = rows_kept(&cand, lin, warm, shape, &x0);
+    let prog = base_program(pts, st.np, &tq, lin.rms_torque, rms_objective, st.min_beta);
     let x_start = start(
         pts,
         lin.coefficients0,
@@ -163,34 +152,66 @@ pub(super) fn solve_once(
         st.min_beta,
         rms_objective.then_some(&prog),
     );
+    let (x, keep, iterations, solves) =
+        row_passes((prog, &cand, keep), &x_start, st.tolerance, solver)?;
+    let binding = binding(&cand, &x, pts.len());
+    *warm = Warm { shape, keep, cand };
+    Ok(Outcome {
+        binding,
+        coefficients: x[..k].iter().map(|&c| c.max(st.min_beta)).collect(),
+        lambda: match level {
+            TorqueLevel::Lambda(_) => x[k],
+            TorqueLevel::Fixed(l) => l,
+        },
+        objective: x[k],
+        slack: x[k + 1].max(0.0),
+        iterations,
+        solves,
+    })
+}
+
+/// The candidate rows in a solve: without a linearisation point every row; with one, the rows
+/// far from binding there are left out until the solution violates them, and the rows kept
+/// in the previous solve of the same rows stay (a solve that adds nothing keeps the pattern).
+fn rows_kept(
+    cand: &Candidates,
+    lin: &Linearisation<'_>,
+    warm: &Warm,
+    shape: (usize, usize, usize),
+    x0: &[f64],
+) -> Vec<bool> {
+    let same_rows = warm.shape == shape;
+    (0..cand.len())
+        .map(|r| {
+            lin.coefficients0.is_none()
+                || (same_rows && warm.keep[r])
+                || cand.residual(r, x0) >= -cand.drop[r]
+        })
+        .collect()
+}
+
+/// Solves the base program with the candidate rows marked in `keep`, adds the rows left out that the
+/// solution violates and solves again, until none is (after [`MAX_ROW_PASSES`] with every
+/// row): the solution, the rows kept, the solver's iterations and the solves.
+fn row_passes(
+    (mut prog, cand, mut keep): (Program, &Candidates, Vec<bool>),
+    x_start: &[f64],
+    tolerance: f64,
+    solver: &mut dyn ConvexSolver,
+) -> Result<(Vec<f64>, Vec<bool>, u32, usize), SolverError> {
+    let base_rows = prog.rows.len();
     let (mut iterations, mut solves) = (0, 0);
     loop {
         prog.rows.truncate(base_rows);
         cand.append_to(&keep, &mut prog.rows);
-        let sol = solver.solve(&prog, &x_start, st.tolerance)?;
+        let sol = solver.solve(&prog, x_start, tolerance)?;
         iterations += sol.iterations;
         solves += 1;
-        let x = sol.x;
         let violated: Vec<usize> = (0..cand.len())
-            .filter(|&r| !keep[r] && cand.residual(r, &x) > VIOLATION_TOLERANCE * cand.scale[r])
+            .filter(|&r| !keep[r] && cand.residual(r, &sol.x) > VIOLATION_TOLERANCE * cand.scale[r])
             .collect();
         if violated.is_empty() {
-            let binding = binding(&cand, &x, pts.len());
-            warm.shape = shape;
-            warm.keep = keep;
-            warm.cand = cand;
-            return Ok(Outcome {
-                binding,
-                coefficients: x[..k].iter().map(|&c| c.max(st.min_beta)).collect(),
-                lambda: match level {
-                    TorqueLevel::Lambda(_) => x[k],
-                    TorqueLevel::Fixed(l) => l,
-                },
-                objective: x[k],
-                slack: x[k + 1].max(0.0),
-                iterations,
-                solves,
-            });
+            return Ok((sol.x, keep, iterations, solves));
         }
         if solves >= MAX_ROW_PASSES {
             keep.iter_mut().for_each(|v| *v = true);
