@@ -541,80 +541,97 @@ impl<'a> Grid<'a> {
         out: &mut Vec<Half>,
     ) {
         let dof = self.source.dof();
-        let inv_t = 1.0 / self.source.duration();
+        self.band(
+            &self.at,
+            k,
+            &friction.at[k * dof..(k + 1) * dof],
+            0.0,
+            lambda,
+            out,
+        );
+        if k + 1 < self.s.len() {
+            let d2 = 2.0 * (self.s[k + 1] - self.s[k]);
+            let mid = &friction.mid[k * dof..(k + 1) * dof];
+            self.band(&self.mid, k, mid, 0.5 * d2, lambda, out);
+            let end = &friction.at[(k + 1) * dof..(k + 2) * dof];
+            self.band(&self.at, k + 1, end, d2, lambda, out);
+            self.link(k, d2, next, out);
+        }
+    }
+
+    /// At point `i` of `p`, `theta_d2` (`theta d2`) into its step, with friction `f`:
+    /// `|alpha u + beta b + c_m + f_m| <= lambda tau_peak,m` for every joint, and the
+    /// acceleration limits `|qp_m u / T + qpp_m b| <= qddot_max,m`, with `b` at the point
+    /// `b_k + theta d2 u`, appended to `out`.
+    fn band(
+        &self,
+        p: &Points,
+        i: usize,
+        f: &[f64],
+        theta_d2: f64,
+        lambda: f64,
+        out: &mut Vec<Half>,
+    ) {
         let limits = self.limits;
-        // |alpha u + beta b + c_m| <= lambda tau_peak,m for every joint, and the acceleration.
-        let mut band = |p: &Points, i: usize, f: &[f64], theta_d2: f64| {
-            let (a, b, c) = (p.a(i), p.b(i), p.c(i));
-            let joints = a.iter().zip(b).zip(c).zip(f).zip(&limits.torque);
-            for ((((&a, &b), &c), &f), &peak) in joints {
-                let lim = lambda * peak;
-                let (alpha, beta, c) = (a + theta_d2 * b, b, c + f);
+        let (a, b, c) = (p.a(i), p.b(i), p.c(i));
+        let joints = a.iter().zip(b).zip(c).zip(f).zip(&limits.torque);
+        for ((((&a, &b), &c), &f), &peak) in joints {
+            let lim = lambda * peak;
+            let (alpha, beta, c) = (a + theta_d2 * b, b, c + f);
+            out.push(Half {
+                alpha,
+                beta,
+                gamma: lim - c,
+            });
+            out.push(Half {
+                alpha: -alpha,
+                beta: -beta,
+                gamma: lim + c,
+            });
+        }
+        if let Some(acc) = &limits.acceleration {
+            let inv_t = 1.0 / self.source.duration();
+            let (qp, qpp) = (p.qp(i), p.qpp(i));
+            for m in 0..self.source.dof() {
+                let (alpha, beta) = (qp[m] * inv_t + theta_d2 * qpp[m], qpp[m]);
                 out.push(Half {
                     alpha,
                     beta,
-                    gamma: lim - c,
+                    gamma: acc[m],
                 });
                 out.push(Half {
                     alpha: -alpha,
                     beta: -beta,
-                    gamma: lim + c,
+                    gamma: acc[m],
                 });
             }
-            if let Some(acc) = &limits.acceleration {
-                let (qp, qpp) = (p.qp(i), p.qpp(i));
-                for m in 0..dof {
-                    let (alpha, beta) = (qp[m] * inv_t + theta_d2 * qpp[m], qpp[m]);
-                    out.push(Half {
-                        alpha,
-                        beta,
-                        gamma: acc[m],
-                    });
-                    out.push(Half {
-                        alpha: -alpha,
-                        beta: -beta,
-                        gamma: acc[m],
-                    });
-                }
-            }
-        };
-        band(&self.at, k, &friction.at[k * dof..(k + 1) * dof], 0.0);
-        if k + 1 < self.s.len() {
-            let d2 = 2.0 * (self.s[k + 1] - self.s[k]);
-            band(
-                &self.mid,
-                k,
-                &friction.mid[k * dof..(k + 1) * dof],
-                0.5 * d2,
-            );
-            band(
-                &self.at,
-                k + 1,
-                &friction.at[(k + 1) * dof..(k + 2) * dof],
-                d2,
-            );
-            out.push(Half {
-                alpha: d2,
-                beta: 1.0,
-                gamma: next.1,
-            });
-            out.push(Half {
-                alpha: -d2,
-                beta: -1.0,
-                gamma: -next.0,
-            });
-            let u_cap = 2.0 * self.b_max[k].max(self.b_max[k + 1]) / d2;
-            out.push(Half {
-                alpha: 1.0,
-                beta: 0.0,
-                gamma: u_cap,
-            });
-            out.push(Half {
-                alpha: -1.0,
-                beta: 0.0,
-                gamma: u_cap,
-            });
         }
+    }
+
+    /// Step `k`'s link to the next point (`d2 = 2 (s_{k+1} - s_k)`): `b_{k+1} = b_k + d2 u_k`
+    /// in the next controllable set `next`, and the cap on `|u_k|`, appended to `out`.
+    fn link(&self, k: usize, d2: f64, next: (f64, f64), out: &mut Vec<Half>) {
+        out.push(Half {
+            alpha: d2,
+            beta: 1.0,
+            gamma: next.1,
+        });
+        out.push(Half {
+            alpha: -d2,
+            beta: -1.0,
+            gamma: -next.0,
+        });
+        let u_cap = 2.0 * self.b_max[k].max(self.b_max[k + 1]) / d2;
+        out.push(Half {
+            alpha: 1.0,
+            beta: 0.0,
+            gamma: u_cap,
+        });
+        out.push(Half {
+            alpha: -1.0,
+            beta: 0.0,
+            gamma: u_cap,
+        });
     }
 
     /// Friction torques on a speed profile `sdot` at the grid points (midpoints: the speed of
@@ -817,16 +834,47 @@ impl Grid<'_> {
         later: bool,
         sc: &mut Scratch,
     ) -> Result<(f64, Profile), PathError> {
+        let (lo, hi, excess_lo) = self.bracket(friction, prev, later, sc);
+        let (hi, mut profile) = self.feasible_top(hi, friction, sc)?;
+        let mut br = Bracket {
+            lo,
+            hi,
+            excess_lo,
+            excess_hi: profile.time - 1.0,
+            last_side: 0,
+        };
+        for _ in 0..iterations {
+            check_interrupt()?;
+            if br.hi - br.lo <= BISECTION_TOLERANCE * br.hi {
+                break;
+            }
+            let mid = br.trial();
+            if let Some(p) = br.update(mid, self.min_time(mid, friction, sc)) {
+                profile = p;
+            }
+        }
+        Ok((br.hi, profile))
+    }
+
+    /// The search's first bracket `(lo, hi, time - 1 at lo if known)`: from the torques of
+    /// gravity and friction alone (`b = u = 0`) to those of
+    /// the original timing (`b = 1`), or around `prev` where the bound just below it is
+    /// infeasible or slow (`later`: a wider bracket).
+    fn bracket(
+        &self,
+        friction: &Friction,
+        prev: Option<f64>,
+        later: bool,
+        sc: &mut Scratch,
+    ) -> (f64, f64, Option<f64>) {
         let n = self.s.len();
         let dof = self.source.dof();
-        // Lower bound: gravity and friction alone; upper: the original timing (b = 1).
         let ratio =
             |k: usize, beta: f64| self.ratio(&self.at, k, 0.0, beta, |m| friction.at[k * dof + m]);
         let floor = (0..n).map(|k| ratio(k, 0.0)).fold(0.0_f64, f64::max);
         let original = (0..n).map(|k| ratio(k, 1.0)).fold(0.0_f64, f64::max);
         let mut lo = floor;
         let mut hi = original.max(lo) * (1.0 + 1e-9) + 1e-12;
-        // `time - 1` at `lo`, when known (the profile there is feasible but too slow).
         let mut excess_lo = None;
         // Later passes and finer grids only move the bound slightly: bracket the previous
         // one (checked below).
@@ -839,11 +887,22 @@ impl Grid<'_> {
                 excess_lo = below.filter(|_| lo > floor).map(|p| p.time - 1.0);
             }
         }
-        // Make sure hi is feasible within the duration: the original timing may not be (its
-        // speeds over the limits, or not at rest where the re-timing must start and end), and
-        // its torques may be no scale at all (a path without gravity at constant speed); after
-        // the first trial, grow from the largest torque any coefficient gives at `u = b = 1`.
-        let scale = (0..n)
+        (lo, hi, excess_lo)
+    }
+
+    /// The first `hi` at or above the given one that is feasible within the duration, and its
+    /// profile. The original timing may not be (its speeds over the limits, or not at rest
+    /// where the re-timing must start and end), and its torques may be no scale at all (a path
+    /// without gravity at constant speed): after the first trial, `hi` grows from the largest
+    /// torque any coefficient gives at `u = b = 1`, doubling, at most 40 times.
+    fn feasible_top(
+        &self,
+        mut hi: f64,
+        friction: &Friction,
+        sc: &mut Scratch,
+    ) -> Result<(f64, Profile), PathError> {
+        let dof = self.source.dof();
+        let scale = (0..self.s.len())
             .map(|k| {
                 let (a, b, c) = (self.at.a(k), self.at.b(k), self.at.c(k));
                 (0..dof)
@@ -852,9 +911,9 @@ impl Grid<'_> {
             })
             .fold(0.0_f64, f64::max);
         let mut grow = 0;
-        let mut profile = loop {
+        loop {
             match self.min_time(hi, friction, sc) {
-                Ok(p) if p.time <= 1.0 => break p,
+                Ok(p) if p.time <= 1.0 => return Ok((hi, p)),
                 outcome => {
                     grow += 1;
                     if grow > 40 {
@@ -863,43 +922,7 @@ impl Grid<'_> {
                     hi = (hi * 2.0).max(scale);
                 }
             }
-        };
-        let mut excess_hi = profile.time - 1.0;
-        let mut last_side = 0i8;
-        for _ in 0..iterations {
-            check_interrupt()?;
-            if hi - lo <= BISECTION_TOLERANCE * hi {
-                break;
-            }
-            let margin = 0.5 * BISECTION_TOLERANCE * hi;
-            let mid = match excess_lo {
-                Some(e_lo) if e_lo > excess_hi => {
-                    let x = lo + (hi - lo) * e_lo / (e_lo - excess_hi);
-                    x.clamp(lo + margin, hi - margin)
-                }
-                _ => 0.5 * (lo + hi),
-            };
-            match self.min_time(mid, friction, sc) {
-                Ok(p) if p.time <= 1.0 => {
-                    hi = mid;
-                    excess_hi = p.time - 1.0;
-                    profile = p;
-                    if last_side == 1 {
-                        excess_lo = excess_lo.map(|e| 0.5 * e);
-                    }
-                    last_side = 1;
-                }
-                other => {
-                    lo = mid;
-                    excess_lo = other.ok().map(|p| p.time - 1.0);
-                    if last_side == -1 {
-                        excess_hi *= 0.5;
-                    }
-                    last_side = -1;
-                }
-            }
         }
-        Ok((hi, profile))
     }
 
     /// Why no torque bound up to `hi` lets the path run within the duration: the speed or
@@ -962,6 +985,58 @@ impl Grid<'_> {
                     .fold(0.0_f64, f64::max)
             })
             .collect()
+    }
+}
+
+/// The bracket of [`Grid::bound`]'s search: `lo` infeasible or too slow (`excess_lo`, `time - 1`
+/// there, when known), `hi` feasible within the duration (`excess_hi = time - 1 <= 0`), and
+/// the side that moved last (`1`: `hi`, `-1`: `lo`), for the Illinois halving.
+struct Bracket {
+    lo: f64,
+    hi: f64,
+    excess_lo: Option<f64>,
+    excess_hi: f64,
+    last_side: i8,
+}
+
+impl Bracket {
+    /// The next trial: regula falsi where the time is known at both ends, else the midpoint;
+    /// at least half the tolerance inside the bracket.
+    fn trial(&self) -> f64 {
+        let (lo, hi) = (self.lo, self.hi);
+        let margin = 0.5 * BISECTION_TOLERANCE * hi;
+        match self.excess_lo {
+            Some(e_lo) if e_lo > self.excess_hi => {
+                let x = lo + (hi - lo) * e_lo / (e_lo - self.excess_hi);
+                x.clamp(lo + margin, hi - margin)
+            }
+            _ => 0.5 * (lo + hi),
+        }
+    }
+
+    /// The bracket after the trial `mid` and its outcome; the profile if `mid` is the new `hi`.
+    /// Moving the same side twice halves the other side's excess (Illinois).
+    fn update(&mut self, mid: f64, outcome: Result<Profile, Stuck>) -> Option<Profile> {
+        match outcome {
+            Ok(p) if p.time <= 1.0 => {
+                self.hi = mid;
+                self.excess_hi = p.time - 1.0;
+                if self.last_side == 1 {
+                    self.excess_lo = self.excess_lo.map(|e| 0.5 * e);
+                }
+                self.last_side = 1;
+                Some(p)
+            }
+            other => {
+                self.lo = mid;
+                self.excess_lo = other.ok().map(|p| p.time - 1.0);
+                if self.last_side == -1 {
+                    self.excess_hi *= 0.5;
+                }
+                self.last_side = -1;
+                None
+            }
+        }
     }
 }
 
