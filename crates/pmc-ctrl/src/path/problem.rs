@@ -20,6 +20,8 @@ pub struct PathProblem {
     duration: f64,
     /// The joints' friction.
     friction: Friction,
+    /// A cycle run over and over ([`PathSource::periodic`]).
+    periodic: bool,
 }
 
 /// One field of every grid point: `values[k * dof + m]` is joint `m` at point `k` (N m for
@@ -97,10 +99,19 @@ impl PathProblem {
             slopes,
             duration,
             friction,
+            periodic: false,
         })
     }
 
-    /// The same path dynamics from any source, evaluated at its samples.
+    /// The same path dynamics, a cycle (`true`) or not ([`PathSource::periodic`]; a new
+    /// problem is not).
+    pub fn with_periodic(mut self, periodic: bool) -> Self {
+        self.periodic = periodic;
+        self
+    }
+
+    /// The same path dynamics from any source, evaluated at its samples (a cycle if the source
+    /// is one).
     pub fn sample(source: &dyn PathSource) -> Result<Self, PathError> {
         let s = source.samples().to_vec();
         check_grid(&s)?;
@@ -113,6 +124,7 @@ impl PathProblem {
             slopes,
             duration: source.duration(),
             friction: source.friction().clone(),
+            periodic: source.periodic(),
         })
     }
 
@@ -175,6 +187,10 @@ impl PathSource for PathProblem {
 
     fn friction(&self) -> &Friction {
         &self.friction
+    }
+
+    fn periodic(&self) -> bool {
+        self.periodic
     }
 
     fn point(&self, s: f64, _index: usize, out: &mut [f64]) -> Result<(), PathError> {

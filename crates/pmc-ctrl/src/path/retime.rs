@@ -25,7 +25,8 @@
 //!
 //! **Methods.** [`Method::None`]: the original timing itself. [`Method::Optimal`]: the lowest
 //! peak re-timing within the duration ([`super::optimal`]), with its bound `lambda*`: no
-//! re-timing of the path within `T` keeps every joint's torque below `lambda*` times its limit.
+//! re-timing of the path within `T` (periodic, for a cycle moving through its seam) keeps every
+//! joint's torque below `lambda*` times its limit.
 //! [`Method::Smooth`]: the lowest peak over smooth re-timings ([`super::smooth`]: `beta(s)` a C2
 //! cubic B-spline, the torque-rate limit imposed), on the coefficients
 //! at the grid's points ([`PathProblem::sample`]); its bound is `optimal`'s `lambda*` too, so
@@ -147,8 +148,9 @@ pub struct Request<'a> {
     pub dof: usize,
     /// Duration `T` (s) of the original timing and of the re-timing.
     pub duration: f64,
-    /// A cycle (last sample equal to the first): periodic spline, uniform timing; otherwise
-    /// rest to rest on the quintic law.
+    /// A cycle (last sample equal to the first): periodic spline, uniform timing, and a
+    /// re-timing that keeps its path speed across the seam ([`PathSource::periodic`]);
+    /// otherwise rest to rest on the quintic law.
     pub periodic: bool,
     /// Torque, speed and acceleration limits per joint.
     pub limits: Limits,
@@ -621,6 +623,10 @@ impl PathSource for CoefficientPath<'_> {
 
     fn friction(&self) -> &Friction {
         &self.friction
+    }
+
+    fn periodic(&self) -> bool {
+        self.path.periodic()
     }
 
     fn point(&self, s: f64, _index: usize, out: &mut [f64]) -> Result<(), PathError> {

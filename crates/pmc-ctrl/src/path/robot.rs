@@ -391,6 +391,10 @@ impl<D: RobotDynamics + ?Sized> PathSource for RobotPath<'_, D> {
         &self.friction
     }
 
+    fn periodic(&self) -> bool {
+        self.path.periodic()
+    }
+
     fn point(&self, s: f64, index: usize, out: &mut [f64]) -> Result<(), PathError> {
         let n = self.dof();
         debug_assert_eq!(out.len(), FIELDS * n);

@@ -34,6 +34,13 @@ pub trait PathSource: Sync {
     fn samples(&self) -> &[f64];
     /// The joints' friction.
     fn friction(&self) -> &Friction;
+    /// Whether the path is a cycle (`q(1) = q(0)`, its speed and acceleration wrapping), run
+    /// over and over: a re-timing that moves through the seam keeps its path speed there
+    /// (`beta(0) = beta(1)`) instead of starting and ending at rest. `false` unless a source
+    /// says so.
+    fn periodic(&self) -> bool {
+        false
+    }
     /// The coefficients at `s` into `out` (`FIELDS * dof` values: `a`, `b`, `c` in N m, `qp` in
     /// rad/s, `qpp` in rad/s^2). `index` is the sample at or before `s`, for the error.
     fn point(&self, s: f64, index: usize, out: &mut [f64]) -> Result<(), PathError>;
