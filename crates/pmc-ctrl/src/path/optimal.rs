@@ -22,7 +22,36 @@
 //!   on a refined one; at most three passes, stopping once a pass moves the bound by less than
 //!   [`BISECTION_TOLERANCE`] relative).
 //! - **Ends.** Where the path is at rest at both ends (`q' = 0`: a cycle from and back to a rest
-//!   pose) the path speed there is free; otherwise the motion starts and ends at rest (`b = 0`).
+//!   pose, or a move on a rest-to-rest time law) the path speed there is free (`b_0` and `b_N`
+//!   each up to its bound: the joints stand still whatever it is). A periodic path that moves
+//!   through its seam ([`PathSource::periodic`]: a cycle run over and over) keeps its path
+//!   speed there, `b_0 = b_N`, the largest such profile (below). Any other path starts and ends
+//!   at rest (`b_0 = b_N = 0`).
+//! - **The seam.** At a bound `lambda` (friction fixed) and a seam value `v` (-), TOPP-RA's
+//!   passes with `K_N` within `[0, v]` and from `b_0 = min(v, max K_0)` give a profile `P(v)`;
+//!   its residual is `r(v) = v - min(b_0, b_N) >= 0`. Every step's rows are linear in
+//!   `(b_k, b_{k+1})`, so the admissible profiles form a convex polytope and their end pairs
+//!   `(b_0, b_N)` a convex polygon `Q`; the periodic seam values `{v : (v, v) in Q}` are an
+//!   interval `[v_lo, v_hi]`, and `r = 0` exactly there (`b_0 = b_N = v`). The forward pass
+//!   takes the largest `b_{k+1}` from the largest `b_k` (TOPP-RA's optimality argument), so
+//!   `min(b_0, b_N)` is concave and nondecreasing in `v`: `r` is convex, piecewise linear, and
+//!   `v_hi` its largest root. From `v_0 = min(b_max,0, b_max,N)` (the cap on `b` at the seam)
+//!   each step takes the lower of the fixed-point step `v - r(v)` and the secant step through
+//!   the last two `(v, r)`; for a convex `r` neither passes `v_hi`, so `v` decreases
+//!   monotonically to it (the secant exactly on a linear piece of `r`). It stops at
+//!   `r <= SEAM_TOLERANCE v` ([`SEAM_TOLERANCE`]): the profile is admissible, `b_0` and `b_N`
+//!   agree to the tolerance, and every periodic profile lies below it. Each step costs a
+//!   backward and a forward pass, as a rest-to-rest solve does; on the paths tried the first
+//!   step from the cap lands on `v_hi` and the second confirms it. At most
+//!   [`MAX_SEAM_ITERATIONS`] steps: a bound at which `v` does not settle counts as infeasible
+//!   (the search moves its lower end there, so that the bound it returns is still one a
+//!   periodic profile reaches), and [`minimum_time`] returns [`PathError::Infeasible`]. The
+//!   search's lower end is 0, not gravity alone: a path moving through its seam may offset
+//!   gravity by its path acceleration everywhere (a pendulum turning freely: bound 0). At
+//!   `lambda*` the fastest periodic profile is brought to the duration by bisection on its seam
+//!   value (the passes with `K_N = {v}` from `b_0 = v`, slower as `v` falls), not by the
+//!   uniform stretch of the other ends, which scales the inertial torques but not gravity's and
+//!   so leaves the bound where the profile makes them cancel.
 //! - **Speed and acceleration limits** are rows of the same programs: `qp_m^2 b <= qdot_max^2`
 //!   bounds `b` at each point, `|qpp_m b + qp_m u / T| <= qddot_max,m` is linear in `(u, b)`.
 //!   `s_dot` is also capped at `max_speedup` times the original speed, so that the programs stay
@@ -47,6 +76,14 @@ pub const REFINE_TOLERANCE: f64 = 2e-3;
 
 /// Most grid refinements (each splits the steps where the bound is exceeded between points).
 pub const MAX_REFINEMENTS: usize = 6;
+
+/// Most iterations on the seam value of a periodic path moving through its seam, each a
+/// backward and a forward pass (see the module documentation).
+pub const MAX_SEAM_ITERATIONS: usize = 40;
+
+/// Relative residual `(v - min(b_0, b_N)) / v` of the seam value `v` at which the seam
+/// iteration stops: the profile's `b_0` and `b_N` agree to it.
+pub const SEAM_TOLERANCE: f64 = 1e-9;
 
 /// Checkpoints inside each grid step, as fractions of the step, for the a-posteriori check.
 const CHECKPOINTS: [f64; 6] = [0.125, 0.25, 0.375, 0.625, 0.75, 0.875];
@@ -158,7 +195,8 @@ pub struct MinimumTime {
 }
 
 /// The minimum time to run `source`'s path with every joint within `limits` (torque, speed,
-/// acceleration), TOPP-RA's two passes at the torque limits themselves (`lambda = 1`) on the grid
+/// acceleration), between the ends of [`optimal`]'s (periodic for a cycle moving through its
+/// seam), TOPP-RA's two passes at the torque limits themselves (`lambda = 1`) on the grid
 /// of the path's samples, friction by the same fixed point on the speed profile as [`optimal`]'s.
 /// The path speed is capped at `max_speedup` times the original timing's, which bounds it
 /// where the path rests (a time below `duration / max_speedup` is not reached).
@@ -257,6 +295,8 @@ struct Scratch {
     /// in the order the backward pass stores them (`span` indexed from the last step).
     steps: Vec<Half>,
     span: Vec<(usize, usize)>,
+    /// The controllable sets `K_k` of the last backward pass.
+    sets: Vec<(f64, f64)>,
 }
 
 impl Scratch {
@@ -268,6 +308,7 @@ impl Scratch {
             lower: Vec::with_capacity(rows),
             steps: Vec::new(),
             span: Vec::new(),
+            sets: Vec::new(),
         }
     }
 
@@ -439,9 +480,8 @@ struct Grid<'a> {
     mid: Points,
     /// At the checkpoints of step `k`: rows `6 k .. 6 k + 6`.
     check: Points,
-    /// The path is at rest at both ends, so the path speed there is free; otherwise the motion
-    /// starts and ends at rest (`b = 0`).
-    free_ends: bool,
+    /// How the re-timing ends.
+    ends: Ends,
     /// Upper bound on `b` at each point (speed limits and the cap).
     b_max: Vec<f64>,
 }
@@ -464,8 +504,25 @@ fn inside(s: &[f64], k: usize, theta: f64) -> f64 {
     s[k] + theta * (s[k + 1] - s[k])
 }
 
-/// Why a bound admits no profile: the grid point where the controllable sets empty.
-struct Stuck(usize);
+/// Why a bound admits no profile.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Stuck {
+    /// The controllable sets empty at this grid point.
+    At(usize),
+    /// A periodic path's seam value did not settle in [`MAX_SEAM_ITERATIONS`].
+    Seam,
+}
+
+/// How a re-timing on a [`Grid`] ends (see the module documentation).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Ends {
+    /// The path is at rest at both ends (`q' = 0`): the path speed there is free.
+    Free,
+    /// From rest to rest: `b_0 = b_N = 0`.
+    Rest,
+    /// A cycle moving through its seam: `b_0 = b_N`, the largest such.
+    Seam,
+}
 
 impl<'a> Grid<'a> {
     fn new(
@@ -503,7 +560,14 @@ impl<'a> Grid<'a> {
             })
             .collect();
         let scale = (0..n).fold(0.0_f64, |m, k| m.max(amax(at.qp(k))));
-        let free_ends = amax(at.qp(0)) <= 1e-9 * scale && amax(at.qp(n - 1)) <= 1e-9 * scale;
+        let at_rest = amax(at.qp(0)) <= 1e-9 * scale && amax(at.qp(n - 1)) <= 1e-9 * scale;
+        let ends = if at_rest {
+            Ends::Free
+        } else if source.periodic() {
+            Ends::Seam
+        } else {
+            Ends::Rest
+        };
         Ok(Grid {
             source,
             limits,
@@ -511,7 +575,7 @@ impl<'a> Grid<'a> {
             at,
             mid,
             check,
-            free_ends,
+            ends,
             b_max,
         })
     }
@@ -663,8 +727,8 @@ impl<'a> Grid<'a> {
         Friction { at, mid }
     }
 
-    /// TOPP-RA at bound `lambda`: the minimum-time profile, or the grid point where the bound
-    /// admits none.
+    /// TOPP-RA at bound `lambda`: the minimum-time profile within the path's ends, or why the
+    /// bound admits none.
     fn min_time(
         &self,
         lambda: f64,
@@ -672,46 +736,155 @@ impl<'a> Grid<'a> {
         sc: &mut Scratch,
     ) -> Result<Profile, Stuck> {
         let n = self.s.len();
-        let mut sets = vec![(0.0, 0.0); n];
-        // Backward pass: controllable sets, K_N = {0} (or free when the path is at rest there).
-        let end = if self.free_ends {
-            self.b_max[n - 1]
-        } else {
-            0.0
-        };
+        match self.ends {
+            Ends::Seam => self.periodic_min_time(lambda, friction, sc),
+            Ends::Free => {
+                self.backward(lambda, friction, (0.0, self.b_max[n - 1]), sc)?;
+                if sc.sets[0].0 > 0.0 {
+                    return Err(Stuck::At(0));
+                }
+                // From the fastest controllable start.
+                self.forward(sc.sets[0].1, sc)
+            }
+            Ends::Rest => {
+                self.backward(lambda, friction, (0.0, 0.0), sc)?;
+                if sc.sets[0].0 > 0.0 {
+                    return Err(Stuck::At(0));
+                }
+                self.forward(0.0, sc)
+            }
+        }
+    }
+
+    /// The largest periodic profile at bound `lambda` (`b_0 = b_N`): the iteration on the seam
+    /// value `v` of the module documentation, from the cap on `b` at the seam down, each step
+    /// the lower of the fixed-point step `min(b_0, b_N)` and the secant step on the residual
+    /// `r(v) = v - min(b_0, b_N)` through the last two values (convex, so that neither passes
+    /// the largest root), until `r <= SEAM_TOLERANCE v`.
+    fn periodic_min_time(
+        &self,
+        lambda: f64,
+        friction: &Friction,
+        sc: &mut Scratch,
+    ) -> Result<Profile, Stuck> {
+        let n = self.s.len();
+        let mut v = self.b_max[0].min(self.b_max[n - 1]);
+        // The previous seam value and its residual.
+        let mut last: Option<(f64, f64)> = None;
+        for _ in 0..MAX_SEAM_ITERATIONS {
+            self.backward(lambda, friction, (0.0, v), sc)?;
+            let (lo, hi) = sc.sets[0];
+            let b0 = v.min(hi);
+            if b0 < lo {
+                // No start at or below v reaches the end at or below v.
+                return Err(Stuck::At(0));
+            }
+            let p = self.forward(b0, sc)?;
+            let next = p.b[0].min(p.b[n - 1]);
+            let r = v - next;
+            if r <= SEAM_TOLERANCE * v {
+                return Ok(p);
+            }
+            let mut step = next;
+            if let Some((v0, r0)) = last {
+                // The secant only where the two residuals differ by more than their rounding.
+                if r0 - r > 64.0 * f64::EPSILON * v0 {
+                    step = step.min(v - r * (v0 - v) / (r0 - r)).max(0.0);
+                }
+            }
+            last = Some((v, r));
+            v = step;
+        }
+        Err(Stuck::Seam)
+    }
+
+    /// A periodic profile at bound `lambda` that takes the duration, from the fastest one
+    /// `fastest` (time below 1): the seam value `v` between 0 and the fastest's, by bisection
+    /// on `time(v) = 1`, each trial the passes with `K_N = {v}` from `b_0 = v` (the largest
+    /// profile through `v` at the seam, slower as `v` falls, none below the lowest periodic
+    /// seam value). The uniform stretch of a fast periodic profile to the duration scales its
+    /// inertial torques but not gravity's, so that where the profile makes them cancel (a
+    /// pendulum turning freely) the stretched one leaves the bound. At most
+    /// [`MAX_SEAM_ITERATIONS`] trials, to [`SEAM_TOLERANCE`] of `v`; the slowest profile found
+    /// within the duration (`fastest` if none).
+    fn periodic_in_duration(
+        &self,
+        lambda: f64,
+        friction: &Friction,
+        fastest: Profile,
+        sc: &mut Scratch,
+    ) -> Profile {
+        let top = fastest.b[0];
+        let (mut lo, mut hi) = (0.0, top);
+        let mut best = fastest;
+        for _ in 0..MAX_SEAM_ITERATIONS {
+            if hi - lo <= SEAM_TOLERANCE * top {
+                break;
+            }
+            let v = 0.5 * (lo + hi);
+            let trial = self
+                .backward(lambda, friction, (v, v), sc)
+                .ok()
+                .filter(|()| sc.sets[0].0 <= v && v <= sc.sets[0].1)
+                .and_then(|()| self.forward(v, sc).ok());
+            match trial {
+                Some(p) if p.time <= 1.0 => {
+                    hi = v;
+                    best = p;
+                }
+                _ => lo = v,
+            }
+        }
+        best
+    }
+
+    /// TOPP-RA's backward pass at bound `lambda`: the controllable sets `K_k` into `sc.sets`,
+    /// from `K_N` within `end`, every step's rows kept in `sc` for the forward pass.
+    fn backward(
+        &self,
+        lambda: f64,
+        friction: &Friction,
+        end: (f64, f64),
+        sc: &mut Scratch,
+    ) -> Result<(), Stuck> {
+        let n = self.s.len();
+        sc.sets.clear();
+        sc.sets.resize(n, (0.0, 0.0));
         sc.rows.clear();
-        self.rows(n - 1, lambda, friction, (0.0, end), &mut sc.rows);
+        self.rows(n - 1, lambda, friction, end, &mut sc.rows);
         let bounds = (&mut sc.upper, &mut sc.lower);
-        sets[n - 1] = feasible_b(&sc.rows, bounds, 0.0, end).ok_or(Stuck(n - 1))?;
+        sc.sets[n - 1] = feasible_b(&sc.rows, bounds, end.0, end.1).ok_or(Stuck::At(n - 1))?;
         sc.steps.clear();
         sc.span.clear();
         sc.span.resize(n, (0, 0));
         for k in (0..n - 1).rev() {
             // Step k's rows, kept for the forward pass.
             let start = sc.steps.len();
-            self.rows(k, lambda, friction, sets[k + 1], &mut sc.steps);
+            self.rows(k, lambda, friction, sc.sets[k + 1], &mut sc.steps);
             let bounds = (&mut sc.upper, &mut sc.lower);
-            sets[k] = feasible_b(&sc.steps[start..], bounds, 0.0, self.b_max[k]).ok_or(Stuck(k))?;
+            sc.sets[k] =
+                feasible_b(&sc.steps[start..], bounds, 0.0, self.b_max[k]).ok_or(Stuck::At(k))?;
             sc.span[k] = (start, sc.steps.len());
         }
-        if sets[0].0 > 0.0 {
-            return Err(Stuck(0));
-        }
-        // Forward pass: greedy largest u, from the fastest controllable start if it is free.
+        Ok(())
+    }
+
+    /// TOPP-RA's forward pass from `b_0 = b0` on the sets of the last [`Self::backward`]: the
+    /// largest admissible `u_k` at every step, and the profile's time.
+    fn forward(&self, b0: f64, sc: &Scratch) -> Result<Profile, Stuck> {
+        let n = self.s.len();
         let mut b = vec![0.0; n];
-        if self.free_ends {
-            b[0] = sets[0].1;
-        }
+        b[0] = b0;
         let mut time = 0.0;
         for k in 0..n - 1 {
             let (_, u_hi) = u_interval(sc.step(k), b[k]);
             let d2 = 2.0 * (self.s[k + 1] - self.s[k]);
             b[k + 1] = (b[k] + d2 * u_hi)
-                .clamp(sets[k + 1].0, sets[k + 1].1)
+                .clamp(sc.sets[k + 1].0, sc.sets[k + 1].1)
                 .max(0.0);
             let v = b[k].sqrt() + b[k + 1].sqrt();
             if v <= 0.0 {
-                return Err(Stuck(k));
+                return Err(Stuck::At(k));
             }
             time += d2 / v;
         }
@@ -759,6 +932,9 @@ impl Grid<'_> {
                 best.is_some(),
                 &mut sc,
             )?;
+            if self.ends == Ends::Seam && profile.time < 1.0 {
+                profile = self.periodic_in_duration(bound, &friction, profile, &mut sc);
+            }
             // Stretch uniformly to exactly the duration (inertial terms only shrink).
             let stretch = profile.time * profile.time;
             for b in profile.b.iter_mut() {
@@ -795,15 +971,9 @@ impl Grid<'_> {
             if pass > 0 && friction.at.iter().all(|&f| f == 0.0) {
                 break;
             }
-            let p = self.min_time(1.0, &friction, &mut sc).map_err(|Stuck(k)| {
-                PathError::Infeasible {
-                    index: k,
-                    s: self.s[k],
-                    reason: "the torque limits (with the speed and acceleration limits, if any) \
-                             leave no path speed here"
-                        .into(),
-                }
-            })?;
+            let p = self
+                .min_time(1.0, &friction, &mut sc)
+                .map_err(|stuck| self.stuck(stuck))?;
             sdot = p.b.iter().map(|b| b.sqrt()).collect();
             let settled = best
                 .as_ref()
@@ -857,7 +1027,8 @@ impl Grid<'_> {
     }
 
     /// The search's first bracket `(lo, hi, time - 1 at lo if known)`: from the torques of
-    /// gravity and friction alone (`b = u = 0`) to those of
+    /// gravity and friction alone (`b = u = 0`; 0 for a cycle moving through its seam, whose
+    /// speed there never vanishes, so that its velocity terms may offset gravity) to those of
     /// the original timing (`b = 1`), or around `prev` where the bound just below it is
     /// infeasible or slow (`later`: a wider bracket).
     fn bracket(
@@ -871,7 +1042,10 @@ impl Grid<'_> {
         let dof = self.source.dof();
         let ratio =
             |k: usize, beta: f64| self.ratio(&self.at, k, 0.0, beta, |m| friction.at[k * dof + m]);
-        let floor = (0..n).map(|k| ratio(k, 0.0)).fold(0.0_f64, f64::max);
+        let floor = match self.ends {
+            Ends::Seam => 0.0,
+            Ends::Free | Ends::Rest => (0..n).map(|k| ratio(k, 0.0)).fold(0.0_f64, f64::max),
+        };
         let original = (0..n).map(|k| ratio(k, 1.0)).fold(0.0_f64, f64::max);
         let mut lo = floor;
         let mut hi = original.max(lo) * (1.0 + 1e-9) + 1e-12;
@@ -925,6 +1099,27 @@ impl Grid<'_> {
         }
     }
 
+    /// Why the torque limits themselves admit no profile ([`Self::fastest`]).
+    fn stuck(&self, stuck: Stuck) -> PathError {
+        match stuck {
+            Stuck::At(k) => PathError::Infeasible {
+                index: k,
+                s: self.s[k],
+                reason: "the torque limits (with the speed and acceleration limits, if any) \
+                         leave no path speed here"
+                    .into(),
+            },
+            Stuck::Seam => PathError::Infeasible {
+                index: 0,
+                s: 0.0,
+                reason: format!(
+                    "the path speed at the seam of the cycle did not settle in \
+                     {MAX_SEAM_ITERATIONS} iterations"
+                ),
+            },
+        }
+    }
+
     /// Why no torque bound up to `hi` lets the path run within the duration: the speed or
     /// acceleration limits, or the cap on the path speed (a torque bound so large does not bind),
     /// with the grid point where the controllable sets empty, or the time they need.
@@ -939,9 +1134,13 @@ impl Grid<'_> {
             (false, false) => "the cap on the path speed (max_speedup)",
         };
         let (index, reason) = match outcome {
-            Err(Stuck(k)) => (
+            Err(Stuck::At(k)) => (
                 k,
                 format!("{what} leave no path speed here, at any torque bound up to {hi:.3e} of the torque limits"),
+            ),
+            Err(Stuck::Seam) => (
+                0,
+                format!("the path speed at the seam of the cycle did not settle in {MAX_SEAM_ITERATIONS} iterations, at any torque bound up to {hi:.3e} of the torque limits"),
             ),
             Ok(p) => {
                 // The slowest point: where the speed bound on `b` is lowest.
