@@ -446,3 +446,37 @@ def test_smooth_keeps_the_acceleration_limit_with_rnea(ur5, ur5_optimal):
     assert peak >= free.peak_ratio * (1 - 1e-3)
     assert peak >= best.bound * (1 - 2e-3)
     assert sm.margins["acceleration"].min() >= -3e-3
+
+
+# --- a cycle moving through its seam --------------------------------------------------------------
+
+
+def test_a_cycle_moving_at_its_seam_is_bounded_at_or_below_smooth():
+    """A single inertia ``J`` on ``q = A sin(2 pi t / T)``, run over and over (``periodic=True``):
+    ``optimal`` keeps the path speed across the seam, its bound the periodic bang-bang
+    ``32 A J / T^2`` (between the turning points, ``2A`` in ``T/2`` each), at or below the peak
+    that ``smooth`` (within a torque rate) reaches as run, and ``smooth`` reports the same bound.
+    From and to rest (``periodic=False``) the bound is ``(4 + 2 sqrt 2)^2 A J / T^2``."""
+    j, amp, duration = 0.02, 0.5, 0.5
+    t = np.linspace(0.0, duration, 401)
+    q = (amp * np.sin(2 * np.pi * t / duration))[:, None]
+
+    def inertia(q_, qd, qdd):
+        return j * np.asarray(qdd)
+
+    common = dict(torque_limit=[1.0], check_rate=20000.0)
+    opt = pmc.retime(t, q, duration, inertia, periodic=True, method="optimal", **common)
+    smooth = pmc.retime(
+        t, q, duration, inertia, periodic=True, method="smooth", torque_rate_limit=[60.0], **common
+    )
+    rest = pmc.retime(t, q, duration, inertia, periodic=False, method="optimal", **common)
+    assert opt.bound == pytest.approx(32 * amp * j / duration**2, rel=1e-2)
+    assert rest.bound == pytest.approx((4 + 2 * np.sqrt(2)) ** 2 * amp * j / duration**2, rel=1e-2)
+    assert smooth.bound == pytest.approx(opt.bound, rel=1e-12)
+    assert opt.bound <= smooth.peak_ratio < rest.bound
+    # The motion passes the seam at speed, the same at 0 and at the duration.
+    _, v0, _ = opt.at(0.0)
+    _, v1, _ = opt.at(duration)
+    np.testing.assert_allclose(v0, v1, rtol=1e-6)
+    assert abs(v0[0]) > 1.0
+    assert opt.peak_ratio <= opt.bound * (1 + 3e-3)
