@@ -10,7 +10,8 @@
 //! - A two-link arm (the test's own dynamics, `common::TwoLink`) tracing a circle in joint
 //!   space, never at rest: its bound is strictly below the rest-to-rest bound of the same path
 //!   (the same source, said not to be periodic), at or below `smooth`'s within a torque rate,
-//!   within optimal's first-order grid error of `smooth`'s free of it, and is certified by `minimum_time` at `lambda*` (the duration, to 1e-3); the
+//!   within optimal's first-order grid error of `smooth`'s free of it (the optimum is smooth
+//!   there), and certified by `minimum_time` at `lambda*` (the duration, to 1e-3); the
 //!   rest-to-rest optimum of the loop repeated 5 and 10 times, over 5 and 10 times the duration,
 //!   approaches it from above (the average of the loops' profiles is a periodic profile within
 //!   the duration: without friction the rows are linear in `(u, b)`, the time convex in `b`).
@@ -107,16 +108,23 @@ fn from_rest(n: f64) -> f64 {
     (4.0 + (4.0 * n - 2.0) * SQRT_2).powi(2) * A * J / (n * T_SINE).powi(2) / TAU_SINE
 }
 
+/// The sine `repeats` times over `s` in `[0, 1]`, 400 samples a loop.
+fn sine(repeats: usize, periodic: bool) -> JointPath {
+    loops(400, repeats, 1, periodic, |x| vec![A * (TAU * x).sin()])
+}
+
+/// The periodic bang-bang bound of the sine.
+const SINE_BOUND: f64 = 32.0 * A * J / (T_SINE * T_SINE) / TAU_SINE;
+
 #[test]
 fn an_inertia_on_a_sine_reaches_the_periodic_bang_bang_bound() {
-    let sine = |x: f64| vec![A * (TAU * x).sin()];
     let limits = Limits::uniform(1, TAU_SINE, None);
-    let path = loops(400, 1, 1, true, sine);
+    let path = sine(1, true);
     let inertia = Inertia(J);
     let source = RobotPath::new(&path, &inertia, T_SINE, Friction::none()).expect("the source");
     let (periodic, t_p) = timed(&source, &limits);
     let (rest, t_r) = timed(&Open(&source), &limits);
-    let want = 32.0 * A * J / (T_SINE * T_SINE) / TAU_SINE;
+    let want = SINE_BOUND;
     let (b0, bn) = seam(&periodic);
     eprintln!(
         "sine: periodic bound {:.6} ({t_p:.3} s), bang-bang {want:.6} ({:+.2e}); seam b_0 \
@@ -140,7 +148,7 @@ fn an_inertia_on_a_sine_reaches_the_periodic_bang_bang_bound() {
     assert!((b0 - bn).abs() <= 1e-6 * b0 && b0 > 0.1, "{b0} {bn}");
     // Five loops from rest in five times the duration: above the periodic bound, the analytic
     // value of five loops.
-    let five = loops(400, 5, 1, false, sine);
+    let five = sine(5, false);
     let source5 = RobotPath::new(&five, &inertia, 5.0 * T_SINE, Friction::none()).expect("5");
     let (r5, _) = timed(&source5, &limits);
     eprintln!(
@@ -155,6 +163,16 @@ fn an_inertia_on_a_sine_reaches_the_periodic_bang_bang_bound() {
         r5.bound
     );
     assert!(r5.bound > periodic.bound);
+}
+
+#[test]
+fn on_the_sine_smooth_stays_at_or_above_the_periodic_bound() {
+    let limits = Limits::uniform(1, TAU_SINE, None);
+    let path = sine(1, true);
+    let inertia = Inertia(J);
+    let source = RobotPath::new(&path, &inertia, T_SINE, Friction::none()).expect("the source");
+    let (periodic, _) = timed(&source, &limits);
+    let (rest, _) = timed(&Open(&source), &limits);
     // smooth's beta is a periodic spline: with the torque rate within 60 N m/s it cannot
     // switch in an instant, and its grid bound is above the periodic one (and below rest to
     // rest). Free of the rate it rounds the switches over its knot spacing and reaches the
@@ -167,7 +185,7 @@ fn an_inertia_on_a_sine_reaches_the_periodic_bang_bang_bound() {
         rated.grid_bound,
         (rated.grid_bound / periodic.bound - 1.0) * 100.0,
         free.grid_bound,
-        free.grid_bound / want - 1.0
+        free.grid_bound / SINE_BOUND - 1.0
     );
     assert!(
         periodic.bound <= rated.grid_bound,
@@ -242,6 +260,15 @@ fn the_arm_s_loop_keeps_its_speed_at_the_seam_below_rest_to_rest() {
         (rated.grid_bound / periodic.bound - 1.0) * 100.0
     );
     assert!(periodic.bound <= rated.grid_bound && rated.grid_bound < rest.bound);
+}
+
+#[test]
+fn the_arm_s_periodic_bound_is_certified_by_minimum_time() {
+    let path = loops(200, 1, 2, true, circle);
+    let friction = Friction::uniform(2, 0.05, 0.0, 0.0);
+    let source = RobotPath::new(&path, &ARM, T, friction).expect("the source");
+    let limits = limits();
+    let (periodic, _) = timed(&source, &limits);
     // The certificate: at lambda* times the torque limits the minimum time is the duration,
     // periodic too; a little below it the duration cannot be kept.
     let scaled = |f: f64| Limits {

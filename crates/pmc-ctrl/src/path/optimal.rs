@@ -785,13 +785,7 @@ impl<'a> Grid<'a> {
             if r <= SEAM_TOLERANCE * v {
                 return Ok(p);
             }
-            let mut step = next;
-            if let Some((v0, r0)) = last {
-                // The secant only where the two residuals differ by more than their rounding.
-                if r0 - r > 64.0 * f64::EPSILON * v0 {
-                    step = step.min(v - r * (v0 - v) / (r0 - r)).max(0.0);
-                }
-            }
+            let step = seam_step(v, next, last);
             last = Some((v, r));
             v = step;
         }
@@ -1187,6 +1181,20 @@ impl Grid<'_> {
     }
 }
 
+/// The next seam value after `v`, whose profile's `min(b_0, b_N)` is `next` (`r = v - next`),
+/// `last` the previous value and its residual: the lower of the fixed-point step `next` and the
+/// secant step through `(v0, r0)` and `(v, r)` (where the residuals differ by more than their
+/// rounding), at least 0.
+fn seam_step(v: f64, next: f64, last: Option<(f64, f64)>) -> f64 {
+    let r = v - next;
+    match last {
+        Some((v0, r0)) if r0 - r > 64.0 * f64::EPSILON * v0 => {
+            next.min(v - r * (v0 - v) / (r0 - r)).max(0.0)
+        }
+        _ => next,
+    }
+}
+
 /// The bracket of [`Grid::bound`]'s search: `lo` infeasible or too slow (`excess_lo`, `time - 1`
 /// there, when known), `hi` feasible within the duration (`excess_hi = time - 1 <= 0`), and
 /// the side that moved last (`1`: `hi`, `-1`: `lo`), for the Illinois halving.
@@ -1331,5 +1339,161 @@ mod tests {
             }
         }
         assert!(some > 1000 && none > 1000, "{some} feasible, {none} empty");
+    }
+
+    /// [`seam_step`]'s iteration on `min(b_0, b_N) = f(v)` from `v0` until the residual is
+    /// within [`SEAM_TOLERANCE`]: the values visited.
+    fn seam_iterates(f: impl Fn(f64) -> f64, v0: f64) -> Vec<f64> {
+        let (mut v, mut last, mut seen) = (v0, None, vec![v0]);
+        for _ in 0..MAX_SEAM_ITERATIONS {
+            let next = f(v);
+            let r = v - next;
+            if r <= SEAM_TOLERANCE * v {
+                break;
+            }
+            let step = seam_step(v, next, last);
+            last = Some((v, r));
+            v = step;
+            seen.push(v);
+        }
+        seen
+    }
+
+    #[test]
+    fn the_seam_steps_never_pass_the_largest_root_and_end_on_it() {
+        // Concave, nondecreasing, f(v) = v up to the root 1.7 and below v above it (the residual
+        // r = v - f convex, with a positive slope at the root, as on a polygon's edge): slopes
+        // close to 1 (where the fixed-point step alone takes thousands of steps), a kink, a
+        // curve (many pieces).
+        let root = 1.7;
+        type Case = (&'static str, Box<dyn Fn(f64) -> f64>);
+        let cases: [Case; 4] = [
+            (
+                "slope 0.999",
+                Box::new(move |v: f64| v.min(root + 0.999 * (v - root))),
+            ),
+            (
+                "slope 0.5",
+                Box::new(move |v: f64| v.min(root + 0.5 * (v - root))),
+            ),
+            (
+                "two pieces",
+                Box::new(move |v: f64| v.min(root + 0.99 * (v - root)).min(5.0 + 0.2 * (v - 5.0))),
+            ),
+            (
+                "curved",
+                Box::new(move |v: f64| {
+                    let x = v - root;
+                    v.min(v - 0.01 * x - 0.01 * x * x)
+                }),
+            ),
+        ];
+        for (name, f) in cases {
+            let seen = seam_iterates(&f, 100.0);
+            let end = *seen.last().expect("a value");
+            eprintln!("{name}: {} seam values, the last {end:.12}", seen.len());
+            assert!(seen.windows(2).all(|w| w[1] <= w[0]), "{name}: {seen:?}");
+            // Not below the root but by the secant's rounding (there the profile is periodic,
+            // its seam value that much lower).
+            assert!(
+                seen.iter().all(|&v| v >= root * (1.0 - 1e-7)),
+                "{name}: passes the root: {seen:?}"
+            );
+            assert!(
+                (end - root).abs() <= 1e-8 * root && seen.len() < MAX_SEAM_ITERATIONS,
+                "{name}: {} steps to {end}",
+                seen.len()
+            );
+        }
+        // Linear pieces end in at most two secant steps after the first.
+        assert!(seam_iterates(|v: f64| v.min(root + 0.999 * (v - root)), 100.0).len() <= 4);
+    }
+
+    /// One joint's coefficients, periodic in `s` (no robot: any such set is a path's), on
+    /// `n + 1` points, a cycle.
+    fn synthetic(n: usize, shape: [f64; 4]) -> crate::path::PathProblem {
+        use std::f64::consts::TAU;
+        let s: Vec<f64> = (0..=n).map(|k| k as f64 / n as f64).collect();
+        let [a1, b1, c0, c1] = shape;
+        let a: Vec<f64> = s.iter().map(|&x| 0.6 + a1 * (TAU * x).sin()).collect();
+        let b: Vec<f64> = s.iter().map(|&x| b1 * (TAU * x).cos()).collect();
+        let c: Vec<f64> = s.iter().map(|&x| c0 + c1 * (TAU * x + 0.4).cos()).collect();
+        let qp: Vec<f64> = a.iter().map(|a| a * 2.0).collect();
+        let qpp = vec![0.0; s.len()];
+        let fields = crate::path::Fields {
+            a: &a,
+            b: &b,
+            c: &c,
+            qp: &qp,
+            qpp: &qpp,
+        };
+        crate::path::PathProblem::new(s, 1, fields, 1.0, crate::path::Friction::none())
+            .expect("the coefficients")
+            .with_periodic(true)
+    }
+
+    /// Whether a profile with `b_0 = b_N = v` exists on `grid` at bound `lambda`.
+    fn through(grid: &Grid, friction: &Friction, lambda: f64, v: f64, sc: &mut Scratch) -> bool {
+        grid.backward(lambda, friction, (v, v), sc).is_ok()
+            && sc.sets[0].0 <= v
+            && v <= sc.sets[0].1
+    }
+
+    #[test]
+    fn the_seam_value_is_the_largest_periodic_one_by_a_scan() {
+        let limits = Limits::uniform(1, 1.0, None);
+        let mut checked = 0;
+        for shape in [
+            [0.3, 0.4, 0.1, 0.5],
+            [0.5, -0.3, 0.0, 0.8],
+            [0.1, 0.9, 0.3, 0.2],
+            [0.4, 0.0, -0.2, 0.6],
+        ] {
+            let problem = synthetic(120, shape);
+            let grid = Grid::new(
+                &problem,
+                &limits,
+                problem.samples().to_vec(),
+                10.0,
+                &Known::default(),
+            )
+            .expect("the grid");
+            assert_eq!(grid.ends, Ends::Seam);
+            let friction = grid.friction(&vec![1.0; grid.s.len()]);
+            let mut sc = Scratch::new(1);
+            let periodic = |lambda, v, sc: &mut Scratch| through(&grid, &friction, lambda, v, sc);
+            for lambda in [0.6, 0.9, 1.3, 2.0] {
+                let Ok(p) = grid.min_time(lambda, &friction, &mut sc) else {
+                    continue;
+                };
+                let (b0, bn) = (p.b[0], p.b[p.b.len() - 1]);
+                assert!(
+                    (b0 - bn).abs() <= 1e-8 * b0,
+                    "{shape:?} {lambda}: {b0} {bn}"
+                );
+                // The scan: 4000 seam values up to the cap; the largest periodic one.
+                let cap = grid.b_max[0];
+                let step = cap / 4000.0;
+                let top = (0..=4000)
+                    .map(|i| i as f64 * step)
+                    .filter(|&v| periodic(lambda, v, &mut sc))
+                    .fold(f64::NAN, f64::max);
+                assert!(
+                    (top - b0).abs() <= step * 1.000_001,
+                    "{shape:?} at {lambda}: scan {top}, iteration {b0}"
+                );
+                // And sharply: just below the seam value periodic, just above not.
+                assert!(
+                    periodic(lambda, b0 * (1.0 - 1e-6), &mut sc),
+                    "{shape:?} {lambda}"
+                );
+                assert!(
+                    !periodic(lambda, b0 * (1.0 + 1e-6), &mut sc),
+                    "{shape:?} {lambda}"
+                );
+                checked += 1;
+            }
+        }
+        assert!(checked >= 8, "{checked}");
     }
 }
