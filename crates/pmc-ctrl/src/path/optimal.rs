@@ -48,10 +48,13 @@
 //!   periodic profile reaches), and [`minimum_time`] returns [`PathError::Infeasible`]. The
 //!   search's lower end is 0, not gravity alone: a path moving through its seam may offset
 //!   gravity by its path acceleration everywhere (a pendulum turning freely: bound 0). At
-//!   `lambda*` the fastest periodic profile is brought to the duration by bisection on its seam
-//!   value (the passes with `K_N = {v}` from `b_0 = v`, slower as `v` falls), not by the
-//!   uniform stretch of the other ends, which scales the inertial torques but not gravity's and
-//!   so leaves the bound where the profile makes them cancel.
+//!   `lambda*` the fastest profile is stretched uniformly to the duration, as for the other
+//!   ends, unless the stretch (which scales the inertial torques, not gravity's) leaves the
+//!   bound at the collocation points, as where the profile makes them cancel: then a bisection
+//!   on the seam value (the passes with `K_N = {v}` from `b_0 = v`, slower as `v` falls) finds
+//!   the periodic profile that takes the duration. A solve of a cycle moving through its seam
+//!   costs about twice a rest-to-rest one (1.8 times the instructions on a two-link arm's
+//!   circle of 200 samples, callgrind).
 //! - **Speed and acceleration limits** are rows of the same programs: `qp_m^2 b <= qdot_max^2`
 //!   bounds `b` at each point, `|qpp_m b + qp_m u / T| <= qddot_max,m` is linear in `(u, b)`.
 //!   `s_dot` is also capped at `max_speedup` times the original speed, so that the programs stay
@@ -792,6 +795,56 @@ impl<'a> Grid<'a> {
         Err(Stuck::Seam)
     }
 
+    /// The profile `fastest` at bound `lambda` (its time at most 1) brought to the duration
+    /// exactly: stretched uniformly (`b` times `time^2`: the inertial torques shrink, gravity's
+    /// and friction's stay), or, for a cycle moving through its seam where the stretched
+    /// profile leaves the bound at the collocation points (a profile whose path acceleration
+    /// offsets gravity), the periodic profile of [`Self::periodic_in_duration`].
+    fn to_duration(
+        &self,
+        lambda: f64,
+        friction: &Friction,
+        fastest: Profile,
+        sc: &mut Scratch,
+    ) -> Profile {
+        let stretched = |mut p: Profile| {
+            let stretch = p.time * p.time;
+            for b in p.b.iter_mut() {
+                *b *= stretch;
+            }
+            p.time = 1.0;
+            p
+        };
+        if self.ends != Ends::Seam || fastest.time >= 1.0 {
+            return stretched(fastest);
+        }
+        let uniform = stretched(Profile {
+            b: fastest.b.clone(),
+            time: fastest.time,
+        });
+        if self.collocation_peak(&uniform.b, friction) <= lambda * (1.0 + BISECTION_TOLERANCE) {
+            return uniform;
+        }
+        stretched(self.periodic_in_duration(lambda, friction, fastest, sc))
+    }
+
+    /// The largest torque ratio of the profile `b` where the rows hold it: at both ends and
+    /// the midpoint of every step, with the step's constant path acceleration, friction fixed.
+    fn collocation_peak(&self, b: &[f64], friction: &Friction) -> f64 {
+        let dof = self.source.dof();
+        let (at, mid) = (&friction.at, &friction.mid);
+        (0..self.s.len() - 1)
+            .map(|k| {
+                let u = (b[k + 1] - b[k]) / (2.0 * (self.s[k + 1] - self.s[k]));
+                let b_mid = 0.5 * (b[k] + b[k + 1]);
+                let start = self.ratio(&self.at, k, u, b[k], |m| at[k * dof + m]);
+                let middle = self.ratio(&self.mid, k, u, b_mid, |m| mid[k * dof + m]);
+                let end = self.ratio(&self.at, k + 1, u, b[k + 1], |m| at[(k + 1) * dof + m]);
+                start.max(middle).max(end)
+            })
+            .fold(0.0_f64, f64::max)
+    }
+
     /// A periodic profile at bound `lambda` that takes the duration, from the fastest one
     /// `fastest` (time below 1): the seam value `v` between 0 and the fastest's, by bisection
     /// on `time(v) = 1`, each trial the passes with `K_N = {v}` from `b_0 = v` (the largest
@@ -919,22 +972,14 @@ impl Grid<'_> {
             if pass > 0 && friction.at.iter().all(|&f| f == 0.0) {
                 break;
             }
-            let (bound, mut profile) = self.bound(
+            let (bound, profile) = self.bound(
                 &friction,
                 iterations,
                 best.as_ref().map(|b| b.0).or(near),
                 best.is_some(),
                 &mut sc,
             )?;
-            if self.ends == Ends::Seam && profile.time < 1.0 {
-                profile = self.periodic_in_duration(bound, &friction, profile, &mut sc);
-            }
-            // Stretch uniformly to exactly the duration (inertial terms only shrink).
-            let stretch = profile.time * profile.time;
-            for b in profile.b.iter_mut() {
-                *b *= stretch;
-            }
-            profile.time = 1.0;
+            let profile = self.to_duration(bound, &friction, profile, &mut sc);
             sdot = profile.b.iter().map(|b| b.sqrt()).collect();
             // The friction fixed point has settled once a pass moves the bound by less than
             // the bracket's tolerance: the next would move it less still.
