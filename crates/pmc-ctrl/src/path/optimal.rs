@@ -22,7 +22,39 @@
 //!   on a refined one; at most three passes, stopping once a pass moves the bound by less than
 //!   [`BISECTION_TOLERANCE`] relative).
 //! - **Ends.** Where the path is at rest at both ends (`q' = 0`: a cycle from and back to a rest
-//!   pose) the path speed there is free; otherwise the motion starts and ends at rest (`b = 0`).
+//!   pose, or a move on a rest-to-rest time law) the path speed there is free (`b_0` and `b_N`
+//!   each up to its bound: the joints stand still whatever it is). A periodic path that moves
+//!   through its seam ([`PathSource::periodic`]: a cycle run over and over) keeps its path
+//!   speed there, `b_0 = b_N`, the largest such profile (below). Any other path starts and ends
+//!   at rest (`b_0 = b_N = 0`).
+//! - **The seam.** At a bound `lambda` (friction fixed) and a seam value `v` (-), TOPP-RA's
+//!   passes with `K_N` within `[0, v]` and from `b_0 = min(v, max K_0)` give a profile `P(v)`;
+//!   its residual is `r(v) = v - min(b_0, b_N) >= 0`. Every step's rows are linear in
+//!   `(b_k, b_{k+1})`, so the admissible profiles form a convex polytope and their end pairs
+//!   `(b_0, b_N)` a convex polygon `Q`; the periodic seam values `{v : (v, v) in Q}` are an
+//!   interval `[v_lo, v_hi]`, and `r = 0` exactly there (`b_0 = b_N = v`). The forward pass
+//!   takes the largest `b_{k+1}` from the largest `b_k` (TOPP-RA's optimality argument), so
+//!   `min(b_0, b_N)` is concave and nondecreasing in `v`: `r` is convex, piecewise linear, and
+//!   `v_hi` its largest root. From `v_0 = min(b_max,0, b_max,N)` (the cap on `b` at the seam)
+//!   each step takes the lower of the fixed-point step `v - r(v)` and the secant step through
+//!   the last two `(v, r)`; for a convex `r` neither passes `v_hi`, so `v` decreases
+//!   monotonically to it (the secant exactly on a linear piece of `r`). It stops at
+//!   `r <= SEAM_TOLERANCE v` ([`SEAM_TOLERANCE`]): the profile is admissible, `b_0` and `b_N`
+//!   agree to the tolerance, and every periodic profile lies below it. Each step costs a
+//!   backward and a forward pass, as a rest-to-rest solve does; on the paths tried the first
+//!   step from the cap lands on `v_hi` and the second confirms it. At most
+//!   [`MAX_SEAM_ITERATIONS`] steps: a bound at which `v` does not settle counts as infeasible
+//!   (the search moves its lower end there, so that the bound it returns is still one a
+//!   periodic profile reaches), and [`minimum_time`] returns [`PathError::Infeasible`]. The
+//!   search's lower end is 0, not gravity alone: a path moving through its seam may offset
+//!   gravity by its path acceleration everywhere (a pendulum turning freely: bound 0). At
+//!   `lambda*` the fastest profile is stretched uniformly to the duration, as for the other
+//!   ends, unless the stretch (which scales the inertial torques, not gravity's) leaves the
+//!   bound at the collocation points, as where the profile makes them cancel: then a bisection
+//!   on the seam value (the passes with `K_N = {v}` from `b_0 = v`, slower as `v` falls) finds
+//!   the periodic profile that takes the duration. A solve of a cycle moving through its seam
+//!   costs about twice a rest-to-rest one (1.8 times the instructions on a two-link arm's
+//!   circle of 200 samples, callgrind).
 //! - **Speed and acceleration limits** are rows of the same programs: `qp_m^2 b <= qdot_max^2`
 //!   bounds `b` at each point, `|qpp_m b + qp_m u / T| <= qddot_max,m` is linear in `(u, b)`.
 //!   `s_dot` is also capped at `max_speedup` times the original speed, so that the programs stay
@@ -47,6 +79,14 @@ pub const REFINE_TOLERANCE: f64 = 2e-3;
 
 /// Most grid refinements (each splits the steps where the bound is exceeded between points).
 pub const MAX_REFINEMENTS: usize = 6;
+
+/// Most iterations on the seam value of a periodic path moving through its seam, each a
+/// backward and a forward pass (see the module documentation).
+pub const MAX_SEAM_ITERATIONS: usize = 40;
+
+/// Relative residual `(v - min(b_0, b_N)) / v` of the seam value `v` at which the seam
+/// iteration stops: the profile's `b_0` and `b_N` agree to it.
+pub const SEAM_TOLERANCE: f64 = 1e-9;
 
 /// Checkpoints inside each grid step, as fractions of the step, for the a-posteriori check.
 const CHECKPOINTS: [f64; 6] = [0.125, 0.25, 0.375, 0.625, 0.75, 0.875];
@@ -158,7 +198,8 @@ pub struct MinimumTime {
 }
 
 /// The minimum time to run `source`'s path with every joint within `limits` (torque, speed,
-/// acceleration), TOPP-RA's two passes at the torque limits themselves (`lambda = 1`) on the grid
+/// acceleration), between the ends of [`optimal`]'s (periodic for a cycle moving through its
+/// seam), TOPP-RA's two passes at the torque limits themselves (`lambda = 1`) on the grid
 /// of the path's samples, friction by the same fixed point on the speed profile as [`optimal`]'s.
 /// The path speed is capped at `max_speedup` times the original timing's, which bounds it
 /// where the path rests (a time below `duration / max_speedup` is not reached).
@@ -257,6 +298,8 @@ struct Scratch {
     /// in the order the backward pass stores them (`span` indexed from the last step).
     steps: Vec<Half>,
     span: Vec<(usize, usize)>,
+    /// The controllable sets `K_k` of the last backward pass.
+    sets: Vec<(f64, f64)>,
 }
 
 impl Scratch {
@@ -268,6 +311,7 @@ impl Scratch {
             lower: Vec::with_capacity(rows),
             steps: Vec::new(),
             span: Vec::new(),
+            sets: Vec::new(),
         }
     }
 
@@ -439,9 +483,8 @@ struct Grid<'a> {
     mid: Points,
     /// At the checkpoints of step `k`: rows `6 k .. 6 k + 6`.
     check: Points,
-    /// The path is at rest at both ends, so the path speed there is free; otherwise the motion
-    /// starts and ends at rest (`b = 0`).
-    free_ends: bool,
+    /// How the re-timing ends.
+    ends: Ends,
     /// Upper bound on `b` at each point (speed limits and the cap).
     b_max: Vec<f64>,
 }
@@ -464,8 +507,25 @@ fn inside(s: &[f64], k: usize, theta: f64) -> f64 {
     s[k] + theta * (s[k + 1] - s[k])
 }
 
-/// Why a bound admits no profile: the grid point where the controllable sets empty.
-struct Stuck(usize);
+/// Why a bound admits no profile.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Stuck {
+    /// The controllable sets empty at this grid point.
+    At(usize),
+    /// A periodic path's seam value did not settle in [`MAX_SEAM_ITERATIONS`].
+    Seam,
+}
+
+/// How a re-timing on a [`Grid`] ends (see the module documentation).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Ends {
+    /// The path is at rest at both ends (`q' = 0`): the path speed there is free.
+    Free,
+    /// From rest to rest: `b_0 = b_N = 0`.
+    Rest,
+    /// A cycle moving through its seam: `b_0 = b_N`, the largest such.
+    Seam,
+}
 
 impl<'a> Grid<'a> {
     fn new(
@@ -503,7 +563,14 @@ impl<'a> Grid<'a> {
             })
             .collect();
         let scale = (0..n).fold(0.0_f64, |m, k| m.max(amax(at.qp(k))));
-        let free_ends = amax(at.qp(0)) <= 1e-9 * scale && amax(at.qp(n - 1)) <= 1e-9 * scale;
+        let at_rest = amax(at.qp(0)) <= 1e-9 * scale && amax(at.qp(n - 1)) <= 1e-9 * scale;
+        let ends = if at_rest {
+            Ends::Free
+        } else if source.periodic() {
+            Ends::Seam
+        } else {
+            Ends::Rest
+        };
         Ok(Grid {
             source,
             limits,
@@ -511,7 +578,7 @@ impl<'a> Grid<'a> {
             at,
             mid,
             check,
-            free_ends,
+            ends,
             b_max,
         })
     }
@@ -541,80 +608,97 @@ impl<'a> Grid<'a> {
         out: &mut Vec<Half>,
     ) {
         let dof = self.source.dof();
-        let inv_t = 1.0 / self.source.duration();
+        self.band(
+            &self.at,
+            k,
+            &friction.at[k * dof..(k + 1) * dof],
+            0.0,
+            lambda,
+            out,
+        );
+        if k + 1 < self.s.len() {
+            let d2 = 2.0 * (self.s[k + 1] - self.s[k]);
+            let mid = &friction.mid[k * dof..(k + 1) * dof];
+            self.band(&self.mid, k, mid, 0.5 * d2, lambda, out);
+            let end = &friction.at[(k + 1) * dof..(k + 2) * dof];
+            self.band(&self.at, k + 1, end, d2, lambda, out);
+            self.link(k, d2, next, out);
+        }
+    }
+
+    /// At point `i` of `p`, `theta_d2` (`theta d2`) into its step, with friction `f`:
+    /// `|alpha u + beta b + c_m + f_m| <= lambda tau_peak,m` for every joint, and the
+    /// acceleration limits `|qp_m u / T + qpp_m b| <= qddot_max,m`, with `b` at the point
+    /// `b_k + theta d2 u`, appended to `out`.
+    fn band(
+        &self,
+        p: &Points,
+        i: usize,
+        f: &[f64],
+        theta_d2: f64,
+        lambda: f64,
+        out: &mut Vec<Half>,
+    ) {
         let limits = self.limits;
-        // |alpha u + beta b + c_m| <= lambda tau_peak,m for every joint, and the acceleration.
-        let mut band = |p: &Points, i: usize, f: &[f64], theta_d2: f64| {
-            let (a, b, c) = (p.a(i), p.b(i), p.c(i));
-            let joints = a.iter().zip(b).zip(c).zip(f).zip(&limits.torque);
-            for ((((&a, &b), &c), &f), &peak) in joints {
-                let lim = lambda * peak;
-                let (alpha, beta, c) = (a + theta_d2 * b, b, c + f);
+        let (a, b, c) = (p.a(i), p.b(i), p.c(i));
+        let joints = a.iter().zip(b).zip(c).zip(f).zip(&limits.torque);
+        for ((((&a, &b), &c), &f), &peak) in joints {
+            let lim = lambda * peak;
+            let (alpha, beta, c) = (a + theta_d2 * b, b, c + f);
+            out.push(Half {
+                alpha,
+                beta,
+                gamma: lim - c,
+            });
+            out.push(Half {
+                alpha: -alpha,
+                beta: -beta,
+                gamma: lim + c,
+            });
+        }
+        if let Some(acc) = &limits.acceleration {
+            let inv_t = 1.0 / self.source.duration();
+            let (qp, qpp) = (p.qp(i), p.qpp(i));
+            for m in 0..self.source.dof() {
+                let (alpha, beta) = (qp[m] * inv_t + theta_d2 * qpp[m], qpp[m]);
                 out.push(Half {
                     alpha,
                     beta,
-                    gamma: lim - c,
+                    gamma: acc[m],
                 });
                 out.push(Half {
                     alpha: -alpha,
                     beta: -beta,
-                    gamma: lim + c,
+                    gamma: acc[m],
                 });
             }
-            if let Some(acc) = &limits.acceleration {
-                let (qp, qpp) = (p.qp(i), p.qpp(i));
-                for m in 0..dof {
-                    let (alpha, beta) = (qp[m] * inv_t + theta_d2 * qpp[m], qpp[m]);
-                    out.push(Half {
-                        alpha,
-                        beta,
-                        gamma: acc[m],
-                    });
-                    out.push(Half {
-                        alpha: -alpha,
-                        beta: -beta,
-                        gamma: acc[m],
-                    });
-                }
-            }
-        };
-        band(&self.at, k, &friction.at[k * dof..(k + 1) * dof], 0.0);
-        if k + 1 < self.s.len() {
-            let d2 = 2.0 * (self.s[k + 1] - self.s[k]);
-            band(
-                &self.mid,
-                k,
-                &friction.mid[k * dof..(k + 1) * dof],
-                0.5 * d2,
-            );
-            band(
-                &self.at,
-                k + 1,
-                &friction.at[(k + 1) * dof..(k + 2) * dof],
-                d2,
-            );
-            out.push(Half {
-                alpha: d2,
-                beta: 1.0,
-                gamma: next.1,
-            });
-            out.push(Half {
-                alpha: -d2,
-                beta: -1.0,
-                gamma: -next.0,
-            });
-            let u_cap = 2.0 * self.b_max[k].max(self.b_max[k + 1]) / d2;
-            out.push(Half {
-                alpha: 1.0,
-                beta: 0.0,
-                gamma: u_cap,
-            });
-            out.push(Half {
-                alpha: -1.0,
-                beta: 0.0,
-                gamma: u_cap,
-            });
         }
+    }
+
+    /// Step `k`'s link to the next point (`d2 = 2 (s_{k+1} - s_k)`): `b_{k+1} = b_k + d2 u_k`
+    /// in the next controllable set `next`, and the cap on `|u_k|`, appended to `out`.
+    fn link(&self, k: usize, d2: f64, next: (f64, f64), out: &mut Vec<Half>) {
+        out.push(Half {
+            alpha: d2,
+            beta: 1.0,
+            gamma: next.1,
+        });
+        out.push(Half {
+            alpha: -d2,
+            beta: -1.0,
+            gamma: -next.0,
+        });
+        let u_cap = 2.0 * self.b_max[k].max(self.b_max[k + 1]) / d2;
+        out.push(Half {
+            alpha: 1.0,
+            beta: 0.0,
+            gamma: u_cap,
+        });
+        out.push(Half {
+            alpha: -1.0,
+            beta: 0.0,
+            gamma: u_cap,
+        });
     }
 
     /// Friction torques on a speed profile `sdot` at the grid points (midpoints: the speed of
@@ -646,8 +730,8 @@ impl<'a> Grid<'a> {
         Friction { at, mid }
     }
 
-    /// TOPP-RA at bound `lambda`: the minimum-time profile, or the grid point where the bound
-    /// admits none.
+    /// TOPP-RA at bound `lambda`: the minimum-time profile within the path's ends, or why the
+    /// bound admits none.
     fn min_time(
         &self,
         lambda: f64,
@@ -655,46 +739,199 @@ impl<'a> Grid<'a> {
         sc: &mut Scratch,
     ) -> Result<Profile, Stuck> {
         let n = self.s.len();
-        let mut sets = vec![(0.0, 0.0); n];
-        // Backward pass: controllable sets, K_N = {0} (or free when the path is at rest there).
-        let end = if self.free_ends {
-            self.b_max[n - 1]
-        } else {
-            0.0
+        match self.ends {
+            Ends::Seam => self.periodic_min_time(lambda, friction, sc),
+            Ends::Free => {
+                self.backward(lambda, friction, (0.0, self.b_max[n - 1]), sc)?;
+                if sc.sets[0].0 > 0.0 {
+                    return Err(Stuck::At(0));
+                }
+                // From the fastest controllable start.
+                self.forward(sc.sets[0].1, sc)
+            }
+            Ends::Rest => {
+                self.backward(lambda, friction, (0.0, 0.0), sc)?;
+                if sc.sets[0].0 > 0.0 {
+                    return Err(Stuck::At(0));
+                }
+                self.forward(0.0, sc)
+            }
+        }
+    }
+
+    /// The largest periodic profile at bound `lambda` (`b_0 = b_N`): the iteration on the seam
+    /// value `v` of the module documentation, from the cap on `b` at the seam down, each step
+    /// the lower of the fixed-point step `min(b_0, b_N)` and the secant step on the residual
+    /// `r(v) = v - min(b_0, b_N)` through the last two values (convex, so that neither passes
+    /// the largest root), until `r <= SEAM_TOLERANCE v`.
+    fn periodic_min_time(
+        &self,
+        lambda: f64,
+        friction: &Friction,
+        sc: &mut Scratch,
+    ) -> Result<Profile, Stuck> {
+        let n = self.s.len();
+        let mut v = self.b_max[0].min(self.b_max[n - 1]);
+        // The previous seam value and its residual.
+        let mut last: Option<(f64, f64)> = None;
+        for _ in 0..MAX_SEAM_ITERATIONS {
+            self.backward(lambda, friction, (0.0, v), sc)?;
+            let (lo, hi) = sc.sets[0];
+            let b0 = v.min(hi);
+            if b0 < lo {
+                // No start at or below v reaches the end at or below v.
+                return Err(Stuck::At(0));
+            }
+            let p = self.forward(b0, sc)?;
+            let next = p.b[0].min(p.b[n - 1]);
+            let r = v - next;
+            if r <= SEAM_TOLERANCE * v {
+                return Ok(p);
+            }
+            let step = seam_step(v, next, last);
+            last = Some((v, r));
+            v = step;
+        }
+        Err(Stuck::Seam)
+    }
+
+    /// The profile `fastest` at bound `lambda` (its time at most 1) brought to the duration
+    /// exactly: stretched uniformly (`b` times `time^2`: the inertial torques shrink, gravity's
+    /// and friction's stay), or, for a cycle moving through its seam where the stretched
+    /// profile leaves the bound at the collocation points (a profile whose path acceleration
+    /// offsets gravity), the periodic profile of [`Self::periodic_in_duration`].
+    fn to_duration(
+        &self,
+        lambda: f64,
+        friction: &Friction,
+        fastest: Profile,
+        sc: &mut Scratch,
+    ) -> Profile {
+        let stretched = |mut p: Profile| {
+            let stretch = p.time * p.time;
+            for b in p.b.iter_mut() {
+                *b *= stretch;
+            }
+            p.time = 1.0;
+            p
         };
+        if self.ends != Ends::Seam || fastest.time >= 1.0 {
+            return stretched(fastest);
+        }
+        let uniform = stretched(Profile {
+            b: fastest.b.clone(),
+            time: fastest.time,
+        });
+        if self.collocation_peak(&uniform.b, friction) <= lambda * (1.0 + BISECTION_TOLERANCE) {
+            return uniform;
+        }
+        stretched(self.periodic_in_duration(lambda, friction, fastest, sc))
+    }
+
+    /// The largest torque ratio of the profile `b` where the rows hold it: at both ends and
+    /// the midpoint of every step, with the step's constant path acceleration, friction fixed.
+    fn collocation_peak(&self, b: &[f64], friction: &Friction) -> f64 {
+        let dof = self.source.dof();
+        let (at, mid) = (&friction.at, &friction.mid);
+        (0..self.s.len() - 1)
+            .map(|k| {
+                let u = (b[k + 1] - b[k]) / (2.0 * (self.s[k + 1] - self.s[k]));
+                let b_mid = 0.5 * (b[k] + b[k + 1]);
+                let start = self.ratio(&self.at, k, u, b[k], |m| at[k * dof + m]);
+                let middle = self.ratio(&self.mid, k, u, b_mid, |m| mid[k * dof + m]);
+                let end = self.ratio(&self.at, k + 1, u, b[k + 1], |m| at[(k + 1) * dof + m]);
+                start.max(middle).max(end)
+            })
+            .fold(0.0_f64, f64::max)
+    }
+
+    /// A periodic profile at bound `lambda` that takes the duration, from the fastest one
+    /// `fastest` (time below 1): the seam value `v` between 0 and the fastest's, by bisection
+    /// on `time(v) = 1`, each trial the passes with `K_N = {v}` from `b_0 = v` (the largest
+    /// profile through `v` at the seam, slower as `v` falls, none below the lowest periodic
+    /// seam value). The uniform stretch of a fast periodic profile to the duration scales its
+    /// inertial torques but not gravity's, so that where the profile makes them cancel (a
+    /// pendulum turning freely) the stretched one leaves the bound. At most
+    /// [`MAX_SEAM_ITERATIONS`] trials, to [`SEAM_TOLERANCE`] of `v`; the slowest profile found
+    /// within the duration (`fastest` if none).
+    fn periodic_in_duration(
+        &self,
+        lambda: f64,
+        friction: &Friction,
+        fastest: Profile,
+        sc: &mut Scratch,
+    ) -> Profile {
+        let top = fastest.b[0];
+        let (mut lo, mut hi) = (0.0, top);
+        let mut best = fastest;
+        for _ in 0..MAX_SEAM_ITERATIONS {
+            if hi - lo <= SEAM_TOLERANCE * top {
+                break;
+            }
+            let v = 0.5 * (lo + hi);
+            let trial = self
+                .backward(lambda, friction, (v, v), sc)
+                .ok()
+                .filter(|()| sc.sets[0].0 <= v && v <= sc.sets[0].1)
+                .and_then(|()| self.forward(v, sc).ok());
+            match trial {
+                Some(p) if p.time <= 1.0 => {
+                    hi = v;
+                    best = p;
+                }
+                _ => lo = v,
+            }
+        }
+        best
+    }
+
+    /// TOPP-RA's backward pass at bound `lambda`: the controllable sets `K_k` into `sc.sets`,
+    /// from `K_N` within `end`, every step's rows kept in `sc` for the forward pass.
+    fn backward(
+        &self,
+        lambda: f64,
+        friction: &Friction,
+        end: (f64, f64),
+        sc: &mut Scratch,
+    ) -> Result<(), Stuck> {
+        let n = self.s.len();
+        sc.sets.clear();
+        sc.sets.resize(n, (0.0, 0.0));
         sc.rows.clear();
-        self.rows(n - 1, lambda, friction, (0.0, end), &mut sc.rows);
+        self.rows(n - 1, lambda, friction, end, &mut sc.rows);
         let bounds = (&mut sc.upper, &mut sc.lower);
-        sets[n - 1] = feasible_b(&sc.rows, bounds, 0.0, end).ok_or(Stuck(n - 1))?;
+        sc.sets[n - 1] = feasible_b(&sc.rows, bounds, end.0, end.1).ok_or(Stuck::At(n - 1))?;
         sc.steps.clear();
         sc.span.clear();
         sc.span.resize(n, (0, 0));
         for k in (0..n - 1).rev() {
             // Step k's rows, kept for the forward pass.
             let start = sc.steps.len();
-            self.rows(k, lambda, friction, sets[k + 1], &mut sc.steps);
+            self.rows(k, lambda, friction, sc.sets[k + 1], &mut sc.steps);
             let bounds = (&mut sc.upper, &mut sc.lower);
-            sets[k] = feasible_b(&sc.steps[start..], bounds, 0.0, self.b_max[k]).ok_or(Stuck(k))?;
+            sc.sets[k] =
+                feasible_b(&sc.steps[start..], bounds, 0.0, self.b_max[k]).ok_or(Stuck::At(k))?;
             sc.span[k] = (start, sc.steps.len());
         }
-        if sets[0].0 > 0.0 {
-            return Err(Stuck(0));
-        }
-        // Forward pass: greedy largest u, from the fastest controllable start if it is free.
+        Ok(())
+    }
+
+    /// TOPP-RA's forward pass from `b_0 = b0` on the sets of the last [`Self::backward`]: the
+    /// largest admissible `u_k` at every step, and the profile's time.
+    fn forward(&self, b0: f64, sc: &Scratch) -> Result<Profile, Stuck> {
+        let n = self.s.len();
         let mut b = vec![0.0; n];
-        if self.free_ends {
-            b[0] = sets[0].1;
-        }
+        b[0] = b0;
         let mut time = 0.0;
         for k in 0..n - 1 {
             let (_, u_hi) = u_interval(sc.step(k), b[k]);
             let d2 = 2.0 * (self.s[k + 1] - self.s[k]);
             b[k + 1] = (b[k] + d2 * u_hi)
-                .clamp(sets[k + 1].0, sets[k + 1].1)
+                .clamp(sc.sets[k + 1].0, sc.sets[k + 1].1)
                 .max(0.0);
             let v = b[k].sqrt() + b[k + 1].sqrt();
             if v <= 0.0 {
-                return Err(Stuck(k));
+                return Err(Stuck::At(k));
             }
             time += d2 / v;
         }
@@ -735,19 +972,14 @@ impl Grid<'_> {
             if pass > 0 && friction.at.iter().all(|&f| f == 0.0) {
                 break;
             }
-            let (bound, mut profile) = self.bound(
+            let (bound, profile) = self.bound(
                 &friction,
                 iterations,
                 best.as_ref().map(|b| b.0).or(near),
                 best.is_some(),
                 &mut sc,
             )?;
-            // Stretch uniformly to exactly the duration (inertial terms only shrink).
-            let stretch = profile.time * profile.time;
-            for b in profile.b.iter_mut() {
-                *b *= stretch;
-            }
-            profile.time = 1.0;
+            let profile = self.to_duration(bound, &friction, profile, &mut sc);
             sdot = profile.b.iter().map(|b| b.sqrt()).collect();
             // The friction fixed point has settled once a pass moves the bound by less than
             // the bracket's tolerance: the next would move it less still.
@@ -778,15 +1010,9 @@ impl Grid<'_> {
             if pass > 0 && friction.at.iter().all(|&f| f == 0.0) {
                 break;
             }
-            let p = self.min_time(1.0, &friction, &mut sc).map_err(|Stuck(k)| {
-                PathError::Infeasible {
-                    index: k,
-                    s: self.s[k],
-                    reason: "the torque limits (with the speed and acceleration limits, if any) \
-                             leave no path speed here"
-                        .into(),
-                }
-            })?;
+            let p = self
+                .min_time(1.0, &friction, &mut sc)
+                .map_err(|stuck| self.stuck(stuck))?;
             sdot = p.b.iter().map(|b| b.sqrt()).collect();
             let settled = best
                 .as_ref()
@@ -817,16 +1043,51 @@ impl Grid<'_> {
         later: bool,
         sc: &mut Scratch,
     ) -> Result<(f64, Profile), PathError> {
+        let (lo, hi, excess_lo) = self.bracket(friction, prev, later, sc);
+        let (hi, mut profile) = self.feasible_top(hi, friction, sc)?;
+        let mut br = Bracket {
+            lo,
+            hi,
+            excess_lo,
+            excess_hi: profile.time - 1.0,
+            last_side: 0,
+        };
+        for _ in 0..iterations {
+            check_interrupt()?;
+            if br.hi - br.lo <= BISECTION_TOLERANCE * br.hi {
+                break;
+            }
+            let mid = br.trial();
+            if let Some(p) = br.update(mid, self.min_time(mid, friction, sc)) {
+                profile = p;
+            }
+        }
+        Ok((br.hi, profile))
+    }
+
+    /// The search's first bracket `(lo, hi, time - 1 at lo if known)`: from the torques of
+    /// gravity and friction alone (`b = u = 0`; 0 for a cycle moving through its seam, whose
+    /// speed there never vanishes, so that its velocity terms may offset gravity) to those of
+    /// the original timing (`b = 1`), or around `prev` where the bound just below it is
+    /// infeasible or slow (`later`: a wider bracket).
+    fn bracket(
+        &self,
+        friction: &Friction,
+        prev: Option<f64>,
+        later: bool,
+        sc: &mut Scratch,
+    ) -> (f64, f64, Option<f64>) {
         let n = self.s.len();
         let dof = self.source.dof();
-        // Lower bound: gravity and friction alone; upper: the original timing (b = 1).
         let ratio =
             |k: usize, beta: f64| self.ratio(&self.at, k, 0.0, beta, |m| friction.at[k * dof + m]);
-        let floor = (0..n).map(|k| ratio(k, 0.0)).fold(0.0_f64, f64::max);
+        let floor = match self.ends {
+            Ends::Seam => 0.0,
+            Ends::Free | Ends::Rest => (0..n).map(|k| ratio(k, 0.0)).fold(0.0_f64, f64::max),
+        };
         let original = (0..n).map(|k| ratio(k, 1.0)).fold(0.0_f64, f64::max);
         let mut lo = floor;
         let mut hi = original.max(lo) * (1.0 + 1e-9) + 1e-12;
-        // `time - 1` at `lo`, when known (the profile there is feasible but too slow).
         let mut excess_lo = None;
         // Later passes and finer grids only move the bound slightly: bracket the previous
         // one (checked below).
@@ -839,11 +1100,22 @@ impl Grid<'_> {
                 excess_lo = below.filter(|_| lo > floor).map(|p| p.time - 1.0);
             }
         }
-        // Make sure hi is feasible within the duration: the original timing may not be (its
-        // speeds over the limits, or not at rest where the re-timing must start and end), and
-        // its torques may be no scale at all (a path without gravity at constant speed); after
-        // the first trial, grow from the largest torque any coefficient gives at `u = b = 1`.
-        let scale = (0..n)
+        (lo, hi, excess_lo)
+    }
+
+    /// The first `hi` at or above the given one that is feasible within the duration, and its
+    /// profile. The original timing may not be (its speeds over the limits, or not at rest
+    /// where the re-timing must start and end), and its torques may be no scale at all (a path
+    /// without gravity at constant speed): after the first trial, `hi` grows from the largest
+    /// torque any coefficient gives at `u = b = 1`, doubling, at most 40 times.
+    fn feasible_top(
+        &self,
+        mut hi: f64,
+        friction: &Friction,
+        sc: &mut Scratch,
+    ) -> Result<(f64, Profile), PathError> {
+        let dof = self.source.dof();
+        let scale = (0..self.s.len())
             .map(|k| {
                 let (a, b, c) = (self.at.a(k), self.at.b(k), self.at.c(k));
                 (0..dof)
@@ -852,9 +1124,9 @@ impl Grid<'_> {
             })
             .fold(0.0_f64, f64::max);
         let mut grow = 0;
-        let mut profile = loop {
+        loop {
             match self.min_time(hi, friction, sc) {
-                Ok(p) if p.time <= 1.0 => break p,
+                Ok(p) if p.time <= 1.0 => return Ok((hi, p)),
                 outcome => {
                     grow += 1;
                     if grow > 40 {
@@ -863,43 +1135,28 @@ impl Grid<'_> {
                     hi = (hi * 2.0).max(scale);
                 }
             }
-        };
-        let mut excess_hi = profile.time - 1.0;
-        let mut last_side = 0i8;
-        for _ in 0..iterations {
-            check_interrupt()?;
-            if hi - lo <= BISECTION_TOLERANCE * hi {
-                break;
-            }
-            let margin = 0.5 * BISECTION_TOLERANCE * hi;
-            let mid = match excess_lo {
-                Some(e_lo) if e_lo > excess_hi => {
-                    let x = lo + (hi - lo) * e_lo / (e_lo - excess_hi);
-                    x.clamp(lo + margin, hi - margin)
-                }
-                _ => 0.5 * (lo + hi),
-            };
-            match self.min_time(mid, friction, sc) {
-                Ok(p) if p.time <= 1.0 => {
-                    hi = mid;
-                    excess_hi = p.time - 1.0;
-                    profile = p;
-                    if last_side == 1 {
-                        excess_lo = excess_lo.map(|e| 0.5 * e);
-                    }
-                    last_side = 1;
-                }
-                other => {
-                    lo = mid;
-                    excess_lo = other.ok().map(|p| p.time - 1.0);
-                    if last_side == -1 {
-                        excess_hi *= 0.5;
-                    }
-                    last_side = -1;
-                }
-            }
         }
-        Ok((hi, profile))
+    }
+
+    /// Why the torque limits themselves admit no profile ([`Self::fastest`]).
+    fn stuck(&self, stuck: Stuck) -> PathError {
+        match stuck {
+            Stuck::At(k) => PathError::Infeasible {
+                index: k,
+                s: self.s[k],
+                reason: "the torque limits (with the speed and acceleration limits, if any) \
+                         leave no path speed here"
+                    .into(),
+            },
+            Stuck::Seam => PathError::Infeasible {
+                index: 0,
+                s: 0.0,
+                reason: format!(
+                    "the path speed at the seam of the cycle did not settle in \
+                     {MAX_SEAM_ITERATIONS} iterations"
+                ),
+            },
+        }
     }
 
     /// Why no torque bound up to `hi` lets the path run within the duration: the speed or
@@ -916,9 +1173,13 @@ impl Grid<'_> {
             (false, false) => "the cap on the path speed (max_speedup)",
         };
         let (index, reason) = match outcome {
-            Err(Stuck(k)) => (
+            Err(Stuck::At(k)) => (
                 k,
                 format!("{what} leave no path speed here, at any torque bound up to {hi:.3e} of the torque limits"),
+            ),
+            Err(Stuck::Seam) => (
+                0,
+                format!("the path speed at the seam of the cycle did not settle in {MAX_SEAM_ITERATIONS} iterations, at any torque bound up to {hi:.3e} of the torque limits"),
             ),
             Ok(p) => {
                 // The slowest point: where the speed bound on `b` is lowest.
@@ -962,6 +1223,72 @@ impl Grid<'_> {
                     .fold(0.0_f64, f64::max)
             })
             .collect()
+    }
+}
+
+/// The next seam value after `v`, whose profile's `min(b_0, b_N)` is `next` (`r = v - next`),
+/// `last` the previous value and its residual: the lower of the fixed-point step `next` and the
+/// secant step through `(v0, r0)` and `(v, r)` (where the residuals differ by more than their
+/// rounding), at least 0.
+fn seam_step(v: f64, next: f64, last: Option<(f64, f64)>) -> f64 {
+    let r = v - next;
+    match last {
+        Some((v0, r0)) if r0 - r > 64.0 * f64::EPSILON * v0 => {
+            next.min(v - r * (v0 - v) / (r0 - r)).max(0.0)
+        }
+        _ => next,
+    }
+}
+
+/// The bracket of [`Grid::bound`]'s search: `lo` infeasible or too slow (`excess_lo`, `time - 1`
+/// there, when known), `hi` feasible within the duration (`excess_hi = time - 1 <= 0`), and
+/// the side that moved last (`1`: `hi`, `-1`: `lo`), for the Illinois halving.
+struct Bracket {
+    lo: f64,
+    hi: f64,
+    excess_lo: Option<f64>,
+    excess_hi: f64,
+    last_side: i8,
+}
+
+impl Bracket {
+    /// The next trial: regula falsi where the time is known at both ends, else the midpoint;
+    /// at least half the tolerance inside the bracket.
+    fn trial(&self) -> f64 {
+        let (lo, hi) = (self.lo, self.hi);
+        let margin = 0.5 * BISECTION_TOLERANCE * hi;
+        match self.excess_lo {
+            Some(e_lo) if e_lo > self.excess_hi => {
+                let x = lo + (hi - lo) * e_lo / (e_lo - self.excess_hi);
+                x.clamp(lo + margin, hi - margin)
+            }
+            _ => 0.5 * (lo + hi),
+        }
+    }
+
+    /// The bracket after the trial `mid` and its outcome; the profile if `mid` is the new `hi`.
+    /// Moving the same side twice halves the other side's excess (Illinois).
+    fn update(&mut self, mid: f64, outcome: Result<Profile, Stuck>) -> Option<Profile> {
+        match outcome {
+            Ok(p) if p.time <= 1.0 => {
+                self.hi = mid;
+                self.excess_hi = p.time - 1.0;
+                if self.last_side == 1 {
+                    self.excess_lo = self.excess_lo.map(|e| 0.5 * e);
+                }
+                self.last_side = 1;
+                Some(p)
+            }
+            other => {
+                self.lo = mid;
+                self.excess_lo = other.ok().map(|p| p.time - 1.0);
+                if self.last_side == -1 {
+                    self.excess_hi *= 0.5;
+                }
+                self.last_side = -1;
+                None
+            }
+        }
     }
 }
 
@@ -1057,5 +1384,161 @@ mod tests {
             }
         }
         assert!(some > 1000 && none > 1000, "{some} feasible, {none} empty");
+    }
+
+    /// [`seam_step`]'s iteration on `min(b_0, b_N) = f(v)` from `v0` until the residual is
+    /// within [`SEAM_TOLERANCE`]: the values visited.
+    fn seam_iterates(f: impl Fn(f64) -> f64, v0: f64) -> Vec<f64> {
+        let (mut v, mut last, mut seen) = (v0, None, vec![v0]);
+        for _ in 0..MAX_SEAM_ITERATIONS {
+            let next = f(v);
+            let r = v - next;
+            if r <= SEAM_TOLERANCE * v {
+                break;
+            }
+            let step = seam_step(v, next, last);
+            last = Some((v, r));
+            v = step;
+            seen.push(v);
+        }
+        seen
+    }
+
+    #[test]
+    fn the_seam_steps_never_pass_the_largest_root_and_end_on_it() {
+        // Concave, nondecreasing, f(v) = v up to the root 1.7 and below v above it (the residual
+        // r = v - f convex, with a positive slope at the root, as on a polygon's edge): slopes
+        // close to 1 (where the fixed-point step alone takes thousands of steps), a kink, a
+        // curve (many pieces).
+        let root = 1.7;
+        type Case = (&'static str, Box<dyn Fn(f64) -> f64>);
+        let cases: [Case; 4] = [
+            (
+                "slope 0.999",
+                Box::new(move |v: f64| v.min(root + 0.999 * (v - root))),
+            ),
+            (
+                "slope 0.5",
+                Box::new(move |v: f64| v.min(root + 0.5 * (v - root))),
+            ),
+            (
+                "two pieces",
+                Box::new(move |v: f64| v.min(root + 0.99 * (v - root)).min(5.0 + 0.2 * (v - 5.0))),
+            ),
+            (
+                "curved",
+                Box::new(move |v: f64| {
+                    let x = v - root;
+                    v.min(v - 0.01 * x - 0.01 * x * x)
+                }),
+            ),
+        ];
+        for (name, f) in cases {
+            let seen = seam_iterates(&f, 100.0);
+            let end = *seen.last().expect("a value");
+            eprintln!("{name}: {} seam values, the last {end:.12}", seen.len());
+            assert!(seen.windows(2).all(|w| w[1] <= w[0]), "{name}: {seen:?}");
+            // Not below the root but by the secant's rounding (there the profile is periodic,
+            // its seam value that much lower).
+            assert!(
+                seen.iter().all(|&v| v >= root * (1.0 - 1e-7)),
+                "{name}: passes the root: {seen:?}"
+            );
+            assert!(
+                (end - root).abs() <= 1e-8 * root && seen.len() < MAX_SEAM_ITERATIONS,
+                "{name}: {} steps to {end}",
+                seen.len()
+            );
+        }
+        // Linear pieces end in at most two secant steps after the first.
+        assert!(seam_iterates(|v: f64| v.min(root + 0.999 * (v - root)), 100.0).len() <= 4);
+    }
+
+    /// One joint's coefficients, periodic in `s` (no robot: any such set is a path's), on
+    /// `n + 1` points, a cycle.
+    fn synthetic(n: usize, shape: [f64; 4]) -> crate::path::PathProblem {
+        use std::f64::consts::TAU;
+        let s: Vec<f64> = (0..=n).map(|k| k as f64 / n as f64).collect();
+        let [a1, b1, c0, c1] = shape;
+        let a: Vec<f64> = s.iter().map(|&x| 0.6 + a1 * (TAU * x).sin()).collect();
+        let b: Vec<f64> = s.iter().map(|&x| b1 * (TAU * x).cos()).collect();
+        let c: Vec<f64> = s.iter().map(|&x| c0 + c1 * (TAU * x + 0.4).cos()).collect();
+        let qp: Vec<f64> = a.iter().map(|a| a * 2.0).collect();
+        let qpp = vec![0.0; s.len()];
+        let fields = crate::path::Fields {
+            a: &a,
+            b: &b,
+            c: &c,
+            qp: &qp,
+            qpp: &qpp,
+        };
+        crate::path::PathProblem::new(s, 1, fields, 1.0, crate::path::Friction::none())
+            .expect("the coefficients")
+            .with_periodic(true)
+    }
+
+    /// Whether a profile with `b_0 = b_N = v` exists on `grid` at bound `lambda`.
+    fn through(grid: &Grid, friction: &Friction, lambda: f64, v: f64, sc: &mut Scratch) -> bool {
+        grid.backward(lambda, friction, (v, v), sc).is_ok()
+            && sc.sets[0].0 <= v
+            && v <= sc.sets[0].1
+    }
+
+    #[test]
+    fn the_seam_value_is_the_largest_periodic_one_by_a_scan() {
+        let limits = Limits::uniform(1, 1.0, None);
+        let mut checked = 0;
+        for shape in [
+            [0.3, 0.4, 0.1, 0.5],
+            [0.5, -0.3, 0.0, 0.8],
+            [0.1, 0.9, 0.3, 0.2],
+            [0.4, 0.0, -0.2, 0.6],
+        ] {
+            let problem = synthetic(120, shape);
+            let grid = Grid::new(
+                &problem,
+                &limits,
+                problem.samples().to_vec(),
+                10.0,
+                &Known::default(),
+            )
+            .expect("the grid");
+            assert_eq!(grid.ends, Ends::Seam);
+            let friction = grid.friction(&vec![1.0; grid.s.len()]);
+            let mut sc = Scratch::new(1);
+            let periodic = |lambda, v, sc: &mut Scratch| through(&grid, &friction, lambda, v, sc);
+            for lambda in [0.6, 0.9, 1.3, 2.0] {
+                let Ok(p) = grid.min_time(lambda, &friction, &mut sc) else {
+                    continue;
+                };
+                let (b0, bn) = (p.b[0], p.b[p.b.len() - 1]);
+                assert!(
+                    (b0 - bn).abs() <= 1e-8 * b0,
+                    "{shape:?} {lambda}: {b0} {bn}"
+                );
+                // The scan: 4000 seam values up to the cap; the largest periodic one.
+                let cap = grid.b_max[0];
+                let step = cap / 4000.0;
+                let top = (0..=4000)
+                    .map(|i| i as f64 * step)
+                    .filter(|&v| periodic(lambda, v, &mut sc))
+                    .fold(f64::NAN, f64::max);
+                assert!(
+                    (top - b0).abs() <= step * 1.000_001,
+                    "{shape:?} at {lambda}: scan {top}, iteration {b0}"
+                );
+                // And sharply: just below the seam value periodic, just above not.
+                assert!(
+                    periodic(lambda, b0 * (1.0 - 1e-6), &mut sc),
+                    "{shape:?} {lambda}"
+                );
+                assert!(
+                    !periodic(lambda, b0 * (1.0 + 1e-6), &mut sc),
+                    "{shape:?} {lambda}"
+                );
+                checked += 1;
+            }
+        }
+        assert!(checked >= 8, "{checked}");
     }
 }
