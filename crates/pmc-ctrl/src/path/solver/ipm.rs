@@ -944,9 +944,7 @@ struct State {
 pub fn solve(prog: &Program, x0: &[f64], tolerance: f64) -> Result<Solution, IpmError> {
     let (n, m) = (prog.q.len(), prog.rows.len() + prog.sums.len());
     let mut nm = Normal::new(prog.k, n, half_width(prog));
-    let runs = Runs::new(&prog.rows, &nm);
-    let mut wk = Work::new(n, m, prog.sums.len(), &runs);
-    let mut dl = vec![0.0; prog.rows.len()];
+    let mut wk = Work::new(n, m, prog.sums.len(), Runs::new(&prog.rows, &nm));
     let mut st = start(prog, x0, &mut wk)?;
     let scale_q = 1.0 + prog.q.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
     let scale_b = 1.0 + prog.rows.rhs.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
@@ -955,17 +953,7 @@ pub fn solve(prog: &Program, x0: &[f64], tolerance: f64) -> Result<Solution, Ipm
         if pmc_kin::interrupt::requested() {
             return Err(IpmError::Interrupted);
         }
-        for (v, &si) in st.inv_s.iter_mut().zip(&st.s) {
-            *v = 1.0 / si;
-        }
-        // The residuals (for the stopping test and the directions' right-hand sides) and the
-        // normal matrix (for the directions) need only the iterate: side by side on two
-        // threads. The same values on any number of threads.
-        let (r, ()) = rayon::join(
-            || residuals(prog, &st, &mut wk, (scale_q, scale_b)),
-            || assemble(prog, &st, &runs, &mut dl, &mut nm),
-        );
-        let r = r?;
+        let r = residuals(prog, &st, &mut wk, (scale_q, scale_b))?;
         if r.merit <= tolerance {
             return Ok(Solution {
                 x: st.x,
@@ -1002,10 +990,11 @@ pub fn solve(prog: &Program, x0: &[f64], tolerance: f64) -> Result<Solution, Ipm
 
 /// The workspace of [`solve`]: the rows' runs, constraint values and gradients, residuals,
 /// directions.
-struct Work<'r> {
-    runs: &'r Runs,
+struct Work {
+    runs: Runs,
     g: Vec<f64>,
     grads: Vec<Vec<f64>>,
+    dl: Vec<f64>,
     rd: Vec<f64>,
     rp: Vec<f64>,
     dx: Vec<f64>,
@@ -1019,13 +1008,14 @@ struct Work<'r> {
     acc: Vec<f64>,
 }
 
-impl<'r> Work<'r> {
+impl Work {
     /// For `n` variables, `m` rows and sums, `mn` of them sums, the rows' `runs`.
-    fn new(n: usize, m: usize, mn: usize, runs: &'r Runs) -> Self {
+    fn new(n: usize, m: usize, mn: usize, runs: Runs) -> Self {
         Work {
             runs,
             g: vec![0.0; m],
             grads: vec![vec![0.0; n]; mn],
+            dl: vec![0.0; m - mn],
             rd: vec![0.0; n],
             rp: vec![0.0; m],
             dx: vec![0.0; n],
@@ -1050,7 +1040,7 @@ fn start(prog: &Program, x0: &[f64], wk: &mut Work) -> Result<State, IpmError> {
         z: vec![0.0; m],
         inv_s: vec![0.0; m],
     };
-    constraints(prog, wk.runs, &st.x, &mut wk.g, &mut wk.grads).ok_or(IpmError::Domain)?;
+    constraints(prog, &wk.runs, &st.x, &mut wk.g, &mut wk.grads).ok_or(IpmError::Domain)?;
     // Rows that hold at the start keep their slack (and hold throughout); the others start
     // at slack 1 (their residual then shrinks with every step).
     for (s, &gi) in st.s.iter_mut().zip(&wk.g) {
@@ -1084,7 +1074,7 @@ fn residuals(
     wk: &mut Work,
     (scale_q, scale_b): (f64, f64),
 ) -> Result<Residuals, IpmError> {
-    constraints(prog, wk.runs, &st.x, &mut wk.g, &mut wk.grads).ok_or(IpmError::Domain)?;
+    constraints(prog, &wk.runs, &st.x, &mut wk.g, &mut wk.grads).ok_or(IpmError::Domain)?;
     let jt_size = dual_residual(prog, wk, &st.z);
     let (mut gap, mut primal) = (0.0, 0.0_f64);
     for (((rp, &g), &s), &z) in wk.rp.iter_mut().zip(&wk.g).zip(&st.s).zip(&st.z) {
@@ -1123,15 +1113,18 @@ fn predictor_corrector(
 ) -> Result<(), IpmError> {
     let (m, ml) = (wk.g.len(), prog.rows.len());
     let mu = gap / m as f64;
-    // The normal matrix (assembled by `solve`) and its factorisation, shared by both
-    // directions.
+    for (v, &si) in st.inv_s.iter_mut().zip(&st.s) {
+        *v = 1.0 / si;
+    }
+    // The normal matrix and its factorisation, shared by both directions.
+    assemble(prog, st, &wk.runs, &mut wk.dl, step.nm);
     let singular = IpmError::Singular(step.iteration);
     let shift = shifts(step.nm, &wk.grads, st, ml);
     let factor = factor_shifted(step.nm, &shift).ok_or(singular.clone())?;
     let wood = Woodbury::new(&factor, &wk.grads, &shift, st, ml).ok_or(singular)?;
     let newton = Newton {
         prog,
-        runs: wk.runs,
+        runs: &wk.runs,
         grads: &wk.grads,
         st,
         rd: &wk.rd,
@@ -1172,11 +1165,11 @@ fn predictor_corrector(
 
 /// The error after [`MAX_ITERATIONS`], with the last iterate's residuals.
 fn not_converged(prog: &Program, st: &State, wk: &mut Work) -> IpmError {
-    if constraints(prog, wk.runs, &st.x, &mut wk.g, &mut wk.grads).is_none() {
+    if constraints(prog, &wk.runs, &st.x, &mut wk.g, &mut wk.grads).is_none() {
         return IpmError::Domain;
     }
     wk.rd.copy_from_slice(&prog.q);
-    add_jt(prog, wk.runs, &wk.grads, &st.z, &mut wk.rd);
+    add_jt(prog, &wk.runs, &wk.grads, &st.z, &mut wk.rd);
     IpmError::NotConverged {
         iterations: MAX_ITERATIONS,
         primal: (0..wk.g.len())
