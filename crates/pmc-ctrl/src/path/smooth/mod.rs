@@ -228,8 +228,8 @@ pub const RMS_TOLERANCE: f64 = 1e-3;
 pub const PEAK_LEVEL: f64 = 0.999;
 
 /// The interior-point tolerance of the warm-up on a quarter of the knots (-): its solution is
-/// only where the full solve linearises first. At 1e-4 the PMC's 1 Hz programs take 69
-/// interior-point iterations against 76 (no rate bound) and 78 (20 N m/s) at
+/// only where the full solve linearises first. At 1e-4 the PMC's 1 Hz programs at 1,000 knots
+/// take 65 interior-point iterations against 72 (no rate bound) and 74 (20 N m/s) at
 /// [`crate::path::solver::ipm::TOLERANCE`], with the same solves and optima
 /// (`examples/smooth_speed`).
 const WARM_UP_TOLERANCE: f64 = 1e-4;
