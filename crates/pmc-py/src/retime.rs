@@ -365,7 +365,9 @@ fn method(name: &str) -> PyResult<Method> {
 ///     ``rms_torque_limit`` with every joint within ``torque_limit`` (the thermal objective;
 ///     no ``bound`` is reported then).
 /// periodic : bool, default False
-///     The path is a cycle.
+///     The path is a cycle, run over and over (its last sample back at its first): where it
+///     moves through its seam, the re-timing keeps its path speed across it
+///     (``beta(0) = beta(1)``) instead of stopping there.
 /// method : {"optimal", "smooth", "none"}, default "smooth"
 ///     How to re-time.
 /// vectorized : bool, default False
