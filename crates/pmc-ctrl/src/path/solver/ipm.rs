@@ -154,6 +154,15 @@ impl Sum {
         Some(f - self.bound)
     }
 
+    /// Whether every term's `beta` is positive at `x` (where [`Sum::eval`] has a value).
+    #[inline]
+    fn in_domain(&self, x: &[f64]) -> bool {
+        self.terms.iter().all(|t| {
+            let beta: f64 = (0..4).map(|i| t.beta[i] * x[t.idx[i]]).sum();
+            beta > 0.0
+        })
+    }
+
     /// Adds `z` times the Hessian into the normal matrix.
     #[inline]
     fn add_hessian(&self, x: &[f64], z: f64, n: &mut Normal) {
@@ -1493,7 +1502,7 @@ fn take_step(
         for (t, (&x, &d)) in trial.iter_mut().zip(st.x.iter().zip(dx)) {
             *t = x + alpha * d;
         }
-        if prog.sums.iter().all(|s| s.eval(trial, None).is_some()) {
+        if prog.sums.iter().all(|s| s.in_domain(trial)) {
             break;
         }
         alpha *= 0.5;
