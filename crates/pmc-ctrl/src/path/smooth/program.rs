@@ -32,10 +32,14 @@ pub const ELASTIC_WEIGHT: f64 = 1.0e3;
 /// Rows far from binding at the linearisation point are left out of a solve: a speed row whose
 /// `qdot^2` is below `1 - DROP_MARGIN` of `qdot_max^2` there, a rate row whose rate is below
 /// `1 - DROP_MARGIN` of its bound, and a torque row of the sign opposite to the torque's there
-/// (`-tau_m <= lambda tau_peak,m` where `tau_m > 0`). The solution is then checked against every
-/// row left out, the violated ones are added and the program solved again (at most
-/// [`super::MAX_ROW_PASSES`] times, then with every row), so that what is returned solves the
-/// whole program (-).
+/// (`-tau_m <= lambda tau_peak,m` where `tau_m > 0`) or, where the linearisation point is a
+/// solution on the same knots (every solve of a run after its first, whose point comes from
+/// the warm-up's knots), whose `|tau_m| / tau_peak,m` is below `1 - DROP_MARGIN` of `lambda`
+/// there (on the PMC's 1 Hz programs at 1,000 knots, a fifth to a quarter of the rows fewer in
+/// those solves and 3.2 % fewer instructions a call, the same solves: `examples/smooth_speed`
+/// under callgrind). The solution is then checked against every row left out, the violated
+/// ones are added and the program solved again (at most [`super::MAX_ROW_PASSES`] times, then
+/// with every row), so that what is returned solves the whole program (-).
 pub const DROP_MARGIN: f64 = 0.5;
 
 /// The program's points: the collocation points first, then any refinement points; per point
@@ -187,7 +191,8 @@ pub(super) fn largest_torque_ratio(
 /// Rows `sum val x[col] <= rhs` that a solve may leave out while they hold: row `r` over the
 /// entries `start[r]..start[r + 1]`, `scale[r]` its size (what "violated" is relative to),
 /// `drop[r]` how far below binding its residual must be at the linearisation point to be left
-/// out, `interval[r]` the two points of a rate row.
+/// out (`near[r]` where that point is a solution on the same knots), `interval[r]` the two
+/// points of a rate row.
 #[derive(Default)]
 pub(super) struct Candidates {
     start: Vec<usize>,
@@ -196,6 +201,7 @@ pub(super) struct Candidates {
     rhs: Vec<f64>,
     pub(super) scale: Vec<f64>,
     pub(super) drop: Vec<f64>,
+    pub(super) near: Vec<f64>,
     pub(super) interval: Vec<Option<(usize, usize)>>,
 }
 
@@ -208,6 +214,7 @@ impl Candidates {
         self.rhs.clear();
         self.scale.clear();
         self.drop.clear();
+        self.near.clear();
         self.interval.clear();
         self.start.reserve(rows + 1);
         self.col.reserve(entries);
@@ -215,6 +222,7 @@ impl Candidates {
         self.rhs.reserve(rows);
         self.scale.reserve(rows);
         self.drop.reserve(rows);
+        self.near.reserve(rows);
         self.interval.reserve(rows);
     }
 
@@ -222,7 +230,7 @@ impl Candidates {
     fn push(
         &mut self,
         entries: &[(usize, f64)],
-        (rhs, scale, drop): (f64, f64, f64),
+        (rhs, scale, (drop, near)): (f64, f64, (f64, f64)),
         interval: Option<(usize, usize)>,
     ) {
         if self.start.is_empty() {
@@ -238,6 +246,7 @@ impl Candidates {
         self.rhs.push(rhs);
         self.scale.push(scale);
         self.drop.push(drop);
+        self.near.push(near);
         self.interval.push(interval);
     }
 
@@ -306,7 +315,7 @@ pub(super) fn torque_rows(
                 }
                 e.push((if fixed.is_none() { knots } else { knots + 1 }, -1.0));
                 let rhs = fixed.unwrap_or(0.0) - sign * cm / p;
-                cand.push(&e, (rhs, scale, scale), None);
+                cand.push(&e, (rhs, scale, (scale, DROP_MARGIN * scale)), None);
             }
         }
     }
@@ -326,7 +335,7 @@ pub(super) fn speed_rows(cand: &mut Candidates, pts: &Collocation, speed: &[f64]
             for i in 0..4 {
                 e.push((b.index(i, pts.k), f * b.n0[i]));
             }
-            cand.push(&e, (1.0, 1.0, DROP_MARGIN), None);
+            cand.push(&e, (1.0, 1.0, (DROP_MARGIN, DROP_MARGIN)), None);
         }
     }
 }
@@ -348,7 +357,7 @@ pub(super) fn acceleration_rows(
                 for i in 0..4 {
                     e.push((b.index(i, pts.k), sign * w[i] / l));
                 }
-                cand.push(&e, (1.0, 1.0, DROP_MARGIN), None);
+                cand.push(&e, (1.0, 1.0, (DROP_MARGIN, DROP_MARGIN)), None);
             }
         }
     }
@@ -395,7 +404,8 @@ pub(super) fn rate_rows(
                 e.push((ie, -0.5 * (ga + gb)));
                 let size = 0.5 * (ga + gb);
                 let rhs = rhs0 - sign * (kb - ka) * scale;
-                cand.push(&e, (rhs, size, DROP_MARGIN * size), Some((ja, jb)));
+                let drop = DROP_MARGIN * size;
+                cand.push(&e, (rhs, size, (drop, drop)), Some((ja, jb)));
             }
         }
     }

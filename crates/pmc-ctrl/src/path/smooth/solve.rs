@@ -171,8 +171,10 @@ pub(super) fn solve_once(
 }
 
 /// The candidate rows in a solve: without a linearisation point every row; with one, the rows
-/// far from binding there are left out until the solution violates them, and the rows kept
-/// in the previous solve of the same rows stay (a solve that adds nothing keeps the pattern).
+/// far from binding there are left out until the solution violates them (farther than
+/// `drop`, or `near` after a solve on these knots: [`super::program::DROP_MARGIN`]), and the
+/// rows kept in the previous solve of the same rows stay (a solve that adds nothing keeps the
+/// pattern).
 fn rows_kept(
     cand: &Candidates,
     lin: &Linearisation<'_>,
@@ -181,11 +183,17 @@ fn rows_kept(
     x0: &[f64],
 ) -> Vec<bool> {
     let same_rows = warm.shape == shape;
+    // A solve before on these knots: the linearisation point is its solution.
+    let drop = if warm.keep.is_empty() {
+        &cand.drop
+    } else {
+        &cand.near
+    };
     (0..cand.len())
         .map(|r| {
             lin.coefficients0.is_none()
                 || (same_rows && warm.keep[r])
-                || cand.residual(r, x0) >= -cand.drop[r]
+                || cand.residual(r, x0) >= -drop[r]
         })
         .collect()
 }
