@@ -464,8 +464,8 @@ def test_ctrl_c_stops_smooth(robot, sigint_after):
     sent = sigint_after(1.0)
     t0 = time.monotonic()
     with pytest.raises(KeyboardInterrupt):
-        # Thousands of knots: tens of seconds if not interrupted.
-        robot.schedule(cycle, method="smooth", knots=4000, warm_start=False)
+        # 20,000 knots without the warm-up: about 6 s if not interrupted (the SIGINT comes at 1 s).
+        robot.schedule(cycle, method="smooth", knots=20000, warm_start=False)
     latency = time.monotonic() - sent.sent_at
     print(f"\nsmooth: stopped {latency * 1000:.0f} ms after SIGINT ({time.monotonic() - t0:.2f} s in all)")
     # The flag is cleared: the next call runs.
