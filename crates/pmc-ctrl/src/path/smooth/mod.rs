@@ -147,9 +147,9 @@
 //! `sum_j w_j (tau_mj / tau_rms,m)^2 beta_j^(-1/2) <= 1` stay convex functions, so that each
 //! Newton step is a banded system in the coefficients (about 1,000 unknowns at 1,000 knots);
 //! the conic form below needs two cones and two variables per collocation point for them
-//! (5,004 variables and 21,000-39,000 constraint rows at 1,000 knots; 14 times slower through
-//! cvxpy and clarabel in the same run, `tests/bench_smooth_vs_cvxpy.py`; 5-7.5 times through
-//! the trait, `examples/smooth_solvers`). A conic solve
+//! (5,004 variables and 21,000-39,000 constraint rows at 1,000 knots; 14-16 times slower
+//! through cvxpy and clarabel in the same run, `tests/bench_smooth_vs_cvxpy.py`; 10-12 times
+//! through the trait, `examples/smooth_solvers`). A conic solve
 //! whose constraint matrix has the pattern of the previous one (rows kept from the previous
 //! solve of the same rows stay in) reuses its solver through clarabel's data updates.
 //! With `refine = false` no refinement point is added: the program keeps its collocation rows,
