@@ -20,6 +20,9 @@
 //!   acceleration per step against gravity varying over the step), its energy constant along the
 //!   profile, and the free turn at that energy takes the duration (a quadrature of `dq / qdot`).
 //! - A cycle at rest at its seam keeps its free ends, whether it says it is periodic or not.
+//! - And from rest to rest, a pendulum swinging from one horizontal to the other faster than it
+//!   falls: its bound lies below gravity alone (where the search on the bound starts), and
+//!   `minimum_time` at it is the duration.
 
 use std::f64::consts::{SQRT_2, TAU};
 use std::time::Instant;
@@ -435,4 +438,58 @@ fn a_turning_pendulum_swings_freely_when_periodic() {
     // (against 0.6 J of potential energy changing along it).
     assert!(hi - lo <= p.bound * TAU, "{lo} {hi}");
     assert!((period / PT - 1.0).abs() < 1e-3, "{period}");
+}
+
+/// A pendulum swinging from rest at one horizontal, `q = 0`, down through the bottom to rest
+/// at the other, `q = -pi`, along `q = -pi s` in `duration` (given by its coefficients, as
+/// [`pendulum`]), re-timed from and to rest.
+fn swing(duration: f64) -> PathProblem {
+    let k = 400;
+    let s: Vec<f64> = (0..=k).map(|i| i as f64 / k as f64).collect();
+    let qp = -std::f64::consts::PI / duration;
+    let a = vec![PJ * qp / duration; s.len()];
+    let zero = vec![0.0; s.len()];
+    let c: Vec<f64> = s
+        .iter()
+        .map(|&x| MGL * (std::f64::consts::PI * x).cos())
+        .collect();
+    let qpv = vec![qp; s.len()];
+    let fields = Fields {
+        a: &a,
+        b: &zero,
+        c: &c,
+        qp: &qpv,
+        qpp: &zero,
+    };
+    PathProblem::new(s, 1, fields, duration, Friction::none()).expect("the swing")
+}
+
+#[test]
+fn a_swing_from_rest_needs_less_than_gravity_alone() {
+    // Falling freely, the pendulum swings from one horizontal to the other with no torque at
+    // all, in half the period at a 90-degree amplitude: `2 K(sin 45 deg) / omega_0`,
+    // `omega_0 = sqrt(m g l / J)` (K the complete elliptic integral of the first kind). In
+    // four fifths of that it pushes the fall and brakes the rise, with less than gravity's
+    // `m g l` at the ends (where the search on the bound starts): the bound lies below gravity
+    // alone, the minimum time at it is the duration, and a little below it longer.
+    let k45 = 1.854_074_677_301_372;
+    let free = 2.0 * k45 / (MGL / PJ).sqrt();
+    let problem = swing(0.8 * free);
+    let limits = Limits::uniform(1, MGL, None);
+    let (r, _) = timed(&problem, &limits);
+    let scaled = |f: f64| Limits::uniform(1, MGL * r.bound * f, None);
+    let settings = OptimalSettings::default();
+    let at = minimum_time(&problem, &scaled(1.0), &settings).expect("time");
+    let below = minimum_time(&problem, &scaled(0.99), &settings).map(|m| m.time);
+    eprintln!(
+        "swing: free in {free:.6} s; in {:.6} s the bound {:.4} of m g l, the minimum time at it \
+         {:.6} s ({:+.1e}), at 0.99 of it {below:?}",
+        0.8 * free,
+        r.bound,
+        at.time,
+        at.time / (0.8 * free) - 1.0
+    );
+    assert!(r.bound > 0.0 && r.bound < 0.9, "{}", r.bound);
+    assert!((at.time / (0.8 * free) - 1.0).abs() < 1e-3, "{}", at.time);
+    assert!(below.is_err() || below.is_ok_and(|t| t > 0.8 * free));
 }

@@ -14,7 +14,11 @@
 //! `u`), a forward pass takes the largest admissible `u_k` at every step. The minimum time
 //! decreases with `lambda`; a bracketing search (Illinois regula falsi, bisection where the time
 //! is unknown at one end) finds the `lambda*` at which it equals the duration. The result is
-//! exact to the grid: no re-timing on this grid keeps every point below `lambda*`.
+//! exact to the grid: no re-timing on this grid keeps every point below `lambda*`. The search
+//! starts from gravity and friction alone (`b = u = 0`) at its lower end, which bounds most
+//! paths but not every one (a pendulum swinging from rest pushes its fall and brakes its rise
+//! with less than gravity's torque at the ends): where no trial moved that end, the duration
+//! is tried at it, and where it holds there the search goes on from 0.
 //!
 //! - **Friction** depends on `s_dot = sqrt(b)`, which would make the rows non-linear: `f_m(s)` is
 //!   evaluated on the previous speed profile and held fixed while solving (a fixed point,
@@ -1052,6 +1056,37 @@ impl Grid<'_> {
             excess_hi: profile.time - 1.0,
             last_side: 0,
         };
+        self.narrow(&mut br, &mut profile, (friction, iterations), sc)?;
+        // A lower end no trial moved was never shown infeasible or slow (gravity alone need not
+        // bound a path whose motion may offset it: a pendulum swinging from rest): where the
+        // duration holds at it, the bound lies below, and the search goes on from 0.
+        if br.lo == lo && lo > 0.0 {
+            if let Ok(p) = self.min_time(lo, friction, sc) {
+                if p.time <= 1.0 {
+                    br = Bracket {
+                        lo: 0.0,
+                        hi: lo,
+                        excess_lo: None,
+                        excess_hi: p.time - 1.0,
+                        last_side: 0,
+                    };
+                    profile = p;
+                    self.narrow(&mut br, &mut profile, (friction, iterations), sc)?;
+                }
+            }
+        }
+        Ok((br.hi, profile))
+    }
+
+    /// Shrinks `br` to [`BISECTION_TOLERANCE`] (at most `iterations` trials), `profile` the
+    /// minimum-time profile at its upper end.
+    fn narrow(
+        &self,
+        br: &mut Bracket,
+        profile: &mut Profile,
+        (friction, iterations): (&Friction, u32),
+        sc: &mut Scratch,
+    ) -> Result<(), PathError> {
         for _ in 0..iterations {
             check_interrupt()?;
             if br.hi - br.lo <= BISECTION_TOLERANCE * br.hi {
@@ -1059,10 +1094,10 @@ impl Grid<'_> {
             }
             let mid = br.trial();
             if let Some(p) = br.update(mid, self.min_time(mid, friction, sc)) {
-                profile = p;
+                *profile = p;
             }
         }
-        Ok((br.hi, profile))
+        Ok(())
     }
 
     /// The search's first bracket `(lo, hi, time - 1 at lo if known)`: from the torques of
