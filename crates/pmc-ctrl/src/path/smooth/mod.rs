@@ -236,7 +236,8 @@ const WARM_UP_TOLERANCE: f64 = 1e-4;
 
 /// The interior-point tolerance of the first solve on the full knots, a draft (-): its
 /// solution is a linearisation point and says where to refine, and the iterations never stop
-/// at it. On the PMC's Adept cycle (1 to 4 Hz; 200 and 1,000 knots; with and without a rate
+/// at it (without refinement, [`SmoothOptions::refine`] false, there is no draft: a program
+/// without friction or rate bounds is then one solve). On the PMC's Adept cycle (1 to 4 Hz; 200 and 1,000 knots; with and without a rate
 /// bound) the draft at 1e-6 saves 3 to 10 interior-point iterations a call against
 /// [`crate::path::solver::ipm::TOLERANCE`] (65 against 69 at 1 Hz, 1,000 knots), the bounds the
 /// same to seven digits; where the draft's solution would have been the result (4 Hz, 1,000
@@ -504,7 +505,7 @@ impl<'a> Run<'a> {
             ctx,
             opt,
             warm_up,
-            draft: !warm_up && opt.max_iterations > 1,
+            draft: !warm_up && opt.refine && opt.max_iterations > 1,
             at_dense: (0..=m_int).map(|j| (j * block, j)).collect(),
             pts,
             grid,
