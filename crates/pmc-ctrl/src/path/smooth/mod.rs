@@ -126,11 +126,14 @@
 //! unless the program was given the limit itself, at least `1 - rate_tolerance`
 //! times it. After `max_iterations` the last solution is returned with `converged = false` and
 //! the figures reached, or [`PathError::Infeasible`] if its elastic slack is still above 1e-3
-//! (the rate bound cannot be met; it names the first dense interval over the bound). With `warm_start` (default) one solve on a quarter of the knots (2
-//! collocation points per span, linearised about `beta = 1`) gives the full problem its first
-//! linearisation point (carried over to the full knots by quasi-interpolation) and its rate
-//! bounds; one coarse solve is enough, since iterating further on the coarse problem saves no
-//! solve on the full one.
+//! (the rate bound cannot be met; it names the first dense interval over the bound). With
+//! `warm_start` (default) one solve on a quarter of the knots (2 collocation points per span,
+//! linearised about `beta = 1`) gives the full problem its first linearisation point (carried
+//! over to the full knots by quasi-interpolation) and its rate bounds; one coarse solve is
+//! enough, since iterating further on the coarse problem saves no solve on the full one. With
+//! refinement, the first solve on the full knots is a draft to a looser tolerance
+//! (`DRAFT_TOLERANCE`, 1e-6): its solution is the next linearisation point and says where to
+//! refine, and the iterations do not stop at it.
 //!
 //! # Solves
 //!
