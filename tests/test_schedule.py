@@ -248,7 +248,7 @@ def test_time_scaling_is_vectorised():
 def test_time_scaling_errors():
     with pytest.raises(ValueError, match="cycle time T = -1 s must be positive"):
         pmc.TimeScaling(-1.0, [])
-    with pytest.raises(ValueError, match=r"region 1: B = 0 s must be positive"):
+    with pytest.raises(ValueError, match=r"region 1: B = 0 s must be finite, at least 1e-9"):
         pmc.TimeScaling(1.0, [(0.2, 0.5, 0.1), (0.5, 0.5, 0.0)])
     with pytest.raises(ValueError, match=r"region 0: t_i = 1.2 s is outside the cycle"):
         pmc.TimeScaling(1.0, [(1.2, 0.5, 0.1)])

@@ -31,6 +31,12 @@ pub const MAX_REGIONS: usize = 100;
 /// cancels it; it would also need `2 B / T` wrapped images per evaluation.
 pub const MAX_WIDTH_CYCLES: f64 = 10.0;
 
+/// Narrowest region, as a multiple of the cycle time: `B_i >= MIN_WIDTH_CYCLES T`. `C_t`'s
+/// rates grow as `A_i / B_i` and `A_i / B_i^2`: below it they would overflow (a width of a
+/// denormal number of seconds gives infinite rates, and `0 * inf` for a region of no
+/// amplitude), and a narrower region would not be resolved by any controller's clock anyway.
+pub const MIN_WIDTH_CYCLES: f64 = 1e-9;
+
 /// Largest magnitude `|A_i|`: beyond it `C_t` spans more than 12 orders of magnitude over the
 /// cycle, and the retimed rates overflow (or lose all precision) long before.
 pub const MAX_MAGNITUDE: f64 = 1e6;
@@ -100,8 +106,9 @@ pub enum ScalingError {
     /// The cycle time is not positive and finite.
     #[error("time scaling: cycle time T = {0} s must be positive and finite")]
     Period(f64),
-    /// A region's width is not positive, or wider than [`MAX_WIDTH_CYCLES`] cycles.
-    #[error("time scaling: region {region}: B = {} s must be positive, finite and at most {MAX_WIDTH_CYCLES} cycle times", short(*b_i))]
+    /// A region's width is not finite, narrower than [`MIN_WIDTH_CYCLES`] or wider than
+    /// [`MAX_WIDTH_CYCLES`] cycles.
+    #[error("time scaling: region {region}: B = {} s must be finite, at least {MIN_WIDTH_CYCLES:e} and at most {MAX_WIDTH_CYCLES} cycle times", short(*b_i))]
     Width {
         /// Region index (0-based).
         region: usize,
@@ -209,7 +216,8 @@ impl TimeScaling {
             return Err(ScalingError::TooManyRegions(regions.len()));
         }
         for (region, r) in regions.iter().enumerate() {
-            if !(r.b_i.is_finite() && r.b_i > 0.0 && r.b_i <= MAX_WIDTH_CYCLES * period) {
+            let (narrowest, widest) = (MIN_WIDTH_CYCLES * period, MAX_WIDTH_CYCLES * period);
+            if !(r.b_i.is_finite() && r.b_i >= narrowest && r.b_i <= widest) {
                 return Err(ScalingError::Width { region, b_i: r.b_i });
             }
             if !(r.t_i.is_finite() && r.t_i >= 0.0 && r.t_i <= period) {

@@ -783,17 +783,25 @@ fn trajectory_must_span_the_cycle() {
     assert_eq!(id.xdd(), one.xdd());
 }
 
-/// Extreme regions must not panic in `retime`: a width so narrow that `B^2` underflows (0/0 at
-/// the centre), or a magnitude so large that the rates overflow. The first retimes exactly as
-/// without the region, the second is refused by name.
+/// Extreme regions are refused by name or harmless: a width so narrow that the rates would
+/// overflow (`A / B`, `A / B^2`; `0 * inf` for a region of no amplitude) or a magnitude so large
+/// that they do; the narrowest width allowed retimes with finite rates.
 #[test]
 fn extreme_regions_are_refused_or_harmless() {
     let traj = pmc_kin::AdeptCycle::default().sample(101).unwrap();
     let r = |t_i, a_i, b_i| GaussianRegion { t_i, a_i, b_i };
     for periodic in [true, false] {
-        let s = TimeScaling::new(1.0, vec![r(0.5, 0.5, 1e-200)], periodic).unwrap();
+        for (a, b) in [(0.5, 1e-200), (0.0, 5e-324), (0.5, 0.99e-9)] {
+            let e = TimeScaling::new(1.0, vec![r(0.5, a, b)], periodic).unwrap_err();
+            assert!(matches!(e, ScalingError::Width { region: 0, .. }), "{e}");
+            assert!(e.to_string().contains("at least 1e-9"), "{e}");
+        }
+        let s = TimeScaling::new(1.0, vec![r(0.5, 0.5, 1e-9)], periodic).unwrap();
         let out = s.retime(&traj).unwrap();
         assert!(out.xdd().iter().all(|v| v.iter().all(|c| c.is_finite())));
+        assert!([0.5 - 1e-9, 0.5, 0.5 + 5e-10]
+            .iter()
+            .all(|&t| s.c_t_dot(t).is_finite()));
         s.retime_discrete(&traj).unwrap();
         let e = TimeScaling::new(1.0, vec![r(0.5, 1e300, 0.1)], periodic).unwrap_err();
         assert!(
