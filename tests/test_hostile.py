@@ -51,12 +51,14 @@ def test_extreme_regions_are_refused_by_name(periodic):
         pmc.TimeScaling(1.0, [(0.5, 0.1, 0.1)] * 101, periodic=periodic)
 
 
-def test_a_vanishing_region_retimes_like_none(cycle):
-    """B = 1e-200 panicked in retime (0/0 at the region's centre); now it has no effect."""
-    s = pmc.TimeScaling(1.0, [(0.5, 0.5, 1e-200)])
-    out = s.retime(cycle)
+def test_a_vanishing_region_is_refused_by_name(cycle):
+    """A region narrower than 1e-9 cycle times, whose rates A/B and A/B^2 would overflow, is
+    refused by name; the narrowest allowed retimes with finite rates."""
+    for width in (1e-200, 5e-324):
+        with raises(pmc.InvalidSettingError, "at least 1e-9"):
+            pmc.TimeScaling(1.0, [(0.5, 0.5, width)])
+    out = pmc.TimeScaling(1.0, [(0.5, 0.5, 1e-9)]).retime(cycle)
     assert np.all(np.isfinite(out.xdd))
-    np.testing.assert_allclose(out.t, cycle.t, atol=1e-12)
 
 
 @pytest.mark.parametrize(
@@ -65,7 +67,7 @@ def test_a_vanishing_region_retimes_like_none(cycle):
         ({"table1": [[0.5, 1e300, 0.1]]}, "table1"),
         ({"table1": [[0.5, 0.5, -0.1]]}, "table1"),
         ({"table1": [[1.5, 0.5, 0.1]]}, "table1"),
-        ({"table1": [[0.5, 0.5, 1e-200]]}, None),
+        ({"table1": [[0.5, 0.5, 1e-200]]}, "table1"),
     ],
 )
 def test_table1_overrides(robot, cycle, settings, needle):
