@@ -771,18 +771,12 @@ fn band_cholesky(a: &mut [f64], n: usize, p: usize) -> Option<Vec<f64>> {
 /// Solves `L L' y = r` in place with the factor of [`band_cholesky`] and the reciprocals of
 /// its diagonal.
 fn band_solve(l: &[f64], inv: &[f64], n: usize, p: usize, r: &mut [f64]) {
-    match p {
-        1 => band_solve_by::<1>(l, inv, n, r),
-        2 => band_solve_by::<2>(l, inv, n, r),
-        3 => band_solve_by::<3>(l, inv, n, r),
-        4 => band_solve_by::<4>(l, inv, n, r),
-        _ => band_solve_any(l, inv, n, p, r),
-    }
+    band_solve_columns(l, inv, n, p, &mut [r]);
 }
 
-/// [`band_solve`] of several columns, side by side: each column takes the operations of its
-/// own [`band_solve`] in the same order (the same values), but the columns' substitutions,
-/// each a chain of dependent multiplications and subtractions, overlap.
+/// [`band_solve`] of several columns, side by side: each column takes the same operations in
+/// the same order as alone (the same values), but the columns' substitutions, each a chain of
+/// dependent multiplications and subtractions, overlap.
 fn band_solve_columns(l: &[f64], inv: &[f64], n: usize, p: usize, cols: &mut [&mut [f64]]) {
     match p {
         1 => band_solve_columns_by::<1>(l, inv, n, cols),
@@ -795,7 +789,9 @@ fn band_solve_columns(l: &[f64], inv: &[f64], n: usize, p: usize, cols: &mut [&m
     }
 }
 
-/// [`band_solve_columns`] for the half-width `P`, as [`band_solve_by`] column by column.
+/// [`band_solve_columns`] for the half-width `P` (`smooth`'s is 3): away from the ends the
+/// inner loops are unrolled, the terms subtracted in [`band_solve_any`]'s order (the same
+/// values).
 fn band_solve_columns_by<const P: usize>(
     l: &[f64],
     inv: &[f64],
@@ -855,38 +851,6 @@ fn band_solve_any(l: &[f64], inv: &[f64], n: usize, p: usize, r: &mut [f64]) {
         let mut s = r[i];
         for m in (i + 1)..(i + 1 + p).min(n) {
             s -= l[m * w + (m - i)] * r[m];
-        }
-        r[i] = s * inv[i];
-    }
-}
-
-/// [`band_solve`] for the half-width `P` (`smooth`'s is 3): away from the ends the inner
-/// loops are unrolled, the terms subtracted in [`band_solve_any`]'s order (the same values).
-fn band_solve_by<const P: usize>(l: &[f64], inv: &[f64], n: usize, r: &mut [f64]) {
-    if n <= 2 * P {
-        return band_solve_any(l, inv, n, P, r);
-    }
-    let w = P + 1;
-    band_solve_any_forward(l, inv, P, P, r);
-    for i in P..n {
-        let li = &l[i * w..i * w + w];
-        let mut s = r[i];
-        for d in (1..=P).rev() {
-            s -= li[d] * r[i - d];
-        }
-        r[i] = s * inv[i];
-    }
-    for i in (n - P..n).rev() {
-        let mut s = r[i];
-        for m in (i + 1)..n {
-            s -= l[m * w + (m - i)] * r[m];
-        }
-        r[i] = s * inv[i];
-    }
-    for i in (0..n - P).rev() {
-        let mut s = r[i];
-        for d in 1..=P {
-            s -= l[(i + d) * w + d] * r[i + d];
         }
         r[i] = s * inv[i];
     }
