@@ -491,6 +491,23 @@ pub fn critical_points<'py>(
     )
 }
 
+/// The arguments of a frequency search, checked: the settings, samples a trial, `f_max`, `tol`.
+fn search_args(
+    method: &str,
+    settings: Option<&Bound<'_, PyDict>>,
+    samples: &IntArg,
+    (f_max, tol): (f64, f64),
+) -> PyResult<(ScheduleSettings, usize, f64, f64)> {
+    let s = settings_from(method, settings)?;
+    let n = sample_count(samples)?;
+    Ok((
+        s,
+        n,
+        crate::dynamics::f_max_arg(f_max)?,
+        positive("tol", tol)?,
+    ))
+}
+
 /// The scheduler's settings from ``method`` and keyword arguments with the keys of the scenario's
 /// ``[schedule]`` table (``ScheduleSettings`` through serde: its defaults, its checks). The keys
 /// of ``[schedule.smooth]`` may be given flat too (``knots=400``) or as ``smooth={...}``;
@@ -887,9 +904,7 @@ impl Robot {
         coulomb: bool,
         settings: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Option<f64>> {
-        let s = settings_from(method, settings)?;
-        let n = sample_count(&samples)?;
-        let (f_max, tol) = (crate::dynamics::f_max_arg(f_max)?, positive("tol", tol)?);
+        let (s, n, f_max, tol) = search_args(method, settings, &samples, (f_max, tol))?;
         let model = dynamics(self, coulomb);
         let motor = &self.params().motor;
         interruptible(py, || {
@@ -943,9 +958,7 @@ impl Robot {
         coulomb: bool,
         settings: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let s = settings_from(method, settings)?;
-        let n = sample_count(&samples)?;
-        let (f_max, tol) = (crate::dynamics::f_max_arg(f_max)?, positive("tol", tol)?);
+        let (s, n, f_max, tol) = search_args(method, settings, &samples, (f_max, tol))?;
         let (model, motor) = (dynamics(self, coulomb), &self.params().motor);
         let cycle = AdeptCycle::default();
         let limit = interruptible(py, || {

@@ -100,21 +100,15 @@ pub(super) struct Scale<'a> {
     pub(super) acceleration: Option<&'a [f64]>,
 }
 
-/// What the dense check collects for the next solve: per block of `block` dense intervals
-/// (one collocation interval), whether the torque ratio exceeds `torque` somewhere in it, and
-/// whether the mean torque rate (jerk) of a joint over one of its dense intervals exceeds
-/// `rate * weight_m` (`jerk`).
+/// What the dense check looks for, for the next solve ([`Found`]): per block of `block` dense
+/// intervals (one collocation interval), whether the torque ratio exceeds `torque` somewhere
+/// in it, and whether the mean torque rate (jerk) of a joint over one of its dense intervals
+/// exceeds `rate * weight_m` (`jerk`).
 pub(super) struct Refine<'a> {
     pub(super) block: usize,
     pub(super) torque: f64,
     pub(super) rate: Option<(f64, &'a [f64])>,
     pub(super) jerk: Option<(f64, &'a [f64])>,
-    /// Blocks (collocation intervals) whose torque ratio exceeds `torque`.
-    pub(super) torque_blocks: &'a mut Vec<usize>,
-    /// Blocks whose dense rate (jerk) exceeds `rate` (`jerk`).
-    pub(super) rate_blocks: &'a mut Vec<usize>,
-    /// The first dense interval (its end point) whose rate or jerk exceeds its threshold.
-    pub(super) first_rate: Option<usize>,
 }
 
 /// Checks a re-timing `beta(s)` of a path on `intervals` uniform intervals of `s` (see the
@@ -146,7 +140,7 @@ pub fn check_dense(
         speed,
         acceleration: None,
     };
-    Ok(dense(problem, &grid, scale, spline, None))
+    Ok(dense(problem, &grid, scale, spline, None).0)
 }
 
 /// The buffers of one dense pass: this point's torque and acceleration, the previous point's.
@@ -273,15 +267,19 @@ fn common(v: &[f64]) -> Option<f64> {
 /// hundreds of microseconds, against a few for the threads' hand-over).
 const SHARED_INTERVALS: usize = 4096;
 
-/// What one stretch of the dense pass found for refinement (see [`Refine`]).
+/// What the dense pass (or a stretch of it) found for refinement ([`Refine`]).
 #[derive(Default)]
-struct Found {
-    torque_blocks: Vec<usize>,
-    rate_blocks: Vec<usize>,
-    first_rate: Option<usize>,
+pub(super) struct Found {
+    /// Blocks (collocation intervals) whose torque ratio exceeds `torque`, in order.
+    pub(super) torque_blocks: Vec<usize>,
+    /// Blocks whose dense rate (jerk) exceeds `rate` (`jerk`), in order.
+    pub(super) rate_blocks: Vec<usize>,
+    /// The first dense interval (its end point) whose rate or jerk exceeds its threshold.
+    pub(super) first_rate: Option<usize>,
 }
 
-/// The dense check on `grid`, collecting refinement blocks into `refine` if given. On a long
+/// The dense check on `grid`, and what it found against `refine`'s thresholds if given (nothing
+/// without them). On a long
 /// grid the two halves (split at a block's end) are checked on two threads and their figures
 /// merged: the peaks and the blocks as one pass finds them, the RMS sums as the sum of the
 /// halves' sums; the same values whatever the number of threads.
@@ -290,10 +288,10 @@ pub(super) fn dense(
     grid: &DenseGrid,
     scale: Scale<'_>,
     spline: &PeriodicBSpline,
-    mut refine: Option<&mut Refine<'_>>,
-) -> DenseCheck {
+    refine: Option<&Refine<'_>>,
+) -> (DenseCheck, Found) {
     let intervals = grid.intervals;
-    let block = refine.as_ref().map_or(usize::MAX, |r| r.block.max(1));
+    let block = refine.map_or(usize::MAX, |r| r.block.max(1));
     let split = if intervals < SHARED_INTERVALS {
         0
     } else if block == usize::MAX {
@@ -301,8 +299,7 @@ pub(super) fn dense(
     } else {
         intervals.div_ceil(block) / 2 * block
     };
-    let rf = refine.as_deref();
-    let pass = |range: (usize, usize)| stretch(problem, grid, scale, spline, rf, range);
+    let pass = |range: (usize, usize)| stretch(problem, grid, scale, spline, refine, range);
     let (mut out, found) = if split == 0 || split >= intervals {
         pass((0, intervals))
     } else {
@@ -314,13 +311,8 @@ pub(super) fn dense(
         fa.first_rate = fa.first_rate.or(fb.first_rate);
         (a, fa)
     };
-    if let Some(rf) = refine.as_mut() {
-        rf.torque_blocks.extend(found.torque_blocks);
-        rf.rate_blocks.extend(found.rate_blocks);
-        rf.first_rate = rf.first_rate.or(found.first_rate);
-    }
     finish(&mut out, scale);
-    out
+    (out, found)
 }
 
 /// The dense pass over the points `range.0 ..= range.1` (a stretch after the first starts at a

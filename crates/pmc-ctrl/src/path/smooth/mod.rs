@@ -188,7 +188,7 @@ pub use settings::{all, Objective, SmoothLimits, SmoothOptions};
 pub use solve::MAX_ROW_PASSES;
 pub use spline::PeriodicBSpline;
 
-use dense::{dense, DenseGrid, Refine, Scale};
+use dense::{dense, DenseGrid, Found, Refine, Scale};
 use program::{friction_tangent, Collocation};
 use settings::Scaled;
 use solve::{solve_once, Linearisation, Outcome, Setup, Warm};
@@ -602,13 +602,6 @@ impl<'a> Run<'a> {
     }
 }
 
-/// Refinement collected by the dense check of one solve.
-#[derive(Default)]
-struct Blocks {
-    torque: Vec<usize>,
-    rate: Vec<usize>,
-}
-
 /// Scales `spline` so that its exact cycle time is 1 (normalised).
 fn unit_cycle(spline: &mut PeriodicBSpline, solver: &'static str) -> Result<(), PathError> {
     let time = spline.cycle_time();
@@ -641,13 +634,18 @@ impl Run<'_> {
         let (friction_error, tangent_error) =
             linearisation_errors(self.ctx, &self.pts, (&self.beta0, &beta1), &out.binding);
         unit_cycle(&mut spline, solver.name())?;
-        let mut blocks = Blocks::default();
-        let (check, first_rate) = self.check(&spline, out.lambda, &mut blocks);
-        let first_torque = blocks.torque.first().map(|b| b * self.opt.dense_factor);
+        let (check, found) = self.check(&spline, out.lambda);
+        let (first_rate, first_torque) = (
+            found.first_rate,
+            found
+                .torque_blocks
+                .first()
+                .map(|b| b * self.opt.dense_factor),
+        );
         let settled_friction = friction_error <= REFINE_TOLERANCE * out.lambda;
         let (before_points, before_pairs) = (self.pts.len(), self.pairs.len());
         if self.opt.refine && settled_friction && self.refinements < MAX_REFINEMENT_POINTS {
-            self.refine(blocks);
+            self.refine(found);
         }
         let rate_refined = self.pairs.len() > before_pairs;
         let refined = rate_refined || self.pts.len() > before_points;
@@ -682,37 +680,22 @@ impl Run<'_> {
         Ok((step, !draft && ((met && settled) || hopeless)))
     }
 
-    /// The dense check of `spline`, collecting the blocks to refine against the program's
-    /// bound `lambda` and the rate limits.
-    fn check(
-        &self,
-        spline: &PeriodicBSpline,
-        lambda: f64,
-        blocks: &mut Blocks,
-    ) -> (DenseCheck, Option<usize>) {
+    /// The dense check of `spline`, and the blocks to refine against the program's bound
+    /// `lambda` and the rate limits.
+    fn check(&self, spline: &PeriodicBSpline, lambda: f64) -> (DenseCheck, Found) {
         let tol = self.opt.rate_tolerance;
         fn threshold(s: &Option<Scaled>, tol: f64) -> Option<(f64, &[f64])> {
             s.as_ref()
                 .map(|s| (s.limit * (1.0 + 0.5 * tol), s.weight.as_slice()))
         }
-        let mut refine = Refine {
+        let refine = Refine {
             block: self.opt.dense_factor,
             torque: lambda * (1.0 + REFINE_TOLERANCE),
             rate: threshold(&self.ctx.rate, tol),
             jerk: threshold(&self.ctx.jerk, tol),
-            torque_blocks: &mut blocks.torque,
-            rate_blocks: &mut blocks.rate,
-            first_rate: None,
         };
         let ctx = self.ctx;
-        let check = dense(
-            ctx.problem,
-            &self.grid,
-            ctx.scale(),
-            spline,
-            Some(&mut refine),
-        );
-        (check, refine.first_rate)
+        dense(ctx.problem, &self.grid, ctx.scale(), spline, Some(&refine))
     }
 }
 
@@ -721,16 +704,16 @@ impl Run<'_> {
     /// interval where the bound is exceeded between its collocation points (adding only the
     /// largest lets the bulge move to the next dense point, a solve per move), rate rows on
     /// every dense interval of a collocation interval where a dense rate exceeds its limit.
-    fn refine(&mut self, blocks: Blocks) {
+    fn refine(&mut self, found: Found) {
         let block = self.opt.dense_factor;
-        for b in blocks.torque {
+        for b in found.torque_blocks {
             if self.done_torque.insert(b) {
                 for d in b * block + 1..(b + 1) * block {
                     self.add(d);
                 }
             }
         }
-        for b in blocks.rate {
+        for b in found.rate_blocks {
             if self.done_rate.insert(b) {
                 for d in b * block..(b + 1) * block {
                     let (pa, pb) = (self.add(d), self.add(d + 1));
