@@ -1383,7 +1383,6 @@ pub fn frequency_limits(
     f_max: f64,
     tol: f64,
 ) -> Result<FrequencyLimit, ScheduleError> {
-    let starts = search_starts(dynamics, motor, template, samples, settings, f_max, tol)?;
     let trials = Trials {
         dynamics,
         motor,
@@ -1392,35 +1391,11 @@ pub fn frequency_limits(
         settings,
         done: std::sync::Mutex::new(Vec::new()),
     };
+    let starts = trials.search_starts(f_max, tol)?;
     trials.shared_starts(&starts)?;
     let found = trials.searches(&starts, f_max, tol)?;
     FrequencyLimit::from_searches(found, f_max, |limit, f| {
         trials.motor_over(limit, f, f_max, tol)
-    })
-}
-
-/// Where each search of [`frequency_limits`] starts (peak torque, speed, RMS torque): the
-/// template's frequency, or for `optimized` the limits `auto` finds (the template's frequency
-/// for a limit `auto` does not find).
-fn search_starts(
-    dynamics: &Dynamics,
-    motor: &Motor,
-    template: &AdeptCycle,
-    samples: usize,
-    settings: &ScheduleSettings,
-    f_max: f64,
-    tol: f64,
-) -> Result<[f64; 3], ScheduleError> {
-    Ok(match settings.method {
-        Method::Optimized => {
-            let auto = ScheduleSettings {
-                method: Method::Auto,
-                ..settings.clone()
-            };
-            let found = frequency_limits(dynamics, motor, template, samples, &auto, f_max, tol)?;
-            Limit::ALL.map(|l| found.of(l).unwrap_or(template.frequency))
-        }
-        _ => [template.frequency; 3],
     })
 }
 
@@ -1437,6 +1412,32 @@ struct Trials<'a> {
 }
 
 impl Trials<'_> {
+    /// Where each search of [`frequency_limits`] starts (peak torque, speed, RMS torque): the
+    /// template's frequency, or for `optimized` the limits `auto` finds (the template's
+    /// frequency for a limit `auto` does not find).
+    fn search_starts(&self, f_max: f64, tol: f64) -> Result<[f64; 3], ScheduleError> {
+        let (t, settings) = (self.template, self.settings);
+        Ok(match settings.method {
+            Method::Optimized => {
+                let auto = ScheduleSettings {
+                    method: Method::Auto,
+                    ..settings.clone()
+                };
+                let found = frequency_limits(
+                    self.dynamics,
+                    self.motor,
+                    t,
+                    self.samples,
+                    &auto,
+                    f_max,
+                    tol,
+                )?;
+                Limit::ALL.map(|l| found.of(l).unwrap_or(t.frequency))
+            }
+            _ => [t.frequency; 3],
+        })
+    }
+
     /// Tries once, before the searches part, each start that several searches share.
     fn shared_starts(&self, starts: &[f64; 3]) -> Result<(), ScheduleError> {
         for (i, f) in starts.iter().enumerate() {
