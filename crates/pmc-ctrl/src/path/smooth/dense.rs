@@ -263,8 +263,11 @@ fn common(v: &[f64]) -> Option<f64> {
     v.iter().all(|&x| x == first).then_some(first)
 }
 
-/// Dense intervals above which the check runs in two halves on two threads (a half then takes
-/// hundreds of microseconds, against a few for the threads' hand-over).
+/// Dense intervals above which the check runs in two halves on two threads: at 1,000 knots
+/// (20,000 intervals) the four checks of a `smooth` call take 12 % of its instructions, a
+/// half-check hundreds of microseconds, well above what handing it to a sleeping worker costs
+/// (a split of the interior point's passes, tens of microseconds each, gained nothing on two
+/// cores: `examples/smooth_speed`).
 const SHARED_INTERVALS: usize = 4096;
 
 /// What the dense pass (or a stretch of it) found for refinement ([`Refine`]).

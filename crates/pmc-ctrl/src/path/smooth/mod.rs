@@ -241,7 +241,7 @@ const WARM_UP_TOLERANCE: f64 = 1e-4;
 /// solution is a linearisation point and says where to refine, and the iterations never stop
 /// at it (without refinement, [`SmoothOptions::refine`] false, there is no draft: a program
 /// without friction or rate bounds is then one solve). On the PMC's Adept cycle (1 to 4 Hz; 200 and 1,000 knots; with and without a rate
-/// bound) the draft at 1e-6 saves 3 to 10 interior-point iterations a call against
+/// bound) the draft at 1e-6 saves 2 to 10 interior-point iterations a call against
 /// [`crate::path::solver::ipm::TOLERANCE`] (65 against 69 at 1 Hz, 1,000 knots), the bounds the
 /// same to seven digits; where the draft's solution would have been the result (4 Hz, 1,000
 /// knots, no rate bound) a solve more follows (76 iterations against 59). At 1e-4 and 1e-5 the
