@@ -1262,7 +1262,7 @@ fn the_main_job_tells_the_story_and_strict_exits_3() {
     for needle in [
         "Adept cycle at 4 Hz, cycle time 0.2500 s",
         "  as given  peak torque 128.5 % of the motors' 3.82 N m: over (within it up to 3.5",
-        "  smooth    same cycle time: peak torque 75.0 % (cut 41.6 %); no re-timing goes below ",
+        "  smooth    same cycle time: peak torque 75.0 % (cut 41.7 %); no re-timing goes below ",
         "  LQR       tracks it at 10000 Hz, torque clipped at the peak",
         "EXCEEDED: RMS torque",
         "  duty      over the rated RMS torque",

@@ -1,5 +1,5 @@
 //! What the speed examples share: the runs asked for, the median, the calling thread's CPU
-//! time, and the PMC's 1 Hz Adept cycle as path coefficients.
+//! time, and the PMC's Adept cycle as path coefficients.
 
 #![allow(dead_code)]
 
@@ -33,9 +33,14 @@ pub fn thread_cpu() -> Option<f64> {
 /// The default robot, its dynamics, and the path coefficients of its Adept cycle at 1 Hz on
 /// 1,001 samples.
 pub fn pmc_1hz() -> (PmcParams, Dynamics, PathCoefficients) {
+    pmc_at(1.0)
+}
+
+/// [`pmc_1hz`] at `frequency` (Hz).
+pub fn pmc_at(frequency: f64) -> (PmcParams, Dynamics, PathCoefficients) {
     let p = PmcParams::default();
     let dynamics = Dynamics::new(&p);
-    let traj = AdeptCycle::at_frequency(1.0)
+    let traj = AdeptCycle::at_frequency(frequency)
         .sample(1001)
         .expect("Adept cycle");
     let before = evaluate(&dynamics, &p.motor, traj).expect("evaluate");

@@ -133,7 +133,8 @@
 //! enough, since iterating further on the coarse problem saves no solve on the full one. With
 //! refinement, the first solve on the full knots is a draft to a looser tolerance
 //! (`DRAFT_TOLERANCE`, 1e-6): its solution is the next linearisation point and says where to
-//! refine, and the iterations do not stop at it.
+//! refine (where a dense point exceeds its `lambda` by [`DRAFT_REFINE_TOLERANCE`], less than
+//! the tolerance itself, as the solution still moves), and the iterations do not stop at it.
 //!
 //! # Solves
 //!
@@ -214,6 +215,17 @@ pub const TANGENT_TOLERANCE: f64 = 5e-2;
 /// added as a torque collocation point and the program solved again (-).
 pub const REFINE_TOLERANCE: f64 = 1e-3;
 
+/// After the draft (the first solve on the full knots, to `DRAFT_TOLERANCE`), a dense point whose torque ratio exceeds the
+/// program's bound by more than this fraction is added (-): less than [`REFINE_TOLERANCE`],
+/// since the solution still moves as the points are added (the bound rises a little), and a
+/// bulge just below the tolerance at the draft can be above it at the next solution, a solve
+/// more. On the PMC's Adept cycle (1 to 4 Hz; 200 and 1,000 knots; with and without a rate
+/// bound) 3e-4 saves a solve at 1 Hz on 1,000 knots without a rate bound (41 against 59
+/// interior-point iterations) and costs at most two iterations elsewhere; the dense bounds are
+/// lower in eleven of the sixteen cases (by up to 6.5e-4) and at most 8.6e-5 higher in the
+/// others than with [`REFINE_TOLERANCE`] after the draft too (`examples/smooth_sweep`).
+pub const DRAFT_REFINE_TOLERANCE: f64 = 3e-4;
+
 /// Most refinement points added in all (a cap on the program's growth).
 pub const MAX_REFINEMENT_POINTS: usize = 20_000;
 
@@ -231,11 +243,11 @@ pub const RMS_TOLERANCE: f64 = 1e-3;
 pub const PEAK_LEVEL: f64 = 0.999;
 
 /// The interior-point tolerance of the warm-up on a quarter of the knots (-): its solution is
-/// only where the full solve linearises first. At 1e-4 the PMC's 1 Hz programs at 1,000 knots
-/// take 65 interior-point iterations against 72 (no rate bound) and 74 (20 N m/s) at
-/// [`crate::path::solver::ipm::TOLERANCE`], with the same solves and optima
-/// (`examples/smooth_speed`).
-const WARM_UP_TOLERANCE: f64 = 1e-4;
+/// only where the full solve linearises first. On the PMC's Adept cycle (1 to 4 Hz; 200 and
+/// 1,000 knots; with and without a rate bound) 1e-3 takes 3 % fewer interior-point iterations
+/// than 1e-4 (1,045 against 1,079) with the same solves; at 1e-2 the 1 Hz programs at 1,000
+/// knots need two solves more each (`examples/smooth_sweep`).
+const WARM_UP_TOLERANCE: f64 = 1e-3;
 
 /// The interior-point tolerance of the first solve on the full knots, a draft (-): its
 /// solution is a linearisation point and says where to refine, and the iterations never stop
@@ -634,7 +646,12 @@ impl Run<'_> {
         let (friction_error, tangent_error) =
             linearisation_errors(self.ctx, &self.pts, (&self.beta0, &beta1), &out.binding);
         unit_cycle(&mut spline, solver.name())?;
-        let (check, found) = self.check(&spline, out.lambda);
+        let excess = if draft {
+            DRAFT_REFINE_TOLERANCE
+        } else {
+            REFINE_TOLERANCE
+        };
+        let (check, found) = self.check(&spline, out.lambda, excess);
         let (first_rate, first_torque) = (
             found.first_rate,
             found
@@ -681,8 +698,8 @@ impl Run<'_> {
     }
 
     /// The dense check of `spline`, and the blocks to refine against the program's bound
-    /// `lambda` and the rate limits.
-    fn check(&self, spline: &PeriodicBSpline, lambda: f64) -> (DenseCheck, Found) {
+    /// `lambda` (a torque ratio above `lambda (1 + excess)`) and the rate limits.
+    fn check(&self, spline: &PeriodicBSpline, lambda: f64, excess: f64) -> (DenseCheck, Found) {
         let tol = self.opt.rate_tolerance;
         fn threshold(s: &Option<Scaled>, tol: f64) -> Option<(f64, &[f64])> {
             s.as_ref()
@@ -690,7 +707,7 @@ impl Run<'_> {
         }
         let refine = Refine {
             block: self.opt.dense_factor,
-            torque: lambda * (1.0 + REFINE_TOLERANCE),
+            torque: lambda * (1.0 + excess),
             rate: threshold(&self.ctx.rate, tol),
             jerk: threshold(&self.ctx.jerk, tol),
         };

@@ -475,9 +475,19 @@ pub(super) fn base_program(
     Program { k, q, rows, sums }
 }
 
-/// The start of a solve: the linearisation point's coefficients (1 without one) off the
-/// floor, the objective's variable above its value there (`lambda` above their largest torque
-/// ratio; with the RMS objective `rho` above the largest of `prog`'s RMS sums), a unit slack.
+/// The factor on the start's coefficients (-): the linearisation point (the original timing, or
+/// a solution scaled to the duration) meets the cycle time with equality, and a start on a
+/// constraint's boundary gets a unit slack there, a primal residual as large as the bound, which
+/// the interior point's first steps then spend on. Times `1.01`, the start's cycle time is
+/// `1.01^(-1/2)` (0.5 % inside). On the PMC's Adept cycle (1 to 4 Hz; 200 and 1,000 knots; with
+/// and without a rate bound) this saves 4 % of the interior-point iterations (1,045 against
+/// 1,092) with the same solves (`examples/smooth_sweep`).
+const START_SCALE: f64 = 1.01;
+
+/// The start of a solve: the linearisation point's coefficients (1 without one) times
+/// [`START_SCALE`], off the floor, the objective's variable above its value there (`lambda`
+/// above their largest torque ratio; with the RMS objective `rho` above the largest of `prog`'s
+/// RMS sums), a unit slack.
 pub(super) fn start(
     pts: &Collocation,
     coefficients0: Option<&[f64]>,
@@ -489,7 +499,7 @@ pub(super) fn start(
     let k = pts.k;
     let mut x = vec![0.0; k + 2];
     for (i, xi) in x[..k].iter_mut().enumerate() {
-        *xi = coefficients0.map_or(1.0, |c| c[i]).max(1.5 * min_beta);
+        *xi = (START_SCALE * coefficients0.map_or(1.0, |c| c[i])).max(1.5 * min_beta);
     }
     let value = match rms_objective {
         Some(prog) => prog.sums[1..]
