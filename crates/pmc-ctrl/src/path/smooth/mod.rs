@@ -252,13 +252,13 @@ const WARM_UP_TOLERANCE: f64 = 1e-3;
 /// The interior-point tolerance of the first solve on the full knots, a draft (-): its
 /// solution is a linearisation point and says where to refine, and the iterations never stop
 /// at it (without refinement, [`SmoothOptions::refine`] false, there is no draft: a program
-/// without friction or rate bounds is then one solve). On the PMC's Adept cycle (1 to 4 Hz; 200 and 1,000 knots; with and without a rate
-/// bound) the draft at 1e-6 saves 2 to 10 interior-point iterations a call against
-/// [`crate::path::solver::ipm::TOLERANCE`] (65 against 69 at 1 Hz, 1,000 knots), the bounds the
-/// same to seven digits; where the draft's solution would have been the result (4 Hz, 1,000
-/// knots, no rate bound) a solve more follows (76 iterations against 59). At 1e-4 and 1e-5 the
-/// draft refines elsewhere at 1 Hz, and a solve more follows there too (`examples/smooth_speed`
-/// with `PMC_SMOOTH_VERBOSE=1`).
+/// without friction or rate bounds is then one solve). On the PMC's Adept cycle (1 to 4 Hz; 200
+/// and 1,000 knots; with and without a rate bound) the draft at 1e-6 takes 1,045 interior-point
+/// iterations against 1,118 at [`crate::path::solver::ipm::TOLERANCE`] (2 to 9 fewer a call; 41
+/// against 45 at 1 Hz, 1,000 knots), with the same solves and dense bounds but at 1 Hz on 200
+/// knots (7e-5 higher). At 1e-5 the draft refines elsewhere at 4 Hz on 1,000 knots and a solve
+/// more follows (69 iterations against 51), at 1e-4 two more at 1 Hz on 1,000 knots (72 against
+/// 41) (`examples/smooth_sweep`).
 const DRAFT_TOLERANCE: f64 = 1e-6;
 
 /// Elastic slack above which a run that did not converge is an error (the rate bound cannot be
