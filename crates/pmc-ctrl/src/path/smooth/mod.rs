@@ -206,9 +206,9 @@ pub const FRICTION_TOLERANCE: f64 = 1e-4;
 /// rows is at most this fraction below its value at the new solution (-): the rows were then
 /// that little stricter than the rate bound, and a solve about the new solution would change
 /// them by no more. The rate bound itself is checked on the dense grid regardless. At 5 % one
-/// solve fewer is needed on the PMC's 1 Hz cycle (1,000 knots, 20 N m/s), for a peak bound
-/// 8e-5 above the converged one (0.048166 against 0.048162 at 1e-3; `cargo run --release -p
-/// pmc-ctrl --example smooth_speed`).
+/// solve fewer is needed on the PMC's cycle at 1,000 knots with a rate bound (1 to 4 Hz: 61 to
+/// 71 interior-point iterations against 91 to 103 at 1e-3), for dense bounds at most 9.5e-5
+/// above those at 1e-3 (1 Hz, 20 N m/s: 0.048135 against 0.048131; `examples/smooth_sweep`).
 pub const TANGENT_TOLERANCE: f64 = 5e-2;
 
 /// A dense point whose torque ratio exceeds the program's bound by more than this fraction is
