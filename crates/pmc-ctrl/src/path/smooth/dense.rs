@@ -264,7 +264,7 @@ fn common(v: &[f64]) -> Option<f64> {
 }
 
 /// Dense intervals above which the check runs in two halves on two threads: at 1,000 knots
-/// (20,000 intervals) the four checks of a `smooth` call take 12 % of its instructions, a
+/// (20,000 intervals) the three checks of a `smooth` call take 11 % of its instructions, a
 /// half-check hundreds of microseconds, well above what handing it to a sleeping worker costs
 /// (a split of the interior point's passes, tens of microseconds each, gained nothing on two
 /// cores: `examples/smooth_speed`).

@@ -1021,10 +1021,11 @@ fn start(prog: &Program, x0: &[f64], wk: &mut Work) -> Result<State, IpmError> {
     }
     // Multipliers of 1, and of 1 / s where the slack is below 1, so that no product s_i z_i
     // starts below 1 (a nearly binding row starts no closer to its end of the central path
-    // than the others): 78 iterations against 85 on the 1 Hz program with a rate bound, 76
-    // against 79 without (`examples/smooth_speed`, every solve to `TOLERANCE`). Centring every
-    // product on the mean slack instead saves as many there, but leaves elastic programs (an
-    // unreachable rate bound in `tests/smooth.rs`) unsolved in 100 iterations.
+    // than the others): 1,045 interior-point iterations against 1,125 with multipliers of 1
+    // over `examples/smooth_sweep` (61 against 66 on the 1 Hz program at 1,000 knots with a
+    // rate bound, 41 against 45 without). Centring every product on the mean slack instead
+    // leaves elastic programs (an unreachable rate bound in `tests/smooth.rs`) unsolved in 100
+    // iterations.
     for (z, &s) in st.z.iter_mut().zip(&st.s) {
         *z = (1.0 / s).max(1.0);
     }
@@ -1450,7 +1451,8 @@ fn assemble(prog: &Program, st: &State, runs: &Runs, dl: &mut [f64], nm: &mut No
 }
 
 /// Moves the iterate along the direction: separate primal and dual steps, as in linear
-/// programming (a fifth fewer iterations than one step for both on `smooth`'s programs), the
+/// programming (1,045 interior-point iterations against 1,206 with one step for both over
+/// `examples/smooth_sweep`), the
 /// fraction [`STEP_FRACTION`] of the way to the boundary, the primal one shortened to stay in
 /// the domain of the convex sums (`beta > 0`; the floor rows should see to it). `trial` is a
 /// workspace of the variables' length.
