@@ -1452,10 +1452,9 @@ fn assemble(prog: &Program, st: &State, runs: &Runs, dl: &mut [f64], nm: &mut No
 
 /// Moves the iterate along the direction: separate primal and dual steps, as in linear
 /// programming (1,045 interior-point iterations against 1,206 with one step for both over
-/// `examples/smooth_sweep`), the
-/// fraction [`STEP_FRACTION`] of the way to the boundary, the primal one shortened to stay in
-/// the domain of the convex sums (`beta > 0`; the floor rows should see to it). `trial` is a
-/// workspace of the variables' length.
+/// `examples/smooth_sweep`), the fraction [`STEP_FRACTION`] of the way to the boundary, the
+/// primal one shortened to stay in the domain of the convex sums (`beta > 0`; the floor rows
+/// should see to it). `trial` is a workspace of the variables' length.
 fn take_step(
     prog: &Program,
     st: &mut State,
