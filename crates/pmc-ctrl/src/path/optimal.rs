@@ -745,20 +745,15 @@ impl<'a> Grid<'a> {
         let n = self.s.len();
         match self.ends {
             Ends::Seam => self.periodic_min_time(lambda, friction, sc),
-            Ends::Free => {
-                self.backward(lambda, friction, (0.0, self.b_max[n - 1]), sc)?;
+            Ends::Free | Ends::Rest => {
+                let free = self.ends == Ends::Free;
+                let end = if free { self.b_max[n - 1] } else { 0.0 };
+                self.backward(lambda, friction, (0.0, end), sc)?;
                 if sc.sets[0].0 > 0.0 {
                     return Err(Stuck::At(0));
                 }
-                // From the fastest controllable start.
-                self.forward(sc.sets[0].1, sc)
-            }
-            Ends::Rest => {
-                self.backward(lambda, friction, (0.0, 0.0), sc)?;
-                if sc.sets[0].0 > 0.0 {
-                    return Err(Stuck::At(0));
-                }
-                self.forward(0.0, sc)
+                // From the fastest controllable start, or from rest.
+                self.forward(if free { sc.sets[0].1 } else { 0.0 }, sc)
             }
         }
     }

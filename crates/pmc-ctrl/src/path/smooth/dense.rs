@@ -282,10 +282,9 @@ pub(super) struct Found {
 }
 
 /// The dense check on `grid`, and what it found against `refine`'s thresholds if given (nothing
-/// without them). On a long
-/// grid the two halves (split at a block's end) are checked on two threads and their figures
-/// merged: the peaks and the blocks as one pass finds them, the RMS sums as the sum of the
-/// halves' sums; the same values whatever the number of threads.
+/// without them). On a long grid the two halves (split at a block's end) are checked on two
+/// threads and their figures merged: the peaks and the blocks as one pass finds them, the RMS
+/// sums as the sum of the halves' sums; the same values whatever the number of threads.
 pub(super) fn dense(
     problem: &PathProblem,
     grid: &DenseGrid,

@@ -198,9 +198,9 @@ fn rows_kept(
         .collect()
 }
 
-/// Solves the base program with the candidate rows marked in `keep`, adds the rows left out that the
-/// solution violates and solves again, until none is (after [`MAX_ROW_PASSES`] with every
-/// row): the solution, the rows kept, the solver's iterations and the solves.
+/// Solves the base program with the candidate rows marked in `keep`, adds the rows left out
+/// that the solution violates and solves again, until none is (after [`MAX_ROW_PASSES`] with
+/// every row): the solution, the rows kept, the solver's iterations and the solves.
 fn row_passes(
     (mut prog, cand, mut keep): (Program, &Candidates, Vec<bool>),
     x_start: &[f64],
