@@ -493,3 +493,42 @@ fn a_swing_from_rest_needs_less_than_gravity_alone() {
     assert!((at.time / (0.8 * free) - 1.0).abs() < 1e-3, "{}", at.time);
     assert!(below.is_err() || below.is_ok_and(|t| t > 0.8 * free));
 }
+
+#[test]
+fn smooth_turns_the_pendulum_freely_too() {
+    // `smooth` on the same turning pendulum, periodic: the optimum needs almost no torque, so
+    // the torque is near zero at every point, and a solve that leaves out the rows of the sign
+    // opposite to the torque's there must still be bounded below (`lambda >= 0`). Its spline
+    // turns the pendulum with under 2 % of gravity's torque `m g l` (the cycle time's
+    // quadrature and the bulges between collocation points), near `optimal`'s bound.
+    let limits = Limits::uniform(1, 1.0, None);
+    let smooth_limits = SmoothLimits {
+        objective: Objective::PeakTorque,
+        joints: limits.clone(),
+        torque_rate: None,
+        jerk: None,
+        rms_torque: None,
+    };
+    let p = smooth(
+        &pendulum(1, true),
+        &smooth_limits,
+        &SmoothOptions::default(),
+    )
+    .expect("smooth on the pendulum");
+    let (best, _) = timed(&pendulum(1, true), &limits);
+    eprintln!(
+        "pendulum, smooth: bound {:.4e} ({:.2} % of m g l; optimal {:.4e}), {} solves",
+        p.bound,
+        100.0 * p.bound / MGL,
+        best.bound,
+        p.iterations,
+    );
+    assert!((p.cycle_time - 1.0).abs() < 1e-9, "{}", p.cycle_time);
+    assert!(p.bound < 0.02 * MGL, "{}", p.bound);
+    assert!(
+        p.bound < 1.2 * best.bound,
+        "{} against {}",
+        p.bound,
+        best.bound
+    );
+}

@@ -57,7 +57,8 @@
 //!    (weights `1/M`, half at both ends: the periodic trapezoidal rule, spectrally accurate for
 //!    a smooth periodic integrand);
 //! 3. floor: every coefficient `c_i >= min_beta`, so `beta(s) >= min_beta` everywhere (a
-//!    B-spline lies in the convex hull of its coefficients);
+//!    B-spline lies in the convex hull of its coefficients); and `lambda >= 0`, which the torque
+//!    rows imply but the rows kept in one solve (see Solves) need not;
 //! 4. speed (optional): `max_m (qp_m(s_j) / qdot_max,m)^2 beta_j <= 1` (linear); joint
 //!    acceleration (optional): `|qpp_m beta_j + qp_m u_j / T| <= qddot_max,m` (linear in `c`:
 //!    `beta` and `u = beta' / 2` are);

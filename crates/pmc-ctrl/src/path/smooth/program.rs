@@ -411,7 +411,8 @@ pub(super) fn rate_rows(
     }
 }
 
-/// The rows always in (the floor `c_i >= min_beta`, `e >= 0`), the cycle time and, with
+/// The rows always in (the floor `c_i >= min_beta`, `e >= 0`, the objective's variable `>= 0`),
+/// the cycle time and, with
 /// `rms` (N m per joint), the RMS sums over the first `np` points (the collocation points,
 /// periodic trapezoid weights `1/M`, halved at both ends): each `<= 1`, or with
 /// `rms_objective` `<= rho` (the variable at index `K`). Objective `lambda + rho_e e` (or
@@ -431,6 +432,12 @@ pub(super) fn base_program(
         rows.push(&[(i, -1.0)], -min_beta);
     }
     rows.push(&[(k + 1, -1.0)], 0.0);
+    // The objective's variable is never negative (`|tau| <= lambda tau_peak` at any point, the
+    // RMS sums are squares): implied by the whole program, but not by the rows kept in a solve.
+    // Where a path's torque is near zero at many points (a pendulum turning freely, at the
+    // energy whose turn takes the duration), the rows of one sign left out there let `lambda`
+    // fall without end; the program is unbounded and both solvers stop.
+    rows.push(&[(k, -1.0)], 0.0);
     let weight = |j: usize| if j == 0 || j == np - 1 { 0.5 * h } else { h };
     let term = |j: usize, tau: [f64; 4], tau0: f64| {
         let b = &pts.basis[j];
