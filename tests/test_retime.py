@@ -232,6 +232,31 @@ ARM_LIMITS = dict(
 )
 
 
+def dwell_path(samples: int = 121):
+    """A pick with a dwell: the arm moves, stays (q constant over the middle fifth of the
+    samples) and moves on, turning sharply into and out of the dwell."""
+    s = np.linspace(0.0, 1.0, samples)
+    u = np.where(s < 0.4, s / 0.8, np.where(s > 0.6, (s - 0.2) / 0.8, 0.5))
+    return s, np.column_stack([-0.4 + 1.6 * u, 0.9 - 1.4 * u])
+
+
+def test_smooth_holds_as_run_through_a_dwell():
+    # The sharp turns into and out of the dwell lie between the points of the quintic law's
+    # uniform grid: sampled there alone, smooth's path dynamics missed them and the motion ran
+    # at many times the torque limit. On the knot grid its figures are what runs (the test's
+    # own measurement at 20 kHz) and within a few percent of the bound.
+    s, q = dwell_path()
+    limit = np.array([40.0, 12.0])
+    r = pmc.retime(s, q, 1.0, arm_torque, torque_limit=limit)
+    t, qs, qd, qdd = r.sample(20_000.0)
+    peak = (np.abs(arm_torque(qs, qd, qdd)) / limit).max()
+    none = pmc.retime(s, q, 1.0, arm_torque, torque_limit=limit, method="none")
+    assert none.peak_ratio > 30.0
+    assert peak == pytest.approx(r.peak_ratio, rel=1e-3)
+    assert r.bound <= peak <= 1.06 * r.bound, (peak, r.bound)
+    assert peak < 1.0
+
+
 @pytest.mark.parametrize("method", ["optimal", "none"])
 def test_reported_figures_are_the_tests_own(method):
     s, q = arm_path()

@@ -125,9 +125,16 @@ impl PathProblem {
     /// The same path dynamics from any source, evaluated at its samples (a cycle if the source
     /// is one).
     pub fn sample(source: &dyn PathSource) -> Result<Self, PathError> {
-        let s = source.samples().to_vec();
+        Self::sample_at(source, source.samples().to_vec())
+    }
+
+    /// The same path dynamics from any source, evaluated on the grid `s` (from 0 to 1,
+    /// increasing; errors name the source's sample at or before the point).
+    pub fn sample_at(source: &dyn PathSource, s: Vec<f64>) -> Result<Self, PathError> {
         check_grid(&s)?;
-        let points: Vec<(f64, usize)> = s.iter().copied().zip(0..).collect();
+        let samples = source.samples();
+        let index = |x: f64| samples.partition_point(|&v| v <= x).saturating_sub(1);
+        let points: Vec<(f64, usize)> = s.iter().map(|&x| (x, index(x))).collect();
         let values = Points::of(source, &points, &Known::default())?;
         let slopes = slopes(&s, &values);
         Ok(PathProblem {

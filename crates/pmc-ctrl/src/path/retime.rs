@@ -29,7 +29,7 @@
 //! joint's torque below `lambda*` times its limit.
 //! [`Method::Smooth`]: the lowest peak over smooth re-timings ([`super::smooth`]: `beta(s)` a C2
 //! cubic B-spline, the torque-rate limit imposed), on the coefficients
-//! at the grid's points ([`PathProblem::sample`]); its bound is `optimal`'s `lambda*` too, so
+//! at the grid's points and the spline's knots ([`JointPath::knot_grid`]); its bound is `optimal`'s `lambda*` too, so
 //! that its distance from the bound is what smoothness costs. With
 //! [`Objective::RmsTorque`] `smooth` minimises instead the largest RMS torque against the
 //! joints' rated torques (`rms_torque`), every joint within its peak torque: the thermal,
@@ -357,7 +357,7 @@ pub fn retime(request: &Request<'_>, dynamics: Dynamics<'_>) -> Result<Retiming,
             &table
         }
     };
-    let (bound, timing) = method(source, request).map_err(|e| on_samples(e, &path))?;
+    let (bound, timing) = method(source, &path, request).map_err(|e| on_samples(e, &path))?;
     let mut out = Retiming {
         method: request.method,
         duration: request.duration,
@@ -379,8 +379,13 @@ pub fn retime(request: &Request<'_>, dynamics: Dynamics<'_>) -> Result<Retiming,
     Ok(out)
 }
 
-/// The re-timing of `request.method` and its bound.
-fn method(source: &dyn PathSource, r: &Request<'_>) -> Result<(Option<f64>, Timing), PathError> {
+/// The re-timing of `request.method` and its bound (`smooth` on the path dynamics sampled on
+/// the path's [`JointPath::knot_grid`]).
+fn method(
+    source: &dyn PathSource,
+    path: &JointPath,
+    r: &Request<'_>,
+) -> Result<(Option<f64>, Timing), PathError> {
     if r.method == Method::None {
         return Ok((None, Timing::Original));
     }
@@ -402,7 +407,7 @@ fn method(source: &dyn PathSource, r: &Request<'_>) -> Result<(Option<f64>, Timi
     if let (Method::Optimal, Some(best)) = (r.method, &bound) {
         return Ok((Some(best.bound), Timing::Profile(best.profile.clone())));
     }
-    let problem = PathProblem::sample(source)?;
+    let problem = PathProblem::sample_at(source, path.knot_grid())?;
     let s = smooth(&problem, &limits, &SmoothOptions::default())?;
     let clock = super::smooth::SplineClock::new(s.spline, r.duration);
     Ok((bound.map(|b| b.bound), Timing::Spline(clock)))

@@ -89,6 +89,20 @@ impl TimeLaw {
             }
         }
     }
+    /// The normalised time `sigma` in `[0, 1]` at which the law reaches `p` in `[0, 1]` (the
+    /// law increases; bisection to rounding).
+    pub fn inverse(self, p: f64) -> f64 {
+        let (mut lo, mut hi) = (0.0_f64, 1.0_f64);
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            if self.at(mid).0 < p {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        0.5 * (lo + hi)
+    }
 }
 
 /// The samples' shape and values: at least 4 points, `s` a grid from 0 to 1, `q` of
@@ -189,6 +203,24 @@ impl JointPath {
         };
         self.law = law;
         self
+    }
+
+    /// The algorithms' grid ([`Self::samples`]) with the original timing's `sigma` at every
+    /// knot of the spline added: between two of its points the path is one cubic piece, so
+    /// that coefficients sampled there interpolate to `O(h^3)` even where the samples turn
+    /// sharply (a dwell at a pick: `q'` from its speed to 0 within a sample interval), which the
+    /// uniform grid of the quintic law straddles. For the uniform law it is the knots.
+    pub fn knot_grid(&self) -> Vec<f64> {
+        let n = self.s.len();
+        let mut g = self.grid.clone();
+        if self.law != TimeLaw::Uniform {
+            g.extend(self.s[1..n - 1].iter().map(|&p| self.law.inverse(p)));
+            g.sort_by(f64::total_cmp);
+            // Points within a thousandth of a grid step are one.
+            let h = 1e-3 / (n - 1) as f64;
+            g.dedup_by(|a, b| (*a - *b).abs() < h);
+        }
+        g
     }
 
     /// The original timing.
