@@ -242,9 +242,9 @@ def dwell_path(samples: int = 121):
 
 def test_smooth_holds_as_run_through_a_dwell():
     # The sharp turns into and out of the dwell lie between the points of the quintic law's
-    # uniform grid: sampled there alone, smooth's path dynamics missed them and the motion ran
-    # at many times the torque limit. On the knot grid its figures are what runs (the test's
-    # own measurement at 20 kHz) and within a few percent of the bound.
+    # uniform grid, where path dynamics sampled there alone would not see them (the motion
+    # would run at many times the torque limit). On the knot grid smooth's figures are what
+    # runs (the test's own measurement at 20 kHz), within a few percent of the bound.
     s, q = dwell_path()
     limit = np.array([40.0, 12.0])
     r = pmc.retime(s, q, 1.0, arm_torque, torque_limit=limit)

@@ -28,8 +28,8 @@
 //! re-timing of the path within `T` (periodic, for a cycle moving through its seam) keeps every
 //! joint's torque below `lambda*` times its limit.
 //! [`Method::Smooth`]: the lowest peak over smooth re-timings ([`super::smooth`]: `beta(s)` a C2
-//! cubic B-spline, the torque-rate limit imposed), on the coefficients
-//! at the grid's points and the spline's knots ([`JointPath::knot_grid`]); its bound is `optimal`'s `lambda*` too, so
+//! cubic B-spline, the torque-rate limit imposed), on the coefficients at the grid's points and
+//! the spline's knots ([`JointPath::knot_grid`]); its bound is `optimal`'s `lambda*` too, so
 //! that its distance from the bound is what smoothness costs. With
 //! [`Objective::RmsTorque`] `smooth` minimises instead the largest RMS torque against the
 //! joints' rated torques (`rms_torque`), every joint within its peak torque: the thermal,

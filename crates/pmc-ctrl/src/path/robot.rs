@@ -89,6 +89,7 @@ impl TimeLaw {
             }
         }
     }
+
     /// The normalised time `sigma` in `[0, 1]` at which the law reaches `p` in `[0, 1]` (the
     /// law increases; bisection to rounding).
     pub fn inverse(self, p: f64) -> f64 {

@@ -435,8 +435,8 @@ pub(super) fn base_program(
     // The objective's variable is never negative (`|tau| <= lambda tau_peak` at any point, the
     // RMS sums are squares): implied by the whole program, but not by the rows kept in a solve.
     // Where a path's torque is near zero at many points (a pendulum turning freely, at the
-    // energy whose turn takes the duration), the rows of one sign left out there let `lambda`
-    // fall without end; the program is unbounded and both solvers stop.
+    // energy whose turn takes the duration), the rows of one sign left out there would
+    // otherwise let `lambda` fall without end, a program without a solution.
     rows.push(&[(k, -1.0)], 0.0);
     let weight = |j: usize| if j == 0 || j == np - 1 { 0.5 * h } else { h };
     let term = |j: usize, tau: [f64; 4], tau0: f64| {
