@@ -2,7 +2,8 @@
 //! coefficients, without and with a 20 N m/s torque-rate bound: per setting the wall and
 //! thread-CPU time per call (median of `PMC_SMOOTH_RUNS` calls, default 5; the CPU time comes
 //! from `/proc/thread-self/schedstat` and is what a shared machine's load does not inflate),
-//! solves, interior-point iterations and the bound reached.
+//! solves, interior-point iterations and the bound reached. `PMC_SMOOTH_ONLY=none` (or `rate`)
+//! runs one setting only (for an instruction count of one call under callgrind).
 //!
 //! `cargo run --release -p pmc-ctrl --example smooth_speed`
 
@@ -17,7 +18,15 @@ fn main() {
     let runs = runs(5);
     let (p, _, path) = pmc_1hz();
     let motor = p.motor.clone();
-    for (name, rate) in [("no rate bound", None), ("rate 20 N m/s", Some(20.0))] {
+    let only = std::env::var("PMC_SMOOTH_ONLY").ok();
+    let settings = [
+        ("none", "no rate bound", None),
+        ("rate", "rate 20 N m/s", Some(20.0)),
+    ];
+    for (key, name, rate) in settings {
+        if only.as_deref().is_some_and(|o| o != key) {
+            continue;
+        }
         let settings = SmoothSettings {
             knots: 1000,
             torque_rate_limit: rate,

@@ -27,11 +27,12 @@
 use std::f64::consts::{SQRT_2, TAU};
 use std::time::Instant;
 
-use pmc_ctrl::path::smooth::{smooth, Objective, Smooth, SmoothLimits, SmoothOptions};
+use pmc_ctrl::path::smooth::{smooth, Objective, Smooth, SmoothLimits, SmoothOptions, SplineClock};
 use pmc_ctrl::path::{
     minimum_time, optimal, Fields, Friction, JointPath, Limits, OptimalRetiming, OptimalSettings,
     PathError, PathProblem, PathSource, RobotPath,
 };
+use pmc_kin::Clock;
 
 mod common;
 use common::{Inertia, TwoLink};
@@ -523,8 +524,26 @@ fn smooth_turns_the_pendulum_freely_too() {
         best.bound,
         p.iterations,
     );
+    // As run: the motion on a 10 kHz time grid through its clock, the torque
+    // `J qdd + m g l cos q` of the pendulum itself (`qdd = qp u / T` with
+    // `u = d2s/dsigma2 = T d2tau/dt2`).
+    let clock = SplineClock::new(p.spline.clone(), PT);
+    let (qp, steps) = (TAU / PT, 7_000);
+    let run = (0..steps)
+        .map(|i| {
+            let at = clock.original_time(i as f64 * PT / steps as f64);
+            let u = at.accel * PT;
+            (PJ * qp * u / PT + MGL * (TAU * at.tau / PT).cos()).abs()
+        })
+        .fold(0.0_f64, f64::max);
+    eprintln!("pendulum, smooth as run at 10 kHz: peak {run:.4e}");
     assert!((p.cycle_time - 1.0).abs() < 1e-9, "{}", p.cycle_time);
     assert!(p.bound < 0.02 * MGL, "{}", p.bound);
+    assert!(
+        (run / p.bound - 1.0).abs() < 1e-2,
+        "{run} against {}",
+        p.bound
+    );
     assert!(
         p.bound < 1.2 * best.bound,
         "{} against {}",

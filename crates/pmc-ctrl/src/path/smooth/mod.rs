@@ -220,11 +220,12 @@ pub const REFINE_TOLERANCE: f64 = 1e-3;
 /// whose torque ratio exceeds the program's bound by more than this fraction is added (-): less
 /// than [`REFINE_TOLERANCE`], since the solution still moves as the points are added (the bound
 /// rises a little), and a bulge just below the tolerance at the draft can be above it at the
-/// next solution, a solve more. On the PMC's Adept cycle (1 to 4 Hz; 200 and 1,000 knots; with and without a rate
-/// bound) 3e-4 saves a solve at 1 Hz on 1,000 knots without a rate bound (41 against 59
-/// interior-point iterations) and costs at most two iterations elsewhere; the dense bounds are
-/// lower in eleven of the sixteen cases (by up to 6.5e-4) and at most 8.6e-5 higher in the
-/// others than with [`REFINE_TOLERANCE`] after the draft too (`examples/smooth_sweep`).
+/// next solution, a solve more. On the PMC's Adept cycle (1 to 4 Hz; 200 and 1,000 knots;
+/// with and without a rate bound) 3e-4 saves a solve at 1 Hz on 1,000 knots without a rate
+/// bound (41 against 59 interior-point iterations) and costs at most two iterations elsewhere;
+/// the dense bounds are lower in eleven of the sixteen cases (by up to 6.5e-4) and at most
+/// 8.6e-5 higher in the others than with [`REFINE_TOLERANCE`] after the draft too
+/// (`examples/smooth_sweep`).
 pub const DRAFT_REFINE_TOLERANCE: f64 = 3e-4;
 
 /// Most refinement points added in all (a cap on the program's growth).
