@@ -551,3 +551,55 @@ fn smooth_turns_the_pendulum_freely_too() {
         best.bound
     );
 }
+
+#[test]
+fn smooth_refuses_a_path_moving_at_its_ends_that_is_not_a_cycle() {
+    // `beta` is a periodic spline bounded below: the turning pendulum not marked periodic
+    // moves at both ends, and `smooth` can neither start it from rest (as `optimal` does
+    // there) nor keep its speed as a cycle's seam. The error names the first end and its
+    // speed; marked periodic, the same path solves (the test above).
+    let smooth_limits = SmoothLimits {
+        objective: Objective::PeakTorque,
+        joints: Limits::uniform(1, 1.0, None),
+        torque_rate: None,
+        jerk: None,
+        rms_torque: None,
+    };
+    let e = smooth(
+        &pendulum(1, false),
+        &smooth_limits,
+        &SmoothOptions::default(),
+    )
+    .expect_err("a path moving at its ends, not periodic");
+    let msg = e.to_string();
+    eprintln!("{msg}");
+    match e {
+        PathError::Invalid { key, value, .. } => {
+            assert!(key.contains("s = 0"), "{key}");
+            assert!((value - TAU / PT).abs() < 1e-12, "{value}");
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!(msg.contains("periodic") && msg.contains("rest"), "{msg}");
+}
+
+#[test]
+fn a_profile_from_rest_to_rest_never_runs_backwards() {
+    // The pendulum's two turns not marked periodic: `optimal` starts and ends them at rest. At
+    // the end its clock's rate `dtau/dt` is zero, not the ulp below zero that rounding in the
+    // last span's time leaves (`C_t = 1 / rate` was then about -9e15 in a schedule's report).
+    let limits = Limits::uniform(1, 1.0, None);
+    for n in [2, 3] {
+        let (r, _) = timed(&pendulum(n, false), &limits);
+        let t = PT * n as f64;
+        let rates: Vec<f64> = (0..=20_000)
+            .map(|i| r.profile.original_time(i as f64 * t / 20_000.0).rate)
+            .collect();
+        let (first, last) = (rates[0], rates[rates.len() - 1]);
+        assert!(
+            rates.iter().all(|&v| v >= 0.0),
+            "{n} turns: a negative rate"
+        );
+        assert!(first < 1e-12 && last < 1e-12, "{n} turns: {first} {last}");
+    }
+}

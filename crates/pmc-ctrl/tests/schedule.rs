@@ -918,3 +918,94 @@ fn optimal_bound_is_below_every_method_as_run() {
         assert!((free / bound - 1.0).abs() < 0.02, "{free} vs {bound}");
     }
 }
+
+/// A horizontal circle of radius 80 mm about the workspace's axis at z = -0.5 m, `turns` of it
+/// at constant speed in 1 s (positions only, 201 samples): closed for whole turns, so that its
+/// derivatives come from the periodic spline and it moves through its seam.
+fn circle(turns: f64) -> CartesianTrajectory {
+    let n = 201;
+    let (t, x): (Vec<f64>, Vec<Pose>) = (0..n)
+        .map(|k| {
+            let t = k as f64 / (n - 1) as f64;
+            let a = std::f64::consts::TAU * turns * t;
+            (t, Pose::new(0.08 * a.cos(), 0.08 * a.sin(), -0.5, 0.0))
+        })
+        .unzip();
+    CartesianTrajectory::from_positions(t, x).expect("the circle")
+}
+
+/// A closed trajectory moving through its seam is a cycle for every method: `optimal`'s bound
+/// keeps the path speed at the seam (`b_0 = b_N > 0`, not from rest), and lies at or below
+/// every method as run, `smooth` (whose spline is periodic) included, which comes within 2 %
+/// of it.
+#[test]
+fn a_closed_trajectory_moving_through_its_seam_is_a_cycle() {
+    let r = robot();
+    let traj = circle(1.0);
+    assert!(traj.is_closed() && traj.xd()[0].amax() > 0.1);
+    let optimal = schedule(&r.dynamics, &r.motor, &traj, &settings(Method::Optimal)).unwrap();
+    let bound = optimal.optimal_bound.expect("the bound");
+    let Retiming::Profile(profile) = &optimal.retiming else {
+        panic!("optimal's re-timing is a profile");
+    };
+    let beta = profile.beta();
+    let (b0, bn) = (beta[0], beta[beta.len() - 1]);
+    let mut free = settings(Method::Smooth);
+    free.smooth.relative_torque_rate_limit = None;
+    let smooth = schedule(&r.dynamics, &r.motor, &traj, &free).unwrap();
+    let as_run = |s: &Schedule| s.after.effort.peak_torque_ratio;
+    let none = schedule(&r.dynamics, &r.motor, &traj, &settings(Method::None)).unwrap();
+    eprintln!(
+        "circle: optimal bound {bound:.5} (seam beta {b0:.4} / {bn:.4}), as run: optimal {:.5}, \
+         smooth {:.5}, none {:.5}",
+        as_run(&optimal),
+        as_run(&smooth),
+        as_run(&none)
+    );
+    assert!(b0 > 0.1 && (b0 / bn - 1.0).abs() < 1e-3, "{b0} {bn}");
+    for (name, s) in [("optimal", &optimal), ("smooth", &smooth), ("none", &none)] {
+        assert!(
+            bound <= as_run(s) * (1.0 + 5e-3),
+            "{name}: {} below {bound}",
+            as_run(s)
+        );
+    }
+    assert!(
+        as_run(&smooth) <= bound * 1.02,
+        "{} against {bound}",
+        as_run(&smooth)
+    );
+}
+
+/// A trajectory that moves at an end and does not close is neither a cycle nor a move from
+/// rest to rest: every method refuses it, naming the rate at its start.
+#[test]
+fn an_open_trajectory_moving_at_its_ends_is_refused() {
+    let r = robot();
+    let traj = circle(0.5);
+    assert!(!traj.is_closed());
+    // The open positions-only spline rests at both ends: accepted.
+    assert_eq!(traj.moving_open_end(), None);
+    let moving = CartesianTrajectory::new(
+        traj.t().to_vec(),
+        traj.x().to_vec(),
+        traj.t()
+            .iter()
+            .map(|_| Pose::new(0.0, 0.1, 0.0, 0.0))
+            .collect(),
+        vec![Pose::zeros(); traj.len()],
+    )
+    .unwrap();
+    assert_eq!(moving.moving_open_end(), Some((0, 0.1)));
+    for m in [Method::None, Method::Auto, Method::Optimal, Method::Smooth] {
+        let e = schedule(&r.dynamics, &r.motor, &moving, &settings(m)).unwrap_err();
+        let msg = e.to_string();
+        assert!(
+            matches!(e, ScheduleError::Invalid { value, .. } if value == 0.1)
+                && msg.contains("t = 0")
+                && msg.contains("does not close"),
+            "{m}: {msg}"
+        );
+    }
+    assert!(schedule(&r.dynamics, &r.motor, &traj, &settings(Method::Smooth)).is_ok());
+}

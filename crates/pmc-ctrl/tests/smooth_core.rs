@@ -319,8 +319,9 @@ fn two_link_arm_keeps_its_bound_as_run() {
     }
 }
 
-/// A 7-joint synthetic path: joint `m` moves `q_m = A_m sin(2 pi s + phi_m)` (a cycle), with
-/// inertia `J_m`, gravity-like `G_m cos q_m`, no coupling.
+/// A 7-joint synthetic path: joint `m` moves `q_m = A_m sin(2 pi s + phi_m)` (a cycle, marked
+/// periodic: it moves through its seam), with inertia `J_m`, gravity-like `G_m cos q_m`, no
+/// coupling.
 fn seven_joints(n: usize) -> PathProblem {
     let dof = 7;
     let t = 2.0;
@@ -347,7 +348,9 @@ fn seven_joints(n: usize) -> PathProblem {
         qp: &f[3],
         qpp: &f[4],
     };
-    PathProblem::new(s, dof, fields, t, Friction::uniform(dof, 0.02, 0.0, 0.0)).expect("7 joints")
+    PathProblem::new(s, dof, fields, t, Friction::uniform(dof, 0.02, 0.0, 0.0))
+        .expect("7 joints")
+        .with_periodic(true)
 }
 
 #[test]

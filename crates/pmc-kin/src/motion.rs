@@ -226,7 +226,9 @@ impl SpeedProfile {
         let u = (self.sdot[k + 1].powi(2) - self.sdot[k].powi(2)) / (2.0 * ds);
         let d = sigma - self.sigma[k];
         let s = (self.s[k] + self.sdot[k] * d + 0.5 * u * d * d).clamp(self.s[k], self.s[k + 1]);
-        (s, self.sdot[k] + u * d, u)
+        // The path speed of a span that comes to rest at its end is zero there, not the few
+        // ulps below zero that rounding in `d` can leave (the clock never runs backwards).
+        (s, (self.sdot[k] + u * d).max(0.0), u)
     }
 }
 

@@ -33,6 +33,15 @@ pub const POSITION_CSV_HEADER: &str = "t,x,y,z,phi";
 /// refused with an error naming it instead of an allocation failure that aborts the process.
 pub const MAX_SAMPLES: usize = 10_000_000;
 
+/// The last pose of a closed trajectory equals its first to this (m, rad): see
+/// [`CartesianTrajectory::is_closed`] and [`CartesianTrajectory::from_positions`].
+pub const CLOSED_POSE_TOLERANCE: f64 = 1e-9;
+
+/// The first and last of `v` differ by less than `tol` in every component.
+fn ends_meet(v: &[Pose], tol: f64) -> bool {
+    (v[0] - v[v.len() - 1]).amax() < tol
+}
+
 /// Largest CSV file read (bytes): 10 million rows with derivatives at full precision
 /// ([`CartesianTrajectory::to_csv_string`] writes about 300 bytes a row) fit.
 pub const MAX_CSV_BYTES: u64 = 4 << 30;
@@ -93,12 +102,12 @@ impl CartesianTrajectory {
     }
 
     /// Build from positions only; derivatives from a cubic spline (periodic if the path is
-    /// closed, i.e. the last pose equals the first to 1e-9, else at rest at both ends).
+    /// closed, i.e. the last pose equals the first to [`CLOSED_POSE_TOLERANCE`], else at rest
+    /// at both ends): the result [`is_closed`](Self::is_closed) exactly when its poses meet.
     pub fn from_positions(t: Vec<f64>, x: Vec<Pose>) -> Result<Self, TrajectoryError> {
         let zeros = vec![Pose::zeros(); x.len()];
         check_samples(&t, [("x", &x), ("x", &zeros), ("x", &zeros)])?;
-        let closed = (x[0] - x[x.len() - 1]).amax() < 1e-9;
-        let ends = if closed {
+        let ends = if ends_meet(&x, CLOSED_POSE_TOLERANCE) {
             SplineEnds::Periodic
         } else {
             SplineEnds::Clamped
@@ -146,6 +155,34 @@ impl CartesianTrajectory {
     /// Duration `t_last - t_first` (s).
     pub fn duration(&self) -> f64 {
         self.t[self.t.len() - 1] - self.t[0]
+    }
+
+    /// Whether the trajectory is a closed cycle, to be run over and over: its last sample's
+    /// pose equals its first's to [`CLOSED_POSE_TOLERANCE`] (m, rad), and so do its rate and
+    /// acceleration, each to `1e-6` of its largest component over the trajectory (plus
+    /// `1e-9`): a cycle whose derivatives were written to a CSV with six or more significant
+    /// digits is still one. A trajectory at rest at both ends in the same pose is closed too.
+    pub fn is_closed(&self) -> bool {
+        let scaled = |v: &[Pose]| 1e-6 * v.iter().fold(0.0_f64, |m, p| m.max(p.amax())) + 1e-9;
+        ends_meet(&self.x, CLOSED_POSE_TOLERANCE)
+            && ends_meet(&self.xd, scaled(&self.xd))
+            && ends_meet(&self.xdd, scaled(&self.xdd))
+    }
+
+    /// The first end sample (`0` or `len() - 1`) at which an open trajectory moves, with its
+    /// largest rate component there (m/s or rad/s): `None` for a closed one
+    /// ([`is_closed`](Self::is_closed)) and for one at rest at both ends (every rate component
+    /// there within `1e-9` of the largest over the trajectory). Such a trajectory is neither a
+    /// cycle run over and over nor a move from rest to rest.
+    pub fn moving_open_end(&self) -> Option<(usize, f64)> {
+        if self.is_closed() {
+            return None;
+        }
+        let scale = self.xd.iter().fold(0.0_f64, |m, p| m.max(p.amax()));
+        [0, self.len() - 1]
+            .into_iter()
+            .map(|k| (k, self.xd[k].amax()))
+            .find(|&(_, v)| v > 1e-9 * scale)
     }
 
     /// Pose, rate and acceleration at any time `t` in `[t_first, t_last]` (clamped outside) by
@@ -456,6 +493,67 @@ mod tests {
             .to_string();
         assert!(e.contains("line 3") && e.contains("not finite"), "{e}");
         assert!(CartesianTrajectory::from_csv_str("", "a.csv").is_err());
+    }
+
+    /// A circle's CSV with its derivatives, `digits` significant digits, `turns` turns in 1 s.
+    fn circle_csv(turns: f64, digits: usize) -> String {
+        let mut text = format!("{CARTESIAN_CSV_HEADER}\n");
+        let w = std::f64::consts::TAU * turns;
+        for k in 0..=100 {
+            let t = k as f64 / 100.0;
+            let (c, s) = ((w * t).cos(), (w * t).sin());
+            let v = [
+                0.1 * c,
+                0.1 * s,
+                -0.5,
+                0.0,
+                -0.1 * w * s,
+                0.1 * w * c,
+                0.0,
+                0.0,
+            ];
+            let a = [-0.1 * w * w * c, -0.1 * w * w * s, 0.0, 0.0];
+            let fields: Vec<String> = v
+                .iter()
+                .chain(&a)
+                .map(|x| format!("{x:.digits$e}"))
+                .collect();
+            text += &format!("{t},{}\n", fields.join(","));
+        }
+        text
+    }
+
+    #[test]
+    fn closed_trajectories_and_moving_open_ends() {
+        // A whole turn with its derivatives written to 7 significant digits closes (its ends'
+        // rates agree to 1e-6 of the largest); half a turn does not, and moves at both ends.
+        let whole = CartesianTrajectory::from_csv_str(&circle_csv(1.0, 6), "c.csv").unwrap();
+        assert!(whole.is_closed());
+        assert_eq!(whole.moving_open_end(), None);
+        let half = CartesianTrajectory::from_csv_str(&circle_csv(0.5, 6), "c.csv").unwrap();
+        assert!(!half.is_closed());
+        let (end, v) = half.moving_open_end().expect("moving");
+        assert!(
+            end == 0 && (v - 0.1 * std::f64::consts::PI).abs() < 1e-6,
+            "{end} {v}"
+        );
+        // Positions only: the closed path's periodic spline closes; the open path's clamped
+        // spline rests at both ends.
+        let positions = |turns: f64| {
+            let (t, x): (Vec<f64>, Vec<Pose>) = (0..=100)
+                .map(|k| {
+                    let (t, a) = (
+                        k as f64 / 100.0,
+                        std::f64::consts::TAU * turns * k as f64 / 100.0,
+                    );
+                    (t, Pose::new(0.1 * a.cos(), 0.1 * a.sin(), -0.5, 0.0))
+                })
+                .unzip();
+            CartesianTrajectory::from_positions(t, x).unwrap()
+        };
+        assert!(positions(1.0).is_closed() && positions(1.0).xd()[0].amax() > 0.5);
+        assert!(!positions(0.5).is_closed());
+        assert_eq!(positions(0.5).moving_open_end(), None);
     }
 
     #[test]

@@ -71,7 +71,7 @@
 use pmc_kin::SpeedProfile;
 
 use super::error::check_interrupt;
-use super::source::{amax, Known, PathSource, Points};
+use super::source::{Known, PathSource, Points};
 use super::{Limits, PathError};
 
 /// Relative width of the bracket at which the bisection on the bound stops.
@@ -566,9 +566,7 @@ impl<'a> Grid<'a> {
                 b
             })
             .collect();
-        let scale = (0..n).fold(0.0_f64, |m, k| m.max(amax(at.qp(k))));
-        let at_rest = amax(at.qp(0)) <= 1e-9 * scale && amax(at.qp(n - 1)) <= 1e-9 * scale;
-        let ends = if at_rest {
+        let ends = if at.at_rest_at_ends() {
             Ends::Free
         } else if source.periodic() {
             Ends::Seam

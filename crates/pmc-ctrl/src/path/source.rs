@@ -202,6 +202,25 @@ impl Points {
     pub fn qpp(&self, k: usize) -> &[f64] {
         self.field(k, 4)
     }
+
+    /// Whether the path is at rest at its first and last points: every joint's `qp` there
+    /// within `1e-9` of the largest over the points (a path that never moves is at rest).
+    pub fn at_rest_at_ends(&self) -> bool {
+        self.moving_end(1e-9).is_none()
+    }
+
+    /// The first end point (`0` or `len() - 1`) at which the path moves faster than
+    /// `tolerance` (-) times its largest `|qp|` over the points, with its largest `|qp|` there
+    /// (rad/s), if any.
+    pub fn moving_end(&self, tolerance: f64) -> Option<(usize, f64)> {
+        let n = self.len();
+        let scale = (0..n).fold(0.0_f64, |m, k| m.max(amax(self.qp(k))));
+        [0, n.saturating_sub(1)]
+            .into_iter()
+            .filter(|_| n > 0)
+            .map(|k| (k, amax(self.qp(k))))
+            .find(|&(_, v)| v > tolerance * scale)
+    }
 }
 
 /// The largest `|x_m|`.

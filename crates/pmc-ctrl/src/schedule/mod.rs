@@ -999,6 +999,19 @@ pub fn schedule(
         }
         .into());
     }
+    if let Some((index, speed)) = traj.moving_open_end() {
+        return Err(ScheduleError::Invalid {
+            key: if index == 0 {
+                "the trajectory's largest rate at t = 0 (m/s, rad/s)"
+            } else {
+                "the trajectory's largest rate at its end (m/s, rad/s)"
+            },
+            value: speed,
+            reason: "is not zero and the trajectory does not close: a schedule re-times a cycle \
+                     (the last sample's pose, rate and acceleration those of the first) or a \
+                     move at rest at both ends",
+        });
+    }
     // The algorithms work on the trajectory's own samples; every reported figure is measured
     // on the motion as run.
     let input = evaluate(dynamics, motor, traj.clone())?;

@@ -31,6 +31,8 @@ pub struct PmcPath<'a> {
     /// The trajectory's sample times over its duration.
     samples: Vec<f64>,
     friction: Friction,
+    /// The trajectory is a closed cycle ([`CartesianTrajectory::is_closed`]).
+    closed: bool,
 }
 
 impl<'a> PmcPath<'a> {
@@ -56,6 +58,7 @@ impl<'a> PmcPath<'a> {
                 coulomb,
                 dynamics.options.coulomb_smoothing,
             ),
+            closed: path.is_closed(),
         }
     }
 }
@@ -75,6 +78,12 @@ impl PathSource for PmcPath<'_> {
 
     fn friction(&self) -> &Friction {
         &self.friction
+    }
+
+    /// A closed trajectory (its last sample's pose, rate and acceleration its first's) is a
+    /// cycle run over and over: a re-timing moving through its ends keeps its path speed there.
+    fn periodic(&self) -> bool {
+        self.closed
     }
 
     /// The torque coefficients at `s` (normalised time, cycle = 1): `Psi_dot = psi_d_0

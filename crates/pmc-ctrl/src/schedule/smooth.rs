@@ -46,6 +46,10 @@ pub struct PathCoefficients {
     pub coulomb: f64,
     /// Coulomb smoothing speed `w_c` (rad/s), positive if `coulomb` is not 0.
     pub coulomb_smoothing: f64,
+    /// The path is a cycle run over and over (the trajectory closed:
+    /// [`pmc_kin::CartesianTrajectory::is_closed`]), so that a re-timing moving through its
+    /// ends keeps its path speed there ([`crate::path::PathSource::periodic`]).
+    pub periodic: bool,
 }
 
 impl PathCoefficients {
@@ -86,6 +90,7 @@ impl PathCoefficients {
                 0.0
             },
             coulomb_smoothing: dynamics.options.coulomb_smoothing,
+            periodic: before.cartesian.is_closed(),
         };
         for k in 0..n {
             let cfg = dynamics
@@ -229,13 +234,10 @@ impl PathCoefficients {
             qpp: &qpp,
         };
         let friction = Friction::uniform(4, self.damping, self.coulomb, self.coulomb_smoothing);
-        Ok(PathProblem::new(
-            self.s.clone(),
-            4,
-            fields,
-            self.period,
-            friction,
-        )?)
+        Ok(
+            PathProblem::new(self.s.clone(), 4, fields, self.period, friction)?
+                .with_periodic(self.periodic),
+        )
     }
 
     /// The path coefficients at the points `s` (in `[0, 1]`), interpolated between the samples

@@ -172,7 +172,9 @@
 //! Where the original motion is at rest (`qp = 0`, on the PMC's Adept cycle at `s = 0` and
 //! `s = 0.5`) `a = 0` and the torque does not depend on `u`; `beta` needs no special treatment there
 //! (it is a smooth spline bounded below), and the motion stays at rest there (`qdot = qp
-//! sqrt(beta) = 0`) with the acceleration `qpp beta`.
+//! sqrt(beta) = 0`) with the acceleration `qpp beta`. A path that moves at an end and is not
+//! periodic ([`PathSource::periodic`]) is refused ([`PathError::Invalid`], naming the end):
+//! `beta(0) = beta(1) > 0` would keep neither its speeds there nor rest.
 
 pub mod clock;
 pub mod dense;
@@ -360,6 +362,7 @@ pub fn smooth_with(
 ) -> Result<Smooth, PathError> {
     options.validate()?;
     limits.validate(problem.dof())?;
+    check_ends(problem)?;
     let ctx = Context {
         problem,
         limits,
@@ -402,6 +405,33 @@ pub fn smooth_with(
     Run::new(&ctx, options, start, false)
         .go(solver)
         .map(|(s, _)| s)
+}
+
+/// A path that is not periodic moves at an end, for `smooth`, where its largest `|qp|` there
+/// is above this fraction of its largest over the path (-). A path sampled from a rest-to-rest
+/// motion and splined through its samples keeps a small speed at its ends (4.3e-6 of its peak on
+/// the two-link arm's quintic move of 201 samples, `tests/smooth_core.rs`): `beta` moves the
+/// joints there by that little, and the path counts as at rest.
+pub const MOVING_END: f64 = 1e-3;
+
+/// `beta` is a periodic spline, bounded below: a re-timing of a cycle, or of a path at rest at
+/// both ends (where `beta` does not move the joints). A path that moves at an end and is not a
+/// cycle would be re-timed as if it were one (`beta(0) = beta(1)`, and neither the original
+/// speeds at the ends nor rest there): an error naming the first moving end.
+fn check_ends(problem: &PathProblem) -> Result<(), PathError> {
+    match problem.values().moving_end(MOVING_END) {
+        Some((k, speed)) if !problem.periodic() => Err(PathError::Invalid {
+            key: format!(
+                "the path's largest joint speed |qp| (rad/s) at s = {}",
+                problem.grid()[k]
+            ),
+            value: speed,
+            reason: "smooth re-times a cycle (periodic) or a path at rest at both ends; this \
+                     path moves at an end and is not periodic (optimal re-times it from rest \
+                     to rest)",
+        }),
+        _ => Ok(()),
+    }
 }
 
 /// A rate bound is met: at most `(1 + tol)` times the limit, and either at least `(1 - tol)`
