@@ -358,3 +358,41 @@ def test_a_motionless_cycle_reports_no_nan(robot, run_pmc, pmc_json, tmp_path):
     report = pmc.run(pmc.Scenario.from_dict({"trajectory": {"kind": "csv", "path": str(csv)}, "schedule": {"method": "auto"}, "output": {"trace": False}}))
     assert report.summary["schedule"]["peak_acceleration_reduction"] is None
     assert "NaN" not in report.text and "nan" not in report.summary_json().lower()
+
+
+def _circle_csv(path, turns, derivatives=False):
+    """An 80 mm circle at z = -0.5 m, ``turns`` of it in 1 s at constant speed, 201 samples."""
+    t = np.linspace(0.0, 1.0, 201)
+    w = 2 * np.pi * turns
+    x, y = 0.08 * np.cos(w * t), 0.08 * np.sin(w * t)
+    cols = [t, x, y, np.full_like(t, -0.5), np.zeros_like(t)]
+    header = "t,x,y,z,phi"
+    if derivatives:
+        zero = np.zeros_like(t)
+        cols += [-w * y, w * x, zero, zero, -w * w * x, -w * w * y, zero, zero]
+        header += ",xd,yd,zd,phid,xdd,ydd,zdd,phidd"
+    rows = "\n".join(",".join(f"{v:.17g}" for v in row) for row in zip(*cols))
+    path.write_text(f"{header}\n{rows}\n")
+    return path
+
+
+def test_a_closed_csv_is_a_cycle_and_an_open_moving_one_is_refused(robot, run_pmc, pmc_json, tmp_path):
+    """A CSV circle whose last pose is its first moves through its seam: every method re-times
+    it as a cycle, so that optimal's bound lies at or below smooth as run (smooth's spline is
+    periodic) and below the motion as given, in Python and in the CLI alike. Half a circle with
+    its derivatives moves at both ends and does not close: refused with the rate at t = 0."""
+    closed = pmc.CartesianTrajectory.from_csv(_circle_csv(tmp_path / "circle.csv", 1.0))
+    optimal = robot.schedule(closed, method="optimal", sample_rate=5000.0)
+    smooth = robot.schedule(closed, method="smooth", sample_rate=5000.0)
+    bound = optimal.optimal_bound
+    assert bound <= smooth.effort_after.peak_torque_ratio * (1 + 5e-3)
+    assert bound < optimal.effort_before.peak_torque_ratio
+    assert optimal.effort_after.peak_torque_ratio == pytest.approx(bound, rel=5e-3)
+    cli = pmc_json("schedule", "--trajectory", tmp_path / "circle.csv", "--method", "smooth")["schedule"]
+    assert cli["peak_torque_ratio_after"] >= cli["optimal_grid_bound"] * (1 - 5e-3)
+    open_csv = _circle_csv(tmp_path / "half.csv", 0.5, derivatives=True)
+    with pytest.raises(pmc.InvalidSettingError, match="t = 0.*does not close"):
+        robot.schedule(pmc.CartesianTrajectory.from_csv(open_csv), method="auto")
+    proc = run_pmc("schedule", "--trajectory", open_csv, "--method", "smooth")
+    assert proc.returncode != 0 and "does not close" in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
