@@ -65,18 +65,24 @@ fn timed(source: &dyn PathSource, limits: &Limits) -> (OptimalRetiming, f64) {
     (r, start.elapsed().as_secs_f64())
 }
 
+/// `smooth`'s limits: the peak objective on `limits`, the torque rate within `rate` (N m/s,
+/// every joint) if given.
+fn peak_limits(limits: &Limits, rate: Option<f64>) -> SmoothLimits {
+    SmoothLimits {
+        objective: Objective::PeakTorque,
+        joints: limits.clone(),
+        torque_rate: rate.map(|r| vec![r; limits.torque.len()]),
+        jerk: None,
+        rms_torque: None,
+    }
+}
+
 /// `smooth` with the peak objective on the source's samples, the torque rate within `rate`
 /// (N m/s) if given.
 fn smooth_of(source: &dyn PathSource, limits: &Limits, rate: Option<f64>) -> Smooth {
     let problem = PathProblem::sample(source).expect("the problem");
     assert_eq!(problem.periodic(), source.periodic());
-    let limits = SmoothLimits {
-        objective: Objective::PeakTorque,
-        joints: limits.clone(),
-        torque_rate: rate.map(|r| vec![r; source.dof()]),
-        jerk: None,
-        rms_torque: None,
-    };
+    let limits = peak_limits(limits, rate);
     smooth(&problem, &limits, &SmoothOptions::default()).expect("smooth")
 }
 
@@ -503,13 +509,7 @@ fn smooth_turns_the_pendulum_freely_too() {
     // turns the pendulum with under 2 % of gravity's torque `m g l` (the cycle time's
     // quadrature and the bulges between collocation points), near `optimal`'s bound.
     let limits = Limits::uniform(1, 1.0, None);
-    let smooth_limits = SmoothLimits {
-        objective: Objective::PeakTorque,
-        joints: limits.clone(),
-        torque_rate: None,
-        jerk: None,
-        rms_torque: None,
-    };
+    let smooth_limits = peak_limits(&limits, None);
     let p = smooth(
         &pendulum(1, true),
         &smooth_limits,
@@ -558,13 +558,7 @@ fn smooth_refuses_a_path_moving_at_its_ends_that_is_not_a_cycle() {
     // moves at both ends, and `smooth` can neither start it from rest (as `optimal` does
     // there) nor keep its speed as a cycle's seam. The error names the first end and its
     // speed; marked periodic, the same path solves (the test above).
-    let smooth_limits = SmoothLimits {
-        objective: Objective::PeakTorque,
-        joints: Limits::uniform(1, 1.0, None),
-        torque_rate: None,
-        jerk: None,
-        rms_torque: None,
-    };
+    let smooth_limits = peak_limits(&Limits::uniform(1, 1.0, None), None);
     let e = smooth(
         &pendulum(1, false),
         &smooth_limits,
