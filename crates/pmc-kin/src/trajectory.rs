@@ -37,6 +37,12 @@ pub const MAX_SAMPLES: usize = 10_000_000;
 /// [`CartesianTrajectory::is_closed`] and [`CartesianTrajectory::from_positions`].
 pub const CLOSED_POSE_TOLERANCE: f64 = 1e-9;
 
+/// An open trajectory rests at an end where every rate component there is at most this
+/// fraction of the largest over the trajectory (-): derivatives a user computed by differences
+/// or wrote to a few digits leave a trace of speed at a rest pose, which moves the robot by
+/// nothing a re-timing would see.
+pub const MOVING_END_TOLERANCE: f64 = 1e-3;
+
 /// The first and last of `v` differ by less than `tol` in every component.
 fn ends_meet(v: &[Pose], tol: f64) -> bool {
     (v[0] - v[v.len() - 1]).amax() < tol
@@ -172,8 +178,8 @@ impl CartesianTrajectory {
     /// The first end sample (`0` or `len() - 1`) at which an open trajectory moves, with its
     /// largest rate component there (m/s or rad/s): `None` for a closed one
     /// ([`is_closed`](Self::is_closed)) and for one at rest at both ends (every rate component
-    /// there within `1e-9` of the largest over the trajectory). Such a trajectory is neither a
-    /// cycle run over and over nor a move from rest to rest.
+    /// there within [`MOVING_END_TOLERANCE`] of the largest over the trajectory). Such a
+    /// trajectory is neither a cycle run over and over nor a move from rest to rest.
     pub fn moving_open_end(&self) -> Option<(usize, f64)> {
         if self.is_closed() {
             return None;
@@ -182,7 +188,7 @@ impl CartesianTrajectory {
         [0, self.len() - 1]
             .into_iter()
             .map(|k| (k, self.xd[k].amax()))
-            .find(|&(_, v)| v > 1e-9 * scale)
+            .find(|&(_, v)| v > MOVING_END_TOLERANCE * scale)
     }
 
     /// Pose, rate and acceleration at any time `t` in `[t_first, t_last]` (clamped outside) by
@@ -552,8 +558,23 @@ mod tests {
             CartesianTrajectory::from_positions(t, x).unwrap()
         };
         assert!(positions(1.0).is_closed() && positions(1.0).xd()[0].amax() > 0.5);
-        assert!(!positions(0.5).is_closed());
-        assert_eq!(positions(0.5).moving_open_end(), None);
+        let open = positions(0.5);
+        assert!(!open.is_closed());
+        assert_eq!(open.moving_open_end(), None);
+        // A trace of speed at a rest pose (a rate a user differenced) is rest; more is not.
+        let peak = open.xd().iter().fold(0.0_f64, |m, p| m.max(p.amax()));
+        for (f, moving) in [(1e-4, false), (1e-2, true)] {
+            let mut xd = open.xd().to_vec();
+            xd[0][0] = f * peak;
+            let t = CartesianTrajectory::new(
+                open.t().to_vec(),
+                open.x().to_vec(),
+                xd,
+                open.xdd().to_vec(),
+            )
+            .unwrap();
+            assert_eq!(t.moving_open_end().is_some(), moving, "{f}");
+        }
     }
 
     #[test]
