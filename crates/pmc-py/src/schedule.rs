@@ -794,7 +794,10 @@ impl Robot {
     /// Parameters
     /// ----------
     /// cycle : CartesianTrajectory
-    ///     The trajectory, spanning ``[0, T]``.
+    ///     The trajectory, spanning ``[0, T]``: a cycle run over and over if it closes (its last
+    ///     sample's pose, rate and acceleration its first's: a re-timing may move through its
+    ///     ends), else a move at rest at both ends; one that moves at an end and does not close
+    ///     is an ``InvalidSettingError``.
     /// method : str, default "auto"
     ///     ``none``; ``table1`` (the paper's Table 1); ``auto`` (regions from the critical
     ///     points); ``optimized`` (the regions optimised by Nelder-Mead from ``auto``);
@@ -832,7 +835,7 @@ impl Robot {
     /// ------
     /// InvalidSettingError
     ///     Unknown method or setting, a setting of the wrong type or out of range, a trajectory
-    ///     not starting at 0.
+    ///     not starting at 0, or moving at an end without closing.
     /// UnreachablePoseError
     ///     A sample out of reach.
     /// SingularPoseError

@@ -183,9 +183,11 @@ class Robot:
         max_condition: float = ...,
         **settings: Any,
     ) -> Schedule:
-        """Velocity scheduling at fixed cycle time; ``settings``: the keys of a scenario's
-        ``[schedule]`` table (``smooth``'s flat or as a dict), with their defaults and checks;
-        an unknown key or an invalid value is an ``InvalidSettingError``."""
+        """Velocity scheduling at fixed cycle time; ``cycle`` a cycle if it closes (last
+        sample's pose, rate and acceleration its first's), else at rest at both ends (one that
+        moves at an end and does not close is an ``InvalidSettingError``); ``settings``: the
+        keys of a scenario's ``[schedule]`` table (``smooth``'s flat or as a dict), with their
+        defaults and checks; an unknown key or an invalid value is an ``InvalidSettingError``."""
     def max_frequency(
         self,
         method: _Method = "none",
