@@ -517,3 +517,28 @@ def test_a_cycle_moving_at_its_seam_is_bounded_at_or_below_smooth():
     np.testing.assert_allclose(v0, v1, rtol=1e-6)
     assert abs(v0[0]) > 1.0
     assert opt.peak_ratio <= opt.bound * (1 + 3e-3)
+
+
+def test_a_dwell_is_path_at_rest_that_retiming_shortens():
+    """A move that rests over the middle fifth of its path (q constant there, cosine blends in
+    and out): the torque there does not depend on how fast the re-timing crosses it, so both
+    methods move time out of the dwell, optimal down to its speed cap (a tenth of the dwell's
+    original duration), smooth further, ending below optimal's bound (docs/retime.md). Measured
+    on the motion as run at 20 kHz by the test's own dynamics."""
+    s = np.linspace(0.0, 1.0, 201)
+    blend = lambda x: 0.25 * (1 - np.cos(np.pi * x / 0.4))  # noqa: E731
+    u = np.where(s < 0.4, blend(s), np.where(s > 0.6, 0.5 + blend(s - 0.6), 0.5))
+    q = np.column_stack([-0.4 + 1.6 * u, 0.9 - 1.4 * u])
+    limit = np.array([40.0, 12.0])
+    figures = {}
+    for method in ("none", "optimal", "smooth"):
+        r = pmc.retime(s, q, 1.0, arm_torque, torque_limit=limit, method=method)
+        t, qs, qd, qdd = r.sample(20_000.0)
+        dwell = np.all(np.abs(qs - q[100]) < 1e-9, axis=1).sum() / 20_000.0
+        figures[method] = (r, (np.abs(arm_torque(qs, qd, qdd)) / limit).max(), dwell)
+    (_, _, original), (best, best_run, cut), (smooth, smooth_run, smooth_dwell) = figures.values()
+    assert 0.06 < original < 0.075
+    assert cut == pytest.approx(original / 10, rel=0.05)
+    assert smooth_dwell < cut / 10
+    assert best.bound <= best_run <= best.bound * 1.005
+    assert smooth_run < best.bound and smooth.distance_from_bound < -0.01
