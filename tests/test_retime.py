@@ -522,21 +522,25 @@ def test_a_cycle_moving_at_its_seam_is_bounded_at_or_below_smooth():
 def test_a_dwell_is_path_at_rest_that_retiming_shortens():
     """A move that rests over the middle fifth of its path (q constant there, cosine blends in
     and out): the torque there does not depend on how fast the re-timing crosses it, so both
-    methods move time out of the dwell, optimal down to its speed cap (a tenth of the dwell's
-    original duration), smooth further, ending below optimal's bound (docs/retime.md). Measured
-    on the motion as run at 20 kHz by the test's own dynamics."""
+    methods move time out of the dwell (the time within 0.1 mrad of its pose cut to under a
+    third); in its stillest part (within 1e-9 rad) optimal down to its speed cap (a tenth),
+    smooth further, ending below optimal's bound (docs/retime.md). Measured on the motion as
+    run at 20 kHz by the test's own dynamics."""
     s = np.linspace(0.0, 1.0, 201)
     blend = lambda x: 0.25 * (1 - np.cos(np.pi * x / 0.4))  # noqa: E731
     u = np.where(s < 0.4, blend(s), np.where(s > 0.6, 0.5 + blend(s - 0.6), 0.5))
     q = np.column_stack([-0.4 + 1.6 * u, 0.9 - 1.4 * u])
     limit = np.array([40.0, 12.0])
-    figures = {}
+    figures, within = {}, {}
     for method in ("none", "optimal", "smooth"):
         r = pmc.retime(s, q, 1.0, arm_torque, torque_limit=limit, method=method)
         t, qs, qd, qdd = r.sample(20_000.0)
-        dwell = np.all(np.abs(qs - q[100]) < 1e-9, axis=1).sum() / 20_000.0
+        near = np.abs(qs - q[100]).max(axis=1)
+        dwell = (near < 1e-9).sum() / 20_000.0
         figures[method] = (r, (np.abs(arm_torque(qs, qd, qdd)) / limit).max(), dwell)
+        within[method] = (near < 1e-4).sum() / 20_000.0
     (_, _, original), (best, best_run, cut), (smooth, smooth_run, smooth_dwell) = figures.values()
+    assert within["optimal"] < within["none"] / 3 and within["smooth"] < within["none"] / 3
     assert 0.06 < original < 0.075
     assert cut == pytest.approx(original / 10, rel=0.05)
     assert smooth_dwell < cut / 10
