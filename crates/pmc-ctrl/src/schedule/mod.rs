@@ -293,27 +293,7 @@ pub fn schedule(
 ) -> Result<Schedule, ScheduleError> {
     settings.validate()?;
     check_interrupt()?;
-    if traj.t()[0] != 0.0 {
-        return Err(ScalingError::Span {
-            start: traj.t()[0],
-            end: traj.t()[traj.len() - 1],
-            period: traj.duration(),
-        }
-        .into());
-    }
-    if let Some((index, speed)) = traj.moving_open_end() {
-        return Err(ScheduleError::Invalid {
-            key: if index == 0 {
-                "the trajectory's largest rate at t = 0 (m/s, rad/s)"
-            } else {
-                "the trajectory's largest rate at its end (m/s, rad/s)"
-            },
-            value: speed,
-            reason: "is not zero and the trajectory does not close: a schedule re-times a cycle \
-                     (the last sample's pose, rate and acceleration those of the first) or a \
-                     move at rest at both ends",
-        });
-    }
+    check_span(traj)?;
     // The algorithms work on the trajectory's own samples; every reported figure is measured
     // on the motion as run.
     let input = evaluate(dynamics, motor, traj.clone())?;
@@ -345,6 +325,33 @@ pub fn schedule(
         }
     };
     plan.run(planned, before)
+}
+
+/// A trajectory a schedule can re-time: it starts at `t = 0`, and it is a cycle (it closes) or a
+/// move at rest at both ends.
+fn check_span(traj: &CartesianTrajectory) -> Result<(), ScheduleError> {
+    if traj.t()[0] != 0.0 {
+        return Err(ScalingError::Span {
+            start: traj.t()[0],
+            end: traj.t()[traj.len() - 1],
+            period: traj.duration(),
+        }
+        .into());
+    }
+    match traj.moving_open_end() {
+        Some((index, speed)) => Err(ScheduleError::Invalid {
+            key: if index == 0 {
+                "the trajectory's largest rate at t = 0 (m/s, rad/s)"
+            } else {
+                "the trajectory's largest rate at its end (m/s, rad/s)"
+            },
+            value: speed,
+            reason: "is not zero and the trajectory does not close: a schedule re-times a cycle \
+                     (the last sample's pose, rate and acceleration those of the first) or a \
+                     move at rest at both ends",
+        }),
+        None => Ok(()),
+    }
 }
 
 /// One `schedule` call's data: the trajectory, its evaluation on its own samples and its

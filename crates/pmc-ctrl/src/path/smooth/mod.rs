@@ -667,55 +667,28 @@ impl Run<'_> {
         iteration: usize,
         solver: &mut dyn ConvexSolver,
     ) -> Result<(Step, bool), PathError> {
-        let out = self.solve(solver)?;
+        let mut out = self.solve(solver)?;
         let draft = std::mem::take(&mut self.draft);
         self.solver_iterations += out.iterations;
         self.solves += out.solves;
-        let mut spline = PeriodicBSpline {
-            coefficients: out.coefficients,
-        };
-        let beta1 = self.pts.beta_of(&spline, self.opt.min_beta);
-        let (friction_error, tangent_error) =
-            linearisation_errors(self.ctx, &self.pts, (&self.beta0, &beta1), &out.binding);
-        unit_cycle(&mut spline, solver.name())?;
+        let (spline, errors) = self.scaled_solution(&mut out, solver.name())?;
         let excess = if draft {
             DRAFT_REFINE_TOLERANCE
         } else {
             REFINE_TOLERANCE
         };
         let (check, found) = self.check(&spline, out.lambda, excess);
+        let block = self.opt.dense_factor;
         let (first_rate, first_torque) = (
             found.first_rate,
-            found
-                .torque_blocks
-                .first()
-                .map(|b| b * self.opt.dense_factor),
+            found.torque_blocks.first().map(|b| b * block),
         );
-        let settled_friction = friction_error <= REFINE_TOLERANCE * out.lambda;
-        let (before_points, before_pairs) = (self.pts.len(), self.pairs.len());
-        if self.opt.refine && settled_friction && self.refinements < MAX_REFINEMENT_POINTS {
-            self.refine(found);
-        }
-        let rate_refined = self.pairs.len() > before_pairs;
-        let refined = rate_refined || self.pts.len() > before_points;
-        let rated = self.ctx.rate.is_some() || self.ctx.jerk.is_some();
-        let settled = !refined
-            && friction_error <= FRICTION_TOLERANCE * out.lambda
-            && (!rated || tangent_error <= TANGENT_TOLERANCE);
-        let met = self.rescale(&check, out.slack, settled_friction, rate_refined);
+        let (met, settled) = self.settle(iteration, &out, &check, found, errors);
         // Under the RMS objective the torque rows are elastic: a settled solution that needs
         // the slack cannot meet the peak limit, and no further solve will.
         let hopeless = self.ctx.limits.objective == Objective::RmsTorque
             && out.slack > SLACK_FAILURE
             && settled;
-        if std::env::var_os("PMC_SMOOTH_VERBOSE").is_some() {
-            eprintln!(
-                "smooth solve {iteration} (knots {}): {} solver iterations in {} passes, lambda {:.6} objective {:.6} dense {:.6}, points +{}, pairs +{}, friction {:.1e}, tangent {:.1e}, met {met}, settled {settled}",
-                self.opt.knots, out.iterations, out.solves, out.lambda, out.objective,
-                check.bound, self.pts.len() - before_points, self.pairs.len() - before_pairs,
-                friction_error / out.lambda, tangent_error
-            );
-        }
         self.beta0 = self.pts.beta_of(&spline, self.opt.min_beta);
         self.coefficients0 = Some(spline.coefficients.clone());
         let step = Step {
@@ -727,6 +700,76 @@ impl Run<'_> {
             first_torque,
         };
         Ok((step, !draft && ((met && settled) || hopeless)))
+    }
+
+    /// The solve's spline (its coefficients taken from `out`) scaled to the cycle time, and the
+    /// linearisation's errors at the solution before the scaling: friction (N m) and tangent
+    /// (-) ([`linearisation_errors`]).
+    fn scaled_solution(
+        &self,
+        out: &mut Outcome,
+        solver: &'static str,
+    ) -> Result<(PeriodicBSpline, (f64, f64)), PathError> {
+        let mut spline = PeriodicBSpline {
+            coefficients: std::mem::take(&mut out.coefficients),
+        };
+        let beta1 = self.pts.beta_of(&spline, self.opt.min_beta);
+        let errors = linearisation_errors(self.ctx, &self.pts, (&self.beta0, &beta1), &out.binding);
+        unit_cycle(&mut spline, solver)?;
+        Ok((spline, errors))
+    }
+
+    /// After a solve and its dense check: refinement (once the friction's linearisation has
+    /// settled), the rate bounds rescaled; whether every bound is met on the dense grid, and
+    /// whether the solution has settled (nothing refined, the linearisation within its
+    /// tolerances).
+    fn settle(
+        &mut self,
+        iteration: usize,
+        out: &Outcome,
+        check: &DenseCheck,
+        found: Found,
+        (friction_error, tangent_error): (f64, f64),
+    ) -> (bool, bool) {
+        let settled_friction = friction_error <= REFINE_TOLERANCE * out.lambda;
+        let (before_points, before_pairs) = (self.pts.len(), self.pairs.len());
+        if self.opt.refine && settled_friction && self.refinements < MAX_REFINEMENT_POINTS {
+            self.refine(found);
+        }
+        let added = (
+            self.pts.len() - before_points,
+            self.pairs.len() - before_pairs,
+        );
+        let rated = self.ctx.rate.is_some() || self.ctx.jerk.is_some();
+        let settled = added == (0, 0)
+            && friction_error <= FRICTION_TOLERANCE * out.lambda
+            && (!rated || tangent_error <= TANGENT_TOLERANCE);
+        let met = self.rescale(check, out.slack, settled_friction, added.1 > 0);
+        if std::env::var_os("PMC_SMOOTH_VERBOSE").is_some() {
+            let errors = (friction_error / out.lambda, tangent_error);
+            self.trace(iteration, out, check.bound, added, errors, (met, settled));
+        }
+        (met, settled)
+    }
+
+    /// One solve's figures on standard error (`PMC_SMOOTH_VERBOSE`): its iterations, bound,
+    /// dense bound, the points and pairs it added, the linearisation's errors (friction relative
+    /// to `lambda`, tangent) and the stopping rules.
+    fn trace(
+        &self,
+        iteration: usize,
+        out: &Outcome,
+        dense: f64,
+        (points, pairs): (usize, usize),
+        (friction, tangent): (f64, f64),
+        (met, settled): (bool, bool),
+    ) {
+        eprintln!(
+            "smooth solve {iteration} (knots {}): {} solver iterations in {} passes, lambda {:.6} \
+             objective {:.6} dense {dense:.6}, points +{points}, pairs +{pairs}, friction \
+             {friction:.1e}, tangent {tangent:.1e}, met {met}, settled {settled}",
+            self.opt.knots, out.iterations, out.solves, out.lambda, out.objective,
+        );
     }
 
     /// The dense check of `spline`, and the blocks to refine against the program's bound

@@ -426,29 +426,7 @@ pub(super) fn base_program(
     min_beta: f64,
 ) -> Program {
     let k = pts.k;
-    let h = 1.0 / (np - 1) as f64;
-    let mut rows = LinearRows::default();
-    for i in 0..k {
-        rows.push(&[(i, -1.0)], -min_beta);
-    }
-    rows.push(&[(k + 1, -1.0)], 0.0);
-    // The objective's variable is never negative (`|tau| <= lambda tau_peak` at any point, the
-    // RMS sums are squares): implied by the whole program, but not by the rows kept in a solve.
-    // Where a path's torque is near zero at many points (a pendulum turning freely, at the
-    // energy whose turn takes the duration), the rows of one sign left out there would
-    // otherwise let `lambda` fall without end, a program without a solution.
-    rows.push(&[(k, -1.0)], 0.0);
-    let weight = |j: usize| if j == 0 || j == np - 1 { 0.5 * h } else { h };
-    let term = |j: usize, tau: [f64; 4], tau0: f64| {
-        let b = &pts.basis[j];
-        Term {
-            idx: std::array::from_fn(|i| b.index(i, k)),
-            beta: b.n0,
-            tau,
-            tau0,
-            w: weight(j),
-        }
-    };
+    let term = |j: usize, tau: [f64; 4], tau0: f64| sum_term(pts, np, j, tau, tau0);
     let mut sums = vec![Sum {
         kind: Kind::InvSqrt,
         terms: (0..np).map(|j| term(j, [0.0; 4], 0.0)).collect(),
@@ -479,7 +457,44 @@ pub(super) fn base_program(
     let mut q = vec![0.0; k + 2];
     q[k] = 1.0;
     q[k + 1] = ELASTIC_WEIGHT;
-    Program { k, q, rows, sums }
+    Program {
+        k,
+        q,
+        rows: floor_rows(k, min_beta),
+        sums,
+    }
+}
+
+/// The rows of every solve: the floor `c_i >= min_beta` of the `k` coefficients, the elastic
+/// slack `e >= 0` and the objective's variable `>= 0`.
+fn floor_rows(k: usize, min_beta: f64) -> LinearRows {
+    let mut rows = LinearRows::default();
+    for i in 0..k {
+        rows.push(&[(i, -1.0)], -min_beta);
+    }
+    rows.push(&[(k + 1, -1.0)], 0.0);
+    // The objective's variable is never negative (`|tau| <= lambda tau_peak` at any point, the
+    // RMS sums are squares): implied by the whole program, but not by the rows kept in a solve.
+    // Where a path's torque is near zero at many points (a pendulum turning freely, at the
+    // energy whose turn takes the duration), the rows of one sign left out there would
+    // otherwise let `lambda` fall without end, a program without a solution.
+    rows.push(&[(k, -1.0)], 0.0);
+    rows
+}
+
+/// The term of collocation point `j` (of the first `np`) in a sum over the cycle: its `beta`
+/// in the point's basis, the torque `tau . c + tau0` (zero for the cycle time), the periodic
+/// trapezoid weight (`1 / (np - 1)`, halved at both ends).
+fn sum_term(pts: &Collocation, np: usize, j: usize, tau: [f64; 4], tau0: f64) -> Term {
+    let h = 1.0 / (np - 1) as f64;
+    let b = &pts.basis[j];
+    Term {
+        idx: std::array::from_fn(|i| b.index(i, pts.k)),
+        beta: b.n0,
+        tau,
+        tau0,
+        w: if j == 0 || j == np - 1 { 0.5 * h } else { h },
+    }
 }
 
 /// The factor on the start's coefficients (-): the linearisation point (the original timing, or
