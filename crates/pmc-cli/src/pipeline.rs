@@ -566,7 +566,7 @@ fn write_trace<W: std::io::Write + std::io::Seek>(report: &Report, out: W) -> Re
     )
 }
 
-/// The MCAP trace of a report as bytes ([`write_trace`] in memory).
+/// The MCAP trace of a report as bytes (the trace [`write_mcap`] writes, in memory).
 pub fn mcap_bytes(report: &Report) -> Result<Vec<u8>, CliError> {
     Ok(write_trace(report, std::io::Cursor::new(Vec::new()))?.into_inner())
 }

@@ -318,7 +318,7 @@ const RESAMPLE_CHUNK: usize = 1024;
 
 /// [`resample`], with the clock at every sample as the motion's evaluation found it (the
 /// identity, `tau = t`, for a motion without a re-timing), so that it is not inverted twice.
-/// Chunks of [`RESAMPLE_CHUNK`] samples are evaluated in parallel (rayon), each sequentially
+/// Chunks of `RESAMPLE_CHUNK` (1024) samples are evaluated in parallel (rayon), each sequentially
 /// from a fresh [`Hint`].
 pub fn resample_with_clock(
     motion: &dyn Motion,

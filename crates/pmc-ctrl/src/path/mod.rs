@@ -4,11 +4,11 @@
 //!   joint speeds of the original timing at any `s`, from a [`PathSource`]; [`robot`]: the
 //!   standard source, a joint path with a robot's inverse dynamics);
 //! - the **limits** ([`limits`], [`friction`]);
-//! - the **algorithms** ([`optimal`]: the lowest peak torque reachable within the duration;
+//! - the **algorithms** ([`mod@optimal`]: the lowest peak torque reachable within the duration;
 //!   [`smooth`]: the lowest peak torque over smooth re-timings, with rate and RMS bounds);
 //! - the **solvers** ([`solver`]: the [`solver::ConvexSolver`] trait, a banded interior point
 //!   and clarabel);
-//! - the **entry point** ([`retime`]: joint samples, a duration, dynamics, limits and a method
+//! - the **entry point** ([`mod@retime`]: joint samples, a duration, dynamics, limits and a method
 //!   to a re-timed motion, exact at any time, with its figures as run);
 //! - the **errors** ([`error`]): infeasible (where), solver failure (which, status), bad data
 //!   (which sample).

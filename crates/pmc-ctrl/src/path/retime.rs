@@ -24,7 +24,7 @@
 //! `b = (b_p p'^2 + a_p p'') / T^2`, `c` (see [`super::source`]).
 //!
 //! **Methods.** [`Method::None`]: the original timing itself. [`Method::Optimal`]: the lowest
-//! peak re-timing within the duration ([`super::optimal`]), with its bound `lambda*`: no
+//! peak re-timing within the duration ([`mod@super::optimal`]), with its bound `lambda*`: no
 //! re-timing of the path within `T` (periodic, for a cycle moving through its seam) keeps every
 //! joint's torque below `lambda*` times its limit.
 //! [`Method::Smooth`]: the lowest peak over smooth re-timings ([`super::smooth`]: `beta(s)` a C2
@@ -83,7 +83,7 @@ pub const MAX_CHECK_POINTS: usize = 2_000_000;
 pub enum Method {
     /// The original timing (the quintic rest-to-rest law, or the uniform periodic timing).
     None,
-    /// The lowest peak torque within the duration ([`super::optimal`]).
+    /// The lowest peak torque within the duration ([`fn@super::optimal`]).
     Optimal,
     /// The lowest peak torque over smooth re-timings ([`super::smooth`]).
     Smooth,

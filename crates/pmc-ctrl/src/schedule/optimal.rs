@@ -1,5 +1,5 @@
 //! The PMC's optimal re-timing: its trajectory and dynamics as a [`PathSource`] of the
-//! path-dynamics core, solved by [`crate::path::optimal`] (the lowest peak torque reachable by
+//! path-dynamics core, solved by [`fn@crate::path::optimal`] (the lowest peak torque reachable by
 //! any monotone re-parameterisation of the path with the same cycle time; the algorithm, its
 //! rows and its tolerances are documented there).
 //!
@@ -7,7 +7,7 @@
 //! core, are its four motors, and a point of the path is the Cartesian pose at `t = sT` through
 //! the inverse kinematics. The torque coefficients come from the PMC's own dynamics in closed
 //! form, `a = I(q) psi_d_0 / T`, `b = I(q) psi_dd_0 + C(q, psi_d_0) psi_d_0`, `c` gravity and
-//! external wrench ([`super::torque_coefficients`]), which are the three-call split of
+//! external wrench (`torque_coefficients`), which are the three-call split of
 //! [`crate::path::robot`] on the PMC's inverse dynamics; friction is the motors' (viscous and
 //! optionally smoothed Coulomb), the same at each motor.
 
@@ -142,7 +142,7 @@ impl RobotDynamics for PmcDynamics<'_> {
     }
 }
 
-/// The optimal re-timing of a trajectory's path (see [`crate::path::optimal`]), each motor
+/// The optimal re-timing of a trajectory's path (see [`mod@crate::path::optimal`]), each motor
 /// within `lambda` of its peak torque and within its maximum speed, on the grid of the
 /// trajectory's samples refined where the realising motion exceeds the bound between them.
 pub fn optimal_retiming(

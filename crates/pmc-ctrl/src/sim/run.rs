@@ -81,7 +81,7 @@ pub fn control_periods(
 }
 
 /// The checks of a run's size, before anything is allocated: at least
-/// [`MIN_PERIODS_PER_CYCLE`] control periods per cycle of `period` seconds, at most
+/// `MIN_PERIODS_PER_CYCLE` (20) control periods per cycle of `period` seconds, at most
 /// [`MAX_PERIODS`] in the run and at most [`MAX_RECORDED_PERIODS`] recorded. [`simulate`] calls
 /// it; a scenario or a sweep calls it earlier, before any other work, where the cycle time is
 /// known.

@@ -12,7 +12,7 @@ const TABLE_PER_SPAN: usize = 8;
 
 /// The clock of a smooth path-speed profile `beta(s)` (a periodic cubic B-spline over the path
 /// parameter `s = tau/T`, normalised time `sigma = t/T`, cycle time 1): `sigma(s) = int_0^s
-/// beta^(-1/2)`. Inverted by Newton's method on a table of `sigma` at [`TABLE_PER_SPAN`] points
+/// beta^(-1/2)`. Inverted by Newton's method on a table of `sigma` at `TABLE_PER_SPAN` (8) points
 /// per knot span, inside the bracket of its table interval.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SplineClock {
