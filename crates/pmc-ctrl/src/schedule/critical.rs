@@ -7,7 +7,17 @@ use pmc_kin::timescale::GaussianRegion;
 use pmc_kin::Joints;
 
 use super::peaks::{find_peaks, time_at, width_at, Peak};
-use super::{Evaluated, Signal};
+use super::Evaluated;
+
+/// The curve whose peaks are the critical points.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Signal {
+    /// Motor torque magnitude `|tau_m|`.
+    Torque,
+    /// Motor acceleration magnitude `|psi_dd_m|` (the paper's choice).
+    Acceleration,
+}
 
 /// Default prominence floor of a critical point, as a fraction of the peak-to-peak range of its
 /// motor's curve ([`critical_points`]).

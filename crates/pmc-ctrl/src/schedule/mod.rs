@@ -42,7 +42,7 @@ use pmc_kin::motion::resample_with_clock;
 use pmc_kin::timescale::{table1_regions, GaussianRegion, ScalingError, TimeScaling};
 use pmc_kin::{CartesianTrajectory, Motor, TrajectoryError};
 
-pub use critical::{auto_regions, critical_points, CriticalPoint, DEFAULT_MIN_PROMINENCE};
+pub use critical::{auto_regions, critical_points, CriticalPoint, Signal, DEFAULT_MIN_PROMINENCE};
 pub(crate) use evaluate::torque_coefficients;
 pub use evaluate::{evaluate, evaluate_as_run, Effort, Evaluated};
 pub use frequency::{frequency_limits, max_frequency, MAX_FREQUENCY_SAMPLES};
@@ -181,16 +181,6 @@ impl std::fmt::Display for Method {
         };
         f.write_str(s)
     }
-}
-
-/// The curve whose peaks are the critical points.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Signal {
-    /// Motor torque magnitude `|tau_m|`.
-    Torque,
-    /// Motor acceleration magnitude `|psi_dd_m|` (the paper's choice).
-    Acceleration,
 }
 
 /// Result of scheduling a trajectory. `before` and `after` are both evaluated as run: uniform in
