@@ -703,8 +703,8 @@ impl Run<'_> {
     }
 
     /// The solve's spline (its coefficients taken from `out`) scaled to the cycle time, and the
-    /// linearisation's errors at the solution before the scaling: friction (N m) and tangent
-    /// (-) ([`linearisation_errors`]).
+    /// linearisation's errors at the solution before the scaling: friction (a fraction of the
+    /// joints' peak torque) and tangent (relative) ([`linearisation_errors`]).
     fn scaled_solution(
         &self,
         out: &mut Outcome,
